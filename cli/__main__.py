@@ -1,0 +1,5 @@
+import sys
+
+from lazyrig.cli.main import main
+
+sys.exit(main())

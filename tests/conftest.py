@@ -1,0 +1,42 @@
+"""Shared fixtures: the project's own sample data and, when present, ../shared/data."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
+
+
+def shared_path(*parts: str) -> Path:
+    """Path inside ../shared/data; skips the test cleanly when the data set is absent."""
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"shared data not available: {path}")
+    return path
+
+
+def shared_bodies_with_gt() -> list[str]:
+    """Names of shared bodies that have a ground-truth skeleton (empty when absent)."""
+    root = SHARED / "meshes"
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if (p / "skeleton_gt.json").exists())
+
+
+def shared_motions() -> list[str]:
+    """Motion files in ../shared/data/motions (BVH and ASF; AMC is paired with ASF)."""
+    root = SHARED / "motions"
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if p.suffix.lower() in (".bvh", ".asf"))
+
+
+@pytest.fixture(scope="session")
+def artifacts_dir() -> Path:
+    """Folder for test artifacts (screenshots, logs) kept after the run."""
+    path = REPO / "artifacts"
+    path.mkdir(exist_ok=True)
+    return path
