@@ -1,0 +1,213 @@
+"""Rotation conversions, vectorized over any leading shape (frames, joints).
+
+Conventions (used everywhere in lazyrig):
+
+* Rotation matrices act on column vectors: ``v_world = R @ v_local``.
+* Euler angles are in **degrees**; ``order`` names the axes in the order the angles are given,
+  as in a BVH ``CHANNELS`` line: ``euler_to_matrix([a, b, c], "ZXY") = Rz(a) @ Rx(b) @ Ry(c)``
+  (intrinsic rotations; scipy's uppercase ``Rotation.from_euler("ZXY", ..., degrees=True)``).
+  All six Tait-Bryan orders (XYZ, XZY, YXZ, YZX, ZXY, ZYX) are supported.
+* Quaternions are ``(x, y, z, w)`` (glTF order), unit length; ``matrix_to_quat`` returns the
+  representative with ``w >= 0``.
+* Axis-angle angles are in **radians**.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+AXES = "XYZ"
+EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+_GIMBAL_EPS = 1e-9
+
+
+def _check_order(order: str) -> tuple[int, int, int, float]:
+    """Axis indices (i, j, k) of an order and its parity sign (+1 for cyclic XYZ/YZX/ZXY)."""
+    key = str(order).upper()
+    if key not in EULER_ORDERS:
+        raise ValueError(f"unsupported Euler order {order!r}; use one of {', '.join(EULER_ORDERS)}")
+    i, j, k = (AXES.index(c) for c in key)
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    return i, j, k, sign
+
+
+def elementary_matrix(axis: str | int, angle_deg) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about one coordinate axis by `angle_deg` degrees."""
+    a = AXES.index(axis.upper()) if isinstance(axis, str) else int(axis)
+    theta = np.radians(np.asarray(angle_deg, dtype=np.float64))
+    c, s = np.cos(theta), np.sin(theta)
+    m = np.zeros(theta.shape + (3, 3))
+    b, d = (a + 1) % 3, (a + 2) % 3
+    m[..., a, a] = 1.0
+    m[..., b, b] = c
+    m[..., d, d] = c
+    m[..., b, d] = -s
+    m[..., d, b] = s
+    return m
+
+
+def euler_to_matrix(angles_deg, order: str) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from Euler angles (..., 3) in degrees, BVH channel order."""
+    angles = np.asarray(angles_deg, dtype=np.float64)
+    if angles.shape[-1:] != (3,):
+        raise ValueError("Euler angles need a last dimension of 3")
+    _check_order(order)
+    key = order.upper()
+    return (elementary_matrix(key[0], angles[..., 0])
+            @ elementary_matrix(key[1], angles[..., 1])
+            @ elementary_matrix(key[2], angles[..., 2]))
+
+
+def matrix_to_euler(m, order: str) -> np.ndarray:
+    """Euler angles (..., 3) in degrees with ``euler_to_matrix(result, order) == m``.
+
+    The middle angle lies in [-90, 90]; at gimbal lock (middle angle +-90) the last angle is 0.
+    """
+    r = np.asarray(m, dtype=np.float64)
+    if r.shape[-2:] != (3, 3):
+        raise ValueError("rotation matrices need trailing shape (3, 3)")
+    i, j, k, s = _check_order(order)
+    cos_b = np.hypot(r[..., i, i], r[..., i, j])
+    b = np.arctan2(s * r[..., i, k], cos_b)
+    a = np.arctan2(-s * r[..., j, k], r[..., k, k])
+    c = np.arctan2(-s * r[..., i, j], r[..., i, i])
+    locked = cos_b < _GIMBAL_EPS
+    if np.any(locked):
+        # R = Ri(a) Rj(b) with c = 0: column j of R is e_j rotated about axis i by a.
+        a_locked = np.arctan2(s * r[..., k, j], r[..., j, j])
+        a = np.where(locked, a_locked, a)
+        c = np.where(locked, 0.0, c)
+    return np.degrees(np.stack([a, b, c], axis=-1))
+
+
+def matrix_to_quat(m) -> np.ndarray:
+    """Unit quaternions (..., 4) as (x, y, z, w), w >= 0, from rotation matrices (..., 3, 3).
+
+    Shepperd's method: picks the numerically largest of w, x, y, z per matrix.
+    """
+    r = np.asarray(m, dtype=np.float64)
+    if r.shape[-2:] != (3, 3):
+        raise ValueError("rotation matrices need trailing shape (3, 3)")
+    m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
+    trace = m00 + m11 + m22
+    cand = np.stack([trace, m00, m11, m22], axis=-1)
+    pick = np.argmax(cand, axis=-1)
+    q = np.empty(r.shape[:-2] + (4,))
+    # w largest
+    t = np.sqrt(np.maximum(1.0 + trace, 1e-300)) * 2.0
+    qw = np.stack([(r[..., 2, 1] - r[..., 1, 2]) / t, (r[..., 0, 2] - r[..., 2, 0]) / t,
+                   (r[..., 1, 0] - r[..., 0, 1]) / t, 0.25 * t], axis=-1)
+    t = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 1e-300)) * 2.0
+    qx = np.stack([0.25 * t, (r[..., 0, 1] + r[..., 1, 0]) / t, (r[..., 0, 2] + r[..., 2, 0]) / t,
+                   (r[..., 2, 1] - r[..., 1, 2]) / t], axis=-1)
+    t = np.sqrt(np.maximum(1.0 - m00 + m11 - m22, 1e-300)) * 2.0
+    qy = np.stack([(r[..., 0, 1] + r[..., 1, 0]) / t, 0.25 * t, (r[..., 1, 2] + r[..., 2, 1]) / t,
+                   (r[..., 0, 2] - r[..., 2, 0]) / t], axis=-1)
+    t = np.sqrt(np.maximum(1.0 - m00 - m11 + m22, 1e-300)) * 2.0
+    qz = np.stack([(r[..., 0, 2] + r[..., 2, 0]) / t, (r[..., 1, 2] + r[..., 2, 1]) / t, 0.25 * t,
+                   (r[..., 1, 0] - r[..., 0, 1]) / t], axis=-1)
+    for idx, val in enumerate((qw, qx, qy, qz)):
+        sel = pick == idx
+        q[sel] = val[sel]
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    q *= np.where(q[..., 3:4] < 0.0, -1.0, 1.0)
+    return q
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from quaternions (..., 4) given as (x, y, z, w).
+
+    Quaternions are normalized first; a zero quaternion raises ValueError.
+    """
+    qq = np.asarray(q, dtype=np.float64)
+    if qq.shape[-1:] != (4,):
+        raise ValueError("quaternions need a last dimension of 4 (x, y, z, w)")
+    norm = np.linalg.norm(qq, axis=-1, keepdims=True)
+    if np.any(norm < 1e-12):
+        raise ValueError("cannot convert a zero quaternion to a rotation")
+    x, y, z, w = np.moveaxis(qq / norm, -1, 0)
+    m = np.empty(qq.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
+
+
+def axis_angle_to_matrix(axis, angle) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about `axis` (..., 3; any length > 0) by `angle` radians
+    (Rodrigues' formula). A zero axis gives the identity."""
+    ax = np.asarray(axis, dtype=np.float64)
+    theta = np.asarray(angle, dtype=np.float64)
+    shape = np.broadcast_shapes(ax.shape[:-1], theta.shape)
+    ax = np.broadcast_to(ax, shape + (3,))
+    theta = np.broadcast_to(theta, shape)
+    norm = np.linalg.norm(ax, axis=-1)
+    safe = norm > 1e-300
+    unit = np.where(safe[..., None], ax / np.where(safe, norm, 1.0)[..., None], 0.0)
+    theta = np.where(safe, theta, 0.0)
+    x, y, z = np.moveaxis(unit, -1, 0)
+    c, s = np.cos(theta), np.sin(theta)
+    v = 1.0 - c
+    m = np.empty(shape + (3, 3))
+    m[..., 0, 0] = c + x * x * v
+    m[..., 0, 1] = x * y * v - z * s
+    m[..., 0, 2] = x * z * v + y * s
+    m[..., 1, 0] = y * x * v + z * s
+    m[..., 1, 1] = c + y * y * v
+    m[..., 1, 2] = y * z * v - x * s
+    m[..., 2, 0] = z * x * v - y * s
+    m[..., 2, 1] = z * y * v + x * s
+    m[..., 2, 2] = c + z * z * v
+    return m
+
+
+def matrix_to_axis_angle(m) -> tuple[np.ndarray, np.ndarray]:
+    """Unit axes (..., 3) and angles in radians (...) in [0, pi] of rotation matrices.
+
+    The identity gives axis (1, 0, 0) and angle 0.
+    """
+    q = matrix_to_quat(m)
+    xyz = q[..., :3]
+    sin_half = np.linalg.norm(xyz, axis=-1)
+    angle = 2.0 * np.arctan2(sin_half, q[..., 3])
+    tiny = sin_half < 1e-15
+    axis = np.where(tiny[..., None], np.array([1.0, 0.0, 0.0]),
+                    xyz / np.where(tiny, 1.0, sin_half)[..., None])
+    return axis, np.where(tiny, 0.0, angle)
+
+
+def rotation_between(a, b) -> np.ndarray:
+    """Minimal rotation matrices (..., 3, 3) taking the direction of `a` onto that of `b`.
+
+    Parallel vectors (or a zero vector on either side) give the identity; antiparallel vectors
+    give a half turn about a deterministic axis perpendicular to `a` (its cross product with
+    the coordinate axis least aligned with it).
+    """
+    va = np.asarray(a, dtype=np.float64)
+    vb = np.asarray(b, dtype=np.float64)
+    shape = np.broadcast_shapes(va.shape, vb.shape)
+    va = np.broadcast_to(va, shape)
+    vb = np.broadcast_to(vb, shape)
+    na = np.linalg.norm(va, axis=-1, keepdims=True)
+    nb = np.linalg.norm(vb, axis=-1, keepdims=True)
+    degenerate = ((na < 1e-300) | (nb < 1e-300))[..., 0]
+    ua = va / np.where(na < 1e-300, 1.0, na)
+    ub = vb / np.where(nb < 1e-300, 1.0, nb)
+    cross = np.cross(ua, ub)
+    sin = np.linalg.norm(cross, axis=-1)
+    cos = np.clip(np.sum(ua * ub, axis=-1), -1.0, 1.0)
+    angle = np.arctan2(sin, cos)
+    # Antiparallel: any perpendicular axis works; pick the one from the least-aligned basis axis.
+    least = np.argmin(np.abs(ua), axis=-1)
+    basis = np.eye(3)[least]
+    perp = np.cross(ua, basis)
+    near_flat = sin < 1e-12
+    axis = np.where(near_flat[..., None], perp, cross)
+    angle = np.where(near_flat, np.where(cos < 0.0, np.pi, 0.0), angle)
+    angle = np.where(degenerate, 0.0, angle)
+    return axis_angle_to_matrix(axis, angle)
