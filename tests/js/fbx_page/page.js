@@ -1,0 +1,75 @@
+// Loads one FBX (and optionally a GLB of the same rig) with three.js, plays the clip and
+// reports the skinned bounding box at the requested times, in the file's own coordinates.
+import * as THREE from 'three';
+import { FBXLoader } from 'three/addons/loaders/FBXLoader.js';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+
+const warnings = [];
+const origWarn = console.warn;
+console.warn = (...args) => { warnings.push(args.map(String).join(' ')); origWarn(...args); };
+
+function skinnedBox(root) {
+  root.updateMatrixWorld(true);
+  const box = new THREE.Box3();
+  const v = new THREE.Vector3();
+  let count = 0;
+  root.traverse((obj) => {
+    if (!obj.isSkinnedMesh) return;
+    const pos = obj.geometry.attributes.position;
+    for (let i = 0; i < pos.count; i++) {
+      obj.getVertexPosition(i, v);   // applies the bone transforms of a SkinnedMesh
+      v.applyMatrix4(obj.matrixWorld);
+      box.expandByPoint(v);
+    }
+    count += pos.count;
+  });
+  return { min: box.min.toArray(), max: box.max.toArray(), vertices: count };
+}
+
+function describe(root, clips, times) {
+  const skinned = [];
+  root.traverse((obj) => { if (obj.isSkinnedMesh) skinned.push(obj); });
+  const bones = new Set();
+  root.traverse((obj) => { if (obj.isBone) bones.add(obj.name); });
+  const out = {
+    skinnedMeshes: skinned.length,
+    skeletonBones: skinned.length ? skinned[0].skeleton.bones.length : 0,
+    boneObjects: bones.size,
+    clips: clips.map((c) => ({ name: c.name, duration: c.duration, tracks: c.tracks.length })),
+    times,
+    boxes: [],  // one per requested time, in order
+  };
+  const mixer = new THREE.AnimationMixer(root);
+  const action = clips.length ? mixer.clipAction(clips[0]) : null;
+  if (action) action.play();
+  for (const t of times) {
+    mixer.setTime(t);
+    out.boxes.push(skinnedBox(root));
+  }
+  return out;
+}
+
+async function run() {
+  const params = new URLSearchParams(location.search);
+  const times = (params.get('times') || '0').split(',').map(Number);
+  const result = { ok: false };
+  try {
+    const fbxRoot = await new FBXLoader().loadAsync(params.get('fbx'));
+    const upAxis = fbxRoot.rotation.x;
+    fbxRoot.rotation.set(0, 0, 0);  // undo the loader's Z-up turn: compare in file coordinates
+    result.fbx = describe(fbxRoot, fbxRoot.animations, times);
+    result.fbx.loaderRotationX = upAxis;
+    result.fbx.unitScaleFactor = fbxRoot.userData.unitScaleFactor ?? null;
+    if (params.get('glb')) {
+      const gltf = await new GLTFLoader().loadAsync(params.get('glb'));
+      result.glb = describe(gltf.scene, gltf.animations, times);
+    }
+    result.ok = true;
+  } catch (err) {
+    result.error = String(err && err.stack ? err.stack : err);
+  }
+  result.warnings = warnings;
+  window.__result = result;
+}
+
+run();

@@ -1,0 +1,315 @@
+"""Real readers judge lazyrig's FBX: three.js FBXLoader in headless Chromium, `assimp info`
+and Blender's FBX importer (one Blender process for all files). Each reader must load the
+skinned mesh, its bones and the clip, and the skinned bounding boxes at two times must match
+an independent numpy linear-blend skinning of the same rig (and the GLB, when the glTF writer
+is there) within 1% of height. Skips cleanly when a reader is not installed."""
+from __future__ import annotations
+
+import functools
+import http.server
+import importlib.util
+import json
+import os
+import re
+import shutil
+import subprocess
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lazyrig.export_fbx import save_fbx
+from lazyrig.rig_model import RiggedMesh
+from test_fbx import chain_rig, skinned_vertices, tree_rig
+
+JS = Path(__file__).resolve().parent / "js"
+TOLERANCE = 0.01  # of body height
+
+
+@dataclass
+class Case:
+    name: str
+    rig: RiggedMesh
+    path: Path
+    frames: tuple[int, int]
+    glb: Path | None = None
+
+    @property
+    def height(self) -> float:
+        up = np.abs(np.asarray(self.rig.up_axis, float))
+        return float(np.ptp(self.rig.vertices @ (up / np.linalg.norm(up))))
+
+    def expected_box(self, frame: int) -> np.ndarray:
+        v = skinned_vertices(self.rig, frame)
+        return np.stack([v.min(0), v.max(0)])
+
+    def weighted_joints(self) -> int:
+        return int(np.unique(self.rig.skin_joints[self.rig.skin_weights > 0]).size)
+
+
+def with_unweighted_leaf(rig: RiggedMesh) -> RiggedMesh:
+    """The rig plus one extra end joint that no vertex follows (like a mocap end site)."""
+    f = rig.n_frames
+    tip = rig.joint_positions[-1] + [0.0, 0.15, 0.0]
+    rot = np.concatenate([rig.anim_rotations, np.tile([0, 0, 0, 1.0], (f, 1, 1))], 1)
+    tr = np.concatenate([rig.anim_translations, np.tile([0, 0.15, 0.0], (f, 1, 1))], 1)
+    return RiggedMesh(**{**rig.__dict__, "joint_names": rig.joint_names + ("head_end",),
+                         "joint_parents": np.r_[rig.joint_parents, rig.n_joints - 1],
+                         "joint_positions": np.r_[rig.joint_positions, tip[None]],
+                         "anim_rotations": rot, "anim_translations": tr})
+
+
+def _glb_writer():
+    if importlib.util.find_spec("lazyrig.export_gltf") is None:
+        return None
+    module = importlib.import_module("lazyrig.export_gltf")
+    return getattr(module, "save_glb", None)
+
+
+def _shared_rig_cases(out: Path) -> list[Case]:
+    """Every shared body x one BVH and the ASF/AMC motion through the full pipeline, when the
+    rig pipeline (lazyrig.rig.rig_mesh) and the shared data are both present."""
+    from conftest import SHARED, shared_bodies_with_gt, shared_motions
+    if importlib.util.find_spec("lazyrig.rig") is None:
+        return []
+    rig_module = importlib.import_module("lazyrig.rig")
+    build = getattr(rig_module, "build_rigged_mesh", None) or getattr(rig_module, "rig_mesh", None)
+    if build is None:
+        return []
+    motions = shared_motions()
+    bvh = [m for m in motions if m.lower().endswith(".bvh")][:1]
+    asf = [m for m in motions if m.lower().endswith(".asf")][:1]
+    cases = []
+    for body in shared_bodies_with_gt():
+        for motion in bvh + asf:
+            mesh = SHARED / "meshes" / body / "mesh.obj"
+            motion_path = SHARED / "motions" / motion
+            kwargs = {}
+            if motion.lower().endswith(".asf"):
+                amc = sorted(motion_path.parent.glob(motion_path.stem + "*.amc")) or \
+                    sorted(motion_path.parent.glob("*.amc"))
+                kwargs["amc"] = amc[0]
+            result = build(mesh, motion_path, **kwargs)
+            rigged = getattr(result, "rigged", result)
+            if not isinstance(rigged, RiggedMesh):
+                return []
+            path = out / f"{body}__{Path(motion).stem}.fbx"
+            save_fbx(rigged, path)
+            f = rigged.n_frames
+            cases.append(Case(path.stem, rigged, path, (min(3, f - 1), (2 * f) // 3)))
+    return cases
+
+
+@pytest.fixture(scope="module")
+def cases(tmp_path_factory) -> list[Case]:
+    out = tmp_path_factory.mktemp("fbx_consumers")
+    fixtures = [("chain", chain_rig(n_frames=24)), ("chain_unweighted_leaf", with_unweighted_leaf(chain_rig())),
+                ("tree34_zup_cm", tree_rig(n_frames=360))]
+    result = []
+    save_glb = _glb_writer()
+    for name, rig in fixtures:
+        path = out / f"{name}.fbx"
+        save_fbx(rig, path)
+        glb = None
+        if save_glb is not None:
+            glb = out / f"{name}.glb"
+            save_glb(rig, glb)
+        result.append(Case(name, rig, path, (3, (2 * rig.n_frames) // 3), glb))
+    if os.environ.get("LAZYRIG_FBX_SHARED", "1") != "0":
+        result += _shared_rig_cases(out)
+    return result
+
+
+def box_error(box, expected, height) -> float:
+    return float(np.abs(np.asarray([box["min"], box["max"]]) - expected).max() / height)
+
+
+# --------------------------------------------------------------------------- assimp
+
+@pytest.mark.skipif(shutil.which("assimp") is None, reason="assimp (Debian assimp-utils) not installed")
+def test_assimp_reports_bones_and_one_animation(cases):
+    for case in cases:
+        run = subprocess.run(["assimp", "info", str(case.path)], capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, (case.name, run.stdout[-2000:], run.stderr[-2000:])
+        stats = dict(re.findall(r"^(Bones|Animations|Meshes|Vertices|Animation Channels):\s+(\d+)", run.stdout, re.M))
+        assert int(stats["Meshes"]) == 1, case.name
+        assert int(stats["Animations"]) == 1, case.name
+        # One cluster per joint, so assimp makes an aiBone for every joint (even unweighted ones).
+        assert int(stats["Bones"]) == case.rig.n_joints, (case.name, stats)
+        assert int(stats["Animation Channels"]) == case.rig.n_joints, (case.name, stats)
+        assert not re.search(r"\b(warn|error)", run.stdout + run.stderr, re.I), case.name
+
+
+# --------------------------------------------------------------------------- Blender
+
+BLENDER_SCRIPT = r'''
+import json, sys
+import bpy
+files = json.loads(open(sys.argv[sys.argv.index("--") + 1]).read())
+for item in files:
+    path = item["path"]
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    print("@@BEGIN", flush=True)
+    result = bpy.ops.import_scene.fbx(filepath=path)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    print("@@END", flush=True)
+    scene = bpy.context.scene
+    arms = [o for o in scene.objects if o.type == "ARMATURE"]
+    meshes = [o for o in scene.objects if o.type == "MESH"]
+    info = {"path": path, "result": sorted(result), "armatures": len(arms),
+            "bones": [len(a.data.bones) for a in arms], "meshes": len(meshes),
+            "fps": scene.render.fps / scene.render.fps_base,
+            "actions": [a.name for a in bpy.data.actions],
+            "action_range": [list(a.frame_range) for a in bpy.data.actions],
+            "vertex_groups": [sorted(g.name for g in m.vertex_groups) for m in meshes],
+            "modifiers": [[md.type for md in m.modifiers] for m in meshes],
+            "boxes": {}}
+    if meshes and bpy.data.actions:
+        start = bpy.data.actions[0].frame_range[0]
+        mesh = meshes[0]
+        for f in item["frames"]:
+            scene.frame_set(int(round(start + f)))
+            ev = mesh.evaluated_get(bpy.context.evaluated_depsgraph_get())
+            me = ev.to_mesh()
+            co = [0.0] * (len(me.vertices) * 3)
+            me.vertices.foreach_get("co", co)
+            ev.to_mesh_clear()
+            xs, ys, zs = co[0::3], co[1::3], co[2::3]
+            # Mesh-local coordinates are the file's own (the importer puts axis and unit
+            # conversion on the objects), so they compare directly with the input.
+            info["boxes"][str(f)] = {"min": [min(xs), min(ys), min(zs)], "max": [max(xs), max(ys), max(zs)]}
+    print("@@INFO " + json.dumps(info), flush=True)
+'''
+
+
+@pytest.fixture(scope="module")
+def blender_results(cases, tmp_path_factory):
+    if shutil.which("blender") is None:
+        pytest.skip("blender not installed")
+    work = tmp_path_factory.mktemp("blender")
+    script = work / "check_fbx.py"
+    script.write_text(BLENDER_SCRIPT)
+    listing = work / "files.json"
+    listing.write_text(json.dumps([{"path": str(c.path), "frames": list(c.frames)} for c in cases]))
+    run = subprocess.run(["blender", "-b", "--factory-startup", "--python-exit-code", "1",
+                          "--python", str(script), "--", str(listing)],
+                         capture_output=True, text=True, timeout=900, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    infos = [json.loads(line[7:]) for line in run.stdout.splitlines() if line.startswith("@@INFO ")]
+    # Importer output: everything between the markers (stdout), plus all of stderr.
+    chunks = re.findall(r"@@BEGIN\n(.*?)@@END", run.stdout, re.S)
+    assert len(infos) == len(cases) == len(chunks), run.stdout[-3000:]
+    return infos, chunks, run.stderr
+
+
+def test_blender_imports_armature_vertex_groups_and_action(cases, blender_results):
+    infos, chunks, stderr = blender_results
+    for case, info, chunk in zip(cases, infos, chunks):
+        noise = [ln for ln in chunk.splitlines() if re.search(r"warn|error", ln, re.I)]
+        assert not noise, (case.name, noise)
+        assert info["result"] == ["FINISHED"], case.name
+        assert info["armatures"] == 1 and info["bones"] == [case.rig.n_joints], (case.name, info)
+        assert info["meshes"] == 1 and info["modifiers"] == [["ARMATURE"]], case.name
+        weighted = sorted(case.rig.joint_names[j] for j in np.unique(case.rig.skin_joints[case.rig.skin_weights > 0]))
+        assert set(weighted) <= set(info["vertex_groups"][0]), case.name
+        assert len(info["actions"]) == 1, (case.name, info["actions"])
+        first, last = info["action_range"][0]
+        assert last - first == case.rig.n_frames - 1, (case.name, info["action_range"])
+        assert info["fps"] == pytest.approx(1 / case.rig.frame_time, rel=1e-3)
+    assert not re.search(r"\b(warning|error)\b.*fbx", stderr, re.I), stderr[-2000:]
+
+
+def test_blender_skinned_boxes_match_numpy_skinning(cases, blender_results):
+    infos, _, _ = blender_results
+    for case, info in zip(cases, infos):
+        for f in case.frames:
+            err = box_error(info["boxes"][str(f)], case.expected_box(f), case.height)
+            print(f"blender {case.name} frame {f}: bbox error {err:.2e} of height")
+            assert err < TOLERANCE, (case.name, f, err)
+
+
+# --------------------------------------------------------------------------- three.js
+
+class _Handler(http.server.SimpleHTTPRequestHandler):
+    files_dir = "."
+
+    def translate_path(self, path):
+        path = path.split("?", 1)[0]
+        if path.startswith("/files/"):
+            return os.path.join(self.files_dir, os.path.basename(path))
+        return super().translate_path(path)
+
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture(scope="module")
+def three_results(cases, tmp_path_factory):
+    if shutil.which("node") is None or not Path("/usr/bin/chromium").exists():
+        pytest.skip("node or chromium not installed")
+    if not (JS / "node_modules" / "three").is_dir() or not (JS / "node_modules" / "playwright-core").is_dir():
+        pytest.skip("tests/js node_modules missing (run .ci/install_consumers)")
+    served = tmp_path_factory.mktemp("served")
+    for case in cases:
+        os.symlink(case.path, served / case.path.name)
+        if case.glb is not None:
+            os.symlink(case.glb, served / case.glb.name)
+    handler = type("Handler", (_Handler,), {"files_dir": str(served)})
+    handler.extensions_map = {**handler.extensions_map, ".js": "text/javascript", ".mjs": "text/javascript"}
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(handler, directory=str(JS)))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        base = f"http://127.0.0.1:{server.server_address[1]}/fbx_page/index.html"
+        urls = []
+        for case in cases:
+            times = ",".join(repr(f * case.rig.frame_time) for f in case.frames)
+            url = f"{base}?fbx=/files/{case.path.name}&times={times}"
+            if case.glb is not None:
+                url += f"&glb=/files/{case.glb.name}"
+            urls.append(url)
+        run = subprocess.run(["node", str(JS / "fbx_page" / "run.mjs"), str(tmp_path_factory.mktemp("chromium")), *urls],
+                             capture_output=True, text=True, timeout=900, cwd=JS)
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert run.returncode == 0, run.stderr[-3000:]
+    results = json.loads(run.stdout)
+    assert len(results) == len(cases)
+    return results
+
+
+def test_three_fbxloader_loads_skinned_mesh_bones_and_clip(cases, three_results):
+    for case, res in zip(cases, three_results):
+        assert res["ok"], (case.name, res.get("error"), res.get("console"))
+        fbx = res["fbx"]
+        assert fbx["skinnedMeshes"] == 1, case.name
+        assert fbx["skeletonBones"] == case.rig.n_joints and fbx["boneObjects"] == case.rig.n_joints, (case.name, fbx)
+        assert len(fbx["clips"]) == 1, case.name
+        clip = fbx["clips"][0]
+        assert clip["duration"] == pytest.approx((case.rig.n_frames - 1) * case.rig.frame_time, rel=1e-4)
+        assert clip["tracks"] >= case.rig.n_joints, case.name
+        assert fbx["unitScaleFactor"] == pytest.approx(case.rig.unit_scale_m * 100)
+        unexpected = [w for w in res["warnings"] if "Z-UP" not in w]
+        assert not unexpected, (case.name, unexpected)
+
+
+def test_three_skinned_boxes_match_numpy_skinning_and_glb(cases, three_results):
+    for case, res in zip(cases, three_results):
+        fbx = res["fbx"]
+        boxes = fbx["boxes"]
+        for f, box in zip(case.frames, boxes):
+            err = box_error(box, case.expected_box(f), case.height)
+            print(f"three.js {case.name} frame {f}: bbox error {err:.2e} of height")
+            assert err < TOLERANCE, (case.name, f, err)
+        # The two times really differ (the clip plays).
+        moved = box_error(boxes[1], np.asarray([boxes[0]["min"], boxes[0]["max"]]), case.height)
+        assert moved > 0.02, (case.name, moved)
+        if "glb" in res:
+            for t, box, glb_box in zip(fbx["times"], boxes, res["glb"]["boxes"]):
+                err = box_error(box, np.asarray([glb_box["min"], glb_box["max"]]), case.height)
+                print(f"three.js {case.name} t={t}: FBX vs GLB bbox difference {err:.2e} of height")
+                assert err < TOLERANCE, (case.name, t, err)
