@@ -1,0 +1,435 @@
+"""BVH (Biovision Hierarchy) reader and writer.
+
+Reading gives a :class:`lazyrig.skeleton.Motion` in the BVH convention
+``world_j = world_parent @ T(t_j) @ R_j``:
+
+* ``R_j`` is the product of the joint's rotation channels in the order they are listed
+  (``CHANNELS 3 Zrotation Xrotation Yrotation`` gives ``Rz @ Rx @ Ry``), any order, degrees.
+* Position channels **replace** the matching component of the joint's OFFSET (the channel
+  value is the joint's local position, as Blender's and assimp's importers read the CMU
+  files). So ``root_translation[f]`` is the root's world position and, when any non-root
+  joint has position channels, ``Motion.translations`` holds every joint's local position per
+  frame. A root without position channels stays at its OFFSET.
+  One exception, decided per file: when *every* non-root position channel is ~0 (below 1e-3 of
+  the mean bone offset) in every frame although those joints have non-zero offsets, the file
+  stores displacements from the rest offset (MakeHuman's exporter does this, e.g. its
+  ``tpose.bvh``); replacing would collapse those joints onto their parents, so the values are
+  added to the OFFSET instead. The root's position channels are always absolute.
+* Each ``End Site`` becomes an end-effector joint (identity rotation, no channels). All end
+  sites are named after their parent by the seed's rule String_E = String_E + String_Parent:
+  ``"EndSite_" + parent`` (e.g. ``EndSite_Head``); if that name is already taken (two end
+  sites under one joint, or a real joint of that name) ``_2``, ``_3``, ... is appended in file
+  order, so names are unique and the same file always gives the same names.
+
+Tabs, CRLF/CR line ends, blank lines and a UTF-8 BOM are accepted. Frame values are parsed
+in one numpy call. Any malformed input raises :class:`InputError` naming the file and line.
+"""
+from __future__ import annotations
+
+import itertools
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_text_atomic
+from ..errors import InputError, OutputError
+from ..rotations import EULER_ORDERS, elementary_matrix, euler_to_matrix, matrix_to_euler
+from ..skeleton import Motion, Skeleton
+
+POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
+ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+END_SITE_PREFIX = "EndSite_"
+_CHANNEL_LOOKUP = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
+_FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
+_FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
+_NAME_FORBIDDEN = re.compile(r"[\s{}]")
+
+
+class _Tokens:
+    """Whitespace tokens of the hierarchy, read lazily line by line, with 1-based line numbers."""
+
+    def __init__(self, lines: list[str], path: str | None):
+        self.lines = lines
+        self.path = path
+        self.row = 0  # index of the next line to split
+        self.buf: list[str] = []
+        self.pos = 0
+
+    @property
+    def line(self) -> int:
+        return max(self.row, 1)
+
+    def next(self, expected: str) -> str:
+        while self.pos >= len(self.buf):
+            if self.row >= len(self.lines):
+                raise InputError(self.path, f"unexpected end of file, expected {expected} (truncated file?)",
+                                 max(len(self.lines), 1))
+            self.buf = self.lines[self.row].split()
+            self.pos = 0
+            self.row += 1
+        tok = self.buf[self.pos]
+        self.pos += 1
+        return tok
+
+    def expect(self, keyword: str) -> None:
+        tok = self.next(repr(keyword))
+        if tok.upper() != keyword.upper():
+            raise InputError(self.path, f"expected {keyword!r}, found {tok!r}", self.line)
+
+    def number(self, what: str) -> float:
+        tok = self.next(what)
+        try:
+            value = float(tok)
+        except ValueError:
+            raise InputError(self.path, f"{what}: {tok!r} is not a number", self.line) from None
+        if not np.isfinite(value):
+            raise InputError(self.path, f"{what}: {tok!r} is not a finite number", self.line)
+        return value
+
+    def rest_of_line_empty(self) -> bool:
+        return self.pos >= len(self.buf)
+
+
+class _Hierarchy:
+    """Joints collected while parsing: file order is depth-first, parents first."""
+
+    def __init__(self) -> None:
+        self.names: list[str | None] = []
+        self.parents: list[int] = []
+        self.offsets: list[tuple[float, float, float] | None] = []
+        self.channels: list[list[str]] = []
+        self.is_end: list[bool] = []
+        self.lines: list[int] = []
+
+    def add(self, name: str | None, parent: int, is_end: bool, line: int) -> int:
+        self.names.append(name)
+        self.parents.append(parent)
+        self.offsets.append(None)
+        self.channels.append([])
+        self.is_end.append(is_end)
+        self.lines.append(line)
+        return len(self.names) - 1
+
+
+def _parse_hierarchy(tokens: _Tokens, path: str | None) -> _Hierarchy:
+    tokens.expect("HIERARCHY")
+    tok = tokens.next("'ROOT'")
+    if tok.upper() != "ROOT":
+        raise InputError(path, f"expected 'ROOT', found {tok!r}", tokens.line)
+    h = _Hierarchy()
+    seen: dict[str, int] = {}
+
+    def open_joint(parent: int, is_end: bool) -> int:
+        name = None
+        if not is_end:
+            name = tokens.next("a joint name")
+            if name in ("{", "}"):
+                raise InputError(path, "joint without a name", tokens.line)
+            if name in seen:
+                raise InputError(path, f"duplicate joint name {name!r} (first on line {seen[name]})", tokens.line)
+            seen[name] = tokens.line
+        j = h.add(name, parent, is_end, tokens.line)
+        tokens.expect("{")
+        return j
+
+    stack = [open_joint(-1, False)]
+    while stack:
+        current = stack[-1]
+        what = "End Site" if h.is_end[current] else f"joint {h.names[current]!r}"
+        tok = tokens.next(f"'}}' closing {what}")
+        key = tok.upper()
+        if key == "OFFSET":
+            if h.offsets[current] is not None:
+                raise InputError(path, f"second OFFSET in {what}", tokens.line)
+            h.offsets[current] = tuple(tokens.number(f"OFFSET of {what}") for _ in range(3))
+        elif key == "CHANNELS":
+            if h.is_end[current]:
+                raise InputError(path, "an End Site cannot have CHANNELS", tokens.line)
+            if h.channels[current]:
+                raise InputError(path, f"second CHANNELS line in {what}", tokens.line)
+            count_tok = tokens.next("the channel count")
+            line = tokens.line
+            if not count_tok.isdigit() or not 0 < int(count_tok) <= 6:
+                raise InputError(path, f"channel count {count_tok!r} must be an integer from 1 to 6", line)
+            names = []
+            for _ in range(int(count_tok)):
+                ch = tokens.next("a channel name")
+                canon = _CHANNEL_LOOKUP.get(ch.lower())
+                if canon is None:
+                    raise InputError(path, f"unknown channel {ch!r} in {what} (CHANNELS {count_tok} "
+                                           "lists fewer names than its count?)", tokens.line)
+                if canon in names:
+                    raise InputError(path, f"channel {canon} listed twice in {what}", tokens.line)
+                names.append(canon)
+            h.channels[current] = names
+        elif key == "JOINT":
+            if h.is_end[current]:
+                raise InputError(path, "an End Site cannot have child joints", tokens.line)
+            stack.append(open_joint(current, False))
+        elif key == "END":
+            if h.is_end[current]:
+                raise InputError(path, "an End Site cannot contain another End Site", tokens.line)
+            tokens.expect("Site")
+            stack.append(open_joint(current, True))
+        elif key == "}":
+            if h.offsets[current] is None:
+                raise InputError(path, f"{what} has no OFFSET", h.lines[current])
+            stack.pop()
+        elif key == "ROOT":
+            raise InputError(path, "more than one ROOT is not supported", tokens.line)
+        else:
+            raise InputError(path, f"unexpected {tok!r} in {what}", tokens.line)
+    return h
+
+
+def _end_site_names(h: _Hierarchy) -> list[str]:
+    """Apply the String_E + String_Parent naming to end sites (see module docstring)."""
+    taken = {n for n in h.names if n is not None}
+    names: list[str] = []
+    for j, name in enumerate(h.names):
+        if name is None:
+            base = END_SITE_PREFIX + str(h.names[h.parents[j]])
+            candidate, k = base, 2
+            while candidate in taken:
+                candidate, k = f"{base}_{k}", k + 1
+            taken.add(candidate)
+            name = candidate
+        names.append(name)
+    return names
+
+
+def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, float, int]:
+    """Parse ``Frames:`` and ``Frame Time:``; return (frames, frame_time, first data line index)."""
+    row = start
+
+    def next_line(expected: str) -> tuple[str, int]:
+        nonlocal row
+        while row < len(lines) and not lines[row].strip():
+            row += 1
+        if row >= len(lines):
+            raise InputError(path, f"unexpected end of file, expected {expected} (truncated file?)",
+                             max(len(lines), 1))
+        row += 1
+        return lines[row - 1], row
+
+    text, line = next_line("'Frames:'")
+    m = _FRAMES_RE.match(text)
+    if not m or not m.group(1).isdigit():
+        raise InputError(path, f"expected 'Frames: <count>', found {text.strip()!r}", line)
+    n_frames = int(m.group(1))
+    text, line = next_line("'Frame Time:'")
+    m = _FRAME_TIME_RE.match(text)
+    try:
+        frame_time = float(m.group(1)) if m else None
+    except ValueError:
+        frame_time = None
+    if frame_time is None:
+        raise InputError(path, f"expected 'Frame Time: <seconds>', found {text.strip()!r}", line)
+    if not np.isfinite(frame_time) or frame_time <= 0:
+        raise InputError(path, f"Frame Time must be a positive number, found {m.group(1)!r}", line)
+    return n_frames, frame_time, row
+
+
+def _parse_frames(lines: list[str], start: int, n_frames: int, n_channels: int,
+                  path: str | None) -> np.ndarray:
+    """Frame values (F, C) from the data lines, checked line by line for count and numbers."""
+    rows = [ln.split() for ln in lines[start:]]
+    keep = [i for i, r in enumerate(rows) if r]
+    last_line = max(len(lines), 1)
+    if len(keep) < n_frames:
+        raise InputError(path, f"truncated file: 'Frames: {n_frames}' but only {len(keep)} frame lines",
+                         last_line)
+    if len(keep) > n_frames:
+        raise InputError(path, f"more frame lines than 'Frames: {n_frames}'", start + keep[n_frames] + 1)
+    counts = np.fromiter((len(rows[i]) for i in keep), dtype=np.int64, count=len(keep))
+    bad = np.flatnonzero(counts != n_channels)
+    if bad.size:
+        i = keep[int(bad[0])]
+        raise InputError(path, f"frame line has {counts[bad[0]]} values, expected {n_channels} "
+                               "(the hierarchy's channel count)", start + i + 1)
+    if n_channels == 0 or n_frames == 0:
+        return np.zeros((n_frames, n_channels))
+    flat = list(itertools.chain.from_iterable(rows[i] for i in keep))
+    try:
+        values = np.array(flat, dtype=np.float64)
+    except ValueError:
+        for i in keep:
+            for tok in rows[i]:
+                try:
+                    float(tok)
+                except ValueError:
+                    raise InputError(path, f"{tok!r} is not a number", start + i + 1) from None
+        raise InputError(path, "frame values are not numbers", start + 1) from None
+    values = values.reshape(n_frames, n_channels)
+    finite = np.isfinite(values)
+    if not finite.all():
+        f, c = np.argwhere(~finite)[0]
+        raise InputError(path, f"{rows[keep[f]][c]!r} is not a finite number", start + keep[f] + 1)
+    return values
+
+
+def _zero_displacements(translations: np.ndarray, offsets: np.ndarray, cols: np.ndarray) -> bool:
+    """True when every non-root position channel is ~0 in every frame while some of those joints
+    have non-zero offsets: the file stores displacements from the rest offset (MakeHuman)."""
+    lengths = np.linalg.norm(offsets[1:], axis=1)
+    scale = float(np.mean(lengths[lengths > 0])) if np.any(lengths > 0) else 0.0
+    if scale == 0.0 or not np.any(lengths[np.any(cols[1:], axis=1)] > 1e-3 * scale):
+        return False
+    values = translations[:, cols]
+    return bool(values.size and np.max(np.abs(values)) <= 1e-3 * scale)
+
+
+def _motion_from_values(h: _Hierarchy, names: list[str], values: np.ndarray, frame_time: float) -> Motion:
+    """Turn per-channel frame values into root translation, local translations and rotations."""
+    skeleton = Skeleton(names=names, parents=np.array(h.parents), offsets=np.array(h.offsets, dtype=np.float64),
+                        end_effector=np.array(h.is_end))
+    n_frames, n_joints = values.shape[0], skeleton.n_joints
+    rotations = np.broadcast_to(np.eye(3), (n_frames, n_joints, 3, 3)).copy()
+    translations = np.broadcast_to(skeleton.offsets, (n_frames, n_joints, 3)).copy()
+    groups: dict[str, tuple[list[int], list[list[int]]]] = {}
+    animated_non_root = False
+    non_root_pos_cols = np.zeros((n_joints, 3), dtype=bool)
+    column = 0
+    for j, chans in enumerate(h.channels):
+        rot_cols, order = [], ""
+        for ch in chans:
+            if ch in POSITION_CHANNELS:
+                axis = POSITION_CHANNELS.index(ch)
+                translations[:, j, axis] = values[:, column]
+                if j > 0:
+                    animated_non_root = True
+                    non_root_pos_cols[j, axis] = True
+            else:
+                rot_cols.append(column)
+                order += ch[0]
+            column += 1
+        if len(order) == 3:
+            joints, cols = groups.setdefault(order, ([], []))
+            joints.append(j)
+            cols.append(rot_cols)
+        elif order:
+            r = elementary_matrix(order[0], values[:, rot_cols[0]])
+            for axis, col in zip(order[1:], rot_cols[1:]):
+                r = r @ elementary_matrix(axis, values[:, col])
+            rotations[:, j] = r
+    for order, (joints, cols) in groups.items():
+        rotations[:, joints] = euler_to_matrix(values[:, np.array(cols)], order)
+    if animated_non_root and _zero_displacements(translations, skeleton.offsets, non_root_pos_cols):
+        root = translations[:, 0].copy()
+        translations = skeleton.offsets + np.where(non_root_pos_cols, translations, 0.0)
+        translations[:, 0] = root
+    return Motion(skeleton=skeleton, frame_time=frame_time, root_translation=translations[:, 0].copy(),
+                  rotations=rotations, translations=translations if animated_non_root else None)
+
+
+def parse_bvh(text: str, path: str | None = None) -> Motion:
+    """Parse BVH text into a Motion; `path` is only used in error messages."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    lines = text.splitlines()
+    if not text.strip():
+        raise InputError(path, "empty file", 1)
+    tokens = _Tokens(lines, path)
+    h = _parse_hierarchy(tokens, path)
+    if not tokens.rest_of_line_empty():
+        raise InputError(path, f"unexpected {tokens.buf[tokens.pos]!r} after the hierarchy", tokens.line)
+    row = tokens.row
+    while row < len(lines) and not lines[row].strip():
+        row += 1
+    if row >= len(lines):
+        raise InputError(path, "missing MOTION section after the hierarchy", max(len(lines), 1))
+    if lines[row].strip().upper() != "MOTION":
+        raise InputError(path, f"expected 'MOTION' after the hierarchy, found {lines[row].strip()!r}", row + 1)
+    n_frames, frame_time, data_start = _parse_header(lines, row + 1, path)
+    n_channels = sum(len(c) for c in h.channels)
+    values = _parse_frames(lines, data_start, n_frames, n_channels, path)
+    return _motion_from_values(h, _end_site_names(h), values, frame_time)
+
+
+def _read_text(path: str | Path) -> str:
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(str(p), "no such file") from None
+    except IsADirectoryError:
+        raise InputError(str(p), "is a directory, not a file") from None
+    except OSError as exc:
+        raise InputError(str(p), f"cannot read: {exc.strerror or exc}") from None
+    if not data.strip():
+        raise InputError(str(p), "empty file", 1)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+
+
+def read_bvh(path: str | Path) -> Motion:
+    """Read a BVH file into a Motion (see the module docstring for the conventions)."""
+    return parse_bvh(_read_text(path), str(path))
+
+
+def format_bvh(motion: Motion, order: str = "ZXY", precision: int = 6, path: str = "<bvh>") -> str:
+    """BVH text for `motion`: root with 6 channels, other joints with 3 rotation channels in
+    `order` (6 when the motion animates non-root translations); end effectors become End Sites.
+
+    Joints are written depth-first, children in index order; end-effector names are not stored
+    in BVH, reading back regenerates them with the ``EndSite_<parent>`` rule.
+    """
+    order = order.upper()
+    if order not in EULER_ORDERS:
+        raise ValueError(f"unsupported rotation order {order!r}")
+    sk = motion.skeleton
+    for j, name in enumerate(sk.names):
+        if not sk.end_effector[j] and (not name or _NAME_FORBIDDEN.search(name)):
+            raise OutputError(path, f"joint name {name!r} cannot be written to BVH (whitespace or braces)")
+        if sk.end_effector[j] and (j == 0 or sk.children[j]):
+            raise OutputError(path, f"end effector {name!r} must be a leaf below the root")
+    fmt = f"{{:.{int(precision)}f}}"
+    rot_names = " ".join(f"{a}rotation" for a in order)
+    animate_all = motion.translations is not None
+    out = ["HIERARCHY"]
+    written: list[int] = []  # joints with channels, in channel order
+    position_joints: set[int] = set()
+
+    def emit(j: int, depth: int) -> None:
+        pad = "\t" * depth
+        off = " ".join(fmt.format(v) for v in sk.offsets[j])
+        if sk.end_effector[j]:
+            out.extend([f"{pad}End Site", f"{pad}{{", f"{pad}\tOFFSET {off}", f"{pad}}}"])
+            return
+        out.append(f"{pad}{'ROOT' if j == 0 else 'JOINT'} {sk.names[j]}")
+        out.append(f"{pad}{{")
+        out.append(f"{pad}\tOFFSET {off}")
+        if j == 0 or animate_all:
+            out.append(f"{pad}\tCHANNELS 6 Xposition Yposition Zposition {rot_names}")
+            position_joints.add(j)
+        else:
+            out.append(f"{pad}\tCHANNELS 3 {rot_names}")
+        written.append(j)
+        for c in sk.children[j]:
+            emit(c, depth + 1)
+        out.append(f"{pad}}}")
+
+    emit(0, 0)  # recursion depth = skeleton depth (tens of joints at most)
+    out.append("MOTION")
+    out.append(f"Frames: {motion.n_frames}")
+    out.append(f"Frame Time: {format(float(motion.frame_time), '.10g')}")
+    if motion.n_frames:
+        trans = motion.local_translations()
+        euler = matrix_to_euler(motion.rotations[:, written], order)  # (F, Jw, 3)
+        blocks = []
+        for k, j in enumerate(written):
+            if j in position_joints:
+                blocks.append(trans[:, j])
+            blocks.append(euler[:, k])
+        table = np.concatenate(blocks, axis=1)
+        row_fmt = " ".join([f"%.{int(precision)}f"] * table.shape[1])
+        out.extend(row_fmt % tuple(row) for row in table)
+    return "\n".join(out) + "\n"
+
+
+def write_bvh(path: str | Path, motion: Motion, order: str = "ZXY", precision: int = 6) -> None:
+    """Write `motion` as a BVH file, atomically (see :func:`format_bvh`)."""
+    write_text_atomic(path, format_bvh(motion, order=order, precision=precision, path=str(path)))

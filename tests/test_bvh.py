@@ -1,0 +1,414 @@
+"""BVH reader/writer: shared files, hand-checked rest positions, rotation orders, round trips,
+whitespace variants, non-root position channels and malformed input."""
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from conftest import SHARED, shared_motions, shared_path
+from lazyrig.errors import InputError, OutputError
+from lazyrig.formats.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
+from lazyrig.rotations import EULER_ORDERS
+from lazyrig.skeleton import Motion, Skeleton
+
+SHARED_BVH = [m for m in shared_motions() if m.lower().endswith(".bvh")]
+
+
+def hand_rest_positions(text: str) -> dict[str, np.ndarray]:
+    """Independent check: walk the HIERARCHY lines, summing OFFSETs along each path."""
+    positions: dict[str, np.ndarray] = {}
+    stack: list[tuple[str | None, np.ndarray]] = []  # (joint name or None for End Site, position)
+    pending = None
+    for line in text.splitlines():
+        words = line.split()
+        if not words:
+            continue
+        if words[0] in ("ROOT", "JOINT"):
+            pending = words[1]
+        elif words[0] == "End":
+            pending = None
+        elif words[0] == "{":
+            stack.append((pending, stack[-1][1].copy() if stack else np.zeros(3)))
+        elif words[0] == "OFFSET":
+            name, base = stack[-1]
+            stack[-1] = (name, base + np.array([float(w) for w in words[1:4]]))
+            if name is not None:
+                positions[name] = stack[-1][1]
+        elif words[0] == "}":
+            stack.pop()
+        elif words[0] == "MOTION":
+            break
+    return positions
+
+
+def canon_joints(stem: str) -> list[str]:
+    canon = json.loads((SHARED / "canon.json").read_text())
+    return list(canon["motions"].get(stem, {}).values())
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", SHARED_BVH)
+def test_shared_bvh_parses_with_its_own_joint_count(name):
+    path = shared_path("motions", name)
+    text = path.read_text(encoding="utf-8", errors="replace")
+    n_joint_lines = len(re.findall(r"^\s*(?:ROOT|JOINT)\s+\S", text, flags=re.MULTILINE))
+    n_end_sites = len(re.findall(r"^\s*End\s+Site\b", text, flags=re.MULTILINE))
+    n_frames = int(re.search(r"Frames:\s*(\d+)", text).group(1))
+    motion = read_bvh(path)
+    sk = motion.skeleton
+    assert sk.n_joints == n_joint_lines + n_end_sites
+    assert int(sk.end_effector.sum()) == n_end_sites
+    assert motion.n_frames == n_frames
+    assert motion.rotations.shape == (n_frames, sk.n_joints, 3, 3)
+    assert len(set(sk.names)) == sk.n_joints
+    # end effectors are exactly the End Site leaves and carry identity rotations
+    assert set(np.flatnonzero(sk.end_effector)) <= set(sk.leaves.tolist())
+    np.testing.assert_allclose(motion.rotations[:, sk.end_effector], np.eye(3)[None, None].repeat(
+        n_frames, 0).repeat(n_end_sites, 1))
+    dets = np.linalg.det(motion.rotations[:: max(1, n_frames // 50)])
+    np.testing.assert_allclose(dets, 1.0, atol=1e-9)
+    assert np.all(np.isfinite(motion.world_positions(slice(0, 5))))
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", SHARED_BVH)
+def test_shared_bvh_rest_positions_match_hand_sum_of_offsets(name):
+    path = shared_path("motions", name)
+    text = path.read_text(encoding="utf-8", errors="replace")
+    hand = hand_rest_positions(text)
+    sk = read_bvh(path).skeleton
+    named = canon_joints(path.stem) or list(hand)[:10]
+    assert named, "no joints to check"
+    for joint in named:
+        np.testing.assert_allclose(sk.rest_positions[sk.index(joint)], hand[joint], atol=1e-9, err_msg=joint)
+    # and every other non-end joint too
+    for joint, pos in hand.items():
+        np.testing.assert_allclose(sk.rest_positions[sk.index(joint)], pos, atol=1e-9, err_msg=joint)
+
+
+@pytest.mark.shared
+def test_cmu_root_channels_are_absolute_positions():
+    path = shared_path("motions", "cmu_cgspeed_01_01.bvh")
+    text = path.read_text()
+    first = text.split("Frame Time:")[1].splitlines()[1].split()
+    motion = read_bvh(path)
+    np.testing.assert_allclose(motion.root_translation[0], [float(v) for v in first[:3]])
+    np.testing.assert_allclose(motion.world_positions(slice(0, 1))[0, 0], [float(v) for v in first[:3]])
+    # Hips CHANNELS: Zrotation Yrotation Xrotation
+    rz, ry, rx = (float(v) for v in first[3:6])
+    ref = Rotation.from_euler("ZYX", [rz, ry, rx], degrees=True).as_matrix()
+    np.testing.assert_allclose(motion.rotations[0, 0], ref, atol=1e-12)
+    assert motion.translations is None
+
+
+@pytest.mark.shared
+def test_makehuman_zero_position_channels_are_displacements():
+    # MakeHuman writes 6 channels with ~0 translations on 144 joints: they must not collapse
+    motion = read_bvh(shared_path("motions", "makehuman_default_tpose.bvh"))
+    sk = motion.skeleton
+    assert motion.translations is not None
+    np.testing.assert_allclose(motion.translations[0, 1:], sk.offsets[1:], atol=1e-3)
+    bone = np.linalg.norm(motion.world_positions()[0, sk.index("lowerleg01.L")]
+                          - motion.world_positions()[0, sk.index("upperleg02.L")])
+    assert bone == pytest.approx(np.linalg.norm(sk.offsets[sk.index("lowerleg01.L")]), rel=1e-3)
+
+
+@pytest.mark.shared
+def test_bandai_non_root_position_channels_replace_offsets():
+    path = shared_path("motions", "bandai_namco_walk_normal_001.bvh")
+    motion = read_bvh(path)
+    sk = motion.skeleton
+    first = path.read_text().split("Frame Time:")[1].splitlines()[1].split()
+    hips = sk.index("Hips")  # second joint: columns 6..8 are its positions
+    np.testing.assert_allclose(motion.translations[0, hips], [float(v) for v in first[6:9]])
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", SHARED_BVH)
+def test_shared_bvh_round_trip(name, tmp_path):
+    motion = read_bvh(shared_path("motions", name))
+    out = tmp_path / "rt.bvh"
+    write_bvh(out, motion, order="ZXY", precision=6)
+    again = read_bvh(out)
+    a, b = motion.skeleton, again.skeleton
+    assert a.names == b.names
+    np.testing.assert_array_equal(a.parents, b.parents)
+    np.testing.assert_array_equal(a.end_effector, b.end_effector)
+    np.testing.assert_allclose(a.offsets, b.offsets, atol=1e-6)
+    assert again.n_frames == motion.n_frames
+    assert again.frame_time == pytest.approx(motion.frame_time, rel=1e-9)
+    np.testing.assert_allclose(again.rotations, motion.rotations, atol=1e-6)
+    np.testing.assert_allclose(again.local_translations(), motion.local_translations(), atol=1e-6)
+    scale = float(np.abs(a.rest_positions).max()) or 1.0
+    np.testing.assert_allclose(again.world_positions(), motion.world_positions(), atol=1e-6 * scale * 10)
+
+
+# ---------------------------------------------------------------- synthetic files
+
+
+def synthetic_bvh(orders: list[str], n_frames: int = 4, seed: int = 0) -> tuple[str, np.ndarray]:
+    """A chain root -> j1 -> ... each joint with its own rotation order; returns text, values."""
+    rng = np.random.default_rng(seed)
+    lines = ["HIERARCHY"]
+    depth = 0
+    for k, order in enumerate(orders):
+        pad = "  " * depth
+        kind = "ROOT" if k == 0 else "JOINT"
+        lines.append(f"{pad}{kind} J{k}")
+        lines.append(f"{pad}{{")
+        lines.append(f"{pad}  OFFSET {k * 0.5:.3f} {1.0 + k:.3f} {-0.25 * k:.3f}")
+        rot = " ".join(f"{a}rotation" for a in order)
+        if k == 0:
+            lines.append(f"{pad}  CHANNELS 6 Xposition Yposition Zposition {rot}")
+        else:
+            lines.append(f"{pad}  CHANNELS 3 {rot}")
+        depth += 1
+    pad = "  " * depth
+    lines += [f"{pad}End Site", f"{pad}{{", f"{pad}  OFFSET 0 2 0", f"{pad}}}"]
+    for d in reversed(range(depth)):
+        lines.append("  " * d + "}")
+    n_ch = 3 + 3 * len(orders)
+    values = rng.uniform(-170, 170, size=(n_frames, n_ch))
+    lines += ["MOTION", f"Frames: {n_frames}", "Frame Time: 0.04"]
+    lines += [" ".join(f"{v:.6f}" for v in row) for row in values]
+    return "\n".join(lines) + "\n", np.round(values, 6)
+
+
+def test_all_six_rotation_orders_match_scipy():
+    text, values = synthetic_bvh(list(EULER_ORDERS), n_frames=6)
+    motion = parse_bvh(text, "six.bvh")
+    for k, order in enumerate(EULER_ORDERS):
+        angles = values[:, 3 + 3 * k: 6 + 3 * k]
+        ref = Rotation.from_euler(order, angles, degrees=True).as_matrix()
+        np.testing.assert_allclose(motion.rotations[:, k], ref, atol=1e-12, err_msg=order)
+    # world position of the end site by independent composition with scipy
+    world_r = np.broadcast_to(np.eye(3), (6, 3, 3)).copy()
+    pos = values[:, :3].copy()
+    for k, order in enumerate(EULER_ORDERS):
+        if k > 0:
+            pos = pos + np.einsum("fab,b->fa", world_r, [k * 0.5, 1.0 + k, -0.25 * k])
+        world_r = world_r @ Rotation.from_euler(order, values[:, 3 + 3 * k: 6 + 3 * k], degrees=True).as_matrix()
+    end = pos + np.einsum("fab,b->fa", world_r, [0, 2, 0])
+    np.testing.assert_allclose(motion.world_positions()[:, -1], end, atol=1e-9)
+    assert motion.skeleton.names[-1] == "EndSite_J5"
+
+
+@pytest.mark.parametrize("order", EULER_ORDERS)
+def test_writer_orders_round_trip(order, tmp_path):
+    text, _ = synthetic_bvh(["ZXY", "XYZ", "YZX"], n_frames=5, seed=3)
+    motion = parse_bvh(text, "in.bvh")
+    write_bvh(tmp_path / "o.bvh", motion, order=order)
+    written = (tmp_path / "o.bvh").read_text()
+    assert f"CHANNELS 3 {' '.join(a + 'rotation' for a in order)}" in written
+    again = read_bvh(tmp_path / "o.bvh")
+    np.testing.assert_allclose(again.rotations, motion.rotations, atol=1e-6)
+    np.testing.assert_allclose(again.world_positions(), motion.world_positions(), atol=1e-5)
+
+
+def test_crlf_tabs_blank_lines_and_bom_give_the_same_motion():
+    text, _ = synthetic_bvh(["ZXY", "ZYX", "XZY"], n_frames=3)
+    base = parse_bvh(text, "a.bvh")
+    messy = "\ufeff" + "\r\n\r\n".join(ln.replace("  ", "\t") for ln in text.splitlines())
+    messy = messy.replace("Frames: 3", "Frames:\t3").replace("Frame Time: 0.04", "Frame Time:\t0.04")
+    other = parse_bvh(messy, "b.bvh")
+    assert other.skeleton.names == base.skeleton.names
+    np.testing.assert_allclose(other.rotations, base.rotations)
+    np.testing.assert_allclose(other.world_positions(), base.world_positions())
+    cr = parse_bvh(text.replace("\n", "\r"), "c.bvh")
+    np.testing.assert_allclose(cr.world_positions(), base.world_positions())
+
+
+SIX_CHANNEL_CHILD = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 1 0
+  CHANNELS 3 Zrotation Xrotation Yrotation
+  JOINT Spine
+  {
+    OFFSET 0 2 0
+    CHANNELS 6 Xrotation Zposition Yrotation Xposition Yposition Zrotation
+    End Site
+    {
+      OFFSET 0 1 0
+    }
+  }
+  JOINT Arm
+  {
+    OFFSET 1 0 0
+    CHANNELS 2 Zrotation Xrotation
+    End Site
+    {
+      OFFSET 1 0 0
+    }
+    End Site
+    {
+      OFFSET 0 0 1
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.1
+0 0 0   0 3 0 1 2 0   0 0
+90 0 0  30 3 0 1 2 0  90 90
+"""
+
+
+def test_six_channels_on_non_root_joint_and_partial_rotations():
+    motion = parse_bvh(SIX_CHANNEL_CHILD, "six.bvh")
+    sk = motion.skeleton
+    assert sk.names == ("Hips", "Spine", "EndSite_Spine", "Arm", "EndSite_Arm", "EndSite_Arm_2")
+    # root without position channels stays at its OFFSET
+    np.testing.assert_allclose(motion.root_translation, [[0, 1, 0], [0, 1, 0]])
+    # Spine's position channels replace its offset: (x, y, z) = (1, 2, 3)
+    np.testing.assert_allclose(motion.translations[:, 1], [[1, 2, 3], [1, 2, 3]])
+    np.testing.assert_allclose(motion.translations[:, 3], [[1, 0, 0], [1, 0, 0]])
+    ref = Rotation.from_euler("XYZ", [30, 0, 0], degrees=True).as_matrix()
+    np.testing.assert_allclose(motion.rotations[1, 1], ref, atol=1e-12)
+    arm = Rotation.from_euler("ZX", [90, 90], degrees=True).as_matrix()
+    np.testing.assert_allclose(motion.rotations[1, 3], arm, atol=1e-12)
+    world = motion.world_positions()
+    np.testing.assert_allclose(world[0, 1], [1, 3, 3])  # (0,1,0) + (1,2,3)
+    np.testing.assert_allclose(world[1, 1], [-2, 2, 3], atol=1e-12)  # Rz(90) maps (1,2,3) -> (-2,1,3)
+    # round trip keeps the non-root translations
+    again = parse_bvh(format_bvh(motion), "rt.bvh")
+    np.testing.assert_allclose(again.world_positions(), world, atol=1e-6)
+    assert again.skeleton.names == sk.names
+
+
+def test_end_site_names_avoid_existing_joint_names():
+    text = SIX_CHANNEL_CHILD.replace("JOINT Arm", "JOINT EndSite_Spine").replace("0 0   0 3 0 1 2 0", "0 0   0 3 0 1 2 0")
+    sk = parse_bvh(text, "x.bvh").skeleton
+    assert sk.names == ("Hips", "Spine", "EndSite_Spine_2", "EndSite_Spine", "EndSite_EndSite_Spine",
+                        "EndSite_EndSite_Spine_2")
+
+
+def test_writer_refuses_names_with_spaces(tmp_path):
+    sk = Skeleton(names=("root", "left arm"), parents=np.array([-1, 0]), offsets=np.zeros((2, 3)),
+                  end_effector=np.array([False, False]))
+    motion = Motion(sk, 0.1, np.zeros((1, 3)), np.broadcast_to(np.eye(3), (1, 2, 3, 3)).copy())
+    with pytest.raises(OutputError):
+        write_bvh(tmp_path / "bad.bvh", motion)
+    assert not any(tmp_path.iterdir())  # nothing half-written
+
+
+def test_zero_frames_is_valid():
+    text, _ = synthetic_bvh(["ZXY"], n_frames=1)
+    head = text.split("Frames:")[0]
+    motion = parse_bvh(head + "Frames: 0\nFrame Time: 0.04\n", "z.bvh")
+    assert motion.n_frames == 0
+    assert motion.rotations.shape == (0, 2, 3, 3)
+
+
+# ---------------------------------------------------------------- malformed input
+
+
+def _line_of(text: str, needle: str) -> int:
+    for i, line in enumerate(text.splitlines(), start=1):
+        if needle in line:
+            return i
+    raise AssertionError(needle)
+
+
+def _error(text: str) -> InputError:
+    with pytest.raises(InputError) as info:
+        parse_bvh(text, "bad.bvh")
+    err = info.value
+    assert err.path == "bad.bvh"
+    assert str(err).startswith("bad.bvh:")
+    assert "\n" not in str(err)
+    return err
+
+
+def test_truncated_hierarchy():
+    text = SIX_CHANNEL_CHILD.split("JOINT Arm")[0]
+    err = _error(text)
+    assert err.line == len(text.splitlines())
+    assert "truncated" in err.message
+
+
+def test_truncated_frames():
+    text = SIX_CHANNEL_CHILD.rsplit("90 0 0", 1)[0]
+    err = _error(text)
+    assert "truncated" in err.message and err.line == len(text.splitlines())
+
+
+def test_truncated_mid_line_is_a_wrong_value_count():
+    text = SIX_CHANNEL_CHILD.rstrip("\n")[:-6] + "\n"
+    err = _error(text)
+    assert err.line == len(text.splitlines())
+    assert "expected 11" in err.message
+
+
+def test_wrong_channel_count_on_a_frame_line():
+    text = SIX_CHANNEL_CHILD.replace("90 0 0  30 3 0 1 2 0  90 90", "90 0 0  30 3 0 1 2 0  90 90 5")
+    err = _error(text)
+    assert err.line == _line_of(text, "90 90 5")
+    assert "12 values" in err.message
+
+
+def test_non_numeric_value():
+    text = SIX_CHANNEL_CHILD.replace("90 0 0  30", "90 0 abc  30")
+    err = _error(text)
+    assert err.line == _line_of(text, "abc") and "'abc'" in err.message
+
+
+@pytest.mark.parametrize("bad", ["nan", "NaN", "inf", "-inf"])
+def test_nan_and_inf_values(bad):
+    text = SIX_CHANNEL_CHILD.replace("90 0 0  30", f"90 0 {bad}  30")
+    err = _error(text)
+    assert err.line == _line_of(text, bad) and "finite" in err.message
+
+
+def test_nan_offset():
+    text = SIX_CHANNEL_CHILD.replace("OFFSET 0 2 0", "OFFSET 0 nan 0")
+    err = _error(text)
+    assert err.line == _line_of(text, "OFFSET 0 nan 0")
+
+
+def test_missing_motion_section():
+    text = SIX_CHANNEL_CHILD.split("MOTION")[0]
+    err = _error(text)
+    assert "MOTION" in err.message
+
+
+def test_wrong_keyword_instead_of_motion():
+    text = SIX_CHANNEL_CHILD.replace("MOTION", "MOTON")
+    err = _error(text)
+    assert err.line == _line_of(text, "MOTON")
+
+
+def test_channel_count_and_names_mismatch():
+    text = SIX_CHANNEL_CHILD.replace("CHANNELS 2 Zrotation Xrotation", "CHANNELS 3 Zrotation Xrotation")
+    err = _error(text)
+    assert "unknown channel 'End'" in err.message
+    assert err.line == _line_of(text, "JOINT Arm") + 4  # the End Site line after CHANNELS
+
+
+def test_frames_count_mismatch_and_bad_frame_time():
+    err = _error(SIX_CHANNEL_CHILD.replace("Frames: 2", "Frames: 1"))
+    assert "more frame lines" in err.message
+    err = _error(SIX_CHANNEL_CHILD.replace("Frame Time: 0.1", "Frame Time: -1"))
+    assert err.line == _line_of(SIX_CHANNEL_CHILD, "Frame Time")
+    err = _error(SIX_CHANNEL_CHILD.replace("Frames: 2", "Frames: two"))
+    assert err.line == _line_of(SIX_CHANNEL_CHILD, "Frames:")
+
+
+def test_duplicate_joint_and_unbalanced_braces():
+    err = _error(SIX_CHANNEL_CHILD.replace("JOINT Arm", "JOINT Spine"))
+    assert "duplicate" in err.message
+    err = _error(SIX_CHANNEL_CHILD.replace("  JOINT Arm\n  {", "  JOINT Arm\n  {\n  {", 1))
+    assert err.line == _line_of(SIX_CHANNEL_CHILD, "JOINT Arm") + 2
+
+
+def test_empty_and_missing_files(tmp_path):
+    empty = tmp_path / "e.bvh"
+    empty.write_text("  \n")
+    with pytest.raises(InputError, match="empty"):
+        read_bvh(empty)
+    with pytest.raises(InputError, match="no such file"):
+        read_bvh(tmp_path / "missing.bvh")
