@@ -298,6 +298,22 @@ def _check(rigged: RiggedMesh) -> None:
         raise ValueError("; ".join(problems))
 
 
+def unique_names(joint_names, reserved=()) -> list[str]:
+    """Joint names made unique and non-empty (readers bind animation by name): repeats and
+    clashes with `reserved` get a numeric suffix, empty names become joint<index>."""
+    taken = set(reserved)
+    out = []
+    for j, name in enumerate(joint_names):
+        base = str(name).strip() or f"joint{j}"
+        candidate, k = base, 1
+        while candidate in taken:
+            k += 1
+            candidate = f"{base}_{k}"
+        taken.add(candidate)
+        out.append(candidate)
+    return out
+
+
 class _Ids:
     """Deterministic, unique, positive int64 object ids."""
 
@@ -317,8 +333,10 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
     fps = 1.0 / rigged.frame_time
     ktimes = np.round(np.arange(n_frames) * rigged.frame_time * KTIME_PER_SECOND).astype(np.int64)
     stop = int(ktimes[-1])
-    clip_name = str(rigged.metadata.get("clip_name") or "Take 001")
-    mesh_name = rigged.name or "lazyrig"
+    clip_name = str(rigged.metadata.get("clip") or rigged.metadata.get("clip_name") or "Take 001")
+    mesh_name = str(rigged.name or "lazyrig")
+    armature_name = f"{mesh_name}_armature"
+    joint_names = unique_names(rigged.joint_names, reserved=(mesh_name, armature_name))
     top: list[Node] = []
 
     # FBXHeaderExtension
@@ -391,7 +409,7 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
         else:
             connections.add(b"C", string("OP"), i64(child), i64(parent), string(prop_name))
 
-    def model(model_id: int, name: str, kind: str, translation, version_props=True) -> Node:
+    def model(model_id: int, name: str, kind: str, translation) -> Node:
         node = objects.add(b"Model", i64(model_id), object_name(name, "Model"), string(kind))
         node.add(b"Version", i32(232))
         p70 = p_node(node)
@@ -431,8 +449,8 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
 
     # Armature: a Null holding the joint hierarchy (importers name the armature after it).
     arm_id, arm_attr_id = new_id(), new_id()
-    model(arm_id, f"{mesh_name}_armature", "Null", (0, 0, 0))
-    attr = objects.add(b"NodeAttribute", i64(arm_attr_id), object_name(f"{mesh_name}_armature", "NodeAttribute"), string("Null"))
+    model(arm_id, armature_name, "Null", (0, 0, 0))
+    attr = objects.add(b"NodeAttribute", i64(arm_attr_id), object_name(armature_name, "NodeAttribute"), string("Null"))
     attr.add(b"TypeFlags", string("Null"))
     connect(arm_attr_id, arm_id)
     connect(arm_id, 0)
@@ -441,7 +459,7 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
     bind_local = rigged.bind_local_translations()
     joint_ids = [new_id() for _ in range(n_joints)]
     extent = float(np.ptp(rigged.joint_positions, axis=0).max()) or 1.0
-    for j, name in enumerate(rigged.joint_names):
+    for j, name in enumerate(joint_names):
         model(joint_ids[j], name, "LimbNode", bind_local[j])
         attr_id = new_id()
         attr = objects.add(b"NodeAttribute", i64(attr_id), object_name(name, "NodeAttribute"), string("LimbNode"))
@@ -461,7 +479,7 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
     connect(skin_id, geom_id)
     for j, (indices, weights) in enumerate(cluster_members(rigged)):
         cluster_id = new_id()
-        name = rigged.joint_names[j]
+        name = joint_names[j]
         cluster = objects.add(b"Deformer", i64(cluster_id), object_name(name, "SubDeformer"), string("Cluster"))
         cluster.add(b"Version", i32(100))
         cluster.add(b"UserData", string(""), string(""))

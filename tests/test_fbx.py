@@ -421,6 +421,15 @@ def test_euler_conversion_is_continuous_through_flips_and_gimbal_lock():
     assert step < 25, step
 
 
+def test_joint_names_are_made_unique():
+    rig = chain_rig()
+    clashing = RiggedMesh(**{**rig.__dict__, "joint_names": ("root", "spine", "spine", "tube", "")})
+    _, tree = parse(clashing)
+    names = [r.props[1].split("\x00")[0] for r in tree["Objects"].find("Model")]
+    assert len(names) == len(set(names)) == 7
+    assert {"tube", "tube_armature", "root", "spine", "spine_2", "tube_2", "joint4"} == set(names)
+
+
 def test_same_input_gives_identical_bytes():
     rig = chain_rig()
     assert fbx_bytes(rig) == fbx_bytes(rig)

@@ -65,7 +65,7 @@ def _glb_writer():
     if importlib.util.find_spec("lazyrig.export_gltf") is None:
         return None
     module = importlib.import_module("lazyrig.export_gltf")
-    return getattr(module, "save_glb", None)
+    return getattr(module, "save_glb", None) or getattr(module, "save_gltf", None)
 
 
 def _shared_rig_cases(out: Path) -> list[Case]:
@@ -266,7 +266,9 @@ def three_results(cases, tmp_path_factory):
         base = f"http://127.0.0.1:{server.server_address[1]}/fbx_page/index.html"
         urls = []
         for case in cases:
-            times = ",".join(repr(f * case.rig.frame_time) for f in case.frames)
+            # Two key frames, then one half-way between keys (FBX vs GLB vs slerped numpy).
+            sample = [*case.frames, case.frames[0] + 0.5]
+            times = ",".join(repr(f * case.rig.frame_time) for f in sample)
             url = f"{base}?fbx=/files/{case.path.name}&times={times}"
             if case.glb is not None:
                 url += f"&glb=/files/{case.glb.name}"
@@ -301,7 +303,7 @@ def test_three_skinned_boxes_match_numpy_skinning_and_glb(cases, three_results):
     for case, res in zip(cases, three_results):
         fbx = res["fbx"]
         boxes = fbx["boxes"]
-        for f, box in zip(case.frames, boxes):
+        for f, box in zip([*case.frames, case.frames[0] + 0.5], boxes):
             err = box_error(box, case.expected_box(f), case.height)
             print(f"three.js {case.name} frame {f}: bbox error {err:.2e} of height")
             assert err < TOLERANCE, (case.name, f, err)
