@@ -10,7 +10,9 @@ Facing (eq. 5).  O = root, C = centroid of the leaves. Left = up x OC, Dir = Lef
   Fallbacks, in order, when the previous cue is degenerate (horizontal part < its threshold):
   1. the seed's OC, if |OC_h| >= 0.02 H;
   2. the feet: mean horizontal direction of the last segments of the low chain ends (leaves
-     within 0.12 H of the lowest joint), toes point forward, if >= 0.01 H;
+     within 0.12 H of the lowest joint; from the leaf back to the first joint 0.03 H above it,
+     kept only when its horizontal part is at least half its rise: a foot, not a shin), toes
+     point forward, if >= 0.01 H;
   3. front/back asymmetry: mean horizontal offset of all joints from O, if >= 0.002 H;
   4. the file's convention: +Z projected off up (or -Y when up is along Z).
   A caller that already knows the facing (the mesh side's BodyFrame) passes `facing=`.
@@ -18,7 +20,7 @@ Facing (eq. 5).  O = root, C = centroid of the leaves. Left = up x OC, Dir = Lef
 Orientation (eq. 6, made robust).  Instead of the sign of oj . Left per joint, whole branches
   are classified: a joint whose parent is middle (0) gets a side from its own subtree S
   (itself and its descendants): with lateral offsets l_q = (q - parent) . Left and
-  t = max(0.004 H, 0.05 R) where R is the subtree's reach from the parent, S is left (+1)
+  t = max(0.0025 H, 0.05 R) where R is the subtree's reach from the parent, S is left (+1)
   when max l > t and min l >= -t, right (-1) symmetrically, else middle (0) -- a subtree that
   spans both sides (the spine, which carries both arms) or stays within t of the parent's
   sagittal plane (a neck slightly off-centre, the head's end site) is middle. A joint whose
@@ -40,7 +42,8 @@ MagicNumber (eqs. 2-3).  Joints of degree >= 3 from the root up to and including
 
 Theorem 1 check.  Two joints collide when Orientation, Degree and MagicNumber are equal and
   their Distances differ by at most `collision_tol` (0.01). Ties are broken by a geometric key
-  (up, then front, then left coordinate of the joint, then arc length from the root); `tie_rank`
+  (up, then front, then left coordinate of the joint, then arc length from the root, depth and
+  subtree size; joints equal in all of these are interchangeable); `tie_rank`
   gives the rank inside the collision group and `key(j)` appends it to the quadruple.
   `collisions` lists each colliding pair once, lower rank first.
 """
@@ -55,7 +58,8 @@ FACING_FEET_MIN = 0.01
 FACING_MASS_MIN = 0.002
 FEET_BAND = 0.12
 FOOT_RISE = 0.03
-SIDE_ABS_TOL = 0.004
+FOOT_SLOPE = 0.5
+SIDE_ABS_TOL = 0.0025
 SIDE_REL_TOL = 0.05
 TIE_TOL = 1e-6
 COLLISION_TOL = 0.01
@@ -127,41 +131,62 @@ def _fork(parents: np.ndarray, n_children: np.ndarray) -> int:
     return fork
 
 
-def detect_up(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
-    """Signed axis-aligned up for a skeleton whose file does not say (rest pose, any of T/A/V/I).
+def _best_mirror(rel: np.ndarray, tree, axis: int) -> tuple[float, np.ndarray]:
+    """Best mirror plane containing coordinate axis `axis` (through the origin): (misfit, normal).
 
-    The front/back axis is the thinnest; of the other two the lateral one is the better mirror
-    axis (reflecting the joints about the root fits them best); up is the remaining axis,
-    signed so that most of the joints' mass lies above the lowest chain ends (the feet are the
-    extreme below, the head and arms above the root)."""
+    The misfit is the mean distance from each reflected joint to the nearest joint; the plane's
+    normal is searched in the plane across `axis`, 5 degree steps then 0.5 degree steps."""
+    e1, e2 = np.eye(3)[[a for a in range(3) if a != axis]]
+
+    def misfit(theta: np.ndarray) -> np.ndarray:
+        normals = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2  # (k, 3)
+        dots = rel @ normals.T  # (J, k)
+        mirrored = rel[None, :, :] - 2.0 * dots.T[:, :, None] * normals[:, None, :]
+        d, _ = tree.query(mirrored.reshape(-1, 3))
+        return d.reshape(len(theta), -1).mean(axis=1)
+
+    coarse = np.radians(np.arange(0.0, 180.0, 5.0))
+    m = misfit(coarse)
+    t0 = coarse[int(np.argmin(m))]
+    fine = t0 + np.radians(np.arange(-5.0, 5.01, 0.5))
+    mf = misfit(fine)
+    k = int(np.argmin(mf))
+    theta = fine[k]
+    return float(mf[k]), np.cos(theta) * e1 + np.sin(theta) * e2
+
+
+def detect_up(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """Signed axis-aligned up for a skeleton whose file does not say (rest pose, T/A/V/I).
+
+    A body is mirror-symmetric about its sagittal plane, which contains up and front. For each
+    coordinate axis the best mirror plane containing it is searched (joints reflected about a
+    plane through the fork); the two axes whose planes fit best are up and front, and up is the
+    longer of the two (a body is taller than it is deep, in any of these poses). Its sign: the
+    trunk (the middle chains, ending in the head) rises from the fork, the legs hang below."""
     from scipy.spatial import cKDTree
 
     pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     parents = np.asarray(parents, dtype=np.int64)
     n_children = np.bincount(parents[1:], minlength=len(parents))
-    rel = pos - pos[_fork(parents, n_children)]
+    fork = _fork(parents, n_children)
+    rel = pos - pos[fork]
     extent = np.ptp(pos, axis=0) if len(pos) > 1 else np.ones(3)
     size = float(extent.max()) or 1.0
-    thin = int(np.argmin(extent))
-    others = [a for a in range(3) if a != thin]
     tree = cKDTree(rel)
-    misfit = []
-    for a in others:
-        mirrored = rel.copy()
-        mirrored[:, a] *= -1
-        misfit.append(float(tree.query(mirrored)[0].mean()))
-    lateral = others[int(np.argmin(misfit))] if abs(misfit[0] - misfit[1]) > 1e-9 * size else others[1]
-    axis = [a for a in others if a != lateral][0]
-    coord = rel[:, axis]
-    # The median joint sits above the root's level far more often than below (arms, spine,
-    # head above; only legs below); the lowest extreme is where the feet are.
-    lo, hi = coord.min(), coord.max()
-    mid = 0.5 * (lo + hi)
-    above = np.count_nonzero(coord > mid)
-    below = np.count_nonzero(coord < mid)
-    sign = 1.0 if above >= below else -1.0
+    fits = [_best_mirror(rel, tree, a) for a in range(3)]
+    best_two = sorted(range(3), key=lambda a: (fits[a][0], -extent[a], a))[:2]
+    axis = max(best_two, key=lambda a: (extent[a], -a))
     up = np.zeros(3)
-    up[axis] = sign
+    up[axis] = 1.0
+    front = np.cross(up, fits[axis][1])
+    sem = compute_semantics(pos, parents, up, facing=front)
+    leaves = np.flatnonzero(n_children == 0)
+    middle = leaves[sem.orientation[leaves] == 0]
+    rise = float(rel[middle, axis].sum()) if len(middle) else 0.0
+    if abs(rise) <= 1e-9 * size:  # no trunk: most joints sit above the feet
+        coord = rel[:, axis]
+        rise = float(np.count_nonzero(coord > 0) - np.count_nonzero(coord < 0))
+    up[axis] = 1.0 if rise >= 0 else -1.0
     return up
 
 
@@ -181,7 +206,9 @@ def _facing(pos: np.ndarray, parents: np.ndarray, leaves: np.ndarray, fork: int,
         a = int(leaf)
         while parents[a] >= 0 and height[a] < height[leaf] + FOOT_RISE * size:
             a = int(parents[a])
-        feet.append(horizontal(pos[leaf] - pos[a]))
+        v = pos[leaf] - pos[a]
+        if np.linalg.norm(horizontal(v)) >= FOOT_SLOPE * abs(v @ up):  # a foot, not a shin
+            feet.append(horizontal(v))
     if feet:
         f = np.mean(feet, axis=0)
         if np.linalg.norm(f) >= FACING_FEET_MIN * size:
@@ -248,7 +275,9 @@ def compute_semantics(
     par = np.where(parents >= 0, parents, 0)
     sub = anc.T  # sub[j, q]: q in subtree of j
     rel_lat = np.where(sub, lateral[None, :] - lateral[par][:, None], np.nan)
-    reach = np.where(sub, np.linalg.norm(pos[None, :, :] - pos[par][:, None, :], axis=2), 0.0).max(axis=1)
+    sq = np.einsum("ij,ij->i", pos, pos)
+    dist2 = sq[par][:, None] + sq[None, :] - 2.0 * (pos[par] @ pos.T)  # |q - parent(j)|^2
+    reach = np.sqrt(np.maximum(np.where(sub, dist2, 0.0).max(axis=1), 0.0))
     tol = np.maximum(SIDE_ABS_TOL * size, rel_tol * reach)
     hi = np.nanmax(rel_lat, axis=1)
     lo = np.nanmin(rel_lat, axis=1)
@@ -292,7 +321,8 @@ def compute_semantics(
         & (np.abs(distance[:, None] - distance[None, :]) <= collision_tol)
     )
     np.fill_diagonal(same, False)
-    geo_order = np.lexsort((arc_root, lateral, pos @ facing_dir, height))
+    subtree_size = sub.sum(axis=1)
+    geo_order = np.lexsort((subtree_size, depth, arc_root, lateral, pos @ facing_dir, height))
     geo_rank = np.empty(n, dtype=np.int64)
     geo_rank[geo_order] = np.arange(n)
     tie_rank = (same & (geo_rank[None, :] < geo_rank[:, None])).sum(axis=1).astype(np.int64)
@@ -322,3 +352,66 @@ def compute_semantics(
 def skeleton_semantics(skeleton, up: np.ndarray | None = None, **kwargs) -> JointSemantics:
     """Semantics of a `lazyrig.skeleton.Skeleton` from its rest positions."""
     return compute_semantics(skeleton.rest_positions, skeleton.parents, up, **kwargs)
+
+
+REST_MIN_UPRIGHT = 0.6
+FEET_BELOW_FORK = 0.3
+FEET_LEVEL = 0.15
+MEAN_POSE_MAX_FRAMES = 240
+
+
+def rest_pose_is_upright(positions: np.ndarray, parents: np.ndarray, up: np.ndarray) -> bool:
+    """True when a pose looks like a standing body along `up`: its extent along up is at least
+    0.6 of its largest horizontal extent (T-poses are about 1.0), and there are two feet: the
+    lowest leaf and another leaf whose chains part at least 0.3 of the height above both
+    (the hips, not one foot's toes), within 0.15 of the height of each other. Bandai Namco's rest
+    pose, where every bone points along +X, is not."""
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    parents = np.asarray(parents, dtype=np.int64)
+    up = _unit(np.asarray(up, dtype=np.float64))
+    height = pos @ up
+    vertical = float(np.ptp(height)) if len(pos) > 1 else 0.0
+    horizontal = pos - np.outer(height, up)
+    span = float(np.max(np.linalg.norm(horizontal[:, None, :] - horizontal[None, :, :], axis=2))) if len(pos) > 1 else 0.0
+    if vertical <= 0 or vertical < REST_MIN_UPRIGHT * span:
+        return False
+    anc = _ancestry(parents)
+    depth = anc.sum(axis=1)
+    leaves = np.flatnonzero(np.bincount(parents[1:], minlength=len(parents)) == 0)
+    lowest = int(leaves[np.argmin(height[leaves])])
+    # Branch point of each leaf with the lowest one: their deepest common ancestor.
+    common = anc[leaves] & anc[lowest][None, :]
+    meet = np.argmax(np.where(common, depth[None, :], -1), axis=1)
+    apart = height[meet] - np.maximum(height[leaves], height[lowest]) >= FEET_BELOW_FORK * vertical
+    if not apart.any():
+        return False
+    second = int(leaves[apart][np.argmin(height[leaves[apart]])])
+    below = height[meet[np.flatnonzero(leaves == second)[0]]] - max(height[lowest], height[second])
+    return bool(below >= FEET_BELOW_FORK * vertical and abs(height[lowest] - height[second]) <= FEET_LEVEL * vertical)
+
+
+def semantics_pose(motion, up: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, str]:
+    """Positions semantics are computed on, the up used, and which pose: the rest pose when it
+    is upright (`rest_pose_is_upright`), else the mean over (at most 240 evenly spread) frames of
+    the world positions relative to the fork joint -- for a file whose rest pose is not a body
+    (Bandai Namco) that is a neutral standing pose. `up` defaults to `detect_up` of that pose.
+    Returns (positions, up, "rest" | "mean_pose")."""
+    skeleton = motion.skeleton
+    parents = skeleton.parents
+    rest = skeleton.rest_positions
+    rest_up = detect_up(rest, parents) if up is None else _unit(np.asarray(up, dtype=np.float64))
+    if rest_pose_is_upright(rest, parents, rest_up) or motion.n_frames == 0:
+        return rest, rest_up, "rest"
+    step = max(1, int(np.ceil(motion.n_frames / MEAN_POSE_MAX_FRAMES)))
+    world = motion.world_positions(slice(0, None, step))
+    n_children = np.bincount(parents[1:], minlength=skeleton.n_joints)
+    fork = _fork(parents, n_children)
+    mean = (world - world[:, fork : fork + 1]).mean(axis=0)
+    mean_up = detect_up(mean, parents) if up is None else rest_up
+    return mean, mean_up, "mean_pose"
+
+
+def motion_semantics(motion, up: np.ndarray | None = None, **kwargs) -> JointSemantics:
+    """Semantics of a motion's skeleton on `semantics_pose` (rest pose unless it is not upright)."""
+    pos, used_up, _ = semantics_pose(motion, up)
+    return compute_semantics(pos, motion.skeleton.parents, used_up, **kwargs)
