@@ -1,0 +1,85 @@
+"""One entry point for motion files: picks the reader by extension and fingerprints the input."""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import InputError
+from ..skeleton import Motion
+from . import asf as asf_format
+from . import bvh as bvh_format
+
+MOTION_EXTENSIONS = (".bvh", ".asf")
+
+
+@dataclass(frozen=True)
+class LoadedMotion:
+    """A motion with where it came from.
+
+    `sha256` is the hex digest of the file's bytes; for ASF it is the digest of the ASF bytes
+    followed directly by the AMC bytes (just the ASF bytes when there is no AMC).
+    """
+
+    motion: Motion
+    format: str  # "bvh" | "asf"
+    path: str
+    sha256: str
+    amc_path: str | None = None
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(str(path), "no such file") from None
+    except IsADirectoryError:
+        raise InputError(str(path), "is a directory, not a file") from None
+    except OSError as exc:
+        raise InputError(str(path), f"cannot read: {exc.strerror or exc}") from None
+    if not data.strip():
+        raise InputError(str(path), "empty file", 1)
+    return data
+
+
+def _decode(data: bytes) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+
+
+def motion_format(path: str | Path) -> str:
+    """'bvh' or 'asf' from the file extension (case-insensitive); InputError otherwise."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".bvh":
+        return "bvh"
+    if suffix == ".asf":
+        return "asf"
+    if suffix == ".amc":
+        raise InputError(str(path), "an .amc file needs its skeleton: pass the .asf file and the .amc with --amc")
+    raise InputError(str(path), f"unknown motion file extension {suffix or '(none)'!r}; expected .bvh or .asf (+ .amc)")
+
+
+def read_motion(path: str | Path, amc: str | Path | None = None) -> LoadedMotion:
+    """Read a BVH file, or an ASF skeleton with an optional AMC motion, by extension."""
+    p = Path(path)
+    fmt = motion_format(p)
+    data = _read_bytes(p)
+    if fmt == "bvh":
+        if amc is not None:
+            raise InputError(str(amc), "an AMC motion can only accompany an .asf skeleton")
+        motion = bvh_format.parse_bvh(_decode(data), str(p))
+        return LoadedMotion(motion, "bvh", str(p), hashlib.sha256(data).hexdigest())
+    digest = hashlib.sha256(data)
+    skeleton = asf_format.parse_asf(_decode(data), str(p))
+    frames = None
+    if amc is not None:
+        amc_p = Path(amc)
+        if amc_p.suffix.lower() != ".amc":
+            raise InputError(str(amc_p), f"expected an .amc motion file, got {amc_p.suffix or '(no extension)'!r}")
+        amc_data = _read_bytes(amc_p)
+        digest.update(amc_data)
+        frames = asf_format.parse_amc(_decode(amc_data), skeleton, str(amc_p))
+    motion = asf_format.asf_motion(skeleton, frames)
+    return LoadedMotion(motion, "asf", str(p), digest.hexdigest(), None if amc is None else str(amc))
