@@ -1,0 +1,113 @@
+"""`lazyrig filters`, `lazyrig run-mlx`, `lazyrig batch` and `lazyrig report diff`."""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+
+from lazyrig.errors import InputError
+
+
+def _filters(args) -> int:
+    from lazyrig.meshlab import registry
+
+    if args.json:
+        specs = registry.describe_filters() if not args.name else [registry.get_filter(args.name).as_dict()]
+        sys.stdout.write(json.dumps(specs, indent=1) + "\n")
+    elif args.name:
+        sys.stdout.write(registry.filter_parameter_list_text(args.name))
+    else:
+        sys.stdout.write(registry.filter_list_text())
+    return 0
+
+
+def _run_mlx(args) -> int:
+    from lazyrig.meshlab.mlx import check_mlx, mlx_variables, run_mlx_on_file
+
+    out = args.output or os.path.join(os.path.dirname(os.path.abspath(args.mesh)), "mlx_out")
+    if args.check:
+        plan = check_mlx(args.script, mlx_variables(args.mesh, out, args.motion, args.amc))
+        for kind, items in plan:
+            print(f"{kind}: {', '.join(f.name for f, _ in items)}")
+        return 0
+    t0 = time.perf_counter()
+    run, saved = run_mlx_on_file(args.script, args.mesh, out, motion=args.motion, amc=args.amc,
+                                 save_layers=not args.no_layers)
+    for step in run.steps:
+        print(f"[{step['kind']}] {', '.join(step['filters'])} ({step['seconds']:.2f} s)")
+        for line in str(step["log"]).splitlines():
+            print(f"    {line}")
+    for path in saved:
+        print(f"wrote {path}")
+    print(f"done in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
+    return 0
+
+
+def _batch(args) -> int:
+    from lazyrig.batch import batch_exit_code, run_batch
+
+    if not args.motion and not args.script:
+        raise InputError(None, "batch needs --motion (or a --script that does not rig)")
+    t0 = time.perf_counter()
+    summary = run_batch(args.scans_dir, args.output, args.motion or "", amc=args.amc, script=args.script,
+                        jobs=args.jobs, formats=tuple(args.format or ["glb"]), face_budget=args.face_budget,
+                        cache_dir=args.cache_dir, retry_failed=args.retry_failed)
+    c = summary["counts"]
+    print(f"{c['total']} scans: {c['ok']} ok, {c['refused']} refused, {c['failed']} failed "
+          f"({c['skipped']} skipped as up to date) in {time.perf_counter() - t0:.1f} s; "
+          f"summary {os.path.join(args.output, 'summary.json')}", file=sys.stderr)
+    return batch_exit_code(summary)
+
+
+def _report_diff(args) -> int:
+    from lazyrig.report_diff import changes_json, changes_text, diff_paths
+
+    if not args.tol >= 0:
+        raise InputError(None, f"--tol must be >= 0 (got {args.tol})")
+    changes = diff_paths(args.base, args.new, args.tol)
+    sys.stdout.write(changes_json(changes, args.tol) if args.json else changes_text(changes, args.tol))
+    return 1 if changes else 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("filters", help="list the LMSA filters (or one filter's parameters)",
+                              description="List the LMSA MeshLab filters like pymeshlab.print_filter_parameter_list.")
+    p.add_argument("name", nargs="?", help="filter (Python or display name) whose parameters to print")
+    p.add_argument("--json", action="store_true", help="machine-readable description")
+    p.set_defaults(func=_filters)
+
+    p = subparsers.add_parser("run-mlx", help="run a MeshLab .mlx script (stock + LMSA filters) on a mesh",
+                              description="Validate, then run an .mlx script on MESH; every resulting layer is saved as PLY.")
+    p.add_argument("script")
+    p.add_argument("mesh")
+    p.add_argument("-o", "--output", help="output folder (default: mlx_out beside the mesh)")
+    p.add_argument("--motion", help="motion file for ${MOTION} in the script")
+    p.add_argument("--amc", help="AMC file for ${AMC} in the script")
+    p.add_argument("--no-layers", action="store_true", help="do not save the layers as PLY")
+    p.add_argument("--check", action="store_true", help="only validate the script and print its run plan")
+    p.set_defaults(func=_run_mlx)
+
+    p = subparsers.add_parser("batch", help="rig (or run a script on) every mesh in a folder, in parallel",
+                              description="Rig every mesh under SCANS_DIR; a report per scan, summary.json, resumable.")
+    p.add_argument("scans_dir")
+    p.add_argument("--motion", help="motion file (BVH or ASF)")
+    p.add_argument("--amc", help="AMC frames for an ASF motion")
+    p.add_argument("--script", help=".mlx script to run on each scan instead of the plain rig")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1, help="worker processes")
+    p.add_argument("--format", action="append", choices=("glb", "gltf", "fbx"), help="output format(s), repeatable (default glb)")
+    p.add_argument("--face-budget", type=int, default=50000, help="working-mesh face budget")
+    p.add_argument("--cache-dir", help="preparation cache folder")
+    p.add_argument("--retry-failed", action="store_true", help="re-run scans that failed last time even if up to date")
+    p.set_defaults(func=_batch)
+
+    p = subparsers.add_parser("report", help="work with reports (diff)")
+    sub = p.add_subparsers(dest="report_command", metavar="SUBCOMMAND")
+    d = sub.add_parser("diff", help="compare two reports, summaries or batch output folders",
+                       description="Exit 0 when equal within tolerance, 1 when not, 2 on unreadable input.")
+    d.add_argument("base")
+    d.add_argument("new")
+    d.add_argument("--tol", type=float, default=0.01, help="allowed joint move as a fraction of body height (default 0.01)")
+    d.add_argument("--json", action="store_true", help="print the changes as JSON")
+    d.set_defaults(func=_report_diff)
