@@ -1,0 +1,134 @@
+"""`lazyrig inspect-motion`: a motion file's skeleton, rest positions and joint semantics."""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from lazyrig.errors import RefusedError
+from lazyrig.formats.motion_io import read_motion
+
+TABLE_MAX_COLLISIONS = 12
+
+
+def register(subparsers) -> None:
+    """Add the `inspect-motion` sub-command."""
+    p = subparsers.add_parser(
+        "inspect-motion",
+        help="show a motion file's joints, rest positions and LMSA joint semantics",
+        description="Read a BVH file (or an ASF skeleton with an optional AMC motion) and print its "
+                    "joints, rest positions and joint semantics as a table, or as JSON with --json.",
+    )
+    p.add_argument("file", metavar="FILE", help="motion file: .bvh or .asf")
+    p.add_argument("--amc", metavar="FILE", default=None, help="AMC motion for an .asf skeleton")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=run_inspect_motion)
+
+
+def _semantics(loaded):
+    """Joint semantics of the loaded motion, via lazyrig.semantics (imported lazily)."""
+    from lazyrig import semantics as sem
+
+    try:
+        motion_semantics = getattr(sem, "motion_semantics", None)
+        if motion_semantics is not None:
+            pose = "rest"
+            if hasattr(sem, "semantics_pose"):
+                label = sem.semantics_pose(loaded.motion)[-1]
+                pose = label if isinstance(label, str) else "rest"
+            return motion_semantics(loaded.motion), pose
+        return sem.skeleton_semantics(loaded.motion.skeleton), "rest"
+    except ValueError as exc:
+        raise RefusedError(loaded.path, f"cannot compute joint semantics: {exc}") from None
+
+
+def _vec(v) -> list[float]:
+    return [float(x) for x in np.asarray(v, dtype=np.float64).reshape(-1)]
+
+
+def inspect_motion_report(loaded) -> dict:
+    """The JSON-ready report of `inspect-motion` for a LoadedMotion."""
+    motion = loaded.motion
+    sk = motion.skeleton
+    sem, pose = _semantics(loaded)
+    rest = sk.rest_positions
+    joints = []
+    for j, name in enumerate(sk.names):
+        parent = int(sk.parents[j])
+        joints.append({
+            "name": name,
+            "parent": None if parent < 0 else sk.names[parent],
+            "offset": _vec(sk.offsets[j]),
+            "rest_position": _vec(rest[j]),
+            "end_effector": bool(sk.end_effector[j]),
+            "semantics": {
+                "orientation": int(sem.orientation[j]),
+                "degree": int(sem.degree[j]),
+                "distance": float(sem.distance[j]),
+                "magic_number": int(sem.magic_number[j]),
+            },
+        })
+    return {
+        "format": loaded.format,
+        "path": loaded.path,
+        "amc": loaded.amc_path,
+        "sha256": loaded.sha256,
+        "joints": joints,
+        "n_joints": sk.n_joints,
+        "n_end_effectors": int(sk.end_effector.sum()),
+        "frames": motion.n_frames,
+        "frame_time": float(motion.frame_time),
+        "up": _vec(sem.up),
+        "facing": _vec(sem.facing),
+        "collisions": [[sk.names[a], sk.names[b]] for a, b in sem.collisions],
+        "semantics_pose": pose,
+    }
+
+
+def _fmt3(v) -> str:
+    return " ".join(f"{x:9.3f}" for x in v)
+
+
+def format_table(report: dict) -> str:
+    """Readable table of an `inspect_motion_report`."""
+    fps = 1.0 / report["frame_time"] if report["frame_time"] > 0 else float("nan")
+    src = report["path"] + (f" + {report['amc']}" if report.get("amc") else "")
+    lines = [
+        f"{src} ({report['format']}): {report['n_joints']} joints ({report['n_end_effectors']} end effectors), "
+        f"{report['frames']} frames at {report['frame_time']:.6g} s ({fps:.2f} fps)",
+        f"up {_fmt3(report['up'])}   facing {_fmt3(report['facing'])}   semantics on the {report['semantics_pose']} pose",
+    ]
+    width = max(len("joint"), *(len(j["name"]) for j in report["joints"]))
+    pwidth = max(len("parent"), *(len(j["parent"] or "-") for j in report["joints"]))
+    lines.append(f"{'#':>4}  {'joint':<{width}}  {'parent':<{pwidth}}  EE  {'rest position (x y z)':^29}  "
+                 f"ori  deg  distance  magic")
+    for i, j in enumerate(report["joints"]):
+        s = j["semantics"]
+        lines.append(f"{i:>4}  {j['name']:<{width}}  {(j['parent'] or '-'):<{pwidth}}  "
+                     f"{'*' if j['end_effector'] else ' ':>2}  {_fmt3(j['rest_position'])}  "
+                     f"{s['orientation']:>+3d}  {s['degree']:>3d}  {s['distance']:>8.4f}  {s['magic_number']:>5d}")
+    collisions = report["collisions"]
+    if collisions:
+        shown = ", ".join(f"{a} ~ {b}" for a, b in collisions[:TABLE_MAX_COLLISIONS])
+        more = f", ... ({len(collisions) - TABLE_MAX_COLLISIONS} more; --json lists all)" \
+            if len(collisions) > TABLE_MAX_COLLISIONS else ""
+        lines.append(f"semantic collisions, {len(collisions)} pairs (ties broken deterministically): {shown}{more}")
+    else:
+        lines.append("semantic collisions: none (every joint has distinct semantics)")
+    return "\n".join(lines)
+
+
+def run_inspect_motion(args) -> int:
+    """Read the motion file and print the report."""
+    loaded = read_motion(args.file, amc=args.amc)
+    report = inspect_motion_report(loaded)
+    text = json.dumps(report, indent=1) if args.json else format_table(report)
+    try:
+        sys.stdout.write(text + "\n")
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. piped into `head`: not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 0
