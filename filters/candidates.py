@@ -1,0 +1,658 @@
+"""From cross-sections to a labelled candidate skeleton (working frame: Y up, +Z front, +X left,
+unit = body height, floor at y = 0).
+
+Steps (beyond the seed where it measurably helps, see the module notes in mesh_pipeline):
+1. Family 0 (planes across up, 0.5 % of height apart): the two legs are tracked up from the
+   shins until they merge (the crotch); the torso/head ("central") loop is tracked from the
+   crotch to the top, preferring the loop that contains the previous centre.
+2. Arms, coarse: either as tubes of family-0 loops beside the torso (V and A poses) or, with
+   family 1 (planes across the left-right axis), as the tube followed inwards from each
+   lateral extreme (T and A poses). The family whose tubes are longer relative to their radius
+   wins (a limb cut across is long and thin; a limb cut along its length is short and fat).
+3. Limb re-cuts: every arm and leg is marched with planes perpendicular to its current axis,
+   one plane every 1 % of height, each plane's loop nearest the prediction giving one
+   candidate (centre + radius); the axis follows the candidates (bends at elbows and knees).
+   Marching towards the body stops where the loop suddenly widens (armpit, crotch); marching
+   away stops past the fingertips, or at the foot for a leg (the sole widens the section).
+4. Joints the sections cannot isolate are continued along the limb axis: the hip (thigh axis
+   up to the root's height) and the shoulder (upper-arm axis into the shoulder cap, one arm
+   radius short of where the axis leaves the surface); the feet are cut front-to-back.
+5. Chains: root on the spine at the height of the surface centroid (the seed's "end nearest
+   the vertex centroid"), clamped to just above the crotch; neck junction on the spine at the
+   mean height of the two shoulders ("neck where the arms join"); spine root->neck, head
+   neck->top, each arm neck->shoulder->...->hand tip, each leg root->hip->...->ankle->toe.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .contours import Loops, join_loops
+from .errors import RefusedError
+from .slicing import slice_planes
+
+K0_SPACING = 0.005  # family 0 / 1 plane spacing (fraction of height)
+LIMB_STEP = 0.01  # limb re-cut spacing
+GAP_TOL = 0.03  # bridge loose ends closer than this (holes)
+
+
+class Refusal(Exception):
+    """Internal: the mesh is not a standing humanoid; carries the reason."""
+
+
+# --------------------------------------------------------------------------- contour store
+@dataclass
+class ContourStore:
+    """Accumulates every contour used (families 0, 1, limb re-cuts) for PreparedMesh.contours."""
+
+    centroids: list = field(default_factory=list)
+    normals: list = field(default_factory=list)
+    radius: list = field(default_factory=list)
+    perimeter: list = field(default_factory=list)
+    area: list = field(default_factory=list)
+    closed: list = field(default_factory=list)
+    family: list = field(default_factory=list)
+    faces: list = field(default_factory=list)
+    offset: list = field(default_factory=list)
+    count: int = 0
+
+    def add_loops(self, loops: Loops, family: int, ids: np.ndarray | None = None) -> np.ndarray:
+        ids = np.arange(loops.n) if ids is None else np.asarray(ids, dtype=np.int64)
+        base = self.count
+        for c in ids:
+            self.centroids.append(loops.centroid[c])
+            self.normals.append(loops.normal)
+            self.radius.append(loops.radius[c])
+            self.perimeter.append(loops.perimeter[c])
+            self.area.append(loops.area[c])
+            self.closed.append(bool(loops.closed[c]))
+            self.family.append(family)
+            self.faces.append(loops.face_ids[loops.face_ptr[c] : loops.face_ptr[c + 1]])
+            self.offset.append(loops.offset[c])
+        self.count += len(ids)
+        return np.arange(base, self.count)
+
+
+# --------------------------------------------------------------------------- geometry helpers
+def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
+def loop_contains(loops: Loops, c: int, point: np.ndarray) -> bool:
+    """Crossing-number test of `point` (projected into the loop's plane) against loop c."""
+    u, w = _plane_basis(loops.normal)
+    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+    ax, ay, bx, by = a @ u, a @ w, b @ u, b @ w
+    px, py = float(point @ u), float(point @ w)
+    crosses = (ay > py) != (by > py)
+    if not crosses.any():
+        return False
+    t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
+    xi = ax[crosses] + t * (bx[crosses] - ax[crosses])
+    return bool(((xi > px).sum()) % 2 == 1)
+
+
+def _level_index(loops: Loops, n_planes: int) -> list[np.ndarray]:
+    starts = np.searchsorted(loops.plane, np.arange(n_planes + 1))
+    return [np.arange(starts[k], starts[k + 1]) for k in range(n_planes)]
+
+
+def _follow(loops: Loops, by_level: list[np.ndarray], prev: int, ids: np.ndarray, reach: float) -> int | None:
+    """Next loop of a tube: the largest loop containing the previous centre, else the nearest
+    centre within `reach`."""
+    if len(ids) == 0:
+        return None
+    p = loops.centroid[prev]
+    inside = [c for c in ids if loop_contains(loops, c, p)]
+    if inside:
+        return int(max(inside, key=lambda c: loops.area[c]))
+    d = np.linalg.norm(loops.centroid[ids] - p, axis=1)
+    i = int(np.argmin(d))
+    return int(ids[i]) if d[i] <= reach else None
+
+
+# --------------------------------------------------------------------------- family 0: legs, torso
+@dataclass
+class Family0:
+    loops: Loops
+    by_level: list
+    offsets: np.ndarray
+    leg_paths: dict  # side -> list of loop ids from seed level down to the foot (reversed later)
+    leg_up: dict  # side -> loop ids from seed level up to below the crotch
+    crotch_level: int
+    central: list  # loop ids of the central path from the crotch upwards
+    seed_level: int
+
+
+def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
+    offsets = np.arange(lo + spacing / 2, hi, spacing)
+    return join_loops(slice_planes(v, f, normal, offsets), gap_tol=GAP_TOL), offsets
+
+
+def find_legs(loops: Loops, by_level: list, offsets: np.ndarray):
+    """Seed the two legs: a level near 15 % of height with a clean leg pair."""
+    from .body_frame import leg_pair
+
+    best = None
+    for k, y in enumerate(offsets):
+        if not 0.06 <= y <= 0.45:
+            continue
+        pair = leg_pair(loops, by_level[k], 1.0)
+        if pair is not None and (best is None or abs(y - 0.15) < abs(offsets[best[0]] - 0.15)):
+            best = (k, pair)
+    if best is None:
+        raise Refusal("found no two separate legs at the bottom")
+    return best
+
+
+def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int = 2, jump: float | None = None):
+    """Follow a tube level by level from loop `start` in direction step (+1 up, -1 down)."""
+    path = [start]
+    k = int(loops.plane[start])
+    gaps = 0
+    while True:
+        k += step
+        if k < 0 or k >= len(by_level):
+            break
+        nxt = _follow(loops, by_level, path[-1], by_level[k], max(2.0 * loops.radius[path[-1]], 0.02))
+        if nxt is None:
+            gaps += 1
+            if gaps > max_gap:
+                break
+            continue
+        if jump is not None and len(path) >= 3:
+            ref = np.median(loops.area[path[-5:]])
+            if loops.area[nxt] > jump * max(ref, 1e-12):
+                break
+        gaps = 0
+        path.append(nxt)
+    return path
+
+
+def analyse_family0(v, f) -> tuple[Family0, np.ndarray]:
+    """Legs (seed, crotch), the central torso/head path; also returns the raw lateral vector
+    between the legs (working coordinates, for the facing)."""
+    loops, offsets = slice_family(v, f, np.array([0.0, 1.0, 0.0]), 0.0, 1.0, K0_SPACING)
+    by_level = _level_index(loops, len(offsets))
+    seed_level, (a, b) = find_legs(loops, by_level, offsets)
+    # Up from the seed until both legs reach the same loop (crotch).
+    up_a = [a]
+    up_b = [b]
+    crotch = None
+    for k in range(seed_level + 1, len(offsets)):
+        ids = by_level[k]
+        na = _follow(loops, by_level, up_a[-1], ids, max(2.0 * loops.radius[up_a[-1]], 0.02))
+        nb = _follow(loops, by_level, up_b[-1], ids, max(2.0 * loops.radius[up_b[-1]], 0.02))
+        if na is None or nb is None:
+            raise Refusal("a leg ends before the legs join into a body")
+        if na == nb:
+            crotch = na
+            break
+        up_a.append(na)
+        up_b.append(nb)
+    if crotch is None:
+        raise Refusal("the two legs never join into one body")
+    crotch_y = float(offsets[loops.plane[crotch]])
+    if crotch_y > 0.75:
+        raise Refusal(f"the legs join at {crotch_y:.2f} of the height: no torso above them")
+    down_a = track_tube(loops, by_level, a, -1, jump=3.0)
+    down_b = track_tube(loops, by_level, b, -1, jump=3.0)
+    central = track_tube(loops, by_level, crotch, +1, max_gap=4)
+    top_y = float(offsets[loops.plane[central[-1]]])
+    if top_y - crotch_y < 0.15:
+        raise Refusal("nothing above the legs")
+    lateral = loops.centroid[a] - loops.centroid[b]
+    fam = Family0(loops, by_level, offsets, {0: down_a, 1: down_b}, {0: up_a, 1: up_b}, int(loops.plane[crotch]), central, seed_level)
+    return fam, lateral
+
+
+def front_cue(fam: Family0) -> np.ndarray:
+    """Horizontal vector from each shin to its foot (toes point forward), summed over legs."""
+    L = fam.loops
+    cue = np.zeros(3)
+    for side in (0, 1):
+        path = fam.leg_paths[side]
+        shin = L.centroid[path[0]]
+        low = [c for c in path if L.offset[c] <= L.offset[path[-1]] + 0.03]
+        foot = np.average(L.centroid[low], axis=0, weights=L.perimeter[low])
+        cue += foot - shin
+    cue[1] = 0.0
+    return cue
+
+
+# --------------------------------------------------------------------------- limb re-cuts
+@dataclass
+class Mesh:
+    v: np.ndarray
+    f: np.ndarray
+    tree: cKDTree
+    face_reach: float
+
+    @classmethod
+    def build(cls, v, f):
+        cent = v[f].mean(axis=1)
+        reach = float(np.linalg.norm(v[f] - cent[:, None], axis=2).max()) if len(f) else 0.0
+        return cls(v, f, cKDTree(cent), reach)
+
+
+def cut_at(mesh: Mesh, point: np.ndarray, normal: np.ndarray, ball: float) -> Loops:
+    """Loops of the plane through `point` with `normal`, using only faces within `ball`."""
+    ids = np.asarray(mesh.tree.query_ball_point(point, ball + mesh.face_reach), dtype=np.int64)
+    if ids.size == 0:
+        return join_loops(slice_planes(mesh.v, mesh.f, normal, [float(point @ normal)], face_subset=ids))
+    return join_loops(slice_planes(mesh.v, mesh.f, normal, [float(point @ normal)], face_subset=ids), gap_tol=GAP_TOL * 0.5)
+
+
+@dataclass
+class LimbCut:
+    centroid: np.ndarray
+    radius: float
+    contour: int  # id in the store
+
+
+def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
+          max_steps: int, jump: float, combine: bool = False, min_steps_before_jump: int = 3) -> list[LimbCut]:
+    """March along a limb with perpendicular planes from `start` along `direction`."""
+    d = direction / np.linalg.norm(direction)
+    p = start.copy()
+    cuts: list[LimbCut] = []
+    history = [start.copy()]
+    radii = [r0]
+    for _ in range(max_steps):
+        pred = p + LIMB_STEP * d
+        r_ref = float(np.median(radii[-5:]))
+        ball = float(np.clip(4.0 * r_ref, 0.06, 0.3))
+        loops = cut_at(mesh, pred, d, ball)
+        if loops.n == 0:
+            break
+        dist = np.linalg.norm(loops.centroid - pred, axis=1)
+        reach = max(1.5 * r_ref, 0.02)
+        i = int(np.argmin(dist))
+        if dist[i] > reach:
+            break
+        chosen = [i]
+        if combine:  # fingers/toes: merge nearby small loops into one section
+            chosen = [j for j in range(loops.n) if dist[j] <= reach and loops.radius[j] <= 2 * r_ref]
+            if not chosen:
+                chosen = [i]
+        w = loops.perimeter[chosen]
+        c = np.average(loops.centroid[chosen], axis=0, weights=w) if w.sum() > 0 else loops.centroid[i]
+        r = float(np.average(loops.radius[chosen], weights=w)) if w.sum() > 0 else float(loops.radius[i])
+        if len(chosen) > 1:
+            # Spread of several loops counts into the section's radius.
+            r = float(np.average(np.linalg.norm(loops.centroid[chosen] - c, axis=1) + loops.radius[chosen], weights=w))
+        if len(cuts) >= min_steps_before_jump and r > jump * r_ref:
+            break
+        ids = store.add_loops(loops, 2, [i])
+        cuts.append(LimbCut(c, r, int(ids[0])))
+        radii.append(r)
+        history.append(c)
+        if len(history) >= 4:
+            nd = history[-1] - history[-4]
+            if np.linalg.norm(nd) > 1e-9:
+                nd = nd / np.linalg.norm(nd)
+                if nd @ d > 0.5:
+                    d = 0.6 * d + 0.4 * nd
+                    d /= np.linalg.norm(d)
+        p = c
+    return cuts
+
+
+def _pca_dir(points: np.ndarray) -> np.ndarray:
+    c = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
+    return vt[0]
+
+
+def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.ndarray, proximal_hint: np.ndarray,
+               *, distal_jump: float, combine_distal: bool) -> tuple[list[LimbCut], np.ndarray]:
+    """Re-cut a limb both ways from `seed`. Returns cuts ordered proximal -> distal and the
+    unit proximal direction at the proximal end."""
+    d = direction / np.linalg.norm(direction)
+    if (proximal_hint - seed) @ d < 0:
+        d = -d  # d points proximally
+    first = cut_at(mesh, seed, d, 0.15)
+    if first.n == 0:
+        raise Refusal("a limb seed lies outside the mesh")
+    i = int(np.argmin(np.linalg.norm(first.centroid - seed, axis=1)))
+    c0 = first.centroid[i]
+    r0 = float(first.radius[i])
+    cid = int(store.add_loops(first, 2, [i])[0])
+    prox = march(mesh, store, c0, d, r0, max_steps=60, jump=1.45)
+    dist = march(mesh, store, c0, -d, r0, max_steps=80, jump=distal_jump, combine=combine_distal)
+    cuts = prox[::-1] + [LimbCut(c0, r0, cid)] + dist
+    pts = np.array([c.centroid for c in cuts])
+    head = pts[: max(4, min(10, len(pts) // 3))]
+    pd = _pca_dir(head) if len(head) >= 3 else d
+    if pd @ d < 0:
+        pd = -pd
+    return cuts, pd
+
+
+# --------------------------------------------------------------------------- arms, coarse
+@dataclass
+class ArmTube:
+    points: np.ndarray  # coarse centres (n, 3)
+    radius: float
+    quality: float
+    family: int
+
+
+MIN_LIMB_RADIUS = 0.01  # a finger or a strand of hair is thinner than any arm
+
+
+def _tube_quality(points: np.ndarray, radii: np.ndarray) -> float:
+    """Length over radius of a tube (long and thin = a limb cut across); 0 for finger-thin tubes."""
+    if len(points) < 3:
+        return 0.0
+    r = float(np.median(radii))
+    if r < MIN_LIMB_RADIUS:
+        return 0.0
+    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    return length / r
+
+
+def arms_family0(fam: Family0) -> dict:
+    """Tubes of family-0 loops beside the torso (V and A poses), per side (+1 left, -1 right)."""
+    L = fam.loops
+    used = set(fam.central) | {c for p in fam.leg_paths.values() for c in p} | {c for p in fam.leg_up.values() for c in p}
+    central_at = {int(L.plane[c]): c for c in fam.central}
+    crotch_y = fam.offsets[fam.crotch_level]
+    tubes: dict[int, list] = {1: [], -1: []}
+    active: dict[int, list] = {1: [], -1: []}
+    for k in range(len(fam.by_level)):
+        y = fam.offsets[k]
+        if y < crotch_y - 0.3:
+            continue
+        cen = central_at.get(k)
+        for c in fam.by_level[k]:
+            if c in used or L.radius[c] < 0.004:
+                continue
+            if cen is not None:
+                if loop_contains(L, cen, L.centroid[c]):
+                    continue
+                side = 1 if L.centroid[c][0] > L.centroid[cen][0] else -1
+            else:
+                if any(loop_contains(L, q, L.centroid[c]) for q in fam.by_level[k] if q in used):
+                    continue
+                side = 1 if L.centroid[c][0] > 0 else -1
+            best, bd = None, None
+            for t in active[side]:
+                last = t[-1]
+                if k - L.plane[last] > 3:
+                    continue
+                dd = np.linalg.norm(L.centroid[c] - L.centroid[last])
+                if dd <= 2.5 * max(L.radius[c], L.radius[last]) and (bd is None or dd < bd):
+                    best, bd = t, dd
+            if best is None:
+                t = [c]
+                active[side].append(t)
+                tubes[side].append(t)
+            elif L.plane[best[-1]] == k:
+                continue
+            else:
+                best.append(c)
+    out = {}
+    for side in (1, -1):
+        cands = [t for t in tubes[side] if len(t) >= 3]
+        if not cands:
+            continue
+        pts = [L.centroid[t] for t in cands]
+        q = [_tube_quality(p, L.radius[t]) for p, t in zip(pts, cands)]
+        # Prefer the longest tube; hair hangs higher than hands, so break near-ties downwards.
+        i = int(np.argmax([qq - 2.0 * p[:, 1].min() for qq, p in zip(q, pts)]))
+        out[side] = ArmTube(pts[i], float(np.median(L.radius[cands[i]])), q[i], 0)
+    return out
+
+
+def arms_family1(v, f, fam: Family0, store: ContourStore | None = None) -> dict:
+    """Per side, the tube followed inwards from the lateral extreme with planes across X."""
+    x = v[:, 0]
+    crotch_y = fam.offsets[fam.crotch_level]
+    loops, offsets = slice_family(v, f, np.array([1.0, 0.0, 0.0]), float(x.min()), float(x.max()), K0_SPACING)
+    by_level = _level_index(loops, len(offsets))
+    out = {}
+    for side in (1, -1):
+        order = range(len(offsets) - 1, -1, -1) if side > 0 else range(len(offsets))
+        path: list[int] = []
+        for k in order:
+            ids = [c for c in by_level[k] if loops.centroid[c][1] > crotch_y + 0.02]
+            if not path:
+                if ids:
+                    path.append(int(max(ids, key=lambda c: loops.area[c])))
+                continue
+            if side * offsets[k] < 0:
+                break
+            nxt = _follow(loops, by_level, path[-1], np.array(ids, dtype=np.int64), max(2.5 * loops.radius[path[-1]], 0.03))
+            if nxt is None:
+                break
+            if len(path) >= 6 and loops.radius[nxt] > 2.0 * np.median(loops.radius[path[-6:]]):
+                break
+            path.append(nxt)
+        if len(path) >= 3:
+            pts = loops.centroid[path]
+            out[side] = ArmTube(pts, float(np.median(loops.radius[path])), _tube_quality(pts, loops.radius[path]), 1)
+    return out, loops
+
+
+# --------------------------------------------------------------------------- assembly
+@dataclass
+class ChainBuild:
+    role: str
+    side: int
+    points: list  # list of (position, radius, contour_id)
+
+
+def central_point_at(fam: Family0, y: float) -> np.ndarray:
+    L = fam.loops
+    ys = L.offset[fam.central]
+    cs = L.centroid[fam.central]
+    x = np.interp(y, ys, cs[:, 0])
+    z = np.interp(y, ys, cs[:, 2])
+    return np.array([x, y, z])
+
+
+def shoulder_point(mesh: Mesh, top: np.ndarray, d: np.ndarray, r: float, spine_x: float) -> np.ndarray:
+    """Continue the upper-arm axis from its highest section into the shoulder: stop one arm
+    radius before the axis leaves the surface (or at the midline)."""
+    reach = 0.25
+    if abs(d[0]) > 1e-6:
+        t_mid = (spine_x - top[0]) / d[0]
+        if t_mid > 0:
+            reach = min(reach, 0.8 * t_mid)
+    rel = mesh.v - top
+    t = rel @ d
+    near = (t > 0) & (t < reach) & (np.linalg.norm(rel - t[:, None] * d, axis=1) < 1.3 * r)
+    if not near.any():
+        return top.copy()
+    t_exit = float(t[near].max())
+    return top + max(t_exit - r, 0.0) * d
+
+
+def foot_points(mesh: Mesh, ankle: np.ndarray, other_ankle: np.ndarray) -> list[np.ndarray]:
+    """Centres of the foot, cut front to back below the ankle (synthetic candidates)."""
+    v, f = mesh.v, mesh.f
+    fc = v[f].mean(axis=1)
+    mine = np.linalg.norm((fc - ankle)[:, [0, 2]], axis=1) < np.linalg.norm((fc - other_ankle)[:, [0, 2]], axis=1)
+    sel = np.flatnonzero(mine & (fc[:, 1] < ankle[1]) & (np.linalg.norm((fc - ankle)[:, [0, 2]], axis=1) < 0.25))
+    if sel.size == 0:
+        return []
+    z = v[f[sel]].reshape(-1, 3)[:, 2]
+    z_toe = float(z.max())
+    if z_toe - ankle[2] < 0.02:
+        return []
+    offs = np.arange(ankle[2] + 0.02, z_toe - 0.004, LIMB_STEP)
+    if offs.size == 0:
+        return []
+    seg = slice_planes(v, f, np.array([0.0, 0.0, 1.0]), offs, face_subset=sel)
+    pts = []
+    for k in range(len(offs)):
+        m = seg.plane == k
+        if not m.any():
+            continue
+        ln = np.linalg.norm(seg.p1[m] - seg.p0[m], axis=1)
+        if ln.sum() <= 0:
+            continue
+        pts.append(np.average(0.5 * (seg.p0[m] + seg.p1[m]), axis=0, weights=ln))
+    return pts
+
+
+@dataclass
+class Built:
+    positions: np.ndarray
+    parents: np.ndarray
+    radius: np.ndarray
+    contour_ids: np.ndarray
+    chains: list  # (role, side, ids)
+    pose: str
+    arm_angles_deg: tuple
+    arm_family: int
+    landmarks: dict
+
+
+def _choose_arms(v, f, fam: Family0, store: ContourStore) -> tuple[dict, int, Loops]:
+    a0 = arms_family0(fam)
+    a1, loops1 = arms_family1(v, f, fam)
+    q0 = sum(a0[s].quality for s in (1, -1)) if all(s in a0 for s in (1, -1)) else 0.0
+    q1 = sum(a1[s].quality for s in (1, -1)) if all(s in a1 for s in (1, -1)) else 0.0
+    if max(q0, q1) < 6.0:
+        raise Refusal("could not find two arms (no long, thin lateral limbs on both sides)")
+    return (a0, 0, loops1) if q0 >= q1 else (a1, 1, loops1)
+
+
+def _classify_pose(angle_deg: float) -> str:
+    from .pose import classify_arm_angle
+
+    return classify_arm_angle(angle_deg)
+
+
+def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, ContourStore]:
+    """Legs, arms, spine and head chains in the final working frame (see module docstring)."""
+    store = ContourStore()
+    store.add_loops(fam.loops, 0)
+    mesh = Mesh.build(v, f)
+    L = fam.loops
+    crotch_y = float(fam.offsets[fam.crotch_level])
+    crotch_c = L.centroid[fam.central[0]]
+    spine_x = float(np.median(L.centroid[fam.central][:, 0]))
+
+    # ---- legs
+    legs = {}
+    for key in (0, 1):
+        seed_loop = fam.leg_paths[key][0]
+        seed = L.centroid[seed_loop]
+        coarse = np.vstack([L.centroid[fam.leg_up[key]], L.centroid[fam.leg_paths[key]]])
+        near = coarse[np.abs(coarse[:, 1] - seed[1]) < 0.12]
+        d = _pca_dir(near) if len(near) >= 3 else np.array([0.0, 1.0, 0.0])
+        cuts, pd = march_limb(mesh, store, seed, d, crotch_c + np.array([0, 0.1, 0]), distal_jump=1.45, combine_distal=False)
+        side = 1 if seed[0] > spine_x else -1
+        legs[side] = (cuts, pd)
+    if set(legs) != {1, -1}:
+        raise Refusal("both legs are on the same side of the body")
+
+    # ---- arms
+    tubes, arm_family, loops1 = _choose_arms(v, f, fam, store)
+    if arm_family == 1:
+        store.add_loops(loops1, 1)
+    arms = {}
+    for side in (1, -1):
+        t = tubes[side]
+        pts = t.points
+        ends = pts[[0, -1]]
+        score = ends[:, 1] - np.abs(ends[:, 0] - spine_x)
+        prox_end = ends[int(np.argmax(score))]
+        mid = pts[len(pts) // 2]
+        near = pts[np.linalg.norm(pts - mid, axis=1) < 0.12]
+        d = _pca_dir(near) if len(near) >= 3 else _pca_dir(pts)
+        cuts, pd = march_limb(mesh, store, mid, d, prox_end, distal_jump=2.0, combine_distal=True)
+        arms[side] = (cuts, pd)
+
+    # ---- shoulders, neck, root
+    shoulders = {}
+    angles = []
+    for side, (cuts, pd) in arms.items():
+        if len(cuts) < 8:
+            raise Refusal("an arm is too short to be an arm")
+        r = float(np.median([c.radius for c in cuts[:6]]))
+        shoulders[side] = shoulder_point(mesh, cuts[0].centroid, pd, r, spine_x)
+        third = np.array([c.centroid for c in cuts[: max(3, len(cuts) // 3)]])
+        down = _pca_dir(third)
+        if down @ (third[-1] - third[0]) < 0:
+            down = -down
+        angles.append(float(np.degrees(np.arcsin(np.clip(-down[1], -1, 1)))))
+    neck_y = float(np.mean([shoulders[s][1] for s in (1, -1)]))
+    areas = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    centroid_y = float((areas * v[f].mean(axis=1)[:, 1]).sum() / max(areas.sum(), 1e-300))
+    root_y = float(np.clip(centroid_y, crotch_y + 0.03, crotch_y + 0.12))
+    if neck_y < root_y + 0.05:
+        raise Refusal("the arms join the body below the hips")
+    root = central_point_at(fam, root_y)
+    neck = central_point_at(fam, neck_y)
+
+    # ---- assemble
+    positions, parents, radius, cids = [], [], [], []
+
+    def add(p, parent, r=0.0, cid=-1):
+        positions.append(np.asarray(p, dtype=np.float64))
+        parents.append(parent)
+        radius.append(float(r))
+        cids.append(int(cid))
+        return len(positions) - 1
+
+    chains = []
+    root_id = add(root, -1)
+    spine_ids = [root_id]
+    cen = [c for c in fam.central[::2] if root_y + 0.005 < L.offset[c] < neck_y - 0.005]
+    for c in cen:
+        spine_ids.append(add(L.centroid[c], spine_ids[-1], L.radius[c], c))
+    neck_id = add(neck, spine_ids[-1])
+    spine_ids.append(neck_id)
+    chains.append(("spine", 0, spine_ids))
+    head_ids = [neck_id]
+    for c in [c for c in fam.central[::2] if L.offset[c] > neck_y + 0.005]:
+        head_ids.append(add(L.centroid[c], head_ids[-1], L.radius[c], c))
+    top = positions[head_ids[-1]].copy()
+    top[1] = float(v[:, 1].max())
+    if top[1] - positions[head_ids[-1]][1] > 1e-4:
+        head_ids.append(add(top, head_ids[-1]))
+    chains.append(("head", 0, head_ids))
+    for side, role in ((1, "left_arm"), (-1, "right_arm")):
+        cuts, _ = arms[side]
+        ids = [neck_id]
+        if np.linalg.norm(shoulders[side] - cuts[0].centroid) > 1e-4:
+            ids.append(add(shoulders[side], ids[-1]))
+        for c in cuts:
+            ids.append(add(c.centroid, ids[-1], c.radius, c.contour))
+        chains.append((role, side, ids))
+    ankles = {s: legs[s][0][-1].centroid for s in (1, -1)}
+    for side, role in ((1, "left_leg"), (-1, "right_leg")):
+        cuts, pd = legs[side]
+        ids = [root_id]
+        top_c = cuts[0].centroid
+        if pd[1] > 0.2:
+            t = (root_y - top_c[1]) / pd[1]
+            if 0 < t < 0.25:
+                ids.append(add(top_c + t * pd, ids[-1]))
+        for c in cuts:
+            ids.append(add(c.centroid, ids[-1], c.radius, c.contour))
+        for p in foot_points(mesh, ankles[side], ankles[-side]):
+            ids.append(add(p, ids[-1]))
+        chains.append((role, side, ids))
+    angle = float(np.mean(angles))
+    built = Built(
+        positions=np.array(positions),
+        parents=np.array(parents, dtype=np.int64),
+        radius=np.array(radius),
+        contour_ids=np.array(cids, dtype=np.int64),
+        chains=chains,
+        pose=_classify_pose(angle),
+        arm_angles_deg=tuple(angles),
+        arm_family=arm_family,
+        landmarks={"crotch_y": crotch_y, "root_y": root_y, "neck_y": neck_y, "surface_centroid_y": centroid_y},
+    )
+    return built, store

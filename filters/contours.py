@@ -1,0 +1,188 @@
+"""Join cut segments into loops and measure them.
+
+Loops are the connected components of the graph whose nodes are the crossed mesh edges and
+whose arcs are the cut segments (exact topology; no position tolerance). Segments from the
+pymeshlab reference carry no edge ids and are joined by quantised position instead.
+
+Open loops (a plane crossing a hole, or the rim of a separately modelled open shell) are
+tolerated: loose ends on the same plane are bridged greedily, end to start, when closer than
+`gap_tol`; a bridged or still-open loop gets `closed = False`.
+
+Centroid: the perimeter-weighted curve centroid (each segment's midpoint weighted by its
+length). The seed's eq. (4) averages the loop's points, which biases the centre towards
+wherever the tessellation is dense; the area centroid is undefined for an open loop and
+unstable for thin, nearly degenerate loops. The curve centroid is tessellation independent,
+exists for open loops, and for the roughly convex limb sections it coincides with the area
+centroid to within a small fraction of the radius.
+Radius: the perimeter-weighted mean distance of the loop to that centroid (for a circle, its
+radius). Area: |signed shoelace area| about the centroid in the cutting plane.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .slicing import Segments
+
+
+@dataclass(frozen=True, eq=False)
+class Loops:
+    """Loops of one family of planes (all arrays indexed by loop)."""
+
+    plane: np.ndarray  # (C,) plane index into segments.offsets
+    offset: np.ndarray  # (C,) plane offset
+    normal: np.ndarray  # (3,)
+    centroid: np.ndarray  # (C, 3) perimeter-weighted curve centroid
+    radius: np.ndarray  # (C,)
+    perimeter: np.ndarray  # (C,)
+    area: np.ndarray  # (C,)
+    closed: np.ndarray  # (C,) bool
+    face_ptr: np.ndarray  # (C+1,)
+    face_ids: np.ndarray
+    seg_ptr: np.ndarray  # (C+1,) CSR into seg_p0/seg_p1 (segments of each loop, unordered)
+    seg_p0: np.ndarray
+    seg_p1: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.plane.shape[0])
+
+    def of_plane(self, k: int) -> np.ndarray:
+        return np.flatnonzero(self.plane == k)
+
+    def points_of(self, c: int) -> np.ndarray:
+        return self.seg_p0[self.seg_ptr[c] : self.seg_ptr[c + 1]]
+
+
+def _node_keys(seg: Segments, quantum: float) -> tuple[np.ndarray, np.ndarray]:
+    if seg.edge0 is not None:
+        k0, k1 = seg.edge0, seg.edge1
+        return np.stack([seg.plane, k0], 1), np.stack([seg.plane, k1], 1)
+    q0 = np.round(seg.p0 / quantum).astype(np.int64)
+    q1 = np.round(seg.p1 / quantum).astype(np.int64)
+    return np.column_stack([seg.plane, q0]), np.column_stack([seg.plane, q1])
+
+
+def _bridge_gaps(p0, p1, start_node, end_node, plane, n_nodes, gap_tol):
+    """Greedy end->start bridges between loose ends on the same plane closer than gap_tol."""
+    out_deg = np.bincount(start_node, minlength=n_nodes)
+    in_deg = np.bincount(end_node, minlength=n_nodes)
+    node_pos = np.zeros((n_nodes, 3))
+    node_plane = np.zeros(n_nodes, dtype=np.int64)
+    node_pos[start_node] = p0
+    node_pos[end_node] = p1
+    node_plane[start_node] = plane
+    node_plane[end_node] = plane
+    loose_end = np.flatnonzero((in_deg > out_deg))  # a path ends here
+    loose_start = np.flatnonzero((out_deg > in_deg))  # a path starts here
+    if len(loose_end) == 0 or len(loose_start) == 0 or gap_tol <= 0:
+        return np.zeros((0, 2), dtype=np.int64), loose_end, loose_start
+    tree = cKDTree(node_pos[loose_start])
+    pairs = tree.query_ball_point(node_pos[loose_end], r=gap_tol)
+    cand = [(i, j) for i, js in enumerate(pairs) for j in js if node_plane[loose_end[i]] == node_plane[loose_start[j]]]
+    if not cand:
+        return np.zeros((0, 2), dtype=np.int64), loose_end, loose_start
+    cand = np.array(cand, dtype=np.int64)
+    dist = np.linalg.norm(node_pos[loose_end[cand[:, 0]]] - node_pos[loose_start[cand[:, 1]]], axis=1)
+    used_e = np.zeros(len(loose_end), dtype=bool)
+    used_s = np.zeros(len(loose_start), dtype=bool)
+    bridges = []
+    for idx in np.argsort(dist, kind="stable"):
+        i, j = cand[idx]
+        if not used_e[i] and not used_s[j]:
+            used_e[i] = used_s[j] = True
+            bridges.append((loose_end[i], loose_start[j]))
+    return np.array(bridges, dtype=np.int64).reshape(-1, 2), loose_end, loose_start
+
+
+def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
+    """Group segments into loops per plane, bridge small gaps, and measure each loop."""
+    z = np.zeros(0, dtype=np.int64)
+    if seg.n == 0:
+        e3 = np.zeros((0, 3))
+        return Loops(z, np.zeros(0), seg.normal, e3, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool),
+                     np.zeros(1, np.int64), z, np.zeros(1, np.int64), e3, e3)
+    if quantum is None:
+        span = float(np.ptp(np.vstack([seg.p0, seg.p1]), axis=0).max()) or 1.0
+        quantum = span * 1e-7
+    key0, key1 = _node_keys(seg, quantum)
+    keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    start_node, end_node = inverse[: seg.n], inverse[seg.n :]
+    n_nodes = len(keys)
+    bridges, loose_end, loose_start = _bridge_gaps(seg.p0, seg.p1, start_node, end_node, seg.plane, n_nodes, gap_tol)
+    node_pos = np.zeros((n_nodes, 3))
+    node_pos[start_node] = seg.p0
+    node_pos[end_node] = seg.p1
+    node_plane = np.zeros(n_nodes, dtype=np.int64)
+    node_plane[start_node] = seg.plane
+    # All segments, real then bridges.
+    a = np.concatenate([start_node, bridges[:, 0]])
+    b = np.concatenate([end_node, bridges[:, 1]])
+    p0 = node_pos[a]
+    p1 = node_pos[b]
+    face = np.concatenate([seg.face, np.full(len(bridges), -1, dtype=np.int64)])
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n_nodes, n_nodes))
+    n_comp, node_label = connected_components(graph, directed=False)
+    label = node_label[a]
+    # Open: any node whose in/out degree differ after bridging.
+    out_deg = np.bincount(a, minlength=n_nodes)
+    in_deg = np.bincount(b, minlength=n_nodes)
+    node_open = (out_deg != in_deg)
+    comp_open = np.bincount(node_label, weights=node_open.astype(float), minlength=n_comp) > 0
+    comp_bridged = np.bincount(node_label[bridges[:, 0]], minlength=n_comp) > 0 if len(bridges) else np.zeros(n_comp, bool)
+    closed = ~(comp_open | comp_bridged)
+
+    length = np.linalg.norm(p1 - p0, axis=1)
+    mid = 0.5 * (p0 + p1)
+    perim = np.bincount(label, weights=length, minlength=n_comp)
+    safe = np.where(perim > 0, perim, 1.0)
+    cent = np.stack([np.bincount(label, weights=length * mid[:, i], minlength=n_comp) for i in range(3)], 1) / safe[:, None]
+    fallback = perim <= 0  # degenerate loop of zero-length segments: vertex mean
+    if fallback.any():
+        cnt = np.bincount(label, minlength=n_comp).astype(float)
+        vm = np.stack([np.bincount(label, weights=mid[:, i], minlength=n_comp) for i in range(3)], 1) / np.maximum(cnt, 1)[:, None]
+        cent[fallback] = vm[fallback]
+    rel0 = p0 - cent[label]
+    rel1 = p1 - cent[label]
+    signed = 0.5 * np.einsum("ij,j->i", np.cross(rel0, rel1), seg.normal)
+    area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
+    dist = np.linalg.norm(mid - cent[label], axis=1)
+    radius = np.bincount(label, weights=length * dist, minlength=n_comp) / safe
+    radius[fallback] = 0.0
+    comp_plane = np.zeros(n_comp, dtype=np.int64)
+    comp_plane[label] = node_plane[a]
+
+    # Order loops by plane, then by centroid along a fixed in-plane axis (deterministic).
+    u = np.cross(seg.normal, [1.0, 0.0, 0.0] if abs(seg.normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    order = np.lexsort((cent @ u, comp_plane))
+    rank = np.empty(n_comp, dtype=np.int64)
+    rank[order] = np.arange(n_comp)
+    label = rank[label]
+    sort_seg = np.argsort(label, kind="stable")
+    seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
+    np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
+    real = face[sort_seg] >= 0
+    f_sorted = face[sort_seg][real]
+    l_sorted = label[sort_seg][real]
+    face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
+    np.cumsum(np.bincount(l_sorted, minlength=n_comp), out=face_ptr[1:])
+    return Loops(
+        plane=comp_plane[order],
+        offset=seg.offsets[comp_plane[order]],
+        normal=seg.normal,
+        centroid=cent[order],
+        radius=radius[order],
+        perimeter=perim[order],
+        area=area[order],
+        closed=closed[order],
+        face_ptr=face_ptr,
+        face_ids=f_sorted,
+        seg_ptr=seg_ptr,
+        seg_p0=p0[sort_seg],
+        seg_p1=p1[sort_seg],
+    )

@@ -1,0 +1,108 @@
+"""k-means over lines (seed, section 2.4, eq. 7): fit k straight segments to candidate points.
+
+Repeat: assign every point to its nearest segment; refit each segment to its points (principal
+axis, clipped to the points' extent). Then merge two segments when one line fits their union
+within the tolerance, and split a segment whose worst point is farther than the tolerance (at
+that point's projection). Stop when nothing merges or splits, or after `max_steps` rounds
+(the seed's N_step). The tolerance is absolute in the points' units (callers pass a fraction
+of body height).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class KLines:
+    segments: np.ndarray  # (k, 2, 3) endpoints, ordered along the principal direction
+    labels: np.ndarray  # (n,) segment of each point
+    error: float  # eq. (7): sum of point-to-segment distances
+    steps: int
+
+
+def _fit(points: np.ndarray) -> np.ndarray:
+    c = points.mean(axis=0)
+    if len(points) < 2:
+        return np.stack([c, c])
+    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
+    d = vt[0]
+    t = (points - c) @ d
+    return np.stack([c + t.min() * d, c + t.max() * d])
+
+
+def segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """(n, k) distances from points to segments (k, 2, 3)."""
+    a = segments[:, 0][None]
+    ab = (segments[:, 1] - segments[:, 0])[None]
+    ap = points[:, None, :] - a
+    den = np.maximum((ab * ab).sum(-1), 1e-300)
+    t = np.clip((ap * ab).sum(-1) / den, 0.0, 1.0)
+    return np.linalg.norm(ap - t[..., None] * ab, axis=-1)
+
+
+def _max_dev(points: np.ndarray, seg: np.ndarray) -> tuple[float, int]:
+    d = segment_distance(points, seg[None])[:, 0]
+    i = int(np.argmax(d))
+    return float(d[i]), i
+
+
+def fit_klines(points: np.ndarray, k0: int = 8, tol: float = 0.01, max_steps: int = 20, min_points: int = 3) -> KLines:
+    """Fit segments to points (n, 3) starting from k0 contiguous groups (points are taken in
+    the given order, e.g. along a chain; any order works, only convergence is slower)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(p)
+    if n == 0:
+        return KLines(np.zeros((0, 2, 3)), np.zeros(0, np.int64), 0.0, 0)
+    k0 = int(max(1, min(k0, n // max(min_points, 1) or 1)))
+    labels = np.minimum((np.arange(n) * k0) // n, k0 - 1)
+    segs = np.stack([_fit(p[labels == i]) for i in range(k0)])
+    steps = 0
+    for steps in range(1, max_steps + 1):
+        # Lloyd rounds: assign, refit.
+        for _ in range(3):
+            labels = np.argmin(segment_distance(p, segs), axis=1)
+            keep = [i for i in range(len(segs)) if (labels == i).sum() >= min(min_points, n)]
+            segs = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
+        labels = np.argmin(segment_distance(p, segs), axis=1)
+        changed = False
+        # Merge: the pair whose union is best fitted by one line, if within tol.
+        best = None
+        for i in range(len(segs)):
+            for j in range(i + 1, len(segs)):
+                union = p[(labels == i) | (labels == j)]
+                if len(union) == 0:
+                    continue
+                s = _fit(union)
+                dev, _ = _max_dev(union, s)
+                if dev <= tol and (best is None or dev < best[0]):
+                    best = (dev, i, j, s)
+        if best is not None:
+            _, i, j, s = best
+            segs = np.concatenate([np.delete(segs, [i, j], axis=0), s[None]])
+            changed = True
+        else:
+            # Split the worst segment beyond tol at its worst point's projection.
+            worst = None
+            for i in range(len(segs)):
+                pts = p[labels == i]
+                if len(pts) < 2 * min_points:
+                    continue
+                dev, at = _max_dev(pts, segs[i])
+                if dev > tol and (worst is None or dev > worst[0]):
+                    worst = (dev, i, pts, at)
+            if worst is not None:
+                _, i, pts, at = worst
+                d = segs[i][1] - segs[i][0]
+                t = (pts - segs[i][0]) @ d
+                cut = t[at]
+                a, b = pts[t <= cut], pts[t > cut]
+                if len(a) >= min_points and len(b) >= min_points:
+                    segs = np.concatenate([np.delete(segs, i, axis=0), _fit(a)[None], _fit(b)[None]])
+                    changed = True
+        if not changed:
+            break
+    labels = np.argmin(segment_distance(p, segs), axis=1)
+    err = float(segment_distance(p, segs)[np.arange(n), labels].sum())
+    return KLines(segs, labels, err, steps)

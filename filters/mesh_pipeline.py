@@ -1,0 +1,274 @@
+"""The offline mesh side (steps GENERATE and FITTING + candidate semantics): any human mesh to a
+labelled candidate skeleton, and the cache that lets a later rig of the same mesh skip it.
+
+`prepare_mesh(path)` -> PreparedMesh. Stages (timings in `timings_s`): load (pymeshlab, clean),
+decimate (to `face_budget`), frame (up among the six signed axes, facing from legs and feet),
+family0 (planes across up), candidates (arms, limb re-cuts, chains), klines, semantics.
+
+Chains (CandidateSkeleton.chains), each ordered from where it attaches, attachment first:
+  spine     root -> ... -> neck junction   (root: on the spine at the surface-centroid height,
+                                            clamped to 3-12 % of height above the crotch)
+  head      neck junction -> ... -> top of the head
+  left_arm  neck junction -> shoulder -> upper arm -> elbow -> forearm -> wrist -> hand tip
+  right_arm (same)
+  left_leg  root -> hip -> thigh -> knee -> shin -> ankle -> foot -> toe
+  right_leg (same)
+Left is the character's own left (+X of the working frame). Consecutive limb candidates are
+about 1 % of body height apart; each carries `radius`, the mean distance of its cross-section
+loop (cut perpendicular to the limb's local axis) to the loop's centre, in body heights, so the
+narrowing at knees, elbows, wrists and ankles shows in the profile. Synthetic candidates
+(root, neck junction, shoulder and hip continuations, head top, foot points) have radius 0
+and contour_id -1.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .atomic import write_bytes_atomic
+from .body_frame import detect_up, final_frame, provisional_frame
+from .candidates import Refusal, analyse_family0, build_skeleton, front_cue
+from .decimate import DEFAULT_FACE_BUDGET, decimate
+from .errors import InputError, RefusedError
+from .klines import fit_klines
+from .mesh_io import load_mesh
+from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
+
+PIPELINE_VERSION = "mesh-1"  # bump when results change, invalidates caches
+
+
+def _contours_from_store(store) -> Contours:
+    n = store.count
+    lens = np.array([len(x) for x in store.faces], dtype=np.int64)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(lens, out=ptr[1:])
+    return Contours(
+        centroids=np.array(store.centroids, dtype=np.float64).reshape(-1, 3),
+        normals=np.array(store.normals, dtype=np.float64).reshape(-1, 3),
+        radius=np.array(store.radius, dtype=np.float64),
+        perimeter=np.array(store.perimeter, dtype=np.float64),
+        area=np.array(store.area, dtype=np.float64),
+        closed=np.array(store.closed, dtype=bool),
+        family=np.array(store.family, dtype=np.int64),
+        face_ptr=ptr,
+        face_ids=np.concatenate(store.faces).astype(np.int64) if n else np.zeros(0, np.int64),
+    )
+
+
+def _semantics(positions: np.ndarray, parents: np.ndarray):
+    from .semantics import compute_semantics
+
+    return compute_semantics(positions, parents, up=np.array([0.0, 1.0, 0.0]), facing=np.array([0.0, 0.0, 1.0]))
+
+
+def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUDGET) -> PreparedMesh:
+    """Run the whole offline mesh side; RefusedError(path, reason) for a non-humanoid."""
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal t
+        now = time.perf_counter()
+        timings[name] = round(now - t, 4)
+        t = now
+
+    mesh = load_mesh(path)
+    lap("load")
+    dv, df, method = decimate(mesh.vertices, mesh.faces, face_budget)
+    lap("decimate")
+    try:
+        up = detect_up(dv, df)
+        if up is None:
+            raise Refusal("not a standing figure: no axis shows two separate legs at the bottom")
+        up_vec = np.eye(3)[up.axis] * up.sign
+        prov = provisional_frame(dv, df, up_vec)
+        wv = prov.to_working(dv)
+        fam, lateral = analyse_family0(wv, df)
+        cue = front_cue(fam)
+        facing_source = "feet"
+        if np.linalg.norm(cue) < 0.01:
+            # Fallback: the body's forward mass (chest, belly, feet) relative to the legs.
+            legs_mid = 0.5 * (fam.loops.centroid[fam.leg_paths[0][0]] + fam.loops.centroid[fam.leg_paths[1][0]])
+            cue = wv.mean(axis=0) - legs_mid
+            cue[1] = 0.0
+            facing_source = "mass"
+        frame = final_frame(prov, lateral, cue)
+        wv = frame.to_working(dv)
+        lap("frame")
+        fam, _ = analyse_family0(wv, df)
+        lap("family0")
+        built, store = build_skeleton(wv, df, fam)
+        lap("candidates")
+    except Refusal as exc:
+        raise RefusedError(str(path), str(exc)) from None
+    lines = []
+    for role, side, ids in built.chains:
+        pts = built.positions[ids]
+        if len(pts) >= 2:
+            kl = fit_klines(pts, k0=max(1, len(pts) // 8), tol=0.01, max_steps=20)
+            lines.append(kl.segments)
+    lines_arr = np.concatenate(lines) if lines else np.zeros((0, 2, 3))
+    lap("klines")
+    semantics = _semantics(built.positions, built.parents)
+    lap("semantics")
+    skeleton = CandidateSkeleton(
+        positions=built.positions,
+        parents=built.parents,
+        radius=built.radius,
+        contour_ids=built.contour_ids,
+        chains=tuple(CandidateChain(role, side, np.asarray(ids, dtype=np.int64)) for role, side, ids in built.chains),
+        semantics=semantics,
+        lines=lines_arr,
+    )
+    params = {
+        "face_budget": int(face_budget),
+        "decimation": method,
+        "pipeline_version": PIPELINE_VERSION,
+        "lazyrig_version": __version__,
+        "facing_source": facing_source,
+        "up_axis": int(up.axis),
+        "up_sign": int(up.sign),
+        "arm_family": int(built.arm_family),
+        "arm_angles_deg": [round(a, 2) for a in built.arm_angles_deg],
+        "landmarks": {k: round(float(x), 5) for k, x in built.landmarks.items()},
+    }
+    timings["total"] = round(sum(timings.values()), 4)
+    return PreparedMesh(
+        source_path=str(path),
+        sha256=mesh.sha256,
+        faces_in=int(mesh.faces_in),
+        faces_used=int(len(df)),
+        input_vertices=mesh.vertices,
+        input_faces=mesh.faces,
+        work_vertices=wv,
+        work_faces=df,
+        frame=frame,
+        pose=built.pose,
+        height=float(frame.scale),
+        contours=_contours_from_store(store),
+        skeleton=skeleton,
+        params=params,
+        timings_s=timings,
+    )
+
+
+# --------------------------------------------------------------------------- cache
+_ARRAYS = {
+    "input_vertices": ("input_vertices",),
+    "input_faces": ("input_faces",),
+    "work_vertices": ("work_vertices",),
+    "work_faces": ("work_faces",),
+}
+
+
+def _to_arrays(p: PreparedMesh) -> tuple[dict, dict]:
+    s, c = p.skeleton, p.contours
+    arrays = {
+        "input_vertices": p.input_vertices, "input_faces": p.input_faces,
+        "work_vertices": p.work_vertices, "work_faces": p.work_faces,
+        "frame_rotation": p.frame.rotation, "frame_origin": p.frame.origin,
+        "c_centroids": c.centroids, "c_normals": c.normals, "c_radius": c.radius, "c_perimeter": c.perimeter,
+        "c_area": c.area, "c_closed": c.closed, "c_family": c.family, "c_face_ptr": c.face_ptr, "c_face_ids": c.face_ids,
+        "s_positions": s.positions, "s_parents": s.parents, "s_radius": s.radius, "s_contour_ids": s.contour_ids,
+        "s_lines": s.lines if s.lines is not None else np.zeros((0, 2, 3)),
+    }
+    for i, ch in enumerate(s.chains):
+        arrays[f"chain_{i}"] = ch.candidate_ids
+    meta = {
+        "format": "lazyrig-prepared", "pipeline_version": PIPELINE_VERSION,
+        "source_path": p.source_path, "sha256": p.sha256, "faces_in": p.faces_in, "faces_used": p.faces_used,
+        "frame_scale": p.frame.scale, "pose": p.pose, "height": p.height,
+        "chains": [[ch.role, ch.side] for ch in s.chains], "params": p.params, "timings_s": p.timings_s,
+    }
+    return arrays, meta
+
+
+def save_prepared(prepared: PreparedMesh, path: str | os.PathLike) -> None:
+    """Write one .npz (arrays + the JSON metadata as `meta_json`), atomically."""
+    arrays, meta = _to_arrays(prepared)
+    arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def load_prepared(path: str | os.PathLike) -> PreparedMesh:
+    """Read a file written by save_prepared; InputError if it is not one."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        meta = json.loads(bytes(data["meta_json"]).decode("utf-8"))
+    except FileNotFoundError:
+        raise InputError(str(path), "no such file") from None
+    except Exception as exc:
+        raise InputError(str(path), f"not a lazyrig prepared-mesh file ({exc})") from None
+    if meta.get("format") != "lazyrig-prepared":
+        raise InputError(str(path), "not a lazyrig prepared-mesh file")
+    frame = BodyFrame(data["frame_rotation"], data["frame_origin"], float(meta["frame_scale"]))
+    contours = Contours(
+        centroids=data["c_centroids"], normals=data["c_normals"], radius=data["c_radius"],
+        perimeter=data["c_perimeter"], area=data["c_area"], closed=data["c_closed"].astype(bool),
+        family=data["c_family"], face_ptr=data["c_face_ptr"], face_ids=data["c_face_ids"],
+    )
+    chains = tuple(CandidateChain(role, int(side), data[f"chain_{i}"]) for i, (role, side) in enumerate(meta["chains"]))
+    skeleton = CandidateSkeleton(
+        positions=data["s_positions"], parents=data["s_parents"], radius=data["s_radius"],
+        contour_ids=data["s_contour_ids"], chains=chains,
+        semantics=_semantics(data["s_positions"], data["s_parents"]), lines=data["s_lines"],
+    )
+    return PreparedMesh(
+        source_path=meta["source_path"], sha256=meta["sha256"], faces_in=int(meta["faces_in"]),
+        faces_used=int(meta["faces_used"]), input_vertices=data["input_vertices"], input_faces=data["input_faces"],
+        work_vertices=data["work_vertices"], work_faces=data["work_faces"], frame=frame, pose=meta["pose"],
+        height=float(meta["height"]), contours=contours, skeleton=skeleton, params=meta["params"],
+        timings_s=meta["timings_s"],
+    )
+
+
+def default_cache_dir() -> Path:
+    """$LAZYRIG_CACHE_DIR, else ~/.cache/lazyrig."""
+    env = os.environ.get("LAZYRIG_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "lazyrig"
+
+
+def cache_key(sha256: str, face_budget: int) -> str:
+    """Content hash + parameters + tool version: any change gives a new entry."""
+    import hashlib
+
+    text = json.dumps({"sha256": sha256, "face_budget": int(face_budget), "pipeline": PIPELINE_VERSION, "version": __version__}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None = None, *,
+                   face_budget: int = DEFAULT_FACE_BUDGET) -> PreparedMesh:
+    """prepare_mesh with a cache keyed by the mesh's content sha256, params and version.
+
+    A hit returns the stored result (timings_s then has "cache_hit": 1.0 and the lookup time)."""
+    from .mesh_io import file_sha256, _check_readable
+
+    p = Path(path)
+    _check_readable(p)
+    t0 = time.perf_counter()
+    key = cache_key(file_sha256(p), face_budget)
+    directory = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    entry = directory / f"{key}.npz"
+    if entry.is_file():
+        try:
+            hit = load_prepared(entry)
+            timings = {"cache_hit": 1.0, "cache_load": round(time.perf_counter() - t0, 4)}
+            return PreparedMesh(**{**hit.__dict__, "source_path": str(path), "timings_s": timings})
+        except InputError:
+            pass  # a corrupt entry is recomputed and overwritten
+    prepared = prepare_mesh(p, face_budget=face_budget)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        save_prepared(prepared, entry)
+    except OSError:
+        pass  # an unwritable cache never fails the prepare
+    return prepared

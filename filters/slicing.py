@@ -1,0 +1,145 @@
+"""Planar sections of a triangle mesh.
+
+`slice_planes` is the fast path: one vectorized pass cuts a whole family of parallel planes
+(n . x = offset_k) and returns every cut segment with the plane it belongs to, the face it
+crosses and the two mesh edges it joins, so loops can later be joined by exact topology
+(shared mesh edges) rather than by comparing floating-point positions.
+`slice_with_pymeshlab` is the reference: MeshLab's "Compute Planar Section"
+(`generate_polyline_from_planar_section`), one plane at a time.
+
+Conventions: a vertex with n . x >= offset counts as above the plane, so a plane through a
+vertex still gives a consistent cut. Segments are oriented so that (p1 - p0) x n points along
+the face normal, i.e. a cut through a consistently outward-oriented closed surface runs
+counter-clockwise seen from +n and has positive signed area.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Segments:
+    """Cut segments of a family of parallel planes."""
+
+    normal: np.ndarray  # (3,) unit plane normal
+    offsets: np.ndarray  # (K,) plane offsets along normal
+    plane: np.ndarray  # (S,) int64 index into offsets
+    p0: np.ndarray  # (S, 3)
+    p1: np.ndarray  # (S, 3)
+    face: np.ndarray  # (S,) int64 face crossed (-1 when unknown)
+    edge0: np.ndarray | None  # (S,) int64 key of the mesh edge p0 lies on (None: join by position)
+    edge1: np.ndarray | None
+
+    @property
+    def n(self) -> int:
+        return int(self.plane.shape[0])
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64).reshape(3)
+    norm = np.linalg.norm(v)
+    if norm == 0:
+        raise ValueError("plane normal must be non-zero")
+    return v / norm
+
+
+def slice_planes(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    normal,
+    offsets,
+    face_subset: np.ndarray | None = None,
+) -> Segments:
+    """Cut the mesh with the planes n . x = offsets[k] (offsets ascending); all planes at once."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f_all = np.asarray(faces, dtype=np.int64)
+    n = _unit(normal)
+    offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
+    if offsets.size > 1 and np.any(np.diff(offsets) < 0):
+        raise ValueError("offsets must be ascending")
+    face_ids = np.arange(len(f_all)) if face_subset is None else np.asarray(face_subset, dtype=np.int64)
+    f = f_all[face_ids]
+    s = v @ n
+    sf = s[f]  # (F, 3)
+    lo = np.searchsorted(offsets, sf.min(axis=1), side="right")  # first plane with offset > min
+    hi = np.searchsorted(offsets, sf.max(axis=1), side="right")  # planes with offset <= max
+    counts = np.maximum(hi - lo, 0)
+    total = int(counts.sum())
+    empty = np.zeros((0, 3))
+    if total == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return Segments(n, offsets, z, empty, empty, z, z, z)
+    rep = np.repeat(np.arange(len(f)), counts)
+    starts = np.cumsum(counts) - counts
+    plane = lo[rep] + (np.arange(total) - starts[rep])
+    d = offsets[plane]
+    tri = f[rep]  # (P, 3)
+    st = sf[rep] - d[:, None]
+    above = st >= 0
+    n_above = above.sum(axis=1)
+    # The lone vertex is the one on the side with a single member.
+    lone = np.where(n_above == 1, np.argmax(above, axis=1), np.argmax(~above, axis=1))
+    rows = np.arange(total)
+    k0 = lone
+    k1 = (lone + 1) % 3
+    k2 = (lone + 2) % 3
+    a, b, c = tri[rows, k0], tri[rows, k1], tri[rows, k2]
+    sa, sb, sc = st[rows, k0], st[rows, k1], st[rows, k2]
+    ta = sa / (sa - sb)
+    tc = sa / (sa - sc)
+    pa, pb, pc = v[a], v[b], v[c]
+    q0 = pa + ta[:, None] * (pb - pa)  # on edge a-b
+    q1 = pa + tc[:, None] * (pc - pa)  # on edge a-c
+    nv = np.int64(len(v))
+    e_ab = np.minimum(a, b) * nv + np.maximum(a, b)
+    e_ac = np.minimum(a, c) * nv + np.maximum(a, c)
+    # Orientation from the face's vertex order (equivalent to (p1 - p0) x n . face normal > 0
+    # but also defined for zero-length segments where a vertex lies on the plane).
+    flip = n_above == 2
+    p0 = np.where(flip[:, None], q1, q0)
+    p1 = np.where(flip[:, None], q0, q1)
+    e0 = np.where(flip, e_ac, e_ab)
+    e1 = np.where(flip, e_ab, e_ac)
+    return Segments(n, offsets, plane.astype(np.int64), p0, p1, face_ids[rep], e0, e1)
+
+
+def slice_with_pymeshlab(vertices: np.ndarray, faces: np.ndarray, normal, offsets) -> Segments:
+    """Reference cut through MeshLab's planar section filter, one plane per call.
+
+    Segments carry no face or edge ids (the filter does not report them), so loops built from
+    them are joined by position; orientation is MeshLab's own."""
+    import pymeshlab
+
+    n = _unit(normal)
+    offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(
+        pymeshlab.Mesh(vertex_matrix=np.asarray(vertices, dtype=np.float64), face_matrix=np.asarray(faces, dtype=np.int32))
+    )
+    base = ms.current_mesh_id()
+    planes, p0s, p1s = [], [], []
+    for k, d in enumerate(offsets):
+        ms.set_current_mesh(base)
+        ms.generate_polyline_from_planar_section(
+            planeaxis="Custom Axis", customaxis=n, planeoffset=float(d), relativeto="Origin"
+        )
+        section = ms.current_mesh()
+        if section.id() == base:
+            continue
+        pv = np.array(section.vertex_matrix(), dtype=np.float64)
+        ev = np.array(section.edge_matrix(), dtype=np.int64).reshape(-1, 2)
+        ms.delete_current_mesh()
+        if len(ev) == 0:
+            continue
+        planes.append(np.full(len(ev), k, dtype=np.int64))
+        p0s.append(pv[ev[:, 0]])
+        p1s.append(pv[ev[:, 1]])
+    if not planes:
+        z = np.zeros(0, dtype=np.int64)
+        return Segments(n, offsets, z, np.zeros((0, 3)), np.zeros((0, 3)), z, None, None)
+    plane = np.concatenate(planes)
+    return Segments(
+        n, offsets, plane, np.concatenate(p0s), np.concatenate(p1s), np.full(len(plane), -1, dtype=np.int64), None, None
+    )
