@@ -242,10 +242,20 @@ def axis_system(up_axis) -> tuple[tuple[int, int], tuple[int, int], tuple[int, i
 
 
 def time_mode(fps: float) -> int:
+    """GlobalSettings TimeMode for a frame rate (custom when it is no standard rate)."""
     for rate, mode in TIME_MODES:
         if abs(fps - rate) <= 1e-3 * rate:
             return mode
     return TIME_MODE_CUSTOM
+
+
+def nominal_rate(fps: float) -> float:
+    """The standard rate `fps` rounds to (0.0333333 s frames are 30 fps), else `fps`: keys
+    then fall exactly on the readers' frame grid instead of drifting off it."""
+    for rate, _ in TIME_MODES:
+        if abs(fps - rate) <= 1e-3 * rate:
+            return rate
+    return fps
 
 
 def translation_matrix(p) -> np.ndarray:
@@ -330,8 +340,12 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
     _check(rigged)
     new_id = _Ids()
     n_joints, n_frames = rigged.n_joints, rigged.n_frames
-    fps = 1.0 / rigged.frame_time
-    ktimes = np.round(np.arange(n_frames) * rigged.frame_time * KTIME_PER_SECOND).astype(np.int64)
+    rotations = np.asarray(rigged.anim_rotations, dtype=np.float64)
+    translations = np.asarray(rigged.anim_translations, dtype=np.float64)
+    if n_frames == 1:  # a single pose is held for one frame: readers want a non-empty time span
+        rotations, translations, n_frames = np.repeat(rotations, 2, 0), np.repeat(translations, 2, 0), 2
+    fps = nominal_rate(1.0 / rigged.frame_time)
+    ktimes = np.round(np.arange(n_frames) * (KTIME_PER_SECOND / fps)).astype(np.int64)
     stop = int(ktimes[-1])
     clip_name = str(rigged.metadata.get("clip") or rigged.metadata.get("clip_name") or "Take 001")
     mesh_name = str(rigged.name or "lazyrig")
@@ -537,8 +551,7 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
             curve.add(b"KeyAttrRefCount", key_count)
             connect(curve_id, node_id, f"d|{'XYZ'[axis]}")
 
-    euler = quats_to_euler_degrees(rigged.anim_rotations)
-    translations = np.asarray(rigged.anim_translations, dtype=np.float64)
+    euler = quats_to_euler_degrees(rotations)
     tolerance = 1e-7 * extent
     for j in range(n_joints):
         moves = np.abs(translations[:, j] - bind_local[j]).max() > tolerance

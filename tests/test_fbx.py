@@ -510,3 +510,15 @@ def test_numpy_skinning_reference_is_sane():
     v = rig.vertices - rig.joint_positions[0]
     expect = np.c_[v[:, 2], v[:, 1], -v[:, 0]] + rig.joint_positions[0]
     np.testing.assert_allclose(skinned_vertices(turned, 2.0), expect, atol=1e-12)
+
+
+def test_single_pose_is_held_for_one_frame():
+    rig = chain_rig(n_frames=5)
+    one = RiggedMesh(**{**rig.__dict__, "anim_rotations": rig.anim_rotations[2:3],
+                        "anim_translations": rig.anim_translations[2:3]})
+    _, tree = parse(one)
+    stack = tree["Objects"].one("AnimationStack")
+    assert stack.p70()["LocalStop"] == [round(rig.frame_time * KTIME_PER_SECOND)]
+    for curve in tree["Objects"].find("AnimationCurve"):
+        values = curve.one("KeyValueFloat").props[0]
+        assert values.size == 2 and values[0] == values[1]

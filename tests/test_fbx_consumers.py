@@ -68,6 +68,51 @@ def _glb_writer():
     return getattr(module, "save_glb", None) or getattr(module, "save_gltf", None)
 
 
+def _read_shared_motion(path: Path):
+    """A shared motion file as a lazyrig Motion (BVH always; ASF/AMC when its reader exists)."""
+    if importlib.util.find_spec("lazyrig.formats.motion_io") is not None:
+        from lazyrig.formats.motion_io import read_motion
+        amc = None
+        if path.suffix.lower() == ".asf":
+            found = sorted(path.parent.glob(path.stem + "*.amc"))
+            amc = found[0] if found else None
+        return read_motion(path, amc=amc).motion
+    if path.suffix.lower() == ".bvh":
+        from lazyrig.formats.bvh import read_bvh
+        return read_bvh(path)
+    return None
+
+
+def motion_tube_rig(motion, name: str) -> RiggedMesh:
+    """A real mocap skeleton and its whole motion driving tubes built around its rest bones:
+    real joint counts, names, end sites, zero-length bones and frame rates, no rigging step."""
+    from lazyrig.rotations import matrix_to_quat
+    from test_fbx import tube_rig
+    sk = motion.skeleton
+    rest = np.asarray(sk.rest_positions, dtype=np.float64)
+    height = float(np.ptp(rest[:, 1])) or 1.0
+    rig = tube_rig(rest, np.asarray(sk.parents), sk.names, matrix_to_quat(motion.rotations),
+                   motion.local_translations().astype(np.float64), radius=0.02 * height, rings=4, sides=8,
+                   frame_time=float(motion.frame_time))
+    return RiggedMesh(**{**rig.__dict__, "name": name})
+
+
+def _shared_motion_cases(out: Path) -> list[Case]:
+    from conftest import SHARED, shared_motions
+    cases = []
+    for motion_name in shared_motions():
+        motion = _read_shared_motion(SHARED / "motions" / motion_name)
+        if motion is None:
+            continue
+        stem = Path(motion_name).stem
+        rig = motion_tube_rig(motion, stem)
+        path = out / f"motion__{stem}.fbx"
+        save_fbx(rig, path)
+        f = rig.n_frames
+        cases.append(Case(path.stem, rig, path, (min(3, f - 1), (2 * f) // 3)))
+    return cases
+
+
 def _shared_rig_cases(out: Path) -> list[Case]:
     """Every shared body x one BVH and the ASF/AMC motion through the full pipeline, when the
     rig pipeline (lazyrig.rig.rig_mesh) and the shared data are both present."""
@@ -118,6 +163,7 @@ def cases(tmp_path_factory) -> list[Case]:
             save_glb(rig, glb)
         result.append(Case(name, rig, path, (3, (2 * rig.n_frames) // 3), glb))
     if os.environ.get("LAZYRIG_FBX_SHARED", "1") != "0":
+        result += _shared_motion_cases(out)
         result += _shared_rig_cases(out)
     return result
 
@@ -217,7 +263,7 @@ def test_blender_imports_armature_vertex_groups_and_action(cases, blender_result
         assert set(weighted) <= set(info["vertex_groups"][0]), case.name
         assert len(info["actions"]) == 1, (case.name, info["actions"])
         first, last = info["action_range"][0]
-        assert last - first == case.rig.n_frames - 1, (case.name, info["action_range"])
+        assert last - first == pytest.approx(max(case.rig.n_frames, 2) - 1, abs=1e-3), (case.name, info["action_range"])
         assert info["fps"] == pytest.approx(1 / case.rig.frame_time, rel=1e-3)
     assert not re.search(r"\b(warning|error)\b.*fbx", stderr, re.I), stderr[-2000:]
 
@@ -292,7 +338,7 @@ def test_three_fbxloader_loads_skinned_mesh_bones_and_clip(cases, three_results)
         assert fbx["skeletonBones"] == case.rig.n_joints and fbx["boneObjects"] == case.rig.n_joints, (case.name, fbx)
         assert len(fbx["clips"]) == 1, case.name
         clip = fbx["clips"][0]
-        assert clip["duration"] == pytest.approx((case.rig.n_frames - 1) * case.rig.frame_time, rel=1e-4)
+        assert clip["duration"] == pytest.approx((max(case.rig.n_frames, 2) - 1) * case.rig.frame_time, rel=1e-4)
         assert clip["tracks"] >= case.rig.n_joints, case.name
         assert fbx["unitScaleFactor"] == pytest.approx(case.rig.unit_scale_m * 100)
         unexpected = [w for w in res["warnings"] if "Z-UP" not in w]
@@ -307,7 +353,9 @@ def test_three_skinned_boxes_match_numpy_skinning_and_glb(cases, three_results):
             err = box_error(box, case.expected_box(f), case.height)
             print(f"three.js {case.name} frame {f}: bbox error {err:.2e} of height")
             assert err < TOLERANCE, (case.name, f, err)
-        # The two times really differ (the clip plays).
+        # The two times really differ (the clip plays), unless the motion is a single pose.
+        if case.rig.n_frames < 10:
+            continue
         moved = box_error(boxes[1], np.asarray([boxes[0]["min"], boxes[0]["max"]]), case.height)
         assert moved > 0.02, (case.name, moved)
         if "glb" in res:
