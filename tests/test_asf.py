@@ -445,3 +445,15 @@ def test_missing_and_empty_files(tmp_path):
     (tmp_path / "e.asf").write_text("\n\n")
     with pytest.raises(InputError, match="empty"):
         read_asf(tmp_path / "e.asf")
+
+
+@pytest.mark.shared
+def test_cmu_asf_amc_written_as_bvh_keeps_world_positions(tmp_path):
+    from lazyrig.formats.bvh import read_bvh, write_bvh
+
+    motion = read_asf_amc(shared_path("motions", "cmu_pirouette.asf"), shared_path("motions", "cmu_pirouette.amc"))
+    write_bvh(tmp_path / "pirouette.bvh", motion, order="ZYX")
+    again = read_bvh(tmp_path / "pirouette.bvh")
+    assert again.skeleton.n_joints == motion.skeleton.n_joints
+    assert again.n_frames == motion.n_frames
+    np.testing.assert_allclose(again.world_positions(), motion.world_positions(), atol=1e-4)

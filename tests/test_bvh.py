@@ -412,3 +412,57 @@ def test_empty_and_missing_files(tmp_path):
         read_bvh(empty)
     with pytest.raises(InputError, match="no such file"):
         read_bvh(tmp_path / "missing.bvh")
+
+
+# ---------------------------------------------------------------- property: write/read round trip
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@st.composite
+def random_motions(draw):
+    """Random depth-first skeletons (some leaves end sites), random offsets, rotations, frames."""
+    n = draw(st.integers(min_value=1, max_value=9))
+    parents = [-1]
+    path = [0]
+    for j in range(1, n):
+        depth = draw(st.integers(min_value=0, max_value=len(path) - 1))
+        path = path[: depth + 1]
+        parents.append(path[-1])
+        path.append(j)
+    parents = np.array(parents)
+    has_child = np.zeros(n, dtype=bool)
+    has_child[parents[1:]] = True
+    ends = np.array([j > 0 and not has_child[j] and draw(st.booleans()) for j in range(n)])
+    names = [f"EE{j}" if ends[j] else f"J{j}" for j in range(n)]
+    seed = draw(st.integers(min_value=0, max_value=2**31 - 1))
+    rng = np.random.default_rng(seed)
+    frames = draw(st.integers(min_value=1, max_value=4))
+    offsets = rng.uniform(-10, 10, size=(n, 3))
+    rot = Rotation.random(frames * n, random_state=seed).as_matrix().reshape(frames, n, 3, 3)
+    rot[:, ends] = np.eye(3)
+    translations = None
+    if draw(st.booleans()):
+        translations = offsets + rng.uniform(-1, 1, size=(frames, n, 3))
+        translations[:, ends] = offsets[ends]  # End Sites have no channels in BVH
+    root = rng.uniform(-50, 50, size=(frames, 3))
+    if translations is not None:
+        translations[:, 0] = root
+    sk = Skeleton(names, parents, offsets, ends)
+    return Motion(sk, float(rng.uniform(0.001, 0.1)), root, rot, translations), draw(st.sampled_from(EULER_ORDERS))
+
+
+@settings(max_examples=40, deadline=None)
+@given(random_motions())
+def test_property_write_read_round_trip(case):
+    motion, order = case
+    again = parse_bvh(format_bvh(motion, order=order, precision=9), "rt.bvh")
+    a, b = motion.skeleton, again.skeleton
+    np.testing.assert_array_equal(a.parents, b.parents)
+    np.testing.assert_array_equal(a.end_effector, b.end_effector)
+    keep = ~a.end_effector
+    assert [n for n, k in zip(a.names, keep) if k] == [n for n, k in zip(b.names, keep) if k]
+    np.testing.assert_allclose(b.offsets, a.offsets, atol=1e-8)
+    np.testing.assert_allclose(again.rotations, motion.rotations, atol=1e-7)
+    np.testing.assert_allclose(again.world_positions(), motion.world_positions(), atol=1e-6)
+    assert again.frame_time == pytest.approx(motion.frame_time, rel=1e-9)
