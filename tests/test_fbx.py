@@ -522,3 +522,14 @@ def test_single_pose_is_held_for_one_frame():
     for curve in tree["Objects"].find("AnimationCurve"):
         values = curve.one("KeyValueFloat").props[0]
         assert values.size == 2 and values[0] == values[1]
+
+
+@pytest.mark.parametrize("up", [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (0.1, 0.2, 0.97)])
+def test_axis_system_is_right_handed_for_every_up(up):
+    from lazyrig.export_fbx import axis_system
+    (u, us), (f, fs), (c, cs) = axis_system(up)
+    assert sorted((u, f, c)) == [0, 1, 2]
+    assert u == int(np.argmax(np.abs(up))) and us == np.sign(up[u])
+    e = np.eye(3)
+    # FBX front (parity) axis = coord x up, as in the axis tables importers use.
+    np.testing.assert_array_equal(np.cross(cs * e[c], us * e[u]), fs * e[f])
