@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import SHARED, shared_motions, shared_path
+from conftest import shared_motions, shared_path
 from lazyrig.cli.main import main
 from lazyrig.errors import InputError
 from lazyrig.formats.motion_io import read_motion
