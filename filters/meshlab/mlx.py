@@ -363,7 +363,7 @@ def run_mlx(script: str | os.PathLike, ms, variables: dict | None = None) -> Mlx
     for kind, items in plan:
         t0 = time.perf_counter()
         if kind == "stock":
-            if ms.mesh_number() == 0 and not all(f.stock_name.startswith("create_") for f, _ in items):
+            if ms.mesh_number() == 0 and not items[0][0].stock_name.startswith("create_"):
                 raise LazyrigError(f"{script}: stock filters need a mesh; load one first")
             log = run_stock_chunk(ms, [f for f, _ in items])
         else:

@@ -24,7 +24,6 @@ import hashlib
 import inspect
 import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -161,9 +160,11 @@ def _file_key(path: str) -> tuple:
 
 
 def default_cache_dir() -> Path:
-    """Where derived body meshes go (LAZYRIG_CACHE or ~/.cache/lazyrig)."""
-    root = os.environ.get("LAZYRIG_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "lazyrig")
-    return Path(root)
+    """Where derived body meshes go: the preparation cache folder (LAZYRIG_CACHE_DIR or
+    ~/.cache/lazyrig)."""
+    from ..mesh_pipeline import default_cache_dir as pipeline_cache_dir
+
+    return Path(pipeline_cache_dir())
 
 
 def _source_geometry_matches(layer: dict) -> bool:
@@ -531,13 +532,13 @@ def output_path_for(output_path: str, fmt: str) -> str:
 
 def save_rigged_mesh(layers, current, params) -> dict:
     """Rig the body with the motion (exactly as `lazyrig rig`) and write the file and report."""
+    if not params.get("motion_path"):
+        raise FilterError("parameter 'motion_path' is required: the motion file (BVH or ASF) to fit")
+    out = output_path_for(params.get("output_path") or "rigged.glb", params.get("format", "auto"))
     from .. import rig
 
     b = body_layer_index(layers, current)
     path = body_mesh_path(layers[b], params.get("cache_dir", ""))
-    if not params.get("motion_path"):
-        raise FilterError("parameter 'motion_path' is required: the motion file (BVH or ASF) to fit")
-    out = output_path_for(params.get("output_path") or "rigged.glb", params.get("format", "auto"))
     report_path = params.get("report_path") or None
     run = rig.rig_mesh(path, params["motion_path"], amc=params.get("amc_path") or None, outputs=(out,),
                        report_path=report_path, face_budget=int(params.get("face_budget", 50000)),
