@@ -1,0 +1,104 @@
+"""The rig report (schema "lazyrig.report/1"): what was fitted, matched, skinned and written.
+
+Deterministic: the same inputs give a byte-identical file (sorted keys, floats rounded to 6
+decimals, paths exactly as the user gave them). Everything that varies between runs (timings,
+whether the mesh preparation came from the cache) lives under "timings_s" only.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from . import __version__
+
+SCHEMA = "lazyrig.report/1"
+DIGITS = 6
+
+
+def _r(x) -> float:
+    v = round(float(x), DIGITS)
+    return 0.0 if v == 0 else v
+
+
+def _vec(v) -> list[float]:
+    return [_r(x) for x in np.asarray(v, dtype=np.float64).reshape(-1)]
+
+
+def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, motion_path: str,
+                 outputs: dict, timings: dict) -> dict:
+    """The report dict (see the module docstring and issue 4 for the fields)."""
+    motion = loaded_motion.motion
+    skel = motion.skeleton
+    sem = fit.anatomy.semantics
+    frame = prepared.frame
+    names = list(skel.names)
+    positions = frame.to_input(fit.positions)
+    inv_keys = {j: k for k, j in fit.anatomy.keys.items()}
+    joints = []
+    for j, name in enumerate(names):
+        p = int(skel.parents[j])
+        joints.append({
+            "name": name,
+            "parent": names[p] if p >= 0 else None,
+            "role": fit.role_name(j),
+            "landmark": inv_keys.get(j),
+            "semantics": {
+                "orientation": int(sem.orientation[j]),
+                "degree": int(sem.degree[j]),
+                "distance": _r(sem.distance[j]),
+                "magic_number": int(sem.magic_number[j]),
+            },
+            "matched": bool(fit.matched[j]),
+            "candidate": int(fit.candidate[j]) if fit.candidate[j] >= 0 else None,
+            "position": _vec(positions[j]),
+            "confidence": _r(fit.confidence[j]),
+            "reason": fit.reasons[j],
+            "pulled_inside": bool(fit.pulled_inside[j]),
+        })
+    unmatched = [{"name": names[j], "reason": fit.reasons[j]} for j in range(len(names)) if not fit.matched[j]]
+    return {
+        "schema": SCHEMA,
+        "tool_version": __version__,
+        "mesh": {
+            "path": str(mesh_path),
+            "sha256": prepared.sha256,
+            "faces_in": int(prepared.faces_in),
+            "faces_used": int(prepared.faces_used),
+            "up": _vec(frame.up),
+            "front": _vec(frame.front),
+            "pose": prepared.pose,
+            "height": _r(prepared.height),
+        },
+        "motion": {
+            "path": str(motion_path),
+            "sha256": loaded_motion.sha256,
+            "format": loaded_motion.format,
+            "joints": int(skel.n_joints),
+            "frames": int(motion.n_frames),
+            "frame_time": _r(motion.frame_time),
+            "analysed_pose": fit.anatomy.pose_source,
+            "up": _vec(sem.up),
+            "facing": _vec(sem.facing),
+        },
+        "landmarks": {k: names[j] for k, j in sorted(fit.anatomy.keys.items())},
+        "joints": joints,
+        "unmatched": unmatched,
+        "skin": {
+            "max_influences": int(skin.max_influences),
+            "vertices": int(len(skin.weights)),
+            "unweighted_vertices": int(skin.unweighted),
+        },
+        "animation": {
+            "frames": int(rigged.n_frames),
+            "frame_time": _r(rigged.frame_time),
+            "root_scale": _r(rigged.metadata.get("root_scale", 1.0)),
+        },
+        "outputs": outputs,
+        "timings_s": {k: (_r(v) if isinstance(v, (int, float)) else v) for k, v in timings.items()},
+    }
+
+
+def report_text(report: dict) -> str:
+    """Canonical JSON text of a report (sorted keys, 1-space indent, trailing newline)."""
+    return json.dumps(report, sort_keys=True, indent=1, ensure_ascii=False) + "\n"

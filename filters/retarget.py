@@ -1,0 +1,171 @@
+"""COMPUTE_TRANS (seed section 2.6): drive the fitted skeleton with the motion's frames.
+
+The fitted skeleton has the motion's joints and hierarchy but the mesh's bone directions and
+lengths, and its bind pose has identity rotations (`lazyrig.rig_model`). For each joint J the
+seed rotates the fitted bone OJ onto the motion's rest offset O'J' (axis = cross product,
+angle between them); that alignment Q_J is then followed by the motion's own rotations:
+
+    G_J(f) = M W_J(f) M^T Q_J          (world rotation of mesh joint J at frame f)
+
+where W_J(f) is the motion's world rotation and M maps motion coordinates onto the mesh's
+input coordinates (both bodies' left, up and front axes). Then for every bone J -> C
+
+    G_J(f) (p_C - p_J)  is parallel to  M W_J(f) o_C,
+
+i.e. each mesh bone points where the motion's bone points. Exported local rotations are
+L_J = G_parent^T G_J = Q_parent^T M R_J M^T Q_J (no forward kinematics needed). A joint with
+several children (hips, chest) uses the rotation that best aligns all its bones (Kabsch,
+weighted by the motion's bone lengths); a joint whose bones have zero length inherits its
+parent's alignment.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .rotations import matrix_to_quat, rotation_between
+from .skeleton import Motion
+
+ZERO_LENGTH = 1e-9
+
+
+def motion_to_mesh_axes(motion_left, motion_up, motion_front, mesh_left, mesh_up, mesh_front) -> np.ndarray:
+    """Rotation M (3, 3) taking motion-space vectors to mesh input space, matching the two
+    bodies' (left, up, front) frames; re-orthonormalised so M is a proper rotation."""
+    a = np.stack([motion_left, motion_up, motion_front]).astype(np.float64)  # rows in motion coords
+    b = np.stack([mesh_left, mesh_up, mesh_front]).astype(np.float64)  # rows in mesh coords
+    m = b.T @ a  # sends motion axis k to mesh axis k
+    u, _, vt = np.linalg.svd(m)
+    r = u @ vt
+    if np.linalg.det(r) < 0:
+        u[:, -1] *= -1
+        r = u @ vt
+    return r
+
+
+def _kabsch(src: np.ndarray, dst: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Rotation R minimising sum w |R src_i - dst_i|^2 (unit direction rows)."""
+    h = (src * weights[:, None]).T @ dst
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+
+
+def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_offsets: np.ndarray) -> np.ndarray:
+    """Q_J (J, 3, 3): rotations taking each fitted bone of joint J onto the motion's rest
+    offsets (`motion_offsets` already in mesh coordinates), in topological order."""
+    pos = np.asarray(mesh_positions, dtype=np.float64)
+    parents = np.asarray(parents, dtype=np.int64)
+    n = len(parents)
+    mesh_bone = np.zeros((n, 3))
+    mesh_bone[1:] = pos[1:] - pos[parents[1:]]
+    motion_bone = np.asarray(motion_offsets, dtype=np.float64).copy()
+    motion_bone[0] = 0.0
+    mesh_len = np.linalg.norm(mesh_bone, axis=1)
+    motion_len = np.linalg.norm(motion_bone, axis=1)
+    usable = (mesh_len > ZERO_LENGTH * max(1.0, mesh_len.max())) & (motion_len > ZERO_LENGTH * max(1.0, motion_len.max()))
+    usable[0] = False
+    children: list[list[int]] = [[] for _ in range(n)]
+    for c in range(1, n):
+        if usable[c]:
+            children[parents[c]].append(c)
+    q = np.tile(np.eye(3), (n, 1, 1))
+    for j in range(n):
+        kids = children[j]
+        if not kids:
+            q[j] = q[parents[j]] if j > 0 else np.eye(3)
+        elif len(kids) == 1:
+            q[j] = rotation_between(mesh_bone[kids[0]], motion_bone[kids[0]])
+        else:
+            src = mesh_bone[kids] / mesh_len[kids, None]
+            dst = motion_bone[kids] / motion_len[kids, None]
+            spread = np.linalg.matrix_rank(np.cross(src[:1], src[1:]).reshape(-1, 3), tol=1e-6) > 0
+            if spread:
+                q[j] = _kabsch(src, dst, motion_len[kids])
+            else:
+                longest = kids[int(np.argmax(motion_len[kids]))]
+                q[j] = rotation_between(mesh_bone[longest], motion_bone[longest])
+    return q
+
+
+def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
+    """Flip signs along the frame axis (axis 0) so consecutive quaternions have a positive dot
+    product: linear (slerp) interpolation then takes the short way."""
+    q = np.asarray(quats, dtype=np.float64).copy()
+    if q.shape[0] < 2:
+        return q
+    dots = np.einsum("f...k,f...k->f...", q[1:], q[:-1])
+    flips = np.where(dots < 0, -1.0, 1.0)
+    sign = np.concatenate([np.ones((1,) + flips.shape[1:]), np.cumprod(flips, axis=0)], axis=0)
+    return q * sign[..., None]
+
+
+def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (F, 3) of the hips (the legs' branch point) and the reference point at
+    which they would stand as in the analysed pose: horizontally at frame 0, vertically the
+    clip's floor + `stand_height`. The mesh's hips follow the displacement from it."""
+    up = np.asarray(up, dtype=np.float64)
+    world = motion.world_positions()
+    track = world[:, fork]
+    heights = world @ up
+    floor = float(np.percentile(heights.min(axis=1), 5.0))
+    t0 = track[0]
+    ref = t0 - (t0 @ up) * up + (floor + stand_height) * up
+    return track, ref
+
+
+def retarget(
+    mesh_positions: np.ndarray,
+    parents: np.ndarray,
+    motion: Motion,
+    motion_to_mesh: np.ndarray,
+    scale: float,
+    motion_up: np.ndarray,
+    fork: int = 0,
+    stand_height: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame local quaternions (F, J, 4, x y z w) and local translations (F, J, 3) for the
+    fitted skeleton at `mesh_positions` (input coordinates, bind rotations identity).
+
+    `scale` converts motion lengths into mesh units (body size / motion skeleton size); it
+    applies to the hips' displacement only: bones keep the mesh's lengths. Joints above the
+    fork (a floor-level root) must sit at the fork in `mesh_positions`; the root's translation
+    then carries the hips' track."""
+    pos = np.asarray(mesh_positions, dtype=np.float64)
+    parents = np.asarray(parents, dtype=np.int64)
+    m = np.asarray(motion_to_mesh, dtype=np.float64)
+    n = len(parents)
+    offsets_mesh = motion.skeleton.offsets @ m.T
+    q = alignment_rotations(pos, parents, offsets_mesh)
+    rot = motion.rotations  # (F, J, 3, 3)
+    conj = np.einsum("ab,fjbc,dc->fjad", m, rot, m)  # M R_J M^T
+    q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
+    local = np.einsum("jba,fjbc,jcd->fjad", q_parent, conj, q)  # Q_p^T (M R M^T) Q_J
+    quats = continuous_quaternions(matrix_to_quat(local))
+
+    bind_local = pos.copy()
+    bind_local[1:] -= pos[parents[1:]]
+    trans = np.broadcast_to(bind_local, (motion.n_frames, n, 3)).copy()
+    if stand_height is None:
+        rest_h = motion.skeleton.rest_positions @ np.asarray(motion_up, dtype=np.float64)
+        stand_height = float(rest_h[fork] - rest_h.min())
+    track, ref = fork_track(motion, fork, motion_up, stand_height)
+    trans[:, 0] = pos[fork] + scale * (track - ref) @ m.T
+    return quats, trans
+
+
+def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World rotations (F, J, 3, 3) and positions (F, J, 3) from local quaternions and
+    translations (forward kinematics; used by tests and the report)."""
+    from .rotations import quat_to_matrix
+
+    r = quat_to_matrix(rotations_q)
+    f, n = r.shape[:2]
+    wr = np.empty_like(r)
+    wp = np.empty((f, n, 3))
+    wr[:, 0] = r[:, 0]
+    wp[:, 0] = translations[:, 0]
+    for j in range(1, n):
+        p = parents[j]
+        wr[:, j] = wr[:, p] @ r[:, j]
+        wp[:, j] = wp[:, p] + np.einsum("fab,fb->fa", wr[:, p], translations[:, j])
+    return wr, wp
