@@ -39,6 +39,8 @@ def _face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 def leg_pair(loops: Loops, idx: np.ndarray, span: float) -> tuple[int, int] | None:
     """The two legs in one cross-section: the two largest substantial loops, of similar size,
     not overlapping. Returns their loop ids or None."""
+    if loops.outer is not None:
+        idx = idx[loops.outer[idx]]
     if len(idx) < 2:
         return None
     sub = idx[loops.radius[idx] >= 0.015 * span]
@@ -58,6 +60,8 @@ def leg_pair(loops: Loops, idx: np.ndarray, span: float) -> tuple[int, int] | No
 
 
 def _single_top(loops: Loops, idx: np.ndarray) -> bool:
+    if loops.outer is not None:
+        idx = idx[loops.outer[idx]]
     if len(idx) == 0:
         return False
     areas = loops.area[idx]

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .contours import Loops, join_loops
+from .contours import Loops, join_loops, point_in_loop
 from .errors import RefusedError
 from .slicing import slice_planes
 
@@ -82,24 +82,13 @@ def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(n, u)
 
 
-def loop_contains(loops: Loops, c: int, point: np.ndarray) -> bool:
-    """Crossing-number test of `point` (projected into the loop's plane) against loop c."""
-    u, w = _plane_basis(loops.normal)
-    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    ax, ay, bx, by = a @ u, a @ w, b @ u, b @ w
-    px, py = float(point @ u), float(point @ w)
-    crosses = (ay > py) != (by > py)
-    if not crosses.any():
-        return False
-    t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
-    xi = ax[crosses] + t * (bx[crosses] - ax[crosses])
-    return bool(((xi > px).sum()) % 2 == 1)
+loop_contains = point_in_loop
 
 
 def _level_index(loops: Loops, n_planes: int) -> list[np.ndarray]:
+    """Outer loops of each plane (nested shells dropped)."""
     starts = np.searchsorted(loops.plane, np.arange(n_planes + 1))
-    return [np.arange(starts[k], starts[k + 1]) for k in range(n_planes)]
+    return [np.arange(starts[k], starts[k + 1])[loops.outer[starts[k] : starts[k + 1]]] for k in range(n_planes)]
 
 
 def _follow(loops: Loops, by_level: list[np.ndarray], prev: int, ids: np.ndarray, reach: float) -> int | None:
@@ -184,12 +173,17 @@ def analyse_family0(v, f) -> tuple[Family0, np.ndarray]:
     up_a = [a]
     up_b = [b]
     crotch = None
+    gaps = 0
     for k in range(seed_level + 1, len(offsets)):
         ids = by_level[k]
         na = _follow(loops, by_level, up_a[-1], ids, max(2.0 * loops.radius[up_a[-1]], 0.02))
         nb = _follow(loops, by_level, up_b[-1], ids, max(2.0 * loops.radius[up_b[-1]], 0.02))
         if na is None or nb is None:
-            raise Refusal("a leg ends before the legs join into a body")
+            gaps += 1  # a gap between separately modelled parts, or a hole
+            if gaps > 6:
+                raise Refusal("a leg ends before the legs join into a body")
+            continue
+        gaps = 0
         if na == nb:
             crotch = na
             break
@@ -280,6 +274,8 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
             chosen = [j for j in range(loops.n) if dist[j] <= reach and loops.radius[j] <= 2 * r_ref]
             if not chosen:
                 chosen = [i]
+        elif dist[i] > max(0.75 * r_ref, 0.012):
+            break  # the section jumped sideways: this limb merged into something else
         w = loops.perimeter[chosen]
         c = np.average(loops.centroid[chosen], axis=0, weights=w) if w.sum() > 0 else loops.centroid[i]
         r = float(np.average(loops.radius[chosen], weights=w)) if w.sum() > 0 else float(loops.radius[i])

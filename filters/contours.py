@@ -19,6 +19,8 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 """
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +48,7 @@ class Loops:
     seg_ptr: np.ndarray  # (C+1,) CSR into seg_p0/seg_p1 (segments of each loop, unordered)
     seg_p0: np.ndarray
     seg_p1: np.ndarray
+    outer: np.ndarray | None = None  # (C,) bool: not nested inside a larger loop of its plane
 
     @property
     def n(self) -> int:
@@ -60,8 +63,8 @@ class Loops:
 
 def _node_keys(seg: Segments, quantum: float) -> tuple[np.ndarray, np.ndarray]:
     if seg.edge0 is not None:
-        k0, k1 = seg.edge0, seg.edge1
-        return np.stack([seg.plane, k0], 1), np.stack([seg.plane, k1], 1)
+        top = np.int64(max(int(seg.edge0.max()), int(seg.edge1.max())) + 1)
+        return seg.plane * top + seg.edge0, seg.plane * top + seg.edge1
     q0 = np.round(seg.p0 / quantum).astype(np.int64)
     q1 = np.round(seg.p1 / quantum).astype(np.int64)
     return np.column_stack([seg.plane, q0]), np.column_stack([seg.plane, q1])
@@ -110,7 +113,10 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
         span = float(np.ptp(np.vstack([seg.p0, seg.p1]), axis=0).max()) or 1.0
         quantum = span * 1e-7
     key0, key1 = _node_keys(seg, quantum)
-    keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
+    if key0.ndim == 1:
+        keys, inverse = np.unique(np.concatenate([key0, key1]), return_inverse=True)
+    else:
+        keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     start_node, end_node = inverse[: seg.n], inverse[seg.n :]
     n_nodes = len(keys)
@@ -120,6 +126,7 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     node_pos[end_node] = seg.p1
     node_plane = np.zeros(n_nodes, dtype=np.int64)
     node_plane[start_node] = seg.plane
+    node_plane[end_node] = seg.plane
     # All segments, real then bridges.
     a = np.concatenate([start_node, bridges[:, 0]])
     b = np.concatenate([end_node, bridges[:, 1]])
@@ -171,7 +178,7 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     l_sorted = label[sort_seg][real]
     face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(l_sorted, minlength=n_comp), out=face_ptr[1:])
-    return Loops(
+    loops = Loops(
         plane=comp_plane[order],
         offset=seg.offsets[comp_plane[order]],
         normal=seg.normal,
@@ -186,3 +193,63 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
         seg_p0=p0[sort_seg],
         seg_p1=p1[sort_seg],
     )
+    return Loops(**{**loops.__dict__, "outer": _outer_mask(loops)})
+
+
+def point_in_loop(loops: Loops, c: int, point: np.ndarray) -> bool:
+    """Crossing-number test of `point` (projected into the loop's plane) against loop c."""
+    u, w = plane_basis(loops.normal)
+    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+    ay, by = a @ w, b @ w
+    py = float(point @ w)
+    crosses = (ay > py) != (by > py)
+    if not crosses.any():
+        return False
+    ax, bx = a[crosses] @ u, b[crosses] @ u
+    t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
+    xi = ax + t * (bx - ax)
+    return bool(((xi > float(point @ u)).sum()) % 2 == 1)
+
+
+def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the plane with normal n."""
+    return _plane_basis_cached(float(n[0]), float(n[1]), float(n[2]))
+
+
+@functools.lru_cache(maxsize=4096)
+def _plane_basis_cached(x: float, y: float, z: float) -> tuple[np.ndarray, np.ndarray]:
+    # u = n x e, with e the coordinate axis least aligned with n; w = n x u.
+    if abs(x) < 0.9:
+        u = np.array([0.0, z, -y])
+    else:
+        u = np.array([-z, 0.0, x])
+    u /= math.sqrt(float(u @ u))
+    w = np.array([y * u[2] - z * u[1], z * u[0] - x * u[2], x * u[1] - y * u[0]])
+    return u, w
+
+
+def _outer_mask(loops: Loops) -> np.ndarray:
+    """Loops whose centre is not inside a larger loop of the same plane (separately modelled
+    shells nested in the body -- boots over legs, a head tucked into a neck -- count once)."""
+    outer = np.ones(loops.n, dtype=bool)
+    if loops.n < 2:
+        return outer
+    starts = np.flatnonzero(np.r_[True, loops.plane[1:] != loops.plane[:-1]])
+    ends = np.r_[starts[1:], loops.n]
+    u, w = plane_basis(loops.normal)
+    cu, cw = loops.centroid @ u, loops.centroid @ w
+    for s0, e0 in zip(starts, ends):
+        if e0 - s0 < 2:
+            continue
+        ids = np.arange(s0, e0)
+        for c in ids:
+            for big in ids[loops.area[ids] > loops.area[c]]:
+                pts = loops.seg_p0[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
+                pu, pw = pts @ u, pts @ w
+                if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
+                    continue
+                if point_in_loop(loops, big, loops.centroid[c]):
+                    outer[c] = False
+                    break
+    return outer
