@@ -14,6 +14,29 @@ from lazyrig.meshlab import native
 from lazyrig.meshlab.layers_ply import read_ply_header, write_layer_ply
 from lazyrig.meshlab.meshset import custom_attribute_names, layer_from_mesh, mesh_ids
 from lazyrig.semantics import compute_semantics
+from meshlab_sample import sample_files
+
+
+
+@pytest.fixture(scope="module", autouse=True)
+def private_cache(tmp_path_factory):
+    """Preparations go to a test-private cache folder, not the user's."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("LAZYRIG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+    native.clear_memo()
+    yield
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def sample():
+    return sample_files()
+
+
+@pytest.fixture(scope="module")
+def body_mesh(sample):
+    return sample["mesh"]
+
 
 EXPECTED = {
     "generate_candidate_joints": "LMSA: Generate Candidate Joints",
@@ -142,3 +165,111 @@ def test_empty_meshset_and_no_body_are_clear_errors():
         lm.apply_on_arrays("generate_candidate_joints", [tree_layer()], 0, {})
     with pytest.raises(lm.FilterError, match="motion_path"):
         lm.apply_on_arrays("save_rigged_mesh", [native.make_layer("b", TREE_POS[:3], faces=[[0, 1, 2]])], 0, {})
+
+
+def test_torus_layer_is_refused_naming_the_layer():
+    from lazyrig.errors import RefusedError
+
+    ms = pymeshlab.MeshSet()
+    ms.create_torus()
+    with pytest.raises(RefusedError, match="layer 'Torus'"):
+        lazyrig.apply_filter(ms, "generate_candidate_joints")
+    assert ms.mesh_number() == 1  # nothing added
+
+
+def test_candidates_and_skeleton_layers_on_a_body(tmp_path, body_mesh):
+    """Unedited layer: prepared from its file; edited (moved) layer: from a cached copy, and
+    the candidates move with it."""
+    from lazyrig.mesh_pipeline import prepare_cached
+    from lazyrig.prepared import CHAIN_ROLES
+
+    ms = pymeshlab.MeshSet()
+    lm.load_mesh(ms, body_mesh)
+    r = lazyrig.apply_filter(ms, "LMSA: Generate Candidate Joints")
+    assert r["layers"] == ["lmsa_candidates"] and str(body_mesh) in r["log"]
+    r = lazyrig.apply_filter(ms, "compute_candidate_skeleton", add_klines=True)
+    assert r["layers"] == ["lmsa_candidate_skeleton", "lmsa_klines"]
+    assert ms.current_mesh_id() == 0  # the body stays current
+    prepared = prepare_cached(str(body_mesh))
+    ids = mesh_ids(ms)
+    cand = layer_from_mesh(ms, ids[1])
+    skel = layer_from_mesh(ms, ids[2])
+    expected = prepared.frame.to_input(prepared.skeleton.positions)
+    np.testing.assert_allclose(cand["vertices"], expected, atol=1e-9 * prepared.height)
+    assert cand["faces"].shape[0] == 0 and cand["edges"].shape[0] == 0  # a point cloud
+    np.testing.assert_array_equal(cand["vertex_attributes"]["lmsa_orientation"], prepared.skeleton.semantics.orientation)
+    np.testing.assert_array_equal(cand["vertex_attributes"]["lmsa_magic_number"], prepared.skeleton.semantics.magic_number)
+    roles = cand["vertex_attributes"]["lmsa_chain_role"].astype(int)
+    for chain in prepared.skeleton.chains:
+        assert CHAIN_ROLES.index(chain.role) in set(roles[chain.candidate_ids])
+    assert skel["edges"].shape == (len(expected) - 1, 2)
+    parents = prepared.skeleton.parents
+    assert {tuple(e) for e in skel["edges"]} == {(int(parents[j]), j) for j in range(1, len(parents))}
+    for name, mid in (("candidates", ids[1]), ("skeleton", ids[2])):
+        path = tmp_path / f"{name}.ply"
+        lm.save_layer(ms, path, mid)
+        header = read_ply_header(path)
+        assert {"lmsa_orientation", "lmsa_degree", "lmsa_distance", "lmsa_magic_number", "lmsa_chain_role"} <= set(header["vertex_properties"])
+        assert header["elements"].get("edge", 0) == (len(expected) - 1 if name == "skeleton" else 0)
+    # Move the body inside the MeshSet: the filter now prepares the edited geometry.
+    shift = 0.5 * prepared.height
+    ms.set_current_mesh(0)
+    ms.compute_matrix_from_translation_rotation_scale(translationx=shift, freeze=True)
+    r = lazyrig.apply_filter(ms, "generate_candidate_joints")
+    assert str(body_mesh) not in r["log"]
+    moved = layer_from_mesh(ms, mesh_ids(ms)[-1])
+    assert moved["name"] == "lmsa_candidates" and ms.mesh_number() == 4  # replaced, not duplicated
+    np.testing.assert_allclose(moved["vertices"], expected + [shift, 0, 0], atol=1e-4 * prepared.height)
+
+
+def test_match_skin_and_save_on_the_sample(tmp_path, sample):
+    from lazyrig.rig import rig_mesh
+
+    ms = pymeshlab.MeshSet()
+    lm.load_mesh(ms, sample["mesh"])
+    motion = str(sample["motion"])
+    r = lazyrig.apply_filter(ms, "compute_skeleton_match", motion_path=motion)
+    run = rig_mesh(str(sample["mesh"]), motion)
+    joints = run.report["joints"]
+    assert r["layers"] == ["lmsa_skeleton"]
+    for j in joints:  # every joint name is in the log with its state
+        assert f" {j['name']}: {'matched' if j['matched'] else 'unmatched'}" in r["log"]
+    skel = layer_from_mesh(ms, mesh_ids(ms)[-1])
+    np.testing.assert_allclose(skel["vertices"], [j["position"] for j in joints], atol=1e-5 * run.prepared.height)
+    np.testing.assert_array_equal(skel["vertex_attributes"]["lmsa_matched"], [float(j["matched"]) for j in joints])
+    assert skel["edges"].shape == (len(joints) - 1, 2)
+
+    # Clean in the MeshSet as MeshLab users do: same geometry as lazyrig's own cleaning, so the
+    # weights land on this layer (one weight per vertex of it).
+    ms.meshing_remove_duplicate_vertices()
+    ms.meshing_remove_unreferenced_vertices()
+    ms.meshing_remove_duplicate_faces()
+    ms.meshing_remove_null_faces()
+    r = lazyrig.apply_filter(ms, "LMSA: Compute Skin Weights", motion_path=motion, show_joint="LeftUpLeg")
+    body_id = ms.current_mesh_id()
+    assert ms.current_mesh().label() == "mannequin.obj"  # the body got the weights, still current
+    assert r["layers"] == ["mannequin.obj"] and str(sample["mesh"]) in r["log"]
+    body = layer_from_mesh(ms, body_id)
+    names = list(run.rigged.joint_names)
+    w = np.stack([body["vertex_attributes"][f"lmsa_w_{n.lower()}"] for n in names], axis=1)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-5)
+    assert ((w > 0).sum(axis=1) <= 4).all()
+    np.testing.assert_allclose(w, native.dense_weights(run.rigged.skin_joints, run.rigged.skin_weights, len(names)), atol=1e-7)
+    leg = names.index("LeftUpLeg")
+    np.testing.assert_allclose(body["vertex_quality"], w[:, leg], atol=1e-7)
+    heavy = w[:, leg] > 0.9
+    assert heavy.any() and (body["vertex_colors"][heavy, 0] > body["vertex_colors"][heavy, 2]).all()  # red = weight 1
+    with pytest.raises(lm.FilterError, match="no joint named 'Nope'"):
+        lazyrig.apply_filter(ms, "compute_skin_weights", motion_path=motion, show_joint="Nope")
+    path = tmp_path / "skinned.ply"
+    lm.save_layer(ms, path, body_id)
+    header = read_ply_header(path)
+    assert {f"lmsa_w_{n.lower()}" for n in names} <= set(header["vertex_properties"])
+    assert {"quality", "red"} <= set(header["vertex_properties"]) and header["elements"]["face"] == len(run.prepared.input_faces)
+
+    out = tmp_path / "rigged.glb"
+    report = tmp_path / "report.json"
+    r = lazyrig.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), report_path=str(report))
+    assert out.read_bytes()[:4] == b"glTF" and json.loads(report.read_text())["joints"] == joints
+    with pytest.raises(lm.FilterError, match="extension .glb but format is fbx"):
+        lazyrig.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), format="fbx")

@@ -60,8 +60,12 @@ def custom_attribute_names(ms, mesh_id: int) -> list[str]:
 def layer_from_mesh(ms, mesh_id: int) -> dict:
     """The layer dict of MeshSet layer `mesh_id`."""
     mesh = ms.mesh(mesh_id)
-    attrs = {name: np.array(mesh.vertex_custom_scalar_attribute_array(name), dtype=np.float64)
-             for name in custom_attribute_names(ms, mesh_id)}
+    attrs = {}
+    for name in custom_attribute_names(ms, mesh_id):
+        try:
+            attrs[name] = np.array(mesh.vertex_custom_scalar_attribute_array(name), dtype=np.float64)
+        except Exception:  # pymeshlab lists names lower-cased: a mixed-case one cannot be read
+            continue
     quality = np.array(mesh.vertex_scalar_array(), dtype=np.float64) if mesh.has_vertex_scalar() else None
     colors = np.array(mesh.vertex_color_matrix(), dtype=np.float64) if mesh.has_vertex_color() else None
     source = _SOURCES.get(ms, {}).get(mesh_id)

@@ -81,22 +81,28 @@ def _flush_c_stdout() -> None:
 
 @contextlib.contextmanager
 def quiet_stdout():
-    """Silence C-level stdout (pymeshlab prints 'Reading filter with name ...')."""
+    """Silence C-level stdout and stderr (pymeshlab's script loader prints 'Reading filter with
+    name ...' on stderr); Python exceptions still propagate."""
     sys.stdout.flush()
+    sys.stderr.flush()
     try:
-        fd = os.dup(1)
-    except OSError:  # no real stdout
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no real descriptors
         yield
         return
-    with tempfile.TemporaryFile() as sink:
+    with open(os.devnull, "wb") as sink:
         os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
         try:
             yield
         finally:
             sys.stdout.flush()
+            sys.stderr.flush()
             _flush_c_stdout()
-            os.dup2(fd, 1)
-            os.close(fd)
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
 
 
 def _capture_stdout(fn, *args) -> str:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, LazyrigError
+from ..errors import InputError, LazyrigError, RefusedError
 from .registry import FilterError, get_filter
 
 LMSA_PREFIX = "lmsa_"
@@ -114,8 +114,9 @@ def _layer_index(layers: list[dict], name: str) -> int | None:
 
 
 def _attr_name(text: str) -> str:
-    """A joint name as a PLY/MeshLab-safe attribute suffix."""
-    return re.sub(r"[^A-Za-z0-9_]", "_", str(text)) or "_"
+    """A joint name as a PLY/MeshLab-safe attribute suffix: lower case, because pymeshlab lists
+    custom attribute names lower-cased and could not read a mixed-case one back."""
+    return re.sub(r"[^a-z0-9_]", "_", str(text).lower()) or "_"
 
 
 def _palette(ids: np.ndarray) -> np.ndarray:
@@ -167,29 +168,44 @@ def default_cache_dir() -> Path:
     return Path(pipeline_cache_dir())
 
 
+def _source_fingerprints(src: str) -> tuple[str | None, str | None]:
+    """Fingerprints of a mesh file as pymeshlab loads it, and as lazyrig cleans it (memoised)."""
+
+    def make():
+        import pymeshlab
+
+        from ..mesh_io import load_mesh
+
+        raw = None
+        ms = pymeshlab.MeshSet()
+        try:
+            ms.load_new_mesh(str(src))
+            if ms.mesh_number() == 1:
+                m = ms.current_mesh()
+                raw = geometry_fingerprint(m.vertex_matrix(), m.face_matrix())
+        except Exception:
+            pass
+        try:
+            loaded = load_mesh(src)
+            cleaned = geometry_fingerprint(loaded.vertices, loaded.faces)
+        except LazyrigError:
+            cleaned = None
+        return raw, cleaned
+
+    return _memo(("source-fp",) + _file_key(src), make)
+
+
 def _source_geometry_matches(layer: dict) -> bool:
-    """True when the layer still holds exactly the geometry of its source file."""
+    """True when the layer holds the geometry of its source file, as loaded or as lazyrig's
+    own cleaning leaves it (so cleaning in the MeshSet first does not change the result:
+    preparation cleans the same way)."""
     src = layer.get("source_path")
     if not src or not os.path.isfile(src):
         return False
     mine = geometry_fingerprint(layer["vertices"], layer["faces"])
-    if layer.get("source_fingerprint"):
-        return layer["source_fingerprint"] == mine
-
-    def load_fingerprint() -> str | None:
-        import pymeshlab
-
-        ms = pymeshlab.MeshSet()
-        try:
-            ms.load_new_mesh(str(src))
-        except Exception:
-            return None
-        if ms.mesh_number() != 1:
-            return None
-        m = ms.current_mesh()
-        return geometry_fingerprint(m.vertex_matrix(), m.face_matrix())
-
-    return _memo(("source-fp",) + _file_key(src), load_fingerprint) == mine
+    if layer.get("source_fingerprint") == mine:
+        return True
+    return mine in _source_fingerprints(src)
 
 
 def body_mesh_path(layer: dict, cache_dir: str = "") -> str:
@@ -231,7 +247,12 @@ def _body(layers: list[dict], current: int, params: dict):
     """(body index, mesh path, PreparedMesh) for the filters that need the body."""
     b = body_layer_index(layers, current)
     path = body_mesh_path(layers[b], params.get("cache_dir", ""))
-    return b, path, _prepare(path, int(params.get("face_budget", 50000)), params.get("cache_dir", ""))
+    try:
+        return b, path, _prepare(path, int(params.get("face_budget", 50000)), params.get("cache_dir", ""))
+    except RefusedError as exc:
+        if path == layers[b].get("source_path"):
+            raise
+        raise RefusedError(f"layer {layers[b].get('name')!r}", exc.reason) from None
 
 
 def _motion(params: dict):
@@ -422,9 +443,15 @@ def compute_joint_semantics(layers, current, params) -> dict:
 
 def _joint_table(prepared, loaded, fit) -> list[dict]:
     """[{name, parent, matched, candidate, position, confidence, reason}] of a fit."""
-    from .. import report
-
-    return report.joint_entries(prepared, loaded, fit)
+    names = list(fit.names)
+    positions = prepared.frame.to_input(fit.positions)
+    out = []
+    for j, name in enumerate(names):
+        p = int(fit.parents[j])
+        out.append({"name": name, "parent": names[p] if p >= 0 else None, "matched": bool(fit.matched[j]),
+                    "candidate": int(fit.candidate[j]) if fit.candidate[j] >= 0 else None,
+                    "position": positions[j].tolist(), "confidence": float(fit.confidence[j]), "reason": fit.reasons[j]})
+    return out
 
 
 def compute_skeleton_match(layers, current, params) -> dict:
