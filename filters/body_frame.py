@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contours import Loops, join_loops
+from .contours import Loops, join_loops, plane_basis
 from .prepared import BodyFrame
 from .slicing import slice_planes
 
@@ -46,15 +46,30 @@ def leg_pair(loops: Loops, idx: np.ndarray, span: float) -> tuple[int, int] | No
     sub = idx[loops.radius[idx] >= 0.015 * span]
     if len(sub) < 2:
         return None
-    order = sub[np.argsort(-loops.area[sub], kind="stable")]
-    a, b = int(order[0]), int(order[1])
-    if loops.area[b] < 0.35 * loops.area[a]:
+    # Overlapping shells (a leg, its boot, a sock) form one blob: group by bounding boxes.
+    u, w = plane_basis(loops.normal)
+    boxes = []
+    for c in sub:
+        pts = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+        pu, pw = pts @ u, pts @ w
+        boxes.append((pu.min(), pu.max(), pw.min(), pw.max()))
+    boxes = np.array(boxes)
+    group = np.arange(len(sub))
+    for i in range(len(sub)):
+        for j in range(i + 1, len(sub)):
+            if boxes[i, 0] <= boxes[j, 1] and boxes[j, 0] <= boxes[i, 1] and boxes[i, 2] <= boxes[j, 3] and boxes[j, 2] <= boxes[i, 3]:
+                group[group == group[j]] = group[i]
+    labels = np.unique(group)
+    blob_area = np.array([loops.area[sub[group == g]].sum() for g in labels])
+    blob_rep = np.array([sub[group == g][np.argmax(loops.area[sub[group == g]])] for g in labels])
+    if len(labels) < 2:
         return None
-    gap = np.linalg.norm(loops.centroid[a] - loops.centroid[b])
-    if gap < 0.7 * (loops.radius[a] + loops.radius[b]):  # concentric shells, not two legs
+    order = np.argsort(-blob_area, kind="stable")
+    a, b = int(blob_rep[order[0]]), int(blob_rep[order[1]])
+    if blob_area[order[1]] < 0.35 * blob_area[order[0]]:
         return None
     # Anything else in the plane must be much smaller (not a third leg-sized blob).
-    if len(order) > 2 and loops.area[order[2]] > 0.6 * loops.area[b]:
+    if len(order) > 2 and blob_area[order[2]] > 0.6 * blob_area[order[1]]:
         return None
     return a, b
 
@@ -90,7 +105,7 @@ def detect_up(vertices: np.ndarray, faces: np.ndarray) -> UpChoice | None:
 
             n_leg = sum(leg_pair(loops, level_ids(f), span) is not None for f in LEG_LEVELS)
             n_top = sum(_single_top(loops, level_ids(1.0 - f)) for f in TOP_LEVELS)
-            score = n_leg + 0.5 * n_top + 0.1 * (span / ext.max())
+            score = n_leg + 0.5 * n_top + 2.0 * (span / ext.max() - 1.0)
             # Convention tie-break: +Y, then +Z, preferred.
             score += 0.01 * (axis == 1 and sign > 0) + 0.005 * (axis == 2 and sign > 0)
             scores[(int(axis), sign)] = (n_leg, n_top)

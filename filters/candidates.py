@@ -36,6 +36,7 @@ from .slicing import slice_planes
 K0_SPACING = 0.005  # family 0 / 1 plane spacing (fraction of height)
 LIMB_STEP = 0.01  # limb re-cut spacing
 GAP_TOL = 0.03  # bridge loose ends closer than this (holes)
+SHOULDER_MIN_OFFSET = 0.07  # an arm's sections stay at least this far from the midline
 
 
 class Refusal(Exception):
@@ -250,25 +251,32 @@ class LimbCut:
 
 
 def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
-          max_steps: int, jump: float, combine: bool = False, min_steps_before_jump: int = 3) -> list[LimbCut]:
+          max_steps: int, jump: float, combine: bool = False, min_steps_before_jump: int = 3,
+          shrink: float | None = None, midline: tuple[float, float] | None = None,
+          no_descent: bool = False) -> list[LimbCut]:
     """March along a limb with perpendicular planes from `start` along `direction`."""
     d = direction / np.linalg.norm(direction)
     p = start.copy()
     cuts: list[LimbCut] = []
     history = [start.copy()]
     radii = [r0]
+    misses = 0
     for _ in range(max_steps):
-        pred = p + LIMB_STEP * d
+        pred = p + LIMB_STEP * (1 + misses) * d
         r_ref = float(np.median(radii[-5:]))
         ball = float(np.clip(4.0 * r_ref, 0.06, 0.3))
         loops = cut_at(mesh, pred, d, ball)
-        if loops.n == 0:
-            break
-        dist = np.linalg.norm(loops.centroid - pred, axis=1)
+        dist = np.linalg.norm(loops.centroid - pred, axis=1) if loops.n else np.zeros(0)
+        if loops.n:
+            dist[~loops.outer] = np.inf  # a shell inside another section is part of it
         reach = max(1.5 * r_ref, 0.02)
+        if loops.n == 0 or dist.min() > reach:
+            misses += 1  # a gap between separately modelled parts: look a little further
+            if misses > 3:
+                break
+            continue
+        misses = 0
         i = int(np.argmin(dist))
-        if dist[i] > reach:
-            break
         chosen = [i]
         if combine:  # fingers/toes: merge nearby small loops into one section
             chosen = [j for j in range(loops.n) if dist[j] <= reach and loops.radius[j] <= 2 * r_ref]
@@ -284,6 +292,12 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
             r = float(np.average(np.linalg.norm(loops.centroid[chosen] - c, axis=1) + loops.radius[chosen], weights=w))
         if len(cuts) >= min_steps_before_jump and r > jump * r_ref:
             break
+        if shrink is not None and len(cuts) >= min_steps_before_jump and r < shrink * r_ref:
+            break  # dived into an inner part of a separately modelled body
+        if midline is not None and abs(c[0] - midline[0]) < midline[1]:
+            break  # reached the body's middle
+        if no_descent and (c - p)[1] < -0.4 * np.linalg.norm(c - p):
+            break  # towards the shoulder an arm never goes down (T, A and V poses)
         ids = store.add_loops(loops, 2, [i])
         cuts.append(LimbCut(c, r, int(ids[0])))
         radii.append(r)
@@ -306,7 +320,8 @@ def _pca_dir(points: np.ndarray) -> np.ndarray:
 
 
 def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.ndarray, proximal_hint: np.ndarray,
-               *, distal_jump: float, combine_distal: bool) -> tuple[list[LimbCut], np.ndarray]:
+               *, distal_jump: float, combine_distal: bool,
+               midline: tuple[float, float] | None = None, is_arm: bool = False) -> tuple[list[LimbCut], np.ndarray]:
     """Re-cut a limb both ways from `seed`. Returns cuts ordered proximal -> distal and the
     unit proximal direction at the proximal end."""
     d = direction / np.linalg.norm(direction)
@@ -315,11 +330,11 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     first = cut_at(mesh, seed, d, 0.15)
     if first.n == 0:
         raise Refusal("a limb seed lies outside the mesh")
-    i = int(np.argmin(np.linalg.norm(first.centroid - seed, axis=1)))
+    i = int(np.argmin(np.where(first.outer, np.linalg.norm(first.centroid - seed, axis=1), np.inf)))
     c0 = first.centroid[i]
     r0 = float(first.radius[i])
     cid = int(store.add_loops(first, 2, [i])[0])
-    prox = march(mesh, store, c0, d, r0, max_steps=60, jump=1.45)
+    prox = march(mesh, store, c0, d, r0, max_steps=60, jump=1.45, shrink=0.5, midline=midline, no_descent=is_arm)
     dist = march(mesh, store, c0, -d, r0, max_steps=80, jump=distal_jump, combine=combine_distal)
     cuts = prox[::-1] + [LimbCut(c0, r0, cid)] + dist
     pts = np.array([c.centroid for c in cuts])
@@ -349,8 +364,8 @@ def _tube_quality(points: np.ndarray, radii: np.ndarray) -> float:
     r = float(np.median(radii))
     if r < MIN_LIMB_RADIUS:
         return 0.0
-    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-    return length / r
+    span = float(np.linalg.norm(points[-1] - points[0]))  # end to end: zigzags do not count
+    return span / r
 
 
 def arms_family0(fam: Family0) -> dict:
@@ -372,11 +387,19 @@ def arms_family0(fam: Family0) -> dict:
             if cen is not None:
                 if loop_contains(L, cen, L.centroid[c]):
                     continue
-                side = 1 if L.centroid[c][0] > L.centroid[cen][0] else -1
+                dx = L.centroid[c][0] - L.centroid[cen][0]
+                if abs(dx) < 0.8 * L.radius[cen]:
+                    continue  # in front of or behind the torso, not beside it
+                side = 1 if dx > 0 else -1
             else:
-                if any(loop_contains(L, q, L.centroid[c]) for q in fam.by_level[k] if q in used):
+                legs_here = [q for q in fam.by_level[k] if q in used]
+                if any(loop_contains(L, q, L.centroid[c]) for q in legs_here):
                     continue
-                side = 1 if L.centroid[c][0] > 0 else -1
+                # Beside the legs, not between them: outside the outermost leg on its side.
+                xs = L.centroid[c][0]
+                side = 1 if xs > 0 else -1
+                if any(side * xs < side * L.centroid[q][0] + L.radius[q] for q in legs_here):
+                    continue
             best, bd = None, None
             for t in active[side]:
                 last = t[-1]
@@ -416,6 +439,7 @@ def arms_family1(v, f, fam: Family0, store: ContourStore | None = None) -> dict:
     for side in (1, -1):
         order = range(len(offsets) - 1, -1, -1) if side > 0 else range(len(offsets))
         path: list[int] = []
+        misses = 0
         for k in order:
             ids = [c for c in by_level[k] if loops.centroid[c][1] > crotch_y + 0.02]
             if not path:
@@ -426,8 +450,13 @@ def arms_family1(v, f, fam: Family0, store: ContourStore | None = None) -> dict:
                 break
             nxt = _follow(loops, by_level, path[-1], np.array(ids, dtype=np.int64), max(2.5 * loops.radius[path[-1]], 0.03))
             if nxt is None:
-                break
-            if len(path) >= 6 and loops.radius[nxt] > 2.0 * np.median(loops.radius[path[-6:]]):
+                misses += 1  # a gap between separately modelled parts
+                if misses > 4:
+                    break
+                continue
+            misses = 0
+            # Fingers widen into the palm; only a much wider section (the torso) ends the arm.
+            if len(path) >= 6 and loops.radius[nxt] > max(2.0 * np.median(loops.radius[path[-6:]]), 0.04):
                 break
             path.append(nxt)
         if len(path) >= 3:
@@ -545,7 +574,8 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         coarse = np.vstack([L.centroid[fam.leg_up[key]], L.centroid[fam.leg_paths[key]]])
         near = coarse[np.abs(coarse[:, 1] - seed[1]) < 0.12]
         d = _pca_dir(near) if len(near) >= 3 else np.array([0.0, 1.0, 0.0])
-        cuts, pd = march_limb(mesh, store, seed, d, crotch_c + np.array([0, 0.1, 0]), distal_jump=1.45, combine_distal=False)
+        cuts, pd = march_limb(mesh, store, seed, d, crotch_c + np.array([0, 0.1, 0]), distal_jump=1.45, combine_distal=False,
+                              midline=(spine_x, 0.015))
         side = 1 if seed[0] > spine_x else -1
         legs[side] = (cuts, pd)
     if set(legs) != {1, -1}:
@@ -565,7 +595,8 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         mid = pts[len(pts) // 2]
         near = pts[np.linalg.norm(pts - mid, axis=1) < 0.12]
         d = _pca_dir(near) if len(near) >= 3 else _pca_dir(pts)
-        cuts, pd = march_limb(mesh, store, mid, d, prox_end, distal_jump=2.0, combine_distal=True)
+        cuts, pd = march_limb(mesh, store, mid, d, prox_end, distal_jump=2.0, combine_distal=True,
+                              midline=(spine_x, SHOULDER_MIN_OFFSET), is_arm=True)
         arms[side] = (cuts, pd)
 
     # ---- shoulders, neck, root
@@ -584,9 +615,10 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
     neck_y = float(np.mean([shoulders[s][1] for s in (1, -1)]))
     areas = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     centroid_y = float((areas * v[f].mean(axis=1)[:, 1]).sum() / max(areas.sum(), 1e-300))
-    root_y = float(np.clip(centroid_y, crotch_y + 0.03, crotch_y + 0.12))
-    if neck_y < root_y + 0.05:
+    if neck_y < crotch_y + 0.03:
         raise Refusal("the arms join the body below the hips")
+    # Short torsos (robots, chibi figures): keep the root in the lower half of crotch..neck.
+    root_y = float(np.clip(centroid_y, crotch_y + 0.02, min(crotch_y + 0.12, 0.5 * (crotch_y + neck_y))))
     root = central_point_at(fam, root_y)
     neck = central_point_at(fam, neck_y)
 

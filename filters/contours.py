@@ -230,8 +230,9 @@ def _plane_basis_cached(x: float, y: float, z: float) -> tuple[np.ndarray, np.nd
 
 
 def _outer_mask(loops: Loops) -> np.ndarray:
-    """Loops whose centre is not inside a larger loop of the same plane (separately modelled
-    shells nested in the body -- boots over legs, a head tucked into a neck -- count once)."""
+    """Loops whose centre is neither inside a larger loop of the same plane nor within 0.9 of
+    its radius from that loop's centre (separately modelled shells nested in or overlapping
+    the body -- boots over legs, a head tucked into a neck, a sleeve -- count once)."""
     outer = np.ones(loops.n, dtype=bool)
     if loops.n < 2:
         return outer
@@ -249,7 +250,8 @@ def _outer_mask(loops: Loops) -> np.ndarray:
                 pu, pw = pts @ u, pts @ w
                 if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
                     continue
-                if point_in_loop(loops, big, loops.centroid[c]):
+                close = np.linalg.norm(loops.centroid[c] - loops.centroid[big]) < 0.9 * loops.radius[big]
+                if close or point_in_loop(loops, big, loops.centroid[c]):
                     outer[c] = False
                     break
     return outer

@@ -20,6 +20,11 @@ import numpy as np
 
 from .prepared import CHAIN_ROLES, PreparedMesh
 
+HIPS_ABOVE_CROTCH = 0.045  # body heights: the hip joints' line sits above the crotch
+HIP_BELOW_HIPS = 0.015
+SHOULDER_BACK_RADII = 1.0  # shoulder: back along the upper-arm axis from the first arm contour
+SHOULDER_LATERAL = 0.1
+NECK_DROP = 0.55  # neck: first contour above the shoulders narrower than this x the widest
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
 
 
@@ -101,6 +106,54 @@ def _chain_arrays(prepared: PreparedMesh, role: str) -> tuple[np.ndarray, np.nda
     return prepared.skeleton.positions[ids], np.asarray(prepared.skeleton.radius, dtype=np.float64)[ids]
 
 
+def bend_angles(poly: np.ndarray, arc: np.ndarray, window: float) -> np.ndarray:
+    """Angle (radians) at each polyline point between the directions `window` (arc length)
+    before and after it: where two fitted k-lines meet, the angle peaks."""
+    before = np.stack([np.interp(arc - window, arc, poly[:, k]) for k in range(3)], axis=1)
+    after = np.stack([np.interp(arc + window, arc, poly[:, k]) for k in range(3)], axis=1)
+    a = poly - before
+    b = after - poly
+    na = np.linalg.norm(a, axis=1)
+    nb = np.linalg.norm(b, axis=1)
+    ok = (na > 0.5 * window) & (nb > 0.5 * window)
+    cos = np.einsum("ij,ij->i", a, b) / np.where(ok, na * nb, 1.0)
+    return np.where(ok, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
+
+
+def _first_contour(radius: np.ndarray) -> int:
+    nz = np.flatnonzero(radius > 0)
+    return int(nz[0]) if len(nz) else 0
+
+
+def _leg_landmarks(leg: np.ndarray, rad: np.ndarray, hips_x: float) -> dict:
+    """hip/knee/ankle/toe and the crotch height of one leg chain (attachment first)."""
+    arc = arc_lengths(leg)
+    heights = leg[:, 1]
+    out = {}
+    i0 = None
+    for i in range(1, len(leg)):
+        if rad[i] > 0 and abs(leg[i, 0] - hips_x) > 0.5 * rad[i]:
+            i0 = i
+            break
+    crotch = None
+    if i0 is not None and heights[0] - heights[i0] < 0.16:
+        crotch = float(heights[i0])
+    # ankle: the last contour above the foot's own (flat, forward-running) part
+    contour_pts = np.flatnonzero(rad > 0)
+    low = contour_pts[(heights[contour_pts] > 0.025) & (heights[contour_pts] < 0.14)]
+    if len(low):
+        a_idx = int(low[np.argmin(heights[low])])
+        ankle, c_a = leg[a_idx].copy(), 0.7
+    else:
+        s_a = float(np.interp(-0.06, -heights, arc))
+        ankle, c_a = point_at_arc(leg, arc, s_a), 0.3
+    out["crotch"] = crotch
+    out["ankle"], out["c_ankle"] = ankle, c_a
+    out["toe"] = leg[-1].copy()
+    out["arc"], out["heights"] = arc, heights
+    return out
+
+
 def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     """Landmark points of the mesh for the motion's landmark joints (see module docstring)."""
     chains, radii = {}, {}
@@ -111,66 +164,98 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     pts, conf, notes = {}, {}, {}
     skel = prepared.skeleton
     root = int(np.flatnonzero(skel.parents < 0)[0])
-    legs = [chains[r] for r in ("left_leg", "right_leg") if r in chains]
-    hips = skel.positions[root].copy()
-    if legs:
-        hips = np.mean([leg[0] for leg in legs], axis=0)
-    pts["hips"], conf["hips"] = hips, 0.8
+    root_pt = skel.positions[root].copy()
+
+    legs = {tag: _leg_landmarks(chains[leg_role], radii[leg_role], root_pt[0]) for tag, (leg_role, _) in SIDE_ROLES.items()}
+    crotches = [v["crotch"] for v in legs.values() if v["crotch"] is not None]
+    if crotches:
+        hips_h, c_hips = float(np.mean(crotches)) + HIPS_ABOVE_CROTCH, 0.7
+    else:
+        hips_h, c_hips = float(root_pt[1]) - 0.03, 0.4
+    spine = chains.get("spine")
+    hips = root_pt.copy()
+    if spine is not None:
+        hips = np.array([np.interp(hips_h, spine[:, 1], spine[:, k]) if np.all(np.diff(spine[:, 1]) > 0) else root_pt[k] for k in range(3)])
+    hips[1] = hips_h
+    pts["hips"], conf["hips"] = hips, c_hips
+    hip_h = hips_h - HIP_BELOW_HIPS
 
     for tag, (leg_role, arm_role) in SIDE_ROLES.items():
-        leg, rad = chains[leg_role], radii[leg_role]
-        arc = arc_lengths(leg)
-        total = arc[-1]
-        heights = leg[:, 1]
-        top_h = float(heights[0])
-        # ankle: narrowest contour between 3% and 12% of body height above the floor
-        low = np.flatnonzero((heights > 0.03) & (heights < 0.14))
-        if len(low) >= 3:
-            s_a, c_a = narrowest(leg, rad, arc, arc[low].min(), arc[low].max())
+        leg = chains[leg_role]
+        info = legs[tag]
+        heights = info["heights"]
+        top = info["crotch"] if info["crotch"] is not None else hip_h - 0.05
+        thigh = np.flatnonzero((radii[leg_role] > 0) & (heights <= top + 1e-9) & (heights > top - 0.12))
+        if len(thigh) >= 3:
+            a, b = leg[thigh[0]], leg[thigh[-1]]
+            d = (b - a) / (np.linalg.norm(b - a) or 1.0)
+            t = (hip_h - a[1]) / (d[1] if abs(d[1]) > 1e-6 else -1.0)
+            hip = a + t * d
+            c_hip = 0.6
         else:
-            s_a, c_a = float(np.interp(-0.06, -heights, arc)), 0.3
-        ankle = point_at_arc(leg, arc, s_a)
-        # hip: on the thigh at the hips' height (top of the leg chain below the branch point)
-        thigh = np.flatnonzero((heights < top_h - 0.03) & (heights > top_h - 0.15))
-        if len(thigh) >= 2:
-            axis_pt = leg[thigh].mean(axis=0)
-            d = leg[thigh[-1]] - leg[thigh[0]]
-            d = d / (np.linalg.norm(d) or 1.0)
-            t = (top_h - axis_pt[1]) / (d[1] if abs(d[1]) > 1e-6 else -1.0)
-            hip = axis_pt + t * d
-            hip[1] = top_h
-        else:
-            hip = leg[min(1, len(leg) - 1)].copy()
-        s_h = float(arc[np.argmin(np.linalg.norm(leg - hip, axis=1))])
-        # knee: narrowest contour in the middle of hip..ankle (by height)
-        h_hip, h_ank = hip[1], ankle[1]
-        mid = np.flatnonzero((heights < h_ank + 0.65 * (h_hip - h_ank)) & (heights > h_ank + 0.35 * (h_hip - h_ank)))
-        if len(mid) >= 3:
-            s_k, c_k = narrowest(leg, rad, arc, arc[mid].min(), arc[mid].max())
-        else:
-            s_k, c_k = 0.5 * (s_h + s_a), 0.3
-        pts[f"{tag}_hip"], conf[f"{tag}_hip"] = hip, 0.6
-        pts[f"{tag}_knee"], conf[f"{tag}_knee"] = point_at_arc(leg, arc, s_k), c_k
-        pts[f"{tag}_ankle"], conf[f"{tag}_ankle"] = ankle, c_a
-        pts[f"{tag}_toe"], conf[f"{tag}_toe"] = leg[-1].copy(), 0.5
+            first = leg[_first_contour(radii[leg_role])]
+            hip = np.array([hips[0] + 0.75 * (first[0] - hips[0]), hip_h, first[2]])
+            c_hip = 0.35
+        hip[1] = hip_h
+        ankle = info["ankle"]
+        # knee: halfway (height) between hip and ankle, on the leg's polyline
+        k_h = 0.5 * (hip[1] + ankle[1])
+        order = np.argsort(heights)
+        knee = np.array([np.interp(k_h, heights[order], leg[order, k]) for k in range(3)])
+        knee[1] = k_h
+        pts[f"{tag}_hip"], conf[f"{tag}_hip"] = hip, c_hip
+        pts[f"{tag}_knee"], conf[f"{tag}_knee"] = knee, 0.6
+        pts[f"{tag}_ankle"], conf[f"{tag}_ankle"] = ankle, info["c_ankle"]
+        pts[f"{tag}_toe"], conf[f"{tag}_toe"] = info["toe"], 0.5
 
         arm, rad = chains[arm_role], radii[arm_role]
         arc = arc_lengths(arm)
         total = arc[-1]
-        lateral = np.abs(arm[:, 0] - hips[0])
-        s_s = float(np.interp(0.1, lateral, arc)) if np.all(np.diff(lateral) > -1e-3) else float(arc[np.argmin(np.abs(lateral - 0.1))])
-        s_s = min(s_s, 0.4 * total)
-        s_w, c_w = narrowest(arm, rad, arc, s_s + 0.6 * (total - s_s), s_s + 0.9 * (total - s_s))
-        s_e, c_e = narrowest(arm, rad, arc, s_s + 0.35 * (s_w - s_s), s_s + 0.65 * (s_w - s_s))
-        pts[f"{tag}_shoulder"], conf[f"{tag}_shoulder"] = point_at_arc(arm, arc, s_s), 0.6
+        i0 = _first_contour(rad)
+        p0 = arm[i0]
+        s_ahead = min(arc[i0] + 0.08, total)
+        axis = point_at_arc(arm, arc, s_ahead) - p0
+        axis = axis / (np.linalg.norm(axis) or 1.0)
+        back = p0 - SHOULDER_BACK_RADII * rad[i0] * axis
+        # prior: a shoulder sits about 0.1 body heights off the mid-plane, on the arm's chain
+        lateral = np.abs(arm[:, 0] - root_pt[0])
+        near = int(np.argmin(np.abs(lateral[: max(i0 + 1, 1) + int(np.searchsorted(arc[i0:], arc[i0] + 0.1))] - SHOULDER_LATERAL)))
+        prior = arm[near]
+        shoulder = 0.5 * (back + prior)
+        pts[f"{tag}_shoulder"], conf[f"{tag}_shoulder"] = shoulder, 0.6
+        s0 = arc[i0]
+        # hand: the widest contour of the last quarter; wrist: the narrowest before it
+        tail = np.flatnonzero((arc >= s0 + 0.7 * (total - s0)) & (rad > 0))
+        s_hand = float(arc[tail[np.argmax(_smooth(rad)[tail])]]) if len(tail) else total
+        bends = bend_angles(arm, arc, 0.035)
+        win = np.flatnonzero((arc >= s0 + 0.25 * (s_hand - s0)) & (arc <= s0 + 0.65 * (s_hand - s0)))
+        if len(win) and bends[win].max() > np.radians(8.0):
+            s_e = float(arc[win[np.argmax(bends[win])]])
+            c_e = float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))
+        else:
+            s_e, c_e = narrowest(arm, rad, arc, s0 + 0.3 * (s_hand - s0), s0 + 0.6 * (s_hand - s0))
+        s_w, c_w = narrowest(arm, rad, arc, s_e + 0.45 * (s_hand - s_e), s_hand)
         pts[f"{tag}_elbow"], conf[f"{tag}_elbow"] = point_at_arc(arm, arc, s_e), c_e
         pts[f"{tag}_wrist"], conf[f"{tag}_wrist"] = point_at_arc(arm, arc, s_w), c_w
         pts[f"{tag}_hand"], conf[f"{tag}_hand"] = arm[-1].copy(), 0.5
 
-    arms = [chains[r][0] for r in ("left_arm", "right_arm") if r in chains]
-    neck = np.mean(arms, axis=0) if arms else hips + np.array([0.0, 0.3, 0.0])
-    neck[0] = hips[0] if "spine" not in chains else neck[0]
-    pts["neck"], conf["neck"] = neck, 0.7
+    # neck: where the torso's contours shrink to the neck above the shoulders
+    axial = [chains[r] for r in ("spine", "head") if r in chains]
+    axial_r = [radii[r] for r in ("spine", "head") if r in radii]
+    neck, c_neck = None, 0.4
+    if axial:
+        poly = np.concatenate(axial)
+        rr = np.concatenate(axial_r)
+        upper = np.flatnonzero((poly[:, 1] > 0.6) & (poly[:, 1] < 0.95) & (rr > 0))
+        if len(upper):
+            peak = upper[np.argmax(rr[upper])]
+            above = upper[(poly[upper, 1] > poly[peak, 1]) & (rr[upper] < NECK_DROP * rr[peak])]
+            if len(above):
+                neck, c_neck = poly[above[np.argmin(poly[above, 1])]].copy(), 0.75
+    if neck is None:
+        arms = [chains[r][0] for r in ("left_arm", "right_arm") if r in chains]
+        neck = np.mean(arms, axis=0) if arms else hips + np.array([0.0, 0.3, 0.0])
+    pts["neck"], conf["neck"] = neck, c_neck
     head = chains.get("head")
     pts["head_top"], conf["head_top"] = (head[-1].copy() if head is not None else neck + np.array([0.0, 0.12, 0.0])), 0.5
     legs_len = np.mean([np.linalg.norm(pts[f"{t}_knee"] - pts[f"{t}_hip"]) + np.linalg.norm(pts[f"{t}_ankle"] - pts[f"{t}_knee"]) for t in SIDE_ROLES])

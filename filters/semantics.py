@@ -33,10 +33,12 @@ Distance (eq. 1).  Arc length is measured from the fork: the first joint, walkin
   rooted mesh candidate skeleton then share the same origin: the hips). Joints above the
   fork get 0. Zero-length segments add 0. A joint lies on every chain through it; its chain
   is, among those whose leaf has the joint's own Orientation (all of them if none does), the
-  one with the greatest arc length from the fork; ties (within 1e-6 H) go to the leaf that is
-  highest, then most forward, then most to the left (body-frame coordinates, never names or
-  order). Only the chain's total length matters for the value: the path to the joint is
-  unique in a tree. A chain of total length 0 gives 0.
+  one whose leaf is farthest (straight line) from the fork -- the top of the head for the trunk
+  (not a zig-zag jaw/tongue chain of face bones, not an arm), the finger or toe tip for a
+  limb; ties (within 1e-6 H) go to the leaf that is highest, then most forward, then most to
+  the left (body-frame coordinates, never names or order). Distance is the arc length to the
+  joint over the arc length of that chain (eq. 1); only the normaliser depends on the choice,
+  since the path to the joint is unique in a tree. A chain of total length 0 gives 0.
 
 MagicNumber (eqs. 2-3).  Joints of degree >= 3 from the root up to and including the joint.
 
@@ -301,9 +303,11 @@ def compute_semantics(
     through = sub[:, leaves]  # through[j, c]: chain c passes through joint j
     same_side = through & (orientation[leaves][None, :] == orientation[:, None])
     pool = np.where(same_side.any(axis=1)[:, None], same_side, through)
-    # Rank leaves once by (length rounded to the tie tolerance, up, front, left), best first.
+    # Rank leaves once by (straight distance from the fork rounded to the tie tolerance, up,
+    # front, left), best first.
     tie = TIE_TOL * size
-    order = np.lexsort((-(pos[leaves] @ left), -(pos[leaves] @ facing_dir), -height[leaves], -np.round(leaf_arc / tie)))
+    reach_leaf = np.linalg.norm(pos[leaves] - pos[fork], axis=1)
+    order = np.lexsort((-(pos[leaves] @ left), -(pos[leaves] @ facing_dir), -height[leaves], -np.round(reach_leaf / tie)))
     rank_of_leaf = np.empty(len(leaves), dtype=np.int64)
     rank_of_leaf[order] = np.arange(len(leaves))
     chain = np.argmin(np.where(pool, rank_of_leaf[None, :], len(leaves) + 1), axis=1).astype(np.int64)
