@@ -72,9 +72,11 @@ EOF
     [ "$has_lr" = 1 ] || missing+=("lazyrig in $PYTHON (pip install -e .)")
   fi
   if [ "${#missing[@]}" -gt 0 ]; then
-    local IFS=', '
-    say "cannot build libfilter_lmsa.so: missing ${missing[*]}." \
-      "${pkgs:+Install with: apt-get install -y --no-install-recommends ${pkgs[*]}}"
+    local what="" item
+    for item in "${missing[@]}"; do what="${what:+$what, }$item"; done
+    local hint=""
+    [ "${#pkgs[@]}" -gt 0 ] && hint=" Install with: apt-get install -y --no-install-recommends ${pkgs[*]}"
+    say "cannot build libfilter_lmsa.so: missing $what.$hint (or run .ci/build_plugin as root)"
     exit 3
   fi
 }

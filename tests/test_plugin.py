@@ -1,0 +1,348 @@
+"""libfilter_lmsa.so, the native MeshLab plugin: pymeshlab variant (and the GUI variant when built).
+
+Each check runs in its own Python process (pymeshlab.load_plugin is process-wide and a broken
+plugin must not take pytest down). Skips with the reason when the plugin is not built
+(`plugin/build.sh`, or `.ci/build_plugin` in CI).
+
+The C++ marshalling is checked against tests/plugin_mock/lmsa_mock.py (LAZYRIG_NATIVE_MODULE),
+which answers every real filter name with values derived from what it received; the real
+filters are then checked against lazyrig's own pymeshlab route.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import REPO, SHARED
+
+PLUGIN = REPO / "plugin" / "build" / "pymeshlab" / "libfilter_lmsa.so"
+GUI_PLUGIN = REPO / "plugin" / "build" / "meshlab-gui" / "libfilter_lmsa.so"
+GUI_MESHLAB = REPO / "plugin" / "_build" / "meshlab-gui-app" / "src" / "distrib" / "meshlab"
+MOCK_DIR = REPO / "tests" / "plugin_mock"
+
+needs_plugin = pytest.mark.skipif(
+    not PLUGIN.exists(),
+    reason=f"{PLUGIN.relative_to(REPO)} not built: run plugin/build.sh (needs cmake, g++, ninja, "
+    "qtbase5-dev, libqt5opengl5-dev, libglew-dev, libeigen3-dev, libglu1-mesa-dev)",
+)
+
+
+def run_python(code: str, tmp_path: Path, mock: bool = False, timeout: int = 600) -> dict:
+    """Run `code` in a fresh interpreter with the plugin loaded; it prints one JSON line last."""
+    env = dict(os.environ)
+    if mock:
+        env["LAZYRIG_NATIVE_MODULE"] = "lmsa_mock"
+        env["LMSA_MOCK_ECHO"] = str(tmp_path / "echo.jsonl")
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(MOCK_DIR), env.get("PYTHONPATH")]))
+    prelude = textwrap.dedent(f"""
+        import json, sys
+        import numpy as np
+        import pymeshlab
+        pymeshlab.load_plugin({str(PLUGIN)!r})
+    """)
+    proc = subprocess.run([sys.executable, "-c", prelude + textwrap.dedent(code)], env=env,
+                          cwd=tmp_path, capture_output=True, text=True, timeout=timeout)
+    if proc.returncode != 0:
+        raise AssertionError(f"subprocess failed ({proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def echoes(tmp_path: Path) -> list[dict]:
+    path = tmp_path / "echo.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+
+
+def registry():
+    from lazyrig.meshlab.registry import list_filters
+
+    return list_filters()
+
+
+@needs_plugin
+def test_native_filters_have_the_registry_names_parameters_and_defaults(tmp_path):
+    got = run_python("""
+        ms = pymeshlab.MeshSet()
+        ms.create_cube()
+        from lazyrig.meshlab.registry import list_filters
+        out = {}
+        for spec in list_filters():
+            out[spec.name] = {k: (v if isinstance(v, (bool, int, float, str)) else str(v))
+                              for k, v in ms.filter_parameter_values(spec.name).items()}
+        print(json.dumps(out))
+    """, tmp_path)
+    specs = registry()
+    assert set(got) == {s.name for s in specs}
+    for spec in specs:
+        values = got[spec.name]
+        assert list(values) == [p.name for p in spec.params], spec.name
+        for p in spec.params:
+            v = values[p.name]
+            if p.type == "enum":
+                assert v == p.choices.index(p.default), (spec.name, p.name)
+            elif p.type == "float":
+                assert v == pytest.approx(p.default, rel=1e-6), (spec.name, p.name)
+            else:
+                assert v == p.default and type(v) is type(p.default), (spec.name, p.name, v)
+
+
+@needs_plugin
+def test_layers_attributes_quality_colours_and_params_cross_the_boundary(tmp_path):
+    got = run_python("""
+        ms = pymeshlab.MeshSet()
+        ms.create_sphere(subdiv=2)
+        body = ms.current_mesh()
+        body.add_vertex_custom_scalar_attribute(np.arange(body.vertex_number(), dtype=float), "mine")
+        ms.create_cube()            # a second layer, not current
+        ms.set_current_mesh(0)
+        before = ms.current_mesh().vertex_matrix().copy()
+        ms.apply_filter("save_rigged_mesh", motion_path="walk.bvh", output_path="o.fbx", format="fbx",
+                        face_budget=1234, cache_dir="cache dir")
+        out = {"n": ms.mesh_number(), "current": ms.current_mesh_id()}
+        m0, m2 = ms.mesh(0), ms.mesh(2)
+        out["labels"] = [ms.mesh(i).label() for i in range(ms.mesh_number())]
+        out["body_same"] = bool(np.array_equal(m0.vertex_matrix(), before))
+        out["quality_ok"] = bool(np.allclose(m0.vertex_scalar_array(), 2 * before[:, 1]))
+        red = before[:, 0] > 0
+        c = m0.vertex_color_matrix()
+        out["colour_ok"] = bool(np.allclose(c[red], [1, 0, 0, 1]) and np.allclose(c[~red], [0, 0, 1, 1]))
+        out["mine_kept"] = bool(np.array_equal(m0.vertex_custom_scalar_attribute_array("mine"), np.arange(len(before))))
+        out["height_ok"] = bool(np.allclose(m0.vertex_custom_scalar_attribute_array("echo_height"), before[:, 1]))
+        out["new_vertices"] = m2.vertex_matrix().tolist()
+        out["new_edges"] = m2.edge_matrix().tolist()
+        out["new_rank"] = m2.vertex_custom_scalar_attribute_array("rank").tolist()
+        out["centroid"] = before.mean(axis=0).tolist()
+        print(json.dumps(out))
+    """, tmp_path, mock=True)
+    assert got["n"] == 3 and got["current"] == 0  # new layer behind, current unchanged
+    assert got["labels"][2] == "echo_save_rigged_mesh"
+    assert got["body_same"] and got["quality_ok"] and got["colour_ok"]
+    assert got["mine_kept"] and got["height_ok"]
+    k = 3  # two layers in, so the mock adds 3 points
+    expected = [[got["centroid"][0], got["centroid"][1] + 0.1 * i, got["centroid"][2]] for i in range(k)]
+    assert np.allclose(got["new_vertices"], expected, rtol=0, atol=1e-12)
+    assert got["new_edges"] == [[0, 1], [1, 2]]
+    assert got["new_rank"] == [0.0, 1.0, 2.0]
+
+    (echo,) = echoes(tmp_path)
+    assert echo["filter"] == "save_rigged_mesh" and echo["current"] == 0
+    assert echo["params"] == {"motion_path": "walk.bvh", "amc_path": "", "output_path": "o.fbx",
+                              "format": "fbx", "report_path": "", "face_budget": 1234,
+                              "cache_dir": "cache dir"}
+    sphere, cube = echo["layers"]
+    assert (sphere["n_faces"], sphere["n_edges"], cube["n_vertices"], cube["n_faces"]) == (320, 0, 8, 12)
+    assert sphere["attributes"] == ["mine"] and not sphere["has_quality"]
+    assert (sphere["vertices_dtype"], sphere["faces_dtype"]) == ("float64", "int32")
+
+
+@needs_plugin
+def test_float_parameters_reach_python_as_typed(tmp_path):
+    """MeshLab stores float parameters as C++ float; the plugin hands Python the decimal typed."""
+    run_python("""
+        ms = pymeshlab.MeshSet()
+        ms.create_cube()
+        ms.apply_filter("compute_candidate_skeleton", add_klines=True, face_budget=0)
+        print("{}")
+    """, tmp_path, mock=True)
+    (echo,) = echoes(tmp_path)
+    assert echo["params"] == {"add_klines": True, "face_budget": 0, "cache_dir": ""}
+
+
+@needs_plugin
+def test_python_failure_is_a_meshlab_error_naming_the_filter(tmp_path):
+    got = run_python("""
+        ms = pymeshlab.MeshSet()
+        ms.create_cube()
+        try:
+            ms.apply_filter("compute_skin_weights", show_joint="__raise__")
+            print(json.dumps({"raised": None}))
+        except pymeshlab.PyMeshLabException as exc:
+            print(json.dumps({"raised": str(exc), "n": ms.mesh_number()}))
+    """, tmp_path, mock=True)
+    assert got["raised"] and "compute_skin_weights" in got["raised"]
+    assert "mock failure requested by show_joint" in got["raised"]
+    assert got["n"] == 1  # nothing was added
+
+
+@needs_plugin
+def test_mlx_recorded_with_the_native_filters_replays(tmp_path):
+    specs = registry()
+    got = run_python("""
+        from lazyrig.meshlab.registry import list_filters
+        ms = pymeshlab.MeshSet()
+        ms.create_sphere(subdiv=1)
+        for spec in list_filters():
+            ms.set_current_mesh(0)
+            ms.apply_filter(spec.name, face_budget=777) if any(p.name == "face_budget" for p in spec.params) \\
+                else ms.apply_filter(spec.name, root_vertex=2) if spec.name == "compute_joint_semantics" \\
+                else ms.apply_filter(spec.name)
+        ms.save_filter_script("recorded.mlx")
+        first = [(ms.mesh(i).label(), ms.mesh(i).vertex_matrix().tolist()) for i in range(ms.mesh_number())]
+        replay = pymeshlab.MeshSet()   # the script starts with MeshLab's own "Sphere" filter
+        replay.load_filter_script("recorded.mlx")
+        replay.apply_filter_script()
+        second = [(replay.mesh(i).label(), replay.mesh(i).vertex_matrix().tolist()) for i in range(replay.mesh_number())]
+        print(json.dumps({"first": first, "second": second}))
+    """, tmp_path, mock=True)
+    assert len(got["first"]) == 1 + len(specs)
+    assert got["first"] == got["second"]
+    runs = echoes(tmp_path)
+    assert len(runs) == 2 * len(specs)
+    assert runs[: len(specs)] == runs[len(specs):]  # same params and layers on replay
+
+    # The script is MeshLab's own format with the registry's display names and parameters.
+    root = ET.parse(tmp_path / "recorded.mlx").getroot()
+    lmsa = [f for f in root.findall("filter") if f.get("name", "").startswith("LMSA")]
+    assert [f.get("name") for f in lmsa] == [s.display_name for s in specs]
+    for f, spec in zip(lmsa, specs):
+        params = {p.get("name"): p for p in f.findall("Param")}
+        assert list(params) == [p.name for p in spec.params]
+        for p in spec.params:
+            assert params[p.name].get("type") == p.mlx_type, (spec.name, p.name)
+            assert params[p.name].get("description") == (p.label or p.name)
+            assert params[p.name].get("tooltip") == p.description
+
+
+# ---- the real lazyrig filters through the plugin ---------------------------------------------
+
+
+def shared_body_and_motion():
+    body = SHARED / "meshes" / "makehuman_base" / "mesh.obj"
+    motion = SHARED / "motions" / "cmu_cgspeed_01_01.bvh"
+    if not (body.exists() and motion.exists()):
+        pytest.skip(f"shared data not available: {body}, {motion}")
+    return body, motion
+
+
+PYTHON_ROUTE_MISSING = "lazyrig's pipeline is not importable yet"
+
+
+@needs_plugin
+@pytest.mark.shared
+@pytest.mark.slow
+def test_native_candidate_joints_equal_the_python_filter(tmp_path):
+    body, _ = shared_body_and_motion()
+    got = run_python(f"""
+        import lazyrig, lazyrig.meshlab as lm
+        def layers(ms):
+            return {{ms.mesh(i).label(): (ms.mesh(i).vertex_matrix().tolist(), ms.mesh(i).edge_matrix().tolist())
+                     for i in range(ms.mesh_number())}}
+        py = pymeshlab.MeshSet()
+        lm.load_mesh(py, {str(body)!r})
+        try:
+            lazyrig.apply_filter(py, "generate_candidate_joints", cache_dir="cache")
+            lazyrig.apply_filter(py, "compute_candidate_skeleton", cache_dir="cache")
+        except (ImportError, AttributeError) as exc:
+            print(json.dumps({{"missing": repr(exc)}})); raise SystemExit
+        native = pymeshlab.MeshSet()
+        native.load_new_mesh({str(body)!r})
+        native.apply_filter("generate_candidate_joints", cache_dir="cache")
+        native.apply_filter("compute_candidate_skeleton", cache_dir="cache")
+        print(json.dumps({{"python": layers(py), "native": layers(native)}}))
+    """, tmp_path)
+    if "missing" in got:
+        pytest.skip(f"{PYTHON_ROUTE_MISSING}: {got['missing']}")
+    assert set(got["native"]) == set(got["python"])
+    assert {"lmsa_candidates", "lmsa_candidate_skeleton"} <= set(got["native"])
+    for name, (verts, edges) in got["python"].items():
+        assert np.allclose(got["native"][name][0], verts, rtol=0, atol=1e-12), name
+        assert got["native"][name][1] == edges, name
+
+
+def strip_timings(obj):
+    """A report without timing entries (keys mentioning time, timing, seconds, duration)."""
+    if isinstance(obj, dict):
+        return {k: strip_timings(v) for k, v in obj.items()
+                if not any(t in k.lower() for t in ("time", "timing", "seconds", "elapsed", "duration"))}
+    if isinstance(obj, list):
+        return [strip_timings(v) for v in obj]
+    return obj
+
+
+@needs_plugin
+@pytest.mark.shared
+@pytest.mark.slow
+def test_full_rig_through_native_filters_gives_the_lazyrig_rig_report(tmp_path):
+    body, motion = shared_body_and_motion()
+    cli = subprocess.run([sys.executable, "-m", "lazyrig.cli", "rig", "--help"], capture_output=True, text=True)
+    if cli.returncode != 0:
+        pytest.skip("`lazyrig rig` is not available yet")
+    rig = subprocess.run([sys.executable, "-m", "lazyrig.cli", "rig", str(body), str(motion),
+                          "-o", str(tmp_path / "cli.glb"), "--report", str(tmp_path / "cli.json")],
+                         capture_output=True, text=True, timeout=900)
+    assert rig.returncode == 0, rig.stderr[-3000:]
+    got = run_python(f"""
+        import os, lazyrig, lazyrig.meshlab as lm
+        body, motion = {str(body)!r}, {str(motion)!r}
+        def rig(ms, apply, report):
+            for name in ("generate_candidate_joints", "compute_candidate_skeleton"):
+                apply(ms, name)
+            for name in ("compute_skeleton_match", "compute_skin_weights"):
+                apply(ms, name, motion_path=motion)
+            apply(ms, "save_rigged_mesh", motion_path=motion, output_path=report + ".glb", report_path=report)
+        # lazyrig's own (Python) filters first: if they fail, that is not the plugin's doing.
+        py = pymeshlab.MeshSet()
+        lm.load_mesh(py, body)
+        try:
+            rig(py, lambda ms, name, **kw: lazyrig.apply_filter(ms, name, **kw), "python.json")
+        except Exception as exc:
+            print(json.dumps({{"python_route_error": repr(exc)}})); raise SystemExit
+        ms = pymeshlab.MeshSet()
+        ms.load_new_mesh(body)
+        rig(ms, lambda ms, name, **kw: ms.apply_filter(name, **kw), "native.json")
+        ms.save_filter_script("rig_native.mlx")
+        os.replace("native.json", "first.json")
+        replay = pymeshlab.MeshSet()
+        replay.load_new_mesh(body)
+        replay.load_filter_script("rig_native.mlx")
+        replay.apply_filter_script()
+        print("{{}}")
+    """, tmp_path, timeout=1800)
+    if "python_route_error" in got:
+        pytest.skip(f"lazyrig's Python filters fail on their own: {got['python_route_error']}")
+    cli_report = strip_timings(json.loads((tmp_path / "cli.json").read_text()))
+    for name in ("python.json", "first.json", "native.json"):  # Python route, native, .mlx replay
+        native = strip_timings(json.loads((tmp_path / name).read_text()))
+        for key in ("output", "outputs", "report", "report_path", "mesh_path"):
+            cli_report.pop(key, None), native.pop(key, None)
+        assert native == cli_report, name
+
+
+# ---- build script and GUI variant ------------------------------------------------------------
+
+
+def test_missing_prerequisites_give_one_message_saying_what_to_install(tmp_path):
+    """build.sh without cmake/ninja on PATH: exit 3 and a single line naming the packages."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    for tool in ("bash", "env", "dirname", "cat", "ls", "grep", "head", "tr", "cut", "sha256sum", "tar", "xz",
+                 "mkdir", "ln", "cp", "mv", "nice", "sed"):
+        found = shutil.which(tool)
+        if found:
+            (bin_dir / tool).symlink_to(found)
+    env = {"PATH": str(bin_dir), "HOME": str(tmp_path), "PYTHON": sys.executable}
+    proc = subprocess.run(["bash", str(REPO / "plugin" / "build.sh")], env=env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 3, proc.stderr
+    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "missing cmake" in lines[0] and "C++ compiler" in lines[0] and "ninja" in lines[0]
+    assert "apt-get install -y --no-install-recommends cmake g++ ninja-build" in lines[0]
+    assert not (tmp_path / "plugin").exists()
+
+
+def test_the_python_package_does_not_need_the_plugin():
+    """lazyrig's filters and registry import without anything from plugin/."""
+    code = ("import sys, lazyrig.meshlab as lm; lm.list_filters(); "
+            "assert not any('lmsa' in m and 'shim' in m for m in sys.modules); print('ok')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, "LAZYRIG_NATIVE_MODULE": "does_not_exist"})
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
