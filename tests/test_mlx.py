@@ -2,6 +2,7 @@
 name, validation of the whole script before anything runs, shipped scripts."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from lazyrig.cli.main import main
 from lazyrig.errors import InputError
+from lazyrig.meshlab.layers_ply import read_ply_header
 from lazyrig.meshlab.mlx import check_mlx, parse_mlx, quiet_stdout, run_mlx, stock_filter_name
 
 REPO = Path(__file__).resolve().parents[1]
@@ -136,3 +138,52 @@ def test_run_mlx_command_on_a_torus(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "[stock] Remove Duplicate Vertices" in out
     assert (tmp_path / "out" / "00_torus.ply").is_file()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def private_cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("LAZYRIG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()
+
+
+def test_shipped_rig_pipeline_gives_the_rig_commands_report(tmp_path, capsys):
+    """rig.mlx (stock cleaning + LMSA filters + save) == `lazyrig rig` with the same parameters."""
+    from meshlab_sample import sample_files
+
+    s = sample_files()
+    out = tmp_path / "out"
+    out.mkdir()
+    glb, report = out / "mannequin.glb", out / "report.json"
+    assert main(["rig", str(s["mesh"]), str(s["motion"]), "-o", str(glb), "--report", str(report)]) == 0
+    by_command = json.loads(report.read_text())
+    glb_command = glb.read_bytes()
+    report.unlink()
+    glb.unlink()
+    assert main(["run-mlx", str(SCRIPTS / "rig.mlx"), str(s["mesh"]), "--motion", str(s["motion"]), "-o", str(out)]) == 0
+    log = capsys.readouterr().out
+    assert "[lmsa] LMSA: Save Rigged Mesh" in log
+    by_script = json.loads(report.read_text())
+    by_command.pop("timings_s")
+    by_script.pop("timings_s")
+    assert by_script == by_command
+    assert glb.read_bytes() == glb_command  # the very same GLB
+    header = read_ply_header(out / "02_mannequin.ply")  # the skinned body layer, as MeshLab opens it
+    assert "lmsa_w_hips" in header["vertex_properties"]
+    assert main(["report", "diff", str(out / "report.json"), str(out / "report.json")]) == 0
+
+
+def test_inspect_candidates_script_writes_openable_layers(tmp_path, capsys):
+    from meshlab_sample import sample_files
+
+    s = sample_files()
+    out = tmp_path / "inspect"
+    assert main(["run-mlx", str(SCRIPTS / "inspect_candidates.mlx"), str(s["mesh"]), "-o", str(out)]) == 0
+    names = sorted(p.name for p in out.glob("*.ply"))
+    assert names == ["00_mannequin.ply", "01_lmsa_candidates.ply", "02_lmsa_klines.ply", "03_lmsa_candidate_skeleton.ply"]
+    cand = read_ply_header(out / "01_lmsa_candidates.ply")
+    skel = read_ply_header(out / "03_lmsa_candidate_skeleton.ply")
+    assert cand["elements"]["vertex"] == skel["elements"]["vertex"] == skel["elements"]["edge"] + 1
+    for h in (cand, skel):
+        assert {"lmsa_orientation", "lmsa_degree", "lmsa_distance", "lmsa_magic_number", "lmsa_chain_role"} <= set(h["vertex_properties"])
