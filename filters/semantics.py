@@ -6,7 +6,11 @@ are fractions of the skeleton's size H (its extent along up).
 
 Rules (documented choices where the seed is fragile)
 ----------------------------------------------------
-Facing (eq. 5).  O = root, C = centroid of the leaves. Left = up x OC, Dir = Left x up.
+The fork is the first joint, walking down from the root, with two or more children (the root
+itself for an unbranched chain): the hips, also for Bandai Namco's floor-level joint_Root,
+and the root of a pelvis-rooted mesh candidate skeleton. It stands in for the seed's root O.
+
+Facing (eq. 5).  O = fork, C = centroid of the leaves. Left = up x OC, Dir = Left x up.
   Fallbacks, in order, when the previous cue is degenerate (horizontal part < its threshold):
   1. the seed's OC, if |OC_h| >= 0.02 H;
   2. the feet: mean horizontal direction of the last segments of the low chain ends (leaves
@@ -20,18 +24,17 @@ Facing (eq. 5).  O = root, C = centroid of the leaves. Left = up x OC, Dir = Lef
 Orientation (eq. 6, made robust).  Instead of the sign of oj . Left per joint, whole branches
   are classified: a joint whose parent is middle (0) gets a side from its own subtree S
   (itself and its descendants): with lateral offsets l_q = (q - parent) . Left and
-  t = max(0.0025 H, 0.05 R) where R is the subtree's reach from the parent, S is left (+1)
-  when max l > t and min l >= -t, right (-1) symmetrically, else middle (0) -- a subtree that
-  spans both sides (the spine, which carries both arms) or stays within t of the parent's
-  sagittal plane (a neck slightly off-centre, the head's end site) is middle. A joint whose
-  parent is sided inherits the side (fingers of the left hand are left whatever their
-  geometry). The root is middle. So a zero-length first joint of a limb (CMU's LHipJoint,
-  MakeHuman's __Clavicle_L) gets the side of the limb it carries.
+  t = max(0.0025 H, epsilon R), epsilon = 0.05, R the subtree's reach from the parent, S is
+  left (+1) when max l > t and min l >= -t, right (-1) symmetrically, else middle (0) -- a
+  subtree that spans both sides (the spine, which carries both arms) or stays within t of the
+  parent's sagittal plane (a neck slightly off-centre, the head's end site) is middle. A joint
+  whose parent is sided inherits the side (fingers of the left hand are left whatever their
+  geometry). The root, the joints above the fork and the fork are middle. So a zero-length
+  first joint of a limb (CMU's LHipJoint, MakeHuman's __Clavicle_L) gets the side of the limb
+  it carries, and the clavicle, whose own oj . Left is nearly 0, is sided.
 
-Distance (eq. 1).  Arc length is measured from the fork: the first joint, walking down from
-  the root, with two or more children (Bandai Namco's floor-level joint_Root and a pelvis-
-  rooted mesh candidate skeleton then share the same origin: the hips). Joints above the
-  fork get 0. Zero-length segments add 0. A joint lies on every chain through it; its chain
+Distance (eq. 1).  Arc length from the fork; joints above the fork get 0; zero-length
+  segments add 0. A joint lies on every chain through it; its chain
   is, among those whose leaf has the joint's own Orientation (all of them if none does), the
   one whose leaf is farthest (straight line) from the fork -- the top of the head for the trunk
   (not a zig-zag jaw/tongue chain of face bones, not an arm), the finger or toe tip for a
@@ -48,6 +51,11 @@ Theorem 1 check.  Two joints collide when Orientation, Degree and MagicNumber ar
   subtree size; joints equal in all of these are interchangeable); `tie_rank`
   gives the rank inside the collision group and `key(j)` appends it to the quadruple.
   `collisions` lists each colliding pair once, lower rank first.
+
+Up and pose.  `detect_up` finds a signed axis-aligned up from the body's mirror symmetry (for
+  files that do not say; MakeHuman's BVHs are Z-up). `semantics_pose` / `motion_semantics` use
+  a motion's rest pose unless it is not an upright body (Bandai Namco's, whose offsets all point
+  along +X), then the mean over frames of the pose relative to the fork.
 """
 from __future__ import annotations
 
@@ -126,11 +134,12 @@ def _ancestry(parents: np.ndarray) -> np.ndarray:
 
 
 def _fork(parents: np.ndarray, n_children: np.ndarray) -> int:
-    """First joint, walking down from the root, with two or more children (or the leaf)."""
+    """First joint, walking down from the root, with two or more children (the root itself
+    for an unbranched chain)."""
     fork = 0
     while n_children[fork] == 1:
         fork = int(np.flatnonzero(parents == fork)[0])
-    return fork
+    return fork if n_children[fork] >= 2 else 0
 
 
 def _best_mirror(rel: np.ndarray, tree, axis: int) -> tuple[float, np.ndarray]:
