@@ -539,3 +539,24 @@ def test_print_agreement_table(capsys):
         header = f"{'file':40s} {'J':>5s} {'sided':>6s} {'agreed':>7s} {'%':>8s}"
         with capsys.disabled():
             print("\n" + header + "\n" + "\n".join(_TABLE))
+
+
+def test_unbranched_chain_and_mesh_candidate_like_tree():
+    # An unbranched chain: Distance from the root, ends at 1.
+    s = compute_semantics(np.array([[0, 0, 0], [0, 1, 0], [0, 3, 0]], float), [-1, 0, 1], [0, 1, 0])
+    np.testing.assert_allclose(s.distance, [0, 1 / 3, 1])
+    # The seed's candidate skeleton: root near the pelvis, arms joined at the neck, no
+    # clavicles, legs from the root; the facing comes from the mesh's body frame.
+    pos = np.array([
+        [0, 0.53, 0], [0, 0.7, 0], [0, 0.82, 0], [0, 1.0, 0],  # root, spine, neck, head top
+        [0.2, 0.8, 0], [0.35, 0.62, 0], [0.45, 0.5, 0],  # left arm from the neck
+        [-0.2, 0.8, 0], [-0.35, 0.62, 0], [-0.45, 0.5, 0],
+        [0.09, 0.28, 0], [0.09, 0.04, 0],  # left leg from the root
+        [-0.09, 0.28, 0], [-0.09, 0.04, 0],
+    ])
+    parents = np.array([-1, 0, 1, 2, 2, 4, 5, 2, 7, 8, 0, 10, 0, 12])
+    s = compute_semantics(pos, parents, [0, 1, 0], facing=[0, 0, 1])
+    np.testing.assert_array_equal(s.orientation, [0, 0, 0, 0, 1, 1, 1, -1, -1, -1, 1, 1, -1, -1])
+    assert s.quadruple(10)[:2] == (1, 2) and s.magic_number[10] == 1  # left knee
+    assert s.magic_number[5] == 2 and s.degree[2] == 4  # left elbow after the neck branch
+    assert s.collisions == ()
