@@ -114,7 +114,7 @@ fetch_meshlab_source() {
     say "warning: $ORIG_TARBALL sha256 $sum differs from the one this script was written against"
   fi
   local top
-  top="$(tar -tJf "$src/$ORIG_TARBALL" | head -1 | cut -d/ -f1)"
+  top="$(tar -tJf "$src/$ORIG_TARBALL" | sed -n 1p | cut -d/ -f1)"
   tar -xJf "$src/$ORIG_TARBALL" -C "$src"
   ln -sfn "$top" "$src/meshlab"
   [ "$(cat "$src/meshlab/ML_VERSION")" = "$MESHLAB_VERSION" ] || { say "unexpected ML_VERSION"; exit 1; }
