@@ -9,7 +9,17 @@ from pathlib import Path
 
 import pytest
 
+
 from lazyrig.batch import CRASH_REASON, ScanResult, batch_exit_code, find_scans, plan_jobs, run_batch
+
+
+@pytest.fixture(scope="module", autouse=True)
+def private_cache(tmp_path_factory):
+    """Preparations go to a test-private cache (worker processes inherit the variable)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("LAZYRIG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()
 
 
 # ----------------------------------------------------------------------------- framework (fake worker)
@@ -101,3 +111,113 @@ def test_batch_cli_bad_inputs(tmp_path, capsys):
     assert main(["batch", str(tmp_path / "empty"), "--motion", str(motion), "-o", str(tmp_path / "o")]) == 2
     assert "no meshes" in capsys.readouterr().err
     assert main(["batch", str(tmp_path / "empty"), "--motion", str(tmp_path / "nope.bvh"), "-o", str(tmp_path / "o")]) == 2
+
+
+# ----------------------------------------------------------------------------- the real rig
+
+SHARED_BODY = "cesium_man"
+SHARED_SCAN = "scan_hermes"
+
+
+def _scan_folder(root: Path, all_shared: bool = False) -> dict[str, set[str]]:
+    """A folder of scans: bodies (sample + shared when present), a statue scan, a corrupt and an
+    empty file and a torus; returns {relative path: allowed statuses}."""
+    import pymeshlab
+
+    from conftest import SHARED
+    from meshlab_sample import sample_files
+
+    expect: dict[str, set[str]] = {}
+    sample = sample_files()
+    (root / "bodies").mkdir(parents=True)
+    (root / "bodies" / "mannequin.obj").symlink_to(sample["mesh"])
+    expect["bodies/mannequin.obj"] = {"ok"}
+    meshes = SHARED / "meshes"
+    if meshes.is_dir():
+        names = sorted(p.name for p in meshes.iterdir()) if all_shared else [SHARED_BODY, SHARED_SCAN]
+        for name in names:
+            kind = "scans" if name.startswith("scan_") else "bodies"
+            rel = f"{kind}/{name}/mesh.obj"
+            (root / kind / name).mkdir(parents=True, exist_ok=True)
+            (root / rel).symlink_to(meshes / name / "mesh.obj")
+            # Bodies with ground truth must rig; statues give a rig or a clear refusal.
+            expect[rel] = {"ok"} if (meshes / name / "skeleton_gt.json").exists() else {"ok", "refused"}
+    bad = root / "bad"
+    bad.mkdir()
+    (bad / "corrupt.ply").write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 1000\nproperty float x\n"
+                                      b"property float y\nproperty float z\nelement face 2000\n"
+                                      b"property list uchar int vertex_indices\nend_header\n\x01\x02garbage")
+    expect["bad/corrupt.ply"] = {"failed"}
+    (bad / "empty.stl").write_bytes(b"")
+    expect["bad/empty.stl"] = {"failed"}
+    ms = pymeshlab.MeshSet()
+    ms.create_torus()
+    ms.save_current_mesh(str(root / "torus.ply"))
+    expect["torus.ply"] = {"refused"}
+    return expect
+
+
+def _check_batch(tmp_path, all_shared: bool):
+    from lazyrig.cli.main import main
+    from meshlab_sample import sample_files
+
+    scans = tmp_path / "scans"
+    expect = _scan_folder(scans, all_shared)
+    motion = str(sample_files()["motion"])
+    out1, out2 = tmp_path / "run1", tmp_path / "run2"
+    assert main(["batch", str(scans), "--motion", motion, "-o", str(out1), "--jobs", "2"]) == 1  # some refused/failed
+    summary = json.loads((out1 / "summary.json").read_text())
+    got = {s["path"]: s for s in summary["scans"]}
+    assert set(got) == set(expect)
+    for rel, allowed in expect.items():
+        assert got[rel]["status"] in allowed, (rel, got[rel])
+        if got[rel]["status"] == "ok":
+            report = json.loads((out1 / got[rel]["report"]).read_text())
+            assert report["schema"] == "lazyrig.report/1" and report["joints"]
+            assert all((out1 / o).is_file() for o in got[rel]["outputs"])
+            assert any(o.endswith(".glb") for o in got[rel]["outputs"])
+        else:
+            assert got[rel]["reason"] and got[rel]["report"] is None
+    assert got["bad/empty.stl"]["reason"].endswith("file is empty")
+    assert "cannot read mesh" in got["bad/corrupt.ply"]["reason"]
+    assert "refused" not in got["torus.ply"]["reason"] and got["torus.ply"]["reason"]
+    assert got["bodies/mannequin.obj"]["report"] == "bodies/mannequin/report.json"  # mirrors the relative path
+
+    # Second run: everything is up to date and skipped, statuses kept, summary otherwise identical.
+    first = json.loads((out1 / "summary.json").read_text())
+    assert main(["batch", str(scans), "--motion", motion, "-o", str(out1), "--jobs", "2"]) == 1
+    second = json.loads((out1 / "summary.json").read_text())
+    assert second["counts"]["skipped"] == len(expect)
+    for a, b in zip(first["scans"], second["scans"]):
+        assert b["skipped"] and {**a, "skipped": True} == b
+
+    # An identical batch into another folder diffs clean; a joint moved by 2% of height does not.
+    assert main(["batch", str(scans), "--motion", motion, "-o", str(out2), "--jobs", "2"]) == 1
+    assert (out2 / "summary.json").read_text() == (out1 / "summary.json").read_text().replace('"skipped": true', '"skipped": false') \
+        .replace(f'"skipped": {len(expect)}', '"skipped": 0')
+    assert main(["report", "diff", str(out1), str(out2)]) == 0
+    rep_path = out2 / got["bodies/mannequin.obj"]["report"]
+    rep = json.loads(rep_path.read_text())
+    joint = rep["joints"][5]
+    joint["position"][0] += 0.02 * rep["mesh"]["height"]
+    rep_path.write_text(json.dumps(rep))
+    return out1, out2, joint["name"]
+
+
+def test_batch_over_scans_with_bad_files_parallel_resume_and_diff(tmp_path, capsys):
+    from lazyrig.cli.main import main
+
+    out1, out2, moved = _check_batch(tmp_path, all_shared=False)
+    capsys.readouterr()
+    assert main(["report", "diff", str(out1), str(out2)]) == 1
+    out = capsys.readouterr().out
+    assert f"joint {moved} moved by 0.0200 of body height" in out and "bodies/mannequin.obj" in out
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("LAZYRIG_SLOW"), reason="set LAZYRIG_SLOW=1 to batch every shared mesh")
+def test_batch_over_every_shared_mesh(tmp_path):
+    from conftest import shared_path
+
+    shared_path("meshes")
+    _check_batch(tmp_path, all_shared=True)
