@@ -36,6 +36,7 @@ from .slicing import slice_planes
 K0_SPACING = 0.005  # family 0 / 1 plane spacing (fraction of height)
 LIMB_STEP = 0.01  # limb re-cut spacing
 GAP_TOL = 0.03  # bridge loose ends closer than this (holes)
+ARM_TOP_MAX = 0.85  # a family-0 arm tube (V/A pose) stays below this height
 SHOULDER_MIN_OFFSET = 0.07  # an arm's sections stay at least this far from the midline
 
 
@@ -418,7 +419,9 @@ def arms_family0(fam: Family0) -> dict:
                 best.append(c)
     out = {}
     for side in (1, -1):
-        cands = [t for t in tubes[side] if len(t) >= 3]
+        # Hanging arms end below the head: tubes reaching the top of the figure are hair,
+        # ears or head parts.
+        cands = [t for t in tubes[side] if len(t) >= 3 and L.centroid[t][:, 1].max() < ARM_TOP_MAX]
         if not cands:
             continue
         pts = [L.centroid[t] for t in cands]

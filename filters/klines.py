@@ -3,7 +3,7 @@
 Repeat: assign every point to its nearest segment; refit each segment to its points (principal
 axis, clipped to the points' extent). Then merge two segments when one line fits their union
 within the tolerance, and split a segment whose worst point is farther than the tolerance (at
-that point's projection). Stop when nothing merges or splits, or after `max_steps` rounds
+that point's projection, or at the median when it is an end point). Stop when nothing merges or splits, or after `max_steps` rounds
 (the seed's N_step). The tolerance is absolute in the points' units (callers pass a fraction
 of body height).
 """
@@ -97,6 +97,8 @@ def fit_klines(points: np.ndarray, k0: int = 8, tol: float = 0.01, max_steps: in
                 d = segs[i][1] - segs[i][0]
                 t = (pts - segs[i][0]) @ d
                 cut = t[at]
+                if min((t <= cut).sum(), (t > cut).sum()) < min_points:
+                    cut = float(np.median(t))  # worst point at an end: halve instead
                 a, b = pts[t <= cut], pts[t > cut]
                 if len(a) >= min_points and len(b) >= min_points:
                     segs = np.concatenate([np.delete(segs, i, axis=0), _fit(a)[None], _fit(b)[None]])

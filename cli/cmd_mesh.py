@@ -1,0 +1,100 @@
+"""`lazyrig prepare MESH [-o FILE]` and `lazyrig inspect-mesh MESH [--json] [--png FILE]`."""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+CHAIN_COLOURS = {
+    "spine": (170, 0, 170),
+    "head": (110, 0, 110),
+    "left_arm": (0, 150, 0),
+    "right_arm": (210, 0, 0),
+    "left_leg": (0, 90, 255),
+    "right_leg": (255, 140, 0),
+    "other": (60, 60, 60),
+}
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("prepare", help="prepare a mesh offline (candidate skeleton) and cache it")
+    p.add_argument("mesh", help="OBJ, PLY, STL, OFF, glTF or GLB file")
+    p.add_argument("-o", "--output", help="also write the prepared mesh to this .npz file")
+    p.add_argument("--face-budget", type=int, default=50000, help="working face budget (default 50000)")
+    p.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
+    p.set_defaults(func=run_prepare)
+    q = subparsers.add_parser("inspect-mesh", help="show the frame, pose and candidate chains of a mesh")
+    q.add_argument("mesh")
+    q.add_argument("--json", action="store_true", help="print JSON instead of a summary")
+    q.add_argument("--png", help="write front and side views with the chains to this PNG")
+    q.add_argument("--face-budget", type=int, default=50000)
+    q.add_argument("--no-cache", action="store_true")
+    q.set_defaults(func=run_inspect)
+
+
+def _prepare(args):
+    from lazyrig.mesh_pipeline import prepare_cached, prepare_mesh
+
+    if args.no_cache:
+        return prepare_mesh(args.mesh, face_budget=args.face_budget)
+    return prepare_cached(args.mesh, face_budget=args.face_budget)
+
+
+def chain_points_input(prepared, chain) -> np.ndarray:
+    """A chain's candidate positions in the input's coordinates, attachment point first."""
+    return prepared.frame.to_input(prepared.skeleton.positions[chain.candidate_ids])
+
+
+def inspect_dict(prepared) -> dict:
+    """The `inspect-mesh --json` document."""
+    def vec(v):
+        return [round(float(x), 6) for x in v]
+
+    return {
+        "up": vec(prepared.frame.up),
+        "front": vec(prepared.frame.front),
+        "pose": prepared.pose,
+        "height": float(prepared.height),
+        "faces_in": int(prepared.faces_in),
+        "faces_used": int(prepared.faces_used),
+        "candidates": int(prepared.skeleton.positions.shape[0]),
+        "chains": [
+            {"role": c.role, "side": int(c.side), "points": [vec(p) for p in chain_points_input(prepared, c)]}
+            for c in prepared.skeleton.chains
+        ],
+        "timings_s": dict(prepared.timings_s),
+    }
+
+
+def run_prepare(args) -> int:
+    from lazyrig.mesh_pipeline import save_prepared
+
+    prepared = _prepare(args)
+    if args.output:
+        save_prepared(prepared, args.output)
+    hit = "cache hit" if prepared.timings_s.get("cache_hit") else f"{prepared.timings_s.get('total', 0):.2f} s"
+    print(f"{args.mesh}: pose {prepared.pose}, {prepared.skeleton.positions.shape[0]} candidates, "
+          f"{len(prepared.skeleton.chains)} chains ({hit})" + (f" -> {args.output}" if args.output else ""))
+    return 0
+
+
+def run_inspect(args) -> int:
+    prepared = _prepare(args)
+    doc = inspect_dict(prepared)
+    if args.png:
+        from lazyrig.render import render_views
+
+        polys = [(chain_points_input(prepared, c), CHAIN_COLOURS.get(c.role, (0, 0, 0))) for c in prepared.skeleton.chains]
+        dots = [(prepared.frame.to_input(prepared.skeleton.positions[[0]]), (0, 0, 0))]
+        render_views(prepared.input_vertices, prepared.input_faces, polylines=polys, points=dots, path=args.png,
+                     up=prepared.frame.up, front=prepared.frame.front)
+    if args.json:
+        json.dump(doc, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(f"{args.mesh}: up {doc['up']} front {doc['front']} pose {doc['pose']} height {doc['height']:.4g}")
+        print(f"faces {doc['faces_in']} -> {doc['faces_used']}, {doc['candidates']} candidates")
+        for c in doc["chains"]:
+            print(f"  {c['role']:<10} side {c['side']:+d}  {len(c['points'])} points")
+    return 0
