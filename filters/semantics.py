@@ -47,8 +47,8 @@ MagicNumber (eqs. 2-3).  Joints of degree >= 3 from the root up to and including
 
 Theorem 1 check.  Two joints collide when Orientation, Degree and MagicNumber are equal and
   their Distances differ by at most `collision_tol` (0.01). Ties are broken by a geometric key
-  (up, then front, then left coordinate of the joint, then arc length from the root, depth and
-  subtree size; joints equal in all of these are interchangeable); `tie_rank`
+  (up, then front, then left coordinate of the joint, then arc length from the root, depth,
+  subtree size and the subtree's centroid; joints equal in all of these are interchangeable); `tie_rank`
   gives the rank inside the collision group and `key(j)` appends it to the quadruple.
   `collisions` lists each colliding pair once, lower rank first.
 
@@ -316,7 +316,10 @@ def compute_semantics(
     # front, left), best first.
     tie = TIE_TOL * size
     reach_leaf = np.linalg.norm(pos[leaves] - pos[fork], axis=1)
-    order = np.lexsort((-(pos[leaves] @ left), -(pos[leaves] @ facing_dir), -height[leaves], -np.round(reach_leaf / tie)))
+    order = np.lexsort((
+        -np.round(pos[leaves] @ left / tie), -np.round(pos[leaves] @ facing_dir / tie), -np.round(height[leaves] / tie),
+        -np.round(reach_leaf / tie),
+    ))
     rank_of_leaf = np.empty(len(leaves), dtype=np.int64)
     rank_of_leaf[order] = np.arange(len(leaves))
     chain = np.argmin(np.where(pool, rank_of_leaf[None, :], len(leaves) + 1), axis=1).astype(np.int64)
@@ -335,7 +338,13 @@ def compute_semantics(
     )
     np.fill_diagonal(same, False)
     subtree_size = sub.sum(axis=1)
-    geo_order = np.lexsort((subtree_size, depth, arc_root, lateral, pos @ facing_dir, height))
+    centroid = (sub.astype(np.float64) @ pos) / subtree_size[:, None]  # where the subtree goes
+    front = pos @ facing_dir
+    q = lambda v: np.round(v / (1e-9 * size))  # noqa: E731  (keys free of float noise)
+    geo_order = np.lexsort((
+        q(centroid @ left), q(centroid @ facing_dir), q(centroid @ up), subtree_size, depth, q(arc_root),
+        q(lateral), q(front), q(height),
+    ))
     geo_rank = np.empty(n, dtype=np.int64)
     geo_rank[geo_order] = np.arange(n)
     tie_rank = (same & (geo_rank[None, :] < geo_rank[:, None])).sum(axis=1).astype(np.int64)

@@ -560,3 +560,47 @@ def test_unbranched_chain_and_mesh_candidate_like_tree():
     assert s.quadruple(10)[:2] == (1, 2) and s.magic_number[10] == 1  # left knee
     assert s.magic_number[5] == 2 and s.degree[2] == 4  # left elbow after the neck branch
     assert s.collisions == ()
+
+
+def _permuted(parents: np.ndarray, priority: list[int]) -> np.ndarray:
+    """A topological order visiting children in `priority` order (depth first)."""
+    n = len(parents)
+    kids = [[] for _ in range(n)]
+    for j in range(1, n):
+        kids[parents[j]].append(j)
+    order, stack = [], [0]
+    while stack:
+        j = stack.pop()
+        order.append(j)
+        stack.extend(sorted(kids[j], key=lambda c: priority[c]))
+    return np.array(order)
+
+
+_REAL_FOR_PERMUTATION = [m for m in shared_motions() if m.endswith(".bvh")][:7]
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", _REAL_FOR_PERMUTATION or ["<none>"])
+def test_real_skeleton_semantics_survive_relabelling(name):
+    path = SHARED / "motions" / name
+    if not path.exists():
+        pytest.skip("shared motions not available")
+    motion = _load_motion(path)
+    parents = motion.skeleton.parents
+    pos, up, _ = semantics_pose(motion)
+    base = compute_semantics(pos, parents, up)
+    n = len(parents)
+
+    @settings(max_examples=15, deadline=None)
+    @given(st.permutations(list(range(n))))
+    def check(priority):
+        order = _permuted(parents, priority)
+        new_index = np.empty(n, dtype=np.int64)
+        new_index[order] = np.arange(n)
+        new_parents = np.array([-1 if parents[o] < 0 else new_index[parents[o]] for o in order])
+        other = compute_semantics(pos[order], new_parents, up)
+        assert_same_semantics(base, other, new_index)
+        assert {(int(new_index[a]), int(new_index[b])) for a, b in base.collisions} == set(other.collisions)
+        np.testing.assert_array_equal(base.tie_rank, other.tie_rank[new_index])
+
+    check()
