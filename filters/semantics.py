@@ -285,13 +285,13 @@ def compute_semantics(
     lateral = pos @ left
     par = np.where(parents >= 0, parents, 0)
     sub = anc.T  # sub[j, q]: q in subtree of j
-    rel_lat = np.where(sub, lateral[None, :] - lateral[par][:, None], np.nan)
+    rel_lat = lateral[None, :] - lateral[par][:, None]
     sq = np.einsum("ij,ij->i", pos, pos)
     dist2 = sq[par][:, None] + sq[None, :] - 2.0 * (pos[par] @ pos.T)  # |q - parent(j)|^2
     reach = np.sqrt(np.maximum(np.where(sub, dist2, 0.0).max(axis=1), 0.0))
     tol = np.maximum(SIDE_ABS_TOL * size, rel_tol * reach)
-    hi = np.nanmax(rel_lat, axis=1)
-    lo = np.nanmin(rel_lat, axis=1)
+    hi = np.where(sub, rel_lat, -np.inf).max(axis=1)
+    lo = np.where(sub, rel_lat, np.inf).min(axis=1)
     cls = np.where((hi > tol) & (lo >= -tol), 1, np.where((lo < -tol) & (hi <= tol), -1, 0)).astype(np.int64)
     anc_fork = anc[fork]
     cls[anc_fork] = 0  # the root, any joints above the fork, and the fork are middle
@@ -349,9 +349,10 @@ def compute_semantics(
     geo_rank[geo_order] = np.arange(n)
     tie_rank = (same & (geo_rank[None, :] < geo_rank[:, None])).sum(axis=1).astype(np.int64)
     ii, jj = np.nonzero(np.triu(same))
-    pairs = sorted(
-        (int(a), int(b)) if geo_rank[a] < geo_rank[b] else (int(b), int(a)) for a, b in zip(ii, jj)
-    )
+    swap = geo_rank[ii] > geo_rank[jj]
+    first, second = np.where(swap, jj, ii), np.where(swap, ii, jj)
+    by = np.lexsort((second, first))
+    pairs = list(zip(first[by].tolist(), second[by].tolist()))
 
     return JointSemantics(
         orientation=orientation,
