@@ -58,7 +58,8 @@ def _read_with_pymeshlab(path: Path):
     try:
         ms.load_new_mesh(str(path))
     except Exception as exc:  # pymeshlab raises its own PyMeshLabException
-        raise InputError(str(path), f"cannot read mesh: {exc}") from None
+        first = (str(exc).strip().splitlines() or ["unknown error"])[0]
+        raise InputError(str(path), f"cannot read mesh: {first}") from None
     if ms.mesh_number() > 1:  # glTF scenes load one layer per primitive: merge them
         ms.generate_by_merging_visible_meshes()
     return ms
