@@ -37,12 +37,22 @@ class MeshLandmarks:
     scale_to_mesh: float  # motion length * scale = mesh length (working units)
     notes: dict = field(default_factory=dict)
 
+    @property
+    def inner(self) -> dict:
+        """Per role, only the polyline's contour centroids (inside the body)."""
+        out = {}
+        for role, poly in self.chains.items():
+            keep = self.radii[role] > 0
+            if keep.any():
+                out[role] = poly[keep]
+        return out
+
     def nearest_chain_point(self, points: np.ndarray, roles: np.ndarray) -> np.ndarray:
         """For each point, the nearest point on the polyline of its role (any chain if none)."""
         out = np.empty_like(points)
         for i, (p, r) in enumerate(zip(points, roles)):
             name = CHAIN_ROLES[int(r)]
-            polys = [self.chains[name]] if name in self.chains else list(self.chains.values())
+            polys = [self.inner[name]] if name in self.inner else list(self.inner.values())
             best, bd = p, np.inf
             for poly in polys:
                 q, d = _nearest_on_polyline(poly, p)
@@ -154,6 +164,17 @@ def _leg_landmarks(leg: np.ndarray, rad: np.ndarray, hips_x: float) -> dict:
     return out
 
 
+def motion_arc(anatomy, a: str, b: str) -> float:
+    """Arc length (motion units, analysed pose) from landmark joint `a` down to landmark `b`."""
+    pos, par = anatomy.pose, anatomy.parents
+    ja, jb = anatomy.keys[a], anatomy.keys[b]
+    total, k = 0.0, jb
+    while k != ja and par[k] >= 0:
+        total += float(np.linalg.norm(pos[k] - pos[par[k]]))
+        k = int(par[k])
+    return total
+
+
 def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     """Landmark points of the mesh for the motion's landmark joints (see module docstring)."""
     chains, radii = {}, {}
@@ -227,14 +248,18 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         # hand: the widest contour of the last quarter; wrist: the narrowest before it
         tail = np.flatnonzero((arc >= s0 + 0.7 * (total - s0)) & (rad > 0))
         s_hand = float(arc[tail[np.argmax(_smooth(rad)[tail])]]) if len(tail) else total
+        s_w, c_w = narrowest(arm, rad, arc, s0 + 0.55 * (s_hand - s0), s_hand)
         bends = bend_angles(arm, arc, 0.035)
-        win = np.flatnonzero((arc >= s0 + 0.25 * (s_hand - s0)) & (arc <= s0 + 0.65 * (s_hand - s0)))
+        win = np.flatnonzero((arc >= s0 + 0.25 * (s_w - s0)) & (arc <= s0 + 0.75 * (s_w - s0)))
+        upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
+        fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
+        s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder, axis=1))])
+        s_prior = s_sh + upper / max(upper + fore, 1e-12) * (s_w - s_sh)
         if len(win) and bends[win].max() > np.radians(8.0):
             s_e = float(arc[win[np.argmax(bends[win])]])
             c_e = float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))
-        else:
-            s_e, c_e = narrowest(arm, rad, arc, s0 + 0.3 * (s_hand - s0), s0 + 0.6 * (s_hand - s0))
-        s_w, c_w = narrowest(arm, rad, arc, s_e + 0.45 * (s_hand - s_e), s_hand)
+        else:  # a straight, featureless arm: the motion's own upper-arm / forearm proportion
+            s_e, c_e = s_prior, 0.4
         pts[f"{tag}_elbow"], conf[f"{tag}_elbow"] = point_at_arc(arm, arc, s_e), c_e
         pts[f"{tag}_wrist"], conf[f"{tag}_wrist"] = point_at_arc(arm, arc, s_w), c_w
         pts[f"{tag}_hand"], conf[f"{tag}_hand"] = arm[-1].copy(), 0.5
@@ -257,7 +282,11 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         neck = np.mean(arms, axis=0) if arms else hips + np.array([0.0, 0.3, 0.0])
     pts["neck"], conf["neck"] = neck, c_neck
     head = chains.get("head")
-    pts["head_top"], conf["head_top"] = (head[-1].copy() if head is not None else neck + np.array([0.0, 0.12, 0.0])), 0.5
+    if head is not None and (radii["head"] > 0).any():
+        top = head[np.flatnonzero(radii["head"] > 0)[-1]].copy()
+    else:
+        top = neck + np.array([0.0, 0.12, 0.0])
+    pts["head_top"], conf["head_top"] = top, 0.5
     legs_len = np.mean([np.linalg.norm(pts[f"{t}_knee"] - pts[f"{t}_hip"]) + np.linalg.norm(pts[f"{t}_ankle"] - pts[f"{t}_knee"]) for t in SIDE_ROLES])
     scale = legs_len / max(anatomy.leg_scale, 1e-12)
     return MeshLandmarks(points=pts, confidence=conf, chains=chains, radii=radii, scale_to_mesh=float(scale), notes=notes)

@@ -276,4 +276,11 @@ def _pull_inside(prepared: PreparedMesh, pos: np.ndarray, outside: np.ndarray, m
         hi = np.where(ok, mid, hi)
         lo = np.where(ok, lo, mid)
     pos[idx] = start + hi[:, None] * (targets - start)
+    still = ~inside_mesh(prepared.work_vertices, prepared.work_faces, pos[idx])
+    if still.any():  # fall back on the nearest contour centroid that is itself inside
+        pool = np.concatenate(list(marks.inner.values()))
+        pool = pool[inside_mesh(prepared.work_vertices, prepared.work_faces, pool)]
+        if len(pool):
+            near = np.argmin(np.linalg.norm(pos[idx[still]][:, None, :] - pool[None], axis=2), axis=1)
+            pos[idx[still]] = pool[near]
     return pos

@@ -1,0 +1,115 @@
+"""Accuracy of the fitted skeleton against the shared bodies' ground truth.
+
+For each body with skeleton_gt.json and each shared motion: mean distance between the fit's
+canonical joints (hips, hip, knee, ankle, shoulder, elbow, wrist, neck; left and right; the
+pairs come from canon.json) and the ground truth's, divided by body height; plus left/right
+swaps (a fitted left joint nearer the right ground truth than the left). Target <= 0.03 on
+every body for every motion, no swaps; moonshot < 0.02.
+
+usage: python bench/bench_accuracy.py [--bodies a,b] [--motions x,y] [--per-joint]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
+SCORED = ("hips", "l_hip", "r_hip", "l_knee", "r_knee", "l_ankle", "r_ankle", "l_shoulder", "r_shoulder",
+          "l_elbow", "r_elbow", "l_wrist", "r_wrist", "neck")
+
+
+def motion_files() -> list[tuple[str, Path, Path | None]]:
+    out = []
+    for p in sorted((SHARED / "motions").iterdir()):
+        if p.suffix.lower() == ".bvh":
+            out.append((p.stem, p, None))
+        elif p.suffix.lower() == ".asf":
+            amc = p.with_suffix(".amc")
+            out.append((p.stem, p, amc if amc.exists() else None))
+    return out
+
+
+def score_fit(fit, prepared, body: str, motion_stem: str, canon: dict) -> tuple[dict, int]:
+    """Per canonical joint error / height and the number of left/right swaps."""
+    gt = json.loads((SHARED / "meshes" / body / "skeleton_gt.json").read_text())
+    height = float(gt["sanity"]["height"])
+    gpos = {j["name"]: np.asarray(j["position"], dtype=np.float64) for j in gt["joints"]}
+    bmap, mmap = canon["bodies"][body], canon["motions"][motion_stem]
+    fitted = prepared.frame.to_input(fit.positions)
+    names = list(fit.names)
+    errs, swaps = {}, 0
+    for key in SCORED:
+        p = fitted[names.index(mmap[key])]
+        errs[key] = float(np.linalg.norm(p - gpos[bmap[key]]) / height)
+        if key.startswith("l_"):
+            other = "r_" + key[2:]
+            q = fitted[names.index(mmap[other])]
+            d_same = np.linalg.norm(p - gpos[bmap[key]]) + np.linalg.norm(q - gpos[bmap[other]])
+            d_swap = np.linalg.norm(p - gpos[bmap[other]]) + np.linalg.norm(q - gpos[bmap[key]])
+            swaps += int(d_swap < d_same)
+    return errs, swaps
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bodies")
+    ap.add_argument("--motions")
+    ap.add_argument("--per-joint", action="store_true")
+    ap.add_argument("--cache-dir")
+    args = ap.parse_args(argv)
+    if not (SHARED / "canon.json").exists():
+        print(f"shared data not found at {SHARED}")
+        return 0
+    from lazyrig.errors import LazyrigError
+    from lazyrig.formats.motion_io import read_motion
+    from lazyrig.match import fit_skeleton
+    from lazyrig.mesh_pipeline import prepare_cached
+
+    canon = json.loads((SHARED / "canon.json").read_text())
+    bodies = sorted(p.name for p in (SHARED / "meshes").iterdir() if (p / "skeleton_gt.json").exists())
+    if args.bodies:
+        bodies = [b for b in bodies if b in args.bodies.split(",")]
+    motions = motion_files()
+    if args.motions:
+        motions = [m for m in motions if m[0] in args.motions.split(",")]
+    loaded = {stem: read_motion(p, amc) for stem, p, amc in motions}
+    stems = [m[0] for m in motions]
+    short = {s: s[:10] for s in stems}
+    print(f"{'body':22s} " + " ".join(f"{short[s]:>10s}" for s in stems) + f" {'mean':>7s} {'worst':>7s} swaps")
+    per_joint_all: dict[str, list[float]] = {k: [] for k in SCORED}
+    worst_overall = 0.0
+    for body in bodies:
+        try:
+            prepared = prepare_cached(SHARED / "meshes" / body / "mesh.obj", args.cache_dir)
+        except LazyrigError as exc:
+            print(f"{body:22s} refused: {exc}")
+            continue
+        row, swaps_total = [], 0
+        for stem in stems:
+            lm = loaded[stem]
+            fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+            errs, swaps = score_fit(fit, prepared, body, stem, canon)
+            for k, v in errs.items():
+                per_joint_all[k].append(v)
+            row.append(float(np.mean(list(errs.values()))))
+            swaps_total += swaps
+        worst_overall = max(worst_overall, max(row))
+        print(f"{body:22s} " + " ".join(f"{v:10.4f}" for v in row) + f" {np.mean(row):7.4f} {max(row):7.4f} {swaps_total:5d}")
+    if args.per_joint:
+        print("per canonical joint, mean over bodies x motions:")
+        for k, v in per_joint_all.items():
+            if v:
+                print(f"  {k:11s} {np.mean(v):.4f}  (max {np.max(v):.4f})")
+    print(f"worst body x motion mean error: {worst_overall:.4f} (target <= 0.03)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(REPO))
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""MATCH: the motion's own skeleton fitted inside the mesh, name-free, landmark-settled."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lazyrig.anatomy import analyse_motion
+from lazyrig.errors import RefusedError
+from lazyrig.formats.motion_io import read_motion
+from lazyrig.inside import inside_mesh
+from lazyrig.match import fit_skeleton
+from lazyrig.mesh_pipeline import prepare_cached
+from lazyrig.sample import write_sample
+from lazyrig.skeleton import Motion, Skeleton
+
+from conftest import REPO, SHARED, shared_bodies_with_gt, shared_motions, shared_path
+
+sys.path.insert(0, str(REPO / "bench"))
+from bench_accuracy import SCORED, score_fit  # noqa: E402
+
+# the sample walk's joints for the canonical landmarks (names only here, for scoring)
+SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_knee": "LeftLeg", "r_knee": "RightLeg",
+                "l_ankle": "LeftFoot", "r_ankle": "RightFoot", "l_shoulder": "LeftArm", "r_shoulder": "RightArm",
+                "l_elbow": "LeftForeArm", "r_elbow": "RightForeArm", "l_wrist": "LeftHand", "r_wrist": "RightHand",
+                "neck": "Neck"}
+SAMPLE_GT = {"hips": "pelvis"}
+# bodies whose preparation (issue 3) currently mislabels chains or refuses: reported, not hidden
+MESH_SIDE_KNOWN = {"gdquest_gdbot": "the mesh preparation labels a leg as an arm", "gdquest_sophia": "refused by preparation"}
+
+
+@pytest.fixture(scope="module", params=["A", "T", "V"])
+def sample(request, tmp_path_factory):
+    d = tmp_path_factory.mktemp(f"sample_{request.param}")
+    paths = write_sample(d, pose=request.param)
+    prepared = prepare_cached(paths["mesh"], d / "cache")
+    lm = read_motion(paths["motion"])
+    gt = json.loads(Path(paths["joints"]).read_text())
+    return prepared, lm, gt
+
+
+def _load(name: str):
+    p = shared_path("motions", name)
+    amc = p.with_suffix(".amc") if p.suffix == ".asf" else None
+    return read_motion(p, amc)
+
+
+@pytest.mark.parametrize("name", shared_motions())
+def test_landmarks_are_found_name_free_on_every_shared_motion(name):
+    lm = _load(name)
+    canon = json.loads(shared_path("canon.json").read_text())["motions"][Path(name).stem]
+    anatomy = analyse_motion(lm.motion.skeleton, lm.motion, lm.path)
+    names = lm.motion.skeleton.names
+    wrong = {k: (canon[k], names[anatomy.keys[k]]) for k in SCORED if names[anatomy.keys[k]] != canon[k]}
+    assert not wrong, wrong
+
+
+def _renamed_and_permuted(motion: Motion, rng) -> tuple[Motion, np.ndarray]:
+    """Same skeleton with random names and reversed sibling order; returns the index map."""
+    skel = motion.skeleton
+    order, stack = [], [0]
+    while stack:
+        j = stack.pop()
+        order.append(j)
+        stack.extend(skel.children[j])  # popped in reverse: siblings visited last-first
+    order = np.array(order)
+    new_of_old = np.empty_like(order)
+    new_of_old[order] = np.arange(len(order))
+    parents = np.array([-1 if skel.parents[o] < 0 else new_of_old[skel.parents[o]] for o in order])
+    names = tuple(f"n{rng.integers(1e9)}_{i}" for i in range(len(order)))
+    new = Skeleton(names, parents, skel.offsets[order], skel.end_effector[order])
+    return Motion(new, motion.frame_time, motion.root_translation, motion.rotations[:, order]), order
+
+
+def test_fit_does_not_depend_on_names_or_sibling_order(sample):
+    prepared, lm, _ = sample
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    other, order = _renamed_and_permuted(lm.motion, np.random.default_rng(0))
+    fit2 = fit_skeleton(prepared, other.skeleton, other, "renamed.bvh")
+    assert np.allclose(fit2.positions, fit.positions[order], atol=1e-9)
+    assert np.array_equal(fit2.matched, fit.matched[order])
+
+
+def test_output_skeleton_is_exactly_the_motions(sample):
+    prepared, lm, _ = sample
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    assert fit.names == lm.motion.skeleton.names
+    assert np.array_equal(fit.parents, lm.motion.skeleton.parents)
+    assert fit.positions.shape == (lm.motion.skeleton.n_joints, 3)
+    assert np.all((fit.confidence >= 0) & (fit.confidence <= 1))
+    for j in np.flatnonzero(~fit.matched):
+        assert fit.reasons[j]
+    assert inside_mesh(prepared.work_vertices, prepared.work_faces, fit.positions).all()
+
+
+def test_sample_accuracy_against_its_known_joints(sample):
+    """On the procedural A-pose sample (the demo's; known joints) every canonical joint lands
+    within 4.5% of height and the mean within 2.5%. (Its capsule limbs bulge rather than narrow
+    at the joints, so the T and V variants only get the structural tests.)"""
+    prepared, lm, gt = sample
+    if prepared.pose != "A":
+        pytest.skip("accuracy is asserted on the A-pose sample")
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    height = float(gt["height"])
+    gpos = {j["name"]: np.asarray(j["position"]) for j in gt["joints"]}
+    fitted = prepared.frame.to_input(fit.positions)
+    errs = {}
+    for key, motion_name in SAMPLE_NAMES.items():
+        g = gpos[SAMPLE_GT.get(key, key)]
+        errs[key] = float(np.linalg.norm(fitted[fit.names.index(motion_name)] - g) / height)
+    print("sample", prepared.pose, {k: round(v, 4) for k, v in errs.items()})
+    assert max(errs.values()) < 0.045, errs
+    assert np.mean(list(errs.values())) < 0.025, errs
+
+
+def test_single_chain_motion_is_refused():
+    n = 10
+    skel = Skeleton(tuple(f"j{i}" for i in range(n)), np.arange(-1, n - 1), np.tile([0.0, 0.1, 0.0], (n, 1)), np.zeros(n, bool))
+    motion = Motion(skel, 0.1, np.zeros((2, 3)), np.tile(np.eye(3), (2, n, 1, 1)))
+    with pytest.raises(RefusedError, match="not humanoid"):
+        analyse_motion(skel, motion, "chain.bvh")
+
+
+def test_many_joint_skeleton_with_face_bones_stays_inside():
+    lm = _load("makehuman_default_tpose.bvh")
+    prepared = prepare_cached(shared_path("meshes", "makehuman_base", "mesh.obj"))
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    assert len(fit.names) == lm.motion.skeleton.n_joints > 170
+    assert inside_mesh(prepared.work_vertices, prepared.work_faces, fit.positions).all()
+    assert (~fit.matched).sum() > 20  # fingers and face bones: unmatched, with reasons
+    assert all(fit.reasons[j] for j in np.flatnonzero(~fit.matched))
+
+
+@pytest.mark.parametrize("body", shared_bodies_with_gt())
+def test_shared_body_accuracy(body):
+    """Mean canonical-joint error / height <= 0.03 and no left/right swap, for every motion."""
+    if body in MESH_SIDE_KNOWN:
+        pytest.xfail(MESH_SIDE_KNOWN[body])
+    canon = json.loads(shared_path("canon.json").read_text())
+    prepared = prepare_cached(shared_path("meshes", body, "mesh.obj"))
+    rows = {}
+    for name in shared_motions():
+        lm = _load(name)
+        fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+        errs, swaps = score_fit(fit, prepared, body, Path(name).stem, canon)
+        rows[name] = (float(np.mean(list(errs.values()))), swaps)
+    print(body, {k: (round(v[0], 4), v[1]) for k, v in rows.items()})
+    assert all(v[1] == 0 for v in rows.values()), rows
+    assert max(v[0] for v in rows.values()) <= 0.03, rows

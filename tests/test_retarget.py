@@ -1,0 +1,136 @@
+"""COMPUTE_TRANS: exact bind pose, bones follow the motion's world directions, root scaling."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lazyrig.retarget import (
+    alignment_rotations,
+    continuous_quaternions,
+    motion_to_mesh_axes,
+    retarget,
+    skinned_world,
+)
+from lazyrig.rotations import axis_angle_to_matrix, quat_to_matrix
+from lazyrig.skeleton import Motion, Skeleton
+
+# a small humanoid-ish tree: root, spine, head, two arms, two legs
+PARENTS = np.array([-1, 0, 1, 2, 2, 4, 2, 6, 0, 8, 0, 10])
+MOTION_OFFSETS = np.array([
+    [0, 0.9, 0], [0, 0.2, 0], [0, 0.3, 0], [0, 0.2, 0],
+    [0.1, 0, 0], [0.3, 0, 0], [-0.1, 0, 0], [-0.3, 0, 0],
+    [0.1, -0.45, 0], [0, -0.45, 0], [-0.1, -0.45, 0], [0, -0.45, 0],
+], dtype=float)
+
+
+def _mesh_positions(rng) -> np.ndarray:
+    """Different proportions and an A-pose: arms 45 degrees down, in other units (x 10)."""
+    rest = Skeleton(tuple(f"j{i}" for i in range(len(PARENTS))), PARENTS, MOTION_OFFSETS, np.zeros(len(PARENTS), bool)).rest_positions
+    pos = rest * 10.0
+    pos += rng.normal(scale=0.2, size=pos.shape)
+    pos[5] = pos[4] + np.array([2.0, -2.0, 0.3])
+    pos[7] = pos[6] + np.array([-2.0, -2.0, 0.3])
+    return pos
+
+
+def _random_motion(rng, frames: int = 7) -> Motion:
+    skel = Skeleton(tuple(f"j{i}" for i in range(len(PARENTS))), PARENTS, MOTION_OFFSETS, np.zeros(len(PARENTS), bool))
+    axes = rng.normal(size=(frames, len(PARENTS), 3))
+    angles = rng.uniform(-1.2, 1.2, size=(frames, len(PARENTS)))
+    rot = axis_angle_to_matrix(axes, angles)
+    root = np.cumsum(rng.normal(scale=0.05, size=(frames, 3)), axis=0) + np.array([0, 0.9, 0])
+    return Motion(skel, 1 / 30, root, rot)
+
+
+def test_alignment_takes_each_single_child_bone_onto_the_motion_offset():
+    rng = np.random.default_rng(1)
+    pos = _mesh_positions(rng)
+    q = alignment_rotations(pos, PARENTS, MOTION_OFFSETS)
+    for c in range(1, len(PARENTS)):
+        p = PARENTS[c]
+        if (PARENTS == p).sum() != 1:
+            continue
+        mesh_dir = q[p] @ (pos[c] - pos[p])
+        want = MOTION_OFFSETS[c]
+        cos = mesh_dir @ want / np.linalg.norm(mesh_dir) / np.linalg.norm(want)
+        assert cos == pytest.approx(1.0, abs=1e-9)
+
+
+def test_identity_local_rotations_keep_bind_pose_exactly():
+    """Animation with identity rotations and bind translations reproduces the bind pose."""
+    rng = np.random.default_rng(2)
+    pos = _mesh_positions(rng)
+    local = pos.copy()
+    local[1:] -= pos[PARENTS[1:]]
+    quats = np.zeros((1, len(PARENTS), 4))
+    quats[..., 3] = 1.0
+    wr, wp = skinned_world(quats, local[None], PARENTS)
+    assert np.allclose(wp[0], pos, atol=1e-12)
+    assert np.allclose(wr[0], np.eye(3), atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_every_bone_points_where_the_motion_bone_points(seed):
+    rng = np.random.default_rng(seed)
+    pos = _mesh_positions(rng)
+    motion = _random_motion(rng)
+    # the mesh is Z-up with the character facing -Y: a different frame from the motion's
+    m = motion_to_mesh_axes([1, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0], [0, 0, 1], [0, -1, 0])
+    mesh = pos @ m.T
+    quats, trans = retarget(mesh, PARENTS, motion, m, scale=10.0, motion_up=np.array([0.0, 1.0, 0.0]))
+    assert quats.shape == (motion.n_frames, len(PARENTS), 4)
+    assert np.allclose(np.linalg.norm(quats, axis=2), 1.0)
+    _, world = skinned_world(quats, trans, PARENTS)
+    motion_world = motion.world_positions()
+    for c in range(1, len(PARENTS)):
+        p = PARENTS[c]
+        if (PARENTS == p).sum() != 1:
+            continue  # branching joints align all their bones by least squares
+        got = world[:, c] - world[:, p]
+        want = (motion_world[:, c] - motion_world[:, p]) @ m.T
+        cos = np.einsum("fk,fk->f", got, want) / np.linalg.norm(got, axis=1) / np.linalg.norm(want, axis=1)
+        assert np.allclose(cos, 1.0, atol=1e-9)
+        # bones keep the mesh's lengths
+        assert np.allclose(np.linalg.norm(got, axis=1), np.linalg.norm(mesh[c] - mesh[p]), rtol=1e-9)
+
+
+def test_root_displacement_is_scaled_to_the_body():
+    rng = np.random.default_rng(6)
+    pos = _mesh_positions(rng)
+    motion = _random_motion(rng)
+    m = np.eye(3)
+    _, trans = retarget(pos, PARENTS, motion, m, scale=10.0, motion_up=np.array([0.0, 1.0, 0.0]))
+    step_mesh = np.diff(trans[:, 0], axis=0)
+    step_motion = np.diff(motion.root_translation, axis=0)
+    assert np.allclose(step_mesh, 10.0 * step_motion)
+    assert np.allclose(trans[0, 0, [0, 2]], pos[0, [0, 2]])  # frame 0 starts where the mesh stands
+
+
+def test_rest_frames_align_mesh_to_the_motion_rest_pose():
+    """A frame with all motion rotations identity turns the A-pose mesh into the motion's rest
+    directions (the seed's rotation onto O'J'), and applying Q^-1 gives back identity."""
+    rng = np.random.default_rng(7)
+    pos = _mesh_positions(rng)
+    skel = Skeleton(tuple(f"j{i}" for i in range(len(PARENTS))), PARENTS, MOTION_OFFSETS, np.zeros(len(PARENTS), bool))
+    frames = 2
+    motion = Motion(skel, 0.1, np.tile([0, 0.9, 0], (frames, 1)).astype(float), np.tile(np.eye(3), (frames, len(PARENTS), 1, 1)))
+    quats, trans = retarget(pos, PARENTS, motion, np.eye(3), scale=10.0, motion_up=np.array([0.0, 1.0, 0.0]))
+    wr, world = skinned_world(quats, trans, PARENTS)
+    q = alignment_rotations(pos, PARENTS, MOTION_OFFSETS)
+    assert np.allclose(wr[0], q, atol=1e-9)
+    arm = world[0, 5] - world[0, 4]
+    assert arm / np.linalg.norm(arm) == pytest.approx(np.array([1.0, 0.0, 0.0]), abs=1e-9)
+
+
+def test_quaternion_signs_are_continuous():
+    rng = np.random.default_rng(8)
+    q = rng.normal(size=(50, 3, 4))
+    q /= np.linalg.norm(q, axis=2, keepdims=True)
+    flipped = q * rng.choice([-1.0, 1.0], size=(50, 3, 1))
+    c = continuous_quaternions(flipped)
+    assert np.all(np.einsum("fjk,fjk->fj", c[1:], c[:-1]) >= 0)
+    assert np.allclose(np.abs(c), np.abs(flipped))
+    assert np.allclose(quat_to_matrix(c), quat_to_matrix(flipped))
+    # consecutive frames of the same rotation never flip
+    steady = np.tile(q[:1], (10, 1, 1)) * np.array([1, -1] * 5)[:, None, None]
+    assert np.all(np.einsum("fjk,fjk->fj", continuous_quaternions(steady)[1:], continuous_quaternions(steady)[:-1]) > 0)

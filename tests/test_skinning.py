@@ -1,0 +1,99 @@
+"""ATTACH: contour-labelled Gaussian skin weights on the input mesh."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lazyrig.formats.motion_io import read_motion
+from lazyrig.match import fit_skeleton
+from lazyrig.mesh_pipeline import prepare_cached
+from lazyrig.prepared import CHAIN_ROLES
+from lazyrig.sample import write_sample
+from lazyrig.skinning import MAX_INFLUENCES, skin_prepared, skin_vertices
+
+from conftest import shared_path
+
+
+@pytest.fixture(scope="module")
+def sample_fit(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sample")
+    paths = write_sample(d, pose="A")
+    prepared = prepare_cached(paths["mesh"], d / "cache")
+    lm = read_motion(paths["motion"])
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    return prepared, fit
+
+
+def _check_weights(joints, weights, n_joints):
+    assert joints.dtype == np.uint16 and weights.dtype == np.float32
+    assert joints.shape[1] == MAX_INFLUENCES and weights.shape[1] == MAX_INFLUENCES
+    sums = weights.sum(axis=1, dtype=np.float32)
+    assert np.all(np.abs(sums - np.float32(1.0)) <= np.float32(2e-7))
+    assert np.all(weights >= 0)
+    assert np.all(joints[weights == 0] == 0), "unused slots must be joint 0, weight 0"
+    assert np.all(joints < n_joints)
+    # no joint twice with weight in one vertex
+    for k in range(MAX_INFLUENCES):
+        for m in range(k + 1, MAX_INFLUENCES):
+            both = (weights[:, k] > 0) & (weights[:, m] > 0)
+            assert not np.any(joints[both, k] == joints[both, m])
+    # sorted, largest first
+    assert np.all(np.diff(weights, axis=1) <= 1e-6)
+
+
+def test_every_input_vertex_is_weighted(sample_fit):
+    prepared, fit = sample_fit
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    assert skin.weights.shape[0] == len(prepared.input_vertices)
+    _check_weights(skin.joints, skin.weights, len(fit.names))
+    assert skin.unweighted == 0
+    assert 1 <= skin.max_influences <= MAX_INFLUENCES
+
+
+def test_limbs_follow_their_own_bones(sample_fit):
+    """A vertex on the left leg never follows a right-side or arm joint; arms likewise."""
+    prepared, fit = sample_fit
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    roles = np.array([CHAIN_ROLES[r] for r in fit.roles])
+    for role, forbidden in (("left_leg", ("right_leg", "right_arm", "left_arm")), ("right_leg", ("left_leg", "left_arm", "right_arm")),
+                            ("left_arm", ("right_arm", "left_leg", "right_leg"))):
+        on = skin.labels == CHAIN_ROLES.index(role)
+        assert on.sum() > 100
+        w = skin.weights[on]
+        j = skin.joints[on]
+        bad = np.isin(roles[j], forbidden) & (w > 0)
+        assert not bad.any(), f"{role} vertices weighted to {set(roles[j][bad])}"
+    # the lowest vertices (feet) mostly follow leg joints
+    pts = prepared.frame.to_working(prepared.input_vertices)
+    feet = pts[:, 1] < 0.05
+    main = roles[skin.joints[feet, 0]]
+    assert np.mean(np.char.endswith(main.astype(str), "_leg")) > 0.95
+
+
+def test_weights_are_gaussian_in_distance():
+    """Two collinear bones: weight shifts smoothly from the first to the second across the joint."""
+    joints = np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0]], dtype=float)
+    parents = np.array([-1, 0, 1])
+    ys = np.linspace(0.05, 1.95, 40)
+    pts = np.stack([np.full_like(ys, 0.1), ys, np.zeros_like(ys)], axis=1)
+    labels = np.full(len(pts), CHAIN_ROLES.index("other"))
+    sigma = np.full(len(pts), 0.1)
+    j, w = skin_vertices(pts, labels, sigma, joints, parents, np.zeros(3, dtype=np.int64))
+    _check_weights(j, w, 3)
+    w0 = np.where(j == 0, w, 0).sum(axis=1)
+    w1 = np.where(j == 1, w, 0).sum(axis=1)
+    assert np.all(np.diff(w0) <= 1e-6) and np.all(np.diff(w1) >= -1e-6)
+    assert w0[0] == pytest.approx(1.0) and w1[-1] == pytest.approx(1.0)
+    mid = np.argmin(np.abs(ys - 1.0))
+    assert 0.3 < w0[mid] < 0.7
+
+
+def test_skinning_a_shared_body_transfers_to_input_vertices():
+    mesh = shared_path("meshes", "makehuman_noisy", "mesh.obj")
+    motion = shared_path("motions", "mocapbank_19j.bvh")
+    prepared = prepare_cached(mesh)
+    lm = read_motion(motion)
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    assert len(skin.weights) == len(prepared.input_vertices)
+    _check_weights(skin.joints, skin.weights, len(fit.names))
