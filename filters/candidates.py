@@ -502,6 +502,24 @@ def shoulder_point(mesh: Mesh, top: np.ndarray, d: np.ndarray, r: float, spine_x
     return top + max(t_exit - r, 0.0) * d
 
 
+def hip_point(cuts: list, crotch_y: float, root_y: float) -> np.ndarray | None:
+    """Continue the thigh axis up to the root's height. The axis is fitted to the thigh
+    sections 3-15 % of height below the crotch, away from the flesh of the groin."""
+    pts = np.array([c.centroid for c in cuts])
+    band = pts[(pts[:, 1] < crotch_y - 0.03) & (pts[:, 1] > crotch_y - 0.15)]
+    if len(band) < 4:
+        band = pts[: max(4, min(10, len(pts)))]
+    if len(band) < 2:
+        return None
+    d = _pca_dir(band)
+    if d[1] < 0:
+        d = -d
+    if d[1] < 0.5:
+        return None
+    c = band.mean(axis=0)
+    return c + (root_y - c[1]) / d[1] * d
+
+
 def foot_points(mesh: Mesh, ankle: np.ndarray, other_ankle: np.ndarray) -> list[np.ndarray]:
     """Centres of the foot, cut front to back below the ankle (synthetic candidates)."""
     v, f = mesh.v, mesh.f
@@ -664,11 +682,9 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
     for side, role in ((1, "left_leg"), (-1, "right_leg")):
         cuts, pd = legs[side]
         ids = [root_id]
-        top_c = cuts[0].centroid
-        if pd[1] > 0.2:
-            t = (root_y - top_c[1]) / pd[1]
-            if 0 < t < 0.25:
-                ids.append(add(top_c + t * pd, ids[-1]))
+        hip = hip_point(cuts, crotch_y, root_y)
+        if hip is not None:
+            ids.append(add(hip, ids[-1]))
         for c in cuts:
             ids.append(add(c.centroid, ids[-1], c.radius, c.contour))
         for p in foot_points(mesh, ankles[side], ankles[-side]):
