@@ -59,6 +59,11 @@ class ScanJob:
                 "face_budget": self.face_budget}
 
 
+def one_line(text: str | None) -> str | None:
+    """A reason on one line (pymeshlab's messages span several)."""
+    return None if text is None else " ".join(str(text).split())
+
+
 @dataclass
 class ScanResult:
     rel: str
@@ -136,13 +141,14 @@ def run_scan(job: ScanJob) -> ScanResult:
         outs = sorted({rel(p) for p in outputs if Path(p).exists()})
         return ScanResult(job.rel, "ok", None, report, outs, seconds=time.perf_counter() - t0)
     except RefusedError as exc:
-        return ScanResult(job.rel, "refused", exc.reason, seconds=time.perf_counter() - t0)
+        return ScanResult(job.rel, "refused", one_line(exc.reason), seconds=time.perf_counter() - t0)
     except LazyrigError as exc:
-        return ScanResult(job.rel, "failed", str(exc), seconds=time.perf_counter() - t0)
+        return ScanResult(job.rel, "failed", one_line(str(exc)), seconds=time.perf_counter() - t0)
     except MemoryError:
         return ScanResult(job.rel, "failed", "out of memory", seconds=time.perf_counter() - t0)
     except Exception as exc:  # one bad file never kills the batch
-        return ScanResult(job.rel, "failed", f"internal error: {type(exc).__name__}: {exc}", seconds=time.perf_counter() - t0)
+        return ScanResult(job.rel, "failed", one_line(f"internal error: {type(exc).__name__}: {exc}"),
+                          seconds=time.perf_counter() - t0)
 
 
 # ----------------------------------------------------------------------------- resume
@@ -211,7 +217,7 @@ class Progress:
             if self.done == self.total:
                 self.stream.write("\n")
         else:
-            extra = f": {result.reason}" if result.reason and not result.skipped else ""
+            extra = f": {one_line(result.reason)}" if result.reason and not result.skipped else ""
             self.stream.write(f"[{self.done}/{self.total}] {tag} {result.rel} ({result.seconds:.1f} s){extra}\n")
         self.stream.flush()
 

@@ -221,3 +221,38 @@ def test_batch_over_every_shared_mesh(tmp_path):
 
     shared_path("meshes")
     _check_batch(tmp_path, all_shared=True)
+
+
+def test_batch_with_the_rig_script_matches_the_plain_batch(tmp_path):
+    """--script rig.mlx over a folder gives the plain batch's reports (timings aside)."""
+    import pymeshlab
+
+    from lazyrig.cli.main import main
+    from meshlab_sample import sample_files
+
+    s = sample_files()
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    (scans / "mannequin.obj").symlink_to(s["mesh"])
+    ms = pymeshlab.MeshSet()
+    ms.create_torus()
+    ms.save_current_mesh(str(scans / "torus.ply"))
+    script = Path(__file__).resolve().parents[1] / "mlx_scripts" / "rig.mlx"
+    plain, scripted = tmp_path / "plain", tmp_path / "scripted"
+    assert main(["batch", str(scans), "--motion", str(s["motion"]), "-o", str(plain), "--jobs", "2"]) == 1
+    assert main(["batch", str(scans), "--motion", str(s["motion"]), "--script", str(script), "-o", str(scripted), "--jobs", "2"]) == 1
+    a = json.loads((plain / "summary.json").read_text())
+    b = json.loads((scripted / "summary.json").read_text())
+    assert [(x["path"], x["status"]) for x in b["scans"]] == [("mannequin.obj", "ok"), ("torus.ply", "refused")]
+    assert [x["status"] for x in a["scans"]] == [x["status"] for x in b["scans"]]
+    ra = json.loads((plain / "mannequin" / "report.json").read_text())
+    rb = json.loads((scripted / "mannequin" / "report.json").read_text())
+    for r in (ra, rb):
+        r.pop("timings_s")
+        r.pop("outputs")
+    assert ra == rb
+    ok = b["scans"][0]
+    assert "mannequin/mannequin.glb" in ok["outputs"] and "mannequin/02_mannequin.ply" in ok["outputs"]
+    bad = tmp_path / "bad.mlx"
+    bad.write_text('<!DOCTYPE FilterScript>\n<FilterScript>\n <filter name="LMSA: Nope"/>\n</FilterScript>\n')
+    assert main(["batch", str(scans), "--motion", str(s["motion"]), "--script", str(bad), "-o", str(tmp_path / "x")]) == 2

@@ -158,6 +158,16 @@ def test_meshset_layer_round_trip_and_ply_with_attributes_and_edges(tmp_path):
     np.testing.assert_allclose(ms3.current_mesh().vertex_matrix(), TREE_POS)
 
 
+def test_filters_bind_as_meshset_methods():
+    bound = lm.bind_meshset_methods()
+    assert set(bound) <= set(EXPECTED)
+    ms = pymeshlab.MeshSet()
+    lm.add_layer(ms, tree_layer(), set_as_current=True)
+    assert ms.compute_joint_semantics()["layers"] == ["tree"]
+    if "compute_joint_semantics" in bound:  # (not when the native plugin bound it already)
+        assert "root_vertex" in pymeshlab.MeshSet.compute_joint_semantics.__doc__
+
+
 def test_empty_meshset_and_no_body_are_clear_errors():
     with pytest.raises(lm.FilterError, match="empty"):
         lazyrig.apply_filter(pymeshlab.MeshSet(), "generate_candidate_joints")

@@ -13,6 +13,7 @@ from .registry import (
     FilterSpec,
     ParamSpec,
     apply_filter,
+    bind_meshset_methods,
     describe_filters,
     filter_list_text,
     filter_parameter_list_text,
@@ -24,7 +25,7 @@ from .registry import (
 )
 
 __all__ = [
-    "FilterError", "FilterSpec", "ParamSpec", "apply_filter", "apply_on_arrays", "describe_filters",
+    "FilterError", "FilterSpec", "ParamSpec", "apply_filter", "apply_on_arrays", "bind_meshset_methods", "describe_filters",
     "filter_list_text", "filter_parameter_list_text", "find_filter", "get_filter", "list_filters",
     "load_mesh", "print_filter_list", "print_filter_parameter_list", "run_mlx", "save_layer",
 ]

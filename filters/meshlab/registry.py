@@ -325,3 +325,24 @@ def apply_filter(ms, name: str, **params) -> dict:
     spec = get_filter(name)
     resolved = spec.resolve(params)
     return apply_on_meshset(ms, spec, resolved)
+
+
+def bind_meshset_methods(overwrite: bool = False) -> list[str]:
+    """Add each LMSA filter as a `pymeshlab.MeshSet` method (`ms.generate_candidate_joints(...)`),
+    as pymeshlab does for its own filters. Names the native plugin already bound are kept
+    unless `overwrite`. Returns the names bound."""
+    import pymeshlab
+
+    bound = []
+    for spec in FILTERS:
+        if hasattr(pymeshlab.MeshSet, spec.name) and not overwrite:
+            continue
+
+        def method(self, _name=spec.name, **kwargs):
+            return apply_filter(self, _name, **kwargs)
+
+        method.__name__ = spec.name
+        method.__doc__ = f"{spec.display_name}: {spec.description}\n\n{filter_parameter_list_text(spec.name)}"
+        setattr(pymeshlab.MeshSet, spec.name, method)
+        bound.append(spec.name)
+    return bound
