@@ -1,0 +1,167 @@
+"""`lazyrig rig`: outputs, deterministic report, cache reuse, refusals with exit 3, atomicity."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lazyrig.cli.main import main
+from lazyrig.sample import write_sample
+
+from conftest import shared_path
+
+REPORT_KEYS = {"schema", "tool_version", "mesh", "motion", "joints", "unmatched", "skin", "outputs", "timings_s"}
+
+CHAIN_BVH = """HIERARCHY
+ROOT a
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT b
+  {
+    OFFSET 0 10 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT c
+    {
+      OFFSET 0 10 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      End Site
+      {
+        OFFSET 0 10 0
+      }
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.033333
+0 0 0 0 0 0 0 0 0 0 0 0
+0 0 0 0 0 0 0 10 0 0 0 0
+"""
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    paths = write_sample(d / "sample", pose="A")
+    return d, paths
+
+
+def _rig(args: list[str]) -> int:
+    return main(["rig", *map(str, args)])
+
+
+def _without_timings(report_text: str) -> str:
+    data = json.loads(report_text)
+    data.pop("timings_s")
+    return json.dumps(data, sort_keys=True)
+
+
+def test_rig_writes_glb_fbx_png_and_report(sample, capsys):
+    d, paths = sample
+    out = d / "run1"
+    out.mkdir()
+    rc = _rig([paths["mesh"], paths["motion"], "-o", out / "m.glb", "-o", out / "m.fbx", "--report", out / "r.json",
+               "--png", out / "rig.png", "--cache-dir", d / "cache"])
+    assert rc == 0
+    for name in ("m.glb", "m.fbx", "r.json", "rig.png"):
+        assert (out / name).stat().st_size > 0
+    assert (out / "m.glb").read_bytes()[:4] == b"glTF"
+    assert (out / "rig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rep = json.loads((out / "r.json").read_text())
+    assert REPORT_KEYS <= set(rep)
+    assert rep["schema"] == "lazyrig.report/1"
+    assert set(rep["mesh"]) >= {"path", "sha256", "faces_in", "faces_used", "up", "front", "pose", "height"}
+    assert set(rep["motion"]) >= {"path", "sha256", "format", "joints", "frames", "frame_time"}
+    assert rep["mesh"]["path"] == str(paths["mesh"]) and rep["motion"]["format"] == "bvh"
+    assert len(rep["joints"]) == rep["motion"]["joints"]
+    for j in rep["joints"]:
+        assert set(j) >= {"name", "parent", "semantics", "matched", "candidate", "position", "confidence", "reason"}
+        assert set(j["semantics"]) == {"orientation", "degree", "distance", "magic_number"}
+        assert 0.0 <= j["confidence"] <= 1.0
+        assert (j["reason"] is None) == j["matched"]
+    assert {u["name"] for u in rep["unmatched"]} == {j["name"] for j in rep["joints"] if not j["matched"]}
+    assert rep["skin"]["unweighted_vertices"] == 0 and 1 <= rep["skin"]["max_influences"] <= 4
+    # positions are in the input's own coordinates: the fitted hips sit at the mesh's hip height
+    gt = {j["name"]: j["position"] for j in json.loads(Path(paths["joints"]).read_text())["joints"]}
+    hips = next(j for j in rep["joints"] if j["parent"] is None)
+    assert abs(hips["position"][1] - gt["pelvis"][1]) < 0.05 * 1.75
+    assert "mannequin" in capsys.readouterr().out
+
+
+def test_report_is_deterministic_and_cache_is_reused(sample):
+    d, paths = sample
+    out = d / "det"
+    out.mkdir()
+    texts, glbs = [], []
+    for _ in range(2):
+        assert _rig([paths["mesh"], paths["motion"], "-o", out / "m.glb", "--report", out / "r.json", "--cache-dir", d / "cache2"]) == 0
+        texts.append((out / "r.json").read_text())
+        glbs.append((out / "m.glb").read_bytes())
+    a, b = texts
+    assert _without_timings(a) == _without_timings(b)
+    # byte-identical apart from the one "timings_s" block
+    strip = lambda t: t[: t.index('"timings_s"')] + t[t.index("}", t.index('"timings_s"')) :]
+    assert strip(a) == strip(b)
+    assert glbs[0] == glbs[1]
+    t0, t1 = json.loads(a)["timings_s"], json.loads(b)["timings_s"]
+    assert t0["mesh_cache"] == "miss" and t1["mesh_cache"] == "hit"
+    assert t1["prepare"] == 0.0
+
+
+def test_second_motion_reuses_the_prepared_mesh(sample):
+    d, paths = sample
+    motion = shared_path("motions", "mocapbank_19j.bvh")
+    out = d / "second"
+    out.mkdir()
+    assert _rig([paths["mesh"], paths["motion"], "-o", out / "a.glb", "--cache-dir", d / "cache3"]) == 0
+    assert _rig([paths["mesh"], motion, "-o", out / "b.glb", "--report", out / "b.json", "--cache-dir", d / "cache3"]) == 0
+    rep = json.loads((out / "b.json").read_text())
+    assert rep["timings_s"]["mesh_cache"] == "hit" and rep["timings_s"]["prepare"] == 0.0
+    assert rep["motion"]["joints"] == 24
+
+
+def test_asf_amc_needs_and_takes_amc(sample):
+    d, paths = sample
+    asf = shared_path("motions", "cmu_pirouette.asf")
+    out = d / "asf"
+    out.mkdir()
+    assert _rig([paths["mesh"], asf, "--amc", asf.with_suffix(".amc"), "-o", out / "p.glb", "--report", out / "p.json", "--cache-dir", d / "cache"]) == 0
+    assert json.loads((out / "p.json").read_text())["motion"]["format"] == "asf"
+
+
+def test_non_humanoid_motion_is_refused_and_nothing_is_written(sample, capsys):
+    d, paths = sample
+    out = d / "chain"
+    out.mkdir()
+    bvh = out / "chain.bvh"
+    bvh.write_text(CHAIN_BVH)
+    rc = _rig([paths["mesh"], bvh, "-o", out / "x.glb", "--report", out / "x.json", "--png", out / "x.png", "--cache-dir", d / "cache"])
+    assert rc == 3
+    assert "not humanoid" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["chain.bvh"]
+
+
+def test_refused_mesh_exits_3_without_outputs(sample, capsys):
+    d, paths = sample
+    out = d / "cube"
+    out.mkdir()
+    verts = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    faces = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    obj = out / "cube.obj"
+    obj.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in verts) + "".join(f"f {a+1} {b+1} {c+1}\n" for a, b, c in faces))
+    rc = _rig([obj, paths["motion"], "-o", out / "x.glb", "--report", out / "x.json", "--no-cache"])
+    assert rc == 3
+    assert "refused" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["cube.obj"]
+
+
+def test_bad_outputs_are_rejected_before_any_work(sample, capsys):
+    d, paths = sample
+    assert _rig([paths["mesh"], paths["motion"], "-o", d / "x.obj"]) == 2
+    assert _rig([paths["mesh"], paths["motion"], "-o", d / "no_such_dir" / "x.glb"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown output format" in err and "does not exist" in err
+    assert not (d / "x.obj").exists()
