@@ -211,11 +211,18 @@ def front_cue(fam: Family0) -> np.ndarray:
     """Horizontal vector from each shin to its foot (toes point forward), summed over legs."""
     L = fam.loops
     cue = np.zeros(3)
+    shins = [L.centroid[fam.leg_paths[side][0]] for side in (0, 1)]
+    bottom = min(float(L.offset[fam.leg_paths[side][-1]]) for side in (0, 1))
+    low = np.flatnonzero(L.outer & (L.offset <= bottom + 0.03))
     for side in (0, 1):
-        path = fam.leg_paths[side]
-        shin = L.centroid[path[0]]
-        low = [c for c in path if L.offset[c] <= L.offset[path[-1]] + 0.03]
-        foot = np.average(L.centroid[low], axis=0, weights=L.perimeter[low])
+        shin, other = shins[side], shins[1 - side]
+        # Everything near the floor closest to this leg (shoe, boot sole, toes).
+        dh = np.linalg.norm((L.centroid[low] - shin)[:, [0, 2]], axis=1)
+        do = np.linalg.norm((L.centroid[low] - other)[:, [0, 2]], axis=1)
+        mine = low[(dh < do) & (dh < 0.2)]
+        if mine.size == 0:
+            continue
+        foot = np.average(L.centroid[mine], axis=0, weights=L.perimeter[mine])
         cue += foot - shin
     cue[1] = 0.0
     return cue
