@@ -36,6 +36,7 @@ from .slicing import slice_planes
 K0_SPACING = 0.005  # family 0 / 1 plane spacing (fraction of height)
 LIMB_STEP = 0.01  # limb re-cut spacing
 GAP_TOL = 0.03  # bridge loose ends closer than this (holes)
+F1_TORSO_RADIUS = 0.09  # a lengthwise cut through the torso is wider than any arm section
 ARM_TOP_MAX = 0.85  # a family-0 arm tube (V/A pose) stays below this height
 SHOULDER_MIN_OFFSET = 0.07  # an arm's sections stay at least this far from the midline
 
@@ -466,7 +467,7 @@ def arms_family1(v, f, fam: Family0, store: ContourStore | None = None) -> dict:
                 continue
             misses = 0
             # Fingers widen into the palm; only a much wider section (the torso) ends the arm.
-            if len(path) >= 6 and loops.radius[nxt] > max(2.0 * np.median(loops.radius[path[-6:]]), 0.04):
+            if len(path) >= 6 and loops.radius[nxt] > max(2.0 * np.median(loops.radius[path[-6:]]), F1_TORSO_RADIUS):
                 break
             path.append(nxt)
         if len(path) >= 3:
