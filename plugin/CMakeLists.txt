@@ -57,9 +57,27 @@ configure_file(src/embedded.h.in "${CMAKE_CURRENT_BINARY_DIR}/generated/embedded
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
   "${LMSA_FILTER_TABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/src/lmsa_shim.py")
 
-add_library(filter_lmsa MODULE
-  src/filter_lmsa.cpp src/filter_lmsa.h
-  src/python_bridge.cpp src/python_bridge.h src/layer_data.h)
+set(LMSA_COMMON_HEADERS src/layer_data.h src/bridge_c_api.h src/bridge_convert.h src/python_bridge.h)
+if(LMSA_EMBED_PYTHON)
+  # GUI: the Python side is a separate library that the plugin dlmopen()s into its own
+  # link-map namespace (see bridge_c_api.h); the plugin itself does not link libpython.
+  add_library(filter_lmsa MODULE src/filter_lmsa.cpp src/filter_lmsa.h ${LMSA_COMMON_HEADERS})
+  add_library(lmsa_pybridge SHARED src/python_bridge.cpp ${LMSA_COMMON_HEADERS})
+  target_include_directories(lmsa_pybridge PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated" "${LMSA_PYTHON_INCLUDE}")
+  target_compile_definitions(lmsa_pybridge PRIVATE
+    LMSA_EMBED_PYTHON=1 LMSA_BRIDGE_ISOLATED=1
+    LMSA_LIBPYTHON="${LMSA_LIBPYTHON}" LMSA_DEFAULT_PYTHON="${LMSA_DEFAULT_PYTHON}")
+  target_link_libraries(lmsa_pybridge PRIVATE "${LMSA_LIBPYTHON}" ${CMAKE_DL_LIBS})
+  get_filename_component(_pylibdir "${LMSA_LIBPYTHON}" DIRECTORY)
+  set_target_properties(lmsa_pybridge PROPERTIES CXX_VISIBILITY_PRESET hidden
+    BUILD_RPATH "${_pylibdir}" INSTALL_RPATH "${_pylibdir}")
+  target_compile_definitions(filter_lmsa PRIVATE LMSA_BRIDGE_DLMOPEN=1
+    LMSA_BRIDGE_PATH="${CMAKE_CURRENT_BINARY_DIR}/liblmsa_pybridge.so")
+else()
+  # pymeshlab: one library; the bridge uses the interpreter pymeshlab already runs.
+  add_library(filter_lmsa MODULE src/filter_lmsa.cpp src/filter_lmsa.h src/python_bridge.cpp ${LMSA_COMMON_HEADERS})
+  target_compile_definitions(filter_lmsa PRIVATE LMSA_EMBED_PYTHON=0)
+endif()
 
 target_include_directories(filter_lmsa PRIVATE
   "${CMAKE_CURRENT_BINARY_DIR}/generated"
@@ -71,10 +89,7 @@ target_include_directories(filter_lmsa PRIVATE
 # (PUBLIC, so every add_meshlab_plugin target gets them).
 target_compile_definitions(filter_lmsa PRIVATE
   MESHLAB_VERSION=${LMSA_MESHLAB_VERSION}
-  MESHLAB_SCALAR=${LMSA_SCALAR}
-  LMSA_EMBED_PYTHON=${LMSA_EMBED_PYTHON}
-  LMSA_LIBPYTHON="${LMSA_LIBPYTHON}"
-  LMSA_DEFAULT_PYTHON="${LMSA_DEFAULT_PYTHON}")
+  MESHLAB_SCALAR=${LMSA_SCALAR})
 
 # Compile against the Qt headers, but link against the Qt the host process really loads.
 foreach(q Core Gui Widgets OpenGL Xml)
@@ -90,18 +105,13 @@ if(MESHLAB_QT_LIB_DIR)
 else()
   target_link_libraries(filter_lmsa PRIVATE Qt5::Core Qt5::Gui Qt5::Widgets Qt5::OpenGL Qt5::Xml)
 endif()
+get_filename_component(_mlcommondir "${MESHLAB_COMMON_LIB}" DIRECTORY)
 if(LMSA_EMBED_PYTHON)
-  target_link_libraries(filter_lmsa PRIVATE "${LMSA_LIBPYTHON}")
-  get_filename_component(_pylibdir "${LMSA_LIBPYTHON}" DIRECTORY)
-  get_filename_component(_mlcommondir "${MESHLAB_COMMON_LIB}" DIRECTORY)
-  set_target_properties(filter_lmsa PROPERTIES
-    BUILD_RPATH "${_mlcommondir};${_pylibdir}" INSTALL_RPATH "${_mlcommondir};${_pylibdir}")
+  set_target_properties(filter_lmsa PROPERTIES BUILD_RPATH "${_mlcommondir}" INSTALL_RPATH "${_mlcommondir}")
 else()
   # pymeshlab: resolve libmeshlab-common/Qt from pymeshlab/lib when installed into lib/plugins;
   # Python symbols stay undefined and bind to the already running interpreter.
-  get_filename_component(_mlcommondir "${MESHLAB_COMMON_LIB}" DIRECTORY)
   set_target_properties(filter_lmsa PROPERTIES
     BUILD_RPATH "$ORIGIN/..;${_mlcommondir}" INSTALL_RPATH "$ORIGIN/..;${_mlcommondir}")
 endif()
-# meshlab-common is linked; keep everything else resolved at link time except Python (pymeshlab).
 set_target_properties(filter_lmsa PROPERTIES PREFIX "lib" OUTPUT_NAME "filter_lmsa")

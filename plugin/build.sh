@@ -8,7 +8,7 @@
 #   gui       -> plugin/build/meshlab-gui/libfilter_lmsa.so  (single precision, "2025.07"),
 #                plus a MeshLab 2025.07 GUI built from the same source in
 #                plugin/_build/meshlab-gui-app/src/distrib/meshlab (the plugin is installed into its
-#                plugins/ folder)
+#                plugins/ folder, its Python bridge into plugins/lmsa/liblmsa_pybridge.so)
 #
 # MeshLab's headers come from Debian's source package (meshlab_2025.07~dfsg.orig.tar.xz,
 # the MeshLab-2025.07 tag with vcglib), fetched with a private apt configuration under
@@ -148,6 +148,10 @@ configure_and_build_plugin() {  # variant builddir outdir extra-cmake-args...
   mkdir -p "$odir"
   cp -f "$bdir/libfilter_lmsa.so" "$odir/libfilter_lmsa.so.tmp"
   mv -f "$odir/libfilter_lmsa.so.tmp" "$odir/libfilter_lmsa.so"
+  if [ -f "$bdir/liblmsa_pybridge.so" ]; then  # gui: the Python bridge, dlmopen()ed from lmsa/
+    mkdir -p "$odir/lmsa"
+    cp -f "$bdir/liblmsa_pybridge.so" "$odir/lmsa/liblmsa_pybridge.so"
+  fi
   say "built $odir/libfilter_lmsa.so"
 }
 
@@ -176,8 +180,9 @@ build_gui_variant() {
   configure_and_build_plugin gui "$BUILD/meshlab-gui" "$OUT/meshlab-gui" \
     -DMESHLAB_COMMON_LIB="$distrib/libmeshlab-common.so" -DMESHLAB_QT_LIB_DIR= \
     -DLMSA_LIBPYTHON="$LIBPYTHON" -DLMSA_DEFAULT_PYTHON="$VENV_PYTHON"
-  mkdir -p "$distrib/plugins"
+  mkdir -p "$distrib/plugins/lmsa"
   cp -f "$OUT/meshlab-gui/libfilter_lmsa.so" "$distrib/plugins/libfilter_lmsa.so"
+  cp -f "$OUT/meshlab-gui/lmsa/liblmsa_pybridge.so" "$distrib/plugins/lmsa/liblmsa_pybridge.so"
   say "installed into $distrib/plugins (run $distrib/meshlab)"
 }
 

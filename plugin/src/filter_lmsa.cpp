@@ -1,13 +1,17 @@
 // MeshLab side of libfilter_lmsa.so: filter table, parameters, MeshDocument <-> arrays.
-// Python.h is confined to python_bridge.cpp (included there before anything else).
-#include "python_bridge.h"
+// Python.h is confined to python_bridge.cpp (included there before anything else); this file
+// talks to it only through the C interface of bridge_c_api.h.
+#include "bridge_convert.h"
 
 #include "filter_lmsa.h"
+
+#include <dlfcn.h>
 
 #include <cmath>
 #include <cstdlib>
 #include <sstream>
 
+#include <QFileInfo>
 #include <QJsonArray>
 #include <QJsonDocument>
 #include <QJsonObject>
@@ -16,7 +20,79 @@
 
 #include "embedded.h"
 
+#ifndef LMSA_BRIDGE_DLMOPEN
+#define LMSA_BRIDGE_DLMOPEN 0
+#endif
+#ifndef LMSA_BRIDGE_PATH
+#define LMSA_BRIDGE_PATH ""
+#endif
+
 namespace {
+
+struct Bridge {
+	lmsa_bridge_apply_fn apply = nullptr;
+	lmsa_bridge_registry_json_fn registryJson = nullptr;
+	lmsa_bridge_release_fn release = nullptr;
+};
+
+#if LMSA_BRIDGE_DLMOPEN
+// Where liblmsa_pybridge.so is: $LAZYRIG_PYBRIDGE, else lmsa/ next to this plugin, else the
+// build tree. (Not in plugins/ itself: MeshLab would try to load it as a plugin.)
+QString bridgePath()
+{
+	const QByteArray env = qgetenv("LAZYRIG_PYBRIDGE");
+	if (!env.isEmpty())
+		return QString::fromLocal8Bit(env);
+	Dl_info info;
+	if (dladdr(reinterpret_cast<void*>(&bridgePath), &info) && info.dli_fname) {
+		const QString near = QFileInfo(QString::fromLocal8Bit(info.dli_fname)).absolutePath() + "/lmsa/liblmsa_pybridge.so";
+		if (QFileInfo::exists(near))
+			return near;
+	}
+	return QString(LMSA_BRIDGE_PATH);
+}
+
+// The Python bridge in a new link-map namespace (dlmopen): the interpreter, numpy and the
+// pymeshlab that lazyrig imports (double-precision libmeshlab-common.so, Qt 5.15.2) cannot
+// clash there with this MeshLab's own single-precision libmeshlab-common.so of the same soname.
+const Bridge& bridge()
+{
+	static Bridge b;
+	if (b.apply)
+		return b;
+	const QString path = bridgePath();
+	void* h = dlmopen(LM_ID_NEWLM, path.toLocal8Bit().constData(), RTLD_NOW | RTLD_LOCAL);
+	if (h == nullptr)
+		throw MLException("LMSA: cannot load the Python bridge " + path + ": " + QString::fromLocal8Bit(dlerror()));
+	b.apply = reinterpret_cast<lmsa_bridge_apply_fn>(dlsym(h, "lmsa_bridge_apply"));
+	b.registryJson = reinterpret_cast<lmsa_bridge_registry_json_fn>(dlsym(h, "lmsa_bridge_registry_json"));
+	b.release = reinterpret_cast<lmsa_bridge_release_fn>(dlsym(h, "lmsa_bridge_release"));
+	if (!b.apply || !b.registryJson || !b.release) {
+		b = Bridge();
+		throw MLException("LMSA: " + path + " lacks the lmsa_bridge_* functions");
+	}
+	return b;
+}
+#else
+// pymeshlab: the bridge is linked in and uses the interpreter already running.
+const Bridge& bridge()
+{
+	static const Bridge b {&lmsa_bridge_apply, &lmsa_bridge_registry_json, &lmsa_bridge_release};
+	return b;
+}
+#endif
+
+// Result of the bridge, released on scope exit (it owns the memory on its side).
+class BridgeResult {
+public:
+	explicit BridgeResult(const lmsa_result* r) : r_(r) {}
+	~BridgeResult() { if (r_) bridge().release(r_); }
+	BridgeResult(const BridgeResult&) = delete;
+	BridgeResult& operator=(const BridgeResult&) = delete;
+	const lmsa_result* operator->() const { return r_; }
+private:
+	const lmsa_result* r_;
+};
 
 using Alloc = vcg::tri::Allocator<CMeshO>;
 
@@ -293,8 +369,14 @@ void FilterLmsaPlugin::checkRegistryOnce()
 	if (registryChecked)
 		return;
 	registryChecked = true;
-	std::string error;
-	const std::string json = lmsa::registryTableJson(&error);
+	std::string json, error;
+	try {
+		BridgeResult r(bridge().registryJson());
+		if (r->ok) json = r->text; else error = r->error ? r->error : "?";
+	}
+	catch (const MLException& e) {
+		error = e.what();
+	}
 	if (json.empty()) {
 		log(GLLogStream::WARNING, "LMSA: cannot read the lazyrig filter registry: %s", error.c_str());
 		return;
@@ -348,11 +430,29 @@ std::map<std::string, QVariant> FilterLmsaPlugin::applyFilter(
 	}
 
 	lmsa::FilterResult result;
-	try {
-		result = lmsa::applyOnArrays(d.name.toStdString(), layers, current, params);
-	}
-	catch (const std::exception& e) {
-		throw MLException(QString("LMSA: %1 failed: %2").arg(d.name, QString::fromUtf8(e.what())));
+	{
+		std::vector<lmsa_param> cparams;
+		for (const auto& p : params) {
+			lmsa_param c {};
+			c.name = p.first.c_str();
+			switch (p.second.kind) {
+			case lmsa::ParamValue::Bool: c.kind = LMSA_PARAM_BOOL; c.i = p.second.b ? 1 : 0; break;
+			case lmsa::ParamValue::Int: c.kind = LMSA_PARAM_INT; c.i = p.second.i; break;
+			case lmsa::ParamValue::Float: c.kind = LMSA_PARAM_FLOAT; c.f = p.second.f; break;
+			default: c.kind = LMSA_PARAM_STRING; c.s = p.second.s.c_str(); break;
+			}
+			cparams.push_back(c);
+		}
+		lmsa::CLayers clayers(layers);
+		const std::string filterName = d.name.toStdString();
+		BridgeResult r(bridge().apply(filterName.c_str(), clayers.layers.data(), (int32_t) clayers.layers.size(),
+				current, cparams.data(), (int32_t) cparams.size()));
+		if (!r->ok)
+			throw MLException(QString("LMSA: %1 failed: %2").arg(d.name, QString::fromUtf8(r->error)));
+		result.log = r->log ? r->log : "";
+		result.current = r->current;
+		for (int32_t i = 0; i < r->n_layers; ++i)
+			result.layers.push_back(lmsa::layerFromC(r->layers[i]));
 	}
 	for (const lmsa::LayerData& l : result.layers)
 		checkIndices(l);

@@ -10,11 +10,16 @@
 #include <memory>
 #include <sstream>
 
+#include "bridge_c_api.h"
+#include "bridge_convert.h"
 #include "embedded.h"
 #include "python_bridge.h"
 
 #ifndef LMSA_EMBED_PYTHON
 #define LMSA_EMBED_PYTHON 0
+#endif
+#ifndef LMSA_BRIDGE_ISOLATED
+#define LMSA_BRIDGE_ISOLATED 0
 #endif
 
 namespace lmsa {
@@ -91,13 +96,17 @@ void ensureInterpreter()
 	if (Py_IsInitialized())
 		return;
 #if LMSA_EMBED_PYTHON
+#if !LMSA_BRIDGE_ISOLATED
 	// Extension modules (numpy, scipy) expect the Python C API in the global namespace,
 	// but MeshLab dlopens plugins RTLD_LOCAL: promote our libpython to RTLD_GLOBAL.
+	// (Not needed when the bridge is the root of its own dlmopen namespace: libpython is then
+	// one of its dependencies, which that namespace searches for every later dlopen.)
 	const std::string libpython = envOr("LAZYRIG_LIBPYTHON", LMSA_LIBPYTHON);
 	if (dlopen(libpython.c_str(), RTLD_NOW | RTLD_GLOBAL) == nullptr) {
 		const char* err = dlerror();
 		throw PythonError("cannot load " + libpython + " with RTLD_GLOBAL: " + (err ? err : "?"));
 	}
+#endif
 	// program_name = the venv's python: Python's getpath then finds pyvenv.cfg, the base
 	// installation's stdlib and the venv's site-packages (where lazyrig is installed).
 	const std::string python = envOr("LAZYRIG_PYTHON", LMSA_DEFAULT_PYTHON);
@@ -311,3 +320,73 @@ std::string registryTableJson(std::string* error)
 }
 
 }  // namespace lmsa
+
+// ---- C interface (bridge_c_api.h) ------------------------------------------------------------
+
+namespace {
+
+struct ResultHolder {
+	lmsa_result r {};
+	std::string error, log, text;
+	lmsa::FilterResult result;
+	std::unique_ptr<lmsa::CLayers> layers;
+};
+
+}  // namespace
+
+extern "C" __attribute__((visibility("default")))
+const lmsa_result* lmsa_bridge_apply(const char* filter_name, const lmsa_layer* layers, int32_t n_layers,
+		int32_t current, const lmsa_param* params, int32_t n_params)
+{
+	ResultHolder* h = new ResultHolder();
+	h->r.owner = h;
+	try {
+		std::vector<lmsa::LayerData> in;
+		for (int32_t i = 0; i < n_layers; ++i)
+			in.push_back(lmsa::layerFromC(layers[i]));
+		std::vector<std::pair<std::string, lmsa::ParamValue>> ps;
+		for (int32_t i = 0; i < n_params; ++i) {
+			lmsa::ParamValue v;
+			switch (params[i].kind) {
+			case LMSA_PARAM_BOOL: v.kind = lmsa::ParamValue::Bool; v.b = params[i].i != 0; break;
+			case LMSA_PARAM_INT: v.kind = lmsa::ParamValue::Int; v.i = params[i].i; break;
+			case LMSA_PARAM_FLOAT: v.kind = lmsa::ParamValue::Float; v.f = params[i].f; break;
+			default: v.kind = lmsa::ParamValue::String; v.s = params[i].s ? params[i].s : ""; break;
+			}
+			ps.emplace_back(params[i].name, v);
+		}
+		h->result = lmsa::applyOnArrays(filter_name, in, current, ps);
+		h->log = h->result.log;
+		h->r.log = h->log.c_str();
+		h->r.current = h->result.current;
+		h->layers.reset(new lmsa::CLayers(h->result.layers));
+		h->r.layers = h->layers->layers.data();
+		h->r.n_layers = (int32_t) h->layers->layers.size();
+		h->r.ok = 1;
+	}
+	catch (const std::exception& e) {
+		h->error = e.what();
+		h->r.error = h->error.c_str();
+		h->r.ok = 0;
+	}
+	return &h->r;
+}
+
+extern "C" __attribute__((visibility("default")))
+const lmsa_result* lmsa_bridge_registry_json(void)
+{
+	ResultHolder* h = new ResultHolder();
+	h->r.owner = h;
+	h->text = lmsa::registryTableJson(&h->error);
+	h->r.text = h->text.c_str();
+	h->r.error = h->error.c_str();
+	h->r.ok = h->text.empty() ? 0 : 1;
+	return &h->r;
+}
+
+extern "C" __attribute__((visibility("default")))
+void lmsa_bridge_release(const lmsa_result* result)
+{
+	if (result)
+		delete static_cast<ResultHolder*>(result->owner);
+}
