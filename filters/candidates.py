@@ -606,6 +606,13 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         cuts, pd = march_limb(mesh, store, seed, d, crotch_c + np.array([0, 0.1, 0]), distal_jump=1.45, combine_distal=False,
                               midline=(spine_x, 0.015))
         side = 1 if seed[0] > spine_x else -1
+        top_y = cuts[0].centroid[1]
+        if top_y < crotch_y - 0.08:
+            # The re-cuts stopped well below the crotch (a joint between separately modelled
+            # parts): continue with the horizontal sections of the tracked thigh, which are
+            # nearly perpendicular to a standing leg.
+            above = [c for c in fam.leg_up[key][::2] if top_y + 0.005 < L.offset[c] < crotch_y - 0.01]
+            cuts = [LimbCut(L.centroid[c], float(L.radius[c]), int(c)) for c in above[::-1]] + cuts
         legs[side] = (cuts, pd)
     if set(legs) != {1, -1}:
         raise Refusal("both legs are on the same side of the body")

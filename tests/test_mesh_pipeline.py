@@ -18,9 +18,9 @@ from mesh_eval import JOINT_CHAIN, score_body
 
 TOLERANCE = 0.03  # of body height
 ROLES = ("spine", "head", "left_arm", "right_arm", "left_leg", "right_leg")
-# Known failures (see the closing report): chibi proportions with puffy sleeves, and a robot
-# built from many overlapping parts. Kept visible; a fix shows up as XPASS.
-KNOWN_WEAK = {"gdquest_sophia", "gdquest_gdbot"}
+# Bodies known to fail would be listed here (xfail, not strict) so that they stay visible;
+# none at present.
+KNOWN_WEAK: set = set()
 _RESULTS: dict = {}
 
 
