@@ -103,6 +103,33 @@ def test_crash_refusal_parallel_and_resume_with_fake_worker(tmp_path):
     assert fourth["counts"]["skipped"] == 0
 
 
+def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
+    from lazyrig.batch import Progress
+
+    class Stream:
+        def __init__(self, tty):
+            self.tty, self.text = tty, ""
+
+        def isatty(self):
+            return self.tty
+
+        def write(self, s):
+            self.text += s
+
+        def flush(self):
+            pass
+
+    for tty in (True, False):
+        stream = Stream(tty)
+        bar = Progress(2, stream)
+        bar.update(ScanResult("a.obj", "ok"))
+        bar.update(ScanResult("b.obj", "failed", "cannot\nread"))
+        if tty:
+            assert stream.text.count("\r[") == 2 and "[" + "#" * 30 + "] 2/2" in stream.text and stream.text.endswith("\n")
+        else:
+            assert stream.text.splitlines() == ["[1/2] ok a.obj (0.0 s)", "[2/2] failed b.obj (0.0 s): cannot read"]
+
+
 def test_batch_cli_bad_inputs(tmp_path, capsys):
     from lazyrig.cli.main import main
 

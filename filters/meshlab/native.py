@@ -361,7 +361,9 @@ def generate_candidate_joints(layers, current, params) -> dict:
     positions, attrs, role_id = _candidate_arrays(prepared)
     out = make_layer(CANDIDATES_LAYER, positions, attributes=attrs, quality=role_id.astype(np.float64),
                      colors=_palette(role_id), replace=_layer_index(layers, CANDIDATES_LAYER))
-    roles = "chain roles: " + ", ".join(f"{i}={r}" for i, r in enumerate(__import__("lazyrig.prepared", fromlist=["CHAIN_ROLES"]).CHAIN_ROLES))
+    from ..prepared import CHAIN_ROLES
+
+    roles = "chain roles: " + ", ".join(f"{i}={r}" for i, r in enumerate(CHAIN_ROLES))
     return {"layers": [out], "log": f"{path}: {_roles_log(prepared)}\n{roles}"}
 
 

@@ -26,7 +26,6 @@ MLX_TYPES = {
     "file_open": "RichOpenFile",
     "file_save": "RichSaveFile",
 }
-MLX_TYPE_ALIASES = {"RichFileOpen": "file_open", "RichFileSave": "file_save"}
 
 
 class FilterError(LazyrigError, ValueError):
