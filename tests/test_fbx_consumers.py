@@ -113,37 +113,57 @@ def _shared_motion_cases(out: Path) -> list[Case]:
     return cases
 
 
+def full_matrix() -> bool:
+    """Every shared body in CI (CI=true) or with LAZYRIG_FBX_FULL=1; two bodies otherwise."""
+    return os.environ.get("LAZYRIG_FBX_FULL") == "1" or os.environ.get("CI", "").lower() in ("1", "true")
+
+
+def pipeline_bodies() -> list[str]:
+    from conftest import shared_bodies_with_gt
+    bodies = shared_bodies_with_gt()
+    if full_matrix():
+        return bodies
+    # Locally: the first body and the Z-up centimetre one (different axes and scale).
+    return list(dict.fromkeys(bodies[:1] + [b for b in bodies if "zup" in b][:1]))
+
+
+PIPELINE_NOTES: list[str] = []  # bodies the rig pipeline itself could not rig (not FBX failures)
+PREFERRED_BVH = "bandai_namco_walk_normal_001.bvh"
+
+
 def _shared_rig_cases(out: Path) -> list[Case]:
-    """Every shared body x one BVH and the ASF/AMC motion through the full pipeline, when the
-    rig pipeline (lazyrig.rig.rig_mesh) and the shared data are both present."""
-    from conftest import SHARED, shared_bodies_with_gt, shared_motions
+    """Every shared body x one BVH and the ASF/AMC motion through the full pipeline
+    (`lazyrig.rig.rig_mesh` writing the FBX and the GLB from one run), when both exist."""
+    from conftest import SHARED, shared_motions
+    from lazyrig.errors import LazyrigError
     if importlib.util.find_spec("lazyrig.rig") is None:
         return []
-    rig_module = importlib.import_module("lazyrig.rig")
-    build = getattr(rig_module, "build_rigged_mesh", None) or getattr(rig_module, "rig_mesh", None)
-    if build is None:
+    rig_mesh = getattr(importlib.import_module("lazyrig.rig"), "rig_mesh", None)
+    if rig_mesh is None:
         return []
     motions = shared_motions()
-    bvh = [m for m in motions if m.lower().endswith(".bvh")][:1]
+    bvh = [m for m in motions if m == PREFERRED_BVH] or [m for m in motions if m.lower().endswith(".bvh")][:1]
     asf = [m for m in motions if m.lower().endswith(".asf")][:1]
     cases = []
-    for body in shared_bodies_with_gt():
+    for body in pipeline_bodies():
         for motion in bvh + asf:
-            mesh = SHARED / "meshes" / body / "mesh.obj"
             motion_path = SHARED / "motions" / motion
-            kwargs = {}
+            amc = None
             if motion.lower().endswith(".asf"):
-                amc = sorted(motion_path.parent.glob(motion_path.stem + "*.amc")) or \
-                    sorted(motion_path.parent.glob("*.amc"))
-                kwargs["amc"] = amc[0]
-            result = build(mesh, motion_path, **kwargs)
-            rigged = getattr(result, "rigged", result)
-            if not isinstance(rigged, RiggedMesh):
-                return []
-            path = out / f"{body}__{Path(motion).stem}.fbx"
-            save_fbx(rigged, path)
-            f = rigged.n_frames
-            cases.append(Case(path.stem, rigged, path, (min(3, f - 1), (2 * f) // 3)))
+                found = sorted(motion_path.parent.glob(motion_path.stem + "*.amc"))
+                if not found:
+                    continue
+                amc = str(found[0])
+            stem = f"rig__{body}__{Path(motion).stem}"
+            fbx, glb = out / f"{stem}.fbx", out / f"{stem}.glb"
+            try:
+                run = rig_mesh(str(SHARED / "meshes" / body / "mesh.obj"), str(motion_path), amc=amc,
+                               outputs=[str(fbx), str(glb)])
+            except LazyrigError as exc:
+                PIPELINE_NOTES.append(f"{body} x {motion}: {exc}")
+                continue
+            f = run.rigged.n_frames
+            cases.append(Case(stem, run.rigged, fbx, (min(3, f - 1), (2 * f) // 3), glb))
     return cases
 
 
@@ -309,18 +329,19 @@ def three_results(cases, tmp_path_factory):
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     try:
-        base = f"http://127.0.0.1:{server.server_address[1]}/fbx_page/index.html"
-        urls = []
+        page = f"http://127.0.0.1:{server.server_address[1]}/fbx_page/index.html"
+        jobs = []
         for case in cases:
             # Two key frames, then one half-way between keys (FBX vs GLB vs slerped numpy).
             sample = [*case.frames, case.frames[0] + 0.5]
-            times = ",".join(repr(f * case.rig.frame_time) for f in sample)
-            url = f"{base}?fbx=/files/{case.path.name}&times={times}"
+            job = {"fbx": f"/files/{case.path.name}", "times": [f * case.rig.frame_time for f in sample]}
             if case.glb is not None:
-                url += f"&glb=/files/{case.glb.name}"
-            urls.append(url)
-        run = subprocess.run(["node", str(JS / "fbx_page" / "run.mjs"), str(tmp_path_factory.mktemp("chromium")), *urls],
-                             capture_output=True, text=True, timeout=900, cwd=JS)
+                job["glb"] = f"/files/{case.glb.name}"
+            jobs.append(job)
+        jobs_file = served / "jobs.json"
+        jobs_file.write_text(json.dumps(jobs))
+        run = subprocess.run(["node", str(JS / "fbx_page" / "run.mjs"), str(tmp_path_factory.mktemp("chromium")),
+                              page, str(jobs_file)], capture_output=True, text=True, timeout=1800, cwd=JS)
     finally:
         server.shutdown()
         server.server_close()
@@ -363,3 +384,17 @@ def test_three_skinned_boxes_match_numpy_skinning_and_glb(cases, three_results):
                 err = box_error(box, np.asarray([glb_box["min"], glb_box["max"]]), case.height)
                 print(f"three.js {case.name} t={t}: FBX vs GLB bbox difference {err:.2e} of height")
                 assert err < TOLERANCE, (case.name, t, err)
+
+
+def test_shared_bodies_went_through_the_pipeline(cases):
+    """With the shared data and the rig pipeline present, every body x motion pair is in the
+    reader checks above (a pipeline refusal is reported here, not hidden)."""
+    from conftest import shared_bodies_with_gt
+    if importlib.util.find_spec("lazyrig.rig") is None or not shared_bodies_with_gt():
+        pytest.skip("rig pipeline or shared data absent")
+    if os.environ.get("LAZYRIG_FBX_SHARED", "1") == "0":
+        pytest.skip("LAZYRIG_FBX_SHARED=0")
+    rigged = [c for c in cases if c.name.startswith("rig__")]
+    print(f"pipeline cases: {len(rigged)}; not rigged: {PIPELINE_NOTES}")
+    assert not PIPELINE_NOTES
+    assert len(rigged) == 2 * len(pipeline_bodies())

@@ -49,27 +49,32 @@ function describe(root, clips, times) {
   return out;
 }
 
-async function run() {
-  const params = new URLSearchParams(location.search);
-  const times = (params.get('times') || '0').split(',').map(Number);
+// One check: load `fbxUrl` (and `glbUrl`, if given), sample the clip at `times` (seconds).
+async function check(fbxUrl, glbUrl, times) {
+  warnings.length = 0;
   const result = { ok: false };
   try {
-    const fbxRoot = await new FBXLoader().loadAsync(params.get('fbx'));
+    const fbxRoot = await new FBXLoader().loadAsync(fbxUrl);
     const upAxis = fbxRoot.rotation.x;
     fbxRoot.rotation.set(0, 0, 0);  // undo the loader's Z-up turn: compare in file coordinates
     result.fbx = describe(fbxRoot, fbxRoot.animations, times);
     result.fbx.loaderRotationX = upAxis;
     result.fbx.unitScaleFactor = fbxRoot.userData.unitScaleFactor ?? null;
-    if (params.get('glb')) {
-      const gltf = await new GLTFLoader().loadAsync(params.get('glb'));
+    if (glbUrl) {
+      const gltf = await new GLTFLoader().loadAsync(glbUrl);
       result.glb = describe(gltf.scene, gltf.animations, times);
     }
     result.ok = true;
   } catch (err) {
     result.error = String(err && err.stack ? err.stack : err);
   }
-  result.warnings = warnings;
-  window.__result = result;
+  result.warnings = warnings.slice();
+  return result;
 }
 
-run();
+window.lazyrigCheck = check;
+const params = new URLSearchParams(location.search);
+if (params.get('fbx')) {
+  const times = (params.get('times') || '0').split(',').map(Number);
+  check(params.get('fbx'), params.get('glb'), times).then((r) => { window.__result = r; });
+}

@@ -1,9 +1,11 @@
-// Drives headless Chromium (Debian /usr/bin/chromium via playwright-core) through the FBX page
-// once per URL, reusing one browser, and prints a JSON list of the page results on stdout.
-// Usage: node run.mjs USER_DATA_DIR URL [URL ...]
+// Drives headless Chromium (Debian /usr/bin/chromium via playwright-core): opens the FBX page
+// once and runs every job of JOBS.json in it ({fbx, glb?, times}), printing a JSON list of the
+// results on stdout. Usage: node run.mjs USER_DATA_DIR PAGE_URL JOBS.json
+import { readFileSync } from 'node:fs';
 import { chromium } from 'playwright-core';
 
-const [userDataDir, ...urls] = process.argv.slice(2);
+const [userDataDir, pageUrl, jobsFile] = process.argv.slice(2);
+const jobs = JSON.parse(readFileSync(jobsFile, 'utf8'));
 const context = await chromium.launchPersistentContext(userDataDir, {
   executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
   headless: true,
@@ -13,18 +15,18 @@ const context = await chromium.launchPersistentContext(userDataDir, {
 });
 const results = [];
 try {
-  for (const url of urls) {
-    const page = await context.newPage();
-    const logs = [];
-    page.on('console', (msg) => logs.push(`${msg.type()}: ${msg.text()}`));
-    page.on('pageerror', (err) => logs.push(`pageerror: ${err}`));
-    await page.goto(url);
-    await page.waitForFunction(() => window.__result !== undefined, null, { timeout: 300000 });
-    const result = await page.evaluate(() => window.__result);
-    result.url = url;
+  const page = await context.newPage();
+  let logs = [];
+  page.on('console', (msg) => logs.push(`${msg.type()}: ${msg.text()}`));
+  page.on('pageerror', (err) => logs.push(`pageerror: ${err}`));
+  await page.goto(pageUrl);
+  await page.waitForFunction(() => typeof window.lazyrigCheck === 'function', null, { timeout: 60000 });
+  for (const job of jobs) {
+    logs = [];
+    const result = await page.evaluate((j) => window.lazyrigCheck(j.fbx, j.glb || null, j.times), job);
+    result.job = job;
     result.console = logs;
     results.push(result);
-    await page.close();
   }
 } finally {
   await context.close();
