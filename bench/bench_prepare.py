@@ -2,6 +2,7 @@
 dense copy (428k faces); prints the time-per-face ratio. Usage: python bench/bench_prepare.py [REPEATS]"""
 from __future__ import annotations
 
+import os
 import resource
 import sys
 import time
@@ -22,17 +23,19 @@ def run(name: str, repeats: int) -> tuple[float, int]:
     best = None
     for _ in range(repeats):
         t = time.perf_counter()
+        c = time.process_time()
         p = prepare_mesh(path)
         wall = time.perf_counter() - t
+        cpu = time.process_time() - c
         if best is None or wall < best[0]:
-            best = (wall, p)
+            best = (wall, p, cpu)
     tracemalloc.start()
     prepare_mesh(path)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    wall, p = best
+    wall, p, cpu = best
     stages = " ".join(f"{k}={v:.3f}" for k, v in p.timings_s.items() if k != "total")
-    print(f"{name:16s} faces_in={p.faces_in:7d} faces_used={p.faces_used:6d} total={wall:.3f}s  {stages}  "
+    print(f"{name:16s} faces_in={p.faces_in:7d} faces_used={p.faces_used:6d} wall={wall:.3f}s cpu={cpu:.3f}s  {stages}  "
           f"python_peak={peak / 2**20:.0f} MiB")
     return wall, p.faces_in
 
@@ -46,7 +49,8 @@ def main() -> None:
     small = run("makehuman_base", repeats)
     dense = run("makehuman_dense", repeats)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"process max RSS: {rss:.0f} MiB")
+    print(f"process max RSS: {rss:.0f} MiB; load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
+          "(wall times include waiting for a shared CPU; cpu = this process's CPU seconds)")
     if small[1] and dense[1]:
         per_small = small[0] / small[1]
         per_dense = dense[0] / dense[1]

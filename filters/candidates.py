@@ -166,10 +166,10 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
     return path
 
 
-def analyse_family0(v, f) -> tuple[Family0, np.ndarray]:
+def analyse_family0(v, f, spacing: float = K0_SPACING) -> tuple[Family0, np.ndarray]:
     """Legs (seed, crotch), the central torso/head path; also returns the raw lateral vector
     between the legs (working coordinates, for the facing)."""
-    loops, offsets = slice_family(v, f, np.array([0.0, 1.0, 0.0]), 0.0, 1.0, K0_SPACING)
+    loops, offsets = slice_family(v, f, np.array([0.0, 1.0, 0.0]), 0.0, 1.0, spacing)
     by_level = _level_index(loops, len(offsets))
     seed_level, (a, b) = find_legs(loops, by_level, offsets)
     # Up from the seed until both legs reach the same loop (crotch).
@@ -273,7 +273,7 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
     for _ in range(max_steps):
         pred = p + LIMB_STEP * (1 + misses) * d
         r_ref = float(np.median(radii[-5:]))
-        ball = float(np.clip(4.0 * r_ref, 0.06, 0.3))
+        ball = float(np.clip(3.0 * r_ref, 0.05, 0.25))
         loops = cut_at(mesh, pred, d, ball)
         dist = np.linalg.norm(loops.centroid - pred, axis=1) if loops.n else np.zeros(0)
         if loops.n:

@@ -71,6 +71,9 @@ def fit_klines(points: np.ndarray, k0: int = 8, tol: float = 0.01, max_steps: in
         best = None
         for i in range(len(segs)):
             for j in range(i + 1, len(segs)):
+                gap = np.min(np.linalg.norm(segs[i][:, None] - segs[j][None], axis=-1))
+                if gap > 4 * tol + 0.25 * min(np.linalg.norm(segs[i][1] - segs[i][0]), np.linalg.norm(segs[j][1] - segs[j][0])):
+                    continue  # far apart: cannot be one straight piece
                 union = p[(labels == i) | (labels == j)]
                 if len(union) == 0:
                     continue

@@ -35,7 +35,7 @@ from .atomic import write_bytes_atomic
 from .body_frame import detect_up, final_frame, provisional_frame
 from .candidates import Refusal, analyse_family0, build_skeleton, front_cue
 from .decimate import DEFAULT_FACE_BUDGET, decimate
-from .errors import InputError, RefusedError
+from .errors import InputError, LazyrigError, RefusedError
 from .klines import fit_klines
 from .mesh_io import load_mesh
 from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
@@ -269,6 +269,6 @@ def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None 
     try:
         directory.mkdir(parents=True, exist_ok=True)
         save_prepared(prepared, entry)
-    except OSError:
+    except (OSError, LazyrigError):
         pass  # an unwritable cache never fails the prepare
     return prepared

@@ -1,0 +1,52 @@
+"""Decimation, and the body frame under axis permutations and turns the data set lacks."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import SHARED, shared_path
+from lazyrig.decimate import decimate
+from lazyrig.mesh_io import load_mesh
+from lazyrig.mesh_pipeline import prepare_mesh
+from mesh_eval import score_body
+
+
+@pytest.mark.parametrize("method", ["fast_simplification", "pymeshlab"])
+def test_decimate_reaches_the_budget_and_keeps_the_shape(method):
+    m = load_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
+    v, f, used = decimate(m.vertices, m.faces, 8000, method=method)
+    assert used == method
+    assert 7000 <= len(f) <= 8000 and f.max() < len(v)
+    assert np.allclose(v.min(axis=0), m.vertices.min(axis=0), atol=0.02 * np.ptp(m.vertices[:, 1]))
+    same, same_f, none = decimate(m.vertices, m.faces, 10**6)
+    assert none == "none" and same_f is m.faces or np.array_equal(same_f, m.faces)
+
+
+def _write_obj(path, v, f):
+    path.write_text("\n".join([f"v {x:.7g} {y:.7g} {z:.7g}" for x, y, z in v] + [f"f {a+1} {b+1} {c+1}" for a, b, c in f]) + "\n")
+
+
+@pytest.mark.shared
+def test_frame_for_minus_x_up_and_a_turned_body(tmp_path):
+    """makehuman_base with up along -X and facing turned 75 degrees (a frame no file in the
+    data set uses): the frame is recovered and the GT still lies on the chains."""
+    src = shared_path("meshes", "makehuman_base")
+    m = load_mesh(src / "mesh.obj")
+    a = np.radians(75)
+    turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])  # about Y
+    up_to_minus_x = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=float)  # +Y -> -X
+    rot = up_to_minus_x @ turn
+    _write_obj(tmp_path / "mesh.obj", m.vertices @ rot.T * 3.0 + [10, 20, 30], m.faces)
+    gt = json.loads((src / "skeleton_gt.json").read_text())
+    for j in gt["joints"]:
+        j["position"] = list(np.asarray(j["position"]) @ rot.T * 3.0 + [10, 20, 30])
+    (tmp_path / "skeleton_gt.json").write_text(json.dumps(gt))
+    p = prepare_mesh(tmp_path / "mesh.obj")
+    assert np.allclose(p.frame.up, [-1, 0, 0], atol=1e-9)
+    assert np.allclose(p.frame.front, rot @ [0, 0, 1], atol=0.05)
+    canon = json.loads((SHARED / "canon.json").read_text())
+    canon["bodies"][tmp_path.name] = canon["bodies"]["makehuman_base"]
+    scores = score_body(p, tmp_path, canon)
+    assert max(scores.values()) < 0.03, scores
