@@ -1,51 +1,93 @@
 """Is a point inside a triangle mesh? Ray parity along +X, +Y and +Z, majority vote, so a few
-holes or loose parts (scans, separately modelled hands) do not flip the answer."""
+holes or loose parts (scans, separately modelled hands) do not flip the answer.
+
+Triangles are binned once per axis into a 2-D grid across the ray, so a query only tests the
+triangles in its cell (vectorized; no per-point Python loop)."""
 from __future__ import annotations
 
 import numpy as np
 
+GRID = 48
 
-def _parity(tri: np.ndarray, points: np.ndarray, axis: int) -> np.ndarray:
-    """Odd number of crossings of the ray from each point along +axis (vectorized)."""
-    u, v = [(1, 2), (2, 0), (0, 1)][axis]
-    tu, tv, ta = tri[:, :, u], tri[:, :, v], tri[:, :, axis]
-    umin, umax = tu.min(axis=1), tu.max(axis=1)
-    vmin, vmax = tv.min(axis=1), tv.max(axis=1)
-    amax = ta.max(axis=1)
-    pu, pv, pa = points[:, u], points[:, v], points[:, axis]
-    hit = (
-        (pu[:, None] >= umin[None]) & (pu[:, None] <= umax[None])
-        & (pv[:, None] >= vmin[None]) & (pv[:, None] <= vmax[None])
-        & (pa[:, None] <= amax[None])
-    )
-    pi, ti = np.nonzero(hit)
-    if len(pi) == 0:
-        return np.zeros(len(points), dtype=bool)
-    a, b, c = tri[ti, 0], tri[ti, 1], tri[ti, 2]
-    qu, qv = pu[pi], pv[pi]
 
-    def edge(p0, p1):
-        return (p1[:, u] - p0[:, u]) * (qv - p0[:, v]) - (p1[:, v] - p0[:, v]) * (qu - p0[:, u])
+class _AxisGrid:
+    """Triangles binned by their bounding box in the plane across one axis."""
 
-    e0, e1, e2 = edge(a, b), edge(b, c), edge(c, a)
-    inside2d = ((e0 > 0) & (e1 > 0) & (e2 > 0)) | ((e0 < 0) & (e1 < 0) & (e2 < 0))
-    area = e0 + e1 + e2
-    ok = inside2d & (np.abs(area) > 0)
-    w0, w1, w2 = e1 / np.where(ok, area, 1.0), e2 / np.where(ok, area, 1.0), e0 / np.where(ok, area, 1.0)
-    depth = w0 * a[:, axis] + w1 * b[:, axis] + w2 * c[:, axis]
-    cross = ok & (depth > pa[pi])
-    counts = np.bincount(pi[cross], minlength=len(points))
-    return counts % 2 == 1
+    def __init__(self, tri: np.ndarray, axis: int):
+        self.axis = axis
+        self.u, self.v = [(1, 2), (2, 0), (0, 1)][axis]
+        tu, tv = tri[:, :, self.u], tri[:, :, self.v]
+        self.lo = np.array([tu.min(), tv.min()])
+        span = np.array([tu.max(), tv.max()]) - self.lo
+        self.cell = np.maximum(span / GRID, 1e-12)
+        iu0 = self._index(tu.min(axis=1), 0)
+        iu1 = self._index(tu.max(axis=1), 0)
+        iv0 = self._index(tv.min(axis=1), 1)
+        iv1 = self._index(tv.max(axis=1), 1)
+        nu, nv = iu1 - iu0 + 1, iv1 - iv0 + 1
+        count = nu * nv
+        tid = np.repeat(np.arange(len(tri)), count)
+        k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        cu = np.repeat(iu0, count) + k % np.repeat(nu, count)
+        cv = np.repeat(iv0, count) + k // np.repeat(nu, count)
+        cells = cu * GRID + cv
+        order = np.argsort(cells, kind="stable")
+        self.tri_ids = tid[order]
+        self.ptr = np.searchsorted(cells[order], np.arange(GRID * GRID + 1))
+
+    def _index(self, x: np.ndarray, k: int) -> np.ndarray:
+        return np.clip(((x - self.lo[k]) / self.cell[k]).astype(np.int64), 0, GRID - 1)
+
+    def candidates(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(point index, triangle index) pairs sharing a cell."""
+        cu = self._index(points[:, self.u], 0)
+        cv = self._index(points[:, self.v], 1)
+        c = cu * GRID + cv
+        start, stop = self.ptr[c], self.ptr[c + 1]
+        n = stop - start
+        pi = np.repeat(np.arange(len(points)), n)
+        k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+        return pi, self.tri_ids[np.repeat(start, n) + k]
+
+
+class InsideTester:
+    """Reusable inside test for one mesh."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        v = np.asarray(vertices, dtype=np.float64)
+        self.tri = v[np.asarray(faces, dtype=np.int64)]
+        scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
+        self.jitter = np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * (scale or 1.0)  # keeps rays off shared edges
+        self.grids = [_AxisGrid(self.tri, a) for a in range(3)]
+
+    def _parity(self, points: np.ndarray, grid: _AxisGrid) -> np.ndarray:
+        pi, ti = grid.candidates(points)
+        if len(pi) == 0:
+            return np.zeros(len(points), dtype=bool)
+        u, v, axis = grid.u, grid.v, grid.axis
+        a, b, c = self.tri[ti, 0], self.tri[ti, 1], self.tri[ti, 2]
+        qu, qv = points[pi, u], points[pi, v]
+
+        def edge(p0, p1):
+            return (p1[:, u] - p0[:, u]) * (qv - p0[:, v]) - (p1[:, v] - p0[:, v]) * (qu - p0[:, u])
+
+        e0, e1, e2 = edge(a, b), edge(b, c), edge(c, a)
+        inside2d = ((e0 > 0) & (e1 > 0) & (e2 > 0)) | ((e0 < 0) & (e1 < 0) & (e2 < 0))
+        area = e0 + e1 + e2
+        ok = inside2d & (np.abs(area) > 0)
+        safe = np.where(ok, area, 1.0)
+        depth = (e1 * a[:, axis] + e2 * b[:, axis] + e0 * c[:, axis]) / safe
+        cross = ok & (depth > points[pi, axis])
+        return np.bincount(pi[cross], minlength=len(points)) % 2 == 1
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3) + self.jitter
+        if len(pts) == 0:
+            return np.zeros(0, dtype=bool)
+        votes = sum(self._parity(pts, g).astype(np.int64) for g in self.grids)
+        return votes >= 2
 
 
 def inside_mesh(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(P,) bool: True where at least two of the three axis rays see an odd number of crossings."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(pts) == 0:
-        return np.zeros(0, dtype=bool)
-    v = np.asarray(vertices, dtype=np.float64)
-    scale = float(np.ptp(v, axis=0).max()) or 1.0
-    jitter = np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * scale  # keeps rays off shared edges
-    tri = v[np.asarray(faces, dtype=np.int64)]
-    votes = sum(_parity(tri, pts + jitter, axis).astype(np.int64) for axis in range(3))
-    return votes >= 2
+    return InsideTester(vertices, faces)(points)

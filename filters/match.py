@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .anatomy import ROLE, MotionAnatomy, analyse_motion
-from .inside import inside_mesh
+from .inside import InsideTester
 from .landmarks import MeshLandmarks, find_landmarks
 from .prepared import CHAIN_ROLES, PreparedMesh
 from .rotations import rotation_between
@@ -222,10 +222,10 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
     t2 = time.perf_counter()
     pos, how, reason = place_joints(anatomy, marks, skeleton.names)
     cand = seed_candidates(prepared, anatomy)
-    inside = inside_mesh(prepared.work_vertices, prepared.work_faces, pos)
-    pulled = ~inside
+    inside_test = InsideTester(prepared.work_vertices, prepared.work_faces)
+    pulled = ~inside_test(pos)
     if pulled.any():
-        pos = _pull_inside(prepared, pos, pulled, marks, anatomy, how)
+        pos = _pull_inside(inside_test, pos, pulled, marks, anatomy)
     n = len(pos)
     conf = np.empty(n)
     key_conf = {j: marks.confidence.get(k, 0.6) for k, j in anatomy.keys.items()}
@@ -260,7 +260,7 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
     )
 
 
-def _pull_inside(prepared: PreparedMesh, pos: np.ndarray, outside: np.ndarray, marks: MeshLandmarks, anatomy: MotionAnatomy, how: np.ndarray) -> np.ndarray:
+def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray, marks: MeshLandmarks, anatomy: MotionAnatomy) -> np.ndarray:
     """Move each outside joint toward the nearest point of the mesh's chain polylines (their
     candidates are contour centroids, inside) until the inside test passes."""
     pos = pos.copy()
@@ -272,14 +272,14 @@ def _pull_inside(prepared: PreparedMesh, pos: np.ndarray, outside: np.ndarray, m
     for _ in range(8):  # bisection on the fraction moved toward the chain
         mid = 0.5 * (lo + hi)
         trial = start + mid[:, None] * (targets - start)
-        ok = inside_mesh(prepared.work_vertices, prepared.work_faces, trial)
+        ok = inside_test(trial)
         hi = np.where(ok, mid, hi)
         lo = np.where(ok, lo, mid)
     pos[idx] = start + hi[:, None] * (targets - start)
-    still = ~inside_mesh(prepared.work_vertices, prepared.work_faces, pos[idx])
+    still = ~inside_test(pos[idx])
     if still.any():  # fall back on the nearest contour centroid that is itself inside
         pool = np.concatenate(list(marks.inner.values()))
-        pool = pool[inside_mesh(prepared.work_vertices, prepared.work_faces, pool)]
+        pool = pool[inside_test(pool)]
         if len(pool):
             near = np.argmin(np.linalg.norm(pos[idx[still]][:, None, :] - pool[None], axis=2), axis=1)
             pos[idx[still]] = pool[near]

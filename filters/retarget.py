@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import matrix_to_quat, rotation_between
+from .rotations import rotation_between
 from .skeleton import Motion
 
 ZERO_LENGTH = 1e-9
@@ -87,6 +87,14 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
     return q
 
 
+def _quats(mats: np.ndarray) -> np.ndarray:
+    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), via scipy's C code."""
+    from scipy.spatial.transform import Rotation
+
+    shape = mats.shape[:-2]
+    return Rotation.from_matrix(mats.reshape(-1, 3, 3)).as_quat().reshape(shape + (4,))
+
+
 def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
     """Flip signs along the frame axis (axis 0) so consecutive quaternions have a positive dot
     product: linear (slerp) interpolation then takes the short way."""
@@ -137,10 +145,11 @@ def retarget(
     offsets_mesh = motion.skeleton.offsets @ m.T
     q = alignment_rotations(pos, parents, offsets_mesh)
     rot = motion.rotations  # (F, J, 3, 3)
-    conj = np.einsum("ab,fjbc,dc->fjad", m, rot, m)  # M R_J M^T
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
-    local = np.einsum("jba,fjbc,jcd->fjad", q_parent, conj, q)  # Q_p^T (M R M^T) Q_J
-    quats = continuous_quaternions(matrix_to_quat(local))
+    left = np.swapaxes(q_parent, 1, 2) @ m  # Q_p^T M
+    right = m.T @ q  # M^T Q_J
+    local = left[None] @ rot @ right[None]  # Q_p^T (M R_J M^T) Q_J
+    quats = continuous_quaternions(_quats(local))
 
     bind_local = pos.copy()
     bind_local[1:] -= pos[parents[1:]]
