@@ -668,30 +668,40 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         cids.append(int(cid))
         return len(positions) - 1
 
+    def extend(ids: list, p, r=0.0, cid=-1) -> None:
+        """Append p to the chain, first filling gaps longer than 1.5 steps with synthetic
+        candidates every LIMB_STEP (so every chain is sampled about every 1 % of height)."""
+        a = positions[ids[-1]]
+        gap = float(np.linalg.norm(np.asarray(p) - a))
+        n_fill = int(np.floor(gap / LIMB_STEP + 1e-9)) - 1 if gap > 1.5 * LIMB_STEP else 0
+        for k in range(1, n_fill + 1):
+            ids.append(add(a + (np.asarray(p) - a) * (k / (n_fill + 1)), ids[-1]))
+        ids.append(add(p, ids[-1], r, cid))
+
     chains = []
     root_id = add(root, -1)
     spine_ids = [root_id]
     cen = [c for c in fam.central[::2] if root_y + 0.005 < L.offset[c] < neck_y - 0.005]
     for c in cen:
-        spine_ids.append(add(L.centroid[c], spine_ids[-1], L.radius[c], c))
-    neck_id = add(neck, spine_ids[-1])
-    spine_ids.append(neck_id)
+        extend(spine_ids, L.centroid[c], L.radius[c], c)
+    extend(spine_ids, neck)
+    neck_id = spine_ids[-1]
     chains.append(("spine", 0, spine_ids))
     head_ids = [neck_id]
     for c in [c for c in fam.central[::2] if L.offset[c] > neck_y + 0.005]:
-        head_ids.append(add(L.centroid[c], head_ids[-1], L.radius[c], c))
+        extend(head_ids, L.centroid[c], L.radius[c], c)
     top = positions[head_ids[-1]].copy()
     top[1] = float(v[:, 1].max())
     if top[1] - positions[head_ids[-1]][1] > 1e-4:
-        head_ids.append(add(top, head_ids[-1]))
+        extend(head_ids, top)
     chains.append(("head", 0, head_ids))
     for side, role in ((1, "left_arm"), (-1, "right_arm")):
         cuts, _ = arms[side]
         ids = [neck_id]
         if np.linalg.norm(shoulders[side] - cuts[0].centroid) > 1e-4:
-            ids.append(add(shoulders[side], ids[-1]))
+            extend(ids, shoulders[side])
         for c in cuts:
-            ids.append(add(c.centroid, ids[-1], c.radius, c.contour))
+            extend(ids, c.centroid, c.radius, c.contour)
         chains.append((role, side, ids))
     ankles = {s: legs[s][0][-1].centroid for s in (1, -1)}
     for side, role in ((1, "left_leg"), (-1, "right_leg")):
@@ -699,11 +709,11 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         ids = [root_id]
         hip = hip_point(cuts, crotch_y, root_y)
         if hip is not None:
-            ids.append(add(hip, ids[-1]))
+            extend(ids, hip)
         for c in cuts:
-            ids.append(add(c.centroid, ids[-1], c.radius, c.contour))
+            extend(ids, c.centroid, c.radius, c.contour)
         for p in foot_points(mesh, ankles[side], ankles[-side]):
-            ids.append(add(p, ids[-1]))
+            extend(ids, p)
         chains.append((role, side, ids))
     angle = float(np.mean(angles))
     built = Built(

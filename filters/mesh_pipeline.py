@@ -17,8 +17,16 @@ Left is the character's own left (+X of the working frame). Consecutive limb can
 about 1 % of body height apart; each carries `radius`, the mean distance of its cross-section
 loop (cut perpendicular to the limb's local axis) to the loop's centre, in body heights, so the
 narrowing at knees, elbows, wrists and ankles shows in the profile. Synthetic candidates
-(root, neck junction, shoulder and hip continuations, head top, foot points) have radius 0
-and contour_id -1.
+(root, neck junction, shoulder and hip continuations, head top, foot points, and points
+filling any gap longer than 1.5 % of height so that every chain is sampled about every 1 %)
+have radius 0 and contour_id -1.
+
+Contours (PreparedMesh.contours): family 0 = planes across up (0.5 % of height apart),
+1 = planes across the left-right axis (kept when the arms were found with them, T/A poses),
+2 = limb re-cuts perpendicular to the local limb axis. Each contour lists the faces of the
+working (decimated) mesh it crosses, for skinning; centroids are perimeter-weighted curve
+centroids (see lazyrig.contours). All positions are in the working frame; use
+`frame.to_input` for the input's own coordinates and units.
 """
 from __future__ import annotations
 
