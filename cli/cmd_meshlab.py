@@ -52,7 +52,8 @@ def _batch(args) -> int:
     t0 = time.perf_counter()
     summary = run_batch(args.scans_dir, args.output, args.motion or "", amc=args.amc, script=args.script,
                         jobs=args.jobs, formats=tuple(args.format or ["glb"]), face_budget=args.face_budget,
-                        cache_dir=args.cache_dir, retry_failed=args.retry_failed)
+                        cache_dir=args.cache_dir, retry_failed=args.retry_failed,
+                        timeout=args.timeout if args.timeout and args.timeout > 0 else None)
     c = summary["counts"]
     print(f"{c['total']} scans: {c['ok']} ok, {c['refused']} refused, {c['failed']} failed "
           f"({c['skipped']} skipped as up to date) in {time.perf_counter() - t0:.1f} s; "
@@ -100,6 +101,8 @@ def register(subparsers) -> None:
     p.add_argument("--face-budget", type=int, default=50000, help="working-mesh face budget")
     p.add_argument("--cache-dir", help="preparation cache folder")
     p.add_argument("--retry-failed", action="store_true", help="re-run scans that failed last time even if up to date")
+    p.add_argument("--timeout", type=float, default=900.0,
+                   help="seconds without any scan finishing after which the stuck scan is killed and marked failed (0 = never)")
     p.set_defaults(func=_batch)
 
     p = subparsers.add_parser("report", help="work with reports (diff)")

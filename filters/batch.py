@@ -17,11 +17,12 @@ the culprit is found and marked failed, and the batch goes on with the rest.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +35,7 @@ MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 STAMP_NAME = ".lazyrig_scan.json"
 SUMMARY_SCHEMA = "lazyrig.batch/1"
 STATUSES = ("ok", "refused", "failed")
+DEFAULT_TIMEOUT_S = 900.0  # no scan finishing for this long = a hung worker (pymeshlab on some corrupt files)
 CRASH_REASON = "worker process crashed while processing this scan (e.g. a segfault reading the file)"
 
 
@@ -225,26 +227,49 @@ class Progress:
 # ----------------------------------------------------------------------------- the batch
 
 
-def _run_pool(jobs: list[ScanJob], workers: int, runner: Callable, on_result: Callable) -> list[ScanJob]:
-    """Run `jobs` in a pool; returns the jobs whose futures died with the pool (in order)."""
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    """Kill a pool's worker processes (a hung scan); its futures then fail as BrokenProcessPool."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(Exception):
+            proc.kill()
+
+
+def _run_pool(jobs: list[ScanJob], workers: int, runner: Callable, on_result: Callable,
+              timeout: float | None = None) -> tuple[list[ScanJob], bool]:
+    """Run `jobs` in a pool. Returns the jobs whose futures died with the pool (in order) and
+    whether the pool was killed because no scan finished for `timeout` seconds."""
     broken: list[ScanJob] = []
     order = {j.rel: k for k, j in enumerate(jobs)}
-    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+    hung = False
+    pool = ProcessPoolExecutor(max_workers=max(1, workers))
+    try:
         futures = {pool.submit(runner, j): j for j in jobs}
-        for fut in as_completed(futures):
-            job = futures[fut]
-            try:
-                on_result(job, fut.result())
-            except BrokenProcessPool:
-                broken.append(job)
-            except Exception as exc:  # a result that could not be pickled back, say
-                on_result(job, ScanResult(job.rel, "failed", f"internal error: {type(exc).__name__}: {exc}"))
-    return sorted(broken, key=lambda j: order[j.rel])
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+            if not done:  # nothing finished for `timeout` seconds: a worker hangs
+                hung = True
+                _kill_workers(pool)
+                done, pending = wait(pending, timeout=60)
+                for fut in pending:  # should not happen: the pool breaks at once
+                    broken.append(futures[fut])
+                pending = set()
+            for fut in done:
+                job = futures[fut]
+                try:
+                    on_result(job, fut.result())
+                except BrokenProcessPool:
+                    broken.append(job)
+                except Exception as exc:  # a result that could not be pickled back, say
+                    on_result(job, ScanResult(job.rel, "failed", one_line(f"internal error: {type(exc).__name__}: {exc}")))
+    finally:
+        pool.shutdown(wait=not hung, cancel_futures=True)
+    return sorted(broken, key=lambda j: order[j.rel]), hung
 
 
 def run_jobs(jobs: list[ScanJob], workers: int = 1, runner: Callable = run_scan,
-             on_result: Callable | None = None) -> dict[str, ScanResult]:
-    """Run every job, surviving worker crashes; {rel: ScanResult}."""
+             on_result: Callable | None = None, timeout: float | None = None) -> dict[str, ScanResult]:
+    """Run every job, surviving worker crashes and hangs; {rel: ScanResult}."""
     results: dict[str, ScanResult] = {}
 
     def record(job: ScanJob, result: ScanResult) -> None:
@@ -254,16 +279,18 @@ def run_jobs(jobs: list[ScanJob], workers: int = 1, runner: Callable = run_scan,
 
     pending = list(jobs)
     while pending:
-        broken = _run_pool(pending, workers, runner, record)
+        broken, _ = _run_pool(pending, workers, runner, record, timeout)
         if not broken:
             break
-        # The culprit was among the scans in flight: at most workers (+1 queued) of the first
-        # broken ones. Run those alone; crashing again alone = that scan is the culprit.
+        # The culprit was among the scans in flight, which are the first unfinished ones in
+        # submission order: at most `workers` running plus one queued. Run those alone; one
+        # that crashes (or hangs) alone is the culprit.
         suspects, pending = broken[: workers + 1], broken[workers + 1:]
         for job in suspects:
-            again = _run_pool([job], 1, runner, record)
+            again, hung = _run_pool([job], 1, runner, record, timeout)
             if again:
-                record(job, ScanResult(job.rel, "failed", CRASH_REASON))
+                reason = f"timed out: no result after {timeout:g} s" if hung else CRASH_REASON
+                record(job, ScanResult(job.rel, "failed", reason))
     return results
 
 
@@ -292,7 +319,8 @@ def build_summary(jobs: list[ScanJob], results: dict[str, ScanResult], scans_dir
 
 def run_batch(scans_dir, out_dir, motion: str, amc: str | None = None, script: str | None = None, jobs: int = 1,
               formats: tuple[str, ...] = ("glb",), face_budget: int = 50000, cache_dir: str | None = None,
-              retry_failed: bool = False, runner: Callable = run_scan, progress_stream=None) -> dict:
+              retry_failed: bool = False, runner: Callable = run_scan, progress_stream=None,
+              timeout: float | None = DEFAULT_TIMEOUT_S) -> dict:
     """Process every scan under `scans_dir` into `out_dir`; returns the summary (also written)."""
     for label, path in (("motion", motion), ("amc", amc), ("script", script)):
         if path and not Path(path).is_file():
@@ -321,7 +349,7 @@ def run_batch(scans_dir, out_dir, motion: str, amc: str | None = None, script: s
         _write_stamp(job, result)
         progress.update(result)
 
-    results.update(run_jobs(todo, jobs, runner, finished))
+    results.update(run_jobs(todo, jobs, runner, finished, timeout))
     summary = build_summary(job_list, results, str(scans_dir), motion, amc, script)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
     return summary

@@ -33,6 +33,8 @@ def fake_runner(job):
 
         faulthandler.disable()  # a quiet hard crash (pytest's handler would print a traceback)
         os.kill(os.getpid(), signal.SIGSEGV)
+    if name.startswith("hang"):
+        time.sleep(3600)
     if name.startswith("refuse"):
         return ScanResult(job.rel, "refused", "not a standing humanoid")
     out = Path(job.out_dir)
@@ -101,6 +103,20 @@ def test_crash_refusal_parallel_and_resume_with_fake_worker(tmp_path):
     os.utime(motion)
     fourth = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream())
     assert fourth["counts"]["skipped"] == 0
+
+
+def test_a_hung_worker_is_killed_and_marked_failed(tmp_path):
+    scans = tmp_path / "scans"
+    for rel in ["a.obj", "b.obj", "hang.obj", "c.obj", "d.obj"]:
+        _touch(scans / rel)
+    motion = _touch(tmp_path / "m.bvh")
+    t0 = time.perf_counter()
+    summary = run_batch(scans, tmp_path / "out", str(motion), jobs=2, runner=fake_runner,
+                        progress_stream=open(os.devnull, "w"), timeout=1.5)
+    status = {s["path"]: (s["status"], s["reason"]) for s in summary["scans"]}
+    assert status["hang.obj"] == ("failed", "timed out: no result after 1.5 s")
+    assert all(status[p][0] == "ok" for p in ("a.obj", "b.obj", "c.obj", "d.obj"))
+    assert time.perf_counter() - t0 < 60
 
 
 def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
@@ -177,6 +193,10 @@ def _scan_folder(root: Path, all_shared: bool = False) -> dict[str, set[str]]:
     expect["bad/corrupt.ply"] = {"failed"}
     (bad / "empty.stl").write_bytes(b"")
     expect["bad/empty.stl"] = {"failed"}
+    # pymeshlab 2025.07 segfaults loading an OBJ whose face points past the vertices: the
+    # worker dies, the batch goes on and names the file.
+    (bad / "crash.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 999999\n")
+    expect["bad/crash.obj"] = {"failed"}
     ms = pymeshlab.MeshSet()
     ms.create_torus()
     ms.save_current_mesh(str(root / "torus.ply"))
@@ -206,6 +226,7 @@ def _check_batch(tmp_path, all_shared: bool):
         else:
             assert got[rel]["reason"] and got[rel]["report"] is None
     assert got["bad/empty.stl"]["reason"].endswith("file is empty")
+    assert got["bad/crash.obj"]["reason"] == CRASH_REASON
     assert "cannot read mesh" in got["bad/corrupt.ply"]["reason"]
     assert "refused" not in got["torus.ply"]["reason"] and got["torus.ply"]["reason"]
     assert got["bodies/mannequin.obj"]["report"] == "bodies/mannequin/report.json"  # mirrors the relative path
