@@ -38,7 +38,13 @@ LIMB_STEP = 0.01  # limb re-cut spacing
 GAP_TOL = 0.03  # bridge loose ends closer than this (holes)
 F1_TORSO_RADIUS = 0.09  # a lengthwise cut through the torso is wider than any arm section
 ARM_TOP_MAX = 0.85  # a family-0 arm tube (V/A pose) stays below this height
-SHOULDER_MIN_OFFSET = 0.07  # an arm's sections stay at least this far from the midline
+SHOULDER_MIN_OFFSET = 0.07
+# Plausibility (fractions of height / degrees), see check_plausible.
+HAND_MIN_HEIGHT = 0.15
+FOOT_MAX_HEIGHT = 0.25  # the sections may stop at a boot top
+LIMB_RATIO_MIN = 0.6
+SHOULDER_DY_MAX = 0.1
+ARM_ANGLE_DIFF_MAX = 35.0  # an arm's sections stay at least this far from the midline
 
 
 class Refusal(Exception):
@@ -510,6 +516,31 @@ def shoulder_point(mesh: Mesh, top: np.ndarray, d: np.ndarray, r: float, spine_x
     return top + max(t_exit - r, 0.0) * d
 
 
+def _length(cuts: list) -> float:
+    pts = np.array([c.centroid for c in cuts])
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) if len(pts) > 1 else 0.0
+
+
+def check_plausible(arms: dict, legs: dict, shoulders: dict, angles: list) -> None:
+    """Refuse instead of returning a wrong skeleton: a standing humanoid in a T, A or V pose
+    has hands well above the floor, feet on it, left and right limbs of similar length and
+    shoulders at similar heights. (Statues with props, animals, furniture fail here.)"""
+    for side, (cuts, _) in arms.items():
+        if cuts[-1].centroid[1] < HAND_MIN_HEIGHT:
+            raise Refusal("an arm reaches the floor: not a standing humanoid in a T, A or V pose")
+    for side, (cuts, _) in legs.items():
+        if cuts[-1].centroid[1] > FOOT_MAX_HEIGHT:
+            raise Refusal("a leg does not reach the floor")
+    la, ra = _length(arms[1][0]), _length(arms[-1][0])
+    ll, rl = _length(legs[1][0]), _length(legs[-1][0])
+    if min(la, ra) < LIMB_RATIO_MIN * max(la, ra) or min(ll, rl) < LIMB_RATIO_MIN * max(ll, rl):
+        raise Refusal(f"left and right limbs differ too much in length (arms {la:.2f}/{ra:.2f}, legs {ll:.2f}/{rl:.2f} of the height)")
+    if abs(shoulders[1][1] - shoulders[-1][1]) > SHOULDER_DY_MAX:
+        raise Refusal("the two shoulders are at very different heights")
+    if abs(angles[0] - angles[1]) > ARM_ANGLE_DIFF_MAX:
+        raise Refusal(f"the arms are not posed alike ({angles[0]:.0f} and {angles[1]:.0f} degrees below the horizontal)")
+
+
 def hip_point(cuts: list, crotch_y: float, root_y: float) -> np.ndarray | None:
     """Continue the thigh axis up to the root's height. The axis is fitted to the thigh
     sections 3-15 % of height below the crotch, away from the flesh of the groin."""
@@ -648,6 +679,7 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         if down @ (third[-1] - third[0]) < 0:
             down = -down
         angles.append(float(np.degrees(np.arcsin(np.clip(-down[1], -1, 1)))))
+    check_plausible(arms, legs, shoulders, angles)
     neck_y = float(np.mean([shoulders[s][1] for s in (1, -1)]))
     areas = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     centroid_y = float((areas * v[f].mean(axis=1)[:, 1]).sum() / max(areas.sum(), 1e-300))
