@@ -133,7 +133,7 @@ def _ramp(values: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------- memo
 
 _MEMO: "collections.OrderedDict[tuple, object]" = collections.OrderedDict()
-_MEMO_SIZE = 16
+_MEMO_SIZE = 6  # a few meshes: a long batch worker must not hoard every preparation
 
 
 def _memo(key: tuple, make):
