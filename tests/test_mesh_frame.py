@@ -50,3 +50,28 @@ def test_frame_for_minus_x_up_and_a_turned_body(tmp_path):
     canon["bodies"][tmp_path.name] = canon["bodies"]["makehuman_base"]
     scores = score_body(p, tmp_path, canon)
     assert max(scores.values()) < 0.03, scores
+
+
+@pytest.mark.parametrize("pose", ["T", "A", "V"])
+def test_procedural_mannequin_all_poses(pose, tmp_path):
+    """The project's own procedural mannequin (geometry unlike the shared bodies), in each
+    pose; the V one also turned 40 degrees, Z up and in centimetres."""
+    from lazyrig.sample import GT_NAMES, build_sample
+    from mesh_eval import JOINT_CHAIN, chain_points_input, point_polyline_distance
+
+    s = build_sample(pose)
+    v, joints = s.vertices, s.joints
+    if pose == "V":
+        a = np.radians(40)
+        turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        y_to_z = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=float)  # +Y -> +Z, +Z -> -Y
+        rot = y_to_z @ turn
+        v, joints = v @ rot.T * 100.0, joints @ rot.T * 100.0
+    _write_obj(tmp_path / "m.obj", v, s.faces)
+    p = prepare_mesh(tmp_path / "m.obj")
+    assert p.pose == pose
+    if pose == "V":
+        assert np.allclose(p.frame.up, [0, 0, 1], atol=1e-9)
+    gt = dict(zip(GT_NAMES, joints))
+    d = {j: point_polyline_distance(gt[j], chain_points_input(p, role)) / p.height for j, role in JOINT_CHAIN.items()}
+    assert max(d.values()) < 0.03, d
