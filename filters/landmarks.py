@@ -258,8 +258,12 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         if len(win) and bends[win].max() > np.radians(8.0):
             s_e = float(arc[win[np.argmax(bends[win])]])
             c_e = float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))
-        else:  # a straight, featureless arm: the motion's own upper-arm / forearm proportion
-            s_e, c_e = s_prior, 0.4
+        else:
+            s_n, c_n = narrowest(arm, rad, arc, s_sh + 0.3 * (s_w - s_sh), s_sh + 0.7 * (s_w - s_sh))
+            if c_n >= 0.55:  # a clear narrowing between upper arm and forearm
+                s_e, c_e = s_n, c_n
+            else:  # a straight, featureless arm: the motion's own upper-arm / forearm proportion
+                s_e, c_e = s_prior, 0.4
         pts[f"{tag}_elbow"], conf[f"{tag}_elbow"] = point_at_arc(arm, arc, s_e), c_e
         pts[f"{tag}_wrist"], conf[f"{tag}_wrist"] = point_at_arc(arm, arc, s_w), c_w
         pts[f"{tag}_hand"], conf[f"{tag}_hand"] = arm[-1].copy(), 0.5

@@ -29,7 +29,8 @@ SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_
                 "neck": "Neck"}
 SAMPLE_GT = {"hips": "pelvis"}
 # bodies whose preparation (issue 3) currently mislabels chains or refuses: reported, not hidden
-MESH_SIDE_KNOWN = {"gdquest_gdbot": "the mesh preparation labels a leg as an arm", "gdquest_sophia": "refused by preparation"}
+MESH_SIDE_KNOWN = {"gdquest_gdbot": "mesh preparation (issue 3) labels a leg as an arm",
+                   "gdquest_sophia": "mesh preparation (issue 3) finds the facing reversed (every side swapped) or refuses"}
 
 
 @pytest.fixture(scope="module", params=["A", "T", "V"])
