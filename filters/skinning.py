@@ -26,6 +26,7 @@ MAX_INFLUENCES = 4
 SIGMA_PER_RADIUS = 0.5
 MIN_SIGMA = 0.004  # body heights
 MIN_WEIGHT = 1e-3
+MISLABEL_RADII = 1.5
 CHUNK = 16384
 ROLE_INDEX = {r: i for i, r in enumerate(CHAIN_ROLES)}
 OTHER = ROLE_INDEX["other"]
@@ -157,6 +158,11 @@ def skin_vertices(
         mask = allow[lab][:, order]
         none = ~mask.any(axis=1)
         mask[none] = True
+        # a vertex far from every bone its label allows (a torso vertex caught by an arm's
+        # first contour) is mislabelled: let it follow whatever bone is nearest
+        radius = sigma[s : s + CHUNK] / SIGMA_PER_RADIUS
+        far = np.where(mask, d, np.inf).min(axis=1) > MISLABEL_RADII * radius + d.min(axis=1)
+        mask[far] = True
         d = np.where(mask, d, np.inf)
         dj = np.minimum.reduceat(d, starts, axis=1)  # (P, owners)
         dmin = dj.min(axis=1, keepdims=True)
