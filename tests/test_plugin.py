@@ -346,3 +346,112 @@ def test_the_python_package_does_not_need_the_plugin():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env={**os.environ, "LAZYRIG_NATIVE_MODULE": "does_not_exist"})
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
+
+
+# ---- MeshLab GUI variant under Xvfb ----------------------------------------------------------
+
+GUI_TOOLS = ("Xvfb", "xdotool", "import")
+needs_gui = pytest.mark.skipif(
+    not (GUI_PLUGIN.exists() and GUI_MESHLAB.exists() and all(shutil.which(t) for t in GUI_TOOLS)),
+    reason="MeshLab GUI variant not built (plugin/build.sh gui) or Xvfb/xdotool/imagemagick missing",
+)
+
+MESHLAB_CONF = r'''[General]
+informativeShown=true
+MeshLab%3A%3ASystem%3A%3AcheckForUpdate="<!DOCTYPE MeshLabSettings>\n<Param name=\"MeshLab::System::checkForUpdate\" value=\"false\" description=\"\" type=\"RichBool\" tooltip=\"\"/>\n"
+MeshLab%3A%3ASystem%3A%3AsendAnonymousData="<!DOCTYPE MeshLabSettings>\n<Param name=\"MeshLab::System::sendAnonymousData\" value=\"false\" description=\"\" type=\"RichBool\" tooltip=\"\"/>\n"
+'''
+
+
+def wait_for(predicate, timeout: float, what: str, step: float = 0.5):
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(step)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+@needs_gui
+@pytest.mark.shared
+@pytest.mark.slow
+def test_gui_lists_the_filters_in_the_menu_and_runs_one_on_a_loaded_mesh(tmp_path, artifacts_dir):
+    """MeshLab 2025.07 (single precision) with libfilter_lmsa.so, driven through its menus."""
+    body, _ = shared_body_and_motion()
+    home = tmp_path / "home"
+    (home / ".config" / "VCG").mkdir(parents=True)
+    home.chmod(0o700)
+    (home / ".config" / "VCG" / "MeshLab_64bit_fp.conf").write_text(MESHLAB_CONF)  # no first-run dialog
+    trace = tmp_path / "trace.jsonl"
+    xvfb = subprocess.Popen(["Xvfb", "-displayfd", "1", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        env = {**os.environ, "DISPLAY": ":" + xvfb.stdout.readline().strip(), "HOME": str(home),
+               "XDG_RUNTIME_DIR": str(home), "LMSA_TRACE_FILE": str(trace)}
+
+        def x(*args, check=True):
+            return subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True, check=check).stdout
+
+        def shot(name):
+            subprocess.run(["import", "-window", "root", str(artifacts_dir / name)], env=env, check=True)
+
+        with open(tmp_path / "meshlab.log", "w") as log:
+            meshlab = subprocess.Popen([str(GUI_MESHLAB), str(body)], env=env, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            main = wait_for(lambda: x("search", "--name", "MeshLab 2025.07", check=False).split(), 60,
+                            "the MeshLab main window")[0]
+            import time
+
+            time.sleep(2)  # the mesh loads
+            x("windowfocus", main, check=False)
+            x("key", "alt+l")  # Fi&lters
+            time.sleep(0.8)
+            x("key", "Up", "Right")  # the last submenu, "Other", opened
+            time.sleep(0.8)
+            shot("plugin_gui_filters_menu.png")
+            x("key", "Down", "Down", "Down", "Down", "Return")  # 5th of the 6 sorted LMSA entries
+            dialog = wait_for(lambda: x("search", "--name", "LMSA: Generate Candidate Joints", check=False).split(),
+                              30, "the filter's parameter dialog")[0]
+            x("windowfocus", dialog, check=False)
+            x("key", "Return")  # Apply
+            wait_for(lambda: trace.exists() and trace.read_text().strip(), 600, "the filter to finish")
+            time.sleep(1)
+            shot("plugin_gui_after_filter.png")
+        finally:
+            meshlab.terminate()
+            try:
+                meshlab.wait(10)
+            except subprocess.TimeoutExpired:
+                meshlab.kill()
+                meshlab.wait()
+    finally:
+        xvfb.terminate()
+        xvfb.wait()
+
+    (run,) = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert run["filter"] == "generate_candidate_joints" and run["scalar_bytes"] == 4  # the float build
+    assert run["params"] == {"face_budget": 50000, "cache_dir": ""}
+    mesh, candidates = run["layers"]
+    assert run["current"] == 0 and mesh["faces"] > 20000
+    assert candidates["name"] == "lmsa_candidates" and candidates["faces"] == 0
+    assert {"lmsa_orientation", "lmsa_degree", "lmsa_distance", "lmsa_magic_number"} <= set(candidates["attributes"])
+    assert candidates["has_colors"]
+
+    # Same candidates as the pymeshlab route on the geometry this MeshLab holds: the body rounded
+    # to float and no longer identical to its file (so lazyrig prepares it from a cached PLY).
+    ref = run_python(f"""
+        src = pymeshlab.MeshSet()
+        src.load_new_mesh({str(body)!r})
+        v = src.current_mesh().vertex_matrix().astype(np.float32).astype(np.float64)
+        ms = pymeshlab.MeshSet()
+        ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=src.current_mesh().face_matrix()), "mesh")
+        ms.apply_filter("generate_candidate_joints", cache_dir="cache")
+        m = ms.mesh(1)
+        print(json.dumps({{"n": m.vertex_number(), "first": m.vertex_matrix()[:3].tolist(),
+                          "height": float(np.ptp(v, axis=0).max())}}))
+    """, tmp_path)
+    assert candidates["vertices"] == ref["n"]
+    assert np.allclose(candidates["first_vertices"], ref["first"], rtol=0, atol=1e-5 * ref["height"])

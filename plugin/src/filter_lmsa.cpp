@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <sstream>
 
+#include <QFile>
 #include <QFileInfo>
 #include <QJsonArray>
 #include <QJsonDocument>
@@ -267,6 +268,64 @@ void checkIndices(const lmsa::LayerData& l)
 	if (l.has_colors && l.vertex_colors.size() != 4 * nv) throw MLException("libfilter_lmsa: colour size mismatch");
 }
 
+// With LMSA_TRACE_FILE set, append one JSON line per applied filter describing the
+// MeshDocument afterwards (read back from MeshLab's own data): lets a GUI test check the
+// result layers of a filter it triggered through the menus.
+void writeTrace(const FilterLmsaPlugin::FilterDef& d,
+		const std::vector<std::pair<std::string, lmsa::ParamValue>>& params, MeshDocument& md)
+{
+	const QByteArray path = qgetenv("LMSA_TRACE_FILE");
+	if (path.isEmpty())
+		return;
+	QJsonObject p;
+	for (const auto& kv : params) {
+		const lmsa::ParamValue& v = kv.second;
+		const QString key = QString::fromStdString(kv.first);
+		switch (v.kind) {
+		case lmsa::ParamValue::Bool: p[key] = v.b; break;
+		case lmsa::ParamValue::Int: p[key] = (qint64) v.i; break;
+		case lmsa::ParamValue::Float: p[key] = v.f; break;
+		default: p[key] = QString::fromStdString(v.s); break;
+		}
+	}
+	QJsonArray layers;
+	int current = -1, index = 0;
+	for (MeshModel& m : md.meshIterator()) {
+		if (&m == md.mm()) current = index;
+		++index;
+		std::vector<std::string> names;
+		Alloc::GetAllPerVertexAttribute<Scalarm>(m.cm, names);
+		QJsonArray attrs;
+		for (const std::string& n : names) attrs.append(QString::fromStdString(n));
+		QJsonObject l;
+		l["name"] = m.label();
+		l["vertices"] = m.cm.vn;
+		l["faces"] = m.cm.fn;
+		l["edges"] = m.cm.en;
+		l["attributes"] = attrs;
+		l["has_quality"] = m.hasDataMask(MeshModel::MM_VERTQUALITY);
+		l["has_colors"] = m.hasDataMask(MeshModel::MM_VERTCOLOR);
+		QJsonArray first;
+		for (CVertexO& v : m.cm.vert) {
+			if (v.IsD()) continue;
+			first.append(QJsonArray{(double) v.P()[0], (double) v.P()[1], (double) v.P()[2]});
+			if (first.size() >= 3) break;
+		}
+		l["first_vertices"] = first;
+		layers.append(l);
+	}
+	QJsonObject o;
+	o["filter"] = d.name;
+	o["display_name"] = d.displayName;
+	o["params"] = p;
+	o["layers"] = layers;
+	o["current"] = current;
+	o["scalar_bytes"] = (int) sizeof(Scalarm);
+	QFile f(QString::fromLocal8Bit(path));
+	if (f.open(QIODevice::Append | QIODevice::Text))
+		f.write(QJsonDocument(o).toJson(QJsonDocument::Compact) + "\n");
+}
+
 }  // namespace
 
 FilterLmsaPlugin::FilterLmsaPlugin()
@@ -491,6 +550,8 @@ std::map<std::string, QVariant> FilterLmsaPlugin::applyFilter(
 	// unless a result names one.
 	if (result.current >= 0 && (std::size_t) result.current < models.size())
 		md.setCurrentMesh(models[(std::size_t) result.current]->id());
+
+	writeTrace(d, params, md);
 
 	std::istringstream lines(result.log);
 	std::string line;

@@ -4,6 +4,7 @@
 #include <Python.h>
 
 #include <dlfcn.h>
+#include <pthread.h>
 
 #include <cstdlib>
 #include <cstring>
@@ -24,6 +25,9 @@
 
 namespace lmsa {
 namespace {
+
+// pthread keys kept free for the host (MeshLab) namespace; see ensureInterpreter().
+constexpr int kReservedPthreadKeys = 384;
 
 // Owned reference; releases on scope exit.
 class Ref {
@@ -105,6 +109,18 @@ void ensureInterpreter()
 	if (dlopen(libpython.c_str(), RTLD_NOW | RTLD_GLOBAL) == nullptr) {
 		const char* err = dlerror();
 		throw PythonError("cannot load " + libpython + " with RTLD_GLOBAL: " + (err ? err : "?"));
+	}
+#endif
+#if LMSA_BRIDGE_ISOLATED
+	// In a dlmopen namespace this bridge has its own copy of libc, whose pthread key table
+	// starts at key 0 again, while every thread's key->value slots are shared with MeshLab's
+	// libc: Python's PyGILState key (and pybind11's, numpy's...) would alias keys Qt/glib/Mesa
+	// already use, and PyGILState_Ensure would read their values. Allocate (and never use) the
+	// low keys in our table first, so every key this namespace creates lies far above MeshLab's.
+	for (int i = 0; i < kReservedPthreadKeys; ++i) {
+		pthread_key_t unused;
+		if (pthread_key_create(&unused, nullptr) != 0)
+			break;
 	}
 #endif
 	// program_name = the venv's python: Python's getpath then finds pyvenv.cfg, the base
