@@ -24,7 +24,8 @@ HIPS_ABOVE_CROTCH = 0.045  # body heights: the hip joints' line sits above the c
 HIP_BELOW_HIPS = 0.015
 SHOULDER_BACK_RADII = 1.0  # shoulder: back along the upper-arm axis from the first arm contour
 SHOULDER_LATERAL = 0.1
-NECK_DROP = 0.55  # neck: first contour above the shoulders narrower than this x the widest
+NECK_DROP = 0.55
+WRIST_BEYOND_RADII = 0.8  # neck: first contour above the shoulders narrower than this x the widest
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
 
 
@@ -212,6 +213,8 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
             d = (b - a) / (np.linalg.norm(b - a) or 1.0)
             t = (hip_h - a[1]) / (d[1] if abs(d[1]) > 1e-6 else -1.0)
             hip = a + t * d
+            # the femoral head sits over the top of the thigh, not on the axis's inward slant
+            hip[0] = hips[0] + max(abs(hip[0] - hips[0]), abs(a[0] - hips[0])) * np.sign(a[0] - hips[0] or 1.0)
             c_hip = 0.6
         else:
             first = leg[_first_contour(radii[leg_role])]
@@ -249,6 +252,8 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         tail = np.flatnonzero((arc >= s0 + 0.7 * (total - s0)) & (rad > 0))
         s_hand = float(arc[tail[np.argmax(_smooth(rad)[tail])]]) if len(tail) else total
         s_w, c_w = narrowest(arm, rad, arc, s0 + 0.55 * (s_hand - s0), s_hand)
+        # the wrist joint lies just beyond the forearm's narrowest contour, where the hand starts
+        s_w = min(s_w + WRIST_BEYOND_RADII * float(np.interp(s_w, arc, rad)), s_hand)
         bends = bend_angles(arm, arc, 0.035)
         win = np.flatnonzero((arc >= s0 + 0.25 * (s_w - s0)) & (arc <= s0 + 0.75 * (s_w - s0)))
         upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
