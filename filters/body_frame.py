@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contours import Loops, join_loops, plane_basis
+from .contours import Loops, join_loops
 from .prepared import BodyFrame
 from .slicing import slice_planes
 
@@ -36,9 +36,13 @@ def _face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
 
 
-def leg_pair(loops: Loops, idx: np.ndarray, span: float) -> tuple[int, int] | None:
-    """The two legs in one cross-section: the two largest substantial loops, of similar size,
-    not overlapping. Returns their loop ids or None."""
+LEG_CENTER_TOL = 0.12  # the legs' midpoint lies this close (x span) below the body's centroid
+
+
+def leg_pair(loops: Loops, idx: np.ndarray, span: float, center: np.ndarray | None = None) -> tuple[int, int] | None:
+    """The two legs in one cross-section: the two largest substantial blobs, of similar size,
+    nothing else as large, and (if `center` is given) their midpoint within LEG_CENTER_TOL of
+    the body's centroid projected into the plane. Returns their loop ids or None."""
     if loops.outer is not None:
         idx = idx[loops.outer[idx]]
     if len(idx) < 2:
@@ -46,18 +50,14 @@ def leg_pair(loops: Loops, idx: np.ndarray, span: float) -> tuple[int, int] | No
     sub = idx[loops.radius[idx] >= 0.015 * span]
     if len(sub) < 2:
         return None
-    # Overlapping shells (a leg, its boot, a sock) form one blob: group by bounding boxes.
-    u, w = plane_basis(loops.normal)
-    boxes = []
-    for c in sub:
-        pts = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-        pu, pw = pts @ u, pts @ w
-        boxes.append((pu.min(), pu.max(), pw.min(), pw.max()))
-    boxes = np.array(boxes)
+    # Overlapping shells (a leg, its boot, a sock) form one blob: group loops whose centres
+    # are closer than 0.9 of their summed radii (rotation invariant, unlike bounding boxes).
+    cent = loops.centroid[sub]
+    rad = loops.radius[sub]
     group = np.arange(len(sub))
     for i in range(len(sub)):
         for j in range(i + 1, len(sub)):
-            if boxes[i, 0] <= boxes[j, 1] and boxes[j, 0] <= boxes[i, 1] and boxes[i, 2] <= boxes[j, 3] and boxes[j, 2] <= boxes[i, 3]:
+            if np.linalg.norm(cent[i] - cent[j]) < 0.9 * (rad[i] + rad[j]):
                 group[group == group[j]] = group[i]
     labels = np.unique(group)
     blob_area = np.array([loops.area[sub[group == g]].sum() for g in labels])
@@ -71,6 +71,11 @@ def leg_pair(loops: Loops, idx: np.ndarray, span: float) -> tuple[int, int] | No
     # Anything else in the plane must be much smaller (not a third leg-sized blob).
     if len(order) > 2 and blob_area[order[2]] > 0.6 * blob_area[order[1]]:
         return None
+    if center is not None:
+        d = 0.5 * (loops.centroid[a] + loops.centroid[b]) - center
+        d = d - loops.normal * (d @ loops.normal)
+        if np.linalg.norm(d) > LEG_CENTER_TOL * span:
+            return None  # e.g. a hand and a lock of hair at the end of a T-pose
     return a, b
 
 
@@ -91,6 +96,8 @@ def detect_up(vertices: np.ndarray, faces: np.ndarray) -> UpChoice | None:
     ext = hi - lo
     best: UpChoice | None = None
     scores = {}
+    areas = _face_areas(v, faces)
+    centroid = (areas[:, None] * v[faces].mean(axis=1)).sum(axis=0) / max(areas.sum(), 1e-300)
     for axis in np.flatnonzero(ext >= 0.7 * ext.max()):
         span = float(ext[axis])
         normal = np.eye(3)[axis]
@@ -103,9 +110,9 @@ def detect_up(vertices: np.ndarray, faces: np.ndarray) -> UpChoice | None:
                 k = int(np.argmin(np.abs(offs - off)))
                 return loops.of_plane(k)
 
-            n_leg = sum(leg_pair(loops, level_ids(f), span) is not None for f in LEG_LEVELS)
+            n_leg = sum(leg_pair(loops, level_ids(f), span, centroid) is not None for f in LEG_LEVELS)
             n_top = sum(_single_top(loops, level_ids(1.0 - f)) for f in TOP_LEVELS)
-            score = n_leg + 0.5 * n_top + 2.0 * (span / ext.max() - 1.0)
+            score = n_leg + 0.25 * n_top + 2.0 * (span / ext.max() - 1.0)
             # Convention tie-break: +Y, then +Z, preferred.
             score += 0.01 * (axis == 1 and sign > 0) + 0.005 * (axis == 2 and sign > 0)
             scores[(int(axis), sign)] = (n_leg, n_top)

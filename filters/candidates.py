@@ -140,7 +140,7 @@ def find_legs(loops: Loops, by_level: list, offsets: np.ndarray):
     for k, y in enumerate(offsets):
         if not 0.06 <= y <= 0.45:
             continue
-        pair = leg_pair(loops, by_level[k], 1.0)
+        pair = leg_pair(loops, by_level[k], 1.0, np.array([0.0, y, 0.0]))  # origin: below the centroid
         if pair is not None and (best is None or abs(y - 0.15) < abs(offsets[best[0]] - 0.15)):
             best = (k, pair)
     if best is None:
