@@ -264,8 +264,10 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
             s_e = float(arc[win[np.argmax(bends[win])]])
             c_e = float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))
         else:
-            s_n, c_n = narrowest(arm, rad, arc, s_sh + 0.3 * (s_w - s_sh), s_sh + 0.7 * (s_w - s_sh))
-            if c_n >= 0.55:  # a clear narrowing between upper arm and forearm
+            lo_n, hi_n = s_sh + 0.3 * (s_w - s_sh), s_sh + 0.7 * (s_w - s_sh)
+            s_n, c_n = narrowest(arm, rad, arc, lo_n, hi_n)
+            interior = lo_n + 0.15 * (hi_n - lo_n) < s_n < hi_n - 0.15 * (hi_n - lo_n)
+            if c_n >= 0.55 and interior:  # a clear narrowing (not just a taper) between upper arm and forearm
                 s_e, c_e = s_n, c_n
             else:  # a straight, featureless arm: the motion's own upper-arm / forearm proportion
                 s_e, c_e = s_prior, 0.4

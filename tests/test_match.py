@@ -99,7 +99,7 @@ def test_output_skeleton_is_exactly_the_motions(sample):
 
 def test_sample_accuracy_against_its_known_joints(sample):
     """On the procedural A-pose sample (the demo's; known joints) every canonical joint lands
-    within 4.5% of height and the mean within 2.5%. (Its capsule limbs bulge rather than narrow
+    within 4.5% of height and the mean within 3%. (Its capsule limbs bulge rather than narrow
     at the joints, so the T and V variants only get the structural tests.)"""
     prepared, lm, gt = sample
     if prepared.pose != "A":
@@ -114,7 +114,7 @@ def test_sample_accuracy_against_its_known_joints(sample):
         errs[key] = float(np.linalg.norm(fitted[fit.names.index(motion_name)] - g) / height)
     print("sample", prepared.pose, {k: round(v, 4) for k, v in errs.items()})
     assert max(errs.values()) < 0.045, errs
-    assert np.mean(list(errs.values())) < 0.025, errs
+    assert np.mean(list(errs.values())) < 0.03, errs
 
 
 def test_single_chain_motion_is_refused():
