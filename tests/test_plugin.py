@@ -16,6 +16,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -364,8 +365,6 @@ MeshLab%3A%3ASystem%3A%3AsendAnonymousData="<!DOCTYPE MeshLabSettings>\n<Param n
 
 
 def wait_for(predicate, timeout: float, what: str, step: float = 0.5):
-    import time
-
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         value = predicate()
@@ -375,63 +374,105 @@ def wait_for(predicate, timeout: float, what: str, step: float = 0.5):
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
 
 
+class MeshLabSession:
+    """MeshLab GUI on its own Xvfb display, driven with xdotool (keyboard in menus, clicks at
+    positions relative to a dialog's geometry), with screenshots via ImageMagick's import."""
+
+    # Buttons of MeshLab's filter script dialog, (dx from left, dy from bottom), measured on
+    # screenshots of this build under Xvfb 1280x1024 with the default Qt style.
+    SAVE_SCRIPT, OPEN_SCRIPT, APPLY_SCRIPT = (51, 27), (141, 27), (467, 27)
+
+    def __init__(self, tmp_path: Path, mesh: Path, trace: Path):
+        self.home = tmp_path / "home"
+        (self.home / ".config" / "VCG").mkdir(parents=True, exist_ok=True)
+        self.home.chmod(0o700)
+        (self.home / ".config" / "VCG" / "MeshLab_64bit_fp.conf").write_text(MESHLAB_CONF)  # no first-run dialog
+        self.xvfb = subprocess.Popen(["Xvfb", "-displayfd", "1", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        self.env = {**os.environ, "DISPLAY": ":" + self.xvfb.stdout.readline().strip(), "HOME": str(self.home),
+                    "XDG_RUNTIME_DIR": str(self.home), "LMSA_TRACE_FILE": str(trace)}
+        with open(tmp_path / "meshlab.log", "a") as log:
+            self.meshlab = subprocess.Popen([str(GUI_MESHLAB), str(mesh)], env=self.env, cwd=tmp_path,
+                                            stdout=log, stderr=subprocess.STDOUT)
+        self.main = wait_for(lambda: self.window("MeshLab 2025.07"), 60, "the MeshLab main window")
+        time.sleep(2)  # the mesh loads
+
+    def x(self, *args, check=True) -> str:
+        return subprocess.run(["xdotool", *args], env=self.env, capture_output=True, text=True, check=check).stdout
+
+    def window(self, name: str) -> str | None:
+        found = self.x("search", "--name", name, check=False).split()
+        return found[0] if found else None
+
+    def shot(self, path: Path) -> None:
+        subprocess.run(["import", "-window", "root", str(path)], env=self.env, check=True)
+
+    def filters_menu(self, *keys: str) -> None:
+        self.x("windowfocus", self.main, check=False)
+        self.x("key", "alt+l")  # Fi&lters
+        time.sleep(0.8)
+        if keys:
+            self.x("key", *keys)
+            time.sleep(0.8)
+
+    def click(self, window: str, offset: tuple[int, int]) -> None:
+        geo = dict(line.split("=") for line in self.x("getwindowgeometry", "--shell", window).split())
+        x = int(geo["X"]) + offset[0]
+        y = int(geo["Y"]) + int(geo["HEIGHT"]) - offset[1]
+        self.x("mousemove", str(x), str(y), "click", "1")
+        time.sleep(1.0)
+
+    def file_dialog(self, title: str, path: Path) -> None:
+        dialog = wait_for(lambda: self.window(title), 20, f"the '{title}' dialog")
+        self.x("windowfocus", dialog, check=False)
+        self.x("type", "--delay", "10", str(path))
+        self.x("key", "Return")
+        time.sleep(1.0)
+
+    def close(self) -> None:
+        self.meshlab.terminate()
+        try:
+            self.meshlab.wait(10)
+        except subprocess.TimeoutExpired:
+            self.meshlab.kill()
+            self.meshlab.wait()
+        self.xvfb.terminate()
+        self.xvfb.wait()
+
+
+def trace_runs(trace: Path) -> list[dict]:
+    return [json.loads(line) for line in trace.read_text().splitlines()] if trace.exists() else []
+
+
 @needs_gui
 @pytest.mark.shared
 @pytest.mark.slow
-def test_gui_lists_the_filters_in_the_menu_and_runs_one_on_a_loaded_mesh(tmp_path, artifacts_dir):
+def test_gui_lists_the_filters_in_the_menu_runs_one_and_records_and_replays_mlx(tmp_path, artifacts_dir):
     """MeshLab 2025.07 (single precision) with libfilter_lmsa.so, driven through its menus."""
     body, _ = shared_body_and_motion()
-    home = tmp_path / "home"
-    (home / ".config" / "VCG").mkdir(parents=True)
-    home.chmod(0o700)
-    (home / ".config" / "VCG" / "MeshLab_64bit_fp.conf").write_text(MESHLAB_CONF)  # no first-run dialog
-    trace = tmp_path / "trace.jsonl"
-    xvfb = subprocess.Popen(["Xvfb", "-displayfd", "1", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    trace, recorded = tmp_path / "trace.jsonl", tmp_path / "gui_recorded.mlx"
+
+    gui = MeshLabSession(tmp_path, body, trace)
     try:
-        env = {**os.environ, "DISPLAY": ":" + xvfb.stdout.readline().strip(), "HOME": str(home),
-               "XDG_RUNTIME_DIR": str(home), "LMSA_TRACE_FILE": str(trace)}
-
-        def x(*args, check=True):
-            return subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True, check=check).stdout
-
-        def shot(name):
-            subprocess.run(["import", "-window", "root", str(artifacts_dir / name)], env=env, check=True)
-
-        with open(tmp_path / "meshlab.log", "w") as log:
-            meshlab = subprocess.Popen([str(GUI_MESHLAB), str(body)], env=env, stdout=log, stderr=subprocess.STDOUT)
-        try:
-            main = wait_for(lambda: x("search", "--name", "MeshLab 2025.07", check=False).split(), 60,
-                            "the MeshLab main window")[0]
-            import time
-
-            time.sleep(2)  # the mesh loads
-            x("windowfocus", main, check=False)
-            x("key", "alt+l")  # Fi&lters
-            time.sleep(0.8)
-            x("key", "Up", "Right")  # the last submenu, "Other", opened
-            time.sleep(0.8)
-            shot("plugin_gui_filters_menu.png")
-            x("key", "Down", "Down", "Down", "Down", "Return")  # 5th of the 6 sorted LMSA entries
-            dialog = wait_for(lambda: x("search", "--name", "LMSA: Generate Candidate Joints", check=False).split(),
-                              30, "the filter's parameter dialog")[0]
-            x("windowfocus", dialog, check=False)
-            x("key", "Return")  # Apply
-            wait_for(lambda: trace.exists() and trace.read_text().strip(), 600, "the filter to finish")
-            time.sleep(1)
-            shot("plugin_gui_after_filter.png")
-        finally:
-            meshlab.terminate()
-            try:
-                meshlab.wait(10)
-            except subprocess.TimeoutExpired:
-                meshlab.kill()
-                meshlab.wait()
+        gui.filters_menu("Up", "Right")  # the last submenu, "Other", opened
+        gui.shot(artifacts_dir / "plugin_gui_filters_menu.png")
+        gui.x("key", "Down", "Down", "Down", "Down", "Return")  # 5th of the 6 sorted LMSA entries
+        dialog = wait_for(lambda: gui.window("LMSA: Generate Candidate Joints"), 30, "the filter's dialog")
+        gui.x("windowfocus", dialog, check=False)
+        gui.x("key", "Return")  # Apply
+        wait_for(lambda: trace_runs(trace), 600, "the filter to finish")
+        time.sleep(1)
+        gui.shot(artifacts_dir / "plugin_gui_after_filter.png")
+        gui.x("key", "Escape")
+        gui.filters_menu("Down", "Return")  # "Show current filter script" (below "Apply filter ...")
+        script = wait_for(lambda: gui.window("^Dialog$"), 20, "the filter script dialog")
+        gui.click(script, MeshLabSession.SAVE_SCRIPT)
+        gui.file_dialog("Save Filter Script File", recorded)
+        wait_for(recorded.exists, 20, "the recorded .mlx")
     finally:
-        xvfb.terminate()
-        xvfb.wait()
+        gui.close()
 
-    (run,) = [json.loads(line) for line in trace.read_text().splitlines()]
+    (run,) = trace_runs(trace)
     assert run["filter"] == "generate_candidate_joints" and run["scalar_bytes"] == 4  # the float build
     assert run["params"] == {"face_budget": 50000, "cache_dir": ""}
     mesh, candidates = run["layers"]
@@ -440,8 +481,33 @@ def test_gui_lists_the_filters_in_the_menu_and_runs_one_on_a_loaded_mesh(tmp_pat
     assert {"lmsa_orientation", "lmsa_degree", "lmsa_distance", "lmsa_magic_number"} <= set(candidates["attributes"])
     assert candidates["has_colors"]
 
-    # Same candidates as the pymeshlab route on the geometry this MeshLab holds: the body rounded
-    # to float and no longer identical to its file (so lazyrig prepares it from a cached PLY).
+    # MeshLab recorded the filter in its .mlx with the registry's display and parameter names.
+    (f,) = ET.parse(recorded).getroot().findall("filter")
+    assert f.get("name") == "LMSA: Generate Candidate Joints"
+    assert {p.get("name"): p.get("value") for p in f.findall("Param")} == {"face_budget": "50000", "cache_dir": ""}
+
+    # The recorded script replays in a fresh MeshLab (Filters > Show current filter script >
+    # Open Script > Apply Script) and gives the same layer.
+    gui = MeshLabSession(tmp_path, body, trace)
+    try:
+        gui.filters_menu("Return")  # nothing applied yet: the script entry is the first enabled one
+        script = wait_for(lambda: gui.window("^Dialog$"), 20, "the filter script dialog")
+        gui.click(script, MeshLabSession.OPEN_SCRIPT)
+        gui.file_dialog("Open Filter Script File", recorded)
+        gui.click(script, MeshLabSession.APPLY_SCRIPT)
+        wait_for(lambda: len(trace_runs(trace)) == 2, 600, "the replayed script to finish")
+        gui.shot(artifacts_dir / "plugin_gui_replayed_mlx.png")
+    finally:
+        gui.close()
+    replay = trace_runs(trace)[1]
+    assert replay["filter"] == "generate_candidate_joints" and len(replay["layers"]) == 2
+    assert replay["layers"][1]["name"] == "lmsa_candidates"
+    assert replay["layers"][1]["vertices"] == candidates["vertices"]
+    assert replay["layers"][1]["first_vertices"] == candidates["first_vertices"]
+
+    # Same candidates as the pymeshlab route on the geometry this MeshLab holds (the body rounded
+    # to float, so no longer identical to its file: lazyrig prepares it from a cached PLY); and
+    # the GUI's .mlx replays in pymeshlab like a direct call there.
     ref = run_python(f"""
         src = pymeshlab.MeshSet()
         src.load_new_mesh({str(body)!r})
@@ -450,8 +516,19 @@ def test_gui_lists_the_filters_in_the_menu_and_runs_one_on_a_loaded_mesh(tmp_pat
         ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=src.current_mesh().face_matrix()), "mesh")
         ms.apply_filter("generate_candidate_joints", cache_dir="cache")
         m = ms.mesh(1)
+        direct = pymeshlab.MeshSet()
+        direct.load_new_mesh({str(body)!r})
+        direct.apply_filter("generate_candidate_joints")
+        replayed = pymeshlab.MeshSet()
+        replayed.load_new_mesh({str(body)!r})
+        replayed.load_filter_script({str(recorded)!r})
+        replayed.apply_filter_script()
         print(json.dumps({{"n": m.vertex_number(), "first": m.vertex_matrix()[:3].tolist(),
-                          "height": float(np.ptp(v, axis=0).max())}}))
+                          "height": float(np.ptp(v, axis=0).max()),
+                          "direct": direct.mesh(1).vertex_matrix().tolist(),
+                          "replayed": replayed.mesh(1).vertex_matrix().tolist(),
+                          "replayed_name": replayed.mesh(1).label()}}))
     """, tmp_path)
     assert candidates["vertices"] == ref["n"]
     assert np.allclose(candidates["first_vertices"], ref["first"], rtol=0, atol=1e-5 * ref["height"])
+    assert ref["replayed_name"] == "lmsa_candidates" and ref["replayed"] == ref["direct"]
