@@ -27,6 +27,7 @@ SIGMA_PER_RADIUS = 0.5
 MIN_SIGMA = 0.004  # body heights
 MIN_WEIGHT = 1e-3
 MISLABEL_RADII = 1.5
+BONE_SAMPLING = 0.005  # body heights
 CHUNK = 16384
 ROLE_INDEX = {r: i for i, r in enumerate(CHAIN_ROLES)}
 OTHER = ROLE_INDEX["other"]
@@ -150,25 +151,50 @@ def skin_vertices(
     p = len(points)
     out_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((p, MAX_INFLUENCES), dtype=np.float32)
-    k = min(MAX_INFLUENCES, len(owners))
-    for s in range(0, p, CHUNK):
-        pts = points[s : s + CHUNK]
-        lab = labels[s : s + CHUNK]
-        d = _segment_distance(pts, a[order], b[order])
-        mask = allow[lab][:, order]
-        none = ~mask.any(axis=1)
-        mask[none] = True
-        # a vertex far from every bone its label allows (a torso vertex caught by an arm's
-        # first contour) is mislabelled: let it follow whatever bone is nearest
-        radius = sigma[s : s + CHUNK] / SIGMA_PER_RADIUS
-        far = np.where(mask, d, np.inf).min(axis=1) > MISLABEL_RADII * radius + d.min(axis=1)
-        mask[far] = True
-        d = np.where(mask, d, np.inf)
-        dj = np.minimum.reduceat(d, starts, axis=1)  # (P, owners)
+    a_s, b_s = a[order], b[order]
+    allow_s = allow[:, order]
+    for label in np.unique(labels):  # each label only measures the bones it may follow
+        rows = np.flatnonzero(labels == label)
+        cols = np.flatnonzero(allow_s[label]) if allow_s[label].any() else np.arange(len(order))
+        for s in range(0, len(rows), CHUNK):
+            r = rows[s : s + CHUNK]
+            jj, ww = _weights_for(points[r], sigma[r], a_s, b_s, bone_joint_s, cols)
+            out_j[r], out_w[r] = jj, ww
+    return out_j, out_w
+
+
+def _bone_tree(a: np.ndarray, b: np.ndarray) -> cKDTree:
+    """KD-tree over points sampled every BONE_SAMPLING along all bones."""
+    length = np.linalg.norm(b - a, axis=1)
+    n = np.maximum(2, np.ceil(length / BONE_SAMPLING).astype(np.int64) + 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
+    idx = np.repeat(np.arange(len(a)), n)
+    return cKDTree(a[idx] + t[:, None] * (b - a)[idx])
+
+
+def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray,
+                 cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Top-4 normalised Gaussian weights of points against the bones `cols` (sorted by owner);
+    points far from all of them (mislabelled) fall back on every bone."""
+    d = _segment_distance(pts, a[cols], b[cols])
+    radius = sigma / SIGMA_PER_RADIUS
+    far = np.zeros(len(pts), dtype=bool)
+    if len(cols) < len(a):
+        nearest_any = _bone_tree(a, b).query(pts)[0] - BONE_SAMPLING  # lower bound on the distance to any bone
+        far = d.min(axis=1) > MISLABEL_RADII * radius + np.maximum(nearest_any, 0.0) + BONE_SAMPLING
+    out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
+    out_w = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.float32)
+    for sel, bones in ((~far, cols), (far, np.arange(len(a)))):
+        if not sel.any():
+            continue
+        dist = d[sel] if bones is cols else _segment_distance(pts[sel], a, b)
+        owners_b = owner_of_bone[bones]
+        starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
+        owners = owners_b[starts]
+        dj = np.minimum.reduceat(dist, starts, axis=1)  # (P, owners): nearest bone of each joint
         dmin = dj.min(axis=1, keepdims=True)
-        sig = sigma[s : s + CHUNK, None]
-        w = np.exp(-0.5 * ((dj - dmin) / sig) ** 2)
-        w[~np.isfinite(dj)] = 0.0
+        w = np.exp(-0.5 * ((dj - dmin) / sigma[sel, None]) ** 2)
+        k = min(MAX_INFLUENCES, w.shape[1])
         top = np.argpartition(-w, k - 1, axis=1)[:, :k] if w.shape[1] > k else np.tile(np.arange(w.shape[1]), (len(w), 1))
         tw = np.take_along_axis(w, top, axis=1)
         srt = np.argsort(-tw, axis=1, kind="stable")
@@ -180,8 +206,8 @@ def skin_vertices(
         jj = np.where(tw > 0, owners[top], 0)
         w32 = tw.astype(np.float32)
         w32[:, 0] += np.float32(1.0) - w32.sum(axis=1, dtype=np.float32)  # largest absorbs rounding
-        out_j[s : s + CHUNK, :k] = jj.astype(np.uint16)
-        out_w[s : s + CHUNK, :k] = w32
+        out_j[sel, :k] = jj.astype(np.uint16)
+        out_w[sel, :k] = w32
     return out_j, out_w
 
 
