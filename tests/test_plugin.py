@@ -174,6 +174,27 @@ def test_python_failure_is_a_meshlab_error_naming_the_filter(tmp_path):
 
 
 @needs_plugin
+def test_a_mesh_with_removed_vertices_arrives_compacted_and_is_updated_in_place(tmp_path):
+    got = run_python("""
+        ms = pymeshlab.MeshSet()
+        ms.create_sphere(subdiv=2)
+        ms.compute_selection_by_condition_per_vertex(condselect="y > 0")
+        ms.meshing_remove_selected_vertices()
+        m = ms.current_mesh()
+        v = m.vertex_matrix().copy()
+        ms.apply_filter("generate_candidate_joints")
+        m = ms.current_mesh()
+        print(json.dumps({"n": len(v), "faces": m.face_number(), "max_index": int(m.face_matrix().max()),
+                          "quality_ok": bool(np.allclose(m.vertex_scalar_array(), 2 * v[:, 1])),
+                          "same": bool(np.array_equal(m.vertex_matrix(), v))}))
+    """, tmp_path, mock=True)
+    (echo,) = echoes(tmp_path)
+    (layer,) = echo["layers"]
+    assert layer["n_vertices"] == got["n"] < 162 and layer["n_faces"] == got["faces"]
+    assert got["max_index"] < got["n"] and got["quality_ok"] and got["same"]
+
+
+@needs_plugin
 def test_mlx_recorded_with_the_native_filters_replays(tmp_path):
     specs = registry()
     got = run_python("""
