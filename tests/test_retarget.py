@@ -134,3 +134,43 @@ def test_quaternion_signs_are_continuous():
     # consecutive frames of the same rotation never flip
     steady = np.tile(q[:1], (10, 1, 1)) * np.array([1, -1] * 5)[:, None, None]
     assert np.all(np.einsum("fjk,fjk->fj", continuous_quaternions(steady)[1:], continuous_quaternions(steady)[:-1]) > 0)
+
+
+@pytest.mark.parametrize("name", ["bandai_namco_walk_normal_001.bvh", "cmu_cgspeed_01_01.bvh", "cmu_pirouette.asf",
+                                  "mixamo_rig_freebvh.bvh", "makehuman_default_tpose.bvh"])
+def test_shared_motions_drive_the_fitted_mesh_bones(name):
+    """On a real body and real motions (floor-level roots, per-joint translation channels, Z-up
+    files): every single-child mesh bone points where the motion's bone points, and the body
+    stays upright (head above hips) through the clip."""
+    from conftest import shared_path
+    from lazyrig.formats.motion_io import read_motion
+    from lazyrig.match import motion_to_working
+    from lazyrig.mesh_pipeline import prepare_cached
+    from lazyrig.rig import build_rigged_mesh, fit_motion_skeleton
+
+    p = shared_path("motions", name)
+    lm = read_motion(p, p.with_suffix(".amc") if p.suffix == ".asf" else None)
+    prepared = prepare_cached(shared_path("meshes", "makehuman_zup_cm", "mesh.obj"))
+    fit = fit_motion_skeleton(prepared, lm)
+    rig = build_rigged_mesh(prepared, lm, fit)
+    _, world = skinned_world(rig.anim_rotations, rig.anim_translations, rig.joint_parents)
+    m = prepared.frame.rotation.T @ motion_to_working(fit.anatomy)
+    motion_world = lm.motion.world_positions()
+    parents = rig.joint_parents
+    n_children = np.bincount(parents[1:], minlength=len(parents))
+    checked = 0
+    for c in range(1, len(parents)):
+        p_ = parents[c]
+        want = (motion_world[:, c] - motion_world[:, p_]) @ m.T
+        got = world[:, c] - world[:, p_]
+        ok = (np.linalg.norm(want, axis=1) > 1e-6) & (np.linalg.norm(got, axis=1) > 1e-9)
+        if n_children[p_] != 1 or not ok.all():
+            continue
+        cos = np.einsum("fk,fk->f", got, want) / np.linalg.norm(got, axis=1) / np.linalg.norm(want, axis=1)
+        assert np.all(cos > 1 - 1e-6), (lm.motion.skeleton.names[c], cos.min())
+        checked += 1
+    assert checked >= 8
+    up = prepared.frame.up
+    keys = fit.anatomy.keys
+    if name != "cmu_pirouette.asf":  # a pirouette may bend over; walks and poses stay upright
+        assert np.all((world[:, keys["head_top"]] - world[:, keys["hips"]]) @ up > 0.2 * prepared.height)
