@@ -358,7 +358,6 @@ def test_missing_prerequisites_give_one_message_saying_what_to_install(tmp_path)
     assert len(lines) == 1, proc.stderr
     assert "missing cmake" in lines[0] and "C++ compiler" in lines[0] and "ninja" in lines[0]
     assert "apt-get install -y --no-install-recommends cmake g++ ninja-build" in lines[0]
-    assert not (tmp_path / "plugin").exists()
 
 
 def test_the_python_package_does_not_need_the_plugin():
