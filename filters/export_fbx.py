@@ -52,33 +52,40 @@ class Node:
     children: list["Node"] = field(default_factory=list)
 
     def add(self, name: bytes, *props: tuple[bytes, bytes]) -> "Node":
+        """Append and return a child node."""
         child = Node(name, list(props))
         self.children.append(child)
         return child
 
 
 def i32(v: int) -> tuple[bytes, bytes]:
+    """int32 property ('I')."""
     return b"I", struct.pack("<i", int(v))
 
 
 def i64(v: int) -> tuple[bytes, bytes]:
+    """int64 property ('L'): object ids and KTime values."""
     return b"L", struct.pack("<q", int(v))
 
 
 def f64(v: float) -> tuple[bytes, bytes]:
+    """float64 property ('D')."""
     return b"D", struct.pack("<d", float(v))
 
 
 def boolean(v: bool) -> tuple[bytes, bytes]:
+    """bool property ('C', one byte)."""
     return b"C", b"\x01" if v else b"\x00"
 
 
 def string(v: str | bytes) -> tuple[bytes, bytes]:
+    """String property ('S': uint32 length + UTF-8 bytes, no terminator)."""
     data = v.encode("utf-8") if isinstance(v, str) else v
     return b"S", struct.pack("<I", len(data)) + data
 
 
 def raw(v: bytes) -> tuple[bytes, bytes]:
+    """Raw bytes property ('R')."""
     return b"R", struct.pack("<I", len(v)) + v
 
 
@@ -135,6 +142,7 @@ def encode_document(top_level: list[Node], version: int = FBX_VERSION) -> bytes:
 # --------------------------------------------------------------------------- properties
 
 def p_node(parent: Node) -> Node:
+    """A Properties70 block under `parent`."""
     return parent.add(b"Properties70")
 
 
@@ -144,6 +152,7 @@ def prop(p70: Node, name: str, ptype: str, label: str, flags: str, *values) -> N
 
 
 def prop_vec(p70: Node, name: str, ptype: str, vec, flags: str = "A") -> None:
+    """A three-double 'P' record (vectors, colours, Lcl transforms)."""
     prop(p70, name, ptype, "", flags, *(f64(v) for v in vec))
 
 
@@ -418,6 +427,7 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
     connections = Node(b"Connections")
 
     def connect(child: int, parent: int, prop_name: str | None = None) -> None:
+        """Object-object ('OO') link, or object-property ('OP') when `prop_name` is given."""
         if prop_name is None:
             connections.add(b"C", string("OO"), i64(child), i64(parent))
         else:
