@@ -313,7 +313,7 @@ class _Handler(http.server.SimpleHTTPRequestHandler):
 
 
 @pytest.fixture(scope="module")
-def three_results(cases, tmp_path_factory):
+def three_results(cases, tmp_path_factory, artifacts_dir):
     if shutil.which("node") is None or not Path("/usr/bin/chromium").exists():
         pytest.skip("node or chromium not installed")
     if not (JS / "node_modules" / "three").is_dir() or not (JS / "node_modules" / "playwright-core").is_dir():
@@ -338,6 +338,10 @@ def three_results(cases, tmp_path_factory):
             if case.glb is not None:
                 job["glb"] = f"/files/{case.glb.name}"
             jobs.append(job)
+        # Screenshot artifacts: the chain fixture, and the first rigged shared body if any.
+        for case, job in zip(cases, jobs):
+            if case.name == "chain" or case.name == next((c.name for c in cases if c.name.startswith("rig__")), None):
+                job["screenshot"] = str(artifacts_dir / f"fbx_three_{case.name}.png")
         jobs_file = served / "jobs.json"
         jobs_file.write_text(json.dumps(jobs))
         run = subprocess.run(["node", str(JS / "fbx_page" / "run.mjs"), str(tmp_path_factory.mktemp("chromium")),

@@ -72,7 +72,44 @@ async function check(fbxUrl, glbUrl, times) {
   return result;
 }
 
+// A picture for the test artifacts: the FBX as three.js shows it (loader's own up-axis turn
+// kept), one view per time side by side. Returns false when WebGL is unavailable.
+async function render(fbxUrl, times) {
+  document.querySelectorAll('canvas').forEach((c) => c.remove());
+  try {
+    const root = await new FBXLoader().loadAsync(fbxUrl);
+    const size = 360;
+    const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    renderer.setSize(size * times.length, size);
+    renderer.setScissorTest(true);
+    document.body.appendChild(renderer.domElement);
+    const scene = new THREE.Scene();
+    scene.background = new THREE.Color(0xf4f4f4);
+    root.traverse((o) => { if (o.isMesh) o.material = new THREE.MeshNormalMaterial(); });
+    scene.add(root);
+    const mixer = new THREE.AnimationMixer(root);
+    if (root.animations.length) mixer.clipAction(root.animations[0]).play();
+    times.forEach((t, i) => {
+      mixer.setTime(t);
+      const box = skinnedBox(root);
+      const min = new THREE.Vector3(...box.min), max = new THREE.Vector3(...box.max);
+      const centre = min.clone().add(max).multiplyScalar(0.5);
+      const extent = max.clone().sub(min).length();
+      const camera = new THREE.PerspectiveCamera(35, 1, extent / 100, extent * 10);
+      camera.position.copy(centre).add(new THREE.Vector3(0.35, 0.15, 1).multiplyScalar(extent * 1.4));
+      camera.lookAt(centre);
+      renderer.setViewport(i * size, 0, size, size);
+      renderer.setScissor(i * size, 0, size, size);
+      renderer.render(scene, camera);
+    });
+    return true;
+  } catch (err) {
+    return String(err);
+  }
+}
+
 window.lazyrigCheck = check;
+window.lazyrigRender = render;
 const params = new URLSearchParams(location.search);
 if (params.get('fbx')) {
   const times = (params.get('times') || '0').split(',').map(Number);

@@ -24,6 +24,10 @@ try {
   for (const job of jobs) {
     logs = [];
     const result = await page.evaluate((j) => window.lazyrigCheck(j.fbx, j.glb || null, j.times), job);
+    if (job.screenshot) {
+      result.rendered = await page.evaluate((j) => window.lazyrigRender(j.fbx, j.times), job);
+      if (result.rendered === true) await page.locator('canvas').last().screenshot({ path: job.screenshot });
+    }
     result.job = job;
     result.console = logs;
     results.push(result);
