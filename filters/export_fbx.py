@@ -313,6 +313,13 @@ def _check(rigged: RiggedMesh) -> None:
         problems.append("animation must be (F, J, 4) rotations and (F, J, 3) translations")
     if not rigged.frame_time > 0:
         problems.append("frame_time must be positive")
+    if not problems:
+        arrays = (rigged.vertices, rigged.normals, rigged.joint_positions, rigged.skin_weights,
+                  rigged.anim_rotations, rigged.anim_translations)
+        if not all(np.isfinite(np.asarray(a, dtype=np.float64)).all() for a in arrays):
+            problems.append("non-finite values in the rig")
+        elif (np.linalg.norm(rigged.anim_rotations, axis=-1) < 1e-12).any():
+            problems.append("zero-length rotation quaternion")
     if problems:
         raise ValueError("; ".join(problems))
 

@@ -493,7 +493,22 @@ def test_inconsistent_rig_is_an_output_error(tmp_path):
     bad = RiggedMesh(**{**rig.__dict__, "skin_joints": rig.skin_joints[:-1]})
     with pytest.raises(OutputError, match="skin"):
         save_fbx(bad, tmp_path / "bad.fbx")
+    nan_rot = rig.anim_rotations.copy()
+    nan_rot[2, 1, 0] = np.nan
+    with pytest.raises(OutputError, match="non-finite"):
+        save_fbx(RiggedMesh(**{**rig.__dict__, "anim_rotations": nan_rot}), tmp_path / "nan.fbx")
+    zero_rot = rig.anim_rotations.copy()
+    zero_rot[0, 0] = 0
+    with pytest.raises(OutputError, match="quaternion"):
+        save_fbx(RiggedMesh(**{**rig.__dict__, "anim_rotations": zero_rot}), tmp_path / "zero.fbx")
     assert not any(tmp_path.iterdir())
+
+
+def test_euler_conversion_of_random_rotations_is_exact():
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(500, 3, 4)) * rng.uniform(0.5, 2.0, size=(500, 3, 1))  # not unit length
+    deg = quats_to_euler_degrees(q)
+    np.testing.assert_allclose(euler_xyz_to_matrix(np.radians(deg)), quat_to_matrix(q), atol=1e-9)
 
 
 def test_numpy_skinning_reference_is_sane():
