@@ -11,7 +11,6 @@ import json
 import os
 
 TABLE_SCHEMA = 1
-PARAM_KINDS = ("bool", "int", "float", "str", "enum", "file_open", "file_save")
 
 
 def _np():
@@ -127,79 +126,23 @@ def apply(module_name, filter_name, raw_layers, current, params):
 
 # ---- filter table ---------------------------------------------------------------------------
 
-
-def _first_attr(obj, names, default=None):
-    for name in names:
-        if isinstance(obj, dict) and name in obj:
-            return obj[name]
-        if hasattr(obj, name):
-            return getattr(obj, name)
-    return default
+# registry ParamSpec.type -> the plugin's parameter kind (MeshLab Rich* class, see filter_lmsa.cpp)
+_KINDS = {"bool": "bool", "int": "int", "float": "float", "string": "str", "enum": "enum",
+          "file_open": "file_open", "file_save": "file_save"}
 
 
-def _param_kind(param):
-    """One of PARAM_KINDS for a registry ParamSpec."""
-    choices = _first_attr(param, ("choices", "enum_values", "values"))
-    kind = _first_attr(param, ("kind", "type", "py_type", "ptype"))
-    if isinstance(kind, type):
-        kind = kind.__name__
-    kind = str(kind or "").lower()
-    aliases = {
-        "boolean": "bool", "integer": "int", "double": "float", "string": "str",
-        "choice": "enum", "path": "file_open", "filename": "file_open", "file": "file_open",
-        "open": "file_open", "input_file": "file_open", "file_in": "file_open",
-        "save": "file_save", "output_file": "file_save", "file_out": "file_save",
-    }
-    kind = aliases.get(kind, kind)
-    if choices and kind in ("str", "enum", ""):
-        kind = "enum"
-    if kind not in PARAM_KINDS:
-        raise ValueError(f"parameter {_first_attr(param, ('name',))!r}: unsupported type {kind!r}")
-    return kind
-
-
-def _param_entry(param):
-    name = str(_first_attr(param, ("name", "python_name")))
-    kind = _param_kind(param)
-    default = _first_attr(param, ("default", "default_value"))
-    entry = {
-        "name": name,
-        "kind": kind,
-        "description": str(_first_attr(param, ("description", "doc", "help"), "") or ""),
-        "label": str(_first_attr(param, ("label", "display_name", "display"), "") or name),
-    }
+def _param_entry(p):
+    """One parameter of registry.describe_filters() as a table entry."""
+    kind = _KINDS.get(p["type"])
+    if kind is None:
+        raise ValueError(f"parameter {p['name']!r}: type {p['type']!r} has no MeshLab counterpart")
+    entry = {"name": p["name"], "kind": kind, "label": p.get("label") or p["name"],
+             "description": p.get("description") or "", "default": p["default"]}
     if kind == "enum":
-        choices = [str(c) for c in _first_attr(param, ("choices", "enum_values", "values"))]
-        default = str(default) if default is not None else choices[0]
-        if default not in choices:
-            raise ValueError(f"parameter {name!r}: default {default!r} not among {choices}")
-        entry["choices"] = choices
-    elif kind == "bool":
-        default = bool(default)
-    elif kind == "int":
-        default = int(default or 0)
-    elif kind == "float":
-        default = float(default or 0.0)
-    else:
-        default = "" if default is None else os.fspath(default) if not isinstance(default, str) else default
-        exts = _first_attr(param, ("extensions", "exts", "file_extensions", "ext"))
-        if isinstance(exts, str):
-            exts = exts.replace(",", " ").split()
-        entry["extensions"] = [str(e).lstrip(".").lower() for e in (exts or [])]
-    entry["default"] = default
+        entry["choices"] = list(p["choices"])
+    if kind in ("file_open", "file_save"):
+        entry["extensions"] = [e.lstrip(".").lower() for e in str(p.get("ext") or "").replace(",", " ").split()]
     return entry
-
-
-def _filter_entry(spec):
-    params = _first_attr(spec, ("params", "parameters"), ()) or ()
-    if isinstance(params, dict):
-        params = list(params.values())
-    return {
-        "name": str(_first_attr(spec, ("name", "python_name"))),
-        "display_name": str(_first_attr(spec, ("display_name", "menu_name", "filter_name"))),
-        "description": str(_first_attr(spec, ("description", "info", "doc"), "") or ""),
-        "params": [_param_entry(p) for p in params],
-    }
 
 
 def filter_table(registry_module=None):
@@ -208,7 +151,11 @@ def filter_table(registry_module=None):
         "LAZYRIG_REGISTRY_MODULE", "lazyrig.meshlab.registry"
     )
     registry = importlib.import_module(registry_module)
-    filters = [_filter_entry(spec) for spec in registry.list_filters()]
+    filters = [
+        {"name": f["name"], "display_name": f["display_name"], "description": f.get("description") or "",
+         "params": [_param_entry(p) for p in f["params"]]}
+        for f in registry.describe_filters()
+    ]
     body = json.dumps(filters, sort_keys=True)
     return {
         "schema": TABLE_SCHEMA,
