@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -472,12 +473,18 @@ def test_gui_lists_the_filters_in_the_menu_runs_one_and_records_and_replays_mlx(
     body, _ = shared_body_and_motion()
     trace, recorded = tmp_path / "trace.jsonl", tmp_path / "gui_recorded.mlx"
 
+    menu = sorted(spec.display_name for spec in registry())  # MeshLab sorts each submenu
+    target = menu.index("LMSA: Generate Candidate Joints")
     gui = MeshLabSession(tmp_path, body, trace)
     try:
         gui.filters_menu("Up", "Right")  # the last submenu, "Other", opened
         gui.shot(artifacts_dir / "plugin_gui_filters_menu.png")
-        gui.x("key", "Down", "Down", "Down", "Down", "Return")  # 5th of the 6 sorted LMSA entries
-        dialog = wait_for(lambda: gui.window("LMSA: Generate Candidate Joints"), 30, "the filter's dialog")
+        gui.x("key", "Escape", "Escape")
+        # Every entry of Filters > Other opens the parameter dialog of that LMSA filter.
+        for k in [i for i in range(len(menu)) if i != target] + [target]:
+            gui.filters_menu("Up", "Right")
+            gui.x("key", *(["Down"] * k), "Return")
+            dialog = wait_for(lambda: gui.window(re.escape(menu[k])), 30, f"the dialog of {menu[k]}")
         gui.x("windowfocus", dialog, check=False)
         gui.x("key", "Return")  # Apply
         wait_for(lambda: trace_runs(trace), 600, "the filter to finish")
