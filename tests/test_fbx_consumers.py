@@ -188,6 +188,18 @@ def cases(tmp_path_factory) -> list[Case]:
     return result
 
 
+def expected_parents(rig: RiggedMesh, sanitize=lambda n: n) -> dict:
+    """{joint: parent joint or None} with the exporter's unique names."""
+    from lazyrig.export_fbx import unique_names
+    names = [sanitize(n) for n in unique_names(rig.joint_names, reserved=(rig.name, f"{rig.name}_armature"))]
+    return {names[j]: (names[p] if p >= 0 else None) for j, p in enumerate(rig.joint_parents)}
+
+
+def three_name(name: str) -> str:
+    """three.js PropertyBinding.sanitizeNodeName: whitespace to _, drops the [ ] . : / characters."""
+    return re.sub(r"[\[\]\.:\/]", "", re.sub(r"\s", "_", name))
+
+
 def box_error(box, expected, height) -> float:
     return float(np.abs(np.asarray([box["min"], box["max"]]) - expected).max() / height)
 
@@ -232,6 +244,7 @@ for item in files:
             "action_range": [list(a.frame_range) for a in bpy.data.actions],
             "vertex_groups": [sorted(g.name for g in m.vertex_groups) for m in meshes],
             "modifiers": [[md.type for md in m.modifiers] for m in meshes],
+            "bone_parents": {b.name: (b.parent.name if b.parent else None) for a in arms for b in a.data.bones},
             "boxes": {}}
     if meshes and bpy.data.actions:
         start = bpy.data.actions[0].frame_range[0]
@@ -279,6 +292,7 @@ def test_blender_imports_armature_vertex_groups_and_action(cases, blender_result
         assert info["result"] == ["FINISHED"], case.name
         assert info["armatures"] == 1 and info["bones"] == [case.rig.n_joints], (case.name, info)
         assert info["meshes"] == 1 and info["modifiers"] == [["ARMATURE"]], case.name
+        assert info["bone_parents"] == expected_parents(case.rig), case.name
         weighted = sorted(case.rig.joint_names[j] for j in np.unique(case.rig.skin_joints[case.rig.skin_weights > 0]))
         assert set(weighted) <= set(info["vertex_groups"][0]), case.name
         assert len(info["actions"]) == 1, (case.name, info["actions"])
@@ -361,6 +375,7 @@ def test_three_fbxloader_loads_skinned_mesh_bones_and_clip(cases, three_results)
         fbx = res["fbx"]
         assert fbx["skinnedMeshes"] == 1, case.name
         assert fbx["skeletonBones"] == case.rig.n_joints and fbx["boneObjects"] == case.rig.n_joints, (case.name, fbx)
+        assert fbx["boneParents"] == expected_parents(case.rig, three_name), case.name
         assert len(fbx["clips"]) == 1, case.name
         clip = fbx["clips"][0]
         assert clip["duration"] == pytest.approx((max(case.rig.n_frames, 2) - 1) * case.rig.frame_time, rel=1e-4)

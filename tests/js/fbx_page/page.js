@@ -30,11 +30,17 @@ function describe(root, clips, times) {
   const skinned = [];
   root.traverse((obj) => { if (obj.isSkinnedMesh) skinned.push(obj); });
   const bones = new Set();
-  root.traverse((obj) => { if (obj.isBone) bones.add(obj.name); });
+  const boneParents = {};
+  root.traverse((obj) => {
+    if (!obj.isBone) return;
+    bones.add(obj.name);
+    boneParents[obj.name] = obj.parent && obj.parent.isBone ? obj.parent.name : null;
+  });
   const out = {
     skinnedMeshes: skinned.length,
     skeletonBones: skinned.length ? skinned[0].skeleton.bones.length : 0,
     boneObjects: bones.size,
+    boneParents,
     clips: clips.map((c) => ({ name: c.name, duration: c.duration, tracks: c.tracks.length })),
     times,
     boxes: [],  // one per requested time, in order
