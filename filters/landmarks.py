@@ -39,6 +39,10 @@ class MeshLandmarks:
     notes: dict = field(default_factory=dict)
 
     @property
+    def inner_radii(self) -> dict:
+        return {role: r[r > 0] for role, r in self.radii.items() if (r > 0).any()}
+
+    @property
     def inner(self) -> dict:
         """Per role, only the polyline's contour centroids (inside the body)."""
         out = {}
@@ -48,24 +52,27 @@ class MeshLandmarks:
                 out[role] = poly[keep]
         return out
 
-    def nearest_chain_point(self, points: np.ndarray, roles: np.ndarray) -> np.ndarray:
-        """For each point, the nearest point on the polyline of its role (any chain if none)."""
+    def nearest_chain_point(self, points: np.ndarray, roles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """For each point, the nearest contour-centroid polyline point (of its role's chain when
+        roles are given and that chain exists, else of any chain) and the contour radius there."""
         out = np.empty_like(points)
-        for i, (p, r) in enumerate(zip(points, roles)):
-            name = CHAIN_ROLES[int(r)]
-            polys = [self.inner[name]] if name in self.inner else list(self.inner.values())
-            best, bd = p, np.inf
-            for poly in polys:
-                q, d = _nearest_on_polyline(poly, p)
+        rad = np.zeros(len(points))
+        inner = self.inner
+        for i, p in enumerate(points):
+            name = CHAIN_ROLES[int(roles[i])] if roles is not None else None
+            pool = [name] if name in inner else list(inner)
+            best, bd, br = p, np.inf, 0.0
+            for role in pool:
+                q, d, r = _nearest_on_polyline(inner[role], p, self.inner_radii[role])
                 if d < bd:
-                    best, bd = q, d
-            out[i] = best
-        return out
+                    best, bd, br = q, d, r
+            out[i], rad[i] = best, br
+        return out, rad
 
 
-def _nearest_on_polyline(poly: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
+def _nearest_on_polyline(poly: np.ndarray, p: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, float, float]:
     if len(poly) == 1:
-        return poly[0], float(np.linalg.norm(poly[0] - p))
+        return poly[0], float(np.linalg.norm(poly[0] - p)), float(radius[0])
     a, b = poly[:-1], poly[1:]
     ab = b - a
     ll = np.einsum("ij,ij->i", ab, ab)
@@ -73,7 +80,7 @@ def _nearest_on_polyline(poly: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, f
     q = a + t[:, None] * ab
     d = np.linalg.norm(q - p, axis=1)
     i = int(np.argmin(d))
-    return q[i], float(d[i])
+    return q[i], float(d[i]), float(radius[i] + t[i] * (radius[i + 1] - radius[i]))
 
 
 def arc_lengths(poly: np.ndarray) -> np.ndarray:
@@ -282,9 +289,12 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     if axial:
         poly = np.concatenate(axial)
         rr = np.concatenate(axial_r)
-        upper = np.flatnonzero((poly[:, 1] > 0.6) & (poly[:, 1] < 0.95) & (rr > 0))
-        if len(upper):
-            peak = upper[np.argmax(rr[upper])]
+        junction = [chains[r][0][1] for r in ("left_arm", "right_arm") if r in chains]
+        top = (max(junction) if junction else 0.9) + 0.03
+        torso = np.flatnonzero((poly[:, 1] > hips[1] + 0.1) & (poly[:, 1] < top) & (rr > 0))
+        upper = np.flatnonzero((poly[:, 1] > hips[1] + 0.1) & (rr > 0))
+        if len(torso) and len(upper):
+            peak = torso[np.argmax(rr[torso])]  # the shoulders' (or chest's) widest contour
             above = upper[(poly[upper, 1] > poly[peak, 1]) & (rr[upper] < NECK_DROP * rr[peak])]
             if len(above):
                 neck, c_neck = poly[above[np.argmin(poly[above, 1])]].copy(), 0.75

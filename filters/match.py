@@ -28,6 +28,7 @@ from .landmarks import MeshLandmarks, find_landmarks
 from .prepared import CHAIN_ROLES, PreparedMesh
 from .rotations import rotation_between
 
+CONTOUR_INSIDE = 0.6
 # Landmark pairs that bound a straight stretch of a chain (in chain order).
 SEGMENTS = (
     ("hips", "neck"), ("hips", "l_hip"), ("hips", "r_hip"),
@@ -223,7 +224,9 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
     pos, how, reason = place_joints(anatomy, marks, skeleton.names)
     cand = seed_candidates(prepared, anatomy)
     inside_test = InsideTester(prepared.work_vertices, prepared.work_faces)
-    pulled = ~inside_test(pos)
+    # inside by ray parity, or within a contour's cross-section (open or multi-part meshes)
+    _, near_d, near_r = _near_contour(marks, pos)
+    pulled = ~(inside_test(pos) | near_d)
     if pulled.any():
         pos = _pull_inside(inside_test, pos, pulled, marks, anatomy)
     n = len(pos)
@@ -260,11 +263,19 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
     )
 
 
+def _near_contour(marks: MeshLandmarks, pos: np.ndarray):
+    """Nearest contour-centroid point of any chain, and whether `pos` lies within 0.6 of that
+    contour's mean radius (well inside the body's cross-section there)."""
+    q, r = marks.nearest_chain_point(pos)
+    d = np.linalg.norm(pos - q, axis=1)
+    return q, d < CONTOUR_INSIDE * r, r
+
+
 def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray, marks: MeshLandmarks, anatomy: MotionAnatomy) -> np.ndarray:
     """Move each outside joint toward the nearest point of the mesh's chain polylines (their
     candidates are contour centroids, inside) until the inside test passes."""
     pos = pos.copy()
-    targets = marks.nearest_chain_point(pos[outside], anatomy.roles[outside])
+    targets, _ = marks.nearest_chain_point(pos[outside])
     idx = np.flatnonzero(outside)
     lo = np.zeros(len(idx))
     hi = np.ones(len(idx))
