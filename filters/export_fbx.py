@@ -313,6 +313,8 @@ def _check(rigged: RiggedMesh) -> None:
         problems.append("animation must be (F, J, 4) rotations and (F, J, 3) translations")
     if not rigged.frame_time > 0:
         problems.append("frame_time must be positive")
+    if not (np.isfinite(rigged.unit_scale_m) and rigged.unit_scale_m > 0):
+        problems.append("unit_scale_m must be a positive number of metres")
     if not problems:
         arrays = (rigged.vertices, rigged.normals, rigged.joint_positions, rigged.skin_weights,
                   rigged.anim_rotations, rigged.anim_translations)
