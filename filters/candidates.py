@@ -85,12 +85,6 @@ class ContourStore:
 
 
 # --------------------------------------------------------------------------- geometry helpers
-def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    return u, np.cross(n, u)
-
-
 loop_contains = point_in_loop
 
 
@@ -100,16 +94,24 @@ def _level_index(loops: Loops, n_planes: int) -> list[np.ndarray]:
     return [np.arange(starts[k], starts[k + 1])[loops.outer[starts[k] : starts[k + 1]]] for k in range(n_planes)]
 
 
-def _follow(loops: Loops, by_level: list[np.ndarray], prev: int, ids: np.ndarray, reach: float) -> int | None:
-    """Next loop of a tube: the largest loop containing the previous centre, else the nearest
-    centre within `reach`."""
+def _follow(loops: Loops, by_level: list[np.ndarray], prev: int, ids: np.ndarray, reach: float,
+            prefer_large: bool = False) -> int | None:
+    """Next loop of a tube: the loop containing the previous centre (nearest centre first, and
+    not farther than 3 x reach: a sprawling loop that happens to enclose it is not the tube),
+    else the nearest centre within `reach`."""
     if len(ids) == 0:
         return None
     p = loops.centroid[prev]
     inside = [c for c in ids if loop_contains(loops, c, p)]
     if inside:
-        return int(max(inside, key=lambda c: loops.area[c]))
+        best = min(inside, key=lambda c: float(np.linalg.norm(loops.centroid[c] - p)))
+        if np.linalg.norm(loops.centroid[best] - p) <= 3.0 * reach:
+            return int(best)
     d = np.linalg.norm(loops.centroid[ids] - p, axis=1)
+    if prefer_large:  # the torso: relative distance, so a small part nearby does not win
+        rel = np.where(d <= reach, d / (loops.radius[ids] + loops.radius[prev] + 1e-9), np.inf)
+        i = int(np.argmin(rel))
+        return int(ids[i]) if np.isfinite(rel[i]) else None
     i = int(np.argmin(d))
     return int(ids[i]) if d[i] <= reach else None
 
@@ -148,7 +150,8 @@ def find_legs(loops: Loops, by_level: list, offsets: np.ndarray):
     return best
 
 
-def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int = 2, jump: float | None = None):
+def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int = 2, jump: float | None = None,
+               prefer_large: bool = False):
     """Follow a tube level by level from loop `start` in direction step (+1 up, -1 down)."""
     path = [start]
     k = int(loops.plane[start])
@@ -157,7 +160,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
         k += step
         if k < 0 or k >= len(by_level):
             break
-        nxt = _follow(loops, by_level, path[-1], by_level[k], max(2.0 * loops.radius[path[-1]], 0.02))
+        nxt = _follow(loops, by_level, path[-1], by_level[k], max(2.0 * loops.radius[path[-1]], 0.02), prefer_large)
         if nxt is None:
             gaps += 1
             if gaps > max_gap:
@@ -205,7 +208,7 @@ def analyse_family0(v, f, spacing: float = K0_SPACING) -> tuple[Family0, np.ndar
         raise Refusal(f"the legs join at {crotch_y:.2f} of the height: no torso above them")
     down_a = track_tube(loops, by_level, a, -1, jump=3.0)
     down_b = track_tube(loops, by_level, b, -1, jump=3.0)
-    central = track_tube(loops, by_level, crotch, +1, max_gap=4)
+    central = track_tube(loops, by_level, crotch, +1, max_gap=4, prefer_large=True)
     top_y = float(offsets[loops.plane[central[-1]]])
     if top_y - crotch_y < 0.15:
         raise Refusal("nothing above the legs")
@@ -268,7 +271,7 @@ class LimbCut:
 def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
           max_steps: int, jump: float, combine: bool = False, min_steps_before_jump: int = 3,
           shrink: float | None = None, midline: tuple[float, float] | None = None,
-          no_descent: bool = False) -> list[LimbCut]:
+          min_rise: float | None = None) -> list[LimbCut]:
     """March along a limb with perpendicular planes from `start` along `direction`."""
     d = direction / np.linalg.norm(direction)
     p = start.copy()
@@ -311,8 +314,8 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
             break  # dived into an inner part of a separately modelled body
         if midline is not None and abs(c[0] - midline[0]) < midline[1]:
             break  # reached the body's middle
-        if no_descent and (c - p)[1] < -0.4 * np.linalg.norm(c - p):
-            break  # towards the shoulder an arm never goes down (T, A and V poses)
+        if min_rise is not None and (c - p)[1] < min_rise * np.linalg.norm(c - p):
+            break  # towards the shoulder an arm never goes down; towards the hip a leg goes up
         ids = store.add_loops(loops, 2, [i])
         cuts.append(LimbCut(c, r, int(ids[0])))
         radii.append(r)
@@ -349,7 +352,10 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     c0 = first.centroid[i]
     r0 = float(first.radius[i])
     cid = int(store.add_loops(first, 2, [i])[0])
-    prox = march(mesh, store, c0, d, r0, max_steps=60, jump=1.45, shrink=0.5, midline=midline, no_descent=is_arm)
+    # Standing T/A/V poses: an arm rises (or stays level) towards the shoulder, a leg rises
+    # steeply (within 60 degrees of vertical) towards the hip.
+    prox = march(mesh, store, c0, d, r0, max_steps=60, jump=1.45, shrink=0.5, midline=midline,
+                 min_rise=-0.4 if is_arm else 0.5)
     dist = march(mesh, store, c0, -d, r0, max_steps=80, jump=distal_jump, combine=combine_distal)
     cuts = prox[::-1] + [LimbCut(c0, r0, cid)] + dist
     pts = np.array([c.centroid for c in cuts])
@@ -640,9 +646,23 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         top_y = cuts[0].centroid[1]
         if top_y < crotch_y - 0.08:
             # The re-cuts stopped well below the crotch (a joint between separately modelled
-            # parts): continue with the horizontal sections of the tracked thigh, which are
+            # parts): continue with the horizontal sections nearest the continued leg axis, which are
             # nearly perpendicular to a standing leg.
-            above = [c for c in fam.leg_up[key][::2] if top_y + 0.005 < L.offset[c] < crotch_y - 0.01]
+            top = cuts[0]
+            axis = pd if pd[1] > 0.5 else np.array([0.0, 1.0, 0.0])
+            above = []
+            for k in range(int(np.searchsorted(fam.offsets, top_y + 0.005)), fam.crotch_level, 2):
+                y = fam.offsets[k]
+                if y >= crotch_y - 0.01:
+                    break
+                pred = top.centroid + (y - top_y) / axis[1] * axis
+                ids = fam.by_level[k]
+                if len(ids) == 0:
+                    continue
+                dh = np.linalg.norm((L.centroid[ids] - pred)[:, [0, 2]], axis=1)
+                i = int(np.argmin(dh))
+                if dh[i] < max(top.radius, 0.02):
+                    above.append(int(ids[i]))
             cuts = [LimbCut(L.centroid[c], float(L.radius[c]), int(c)) for c in above[::-1]] + cuts
         legs[side] = (cuts, pd)
     if set(legs) != {1, -1}:

@@ -49,6 +49,7 @@ class Loops:
     seg_p0: np.ndarray
     seg_p1: np.ndarray
     outer: np.ndarray | None = None  # (C,) bool: not nested inside a larger loop of its plane
+    sealed: np.ndarray | None = None  # (C,) bool: a closed curve (possibly through bridges)
 
     @property
     def n(self) -> int:
@@ -193,11 +194,18 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
         seg_p0=p0[sort_seg],
         seg_p1=p1[sort_seg],
     )
+    loops = Loops(**{**loops.__dict__, "sealed": ~comp_open[order]})
     return Loops(**{**loops.__dict__, "outer": _outer_mask(loops)})
 
 
 def point_in_loop(loops: Loops, c: int, point: np.ndarray) -> bool:
-    """Crossing-number test of `point` (projected into the loop's plane) against loop c."""
+    """Crossing-number test of `point` (projected into the loop's plane) against loop c.
+
+    An open curve (loose ends left after bridging) has no inside; for it the test is "within
+    0.9 of its radius from its centre", which, unlike a crossing count, does not depend on
+    the direction of the test ray (i.e. on how the body is turned)."""
+    if loops.sealed is not None and not loops.sealed[c]:
+        return bool(np.linalg.norm(point - loops.centroid[c]) < 0.9 * loops.radius[c])
     u, w = plane_basis(loops.normal)
     a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
     b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
@@ -246,12 +254,14 @@ def _outer_mask(loops: Loops) -> np.ndarray:
         ids = np.arange(s0, e0)
         for c in ids:
             for big in ids[loops.area[ids] > loops.area[c]]:
+                if np.linalg.norm(loops.centroid[c] - loops.centroid[big]) < 0.9 * loops.radius[big]:
+                    outer[c] = False
+                    break
                 pts = loops.seg_p0[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
                 pu, pw = pts @ u, pts @ w
                 if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
-                    continue
-                close = np.linalg.norm(loops.centroid[c] - loops.centroid[big]) < 0.9 * loops.radius[big]
-                if close or point_in_loop(loops, big, loops.centroid[c]):
+                    continue  # cheap necessary condition for the crossing test
+                if point_in_loop(loops, big, loops.centroid[c]):
                     outer[c] = False
                     break
     return outer

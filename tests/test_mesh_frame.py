@@ -29,12 +29,13 @@ def _write_obj(path, v, f):
 
 
 @pytest.mark.shared
-def test_frame_for_minus_x_up_and_a_turned_body(tmp_path):
-    """makehuman_base with up along -X and facing turned 75 degrees (a frame no file in the
-    data set uses): the frame is recovered and the GT still lies on the chains."""
-    src = shared_path("meshes", "makehuman_base")
+@pytest.mark.parametrize("body,turn_deg", [("makehuman_base", 75), ("gdquest_gdbot", 120), ("gdquest_sophia", 200)])
+def test_frame_for_minus_x_up_and_a_turned_body(tmp_path, body, turn_deg):
+    """A body with up along -X and its facing turned about the vertical (a frame no file in
+    the data set uses): the frame is recovered and the GT still lies on the chains."""
+    src = shared_path("meshes", body)
     m = load_mesh(src / "mesh.obj")
-    a = np.radians(75)
+    a = np.radians(turn_deg)
     turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])  # about Y
     up_to_minus_x = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=float)  # +Y -> -X
     rot = up_to_minus_x @ turn
@@ -47,7 +48,7 @@ def test_frame_for_minus_x_up_and_a_turned_body(tmp_path):
     assert np.allclose(p.frame.up, [-1, 0, 0], atol=1e-9)
     assert np.allclose(p.frame.front, rot @ [0, 0, 1], atol=0.05)
     canon = json.loads((SHARED / "canon.json").read_text())
-    canon["bodies"][tmp_path.name] = canon["bodies"]["makehuman_base"]
+    canon["bodies"][tmp_path.name] = canon["bodies"][body]
     scores = score_body(p, tmp_path, canon)
     assert max(scores.values()) < 0.03, scores
 
