@@ -29,8 +29,10 @@ SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_
                 "neck": "Neck"}
 SAMPLE_GT = {"hips": "pelvis"}
 # bodies whose preparation (issue 3) currently mislabels chains or refuses: reported, not hidden
-MESH_SIDE_KNOWN = {"gdquest_gdbot": "mesh preparation (issue 3) labels a leg as an arm",
-                   "gdquest_sophia": "mesh preparation (issue 3) finds the facing reversed (every side swapped) or refuses"}
+MESH_SIDE_KNOWN = {  # reported, not hidden: see bench/bench_accuracy.py
+    "gdquest_gdbot": "robot proportions: the candidate legs start far above its hip joints (0.07 of height)",
+    "gdquest_sophia": "chibi: the mesh's arm chain only begins past the elbow (0.05 of height)",
+}
 
 
 @pytest.fixture(scope="module", params=["A", "T", "V"])
