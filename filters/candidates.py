@@ -217,6 +217,13 @@ def analyse_family0(v, f, spacing: float = K0_SPACING) -> tuple[Family0, np.ndar
     return fam, lateral
 
 
+def rotate_family0(fam: Family0, m: np.ndarray) -> Family0:
+    """The same analysis in a frame turned about up: new = old @ m.T (m fixes +Y)."""
+    L = fam.loops
+    loops = Loops(**{**L.__dict__, "centroid": L.centroid @ m.T, "seg_p0": L.seg_p0 @ m.T, "seg_p1": L.seg_p1 @ m.T})
+    return Family0(loops, fam.by_level, fam.offsets, fam.leg_paths, fam.leg_up, fam.crotch_level, fam.central, fam.seed_level)
+
+
 def front_cue(fam: Family0) -> np.ndarray:
     """Horizontal vector from each shin to its foot (toes point forward), summed over legs."""
     L = fam.loops
@@ -282,7 +289,7 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
     for _ in range(max_steps):
         pred = p + LIMB_STEP * (1 + misses) * d
         r_ref = float(np.median(radii[-5:]))
-        ball = float(np.clip(3.0 * r_ref, 0.05, 0.25))
+        ball = float(np.clip(2.2 * r_ref, 0.04, 0.2))
         loops = cut_at(mesh, pred, d, ball)
         dist = np.linalg.norm(loops.centroid - pred, axis=1) if loops.n else np.zeros(0)
         if loops.n:

@@ -2,8 +2,9 @@
 labelled candidate skeleton, and the cache that lets a later rig of the same mesh skip it.
 
 `prepare_mesh(path)` -> PreparedMesh. Stages (timings in `timings_s`): load (pymeshlab, clean),
-decimate (to `face_budget`), frame (up among the six signed axes, facing from legs and feet),
-family0 (planes across up), candidates (arms, limb re-cuts, chains), klines, semantics.
+decimate (to `face_budget`), frame (up among the six signed axes; family-0 cuts across up,
+legs, crotch and torso tracked; facing from legs and feet), candidates (arms, limb re-cuts,
+chains), klines, semantics.
 
 Chains (CandidateSkeleton.chains), each ordered from where it attaches, attachment first:
   spine     root -> ... -> neck junction   (root: on the spine at the surface-centroid height,
@@ -40,8 +41,8 @@ import numpy as np
 
 from . import __version__
 from .atomic import write_bytes_atomic
-from .body_frame import detect_up, final_frame, provisional_frame
-from .candidates import Refusal, analyse_family0, build_skeleton, front_cue
+from .body_frame import detect_up, final_frame, provisional_frame, rotation_between
+from .candidates import Refusal, analyse_family0, build_skeleton, front_cue, rotate_family0
 from .decimate import DEFAULT_FACE_BUDGET, decimate
 from .errors import InputError, LazyrigError, RefusedError
 from .klines import fit_klines
@@ -108,9 +109,10 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
             facing_source = "mass"
         frame = final_frame(prov, lateral, cue)
         wv = frame.to_working(dv)
+        # The family-0 analysis only depends on the up axis: turn it into the final frame
+        # instead of cutting again (every test it uses is invariant under turns about up).
+        fam = rotate_family0(fam, rotation_between(prov, frame))
         lap("frame")
-        fam, _ = analyse_family0(wv, df)
-        lap("family0")
         built, store = build_skeleton(wv, df, fam)
         lap("candidates")
     except Refusal as exc:
