@@ -195,19 +195,43 @@ def test_formats_and_separate_shells_are_kept(tmp_path):
     before = file_sha256(src)
     m = load_mesh(src)
     assert len(m.faces) == 2 * len(f1) and m.sha256 == before == file_sha256(src)
-    for ext in ("ply", "stl", "off", "glb"):
+    for ext in ("ply", "stl", "off"):
         ms = pymeshlab.MeshSet()
         ms.load_new_mesh(str(src))
         out = tmp_path / f"two.{ext}"
-        try:
-            ms.save_current_mesh(str(out))
-        except Exception:
-            if ext == "glb":
-                continue  # this pymeshlab build cannot write glTF
-            raise
+        ms.save_current_mesh(str(out))
         back = load_mesh(out)
         assert len(back.faces) == 2 * len(f1), ext
         assert np.allclose(np.sort(back.vertices[:, 0])[[0, -1]], [-1, 6], atol=1e-4)
+    # glTF binary with the two spheres as two meshes (two nodes): merged into one mesh
+    glb = tmp_path / "two.glb"
+    _write_glb(glb, [(v1, f1), (v1 + [5, 0, 0], f1)])
+    back = load_mesh(glb)
+    assert len(back.faces) == 2 * len(f1)
+    assert np.allclose(back.vertices.min(axis=0), [-1, -1, -1], atol=1e-4) and np.allclose(back.vertices.max(axis=0), [6, 1, 1], atol=1e-4)
+
+
+def _write_glb(path, parts):
+    import pygltflib
+
+    blob, accessors, views, meshes, nodes = b"", [], [], [], []
+    for i, (v, f) in enumerate(parts):
+        vb = np.asarray(v, dtype=np.float32).tobytes()
+        fb = np.asarray(f, dtype=np.uint32).ravel().tobytes()
+        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(vb), target=34962))
+        blob += vb
+        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(fb), target=34963))
+        blob += fb
+        vv = np.asarray(v, dtype=np.float32)
+        accessors.append(pygltflib.Accessor(bufferView=2 * i, componentType=5126, count=len(vv), type="VEC3",
+                                            max=vv.max(0).tolist(), min=vv.min(0).tolist()))
+        accessors.append(pygltflib.Accessor(bufferView=2 * i + 1, componentType=5125, count=int(np.size(f)), type="SCALAR"))
+        meshes.append(pygltflib.Mesh(primitives=[pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=2 * i), indices=2 * i + 1)]))
+        nodes.append(pygltflib.Node(mesh=i))
+    g = pygltflib.GLTF2(scene=0, scenes=[pygltflib.Scene(nodes=list(range(len(parts))))], nodes=nodes, meshes=meshes,
+                        accessors=accessors, bufferViews=views, buffers=[pygltflib.Buffer(byteLength=len(blob))])
+    g.set_binary_blob(blob)
+    g.save(str(path))
 
 
 @pytest.mark.shared
