@@ -39,6 +39,8 @@ GAP_TOL = 0.03  # bridge loose ends closer than this (holes)
 F1_TORSO_RADIUS = 0.09  # a lengthwise cut through the torso is wider than any arm section
 ARM_TOP_MAX = 0.85  # a family-0 arm tube (V/A pose) stays below this height
 SHOULDER_MIN_OFFSET = 0.07
+SHOULDER_MAX_EXTENSION = 2.0  # arm radii from the highest arm section to the shoulder point
+ROOT_MAX_ABOVE_CROTCH = 0.06  # the pelvis root sits at most this far above the crotch
 # Plausibility (fractions of height / degrees), see check_plausible.
 HAND_MIN_HEIGHT = 0.15
 FOOT_MAX_HEIGHT = 0.25  # the sections may stop at a boot top
@@ -250,14 +252,15 @@ def front_cue(fam: Family0) -> np.ndarray:
 class Mesh:
     v: np.ndarray
     f: np.ndarray
-    tree: cKDTree
+    tree: cKDTree  # face centres
     face_reach: float
+    vtree: cKDTree  # vertices
 
     @classmethod
     def build(cls, v, f):
         cent = v[f].mean(axis=1)
         reach = float(np.linalg.norm(v[f] - cent[:, None], axis=2).max()) if len(f) else 0.0
-        return cls(v, f, cKDTree(cent), reach)
+        return cls(v, f, cKDTree(cent), reach, cKDTree(v))
 
 
 def cut_at(mesh: Mesh, point: np.ndarray, normal: np.ndarray, ball: float) -> Loops:
@@ -514,18 +517,24 @@ def central_point_at(fam: Family0, y: float) -> np.ndarray:
 
 def shoulder_point(mesh: Mesh, top: np.ndarray, d: np.ndarray, r: float, spine_x: float) -> np.ndarray:
     """Continue the upper-arm axis from its highest section into the shoulder: stop one arm
-    radius before the axis leaves the surface (or at the midline)."""
+    radius before the axis first leaves the surface (or at the midline)."""
     reach = 0.25
     if abs(d[0]) > 1e-6:
         t_mid = (spine_x - top[0]) / d[0]
         if t_mid > 0:
             reach = min(reach, 0.8 * t_mid)
-    rel = mesh.v - top
-    t = rel @ d
-    near = (t > 0) & (t < reach) & (np.linalg.norm(rel - t[:, None] * d, axis=1) < 1.3 * r)
-    if not near.any():
-        return top.copy()
-    t_exit = float(t[near].max())
+    # Where the axis leaves the shoulder: sample the ray every r/2 and find the first two
+    # consecutive samples with no surface (vertex or face centre) within 1.6 r -- the ray is
+    # then in the open (V/A poses) or deep inside the torso (T pose).
+    step = max(0.5 * r, 1e-4)
+    ts = np.arange(0.0, reach + step, step)
+    samples = top + ts[:, None] * d
+    near = np.array([len(x) > 0 for x in mesh.vtree.query_ball_point(samples, 1.6 * r)])
+    near |= np.array([len(x) > 0 for x in mesh.tree.query_ball_point(samples, 1.6 * r)])
+    empty = ~near
+    run = np.flatnonzero(empty[:-1] & empty[1:])
+    t_exit = float(ts[run[0]]) if run.size else float(ts[-1])
+    t_exit = min(t_exit, SHOULDER_MAX_EXTENSION * r + r)  # the joint is near the top of the arm
     return top + max(t_exit - r, 0.0) * d
 
 
@@ -713,7 +722,7 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
     if neck_y < crotch_y + 0.03:
         raise Refusal("the arms join the body below the hips")
     # Short torsos (robots, chibi figures): keep the root in the lower half of crotch..neck.
-    root_y = float(np.clip(centroid_y, crotch_y + 0.02, min(crotch_y + 0.12, 0.5 * (crotch_y + neck_y))))
+    root_y = float(np.clip(centroid_y, crotch_y + 0.02, min(crotch_y + ROOT_MAX_ABOVE_CROTCH, 0.5 * (crotch_y + neck_y))))
     root = central_point_at(fam, root_y)
     neck = central_point_at(fam, neck_y)
 

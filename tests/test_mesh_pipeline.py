@@ -51,7 +51,7 @@ def table(artifacts_dir):
     [pytest.param(n, marks=pytest.mark.xfail(reason="known weak body", strict=False)) if n in KNOWN_WEAK else n
      for n in (shared_bodies_with_gt() or ["makehuman_base"])],
 )
-def test_gt_joints_lie_on_their_chains(name, table):
+def test_gt_joints_lie_on_their_chains(name, table, artifacts_dir):
     canon = json.loads(shared_path("canon.json").read_text())
     p = _prepared(name)
     if isinstance(p, RefusedError):
@@ -64,9 +64,27 @@ def test_gt_joints_lie_on_their_chains(name, table):
     assert sides["left_arm"] == 1 and sides["left_leg"] == 1 and sides["right_arm"] == -1 and sides["right_leg"] == -1
     scores = score_body(p, SHARED / "meshes" / name, canon)
     worst = max(scores.values())
+    _picture(p, name, artifacts_dir)
     table.append(f"{name:20s} {p.pose:4s} " + " ".join(f"{scores[j]:10.4f}" for j in JOINT_CHAIN) + f"  {worst:.4f}")
     bad = {j: round(d, 4) for j, d in scores.items() if d > TOLERANCE}
     assert not bad, bad
+    # "neck where the arms join": the neck junction is at the height of the GT shoulders
+    gt = {j["name"]: np.asarray(j["position"]) for j in json.loads(shared_path("meshes", name, "skeleton_gt.json").read_text())["joints"]}
+    names = canon["bodies"][name]
+    shoulder_y = np.mean([p.frame.to_working(gt[names[k]])[1] for k in ("l_shoulder", "r_shoulder")])
+    neck = p.skeleton.positions[p.skeleton.chain("spine").candidate_ids[-1]]
+    assert abs(neck[1] - shoulder_y) < 0.05
+    assert abs(neck[0]) < 0.02  # on the midline
+
+
+def _picture(p, name, artifacts_dir):
+    """Front and side views with the chains, for a person to check (artifacts/mesh_<body>.png)."""
+    from lazyrig.cli.cmd_mesh import CHAIN_COLOURS
+    from lazyrig.render import render_views
+
+    polys = [(p.frame.to_input(p.skeleton.positions[c.candidate_ids]), CHAIN_COLOURS[c.role]) for c in p.skeleton.chains]
+    render_views(p.input_vertices, p.input_faces, polylines=polys, path=str(artifacts_dir / f"mesh_{name}.png"),
+                 up=p.frame.up, front=p.frame.front, size=320)
 
 
 @pytest.mark.shared
