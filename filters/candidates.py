@@ -45,6 +45,7 @@ ROOT_MAX_ABOVE_CROTCH = 0.06  # the pelvis root sits at most this far above the 
 HAND_MIN_HEIGHT = 0.15
 FOOT_MAX_HEIGHT = 0.25  # the sections may stop at a boot top
 LIMB_RATIO_MIN = 0.6
+ARM_LEG_RATIO_MIN = 0.4  # sectioned arm length / sectioned leg length (humans ~0.7-1.2)
 SHOULDER_DY_MAX = 0.1
 ARM_ANGLE_DIFF_MAX = 35.0  # an arm's sections stay at least this far from the midline
 
@@ -545,8 +546,9 @@ def _length(cuts: list) -> float:
 
 def check_plausible(arms: dict, legs: dict, shoulders: dict, angles: list) -> None:
     """Refuse instead of returning a wrong skeleton: a standing humanoid in a T, A or V pose
-    has hands well above the floor, feet on it, left and right limbs of similar length and
-    shoulders at similar heights. (Statues with props, animals, furniture fail here.)"""
+    has hands well above the floor, feet on it, left and right limbs of similar length, arms
+    not much shorter than legs and shoulders at similar heights. (Statues with props, arms
+    fused with the torso, animals, furniture fail here.)"""
     for side, (cuts, _) in arms.items():
         if cuts[-1].centroid[1] < HAND_MIN_HEIGHT:
             raise Refusal("an arm reaches the floor: not a standing humanoid in a T, A or V pose")
@@ -557,6 +559,9 @@ def check_plausible(arms: dict, legs: dict, shoulders: dict, angles: list) -> No
     ll, rl = _length(legs[1][0]), _length(legs[-1][0])
     if min(la, ra) < LIMB_RATIO_MIN * max(la, ra) or min(ll, rl) < LIMB_RATIO_MIN * max(ll, rl):
         raise Refusal(f"left and right limbs differ too much in length (arms {la:.2f}/{ra:.2f}, legs {ll:.2f}/{rl:.2f} of the height)")
+    if min(la, ra) < ARM_LEG_RATIO_MIN * max(ll, rl):
+        raise Refusal("the arms are too short next to the legs: arms hanging against the body are fused "
+                      "with it and cannot be separated by cross-sections (pose the arms away from the body)")
     if abs(shoulders[1][1] - shoulders[-1][1]) > SHOULDER_DY_MAX:
         raise Refusal("the two shoulders are at very different heights")
     if abs(angles[0] - angles[1]) > ARM_ANGLE_DIFF_MAX:

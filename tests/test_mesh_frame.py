@@ -76,3 +76,20 @@ def test_procedural_mannequin_all_poses(pose, tmp_path):
     gt = dict(zip(GT_NAMES, joints))
     d = {j: point_polyline_distance(gt[j], chain_points_input(p, role)) / p.height for j, role in JOINT_CHAIN.items()}
     assert max(d.values()) < 0.03, d
+
+
+def test_arms_fused_with_the_body_are_refused_not_misfitted(tmp_path, monkeypatch):
+    """Arms hanging 5 degrees from vertical merge with the torso in the mannequin's implicit
+    surface: cross-sections cannot separate them, so the answer is a refusal with the reason."""
+    import lazyrig.sample as sample
+    from lazyrig.errors import RefusedError
+
+    monkeypatch.setitem(sample.ARM_ANGLE_FROM_DOWN, "V", 5.0)
+    sample.build_sample.cache_clear()
+    try:
+        s = sample.build_sample("V")
+    finally:
+        sample.build_sample.cache_clear()
+    _write_obj(tmp_path / "m.obj", s.vertices, s.faces)
+    with pytest.raises(RefusedError, match="arms"):
+        prepare_mesh(tmp_path / "m.obj")
