@@ -54,6 +54,21 @@ def fit_motion_skeleton(prepared: PreparedMesh, loaded_motion) -> SkeletonFit:
     return fit_skeleton(prepared, motion.skeleton, motion, loaded_motion.path)
 
 
+METRIC_UNITS_M = (1.0, 0.1, 0.01, 0.001)  # m, dm, cm, mm
+TYPICAL_BODY_HEIGHT_M = 1.7
+
+
+def guess_metres_per_unit(source_path: str, height: float) -> float:
+    """Metres per input unit: glTF is metres by its spec; for formats that do not say (OBJ,
+    PLY, STL, OFF) the metric unit that makes the body closest to a typical human height."""
+    if Path(source_path).suffix.lower() in (".glb", ".gltf"):
+        return 1.0
+    if not (np.isfinite(height) and height > 0):
+        return 1.0
+    units = np.asarray(METRIC_UNITS_M)
+    return float(units[np.argmin(np.abs(np.log(height * units / TYPICAL_BODY_HEIGHT_M)))])
+
+
 def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None) -> RiggedMesh:
     """ATTACH + COMPUTE_TRANS: the skinned, animated input mesh in its own coordinates."""
     motion = loaded_motion.motion
@@ -81,6 +96,7 @@ def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, s
         anim_rotations=rot,
         anim_translations=trans,
         up_axis=tuple(float(x) for x in frame.up),
+        unit_scale_m=guess_metres_per_unit(prepared.source_path, prepared.height),
         name=Path(prepared.source_path).stem or "lazyrig",
         metadata={"clip": Path(str(loaded_motion.path)).stem, "root_scale": scale},
     )
