@@ -18,9 +18,20 @@ Steps (beyond the seed where it measurably helps, see the module notes in mesh_p
    up to the root's height) and the shoulder (upper-arm axis into the shoulder cap, one arm
    radius short of where the axis leaves the surface); the feet are cut front-to-back.
 5. Chains: root on the spine at the height of the surface centroid (the seed's "end nearest
-   the vertex centroid"), clamped to just above the crotch; neck junction on the spine at the
-   mean height of the two shoulders ("neck where the arms join"); spine root->neck, head
-   neck->top, each arm neck->shoulder->...->hand tip, each leg root->hip->...->ankle->toe.
+   the vertex centroid"), clamped to 2-6 % of height above the crotch; neck junction on the
+   spine at the mean height of the two shoulders ("neck where the arms join"); spine
+   root->neck, head neck->top, each arm neck->shoulder->...->hand tip, each leg
+   root->hip->...->ankle->toe. Gaps longer than 1.5 % of height are filled with synthetic
+   candidates so every chain is sampled about every 1 %.
+6. Plausibility (`check_plausible`): a result that is not a standing T/A/V humanoid (hands
+   on the floor, feet off it, unequal sides, arms fused with the torso) is refused with the
+   reason rather than returned.
+
+Where this departs from the seed: the seed fits k-lines to all candidates and joins them;
+here the chains come from tracking the sections (legs, torso, arms) and re-cutting each limb
+perpendicular to its own axis, which gives one centre per 1 % of height with a meaningful
+radius; k-lines (lazyrig.klines) are then fitted per chain and stored as the bones
+(`CandidateSkeleton.lines`).
 """
 from __future__ import annotations
 

@@ -8,7 +8,9 @@ chains), klines, semantics.
 
 Chains (CandidateSkeleton.chains), each ordered from where it attaches, attachment first:
   spine     root -> ... -> neck junction   (root: on the spine at the surface-centroid height,
-                                            clamped to 3-12 % of height above the crotch)
+                                            clamped to 2-6 % of height above the crotch, and
+                                            below half-way from crotch to neck)
+            (neck junction: on the spine at the mean height of the two shoulder points)
   head      neck junction -> ... -> top of the head
   left_arm  neck junction -> shoulder -> upper arm -> elbow -> forearm -> wrist -> hand tip
   right_arm (same)
