@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,6 +52,97 @@ def _check_readable(path: Path) -> None:
         )
 
 
+_OBJ_FACE_LINE = re.compile(rb"^f[ \t]+([^\r\n#]*)", re.M)
+_OBJ_VERTEX_LINE = re.compile(rb"^v[ \t]", re.M)
+_OBJ_INDEX = re.compile(rb"(-?\d+)(?:/[^\s]*)?")
+
+
+def _check_obj_indices(path: Path, data: bytes) -> None:
+    """Face indices must name existing vertices (pymeshlab crashes on one that does not)."""
+    n_vertices = len(_OBJ_VERTEX_LINE.findall(data))
+    faces = b" ".join(_OBJ_FACE_LINE.findall(data))
+    if not faces:
+        return
+    indices = np.array(_OBJ_INDEX.findall(faces), dtype=np.int64)
+    bad = (indices == 0) | (indices > n_vertices) | (indices < -n_vertices)
+    if bad.any():
+        first = int(indices[np.argmax(bad)])
+        line = _line_of_index(data, first)
+        raise InputError(str(path), f"face refers to vertex {first} but the file has {n_vertices} vertices", line)
+
+
+def _line_of_index(data: bytes, index: int) -> int | None:
+    """Line number of the first face line using vertex `index` (for the error message)."""
+    token = re.compile(rb"(?<![\w/-])" + str(index).encode() + rb"(?![\w])")
+    for match in _OBJ_FACE_LINE.finditer(data):
+        if token.search(match.group(1)):
+            return data.count(b"\n", 0, match.start()) + 1
+    return None
+
+
+def _check_off_indices(path: Path, data: bytes) -> None:
+    """OFF: the counts line and face indices must be consistent with the vertex list."""
+    lines = [ln.split(b"#")[0].strip() for ln in data.splitlines()]
+    lines = [ln for ln in lines if ln]
+    if not lines:
+        return
+    head = lines[0]
+    body = lines[1:]
+    if head.upper().endswith(b"OFF") and len(head.split()) == 1:
+        pass
+    elif head.upper().startswith(b"OFF"):
+        body = [head[3:].strip()] + body
+    else:
+        return  # not a plain OFF header (COFF, NOFF...): leave it to pymeshlab
+    try:
+        n_v, n_f = (int(x) for x in body[0].split()[:2])
+    except (ValueError, IndexError):
+        raise InputError(str(path), "OFF counts line must start with the vertex and face counts", 2) from None
+    if len(body) < 1 + n_v + n_f:
+        raise InputError(str(path), f"OFF file is truncated: expected {n_v} vertices and {n_f} faces")
+    rows = [row.split() for row in body[1 + n_v : 1 + n_v + n_f]]
+    try:
+        counts = np.array([int(r[0]) for r in rows], dtype=np.int64)
+        indices = np.array([int(v) for r, c in zip(rows, counts) for v in r[1 : 1 + c]], dtype=np.int64)
+    except (ValueError, IndexError):
+        raise InputError(str(path), "a face line is not a list of integers") from None
+    short = np.array([len(r) - 1 for r in rows]) < counts
+    face_of = np.repeat(np.arange(len(rows)), counts)
+    bad = np.zeros(len(rows), dtype=bool)
+    bad |= short
+    bad[face_of[(indices < 0) | (indices >= n_v)]] = True
+    if bad.any():
+        raise InputError(str(path), f"face {int(np.argmax(bad))} refers to a vertex outside 0..{n_v - 1}")
+
+
+def _check_stl_size(path: Path, data_head: bytes, size: int) -> None:
+    """A binary STL's triangle count must match its size (a lying count hangs pymeshlab)."""
+    if size < 84:
+        if not data_head.lstrip().lower().startswith(b"solid"):
+            raise InputError(str(path), "STL file is too short to hold a header")
+        return
+    count = int.from_bytes(data_head[80:84], "little")
+    if size == 84 + 50 * count:
+        return
+    if data_head.lstrip().lower().startswith(b"solid"):
+        return  # ASCII STL
+    raise InputError(str(path), f"binary STL header says {count} triangles but the file holds {(size - 84) // 50}")
+
+
+def _check_structure(path: Path) -> None:
+    """Cheap structural checks before pymeshlab sees the file (it crashes or hangs on some
+    malformed files instead of raising)."""
+    suffix = path.suffix.lower()
+    if suffix == ".obj":
+        _check_obj_indices(path, path.read_bytes())
+    elif suffix == ".off":
+        _check_off_indices(path, path.read_bytes())
+    elif suffix == ".stl":
+        with open(path, "rb") as handle:
+            head = handle.read(84)
+        _check_stl_size(path, head, path.stat().st_size)
+
+
 def _read_with_pymeshlab(path: Path):
     import pymeshlab
 
@@ -82,6 +174,7 @@ def load_mesh(path: str | os.PathLike) -> LoadedMesh:
     p = Path(path)
     _check_readable(p)
     sha = file_sha256(p)
+    _check_structure(p)
     ms = _read_with_pymeshlab(p)
     mesh = ms.current_mesh()
     faces_in = int(mesh.face_number())
