@@ -19,6 +19,7 @@ import numpy as np
 from .atomic import write_bytes_atomic
 from .errors import LazyrigError, OutputError
 from .rig_model import RiggedMesh
+from .rotations import quat_to_matrix
 
 FBX_VERSION = 7400
 KTIME_PER_SECOND = 46186158000
@@ -157,24 +158,6 @@ def prop_vec(p70: Node, name: str, ptype: str, vec, flags: str = "A") -> None:
 
 
 # --------------------------------------------------------------------------- maths
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(..., 4) quaternions x y z w (normalised here) -> (..., 3, 3) rotation matrices."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    m = np.empty(q.shape[:-1] + (3, 3))
-    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    m[..., 0, 1] = 2 * (x * y - z * w)
-    m[..., 0, 2] = 2 * (x * z + y * w)
-    m[..., 1, 0] = 2 * (x * y + z * w)
-    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    m[..., 1, 2] = 2 * (y * z - x * w)
-    m[..., 2, 0] = 2 * (x * z - y * w)
-    m[..., 2, 1] = 2 * (y * z + x * w)
-    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return m
-
 
 def euler_xyz_to_matrix(angles_rad: np.ndarray) -> np.ndarray:
     """(..., 3) FBX eEulerXYZ angles -> matrices Rz @ Ry @ Rx (X applied first)."""

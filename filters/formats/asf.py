@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, RefusedError
+from .text import read_motion_text
 from ..rotations import elementary_matrix, euler_to_matrix
 from ..skeleton import Motion, Skeleton
 
@@ -470,31 +471,16 @@ def asf_motion(asf: AsfSkeleton, amc: AmcFrames | None = None, frame_time: float
     return Motion(skeleton=sk, frame_time=frame_time, root_translation=root_translation, rotations=rotations)
 
 
-def _read_text(path: str | Path) -> str:
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(str(p), "no such file") from None
-    except IsADirectoryError:
-        raise InputError(str(p), "is a directory, not a file") from None
-    except OSError as exc:
-        raise InputError(str(p), f"cannot read: {exc.strerror or exc}") from None
-    if not data.strip():
-        raise InputError(str(p), "empty file", 1)
-    return data.decode("utf-8", errors="replace")
-
-
 def read_asf(path: str | Path) -> Motion:
     """Read an ASF skeleton as a one-frame rest Motion."""
-    return asf_motion(parse_asf(_read_text(path), str(path)))
+    return asf_motion(parse_asf(read_motion_text(path), str(path)))
 
 
 def read_asf_amc(asf_path: str | Path, amc_path: str | Path | None = None,
                  frame_time: float = CMU_FRAME_TIME) -> Motion:
     """Read an ASF skeleton and, when given, its AMC motion (else one rest frame)."""
-    asf = parse_asf(_read_text(asf_path), str(asf_path))
+    asf = parse_asf(read_motion_text(asf_path), str(asf_path))
     if amc_path is None:
         return asf_motion(asf, None, frame_time)
-    amc = parse_amc(_read_text(amc_path), asf, str(amc_path))
+    amc = parse_amc(read_motion_text(amc_path), asf, str(amc_path))
     return asf_motion(asf, amc, frame_time)

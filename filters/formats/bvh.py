@@ -34,6 +34,7 @@ import numpy as np
 
 from ..atomic import write_text_atomic
 from ..errors import InputError, OutputError
+from .text import read_motion_text
 from ..rotations import EULER_ORDERS, elementary_matrix, euler_to_matrix, matrix_to_euler
 from ..skeleton import Motion, Skeleton
 
@@ -347,27 +348,9 @@ def parse_bvh(text: str, path: str | None = None) -> Motion:
     return _motion_from_values(h, _end_site_names(h), values, frame_time)
 
 
-def _read_text(path: str | Path) -> str:
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(str(p), "no such file") from None
-    except IsADirectoryError:
-        raise InputError(str(p), "is a directory, not a file") from None
-    except OSError as exc:
-        raise InputError(str(p), f"cannot read: {exc.strerror or exc}") from None
-    if not data.strip():
-        raise InputError(str(p), "empty file", 1)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        return data.decode("latin-1")
-
-
 def read_bvh(path: str | Path) -> Motion:
     """Read a BVH file into a Motion (see the module docstring for the conventions)."""
-    return parse_bvh(_read_text(path), str(path))
+    return parse_bvh(read_motion_text(path), str(path))
 
 
 def format_bvh(motion: Motion, order: str = "ZXY", precision: int = 6, path: str = "<bvh>") -> str:

@@ -1,0 +1,25 @@
+"""Reading motion files as text, with the errors every format gives the same way."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def read_motion_text(path: str | Path) -> str:
+    """The file's text (UTF-8, else Latin-1); InputError for missing, unreadable or empty files."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(str(p), "no such file") from None
+    except IsADirectoryError:
+        raise InputError(str(p), "is a directory, not a file") from None
+    except OSError as exc:
+        raise InputError(str(p), f"cannot read: {exc.strerror or exc}") from None
+    if not data.strip():
+        raise InputError(str(p), "empty file", 1)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
