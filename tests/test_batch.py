@@ -193,8 +193,9 @@ def _scan_folder(root: Path, all_shared: bool = False) -> dict[str, set[str]]:
     expect["bad/corrupt.ply"] = {"failed"}
     (bad / "empty.stl").write_bytes(b"")
     expect["bad/empty.stl"] = {"failed"}
-    # pymeshlab 2025.07 segfaults loading an OBJ whose face points past the vertices: the
-    # worker dies, the batch goes on and names the file.
+    # pymeshlab 2025.07 segfaults loading an OBJ whose face points past the vertices; lazyrig
+    # checks the indices first, so this is a clean failure naming file and line (worker
+    # crashes themselves are covered by the fake-worker test above).
     (bad / "crash.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 999999\n")
     expect["bad/crash.obj"] = {"failed"}
     ms = pymeshlab.MeshSet()
@@ -226,7 +227,7 @@ def _check_batch(tmp_path, all_shared: bool):
         else:
             assert got[rel]["reason"] and got[rel]["report"] is None
     assert got["bad/empty.stl"]["reason"].endswith("file is empty")
-    assert got["bad/crash.obj"]["reason"] == CRASH_REASON
+    assert "crash.obj:4: face refers to vertex 999999" in got["bad/crash.obj"]["reason"]
     assert "cannot read mesh" in got["bad/corrupt.ply"]["reason"]
     assert "refused" not in got["torus.ply"]["reason"] and got["torus.ply"]["reason"]
     assert got["bodies/mannequin.obj"]["report"] == "bodies/mannequin/report.json"  # mirrors the relative path
