@@ -550,6 +550,61 @@ def shoulder_point(mesh: Mesh, top: np.ndarray, d: np.ndarray, r: float, spine_x
     return top + max(t_exit - r, 0.0) * d
 
 
+def _fit_circle_fixed_radius(q: np.ndarray, r: float, c0: np.ndarray, iters: int = 10) -> tuple[np.ndarray, float]:
+    """2-D centre c minimising sum (|q - c| - r)^2 (Gauss-Newton from c0); returns (c, mean |residual|)."""
+    c = c0.astype(np.float64).copy()
+    for _ in range(iters):
+        dv = c[None, :] - q
+        dist = np.maximum(np.linalg.norm(dv, axis=1), 1e-12)
+        res = dist - r
+        jac = dv / dist[:, None]
+        step, *_ = np.linalg.lstsq(jac, -res, rcond=None)
+        c += step
+        if np.linalg.norm(step) < 1e-7:
+            break
+    return c, float(np.mean(np.abs(np.linalg.norm(q - c, axis=1) - r)))
+
+
+def lobe_march(mesh: Mesh, cuts: list, side: int, max_steps: int = 45) -> list:
+    """Follow an arm that hangs against the torso and is fused with it: above the free part,
+    each plane across the arm cuts one loop (torso + arm); the arm is the lobe on the outer
+    side, whose outline is fitted by a circle of the arm's radius. Returns new proximal
+    candidates (nearest the free part first); radius = the arm radius, no contour of their own."""
+    from .contours import plane_basis
+
+    head = np.array([c.centroid for c in cuts[: max(3, min(8, len(cuts)))]])
+    if len(head) < 3:
+        return []
+    d = _pca_dir(head)
+    if d[1] < 0:
+        d = -d
+    if d[1] < 0.85:  # only near-vertical arms hang against the body
+        return []
+    r = float(np.median([c.radius for c in cuts[:6]]))
+    p = cuts[0].centroid.copy()
+    out = []
+    for _ in range(max_steps):
+        pred = p + LIMB_STEP * d
+        loops = cut_at(mesh, pred, d, max(6 * r, 0.1))
+        if loops.n == 0:
+            break
+        mids = 0.5 * (loops.seg_p0 + loops.seg_p1)
+        rel = mids - pred
+        u, w = plane_basis(d)
+        lateral = np.array([1.0, 0.0, 0.0]) * side
+        sel = (np.linalg.norm(rel, axis=1) < 1.8 * r) & (rel @ lateral > -0.2 * r)
+        if sel.sum() < 6:
+            break
+        q2 = np.stack([rel[sel] @ u, rel[sel] @ w], axis=1)
+        c2, resid = _fit_circle_fixed_radius(q2, r, np.zeros(2))
+        if resid > 0.35 * r or np.linalg.norm(c2) > 0.8 * r:
+            break
+        c = pred + c2[0] * u + c2[1] * w
+        out.append(LimbCut(c, r, -1))
+        p = c
+    return out
+
+
 def _length(cuts: list) -> float:
     pts = np.array([c.centroid for c in cuts])
     return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) if len(pts) > 1 else 0.0
@@ -717,6 +772,20 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         cuts, pd = march_limb(mesh, store, mid, d, prox_end, distal_jump=2.0, combine_distal=True,
                               midline=(spine_x, SHOULDER_MIN_OFFSET), is_arm=True)
         arms[side] = (cuts, pd)
+    # Arms hanging against the body (fused with it above the elbow or the wrist): if the free
+    # part is short next to the legs, follow the fused part as a lobe of the torso section.
+    leg_len = max(_length(legs[s][0]) for s in (1, -1))
+    for side in (1, -1):
+        cuts, pd = arms[side]
+        if _length(cuts) < ARM_LEG_RATIO_MIN * leg_len:
+            extra = lobe_march(mesh, cuts, side)
+            if extra:
+                cuts = extra[::-1] + cuts
+                head = np.array([c.centroid for c in cuts[: max(3, min(10, len(cuts) // 3))]])
+                pd = _pca_dir(head)
+                if pd[1] < 0:
+                    pd = -pd
+                arms[side] = (cuts, pd)
 
     # ---- shoulders, neck, root
     shoulders = {}
@@ -732,6 +801,10 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
             down = -down
         angles.append(float(np.degrees(np.arcsin(np.clip(-down[1], -1, 1)))))
     check_plausible(arms, legs, shoulders, angles)
+    if np.mean(angles) > 62.5 and max(arms[s][0][-1].centroid[1] for s in (1, -1)) > crotch_y + 0.1:
+        # Hanging arms end near the crotch; ending this high, the hand was not found (an arm
+        # fused with the hips, for instance).
+        raise Refusal("a hanging arm ends far above the crotch: the hand could not be separated from the body")
     neck_y = float(np.mean([shoulders[s][1] for s in (1, -1)]))
     areas = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     centroid_y = float((areas * v[f].mean(axis=1)[:, 1]).sum() / max(areas.sum(), 1e-300))

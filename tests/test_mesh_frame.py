@@ -78,18 +78,29 @@ def test_procedural_mannequin_all_poses(pose, tmp_path):
     assert max(d.values()) < 0.03, d
 
 
-def test_arms_fused_with_the_body_are_refused_not_misfitted(tmp_path, monkeypatch):
-    """Arms hanging 5 degrees from vertical merge with the torso in the mannequin's implicit
-    surface: cross-sections cannot separate them, so the answer is a refusal with the reason."""
+@pytest.mark.parametrize("deg,fits", [(5.0, False), (8.0, True)])
+def test_arms_hanging_against_the_body(tmp_path, monkeypatch, deg, fits):
+    """The mannequin's arms 8 degrees from vertical merge with the torso down to the wrists
+    (implicit surface): the fused part is followed as a lobe of the torso section and the GT
+    still lies on the chains. At 5 degrees even the hands touch the hips: a refusal with the
+    reason, never a wrong skeleton."""
     import lazyrig.sample as sample
     from lazyrig.errors import RefusedError
+    from mesh_eval import JOINT_CHAIN, chain_points_input, point_polyline_distance
 
-    monkeypatch.setitem(sample.ARM_ANGLE_FROM_DOWN, "V", 5.0)
+    monkeypatch.setitem(sample.ARM_ANGLE_FROM_DOWN, "V", deg)
     sample.build_sample.cache_clear()
     try:
         s = sample.build_sample("V")
     finally:
         sample.build_sample.cache_clear()
     _write_obj(tmp_path / "m.obj", s.vertices, s.faces)
-    with pytest.raises(RefusedError, match="arms"):
-        prepare_mesh(tmp_path / "m.obj")
+    if not fits:
+        with pytest.raises(RefusedError, match="arm"):
+            prepare_mesh(tmp_path / "m.obj")
+        return
+    p = prepare_mesh(tmp_path / "m.obj")
+    assert p.pose == "V"
+    gt = dict(zip(sample.GT_NAMES, s.joints))
+    d = {j: point_polyline_distance(gt[j], chain_points_input(p, role)) / p.height for j, role in JOINT_CHAIN.items()}
+    assert max(d.values()) < 0.03, d
