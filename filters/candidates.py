@@ -14,6 +14,9 @@ Steps (beyond the seed where it measurably helps, see the module notes in mesh_p
    candidate (centre + radius); the axis follows the candidates (bends at elbows and knees).
    Marching towards the body stops where the loop suddenly widens (armpit, crotch); marching
    away stops past the fingertips, or at the foot for a leg (the sole widens the section).
+   An arm hanging against the body is fused with it above its free part: there the arm is
+   followed as the outer lobe of the one (torso + arm) section, by a circle of the arm's
+   radius fitted to that outline (`lobe_march`).
 4. Joints the sections cannot isolate are continued along the limb axis: the hip (thigh axis
    up to the root's height) and the shoulder (upper-arm axis into the shoulder cap, one arm
    radius short of where the axis leaves the surface); the feet are cut front-to-back.

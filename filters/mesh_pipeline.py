@@ -22,7 +22,9 @@ loop (cut perpendicular to the limb's local axis) to the loop's centre, in body 
 narrowing at knees, elbows, wrists and ankles shows in the profile. Synthetic candidates
 (root, neck junction, shoulder and hip continuations, head top, foot points, and points
 filling any gap longer than 1.5 % of height so that every chain is sampled about every 1 %)
-have radius 0 and contour_id -1.
+have radius 0 and contour_id -1. Exception: where an arm hangs against the body and is fused
+with it, its candidates come from a circle fitted to the arm's lobe of the torso section; they
+carry the arm's radius but contour_id -1 (the loop they lie on is the torso's).
 
 Contours (PreparedMesh.contours): family 0 = planes across up (0.5 % of height apart),
 1 = planes across the left-right axis (kept when the arms were found with them, T/A poses),
