@@ -255,10 +255,13 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         shoulder = 0.5 * (back + prior)
         pts[f"{tag}_shoulder"], conf[f"{tag}_shoulder"] = shoulder, 0.6
         s0 = arc[i0]
-        # hand: the widest contour of the last quarter; wrist: the narrowest before it
-        tail = np.flatnonzero((arc >= s0 + 0.7 * (total - s0)) & (rad > 0))
-        s_hand = float(arc[tail[np.argmax(_smooth(rad)[tail])]]) if len(tail) else total
-        s_w, c_w = narrowest(arm, rad, arc, s0 + 0.55 * (s_hand - s0), s_hand)
+        # hand: the widest contour of the distal half of the arm's contours (beyond it only the
+        # fingers taper); wrist: the narrowest contour between the upper arm and that widest
+        # point. No fixed hand length: chibi and mitten hands are as long as the forearm.
+        s_last = float(arc[np.flatnonzero(rad > 0)[-1]]) if (rad > 0).any() else total
+        tail = np.flatnonzero((arc >= s0 + 0.5 * (s_last - s0)) & (rad > 0))
+        s_hand = float(arc[tail[np.argmax(rad[tail])]]) if len(tail) else total
+        s_w, c_w = narrowest(arm, rad, arc, s0 + 0.3 * (s_hand - s0), s_hand)
         # the wrist joint lies just beyond the forearm's narrowest contour, where the hand starts
         s_w = min(s_w + WRIST_BEYOND_RADII * float(np.interp(s_w, arc, rad)), s_hand)
         bends = bend_angles(arm, arc, 0.035)
