@@ -26,6 +26,8 @@ SHOULDER_BACK_RADII = 1.0  # shoulder: back along the upper-arm axis from the fi
 SHOULDER_LATERAL = 0.1
 NECK_DROP = 0.55
 WRIST_BEYOND_RADII = 0.8  # neck: first contour above the shoulders narrower than this x the widest
+FOOT_TURN_WINDOW = 0.03  # body heights of chain over which the foot's turn is judged
+FOOT_TURN_STEEPNESS = 1.5  # descent / horizontal run above which the chain still runs down the shin
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
 
 
@@ -143,6 +145,17 @@ def _first_contour(radius: np.ndarray) -> int:
     return int(nz[0]) if len(nz) else 0
 
 
+def foot_turn(leg: np.ndarray, arc: np.ndarray, window: float = FOOT_TURN_WINDOW) -> float:
+    """Arc position where a leg chain stops running down (the shin) and runs along the foot:
+    the end of the last `window` stretch, scanning from the toe, that descends more steeply than
+    FOOT_TURN_STEEPNESS (feet slope at most ~45 degrees)."""
+    ahead = np.stack([np.interp(arc + window, arc, leg[:, k]) for k in range(3)], axis=1) - leg
+    down = -ahead[:, 1]
+    across = np.linalg.norm(ahead[:, [0, 2]], axis=1)
+    steep = np.flatnonzero((down > FOOT_TURN_STEEPNESS * across) & (down > 0.3 * window) & (arc + window <= arc[-1] + 1e-9))
+    return float(arc[steep[-1]] + window) if len(steep) else float(arc[-1])
+
+
 def _leg_landmarks(leg: np.ndarray, rad: np.ndarray, hips_x: float) -> dict:
     """hip/knee/ankle/toe and the crotch height of one leg chain (attachment first)."""
     arc = arc_lengths(leg)
@@ -156,8 +169,11 @@ def _leg_landmarks(leg: np.ndarray, rad: np.ndarray, hips_x: float) -> dict:
     crotch = None
     if i0 is not None and heights[0] - heights[i0] < 0.16:
         crotch = float(heights[i0])
-    # ankle: the last contour above the foot's own (flat, forward-running) part
-    contour_pts = np.flatnonzero(rad > 0)
+    # ankle: the last contour above the foot's own (flat, forward-running) part. Feet cut by
+    # limb re-cuts have contours of their own down to the toe: only those before the chain turns
+    # from running down the shin to running along the foot count.
+    s_turn = foot_turn(leg, arc)
+    contour_pts = np.flatnonzero((rad > 0) & (arc <= s_turn + 1e-9))
     low = contour_pts[(heights[contour_pts] > 0.025) & (heights[contour_pts] < 0.14)]
     if len(low):
         a_idx = int(low[np.argmin(heights[low])])
