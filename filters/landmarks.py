@@ -26,6 +26,7 @@ SHOULDER_BACK_RADII = 1.0  # shoulder: back along the upper-arm axis from the fi
 SHOULDER_LATERAL = 0.1
 NECK_DROP = 0.55
 WRIST_BEYOND_RADII = 0.8  # neck: first contour above the shoulders narrower than this x the widest
+THIGH_TOP_RADIUS = 0.75  # x the leg's median contour radius: the first contour this wide tops the thigh
 FOOT_TURN_WINDOW = 0.03  # body heights of chain over which the foot's turn is judged
 FOOT_TURN_STEEPNESS = 1.5  # descent / horizontal run above which the chain still runs down the shin
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
@@ -166,13 +167,21 @@ def _leg_landmarks(leg: np.ndarray, rad: np.ndarray, hips_x: float) -> dict:
         if rad[i] > 0 and abs(leg[i, 0] - hips_x) > 0.5 * rad[i]:
             i0 = i
             break
+    # the thigh proper begins with the first contour about as wide as the leg: thin connectors
+    # between a pelvis piece and the thigh (mechanical bodies) are not yet the leg
+    s_turn = foot_turn(leg, arc)
+    if i0 is not None:
+        leg_r = rad[(rad > 0) & (arc >= arc[i0]) & (arc <= s_turn + 1e-9)]
+        if len(leg_r):
+            wide = np.flatnonzero((rad >= THIGH_TOP_RADIUS * float(np.median(leg_r))) & (arc >= arc[i0]))
+            if len(wide):
+                i0 = int(wide[0])
     crotch = None
     if i0 is not None and heights[0] - heights[i0] < 0.16:
         crotch = float(heights[i0])
     # ankle: the last contour above the foot's own (flat, forward-running) part. Feet cut by
     # limb re-cuts have contours of their own down to the toe: only those before the chain turns
     # from running down the shin to running along the foot count.
-    s_turn = foot_turn(leg, arc)
     contour_pts = np.flatnonzero((rad > 0) & (arc <= s_turn + 1e-9))
     low = contour_pts[(heights[contour_pts] > 0.025) & (heights[contour_pts] < 0.14)]
     if len(low):
