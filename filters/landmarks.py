@@ -27,6 +27,9 @@ SHOULDER_LATERAL = 0.1
 NECK_DROP = 0.55
 WRIST_BEYOND_RADII = 0.8  # neck: first contour above the shoulders narrower than this x the widest
 THIGH_TOP_RADIUS = 0.75  # x the leg's median contour radius: the first contour this wide tops the thigh
+FOREARM_PIECE_LENGTH = 0.05  # body heights: a rigid forearm piece is at least this long ...
+FOREARM_PIECE_SPREAD = 0.1  # ... with contour radii within this fraction of their median ...
+CONNECTOR_RATIO = 0.5  # ... entered from an elbow connector at most this x its radius
 FOOT_TURN_WINDOW = 0.03  # body heights of chain over which the foot's turn is judged
 FOOT_TURN_STEEPNESS = 1.5  # descent / horizontal run above which the chain still runs down the shin
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
@@ -139,6 +142,33 @@ def bend_angles(poly: np.ndarray, arc: np.ndarray, window: float) -> np.ndarray:
     ok = (na > 0.5 * window) & (nb > 0.5 * window)
     cos = np.einsum("ij,ij->i", a, b) / np.where(ok, na * nb, 1.0)
     return np.where(ok, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
+
+
+def forearm_piece(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_from: float, s_to: float) -> float | None:
+    """Arc position of an elbow connector, or None: the first rigid tube (contours of steady
+    radius, FOREARM_PIECE_SPREAD, along a straight stretch FOREARM_PIECE_LENGTH long) between
+    `s_from` and `s_to` entered from a run of contours at most CONNECTOR_RATIO of its radius.
+    The connector run's middle is returned. Anatomical arms taper or widen gradually instead."""
+    idx = np.flatnonzero((rad > 0) & (arc >= s_from) & (arc < s_to))
+    for j in idx:
+        win = np.flatnonzero((arc >= arc[j]) & (arc <= arc[j] + FOREARM_PIECE_LENGTH))
+        if len(win) < 4 or arc[win[-1]] - arc[j] < 0.8 * FOREARM_PIECE_LENGTH or (rad[win] <= 0).any():
+            continue
+        med = float(np.median(rad[win]))
+        if (rad[win].max() - rad[win].min()) > FOREARM_PIECE_SPREAD * med or bends[win[arc[win] <= arc[j] + 0.8 * FOREARM_PIECE_LENGTH]].max() > np.radians(15.0):
+            continue
+        k = j - 1
+        while k >= 0 and rad[k] > CONNECTOR_RATIO * med and arc[j] - arc[k] < 0.03:
+            k -= 1
+        if k < 0 or not (0 < rad[k] <= CONNECTOR_RATIO * med) or arc[k] < s_from:
+            continue
+        end = k
+        while k - 1 >= 0 and 0 < rad[k - 1] <= CONNECTOR_RATIO * med:
+            k -= 1
+        if arc[end] - arc[k] < 0.02:  # a single thin contour is noise, not a connector
+            continue
+        return float(0.5 * (arc[k] + arc[end]))
+    return None
 
 
 def _first_contour(radius: np.ndarray) -> int:
@@ -295,7 +325,14 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
         s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder, axis=1))])
         s_prior = s_sh + upper / max(upper + fore, 1e-12) * (s_w - s_sh)
-        if len(win) and bends[win].max() > np.radians(8.0):
+        piece = forearm_piece(arm, rad, arc, bends, s_sh, s_hand)
+        if piece is not None:
+            # a mechanical arm: a thin connector (the elbow) opens into a rigid forearm piece that
+            # also holds the wrist; the wrist from the motion's forearm / upper-arm proportion
+            s_e, c_e = piece, 0.75
+            s_w = min(s_e + fore / max(upper, 1e-12) * (s_e - s_sh), s_hand)
+            c_w = 0.45
+        elif len(win) and bends[win].max() > np.radians(8.0):
             s_e = float(arc[win[np.argmax(bends[win])]])
             c_e = float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))
         else:

@@ -30,7 +30,6 @@ SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_
 SAMPLE_GT = {"hips": "pelvis"}
 # bodies whose preparation (issue 3) currently mislabels chains or refuses: reported, not hidden
 MESH_SIDE_KNOWN = {  # reported, not hidden: see bench/bench_accuracy.py
-    "gdquest_gdbot": "robot proportions: the candidate legs start far above its hip joints (0.07 of height)",
 }
 
 
