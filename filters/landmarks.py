@@ -320,10 +320,10 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         # the wrist joint lies just beyond the forearm's narrowest contour, where the hand starts
         s_w = min(s_w + WRIST_BEYOND_RADII * float(np.interp(s_w, arc, rad)), s_hand)
         bends = bend_angles(arm, arc, 0.035)
-        win = np.flatnonzero((arc >= s0 + 0.25 * (s_w - s0)) & (arc <= s0 + 0.75 * (s_w - s0)))
+        s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder, axis=1))])
+        win = np.flatnonzero((arc >= s_sh + 0.25 * (s_w - s_sh)) & (arc <= s_sh + 0.75 * (s_w - s_sh)))
         upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
         fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
-        s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder, axis=1))])
         s_prior = s_sh + upper / max(upper + fore, 1e-12) * (s_w - s_sh)
         piece = forearm_piece(arm, rad, arc, bends, s_sh, s_hand)
         if piece is not None:

@@ -154,3 +154,44 @@ def test_shared_body_accuracy(body):
     print(body, {k: (round(v[0], 4), v[1]) for k, v in rows.items()})
     assert all(v[1] == 0 for v in rows.values()), rows
     assert max(v[0] for v in rows.values()) <= 0.03, rows
+
+
+def _polyline(points, step=0.01):
+    """Densely resampled polyline through `points` (chain candidates about `step` apart)."""
+    out = []
+    for a, b in zip(points[:-1], points[1:]):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+        out.extend(a + (b - a) * t for t in np.arange(n) / n)
+    out.append(np.asarray(points[-1], float))
+    return np.array(out)
+
+
+def test_foot_turn_is_where_the_leg_chain_leaves_the_shin():
+    """A leg running straight down to the ankle (height 0.07), then along a foot sloping 45
+    degrees to the toe: the turn is at the ankle, not at the toe nor higher up the shin."""
+    from lazyrig.landmarks import arc_lengths, foot_turn
+
+    leg = _polyline([(0.08, 0.45, 0.0), (0.08, 0.07, 0.0), (0.08, 0.06, 0.03), (0.08, 0.02, 0.07), (0.08, 0.02, 0.15)])
+    arc = arc_lengths(leg)
+    s = foot_turn(leg, arc)
+    corner = float(arc[np.argmin(np.linalg.norm(leg - [0.08, 0.07, 0.0], axis=1))])
+    assert abs(s - corner) < 0.02, (s, corner)
+    straight = _polyline([(0.08, 0.45, 0.0), (0.08, 0.03, 0.0)])
+    assert foot_turn(straight, arc_lengths(straight)) == pytest.approx(arc_lengths(straight)[-1])
+
+
+def test_forearm_piece_finds_an_elbow_connector_but_not_an_anatomical_taper():
+    """Robot arm: no contours in the shoulder piece, a thin connector (radius 0.03) at 0.21-0.26,
+    then a rigid forearm piece (radius 0.076) -> the connector's middle. A human arm tapering
+    from 0.027 to a 0.012 wrist and widening into the hand -> no connector."""
+    from lazyrig.landmarks import arc_lengths, bend_angles, forearm_piece
+
+    arm = _polyline([(0.0, 0.5, 0.0), (0.5, 0.5, 0.0)])
+    arc = arc_lengths(arm)
+    bends = bend_angles(arm, arc, 0.035)
+    robot = np.where(arc < 0.205, 0.0, np.where(arc < 0.265, 0.03, 0.076))
+    s = forearm_piece(arm, robot, arc, bends, 0.1, 0.45)
+    assert s is not None and abs(s - 0.235) < 0.01, s
+    human = np.where(arc < 0.14, 0.0, np.interp(arc, [0.14, 0.37, 0.42, 0.5], [0.027, 0.012, 0.02, 0.017]))
+    assert forearm_piece(arm, human, arc, bends, 0.1, 0.45) is None
