@@ -30,6 +30,7 @@ THIGH_TOP_RADIUS = 0.75  # x the leg's median contour radius: the first contour 
 FOREARM_PIECE_LENGTH = 0.05  # body heights: a rigid forearm piece is at least this long ...
 FOREARM_PIECE_SPREAD = 0.1  # ... with contour radii within this fraction of their median ...
 CONNECTOR_RATIO = 0.5  # ... entered from an elbow connector at most this x its radius
+ANKLE_HIDDEN_GAP = 0.045  # body heights between the last leg contour and the foot's turn
 FOOT_TURN_WINDOW = 0.03  # body heights of chain over which the foot's turn is judged
 FOOT_TURN_STEEPNESS = 1.5  # descent / horizontal run above which the chain still runs down the shin
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
@@ -217,6 +218,11 @@ def _leg_landmarks(leg: np.ndarray, rad: np.ndarray, hips_x: float) -> dict:
     if len(low):
         a_idx = int(low[np.argmin(heights[low])])
         ankle, c_a = leg[a_idx].copy(), 0.7
+        turn = point_at_arc(leg, arc, s_turn)
+        if ankle[1] - turn[1] > ANKLE_HIDDEN_GAP:
+            # the leg's contours stop well above the foot's turn (a boot or wide shoe swallows
+            # the ankle): the ankle lies between the last leg contour and the turn
+            ankle, c_a = point_at_arc(leg, arc, 0.5 * (arc[a_idx] + s_turn)), 0.5
     else:
         s_a = float(np.interp(-0.06, -heights, arc))
         ankle, c_a = point_at_arc(leg, arc, s_a), 0.3
