@@ -145,11 +145,12 @@ def bend_angles(poly: np.ndarray, arc: np.ndarray, window: float) -> np.ndarray:
     return np.where(ok, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
 
 
-def forearm_piece(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_from: float, s_to: float) -> float | None:
-    """Arc position of an elbow connector, or None: the first rigid tube (contours of steady
-    radius, FOREARM_PIECE_SPREAD, along a straight stretch FOREARM_PIECE_LENGTH long) between
-    `s_from` and `s_to` entered from a run of contours at most CONNECTOR_RATIO of its radius.
-    The connector run's middle is returned. Anatomical arms taper or widen gradually instead."""
+def forearm_piece(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_from: float,
+                  s_to: float) -> tuple[float, float] | None:
+    """Arc positions (elbow connector's middle, rigid piece's end) or None: the first rigid tube
+    (contours of steady radius, FOREARM_PIECE_SPREAD, along a straight stretch at least
+    FOREARM_PIECE_LENGTH long) between `s_from` and `s_to` entered from a run of contours at
+    most CONNECTOR_RATIO of its radius. Anatomical arms taper or widen gradually instead."""
     idx = np.flatnonzero((rad > 0) & (arc >= s_from) & (arc < s_to))
     for j in idx:
         win = np.flatnonzero((arc >= arc[j]) & (arc <= arc[j] + FOREARM_PIECE_LENGTH))
@@ -168,7 +169,10 @@ def forearm_piece(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, bends: np.n
             k -= 1
         if arc[end] - arc[k] < 0.02:  # a single thin contour is noise, not a connector
             continue
-        return float(0.5 * (arc[k] + arc[end]))
+        last = win[-1]
+        while last + 1 < len(rad) and rad[last + 1] > 0 and abs(rad[last + 1] - med) <= FOREARM_PIECE_SPREAD * med:
+            last += 1
+        return float(0.5 * (arc[k] + arc[end])), float(arc[last])
     return None
 
 
@@ -333,11 +337,11 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         s_prior = s_sh + upper / max(upper + fore, 1e-12) * (s_w - s_sh)
         piece = forearm_piece(arm, rad, arc, bends, s_sh, s_hand)
         if piece is not None:
-            # a mechanical arm: a thin connector (the elbow) opens into a rigid forearm piece that
-            # also holds the wrist; the wrist from the motion's forearm / upper-arm proportion
-            s_e, c_e = piece, 0.75
-            s_w = min(s_e + fore / max(upper, 1e-12) * (s_e - s_sh), s_hand)
-            c_w = 0.45
+            # a mechanical arm: a thin connector (the elbow) opens into a rigid forearm piece; the
+            # wrist is where that piece's steady section ends and the hand's parts begin
+            s_e, s_end = piece
+            c_e = 0.75
+            s_w, c_w = min(s_end, s_hand), 0.5
         elif len(win) and bends[win].max() > np.radians(8.0):
             s_e = float(arc[win[np.argmax(bends[win])]])
             c_e = float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))

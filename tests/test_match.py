@@ -183,15 +183,18 @@ def test_foot_turn_is_where_the_leg_chain_leaves_the_shin():
 
 def test_forearm_piece_finds_an_elbow_connector_but_not_an_anatomical_taper():
     """Robot arm: no contours in the shoulder piece, a thin connector (radius 0.03) at 0.21-0.26,
-    then a rigid forearm piece (radius 0.076) -> the connector's middle. A human arm tapering
+    then a rigid forearm piece (radius 0.076) up to the hand at 0.395 -> the connector's middle
+    and the piece's end. A human arm tapering
     from 0.027 to a 0.012 wrist and widening into the hand -> no connector."""
     from lazyrig.landmarks import arc_lengths, bend_angles, forearm_piece
 
     arm = _polyline([(0.0, 0.5, 0.0), (0.5, 0.5, 0.0)])
     arc = arc_lengths(arm)
     bends = bend_angles(arm, arc, 0.035)
-    robot = np.where(arc < 0.205, 0.0, np.where(arc < 0.265, 0.03, 0.076))
-    s = forearm_piece(arm, robot, arc, bends, 0.1, 0.45)
-    assert s is not None and abs(s - 0.235) < 0.01, s
+    robot = np.where(arc < 0.205, 0.0, np.where(arc < 0.265, 0.03, np.where(arc < 0.395, 0.076, 0.05)))
+    got = forearm_piece(arm, robot, arc, bends, 0.1, 0.45)
+    assert got is not None, got
+    elbow, piece_end = got
+    assert abs(elbow - 0.235) < 0.01 and abs(piece_end - 0.39) < 0.011, got
     human = np.where(arc < 0.14, 0.0, np.interp(arc, [0.14, 0.37, 0.42, 0.5], [0.027, 0.012, 0.02, 0.017]))
     assert forearm_piece(arm, human, arc, bends, 0.1, 0.45) is None
