@@ -2,14 +2,20 @@
 
 MATCH settles the motion's landmark joints here. Evidence used, per chain of the candidate
 skeleton (ordered from the attachment, with each candidate's contour radius):
-* hips: the legs' branch point (the candidate skeleton's root region);
+* hips: above the crotch, i.e. the top of the thigh proper (the first leg contour about as wide
+  as the leg: thin connectors under a robot's pelvis piece are skipped);
 * hip: the top of the thigh's axis, lifted from the crotch to the hips' height;
-* knee: the narrowest contour between thigh and calf, around the middle of the leg;
-* ankle: the narrowest contour above the foot (the foot's contours widen and run forward);
+* knee: halfway (height) between hip and ankle on the leg's polyline;
+* ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`);
+  when the contours stop well above that turn (a boot), midway between them;
 * shoulder: where the arm's axis leaves the torso (the arm attachment);
-* elbow: the bend/narrowing around the middle of the arm;
-* wrist: the narrowest contour before the hand;
-* neck: the junction where the arms attach to the spine, head_top: the head chain's end.
+* wrist: the narrowest contour before the widest contour of the arm's distal half (the hand,
+  however long); on a mechanical arm (`forearm_piece`: a thin elbow connector opening into a
+  rigid forearm piece) the end of that piece's steady section;
+* elbow: the connector's middle, else the bend or a clear narrowing between shoulder and wrist,
+  else the motion's upper-arm / forearm proportion;
+* neck: where the torso's contours shrink above the shoulders (x, z: the median contour centre
+  around that height), head_top: the head chain's end.
 Each landmark carries a confidence from the strength of its evidence.
 """
 from __future__ import annotations
@@ -31,6 +37,7 @@ FOREARM_PIECE_LENGTH = 0.05  # body heights: a rigid forearm piece is at least t
 FOREARM_PIECE_SPREAD = 0.1  # ... with contour radii within this fraction of their median ...
 CONNECTOR_RATIO = 0.5  # ... entered from an elbow connector at most this x its radius
 ANKLE_HIDDEN_GAP = 0.045  # body heights between the last leg contour and the foot's turn
+NECK_AXIS_BAND = 0.03  # body heights either side of the neck whose contour centres set its x, z
 FOOT_TURN_WINDOW = 0.03  # body heights of chain over which the foot's turn is judged
 FOOT_TURN_STEEPNESS = 1.5  # descent / horizontal run above which the chain still runs down the shin
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
@@ -373,6 +380,10 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
             above = upper[(poly[upper, 1] > poly[peak, 1]) & (rr[upper] < NECK_DROP * rr[peak])]
             if len(above):
                 neck, c_neck = poly[above[np.argmin(poly[above, 1])]].copy(), 0.75
+                # across the body: the mean contour centre around that height (a zigzagging
+                # axial chain through a stylised head and collar must not pull it off-axis)
+                near = upper[np.abs(poly[upper, 1] - neck[1]) <= NECK_AXIS_BAND]
+                neck[[0, 2]] = np.median(poly[near][:, [0, 2]], axis=0)
     if neck is None:
         arms = [chains[r][0] for r in ("left_arm", "right_arm") if r in chains]
         neck = np.mean(arms, axis=0) if arms else hips + np.array([0.0, 0.3, 0.0])
