@@ -28,9 +28,9 @@ SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_
                 "l_elbow": "LeftForeArm", "r_elbow": "RightForeArm", "l_wrist": "LeftHand", "r_wrist": "RightHand",
                 "neck": "Neck"}
 SAMPLE_GT = {"hips": "pelvis"}
-# bodies whose preparation (issue 3) currently mislabels chains or refuses: reported, not hidden
-MESH_SIDE_KNOWN = {  # reported, not hidden: see bench/bench_accuracy.py
-}
+# bodies known to miss the target, with their real current number and why (reported, not hidden;
+# see bench/bench_accuracy.py). Empty: every shared body is asserted (gdbot 0.024, sophia <= 0.026).
+MESH_SIDE_KNOWN: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module", params=["A", "T", "V"])
