@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+import timing
+
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
@@ -17,12 +19,7 @@ RUNS = 3
 
 
 def best_of(fn, runs: int = RUNS) -> tuple[float, object]:
-    best, result = float("inf"), None
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, result
+    return timing.best_of(fn, runs)
 
 
 def main() -> int:

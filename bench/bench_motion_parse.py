@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+import timing
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
 FILES = ("cmu_cgspeed_01_01.bvh", "makehuman_default_tpose.bvh", "cmu_pirouette.asf")
@@ -17,12 +19,7 @@ RUNS = 5
 
 
 def best_of(fn, runs: int = RUNS) -> tuple[float, object]:
-    best, result = float("inf"), None
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, result
+    return timing.best_of(fn, runs)
 
 
 def main() -> int:

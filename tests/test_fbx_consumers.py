@@ -5,15 +5,12 @@ an independent numpy linear-blend skinning of the same rig (and the GLB, when th
 is there) within 1% of height. Skips cleanly when a reader is not installed."""
 from __future__ import annotations
 
-import functools
-import http.server
 import importlib.util
 import json
 import os
 import re
 import shutil
 import subprocess
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +19,7 @@ import pytest
 
 from lazyrig.export_fbx import save_fbx
 from lazyrig.rig_model import RiggedMesh
+from local_server import serve_pages
 from test_fbx import chain_rig, skinned_vertices, tree_rig
 
 JS = Path(__file__).resolve().parent / "js"
@@ -313,19 +311,6 @@ def test_blender_skinned_boxes_match_numpy_skinning(cases, blender_results):
 
 # --------------------------------------------------------------------------- three.js
 
-class _Handler(http.server.SimpleHTTPRequestHandler):
-    files_dir = "."
-
-    def translate_path(self, path):
-        path = path.split("?", 1)[0]
-        if path.startswith("/files/"):
-            return os.path.join(self.files_dir, os.path.basename(path))
-        return super().translate_path(path)
-
-    def log_message(self, *args):
-        pass
-
-
 @pytest.fixture(scope="module")
 def three_results(cases, tmp_path_factory, artifacts_dir):
     if shutil.which("node") is None or not Path("/usr/bin/chromium").exists():
@@ -337,13 +322,8 @@ def three_results(cases, tmp_path_factory, artifacts_dir):
         os.symlink(case.path, served / case.path.name)
         if case.glb is not None:
             os.symlink(case.glb, served / case.glb.name)
-    handler = type("Handler", (_Handler,), {"files_dir": str(served)})
-    handler.extensions_map = {**handler.extensions_map, ".js": "text/javascript", ".mjs": "text/javascript"}
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(handler, directory=str(JS)))
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
-    try:
-        page = f"http://127.0.0.1:{server.server_address[1]}/fbx_page/index.html"
+    with serve_pages(JS, served) as base:
+        page = f"{base}/fbx_page/index.html"
         jobs = []
         for case in cases:
             # Two key frames, then one half-way between keys (FBX vs GLB vs slerped numpy).
@@ -360,9 +340,6 @@ def three_results(cases, tmp_path_factory, artifacts_dir):
         jobs_file.write_text(json.dumps(jobs))
         run = subprocess.run(["node", str(JS / "fbx_page" / "run.mjs"), str(tmp_path_factory.mktemp("chromium")),
                               page, str(jobs_file)], capture_output=True, text=True, timeout=1800, cwd=JS)
-    finally:
-        server.shutdown()
-        server.server_close()
     assert run.returncode == 0, run.stderr[-3000:]
     results = json.loads(run.stdout)
     assert len(results) == len(cases)

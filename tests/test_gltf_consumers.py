@@ -2,13 +2,10 @@
 three.js GLTFLoader in headless Chromium playing the sample walk."""
 from __future__ import annotations
 
-import functools
-import http.server
 import json
 import os
 import shutil
 import subprocess
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +19,7 @@ from lazyrig.rig import build_rigged_mesh, fit_motion_skeleton, rig_mesh
 from lazyrig.sample import write_sample
 
 from conftest import REPO, SHARED, shared_bodies_with_gt, shared_motions
+from local_server import serve_pages
 
 JS = REPO / "tests" / "js"
 pytestmark = pytest.mark.consumer
@@ -74,19 +72,6 @@ def test_validator_passes_every_body_x_motion(matrix):
     assert not bad, bad[:3]
 
 
-class _Handler(http.server.SimpleHTTPRequestHandler):
-    files_dir = "."
-
-    def translate_path(self, path):
-        path = path.split("?", 1)[0]
-        if path.startswith("/files/"):
-            return os.path.join(self.files_dir, os.path.basename(path))
-        return super().translate_path(path)
-
-    def log_message(self, *args):
-        pass
-
-
 def test_threejs_plays_the_walk_and_the_feet_alternate(tmp_path, artifacts_dir):
     chromium = os.environ.get("CHROMIUM", "/usr/bin/chromium")
     if shutil.which("node") is None or not Path(chromium).exists() or not (JS / "node_modules" / "three").is_dir() \
@@ -104,20 +89,14 @@ def test_threejs_plays_the_walk_and_the_feet_alternate(tmp_path, artifacts_dir):
     duration = (rig.n_frames - 1) * rig.frame_time
     times = [duration * k / 12 for k in range(13)]
 
-    handler = type("H", (_Handler,), {"files_dir": str(tmp_path)})
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(handler, directory=str(JS)))
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
-    try:
+    with serve_pages(JS, tmp_path) as base:
         up = ",".join(repr(float(x)) for x in prepared.frame.up)
         front = ",".join(repr(float(x)) for x in prepared.frame.front)
-        url = (f"http://127.0.0.1:{server.server_address[1]}/three_page/index.html?glb=/files/{glb.name}"
+        url = (f"{base}/three_page/index.html?glb=/files/{glb.name}"
                f"&groups=/files/groups.json&times={','.join(map(repr, times))}&up={up}&front={front}")
         shot = artifacts_dir / "threejs_walk.png"
         proc = subprocess.run(["node", str(JS / "three_page" / "run.mjs"), str(tmp_path / "profile"), url, str(shot)],
                               capture_output=True, text=True, timeout=300)
-    finally:
-        server.shutdown()
     assert proc.returncode == 0, proc.stderr[-2000:]
     result = json.loads(proc.stdout)
     assert result["ok"], result

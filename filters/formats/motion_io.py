@@ -9,6 +9,7 @@ from ..errors import InputError
 from ..skeleton import Motion
 from . import asf as asf_format
 from . import bvh as bvh_format
+from .text import decode_motion_text, read_motion_bytes
 
 MOTION_EXTENSIONS = (".bvh", ".asf")
 
@@ -28,27 +29,6 @@ class LoadedMotion:
     amc_path: str | None = None
 
 
-def _read_bytes(path: Path) -> bytes:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(str(path), "no such file") from None
-    except IsADirectoryError:
-        raise InputError(str(path), "is a directory, not a file") from None
-    except OSError as exc:
-        raise InputError(str(path), f"cannot read: {exc.strerror or exc}") from None
-    if not data.strip():
-        raise InputError(str(path), "empty file", 1)
-    return data
-
-
-def _decode(data: bytes) -> str:
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        return data.decode("latin-1")
-
-
 def motion_format(path: str | Path) -> str:
     """'bvh' or 'asf' from the file extension (case-insensitive); InputError otherwise."""
     suffix = Path(path).suffix.lower()
@@ -65,21 +45,21 @@ def read_motion(path: str | Path, amc: str | Path | None = None) -> LoadedMotion
     """Read a BVH file, or an ASF skeleton with an optional AMC motion, by extension."""
     p = Path(path)
     fmt = motion_format(p)
-    data = _read_bytes(p)
+    data = read_motion_bytes(p)
     if fmt == "bvh":
         if amc is not None:
             raise InputError(str(amc), "an AMC motion can only accompany an .asf skeleton")
-        motion = bvh_format.parse_bvh(_decode(data), str(p))
+        motion = bvh_format.parse_bvh(decode_motion_text(data), str(p))
         return LoadedMotion(motion, "bvh", str(p), hashlib.sha256(data).hexdigest())
     digest = hashlib.sha256(data)
-    skeleton = asf_format.parse_asf(_decode(data), str(p))
+    skeleton = asf_format.parse_asf(decode_motion_text(data), str(p))
     frames = None
     if amc is not None:
         amc_p = Path(amc)
         if amc_p.suffix.lower() != ".amc":
             raise InputError(str(amc_p), f"expected an .amc motion file, got {amc_p.suffix or '(no extension)'!r}")
-        amc_data = _read_bytes(amc_p)
+        amc_data = read_motion_bytes(amc_p)
         digest.update(amc_data)
-        frames = asf_format.parse_amc(_decode(amc_data), skeleton, str(amc_p))
+        frames = asf_format.parse_amc(decode_motion_text(amc_data), skeleton, str(amc_p))
     motion = asf_format.asf_motion(skeleton, frames)
     return LoadedMotion(motion, "asf", str(p), digest.hexdigest(), None if amc is None else str(amc))

@@ -6,8 +6,8 @@ from pathlib import Path
 from ..errors import InputError
 
 
-def read_motion_text(path: str | Path) -> str:
-    """The file's text (UTF-8, else Latin-1); InputError for missing, unreadable or empty files."""
+def read_motion_bytes(path: str | Path) -> bytes:
+    """The file's bytes; InputError for missing, unreadable or empty files."""
     p = Path(path)
     try:
         data = p.read_bytes()
@@ -19,7 +19,17 @@ def read_motion_text(path: str | Path) -> str:
         raise InputError(str(p), f"cannot read: {exc.strerror or exc}") from None
     if not data.strip():
         raise InputError(str(p), "empty file", 1)
+    return data
+
+
+def decode_motion_text(data: bytes) -> str:
+    """UTF-8, else Latin-1 (old exporters write Latin-1 names)."""
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
         return data.decode("latin-1")
+
+
+def read_motion_text(path: str | Path) -> str:
+    """The file's text; InputError for missing, unreadable or empty files."""
+    return decode_motion_text(read_motion_bytes(path))
