@@ -130,6 +130,7 @@ def retarget(
     motion_up: np.ndarray,
     fork: int = 0,
     stand_height: float | None = None,
+    reference_frame: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame local quaternions (F, J, 4, x y z w) and local translations (F, J, 3) for the
     fitted skeleton at `mesh_positions` (input coordinates, bind rotations identity).
@@ -137,18 +138,29 @@ def retarget(
     `scale` converts motion lengths into mesh units (body size / motion skeleton size); it
     applies to the hips' displacement only: bones keep the mesh's lengths. Joints above the
     fork (a floor-level root) must sit at the fork in `mesh_positions`; the root's translation
-    then carries the hips' track."""
+    then carries the hips' track.
+
+    `reference_frame`: when the motion's rest pose is not a standing body (Bandai Namco's zero
+    pose), the bones are aligned onto that frame's world bone directions instead, and every frame
+    is taken relative to it (W_J(f) W_J(r)^T): bone directions are the same either way, but
+    twist and zero-length leaves (a head ending in a zero End Site) then start from a natural
+    pose instead of a 90-degree minimal rotation out of the zero pose."""
     pos = np.asarray(mesh_positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     m = np.asarray(motion_to_mesh, dtype=np.float64)
     n = len(parents)
-    offsets_mesh = motion.skeleton.offsets @ m.T
-    q = alignment_rotations(pos, parents, offsets_mesh)
+    if reference_frame is None:
+        w_ref = np.tile(np.eye(3), (n, 1, 1))
+    else:
+        w_ref = motion.world_transforms(slice(reference_frame, reference_frame + 1))[0][0]
+    w_parent_ref = np.concatenate([np.eye(3)[None], w_ref[parents[1:]]], axis=0)
+    offsets_ref = np.einsum("jab,jb->ja", w_parent_ref, motion.skeleton.offsets)  # world bone vectors
+    q = alignment_rotations(pos, parents, offsets_ref @ m.T)
     rot = motion.rotations  # (F, J, 3, 3)
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
-    left = np.swapaxes(q_parent, 1, 2) @ m  # Q_p^T M
-    right = m.T @ q  # M^T Q_J
-    local = left[None] @ rot @ right[None]  # Q_p^T (M R_J M^T) Q_J
+    left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
+    right = np.swapaxes(w_ref, 1, 2) @ m.T @ q  # W_J(r)^T M^T Q_J
+    local = left[None] @ rot @ right[None]  # Q_p^T M W_p(r) R_J W_J(r)^T M^T Q_J
     quats = continuous_quaternions(_quats(local))
 
     bind_local = pos.copy()

@@ -82,7 +82,9 @@ def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, s
     up = anatomy.semantics.up
     fork = anatomy.keys["hips"]
     stand = float(anatomy.pose[fork] @ up - (anatomy.pose @ up).min())
-    rot, trans = retarget(joints_in, fit.parents, motion, m, scale, up, fork=fork, stand_height=stand)
+    reference = 0 if anatomy.pose_source == "frame0" else None
+    rot, trans = retarget(joints_in, fit.parents, motion, m, scale, up, fork=fork, stand_height=stand,
+                          reference_frame=reference)
     return RiggedMesh(
         vertices=np.asarray(prepared.input_vertices, dtype=np.float64),
         faces=np.asarray(prepared.input_faces, dtype=np.int64),
