@@ -12,6 +12,9 @@ with a width set by the contour's own radius, gives the weights:
 normalised over the 4 largest. Bones are segments J -> child; their weight goes to J (the
 joint whose rotation moves them). The input mesh is skinned, not just the decimated working
 mesh: each input vertex takes the contour label of its nearest working vertex (cKDTree).
+The weights are then averaged with the surface neighbours' a few times (sparse adjacency),
+limited to the joints the vertex's label allows, so a contour boundary does not fold the
+posed surface into a crease.
 """
 from __future__ import annotations
 
@@ -23,6 +26,8 @@ from scipy.spatial import cKDTree
 from .prepared import CHAIN_ROLES
 
 MAX_INFLUENCES = 4
+SMOOTHING_ITERATIONS = 4  # neighbour averaging of the weights over the surface
+SMOOTHING_KEEP = 0.5  # share of a vertex's own weights kept in each iteration
 SIGMA_PER_RADIUS = 0.5
 MIN_SIGMA = 0.004  # body heights
 MIN_WEIGHT = 1e-3
@@ -113,6 +118,23 @@ def allowed_bones(bone_roles: np.ndarray, bone_joint_roles: np.ndarray, bone_joi
         else:
             allowed[r] = (bone_roles == r) | (bone_joint_roles == spine)
     return allowed
+
+
+def allowed_joints(parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
+    """(R, J) bool: joints whose bones a vertex labelled with each role may follow
+    (`allowed_bones` per owning joint; a role allowed nothing is allowed everything)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    n = len(parents)
+    child = np.arange(1, n)
+    bone_joint = parents[child]
+    parent_roles = np.where(parents >= 0, roles[np.maximum(parents, 0)], roles)
+    allow = allowed_bones(roles[child], roles[bone_joint], parent_roles[bone_joint])
+    mask = np.zeros((allow.shape[0], n), dtype=bool)
+    rows, bones = np.nonzero(allow)
+    mask[rows, bone_joint[bones]] = True
+    mask[~mask.any(axis=1)] = True
+    return mask
 
 
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -219,4 +241,53 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     labels = labels_w[near]
     sigma = sigma_w[near]
     joints, weights = skin_vertices(pts, labels, sigma, np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)
+    allowed = allowed_joints(parents, joint_roles)[labels]
+    joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed)
     return SkinWeights(joints=joints, weights=weights, labels=labels)
+
+
+def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n_joints: int,
+                   allowed: np.ndarray | None = None, iterations: int = SMOOTHING_ITERATIONS,
+                   keep: float = SMOOTHING_KEEP) -> tuple[np.ndarray, np.ndarray]:
+    """Average each vertex's weights with its surface neighbours' a few times, then keep the 4
+    largest again: neighbouring vertices that picked different bones (a contour boundary, a
+    Gaussian tie) would otherwise fold the surface into creases and spikes when posed.
+    `allowed` (V, J) bool limits what a vertex may pick up from its neighbours (a left-leg
+    vertex never takes the right leg's joints across the crotch); its own joints stay allowed."""
+    from scipy import sparse
+
+    n = len(joints)
+    if iterations <= 0 or n == 0 or len(faces) == 0:
+        return joints, weights
+    f = np.asarray(faces, dtype=np.int64)
+    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    adj = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    adj.data[:] = 1.0
+    degree = np.asarray(adj.sum(axis=1)).ravel()
+    lonely = degree == 0
+    step = sparse.diags(np.where(lonely, 0.0, (1.0 - keep) / np.maximum(degree, 1))) @ adj
+    step = step + sparse.diags(np.where(lonely, 1.0, keep))
+    w = sparse.csr_matrix((weights.astype(np.float64).ravel(), (np.repeat(np.arange(n), joints.shape[1]), joints.astype(np.int64).ravel())),
+                          shape=(n, n_joints)).toarray()
+    own = w > 0
+    for _ in range(iterations):
+        w = step @ w
+    if allowed is not None:
+        w = np.where(allowed | own, w, 0.0)
+    k = min(MAX_INFLUENCES, n_joints)
+    top = np.argpartition(-w, k - 1, axis=1)[:, :k] if n_joints > k else np.tile(np.arange(n_joints), (n, 1))
+    tw = np.take_along_axis(w, top, axis=1)
+    srt = np.argsort(-tw, axis=1, kind="stable")
+    top = np.take_along_axis(top, srt, axis=1)
+    tw = np.take_along_axis(tw, srt, axis=1)
+    tw = tw / tw.sum(axis=1, keepdims=True)
+    tw[tw < MIN_WEIGHT] = 0.0
+    tw = tw / tw.sum(axis=1, keepdims=True)
+    out_j = np.zeros((n, MAX_INFLUENCES), dtype=np.uint16)
+    out_w = np.zeros((n, MAX_INFLUENCES), dtype=np.float32)
+    out_j[:, :k] = np.where(tw > 0, top, 0).astype(np.uint16)
+    w32 = tw.astype(np.float32)
+    w32[:, 0] += np.float32(1.0) - w32.sum(axis=1, dtype=np.float32)
+    out_w[:, :k] = w32
+    return out_j, out_w
