@@ -269,25 +269,32 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     step = sparse.diags(np.where(lonely, 0.0, (1.0 - keep) / np.maximum(degree, 1))) @ adj
     step = step + sparse.diags(np.where(lonely, 1.0, keep))
     w = sparse.csr_matrix((weights.astype(np.float64).ravel(), (np.repeat(np.arange(n), joints.shape[1]), joints.astype(np.int64).ravel())),
-                          shape=(n, n_joints)).toarray()
-    own = w > 0
+                          shape=(n, n_joints))
+    w.eliminate_zeros()
+    own_keys = np.sort(w.tocoo().row.astype(np.int64) * n_joints + w.tocoo().col)
     for _ in range(iterations):
-        w = step @ w
+        w = (step @ w).tocsr()
+    w = w.tocoo()
+    rows, cols, vals = w.row, w.col, w.data
     if allowed is not None:
-        w = np.where(allowed | own, w, 0.0)
-    k = min(MAX_INFLUENCES, n_joints)
-    top = np.argpartition(-w, k - 1, axis=1)[:, :k] if n_joints > k else np.tile(np.arange(n_joints), (n, 1))
-    tw = np.take_along_axis(w, top, axis=1)
-    srt = np.argsort(-tw, axis=1, kind="stable")
-    top = np.take_along_axis(top, srt, axis=1)
-    tw = np.take_along_axis(tw, srt, axis=1)
+        keys = rows.astype(np.int64) * n_joints + cols
+        pos = np.minimum(np.searchsorted(own_keys, keys), len(own_keys) - 1)
+        ok = allowed[rows, cols] | (own_keys[pos] == keys)
+        rows, cols, vals = rows[ok], cols[ok], vals[ok]
+    order = np.lexsort((cols, -vals, rows))  # per row: largest first, ties by joint index
+    rows, cols, vals = rows[order], cols[order], vals[order]
+    starts = np.searchsorted(rows, np.arange(n))
+    rank = np.arange(len(rows)) - starts[rows]
+    keep_top = rank < MAX_INFLUENCES
+    rows, cols, vals, rank = rows[keep_top], cols[keep_top], vals[keep_top], rank[keep_top]
+    tw = np.zeros((n, MAX_INFLUENCES))
+    top = np.zeros((n, MAX_INFLUENCES), dtype=np.int64)
+    tw[rows, rank] = vals
+    top[rows, rank] = cols
     tw = tw / tw.sum(axis=1, keepdims=True)
     tw[tw < MIN_WEIGHT] = 0.0
     tw = tw / tw.sum(axis=1, keepdims=True)
-    out_j = np.zeros((n, MAX_INFLUENCES), dtype=np.uint16)
-    out_w = np.zeros((n, MAX_INFLUENCES), dtype=np.float32)
-    out_j[:, :k] = np.where(tw > 0, top, 0).astype(np.uint16)
-    w32 = tw.astype(np.float32)
-    w32[:, 0] += np.float32(1.0) - w32.sum(axis=1, dtype=np.float32)
-    out_w[:, :k] = w32
+    out_j = np.where(tw > 0, top, 0).astype(np.uint16)
+    out_w = tw.astype(np.float32)
+    out_w[:, 0] += np.float32(1.0) - out_w.sum(axis=1, dtype=np.float32)
     return out_j, out_w
