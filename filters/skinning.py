@@ -222,14 +222,7 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarra
         srt = np.argsort(-tw, axis=1, kind="stable")
         top = np.take_along_axis(top, srt, axis=1)
         tw = np.take_along_axis(tw, srt, axis=1)
-        tw = tw / tw.sum(axis=1, keepdims=True)
-        tw[tw < MIN_WEIGHT] = 0.0
-        tw = tw / tw.sum(axis=1, keepdims=True)
-        jj = np.where(tw > 0, owners[top], 0)
-        w32 = tw.astype(np.float32)
-        w32[:, 0] += np.float32(1.0) - w32.sum(axis=1, dtype=np.float32)  # largest absorbs rounding
-        out_j[sel, :k] = jj.astype(np.uint16)
-        out_w[sel, :k] = w32
+        out_j[sel, :k], out_w[sel, :k] = _final_weights(owners[top], tw)
     return out_j, out_w
 
 
@@ -291,10 +284,16 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     top = np.zeros((n, MAX_INFLUENCES), dtype=np.int64)
     tw[rows, rank] = vals
     top[rows, rank] = cols
-    tw = tw / tw.sum(axis=1, keepdims=True)
-    tw[tw < MIN_WEIGHT] = 0.0
-    tw = tw / tw.sum(axis=1, keepdims=True)
-    out_j = np.where(tw > 0, top, 0).astype(np.uint16)
-    out_w = tw.astype(np.float32)
+    return _final_weights(top, tw)
+
+
+def _final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, weights sorted largest first -> normalised, tiny ones dropped, float32 summing
+    to 1 (the largest absorbs rounding); an unused slot is joint 0 with weight 0 (glTF)."""
+    w = weights / weights.sum(axis=1, keepdims=True)
+    w[w < MIN_WEIGHT] = 0.0
+    w = w / w.sum(axis=1, keepdims=True)
+    out_j = np.where(w > 0, joints, 0).astype(np.uint16)
+    out_w = w.astype(np.float32)
     out_w[:, 0] += np.float32(1.0) - out_w.sum(axis=1, dtype=np.float32)
     return out_j, out_w

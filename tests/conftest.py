@@ -40,3 +40,12 @@ def artifacts_dir() -> Path:
     path = REPO / "artifacts"
     path.mkdir(exist_ok=True)
     return path
+
+
+@pytest.fixture(scope="module")
+def private_cache(tmp_path_factory):
+    """Preparations go to a module-private cache (worker processes inherit the variable)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("LAZYRIG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()

@@ -13,13 +13,7 @@ import pytest
 from lazyrig.batch import CRASH_REASON, ScanResult, batch_exit_code, find_scans, plan_jobs, run_batch
 
 
-@pytest.fixture(scope="module", autouse=True)
-def private_cache(tmp_path_factory):
-    """Preparations go to a test-private cache (worker processes inherit the variable)."""
-    mp = pytest.MonkeyPatch()
-    mp.setenv("LAZYRIG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
+pytestmark = pytest.mark.usefixtures("private_cache")  # preparations go to a test-private cache
 
 
 # ----------------------------------------------------------------------------- framework (fake worker)

@@ -140,12 +140,7 @@ def test_run_mlx_command_on_a_torus(tmp_path, capsys):
     assert (tmp_path / "out" / "00_torus.ply").is_file()
 
 
-@pytest.fixture(scope="module", autouse=True)
-def private_cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("LAZYRIG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
+pytestmark = pytest.mark.usefixtures("private_cache")  # preparations go to a test-private cache
 
 
 def test_shipped_rig_pipeline_gives_the_rig_commands_report(tmp_path, capsys):
