@@ -298,6 +298,14 @@ def _check(rigged: RiggedMesh) -> None:
         problems.append("frame_time must be positive")
     if not (np.isfinite(rigged.unit_scale_m) and rigged.unit_scale_m > 0):
         problems.append("unit_scale_m must be a positive number of metres")
+    for clip in rigged.clips or ():
+        cf = clip.n_frames
+        if cf < 1 or clip.rotations.shape != (cf, j, 4) or clip.translations.shape != (cf, j, 3):
+            problems.append(f"clip {clip.name!r} must be (F, J, 4) rotations and (F, J, 3) translations")
+        elif not clip.frame_time > 0:
+            problems.append(f"clip {clip.name!r}: frame_time must be positive")
+        elif not (np.isfinite(clip.rotations).all() and np.isfinite(clip.translations).all()):
+            problems.append(f"non-finite values in clip {clip.name!r}")
     if not problems:
         arrays = (rigged.vertices, rigged.normals, rigged.joint_positions, rigged.skin_weights,
                   rigged.anim_rotations, rigged.anim_translations)
@@ -325,6 +333,32 @@ def unique_names(joint_names, reserved=()) -> list[str]:
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class _ClipKeys:
+    """One clip as FBX keys: rotations and translations per frame, key times in KTime."""
+
+    name: str
+    fps: float
+    ktimes: np.ndarray  # (F,) int64
+    rotations: np.ndarray  # (F, J, 4)
+    translations: np.ndarray  # (F, J, 3)
+
+    @property
+    def stop(self) -> int:
+        return int(self.ktimes[-1])
+
+
+def _clip_keys(clip) -> _ClipKeys:
+    """A clip's keys; a single pose is held for one frame (readers want a non-empty time span)."""
+    rotations = np.asarray(clip.rotations, dtype=np.float64)
+    translations = np.asarray(clip.translations, dtype=np.float64)
+    if rotations.shape[0] == 1:
+        rotations, translations = np.repeat(rotations, 2, 0), np.repeat(translations, 2, 0)
+    fps = nominal_rate(1.0 / clip.frame_time)
+    ktimes = np.round(np.arange(rotations.shape[0]) * (KTIME_PER_SECOND / fps)).astype(np.int64)
+    return _ClipKeys(str(clip.name), fps, ktimes, rotations, translations)
+
+
 class _Ids:
     """Deterministic, unique, positive int64 object ids."""
 
@@ -340,15 +374,11 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
     """The FBX node tree (top-level nodes) for a rigged, animated mesh."""
     _check(rigged)
     new_id = _Ids()
-    n_joints, n_frames = rigged.n_joints, rigged.n_frames
-    rotations = np.asarray(rigged.anim_rotations, dtype=np.float64)
-    translations = np.asarray(rigged.anim_translations, dtype=np.float64)
-    if n_frames == 1:  # a single pose is held for one frame: readers want a non-empty time span
-        rotations, translations, n_frames = np.repeat(rotations, 2, 0), np.repeat(translations, 2, 0), 2
-    fps = nominal_rate(1.0 / rigged.frame_time)
-    ktimes = np.round(np.arange(n_frames) * (KTIME_PER_SECOND / fps)).astype(np.int64)
-    stop = int(ktimes[-1])
-    clip_name = str(rigged.metadata.get("clip") or rigged.metadata.get("clip_name") or "Take 001")
+    n_joints = rigged.n_joints
+    clips = [_clip_keys(c) for c in rigged.animation_clips(default_name="Take 001")]
+    fps = clips[0].fps if clips else nominal_rate(1.0 / rigged.frame_time)
+    stop = max((c.stop for c in clips), default=0)
+    clip_name = clips[0].name if clips else ""
     mesh_name = str(rigged.name or "lazyrig")
     armature_name = f"{mesh_name}_armature"
     joint_names = unique_names(rigged.joint_names, reserved=(mesh_name, armature_name))
@@ -517,23 +547,11 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
         pose_node.add(b"Node", i64(node_id))
         pose_node.add(b"Matrix", array(b"d", translation_matrix(position)))
 
-    # Animation
-    stack_id, layer_id = new_id(), new_id()
-    stack = objects.add(b"AnimationStack", i64(stack_id), object_name(clip_name, "AnimStack"), string(""))
-    p70 = p_node(stack)
-    for key in ("LocalStart", "ReferenceStart"):
-        prop(p70, key, "KTime", "Time", "", i64(0))
-    for key in ("LocalStop", "ReferenceStop"):
-        prop(p70, key, "KTime", "Time", "", i64(stop))
-    objects.add(b"AnimationLayer", i64(layer_id), object_name("BaseLayer", "AnimLayer"), string(""))
-    connect(layer_id, stack_id)
+    # Animation: one AnimationStack (with its BaseLayer) per clip
+    euler_tolerance = 1e-7 * extent
 
-    key_times = array(b"l", ktimes)
-    key_flags = array(b"i", [KEY_FLAGS_LINEAR])
-    key_data = array(b"f", KEY_DATA_FLOAT)
-    key_count = array(b"i", [n_frames])
-
-    def curve_node(model_id: int, short: str, channel: str, values: np.ndarray) -> None:
+    def curve_node(layer_id: int, model_id: int, short: str, channel: str, values: np.ndarray,
+                   key_times, key_count) -> None:
         node_id = new_id()
         node = objects.add(b"AnimationCurveNode", i64(node_id), object_name(short, "AnimCurveNode"), string(""))
         p70 = p_node(node)
@@ -553,13 +571,26 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
             curve.add(b"KeyAttrRefCount", key_count)
             connect(curve_id, node_id, f"d|{'XYZ'[axis]}")
 
-    euler = quats_to_euler_degrees(rotations)
-    tolerance = 1e-7 * extent
-    for j in range(n_joints):
-        moves = np.abs(translations[:, j] - bind_local[j]).max() > tolerance
-        if j == 0 or rigged.joint_parents[j] < 0 or moves:
-            curve_node(joint_ids[j], "T", "Lcl Translation", translations[:, j])
-        curve_node(joint_ids[j], "R", "Lcl Rotation", euler[:, j])
+    key_flags = array(b"i", [KEY_FLAGS_LINEAR])
+    key_data = array(b"f", KEY_DATA_FLOAT)
+    for clip in clips:
+        stack_id, layer_id = new_id(), new_id()
+        stack = objects.add(b"AnimationStack", i64(stack_id), object_name(clip.name, "AnimStack"), string(""))
+        p70 = p_node(stack)
+        for key in ("LocalStart", "ReferenceStart"):
+            prop(p70, key, "KTime", "Time", "", i64(0))
+        for key in ("LocalStop", "ReferenceStop"):
+            prop(p70, key, "KTime", "Time", "", i64(clip.stop))
+        objects.add(b"AnimationLayer", i64(layer_id), object_name("BaseLayer", "AnimLayer"), string(""))
+        connect(layer_id, stack_id)
+        key_times = array(b"l", clip.ktimes)
+        key_count = array(b"i", [len(clip.ktimes)])
+        euler = quats_to_euler_degrees(clip.rotations)
+        for j in range(n_joints):
+            moves = np.abs(clip.translations[:, j] - bind_local[j]).max() > euler_tolerance
+            if j == 0 or rigged.joint_parents[j] < 0 or moves:
+                curve_node(layer_id, joint_ids[j], "T", "Lcl Translation", clip.translations[:, j], key_times, key_count)
+            curve_node(layer_id, joint_ids[j], "R", "Lcl Rotation", euler[:, j], key_times, key_count)
 
     # Definitions (object counts per type, as the SDK writes them)
     counts = {}
@@ -574,10 +605,11 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
 
     takes = Node(b"Takes")
     takes.add(b"Current", string(clip_name))
-    take = takes.add(b"Take", string(clip_name))
-    take.add(b"FileName", string(clip_name.replace(" ", "_") + ".tak"))
-    take.add(b"LocalTime", i64(0), i64(stop))
-    take.add(b"ReferenceTime", i64(0), i64(stop))
+    for clip in clips:
+        take = takes.add(b"Take", string(clip.name))
+        take.add(b"FileName", string(clip.name.replace(" ", "_") + ".tak"))
+        take.add(b"LocalTime", i64(0), i64(clip.stop))
+        take.add(b"ReferenceTime", i64(0), i64(clip.stop))
 
     top += [defs, objects, connections, takes]
     return top

@@ -4,8 +4,9 @@ Layout, chosen so the Khronos validator reports neither errors nor warnings:
 scene roots are the joint hierarchy's root node and a separate mesh node (a skinned mesh must
 not be a joint's child); node names are the motion's joint names; the skin lists every joint
 (one common root) with MAT4 inverse bind matrices; JOINTS_0 are unsigned shorts, WEIGHTS_0
-floats summing to 1 with unused slots (joint 0, weight 0); one animation with a rotation
-channel per joint and the root's translation, linear, times f * frame_time. Every buffer view
+floats summing to 1 with unused slots (joint 0, weight 0); one animation per clip (named after
+it; none for a bind-pose-only rig) with a rotation channel per joint and the root's
+translation, linear, times f * frame_time. Every buffer view
 starts on a 4-byte boundary; POSITION and animation inputs carry min/max.
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import pygltflib as g
 
 from .atomic import write_bytes_atomic
-from .rig_model import RiggedMesh
+from .rig_model import Clip, RiggedMesh
 
 ARRAY_BUFFER = 34962
 ELEMENT_ARRAY_BUFFER = 34963
@@ -67,6 +68,30 @@ class _Builder:
         return bytes(self.blob)
 
 
+def _add_animation(b: _Builder, clip: Clip) -> g.Animation:
+    """One glTF animation for `clip`: a rotation channel per joint and the root's translation,
+    linear, keyed at f * frame_time (a single pose is held over two keys)."""
+    rot = np.asarray(clip.rotations, dtype=np.float64)
+    trans = np.asarray(clip.translations, dtype=np.float64)
+    if rot.shape[0] == 1:  # a single pose still needs a valid, increasing time line
+        rot = np.concatenate([rot, rot])
+        trans = np.concatenate([trans, trans])
+    count = rot.shape[0]
+    times = (np.arange(count, dtype=np.float64) * float(clip.frame_time)).astype(np.float32)
+    a_time = b.add(times, g.FLOAT, g.SCALAR, minmax=True)
+    samplers, channels = [], []
+    rot32 = rot / np.linalg.norm(rot, axis=2, keepdims=True)
+    rot32 = rot32.astype(np.float32)
+    for j in range(rot.shape[1]):
+        acc = b.add(rot32[:, j], g.FLOAT, g.VEC4)
+        samplers.append(g.AnimationSampler(input=a_time, output=acc, interpolation="LINEAR"))
+        channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=j, path="rotation")))
+    acc = b.add(trans[:, 0].astype(np.float32), g.FLOAT, g.VEC3)
+    samplers.append(g.AnimationSampler(input=a_time, output=acc, interpolation="LINEAR"))
+    channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=0, path="translation")))
+    return g.Animation(name=str(clip.name), samplers=samplers, channels=channels)
+
+
 def build_gltf(rig: RiggedMesh) -> g.GLTF2:
     """The glTF document (with its binary blob set) for `rig`."""
     b = _Builder()
@@ -96,25 +121,7 @@ def build_gltf(rig: RiggedMesh) -> g.GLTF2:
     mesh_node = n
     nodes.append(g.Node(name=rig.name, mesh=0, skin=0))
 
-    frames = rig.n_frames
-    rot = np.asarray(rig.anim_rotations, dtype=np.float64)
-    trans = np.asarray(rig.anim_translations, dtype=np.float64)
-    if frames == 1:  # a single pose still needs a valid, increasing time line
-        rot = np.concatenate([rot, rot])
-        trans = np.concatenate([trans, trans])
-    count = rot.shape[0]
-    times = (np.arange(count, dtype=np.float64) * float(rig.frame_time)).astype(np.float32)
-    a_time = b.add(times, g.FLOAT, g.SCALAR, minmax=True)
-    samplers, channels = [], []
-    rot32 = rot / np.linalg.norm(rot, axis=2, keepdims=True)
-    rot32 = rot32.astype(np.float32)
-    for j in range(n):
-        acc = b.add(rot32[:, j], g.FLOAT, g.VEC4)
-        samplers.append(g.AnimationSampler(input=a_time, output=acc, interpolation="LINEAR"))
-        channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=j, path="rotation")))
-    acc = b.add(trans[:, 0].astype(np.float32), g.FLOAT, g.VEC3)
-    samplers.append(g.AnimationSampler(input=a_time, output=acc, interpolation="LINEAR"))
-    channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=0, path="translation")))
+    animations = [_add_animation(b, clip) for clip in rig.animation_clips(default_name="motion")]
 
     prim = g.Primitive(
         attributes=g.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt, WEIGHTS_0=a_wgt),
@@ -130,7 +137,7 @@ def build_gltf(rig: RiggedMesh) -> g.GLTF2:
         nodes=nodes,
         meshes=[g.Mesh(name=rig.name, primitives=[prim])],
         skins=[g.Skin(name=rig.name, joints=list(range(n)), inverseBindMatrices=a_ibm, skeleton=roots[0])],
-        animations=[g.Animation(name=str(rig.metadata.get("clip", "motion")), samplers=samplers, channels=channels)],
+        animations=animations or None,
         accessors=b.accessors,
         bufferViews=b.views,
         buffers=[g.Buffer(byteLength=len(blob))],

@@ -9,19 +9,20 @@ import contextlib
 import os
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from .anatomy import analyse_motion
-from .errors import OutputError
+from .errors import InputError, OutputError
 from .export_gltf import gltf_bytes, vertex_normals
 from .match import SkeletonFit, fit_skeleton, motion_to_working
 from .prepared import PreparedMesh
 from .report import build_report, report_text
-from .retarget import retarget
-from .rig_model import RiggedMesh
+from .outputs import PNG_EXTENSIONS, REPORT_EXTENSIONS, RIG_EXTENSIONS, check_distinct, check_output_file
+from .retarget import remove_ground_motion, resample_clip, retarget
+from .rig_model import Clip, RiggedMesh
 from .skinning import SkinWeights, skin_prepared
 
 OUTPUT_FORMATS = {".glb": "glb", ".gltf": "gltf", ".fbx": "fbx"}
@@ -37,6 +38,7 @@ class RigRun:
     rigged: RiggedMesh
     skin: SkinWeights
     report: dict
+    warnings: tuple[str, ...] = ()
 
 
 def load_prepared(mesh_path: str, *, face_budget: int = 50000, cache_dir: str | None = None, use_cache: bool = True) -> PreparedMesh:
@@ -69,6 +71,26 @@ def guess_metres_per_unit(source_path: str, height: float) -> float:
     return float(units[np.argmin(np.abs(np.log(height * units / TYPICAL_BODY_HEIGHT_M)))])
 
 
+def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -> tuple[np.ndarray, np.ndarray, float]:
+    """COMPUTE_TRANS of one motion onto the fitted skeleton: local rotations (F, J, 4),
+    translations (F, J, 3) in input coordinates, and the motion-to-mesh length scale. `anatomy`
+    is the motion's own analysis (its up, facing, hips and leg length), so a clip whose skeleton
+    has the fitted one's joints but other bone lengths or axes still lands on the mesh."""
+    frame = prepared.frame
+    joints_in = frame.to_input(fit.positions)
+    m = frame.rotation.T @ motion_to_working(anatomy)
+    scale = fit.landmarks.scale_to_mesh * prepared.height
+    if anatomy is not fit.anatomy:
+        scale *= fit.anatomy.leg_scale / max(anatomy.leg_scale, 1e-12)
+    up = anatomy.semantics.up
+    fork = anatomy.keys["hips"]
+    stand = float(anatomy.pose[fork] @ up - (anatomy.pose @ up).min())
+    reference = 0 if anatomy.pose_source == "frame0" else None
+    rot, trans = retarget(joints_in, fit.parents, motion, m, scale, up, fork=fork, stand_height=stand,
+                          reference_frame=reference)
+    return rot, trans, scale
+
+
 def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None) -> RiggedMesh:
     """ATTACH + COMPUTE_TRANS: the skinned, animated input mesh in its own coordinates."""
     motion = loaded_motion.motion
@@ -76,15 +98,7 @@ def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, s
         skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
     frame = prepared.frame
     joints_in = frame.to_input(fit.positions)
-    m = frame.rotation.T @ motion_to_working(fit.anatomy)
-    scale = fit.landmarks.scale_to_mesh * prepared.height
-    anatomy = fit.anatomy
-    up = anatomy.semantics.up
-    fork = anatomy.keys["hips"]
-    stand = float(anatomy.pose[fork] @ up - (anatomy.pose @ up).min())
-    reference = 0 if anatomy.pose_source == "frame0" else None
-    rot, trans = retarget(joints_in, fit.parents, motion, m, scale, up, fork=fork, stand_height=stand,
-                          reference_frame=reference)
+    rot, trans, scale = retarget_motion(prepared, fit, motion, fit.anatomy)
     return RiggedMesh(
         vertices=np.asarray(prepared.input_vertices, dtype=np.float64),
         faces=np.asarray(prepared.input_faces, dtype=np.int64),
@@ -128,10 +142,142 @@ def _output_kind(path: str) -> str:
     return OUTPUT_FORMATS[ext]
 
 
-def _check_writable(path: str) -> None:
-    directory = Path(path).parent if str(Path(path).parent) else Path(".")
-    if not directory.is_dir():
-        raise OutputError(path, f"directory {directory} does not exist")
+@dataclass(frozen=True)
+class ClipOptions:
+    """What `lazyrig rig` does to every clip after retargeting (defaults: as the motion plays)."""
+
+    in_place: bool = False  # root translation removed on the ground plane, vertical kept
+    frames: tuple[int | None, int | None] | None = None  # [A, B) of the motion's frames, 0-based
+    fps: float | None = None  # resample to this rate (slerp rotations, lerp translations)
+    bind_pose_only: bool = False  # skin and skeleton, no animation
+
+    @property
+    def is_default(self) -> bool:
+        return self == ClipOptions()
+
+
+def parse_frame_range(text: str) -> tuple[int | None, int | None]:
+    """'A:B' (0-based, B excluded; either side may be empty) as (A, B); InputError otherwise."""
+    parts = str(text).split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = (int(x) if x.strip() else None for x in parts)
+    except ValueError:
+        raise InputError(None, f"--frames {text!r}: expected A:B, two frame numbers (0-based, B excluded), "
+                               f"e.g. 0:120, 30: or :60") from None
+    if (a is not None and a < 0) or (b is not None and b < 0):
+        raise InputError(None, f"--frames {text!r}: frame numbers start at 0")
+    if a is not None and b is not None and b <= a:
+        raise InputError(None, f"--frames {text!r}: the end must be after the start")
+    return a, b
+
+
+def check_fps(fps: float | None) -> None:
+    """--fps must be a positive, finite rate."""
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise InputError(None, f"--fps {fps!r}: must be a positive number of frames per second")
+
+
+def frame_slice(frames: tuple[int | None, int | None] | None, n_frames: int, path: str) -> slice:
+    """The frames kept of a clip of `n_frames`; InputError naming the motion when out of range."""
+    if frames is None:
+        return slice(0, n_frames)
+    a = 0 if frames[0] is None else frames[0]
+    b = n_frames if frames[1] is None else frames[1]
+    if not (0 <= a < b <= n_frames):
+        shown = f"{'' if frames[0] is None else frames[0]}:{'' if frames[1] is None else frames[1]}"
+        raise InputError(path, f"--frames {shown} is outside its {n_frames} frames (valid: 0 <= A < B <= {n_frames})")
+    return slice(a, b)
+
+
+def same_skeleton_problem(first, other) -> str | None:
+    """Why `other`'s skeleton cannot play on a rig fitted from `first` (joint names and
+    hierarchy must be equal; bone lengths and axes may differ), or None."""
+    a, b = first.motion.skeleton, other.motion.skeleton
+    if tuple(a.names) != tuple(b.names):
+        extra = [n for n in b.names if n not in set(a.names)][:3]
+        missing = [n for n in a.names if n not in set(b.names)][:3]
+        what = f"{b.n_joints} joints vs {a.n_joints}"
+        if extra or missing:
+            what += f"; not in the first: {extra}, missing: {missing}"
+        else:
+            what += "; same names in another order"
+        return what
+    if not np.array_equal(np.asarray(a.parents), np.asarray(b.parents)):
+        j = int(np.flatnonzero(np.asarray(a.parents) != np.asarray(b.parents))[0])
+        return f"joint {b.names[j]!r} has another parent"
+    return None
+
+
+def unique_clip_names(names: list[str]) -> list[str]:
+    """Clip names made unique in order (a repeat gets _2, _3, ...)."""
+    out, taken = [], set()
+    for name in names:
+        candidate, k = name or "motion", 1
+        while candidate in taken:
+            k += 1
+            candidate = f"{name}_{k}"
+        taken.add(candidate)
+        out.append(candidate)
+    return out
+
+
+def clip_name(loaded) -> str:
+    """A clip is named after its motion file's stem (the AMC's for an ASF with frames)."""
+    return Path(str(loaded.amc_path or loaded.path)).stem
+
+
+def finish_clip(rot: np.ndarray, trans: np.ndarray, frame_time: float, name: str, options: ClipOptions,
+                up, path: str) -> Clip:
+    """Frame range, in-place and resampling applied to one retargeted clip."""
+    keep = frame_slice(options.frames, rot.shape[0], path)
+    rot, trans = rot[keep], trans[keep].copy()
+    if options.in_place:
+        trans[:, 0] = remove_ground_motion(trans[:, 0], up)
+    if options.fps is not None and rot.shape[0] > 1:
+        rot, trans, frame_time = resample_clip(rot, trans, frame_time, options.fps)
+    elif options.fps is not None:
+        frame_time = 1.0 / float(options.fps)
+    return Clip(name=name, frame_time=float(frame_time), rotations=rot, translations=trans)
+
+
+def with_clips(rigged: RiggedMesh, clips: tuple[Clip, ...], bind_pose_only: bool) -> RiggedMesh:
+    """`rigged` carrying `clips` (the single-clip fields mirror the first); bind pose only: no
+    clips, and the single-clip fields hold one bind-pose frame."""
+    if bind_pose_only:
+        n = rigged.n_joints
+        rot = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (1, n, 1))
+        trans = rigged.bind_local_translations()[None].copy()
+        return replace(rigged, anim_rotations=rot, anim_translations=trans, clips=())
+    first = clips[0]
+    return replace(rigged, frame_time=first.frame_time, anim_rotations=first.rotations,
+                   anim_translations=first.translations, clips=tuple(clips),
+                   metadata={**rigged.metadata, "clip": first.name})
+
+
+def motion_pairs(motions: list[str], amcs: list[str]) -> list[tuple[str, str | None]]:
+    """(motion, amc) per clip. One ASF with several --amc: one clip per AMC on that skeleton;
+    several ASFs: as many --amc, paired in order; a BVH never takes an AMC."""
+    asfs = [i for i, m in enumerate(motions) if Path(m).suffix.lower() == ".asf"]
+    amcs = list(amcs or [])
+    if not amcs:
+        return [(m, None) for m in motions]
+    if not asfs:
+        raise InputError(amcs[0], "--amc needs an .asf skeleton among the motions")
+    if len(asfs) == 1:
+        i = asfs[0]
+        return [(m, None) for m in motions[:i]] + [(motions[i], a) for a in amcs] + [(m, None) for m in motions[i + 1:]]
+    if len(amcs) != len(asfs):
+        raise InputError(amcs[0], f"{len(asfs)} .asf motions but {len(amcs)} --amc files: give one --amc per .asf, in order")
+    pairs, k = [], 0
+    for i, m in enumerate(motions):
+        if i in asfs:
+            pairs.append((m, amcs[k]))
+            k += 1
+        else:
+            pairs.append((m, None))
+    return pairs
 
 
 def _temp_sibling(path: str) -> str:
@@ -141,24 +287,69 @@ def _temp_sibling(path: str) -> str:
     return tmp
 
 
+def check_rig_outputs(mesh_path: str, motion_paths: list[str], outputs: list[str], report_path: str | None,
+                      png_path: str | None) -> list[str]:
+    """Every output of a rig run checked before any work (extension, folder, writable, not an
+    input, not given twice); returns each output's format."""
+    kinds = []
+    for path in outputs:
+        check_output_file(path, RIG_EXTENSIONS, "-o")
+        kinds.append(_output_kind(path))
+    if report_path:
+        check_output_file(report_path, REPORT_EXTENSIONS, "--report")
+    if png_path:
+        check_output_file(png_path, PNG_EXTENSIONS, "--png")
+    check_distinct(outputs + [p for p in (report_path, png_path) if p], [mesh_path, *motion_paths])
+    return kinds
+
+
+def rest_pose_warning(loaded) -> str | None:
+    """The warning for an ASF skeleton read without AMC frames (rest pose only), or None."""
+    if loaded.format == "asf" and loaded.amc_path is None:
+        return (f"{loaded.path}: an ASF skeleton without --amc has no frames: the rig holds the rest pose only "
+                f"(1 frame); give the motion with --amc FILE.amc")
+    return None
+
+
 def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, outputs=(), report_path: str | None = None,
              png_path: str | None = None, face_budget: int = 50000, cache_dir: str | None = None,
-             use_cache: bool = True) -> RigRun:
+             use_cache: bool = True, extra_motions=(), options: ClipOptions | None = None) -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given. They, the PNG
     and the report are staged as temporary siblings and renamed into place only when all of
-    them succeeded, so a failing run leaves nothing behind."""
+    them succeeded, so a failing run leaves nothing behind.
+
+    `extra_motions`: further (motion, amc) pairs, one clip each after the first. The skeleton
+    is fitted from the first motion; every other motion must have the same joint names and
+    hierarchy (else InputError naming it) and is retargeted onto the fitted skeleton.
+    `options` (ClipOptions): in place, frame range, frame rate, bind pose only."""
     from .formats.motion_io import read_motion
 
+    options = options or ClipOptions()
+    if face_budget is None or int(face_budget) <= 0:
+        raise InputError(None, f"--face-budget {face_budget!r}: must be a positive number of faces")
+    check_fps(options.fps)
     outputs = [str(o) for o in outputs]
-    kinds = [_output_kind(o) for o in outputs]
-    for path in outputs + [p for p in (report_path, png_path) if p]:
-        _check_writable(path)
+    sources = [(str(motion_path), amc)] + [(str(m), a) for m, a in extra_motions]
+    kinds = check_rig_outputs(str(mesh_path), [m for m, _ in sources] + [a for _, a in sources if a],
+                              outputs, report_path, png_path)
     timings: dict = {}
     t0 = time.perf_counter()
     loaded = read_motion(motion_path, amc)
     analyse_motion(loaded.motion.skeleton, loaded.motion, loaded.path)  # refuse a non-humanoid early
+    extra = []
+    for m, a in sources[1:]:
+        other = read_motion(m, a)
+        problem = same_skeleton_problem(loaded, other)
+        if problem:
+            raise InputError(other.path, f"its skeleton differs from the first motion's ({loaded.path}): {problem}; "
+                                         f"the skeleton is fitted from the first motion, so every motion must "
+                                         f"have its joint names and hierarchy")
+        extra.append((other, analyse_motion(other.motion.skeleton, other.motion, other.path)))
+    for lm in [loaded] + [lm for lm, _ in extra]:
+        frame_slice(options.frames, lm.motion.n_frames, str(lm.amc_path or lm.path))
+    warnings = tuple(w for w in (rest_pose_warning(lm) for lm in [loaded] + [lm for lm, _ in extra]) if w)
     t1 = time.perf_counter()
     prepared = load_prepared(mesh_path, face_budget=face_budget, cache_dir=cache_dir, use_cache=use_cache)
     t2 = time.perf_counter()
@@ -172,6 +363,17 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
     t4 = time.perf_counter()
     rigged = build_rigged_mesh(prepared, loaded, fit, skin)
+    several = bool(extra) or not options.is_default
+    if several:
+        names = unique_clip_names([clip_name(loaded)] + [clip_name(lm) for lm, _ in extra])
+        up = prepared.frame.up
+        clips = [finish_clip(rigged.anim_rotations, rigged.anim_translations, rigged.frame_time, names[0], options,
+                             up, str(loaded.amc_path or loaded.path))]
+        for (lm, anatomy), name in zip(extra, names[1:]):
+            rot, trans, _ = retarget_motion(prepared, fit, lm.motion, anatomy)
+            clips.append(finish_clip(rot, trans, float(lm.motion.frame_time), name, options, up,
+                                     str(lm.amc_path or lm.path)))
+        rigged = with_clips(rigged, tuple(clips), options.bind_pose_only)
     t5 = time.perf_counter()
     timings.update(match=t3 - t2, skin=t4 - t3, retarget=t5 - t4)
 
@@ -202,6 +404,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
         timings["total"] = time.perf_counter() - t0
         report = build_report(prepared, loaded, fit, rigged, skin, mesh_path=mesh_path, motion_path=motion_path,
                               outputs=out_info, timings=timings)
+        report.update(report_additions(rigged, [loaded] + [lm for lm, _ in extra], options, warnings, several))
         if report_path:
             tmp = _temp_sibling(report_path)
             staged.append((tmp, report_path))
@@ -217,4 +420,31 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
         for tmp, _ in staged:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
-    return RigRun(prepared=prepared, loaded_motion=loaded, fit=fit, rigged=rigged, skin=skin, report=report)
+    return RigRun(prepared=prepared, loaded_motion=loaded, fit=fit, rigged=rigged, skin=skin, report=report,
+                  warnings=warnings)
+
+
+def report_additions(rigged: RiggedMesh, loaded: list, options: ClipOptions, warnings: tuple[str, ...],
+                     several: bool) -> dict:
+    """Report keys beyond a plain single-motion run (absent then, so its report stays as it was):
+    `clips` (one entry per exported clip), `options` and `warnings`."""
+    from .report import _r
+
+    out: dict = {}
+    if warnings:
+        out["warnings"] = list(warnings)
+    if not several:
+        return out
+    out["options"] = {
+        "in_place": options.in_place,
+        "root_motion": "ground plane removed" if options.in_place else "keep",
+        "frames": None if options.frames is None else list(options.frames),
+        "fps": None if options.fps is None else _r(options.fps),
+        "bind_pose_only": options.bind_pose_only,
+    }
+    out["clips"] = [
+        {"name": c.name, "motion": str(lm.path), "amc": lm.amc_path, "frames": c.n_frames,
+         "frame_time": _r(c.frame_time), "duration_s": _r((c.n_frames - 1) * c.frame_time)}
+        for c, lm in zip(rigged.animation_clips(), loaded)
+    ]
+    return out

@@ -5,12 +5,30 @@ world matrix is a pure translation to `joint_positions[j]` and its inverse bind 
 the opposite translation. Animation is given per joint as local rotations (unit quaternions,
 x y z w, glTF order) and local translations; frame f plays at time f * frame_time.
 All positions are in the input mesh's own coordinates and units.
+
+Several clips: `clips` holds one `Clip` per motion (the single-clip fields then mirror the
+first); `clips=None` (the default) means the one clip of the single-clip fields, and `clips=()`
+a bind-pose-only rig (skin and skeleton, no animation).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Clip:
+    """One animation: per-frame local rotations and translations of every joint."""
+
+    name: str
+    frame_time: float
+    rotations: np.ndarray  # (F, J, 4) float64 local quaternions, x y z w
+    translations: np.ndarray  # (F, J, 3) float64 local translations (root = world position)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.rotations.shape[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,10 +50,18 @@ class RiggedMesh:
     unit_scale_m: float = 1.0  # metres per input unit, as far as known
     name: str = "lazyrig"
     metadata: dict = field(default_factory=dict)
+    clips: tuple[Clip, ...] | None = None  # None: the single clip above; (): bind pose only
 
     @property
     def n_frames(self) -> int:
         return int(self.anim_rotations.shape[0])
+
+    def animation_clips(self, default_name: str = "motion") -> tuple[Clip, ...]:
+        """Every clip to export, in order (empty for a bind-pose-only rig)."""
+        if self.clips is not None:
+            return tuple(self.clips)
+        name = str(self.metadata.get("clip") or self.metadata.get("clip_name") or default_name)
+        return (Clip(name, float(self.frame_time), self.anim_rotations, self.anim_translations),)
 
     @property
     def n_joints(self) -> int:

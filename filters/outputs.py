@@ -1,0 +1,68 @@
+"""Output paths checked before any work: known extension, folder present (created when
+missing, one rule for every command), writable, not an input. Each error names its own path
+(OutputError, exit code 2)."""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+from .errors import OutputError
+
+RIG_EXTENSIONS = (".glb", ".gltf", ".fbx")
+REPORT_EXTENSIONS = (".json",)
+PNG_EXTENSIONS = (".png",)
+PREPARED_EXTENSIONS = (".npz",)
+
+
+def ensure_folder(path: str | os.PathLike, what: str = "output folder") -> Path:
+    """`path` as a writable folder, created (with its parents) when missing."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(str(path), f"{what} is an existing file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(str(path), f"cannot create the {what}: {exc.strerror or exc}") from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".lazyrig-write-test.", dir=folder)
+    except OSError as exc:
+        raise OutputError(str(path), f"{what} is not writable: {exc.strerror or exc}") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+    return folder
+
+
+def check_output_file(path: str | os.PathLike, extensions: tuple[str, ...], option: str) -> str:
+    """`path` ready to be written by `option`: its extension is one of `extensions`
+    (case-insensitive), it is not a folder, and its folder exists (created if missing) and is
+    writable."""
+    p = Path(path)
+    ext = p.suffix.lower()
+    if ext not in extensions:
+        raise OutputError(str(path), f"{option} must end in {' or '.join(extensions)} (got {ext or 'no extension'})")
+    if p.is_dir():
+        raise OutputError(str(path), f"{option} names an existing folder, not a file")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise OutputError(str(path), f"{option} exists and is read-only")
+    folder = p.parent if str(p.parent) else Path(".")
+    try:
+        ensure_folder(folder)
+    except OutputError as exc:
+        raise OutputError(str(path), exc.message.replace("output folder", f"folder {folder}")) from None
+    return str(path)
+
+
+def check_distinct(outputs: list[str], inputs: list[str]) -> None:
+    """No output given twice and none that is one of the inputs (inputs are never modified)."""
+    seen: dict[str, str] = {}
+    ins = {os.path.realpath(p) for p in inputs if p}
+    for out in outputs:
+        real = os.path.realpath(out)
+        if real in ins:
+            raise OutputError(out, "is one of the inputs; inputs are never overwritten")
+        if real in seen:
+            raise OutputError(out, f"given twice (also as {seen[real]})")
+        seen[real] = out
