@@ -1,6 +1,7 @@
 """`lazyrig prepare MESH [-o FILE]` and `lazyrig inspect-mesh MESH [--json] [--png FILE]`."""
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
@@ -18,19 +19,37 @@ CHAIN_COLOURS = {
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("prepare", help="prepare a mesh offline (candidate skeleton) and cache it")
+    p = subparsers.add_parser(
+        "prepare", help="prepare a mesh offline (candidate skeleton) and cache it",
+        description="Run the offline steps on MESH (load, clean, decimate, frame, cut, candidate skeleton)\n"
+                    "and cache the result by content hash, so later rigs of the same mesh start at MATCH.",
+        epilog="example:\n  lazyrig prepare body.obj -o body_prepared.npz",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("mesh", help="OBJ, PLY, STL, OFF, glTF or GLB file")
-    p.add_argument("-o", "--output", help="also write the prepared mesh to this .npz file")
-    p.add_argument("--face-budget", type=int, default=50000, help="working face budget (default 50000)")
+    p.add_argument("-o", "--output", metavar="FILE.npz", help="also write the prepared mesh to this .npz file (default: none)")
+    p.add_argument("--face-budget", type=int, default=50000, metavar="N", help="faces of the working mesh (default: 50000)")
     p.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
     p.set_defaults(func=run_prepare)
-    q = subparsers.add_parser("inspect-mesh", help="show the frame, pose and candidate chains of a mesh")
-    q.add_argument("mesh")
+    q = subparsers.add_parser(
+        "inspect-mesh", help="show the frame, pose and candidate chains of a mesh",
+        description="Prepare MESH (from the cache when possible) and print its up and front axes, pose\n"
+                    "(T, A, V), height and candidate chains, in the mesh's own coordinates.",
+        epilog="example:\n  lazyrig inspect-mesh body.obj --png body_chains.png\n  lazyrig inspect-mesh body.obj --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.add_argument("mesh", help="OBJ, PLY, STL, OFF, glTF or GLB file")
     q.add_argument("--json", action="store_true", help="print JSON instead of a summary")
-    q.add_argument("--png", help="write front and side views with the chains to this PNG")
-    q.add_argument("--face-budget", type=int, default=50000)
-    q.add_argument("--no-cache", action="store_true")
+    q.add_argument("--png", metavar="FILE.png", help="write front and side views with the chains to this .png (default: none)")
+    q.add_argument("--face-budget", type=int, default=50000, metavar="N", help="faces of the working mesh (default: 50000)")
+    q.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
     q.set_defaults(func=run_inspect)
+
+
+def check_face_budget(n: int) -> None:
+    """--face-budget must be a positive number of faces."""
+    from lazyrig.errors import InputError
+
+    if n is None or n <= 0:
+        raise InputError(None, f"--face-budget {n!r}: must be a positive number of faces")
 
 
 def _prepare(args):
@@ -69,7 +88,11 @@ def inspect_dict(prepared) -> dict:
 
 def run_prepare(args) -> int:
     from lazyrig.mesh_pipeline import save_prepared
+    from lazyrig.outputs import PREPARED_EXTENSIONS, check_output_file
 
+    check_face_budget(args.face_budget)
+    if args.output:
+        check_output_file(args.output, PREPARED_EXTENSIONS, "-o")
     prepared = _prepare(args)
     if args.output:
         save_prepared(prepared, args.output)
@@ -80,6 +103,11 @@ def run_prepare(args) -> int:
 
 
 def run_inspect(args) -> int:
+    from lazyrig.outputs import PNG_EXTENSIONS, check_output_file
+
+    check_face_budget(args.face_budget)
+    if args.png:
+        check_output_file(args.png, PNG_EXTENSIONS, "--png")
     prepared = _prepare(args)
     doc = inspect_dict(prepared)
     if args.png:

@@ -1,6 +1,7 @@
 """`lazyrig filters`, `lazyrig run-mlx`, `lazyrig batch` and `lazyrig report diff`."""
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
@@ -31,24 +32,39 @@ def _run_mlx(args) -> int:
         for kind, items in plan:
             print(f"{kind}: {', '.join(f.name for f, _ in items)}")
         return 0
+    from lazyrig.outputs import ensure_folder
+
+    check_mlx(args.script, mlx_variables(args.mesh, out, args.motion, args.amc))  # a bad script: before any folder
+    ensure_folder(out)
     t0 = time.perf_counter()
     run, saved = run_mlx_on_file(args.script, args.mesh, out, motion=args.motion, amc=args.amc,
                                  save_layers=not args.no_layers)
-    for step in run.steps:
-        print(f"[{step['kind']}] {', '.join(step['filters'])} ({step['seconds']:.2f} s)")
-        for line in str(step["log"]).splitlines():
-            print(f"    {line}")
+    if not args.quiet:
+        for step in run.steps:
+            print(f"[{step['kind']}] {', '.join(step['filters'])} ({step['seconds']:.2f} s)")
+            for line in str(step["log"]).splitlines():
+                print(f"    {line}")
     for path in saved:
         print(f"wrote {path}")
-    print(f"done in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
+    if not args.quiet:
+        print(f"done in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
     return 0
 
 
 def _batch(args) -> int:
     from lazyrig.batch import batch_exit_code, run_batch
 
+    from lazyrig.outputs import ensure_folder
+
     if not args.motion and not args.script:
         raise InputError(None, "batch needs --motion (or a --script that does not rig)")
+    if args.jobs is None or args.jobs < 1:
+        raise InputError(None, f"--jobs {args.jobs!r}: must be at least 1")
+    if args.face_budget is None or args.face_budget <= 0:
+        raise InputError(None, f"--face-budget {args.face_budget!r}: must be a positive number of faces")
+    if not args.timeout >= 0:
+        raise InputError(None, f"--timeout {args.timeout!r}: must be 0 (never) or a positive number of seconds")
+    ensure_folder(args.output)
     t0 = time.perf_counter()
     summary = run_batch(args.scans_dir, args.output, args.motion or "", amc=args.amc, script=args.script,
                         jobs=args.jobs, formats=tuple(args.format or ["glb"]), face_budget=args.face_budget,
@@ -72,45 +88,67 @@ def _report_diff(args) -> int:
 
 
 def register(subparsers) -> None:
+    raw = argparse.RawDescriptionHelpFormatter
     p = subparsers.add_parser("filters", help="list the LMSA filters (or one filter's parameters)",
-                              description="List the LMSA MeshLab filters like pymeshlab.print_filter_parameter_list.")
-    p.add_argument("name", nargs="?", help="filter (Python or display name) whose parameters to print")
+                              description="List the LMSA MeshLab filters like pymeshlab.print_filter_parameter_list.",
+                              epilog="examples:\n  lazyrig filters\n  lazyrig filters compute_skeleton_match --json",
+                              formatter_class=raw)
+    p.add_argument("name", nargs="?", help="filter (Python or display name) whose parameters to print (default: list all)")
     p.add_argument("--json", action="store_true", help="machine-readable description")
     p.set_defaults(func=_filters)
 
-    p = subparsers.add_parser("run-mlx", help="run a MeshLab .mlx script (stock + LMSA filters) on a mesh",
-                              description="Validate, then run an .mlx script on MESH; every resulting layer is saved as PLY.")
-    p.add_argument("script")
-    p.add_argument("mesh")
-    p.add_argument("-o", "--output", help="output folder (default: mlx_out beside the mesh)")
-    p.add_argument("--motion", help="motion file for ${MOTION} in the script")
-    p.add_argument("--amc", help="AMC file for ${AMC} in the script")
+    p = subparsers.add_parser(
+        "run-mlx", help="run a MeshLab .mlx script (stock + LMSA filters) on a mesh",
+        description="Validate the whole script, then run it on MESH: stock MeshLab filters through pymeshlab,\n"
+                    "LMSA filters through lazyrig. Every resulting layer is saved as PLY in the output folder.",
+        epilog="examples:\n  lazyrig run-mlx mlx_scripts/rig.mlx body.obj --motion walk.bvh -o out/\n"
+               "  lazyrig run-mlx --check mlx_scripts/rig.mlx body.obj --motion walk.bvh\n"
+               "  lazyrig run-mlx --quiet mlx_scripts/clean_and_decimate.mlx body.obj -o out/",
+        formatter_class=raw)
+    p.add_argument("script", help=".mlx file (MeshLab filter script)")
+    p.add_argument("mesh", help="input mesh (OBJ, PLY, STL, OFF, glTF/GLB)")
+    p.add_argument("-o", "--output", metavar="DIR", help="output folder, created if missing (default: mlx_out beside the mesh)")
+    p.add_argument("--motion", metavar="FILE", help="motion file for ${MOTION} in the script (default: none)")
+    p.add_argument("--amc", metavar="FILE", help="AMC file for ${AMC} in the script (default: none)")
     p.add_argument("--no-layers", action="store_true", help="do not save the layers as PLY")
     p.add_argument("--check", action="store_true", help="only validate the script and print its run plan")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only the files written (no per-filter log)")
     p.set_defaults(func=_run_mlx)
 
-    p = subparsers.add_parser("batch", help="rig (or run a script on) every mesh in a folder, in parallel",
-                              description="Rig every mesh under SCANS_DIR; a report per scan, summary.json, resumable.")
-    p.add_argument("scans_dir")
-    p.add_argument("--motion", help="motion file (BVH or ASF)")
-    p.add_argument("--amc", help="AMC frames for an ASF motion")
-    p.add_argument("--script", help=".mlx script to run on each scan instead of the plain rig")
-    p.add_argument("-o", "--output", required=True, help="output folder")
-    p.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1, help="worker processes")
-    p.add_argument("--format", action="append", choices=("glb", "gltf", "fbx"), help="output format(s), repeatable (default glb)")
-    p.add_argument("--face-budget", type=int, default=50000, help="working-mesh face budget")
-    p.add_argument("--cache-dir", help="preparation cache folder")
+    p = subparsers.add_parser(
+        "batch", help="rig (or run a script on) every mesh in a folder, in parallel",
+        description="Rig every mesh under SCANS_DIR in worker processes: a report per scan and summary.json;\n"
+                    "a rerun skips scans whose outputs are up to date. Exit 0 when all are ok, 1 otherwise.",
+        epilog="examples:\n  lazyrig batch scans/ --motion walk.bvh -o out/ --jobs 2 --format glb --format fbx\n"
+               "  lazyrig batch scans/ --script mlx_scripts/rig.mlx --motion walk.bvh -o out/",
+        formatter_class=raw)
+    p.add_argument("scans_dir", metavar="SCANS_DIR", help="folder searched recursively for .obj .ply .stl .off .glb .gltf")
+    p.add_argument("--motion", metavar="FILE", help="motion file (BVH or ASF)")
+    p.add_argument("--amc", metavar="FILE", help="AMC frames for an ASF motion (default: none)")
+    p.add_argument("--script", metavar="FILE.mlx", help=".mlx script to run on each scan instead of the plain rig (default: none)")
+    p.add_argument("-o", "--output", metavar="DIR", required=True, help="output folder (created if missing)")
+    p.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help=f"worker processes (default: the number of CPUs, here {os.cpu_count() or 1})")
+    p.add_argument("--format", action="append", choices=("glb", "gltf", "fbx"), help="output format(s), repeatable (default: glb)")
+    p.add_argument("--face-budget", type=int, default=50000, metavar="N", help="working-mesh face budget (default: 50000)")
+    p.add_argument("--cache-dir", metavar="DIR", help="preparation cache folder (default: $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
     p.add_argument("--retry-failed", action="store_true", help="re-run scans that failed last time even if up to date")
-    p.add_argument("--timeout", type=float, default=900.0,
-                   help="seconds without any scan finishing after which the stuck scan is killed and marked failed (0 = never)")
+    p.add_argument("--timeout", type=float, default=900.0, metavar="S",
+                   help="seconds without any scan finishing after which the stuck scan is killed and marked failed "
+                        "(0 = never; default: 900)")
     p.set_defaults(func=_batch)
 
-    p = subparsers.add_parser("report", help="work with reports (diff)")
+    p = subparsers.add_parser("report", help="work with reports (diff)",
+                              description="Work with lazyrig reports.",
+                              epilog="example:\n  lazyrig report diff base/ new/ --tol 0.01", formatter_class=raw)
     sub = p.add_subparsers(dest="report_command", metavar="SUBCOMMAND")
     d = sub.add_parser("diff", help="compare two reports, summaries or batch output folders",
-                       description="Exit 0 when equal within tolerance, 1 when not, 2 on unreadable input.")
-    d.add_argument("base")
-    d.add_argument("new")
-    d.add_argument("--tol", type=float, default=0.01, help="allowed joint move as a fraction of body height (default 0.01)")
+                       description="Compare two reports, batch summaries or output folders. Exit 0 when equal within\n"
+                                   "tolerance, 1 when not, 2 on unreadable input. Timings never count.",
+                       epilog="examples:\n  lazyrig report diff base/report.json new/report.json\n"
+                              "  lazyrig report diff base/ new/ --tol 0.02 --json", formatter_class=raw)
+    d.add_argument("base", help="report .json, summary.json or output folder")
+    d.add_argument("new", help="the same kind of file or folder to compare with")
+    d.add_argument("--tol", type=float, default=0.01, help="allowed joint move as a fraction of body height (default: 0.01)")
     d.add_argument("--json", action="store_true", help="print the changes as JSON")
     d.set_defaults(func=_report_diff)

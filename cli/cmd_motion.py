@@ -1,6 +1,7 @@
 """`lazyrig inspect-motion`: a motion file's skeleton, rest positions and joint semantics."""
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
@@ -17,11 +18,13 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "inspect-motion",
         help="show a motion file's joints, rest positions and LMSA joint semantics",
-        description="Read a BVH file (or an ASF skeleton with an optional AMC motion) and print its "
+        description="Read a BVH file (or an ASF skeleton with an optional AMC motion) and print its\n"
                     "joints, rest positions and joint semantics as a table, or as JSON with --json.",
+        epilog="examples:\n  lazyrig inspect-motion walk.bvh\n  lazyrig inspect-motion 07.asf --amc 07_01.amc --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("file", metavar="FILE", help="motion file: .bvh or .asf")
-    p.add_argument("--amc", metavar="FILE", default=None, help="AMC motion for an .asf skeleton")
+    p.add_argument("--amc", metavar="FILE", default=None, help="AMC motion for an .asf skeleton (default: none, the rest pose)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run_inspect_motion)
 

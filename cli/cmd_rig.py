@@ -24,12 +24,12 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "rig",
         help="fit the motion's own skeleton in a skeleton-less mesh, skin it, export animated glTF/FBX",
-        description="Fit the first MOTION's skeleton inside MESH (LMSA), skin the mesh, retarget every "
-        "motion's frames and write one or more outputs (.glb, .gltf, .fbx), optionally a JSON report "
-        "and a PNG of the fit.",
+        description="Fit the first MOTION's skeleton inside MESH (LMSA), skin the mesh, retarget every\n"
+        "motion's frames onto it and write one or more outputs (.glb, .gltf, .fbx), optionally a JSON\n"
+        "report and a PNG of the fit.",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("mesh", help="input mesh (OBJ, PLY, STL, OFF, glTF/GLB) without a skeleton")
+    p.add_argument("mesh", metavar="MESH", help="input mesh (OBJ, PLY, STL, OFF, glTF/GLB) without a skeleton")
     p.add_argument("motion", nargs="*", metavar="MOTION",
                    help="motion file(s): BVH, or ASF (frames from --amc); one clip each, the first gives the skeleton")
     p.add_argument("--motion", dest="more_motions", action="append", default=[], metavar="FILE",

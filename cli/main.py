@@ -1,4 +1,4 @@
-"""The `lazyrig` command: parses arguments and wires library calls; no method logic here."""
+"""The `lazyrig` command line (argument parsing only; the method lives in the library)."""
 from __future__ import annotations
 
 import argparse
@@ -7,6 +7,26 @@ import sys
 
 from lazyrig import __version__
 from lazyrig.errors import LazyrigError
+
+DESCRIPTION = """\
+Rig a human mesh that has no skeleton with a motion-capture file that brings its own skeleton
+(BVH, ASF/AMC): lazyrig fits exactly that skeleton inside the mesh, skins the mesh and writes an
+animated, skinned glTF/GLB and FBX, plus a JSON report of what was matched."""
+
+EPILOG = """\
+rig your own character:
+  lazyrig rig body.obj walk.bvh -o body.glb -o body.fbx --report report.json
+try it on the procedural sample:
+  lazyrig sample -o sample && lazyrig rig sample/mannequin.obj sample/walk.bvh -o sample/rigged.glb
+
+'lazyrig COMMAND --help' shows each command's options, defaults and examples.
+
+exit codes:
+  0  success
+  1  a batch or a report diff found failures or changes
+  2  bad input or an output that cannot be written (one message naming the file; nothing written)
+  3  input refused by the method (a mesh that is not a standing humanoid, a non-humanoid skeleton)
+  130 interrupted"""
 
 # Each module defines `register(subparsers)`, adding its sub-commands with `func` set.
 COMMAND_MODULES = (
@@ -19,7 +39,8 @@ COMMAND_MODULES = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="lazyrig", description=__doc__)
+    parser = argparse.ArgumentParser(prog="lazyrig", description=DESCRIPTION, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"lazyrig {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
