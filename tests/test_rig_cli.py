@@ -161,7 +161,12 @@ def test_refused_mesh_exits_3_without_outputs(sample, capsys):
 def test_bad_outputs_are_rejected_before_any_work(sample, capsys):
     d, paths = sample
     assert _rig([paths["mesh"], paths["motion"], "-o", d / "x.obj"]) == 2
-    assert _rig([paths["mesh"], paths["motion"], "-o", d / "no_such_dir" / "x.glb"]) == 2
+    (d / "a_file").write_text("not a folder")
+    assert _rig([paths["mesh"], paths["motion"], "-o", d / "a_file" / "x.glb"]) == 2
     err = capsys.readouterr().err
-    assert "unknown output format" in err and "does not exist" in err
+    assert f"{d / 'x.obj'}: cannot write: -o must end in .glb or .gltf or .fbx" in err
+    assert f"{d / 'a_file' / 'x.glb'}: cannot write: folder {d / 'a_file'} is an existing file" in err
     assert not (d / "x.obj").exists()
+    # a missing folder is created, as every command does (tests/test_cli_outputs.py)
+    assert _rig([paths["mesh"], paths["motion"], "-o", d / "no_such_dir" / "x.glb"]) == 0
+    assert (d / "no_such_dir" / "x.glb").stat().st_size > 0
