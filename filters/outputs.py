@@ -35,23 +35,48 @@ def ensure_folder(path: str | os.PathLike, what: str = "output folder") -> Path:
     return folder
 
 
-def check_output_file(path: str | os.PathLike, extensions: tuple[str, ...], option: str) -> str:
-    """`path` ready to be written by `option`: its extension is one of `extensions`
-    (case-insensitive), it is not a folder, and its folder exists (created if missing) and is
-    writable."""
+def check_output_name(path: str | os.PathLike, extensions: tuple[str, ...], option: str) -> Path:
+    """`path` has one of `extensions` (case-insensitive) and is not an existing folder."""
     p = Path(path)
     ext = p.suffix.lower()
     if ext not in extensions:
         raise OutputError(str(path), f"{option} must end in {' or '.join(extensions)} (got {ext or 'no extension'})")
     if p.is_dir():
         raise OutputError(str(path), f"{option} names an existing folder, not a file")
+    return p
+
+
+def check_folder_reachable(folder: str | os.PathLike, path: str | os.PathLike) -> None:
+    """`folder` exists as a writable folder or can be created (its nearest existing ancestor is
+    a writable folder); creates nothing. Errors name `path`, the output that needs it."""
+    anc = Path(folder) if str(folder) else Path(".")
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise OutputError(str(path), f"folder {anc} is an existing file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".lazyrig-write-test.", dir=anc)
+    except OSError as exc:
+        raise OutputError(str(path), f"folder {anc} is not writable: {exc.strerror or exc}") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+
+
+def check_output_file(path: str | os.PathLike, extensions: tuple[str, ...], option: str, create: bool = True) -> str:
+    """`path` ready to be written by `option`: its extension is one of `extensions`
+    (case-insensitive), it is not a folder, and its folder exists (created if missing, unless
+    `create` is False) and is writable."""
+    p = check_output_name(path, extensions, option)
     if p.exists() and not os.access(p, os.W_OK):
         raise OutputError(str(path), f"{option} exists and is read-only")
     folder = p.parent if str(p.parent) else Path(".")
-    try:
-        ensure_folder(folder)
-    except OutputError as exc:
-        raise OutputError(str(path), exc.message.replace("output folder", f"folder {folder}")) from None
+    check_folder_reachable(folder, path)
+    if create:
+        try:
+            ensure_folder(folder)
+        except OutputError as exc:
+            raise OutputError(str(path), exc.message.replace("output folder", f"folder {folder}")) from None
     return str(path)
 
 

@@ -20,7 +20,8 @@ from .export_gltf import gltf_bytes, vertex_normals
 from .match import SkeletonFit, fit_skeleton, motion_to_working
 from .prepared import PreparedMesh
 from .report import build_report, report_text
-from .outputs import PNG_EXTENSIONS, REPORT_EXTENSIONS, RIG_EXTENSIONS, check_distinct, check_output_file
+from .outputs import (PNG_EXTENSIONS, REPORT_EXTENSIONS, RIG_EXTENSIONS, check_distinct, check_output_file,
+                      check_output_name)
 from .retarget import remove_ground_motion, resample_clip, retarget
 from .rig_model import Clip, RiggedMesh
 from .skinning import SkinWeights, skin_prepared
@@ -291,16 +292,17 @@ def check_rig_outputs(mesh_path: str, motion_paths: list[str], outputs: list[str
                       png_path: str | None) -> list[str]:
     """Every output of a rig run checked before any work (extension, folder, writable, not an
     input, not given twice); returns each output's format."""
-    kinds = []
-    for path in outputs:
-        check_output_file(path, RIG_EXTENSIONS, "-o")
-        kinds.append(_output_kind(path))
-    if report_path:
-        check_output_file(report_path, REPORT_EXTENSIONS, "--report")
-    if png_path:
-        check_output_file(png_path, PNG_EXTENSIONS, "--png")
-    check_distinct(outputs + [p for p in (report_path, png_path) if p], [mesh_path, *motion_paths])
-    return kinds
+    wanted = [(p, RIG_EXTENSIONS, "-o") for p in outputs]
+    wanted += [(p, ext, opt) for p, ext, opt in ((report_path, REPORT_EXTENSIONS, "--report"),
+                                                 (png_path, PNG_EXTENSIONS, "--png")) if p]
+    for path, extensions, option in wanted:  # every name first, so a bad one creates no folder
+        check_output_name(path, extensions, option)
+    check_distinct([p for p, _, _ in wanted], [mesh_path, *motion_paths])
+    for path, extensions, option in wanted:  # every folder usable before any is created
+        check_output_file(path, extensions, option, create=False)
+    for path, extensions, option in wanted:
+        check_output_file(path, extensions, option)
+    return [_output_kind(p) for p in outputs]
 
 
 def rest_pose_warning(loaded) -> str | None:

@@ -61,7 +61,7 @@ def test_rig_output_errors_name_their_path_before_any_work(sample, tmp_path, cas
     cache = tmp_path / "cache"
     run = lazyrig("rig", paths["mesh"], paths["motion"], *args, cache=cache)
     assert_refused(run, named, cache, words=words)
-    assert not list((d / "rig_ok").glob("*")) if (d / "rig_ok").exists() else True  # nothing else was written
+    assert not (d / "rig_ok").exists()  # nothing else was written, not even the good output's folder
 
 
 def test_rig_output_that_is_a_folder_is_refused(sample, tmp_path):
