@@ -4,7 +4,8 @@ Layout written (one file, version 7400, 32-bit record headers):
 header, FBXHeaderExtension, FileId/CreationTime/Creator, GlobalSettings (axes and unit scale
 of the input), Documents, References, Definitions, Objects (mesh Model + Geometry, an armature
 Null, one LimbNode Model + NodeAttribute per joint, Skin Deformer with one Cluster per joint,
-BindPose, AnimationStack/Layer/CurveNodes/Curves), Connections, Takes, footer.
+BindPose, per clip an AnimationStack/Layer/CurveNodes/Curves), Connections, Takes (one Take
+per clip), footer. A bind-pose-only rig has no stack and no take.
 Positions stay in the input's own coordinates and units; GlobalSettings says what they are.
 """
 from __future__ import annotations

@@ -1,7 +1,9 @@
 """Orchestration of the online steps: MATCH, ATTACH, COMPUTE_TRANS, export and report.
 
-Used by `lazyrig rig` and by the MeshLab filters. Nothing is written until every step has
-succeeded; then every output (GLB/glTF, FBX, PNG, report) appears by an atomic rename.
+Used by `lazyrig rig` and by the MeshLab filters. Every output path is checked before any
+work; nothing is written until every step has succeeded; then every output (GLB/glTF, FBX, PNG,
+report) appears by an atomic rename. Several motions give one clip each on the skeleton fitted
+from the first; ClipOptions (in place, frame range, frame rate, bind pose only) apply to each.
 """
 from __future__ import annotations
 

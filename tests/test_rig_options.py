@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -157,6 +158,16 @@ def test_threejs_lists_both_animations(data, two_clips, tmp_path):
     assert [c["name"] for c in result["clips"]] == ["walk", "walk_back"]
     ft = data["frame_time"]
     assert [c["duration"] for c in result["clips"]] == pytest.approx([(data["n_walk"] - 1) * ft, (data["n_back"] - 1) * ft], rel=1e-4)
+
+
+def test_assimp_reads_two_animations_from_the_glb_and_the_fbx(two_clips):
+    if shutil.which("assimp") is None:
+        pytest.skip("assimp not installed")
+    for name in ("m.glb", "m.fbx"):
+        run = subprocess.run(["assimp", "info", str(two_clips / name)], capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stderr[-2000:]
+        stats = dict(re.findall(r"^(Animations|Meshes):\s+(\d+)", run.stdout, re.M))
+        assert stats == {"Animations": "2", "Meshes": "1"}, (name, stats)
 
 
 BLENDER_ACTIONS = r'''
