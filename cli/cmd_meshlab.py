@@ -53,7 +53,6 @@ def _run_mlx(args) -> int:
 
 def _batch(args) -> int:
     from lazyrig.batch import batch_exit_code, run_batch
-
     from lazyrig.outputs import ensure_folder
 
     if not args.motion and not args.script:

@@ -549,7 +549,7 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
         pose_node.add(b"Matrix", array(b"d", translation_matrix(position)))
 
     # Animation: one AnimationStack (with its BaseLayer) per clip
-    euler_tolerance = 1e-7 * extent
+    tolerance = 1e-7 * extent  # a joint whose translation moves less keeps its bind offset
 
     def curve_node(layer_id: int, model_id: int, short: str, channel: str, values: np.ndarray,
                    key_times, key_count) -> None:
@@ -588,7 +588,7 @@ def build_document(rigged: RiggedMesh) -> list[Node]:
         key_count = array(b"i", [len(clip.ktimes)])
         euler = quats_to_euler_degrees(clip.rotations)
         for j in range(n_joints):
-            moves = np.abs(clip.translations[:, j] - bind_local[j]).max() > euler_tolerance
+            moves = np.abs(clip.translations[:, j] - bind_local[j]).max() > tolerance
             if j == 0 or rigged.joint_parents[j] < 0 or moves:
                 curve_node(layer_id, joint_ids[j], "T", "Lcl Translation", clip.translations[:, j], key_times, key_count)
             curve_node(layer_id, joint_ids[j], "R", "Lcl Rotation", euler[:, j], key_times, key_count)

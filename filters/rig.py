@@ -11,7 +11,7 @@ import contextlib
 import os
 import tempfile
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +60,7 @@ def fit_motion_skeleton(prepared: PreparedMesh, loaded_motion) -> SkeletonFit:
 
 
 METRIC_UNITS_M = (1.0, 0.1, 0.01, 0.001)  # m, dm, cm, mm
+MIN_LEG_SCALE = 1e-12  # motion units: guards the leg-length ratio of a further clip against a zero leg
 TYPICAL_BODY_HEIGHT_M = 1.7
 
 
@@ -84,7 +85,7 @@ def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -
     m = frame.rotation.T @ motion_to_working(anatomy)
     scale = fit.landmarks.scale_to_mesh * prepared.height
     if anatomy is not fit.anatomy:
-        scale *= fit.anatomy.leg_scale / max(anatomy.leg_scale, 1e-12)
+        scale *= fit.anatomy.leg_scale / max(anatomy.leg_scale, MIN_LEG_SCALE)
     up = anatomy.semantics.up
     fork = anatomy.keys["hips"]
     stand = float(anatomy.pose[fork] @ up - (anatomy.pose @ up).min())
@@ -441,7 +442,7 @@ def report_additions(rigged: RiggedMesh, loaded: list, options: ClipOptions, war
         return out
     out["options"] = {
         "in_place": options.in_place,
-        "root_motion": "ground plane removed" if options.in_place else "keep",
+        "root_motion": "in_place" if options.in_place else "keep",
         "frames": None if options.frames is None else list(options.frames),
         "fps": None if options.fps is None else _r(options.fps),
         "bind_pose_only": options.bind_pose_only,
