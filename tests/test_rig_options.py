@@ -121,6 +121,21 @@ def test_two_motions_give_two_named_animations_and_two_fbx_stacks(data, two_clip
     assert rep["motion"]["path"] == str(data["walk"])  # the skeleton's motion, as in a one-motion report
 
 
+def test_several_motion_report_is_deterministic_and_a_plain_run_adds_no_key(data, two_clips, tmp_path):
+    again = tmp_path / "again"
+    run = lazyrig("rig", data["mesh"], data["walk"], "--motion", data["back"], "-o", two_clips / "m.glb",
+                  "-o", two_clips / "m.fbx", "--report", again / "r.json", cache=data["cache"])
+    assert run.returncode == 0, run.stderr
+    first, second = (json.loads(p.read_text()) for p in (two_clips / "r.json", again / "r.json"))
+    for rep in (first, second):
+        rep.pop("timings_s")
+    assert first == second
+    plain = tmp_path / "plain.json"
+    assert lazyrig("rig", data["mesh"], data["walk"], "-o", tmp_path / "p.glb", "--report", plain,
+                   cache=data["cache"]).returncode == 0
+    assert not {"clips", "options", "warnings"} & set(json.loads(plain.read_text()))
+
+
 def test_second_clip_is_the_second_motion_retargeted(data, two_clips):
     """walk_back is every other frame of the walk backwards: its keys are the walk's keys."""
     doc = pygltflib.GLTF2.load(str(two_clips / "m.glb"))
