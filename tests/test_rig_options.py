@@ -18,7 +18,7 @@ import pytest
 from lazyrig.formats.bvh import read_bvh, write_bvh
 from lazyrig.retarget import remove_ground_motion, resample_clip, slerp_quaternions
 from lazyrig.sample import write_sample
-from lazyrig.skeleton import Motion
+from lazyrig.skeleton import Motion, Skeleton
 
 from conftest import REPO, shared_path
 from local_server import serve_pages
@@ -226,6 +226,32 @@ def test_blender_lists_two_actions_from_the_fbx_and_none_for_bind_pose(data, two
     assert lengths == pytest.approx(sorted([data["n_walk"] - 1, data["n_back"] - 1]), abs=1e-3)
     still = got[str(bind)]
     assert still["armatures"] == 1 and still["meshes"] == 1 and still["actions"] == []
+
+
+def test_a_further_motion_in_other_axes_and_units_plays_the_same_on_the_rig(data, tmp_path):
+    """The same walk written Z up at half the size (same joints): each clip is retargeted with
+    its own up axis and leg length, so both clips key the same rotations and root track."""
+    walk = read_bvh(data["walk"])
+    y_to_z = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    sk = walk.skeleton
+    zup = Motion(Skeleton(sk.names, sk.parents, 0.5 * sk.offsets @ y_to_z.T, sk.end_effector), walk.frame_time,
+                 0.5 * walk.root_translation @ y_to_z.T, y_to_z @ walk.rotations @ y_to_z.T)
+    write_bvh(tmp_path / "walk_zup.bvh", zup)
+    out = tmp_path / "m.glb"
+    run = lazyrig("rig", data["mesh"], data["walk"], tmp_path / "walk_zup.bvh", "-o", out, cache=data["cache"])
+    assert run.returncode == 0, run.stderr
+    doc = pygltflib.GLTF2.load(str(out))
+    blob = doc.binary_blob()
+
+    def keys(a: int, s: int, width: int) -> np.ndarray:
+        acc = doc.accessors[doc.animations[a].samplers[s].output]
+        view = doc.bufferViews[acc.bufferView]
+        return np.frombuffer(blob, np.float32, acc.count * width, view.byteOffset).reshape(-1, width)
+
+    n = len(doc.animations[0].samplers)
+    for s in range(n - 1):
+        assert np.abs(np.einsum("fk,fk->f", keys(0, s, 4), keys(1, s, 4))).min() > 1 - 1e-5
+    np.testing.assert_allclose(keys(1, n - 1, 3), keys(0, n - 1, 3), atol=1e-5)
 
 
 def test_motion_with_another_skeleton_is_refused_before_any_work(data, tmp_path):
