@@ -3,7 +3,11 @@ every command; the shipped .mlx scripts say what they need and still load; run-m
 from __future__ import annotations
 
 import argparse
+import os
 import re
+import subprocess
+import sys
+import textwrap
 import xml.parsers.expat
 from pathlib import Path
 
@@ -122,3 +126,26 @@ def test_run_mlx_quiet_prints_only_the_files_written(tmp_path, capsys, private_c
     assert not quiet.err.strip()
     assert len(loud.out.splitlines()) > len(lines)
     assert sorted(p.name for p in (tmp_path / "quiet").iterdir()) == sorted(p.name for p in (tmp_path / "loud").iterdir())
+
+
+PLUGIN = Path(os.environ.get("LAZYRIG_PLUGIN_SO", REPO / "plugin" / "build" / "pymeshlab" / "libfilter_lmsa.so"))
+
+
+@pytest.mark.skipif(not PLUGIN.exists(), reason=f"{PLUGIN} not built: run plugin/build.sh")
+def test_lmsa_script_loads_in_pymeshlab_once_the_plugin_is_loaded(tmp_path):
+    """The README's pymeshlab way: load the plugin, then load_filter_script (own process: the
+    plugin is process-wide)."""
+    paths = write_sample(tmp_path / "s", pose="A")
+    code = textwrap.dedent(f"""
+        import pymeshlab
+        pymeshlab.load_plugin({str(PLUGIN)!r})
+        ms = pymeshlab.MeshSet()
+        ms.load_new_mesh({str(paths["mesh"])!r})
+        ms.load_filter_script({str(SCRIPTS / "inspect_candidates.mlx")!r})
+        ms.apply_filter_script()
+        print("@@LAYERS", ms.mesh_number())
+    """)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-3000:]
+    layers = int(next(ln for ln in run.stdout.splitlines() if ln.startswith("@@LAYERS")).split()[1])
+    assert layers >= 3  # the mesh, the candidates and the candidate skeleton
