@@ -7,10 +7,17 @@ not be a joint's child); node names are the motion's joint names; the skin lists
 floats summing to 1 with unused slots (joint 0, weight 0); one animation with a rotation
 channel per joint and the root's translation, linear, times f * frame_time. Every buffer view
 starts on a 4-byte boundary; POSITION and animation inputs carry min/max.
+
+glTF's own frame: everything (vertices, normals, joints, inverse bind matrices, animation) is
+turned from the input's frame into +Y up, +Z front, metres (`to_gltf_frame`; the map is a signed
+axis permutation times metres per unit, see RiggedMesh.gltf_frame_matrix). The surface is the
+user's: TEXCOORD_0 (v flipped to glTF's top-left origin), COLOR_0, one primitive per material,
+PBR metallic-roughness materials with their base-colour textures embedded in the binary buffer.
 """
 from __future__ import annotations
 
 import base64
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +28,10 @@ from .rig_model import RiggedMesh
 
 ARRAY_BUFFER = 34962
 ELEMENT_ARRAY_BUFFER = 34963
+GLTF_IMAGE_MIMES = ("image/png", "image/jpeg")  # the image types core glTF 2.0 allows
+SAMPLER_LINEAR = 9729
+SAMPLER_LINEAR_MIPMAP_LINEAR = 9987
+SAMPLER_REPEAT = 10497
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -61,27 +72,123 @@ class _Builder:
         self.accessors.append(acc)
         return len(self.accessors) - 1
 
+    def add_bytes(self, data: bytes) -> int:
+        """A buffer view of raw bytes (an embedded image); returns the view index."""
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        self.views.append(g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data)))
+        self.blob.extend(data)
+        return len(self.views) - 1
+
     def padded_blob(self) -> bytes:
         while len(self.blob) % 4:
             self.blob.append(0)
         return bytes(self.blob)
 
 
+def to_gltf_frame(rig: RiggedMesh) -> RiggedMesh:
+    """`rig` in glTF's frame (+Y up, +Z front, metres): positions and translations by the
+    matrix M = s R, normals by R, every local rotation conjugated by R (q -> R q R^T keeps
+    the world pose W' = M W M^-1 of each joint)."""
+    m = rig.gltf_frame_matrix()
+    s = float(np.cbrt(np.linalg.det(m)))
+    r = m / s
+    rot = np.asarray(rig.anim_rotations, dtype=np.float64).copy()
+    rot[..., :3] = rot[..., :3] @ r.T  # a proper rotation turns a quaternion's axis, keeps w
+    return dataclasses.replace(
+        rig,
+        vertices=np.asarray(rig.vertices, dtype=np.float64) @ m.T,
+        normals=np.asarray(rig.normals, dtype=np.float64) @ r.T,
+        joint_positions=np.asarray(rig.joint_positions, dtype=np.float64) @ m.T,
+        anim_rotations=rot,
+        anim_translations=np.asarray(rig.anim_translations, dtype=np.float64) @ m.T,
+        up_axis=(0.0, 1.0, 0.0),
+        front_axis=(0.0, 0.0, 1.0),
+        unit_scale_m=1.0,
+    )
+
+
+def gltf_frame_info(rig: RiggedMesh) -> dict:
+    """What the glTF conversion did (for the report): source up/front, metres per unit, matrix."""
+    m = rig.gltf_frame_matrix()
+    return {
+        "source_up": [float(x) for x in np.round(m[1] / np.linalg.norm(m[1]), 6)],
+        "source_front": [float(x) for x in np.round(m[2] / np.linalg.norm(m[2]), 6)],
+        "metres_per_unit": float(rig.unit_scale_m),
+        "unit_source": str(rig.metadata.get("unit_source", "guessed")),
+        "up_source": str(rig.metadata.get("up_source", "detected")),
+        "matrix": [[float(x) for x in row] for row in np.round(m, 9)],
+    }
+
+
+def _texture_index(b: "_Builder", texture, images: list, textures: list, cache: dict) -> int | None:
+    """Embed `texture` once (buffer view + image + texture); None for a type glTF cannot hold."""
+    if texture is None or texture.mime not in GLTF_IMAGE_MIMES or not texture.data:
+        return None
+    key = id(texture)
+    if key not in cache:
+        view = b.add_bytes(texture.data)
+        images.append(g.Image(name=texture.name or None, bufferView=view, mimeType=texture.mime))
+        textures.append(g.Texture(sampler=0, source=len(images) - 1, name=texture.name or None))
+        cache[key] = len(textures) - 1
+    return cache[key]
+
+
+def _materials(b: "_Builder", rig: RiggedMesh) -> tuple[list, list, list]:
+    """glTF materials, images and textures for `rig.materials` (textures embedded)."""
+    mats, images, textures, cache = [], [], [], {}
+    for mat in rig.materials:
+        tex = _texture_index(b, mat.texture, images, textures, cache)
+        pbr = g.PbrMetallicRoughness(
+            baseColorFactor=[float(min(max(c, 0.0), 1.0)) for c in mat.base_color],
+            metallicFactor=float(min(max(mat.metallic, 0.0), 1.0)),
+            roughnessFactor=float(min(max(mat.roughness, 0.0), 1.0)),
+            baseColorTexture=g.TextureInfo(index=tex) if tex is not None else None,
+        )
+        alpha = "BLEND" if mat.base_color[3] < 1.0 else "OPAQUE"
+        mats.append(g.Material(name=mat.name or None, pbrMetallicRoughness=pbr, doubleSided=bool(mat.double_sided),
+                               alphaMode=alpha))
+    return mats, images, textures
+
+
+def _face_groups(faces: np.ndarray, face_materials, n_materials: int) -> list[tuple[int | None, np.ndarray]]:
+    """Faces split by material (one primitive each, in material order); no materials: one group."""
+    if n_materials == 0 or face_materials is None:
+        return [(None, faces)]
+    fm = np.clip(np.asarray(face_materials, dtype=np.int64), 0, n_materials - 1)
+    return [(int(k), faces[fm == k]) for k in range(n_materials) if (fm == k).any()]
+
+
 def build_gltf(rig: RiggedMesh) -> g.GLTF2:
-    """The glTF document (with its binary blob set) for `rig`."""
+    """The glTF document (with its binary blob set) for `rig`, in glTF's frame."""
+    rig = to_gltf_frame(rig)
     b = _Builder()
     verts = np.asarray(rig.vertices, dtype=np.float32)
     normals = np.asarray(rig.normals, dtype=np.float64)
     normals = (normals / np.linalg.norm(normals, axis=1, keepdims=True)).astype(np.float32)
     faces = np.asarray(rig.faces, dtype=np.int64)
     index_type = g.UNSIGNED_SHORT if len(verts) <= 65535 else g.UNSIGNED_INT
-    indices = faces.reshape(-1).astype(np.uint16 if index_type == g.UNSIGNED_SHORT else np.uint32)
+    index_dtype = np.uint16 if index_type == g.UNSIGNED_SHORT else np.uint32
 
     a_pos = b.add(verts, g.FLOAT, g.VEC3, ARRAY_BUFFER, minmax=True)
     a_nrm = b.add(normals, g.FLOAT, g.VEC3, ARRAY_BUFFER)
     a_jnt = b.add(np.asarray(rig.skin_joints, dtype=np.uint16), g.UNSIGNED_SHORT, g.VEC4, ARRAY_BUFFER)
     a_wgt = b.add(np.asarray(rig.skin_weights, dtype=np.float32), g.FLOAT, g.VEC4, ARRAY_BUFFER)
-    a_idx = b.add(indices, index_type, g.SCALAR, ELEMENT_ARRAY_BUFFER, minmax=False)
+    extra = {}
+    if rig.uvs is not None:
+        uv = np.asarray(rig.uvs, dtype=np.float64).copy()
+        uv[:, 1] = 1.0 - uv[:, 1]  # glTF's texture origin is the top-left corner
+        extra["TEXCOORD_0"] = b.add(uv.astype(np.float32), g.FLOAT, g.VEC2, ARRAY_BUFFER)
+    if rig.colors is not None:
+        extra["COLOR_0"] = b.add(np.clip(np.asarray(rig.colors, dtype=np.float32), 0.0, 1.0), g.FLOAT, g.VEC4, ARRAY_BUFFER)
+    materials, images, textures = _materials(b, rig)
+    groups = _face_groups(faces, rig.face_materials, len(materials))
+    primitives = []
+    for mat, group in groups:
+        a_idx = b.add(group.reshape(-1).astype(index_dtype), index_type, g.SCALAR, ELEMENT_ARRAY_BUFFER, minmax=False)
+        primitives.append(g.Primitive(
+            attributes=g.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt, WEIGHTS_0=a_wgt, **extra),
+            indices=a_idx, material=mat, mode=g.TRIANGLES))
 
     n = rig.n_joints
     ibm = np.transpose(rig.inverse_bind_matrices(), (0, 2, 1)).astype(np.float32)  # column-major
@@ -116,11 +223,6 @@ def build_gltf(rig: RiggedMesh) -> g.GLTF2:
     samplers.append(g.AnimationSampler(input=a_time, output=acc, interpolation="LINEAR"))
     channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=0, path="translation")))
 
-    prim = g.Primitive(
-        attributes=g.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt, WEIGHTS_0=a_wgt),
-        indices=a_idx,
-        mode=g.TRIANGLES,
-    )
     roots = [int(j) for j in np.flatnonzero(parents < 0)]
     blob = b.padded_blob()
     doc = g.GLTF2(
@@ -128,7 +230,12 @@ def build_gltf(rig: RiggedMesh) -> g.GLTF2:
         scene=0,
         scenes=[g.Scene(name=rig.name, nodes=roots + [mesh_node])],
         nodes=nodes,
-        meshes=[g.Mesh(name=rig.name, primitives=[prim])],
+        meshes=[g.Mesh(name=rig.name, primitives=primitives)],
+        materials=materials,
+        images=images,
+        textures=textures,
+        samplers=[g.Sampler(magFilter=SAMPLER_LINEAR, minFilter=SAMPLER_LINEAR_MIPMAP_LINEAR,
+                            wrapS=SAMPLER_REPEAT, wrapT=SAMPLER_REPEAT)] if textures else [],
         skins=[g.Skin(name=rig.name, joints=list(range(n)), inverseBindMatrices=a_ibm, skeleton=roots[0])],
         animations=[g.Animation(name=str(rig.metadata.get("clip", "motion")), samplers=samplers, channels=channels)],
         accessors=b.accessors,

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .anatomy import analyse_motion
-from .errors import OutputError
+from .errors import LazyrigError, OutputError
 from .export_gltf import gltf_bytes, vertex_normals
 from .match import SkeletonFit, fit_skeleton, motion_to_working
 from .prepared import PreparedMesh
@@ -69,12 +69,104 @@ def guess_metres_per_unit(source_path: str, height: float) -> float:
     return float(units[np.argmin(np.abs(np.log(height * units / TYPICAL_BODY_HEIGHT_M)))])
 
 
-def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None) -> RiggedMesh:
-    """ATTACH + COMPUTE_TRANS: the skinned, animated input mesh in its own coordinates."""
+UNITS_M = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
+AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+SOURCE_MATCH_TOLERANCE = 1e-6  # of body height: a source vertex this close to a welded one is that vertex
+
+
+def parse_unit(text: str | float | None) -> float | None:
+    """Metres per input unit from a unit name (m, dm, cm, mm, in, ft) or a positive number."""
+    if text is None:
+        return None
+    key = str(text).strip().lower()
+    if key in UNITS_M:
+        return UNITS_M[key]
+    try:
+        value = float(key)
+    except ValueError:
+        raise ValueError(f"unknown unit {text!r}: use one of {', '.join(UNITS_M)} or metres per unit") from None
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"unit {text!r} must be a positive number of metres per unit")
+    return value
+
+
+def parse_up(text: str | None) -> tuple[float, float, float] | None:
+    """An up axis from x, y, z with an optional sign (+z, -y)."""
+    if text is None:
+        return None
+    key = str(text).strip().lower()
+    sign = -1.0 if key.startswith("-") else 1.0
+    axis = AXES.get(key.lstrip("+-"))
+    if axis is None:
+        raise ValueError(f"unknown up axis {text!r}: use x, y or z with an optional sign (+z, -y)")
+    return tuple(sign * c for c in axis)
+
+
+@dataclass(frozen=True, eq=False)
+class ExportSurface:
+    """The mesh that is exported (the user's own, or the welded one) with its skin."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+    skin_joints: np.ndarray
+    skin_weights: np.ndarray
+    source: object | None  # lazyrig.source_mesh.SourceMesh, None when the welded mesh is exported
+    info: dict
+
+
+def export_surface(prepared: PreparedMesh, skin: SkinWeights) -> ExportSurface:
+    """The user's mesh as given, with the weights (and, where the file has none, the smooth
+    normals) of the welded mesh carried to every original vertex; the welded mesh itself when
+    the source cannot be read again (moved, changed since preparing, or an in-memory layer)."""
+    from .mesh_io import file_sha256
+    from .source_mesh import read_source_mesh, transfer_map
+
+    welded_normals = vertex_normals(prepared.input_vertices, prepared.input_faces)
+    source, why = None, ""
+    try:
+        if file_sha256(prepared.source_path) != prepared.sha256:
+            why = "source file changed since it was prepared"
+        else:
+            source = read_source_mesh(prepared.source_path)
+    except (OSError, LazyrigError) as exc:
+        why = f"source not readable again ({exc})"
+    if source is None:
+        info = {"mesh": "welded", "reason": why, "vertices": int(len(prepared.input_vertices)),
+                "faces": int(len(prepared.input_faces))}
+        return ExportSurface(np.asarray(prepared.input_vertices, dtype=np.float64),
+                             np.asarray(prepared.input_faces, dtype=np.int64), welded_normals,
+                             skin.joints, skin.weights, None, info)
+    moved = transfer_map(source.vertices, prepared.input_vertices)
+    near = moved.nearest
+    normals = source.normals if source.normals is not None else welded_normals[near]
+    info = {
+        "mesh": "source",
+        "vertices": int(len(source.vertices)),
+        "faces": int(len(source.faces)),
+        "welded_vertices": int(len(prepared.input_vertices)),
+        "unmatched_vertices": int((moved.distance > SOURCE_MATCH_TOLERANCE * prepared.height).sum()),
+        "uvs": source.uvs is not None,
+        "colors": source.colors is not None,
+        "normals": "source" if source.normals is not None else "welded",
+        "materials": len(source.materials),
+        "textures": sum(1 for m in source.materials if m.texture is not None and m.texture.mime),
+    }
+    return ExportSurface(source.vertices, source.faces, np.asarray(normals, dtype=np.float64),
+                         skin.joints[near], skin.weights[near], source, info)
+
+
+def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None,
+                      *, up: tuple[float, float, float] | None = None, unit_m: float | None = None) -> RiggedMesh:
+    """ATTACH + COMPUTE_TRANS: the skinned, animated user's mesh in its own coordinates.
+    `up` and `unit_m` (metres per unit) override the detected up and the guessed unit."""
     motion = loaded_motion.motion
     if skin is None:
         skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    surface = export_surface(prepared, skin)
     frame = prepared.frame
+    up_axis = tuple(float(x) for x in (up if up is not None else frame.up))
+    up_source = "given" if up is not None else "detected"
     joints_in = frame.to_input(fit.positions)
     m = frame.rotation.T @ motion_to_working(fit.anatomy)
     scale = fit.landmarks.scale_to_mesh * prepared.height
@@ -85,22 +177,30 @@ def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, s
     reference = 0 if anatomy.pose_source == "frame0" else None
     rot, trans = retarget(joints_in, fit.parents, motion, m, scale, up, fork=fork, stand_height=stand,
                           reference_frame=reference)
+    src = surface.source
     return RiggedMesh(
-        vertices=np.asarray(prepared.input_vertices, dtype=np.float64),
-        faces=np.asarray(prepared.input_faces, dtype=np.int64),
-        normals=vertex_normals(prepared.input_vertices, prepared.input_faces),
+        vertices=surface.vertices,
+        faces=surface.faces,
+        normals=surface.normals,
         joint_names=tuple(fit.names),
         joint_parents=fit.parents.copy(),
         joint_positions=joints_in,
-        skin_joints=skin.joints,
-        skin_weights=skin.weights,
+        skin_joints=surface.skin_joints,
+        skin_weights=surface.skin_weights,
         frame_time=float(motion.frame_time),
         anim_rotations=rot,
         anim_translations=trans,
-        up_axis=tuple(float(x) for x in frame.up),
-        unit_scale_m=guess_metres_per_unit(prepared.source_path, prepared.height),
+        up_axis=up_axis,
+        unit_scale_m=unit_m if unit_m is not None else guess_metres_per_unit(prepared.source_path, prepared.height),
         name=Path(prepared.source_path).stem or "lazyrig",
-        metadata={"clip": Path(str(loaded_motion.path)).stem, "root_scale": scale},
+        metadata={"clip": Path(str(loaded_motion.path)).stem, "root_scale": scale, "export_mesh": surface.info,
+                  "up_source": up_source,
+                  "unit_source": "given" if unit_m is not None else "guessed"},
+        front_axis=tuple(float(x) for x in frame.front),
+        uvs=src.uvs if src is not None else None,
+        colors=src.colors if src is not None else None,
+        face_materials=src.face_materials if src is not None else None,
+        materials=src.materials if src is not None else (),
     )
 
 

@@ -4,13 +4,40 @@ Bind pose convention: every joint's bind world rotation is identity, so a joint'
 world matrix is a pure translation to `joint_positions[j]` and its inverse bind matrix is
 the opposite translation. Animation is given per joint as local rotations (unit quaternions,
 x y z w, glTF order) and local translations; frame f plays at time f * frame_time.
-All positions are in the input mesh's own coordinates and units.
+All positions are in the input mesh's own coordinates and units (FBX keeps them and declares
+them; glTF converts them to its own frame, see `gltf_frame_matrix`).
+
+Surface attributes are the user's mesh as given: `uvs` per vertex with v up (OBJ/FBX
+convention; glTF flips it), `colors` per vertex RGBA in 0..1, `face_materials` an index per face
+into `materials`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Texture:
+    """An image as found beside or inside the input (bytes kept as they are)."""
+
+    name: str
+    mime: str  # "image/png" | "image/jpeg"
+    data: bytes
+    source: str = ""  # file it came from, or "" when embedded
+
+
+@dataclass(frozen=True, eq=False)
+class Material:
+    """The part of a material every exporter can carry: a base colour and its texture."""
+
+    name: str
+    base_color: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
+    texture: Texture | None = None
+    metallic: float = 0.0
+    roughness: float = 1.0
+    double_sided: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,6 +59,11 @@ class RiggedMesh:
     unit_scale_m: float = 1.0  # metres per input unit, as far as known
     name: str = "lazyrig"
     metadata: dict = field(default_factory=dict)
+    front_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # the body's facing, input coordinates
+    uvs: np.ndarray | None = None  # (V, 2) float, v up
+    colors: np.ndarray | None = None  # (V, 4) float in 0..1
+    face_materials: np.ndarray | None = None  # (T,) int64 into `materials`
+    materials: tuple[Material, ...] = ()
 
     @property
     def n_frames(self) -> int:
@@ -40,6 +72,11 @@ class RiggedMesh:
     @property
     def n_joints(self) -> int:
         return len(self.joint_names)
+
+    def gltf_frame_matrix(self) -> np.ndarray:
+        """(3, 3) map from input coordinates to glTF's frame (+Y up, +Z front, metres): the
+        up and the facing snapped to the nearest signed axes, times metres per unit."""
+        return gltf_frame_matrix(self.up_axis, self.front_axis, self.unit_scale_m)
 
     def bind_local_translations(self) -> np.ndarray:
         """(J, 3) local translations of the bind pose (root: its world position)."""
@@ -53,3 +90,26 @@ class RiggedMesh:
         m = np.tile(np.eye(4), (self.n_joints, 1, 1))
         m[:, :3, 3] = -self.joint_positions
         return m
+
+
+def _snap_axis(v) -> np.ndarray:
+    """The signed coordinate axis nearest to `v`."""
+    v = np.asarray(v, dtype=np.float64)
+    k = int(np.argmax(np.abs(v)))
+    out = np.zeros(3)
+    out[k] = 1.0 if v[k] >= 0 else -1.0
+    return out
+
+
+def gltf_frame_matrix(up, front, metres_per_unit: float) -> np.ndarray:
+    """(3, 3) rotation (a signed axis permutation, so no resampling of the user's placement)
+    times scale taking input coordinates to glTF's +Y up, +Z front, +X the body's left, metres.
+    A front along up (or unknown) falls back to the axis after up's."""
+    u = _snap_axis(up)
+    f = np.asarray(front, dtype=np.float64)
+    f = f - (f @ u) * u
+    if np.linalg.norm(f) < 1e-9:
+        f = np.roll(u, 1)
+    f = _snap_axis(f)
+    left = np.cross(u, f)  # glTF: +X = up x front (right-handed, -X is the right)
+    return float(metres_per_unit) * np.stack([left, u, f])
