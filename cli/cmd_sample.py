@@ -17,6 +17,9 @@ def register(subparsers) -> None:
     p.add_argument("--pose", default="A", type=str.upper, choices=("T", "A", "V"),
                    help="arm pose of the mesh: T (horizontal), A (45 deg down), V (18 deg from vertical)")
     p.add_argument("--height", type=float, default=1.75, help="body height in metres (default 1.75)")
+    p.add_argument("--textured", action="store_true",
+                   help="also write mannequin_textured.obj/.mtl, mannequin_texture.png, mannequin_textured.glb/.gltf "
+                        "(UV-mapped, checker texture); off by default")
     p.set_defaults(func=run_sample)
 
 
@@ -25,7 +28,7 @@ def run_sample(args) -> int:
 
     if not (args.height == args.height and 0.1 <= args.height <= 10.0):
         raise InputError(None, f"--height {args.height!r} out of range (0.1 .. 10 m)")
-    paths = write_sample(args.output, args.pose, args.height)
-    for role in ("mesh", "joints", "motion"):
+    paths = write_sample(args.output, args.pose, args.height, textured=args.textured)
+    for role in paths:
         print(paths[role])
     return 0

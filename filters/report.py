@@ -56,6 +56,8 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
             "reason": fit.reasons[j],
             "pulled_inside": bool(fit.pulled_inside[j]),
         })
+    from .export_gltf import gltf_frame_info
+
     unmatched = [{"name": names[j], "reason": fit.reasons[j]} for j in range(len(names)) if not fit.matched[j]]
     return {
         "schema": SCHEMA,
@@ -95,6 +97,8 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
             "root_scale": _r(rigged.metadata.get("root_scale", 1.0)),
         },
         "outputs": outputs,
+        "export_mesh": rigged.metadata.get("export_mesh", {}),
+        "gltf_frame": gltf_frame_info(rigged),
         "timings_s": {k: (_r(v) if isinstance(v, (int, float)) else v) for k, v in timings.items()},
     }
 

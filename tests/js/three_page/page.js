@@ -1,6 +1,8 @@
 // Loads a lazyrig GLB with three.js GLTFLoader, plays its clip with an AnimationMixer and
 // reports, at each requested time, the skinned bounding box and the mean skinned position of
-// each requested vertex group (e.g. the two feet). Renders the last time for a screenshot.
+// each requested vertex group (e.g. the two feet). Renders the last time for a screenshot;
+// with keep=1 the file's own materials (and textures) are drawn, and colours=r,g,b;r,g,b
+// counts the rendered pixels of each colour's chromaticity (result.colourPixels).
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 
@@ -29,6 +31,27 @@ function skinnedState(root, groups) {
   return { min: box.min.toArray(), max: box.max.toArray(), means };
 }
 
+function countColours(renderer, spec) {
+  // Pixels whose chromaticity (r, g, b) / (r + g + b) is within 0.08 of each target's and
+  // not dark: shading changes brightness, not hue, so a lit texture colour still counts.
+  const gl = renderer.getContext();
+  const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+  const px = new Uint8Array(w * h * 4);
+  gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  const targets = spec.split(';').map((t) => t.split(',').map(Number));
+  const counts = targets.map(() => 0);
+  for (let i = 0; i < w * h; i++) {
+    const r = px[4 * i], g = px[4 * i + 1], b = px[4 * i + 2], s = r + g + b;
+    if (s < 60) continue;
+    targets.forEach(([tr, tg, tb], k) => {
+      const ts = tr + tg + tb;
+      const d = Math.hypot(r / s - tr / ts, g / s - tg / ts, b / s - tb / ts);
+      if (d < 0.08) counts[k] += 1;
+    });
+  }
+  return counts;
+}
+
 async function run() {
   const params = new URLSearchParams(location.search);
   const times = (params.get('times') || '0').split(',').map(Number);
@@ -55,7 +78,9 @@ async function run() {
       const scene = new THREE.Scene();
       scene.background = new THREE.Color(0xf4f4f4);
       scene.add(new THREE.HemisphereLight(0xffffff, 0x666666, 2.5));
-      root.traverse((o) => { if (o.isMesh) o.material = new THREE.MeshNormalMaterial(); });
+      if (params.get('keep') !== '1') {
+        root.traverse((o) => { if (o.isMesh) o.material = new THREE.MeshNormalMaterial(); });
+      }
       scene.add(root);
       const last = result.states[result.states.length - 1];
       const min = new THREE.Vector3(...last.min), max = new THREE.Vector3(...last.max);
@@ -69,6 +94,7 @@ async function run() {
       camera.lookAt(centre);
       renderer.render(scene, camera);
       result.rendered = true;
+      if (params.get('colours')) result.colourPixels = countColours(renderer, params.get('colours'));
     } catch (err) {
       result.rendered = false;
       result.renderError = String(err);
