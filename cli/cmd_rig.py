@@ -21,7 +21,31 @@ def register(subparsers) -> None:
     p.add_argument("--face-budget", type=int, default=50000, metavar="N", help="working face budget (default 50000)")
     p.add_argument("--cache-dir", metavar="DIR", help="preparation cache (default $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
     p.add_argument("--no-cache", action="store_true", help="prepare the mesh afresh, do not read or write the cache")
+    p.add_argument("--up", type=_up_axis, metavar="AXIS",
+                   help="the mesh's up axis, x, y or z with an optional sign (default: detected from the body)")
+    p.add_argument("--unit", type=_unit, metavar="UNIT",
+                   help="the mesh's unit: m, dm, cm, mm, in, ft or metres per unit (default: glTF metres, "
+                        "otherwise the metric unit giving a human height); glTF output is converted to "
+                        "+Y up metres, FBX declares it")
     p.set_defaults(func=run)
+
+
+def _up_axis(text: str):
+    from lazyrig.rig import parse_up
+
+    try:
+        return parse_up(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _unit(text: str):
+    from lazyrig.rig import parse_unit
+
+    try:
+        return parse_unit(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -30,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     result = rig_mesh(
         args.mesh, args.motion, amc=args.amc, outputs=args.output, report_path=args.report,
         png_path=args.png, face_budget=args.face_budget, cache_dir=args.cache_dir, use_cache=not args.no_cache,
+        up=args.up, unit_m=args.unit,
     )
     rep = result.report
     n_un = len(rep["unmatched"])

@@ -1,4 +1,5 @@
-"""Load a triangle mesh through pymeshlab (OBJ, PLY, STL, OFF, glTF/GLB) and clean it.
+"""Load a triangle mesh through pymeshlab (OBJ, PLY, STL, OFF; glTF/GLB through
+lazyrig.source_mesh, node transforms applied) and clean it.
 
 Cleaning removes duplicate and unreferenced vertices, duplicate and null (zero-area) faces,
 and nothing else: separately modelled shells (a head, hands, eyes) are kept, because the
@@ -165,6 +166,14 @@ def _read_with_pymeshlab(path: Path):
     import pymeshlab
 
     ms = pymeshlab.MeshSet()
+    if path.suffix.lower() in (".gltf", ".glb"):
+        # pymeshlab ignores glTF node transforms; the project's reader applies them (skinned
+        # meshes in their bind pose), so the analysis sees the scene the exporter writes.
+        from .source_mesh import read_gltf
+
+        source = read_gltf(path)
+        ms.add_mesh(pymeshlab.Mesh(vertex_matrix=source.vertices, face_matrix=source.faces.astype(np.int32)))
+        return ms
     try:
         ms.load_new_mesh(str(path))
     except Exception as exc:  # pymeshlab raises its own PyMeshLabException

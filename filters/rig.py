@@ -243,12 +243,14 @@ def _temp_sibling(path: str) -> str:
 
 def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, outputs=(), report_path: str | None = None,
              png_path: str | None = None, face_budget: int = 50000, cache_dir: str | None = None,
-             use_cache: bool = True) -> RigRun:
+             use_cache: bool = True, up: tuple[float, float, float] | None = None,
+             unit_m: float | None = None) -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given. They, the PNG
     and the report are staged as temporary siblings and renamed into place only when all of
-    them succeeded, so a failing run leaves nothing behind."""
+    them succeeded, so a failing run leaves nothing behind. `up` and `unit_m` override the
+    detected up axis and the guessed metres per unit (FBX declaration, glTF conversion)."""
     from .formats.motion_io import read_motion
 
     outputs = [str(o) for o in outputs]
@@ -271,7 +273,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     t3 = time.perf_counter()
     skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
     t4 = time.perf_counter()
-    rigged = build_rigged_mesh(prepared, loaded, fit, skin)
+    rigged = build_rigged_mesh(prepared, loaded, fit, skin, up=up, unit_m=unit_m)
     t5 = time.perf_counter()
     timings.update(match=t3 - t2, skin=t4 - t3, retarget=t5 - t4)
 

@@ -198,6 +198,14 @@ def three_name(name: str) -> str:
     return re.sub(r"[\[\]\.:\/]", "", re.sub(r"\s", "_", name))
 
 
+def glb_box_in_input(box, rig: RiggedMesh) -> np.ndarray:
+    """A GLB bounding box (glTF frame: +Y up, metres) in the rig's input coordinates and units,
+    where FBXLoader leaves the FBX: the conversion is a signed axis permutation times a scale,
+    so the box's corners map onto the converted box's corners exactly."""
+    corners = np.asarray([box["min"], box["max"]], dtype=np.float64) @ np.linalg.inv(rig.gltf_frame_matrix()).T
+    return np.stack([corners.min(axis=0), corners.max(axis=0)])
+
+
 def box_error(box, expected, height) -> float:
     return float(np.abs(np.asarray([box["min"], box["max"]]) - expected).max() / height)
 
@@ -377,7 +385,7 @@ def test_three_skinned_boxes_match_numpy_skinning_and_glb(cases, three_results):
         assert moved > 0.02, (case.name, moved)
         if "glb" in res:
             for t, box, glb_box in zip(fbx["times"], boxes, res["glb"]["boxes"]):
-                err = box_error(box, np.asarray([glb_box["min"], glb_box["max"]]), case.height)
+                err = box_error(box, glb_box_in_input(glb_box, case.rig), case.height)
                 print(f"three.js {case.name} t={t}: FBX vs GLB bbox difference {err:.2e} of height")
                 assert err < TOLERANCE, (case.name, t, err)
 

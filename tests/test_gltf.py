@@ -145,10 +145,10 @@ def test_the_walk_moves_feet_alternately(run):
     doc = g.GLTF2.load(str(d / "out.glb"))
     blob = doc.binary_blob()
     prepared = result.prepared
-    work = prepared.frame.to_working(prepared.input_vertices)
+    work = prepared.frame.to_working(result.rigged.vertices)  # the exported vertices, input frame
     feet = work[:, 1] < 0.04
     left, right = feet & (work[:, 0] > 0), feet & (work[:, 0] < 0)
-    front = prepared.frame.front
+    front = np.array([0.0, 0.0, 1.0])  # the GLB is in glTF's frame: the body faces +Z
     gaps = []
     for f in range(0, result.rigged.n_frames, 5):
         s = _skin(doc, blob, f)

@@ -81,7 +81,7 @@ def test_threejs_plays_the_walk_and_the_feet_alternate(tmp_path, artifacts_dir):
     glb = tmp_path / "walk.glb"
     run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), outputs=[str(glb)], cache_dir=str(tmp_path / "cache"))
     prepared = run.prepared
-    work = prepared.frame.to_working(prepared.input_vertices)
+    work = prepared.frame.to_working(run.rigged.vertices)  # the exported (user's) vertices
     feet = work[:, 1] < 0.04
     groups = {"left": np.flatnonzero(feet & (work[:, 0] > 0)).tolist(), "right": np.flatnonzero(feet & (work[:, 0] < 0)).tolist()}
     (tmp_path / "groups.json").write_text(json.dumps(groups))
@@ -90,8 +90,8 @@ def test_threejs_plays_the_walk_and_the_feet_alternate(tmp_path, artifacts_dir):
     times = [duration * k / 12 for k in range(13)]
 
     with serve_pages(JS, tmp_path) as base:
-        up = ",".join(repr(float(x)) for x in prepared.frame.up)
-        front = ",".join(repr(float(x)) for x in prepared.frame.front)
+        # The GLB is in glTF's own frame: +Y up, +Z front.
+        up, front = "0,1,0", "0,0,1"
         url = (f"{base}/three_page/index.html?glb=/files/{glb.name}"
                f"&groups=/files/groups.json&times={','.join(map(repr, times))}&up={up}&front={front}")
         shot = artifacts_dir / "threejs_walk.png"
@@ -102,11 +102,13 @@ def test_threejs_plays_the_walk_and_the_feet_alternate(tmp_path, artifacts_dir):
     assert result["ok"], result
     assert result["skinnedMeshes"] == 1 and result["bones"] == rig.n_joints
     assert result["clips"][0]["duration"] == pytest.approx(duration, rel=1e-4)
-    front_axis = prepared.frame.front
+    m = rig.gltf_frame_matrix()
+    front_axis = np.array([0.0, 0.0, 1.0])
+    height_m = prepared.height * float(np.linalg.norm(m[1]))
     gap = np.array([(np.array(s["means"]["left"]) - np.array(s["means"]["right"])) @ front_axis for s in result["states"]])
-    print("left-right foot gap along the facing, over the clip:", np.round(gap / prepared.height, 3))
+    print("left-right foot gap along the facing, over the clip:", np.round(gap / height_m, 3))
     # a walk: each foot is in front in turn, by a stride's fraction of the body height
-    assert gap.max() > 0.05 * prepared.height and gap.min() < -0.05 * prepared.height
+    assert gap.max() > 0.05 * height_m and gap.min() < -0.05 * height_m
     boxes = [np.array(s["max"]) - np.array(s["min"]) for s in result["states"]]
     assert not np.allclose(boxes[0], boxes[3], atol=1e-4)  # the skinned box changes as it plays
     assert shot.exists() and shot.stat().st_size > 1000
