@@ -1,4 +1,4 @@
-"""Load a triangle mesh through pymeshlab (OBJ, PLY, STL, OFF; glTF/GLB through
+"""Load a triangle mesh through pymeshlab (OBJ, PLY, STL, OFF; glTF/GLB and FBX through
 lazyrig.source_mesh, node transforms applied) and clean it.
 
 Cleaning removes duplicate and unreferenced vertices, duplicate and null (zero-area) faces,
@@ -17,7 +17,7 @@ import numpy as np
 
 from .errors import InputError
 
-SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
+SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb", ".fbx")
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,12 +166,12 @@ def _read_with_pymeshlab(path: Path):
     import pymeshlab
 
     ms = pymeshlab.MeshSet()
-    if path.suffix.lower() in (".gltf", ".glb"):
-        # pymeshlab ignores glTF node transforms; the project's reader applies them (skinned
-        # meshes in their bind pose), so the analysis sees the scene the exporter writes.
-        from .source_mesh import read_gltf
+    if path.suffix.lower() in (".gltf", ".glb", ".fbx"):
+        # pymeshlab ignores glTF node transforms and reads no FBX; the project's readers place
+        # every mesh (skinned ones in their bind pose), so the analysis sees what is exported.
+        from .source_mesh import read_source_mesh
 
-        source = read_gltf(path)
+        source = read_source_mesh(str(path))
         ms.add_mesh(pymeshlab.Mesh(vertex_matrix=source.vertices, face_matrix=source.faces.astype(np.int32)))
         return ms
     try:

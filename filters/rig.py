@@ -59,10 +59,19 @@ TYPICAL_BODY_HEIGHT_M = 1.7
 
 
 def guess_metres_per_unit(source_path: str, height: float) -> float:
-    """Metres per input unit: glTF is metres by its spec; for formats that do not say (OBJ,
-    PLY, STL, OFF) the metric unit that makes the body closest to a typical human height."""
-    if Path(source_path).suffix.lower() in (".glb", ".gltf"):
+    """Metres per input unit: glTF is metres by its spec, FBX says it (UnitScaleFactor); for
+    formats that do not say (OBJ, PLY, STL, OFF, an FBX without it) the metric unit that makes
+    the body closest to a typical human height."""
+    suffix = Path(source_path).suffix.lower()
+    if suffix in (".glb", ".gltf"):
         return 1.0
+    if suffix == ".fbx":
+        from .source_mesh import fbx_declared_frame
+
+        with contextlib.suppress(LazyrigError, OSError):
+            declared = fbx_declared_frame(source_path)[1]
+            if declared:
+                return declared
     if not (np.isfinite(height) and height > 0):
         return 1.0
     units = np.asarray(METRIC_UNITS_M)

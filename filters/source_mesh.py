@@ -4,7 +4,8 @@ The preparation (`mesh_io.load_mesh`) cleans and welds the mesh for analysis; th
 keeps what the user made: every vertex (an OBJ corner with its own `vt`/`vn` is its own vertex,
 so UV seams stay split), faces, normals, UVs, vertex colours, materials and their base-colour
 textures (OBJ + MTL `map_Kd`, PLY, glTF/GLB materials and images, embedded or beside the file).
-A skinned glTF gives its meshes in their bind pose; its skins, joints and animations are dropped.
+A skinned glTF or FBX gives its meshes in their bind pose; its skins, joints and animations are
+dropped (the rig replaces them).
 
 Nothing is cached: the source is re-read from the file, and only used when its sha256 is the one
 the preparation saw.
@@ -401,6 +402,8 @@ def read_source_mesh(path: str) -> SourceMesh:
         return read_obj(p)
     if suffix in (".gltf", ".glb"):
         return read_gltf(p)
+    if suffix == ".fbx":
+        return read_fbx(p)
     return read_with_pymeshlab(p)
 
 
@@ -422,3 +425,197 @@ def transfer_map(source_vertices: np.ndarray, welded_vertices: np.ndarray) -> Tr
 
     d, near = cKDTree(np.asarray(welded_vertices, dtype=np.float64)).query(np.asarray(source_vertices, dtype=np.float64))
     return Transfer(near.astype(np.int64), d)
+
+
+# --------------------------------------------------------------------------- FBX
+
+def _fbx_euler(deg) -> np.ndarray:
+    from .export_fbx import euler_xyz_to_matrix
+
+    return euler_xyz_to_matrix(np.radians(np.asarray(deg, dtype=np.float64)))
+
+
+def _fbx_model_matrix(model, parents: dict, models: dict) -> np.ndarray:
+    """World matrix of a Model: parent chain of T * PreRotation * R * PostRotation^-1 * S
+    (rotation pivots and offsets are not used by the exporters this reads)."""
+    from .formats.fbx_read import properties70
+
+    m = np.eye(4)
+    node, guard = model, 0
+    while node is not None and guard < 256:
+        p = properties70(node)
+        local = np.eye(4)
+        r = _fbx_euler(p.get("PreRotation", [0, 0, 0])[-3:]) @ _fbx_euler(p.get("Lcl Rotation", [0, 0, 0])[-3:]) \
+            @ _fbx_euler(p.get("PostRotation", [0, 0, 0])[-3:]).T
+        local[:3, :3] = r * np.asarray(p.get("Lcl Scaling", [1, 1, 1])[-3:], dtype=np.float64)
+        local[:3, 3] = np.asarray(p.get("Lcl Translation", [0, 0, 0])[-3:], dtype=np.float64)
+        m = local @ m
+        node = models.get(parents.get(node.prop(0)))
+        guard += 1
+    return m
+
+
+def _fbx_layer(geom, name: str, data_key: str, index_key: str, n_corners: int, corners_cp: np.ndarray,
+               polygon_of: np.ndarray, width: int) -> np.ndarray | None:
+    """A layer element as one row per polygon corner (None when absent or of an unknown mapping)."""
+    el = geom.find(name)
+    if el is None or el.find(data_key) is None:
+        return None
+    data = np.asarray(el.find(data_key).prop(0), dtype=np.float64).reshape(-1, width)
+    mapping = str(el.find("MappingInformationType").prop(0)) if el.find("MappingInformationType") else "ByPolygonVertex"
+    reference = str(el.find("ReferenceInformationType").prop(0)) if el.find("ReferenceInformationType") else "Direct"
+    index = np.asarray(el.find(index_key).prop(0), dtype=np.int64) if el.find(index_key) is not None and \
+        reference in ("IndexToDirect", "Index") else None
+    if mapping == "ByPolygonVertex":
+        rows = index if index is not None else np.arange(n_corners)
+    elif mapping in ("ByVertice", "ByVertex", "ByControlPoint"):
+        rows = index[corners_cp] if index is not None else corners_cp
+    elif mapping == "ByPolygon":
+        rows = index[polygon_of] if index is not None else polygon_of
+    elif mapping == "AllSame":
+        rows = np.zeros(n_corners, dtype=np.int64)
+    else:
+        return None
+    if len(rows) != n_corners or (len(rows) and (rows.min() < 0 or rows.max() >= len(data))):
+        return None
+    return data[rows]
+
+
+def _fbx_texture(doc_objects: dict, children_of: dict, material_id: int, path: Path) -> Texture | None:
+    """The texture linked to a material's DiffuseColor, its bytes from the Video's Content or
+    from the file it names (relative to the FBX first)."""
+    for kind, child, prop in children_of.get(material_id, []):
+        tex = doc_objects.get(child)
+        if tex is None or tex.name != "Texture" or (prop not in (None, "DiffuseColor", "Maya|baseColor")):
+            continue
+        names = []
+        for _, vid, _ in children_of.get(child, []):
+            video = doc_objects.get(vid)
+            if video is not None and video.name == "Video":
+                content = video.find("Content")
+                data = content.prop(0) if content is not None else None
+                if isinstance(data, bytes) and data:
+                    from .formats.fbx_read import split_object_name
+
+                    return Texture(name=split_object_name(video.prop(1))[0] or "texture", mime=image_mime(data), data=data)
+                names += [video.find(k).prop(0) for k in ("RelativeFilename", "Filename") if video.find(k) is not None]
+        names += [tex.find(k).prop(0) for k in ("RelativeFilename", "FileName") if tex.find(k) is not None]
+        for name in names:
+            if isinstance(name, str) and name:
+                for candidate in (path.parent / name.replace("\\", "/"), path.parent / Path(name.replace("\\", "/")).name):
+                    if candidate.is_file():
+                        return _read_texture(candidate)
+    return None
+
+
+def read_fbx(path: Path) -> SourceMesh:
+    """Binary/ASCII FBX 7.x meshes (lazyrig.formats.fbx_read): every Geometry "Mesh" placed by
+    its Model (skinned meshes as bound; clusters, skeletons and animation ignored), one output
+    vertex per distinct (control point, UV) corner, UVs, vertex colours, materials by polygon,
+    diffuse textures embedded or beside the file."""
+    from .formats.fbx_read import connections, objects_by_id, properties70, read_fbx_document, split_object_name
+
+    doc = read_fbx_document(path)
+    objects = objects_by_id(doc)
+    links = connections(doc)
+    parent_model, children_of = {}, {}
+    for kind, child, parent, prop in links:
+        children_of.setdefault(parent, []).append((kind, child, prop))
+        if kind == "OO" and objects.get(child) is not None and objects[child].name == "Model":
+            parent_model[child] = parent
+    models = {uid: o for uid, o in objects.items() if o.name == "Model"}
+    verts, faces, uvs, colours, fmat, materials = [], [], [], [], [], []
+    mat_index: dict[int, int] = {}
+    offset = 0
+    for gid, geom in objects.items():
+        if geom.name != "Geometry" or geom.prop(2) != "Mesh" or geom.find("Vertices") is None:
+            continue
+        owner = next((p for k, c, p, _ in links if c == gid and k == "OO" and p in models), None)
+        cps = np.asarray(geom.find("Vertices").prop(0), dtype=np.float64).reshape(-1, 3)
+        pvi = np.asarray(geom.find("PolygonVertexIndex").prop(0), dtype=np.int64)
+        if not len(pvi):
+            continue
+        ends = pvi < 0
+        corners_cp = np.where(ends, ~pvi, pvi)
+        if corners_cp.max() >= len(cps):
+            raise InputError(str(path), "FBX polygon refers to a vertex that does not exist")
+        polygon_of = np.concatenate([[0], np.cumsum(ends)[:-1]])
+        n = len(pvi)
+        uv = _fbx_layer(geom, "LayerElementUV", "UV", "UVIndex", n, corners_cp, polygon_of, 2)
+        col = _fbx_layer(geom, "LayerElementColor", "Colors", "ColorIndex", n, corners_cp, polygon_of, 4)
+        uv_key = np.unique(np.round(uv, 9), axis=0, return_inverse=True)[1].reshape(-1) if uv is not None \
+            else np.zeros(n, dtype=np.int64)
+        keys, first, inverse = np.unique(np.stack([corners_cp, uv_key], axis=1), axis=0, return_index=True,
+                                         return_inverse=True)
+        inverse = inverse.reshape(-1)
+        model = models.get(owner)
+        m = _fbx_model_matrix(model, parent_model, models) if model is not None else np.eye(4)
+        if model is not None:
+            p = properties70(model)
+            g = np.eye(4)
+            g[:3, :3] = _fbx_euler(p.get("GeometricRotation", [0, 0, 0])[-3:]) * \
+                np.asarray(p.get("GeometricScaling", [1, 1, 1])[-3:], dtype=np.float64)
+            g[:3, 3] = np.asarray(p.get("GeometricTranslation", [0, 0, 0])[-3:], dtype=np.float64)
+            m = m @ g
+        pts = cps[keys[:, 0]]
+        verts.append(pts @ m[:3, :3].T + m[:3, 3])
+        uvs.append(uv[first] if uv is not None else None)
+        colours.append(col[first] if col is not None else None)
+        # Polygons fanned into triangles.
+        starts = np.concatenate([[0], np.flatnonzero(ends)[:-1] + 1])
+        counts = np.flatnonzero(ends) + 1 - starts
+        n_tri = np.maximum(counts - 2, 0)
+        poly = np.repeat(np.arange(len(counts)), n_tri)
+        k = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+        tri = np.stack([inverse[starts[poly]], inverse[starts[poly] + k], inverse[starts[poly] + k + 1]], axis=1)
+        faces.append(tri + offset)
+        offset += len(pts)
+        # Materials: those linked to the owning Model, in link order, indexed by polygon.
+        own = [c for kk, c, _ in children_of.get(owner, []) if objects.get(c) is not None and objects[c].name == "Material"]
+        for mid in own:
+            if mid not in mat_index:
+                mp = properties70(objects[mid])
+                colour = [float(x) for x in mp.get("DiffuseColor", mp.get("Diffuse", [0.8, 0.8, 0.8]))[-3:]]
+                opacity = float(mp.get("Opacity", [1.0])[-1]) if "Opacity" in mp else 1.0
+                tex = _fbx_texture(objects, children_of, mid, path)
+                mat_index[mid] = len(materials)
+                materials.append(Material(name=split_object_name(objects[mid].prop(1))[0] or f"material{len(materials)}",
+                                          base_color=(*((1.0, 1.0, 1.0) if tex is not None and tex.mime else colour), opacity),
+                                          texture=tex))
+        el = geom.find("LayerElementMaterial")
+        local = np.zeros(len(counts), dtype=np.int64)
+        if el is not None and el.find("Materials") is not None:
+            raw = np.asarray(el.find("Materials").prop(0), dtype=np.int64)
+            local = raw if len(raw) == len(counts) else np.full(len(counts), raw[0] if len(raw) else 0)
+        lut = np.array([mat_index[mid] for mid in own] or [-1], dtype=np.int64)
+        fmat.append(lut[np.clip(local, 0, len(lut) - 1)][poly])
+    if not verts:
+        raise InputError(str(path), "FBX file has no mesh geometry")
+
+    def joined(items, width, fill):
+        if all(x is None for x in items):
+            return None
+        return np.concatenate([x if x is not None else np.full((len(v), width), fill) for x, v in zip(items, verts)])
+
+    fm = np.concatenate(fmat)
+    if materials and (fm < 0).any():
+        materials.append(Material(name="default"))
+        fm = np.where(fm < 0, len(materials) - 1, fm)
+    return SourceMesh(np.concatenate(verts), np.concatenate(faces).astype(np.int64), None,
+                      joined(uvs, 2, 0.0), joined(colours, 4, 1.0), fm if materials else None, tuple(materials))
+
+
+def fbx_declared_frame(path: str) -> tuple[tuple[float, float, float] | None, float | None]:
+    """(up axis, metres per unit) an FBX file's GlobalSettings declare (None where absent)."""
+    from .formats.fbx_read import properties70, read_fbx_document
+
+    gs = read_fbx_document(path).find("GlobalSettings")
+    if gs is None:
+        return None, None
+    p = properties70(gs)
+    up = None
+    if "UpAxis" in p:
+        axis, sign = int(p["UpAxis"][-1]), int(p.get("UpAxisSign", [1])[-1])
+        up = tuple(float(sign if k == axis else 0) for k in range(3))
+    unit = float(p["UnitScaleFactor"][-1]) / 100.0 if "UnitScaleFactor" in p else None
+    return up, unit if unit and unit > 0 else None

@@ -277,3 +277,47 @@ def test_a_skinned_glb_as_input_gets_its_old_skin_replaced(textured, tmp_path):
     src = read_obj(paths["textured_mesh"])
     assert run.report["export_mesh"]["vertices"] == len(src.vertices)
     assert run.report["export_mesh"]["unmatched_vertices"] == 0
+
+
+def _check_fbx_input(fbx: Path, motion: Path, out: Path, src) -> None:
+    glb = out / f"{fbx.stem}_again.glb"
+    run = rig_mesh(str(fbx), str(motion), outputs=[str(glb)])
+    r = _validate([glb])[0]
+    assert r["errors"] == 0 and r["warnings"] == 0, r
+    info = run.report["export_mesh"]
+    assert info["vertices"] == len(src.vertices) and info["unmatched_vertices"] == 0 and info["textures"] == 1
+    doc = g.GLTF2.load(str(glb))
+    prim = doc.meshes[0].primitives[0]
+    pos = _accessor(doc, prim.attributes.POSITION)
+    assert np.ptp(pos[:, 1]) == pytest.approx(HEIGHT, abs=1e-4)  # Y up, metres
+    # Same UV per position as the OBJ (vertex order may differ between readers).
+    from scipy.spatial import cKDTree
+    uv = _accessor(doc, prim.attributes.TEXCOORD_0)
+    expected = np.c_[src.vertices, src.uvs[:, 0], 1 - src.uvs[:, 1]]
+    d, near = cKDTree(expected).query(np.c_[pos, uv])
+    assert d.max() < 1e-4 and len(np.unique(near)) == len(src.vertices)  # one-to-one
+    assert len(doc.images) == 1 and len(doc.skins) == 1 and len(doc.animations) == 1
+
+
+def test_an_fbx_mesh_as_input_keeps_its_uvs_and_texture(textured, tmp_path):
+    """lazyrig's own skinned FBX read back as a mesh (fbx_read): old skin dropped, UVs and the
+    embedded texture kept."""
+    _, paths, runs, _ = textured
+    fbx = tmp_path / "own.fbx"  # no PNG beside it: the embedded Content is used
+    shutil.copy(runs["textured_mesh"][2], fbx)
+    _check_fbx_input(fbx, paths["motion"], tmp_path, read_obj(paths["textured_mesh"]))
+
+
+def test_a_blender_exported_fbx_as_input(textured, tmp_path):
+    """Blender's own FBX (Model scaled 100, centimetre units, texture embedded) as the mesh."""
+    if shutil.which("blender") is None:
+        pytest.skip("blender not installed")
+    _, paths, _, _ = textured
+    fbx = tmp_path / "from_blender.fbx"
+    expr = ("import bpy; bpy.ops.wm.read_factory_settings(use_empty=True); "
+            f"bpy.ops.import_scene.obj(filepath={str(paths['textured_mesh'])!r}); "
+            f"bpy.ops.export_scene.fbx(filepath={str(fbx)!r}, path_mode='COPY', embed_textures=True)")
+    run = subprocess.run(["blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python-expr", expr],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0 and fbx.exists(), run.stdout[-2000:] + run.stderr[-2000:]
+    _check_fbx_input(fbx, paths["motion"], tmp_path, read_obj(paths["textured_mesh"]))
