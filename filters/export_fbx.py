@@ -301,6 +301,12 @@ def _check(rigged: RiggedMesh) -> None:
         problems.append("frame_time must be positive")
     if not (np.isfinite(rigged.unit_scale_m) and rigged.unit_scale_m > 0):
         problems.append("unit_scale_m must be a positive number of metres")
+    if rigged.uvs is not None and np.shape(rigged.uvs) != (v, 2):
+        problems.append("uvs must be (V, 2)")
+    if rigged.colors is not None and np.shape(rigged.colors) != (v, 4):
+        problems.append("colors must be (V, 4)")
+    if rigged.face_materials is not None and np.shape(rigged.face_materials) != (t,):
+        problems.append("face_materials must be (T,)")
     if not problems:
         arrays = (rigged.vertices, rigged.normals, rigged.joint_positions, rigged.skin_weights,
                   rigged.anim_rotations, rigged.anim_translations)

@@ -385,9 +385,8 @@ def read_with_pymeshlab(path: Path) -> SourceMesh:
     if colors is not None and np.allclose(colors, colors[0]):
         colors = None  # pymeshlab fills a uniform default colour when the file has none
     materials, face_materials = (), None
-    textures = [m.texture(i) for i in range(m.textures().__len__())] if hasattr(m, "textures") else []
-    names = list(m.textures().keys()) if hasattr(m, "textures") and textures else []
-    if names:
+    names = list(m.textures().keys()) if m.texture_number() else []
+    if names and uvs is not None:
         tex = _read_texture(path.parent / names[0])
         materials = (Material(name=Path(names[0]).stem, base_color=(1.0, 1.0, 1.0, 1.0), texture=tex),)
         face_materials = np.zeros(len(faces), dtype=np.int64)

@@ -321,3 +321,26 @@ def test_a_blender_exported_fbx_as_input(textured, tmp_path):
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0 and fbx.exists(), run.stdout[-2000:] + run.stderr[-2000:]
     _check_fbx_input(fbx, paths["motion"], tmp_path, read_obj(paths["textured_mesh"]))
+
+
+def test_a_ply_keeps_its_vertex_colours_and_uvs(tmp_path, private_cache):
+    import pymeshlab
+
+    paths = write_sample(tmp_path / "s", "A", HEIGHT, textured=True)
+    src = read_obj(paths["textured_mesh"])
+    colours = np.c_[(src.vertices - src.vertices.min(0)) / np.ptp(src.vertices, 0), np.ones(len(src.vertices))]
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=src.vertices, face_matrix=src.faces.astype(np.int32),
+                               v_color_matrix=colours, v_tex_coords_matrix=src.uvs))
+    ply = tmp_path / "coloured.ply"
+    ms.save_current_mesh(str(ply), save_vertex_color=True, save_vertex_coord=True, binary=True)
+    glb, fbx = tmp_path / "coloured.glb", tmp_path / "coloured.fbx"
+    run = rig_mesh(str(ply), str(paths["motion"]), outputs=[str(glb), str(fbx)])
+    r = _validate([glb])[0]
+    assert r["errors"] == 0 and r["warnings"] == 0, r
+    doc = g.GLTF2.load(str(glb))
+    prim = doc.meshes[0].primitives[0]
+    np.testing.assert_allclose(_accessor(doc, prim.attributes.POSITION), src.vertices, atol=1e-5)
+    np.testing.assert_allclose(_accessor(doc, prim.attributes.COLOR_0), colours, atol=1 / 255)  # 8-bit in the PLY
+    np.testing.assert_allclose(_accessor(doc, prim.attributes.TEXCOORD_0)[:, 0], src.uvs[:, 0], atol=1e-6)
+    assert run.report["export_mesh"]["colors"] and run.report["export_mesh"]["vertices"] == len(src.vertices)
