@@ -62,7 +62,8 @@ def _read_texture(path: Path) -> Texture | None:
 
 # --------------------------------------------------------------------------- OBJ / MTL
 
-_OBJ_RECORD = re.compile(rb"^(v|vt|vn)[ \t]+([^\r\n#]*)", re.M)
+_OBJ_RECORDS = {kind: re.compile(rb"^" + kind + rb"[ \t]+([^\r\n#]*)", re.M) for kind in (b"v", b"vt", b"vn")}
+_OBJ_FACE_LINE = re.compile(rb"^f[ \t]+([^\r\n#]*)", re.M)
 _OBJ_FACE_OR_MTL = re.compile(rb"^(f|usemtl)[ \t]+([^\r\n#]*)", re.M)
 _OBJ_MTLLIB = re.compile(rb"^mtllib[ \t]+([^\r\n#]*)", re.M)
 
@@ -88,8 +89,13 @@ def _number_rows(lines: list[bytes], width: int, path: Path, what: str) -> np.nd
 
 def _face_corners(lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
     """(corner count per face line, (C, 3) v/vt/vn indices with 0 for an absent one)."""
-    counts = np.array([len(ln.split()) for ln in lines], dtype=np.int64)
-    tokens = b" ".join(lines).split()
+    text = b"\n".join(lines)
+    raw = np.frombuffer(text, dtype=np.uint8)
+    newline = raw == 10
+    gap = newline | (raw == 32) | (raw == 9) | (raw == 13)
+    starts = ~gap & np.concatenate([[True], gap[:-1]])  # first byte of each token
+    counts = np.bincount(np.cumsum(newline)[starts], minlength=len(lines)).astype(np.int64)
+    tokens = text.split()
     blob = b" ".join(tokens).replace(b"//", b"/0/")
     parts = tokens[0].replace(b"//", b"/0/").count(b"/") + 1 if tokens else 1
     if blob.count(b"/") == len(tokens) * (parts - 1):
@@ -100,6 +106,19 @@ def _face_corners(lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
     out = np.zeros((len(tokens), 3), dtype=np.int64)
     out[:, : idx.shape[1]] = idx[:, :3]
     return counts, out
+
+
+def _unique_rows(*columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(rows, axis=0) for non-negative-or--1 integer columns via 1-D int64 keys (a
+    structured sort is ~20x slower): (unique rows sorted by the first column, inverse)."""
+    key = np.zeros(len(columns[0]), dtype=np.int64)
+    for col in columns[::-1]:
+        col = np.asarray(col, dtype=np.int64) + 1
+        _, dense = np.unique(key, return_inverse=True)
+        key = col * (int(dense.max()) + 1 if len(dense) else 1) + dense.reshape(-1)
+    uniq, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    rows = np.stack([np.asarray(c, dtype=np.int64)[first] for c in columns], axis=1)
+    return rows, inverse.reshape(-1)
 
 
 def _resolve(index: np.ndarray, count: int) -> np.ndarray:
@@ -144,25 +163,34 @@ def _read_mtl(path: Path) -> dict[str, Material]:
 def read_obj(path: Path) -> SourceMesh:
     """OBJ with its corners kept: one output vertex per distinct (v, vt, vn) triple."""
     data = path.read_bytes()
-    records: dict[bytes, list[bytes]] = {b"v": [], b"vt": [], b"vn": []}
-    for kind, body in _OBJ_RECORD.findall(data):
-        records[kind].append(body)
+    records = {kind: pattern.findall(data) for kind, pattern in _OBJ_RECORDS.items()}
     v_rows = _number_rows(records[b"v"], 3, path, "v")
     positions = v_rows[:, :3]
     colours = v_rows[:, 3:6] if v_rows.shape[1] >= 6 and np.isfinite(v_rows[:, 3:6]).all() else None
     uv_all = _number_rows(records[b"vt"], 2, path, "vt")[:, :2]
     vn_all = _number_rows(records[b"vn"], 3, path, "vn")[:, :3]
-    face_lines, face_mtl, names = [], [], []
-    current = -1
-    for kind, body in _OBJ_FACE_OR_MTL.findall(data):
-        if kind == b"usemtl":
-            name = body.decode("utf-8", "replace").strip()
-            if name not in names:
-                names.append(name)
-            current = names.index(name)
-        elif body.strip():
-            face_lines.append(body)
-            face_mtl.append(current)
+    if b"usemtl" not in data:  # the common case: one regex pass, no per-line bookkeeping
+        face_lines = [body for body in _OBJ_FACE_LINE.findall(data) if body.strip()]
+        items = []
+    else:
+        items = _OBJ_FACE_OR_MTL.findall(data)
+    is_mtl = np.array([kind == b"usemtl" for kind, _ in items], dtype=bool)
+    names: list[str] = []
+    mtl_of_item = np.full(len(items), -1, dtype=np.int64)
+    for k in np.flatnonzero(is_mtl):  # one step per usemtl line, not per face
+        name = items[k][1].decode("utf-8", "replace").strip()
+        if name not in names:
+            names.append(name)
+        mtl_of_item[k] = names.index(name)
+    # Each face takes the last usemtl before it.
+    last = np.maximum.accumulate(np.where(is_mtl, np.arange(len(items)), -1)) if len(items) else np.zeros(0, np.int64)
+    current = np.where(last >= 0, mtl_of_item[np.maximum(last, 0)], -1)
+    if items:
+        keep = [k for k, (kind, body) in enumerate(items) if kind == b"f" and body.strip()]
+        face_lines = [items[k][1] for k in keep]
+        face_mtl = current[keep]
+    else:
+        face_mtl = np.full(len(face_lines), -1, dtype=np.int64)
     if not face_lines:
         raise InputError(str(path), "mesh has no faces")
     counts, corners = _face_corners(face_lines)
@@ -173,8 +201,7 @@ def read_obj(path: Path) -> SourceMesh:
     ni = _resolve(corners[:, 2], len(vn_all)) if len(vn_all) else np.full(len(vi), -1)
     if (vi < 0).any():
         raise InputError(str(path), "face refers to a vertex that does not exist")
-    keys, inverse = np.unique(np.stack([vi, ti, ni], axis=1), axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    keys, inverse = _unique_rows(vi, ti, ni)
     # Fan triangulation of every polygon: (first, k, k + 1).
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     n_tri = counts - 2
@@ -542,11 +569,14 @@ def read_fbx(path: Path) -> SourceMesh:
         n = len(pvi)
         uv = _fbx_layer(geom, "LayerElementUV", "UV", "UVIndex", n, corners_cp, polygon_of, 2)
         col = _fbx_layer(geom, "LayerElementColor", "Colors", "ColorIndex", n, corners_cp, polygon_of, 4)
-        uv_key = np.unique(np.round(uv, 9), axis=0, return_inverse=True)[1].reshape(-1) if uv is not None \
-            else np.zeros(n, dtype=np.int64)
-        keys, first, inverse = np.unique(np.stack([corners_cp, uv_key], axis=1), axis=0, return_index=True,
-                                         return_inverse=True)
-        inverse = inverse.reshape(-1)
+        uv_key = np.zeros(n, dtype=np.int64)
+        if uv is not None:  # corners with equal UVs (to 1e-9) are one
+            q = np.round(uv * 1e9).astype(np.int64)
+            uv_key = _unique_rows(np.unique(q[:, 0], return_inverse=True)[1].reshape(-1),
+                                  np.unique(q[:, 1], return_inverse=True)[1].reshape(-1))[1]
+        keys, inverse = _unique_rows(corners_cp, uv_key)
+        first = np.zeros(len(keys), dtype=np.int64)
+        first[inverse] = np.arange(n)
         model = models.get(owner)
         m = _fbx_model_matrix(model, parent_model, models) if model is not None else np.eye(4)
         if model is not None:
