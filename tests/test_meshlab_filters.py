@@ -264,7 +264,13 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
     w = np.stack([body["vertex_attributes"][f"lmsa_w_{n.lower()}"] for n in names], axis=1)
     np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-5)
     assert ((w > 0).sum(axis=1) <= 4).all()
-    np.testing.assert_allclose(w, native.dense_weights(run.rigged.skin_joints, run.rigged.skin_weights, len(names)), atol=1e-7)
+    # The rig holds the user's own vertices (the T sample has 2 duplicates the layer's cleaning
+    # welded): each layer vertex carries the weights of the rig vertex at its position.
+    from lazyrig.source_mesh import transfer_map
+    onto = transfer_map(body["vertices"], run.rigged.vertices)
+    assert onto.distance.max() < 1e-6 * run.prepared.height
+    expected = native.dense_weights(run.rigged.skin_joints, run.rigged.skin_weights, len(names))[onto.nearest]
+    np.testing.assert_allclose(w, expected, atol=1e-7)
     leg = names.index("LeftUpLeg")
     np.testing.assert_allclose(body["vertex_quality"], w[:, leg], atol=1e-7)
     heavy = w[:, leg] > 0.9

@@ -501,6 +501,15 @@ def compute_skin_weights(layers, current, params) -> dict:
     rigged = _rigged(path, prepared, loaded, fit, params)
     names = list(rigged.joint_names)
     w = dense_weights(rigged.skin_joints, rigged.skin_weights, len(names))
+    # The rig carries the user's own vertices (seams split, nothing welded); the layer may be
+    # that mesh or MeshLab's cleaned copy. Each layer vertex at a rig vertex's position (within
+    # a millionth of the height; co-located rig vertices carry identical weights) takes its weights.
+    from ..source_mesh import transfer_map
+
+    onto = transfer_map(np.asarray(layers[b]["vertices"], dtype=np.float64), rigged.vertices)
+    same = bool(len(onto.distance)) and float(onto.distance.max()) <= 1e-6 * prepared.height
+    if same:
+        w = w[onto.nearest]
     attrs: dict[str, np.ndarray] = {}
     used: set[str] = set()
     for j, name in enumerate(names):
@@ -523,8 +532,6 @@ def compute_skin_weights(layers, current, params) -> dict:
         shown = "dominant joint"
     attrs["lmsa_dominant_joint"] = dominant.astype(np.float64)
     body = layers[b]
-    same = (np.asarray(body["vertices"]).shape == rigged.vertices.shape
-            and np.allclose(np.asarray(body["vertices"], dtype=np.float64), rigged.vertices, rtol=0, atol=1e-9))
     if same:
         merged = dict(body.get("vertex_attributes") or {})
         merged.update(attrs)
