@@ -138,7 +138,8 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights) -> ExportSurface:
             why = "source file changed since it was prepared"
         else:
             source = read_source_mesh(prepared.source_path)
-    except (OSError, LazyrigError) as exc:
+    except (OSError, LazyrigError, ValueError, IndexError, KeyError) as exc:
+        # A file the preparation read but this reader cannot: export the welded mesh, say why.
         why = f"source not readable again ({exc})"
     if source is None:
         info = {"mesh": "welded", "reason": why, "vertices": int(len(prepared.input_vertices)),

@@ -62,10 +62,24 @@ def _read_texture(path: Path) -> Texture | None:
 
 # --------------------------------------------------------------------------- OBJ / MTL
 
-_OBJ_RECORDS = {kind: re.compile(rb"^" + kind + rb"[ \t]+([^\r\n#]*)", re.M) for kind in (b"v", b"vt", b"vn")}
-_OBJ_FACE_LINE = re.compile(rb"^f[ \t]+([^\r\n#]*)", re.M)
-_OBJ_FACE_OR_MTL = re.compile(rb"^(f|usemtl)[ \t]+([^\r\n#]*)", re.M)
-_OBJ_MTLLIB = re.compile(rb"^mtllib[ \t]+([^\r\n#]*)", re.M)
+_OBJ_LINES = {key: re.compile(b"\n" + key + rb" ([^\n]*)") for key in (b"v", b"vt", b"vn", b"f", b"mtllib")}
+_OBJ_FACE_OR_MTL = re.compile(rb"\n(f|usemtl) ([^\n]*)")
+
+
+def _obj_records(data: bytes) -> dict[bytes, list]:
+    """Lines by keyword (v, vt, vn, mtllib), bodies without the keyword, comments and line
+    ends; f and usemtl in file order under "f|usemtl" as (keyword, body) pairs. Literal
+    "\\nv " searches (a ^-anchored multi-line regex is ~5x slower, a Python loop ~10x)."""
+    text = b"\n" + data.replace(b"\t", b" ")
+    if b"\r" in text:
+        text = text.replace(b"\r", b"")
+    out: dict[bytes, list] = {key: pattern.findall(text) for key, pattern in _OBJ_LINES.items()}
+    out[b"f|usemtl"] = _OBJ_FACE_OR_MTL.findall(text) if b"\nusemtl " in text else []
+    for key in (b"v", b"vt", b"vn", b"f", b"mtllib"):
+        if b"#" in b"".join(out[key]):  # comments after values
+            out[key] = [x.split(b"#")[0] for x in out[key]]
+    out[b"f|usemtl"] = [(k, b.split(b"#")[0]) for k, b in out[b"f|usemtl"]]
+    return out
 
 
 def _number_rows(lines: list[bytes], width: int, path: Path, what: str) -> np.ndarray:
@@ -91,10 +105,10 @@ def _face_corners(lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
     """(corner count per face line, (C, 3) v/vt/vn indices with 0 for an absent one)."""
     text = b"\n".join(lines)
     raw = np.frombuffer(text, dtype=np.uint8)
-    newline = raw == 10
-    gap = newline | (raw == 32) | (raw == 9) | (raw == 13)
-    starts = ~gap & np.concatenate([[True], gap[:-1]])  # first byte of each token
-    counts = np.bincount(np.cumsum(newline)[starts], minlength=len(lines)).astype(np.int64)
+    gap = (raw == 10) | (raw == 32)
+    token_at = np.flatnonzero(~gap & np.concatenate([[True], gap[:-1]]))  # first byte of each token
+    line_at = np.concatenate([[0], np.flatnonzero(raw == 10) + 1, [len(raw)]])
+    counts = np.diff(np.searchsorted(token_at, line_at)).astype(np.int64)
     tokens = text.split()
     blob = b" ".join(tokens).replace(b"//", b"/0/")
     parts = tokens[0].replace(b"//", b"/0/").count(b"/") + 1 if tokens else 1
@@ -163,17 +177,14 @@ def _read_mtl(path: Path) -> dict[str, Material]:
 def read_obj(path: Path) -> SourceMesh:
     """OBJ with its corners kept: one output vertex per distinct (v, vt, vn) triple."""
     data = path.read_bytes()
-    records = {kind: pattern.findall(data) for kind, pattern in _OBJ_RECORDS.items()}
+    records = _obj_records(data)
     v_rows = _number_rows(records[b"v"], 3, path, "v")
     positions = v_rows[:, :3]
     colours = v_rows[:, 3:6] if v_rows.shape[1] >= 6 and np.isfinite(v_rows[:, 3:6]).all() else None
     uv_all = _number_rows(records[b"vt"], 2, path, "vt")[:, :2]
     vn_all = _number_rows(records[b"vn"], 3, path, "vn")[:, :3]
-    if b"usemtl" not in data:  # the common case: one regex pass, no per-line bookkeeping
-        face_lines = [body for body in _OBJ_FACE_LINE.findall(data) if body.strip()]
-        items = []
-    else:
-        items = _OBJ_FACE_OR_MTL.findall(data)
+    items = records[b"f|usemtl"]
+    face_lines = records[b"f"]  # the common case (no usemtl): no per-line bookkeeping
     is_mtl = np.array([kind == b"usemtl" for kind, _ in items], dtype=bool)
     names: list[str] = []
     mtl_of_item = np.full(len(items), -1, dtype=np.int64)
@@ -186,7 +197,7 @@ def read_obj(path: Path) -> SourceMesh:
     last = np.maximum.accumulate(np.where(is_mtl, np.arange(len(items)), -1)) if len(items) else np.zeros(0, np.int64)
     current = np.where(last >= 0, mtl_of_item[np.maximum(last, 0)], -1)
     if items:
-        keep = [k for k, (kind, body) in enumerate(items) if kind == b"f" and body.strip()]
+        keep = [k for k, (kind, _) in enumerate(items) if kind == b"f"]
         face_lines = [items[k][1] for k in keep]
         face_mtl = current[keep]
     else:
@@ -216,7 +227,7 @@ def read_obj(path: Path) -> SourceMesh:
     if colours is not None:
         colors = np.concatenate([np.clip(colours[keys[:, 0]], 0, 1), np.ones((len(keys), 1))], axis=1)
     library: dict[str, Material] = {}
-    for lib in _OBJ_MTLLIB.findall(data):
+    for lib in records[b"mtllib"]:
         for name in lib.decode("utf-8", "replace").split():
             library.update(_read_mtl(path.parent / name))
     materials, face_materials = (), None
@@ -449,7 +460,8 @@ def transfer_map(source_vertices: np.ndarray, welded_vertices: np.ndarray) -> Tr
     copies of a UV seam find the same one: identical weights on both sides of the seam."""
     from scipy.spatial import cKDTree
 
-    d, near = cKDTree(np.asarray(welded_vertices, dtype=np.float64)).query(np.asarray(source_vertices, dtype=np.float64))
+    tree = cKDTree(np.asarray(welded_vertices, dtype=np.float64), balanced_tree=False, compact_nodes=False)
+    d, near = tree.query(np.asarray(source_vertices, dtype=np.float64))
     return Transfer(near.astype(np.int64), d)
 
 

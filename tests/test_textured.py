@@ -344,3 +344,41 @@ def test_a_ply_keeps_its_vertex_colours_and_uvs(tmp_path, private_cache):
     np.testing.assert_allclose(_accessor(doc, prim.attributes.COLOR_0), colours, atol=1 / 255)  # 8-bit in the PLY
     np.testing.assert_allclose(_accessor(doc, prim.attributes.TEXCOORD_0)[:, 0], src.uvs[:, 0], atol=1e-6)
     assert run.report["export_mesh"]["colors"] and run.report["export_mesh"]["vertices"] == len(src.vertices)
+
+
+def test_obj_reader_keeps_corners_polygons_groups_and_colours(tmp_path):
+    (tmp_path / "m.mtl").write_text("newmtl red\nKd 1 0 0\nnewmtl half # comment\nKd 0 0 1\nd 0.5\n")
+    (tmp_path / "m.obj").write_text(
+        "mtllib m.mtl\n"
+        "v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 1 1 0 0 0 1\nv 0 1 0 1 1 1\r\n"
+        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvt 0.5 0.5\n"
+        "vn 0 0 1\n"
+        "usemtl red\nf 1/1/1 2/2/1 3/3/1 4/4/1\n"       # a quad: two triangles
+        "usemtl half\nf -4/5/1 -2/3/1 -1/4/1  # vertex 1 again with another vt: a split corner\n")
+    src = read_obj(tmp_path / "m.obj")
+    assert len(src.vertices) == 5 and len(src.faces) == 3  # 4 corners + vertex 1 with vt 5
+    np.testing.assert_allclose(src.vertices[src.faces].sum(axis=1)[0], [2, 1, 0])
+    assert [m.name for m in src.materials] == ["red", "half"]
+    assert src.materials[1].base_color == (0.0, 0.0, 1.0, 0.5)
+    np.testing.assert_array_equal(src.face_materials, [0, 0, 1])
+    np.testing.assert_allclose(src.colors[:, :3][np.argsort(src.uvs[:, 0] + 10 * src.uvs[:, 1])][0], [1, 0, 0])
+    assert src.normals is not None and np.allclose(src.normals, [0, 0, 1])
+    split = np.flatnonzero((src.vertices == 0).all(axis=1))
+    assert len(split) == 2 and {tuple(src.uvs[k]) for k in split} == {(0.0, 0.0), (0.5, 0.5)}
+
+
+def test_a_changed_source_falls_back_to_the_welded_mesh_and_says_so(tmp_path, private_cache):
+    from lazyrig.rig import build_rigged_mesh, export_surface, fit_motion_skeleton, load_prepared
+    from lazyrig.formats.motion_io import read_motion
+    from lazyrig.skinning import skin_prepared
+
+    paths = write_sample(tmp_path / "s", "A", HEIGHT, textured=True)
+    prepared = load_prepared(str(paths["textured_mesh"]))
+    fit = fit_motion_skeleton(prepared, read_motion(paths["motion"]))
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    paths["textured_mesh"].write_text(paths["textured_mesh"].read_text() + "# edited\n")
+    surface = export_surface(prepared, skin)
+    assert surface.info["mesh"] == "welded" and "changed" in surface.info["reason"]
+    assert len(surface.vertices) == len(prepared.input_vertices)
+    rig = build_rigged_mesh(prepared, read_motion(paths["motion"]), fit, skin)
+    assert rig.uvs is None and rig.materials == ()
