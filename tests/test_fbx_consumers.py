@@ -165,6 +165,19 @@ def _shared_rig_cases(out: Path) -> list[Case]:
     return cases
 
 
+def _textured_sample_cases(out: Path) -> list[Case]:
+    """The textured sample (OBJ + MTL + PNG) through the pipeline: UV layer, material and an
+    embedded texture must not disturb any reader (no shared data needed)."""
+    from lazyrig.rig import rig_mesh
+    from lazyrig.sample import write_sample
+    paths = write_sample(out / "textured_sample", "A", 1.75, textured=True)
+    fbx, glb = out / "textured_sample.fbx", out / "textured_sample.glb"
+    run = rig_mesh(str(paths["textured_mesh"]), str(paths["motion"]), outputs=[str(fbx), str(glb)],
+                   cache_dir=str(out / "cache"))
+    f = run.rigged.n_frames
+    return [Case("textured_sample", run.rigged, fbx, (min(3, f - 1), (2 * f) // 3), glb)]
+
+
 @pytest.fixture(scope="module")
 def cases(tmp_path_factory) -> list[Case]:
     out = tmp_path_factory.mktemp("fbx_consumers")
@@ -180,6 +193,7 @@ def cases(tmp_path_factory) -> list[Case]:
             glb = out / f"{name}.glb"
             save_glb(rig, glb)
         result.append(Case(name, rig, path, (3, (2 * rig.n_frames) // 3), glb))
+    result += _textured_sample_cases(out)
     if os.environ.get("LAZYRIG_FBX_SHARED", "1") != "0":
         result += _shared_motion_cases(out)
         result += _shared_rig_cases(out)
