@@ -111,13 +111,17 @@ def to_gltf_frame(rig: RiggedMesh) -> RiggedMesh:
 def gltf_frame_info(rig: RiggedMesh) -> dict:
     """What the glTF conversion did (for the report): source up/front, metres per unit, matrix."""
     m = rig.gltf_frame_matrix()
+
+    def clean(values, digits: int) -> list[float]:
+        return [float(x) + 0.0 for x in np.round(values, digits)]  # + 0.0: no "-0.0" in the JSON
+
     return {
-        "source_up": [float(x) for x in np.round(m[1] / np.linalg.norm(m[1]), 6)],
-        "source_front": [float(x) for x in np.round(m[2] / np.linalg.norm(m[2]), 6)],
+        "source_up": clean(m[1] / np.linalg.norm(m[1]), 6),
+        "source_front": clean(m[2] / np.linalg.norm(m[2]), 6),
         "metres_per_unit": float(rig.unit_scale_m),
         "unit_source": str(rig.metadata.get("unit_source", "guessed")),
         "up_source": str(rig.metadata.get("up_source", "detected")),
-        "matrix": [[float(x) for x in row] for row in np.round(m, 9)],
+        "matrix": [clean(row, 9) for row in m],
     }
 
 
