@@ -22,6 +22,9 @@ def register(subparsers) -> None:
     p.add_argument("--pose", default="A", type=str.upper, choices=("T", "A", "V"),
                    help="arm pose of the mesh: T (horizontal), A (45 deg down), V (18 deg from vertical) (default: A)")
     p.add_argument("--height", type=float, default=1.75, help="body height in metres, 0.1 to 10 (default: 1.75)")
+    p.add_argument("--textured", action="store_true",
+                   help="also write mannequin_textured.obj/.mtl, mannequin_texture.png, mannequin_textured.glb/.gltf "
+                        "(UV-mapped, checker texture) (default: off)")
     p.set_defaults(func=run_sample)
 
 
@@ -33,7 +36,7 @@ def run_sample(args) -> int:
     from lazyrig.outputs import ensure_folder
 
     ensure_folder(args.output)  # before building the sample
-    paths = write_sample(args.output, args.pose, args.height)
-    for role in ("mesh", "joints", "motion"):
+    paths = write_sample(args.output, args.pose, args.height, textured=args.textured)
+    for role in paths:
         print(paths[role])
     return 0

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .anatomy import analyse_motion
-from .errors import InputError, OutputError
+from .errors import InputError, LazyrigError, OutputError
 from .export_gltf import gltf_bytes, vertex_normals
 from .match import SkeletonFit, fit_skeleton, motion_to_working
 from .prepared import PreparedMesh
@@ -65,10 +65,19 @@ TYPICAL_BODY_HEIGHT_M = 1.7
 
 
 def guess_metres_per_unit(source_path: str, height: float) -> float:
-    """Metres per input unit: glTF is metres by its spec; for formats that do not say (OBJ,
-    PLY, STL, OFF) the metric unit that makes the body closest to a typical human height."""
-    if Path(source_path).suffix.lower() in (".glb", ".gltf"):
+    """Metres per input unit: glTF is metres by its spec, FBX says it (UnitScaleFactor); for
+    formats that do not say (OBJ, PLY, STL, OFF, an FBX without it) the metric unit that makes
+    the body closest to a typical human height."""
+    suffix = Path(source_path).suffix.lower()
+    if suffix in (".glb", ".gltf"):
         return 1.0
+    if suffix == ".fbx":
+        from .source_mesh import fbx_declared_frame
+
+        with contextlib.suppress(LazyrigError, OSError):
+            declared = fbx_declared_frame(source_path)[1]
+            if declared:
+                return declared
     if not (np.isfinite(height) and height > 0):
         return 1.0
     units = np.asarray(METRIC_UNITS_M)
@@ -95,30 +104,131 @@ def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -
     return rot, trans, scale
 
 
-def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None) -> RiggedMesh:
-    """ATTACH + COMPUTE_TRANS: the skinned, animated input mesh in its own coordinates."""
+UNITS_M = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
+AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+SOURCE_MATCH_TOLERANCE = 1e-6  # of body height: a source vertex this close to a welded one is that vertex
+
+
+def parse_unit(text: str | float | None) -> float | None:
+    """Metres per input unit from a unit name (m, dm, cm, mm, in, ft) or a positive number."""
+    if text is None:
+        return None
+    key = str(text).strip().lower()
+    if key in UNITS_M:
+        return UNITS_M[key]
+    try:
+        value = float(key)
+    except ValueError:
+        raise ValueError(f"unknown unit {text!r}: use one of {', '.join(UNITS_M)} or metres per unit") from None
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"unit {text!r} must be a positive number of metres per unit")
+    return value
+
+
+def parse_up(text: str | None) -> tuple[float, float, float] | None:
+    """An up axis from x, y, z with an optional sign (+z, -y)."""
+    if text is None:
+        return None
+    key = str(text).strip().lower()
+    sign = -1.0 if key.startswith("-") else 1.0
+    axis = AXES.get(key.lstrip("+-"))
+    if axis is None:
+        raise ValueError(f"unknown up axis {text!r}: use x, y or z with an optional sign (+z, -y)")
+    return tuple(sign * c for c in axis)
+
+
+@dataclass(frozen=True, eq=False)
+class ExportSurface:
+    """The mesh that is exported (the user's own, or the welded one) with its skin."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+    skin_joints: np.ndarray
+    skin_weights: np.ndarray
+    source: object | None  # lazyrig.source_mesh.SourceMesh, None when the welded mesh is exported
+    info: dict
+
+
+def export_surface(prepared: PreparedMesh, skin: SkinWeights) -> ExportSurface:
+    """The user's mesh as given, with the weights (and, where the file has none, the smooth
+    normals) of the welded mesh carried to every original vertex; the welded mesh itself when
+    the source cannot be read again (moved, changed since preparing, or an in-memory layer)."""
+    from .mesh_io import file_sha256
+    from .source_mesh import read_source_mesh, transfer_map
+
+    welded_normals = vertex_normals(prepared.input_vertices, prepared.input_faces)
+    source, why = None, ""
+    try:
+        if file_sha256(prepared.source_path) != prepared.sha256:
+            why = "source file changed since it was prepared"
+        else:
+            source = read_source_mesh(prepared.source_path)
+    except (OSError, LazyrigError, ValueError, IndexError, KeyError) as exc:
+        # A file the preparation read but this reader cannot: export the welded mesh, say why.
+        why = f"source not readable again ({exc})"
+    if source is None:
+        info = {"mesh": "welded", "reason": why, "vertices": int(len(prepared.input_vertices)),
+                "faces": int(len(prepared.input_faces))}
+        return ExportSurface(np.asarray(prepared.input_vertices, dtype=np.float64),
+                             np.asarray(prepared.input_faces, dtype=np.int64), welded_normals,
+                             skin.joints, skin.weights, None, info)
+    moved = transfer_map(source.vertices, prepared.input_vertices)
+    near = moved.nearest
+    normals = source.normals if source.normals is not None else welded_normals[near]
+    info = {
+        "mesh": "source",
+        "vertices": int(len(source.vertices)),
+        "faces": int(len(source.faces)),
+        "welded_vertices": int(len(prepared.input_vertices)),
+        "unmatched_vertices": int((moved.distance > SOURCE_MATCH_TOLERANCE * prepared.height).sum()),
+        "uvs": source.uvs is not None,
+        "colors": source.colors is not None,
+        "normals": "source" if source.normals is not None else "welded",
+        "materials": len(source.materials),
+        "textures": sum(1 for m in source.materials if m.texture is not None and m.texture.mime),
+    }
+    return ExportSurface(source.vertices, source.faces, np.asarray(normals, dtype=np.float64),
+                         skin.joints[near], skin.weights[near], source, info)
+
+
+def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None,
+                      *, up: tuple[float, float, float] | None = None, unit_m: float | None = None) -> RiggedMesh:
+    """ATTACH + COMPUTE_TRANS: the skinned, animated user's mesh in its own coordinates.
+    `up` and `unit_m` (metres per unit) override the detected up and the guessed unit."""
     motion = loaded_motion.motion
     if skin is None:
         skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    surface = export_surface(prepared, skin)
     frame = prepared.frame
+    up_axis = tuple(float(x) for x in (up if up is not None else frame.up))
+    up_source = "given" if up is not None else "detected"
     joints_in = frame.to_input(fit.positions)
     rot, trans, scale = retarget_motion(prepared, fit, motion, fit.anatomy)
+    src = surface.source
     return RiggedMesh(
-        vertices=np.asarray(prepared.input_vertices, dtype=np.float64),
-        faces=np.asarray(prepared.input_faces, dtype=np.int64),
-        normals=vertex_normals(prepared.input_vertices, prepared.input_faces),
+        vertices=surface.vertices,
+        faces=surface.faces,
+        normals=surface.normals,
         joint_names=tuple(fit.names),
         joint_parents=fit.parents.copy(),
         joint_positions=joints_in,
-        skin_joints=skin.joints,
-        skin_weights=skin.weights,
+        skin_joints=surface.skin_joints,
+        skin_weights=surface.skin_weights,
         frame_time=float(motion.frame_time),
         anim_rotations=rot,
         anim_translations=trans,
-        up_axis=tuple(float(x) for x in frame.up),
-        unit_scale_m=guess_metres_per_unit(prepared.source_path, prepared.height),
+        up_axis=up_axis,
+        unit_scale_m=unit_m if unit_m is not None else guess_metres_per_unit(prepared.source_path, prepared.height),
         name=Path(prepared.source_path).stem or "lazyrig",
-        metadata={"clip": Path(str(loaded_motion.path)).stem, "root_scale": scale},
+        metadata={"clip": Path(str(loaded_motion.path)).stem, "root_scale": scale, "export_mesh": surface.info,
+                  "up_source": up_source,
+                  "unit_source": "given" if unit_m is not None else "guessed"},
+        front_axis=tuple(float(x) for x in frame.front),
+        uvs=src.uvs if src is not None else None,
+        colors=src.colors if src is not None else None,
+        face_materials=src.face_materials if src is not None else None,
+        materials=src.materials if src is not None else (),
     )
 
 
@@ -318,12 +428,14 @@ def rest_pose_warning(loaded) -> str | None:
 
 def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, outputs=(), report_path: str | None = None,
              png_path: str | None = None, face_budget: int = 50000, cache_dir: str | None = None,
-             use_cache: bool = True, extra_motions=(), options: ClipOptions | None = None) -> RigRun:
+             use_cache: bool = True, extra_motions=(), options: ClipOptions | None = None,
+             up: tuple[float, float, float] | None = None, unit_m: float | None = None) -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given. They, the PNG
     and the report are staged as temporary siblings and renamed into place only when all of
-    them succeeded, so a failing run leaves nothing behind.
+    them succeeded, so a failing run leaves nothing behind. `up` and `unit_m` override the
+    detected up axis and the guessed metres per unit (FBX declaration, glTF conversion).
 
     `extra_motions`: further (motion, amc) pairs, one clip each after the first. The skeleton
     is fitted from the first motion; every other motion must have the same joint names and
@@ -367,16 +479,16 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     t3 = time.perf_counter()
     skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
     t4 = time.perf_counter()
-    rigged = build_rigged_mesh(prepared, loaded, fit, skin)
+    rigged = build_rigged_mesh(prepared, loaded, fit, skin, up=up, unit_m=unit_m)
     several = bool(extra) or not options.is_default
     if several:
         names = unique_clip_names([clip_name(loaded)] + [clip_name(lm) for lm, _ in extra])
-        up = prepared.frame.up
+        ground_up = np.asarray(rigged.up_axis, dtype=np.float64)  # the input's up: the ground plane's normal
         clips = [finish_clip(rigged.anim_rotations, rigged.anim_translations, rigged.frame_time, names[0], options,
-                             up, str(loaded.amc_path or loaded.path))]
+                             ground_up, str(loaded.amc_path or loaded.path))]
         for (lm, anatomy), name in zip(extra, names[1:]):
             rot, trans, _ = retarget_motion(prepared, fit, lm.motion, anatomy)
-            clips.append(finish_clip(rot, trans, float(lm.motion.frame_time), name, options, up,
+            clips.append(finish_clip(rot, trans, float(lm.motion.frame_time), name, options, ground_up,
                                      str(lm.amc_path or lm.path)))
         rigged = with_clips(rigged, tuple(clips), options.bind_pose_only)
     t5 = time.perf_counter()

@@ -165,6 +165,19 @@ def _shared_rig_cases(out: Path) -> list[Case]:
     return cases
 
 
+def _textured_sample_cases(out: Path) -> list[Case]:
+    """The textured sample (OBJ + MTL + PNG) through the pipeline: UV layer, material and an
+    embedded texture must not disturb any reader (no shared data needed)."""
+    from lazyrig.rig import rig_mesh
+    from lazyrig.sample import write_sample
+    paths = write_sample(out / "textured_sample", "A", 1.75, textured=True)
+    fbx, glb = out / "textured_sample.fbx", out / "textured_sample.glb"
+    run = rig_mesh(str(paths["textured_mesh"]), str(paths["motion"]), outputs=[str(fbx), str(glb)],
+                   cache_dir=str(out / "cache"))
+    f = run.rigged.n_frames
+    return [Case("textured_sample", run.rigged, fbx, (min(3, f - 1), (2 * f) // 3), glb)]
+
+
 @pytest.fixture(scope="module")
 def cases(tmp_path_factory) -> list[Case]:
     out = tmp_path_factory.mktemp("fbx_consumers")
@@ -180,6 +193,7 @@ def cases(tmp_path_factory) -> list[Case]:
             glb = out / f"{name}.glb"
             save_glb(rig, glb)
         result.append(Case(name, rig, path, (3, (2 * rig.n_frames) // 3), glb))
+    result += _textured_sample_cases(out)
     if os.environ.get("LAZYRIG_FBX_SHARED", "1") != "0":
         result += _shared_motion_cases(out)
         result += _shared_rig_cases(out)
@@ -196,6 +210,14 @@ def expected_parents(rig: RiggedMesh, sanitize=lambda n: n) -> dict:
 def three_name(name: str) -> str:
     """three.js PropertyBinding.sanitizeNodeName: whitespace to _, drops the [ ] . : / characters."""
     return re.sub(r"[\[\]\.:\/]", "", re.sub(r"\s", "_", name))
+
+
+def glb_box_in_input(box, rig: RiggedMesh) -> np.ndarray:
+    """A GLB bounding box (glTF frame: +Y up, metres) in the rig's input coordinates and units,
+    where FBXLoader leaves the FBX: the conversion is a signed axis permutation times a scale,
+    so the box's corners map onto the converted box's corners exactly."""
+    corners = np.asarray([box["min"], box["max"]], dtype=np.float64) @ np.linalg.inv(rig.gltf_frame_matrix()).T
+    return np.stack([corners.min(axis=0), corners.max(axis=0)])
 
 
 def box_error(box, expected, height) -> float:
@@ -377,7 +399,7 @@ def test_three_skinned_boxes_match_numpy_skinning_and_glb(cases, three_results):
         assert moved > 0.02, (case.name, moved)
         if "glb" in res:
             for t, box, glb_box in zip(fbx["times"], boxes, res["glb"]["boxes"]):
-                err = box_error(box, np.asarray([glb_box["min"], glb_box["max"]]), case.height)
+                err = box_error(box, glb_box_in_input(glb_box, case.rig), case.height)
                 print(f"three.js {case.name} t={t}: FBX vs GLB bbox difference {err:.2e} of height")
                 assert err < TOLERANCE, (case.name, t, err)
 
