@@ -1,4 +1,4 @@
-"""`lazyrig filters`, `lazyrig run-mlx`, `lazyrig batch` and `lazyrig report diff`."""
+"""`lazyrig filters`, `lazyrig run-mlx`, `lazyrig batch`, `lazyrig report diff` and `lazyrig report html`."""
 from __future__ import annotations
 
 import json
@@ -49,16 +49,29 @@ def _batch(args) -> int:
 
     if not args.motion and not args.script:
         raise InputError(None, "batch needs --motion (or a --script that does not rig)")
+    if args.jobs < 1:
+        raise InputError(None, f"--jobs must be >= 1 (got {args.jobs})")
     t0 = time.perf_counter()
     summary = run_batch(args.scans_dir, args.output, args.motion or "", amc=args.amc, script=args.script,
                         jobs=args.jobs, formats=tuple(args.format or ["glb"]), face_budget=args.face_budget,
                         cache_dir=args.cache_dir, retry_failed=args.retry_failed,
-                        timeout=args.timeout if args.timeout and args.timeout > 0 else None)
+                        timeout=args.timeout if args.timeout and args.timeout > 0 else None,
+                        scheduler=args.scheduler, quiet=args.quiet, png=not args.no_png, html=not args.no_html)
     c = summary["counts"]
-    print(f"{c['total']} scans: {c['ok']} ok, {c['refused']} refused, {c['failed']} failed "
-          f"({c['skipped']} skipped as up to date) in {time.perf_counter() - t0:.1f} s; "
-          f"summary {os.path.join(args.output, 'summary.json')}", file=sys.stderr)
+    if not args.quiet:
+        page = "" if args.no_html else f", review page {os.path.join(args.output, 'index.html')}"
+        print(f"{c['total']} scans: {c['ok']} ok, {c['refused']} refused, {c['failed']} failed "
+              f"({c['skipped']} skipped as up to date) in {time.perf_counter() - t0:.1f} s; "
+              f"summary {os.path.join(args.output, 'summary.json')}{page}", file=sys.stderr)
     return batch_exit_code(summary)
+
+
+def _report_html(args) -> int:
+    from lazyrig.report_html import write_review_page
+
+    path = write_review_page(args.folder, base=args.base, tol=args.tol)
+    print(path)
+    return 0
 
 
 def _report_diff(args) -> int:
@@ -96,16 +109,23 @@ def register(subparsers) -> None:
     p.add_argument("--amc", help="AMC frames for an ASF motion")
     p.add_argument("--script", help=".mlx script to run on each scan instead of the plain rig")
     p.add_argument("-o", "--output", required=True, help="output folder")
-    p.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1, help="worker processes")
+    p.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1,
+                   help="worker processes of the local dask cluster (ignored with --scheduler)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing dask.distributed cluster, e.g. tcp://HOST:8786 (workers must see "
+                        "SCANS_DIR, the motion and OUT at the same paths)")
     p.add_argument("--format", action="append", choices=("glb", "gltf", "fbx"), help="output format(s), repeatable (default glb)")
     p.add_argument("--face-budget", type=int, default=50000, help="working-mesh face budget")
     p.add_argument("--cache-dir", help="preparation cache folder")
     p.add_argument("--retry-failed", action="store_true", help="re-run scans that failed last time even if up to date")
     p.add_argument("--timeout", type=float, default=900.0,
-                   help="seconds without any scan finishing after which the stuck scan is killed and marked failed (0 = never)")
+                   help="seconds of a scan's own wall time after which it is stopped and marked failed (0 = never)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no closing line")
+    p.add_argument("--no-png", action="store_true", help="do not draw rig.png per scan")
+    p.add_argument("--no-html", action="store_true", help="do not write the review page index.html")
     p.set_defaults(func=_batch)
 
-    p = subparsers.add_parser("report", help="work with reports (diff)")
+    p = subparsers.add_parser("report", help="work with reports (diff, html)")
     sub = p.add_subparsers(dest="report_command", metavar="SUBCOMMAND")
     d = sub.add_parser("diff", help="compare two reports, summaries or batch output folders",
                        description="Exit 0 when equal within tolerance, 1 when not, 2 on unreadable input.")
@@ -114,3 +134,10 @@ def register(subparsers) -> None:
     d.add_argument("--tol", type=float, default=0.01, help="allowed joint move as a fraction of body height (default 0.01)")
     d.add_argument("--json", action="store_true", help="print the changes as JSON")
     d.set_defaults(func=_report_diff)
+    h = sub.add_parser("html", help="write the review page index.html of a batch output folder",
+                       description="Write FOLDER/index.html: a card per scan (status, reason, joint confidence, "
+                                   "rig picture, 3D viewer), filters, and a diff against BASE when given.")
+    h.add_argument("folder", help="batch output folder (with summary.json)")
+    h.add_argument("base", nargs="?", help="another batch output folder to diff against")
+    h.add_argument("--tol", type=float, default=0.01, help="diff: allowed joint move as a fraction of body height")
+    h.set_defaults(func=_report_html)

@@ -1,4 +1,5 @@
-"""`lazyrig batch`: statuses per scan, parallel workers, crash survival, resume, summary."""
+"""`lazyrig batch`: statuses per scan, parallel workers (a local dask cluster), crash survival,
+resume, summary. The remote-scheduler, Ctrl-C and review-page tests are in test_batch_dask.py."""
 from __future__ import annotations
 
 import json
@@ -44,6 +45,13 @@ def _touch(path: Path, text: str = "x") -> Path:
     return path
 
 
+def _motion(tmp_path: Path) -> Path:
+    """A private copy of the sample walk (the batch reads the motion up front; tests touch it)."""
+    from meshlab_sample import sample_files
+
+    return _touch(tmp_path / "m.bvh", sample_files()["motion"].read_text())
+
+
 def test_find_scans_recursive_sorted_and_mirrored_outputs(tmp_path):
     scans = tmp_path / "scans"
     for rel in ["b/body.obj", "a.PLY", "b/body.stl", "c/d/e.glb", "notes.txt", ".hidden.obj", "out/x.obj"]:
@@ -59,7 +67,7 @@ def test_crash_refusal_parallel_and_resume_with_fake_worker(tmp_path):
     scans = tmp_path / "scans"
     for rel in ["a.obj", "crash_me.obj", "refuse.obj", "sub/b.obj", "sub/c.obj", "z.obj"]:
         _touch(scans / rel)
-    motion = _touch(tmp_path / "m.bvh")
+    motion = _motion(tmp_path)
     out = tmp_path / "out"
     lines = []
 
@@ -70,50 +78,52 @@ def test_crash_refusal_parallel_and_resume_with_fake_worker(tmp_path):
         def flush(self):
             pass
 
-    summary = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream())
+    summary = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream(), html=False)
     status = {s["path"]: s["status"] for s in summary["scans"]}
     assert status == {"a.obj": "ok", "crash_me.obj": "failed", "refuse.obj": "refused",
                       "sub/b.obj": "ok", "sub/c.obj": "ok", "z.obj": "ok"}
     crash = next(s for s in summary["scans"] if s["path"] == "crash_me.obj")
     assert crash["reason"] == CRASH_REASON
-    assert summary["counts"] == {"ok": 4, "refused": 1, "failed": 1, "total": 6, "skipped": 0}
+    assert summary["counts"] == {"ok": 4, "refused": 1, "failed": 1, "total": 6, "skipped": 0, "not_run": 0}
+    assert summary["interrupted"] is False
     assert batch_exit_code(summary) == 1
-    assert sum("] " in line for line in lines) == 6  # one progress line per finished scan
+    assert lines == []  # not a terminal: no progress output
+    assert all(s["seconds"] >= 0 for s in summary["scans"])
     first = (out / "summary.json").read_text()
     assert json.loads(first) == summary
 
     # Rerun: everything is up to date, statuses kept, nothing re-run (the crasher is not re-run).
-    again = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream())
+    again = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream(), html=False)
     assert again["counts"]["skipped"] == 6
     assert {s["path"]: s["status"] for s in again["scans"]} == status
 
     # Touching one input re-runs just that scan.
     time.sleep(0.02)
     os.utime(scans / "z.obj")
-    third = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream())
+    third = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream(), html=False)
     assert [s["path"] for s in third["scans"] if not s["skipped"]] == ["z.obj"]
     # A newer motion re-runs everything.
     time.sleep(0.02)
     os.utime(motion)
-    fourth = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream())
+    fourth = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream(), html=False)
     assert fourth["counts"]["skipped"] == 0
 
 
-def test_a_hung_worker_is_killed_and_marked_failed(tmp_path):
+def test_a_hung_scan_times_out_on_its_own_wall_time(tmp_path):
     scans = tmp_path / "scans"
     for rel in ["a.obj", "b.obj", "hang.obj", "c.obj", "d.obj"]:
         _touch(scans / rel)
-    motion = _touch(tmp_path / "m.bvh")
+    motion = _motion(tmp_path)
     t0 = time.perf_counter()
     summary = run_batch(scans, tmp_path / "out", str(motion), jobs=2, runner=fake_runner,
-                        progress_stream=open(os.devnull, "w"), timeout=1.5)
+                        progress_stream=open(os.devnull, "w"), timeout=6.0, html=False)
     status = {s["path"]: (s["status"], s["reason"]) for s in summary["scans"]}
-    assert status["hang.obj"] == ("failed", "timed out: no result after 1.5 s")
-    assert all(status[p][0] == "ok" for p in ("a.obj", "b.obj", "c.obj", "d.obj"))
+    assert status["hang.obj"] == ("failed", "timed out after 6 s")
+    assert all(status[p][0] == "ok" for p in ("a.obj", "b.obj", "c.obj", "d.obj")), status
     assert time.perf_counter() - t0 < 60
 
 
-def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
+def test_progress_is_a_bar_on_a_terminal_and_silent_otherwise():
     from lazyrig.batch import Progress
 
     class Stream:
@@ -129,28 +139,51 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
         def flush(self):
             pass
 
-    for tty in (True, False):
+    for tty, quiet in ((True, False), (False, False), (True, True)):
         stream = Stream(tty)
-        bar = Progress(2, stream)
+        bar = Progress(3, stream, quiet, initial=[ScanResult("old.obj", "ok", skipped=True)])
+        bar.set_running(["dir/b.obj"])
+        assert "running b.obj" in bar.postfix()
         bar.update(ScanResult("a.obj", "ok"))
+        bar.set_running([])
         bar.update(ScanResult("b.obj", "failed", "cannot\nread"))
-        if tty:
-            assert stream.text.count("\r[") == 2 and "[" + "#" * 30 + "] 2/2" in stream.text and stream.text.endswith("\n")
+        bar.close()
+        assert bar.postfix() == "ok 2 refused 0 failed 1"
+        if tty and not quiet:
+            assert "3/3" in stream.text and "ok 2 refused 0 failed 1" in stream.text and "running b.obj" in stream.text
+            assert "scan/s" in stream.text or "s/scan" in stream.text  # the rate
         else:
-            assert stream.text.splitlines() == ["[1/2] ok a.obj (0.0 s)", "[2/2] failed b.obj (0.0 s): cannot read"]
+            assert stream.text == ""
 
 
 def test_batch_cli_bad_inputs(tmp_path, capsys):
     from lazyrig.cli.main import main
 
     (tmp_path / "empty").mkdir()
-    motion = _touch(tmp_path / "m.bvh")
-    assert main(["batch", str(tmp_path / "empty"), "--motion", str(motion), "-o", str(tmp_path / "o")]) == 2
+    assert main(["batch", str(tmp_path / "empty"), "--motion", str(_motion(tmp_path)), "-o", str(tmp_path / "o")]) == 2
     assert "no meshes" in capsys.readouterr().err
     assert main(["batch", str(tmp_path / "empty"), "--motion", str(tmp_path / "nope.bvh"), "-o", str(tmp_path / "o")]) == 2
+    # A bad motion is one up-front error naming the file, before any scan (or folder) is touched.
+    scans = tmp_path / "scans"
+    _touch(scans / "a.obj")
+    _touch(scans / "b.obj")
+    motion = _touch(tmp_path / "bad.bvh", "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0\n")
+    capsys.readouterr()
+    assert main(["batch", str(scans), "--motion", str(motion), "-o", str(tmp_path / "o2")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error") == 1 and str(motion) in err
+    assert not (tmp_path / "o2").exists()
 
 
 # ----------------------------------------------------------------------------- the real rig
+
+
+def without_timings(summary_text: str) -> dict:
+    """A summary.json with each scan's wall time taken out (the one non-deterministic field)."""
+    data = json.loads(summary_text)
+    for s in data["scans"]:
+        assert s.pop("seconds") >= 0
+    return data
 
 SHARED_BODY = "cesium_man"
 SHARED_SCAN = "scan_hermes"
@@ -236,8 +269,8 @@ def _check_batch(tmp_path, all_shared: bool):
 
     # An identical batch into another folder diffs clean; a joint moved by 2% of height does not.
     assert main(["batch", str(scans), "--motion", motion, "-o", str(out2), "--jobs", "2"]) == 1
-    assert (out2 / "summary.json").read_text() == (out1 / "summary.json").read_text().replace('"skipped": true', '"skipped": false') \
-        .replace(f'"skipped": {len(expect)}', '"skipped": 0')
+    assert without_timings((out2 / "summary.json").read_text()) == without_timings(
+        (out1 / "summary.json").read_text().replace('"skipped": true', '"skipped": false').replace(f'"skipped": {len(expect)}', '"skipped": 0'))
     assert main(["report", "diff", str(out1), str(out2)]) == 0
     rep_path = out2 / got["bodies/mannequin.obj"]["report"]
     rep = json.loads(rep_path.read_text())
