@@ -290,7 +290,7 @@ def previous_result(job: ScanJob, out_root: Path) -> ScanResult | None:
 def _write_stamp(job: ScanJob, result: ScanResult) -> None:
     Path(job.out_dir).mkdir(parents=True, exist_ok=True)
     data = {"scan": job.rel, "status": result.status, "reason": result.reason, "report": result.report,
-            "outputs": result.outputs, "settings": job.settings(), "seconds": round(result.seconds, 3),
+            "outputs": result.outputs, "settings": job.settings(), "seconds": round(result.seconds, 2),
             "confidence": result.confidence, "unmatched": result.unmatched}
     write_text_atomic(_stamp_path(job), json.dumps(data, indent=1, sort_keys=True) + "\n")
 

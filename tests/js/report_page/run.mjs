@@ -47,7 +47,7 @@ try {
   await page.locator('#low-only').uncheck();
   result.diffRows = await page.locator('#diff table.diff tbody tr').count();
   result.diffMoved = await page.$$eval('#diff tr.joint_moved td:nth-child(3)', (els) => els.map((e) => e.textContent));
-  await card.scrollIntoViewIfNeeded();
+  await page.evaluate(() => window.scrollTo(0, 0));
   if (shot) await page.screenshot({ path: shot, fullPage: false });
 } finally {
   await context.close();
