@@ -33,12 +33,31 @@ def register(subparsers) -> None:
     q.set_defaults(func=run_inspect)
 
 
-def _prepare(args):
-    from lazyrig.mesh_pipeline import prepare_cached, prepare_mesh
+PREPARE_STAGES = ("load", "decimate", "frame", "candidates", "klines", "semantics")  # prepare_mesh's laps
 
-    if args.no_cache:
-        return prepare_mesh(args.mesh, face_budget=args.face_budget)
-    return prepare_cached(args.mesh, face_budget=args.face_budget)
+
+def _prepare(args):
+    from lazyrig.mesh_pipeline import STEP_HOOKS, prepare_cached, prepare_mesh
+
+    bar = None
+    if sys.stderr.isatty():  # a dense scan takes a while: show the stage (tqdm), silent in pipes and logs
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(PREPARE_STAGES), desc="prepare", unit="stage", file=sys.stderr, leave=False)
+
+        def step(name: str) -> None:
+            bar.set_postfix_str(f"{name} done", refresh=False)
+            bar.update(1)
+
+        STEP_HOOKS.append(step)
+    try:
+        if args.no_cache:
+            return prepare_mesh(args.mesh, face_budget=args.face_budget)
+        return prepare_cached(args.mesh, face_budget=args.face_budget)
+    finally:
+        if bar is not None:
+            STEP_HOOKS.remove(step)
+            bar.close()
 
 
 def chain_points_input(prepared, chain) -> np.ndarray:

@@ -29,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-import math
 import multiprocessing
 import os
 import signal
@@ -559,7 +558,3 @@ def batch_exit_code(summary: dict) -> int:
     c = summary["counts"]
     return 0 if c["refused"] == 0 and c["failed"] == 0 else 1
 
-
-def is_finite_number(x) -> bool:
-    """True for a real, finite int/float (summary fields read back from JSON)."""
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

@@ -54,6 +54,7 @@ from .mesh_io import load_mesh
 from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
 
 PIPELINE_VERSION = "mesh-3"  # bump when results change: invalidates cached results
+STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
 
 
 def _contours_from_store(store) -> Contours:
@@ -90,6 +91,8 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
         now = time.perf_counter()
         timings[name] = round(now - t, 4)
         t = now
+        for hook in STEP_HOOKS:
+            hook(name)
 
     mesh = load_mesh(path)
     lap("load")
