@@ -220,13 +220,13 @@ def _scan_process_init() -> None:
         from . import rig  # noqa: F401
 
 
-def _scan_pool() -> ProcessPoolExecutor:
+def _scan_pool(processes: int = 1) -> ProcessPoolExecutor:
     global _SCAN_POOL
     if _SCAN_POOL is None:
         # dask starts its worker processes as daemons, which multiprocessing forbids to have
         # children; the scan process dies with the worker anyway (_scan_process_init).
         multiprocessing.current_process()._config["daemon"] = False
-        _SCAN_POOL = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+        _SCAN_POOL = ProcessPoolExecutor(max_workers=max(1, processes), mp_context=multiprocessing.get_context("spawn"),
                                          initializer=_scan_process_init)
     return _SCAN_POOL
 
@@ -240,13 +240,15 @@ def scan_task(runner: Callable, job: ScanJob) -> ScanResult:
     the main thread of this worker's scan process (pymeshlab corrupts the heap when run on a
     worker thread). A scan that kills that process takes this worker down with it, so the
     scheduler re-runs it elsewhere or, past its allowed failures, reports KilledWorker."""
-    try:
-        pool = _scan_pool()
-        pool.submit(_warm, runner).result()  # the scan process is up and has imported the runner
-        with contextlib.suppress(Exception):  # no worker context (called directly): just run
-            from distributed import get_worker
+    worker = None
+    with contextlib.suppress(Exception):  # no worker context (called directly): just run
+        from distributed import get_worker
 
-            worker = get_worker()
+        worker = get_worker()
+    try:
+        pool = _scan_pool(getattr(getattr(worker, "state", None), "nthreads", 1))  # one scan process per thread
+        pool.submit(_warm, runner).result()  # the scan process is up and has imported the runner
+        if worker is not None:
             worker.log_event(START_TOPIC, {"rel": job.rel, "worker": worker.address})
         return pool.submit(runner, job).result()
     except BrokenProcessPool:
@@ -376,7 +378,8 @@ def dask_client(scheduler: str | None = None, workers: int = 1):
     with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
         cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.CRITICAL, scheduler_port=0,
-                               host="127.0.0.1", memory_limit=0)
+                               host="127.0.0.1", memory_limit=0,
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
         client = Client(cluster, set_as_default=False)
     try:
         yield client
@@ -539,7 +542,7 @@ def run_batch(scans_dir, out_dir, motion: str, amc: str | None = None, script: s
         if todo:
             with dask_client(scheduler, jobs) as client:
                 run_on_cluster(client, todo, runner, finished, timeout, progress)
-    except KeyboardInterrupt:
+    except BaseException:  # Ctrl-C, a lost scheduler: the summary says the batch did not finish
         interrupted = True
         raise
     finally:

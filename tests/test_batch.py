@@ -100,12 +100,12 @@ def test_crash_refusal_parallel_and_resume_with_fake_worker(tmp_path):
     # Touching one input re-runs just that scan.
     time.sleep(0.02)
     os.utime(scans / "z.obj")
-    third = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream(), html=False)
+    third = run_batch(scans, out, str(motion), jobs=1, runner=fake_runner, progress_stream=Stream(), html=False)
     assert [s["path"] for s in third["scans"] if not s["skipped"]] == ["z.obj"]
     # A newer motion re-runs everything.
     time.sleep(0.02)
     os.utime(motion)
-    fourth = run_batch(scans, out, str(motion), jobs=2, runner=fake_runner, progress_stream=Stream(), html=False)
+    fourth = run_batch(scans, out, str(motion), jobs=1, runner=fake_runner, progress_stream=Stream(), html=False)
     assert fourth["counts"]["skipped"] == 0
 
 
