@@ -332,3 +332,25 @@ def test_batch_with_the_rig_script_matches_the_plain_batch(tmp_path):
     bad = tmp_path / "bad.mlx"
     bad.write_text('<!DOCTYPE FilterScript>\n<FilterScript>\n <filter name="LMSA: Nope"/>\n</FilterScript>\n')
     assert main(["batch", str(scans), "--motion", str(s["motion"]), "--script", str(bad), "-o", str(tmp_path / "x")]) == 2
+
+
+def test_report_html_cli_escapes_user_strings_and_rejects_a_non_batch_folder(tmp_path, capsys):
+    from lazyrig.cli.main import main
+
+    hostile = "<img src=x onerror=alert(1)>.obj"
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text(json.dumps({
+        "schema": "lazyrig.batch/1", "scans_dir": "<b>scans</b>", "motion": "m.bvh", "counts": {},
+        "scans": [{"path": hostile, "status": "failed", "reason": "bad <script>alert(2)</script>", "report": None,
+                   "outputs": [], "skipped": False, "seconds": 1.0, "confidence": None, "unmatched": None}]}))
+    assert main(["report", "html", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == str(out / "index.html")
+    page = (out / "index.html").read_text()
+    assert "<img src=x" not in page and "<script>alert" not in page and "<b>scans" not in page
+    assert "&lt;img src=x onerror=alert(1)&gt;.obj" in page and "bad &lt;script&gt;alert(2)&lt;/script&gt;" in page
+    assert (out / "_review" / "three" / "build" / "three.module.js").is_file()
+    assert (out / "_review" / "three" / "LICENSE").read_text().startswith("The MIT License")
+    (tmp_path / "empty").mkdir()
+    assert main(["report", "html", str(tmp_path / "empty")]) == 2
+    assert "neither summary.json nor report.json" in capsys.readouterr().err
