@@ -515,7 +515,7 @@ def run_batch(scans_dir, out_dir, motion: str, amc: str | None = None, script: s
         from .meshlab.mlx import check_mlx, mlx_variables
 
         check_mlx(script, mlx_variables("scan.obj", str(out_dir), motion, amc))  # bad script: fail before any scan
-    elif motion:
+    if motion:
         check_motion(motion, amc)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
