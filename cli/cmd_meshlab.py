@@ -1,4 +1,4 @@
-"""`lazyrig filters`, `lazyrig run-mlx`, `lazyrig batch` and `lazyrig report diff`."""
+"""`lazyrig filters`, `lazyrig run-mlx`, `lazyrig batch`, `lazyrig report diff` and `lazyrig report html`."""
 from __future__ import annotations
 
 import argparse
@@ -68,12 +68,23 @@ def _batch(args) -> int:
     summary = run_batch(args.scans_dir, args.output, args.motion or "", amc=args.amc, script=args.script,
                         jobs=args.jobs, formats=tuple(args.format or ["glb"]), face_budget=args.face_budget,
                         cache_dir=args.cache_dir, retry_failed=args.retry_failed,
-                        timeout=args.timeout if args.timeout and args.timeout > 0 else None)
+                        timeout=args.timeout if args.timeout and args.timeout > 0 else None,
+                        scheduler=args.scheduler, quiet=args.quiet, png=not args.no_png, html=not args.no_html)
     c = summary["counts"]
-    print(f"{c['total']} scans: {c['ok']} ok, {c['refused']} refused, {c['failed']} failed "
-          f"({c['skipped']} skipped as up to date) in {time.perf_counter() - t0:.1f} s; "
-          f"summary {os.path.join(args.output, 'summary.json')}", file=sys.stderr)
+    if not args.quiet:
+        page = "" if args.no_html else f", review page {os.path.join(args.output, 'index.html')}"
+        print(f"{c['total']} scans: {c['ok']} ok, {c['refused']} refused, {c['failed']} failed "
+              f"({c['skipped']} skipped as up to date) in {time.perf_counter() - t0:.1f} s; "
+              f"summary {os.path.join(args.output, 'summary.json')}{page}", file=sys.stderr)
     return batch_exit_code(summary)
+
+
+def _report_html(args) -> int:
+    from lazyrig.report_html import write_review_page
+
+    path = write_review_page(args.folder, base=args.base, tol=args.tol)
+    print(path)
+    return 0
 
 
 def _report_diff(args) -> int:
@@ -115,11 +126,13 @@ def register(subparsers) -> None:
     p.set_defaults(func=_run_mlx)
 
     p = subparsers.add_parser(
-        "batch", help="rig (or run a script on) every mesh in a folder, in parallel",
-        description="Rig every mesh under SCANS_DIR in worker processes: a report per scan and summary.json;\n"
+        "batch", help="rig (or run a script on) every mesh in a folder, in parallel, locally or on a dask cluster",
+        description="Rig every mesh under SCANS_DIR on a dask.distributed cluster (a local one with --jobs, or\n"
+                    "--scheduler ADDRESS): a report per scan, summary.json and the review page index.html;\n"
                     "a rerun skips scans whose outputs are up to date. Exit 0 when all are ok, 1 otherwise.",
         epilog="examples:\n  lazyrig batch scans/ --motion walk.bvh -o out/ --jobs 2 --format glb --format fbx\n"
-               "  lazyrig batch scans/ --script mlx_scripts/rig.mlx --motion walk.bvh -o out/",
+               "  lazyrig batch scans/ --script mlx_scripts/rig.mlx --motion walk.bvh -o out/\n"
+               "  lazyrig batch /shared/scans --motion /shared/walk.bvh -o /shared/out --scheduler tcp://HOST:8786",
         formatter_class=raw)
     p.add_argument("scans_dir", metavar="SCANS_DIR", help="folder searched recursively for .obj .ply .stl .off .glb .gltf")
     p.add_argument("--motion", metavar="FILE", help="motion file (BVH or ASF)")
@@ -127,19 +140,27 @@ def register(subparsers) -> None:
     p.add_argument("--script", metavar="FILE.mlx", help=".mlx script to run on each scan instead of the plain rig (default: none)")
     p.add_argument("-o", "--output", metavar="DIR", required=True, help="output folder (created if missing)")
     p.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1, metavar="N",
-                   help=f"worker processes (default: the number of CPUs, here {os.cpu_count() or 1})")
+                   help=f"worker processes of the local dask cluster, ignored with --scheduler "
+                        f"(default: the number of CPUs, here {os.cpu_count() or 1})")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing dask.distributed cluster, e.g. tcp://HOST:8786 (workers must see "
+                        "SCANS_DIR, the motion and OUT at the same paths) (default: a local cluster)")
     p.add_argument("--format", action="append", choices=("glb", "gltf", "fbx"), help="output format(s), repeatable (default: glb)")
     p.add_argument("--face-budget", type=int, default=50000, metavar="N", help="working-mesh face budget (default: 50000)")
     p.add_argument("--cache-dir", metavar="DIR", help="preparation cache folder (default: $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
     p.add_argument("--retry-failed", action="store_true", help="re-run scans that failed last time even if up to date")
     p.add_argument("--timeout", type=float, default=900.0, metavar="S",
-                   help="seconds without any scan finishing after which the stuck scan is killed and marked failed "
+                   help="seconds of a scan's own wall time after which it is stopped and marked failed "
                         "(0 = never; default: 900)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no closing line")
+    p.add_argument("--no-png", action="store_true", help="do not draw rig.png per scan (default: drawn)")
+    p.add_argument("--no-html", action="store_true", help="do not write the review page index.html (default: written)")
     p.set_defaults(func=_batch)
 
-    p = subparsers.add_parser("report", help="work with reports (diff)",
+    p = subparsers.add_parser("report", help="work with reports (diff, html)",
                               description="Work with lazyrig reports.",
-                              epilog="example:\n  lazyrig report diff base/ new/ --tol 0.01", formatter_class=raw)
+                              epilog="examples:\n  lazyrig report diff base/ new/ --tol 0.01\n"
+                                     "  lazyrig report html out/ [base/]", formatter_class=raw)
     sub = p.add_subparsers(dest="report_command", metavar="SUBCOMMAND")
     d = sub.add_parser("diff", help="compare two reports, summaries or batch output folders",
                        description="Compare two reports, batch summaries or output folders. Exit 0 when equal within\n"
@@ -151,3 +172,10 @@ def register(subparsers) -> None:
     d.add_argument("--tol", type=float, default=0.01, help="allowed joint move as a fraction of body height (default: 0.01)")
     d.add_argument("--json", action="store_true", help="print the changes as JSON")
     d.set_defaults(func=_report_diff)
+    h = sub.add_parser("html", help="write the review page index.html of a batch output folder",
+                       description="Write FOLDER/index.html: a card per scan (status, reason, joint confidence, "
+                                   "rig picture, 3D viewer), filters, and a diff against BASE when given.")
+    h.add_argument("folder", help="batch output folder (with summary.json)")
+    h.add_argument("base", nargs="?", help="another batch output folder to diff against")
+    h.add_argument("--tol", type=float, default=0.01, help="diff: allowed joint move as a fraction of body height (default: 0.01)")
+    h.set_defaults(func=_report_html)
