@@ -52,7 +52,7 @@ def _run_mlx(args) -> int:
 
 
 def _batch(args) -> int:
-    from lazyrig.batch import batch_exit_code, run_batch
+    from lazyrig.batch import batch_exit_code, check_motion, run_batch
     from lazyrig.outputs import ensure_folder
 
     if not args.motion and not args.script:
@@ -63,6 +63,8 @@ def _batch(args) -> int:
         raise InputError(None, f"--face-budget {args.face_budget!r}: must be a positive number of faces")
     if not args.timeout >= 0:
         raise InputError(None, f"--timeout {args.timeout!r}: must be 0 (never) or a positive number of seconds")
+    if args.motion:
+        check_motion(args.motion, args.amc)  # a bad motion is one error, and leaves no output folder behind
     ensure_folder(args.output)
     t0 = time.perf_counter()
     summary = run_batch(args.scans_dir, args.output, args.motion or "", amc=args.amc, script=args.script,
