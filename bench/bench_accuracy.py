@@ -6,7 +6,11 @@ pairs come from canon.json) and the ground truth's, divided by body height; plus
 swaps (a fitted left joint nearer the right ground truth than the left). Target <= 0.03 on
 every body for every motion, no swaps; moonshot < 0.02.
 
-usage: python bench/bench_accuracy.py [--bodies a,b] [--motions x,y] [--per-joint]
+Also printed: the same table's mean for `--match seed` (the paper's own match, no landmark
+snapping: the gain over the paper as a measured column) and the Spearman rank correlation of
+each scored joint's reported confidence with its error (negated: high confidence, low error).
+
+usage: python bench/bench_accuracy.py [--bodies a,b] [--motions x,y] [--per-joint] [--no-seed]
 """
 from __future__ import annotations
 
@@ -20,8 +24,27 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
+BODY_DIRS = ("meshes", "meshes_to_fit")  # the development bodies and the held-out styles
 SCORED = ("hips", "l_hip", "r_hip", "l_knee", "r_knee", "l_ankle", "r_ankle", "l_shoulder", "r_shoulder",
           "l_elbow", "r_elbow", "l_wrist", "r_wrist", "neck")
+
+
+def body_dir(body: str) -> Path:
+    """The shared folder holding `body` (meshes/ first, then meshes_to_fit/)."""
+    for sub in BODY_DIRS:
+        if (SHARED / sub / body / "skeleton_gt.json").exists():
+            return SHARED / sub / body
+    return SHARED / BODY_DIRS[0] / body
+
+
+def bodies_with_gt() -> list[str]:
+    """Every shared body with a ground-truth skeleton, over all body folders."""
+    names = set()
+    for sub in BODY_DIRS:
+        root = SHARED / sub
+        if root.is_dir():
+            names.update(p.name for p in root.iterdir() if (p / "skeleton_gt.json").exists())
+    return sorted(names)
 
 
 def motion_files() -> list[tuple[str, Path, Path | None]]:
@@ -37,7 +60,7 @@ def motion_files() -> list[tuple[str, Path, Path | None]]:
 
 def score_fit(fit, prepared, body: str, motion_stem: str, canon: dict) -> tuple[dict, int]:
     """Per canonical joint error / height and the number of left/right swaps."""
-    gt = json.loads((SHARED / "meshes" / body / "skeleton_gt.json").read_text())
+    gt = json.loads((body_dir(body) / "skeleton_gt.json").read_text())
     height = float(gt["sanity"]["height"])
     gpos = {j["name"]: np.asarray(j["position"], dtype=np.float64) for j in gt["joints"]}
     bmap, mmap = canon["bodies"][body], canon["motions"][motion_stem]
@@ -56,12 +79,20 @@ def score_fit(fit, prepared, body: str, motion_stem: str, canon: dict) -> tuple[
     return errs, swaps
 
 
+def scored_confidence(fit, motion_stem: str, canon: dict) -> dict:
+    """Reported confidence of each scored joint of a fit."""
+    mmap = canon["motions"][motion_stem]
+    names = list(fit.names)
+    return {key: float(fit.confidence[names.index(mmap[key])]) for key in SCORED}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bodies")
     ap.add_argument("--motions")
     ap.add_argument("--per-joint", action="store_true")
     ap.add_argument("--cache-dir")
+    ap.add_argument("--no-seed", action="store_true", help="skip the --match seed baseline column")
     args = ap.parse_args(argv)
     if not (SHARED / "canon.json").exists():
         print(f"shared data not found at {SHARED}")
@@ -72,7 +103,7 @@ def main(argv=None) -> int:
     from lazyrig.mesh_pipeline import prepare_cached
 
     canon = json.loads((SHARED / "canon.json").read_text())
-    bodies = sorted(p.name for p in (SHARED / "meshes").iterdir() if (p / "skeleton_gt.json").exists())
+    bodies = bodies_with_gt()
     if args.bodies:
         bodies = [b for b in bodies if b in args.bodies.split(",")]
     motions = motion_files()
@@ -81,32 +112,50 @@ def main(argv=None) -> int:
     loaded = {stem: read_motion(p, amc) for stem, p, amc in motions}
     stems = [m[0] for m in motions]
     short = {s: s[:10] for s in stems}
-    print(f"{'body':22s} " + " ".join(f"{short[s]:>10s}" for s in stems) + f" {'mean':>7s} {'worst':>7s} swaps")
+    print(f"{'body':22s} " + " ".join(f"{short[s]:>10s}" for s in stems) + f" {'mean':>7s} {'worst':>7s} swaps {'seed':>7s}")
     per_joint_all: dict[str, list[float]] = {k: [] for k in SCORED}
     worst_overall = 0.0
+    conf_all: list[float] = []
+    err_all: list[float] = []
+    body_means: list[float] = []
     for body in bodies:
         try:
-            prepared = prepare_cached(SHARED / "meshes" / body / "mesh.obj", args.cache_dir)
+            prepared = prepare_cached(body_dir(body) / "mesh.obj", args.cache_dir)
         except LazyrigError as exc:
             print(f"{body:22s} refused: {exc}")
             continue
-        row, swaps_total = [], 0
+        row, seed_row, swaps_total = [], [], 0
         for stem in stems:
             lm = loaded[stem]
             fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
             errs, swaps = score_fit(fit, prepared, body, stem, canon)
+            conf = scored_confidence(fit, stem, canon)
             for k, v in errs.items():
                 per_joint_all[k].append(v)
+                err_all.append(v)
+                conf_all.append(conf[k])
             row.append(float(np.mean(list(errs.values()))))
             swaps_total += swaps
+            if not args.no_seed:
+                seed = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path, match="seed")
+                seed_row.append(float(np.mean(list(score_fit(seed, prepared, body, stem, canon)[0].values()))))
         worst_overall = max(worst_overall, max(row))
-        print(f"{body:22s} " + " ".join(f"{v:10.4f}" for v in row) + f" {np.mean(row):7.4f} {max(row):7.4f} {swaps_total:5d}")
+        body_means.append(float(np.mean(row)))
+        seed_txt = f" {np.mean(seed_row):7.4f}" if seed_row else ""
+        print(f"{body:22s} " + " ".join(f"{v:10.4f}" for v in row) + f" {np.mean(row):7.4f} {max(row):7.4f} {swaps_total:5d}" + seed_txt)
     if args.per_joint:
         print("per canonical joint, mean over bodies x motions:")
         for k, v in per_joint_all.items():
             if v:
                 print(f"  {k:11s} {np.mean(v):.4f}  (max {np.max(v):.4f})")
     print(f"worst body x motion mean error: {worst_overall:.4f} (target <= 0.03)")
+    if body_means:
+        print(f"median body mean error: {np.median(body_means):.4f} (target <= 0.015)")
+    if len(err_all) > 2:
+        from scipy.stats import spearmanr
+
+        rho = float(spearmanr(conf_all, -np.asarray(err_all)).statistic)
+        print(f"Spearman(confidence, -error) over {len(err_all)} scored joints: {rho:.3f} (target >= 0.4)")
     return 0
 
 

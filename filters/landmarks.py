@@ -40,6 +40,10 @@ ANKLE_HIDDEN_GAP = 0.045  # body heights between the last leg contour and the fo
 NECK_AXIS_BAND = 0.03  # body heights either side of the neck whose contour centres set its x, z
 FOOT_TURN_WINDOW = 0.03  # body heights of chain over which the foot's turn is judged
 FOOT_TURN_STEEPNESS = 1.5  # descent / horizontal run above which the chain still runs down the shin
+WRIST_DEEPER = 0.12  # a later narrowing this much narrower than the first pick is the true wrist
+HAND_WIDENS = 0.12  # ... when the arm widens again beyond it by this fraction (the hand); a
+# forearm's muscle bulge can be wider than a flat hand, so "widest contour = hand" picks the elbow
+ELBOW_MIN_BEND_DEG = 8.0  # an arm chain bending less than this has no visible elbow bend
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
 
 
@@ -181,6 +185,25 @@ def forearm_piece(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, bends: np.n
             last += 1
         return float(0.5 * (arc[k] + arc[end])), float(arc[last])
     return None
+
+
+def distal_narrowing(rad: np.ndarray, arc: np.ndarray, s_from: float, s_to: float) -> float | None:
+    """Arc position of the deepest narrowing beyond `s_from` (up to `s_to`) that is at least
+    WRIST_DEEPER narrower than the (smoothed) radius at `s_from` and followed by a part at least
+    HAND_WIDENS wider (the hand), or None: the wrist lies past a forearm's bulge."""
+    ok = np.flatnonzero(rad > 0)  # contours only: a gap (r = 0) between parts is no narrowing
+    if len(ok) < 3:
+        return None
+    sm, a = _smooth(rad[ok]), arc[ok]
+    r_ref = float(np.interp(s_from, a, sm))
+    best, best_r = None, np.inf
+    for i in np.flatnonzero((a > s_from) & (a < s_to))[:-1]:
+        if i == 0 or sm[i] > sm[i - 1] or sm[i] > sm[i + 1]:
+            continue
+        after = sm[(a > a[i]) & (a <= s_to)]
+        if sm[i] <= (1.0 - WRIST_DEEPER) * r_ref and len(after) and after.max() >= (1.0 + HAND_WIDENS) * sm[i] and sm[i] < best_r:
+            best, best_r = float(a[i]), float(sm[i])
+    return best
 
 
 def _first_contour(radius: np.ndarray) -> int:
@@ -334,6 +357,11 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         tail = np.flatnonzero((arc >= s0 + 0.5 * (s_last - s0)) & (rad > 0))
         s_hand = float(arc[tail[np.argmax(rad[tail])]]) if len(tail) else total
         s_w, c_w = narrowest(arm, rad, arc, s0 + 0.3 * (s_hand - s0), s_hand)
+        later = distal_narrowing(rad, arc, s_w, s_last)
+        if later is not None:  # the "hand" was the forearm's bulge: the wrist lies beyond it
+            s_w = later
+            beyond = np.flatnonzero((arc > s_w) & (rad > 0))
+            s_hand = float(arc[beyond[np.argmax(rad[beyond])]]) if len(beyond) else total
         # the wrist joint lies just beyond the forearm's narrowest contour, where the hand starts
         s_w = min(s_w + WRIST_BEYOND_RADII * float(np.interp(s_w, arc, rad)), s_hand)
         bends = bend_angles(arm, arc, 0.035)
@@ -349,15 +377,20 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
             s_e, s_end = piece
             c_e = 0.75
             s_w, c_w = min(s_end, s_hand), 0.5
-        elif len(win) and bends[win].max() > np.radians(8.0):
-            s_e = float(arc[win[np.argmax(bends[win])]])
-            c_e = float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))
         else:
+            # evidence: the bend where two k-lines meet, a clear narrowing between upper arm and
+            # forearm; when both are seen, the one nearer the motion's own upper-arm / forearm
+            # proportion (a deltoid's kink on a T-pose arm is a bend too); else that proportion
+            found = []
+            if len(win) and bends[win].max() > np.radians(ELBOW_MIN_BEND_DEG):
+                found.append((float(arc[win[np.argmax(bends[win])]]), float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))))
             lo_n, hi_n = s_sh + 0.3 * (s_w - s_sh), s_sh + 0.7 * (s_w - s_sh)
             s_n, c_n = narrowest(arm, rad, arc, lo_n, hi_n)
             interior = lo_n + 0.15 * (hi_n - lo_n) < s_n < hi_n - 0.15 * (hi_n - lo_n)
-            if c_n >= 0.55 and interior:  # a clear narrowing (not just a taper) between upper arm and forearm
-                s_e, c_e = s_n, c_n
+            if c_n >= 0.55 and interior:  # a clear narrowing (not just a taper)
+                found.append((s_n, c_n))
+            if found:
+                s_e, c_e = min(found, key=lambda sc: abs(sc[0] - s_prior))
             else:  # a straight, featureless arm: the motion's own upper-arm / forearm proportion
                 s_e, c_e = s_prior, 0.4
         pts[f"{tag}_elbow"], conf[f"{tag}_elbow"] = point_at_arc(arm, arc, s_e), c_e

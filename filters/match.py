@@ -212,8 +212,15 @@ def _direction_pair(anatomy: MotionAnatomy, marks: MeshLandmarks, par: np.ndarra
     return src, src * marks.scale_to_mesh
 
 
-def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None = None) -> SkeletonFit:
-    """MATCH: the motion's skeleton fitted inside `prepared` (see module docstring)."""
+MATCH_MODES = ("default", "seed")  # seed: the paper's own match, kept as a measured baseline
+
+
+def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None = None, match: str = "default") -> SkeletonFit:
+    """MATCH: the motion's skeleton fitted inside `prepared` (see module docstring). With
+    match="seed" every joint that has a candidate of its own role sits at the candidate of equal
+    or nearest quadruple semantics (seed section 2.5; no landmark snapping)."""
+    if match not in MATCH_MODES:
+        raise ValueError(f"match must be one of {MATCH_MODES}, not {match!r}")
     import time
 
     t0 = time.perf_counter()
@@ -223,6 +230,9 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
     t2 = time.perf_counter()
     pos, how, reason = place_joints(anatomy, marks, skeleton.names)
     cand = seed_candidates(prepared, anatomy)
+    if match == "seed":
+        has = cand >= 0
+        pos[has] = prepared.skeleton.positions[cand[has]]
     inside_test = InsideTester(prepared.work_vertices, prepared.work_faces)
     # inside by ray parity, or within a contour's cross-section (open or multi-part meshes)
     _, near_d, near_r = _near_contour(marks, pos)
