@@ -36,7 +36,42 @@ def _face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
 
 
+LEG_AREA_RATIO = 0.35  # the smaller leg's section is at least this x the larger's
+LEG_OUTER_MARGIN = 1.25  # other leg-sized blobs (hanging hands) lie this much farther out than the legs
 LEG_CENTER_TOL = 0.12  # the legs' midpoint lies this close (x span) below the body's centroid
+
+
+def _in_plane(loops: Loops, d: np.ndarray) -> np.ndarray:
+    return d - np.outer(d @ loops.normal, loops.normal) if d.ndim == 2 else d - loops.normal * (d @ loops.normal)
+
+
+def _inner_pair(loops: Loops, rep: np.ndarray, area: np.ndarray, span: float, center: np.ndarray | None) -> tuple[int, int] | None:
+    """Legs among more blobs (hands hanging beside the thighs, separate rigid shells): the pair
+    of similar blobs (LEG_AREA_RATIO) nearest the body's axis whose midpoint lies under the
+    centroid, with every other blob as large lying farther out than they do. None otherwise."""
+    if center is None or len(rep) < 3:
+        return None
+    cent = loops.centroid[rep]
+    off = np.linalg.norm(_in_plane(loops, cent - center), axis=1)
+    best = None
+    for i in range(len(rep)):
+        for j in range(i + 1, len(rep)):
+            if min(area[i], area[j]) < LEG_AREA_RATIO * max(area[i], area[j]):
+                continue
+            mid = np.linalg.norm(_in_plane(loops, 0.5 * (cent[i] + cent[j]) - center))
+            if mid > LEG_CENTER_TOL * span:
+                continue
+            reach = max(off[i], off[j])
+            if best is None or reach < best[0]:
+                best = (reach, i, j)
+    if best is None:
+        return None
+    reach, i, j = best
+    others = np.setdiff1d(np.arange(len(rep)), [i, j])
+    big = others[area[others] > 0.6 * min(area[i], area[j])]
+    if np.any(off[big] <= LEG_OUTER_MARGIN * reach):
+        return None  # a third leg-sized blob between or beside the legs
+    return int(rep[i]), int(rep[j])
 
 
 def leg_pair(loops: Loops, idx: np.ndarray, span: float, center: np.ndarray | None = None) -> tuple[int, int] | None:
@@ -67,10 +102,10 @@ def leg_pair(loops: Loops, idx: np.ndarray, span: float, center: np.ndarray | No
     order = np.argsort(-blob_area, kind="stable")
     a, b = int(blob_rep[order[0]]), int(blob_rep[order[1]])
     if blob_area[order[1]] < 0.35 * blob_area[order[0]]:
-        return None
+        return _inner_pair(loops, blob_rep, blob_area, span, center)
     # Anything else in the plane must be much smaller (not a third leg-sized blob).
     if len(order) > 2 and blob_area[order[2]] > 0.6 * blob_area[order[1]]:
-        return None
+        return _inner_pair(loops, blob_rep, blob_area, span, center)
     if center is not None:
         d = 0.5 * (loops.centroid[a] + loops.centroid[b]) - center
         d = d - loops.normal * (d @ loops.normal)

@@ -56,7 +56,7 @@ SHOULDER_MIN_OFFSET = 0.07
 SHOULDER_MAX_EXTENSION = 2.0  # arm radii from the highest arm section to the shoulder point
 ROOT_MAX_ABOVE_CROTCH = 0.06  # the pelvis root sits at most this far above the crotch
 # Plausibility (fractions of height / degrees), see check_plausible.
-HAND_MIN_HEIGHT = 0.15
+HAND_MIN_HEIGHT = 0.05  # an arm ending this close to the floor stands on it (a front leg); hands hang higher, even below the knees
 FOOT_MAX_HEIGHT = 0.25  # the sections may stop at a boot top
 LIMB_RATIO_MIN = 0.6
 ARM_LEG_RATIO_MIN = 0.4  # sectioned arm length / sectioned leg length (humans ~0.7-1.2)
@@ -356,6 +356,43 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
     return cuts
 
 
+JOINT_REACH = 0.06  # body heights beyond a limb's last section searched for its next rigid part
+JOINT_CONE_COS = 0.3  # ... within this cone (cosine) around the limb's direction: a joint turns less than ~70 degrees
+JOINT_MAX_PARTS = 2  # forearm and hand: at most this many further parts are followed
+
+
+def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: float) -> list:
+    """Extend a limb's distal re-cuts into the next part when they stop at a turn: the surface
+    within JOINT_REACH ahead of the last section (a cone around the limb's direction, away from
+    the midline) gives the new direction; re-cut from there (fingers' loops combined)."""
+    for _ in range(JOINT_MAX_PARTS):
+        if len(cuts) < 4:
+            return cuts
+        pts = np.array([c.centroid for c in cuts[-4:]])
+        d = pts[-1] - pts[0]
+        if np.linalg.norm(d) < 1e-9:
+            return cuts
+        d /= np.linalg.norm(d)
+        last = pts[-1]
+        near = np.asarray(mesh.vtree.query_ball_point(last, JOINT_REACH), dtype=np.int64)
+        if near.size < 8:
+            return cuts
+        rel = mesh.v[near] - last
+        dist = np.linalg.norm(rel, axis=1)
+        side = np.sign(last[0] - spine_x) or 1.0
+        keep = (dist > 0.5 * JOINT_REACH) & (rel @ d > JOINT_CONE_COS * dist) & (side * (mesh.v[near, 0] - spine_x) > 0)
+        if keep.sum() < 8:
+            return cuts
+        nd = rel[keep].mean(axis=0)
+        nd /= np.linalg.norm(nd)
+        r = float(np.median([c.radius for c in cuts[-4:]]))
+        more = march(mesh, store, last, nd, r, max_steps=80, jump=2.0, combine=True)
+        if len(more) < 3:
+            return cuts
+        cuts = cuts + more
+    return cuts
+
+
 def _pca_dir(points: np.ndarray) -> np.ndarray:
     c = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - c, full_matrices=False)
@@ -463,6 +500,7 @@ def arms_family0(fam: Family0) -> dict:
             else:
                 best.append(c)
     out = {}
+    pools = {}
     for side in (1, -1):
         # Hanging arms end below the head: tubes reaching the top of the figure are hair,
         # ears or head parts.
@@ -472,9 +510,37 @@ def arms_family0(fam: Family0) -> dict:
         pts = [L.centroid[t] for t in cands]
         q = [_tube_quality(p, L.radius[t]) for p, t in zip(pts, cands)]
         # Prefer the longest tube; hair hangs higher than hands, so break near-ties downwards.
-        i = int(np.argmax([qq - 2.0 * p[:, 1].min() for qq, p in zip(q, pts)]))
+        score = [qq - 2.0 * p[:, 1].min() for qq, p in zip(q, pts)]
+        pools[side] = (cands, pts, q, score)
+        i = int(np.argmax(score))
         out[side] = ArmTube(pts[i], float(np.median(L.radius[cands[i]])), q[i], 0)
+    if len(pools) == 2:
+        pair = _mirror_pair(pools[1][1], pools[-1][1], float(np.median(L.centroid[fam.central][:, 0])), pools[1][3], pools[-1][3])
+        if pair is not None:  # a mirror-symmetric body: its arms are mirror images of each other
+            for side, i in zip((1, -1), pair):
+                cands, pts, q, _ = pools[side]
+                out[side] = ArmTube(pts[i], float(np.median(L.radius[cands[i]])), q[i], 0)
     return out
+
+
+ARM_MIRROR_TOL = 0.03  # body heights: a tube and the other side's mirrored tube this close are a pair
+
+
+def _mirror_pair(left: list, right: list, mid_x: float, s_left: list, s_right: list) -> tuple[int, int] | None:
+    """Best-scoring (left, right) tube pair that mirror each other across x = mid_x (mean
+    distance of each tube's mirrored points to the other tube within ARM_MIRROR_TOL), or None."""
+    from scipy.spatial import cKDTree
+
+    best = None
+    for i, a in enumerate(left):
+        tree = cKDTree(a)
+        for j, b in enumerate(right):
+            m = b * np.array([-1.0, 1.0, 1.0]) + np.array([2.0 * mid_x, 0.0, 0.0])
+            d1 = float(tree.query(m)[0].mean())
+            d2 = float(cKDTree(m).query(a)[0].mean())
+            if max(d1, d2) <= ARM_MIRROR_TOL and (best is None or s_left[i] + s_right[j] > best[0]):
+                best = (s_left[i] + s_right[j], i, j)
+    return None if best is None else (best[1], best[2])
 
 
 def arms_family1(v, f, fam: Family0, store: ContourStore | None = None) -> dict:
@@ -775,9 +841,18 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         cuts, pd = march_limb(mesh, store, mid, d, prox_end, distal_jump=2.0, combine_distal=True,
                               midline=(spine_x, SHOULDER_MIN_OFFSET), is_arm=True)
         arms[side] = (cuts, pd)
+    # An arm of rigid parts that turns at a joint (a robot's forearm reaching forward from a
+    # separate upper-arm shell): if the re-cuts stop short, continue along the next part.
+    leg_len = max(_length(legs[s][0]) for s in (1, -1))
+    for side in (1, -1):
+        cuts, pd = arms[side]
+        if _length(cuts) < ARM_LEG_RATIO_MIN * leg_len:
+            arms[side] = (continue_across_joint(mesh, store, cuts, spine_x), pd)
+    short = min((1, -1), key=lambda s: _length(arms[s][0]))
+    if _length(arms[short][0]) < LIMB_RATIO_MIN * _length(arms[-short][0]):  # the other arm went on
+        arms[short] = (continue_across_joint(mesh, store, arms[short][0], spine_x), arms[short][1])
     # Arms hanging against the body (fused with it above the elbow or the wrist): if the free
     # part is short next to the legs, follow the fused part as a lobe of the torso section.
-    leg_len = max(_length(legs[s][0]) for s in (1, -1))
     for side in (1, -1):
         cuts, pd = arms[side]
         if _length(cuts) < ARM_LEG_RATIO_MIN * leg_len:

@@ -53,7 +53,7 @@ from .klines import fit_klines
 from .mesh_io import load_mesh
 from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
 
-PIPELINE_VERSION = "mesh-3"  # bump when results change: invalidates cached results
+PIPELINE_VERSION = "mesh-4"  # bump when results change: invalidates cached results
 
 
 def _contours_from_store(store) -> Contours:
