@@ -165,6 +165,30 @@ def _leg_by_bones(t: "_Tree", chain: list[int], size: float):
     return bones[i][0], bones[i][-1], bones[i + 1][-1]
 
 
+def _depth(t: "_Tree", j: int) -> int:
+    d = 0
+    while t.parents[j] >= 0:
+        j = int(t.parents[j])
+        d += 1
+    return d
+
+
+def _mirror_hands(t: "_Tree", side_cands: dict) -> dict | None:
+    """The hand end effectors read the same way on both sides: of the (left, right) leaf pairs
+    at equal tree depth, the pair whose shorter reach is longest (a thumb's end a hair longer
+    than the hand's end on one side only must not make the sides differ). None if no pair."""
+    best = None
+    for a in side_cands.get("l", []):
+        da = _depth(t, a)
+        for b in side_cands.get("r", []):
+            if _depth(t, b) != da:
+                continue
+            key = (round(min(t.arc[a], t.arc[b]), 9), -da, round(max(t.arc[a], t.arc[b]), 9))
+            if best is None or key > best[0]:
+                best = (key, a, b)
+    return None if best is None else {"l": best[1], "r": best[2]}
+
+
 def _structure(pos: np.ndarray, parents: np.ndarray, sem: JointSemantics) -> tuple[dict, np.ndarray]:
     """Landmark joints and roles, or raise ValueError with the reason it is not humanoid."""
     t = _Tree(pos, parents)
@@ -200,11 +224,13 @@ def _structure(pos: np.ndarray, parents: np.ndarray, sem: JointSemantics) -> tup
         raise ValueError("the two legs share joints")
 
     hands, attach, arm_sub = {}, {}, {}
+    side_cands = {tag: [j for j in leaves if orient[j] == side and not in_leg[j]] for tag, side in SIDES}
+    mirrored = _mirror_hands(t, side_cands)
     for tag, side in SIDES:
-        cand = [j for j in leaves if orient[j] == side and not in_leg[j]]
+        cand = side_cands[tag]
         if not cand:
             raise ValueError("no two arm-like branches (a side end effector above the hips on each side)")
-        hand = max(cand, key=lambda j: (t.arc[j], h[j]))
+        hand = mirrored[tag] if mirrored else max(cand, key=lambda j: (t.arc[j], h[j]))
         path = t.path(hand)
         sided = [k for k in path if orient[k] == side]
         first = sided[0]

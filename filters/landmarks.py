@@ -43,7 +43,13 @@ FOOT_TURN_STEEPNESS = 1.5  # descent / horizontal run above which the chain stil
 WRIST_DEEPER = 0.12  # a later narrowing this much narrower than the first pick is the true wrist
 HAND_WIDENS = 0.12  # ... when the arm widens again beyond it by this fraction (the hand); a
 # forearm's muscle bulge can be wider than a flat hand, so "widest contour = hand" picks the elbow
+ELBOW_FRAC_MIN, ELBOW_FRAC_MAX = 0.45, 0.62  # upper arm / (upper arm + forearm) of real and stylised
+# bodies; a motion's ratio outside it counts a clavicle or a hand bone into the arm
 ELBOW_MIN_BEND_DEG = 8.0  # an arm chain bending less than this has no visible elbow bend
+PAIRED = ("hip", "knee", "ankle", "toe", "shoulder", "elbow", "wrist", "hand")  # l_/r_ landmark pairs
+AXIAL = ("hips", "neck", "head_top")  # landmarks on the mirror plane
+PAIR_AGREE = 0.03  # body heights: mirrored left and right fits closer than this are one reading, averaged
+PAIR_DISAGREE_CONF = 0.6  # confidence factor when the two sides of a symmetric body read differently
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
 
 
@@ -55,6 +61,7 @@ class MeshLandmarks:
     radii: dict  # role -> (n,) contour radius along the polyline
     scale_to_mesh: float  # motion length * scale = mesh length (working units)
     notes: dict = field(default_factory=dict)
+    symmetry: dict = field(default_factory=dict)  # mirror plane and whether pairs were mirrored
 
     @property
     def inner_radii(self) -> dict:
@@ -369,7 +376,8 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         win = np.flatnonzero((arc >= s_sh + 0.25 * (s_w - s_sh)) & (arc <= s_sh + 0.75 * (s_w - s_sh)))
         upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
         fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
-        s_prior = s_sh + upper / max(upper + fore, 1e-12) * (s_w - s_sh)
+        frac = float(np.clip(upper / max(upper + fore, 1e-12), ELBOW_FRAC_MIN, ELBOW_FRAC_MAX))
+        s_prior = s_sh + frac * (s_w - s_sh)
         piece = forearm_piece(arm, rad, arc, bends, s_sh, s_hand)
         if piece is not None:
             # a mechanical arm: a thin connector (the elbow) opens into a rigid forearm piece; the
@@ -393,6 +401,7 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
                 s_e, c_e = min(found, key=lambda sc: abs(sc[0] - s_prior))
             else:  # a straight, featureless arm: the motion's own upper-arm / forearm proportion
                 s_e, c_e = s_prior, 0.4
+        notes[f"{tag}_elbow_prior_dev"] = abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)
         pts[f"{tag}_elbow"], conf[f"{tag}_elbow"] = point_at_arc(arm, arc, s_e), c_e
         pts[f"{tag}_wrist"], conf[f"{tag}_wrist"] = point_at_arc(arm, arc, s_w), c_w
         pts[f"{tag}_hand"], conf[f"{tag}_hand"] = arm[-1].copy(), 0.5
@@ -427,6 +436,53 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     else:
         top = neck + np.array([0.0, 0.12, 0.0])
     pts["head_top"], conf["head_top"] = top, 0.5
+    symmetry = _mirror_landmarks(prepared, pts, conf, notes)
     legs_len = np.mean([np.linalg.norm(pts[f"{t}_knee"] - pts[f"{t}_hip"]) + np.linalg.norm(pts[f"{t}_ankle"] - pts[f"{t}_knee"]) for t in SIDE_ROLES])
     scale = legs_len / max(anatomy.leg_scale, 1e-12)
-    return MeshLandmarks(points=pts, confidence=conf, chains=chains, radii=radii, scale_to_mesh=float(scale), notes=notes)
+    return MeshLandmarks(points=pts, confidence=conf, chains=chains, radii=radii, scale_to_mesh=float(scale), notes=notes,
+                         symmetry=symmetry)
+
+
+def _mirror_landmarks(prepared: PreparedMesh, pts: dict, conf: dict, notes: dict) -> dict:
+    """On a mirror-symmetric mesh, fit each left/right landmark pair as a mirror pair (the two
+    fits mirrored and averaged; when they disagree by more than PAIR_AGREE, the side with the
+    stronger evidence - nearer the motion's own proportion where one is used - mirrored, at a
+    lower confidence) and put the axial landmarks on the
+    plane. Asymmetric meshes keep their per-side fits. Returns the report's `symmetry` entry."""
+    from .symmetry import MirrorPlane
+
+    params = prepared.params.get("symmetry") if isinstance(prepared.params, dict) else None
+    if not params:
+        return {"symmetric": False, "fit": "per side", "reason": "no mirror plane recorded"}
+    plane = MirrorPlane.from_params(params)
+    out = {**plane.to_params(), "fit": "mirror pairs" if plane.symmetric else "per side"}
+    if not plane.symmetric:
+        return out
+    disagree = []
+    for name in PAIRED:
+        a, b = f"l_{name}", f"r_{name}"
+        if a not in pts or b not in pts:
+            continue
+        ma = plane.reflect(pts[b])  # the right fit, seen on the left
+        gap = float(np.linalg.norm(pts[a] - ma))
+        if gap <= PAIR_AGREE:
+            left = 0.5 * (pts[a] + ma)
+            c = max(conf[a], conf[b])
+        else:  # the two sides read the mesh differently: trust the stronger evidence, less
+            dev_a, dev_b = notes.get(f"{a}_prior_dev"), notes.get(f"{b}_prior_dev")
+            if dev_a is not None and dev_b is not None:  # the side nearer the motion's proportion
+                use_a = dev_a <= dev_b
+            else:
+                use_a = conf[a] >= conf[b]
+            left = pts[a] if use_a else ma
+            c = PAIR_DISAGREE_CONF * max(conf[a], conf[b])
+            disagree.append(name)
+        pts[a], pts[b] = left, plane.reflect(left)
+        conf[a] = conf[b] = c
+    for name in AXIAL:
+        if name in pts:
+            pts[name] = plane.project(pts[name])
+    if disagree:
+        notes["mirror_disagree"] = disagree
+        out["sides_disagreed"] = disagree
+    return out

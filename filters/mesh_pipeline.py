@@ -52,8 +52,9 @@ from .errors import InputError, LazyrigError, RefusedError
 from .klines import fit_klines
 from .mesh_io import load_mesh
 from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
+from .symmetry import find_mirror_plane
 
-PIPELINE_VERSION = "mesh-4"  # bump when results change: invalidates cached results
+PIPELINE_VERSION = "mesh-5"  # bump when results change: invalidates cached results
 
 
 def _contours_from_store(store) -> Contours:
@@ -131,6 +132,8 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     lap("klines")
     semantics = _semantics(built.positions, built.parents)
     lap("semantics")
+    mirror = find_mirror_plane(wv)
+    lap("symmetry")
     skeleton = CandidateSkeleton(
         positions=built.positions,
         parents=built.parents,
@@ -151,6 +154,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
         "arm_family": int(built.arm_family),
         "arm_angles_deg": [round(a, 2) for a in built.arm_angles_deg],
         "landmarks": {k: round(float(x), 5) for k, x in built.landmarks.items()},
+        "symmetry": mirror.to_params(),
     }
     timings["total"] = round(sum(timings.values()), 4)
     return PreparedMesh(
