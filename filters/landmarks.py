@@ -46,7 +46,8 @@ HAND_WIDENS = 0.12  # ... when the arm widens again beyond it by this fraction (
 ELBOW_FRAC_MIN, ELBOW_FRAC_MAX = 0.45, 0.62  # upper arm / (upper arm + forearm) of real and stylised
 # bodies; a motion's ratio outside it counts a clavicle or a hand bone into the arm
 ELBOW_MIN_BEND_DEG = 8.0  # an arm chain bending less than this has no visible elbow bend
-PAIRED = ("hip", "knee", "ankle", "toe", "shoulder", "elbow", "wrist", "hand")  # l_/r_ landmark pairs
+LIMB_PAIRS = (("legs", ("left_leg", "right_leg"), ("hip", "knee", "ankle", "toe")),
+              ("arms", ("left_arm", "right_arm"), ("shoulder", "elbow", "wrist", "hand")))
 AXIAL = ("hips", "neck", "head_top")  # landmarks on the mirror plane
 PAIR_AGREE = 0.03  # body heights: mirrored left and right fits closer than this are one reading, averaged
 PAIR_DISAGREE_CONF = 0.6  # confidence factor when the two sides of a symmetric body read differently
@@ -436,52 +437,54 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     else:
         top = neck + np.array([0.0, 0.12, 0.0])
     pts["head_top"], conf["head_top"] = top, 0.5
-    symmetry = _mirror_landmarks(prepared, pts, conf, notes)
+    symmetry = _mirror_landmarks(prepared, pts, conf, notes, chains, radii)
     legs_len = np.mean([np.linalg.norm(pts[f"{t}_knee"] - pts[f"{t}_hip"]) + np.linalg.norm(pts[f"{t}_ankle"] - pts[f"{t}_knee"]) for t in SIDE_ROLES])
     scale = legs_len / max(anatomy.leg_scale, 1e-12)
     return MeshLandmarks(points=pts, confidence=conf, chains=chains, radii=radii, scale_to_mesh=float(scale), notes=notes,
                          symmetry=symmetry)
 
 
-def _mirror_landmarks(prepared: PreparedMesh, pts: dict, conf: dict, notes: dict) -> dict:
-    """On a mirror-symmetric mesh, fit each left/right landmark pair as a mirror pair (the two
-    fits mirrored and averaged; when they disagree by more than PAIR_AGREE, the side with the
-    stronger evidence - nearer the motion's own proportion where one is used - mirrored, at a
-    lower confidence) and put the axial landmarks on the
-    plane. Asymmetric meshes keep their per-side fits. Returns the report's `symmetry` entry."""
+def _mirror_landmarks(prepared: PreparedMesh, pts: dict, conf: dict, notes: dict, chains: dict, radii: dict) -> dict:
+    """Where the mesh mirrors a limb pair (the surface around its chains has a mirror image
+    across the body's plane, `lazyrig.symmetry`), fit that pair's landmarks as mirror pairs: the two fits mirrored
+    and averaged; when they disagree by more than PAIR_AGREE, the side with the stronger
+    evidence - nearer the motion's own proportion where one is used - mirrored, at a lower
+    confidence. The axial landmarks go on the plane when both limb pairs mirror. A raised arm
+    or a scan keeps per-side fits for what does not mirror. Returns the report's `symmetry`."""
     from .symmetry import MirrorPlane
 
     params = prepared.params.get("symmetry") if isinstance(prepared.params, dict) else None
     if not params:
-        return {"symmetric": False, "fit": "per side", "reason": "no mirror plane recorded"}
+        return {"symmetric": False, "mirrored": [], "reason": "no mirror plane recorded"}
     plane = MirrorPlane.from_params(params)
-    out = {**plane.to_params(), "fit": "mirror pairs" if plane.symmetric else "per side"}
-    if not plane.symmetric:
-        return out
+    out = {**plane.to_params(), "mirrored": []}
     disagree = []
-    for name in PAIRED:
-        a, b = f"l_{name}", f"r_{name}"
-        if a not in pts or b not in pts:
+    for limb, (role_l, role_r), names in LIMB_PAIRS:
+        if role_l not in chains or role_r not in chains:
             continue
-        ma = plane.reflect(pts[b])  # the right fit, seen on the left
-        gap = float(np.linalg.norm(pts[a] - ma))
-        if gap <= PAIR_AGREE:
-            left = 0.5 * (pts[a] + ma)
-            c = max(conf[a], conf[b])
-        else:  # the two sides read the mesh differently: trust the stronger evidence, less
-            dev_a, dev_b = notes.get(f"{a}_prior_dev"), notes.get(f"{b}_prior_dev")
-            if dev_a is not None and dev_b is not None:  # the side nearer the motion's proportion
-                use_a = dev_a <= dev_b
-            else:
-                use_a = conf[a] >= conf[b]
-            left = pts[a] if use_a else ma
-            c = PAIR_DISAGREE_CONF * max(conf[a], conf[b])
-            disagree.append(name)
-        pts[a], pts[b] = left, plane.reflect(left)
-        conf[a] = conf[b] = c
-    for name in AXIAL:
-        if name in pts:
-            pts[name] = plane.project(pts[name])
+        if not plane.limb_mirrored(limb):
+            continue
+        out["mirrored"].append(limb)
+        for name in names:
+            a, b = f"l_{name}", f"r_{name}"
+            if a not in pts or b not in pts:
+                continue
+            ma = plane.reflect(pts[b])  # the right fit, seen on the left
+            if float(np.linalg.norm(pts[a] - ma)) <= PAIR_AGREE:
+                left = 0.5 * (pts[a] + ma)
+                c = max(conf[a], conf[b])
+            else:  # the two sides read the mesh differently: trust the stronger evidence, less
+                dev_a, dev_b = notes.get(f"{a}_prior_dev"), notes.get(f"{b}_prior_dev")
+                use_a = dev_a <= dev_b if dev_a is not None and dev_b is not None else conf[a] >= conf[b]
+                left = pts[a] if use_a else ma
+                c = PAIR_DISAGREE_CONF * max(conf[a], conf[b])
+                disagree.append(name)
+            pts[a], pts[b] = left, plane.reflect(left)
+            conf[a] = conf[b] = c
+    if len(out["mirrored"]) == len(LIMB_PAIRS):
+        for name in AXIAL:
+            if name in pts:
+                pts[name] = plane.project(pts[name])
     if disagree:
         notes["mirror_disagree"] = disagree
         out["sides_disagreed"] = disagree

@@ -54,7 +54,7 @@ from .mesh_io import load_mesh
 from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
 from .symmetry import find_mirror_plane
 
-PIPELINE_VERSION = "mesh-5"  # bump when results change: invalidates cached results
+PIPELINE_VERSION = "mesh-7"  # bump when results change: invalidates cached results
 
 
 def _contours_from_store(store) -> Contours:
@@ -132,7 +132,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     lap("klines")
     semantics = _semantics(built.positions, built.parents)
     lap("semantics")
-    mirror = find_mirror_plane(wv)
+    mirror = find_mirror_plane(wv, df, {role: built.positions[ids] for role, _, ids in built.chains})
     lap("symmetry")
     skeleton = CandidateSkeleton(
         positions=built.positions,

@@ -10,16 +10,16 @@ a prop in one hand). MATCH fits left and right joints as mirror pairs only on sy
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 SYMMETRY_SAMPLES = 4000  # vertices reflected per step (evenly strided): plenty for a plane
 SYMMETRY_STEPS = 6  # refits of the plane; it settles in 2-3 on modelled bodies
-SYMMETRIC_RESIDUAL = 0.004  # body heights: median reflected-vertex-to-surface distance under
-# which the mesh is mirror-symmetric (modelled bodies ~0; a pose change of one limb or a scan's
-# asymmetry is several times this)
+OFF_MIRROR = 0.01  # body heights: a reflected vertex this far from the surface has no mirror image
+SYMMETRIC_FRACTION = 0.02  # at most this share of vertices without a mirror image: symmetric
+# (a modelled body ~0; one raised arm or a scan's pose is 5 % or more; a pouch on a belt less)
 PAIR_OUTLIER = 3.0  # pairs farther apart than this x the median do not steer the plane
 
 
@@ -29,7 +29,7 @@ class MirrorPlane:
 
     normal: np.ndarray  # (3,)
     offset: float
-    residual: float  # median distance, body heights, of reflected vertices to the surface
+    residual: float  # share of reflected vertices farther than OFF_MIRROR from the surface
     symmetric: bool
 
     def reflect(self, points: np.ndarray) -> np.ndarray:
@@ -42,18 +42,48 @@ class MirrorPlane:
         p = np.asarray(points, dtype=np.float64)
         return p - ((p @ self.normal) - self.offset)[..., None] * self.normal
 
+    limbs: dict = field(default_factory=dict)  # "arms"/"legs" -> share of their vertices without a mirror image
+
     def to_params(self) -> dict:
         return {"normal": [round(float(x), 6) for x in self.normal], "offset": round(float(self.offset), 6),
-                "residual": round(float(self.residual), 6), "symmetric": bool(self.symmetric)}
+                "residual": round(float(self.residual), 6), "symmetric": bool(self.symmetric),
+                "limbs": {k: round(float(x), 6) for k, x in sorted(self.limbs.items())}}
+
+    def limb_mirrored(self, limb: str) -> bool:
+        """Whether the surface around a limb pair mirrors (SYMMETRIC_FRACTION)."""
+        return limb in self.limbs and self.limbs[limb] <= SYMMETRIC_FRACTION
 
     @classmethod
     def from_params(cls, d: dict) -> "MirrorPlane":
-        return cls(np.asarray(d["normal"], dtype=np.float64), float(d["offset"]), float(d["residual"]), bool(d["symmetric"]))
+        return cls(np.asarray(d["normal"], dtype=np.float64), float(d["offset"]), float(d["residual"]), bool(d["symmetric"]),
+                   dict(d.get("limbs", {})))
 
 
-def find_mirror_plane(vertices: np.ndarray) -> MirrorPlane:
-    """The mirror plane of a body's vertices (working frame), see the module docstring."""
+def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # area-weighted
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, f[:, k], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def surface_distance(v: np.ndarray, normals: np.ndarray, tree: cKDTree, points: np.ndarray, edge: float) -> np.ndarray:
+    """Distance of `points` to the surface, tessellation-free: to the tangent plane of the
+    nearest vertex when that vertex is within two edge lengths, else to the vertex."""
+    dist, idx = tree.query(points)
+    plane = np.abs(np.einsum("ij,ij->i", points - v[idx], normals[idx]))
+    return np.where(dist <= 2.0 * edge, plane, dist)
+
+
+LIMBS = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}
+
+
+def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None) -> MirrorPlane:
+    """The mirror plane of a body's surface (working frame), see the module docstring. With
+    `limb_points` (chain role -> points, all chains), also the share of each limb pair's
+    vertices (those nearest its chains) without a mirror image."""
     v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
     tree = cKDTree(v)
     step = max(1, len(v) // SYMMETRY_SAMPLES)
     sample = v[::step]
@@ -75,6 +105,21 @@ def find_mirror_plane(vertices: np.ndarray) -> MirrorPlane:
         n = n / np.linalg.norm(n)
         mid = 0.5 * (sample + partner)[keep]
         plane = MirrorPlane(n, float(np.mean(mid @ n)), np.inf, False)
-    dist, _ = tree.query(plane.reflect(sample))
-    residual = float(np.median(dist))
-    return MirrorPlane(plane.normal, plane.offset, residual, residual <= SYMMETRIC_RESIDUAL)
+    edge = float(np.median(np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1))) if len(f) else 0.0
+    normals = _vertex_normals(v, f)
+    off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > OFF_MIRROR
+    residual = float(off.mean())
+    limbs = {}
+    if limb_points:
+        # each vertex belongs to the limb chain it is nearest (chains: role -> points)
+        roles = sorted(limb_points)
+        pts = np.concatenate([np.asarray(limb_points[r], dtype=np.float64) for r in roles])
+        owner = np.concatenate([np.full(len(limb_points[r]), i) for i, r in enumerate(roles)])
+        _, near = cKDTree(pts).query(v)
+        off_all = surface_distance(v, normals, tree, plane.reflect(v), edge) > OFF_MIRROR
+        for limb, pair in LIMBS.items():
+            ids = [roles.index(r) for r in pair if r in roles]
+            mine = np.isin(owner[near], ids)
+            if mine.any():
+                limbs[limb] = float(off_all[mine].mean())
+    return MirrorPlane(plane.normal, plane.offset, residual, residual <= SYMMETRIC_FRACTION, limbs)
