@@ -21,6 +21,9 @@ def register(subparsers) -> None:
     p.add_argument("--face-budget", type=int, default=50000, metavar="N", help="working face budget (default 50000)")
     p.add_argument("--cache-dir", metavar="DIR", help="preparation cache (default $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
     p.add_argument("--no-cache", action="store_true", help="prepare the mesh afresh, do not read or write the cache")
+    p.add_argument("--match", choices=("default", "seed"), default="default",
+                   help="seed: the paper's own match (every joint at the candidate of nearest quadruple "
+                        "semantics, no landmark snapping), a baseline; default: landmark-settled")
     p.set_defaults(func=run)
 
 
@@ -30,6 +33,7 @@ def run(args: argparse.Namespace) -> int:
     result = rig_mesh(
         args.mesh, args.motion, amc=args.amc, outputs=args.output, report_path=args.report,
         png_path=args.png, face_budget=args.face_budget, cache_dir=args.cache_dir, use_cache=not args.no_cache,
+        match=args.match,
     )
     rep = result.report
     n_un = len(rep["unmatched"])

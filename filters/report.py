@@ -25,6 +25,21 @@ def _vec(v) -> list[float]:
     return [_r(x) for x in np.asarray(v, dtype=np.float64).reshape(-1)]
 
 
+def _symmetry(fit) -> dict:
+    """The mesh's mirror plane (working frame) and which limb pairs were fitted as mirror pairs."""
+    sym = dict(getattr(fit.landmarks, "symmetry", {}) or {})
+    out = {"symmetric": bool(sym.get("symmetric", False)), "mirrored": list(sym.get("mirrored", [])),
+           "fit": "mirror pairs" if sym.get("mirrored") else "per side"}
+    if "normal" in sym:
+        out["plane_normal"] = [_r(x) for x in sym["normal"]]
+        out["plane_offset"] = _r(sym["offset"])
+        out["unmirrored_share"] = _r(sym["residual"])
+        out["limbs_unmirrored_share"] = {k: _r(v) for k, v in sorted(sym.get("limbs", {}).items())}
+    if sym.get("sides_disagreed"):
+        out["sides_disagreed"] = list(sym["sides_disagreed"])
+    return out
+
+
 def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, motion_path: str,
                  outputs: dict, timings: dict) -> dict:
     """The report dict (see the module docstring and issue 4 for the fields)."""
@@ -82,6 +97,7 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
             "facing": _vec(sem.facing),
         },
         "landmarks": {k: names[j] for k, j in sorted(fit.anatomy.keys.items())},
+        "symmetry": _symmetry(fit),
         "joints": joints,
         "unmatched": unmatched,
         "skin": {

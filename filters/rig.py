@@ -48,10 +48,10 @@ def load_prepared(mesh_path: str, *, face_budget: int = 50000, cache_dir: str | 
     return prepare_mesh(mesh_path, face_budget=face_budget)
 
 
-def fit_motion_skeleton(prepared: PreparedMesh, loaded_motion) -> SkeletonFit:
-    """MATCH: the motion's own skeleton fitted inside the prepared mesh."""
+def fit_motion_skeleton(prepared: PreparedMesh, loaded_motion, match: str = "default") -> SkeletonFit:
+    """MATCH: the motion's own skeleton fitted inside the prepared mesh (match="seed": the paper's own)."""
     motion = loaded_motion.motion
-    return fit_skeleton(prepared, motion.skeleton, motion, loaded_motion.path)
+    return fit_skeleton(prepared, motion.skeleton, motion, loaded_motion.path, match=match)
 
 
 METRIC_UNITS_M = (1.0, 0.1, 0.01, 0.001)  # m, dm, cm, mm
@@ -143,7 +143,7 @@ def _temp_sibling(path: str) -> str:
 
 def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, outputs=(), report_path: str | None = None,
              png_path: str | None = None, face_budget: int = 50000, cache_dir: str | None = None,
-             use_cache: bool = True) -> RigRun:
+             use_cache: bool = True, match: str = "default") -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given. They, the PNG
@@ -167,7 +167,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     timings["read_motion"] = t1 - t0
     timings["prepare"] = 0.0 if hit else t2 - t1
     timings["cache_load"] = t2 - t1 if hit else 0.0
-    fit = fit_motion_skeleton(prepared, loaded)
+    fit = fit_motion_skeleton(prepared, loaded, match)
     t3 = time.perf_counter()
     skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
     t4 = time.perf_counter()

@@ -17,10 +17,10 @@ from lazyrig.mesh_pipeline import prepare_cached
 from lazyrig.sample import write_sample
 from lazyrig.skeleton import Motion, Skeleton
 
-from conftest import REPO, SHARED, shared_bodies_with_gt, shared_motions, shared_path
+from conftest import REPO, SHARED, shared_motions, shared_path
 
 sys.path.insert(0, str(REPO / "bench"))
-from bench_accuracy import SCORED, score_fit  # noqa: E402
+from bench_accuracy import SCORED, bodies_with_gt, body_dir, score_fit  # noqa: E402
 
 # the sample walk's joints for the canonical landmarks (names only here, for scoring)
 SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_knee": "LeftLeg", "r_knee": "RightLeg",
@@ -28,10 +28,12 @@ SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_
                 "l_elbow": "LeftForeArm", "r_elbow": "RightForeArm", "l_wrist": "LeftHand", "r_wrist": "RightHand",
                 "neck": "Neck"}
 SAMPLE_GT = {"hips": "pelvis"}
-# bodies known to miss the target, with their real current number and why (reported, not hidden;
-# see bench/bench_accuracy.py). Empty: every shared body is asserted (gdbot 0.024, sophia <= 0.026).
-MESH_SIDE_KNOWN: dict[str, str] = {}
-
+# Bodies (of meshes/ and meshes_to_fit/) still over the 0.03 target: rigged (no refusal), no
+# left/right swap, and held at their current number (a ceiling, so they cannot get worse).
+# robot_expressive: rigid shells; the re-cuts follow the upper arm and forearm but not into the
+# hand, so wrists land at the forearm (0.089 mean; issue 10 is not closed while this is here).
+OVER_TARGET: dict[str, float] = {"robot_expressive": 0.095}
+ACCURACY_TARGET = 0.03
 
 @pytest.fixture(scope="module", params=["A", "T", "V"])
 def sample(request, tmp_path_factory):
@@ -138,13 +140,13 @@ def test_many_joint_skeleton_with_face_bones_stays_inside():
     assert all(fit.reasons[j] for j in np.flatnonzero(~fit.matched))
 
 
-@pytest.mark.parametrize("body", shared_bodies_with_gt())
+@pytest.mark.parametrize("body", bodies_with_gt())
 def test_shared_body_accuracy(body):
-    """Mean canonical-joint error / height <= 0.03 and no left/right swap, for every motion."""
-    if body in MESH_SIDE_KNOWN:
-        pytest.xfail(MESH_SIDE_KNOWN[body])
+    """Mean canonical-joint error / height <= 0.03 and no left/right swap, for every motion, on
+    every shared body with ground truth (meshes/ and meshes_to_fit/); the bodies still over the
+    target (OVER_TARGET) are rigged without refusal and swap, under their current ceiling."""
     canon = json.loads(shared_path("canon.json").read_text())
-    prepared = prepare_cached(shared_path("meshes", body, "mesh.obj"))
+    prepared = prepare_cached(body_dir(body) / "mesh.obj")
     rows = {}
     for name in shared_motions():
         lm = _load(name)
@@ -153,7 +155,95 @@ def test_shared_body_accuracy(body):
         rows[name] = (float(np.mean(list(errs.values()))), swaps)
     print(body, {k: (round(v[0], 4), v[1]) for k, v in rows.items()})
     assert all(v[1] == 0 for v in rows.values()), rows
-    assert max(v[0] for v in rows.values()) <= 0.03, rows
+    assert max(v[0] for v in rows.values()) <= OVER_TARGET.get(body, ACCURACY_TARGET), rows
+
+
+def test_every_body_with_ground_truth_is_scored():
+    """The accuracy test reads both shared body folders; none is left out."""
+    root = shared_path("meshes_to_fit")
+    names = {p.name for p in root.iterdir() if (p / "skeleton_gt.json").exists()}
+    names |= {p.name for p in shared_path("meshes").iterdir() if (p / "skeleton_gt.json").exists()}
+    assert names and names == set(bodies_with_gt())
+    assert set(OVER_TARGET) <= names
+
+
+PAIR_TOL = 0.002  # body heights: mirror-pair joints of a mirror-symmetric body
+
+
+def test_mirror_symmetric_body_gives_mirror_symmetric_joints(sample):
+    """The procedural sample is mirror-symmetric: every Left*/Right* joint pair is a mirror
+    pair across the mesh's plane, and the spine/neck/head joints lie on it (0.002 of height)."""
+    prepared, lm, _ = sample
+    from lazyrig.symmetry import MirrorPlane
+
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    plane = MirrorPlane.from_params(prepared.params["symmetry"])
+    assert plane.symmetric and sorted(fit.landmarks.symmetry["mirrored"]) == ["arms", "legs"]
+    names = fit.names
+    pairs = [(i, names.index(n.replace("Left", "Right"))) for i, n in enumerate(names) if "Left" in n]
+    assert len(pairs) >= 10
+    gap = {names[i]: float(np.linalg.norm(fit.positions[i] - plane.reflect(fit.positions[j]))) for i, j in pairs}
+    assert max(gap.values()) <= PAIR_TOL, gap
+    axial = [i for i, n in enumerate(names) if "Left" not in n and "Right" not in n]
+    off = {names[i]: abs(float(fit.positions[i] @ plane.normal - plane.offset)) for i in axial}
+    assert max(off.values()) <= PAIR_TOL, off
+
+
+def test_asymmetric_arm_keeps_per_side_fits(tmp_path):
+    """One forearm of the T-pose sample turned 30 degrees up: the arms no longer mirror (fitted
+    per side, said in the report's symmetry), the legs still do."""
+    from lazyrig.sample import build_sample
+    from lazyrig.report import _symmetry
+
+    s = build_sample("T")
+    v = s.vertices.copy()
+    elbow = s.joints[list(s.joint_names).index("l_elbow")]
+    fore = v[:, 0] > elbow[0]
+    a = np.radians(30.0)
+    rot = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    v[fore] = (v[fore] - elbow) @ rot.T + elbow
+    mesh = tmp_path / "bent.obj"
+    mesh.write_text("\n".join([f"v {x:.7g} {y:.7g} {z:.7g}" for x, y, z in v] + [f"f {i+1} {j+1} {k+1}" for i, j, k in s.faces]) + "\n")
+    prepared = prepare_cached(mesh, tmp_path / "cache")
+    lm = read_motion(write_sample(tmp_path / "walk", pose="T")["motion"])
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    sym = _symmetry(fit)
+    assert "arms" not in sym["mirrored"] and "legs" in sym["mirrored"], sym
+    assert sym["limbs_unmirrored_share"]["arms"] > 0.02
+
+
+def _with_thumbs(skel: Skeleton, reach: dict) -> Skeleton:
+    """The skeleton plus a thumb (joint and end site) on each hand; reach[side] scales the
+    thumb's end so it ends a little beyond or short of the hand's own end site."""
+    names, parents, offsets, ends = list(skel.names), list(skel.parents), list(skel.offsets), list(skel.end_effector)
+    for side, s in (("Left", 1.0), ("Right", -1.0)):
+        hand = names.index(f"{side}Hand")
+        hand_end = offsets[names.index(f"{side}Hand_End")]
+        length = float(np.linalg.norm(hand_end))
+        names.append(f"{side}Thumb1")
+        parents.append(hand)
+        offsets.append(np.array([s * 0.6, -0.1, 0.4]) / np.linalg.norm([0.6, 0.1, 0.4]) * 0.7 * length)
+        ends.append(False)
+        names.append(f"{side}Thumb1_End")
+        parents.append(len(names) - 2)
+        offsets.append(np.array([s * 1.0, 0.0, 0.0]) * reach[side] * 0.3 * length)
+        ends.append(True)
+    return Skeleton(tuple(names), np.array(parents), np.array(offsets), np.array(ends))
+
+
+def test_both_sides_of_one_motion_read_the_same_hand():
+    """A thumb whose end reaches a hair beyond the hand's end site on the left and a hair
+    short of it on the right: both sides take the same end effector as the hand."""
+    from lazyrig.sample import walk_motion
+
+    walk = walk_motion(1.75)
+    skel = _with_thumbs(walk.skeleton, {"Left": 1.08, "Right": 0.92})
+    n = skel.n_joints
+    motion = Motion(skel, walk.frame_time, walk.root_translation[:2], np.tile(np.eye(3), (2, n, 1, 1)))
+    anatomy = analyse_motion(skel, motion, "thumbs.bvh")
+    l_name, r_name = skel.names[anatomy.keys["l_hand"]], skel.names[anatomy.keys["r_hand"]]
+    assert l_name.replace("Left", "Right") == r_name, (l_name, r_name)
+    assert skel.names[anatomy.keys["l_wrist"]] == "LeftHand" and skel.names[anatomy.keys["r_wrist"]] == "RightHand"
 
 
 def _polyline(points, step=0.01):
