@@ -45,6 +45,11 @@ HAND_WIDENS = 0.12  # ... when the arm widens again beyond it by this fraction (
 # forearm's muscle bulge can be wider than a flat hand, so "widest contour = hand" picks the elbow
 ELBOW_FRAC_MIN, ELBOW_FRAC_MAX = 0.45, 0.62  # upper arm / (upper arm + forearm) of real and stylised
 # bodies; a motion's ratio outside it counts a clavicle or a hand bone into the arm
+ARM_RATIO_TOL = float(np.log(1.8))  # fitted upper arm : forearm beyond 1.8x the bounded motion
+# proportion (either way): the elbow or the wrist is off (stylised arms stay within ~1.5x)
+PROPORTION_CONF = 0.5  # confidence factor for the elbow and wrist of such an arm
+C_PRIOR_OFFSET = 0.5  # confidence of a landmark set by a fixed offset from evidence (hips above the
+# crotch, hip joints at the hips' height): weaker than a landmark seen directly
 ELBOW_MIN_BEND_DEG = 8.0  # an arm chain bending less than this has no visible elbow bend
 LIMB_PAIRS = (("legs", ("left_leg", "right_leg"), ("hip", "knee", "ankle", "toe")),
               ("arms", ("left_arm", "right_arm"), ("shoulder", "elbow", "wrist", "hand")))
@@ -301,7 +306,7 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     legs = {tag: _leg_landmarks(chains[leg_role], radii[leg_role], root_pt[0]) for tag, (leg_role, _) in SIDE_ROLES.items()}
     crotches = [v["crotch"] for v in legs.values() if v["crotch"] is not None]
     if crotches:
-        hips_h, c_hips = float(np.mean(crotches)) + HIPS_ABOVE_CROTCH, 0.7
+        hips_h, c_hips = float(np.mean(crotches)) + HIPS_ABOVE_CROTCH, C_PRIOR_OFFSET
     else:
         hips_h, c_hips = float(root_pt[1]) - 0.03, 0.4
     spine = chains.get("spine")
@@ -325,7 +330,7 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
             hip = a + t * d
             # the femoral head sits over the top of the thigh, not on the axis's inward slant
             hip[0] = hips[0] + max(abs(hip[0] - hips[0]), abs(a[0] - hips[0])) * np.sign(a[0] - hips[0] or 1.0)
-            c_hip = 0.6
+            c_hip = C_PRIOR_OFFSET
         else:
             first = leg[_first_contour(radii[leg_role])]
             hip = np.array([hips[0] + 0.75 * (first[0] - hips[0]), hip_h, first[2]])
@@ -405,6 +410,14 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         notes[f"{tag}_elbow_prior_dev"] = abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)
         pts[f"{tag}_elbow"], conf[f"{tag}_elbow"] = point_at_arc(arm, arc, s_e), c_e
         pts[f"{tag}_wrist"], conf[f"{tag}_wrist"] = point_at_arc(arm, arc, s_w), c_w
+        # the motion's own bone lengths as a check: an upper arm : forearm far from the
+        # (bounded) proportion means the elbow or the wrist is off
+        ratio = (s_e - s_sh) / max(s_w - s_e, 1e-9)
+        dev = abs(float(np.log(max(ratio, 1e-9) * (1.0 - frac) / frac)))
+        notes[f"{tag}_arm_ratio_dev"] = dev
+        if dev > ARM_RATIO_TOL:
+            conf[f"{tag}_elbow"] *= PROPORTION_CONF
+            conf[f"{tag}_wrist"] *= PROPORTION_CONF
         pts[f"{tag}_hand"], conf[f"{tag}_hand"] = arm[-1].copy(), 0.5
 
     # neck: where the torso's contours shrink to the neck above the shoulders
