@@ -50,6 +50,11 @@ ARM_RATIO_TOL = float(np.log(1.8))  # fitted upper arm : forearm beyond 1.8x the
 PROPORTION_CONF = 0.5  # confidence factor for the elbow and wrist of such an arm
 C_PRIOR_OFFSET = 0.5  # confidence of a landmark set by a fixed offset from evidence (hips above the
 # crotch, hip joints at the hips' height): weaker than a landmark seen directly
+HEM_PROBE = 0.03  # body heights above the legs' join where the joined section is measured
+HEM_SECTION_RATIO = 3.5  # a pelvis is at most ~3x a leg's radius across; a skirt's bell is wider
+HEM_DROP = 0.12  # body heights: a crotch this far below the motion's hips : shoulders proportion
+# is a hem (bodies' own crotches lie within ~0.11 of it, over every shared motion)
+C_HIDDEN_CROTCH = 0.35  # confidence of hips placed by proportion (the crotch is hidden)
 ELBOW_MIN_BEND_DEG = 8.0  # an arm chain bending less than this has no visible elbow bend
 LIMB_PAIRS = (("legs", ("left_leg", "right_leg"), ("hip", "knee", "ankle", "toe")),
               ("arms", ("left_arm", "right_arm"), ("shoulder", "elbow", "wrist", "hand")))
@@ -291,8 +296,29 @@ def motion_arc(anatomy, a: str, b: str) -> float:
     return total
 
 
-def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
-    """Landmark points of the mesh for the motion's landmark joints (see module docstring)."""
+def _hidden_crotch(anatomy, pts: dict, chains: dict, radii: dict, crotch: float) -> float | None:
+    """The hips' height by the motion's own hips : shoulders proportion when the legs join far
+    below it into a section much wider than a pelvis (a skirt or robe's hem), else None."""
+    spine, rad = chains.get("spine"), radii.get("spine")
+    legs = [radii[r][radii[r] > 0] for r in ("left_leg", "right_leg") if r in radii]
+    if spine is None or not legs or not (rad > 0).any() or not all(len(x) for x in legs):
+        return None
+    ok = rad > 0
+    joined = float(np.interp(crotch + HEM_PROBE, spine[ok, 1], rad[ok]))
+    leg_r = float(np.median(np.concatenate(legs)))
+    h = anatomy.pose @ anatomy.semantics.up
+    h = h - h.min()
+    k = anatomy.keys
+    ratio = h[k["hips"]] / max(0.5 * (h[k["l_shoulder"]] + h[k["r_shoulder"]]), 1e-9)
+    expected = ratio * 0.5 * (pts["l_shoulder"][1] + pts["r_shoulder"][1])
+    if joined > HEM_SECTION_RATIO * leg_r and crotch + HIPS_ABOVE_CROTCH < expected - HEM_DROP:
+        return float(expected)
+    return None
+
+
+def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = None) -> MeshLandmarks:
+    """Landmark points of the mesh for the motion's landmark joints (see module docstring).
+    `hips_height`: where the hips go when the crotch is hidden (see `_hidden_crotch`)."""
     chains, radii = {}, {}
     for role in CHAIN_ROLES:
         got = _chain_arrays(prepared, role)
@@ -305,7 +331,10 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
 
     legs = {tag: _leg_landmarks(chains[leg_role], radii[leg_role], root_pt[0]) for tag, (leg_role, _) in SIDE_ROLES.items()}
     crotches = [v["crotch"] for v in legs.values() if v["crotch"] is not None]
-    if crotches:
+    if hips_height is not None:  # a skirt's hem is no crotch: the motion's proportion
+        hips_h, c_hips = float(hips_height), C_HIDDEN_CROTCH
+        notes["crotch_hidden"] = True
+    elif crotches:
         hips_h, c_hips = float(np.mean(crotches)) + HIPS_ABOVE_CROTCH, C_PRIOR_OFFSET
     else:
         hips_h, c_hips = float(root_pt[1]) - 0.03, 0.4
@@ -450,6 +479,10 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     else:
         top = neck + np.array([0.0, 0.12, 0.0])
     pts["head_top"], conf["head_top"] = top, 0.5
+    if hips_height is None and crotches:
+        hidden = _hidden_crotch(anatomy, pts, chains, radii, float(np.mean(crotches)))
+        if hidden is not None:
+            return find_landmarks(prepared, anatomy, hidden)
     symmetry = _mirror_landmarks(prepared, pts, conf, notes, chains, radii)
     legs_len = np.mean([np.linalg.norm(pts[f"{t}_knee"] - pts[f"{t}_hip"]) + np.linalg.norm(pts[f"{t}_ankle"] - pts[f"{t}_knee"]) for t in SIDE_ROLES])
     scale = legs_len / max(anatomy.leg_scale, 1e-12)

@@ -301,6 +301,60 @@ def build_mesh(pose: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return verts, faces, joints
 
 
+# --- varied proportions (a procedural test set; the defaults above stay the sample) -----------
+
+HEAD_RADII = (0.054, 0.065, 0.062)  # the sample's head ellipsoid (x, y, z), height-1 body
+SKIRT_TOP, SKIRT_HEM = 0.54, 0.33  # the skirt's waist and hem heights (height-1 body)
+
+
+@dataclass(frozen=True)
+class Proportions:
+    """How a varied body differs from the sample: head scale (1 = the sample's head, about
+    1/8 of the height), arm length scale, a skirt from the hips to below the knees."""
+
+    head: float = 1.0
+    arm: float = 1.0
+    skirt: bool = False
+
+
+def varied_mesh(pose: str, prop: Proportions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mesh vertices, faces and GT joints of a varied body (height-1 units before
+    normalisation; same construction as `build_mesh`)."""
+    joints = mannequin_joints(pose).copy()
+    idx = {n: i for i, n in enumerate(GT_NAMES)}
+    for side, tag in ((1, "l"), (-1, "r")):
+        d = _arm_direction(pose, side)
+        sh = joints[idx[f"{tag}_shoulder"]]
+        joints[idx[f"{tag}_elbow"]] = sh + prop.arm * UPPER_ARM * d
+        joints[idx[f"{tag}_wrist"]] = sh + prop.arm * (UPPER_ARM + FOREARM) * d
+    caps, ells = _primitives(pose, joints)
+    r = np.array(HEAD_RADII) * prop.head
+    chin = 0.935 - HEAD_RADII[1]
+    ells[-1] = ((0.0, chin + r[1] * 0.95, 0.012), tuple(r))  # the head grows upwards from the chin
+    joints[idx["head"]] = (0.0, chin + 0.4 * r[1], 0.008)
+    for side, tag in ((1, "l"), (-1, "r")):  # the hand scales with the arm
+        w = joints[idx[f"{tag}_wrist"]]
+        caps.append((w, w + HAND * 0.85 * prop.arm * _arm_direction(pose, side), 0.021, 0.017))
+    if prop.skirt:  # a bell of flat discs from the waist to just above the knees (hides the crotch)
+        for y in np.linspace(SKIRT_TOP, SKIRT_HEM, 7):
+            t = (SKIRT_TOP - y) / (SKIRT_TOP - SKIRT_HEM)
+            rad = 0.1 + t * 0.07
+            ells.append(((0.0, float(y), 0.0), (rad, 0.025, 0.8 * rad)))
+    spacing = 1.0 / GRID_CELLS_PER_HEIGHT
+    top = chin + 2.0 * r[1]
+    reach = np.max([np.abs(np.r_[a[0], b[0]]).max() + max(ra, rb) for a, b, ra, rb in caps] + [r[0]])
+    lo = np.array([-(reach + 0.03), -0.06, -max(0.12, r[2] + 0.05)])
+    hi = np.array([reach + 0.03, top + 0.04, max(0.2, r[2] + 0.05)])
+    n = np.ceil((hi - lo) / spacing).astype(int) + 1
+    n[0] += (n[0] + 1) % 2  # odd count: the grid is symmetric about x = 0 with a node on it
+    origin = np.array([-(n[0] - 1) / 2 * spacing, lo[1], lo[2]])
+    axes = [origin[i] + spacing * np.arange(n[i]) for i in range(3)]
+    field = body_field_grid(axes, caps, ells, BLEND)
+    verts, faces = marching_tetrahedra(field, origin, spacing)
+    verts, faces = _decimate(verts, faces, TARGET_FACES)
+    return verts, faces, joints
+
+
 # --- walk ------------------------------------------------------------------------------------
 
 WALK_NAMES = (
