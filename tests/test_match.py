@@ -288,3 +288,30 @@ def test_forearm_piece_finds_an_elbow_connector_but_not_an_anatomical_taper():
     assert abs(elbow - 0.235) < 0.01 and abs(piece_end - 0.39) < 0.011, got
     human = np.where(arc < 0.14, 0.0, np.interp(arc, [0.14, 0.37, 0.42, 0.5], [0.027, 0.012, 0.02, 0.017]))
     assert forearm_piece(arm, human, arc, bends, 0.1, 0.45) is None
+
+
+VARIED = [("T", 6.0, 1.2, False), ("A", 4.0, 0.8, True), ("V", 6.0, 1.0, False), ("V", 1.0, 1.2, True),
+          ("T", 3.0, 0.8, True), ("A", 2.0, 1.2, False), ("A", 1.0, 1.0, True)]
+
+
+@pytest.mark.parametrize("pose,head,arm,skirt", VARIED)
+def test_procedural_bodies_of_other_proportions(tmp_path, pose, head, arm, skirt):
+    """The project's sample generator with other proportions (head 1/8 to 1/2 of the height,
+    shorter and longer arms, a skirt hiding the crotch; T, A and V): rigged without refusal,
+    mean canonical-joint error within 0.03 of the height, no joint beyond 0.06."""
+    from lazyrig.sample import GT_NAMES, Proportions, varied_mesh, walk_motion
+
+    v, f, joints = varied_mesh(pose, Proportions(head, arm, skirt))
+    height = float(v[:, 1].max() - v[:, 1].min())
+    mesh = tmp_path / "varied.obj"
+    mesh.write_text("\n".join([f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v] + [f"f {a+1} {b+1} {c+1}" for a, b, c in f]) + "\n")
+    prepared = prepare_cached(mesh, tmp_path / "cache")
+    walk = walk_motion(1.75)
+    fit = fit_skeleton(prepared, walk.skeleton, walk, "walk.bvh")
+    fitted = prepared.frame.to_input(fit.positions)
+    gpos = dict(zip(GT_NAMES, joints))
+    errs = {k: float(np.linalg.norm(fitted[fit.names.index(n)] - gpos[SAMPLE_GT.get(k, k)]) / height) for k, n in SAMPLE_NAMES.items()}
+    head_share = 2 * 0.065 * head / height
+    print(pose, head, arm, skirt, f"head {head_share:.2f} of height", {k: round(e, 3) for k, e in errs.items()})
+    assert np.mean(list(errs.values())) <= ACCURACY_TARGET, errs
+    assert max(errs.values()) <= 0.06, errs
