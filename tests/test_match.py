@@ -315,3 +315,17 @@ def test_procedural_bodies_of_other_proportions(tmp_path, pose, head, arm, skirt
     print(pose, head, arm, skirt, f"head {head_share:.2f} of height", {k: round(e, 3) for k, e in errs.items()})
     assert np.mean(list(errs.values())) <= ACCURACY_TARGET, errs
     assert max(errs.values()) <= 0.06, errs
+
+
+def test_seed_match_puts_every_candidate_joint_on_its_candidate(sample):
+    """--match seed (the paper's own match): every joint with a candidate of its role sits at
+    that candidate (no landmark snapping), unless the inside test had to pull it in."""
+    prepared, lm, _ = sample
+    seed = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path, match="seed")
+    default = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    on = (seed.candidate >= 0) & ~seed.pulled_inside
+    assert on.sum() >= 10
+    assert np.allclose(seed.positions[on], prepared.skeleton.positions[seed.candidate[on]])
+    assert not np.allclose(seed.positions, default.positions)
+    with pytest.raises(ValueError, match="match"):
+        fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path, match="nearest")
