@@ -3,20 +3,28 @@
 MATCH settles the motion's landmark joints here. Evidence used, per chain of the candidate
 skeleton (ordered from the attachment, with each candidate's contour radius):
 * hips: above the crotch, i.e. the top of the thigh proper (the first leg contour about as wide
-  as the leg: thin connectors under a robot's pelvis piece are skipped);
+  as the leg: thin connectors under a robot's pelvis piece are skipped); when the legs join far
+  below the motion's hips : shoulders proportion into a section much wider than a pelvis (a
+  skirt's hem, `_hidden_crotch`), at that proportion of the shoulders' height;
 * hip: the top of the thigh's axis, lifted from the crotch to the hips' height;
 * knee: halfway (height) between hip and ankle on the leg's polyline;
 * ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`);
   when the contours stop well above that turn (a boot), midway between them;
 * shoulder: where the arm's axis leaves the torso (the arm attachment);
 * wrist: the narrowest contour before the widest contour of the arm's distal half (the hand,
-  however long); on a mechanical arm (`forearm_piece`: a thin elbow connector opening into a
+  however long), or past it when the "hand" was a forearm's bulge (`distal_narrowing`: a later,
+  clearly narrower contour followed by a wider part); on a mechanical arm (`forearm_piece`: a thin elbow connector opening into a
   rigid forearm piece) the end of that piece's steady section;
-* elbow: the connector's middle, else the bend or a clear narrowing between shoulder and wrist,
-  else the motion's upper-arm / forearm proportion;
+* elbow: the connector's middle, else the bend or a clear narrowing between shoulder and wrist
+  (of both, the one nearer the motion's upper-arm / forearm proportion, bounded to
+  ELBOW_FRAC_MIN..MAX), else that proportion;
 * neck: where the torso's contours shrink above the shoulders (x, z: the median contour centre
   around that height), head_top: the head chain's end.
-Each landmark carries a confidence from the strength of its evidence.
+Each landmark carries a confidence from the strength of its evidence (lower for a fixed offset
+or a proportion than for evidence seen directly, halved for an arm whose upper arm : forearm is
+far from the motion's). On a mesh whose surface mirrors around a limb pair (`lazyrig.symmetry`)
+the pair's landmarks are fitted as mirror pairs and the axial ones put on the plane
+(`_mirror_landmarks`); `MeshLandmarks.symmetry` says which.
 """
 from __future__ import annotations
 
