@@ -63,6 +63,9 @@ def register(subparsers) -> None:
                    help="the mesh's unit: m, dm, cm, mm, in, ft or metres per unit (default: glTF metres, "
                         "otherwise the metric unit giving a human height); glTF output is converted to "
                         "+Y up metres, FBX declares it")
+    p.add_argument("--match", choices=("default", "seed"), default="default",
+                   help="seed: the paper's own match (every joint at the candidate of nearest quadruple "
+                        "semantics, no landmark snapping), a baseline; default: landmark-settled")
     p.set_defaults(func=run)
 
 
@@ -105,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     result = rig_mesh(
         args.mesh, pairs[0][0], amc=pairs[0][1], outputs=args.output, report_path=args.report,
         png_path=args.png, face_budget=args.face_budget, cache_dir=args.cache_dir, use_cache=not args.no_cache,
-        extra_motions=pairs[1:], options=options, up=args.up, unit_m=args.unit,
+        extra_motions=pairs[1:], options=options, up=args.up, unit_m=args.unit, match=args.match,
     )
     for warning in result.warnings:
         print(f"lazyrig: warning: {warning}", file=sys.stderr)

@@ -3,20 +3,28 @@
 MATCH settles the motion's landmark joints here. Evidence used, per chain of the candidate
 skeleton (ordered from the attachment, with each candidate's contour radius):
 * hips: above the crotch, i.e. the top of the thigh proper (the first leg contour about as wide
-  as the leg: thin connectors under a robot's pelvis piece are skipped);
+  as the leg: thin connectors under a robot's pelvis piece are skipped); when the legs join far
+  below the motion's hips : shoulders proportion into a section much wider than a pelvis (a
+  skirt's hem, `_hidden_crotch`), at that proportion of the shoulders' height;
 * hip: the top of the thigh's axis, lifted from the crotch to the hips' height;
 * knee: halfway (height) between hip and ankle on the leg's polyline;
 * ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`);
   when the contours stop well above that turn (a boot), midway between them;
 * shoulder: where the arm's axis leaves the torso (the arm attachment);
 * wrist: the narrowest contour before the widest contour of the arm's distal half (the hand,
-  however long); on a mechanical arm (`forearm_piece`: a thin elbow connector opening into a
+  however long), or past it when the "hand" was a forearm's bulge (`distal_narrowing`: a later,
+  clearly narrower contour followed by a wider part); on a mechanical arm (`forearm_piece`: a thin elbow connector opening into a
   rigid forearm piece) the end of that piece's steady section;
-* elbow: the connector's middle, else the bend or a clear narrowing between shoulder and wrist,
-  else the motion's upper-arm / forearm proportion;
+* elbow: the connector's middle, else the bend or a clear narrowing between shoulder and wrist
+  (of both, the one nearer the motion's upper-arm / forearm proportion, bounded to
+  ELBOW_FRAC_MIN..MAX), else that proportion;
 * neck: where the torso's contours shrink above the shoulders (x, z: the median contour centre
   around that height), head_top: the head chain's end.
-Each landmark carries a confidence from the strength of its evidence.
+Each landmark carries a confidence from the strength of its evidence (lower for a fixed offset
+or a proportion than for evidence seen directly, halved for an arm whose upper arm : forearm is
+far from the motion's). On a mesh whose surface mirrors around a limb pair (`lazyrig.symmetry`)
+the pair's landmarks are fitted as mirror pairs and the axial ones put on the plane
+(`_mirror_landmarks`); `MeshLandmarks.symmetry` says which.
 """
 from __future__ import annotations
 
@@ -40,6 +48,27 @@ ANKLE_HIDDEN_GAP = 0.045  # body heights between the last leg contour and the fo
 NECK_AXIS_BAND = 0.03  # body heights either side of the neck whose contour centres set its x, z
 FOOT_TURN_WINDOW = 0.03  # body heights of chain over which the foot's turn is judged
 FOOT_TURN_STEEPNESS = 1.5  # descent / horizontal run above which the chain still runs down the shin
+WRIST_DEEPER = 0.12  # a later narrowing this much narrower than the first pick is the true wrist
+HAND_WIDENS = 0.12  # ... when the arm widens again beyond it by this fraction (the hand); a
+# forearm's muscle bulge can be wider than a flat hand, so "widest contour = hand" picks the elbow
+ELBOW_FRAC_MIN, ELBOW_FRAC_MAX = 0.45, 0.62  # upper arm / (upper arm + forearm) of real and stylised
+# bodies; a motion's ratio outside it counts a clavicle or a hand bone into the arm
+ARM_RATIO_TOL = float(np.log(1.8))  # fitted upper arm : forearm beyond 1.8x the bounded motion
+# proportion (either way): the elbow or the wrist is off (stylised arms stay within ~1.5x)
+PROPORTION_CONF = 0.5  # confidence factor for the elbow and wrist of such an arm
+C_PRIOR_OFFSET = 0.5  # confidence of a landmark set by a fixed offset from evidence (hips above the
+# crotch, hip joints at the hips' height): weaker than a landmark seen directly
+HEM_PROBE = 0.03  # body heights above the legs' join where the joined section is measured
+HEM_SECTION_RATIO = 3.5  # a pelvis is at most ~3x a leg's radius across; a skirt's bell is wider
+HEM_DROP = 0.12  # body heights: a crotch this far below the motion's hips : shoulders proportion
+# is a hem (bodies' own crotches lie within ~0.11 of it, over every shared motion)
+C_HIDDEN_CROTCH = 0.35  # confidence of hips placed by proportion (the crotch is hidden)
+ELBOW_MIN_BEND_DEG = 8.0  # an arm chain bending less than this has no visible elbow bend
+LIMB_PAIRS = (("legs", ("left_leg", "right_leg"), ("hip", "knee", "ankle", "toe")),
+              ("arms", ("left_arm", "right_arm"), ("shoulder", "elbow", "wrist", "hand")))
+AXIAL = ("hips", "neck", "head_top")  # landmarks on the mirror plane
+PAIR_AGREE = 0.03  # body heights: mirrored left and right fits closer than this are one reading, averaged
+PAIR_DISAGREE_CONF = 0.6  # confidence factor when the two sides of a symmetric body read differently
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
 
 
@@ -51,6 +80,7 @@ class MeshLandmarks:
     radii: dict  # role -> (n,) contour radius along the polyline
     scale_to_mesh: float  # motion length * scale = mesh length (working units)
     notes: dict = field(default_factory=dict)
+    symmetry: dict = field(default_factory=dict)  # mirror plane and whether pairs were mirrored
 
     @property
     def inner_radii(self) -> dict:
@@ -183,6 +213,25 @@ def forearm_piece(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, bends: np.n
     return None
 
 
+def distal_narrowing(rad: np.ndarray, arc: np.ndarray, s_from: float, s_to: float) -> float | None:
+    """Arc position of the deepest narrowing beyond `s_from` (up to `s_to`) that is at least
+    WRIST_DEEPER narrower than the (smoothed) radius at `s_from` and followed by a part at least
+    HAND_WIDENS wider (the hand), or None: the wrist lies past a forearm's bulge."""
+    ok = np.flatnonzero(rad > 0)  # contours only: a gap (r = 0) between parts is no narrowing
+    if len(ok) < 3:
+        return None
+    sm, a = _smooth(rad[ok]), arc[ok]
+    r_ref = float(np.interp(s_from, a, sm))
+    best, best_r = None, np.inf
+    for i in np.flatnonzero((a > s_from) & (a < s_to))[:-1]:
+        if i == 0 or sm[i] > sm[i - 1] or sm[i] > sm[i + 1]:
+            continue
+        after = sm[(a > a[i]) & (a <= s_to)]
+        if sm[i] <= (1.0 - WRIST_DEEPER) * r_ref and len(after) and after.max() >= (1.0 + HAND_WIDENS) * sm[i] and sm[i] < best_r:
+            best, best_r = float(a[i]), float(sm[i])
+    return best
+
+
 def _first_contour(radius: np.ndarray) -> int:
     nz = np.flatnonzero(radius > 0)
     return int(nz[0]) if len(nz) else 0
@@ -255,8 +304,29 @@ def motion_arc(anatomy, a: str, b: str) -> float:
     return total
 
 
-def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
-    """Landmark points of the mesh for the motion's landmark joints (see module docstring)."""
+def _hidden_crotch(anatomy, pts: dict, chains: dict, radii: dict, crotch: float) -> float | None:
+    """The hips' height by the motion's own hips : shoulders proportion when the legs join far
+    below it into a section much wider than a pelvis (a skirt or robe's hem), else None."""
+    spine, rad = chains.get("spine"), radii.get("spine")
+    legs = [radii[r][radii[r] > 0] for r in ("left_leg", "right_leg") if r in radii]
+    if spine is None or not legs or not (rad > 0).any() or not all(len(x) for x in legs):
+        return None
+    ok = rad > 0
+    joined = float(np.interp(crotch + HEM_PROBE, spine[ok, 1], rad[ok]))
+    leg_r = float(np.median(np.concatenate(legs)))
+    h = anatomy.pose @ anatomy.semantics.up
+    h = h - h.min()
+    k = anatomy.keys
+    ratio = h[k["hips"]] / max(0.5 * (h[k["l_shoulder"]] + h[k["r_shoulder"]]), 1e-9)
+    expected = ratio * 0.5 * (pts["l_shoulder"][1] + pts["r_shoulder"][1])
+    if joined > HEM_SECTION_RATIO * leg_r and crotch + HIPS_ABOVE_CROTCH < expected - HEM_DROP:
+        return float(expected)
+    return None
+
+
+def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = None) -> MeshLandmarks:
+    """Landmark points of the mesh for the motion's landmark joints (see module docstring).
+    `hips_height`: where the hips go when the crotch is hidden (see `_hidden_crotch`)."""
     chains, radii = {}, {}
     for role in CHAIN_ROLES:
         got = _chain_arrays(prepared, role)
@@ -269,8 +339,11 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
 
     legs = {tag: _leg_landmarks(chains[leg_role], radii[leg_role], root_pt[0]) for tag, (leg_role, _) in SIDE_ROLES.items()}
     crotches = [v["crotch"] for v in legs.values() if v["crotch"] is not None]
-    if crotches:
-        hips_h, c_hips = float(np.mean(crotches)) + HIPS_ABOVE_CROTCH, 0.7
+    if hips_height is not None:  # a skirt's hem is no crotch: the motion's proportion
+        hips_h, c_hips = float(hips_height), C_HIDDEN_CROTCH
+        notes["crotch_hidden"] = True
+    elif crotches:
+        hips_h, c_hips = float(np.mean(crotches)) + HIPS_ABOVE_CROTCH, C_PRIOR_OFFSET
     else:
         hips_h, c_hips = float(root_pt[1]) - 0.03, 0.4
     spine = chains.get("spine")
@@ -294,7 +367,7 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
             hip = a + t * d
             # the femoral head sits over the top of the thigh, not on the axis's inward slant
             hip[0] = hips[0] + max(abs(hip[0] - hips[0]), abs(a[0] - hips[0])) * np.sign(a[0] - hips[0] or 1.0)
-            c_hip = 0.6
+            c_hip = C_PRIOR_OFFSET
         else:
             first = leg[_first_contour(radii[leg_role])]
             hip = np.array([hips[0] + 0.75 * (first[0] - hips[0]), hip_h, first[2]])
@@ -334,6 +407,11 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         tail = np.flatnonzero((arc >= s0 + 0.5 * (s_last - s0)) & (rad > 0))
         s_hand = float(arc[tail[np.argmax(rad[tail])]]) if len(tail) else total
         s_w, c_w = narrowest(arm, rad, arc, s0 + 0.3 * (s_hand - s0), s_hand)
+        later = distal_narrowing(rad, arc, s_w, s_last)
+        if later is not None:  # the "hand" was the forearm's bulge: the wrist lies beyond it
+            s_w = later
+            beyond = np.flatnonzero((arc > s_w) & (rad > 0))
+            s_hand = float(arc[beyond[np.argmax(rad[beyond])]]) if len(beyond) else total
         # the wrist joint lies just beyond the forearm's narrowest contour, where the hand starts
         s_w = min(s_w + WRIST_BEYOND_RADII * float(np.interp(s_w, arc, rad)), s_hand)
         bends = bend_angles(arm, arc, 0.035)
@@ -341,7 +419,8 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
         win = np.flatnonzero((arc >= s_sh + 0.25 * (s_w - s_sh)) & (arc <= s_sh + 0.75 * (s_w - s_sh)))
         upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
         fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
-        s_prior = s_sh + upper / max(upper + fore, 1e-12) * (s_w - s_sh)
+        frac = float(np.clip(upper / max(upper + fore, 1e-12), ELBOW_FRAC_MIN, ELBOW_FRAC_MAX))
+        s_prior = s_sh + frac * (s_w - s_sh)
         piece = forearm_piece(arm, rad, arc, bends, s_sh, s_hand)
         if piece is not None:
             # a mechanical arm: a thin connector (the elbow) opens into a rigid forearm piece; the
@@ -349,19 +428,33 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
             s_e, s_end = piece
             c_e = 0.75
             s_w, c_w = min(s_end, s_hand), 0.5
-        elif len(win) and bends[win].max() > np.radians(8.0):
-            s_e = float(arc[win[np.argmax(bends[win])]])
-            c_e = float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))
         else:
+            # evidence: the bend where two k-lines meet, a clear narrowing between upper arm and
+            # forearm; when both are seen, the one nearer the motion's own upper-arm / forearm
+            # proportion (a deltoid's kink on a T-pose arm is a bend too); else that proportion
+            found = []
+            if len(win) and bends[win].max() > np.radians(ELBOW_MIN_BEND_DEG):
+                found.append((float(arc[win[np.argmax(bends[win])]]), float(np.clip(0.5 + bends[win].max(), 0.5, 0.95))))
             lo_n, hi_n = s_sh + 0.3 * (s_w - s_sh), s_sh + 0.7 * (s_w - s_sh)
             s_n, c_n = narrowest(arm, rad, arc, lo_n, hi_n)
             interior = lo_n + 0.15 * (hi_n - lo_n) < s_n < hi_n - 0.15 * (hi_n - lo_n)
-            if c_n >= 0.55 and interior:  # a clear narrowing (not just a taper) between upper arm and forearm
-                s_e, c_e = s_n, c_n
+            if c_n >= 0.55 and interior:  # a clear narrowing (not just a taper)
+                found.append((s_n, c_n))
+            if found:
+                s_e, c_e = min(found, key=lambda sc: abs(sc[0] - s_prior))
             else:  # a straight, featureless arm: the motion's own upper-arm / forearm proportion
                 s_e, c_e = s_prior, 0.4
+        notes[f"{tag}_elbow_prior_dev"] = abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)
         pts[f"{tag}_elbow"], conf[f"{tag}_elbow"] = point_at_arc(arm, arc, s_e), c_e
         pts[f"{tag}_wrist"], conf[f"{tag}_wrist"] = point_at_arc(arm, arc, s_w), c_w
+        # the motion's own bone lengths as a check: an upper arm : forearm far from the
+        # (bounded) proportion means the elbow or the wrist is off
+        ratio = (s_e - s_sh) / max(s_w - s_e, 1e-9)
+        dev = abs(float(np.log(max(ratio, 1e-9) * (1.0 - frac) / frac)))
+        notes[f"{tag}_arm_ratio_dev"] = dev
+        if dev > ARM_RATIO_TOL:
+            conf[f"{tag}_elbow"] *= PROPORTION_CONF
+            conf[f"{tag}_wrist"] *= PROPORTION_CONF
         pts[f"{tag}_hand"], conf[f"{tag}_hand"] = arm[-1].copy(), 0.5
 
     # neck: where the torso's contours shrink to the neck above the shoulders
@@ -394,6 +487,59 @@ def find_landmarks(prepared: PreparedMesh, anatomy) -> MeshLandmarks:
     else:
         top = neck + np.array([0.0, 0.12, 0.0])
     pts["head_top"], conf["head_top"] = top, 0.5
+    if hips_height is None and crotches:
+        hidden = _hidden_crotch(anatomy, pts, chains, radii, float(np.mean(crotches)))
+        if hidden is not None:
+            return find_landmarks(prepared, anatomy, hidden)
+    symmetry = _mirror_landmarks(prepared, pts, conf, notes, chains, radii)
     legs_len = np.mean([np.linalg.norm(pts[f"{t}_knee"] - pts[f"{t}_hip"]) + np.linalg.norm(pts[f"{t}_ankle"] - pts[f"{t}_knee"]) for t in SIDE_ROLES])
     scale = legs_len / max(anatomy.leg_scale, 1e-12)
-    return MeshLandmarks(points=pts, confidence=conf, chains=chains, radii=radii, scale_to_mesh=float(scale), notes=notes)
+    return MeshLandmarks(points=pts, confidence=conf, chains=chains, radii=radii, scale_to_mesh=float(scale), notes=notes,
+                         symmetry=symmetry)
+
+
+def _mirror_landmarks(prepared: PreparedMesh, pts: dict, conf: dict, notes: dict, chains: dict, radii: dict) -> dict:
+    """Where the mesh mirrors a limb pair (the surface around its chains has a mirror image
+    across the body's plane, `lazyrig.symmetry`), fit that pair's landmarks as mirror pairs: the two fits mirrored
+    and averaged; when they disagree by more than PAIR_AGREE, the side with the stronger
+    evidence - nearer the motion's own proportion where one is used - mirrored, at a lower
+    confidence. The axial landmarks go on the plane when both limb pairs mirror. A raised arm
+    or a scan keeps per-side fits for what does not mirror. Returns the report's `symmetry`."""
+    from .symmetry import MirrorPlane
+
+    params = prepared.params.get("symmetry") if isinstance(prepared.params, dict) else None
+    if not params:
+        return {"symmetric": False, "mirrored": [], "reason": "no mirror plane recorded"}
+    plane = MirrorPlane.from_params(params)
+    out = {**plane.to_params(), "mirrored": []}
+    disagree = []
+    for limb, (role_l, role_r), names in LIMB_PAIRS:
+        if role_l not in chains or role_r not in chains:
+            continue
+        if not plane.limb_mirrored(limb):
+            continue
+        out["mirrored"].append(limb)
+        for name in names:
+            a, b = f"l_{name}", f"r_{name}"
+            if a not in pts or b not in pts:
+                continue
+            ma = plane.reflect(pts[b])  # the right fit, seen on the left
+            if float(np.linalg.norm(pts[a] - ma)) <= PAIR_AGREE:
+                left = 0.5 * (pts[a] + ma)
+                c = max(conf[a], conf[b])
+            else:  # the two sides read the mesh differently: trust the stronger evidence, less
+                dev_a, dev_b = notes.get(f"{a}_prior_dev"), notes.get(f"{b}_prior_dev")
+                use_a = dev_a <= dev_b if dev_a is not None and dev_b is not None else conf[a] >= conf[b]
+                left = pts[a] if use_a else ma
+                c = PAIR_DISAGREE_CONF * max(conf[a], conf[b])
+                disagree.append(name)
+            pts[a], pts[b] = left, plane.reflect(left)
+            conf[a] = conf[b] = c
+    if len(out["mirrored"]) == len(LIMB_PAIRS):
+        for name in AXIAL:
+            if name in pts:
+                pts[name] = plane.project(pts[name])
+    if disagree:
+        notes["mirror_disagree"] = disagree
+        out["sides_disagreed"] = disagree
+    return out

@@ -52,8 +52,9 @@ from .errors import InputError, LazyrigError, RefusedError
 from .klines import fit_klines
 from .mesh_io import load_mesh
 from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
+from .symmetry import find_mirror_plane
 
-PIPELINE_VERSION = "mesh-4"  # bump when results change: invalidates cached results
+PIPELINE_VERSION = "mesh-8"  # bump when results change: invalidates cached results
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
 
 
@@ -134,6 +135,8 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     lap("klines")
     semantics = _semantics(built.positions, built.parents)
     lap("semantics")
+    mirror = find_mirror_plane(wv, df, {role: built.positions[ids] for role, _, ids in built.chains})
+    lap("symmetry")
     skeleton = CandidateSkeleton(
         positions=built.positions,
         parents=built.parents,
@@ -154,6 +157,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
         "arm_family": int(built.arm_family),
         "arm_angles_deg": [round(a, 2) for a in built.arm_angles_deg],
         "landmarks": {k: round(float(x), 5) for k, x in built.landmarks.items()},
+        "symmetry": mirror.to_params(),
     }
     timings["total"] = round(sum(timings.values()), 4)
     return PreparedMesh(

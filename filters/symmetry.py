@@ -1,0 +1,125 @@
+"""The body's mirror plane, found from the mesh alone (working frame, unit = body height).
+
+A standing body's mirror plane is vertical and close to the working frame's x = const plane
+(left-right is the line between the legs). Starting there, each step reflects a sample of the
+surface's vertices, pairs each reflected vertex with the nearest surface vertex and refits
+the plane that bisects the pairs (normal: the dominant direction of the pair differences, kept
+horizontal; offset: the pairs' mean midpoint). The median pairing distance after the last step
+says whether the body is mirror-symmetric (a modelled character) or not (a scan, a raised arm,
+a prop in one hand). MATCH fits left and right joints as mirror pairs only on symmetric bodies.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+SYMMETRY_SAMPLES = 4000  # vertices reflected per step (evenly strided): plenty for a plane
+SYMMETRY_STEPS = 6  # refits of the plane; it settles in 2-3 on modelled bodies
+OFF_MIRROR = 0.01  # body heights: a reflected vertex this far from the surface has no mirror image
+SYMMETRIC_FRACTION = 0.02  # at most this share of vertices without a mirror image: symmetric
+# (a modelled body ~0; one raised arm or a scan's pose is 5 % or more; a pouch on a belt less)
+PAIR_OUTLIER = 3.0  # pairs farther apart than this x the median do not steer the plane
+
+
+@dataclass(frozen=True)
+class MirrorPlane:
+    """Plane n . p = offset (n horizontal, pointing to the body's left) and how well it mirrors."""
+
+    normal: np.ndarray  # (3,)
+    offset: float
+    residual: float  # share of reflected vertices farther than OFF_MIRROR from the surface
+    symmetric: bool
+
+    def reflect(self, points: np.ndarray) -> np.ndarray:
+        """Mirror images of `points` (..., 3) across the plane."""
+        p = np.asarray(points, dtype=np.float64)
+        return p - 2.0 * ((p @ self.normal) - self.offset)[..., None] * self.normal
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Nearest points on the plane."""
+        p = np.asarray(points, dtype=np.float64)
+        return p - ((p @ self.normal) - self.offset)[..., None] * self.normal
+
+    limbs: dict = field(default_factory=dict)  # "arms"/"legs" -> share of their vertices without a mirror image
+
+    def to_params(self) -> dict:
+        return {"normal": [round(float(x), 6) for x in self.normal], "offset": round(float(self.offset), 6),
+                "residual": round(float(self.residual), 6), "symmetric": bool(self.symmetric),
+                "limbs": {k: round(float(x), 6) for k, x in sorted(self.limbs.items())}}
+
+    def limb_mirrored(self, limb: str) -> bool:
+        """Whether the surface around a limb pair mirrors (SYMMETRIC_FRACTION)."""
+        return limb in self.limbs and self.limbs[limb] <= SYMMETRIC_FRACTION
+
+    @classmethod
+    def from_params(cls, d: dict) -> "MirrorPlane":
+        return cls(np.asarray(d["normal"], dtype=np.float64), float(d["offset"]), float(d["residual"]), bool(d["symmetric"]),
+                   dict(d.get("limbs", {})))
+
+
+def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # area-weighted
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, f[:, k], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def surface_distance(v: np.ndarray, normals: np.ndarray, tree: cKDTree, points: np.ndarray, edge: float) -> np.ndarray:
+    """Distance of `points` to the surface, tessellation-free: to the tangent plane of the
+    nearest vertex when that vertex is within two edge lengths, else to the vertex."""
+    dist, idx = tree.query(points)
+    plane = np.abs(np.einsum("ij,ij->i", points - v[idx], normals[idx]))
+    return np.where(dist <= 2.0 * edge, plane, dist)
+
+
+LIMBS = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}
+
+
+def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None) -> MirrorPlane:
+    """The mirror plane of a body's surface (working frame), see the module docstring. With
+    `limb_points` (chain role -> points, all chains), also the share of each limb pair's
+    vertices (those nearest its chains) without a mirror image."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    tree = cKDTree(v)
+    step = max(1, len(v) // SYMMETRY_SAMPLES)
+    sample = v[::step]
+    normal = np.array([1.0, 0.0, 0.0])
+    offset = float(np.median(v[:, 0]))
+    plane = MirrorPlane(normal, offset, np.inf, False)
+    dist = np.zeros(len(sample))
+    for _ in range(SYMMETRY_STEPS):
+        dist, idx = tree.query(plane.reflect(sample))
+        partner = v[idx]
+        keep = dist <= PAIR_OUTLIER * max(float(np.median(dist)), 1e-9)
+        diff = (sample - partner)[keep]
+        diff[:, 1] = 0.0  # the plane of a standing body is vertical
+        _, _, vt = np.linalg.svd(diff, full_matrices=False)
+        n = vt[0] if vt[0] @ normal >= 0 else -vt[0]
+        n[1] = 0.0
+        if np.linalg.norm(n) < 1e-9:
+            break
+        n = n / np.linalg.norm(n)
+        mid = 0.5 * (sample + partner)[keep]
+        plane = MirrorPlane(n, float(np.mean(mid @ n)), np.inf, False)
+    edge = float(np.median(np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1))) if len(f) else 0.0
+    normals = _vertex_normals(v, f)
+    off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > OFF_MIRROR
+    residual = float(off.mean())
+    limbs = {}
+    if limb_points:
+        # each vertex belongs to the limb chain it is nearest (chains: role -> points)
+        roles = sorted(limb_points)
+        pts = np.concatenate([np.asarray(limb_points[r], dtype=np.float64) for r in roles])
+        owner = np.concatenate([np.full(len(limb_points[r]), i) for i, r in enumerate(roles)])
+        _, near = cKDTree(pts).query(v)
+        off_all = surface_distance(v, normals, tree, plane.reflect(v), edge) > OFF_MIRROR
+        for limb, pair in LIMBS.items():
+            ids = [roles.index(r) for r in pair if r in roles]
+            mine = np.isin(owner[near], ids)
+            if mine.any():
+                limbs[limb] = float(off_all[mine].mean())
+    return MirrorPlane(plane.normal, plane.offset, residual, residual <= SYMMETRIC_FRACTION, limbs)
