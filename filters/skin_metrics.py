@@ -220,3 +220,40 @@ def _child_towards(parents: np.ndarray, j: int, target: int) -> int:
         return j
     i = path.index(j)
     return path[i - 1] if i > 0 else j
+
+
+TOUCH = 0.002  # body heights: points of different shells this close at rest are touching
+WELD = 1e-9  # body heights: vertices this close are one point (split at a UV seam or normal crease)
+
+
+def shell_pairs(vertices: np.ndarray, faces: np.ndarray, height: float, touch: float = TOUCH) -> np.ndarray:
+    """(P, 2) vertex pairs on different shells (connected face sets, coincident vertices welded)
+    closer than `touch` x height at rest: where a jacket, an eye or a belt meets the body."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    v = np.asarray(vertices, dtype=np.float64)
+    tree = cKDTree(v)
+    weld = tree.query_pairs(WELD * height, output_type="ndarray")
+    f = np.asarray(faces, dtype=np.int64)
+    rows = np.concatenate([f[:, 0], f[:, 1], weld[:, 0]])
+    cols = np.concatenate([f[:, 1], f[:, 2], weld[:, 1]])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(v), len(v)))
+    _, shell = connected_components(graph, directed=False)
+    pairs = tree.query_pairs(touch * height, output_type="ndarray")
+    return pairs[shell[pairs[:, 0]] != shell[pairs[:, 1]]] if len(pairs) else pairs.reshape(0, 2)
+
+
+def shell_gap(vertices: np.ndarray, pairs: np.ndarray, height: float, skel: Skeleton, skin: tuple,
+              poses: list[Bend] | None = None) -> float:
+    """Largest distance / height any touching pair (`shell_pairs`) opens to over the pose set."""
+    if len(pairs) == 0:
+        return 0.0
+    poses = bend_poses(skel) if poses is None else poses
+    worst = 0.0
+    for bend in poses:
+        if bend.key in skel.keys:
+            x = pose_vertices(vertices, skel, *skin, bend)
+            worst = max(worst, float(np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1).max()))
+    return worst / height

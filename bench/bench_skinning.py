@@ -1,0 +1,275 @@
+"""Skin weights against the artist's (skin_gt.npz), with Blender's bone heat as an anchor.
+
+For every shared body with skin_gt.npz (meshes/ and meshes_to_fit/), two settings:
+  (a) weights computed on the artist's own skeleton (skeleton_gt.json joints and hierarchy;
+      roles per joint from canon.json and the hierarchy), which isolates the weighting;
+  (b) end to end: lazyrig's fitted skeleton for cmu_cgspeed_01_01.bvh (canonical joints via
+      canon.json's motion entry).
+Columns per setting, lazyrig (lr) and Blender's automatic weights on the same skeleton and
+mesh (bh): segment L1 (0 same .. 1 disjoint), dominant segment agreement (%), deformation
+error (mean vertex distance / height over the bend poses; in (b) the artist's skin on its
+skeleton against ours on the fitted one), and in (b) the largest gap / height that touching
+points of different shells open to over the poses (art = the artist's own weights). Then
+ATTACH times on makehuman_base and makehuman_dense (targets 0.2 s and 2 s).
+Targets (issue 11): (a) lr below bh in L1 and deformation on every body; (b) L1 <= 0.10 and
+agreement >= 95 %; gaps <= 0.005.
+
+usage: python bench/bench_skinning.py [--bodies a,b] [--no-blender] [--cache-dir DIR]
+Blender results are cached under the cache dir (keyed by the input arrays' hash).
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
+MOTION = "cmu_cgspeed_01_01"
+BLENDER_HEIGHT = 1.75  # metres: bodies go to Blender upright at a human size (bone heat has absolute epsilons)
+LEAF_BONE = 0.5  # a leaf bone continues its parent's bone for this share of its length
+MIN_BONE = 0.01  # body heights: shortest bone Blender is given
+SPEED_BODIES = ("makehuman_base", "makehuman_dense")
+
+
+def bodies_with_skin() -> list[Path]:
+    out = []
+    for folder in ("meshes", "meshes_to_fit"):
+        root = SHARED / folder
+        if root.is_dir():
+            out += sorted(p for p in root.iterdir() if (p / "skin_gt.npz").exists())
+    return out
+
+
+def read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The OBJ's own vertices and triangles in file order (skin_gt.npz rows follow this order)."""
+    verts, faces = [], []
+    for line in path.read_text().splitlines():
+        if line.startswith("v "):
+            verts.append(line.split()[1:4])
+        elif line.startswith("f "):
+            faces.append([int(t.split("/")[0]) for t in line.split()[1:4]])
+    f = np.asarray(faces, dtype=np.int64)
+    return np.asarray(verts, dtype=np.float64), np.where(f > 0, f - 1, f + len(verts))
+
+
+def load_gt(body: Path, canon: dict):
+    """Artist skeleton (input coordinates) and skin, with canonical keys."""
+    from lazyrig.skin_metrics import Skeleton
+
+    gt = json.loads((body / "skeleton_gt.json").read_text())
+    names = [j["name"] for j in gt["joints"]]
+    index = {n: i for i, n in enumerate(names)}
+    parents = np.array([index[j["parent"]] if j["parent"] in index else -1 for j in gt["joints"]])
+    pos = np.array([j["position"] for j in gt["joints"]], dtype=np.float64)
+    skel = Skeleton.from_names(names, parents, pos, canon["bodies"][body.name])
+    skin = np.load(body / "skin_gt.npz")
+    return skel, (skin["joint_index"].astype(np.int64), skin["weight"].astype(np.float64)), float(gt["sanity"]["height"])
+
+
+def bone_tails(pos: np.ndarray, parents: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """A tail for every joint's bone: the child that best continues the parent bone (the most
+    upward one at the root), a leaf continuing its parent's bone; never shorter than MIN_BONE."""
+    n = len(parents)
+    tails = np.zeros_like(pos)
+    for j in range(n):
+        kids = np.flatnonzero(parents == j)
+        before = pos[j] - pos[parents[j]] if parents[j] >= 0 else up
+        before = before / max(np.linalg.norm(before), 1e-12)
+        if len(kids):
+            d = pos[kids] - pos[j]
+            length = np.linalg.norm(d, axis=1)
+            score = (d @ before) / np.maximum(length, 1e-12) + (length > MIN_BONE)
+            tail = pos[kids[np.argmax(score)]]
+        else:
+            length = np.linalg.norm(pos[j] - pos[parents[j]]) if parents[j] >= 0 else 0.0
+            tail = pos[j] + before * LEAF_BONE * length
+        if np.linalg.norm(tail - pos[j]) < MIN_BONE:
+            tail = pos[j] + before * MIN_BONE
+        tails[j] = tail
+    return tails
+
+
+def blender_jobs(jobs: list[dict], cache: Path) -> dict:
+    """Run the bone-heat jobs not cached yet in one headless Blender; key -> (joints, weights)."""
+    todo = [j for j in jobs if not (cache / f"{j['key']}.json").exists()]
+    if todo:
+        with tempfile.TemporaryDirectory() as tmp:
+            spec = []
+            for job in todo:
+                src = Path(tmp) / f"{job['key']}_in.json"
+                src.write_text(json.dumps({k: v.tolist() for k, v in job["arrays"].items()}))
+                spec.append({"in": str(src), "out": str(cache / f"{job['key']}.json")})
+            (Path(tmp) / "jobs.json").write_text(json.dumps(spec))
+            run = subprocess.run(["blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python",
+                                  str(REPO / "bench" / "blender_bone_heat.py"), "--", str(Path(tmp) / "jobs.json")],
+                                 capture_output=True, text=True)
+            if run.returncode != 0 or not all((cache / f"{j['key']}.json").exists() for j in todo):
+                raise SystemExit(f"blender bone heat failed:\n{run.stdout[-3000:]}\n{run.stderr[-3000:]}")
+    out = {}
+    for job in jobs:
+        d = json.loads((cache / f"{job['key']}.json").read_text())
+        out[job["key"]] = (np.asarray(d["joint_index"], dtype=np.int64), np.asarray(d["weight"], dtype=np.float64))
+    return out
+
+
+def blender_job(prepared, joints_work: np.ndarray, parents: np.ndarray) -> dict:
+    """Arrays for one bone-heat job: the input mesh and skeleton, upright at BLENDER_HEIGHT."""
+    verts = prepared.frame.to_working(prepared.input_vertices) * BLENDER_HEIGHT
+    heads = np.asarray(joints_work) * BLENDER_HEIGHT
+    tails = bone_tails(heads, parents, np.array([0.0, 1.0, 0.0]))
+    arrays = {"vertices": verts, "faces": np.asarray(prepared.input_faces, dtype=np.int64), "heads": heads, "tails": tails,
+              "parents": np.asarray(parents, dtype=np.int64)}
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        h.update(np.ascontiguousarray(arrays[k]).tobytes())
+    h.update((REPO / "bench" / "blender_bone_heat.py").read_bytes())
+    return {"key": h.hexdigest()[:20], "arrays": arrays}
+
+
+def scores(vertices, height, gt_skel, gt_skin, skel, skin, pairs=None) -> dict:
+    """Segment L1, agreement, deformation error (and shell gap when pairs are given)."""
+    from lazyrig.skin_metrics import (deformation_error, dominant_agreement, joint_segments, segment_l1, segment_weights,
+                                      shell_gap)
+
+    ref = segment_weights(*gt_skin, joint_segments(gt_skel.parents, gt_skel.keys))
+    ours = segment_weights(*skin, joint_segments(skel.parents, skel.keys))
+    out = {"l1": segment_l1(ref, ours), "agree": dominant_agreement(ref, ours),
+           "deform": deformation_error(vertices, height, gt_skel, gt_skin, skel, skin)}
+    if pairs is not None:
+        out["gap"] = shell_gap(vertices, pairs, height, skel, skin)
+    return out
+
+
+def attach_time(prepared, fit) -> float:
+    """Best of three ATTACH runs on the fitted skeleton."""
+    from lazyrig.skinning import skin_prepared
+
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bodies")
+    ap.add_argument("--no-blender", action="store_true")
+    ap.add_argument("--cache-dir")
+    args = ap.parse_args(argv)
+    if not (SHARED / "canon.json").exists():
+        print(f"shared data not found at {SHARED}")
+        return 0
+    from lazyrig.formats.motion_io import read_motion
+    from lazyrig.match import fit_skeleton
+    from lazyrig.mesh_pipeline import prepare_cached
+    from lazyrig.skin_metrics import Skeleton, joint_roles, shell_pairs
+    from lazyrig.skinning import skin_prepared
+
+    canon = json.loads((SHARED / "canon.json").read_text())
+    motion = read_motion(SHARED / "motions" / f"{MOTION}.bvh")
+    cache = Path(args.cache_dir or os.environ.get("LAZYRIG_CACHE_DIR") or Path.home() / ".cache" / "lazyrig") / "bench_bone_heat"
+    cache.mkdir(parents=True, exist_ok=True)
+    bodies = bodies_with_skin()
+    if args.bodies:
+        bodies = [b for b in bodies if b.name in args.bodies.split(",")]
+    use_blender = not args.no_blender and subprocess.run(["which", "blender"], capture_output=True).returncode == 0
+    rows, jobs = [], []
+    for body in bodies:
+        prepared = prepare_cached(body / "mesh.obj", args.cache_dir)
+        gt_skel, gt_skin, height = load_gt(body, canon)
+        verts, faces = read_obj(body / "mesh.obj")
+        if len(verts) != len(gt_skin[0]):
+            print(f"{body.name}: {len(verts)} OBJ vertices but {len(gt_skin[0])} artist rows; skipped")
+            continue
+        # the weights are scored on the OBJ's own rows: each takes its nearest input vertex's
+        rows_of = cKDTree(prepared.input_vertices).query(verts)[1]
+        pairs = shell_pairs(verts, faces, height)
+        # (a) the artist's skeleton
+        gt_work = prepared.frame.to_working(gt_skel.positions)
+        roles = joint_roles(gt_skel.parents, gt_skel.keys)
+        t0 = time.perf_counter()
+        skin_a = skin_prepared(prepared, gt_work, gt_skel.parents, roles)
+        t_a = time.perf_counter() - t0
+        a = scores(verts, height, gt_skel, gt_skin, gt_skel, (skin_a.joints[rows_of], skin_a.weights[rows_of]))
+        # (b) lazyrig's fitted skeleton
+        fit = fit_skeleton(prepared, motion.motion.skeleton, motion.motion, motion.path)
+        fit_skel = Skeleton.from_names(list(fit.names), fit.parents, prepared.frame.to_input(fit.positions), canon["motions"][MOTION])
+        skin_b = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+        b = scores(verts, height, gt_skel, gt_skin, fit_skel, (skin_b.joints[rows_of], skin_b.weights[rows_of]), pairs)
+        art_gap = scores(verts, height, gt_skel, gt_skin, gt_skel, gt_skin, pairs)["gap"]
+        row = {"body": body.name, "a": a, "b": b, "art_gap": art_gap, "pairs": len(pairs), "t": t_a, "v": len(verts)}
+        if use_blender:
+            ja, jb = blender_job(prepared, gt_work, gt_skel.parents), blender_job(prepared, fit.positions, fit.parents)
+            jobs += [ja, jb]
+            row.update(ka=ja["key"], kb=jb["key"], gt_skel=gt_skel, fit_skel=fit_skel, gt_skin=gt_skin, height=height,
+                       verts=verts, pairs_arr=pairs, rows_of=rows_of)
+        rows.append(row)
+        print(f"  {body.name}: done", file=sys.stderr, flush=True)
+    if use_blender and jobs:
+        t0 = time.perf_counter()
+        heat = blender_jobs(jobs, cache)
+        print(f"  blender: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+        for row in rows:
+            row["ba"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["gt_skel"], _rows(heat[row["ka"]], row["rows_of"]))
+            row["bb"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["fit_skel"], _rows(heat[row["kb"]], row["rows_of"]),
+                               row["pairs_arr"])
+    print_table(rows, use_blender)
+    print_speed(args.cache_dir, motion)
+    return 0
+
+
+def _rows(skin: tuple, rows: np.ndarray) -> tuple:
+    return skin[0][rows], skin[1][rows]
+
+
+def print_table(rows: list[dict], blender: bool) -> None:
+    nan = {"l1": np.nan, "agree": np.nan, "deform": np.nan, "gap": np.nan}
+    print("(a) artist's skeleton | (b) lazyrig's fitted skeleton (cmu_cgspeed_01_01); lr = lazyrig, bh = Blender bone heat")
+    print(f"{'body':20s} | {'L1 lr':>6s} {'bh':>6s} {'agr lr':>6s} {'bh':>6s} {'def lr':>7s} {'bh':>7s} | "
+          f"{'L1 lr':>6s} {'bh':>6s} {'agr lr':>6s} {'bh':>6s} {'def lr':>7s} {'bh':>7s} | {'gap lr':>6s} {'bh':>6s} {'art':>6s} {'pairs':>6s}")
+    for r in rows:
+        a, b = r["a"], r["b"]
+        ba, bb = r.get("ba", nan), r.get("bb", nan)
+        print(f"{r['body']:20s} | {a['l1']:6.3f} {ba['l1']:6.3f} {100 * a['agree']:6.1f} {100 * ba['agree']:6.1f} "
+              f"{a['deform']:7.4f} {ba['deform']:7.4f} | {b['l1']:6.3f} {bb['l1']:6.3f} {100 * b['agree']:6.1f} "
+              f"{100 * bb['agree']:6.1f} {b['deform']:7.4f} {bb['deform']:7.4f} | {b['gap']:6.4f} {bb['gap']:6.4f} "
+              f"{r['art_gap']:6.4f} {r['pairs']:6d}")
+    if not rows:
+        return
+    wins = sum(r["a"]["l1"] < r.get("ba", nan)["l1"] and r["a"]["deform"] < r.get("ba", nan)["deform"] for r in rows)
+    worst_l1 = max(r["b"]["l1"] for r in rows)
+    worst_agree = min(r["b"]["agree"] for r in rows)
+    print(f"(a) lazyrig below bone heat in L1 and deformation on {wins}/{len(rows)} bodies" + ("" if blender else " (no Blender)"))
+    print(f"(b) worst segment L1 {worst_l1:.3f} (target <= 0.10), worst agreement {100 * worst_agree:.1f} % (target >= 95 %)")
+    print(f"worst shell gap {max(r['b']['gap'] for r in rows):.4f} of height (target <= 0.005)")
+
+
+def print_speed(cache_dir, motion) -> None:
+    from lazyrig.match import fit_skeleton
+    from lazyrig.mesh_pipeline import prepare_cached
+
+    for name in SPEED_BODIES:
+        path = SHARED / "meshes" / name / "mesh.obj"
+        if not path.exists():
+            continue
+        prepared = prepare_cached(path, cache_dir)
+        fit = fit_skeleton(prepared, motion.motion.skeleton, motion.motion, motion.path)
+        print(f"ATTACH {name}: {attach_time(prepared, fit):.3f} s ({len(prepared.input_faces)} input faces, "
+              f"{len(prepared.work_faces)} working faces)")
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(REPO))
+    sys.exit(main())
