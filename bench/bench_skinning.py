@@ -76,6 +76,23 @@ def load_gt(body: Path, canon: dict):
     return skel, (skin["joint_index"].astype(np.int64), skin["weight"].astype(np.float64)), float(gt["sanity"]["height"])
 
 
+def main_tree(parents: np.ndarray) -> np.ndarray:
+    """Joints of the largest tree, parents first (index 0 its root): the deforming skeleton
+    without stray roots such as IK targets, in the order lazyrig's skeletons have."""
+    from lazyrig.skin_metrics import _subtree, _topological
+
+    roots = np.flatnonzero(parents < 0)
+    trees = [_subtree(parents, r) for r in roots]
+    keep = set(max(trees, key=len).tolist())
+    return np.array([j for j in _topological(parents) if j in keep], dtype=np.int64)
+
+
+def sub_skeleton(parents: np.ndarray, subset: np.ndarray) -> np.ndarray:
+    """Parents re-indexed into `subset` (main_tree order)."""
+    index = {int(j): i for i, j in enumerate(subset)}
+    return np.array([index.get(int(parents[j]), -1) for j in subset], dtype=np.int64)
+
+
 def bone_tails(pos: np.ndarray, parents: np.ndarray, up: np.ndarray) -> np.ndarray:
     """A tail for every joint's bone: the child that best continues the parent bone (the most
     upward one at the root), a leaf continuing its parent's bone; never shorter than MIN_BONE."""
@@ -150,10 +167,8 @@ def scores(vertices, height, gt_skel, gt_skin, skel, skin, pairs=None) -> dict:
     return out
 
 
-def attach_time(prepared, fit) -> float:
+def attach_time(prepared, fit, skin_prepared) -> float:
     """Best of three ATTACH runs on the fitted skeleton."""
-    from lazyrig.skinning import skin_prepared
-
     best = float("inf")
     for _ in range(3):
         t0 = time.perf_counter()
@@ -167,16 +182,19 @@ def main(argv=None) -> int:
     ap.add_argument("--bodies")
     ap.add_argument("--no-blender", action="store_true")
     ap.add_argument("--cache-dir")
+    ap.add_argument("--method", choices=("heat", "gaussian"), default="heat", help="ATTACH today (heat) or before issue 11")
     args = ap.parse_args(argv)
     if not (SHARED / "canon.json").exists():
         print(f"shared data not found at {SHARED}")
         return 0
+    from lazyrig.errors import LazyrigError
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.match import fit_skeleton
     from lazyrig.mesh_pipeline import prepare_cached
     from lazyrig.skin_metrics import Skeleton, joint_roles, shell_pairs
-    from lazyrig.skinning import skin_prepared
+    from lazyrig import skinning
 
+    skin_prepared = skinning.skin_prepared_gaussian if args.method == "gaussian" else skinning.skin_prepared
     canon = json.loads((SHARED / "canon.json").read_text())
     motion = read_motion(SHARED / "motions" / f"{MOTION}.bvh")
     cache = Path(args.cache_dir or os.environ.get("LAZYRIG_CACHE_DIR") or Path.home() / ".cache" / "lazyrig") / "bench_bone_heat"
@@ -187,7 +205,11 @@ def main(argv=None) -> int:
     use_blender = not args.no_blender and subprocess.run(["which", "blender"], capture_output=True).returncode == 0
     rows, jobs = [], []
     for body in bodies:
-        prepared = prepare_cached(body / "mesh.obj", args.cache_dir)
+        try:
+            prepared = prepare_cached(body / "mesh.obj", args.cache_dir)
+        except LazyrigError as exc:
+            print(f"{body.name}: refused ({exc})")
+            continue
         gt_skel, gt_skin, height = load_gt(body, canon)
         verts, faces = read_obj(body / "mesh.obj")
         if len(verts) != len(gt_skin[0]):
@@ -197,12 +219,14 @@ def main(argv=None) -> int:
         rows_of = cKDTree(prepared.input_vertices).query(verts)[1]
         pairs = shell_pairs(verts, faces, height)
         # (a) the artist's skeleton
-        gt_work = prepared.frame.to_working(gt_skel.positions)
-        roles = joint_roles(gt_skel.parents, gt_skel.keys)
+        tree = main_tree(gt_skel.parents)
+        tree_parents = sub_skeleton(gt_skel.parents, tree)
+        gt_work = prepared.frame.to_working(gt_skel.positions[tree])
+        roles = joint_roles(gt_skel.parents, gt_skel.keys)[tree]
         t0 = time.perf_counter()
-        skin_a = skin_prepared(prepared, gt_work, gt_skel.parents, roles)
+        skin_a = skin_prepared(prepared, gt_work, tree_parents, roles)
         t_a = time.perf_counter() - t0
-        a = scores(verts, height, gt_skel, gt_skin, gt_skel, (skin_a.joints[rows_of], skin_a.weights[rows_of]))
+        a = scores(verts, height, gt_skel, gt_skin, gt_skel, (tree[skin_a.joints[rows_of]], skin_a.weights[rows_of]))
         # (b) lazyrig's fitted skeleton
         fit = fit_skeleton(prepared, motion.motion.skeleton, motion.motion, motion.path)
         fit_skel = Skeleton.from_names(list(fit.names), fit.parents, prepared.frame.to_input(fit.positions), canon["motions"][MOTION])
@@ -211,10 +235,10 @@ def main(argv=None) -> int:
         art_gap = scores(verts, height, gt_skel, gt_skin, gt_skel, gt_skin, pairs)["gap"]
         row = {"body": body.name, "a": a, "b": b, "art_gap": art_gap, "pairs": len(pairs), "t": t_a, "v": len(verts)}
         if use_blender:
-            ja, jb = blender_job(prepared, gt_work, gt_skel.parents), blender_job(prepared, fit.positions, fit.parents)
+            ja, jb = blender_job(prepared, gt_work, tree_parents), blender_job(prepared, fit.positions, fit.parents)
             jobs += [ja, jb]
             row.update(ka=ja["key"], kb=jb["key"], gt_skel=gt_skel, fit_skel=fit_skel, gt_skin=gt_skin, height=height,
-                       verts=verts, pairs_arr=pairs, rows_of=rows_of)
+                       verts=verts, pairs_arr=pairs, rows_of=rows_of, tree=tree)
         rows.append(row)
         print(f"  {body.name}: done", file=sys.stderr, flush=True)
     if use_blender and jobs:
@@ -222,16 +246,18 @@ def main(argv=None) -> int:
         heat = blender_jobs(jobs, cache)
         print(f"  blender: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
         for row in rows:
-            row["ba"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["gt_skel"], _rows(heat[row["ka"]], row["rows_of"]))
+            row["ba"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["gt_skel"], _rows(heat[row["ka"]], row["rows_of"], row["tree"]))
             row["bb"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["fit_skel"], _rows(heat[row["kb"]], row["rows_of"]),
                                row["pairs_arr"])
     print_table(rows, use_blender)
-    print_speed(args.cache_dir, motion)
+    print_speed(args.cache_dir, motion, skin_prepared)
     return 0
 
 
-def _rows(skin: tuple, rows: np.ndarray) -> tuple:
-    return skin[0][rows], skin[1][rows]
+def _rows(skin: tuple, rows: np.ndarray, joints: np.ndarray | None = None) -> tuple:
+    """Skin rows for the OBJ's vertices, joint indices mapped back through `joints`."""
+    j = skin[0][rows]
+    return (j if joints is None else joints[j]), skin[1][rows]
 
 
 def print_table(rows: list[dict], blender: bool) -> None:
@@ -256,7 +282,7 @@ def print_table(rows: list[dict], blender: bool) -> None:
     print(f"worst shell gap {max(r['b']['gap'] for r in rows):.4f} of height (target <= 0.005)")
 
 
-def print_speed(cache_dir, motion) -> None:
+def print_speed(cache_dir, motion, skin_prepared) -> None:
     from lazyrig.match import fit_skeleton
     from lazyrig.mesh_pipeline import prepare_cached
 
@@ -266,7 +292,7 @@ def print_speed(cache_dir, motion) -> None:
             continue
         prepared = prepare_cached(path, cache_dir)
         fit = fit_skeleton(prepared, motion.motion.skeleton, motion.motion, motion.path)
-        print(f"ATTACH {name}: {attach_time(prepared, fit):.3f} s ({len(prepared.input_faces)} input faces, "
+        print(f"ATTACH {name}: {attach_time(prepared, fit, skin_prepared):.3f} s ({len(prepared.input_faces)} input faces, "
               f"{len(prepared.work_faces)} working faces)")
 
 

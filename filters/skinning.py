@@ -133,6 +133,8 @@ def allowed_joints(parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
     mask = np.zeros((allow.shape[0], n), dtype=bool)
     rows, bones = np.nonzero(allow)
     mask[rows, bone_joint[bones]] = True
+    leaf = ~np.isin(child[bones], parents)  # a leaf's own bone (see _bones) is allowed with the bone into it
+    mask[rows[leaf], child[bones[leaf]]] = True
     mask[~mask.any(axis=1)] = True
     return mask
 
@@ -227,7 +229,49 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarra
 
 
 def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
-    """Weights for every INPUT vertex of `prepared` (labels transferred from the working mesh)."""
+    """Weights for every INPUT vertex of `prepared`: bone heat on the working mesh within the
+    joints each body part may follow, loose shells bound to the body, carried to the input."""
+    parents = np.asarray(parents, dtype=np.int64)
+    n_joints = len(parents)
+    jp = np.asarray(joint_positions_work, dtype=np.float64)
+    verts, faces = np.asarray(prepared.work_vertices, dtype=np.float64), np.asarray(prepared.work_faces, dtype=np.int64)
+    labels_w, sigma_w = vertex_labels(prepared)
+    from .export_gltf import vertex_normals
+
+    sources, dist, used_labels = nearest_bones(verts, vertex_normals(verts, faces), labels_w, sigma_w, jp, parents, joint_roles)
+    owner = np.asarray(sources.argmax(axis=1)).ravel()
+    shell = shells(verts, faces)
+    heat = heat_weights(verts, faces, sources, dist)
+    allowed = allowed_joints(parents, joint_roles)
+    joints, weights = _top_weights(heat, allowed[used_labels], owner)
+    joints, weights = bind_loose_parts(verts, faces, joints, weights, n_joints, shell)
+    pts = prepared.frame.to_working(prepared.input_vertices)
+    if len(pts) == len(verts) and np.allclose(pts, verts, atol=1e-9):
+        return SkinWeights(joints=joints, weights=weights, labels=labels_w)
+    return carry_weights(pts, verts, joints, weights, labels_w, n_joints)
+
+
+CARRY_NEIGHBOURS = 4  # working vertices blended (inverse distance) for each input vertex
+
+
+def carry_weights(points: np.ndarray, verts: np.ndarray, joints: np.ndarray, weights: np.ndarray, labels: np.ndarray,
+                  n_joints: int) -> SkinWeights:
+    """Working-mesh weights carried to other points (the input vertices of a decimated scan):
+    inverse-distance blend of the nearest working vertices, then the 4 largest."""
+    from scipy import sparse
+
+    d, near = cKDTree(verts).query(points, k=min(CARRY_NEIGHBOURS, len(verts)))
+    d, near = d.reshape(len(points), -1), near.reshape(len(points), -1)
+    inv = 1.0 / np.maximum(d, 1e-9)
+    inv /= inv.sum(axis=1, keepdims=True)
+    pick = sparse.csr_matrix((inv.ravel(), (np.repeat(np.arange(len(points)), near.shape[1]), near.ravel())),
+                             shape=(len(points), len(verts)))
+    j, w = _top_weights(pick @ _as_sparse(joints, weights, n_joints), None, joints[near[:, 0], 0])
+    return SkinWeights(joints=j, weights=w, labels=labels[near[:, 0]])
+
+
+def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
+    """The previous ATTACH: Gaussians of distance on every input vertex, smoothed over the surface."""
     labels_w, sigma_w = vertex_labels(prepared)
     pts = prepared.frame.to_working(prepared.input_vertices)
     _, near = cKDTree(prepared.work_vertices).query(pts)
@@ -297,3 +341,315 @@ def _final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray,
     out_w = w.astype(np.float32)
     out_w[:, 0] += np.float32(1.0) - out_w.sum(axis=1, dtype=np.float32)
     return out_j, out_w
+
+
+# --- bone heat (Baran and Popovic 2007) -------------------------------------------------------
+HEAT_C = 3.0  # Blender's C_WEIGHT 1 on its area-normalised Laplacian (a third of the ring area here)
+NORMAL_SLACK = 1.001  # Blender's: a bone right behind the surface is 2000 times farther
+TIE_EPSILON = 1e-4  # bones this nearly as near (shared joint ends) share a vertex's heat
+MIN_BONE_LENGTH = 1e-3  # body heights: shorter bones (zero-length hip joints) are a joint's main bone only if none is longer
+LEAF_BONE = 0.5  # a leaf joint's bone continues its parent's bone for this share of its length (Blender's tail)
+SOURCE_CHUNK = 4096  # points per block of the (P, B, 3) bone-distance arrays
+MIN_HEAT_DISTANCE = 0.005  # body heights: vertices nearer their bone than this are pulled as if this far
+COT_CAP = 20.0  # cotangent weights clamped to [0, COT_CAP]: degenerate and obtuse triangles stay harmless
+MASS_FLOOR = 1e-12  # mass of a vertex in no triangle, so the system stays definite
+
+
+def cotan_laplacian(vertices: np.ndarray, faces: np.ndarray):
+    """Cotangent stiffness matrix (V, V) csr with clamped non-negative edge weights and the lumped
+    mass (V,) (a third of each incident triangle's area). Non-manifold edges simply sum."""
+    from scipy import sparse
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    n = len(v)
+    rows, cols, vals = [], [], []
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    area2 = np.linalg.norm(cross, axis=1)
+    for k in range(3):
+        i, j, o = f[:, (k + 1) % 3], f[:, (k + 2) % 3], f[:, k]
+        dot = np.einsum("ij,ij->i", v[i] - v[o], v[j] - v[o])
+        cot = dot / np.maximum(area2, 1e-300)
+        rows.append(i), cols.append(j), vals.append(0.5 * cot)
+    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    w = sparse.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+    w = w + w.T
+    w.data = np.clip(w.data, 0.0, COT_CAP)
+    w.setdiag(0.0)
+    w.eliminate_zeros()
+    lap = sparse.diags(np.asarray(w.sum(axis=1)).ravel()) - w
+    mass = np.bincount(f.ravel(), weights=np.repeat(area2 / 6.0, 3), minlength=n)
+    return lap.tocsr(), np.maximum(mass, MASS_FLOOR)
+
+
+def _bones(parents: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Heat bones as an artist's armature has them: (owner joint, role joint, start, end).
+    Each joint's bone goes to its main child, the one that best continues its parent's bone
+    (the most upward one at a root; a real length first), so the chest's bone goes up the
+    neck, not out to the shoulders, which their own bones cover; a leaf joint (a hand with no
+    fingers, an end site) continues its parent's bone by LEAF_BONE of its length. The role
+    joint is the child (the leaf itself for a leaf bone). Any joint may be a root."""
+    parents = np.asarray(parents, dtype=np.int64)
+    child = np.flatnonzero(parents >= 0)
+    empty = np.zeros((0, 3))
+    if len(child) == 0:
+        return child, child, empty, empty
+    par = parents[child]
+    d = positions[child] - positions[par]
+    length = np.linalg.norm(d, axis=1)
+    grand = parents[par]
+    before = np.where((grand >= 0)[:, None], positions[par] - positions[np.maximum(grand, 0)], np.array([0.0, 1.0, 0.0]))
+    before /= np.maximum(np.linalg.norm(before, axis=1, keepdims=True), 1e-12)
+    score = np.einsum("ij,ij->i", d, before) / np.maximum(length, 1e-12) + 2.0 * (length > MIN_BONE_LENGTH)
+    order = np.lexsort((-score, par))
+    first = np.r_[True, par[order][1:] != par[order][:-1]]
+    keep = order[first]
+    leaves = np.setdiff1d(child, parents)
+    tip = positions[leaves] + LEAF_BONE * (positions[leaves] - positions[parents[leaves]])
+    owner = np.concatenate([par[keep], leaves])
+    role_joint = np.concatenate([child[keep], leaves])
+    return owner, role_joint, positions[owner], np.concatenate([positions[child[keep]], tip])
+
+
+def _penalised_distance(points: np.ndarray, normals: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P, B) distance of each point to each segment, and that distance divided by
+    0.5 (cos + NORMAL_SLACK), cos between the point's normal and the direction from the bone:
+    a bone the surface faces away from (the arm's, seen from the flank under it) is far."""
+    ab = b - a
+    ll = np.einsum("bk,bk->b", ab, ab)
+    ap = points[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("pbk,bk->pb", ap, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    d = ap - t[..., None] * ab[None]
+    dist = np.linalg.norm(d, axis=2)
+    cos = np.einsum("pbk,pk->pb", d, normals) / np.maximum(dist, 1e-12)
+    return dist, dist / (0.5 * (cos + NORMAL_SLACK))
+
+
+def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, sigma: np.ndarray,
+                  joint_positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray):
+    """Heat sources of each point (Blender's rule): the bones, among those its label allows,
+    at the smallest normal-penalised distance (ties share), as (P, J) csr source shares; the
+    penalised distance; and the label used ('other' for points far from every allowed bone)."""
+    from scipy import sparse
+
+    parents = np.asarray(parents, dtype=np.int64)
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    owner, child, a, b = _bones(parents, joint_positions)
+    parent_roles = np.where(parents >= 0, roles[np.maximum(parents, 0)], roles)
+    allow = allowed_bones(roles[child], roles[owner], parent_roles[owner])
+    n = len(points)
+    out_d = np.zeros(n)
+    out_l = np.asarray(labels, dtype=np.int64).copy()
+    src_r, src_c, src_v = [], [], []
+    nearest_any = np.maximum(_bone_tree(a, b).query(points)[0] - BONE_SAMPLING, 0.0)
+    for label in np.unique(labels):
+        rows = np.flatnonzero(labels == label)
+        cols = np.flatnonzero(allow[label]) if allow[label].any() else np.arange(len(owner))
+        for s in range(0, len(rows), SOURCE_CHUNK):
+            r = rows[s : s + SOURCE_CHUNK]
+            raw, pen = _penalised_distance(points[r], normals[r], a[cols], b[cols])
+            far = raw.min(axis=1) > MISLABEL_RADII * sigma[r] / SIGMA_PER_RADIUS + nearest_any[r] + BONE_SAMPLING
+            bones = np.broadcast_to(cols, pen.shape).copy()
+            if far.any():
+                _, pen_all = _penalised_distance(points[r[far]], normals[r[far]], a, b)
+                k = pen_all.argsort(axis=1)[:, : len(cols)] if len(cols) < len(a) else pen_all.argsort(axis=1)
+                pen_far = np.take_along_axis(pen_all, k, axis=1)
+                pen = np.where(far[:, None], np.inf, pen)
+                pen[far] = np.inf
+                pen[far, : k.shape[1]] = pen_far
+                bones[far, : k.shape[1]] = k
+                out_l[r[far]] = OTHER
+            dmin = pen.min(axis=1)
+            tie = pen <= dmin[:, None] * (1.0 + TIE_EPSILON)
+            pi, bi = np.nonzero(tie)
+            share = 1.0 / tie.sum(axis=1)
+            src_r.append(r[pi]), src_c.append(owner[bones[pi, bi]]), src_v.append(share[pi])
+            out_d[r] = dmin
+    src = sparse.csr_matrix((np.concatenate(src_v), (np.concatenate(src_r), np.concatenate(src_c))), shape=(n, len(parents)))
+    return src, out_d, out_l
+
+
+def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.ndarray):
+    """(V, J) csr bone-heat weights: (L + M H) w_J = M H p_J, H = HEAT_C / d^2, p_J the source
+    shares (`nearest_bones`); one symmetric factorisation, one solve per joint that is a source."""
+    from scipy import sparse
+    from scipy.sparse.linalg import splu
+
+    n = len(vertices)
+    lap, mass = cotan_laplacian(vertices, faces)
+    mh = mass * HEAT_C / np.maximum(distance, MIN_HEAT_DISTANCE) ** 2
+    lu = splu((lap + sparse.diags(mh)).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+              options={"SymmetricMode": True})
+    sources = sparse.csc_matrix(sources)
+    used = np.flatnonzero(np.diff(sources.indptr) > 0)
+    rhs = (sparse.diags(mh) @ sources[:, used]).toarray()
+    x = lu.solve(rhs)
+    x[x < MIN_WEIGHT] = 0.0
+    w = sparse.csr_matrix(x)
+    return sparse.csr_matrix((w.data, used[w.indices], w.indptr), shape=(n, sources.shape[1]))
+
+
+def _top_weights(w, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of the (V, J) sparse weights: only the allowed joints, the 4 largest, normalised
+    (`_final_weights`); a row left with nothing follows its `fallback` joint alone."""
+    w = w.tocoo()
+    n, n_joints = w.shape
+    rows, cols, vals = w.row.astype(np.int64), w.col.astype(np.int64), w.data
+    ok = vals > 0
+    if allowed is not None:
+        ok &= allowed[rows, cols]
+    rows, cols, vals = rows[ok], cols[ok], vals[ok]
+    empty = np.setdiff1d(np.arange(n), rows)
+    rows = np.concatenate([rows, empty])
+    cols = np.concatenate([cols, np.asarray(fallback, dtype=np.int64)[empty]])
+    vals = np.concatenate([vals, np.ones(len(empty))])
+    order = np.lexsort((cols, -vals, rows))  # per row: largest first, ties by joint index
+    rows, cols, vals = rows[order], cols[order], vals[order]
+    starts = np.searchsorted(rows, np.arange(n))
+    rank = np.arange(len(rows)) - starts[rows]
+    keep = rank < MAX_INFLUENCES
+    tw = np.zeros((n, MAX_INFLUENCES))
+    top = np.zeros((n, MAX_INFLUENCES), dtype=np.int64)
+    tw[rows[keep], rank[keep]] = vals[keep]
+    top[rows[keep], rank[keep]] = cols[keep]
+    return _final_weights(top, tw)
+
+
+def _as_sparse(joints: np.ndarray, weights: np.ndarray, n_joints: int):
+    from scipy import sparse
+
+    n = len(joints)
+    return sparse.csr_matrix((weights.astype(np.float64).ravel(), (np.repeat(np.arange(n), joints.shape[1]),
+                                                                    joints.astype(np.int64).ravel())), shape=(n, n_joints))
+
+
+BIND_NEAR = 0.01  # body heights: a loose shell's point this near the body (or inside it) moves with the body
+BIND_FAR = 0.03  # body heights: beyond this a loose shell keeps its own weights (fading in between)
+BIND_INSIDE = 0.05  # body heights: inside the largest shell and this near a larger shell's surface: bound (eyes, teeth)
+BIND_CANDIDATES = 6  # nearest body vertices whose triangles are tried for a point's nearest surface point
+WELD = 1e-7  # body heights: vertices this close are one point when finding shells
+
+
+def shells(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V,) shell index of each vertex: connected faces, coincident vertices welded; 0 = the largest."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(vertices)
+    weld = cKDTree(vertices).query_pairs(WELD, output_type="ndarray")
+    f = np.asarray(faces, dtype=np.int64)
+    rows = np.concatenate([f[:, 0], f[:, 1], weld[:, 0]])
+    cols = np.concatenate([f[:, 1], f[:, 2], weld[:, 1]])
+    _, comp = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
+    rank = np.argsort(np.argsort(-np.bincount(comp), kind="stable"), kind="stable")
+    return rank[comp]
+
+
+def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, vertex_ids: np.ndarray):
+    """Each point's nearest point on the surface (faces among `vertex_ids`' triangles): the three
+    vertex indices, barycentric weights (P, 3) and the distance."""
+    sub = np.isin(faces, vertex_ids).all(axis=1)
+    f = np.asarray(faces, dtype=np.int64)[sub]
+    tree = cKDTree(vertices[vertex_ids])
+    _, near = tree.query(points, k=min(BIND_CANDIDATES, len(vertex_ids)))
+    near = vertex_ids[np.atleast_2d(near).reshape(len(points), -1)]
+    # triangles incident to each candidate vertex (CSR by vertex)
+    inc_v = f.ravel()
+    inc_f = np.repeat(np.arange(len(f)), 3)
+    order = np.argsort(inc_v, kind="stable")
+    inc_v, inc_f = inc_v[order], inc_f[order]
+    ptr = np.searchsorted(inc_v, np.arange(len(vertices) + 1))
+    best_d = np.full(len(points), np.inf)
+    best_t = np.zeros((len(points), 3), dtype=np.int64)
+    best_b = np.zeros((len(points), 3))
+    best_t[:, 0] = near[:, 0]
+    best_b[:, 0] = 1.0
+    best_d[:] = np.linalg.norm(points - vertices[near[:, 0]], axis=1)
+    counts = ptr[near + 1] - ptr[near]  # (P, K)
+    pid = np.repeat(np.arange(len(points)), counts.sum(axis=1))
+    starts = np.repeat(ptr[near].ravel(), counts.ravel())
+    offs = np.arange(counts.sum()) - np.repeat(np.cumsum(counts.ravel()) - counts.ravel(), counts.ravel())
+    tris = f[inc_f[starts + offs]]
+    bary, d = _closest_on_triangles(points[pid], vertices[tris[:, 0]], vertices[tris[:, 1]], vertices[tris[:, 2]])
+    order = np.lexsort((d, pid))
+    first = np.r_[True, pid[order][1:] != pid[order][:-1]]
+    sel = order[first]
+    better = d[sel] < best_d[pid[sel]]
+    p = pid[sel][better]
+    best_d[p], best_t[p], best_b[p] = d[sel][better], tris[sel][better], bary[sel][better]
+    return best_t, best_b, best_d
+
+
+def _closest_on_triangles(p, a, b, c) -> tuple[np.ndarray, np.ndarray]:
+    """Barycentric coordinates (N, 3) of the closest point of each triangle abc to p, and the distance
+    (projection on the plane, clamped to the triangle by its nearest edge when outside)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d00 = np.einsum("ij,ij->i", ab, ab)
+    d01 = np.einsum("ij,ij->i", ab, ac)
+    d11 = np.einsum("ij,ij->i", ac, ac)
+    d20 = np.einsum("ij,ij->i", ap, ab)
+    d21 = np.einsum("ij,ij->i", ap, ac)
+    den = np.where(np.abs(d00 * d11 - d01 * d01) > 1e-300, d00 * d11 - d01 * d01, 1e-300)
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    bary = np.stack([1 - v - w, v, w], axis=1)
+    inside = (bary >= 0).all(axis=1)
+    best = np.where(inside[:, None], bary, 0.0)
+    best_d = np.where(inside, np.linalg.norm(p - (bary[:, :1] * a + bary[:, 1:2] * b + bary[:, 2:] * c), axis=1), np.inf)
+    for i, j in ((0, 1), (1, 2), (2, 0)):  # outside: the nearest point on an edge
+        q0, q1 = (a, b, c)[i], (a, b, c)[j]
+        e = q1 - q0
+        t = np.clip(np.einsum("ij,ij->i", p - q0, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300), 0.0, 1.0)
+        d = np.linalg.norm(p - (q0 + t[:, None] * e), axis=1)
+        take = ~inside & (d < best_d)
+        cand = np.zeros_like(bary)
+        cand[:, i], cand[:, j] = 1 - t, t
+        best[take], best_d[take] = cand[take], d[take]
+    return best, best_d
+
+
+def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int,
+                     shell: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Shells in order of size, each after the larger ones: a point of a smaller shell (a jacket,
+    an eye, a belt, a hand modelled apart) takes the weights of the larger shells' surface it lies
+    on (nearest point, barycentric) or inside (of the largest), fading to its own weights between
+    BIND_NEAR and BIND_FAR from it, so touching shells move together."""
+    from scipy import sparse
+
+    from .inside import inside_mesh
+
+    shell = shells(vertices, faces) if shell is None else shell
+    n_shells = int(shell.max()) + 1 if len(shell) else 0
+    if n_shells < 2:
+        return joints, weights
+    faces = np.asarray(faces, dtype=np.int64)
+    face_shell = shell[faces[:, 0]]
+    lo = np.full((n_shells, 3), np.inf)
+    hi = np.full((n_shells, 3), -np.inf)
+    np.minimum.at(lo, shell, vertices)
+    np.maximum.at(hi, shell, vertices)
+    inside_body = np.zeros(len(vertices), dtype=bool)
+    rest = np.flatnonzero(shell > 0)
+    body_faces = faces[face_shell == 0]
+    if len(body_faces):
+        inside_body[rest] = inside_mesh(vertices, body_faces, vertices[rest])
+    joints, weights = joints.copy(), weights.copy()
+    for k in range(1, n_shells):
+        own = np.flatnonzero(shell == k)
+        near = np.flatnonzero(np.all((lo[:k] <= hi[k] + BIND_FAR) & (hi[:k] >= lo[k] - BIND_FAR), axis=1))
+        if len(near) == 0:
+            continue
+        targets = np.flatnonzero(np.isin(shell, near))
+        t_faces = faces[np.isin(face_shell, near)]
+        if len(t_faces) == 0:
+            continue
+        tri, bary, dist = surface_blend(vertices[own], vertices, t_faces, targets)
+        alpha = np.clip((BIND_FAR - dist) / (BIND_FAR - BIND_NEAR), 0.0, 1.0)
+        alpha[inside_body[own] & (dist <= BIND_INSIDE)] = 1.0
+        if not alpha.any():
+            continue
+        src = _as_sparse(joints, weights, n_joints)
+        pick = sparse.csr_matrix((bary.ravel(), (np.repeat(np.arange(len(own)), 3), tri.ravel())), shape=(len(own), len(vertices)))
+        blended = sparse.diags(alpha) @ (pick @ src) + sparse.diags(1.0 - alpha) @ _as_sparse(joints[own], weights[own], n_joints)
+        joints[own], weights[own] = _top_weights(blended, None, joints[own, 0])
+    return joints, weights
