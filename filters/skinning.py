@@ -235,10 +235,10 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     n_joints = len(parents)
     jp = np.asarray(joint_positions_work, dtype=np.float64)
     verts, faces = np.asarray(prepared.work_vertices, dtype=np.float64), np.asarray(prepared.work_faces, dtype=np.int64)
-    labels_w, sigma_w = vertex_labels(prepared)
+    labels_w, _ = vertex_labels(prepared)
     from .export_gltf import vertex_normals
 
-    sources, dist, used_labels = nearest_bones(verts, vertex_normals(verts, faces), labels_w, sigma_w, jp, parents, joint_roles)
+    sources, dist, used_labels = nearest_bones(verts, vertex_normals(verts, faces), labels_w, jp, parents, joint_roles)
     owner = np.asarray(sources.argmax(axis=1)).ravel()
     shell = shells(verts, faces)
     heat = heat_weights(verts, faces, sources, dist)
@@ -349,7 +349,9 @@ NORMAL_SLACK = 1.001  # Blender's: a bone right behind the surface is 2000 times
 TIE_EPSILON = 1e-4  # bones this nearly as near (shared joint ends) share a vertex's heat
 MIN_BONE_LENGTH = 1e-3  # body heights: shorter bones (zero-length hip joints) are a joint's main bone only if none is longer
 LEAF_BONE = 0.5  # a leaf joint's bone continues its parent's bone for this share of its length (Blender's tail)
-SOURCE_CHUNK = 4096  # points per block of the (P, B, 3) bone-distance arrays
+SOURCE_CHUNK = 4096
+MISLABEL_RATIO = 2.0  # a vertex whose allowed bones are this much farther (penalised) than the nearest bone is mislabelled
+MISLABEL_MARGIN = 0.02  # body heights added to that bound, so near ties never count as mislabels  # points per block of the (P, B, 3) bone-distance arrays
 MIN_HEAT_DISTANCE = 0.005  # body heights: vertices nearer their bone than this are pulled as if this far
 COT_CAP = 20.0  # cotangent weights clamped to [0, COT_CAP]: degenerate and obtuse triangles stay harmless
 MASS_FLOOR = 1e-12  # mass of a vertex in no triangle, so the system stays definite
@@ -425,11 +427,11 @@ def _penalised_distance(points: np.ndarray, normals: np.ndarray, a: np.ndarray, 
     return dist, dist / (0.5 * (cos + NORMAL_SLACK))
 
 
-def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, sigma: np.ndarray,
-                  joint_positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray):
+def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, joint_positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray):
     """Heat sources of each point (Blender's rule): the bones, among those its label allows,
     at the smallest normal-penalised distance (ties share), as (P, J) csr source shares; the
-    penalised distance; and the label used ('other' for points far from every allowed bone)."""
+    penalised distance; and the label used ('other' where every allowed bone is much farther
+    than the nearest bone: a fingertip that the contours gave to the torso)."""
     from scipy import sparse
 
     parents = np.asarray(parents, dtype=np.int64)
@@ -441,30 +443,20 @@ def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, s
     out_d = np.zeros(n)
     out_l = np.asarray(labels, dtype=np.int64).copy()
     src_r, src_c, src_v = [], [], []
-    nearest_any = np.maximum(_bone_tree(a, b).query(points)[0] - BONE_SAMPLING, 0.0)
-    for label in np.unique(labels):
-        rows = np.flatnonzero(labels == label)
-        cols = np.flatnonzero(allow[label]) if allow[label].any() else np.arange(len(owner))
-        for s in range(0, len(rows), SOURCE_CHUNK):
-            r = rows[s : s + SOURCE_CHUNK]
-            raw, pen = _penalised_distance(points[r], normals[r], a[cols], b[cols])
-            far = raw.min(axis=1) > MISLABEL_RADII * sigma[r] / SIGMA_PER_RADIUS + nearest_any[r] + BONE_SAMPLING
-            bones = np.broadcast_to(cols, pen.shape).copy()
-            if far.any():
-                _, pen_all = _penalised_distance(points[r[far]], normals[r[far]], a, b)
-                k = pen_all.argsort(axis=1)[:, : len(cols)] if len(cols) < len(a) else pen_all.argsort(axis=1)
-                pen_far = np.take_along_axis(pen_all, k, axis=1)
-                pen = np.where(far[:, None], np.inf, pen)
-                pen[far] = np.inf
-                pen[far, : k.shape[1]] = pen_far
-                bones[far, : k.shape[1]] = k
-                out_l[r[far]] = OTHER
-            dmin = pen.min(axis=1)
-            tie = pen <= dmin[:, None] * (1.0 + TIE_EPSILON)
-            pi, bi = np.nonzero(tie)
-            share = 1.0 / tie.sum(axis=1)
-            src_r.append(r[pi]), src_c.append(owner[bones[pi, bi]]), src_v.append(share[pi])
-            out_d[r] = dmin
+    allow[~allow.any(axis=1)] = True
+    for s in range(0, n, SOURCE_CHUNK):
+        r = np.arange(s, min(n, s + SOURCE_CHUNK))
+        _, pen = _penalised_distance(points[r], normals[r], a, b)
+        pen_allowed = np.where(allow[out_l[r]], pen, np.inf)
+        far = pen_allowed.min(axis=1) > MISLABEL_RATIO * pen.min(axis=1) + MISLABEL_MARGIN
+        pen_allowed[far] = pen[far]
+        out_l[r[far]] = OTHER
+        dmin = pen_allowed.min(axis=1)
+        tie = pen_allowed <= dmin[:, None] * (1.0 + TIE_EPSILON)
+        pi, bi = np.nonzero(tie)
+        share = 1.0 / tie.sum(axis=1)
+        src_r.append(r[pi]), src_c.append(owner[bi]), src_v.append(share[pi])
+        out_d[r] = dmin
     src = sparse.csr_matrix((np.concatenate(src_v), (np.concatenate(src_r), np.concatenate(src_c))), shape=(n, len(parents)))
     return src, out_d, out_l
 
