@@ -9,7 +9,8 @@ Columns per setting, lazyrig (lr) and Blender's automatic weights on the same sk
 mesh (bh): segment L1 (0 same .. 1 disjoint), dominant segment agreement (%), deformation
 error (mean vertex distance / height over the bend poses; in (b) the artist's skin on its
 skeleton against ours on the fitted one), and in (b) the largest gap / height that touching
-points of different shells open to over the poses (art = the artist's own weights). Then
+points of different shells open to over the poses, over the pairs that the artist's own rig
+keeps within 0.005 (pairs: kept / touching; a hand modelled apart resting on the thigh parts). Then
 ATTACH times on makehuman_base and makehuman_dense (targets 0.2 s and 2 s).
 Targets (issue 11): (a) lr below bh in L1 and deformation on every body; (b) L1 <= 0.10 and
 agreement >= 95 %; gaps <= 0.005.
@@ -191,7 +192,7 @@ def main(argv=None) -> int:
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.match import fit_skeleton
     from lazyrig.mesh_pipeline import prepare_cached
-    from lazyrig.skin_metrics import Skeleton, joint_roles, shell_pairs
+    from lazyrig.skin_metrics import GAP_LIMIT, Skeleton, joint_roles, pair_gaps, shell_pairs
     from lazyrig import skinning
 
     skin_prepared = skinning.skin_prepared_gaussian if args.method == "gaussian" else skinning.skin_prepared
@@ -217,7 +218,9 @@ def main(argv=None) -> int:
             continue
         # the weights are scored on the OBJ's own rows: each takes its nearest input vertex's
         rows_of = cKDTree(prepared.input_vertices).query(verts)[1]
-        pairs = shell_pairs(verts, faces, height)
+        touching = shell_pairs(verts, faces, height)
+        # the pairs the artist's own rig keeps together (a hand resting on the thigh may part)
+        pairs = touching[pair_gaps(verts, touching, height, gt_skel, gt_skin) <= GAP_LIMIT]
         # (a) the artist's skeleton
         tree = main_tree(gt_skel.parents)
         tree_parents = sub_skeleton(gt_skel.parents, tree)
@@ -232,8 +235,7 @@ def main(argv=None) -> int:
         fit_skel = Skeleton.from_names(list(fit.names), fit.parents, prepared.frame.to_input(fit.positions), canon["motions"][MOTION])
         skin_b = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
         b = scores(verts, height, gt_skel, gt_skin, fit_skel, (skin_b.joints[rows_of], skin_b.weights[rows_of]), pairs)
-        art_gap = scores(verts, height, gt_skel, gt_skin, gt_skel, gt_skin, pairs)["gap"]
-        row = {"body": body.name, "a": a, "b": b, "art_gap": art_gap, "pairs": len(pairs), "t": t_a, "v": len(verts)}
+        row = {"body": body.name, "a": a, "b": b, "touching": len(touching), "pairs": len(pairs), "t": t_a, "v": len(verts)}
         if use_blender:
             ja, jb = blender_job(prepared, gt_work, tree_parents), blender_job(prepared, fit.positions, fit.parents)
             jobs += [ja, jb]
@@ -264,14 +266,14 @@ def print_table(rows: list[dict], blender: bool) -> None:
     nan = {"l1": np.nan, "agree": np.nan, "deform": np.nan, "gap": np.nan}
     print("(a) artist's skeleton | (b) lazyrig's fitted skeleton (cmu_cgspeed_01_01); lr = lazyrig, bh = Blender bone heat")
     print(f"{'body':20s} | {'L1 lr':>6s} {'bh':>6s} {'agr lr':>6s} {'bh':>6s} {'def lr':>7s} {'bh':>7s} | "
-          f"{'L1 lr':>6s} {'bh':>6s} {'agr lr':>6s} {'bh':>6s} {'def lr':>7s} {'bh':>7s} | {'gap lr':>6s} {'bh':>6s} {'art':>6s} {'pairs':>6s}")
+          f"{'L1 lr':>6s} {'bh':>6s} {'agr lr':>6s} {'bh':>6s} {'def lr':>7s} {'bh':>7s} | {'gap lr':>6s} {'bh':>6s} {'pairs':>13s}")
     for r in rows:
         a, b = r["a"], r["b"]
         ba, bb = r.get("ba", nan), r.get("bb", nan)
         print(f"{r['body']:20s} | {a['l1']:6.3f} {ba['l1']:6.3f} {100 * a['agree']:6.1f} {100 * ba['agree']:6.1f} "
               f"{a['deform']:7.4f} {ba['deform']:7.4f} | {b['l1']:6.3f} {bb['l1']:6.3f} {100 * b['agree']:6.1f} "
               f"{100 * bb['agree']:6.1f} {b['deform']:7.4f} {bb['deform']:7.4f} | {b['gap']:6.4f} {bb['gap']:6.4f} "
-              f"{r['art_gap']:6.4f} {r['pairs']:6d}")
+              f"{r['pairs']:6d}/{r['touching']:6d}")
     if not rows:
         return
     wins = sum(r["a"]["l1"] < r.get("ba", nan)["l1"] and r["a"]["deform"] < r.get("ba", nan)["deform"] for r in rows)

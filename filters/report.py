@@ -89,6 +89,7 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
             "vertices": int(len(skin.weights)),
             "unweighted_vertices": int(skin.unweighted),
         },
+        "skinning": _skinning(fit, skin, timings),
         "animation": {
             "frames": int(rigged.n_frames),
             "frame_time": _r(rigged.frame_time),
@@ -97,6 +98,16 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
         "outputs": outputs,
         "timings_s": {k: (_r(v) if isinstance(v, (int, float)) else v) for k, v in timings.items()},
     }
+
+
+def _skinning(fit, skin, timings: dict) -> dict:
+    """Influences per vertex and leaks across body segments (issue 11); the time is timings_s.skin."""
+    from .skin_metrics import skin_summary
+
+    out = skin_summary(skin.joints, skin.weights, fit.parents, fit.anatomy.keys)
+    out["method"] = "bone_heat"
+    out["time_key"] = "timings_s.skin" if "skin" in timings else None
+    return out
 
 
 def report_text(report: dict) -> str:

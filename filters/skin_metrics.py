@@ -245,15 +245,37 @@ def shell_pairs(vertices: np.ndarray, faces: np.ndarray, height: float, touch: f
     return pairs[shell[pairs[:, 0]] != shell[pairs[:, 1]]] if len(pairs) else pairs.reshape(0, 2)
 
 
-def shell_gap(vertices: np.ndarray, pairs: np.ndarray, height: float, skel: Skeleton, skin: tuple,
-              poses: list[Bend] | None = None) -> float:
-    """Largest distance / height any touching pair (`shell_pairs`) opens to over the pose set."""
+GAP_LIMIT = 0.005  # body heights: touching shells that belong together open at most this far in any pose
+
+
+def pair_gaps(vertices: np.ndarray, pairs: np.ndarray, height: float, skel: Skeleton, skin: tuple,
+              poses: list[Bend] | None = None) -> np.ndarray:
+    """(P,) largest distance / height each touching pair (`shell_pairs`) opens to over the poses."""
+    worst = np.zeros(len(pairs))
     if len(pairs) == 0:
-        return 0.0
+        return worst
     poses = bend_poses(skel) if poses is None else poses
-    worst = 0.0
     for bend in poses:
         if bend.key in skel.keys:
             x = pose_vertices(vertices, skel, *skin, bend)
-            worst = max(worst, float(np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1).max()))
+            worst = np.maximum(worst, np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1))
     return worst / height
+
+
+def shell_gap(vertices: np.ndarray, pairs: np.ndarray, height: float, skel: Skeleton, skin: tuple,
+              poses: list[Bend] | None = None) -> float:
+    """Largest distance / height any touching pair opens to over the pose set (0 without pairs)."""
+    gaps = pair_gaps(vertices, pairs, height, skel, skin, poses)
+    return float(gaps.max()) if len(gaps) else 0.0
+
+
+def skin_summary(joints: np.ndarray, weights: np.ndarray, parents: np.ndarray, keys: dict) -> dict:
+    """The report's skinning section: how many vertices have 1..4 influences, and how many are
+    weighted across body segments that do not touch (a leak: should be 0)."""
+    keys = {k: int(v) for k, v in keys.items() if k in SEGMENT_OF_KEY}
+    count = (np.asarray(weights) > 0).sum(axis=1)
+    seg = segment_weights(joints, weights, joint_segments(parents, keys))
+    return {
+        "influences": {str(k): int((count == k).sum()) for k in range(1, joints.shape[1] + 1)},
+        "leaking_vertices": leaking_vertices(seg),
+    }

@@ -238,13 +238,13 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     labels_w, _ = vertex_labels(prepared)
     from .export_gltf import vertex_normals
 
-    sources, dist, used_labels = nearest_bones(verts, vertex_normals(verts, faces), labels_w, jp, parents, joint_roles)
-    owner = np.asarray(sources.argmax(axis=1)).ravel()
+    sources, dist, used_labels, owner = nearest_bones(verts, vertex_normals(verts, faces), labels_w, jp, parents, joint_roles)
     shell = shells(verts, faces)
     heat = heat_weights(verts, faces, sources, dist)
-    allowed = allowed_joints(parents, joint_roles)
-    joints, weights = _top_weights(heat, allowed[used_labels], owner)
-    joints, weights = bind_loose_parts(verts, faces, joints, weights, n_joints, shell)
+    reach = joint_reach(parents, jp)
+    allowed = allowed_joints(parents, joint_roles)[used_labels] & reach[owner]
+    joints, weights = within_reach(*_top_weights(heat, allowed, owner), reach)
+    joints, weights = bind_loose_parts(verts, faces, joints, weights, n_joints, shell, reach, dist)
     pts = prepared.frame.to_working(prepared.input_vertices)
     if len(pts) == len(verts) and np.allclose(pts, verts, atol=1e-9):
         return SkinWeights(joints=joints, weights=weights, labels=labels_w)
@@ -348,6 +348,7 @@ HEAT_C = 3.0  # Blender's C_WEIGHT 1 on its area-normalised Laplacian (a third o
 NORMAL_SLACK = 1.001  # Blender's: a bone right behind the surface is 2000 times farther
 TIE_EPSILON = 1e-4  # bones this nearly as near (shared joint ends) share a vertex's heat
 MIN_BONE_LENGTH = 1e-3  # body heights: shorter bones (zero-length hip joints) are a joint's main bone only if none is longer
+FLOOR_ROOT = 0.05  # body heights: a root joint this low (on the floor, under the body) owns no heat bone
 LEAF_BONE = 0.5  # a leaf joint's bone continues its parent's bone for this share of its length (Blender's tail)
 SOURCE_CHUNK = 4096
 MISLABEL_RATIO = 2.0  # a vertex whose allowed bones are this much farther (penalised) than the nearest bone is mislabelled
@@ -390,7 +391,8 @@ def _bones(parents: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.n
     (the most upward one at a root; a real length first), so the chest's bone goes up the
     neck, not out to the shoulders, which their own bones cover; a leaf joint (a hand with no
     fingers, an end site) continues its parent's bone by LEAF_BONE of its length. The role
-    joint is the child (the leaf itself for a leaf bone). Any joint may be a root."""
+    joint is the child (the leaf itself for a leaf bone). Any joint may be a root; a root on
+    the floor (a rig's placement handle) has no bone."""
     parents = np.asarray(parents, dtype=np.int64)
     child = np.flatnonzero(parents >= 0)
     empty = np.zeros((0, 3))
@@ -406,6 +408,8 @@ def _bones(parents: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.n
     order = np.lexsort((-score, par))
     first = np.r_[True, par[order][1:] != par[order][:-1]]
     keep = order[first]
+    handle = (parents[par[keep]] < 0) & (positions[par[keep], 1] < FLOOR_ROOT)  # a root on the floor moves the rig, not the body
+    keep = keep[~handle]
     leaves = np.setdiff1d(child, parents)
     tip = positions[leaves] + LEAF_BONE * (positions[leaves] - positions[parents[leaves]])
     owner = np.concatenate([par[keep], leaves])
@@ -430,8 +434,9 @@ def _penalised_distance(points: np.ndarray, normals: np.ndarray, a: np.ndarray, 
 def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, joint_positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray):
     """Heat sources of each point (Blender's rule): the bones, among those its label allows,
     at the smallest normal-penalised distance (ties share), as (P, J) csr source shares; the
-    penalised distance; and the label used ('other' where every allowed bone is much farther
-    than the nearest bone: a fingertip that the contours gave to the torso)."""
+    penalised distance; the label used ('other' where every allowed bone is much farther
+    than the nearest bone: a fingertip that the contours gave to the torso); and the owner of
+    the nearest source bone."""
     from scipy import sparse
 
     parents = np.asarray(parents, dtype=np.int64)
@@ -441,6 +446,7 @@ def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, j
     allow = allowed_bones(roles[child], roles[owner], parent_roles[owner])
     n = len(points)
     out_d = np.zeros(n)
+    out_o = np.zeros(n, dtype=np.int64)
     out_l = np.asarray(labels, dtype=np.int64).copy()
     src_r, src_c, src_v = [], [], []
     allow[~allow.any(axis=1)] = True
@@ -457,8 +463,9 @@ def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, j
         share = 1.0 / tie.sum(axis=1)
         src_r.append(r[pi]), src_c.append(owner[bi]), src_v.append(share[pi])
         out_d[r] = dmin
+        out_o[r] = owner[pen_allowed.argmin(axis=1)]
     src = sparse.csr_matrix((np.concatenate(src_v), (np.concatenate(src_r), np.concatenate(src_c))), shape=(n, len(parents)))
-    return src, out_d, out_l
+    return src, out_d, out_l, out_o
 
 
 def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.ndarray):
@@ -479,6 +486,55 @@ def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.
     x[x < MIN_WEIGHT] = 0.0
     w = sparse.csr_matrix(x)
     return sparse.csr_matrix((w.data, used[w.indices], w.indptr), shape=(n, sources.shape[1]))
+
+
+LONG_BONE = 0.02  # body heights: a link at least this long separates body parts (a clavicle, an upper arm)
+
+
+def joint_reach(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(J, J) bool: joints at most one long link apart along the skeleton. A vertex may only
+    follow the joints within reach of its nearest bone's joint: a forearm vertex the elbow,
+    the shoulder and the hand, never the torso two bones up (no leak across body segments)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    n = len(parents)
+    link = np.zeros(n)
+    has = parents >= 0
+    link[has] = np.linalg.norm(positions[has] - positions[parents[has]], axis=1)
+    count = np.zeros(n, dtype=np.int64)  # long links from the root down to each joint
+    anc = np.eye(n, dtype=bool)  # anc[i, j]: i is j or an ancestor of j
+    for j in _topological(parents):
+        p = parents[j]
+        if p >= 0:
+            count[j] = count[p] + int(link[j] >= LONG_BONE)
+            anc[:, j] |= anc[:, p]
+    lca_count = np.zeros((n, n), dtype=np.int64)
+    for i in np.argsort(count, kind="stable"):  # deeper common ancestors overwrite shallower ones
+        both = np.outer(anc[i], anc[i])
+        lca_count[both] = count[i]
+    return count[:, None] + count[None, :] - 2 * lca_count <= 1
+
+
+def within_reach(joints: np.ndarray, weights: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop, largest first, each influence not within `reach` of every larger one kept (a hip
+    vertex may follow the pelvis and the thigh, or the thigh and the shin, never all three)."""
+    w = weights.astype(np.float64).copy()
+    j = joints.astype(np.int64)
+    for k in range(1, w.shape[1]):
+        for m in range(k):
+            w[:, k] = np.where((w[:, m] > 0) & ~reach[j[:, k], j[:, m]], 0.0, w[:, k])
+    order = np.argsort(-w, axis=1, kind="stable")  # kept ones first again, largest first
+    return _final_weights(np.take_along_axis(j, order, axis=1), np.take_along_axis(w, order, axis=1))
+
+
+def _topological(parents: np.ndarray) -> list[int]:
+    """Joint indices with every parent before its children."""
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for j in range(len(parents)):
+        k, d = j, 0
+        while parents[k] >= 0:
+            k, d = parents[k], d + 1
+        depth[j] = d
+    return list(np.argsort(depth, kind="stable"))
 
 
 def _top_weights(w, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -507,6 +563,16 @@ def _top_weights(w, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[n
     return _final_weights(top, tw)
 
 
+def _row_argmax(m) -> np.ndarray:
+    """Column of each row's largest entry in a sparse matrix (0 for an empty row), vectorised."""
+    c = m.tocoo()
+    order = np.lexsort((-c.data, c.row))
+    first = np.r_[True, c.row[order][1:] != c.row[order][:-1]] if len(order) else np.zeros(0, dtype=bool)
+    out = np.zeros(m.shape[0], dtype=np.int64)
+    out[c.row[order][first]] = c.col[order][first]
+    return out
+
+
 def _as_sparse(joints: np.ndarray, weights: np.ndarray, n_joints: int):
     from scipy import sparse
 
@@ -518,6 +584,8 @@ def _as_sparse(joints: np.ndarray, weights: np.ndarray, n_joints: int):
 BIND_NEAR = 0.01  # body heights: a loose shell's point this near the body (or inside it) moves with the body
 BIND_FAR = 0.03  # body heights: beyond this a loose shell keeps its own weights (fading in between)
 BIND_INSIDE = 0.05  # body heights: inside the largest shell and this near a larger shell's surface: bound (eyes, teeth)
+OWN_BONE = 0.06  # body heights: a loose point this near its own bone belongs to it (a hand, not a ponytail)
+SNAP = 0.002  # body heights: a loose point this near a body vertex takes exactly that vertex's weights
 BIND_CANDIDATES = 6  # nearest body vertices whose triangles are tried for a point's nearest surface point
 WELD = 1e-7  # body heights: vertices this close are one point when finding shells
 
@@ -569,6 +637,9 @@ def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, v
     better = d[sel] < best_d[pid[sel]]
     p = pid[sel][better]
     best_d[p], best_t[p], best_b[p] = d[sel][better], tris[sel][better], bary[sel][better]
+    snap = np.linalg.norm(points - vertices[near[:, 0]], axis=1) <= SNAP  # touching a vertex: take it whole
+    best_t[snap], best_b[snap] = near[snap, :1], np.array([1.0, 0.0, 0.0])
+    best_t[snap, 1:] = near[snap, :1]
     return best_t, best_b, best_d
 
 
@@ -601,11 +672,15 @@ def _closest_on_triangles(p, a, b, c) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int,
-                     shell: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     shell: np.ndarray | None = None, reach: np.ndarray | None = None,
+                     bone_distance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Shells in order of size, each after the larger ones: a point of a smaller shell (a jacket,
     an eye, a belt, a hand modelled apart) takes the weights of the larger shells' surface it lies
     on (nearest point, barycentric) or inside (of the largest), fading to its own weights between
-    BIND_NEAR and BIND_FAR from it, so touching shells move together."""
+    BIND_NEAR and BIND_FAR from it, so touching shells move together. With `reach` (J, J) and
+    each point's `bone_distance` to its own nearest bone: a point nearer than OWN_BONE to its
+    bone binds only onto a surface whose main joint is within reach of its own (a hand
+    modelled apart that rests on the thigh stays with the arm; a ponytail binds to the head)."""
     from scipy import sparse
 
     from .inside import inside_mesh
@@ -642,6 +717,11 @@ def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray
             continue
         src = _as_sparse(joints, weights, n_joints)
         pick = sparse.csr_matrix((bary.ravel(), (np.repeat(np.arange(len(own)), 3), tri.ravel())), shape=(len(own), len(vertices)))
-        blended = sparse.diags(alpha) @ (pick @ src) + sparse.diags(1.0 - alpha) @ _as_sparse(joints[own], weights[own], n_joints)
+        target = (pick @ src).tocsr()
+        if reach is not None:
+            main = _row_argmax(target)
+            sure = np.ones(len(own), dtype=bool) if bone_distance is None else bone_distance[own] < OWN_BONE
+            alpha[sure & ~reach[main, joints[own, 0].astype(np.int64)]] = 0.0
+        blended = sparse.diags(alpha) @ target + sparse.diags(1.0 - alpha) @ _as_sparse(joints[own], weights[own], n_joints)
         joints[own], weights[own] = _top_weights(blended, None, joints[own, 0])
     return joints, weights
