@@ -1,20 +1,18 @@
-"""ATTACH (seed section 2.6): skin weights from the cross-section contours.
+"""ATTACH (seed section 2.6): skin weights, by bone heat within the body-part limits.
 
-The seed ties every face crossed by a contour to that contour's candidate joint and weights
-its vertices with normalised one-dimensional Gaussians of distance. Here the contour decides
-*which part of the body* a vertex belongs to (the role of its candidate's chain: a leg
-contour's vertices may only follow leg bones and the pelvis, never the other leg or a hanging
-arm next to the torso), and the Gaussian of the vertex's distance to each allowed fitted bone,
-with a width set by the contour's own radius, gives the weights:
+The cross-section contours say *which part of the body* a vertex belongs to (the role of its
+candidate's chain: a leg contour's vertices may only follow leg bones and the pelvis, never the
+other leg or a hanging arm next to the torso). Within those limits the weights are Blender's
+automatic weights (bone heat, Baran and Popovic 2007): every vertex is heated by its nearest
+bone, the distance penalised where the surface faces away from the bone, and the heat diffuses
+over the surface, (L + M H) w_J = M H p_J with H = HEAT_C / d^2 (`skin_prepared`). Influences
+stay within one long skeleton link of each other (no leak across body segments), at most 4,
+summing to 1; loose shells (clothes, eyes, hair) take the weights of the body they sit on
+(`bind_loose_parts`). The working mesh is skinned and the weights carried to the input.
 
-    w_J(v) = exp(-(d_J(v) - d_min(v))^2 / (2 sigma_c^2)),   sigma_c = SIGMA_PER_RADIUS * r_c
-
-normalised over the 4 largest. Bones are segments J -> child; their weight goes to J (the
-joint whose rotation moves them). The input mesh is skinned, not just the decimated working
-mesh: each input vertex takes the contour label of its nearest working vertex (cKDTree).
-The weights are then averaged with the surface neighbours' a few times (sparse adjacency),
-limited to the joints the vertex's label allows, so a contour boundary does not fold the
-posed surface into a crease.
+The previous method (Gaussians of the distance to each allowed bone with a width from the
+contour's radius, smoothed over the surface) stays as `skin_prepared_gaussian` for comparison
+(`bench/bench_skinning.py --method gaussian`).
 """
 from __future__ import annotations
 
@@ -242,7 +240,7 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     shell = shells(verts, faces)
     heat = heat_weights(verts, faces, sources, dist)
     reach = joint_reach(parents, jp)
-    allowed = allowed_joints(parents, joint_roles)[used_labels] & reach[owner]
+    allowed = allowed_joints(parents, joint_roles)[used_labels]
     joints, weights = within_reach(*_top_weights(heat, allowed, owner), reach)
     joints, weights = bind_loose_parts(verts, faces, joints, weights, n_joints, shell, reach, dist)
     pts = prepared.frame.to_working(prepared.input_vertices)
