@@ -229,7 +229,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         skin_a = skin_prepared(prepared, gt_work, tree_parents, roles)
         t_a = time.perf_counter() - t0
-        a = scores(verts, height, gt_skel, gt_skin, gt_skel, (tree[skin_a.joints[rows_of]], skin_a.weights[rows_of]))
+        a = scores(verts, height, gt_skel, gt_skin, gt_skel, (tree[skin_a.joints[rows_of]], skin_a.weights[rows_of]), pairs)
         # (b) lazyrig's fitted skeleton
         fit = fit_skeleton(prepared, motion.motion.skeleton, motion.motion, motion.path)
         fit_skel = Skeleton.from_names(list(fit.names), fit.parents, prepared.frame.to_input(fit.positions), canon["motions"][MOTION])
@@ -248,7 +248,8 @@ def main(argv=None) -> int:
         heat = blender_jobs(jobs, cache)
         print(f"  blender: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
         for row in rows:
-            row["ba"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["gt_skel"], _rows(heat[row["ka"]], row["rows_of"], row["tree"]))
+            row["ba"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["gt_skel"], _rows(heat[row["ka"]], row["rows_of"], row["tree"]),
+                               row["pairs_arr"])
             row["bb"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["fit_skel"], _rows(heat[row["kb"]], row["rows_of"]),
                                row["pairs_arr"])
     print_table(rows, use_blender)
@@ -265,23 +266,27 @@ def _rows(skin: tuple, rows: np.ndarray, joints: np.ndarray | None = None) -> tu
 def print_table(rows: list[dict], blender: bool) -> None:
     nan = {"l1": np.nan, "agree": np.nan, "deform": np.nan, "gap": np.nan}
     print("(a) artist's skeleton | (b) lazyrig's fitted skeleton (cmu_cgspeed_01_01); lr = lazyrig, bh = Blender bone heat")
-    print(f"{'body':20s} | {'L1 lr':>6s} {'bh':>6s} {'agr lr':>6s} {'bh':>6s} {'def lr':>7s} {'bh':>7s} | "
+    print(f"{'body':20s} | {'L1 lr':>6s} {'bh':>6s} {'agr lr':>6s} {'bh':>6s} {'def lr':>7s} {'bh':>7s} {'gap lr':>6s} {'bh':>6s} | "
           f"{'L1 lr':>6s} {'bh':>6s} {'agr lr':>6s} {'bh':>6s} {'def lr':>7s} {'bh':>7s} | {'gap lr':>6s} {'bh':>6s} {'pairs':>13s}")
     for r in rows:
         a, b = r["a"], r["b"]
         ba, bb = r.get("ba", nan), r.get("bb", nan)
         print(f"{r['body']:20s} | {a['l1']:6.3f} {ba['l1']:6.3f} {100 * a['agree']:6.1f} {100 * ba['agree']:6.1f} "
-              f"{a['deform']:7.4f} {ba['deform']:7.4f} | {b['l1']:6.3f} {bb['l1']:6.3f} {100 * b['agree']:6.1f} "
+              f"{a['deform']:7.4f} {ba['deform']:7.4f} {a['gap']:6.4f} {ba['gap']:6.4f} | {b['l1']:6.3f} {bb['l1']:6.3f} {100 * b['agree']:6.1f} "
               f"{100 * bb['agree']:6.1f} {b['deform']:7.4f} {bb['deform']:7.4f} | {b['gap']:6.4f} {bb['gap']:6.4f} "
               f"{r['pairs']:6d}/{r['touching']:6d}")
     if not rows:
         return
     wins = sum(r["a"]["l1"] < r.get("ba", nan)["l1"] and r["a"]["deform"] < r.get("ba", nan)["deform"] for r in rows)
+    ties = sum(r["a"]["l1"] <= r.get("ba", nan)["l1"] + 0.005 and r["a"]["deform"] <= r.get("ba", nan)["deform"] + 5e-5
+               for r in rows)
     worst_l1 = max(r["b"]["l1"] for r in rows)
     worst_agree = min(r["b"]["agree"] for r in rows)
-    print(f"(a) lazyrig below bone heat in L1 and deformation on {wins}/{len(rows)} bodies" + ("" if blender else " (no Blender)"))
+    print(f"(a) lazyrig below bone heat in L1 and deformation on {wins}/{len(rows)} bodies, within 0.005 / 0.00005 of it "
+          f"on {ties}/{len(rows)}" + ("" if blender else " (no Blender)"))
     print(f"(b) worst segment L1 {worst_l1:.3f} (target <= 0.10), worst agreement {100 * worst_agree:.1f} % (target >= 95 %)")
-    print(f"worst shell gap {max(r['b']['gap'] for r in rows):.4f} of height (target <= 0.005)")
+    print(f"worst shell gap {max(r['a']['gap'] for r in rows):.4f} (a), {max(r['b']['gap'] for r in rows):.4f} (b) "
+          "of height (target <= 0.005)")
 
 
 def print_speed(cache_dir, motion, skin_prepared) -> None:

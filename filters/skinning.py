@@ -241,7 +241,7 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     heat = heat_weights(verts, faces, sources, dist)
     reach = joint_reach(parents, jp)
     allowed = allowed_joints(parents, joint_roles)[used_labels]
-    joints, weights = within_reach(*_top_weights(heat, allowed, owner), reach)
+    joints, weights = within_reach(*top_dense(*heat, allowed, owner), reach)
     joints, weights = bind_loose_parts(verts, faces, joints, weights, n_joints, shell, reach, dist)
     pts = prepared.frame.to_working(prepared.input_vertices)
     if len(pts) == len(verts) and np.allclose(pts, verts, atol=1e-9):
@@ -466,13 +466,13 @@ def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, j
     return src, out_d, out_l, out_o
 
 
-def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.ndarray):
-    """(V, J) csr bone-heat weights: (L + M H) w_J = M H p_J, H = HEAT_C / d^2, p_J the source
-    shares (`nearest_bones`); one symmetric factorisation, one solve per joint that is a source."""
+def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dense (V, U) bone-heat weights of the U joints that are some vertex's source, and those
+    joints: (L + M H) w_J = M H p_J, H = HEAT_C / d^2, p_J the source shares (`nearest_bones`);
+    one symmetric factorisation, one solve per source joint."""
     from scipy import sparse
     from scipy.sparse.linalg import splu
 
-    n = len(vertices)
     lap, mass = cotan_laplacian(vertices, faces)
     mh = mass * HEAT_C / np.maximum(distance, MIN_HEAT_DISTANCE) ** 2
     lu = splu((lap + sparse.diags(mh)).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
@@ -482,8 +482,24 @@ def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.
     rhs = (sparse.diags(mh) @ sources[:, used]).toarray()
     x = lu.solve(rhs)
     x[x < MIN_WEIGHT] = 0.0
-    w = sparse.csr_matrix(x)
-    return sparse.csr_matrix((w.data, used[w.indices], w.indptr), shape=(n, sources.shape[1]))
+    return x, used
+
+
+def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`_top_weights` for dense (V, U) weights of the joints `columns`: allowed only, the 4
+    largest (argpartition), normalised; a row left with nothing follows its `fallback` joint."""
+    w = np.where(allowed[:, columns], x, 0.0) if allowed is not None else x.copy()
+    k = min(MAX_INFLUENCES, w.shape[1])
+    top = np.argpartition(-w, k - 1, axis=1)[:, :k] if w.shape[1] > k else np.tile(np.arange(w.shape[1]), (len(w), 1))
+    tw = np.take_along_axis(w, top, axis=1)
+    order = np.argsort(-tw, axis=1, kind="stable")
+    top, tw = np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
+    joints = np.zeros((len(w), MAX_INFLUENCES), dtype=np.int64)
+    weights = np.zeros((len(w), MAX_INFLUENCES))
+    joints[:, :k], weights[:, :k] = columns[top], tw
+    empty = weights[:, 0] <= 0
+    joints[empty, 0], weights[empty, 0] = fallback[empty], 1.0
+    return _final_weights(joints, weights)
 
 
 LONG_BONE = 0.02  # body heights: a link at least this long separates body parts (a clavicle, an upper arm)

@@ -42,7 +42,10 @@ def test_heat_blends_two_bones_smoothly_across_the_joint():
     from scipy import sparse
 
     src = sparse.csr_matrix((np.ones(len(verts)), (np.arange(len(verts)), owner)), shape=(len(verts), 3))
-    w = heat_weights(verts, faces, src, np.full(len(verts), 0.2)).toarray()
+    x, used = heat_weights(verts, faces, src, np.full(len(verts), 0.2))
+    assert used.tolist() == [0, 1]  # joint 2 heats nothing
+    w = np.zeros((len(verts), 3))
+    w[:, used] = x
     ring = w.reshape(41, 16, 3).mean(axis=1)
     w1 = ring[:, 1] / ring.sum(axis=1)
     assert np.all(np.diff(w1) >= -1e-9)  # monotone from the lower bone to the upper one
