@@ -246,7 +246,9 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     pts = prepared.frame.to_working(prepared.input_vertices)
     if len(pts) == len(verts) and np.allclose(pts, verts, atol=1e-9):
         return SkinWeights(joints=joints, weights=weights, labels=labels_w)
-    return carry_weights(pts, verts, joints, weights, labels_w, n_joints)
+    carried = carry_weights(pts, verts, joints, weights, labels_w, n_joints)
+    joints, weights = within_reach(carried.joints, carried.weights, reach)
+    return SkinWeights(joints=joints, weights=weights, labels=carried.labels)
 
 
 CARRY_NEIGHBOURS = 4  # working vertices blended (inverse distance) for each input vertex

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from lazyrig.formats.motion_io import read_motion
+from lazyrig.match import fit_skeleton
 from lazyrig.mesh_pipeline import prepare_cached
 from lazyrig.rig import rig_mesh
 from lazyrig.sample import write_sample
@@ -108,3 +110,20 @@ def test_report_has_a_skinning_section_without_leaks(tmp_path):
     assert sum(sec["influences"].values()) == len(run.rigged.vertices)
     assert sec["influences"]["1"] < len(run.rigged.vertices)  # weights blend somewhere
     assert "skin" in run.report["timings_s"]
+
+
+@pytest.mark.parametrize("body", ("makehuman_dense", "makehuman_noisy", "makehuman_parts"))
+def test_scans_are_skinned_without_leaks(body):
+    """A dense scan (skinned on its working mesh, carried to every input vertex), one with holes
+    and noise, one with loose parts: valid weights on every input vertex, nothing leaking."""
+    from lazyrig.skin_metrics import skin_summary
+
+    prepared = prepare_cached(shared_path("meshes", body, "mesh.obj"))
+    lm = read_motion(shared_path("motions", "cmu_cgspeed_01_01.bvh"))
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    assert len(skin.weights) == len(prepared.input_vertices)
+    assert np.allclose(skin.weights.sum(axis=1, dtype=np.float32), 1.0, atol=2e-7)
+    assert skin.max_influences <= MAX_INFLUENCES and skin.unweighted == 0
+    summary = skin_summary(skin.joints, skin.weights, fit.parents, fit.anatomy.keys)
+    assert summary["leaking_vertices"] == 0
