@@ -347,12 +347,12 @@ def _final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray,
 HEAT_C = 3.0  # Blender's C_WEIGHT 1 on its area-normalised Laplacian (a third of the ring area here)
 NORMAL_SLACK = 1.001  # Blender's: a bone right behind the surface is 2000 times farther
 TIE_EPSILON = 1e-4  # bones this nearly as near (shared joint ends) share a vertex's heat
-MIN_BONE_LENGTH = 1e-3  # body heights: shorter bones (zero-length hip joints) are a joint's main bone only if none is longer
+MIN_BONE_LENGTH = 1e-3  # body heights: a shorter bone (a zero-length hip joint) is a main bone only if none is longer
 FLOOR_ROOT = 0.05  # body heights: a root joint this low (on the floor, under the body) owns no heat bone
 LEAF_BONE = 0.5  # a leaf joint's bone continues its parent's bone for this share of its length (Blender's tail)
-SOURCE_CHUNK = 4096
-MISLABEL_RATIO = 2.0  # a vertex whose allowed bones are this much farther (penalised) than the nearest bone is mislabelled
-MISLABEL_MARGIN = 0.02  # body heights added to that bound, so near ties never count as mislabels  # points per block of the (P, B, 3) bone-distance arrays
+SOURCE_CHUNK = 4096  # points per block of the (P, B, 3) bone-distance arrays
+MISLABEL_RATIO = 2.0  # a vertex whose allowed bones are this much farther (penalised) than the nearest is mislabelled
+MISLABEL_MARGIN = 0.02  # body heights added to that bound, so near ties never count as mislabels
 MIN_HEAT_DISTANCE = 0.005  # body heights: vertices nearer their bone than this are pulled as if this far
 COT_CAP = 20.0  # cotangent weights clamped to [0, COT_CAP]: degenerate and obtuse triangles stay harmless
 MASS_FLOOR = 1e-12  # mass of a vertex in no triangle, so the system stays definite
@@ -408,7 +408,7 @@ def _bones(parents: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.n
     order = np.lexsort((-score, par))
     first = np.r_[True, par[order][1:] != par[order][:-1]]
     keep = order[first]
-    handle = (parents[par[keep]] < 0) & (positions[par[keep], 1] < FLOOR_ROOT)  # a root on the floor moves the rig, not the body
+    handle = (parents[par[keep]] < 0) & (positions[par[keep], 1] < FLOOR_ROOT)  # a rig handle, not a body part
     keep = keep[~handle]
     leaves = np.setdiff1d(child, parents)
     tip = positions[leaves] + LEAF_BONE * (positions[leaves] - positions[parents[leaves]])
@@ -431,7 +431,8 @@ def _penalised_distance(points: np.ndarray, normals: np.ndarray, a: np.ndarray, 
     return dist, dist / (0.5 * (cos + NORMAL_SLACK))
 
 
-def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, joint_positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray):
+def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, joint_positions: np.ndarray,
+                  parents: np.ndarray, joint_roles: np.ndarray):
     """Heat sources of each point (Blender's rule): the bones, among those its label allows,
     at the smallest normal-penalised distance (ties share), as (P, J) csr source shares; the
     penalised distance; the label used ('other' where every allowed bone is much farther
@@ -508,9 +509,9 @@ LONG_BONE = 0.02  # body heights: a link at least this long separates body parts
 
 
 def joint_reach(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """(J, J) bool: joints at most one long link apart along the skeleton. A vertex may only
-    follow the joints within reach of its nearest bone's joint: a forearm vertex the elbow,
-    the shoulder and the hand, never the torso two bones up (no leak across body segments)."""
+    """(J, J) bool: joints at most one long link apart along the skeleton. A vertex's influences
+    are kept pairwise within reach (`within_reach`): a forearm vertex may follow the elbow with
+    the shoulder or the hand, never the torso two bones up (no leak across body segments)."""
     parents = np.asarray(parents, dtype=np.int64)
     n = len(parents)
     link = np.zeros(n)
