@@ -190,7 +190,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-blender", action="store_true")
     ap.add_argument("--cache-dir")
     ap.add_argument("--sheet", default=str(REPO / "artifacts" / "skinning_sheet.png"), help="contact sheet PNG ('' for none)")
-    ap.add_argument("--method", choices=("heat", "gaussian"), default="heat", help="ATTACH today (heat) or before issue 11")
+    ap.add_argument("--method", choices=("heat", "gaussian"), default="heat", help="ATTACH by bone heat (lazyrig rig --skin heat) or by Gaussians (the default of lazyrig rig)")
     args = ap.parse_args(argv)
     if not (SHARED / "canon.json").exists():
         print(f"shared data not found at {SHARED}")
@@ -202,7 +202,7 @@ def main(argv=None) -> int:
     from lazyrig.skin_metrics import GAP_LIMIT, Skeleton, joint_roles, pair_gaps, shell_pairs
     from lazyrig import skinning
 
-    skin_prepared = skinning.skin_prepared_gaussian if args.method == "gaussian" else skinning.skin_prepared
+    skin_prepared = skinning.skin_prepared_gaussian if args.method == "gaussian" else skinning.skin_prepared_heat
     canon = json.loads((SHARED / "canon.json").read_text())
     motion = read_motion(SHARED / "motions" / f"{MOTION}.bvh")
     cache = Path(args.cache_dir or os.environ.get("LAZYRIG_CACHE_DIR") or Path.home() / ".cache" / "lazyrig") / "bench_bone_heat"

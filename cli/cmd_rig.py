@@ -66,6 +66,10 @@ def register(subparsers) -> None:
     p.add_argument("--match", choices=("default", "seed"), default="default",
                    help="seed: the paper's own match (every joint at the candidate of nearest quadruple "
                         "semantics, no landmark snapping), a baseline; default: landmark-settled")
+    p.add_argument("--skin", choices=("gaussian", "heat"), default="gaussian",
+                   help="ATTACH: heat = bone-heat diffusion within the body-part limits (closer to an artist's "
+                        "weights in bend poses, slower); gaussian = normalised Gaussians of distance, smoothed "
+                        "(default: gaussian)")
     p.set_defaults(func=run)
 
 
@@ -109,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         args.mesh, pairs[0][0], amc=pairs[0][1], outputs=args.output, report_path=args.report,
         png_path=args.png, face_budget=args.face_budget, cache_dir=args.cache_dir, use_cache=not args.no_cache,
         extra_motions=pairs[1:], options=options, up=args.up, unit_m=args.unit, match=args.match,
+        skin_method=args.skin,
     )
     for warning in result.warnings:
         print(f"lazyrig: warning: {warning}", file=sys.stderr)

@@ -125,7 +125,7 @@ def _skinning(fit, skin, timings: dict) -> dict:
     from .skin_metrics import skin_summary
 
     out = skin_summary(skin.joints, skin.weights, fit.parents, fit.anatomy.keys)
-    out["method"] = "bone_heat"
+    out["method"] = "bone_heat" if skin.method == "heat" else "gaussian"
     out["time_key"] = "timings_s.skin" if "skin" in timings else None
     return out
 

@@ -26,7 +26,7 @@ from .outputs import (PNG_EXTENSIONS, REPORT_EXTENSIONS, RIG_EXTENSIONS, check_d
                       check_output_name)
 from .retarget import remove_ground_motion, resample_clip, retarget
 from .rig_model import Clip, RiggedMesh
-from .skinning import SkinWeights, skin_prepared
+from .skinning import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
 
 OUTPUT_FORMATS = {".glb": "glb", ".gltf": "gltf", ".fbx": "fbx"}
 
@@ -429,7 +429,8 @@ def rest_pose_warning(loaded) -> str | None:
 def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, outputs=(), report_path: str | None = None,
              png_path: str | None = None, face_budget: int = 50000, cache_dir: str | None = None,
              use_cache: bool = True, extra_motions=(), options: ClipOptions | None = None,
-             up: tuple[float, float, float] | None = None, unit_m: float | None = None, match: str = "default") -> RigRun:
+             up: tuple[float, float, float] | None = None, unit_m: float | None = None, match: str = "default",
+             skin_method: str = DEFAULT_SKIN_METHOD) -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given. They, the PNG
@@ -440,13 +441,16 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     `extra_motions`: further (motion, amc) pairs, one clip each after the first. The skeleton
     is fitted from the first motion; every other motion must have the same joint names and
     hierarchy (else InputError naming it) and is retargeted onto the fitted skeleton.
-    `options` (ClipOptions): in place, frame range, frame rate, bind pose only."""
+    `options` (ClipOptions): in place, frame range, frame rate, bind pose only.
+    `match`: "default" or "seed" (the paper's own match); `skin_method`: "gaussian" or "heat"."""
     from .formats.motion_io import read_motion
 
     options = options or ClipOptions()
     if face_budget is None or int(face_budget) <= 0:
         raise InputError(None, f"--face-budget {face_budget!r}: must be a positive number of faces")
     check_fps(options.fps)
+    if skin_method not in SKIN_METHODS:
+        raise InputError(None, f"--skin {skin_method!r}: use one of {', '.join(SKIN_METHODS)}")
     outputs = [str(o) for o in outputs]
     sources = [(str(motion_path), amc)] + [(str(m), a) for m, a in extra_motions]
     kinds = check_rig_outputs(str(mesh_path), [m for m, _ in sources] + [a for _, a in sources if a],
@@ -477,7 +481,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     timings["cache_load"] = t2 - t1 if hit else 0.0
     fit = fit_motion_skeleton(prepared, loaded, match)
     t3 = time.perf_counter()
-    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=skin_method)
     t4 = time.perf_counter()
     rigged = build_rigged_mesh(prepared, loaded, fit, skin, up=up, unit_m=unit_m)
     several = bool(extra) or not options.is_default

@@ -5,14 +5,17 @@ candidate's chain: a leg contour's vertices may only follow leg bones and the pe
 other leg or a hanging arm next to the torso). Within those limits the weights are Blender's
 automatic weights (bone heat, Baran and Popovic 2007): every vertex is heated by its nearest
 bone, the distance penalised where the surface faces away from the bone, and the heat diffuses
-over the surface, (L + M H) w_J = M H p_J with H = HEAT_C / d^2 (`skin_prepared`). Influences
+over the surface, (L + M H) w_J = M H p_J with H = HEAT_C / d^2 (`skin_prepared_heat`). Influences
 stay within one long skeleton link of each other (no leak across body segments), at most 4,
 summing to 1; loose shells (clothes, eyes, hair) take the weights of the body they sit on
 (`bind_loose_parts`). The working mesh is skinned and the weights carried to the input.
 
 The previous method (Gaussians of the distance to each allowed bone with a width from the
-contour's radius, smoothed over the surface) stays as `skin_prepared_gaussian` for comparison
-(`bench/bench_skinning.py --method gaussian`).
+contour's radius, smoothed over the surface) is `skin_prepared_gaussian`, and still the default
+of `skin_prepared` (`DEFAULT_SKIN_METHOD`; `lazyrig rig --skin heat` picks bone heat): bone heat
+deforms far closer to the artists' rigs in bend poses, but on the fitted skeleton it agrees less
+often with the artist's dominant segment on some bodies and takes about twice as long on a
+27k-face body, and a default does not trade one number for another (`bench/bench_skinning.py`).
 """
 from __future__ import annotations
 
@@ -32,6 +35,8 @@ MIN_WEIGHT = 1e-3
 MISLABEL_RADII = 1.5
 BONE_SAMPLING = 0.005  # body heights
 CHUNK = 16384
+SKIN_METHODS = ("gaussian", "heat")  # `skin_prepared` methods
+DEFAULT_SKIN_METHOD = "gaussian"  # kept until bone heat is no worse on every number (see module docstring)
 ROLE_INDEX = {r: i for i, r in enumerate(CHAIN_ROLES)}
 OTHER = ROLE_INDEX["other"]
 
@@ -43,6 +48,7 @@ class SkinWeights:
     joints: np.ndarray
     weights: np.ndarray
     labels: np.ndarray  # (V,) role index of each vertex's contour (CHAIN_ROLES order)
+    method: str = "gaussian"  # which ATTACH made them (SKIN_METHODS)
 
     @property
     def max_influences(self) -> int:
@@ -226,7 +232,17 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarra
     return out_j, out_w
 
 
-def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
+def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray,
+                  method: str = DEFAULT_SKIN_METHOD) -> SkinWeights:
+    """ATTACH: weights for every input vertex of `prepared` by `method` ("gaussian" or "heat")."""
+    if method == "heat":
+        return skin_prepared_heat(prepared, joint_positions_work, parents, joint_roles)
+    if method == "gaussian":
+        return skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)
+    raise ValueError(f"unknown skinning method {method!r}: use one of {', '.join(SKIN_METHODS)}")
+
+
+def skin_prepared_heat(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
     """Weights for every INPUT vertex of `prepared`: bone heat on the working mesh within the
     joints each body part may follow, loose shells bound to the body, carried to the input."""
     parents = np.asarray(parents, dtype=np.int64)
@@ -245,10 +261,10 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     joints, weights = bind_loose_parts(verts, faces, joints, weights, n_joints, shell, reach, dist)
     pts = prepared.frame.to_working(prepared.input_vertices)
     if len(pts) == len(verts) and np.allclose(pts, verts, atol=1e-9):
-        return SkinWeights(joints=joints, weights=weights, labels=labels_w)
+        return SkinWeights(joints=joints, weights=weights, labels=labels_w, method="heat")
     carried = carry_weights(pts, verts, joints, weights, labels_w, n_joints)
     joints, weights = within_reach(carried.joints, carried.weights, reach)
-    return SkinWeights(joints=joints, weights=weights, labels=carried.labels)
+    return SkinWeights(joints=joints, weights=weights, labels=carried.labels, method="heat")
 
 
 CARRY_NEIGHBOURS = 4  # working vertices blended (inverse distance) for each input vertex

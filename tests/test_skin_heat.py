@@ -13,7 +13,7 @@ from lazyrig.mesh_pipeline import prepare_cached
 from lazyrig.rig import rig_mesh
 from lazyrig.sample import write_sample
 from lazyrig.skin_metrics import GAP_LIMIT, joint_roles, pair_gaps, shell_gap, shell_pairs
-from lazyrig.skinning import MAX_INFLUENCES, bind_loose_parts, heat_weights, shells, skin_prepared
+from lazyrig.skinning import MAX_INFLUENCES, bind_loose_parts, heat_weights, shells, skin_prepared_heat
 
 from conftest import REPO, SHARED, shared_path
 
@@ -90,7 +90,7 @@ def test_touching_shells_stay_together_in_every_bend(body):
     prepared = prepare_cached(mesh)
     gt, gt_skin, height = load_gt(folder, canon)
     tree = main_tree(gt.parents)
-    skin = skin_prepared(prepared, prepared.frame.to_working(gt.positions[tree]), sub_skeleton(gt.parents, tree),
+    skin = skin_prepared_heat(prepared, prepared.frame.to_working(gt.positions[tree]), sub_skeleton(gt.parents, tree),
                          joint_roles(gt.parents, gt.keys)[tree])
     obj_v, obj_f = read_obj(mesh)
     rows = cKDTree(prepared.input_vertices).query(obj_v)[1]
@@ -121,7 +121,7 @@ def test_scans_are_skinned_without_leaks(body):
     prepared = prepare_cached(shared_path("meshes", body, "mesh.obj"))
     lm = read_motion(shared_path("motions", "cmu_cgspeed_01_01.bvh"))
     fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
-    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    skin = skin_prepared_heat(prepared, fit.positions, fit.parents, fit.roles)
     assert len(skin.weights) == len(prepared.input_vertices)
     assert np.allclose(skin.weights.sum(axis=1, dtype=np.float32), 1.0, atol=2e-7)
     assert skin.max_influences <= MAX_INFLUENCES and skin.unweighted == 0
