@@ -104,12 +104,16 @@ def test_touching_shells_stay_together_in_every_bend(body):
 
 def test_report_has_a_skinning_section_without_leaks(tmp_path):
     paths = write_sample(tmp_path / "sample", pose="A")
-    run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
+    run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"), skin_method="heat")
     sec = run.report["skinning"]
+    assert sec["method"] == "bone_heat"
     assert sec["leaking_vertices"] == 0
     assert sum(sec["influences"].values()) == len(run.rigged.vertices)
     assert sec["influences"]["1"] < len(run.rigged.vertices)  # weights blend somewhere
     assert "skin" in run.report["timings_s"]
+    default = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
+    assert default.report["skinning"]["method"] == "gaussian"
+    assert sum(default.report["skinning"]["influences"].values()) == len(default.rigged.vertices)
 
 
 @pytest.mark.parametrize("body", ("makehuman_dense", "makehuman_noisy", "makehuman_parts"))
