@@ -302,14 +302,20 @@ def build_mesh(pose: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     hi = np.array([0.62, 1.06, 0.2])
     reach = np.max([np.abs(np.r_[a[0], b[0]]).max() + max(ra, rb) for a, b, ra, rb in caps])
     lo[0], hi[0] = -(reach + 0.03), reach + 0.03
+    verts, faces = _polygonise(caps, ells, lo, hi, spacing)
+    return verts, faces, joints
+
+
+def _polygonise(caps, ells, lo: np.ndarray, hi: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """The body's smooth union polygonised on a grid over [lo, hi] (symmetric about x = 0), then
+    decimated to the sample's face budget."""
     n = np.ceil((hi - lo) / spacing).astype(int) + 1
     n[0] += (n[0] + 1) % 2  # odd count: the grid is symmetric about x = 0 with a node on it
     origin = np.array([-(n[0] - 1) / 2 * spacing, lo[1], lo[2]])
     axes = [origin[i] + spacing * np.arange(n[i]) for i in range(3)]
     field = body_field_grid(axes, caps, ells, BLEND)
     verts, faces = marching_tetrahedra(field, origin, spacing)
-    verts, faces = _decimate(verts, faces, TARGET_FACES)
-    return verts, faces, joints
+    return _decimate(verts, faces, TARGET_FACES)
 
 
 # --- varied proportions (a procedural test set; the defaults above stay the sample) -----------
@@ -356,13 +362,7 @@ def varied_mesh(pose: str, prop: Proportions) -> tuple[np.ndarray, np.ndarray, n
     reach = np.max([np.abs(np.r_[a[0], b[0]]).max() + max(ra, rb) for a, b, ra, rb in caps] + [r[0]])
     lo = np.array([-(reach + 0.03), -0.06, -max(0.12, r[2] + 0.05)])
     hi = np.array([reach + 0.03, top + 0.04, max(0.2, r[2] + 0.05)])
-    n = np.ceil((hi - lo) / spacing).astype(int) + 1
-    n[0] += (n[0] + 1) % 2  # odd count: the grid is symmetric about x = 0 with a node on it
-    origin = np.array([-(n[0] - 1) / 2 * spacing, lo[1], lo[2]])
-    axes = [origin[i] + spacing * np.arange(n[i]) for i in range(3)]
-    field = body_field_grid(axes, caps, ells, BLEND)
-    verts, faces = marching_tetrahedra(field, origin, spacing)
-    verts, faces = _decimate(verts, faces, TARGET_FACES)
+    verts, faces = _polygonise(caps, ells, lo, hi, spacing)
     return verts, faces, joints
 
 

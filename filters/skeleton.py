@@ -147,3 +147,14 @@ class Motion:
     def world_positions(self, frames: slice | np.ndarray | None = None) -> np.ndarray:
         """World joint positions (F, J, 3) for the chosen frames."""
         return self.world_transforms(frames)[1]
+
+
+def topological_order(parents: np.ndarray) -> list[int]:
+    """Joint indices with every parent before its children."""
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for j in range(len(parents)):
+        k, d = j, 0
+        while parents[k] >= 0:
+            k, d = parents[k], d + 1
+        depth[j] = d
+    return list(np.argsort(depth, kind="stable"))

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .prepared import CHAIN_ROLES
+from .skeleton import topological_order
 from .rotations import axis_angle_to_matrix
 
 SIDE_PARTS = ("hip", "knee", "ankle", "shoulder", "elbow", "wrist")
@@ -56,7 +57,7 @@ def joint_segments(parents: np.ndarray, keys: dict) -> np.ndarray:
     seg = np.full(len(parents), -1, dtype=np.int64)
     for k, j in keys.items():
         seg[j] = SEGMENT_OF_KEY[k]
-    for j in _topological(parents):
+    for j in topological_order(parents):
         if seg[j] < 0:
             seg[j] = seg[parents[j]] if parents[j] >= 0 else 0
     return seg
@@ -184,17 +185,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / max(float(np.linalg.norm(v)), 1e-12)
 
 
-def _topological(parents: np.ndarray) -> list[int]:
-    """Joint indices with every parent before its children."""
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for j in range(len(parents)):
-        k, d = j, 0
-        while parents[k] >= 0:
-            k, d = parents[k], d + 1
-        depth[j] = d
-    return list(np.argsort(depth, kind="stable"))
-
-
 def _ancestors(parents: np.ndarray, j: int) -> list[int]:
     out = []
     while parents[j] >= 0:
@@ -207,7 +197,7 @@ def _subtree(parents: np.ndarray, root: int) -> np.ndarray:
     """Indices of `root` and all its descendants."""
     inside = np.zeros(len(parents), dtype=bool)
     inside[root] = True
-    for j in _topological(parents):
+    for j in topological_order(parents):
         if parents[j] >= 0 and inside[parents[j]]:
             inside[j] = True
     return np.flatnonzero(inside)

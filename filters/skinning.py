@@ -25,6 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .prepared import CHAIN_ROLES
+from .skeleton import topological_order
 
 MAX_INFLUENCES = 4
 SMOOTHING_ITERATIONS = 4  # neighbour averaging of the weights over the surface
@@ -535,7 +536,7 @@ def joint_reach(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
     link[has] = np.linalg.norm(positions[has] - positions[parents[has]], axis=1)
     count = np.zeros(n, dtype=np.int64)  # long links from the root down to each joint
     anc = np.eye(n, dtype=bool)  # anc[i, j]: i is j or an ancestor of j
-    for j in _topological(parents):
+    for j in topological_order(parents):
         p = parents[j]
         if p >= 0:
             count[j] = count[p] + int(link[j] >= LONG_BONE)
@@ -557,17 +558,6 @@ def within_reach(joints: np.ndarray, weights: np.ndarray, reach: np.ndarray) -> 
             w[:, k] = np.where((w[:, m] > 0) & ~reach[j[:, k], j[:, m]], 0.0, w[:, k])
     order = np.argsort(-w, axis=1, kind="stable")  # kept ones first again, largest first
     return _final_weights(np.take_along_axis(j, order, axis=1), np.take_along_axis(w, order, axis=1))
-
-
-def _topological(parents: np.ndarray) -> list[int]:
-    """Joint indices with every parent before its children."""
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for j in range(len(parents)):
-        k, d = j, 0
-        while parents[k] >= 0:
-            k, d = parents[k], d + 1
-        depth[j] = d
-    return list(np.argsort(depth, kind="stable"))
 
 
 def _top_weights(w, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
