@@ -23,6 +23,8 @@ def register(subparsers) -> None:
     p.add_argument("file", metavar="FILE", help="motion file: .bvh or .asf")
     p.add_argument("--amc", metavar="FILE", default=None, help="AMC motion for an .asf skeleton")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--strict", action="store_true",
+                   help="treat the reader's warnings (stale frame count, names with spaces, ...) as errors (exit 2)")
     p.set_defaults(func=run_inspect_motion)
 
 
@@ -83,6 +85,7 @@ def inspect_motion_report(loaded) -> dict:
         "facing": _vec(sem.facing),
         "collisions": [[sk.names[a], sk.names[b]] for a, b in sem.collisions],
         "semantics_pose": pose,
+        "warnings": list(loaded.warnings),
     }
 
 
@@ -116,12 +119,13 @@ def format_table(report: dict) -> str:
         lines.append(f"semantic collisions, {len(collisions)} pairs (ties broken deterministically): {shown}{more}")
     else:
         lines.append("semantic collisions: none (every joint has distinct semantics)")
+    lines.extend(f"warning: {w}" for w in report.get("warnings", ()))
     return "\n".join(lines)
 
 
 def run_inspect_motion(args) -> int:
     """Read the motion file and print the report."""
-    loaded = read_motion(args.file, amc=args.amc)
+    loaded = read_motion(args.file, amc=args.amc, strict=args.strict)
     report = inspect_motion_report(loaded)
     text = json.dumps(report, indent=1) if args.json else format_table(report)
     try:

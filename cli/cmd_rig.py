@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def register(subparsers) -> None:
@@ -20,6 +21,7 @@ def register(subparsers) -> None:
     p.add_argument("--png", metavar="FILE", help="draw the fitted skeleton in the mesh, front and side")
     p.add_argument("--face-budget", type=int, default=50000, metavar="N", help="working face budget (default 50000)")
     p.add_argument("--cache-dir", metavar="DIR", help="preparation cache (default $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
+    p.add_argument("--strict", action="store_true", help="treat motion-reader warnings as errors (exit 2)")
     p.add_argument("--no-cache", action="store_true", help="prepare the mesh afresh, do not read or write the cache")
     p.set_defaults(func=run)
 
@@ -30,8 +32,11 @@ def run(args: argparse.Namespace) -> int:
     result = rig_mesh(
         args.mesh, args.motion, amc=args.amc, outputs=args.output, report_path=args.report,
         png_path=args.png, face_budget=args.face_budget, cache_dir=args.cache_dir, use_cache=not args.no_cache,
+        strict=args.strict,
     )
     rep = result.report
+    for warning in rep["motion"].get("warnings", ()):
+        print(f"warning: {warning}", file=sys.stderr)
     n_un = len(rep["unmatched"])
     print(f"rigged {args.mesh} with {rep['motion']['joints']} joints x {rep['motion']['frames']} frames "
           f"({n_un} unmatched) -> {', '.join(args.output)}")

@@ -143,7 +143,7 @@ def _temp_sibling(path: str) -> str:
 
 def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, outputs=(), report_path: str | None = None,
              png_path: str | None = None, face_budget: int = 50000, cache_dir: str | None = None,
-             use_cache: bool = True) -> RigRun:
+             use_cache: bool = True, strict: bool = False) -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given. They, the PNG
@@ -157,7 +157,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
         _check_writable(path)
     timings: dict = {}
     t0 = time.perf_counter()
-    loaded = read_motion(motion_path, amc)
+    loaded = read_motion(motion_path, amc, strict=strict)
     analyse_motion(loaded.motion.skeleton, loaded.motion, loaded.path)  # refuse a non-humanoid early
     t1 = time.perf_counter()
     prepared = load_prepared(mesh_path, face_budget=face_budget, cache_dir=cache_dir, use_cache=use_cache)

@@ -331,10 +331,6 @@ def test_truncated_hierarchy():
     assert "truncated" in err.message
 
 
-def test_truncated_frames():
-    text = SIX_CHANNEL_CHILD.rsplit("90 0 0", 1)[0]
-    err = _error(text)
-    assert "truncated" in err.message and err.line == len(text.splitlines())
 
 
 def test_truncated_mid_line_is_a_wrong_value_count():
@@ -389,9 +385,7 @@ def test_channel_count_and_names_mismatch():
     assert err.line == _line_of(text, "JOINT Arm") + 4  # the End Site line after CHANNELS
 
 
-def test_frames_count_mismatch_and_bad_frame_time():
-    err = _error(SIX_CHANNEL_CHILD.replace("Frames: 2", "Frames: 1"))
-    assert "more frame lines" in err.message
+def test_bad_frame_time_and_frames_count():
     err = _error(SIX_CHANNEL_CHILD.replace("Frame Time: 0.1", "Frame Time: -1"))
     assert err.line == _line_of(SIX_CHANNEL_CHILD, "Frame Time")
     err = _error(SIX_CHANNEL_CHILD.replace("Frames: 2", "Frames: two"))
@@ -412,6 +406,106 @@ def test_empty_and_missing_files(tmp_path):
         read_bvh(empty)
     with pytest.raises(InputError, match="no such file"):
         read_bvh(tmp_path / "missing.bvh")
+
+
+# ---------------------------------------------------------------- lenient reading (Blender-readable files)
+
+
+def _read_with_warnings(tmp_path, name: str, text: str, encoding: str = "utf-8"):
+    path = tmp_path / name
+    path.write_bytes(text.encode(encoding))
+    warnings: list[str] = []
+    motion = read_bvh(path, warnings)
+    return motion, warnings, str(path)
+
+
+def test_stale_frame_count_on_a_single_pose_reads_the_line_present(tmp_path):
+    text = SIX_CHANNEL_CHILD.replace("Frames: 2", "Frames: 40").rsplit("90 0 0", 1)[0]
+    motion, warnings, path = _read_with_warnings(tmp_path, "pose.bvh", text)
+    assert motion.n_frames == 1
+    np.testing.assert_allclose(motion.translations[0, 1], [1, 2, 3])
+    assert warnings == [f"{path}:{_line_of(text, 'Frames:')}: 'Frames: 40' but the file has 1 frame line; "
+                        "read the 1 present"]
+
+
+def test_one_frame_line_more_than_declared_is_read_with_a_warning(tmp_path):
+    text = SIX_CHANNEL_CHILD.replace("Frames: 2", "Frames: 1")
+    motion, warnings, path = _read_with_warnings(tmp_path, "extra.bvh", text)
+    assert motion.n_frames == 2
+    np.testing.assert_allclose(motion.world_positions(), parse_bvh(SIX_CHANNEL_CHILD).world_positions())
+    assert len(warnings) == 1 and warnings[0].startswith(f"{path}:{_line_of(text, '90 0 0  30')}: 'Frames: 1'")
+
+
+def test_channels_zero_on_a_static_root_is_read_silently(tmp_path):
+    text = SIX_CHANNEL_CHILD.replace("CHANNELS 3 Zrotation Xrotation Yrotation", "CHANNELS 0")
+    text = text.replace("0 0 0   0 3 0", "0 3 0").replace("90 0 0  30 3 0", "30 3 0")
+    motion, warnings, _ = _read_with_warnings(tmp_path, "static_root.bvh", text)
+    assert warnings == []
+    np.testing.assert_allclose(motion.rotations[:, 0], np.broadcast_to(np.eye(3), (2, 3, 3)))
+    np.testing.assert_allclose(motion.root_translation, [[0, 1, 0], [0, 1, 0]])
+    np.testing.assert_allclose(motion.rotations[1, 3], Rotation.from_euler("ZX", [90, 90], degrees=True).as_matrix(),
+                               atol=1e-12)
+
+
+def test_name_after_end_site_is_ignored_with_a_warning(tmp_path):
+    text = SIX_CHANNEL_CHILD.replace("    End Site\n    {\n      OFFSET 0 1 0", "    End Site Head_end\n    {\n      OFFSET 0 1 0")
+    motion, warnings, path = _read_with_warnings(tmp_path, "end_name.bvh", text)
+    assert motion.skeleton.names == parse_bvh(SIX_CHANNEL_CHILD).skeleton.names
+    assert warnings == [f"{path}:{_line_of(text, 'Head_end')}: name 'Head_end' after 'End Site' ignored "
+                        "(end sites are named EndSite_<parent>)"]
+
+
+def test_joint_names_with_spaces_are_joined_with_underscores(tmp_path):
+    text = SIX_CHANNEL_CHILD.replace("ROOT Hips", "ROOT Bip01").replace("JOINT Spine", "JOINT Bip01 Spine1")
+    text = text.replace("JOINT Arm\n  {", "JOINT Bip01 L Arm {")
+    motion, warnings, path = _read_with_warnings(tmp_path, "biped.bvh", text)
+    assert motion.skeleton.names[:2] == ("Bip01", "Bip01_Spine1")
+    assert motion.skeleton.names[3] == "Bip01_L_Arm"
+    assert warnings == [f"{path}:{_line_of(text, 'Spine1')}: joint name 'Bip01 Spine1' has spaces; read as 'Bip01_Spine1'",
+                        f"{path}:{_line_of(text, 'L Arm')}: joint name 'Bip01 L Arm' has spaces; read as 'Bip01_L_Arm'"]
+    np.testing.assert_allclose(motion.world_positions(), parse_bvh(SIX_CHANNEL_CHILD).world_positions())
+
+
+def test_lower_case_keywords_and_bom_are_read_silently(tmp_path):
+    text = SIX_CHANNEL_CHILD
+    for word in ("HIERARCHY", "ROOT", "JOINT", "OFFSET", "CHANNELS", "End Site", "MOTION", "Frames", "Frame Time"):
+        text = text.replace(word, word.lower())
+    text = re.sub(r"([XYZ])(rotation|position)", lambda m: m.group(1).lower() + m.group(2), text)
+    motion, warnings, _ = _read_with_warnings(tmp_path, "lower.bvh", "\ufeff" + text, encoding="utf-8")
+    assert warnings == []
+    np.testing.assert_allclose(motion.world_positions(), parse_bvh(SIX_CHANNEL_CHILD).world_positions())
+
+
+def test_line_with_one_value_missing_names_the_line_and_both_counts(tmp_path):
+    text = SIX_CHANNEL_CHILD.replace("Frames: 2", "Frames: 3") + "0 0 0   0 3 0 1 2 0   0 0\n"
+    text = text.replace("90 0 0  30 3 0 1 2 0  90 90", "90 0 0  30 3 0 1 2 0  90")
+    path = tmp_path / "short_line.bvh"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        read_bvh(path)
+    assert info.value.line == _line_of(text, "90 0 0  30")
+    assert "frame line has 10 values, expected 11" in info.value.message
+    assert "truncated" not in info.value.message  # a line inside the data, not the end of a cut file
+
+
+def test_two_files_glued_together_are_named_as_such(tmp_path):
+    text = SIX_CHANNEL_CHILD + SIX_CHANNEL_CHILD
+    path = tmp_path / "glued.bvh"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        read_bvh(path)
+    assert info.value.line == len(SIX_CHANNEL_CHILD.splitlines()) + 1
+    assert "glued" in info.value.message and "'HIERARCHY'" in info.value.message
+
+
+def test_misaligned_columns_name_the_run_together_numbers(tmp_path):
+    text = SIX_CHANNEL_CHILD.replace("90 0 0  30 3 0 1 2 0  90 90", "90 0 0  30 3 0 1 2 0  90.5-90.25")
+    path = tmp_path / "columns.bvh"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        read_bvh(path)
+    assert info.value.line == _line_of(text, "90.5-90.25")
+    assert "'90.5-90.25' is two numbers run together" in info.value.message and "expected 11" in info.value.message
 
 
 # ---------------------------------------------------------------- property: write/read round trip

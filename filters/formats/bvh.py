@@ -21,8 +21,18 @@ Reading gives a :class:`lazyrig.skeleton.Motion` in the BVH convention
   sites under one joint, or a real joint of that name) ``_2``, ``_3``, ... is appended in file
   order, so names are unique and the same file always gives the same names.
 
-Tabs, CRLF/CR line ends, blank lines and a UTF-8 BOM are accepted. Frame values are parsed
-in one numpy call. Any malformed input raises :class:`InputError` naming the file and line.
+Lenient like Blender's importer where a file is readable: tabs, CRLF/CR line ends, blank
+lines, a UTF-8 BOM, lower-case keywords and ``CHANNELS 0`` are read silently; these are read
+with a warning (``FILE:LINE: ...`` strings appended to the `warnings` list the caller passes):
+
+* a ``Frames:`` count that disagrees with the data: every frame line present is read;
+* a name after ``End Site`` (``End Site Head_end``): ignored, end sites are named by the rule above;
+* a joint name with spaces (``JOINT Bip01 Spine1``): the words are joined with ``_``.
+
+Real damage is still an :class:`InputError` naming the file, the line and the defect: a frame
+line with the wrong number of values (how many, expected how many), two numbers run together
+(misaligned columns), a second ``HIERARCHY`` in the frame data (files glued together), a
+non-number, a truncated hierarchy. Frame values are parsed in one numpy call.
 """
 from __future__ import annotations
 
@@ -45,6 +55,9 @@ _CHANNEL_LOOKUP = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _NAME_FORBIDDEN = re.compile(r"[\s{}]")
+_GLUED_NUMBERS = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[-+]\d")  # "1.5-2.25"
+_SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
+MAX_CHANNELS = 6  # 3 position + 3 rotation channels per joint
 
 
 class _Tokens:
@@ -91,6 +104,14 @@ class _Tokens:
     def rest_of_line_empty(self) -> bool:
         return self.pos >= len(self.buf)
 
+    def words_before_brace(self) -> list[str]:
+        """Consume the rest of the current line up to (not including) a final '{'."""
+        rest = self.buf[self.pos:]
+        if rest and rest[-1] == "{":
+            rest = rest[:-1]
+        self.pos += len(rest)
+        return rest
+
 
 class _Hierarchy:
     """Joints collected while parsing: file order is depth-first, parents first."""
@@ -113,7 +134,12 @@ class _Hierarchy:
         return len(self.names) - 1
 
 
-def _parse_hierarchy(tokens: _Tokens, path: str | None) -> _Hierarchy:
+def _warn(warnings: list[str] | None, path: str | None, line: int, message: str) -> None:
+    if warnings is not None:
+        warnings.append(f"{path or '<input>'}:{line}: {message}")
+
+
+def _parse_hierarchy(tokens: _Tokens, path: str | None, warnings: list[str] | None = None) -> _Hierarchy:
     tokens.expect("HIERARCHY")
     tok = tokens.next("'ROOT'")
     if tok.upper() != "ROOT":
@@ -124,9 +150,13 @@ def _parse_hierarchy(tokens: _Tokens, path: str | None) -> _Hierarchy:
     def open_joint(parent: int, is_end: bool) -> int:
         name = None
         if not is_end:
-            name = tokens.next("a joint name")
-            if name in ("{", "}"):
-                raise InputError(path, "joint without a name", tokens.line)
+            words = tokens.words_before_brace() or [tokens.next("a joint name")]
+            if any(w in ("{", "}") for w in words):
+                raise InputError(path, "joint without a name" if words[0] in ("{", "}") else
+                                 f"unexpected brace in joint name {' '.join(words)!r}", tokens.line)
+            name = "_".join(words)
+            if len(words) > 1:
+                _warn(warnings, path, tokens.line, f"joint name {' '.join(words)!r} has spaces; read as {name!r}")
             if name in seen:
                 raise InputError(path, f"duplicate joint name {name!r} (first on line {seen[name]})", tokens.line)
             seen[name] = tokens.line
@@ -151,8 +181,9 @@ def _parse_hierarchy(tokens: _Tokens, path: str | None) -> _Hierarchy:
                 raise InputError(path, f"second CHANNELS line in {what}", tokens.line)
             count_tok = tokens.next("the channel count")
             line = tokens.line
-            if not count_tok.isdigit() or not 0 < int(count_tok) <= 6:
-                raise InputError(path, f"channel count {count_tok!r} must be an integer from 1 to 6", line)
+            if not count_tok.isdigit() or not 0 <= int(count_tok) <= MAX_CHANNELS:
+                raise InputError(path, f"channel count {count_tok!r} must be an integer from 0 to {MAX_CHANNELS}",
+                                 line)
             names = []
             for _ in range(int(count_tok)):
                 ch = tokens.next("a channel name")
@@ -172,6 +203,10 @@ def _parse_hierarchy(tokens: _Tokens, path: str | None) -> _Hierarchy:
             if h.is_end[current]:
                 raise InputError(path, "an End Site cannot contain another End Site", tokens.line)
             tokens.expect("Site")
+            extra = tokens.words_before_brace()
+            if extra:
+                _warn(warnings, path, tokens.line, f"name {' '.join(extra)!r} after 'End Site' ignored "
+                                                   f"(end sites are named {END_SITE_PREFIX}<parent>)")
             stack.append(open_joint(current, True))
         elif key == "}":
             if h.offsets[current] is None:
@@ -232,23 +267,39 @@ def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, 
     return n_frames, frame_time, row
 
 
+def _bad_line_error(rows: list[list[str]], keep: list[int], k: int, start: int, n_channels: int,
+                    path: str | None) -> InputError:
+    """The error for frame line `keep[k]`, whose value count is wrong: name the real defect."""
+    i = keep[k]
+    row, line = rows[i], start + i + 1
+    if row[0].upper() in _SECTION_KEYWORDS:
+        return InputError(path, f"{row[0]!r} inside the frame data: two BVH files glued together? "
+                                f"(the first one's frames end at line {line - 1})", line)
+    glued = next((t for t in row if _GLUED_NUMBERS.match(t)), None)
+    if glued is not None:
+        return InputError(path, f"frame line has {len(row)} values, expected {n_channels}: {glued!r} is two "
+                                "numbers run together (misaligned columns)", line)
+    last = k == len(keep) - 1
+    hint = " (truncated file?)" if last and len(row) < n_channels else " (the hierarchy's channel count)"
+    return InputError(path, f"frame line has {len(row)} values, expected {n_channels}{hint}", line)
+
+
 def _parse_frames(lines: list[str], start: int, n_frames: int, n_channels: int,
-                  path: str | None) -> np.ndarray:
-    """Frame values (F, C) from the data lines, checked line by line for count and numbers."""
+                  path: str | None, warnings: list[str] | None = None, frames_line: int = 0) -> np.ndarray:
+    """Frame values (F, C) from the data lines, checked line by line for count and numbers.
+
+    Every non-blank line is a frame (as Blender reads); a `Frames:` count that disagrees is a warning."""
     rows = [ln.split() for ln in lines[start:]]
     keep = [i for i, r in enumerate(rows) if r]
-    last_line = max(len(lines), 1)
-    if len(keep) < n_frames:
-        raise InputError(path, f"truncated file: 'Frames: {n_frames}' but only {len(keep)} frame lines",
-                         last_line)
-    if len(keep) > n_frames:
-        raise InputError(path, f"more frame lines than 'Frames: {n_frames}'", start + keep[n_frames] + 1)
     counts = np.fromiter((len(rows[i]) for i in keep), dtype=np.int64, count=len(keep))
     bad = np.flatnonzero(counts != n_channels)
     if bad.size:
-        i = keep[int(bad[0])]
-        raise InputError(path, f"frame line has {counts[bad[0]]} values, expected {n_channels} "
-                               "(the hierarchy's channel count)", start + i + 1)
+        raise _bad_line_error(rows, keep, int(bad[0]), start, n_channels, path)
+    if len(keep) != n_frames:
+        where = frames_line if len(keep) < n_frames else start + keep[n_frames] + 1
+        _warn(warnings, path, where, f"'Frames: {n_frames}' but the file has {len(keep)} frame line"
+                                     f"{'s' if len(keep) != 1 else ''}; read the {len(keep)} present")
+        n_frames = len(keep)
     if n_channels == 0 or n_frames == 0:
         return np.zeros((n_frames, n_channels))
     flat = list(itertools.chain.from_iterable(rows[i] for i in keep))
@@ -324,15 +375,16 @@ def _motion_from_values(h: _Hierarchy, names: list[str], values: np.ndarray, fra
                   rotations=rotations, translations=translations if animated_non_root else None)
 
 
-def parse_bvh(text: str, path: str | None = None) -> Motion:
-    """Parse BVH text into a Motion; `path` is only used in error messages."""
+def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = None) -> Motion:
+    """Parse BVH text into a Motion; `path` names the file in messages; lenient readings are
+    appended to `warnings` as ``FILE:LINE: message`` strings (see the module docstring)."""
     if text.startswith("\ufeff"):
         text = text[1:]
     lines = text.splitlines()
     if not text.strip():
         raise InputError(path, "empty file", 1)
     tokens = _Tokens(lines, path)
-    h = _parse_hierarchy(tokens, path)
+    h = _parse_hierarchy(tokens, path, warnings)
     if not tokens.rest_of_line_empty():
         raise InputError(path, f"unexpected {tokens.buf[tokens.pos]!r} after the hierarchy", tokens.line)
     row = tokens.row
@@ -344,13 +396,14 @@ def parse_bvh(text: str, path: str | None = None) -> Motion:
         raise InputError(path, f"expected 'MOTION' after the hierarchy, found {lines[row].strip()!r}", row + 1)
     n_frames, frame_time, data_start = _parse_header(lines, row + 1, path)
     n_channels = sum(len(c) for c in h.channels)
-    values = _parse_frames(lines, data_start, n_frames, n_channels, path)
+    frames_line = next(i for i in range(row + 1, data_start) if lines[i].strip()) + 1
+    values = _parse_frames(lines, data_start, n_frames, n_channels, path, warnings, frames_line)
     return _motion_from_values(h, _end_site_names(h), values, frame_time)
 
 
-def read_bvh(path: str | Path) -> Motion:
+def read_bvh(path: str | Path, warnings: list[str] | None = None) -> Motion:
     """Read a BVH file into a Motion (see the module docstring for the conventions)."""
-    return parse_bvh(read_motion_text(path), str(path))
+    return parse_bvh(read_motion_text(path), str(path), warnings)
 
 
 def format_bvh(motion: Motion, order: str = "ZXY", precision: int = 6, path: str = "<bvh>") -> str:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from . import bvh as bvh_format
 from .text import decode_motion_text, read_motion_bytes
 
 MOTION_EXTENSIONS = (".bvh", ".asf")
+_WARNING_RE = re.compile(r"^(.*):(\d+): (.*)$", re.DOTALL)
 
 
 @dataclass(frozen=True)
@@ -27,6 +29,7 @@ class LoadedMotion:
     path: str
     sha256: str
     amc_path: str | None = None
+    warnings: tuple[str, ...] = ()  # lenient readings, "FILE:LINE: message"
 
 
 def motion_format(path: str | Path) -> str:
@@ -41,16 +44,35 @@ def motion_format(path: str | Path) -> str:
     raise InputError(str(path), f"unknown motion file extension {suffix or '(none)'!r}; expected .bvh or .asf (+ .amc)")
 
 
-def read_motion(path: str | Path, amc: str | Path | None = None) -> LoadedMotion:
-    """Read a BVH file, or an ASF skeleton with an optional AMC motion, by extension."""
+def refuse_warnings(loaded: LoadedMotion) -> LoadedMotion:
+    """`loaded` unchanged when it has no warnings; else the InputError that ``--strict`` gives."""
+    if loaded.warnings:
+        more = f" (and {len(loaded.warnings) - 1} more)" if len(loaded.warnings) > 1 else ""
+        m = _WARNING_RE.match(loaded.warnings[0])
+        path, line, message = (m.group(1), int(m.group(2)), m.group(3)) if m else (loaded.path, None,
+                                                                                  loaded.warnings[0])
+        raise InputError(path, f"{message}{more} (a warning; --strict refuses warnings)", line)
+    return loaded
+
+
+def read_motion(path: str | Path, amc: str | Path | None = None, strict: bool = False) -> LoadedMotion:
+    """Read a BVH file, or an ASF skeleton with an optional AMC motion, by extension.
+
+    `strict` turns the reader's warnings (lenient readings) into an InputError (exit 2)."""
+    loaded = _read_motion(path, amc)
+    return refuse_warnings(loaded) if strict else loaded
+
+
+def _read_motion(path: str | Path, amc: str | Path | None) -> LoadedMotion:
     p = Path(path)
     fmt = motion_format(p)
     data = read_motion_bytes(p)
+    if amc is not None and fmt != "asf":
+        raise InputError(str(amc), "an AMC motion can only accompany an .asf skeleton")
     if fmt == "bvh":
-        if amc is not None:
-            raise InputError(str(amc), "an AMC motion can only accompany an .asf skeleton")
-        motion = bvh_format.parse_bvh(decode_motion_text(data), str(p))
-        return LoadedMotion(motion, "bvh", str(p), hashlib.sha256(data).hexdigest())
+        warnings: list[str] = []
+        motion = bvh_format.parse_bvh(decode_motion_text(data), str(p), warnings)
+        return LoadedMotion(motion, "bvh", str(p), hashlib.sha256(data).hexdigest(), warnings=tuple(warnings))
     digest = hashlib.sha256(data)
     skeleton = asf_format.parse_asf(decode_motion_text(data), str(p))
     frames = None
