@@ -17,10 +17,10 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "inspect-motion",
         help="show a motion file's joints, rest positions and LMSA joint semantics",
-        description="Read a BVH file (or an ASF skeleton with an optional AMC motion) and print its "
+        description="Read a BVH, FBX or glTF/GLB file (or an ASF skeleton with an optional AMC motion) and print its "
                     "joints, rest positions and joint semantics as a table, or as JSON with --json.",
     )
-    p.add_argument("file", metavar="FILE", help="motion file: .bvh or .asf")
+    p.add_argument("file", metavar="FILE", help="motion file: .bvh, .fbx, .glb, .gltf or .asf")
     p.add_argument("--amc", metavar="FILE", default=None, help="AMC motion for an .asf skeleton")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--strict", action="store_true",

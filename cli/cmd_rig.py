@@ -13,7 +13,7 @@ def register(subparsers) -> None:
         "write one or more outputs (.glb, .gltf, .fbx), optionally a JSON report and a PNG of the fit.",
     )
     p.add_argument("mesh", help="input mesh (OBJ, PLY, STL, OFF, glTF/GLB) without a skeleton")
-    p.add_argument("motion", help="motion file: BVH, or ASF (give the AMC with --amc)")
+    p.add_argument("motion", help="motion file: BVH, FBX, glTF/GLB, or ASF (give the AMC with --amc)")
     p.add_argument("-o", "--output", action="append", required=True, metavar="OUT",
                    help="output file, format by extension (.glb, .gltf, .fbx); repeat for several")
     p.add_argument("--amc", help="AMC motion for an ASF skeleton")

@@ -560,3 +560,14 @@ def test_property_write_read_round_trip(case):
     np.testing.assert_allclose(again.rotations, motion.rotations, atol=1e-7)
     np.testing.assert_allclose(again.world_positions(), motion.world_positions(), atol=1e-6)
     assert again.frame_time == pytest.approx(motion.frame_time, rel=1e-9)
+
+
+# ---------------------------------------------------------------- regressions found by bench/fuzz_bvh.py
+
+
+@pytest.mark.parametrize("count", ["\u00b90", "\u0660"])  # superscript one, Arabic-Indic zero: isdigit() but not int()
+def test_fuzz_non_ascii_digit_counts_are_input_errors(count):
+    text = SIX_CHANNEL_CHILD.replace("CHANNELS 2 Zrotation", f"CHANNELS {count} Zrotation")
+    assert "must be an integer" in _error(text).message
+    err = _error(SIX_CHANNEL_CHILD.replace("Frames: 2", f"Frames: {count}"))
+    assert err.line == _line_of(SIX_CHANNEL_CHILD, "Frames:")

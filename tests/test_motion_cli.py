@@ -122,7 +122,9 @@ def test_read_motion_extension_is_case_insensitive(tmp_path):
 
 
 @pytest.mark.parametrize("filename, content, needle", [
-    ("x.fbx", "whatever", "unknown motion file extension"),
+    ("x.mot", "whatever", "unknown motion file extension"),
+    ("x.fbx", "whatever", "not an FBX file"),
+    ("x.glb", "whatever", "not a GLB file"),
     ("x.amc", "1\nroot 0 0 0 0 0 0\n", "pass the .asf"),
     ("empty.bvh", "", "empty file"),
     ("blank.asf", "\n \n", "empty file"),
@@ -183,7 +185,7 @@ def test_malformed_input_exits_2_with_one_line(case, tmp_path, capsys):
 
 def test_subprocess_exit_code_and_no_traceback(tmp_path):
     path = tmp_path / "trunc.bvh"
-    path.write_text(SIX_CHANNEL_CHILD.rsplit("90 0 0", 1)[0])
+    path.write_text(SIX_CHANNEL_CHILD.rstrip("\n")[:-6])  # cut inside the last frame line
     proc = subprocess.run([sys.executable, "-m", "lazyrig.cli", "inspect-motion", str(path)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
@@ -194,3 +196,27 @@ def test_subprocess_exit_code_and_no_traceback(tmp_path):
     missing = subprocess.run([sys.executable, "-m", "lazyrig.cli", "inspect-motion", str(tmp_path / "no.bvh")],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "no such file" in missing.stderr and "Traceback" not in missing.stderr
+
+
+def test_warnings_in_json_and_table_and_strict_exits_2(tmp_path, capsys):
+    path = tmp_path / "stale.bvh"
+    text = SIX_CHANNEL_CHILD.replace("Frames: 2", "Frames: 9").replace("JOINT Arm", "JOINT Left Arm")
+    path.write_text(text)
+    report = run_json(capsys, path)
+    frames_line = text.splitlines().index("Frames: 9") + 1
+    arm_line = text.splitlines().index("  JOINT Left Arm") + 1
+    assert report["frames"] == 2
+    assert report["warnings"] == [f"{path}:{arm_line}: joint name 'Left Arm' has spaces; read as 'Left_Arm'",
+                                  f"{path}:{frames_line}: 'Frames: 9' but the file has 2 frame lines; read the 2 present"]
+    assert main(["inspect-motion", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"warning: {path}:{frames_line}: 'Frames: 9'" in out
+    assert main(["inspect-motion", str(path), "--strict"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.strip().count("\n") == 0
+    assert err.startswith(f"lazyrig: error: {path}:{arm_line}: joint name 'Left Arm' has spaces")
+    assert "(and 1 more)" in err and "--strict" in err
+    clean = tmp_path / "clean.bvh"
+    clean.write_text(SIX_CHANNEL_CHILD)
+    assert main(["inspect-motion", str(clean), "--strict", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["warnings"] == []

@@ -388,7 +388,7 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str | None = None) -> AmcFrames
             elif key == ":RADIANS":
                 in_degrees = False
             continue
-        if len(toks) == 1 and toks[0].isdigit():
+        if len(toks) == 1 and toks[0].isascii() and toks[0].isdigit():
             frame += 1
             seen_in_frame = set()
             continue

@@ -134,6 +134,11 @@ class _Hierarchy:
         return len(self.names) - 1
 
 
+def _is_count(token: str) -> bool:
+    """ASCII digits only (str.isdigit also accepts '¹' and other digits int() refuses)."""
+    return token.isascii() and token.isdigit()
+
+
 def _warn(warnings: list[str] | None, path: str | None, line: int, message: str) -> None:
     if warnings is not None:
         warnings.append(f"{path or '<input>'}:{line}: {message}")
@@ -181,7 +186,7 @@ def _parse_hierarchy(tokens: _Tokens, path: str | None, warnings: list[str] | No
                 raise InputError(path, f"second CHANNELS line in {what}", tokens.line)
             count_tok = tokens.next("the channel count")
             line = tokens.line
-            if not count_tok.isdigit() or not 0 <= int(count_tok) <= MAX_CHANNELS:
+            if not _is_count(count_tok) or not 0 <= int(count_tok) <= MAX_CHANNELS:
                 raise InputError(path, f"channel count {count_tok!r} must be an integer from 0 to {MAX_CHANNELS}",
                                  line)
             names = []
@@ -251,7 +256,7 @@ def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, 
 
     text, line = next_line("'Frames:'")
     m = _FRAMES_RE.match(text)
-    if not m or not m.group(1).isdigit():
+    if not m or not _is_count(m.group(1)):
         raise InputError(path, f"expected 'Frames: <count>', found {text.strip()!r}", line)
     n_frames = int(m.group(1))
     text, line = next_line("'Frame Time:'")

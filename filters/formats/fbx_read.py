@@ -288,7 +288,7 @@ def parse_ascii_fbx(text: str, path: str | None = None) -> FbxDocument:
             if len(stack) > MAX_DEPTH:
                 raise InputError(path, f"ASCII FBX: records nested deeper than {MAX_DEPTH}", _line_of(text, start))
             if node.props and isinstance(node.props[-1], str) and node.props[-1].startswith("*") \
-                    and node.props[-1][1:].isdigit() and len(node.props) == 1:
+                    and node.props[-1][1:].isascii() and node.props[-1][1:].isdigit() and len(node.props) == 1:
                 body = _ARRAY_BODY.match(text, pos)
                 if body is None:
                     raise InputError(path, f"ASCII FBX: array {node.name!r} has no 'a: ...' body",

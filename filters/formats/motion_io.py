@@ -1,4 +1,5 @@
-"""One entry point for motion files: picks the reader by extension and fingerprints the input."""
+"""One entry point for motion files (BVH, ASF/AMC, FBX, glTF/GLB): picks the reader by extension
+and fingerprints the input."""
 from __future__ import annotations
 
 import hashlib
@@ -12,8 +13,9 @@ from . import asf as asf_format
 from . import bvh as bvh_format
 from .text import decode_motion_text, read_motion_bytes
 
-MOTION_EXTENSIONS = (".bvh", ".asf")
-_WARNING_RE = re.compile(r"^(.*):(\d+): (.*)$", re.DOTALL)
+MOTION_EXTENSIONS = (".bvh", ".asf", ".fbx", ".glb", ".gltf")
+_FORMAT_OF = {".bvh": "bvh", ".asf": "asf", ".fbx": "fbx", ".glb": "gltf", ".gltf": "gltf"}
+_WARNING_RE = re.compile(r"^(.*?):(\d+): (.*)$", re.DOTALL)
 
 
 @dataclass(frozen=True)
@@ -25,7 +27,7 @@ class LoadedMotion:
     """
 
     motion: Motion
-    format: str  # "bvh" | "asf"
+    format: str  # "bvh" | "asf" | "fbx" | "gltf"
     path: str
     sha256: str
     amc_path: str | None = None
@@ -33,30 +35,32 @@ class LoadedMotion:
 
 
 def motion_format(path: str | Path) -> str:
-    """'bvh' or 'asf' from the file extension (case-insensitive); InputError otherwise."""
+    """'bvh', 'asf', 'fbx' or 'gltf' from the file extension (case-insensitive); InputError otherwise."""
     suffix = Path(path).suffix.lower()
-    if suffix == ".bvh":
-        return "bvh"
-    if suffix == ".asf":
-        return "asf"
+    if suffix in _FORMAT_OF:
+        return _FORMAT_OF[suffix]
     if suffix == ".amc":
         raise InputError(str(path), "an .amc file needs its skeleton: pass the .asf file and the .amc with --amc")
-    raise InputError(str(path), f"unknown motion file extension {suffix or '(none)'!r}; expected .bvh or .asf (+ .amc)")
+    raise InputError(str(path), f"unknown motion file extension {suffix or '(none)'!r}; expected .bvh, .fbx, "
+                                ".glb, .gltf or .asf (+ .amc)")
 
 
 def refuse_warnings(loaded: LoadedMotion) -> LoadedMotion:
     """`loaded` unchanged when it has no warnings; else the InputError that ``--strict`` gives."""
     if loaded.warnings:
         more = f" (and {len(loaded.warnings) - 1} more)" if len(loaded.warnings) > 1 else ""
-        m = _WARNING_RE.match(loaded.warnings[0])
-        path, line, message = (m.group(1), int(m.group(2)), m.group(3)) if m else (loaded.path, None,
-                                                                                  loaded.warnings[0])
+        first = loaded.warnings[0]
+        m = _WARNING_RE.match(first)
+        if m:
+            path, line, message = m.group(1), int(m.group(2)), m.group(3)
+        else:
+            path, line, message = loaded.path, None, first.removeprefix(f"{loaded.path}: ")
         raise InputError(path, f"{message}{more} (a warning; --strict refuses warnings)", line)
     return loaded
 
 
 def read_motion(path: str | Path, amc: str | Path | None = None, strict: bool = False) -> LoadedMotion:
-    """Read a BVH file, or an ASF skeleton with an optional AMC motion, by extension.
+    """Read a BVH, FBX or glTF/GLB file, or an ASF skeleton with an optional AMC motion, by extension.
 
     `strict` turns the reader's warnings (lenient readings) into an InputError (exit 2)."""
     loaded = _read_motion(path, amc)
@@ -73,6 +77,14 @@ def _read_motion(path: str | Path, amc: str | Path | None) -> LoadedMotion:
         warnings: list[str] = []
         motion = bvh_format.parse_bvh(decode_motion_text(data), str(p), warnings)
         return LoadedMotion(motion, "bvh", str(p), hashlib.sha256(data).hexdigest(), warnings=tuple(warnings))
+    if fmt in ("fbx", "gltf"):
+        warnings = []
+        if fmt == "fbx":
+            from .fbx_motion import parse_fbx_motion as parse
+        else:
+            from .gltf_motion import parse_gltf_motion as parse
+        motion = parse(data, str(p), warnings)
+        return LoadedMotion(motion, fmt, str(p), hashlib.sha256(data).hexdigest(), warnings=tuple(warnings))
     digest = hashlib.sha256(data)
     skeleton = asf_format.parse_asf(decode_motion_text(data), str(p))
     frames = None

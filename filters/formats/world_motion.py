@@ -1,0 +1,63 @@
+"""Turn per-frame world matrices of a joint tree (from FBX or glTF) into a BVH-convention Motion.
+
+Scene formats store each joint's local transform in its own oriented frame (pre-rotations,
+bone rolls, scales), while :class:`lazyrig.skeleton.Motion` expects a rest pose in which every
+local rotation is the identity and offsets are world vectors. Given the world matrices of the
+rest pose and of every frame, the motion is rebuilt exactly:
+
+* ``offset_j = p_j(rest) - p_parent(rest)`` (root: its rest position);
+* ``M_j(f) = U_j(f) @ U_j(rest)^T`` (U: the rotation part of the world matrix, by polar
+  decomposition so that scales and shears drop out), local ``R_j = M_parent^T @ M_j``;
+* when some non-root joint moves relative to its parent in a way ``M_parent @ offset`` does not
+  explain (animated translation or scale), ``Motion.translations`` holds
+  ``M_parent^T @ (p_j - p_parent)`` per frame, so world positions are reproduced on every frame.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..skeleton import Motion, Skeleton
+
+RIGID_TOLERANCE = 1e-6  # relative to the skeleton's extent: below this a child does not move on its bone
+
+
+def polar_rotation(m: np.ndarray) -> np.ndarray:
+    """Nearest rotation (..., 3, 3) to each linear part (scale and shear removed; reflections too)."""
+    u, _, vt = np.linalg.svd(m)
+    r = u @ vt
+    flip = np.linalg.det(r) < 0
+    if np.any(flip):
+        u = u.copy()
+        u[flip, :, 2] *= -1
+        r = u @ vt
+    return r
+
+
+def motion_from_world(names, parents, end_effector, rest_world: np.ndarray, world: np.ndarray,
+                      frame_time: float) -> Motion:
+    """Motion whose forward kinematics gives the world joint positions of `world` (F, J, 4, 4);
+    `rest_world` (J, 4, 4) is the pose where every local rotation is the identity."""
+    parents = np.asarray(parents, dtype=np.int64)
+    end_effector = np.asarray(end_effector, dtype=bool)
+    rest_p = rest_world[:, :3, 3]
+    offsets = rest_p.copy()
+    offsets[1:] -= rest_p[parents[1:]]
+    skeleton = Skeleton(names=list(names), parents=parents, offsets=offsets, end_effector=end_effector)
+    n_frames, n_joints = world.shape[0], len(parents)
+    u_rest = polar_rotation(rest_world[:, :3, :3])
+    u = polar_rotation(world[:, :, :3, :3]) if n_frames else np.zeros((0, n_joints, 3, 3))
+    m = u @ np.swapaxes(u_rest, -1, -2)[None]
+    m[:, end_effector] = m[:, parents[end_effector]]  # end sites carry no rotation of their own
+    rotations = m.copy()
+    rotations[:, 1:] = np.swapaxes(m[:, parents[1:]], -1, -2) @ m[:, 1:]
+    pos = world[:, :, :3, 3]
+    local = np.zeros_like(pos)
+    local[:, 0] = pos[:, 0]
+    local[:, 1:] = np.einsum("fjba,fjb->fja", m[:, parents[1:]], pos[:, 1:] - pos[:, parents[1:]])
+    extent = float(np.ptp(rest_p, axis=0).max()) if n_joints > 1 else 0.0
+    tol = RIGID_TOLERANCE * max(extent, 1e-12)
+    translations = None
+    if n_frames and n_joints > 1 and np.abs(local[:, 1:] - offsets[None, 1:]).max() > tol:
+        translations = local
+    return Motion(skeleton=skeleton, frame_time=float(frame_time), root_translation=pos[:, 0].copy(),
+                  rotations=rotations, translations=translations)
