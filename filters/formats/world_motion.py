@@ -5,7 +5,7 @@ bone rolls, scales), while :class:`lazyrig.skeleton.Motion` expects a rest pose 
 local rotation is the identity and offsets are world vectors. Given the world matrices of the
 rest pose and of every frame, the motion is rebuilt exactly:
 
-* ``offset_j = p_j(rest) - p_parent(rest)`` (root: its rest position);
+* ``offset_j = p_j(rest) - p_parent(rest)`` (root: its rest position), zero below ZERO_OFFSET;
 * ``M_j(f) = U_j(f) @ U_j(rest)^T`` (U: the rotation part of the world matrix, by polar
   decomposition so that scales and shears drop out), local ``R_j = M_parent^T @ M_j``;
 * when some non-root joint moves relative to its parent in a way ``M_parent @ offset`` does not
@@ -19,6 +19,9 @@ import numpy as np
 from ..skeleton import Motion, Skeleton
 
 RIGID_TOLERANCE = 1e-6  # relative to the skeleton's extent: below this a child does not move on its bone
+# Rest offsets shorter than this (relative to the extent) are zero: float32 noise of the exporter
+# (Blender writes 1e-6 for the zero-length CMU finger bases), and zero-length bones matter to the fit.
+ZERO_OFFSET = 1e-5
 
 
 def polar_rotation(m: np.ndarray) -> np.ndarray:
@@ -42,6 +45,10 @@ def motion_from_world(names, parents, end_effector, rest_world: np.ndarray, worl
     rest_p = rest_world[:, :3, 3]
     offsets = rest_p.copy()
     offsets[1:] -= rest_p[parents[1:]]
+    extent = float(np.ptp(rest_p, axis=0).max()) if len(parents) > 1 else 0.0
+    short = np.linalg.norm(offsets, axis=1) < ZERO_OFFSET * extent
+    short[0] = False
+    offsets[short] = 0.0
     skeleton = Skeleton(names=list(names), parents=parents, offsets=offsets, end_effector=end_effector)
     n_frames, n_joints = world.shape[0], len(parents)
     u_rest = polar_rotation(rest_world[:, :3, :3])
@@ -54,7 +61,6 @@ def motion_from_world(names, parents, end_effector, rest_world: np.ndarray, worl
     local = np.zeros_like(pos)
     local[:, 0] = pos[:, 0]
     local[:, 1:] = np.einsum("fjba,fjb->fja", m[:, parents[1:]], pos[:, 1:] - pos[:, parents[1:]])
-    extent = float(np.ptp(rest_p, axis=0).max()) if n_joints > 1 else 0.0
     tol = RIGID_TOLERANCE * max(extent, 1e-12)
     translations = None
     if n_frames and n_joints > 1 and np.abs(local[:, 1:] - offsets[None, 1:]).max() > tol:
