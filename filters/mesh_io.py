@@ -65,7 +65,10 @@ def _check_obj_indices(path: Path, data: bytes) -> None:
     faces = b" ".join(_OBJ_FACE_LINE.findall(data))
     if not faces:
         return
-    indices = _face_indices(faces)
+    try:
+        indices = _face_indices(faces)
+    except OverflowError:  # found by bench/fuzz_mesh_checks.py
+        raise InputError(str(path), "a face index is too large for any mesh") from None
     bad = (indices == 0) | (indices > n_vertices) | (indices < -n_vertices)
     if bad.any():
         first = int(indices[np.argmax(bad)])
@@ -122,9 +125,12 @@ def _check_off_indices(path: Path, data: bytes) -> None:
     try:
         counts = np.array([int(r[0]) for r in rows], dtype=np.int64)
         indices = np.array([int(v) for r, c in zip(rows, counts) for v in r[1 : 1 + c]], dtype=np.int64)
-    except (ValueError, IndexError):
+    except (ValueError, IndexError, OverflowError):
         raise InputError(str(path), "a face line is not a list of integers") from None
     short = np.array([len(r) - 1 for r in rows]) < counts
+    if short.any() or (counts < 0).any():  # found by bench/fuzz_mesh_checks.py: np.repeat/indexing crashed
+        raise InputError(str(path), f"face {int(np.argmax(short | (counts < 0)))} lists fewer vertex indices "
+                                    "than its count")
     face_of = np.repeat(np.arange(len(rows)), counts)
     bad = np.zeros(len(rows), dtype=bool)
     bad |= short

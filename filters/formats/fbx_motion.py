@@ -265,7 +265,7 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
     node_target: dict[int, tuple[int, str]] = {}
     for kind, child, parent, prop in conns:
         if kind == "OP" and child in layer_nodes and parent in models and prop in CHANNELS \
-                and objects[child].name == "AnimationCurveNode":
+                and child in objects and objects[child].name == "AnimationCurveNode":
             node_target[child] = (parent, prop)
     curves: dict[tuple[int, str], dict[int, _Curve]] = {}
     for kind, child, parent, prop in conns:

@@ -90,7 +90,8 @@ class _Gltf:
         else:
             values = np.lib.stride_tricks.as_strided(raw, shape=(count, row), strides=(stride, 1)).copy()
             values = values.view(dtype).reshape(count, width)
-        out = values.astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            out = values.astype(np.float64)
         if acc.get("normalized") and ctype in NORMALIZE:
             out = np.maximum(out / NORMALIZE[ctype], -1.0)
         if not np.all(np.isfinite(out)):
