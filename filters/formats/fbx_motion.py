@@ -286,6 +286,8 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
         if n > MAX_FRAMES:
             raise InputError(path, f"FBX animation spans {n} frames at {rate:g} fps (damaged time span?)")
         times = span[0] + np.arange(max(n, 1)) / rate
+        if n > 1:
+            times[-1] = max(times[-1], span[1])  # the last frame shows the last key
 
     props = {uid: properties70(models[uid]) for uid in needed}
     rest_local, local = {}, {}

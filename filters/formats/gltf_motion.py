@@ -297,6 +297,7 @@ def gltf_motion(g: _Gltf, warnings: list[str], fps: float | None = None) -> Moti
     if n_frames > MAX_FRAMES:
         raise g.fail(f"animation spans {n_frames} frames at {rate:g} fps (damaged key times?)")
     times = t0 + np.arange(n_frames) / rate
+    times[-1] = max(times[-1], t1) if n_frames > 1 else t0  # the last frame shows the last key (float32 times)
     chain = []
     j = parent[joints[0]]
     while j >= 0:
