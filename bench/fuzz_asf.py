@@ -1,5 +1,7 @@
 """Fuzz the ASF/AMC reader (lazyrig.formats.asf parse_asf + parse_amc + asf_motion): only
-InputError may escape. An input is ASF text, optionally followed by SEPARATOR and AMC text.
+InputError, and RefusedError for the well-formed files the reader declines by design (e.g.
+translation/length dofs, exit 3), may escape. An input is ASF text, optionally followed by
+SEPARATOR and AMC text.
 
 Run: ``nice -n 15 python bench/fuzz_asf.py --runs 1000000`` (see bench/fuzzing.py)."""
 from __future__ import annotations
@@ -79,4 +81,6 @@ if __name__ == "__main__":
             import lazyrig.formats.asf  # noqa: F401
     except ImportError:
         pass
-    sys.exit(fuzzing.run("asf", target, SEEDS))
+    from lazyrig.errors import RefusedError
+
+    sys.exit(fuzzing.run("asf", target, SEEDS, allowed=(RefusedError,)))

@@ -59,10 +59,11 @@ def _mutate(data: bytes, rng: random.Random, max_len: int, seeds: list[bytes]) -
     return bytes(b[:max_len])
 
 
-def run(name: str, target, seeds: list[bytes], instrument=()) -> int:
-    """Fuzz `target(data: bytes)`; InputError is the only allowed exception."""
+def run(name: str, target, seeds: list[bytes], allowed: tuple = ()) -> int:
+    """Fuzz `target(data: bytes)`; InputError (and the `allowed` clean error types) may escape."""
     from lazyrig.errors import InputError
 
+    clean = (InputError, *allowed)
     args = _args(name)
     count = 0
     t0 = time.perf_counter()
@@ -74,7 +75,7 @@ def run(name: str, target, seeds: list[bytes], instrument=()) -> int:
             print(f"fuzz {name}: {count} inputs, {time.perf_counter() - t0:.0f} s", flush=True)
         try:
             target(data)
-        except InputError:
+        except clean:
             pass
 
     try:
