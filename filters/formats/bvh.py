@@ -156,7 +156,7 @@ def _parse_hierarchy(tokens: _Tokens, path: str | None, warnings: list[str] | No
         name = None
         if not is_end:
             words = tokens.words_before_brace() or [tokens.next("a joint name")]
-            if any(w in ("{", "}") for w in words):
+            if "{" in words or "}" in words:
                 raise InputError(path, "joint without a name" if words[0] in ("{", "}") else
                                  f"unexpected brace in joint name {' '.join(words)!r}", tokens.line)
             name = "_".join(words)
@@ -208,7 +208,7 @@ def _parse_hierarchy(tokens: _Tokens, path: str | None, warnings: list[str] | No
             if h.is_end[current]:
                 raise InputError(path, "an End Site cannot contain another End Site", tokens.line)
             tokens.expect("Site")
-            extra = tokens.words_before_brace()
+            extra = tokens.words_before_brace() if tokens.pos < len(tokens.buf) else None
             if extra:
                 _warn(warnings, path, tokens.line, f"name {' '.join(extra)!r} after 'End Site' ignored "
                                                    f"(end sites are named {END_SITE_PREFIX}<parent>)")
