@@ -360,3 +360,62 @@ def test_own_fbx_writer_round_trip(sample, tmp_path):
     err = np.abs(motion.world_positions()[:, idx] - reference.world_positions()).max() / height
     print(f"own FBX round trip: {motion.n_frames} frames, worst {err:.2e} of height")
     assert err < TOLERANCE
+
+
+def _fbx_chain(pre_rotation, order_index: int, rotation_active: int, curve_deg) -> bytes:
+    """Armature Null (scale 10) > Hips > Knee > Foot LimbNodes; Knee has PreRotation, RotationOrder
+    and one Lcl Rotation key per axis at t = 0 and 1 s (30 fps)."""
+    from lazyrig.export_fbx import Node, array, encode_document, f64, i32, i64, object_name, p_node, prop, prop_vec, string
+
+    header = Node(b"FBXHeaderExtension")
+    header.add(b"FBXVersion", i32(7400))
+    settings = Node(b"GlobalSettings")
+    prop(p_node(settings), "TimeMode", "enum", "", "", i32(6))
+    objects, conns = Node(b"Objects"), Node(b"Connections")
+    arm = objects.add(b"Model", i64(10), object_name("Armature", "Model"), string("Null"))
+    prop_vec(p_node(arm), "Lcl Scaling", "Lcl Scaling", (10, 10, 10))
+    conns.add(b"C", string("OO"), i64(10), i64(0))
+    for k, (name, t) in enumerate([("Hips", (0, 1, 0)), ("Knee", (0, -0.5, 0)), ("Foot", (0, -0.5, 0.2))]):
+        m = objects.add(b"Model", i64(20 + k), object_name(name, "Model"), string("LimbNode"))
+        p = p_node(m)
+        prop_vec(p, "Lcl Translation", "Lcl Translation", t)
+        if name == "Knee":
+            prop(p, "RotationActive", "bool", "", "", i32(rotation_active))
+            prop(p, "RotationOrder", "enum", "", "", i32(order_index))
+            prop_vec(p, "PreRotation", "Vector3D", pre_rotation)
+        conns.add(b"C", string("OO"), i64(20 + k), i64(10 if k == 0 else 19 + k))
+    objects.add(b"AnimationStack", i64(40), object_name("Take", "AnimStack"), string(""))
+    objects.add(b"AnimationLayer", i64(41), object_name("Base", "AnimLayer"), string(""))
+    conns.add(b"C", string("OO"), i64(41), i64(40))
+    objects.add(b"AnimationCurveNode", i64(50), object_name("R", "AnimCurveNode"), string(""))
+    conns.add(b"C", string("OO"), i64(50), i64(41))
+    conns.add(b"C", string("OP"), i64(50), i64(21), string("Lcl Rotation"))
+    for axis in range(3):
+        c = objects.add(b"AnimationCurve", i64(60 + axis), object_name("", "AnimCurve"), string(""))
+        c.add(b"Default", f64(0))
+        c.add(b"KeyTime", array(b"l", [0, 46186158000]))
+        c.add(b"KeyValueFloat", array(b"f", [0.0, curve_deg[axis]]))
+        conns.add(b"C", string("OP"), i64(60 + axis), i64(50), string("d|" + "XYZ"[axis]))
+    return encode_document([header, settings, objects, conns])
+
+
+@pytest.mark.parametrize("active", [1, 0])
+def test_pre_rotation_rotation_order_and_armature_scale(tmp_path, active):
+    from scipy.spatial.transform import Rotation
+
+    pre, angles = (30.0, 0.0, 45.0), (10.0, 20.0, 60.0)
+    path = tmp_path / "chain.fbx"
+    path.write_bytes(_fbx_chain(pre, 4, active, angles))  # 4 = eEulerZXY
+    motion = read_motion(path).motion
+    assert motion.skeleton.names == ("Hips", "Knee", "Foot") and motion.n_frames == 31  # 1 s at 30 fps
+    assert motion.frame_time == pytest.approx(1 / 30)
+    hips = np.array([0.0, 10.0, 0.0])
+    knee = hips + np.array([0.0, -5.0, 0.0])
+    for frame, fraction in ((0, 0.0), (15, 0.5), (30, 1.0)):
+        rot = Rotation.from_euler("zxy" if active else "xyz",
+                                  [a * fraction for a in (np.array(angles)[[2, 0, 1]] if active else angles)],
+                                  degrees=True)
+        if active:
+            rot = Rotation.from_euler("xyz", pre, degrees=True) * rot
+        foot = knee + rot.apply([0.0, -5.0, 2.0])
+        np.testing.assert_allclose(motion.world_positions()[frame], [hips, knee, foot], atol=1e-5)

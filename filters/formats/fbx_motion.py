@@ -9,8 +9,8 @@ the FBX SDK::
     T(t + Roff + Rp) @ Rpre @ R @ Rpost^-1 @ T(-Rp + Soff + Sp) @ S @ T(-Sp)
 
 with ``R`` from ``Lcl Rotation`` in the model's ``RotationOrder`` (degrees) and ``Rpre``/``Rpost``
-in XYZ order. Pre/post rotations and pivots count only when ``RotationActive`` is set, as
-Blender and the FBX SDK read them. The rest pose is the models' static property values; the
+in XYZ order. ``RotationOrder`` and pre/post rotations count only when ``RotationActive`` is set
+(as Blender's importer reads them; pivots and offsets always count). The rest pose is the models' static property values; the
 frames are the first ``AnimationStack``'s first layer sampled at the file's frame rate
 (``GlobalSettings`` ``TimeMode``/``CustomFrameRate``) over the stack's time span. Curves are
 evaluated with their own interpolation (constant, linear, cubic Hermite with the stored
@@ -153,7 +153,7 @@ def _local_matrices(props: dict, channels: dict[str, np.ndarray], path: str) -> 
     t, r, s = (channels[c] for c in CHANNELS)
     active = _int_prop(props, "RotationActive", 0) != 0
     order_index = _int_prop(props, "RotationOrder", 0)
-    order = ROTATION_ORDERS[order_index] if 0 <= order_index < len(ROTATION_ORDERS) else "XYZ"
+    order = ROTATION_ORDERS[order_index] if active and 0 <= order_index < len(ROTATION_ORDERS) else "XYZ"
     zero = (0.0, 0.0, 0.0)
     pre = fbx_rotation(_vec3(props, "PreRotation", zero, path), "XYZ") if active else np.eye(3)
     post = fbx_rotation(_vec3(props, "PostRotation", zero, path), "XYZ") if active else np.eye(3)
