@@ -220,3 +220,27 @@ def test_warnings_in_json_and_table_and_strict_exits_2(tmp_path, capsys):
     clean.write_text(SIX_CHANNEL_CHILD)
     assert main(["inspect-motion", str(clean), "--strict", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["warnings"] == []
+
+
+def test_rig_carries_warnings_into_the_report_and_strict_refuses(tmp_path, capsys):
+    from lazyrig.sample import write_sample
+
+    s = write_sample(tmp_path / "sample")
+    text = s["motion"].read_text()
+    n = int(text.split("Frames:")[1].split()[0])
+    stale = tmp_path / "stale.bvh"
+    stale.write_text(text.replace(f"Frames: {n}", f"Frames: {n + 5}"))
+    frames_line = stale.read_text().splitlines().index(f"Frames: {n + 5}") + 1
+    out, report = tmp_path / "o.glb", tmp_path / "r.json"
+    assert main(["rig", str(s["mesh"]), str(stale), "--strict", "-o", str(out), "--report", str(report),
+                 "--cache-dir", str(tmp_path / "cache")]) == 2
+    err = capsys.readouterr().err
+    assert f"{stale}:{frames_line}: 'Frames: {n + 5}'" in err and "--strict" in err
+    assert not out.exists() and not report.exists()
+    assert main(["rig", str(s["mesh"]), str(stale), "-o", str(out), "--report", str(report),
+                 "--cache-dir", str(tmp_path / "cache")]) == 0
+    assert f"warning: {stale}:{frames_line}:" in capsys.readouterr().err
+    rep = json.loads(report.read_text())
+    assert rep["motion"]["warnings"] == [f"{stale}:{frames_line}: 'Frames: {n + 5}' but the file has {n} frame lines; "
+                                         f"read the {n} present"]
+    assert rep["motion"]["frames"] == n
