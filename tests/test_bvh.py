@@ -447,6 +447,14 @@ def test_channels_zero_on_a_static_root_is_read_silently(tmp_path):
                                atol=1e-12)
 
 
+def test_all_static_file_keeps_its_frame_count(tmp_path):
+    text = "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 1 0\n  CHANNELS 0\n  End Site\n  {\n    OFFSET 0 1 0\n  }\n}\n" \
+           "MOTION\nFrames: 3\nFrame Time: 0.1\n\n\n\n"
+    motion, warnings, _ = _read_with_warnings(tmp_path, "static.bvh", text)
+    assert warnings == [] and motion.n_frames == 3
+    np.testing.assert_allclose(motion.world_positions()[:, 1], [[0, 2, 0]] * 3)
+
+
 def test_name_after_end_site_is_ignored_with_a_warning(tmp_path):
     text = SIX_CHANNEL_CHILD.replace("    End Site\n    {\n      OFFSET 0 1 0", "    End Site Head_end\n    {\n      OFFSET 0 1 0")
     motion, warnings, path = _read_with_warnings(tmp_path, "end_name.bvh", text)
