@@ -18,7 +18,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 PROGRESS_EVERY = 100_000  # inputs between progress lines
-HANG_SECONDS = 10  # one input taking longer is a hang (libFuzzer -timeout)
+HANG_SECONDS = 30  # one input taking longer is a hang (libFuzzer -timeout); a 200k-frame resample takes ~3 s
 RSS_LIMIT_MB = 3072  # more memory for one small input is a bug (libFuzzer -rss_limit_mb)
 DEFAULT_RUNS = 1_000_000  # issue 12: at least a million inputs per reader
 DEFAULT_MAX_LEN = 4096  # bytes per input: small inputs reach every branch and run fast

@@ -44,3 +44,14 @@ def test_fbx_curve_node_connection_to_a_missing_object_is_ignored(tmp_path):
     motion = read_motion(path).motion
     assert motion.skeleton.names == ("Hips", "Spine")
     np.testing.assert_allclose(motion.world_positions()[0], [[0, 1, 0], [0, 2, 0]])
+
+
+def test_gltf_key_times_spanning_hours_are_refused_not_baked():
+    """Irregular keys at 0, 1 s and 3 hours resampled at 30 fps took minutes (a fuzzer timeout)."""
+    from test_motion_gltf import chain, quat_y
+    from lazyrig.formats.gltf_motion import parse_gltf_motion
+
+    g = chain()
+    g.channel(1, "rotation", [0.0, 1.0, 10800.0], [quat_y(0), quat_y(45), quat_y(90)])
+    with pytest.raises(InputError, match="spans 324001 frames"):
+        parse_gltf_motion(g.glb(), "long.glb")

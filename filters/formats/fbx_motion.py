@@ -39,7 +39,7 @@ TIME_MODE_FPS = {1: 120.0, 2: 100.0, 3: 60.0, 4: 50.0, 5: 48.0, 6: 30.0, 7: 30.0
                  10: 25.0, 11: 24.0, 12: 1000.0, 13: 23.976, 15: 96.0, 16: 72.0, 17: 59.94, 18: 119.88}
 TIME_MODE_CUSTOM = 14
 DEFAULT_FPS = 30.0  # FBX SDK's default time mode when the file says nothing
-MAX_FRAMES = 1_000_000  # a longer bake is a damaged time span, not a clip
+MAX_FRAMES = 200_000  # 28 minutes at 120 fps: a longer span is damaged key times, not a clip
 # RotationOrder enum -> axis order in which the rotations apply (eEulerXYZ: X first, so R = Rz Ry Rx)
 ROTATION_ORDERS = ("XYZ", "XZY", "YZX", "YXZ", "ZXY", "ZYX")
 INTERP_CONSTANT, INTERP_LINEAR, INTERP_CUBIC = 0x2, 0x4, 0x8  # KeyAttrFlags interpolation bits

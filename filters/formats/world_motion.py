@@ -22,18 +22,31 @@ RIGID_TOLERANCE = 1e-6  # relative to the skeleton's extent: below this a child 
 # Rest offsets shorter than this (relative to the extent) are zero: float32 noise of the exporter
 # (Blender writes 1e-6 for the zero-length CMU finger bases), and zero-length bones matter to the fit.
 ZERO_OFFSET = 1e-5
+ORTHONORMAL_TOLERANCE = 1e-9  # columns-normalised matrices further from orthonormal get the SVD
 
 
 def polar_rotation(m: np.ndarray) -> np.ndarray:
-    """Nearest rotation (..., 3, 3) to each linear part (scale and shear removed; reflections too)."""
-    u, _, vt = np.linalg.svd(m)
-    r = u @ vt
-    flip = np.linalg.det(r) < 0
-    if np.any(flip):
-        u = u.copy()
-        u[flip, :, 2] *= -1
-        r = u @ vt
-    return r
+    """Nearest rotation (..., 3, 3) to each linear part (scale and shear removed; reflections too).
+
+    Rotation x axis scale (every real rig) only needs its columns normalised; the SVD polar
+    decomposition runs only on the matrices where that is not orthonormal (shear)."""
+    m = np.asarray(m, dtype=np.float64)
+    shape = m.shape
+    flat = m.reshape(-1, 3, 3)
+    norms = np.linalg.norm(flat, axis=1, keepdims=True)
+    r = flat / np.where(norms > 0, norms, 1.0)
+    err = np.abs(np.swapaxes(r, 1, 2) @ r - np.eye(3)).max(axis=(1, 2))
+    det = np.einsum("fi,fi->f", np.cross(r[:, :, 0], r[:, :, 1]), r[:, :, 2])
+    slow = (err > ORTHONORMAL_TOLERANCE) | (det <= 0)
+    if np.any(slow):
+        u, _, vt = np.linalg.svd(flat[slow])
+        fix = u @ vt
+        flip = np.linalg.det(fix) < 0
+        if np.any(flip):
+            u[flip, :, 2] *= -1
+            fix = u @ vt
+        r[slow] = fix
+    return r.reshape(shape)
 
 
 def motion_from_world(names, parents, end_effector, rest_world: np.ndarray, world: np.ndarray,
