@@ -214,3 +214,12 @@ def test_own_glb_round_trip(sample, tmp_path):
     err = np.abs(motion.world_positions()[:, idx] - reference.world_positions()).max() / height
     print(f"own GLB round trip: {motion.n_frames} frames, worst {err:.2e} of height")
     assert err < TOLERANCE
+
+
+def test_long_clip_keys_in_float32_keep_their_rate():
+    """120 fps keys over 23 s: float32 rounding of the times must not be taken for an irregular grid."""
+    g = chain()
+    times = (np.arange(2752) / 120.0).astype(np.float32)
+    g.channel(1, "rotation", times, [quat_y(a) for a in np.linspace(0, 90, times.size)])
+    motion = parse_gltf_motion(g.glb(), "long.glb")
+    assert motion.n_frames == 2752 and motion.frame_time == pytest.approx(1 / 120, rel=1e-6)

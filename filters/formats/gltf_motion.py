@@ -27,7 +27,8 @@ from .world_motion import motion_from_world
 GLB_MAGIC = b"glTF"
 CHUNK_JSON, CHUNK_BIN = 0x4E4F534A, 0x004E4942
 DEFAULT_FPS = 30.0  # when key times are not on a regular grid
-GRID_TOLERANCE = 1e-4  # relative deviation of key spacing still counted as a regular grid
+GRID_TOLERANCE = 1e-3  # deviation from a regular grid, in steps, still counted as on the grid
+FLOAT32_TIME_EPS = 4 * 2.0 ** -24  # key times are float32: a few units of rounding relative to the time
 MAX_FRAMES = 200_000  # 28 minutes at 120 fps: a longer span is damaged key times, not a clip
 COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 NORMALIZE = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
@@ -223,13 +224,15 @@ def sample_channel(times: np.ndarray, values: np.ndarray, interpolation: str, t:
 
 
 def _frame_rate(inputs: list[np.ndarray]) -> float:
-    """The key rate when the longest key list lies on a regular grid, else DEFAULT_FPS."""
+    """The key rate when the longest key list lies on a regular grid (to float32 precision of the
+    times), else DEFAULT_FPS."""
     longest = max(inputs, key=len) if inputs else np.zeros(0)
     if longest.size < 2:
         return DEFAULT_FPS
-    steps = np.diff(longest)
-    step = float(np.median(steps))
-    if step > 0 and np.all(np.abs(steps - step) <= GRID_TOLERANCE * step + 1e-9):
+    step = float(longest[-1] - longest[0]) / (longest.size - 1)
+    grid = longest[0] + step * np.arange(longest.size)
+    slack = GRID_TOLERANCE * step + FLOAT32_TIME_EPS * float(np.abs(longest).max())
+    if step > 0 and np.all(np.abs(longest - grid) <= slack):
         return 1.0 / step
     return DEFAULT_FPS
 
