@@ -447,12 +447,13 @@ def test_channels_zero_on_a_static_root_is_read_silently(tmp_path):
                                atol=1e-12)
 
 
-def test_all_static_file_keeps_its_frame_count(tmp_path):
+@pytest.mark.parametrize("count", ["3", "999999999999"])  # the huge count crashed numpy (bench/fuzz_bvh.py)
+def test_file_without_channels_is_its_rest_pose_once(tmp_path, count):
     text = "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 1 0\n  CHANNELS 0\n  End Site\n  {\n    OFFSET 0 1 0\n  }\n}\n" \
-           "MOTION\nFrames: 3\nFrame Time: 0.1\n\n\n\n"
+           f"MOTION\nFrames: {count}\nFrame Time: 0.1\n\n\n\n"
     motion, warnings, _ = _read_with_warnings(tmp_path, "static.bvh", text)
-    assert warnings == [] and motion.n_frames == 3
-    np.testing.assert_allclose(motion.world_positions()[:, 1], [[0, 2, 0]] * 3)
+    assert warnings == [] and motion.n_frames == 1
+    np.testing.assert_allclose(motion.world_positions()[:, 1], [[0, 2, 0]])
 
 
 def test_name_after_end_site_is_ignored_with_a_warning(tmp_path):

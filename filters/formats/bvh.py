@@ -300,8 +300,8 @@ def _parse_frames(lines: list[str], start: int, n_frames: int, n_channels: int,
     bad = np.flatnonzero(counts != n_channels)
     if bad.size:
         raise _bad_line_error(rows, keep, int(bad[0]), start, n_channels, path)
-    if n_channels == 0 and not keep:
-        return np.zeros((n_frames, 0))  # nothing animated: frames have no values, the count stands
+    if n_channels == 0 and not keep:  # nothing animated: every frame is the rest pose, one is enough
+        return np.zeros((min(n_frames, 1), 0))  # (a huge stale count must not allocate its frames)
     if len(keep) != n_frames:
         where = frames_line if len(keep) < n_frames else start + keep[n_frames] + 1
         _warn(warnings, path, where, f"'Frames: {n_frames}' but the file has {len(keep)} frame line"
