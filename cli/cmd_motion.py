@@ -18,14 +18,16 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "inspect-motion",
         help="show a motion file's joints, rest positions and LMSA joint semantics",
-        description="Read a BVH file (or an ASF skeleton with an optional AMC motion) and print its\n"
-                    "joints, rest positions and joint semantics as a table, or as JSON with --json.",
+        description="Read a BVH, FBX or glTF/GLB file (or an ASF skeleton with an optional AMC motion) and print\n"
+                    "its joints, rest positions and joint semantics as a table, or as JSON with --json.",
         epilog="examples:\n  lazyrig inspect-motion walk.bvh\n  lazyrig inspect-motion 07.asf --amc 07_01.amc --json",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("file", metavar="FILE", help="motion file: .bvh or .asf")
+    p.add_argument("file", metavar="FILE", help="motion file: .bvh, .fbx, .glb, .gltf or .asf")
     p.add_argument("--amc", metavar="FILE", default=None, help="AMC motion for an .asf skeleton (default: none, the rest pose)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--strict", action="store_true",
+                   help="treat the reader's warnings (stale frame count, names with spaces, ...) as errors, exit 2 (default: warn)")
     p.set_defaults(func=run_inspect_motion)
 
 
@@ -86,6 +88,7 @@ def inspect_motion_report(loaded) -> dict:
         "facing": _vec(sem.facing),
         "collisions": [[sk.names[a], sk.names[b]] for a, b in sem.collisions],
         "semantics_pose": pose,
+        "warnings": list(loaded.warnings),
     }
 
 
@@ -119,12 +122,13 @@ def format_table(report: dict) -> str:
         lines.append(f"semantic collisions, {len(collisions)} pairs (ties broken deterministically): {shown}{more}")
     else:
         lines.append("semantic collisions: none (every joint has distinct semantics)")
+    lines.extend(f"warning: {w}" for w in report.get("warnings", ()))
     return "\n".join(lines)
 
 
 def run_inspect_motion(args) -> int:
     """Read the motion file and print the report."""
-    loaded = read_motion(args.file, amc=args.amc)
+    loaded = read_motion(args.file, amc=args.amc, strict=args.strict)
     report = inspect_motion_report(loaded)
     text = json.dumps(report, indent=1) if args.json else format_table(report)
     try:

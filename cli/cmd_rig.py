@@ -29,9 +29,9 @@ def register(subparsers) -> None:
         "report and a PNG of the fit.",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("mesh", metavar="MESH", help="input mesh (OBJ, PLY, STL, OFF, glTF/GLB) without a skeleton")
+    p.add_argument("mesh", metavar="MESH", help="input mesh (OBJ, PLY, STL, OFF, glTF/GLB, FBX) without a skeleton")
     p.add_argument("motion", nargs="*", metavar="MOTION",
-                   help="motion file(s): BVH, or ASF (frames from --amc); one clip each, the first gives the skeleton")
+                   help="motion file(s): BVH, FBX, glTF/GLB, or ASF (frames from --amc); one clip each, the first gives the skeleton")
     p.add_argument("--motion", dest="more_motions", action="append", default=[], metavar="FILE",
                    help="a further motion file (repeatable; after the positional ones)")
     p.add_argument("-o", "--output", action="append", required=True, metavar="OUT",
@@ -56,6 +56,8 @@ def register(subparsers) -> None:
     p.add_argument("--face-budget", type=int, default=50000, metavar="N",
                    help="faces of the working mesh used for the analysis (default: 50000)")
     p.add_argument("--cache-dir", metavar="DIR", help="preparation cache (default: $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
+    p.add_argument("--strict", action="store_true",
+                   help="treat motion-reader warnings (stale frame count, names with spaces, ...) as errors, exit 2 (default: warn)")
     p.add_argument("--no-cache", action="store_true", help="prepare the mesh afresh, do not read or write the cache")
     p.add_argument("--up", type=_up_axis, metavar="AXIS",
                    help="the mesh's up axis, x, y or z with an optional sign (default: detected from the body)")
@@ -113,11 +115,13 @@ def run(args: argparse.Namespace) -> int:
         args.mesh, pairs[0][0], amc=pairs[0][1], outputs=args.output, report_path=args.report,
         png_path=args.png, face_budget=args.face_budget, cache_dir=args.cache_dir, use_cache=not args.no_cache,
         extra_motions=pairs[1:], options=options, up=args.up, unit_m=args.unit, match=args.match,
-        skin_method=args.skin,
+        skin_method=args.skin, strict=args.strict,
     )
     for warning in result.warnings:
         print(f"lazyrig: warning: {warning}", file=sys.stderr)
     rep = result.report
+    for warning in rep["motion"].get("warnings", ()):
+        print(f"lazyrig: warning: {warning}", file=sys.stderr)
     n_un = len(rep["unmatched"])
     clips = result.rigged.animation_clips()
     if len(pairs) == 1 and options.is_default:

@@ -430,7 +430,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
              png_path: str | None = None, face_budget: int = 50000, cache_dir: str | None = None,
              use_cache: bool = True, extra_motions=(), options: ClipOptions | None = None,
              up: tuple[float, float, float] | None = None, unit_m: float | None = None, match: str = "default",
-             skin_method: str = DEFAULT_SKIN_METHOD) -> RigRun:
+             skin_method: str = DEFAULT_SKIN_METHOD, strict: bool = False) -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given. They, the PNG
@@ -442,7 +442,8 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     is fitted from the first motion; every other motion must have the same joint names and
     hierarchy (else InputError naming it) and is retargeted onto the fitted skeleton.
     `options` (ClipOptions): in place, frame range, frame rate, bind pose only.
-    `match`: "default" or "seed" (the paper's own match); `skin_method`: "gaussian" or "heat"."""
+    `match`: "default" or "seed" (the paper's own match); `skin_method`: "gaussian" or "heat";
+    `strict`: a motion reader's warning is an error (InputError) instead."""
     from .formats.motion_io import read_motion
 
     options = options or ClipOptions()
@@ -457,11 +458,11 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
                               outputs, report_path, png_path)
     timings: dict = {}
     t0 = time.perf_counter()
-    loaded = read_motion(motion_path, amc)
+    loaded = read_motion(motion_path, amc, strict=strict)
     analyse_motion(loaded.motion.skeleton, loaded.motion, loaded.path)  # refuse a non-humanoid early
     extra = []
     for m, a in sources[1:]:
-        other = read_motion(m, a)
+        other = read_motion(m, a, strict=strict)
         problem = same_skeleton_problem(loaded, other)
         if problem:
             raise InputError(other.path, f"its skeleton differs from the first motion's ({loaded.path}): {problem}; "
@@ -471,6 +472,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     for lm in [loaded] + [lm for lm, _ in extra]:
         frame_slice(options.frames, lm.motion.n_frames, str(lm.amc_path or lm.path))
     warnings = tuple(w for w in (rest_pose_warning(lm) for lm in [loaded] + [lm for lm, _ in extra]) if w)
+    warnings += tuple(w for lm, _ in extra for w in lm.warnings)  # the first motion's are in the report
     t1 = time.perf_counter()
     prepared = load_prepared(mesh_path, face_budget=face_budget, cache_dir=cache_dir, use_cache=use_cache)
     t2 = time.perf_counter()
