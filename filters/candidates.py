@@ -112,13 +112,13 @@ def _level_index(loops: Loops, n_planes: int) -> list[np.ndarray]:
 
 
 def _follow(loops: Loops, by_level: list[np.ndarray], prev: int, ids: np.ndarray, reach: float,
-            prefer_large: bool = False) -> int | None:
+            prefer_large: bool = False, centre: np.ndarray | None = None) -> int | None:
     """Next loop of a tube: the loop containing the previous centre (nearest centre first, and
     not farther than 3 x reach: a sprawling loop that happens to enclose it is not the tube),
-    else the nearest centre within `reach`."""
+    else the nearest centre within `reach`. `centre` replaces the previous loop's centroid."""
     if len(ids) == 0:
         return None
-    p = loops.centroid[prev]
+    p = loops.centroid[prev] if centre is None else centre
     inside = [c for c in ids if loop_contains(loops, c, p)]
     if inside:
         best = min(inside, key=lambda c: float(np.linalg.norm(loops.centroid[c] - p)))
@@ -177,7 +177,11 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
         k += step
         if k < 0 or k >= len(by_level):
             break
-        nxt = _follow(loops, by_level, path[-1], by_level[k], max(2.0 * loops.radius[path[-1]], 0.02), prefer_large)
+        # The torso: follow from the median of the last three centres, so one section where the
+        # neck merges with a shoulder (a coarse mesh cut right at the shoulder tops) does not
+        # lead the path off into that shoulder instead of the neck.
+        centre = np.median(loops.centroid[path[-3:]], axis=0) if prefer_large else None
+        nxt = _follow(loops, by_level, path[-1], by_level[k], max(2.0 * loops.radius[path[-1]], 0.02), prefer_large, centre)
         if nxt is None:
             gaps += 1
             if gaps > max_gap:

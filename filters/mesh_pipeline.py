@@ -54,7 +54,7 @@ from .mesh_io import load_mesh
 from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
 from .symmetry import find_mirror_plane
 
-PIPELINE_VERSION = "mesh-8"  # bump when results change: invalidates cached results
+PIPELINE_VERSION = "mesh-9"  # bump when results change: invalidates cached results
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
 
 
