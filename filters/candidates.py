@@ -105,6 +105,8 @@ class ContourStore:
 loop_contains = point_in_loop
 
 
+TORSO_FOLLOW_WINDOW = 3  # torso loops whose median centre leads the path up (one off-centre merged loop is outvoted)
+
 def _level_index(loops: Loops, n_planes: int) -> list[np.ndarray]:
     """Outer loops of each plane (nested shells dropped)."""
     starts = np.searchsorted(loops.plane, np.arange(n_planes + 1))
@@ -180,7 +182,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
         # The torso: follow from the median of the last three centres, so one section where the
         # neck merges with a shoulder (a coarse mesh cut right at the shoulder tops) does not
         # lead the path off into that shoulder instead of the neck.
-        centre = np.median(loops.centroid[path[-3:]], axis=0) if prefer_large else None
+        centre = np.median(loops.centroid[path[-TORSO_FOLLOW_WINDOW:]], axis=0) if prefer_large else None
         nxt = _follow(loops, by_level, path[-1], by_level[k], max(2.0 * loops.radius[path[-1]], 0.02), prefer_large, centre)
         if nxt is None:
             gaps += 1

@@ -329,3 +329,26 @@ def test_seed_match_puts_every_candidate_joint_on_its_candidate(sample):
     assert not np.allclose(seed.positions, default.positions)
     with pytest.raises(ValueError, match="match"):
         fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path, match="nearest")
+
+
+@pytest.mark.parametrize("face_budget", (6000, 50000))
+def test_coarse_working_mesh_keeps_the_head_on_the_neck(tmp_path, face_budget):
+    """A coarse working mesh (a batch run with a small --face-budget) once cut the sample's
+    shoulder tops into the right shoulder and one loop of neck + left shoulder: the torso path
+    followed that loop, so neck and head were fitted on the left shoulder and the right arm hung
+    from the chest. Head and neck stay on the mid-plane and the shoulders on their sides."""
+    from lazyrig.mesh_pipeline import prepare_mesh
+
+    paths = write_sample(tmp_path, pose="A", height=1.7)
+    prepared = prepare_mesh(paths["mesh"], face_budget=face_budget)
+    lm = read_motion(paths["motion"])
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    gt = json.loads(Path(paths["joints"]).read_text())
+    height = float(gt["height"])
+    gpos = {j["name"]: np.asarray(j["position"]) for j in gt["joints"]}
+    fitted = prepared.frame.to_input(fit.positions)
+    errs = {key: float(np.linalg.norm(fitted[fit.names.index(SAMPLE_NAMES[key])] - gpos[key]) / height)
+            for key in ("neck", "l_shoulder", "r_shoulder")}
+    assert max(errs.values()) < 0.045, (face_budget, errs)  # the sample accuracy test's per-joint bound
+    off_plane = abs(float(fitted[fit.names.index("Head")][0] - gpos["pelvis"][0])) / height
+    assert off_plane < 0.01, (face_budget, off_plane)  # the sample is mirror-symmetric about x = pelvis x
