@@ -86,12 +86,13 @@ def load_gt(body: Path, canon: dict):
 def main_tree(parents: np.ndarray) -> np.ndarray:
     """Joints of the largest tree, parents first (index 0 its root): the deforming skeleton
     without stray roots such as IK targets, in the order lazyrig's skeletons have."""
-    from lazyrig.skin_metrics import _subtree, _topological
+    from lazyrig.skeleton import topological_order
+    from lazyrig.skin_metrics import _subtree
 
     roots = np.flatnonzero(parents < 0)
     trees = [_subtree(parents, r) for r in roots]
     keep = set(max(trees, key=len).tolist())
-    return np.array([j for j in _topological(parents) if j in keep], dtype=np.int64)
+    return np.array([j for j in topological_order(parents) if j in keep], dtype=np.int64)
 
 
 def sub_skeleton(parents: np.ndarray, subset: np.ndarray) -> np.ndarray:
