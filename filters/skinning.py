@@ -14,7 +14,7 @@ The previous method (Gaussians of the distance to each allowed bone with a width
 contour's radius, smoothed over the surface) is `skin_prepared_gaussian`, and still the default
 of `skin_prepared` (`DEFAULT_SKIN_METHOD`; `lazyrig rig --skin heat` picks bone heat): bone heat
 deforms far closer to the artists' rigs in bend poses, but on the fitted skeleton it agrees less
-often with the artist's dominant segment on some bodies and takes about twice as long on a
+often with the artist's dominant segment on some bodies and takes 1.5 times as long on a
 27k-face body, and a default does not trade one number for another (`bench/bench_skinning.py`).
 """
 from __future__ import annotations
