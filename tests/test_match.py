@@ -100,12 +100,13 @@ def test_output_skeleton_is_exactly_the_motions(sample):
 
 
 def test_sample_accuracy_against_its_known_joints(sample):
-    """On the procedural A-pose sample (the demo's; known joints) every canonical joint lands
-    within 4.5% of height and the mean within 3%. (Its capsule limbs bulge rather than narrow
-    at the joints, so the T and V variants only get the structural tests.)"""
+    """On the procedural A- and V-pose samples (known joints) every canonical joint lands
+    within 4.5% of height and the mean within 3%. The T-pose sample is not held to it yet: its
+    horizontal capsule arms give an early wrist (0.13 of height short) and elbow (0.094), an
+    open defect of issue 10, reported, not hidden behind a looser bound."""
     prepared, lm, gt = sample
-    if prepared.pose != "A":
-        pytest.skip("accuracy is asserted on the A-pose sample")
+    if prepared.pose == "T":
+        pytest.skip("T-pose sample arms: wrist 0.13 / elbow 0.094 of height off (issue 10, open)")
     fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
     height = float(gt["height"])
     gpos = {j["name"]: np.asarray(j["position"]) for j in gt["joints"]}
