@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .text import read_motion_bytes
 
 BINARY_MAGIC = b"Kaydara FBX Binary  \x00"
 BINARY_HEADER_BYTES = 27  # magic (21) + 0x1a 0x00 (2) + uint32 version
@@ -362,15 +363,5 @@ def parse_fbx_bytes(data: bytes, path: str | None = None) -> FbxDocument:
 
 def read_fbx_document(path: str | Path) -> FbxDocument:
     """Read an FBX file (binary or ASCII 7.x) into a node tree; InputError naming the file."""
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(str(p), "no such file") from None
-    except IsADirectoryError:
-        raise InputError(str(p), "is a directory, not a file") from None
-    except OSError as exc:
-        raise InputError(str(p), f"cannot read: {exc.strerror or exc}") from None
-    if not data.strip():
-        raise InputError(str(p), "empty file")
-    return parse_fbx_bytes(data, str(p))
+    data = read_motion_bytes(path, empty_line=None)
+    return parse_fbx_bytes(data, str(Path(path)))

@@ -6,8 +6,9 @@ from pathlib import Path
 from ..errors import InputError
 
 
-def read_motion_bytes(path: str | Path) -> bytes:
-    """The file's bytes; InputError for missing, unreadable or empty files."""
+def read_motion_bytes(path: str | Path, empty_line: int | None = 1) -> bytes:
+    """The file's bytes; InputError for missing, unreadable or empty files (an empty file's
+    error names `empty_line`, None for binary formats)."""
     p = Path(path)
     try:
         data = p.read_bytes()
@@ -18,7 +19,7 @@ def read_motion_bytes(path: str | Path) -> bytes:
     except OSError as exc:
         raise InputError(str(p), f"cannot read: {exc.strerror or exc}") from None
     if not data.strip():
-        raise InputError(str(p), "empty file", 1)
+        raise InputError(str(p), "empty file", empty_line)
     return data
 
 
