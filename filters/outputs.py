@@ -25,6 +25,12 @@ def ensure_folder(path: str | os.PathLike, what: str = "output folder") -> Path:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(str(path), f"cannot create the {what}: {exc.strerror or exc}") from None
+    _probe_writable(folder, path, what)
+    return folder
+
+
+def _probe_writable(folder: Path, path: str | os.PathLike, what: str) -> None:
+    """A file can be created in `folder` (made and removed at once); else OutputError naming `path`."""
     try:
         fd, probe = tempfile.mkstemp(prefix=".lazyrig-write-test.", dir=folder)
     except OSError as exc:
@@ -32,7 +38,6 @@ def ensure_folder(path: str | os.PathLike, what: str = "output folder") -> Path:
     os.close(fd)
     with contextlib.suppress(OSError):
         os.unlink(probe)
-    return folder
 
 
 def check_output_name(path: str | os.PathLike, extensions: tuple[str, ...], option: str) -> Path:
@@ -54,13 +59,7 @@ def check_folder_reachable(folder: str | os.PathLike, path: str | os.PathLike) -
         anc = anc.parent
     if not anc.is_dir():
         raise OutputError(str(path), f"folder {anc} is an existing file, not a folder")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".lazyrig-write-test.", dir=anc)
-    except OSError as exc:
-        raise OutputError(str(path), f"folder {anc} is not writable: {exc.strerror or exc}") from None
-    os.close(fd)
-    with contextlib.suppress(OSError):
-        os.unlink(probe)
+    _probe_writable(anc, path, f"folder {anc}")
 
 
 def check_output_file(path: str | os.PathLike, extensions: tuple[str, ...], option: str, create: bool = True) -> str:
