@@ -99,8 +99,8 @@ def main(argv=None) -> int:
         return 0
     from lazyrig.errors import LazyrigError
     from lazyrig.formats.motion_io import read_motion
-    from lazyrig.match import fit_skeleton
-    from lazyrig.mesh_pipeline import prepare_cached
+    from lazyrig.fit.match import fit_skeleton
+    from lazyrig.mesh.prepare import prepare_cached
 
     canon = json.loads((SHARED / "canon.json").read_text())
     bodies = bodies_with_gt()

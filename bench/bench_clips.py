@@ -23,7 +23,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from scipy.spatial.transform import Rotation
 
-    from lazyrig.retarget import continuous_quaternions, remove_ground_motion, resample_clip
+    from lazyrig.animate.retarget import continuous_quaternions, remove_ground_motion, resample_clip
 
     f, j = args.frames, args.joints
     rot = continuous_quaternions(Rotation.random(f * j, random_state=1).as_quat().reshape(f, j, 4))

@@ -23,7 +23,7 @@ def best_of(fn, runs: int = RUNS) -> tuple[float, object]:
 
 
 def main() -> int:
-    from lazyrig.export_fbx import fbx_bytes, quats_to_euler_degrees
+    from lazyrig.formats.fbx_write import fbx_bytes, quats_to_euler_degrees
     from test_fbx import tube_rig, axis_angle_quat
 
     rng = np.random.default_rng(0)

@@ -28,7 +28,7 @@ def main() -> int:
     from lazyrig.formats.motion_io import read_motion
 
     try:
-        from lazyrig.semantics import skeleton_semantics
+        from lazyrig.fit.semantics import skeleton_semantics
     except ImportError:  # semantics not in this build
         skeleton_semantics = None
     for name in FILES:

@@ -14,7 +14,7 @@ SHARED = REPO.parent / "shared" / "data" / "meshes"
 
 
 def run(name: str, repeats: int) -> tuple[float, int]:
-    from lazyrig.mesh_pipeline import prepare_mesh
+    from lazyrig.mesh.prepare import prepare_mesh
 
     path = SHARED / name / "mesh.obj"
     if not path.exists():
@@ -42,7 +42,7 @@ def run(name: str, repeats: int) -> tuple[float, int]:
 
 def main() -> None:
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 3
-    from lazyrig.mesh_pipeline import prepare_mesh  # noqa: F401  (import cost not timed)
+    from lazyrig.mesh.prepare import prepare_mesh  # noqa: F401  (import cost not timed)
     import pymeshlab
 
     pymeshlab.MeshSet()  # plugin loading happens once per process

@@ -26,11 +26,11 @@ def main(argv=None) -> int:
     if not mesh.exists() or not motion.exists():
         print(f"shared data not found at {SHARED}")
         return 0
-    from lazyrig.export_gltf import gltf_bytes
+    from lazyrig.formats.gltf_write import gltf_bytes
     from lazyrig.formats.motion_io import read_motion
-    from lazyrig.mesh_pipeline import prepare_cached
+    from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.rig import build_rigged_mesh, fit_motion_skeleton
-    from lazyrig.skinning import skin_prepared
+    from lazyrig.skin.attach import skin_prepared
 
     t0 = time.perf_counter()
     prepared = prepare_cached(mesh)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.semantics import compute_semantics, detect_up, semantics_pose
+from lazyrig.fit.semantics import compute_semantics, detect_up, semantics_pose
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "motions"
 

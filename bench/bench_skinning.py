@@ -71,7 +71,7 @@ def read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def load_gt(body: Path, canon: dict):
     """Artist skeleton (input coordinates) and skin, with canonical keys."""
-    from lazyrig.skin_metrics import Skeleton
+    from lazyrig.skin.metrics import Skeleton
 
     gt = json.loads((body / "skeleton_gt.json").read_text())
     names = [j["name"] for j in gt["joints"]]
@@ -86,8 +86,8 @@ def load_gt(body: Path, canon: dict):
 def main_tree(parents: np.ndarray) -> np.ndarray:
     """Joints of the largest tree, parents first (index 0 its root): the deforming skeleton
     without stray roots such as IK targets, in the order lazyrig's skeletons have."""
-    from lazyrig.skeleton import topological_order
-    from lazyrig.skin_metrics import _subtree
+    from lazyrig.model.skeleton import topological_order
+    from lazyrig.skin.metrics import _subtree
 
     roots = np.flatnonzero(parents < 0)
     trees = [_subtree(parents, r) for r in roots]
@@ -163,7 +163,7 @@ def blender_job(prepared, joints_work: np.ndarray, parents: np.ndarray) -> dict:
 
 def scores(vertices, height, gt_skel, gt_skin, skel, skin, pairs=None) -> dict:
     """Segment L1, agreement, deformation error (and shell gap when pairs are given)."""
-    from lazyrig.skin_metrics import (deformation_error, dominant_agreement, joint_segments, segment_l1, segment_weights,
+    from lazyrig.skin.metrics import (deformation_error, dominant_agreement, joint_segments, segment_l1, segment_weights,
                                       shell_gap)
 
     ref = segment_weights(*gt_skin, joint_segments(gt_skel.parents, gt_skel.keys))
@@ -198,10 +198,10 @@ def main(argv=None) -> int:
         return 0
     from lazyrig.errors import LazyrigError
     from lazyrig.formats.motion_io import read_motion
-    from lazyrig.match import fit_skeleton
-    from lazyrig.mesh_pipeline import prepare_cached
-    from lazyrig.skin_metrics import GAP_LIMIT, Skeleton, joint_roles, pair_gaps, shell_pairs
-    from lazyrig import skinning
+    from lazyrig.fit.match import fit_skeleton
+    from lazyrig.mesh.prepare import prepare_cached
+    from lazyrig.skin.metrics import GAP_LIMIT, Skeleton, joint_roles, pair_gaps, shell_pairs
+    from lazyrig.skin import attach as skinning
 
     skin_prepared = skinning.skin_prepared_gaussian if args.method == "gaussian" else skinning.skin_prepared_heat
     canon = json.loads((SHARED / "canon.json").read_text())
@@ -279,8 +279,8 @@ def _rows(skin: tuple, rows: np.ndarray, joints: np.ndarray | None = None) -> tu
 def contact_sheet(rows: list[dict], path: Path) -> None:
     """PNG: for SHEET_BODIES, the artist's weights (upper row) and lazyrig's (lower row) on the
     artist's skeleton in the same SHEET_POSES (front and side views), so a regression is seen."""
-    from lazyrig.render import encode_png, render_views
-    from lazyrig.skin_metrics import bend_poses, pose_vertices
+    from lazyrig.report.render import encode_png, render_views
+    from lazyrig.skin.metrics import bend_poses, pose_vertices
 
     tiles, shown = [], []
     for r in (r for r in rows if r["body"] in SHEET_BODIES and "sheet" in r):
@@ -327,8 +327,8 @@ def print_table(rows: list[dict], blender: bool) -> None:
 
 
 def print_speed(cache_dir, motion, skin_prepared) -> None:
-    from lazyrig.match import fit_skeleton
-    from lazyrig.mesh_pipeline import prepare_cached
+    from lazyrig.fit.match import fit_skeleton
+    from lazyrig.mesh.prepare import prepare_cached
 
     for name in SPEED_BODIES:
         path = SHARED / "meshes" / name / "mesh.obj"

@@ -1,5 +1,5 @@
 """Rig-time cost of exporting the user's own mesh: re-reading the source file
-(lazyrig.source_mesh) and carrying the welded mesh's skin to its vertices (cKDTree), per
+(lazyrig.formats.mesh_read) and carrying the welded mesh's skin to its vertices (cKDTree), per
 shared body; printed next to pymeshlab's own load + clean of the same file for scale.
 usage: python bench/bench_source_mesh.py [--repeat N] [BODY ...]
 """
@@ -30,8 +30,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("bodies", nargs="*", default=["cesium_man", "gdquest_mannequiny", "makehuman_base", "makehuman_dense"])
     args = ap.parse_args(argv)
-    from lazyrig.mesh_io import load_mesh
-    from lazyrig.source_mesh import read_source_mesh, transfer_map
+    from lazyrig.mesh.io import load_mesh
+    from lazyrig.formats.mesh_read import read_source_mesh, transfer_map
 
     for body in args.bodies:
         mesh = SHARED / "meshes" / body / "mesh.obj"

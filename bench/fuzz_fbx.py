@@ -15,7 +15,7 @@ import fuzzing
 
 def seed_binary() -> bytes:
     """A tiny animated skeleton as binary FBX bytes."""
-    from lazyrig.export_fbx import (Node, array, encode_document, f64, i32, i64, object_name, p_node, prop,
+    from lazyrig.formats.fbx_write import (Node, array, encode_document, f64, i32, i64, object_name, p_node, prop,
                                     prop_vec, string)
 
     header = Node(b"FBXHeaderExtension")

@@ -1,4 +1,4 @@
-"""Fuzz the OBJ/PLY/STL/OFF structural checks that run before pymeshlab (lazyrig.mesh_io): only
+"""Fuzz the OBJ/PLY/STL/OFF structural checks that run before pymeshlab (lazyrig.mesh.io): only
 InputError may escape. The first byte of an input picks the format; the rest is the file's bytes.
 Checks that this build of mesh_io does not have (e.g. PLY) are listed at start and skipped.
 
@@ -22,7 +22,7 @@ SEEDS = [b"\0" + OBJ, b"\1" + PLY, b"\2" + STL, b"\2solid x\nfacet normal 0 0 1\
 
 def _checks():
     """{suffix: check(path, data)} for the checks this mesh_io has."""
-    from lazyrig import mesh_io
+    from lazyrig.mesh import io as mesh_io
 
     found = {}
     for suffix in SUFFIXES:
@@ -53,7 +53,7 @@ if __name__ == "__main__":
         import atheris
 
         with atheris.instrument_imports(include=["lazyrig"]):
-            import lazyrig.mesh_io  # noqa: F401
+            import lazyrig.mesh.io  # noqa: F401
     except ImportError:
         pass
     CHECKS.update(_checks())

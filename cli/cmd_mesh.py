@@ -56,7 +56,7 @@ PREPARE_STAGES = ("load", "decimate", "frame", "candidates", "klines", "semantic
 
 
 def _prepare(args):
-    from lazyrig.mesh_pipeline import STEP_HOOKS, prepare_cached, prepare_mesh
+    from lazyrig.mesh.prepare import STEP_HOOKS, prepare_cached, prepare_mesh
 
     bar = None
     if sys.stderr.isatty():  # a dense scan takes a while: show the stage (tqdm), silent in pipes and logs
@@ -106,7 +106,7 @@ def inspect_dict(prepared) -> dict:
 
 
 def run_prepare(args) -> int:
-    from lazyrig.mesh_pipeline import save_prepared
+    from lazyrig.mesh.prepare import save_prepared
     from lazyrig.outputs import PREPARED_EXTENSIONS, check_output_file
 
     check_face_budget(args.face_budget)
@@ -130,7 +130,7 @@ def run_inspect(args) -> int:
     prepared = _prepare(args)
     doc = inspect_dict(prepared)
     if args.png:
-        from lazyrig.render import render_views
+        from lazyrig.report.render import render_views
 
         polys = [(chain_points_input(prepared, c), CHAIN_COLOURS.get(c.role, (0, 0, 0))) for c in prepared.skeleton.chains]
         dots = [(prepared.frame.to_input(prepared.skeleton.positions[[0]]), (0, 0, 0))]

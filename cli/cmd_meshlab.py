@@ -82,7 +82,7 @@ def _batch(args) -> int:
 
 
 def _report_html(args) -> int:
-    from lazyrig.report_html import write_review_page
+    from lazyrig.report.html import write_review_page
 
     path = write_review_page(args.folder, base=args.base, tol=args.tol)
     print(path)
@@ -90,7 +90,7 @@ def _report_html(args) -> int:
 
 
 def _report_diff(args) -> int:
-    from lazyrig.report_diff import changes_json, changes_text, diff_paths
+    from lazyrig.report.diff import changes_json, changes_text, diff_paths
 
     if not args.tol >= 0:
         raise InputError(None, f"--tol must be >= 0 (got {args.tol})")

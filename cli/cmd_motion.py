@@ -32,8 +32,8 @@ def register(subparsers) -> None:
 
 
 def _semantics(loaded):
-    """Joint semantics of the loaded motion, via lazyrig.semantics (imported lazily)."""
-    from lazyrig import semantics as sem
+    """Joint semantics of the loaded motion, via lazyrig.fit.semantics (imported lazily)."""
+    from lazyrig.fit import semantics as sem
 
     try:
         motion_semantics = getattr(sem, "motion_semantics", None)

@@ -10,6 +10,6 @@ __version__ = "0.1.0"
 
 def apply_filter(ms, name: str, **params):
     """Apply the LMSA filter `name` (pymeshlab-style name or display name) to a MeshSet."""
-    from .meshlab.registry import apply_filter as _apply
+    from lazyrig.meshlab.registry import apply_filter as _apply
 
     return _apply(ms, name, **params)

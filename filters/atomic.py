@@ -7,7 +7,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator, IO
 
-from .errors import OutputError
+from lazyrig.errors import OutputError
 
 
 @contextlib.contextmanager

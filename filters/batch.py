@@ -41,8 +41,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from .atomic import write_text_atomic
-from .errors import InputError, LazyrigError, RefusedError
+from lazyrig.atomic import write_text_atomic
+from lazyrig.errors import InputError, LazyrigError, RefusedError
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 STAMP_NAME = ".lazyrig_scan.json"
@@ -146,8 +146,8 @@ def plan_jobs(scans_dir, out_dir, motion: str, amc: str | None = None, script: s
 
 def check_motion(motion: str, amc: str | None = None) -> None:
     """Read and analyse the motion once, up front: a bad motion is one error, not one per scan."""
-    from .anatomy import analyse_motion
-    from .formats.motion_io import read_motion
+    from lazyrig.fit.motion_anatomy import analyse_motion
+    from lazyrig.formats.motion_io import read_motion
 
     loaded = read_motion(motion, amc)
     analyse_motion(loaded.motion.skeleton, loaded.motion, loaded.path)
@@ -175,13 +175,13 @@ def run_scan(job: ScanJob) -> ScanResult:
         out.mkdir(parents=True, exist_ok=True)
         report_path = out / "report.json"
         if job.script:
-            from .meshlab.mlx import run_mlx_on_file
+            from lazyrig.meshlab.mlx import run_mlx_on_file
 
             _, saved = run_mlx_on_file(job.script, job.mesh, out, motion=job.motion, amc=job.amc)
             outputs = [str(Path(s)) for s in saved]
             outputs += [str(p) for p in sorted(out.iterdir()) if p.suffix.lower() in (".glb", ".gltf", ".fbx")]
         else:
-            from .rig import rig_mesh
+            from lazyrig.rig import rig_mesh
 
             outputs = [str(out / f"{Path(job.mesh).stem}.{fmt}") for fmt in job.formats]
             png = str(out / PNG_NAME) if job.png else None
@@ -217,7 +217,7 @@ def _scan_process_init() -> None:
 
         ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     with contextlib.suppress(Exception):
-        from . import rig  # noqa: F401
+        from lazyrig import rig  # noqa: F401
 
 
 def _scan_pool(processes: int = 1) -> ProcessPoolExecutor:
@@ -512,7 +512,7 @@ def run_batch(scans_dir, out_dir, motion: str, amc: str | None = None, script: s
         if path and not Path(path).is_file():
             raise InputError(str(path), f"{label} file not found")
     if script:
-        from .meshlab.mlx import check_mlx, mlx_variables
+        from lazyrig.meshlab.mlx import check_mlx, mlx_variables
 
         check_mlx(script, mlx_variables("scan.obj", str(out_dir), motion, amc))  # bad script: fail before any scan
     if motion:
@@ -550,7 +550,7 @@ def run_batch(scans_dir, out_dir, motion: str, amc: str | None = None, script: s
         summary = build_summary(job_list, results, str(scans_dir), motion, amc, script, interrupted)
         write_text_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
         if html and not interrupted:
-            from .report_html import write_review_page
+            from lazyrig.report.html import write_review_page
 
             write_review_page(out)
     return summary

@@ -8,7 +8,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from .errors import OutputError
+from lazyrig.errors import OutputError
 
 RIG_EXTENSIONS = (".glb", ".gltf", ".fbx")
 REPORT_EXTENSIONS = (".json",)

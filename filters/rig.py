@@ -16,17 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .anatomy import analyse_motion
-from .errors import InputError, LazyrigError, OutputError
-from .export_gltf import gltf_bytes, vertex_normals
-from .match import SkeletonFit, fit_skeleton, motion_to_working
-from .prepared import PreparedMesh
-from .report import build_report, report_text
-from .outputs import (PNG_EXTENSIONS, REPORT_EXTENSIONS, RIG_EXTENSIONS, check_distinct, check_output_file,
+from lazyrig.fit.motion_anatomy import analyse_motion
+from lazyrig.errors import InputError, LazyrigError, OutputError
+from lazyrig.formats.gltf_write import gltf_bytes, vertex_normals
+from lazyrig.fit.match import SkeletonFit, fit_skeleton, motion_to_working
+from lazyrig.model.prepared import PreparedMesh
+from lazyrig.report.build import build_report, report_text
+from lazyrig.outputs import (PNG_EXTENSIONS, REPORT_EXTENSIONS, RIG_EXTENSIONS, check_distinct, check_output_file,
                       check_output_name)
-from .retarget import remove_ground_motion, resample_clip, retarget
-from .rig_model import Clip, RiggedMesh
-from .skinning import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
+from lazyrig.animate.retarget import remove_ground_motion, resample_clip, retarget
+from lazyrig.model.rigged import Clip, RiggedMesh
+from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
 
 OUTPUT_FORMATS = {".glb": "glb", ".gltf": "gltf", ".fbx": "fbx"}
 
@@ -46,7 +46,7 @@ class RigRun:
 
 def load_prepared(mesh_path: str, *, face_budget: int = 50000, cache_dir: str | None = None, use_cache: bool = True) -> PreparedMesh:
     """The mesh's offline preparation, from the cache when possible."""
-    from .mesh_pipeline import prepare_cached, prepare_mesh
+    from lazyrig.mesh.prepare import prepare_cached, prepare_mesh
 
     if use_cache:
         return prepare_cached(mesh_path, cache_dir, face_budget=face_budget)
@@ -72,7 +72,7 @@ def guess_metres_per_unit(source_path: str, height: float) -> float:
     if suffix in (".glb", ".gltf"):
         return 1.0
     if suffix == ".fbx":
-        from .source_mesh import fbx_declared_frame
+        from lazyrig.formats.mesh_read import fbx_declared_frame
 
         with contextlib.suppress(LazyrigError, OSError):
             declared = fbx_declared_frame(source_path)[1]
@@ -146,7 +146,7 @@ class ExportSurface:
     normals: np.ndarray
     skin_joints: np.ndarray
     skin_weights: np.ndarray
-    source: object | None  # lazyrig.source_mesh.SourceMesh, None when the welded mesh is exported
+    source: object | None  # lazyrig.formats.mesh_read.SourceMesh, None when the welded mesh is exported
     info: dict
 
 
@@ -154,8 +154,8 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights) -> ExportSurface:
     """The user's mesh as given, with the weights (and, where the file has none, the smooth
     normals) of the welded mesh carried to every original vertex; the welded mesh itself when
     the source cannot be read again (moved, changed since preparing, or an in-memory layer)."""
-    from .mesh_io import file_sha256
-    from .source_mesh import read_source_mesh, transfer_map
+    from lazyrig.mesh.io import file_sha256
+    from lazyrig.formats.mesh_read import read_source_mesh, transfer_map
 
     welded_normals = vertex_normals(prepared.input_vertices, prepared.input_faces)
     source, why = None, ""
@@ -234,7 +234,7 @@ def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, s
 
 def render_fit_png(prepared: PreparedMesh, fit: SkeletonFit) -> bytes:
     """Front and side views of the input mesh with the fitted bones (PNG bytes)."""
-    from .render import encode_png, render_views
+    from lazyrig.report.render import encode_png, render_views
 
     frame = prepared.frame
     joints = frame.to_input(fit.positions)
@@ -444,7 +444,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     `options` (ClipOptions): in place, frame range, frame rate, bind pose only.
     `match`: "default" or "seed" (the paper's own match); `skin_method`: "gaussian" or "heat";
     `strict`: a motion reader's warning is an error (InputError) instead."""
-    from .formats.motion_io import read_motion
+    from lazyrig.formats.motion_io import read_motion
 
     options = options or ClipOptions()
     if face_budget is None or int(face_budget) <= 0:
@@ -511,7 +511,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
                 Path(tmp).write_bytes(gltf_bytes(rigged, binary=kind == "glb"))
             else:
                 try:
-                    from .export_fbx import save_fbx
+                    from lazyrig.formats.fbx_write import save_fbx
                 except ImportError as exc:
                     raise OutputError(path, f"FBX export is not available in this build ({exc})") from None
                 save_fbx(rigged, tmp)
@@ -551,7 +551,7 @@ def report_additions(rigged: RiggedMesh, loaded: list, options: ClipOptions, war
                      several: bool) -> dict:
     """Report keys beyond a plain single-motion run (absent then, so its report stays as it was):
     `clips` (one entry per exported clip), `options` and `warnings`."""
-    from .report import _r
+    from lazyrig.report.build import _r
 
     out: dict = {}
     if warnings:

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import write_text_atomic
-from .errors import InputError, OutputError
-from .skeleton import Motion, Skeleton
+from lazyrig.atomic import write_text_atomic
+from lazyrig.errors import InputError, OutputError
+from lazyrig.model.skeleton import Motion, Skeleton
 
 POSES = ("T", "A", "V")
 ARM_ANGLE_FROM_DOWN = {"T": 90.0, "A": 45.0, "V": 18.0}  # upper arm to the vertical, degrees
@@ -527,7 +527,7 @@ def write_sample(directory: str | Path, pose: str = "A", height: float = 1.75, t
     """Write mannequin.obj, mannequin_joints.json and walk.bvh into `directory` (created if
     missing), each atomically; with `textured` also the textured variant (write_textured).
     Returns the paths by role ("mesh", "joints", "motion", and the textured ones)."""
-    from .formats.bvh import write_bvh
+    from lazyrig.formats.bvh import write_bvh
 
     sample = build_sample(pose.upper(), float(height))
     out = Path(directory)
@@ -599,7 +599,7 @@ def textured_gltf(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, png:
 
     import pygltflib as g
 
-    from .export_gltf import vertex_normals
+    from lazyrig.formats.gltf_write import vertex_normals
 
     pos = np.asarray(vertices, dtype=np.float32)
     parts = [pos, vertex_normals(vertices, faces).astype(np.float32),
@@ -644,8 +644,8 @@ def textured_gltf(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, png:
 
 def write_textured(out: Path, sample: Sample) -> dict[str, Path]:
     """The textured variant's files in `out` (see the module docstring), each atomically."""
-    from .atomic import write_bytes_atomic
-    from .render import encode_png
+    from lazyrig.atomic import write_bytes_atomic
+    from lazyrig.report.render import encode_png
 
     paths = {"textured_mesh": out / "mannequin_textured.obj", "material": out / "mannequin_textured.mtl",
              "texture": out / "mannequin_texture.png", "textured_glb": out / "mannequin_textured.glb",

@@ -13,7 +13,7 @@ from conftest import SHARED, shared_path
 from lazyrig.errors import InputError, RefusedError
 from lazyrig.formats.asf import parse_amc, parse_asf, read_asf, read_asf_amc
 from lazyrig.formats.bvh import format_bvh, parse_bvh
-from lazyrig.skeleton import Motion, Skeleton
+from lazyrig.model.skeleton import Motion, Skeleton
 
 # ---------------------------------------------------------------- independent mini parsers
 

@@ -147,7 +147,7 @@ def test_the_cluster_run_equals_the_local_run(batches):
 
 
 def test_review_page_in_headless_chromium(batches, artifacts_dir):
-    from lazyrig.report_html import write_review_page
+    from lazyrig.report.html import write_review_page
 
     chromium = os.environ.get("CHROMIUM", "/usr/bin/chromium")
     if shutil.which("node") is None or not Path(chromium).exists() or not (JS / "node_modules" / "playwright-core").is_dir():

@@ -13,7 +13,7 @@ from conftest import SHARED, shared_motions, shared_path
 from lazyrig.errors import InputError, OutputError
 from lazyrig.formats.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
 from lazyrig.rotations import EULER_ORDERS
-from lazyrig.skeleton import Motion, Skeleton
+from lazyrig.model.skeleton import Motion, Skeleton
 
 SHARED_BVH = [m for m in shared_motions() if m.lower().endswith(".bvh")]
 

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from lazyrig.errors import OutputError
-from lazyrig.export_fbx import (
+from lazyrig.formats.fbx_write import (
     KTIME_PER_SECOND, euler_xyz_to_matrix, fbx_bytes, quat_to_matrix, quats_to_euler_degrees, save_fbx,
 )
-from lazyrig.rig_model import RiggedMesh
+from lazyrig.model.rigged import RiggedMesh
 
 
 # --------------------------------------------------------------------------- fixtures
@@ -452,7 +452,7 @@ def test_save_is_atomic_and_unwritable_path_is_clear(tmp_path, monkeypatch):
     good = out.read_bytes()
     assert good == fbx_bytes(rig)
     # A failure while encoding leaves the previous file untouched and no temporary behind.
-    import lazyrig.export_fbx as mod
+    import lazyrig.formats.fbx_write as mod
 
     def boom(_):
         raise OverflowError("simulated")
@@ -541,7 +541,7 @@ def test_single_pose_is_held_for_one_frame():
 
 @pytest.mark.parametrize("up", [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (0.1, 0.2, 0.97)])
 def test_axis_system_is_right_handed_for_every_up(up):
-    from lazyrig.export_fbx import axis_system
+    from lazyrig.formats.fbx_write import axis_system
     (u, us), (f, fs), (c, cs) = axis_system(up)
     assert sorted((u, f, c)) == [0, 1, 2]
     assert u == int(np.argmax(np.abs(up))) and us == np.sign(up[u])

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lazyrig.export_fbx import save_fbx
-from lazyrig.rig_model import RiggedMesh
+from lazyrig.formats.fbx_write import save_fbx
+from lazyrig.model.rigged import RiggedMesh
 from local_server import serve_pages
 from test_fbx import chain_rig, skinned_vertices, tree_rig
 
@@ -60,9 +60,9 @@ def with_unweighted_leaf(rig: RiggedMesh) -> RiggedMesh:
 
 
 def _glb_writer():
-    if importlib.util.find_spec("lazyrig.export_gltf") is None:
+    if importlib.util.find_spec("lazyrig.formats.gltf_write") is None:
         return None
-    module = importlib.import_module("lazyrig.export_gltf")
+    module = importlib.import_module("lazyrig.formats.gltf_write")
     return getattr(module, "save_glb", None) or getattr(module, "save_gltf", None)
 
 
@@ -202,7 +202,7 @@ def cases(tmp_path_factory) -> list[Case]:
 
 def expected_parents(rig: RiggedMesh, sanitize=lambda n: n) -> dict:
     """{joint: parent joint or None} with the exporter's unique names."""
-    from lazyrig.export_fbx import unique_names
+    from lazyrig.formats.fbx_write import unique_names
     names = [sanitize(n) for n in unique_names(rig.joint_names, reserved=(rig.name, f"{rig.name}_armature"))]
     return {names[j]: (names[p] if p >= 0 else None) for j, p in enumerate(rig.joint_parents)}
 

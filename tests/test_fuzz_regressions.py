@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from lazyrig.errors import InputError
-from lazyrig.export_fbx import Node, encode_document, i32, i64, object_name, p_node, prop_vec, string
+from lazyrig.formats.fbx_write import Node, encode_document, i32, i64, object_name, p_node, prop_vec, string
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.mesh_io import load_mesh
+from lazyrig.mesh.io import load_mesh
 
 
 @pytest.mark.parametrize("name, text, needle", [

@@ -10,9 +10,9 @@ import numpy as np
 import pygltflib as g
 import pytest
 
-from lazyrig.export_gltf import build_gltf, gltf_bytes, save_gltf
+from lazyrig.formats.gltf_write import build_gltf, gltf_bytes, save_gltf
 from lazyrig.rig import rig_mesh
-from lazyrig.rig_model import RiggedMesh
+from lazyrig.model.rigged import RiggedMesh
 from lazyrig.rotations import quat_to_matrix
 from lazyrig.sample import write_sample
 

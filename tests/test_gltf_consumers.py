@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from lazyrig.errors import RefusedError
-from lazyrig.export_gltf import save_gltf
+from lazyrig.formats.gltf_write import save_gltf
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.mesh_pipeline import prepare_cached
+from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.rig import build_rigged_mesh, fit_motion_skeleton, rig_mesh
 from lazyrig.sample import write_sample
 

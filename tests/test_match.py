@@ -8,14 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lazyrig.anatomy import analyse_motion
+from lazyrig.fit.motion_anatomy import analyse_motion
 from lazyrig.errors import RefusedError
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.inside import inside_mesh
-from lazyrig.match import fit_skeleton
-from lazyrig.mesh_pipeline import prepare_cached
+from lazyrig.mesh.inside import inside_mesh
+from lazyrig.fit.match import fit_skeleton
+from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.sample import write_sample
-from lazyrig.skeleton import Motion, Skeleton
+from lazyrig.model.skeleton import Motion, Skeleton
 
 from conftest import REPO, SHARED, shared_motions, shared_path
 
@@ -134,7 +134,7 @@ def test_many_joint_skeleton_with_face_bones_stays_inside():
     fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
     assert len(fit.names) == lm.motion.skeleton.n_joints > 170
     # this mesh is open (eyes, mouth): inside = ray parity, or well within a contour's section
-    from lazyrig.match import _near_contour
+    from lazyrig.fit.match import _near_contour
     inside = inside_mesh(prepared.work_vertices, prepared.work_faces, fit.positions) | _near_contour(fit.landmarks, fit.positions)[1]
     assert inside.all()
     assert (~fit.matched).sum() > 20  # fingers and face bones: unmatched, with reasons
@@ -175,7 +175,7 @@ def test_mirror_symmetric_body_gives_mirror_symmetric_joints(sample):
     """The procedural sample is mirror-symmetric: every Left*/Right* joint pair is a mirror
     pair across the mesh's plane, and the spine/neck/head joints lie on it (0.002 of height)."""
     prepared, lm, _ = sample
-    from lazyrig.symmetry import MirrorPlane
+    from lazyrig.mesh.symmetry import MirrorPlane
 
     fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
     plane = MirrorPlane.from_params(prepared.params["symmetry"])
@@ -194,7 +194,7 @@ def test_asymmetric_arm_keeps_per_side_fits(tmp_path):
     """One forearm of the T-pose sample turned 30 degrees up: the arms no longer mirror (fitted
     per side, said in the report's symmetry), the legs still do."""
     from lazyrig.sample import build_sample
-    from lazyrig.report import _symmetry
+    from lazyrig.report.build import _symmetry
 
     s = build_sample("T")
     v = s.vertices.copy()
@@ -261,7 +261,7 @@ def _polyline(points, step=0.01):
 def test_foot_turn_is_where_the_leg_chain_leaves_the_shin():
     """A leg running straight down to the ankle (height 0.07), then along a foot sloping 45
     degrees to the toe: the turn is at the ankle, not at the toe nor higher up the shin."""
-    from lazyrig.landmarks import arc_lengths, foot_turn
+    from lazyrig.fit.landmarks import arc_lengths, foot_turn
 
     leg = _polyline([(0.08, 0.45, 0.0), (0.08, 0.07, 0.0), (0.08, 0.06, 0.03), (0.08, 0.02, 0.07), (0.08, 0.02, 0.15)])
     arc = arc_lengths(leg)
@@ -277,7 +277,7 @@ def test_forearm_piece_finds_an_elbow_connector_but_not_an_anatomical_taper():
     then a rigid forearm piece (radius 0.076) up to the hand at 0.395 -> the connector's middle
     and the piece's end. A human arm tapering
     from 0.027 to a 0.012 wrist and widening into the hand -> no connector."""
-    from lazyrig.landmarks import arc_lengths, bend_angles, forearm_piece
+    from lazyrig.fit.landmarks import arc_lengths, bend_angles, forearm_piece
 
     arm = _polyline([(0.0, 0.5, 0.0), (0.5, 0.5, 0.0)])
     arc = arc_lengths(arm)
@@ -338,7 +338,7 @@ def test_coarse_working_mesh_keeps_the_head_on_the_neck(tmp_path, face_budget):
     shoulder tops into the right shoulder and one loop of neck + left shoulder: the torso path
     followed that loop, so neck and head were fitted on the left shoulder and the right arm hung
     from the chest. Head and neck stay on the mid-plane and the shoulders on their sides."""
-    from lazyrig.mesh_pipeline import prepare_mesh
+    from lazyrig.mesh.prepare import prepare_mesh
 
     paths = write_sample(tmp_path, pose="A", height=1.7)
     prepared = prepare_mesh(paths["mesh"], face_budget=face_budget)

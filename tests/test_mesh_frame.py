@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from conftest import SHARED, shared_path
-from lazyrig.decimate import decimate
-from lazyrig.mesh_io import load_mesh
-from lazyrig.mesh_pipeline import prepare_mesh
+from lazyrig.mesh.decimate import decimate
+from lazyrig.mesh.io import load_mesh
+from lazyrig.mesh.prepare import prepare_mesh
 from mesh_eval import score_body
 
 

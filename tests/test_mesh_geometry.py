@@ -8,11 +8,11 @@ import pymeshlab
 import pytest
 
 from conftest import shared_path
-from lazyrig.contours import join_loops
-from lazyrig.klines import fit_klines
-from lazyrig.mesh_io import load_mesh
-from lazyrig.render import encode_png, render_views
-from lazyrig.slicing import slice_planes, slice_with_pymeshlab
+from lazyrig.mesh.contours import join_loops
+from lazyrig.mesh.klines import fit_klines
+from lazyrig.mesh.io import load_mesh
+from lazyrig.report.render import encode_png, render_views
+from lazyrig.mesh.slicing import slice_planes, slice_with_pymeshlab
 
 
 def torus(h=3.0, v=1.0):

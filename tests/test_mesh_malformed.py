@@ -6,7 +6,7 @@ import sys
 import pytest
 
 from lazyrig.errors import InputError
-from lazyrig.mesh_io import load_mesh
+from lazyrig.mesh.io import load_mesh
 
 TRIANGLE_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
 

@@ -12,8 +12,8 @@ import pytest
 from conftest import SHARED, shared_bodies_with_gt, shared_path
 from lazyrig.cli.main import main as cli_main
 from lazyrig.errors import InputError, RefusedError
-from lazyrig.mesh_io import file_sha256, load_mesh
-from lazyrig.mesh_pipeline import load_prepared, prepare_cached, prepare_mesh, save_prepared
+from lazyrig.mesh.io import file_sha256, load_mesh
+from lazyrig.mesh.prepare import load_prepared, prepare_cached, prepare_mesh, save_prepared
 from mesh_eval import JOINT_CHAIN, score_body
 
 TOLERANCE = 0.03  # of body height
@@ -80,7 +80,7 @@ def test_gt_joints_lie_on_their_chains(name, table, artifacts_dir):
 def _picture(p, name, artifacts_dir):
     """Front and side views with the chains, for a person to check (artifacts/mesh_<body>.png)."""
     from lazyrig.cli.cmd_mesh import CHAIN_COLOURS
-    from lazyrig.render import render_views
+    from lazyrig.report.render import render_views
 
     polys = [(p.frame.to_input(p.skeleton.positions[c.candidate_ids]), CHAIN_COLOURS[c.role]) for c in p.skeleton.chains]
     render_views(p.input_vertices, p.input_faces, polylines=polys, path=str(artifacts_dir / f"mesh_{name}.png"),

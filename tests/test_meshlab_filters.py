@@ -13,7 +13,7 @@ from lazyrig.cli.main import main
 from lazyrig.meshlab import native
 from lazyrig.meshlab.layers_ply import read_ply_header, write_layer_ply
 from lazyrig.meshlab.meshset import custom_attribute_names, layer_from_mesh, mesh_ids
-from lazyrig.semantics import compute_semantics
+from lazyrig.fit.semantics import compute_semantics
 from meshlab_sample import sample_files
 
 
@@ -190,8 +190,8 @@ def test_torus_layer_is_refused_naming_the_layer():
 def test_candidates_and_skeleton_layers_on_a_body(tmp_path, body_mesh):
     """Unedited layer: prepared from its file; edited (moved) layer: from a cached copy, and
     the candidates move with it."""
-    from lazyrig.mesh_pipeline import prepare_cached
-    from lazyrig.prepared import CHAIN_ROLES
+    from lazyrig.mesh.prepare import prepare_cached
+    from lazyrig.model.prepared import CHAIN_ROLES
 
     ms = pymeshlab.MeshSet()
     lm.load_mesh(ms, body_mesh)
@@ -266,7 +266,7 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
     assert ((w > 0).sum(axis=1) <= 4).all()
     # The rig holds the user's own vertices (the T sample has 2 duplicates the layer's cleaning
     # welded): each layer vertex carries the weights of the rig vertex at its position.
-    from lazyrig.source_mesh import transfer_map
+    from lazyrig.formats.mesh_read import transfer_map
     onto = transfer_map(body["vertices"], run.rigged.vertices)
     assert onto.distance.max() < 1e-6 * run.prepared.height
     expected = native.dense_weights(run.rigged.skin_joints, run.rigged.skin_weights, len(names))[onto.nearest]

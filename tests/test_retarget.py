@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lazyrig.retarget import (
+from lazyrig.animate.retarget import (
     alignment_rotations,
     continuous_quaternions,
     motion_to_mesh_axes,
@@ -12,7 +12,7 @@ from lazyrig.retarget import (
     skinned_world,
 )
 from lazyrig.rotations import axis_angle_to_matrix, quat_to_matrix
-from lazyrig.skeleton import Motion, Skeleton
+from lazyrig.model.skeleton import Motion, Skeleton
 
 # a small humanoid-ish tree: root, spine, head, two arms, two legs
 PARENTS = np.array([-1, 0, 1, 2, 2, 4, 2, 6, 0, 8, 0, 10])
@@ -144,8 +144,8 @@ def test_shared_motions_drive_the_fitted_mesh_bones(name):
     stays upright (head above hips) through the clip."""
     from conftest import shared_path
     from lazyrig.formats.motion_io import read_motion
-    from lazyrig.match import motion_to_working
-    from lazyrig.mesh_pipeline import prepare_cached
+    from lazyrig.fit.match import motion_to_working
+    from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.rig import build_rigged_mesh, fit_motion_skeleton
 
     p = shared_path("motions", name)

@@ -16,9 +16,9 @@ import pygltflib
 import pytest
 
 from lazyrig.formats.bvh import read_bvh, write_bvh
-from lazyrig.retarget import remove_ground_motion, resample_clip, slerp_quaternions
+from lazyrig.animate.retarget import remove_ground_motion, resample_clip, slerp_quaternions
 from lazyrig.sample import write_sample
-from lazyrig.skeleton import Motion, Skeleton
+from lazyrig.model.skeleton import Motion, Skeleton
 
 from conftest import REPO, shared_path
 from local_server import serve_pages

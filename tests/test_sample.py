@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 from lazyrig.cli.main import main
 from lazyrig.formats.bvh import read_bvh
 from lazyrig.sample import ARM_ANGLE_FROM_DOWN, build_mesh, build_sample, is_watertight, write_sample
-from lazyrig.semantics import compute_semantics
+from lazyrig.fit.semantics import compute_semantics
 
 HEIGHT = 1.75
 

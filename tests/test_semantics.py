@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import SHARED, shared_bodies_with_gt, shared_motions
-from lazyrig.semantics import (
+from lazyrig.fit.semantics import (
     compute_semantics,
     detect_up,
     motion_semantics,
@@ -19,7 +19,7 @@ from lazyrig.semantics import (
     semantics_pose,
     skeleton_semantics,
 )
-from lazyrig.skeleton import Motion, Skeleton
+from lazyrig.model.skeleton import Motion, Skeleton
 
 # ---------------------------------------------------------------------------------------------
 # Synthetic humanoids (Y up, facing +Z, the character's left = +X, metres, height 1.75)

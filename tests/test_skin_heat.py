@@ -8,12 +8,12 @@ import pytest
 from scipy.spatial import cKDTree
 
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.match import fit_skeleton
-from lazyrig.mesh_pipeline import prepare_cached
+from lazyrig.fit.match import fit_skeleton
+from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.rig import rig_mesh
 from lazyrig.sample import write_sample
-from lazyrig.skin_metrics import GAP_LIMIT, joint_roles, pair_gaps, shell_gap, shell_pairs
-from lazyrig.skinning import MAX_INFLUENCES, bind_loose_parts, heat_weights, shells, skin_prepared_heat
+from lazyrig.skin.metrics import GAP_LIMIT, joint_roles, pair_gaps, shell_gap, shell_pairs
+from lazyrig.skin.attach import MAX_INFLUENCES, bind_loose_parts, heat_weights, shells, skin_prepared_heat
 
 from conftest import REPO, SHARED, shared_path
 
@@ -120,7 +120,7 @@ def test_report_has_a_skinning_section_without_leaks(tmp_path):
 def test_scans_are_skinned_without_leaks(body):
     """A dense scan (skinned on its working mesh, carried to every input vertex), one with holes
     and noise, one with loose parts: valid weights on every input vertex, nothing leaking."""
-    from lazyrig.skin_metrics import skin_summary
+    from lazyrig.skin.metrics import skin_summary
 
     prepared = prepare_cached(shared_path("meshes", body, "mesh.obj"))
     lm = read_motion(shared_path("motions", "cmu_cgspeed_01_01.bvh"))

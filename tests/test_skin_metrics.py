@@ -3,8 +3,8 @@ synthetic stick figure: they score identical weights 0 and a swapped limb high."
 import numpy as np
 import pytest
 
-from lazyrig.prepared import CHAIN_ROLES
-from lazyrig.skin_metrics import (SEGMENTS, Skeleton, bend_poses, deformation_error, dominant_agreement, joint_roles,
+from lazyrig.model.prepared import CHAIN_ROLES
+from lazyrig.skin.metrics import (SEGMENTS, Skeleton, bend_poses, deformation_error, dominant_agreement, joint_roles,
                                   joint_segments, leaking_vertices, pose_vertices, segment_l1, segment_weights)
 
 NAMES = ["hips", "spine", "neck", "head", "l_clav", "l_shoulder", "l_elbow", "l_wrist", "r_clav", "r_shoulder", "r_elbow",

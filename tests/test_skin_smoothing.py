@@ -4,7 +4,7 @@ import numpy as np
 
 from lazyrig.rig import rig_mesh
 from lazyrig.sample import write_sample
-from lazyrig.skinning import MAX_INFLUENCES, smooth_weights
+from lazyrig.skin.attach import MAX_INFLUENCES, smooth_weights
 from test_retarget_reference import edge_stretch
 
 

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.match import fit_skeleton
-from lazyrig.mesh_pipeline import prepare_cached
-from lazyrig.prepared import CHAIN_ROLES
+from lazyrig.fit.match import fit_skeleton
+from lazyrig.mesh.prepare import prepare_cached
+from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.sample import write_sample
-from lazyrig.skinning import MAX_INFLUENCES, skin_prepared, skin_vertices
+from lazyrig.skin.attach import MAX_INFLUENCES, skin_prepared, skin_vertices
 
 from conftest import shared_path
 

@@ -16,7 +16,7 @@ import pytest
 
 from lazyrig.rig import parse_unit, parse_up, rig_mesh
 from lazyrig.sample import TEXTURE_COLOURS, build_sample, obj_text, write_sample
-from lazyrig.source_mesh import read_obj
+from lazyrig.formats.mesh_read import read_obj
 
 from conftest import REPO, shared_path
 from local_server import serve_pages
@@ -225,7 +225,7 @@ def test_zup_centimetre_body_comes_out_of_gltf_y_up_in_metres(tmp_path, private_
     root = _accessor(doc, anim.samplers[channel.sampler].output)
     assert 0.3 * HEIGHT < root[:, 1].min() and root[:, 1].max() < 0.7 * HEIGHT
     # FBX keeps its own coordinates and declares them (Z up, centimetres).
-    from lazyrig.export_fbx import build_document
+    from lazyrig.formats.fbx_write import build_document
     gs = next(n for n in build_document(run.rigged) if n.name == b"GlobalSettings")
     props = {p.props[0][1][4:].decode(): p.props[-1][1] for p in gs.children[1].children}
     assert int.from_bytes(props["UpAxis"], "little") == 2
@@ -370,7 +370,7 @@ def test_obj_reader_keeps_corners_polygons_groups_and_colours(tmp_path):
 def test_a_changed_source_falls_back_to_the_welded_mesh_and_says_so(tmp_path, private_cache):
     from lazyrig.rig import build_rigged_mesh, export_surface, fit_motion_skeleton, load_prepared
     from lazyrig.formats.motion_io import read_motion
-    from lazyrig.skinning import skin_prepared
+    from lazyrig.skin.attach import skin_prepared
 
     paths = write_sample(tmp_path / "s", "A", HEIGHT, textured=True)
     prepared = load_prepared(str(paths["textured_mesh"]))

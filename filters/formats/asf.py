@@ -36,10 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, RefusedError
-from .text import read_motion_text
-from ..rotations import elementary_matrix, euler_to_matrix
-from ..skeleton import Motion, Skeleton
+from lazyrig.errors import InputError, RefusedError
+from lazyrig.formats.text import read_motion_text
+from lazyrig.rotations import elementary_matrix, euler_to_matrix
+from lazyrig.model.skeleton import Motion, Skeleton
 
 CMU_FRAME_TIME = 1.0 / 120.0
 ROTATION_DOF = ("rx", "ry", "rz")

@@ -1,6 +1,6 @@
 """BVH (Biovision Hierarchy) reader and writer.
 
-Reading gives a :class:`lazyrig.skeleton.Motion` in the BVH convention
+Reading gives a :class:`lazyrig.model.skeleton.Motion` in the BVH convention
 ``world_j = world_parent @ T(t_j) @ R_j``:
 
 * ``R_j`` is the product of the joint's rotation channels in the order they are listed
@@ -42,11 +42,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import write_text_atomic
-from ..errors import InputError, OutputError
-from .text import read_motion_text
-from ..rotations import EULER_ORDERS, elementary_matrix, euler_to_matrix, matrix_to_euler
-from ..skeleton import Motion, Skeleton
+from lazyrig.atomic import write_text_atomic
+from lazyrig.errors import InputError, OutputError
+from lazyrig.formats.text import read_motion_text
+from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_to_matrix, matrix_to_euler
+from lazyrig.model.skeleton import Motion, Skeleton
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")

@@ -26,11 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from ..rotations import euler_to_matrix
-from ..skeleton import Motion
-from .fbx_read import FbxDocument, connections, objects_by_id, parse_fbx_bytes, properties70, split_object_name
-from .world_motion import motion_from_world
+from lazyrig.errors import InputError
+from lazyrig.rotations import euler_to_matrix
+from lazyrig.model.skeleton import Motion
+from lazyrig.formats.fbx_read import FbxDocument, connections, objects_by_id, parse_fbx_bytes, properties70, split_object_name
+from lazyrig.formats.world_motion import motion_from_world
 
 KTIME_PER_SECOND = 46186158000  # FBX time unit
 JOINT_KINDS = ("LimbNode", "Limb", "Root")

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from .text import read_motion_bytes
+from lazyrig.errors import InputError
+from lazyrig.formats.text import read_motion_bytes
 
 BINARY_MAGIC = b"Kaydara FBX Binary  \x00"
 BINARY_HEADER_BYTES = 27  # magic (21) + 0x1a 0x00 (2) + uint32 version

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..rotations import quat_to_matrix
-from ..skeleton import Motion
-from .world_motion import motion_from_world
+from lazyrig.errors import InputError
+from lazyrig.rotations import quat_to_matrix
+from lazyrig.model.skeleton import Motion
+from lazyrig.formats.world_motion import motion_from_world
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON, CHUNK_BIN = 0x4E4F534A, 0x004E4942

@@ -7,11 +7,11 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import InputError
-from ..skeleton import Motion
-from . import asf as asf_format
-from . import bvh as bvh_format
-from .text import decode_motion_text, read_motion_bytes
+from lazyrig.errors import InputError
+from lazyrig.model.skeleton import Motion
+from lazyrig.formats import asf as asf_format
+from lazyrig.formats import bvh as bvh_format
+from lazyrig.formats.text import decode_motion_text, read_motion_bytes
 
 MOTION_EXTENSIONS = (".bvh", ".asf", ".fbx", ".glb", ".gltf")
 _FORMAT_OF = {".bvh": "bvh", ".asf": "asf", ".fbx": "fbx", ".glb": "gltf", ".gltf": "gltf"}
@@ -80,9 +80,9 @@ def _read_motion(path: str | Path, amc: str | Path | None) -> LoadedMotion:
     if fmt in ("fbx", "gltf"):
         warnings = []
         if fmt == "fbx":
-            from .fbx_motion import parse_fbx_motion as parse
+            from lazyrig.formats.fbx_motion import parse_fbx_motion as parse
         else:
-            from .gltf_motion import parse_gltf_motion as parse
+            from lazyrig.formats.gltf_motion import parse_gltf_motion as parse
         motion = parse(data, str(p), warnings)
         return LoadedMotion(motion, fmt, str(p), hashlib.sha256(data).hexdigest(), warnings=tuple(warnings))
     digest = hashlib.sha256(data)

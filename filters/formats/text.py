@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
+from lazyrig.errors import InputError
 
 
 def read_motion_bytes(path: str | Path, empty_line: int | None = 1) -> bytes:

@@ -1,7 +1,7 @@
 """Turn per-frame world matrices of a joint tree (from FBX or glTF) into a BVH-convention Motion.
 
 Scene formats store each joint's local transform in its own oriented frame (pre-rotations,
-bone rolls, scales), while :class:`lazyrig.skeleton.Motion` expects a rest pose in which every
+bone rolls, scales), while :class:`lazyrig.model.skeleton.Motion` expects a rest pose in which every
 local rotation is the identity and offsets are world vectors. Given the world matrices of the
 rest pose and of every frame, the motion is rebuilt exactly:
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..skeleton import Motion, Skeleton
+from lazyrig.model.skeleton import Motion, Skeleton
 
 RIGID_TOLERANCE = 1e-6  # relative to the skeleton's extent: below this a child does not move on its bone
 # Rest offsets shorter than this (relative to the extent) are zero: float32 noise of the exporter

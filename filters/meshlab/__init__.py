@@ -8,7 +8,7 @@ the native MeshLab plugin, the .mlx runner and PLY layer export.
 """
 from __future__ import annotations
 
-from .registry import (
+from lazyrig.meshlab.registry import (
     FilterError,
     FilterSpec,
     ParamSpec,
@@ -34,15 +34,15 @@ __all__ = [
 def __getattr__(name: str):
     # Lazy: the array side and the MeshSet adapter import numpy/pymeshlab only when used.
     if name == "apply_on_arrays":
-        from .native import apply_on_arrays
+        from lazyrig.meshlab.native import apply_on_arrays
 
         return apply_on_arrays
     if name in ("load_mesh", "save_layer", "remember_source", "layer_from_mesh", "add_layer"):
-        from . import meshset
+        from lazyrig.meshlab import meshset
 
         return getattr(meshset, name)
     if name == "run_mlx":
-        from .mlx import run_mlx
+        from lazyrig.meshlab.mlx import run_mlx
 
         return run_mlx
     raise AttributeError(name)

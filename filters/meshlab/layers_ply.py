@@ -11,7 +11,7 @@ import os
 
 import numpy as np
 
-from ..atomic import atomic_open
+from lazyrig.atomic import atomic_open
 
 
 def _header(layer: dict, binary: bool) -> tuple[str, list[tuple[str, np.ndarray, str]]]:

@@ -12,7 +12,7 @@ import weakref
 
 import numpy as np
 
-from .native import apply_on_arrays, geometry_fingerprint, make_layer
+from lazyrig.meshlab.native import apply_on_arrays, geometry_fingerprint, make_layer
 
 # MeshSet -> {mesh id: (absolute source path, geometry fingerprint)}
 _SOURCES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -107,7 +107,7 @@ def add_layer(ms, layer: dict, set_as_current: bool = False) -> int:
 def apply_on_meshset(ms, spec, params: dict) -> dict:
     """Convert `ms` to layer dicts, run the array implementation, write the result back."""
     if ms.mesh_number() == 0:
-        from .registry import FilterError
+        from lazyrig.meshlab.registry import FilterError
 
         raise FilterError(f"filter {spec.name}: the MeshSet is empty; load a body mesh first")
     ids = mesh_ids(ms)
@@ -141,7 +141,7 @@ def apply_on_meshset(ms, spec, params: dict) -> dict:
 def save_layer(ms, path: str | os.PathLike, mesh_id: int | None = None, binary: bool = True) -> None:
     """Save a layer as PLY with all its custom attributes (and its edges, which pymeshlab's own
     PLY export drops: edge layers go through lazyrig's writer)."""
-    from .layers_ply import write_layer_ply
+    from lazyrig.meshlab.layers_ply import write_layer_ply
 
     mid = ms.current_mesh_id() if mesh_id is None else mesh_id
     layer = layer_from_mesh(ms, mid)

@@ -27,8 +27,8 @@ import xml.parsers.expat
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError, LazyrigError
-from .registry import FilterError, FilterSpec, find_filter
+from lazyrig.errors import InputError, LazyrigError
+from lazyrig.meshlab.registry import FilterError, FilterSpec, find_filter
 
 VARIABLES = ("MESH", "MESH_DIR", "MESH_STEM", "OUT_DIR", "MOTION", "AMC")
 _OPTIONAL_VARIABLES = ("AMC",)  # an unset optional variable becomes the empty string
@@ -362,7 +362,7 @@ def check_mlx(script: str | os.PathLike, variables: dict | None = None) -> list[
 
 def run_mlx(script: str | os.PathLike, ms, variables: dict | None = None) -> MlxRun:
     """Validate the whole script, then apply it to the MeshSet `ms` chunk by chunk."""
-    from .registry import apply_filter
+    from lazyrig.meshlab.registry import apply_filter
 
     plan = check_mlx(script, variables)
     run = MlxRun(str(script))
@@ -385,7 +385,7 @@ def run_mlx_on_file(script: str | os.PathLike, mesh_path: str | os.PathLike, out
     """Load `mesh_path`, run `script` on it and (optionally) save every layer as PLY in `out_dir`."""
     import pymeshlab
 
-    from .meshset import load_mesh, mesh_ids, save_layer
+    from lazyrig.meshlab.meshset import load_mesh, mesh_ids, save_layer
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, LazyrigError, RefusedError
-from .registry import FilterError, get_filter
+from lazyrig.errors import InputError, LazyrigError, RefusedError
+from lazyrig.meshlab.registry import FilterError, get_filter
 
 LMSA_PREFIX = "lmsa_"
 CANDIDATES_LAYER = "lmsa_candidates"
@@ -163,7 +163,7 @@ def _file_key(path: str) -> tuple:
 def default_cache_dir() -> Path:
     """Where derived body meshes go: the preparation cache folder (LAZYRIG_CACHE_DIR or
     ~/.cache/lazyrig)."""
-    from ..mesh_pipeline import default_cache_dir as pipeline_cache_dir
+    from lazyrig.mesh.prepare import default_cache_dir as pipeline_cache_dir
 
     return Path(pipeline_cache_dir())
 
@@ -174,7 +174,7 @@ def _source_fingerprints(src: str) -> tuple[str | None, str | None]:
     def make():
         import pymeshlab
 
-        from ..mesh_io import load_mesh
+        from lazyrig.mesh.io import load_mesh
 
         raw = None
         ms = pymeshlab.MeshSet()
@@ -212,7 +212,7 @@ def body_mesh_path(layer: dict, cache_dir: str = "") -> str:
     """The file the body layer is prepared from: its source, or a content-named cached PLY."""
     if _source_geometry_matches(layer):
         return str(layer["source_path"])
-    from .layers_ply import write_layer_ply
+    from lazyrig.meshlab.layers_ply import write_layer_ply
 
     folder = Path(cache_dir) if cache_dir else default_cache_dir()
     folder = folder / "layers"
@@ -226,7 +226,7 @@ def body_mesh_path(layer: dict, cache_dir: str = "") -> str:
 
 def _prepare(path: str, face_budget: int, cache_dir: str):
     """PreparedMesh of `path` (memoised), through the disk cache when the budget is default."""
-    from .. import mesh_pipeline
+    from lazyrig.mesh import prepare as mesh_pipeline
 
     def make():
         sig = inspect.signature(mesh_pipeline.prepare_cached)
@@ -260,21 +260,21 @@ def _motion(params: dict):
     if not path:
         raise FilterError("parameter 'motion_path' is required: the motion file (BVH or ASF) to fit")
     amc = params.get("amc_path") or None
-    from ..formats.motion_io import read_motion
+    from lazyrig.formats.motion_io import read_motion
 
     key = ("motion",) + _file_key(path) + ((_file_key(amc) if amc else None),)
     return _memo(key, lambda: read_motion(path, amc=amc))
 
 
 def _fit(mesh_path: str, prepared, loaded, params: dict):
-    from .. import rig
+    from lazyrig import rig
 
     key = ("fit", prepared.sha256, loaded.sha256, loaded.path, int(params.get("face_budget", 50000)), mesh_path)
     return _memo(key, lambda: rig.fit_motion_skeleton(prepared, loaded))
 
 
 def _rigged(mesh_path: str, prepared, loaded, fit, params: dict):
-    from .. import rig
+    from lazyrig import rig
 
     key = ("rigged", prepared.sha256, loaded.sha256, loaded.path, int(params.get("face_budget", 50000)), mesh_path)
     return _memo(key, lambda: rig.build_rigged_mesh(prepared, loaded, fit))
@@ -328,7 +328,7 @@ def _candidate_arrays(prepared):
     n = sk.positions.shape[0]
     role_id = np.full(n, -1, dtype=np.int64)
     side = np.zeros(n, dtype=np.int64)
-    from ..prepared import CHAIN_ROLES
+    from lazyrig.model.prepared import CHAIN_ROLES
 
     for chain in sk.chains:
         ids = np.asarray(chain.candidate_ids, dtype=np.int64)
@@ -361,7 +361,7 @@ def generate_candidate_joints(layers, current, params) -> dict:
     positions, attrs, role_id = _candidate_arrays(prepared)
     out = make_layer(CANDIDATES_LAYER, positions, attributes=attrs, quality=role_id.astype(np.float64),
                      colors=_palette(role_id), replace=_layer_index(layers, CANDIDATES_LAYER))
-    from ..prepared import CHAIN_ROLES
+    from lazyrig.model.prepared import CHAIN_ROLES
 
     roles = "chain roles: " + ", ".join(f"{i}={r}" for i, r in enumerate(CHAIN_ROLES))
     return {"layers": [out], "log": f"{path}: {_roles_log(prepared)}\n{roles}"}
@@ -392,7 +392,7 @@ def compute_candidate_skeleton(layers, current, params) -> dict:
 
 def compute_joint_semantics(layers, current, params) -> dict:
     """Semantics of a motion file's skeleton (as a new layer) or of the current edge tree."""
-    from ..semantics import compute_semantics, skeleton_semantics
+    from lazyrig.fit.semantics import compute_semantics, skeleton_semantics
 
     if params.get("motion_path"):
         loaded = _motion(params)
@@ -504,7 +504,7 @@ def compute_skin_weights(layers, current, params) -> dict:
     # The rig carries the user's own vertices (seams split, nothing welded); the layer may be
     # that mesh or MeshLab's cleaned copy. Each layer vertex at a rig vertex's position (within
     # a millionth of the height; co-located rig vertices carry identical weights) takes its weights.
-    from ..source_mesh import transfer_map
+    from lazyrig.formats.mesh_read import transfer_map
 
     onto = transfer_map(np.asarray(layers[b]["vertices"], dtype=np.float64), rigged.vertices)
     same = bool(len(onto.distance)) and float(onto.distance.max()) <= 1e-6 * prepared.height
@@ -571,7 +571,7 @@ def save_rigged_mesh(layers, current, params) -> dict:
     if not params.get("motion_path"):
         raise FilterError("parameter 'motion_path' is required: the motion file (BVH or ASF) to fit")
     out = output_path_for(params.get("output_path") or "rigged.glb", params.get("format", "auto"))
-    from .. import rig
+    from lazyrig import rig
 
     b = body_layer_index(layers, current)
     path = body_mesh_path(layers[b], params.get("cache_dir", ""))

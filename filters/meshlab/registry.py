@@ -12,7 +12,7 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import LazyrigError
+from lazyrig.errors import LazyrigError
 
 PARAM_TYPES = ("bool", "int", "float", "string", "enum", "file_open", "file_save")
 
@@ -319,7 +319,7 @@ def describe_filters() -> list[dict]:
 
 def apply_filter(ms, name: str, **params) -> dict:
     """Apply the LMSA filter `name` to the MeshSet `ms`; returns {"log", "layers"}."""
-    from .meshset import apply_on_meshset
+    from lazyrig.meshlab.meshset import apply_on_meshset
 
     spec = get_filter(name)
     resolved = spec.resolve(params)

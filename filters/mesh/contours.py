@@ -28,7 +28,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .slicing import Segments
+from lazyrig.mesh.slicing import Segments
 
 
 @dataclass(frozen=True, eq=False)

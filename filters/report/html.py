@@ -5,7 +5,7 @@ three.js viewer that plays the GLB when the card is opened), filters by status a
 confidence, and, given a second batch folder, the diff table of `lazyrig report diff`. The
 cards are rendered here, every user string (scan names, reasons, joint names) through
 `html.escape`, so a hostile file name is text; the page script only reads data attributes and
-sets textContent. three.js is vendored (filters/report_assets/three, MIT) and copied to
+sets textContent. three.js is vendored (filters/report/assets/three, MIT) and copied to
 OUT/_review/. Cards and filters work from file://; browsers load ES modules and the GLB only
 over HTTP, so the viewer needs the folder served (any static server).
 """
@@ -17,11 +17,11 @@ import shutil
 from pathlib import Path
 from urllib.parse import quote
 
-from .atomic import write_text_atomic
-from .errors import InputError
-from .report_diff import Change, diff_paths, load_any
+from lazyrig.atomic import write_text_atomic
+from lazyrig.errors import InputError
+from lazyrig.report.diff import Change, diff_paths, load_any
 
-ASSETS = Path(__file__).resolve().parent / "report_assets"
+ASSETS = Path(__file__).resolve().parent / "assets"
 ASSET_DIR = "_review"  # beside index.html
 PAGE_NAME = "index.html"
 LOW_SCAN_MEAN = 0.55  # default of the page's low-confidence filter: a scan whose mean joint confidence is below

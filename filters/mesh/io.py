@@ -1,5 +1,5 @@
 """Load a triangle mesh through pymeshlab (OBJ, PLY, STL, OFF; glTF/GLB and FBX through
-lazyrig.source_mesh, node transforms applied) and clean it.
+lazyrig.formats.mesh_read, node transforms applied) and clean it.
 
 Cleaning removes duplicate and unreferenced vertices, duplicate and null (zero-area) faces,
 and nothing else: separately modelled shells (a head, hands, eyes) are kept, because the
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from lazyrig.errors import InputError
 
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb", ".fbx")
 
@@ -175,7 +175,7 @@ def _read_with_pymeshlab(path: Path):
     if path.suffix.lower() in (".gltf", ".glb", ".fbx"):
         # pymeshlab ignores glTF node transforms and reads no FBX; the project's readers place
         # every mesh (skinned ones in their bind pose), so the analysis sees what is exported.
-        from .source_mesh import read_source_mesh
+        from lazyrig.formats.mesh_read import read_source_mesh
 
         source = read_source_mesh(str(path))
         ms.add_mesh(pymeshlab.Mesh(vertex_matrix=source.vertices, face_matrix=source.faces.astype(np.int32)))

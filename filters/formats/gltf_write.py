@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 import pygltflib as g
 
-from .atomic import write_bytes_atomic
-from .rig_model import Clip, RiggedMesh
+from lazyrig.atomic import write_bytes_atomic
+from lazyrig.model.rigged import Clip, RiggedMesh
 
 ARRAY_BUFFER = 34962
 ELEMENT_ARRAY_BUFFER = 34963

@@ -22,7 +22,7 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
   around that height), head_top: the head chain's end.
 Each landmark carries a confidence from the strength of its evidence (lower for a fixed offset
 or a proportion than for evidence seen directly, halved for an arm whose upper arm : forearm is
-far from the motion's). On a mesh whose surface mirrors around a limb pair (`lazyrig.symmetry`)
+far from the motion's). On a mesh whose surface mirrors around a limb pair (`lazyrig.mesh.symmetry`)
 the pair's landmarks are fitted as mirror pairs and the axial ones put on the plane
 (`_mirror_landmarks`); `MeshLandmarks.symmetry` says which.
 """
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .prepared import CHAIN_ROLES, PreparedMesh
+from lazyrig.model.prepared import CHAIN_ROLES, PreparedMesh
 
 HIPS_ABOVE_CROTCH = 0.045  # body heights: the hip joints' line sits above the crotch
 HIP_BELOW_HIPS = 0.015
@@ -500,12 +500,12 @@ def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = 
 
 def _mirror_landmarks(prepared: PreparedMesh, pts: dict, conf: dict, notes: dict, chains: dict, radii: dict) -> dict:
     """Where the mesh mirrors a limb pair (the surface around its chains has a mirror image
-    across the body's plane, `lazyrig.symmetry`), fit that pair's landmarks as mirror pairs: the two fits mirrored
+    across the body's plane, `lazyrig.mesh.symmetry`), fit that pair's landmarks as mirror pairs: the two fits mirrored
     and averaged; when they disagree by more than PAIR_AGREE, the side with the stronger
     evidence - nearer the motion's own proportion where one is used - mirrored, at a lower
     confidence. The axial landmarks go on the plane when both limb pairs mirror. A raised arm
     or a scan keeps per-side fits for what does not mirror. Returns the report's `symmetry`."""
-    from .symmetry import MirrorPlane
+    from lazyrig.mesh.symmetry import MirrorPlane
 
     params = prepared.params.get("symmetry") if isinstance(prepared.params, dict) else None
     if not params:

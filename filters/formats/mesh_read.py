@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .rig_model import Material, Texture
+from lazyrig.errors import InputError
+from lazyrig.model.rigged import Material, Texture
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 JPEG_MAGIC = b"\xff\xd8\xff"
@@ -290,7 +290,7 @@ def _accessor(doc, path: Path, index: int, buffers: dict) -> np.ndarray:
 def _node_matrix(node) -> np.ndarray:
     if node.matrix:
         return np.asarray(node.matrix, dtype=np.float64).reshape(4, 4).T
-    from .rotations import quat_to_matrix
+    from lazyrig.rotations import quat_to_matrix
 
     m = np.eye(4)
     r = quat_to_matrix(np.asarray(node.rotation, dtype=np.float64)) if node.rotation else np.eye(3)
@@ -468,7 +468,7 @@ def transfer_map(source_vertices: np.ndarray, welded_vertices: np.ndarray) -> Tr
 # --------------------------------------------------------------------------- FBX
 
 def _fbx_euler(deg) -> np.ndarray:
-    from .export_fbx import euler_xyz_to_matrix
+    from lazyrig.formats.fbx_write import euler_xyz_to_matrix
 
     return euler_xyz_to_matrix(np.radians(np.asarray(deg, dtype=np.float64)))
 
@@ -476,7 +476,7 @@ def _fbx_euler(deg) -> np.ndarray:
 def _fbx_model_matrix(model, parents: dict, models: dict) -> np.ndarray:
     """World matrix of a Model: parent chain of T * PreRotation * R * PostRotation^-1 * S
     (rotation pivots and offsets are not used by the exporters this reads)."""
-    from .formats.fbx_read import properties70
+    from lazyrig.formats.fbx_read import properties70
 
     m = np.eye(4)
     node, guard = model, 0
@@ -533,7 +533,7 @@ def _fbx_texture(doc_objects: dict, children_of: dict, material_id: int, path: P
                 content = video.find("Content")
                 data = content.prop(0) if content is not None else None
                 if isinstance(data, bytes) and data:
-                    from .formats.fbx_read import split_object_name
+                    from lazyrig.formats.fbx_read import split_object_name
 
                     return Texture(name=split_object_name(video.prop(1))[0] or "texture", mime=image_mime(data), data=data)
                 names += [video.find(k).prop(0) for k in ("RelativeFilename", "Filename") if video.find(k) is not None]
@@ -551,7 +551,7 @@ def read_fbx(path: Path) -> SourceMesh:
     its Model (skinned meshes as bound; clusters, skeletons and animation ignored), one output
     vertex per distinct (control point, UV) corner, UVs, vertex colours, materials by polygon,
     diffuse textures embedded or beside the file."""
-    from .formats.fbx_read import connections, objects_by_id, properties70, read_fbx_document, split_object_name
+    from lazyrig.formats.fbx_read import connections, objects_by_id, properties70, read_fbx_document, split_object_name
 
     doc = read_fbx_document(path)
     objects = objects_by_id(doc)
@@ -648,7 +648,7 @@ def read_fbx(path: Path) -> SourceMesh:
 
 def fbx_declared_frame(path: str) -> tuple[tuple[float, float, float] | None, float | None]:
     """(up axis, metres per unit) an FBX file's GlobalSettings declare (None where absent)."""
-    from .formats.fbx_read import properties70, read_fbx_document
+    from lazyrig.formats.fbx_read import properties70, read_fbx_document
 
     gs = read_fbx_document(path).find("GlobalSettings")
     if gs is None:

@@ -1,7 +1,7 @@
 """COMPUTE_TRANS (seed section 2.6): drive the fitted skeleton with the motion's frames.
 
 The fitted skeleton has the motion's joints and hierarchy but the mesh's bone directions and
-lengths, and its bind pose has identity rotations (`lazyrig.rig_model`). For each joint J the
+lengths, and its bind pose has identity rotations (`lazyrig.model.rigged`). For each joint J the
 seed rotates the fitted bone OJ onto the motion's rest offset O'J' (axis = cross product,
 angle between them); that alignment Q_J is then followed by the motion's own rotations:
 
@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import rotation_between
-from .skeleton import Motion
+from lazyrig.rotations import rotation_between
+from lazyrig.model.skeleton import Motion
 
 ZERO_LENGTH = 1e-9
 SLERP_LINEAR_BELOW = 1e-6  # sin(angle) under which slerp's weights are ill-conditioned: use lerp
@@ -179,7 +179,7 @@ def retarget(
 def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World rotations (F, J, 3, 3) and positions (F, J, 3) from local quaternions and
     translations (forward kinematics; used by tests and the report)."""
-    from .rotations import quat_to_matrix
+    from lazyrig.rotations import quat_to_matrix
 
     r = quat_to_matrix(rotations_q)
     f, n = r.shape[:2]

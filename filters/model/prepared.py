@@ -87,7 +87,7 @@ class CandidateSkeleton:
     radius: np.ndarray  # (N,) contour radius at each candidate (0 where none)
     contour_ids: np.ndarray  # (N,) contour each candidate came from, -1 for synthetic points
     chains: tuple[CandidateChain, ...]
-    semantics: object  # lazyrig.semantics.JointSemantics of this tree
+    semantics: object  # lazyrig.fit.semantics.JointSemantics of this tree
     lines: np.ndarray | None = None  # (k, 2, 3) fitted k-line segments, working frame
 
     def chain(self, role: str) -> CandidateChain | None:

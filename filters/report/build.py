@@ -1,4 +1,4 @@
-"""The rig report (schema "lazyrig.report/1"): what was fitted, matched, skinned and written.
+"""The rig report (schema "lazyrig.report.build/1"): what was fitted, matched, skinned and written.
 
 Deterministic: the same inputs give a byte-identical file (sorted keys, floats rounded to 6
 decimals, paths exactly as the user gave them). Everything that varies between runs (timings,
@@ -10,9 +10,9 @@ import json
 
 import numpy as np
 
-from . import __version__
+from lazyrig import __version__
 
-SCHEMA = "lazyrig.report/1"
+SCHEMA = "lazyrig.report.build/1"
 DIGITS = 6
 
 
@@ -71,7 +71,7 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
             "reason": fit.reasons[j],
             "pulled_inside": bool(fit.pulled_inside[j]),
         })
-    from .export_gltf import gltf_frame_info
+    from lazyrig.formats.gltf_write import gltf_frame_info
 
     unmatched = [{"name": names[j], "reason": fit.reasons[j]} for j in range(len(names)) if not fit.matched[j]]
     return {
@@ -123,7 +123,7 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
 
 def _skinning(fit, skin, timings: dict) -> dict:
     """Influences per vertex and leaks across body segments (issue 11); the time is timings_s.skin."""
-    from .skin_metrics import skin_summary
+    from lazyrig.skin.metrics import skin_summary
 
     out = skin_summary(skin.joints, skin.weights, fit.parents, fit.anatomy.keys)
     out["method"] = "bone_heat" if skin.method == "heat" else "gaussian"

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .prepared import CHAIN_ROLES
-from .skeleton import topological_order
-from .rotations import axis_angle_to_matrix
+from lazyrig.model.prepared import CHAIN_ROLES
+from lazyrig.model.skeleton import topological_order
+from lazyrig.rotations import axis_angle_to_matrix
 
 SIDE_PARTS = ("hip", "knee", "ankle", "shoulder", "elbow", "wrist")
 SEGMENTS = ("trunk",) + tuple(f"{s}_{p}" for s in ("l", "r") for p in ("thigh", "shin", "foot", "upper_arm", "forearm", "hand"))

@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .atomic import write_bytes_atomic
-from .errors import LazyrigError, OutputError
-from .rig_model import RiggedMesh
-from .rotations import quat_to_matrix
+from lazyrig.atomic import write_bytes_atomic
+from lazyrig.errors import LazyrigError, OutputError
+from lazyrig.model.rigged import RiggedMesh
+from lazyrig.rotations import quat_to_matrix
 
 FBX_VERSION = 7400
 KTIME_PER_SECOND = 46186158000

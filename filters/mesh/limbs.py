@@ -33,7 +33,7 @@ Steps (beyond the seed where it measurably helps, see the module notes in mesh_p
 Where this departs from the seed: the seed fits k-lines to all candidates and joins them;
 here the chains come from tracking the sections (legs, torso, arms) and re-cutting each limb
 perpendicular to its own axis, which gives one centre per 1 % of height with a meaningful
-radius; k-lines (lazyrig.klines) are then fitted per chain and stored as the bones
+radius; k-lines (lazyrig.mesh.klines) are then fitted per chain and stored as the bones
 (`CandidateSkeleton.lines`).
 """
 from __future__ import annotations
@@ -43,9 +43,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .contours import Loops, join_loops, point_in_loop
-from .errors import RefusedError
-from .slicing import slice_planes
+from lazyrig.mesh.contours import Loops, join_loops, point_in_loop
+from lazyrig.errors import RefusedError
+from lazyrig.mesh.slicing import slice_planes
 
 K0_SPACING = 0.005  # family 0 / 1 plane spacing (fraction of height)
 LIMB_STEP = 0.01  # limb re-cut spacing
@@ -155,7 +155,7 @@ def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
 
 def find_legs(loops: Loops, by_level: list, offsets: np.ndarray):
     """Seed the two legs: a level near 15 % of height with a clean leg pair."""
-    from .body_frame import leg_pair
+    from lazyrig.mesh.frame import leg_pair
 
     best = None
     for k, y in enumerate(offsets):
@@ -645,7 +645,7 @@ def lobe_march(mesh: Mesh, cuts: list, side: int, max_steps: int = 45) -> list:
     each plane across the arm cuts one loop (torso + arm); the arm is the lobe on the outer
     side, whose outline is fitted by a circle of the arm's radius. Returns new proximal
     candidates (nearest the free part first); radius = the arm radius, no contour of their own."""
-    from .contours import plane_basis
+    from lazyrig.mesh.contours import plane_basis
 
     head = np.array([c.centroid for c in cuts[: max(3, min(8, len(cuts)))]])
     if len(head) < 3:
@@ -779,7 +779,7 @@ def _choose_arms(v, f, fam: Family0, store: ContourStore) -> tuple[dict, int, Lo
 
 
 def _classify_pose(angle_deg: float) -> str:
-    from .pose import classify_arm_angle
+    from lazyrig.mesh.pose import classify_arm_angle
 
     return classify_arm_angle(angle_deg)
 

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import RefusedError
-from .prepared import CHAIN_ROLES
-from .semantics import JointSemantics, compute_semantics
+from lazyrig.errors import RefusedError
+from lazyrig.model.prepared import CHAIN_ROLES
+from lazyrig.fit.semantics import JointSemantics, compute_semantics
 
 ROLE = {r: i for i, r in enumerate(CHAIN_ROLES)}
 SIDES = (("l", 1), ("r", -1))
@@ -307,7 +307,7 @@ def _structure(pos: np.ndarray, parents: np.ndarray, sem: JointSemantics) -> tup
 
 def _up_candidates(pos: np.ndarray, parents: np.ndarray) -> list[np.ndarray]:
     """The detected up first, then the six signed axes (+Y, +Z first: the common conventions)."""
-    from .semantics import detect_up
+    from lazyrig.fit.semantics import detect_up
 
     out = [detect_up(pos, parents)]
     for axis in ((0, 1, 0), (0, 0, 1), (0, -1, 0), (0, 0, -1), (1, 0, 0), (-1, 0, 0)):

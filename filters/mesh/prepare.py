@@ -30,7 +30,7 @@ Contours (PreparedMesh.contours): family 0 = planes across up (0.5 % of height a
 1 = planes across the left-right axis (kept when the arms were found with them, T/A poses),
 2 = limb re-cuts perpendicular to the local limb axis. Each contour lists the faces of the
 working (decimated) mesh it crosses, for skinning; centroids are perimeter-weighted curve
-centroids (see lazyrig.contours). All positions are in the working frame; use
+centroids (see lazyrig.mesh.contours). All positions are in the working frame; use
 `frame.to_input` for the input's own coordinates and units.
 """
 from __future__ import annotations
@@ -43,16 +43,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .atomic import write_bytes_atomic
-from .body_frame import detect_up, final_frame, provisional_frame, rotation_between
-from .candidates import Refusal, analyse_family0, build_skeleton, front_cue, rotate_family0
-from .decimate import DEFAULT_FACE_BUDGET, decimate
-from .errors import InputError, LazyrigError, RefusedError
-from .klines import fit_klines
-from .mesh_io import load_mesh
-from .prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
-from .symmetry import find_mirror_plane
+from lazyrig import __version__
+from lazyrig.atomic import write_bytes_atomic
+from lazyrig.mesh.frame import detect_up, final_frame, provisional_frame, rotation_between
+from lazyrig.mesh.limbs import Refusal, analyse_family0, build_skeleton, front_cue, rotate_family0
+from lazyrig.mesh.decimate import DEFAULT_FACE_BUDGET, decimate
+from lazyrig.errors import InputError, LazyrigError, RefusedError
+from lazyrig.mesh.klines import fit_klines
+from lazyrig.mesh.io import load_mesh
+from lazyrig.model.prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
+from lazyrig.mesh.symmetry import find_mirror_plane
 
 PIPELINE_VERSION = "mesh-9"  # bump when results change: invalidates cached results
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
@@ -77,7 +77,7 @@ def _contours_from_store(store) -> Contours:
 
 
 def _semantics(positions: np.ndarray, parents: np.ndarray):
-    from .semantics import compute_semantics
+    from lazyrig.fit.semantics import compute_semantics
 
     return compute_semantics(positions, parents, up=np.array([0.0, 1.0, 0.0]), facing=np.array([0.0, 0.0, 1.0]))
 
@@ -271,7 +271,7 @@ def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None 
     """prepare_mesh with a cache keyed by the mesh's content sha256, params and version.
 
     A hit returns the stored result (timings_s then has "cache_hit": 1.0 and the lookup time)."""
-    from .mesh_io import file_sha256, _check_readable
+    from lazyrig.mesh.io import file_sha256, _check_readable
 
     p = Path(path)
     _check_readable(p)

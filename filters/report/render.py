@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .atomic import write_bytes_atomic
+from lazyrig.atomic import write_bytes_atomic
 
 BACKGROUND = (250, 250, 250)
 MESH_RGB = np.array([190.0, 196.0, 205.0])

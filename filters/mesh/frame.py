@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contours import Loops, join_loops
-from .prepared import BodyFrame
-from .slicing import slice_planes
+from lazyrig.mesh.contours import Loops, join_loops
+from lazyrig.model.prepared import BodyFrame
+from lazyrig.mesh.slicing import slice_planes
 
 LEG_LEVELS = (0.10, 0.15, 0.20, 0.25, 0.30)
 TOP_LEVELS = (0.03, 0.06, 0.10)

@@ -5,8 +5,8 @@ The output skeleton is exactly the motion's (same joints, names, hierarchy). Ste
    whose Distance is nearest its own (filter by Orientation, then binary search by Distance
    along the chain, which is sorted from the attachment).
 2. Settle the anatomical landmarks (hips, hip, knee, ankle, shoulder, elbow, wrist, neck; see
-   `lazyrig.anatomy` for how they are found name-free in the motion) on the mesh's evidence
-   (`lazyrig.landmarks`: branch points, narrowing of contour radius, bends), keeping the
+   `lazyrig.fit.motion_anatomy` for how they are found name-free in the motion) on the mesh's evidence
+   (`lazyrig.fit.landmarks`: branch points, narrowing of contour radius, bends), keeping the
    motion's topology.
 3. Every other joint is placed by its Distance between the landmarks that bracket it on its
    chain (spine joints between hips and neck, clavicles between chest and shoulder, twist
@@ -22,11 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .anatomy import ROLE, MotionAnatomy, analyse_motion
-from .inside import InsideTester
-from .landmarks import MeshLandmarks, find_landmarks
-from .prepared import CHAIN_ROLES, PreparedMesh
-from .rotations import rotation_between
+from lazyrig.fit.motion_anatomy import ROLE, MotionAnatomy, analyse_motion
+from lazyrig.mesh.inside import InsideTester
+from lazyrig.fit.landmarks import MeshLandmarks, find_landmarks
+from lazyrig.model.prepared import CHAIN_ROLES, PreparedMesh
+from lazyrig.rotations import rotation_between
 
 CONTOUR_INSIDE = 0.6
 # Landmark pairs that bound a straight stretch of a chain (in chain order).

@@ -13,9 +13,9 @@ import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from .errors import InputError
+from lazyrig.errors import InputError
 
-REPORT_SCHEMA = "lazyrig.report/1"
+REPORT_SCHEMA = "lazyrig.report.build/1"
 SUMMARY_SCHEMA = "lazyrig.batch/1"
 
 

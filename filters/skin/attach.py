@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .prepared import CHAIN_ROLES
-from .skeleton import topological_order
+from lazyrig.model.prepared import CHAIN_ROLES
+from lazyrig.model.skeleton import topological_order
 
 MAX_INFLUENCES = 4
 SMOOTHING_ITERATIONS = 4  # neighbour averaging of the weights over the surface
@@ -251,7 +251,7 @@ def skin_prepared_heat(prepared, joint_positions_work: np.ndarray, parents: np.n
     jp = np.asarray(joint_positions_work, dtype=np.float64)
     verts, faces = np.asarray(prepared.work_vertices, dtype=np.float64), np.asarray(prepared.work_faces, dtype=np.int64)
     labels_w, _ = vertex_labels(prepared)
-    from .export_gltf import vertex_normals
+    from lazyrig.formats.gltf_write import vertex_normals
 
     sources, dist, used_labels, owner = nearest_bones(verts, vertex_normals(verts, faces), labels_w, jp, parents, joint_roles)
     shell = shells(verts, faces)
@@ -706,7 +706,7 @@ def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray
     modelled apart that rests on the thigh stays with the arm; a ponytail binds to the head)."""
     from scipy import sparse
 
-    from .inside import inside_mesh
+    from lazyrig.mesh.inside import inside_mesh
 
     shell = shells(vertices, faces) if shell is None else shell
     n_shells = int(shell.max()) + 1 if len(shell) else 0

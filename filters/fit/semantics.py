@@ -373,7 +373,7 @@ def compute_semantics(
 
 
 def skeleton_semantics(skeleton, up: np.ndarray | None = None, **kwargs) -> JointSemantics:
-    """Semantics of a `lazyrig.skeleton.Skeleton` from its rest positions."""
+    """Semantics of a `lazyrig.model.skeleton.Skeleton` from its rest positions."""
     return compute_semantics(skeleton.rest_positions, skeleton.parents, up, **kwargs)
 
 

@@ -1,0 +1,1 @@
+"""COMPUTE_TRANS: the motion's rotations retargeted onto the fitted rest pose."""

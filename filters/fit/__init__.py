@@ -1,0 +1,1 @@
+"""SEMANTICS and MATCH: joint quadruples, the motion's anatomy, landmarks on the mesh, the fit."""

@@ -1,0 +1,1 @@
+"""The JSON report, report diffs, the HTML review page and PNG drawings."""

@@ -1,0 +1,1 @@
+"""ATTACH: skin weights (Gaussians of distance or bone heat) and their metrics."""
