@@ -39,7 +39,7 @@ def register(subparsers) -> None:
     p.add_argument("--amc", action="append", default=[], metavar="FILE",
                    help="AMC frames for an ASF skeleton (repeatable: with one ASF, one clip per AMC; with several "
                         "ASFs, one AMC each in order). An ASF without --amc gives the rest pose, with a warning")
-    p.add_argument("--report", metavar="FILE", help="write the JSON report (schema lazyrig.report.build/1) here (default: none)")
+    p.add_argument("--report", metavar="FILE", help="write the JSON report (schema lazyrig.report/1) here (default: none)")
     p.add_argument("--png", metavar="FILE", help="draw the fitted skeleton in the mesh, front and side, to this .png (default: none)")
     root = p.add_mutually_exclusive_group()
     root.add_argument("--in-place", action="store_true",

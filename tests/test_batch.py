@@ -34,7 +34,7 @@ def fake_runner(job):
         return ScanResult(job.rel, "refused", "not a standing humanoid")
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.json").write_text(json.dumps({"schema": "lazyrig.report.build/1", "joints": [], "mesh": {"height": 1}}))
+    (out / "report.json").write_text(json.dumps({"schema": "lazyrig.report/1", "joints": [], "mesh": {"height": 1}}))
     time.sleep(0.05)
     return ScanResult(job.rel, "ok", None, f"{job.out_rel}/report.json", [f"{job.out_rel}/report.json"])
 
@@ -248,7 +248,7 @@ def _check_batch(tmp_path, all_shared: bool):
         assert got[rel]["status"] in allowed, (rel, got[rel])
         if got[rel]["status"] == "ok":
             report = json.loads((out1 / got[rel]["report"]).read_text())
-            assert report["schema"] == "lazyrig.report.build/1" and report["joints"]
+            assert report["schema"] == "lazyrig.report/1" and report["joints"]
             assert all((out1 / o).is_file() for o in got[rel]["outputs"])
             assert any(o.endswith(".glb") for o in got[rel]["outputs"])
         else:

@@ -19,7 +19,7 @@ def make_report(height: float = 2.0) -> dict:
         joints.append({"name": name, "parent": parent, "semantics": {"orientation": 0}, "matched": name != "LeftHand",
                        "candidate": None if name == "LeftHand" else k, "position": [0.1 * k, height * k / 10, 0.0],
                        "confidence": 0.9, "reason": "interpolated" if name == "LeftHand" else None})
-    return {"schema": "lazyrig.report.build/1", "tool_version": "0.1.0",
+    return {"schema": "lazyrig.report/1", "tool_version": "0.1.0",
             "mesh": {"path": "m.obj", "sha256": "x", "faces_in": 10, "faces_used": 10, "up": [0, 1, 0],
                      "front": [0, 0, 1], "pose": "T", "height": height},
             "motion": {"path": "w.bvh"}, "joints": joints, "unmatched": [{"name": "LeftHand", "reason": "interpolated"}],

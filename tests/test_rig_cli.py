@@ -72,7 +72,7 @@ def test_rig_writes_glb_fbx_png_and_report(sample, capsys):
     assert (out / "rig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rep = json.loads((out / "r.json").read_text())
     assert REPORT_KEYS <= set(rep)
-    assert rep["schema"] == "lazyrig.report.build/1"
+    assert rep["schema"] == "lazyrig.report/1"
     assert set(rep["mesh"]) >= {"path", "sha256", "faces_in", "faces_used", "up", "front", "pose", "height"}
     assert set(rep["motion"]) >= {"path", "sha256", "format", "joints", "frames", "frame_time"}
     assert rep["mesh"]["path"] == str(paths["mesh"]) and rep["motion"]["format"] == "bvh"

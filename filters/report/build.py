@@ -1,4 +1,4 @@
-"""The rig report (schema "lazyrig.report.build/1"): what was fitted, matched, skinned and written.
+"""The rig report (schema "lazyrig.report/1"): what was fitted, matched, skinned and written.
 
 Deterministic: the same inputs give a byte-identical file (sorted keys, floats rounded to 6
 decimals, paths exactly as the user gave them). Everything that varies between runs (timings,
@@ -12,7 +12,7 @@ import numpy as np
 
 from lazyrig import __version__
 
-SCHEMA = "lazyrig.report.build/1"
+SCHEMA = "lazyrig.report/1"
 DIGITS = 6
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from lazyrig.errors import InputError
 
-REPORT_SCHEMA = "lazyrig.report.build/1"
+REPORT_SCHEMA = "lazyrig.report/1"
 SUMMARY_SCHEMA = "lazyrig.batch/1"
 
 
