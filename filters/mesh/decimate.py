@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-DEFAULT_FACE_BUDGET = 50_000
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
 
 
 def _with_fast_simplification(vertices: np.ndarray, faces: np.ndarray, budget: int):

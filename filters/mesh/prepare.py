@@ -47,7 +47,8 @@ from lazyrig import __version__
 from lazyrig.atomic import write_bytes_atomic
 from lazyrig.mesh.frame import detect_up, final_frame, provisional_frame, rotation_between
 from lazyrig.mesh.limbs import Refusal, analyse_family0, build_skeleton, front_cue, rotate_family0
-from lazyrig.mesh.decimate import DEFAULT_FACE_BUDGET, decimate
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
+from lazyrig.mesh.decimate import decimate
 from lazyrig.errors import InputError, LazyrigError, RefusedError
 from lazyrig.mesh.klines import fit_klines
 from lazyrig.mesh.io import load_mesh
