@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("bodies", nargs="*", default=["cesium_man", "gdquest_mannequiny", "makehuman_base", "makehuman_dense"])
     args = ap.parse_args(argv)
-    from lazyrig.mesh.io import load_mesh
+    from lazyrig.mesh.io import read_working_mesh
     from lazyrig.formats.mesh_read import read_source_mesh, transfer_map
 
     for body in args.bodies:
@@ -39,7 +39,7 @@ def main(argv=None) -> int:
             print(f"{body}: not found under {SHARED}")
             continue
         t_read, src = _best(lambda: read_source_mesh(str(mesh)), args.repeat)
-        t_load, welded = _best(lambda: load_mesh(mesh), args.repeat)
+        t_load, welded = _best(lambda: read_working_mesh(mesh), args.repeat)
         t_map, moved = _best(lambda: transfer_map(src.vertices, welded.vertices), args.repeat)
         print(f"{body}: {len(src.vertices)} source vertices ({len(welded.vertices)} welded) | source read {t_read:.3f} s"
               f" | skin transfer {t_map:.3f} s (max distance {moved.distance.max():.2e}) | pymeshlab load+clean {t_load:.3f} s")

@@ -8,7 +8,7 @@ import pytest
 from lazyrig.errors import InputError
 from lazyrig.formats.fbx_write import Node, encode_document, i32, i64, object_name, p_node, prop_vec, string
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.mesh.io import load_mesh
+from lazyrig.mesh.io import read_working_mesh
 
 
 @pytest.mark.parametrize("name, text, needle", [
@@ -21,7 +21,7 @@ def test_mesh_checks_fuzz_crashes_are_input_errors(tmp_path, name, text, needle)
     path = tmp_path / name
     path.write_bytes(text.encode("latin-1"))
     with pytest.raises(InputError, match=needle) as info:
-        load_mesh(path)
+        read_working_mesh(path)
     assert info.value.path == str(path)
 
 

@@ -8,14 +8,14 @@ import pytest
 
 from conftest import SHARED, shared_path
 from lazyrig.mesh.decimate import decimate
-from lazyrig.mesh.io import load_mesh
+from lazyrig.mesh.io import read_working_mesh
 from lazyrig.mesh.prepare import prepare_mesh
 from mesh_eval import score_body
 
 
 @pytest.mark.parametrize("method", ["fast_simplification", "pymeshlab"])
 def test_decimate_reaches_the_budget_and_keeps_the_shape(method):
-    m = load_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
+    m = read_working_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
     v, f, used = decimate(m.vertices, m.faces, 8000, method=method)
     assert used == method
     assert 7000 <= len(f) <= 8000 and f.max() < len(v)
@@ -34,7 +34,7 @@ def test_frame_for_minus_x_up_and_a_turned_body(tmp_path, body, turn_deg):
     """A body with up along -X and its facing turned about the vertical (a frame no file in
     the data set uses): the frame is recovered and the GT still lies on the chains."""
     src = shared_path("meshes", body)
-    m = load_mesh(src / "mesh.obj")
+    m = read_working_mesh(src / "mesh.obj")
     a = np.radians(turn_deg)
     turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])  # about Y
     up_to_minus_x = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=float)  # +Y -> -X

@@ -10,7 +10,7 @@ import pytest
 from conftest import shared_path
 from lazyrig.mesh.contours import join_loops
 from lazyrig.mesh.klines import fit_klines
-from lazyrig.mesh.io import load_mesh
+from lazyrig.mesh.io import read_working_mesh
 from lazyrig.report.render import encode_png, render_views
 from lazyrig.mesh.slicing import slice_planes, slice_with_pymeshlab
 
@@ -55,7 +55,7 @@ def test_numpy_slicer_matches_meshlab_on_torus(normal):
 
 
 def test_numpy_slicer_matches_meshlab_on_a_body():
-    m = load_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
+    m = read_working_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
     lo, hi = m.vertices[:, 1].min(), m.vertices[:, 1].max()
     offsets = np.linspace(lo, hi, 14)[1:-1]
     ours = join_loops(slice_planes(m.vertices, m.faces, (0, 1, 0), offsets))

@@ -6,7 +6,7 @@ import sys
 import pytest
 
 from lazyrig.errors import InputError
-from lazyrig.mesh.io import load_mesh
+from lazyrig.mesh.io import read_working_mesh
 
 TRIANGLE_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
 
@@ -31,7 +31,7 @@ def write(tmp_path, name, data):
 def test_bad_indices_are_input_errors(tmp_path, name, data, message, line):
     path = write(tmp_path, name, data)
     with pytest.raises(InputError) as err:
-        load_mesh(path)
+        read_working_mesh(path)
     assert message in str(err.value) and name in str(err.value)
     assert err.value.line == line
 
@@ -39,12 +39,12 @@ def test_bad_indices_are_input_errors(tmp_path, name, data, message, line):
 def test_binary_stl_with_a_lying_count(tmp_path):
     path = write(tmp_path, "lying.stl", b"\0" * 80 + struct.pack("<I", 10**8) + b"\0" * 100)
     with pytest.raises(InputError, match="100000000 triangles"):
-        load_mesh(path)
+        read_working_mesh(path)
 
 
 def test_valid_negative_and_slashed_indices_still_load(tmp_path):
     path = write(tmp_path, "fine.obj", TRIANGLE_OBJ + "vt 0 0\nf -3/1 -2/1 -1/1\n")
-    mesh = load_mesh(path)
+    mesh = read_working_mesh(path)
     assert mesh.faces.shape == (1, 3)
 
 

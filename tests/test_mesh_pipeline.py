@@ -12,8 +12,8 @@ import pytest
 from conftest import SHARED, shared_bodies_with_gt, shared_path
 from lazyrig.cli.main import main as cli_main
 from lazyrig.errors import InputError, RefusedError
-from lazyrig.mesh.io import file_sha256, load_mesh
-from lazyrig.mesh.prepare import load_prepared, prepare_cached, prepare_mesh, save_prepared
+from lazyrig.mesh.io import file_sha256, read_working_mesh
+from lazyrig.mesh.prepare import prepare_cached, read_prepared, prepare_mesh, save_prepared
 from mesh_eval import JOINT_CHAIN, score_body
 
 TOLERANCE = 0.03  # of body height
@@ -186,19 +186,19 @@ def test_torus_cube_and_blob_are_refused(tmp_path, capsys):
 
 def test_bad_inputs_are_input_errors(tmp_path):
     with pytest.raises(InputError, match="no such file"):
-        load_mesh(tmp_path / "missing.obj")
+        read_working_mesh(tmp_path / "missing.obj")
     empty = tmp_path / "empty.obj"
     empty.write_bytes(b"")
     with pytest.raises(InputError, match="empty"):
-        load_mesh(empty)
+        read_working_mesh(empty)
     junk = tmp_path / "junk.ply"
     junk.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 99\n\x00\x01garbage")
     with pytest.raises(InputError):
-        load_mesh(junk)
+        read_working_mesh(junk)
     points = tmp_path / "points.obj"
     points.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
     with pytest.raises(InputError):
-        load_mesh(points)
+        read_working_mesh(points)
     assert cli_main(["prepare", str(junk), "--no-cache"]) == 2
 
 
@@ -211,20 +211,20 @@ def test_formats_and_separate_shells_are_kept(tmp_path):
     src = tmp_path / "two.obj"
     _write_obj(src, v, f)
     before = file_sha256(src)
-    m = load_mesh(src)
+    m = read_working_mesh(src)
     assert len(m.faces) == 2 * len(f1) and m.sha256 == before == file_sha256(src)
     for ext in ("ply", "stl", "off"):
         ms = pymeshlab.MeshSet()
         ms.load_new_mesh(str(src))
         out = tmp_path / f"two.{ext}"
         ms.save_current_mesh(str(out))
-        back = load_mesh(out)
+        back = read_working_mesh(out)
         assert len(back.faces) == 2 * len(f1), ext
         assert np.allclose(np.sort(back.vertices[:, 0])[[0, -1]], [-1, 6], atol=1e-4)
     # glTF binary with the two spheres as two meshes (two nodes): merged into one mesh
     glb = tmp_path / "two.glb"
     _write_glb(glb, [(v1, f1), (v1 + [5, 0, 0], f1)])
-    back = load_mesh(glb)
+    back = read_working_mesh(glb)
     assert len(back.faces) == 2 * len(f1)
     assert np.allclose(back.vertices.min(axis=0), [-1, -1, -1], atol=1e-4) and np.allclose(back.vertices.max(axis=0), [6, 1, 1], atol=1e-4)
 
@@ -268,10 +268,10 @@ def test_cache_round_trip_and_hit(tmp_path, monkeypatch):
     assert np.array_equal(first.skeleton.semantics.orientation, second.skeleton.semantics.orientation)
     out = tmp_path / "p.npz"
     assert cli_main(["prepare", str(src), "-o", str(out)]) == 0
-    again = load_prepared(out)
+    again = read_prepared(out)
     assert again.sha256 == file_sha256(src) and again.pose == first.pose
     with pytest.raises(InputError):
-        load_prepared(src)
+        read_prepared(src)
 
 
 @pytest.mark.shared

@@ -1,6 +1,6 @@
 """The user's mesh exactly as given (what gets skinned and exported), read at rig time.
 
-The preparation (`mesh_io.load_mesh`) cleans and welds the mesh for analysis; this module
+The preparation (`lazyrig.mesh.io.read_working_mesh`) cleans and welds the mesh for analysis; this module
 keeps what the user made: every vertex (an OBJ corner with its own `vt`/`vn` is its own vertex,
 so UV seams stay split), faces, normals, UVs, vertex colours, materials and their base-colour
 textures (OBJ + MTL `map_Kd`, PLY, glTF/GLB materials and images, embedded or beside the file).

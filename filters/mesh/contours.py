@@ -29,6 +29,10 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from lazyrig.mesh.slicing import Segments
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+AXIS_SWITCH_COS = 0.9  # not tuning: an in-plane axis is built from the coordinate axis least aligned with the normal
+BASIS_CACHE = 4096  # not tuning: plane bases remembered (the re-cuts ask for the same normals again)
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,10 +62,7 @@ class Loops:
     def of_plane(self, k: int) -> np.ndarray:
         return np.flatnonzero(self.plane == k)
 
-    def points_of(self, c: int) -> np.ndarray:
-        return self.seg_p0[self.seg_ptr[c] : self.seg_ptr[c + 1]]
-
-
+    
 def _node_keys(seg: Segments, quantum: float) -> tuple[np.ndarray, np.ndarray]:
     if seg.edge0 is not None:
         top = np.int64(max(int(seg.edge0.max()), int(seg.edge1.max())) + 1)
@@ -103,13 +104,16 @@ def _bridge_gaps(p0, p1, start_node, end_node, plane, n_nodes, gap_tol):
     return np.array(bridges, dtype=np.int64).reshape(-1, 2), loose_end, loose_start
 
 
-def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
-    """Group segments into loops per plane, bridge small gaps, and measure each loop."""
+def _empty_loops(seg: Segments) -> Loops:
+    """No segments: no loops."""
     z = np.zeros(0, dtype=np.int64)
-    if seg.n == 0:
-        e3 = np.zeros((0, 3))
-        return Loops(z, np.zeros(0), seg.normal, e3, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool),
-                     np.zeros(1, np.int64), z, np.zeros(1, np.int64), e3, e3)
+    e3 = np.zeros((0, 3))
+    return Loops(z, np.zeros(0), seg.normal, e3, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool),
+                 np.zeros(1, np.int64), z, np.zeros(1, np.int64), e3, e3)
+
+
+def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray, int]:
+    """Graph node of each segment's start and end (a crossed mesh edge, else a quantised position)."""
     if quantum is None:
         span = float(np.ptp(np.vstack([seg.p0, seg.p1]), axis=0).max()) or 1.0
         quantum = span * 1e-7
@@ -119,8 +123,26 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     else:
         keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
-    start_node, end_node = inverse[: seg.n], inverse[seg.n :]
-    n_nodes = len(keys)
+    return inverse[: seg.n], inverse[seg.n :], len(keys)
+
+
+@dataclass(frozen=True, eq=False)
+class _Graph:
+    """Segments (real, then bridges) as arcs between nodes, grouped into components (loops)."""
+
+    a: np.ndarray  # (S,) start node of each arc
+    b: np.ndarray  # (S,) end node
+    face: np.ndarray  # (S,) face crossed, -1 for a bridge
+    node_pos: np.ndarray
+    node_plane: np.ndarray
+    n_comp: int
+    label: np.ndarray  # (S,) component of each arc
+    closed: np.ndarray  # (n_comp,) bool: no loose end and no bridge
+    sealed: np.ndarray  # (n_comp,) bool: no loose end
+
+
+def _graph(seg: Segments, start_node: np.ndarray, end_node: np.ndarray, n_nodes: int, gap_tol: float) -> _Graph:
+    """Bridge small gaps, then the connected components of the segment graph."""
     bridges, loose_end, loose_start = _bridge_gaps(seg.p0, seg.p1, start_node, end_node, seg.plane, n_nodes, gap_tol)
     node_pos = np.zeros((n_nodes, 3))
     node_pos[start_node] = seg.p0
@@ -131,20 +153,20 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     # All segments, real then bridges.
     a = np.concatenate([start_node, bridges[:, 0]])
     b = np.concatenate([end_node, bridges[:, 1]])
-    p0 = node_pos[a]
-    p1 = node_pos[b]
     face = np.concatenate([seg.face, np.full(len(bridges), -1, dtype=np.int64)])
     graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n_nodes, n_nodes))
     n_comp, node_label = connected_components(graph, directed=False)
-    label = node_label[a]
     # Open: any node whose in/out degree differ after bridging.
     out_deg = np.bincount(a, minlength=n_nodes)
     in_deg = np.bincount(b, minlength=n_nodes)
     node_open = (out_deg != in_deg)
     comp_open = np.bincount(node_label, weights=node_open.astype(float), minlength=n_comp) > 0
     comp_bridged = np.bincount(node_label[bridges[:, 0]], minlength=n_comp) > 0 if len(bridges) else np.zeros(n_comp, bool)
-    closed = ~(comp_open | comp_bridged)
+    return _Graph(a, b, face, node_pos, node_plane, n_comp, node_label[a], ~(comp_open | comp_bridged), ~comp_open)
 
+
+def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):
+    """Perimeter, curve centroid, |area| and radius of each component (see the module docstring)."""
     length = np.linalg.norm(p1 - p0, axis=1)
     mid = 0.5 * (p0 + p1)
     perim = np.bincount(label, weights=length, minlength=n_comp)
@@ -157,16 +179,29 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
         cent[fallback] = vm[fallback]
     rel0 = p0 - cent[label]
     rel1 = p1 - cent[label]
-    signed = 0.5 * np.einsum("ij,j->i", np.cross(rel0, rel1), seg.normal)
+    signed = 0.5 * np.einsum("ij,j->i", np.cross(rel0, rel1), normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
     dist = np.linalg.norm(mid - cent[label], axis=1)
     radius = np.bincount(label, weights=length * dist, minlength=n_comp) / safe
     radius[fallback] = 0.0
+    return perim, cent, area, radius
+
+
+def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
+    """Group segments into loops per plane, bridge small gaps, and measure each loop."""
+    if seg.n == 0:
+        return _empty_loops(seg)
+    start_node, end_node, n_nodes = _nodes(seg, quantum)
+    g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
+    n_comp, label = g.n_comp, g.label
+    p0 = g.node_pos[g.a]
+    p1 = g.node_pos[g.b]
+    perim, cent, area, radius = _measure(p0, p1, label, n_comp, seg.normal)
     comp_plane = np.zeros(n_comp, dtype=np.int64)
-    comp_plane[label] = node_plane[a]
+    comp_plane[label] = g.node_plane[g.a]
 
     # Order loops by plane, then by centroid along a fixed in-plane axis (deterministic).
-    u = np.cross(seg.normal, [1.0, 0.0, 0.0] if abs(seg.normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u = np.cross(seg.normal, [1.0, 0.0, 0.0] if abs(seg.normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0])
     order = np.lexsort((cent @ u, comp_plane))
     rank = np.empty(n_comp, dtype=np.int64)
     rank[order] = np.arange(n_comp)
@@ -174,8 +209,8 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     sort_seg = np.argsort(label, kind="stable")
     seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
-    real = face[sort_seg] >= 0
-    f_sorted = face[sort_seg][real]
+    real = g.face[sort_seg] >= 0
+    f_sorted = g.face[sort_seg][real]
     l_sorted = label[sort_seg][real]
     face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(l_sorted, minlength=n_comp), out=face_ptr[1:])
@@ -187,14 +222,14 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
         radius=radius[order],
         perimeter=perim[order],
         area=area[order],
-        closed=closed[order],
+        closed=g.closed[order],
         face_ptr=face_ptr,
         face_ids=f_sorted,
         seg_ptr=seg_ptr,
         seg_p0=p0[sort_seg],
         seg_p1=p1[sort_seg],
+        sealed=g.sealed[order],
     )
-    loops = Loops(**{**loops.__dict__, "sealed": ~comp_open[order]})
     return Loops(**{**loops.__dict__, "outer": _outer_mask(loops)})
 
 
@@ -205,7 +240,7 @@ def point_in_loop(loops: Loops, c: int, point: np.ndarray) -> bool:
     0.9 of its radius from its centre", which, unlike a crossing count, does not depend on
     the direction of the test ray (i.e. on how the body is turned)."""
     if loops.sealed is not None and not loops.sealed[c]:
-        return bool(np.linalg.norm(point - loops.centroid[c]) < 0.9 * loops.radius[c])
+        return bool(np.linalg.norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
     u, w = plane_basis(loops.normal)
     a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
     b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
@@ -225,10 +260,10 @@ def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _plane_basis_cached(float(n[0]), float(n[1]), float(n[2]))
 
 
-@functools.lru_cache(maxsize=4096)
+@functools.lru_cache(maxsize=BASIS_CACHE)
 def _plane_basis_cached(x: float, y: float, z: float) -> tuple[np.ndarray, np.ndarray]:
     # u = n x e, with e the coordinate axis least aligned with n; w = n x u.
-    if abs(x) < 0.9:
+    if abs(x) < AXIS_SWITCH_COS:
         u = np.array([0.0, z, -y])
     else:
         u = np.array([-z, 0.0, x])
@@ -254,7 +289,7 @@ def _outer_mask(loops: Loops) -> np.ndarray:
         ids = np.arange(s0, e0)
         for c in ids:
             for big in ids[loops.area[ids] > loops.area[c]]:
-                if np.linalg.norm(loops.centroid[c] - loops.centroid[big]) < 0.9 * loops.radius[big]:
+                if np.linalg.norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]:
                     outer[c] = False
                     break
                 pts = loops.seg_p0[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]

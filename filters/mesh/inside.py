@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-GRID = 48
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+GRID = TOL.inside_grid  # cells per side of each axis's bins
 
 
 class _AxisGrid:

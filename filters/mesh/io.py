@@ -10,14 +10,21 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from lazyrig.errors import InputError
+from lazyrig.formats.mesh_read import read_source_mesh
+from lazyrig.formats.registry import extensions, listing
 
-SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb", ".fbx")
+HASH_BLOCK = 1 << 20  # not tuning: bytes read at a time while hashing a file
+STL_HEADER = 80  # file format: a binary STL's header bytes ...
+STL_PREAMBLE = 84  # ... then the triangle count (4 bytes)
+STL_TRIANGLE = 50  # file format: bytes per binary STL triangle
+PLACED_SUFFIXES = (".gltf", ".glb", ".fbx")  # read by the project's readers (node transforms, bind pose), not pymeshlab
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,22 +42,21 @@ def file_sha256(path: str | os.PathLike) -> str:
     """Hex sha256 of the file's bytes (the cache key of a mesh)."""
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
+        for block in iter(lambda: handle.read(HASH_BLOCK), b""):
             digest.update(block)
     return digest.hexdigest()
 
 
-def _check_readable(path: Path) -> None:
+def check_readable(path: Path) -> None:
+    """InputError unless `path` is a non-empty regular file with a mesh extension."""
     if not path.exists():
         raise InputError(str(path), "no such file")
     if not path.is_file():
         raise InputError(str(path), "not a regular file")
     if path.stat().st_size == 0:
         raise InputError(str(path), "file is empty")
-    if path.suffix.lower() not in SUPPORTED_SUFFIXES:
-        raise InputError(
-            str(path), f"unsupported mesh format {path.suffix!r}; use one of {', '.join(SUPPORTED_SUFFIXES)}"
-        )
+    if path.suffix.lower() not in extensions("mesh"):
+        raise InputError(str(path), f"unsupported mesh format {path.suffix!r}; use one of {listing('mesh')}")
 
 
 _OBJ_FACE_LINE = re.compile(rb"^f[ \t]+([^\r\n#]*)", re.M)
@@ -79,8 +85,6 @@ def _check_obj_indices(path: Path, data: bytes) -> None:
 
 def _face_indices(faces: bytes) -> np.ndarray:
     """First (vertex) index of every face token; a numpy parse, the regex only as fallback."""
-    import warnings
-
     plain = re.sub(rb"/[^\s]*", b"", faces)
     try:
         with warnings.catch_warnings():
@@ -142,16 +146,16 @@ def _check_off_indices(path: Path, data: bytes) -> None:
 
 def _check_stl_size(path: Path, data_head: bytes, size: int) -> None:
     """A binary STL's triangle count must match its size (a lying count hangs pymeshlab)."""
-    if size < 84:
+    if size < STL_PREAMBLE:
         if not data_head.lstrip().lower().startswith(b"solid"):
             raise InputError(str(path), "STL file is too short to hold a header")
         return
-    count = int.from_bytes(data_head[80:84], "little")
-    if size == 84 + 50 * count:
+    count = int.from_bytes(data_head[STL_HEADER:STL_PREAMBLE], "little")
+    if size == STL_PREAMBLE + STL_TRIANGLE * count:
         return
     if data_head.lstrip().lower().startswith(b"solid"):
         return  # ASCII STL
-    raise InputError(str(path), f"binary STL header says {count} triangles but the file holds {(size - 84) // 50}")
+    raise InputError(str(path), f"binary STL header says {count} triangles but the file holds {(size - STL_PREAMBLE) // STL_TRIANGLE}")
 
 
 def _check_structure(path: Path) -> None:
@@ -164,19 +168,18 @@ def _check_structure(path: Path) -> None:
         _check_off_indices(path, path.read_bytes())
     elif suffix == ".stl":
         with open(path, "rb") as handle:
-            head = handle.read(84)
+            head = handle.read(STL_PREAMBLE)
         _check_stl_size(path, head, path.stat().st_size)
 
 
 def _read_with_pymeshlab(path: Path):
+    """The file in a pymeshlab MeshSet (one merged layer)."""
     import pymeshlab
 
     ms = pymeshlab.MeshSet()
-    if path.suffix.lower() in (".gltf", ".glb", ".fbx"):
+    if path.suffix.lower() in PLACED_SUFFIXES:
         # pymeshlab ignores glTF node transforms and reads no FBX; the project's readers place
         # every mesh (skinned ones in their bind pose), so the analysis sees what is exported.
-        from lazyrig.formats.mesh_read import read_source_mesh
-
         source = read_source_mesh(str(path))
         ms.add_mesh(pymeshlab.Mesh(vertex_matrix=source.vertices, face_matrix=source.faces.astype(np.int32)))
         return ms
@@ -202,10 +205,10 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     return np.asarray(vertices, dtype=np.float64)[used], remap[faces]
 
 
-def load_mesh(path: str | os.PathLike) -> LoadedMesh:
+def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
     """Read and clean a mesh; InputError for a missing, empty, corrupt or face-less file."""
     p = Path(path)
-    _check_readable(p)
+    check_readable(p)
     sha = file_sha256(p)
     _check_structure(p)
     ms = _read_with_pymeshlab(p)

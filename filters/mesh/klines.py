@@ -48,7 +48,63 @@ def _max_dev(points: np.ndarray, seg: np.ndarray) -> tuple[float, int]:
     return float(d[i]), i
 
 
-def fit_klines(points: np.ndarray, k0: int = 8, tol: float = 0.01, max_steps: int = 20, min_points: int = 3) -> KLines:
+def _lloyd(p: np.ndarray, segs: np.ndarray, min_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lloyd rounds (assign every point to its nearest segment, refit), then the final labels."""
+    n = len(p)
+    for _ in range(3):
+        labels = np.argmin(segment_distance(p, segs), axis=1)
+        keep = [i for i in range(len(segs)) if (labels == i).sum() >= min(min_points, n)]
+        segs = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
+    return segs, np.argmin(segment_distance(p, segs), axis=1)
+
+
+def _merged(p: np.ndarray, segs: np.ndarray, labels: np.ndarray, tol: float) -> np.ndarray | None:
+    """Segments with the pair whose union one line fits best (within tol) merged; None if no pair fits."""
+    best = None
+    for i in range(len(segs)):
+        for j in range(i + 1, len(segs)):
+            gap = np.min(np.linalg.norm(segs[i][:, None] - segs[j][None], axis=-1))
+            if gap > 4 * tol + 0.25 * min(np.linalg.norm(segs[i][1] - segs[i][0]), np.linalg.norm(segs[j][1] - segs[j][0])):
+                continue  # far apart: cannot be one straight piece
+            union = p[(labels == i) | (labels == j)]
+            if len(union) == 0:
+                continue
+            s = _fit(union)
+            dev, _ = _max_dev(union, s)
+            if dev <= tol and (best is None or dev < best[0]):
+                best = (dev, i, j, s)
+    if best is None:
+        return None
+    _, i, j, s = best
+    return np.concatenate([np.delete(segs, [i, j], axis=0), s[None]])
+
+
+def _split(p: np.ndarray, segs: np.ndarray, labels: np.ndarray, tol: float, min_points: int) -> np.ndarray | None:
+    """Segments with the worst one beyond tol split at its worst point's projection (or its
+    median when that point is an end); None if nothing splits."""
+    worst = None
+    for i in range(len(segs)):
+        pts = p[labels == i]
+        if len(pts) < 2 * min_points:
+            continue
+        dev, at = _max_dev(pts, segs[i])
+        if dev > tol and (worst is None or dev > worst[0]):
+            worst = (dev, i, pts, at)
+    if worst is None:
+        return None
+    _, i, pts, at = worst
+    d = segs[i][1] - segs[i][0]
+    t = (pts - segs[i][0]) @ d
+    cut = t[at]
+    if min((t <= cut).sum(), (t > cut).sum()) < min_points:
+        cut = float(np.median(t))  # worst point at an end: halve instead
+    a, b = pts[t <= cut], pts[t > cut]
+    if len(a) >= min_points and len(b) >= min_points:
+        return np.concatenate([np.delete(segs, i, axis=0), _fit(a)[None], _fit(b)[None]])
+    return None
+
+
+def fit_klines(points: np.ndarray, *, k0: int, tol: float, max_steps: int, min_points: int = 3) -> KLines:
     """Fit segments to points (n, 3) starting from k0 contiguous groups (points are taken in
     the given order, e.g. along a chain; any order works, only convergence is slower)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -60,54 +116,13 @@ def fit_klines(points: np.ndarray, k0: int = 8, tol: float = 0.01, max_steps: in
     segs = np.stack([_fit(p[labels == i]) for i in range(k0)])
     steps = 0
     for steps in range(1, max_steps + 1):
-        # Lloyd rounds: assign, refit.
-        for _ in range(3):
-            labels = np.argmin(segment_distance(p, segs), axis=1)
-            keep = [i for i in range(len(segs)) if (labels == i).sum() >= min(min_points, n)]
-            segs = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
-        labels = np.argmin(segment_distance(p, segs), axis=1)
-        changed = False
-        # Merge: the pair whose union is best fitted by one line, if within tol.
-        best = None
-        for i in range(len(segs)):
-            for j in range(i + 1, len(segs)):
-                gap = np.min(np.linalg.norm(segs[i][:, None] - segs[j][None], axis=-1))
-                if gap > 4 * tol + 0.25 * min(np.linalg.norm(segs[i][1] - segs[i][0]), np.linalg.norm(segs[j][1] - segs[j][0])):
-                    continue  # far apart: cannot be one straight piece
-                union = p[(labels == i) | (labels == j)]
-                if len(union) == 0:
-                    continue
-                s = _fit(union)
-                dev, _ = _max_dev(union, s)
-                if dev <= tol and (best is None or dev < best[0]):
-                    best = (dev, i, j, s)
-        if best is not None:
-            _, i, j, s = best
-            segs = np.concatenate([np.delete(segs, [i, j], axis=0), s[None]])
-            changed = True
-        else:
-            # Split the worst segment beyond tol at its worst point's projection.
-            worst = None
-            for i in range(len(segs)):
-                pts = p[labels == i]
-                if len(pts) < 2 * min_points:
-                    continue
-                dev, at = _max_dev(pts, segs[i])
-                if dev > tol and (worst is None or dev > worst[0]):
-                    worst = (dev, i, pts, at)
-            if worst is not None:
-                _, i, pts, at = worst
-                d = segs[i][1] - segs[i][0]
-                t = (pts - segs[i][0]) @ d
-                cut = t[at]
-                if min((t <= cut).sum(), (t > cut).sum()) < min_points:
-                    cut = float(np.median(t))  # worst point at an end: halve instead
-                a, b = pts[t <= cut], pts[t > cut]
-                if len(a) >= min_points and len(b) >= min_points:
-                    segs = np.concatenate([np.delete(segs, i, axis=0), _fit(a)[None], _fit(b)[None]])
-                    changed = True
-        if not changed:
+        segs, labels = _lloyd(p, segs, min_points)
+        changed = _merged(p, segs, labels, tol)
+        if changed is None:
+            changed = _split(p, segs, labels, tol, min_points)
+        if changed is None:
             break
+        segs = changed
     labels = np.argmin(segment_distance(p, segs), axis=1)
     err = float(segment_distance(p, segs)[np.arange(n), labels].sum())
     return KLines(segs, labels, err, steps)

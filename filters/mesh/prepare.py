@@ -35,6 +35,7 @@ centroids (see lazyrig.mesh.contours). All positions are in the working frame; u
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -45,121 +46,110 @@ import numpy as np
 
 from lazyrig import __version__
 from lazyrig.atomic import write_bytes_atomic
-from lazyrig.mesh.frame import detect_up, final_frame, provisional_frame, rotation_between
-from lazyrig.mesh.limbs import Refusal, analyse_family0, build_skeleton, front_cue, rotate_family0
-from lazyrig.mesh import DEFAULT_FACE_BUDGET
-from lazyrig.mesh.decimate import decimate
 from lazyrig.errors import InputError, LazyrigError, RefusedError
+from lazyrig.fit.semantics import compute_semantics
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
+from lazyrig.mesh.assembly import Built
+from lazyrig.mesh.decimate import decimate
+from lazyrig.mesh.frame import orient_body
+from lazyrig.mesh.io import check_readable, file_sha256, read_working_mesh
 from lazyrig.mesh.klines import fit_klines
-from lazyrig.mesh.io import load_mesh
-from lazyrig.model.prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
+from lazyrig.mesh.refusal import Refusal
+from lazyrig.mesh.skeleton import build_skeleton
 from lazyrig.mesh.symmetry import find_mirror_plane
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.model.prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
 
 PIPELINE_VERSION = "mesh-9"  # bump when results change: invalidates cached results
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
+LANDMARK_DIGITS = 5  # not tuning: decimals of the landmark heights in params
+CACHE_KEY_CHARS = 32  # not tuning: hex characters of a cache entry's name
 
 
-def _contours_from_store(store) -> Contours:
-    n = store.count
-    lens = np.array([len(x) for x in store.faces], dtype=np.int64)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(lens, out=ptr[1:])
-    return Contours(
-        centroids=np.array(store.centroids, dtype=np.float64).reshape(-1, 3),
-        normals=np.array(store.normals, dtype=np.float64).reshape(-1, 3),
-        radius=np.array(store.radius, dtype=np.float64),
-        perimeter=np.array(store.perimeter, dtype=np.float64),
-        area=np.array(store.area, dtype=np.float64),
-        closed=np.array(store.closed, dtype=bool),
-        family=np.array(store.family, dtype=np.int64),
-        face_ptr=ptr,
-        face_ids=np.concatenate(store.faces).astype(np.int64) if n else np.zeros(0, np.int64),
-    )
-
-
-def _semantics(positions: np.ndarray, parents: np.ndarray):
-    from lazyrig.fit.semantics import compute_semantics
-
+def candidate_semantics(positions: np.ndarray, parents: np.ndarray):
+    """The shared joint semantics of a candidate tree (working frame: +Y up, +Z front)."""
     return compute_semantics(positions, parents, up=np.array([0.0, 1.0, 0.0]), facing=np.array([0.0, 0.0, 1.0]))
 
 
-def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUDGET) -> PreparedMesh:
-    """Run the whole offline mesh side; RefusedError(path, reason) for a non-humanoid."""
-    timings: dict[str, float] = {}
-    t = time.perf_counter()
+class _Laps:
+    """Seconds per stage (rounded), each stage's end told to STEP_HOOKS."""
 
-    def lap(name: str) -> None:
-        nonlocal t
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+        self.t = time.perf_counter()
+
+    def __call__(self, name: str) -> None:
         now = time.perf_counter()
-        timings[name] = round(now - t, 4)
-        t = now
+        self.timings[name] = round(now - self.t, 4)
+        self.t = now
         for hook in STEP_HOOKS:
             hook(name)
 
-    mesh = load_mesh(path)
-    lap("load")
-    dv, df, method = decimate(mesh.vertices, mesh.faces, face_budget)
-    lap("decimate")
-    try:
-        up = detect_up(dv, df)
-        if up is None:
-            raise Refusal("not a standing figure: no axis shows two separate legs at the bottom")
-        up_vec = np.eye(3)[up.axis] * up.sign
-        prov = provisional_frame(dv, df, up_vec)
-        wv = prov.to_working(dv)
-        fam, lateral = analyse_family0(wv, df)
-        cue = front_cue(fam)
-        facing_source = "feet"
-        if np.linalg.norm(cue) < 0.01:
-            # Fallback: the body's forward mass (chest, belly, feet) relative to the legs.
-            legs_mid = 0.5 * (fam.loops.centroid[fam.leg_paths[0][0]] + fam.loops.centroid[fam.leg_paths[1][0]])
-            cue = wv.mean(axis=0) - legs_mid
-            cue[1] = 0.0
-            facing_source = "mass"
-        frame = final_frame(prov, lateral, cue)
-        wv = frame.to_working(dv)
-        # The family-0 analysis only depends on the up axis: turn it into the final frame
-        # instead of cutting again (every test it uses is invariant under turns about up).
-        fam = rotate_family0(fam, rotation_between(prov, frame))
-        lap("frame")
-        built, store = build_skeleton(wv, df, fam)
-        lap("candidates")
-    except Refusal as exc:
-        raise RefusedError(str(path), str(exc)) from None
+
+def _chain_lines(built: Built) -> np.ndarray:
+    """k-line segments fitted per chain, all chains stacked: (k, 2, 3)."""
     lines = []
     for role, side, ids in built.chains:
         pts = built.positions[ids]
         if len(pts) >= 2:
-            kl = fit_klines(pts, k0=max(1, len(pts) // 8), tol=0.01, max_steps=20)
+            kl = fit_klines(pts, k0=max(1, len(pts) // TOL.kline_points_per_segment), tol=TOL.kline_tol,
+                            max_steps=TOL.kline_max_steps)
             lines.append(kl.segments)
-    lines_arr = np.concatenate(lines) if lines else np.zeros((0, 2, 3))
-    lap("klines")
-    semantics = _semantics(built.positions, built.parents)
-    lap("semantics")
-    mirror = find_mirror_plane(wv, df, {role: built.positions[ids] for role, _, ids in built.chains})
-    lap("symmetry")
-    skeleton = CandidateSkeleton(
+    return np.concatenate(lines) if lines else np.zeros((0, 2, 3))
+
+
+def _skeleton(built: Built, semantics, lines: np.ndarray) -> CandidateSkeleton:
+    """The built candidates as the prepared mesh's skeleton."""
+    return CandidateSkeleton(
         positions=built.positions,
         parents=built.parents,
         radius=built.radius,
         contour_ids=built.contour_ids,
         chains=tuple(CandidateChain(role, side, np.asarray(ids, dtype=np.int64)) for role, side, ids in built.chains),
         semantics=semantics,
-        lines=lines_arr,
+        lines=lines,
     )
-    params = {
+
+
+def _params(face_budget: int, method: str, orientation, built: Built, mirror) -> dict:
+    """What the preparation chose and measured (stored with the result, echoed in the report)."""
+    return {
         "face_budget": int(face_budget),
         "decimation": method,
         "pipeline_version": PIPELINE_VERSION,
         "lazyrig_version": __version__,
-        "facing_source": facing_source,
-        "up_axis": int(up.axis),
-        "up_sign": int(up.sign),
+        "facing_source": orientation.facing_source,
+        "up_axis": int(orientation.up.axis),
+        "up_sign": int(orientation.up.sign),
         "arm_family": int(built.arm_family),
         "arm_angles_deg": [round(a, 2) for a in built.arm_angles_deg],
-        "landmarks": {k: round(float(x), 5) for k, x in built.landmarks.items()},
+        "landmarks": {k: round(float(x), LANDMARK_DIGITS) for k, x in built.landmarks.items()},
         "symmetry": mirror.to_params(),
     }
+
+
+def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUDGET) -> PreparedMesh:
+    """Run the whole offline mesh side; RefusedError(path, reason) for a non-humanoid."""
+    lap = _Laps()
+    mesh = read_working_mesh(path)
+    lap("load")
+    dv, df, method = decimate(mesh.vertices, mesh.faces, face_budget)
+    lap("decimate")
+    try:
+        orientation = orient_body(dv, df)
+        lap("frame")
+        built, store = build_skeleton(orientation.work_vertices, df, orientation.family0)
+        lap("candidates")
+    except Refusal as exc:
+        raise RefusedError(str(path), str(exc)) from None
+    wv = orientation.work_vertices
+    lines = _chain_lines(built)
+    lap("klines")
+    semantics = candidate_semantics(built.positions, built.parents)
+    lap("semantics")
+    mirror = find_mirror_plane(wv, df, {role: built.positions[ids] for role, _, ids in built.chains})
+    lap("symmetry")
+    timings = lap.timings
     timings["total"] = round(sum(timings.values()), 4)
     return PreparedMesh(
         source_path=str(path),
@@ -170,25 +160,17 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
         input_faces=mesh.faces,
         work_vertices=wv,
         work_faces=df,
-        frame=frame,
+        frame=orientation.frame,
         pose=built.pose,
-        height=float(frame.scale),
-        contours=_contours_from_store(store),
-        skeleton=skeleton,
-        params=params,
+        height=float(orientation.frame.scale),
+        contours=store.to_contours(),
+        skeleton=_skeleton(built, semantics, lines),
+        params=_params(face_budget, method, orientation, built, mirror),
         timings_s=timings,
     )
 
 
 # --------------------------------------------------------------------------- cache
-_ARRAYS = {
-    "input_vertices": ("input_vertices",),
-    "input_faces": ("input_faces",),
-    "work_vertices": ("work_vertices",),
-    "work_faces": ("work_faces",),
-}
-
-
 def _to_arrays(p: PreparedMesh) -> tuple[dict, dict]:
     s, c = p.skeleton, p.contours
     arrays = {
@@ -220,7 +202,7 @@ def save_prepared(prepared: PreparedMesh, path: str | os.PathLike) -> None:
     write_bytes_atomic(path, buf.getvalue())
 
 
-def load_prepared(path: str | os.PathLike) -> PreparedMesh:
+def read_prepared(path: str | os.PathLike) -> PreparedMesh:
     """Read a file written by save_prepared; InputError if it is not one."""
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -242,7 +224,7 @@ def load_prepared(path: str | os.PathLike) -> PreparedMesh:
     skeleton = CandidateSkeleton(
         positions=data["s_positions"], parents=data["s_parents"], radius=data["s_radius"],
         contour_ids=data["s_contour_ids"], chains=chains,
-        semantics=_semantics(data["s_positions"], data["s_parents"]), lines=data["s_lines"],
+        semantics=candidate_semantics(data["s_positions"], data["s_parents"]), lines=data["s_lines"],
     )
     return PreparedMesh(
         source_path=meta["source_path"], sha256=meta["sha256"], faces_in=int(meta["faces_in"]),
@@ -261,10 +243,8 @@ def default_cache_dir() -> Path:
 
 def cache_key(sha256: str, face_budget: int) -> str:
     """Content hash + parameters + tool version: any change gives a new entry."""
-    import hashlib
-
     text = json.dumps({"sha256": sha256, "face_budget": int(face_budget), "pipeline": PIPELINE_VERSION, "version": __version__}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:32]
+    return hashlib.sha256(text.encode()).hexdigest()[:CACHE_KEY_CHARS]
 
 
 def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None = None, *,
@@ -272,17 +252,15 @@ def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None 
     """prepare_mesh with a cache keyed by the mesh's content sha256, params and version.
 
     A hit returns the stored result (timings_s then has "cache_hit": 1.0 and the lookup time)."""
-    from lazyrig.mesh.io import file_sha256, _check_readable
-
     p = Path(path)
-    _check_readable(p)
+    check_readable(p)
     t0 = time.perf_counter()
     key = cache_key(file_sha256(p), face_budget)
     directory = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     entry = directory / f"{key}.npz"
     if entry.is_file():
         try:
-            hit = load_prepared(entry)
+            hit = read_prepared(entry)
             timings = {"cache_hit": 1.0, "cache_load": round(time.perf_counter() - t0, 4)}
             return PreparedMesh(**{**hit.__dict__, "source_path": str(path), "timings_s": timings})
         except InputError:

@@ -15,12 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-SYMMETRY_SAMPLES = 4000  # vertices reflected per step (evenly strided): plenty for a plane
-SYMMETRY_STEPS = 6  # refits of the plane; it settles in 2-3 on modelled bodies
-OFF_MIRROR = 0.01  # body heights: a reflected vertex this far from the surface has no mirror image
-SYMMETRIC_FRACTION = 0.02  # at most this share of vertices without a mirror image: symmetric
-# (a modelled body ~0; one raised arm or a scan's pose is 5 % or more; a pouch on a belt less)
-PAIR_OUTLIER = 3.0  # pairs farther apart than this x the median do not steer the plane
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+PARAM_DIGITS = 6  # not tuning: decimals of the plane's numbers in params
 
 
 @dataclass(frozen=True)
@@ -29,7 +26,7 @@ class MirrorPlane:
 
     normal: np.ndarray  # (3,)
     offset: float
-    residual: float  # share of reflected vertices farther than OFF_MIRROR from the surface
+    residual: float  # share of reflected vertices farther than TOL.off_mirror from the surface
     symmetric: bool
 
     def reflect(self, points: np.ndarray) -> np.ndarray:
@@ -45,13 +42,13 @@ class MirrorPlane:
     limbs: dict = field(default_factory=dict)  # "arms"/"legs" -> share of their vertices without a mirror image
 
     def to_params(self) -> dict:
-        return {"normal": [round(float(x), 6) for x in self.normal], "offset": round(float(self.offset), 6),
-                "residual": round(float(self.residual), 6), "symmetric": bool(self.symmetric),
-                "limbs": {k: round(float(x), 6) for k, x in sorted(self.limbs.items())}}
+        return {"normal": [round(float(x), PARAM_DIGITS) for x in self.normal], "offset": round(float(self.offset), PARAM_DIGITS),
+                "residual": round(float(self.residual), PARAM_DIGITS), "symmetric": bool(self.symmetric),
+                "limbs": {k: round(float(x), PARAM_DIGITS) for k, x in sorted(self.limbs.items())}}
 
     def limb_mirrored(self, limb: str) -> bool:
-        """Whether the surface around a limb pair mirrors (SYMMETRIC_FRACTION)."""
-        return limb in self.limbs and self.limbs[limb] <= SYMMETRIC_FRACTION
+        """Whether the surface around a limb pair mirrors (TOL.symmetric_fraction)."""
+        return limb in self.limbs and self.limbs[limb] <= TOL.symmetric_fraction
 
     @classmethod
     def from_params(cls, d: dict) -> "MirrorPlane":
@@ -85,16 +82,16 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     tree = cKDTree(v)
-    step = max(1, len(v) // SYMMETRY_SAMPLES)
+    step = max(1, len(v) // TOL.symmetry_samples)
     sample = v[::step]
     normal = np.array([1.0, 0.0, 0.0])
     offset = float(np.median(v[:, 0]))
     plane = MirrorPlane(normal, offset, np.inf, False)
     dist = np.zeros(len(sample))
-    for _ in range(SYMMETRY_STEPS):
+    for _ in range(TOL.symmetry_steps):
         dist, idx = tree.query(plane.reflect(sample))
         partner = v[idx]
-        keep = dist <= PAIR_OUTLIER * max(float(np.median(dist)), 1e-9)
+        keep = dist <= TOL.pair_outlier * max(float(np.median(dist)), 1e-9)
         diff = (sample - partner)[keep]
         diff[:, 1] = 0.0  # the plane of a standing body is vertical
         _, _, vt = np.linalg.svd(diff, full_matrices=False)
@@ -107,7 +104,7 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         plane = MirrorPlane(n, float(np.mean(mid @ n)), np.inf, False)
     edge = float(np.median(np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1))) if len(f) else 0.0
     normals = _vertex_normals(v, f)
-    off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > OFF_MIRROR
+    off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
     residual = float(off.mean())
     limbs = {}
     if limb_points:
@@ -116,10 +113,10 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         pts = np.concatenate([np.asarray(limb_points[r], dtype=np.float64) for r in roles])
         owner = np.concatenate([np.full(len(limb_points[r]), i) for i, r in enumerate(roles)])
         _, near = cKDTree(pts).query(v)
-        off_all = surface_distance(v, normals, tree, plane.reflect(v), edge) > OFF_MIRROR
+        off_all = surface_distance(v, normals, tree, plane.reflect(v), edge) > TOL.off_mirror
         for limb, pair in LIMBS.items():
             ids = [roles.index(r) for r in pair if r in roles]
             mine = np.isin(owner[near], ids)
             if mine.any():
                 limbs[limb] = float(off_all[mine].mean())
-    return MirrorPlane(plane.normal, plane.offset, residual, residual <= SYMMETRIC_FRACTION, limbs)
+    return MirrorPlane(plane.normal, plane.offset, residual, residual <= TOL.symmetric_fraction, limbs)

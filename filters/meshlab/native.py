@@ -174,7 +174,7 @@ def _source_fingerprints(src: str) -> tuple[str | None, str | None]:
     def make():
         import pymeshlab
 
-        from lazyrig.mesh.io import load_mesh
+        from lazyrig.mesh.io import read_working_mesh
 
         raw = None
         ms = pymeshlab.MeshSet()
@@ -186,7 +186,7 @@ def _source_fingerprints(src: str) -> tuple[str | None, str | None]:
         except Exception:
             pass
         try:
-            loaded = load_mesh(src)
+            loaded = read_working_mesh(src)
             cleaned = geometry_fingerprint(loaded.vertices, loaded.faces)
         except LazyrigError:
             cleaned = None

@@ -1,0 +1,240 @@
+"""Limb re-cuts: march along a limb with planes perpendicular to its current axis, one plane
+every 1 % of height, each plane's loop nearest the prediction giving one candidate (centre +
+radius); the axis follows the candidates (bends at elbows and knees). Marching towards the
+body stops where the loop suddenly widens (armpit, crotch); marching away stops past the
+fingertips, or at the foot for a leg (the sole widens the section)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from lazyrig.mesh.contours import Loops, join_loops
+from lazyrig.mesh.refusal import Refusal
+from lazyrig.mesh.slicing import slice_planes
+from lazyrig.mesh.store import ContourStore
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+
+@dataclass
+class Mesh:
+    """The working mesh with its search trees (face centres and vertices)."""
+
+    v: np.ndarray
+    f: np.ndarray
+    tree: cKDTree  # face centres
+    face_reach: float
+    vtree: cKDTree  # vertices
+
+    @classmethod
+    def build(cls, v, f):
+        cent = v[f].mean(axis=1)
+        reach = float(np.linalg.norm(v[f] - cent[:, None], axis=2).max()) if len(f) else 0.0
+        return cls(v, f, cKDTree(cent), reach, cKDTree(v))
+
+
+@dataclass
+class LimbCut:
+    """One re-cut section of a limb: its centre, radius and contour (-1: none of its own)."""
+
+    centroid: np.ndarray
+    radius: float
+    contour: int  # id in the store
+
+
+def cut_at(mesh: Mesh, point: np.ndarray, normal: np.ndarray, ball: float) -> Loops:
+    """Loops of the plane through `point` with `normal`, using only faces within `ball`."""
+    ids = np.asarray(mesh.tree.query_ball_point(point, ball + mesh.face_reach), dtype=np.int64)
+    if ids.size == 0:
+        return join_loops(slice_planes(mesh.v, mesh.f, normal, [float(point @ normal)], face_subset=ids))
+    return join_loops(slice_planes(mesh.v, mesh.f, normal, [float(point @ normal)], face_subset=ids),
+                      gap_tol=TOL.gap_tol * TOL.cut_gap_share)
+
+
+def pca_dir(points: np.ndarray) -> np.ndarray:
+    """Principal direction of a point set (sign arbitrary)."""
+    c = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
+    return vt[0]
+
+
+def chain_length(cuts: list) -> float:
+    """Length of the polyline through the sections' centres."""
+    pts = np.array([c.centroid for c in cuts])
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) if len(pts) > 1 else 0.0
+
+
+def _nearest_sections(loops: Loops, pred: np.ndarray, r_ref: float, combine: bool):
+    """The section(s) of one plane that continue the limb: (nearest loop, chosen loops) or
+    None for a miss; the string "off" when the nearest loop jumped sideways."""
+    dist = np.linalg.norm(loops.centroid - pred, axis=1) if loops.n else np.zeros(0)
+    if loops.n:
+        dist[~loops.outer] = np.inf  # a shell inside another section is part of it
+    reach = max(TOL.reach_factor * r_ref, TOL.reach_min)
+    if loops.n == 0 or dist.min() > reach:
+        return None
+    i = int(np.argmin(dist))
+    chosen = [i]
+    if combine:  # fingers/toes: merge nearby small loops into one section
+        chosen = [j for j in range(loops.n) if dist[j] <= reach and loops.radius[j] <= TOL.combine_radius * r_ref]
+        if not chosen:
+            chosen = [i]
+    elif dist[i] > max(TOL.sideways_factor * r_ref, TOL.sideways_min):
+        return "off"  # the section jumped sideways: this limb merged into something else
+    return i, chosen
+
+
+def _measure(loops: Loops, i: int, chosen: list) -> tuple[np.ndarray, float]:
+    """Centre and radius of the chosen loops as one section (perimeter-weighted)."""
+    w = loops.perimeter[chosen]
+    c = np.average(loops.centroid[chosen], axis=0, weights=w) if w.sum() > 0 else loops.centroid[i]
+    r = float(np.average(loops.radius[chosen], weights=w)) if w.sum() > 0 else float(loops.radius[i])
+    if len(chosen) > 1:
+        # Spread of several loops counts into the section's radius.
+        r = float(np.average(np.linalg.norm(loops.centroid[chosen] - c, axis=1) + loops.radius[chosen], weights=w))
+    return c, r
+
+
+@dataclass(frozen=True)
+class MarchStops:
+    """When a march ends besides running out of sections (see march)."""
+
+    jump: float  # x r: a section this much wider ends it
+    min_steps_before_jump: int = TOL.min_steps_before_jump
+    shrink: float | None = None  # x r: a section this much thinner ends it
+    midline: tuple[float, float] | None = None  # (x, margin): a section this close to the midline ends it
+    min_rise: float | None = None  # a step rising less than this (sine) ends it
+
+
+def _stops(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref: float, p: np.ndarray) -> bool:
+    """Whether the section (c, r) ends the march instead of extending it."""
+    if n_cuts >= stops.min_steps_before_jump and r > stops.jump * r_ref:
+        return True
+    if stops.shrink is not None and n_cuts >= stops.min_steps_before_jump and r < stops.shrink * r_ref:
+        return True  # dived into an inner part of a separately modelled body
+    if stops.midline is not None and abs(c[0] - stops.midline[0]) < stops.midline[1]:
+        return True  # reached the body's middle
+    if stops.min_rise is not None and (c - p)[1] < stops.min_rise * np.linalg.norm(c - p):
+        return True  # towards the shoulder an arm never goes down; towards the hip a leg goes up
+    return False
+
+
+def _turn(d: np.ndarray, history: list) -> np.ndarray:
+    """The marching axis bent towards the last sections' direction (elbows, knees)."""
+    if len(history) >= 4:
+        nd = history[-1] - history[-4]
+        if np.linalg.norm(nd) > 1e-9:
+            nd = nd / np.linalg.norm(nd)
+            if nd @ d > TOL.axis_turn_cos:
+                d = TOL.axis_keep * d + TOL.axis_follow * nd
+                d /= np.linalg.norm(d)
+    return d
+
+
+def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
+          max_steps: int, stops: MarchStops, combine: bool = False) -> list[LimbCut]:
+    """March along a limb with perpendicular planes from `start` along `direction`."""
+    d = direction / np.linalg.norm(direction)
+    p = start.copy()
+    cuts: list[LimbCut] = []
+    history = [start.copy()]
+    radii = [r0]
+    misses = 0
+    for _ in range(max_steps):
+        pred = p + TOL.limb_step * (1 + misses) * d
+        r_ref = float(np.median(radii[-TOL.radius_window:]))
+        ball = float(np.clip(TOL.ball_factor * r_ref, TOL.ball_min, TOL.ball_max))
+        loops = cut_at(mesh, pred, d, ball)
+        found = _nearest_sections(loops, pred, r_ref, combine)
+        if found is None:
+            misses += 1  # a gap between separately modelled parts: look a little further
+            if misses > TOL.max_misses:
+                break
+            continue
+        misses = 0
+        if found == "off":
+            break
+        i, chosen = found
+        c, r = _measure(loops, i, chosen)
+        if _stops(stops, len(cuts), c, r, r_ref, p):
+            break
+        ids = store.add_loops(loops, 2, [i])
+        cuts.append(LimbCut(c, r, int(ids[0])))
+        radii.append(r)
+        history.append(c)
+        d = _turn(d, history)
+        p = c
+    return cuts
+
+
+def _next_part_direction(mesh: Mesh, cuts: list, spine_x: float) -> np.ndarray | None:
+    """Direction into the next rigid part past a limb's last section: the mean of the surface
+    within joint_reach ahead (a cone around the limb's direction, away from the midline)."""
+    pts = np.array([c.centroid for c in cuts[-4:]])
+    d = pts[-1] - pts[0]
+    if np.linalg.norm(d) < 1e-9:
+        return None
+    d /= np.linalg.norm(d)
+    last = pts[-1]
+    near = np.asarray(mesh.vtree.query_ball_point(last, TOL.joint_reach), dtype=np.int64)
+    if near.size < TOL.joint_min_vertices:
+        return None
+    rel = mesh.v[near] - last
+    dist = np.linalg.norm(rel, axis=1)
+    side = np.sign(last[0] - spine_x) or 1.0
+    keep = (dist > 0.5 * TOL.joint_reach) & (rel @ d > TOL.joint_cone_cos * dist) & (side * (mesh.v[near, 0] - spine_x) > 0)
+    if keep.sum() < TOL.joint_min_vertices:
+        return None
+    nd = rel[keep].mean(axis=0)
+    nd /= np.linalg.norm(nd)
+    return nd
+
+
+def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: float) -> list:
+    """Extend a limb's distal re-cuts into the next part when they stop at a turn: re-cut from
+    the last section along the next part's direction (fingers' loops combined)."""
+    for _ in range(TOL.joint_max_parts):
+        if len(cuts) < 4:
+            return cuts
+        nd = _next_part_direction(mesh, cuts, spine_x)
+        if nd is None:
+            return cuts
+        r = float(np.median([c.radius for c in cuts[-4:]]))
+        more = march(mesh, store, cuts[-1].centroid, nd, r, max_steps=TOL.distal_max_steps,
+                     stops=MarchStops(jump=TOL.hand_jump), combine=True)
+        if len(more) < 3:
+            return cuts
+        cuts = cuts + more
+    return cuts
+
+
+def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.ndarray, proximal_hint: np.ndarray,
+               *, distal_jump: float, combine_distal: bool,
+               midline: tuple[float, float] | None = None, is_arm: bool = False) -> tuple[list[LimbCut], np.ndarray]:
+    """Re-cut a limb both ways from `seed`. Returns cuts ordered proximal -> distal and the
+    unit proximal direction at the proximal end."""
+    d = direction / np.linalg.norm(direction)
+    if (proximal_hint - seed) @ d < 0:
+        d = -d  # d points proximally
+    first = cut_at(mesh, seed, d, TOL.seed_ball)
+    if first.n == 0:
+        raise Refusal("a limb seed lies outside the mesh")
+    i = int(np.argmin(np.where(first.outer, np.linalg.norm(first.centroid - seed, axis=1), np.inf)))
+    c0 = first.centroid[i]
+    r0 = float(first.radius[i])
+    cid = int(store.add_loops(first, 2, [i])[0])
+    # Standing T/A/V poses: an arm rises (or stays level) towards the shoulder, a leg rises
+    # steeply (within 60 degrees of vertical) towards the hip.
+    towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline,
+                              min_rise=TOL.arm_min_rise if is_arm else TOL.leg_min_rise)
+    prox = march(mesh, store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=towards_body)
+    dist = march(mesh, store, c0, -d, r0, max_steps=TOL.distal_max_steps, stops=MarchStops(jump=distal_jump),
+                 combine=combine_distal)
+    cuts = prox[::-1] + [LimbCut(c0, r0, cid)] + dist
+    pts = np.array([c.centroid for c in cuts])
+    head = pts[: max(TOL.axis_head_min, min(TOL.axis_head_max, len(pts) // 3))]
+    pd = pca_dir(head) if len(head) >= 3 else d
+    if pd @ d < 0:
+        pd = -pd
+    return cuts, pd

@@ -1,0 +1,40 @@
+"""Plausibility: a result that is not a standing T/A/V humanoid (hands on the floor, feet off
+it, unequal sides, arms fused with the torso) is refused with the reason rather than returned."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.mesh.march import chain_length
+from lazyrig.mesh.refusal import Refusal
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+
+def check_plausible(arms: dict, legs: dict, shoulders: dict, angles: list) -> None:
+    """Refuse instead of returning a wrong skeleton: a standing humanoid in a T, A or V pose
+    has hands well above the floor, feet on it, left and right limbs of similar length, arms
+    not much shorter than legs and shoulders at similar heights. (Statues with props, arms
+    fused with the torso, animals, furniture fail here.)"""
+    for side, (cuts, _) in arms.items():
+        if cuts[-1].centroid[1] < TOL.hand_min_height:
+            raise Refusal("an arm reaches the floor: not a standing humanoid in a T, A or V pose")
+    for side, (cuts, _) in legs.items():
+        if cuts[-1].centroid[1] > TOL.foot_max_height:
+            raise Refusal("a leg does not reach the floor")
+    la, ra = chain_length(arms[1][0]), chain_length(arms[-1][0])
+    ll, rl = chain_length(legs[1][0]), chain_length(legs[-1][0])
+    if min(la, ra) < TOL.limb_ratio_min * max(la, ra) or min(ll, rl) < TOL.limb_ratio_min * max(ll, rl):
+        raise Refusal(f"left and right limbs differ too much in length (arms {la:.2f}/{ra:.2f}, legs {ll:.2f}/{rl:.2f} of the height)")
+    if min(la, ra) < TOL.arm_leg_ratio_min * max(ll, rl):
+        raise Refusal("the arms are too short next to the legs: arms hanging against the body are fused "
+                      "with it and cannot be separated by cross-sections (pose the arms away from the body)")
+    if abs(shoulders[1][1] - shoulders[-1][1]) > TOL.shoulder_dy_max:
+        raise Refusal("the two shoulders are at very different heights")
+    if abs(angles[0] - angles[1]) > TOL.arm_angle_diff_max:
+        raise Refusal(f"the arms are not posed alike ({angles[0]:.0f} and {angles[1]:.0f} degrees below the horizontal)")
+
+
+def check_hands_found(arms: dict, angles: list, crotch_y: float) -> None:
+    """Hanging arms end near the crotch; ending much higher, the hand was not found (an arm
+    fused with the hips, for instance)."""
+    if np.mean(angles) > TOL.a_pose_max_deg and max(arms[s][0][-1].centroid[1] for s in (1, -1)) > crotch_y + TOL.hanging_hand_above_crotch:
+        raise Refusal("a hanging arm ends far above the crotch: the hand could not be separated from the body")

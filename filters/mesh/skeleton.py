@@ -1,0 +1,219 @@
+"""From the family-0 analysis to a labelled candidate skeleton, in named steps:
+legs -> arms -> shoulders -> assembly (working frame: Y up, +Z front, +X left, unit = body
+height, floor at y = 0).
+
+1. Legs: each leg is re-cut perpendicular to its own axis from its family-0 seed
+   (lazyrig.mesh.march), continued with family-0 loops where the re-cuts stop short.
+2. Arms: coarse tubes (lazyrig.mesh.arms), re-cut like the legs; an arm of rigid parts is
+   continued across its joint, an arm hanging against the body as a lobe (lazyrig.mesh.lobe).
+3. Shoulders: the upper-arm axis continued into the shoulder cap, one arm radius short of
+   where it leaves the surface; the arms' angles; plausibility; root and neck heights.
+4. Assembly: the chains (lazyrig.mesh.assembly).
+
+Where this departs from the seed: the seed fits k-lines to all candidates and joins them;
+here the chains come from tracking the sections (legs, torso, arms) and re-cutting each limb
+perpendicular to its own axis, which gives one centre per 1 % of height with a meaningful
+radius; k-lines (lazyrig.mesh.klines) are then fitted per chain and stored as the bones
+(`CandidateSkeleton.lines`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.mesh.arms import choose_arms
+from lazyrig.mesh.assembly import BodyHeights, Built, assemble
+from lazyrig.mesh.lobe import lobe_march
+from lazyrig.mesh.march import LimbCut, Mesh, chain_length, continue_across_joint, march_limb, pca_dir
+from lazyrig.mesh.plausibility import check_hands_found, check_plausible
+from lazyrig.mesh.pose import classify_arm_angle
+from lazyrig.mesh.refusal import Refusal
+from lazyrig.mesh.store import ContourStore
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.torso import Family0
+
+PARALLEL_EPS = 1e-6  # not tuning: an upper-arm axis this close to parallel with the midline never reaches it
+
+
+def _leg_above_recuts(fam: Family0, cuts: list, pd: np.ndarray, crotch_y: float) -> list:
+    """The re-cuts stopped well below the crotch (a joint between separately modelled parts):
+    the horizontal sections nearest the continued leg axis, which are nearly perpendicular to
+    a standing leg, continue the leg upwards (returned top first)."""
+    L = fam.loops
+    top = cuts[0]
+    top_y = top.centroid[1]
+    axis = pd if pd[1] > TOL.thigh_min_vertical else np.array([0.0, 1.0, 0.0])
+    above = []
+    for k in range(int(np.searchsorted(fam.offsets, top_y + TOL.leg_extend_start)), fam.crotch_level,
+                   TOL.leg_extend_level_step):
+        y = fam.offsets[k]
+        if y >= crotch_y - TOL.leg_extend_stop:
+            break
+        pred = top.centroid + (y - top_y) / axis[1] * axis
+        ids = fam.by_level[k]
+        if len(ids) == 0:
+            continue
+        dh = np.linalg.norm((L.centroid[ids] - pred)[:, [0, 2]], axis=1)
+        i = int(np.argmin(dh))
+        if dh[i] < max(top.radius, TOL.tube_min_reach):
+            above.append(int(ids[i]))
+    return [LimbCut(L.centroid[c], float(L.radius[c]), int(c)) for c in above[::-1]]
+
+
+def march_legs(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float) -> dict:
+    """Step 1: both legs re-cut from their seeds, per side (+1 left, -1 right): (cuts, axis)."""
+    L = fam.loops
+    crotch_y = float(fam.offsets[fam.crotch_level])
+    crotch_c = L.centroid[fam.central[0]]
+    legs = {}
+    for key in (0, 1):
+        seed = L.centroid[fam.leg_paths[key][0]]
+        coarse = np.vstack([L.centroid[fam.leg_up[key]], L.centroid[fam.leg_paths[key]]])
+        near = coarse[np.abs(coarse[:, 1] - seed[1]) < TOL.axis_window]
+        d = pca_dir(near) if len(near) >= 3 else np.array([0.0, 1.0, 0.0])
+        cuts, pd = march_limb(mesh, store, seed, d, crotch_c + np.array([0, TOL.leg_hint_above_crotch, 0]),
+                              distal_jump=TOL.foot_jump, combine_distal=False, midline=(spine_x, TOL.leg_midline))
+        side = 1 if seed[0] > spine_x else -1
+        if cuts[0].centroid[1] < crotch_y - TOL.leg_recut_short:
+            cuts = _leg_above_recuts(fam, cuts, pd, crotch_y) + cuts
+        legs[side] = (cuts, pd)
+    if set(legs) != {1, -1}:
+        raise Refusal("both legs are on the same side of the body")
+    return legs
+
+
+def _proximal_axis(cuts: list) -> np.ndarray:
+    """Upward axis of an arm's proximal third (at most axis_head_max sections)."""
+    head = np.array([c.centroid for c in cuts[: max(3, min(TOL.axis_head_max, len(cuts) // 3))]])
+    pd = pca_dir(head)
+    return -pd if pd[1] < 0 else pd
+
+
+def _recut_arm(mesh: Mesh, store: ContourStore, tube, spine_x: float) -> tuple[list, np.ndarray]:
+    """One arm re-cut from the middle of its coarse tube, the proximal end towards the body."""
+    pts = tube.points
+    ends = pts[[0, -1]]
+    score = ends[:, 1] - np.abs(ends[:, 0] - spine_x)
+    prox_end = ends[int(np.argmax(score))]
+    mid = pts[len(pts) // 2]
+    near = pts[np.linalg.norm(pts - mid, axis=1) < TOL.axis_window]
+    d = pca_dir(near) if len(near) >= 3 else pca_dir(pts)
+    return march_limb(mesh, store, mid, d, prox_end, distal_jump=TOL.hand_jump, combine_distal=True,
+                      midline=(spine_x, TOL.shoulder_min_offset), is_arm=True)
+
+
+def _lengthen_arms(mesh: Mesh, store: ContourStore, arms: dict, spine_x: float, leg_len: float) -> None:
+    """Arms stopping short: an arm of rigid parts that turns at a joint (a robot's forearm
+    reaching forward from a separate upper-arm shell) goes on along its next part; an arm
+    hanging against the body (fused with it above the elbow or the wrist) is followed as a
+    lobe of the torso section."""
+    for side in (1, -1):
+        cuts, pd = arms[side]
+        if chain_length(cuts) < TOL.arm_leg_ratio_min * leg_len:
+            arms[side] = (continue_across_joint(mesh, store, cuts, spine_x), pd)
+    short = min((1, -1), key=lambda s: chain_length(arms[s][0]))
+    if chain_length(arms[short][0]) < TOL.limb_ratio_min * chain_length(arms[-short][0]):  # the other arm went on
+        arms[short] = (continue_across_joint(mesh, store, arms[short][0], spine_x), arms[short][1])
+    for side in (1, -1):
+        cuts, pd = arms[side]
+        if chain_length(cuts) < TOL.arm_leg_ratio_min * leg_len:
+            extra = lobe_march(mesh, cuts, side)
+            if extra:
+                cuts = extra[::-1] + cuts
+                arms[side] = (cuts, _proximal_axis(cuts))
+
+
+def march_arms(v, f, mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float, legs: dict) -> tuple[dict, int]:
+    """Step 2: both arms, coarse then re-cut and lengthened, per side: (cuts, axis); and the family used."""
+    tubes, arm_family, loops1 = choose_arms(v, f, fam)
+    if arm_family == 1:
+        store.add_loops(loops1, 1)
+    arms = {side: _recut_arm(mesh, store, tubes[side], spine_x) for side in (1, -1)}
+    _lengthen_arms(mesh, store, arms, spine_x, max(chain_length(legs[s][0]) for s in (1, -1)))
+    return arms, arm_family
+
+
+def shoulder_point(mesh: Mesh, top: np.ndarray, d: np.ndarray, r: float, spine_x: float) -> np.ndarray:
+    """Continue the upper-arm axis from its highest section into the shoulder: stop one arm
+    radius before the axis first leaves the surface (or at the midline)."""
+    reach = TOL.shoulder_reach
+    if abs(d[0]) > PARALLEL_EPS:
+        t_mid = (spine_x - top[0]) / d[0]
+        if t_mid > 0:
+            reach = min(reach, TOL.shoulder_midline_share * t_mid)
+    # Where the axis leaves the shoulder: sample the ray every r/2 and find the first two
+    # consecutive samples with no surface (vertex or face centre) within 1.6 r -- the ray is
+    # then in the open (V/A poses) or deep inside the torso (T pose).
+    step = max(0.5 * r, TOL.shoulder_min_step)
+    ts = np.arange(0.0, reach + step, step)
+    samples = top + ts[:, None] * d
+    near = np.array([len(x) > 0 for x in mesh.vtree.query_ball_point(samples, TOL.shoulder_surface_gap * r)])
+    near |= np.array([len(x) > 0 for x in mesh.tree.query_ball_point(samples, TOL.shoulder_surface_gap * r)])
+    empty = ~near
+    run = np.flatnonzero(empty[:-1] & empty[1:])
+    t_exit = float(ts[run[0]]) if run.size else float(ts[-1])
+    t_exit = min(t_exit, TOL.shoulder_max_extension * r + r)  # the joint is near the top of the arm
+    return top + max(t_exit - r, 0.0) * d
+
+
+def _arm_angle(cuts: list) -> float:
+    """Degrees below the horizontal of an arm's proximal third, pointing away from the body."""
+    third = np.array([c.centroid for c in cuts[: max(3, len(cuts) // 3)]])
+    down = pca_dir(third)
+    if down @ (third[-1] - third[0]) < 0:
+        down = -down
+    return float(np.degrees(np.arcsin(np.clip(-down[1], -1, 1))))
+
+
+def place_shoulders(mesh: Mesh, arms: dict, spine_x: float) -> tuple[dict, list]:
+    """Step 3a: the shoulder point and the angle below the horizontal of each arm."""
+    shoulders = {}
+    angles = []
+    for side, (cuts, pd) in arms.items():
+        if len(cuts) < TOL.arm_min_cuts:
+            raise Refusal("an arm is too short to be an arm")
+        r = float(np.median([c.radius for c in cuts[:TOL.arm_radius_window]]))
+        shoulders[side] = shoulder_point(mesh, cuts[0].centroid, pd, r, spine_x)
+        angles.append(_arm_angle(cuts))
+    return shoulders, angles
+
+
+def body_heights(v, f, crotch_y: float, shoulders: dict) -> BodyHeights:
+    """Step 3b: neck at the shoulders' mean height; root at the surface centroid's height,
+    kept in the lower half of crotch..neck for short torsos (robots, chibi figures)."""
+    neck_y = float(np.mean([shoulders[s][1] for s in (1, -1)]))
+    areas = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    centroid_y = float((areas * v[f].mean(axis=1)[:, 1]).sum() / max(areas.sum(), 1e-300))
+    if neck_y < crotch_y + TOL.neck_min_above_crotch:
+        raise Refusal("the arms join the body below the hips")
+    root_y = float(np.clip(centroid_y, crotch_y + TOL.root_min_above_crotch,
+                           min(crotch_y + TOL.root_max_above_crotch, 0.5 * (crotch_y + neck_y))))
+    return BodyHeights(crotch_y, root_y, neck_y, centroid_y)
+
+
+def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, ContourStore]:
+    """Legs, arms, spine and head chains in the final working frame (see module docstring)."""
+    store = ContourStore()
+    store.add_loops(fam.loops, 0)
+    mesh = Mesh.build(v, f)
+    crotch_y = float(fam.offsets[fam.crotch_level])
+    spine_x = float(np.median(fam.loops.centroid[fam.central][:, 0]))
+    legs = march_legs(mesh, store, fam, spine_x)
+    arms, arm_family = march_arms(v, f, mesh, store, fam, spine_x, legs)
+    shoulders, angles = place_shoulders(mesh, arms, spine_x)
+    check_plausible(arms, legs, shoulders, angles)
+    check_hands_found(arms, angles, crotch_y)
+    heights = body_heights(v, f, crotch_y, shoulders)
+    b, chains = assemble(mesh, fam, arms, legs, shoulders, heights)
+    built = Built(
+        positions=np.array(b.positions),
+        parents=np.array(b.parents, dtype=np.int64),
+        radius=np.array(b.radius),
+        contour_ids=np.array(b.cids, dtype=np.int64),
+        chains=chains,
+        pose=classify_arm_angle(float(np.mean(angles))),
+        arm_angles_deg=tuple(angles),
+        arm_family=arm_family,
+        landmarks={"crotch_y": heights.crotch_y, "root_y": heights.root_y, "neck_y": heights.neck_y,
+                   "surface_centroid_y": heights.surface_centroid_y},
+    )
+    return built, store

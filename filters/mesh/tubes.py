@@ -1,0 +1,77 @@
+"""Tubes through a family of parallel cuts: slice a family, index its outer loops per plane, and
+follow one tube (a leg, the torso, an arm) from plane to plane."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.mesh.contours import Loops, join_loops, point_in_loop
+from lazyrig.mesh.slicing import slice_planes
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+
+def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
+    """Loops of the planes n . x = lo + spacing/2, ... below hi (holes bridged), and their offsets."""
+    offsets = np.arange(lo + spacing / 2, hi, spacing)
+    return join_loops(slice_planes(v, f, normal, offsets), gap_tol=TOL.gap_tol), offsets
+
+
+def level_index(loops: Loops, n_planes: int) -> list[np.ndarray]:
+    """Outer loops of each plane (nested shells dropped)."""
+    starts = np.searchsorted(loops.plane, np.arange(n_planes + 1))
+    return [np.arange(starts[k], starts[k + 1])[loops.outer[starts[k] : starts[k + 1]]] for k in range(n_planes)]
+
+
+def tube_reach(loops: Loops, c: int) -> float:
+    """How far the next loop of a tube may lie from loop c."""
+    return max(TOL.tube_reach * loops.radius[c], TOL.tube_min_reach)
+
+
+def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
+           prefer_large: bool = False, centre: np.ndarray | None = None) -> int | None:
+    """Next loop of a tube: the loop containing the previous centre (nearest centre first, and
+    not farther than 3 x reach: a sprawling loop that happens to enclose it is not the tube),
+    else the nearest centre within `reach`. `centre` replaces the previous loop's centroid."""
+    if len(ids) == 0:
+        return None
+    p = loops.centroid[prev] if centre is None else centre
+    inside = [c for c in ids if point_in_loop(loops, c, p)]
+    if inside:
+        best = min(inside, key=lambda c: float(np.linalg.norm(loops.centroid[c] - p)))
+        if np.linalg.norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
+            return int(best)
+    d = np.linalg.norm(loops.centroid[ids] - p, axis=1)
+    if prefer_large:  # the torso: relative distance, so a small part nearby does not win
+        rel = np.where(d <= reach, d / (loops.radius[ids] + loops.radius[prev] + 1e-9), np.inf)
+        i = int(np.argmin(rel))
+        return int(ids[i]) if np.isfinite(rel[i]) else None
+    i = int(np.argmin(d))
+    return int(ids[i]) if d[i] <= reach else None
+
+
+def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int = 2, jump: float | None = None,
+               prefer_large: bool = False):
+    """Follow a tube level by level from loop `start` in direction step (+1 up, -1 down)."""
+    path = [start]
+    k = int(loops.plane[start])
+    gaps = 0
+    while True:
+        k += step
+        if k < 0 or k >= len(by_level):
+            break
+        # The torso: follow from the median of the last three centres, so one section where the
+        # neck merges with a shoulder (a coarse mesh cut right at the shoulder tops) does not
+        # lead the path off into that shoulder instead of the neck.
+        centre = np.median(loops.centroid[path[-TOL.torso_follow_window:]], axis=0) if prefer_large else None
+        nxt = follow(loops, path[-1], by_level[k], tube_reach(loops, path[-1]), prefer_large, centre)
+        if nxt is None:
+            gaps += 1
+            if gaps > max_gap:
+                break
+            continue
+        if jump is not None and len(path) >= 3:
+            ref = np.median(loops.area[path[-TOL.tube_area_window:]])
+            if loops.area[nxt] > jump * max(ref, 1e-12):
+                break
+        gaps = 0
+        path.append(nxt)
+    return path
