@@ -10,7 +10,7 @@ import tracemalloc
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared" / "data" / "meshes"
+SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data")) / "meshes"
 
 
 def run(name: str, repeats: int) -> tuple[float, int]:

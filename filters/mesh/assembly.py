@@ -6,7 +6,7 @@ root->hip->...->ankle->toe. Gaps longer than 1.5 % of height are filled with syn
 candidates so every chain is sampled about every 1 %."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,14 +31,14 @@ class Built:
     landmarks: dict
 
 
-@dataclass
 class ChainBuilder:
     """Candidates appended one by one (position, parent, radius, contour), parents first."""
 
-    positions: list = field(default_factory=list)
-    parents: list = field(default_factory=list)
-    radius: list = field(default_factory=list)
-    cids: list = field(default_factory=list)
+    def __init__(self) -> None:
+        self.positions: list = []
+        self.parents: list = []
+        self.radius: list = []
+        self.cids: list = []
 
     def add(self, p, parent, r=0.0, cid=-1) -> int:
         """Append one candidate; returns its id."""

@@ -85,12 +85,12 @@ def _bridge_gaps(p0, p1, start_node, end_node, plane, n_nodes, gap_tol):
     loose_end = np.flatnonzero((in_deg > out_deg))  # a path ends here
     loose_start = np.flatnonzero((out_deg > in_deg))  # a path starts here
     if len(loose_end) == 0 or len(loose_start) == 0 or gap_tol <= 0:
-        return np.zeros((0, 2), dtype=np.int64), loose_end, loose_start
+        return np.zeros((0, 2), dtype=np.int64)
     tree = cKDTree(node_pos[loose_start])
     pairs = tree.query_ball_point(node_pos[loose_end], r=gap_tol)
     cand = [(i, j) for i, js in enumerate(pairs) for j in js if node_plane[loose_end[i]] == node_plane[loose_start[j]]]
     if not cand:
-        return np.zeros((0, 2), dtype=np.int64), loose_end, loose_start
+        return np.zeros((0, 2), dtype=np.int64)
     cand = np.array(cand, dtype=np.int64)
     dist = np.linalg.norm(node_pos[loose_end[cand[:, 0]]] - node_pos[loose_start[cand[:, 1]]], axis=1)
     used_e = np.zeros(len(loose_end), dtype=bool)
@@ -101,7 +101,7 @@ def _bridge_gaps(p0, p1, start_node, end_node, plane, n_nodes, gap_tol):
         if not used_e[i] and not used_s[j]:
             used_e[i] = used_s[j] = True
             bridges.append((loose_end[i], loose_start[j]))
-    return np.array(bridges, dtype=np.int64).reshape(-1, 2), loose_end, loose_start
+    return np.array(bridges, dtype=np.int64).reshape(-1, 2)
 
 
 def _empty_loops(seg: Segments) -> Loops:
@@ -143,7 +143,7 @@ class _Graph:
 
 def _graph(seg: Segments, start_node: np.ndarray, end_node: np.ndarray, n_nodes: int, gap_tol: float) -> _Graph:
     """Bridge small gaps, then the connected components of the segment graph."""
-    bridges, loose_end, loose_start = _bridge_gaps(seg.p0, seg.p1, start_node, end_node, seg.plane, n_nodes, gap_tol)
+    bridges = _bridge_gaps(seg.p0, seg.p1, start_node, end_node, seg.plane, n_nodes, gap_tol)
     node_pos = np.zeros((n_nodes, 3))
     node_pos[start_node] = seg.p0
     node_pos[end_node] = seg.p1

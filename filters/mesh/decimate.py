@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
+from lazyrig.mesh.io import clean_arrays
 
 
 def _with_fast_simplification(vertices: np.ndarray, faces: np.ndarray, budget: int):
@@ -43,18 +44,9 @@ def decimate(
         try:
             v, f = _with_fast_simplification(vertices, faces, budget)
             if len(f) > 0:
-                return _drop_unused(v, f) + ("fast_simplification",)
+                return clean_arrays(v, f) + ("fast_simplification",)
         except Exception:
             if method == "fast_simplification":
                 raise
     v, f = _with_pymeshlab(vertices, faces, budget)
-    return _drop_unused(v, f) + ("pymeshlab",)
-
-
-def _drop_unused(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    f = f[ok]
-    used = np.zeros(len(v), dtype=bool)
-    used[f.ravel()] = True
-    remap = np.cumsum(used) - 1
-    return v[used], remap[f]
+    return clean_arrays(v, f) + ("pymeshlab",)

@@ -78,7 +78,7 @@ def find_up_axis(vertices: np.ndarray, faces: np.ndarray) -> UpChoice | None:
 
             n_leg = sum(leg_pair(loops, level_ids(f), span, centroid) is not None for f in TOL.up_leg_levels)
             n_top = sum(_single_top(loops, level_ids(1.0 - f)) for f in TOL.up_top_levels)
-            score = n_leg + 0.25 * n_top + 2.0 * (span / ext.max() - 1.0)
+            score = n_leg + TOL.up_head_weight * n_top + TOL.up_extent_weight * (span / ext.max() - 1.0)
             # Convention tie-break: +Y, then +Z, preferred.
             score += TOL.up_tie_y * (axis == 1 and sign > 0) + TOL.up_tie_z * (axis == 2 and sign > 0)
             if n_leg >= TOL.up_min_leg_levels and (best is None or score > best.score):

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
 
 @dataclass(frozen=True, eq=False)
 class KLines:
@@ -51,7 +53,7 @@ def _max_dev(points: np.ndarray, seg: np.ndarray) -> tuple[float, int]:
 def _lloyd(p: np.ndarray, segs: np.ndarray, min_points: int) -> tuple[np.ndarray, np.ndarray]:
     """Lloyd rounds (assign every point to its nearest segment, refit), then the final labels."""
     n = len(p)
-    for _ in range(3):
+    for _ in range(TOL.kline_lloyd_rounds):
         labels = np.argmin(segment_distance(p, segs), axis=1)
         keep = [i for i in range(len(segs)) if (labels == i).sum() >= min(min_points, n)]
         segs = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
@@ -64,7 +66,7 @@ def _merged(p: np.ndarray, segs: np.ndarray, labels: np.ndarray, tol: float) -> 
     for i in range(len(segs)):
         for j in range(i + 1, len(segs)):
             gap = np.min(np.linalg.norm(segs[i][:, None] - segs[j][None], axis=-1))
-            if gap > 4 * tol + 0.25 * min(np.linalg.norm(segs[i][1] - segs[i][0]), np.linalg.norm(segs[j][1] - segs[j][0])):
+            if gap > TOL.kline_merge_gap_tols * tol + TOL.kline_merge_gap_share * min(np.linalg.norm(segs[i][1] - segs[i][0]), np.linalg.norm(segs[j][1] - segs[j][0])):
                 continue  # far apart: cannot be one straight piece
             union = p[(labels == i) | (labels == j)]
             if len(union) == 0:

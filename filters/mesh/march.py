@@ -100,8 +100,7 @@ def _measure(loops: Loops, i: int, chosen: list) -> tuple[np.ndarray, float]:
 class MarchStops:
     """When a march ends besides running out of sections (see march)."""
 
-    jump: float  # x r: a section this much wider ends it
-    min_steps_before_jump: int = TOL.min_steps_before_jump
+    jump: float  # x r: a section this much wider ends it (after min_steps_before_jump sections)
     shrink: float | None = None  # x r: a section this much thinner ends it
     midline: tuple[float, float] | None = None  # (x, margin): a section this close to the midline ends it
     min_rise: float | None = None  # a step rising less than this (sine) ends it
@@ -109,9 +108,9 @@ class MarchStops:
 
 def _stops(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref: float, p: np.ndarray) -> bool:
     """Whether the section (c, r) ends the march instead of extending it."""
-    if n_cuts >= stops.min_steps_before_jump and r > stops.jump * r_ref:
+    if n_cuts >= TOL.min_steps_before_jump and r > stops.jump * r_ref:
         return True
-    if stops.shrink is not None and n_cuts >= stops.min_steps_before_jump and r < stops.shrink * r_ref:
+    if stops.shrink is not None and n_cuts >= TOL.min_steps_before_jump and r < stops.shrink * r_ref:
         return True  # dived into an inner part of a separately modelled body
     if stops.midline is not None and abs(c[0] - stops.midline[0]) < stops.midline[1]:
         return True  # reached the body's middle

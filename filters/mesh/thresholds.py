@@ -19,6 +19,8 @@ class MeshThresholds:
     up_min_leg_levels: int = 2  # an up axis shows two legs at least at this many leg levels
     up_min_extent: float = 0.7  # x the largest extent: axes shorter than this are not up
     up_gap_tol: float = 0.02  # x span: loose ends of the up-test cuts closer than this are bridged
+    up_head_weight: float = 0.25  # score per top level showing one head (legs count 1 per level)
+    up_extent_weight: float = 2.0  # score per relative shortfall of the axis's extent from the largest
     up_tie_y: float = 0.01  # score bonus of +Y in a tie (file convention)
     up_tie_z: float = 0.005  # score bonus of +Z in a tie, less than +Y
     head_area_share: float = 0.6  # one blob holding this share of a top section's area is one head
@@ -169,6 +171,9 @@ class MeshThresholds:
     kline_points_per_segment: int = 8  # chain candidates per initial k-line segment
     kline_tol: float = 0.01  # a k-line fits its candidates within this
     kline_max_steps: int = 20  # merge/split rounds at most (the seed's N_step)
+    kline_lloyd_rounds: int = 3  # assign/refit rounds before each merge or split
+    kline_merge_gap_tols: int = 4  # x tol, plus ...
+    kline_merge_gap_share: float = 0.25  # ... x the shorter length: segments farther apart are never one straight piece
 
     # --- mirror plane
     symmetry_samples: int = 4000  # vertices reflected per step (evenly strided): plenty for a plane

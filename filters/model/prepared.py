@@ -28,12 +28,15 @@ class BodyFrame:
     scale: float
 
     def to_working(self, points: np.ndarray) -> np.ndarray:
+        """Input coordinates -> working frame (body heights)."""
         return (np.asarray(points, dtype=np.float64) - self.origin) @ self.rotation.T / self.scale
 
     def to_input(self, points: np.ndarray) -> np.ndarray:
+        """Working frame -> the input's own coordinates and units."""
         return (np.asarray(points, dtype=np.float64) * self.scale) @ self.rotation + self.origin
 
     def direction_to_input(self, vectors: np.ndarray) -> np.ndarray:
+        """Working-frame directions in input coordinates (rotation only)."""
         return np.asarray(vectors, dtype=np.float64) @ self.rotation
 
     @property
@@ -66,6 +69,7 @@ class Contours:
         return int(self.centroids.shape[0])
 
     def faces_of(self, c: int) -> np.ndarray:
+        """Faces of the working mesh crossed by contour c."""
         return self.face_ids[self.face_ptr[c] : self.face_ptr[c + 1]]
 
 
@@ -91,6 +95,7 @@ class CandidateSkeleton:
     lines: np.ndarray | None = None  # (k, 2, 3) fitted k-line segments, working frame
 
     def chain(self, role: str) -> CandidateChain | None:
+        """The chain of `role`, or None when the skeleton has none."""
         for c in self.chains:
             if c.role == role:
                 return c
