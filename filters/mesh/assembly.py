@@ -35,6 +35,7 @@ class ChainBuilder:
     """Candidates appended one by one (position, parent, radius, contour), parents first."""
 
     def __init__(self) -> None:
+        """Empty: no candidates yet."""
         self.positions: list = []
         self.parents: list = []
         self.radius: list = []

@@ -57,13 +57,16 @@ class Loops:
 
     @property
     def n(self) -> int:
+        """Number of loops."""
         return int(self.plane.shape[0])
 
     def of_plane(self, k: int) -> np.ndarray:
+        """Ids of the loops of plane k."""
         return np.flatnonzero(self.plane == k)
 
     
 def _node_keys(seg: Segments, quantum: float) -> tuple[np.ndarray, np.ndarray]:
+    """Keys of the nodes at each segment's start and end: (plane, mesh edge), else (plane, quantised position)."""
     if seg.edge0 is not None:
         top = np.int64(max(int(seg.edge0.max()), int(seg.edge1.max())) + 1)
         return seg.plane * top + seg.edge0, seg.plane * top + seg.edge1
@@ -263,6 +266,7 @@ def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @functools.lru_cache(maxsize=BASIS_CACHE)
 def _plane_basis_cached(x: float, y: float, z: float) -> tuple[np.ndarray, np.ndarray]:
     # u = n x e, with e the coordinate axis least aligned with n; w = n x u.
+    """plane_basis for one normal, remembered (the re-cuts ask for the same normals again)."""
     if abs(x) < AXIS_SWITCH_COS:
         u = np.array([0.0, z, -y])
     else:

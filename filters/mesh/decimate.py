@@ -10,6 +10,7 @@ from lazyrig.mesh.io import clean_arrays
 
 
 def _with_fast_simplification(vertices: np.ndarray, faces: np.ndarray, budget: int):
+    """Quadric decimation by fast-simplification (float32 in, float64 out)."""
     import fast_simplification
 
     reduction = 1.0 - budget / len(faces)
@@ -20,6 +21,7 @@ def _with_fast_simplification(vertices: np.ndarray, faces: np.ndarray, budget: i
 
 
 def _with_pymeshlab(vertices: np.ndarray, faces: np.ndarray, budget: int):
+    """Quadric edge collapse by pymeshlab (the fallback)."""
     import pymeshlab
 
     ms = pymeshlab.MeshSet()

@@ -37,6 +37,7 @@ class UpChoice:
 
 
 def _face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Area of each triangle."""
     return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
 
 
@@ -72,6 +73,7 @@ def find_up_axis(vertices: np.ndarray, faces: np.ndarray) -> UpChoice | None:
         loops, offs = _axis_cuts(v, faces, axis, lo, hi, span)
         for sign in (1, -1):
             def level_ids(frac_from_bottom):
+                """Loops of the plane nearest `frac_from_bottom` of the span above this sign's low end."""
                 off = lo[axis] + frac_from_bottom * span if sign > 0 else hi[axis] - frac_from_bottom * span
                 k = int(np.argmin(np.abs(offs - off)))
                 return loops.of_plane(k)

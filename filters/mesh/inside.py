@@ -16,6 +16,7 @@ class _AxisGrid:
     """Triangles binned by their bounding box in the plane across one axis."""
 
     def __init__(self, tri: np.ndarray, axis: int):
+        """Bin the triangles across `axis` into a GRID x GRID grid."""
         self.axis = axis
         self.u, self.v = [(1, 2), (2, 0), (0, 1)][axis]
         tu, tv = tri[:, :, self.u], tri[:, :, self.v]
@@ -38,6 +39,7 @@ class _AxisGrid:
         self.ptr = np.searchsorted(cells[order], np.arange(GRID * GRID + 1))
 
     def _index(self, x: np.ndarray, k: int) -> np.ndarray:
+        """Grid cell of coordinates x along in-plane axis k (clamped to the grid)."""
         return np.clip(((x - self.lo[k]) / self.cell[k]).astype(np.int64), 0, GRID - 1)
 
     def candidates(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -56,6 +58,7 @@ class InsideTester:
     """Reusable inside test for one mesh."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        """Triangles and one grid per axis, built once."""
         v = np.asarray(vertices, dtype=np.float64)
         self.tri = v[np.asarray(faces, dtype=np.int64)]
         scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
@@ -63,6 +66,7 @@ class InsideTester:
         self.grids = [_AxisGrid(self.tri, a) for a in range(3)]
 
     def _parity(self, points: np.ndarray, grid: _AxisGrid) -> np.ndarray:
+        """Whether each point's ray along the grid's axis crosses the surface an odd number of times."""
         pi, ti = grid.candidates(points)
         if len(pi) == 0:
             return np.zeros(len(points), dtype=bool)
@@ -71,6 +75,7 @@ class InsideTester:
         qu, qv = points[pi, u], points[pi, v]
 
         def edge(p0, p1):
+            """Signed area of the query point against edge p0 -> p1 (across the ray)."""
             return (p1[:, u] - p0[:, u]) * (qv - p0[:, v]) - (p1[:, v] - p0[:, v]) * (qu - p0[:, u])
 
         e0, e1, e2 = edge(a, b), edge(b, c), edge(c, a)
@@ -83,6 +88,7 @@ class InsideTester:
         return np.bincount(pi[cross], minlength=len(points)) % 2 == 1
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
+        """(P,) bool: inside by the majority of the three axis rays."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3) + self.jitter
         if len(pts) == 0:
             return np.zeros(0, dtype=bool)

@@ -18,6 +18,8 @@ from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 
 @dataclass(frozen=True, eq=False)
 class KLines:
+    """Fitted segments, the segment of each point, the fit's error and the rounds it took."""
+
     segments: np.ndarray  # (k, 2, 3) endpoints, ordered along the principal direction
     labels: np.ndarray  # (n,) segment of each point
     error: float  # eq. (7): sum of point-to-segment distances
@@ -25,6 +27,7 @@ class KLines:
 
 
 def _fit(points: np.ndarray) -> np.ndarray:
+    """Segment along the points' principal axis, clipped to their extent."""
     c = points.mean(axis=0)
     if len(points) < 2:
         return np.stack([c, c])
@@ -45,6 +48,7 @@ def segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
 
 
 def _max_dev(points: np.ndarray, seg: np.ndarray) -> tuple[float, int]:
+    """Largest distance of the points to one segment, and which point."""
     d = segment_distance(points, seg[None])[:, 0]
     i = int(np.argmax(d))
     return float(d[i]), i

@@ -29,6 +29,7 @@ class Mesh:
 
     @classmethod
     def build(cls, v, f):
+        """The mesh with its face-centre and vertex trees."""
         cent = v[f].mean(axis=1)
         reach = float(np.linalg.norm(v[f] - cent[:, None], axis=2).max()) if len(f) else 0.0
         return cls(v, f, cKDTree(cent), reach, cKDTree(v))

@@ -1,10 +1,13 @@
 """The offline mesh side (steps GENERATE and FITTING + candidate semantics): any human mesh to a
 labelled candidate skeleton, and the cache that lets a later rig of the same mesh skip it.
 
-`prepare_mesh(path)` -> PreparedMesh. Stages (timings in `timings_s`): load (pymeshlab, clean),
-decimate (to `face_budget`), frame (up among the six signed axes; family-0 cuts across up,
-legs, crotch and torso tracked; facing from legs and feet), candidates (arms, limb re-cuts,
-chains), klines, semantics.
+`prepare_mesh(path)` -> PreparedMesh. Stages (timings in `timings_s`), each one module's step:
+load (`io.read_working_mesh`: pymeshlab, clean), decimate (`decimate`, to `face_budget`),
+frame (`frame.orient_body`: up among the six signed axes; family-0 cuts across up, legs,
+crotch and torso tracked (`torso`, `legs`, `tubes`); facing from legs and feet), candidates
+(`skeleton.build_skeleton`: legs -> arms -> shoulders -> assembly, with `march`, `arms`,
+`lobe`, `plausibility`, `assembly`), klines (`klines`, per chain), semantics
+(`lazyrig.fit.semantics`), symmetry (`symmetry`). Tuning: `thresholds.MESH_THRESHOLDS`.
 
 Chains (CandidateSkeleton.chains), each ordered from where it attaches, attachment first:
   spine     root -> ... -> neck junction   (root: on the spine at the surface-centroid height,
@@ -75,10 +78,12 @@ class _Laps:
     """Seconds per stage (rounded), each stage's end told to STEP_HOOKS."""
 
     def __init__(self) -> None:
+        """Start timing now."""
         self.timings: dict[str, float] = {}
         self.t = time.perf_counter()
 
     def __call__(self, name: str) -> None:
+        """Stage `name` ends now: record its seconds and tell the hooks."""
         now = time.perf_counter()
         self.timings[name] = round(now - self.t, 4)
         self.t = now
@@ -172,6 +177,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
 
 # --------------------------------------------------------------------------- cache
 def _to_arrays(p: PreparedMesh) -> tuple[dict, dict]:
+    """A prepared mesh as npz arrays plus JSON metadata."""
     s, c = p.skeleton, p.contours
     arrays = {
         "input_vertices": p.input_vertices, "input_faces": p.input_faces,

@@ -34,10 +34,12 @@ class Segments:
 
     @property
     def n(self) -> int:
+        """Number of segments."""
         return int(self.plane.shape[0])
 
 
 def _unit(v) -> np.ndarray:
+    """A plane normal scaled to unit length; ValueError for a zero vector."""
     v = np.asarray(v, dtype=np.float64).reshape(3)
     norm = np.linalg.norm(v)
     if norm == 0:

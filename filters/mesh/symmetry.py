@@ -42,6 +42,7 @@ class MirrorPlane:
     limbs: dict = field(default_factory=dict)  # "arms"/"legs" -> share of their vertices without a mirror image
 
     def to_params(self) -> dict:
+        """The plane as JSON-ready params (rounded)."""
         return {"normal": [round(float(x), PARAM_DIGITS) for x in self.normal], "offset": round(float(self.offset), PARAM_DIGITS),
                 "residual": round(float(self.residual), PARAM_DIGITS), "symmetric": bool(self.symmetric),
                 "limbs": {k: round(float(x), PARAM_DIGITS) for k, x in sorted(self.limbs.items())}}
@@ -52,11 +53,13 @@ class MirrorPlane:
 
     @classmethod
     def from_params(cls, d: dict) -> "MirrorPlane":
+        """The plane back from to_params."""
         return cls(np.asarray(d["normal"], dtype=np.float64), float(d["offset"]), float(d["residual"]), bool(d["symmetric"]),
                    dict(d.get("limbs", {})))
 
 
 def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals."""
     fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # area-weighted
     n = np.zeros_like(v)
     for k in range(3):
