@@ -13,12 +13,12 @@ from hypothesis import strategies as st
 from conftest import SHARED, shared_bodies_with_gt, shared_motions
 from lazyrig.fit.semantics import (
     compute_semantics,
-    detect_up,
     motion_semantics,
-    rest_pose_is_upright,
     semantics_pose,
     skeleton_semantics,
+    skeleton_up,
 )
+from lazyrig.fit.upright import rest_pose_is_upright
 from lazyrig.model.skeleton import Motion, Skeleton
 
 # ---------------------------------------------------------------------------------------------
@@ -238,14 +238,14 @@ def test_theorem1_collisions_listed_and_broken_deterministically():
     assert len(set(keys)) == len(keys)
 
 
-def test_detect_up_on_rotated_synthetic_skeletons():
+def test_skeleton_up_on_rotated_synthetic_skeletons():
     names, parents, pos, side = humanoid("T", toes=True)
-    assert list(detect_up(pos, parents)) == [0, 1, 0]
+    assert list(skeleton_up(pos, parents)) == [0, 1, 0]
     to_z = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])  # Y up -> Z up (facing -Y)
-    assert list(detect_up(pos @ to_z.T, parents)) == [0, 0, 1]
-    assert list(detect_up(-pos, parents)) == [0, -1, 0]
+    assert list(skeleton_up(pos @ to_z.T, parents)) == [0, 0, 1]
+    assert list(skeleton_up(-pos, parents)) == [0, -1, 0]
     a_names, a_parents, a_pos, _ = humanoid("A")
-    assert list(detect_up(rotate_about_y(a_pos, 30), a_parents)) == [0, 1, 0]
+    assert list(skeleton_up(rotate_about_y(a_pos, 30), a_parents)) == [0, 1, 0]
     s = compute_semantics(pos @ to_z.T, parents)  # up detected
     np.testing.assert_array_equal(s.orientation, side)
 
@@ -266,7 +266,7 @@ def test_rest_pose_upright_and_mean_pose_fallback():
     broken = np.zeros_like(true_offsets)
     broken[1:, 0] = np.linalg.norm(true_offsets[1:], axis=1)
     skel = Skeleton(tuple(names), parents, broken, ends)
-    assert not rest_pose_is_upright(skel.rest_positions, parents, detect_up(skel.rest_positions, parents))
+    assert not rest_pose_is_upright(skel.rest_positions, parents, skeleton_up(skel.rest_positions, parents))
     walk = np.linspace(0, 2.0, frames)
     trans = np.tile(true_offsets, (frames, 1, 1))
     trans[:, 0] = pos[0] + np.outer(walk, [0, 0, 1])  # travelling forward
@@ -529,7 +529,7 @@ def test_orientation_agrees_with_names_on_shared_ground_truth(body):
     assert stats["sided"] > 0
     assert stats["disagree"] == [], stats["disagree"]
     assert stats["unsided_names_with_side"] == []
-    assert list(detect_up(pos, parents)) == list(up)  # the file's up is found without being told
+    assert list(skeleton_up(pos, parents)) == list(up)  # the file's up is found without being told
     np.testing.assert_allclose(sem.facing @ sem.up, 0, atol=1e-12)
 
 

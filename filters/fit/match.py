@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.fit.motion_anatomy import ROLE, MotionAnatomy, analyse_motion
+from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
 from lazyrig.mesh.inside import InsideTester
 from lazyrig.fit.landmarks import MeshLandmarks, find_landmarks
-from lazyrig.model.prepared import CHAIN_ROLES, PreparedMesh
+from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
 CONTOUR_INSIDE = 0.6
@@ -152,7 +152,7 @@ def place_joints(anatomy: MotionAnatomy, marks: MeshLandmarks, names: tuple[str,
     for a, b in SEGMENTS + (("l_shoulder_attach", "l_shoulder"), ("r_shoulder_attach", "r_shoulder")):
         if a.endswith("_attach"):
             side = a[0]
-            ja = int(par[_first_of_role(anatomy, par, ROLE["left_arm" if side == "l" else "right_arm"], keys[f"{side}_shoulder"])])
+            ja = int(par[_first_of_role(anatomy, par, ROLE_INDEX["left_arm" if side == "l" else "right_arm"], keys[f"{side}_shoulder"])])
             pa = pos[ja]
         else:
             ja = keys[a]

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 CHAIN_ROLES = ("spine", "head", "left_arm", "right_arm", "left_leg", "right_leg", "other")
+ROLE_INDEX = {r: i for i, r in enumerate(CHAIN_ROLES)}  # role name -> its index in CHAIN_ROLES (the one role table)
 
 
 @dataclass(frozen=True, eq=False)
