@@ -261,7 +261,8 @@ def _polyline(points, step=0.01):
 def test_foot_turn_is_where_the_leg_chain_leaves_the_shin():
     """A leg running straight down to the ankle (height 0.07), then along a foot sloping 45
     degrees to the toe: the turn is at the ankle, not at the toe nor higher up the shin."""
-    from lazyrig.fit.landmarks import arc_lengths, foot_turn
+    from lazyrig.fit.leg_landmarks import foot_turn
+    from lazyrig.fit.polyline import arc_lengths
 
     leg = _polyline([(0.08, 0.45, 0.0), (0.08, 0.07, 0.0), (0.08, 0.06, 0.03), (0.08, 0.02, 0.07), (0.08, 0.02, 0.15)])
     arc = arc_lengths(leg)
@@ -277,18 +278,19 @@ def test_forearm_piece_finds_an_elbow_connector_but_not_an_anatomical_taper():
     then a rigid forearm piece (radius 0.076) up to the hand at 0.395 -> the connector's middle
     and the piece's end. A human arm tapering
     from 0.027 to a 0.012 wrist and widening into the hand -> no connector."""
-    from lazyrig.fit.landmarks import arc_lengths, bend_angles, forearm_piece
+    from lazyrig.fit.arm_landmarks import forearm_piece
+    from lazyrig.fit.polyline import arc_lengths, bend_angles
 
     arm = _polyline([(0.0, 0.5, 0.0), (0.5, 0.5, 0.0)])
     arc = arc_lengths(arm)
     bends = bend_angles(arm, arc, 0.035)
     robot = np.where(arc < 0.205, 0.0, np.where(arc < 0.265, 0.03, np.where(arc < 0.395, 0.076, 0.05)))
-    got = forearm_piece(arm, robot, arc, bends, 0.1, 0.45)
+    got = forearm_piece(robot, arc, bends, 0.1, 0.45)
     assert got is not None, got
     elbow, piece_end = got
     assert abs(elbow - 0.235) < 0.01 and abs(piece_end - 0.39) < 0.011, got
     human = np.where(arc < 0.14, 0.0, np.interp(arc, [0.14, 0.37, 0.42, 0.5], [0.027, 0.012, 0.02, 0.017]))
-    assert forearm_piece(arm, human, arc, bends, 0.1, 0.45) is None
+    assert forearm_piece(human, arc, bends, 0.1, 0.45) is None
 
 
 VARIED = [("T", 6.0, 1.2, False), ("A", 4.0, 0.8, True), ("V", 6.0, 1.0, False), ("V", 1.0, 1.2, True),

@@ -18,17 +18,21 @@ The output skeleton is exactly the motion's (same joints, names, hierarchy). Ste
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from lazyrig.fit.joint_tree import tree_arc_lengths
+from lazyrig.fit.landmark import MeshLandmarks
+from lazyrig.fit.landmarks import find_landmarks
 from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
+from lazyrig.fit.polyline import arc_lengths
+from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import InsideTester
-from lazyrig.fit.landmarks import MeshLandmarks, find_landmarks
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
-CONTOUR_INSIDE = 0.6
 # Landmark pairs that bound a straight stretch of a chain (in chain order).
 SEGMENTS = (
     ("hips", "neck"), ("hips", "l_hip"), ("hips", "r_hip"),
@@ -38,8 +42,12 @@ SEGMENTS = (
     ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"),
     ("r_shoulder", "r_elbow"), ("r_elbow", "r_wrist"),
 )
-# Subtrees that keep the motion's own shape, anchored at a landmark and turned onto the mesh.
-SHAPED = (("l_wrist", "l_hand"), ("r_wrist", "r_hand"))
+# Landmark joints whose mesh direction (from that landmark) turns a shaped subtree onto the mesh.
+DIRECTION_ENDS = {"l_wrist": "l_hand", "r_wrist": "r_hand", "l_ankle": "l_toe", "r_ankle": "r_toe", "neck": "head_top",
+                  "l_knee": "l_ankle", "r_knee": "r_ankle", "l_elbow": "l_wrist", "r_elbow": "r_wrist",
+                  "l_hip": "l_knee", "r_hip": "r_knee", "l_shoulder": "l_elbow", "r_shoulder": "r_elbow", "hips": "neck"}
+# How a joint was placed (`place_joints`): on a landmark, between two, by the motion's shape, above the hips.
+ON_LANDMARK, BETWEEN, SHAPED, ABOVE_HIPS = 0, 1, 2, 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,8 +99,7 @@ def seed_candidates(prepared: PreparedMesh, anatomy: MotionAnatomy) -> np.ndarra
             dist = np.asarray(csem.distance)[ids]
             side = np.asarray(csem.orientation)[ids]
         else:
-            seg = np.linalg.norm(np.diff(skel.positions[ids], axis=0), axis=1)
-            arc = np.r_[0.0, np.cumsum(seg)]
+            arc = arc_lengths(skel.positions[ids])
             dist, side = arc / max(arc[-1], 1e-12), np.full(len(ids), chain.side)
         for orient in np.unique(msem.orientation[joints]):
             sel = joints[msem.orientation[joints] == orient]
@@ -109,13 +116,6 @@ def seed_candidates(prepared: PreparedMesh, anatomy: MotionAnatomy) -> np.ndarra
     return out
 
 
-def _arc(pos: np.ndarray, parents: np.ndarray) -> np.ndarray:
-    arc = np.zeros(len(parents))
-    for j in range(1, len(parents)):
-        arc[j] = arc[parents[j]] + np.linalg.norm(pos[j] - pos[parents[j]])
-    return arc
-
-
 def _path_between(parents: np.ndarray, top: int, bottom: int) -> list[int] | None:
     """Joints strictly between ancestor `top` and descendant `bottom`, or None if unrelated."""
     out, k = [], int(parents[bottom]) if bottom > 0 else -1
@@ -125,34 +125,31 @@ def _path_between(parents: np.ndarray, top: int, bottom: int) -> list[int] | Non
     return out[::-1] if k == top else None
 
 
-def place_joints(anatomy: MotionAnatomy, marks: MeshLandmarks, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, list]:
-    """Working-frame positions (J, 3), how each was placed (0 landmark, 1 between landmarks,
-    2 shaped subtree, 3 above the hips) and a reason for the unmatched ones."""
-    pose = anatomy.pose
-    n = len(pose)
-    par = anatomy.parents
-    arc = _arc(pose, par)
-    rot = motion_to_working(anatomy)
-    keys = anatomy.keys
-    pos = np.full((n, 3), np.nan)
-    how = np.full(n, -1, dtype=np.int64)
-    reason: list[str | None] = [None] * n
+def _place_landmarks(anatomy: MotionAnatomy, marks: MeshLandmarks, pos: np.ndarray, how: np.ndarray, reason: list) -> None:
+    """Landmark joints on their mesh landmark (hands excepted: they follow the motion's shape);
+    joints from the root down to the hips at the hips."""
+    keys, par = anatomy.keys, anatomy.parents
     for name, j in keys.items():
         if name in marks.points and (name not in ("l_hand", "r_hand")):
             pos[j] = marks.points[name]
-            how[j] = 0
-    # joints from the root down to the hips sit at the hips
+            how[j] = ON_LANDMARK
     k = keys["hips"]
     while par[k] >= 0:
         k = int(par[k])
         pos[k] = marks.points["hips"]
-        how[k] = 3
+        how[k] = ABOVE_HIPS
         reason[k] = "above the hips branch point: no body part of its own; placed at the hips"
-    # straight stretches between landmarks
+
+
+def _place_between(anatomy: MotionAnatomy, marks: MeshLandmarks, arc: np.ndarray, pos: np.ndarray, how: np.ndarray) -> None:
+    """Joints on a straight stretch between two landmarks, by their arc length along it (the
+    clavicles between the arm's attachment and the shoulder)."""
+    keys, par = anatomy.keys, anatomy.parents
     for a, b in SEGMENTS + (("l_shoulder_attach", "l_shoulder"), ("r_shoulder_attach", "r_shoulder")):
         if a.endswith("_attach"):
             side = a[0]
-            ja = int(par[_first_of_role(anatomy, par, ROLE_INDEX["left_arm" if side == "l" else "right_arm"], keys[f"{side}_shoulder"])])
+            role = ROLE_INDEX["left_arm" if side == "l" else "right_arm"]
+            ja = int(par[_first_of_role(anatomy, par, role, keys[f"{side}_shoulder"])])
             pa = pos[ja]
         else:
             ja = keys[a]
@@ -168,9 +165,15 @@ def place_joints(anatomy: MotionAnatomy, marks: MeshLandmarks, names: tuple[str,
                 continue
             t = (arc[j] - arc[ja]) / total if total > 0 else 0.0
             pos[j] = pa + t * (pb - pa)
-            how[j] = 1
-    # shaped subtrees: hands (fingers) and anything left hanging (toes' side branches, face bones)
-    for j in range(n):
+            how[j] = BETWEEN
+
+
+def _place_shaped(anatomy: MotionAnatomy, marks: MeshLandmarks, pos: np.ndarray, how: np.ndarray, reason: list) -> None:
+    """Every joint left (fingers, toes' side branches, face bones): the motion's own shape from
+    its nearest placed ancestor, scaled and turned onto the mesh."""
+    pose, par = anatomy.pose, anatomy.parents
+    rot = motion_to_working(anatomy)
+    for j in range(len(pose)):
         if how[j] >= 0:
             continue
         anchor = int(par[j])
@@ -180,8 +183,20 @@ def place_joints(anatomy: MotionAnatomy, marks: MeshLandmarks, names: tuple[str,
         scale = np.linalg.norm(dst_dir) / max(np.linalg.norm(src_dir), 1e-12)
         r = rotation_between(src_dir, dst_dir)
         pos[j] = pos[anchor] + scale * (r @ (rot @ (pose[j] - pose[anchor])))
-        how[j] = 2
+        how[j] = SHAPED
         reason[j] = "no fitting candidate (beyond the mesh chain: fingers, toes or face); placed by the motion's shape"
+
+
+def place_joints(anatomy: MotionAnatomy, marks: MeshLandmarks) -> tuple[np.ndarray, np.ndarray, list]:
+    """Working-frame positions (J, 3), how each was placed (ON_LANDMARK, BETWEEN, SHAPED,
+    ABOVE_HIPS) and a reason for the unmatched ones."""
+    n = len(anatomy.pose)
+    pos = np.full((n, 3), np.nan)
+    how = np.full(n, -1, dtype=np.int64)
+    reason: list[str | None] = [None] * n
+    _place_landmarks(anatomy, marks, pos, how, reason)
+    _place_between(anatomy, marks, tree_arc_lengths(anatomy.pose, anatomy.parents), pos, how)
+    _place_shaped(anatomy, marks, pos, how, reason)
     return pos, how, reason
 
 
@@ -198,11 +213,8 @@ def _direction_pair(anatomy: MotionAnatomy, marks: MeshLandmarks, par: np.ndarra
     pose = anatomy.pose
     inv = {v: k for k, v in keys.items()}
     name = inv.get(anchor)
-    ends = {"l_wrist": "l_hand", "r_wrist": "r_hand", "l_ankle": "l_toe", "r_ankle": "r_toe", "neck": "head_top",
-            "l_knee": "l_ankle", "r_knee": "r_ankle", "l_elbow": "l_wrist", "r_elbow": "r_wrist",
-            "l_hip": "l_knee", "r_hip": "r_knee", "l_shoulder": "l_elbow", "r_shoulder": "r_elbow", "hips": "neck"}
-    if name in ends:
-        tgt = ends[name]
+    if name in DIRECTION_ENDS:
+        tgt = DIRECTION_ENDS[name]
         src = rot @ (pose[keys[tgt]] - pose[anchor])
         dst = marks.points[tgt] - marks.points[name]
         return src, dst
@@ -215,45 +227,58 @@ def _direction_pair(anatomy: MotionAnatomy, marks: MeshLandmarks, par: np.ndarra
 MATCH_MODES = ("default", "seed")  # seed: the paper's own match, kept as a measured baseline
 
 
-def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None = None, match: str = "default") -> SkeletonFit:
+def _confidence(how: np.ndarray, pulled: np.ndarray, anatomy: MotionAnatomy, marks: MeshLandmarks,
+                th: FitThresholds) -> np.ndarray:
+    """Per joint: its landmark's confidence, else a fixed one by how it was placed; lower when pulled inside."""
+    n = len(how)
+    conf = np.empty(n)
+    key_conf = {j: marks.confidence.get(k, th.c_joint_default) for k, j in anatomy.keys.items()}
+    for j in range(n):
+        if how[j] == ON_LANDMARK:
+            conf[j] = key_conf.get(j, th.c_joint_default)
+        elif how[j] == BETWEEN:
+            conf[j] = th.c_joint_between
+        elif how[j] == SHAPED:
+            conf[j] = th.c_joint_shaped
+        else:
+            conf[j] = th.c_joint_above_hips
+    conf[pulled] *= th.pulled_conf
+    return conf
+
+
+def _keep_inside(prepared: PreparedMesh, marks: MeshLandmarks, pos: np.ndarray, th: FitThresholds):
+    """(positions, which were pulled): joints outside the mesh (by ray parity, and not within a
+    contour's cross-section: open or multi-part meshes) pulled back toward their chain."""
+    inside_test = InsideTester(prepared.work_vertices, prepared.work_faces)
+    _, near_d, _ = _near_contour(marks, pos, th)
+    pulled = ~(inside_test(pos) | near_d)
+    if pulled.any():
+        pos = _pull_inside(inside_test, pos, pulled, marks, th)
+    return pos, pulled
+
+
+def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None = None, match: str = "default", *,
+                 thresholds: FitThresholds = FIT_THRESHOLDS) -> SkeletonFit:
     """MATCH: the motion's skeleton fitted inside `prepared` (see module docstring). With
     match="seed" every joint that has a candidate of its own role sits at the candidate of equal
     or nearest quadruple semantics (seed section 2.5; no landmark snapping)."""
     if match not in MATCH_MODES:
         raise ValueError(f"match must be one of {MATCH_MODES}, not {match!r}")
-    import time
-
+    th = thresholds
     t0 = time.perf_counter()
-    anatomy = analyse_motion(skeleton, motion, path)
+    anatomy = analyse_motion(skeleton, motion, path, thresholds=th)
     t1 = time.perf_counter()
-    marks = find_landmarks(prepared, anatomy)
+    marks = find_landmarks(prepared, anatomy, thresholds=th)
     t2 = time.perf_counter()
-    pos, how, reason = place_joints(anatomy, marks, skeleton.names)
+    pos, how, reason = place_joints(anatomy, marks)
     cand = seed_candidates(prepared, anatomy)
     if match == "seed":
         has = cand >= 0
         pos[has] = prepared.skeleton.positions[cand[has]]
-    inside_test = InsideTester(prepared.work_vertices, prepared.work_faces)
-    # inside by ray parity, or within a contour's cross-section (open or multi-part meshes)
-    _, near_d, near_r = _near_contour(marks, pos)
-    pulled = ~(inside_test(pos) | near_d)
-    if pulled.any():
-        pos = _pull_inside(inside_test, pos, pulled, marks, anatomy)
-    n = len(pos)
-    conf = np.empty(n)
-    key_conf = {j: marks.confidence.get(k, 0.6) for k, j in anatomy.keys.items()}
-    for j in range(n):
-        if how[j] == 0:
-            conf[j] = key_conf.get(j, 0.6)
-        elif how[j] == 1:
-            conf[j] = 0.6
-        elif how[j] == 2:
-            conf[j] = 0.3
-        else:
-            conf[j] = 0.2
-    conf[pulled] *= 0.7
-    matched = (how <= 1) & (cand >= 0)
-    for j in np.flatnonzero((how <= 1) & (cand < 0)):
+    pos, pulled = _keep_inside(prepared, marks, pos, th)
+    conf = _confidence(how, pulled, anatomy, marks, th)
+    matched = (how <= BETWEEN) & (cand >= 0)
+    for j in np.flatnonzero((how <= BETWEEN) & (cand < 0)):
         reason[j] = f"no candidate on a mesh chain of role {CHAIN_ROLES[int(anatomy.roles[j])]}; placed between landmarks"
     cand = np.where(matched, cand, -1)
     t3 = time.perf_counter()
@@ -273,15 +298,16 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
     )
 
 
-def _near_contour(marks: MeshLandmarks, pos: np.ndarray):
-    """Nearest contour-centroid point of any chain, and whether `pos` lies within 0.6 of that
-    contour's mean radius (well inside the body's cross-section there)."""
+def _near_contour(marks: MeshLandmarks, pos: np.ndarray, thresholds: FitThresholds = FIT_THRESHOLDS):
+    """Nearest contour-centroid point of any chain, whether `pos` lies within `contour_inside` of
+    that contour's mean radius (well inside the body's cross-section there), and that radius."""
     q, r = marks.nearest_chain_point(pos)
     d = np.linalg.norm(pos - q, axis=1)
-    return q, d < CONTOUR_INSIDE * r, r
+    return q, d < thresholds.contour_inside * r, r
 
 
-def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray, marks: MeshLandmarks, anatomy: MotionAnatomy) -> np.ndarray:
+def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray, marks: MeshLandmarks,
+                 th: FitThresholds) -> np.ndarray:
     """Move each outside joint toward the nearest point of the mesh's chain polylines (their
     candidates are contour centroids, inside) until the inside test passes."""
     pos = pos.copy()
@@ -290,7 +316,7 @@ def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray
     lo = np.zeros(len(idx))
     hi = np.ones(len(idx))
     start = pos[idx].copy()
-    for _ in range(8):  # bisection on the fraction moved toward the chain
+    for _ in range(th.pull_bisections):  # bisection on the fraction moved toward the chain
         mid = 0.5 * (lo + hi)
         trial = start + mid[:, None] * (targets - start)
         ok = inside_test(trial)

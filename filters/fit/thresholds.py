@@ -57,5 +57,100 @@ class FitThresholds:
     feet_facing_reach: float = 0.06  # feet facing: from this far (arc) up each low chain end to its end
     feet_facing_min: float = 0.01  # ... a summed horizontal direction shorter than this is unclear
 
+    # --- mesh landmarks (body heights of the working frame)
+    hips_above_crotch: float = 0.045  # the hip joints' line sits this far above the crotch
+    hips_below_root: float = 0.03  # no crotch seen: the hips this far below the candidate skeleton's root
+    hip_below_hips: float = 0.015  # the hip joints sit this far below the hips
+    thigh_top_below_hip: float = 0.05  # no crotch on a leg: its thigh is read from this far below the hip's height
+    thigh_band: float = 0.12  # the thigh's axis is fitted through the leg contours this far below its top
+    flat_axis: float = 1e-6  # a thigh axis rising less than this (per unit length) is flat
+    hip_fallback_lateral: float = 0.75  # no thigh seen: the hip this fraction of the way out to the first leg contour
+    thigh_top_radius: float = 0.75  # x the leg's median contour radius: the first contour this wide tops the thigh
+    crotch_max_drop: float = 0.16  # a thigh top further than this below the leg chain's start is no crotch
+    ankle_min_height: float = 0.025  # the ankle's contour lies above this height ...
+    ankle_max_height: float = 0.14  # ... and below this one
+    ankle_fallback_height: float = 0.06  # no low leg contour: the ankle at this height on the leg chain
+    ankle_hidden_gap: float = 0.045  # between the last leg contour and the foot's turn: more is a boot
+    foot_turn_window: float = 0.03  # length of chain over which the foot's turn is judged
+    foot_turn_steepness: float = 1.5  # descent / horizontal run above which the chain still runs down the shin
+    foot_turn_min_descent: float = 0.3  # ... and descends at least this fraction of the window
+    hem_probe: float = 0.03  # above the legs' join where the joined section is measured
+    hem_section_ratio: float = 3.5  # a pelvis is at most ~3x a leg's radius across; a skirt's bell is wider
+    hem_drop: float = 0.12  # a crotch this far below the motion's hips : shoulders proportion is a hem
+    # (bodies' own crotches lie within ~0.11 of it, over every shared motion)
+    shoulder_back_radii: float = 1.0  # shoulder: back along the upper-arm axis from the first arm contour, in its radii
+    shoulder_axis_reach: float = 0.08  # the upper arm's axis: from the first arm contour to this far along the chain
+    landmark_shoulder_lateral: float = 0.1  # mesh landmark: a shoulder sits about this far off the mid-plane
+    shoulder_prior_reach: float = 0.1  # ... searched on the arm chain up to this far past its first contour
+    wrist_search_from: float = 0.3  # the wrist's narrowing is searched from this fraction of the way to the hand
+    wrist_beyond_radii: float = 0.8  # the wrist joint lies this many contour radii beyond the narrowest contour
+    wrist_deeper: float = 0.12  # a later narrowing this much narrower than the first pick is the true wrist ...
+    hand_widens: float = 0.12  # ... when the arm widens again beyond it by this fraction (the hand); a
+    # forearm's muscle bulge can be wider than a flat hand, so "widest contour = hand" picks the elbow
+    forearm_piece_length: float = 0.05  # a rigid forearm piece is at least this long ...
+    forearm_piece_spread: float = 0.1  # ... with contour radii within this fraction of their median ...
+    connector_ratio: float = 0.5  # ... entered from an elbow connector at most this x its radius
+    piece_min_cover: float = 0.8  # the piece's contours span at least this fraction of its length
+    piece_max_bend_deg: float = 15.0  # degrees: a rigid piece bends less than this along its length
+    connector_max_reach: float = 0.03  # the connector lies within this before the piece
+    connector_min_length: float = 0.02  # a connector shorter than this (one thin contour) is noise
+    bend_window: float = 0.035  # arc length before and after a point over which the arm chain's bend is measured
+    elbow_bend_lo: float = 0.25  # the elbow's bend is searched from this fraction of shoulder -> wrist ...
+    elbow_bend_hi: float = 0.75  # ... to this one
+    elbow_min_bend_deg: float = 8.0  # degrees: an arm chain bending less than this has no visible elbow bend
+    elbow_narrow_lo: float = 0.3  # the elbow's narrowing is searched from this fraction of shoulder -> wrist ...
+    elbow_narrow_hi: float = 0.7  # ... to this one
+    elbow_narrow_margin: float = 0.15  # ... and counts only this fraction of that window away from its ends
+    elbow_narrow_min_conf: float = 0.55  # a narrowing at least this pronounced is clear (not just a taper)
+    elbow_frac_min: float = 0.45  # upper arm / (upper arm + forearm) of real and stylised bodies ...
+    elbow_frac_max: float = 0.62  # ... a motion's ratio outside it counts a clavicle or a hand bone into the arm
+    arm_ratio_max: float = 1.8  # fitted upper arm : forearm beyond this x the bounded motion proportion (either
+    # way): the elbow or the wrist is off (stylised arms stay within ~1.5x)
+    narrow_ref_percentile: int = 80  # percentile of a window's radii a narrowing's drop is measured against
+    neck_drop: float = 0.55  # neck: first contour above the shoulders narrower than this x the widest
+    neck_axis_band: float = 0.03  # either side of the neck whose contour centres set its x, z
+    neck_above_hips: float = 0.1  # torso contours for the neck start this far above the hips
+    neck_above_arms: float = 0.03  # ... and the shoulders' widest contour lies at most this above the arm attachments
+    neck_top_default: float = 0.9  # the arm attachments' height when no arm chain exists
+    neck_fallback_rise: float = 0.3  # no arm chain either: the neck this far above the hips
+    head_fallback_rise: float = 0.12  # no head contour: the head's top this far above the neck
+    pair_agree: float = 0.03  # mirrored left and right fits closer than this are one reading, averaged
+
+    # --- confidences of mesh landmarks (in [0, 1]: evidence seen directly > a fixed offset > a proportion)
+    c_prior_offset: float = 0.5  # a landmark set by a fixed offset from evidence (hips above the crotch, hip
+    # joints at the hips' height): weaker than a landmark seen directly
+    c_hidden_crotch: float = 0.35  # hips placed by proportion (the crotch is hidden)
+    c_hips_root: float = 0.4  # hips below the candidate root (no crotch seen)
+    c_hip_fallback: float = 0.35  # a hip placed toward the first leg contour (no thigh seen)
+    c_knee: float = 0.6  # a knee halfway between hip and ankle
+    c_ankle_contour: float = 0.7  # an ankle on its own contour
+    c_ankle_hidden: float = 0.5  # an ankle between the last leg contour and the foot's turn
+    c_ankle_fallback: float = 0.3  # an ankle at a fixed height
+    c_toe: float = 0.5  # a toe at the leg chain's end
+    c_shoulder: float = 0.6  # a shoulder from the arm's axis and the lateral prior
+    c_narrow_base: float = 0.4  # a narrowing's confidence: this plus twice its relative drop ...
+    c_narrow_min: float = 0.3  # ... at least this (also a window too short to judge) ...
+    c_narrow_max: float = 0.95  # ... at most this
+    c_bend_min: float = 0.5  # an elbow bend's confidence: this plus the bend (radians) ...
+    c_bend_max: float = 0.95  # ... at most this
+    c_elbow_connector: float = 0.75  # an elbow at a mechanical arm's connector
+    c_wrist_piece_end: float = 0.5  # a wrist at the end of a rigid forearm piece
+    c_elbow_prior: float = 0.4  # an elbow by the motion's proportion (featureless arm)
+    c_hand: float = 0.5  # a hand at the arm chain's end
+    c_neck_contour: float = 0.75  # a neck where the torso's contours shrink
+    c_neck_fallback: float = 0.4  # a neck between the arm attachments or above the hips
+    c_head_top: float = 0.5  # the head's top
+    proportion_conf: float = 0.5  # factor for the elbow and wrist of an arm far from the motion's proportion
+    pair_disagree_conf: float = 0.6  # factor when the two sides of a symmetric body read differently
+
+    # --- match
+    contour_inside: float = 0.6  # a joint within this x the contour radius of its nearest chain point is inside
+    pull_bisections: int = 8  # bisection steps pulling an outside joint toward its chain
+    c_joint_default: float = 0.6  # a landmark joint without a landmark confidence
+    c_joint_between: float = 0.6  # a joint placed between two landmarks
+    c_joint_shaped: float = 0.3  # a joint placed by the motion's shape (fingers, toes, face)
+    c_joint_above_hips: float = 0.2  # a joint above the hips (placed at the hips)
+    pulled_conf: float = 0.7  # factor for a joint pulled back inside the mesh
+
 
 FIT_THRESHOLDS = FitThresholds()

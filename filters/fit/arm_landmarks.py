@@ -1,0 +1,194 @@
+"""Arm landmarks on the mesh: shoulder, wrist, elbow and hand of one arm chain, each with its
+evidence (see `lazyrig.fit.landmarks` for the rules)."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.fit.landmark import Landmark
+from lazyrig.fit.polyline import arc_lengths, bend_angles, first_contour, narrowest, point_at_arc, smooth
+from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
+
+
+def _rigid_tube(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, j: int, th: FitThresholds):
+    """(contours of the tube, median radius) when a rigid tube of steady radius along a straight
+    stretch at least `forearm_piece_length` long starts at contour j, else None."""
+    length = th.forearm_piece_length
+    win = np.flatnonzero((arc >= arc[j]) & (arc <= arc[j] + length))
+    if len(win) < 4 or arc[win[-1]] - arc[j] < th.piece_min_cover * length or (rad[win] <= 0).any():
+        return None
+    med = float(np.median(rad[win]))
+    straight = win[arc[win] <= arc[j] + th.piece_min_cover * length]
+    if (rad[win].max() - rad[win].min()) > th.forearm_piece_spread * med or bends[straight].max() > np.radians(th.piece_max_bend_deg):
+        return None
+    return win, med
+
+
+def _connector(rad: np.ndarray, arc: np.ndarray, j: int, med: float, s_from: float, th: FitThresholds):
+    """(first, last) contour of the thin elbow connector just before contour j, or None."""
+    thin = th.connector_ratio * med
+    k = j - 1
+    while k >= 0 and rad[k] > thin and arc[j] - arc[k] < th.connector_max_reach:
+        k -= 1
+    if k < 0 or not (0 < rad[k] <= thin) or arc[k] < s_from:
+        return None
+    end = k
+    while k - 1 >= 0 and 0 < rad[k - 1] <= thin:
+        k -= 1
+    if arc[end] - arc[k] < th.connector_min_length:  # a single thin contour is noise, not a connector
+        return None
+    return k, end
+
+
+def forearm_piece(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_from: float, s_to: float,
+                  thresholds: FitThresholds = FIT_THRESHOLDS) -> tuple[float, float] | None:
+    """Arc positions (elbow connector's middle, rigid piece's end) or None: the first rigid tube
+    (contours of steady radius, `forearm_piece_spread`, along a straight stretch at least
+    `forearm_piece_length` long) between `s_from` and `s_to` entered from a run of contours at
+    most `connector_ratio` of its radius. Anatomical arms taper or widen gradually instead."""
+    th = thresholds
+    for j in np.flatnonzero((rad > 0) & (arc >= s_from) & (arc < s_to)):
+        tube = _rigid_tube(rad, arc, bends, j, th)
+        if tube is None:
+            continue
+        win, med = tube
+        conn = _connector(rad, arc, j, med, s_from, th)
+        if conn is None:
+            continue
+        last = win[-1]
+        while last + 1 < len(rad) and rad[last + 1] > 0 and abs(rad[last + 1] - med) <= th.forearm_piece_spread * med:
+            last += 1
+        return float(0.5 * (arc[conn[0]] + arc[conn[1]])), float(arc[last])
+    return None
+
+
+def distal_narrowing(rad: np.ndarray, arc: np.ndarray, s_from: float, s_to: float,
+                     thresholds: FitThresholds = FIT_THRESHOLDS) -> float | None:
+    """Arc position of the deepest narrowing beyond `s_from` (up to `s_to`) that is at least
+    `wrist_deeper` narrower than the (smoothed) radius at `s_from` and followed by a part at least
+    `hand_widens` wider (the hand), or None: the wrist lies past a forearm's bulge."""
+    th = thresholds
+    ok = np.flatnonzero(rad > 0)  # contours only: a gap (r = 0) between parts is no narrowing
+    if len(ok) < 3:
+        return None
+    sm, a = smooth(rad[ok]), arc[ok]
+    r_ref = float(np.interp(s_from, a, sm))
+    best, best_r = None, np.inf
+    for i in np.flatnonzero((a > s_from) & (a < s_to))[:-1]:
+        if i == 0 or sm[i] > sm[i - 1] or sm[i] > sm[i + 1]:
+            continue
+        after = sm[(a > a[i]) & (a <= s_to)]
+        if (sm[i] <= (1.0 - th.wrist_deeper) * r_ref and len(after) and after.max() >= (1.0 + th.hand_widens) * sm[i]
+                and sm[i] < best_r):
+            best, best_r = float(a[i]), float(sm[i])
+    return best
+
+
+def motion_arc(anatomy, a: str, b: str) -> float:
+    """Arc length (motion units, analysed pose) from landmark joint `a` down to landmark `b`."""
+    pos, par = anatomy.pose, anatomy.parents
+    ja, jb = anatomy.keys[a], anatomy.keys[b]
+    total, k = 0.0, jb
+    while k != ja and par[k] >= 0:
+        total += float(np.linalg.norm(pos[k] - pos[par[k]]))
+        k = int(par[k])
+    return total
+
+
+def shoulder_landmark(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, mid_x: float,
+                      thresholds: FitThresholds = FIT_THRESHOLDS) -> Landmark:
+    """Where the arm's axis leaves the torso: halfway between a point back along the upper arm's
+    axis from the first arm contour and the chain point nearest a shoulder's lateral offset."""
+    th = thresholds
+    i0 = first_contour(rad)
+    p0 = arm[i0]
+    s_ahead = min(arc[i0] + th.shoulder_axis_reach, arc[-1])
+    axis = point_at_arc(arm, arc, s_ahead) - p0
+    axis = axis / (np.linalg.norm(axis) or 1.0)
+    back = p0 - th.shoulder_back_radii * rad[i0] * axis
+    # prior: a shoulder sits about 0.1 body heights off the mid-plane, on the arm's chain
+    lateral = np.abs(arm[:, 0] - mid_x)
+    reach = max(i0 + 1, 1) + int(np.searchsorted(arc[i0:], arc[i0] + th.shoulder_prior_reach))
+    near = int(np.argmin(np.abs(lateral[:reach] - th.landmark_shoulder_lateral)))
+    return Landmark(0.5 * (back + arm[near]), th.c_shoulder, "arm axis leaving the torso, by the lateral prior")
+
+
+def _wrist_position(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tuple[float, float, float, str]:
+    """(wrist arc position, confidence, hand's arc position, evidence): the narrowest contour
+    between the upper arm and the widest contour of the arm's distal half (the hand, however
+    long), or past it when that "hand" was a forearm's bulge; then just beyond that contour."""
+    total = arc[-1]
+    s0 = arc[first_contour(rad)]
+    # No fixed hand length: chibi and mitten hands are as long as the forearm.
+    s_last = float(arc[np.flatnonzero(rad > 0)[-1]]) if (rad > 0).any() else total
+    tail = np.flatnonzero((arc >= s0 + 0.5 * (s_last - s0)) & (rad > 0))
+    s_hand = float(arc[tail[np.argmax(rad[tail])]]) if len(tail) else total
+    s_w, c_w = narrowest(rad, arc, s0 + th.wrist_search_from * (s_hand - s0), s_hand, th)
+    evidence = "narrowest contour before the hand"
+    later = distal_narrowing(rad, arc, s_w, s_last, th)
+    if later is not None:  # the "hand" was the forearm's bulge: the wrist lies beyond it
+        s_w, evidence = later, "narrowing past a forearm's bulge, before the hand"
+        beyond = np.flatnonzero((arc > s_w) & (rad > 0))
+        s_hand = float(arc[beyond[np.argmax(rad[beyond])]]) if len(beyond) else total
+    # the wrist joint lies just beyond the forearm's narrowest contour, where the hand starts
+    s_w = min(s_w + th.wrist_beyond_radii * float(np.interp(s_w, arc, rad)), s_hand)
+    return s_w, c_w, s_hand, evidence
+
+
+def _elbow_on_profile(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_sh: float, s_w: float, s_prior: float,
+                      th: FitThresholds) -> tuple[float, float, str]:
+    """(elbow arc position, confidence, evidence) of an anatomical arm: the bend where two
+    k-lines meet and a clear narrowing between upper arm and forearm; when both are seen, the
+    one nearer the motion's own proportion (a deltoid's kink on a T-pose arm is a bend too);
+    else that proportion."""
+    span = s_w - s_sh
+    win = np.flatnonzero((arc >= s_sh + th.elbow_bend_lo * span) & (arc <= s_sh + th.elbow_bend_hi * span))
+    found = []
+    if len(win) and bends[win].max() > np.radians(th.elbow_min_bend_deg):
+        c_bend = float(np.clip(th.c_bend_min + bends[win].max(), th.c_bend_min, th.c_bend_max))
+        found.append((float(arc[win[np.argmax(bends[win])]]), c_bend, "bend of the arm chain"))
+    lo_n, hi_n = s_sh + th.elbow_narrow_lo * span, s_sh + th.elbow_narrow_hi * span
+    s_n, c_n = narrowest(rad, arc, lo_n, hi_n, th)
+    margin = th.elbow_narrow_margin * (hi_n - lo_n)
+    if c_n >= th.elbow_narrow_min_conf and lo_n + margin < s_n < hi_n - margin:  # a clear narrowing (not just a taper)
+        found.append((s_n, c_n, "narrowing between upper arm and forearm"))
+    if found:
+        return min(found, key=lambda sc: abs(sc[0] - s_prior))
+    return s_prior, th.c_elbow_prior, "the motion's upper arm : forearm proportion (featureless arm)"
+
+
+def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: float,
+                  thresholds: FitThresholds = FIT_THRESHOLDS) -> tuple[dict, dict]:
+    """Shoulder, elbow, wrist and hand `Landmark`s of side `tag`'s arm chain, and the notes
+    (elbow's deviation from the motion's proportion, arm ratio deviation)."""
+    th = thresholds
+    arc = arc_lengths(arm)
+    shoulder = shoulder_landmark(arm, rad, arc, mid_x, th)
+    s_w, c_w, s_hand, ev_w = _wrist_position(rad, arc, th)
+    bends = bend_angles(arm, arc, th.bend_window)
+    s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder.point, axis=1))])
+    upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
+    fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
+    frac = float(np.clip(upper / max(upper + fore, 1e-12), th.elbow_frac_min, th.elbow_frac_max))
+    s_prior = s_sh + frac * (s_w - s_sh)
+    piece = forearm_piece(rad, arc, bends, s_sh, s_hand, th)
+    if piece is not None:
+        # a mechanical arm: a thin connector (the elbow) opens into a rigid forearm piece; the
+        # wrist is where that piece's steady section ends and the hand's parts begin
+        s_e, c_e, ev_e = piece[0], th.c_elbow_connector, "thin connector opening into a rigid forearm piece"
+        s_w, c_w, ev_w = min(piece[1], s_hand), th.c_wrist_piece_end, "end of the rigid forearm piece"
+    else:
+        s_e, c_e, ev_e = _elbow_on_profile(rad, arc, bends, s_sh, s_w, s_prior, th)
+    notes = {f"{tag}_elbow_prior_dev": abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)}
+    # the motion's own bone lengths as a check: an upper arm : forearm far from the
+    # (bounded) proportion means the elbow or the wrist is off
+    ratio = (s_e - s_sh) / max(s_w - s_e, 1e-9)
+    dev = abs(float(np.log(max(ratio, 1e-9) * (1.0 - frac) / frac)))
+    notes[f"{tag}_arm_ratio_dev"] = dev
+    if dev > float(np.log(th.arm_ratio_max)):
+        c_e, c_w = c_e * th.proportion_conf, c_w * th.proportion_conf
+        ev_e, ev_w = ev_e + "; arm ratio far from the motion's", ev_w + "; arm ratio far from the motion's"
+    marks = {f"{tag}_shoulder": shoulder,
+             f"{tag}_elbow": Landmark(point_at_arc(arm, arc, s_e), c_e, ev_e),
+             f"{tag}_wrist": Landmark(point_at_arc(arm, arc, s_w), c_w, ev_w),
+             f"{tag}_hand": Landmark(arm[-1].copy(), th.c_hand, "end of the arm chain")}
+    return marks, notes

@@ -1,0 +1,78 @@
+"""Measures along a chain polyline (attachment first) with its contour radii: arc length,
+points at an arc position, the nearest point, narrowings and bends (MATCH's mesh evidence)."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
+
+
+def arc_lengths(poly: np.ndarray) -> np.ndarray:
+    """Cumulative arc length along a polyline, starting at 0 (the one polyline arc length)."""
+    if len(poly) < 2:
+        return np.zeros(len(poly))
+    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))]
+
+
+def point_at_arc(poly: np.ndarray, arc: np.ndarray, s: float) -> np.ndarray:
+    """The point at arc length `s` along the polyline (clamped)."""
+    s = float(np.clip(s, 0.0, arc[-1]))
+    return np.array([np.interp(s, arc, poly[:, k]) for k in range(3)])
+
+
+def nearest_on_polyline(poly: np.ndarray, p: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Nearest point of the polyline to `p`, its distance, and the contour radius there (interpolated)."""
+    if len(poly) == 1:
+        return poly[0], float(np.linalg.norm(poly[0] - p)), float(radius[0])
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    q = a + t[:, None] * ab
+    d = np.linalg.norm(q - p, axis=1)
+    i = int(np.argmin(d))
+    return q[i], float(d[i]), float(radius[i] + t[i] * (radius[i + 1] - radius[i]))
+
+
+def smooth(values: np.ndarray, width: int = 2) -> np.ndarray:
+    """Moving average over 2 * width + 1 contours (edges padded), so one noisy contour is no narrowing."""
+    if len(values) < 2 * width + 1:
+        return values.copy()
+    kernel = np.ones(2 * width + 1) / (2 * width + 1)
+    padded = np.pad(values, width, mode="edge")
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def first_contour(radius: np.ndarray) -> int:
+    """Index of the chain's first contour (radius > 0), 0 if none."""
+    nz = np.flatnonzero(radius > 0)
+    return int(nz[0]) if len(nz) else 0
+
+
+def narrowest(radius: np.ndarray, arc: np.ndarray, s_lo: float, s_hi: float,
+              thresholds: FitThresholds = FIT_THRESHOLDS) -> tuple[float, float]:
+    """Arc position of the smallest (smoothed) radius within [s_lo, s_hi], and a confidence
+    from how pronounced the narrowing is (relative drop against the window's larger radii)."""
+    th = thresholds
+    sel = np.flatnonzero((arc >= s_lo) & (arc <= s_hi) & (radius > 0))
+    if len(sel) < 3:
+        return 0.5 * (s_lo + s_hi), th.c_narrow_min
+    r = smooth(radius)[sel]
+    i = int(np.argmin(r))
+    ref = np.percentile(r, th.narrow_ref_percentile)
+    drop = (ref - r[i]) / max(np.percentile(r, th.narrow_ref_percentile), 1e-9)
+    return float(arc[sel][i]), float(np.clip(th.c_narrow_base + 2.0 * drop, th.c_narrow_min, th.c_narrow_max))
+
+
+def bend_angles(poly: np.ndarray, arc: np.ndarray, window: float) -> np.ndarray:
+    """Angle (radians) at each polyline point between the directions `window` (arc length)
+    before and after it: where two fitted k-lines meet, the angle peaks."""
+    before = np.stack([np.interp(arc - window, arc, poly[:, k]) for k in range(3)], axis=1)
+    after = np.stack([np.interp(arc + window, arc, poly[:, k]) for k in range(3)], axis=1)
+    a = poly - before
+    b = after - poly
+    na = np.linalg.norm(a, axis=1)
+    nb = np.linalg.norm(b, axis=1)
+    ok = (na > 0.5 * window) & (nb > 0.5 * window)
+    cos = np.einsum("ij,ij->i", a, b) / np.where(ok, na * nb, 1.0)
+    return np.where(ok, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
