@@ -1,5 +1,7 @@
 """Arm landmarks on the mesh: shoulder, wrist, elbow and hand of one arm chain, each with its
-evidence (see `lazyrig.fit.landmarks` for the rules)."""
+evidence (see `lazyrig.fit.landmarks` for the rules). Wrist and elbow are read as arc positions
+along the chain (`wrist_on_profile`, `elbow_on_profile`: position, confidence, evidence) because
+the forearm-piece and arm-ratio checks weigh both; `arm_landmarks` turns them into `Landmark`s."""
 from __future__ import annotations
 
 import numpy as np
@@ -112,7 +114,7 @@ def shoulder_landmark(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, mid_x: 
     return Landmark(0.5 * (back + arm[near]), th.c_shoulder, "arm axis leaving the torso, by the lateral prior")
 
 
-def _wrist_position(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tuple[float, float, float, str]:
+def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tuple[float, float, float, str]:
     """(wrist arc position, confidence, hand's arc position, evidence): the narrowest contour
     between the upper arm and the widest contour of the arm's distal half (the hand, however
     long), or past it when that "hand" was a forearm's bulge; then just beyond that contour."""
@@ -134,7 +136,7 @@ def _wrist_position(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tupl
     return s_w, c_w, s_hand, evidence
 
 
-def _elbow_on_profile(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_sh: float, s_w: float, s_prior: float,
+def elbow_on_profile(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_sh: float, s_w: float, s_prior: float,
                       th: FitThresholds) -> tuple[float, float, str]:
     """(elbow arc position, confidence, evidence) of an anatomical arm: the bend where two
     k-lines meet and a clear narrowing between upper arm and forearm; when both are seen, the
@@ -163,7 +165,7 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
     th = thresholds
     arc = arc_lengths(arm)
     shoulder = shoulder_landmark(arm, rad, arc, mid_x, th)
-    s_w, c_w, s_hand, ev_w = _wrist_position(rad, arc, th)
+    s_w, c_w, s_hand, ev_w = wrist_on_profile(rad, arc, th)
     bends = bend_angles(arm, arc, th.bend_window)
     s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder.point, axis=1))])
     upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
@@ -177,7 +179,7 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
         s_e, c_e, ev_e = piece[0], th.c_elbow_connector, "thin connector opening into a rigid forearm piece"
         s_w, c_w, ev_w = min(piece[1], s_hand), th.c_wrist_piece_end, "end of the rigid forearm piece"
     else:
-        s_e, c_e, ev_e = _elbow_on_profile(rad, arc, bends, s_sh, s_w, s_prior, th)
+        s_e, c_e, ev_e = elbow_on_profile(rad, arc, bends, s_sh, s_w, s_prior, th)
     notes = {f"{tag}_elbow_prior_dev": abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)}
     # the motion's own bone lengths as a check: an upper arm : forearm far from the
     # (bounded) proportion means the elbow or the wrist is off
