@@ -200,10 +200,12 @@ def main(argv=None) -> int:
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.fit.match import fit_skeleton
     from lazyrig.mesh.prepare import prepare_cached
-    from lazyrig.skin.metrics import GAP_LIMIT, Skeleton, joint_roles, pair_gaps, shell_pairs
-    from lazyrig.skin import attach as skinning
+    from lazyrig.skin.metrics import Skeleton, joint_roles, pair_gaps, shell_pairs
+    from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+    from lazyrig.skin.gaussian import skin_prepared_gaussian
+    from lazyrig.skin.heat import skin_prepared_heat
 
-    skin_prepared = skinning.skin_prepared_gaussian if args.method == "gaussian" else skinning.skin_prepared_heat
+    skin_prepared = skin_prepared_gaussian if args.method == "gaussian" else skin_prepared_heat
     canon = json.loads((SHARED / "canon.json").read_text())
     motion = read_motion(SHARED / "motions" / f"{MOTION}.bvh")
     cache = Path(args.cache_dir or os.environ.get("LAZYRIG_CACHE_DIR") or Path.home() / ".cache" / "lazyrig") / "bench_bone_heat"
@@ -228,7 +230,7 @@ def main(argv=None) -> int:
         rows_of = cKDTree(prepared.input_vertices).query(verts)[1]
         touching = shell_pairs(verts, faces, height)
         # the pairs the artist's own rig keeps together (a hand resting on the thigh may part)
-        pairs = touching[pair_gaps(verts, touching, height, gt_skel, gt_skin) <= GAP_LIMIT]
+        pairs = touching[pair_gaps(verts, touching, height, gt_skel, gt_skin) <= SKIN_THRESHOLDS.gap_limit]
         # (a) the artist's skeleton
         tree = main_tree(gt_skel.parents)
         tree_parents = sub_skeleton(gt_skel.parents, tree)

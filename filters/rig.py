@@ -18,7 +18,8 @@ import numpy as np
 
 from lazyrig.fit.motion_anatomy import analyse_motion
 from lazyrig.errors import InputError, LazyrigError, OutputError
-from lazyrig.formats.gltf_write import gltf_bytes, vertex_normals
+from lazyrig.formats.gltf_write import gltf_bytes
+from lazyrig.mesh.normals import vertex_normals
 from lazyrig.fit.match import SkeletonFit, fit_skeleton, motion_to_working
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.report.build import build_report, report_text

@@ -599,7 +599,7 @@ def textured_gltf(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, png:
 
     import pygltflib as g
 
-    from lazyrig.formats.gltf_write import vertex_normals
+    from lazyrig.mesh.normals import vertex_normals
 
     pos = np.asarray(vertices, dtype=np.float32)
     parts = [pos, vertex_normals(vertices, faces).astype(np.float32),

@@ -12,8 +12,11 @@ from lazyrig.fit.match import fit_skeleton
 from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.rig import rig_mesh
 from lazyrig.sample import write_sample
-from lazyrig.skin.metrics import GAP_LIMIT, joint_roles, pair_gaps, shell_gap, shell_pairs
-from lazyrig.skin.attach import MAX_INFLUENCES, bind_loose_parts, heat_weights, shells, skin_prepared_heat
+from lazyrig.skin.metrics import joint_roles, pair_gaps, shell_gap, shell_pairs
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from lazyrig.skin.heat import heat_weights, skin_prepared_heat
+from lazyrig.skin.loose import bind_loose_parts, shells
+from lazyrig.skin.weights import MAX_INFLUENCES
 
 from conftest import REPO, SHARED, shared_path
 
@@ -95,11 +98,11 @@ def test_touching_shells_stay_together_in_every_bend(body):
     obj_v, obj_f = read_obj(mesh)
     rows = cKDTree(prepared.input_vertices).query(obj_v)[1]
     touching = shell_pairs(obj_v, obj_f, height)
-    pairs = touching[pair_gaps(obj_v, touching, height, gt, gt_skin) <= GAP_LIMIT]  # the artist keeps these together
+    pairs = touching[pair_gaps(obj_v, touching, height, gt, gt_skin) <= SKIN_THRESHOLDS.gap_limit]  # the artist keeps these together
     assert len(pairs) > 0, "expected touching shells"
     ours = (tree[skin.joints[rows].astype(np.int64)], skin.weights[rows].astype(np.float64))
     gap = shell_gap(obj_v, pairs, height, gt, ours)
-    assert gap <= GAP_LIMIT, f"{body}: touching shells open to {gap:.4f} of height"
+    assert gap <= SKIN_THRESHOLDS.gap_limit, f"{body}: touching shells open to {gap:.4f} of height"
 
 
 def test_report_has_a_skinning_section_without_leaks(tmp_path):

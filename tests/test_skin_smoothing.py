@@ -4,7 +4,8 @@ import numpy as np
 
 from lazyrig.rig import rig_mesh
 from lazyrig.sample import write_sample
-from lazyrig.skin.attach import MAX_INFLUENCES, smooth_weights
+from lazyrig.skin.smoothing import smooth_weights
+from lazyrig.skin.weights import MAX_INFLUENCES
 from test_retarget_reference import edge_stretch
 
 

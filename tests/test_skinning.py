@@ -9,7 +9,9 @@ from lazyrig.fit.match import fit_skeleton
 from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.sample import write_sample
-from lazyrig.skin.attach import MAX_INFLUENCES, skin_prepared, skin_vertices
+from lazyrig.skin.attach import skin_prepared
+from lazyrig.skin.gaussian import skin_vertices
+from lazyrig.skin.weights import MAX_INFLUENCES
 
 from conftest import shared_path
 

@@ -15,10 +15,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.model.skeleton import topological_order
 from lazyrig.rotations import axis_angle_to_matrix
+from lazyrig.skin.loose import shell_components
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 SIDE_PARTS = ("hip", "knee", "ankle", "shoulder", "elbow", "wrist")
 SEGMENTS = ("trunk",) + tuple(f"{s}_{p}" for s in ("l", "r") for p in ("thigh", "shin", "foot", "upper_arm", "forearm", "hand"))
@@ -27,12 +30,10 @@ SEGMENT_OF_KEY = {"hips": 0, "neck": 0, "head": 0} | {
 # Segments that touch each other (a vertex weighted across any other pair has leaked).
 ADJACENT_SEGMENTS = tuple((0, 1 + 6 * i + n) for i in range(2) for n in (0, 3)) + tuple(
     (1 + 6 * i + n, 2 + 6 * i + n) for i in range(2) for n in (0, 1, 3, 4))
-POSE_ANGLES_DEG = (45.0, 90.0)
 # Next canonical joint along each chain: the bone direction a bend is perpendicular to.
 BONE_TO = {"hips": "neck", "neck": "head", "l_hip": "l_knee", "l_knee": "l_ankle", "l_shoulder": "l_elbow",
            "l_elbow": "l_wrist", "r_hip": "r_knee", "r_knee": "r_ankle", "r_shoulder": "r_elbow", "r_elbow": "r_wrist"}
 BONE_FROM = {"head": "neck", "l_ankle": "l_knee", "l_wrist": "l_elbow", "r_ankle": "r_knee", "r_wrist": "r_elbow"}
-PARALLEL_COS = 0.9  # a bone this aligned with the facing takes its bend axes from up instead
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ def dominant_agreement(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.mean(a.argmax(axis=1) == b.argmax(axis=1)))
 
 
-def leaking_vertices(seg_w: np.ndarray, min_weight: float = 1e-3) -> int:
+def leaking_vertices(seg_w: np.ndarray, min_weight: float = SKIN_THRESHOLDS.leak_weight) -> int:
     """Vertices weighted (> min_weight) on two segments that do not touch (e.g. both thighs)."""
     on = seg_w > min_weight
     ok = np.eye(len(SEGMENTS), dtype=bool)
@@ -126,7 +127,7 @@ class Bend:
 
 def bend_poses(ref: Skeleton) -> list[Bend]:
     """The fixed pose set on a reference skeleton: every canonical joint it has, bent by each
-    of POSE_ANGLES_DEG about two axes perpendicular to its bone (frame from the skeleton)."""
+    of the pose angles (`pose_angles_deg`) about two axes perpendicular to its bone (frame from the skeleton)."""
     p, k = ref.positions, ref.keys
     up = _unit(p[k["neck"]] - p[k["hips"]])
     left = _unit(p[k["l_shoulder"]] - p[k["r_shoulder"]])
@@ -141,10 +142,10 @@ def bend_poses(ref: Skeleton) -> list[Bend]:
             d = _unit(p[k[key]] - p[k[BONE_FROM[key]]])
         else:
             continue
-        ref_axis = up if abs(float(d @ front)) > PARALLEL_COS else front
+        ref_axis = up if abs(float(d @ front)) > SKIN_THRESHOLDS.parallel_cos else front
         a1 = _unit(np.cross(d, ref_axis))
         a2 = _unit(np.cross(d, a1))
-        poses += [Bend(key, ax, ang) for ax in (a1, a2) for ang in POSE_ANGLES_DEG]
+        poses += [Bend(key, ax, ang) for ax in (a1, a2) for ang in SKIN_THRESHOLDS.pose_angles_deg]
     return poses
 
 
@@ -212,30 +213,15 @@ def _child_towards(parents: np.ndarray, j: int, target: int) -> int:
     return path[i - 1] if i > 0 else j
 
 
-TOUCH = 0.002  # body heights: points of different shells this close at rest are touching
-WELD = 1e-9  # body heights: vertices this close are one point (split at a UV seam or normal crease)
-
-
-def shell_pairs(vertices: np.ndarray, faces: np.ndarray, height: float, touch: float = TOUCH) -> np.ndarray:
+def shell_pairs(vertices: np.ndarray, faces: np.ndarray, height: float,
+                touch: float = SKIN_THRESHOLDS.touch) -> np.ndarray:
     """(P, 2) vertex pairs on different shells (connected face sets, coincident vertices welded)
     closer than `touch` x height at rest: where a jacket, an eye or a belt meets the body."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
     v = np.asarray(vertices, dtype=np.float64)
     tree = cKDTree(v)
-    weld = tree.query_pairs(WELD * height, output_type="ndarray")
-    f = np.asarray(faces, dtype=np.int64)
-    rows = np.concatenate([f[:, 0], f[:, 1], weld[:, 0]])
-    cols = np.concatenate([f[:, 1], f[:, 2], weld[:, 1]])
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(v), len(v)))
-    _, shell = connected_components(graph, directed=False)
+    shell = shell_components(v, faces, SKIN_THRESHOLDS.metric_weld * height, tree)
     pairs = tree.query_pairs(touch * height, output_type="ndarray")
     return pairs[shell[pairs[:, 0]] != shell[pairs[:, 1]]] if len(pairs) else pairs.reshape(0, 2)
-
-
-GAP_LIMIT = 0.005  # body heights: touching shells that belong together open at most this far in any pose
 
 
 def pair_gaps(vertices: np.ndarray, pairs: np.ndarray, height: float, skel: Skeleton, skin: tuple,

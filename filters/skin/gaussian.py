@@ -1,0 +1,106 @@
+"""The Gaussian ATTACH (`skin_prepared_gaussian`, the default method): Gaussians of the distance
+to each bone a vertex's body part may follow, with a width from its contour's radius, then
+smoothed over the surface (`lazyrig.skin.smoothing`)."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from lazyrig.skin.limits import allowed_joints, bone_allowance, vertex_labels
+from lazyrig.skin.smoothing import smooth_weights
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_columns
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(P, B) distance of each point to each segment a_b -> b_b."""
+    ab = b - a
+    ll = np.einsum("bk,bk->b", ab, ab)
+    ap = points[:, None, :] - a[None, :, :]
+    t = np.einsum("pbk,bk->pb", ap, ab) / np.where(ll > 0, ll, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - closest, axis=2)
+
+
+def skin_vertices(
+    points: np.ndarray,
+    labels: np.ndarray,
+    sigma: np.ndarray,
+    joint_positions: np.ndarray,
+    parents: np.ndarray,
+    joint_roles: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    n = len(parents)
+    child = np.arange(1, n)
+    bone_joint = parents[child]
+    a = joint_positions[bone_joint]
+    b = joint_positions[child]
+    allow = bone_allowance(parents, joint_roles, child, bone_joint)
+    order = np.argsort(bone_joint, kind="stable")
+    bone_joint_s = bone_joint[order]
+    p = len(points)
+    out_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)
+    out_w = np.zeros((p, MAX_INFLUENCES), dtype=np.float32)
+    a_s, b_s = a[order], b[order]
+    allow_s = allow[:, order]
+    for label in np.unique(labels):  # each label only measures the bones it may follow
+        rows = np.flatnonzero(labels == label)
+        cols = np.flatnonzero(allow_s[label]) if allow_s[label].any() else np.arange(len(order))
+        for s in range(0, len(rows), SKIN_THRESHOLDS.gaussian_chunk):
+            r = rows[s : s + SKIN_THRESHOLDS.gaussian_chunk]
+            jj, ww = _weights_for(points[r], sigma[r], a_s, b_s, bone_joint_s, cols)
+            out_j[r], out_w[r] = jj, ww
+    return out_j, out_w
+
+
+def _bone_tree(a: np.ndarray, b: np.ndarray) -> cKDTree:
+    """KD-tree over points sampled every SKIN_THRESHOLDS.bone_sampling along all bones."""
+    length = np.linalg.norm(b - a, axis=1)
+    n = np.maximum(2, np.ceil(length / SKIN_THRESHOLDS.bone_sampling).astype(np.int64) + 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
+    idx = np.repeat(np.arange(len(a)), n)
+    return cKDTree(a[idx] + t[:, None] * (b - a)[idx])
+
+
+def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray,
+                 cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Top-4 normalised Gaussian weights of points against the bones `cols` (sorted by owner);
+    points far from all of them (mislabelled) fall back on every bone."""
+    d = _segment_distance(pts, a[cols], b[cols])
+    radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
+    far = np.zeros(len(pts), dtype=bool)
+    if len(cols) < len(a):
+        nearest_any = _bone_tree(a, b).query(pts)[0] - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
+        far = d.min(axis=1) > SKIN_THRESHOLDS.mislabel_radii * radius + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
+    out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
+    out_w = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.float32)
+    for sel, bones in ((~far, cols), (far, np.arange(len(a)))):
+        if not sel.any():
+            continue
+        dist = d[sel] if bones is cols else _segment_distance(pts[sel], a, b)
+        owners_b = owner_of_bone[bones]
+        starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
+        owners = owners_b[starts]
+        dj = np.minimum.reduceat(dist, starts, axis=1)  # (P, owners): nearest bone of each joint
+        dmin = dj.min(axis=1, keepdims=True)
+        w = np.exp(-0.5 * ((dj - dmin) / sigma[sel, None]) ** 2)
+        top, tw = top_columns(w)
+        k = top.shape[1]
+        out_j[sel, :k], out_w[sel, :k] = final_weights(owners[top], tw)
+    return out_j, out_w
+
+
+def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
+    """The previous ATTACH: Gaussians of distance on every input vertex, smoothed over the surface."""
+    labels_w, sigma_w = vertex_labels(prepared)
+    pts = prepared.frame.to_working(prepared.input_vertices)
+    _, near = cKDTree(prepared.work_vertices).query(pts)
+    labels = labels_w[near]
+    sigma = sigma_w[near]
+    joints, weights = skin_vertices(pts, labels, sigma, np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)
+    allowed = allowed_joints(parents, joint_roles)[labels]
+    joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed)
+    return SkinWeights(joints=joints, weights=weights, labels=labels)

@@ -1,0 +1,146 @@
+"""Body-part limits of ATTACH: which bones each part of the body may follow, and how far apart.
+
+The cross-section contours label every working vertex with the role of its candidate's chain
+(`vertex_labels`); a leg vertex may only follow leg bones and the pelvis (`allowed_bones`,
+`allowed_joints`), and a vertex's influences stay within one long skeleton link of each other
+(`joint_reach`, `within_reach`): no leak across body segments.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from lazyrig.model.prepared import CHAIN_ROLES
+from lazyrig.model.skeleton import topological_order
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from lazyrig.skin.weights import final_weights
+
+ROLE_INDEX = {r: i for i, r in enumerate(CHAIN_ROLES)}
+OTHER = ROLE_INDEX["other"]
+
+
+def contour_roles(prepared) -> np.ndarray:
+    """Role index (CHAIN_ROLES order) of each contour: the chain of its candidate, or 'other'."""
+    skel = prepared.skeleton
+    roles = np.full(prepared.contours.n, OTHER, dtype=np.int64)
+    for chain in sorted(skel.chains, key=lambda ch: ch.role == "spine"):  # spine last: wins the root
+        ids = np.asarray(chain.candidate_ids, dtype=np.int64)
+        cids = skel.contour_ids[ids]
+        ok = cids >= 0
+        roles[cids[ok]] = ROLE_INDEX.get(chain.role, OTHER)
+    return roles
+
+
+def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
+    """Role index and Gaussian width (working units) for each working vertex, from the nearest
+    contour among those whose faces it touches; untouched vertices copy their nearest touched one."""
+    verts = prepared.work_vertices
+    cont = prepared.contours
+    nv = len(verts)
+    roles_c = contour_roles(prepared)
+    sigma_c = np.maximum(SKIN_THRESHOLDS.sigma_per_radius * np.asarray(cont.radius, dtype=np.float64),
+                         SKIN_THRESHOLDS.min_sigma)
+    labels = np.full(nv, OTHER, dtype=np.int64)
+    sigma = np.full(nv, SKIN_THRESHOLDS.unlabelled_sigma)
+    if cont.n == 0 or len(cont.face_ids) == 0:
+        return labels, sigma
+    counts = np.diff(cont.face_ptr)
+    contour_of_face = np.repeat(np.arange(cont.n), counts)
+    tri = prepared.work_faces[cont.face_ids]  # (K, 3)
+    vid = tri.reshape(-1)
+    cid = np.repeat(contour_of_face, 3)
+    dist = np.linalg.norm(verts[vid] - cont.centroids[cid], axis=1)
+    order = np.lexsort((dist, vid))
+    vid_s, cid_s = vid[order], cid[order]
+    first = np.ones(len(vid_s), dtype=bool)
+    first[1:] = vid_s[1:] != vid_s[:-1]
+    touched = vid_s[first]
+    labels[touched] = roles_c[cid_s[first]]
+    sigma[touched] = sigma_c[cid_s[first]]
+    rest = np.setdiff1d(np.arange(nv), touched)
+    if len(rest) and len(touched):
+        _, near = cKDTree(verts[touched]).query(verts[rest])
+        labels[rest] = labels[touched[near]]
+        sigma[rest] = sigma[touched[near]]
+    return labels, sigma
+
+
+def allowed_bones(bone_roles: np.ndarray, bone_joint_roles: np.ndarray, bone_joint_parent_roles: np.ndarray) -> np.ndarray:
+    """(R, B) bool: which bones a vertex labelled with each role may follow.
+
+    Limbs and head: their own bones plus torso (spine) bones. Torso: torso and head bones plus
+    limb bones moved by a torso joint or by a limb's first joint (clavicle, pelvis side).
+    'other' (or unlabelled) follows everything."""
+    n_roles = len(CHAIN_ROLES)
+    spine, head = ROLE_INDEX["spine"], ROLE_INDEX["head"]
+    central = np.isin(bone_joint_roles, (spine, head))
+    allowed = np.zeros((n_roles, len(bone_roles)), dtype=bool)
+    for r in range(n_roles):
+        if r == OTHER:
+            allowed[r] = True
+        elif r == spine:
+            allowed[r] = np.isin(bone_roles, (spine, head)) | central | np.isin(bone_joint_parent_roles, (spine, head))
+        else:
+            allowed[r] = (bone_roles == r) | (bone_joint_roles == spine)
+    return allowed
+
+
+def bone_allowance(parents: np.ndarray, joint_roles, child: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """`allowed_bones` of the bones owner -> child, from each joint's role and its parent's
+    (a root counts as its own parent)."""
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    parent_roles = np.where(parents >= 0, roles[np.maximum(parents, 0)], roles)
+    return allowed_bones(roles[child], roles[owner], parent_roles[owner])
+
+
+def allowed_joints(parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
+    """(R, J) bool: joints whose bones a vertex labelled with each role may follow
+    (`allowed_bones` per owning joint; a role allowed nothing is allowed everything)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    n = len(parents)
+    child = np.arange(1, n)
+    bone_joint = parents[child]
+    allow = bone_allowance(parents, joint_roles, child, bone_joint)
+    mask = np.zeros((allow.shape[0], n), dtype=bool)
+    rows, bones = np.nonzero(allow)
+    mask[rows, bone_joint[bones]] = True
+    leaf = ~np.isin(child[bones], parents)  # a leaf's own bone (see _bones) is allowed with the bone into it
+    mask[rows[leaf], child[bones[leaf]]] = True
+    mask[~mask.any(axis=1)] = True
+    return mask
+
+
+def joint_reach(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(J, J) bool: joints at most one long link apart along the skeleton. A vertex's influences
+    are kept pairwise within reach (`within_reach`): a forearm vertex may follow the elbow with
+    the shoulder or the hand, never the torso two bones up (no leak across body segments)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    n = len(parents)
+    link = np.zeros(n)
+    has = parents >= 0
+    link[has] = np.linalg.norm(positions[has] - positions[parents[has]], axis=1)
+    count = np.zeros(n, dtype=np.int64)  # long links from the root down to each joint
+    anc = np.eye(n, dtype=bool)  # anc[i, j]: i is j or an ancestor of j
+    for j in topological_order(parents):
+        p = parents[j]
+        if p >= 0:
+            count[j] = count[p] + int(link[j] >= SKIN_THRESHOLDS.long_bone)
+            anc[:, j] |= anc[:, p]
+    lca_count = np.zeros((n, n), dtype=np.int64)
+    for i in np.argsort(count, kind="stable"):  # deeper common ancestors overwrite shallower ones
+        both = np.outer(anc[i], anc[i])
+        lca_count[both] = count[i]
+    return count[:, None] + count[None, :] - 2 * lca_count <= 1
+
+
+def within_reach(joints: np.ndarray, weights: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop, largest first, each influence not within `reach` of every larger one kept (a hip
+    vertex may follow the pelvis and the thigh, or the thigh and the shin, never all three)."""
+    w = weights.astype(np.float64).copy()
+    j = joints.astype(np.int64)
+    for k in range(1, w.shape[1]):
+        for m in range(k):
+            w[:, k] = np.where((w[:, m] > 0) & ~reach[j[:, k], j[:, m]], 0.0, w[:, k])
+    order = np.argsort(-w, axis=1, kind="stable")  # kept ones first again, largest first
+    return final_weights(np.take_along_axis(j, order, axis=1), np.take_along_axis(w, order, axis=1))
+

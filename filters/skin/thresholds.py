@@ -1,0 +1,59 @@
+"""The tuning of ATTACH (skin weights) and of its metrics, in one frozen object.
+
+Lengths are in body heights (the working frame) unless said otherwise; the values are the
+ones the weights and the benches were measured with (`bench/bench_skinning.py`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SkinThresholds:
+    """Tuning of ATTACH, in body-height units unless said otherwise."""
+
+    # --- weights of any method
+    min_weight: float = 1e-3  # an influence below this share is dropped (the others renormalised)
+    # --- Gaussian weights (`skin_prepared_gaussian`)
+    sigma_per_radius: float = 0.5  # Gaussian width as a share of the vertex's contour radius
+    min_sigma: float = 0.004  # the narrowest Gaussian: thin contours still blend across a joint
+    unlabelled_sigma: float = 0.03  # Gaussian width of a vertex when the mesh has no contours
+    mislabel_radii: float = 1.5  # a vertex this many radii farther from its allowed bones than from any is mislabelled
+    bone_sampling: float = 0.005  # spacing of the points along the bones in the nearest-bone KD-tree
+    gaussian_chunk: int = 16384  # points per block of the (P, B) distance arrays
+    smoothing_iterations: int = 4  # neighbour averaging of the weights over the surface
+    smoothing_keep: float = 0.5  # share of a vertex's own weights kept in each iteration
+    # --- bone heat (Baran and Popovic 2007, `skin_prepared_heat`)
+    heat_c: float = 3.0  # Blender's C_WEIGHT 1 on its area-normalised Laplacian (a third of the ring area here)
+    normal_slack: float = 1.001  # Blender's: a bone right behind the surface is 2000 times farther
+    tie_epsilon: float = 1e-4  # bones this nearly as near (shared joint ends) share a vertex's heat
+    min_bone_length: float = 1e-3  # a shorter bone (a zero-length hip joint) is a main bone only if none is longer
+    floor_root: float = 0.05  # a root joint this low (on the floor, under the body) owns no heat bone
+    leaf_bone: float = 0.5  # a leaf joint's bone continues its parent's bone for this share of its length (Blender's tail)
+    source_chunk: int = 4096  # points per block of the (P, B, 3) bone-distance arrays
+    mislabel_ratio: float = 2.0  # a vertex whose allowed bones are this much farther (penalised) than the nearest is mislabelled
+    mislabel_margin: float = 0.02  # added to that bound, so near ties never count as mislabels
+    min_heat_distance: float = 0.005  # vertices nearer their bone than this are pulled as if this far
+    cot_cap: float = 20.0  # cotangent weights clamped to [0, cot_cap]: degenerate and obtuse triangles stay harmless
+    mass_floor: float = 1e-12  # mass of a vertex in no triangle, so the system stays definite
+    carry_neighbours: int = 4  # working vertices blended (inverse distance) for each input vertex
+    # --- body-part limits
+    long_bone: float = 0.02  # a link at least this long separates body parts (a clavicle, an upper arm)
+    # --- loose shells (clothes, eyes, hair: `bind_loose_parts`)
+    bind_near: float = 0.01  # a loose shell's point this near the body (or inside it) moves with the body
+    bind_far: float = 0.03  # beyond this a loose shell keeps its own weights (fading in between)
+    bind_inside: float = 0.05  # inside the largest shell and this near a larger shell's surface: bound (eyes, teeth)
+    own_bone: float = 0.06  # a loose point this near its own bone belongs to it (a hand, not a ponytail)
+    snap: float = 0.002  # a loose point this near a body vertex takes exactly that vertex's weights
+    bind_candidates: int = 6  # nearest body vertices whose triangles are tried for a point's nearest surface point
+    shell_weld: float = 1e-7  # vertices this close are one point when finding shells
+    # --- metrics (`lazyrig.skin.metrics`)
+    pose_angles_deg: tuple[float, ...] = (45.0, 90.0)  # the bends of the fixed pose set, degrees
+    parallel_cos: float = 0.9  # a bone this aligned with the facing takes its bend axes from up instead
+    leak_weight: float = 1e-3  # a segment weighted above this counts for a leak
+    touch: float = 0.002  # points of different shells this close at rest are touching
+    metric_weld: float = 1e-9  # vertices this close are one point (split at a UV seam or normal crease)
+    gap_limit: float = 0.005  # touching shells that belong together open at most this far in any pose
+
+
+SKIN_THRESHOLDS = SkinThresholds()

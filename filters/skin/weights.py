@@ -1,0 +1,119 @@
+"""Skin weight tables: at most MAX_INFLUENCES joints per vertex, largest first, summing to 1.
+
+The steps every ATTACH method shares: keep the largest influences of a dense or sparse table,
+normalise them, and move between the (V, 4) table and a sparse (V, J) matrix.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+
+MAX_INFLUENCES = 4  # glTF's JOINTS_0 / WEIGHTS_0: four influences per vertex
+
+
+@dataclass(frozen=True, eq=False)
+class SkinWeights:
+    """Per-vertex joint indices (V, 4) uint16 and weights (V, 4) float32 summing to 1."""
+
+    joints: np.ndarray
+    weights: np.ndarray
+    labels: np.ndarray  # (V,) role index of each vertex's contour (CHAIN_ROLES order)
+    method: str = "gaussian"  # which ATTACH made them (SKIN_METHODS)
+
+    @property
+    def max_influences(self) -> int:
+        return int((self.weights > 0).sum(axis=1).max()) if len(self.weights) else 0
+
+    @property
+    def unweighted(self) -> int:
+        return int((self.weights.sum(axis=1) <= 0).sum())
+
+
+def final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, weights sorted largest first -> normalised, tiny ones dropped, float32 summing
+    to 1 (the largest absorbs rounding); an unused slot is joint 0 with weight 0 (glTF)."""
+    w = weights / weights.sum(axis=1, keepdims=True)
+    w[w < SKIN_THRESHOLDS.min_weight] = 0.0
+    w = w / w.sum(axis=1, keepdims=True)
+    out_j = np.where(w > 0, joints, 0).astype(np.uint16)
+    out_w = w.astype(np.float32)
+    out_w[:, 0] += np.float32(1.0) - out_w.sum(axis=1, dtype=np.float32)
+    return out_j, out_w
+
+
+def top_of_rows(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (row, joint, weight) entries of n rows as (n, 4) joints and weights: per row the 4
+    largest, ties by joint index, then `final_weights`."""
+    order = np.lexsort((cols, -vals, rows))  # per row: largest first, ties by joint index
+    rows, cols, vals = rows[order], cols[order], vals[order]
+    starts = np.searchsorted(rows, np.arange(n))
+    rank = np.arange(len(rows)) - starts[rows]
+    keep = rank < MAX_INFLUENCES
+    tw = np.zeros((n, MAX_INFLUENCES))
+    top = np.zeros((n, MAX_INFLUENCES), dtype=np.int64)
+    tw[rows[keep], rank[keep]] = vals[keep]
+    top[rows[keep], rank[keep]] = cols[keep]
+    return final_weights(top, tw)
+
+
+def top_weights(w, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of the (V, J) sparse weights: only the allowed joints, the 4 largest, normalised
+    (`final_weights`); a row left with nothing follows its `fallback` joint alone."""
+    w = w.tocoo()
+    n = w.shape[0]
+    rows, cols, vals = w.row.astype(np.int64), w.col.astype(np.int64), w.data
+    ok = vals > 0
+    if allowed is not None:
+        ok &= allowed[rows, cols]
+    rows, cols, vals = rows[ok], cols[ok], vals[ok]
+    empty = np.setdiff1d(np.arange(n), rows)
+    rows = np.concatenate([rows, empty])
+    cols = np.concatenate([cols, np.asarray(fallback, dtype=np.int64)[empty]])
+    vals = np.concatenate([vals, np.ones(len(empty))])
+    return top_of_rows(rows, cols, vals, n)
+
+
+def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Columns (P, k) of each row's k = min(4, U) largest entries of dense (P, U) weights,
+    largest first (argpartition, then a stable sort), and those entries."""
+    k = min(MAX_INFLUENCES, w.shape[1])
+    top = np.argpartition(-w, k - 1, axis=1)[:, :k] if w.shape[1] > k else np.tile(np.arange(w.shape[1]), (len(w), 1))
+    tw = np.take_along_axis(w, top, axis=1)
+    order = np.argsort(-tw, axis=1, kind="stable")
+    return np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
+
+
+def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`top_weights` for dense (V, U) weights of the joints `columns`: allowed only, the 4
+    largest (argpartition), normalised; a row left with nothing follows its `fallback` joint."""
+    w = np.where(allowed[:, columns], x, 0.0) if allowed is not None else x.copy()
+    top, tw = top_columns(w)
+    k = top.shape[1]
+    joints = np.zeros((len(w), MAX_INFLUENCES), dtype=np.int64)
+    weights = np.zeros((len(w), MAX_INFLUENCES))
+    joints[:, :k], weights[:, :k] = columns[top], tw
+    empty = weights[:, 0] <= 0
+    joints[empty, 0], weights[empty, 0] = fallback[empty], 1.0
+    return final_weights(joints, weights)
+
+
+def row_argmax(m) -> np.ndarray:
+    """Column of each row's largest entry in a sparse matrix (0 for an empty row), vectorised."""
+    c = m.tocoo()
+    order = np.lexsort((-c.data, c.row))
+    first = np.r_[True, c.row[order][1:] != c.row[order][:-1]] if len(order) else np.zeros(0, dtype=bool)
+    out = np.zeros(m.shape[0], dtype=np.int64)
+    out[c.row[order][first]] = c.col[order][first]
+    return out
+
+
+def as_sparse(joints: np.ndarray, weights: np.ndarray, n_joints: int):
+    """The (V, 4) table as a (V, J) csr matrix of weights (float64)."""
+    from scipy import sparse
+
+    n = len(joints)
+    return sparse.csr_matrix((weights.astype(np.float64).ravel(), (np.repeat(np.arange(n), joints.shape[1]),
+                                                                    joints.astype(np.int64).ravel())), shape=(n, n_joints))
