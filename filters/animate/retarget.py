@@ -22,12 +22,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.rotations import rotation_between
+from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.model.skeleton import Motion
+from lazyrig.rotations import quat_to_matrix, rotation_between
 
-ZERO_LENGTH = 1e-9
-SLERP_LINEAR_BELOW = 1e-6  # sin(angle) under which slerp's weights are ill-conditioned: use lerp
-RESAMPLE_EPS = 1e-9  # frames: a new time this close to a source frame is that frame
 
 
 def motion_to_mesh_axes(motion_left, motion_up, motion_front, mesh_left, mesh_up, mesh_front) -> np.ndarray:
@@ -64,7 +62,8 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
     motion_bone[0] = 0.0
     mesh_len = np.linalg.norm(mesh_bone, axis=1)
     motion_len = np.linalg.norm(motion_bone, axis=1)
-    usable = (mesh_len > ZERO_LENGTH * max(1.0, mesh_len.max())) & (motion_len > ZERO_LENGTH * max(1.0, motion_len.max()))
+    zero = ANIMATE_THRESHOLDS.zero_length
+    usable = (mesh_len > zero * max(1.0, mesh_len.max())) & (motion_len > zero * max(1.0, motion_len.max()))
     usable[0] = False
     children: list[list[int]] = [[] for _ in range(n)]
     for c in range(1, n):
@@ -80,7 +79,8 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
         else:
             src = mesh_bone[kids] / mesh_len[kids, None]
             dst = motion_bone[kids] / motion_len[kids, None]
-            spread = np.linalg.matrix_rank(np.cross(src[:1], src[1:]).reshape(-1, 3), tol=1e-6) > 0
+            spread = np.linalg.matrix_rank(np.cross(src[:1], src[1:]).reshape(-1, 3),
+                                           tol=ANIMATE_THRESHOLDS.spread_rank_tol) > 0
             if spread:
                 q[j] = _kabsch(src, dst, motion_len[kids])
             else:
@@ -117,7 +117,7 @@ def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -
     world = motion.world_positions()
     track = world[:, fork]
     heights = world @ up
-    floor = float(np.percentile(heights.min(axis=1), 5.0))
+    floor = float(np.percentile(heights.min(axis=1), ANIMATE_THRESHOLDS.floor_percentile))
     t0 = track[0]
     ref = t0 - (t0 @ up) * up + (floor + stand_height) * up
     return track, ref
@@ -179,8 +179,6 @@ def retarget(
 def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World rotations (F, J, 3, 3) and positions (F, J, 3) from local quaternions and
     translations (forward kinematics; used by tests and the report)."""
-    from lazyrig.rotations import quat_to_matrix
-
     r = quat_to_matrix(rotations_q)
     f, n = r.shape[:2]
     wr = np.empty_like(r)
@@ -215,7 +213,7 @@ def slerp_quaternions(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarr
     dot = np.abs(dot).clip(max=1.0)
     theta = np.arccos(dot)
     sin = np.sin(theta)
-    near = sin < SLERP_LINEAR_BELOW
+    near = sin < ANIMATE_THRESHOLDS.slerp_linear_below
     safe = np.where(near, 1.0, sin)
     w0 = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
     w1 = np.where(near, t, np.sin(t * theta) / safe)
@@ -233,9 +231,9 @@ def resample_clip(rotations: np.ndarray, translations: np.ndarray, frame_time: f
     n = rot.shape[0]
     step = 1.0 / float(fps)
     duration = (n - 1) * float(frame_time)
-    count = int(np.floor(duration / step + RESAMPLE_EPS)) + 1
+    count = int(np.floor(duration / step + ANIMATE_THRESHOLDS.resample_eps)) + 1
     src = np.arange(count) * (step / float(frame_time))  # new times in source frames
-    i0 = np.minimum(np.floor(src + RESAMPLE_EPS).astype(np.int64), n - 1)
+    i0 = np.minimum(np.floor(src + ANIMATE_THRESHOLDS.resample_eps).astype(np.int64), n - 1)
     i1 = np.minimum(i0 + 1, n - 1)
     frac = np.clip(src - i0, 0.0, 1.0)
     frac[i0 == i1] = 0.0
