@@ -11,6 +11,8 @@ import json
 import numpy as np
 
 from lazyrig import __version__
+from lazyrig.formats.gltf_write import gltf_frame_info
+from lazyrig.skin.metrics import skin_summary
 
 SCHEMA = "lazyrig.report/1"
 DIGITS = 6
@@ -43,12 +45,72 @@ def _symmetry(fit) -> dict:
 def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, motion_path: str,
                  outputs: dict, timings: dict) -> dict:
     """The report dict (see the module docstring and issue 4 for the fields)."""
-    motion = loaded_motion.motion
-    skel = motion.skeleton
-    sem = fit.anatomy.semantics
+    names = list(loaded_motion.motion.skeleton.names)
+    return {
+        "schema": SCHEMA,
+        "tool_version": __version__,
+        "mesh": _mesh(prepared, mesh_path),
+        "motion": _motion(loaded_motion, fit, motion_path),
+        "landmarks": {k: names[j] for k, j in sorted(fit.anatomy.keys.items())},
+        "symmetry": _symmetry(fit),
+        "joints": _joints(prepared, loaded_motion.motion.skeleton, fit),
+        "unmatched": [{"name": names[j], "reason": fit.reasons[j]} for j in range(len(names)) if not fit.matched[j]],
+        "skin": {
+            "max_influences": int(skin.max_influences),
+            "vertices": int(len(skin.weights)),
+            "unweighted_vertices": int(skin.unweighted),
+        },
+        "skinning": _skinning(fit, skin, timings),
+        "animation": {
+            "frames": int(rigged.n_frames),
+            "frame_time": _r(rigged.frame_time),
+            "root_scale": _r(rigged.metadata.get("root_scale", 1.0)),
+        },
+        "outputs": outputs,
+        "export_mesh": rigged.metadata.get("export_mesh", {}),
+        "gltf_frame": gltf_frame_info(rigged),
+        "timings_s": {k: (_r(v) if isinstance(v, (int, float)) else v) for k, v in timings.items()},
+    }
+
+
+def _mesh(prepared, mesh_path: str) -> dict:
+    """What was read and how it was prepared: the file, its size before and after, the body frame."""
     frame = prepared.frame
+    return {
+        "path": str(mesh_path),
+        "sha256": prepared.sha256,
+        "faces_in": int(prepared.faces_in),
+        "faces_used": int(prepared.faces_used),
+        "up": _vec(frame.up),
+        "front": _vec(frame.front),
+        "pose": prepared.pose,
+        "height": _r(prepared.height),
+    }
+
+
+def _motion(loaded_motion, fit, motion_path: str) -> dict:
+    """The motion file, its skeleton and frames, and the frame the semantics read from it."""
+    motion = loaded_motion.motion
+    sem = fit.anatomy.semantics
+    return {
+        "path": str(motion_path),
+        "sha256": loaded_motion.sha256,
+        "format": loaded_motion.format,
+        "joints": int(motion.skeleton.n_joints),
+        "frames": int(motion.n_frames),
+        "frame_time": _r(motion.frame_time),
+        "analysed_pose": fit.anatomy.pose_source,
+        "up": _vec(sem.up),
+        "facing": _vec(sem.facing),
+        "warnings": list(getattr(loaded_motion, "warnings", ())),
+    }
+
+
+def _joints(prepared, skel, fit) -> list[dict]:
+    """One entry per motion joint: its semantics, whether and where it was matched, and why."""
+    sem = fit.anatomy.semantics
     names = list(skel.names)
-    positions = frame.to_input(fit.positions)
+    positions = prepared.frame.to_input(fit.positions)
     inv_keys = {j: k for k, j in fit.anatomy.keys.items()}
     joints = []
     for j, name in enumerate(names):
@@ -71,60 +133,11 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
             "reason": fit.reasons[j],
             "pulled_inside": bool(fit.pulled_inside[j]),
         })
-    from lazyrig.formats.gltf_write import gltf_frame_info
-
-    unmatched = [{"name": names[j], "reason": fit.reasons[j]} for j in range(len(names)) if not fit.matched[j]]
-    return {
-        "schema": SCHEMA,
-        "tool_version": __version__,
-        "mesh": {
-            "path": str(mesh_path),
-            "sha256": prepared.sha256,
-            "faces_in": int(prepared.faces_in),
-            "faces_used": int(prepared.faces_used),
-            "up": _vec(frame.up),
-            "front": _vec(frame.front),
-            "pose": prepared.pose,
-            "height": _r(prepared.height),
-        },
-        "motion": {
-            "path": str(motion_path),
-            "sha256": loaded_motion.sha256,
-            "format": loaded_motion.format,
-            "joints": int(skel.n_joints),
-            "frames": int(motion.n_frames),
-            "frame_time": _r(motion.frame_time),
-            "analysed_pose": fit.anatomy.pose_source,
-            "up": _vec(sem.up),
-            "facing": _vec(sem.facing),
-            "warnings": list(getattr(loaded_motion, "warnings", ())),
-        },
-        "landmarks": {k: names[j] for k, j in sorted(fit.anatomy.keys.items())},
-        "symmetry": _symmetry(fit),
-        "joints": joints,
-        "unmatched": unmatched,
-        "skin": {
-            "max_influences": int(skin.max_influences),
-            "vertices": int(len(skin.weights)),
-            "unweighted_vertices": int(skin.unweighted),
-        },
-        "skinning": _skinning(fit, skin, timings),
-        "animation": {
-            "frames": int(rigged.n_frames),
-            "frame_time": _r(rigged.frame_time),
-            "root_scale": _r(rigged.metadata.get("root_scale", 1.0)),
-        },
-        "outputs": outputs,
-        "export_mesh": rigged.metadata.get("export_mesh", {}),
-        "gltf_frame": gltf_frame_info(rigged),
-        "timings_s": {k: (_r(v) if isinstance(v, (int, float)) else v) for k, v in timings.items()},
-    }
+    return joints
 
 
 def _skinning(fit, skin, timings: dict) -> dict:
     """Influences per vertex and leaks across body segments (issue 11); the time is timings_s.skin."""
-    from lazyrig.skin.metrics import skin_summary
-
     out = skin_summary(skin.joints, skin.weights, fit.parents, fit.anatomy.keys)
     out["method"] = "bone_heat" if skin.method == "heat" else "gaussian"
     out["time_key"] = "timings_s.skin" if "skin" in timings else None
