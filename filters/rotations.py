@@ -32,8 +32,13 @@ def _check_order(order: str) -> tuple[int, int, int, float]:
 
 def elementary_matrix(axis: str | int, angle_deg) -> np.ndarray:
     """Rotation matrices (..., 3, 3) about one coordinate axis by `angle_deg` degrees."""
+    return axis_rotation(axis, np.radians(np.asarray(angle_deg, dtype=np.float64)))
+
+
+def axis_rotation(axis: str | int, angle_rad) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about one coordinate axis by `angle_rad` radians."""
     a = AXES.index(axis.upper()) if isinstance(axis, str) else int(axis)
-    theta = np.radians(np.asarray(angle_deg, dtype=np.float64))
+    theta = np.asarray(angle_rad, dtype=np.float64)
     c, s = np.cos(theta), np.sin(theta)
     m = np.zeros(theta.shape + (3, 3))
     b, d = (a + 1) % 3, (a + 2) % 3

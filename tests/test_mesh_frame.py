@@ -88,7 +88,7 @@ def test_arms_hanging_against_the_body(tmp_path, monkeypatch, deg, fits):
     from lazyrig.errors import RefusedError
     from mesh_eval import JOINT_CHAIN, chain_points_input, point_polyline_distance
 
-    monkeypatch.setitem(sample.ARM_ANGLE_FROM_DOWN, "V", deg)
+    monkeypatch.setitem(sample.body.ARM_ANGLE_FROM_DOWN, "V", deg)
     sample.build_sample.cache_clear()
     try:
         s = sample.build_sample("V")

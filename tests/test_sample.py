@@ -9,7 +9,9 @@ from scipy.spatial import cKDTree
 
 from lazyrig.cli.main import main
 from lazyrig.formats.bvh import read_bvh
-from lazyrig.sample import ARM_ANGLE_FROM_DOWN, build_mesh, build_sample, is_watertight, write_sample
+from lazyrig.sample import build_mesh, build_sample, write_sample
+from lazyrig.sample.body import ARM_ANGLE_FROM_DOWN
+from lazyrig.sample.polygonise import is_watertight
 from lazyrig.fit.semantics import compute_semantics
 
 HEIGHT = 1.75

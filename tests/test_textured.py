@@ -15,7 +15,8 @@ import pygltflib as g
 import pytest
 
 from lazyrig.rig import parse_unit, parse_up, rig_mesh
-from lazyrig.sample import TEXTURE_COLOURS, build_sample, obj_text, write_sample
+from lazyrig.sample import build_sample, obj_text, write_sample
+from lazyrig.sample.textured import TEXTURE_COLOURS
 from lazyrig.formats.mesh_read import read_obj
 
 from conftest import REPO, shared_path
