@@ -114,6 +114,15 @@ def shoulder_landmark(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, mid_x: 
     return Landmark(0.5 * (back + arm[near]), th.c_shoulder, "arm axis leaving the torso, by the lateral prior")
 
 
+def hand_contour(tail: np.ndarray, rad: np.ndarray) -> int:
+    """Index of the hand among the distal contours `tail`: the widest past the window's leading
+    descent (a widest contour at the window's start is the forearm or the elbow tapering into
+    it, not a hand); the widest overall when the whole window descends."""
+    rises = np.flatnonzero(np.diff(rad[tail]) > 0)
+    past = tail[rises[0]:] if len(rises) else tail
+    return int(past[np.argmax(rad[past])])
+
+
 def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tuple[float, float, float, str]:
     """(wrist arc position, confidence, hand's arc position, evidence): the narrowest contour
     between the upper arm and the widest contour of the arm's distal half (the hand, however
@@ -123,7 +132,7 @@ def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tup
     # No fixed hand length: chibi and mitten hands are as long as the forearm.
     s_last = float(arc[np.flatnonzero(rad > 0)[-1]]) if (rad > 0).any() else total
     tail = np.flatnonzero((arc >= s0 + 0.5 * (s_last - s0)) & (rad > 0))
-    s_hand = float(arc[tail[np.argmax(rad[tail])]]) if len(tail) else total
+    s_hand = float(arc[hand_contour(tail, rad)]) if len(tail) else total
     s_w, c_w = narrowest(rad, arc, s0 + th.wrist_search_from * (s_hand - s0), s_hand, th)
     evidence = "narrowest contour before the hand"
     later = distal_narrowing(rad, arc, s_w, s_last, th)
