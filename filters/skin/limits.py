@@ -10,12 +10,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lazyrig.model.prepared import CHAIN_ROLES
+from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import final_weights
 
-ROLE_INDEX = {r: i for i, r in enumerate(CHAIN_ROLES)}
 OTHER = ROLE_INDEX["other"]
 
 
