@@ -30,9 +30,10 @@ SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_
 SAMPLE_GT = {"hips": "pelvis"}
 # Bodies (of meshes/ and meshes_to_fit/) still over the 0.03 target: rigged (no refusal), no
 # left/right swap, and held at their current number (a ceiling, so they cannot get worse).
-# robot_expressive: rigid shells; the re-cuts follow the upper arm and forearm but not into the
-# hand, so wrists land at the forearm (0.089 mean; issue 10 is not closed while this is here).
-OVER_TARGET: dict[str, float] = {"robot_expressive": 0.095}
+# robot_expressive: rigid shells; the re-cuts now run through the wide forearm shell into the
+# fist, but the wrist is read at the thin connector past the elbow (0.20 off): 0.052-0.058 mean
+# (was 0.089); issue 10 is not closed while this is here.
+OVER_TARGET: dict[str, float] = {"robot_expressive": 0.06}
 ACCURACY_TARGET = 0.03
 
 @pytest.fixture(scope="module", params=["A", "T", "V"])

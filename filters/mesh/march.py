@@ -107,17 +107,17 @@ class MarchStops:
     min_rise: float | None = None  # a step rising less than this (sine) ends it
 
 
-def _stops(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref: float, p: np.ndarray) -> bool:
-    """Whether the section (c, r) ends the march instead of extending it."""
+def _stop_reason(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref: float, p: np.ndarray) -> str | None:
+    """Why the section (c, r) ends the march instead of extending it, or None."""
     if n_cuts >= TOL.min_steps_before_jump and r > stops.jump * r_ref:
-        return True
+        return "wider"
     if stops.shrink is not None and n_cuts >= TOL.min_steps_before_jump and r < stops.shrink * r_ref:
-        return True  # dived into an inner part of a separately modelled body
+        return "thinner"  # dived into an inner part of a separately modelled body
     if stops.midline is not None and abs(c[0] - stops.midline[0]) < stops.midline[1]:
-        return True  # reached the body's middle
+        return "midline"  # reached the body's middle
     if stops.min_rise is not None and (c - p)[1] < stops.min_rise * np.linalg.norm(c - p):
-        return True  # towards the shoulder an arm never goes down; towards the hip a leg goes up
-    return False
+        return "turned"  # towards the shoulder an arm never goes down; towards the hip a leg goes up
+    return None
 
 
 def _turn(d: np.ndarray, history: list) -> np.ndarray:
@@ -132,9 +132,26 @@ def _turn(d: np.ndarray, history: list) -> np.ndarray:
     return d
 
 
+@dataclass(frozen=True)
+class WiderPart:
+    """The section that ended a march by widening: where, how wide, along which axis, and how
+    far its centre lies from the axis."""
+
+    centre: np.ndarray
+    radius: float
+    axis: np.ndarray
+    off_axis: float
+
+
 def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
           max_steps: int, stops: MarchStops, combine: bool = False) -> list[LimbCut]:
     """March along a limb with perpendicular planes from `start` along `direction`."""
+    return march_to_end(mesh, store, start, direction, r0, max_steps=max_steps, stops=stops, combine=combine)[0]
+
+
+def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
+                 max_steps: int, stops: MarchStops, combine: bool = False) -> tuple[list[LimbCut], WiderPart | None]:
+    """`march`, also returning the wider part that ended it (None when it ended otherwise)."""
     d = direction / np.linalg.norm(direction)
     p = start.copy()
     cuts: list[LimbCut] = []
@@ -157,7 +174,10 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
             break
         i, chosen = found
         c, r = _measure(loops, i, chosen)
-        if _stops(stops, len(cuts), c, r, r_ref, p):
+        reason = _stop_reason(stops, len(cuts), c, r, r_ref, p)
+        if reason == "wider":
+            return cuts, WiderPart(c, r, d, float(np.linalg.norm(loops.centroid[i] - pred)))
+        if reason is not None:
             break
         ids = store.add_loops(loops, 2, [i])
         cuts.append(LimbCut(c, r, int(ids[0])))
@@ -165,7 +185,7 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
         history.append(c)
         d = _turn(d, history)
         p = c
-    return cuts
+    return cuts, None
 
 
 def _next_part_direction(mesh: Mesh, cuts: list, spine_x: float) -> np.ndarray | None:
@@ -209,6 +229,23 @@ def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: 
     return cuts
 
 
+def _through_wider_parts(mesh: Mesh, store: ContourStore, cuts: list, wider: WiderPart | None, c0: np.ndarray,
+                         jump: float, combine: bool) -> list:
+    """An arm that runs into a much wider part straight ahead (a robot's forearm shell, a
+    glove) goes on through it, re-cut with that part's own radius as the reference; at most
+    joint_max_parts parts, each centred on the arm's axis (within wider_axis_offset x its radius)."""
+    for _ in range(TOL.joint_max_parts):
+        if wider is None or wider.off_axis > TOL.wider_axis_offset * wider.radius:
+            break
+        start = cuts[-1].centroid if cuts else c0
+        more, wider = march_to_end(mesh, store, start, wider.axis, wider.radius, max_steps=TOL.distal_max_steps,
+                                   stops=MarchStops(jump=jump), combine=combine)
+        if not more:
+            break
+        cuts = cuts + more
+    return cuts
+
+
 def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.ndarray, proximal_hint: np.ndarray,
                *, distal_jump: float, combine_distal: bool,
                midline: tuple[float, float] | None = None, is_arm: bool = False) -> tuple[list[LimbCut], np.ndarray]:
@@ -229,8 +266,10 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline,
                               min_rise=TOL.arm_min_rise if is_arm else TOL.leg_min_rise)
     prox = march(mesh, store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=towards_body)
-    dist = march(mesh, store, c0, -d, r0, max_steps=TOL.distal_max_steps, stops=MarchStops(jump=distal_jump),
-                 combine=combine_distal)
+    dist, wider = march_to_end(mesh, store, c0, -d, r0, max_steps=TOL.distal_max_steps,
+                               stops=MarchStops(jump=distal_jump), combine=combine_distal)
+    if is_arm:
+        dist = _through_wider_parts(mesh, store, dist, wider, c0, distal_jump, combine_distal)
     cuts = prox[::-1] + [LimbCut(c0, r0, cid)] + dist
     pts = np.array([c.centroid for c in cuts])
     head = pts[: max(TOL.axis_head_min, min(TOL.axis_head_max, len(pts) // 3))]

@@ -82,6 +82,7 @@ class MeshThresholds:
     joint_max_parts: int = 2  # forearm and hand: at most this many further parts are followed
     joint_min_vertices: int = 8  # fewer surface vertices ahead: nothing to continue into
     hand_jump: float = 2.0  # x r: an arm marched outwards ends where it widens this much
+    wider_axis_offset: float = 0.5  # x its radius: a wider part centred this near the arm's axis continues the arm
 
     # --- arms, coarse (tubes of family 0 or family 1)
     arm_tube_below_crotch: float = 0.3  # hanging hands reach at most this far below the crotch
