@@ -5,17 +5,9 @@ import argparse
 import json
 import sys
 
-import numpy as np
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
 
-CHAIN_COLOURS = {
-    "spine": (170, 0, 170),
-    "head": (110, 0, 110),
-    "left_arm": (0, 150, 0),
-    "right_arm": (210, 0, 0),
-    "left_leg": (0, 90, 255),
-    "right_leg": (255, 140, 0),
-    "other": (60, 60, 60),
-}
+# The method is imported inside each command, so `lazyrig --help` pays for none of it (no numpy).
 
 
 def register(subparsers) -> None:
@@ -27,7 +19,8 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("mesh", help="OBJ, PLY, STL, OFF, glTF or GLB file")
     p.add_argument("-o", "--output", metavar="FILE.npz", help="also write the prepared mesh to this .npz file (default: none)")
-    p.add_argument("--face-budget", type=int, default=50000, metavar="N", help="faces of the working mesh (default: 50000)")
+    p.add_argument("--face-budget", type=int, default=DEFAULT_FACE_BUDGET, metavar="N",
+                   help=f"faces of the working mesh (default: {DEFAULT_FACE_BUDGET})")
     p.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
     p.set_defaults(func=run_prepare)
     q = subparsers.add_parser(
@@ -39,7 +32,8 @@ def register(subparsers) -> None:
     q.add_argument("mesh", help="OBJ, PLY, STL, OFF, glTF or GLB file")
     q.add_argument("--json", action="store_true", help="print JSON instead of a summary")
     q.add_argument("--png", metavar="FILE.png", help="write front and side views with the chains to this .png (default: none)")
-    q.add_argument("--face-budget", type=int, default=50000, metavar="N", help="faces of the working mesh (default: 50000)")
+    q.add_argument("--face-budget", type=int, default=DEFAULT_FACE_BUDGET, metavar="N",
+                   help=f"faces of the working mesh (default: {DEFAULT_FACE_BUDGET})")
     q.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
     q.set_defaults(func=run_inspect)
 
@@ -79,7 +73,7 @@ def _prepare(args):
             bar.close()
 
 
-def chain_points_input(prepared, chain) -> np.ndarray:
+def chain_points_input(prepared, chain):
     """A chain's candidate positions in the input's coordinates, attachment point first."""
     return prepared.frame.to_input(prepared.skeleton.positions[chain.candidate_ids])
 
@@ -130,9 +124,10 @@ def run_inspect(args) -> int:
     prepared = _prepare(args)
     doc = inspect_dict(prepared)
     if args.png:
+        from lazyrig.palette import ROLE_RGB
         from lazyrig.report.render import render_views
 
-        polys = [(chain_points_input(prepared, c), CHAIN_COLOURS.get(c.role, (0, 0, 0))) for c in prepared.skeleton.chains]
+        polys = [(chain_points_input(prepared, c), ROLE_RGB.get(c.role, (0, 0, 0))) for c in prepared.skeleton.chains]
         dots = [(prepared.frame.to_input(prepared.skeleton.positions[[0]]), (0, 0, 0))]
         render_views(prepared.input_vertices, prepared.input_faces, polylines=polys, points=dots, path=args.png,
                      up=prepared.frame.up, front=prepared.frame.front)

@@ -8,6 +8,8 @@ import sys
 import time
 
 from lazyrig.errors import InputError
+from lazyrig.formats.registry import extensions
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
 
 
 def _filters(args) -> int:
@@ -136,7 +138,7 @@ def register(subparsers) -> None:
                "  lazyrig batch scans/ --script mlx_scripts/rig.mlx --motion walk.bvh -o out/\n"
                "  lazyrig batch /shared/scans --motion /shared/walk.bvh -o /shared/out --scheduler tcp://HOST:8786",
         formatter_class=raw)
-    p.add_argument("scans_dir", metavar="SCANS_DIR", help="folder searched recursively for .obj .ply .stl .off .glb .gltf")
+    p.add_argument("scans_dir", metavar="SCANS_DIR", help=f"folder searched recursively for {' '.join(extensions('mesh'))}")
     p.add_argument("--motion", metavar="FILE", help="motion file (BVH or ASF)")
     p.add_argument("--amc", metavar="FILE", help="AMC frames for an ASF motion (default: none)")
     p.add_argument("--script", metavar="FILE.mlx", help=".mlx script to run on each scan instead of the plain rig (default: none)")
@@ -147,8 +149,9 @@ def register(subparsers) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on an existing dask.distributed cluster, e.g. tcp://HOST:8786 (workers must see "
                         "SCANS_DIR, the motion and OUT at the same paths) (default: a local cluster)")
-    p.add_argument("--format", action="append", choices=("glb", "gltf", "fbx"), help="output format(s), repeatable (default: glb)")
-    p.add_argument("--face-budget", type=int, default=50000, metavar="N", help="working-mesh face budget (default: 50000)")
+    p.add_argument("--format", action="append", choices=tuple(e.lstrip(".") for e in extensions("rig")), help="output format(s), repeatable (default: glb)")
+    p.add_argument("--face-budget", type=int, default=DEFAULT_FACE_BUDGET, metavar="N",
+                   help=f"working-mesh face budget (default: {DEFAULT_FACE_BUDGET})")
     p.add_argument("--cache-dir", metavar="DIR", help="preparation cache folder (default: $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
     p.add_argument("--retry-failed", action="store_true", help="re-run scans that failed last time even if up to date")
     p.add_argument("--timeout", type=float, default=900.0, metavar="S",

@@ -5,10 +5,9 @@ import argparse
 import json
 import sys
 
-import numpy as np
-
 from lazyrig.errors import RefusedError
-from lazyrig.formats.motion_io import read_motion
+
+# numpy and the readers are imported inside the command, so `lazyrig --help` pays for neither.
 
 TABLE_MAX_COLLISIONS = 12
 
@@ -49,6 +48,8 @@ def _semantics(loaded):
 
 
 def _vec(v) -> list[float]:
+    import numpy as np
+
     return [float(x) for x in np.asarray(v, dtype=np.float64).reshape(-1)]
 
 
@@ -128,6 +129,8 @@ def format_table(report: dict) -> str:
 
 def run_inspect_motion(args) -> int:
     """Read the motion file and print the report."""
+    from lazyrig.formats.motion_io import read_motion
+
     loaded = read_motion(args.file, amc=args.amc, strict=args.strict)
     report = inspect_motion_report(loaded)
     text = json.dumps(report, indent=1) if args.json else format_table(report)

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
+
 EXAMPLES = """\
 examples:
   lazyrig rig body.obj walk.bvh -o body.glb
@@ -53,8 +55,8 @@ def register(subparsers) -> None:
                         "default: the motion's own rate)")
     p.add_argument("--bind-pose-only", action="store_true",
                    help="export the skinned mesh and skeleton in the bind pose, with no animation")
-    p.add_argument("--face-budget", type=int, default=50000, metavar="N",
-                   help="faces of the working mesh used for the analysis (default: 50000)")
+    p.add_argument("--face-budget", type=int, default=DEFAULT_FACE_BUDGET, metavar="N",
+                   help=f"faces of the working mesh used for the analysis (default: {DEFAULT_FACE_BUDGET})")
     p.add_argument("--cache-dir", metavar="DIR", help="preparation cache (default: $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
     p.add_argument("--strict", action="store_true",
                    help="treat motion-reader warnings (stale frame count, names with spaces, ...) as errors, exit 2 (default: warn)")
@@ -76,7 +78,7 @@ def register(subparsers) -> None:
 
 
 def _up_axis(text: str):
-    from lazyrig.rig import parse_up
+    from lazyrig.units import parse_up
 
     try:
         return parse_up(text)
@@ -85,7 +87,7 @@ def _up_axis(text: str):
 
 
 def _unit(text: str):
-    from lazyrig.rig import parse_unit
+    from lazyrig.units import parse_unit
 
     try:
         return parse_unit(text)
@@ -95,7 +97,7 @@ def _unit(text: str):
 
 def clip_options(args: argparse.Namespace):
     """The ClipOptions of the command line, validated (InputError on a bad value)."""
-    from lazyrig.rig import ClipOptions, check_fps, parse_frame_range
+    from lazyrig.clips import ClipOptions, check_fps, parse_frame_range
 
     check_fps(args.fps)
     frames = parse_frame_range(args.frames) if args.frames is not None else None
@@ -104,7 +106,8 @@ def clip_options(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     from lazyrig.errors import InputError
-    from lazyrig.rig import motion_pairs, rig_mesh
+    from lazyrig.clips import motion_pairs
+    from lazyrig.rig import rig_mesh
 
     motions = list(args.motion) + list(args.more_motions)
     if not motions:

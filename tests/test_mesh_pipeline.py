@@ -79,7 +79,7 @@ def test_gt_joints_lie_on_their_chains(name, table, artifacts_dir):
 
 def _picture(p, name, artifacts_dir):
     """Front and side views with the chains, for a person to check (artifacts/mesh_<body>.png)."""
-    from lazyrig.cli.cmd_mesh import CHAIN_COLOURS
+    from lazyrig.palette import ROLE_RGB as CHAIN_COLOURS
     from lazyrig.report.render import render_views
 
     polys = [(p.frame.to_input(p.skeleton.positions[c.candidate_ids]), CHAIN_COLOURS[c.role]) for c in p.skeleton.chains]

@@ -10,7 +10,8 @@ import pytest
 import lazyrig
 import lazyrig.meshlab as lm
 from lazyrig.cli.main import main
-from lazyrig.meshlab import native
+from lazyrig.meshlab import filter_rig, inputs
+from lazyrig.meshlab.layers import make_layer
 from lazyrig.meshlab.layers_ply import read_ply_header, write_layer_ply
 from lazyrig.meshlab.meshset import custom_attribute_names, layer_from_mesh, mesh_ids
 from lazyrig.fit.semantics import compute_semantics
@@ -23,7 +24,7 @@ def private_cache(tmp_path_factory):
     """Preparations go to a test-private cache folder, not the user's."""
     mp = pytest.MonkeyPatch()
     mp.setenv("LAZYRIG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-    native.clear_memo()
+    inputs.clear_memo()
     yield
     mp.undo()
 
@@ -59,7 +60,7 @@ def tree_layer(name="tree", shuffle=False):
     edges = np.array([[p, i] for i, p in enumerate(parents) if p >= 0], dtype=np.int32)
     if shuffle:  # edge direction and order must not matter
         edges = edges[::-1][:, ::-1].copy()
-    return native.make_layer(name, pos, edges=edges)
+    return make_layer(name, pos, edges=edges)
 
 
 def test_registry_names_params_and_errors():
@@ -118,7 +119,7 @@ def test_joint_semantics_on_arrays_matches_the_shared_function():
         lm.apply_on_arrays("compute_joint_semantics", layers, 0, {"root_vertex": 99})
     with pytest.raises(lm.FilterError, match="unknown parameter 'rootvertex'"):
         lm.apply_on_arrays("compute_joint_semantics", layers, 0, {"rootvertex": 1})
-    cyclic = native.make_layer("c", TREE_POS[:3], edges=[[0, 1], [1, 2], [2, 0]])
+    cyclic = make_layer("c", TREE_POS[:3], edges=[[0, 1], [1, 2], [2, 0]])
     with pytest.raises(lm.FilterError, match="not a tree"):
         lm.apply_on_arrays("compute_joint_semantics", [cyclic], 0, {})
 
@@ -128,7 +129,7 @@ def test_meshset_layer_round_trip_and_ply_with_attributes_and_edges(tmp_path):
     ms.create_torus()
     lm.add_layer(ms, tree_layer(), set_as_current=True)
     tree_id = ms.current_mesh_id()
-    result = lazyrig.apply_filter(ms, "compute_joint_semantics")
+    result = lm.apply_filter(ms, "compute_joint_semantics")
     assert result["layers"] == ["tree"]
     assert ms.mesh_number() == 2 and ms.current_mesh().label() == "tree"  # replaced, still current
     assert ms.current_mesh_id() != tree_id
@@ -170,11 +171,11 @@ def test_filters_bind_as_meshset_methods():
 
 def test_empty_meshset_and_no_body_are_clear_errors():
     with pytest.raises(lm.FilterError, match="empty"):
-        lazyrig.apply_filter(pymeshlab.MeshSet(), "generate_candidate_joints")
+        lm.apply_filter(pymeshlab.MeshSet(), "generate_candidate_joints")
     with pytest.raises(lm.FilterError, match="no body mesh"):
         lm.apply_on_arrays("generate_candidate_joints", [tree_layer()], 0, {})
     with pytest.raises(lm.FilterError, match="motion_path"):
-        lm.apply_on_arrays("save_rigged_mesh", [native.make_layer("b", TREE_POS[:3], faces=[[0, 1, 2]])], 0, {})
+        lm.apply_on_arrays("save_rigged_mesh", [make_layer("b", TREE_POS[:3], faces=[[0, 1, 2]])], 0, {})
 
 
 def test_torus_layer_is_refused_naming_the_layer():
@@ -183,7 +184,7 @@ def test_torus_layer_is_refused_naming_the_layer():
     ms = pymeshlab.MeshSet()
     ms.create_torus()
     with pytest.raises(RefusedError, match="layer 'Torus'"):
-        lazyrig.apply_filter(ms, "generate_candidate_joints")
+        lm.apply_filter(ms, "generate_candidate_joints")
     assert ms.mesh_number() == 1  # nothing added
 
 
@@ -195,9 +196,9 @@ def test_candidates_and_skeleton_layers_on_a_body(tmp_path, body_mesh):
 
     ms = pymeshlab.MeshSet()
     lm.load_mesh(ms, body_mesh)
-    r = lazyrig.apply_filter(ms, "LMSA: Generate Candidate Joints")
+    r = lm.apply_filter(ms, "LMSA: Generate Candidate Joints")
     assert r["layers"] == ["lmsa_candidates"] and str(body_mesh) in r["log"]
-    r = lazyrig.apply_filter(ms, "compute_candidate_skeleton", add_klines=True)
+    r = lm.apply_filter(ms, "compute_candidate_skeleton", add_klines=True)
     assert r["layers"] == ["lmsa_candidate_skeleton", "lmsa_klines"]
     assert ms.current_mesh_id() == 0  # the body stays current
     prepared = prepare_cached(str(body_mesh))
@@ -225,7 +226,7 @@ def test_candidates_and_skeleton_layers_on_a_body(tmp_path, body_mesh):
     shift = 0.5 * prepared.height
     ms.set_current_mesh(0)
     ms.compute_matrix_from_translation_rotation_scale(translationx=shift, freeze=True)
-    r = lazyrig.apply_filter(ms, "generate_candidate_joints")
+    r = lm.apply_filter(ms, "generate_candidate_joints")
     assert str(body_mesh) not in r["log"]
     moved = layer_from_mesh(ms, mesh_ids(ms)[-1])
     assert moved["name"] == "lmsa_candidates" and ms.mesh_number() == 4  # replaced, not duplicated
@@ -238,7 +239,7 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
     ms = pymeshlab.MeshSet()
     lm.load_mesh(ms, sample["mesh"])
     motion = str(sample["motion"])
-    r = lazyrig.apply_filter(ms, "compute_skeleton_match", motion_path=motion)
+    r = lm.apply_filter(ms, "compute_skeleton_match", motion_path=motion)
     run = rig_mesh(str(sample["mesh"]), motion)
     joints = run.report["joints"]
     assert r["layers"] == ["lmsa_skeleton"]
@@ -255,7 +256,7 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
     ms.meshing_remove_unreferenced_vertices()
     ms.meshing_remove_duplicate_faces()
     ms.meshing_remove_null_faces()
-    r = lazyrig.apply_filter(ms, "LMSA: Compute Skin Weights", motion_path=motion, show_joint="LeftUpLeg")
+    r = lm.apply_filter(ms, "LMSA: Compute Skin Weights", motion_path=motion, show_joint="LeftUpLeg")
     body_id = ms.current_mesh_id()
     assert ms.current_mesh().label() == "mannequin.obj"  # the body got the weights, still current
     assert r["layers"] == ["mannequin.obj"] and str(sample["mesh"]) in r["log"]
@@ -269,14 +270,14 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
     from lazyrig.formats.mesh_read import transfer_map
     onto = transfer_map(body["vertices"], run.rigged.vertices)
     assert onto.distance.max() < 1e-6 * run.prepared.height
-    expected = native.dense_weights(run.rigged.skin_joints, run.rigged.skin_weights, len(names))[onto.nearest]
+    expected = filter_rig.dense_weights(run.rigged.skin_joints, run.rigged.skin_weights, len(names))[onto.nearest]
     np.testing.assert_allclose(w, expected, atol=1e-7)
     leg = names.index("LeftUpLeg")
     np.testing.assert_allclose(body["vertex_quality"], w[:, leg], atol=1e-7)
     heavy = w[:, leg] > 0.9
     assert heavy.any() and (body["vertex_colors"][heavy, 0] > body["vertex_colors"][heavy, 2]).all()  # red = weight 1
     with pytest.raises(lm.FilterError, match="no joint named 'Nope'"):
-        lazyrig.apply_filter(ms, "compute_skin_weights", motion_path=motion, show_joint="Nope")
+        lm.apply_filter(ms, "compute_skin_weights", motion_path=motion, show_joint="Nope")
     path = tmp_path / "skinned.ply"
     lm.save_layer(ms, path, body_id)
     header = read_ply_header(path)
@@ -285,7 +286,7 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
 
     out = tmp_path / "rigged.glb"
     report = tmp_path / "report.json"
-    r = lazyrig.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), report_path=str(report))
+    r = lm.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), report_path=str(report))
     assert out.read_bytes()[:4] == b"glTF" and json.loads(report.read_text())["joints"] == joints
     with pytest.raises(lm.FilterError, match="extension .glb but format is fbx"):
-        lazyrig.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), format="fbx")
+        lm.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), format="fbx")

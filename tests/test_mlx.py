@@ -12,7 +12,8 @@ import pytest
 from lazyrig.cli.main import main
 from lazyrig.errors import InputError
 from lazyrig.meshlab.layers_ply import read_ply_header
-from lazyrig.meshlab.mlx import check_mlx, parse_mlx, quiet_stdout, run_mlx, stock_filter_name
+from lazyrig.meshlab.mlx import check_mlx, parse_mlx, run_mlx
+from lazyrig.meshlab.mlx_stock import quiet_stdout, stock_filter_name
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPTS = REPO / "mlx_scripts"

@@ -261,8 +261,8 @@ def test_native_candidate_joints_equal_the_python_filter(tmp_path):
         py = pymeshlab.MeshSet()
         lm.load_mesh(py, {str(body)!r})
         try:
-            lazyrig.apply_filter(py, "generate_candidate_joints", cache_dir="cache")
-            lazyrig.apply_filter(py, "compute_candidate_skeleton", cache_dir="cache")
+            lm.apply_filter(py, "generate_candidate_joints", cache_dir="cache")
+            lm.apply_filter(py, "compute_candidate_skeleton", cache_dir="cache")
         except (ImportError, AttributeError) as exc:
             print(json.dumps({{"missing": repr(exc)}})); raise SystemExit
         native = pymeshlab.MeshSet()
@@ -315,7 +315,7 @@ def test_full_rig_through_native_filters_gives_the_lazyrig_rig_report(tmp_path):
         py = pymeshlab.MeshSet()
         lm.load_mesh(py, body)
         try:
-            rig(py, lambda ms, name, **kw: lazyrig.apply_filter(ms, name, **kw), "python.json")
+            rig(py, lambda ms, name, **kw: lm.apply_filter(ms, name, **kw), "python.json")
         except Exception as exc:
             print(json.dumps({{"python_route_error": repr(exc)}})); raise SystemExit
         ms = pymeshlab.MeshSet()

@@ -170,3 +170,26 @@ def test_bad_outputs_are_rejected_before_any_work(sample, capsys):
     # a missing folder is created, as every command does (tests/test_cli_outputs.py)
     assert _rig([paths["mesh"], paths["motion"], "-o", d / "no_such_dir" / "x.glb"]) == 0
     assert (d / "no_such_dir" / "x.glb").stat().st_size > 0
+
+
+def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
+    """Fast start: a rig whose mesh is already prepared never loads pymeshlab (nor the batch's
+    dask), and `lazyrig --help` loads no numpy; both checked in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    d, paths = sample
+    cache = tmp_path / "cache"
+    first = [str(paths["mesh"]), str(paths["motion"]), "--cache-dir", str(cache)]
+    assert _rig([*first, "-o", tmp_path / "first.glb"]) == 0
+    probe = ("import sys\nfrom lazyrig.cli.main import main\n"
+             f"code = main(['rig', *{first!r}, '-o', {str(tmp_path / 'again.glb')!r}])\n"
+             "print(code, sorted(m for m in ('pymeshlab', 'distributed', 'dask') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "0 []"
+    assert (tmp_path / "again.glb").read_bytes() == (tmp_path / "first.glb").read_bytes()
+    probe = ("import sys, contextlib, io\nfrom lazyrig.cli.main import main\n"
+             "with contextlib.suppress(SystemExit), contextlib.redirect_stdout(io.StringIO()):\n    main(['--help'])\n"
+             "print(sorted(m for m in ('numpy', 'scipy', 'pymeshlab', 'pygltflib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

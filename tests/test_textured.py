@@ -14,7 +14,8 @@ import numpy as np
 import pygltflib as g
 import pytest
 
-from lazyrig.rig import parse_unit, parse_up, rig_mesh
+from lazyrig.rig import rig_mesh
+from lazyrig.units import parse_unit, parse_up
 from lazyrig.sample import TEXTURE_COLOURS, build_sample, obj_text, write_sample
 from lazyrig.formats.mesh_read import read_obj
 
@@ -368,12 +369,13 @@ def test_obj_reader_keeps_corners_polygons_groups_and_colours(tmp_path):
 
 
 def test_a_changed_source_falls_back_to_the_welded_mesh_and_says_so(tmp_path, private_cache):
-    from lazyrig.rig import build_rigged_mesh, export_surface, fit_motion_skeleton, load_prepared
+    from lazyrig.assemble import build_rigged_mesh, export_surface, fit_motion_skeleton
+    from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.skin.attach import skin_prepared
 
     paths = write_sample(tmp_path / "s", "A", HEIGHT, textured=True)
-    prepared = load_prepared(str(paths["textured_mesh"]))
+    prepared = prepare_cached(str(paths["textured_mesh"]))
     fit = fit_motion_skeleton(prepared, read_motion(paths["motion"]))
     skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
     paths["textured_mesh"].write_text(paths["textured_mesh"].read_text() + "# edited\n")

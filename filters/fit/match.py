@@ -215,7 +215,7 @@ def _direction_pair(anatomy: MotionAnatomy, marks: MeshLandmarks, par: np.ndarra
 MATCH_MODES = ("default", "seed")  # seed: the paper's own match, kept as a measured baseline
 
 
-def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None = None, match: str = "default") -> SkeletonFit:
+def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None = None, match: str = "default", anatomy=None) -> SkeletonFit:
     """MATCH: the motion's skeleton fitted inside `prepared` (see module docstring). With
     match="seed" every joint that has a candidate of its own role sits at the candidate of equal
     or nearest quadruple semantics (seed section 2.5; no landmark snapping)."""
@@ -224,7 +224,7 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
     import time
 
     t0 = time.perf_counter()
-    anatomy = analyse_motion(skeleton, motion, path)
+    anatomy = anatomy if anatomy is not None else analyse_motion(skeleton, motion, path)  # made once per motion
     t1 = time.perf_counter()
     marks = find_landmarks(prepared, anatomy)
     t2 = time.perf_counter()

@@ -12,7 +12,10 @@ import weakref
 
 import numpy as np
 
-from lazyrig.meshlab.native import apply_on_arrays, geometry_fingerprint, make_layer
+from lazyrig.meshlab.layers import geometry_fingerprint, make_layer
+from lazyrig.meshlab.layers_ply import write_layer_ply
+from lazyrig.meshlab.native import apply_on_arrays
+from lazyrig.meshlab.registry import FilterError
 
 # MeshSet -> {mesh id: (absolute source path, geometry fingerprint)}
 _SOURCES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -107,8 +110,6 @@ def add_layer(ms, layer: dict, set_as_current: bool = False) -> int:
 def apply_on_meshset(ms, spec, params: dict) -> dict:
     """Convert `ms` to layer dicts, run the array implementation, write the result back."""
     if ms.mesh_number() == 0:
-        from lazyrig.meshlab.registry import FilterError
-
         raise FilterError(f"filter {spec.name}: the MeshSet is empty; load a body mesh first")
     ids = mesh_ids(ms)
     current_id = ms.current_mesh_id()
@@ -141,8 +142,6 @@ def apply_on_meshset(ms, spec, params: dict) -> dict:
 def save_layer(ms, path: str | os.PathLike, mesh_id: int | None = None, binary: bool = True) -> None:
     """Save a layer as PLY with all its custom attributes (and its edges, which pymeshlab's own
     PLY export drops: edge layers go through lazyrig's writer)."""
-    from lazyrig.meshlab.layers_ply import write_layer_ply
-
     mid = ms.current_mesh_id() if mesh_id is None else mesh_id
     layer = layer_from_mesh(ms, mid)
     is_ply = str(path).lower().endswith(".ply")

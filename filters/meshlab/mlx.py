@@ -12,15 +12,12 @@ display name -> pymeshlab's snake-case name -> its `keys.txt` rename -> `pymeshl
 an unknown stock parameter or a value of the wrong type is an InputError naming the file,
 line and filter. LMSA string/file parameters may use `${MESH}`, `${MESH_DIR}`, `${MESH_STEM}`,
 `${OUT_DIR}`, `${MOTION}` and `${AMC}`; relative LMSA output paths are taken in OUT_DIR.
+Stock filter facts and runs are in `lazyrig.meshlab.mlx_stock`.
 """
 from __future__ import annotations
 
-import contextlib
-import functools
 import os
 import re
-import sys
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 import xml.parsers.expat
@@ -28,6 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lazyrig.errors import InputError, LazyrigError
+from lazyrig.meshlab.apply import apply_filter
+from lazyrig.meshlab.meshset import load_mesh, mesh_ids, save_layer
+from lazyrig.meshlab.mlx_stock import (STOCK_VALUE_CHECKS, pymeshlab_script_name, quiet_stdout, run_stock_chunk,
+                                       stock_filter_name, stock_parameter_names)
 from lazyrig.meshlab.registry import FilterError, FilterSpec, find_filter
 
 VARIABLES = ("MESH", "MESH_DIR", "MESH_STEM", "OUT_DIR", "MOTION", "AMC")
@@ -65,133 +66,6 @@ class MlxRun:
     @property
     def log(self) -> str:
         return "\n".join(f"[{s['kind']}] {', '.join(s['filters'])}: {s['log']}".rstrip(": ") for s in self.steps)
-
-
-# ----------------------------------------------------------------------------- pymeshlab facts
-
-
-def _flush_c_stdout() -> None:
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).fflush(None)
-    except Exception:
-        pass
-
-
-@contextlib.contextmanager
-def quiet_stdout():
-    """Silence C-level stdout and stderr (pymeshlab's script loader prints 'Reading filter with
-    name ...' on stderr); Python exceptions still propagate."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    try:
-        saved = [os.dup(1), os.dup(2)]
-    except OSError:  # no real descriptors
-        yield
-        return
-    with open(os.devnull, "wb") as sink:
-        os.dup2(sink.fileno(), 1)
-        os.dup2(sink.fileno(), 2)
-        try:
-            yield
-        finally:
-            sys.stdout.flush()
-            sys.stderr.flush()
-            _flush_c_stdout()
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            for fd in saved:
-                os.close(fd)
-
-
-def _capture_stdout(fn, *args) -> str:
-    sys.stdout.flush()
-    fd = os.dup(1)
-    with tempfile.TemporaryFile() as sink:
-        os.dup2(sink.fileno(), 1)
-        try:
-            fn(*args)
-        finally:
-            sys.stdout.flush()
-            _flush_c_stdout()
-            os.dup2(fd, 1)
-            os.close(fd)
-        sink.seek(0)
-        return sink.read().decode("utf-8", "replace")
-
-
-def pymeshlab_script_name(display_name: str) -> str:
-    """The name pymeshlab gives a filter read from an .mlx (its `print_filter_script` name):
-    lower case, runs of non-alphanumerics as one underscore."""
-    return re.sub(r"[^a-z0-9]+", "_", display_name.lower()).strip("_")
-
-
-@functools.lru_cache(maxsize=1)
-def _renames() -> dict[str, str]:
-    import pymeshlab
-
-    keys = Path(pymeshlab.__file__).with_name("keys.txt")
-    out: dict[str, str] = {}
-    if keys.is_file():
-        for line in keys.read_text().splitlines():
-            parts = line.split()
-            if len(parts) == 2:
-                out[parts[0]] = parts[1]
-    return out
-
-
-@functools.lru_cache(maxsize=1)
-def _stock_filters() -> frozenset[str]:
-    import pymeshlab
-
-    return frozenset(pymeshlab.filter_list())
-
-
-def stock_filter_name(display_name: str) -> str | None:
-    """pymeshlab's Python name of the stock MeshLab filter with this display name, or None."""
-    old = pymeshlab_script_name(display_name)
-    new = _renames().get(old, old)
-    return new if new in _stock_filters() else None
-
-
-@functools.lru_cache(maxsize=512)
-def stock_parameter_names(python_name: str) -> frozenset[str] | None:
-    """Lower-case parameter names of a stock filter (from print_filter_parameter_list), or None
-    when pymeshlab cannot list them."""
-    import pymeshlab
-
-    try:
-        text = _capture_stdout(pymeshlab.print_filter_parameter_list, python_name)
-    except Exception:
-        return None
-    marker = "list of parameter names:"
-    if marker not in text:
-        return None
-    names = set()
-    for line in text.split(marker, 1)[1].splitlines():
-        m = re.match(r"^\t([A-Za-z0-9_]+) : ", line)
-        if m:
-            names.add(m.group(1).lower())
-    return frozenset(names)
-
-
-_STOCK_VALUE_CHECKS = {
-    "RichInt": lambda v: re.fullmatch(r"\s*[-+]?\d+\s*", v) is not None,
-    "RichEnum": lambda v: re.fullmatch(r"\s*\d+\s*", v) is not None,
-    "RichFloat": lambda v: _is_float(v),
-    "RichAbsPerc": lambda v: _is_float(v),
-    "RichDynamicFloat": lambda v: _is_float(v),
-    "RichBool": lambda v: v.strip().lower() in ("true", "false", "0", "1"),
-}
-
-
-def _is_float(v: str) -> bool:
-    try:
-        float(v)
-        return True
-    except ValueError:
-        return False
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -296,7 +170,7 @@ def validate(filters: list[MlxFilter], path: str, variables: dict | None = None)
             if known is not None and q.name.lower() not in known:
                 raise InputError(path, f"filter {f.name!r} ({stock}): unknown parameter {q.name!r} "
                                  f"(known: {', '.join(sorted(known)) or 'none'})", f.line)
-            check = _STOCK_VALUE_CHECKS.get(q.type)
+            check = STOCK_VALUE_CHECKS.get(q.type)
             if check is not None and (q.value is None or not check(q.value)):
                 raise InputError(path, f"filter {f.name!r}: parameter {q.name!r} of type {q.type} has value {q.value!r}", f.line)
         checked.append((MlxFilter(f.name, f.params, f.line, f.xml, None, stock), None))
@@ -317,33 +191,6 @@ def chunks(checked: list) -> list[tuple[str, list]]:
     return out
 
 
-def _stock_script_text(filters: list[MlxFilter]) -> str:
-    body = "\n".join(" " + f.xml.strip() for f in filters)
-    return f"<!DOCTYPE FilterScript>\n<FilterScript>\n{body}\n</FilterScript>\n"
-
-
-# ----------------------------------------------------------------------------- running
-
-
-def run_stock_chunk(ms, filters: list[MlxFilter]) -> str:
-    """Apply consecutive stock filters through pymeshlab's own script machinery."""
-    with tempfile.TemporaryDirectory(prefix="lazyrig_mlx_") as tmp:
-        script = Path(tmp) / "chunk.mlx"
-        script.write_text(_stock_script_text(filters))
-        try:
-            with quiet_stdout():
-                ms.load_filter_script(str(script))
-                ms.apply_filter_script()
-        except Exception as exc:
-            names = ", ".join(f.name for f in filters)
-            raise LazyrigError(f"MeshLab filter run failed ({names}): {exc}") from None
-        finally:
-            with contextlib.suppress(Exception):
-                ms.clear_filter_script()
-    m = ms.current_mesh()
-    return f"current layer {m.label()!r}: {m.vertex_number()} vertices, {m.face_number()} faces"
-
-
 def mlx_variables(mesh_path: str | None = None, out_dir: str | None = None, motion: str | None = None,
                   amc: str | None = None) -> dict:
     """The ${...} variables of a run."""
@@ -362,8 +209,6 @@ def check_mlx(script: str | os.PathLike, variables: dict | None = None) -> list[
 
 def run_mlx(script: str | os.PathLike, ms, variables: dict | None = None) -> MlxRun:
     """Validate the whole script, then apply it to the MeshSet `ms` chunk by chunk."""
-    from lazyrig.meshlab.registry import apply_filter
-
     plan = check_mlx(script, variables)
     run = MlxRun(str(script))
     for kind, items in plan:
@@ -384,8 +229,6 @@ def run_mlx_on_file(script: str | os.PathLike, mesh_path: str | os.PathLike, out
                     motion: str | None = None, amc: str | None = None, save_layers: bool = True) -> tuple[MlxRun, list[str]]:
     """Load `mesh_path`, run `script` on it and (optionally) save every layer as PLY in `out_dir`."""
     import pymeshlab
-
-    from lazyrig.meshlab.meshset import load_mesh, mesh_ids, save_layer
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,10 +1,11 @@
-"""The LMSA filters in pymeshlab's idiom: names, display names, typed parameters, the adapter.
+"""The LMSA filters in pymeshlab's idiom: names, display names, typed parameters and defaults.
 
 Each step of the method is a `FilterSpec` with a pymeshlab-style Python name
 (`generate_candidate_joints`), a MeshLab-style display name ("LMSA: Generate Candidate
 Joints", what `.mlx` files use) and typed parameters with defaults and one-line descriptions.
-The implementations run on plain arrays (`lazyrig.meshlab.native.apply_on_arrays`), so the
-native MeshLab plugin and this `pymeshlab.MeshSet` adapter share one implementation.
+A leaf of specs (no application code): the implementations run on plain arrays
+(`lazyrig.meshlab.native.apply_on_arrays`), so the native MeshLab plugin and the
+`pymeshlab.MeshSet` adapter (`lazyrig.meshlab.apply`) share one implementation.
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lazyrig.errors import LazyrigError
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
 
 PARAM_TYPES = ("bool", "int", "float", "string", "enum", "file_open", "file_save")
 
@@ -182,7 +184,7 @@ def _p(name, type_, default, description, label="", choices=(), ext="") -> Param
     return ParamSpec(name, type_, default, description, label or name, tuple(choices), ext)
 
 
-_FACE_BUDGET = _p("face_budget", "int", 50000, "Faces of the working mesh the method decimates to (0 = no limit).", "Face budget")
+_FACE_BUDGET = _p("face_budget", "int", DEFAULT_FACE_BUDGET, "Faces of the working mesh the method decimates to (0 = no limit).", "Face budget")
 _CACHE_DIR = _p("cache_dir", "string", "", "Folder of the preparation cache (empty = the default cache).", "Cache folder")
 _MOTION = _p("motion_path", "file_open", "", "Motion file (BVH or ASF) whose skeleton is fitted.", "Motion file", ext=".bvh .asf")
 _AMC = _p("amc_path", "file_open", "", "AMC frames for an ASF motion (empty for BVH).", "AMC file", ext=".amc")
@@ -295,7 +297,7 @@ def filter_parameter_list_text(name: str) -> str:
 def filter_list_text() -> str:
     """One line per filter: Python name, display name, description."""
     width = max(len(f.name) for f in FILTERS)
-    lines = ["LMSA filters (lazyrig.apply_filter(ms, name, **params); display names for .mlx):"]
+    lines = ["LMSA filters (lazyrig.meshlab.apply_filter(ms, name, **params); display names for .mlx):"]
     for f in FILTERS:
         lines.append(f"  {f.name:<{width}}  \"{f.display_name}\"")
         lines.append(f"  {'':<{width}}  {f.description}")
@@ -315,33 +317,3 @@ def print_filter_list() -> None:
 def describe_filters() -> list[dict]:
     """JSON-able description of every filter (what the native plugin builds its parameters from)."""
     return [f.as_dict() for f in FILTERS]
-
-
-def apply_filter(ms, name: str, **params) -> dict:
-    """Apply the LMSA filter `name` to the MeshSet `ms`; returns {"log", "layers"}."""
-    from lazyrig.meshlab.meshset import apply_on_meshset
-
-    spec = get_filter(name)
-    resolved = spec.resolve(params)
-    return apply_on_meshset(ms, spec, resolved)
-
-
-def bind_meshset_methods(overwrite: bool = False) -> list[str]:
-    """Add each LMSA filter as a `pymeshlab.MeshSet` method (`ms.generate_candidate_joints(...)`),
-    as pymeshlab does for its own filters. Names the native plugin already bound are kept
-    unless `overwrite`. Returns the names bound."""
-    import pymeshlab
-
-    bound = []
-    for spec in FILTERS:
-        if hasattr(pymeshlab.MeshSet, spec.name) and not overwrite:
-            continue
-
-        def method(self, _name=spec.name, **kwargs):
-            return apply_filter(self, _name, **kwargs)
-
-        method.__name__ = spec.name
-        method.__doc__ = f"{spec.display_name}: {spec.description}\n\n{filter_parameter_list_text(spec.name)}"
-        setattr(pymeshlab.MeshSet, spec.name, method)
-        bound.append(spec.name)
-    return bound

@@ -25,7 +25,7 @@ ASSETS = Path(__file__).resolve().parent / "assets"
 ASSET_DIR = "_review"  # beside index.html
 PAGE_NAME = "index.html"
 LOW_SCAN_MEAN = 0.55  # default of the page's low-confidence filter: a scan whose mean joint confidence is below
-LOW_JOINT = 0.5  # a joint drawn as weak (matches lazyrig.batch.LOW_CONFIDENCE)
+LOW_JOINT = 0.5  # a joint drawn as weak (matches lazyrig.batch_scan.LOW_CONFIDENCE)
 STATUS_ORDER = ("ok", "refused", "failed")
 
 
