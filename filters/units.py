@@ -16,7 +16,6 @@ UNITS_M = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
-
 def guess_metres_per_unit(source_path: str, height: float) -> float:
     """Metres per input unit: glTF is metres by its spec, FBX says it (UnitScaleFactor); for
     formats that do not say (OBJ, PLY, STL, OFF, an FBX without it) the metric unit that makes

@@ -118,16 +118,6 @@ class ParamSpec:
             raise bad("expected a string")
         return str(value)
 
-    def to_mlx_value(self, value: Any) -> str:
-        """The `value=` attribute MeshLab writes for this parameter."""
-        if self.type == "bool":
-            return "true" if value else "false"
-        if self.type == "enum":
-            return str(self.choices.index(value))
-        if self.type == "float":
-            return repr(float(value))
-        return str(value)
-
     def as_dict(self) -> dict:
         return {
             "name": self.name,
