@@ -5,7 +5,9 @@
     rig cached      lazyrig rig MESH SMALL.bvh -o OUT.glb   (mesh already in the cache)
     rig cold        the same with --no-cache (the mesh prepared afresh)
 
-each run RUNS times under /usr/bin/time, median printed. usage: python bench/bench_startup.py [--runs N]
+each run RUNS times under /usr/bin/time, median printed.
+usage: python bench/bench_startup.py [--runs N] [--module]   (--module: `python -m lazyrig.cli`, so
+PYTHONPATH may point at another checkout's package for a before/after comparison)
 """
 from __future__ import annotations
 
@@ -22,10 +24,10 @@ TIME = "/usr/bin/time"
 RUNS = 10  # the issue's measure: median of ten runs
 
 
-def lazyrig_command() -> list[str]:
-    """The installed `lazyrig` beside this interpreter, else `python -m lazyrig.cli`."""
+def lazyrig_command(module: bool = False) -> list[str]:
+    """The installed `lazyrig` beside this interpreter, else (or with `module`) `python -m lazyrig.cli`."""
     exe = Path(sys.executable).with_name("lazyrig")
-    return [str(exe)] if exe.is_file() else [sys.executable, "-m", "lazyrig.cli"]
+    return [str(exe)] if exe.is_file() and not module else [sys.executable, "-m", "lazyrig.cli"]
 
 
 def timed(argv: list[str], env: dict) -> tuple[float, float]:
@@ -46,11 +48,12 @@ def median_of(argv: list[str], env: dict, runs: int) -> tuple[float, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=RUNS)
+    parser.add_argument("--module", action="store_true", help="run `python -m lazyrig.cli` instead of the script")
     args = parser.parse_args()
     if not os.path.exists(TIME):
         print(f"bench_startup: {TIME} is missing", file=sys.stderr)
         return 2
-    cmd = lazyrig_command()
+    cmd = lazyrig_command(args.module)
     with tempfile.TemporaryDirectory(prefix="lazyrig_startup_") as tmp:
         env = {**os.environ, "LAZYRIG_CACHE_DIR": str(Path(tmp) / "cache")}
         subprocess.run([*cmd, "sample", "-o", str(Path(tmp) / "sample")], env=env, check=True,
