@@ -1,7 +1,7 @@
 """Seconds per LMSA MeshLab filter, per .mlx pipeline and per batch scan.
 
 On the procedural sample (always) and, when present, the makehuman body of ../shared/data:
-each filter through `lazyrig.meshlab.apply_filter` on a MeshSet (cold = empty preparation cache, then
+each filter through `lazyrig.meshlab.apply.apply_filter` on a MeshSet (cold = empty preparation cache, then
 warm), the shipped rig.mlx, and a 2-worker batch over the shared bodies plus bad files with a
 resumed second run. Numbers only; nothing is asserted.
 
@@ -23,15 +23,15 @@ SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "da
 def time_filters(mesh: str, motion: str) -> list[tuple[str, float]]:
     import pymeshlab
 
-    import lazyrig
-    import lazyrig.meshlab as lm
     from lazyrig.meshlab import inputs
+    from lazyrig.meshlab.apply import apply_filter
+    from lazyrig.meshlab.meshset import load_mesh
 
     rows = []
     for label in ("cold", "warm"):
         inputs.clear_memo()
         ms = pymeshlab.MeshSet()
-        lm.load_mesh(ms, mesh)
+        load_mesh(ms, mesh)
         for name, params in (
             ("generate_candidate_joints", {}),
             ("compute_candidate_skeleton", {"add_klines": True}),
@@ -40,11 +40,11 @@ def time_filters(mesh: str, motion: str) -> list[tuple[str, float]]:
             ("compute_skin_weights", {"motion_path": motion}),
         ):
             t0 = time.perf_counter()
-            lm.apply_filter(ms, name, **params)
+            apply_filter(ms, name, **params)
             rows.append((f"{label} {name}", time.perf_counter() - t0))
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            lm.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=f"{tmp}/o.glb",
+            apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=f"{tmp}/o.glb",
                                  report_path=f"{tmp}/r.json")
             rows.append((f"{label} save_rigged_mesh", time.perf_counter() - t0))
     return rows

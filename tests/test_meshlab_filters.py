@@ -11,9 +11,11 @@ import lazyrig
 import lazyrig.meshlab as lm
 from lazyrig.cli.main import main
 from lazyrig.meshlab import filter_rig, inputs
+from lazyrig.meshlab.apply import apply_filter, bind_meshset_methods
+from lazyrig.meshlab.native import apply_on_arrays
 from lazyrig.meshlab.layers import make_layer
 from lazyrig.meshlab.layers_ply import read_ply_header, write_layer_ply
-from lazyrig.meshlab.meshset import custom_attribute_names, layer_from_mesh, mesh_ids
+from lazyrig.meshlab.meshset import add_layer, custom_attribute_names, layer_from_mesh, load_mesh, mesh_ids, save_layer
 from lazyrig.fit.semantics import compute_semantics
 from meshlab_sample import sample_files
 
@@ -103,7 +105,7 @@ def test_filters_command_lists_like_pymeshlab(capsys):
 
 def test_joint_semantics_on_arrays_matches_the_shared_function():
     layers = [tree_layer(shuffle=True)]
-    result = lm.apply_on_arrays("LMSA: Compute Joint Semantics", layers, 0, {})
+    result = apply_on_arrays("LMSA: Compute Joint Semantics", layers, 0, {})
     [out] = result["layers"]
     assert out["replace"] == 0 and out["name"] == "tree"
     ref = compute_semantics(TREE_POS, TREE_PARENTS)
@@ -116,20 +118,20 @@ def test_joint_semantics_on_arrays_matches_the_shared_function():
     assert attrs["lmsa_orientation"][4] == 1 and attrs["lmsa_orientation"][6] == -1 and attrs["lmsa_orientation"][1] == 0
     assert "13 joints" in result["log"]
     with pytest.raises(lm.FilterError, match="root_vertex"):
-        lm.apply_on_arrays("compute_joint_semantics", layers, 0, {"root_vertex": 99})
+        apply_on_arrays("compute_joint_semantics", layers, 0, {"root_vertex": 99})
     with pytest.raises(lm.FilterError, match="unknown parameter 'rootvertex'"):
-        lm.apply_on_arrays("compute_joint_semantics", layers, 0, {"rootvertex": 1})
+        apply_on_arrays("compute_joint_semantics", layers, 0, {"rootvertex": 1})
     cyclic = make_layer("c", TREE_POS[:3], edges=[[0, 1], [1, 2], [2, 0]])
     with pytest.raises(lm.FilterError, match="not a tree"):
-        lm.apply_on_arrays("compute_joint_semantics", [cyclic], 0, {})
+        apply_on_arrays("compute_joint_semantics", [cyclic], 0, {})
 
 
 def test_meshset_layer_round_trip_and_ply_with_attributes_and_edges(tmp_path):
     ms = pymeshlab.MeshSet()
     ms.create_torus()
-    lm.add_layer(ms, tree_layer(), set_as_current=True)
+    add_layer(ms, tree_layer(), set_as_current=True)
     tree_id = ms.current_mesh_id()
-    result = lm.apply_filter(ms, "compute_joint_semantics")
+    result = apply_filter(ms, "compute_joint_semantics")
     assert result["layers"] == ["tree"]
     assert ms.mesh_number() == 2 and ms.current_mesh().label() == "tree"  # replaced, still current
     assert ms.current_mesh_id() != tree_id
@@ -138,7 +140,7 @@ def test_meshset_layer_round_trip_and_ply_with_attributes_and_edges(tmp_path):
     layer = layer_from_mesh(ms, ms.current_mesh_id())
     assert layer["edges"].shape == (12, 2)
     path = tmp_path / "tree.ply"
-    lm.save_layer(ms, path)
+    save_layer(ms, path)
     header = read_ply_header(path)
     assert header["elements"] == {"vertex": 13, "face": 0, "edge": 12}
     assert {"quality", "red", "lmsa_orientation", "lmsa_degree", "lmsa_distance", "lmsa_magic_number"} <= set(header["vertex_properties"])
@@ -149,7 +151,7 @@ def test_meshset_layer_round_trip_and_ply_with_attributes_and_edges(tmp_path):
     # A face layer with attributes goes through pymeshlab's own PLY export.
     ms.set_current_mesh(mesh_ids(ms)[0])
     ms.current_mesh().add_vertex_custom_scalar_attribute(np.arange(ms.current_mesh().vertex_number(), dtype=float), "lmsa_test")
-    lm.save_layer(ms, tmp_path / "torus.ply")
+    save_layer(ms, tmp_path / "torus.ply")
     header = read_ply_header(tmp_path / "torus.ply")
     assert header["elements"]["face"] == 576 and "lmsa_test" in header["vertex_properties"]
     ascii_path = tmp_path / "ascii.ply"
@@ -160,10 +162,10 @@ def test_meshset_layer_round_trip_and_ply_with_attributes_and_edges(tmp_path):
 
 
 def test_filters_bind_as_meshset_methods():
-    bound = lm.bind_meshset_methods()
+    bound = bind_meshset_methods()
     assert set(bound) <= set(EXPECTED)
     ms = pymeshlab.MeshSet()
-    lm.add_layer(ms, tree_layer(), set_as_current=True)
+    add_layer(ms, tree_layer(), set_as_current=True)
     assert ms.compute_joint_semantics()["layers"] == ["tree"]
     if "compute_joint_semantics" in bound:  # (not when the native plugin bound it already)
         assert "root_vertex" in pymeshlab.MeshSet.compute_joint_semantics.__doc__
@@ -171,11 +173,11 @@ def test_filters_bind_as_meshset_methods():
 
 def test_empty_meshset_and_no_body_are_clear_errors():
     with pytest.raises(lm.FilterError, match="empty"):
-        lm.apply_filter(pymeshlab.MeshSet(), "generate_candidate_joints")
+        apply_filter(pymeshlab.MeshSet(), "generate_candidate_joints")
     with pytest.raises(lm.FilterError, match="no body mesh"):
-        lm.apply_on_arrays("generate_candidate_joints", [tree_layer()], 0, {})
+        apply_on_arrays("generate_candidate_joints", [tree_layer()], 0, {})
     with pytest.raises(lm.FilterError, match="motion_path"):
-        lm.apply_on_arrays("save_rigged_mesh", [make_layer("b", TREE_POS[:3], faces=[[0, 1, 2]])], 0, {})
+        apply_on_arrays("save_rigged_mesh", [make_layer("b", TREE_POS[:3], faces=[[0, 1, 2]])], 0, {})
 
 
 def test_torus_layer_is_refused_naming_the_layer():
@@ -184,7 +186,7 @@ def test_torus_layer_is_refused_naming_the_layer():
     ms = pymeshlab.MeshSet()
     ms.create_torus()
     with pytest.raises(RefusedError, match="layer 'Torus'"):
-        lm.apply_filter(ms, "generate_candidate_joints")
+        apply_filter(ms, "generate_candidate_joints")
     assert ms.mesh_number() == 1  # nothing added
 
 
@@ -195,10 +197,10 @@ def test_candidates_and_skeleton_layers_on_a_body(tmp_path, body_mesh):
     from lazyrig.model.prepared import CHAIN_ROLES
 
     ms = pymeshlab.MeshSet()
-    lm.load_mesh(ms, body_mesh)
-    r = lm.apply_filter(ms, "LMSA: Generate Candidate Joints")
+    load_mesh(ms, body_mesh)
+    r = apply_filter(ms, "LMSA: Generate Candidate Joints")
     assert r["layers"] == ["lmsa_candidates"] and str(body_mesh) in r["log"]
-    r = lm.apply_filter(ms, "compute_candidate_skeleton", add_klines=True)
+    r = apply_filter(ms, "compute_candidate_skeleton", add_klines=True)
     assert r["layers"] == ["lmsa_candidate_skeleton", "lmsa_klines"]
     assert ms.current_mesh_id() == 0  # the body stays current
     prepared = prepare_cached(str(body_mesh))
@@ -218,7 +220,7 @@ def test_candidates_and_skeleton_layers_on_a_body(tmp_path, body_mesh):
     assert {tuple(e) for e in skel["edges"]} == {(int(parents[j]), j) for j in range(1, len(parents))}
     for name, mid in (("candidates", ids[1]), ("skeleton", ids[2])):
         path = tmp_path / f"{name}.ply"
-        lm.save_layer(ms, path, mid)
+        save_layer(ms, path, mid)
         header = read_ply_header(path)
         assert {"lmsa_orientation", "lmsa_degree", "lmsa_distance", "lmsa_magic_number", "lmsa_chain_role"} <= set(header["vertex_properties"])
         assert header["elements"].get("edge", 0) == (len(expected) - 1 if name == "skeleton" else 0)
@@ -226,7 +228,7 @@ def test_candidates_and_skeleton_layers_on_a_body(tmp_path, body_mesh):
     shift = 0.5 * prepared.height
     ms.set_current_mesh(0)
     ms.compute_matrix_from_translation_rotation_scale(translationx=shift, freeze=True)
-    r = lm.apply_filter(ms, "generate_candidate_joints")
+    r = apply_filter(ms, "generate_candidate_joints")
     assert str(body_mesh) not in r["log"]
     moved = layer_from_mesh(ms, mesh_ids(ms)[-1])
     assert moved["name"] == "lmsa_candidates" and ms.mesh_number() == 4  # replaced, not duplicated
@@ -237,9 +239,9 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
     from lazyrig.rig import rig_mesh
 
     ms = pymeshlab.MeshSet()
-    lm.load_mesh(ms, sample["mesh"])
+    load_mesh(ms, sample["mesh"])
     motion = str(sample["motion"])
-    r = lm.apply_filter(ms, "compute_skeleton_match", motion_path=motion)
+    r = apply_filter(ms, "compute_skeleton_match", motion_path=motion)
     run = rig_mesh(str(sample["mesh"]), motion)
     joints = run.report["joints"]
     assert r["layers"] == ["lmsa_skeleton"]
@@ -256,7 +258,7 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
     ms.meshing_remove_unreferenced_vertices()
     ms.meshing_remove_duplicate_faces()
     ms.meshing_remove_null_faces()
-    r = lm.apply_filter(ms, "LMSA: Compute Skin Weights", motion_path=motion, show_joint="LeftUpLeg")
+    r = apply_filter(ms, "LMSA: Compute Skin Weights", motion_path=motion, show_joint="LeftUpLeg")
     body_id = ms.current_mesh_id()
     assert ms.current_mesh().label() == "mannequin.obj"  # the body got the weights, still current
     assert r["layers"] == ["mannequin.obj"] and str(sample["mesh"]) in r["log"]
@@ -277,16 +279,16 @@ def test_match_skin_and_save_on_the_sample(tmp_path, sample):
     heavy = w[:, leg] > 0.9
     assert heavy.any() and (body["vertex_colors"][heavy, 0] > body["vertex_colors"][heavy, 2]).all()  # red = weight 1
     with pytest.raises(lm.FilterError, match="no joint named 'Nope'"):
-        lm.apply_filter(ms, "compute_skin_weights", motion_path=motion, show_joint="Nope")
+        apply_filter(ms, "compute_skin_weights", motion_path=motion, show_joint="Nope")
     path = tmp_path / "skinned.ply"
-    lm.save_layer(ms, path, body_id)
+    save_layer(ms, path, body_id)
     header = read_ply_header(path)
     assert {f"lmsa_w_{n.lower()}" for n in names} <= set(header["vertex_properties"])
     assert {"quality", "red"} <= set(header["vertex_properties"]) and header["elements"]["face"] == len(run.prepared.input_faces)
 
     out = tmp_path / "rigged.glb"
     report = tmp_path / "report.json"
-    r = lm.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), report_path=str(report))
+    r = apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), report_path=str(report))
     assert out.read_bytes()[:4] == b"glTF" and json.loads(report.read_text())["joints"] == joints
     with pytest.raises(lm.FilterError, match="extension .glb but format is fbx"):
-        lm.apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), format="fbx")
+        apply_filter(ms, "save_rigged_mesh", motion_path=motion, output_path=str(out), format="fbx")

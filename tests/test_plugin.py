@@ -254,15 +254,16 @@ PYTHON_ROUTE_MISSING = "lazyrig's pipeline is not importable yet"
 def test_native_candidate_joints_equal_the_python_filter(tmp_path):
     body, _ = shared_body_and_motion()
     got = run_python(f"""
-        import lazyrig, lazyrig.meshlab as lm
+        from lazyrig.meshlab.apply import apply_filter
+        from lazyrig.meshlab.meshset import load_mesh
         def layers(ms):
             return {{ms.mesh(i).label(): (ms.mesh(i).vertex_matrix().tolist(), ms.mesh(i).edge_matrix().tolist())
                      for i in range(ms.mesh_number())}}
         py = pymeshlab.MeshSet()
-        lm.load_mesh(py, {str(body)!r})
+        load_mesh(py, {str(body)!r})
         try:
-            lm.apply_filter(py, "generate_candidate_joints", cache_dir="cache")
-            lm.apply_filter(py, "compute_candidate_skeleton", cache_dir="cache")
+            apply_filter(py, "generate_candidate_joints", cache_dir="cache")
+            apply_filter(py, "compute_candidate_skeleton", cache_dir="cache")
         except (ImportError, AttributeError) as exc:
             print(json.dumps({{"missing": repr(exc)}})); raise SystemExit
         native = pymeshlab.MeshSet()
@@ -303,7 +304,9 @@ def test_full_rig_through_native_filters_gives_the_lazyrig_rig_report(tmp_path):
                          capture_output=True, text=True, timeout=900)
     assert rig.returncode == 0, rig.stderr[-3000:]
     got = run_python(f"""
-        import os, lazyrig, lazyrig.meshlab as lm
+        import os
+        from lazyrig.meshlab.apply import apply_filter
+        from lazyrig.meshlab.meshset import load_mesh
         body, motion = {str(body)!r}, {str(motion)!r}
         def rig(ms, apply, report):
             for name in ("generate_candidate_joints", "compute_candidate_skeleton"):
@@ -313,9 +316,9 @@ def test_full_rig_through_native_filters_gives_the_lazyrig_rig_report(tmp_path):
             apply(ms, "save_rigged_mesh", motion_path=motion, output_path=report + ".glb", report_path=report)
         # lazyrig's own (Python) filters first: if they fail, that is not the plugin's doing.
         py = pymeshlab.MeshSet()
-        lm.load_mesh(py, body)
+        load_mesh(py, body)
         try:
-            rig(py, lambda ms, name, **kw: lm.apply_filter(ms, name, **kw), "python.json")
+            rig(py, lambda ms, name, **kw: apply_filter(ms, name, **kw), "python.json")
         except Exception as exc:
             print(json.dumps({{"python_route_error": repr(exc)}})); raise SystemExit
         ms = pymeshlab.MeshSet()

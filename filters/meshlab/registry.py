@@ -287,7 +287,7 @@ def filter_parameter_list_text(name: str) -> str:
 def filter_list_text() -> str:
     """One line per filter: Python name, display name, description."""
     width = max(len(f.name) for f in FILTERS)
-    lines = ["LMSA filters (lazyrig.meshlab.apply_filter(ms, name, **params); display names for .mlx):"]
+    lines = ["LMSA filters (lazyrig.meshlab.apply.apply_filter(ms, name, **params); display names for .mlx):"]
     for f in FILTERS:
         lines.append(f"  {f.name:<{width}}  \"{f.display_name}\"")
         lines.append(f"  {'':<{width}}  {f.description}")
