@@ -257,8 +257,8 @@ def _keep_inside(prepared: PreparedMesh, marks: MeshLandmarks, pos: np.ndarray, 
     return pos, pulled
 
 
-def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None = None, match: str = "default", *,
-                 thresholds: FitThresholds = FIT_THRESHOLDS) -> SkeletonFit:
+def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None = None, match: str = "default",
+                 anatomy: MotionAnatomy | None = None, *, thresholds: FitThresholds = FIT_THRESHOLDS) -> SkeletonFit:
     """MATCH: the motion's skeleton fitted inside `prepared` (see module docstring). With
     match="seed" every joint that has a candidate of its own role sits at the candidate of equal
     or nearest quadruple semantics (seed section 2.5; no landmark snapping)."""
@@ -266,7 +266,8 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
         raise ValueError(f"match must be one of {MATCH_MODES}, not {match!r}")
     th = thresholds
     t0 = time.perf_counter()
-    anatomy = analyse_motion(skeleton, motion, path, thresholds=th)
+    if anatomy is None:  # the caller may pass the motion's analysis, made once per motion
+        anatomy = analyse_motion(skeleton, motion, path, thresholds=th)
     t1 = time.perf_counter()
     marks = find_landmarks(prepared, anatomy, thresholds=th)
     t2 = time.perf_counter()
