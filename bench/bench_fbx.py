@@ -23,7 +23,8 @@ def best_of(fn, runs: int = RUNS) -> tuple[float, object]:
 
 
 def main() -> int:
-    from lazyrig.formats.fbx_write import fbx_bytes, quats_to_euler_degrees
+    from lazyrig.formats.fbx_convert import quats_to_euler_degrees
+    from lazyrig.formats.fbx_write import fbx_bytes
     from test_fbx import tube_rig, axis_angle_quat
 
     rng = np.random.default_rng(0)

@@ -15,8 +15,8 @@ import fuzzing
 
 def seed_binary() -> bytes:
     """A tiny animated skeleton as binary FBX bytes."""
-    from lazyrig.formats.fbx_write import (Node, array, encode_document, f64, i32, i64, object_name, p_node, prop,
-                                    prop_vec, string)
+    from lazyrig.formats.fbx_nodes import (Node, array, encode_document, f64, i32, i64, object_name, p_node, prop,
+                                           prop_vec, string)
 
     header = Node(b"FBXHeaderExtension")
     header.add(b"FBXVersion", i32(7400))

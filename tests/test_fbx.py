@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from lazyrig.errors import OutputError
-from lazyrig.formats.fbx_write import (
-    KTIME_PER_SECOND, euler_xyz_to_matrix, fbx_bytes, quat_to_matrix, quats_to_euler_degrees, save_fbx,
-)
+from lazyrig.formats.fbx_convert import KTIME_PER_SECOND, euler_xyz_to_matrix, quats_to_euler_degrees
+from lazyrig.formats.fbx_write import fbx_bytes, save_fbx
+from lazyrig.rotations import quat_to_matrix
 from lazyrig.model.rigged import RiggedMesh
 
 
@@ -541,7 +541,7 @@ def test_single_pose_is_held_for_one_frame():
 
 @pytest.mark.parametrize("up", [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (0.1, 0.2, 0.97)])
 def test_axis_system_is_right_handed_for_every_up(up):
-    from lazyrig.formats.fbx_write import axis_system
+    from lazyrig.formats.fbx_convert import axis_system
     (u, us), (f, fs), (c, cs) = axis_system(up)
     assert sorted((u, f, c)) == [0, 1, 2]
     assert u == int(np.argmax(np.abs(up))) and us == np.sign(up[u])

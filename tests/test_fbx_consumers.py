@@ -202,7 +202,7 @@ def cases(tmp_path_factory) -> list[Case]:
 
 def expected_parents(rig: RiggedMesh, sanitize=lambda n: n) -> dict:
     """{joint: parent joint or None} with the exporter's unique names."""
-    from lazyrig.formats.fbx_write import unique_names
+    from lazyrig.formats.fbx_skeleton import unique_names
     names = [sanitize(n) for n in unique_names(rig.joint_names, reserved=(rig.name, f"{rig.name}_armature"))]
     return {names[j]: (names[p] if p >= 0 else None) for j, p in enumerate(rig.joint_parents)}
 

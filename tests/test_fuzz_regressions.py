@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lazyrig.errors import InputError
-from lazyrig.formats.fbx_write import Node, encode_document, i32, i64, object_name, p_node, prop_vec, string
+from lazyrig.formats.fbx_nodes import Node, encode_document, i32, i64, object_name, p_node, prop_vec, string
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh.io import load_mesh
 

@@ -247,7 +247,7 @@ def test_binary_and_ascii_fbx_give_the_same_tree(walk, tmp_path):
 
 def _tiny_fbx(tmp_path) -> bytes:
     """The project's FBX writer's bytes for a rigged sample (small, valid)."""
-    from lazyrig.formats.fbx_write import Node, encode_document, i32, string
+    from lazyrig.formats.fbx_nodes import Node, encode_document, i32, string
 
     root = Node(b"FBXHeaderExtension")
     root.add(b"FBXVersion", i32(7400))
@@ -273,7 +273,7 @@ def test_damaged_fbx_is_a_clean_input_error(tmp_path, damage, needle):
 
 
 def test_corrupt_compressed_array_names_the_byte(tmp_path):
-    from lazyrig.formats.fbx_write import Node, encode_document, i32
+    from lazyrig.formats.fbx_nodes import Node, encode_document, i32
 
     objects = Node(b"Objects")
     packed = zlib.compress(np.arange(100, dtype="<f8").tobytes())
@@ -365,7 +365,7 @@ def test_own_fbx_writer_round_trip(sample, tmp_path):
 def _fbx_chain(pre_rotation, order_index: int, rotation_active: int, curve_deg) -> bytes:
     """Armature Null (scale 10) > Hips > Knee > Foot LimbNodes; Knee has PreRotation, RotationOrder
     and one Lcl Rotation key per axis at t = 0 and 1 s (30 fps)."""
-    from lazyrig.formats.fbx_write import Node, array, encode_document, f64, i32, i64, object_name, p_node, prop, prop_vec, string
+    from lazyrig.formats.fbx_nodes import Node, array, encode_document, f64, i32, i64, object_name, p_node, prop, prop_vec, string
 
     header = Node(b"FBXHeaderExtension")
     header.add(b"FBXVersion", i32(7400))

@@ -468,7 +468,7 @@ def transfer_map(source_vertices: np.ndarray, welded_vertices: np.ndarray) -> Tr
 # --------------------------------------------------------------------------- FBX
 
 def _fbx_euler(deg) -> np.ndarray:
-    from lazyrig.formats.fbx_write import euler_xyz_to_matrix
+    from lazyrig.formats.fbx_convert import euler_xyz_to_matrix
 
     return euler_xyz_to_matrix(np.radians(np.asarray(deg, dtype=np.float64)))
 
