@@ -9,11 +9,12 @@ import tempfile
 from pathlib import Path
 
 from lazyrig.errors import OutputError
+from lazyrig.formats.registry import EXTENSIONS
 
-RIG_EXTENSIONS = (".glb", ".gltf", ".fbx")
-REPORT_EXTENSIONS = (".json",)
-PNG_EXTENSIONS = (".png",)
-PREPARED_EXTENSIONS = (".npz",)
+RIG_EXTENSIONS = EXTENSIONS["rig"]
+REPORT_EXTENSIONS = EXTENSIONS["report"]
+PNG_EXTENSIONS = EXTENSIONS["image"]
+PREPARED_EXTENSIONS = EXTENSIONS["prepared"]
 
 
 def ensure_folder(path: str | os.PathLike, what: str = "output folder") -> Path:

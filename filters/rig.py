@@ -72,7 +72,7 @@ def guess_metres_per_unit(source_path: str, height: float) -> float:
     if suffix in (".glb", ".gltf"):
         return 1.0
     if suffix == ".fbx":
-        from lazyrig.formats.mesh_read import fbx_declared_frame
+        from lazyrig.formats.fbx_mesh_read import fbx_declared_frame
 
         with contextlib.suppress(LazyrigError, OSError):
             declared = fbx_declared_frame(source_path)[1]

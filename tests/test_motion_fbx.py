@@ -17,7 +17,8 @@ from conftest import REPO, shared_path
 from lazyrig.cli.main import main
 from lazyrig.errors import InputError
 from lazyrig.formats.bvh import read_bvh
-from lazyrig.formats.fbx_motion import evaluate_curve, fbx_rotation, _Curve
+from lazyrig.formats.fbx_motion import evaluate_curve, _Curve
+from lazyrig.formats.fbx_transform import fbx_rotation
 from lazyrig.formats.fbx_read import parse_fbx_bytes, properties70, read_fbx_document, split_object_name
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.rig import rig_mesh

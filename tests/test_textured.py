@@ -16,7 +16,7 @@ import pytest
 
 from lazyrig.rig import parse_unit, parse_up, rig_mesh
 from lazyrig.sample import TEXTURE_COLOURS, build_sample, obj_text, write_sample
-from lazyrig.formats.mesh_read import read_obj
+from lazyrig.formats.obj_read import read_obj
 
 from conftest import REPO, shared_path
 from local_server import serve_pages

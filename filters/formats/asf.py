@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig.errors import InputError, RefusedError
-from lazyrig.formats.text import read_motion_text
+from lazyrig.formats.text import decode_motion_text, read_motion_bytes, read_motion_text
 from lazyrig.rotations import elementary_matrix, euler_to_matrix
 from lazyrig.model.skeleton import Motion, Skeleton
 
@@ -469,6 +469,19 @@ def asf_motion(asf: AsfSkeleton, amc: AmcFrames | None = None, frame_time: float
             m = _dof_matrix(amc.values[bone_name] * scale, [d[1].upper() for d in bone.dof])
             rotations[:, j] = c @ m @ c.T
     return Motion(skeleton=sk, frame_time=frame_time, root_translation=root_translation, rotations=rotations)
+
+
+def parse_asf_data(data: bytes, path: str, warnings: list[str] | None = None, amc: str | Path | None = None) -> Motion:
+    """An ASF file's bytes and, when given, the AMC file beside it to a Motion (one rest frame
+    without AMC): the motion registry's ASF reader. ASF/AMC readings give no warnings."""
+    skeleton = parse_asf(decode_motion_text(data), path)
+    frames = None
+    if amc is not None:
+        amc_p = Path(amc)
+        if amc_p.suffix.lower() != ".amc":
+            raise InputError(str(amc_p), f"expected an .amc motion file, got {amc_p.suffix or '(no extension)'!r}")
+        frames = parse_amc(decode_motion_text(read_motion_bytes(amc_p)), skeleton, str(amc_p))
+    return asf_motion(skeleton, frames)
 
 
 def read_asf(path: str | Path) -> Motion:

@@ -44,7 +44,7 @@ import numpy as np
 
 from lazyrig.atomic import write_text_atomic
 from lazyrig.errors import InputError, OutputError
-from lazyrig.formats.text import read_motion_text
+from lazyrig.formats.text import decode_motion_text, read_motion_text
 from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_to_matrix, matrix_to_euler
 from lazyrig.model.skeleton import Motion, Skeleton
 
@@ -406,6 +406,11 @@ def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = N
     frames_line = next(i for i in range(row + 1, data_start) if lines[i].strip()) + 1
     values = _parse_frames(lines, data_start, n_frames, n_channels, path, warnings, frames_line)
     return _motion_from_values(h, _end_site_names(h), values, frame_time)
+
+
+def parse_bvh_data(data: bytes, path: str, warnings: list[str] | None = None) -> Motion:
+    """A BVH file's bytes (UTF-8, BOM or Latin-1) to a Motion: the motion registry's BVH reader."""
+    return parse_bvh(decode_motion_text(data), path, warnings)
 
 
 def read_bvh(path: str | Path, warnings: list[str] | None = None) -> Motion:

@@ -27,24 +27,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.errors import InputError
-from lazyrig.rotations import euler_to_matrix
 from lazyrig.model.skeleton import Motion
 from lazyrig.formats.fbx_read import FbxDocument, connections, objects_by_id, parse_fbx_bytes, properties70, split_object_name
+from lazyrig.formats.fbx_convert import KTIME_PER_SECOND, TIME_MODE_CUSTOM
+from lazyrig.formats.fbx_transform import CHANNELS, int_prop, local_matrices, static_channels
 from lazyrig.formats.world_motion import motion_from_world
 
-KTIME_PER_SECOND = 46186158000  # FBX time unit
 JOINT_KINDS = ("LimbNode", "Limb", "Root")
 # GlobalSettings TimeMode (FBX SDK FbxTime::EMode) -> frames per second
 TIME_MODE_FPS = {1: 120.0, 2: 100.0, 3: 60.0, 4: 50.0, 5: 48.0, 6: 30.0, 7: 30.0, 8: 29.97, 9: 29.97,
                  10: 25.0, 11: 24.0, 12: 1000.0, 13: 23.976, 15: 96.0, 16: 72.0, 17: 59.94, 18: 119.88}
-TIME_MODE_CUSTOM = 14
 DEFAULT_FPS = 30.0  # FBX SDK's default time mode when the file says nothing
 MAX_FRAMES = 200_000  # 28 minutes at 120 fps: a longer span is damaged key times, not a clip
-# RotationOrder enum -> axis order in which the rotations apply (eEulerXYZ: X first, so R = Rz Ry Rx)
-ROTATION_ORDERS = ("XYZ", "XZY", "YZX", "YXZ", "ZXY", "ZYX")
 INTERP_CONSTANT, INTERP_LINEAR, INTERP_CUBIC = 0x2, 0x4, 0x8  # KeyAttrFlags interpolation bits
-CHANNELS = ("Lcl Translation", "Lcl Rotation", "Lcl Scaling")
-DEFAULTS = {"Lcl Translation": (0.0, 0.0, 0.0), "Lcl Rotation": (0.0, 0.0, 0.0), "Lcl Scaling": (1.0, 1.0, 1.0)}
 
 
 @dataclass
@@ -56,31 +51,6 @@ class _Curve:
     interp: np.ndarray  # per key: interpolation to the next key
     right_slope: np.ndarray
     next_left_slope: np.ndarray
-
-
-def fbx_rotation(angles_deg: np.ndarray, order: str) -> np.ndarray:
-    """Rotation matrices for FBX Euler angles (x, y, z) applied in `order` (first axis first)."""
-    angles = np.asarray(angles_deg, dtype=np.float64)
-    idx = ["XYZ".index(a) for a in reversed(order)]
-    return euler_to_matrix(angles[..., idx], order[::-1])
-
-
-def _vec3(props: dict, name: str, default, path: str) -> np.ndarray:
-    values = props.get(name)
-    if values is None:
-        return np.array(default, dtype=np.float64)
-    try:
-        vec = np.array([float(v) for v in values[:3]], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(path, f"FBX property {name!r} is not three numbers") from None
-    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
-        raise InputError(path, f"FBX property {name!r} is not three finite numbers")
-    return vec
-
-
-def _int_prop(props: dict, name: str, default: int) -> int:
-    values = props.get(name)
-    return int(values[0]) if values and isinstance(values[0], (int, float)) and np.isfinite(values[0]) else default
 
 
 def _curve(node, path: str) -> _Curve:
@@ -139,36 +109,13 @@ def evaluate_curve(curve: _Curve, t: np.ndarray) -> np.ndarray:
 
 def _frame_rate(doc: FbxDocument) -> float | None:
     settings = properties70(doc.find("GlobalSettings") or doc)
-    mode = _int_prop(settings, "TimeMode", 0)
+    mode = int_prop(settings, "TimeMode", 0)
     if mode == TIME_MODE_CUSTOM:
         custom = settings.get("CustomFrameRate")
         if custom and isinstance(custom[0], (int, float)) and np.isfinite(custom[0]) and custom[0] > 0:
             return float(custom[0])
         return None
     return TIME_MODE_FPS.get(mode)
-
-
-def _local_matrices(props: dict, channels: dict[str, np.ndarray], path: str) -> np.ndarray:
-    """(F, 4, 4) local matrices of one model (F = 1 for the rest pose)."""
-    t, r, s = (channels[c] for c in CHANNELS)
-    active = _int_prop(props, "RotationActive", 0) != 0
-    order_index = _int_prop(props, "RotationOrder", 0)
-    order = ROTATION_ORDERS[order_index] if active and 0 <= order_index < len(ROTATION_ORDERS) else "XYZ"
-    zero = (0.0, 0.0, 0.0)
-    pre = fbx_rotation(_vec3(props, "PreRotation", zero, path), "XYZ") if active else np.eye(3)
-    post = fbx_rotation(_vec3(props, "PostRotation", zero, path), "XYZ") if active else np.eye(3)
-    r_off = _vec3(props, "RotationOffset", zero, path)
-    r_piv = _vec3(props, "RotationPivot", zero, path)
-    s_off = _vec3(props, "ScalingOffset", zero, path)
-    s_piv = _vec3(props, "ScalingPivot", zero, path)
-    rot = pre @ fbx_rotation(r, order) @ post.T  # (F, 3, 3)
-    linear = rot * s[:, None, :]
-    m = np.zeros((len(t), 4, 4))
-    m[:, :3, :3] = linear
-    m[:, :3, 3] = t + r_off + r_piv + np.einsum("fab,b->fa", rot, -r_piv + s_off + s_piv) \
-        - np.einsum("fab,fb->fa", linear, np.broadcast_to(s_piv, t.shape))
-    m[:, 3, 3] = 1.0
-    return m
 
 
 def _animation_layer(doc: FbxDocument, objects: dict, conns, path: str, warnings: list[str]) -> int | None:
@@ -223,12 +170,34 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
     objects = objects_by_id(doc)
     conns = connections(doc)
     models = {uid: o for uid, o in objects.items() if o.name == "Model"}
+    parent_of, children = _model_hierarchy(models, conns)
+    joints, chain = _skeleton(models, parent_of, children, path, warnings)
+    layer = _animation_layer(doc, objects, conns, path, warnings)
+    curves = _layer_curves(objects, conns, models, layer, path)
+    times, rate = _sample_times(doc, objects, conns, layer, curves, fps, path, warnings)
+    rest_local, local = _local_poses(models, chain + joints, curves, times, path)
+    parents, rest_world, world = _world_matrices(objects, parent_of, chain, joints, rest_local, local, path)
+    has_kids = np.zeros(len(joints), dtype=bool)
+    has_kids[parents[1:]] = True
+    end = np.array([k > 0 and not has_kids[k] and (uid, "Lcl Rotation") not in curves for k, uid in enumerate(joints)])
+    names = _unique_names([split_object_name(models[uid].prop(1, ""))[0] or f"joint{k}" for k, uid in enumerate(joints)])
+    return motion_from_world(names, parents, end, rest_world, world, 1.0 / rate)
+
+
+def _model_hierarchy(models: dict, conns) -> tuple[dict[int, int], dict[int, list[int]]]:
+    """(parent of each model, children of each model or of the root 0), first link wins."""
     parent_of: dict[int, int] = {}
     children: dict[int, list[int]] = {}
     for kind, child, parent, _ in conns:
         if kind == "OO" and child in models and (parent in models or parent == 0) and child not in parent_of:
             parent_of[child] = parent
             children.setdefault(parent, []).append(child)
+    return parent_of, children
+
+
+def _skeleton(models: dict, parent_of: dict, children: dict, path: str, warnings: list[str]
+              ) -> tuple[list[int], list[int]]:
+    """(the largest joint tree, depth first, root first; its non-joint ancestors, top first)."""
     is_joint = {uid: str(o.prop(2, "")) in JOINT_KINDS for uid, o in models.items()}
     roots = [uid for uid in models if is_joint[uid] and not is_joint.get(parent_of.get(uid, 0), False)]
     if not roots:
@@ -257,10 +226,12 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
         chain.append(uid)
         uid = parent_of.get(uid, 0)
     chain.reverse()
-    needed = chain + joints
+    return joints, chain
 
-    # animation: curve node -> (model, channel) -> curves per axis
-    layer = _animation_layer(doc, objects, conns, path, warnings)
+
+def _layer_curves(objects: dict, conns, models: dict, layer: int | None, path: str
+                  ) -> dict[tuple[int, str], dict[int, _Curve]]:
+    """The layer's curves: (model, channel) -> {axis: curve}, through its curve nodes."""
     layer_nodes = {c for kind, c, p, _ in conns if kind == "OO" and p == layer}
     node_target: dict[int, tuple[int, str]] = {}
     for kind, child, parent, prop in conns:
@@ -273,6 +244,12 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
             axis = {"d|X": 0, "d|Y": 1, "d|Z": 2}.get(prop or "")
             if axis is not None:
                 curves.setdefault(node_target[parent], {})[axis] = _curve(objects[child], path)
+    return curves
+
+
+def _sample_times(doc: FbxDocument, objects: dict, conns, layer: int | None, curves: dict, fps: float | None,
+                  path: str, warnings: list[str]) -> tuple[np.ndarray, float]:
+    """(frame times in s over the stack's span at the file's rate, that rate)."""
     all_curves = [c for per_axis in curves.values() for c in per_axis.values()]
     rate = fps or _frame_rate(doc)
     if rate is None:
@@ -280,20 +257,24 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
         warnings.append(f"{path}: no frame rate in GlobalSettings; sampled at {DEFAULT_FPS:g} fps")
     span = _time_span(objects, layer, conns, all_curves)
     if span is None:
-        times = np.zeros(1)
-    else:
-        n = int(round((span[1] - span[0]) * rate)) + 1
-        if n > MAX_FRAMES:
-            raise InputError(path, f"FBX animation spans {n} frames at {rate:g} fps (damaged time span?)")
-        times = span[0] + np.arange(max(n, 1)) / rate
-        if n > 1:
-            times[-1] = max(times[-1], span[1])  # the last frame shows the last key
+        return np.zeros(1), rate
+    n = int(round((span[1] - span[0]) * rate)) + 1
+    if n > MAX_FRAMES:
+        raise InputError(path, f"FBX animation spans {n} frames at {rate:g} fps (damaged time span?)")
+    times = span[0] + np.arange(max(n, 1)) / rate
+    if n > 1:
+        times[-1] = max(times[-1], span[1])  # the last frame shows the last key
+    return times, rate
 
+
+def _local_poses(models: dict, needed: list[int], curves: dict, times: np.ndarray, path: str
+                 ) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
+    """Per model: its rest local matrix (4, 4) and its local matrices at `times` (F, 4, 4)."""
     props = {uid: properties70(models[uid]) for uid in needed}
     rest_local, local = {}, {}
     for uid in needed:
-        static = {c: _vec3(props[uid], c, DEFAULTS[c], path)[None] for c in CHANNELS}
-        rest_local[uid] = _local_matrices(props[uid], static, path)[0]
+        static = static_channels(props[uid], path)
+        rest_local[uid] = local_matrices(props[uid], static, path)[0]
         animated = {}
         for c in CHANNELS:
             per_axis = curves.get((uid, c), {})
@@ -301,26 +282,30 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
             for axis, curve in per_axis.items():
                 values[:, axis] = evaluate_curve(curve, times)
             animated[c] = values
-        local[uid] = _local_matrices(props[uid], animated, path)
-    top_rest, top = np.eye(4), np.broadcast_to(np.eye(4), (len(times), 4, 4))
+        local[uid] = local_matrices(props[uid], animated, path)
+    return rest_local, local
+
+
+def _world_matrices(objects: dict, parent_of: dict, chain: list[int], joints: list[int], rest_local: dict,
+                    local: dict, path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(joint parents, (J, 4, 4) rest world matrices, the BindPose's where it has them,
+    (F, J, 4, 4) world matrices per frame), the chain above the root folded in."""
+    n_frames = next(iter(local.values())).shape[0]
+    top_rest, top = np.eye(4), np.broadcast_to(np.eye(4), (n_frames, 4, 4))
     for uid in chain:
         top_rest, top = top_rest @ rest_local[uid], top @ local[uid]
     index = {uid: k for k, uid in enumerate(joints)}
     parents = np.array([-1] + [index[parent_of[uid]] for uid in joints[1:]])
     bind = _bind_pose(objects, path)
     rest_world = np.empty((len(joints), 4, 4))
-    world = np.empty((len(times), len(joints), 4, 4))
+    world = np.empty((n_frames, len(joints), 4, 4))
     for k, uid in enumerate(joints):
         p = parents[k]
         rest_world[k] = bind[uid] if uid in bind else (top_rest if p < 0 else rest_world[p]) @ rest_local[uid]
         world[:, k] = (top if p < 0 else world[:, p]) @ local[uid]
     if not (np.all(np.isfinite(world)) and np.all(np.isfinite(rest_world))):
         raise InputError(path, "FBX transforms are not finite (damaged values?)")
-    has_kids = np.zeros(len(joints), dtype=bool)
-    has_kids[parents[1:]] = True
-    end = np.array([k > 0 and not has_kids[k] and (uid, "Lcl Rotation") not in curves for k, uid in enumerate(joints)])
-    names = _unique_names([split_object_name(models[uid].prop(1, ""))[0] or f"joint{k}" for k, uid in enumerate(joints)])
-    return motion_from_world(names, parents, end, rest_world, world, 1.0 / rate)
+    return parents, rest_world, world
 
 
 def _unique_names(names: list[str]) -> list[str]:

@@ -9,12 +9,9 @@ from pathlib import Path
 
 from lazyrig.errors import InputError
 from lazyrig.model.skeleton import Motion
-from lazyrig.formats import asf as asf_format
-from lazyrig.formats import bvh as bvh_format
-from lazyrig.formats.text import decode_motion_text, read_motion_bytes
+from lazyrig.formats import registry
+from lazyrig.formats.text import read_motion_bytes
 
-MOTION_EXTENSIONS = (".bvh", ".asf", ".fbx", ".glb", ".gltf")
-_FORMAT_OF = {".bvh": "bvh", ".asf": "asf", ".fbx": "fbx", ".glb": "gltf", ".gltf": "gltf"}
 _WARNING_RE = re.compile(r"^(.*?):(\d+): (.*)$", re.DOTALL)
 
 
@@ -36,9 +33,9 @@ class LoadedMotion:
 
 def motion_format(path: str | Path) -> str:
     """'bvh', 'asf', 'fbx' or 'gltf' from the file extension (case-insensitive); InputError otherwise."""
-    suffix = Path(path).suffix.lower()
-    if suffix in _FORMAT_OF:
-        return _FORMAT_OF[suffix]
+    suffix = registry.suffix(path)
+    if suffix in registry.MOTION_FORMATS:
+        return registry.MOTION_FORMATS[suffix]
     if suffix == ".amc":
         raise InputError(str(path), "an .amc file needs its skeleton: pass the .asf file and the .amc with --amc")
     raise InputError(str(path), f"unknown motion file extension {suffix or '(none)'!r}; expected .bvh, .fbx, "
@@ -68,32 +65,20 @@ def read_motion(path: str | Path, amc: str | Path | None = None, strict: bool = 
 
 
 def _read_motion(path: str | Path, amc: str | Path | None) -> LoadedMotion:
+    """The motion at `path` by the registry's reader for its extension; for ASF, its digest
+    covers the AMC bytes too."""
     p = Path(path)
     fmt = motion_format(p)
     data = read_motion_bytes(p)
     if amc is not None and fmt != "asf":
         raise InputError(str(amc), "an AMC motion can only accompany an .asf skeleton")
-    if fmt == "bvh":
-        warnings: list[str] = []
-        motion = bvh_format.parse_bvh(decode_motion_text(data), str(p), warnings)
-        return LoadedMotion(motion, "bvh", str(p), hashlib.sha256(data).hexdigest(), warnings=tuple(warnings))
-    if fmt in ("fbx", "gltf"):
-        warnings = []
-        if fmt == "fbx":
-            from lazyrig.formats.fbx_motion import parse_fbx_motion as parse
-        else:
-            from lazyrig.formats.gltf_motion import parse_gltf_motion as parse
+    warnings: list[str] = []
+    parse = registry.reader("motion", p)
+    if fmt != "asf":
         motion = parse(data, str(p), warnings)
         return LoadedMotion(motion, fmt, str(p), hashlib.sha256(data).hexdigest(), warnings=tuple(warnings))
+    motion = parse(data, str(p), warnings, amc)
     digest = hashlib.sha256(data)
-    skeleton = asf_format.parse_asf(decode_motion_text(data), str(p))
-    frames = None
     if amc is not None:
-        amc_p = Path(amc)
-        if amc_p.suffix.lower() != ".amc":
-            raise InputError(str(amc_p), f"expected an .amc motion file, got {amc_p.suffix or '(no extension)'!r}")
-        amc_data = read_motion_bytes(amc_p)
-        digest.update(amc_data)
-        frames = asf_format.parse_amc(decode_motion_text(amc_data), skeleton, str(amc_p))
-    motion = asf_format.asf_motion(skeleton, frames)
+        digest.update(read_motion_bytes(Path(amc)))
     return LoadedMotion(motion, "asf", str(p), digest.hexdigest(), None if amc is None else str(amc))

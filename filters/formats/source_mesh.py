@@ -1,0 +1,92 @@
+"""The user's mesh exactly as given (what gets skinned and exported), and what its readers share.
+
+The preparation (`mesh_io.load_mesh`) cleans and welds the mesh for analysis; the source-mesh
+readers keep what the user made: every vertex (an OBJ corner with its own `vt`/`vn` is its own
+vertex, so UV seams stay split), faces, normals, UVs, vertex colours, materials and their
+base-colour textures. Readers: obj_read (OBJ + MTL), gltf_mesh_read (glTF/GLB), fbx_mesh_read
+(FBX), ply_read (PLY, STL, OFF); :mod:`.mesh_read` picks one by extension.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lazyrig.model.rigged import Material, Texture
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+JPEG_MAGIC = b"\xff\xd8\xff"
+
+
+@dataclass(frozen=True, eq=False)
+class SourceMesh:
+    """A triangle mesh with the attributes the user gave, in the file's own coordinates."""
+
+    vertices: np.ndarray  # (V, 3) float64
+    faces: np.ndarray  # (T, 3) int64
+    normals: np.ndarray | None = None  # (V, 3), as given
+    uvs: np.ndarray | None = None  # (V, 2), v up (OBJ/FBX convention)
+    colors: np.ndarray | None = None  # (V, 4) in 0..1
+    face_materials: np.ndarray | None = None  # (T,) int64 into materials
+    materials: tuple[Material, ...] = ()
+
+
+def image_mime(data: bytes) -> str:
+    """MIME type from an image's magic bytes ("" when neither PNG nor JPEG)."""
+    if data.startswith(PNG_MAGIC):
+        return "image/png"
+    if data.startswith(JPEG_MAGIC):
+        return "image/jpeg"
+    return ""
+
+
+def read_texture(path: Path) -> Texture | None:
+    """A texture file beside the mesh; None when it is missing (the material keeps its colour)."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    return Texture(name=path.stem, mime=image_mime(data), data=data, source=str(path))
+
+
+def unique_rows(*columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(rows, axis=0) for non-negative-or--1 integer columns via 1-D int64 keys (a
+    structured sort is ~20x slower): (unique rows sorted by the first column, inverse)."""
+    key = np.zeros(len(columns[0]), dtype=np.int64)
+    for col in columns[::-1]:
+        col = np.asarray(col, dtype=np.int64) + 1
+        _, dense = np.unique(key, return_inverse=True)
+        key = col * (int(dense.max()) + 1 if len(dense) else 1) + dense.reshape(-1)
+    uniq, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    rows = np.stack([np.asarray(c, dtype=np.int64)[first] for c in columns], axis=1)
+    return rows, inverse.reshape(-1)
+
+
+def fan_triangles(counts: np.ndarray, corner_vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Polygons of `counts` corners (in corner order) fanned into triangles (first, k, k + 1):
+    ((T, 3) output vertices of `corner_vertex`, (T,) polygon of each triangle)."""
+    counts = np.asarray(counts, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    n_tri = np.maximum(counts - 2, 0)
+    face_of = np.repeat(np.arange(len(counts)), n_tri)
+    k = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+    first = starts[face_of]
+    tri = np.stack([corner_vertex[first], corner_vertex[first + k], corner_vertex[first + k + 1]], axis=1)
+    return tri, face_of
+
+
+def joined(items: list, parts: list[np.ndarray], width: int, fill: float) -> np.ndarray | None:
+    """Per-part attribute arrays stacked, `fill` for a part without one (None when no part has any)."""
+    if all(x is None for x in items):
+        return None
+    return np.concatenate([x if x is not None else np.full((len(v), width), fill) for x, v in zip(items, parts)])
+
+
+def with_default_material(materials: tuple[Material, ...], face_materials: np.ndarray
+                          ) -> tuple[tuple[Material, ...], np.ndarray]:
+    """Faces with no material (-1) get a "default" material of their own, when there are materials."""
+    if materials and (face_materials < 0).any():
+        materials = materials + (Material(name="default"),)
+        face_materials = np.where(face_materials < 0, len(materials) - 1, face_materials)
+    return materials, face_materials
