@@ -1,4 +1,4 @@
-"""Fuzz the ASF/AMC reader (lazyrig.formats.asf parse_asf + parse_amc + asf_motion): only
+"""Fuzz the ASF/AMC reader (lazyrig.formats.asf parse_asf, lazyrig.formats.amc parse_amc + asf_motion): only
 InputError, and RefusedError for the well-formed files the reader declines by design (e.g.
 translation/length dofs, exit 3), may escape. An input is ASF text, optionally followed by
 SEPARATOR and AMC text.
@@ -64,7 +64,8 @@ SEEDS = [ASF + SEPARATOR + AMC, ASF, ASF.replace(b"angle deg", b"angle rad") + S
 
 
 def target(data: bytes) -> None:
-    from lazyrig.formats.asf import asf_motion, parse_amc, parse_asf
+    from lazyrig.formats.amc import asf_motion, parse_amc
+    from lazyrig.formats.asf import parse_asf
     from lazyrig.formats.text import decode_motion_text
 
     asf_bytes, sep, amc_bytes = data.partition(SEPARATOR)
@@ -78,7 +79,7 @@ if __name__ == "__main__":
         import atheris
 
         with atheris.instrument_imports(include=["lazyrig"]):
-            import lazyrig.formats.asf  # noqa: F401
+            import lazyrig.formats.amc  # noqa: F401
     except ImportError:
         pass
     from lazyrig.errors import RefusedError

@@ -11,7 +11,8 @@ from scipy.spatial.transform import Rotation
 
 from conftest import SHARED, shared_path
 from lazyrig.errors import InputError, RefusedError
-from lazyrig.formats.asf import parse_amc, parse_asf, read_asf, read_asf_amc
+from lazyrig.formats.amc import parse_amc, read_asf, read_asf_amc
+from lazyrig.formats.asf import parse_asf
 from lazyrig.formats.bvh import format_bvh, parse_bvh
 from lazyrig.model.skeleton import Motion, Skeleton
 
@@ -267,7 +268,7 @@ def test_generated_asf_amc_matches_independent_formula(tmp_path):
 def test_same_walk_from_asf_amc_and_from_bvh_gives_same_world_positions(tmp_path):
     asf_text, amc_text, frames = generated_pair(n_frames=8, seed=5)
     asf = parse_asf(asf_text, "g.asf")
-    from lazyrig.formats.asf import asf_motion
+    from lazyrig.formats.amc import asf_motion
 
     from_asf = asf_motion(asf, parse_amc(amc_text, asf, "g.amc"))
     # The same walk as a BVH, built independently from the CMU recursion: local rotation of a
@@ -312,7 +313,7 @@ def test_same_walk_from_asf_amc_and_from_bvh_gives_same_world_positions(tmp_path
 def test_radians_give_the_same_motion_as_degrees():
     a_text, a_amc, _ = generated_pair(seed=2)
     r_text, r_amc, _ = generated_pair(seed=2, radians=True)
-    from lazyrig.formats.asf import asf_motion
+    from lazyrig.formats.amc import asf_motion
 
     a = parse_asf(a_text, "a.asf")
     r = parse_asf(r_text, "r.asf")

@@ -403,7 +403,7 @@ def _load_motion(path: Path):
         amc = path.with_suffix(".amc")
         if read_motion is not None:
             return read_motion(path, amc=amc if amc.exists() else None).motion
-        asf = pytest.importorskip("lazyrig.formats.asf")
+        asf = pytest.importorskip("lazyrig.formats.amc")
         return asf.read_asf_amc(path, amc if amc.exists() else None)
     if read_motion is not None:
         return read_motion(path).motion

@@ -32,19 +32,18 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from lazyrig.errors import InputError, RefusedError
-from lazyrig.formats.text import decode_motion_text, read_motion_bytes, read_motion_text
-from lazyrig.rotations import elementary_matrix, euler_to_matrix
-from lazyrig.model.skeleton import Motion, Skeleton
+from lazyrig.rotations import euler_to_matrix
+from lazyrig.model.skeleton import Skeleton
 
 CMU_FRAME_TIME = 1.0 / 120.0
 ROTATION_DOF = ("rx", "ry", "rz")
 _LIMIT_RE = re.compile(r"\(\s*([^\s()]+)\s+([^\s()]+)\s*\)")
 _ROOT_TOKENS = ("TX", "TY", "TZ", "RX", "RY", "RZ")
+ZERO_DIRECTION = 1e-12  # a bone direction shorter than this has none (allowed for zero-length bones)
 
 
 @dataclass(frozen=True)
@@ -90,7 +89,8 @@ def fixed_axes_matrix(angles_deg, order: str) -> np.ndarray:
     return euler_to_matrix(a[..., ::-1], order[::-1])
 
 
-def _float(tok: str, what: str, path: str | None, line: int) -> float:
+def parse_number(tok: str, what: str, path: str | None, line: int) -> float:
+    """`tok` as a number (not NaN); else InputError naming the file and line."""
     try:
         value = float(tok)
     except ValueError:
@@ -100,16 +100,18 @@ def _float(tok: str, what: str, path: str | None, line: int) -> float:
     return value
 
 
-def _floats(toks: list[str], n: int, what: str, path: str | None, line: int, finite: bool = True) -> np.ndarray:
+def _floats(toks: list[str], n: int, what: str, path: str | None, line: int) -> np.ndarray:
+    """The first `n` of `toks` as finite numbers; else InputError."""
     if len(toks) < n:
         raise InputError(path, f"{what} needs {n} numbers, found {len(toks)}", line)
-    vals = np.array([_float(t, what, path, line) for t in toks[:n]])
-    if finite and not np.all(np.isfinite(vals)):
+    vals = np.array([parse_number(t, what, path, line) for t in toks[:n]])
+    if not np.all(np.isfinite(vals)):
         raise InputError(path, f"{what}: values must be finite", line)
     return vals
 
 
 def _order_token(tok: str, path: str | None, line: int) -> str:
+    """A rotation order token as upper-case letters, a permutation of XYZ; else InputError."""
     order = tok.upper()
     if sorted(order) != ["X", "Y", "Z"]:
         raise InputError(path, f"rotation order {tok!r} must be a permutation of XYZ", line)
@@ -129,11 +131,9 @@ def _lines(text: str) -> list[tuple[int, list[str]]]:
 
 def _parse_bone(block: list[tuple[int, list[str]]], start: int, path: str | None,
                 to_deg: float) -> AsfBone:
-    name = None
-    direction = length = None
-    axis, axis_order = np.zeros(3), "XYZ"
-    dof: tuple[str, ...] = ()
-    limits: list[tuple[float, float]] = []
+    """One ``begin``/``end`` bone block (its lines without those two) as an AsfBone."""
+    fields: dict = {"name": None, "direction": None, "length": None, "axis": np.zeros(3), "axis_order": "XYZ",
+                    "dof": (), "limits": []}
     in_limits = False
     for line, toks in block:
         key = toks[0].lower()
@@ -146,42 +146,59 @@ def _parse_bone(block: list[tuple[int, list[str]]], start: int, path: str | None
             in_limits = False
             text = None
         if text is not None:
-            pairs = _LIMIT_RE.findall(text)
-            if not pairs or _LIMIT_RE.sub("", text).strip():
-                raise InputError(path, f"limits must be '(low high)' pairs, found {text!r}", line)
-            limits.extend((_float(a, "limits", path, line), _float(b, "limits", path, line)) for a, b in pairs)
+            fields["limits"].extend(_limit_pairs(text, path, line))
             continue
-        if key == "name":
-            if len(toks) != 2:
-                raise InputError(path, "bone 'name' needs exactly one word", line)
-            name = toks[1]
-        elif key == "direction":
-            direction = _floats(toks[1:], 3, "direction", path, line)
-        elif key == "length":
-            length = float(_floats(toks[1:], 1, "length", path, line)[0])
-            if length < 0:
-                raise InputError(path, "bone length cannot be negative", line)
-        elif key == "axis":
-            axis = _floats(toks[1:], 3, "axis", path, line) * to_deg
-            if len(toks) < 5:
-                raise InputError(path, "axis needs three angles and an order such as XYZ", line)
-            axis_order = _order_token(toks[4], path, line)
-        elif key == "dof":
-            dof = tuple(t.lower() for t in toks[1:])
-            for d in dof:
-                if d in ("tx", "ty", "tz", "l"):
-                    raise RefusedError(path, f"line {line}: translation/length dof {d!r} is not supported")
-                if d not in ROTATION_DOF:
-                    raise InputError(path, f"unknown dof {d!r} (expected rx, ry, rz)", line)
-            if len(set(dof)) != len(dof):
-                raise InputError(path, "a dof is listed twice", line)
-        # id, bodymass, cofmass and other keys carry nothing the motion model needs
+        _bone_field(fields, key, toks, path, line, to_deg)
+    return _bone(fields, start, path)
+
+
+def _limit_pairs(text: str, path: str | None, line: int) -> list[tuple[float, float]]:
+    """The '(low high)' pairs of a limits line."""
+    pairs = _LIMIT_RE.findall(text)
+    if not pairs or _LIMIT_RE.sub("", text).strip():
+        raise InputError(path, f"limits must be '(low high)' pairs, found {text!r}", line)
+    return [(parse_number(a, "limits", path, line), parse_number(b, "limits", path, line)) for a, b in pairs]
+
+
+def _bone_field(fields: dict, key: str, toks: list[str], path: str | None, line: int, to_deg: float) -> None:
+    """Store one keyword line of a bone block in `fields` (unknown keys carry nothing needed)."""
+    if key == "name":
+        if len(toks) != 2:
+            raise InputError(path, "bone 'name' needs exactly one word", line)
+        fields["name"] = toks[1]
+    elif key == "direction":
+        fields["direction"] = _floats(toks[1:], 3, "direction", path, line)
+    elif key == "length":
+        fields["length"] = float(_floats(toks[1:], 1, "length", path, line)[0])
+        if fields["length"] < 0:
+            raise InputError(path, "bone length cannot be negative", line)
+    elif key == "axis":
+        fields["axis"] = _floats(toks[1:], 3, "axis", path, line) * to_deg
+        if len(toks) < 5:
+            raise InputError(path, "axis needs three angles and an order such as XYZ", line)
+        fields["axis_order"] = _order_token(toks[4], path, line)
+    elif key == "dof":
+        dof = tuple(t.lower() for t in toks[1:])
+        for d in dof:
+            if d in ("tx", "ty", "tz", "l"):
+                raise RefusedError(path, f"line {line}: translation/length dof {d!r} is not supported")
+            if d not in ROTATION_DOF:
+                raise InputError(path, f"unknown dof {d!r} (expected rx, ry, rz)", line)
+        if len(set(dof)) != len(dof):
+            raise InputError(path, "a dof is listed twice", line)
+        fields["dof"] = dof
+    # id, bodymass, cofmass and other keys carry nothing the motion model needs
+
+
+def _bone(fields: dict, start: int, path: str | None) -> AsfBone:
+    """The bone of a block's fields, checked: named, with a direction and length, limits per dof."""
+    name, direction, length, dof, limits = (fields[k] for k in ("name", "direction", "length", "dof", "limits"))
     if name is None:
         raise InputError(path, "bone without a name", start)
     if direction is None or length is None:
         raise InputError(path, f"bone {name!r} needs 'direction' and 'length'", start)
     norm = float(np.linalg.norm(direction))
-    if norm < 1e-12:
+    if norm < ZERO_DIRECTION:
         if length > 0:
             raise InputError(path, f"bone {name!r} has a zero direction", start)
         unit = np.zeros(3)
@@ -189,7 +206,7 @@ def _parse_bone(block: list[tuple[int, list[str]]], start: int, path: str | None
         unit = direction / norm
     if limits and len(limits) != len(dof):
         raise InputError(path, f"bone {name!r} has {len(limits)} limits for {len(dof)} dof", start)
-    return AsfBone(name=name, direction=unit, length=length, axis_deg=axis, axis_order=axis_order,
+    return AsfBone(name=name, direction=unit, length=length, axis_deg=fields["axis"], axis_order=fields["axis_order"],
                    dof=dof, limits=tuple(limits), line=start)
 
 
@@ -198,8 +215,23 @@ def parse_asf(text: str, path: str | None = None) -> AsfSkeleton:
     lines = _lines(text)
     if not lines:
         raise InputError(path, "empty file", 1)
+    sections = _sections(lines, path)
+    units = _units(sections, path)
+    in_degrees = units["angle"] == "deg"
+    to_deg = 1.0 if in_degrees else 180.0 / np.pi
+    root_order, root_axis, root_pos, root_ori = _root(sections, path, to_deg)
+    bones = _bones(sections, path, to_deg)
+    children = _hierarchy(sections, bones, path)
+    skeleton, joint_bone = _layout(bones, children)
+    return AsfSkeleton(path=path, units=units, angle_in_degrees=in_degrees, root_order=root_order,
+                       root_axis=root_axis, root_position=root_pos, root_orientation_deg=root_ori,
+                       bones=bones, children={k: tuple(v) for k, v in children.items()},
+                       skeleton=_with_root_offset(skeleton, root_pos), joint_bone=joint_bone)
+
+
+def _sections(lines: list[tuple[int, list[str]]], path: str | None) -> dict[str, list[tuple[int, list[str]]]]:
+    """The lines of each ':section' (a keyword's own words first); the required ones present."""
     sections: dict[str, list[tuple[int, list[str]]]] = {}
-    section_line: dict[str, int] = {}
     current = None
     for line, toks in lines:
         if toks[0].startswith(":"):
@@ -207,7 +239,6 @@ def parse_asf(text: str, path: str | None = None) -> AsfSkeleton:
             if current in sections:
                 raise InputError(path, f"section {toks[0]} appears twice", line)
             sections[current] = []
-            section_line[current] = line
             rest = toks[1:]
             if rest:
                 sections[current].append((line, rest))
@@ -218,7 +249,11 @@ def parse_asf(text: str, path: str | None = None) -> AsfSkeleton:
     for required in (":root", ":bonedata", ":hierarchy"):
         if required not in sections:
             raise InputError(path, f"missing {required} section (truncated file?)", lines[-1][0])
+    return sections
 
+
+def _units(sections: dict, path: str | None) -> dict:
+    """The ':units' (mass, length, angle 'deg' or 'rad'), defaults where absent."""
     units = {"mass": 1.0, "length": 1.0, "angle": "deg"}
     for line, toks in sections.get(":units", []):
         key = toks[0].lower()
@@ -229,10 +264,12 @@ def parse_asf(text: str, path: str | None = None) -> AsfSkeleton:
                 raise InputError(path, f"angle unit {toks[1]!r} must be deg or rad", line)
             units["angle"] = toks[1].lower()
         else:
-            units[key] = _float(toks[1], f"units {key}", path, line)
-    in_degrees = units["angle"] == "deg"
-    to_deg = 1.0 if in_degrees else 180.0 / np.pi
+            units[key] = parse_number(toks[1], f"units {key}", path, line)
+    return units
 
+
+def _root(sections: dict, path: str | None, to_deg: float) -> tuple[tuple[str, ...], str, np.ndarray, np.ndarray]:
+    """(AMC root value order, orientation axis order, position, orientation in degrees)."""
     root_order: tuple[str, ...] = _ROOT_TOKENS
     root_axis, root_pos, root_ori = "XYZ", np.zeros(3), np.zeros(3)
     for line, toks in sections[":root"]:
@@ -247,7 +284,11 @@ def parse_asf(text: str, path: str | None = None) -> AsfSkeleton:
             root_pos = _floats(toks[1:], 3, "root position", path, line)
         elif key == "orientation":
             root_ori = _floats(toks[1:], 3, "root orientation", path, line) * to_deg
+    return root_order, root_axis, root_pos, root_ori
 
+
+def _bones(sections: dict, path: str | None, to_deg: float) -> dict[str, AsfBone]:
+    """The ':bonedata' bones by name, each from its 'begin'/'end' block."""
     bones: dict[str, AsfBone] = {}
     block: list[tuple[int, list[str]]] | None = None
     start = 0
@@ -271,18 +312,19 @@ def parse_asf(text: str, path: str | None = None) -> AsfSkeleton:
             block.append((line, toks))
     if block is not None:
         raise InputError(path, "bone block without 'end' (truncated file?)", start)
+    return bones
 
+
+def _hierarchy(sections: dict, bones: dict[str, AsfBone], path: str | None) -> dict[str, list[str]]:
+    """Children of each bone (and 'root') from ':hierarchy'; no cycle, one parent each, all connected."""
     parent_of: dict[str, str] = {}
     edge_line: dict[str, int] = {}
     children: dict[str, list[str]] = {"root": []}
     inside = False
     for line, toks in sections[":hierarchy"]:
         key = toks[0].lower()
-        if key == "begin":
-            inside = True
-            continue
-        if key == "end":
-            inside = False
+        if key in ("begin", "end"):
+            inside = key == "begin"
             continue
         if not inside:
             raise InputError(path, f"hierarchy entry outside 'begin'/'end': {toks[0]!r}", line)
@@ -290,21 +332,7 @@ def parse_asf(text: str, path: str | None = None) -> AsfSkeleton:
         if parent != "root" and parent not in bones:
             raise InputError(path, f"unknown bone {parent!r} in :hierarchy", line)
         for child in toks[1:]:
-            if child == "root":
-                raise InputError(path, "hierarchy cycle: 'root' listed as a child", line)
-            if child not in bones:
-                raise InputError(path, f"unknown bone {child!r} in :hierarchy", line)
-            walk = parent
-            while True:  # is `parent` already `child` or below it?
-                if walk == child:
-                    raise InputError(path, f"hierarchy cycle: {child!r} is an ancestor of (or is) "
-                                           f"{parent!r}", line)
-                if walk not in parent_of:
-                    break
-                walk = parent_of[walk]
-            if child in parent_of:
-                raise InputError(path, f"bone {child!r} has two parents ({parent_of[child]!r} on line "
-                                       f"{edge_line[child]} and {parent!r})", line)
+            _check_edge(parent, child, bones, parent_of, edge_line, path, line)
             parent_of[child] = parent
             edge_line[child] = line
             children.setdefault(parent, []).append(child)
@@ -312,12 +340,27 @@ def parse_asf(text: str, path: str | None = None) -> AsfSkeleton:
     if unconnected:
         raise InputError(path, f"bone {unconnected[0]!r} is not connected to root in :hierarchy",
                          bones[unconnected[0]].line)
+    return children
 
-    skeleton, joint_bone = _layout(bones, children)
-    return AsfSkeleton(path=path, units=units, angle_in_degrees=in_degrees, root_order=root_order,
-                       root_axis=root_axis, root_position=root_pos, root_orientation_deg=root_ori,
-                       bones=bones, children={k: tuple(v) for k, v in children.items()},
-                       skeleton=_with_root_offset(skeleton, root_pos), joint_bone=joint_bone)
+
+def _check_edge(parent: str, child: str, bones: dict, parent_of: dict[str, str], edge_line: dict[str, int],
+                path: str | None, line: int) -> None:
+    """`child` may hang below `parent`: a known bone, not an ancestor of it, without a parent yet."""
+    if child == "root":
+        raise InputError(path, "hierarchy cycle: 'root' listed as a child", line)
+    if child not in bones:
+        raise InputError(path, f"unknown bone {child!r} in :hierarchy", line)
+    walk = parent
+    while True:  # is `parent` already `child` or below it?
+        if walk == child:
+            raise InputError(path, f"hierarchy cycle: {child!r} is an ancestor of (or is) "
+                                   f"{parent!r}", line)
+        if walk not in parent_of:
+            break
+        walk = parent_of[walk]
+    if child in parent_of:
+        raise InputError(path, f"bone {child!r} has two parents ({parent_of[child]!r} on line "
+                               f"{edge_line[child]} and {parent!r})", line)
 
 
 def _layout(bones: dict[str, AsfBone], children: dict[str, list[str]]) -> tuple[Skeleton, tuple]:
@@ -354,146 +397,3 @@ def _with_root_offset(sk: Skeleton, root_pos: np.ndarray) -> Skeleton:
     offsets = sk.offsets.copy()
     offsets[0] = root_pos
     return Skeleton(names=sk.names, parents=sk.parents, offsets=offsets, end_effector=sk.end_effector)
-
-
-@dataclass(frozen=True)
-class AmcFrames:
-    """AMC values per bone: ``values[name]`` is (F, n_dof) in the ASF's dof (or root order)."""
-
-    n_frames: int
-    values: dict[str, np.ndarray]
-    in_degrees: bool
-
-
-def parse_amc(text: str, asf: AsfSkeleton, path: str | None = None) -> AmcFrames:
-    """Parse AMC text against its ASF skeleton, checking names and value counts per line."""
-    expected = {name: len(b.dof) for name, b in asf.bones.items()}
-    expected["root"] = len(asf.root_order)
-    in_degrees = asf.angle_in_degrees
-    tokens: dict[str, list[list[str]]] = {}
-    rows: dict[str, list[int]] = {}
-    lines_of: dict[str, list[int]] = {}
-    frame = -1
-    seen_in_frame: set[str] = set()
-    any_line = False
-    for i, raw in enumerate(text.splitlines(), start=1):
-        toks = raw.split("#", 1)[0].split()
-        if not toks:
-            continue
-        any_line = True
-        if toks[0].startswith(":"):
-            key = toks[0].upper()
-            if key == ":DEGREES":
-                in_degrees = True
-            elif key == ":RADIANS":
-                in_degrees = False
-            continue
-        if len(toks) == 1 and toks[0].isascii() and toks[0].isdigit():
-            frame += 1
-            seen_in_frame = set()
-            continue
-        name = toks[0]
-        if frame < 0:
-            raise InputError(path, f"bone line {name!r} before the first frame number", i)
-        if name not in expected:
-            raise InputError(path, f"unknown bone {name!r} (not in the ASF)", i)
-        if name in seen_in_frame:
-            raise InputError(path, f"bone {name!r} appears twice in frame {frame + 1}", i)
-        if len(toks) - 1 != expected[name]:
-            raise InputError(path, f"{name!r} has {len(toks) - 1} values, the ASF gives it {expected[name]} dof", i)
-        seen_in_frame.add(name)
-        tokens.setdefault(name, []).append(toks[1:])
-        rows.setdefault(name, []).append(frame)
-        lines_of.setdefault(name, []).append(i)
-    if not any_line:
-        raise InputError(path, "empty file", 1)
-    if frame < 0:
-        raise InputError(path, "no frames (expected a frame number line)", 1)
-    n_frames = frame + 1
-    values: dict[str, np.ndarray] = {}
-    for name, n in expected.items():
-        arr = np.zeros((n_frames, n))
-        if name in tokens and n:
-            try:
-                data = np.array(tokens[name], dtype=np.float64)
-            except ValueError:
-                for toks, line in zip(tokens[name], lines_of[name]):
-                    for t in toks:
-                        _float(t, f"value of {name!r}", path, line)
-                raise InputError(path, f"non-numeric value for {name!r}", lines_of[name][0]) from None
-            bad = ~np.isfinite(data)
-            if bad.any():
-                r = int(np.argwhere(bad)[0][0])
-                raise InputError(path, f"{name!r}: {tokens[name][r][int(np.argwhere(bad)[0][1])]!r} is not a "
-                                       "finite number", lines_of[name][r])
-            arr[np.array(rows[name])] = data
-        values[name] = arr
-    return AmcFrames(n_frames=n_frames, values=values, in_degrees=in_degrees)
-
-
-def _dof_matrix(values_deg: np.ndarray, axes: list[str]) -> np.ndarray:
-    """Rotation of angles about fixed axes applied in the listed order (first applied first)."""
-    m = np.broadcast_to(np.eye(3), values_deg.shape[:1] + (3, 3)).copy()
-    for k, axis in enumerate(axes):
-        m = elementary_matrix(axis, values_deg[:, k]) @ m
-    return m
-
-
-def asf_motion(asf: AsfSkeleton, amc: AmcFrames | None = None, frame_time: float = CMU_FRAME_TIME) -> Motion:
-    """Motion of an ASF skeleton driven by AMC frames (one rest frame when `amc` is None)."""
-    sk = asf.skeleton
-    n_frames = 1 if amc is None else amc.n_frames
-    rotations = np.broadcast_to(np.eye(3), (n_frames, sk.n_joints, 3, 3)).copy()
-    root_translation = np.broadcast_to(asf.root_position, (n_frames, 3)).copy()
-    orient = fixed_axes_matrix(asf.root_orientation_deg, asf.root_axis)
-    rotations[:, 0] = orient
-    if amc is not None:
-        scale = 1.0 if amc.in_degrees else 180.0 / np.pi
-        root_vals = amc.values["root"]
-        rot_axes, rot_cols = [], []
-        for col, tok in enumerate(asf.root_order):
-            if tok.startswith("T"):
-                root_translation[:, "XYZ".index(tok[1])] += root_vals[:, col]
-            else:
-                rot_axes.append(tok[1])
-                rot_cols.append(col)
-        if rot_axes:
-            rotations[:, 0] = orient @ _dof_matrix(root_vals[:, rot_cols] * scale, rot_axes)
-        for j, bone_name in enumerate(asf.joint_bone):
-            if bone_name is None:
-                continue
-            bone = asf.bones[bone_name]
-            if not bone.dof:
-                continue
-            c = bone.c_matrix
-            m = _dof_matrix(amc.values[bone_name] * scale, [d[1].upper() for d in bone.dof])
-            rotations[:, j] = c @ m @ c.T
-    return Motion(skeleton=sk, frame_time=frame_time, root_translation=root_translation, rotations=rotations)
-
-
-def parse_asf_data(data: bytes, path: str, warnings: list[str] | None = None, amc: str | Path | None = None) -> Motion:
-    """An ASF file's bytes and, when given, the AMC file beside it to a Motion (one rest frame
-    without AMC): the motion registry's ASF reader. ASF/AMC readings give no warnings."""
-    skeleton = parse_asf(decode_motion_text(data), path)
-    frames = None
-    if amc is not None:
-        amc_p = Path(amc)
-        if amc_p.suffix.lower() != ".amc":
-            raise InputError(str(amc_p), f"expected an .amc motion file, got {amc_p.suffix or '(no extension)'!r}")
-        frames = parse_amc(decode_motion_text(read_motion_bytes(amc_p)), skeleton, str(amc_p))
-    return asf_motion(skeleton, frames)
-
-
-def read_asf(path: str | Path) -> Motion:
-    """Read an ASF skeleton as a one-frame rest Motion."""
-    return asf_motion(parse_asf(read_motion_text(path), str(path)))
-
-
-def read_asf_amc(asf_path: str | Path, amc_path: str | Path | None = None,
-                 frame_time: float = CMU_FRAME_TIME) -> Motion:
-    """Read an ASF skeleton and, when given, its AMC motion (else one rest frame)."""
-    asf = parse_asf(read_motion_text(asf_path), str(asf_path))
-    if amc_path is None:
-        return asf_motion(asf, None, frame_time)
-    amc = parse_amc(read_motion_text(amc_path), asf, str(amc_path))
-    return asf_motion(asf, amc, frame_time)

@@ -43,201 +43,18 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig.atomic import write_text_atomic
+from lazyrig.formats.bvh_hierarchy import (POSITION_CHANNELS, Hierarchy, Tokens, end_site_names, is_count,
+                                           parse_hierarchy, warn)
 from lazyrig.errors import InputError, OutputError
 from lazyrig.formats.text import decode_motion_text, read_motion_text
 from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_to_matrix, matrix_to_euler
 from lazyrig.model.skeleton import Motion, Skeleton
 
-POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
-ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
-END_SITE_PREFIX = "EndSite_"
-_CHANNEL_LOOKUP = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _NAME_FORBIDDEN = re.compile(r"[\s{}]")
 _GLUED_NUMBERS = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[-+]\d")  # "1.5-2.25"
 _SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
-MAX_CHANNELS = 6  # 3 position + 3 rotation channels per joint
-
-
-class _Tokens:
-    """Whitespace tokens of the hierarchy, read lazily line by line, with 1-based line numbers."""
-
-    def __init__(self, lines: list[str], path: str | None):
-        self.lines = lines
-        self.path = path
-        self.row = 0  # index of the next line to split
-        self.buf: list[str] = []
-        self.pos = 0
-
-    @property
-    def line(self) -> int:
-        return max(self.row, 1)
-
-    def next(self, expected: str) -> str:
-        while self.pos >= len(self.buf):
-            if self.row >= len(self.lines):
-                raise InputError(self.path, f"unexpected end of file, expected {expected} (truncated file?)",
-                                 max(len(self.lines), 1))
-            self.buf = self.lines[self.row].split()
-            self.pos = 0
-            self.row += 1
-        tok = self.buf[self.pos]
-        self.pos += 1
-        return tok
-
-    def expect(self, keyword: str) -> None:
-        tok = self.next(repr(keyword))
-        if tok.upper() != keyword.upper():
-            raise InputError(self.path, f"expected {keyword!r}, found {tok!r}", self.line)
-
-    def number(self, what: str) -> float:
-        tok = self.next(what)
-        try:
-            value = float(tok)
-        except ValueError:
-            raise InputError(self.path, f"{what}: {tok!r} is not a number", self.line) from None
-        if not np.isfinite(value):
-            raise InputError(self.path, f"{what}: {tok!r} is not a finite number", self.line)
-        return value
-
-    def rest_of_line_empty(self) -> bool:
-        return self.pos >= len(self.buf)
-
-    def words_before_brace(self) -> list[str]:
-        """Consume the rest of the current line up to (not including) a final '{'."""
-        rest = self.buf[self.pos:]
-        if rest and rest[-1] == "{":
-            rest = rest[:-1]
-        self.pos += len(rest)
-        return rest
-
-
-class _Hierarchy:
-    """Joints collected while parsing: file order is depth-first, parents first."""
-
-    def __init__(self) -> None:
-        self.names: list[str | None] = []
-        self.parents: list[int] = []
-        self.offsets: list[tuple[float, float, float] | None] = []
-        self.channels: list[list[str]] = []
-        self.is_end: list[bool] = []
-        self.lines: list[int] = []
-
-    def add(self, name: str | None, parent: int, is_end: bool, line: int) -> int:
-        self.names.append(name)
-        self.parents.append(parent)
-        self.offsets.append(None)
-        self.channels.append([])
-        self.is_end.append(is_end)
-        self.lines.append(line)
-        return len(self.names) - 1
-
-
-def _is_count(token: str) -> bool:
-    """ASCII digits only (str.isdigit also accepts '¹' and other digits int() refuses)."""
-    return token.isascii() and token.isdigit()
-
-
-def _warn(warnings: list[str] | None, path: str | None, line: int, message: str) -> None:
-    if warnings is not None:
-        warnings.append(f"{path or '<input>'}:{line}: {message}")
-
-
-def _parse_hierarchy(tokens: _Tokens, path: str | None, warnings: list[str] | None = None) -> _Hierarchy:
-    tokens.expect("HIERARCHY")
-    tok = tokens.next("'ROOT'")
-    if tok.upper() != "ROOT":
-        raise InputError(path, f"expected 'ROOT', found {tok!r}", tokens.line)
-    h = _Hierarchy()
-    seen: dict[str, int] = {}
-
-    def open_joint(parent: int, is_end: bool) -> int:
-        name = None
-        if not is_end:
-            words = tokens.words_before_brace() or [tokens.next("a joint name")]
-            if "{" in words or "}" in words:
-                raise InputError(path, "joint without a name" if words[0] in ("{", "}") else
-                                 f"unexpected brace in joint name {' '.join(words)!r}", tokens.line)
-            name = "_".join(words)
-            if len(words) > 1:
-                _warn(warnings, path, tokens.line, f"joint name {' '.join(words)!r} has spaces; read as {name!r}")
-            if name in seen:
-                raise InputError(path, f"duplicate joint name {name!r} (first on line {seen[name]})", tokens.line)
-            seen[name] = tokens.line
-        j = h.add(name, parent, is_end, tokens.line)
-        tokens.expect("{")
-        return j
-
-    stack = [open_joint(-1, False)]
-    while stack:
-        current = stack[-1]
-        what = "End Site" if h.is_end[current] else f"joint {h.names[current]!r}"
-        tok = tokens.next(f"'}}' closing {what}")
-        key = tok.upper()
-        if key == "OFFSET":
-            if h.offsets[current] is not None:
-                raise InputError(path, f"second OFFSET in {what}", tokens.line)
-            h.offsets[current] = tuple(tokens.number(f"OFFSET of {what}") for _ in range(3))
-        elif key == "CHANNELS":
-            if h.is_end[current]:
-                raise InputError(path, "an End Site cannot have CHANNELS", tokens.line)
-            if h.channels[current]:
-                raise InputError(path, f"second CHANNELS line in {what}", tokens.line)
-            count_tok = tokens.next("the channel count")
-            line = tokens.line
-            if not _is_count(count_tok) or not 0 <= int(count_tok) <= MAX_CHANNELS:
-                raise InputError(path, f"channel count {count_tok!r} must be an integer from 0 to {MAX_CHANNELS}",
-                                 line)
-            names = []
-            for _ in range(int(count_tok)):
-                ch = tokens.next("a channel name")
-                canon = _CHANNEL_LOOKUP.get(ch.lower())
-                if canon is None:
-                    raise InputError(path, f"unknown channel {ch!r} in {what} (CHANNELS {count_tok} "
-                                           "lists fewer names than its count?)", tokens.line)
-                if canon in names:
-                    raise InputError(path, f"channel {canon} listed twice in {what}", tokens.line)
-                names.append(canon)
-            h.channels[current] = names
-        elif key == "JOINT":
-            if h.is_end[current]:
-                raise InputError(path, "an End Site cannot have child joints", tokens.line)
-            stack.append(open_joint(current, False))
-        elif key == "END":
-            if h.is_end[current]:
-                raise InputError(path, "an End Site cannot contain another End Site", tokens.line)
-            tokens.expect("Site")
-            extra = tokens.words_before_brace() if tokens.pos < len(tokens.buf) else None
-            if extra:
-                _warn(warnings, path, tokens.line, f"name {' '.join(extra)!r} after 'End Site' ignored "
-                                                   f"(end sites are named {END_SITE_PREFIX}<parent>)")
-            stack.append(open_joint(current, True))
-        elif key == "}":
-            if h.offsets[current] is None:
-                raise InputError(path, f"{what} has no OFFSET", h.lines[current])
-            stack.pop()
-        elif key == "ROOT":
-            raise InputError(path, "more than one ROOT is not supported", tokens.line)
-        else:
-            raise InputError(path, f"unexpected {tok!r} in {what}", tokens.line)
-    return h
-
-
-def _end_site_names(h: _Hierarchy) -> list[str]:
-    """Apply the String_E + String_Parent naming to end sites (see module docstring)."""
-    taken = {n for n in h.names if n is not None}
-    names: list[str] = []
-    for j, name in enumerate(h.names):
-        if name is None:
-            base = END_SITE_PREFIX + str(h.names[h.parents[j]])
-            candidate, k = base, 2
-            while candidate in taken:
-                candidate, k = f"{base}_{k}", k + 1
-            taken.add(candidate)
-            name = candidate
-        names.append(name)
-    return names
 
 
 def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, float, int]:
@@ -256,7 +73,7 @@ def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, 
 
     text, line = next_line("'Frames:'")
     m = _FRAMES_RE.match(text)
-    if not m or not _is_count(m.group(1)):
+    if not m or not is_count(m.group(1)):
         raise InputError(path, f"expected 'Frames: <count>', found {text.strip()!r}", line)
     n_frames = int(m.group(1))
     text, line = next_line("'Frame Time:'")
@@ -304,7 +121,7 @@ def _parse_frames(lines: list[str], start: int, n_frames: int, n_channels: int,
         return np.zeros((min(n_frames, 1), 0))  # (a huge stale count must not allocate its frames)
     if len(keep) != n_frames:
         where = frames_line if len(keep) < n_frames else start + keep[n_frames] + 1
-        _warn(warnings, path, where, f"'Frames: {n_frames}' but the file has {len(keep)} frame line"
+        warn(warnings, path, where, f"'Frames: {n_frames}' but the file has {len(keep)} frame line"
                                      f"{'s' if len(keep) != 1 else ''}; read the {len(keep)} present")
         n_frames = len(keep)
     if n_channels == 0 or n_frames == 0:
@@ -339,7 +156,7 @@ def _zero_displacements(translations: np.ndarray, offsets: np.ndarray, cols: np.
     return bool(values.size and np.max(np.abs(values)) <= 1e-3 * scale)
 
 
-def _motion_from_values(h: _Hierarchy, names: list[str], values: np.ndarray, frame_time: float) -> Motion:
+def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, frame_time: float) -> Motion:
     """Turn per-channel frame values into root translation, local translations and rotations."""
     skeleton = Skeleton(names=names, parents=np.array(h.parents), offsets=np.array(h.offsets, dtype=np.float64),
                         end_effector=np.array(h.is_end))
@@ -390,8 +207,8 @@ def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = N
     lines = text.splitlines()
     if not text.strip():
         raise InputError(path, "empty file", 1)
-    tokens = _Tokens(lines, path)
-    h = _parse_hierarchy(tokens, path, warnings)
+    tokens = Tokens(lines, path)
+    h = parse_hierarchy(tokens, path, warnings)
     if not tokens.rest_of_line_empty():
         raise InputError(path, f"unexpected {tokens.buf[tokens.pos]!r} after the hierarchy", tokens.line)
     row = tokens.row
@@ -405,7 +222,7 @@ def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = N
     n_channels = sum(len(c) for c in h.channels)
     frames_line = next(i for i in range(row + 1, data_start) if lines[i].strip()) + 1
     values = _parse_frames(lines, data_start, n_frames, n_channels, path, warnings, frames_line)
-    return _motion_from_values(h, _end_site_names(h), values, frame_time)
+    return _motion_from_values(h, end_site_names(h), values, frame_time)
 
 
 def parse_bvh_data(data: bytes, path: str, warnings: list[str] | None = None) -> Motion:

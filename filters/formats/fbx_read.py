@@ -258,15 +258,13 @@ _ARRAY_BODY = re.compile(r"\s*a\s*:([^}]*)\}")
 
 
 def _line_of(text: str, pos: int) -> int:
+    """1-based line number of offset `pos`."""
     return text.count("\n", 0, pos) + 1
 
 
 def parse_ascii_fbx(text: str, path: str | None = None) -> FbxDocument:
     """Parse ASCII FBX 7.x text into a document; InputError (with line) when it is not FBX."""
-    root = FbxDocument("", [], [], binary=False, path=path)
-    stack: list[FbxNode] = [root]
-    node: FbxNode | None = None  # record whose property list is being read
-    want_value = False  # after a comma
+    p = _AsciiParser(text, path)
     pos, n = 0, len(text)
     match = _ASCII_TOKEN.match
     while pos < n:
@@ -274,62 +272,94 @@ def parse_ascii_fbx(text: str, path: str | None = None) -> FbxDocument:
         if m is None:
             raise InputError(path, f"ASCII FBX: unexpected {text[pos:pos + 20]!r}", _line_of(text, pos))
         kind = m.lastgroup
-        value = m.group(kind) if kind else None
         start, pos = pos, m.end()
-        if kind is None:
-            continue
+        if kind is not None:
+            pos = p.token(kind, m.group(kind), start, pos)
+    return p.finish()
+
+
+class _AsciiParser:
+    """The record tree being built from ASCII tokens, with the record whose properties are read."""
+
+    def __init__(self, text: str, path: str | None) -> None:
+        self.text, self.path = text, path
+        self.root = FbxDocument("", [], [], binary=False, path=path)
+        self.stack: list[FbxNode] = [self.root]
+        self.node: FbxNode | None = None  # record whose property list is being read
+        self.want_value = False  # after a comma
+
+    def fail(self, message: str, start: int) -> InputError:
+        """The InputError for a defect at offset `start`, naming the line."""
+        return InputError(self.path, f"ASCII FBX: {message}", _line_of(self.text, start))
+
+    def token(self, kind: str, value: str, start: int, pos: int) -> int:
+        """Take one token found at `start`; returns where reading goes on (after an array body)."""
         if kind == "key":
-            if want_value:
-                raise InputError(path, "ASCII FBX: a value is missing after ','", _line_of(text, start))
-            node = FbxNode(value)
-            stack[-1].children.append(node)
+            if self.want_value:
+                raise self.fail("a value is missing after ','", start)
+            self.node = FbxNode(value)
+            self.stack[-1].children.append(self.node)
         elif kind == "punct" and value == "{":
-            if node is None:
-                raise InputError(path, "ASCII FBX: '{' without a record name", _line_of(text, start))
-            if len(stack) > MAX_DEPTH:
-                raise InputError(path, f"ASCII FBX: records nested deeper than {MAX_DEPTH}", _line_of(text, start))
-            if node.props and isinstance(node.props[-1], str) and node.props[-1].startswith("*") \
-                    and node.props[-1][1:].isascii() and node.props[-1][1:].isdigit() and len(node.props) == 1:
-                body = _ARRAY_BODY.match(text, pos)
-                if body is None:
-                    raise InputError(path, f"ASCII FBX: array {node.name!r} has no 'a: ...' body",
-                                     _line_of(text, start))
-                node.props = [_ascii_array(body.group(1), int(node.props[0][1:]), path, text, start)]
-                pos = body.end()
-                node, want_value = None, False
-                continue
-            stack.append(node)
-            node, want_value = None, False
+            return self.open(start, pos)
         elif kind == "punct" and value == "}":
-            if len(stack) == 1 or want_value:
-                raise InputError(path, "ASCII FBX: unbalanced '}'", _line_of(text, start))
-            stack.pop()
-            node = None
+            if len(self.stack) == 1 or self.want_value:
+                raise self.fail("unbalanced '}'", start)
+            self.stack.pop()
+            self.node = None
         elif kind == "punct":  # ","
-            if node is None or want_value or not node.props:
-                raise InputError(path, "ASCII FBX: misplaced ','", _line_of(text, start))
-            want_value = True
+            if self.node is None or self.want_value or not self.node.props:
+                raise self.fail("misplaced ','", start)
+            self.want_value = True
         else:
-            if node is None or (node.props and not want_value):
-                raise InputError(path, f"ASCII FBX: unexpected value {value!r} (missing ','?)", _line_of(text, start))
-            if kind == "str":
-                node.props.append(value[1:-1].replace("&quot;", '"'))
-            elif kind == "num":
-                node.props.append(float(value) if any(c in value for c in ".eE") else int(value))
-            else:  # "arr" ("*N") or a bare word (T, Y, W, N flags in old files)
-                node.props.append(value)
-            want_value = False
-    if len(stack) != 1:
-        raise InputError(path, f"ASCII FBX: {len(stack) - 1} record(s) not closed (truncated file?)", _line_of(text, n))
-    header = root.find("FBXHeaderExtension")
-    version = header.find("FBXVersion") if header is not None else None
-    root.version = int(version.prop(0, 0)) if version is not None and isinstance(version.prop(0), int) else 0
-    if not root.children:
-        raise InputError(path, "ASCII FBX: no records")
-    if root.version and root.version < MIN_VERSION:
-        raise InputError(path, f"FBX version {root.version} is not supported (FBX 7.0 or newer is read; "
-                               "re-export as FBX 2011 or later)")
-    return root
+            self.value(kind, value, start)
+        return pos
+
+    def open(self, start: int, pos: int) -> int:
+        """A '{': the children of the current record, or the 'a: ...' body of an array '*N'."""
+        node = self.node
+        if node is None:
+            raise self.fail("'{' without a record name", start)
+        if len(self.stack) > MAX_DEPTH:
+            raise self.fail(f"records nested deeper than {MAX_DEPTH}", start)
+        if node.props and isinstance(node.props[-1], str) and node.props[-1].startswith("*") \
+                and node.props[-1][1:].isascii() and node.props[-1][1:].isdigit() and len(node.props) == 1:
+            body = _ARRAY_BODY.match(self.text, pos)
+            if body is None:
+                raise self.fail(f"array {node.name!r} has no 'a: ...' body", start)
+            node.props = [_ascii_array(body.group(1), int(node.props[0][1:]), self.path, self.text, start)]
+            self.node, self.want_value = None, False
+            return body.end()
+        self.stack.append(node)
+        self.node, self.want_value = None, False
+        return pos
+
+    def value(self, kind: str, value: str, start: int) -> None:
+        """A property value of the current record: a string, a number, '*N' or a bare word."""
+        node = self.node
+        if node is None or (node.props and not self.want_value):
+            raise self.fail(f"unexpected value {value!r} (missing ','?)", start)
+        if kind == "str":
+            node.props.append(value[1:-1].replace("&quot;", '"'))
+        elif kind == "num":
+            node.props.append(float(value) if any(c in value for c in ".eE") else int(value))
+        else:  # "arr" ("*N") or a bare word (T, Y, W, N flags in old files)
+            node.props.append(value)
+        self.want_value = False
+
+    def finish(self) -> FbxDocument:
+        """The document once every record is closed, its version read and checked."""
+        root, path = self.root, self.path
+        if len(self.stack) != 1:
+            raise self.fail(f"{len(self.stack) - 1} record(s) not closed (truncated file?)", len(self.text))
+        header = root.find("FBXHeaderExtension")
+        version = header.find("FBXVersion") if header is not None else None
+        root.version = int(version.prop(0, 0)) if version is not None and isinstance(version.prop(0), int) else 0
+        if not root.children:
+            raise InputError(path, "ASCII FBX: no records")
+        if root.version and root.version < MIN_VERSION:
+            raise InputError(path, f"FBX version {root.version} is not supported (FBX 7.0 or newer is read; "
+                                   "re-export as FBX 2011 or later)")
+        return root
 
 
 def _ascii_array(body: str, count: int, path: str | None, text: str, start: int) -> np.ndarray:

@@ -33,6 +33,8 @@ GLTF_IMAGE_MIMES = ("image/png", "image/jpeg")  # the image types core glTF 2.0 
 SAMPLER_LINEAR = 9729
 SAMPLER_LINEAR_MIPMAP_LINEAR = 9987
 SAMPLER_REPEAT = 10497
+MAX_SHORT_INDEX = 65535  # the most vertices 16-bit indices can address
+MIN_NORMAL_LENGTH = 1e-20  # a summed normal shorter than this is degenerate: +up instead
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -43,7 +45,7 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     idx = f.reshape(-1)
     n = np.stack([np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
     length = np.linalg.norm(n, axis=1, keepdims=True)
-    bad = length[:, 0] < 1e-20
+    bad = length[:, 0] < MIN_NORMAL_LENGTH
     n = np.where(bad[:, None], np.array([0.0, 1.0, 0.0]), n / np.where(bad[:, None], 1.0, length))
     return n
 
@@ -57,6 +59,7 @@ class _Builder:
         self.accessors: list[g.Accessor] = []
 
     def add(self, array: np.ndarray, component: int, kind: str, target: int | None = None, minmax: bool = False) -> int:
+        """A buffer view and accessor for `array` (with min/max when asked); returns the accessor index."""
         data = np.ascontiguousarray(array)
         while len(self.blob) % 4:
             self.blob.append(0)
@@ -82,6 +85,7 @@ class _Builder:
         return len(self.views) - 1
 
     def padded_blob(self) -> bytes:
+        """The blob padded to 4 bytes, as the one buffer."""
         while len(self.blob) % 4:
             self.blob.append(0)
         return bytes(self.blob)
@@ -204,48 +208,15 @@ def build_gltf(rig: RiggedMesh) -> g.GLTF2:
     """The glTF document (with its binary blob set) for `rig`, in glTF's frame."""
     rig = to_gltf_frame(rig)
     b = _Builder()
-    verts = np.asarray(rig.vertices, dtype=np.float32)
-    normals = np.asarray(rig.normals, dtype=np.float64)
-    normals = (normals / np.linalg.norm(normals, axis=1, keepdims=True)).astype(np.float32)
-    faces = np.asarray(rig.faces, dtype=np.int64)
-    index_type = g.UNSIGNED_SHORT if len(verts) <= 65535 else g.UNSIGNED_INT
-    index_dtype = np.uint16 if index_type == g.UNSIGNED_SHORT else np.uint32
-
-    a_pos = b.add(verts, g.FLOAT, g.VEC3, ARRAY_BUFFER, minmax=True)
-    a_nrm = b.add(normals, g.FLOAT, g.VEC3, ARRAY_BUFFER)
-    a_jnt = b.add(np.asarray(rig.skin_joints, dtype=np.uint16), g.UNSIGNED_SHORT, g.VEC4, ARRAY_BUFFER)
-    a_wgt = b.add(np.asarray(rig.skin_weights, dtype=np.float32), g.FLOAT, g.VEC4, ARRAY_BUFFER)
-    extra = {}
-    if rig.uvs is not None:
-        uv = np.asarray(rig.uvs, dtype=np.float64).copy()
-        uv[:, 1] = 1.0 - uv[:, 1]  # glTF's texture origin is the top-left corner
-        extra["TEXCOORD_0"] = b.add(uv.astype(np.float32), g.FLOAT, g.VEC2, ARRAY_BUFFER)
-    if rig.colors is not None:
-        extra["COLOR_0"] = b.add(np.clip(np.asarray(rig.colors, dtype=np.float32), 0.0, 1.0), g.FLOAT, g.VEC4, ARRAY_BUFFER)
-    materials, images, textures = _materials(b, rig)
-    groups = _face_groups(faces, rig.face_materials, len(materials))
-    primitives = []
-    for mat, group in groups:
-        a_idx = b.add(group.reshape(-1).astype(index_dtype), index_type, g.SCALAR, ELEMENT_ARRAY_BUFFER, minmax=False)
-        primitives.append(g.Primitive(
-            attributes=g.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt, WEIGHTS_0=a_wgt, **extra),
-            indices=a_idx, material=mat, mode=g.TRIANGLES))
-
+    primitives, materials, images, textures = _primitives(b, rig)
     n = rig.n_joints
     ibm = np.transpose(rig.inverse_bind_matrices(), (0, 2, 1)).astype(np.float32)  # column-major
     a_ibm = b.add(ibm.reshape(n, 16), g.FLOAT, g.MAT4)
-
     parents = np.asarray(rig.joint_parents, dtype=np.int64)
-    local = rig.bind_local_translations()
-    nodes = []
-    for j in range(n):
-        kids = [int(c) for c in np.flatnonzero(parents == j)]
-        nodes.append(g.Node(name=rig.joint_names[j], translation=[float(x) for x in local[j]], children=kids or None))
+    nodes = _joint_nodes(rig, parents)
     mesh_node = n
     nodes.append(g.Node(name=rig.name, mesh=0, skin=0))
-
     animations = [_add_animation(b, clip) for clip in rig.animation_clips(default_name="motion")]
-
     roots = [int(j) for j in np.flatnonzero(parents < 0)]
     blob = b.padded_blob()
     doc = g.GLTF2(
@@ -267,6 +238,46 @@ def build_gltf(rig: RiggedMesh) -> g.GLTF2:
     )
     doc.set_binary_blob(blob)
     return doc
+
+
+def _primitives(b: _Builder, rig: RiggedMesh) -> tuple[list, list, list, list]:
+    """(primitives, one per material's faces, sharing the vertex attributes; materials, images,
+    textures), their accessors and image bytes added to `b`."""
+    verts = np.asarray(rig.vertices, dtype=np.float32)
+    normals = np.asarray(rig.normals, dtype=np.float64)
+    normals = (normals / np.linalg.norm(normals, axis=1, keepdims=True)).astype(np.float32)
+    faces = np.asarray(rig.faces, dtype=np.int64)
+    index_type = g.UNSIGNED_SHORT if len(verts) <= MAX_SHORT_INDEX else g.UNSIGNED_INT
+    index_dtype = np.uint16 if index_type == g.UNSIGNED_SHORT else np.uint32
+    a_pos = b.add(verts, g.FLOAT, g.VEC3, ARRAY_BUFFER, minmax=True)
+    a_nrm = b.add(normals, g.FLOAT, g.VEC3, ARRAY_BUFFER)
+    a_jnt = b.add(np.asarray(rig.skin_joints, dtype=np.uint16), g.UNSIGNED_SHORT, g.VEC4, ARRAY_BUFFER)
+    a_wgt = b.add(np.asarray(rig.skin_weights, dtype=np.float32), g.FLOAT, g.VEC4, ARRAY_BUFFER)
+    extra = {}
+    if rig.uvs is not None:
+        uv = np.asarray(rig.uvs, dtype=np.float64).copy()
+        uv[:, 1] = 1.0 - uv[:, 1]  # glTF's texture origin is the top-left corner
+        extra["TEXCOORD_0"] = b.add(uv.astype(np.float32), g.FLOAT, g.VEC2, ARRAY_BUFFER)
+    if rig.colors is not None:
+        extra["COLOR_0"] = b.add(np.clip(np.asarray(rig.colors, dtype=np.float32), 0.0, 1.0), g.FLOAT, g.VEC4, ARRAY_BUFFER)
+    materials, images, textures = _materials(b, rig)
+    primitives = []
+    for mat, group in _face_groups(faces, rig.face_materials, len(materials)):
+        a_idx = b.add(group.reshape(-1).astype(index_dtype), index_type, g.SCALAR, ELEMENT_ARRAY_BUFFER, minmax=False)
+        primitives.append(g.Primitive(
+            attributes=g.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt, WEIGHTS_0=a_wgt, **extra),
+            indices=a_idx, material=mat, mode=g.TRIANGLES))
+    return primitives, materials, images, textures
+
+
+def _joint_nodes(rig: RiggedMesh, parents: np.ndarray) -> list:
+    """One node per joint at its bind translation relative to its parent, with its children."""
+    local = rig.bind_local_translations()
+    nodes = []
+    for j in range(rig.n_joints):
+        kids = [int(c) for c in np.flatnonzero(parents == j)]
+        nodes.append(g.Node(name=rig.joint_names[j], translation=[float(x) for x in local[j]], children=kids or None))
+    return nodes
 
 
 def gltf_bytes(rig: RiggedMesh, binary: bool = True) -> bytes:

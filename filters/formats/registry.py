@@ -54,7 +54,7 @@ READERS: dict[str, dict[str, str]] = {
     },
     "motion": {
         ".bvh": "lazyrig.formats.bvh:parse_bvh_data",
-        ".asf": "lazyrig.formats.asf:parse_asf_data",
+        ".asf": "lazyrig.formats.amc:parse_asf_data",
         ".fbx": "lazyrig.formats.fbx_motion:parse_fbx_motion",
         ".glb": "lazyrig.formats.gltf_motion:parse_gltf_motion",
         ".gltf": "lazyrig.formats.gltf_motion:parse_gltf_motion",

@@ -1,0 +1,171 @@
+"""AMC motion frames on an ASF skeleton (see :mod:`.asf` for the conventions), and the ASF/AMC
+readers that give a Motion."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lazyrig.errors import InputError
+from lazyrig.formats.asf import CMU_FRAME_TIME, AsfSkeleton, fixed_axes_matrix, parse_asf, parse_number
+from lazyrig.formats.text import decode_motion_text, read_motion_bytes, read_motion_text
+from lazyrig.model.skeleton import Motion
+from lazyrig.rotations import elementary_matrix
+
+
+@dataclass(frozen=True)
+class AmcFrames:
+    """AMC values per bone: ``values[name]`` is (F, n_dof) in the ASF's dof (or root order)."""
+
+    n_frames: int
+    values: dict[str, np.ndarray]
+    in_degrees: bool
+
+
+def parse_amc(text: str, asf: AsfSkeleton, path: str | None = None) -> AmcFrames:
+    """Parse AMC text against its ASF skeleton, checking names and value counts per line."""
+    expected = {name: len(b.dof) for name, b in asf.bones.items()}
+    expected["root"] = len(asf.root_order)
+    lines = _AmcLines(asf.angle_in_degrees)
+    for i, raw in enumerate(text.splitlines(), start=1):
+        toks = raw.split("#", 1)[0].split()
+        if toks:
+            lines.add(toks, i, expected, path)
+    if not lines.any_line:
+        raise InputError(path, "empty file", 1)
+    if lines.frame < 0:
+        raise InputError(path, "no frames (expected a frame number line)", 1)
+    n_frames = lines.frame + 1
+    values = {name: _bone_values(lines, name, n, n_frames, path) for name, n in expected.items()}
+    return AmcFrames(n_frames=n_frames, values=values, in_degrees=lines.in_degrees)
+
+
+@dataclass
+class _AmcLines:
+    """The AMC's bone lines gathered per bone: value tokens, frame of each, line of each."""
+
+    in_degrees: bool
+    tokens: dict[str, list[list[str]]] = field(default_factory=dict)
+    rows: dict[str, list[int]] = field(default_factory=dict)
+    lines_of: dict[str, list[int]] = field(default_factory=dict)
+    frame: int = -1
+    seen_in_frame: set[str] = field(default_factory=set)
+    any_line: bool = False
+
+    def add(self, toks: list[str], i: int, expected: dict[str, int], path: str | None) -> None:
+        """Take one non-empty line: a ':' keyword, a frame number, or a bone's values."""
+        self.any_line = True
+        if toks[0].startswith(":"):
+            key = toks[0].upper()
+            if key == ":DEGREES":
+                self.in_degrees = True
+            elif key == ":RADIANS":
+                self.in_degrees = False
+            return
+        if len(toks) == 1 and toks[0].isascii() and toks[0].isdigit():
+            self.frame += 1
+            self.seen_in_frame = set()
+            return
+        name = toks[0]
+        if self.frame < 0:
+            raise InputError(path, f"bone line {name!r} before the first frame number", i)
+        if name not in expected:
+            raise InputError(path, f"unknown bone {name!r} (not in the ASF)", i)
+        if name in self.seen_in_frame:
+            raise InputError(path, f"bone {name!r} appears twice in frame {self.frame + 1}", i)
+        if len(toks) - 1 != expected[name]:
+            raise InputError(path, f"{name!r} has {len(toks) - 1} values, the ASF gives it {expected[name]} dof", i)
+        self.seen_in_frame.add(name)
+        self.tokens.setdefault(name, []).append(toks[1:])
+        self.rows.setdefault(name, []).append(self.frame)
+        self.lines_of.setdefault(name, []).append(i)
+
+
+def _bone_values(lines: _AmcLines, name: str, n: int, n_frames: int, path: str | None) -> np.ndarray:
+    """(F, n) values of one bone, zero in frames that leave it out; finite numbers checked."""
+    arr = np.zeros((n_frames, n))
+    if name in lines.tokens and n:
+        tokens, lines_of = lines.tokens[name], lines.lines_of[name]
+        try:
+            data = np.array(tokens, dtype=np.float64)
+        except ValueError:
+            for toks, line in zip(tokens, lines_of):
+                for t in toks:
+                    parse_number(t, f"value of {name!r}", path, line)
+            raise InputError(path, f"non-numeric value for {name!r}", lines_of[0]) from None
+        bad = ~np.isfinite(data)
+        if bad.any():
+            r = int(np.argwhere(bad)[0][0])
+            raise InputError(path, f"{name!r}: {tokens[r][int(np.argwhere(bad)[0][1])]!r} is not a "
+                                   "finite number", lines_of[r])
+        arr[np.array(lines.rows[name])] = data
+    return arr
+
+
+def _dof_matrix(values_deg: np.ndarray, axes: list[str]) -> np.ndarray:
+    """Rotation of angles about fixed axes applied in the listed order (first applied first)."""
+    m = np.broadcast_to(np.eye(3), values_deg.shape[:1] + (3, 3)).copy()
+    for k, axis in enumerate(axes):
+        m = elementary_matrix(axis, values_deg[:, k]) @ m
+    return m
+
+
+def asf_motion(asf: AsfSkeleton, amc: AmcFrames | None = None, frame_time: float = CMU_FRAME_TIME) -> Motion:
+    """Motion of an ASF skeleton driven by AMC frames (one rest frame when `amc` is None)."""
+    sk = asf.skeleton
+    n_frames = 1 if amc is None else amc.n_frames
+    rotations = np.broadcast_to(np.eye(3), (n_frames, sk.n_joints, 3, 3)).copy()
+    root_translation = np.broadcast_to(asf.root_position, (n_frames, 3)).copy()
+    orient = fixed_axes_matrix(asf.root_orientation_deg, asf.root_axis)
+    rotations[:, 0] = orient
+    if amc is not None:
+        scale = 1.0 if amc.in_degrees else 180.0 / np.pi
+        root_vals = amc.values["root"]
+        rot_axes, rot_cols = [], []
+        for col, tok in enumerate(asf.root_order):
+            if tok.startswith("T"):
+                root_translation[:, "XYZ".index(tok[1])] += root_vals[:, col]
+            else:
+                rot_axes.append(tok[1])
+                rot_cols.append(col)
+        if rot_axes:
+            rotations[:, 0] = orient @ _dof_matrix(root_vals[:, rot_cols] * scale, rot_axes)
+        for j, bone_name in enumerate(asf.joint_bone):
+            if bone_name is None:
+                continue
+            bone = asf.bones[bone_name]
+            if not bone.dof:
+                continue
+            c = bone.c_matrix
+            m = _dof_matrix(amc.values[bone_name] * scale, [d[1].upper() for d in bone.dof])
+            rotations[:, j] = c @ m @ c.T
+    return Motion(skeleton=sk, frame_time=frame_time, root_translation=root_translation, rotations=rotations)
+
+
+def parse_asf_data(data: bytes, path: str, warnings: list[str] | None = None, amc: str | Path | None = None) -> Motion:
+    """An ASF file's bytes and, when given, the AMC file beside it to a Motion (one rest frame
+    without AMC): the motion registry's ASF reader. ASF/AMC readings give no warnings."""
+    skeleton = parse_asf(decode_motion_text(data), path)
+    frames = None
+    if amc is not None:
+        amc_p = Path(amc)
+        if amc_p.suffix.lower() != ".amc":
+            raise InputError(str(amc_p), f"expected an .amc motion file, got {amc_p.suffix or '(no extension)'!r}")
+        frames = parse_amc(decode_motion_text(read_motion_bytes(amc_p)), skeleton, str(amc_p))
+    return asf_motion(skeleton, frames)
+
+
+def read_asf(path: str | Path) -> Motion:
+    """Read an ASF skeleton as a one-frame rest Motion."""
+    return asf_motion(parse_asf(read_motion_text(path), str(path)))
+
+
+def read_asf_amc(asf_path: str | Path, amc_path: str | Path | None = None,
+                 frame_time: float = CMU_FRAME_TIME) -> Motion:
+    """Read an ASF skeleton and, when given, its AMC motion (else one rest frame)."""
+    asf = parse_asf(read_motion_text(asf_path), str(asf_path))
+    if amc_path is None:
+        return asf_motion(asf, None, frame_time)
+    amc = parse_amc(read_motion_text(amc_path), asf, str(amc_path))
+    return asf_motion(asf, amc, frame_time)
