@@ -48,23 +48,11 @@ def _surface_layers(geom: Node, rigged: RiggedMesh) -> list[str]:
     corners = np.asarray(rigged.faces, dtype=np.int64).ravel()
     kinds = []
     if rigged.uvs is not None:
-        uv = geom.add(b"LayerElementUV", i32(0))
-        uv.add(b"Version", i32(101))
-        uv.add(b"Name", string("UVMap"))
-        uv.add(b"MappingInformationType", string("ByPolygonVertex"))
-        uv.add(b"ReferenceInformationType", string("IndexToDirect"))
-        uv.add(b"UV", array(b"d", np.asarray(rigged.uvs, dtype=np.float64)[:, :2]))
-        uv.add(b"UVIndex", array(b"i", corners))
-        kinds.append("LayerElementUV")
+        uv = np.asarray(rigged.uvs, dtype=np.float64)[:, :2]
+        kinds.append(_corner_layer(geom, "LayerElementUV", "UVMap", (b"UV", uv), (b"UVIndex", corners)))
     if rigged.colors is not None:
-        col = geom.add(b"LayerElementColor", i32(0))
-        col.add(b"Version", i32(101))
-        col.add(b"Name", string("Col"))
-        col.add(b"MappingInformationType", string("ByPolygonVertex"))
-        col.add(b"ReferenceInformationType", string("IndexToDirect"))
-        col.add(b"Colors", array(b"d", np.clip(np.asarray(rigged.colors, dtype=np.float64), 0.0, 1.0)))
-        col.add(b"ColorIndex", array(b"i", corners))
-        kinds.append("LayerElementColor")
+        colors = np.clip(np.asarray(rigged.colors, dtype=np.float64), 0.0, 1.0)
+        kinds.append(_corner_layer(geom, "LayerElementColor", "Col", (b"Colors", colors), (b"ColorIndex", corners)))
     if rigged.materials:
         n = len(rigged.materials)
         fm = np.zeros(len(rigged.faces), dtype=np.int64) if rigged.face_materials is None \
@@ -78,6 +66,17 @@ def _surface_layers(geom: Node, rigged: RiggedMesh) -> list[str]:
         kinds.append("LayerElementMaterial")
     return kinds
 
+
+def _corner_layer(geom: Node, kind: str, name: str, data: tuple[bytes, np.ndarray], index: tuple[bytes, np.ndarray]) -> str:
+    """A by-polygon-vertex, index-to-direct layer element of (key, values); returns its type."""
+    layer = geom.add(kind.encode(), i32(0))
+    layer.add(b"Version", i32(101))
+    layer.add(b"Name", string(name))
+    layer.add(b"MappingInformationType", string("ByPolygonVertex"))
+    layer.add(b"ReferenceInformationType", string("IndexToDirect"))
+    layer.add(data[0], array(b"d", data[1]))
+    layer.add(index[0], array(b"i", index[1]))
+    return kind
 
 
 def add_materials(graph: ObjectGraph, rigged: RiggedMesh, mesh_id: int) -> None:

@@ -31,6 +31,7 @@ from lazyrig.model.skeleton import Motion
 from lazyrig.formats.fbx_read import FbxDocument, connections, objects_by_id, parse_fbx_bytes, properties70, split_object_name
 from lazyrig.formats.fbx_convert import KTIME_PER_SECOND, TIME_MODE_CUSTOM
 from lazyrig.formats.fbx_transform import CHANNELS, int_prop, local_matrices, static_channels
+from lazyrig.formats.names import made_unique
 from lazyrig.formats.world_motion import motion_from_world
 
 JOINT_KINDS = ("LimbNode", "Limb", "Root")
@@ -180,7 +181,7 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
     has_kids = np.zeros(len(joints), dtype=bool)
     has_kids[parents[1:]] = True
     end = np.array([k > 0 and not has_kids[k] and (uid, "Lcl Rotation") not in curves for k, uid in enumerate(joints)])
-    names = _unique_names([split_object_name(models[uid].prop(1, ""))[0] or f"joint{k}" for k, uid in enumerate(joints)])
+    names = made_unique([split_object_name(models[uid].prop(1, ""))[0] or f"joint{k}" for k, uid in enumerate(joints)])
     return motion_from_world(names, parents, end, rest_world, world, 1.0 / rate)
 
 
@@ -306,18 +307,6 @@ def _world_matrices(objects: dict, parent_of: dict, chain: list[int], joints: li
     if not (np.all(np.isfinite(world)) and np.all(np.isfinite(rest_world))):
         raise InputError(path, "FBX transforms are not finite (damaged values?)")
     return parents, rest_world, world
-
-
-def _unique_names(names: list[str]) -> list[str]:
-    """Names made unique with _2, _3, ... in file order."""
-    taken, out = set(), []
-    for name in names:
-        candidate, k = name, 2
-        while candidate in taken:
-            candidate, k = f"{name}_{k}", k + 1
-        taken.add(candidate)
-        out.append(candidate)
-    return out
 
 
 def parse_fbx_motion(data: bytes, path: str, warnings: list[str] | None = None) -> Motion:

@@ -9,6 +9,7 @@ import numpy as np
 from lazyrig.formats.fbx_convert import translation_matrix
 from lazyrig.formats.fbx_nodes import array, f64, i32, i64, object_name, p_node, prop, string
 from lazyrig.formats.fbx_objects import ObjectGraph
+from lazyrig.formats.names import made_unique
 from lazyrig.model.rigged import RiggedMesh
 
 JOINT_SIZE = 0.02  # LimbNode display size, a fraction of the skeleton's extent
@@ -45,17 +46,7 @@ def cluster_members(rigged: RiggedMesh) -> list[tuple[np.ndarray, np.ndarray]]:
 def unique_names(joint_names, reserved=()) -> list[str]:
     """Joint names made unique and non-empty (readers bind animation by name): repeats and
     clashes with `reserved` get a numeric suffix, empty names become joint<index>."""
-    taken = set(reserved)
-    out = []
-    for j, name in enumerate(joint_names):
-        base = str(name).strip() or f"joint{j}"
-        candidate, k = base, 1
-        while candidate in taken:
-            k += 1
-            candidate = f"{base}_{k}"
-        taken.add(candidate)
-        out.append(candidate)
-    return out
+    return made_unique([str(name).strip() or f"joint{j}" for j, name in enumerate(joint_names)], reserved)
 
 
 def add_skeleton(graph: ObjectGraph, rigged: RiggedMesh, armature_name: str, joint_names: list[str]) -> SkeletonIds:

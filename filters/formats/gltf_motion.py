@@ -17,6 +17,7 @@ import numpy as np
 from lazyrig.formats.gltf_json import Gltf, load_gltf
 from lazyrig.rotations import quat_to_matrix
 from lazyrig.model.skeleton import Motion
+from lazyrig.formats.names import made_unique
 from lazyrig.formats.world_motion import motion_from_world
 
 DEFAULT_FPS = 30.0  # when key times are not on a regular grid
@@ -243,15 +244,8 @@ def _local_transforms(g: Gltf, nodes: list, needed: list[int], tracks: dict, tim
 
 def _joint_names(nodes: list, joints: list[int]) -> list[str]:
     """The joints' node names (node<k> when unnamed), made unique with _2, _3, ..."""
-    names, taken = [], set()
-    for k in joints:
-        base = nodes[k].get("name") if isinstance(nodes[k].get("name"), str) and nodes[k].get("name") else f"node{k}"
-        name, n = base, 2
-        while name in taken:
-            name, n = f"{base}_{n}", n + 1
-        taken.add(name)
-        names.append(name)
-    return names
+    return made_unique([nodes[k]["name"] if isinstance(nodes[k].get("name"), str) and nodes[k].get("name")
+                        else f"node{k}" for k in joints])
 
 
 def _joint_nodes(g: Gltf, nodes: list, parent: np.ndarray, animated: set[int], warnings: list[str]) -> list[int]:
