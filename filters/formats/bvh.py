@@ -55,6 +55,8 @@ _FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _NAME_FORBIDDEN = re.compile(r"[\s{}]")
 _GLUED_NUMBERS = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[-+]\d")  # "1.5-2.25"
 _SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
+# Non-root position channels all below this fraction of the mean bone offset are displacements.
+DISPLACEMENT_FRACTION = 1e-3
 
 
 def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, float, int]:
@@ -150,10 +152,10 @@ def _zero_displacements(translations: np.ndarray, offsets: np.ndarray, cols: np.
     have non-zero offsets: the file stores displacements from the rest offset (MakeHuman)."""
     lengths = np.linalg.norm(offsets[1:], axis=1)
     scale = float(np.mean(lengths[lengths > 0])) if np.any(lengths > 0) else 0.0
-    if scale == 0.0 or not np.any(lengths[np.any(cols[1:], axis=1)] > 1e-3 * scale):
+    if scale == 0.0 or not np.any(lengths[np.any(cols[1:], axis=1)] > DISPLACEMENT_FRACTION * scale):
         return False
     values = translations[:, cols]
-    return bool(values.size and np.max(np.abs(values)) <= 1e-3 * scale)
+    return bool(values.size and np.max(np.abs(values)) <= DISPLACEMENT_FRACTION * scale)
 
 
 def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, frame_time: float) -> Motion:

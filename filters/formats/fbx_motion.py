@@ -164,8 +164,7 @@ def _bind_pose(objects: dict, path: str) -> dict[int, np.ndarray]:
     return {}
 
 
-def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None = None,
-                        fps: float | None = None) -> Motion:
+def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None = None) -> Motion:
     """The skeleton and first animation stack of an FBX document, as a Motion."""
     warnings = [] if warnings is None else warnings
     objects = objects_by_id(doc)
@@ -175,7 +174,7 @@ def fbx_document_motion(doc: FbxDocument, path: str, warnings: list[str] | None 
     joints, chain = _skeleton(models, parent_of, children, path, warnings)
     layer = _animation_layer(doc, objects, conns, path, warnings)
     curves = _layer_curves(objects, conns, models, layer, path)
-    times, rate = _sample_times(doc, objects, conns, layer, curves, fps, path, warnings)
+    times, rate = _sample_times(doc, objects, conns, layer, curves, path, warnings)
     rest_local, local = _local_poses(models, chain + joints, curves, times, path)
     parents, rest_world, world = _world_matrices(objects, parent_of, chain, joints, rest_local, local, path)
     has_kids = np.zeros(len(joints), dtype=bool)
@@ -248,11 +247,11 @@ def _layer_curves(objects: dict, conns, models: dict, layer: int | None, path: s
     return curves
 
 
-def _sample_times(doc: FbxDocument, objects: dict, conns, layer: int | None, curves: dict, fps: float | None,
-                  path: str, warnings: list[str]) -> tuple[np.ndarray, float]:
+def _sample_times(doc: FbxDocument, objects: dict, conns, layer: int | None, curves: dict, path: str,
+                  warnings: list[str]) -> tuple[np.ndarray, float]:
     """(frame times in s over the stack's span at the file's rate, that rate)."""
     all_curves = [c for per_axis in curves.values() for c in per_axis.values()]
-    rate = fps or _frame_rate(doc)
+    rate = _frame_rate(doc)
     if rate is None:
         rate = DEFAULT_FPS
         warnings.append(f"{path}: no frame rate in GlobalSettings; sampled at {DEFAULT_FPS:g} fps")

@@ -14,6 +14,7 @@ SENTINEL = b"\x00" * 13
 FOOTER_ID = bytes.fromhex("fabcab09d0c8d466b176fb831cf7267e")
 FOOTER_MAGIC = bytes.fromhex("f85a8c6adef5d97eece90ce3758f290b")
 COMPRESS_ABOVE_BYTES = 128
+ZLIB_LEVEL = 6  # zlib's default: the SDK's size at a fraction of level 9's time
 # Nodes that always carry a nested-list terminator even when empty (the SDK expects it).
 ALWAYS_NESTED = {b"AnimationStack", b"AnimationLayer"}
 
@@ -75,7 +76,7 @@ def array(code: bytes, values) -> tuple[bytes, bytes]:
     data = flat.tobytes()
     encoding = 0
     if len(data) > COMPRESS_ABOVE_BYTES:
-        data, encoding = zlib.compress(data, 6), 1
+        data, encoding = zlib.compress(data, ZLIB_LEVEL), 1
     return code, struct.pack("<3I", flat.size, encoding, len(data)) + data
 
 

@@ -35,6 +35,7 @@ BINARY_HEADER_BYTES = 27  # magic (21) + 0x1a 0x00 (2) + uint32 version
 LARGE_HEADER_VERSION = 7500  # from 7.5 on, record headers use 64-bit fields
 MIN_VERSION = 7000  # FBX 6 and older store objects by name, not by id: not read here
 MAX_DEPTH = 64  # real files nest < 10 deep; deeper is damage (and would blow the stack)
+SNIFF_BYTES = 4096  # how much of a file is looked at to tell ASCII FBX from something else
 MAX_ARRAY_BYTES = 1 << 30  # one decoded array above 1 GiB is damage, not a real file
 _ARRAY_CODES = {ord("f"): "<f4", ord("d"): "<f8", ord("l"): "<i8", ord("i"): "<i4", ord("b"): "u1"}
 _SCALAR_CODES = {ord("Y"): ("<h", 2), ord("C"): ("<B", 1), ord("I"): ("<i", 4), ord("F"): ("<f", 4),
@@ -381,7 +382,7 @@ def parse_fbx_bytes(data: bytes, path: str | None = None) -> FbxDocument:
     """Binary or ASCII FBX bytes into a document (binary when the Kaydara header is there)."""
     if data.startswith(BINARY_MAGIC):
         return parse_binary_fbx(data, path)
-    head = data[:4096].lstrip(b"\xef\xbb\xbf \t\r\n")
+    head = data[:SNIFF_BYTES].lstrip(b"\xef\xbb\xbf \t\r\n")
     if not (head.startswith(b";") or re.match(rb"[A-Za-z_]\w*\s*:", head)):
         raise InputError(path, "not an FBX file (neither the binary header nor ASCII FBX records)")
     try:

@@ -33,6 +33,8 @@ GLTF_IMAGE_MIMES = ("image/png", "image/jpeg")  # the image types core glTF 2.0 
 SAMPLER_LINEAR = 9729
 SAMPLER_LINEAR_MIPMAP_LINEAR = 9987
 SAMPLER_REPEAT = 10497
+AXIS_DIGITS = 6  # decimals of the report's source axes: exact for axis-aligned inputs, stable
+MATRIX_DIGITS = 9  # decimals of the report's frame matrix
 MAX_SHORT_INDEX = 65535  # the most vertices 16-bit indices can address
 MIN_NORMAL_LENGTH = 1e-20  # a summed normal shorter than this is degenerate: +up instead
 
@@ -157,12 +159,12 @@ def gltf_frame_info(rig: RiggedMesh) -> dict:
         return [float(x) + 0.0 for x in np.round(values, digits)]  # + 0.0: no "-0.0" in the JSON
 
     return {
-        "source_up": clean(m[1] / np.linalg.norm(m[1]), 6),
-        "source_front": clean(m[2] / np.linalg.norm(m[2]), 6),
+        "source_up": clean(m[1] / np.linalg.norm(m[1]), AXIS_DIGITS),
+        "source_front": clean(m[2] / np.linalg.norm(m[2]), AXIS_DIGITS),
         "metres_per_unit": float(rig.unit_scale_m),
         "unit_source": str(rig.metadata.get("unit_source", "guessed")),
         "up_source": str(rig.metadata.get("up_source", "detected")),
-        "matrix": [clean(row, 9) for row in m],
+        "matrix": [clean(row, MATRIX_DIGITS) for row in m],
     }
 
 
