@@ -10,6 +10,9 @@ Positions stay in the input's own coordinates and units; GlobalSettings says wha
 The user's surface goes with the mesh: a UV layer ("UVMap", by polygon vertex, indexed), vertex
 colours, a material layer (by polygon) and one Phong Material per material, its base-colour
 texture a Texture + Video with the image bytes embedded (Content) and its file name beside.
+Each section has its builder: fbx_header (header, GlobalSettings, Documents, Definitions,
+Takes), fbx_geometry (mesh, materials, textures), fbx_skeleton (armature, joints, skin, bind
+pose), fbx_animation (stacks and curves); fbx_objects links them, fbx_nodes encodes the records.
 """
 from __future__ import annotations
 

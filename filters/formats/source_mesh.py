@@ -1,6 +1,6 @@
 """The user's mesh exactly as given (what gets skinned and exported), and what its readers share.
 
-The preparation (`mesh_io.load_mesh`) cleans and welds the mesh for analysis; the source-mesh
+The preparation (:mod:`lazyrig.mesh.io`) cleans and welds the mesh for analysis; the source-mesh
 readers keep what the user made: every vertex (an OBJ corner with its own `vt`/`vn` is its own
 vertex, so UV seams stay split), faces, normals, UVs, vertex colours, materials and their
 base-colour textures. Readers: obj_read (OBJ + MTL), gltf_mesh_read (glTF/GLB), fbx_mesh_read
