@@ -394,6 +394,7 @@ def _layout(bones: dict[str, AsfBone], children: dict[str, list[str]]) -> tuple[
 
 
 def _with_root_offset(sk: Skeleton, root_pos: np.ndarray) -> Skeleton:
+    """`sk` with the root's OFFSET at the ASF root position."""
     offsets = sk.offsets.copy()
     offsets[0] = root_pos
     return Skeleton(names=sk.names, parents=sk.parents, offsets=offsets, end_effector=sk.end_effector)

@@ -109,6 +109,7 @@ def evaluate_curve(curve: _Curve, t: np.ndarray) -> np.ndarray:
 
 
 def _frame_rate(doc: FbxDocument) -> float | None:
+    """Frames per second GlobalSettings declare (TimeMode or CustomFrameRate); None when unknown."""
     settings = properties70(doc.find("GlobalSettings") or doc)
     mode = int_prop(settings, "TimeMode", 0)
     if mode == TIME_MODE_CUSTOM:
@@ -120,6 +121,7 @@ def _frame_rate(doc: FbxDocument) -> float | None:
 
 
 def _animation_layer(doc: FbxDocument, objects: dict, conns, path: str, warnings: list[str]) -> int | None:
+    """The first layer of the first AnimationStack (None without one); extra ones are warned about."""
     stacks = [uid for uid, o in objects.items() if o.name == "AnimationStack"]
     if not stacks:
         return None
@@ -134,6 +136,7 @@ def _animation_layer(doc: FbxDocument, objects: dict, conns, path: str, warnings
 
 
 def _time_span(objects: dict, stack_of_layer: int | None, conns, curves: list[_Curve]) -> tuple[float, float] | None:
+    """(start, stop) in s: the stack's LocalStart/LocalStop, else the curves' keys; None without either."""
     for kind, c, p, _ in conns:
         if c == stack_of_layer and p in objects and objects[p].name == "AnimationStack":
             props = properties70(objects[p])

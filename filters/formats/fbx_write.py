@@ -36,6 +36,7 @@ MIN_QUATERNION_NORM = 1e-12  # a rotation quaternion shorter than this has no di
 
 
 def _check(rigged: RiggedMesh) -> None:
+    """ValueError listing every way `rigged` is inconsistent (shapes, indices, finite values)."""
     v, t, j, f = len(rigged.vertices), len(rigged.faces), rigged.n_joints, rigged.n_frames
     problems = []
     if rigged.vertices.shape != (v, 3) or rigged.normals.shape != (v, 3):
