@@ -5,8 +5,6 @@ wrong; the CLI maps the class to an exit code and prints the message without a t
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 
 class LazyrigError(Exception):
     """Base class: an expected failure with a message meant for the user."""

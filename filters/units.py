@@ -7,7 +7,7 @@ import contextlib
 import numpy as np
 
 from lazyrig.errors import LazyrigError
-from lazyrig.formats.mesh_read import fbx_declared_frame
+from lazyrig.formats.fbx_mesh_read import fbx_declared_frame
 from lazyrig.formats.registry import suffix as file_suffix
 
 METRIC_UNITS_M = (1.0, 0.1, 0.01, 0.001)  # m, dm, cm, mm

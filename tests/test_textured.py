@@ -18,7 +18,7 @@ from lazyrig.rig import rig_mesh
 from lazyrig.units import parse_unit, parse_up
 from lazyrig.sample import build_sample, obj_text, write_sample
 from lazyrig.sample.textured import TEXTURE_COLOURS
-from lazyrig.formats.mesh_read import read_obj
+from lazyrig.formats.obj_read import read_obj
 
 from conftest import REPO, shared_path
 from local_server import serve_pages

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+MIN_NORMAL_LENGTH = 1e-20  # a summed normal shorter than this is degenerate: +up instead
+
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals; isolated or degenerate vertices get +up (0, 1, 0)."""
@@ -13,6 +15,6 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     idx = f.reshape(-1)
     n = np.stack([np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
     length = np.linalg.norm(n, axis=1, keepdims=True)
-    bad = length[:, 0] < 1e-20
+    bad = length[:, 0] < MIN_NORMAL_LENGTH
     n = np.where(bad[:, None], np.array([0.0, 1.0, 0.0]), n / np.where(bad[:, None], 1.0, length))
     return n

@@ -7,7 +7,7 @@ with numpy doing the per-frame work. Local transforms follow the BVH convention:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
