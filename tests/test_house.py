@@ -124,3 +124,12 @@ def test_stage_tuning_is_named(stage):
     bare = [hit for path in sorted((FILTERS / stage).glob("*.py")) if path.name != "thresholds.py"
             for hit in tuning_literals(path)]
     assert not bare, f"bare tuning literals in {stage}/ (name them in {stage}/thresholds.py):\n" + "\n".join(bare)
+
+
+def test_every_package_is_installed():
+    """pyproject lists every package folder of filters/ (a missing one is left out of a wheel)."""
+    import tomllib
+
+    listed = set(tomllib.loads((FILTERS.parent / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    folders = {".".join(["lazyrig", *p.parent.relative_to(FILTERS).parts]) for p in FILTERS.rglob("__init__.py")}
+    assert folders <= listed, f"package folders missing from pyproject.toml: {sorted(folders - listed)}"
