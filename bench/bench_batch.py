@@ -1,5 +1,5 @@
 """Batch throughput: 50 procedural mannequins (3 arm poses, heights 1.50-1.95 m, widths 0.9-1.15x)
-rigged with the sample walk through `lazyrig.batch.run_batch` on a local dask cluster of 1 and
+rigged with the sample walk through `lazyrig.batch.run.run_batch` on a local dask cluster of 1 and
 of 2 workers, each run with a fresh preparation cache. Prints scans per minute, the mean
 per-scan wall time and the speed-up. Usage: python bench/bench_batch.py [N_SCANS] [FACE_BUDGET]
 """
@@ -36,7 +36,7 @@ def write_scans(folder: Path, n: int) -> Path:
 
 
 def main() -> None:
-    from lazyrig.batch import run_batch
+    from lazyrig.batch.run import run_batch
 
     n = int(sys.argv[1]) if len(sys.argv) > 1 else N_SCANS
     budget = int(sys.argv[2]) if len(sys.argv) > 2 else FACE_BUDGET

@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     t, _ = best_of(lambda: remove_ground_motion(trans[:, 0], np.array([0.0, 1.0, 0.0])))
     print(f"in place, {f} frames: {t * 1000:.2f} ms")
 
-    from lazyrig.rig import rig_mesh
+    from lazyrig.pipeline.rig import rig_mesh
     from lazyrig.sample import write_sample
 
     with tempfile.TemporaryDirectory() as tmp:

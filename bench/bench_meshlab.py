@@ -62,7 +62,7 @@ def time_mlx(mesh: str, motion: str) -> float:
 def time_batch(motion: str) -> None:
     import pymeshlab
 
-    from lazyrig.batch import run_batch
+    from lazyrig.batch.run import run_batch
 
     with tempfile.TemporaryDirectory() as tmp:
         scans = Path(tmp) / "scans"

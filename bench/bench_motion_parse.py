@@ -57,7 +57,7 @@ def scene_formats() -> None:
     import tempfile
 
     from lazyrig.formats.motion_io import read_motion
-    from lazyrig.rig import rig_mesh
+    from lazyrig.pipeline.rig import rig_mesh
     from lazyrig.sample import write_sample
 
     walk = SHARED / "motions" / "cmu_cgspeed_01_01.bvh"

@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     from lazyrig.formats.gltf_write import gltf_bytes
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.mesh.prepare import prepare_cached
-    from lazyrig.assemble import build_rigged_mesh, fit_motion_skeleton
+    from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
     from lazyrig.skin.attach import skin_prepared
 
     t0 = time.perf_counter()

@@ -54,7 +54,7 @@ def _run_mlx(args) -> int:
 
 
 def _batch(args) -> int:
-    from lazyrig.batch import batch_exit_code, check_motion, run_batch
+    from lazyrig.batch.run import batch_exit_code, check_motion, run_batch
     from lazyrig.outputs import ensure_folder
 
     if not args.motion and not args.script:

@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 
-from lazyrig.batch import batch_exit_code, find_scans, plan_jobs, run_batch
-from lazyrig.batch_cluster import CRASH_REASON
-from lazyrig.batch_scan import ScanResult
+from lazyrig.batch.run import batch_exit_code, find_scans, plan_jobs, run_batch
+from lazyrig.batch.cluster import CRASH_REASON
+from lazyrig.batch.scan import ScanResult
 
 
 pytestmark = pytest.mark.usefixtures("private_cache")  # preparations go to a test-private cache
@@ -126,7 +126,7 @@ def test_a_hung_scan_times_out_on_its_own_wall_time(tmp_path):
 
 
 def test_progress_is_a_bar_on_a_terminal_and_silent_otherwise():
-    from lazyrig.batch_progress import Progress
+    from lazyrig.batch.progress import Progress
 
     class Stream:
         def __init__(self, tty):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from lazyrig.batch_resume import STAMP_NAME
+from lazyrig.batch.resume import STAMP_NAME
 
 pytestmark = pytest.mark.usefixtures("private_cache")
 

@@ -131,12 +131,12 @@ PREFERRED_BVH = "bandai_namco_walk_normal_001.bvh"
 
 def _shared_rig_cases(out: Path) -> list[Case]:
     """Every shared body x one BVH and the ASF/AMC motion through the full pipeline
-    (`lazyrig.rig.rig_mesh` writing the FBX and the GLB from one run), when both exist."""
+    (`lazyrig.pipeline.rig.rig_mesh` writing the FBX and the GLB from one run), when both exist."""
     from conftest import SHARED, shared_motions
     from lazyrig.errors import LazyrigError
-    if importlib.util.find_spec("lazyrig.rig") is None:
+    if importlib.util.find_spec("lazyrig.pipeline.rig") is None:
         return []
-    rig_mesh = getattr(importlib.import_module("lazyrig.rig"), "rig_mesh", None)
+    rig_mesh = getattr(importlib.import_module("lazyrig.pipeline.rig"), "rig_mesh", None)
     if rig_mesh is None:
         return []
     motions = shared_motions()
@@ -168,7 +168,7 @@ def _shared_rig_cases(out: Path) -> list[Case]:
 def _textured_sample_cases(out: Path) -> list[Case]:
     """The textured sample (OBJ + MTL + PNG) through the pipeline: UV layer, material and an
     embedded texture must not disturb any reader (no shared data needed)."""
-    from lazyrig.rig import rig_mesh
+    from lazyrig.pipeline.rig import rig_mesh
     from lazyrig.sample import write_sample
     paths = write_sample(out / "textured_sample", "A", 1.75, textured=True)
     fbx, glb = out / "textured_sample.fbx", out / "textured_sample.glb"
@@ -408,7 +408,7 @@ def test_shared_bodies_went_through_the_pipeline(cases):
     """With the shared data and the rig pipeline present, every body x motion pair is in the
     reader checks above (a pipeline refusal is reported here, not hidden)."""
     from conftest import shared_bodies_with_gt
-    if importlib.util.find_spec("lazyrig.rig") is None or not shared_bodies_with_gt():
+    if importlib.util.find_spec("lazyrig.pipeline.rig") is None or not shared_bodies_with_gt():
         pytest.skip("rig pipeline or shared data absent")
     if os.environ.get("LAZYRIG_FBX_SHARED", "1") == "0":
         pytest.skip("LAZYRIG_FBX_SHARED=0")

@@ -11,7 +11,7 @@ import pygltflib as g
 import pytest
 
 from lazyrig.formats.gltf_write import build_gltf, gltf_bytes, save_gltf
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.rotations import quat_to_matrix
 from lazyrig.sample import write_sample

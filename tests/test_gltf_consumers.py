@@ -15,8 +15,8 @@ from lazyrig.errors import RefusedError
 from lazyrig.formats.gltf_write import save_gltf
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh.prepare import prepare_cached
-from lazyrig.assemble import build_rigged_mesh, fit_motion_skeleton
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
+from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.sample import write_sample
 
 from conftest import REPO, SHARED, shared_bodies_with_gt, shared_motions

@@ -236,7 +236,7 @@ def test_candidates_and_skeleton_layers_on_a_body(tmp_path, body_mesh):
 
 
 def test_match_skin_and_save_on_the_sample(tmp_path, sample):
-    from lazyrig.rig import rig_mesh
+    from lazyrig.pipeline.rig import rig_mesh
 
     ms = pymeshlab.MeshSet()
     load_mesh(ms, sample["mesh"])

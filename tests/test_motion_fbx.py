@@ -21,7 +21,7 @@ from lazyrig.formats.fbx_motion import evaluate_curve, _Curve
 from lazyrig.formats.fbx_transform import fbx_rotation
 from lazyrig.formats.fbx_read import parse_fbx_bytes, properties70, read_fbx_document, split_object_name
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.rotations import quat_to_matrix
 from lazyrig.sample import write_sample
 from lazyrig.model.skeleton import Motion, Skeleton

@@ -15,7 +15,7 @@ from lazyrig.errors import InputError
 from lazyrig.formats.bvh import read_bvh
 from lazyrig.formats.gltf_motion import DEFAULT_FPS, parse_gltf_motion
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.sample import write_sample
 
 from test_motion_fbx import (TOLERANCE, WALK_FRAMES, assert_same_world_joints, blender_walk, fitted_joints_match,

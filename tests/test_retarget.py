@@ -146,7 +146,7 @@ def test_shared_motions_drive_the_fitted_mesh_bones(name):
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.fit.match import motion_to_working
     from lazyrig.mesh.prepare import prepare_cached
-    from lazyrig.assemble import build_rigged_mesh, fit_motion_skeleton
+    from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
 
     p = shared_path("motions", name)
     lm = read_motion(p, p.with_suffix(".amc") if p.suffix == ".asf" else None)

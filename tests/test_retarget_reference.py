@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import shared_path
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.sample import write_sample
 from test_fbx import skinned_vertices
 

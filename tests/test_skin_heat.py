@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.fit.match import fit_skeleton
 from lazyrig.mesh.prepare import prepare_cached
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.sample import write_sample
 from lazyrig.skin.metrics import joint_roles, pair_gaps, shell_gap, shell_pairs
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS

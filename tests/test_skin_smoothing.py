@@ -2,7 +2,7 @@
 picked different bones), without leaking onto joints a vertex may not follow."""
 import numpy as np
 
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.sample import write_sample
 from lazyrig.skin.smoothing import smooth_weights
 from lazyrig.skin.weights import MAX_INFLUENCES

@@ -14,8 +14,8 @@ import numpy as np
 import pygltflib as g
 import pytest
 
-from lazyrig.rig import rig_mesh
-from lazyrig.units import parse_unit, parse_up
+from lazyrig.pipeline.rig import rig_mesh
+from lazyrig.pipeline.units import parse_unit, parse_up
 from lazyrig.sample import build_sample, obj_text, write_sample
 from lazyrig.sample.textured import TEXTURE_COLOURS
 from lazyrig.formats.obj_read import read_obj
@@ -370,7 +370,7 @@ def test_obj_reader_keeps_corners_polygons_groups_and_colours(tmp_path):
 
 
 def test_a_changed_source_falls_back_to_the_welded_mesh_and_says_so(tmp_path, private_cache):
-    from lazyrig.assemble import build_rigged_mesh, export_surface, fit_motion_skeleton
+    from lazyrig.pipeline.assemble import build_rigged_mesh, export_surface, fit_motion_skeleton
     from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.skin.attach import skin_prepared

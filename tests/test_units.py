@@ -1,7 +1,7 @@
 """Units written to FBX GlobalSettings: metres per input unit, as far as the input tells."""
 import pytest
 
-from lazyrig.units import guess_metres_per_unit
+from lazyrig.pipeline.units import guess_metres_per_unit
 
 
 @pytest.mark.parametrize(

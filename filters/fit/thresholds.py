@@ -150,6 +150,7 @@ class FitThresholds:
     c_joint_between: float = 0.6  # a joint placed between two landmarks
     c_joint_shaped: float = 0.3  # a joint placed by the motion's shape (fingers, toes, face)
     c_joint_above_hips: float = 0.2  # a joint above the hips (placed at the hips)
+    low_confidence: float = 0.5  # a joint below this was placed on weak evidence: drawn and counted as weak
     pulled_conf: float = 0.7  # factor for a joint pulled back inside the mesh
 
 

@@ -14,7 +14,7 @@ from lazyrig.meshlab.layers import (FITTED_SKELETON_LAYER, SKINNED_LAYER, attr_n
                                     make_layer)
 from lazyrig.meshlab.registry import FilterError
 from lazyrig.palette import index_colours, ramp_colours
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.rig import rig_mesh
 
 
 def _joint_table(prepared, loaded, fit) -> list[dict]:

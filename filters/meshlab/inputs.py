@@ -6,7 +6,7 @@ import collections
 import os
 from pathlib import Path
 
-from lazyrig.assemble import build_rigged_mesh, fit_motion_skeleton
+from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
 from lazyrig.errors import LazyrigError, RefusedError
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET

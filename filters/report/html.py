@@ -19,13 +19,13 @@ from urllib.parse import quote
 
 from lazyrig.atomic import write_text_atomic
 from lazyrig.errors import InputError
+from lazyrig.fit.thresholds import FIT_THRESHOLDS
 from lazyrig.report.diff import Change, diff_paths, load_any
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 ASSET_DIR = "_review"  # beside index.html
 PAGE_NAME = "index.html"
 LOW_SCAN_MEAN = 0.55  # default of the page's low-confidence filter: a scan whose mean joint confidence is below
-LOW_JOINT = 0.5  # a joint drawn as weak (matches lazyrig.batch_scan.LOW_CONFIDENCE)
 STATUS_ORDER = ("ok", "refused", "failed")
 
 
@@ -59,7 +59,7 @@ def _joint_rows(report: dict | None) -> str:
     for j in report.get("joints") or []:
         conf = j.get("confidence")
         c = float(conf) if isinstance(conf, (int, float)) else 0.0
-        weak = " weak" if c < LOW_JOINT else ""
+        weak = " weak" if c < FIT_THRESHOLDS.low_confidence else ""
         matched = "yes" if j.get("matched") else "no"
         rows.append(f'<tr class="joint{weak}"><td>{esc(j.get("name"))}</td><td>{matched}</td>'
                     f'<td><span class="bar" style="width:{max(0.0, min(c, 1.0)) * 60:.0f}px"></span> {_fmt(conf)}</td>'

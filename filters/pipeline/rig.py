@@ -2,9 +2,9 @@
 
 Used by `lazyrig rig` and by the MeshLab filters. Every output path is checked before any
 work; nothing is written until every step has succeeded; then every output (GLB/glTF, FBX, PNG,
-report) appears by an atomic rename (lazyrig.staging). Several motions give one clip each on the
+report) appears by an atomic rename (lazyrig.pipeline.staging). Several motions give one clip each on the
 skeleton fitted from the first; ClipOptions (in place, frame range, frame rate, bind pose only)
-apply to each (lazyrig.clips). The steps themselves are put together in lazyrig.assemble.
+apply to each (lazyrig.pipeline.clips). The steps themselves are put together in lazyrig.pipeline.assemble.
 """
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lazyrig.assemble import build_rigged_mesh, fit_motion_skeleton, render_fit_png, retarget_motion
-from lazyrig.clips import (ClipOptions, check_fps, clip_name, finish_clip, frame_slice, rest_pose_warning,
+from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton, render_fit_png, retarget_motion
+from lazyrig.pipeline.clips import (ClipOptions, check_fps, clip_name, finish_clip, frame_slice, rest_pose_warning,
                            same_skeleton_problem, unique_clip_names, with_clips)
 from lazyrig.errors import InputError, OutputError
 from lazyrig.fit.match import SkeletonFit
@@ -29,7 +29,7 @@ from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import _r, build_report, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
-from lazyrig.staging import Staging, check_rig_outputs
+from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
 
 @dataclass(frozen=True, eq=False)

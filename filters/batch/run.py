@@ -2,7 +2,7 @@
 deterministic summary.
 
 Every mesh under SCANS_DIR (recursively: every mesh extension of lazyrig.formats.registry) is rigged with the
-motion (`lazyrig.rig.rig_mesh`) or run through an .mlx script, each as one dask task. The
+motion (`lazyrig.pipeline.rig.rig_mesh`) or run through an .mlx script, each as one dask task. The
 cluster is either a `LocalCluster` of `jobs` single-threaded worker processes started here, or
 an existing scheduler (`scheduler="tcp://host:8786"`) whose workers see SCANS_DIR, the motion
 and OUT at the same absolute paths (a shared file system). Both go through one code path.
@@ -23,8 +23,8 @@ writes the summary of what finished; the interrupted scans have no stamp, so a r
 
 Resume: a scan whose stamp is newer than its inputs (mesh, motion, AMC, script), was made
 with the same settings and whose outputs all exist is skipped and keeps its previous status.
-The parts: one scan (lazyrig.batch_scan), resume stamps (lazyrig.batch_resume), progress
-(lazyrig.batch_progress), the dask loop (lazyrig.batch_cluster).
+The parts: one scan (lazyrig.batch.scan), resume stamps (lazyrig.batch.resume), progress
+(lazyrig.batch.progress), the dask loop (lazyrig.batch.cluster).
 """
 from __future__ import annotations
 
@@ -34,10 +34,10 @@ from pathlib import Path
 from typing import Callable
 
 from lazyrig.atomic import write_text_atomic
-from lazyrig.batch_cluster import dask_client, run_on_cluster
-from lazyrig.batch_progress import Progress
-from lazyrig.batch_resume import previous_result, write_stamp
-from lazyrig.batch_scan import STATUSES, ScanJob, ScanResult, run_scan
+from lazyrig.batch.cluster import dask_client, run_on_cluster
+from lazyrig.batch.progress import Progress
+from lazyrig.batch.resume import previous_result, write_stamp
+from lazyrig.batch.scan import STATUSES, ScanJob, ScanResult, run_scan
 from lazyrig.errors import InputError
 from lazyrig.fit.motion_anatomy import analyse_motion
 from lazyrig.formats.motion_io import read_motion

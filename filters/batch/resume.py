@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from lazyrig.atomic import write_text_atomic
-from lazyrig.batch_scan import STATUSES, ScanJob, ScanResult
+from lazyrig.batch.scan import STATUSES, ScanJob, ScanResult
 
 STAMP_NAME = ".lazyrig_scan.json"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from lazyrig.batch_scan import STATUSES, ScanResult
+from lazyrig.batch.scan import STATUSES, ScanResult
 
 class Progress:
     """A tqdm bar on a terminal (done/total, ok/refused/failed, rate, ETA, the scans running

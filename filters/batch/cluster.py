@@ -8,8 +8,8 @@ import time
 from collections import deque
 from typing import Callable
 
-from lazyrig.batch_progress import Progress
-from lazyrig.batch_scan import START_TOPIC, ScanJob, ScanResult, one_line, scan_task
+from lazyrig.batch.progress import Progress
+from lazyrig.batch.scan import START_TOPIC, ScanJob, ScanResult, one_line, scan_task
 from lazyrig.errors import InputError
 
 CRASH_REASON = ("worker process died on every try at this scan (e.g. a segfault reading the file, "

@@ -17,13 +17,13 @@ from pathlib import Path
 from typing import Callable
 
 from lazyrig.errors import LazyrigError, RefusedError
+from lazyrig.fit.thresholds import FIT_THRESHOLDS
 from lazyrig.formats.registry import extensions
 from lazyrig.meshlab.mlx import run_mlx_on_file
-from lazyrig.rig import rig_mesh
+from lazyrig.pipeline.rig import rig_mesh
 
 STATUSES = ("ok", "refused", "failed")
 PNG_NAME = "rig.png"
-LOW_CONFIDENCE = 0.5  # a joint below this was placed on weak evidence (unmatched joints sit at 0.3)
 PR_SET_PDEATHSIG = 1  # Linux prctl option: a signal for this process when its parent dies
 SCAN_CRASH_EXIT = 70  # exit status of a dask worker whose scan process died (EX_SOFTWARE)
 START_TOPIC = "lazyrig-batch-start"  # worker -> client event: a scan started on this worker
@@ -80,7 +80,7 @@ def confidence_summary(report: dict) -> tuple[dict | None, int | None]:
     if not conf:
         return None, count
     return {"mean": round(sum(conf) / len(conf), 4), "min": round(min(conf), 4),
-            "low": sum(c < LOW_CONFIDENCE for c in conf)}, count
+            "low": sum(c < FIT_THRESHOLDS.low_confidence for c in conf)}, count
 
 
 def run_scan(job: ScanJob) -> ScanResult:

@@ -1,0 +1,1 @@
+"""One rig, start to end: `rig.rig_mesh` reads the motions, prepares (or loads) the mesh, fits, skins, retargets every clip (`clips`), assembles the rigged mesh (`assemble`), and writes the outputs staged then moved into place (`staging`); `units` reads the mesh's unit and up axis."""
