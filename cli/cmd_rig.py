@@ -42,7 +42,8 @@ def register(subparsers) -> None:
                    help="AMC frames for an ASF skeleton (repeatable: with one ASF, one clip per AMC; with several "
                         "ASFs, one AMC each in order). An ASF without --amc gives the rest pose, with a warning")
     p.add_argument("--report", metavar="FILE", help="write the JSON report (schema lazyrig.report/1) here (default: none)")
-    p.add_argument("--png", metavar="FILE", help="draw the fitted skeleton in the mesh, front and side, to this .png (default: none)")
+    p.add_argument("--png", metavar="FILE", help="draw the fitted skeleton in the mesh, front and side, to this .png; joints of low confidence "
+                   "as large yellow dots (default: none)")
     root = p.add_mutually_exclusive_group()
     root.add_argument("--in-place", action="store_true",
                       help="remove the root's travel on the ground plane (vertical motion kept)")
@@ -78,7 +79,7 @@ def register(subparsers) -> None:
 
 
 def _up_axis(text: str):
-    from lazyrig.units import parse_up
+    from lazyrig.pipeline.units import parse_up
 
     try:
         return parse_up(text)
@@ -87,7 +88,7 @@ def _up_axis(text: str):
 
 
 def _unit(text: str):
-    from lazyrig.units import parse_unit
+    from lazyrig.pipeline.units import parse_unit
 
     try:
         return parse_unit(text)
@@ -97,7 +98,7 @@ def _unit(text: str):
 
 def clip_options(args: argparse.Namespace):
     """The ClipOptions of the command line, validated (InputError on a bad value)."""
-    from lazyrig.clips import ClipOptions, check_fps, parse_frame_range
+    from lazyrig.pipeline.clips import ClipOptions, check_fps, parse_frame_range
 
     check_fps(args.fps)
     frames = parse_frame_range(args.frames) if args.frames is not None else None
@@ -106,8 +107,8 @@ def clip_options(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     from lazyrig.errors import InputError
-    from lazyrig.clips import motion_pairs
-    from lazyrig.rig import rig_mesh
+    from lazyrig.pipeline.clips import motion_pairs
+    from lazyrig.pipeline.rig import rig_mesh
 
     motions = list(args.motion) + list(args.more_motions)
     if not motions:

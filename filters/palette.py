@@ -14,7 +14,8 @@ ROLE_RGB = {
     "right_leg": (255, 140, 0),
     "other": (60, 60, 60),
 }
-JOINT_RGB = (20, 220, 20)  # the joints drawn over the bones of a fit
+JOINT_RGB = (20, 20, 20)  # the joints drawn over the bones of a fit ...
+WEAK_JOINT_RGB = (255, 220, 0)  # ... and, larger, those of low confidence (a colour no chain has)
 
 # Fixed, distinguishable colours (RGBA 0..1) for ids 0, 1, 2, ... (they repeat past the end).
 INDEX_RGBA = np.array(

@@ -16,6 +16,7 @@ from lazyrig.atomic import write_bytes_atomic
 
 BACKGROUND = (250, 250, 250)
 MESH_RGB = np.array([190.0, 196.0, 205.0])
+POINT_RADIUS = 3  # pixels of a dot
 
 
 def encode_png(image: np.ndarray) -> bytes:
@@ -100,7 +101,7 @@ def render_views(
     vertices: np.ndarray,
     faces: np.ndarray,
     polylines: Sequence[tuple[np.ndarray, tuple[int, int, int]]] = (),
-    points: Sequence[tuple[np.ndarray, tuple[int, int, int]]] = (),
+    points: Sequence[tuple] = (),
     path: str | None = None,
     up=(0.0, 1.0, 0.0),
     front=(0.0, 0.0, 1.0),
@@ -109,7 +110,8 @@ def render_views(
     """Draw front and side views of a mesh with polylines and dots; write a PNG if `path`.
 
     `up`/`front` are the body's axes in the coordinates of `vertices`; polylines and points
-    are (points (n, 3), rgb) pairs in the same coordinates. Returns the (size, 2*size, 3) image."""
+    are (points (n, 3), rgb) pairs in the same coordinates, points optionally with a dot radius in
+    pixels as a third item (default POINT_RADIUS). Returns the (size, 2*size, 3) image."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     up = np.asarray(up, dtype=np.float64)
@@ -144,8 +146,8 @@ def render_views(
         img = _rasterize(project(v), w[:, dz] * sz, f, shade, (size, size))
         for pts, rgb in polylines:
             _stamp(img, _polyline_pixels(project(pts)), rgb, 1)
-        for pts, rgb in points:
-            _stamp(img, project(pts), rgb, 3)
+        for pts, rgb, *radius in points:
+            _stamp(img, project(pts), rgb, radius[0] if radius else POINT_RADIUS)
         views.append(img)
     image = np.concatenate(views, axis=1)
     if path is not None:
