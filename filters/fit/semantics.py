@@ -294,7 +294,20 @@ def skeleton_semantics(skeleton, up: np.ndarray | None = None, **kwargs) -> Join
     return compute_semantics(skeleton.rest_positions, skeleton.parents, up, **kwargs)
 
 
-def _best_mirror(rel: np.ndarray, tree, axis: int, th: FitThresholds) -> tuple[float, np.ndarray]:
+NEAREST_CHUNK = 4096  # query points per block of the brute-force nearest-joint search (bounds memory)
+
+
+def nearest_distance(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """Distance from each point to its nearest joint, brute force in blocks: a skeleton has a few
+    hundred joints at most, so this beats building a k-d tree (and importing scipy.spatial)."""
+    out = np.empty(len(points))
+    for start in range(0, len(points), NEAREST_CHUNK):
+        block = points[start:start + NEAREST_CHUNK]
+        out[start:start + len(block)] = np.sqrt(np.min(((block[:, None, :] - joints[None, :, :]) ** 2).sum(axis=2), axis=1))
+    return out
+
+
+def _best_mirror(rel: np.ndarray, axis: int, th: FitThresholds) -> tuple[float, np.ndarray]:
     """Best mirror plane containing coordinate axis `axis` (through the origin): (misfit, normal).
 
     The misfit is the mean distance from each reflected joint to the nearest joint; the plane's
@@ -305,7 +318,7 @@ def _best_mirror(rel: np.ndarray, tree, axis: int, th: FitThresholds) -> tuple[f
         normals = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2  # (k, 3)
         dots = rel @ normals.T  # (J, k)
         mirrored = rel[None, :, :] - 2.0 * dots.T[:, :, None] * normals[:, None, :]
-        d, _ = tree.query(mirrored.reshape(-1, 3))
+        d = nearest_distance(mirrored.reshape(-1, 3), rel)
         return d.reshape(len(theta), -1).mean(axis=1)
 
     coarse_step, fine_step = th.mirror_coarse_step_deg, th.mirror_fine_step_deg
@@ -327,8 +340,6 @@ def skeleton_up(positions: np.ndarray, parents: np.ndarray, thresholds: FitThres
     plane through the fork); the two axes whose planes fit best are up and front, and up is the
     longer of the two (a body is taller than it is deep, in any of these poses). Its sign: the
     trunk (the middle chains, ending in the head) rises from the fork, the legs hang below."""
-    from scipy.spatial import cKDTree
-
     pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     parents = np.asarray(parents, dtype=np.int64)
     n_children = np.bincount(parents[1:], minlength=len(parents))
@@ -336,8 +347,7 @@ def skeleton_up(positions: np.ndarray, parents: np.ndarray, thresholds: FitThres
     rel = pos - pos[fork]
     extent = np.ptp(pos, axis=0) if len(pos) > 1 else np.ones(3)
     size = float(extent.max()) or 1.0
-    tree = cKDTree(rel)
-    fits = [_best_mirror(rel, tree, a, thresholds) for a in range(3)]
+    fits = [_best_mirror(rel, a, thresholds) for a in range(3)]
     best_two = sorted(range(3), key=lambda a: (fits[a][0], -extent[a], a))[:2]
     axis = max(best_two, key=lambda a: (extent[a], -a))
     up = np.zeros(3)
