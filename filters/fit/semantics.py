@@ -303,7 +303,8 @@ def nearest_distance(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
     out = np.empty(len(points))
     for start in range(0, len(points), NEAREST_CHUNK):
         block = points[start:start + NEAREST_CHUNK]
-        out[start:start + len(block)] = np.sqrt(np.min(((block[:, None, :] - joints[None, :, :]) ** 2).sum(axis=2), axis=1))
+        d = [block[:, None, k] - joints[None, :, k] for k in range(3)]  # per coordinate: no (B, J, 3) temporary
+        out[start:start + len(block)] = np.sqrt((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).min(axis=1))
     return out
 
 
