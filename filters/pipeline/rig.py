@@ -27,7 +27,7 @@ from lazyrig.mesh import DEFAULT_FACE_BUDGET
 from lazyrig.mesh.prepare import prepare_cached, prepare_mesh
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
-from lazyrig.report.build import _r, build_report, report_text
+from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
 from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
@@ -214,12 +214,12 @@ def report_additions(rigged: RiggedMesh, loaded: list, options: ClipOptions, war
         "in_place": options.in_place,
         "root_motion": "in_place" if options.in_place else "keep",
         "frames": None if options.frames is None else list(options.frames),
-        "fps": None if options.fps is None else _r(options.fps),
+        "fps": None if options.fps is None else report_number(options.fps),
         "bind_pose_only": options.bind_pose_only,
     }
     out["clips"] = [
         {"name": c.name, "motion": str(lm.path), "amc": lm.amc_path, "frames": c.n_frames,
-         "frame_time": _r(c.frame_time), "duration_s": _r((c.n_frames - 1) * c.frame_time)}
+         "frame_time": report_number(c.frame_time), "duration_s": report_number((c.n_frames - 1) * c.frame_time)}
         for c, lm in zip(rigged.animation_clips(), loaded)
     ]
     return out

@@ -18,13 +18,14 @@ SCHEMA = "lazyrig.report/1"
 DIGITS = 6
 
 
-def _r(x) -> float:
+def report_number(x) -> float:
+    """`x` rounded to the report's DIGITS, -0.0 written as 0.0 (reports are compared as bytes)."""
     v = round(float(x), DIGITS)
     return 0.0 if v == 0 else v
 
 
 def _vec(v) -> list[float]:
-    return [_r(x) for x in np.asarray(v, dtype=np.float64).reshape(-1)]
+    return [report_number(x) for x in np.asarray(v, dtype=np.float64).reshape(-1)]
 
 
 def _symmetry(fit) -> dict:
@@ -33,10 +34,10 @@ def _symmetry(fit) -> dict:
     out = {"symmetric": bool(sym.get("symmetric", False)), "mirrored": list(sym.get("mirrored", [])),
            "fit": "mirror pairs" if sym.get("mirrored") else "per side"}
     if "normal" in sym:
-        out["plane_normal"] = [_r(x) for x in sym["normal"]]
-        out["plane_offset"] = _r(sym["offset"])
-        out["unmirrored_share"] = _r(sym["residual"])
-        out["limbs_unmirrored_share"] = {k: _r(v) for k, v in sorted(sym.get("limbs", {}).items())}
+        out["plane_normal"] = [report_number(x) for x in sym["normal"]]
+        out["plane_offset"] = report_number(sym["offset"])
+        out["unmirrored_share"] = report_number(sym["residual"])
+        out["limbs_unmirrored_share"] = {k: report_number(v) for k, v in sorted(sym.get("limbs", {}).items())}
     if sym.get("sides_disagreed"):
         out["sides_disagreed"] = list(sym["sides_disagreed"])
     return out
@@ -63,13 +64,13 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
         "skinning": _skinning(fit, skin, timings),
         "animation": {
             "frames": int(rigged.n_frames),
-            "frame_time": _r(rigged.frame_time),
-            "root_scale": _r(rigged.metadata.get("root_scale", 1.0)),
+            "frame_time": report_number(rigged.frame_time),
+            "root_scale": report_number(rigged.metadata.get("root_scale", 1.0)),
         },
         "outputs": outputs,
         "export_mesh": rigged.metadata.get("export_mesh", {}),
         "gltf_frame": gltf_frame_info(rigged),
-        "timings_s": {k: (_r(v) if isinstance(v, (int, float)) else v) for k, v in timings.items()},
+        "timings_s": {k: (report_number(v) if isinstance(v, (int, float)) else v) for k, v in timings.items()},
     }
 
 
@@ -84,7 +85,7 @@ def _mesh(prepared, mesh_path: str) -> dict:
         "up": _vec(frame.up),
         "front": _vec(frame.front),
         "pose": prepared.pose,
-        "height": _r(prepared.height),
+        "height": report_number(prepared.height),
     }
 
 
@@ -98,7 +99,7 @@ def _motion(loaded_motion, fit, motion_path: str) -> dict:
         "format": loaded_motion.format,
         "joints": int(motion.skeleton.n_joints),
         "frames": int(motion.n_frames),
-        "frame_time": _r(motion.frame_time),
+        "frame_time": report_number(motion.frame_time),
         "analysed_pose": fit.anatomy.pose_source,
         "up": _vec(sem.up),
         "facing": _vec(sem.facing),
@@ -123,13 +124,13 @@ def _joints(prepared, skel, fit) -> list[dict]:
             "semantics": {
                 "orientation": int(sem.orientation[j]),
                 "degree": int(sem.degree[j]),
-                "distance": _r(sem.distance[j]),
+                "distance": report_number(sem.distance[j]),
                 "magic_number": int(sem.magic_number[j]),
             },
             "matched": bool(fit.matched[j]),
             "candidate": int(fit.candidate[j]) if fit.candidate[j] >= 0 else None,
             "position": _vec(positions[j]),
-            "confidence": _r(fit.confidence[j]),
+            "confidence": report_number(fit.confidence[j]),
             "reason": fit.reasons[j],
             "pulled_inside": bool(fit.pulled_inside[j]),
         })
