@@ -293,7 +293,6 @@ def test_batch_over_scans_with_bad_files_parallel_resume_and_diff(tmp_path, caps
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("LAZYRIG_SLOW"), reason="set LAZYRIG_SLOW=1 to batch every shared mesh")
 def test_batch_over_every_shared_mesh(tmp_path):
     from conftest import shared_path
 

@@ -3,7 +3,6 @@ CLI, cache, and input handling."""
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 import pymeshlab
@@ -13,14 +12,11 @@ from conftest import SHARED, shared_bodies_with_gt, shared_path
 from lazyrig.cli.main import main as cli_main
 from lazyrig.errors import InputError, RefusedError
 from lazyrig.mesh.io import file_sha256, read_working_mesh
-from lazyrig.mesh.prepare import prepare_cached, read_prepared, prepare_mesh, save_prepared
+from lazyrig.mesh.prepare import prepare_cached, prepare_mesh, read_prepared
 from mesh_eval import JOINT_CHAIN, score_body
 
 TOLERANCE = 0.03  # of body height
 ROLES = ("spine", "head", "left_arm", "right_arm", "left_leg", "right_leg")
-# Bodies known to fail would be listed here (xfail, not strict) so that they stay visible;
-# none at present.
-KNOWN_WEAK: set = set()
 _RESULTS: dict = {}
 
 
@@ -46,11 +42,7 @@ def table(artifacts_dir):
 
 
 @pytest.mark.shared
-@pytest.mark.parametrize(
-    "name",
-    [pytest.param(n, marks=pytest.mark.xfail(reason="known weak body", strict=False)) if n in KNOWN_WEAK else n
-     for n in (shared_bodies_with_gt() or ["makehuman_base"])],
-)
+@pytest.mark.parametrize("name", shared_bodies_with_gt() or ["makehuman_base"])
 def test_gt_joints_lie_on_their_chains(name, table, artifacts_dir):
     canon = json.loads(shared_path("canon.json").read_text())
     p = _prepared(name)
