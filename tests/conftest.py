@@ -1,13 +1,27 @@
 """Shared fixtures: the project's own sample data and, when present, ../shared/data."""
 from __future__ import annotations
 
+import json
 import os
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
+JS = REPO / "tests" / "js"  # the JavaScript consumers (gltf-validator, three.js pages)
+
+
+def validate_gltf(paths, timeout: float = 600) -> list[dict]:
+    """Khronos glTF validator reports (tests/js/validate.mjs, one node process for all `paths`);
+    skips when node or the validator is not installed."""
+    if shutil.which("node") is None or not (JS / "node_modules" / "gltf-validator").is_dir():
+        pytest.skip("node or gltf-validator not installed (run .ci/install_consumers)")
+    out = subprocess.run(["node", str(JS / "validate.mjs"), *map(str, paths)], capture_output=True, text=True,
+                         timeout=timeout, check=True)
+    return [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
 
 
 def shared_path(*parts: str) -> Path:

@@ -17,11 +17,12 @@ import pytest
 
 from lazyrig.batch.resume import STAMP_NAME
 
+from conftest import JS
+
 pytestmark = pytest.mark.usefixtures("private_cache")
 
 HOSTILE = "<img src=x onerror=alert(1)>.obj"
 BIN = Path(sys.executable).parent
-JS = Path(__file__).resolve().parent / "js"
 FACE_BUDGET = "6000"  # small working meshes keep the suite quick; the method is the same
 EXPECT = {"tall_T.obj": "ok", "short_A.obj": "ok", "mid_V.obj": "ok", HOSTILE: "ok", "torus.ply": "refused",
           "bad/corrupt.ply": "failed", "bad/empty.stl": "failed"}

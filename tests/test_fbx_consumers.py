@@ -19,10 +19,10 @@ import pytest
 
 from lazyrig.formats.fbx_write import save_fbx
 from lazyrig.model.rigged import RiggedMesh
+from conftest import JS
 from local_server import serve_pages
 from test_fbx import chain_rig, skinned_vertices, tree_rig
 
-JS = Path(__file__).resolve().parent / "js"
 TOLERANCE = 0.01  # of body height
 
 

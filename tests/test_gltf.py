@@ -2,9 +2,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pygltflib as g
@@ -16,9 +13,8 @@ from lazyrig.model.rigged import RiggedMesh
 from lazyrig.rotations import quat_to_matrix
 from lazyrig.sample import write_sample
 
-from conftest import REPO
+from conftest import validate_gltf
 
-JS = REPO / "tests" / "js"
 COMPONENT = {g.FLOAT: np.float32, g.UNSIGNED_SHORT: np.uint16, g.UNSIGNED_INT: np.uint32, g.UNSIGNED_BYTE: np.uint8}
 WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
 
@@ -31,14 +27,6 @@ def accessor_array(doc: g.GLTF2, blob: bytes, index: int) -> np.ndarray:
     n = acc.count * WIDTH[acc.type]
     data = np.frombuffer(blob, dtype=dtype, count=n, offset=start)
     return data.reshape(acc.count, WIDTH[acc.type]) if WIDTH[acc.type] > 1 else data
-
-
-def validate(paths: list[Path]) -> list[dict]:
-    """Run the Khronos validator (tests/js/validate.mjs) over files in one node process."""
-    if shutil.which("node") is None or not (JS / "node_modules" / "gltf-validator").is_dir():
-        pytest.skip("node or gltf-validator not installed (run .ci/install_consumers)")
-    out = subprocess.run(["node", str(JS / "validate.mjs"), *map(str, paths)], capture_output=True, text=True, timeout=900, check=True)
-    return [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +154,7 @@ def test_gltf_text_variant_embeds_its_buffer(run):
 
 def test_validator_reports_nothing(run):
     _, d = run
-    reports = validate([d / "out.glb", d / "out.gltf"])
+    reports = validate_gltf([d / "out.glb", d / "out.gltf"], timeout=900)
     for r in reports:
         assert r["errors"] == 0 and r["warnings"] == 0, r
 
@@ -178,5 +166,5 @@ def test_single_frame_motion_exports_a_valid_clip(run, tmp_path):
     save_gltf(one, str(tmp_path / "one.glb"))
     doc = g.GLTF2.load(str(tmp_path / "one.glb"))
     assert doc.accessors[doc.animations[0].samplers[0].input].count == 2
-    assert validate([tmp_path / "one.glb"])[0]["errors"] == 0
+    assert validate_gltf([tmp_path / "one.glb"])[0]["errors"] == 0
     assert gltf_bytes(one)[:4] == b"glTF"

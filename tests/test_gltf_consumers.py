@@ -19,16 +19,10 @@ from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
 from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.sample import write_sample
 
-from conftest import REPO, SHARED, shared_bodies_with_gt, shared_motions
+from conftest import JS, SHARED, shared_bodies_with_gt, shared_motions, validate_gltf
 from local_server import serve_pages
 
-JS = REPO / "tests" / "js"
 pytestmark = pytest.mark.consumer
-
-
-def _need_validator():
-    if shutil.which("node") is None or not (JS / "node_modules" / "gltf-validator").is_dir():
-        pytest.skip("node or gltf-validator not installed (run .ci/install_consumers)")
 
 
 def _load_motion(name: str):
@@ -62,12 +56,10 @@ def matrix(tmp_path_factory):
 
 
 def test_validator_passes_every_body_x_motion(matrix):
-    _need_validator()
     files, refused, total = matrix
     print(f"{len(files)} GLBs of {total}; refused by preparation: {refused}")
     assert len(files) + len(refused) * len(shared_motions()) == total
-    out = subprocess.run(["node", str(JS / "validate.mjs"), *map(str, files)], capture_output=True, text=True, timeout=1800, check=True)
-    reports = [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
+    reports = validate_gltf(files, timeout=1800)
     assert len(reports) == len(files)
     bad = [r for r in reports if r["errors"] or r["warnings"]]
     assert not bad, bad[:3]

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REPO, shared_path
+from conftest import shared_path, validate_gltf
 from lazyrig.cli.main import main
 from lazyrig.errors import InputError
 from lazyrig.formats.bvh import read_bvh
@@ -26,7 +26,6 @@ from lazyrig.rotations import quat_to_matrix
 from lazyrig.sample import write_sample
 from lazyrig.model.skeleton import Motion, Skeleton
 
-JS = REPO / "tests" / "js"
 WALK_FRAMES = 240  # frames of the CMU walk exported through Blender (enough for two steps; quick)
 TOLERANCE = 1e-4  # of the skeleton's height, as issue 12 asks
 
@@ -141,15 +140,6 @@ def rigged_reference(rigged) -> Motion:
                   np.zeros(rigged.n_joints, dtype=bool))
     return Motion(sk, rigged.frame_time, rigged.anim_translations[:, 0], quat_to_matrix(rigged.anim_rotations),
                   rigged.anim_translations)
-
-
-def validate_glbs(paths) -> list[dict]:
-    """Khronos glTF validator reports (skip when node or the validator is missing)."""
-    if shutil.which("node") is None or not (JS / "node_modules" / "gltf-validator").is_dir():
-        pytest.skip("node or gltf-validator not installed (run .ci/install_consumers)")
-    out = subprocess.run(["node", str(JS / "validate.mjs"), *map(str, paths)], capture_output=True, text=True,
-                         timeout=600, check=True)
-    return [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
 
 
 def fitted_joints_match(mesh: Path, motions: dict[str, Path], tmp_path: Path) -> dict[str, Path]:
@@ -341,7 +331,7 @@ def test_blender_fbx_has_the_bvh_world_joints_on_every_frame(walk):
 @pytest.mark.slow
 def test_rig_with_blender_fbx_fits_the_same_joints_and_validates(walk, sample, tmp_path):
     outputs = fitted_joints_match(sample["mesh"], {"bvh": walk["bvh"], "fbx": walk["fbx"]}, tmp_path)
-    reports = validate_glbs([outputs["fbx"]])
+    reports = validate_gltf([outputs["fbx"]])
     assert not reports[0]["errors"] and not reports[0]["warnings"], reports[0]
 
 

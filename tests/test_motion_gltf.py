@@ -18,8 +18,9 @@ from lazyrig.formats.motion_io import read_motion
 from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.sample import write_sample
 
+from conftest import validate_gltf
 from test_motion_fbx import (TOLERANCE, WALK_FRAMES, assert_same_world_joints, blender_walk, fitted_joints_match,
-                             rigged_reference, validate_glbs)
+                             rigged_reference)
 
 
 @pytest.fixture(scope="module")
@@ -197,7 +198,7 @@ def test_blender_glb_has_the_bvh_world_joints_on_every_frame(walk):
 @pytest.mark.slow
 def test_rig_with_blender_glb_fits_the_same_joints_and_validates(walk, sample, tmp_path):
     outputs = fitted_joints_match(sample["mesh"], {"bvh": walk["bvh"], "glb": walk["glb"]}, tmp_path)
-    reports = validate_glbs([outputs["glb"]])
+    reports = validate_gltf([outputs["glb"]])
     assert not reports[0]["errors"] and not reports[0]["warnings"], reports[0]
 
 

@@ -20,12 +20,11 @@ from lazyrig.animate.retarget import remove_ground_motion, resample_clip, slerp_
 from lazyrig.sample import write_sample
 from lazyrig.model.skeleton import Motion, Skeleton
 
-from conftest import REPO, shared_path
+from conftest import JS, shared_path, validate_gltf
 from local_server import serve_pages
 from test_fbx import read_fbx
 from test_rig_cli import CHAIN_BVH
 
-JS = REPO / "tests" / "js"
 IN_PLACE_TOLERANCE_M = 0.01  # the bound: the root within 1 cm of its start on the ground plane
 TRAVEL_HEIGHTS_PER_S = 0.7  # forward speed (body heights a second) added to the sample walk so it travels
 
@@ -96,14 +95,6 @@ def fbx_stacks(path: Path) -> list[tuple[str, int]]:
     return stacks
 
 
-def validate(files: list[Path]) -> list[dict]:
-    if shutil.which("node") is None or not (JS / "node_modules" / "gltf-validator").is_dir():
-        pytest.skip("node or gltf-validator not installed (run .ci/install_consumers)")
-    out = subprocess.run(["node", str(JS / "validate.mjs"), *map(str, files)], capture_output=True, text=True,
-                         timeout=600, check=True)
-    return [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
-
-
 # --------------------------------------------------------------------------- several motions
 
 def test_two_motions_give_two_named_animations_and_two_fbx_stacks(data, two_clips):
@@ -154,7 +145,7 @@ def test_second_clip_is_the_second_motion_retargeted(data, two_clips):
 
 
 def test_glb_with_two_animations_validates_clean(two_clips):
-    reports = validate([two_clips / "m.glb"])
+    reports = validate_gltf([two_clips / "m.glb"])
     assert reports[0]["errors"] == 0 and reports[0]["warnings"] == 0, reports
 
 
@@ -329,7 +320,7 @@ def test_fps_resamples_every_clip(data, tmp_path):
     np.testing.assert_allclose(root_track(out), root_track(full)[::2], atol=1e-6)  # 30 -> 15 fps: every other frame
     rep = json.loads((tmp_path / "r.json").read_text())
     assert rep["options"]["fps"] == 15 and all(c["frame_time"] == pytest.approx(1 / 15, abs=1e-6) for c in rep["clips"])
-    reports = validate([out])
+    reports = validate_gltf([out])
     assert reports[0]["errors"] == 0 and reports[0]["warnings"] == 0, reports
 
 
@@ -354,7 +345,7 @@ def test_bind_pose_only_has_no_animation_and_validates(data, tmp_path):
     assert objects.find("Deformer") and not objects.find("AnimationCurveNode")
     rep = json.loads((tmp_path / "r.json").read_text())
     assert rep["options"]["bind_pose_only"] is True and rep["clips"] == []
-    reports = validate([glb])
+    reports = validate_gltf([glb])
     assert reports[0]["errors"] == 0 and reports[0]["warnings"] == 0, reports
 
 

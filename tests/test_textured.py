@@ -20,10 +20,9 @@ from lazyrig.sample import build_sample, obj_text, write_sample
 from lazyrig.sample.textured import TEXTURE_COLOURS
 from lazyrig.formats.obj_read import read_obj
 
-from conftest import REPO, shared_path
+from conftest import JS, shared_path, validate_gltf
 from local_server import serve_pages
 
-JS = REPO / "tests" / "js"
 HEIGHT = 1.75
 PIXEL_SHARE = 0.01  # each texture colour covers at least this share of the rendered frame
 
@@ -36,14 +35,6 @@ def _accessor(doc: g.GLTF2, index: int) -> np.ndarray:
     blob = doc.binary_blob()
     start = (view.byteOffset or 0) + (acc.byteOffset or 0)
     return np.frombuffer(blob, dtype=dtype, count=acc.count * size, offset=start).reshape(acc.count, size)
-
-
-def _validate(paths) -> list[dict]:
-    if shutil.which("node") is None or not (JS / "node_modules" / "gltf-validator").is_dir():
-        pytest.skip("node or gltf-validator not installed (run .ci/install_consumers)")
-    out = subprocess.run(["node", str(JS / "validate.mjs"), *map(str, paths)], capture_output=True, text=True,
-                         timeout=600, check=True)
-    return [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +74,7 @@ def test_glb_keeps_vertices_uvs_and_embeds_the_texture(textured):
     d, paths, runs, _ = textured
     src = read_obj(paths["textured_mesh"])
     png = paths["texture"].read_bytes()
-    reports = _validate([runs[k][1] for k in runs])
+    reports = validate_gltf([runs[k][1] for k in runs])
     assert all(r["errors"] == 0 and r["warnings"] == 0 for r in reports), reports
     for kind, (run, glb, _) in runs.items():
         doc = g.GLTF2.load(str(glb))
@@ -211,7 +202,8 @@ def test_zup_centimetre_body_comes_out_of_gltf_y_up_in_metres(tmp_path, private_
     mesh = _zup_cm_obj(tmp_path / "zup_cm.obj")
     glb, fbx = tmp_path / "zup.glb", tmp_path / "zup.fbx"
     run = rig_mesh(str(mesh), str(paths["motion"]), outputs=[str(glb), str(fbx)])
-    assert _validate([glb])[0]["errors"] == 0 and _validate([glb])[0]["warnings"] == 0
+    report = validate_gltf([glb])[0]
+    assert report["errors"] == 0 and report["warnings"] == 0
     doc = g.GLTF2.load(str(glb))
     pos = _accessor(doc, doc.meshes[0].primitives[0].attributes.POSITION)
     lo, hi = pos.min(axis=0), pos.max(axis=0)
@@ -257,7 +249,7 @@ def test_shared_zup_centimetre_body_stands_as_tall_as_its_decimetre_original(tmp
     for name, mesh in (("zup", zup), ("base", base)):
         glb = tmp_path / f"{name}.glb"
         rig_mesh(str(mesh), str(motion), outputs=[str(glb)])
-        r = _validate([glb])[0]
+        r = validate_gltf([glb])[0]
         assert r["errors"] == 0 and r["warnings"] == 0, r
         doc = g.GLTF2.load(str(glb))
         pos = _accessor(doc, doc.meshes[0].primitives[0].attributes.POSITION)
@@ -284,7 +276,7 @@ def test_a_skinned_glb_as_input_gets_its_old_skin_replaced(textured, tmp_path):
 def _check_fbx_input(fbx: Path, motion: Path, out: Path, src) -> None:
     glb = out / f"{fbx.stem}_again.glb"
     run = rig_mesh(str(fbx), str(motion), outputs=[str(glb)])
-    r = _validate([glb])[0]
+    r = validate_gltf([glb])[0]
     assert r["errors"] == 0 and r["warnings"] == 0, r
     info = run.report["export_mesh"]
     assert info["vertices"] == len(src.vertices) and info["unmatched_vertices"] == 0 and info["textures"] == 1
@@ -338,7 +330,7 @@ def test_a_ply_keeps_its_vertex_colours_and_uvs(tmp_path, private_cache):
     ms.save_current_mesh(str(ply), save_vertex_color=True, save_vertex_coord=True, binary=True)
     glb, fbx = tmp_path / "coloured.glb", tmp_path / "coloured.fbx"
     run = rig_mesh(str(ply), str(paths["motion"]), outputs=[str(glb), str(fbx)])
-    r = _validate([glb])[0]
+    r = validate_gltf([glb])[0]
     assert r["errors"] == 0 and r["warnings"] == 0, r
     doc = g.GLTF2.load(str(glb))
     prim = doc.meshes[0].primitives[0]
