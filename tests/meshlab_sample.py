@@ -12,12 +12,7 @@ from pathlib import Path
 @functools.lru_cache(maxsize=4)
 def sample_files(pose: str = "T", height: float = 1.75) -> dict[str, Path]:
     """{"mesh", "motion", ...} of `lazyrig.sample.write_sample(dir, pose, height)`."""
-    import pytest
-
-    try:
-        from lazyrig import sample
-    except ImportError:
-        pytest.skip("lazyrig.sample is not available")
+    from lazyrig import sample
 
     version = hashlib.sha256(inspect.getsource(sample).encode()).hexdigest()[:12]
     folder = Path(tempfile.gettempdir()) / f"lazyrig_meshlab_sample_{version}_{pose}_{height}"

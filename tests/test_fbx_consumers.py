@@ -5,7 +5,6 @@ an independent numpy linear-blend skinning of the same rig (and the GLB, when th
 is there) within 1% of height. Skips cleanly when a reader is not installed."""
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import re
@@ -17,9 +16,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lazyrig.errors import LazyrigError
 from lazyrig.formats.fbx_write import save_fbx
+from lazyrig.formats.gltf_write import save_gltf
+from lazyrig.formats.motion_io import read_motion
 from lazyrig.model.rigged import RiggedMesh
-from conftest import JS
+from lazyrig.pipeline.rig import rig_mesh
+from conftest import JS, SHARED, shared_bodies_with_gt, shared_motions
 from local_server import serve_pages
 from test_fbx import chain_rig, skinned_vertices, tree_rig
 
@@ -59,25 +62,13 @@ def with_unweighted_leaf(rig: RiggedMesh) -> RiggedMesh:
                          "anim_rotations": rot, "anim_translations": tr})
 
 
-def _glb_writer():
-    if importlib.util.find_spec("lazyrig.formats.gltf_write") is None:
-        return None
-    module = importlib.import_module("lazyrig.formats.gltf_write")
-    return getattr(module, "save_glb", None) or getattr(module, "save_gltf", None)
-
-
 def _read_shared_motion(path: Path):
-    """A shared motion file as a lazyrig Motion (BVH always; ASF/AMC when its reader exists)."""
-    if importlib.util.find_spec("lazyrig.formats.motion_io") is not None:
-        from lazyrig.formats.motion_io import read_motion
-        amc = None
-        if path.suffix.lower() == ".asf":
-            found = sorted(path.parent.glob(path.stem + "*.amc"))
-            amc = found[0] if found else None
-        return read_motion(path, amc=amc).motion
-    if path.suffix.lower() == ".bvh":
-        from lazyrig.formats.bvh import read_bvh
-        return read_bvh(path)
+    """A shared motion file as a lazyrig Motion (an ASF with the first AMC beside it)."""
+    amc = None
+    if path.suffix.lower() == ".asf":
+        found = sorted(path.parent.glob(path.stem + "*.amc"))
+        amc = found[0] if found else None
+    return read_motion(path, amc=amc).motion
     return None
 
 
@@ -96,7 +87,6 @@ def motion_tube_rig(motion, name: str) -> RiggedMesh:
 
 
 def _shared_motion_cases(out: Path) -> list[Case]:
-    from conftest import SHARED, shared_motions
     cases = []
     for motion_name in shared_motions():
         motion = _read_shared_motion(SHARED / "motions" / motion_name)
@@ -117,7 +107,6 @@ def full_matrix() -> bool:
 
 
 def pipeline_bodies() -> list[str]:
-    from conftest import shared_bodies_with_gt
     bodies = shared_bodies_with_gt()
     if full_matrix():
         return bodies
@@ -132,13 +121,6 @@ PREFERRED_BVH = "bandai_namco_walk_normal_001.bvh"
 def _shared_rig_cases(out: Path) -> list[Case]:
     """Every shared body x one BVH and the ASF/AMC motion through the full pipeline
     (`lazyrig.pipeline.rig.rig_mesh` writing the FBX and the GLB from one run), when both exist."""
-    from conftest import SHARED, shared_motions
-    from lazyrig.errors import LazyrigError
-    if importlib.util.find_spec("lazyrig.pipeline.rig") is None:
-        return []
-    rig_mesh = getattr(importlib.import_module("lazyrig.pipeline.rig"), "rig_mesh", None)
-    if rig_mesh is None:
-        return []
     motions = shared_motions()
     bvh = [m for m in motions if m == PREFERRED_BVH] or [m for m in motions if m.lower().endswith(".bvh")][:1]
     asf = [m for m in motions if m.lower().endswith(".asf")][:1]
@@ -184,19 +166,14 @@ def cases(tmp_path_factory) -> list[Case]:
     fixtures = [("chain", chain_rig(n_frames=24)), ("chain_unweighted_leaf", with_unweighted_leaf(chain_rig())),
                 ("tree34_zup_cm", tree_rig(n_frames=360))]
     result = []
-    save_glb = _glb_writer()
     for name, rig in fixtures:
-        path = out / f"{name}.fbx"
+        path, glb = out / f"{name}.fbx", out / f"{name}.glb"
         save_fbx(rig, path)
-        glb = None
-        if save_glb is not None:
-            glb = out / f"{name}.glb"
-            save_glb(rig, glb)
+        save_gltf(rig, glb)
         result.append(Case(name, rig, path, (3, (2 * rig.n_frames) // 3), glb))
     result += _textured_sample_cases(out)
-    if os.environ.get("LAZYRIG_FBX_SHARED", "1") != "0":
-        result += _shared_motion_cases(out)
-        result += _shared_rig_cases(out)
+    result += _shared_motion_cases(out)
+    result += _shared_rig_cases(out)
     return result
 
 
@@ -407,11 +384,8 @@ def test_three_skinned_boxes_match_numpy_skinning_and_glb(cases, three_results):
 def test_shared_bodies_went_through_the_pipeline(cases):
     """With the shared data and the rig pipeline present, every body x motion pair is in the
     reader checks above (a pipeline refusal is reported here, not hidden)."""
-    from conftest import shared_bodies_with_gt
-    if importlib.util.find_spec("lazyrig.pipeline.rig") is None or not shared_bodies_with_gt():
-        pytest.skip("rig pipeline or shared data absent")
-    if os.environ.get("LAZYRIG_FBX_SHARED", "1") == "0":
-        pytest.skip("LAZYRIG_FBX_SHARED=0")
+    if not shared_bodies_with_gt():
+        pytest.skip("shared data absent")
     rigged = [c for c in cases if c.name.startswith("rig__")]
     print(f"pipeline cases: {len(rigged)}; not rigged: {PIPELINE_NOTES}")
     assert not PIPELINE_NOTES

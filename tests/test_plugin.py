@@ -245,9 +245,6 @@ def shared_body_and_motion():
     return body, motion
 
 
-PYTHON_ROUTE_MISSING = "lazyrig's pipeline is not importable yet"
-
-
 @needs_plugin
 @pytest.mark.shared
 @pytest.mark.slow
@@ -272,8 +269,7 @@ def test_native_candidate_joints_equal_the_python_filter(tmp_path):
         native.apply_filter("compute_candidate_skeleton", cache_dir="cache")
         print(json.dumps({{"python": layers(py), "native": layers(native)}}))
     """, tmp_path)
-    if "missing" in got:
-        pytest.skip(f"{PYTHON_ROUTE_MISSING}: {got['missing']}")
+    assert "missing" not in got, f"lazyrig's own MeshLab filters cannot be imported: {got['missing']}"
     assert set(got["native"]) == set(got["python"])
     assert {"lmsa_candidates", "lmsa_candidate_skeleton"} <= set(got["native"])
     for name, (verts, edges) in got["python"].items():
@@ -297,8 +293,7 @@ def strip_timings(obj):
 def test_full_rig_through_native_filters_gives_the_lazyrig_rig_report(tmp_path):
     body, motion = shared_body_and_motion()
     cli = subprocess.run([sys.executable, "-m", "lazyrig.cli", "rig", "--help"], capture_output=True, text=True)
-    if cli.returncode != 0:
-        pytest.skip("`lazyrig rig` is not available yet")
+    assert cli.returncode == 0, cli.stderr[-3000:]
     rig = subprocess.run([sys.executable, "-m", "lazyrig.cli", "rig", str(body), str(motion),
                           "-o", str(tmp_path / "cli.glb"), "--report", str(tmp_path / "cli.json")],
                          capture_output=True, text=True, timeout=900)
@@ -332,8 +327,7 @@ def test_full_rig_through_native_filters_gives_the_lazyrig_rig_report(tmp_path):
         replay.apply_filter_script()
         print("{{}}")
     """, tmp_path, timeout=1800)
-    if "python_route_error" in got:
-        pytest.skip(f"lazyrig's Python filters fail on their own: {got['python_route_error']}")
+    assert "python_route_error" not in got, f"lazyrig's Python filters fail on their own: {got['python_route_error']}"
     cli_report = strip_timings(json.loads((tmp_path / "cli.json").read_text()))
     for name in ("python.json", "first.json", "native.json"):  # Python route, native, .mlx replay
         native = strip_timings(json.loads((tmp_path / name).read_text()))
