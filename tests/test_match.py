@@ -28,12 +28,6 @@ SAMPLE_NAMES = {"hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_
                 "l_elbow": "LeftForeArm", "r_elbow": "RightForeArm", "l_wrist": "LeftHand", "r_wrist": "RightHand",
                 "neck": "Neck"}
 SAMPLE_GT = {"hips": "pelvis"}
-# Bodies (of meshes/ and meshes_to_fit/) still over the 0.03 target: rigged (no refusal), no
-# left/right swap, and held at their current number (a ceiling, so they cannot get worse).
-# robot_expressive: rigid shells; the re-cuts now run through the wide forearm shell into the
-# fist, but the wrist is read at the thin connector past the elbow (0.20 off): 0.052-0.058 mean
-# (was 0.089); issue 10 is not closed while this is here.
-OVER_TARGET: dict[str, float] = {"robot_expressive": 0.06}
 ACCURACY_TARGET = 0.03
 
 @pytest.fixture(scope="module", params=["A", "T", "V"])
@@ -156,8 +150,7 @@ def test_many_joint_skeleton_with_face_bones_stays_inside():
 @pytest.mark.parametrize("body", bodies_with_gt())
 def test_shared_body_accuracy(body):
     """Mean canonical-joint error / height <= 0.03 and no left/right swap, for every motion, on
-    every shared body with ground truth (meshes/ and meshes_to_fit/); the bodies still over the
-    target (OVER_TARGET) are rigged without refusal and swap, under their current ceiling."""
+    every shared body with ground truth (meshes/ and meshes_to_fit/): no body is exempt."""
     canon = json.loads(shared_path("canon.json").read_text())
     prepared = prepare_cached(body_dir(body) / "mesh.obj")
     rows = {}
@@ -168,7 +161,7 @@ def test_shared_body_accuracy(body):
         rows[name] = (float(np.mean(list(errs.values()))), swaps)
     print(body, {k: (round(v[0], 4), v[1]) for k, v in rows.items()})
     assert all(v[1] == 0 for v in rows.values()), rows
-    assert max(v[0] for v in rows.values()) <= OVER_TARGET.get(body, ACCURACY_TARGET), rows
+    assert max(v[0] for v in rows.values()) <= ACCURACY_TARGET, rows
 
 
 def test_every_body_with_ground_truth_is_scored():
@@ -177,7 +170,6 @@ def test_every_body_with_ground_truth_is_scored():
     names = {p.name for p in root.iterdir() if (p / "skeleton_gt.json").exists()}
     names |= {p.name for p in shared_path("meshes").iterdir() if (p / "skeleton_gt.json").exists()}
     assert names and names == set(bodies_with_gt())
-    assert set(OVER_TARGET) <= names
 
 
 PAIR_TOL = 0.002  # body heights: mirror-pair joints of a mirror-symmetric body
@@ -303,6 +295,29 @@ def test_forearm_piece_finds_an_elbow_connector_but_not_an_anatomical_taper():
     assert abs(elbow - 0.235) < 0.01 and abs(piece_end - 0.39) < 0.011, got
     human = np.where(arc < 0.14, 0.0, np.interp(arc, [0.14, 0.37, 0.42, 0.5], [0.027, 0.012, 0.02, 0.017]))
     assert forearm_piece(human, arc, bends, 0.1, 0.45) is None
+
+
+def test_cuff_ends_where_the_hand_begins_but_a_round_hand_or_a_tapering_arm_is_no_cuff():
+    """A forearm of radius 0.033 flaring into a cuff of 0.07 that tapers to 0.059 at 0.59, then a
+    hand of steady width up to 0.76 -> the wrist at the taper's end, the elbow search ending
+    before the cuff. A big round hand tapering to its tip, or an anatomical arm (taper to the
+    wrist, widening into the hand), is no cuff."""
+    from lazyrig.fit.arm_landmarks import cuff, wrist_on_profile
+    from lazyrig.fit.polyline import arc_lengths
+    from lazyrig.fit.thresholds import FIT_THRESHOLDS
+
+    arm = _polyline([(0.0, 0.5, 0.0), (0.85, 0.5, 0.0)])
+    arc = arc_lengths(arm)
+    robot = np.where(arc < 0.15, 0.0, np.interp(arc, [0.15, 0.27, 0.3, 0.38, 0.48, 0.59, 0.75, 0.85],
+                                                 [0.009, 0.009, 0.033, 0.035, 0.07, 0.059, 0.06, 0.01]))
+    got = cuff(robot, arc, 0.3)
+    assert got is not None and abs(got[0] - 0.3) < 0.02 and abs(got[1] - 0.59) < 0.03, got
+    s_w, conf, s_hand, evidence, s_fore = wrist_on_profile(robot, arc, FIT_THRESHOLDS)
+    assert 0.59 < s_w < 0.66 and "cuff" in evidence and conf < 0.95 and s_fore < 0.4, (s_w, evidence, s_fore)
+    round_hand = np.where(arc < 0.15, 0.0, np.interp(arc, [0.15, 0.6, 0.7, 0.8, 0.85], [0.03, 0.025, 0.07, 0.05, 0.01]))
+    assert cuff(round_hand, arc, 0.3) is None
+    human = np.where(arc < 0.14, 0.0, np.interp(arc, [0.14, 0.37, 0.42, 0.5], [0.027, 0.012, 0.02, 0.017]))
+    assert cuff(human, arc, 0.2) is None
 
 
 VARIED = [("T", 6.0, 1.2, False), ("A", 4.0, 0.8, True), ("V", 6.0, 1.0, False), ("V", 1.0, 1.2, True),

@@ -85,6 +85,35 @@ def distal_narrowing(rad: np.ndarray, arc: np.ndarray, s_from: float, s_to: floa
     return best
 
 
+def cuff(rad: np.ndarray, arc: np.ndarray, s_from: float,
+         thresholds: FitThresholds = FIT_THRESHOLDS) -> tuple[float, float] | None:
+    """Arc positions (where a cuff starts, where it ends and the hand begins), or None: past `s_from` the arm bulges
+    `cuff_bulge` wider than its narrowest contour before the bulge (a gauntlet, a flared sleeve, a robot's forearm
+    shell), tapers by `cuff_taper`, and a hand at least as wide as the taper's end follows for
+    `cuff_hand_min_length`. A big hand tapering to its tip, or an arm widening into a hand, is no cuff."""
+    th = thresholds
+    ok = np.flatnonzero(rad > 0)
+    if len(ok) < 3:
+        return None
+    sm, a = smooth(rad[ok]), arc[ok]
+    past = np.flatnonzero(a > s_from)
+    if not len(past):
+        return None
+    i_b = int(past[np.argmax(sm[past])])
+    i_n = int(past[0] + np.argmin(sm[past[0]:i_b + 1]))
+    if sm[i_b] < th.cuff_bulge * float(sm[i_n]):
+        return None
+    i_t = i_b
+    while i_t + 1 < len(sm) and sm[i_t + 1] < sm[i_t]:
+        i_t += 1
+    if sm[i_t] > (1.0 - th.cuff_taper) * sm[i_b]:
+        return None
+    hand = i_t
+    while hand + 1 < len(sm) and sm[hand + 1] >= th.cuff_hand_keep * sm[i_t]:
+        hand += 1
+    return (float(a[i_n]), float(a[i_t])) if a[hand] - a[i_t] >= th.cuff_hand_min_length else None
+
+
 def motion_arc(anatomy, a: str, b: str) -> float:
     """Arc length (motion units, analysed pose) from landmark joint `a` down to landmark `b`."""
     pos, par = anatomy.pose, anatomy.parents
@@ -123,26 +152,33 @@ def hand_contour(tail: np.ndarray, rad: np.ndarray) -> int:
     return int(past[np.argmax(rad[past])])
 
 
-def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tuple[float, float, float, str]:
-    """(wrist arc position, confidence, hand's arc position, evidence): the narrowest contour
-    between the upper arm and the widest contour of the arm's distal half (the hand, however
-    long), or past it when that "hand" was a forearm's bulge; then just beyond that contour."""
+def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tuple[float, float, float, str, float]:
+    """(wrist arc position, confidence, hand's arc position, evidence, forearm's end for the
+    elbow search): the narrowest contour between the upper arm and the widest contour of the
+    arm's distal half (the hand, however long), or past it when that "hand" was a forearm's
+    bulge, or at a cuff's end; then just beyond that contour. The elbow lies before a cuff."""
     total = arc[-1]
     s0 = arc[first_contour(rad)]
     # No fixed hand length: chibi and mitten hands are as long as the forearm.
     s_last = float(arc[np.flatnonzero(rad > 0)[-1]]) if (rad > 0).any() else total
     tail = np.flatnonzero((arc >= s0 + 0.5 * (s_last - s0)) & (rad > 0))
     s_hand = float(arc[hand_contour(tail, rad)]) if len(tail) else total
-    s_w, c_w = narrowest(rad, arc, s0 + th.wrist_search_from * (s_hand - s0), s_hand, th)
+    s_lo = s0 + th.wrist_search_from * (s_hand - s0)
+    s_w, c_w = narrowest(rad, arc, s_lo, s_hand, th)
     evidence = "narrowest contour before the hand"
     later = distal_narrowing(rad, arc, s_w, s_last, th)
-    if later is not None:  # the "hand" was the forearm's bulge: the wrist lies beyond it
-        s_w, evidence = later, "narrowing past a forearm's bulge, before the hand"
+    sleeve = cuff(rad, arc, s_lo, th) if later is None else None
+    if later is not None or sleeve is not None:
+        if later is not None:  # the "hand" was the forearm's bulge: the wrist lies beyond it
+            s_w, evidence = later, "narrowing past a forearm's bulge, before the hand"
+        else:  # the narrowest contour was the forearm before a cuff: the wrist is at the cuff's end
+            s_w, c_w, evidence = sleeve[1], th.c_wrist_cuff, "end of a cuff's taper, where the hand begins"
         beyond = np.flatnonzero((arc > s_w) & (rad > 0))
         s_hand = float(arc[beyond[np.argmax(rad[beyond])]]) if len(beyond) else total
+    s_forearm = sleeve[0] if sleeve is not None else None
     # the wrist joint lies just beyond the forearm's narrowest contour, where the hand starts
     s_w = min(s_w + th.wrist_beyond_radii * float(np.interp(s_w, arc, rad)), s_hand)
-    return s_w, c_w, s_hand, evidence
+    return s_w, c_w, s_hand, evidence, s_w if s_forearm is None else s_forearm
 
 
 def elbow_on_profile(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_sh: float, s_w: float, s_prior: float,
@@ -174,7 +210,7 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
     th = thresholds
     arc = arc_lengths(arm)
     shoulder = shoulder_landmark(arm, rad, arc, mid_x, th)
-    s_w, c_w, s_hand, ev_w = wrist_on_profile(rad, arc, th)
+    s_w, c_w, s_hand, ev_w, s_fore = wrist_on_profile(rad, arc, th)
     bends = bend_angles(arm, arc, th.bend_window)
     s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder.point, axis=1))])
     upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
@@ -188,7 +224,7 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
         s_e, c_e, ev_e = piece[0], th.c_elbow_connector, "thin connector opening into a rigid forearm piece"
         s_w, c_w, ev_w = min(piece[1], s_hand), th.c_wrist_piece_end, "end of the rigid forearm piece"
     else:
-        s_e, c_e, ev_e = elbow_on_profile(rad, arc, bends, s_sh, s_w, s_prior, th)
+        s_e, c_e, ev_e = elbow_on_profile(rad, arc, bends, s_sh, s_fore, s_prior, th)
     notes = {f"{tag}_elbow_prior_dev": abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)}
     # the motion's own bone lengths as a check: an upper arm : forearm far from the
     # (bounded) proportion means the elbow or the wrist is off

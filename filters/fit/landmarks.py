@@ -14,8 +14,10 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
 * wrist: the narrowest contour before the widest contour of the arm's distal half (the hand,
   however long), or past it when the "hand" was a forearm's bulge (`distal_narrowing`: a later,
   clearly narrower contour followed by a wider part); on a mechanical arm (`forearm_piece`: a thin elbow connector opening into a
-  rigid forearm piece) the end of that piece's steady section;
+  rigid forearm piece) the end of that piece's steady section; past a cuff (`cuff`: the forearm
+  flaring much wider, then tapering into a hand of steady width) the end of the cuff's taper;
 * elbow: the connector's middle, else the bend or a clear narrowing between shoulder and wrist
+  (before the cuff, when there is one)
   (of both, the one nearer the motion's upper-arm / forearm proportion, bounded to
   `elbow_frac_min`..`elbow_frac_max`), else that proportion;
 * neck: where the torso's contours shrink above the shoulders (x, z: the median contour centre
