@@ -329,9 +329,20 @@ def test_procedural_bodies_of_other_proportions(tmp_path, pose, head, arm, skirt
     """The project's sample generator with other proportions (head 1/8 to 1/2 of the height,
     shorter and longer arms, a skirt hiding the crotch; T, A and V): rigged without refusal,
     mean canonical-joint error within 0.03 of the height, no joint beyond 0.06."""
-    from lazyrig.sample import GT_NAMES, Proportions, varied_mesh, walk_motion
+    from lazyrig.sample import Proportions, varied_mesh
 
     v, f, joints = varied_mesh(pose, Proportions(head, arm, skirt))
+    errs = _varied_errors(tmp_path, v, f, joints)
+    head_share = 2 * 0.065 * head / float(v[:, 1].max() - v[:, 1].min())
+    print(pose, head, arm, skirt, f"head {head_share:.2f} of height", {k: round(e, 3) for k, e in errs.items()})
+    assert np.mean(list(errs.values())) <= ACCURACY_TARGET, errs
+    assert max(errs.values()) <= 0.06, errs
+
+
+def _varied_errors(tmp_path, v, f, joints) -> dict:
+    """Canonical-joint errors / height of the sample walk fitted in a procedural body."""
+    from lazyrig.sample import GT_NAMES, walk_motion
+
     height = float(v[:, 1].max() - v[:, 1].min())
     mesh = tmp_path / "varied.obj"
     mesh.write_text("\n".join([f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v] + [f"f {a+1} {b+1} {c+1}" for a, b, c in f]) + "\n")
@@ -340,9 +351,31 @@ def test_procedural_bodies_of_other_proportions(tmp_path, pose, head, arm, skirt
     fit = fit_skeleton(prepared, walk.skeleton, walk, "walk.bvh")
     fitted = prepared.frame.to_input(fit.positions)
     gpos = dict(zip(GT_NAMES, joints))
-    errs = {k: float(np.linalg.norm(fitted[fit.names.index(n)] - gpos[SAMPLE_GT.get(k, k)]) / height) for k, n in SAMPLE_NAMES.items()}
-    head_share = 2 * 0.065 * head / height
-    print(pose, head, arm, skirt, f"head {head_share:.2f} of height", {k: round(e, 3) for k, e in errs.items()})
+    return {k: float(np.linalg.norm(fitted[fit.names.index(n)] - gpos[SAMPLE_GT.get(k, k)]) / height) for k, n in SAMPLE_NAMES.items()}
+
+
+# (left, right) upper arm angles from straight down, degrees: one arm hanging, the other level
+# or raised above it (a wave, a scan), as a user brings them
+ASYMMETRIC_ARMS = [(45.0, 90.0), (20.0, 90.0), (90.0, 20.0), (30.0, 80.0), (45.0, 110.0)]
+
+
+@pytest.mark.parametrize("left,right", ASYMMETRIC_ARMS)
+def test_arms_posed_differently_are_rigged_per_side(tmp_path, monkeypatch, left, right):
+    """Two arms at different angles (a level arm merges with its shoulder in the cuts across
+    up, which once led the torso path and the neck into that arm, and was refused as "arms not
+    posed alike"): rigged, within the procedural set's tolerance."""
+    import lazyrig.sample as sample_pkg
+    import lazyrig.sample.body as body
+
+    def arm_direction(pose: str, side: int) -> np.ndarray:
+        a = np.radians(left if side > 0 else right)
+        return np.array([side * np.sin(a), -np.cos(a), 0.0])
+
+    monkeypatch.setattr(body, "arm_direction", arm_direction)
+    monkeypatch.setattr(sample_pkg, "arm_direction", arm_direction)
+    v, f, joints = sample_pkg.varied_mesh("A", sample_pkg.Proportions())
+    errs = _varied_errors(tmp_path, v, f, joints)
+    print(left, right, {k: round(e, 3) for k, e in errs.items()})
     assert np.mean(list(errs.values())) <= ACCURACY_TARGET, errs
     assert max(errs.values()) <= 0.06, errs
 

@@ -13,7 +13,7 @@ import numpy as np
 from lazyrig.mesh.march import Mesh, pca_dir
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.torso import Family0, central_point_at
+from lazyrig.mesh.torso import Family0, central_point_at, trunk_centres
 
 
 @dataclass
@@ -116,18 +116,21 @@ class BodyHeights:
     surface_centroid_y: float
 
 
-def _trunk(b: ChainBuilder, fam: Family0, h: BodyHeights, top_y: float) -> tuple[int, int, list]:
-    """Root, spine (root -> neck) and head (neck -> top) chains: (root id, neck id, chains)."""
+def _trunk(b: ChainBuilder, fam: Family0, h: BodyHeights, top_y: float, half_width: float) -> tuple[int, int, list]:
+    """Root, spine (root -> neck) and head (neck -> top) chains: (root id, neck id, chains);
+    the loops' centres within `half_width` of the mid-plane (`trunk_centres`)."""
     L = fam.loops
-    root_id = b.add(central_point_at(fam, h.root_y), -1)
+    centres = trunk_centres(fam, half_width)
+    root_id = b.add(central_point_at(fam, h.root_y, centres), -1)
     spine_ids = [root_id]
+    at = {c: i for i, c in enumerate(fam.central)}
     for c in [c for c in fam.central[::2] if h.root_y + TOL.spine_margin < L.offset[c] < h.neck_y - TOL.spine_margin]:
-        b.extend(spine_ids, L.centroid[c], L.radius[c], c)
-    b.extend(spine_ids, central_point_at(fam, h.neck_y))
+        b.extend(spine_ids, centres[at[c]], L.radius[c], c)
+    b.extend(spine_ids, central_point_at(fam, h.neck_y, centres))
     neck_id = spine_ids[-1]
     head_ids = [neck_id]
     for c in [c for c in fam.central[::2] if L.offset[c] > h.neck_y + TOL.spine_margin]:
-        b.extend(head_ids, L.centroid[c], L.radius[c], c)
+        b.extend(head_ids, centres[at[c]], L.radius[c], c)
     top = b.positions[head_ids[-1]].copy()
     top[1] = top_y
     if top[1] - b.positions[head_ids[-1]][1] > TOL.min_extension:
@@ -170,7 +173,9 @@ def _leg_chains(b: ChainBuilder, mesh: Mesh, root_id: int, legs: dict, h: BodyHe
 def assemble(mesh: Mesh, fam: Family0, arms: dict, legs: dict, shoulders: dict, h: BodyHeights) -> tuple[ChainBuilder, list]:
     """All candidates and chains, in the order spine, head, left/right arm, left/right leg."""
     b = ChainBuilder()
-    root_id, neck_id, chains = _trunk(b, fam, h, float(mesh.v[:, 1].max()))
+    mid_x = float(np.median(fam.loops.centroid[fam.central][:, 0]))
+    half_width = min(abs(float(shoulders[s][0]) - mid_x) for s in (1, -1))
+    root_id, neck_id, chains = _trunk(b, fam, h, float(mesh.v[:, 1].max()), half_width)
     chains += _arm_chains(b, neck_id, arms, shoulders)
     chains += _leg_chains(b, mesh, root_id, legs, h)
     return b, chains

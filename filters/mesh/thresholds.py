@@ -157,8 +157,9 @@ class MeshThresholds:
     foot_max_height: float = 0.25  # the sections may stop at a boot top
     limb_ratio_min: float = 0.6  # the shorter of two paired limbs is at least this x the longer
     arm_leg_ratio_min: float = 0.4  # sectioned arm length / sectioned leg length (humans ~0.7-1.2)
+    trunk_off_centre: float = 0.1  # a torso loop centred this far off the mid-plane has an arm merged into it (shared bodies: <= 0.053)
     shoulder_dy_max: float = 0.1  # the two shoulders differ in height at most this much
-    arm_angle_diff_max: float = 35.0  # degrees: the two arms' angles below the horizontal differ at most this much
+    arm_angle_diff_max: float = 100.0  # degrees: the two arms differ at most this much below the horizontal (arms posed differently are fitted per side: one hanging 18 deg from down, the other raised 20 deg above level, is 92)
 
     # --- pose (degrees below the horizontal of the upper arms)
     t_pose_max_deg: float = 20.0  # below this the arms count as horizontal

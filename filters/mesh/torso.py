@@ -83,11 +83,30 @@ def mass_cue(fam: Family0, wv: np.ndarray) -> np.ndarray:
     return cue
 
 
-def central_point_at(fam: Family0, y: float) -> np.ndarray:
-    """The torso path's centre at height y (interpolated between its loops)."""
+def trunk_centres(fam: Family0, half_width: float) -> np.ndarray:
+    """Centres of the torso path's loops, an arm merged into a loop left out: a loop centred
+    over `trunk_off_centre` off the body's mid-plane (one arm level or raised, cut along its
+    length with the shoulder) is centred on its part within `half_width` of the mid-plane."""
+    L = fam.loops
+    ids = np.asarray(fam.central, dtype=np.int64)
+    centres = L.centroid[ids].copy()
+    mid_x = float(np.median(centres[:, 0]))
+    for i in np.flatnonzero(np.abs(centres[:, 0] - mid_x) > TOL.trunk_off_centre):
+        lo, hi = L.seg_ptr[ids[i]], L.seg_ptr[ids[i] + 1]
+        mids = 0.5 * (L.seg_p0[lo:hi] + L.seg_p1[lo:hi])
+        length = np.linalg.norm(L.seg_p1[lo:hi] - L.seg_p0[lo:hi], axis=1)
+        keep = np.abs(mids[:, 0] - mid_x) <= half_width
+        if length[keep].sum() > 0:
+            centres[i] = np.average(mids[keep], axis=0, weights=length[keep])
+    return centres
+
+
+def central_point_at(fam: Family0, y: float, centres: np.ndarray | None = None) -> np.ndarray:
+    """The torso path's centre at height y (interpolated between its loops' `centres`, by
+    default their centroids)."""
     L = fam.loops
     ys = L.offset[fam.central]
-    cs = L.centroid[fam.central]
+    cs = L.centroid[fam.central] if centres is None else centres
     x = np.interp(y, ys, cs[:, 0])
     z = np.interp(y, ys, cs[:, 2])
     return np.array([x, y, z])

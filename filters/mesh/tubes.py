@@ -62,6 +62,12 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
         # neck merges with a shoulder (a coarse mesh cut right at the shoulder tops) does not
         # lead the path off into that shoulder instead of the neck.
         centre = np.median(loops.centroid[path[-TOL.torso_follow_window:]], axis=0) if prefer_large else None
+        if centre is not None:
+            # ... nor a level or raised arm on one side, merged with its shoulder, into that arm:
+            # the torso's axis stays near the path's median across the body
+            axis_x = float(np.median(loops.centroid[path][:, 0]))
+            if abs(centre[0] - axis_x) > TOL.trunk_off_centre:
+                centre[0] = axis_x
         nxt = follow(loops, path[-1], by_level[k], tube_reach(loops, path[-1]), prefer_large, centre)
         if nxt is None:
             gaps += 1
