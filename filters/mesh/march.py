@@ -263,8 +263,9 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     cid = int(store.add_loops(first, 2, [i])[0])
     # Standing T/A/V poses: an arm rises (or stays level) towards the shoulder, a leg rises
     # steeply (within 60 degrees of vertical) towards the hip.
-    towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline,
-                              min_rise=TOL.arm_min_rise if is_arm else TOL.leg_min_rise)
+    # A raised arm (its axis going down towards the body) may go down that much more.
+    rise = (TOL.arm_min_rise + min(float(d[1]), 0.0) if d[1] < -TOL.raised_arm_sine else TOL.arm_min_rise) if is_arm else TOL.leg_min_rise
+    towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline, min_rise=rise)
     prox = march(mesh, store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=towards_body)
     dist, wider = march_to_end(mesh, store, c0, -d, r0, max_steps=TOL.distal_max_steps,
                                stops=MarchStops(jump=distal_jump), combine=combine_distal)

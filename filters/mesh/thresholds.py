@@ -74,6 +74,7 @@ class MeshThresholds:
     proximal_shrink: float = 0.5  # x r: a section this much thinner dived into an inner part
     min_steps_before_jump: int = 3  # sections before widening or shrinking can end a march
     arm_min_rise: float = -0.4  # towards the shoulder an arm goes down at most this (sine)
+    raised_arm_sine: float = 0.4  # an arm whose axis goes down towards the body more steeply than this (sine) is raised
     leg_min_rise: float = 0.5  # towards the hip a leg rises at least this (sine: within 60 degrees of vertical)
     axis_head_min: int = 4  # proximal sections fitting a limb's axis at least
     axis_head_max: int = 10  # ... and at most
@@ -159,7 +160,7 @@ class MeshThresholds:
     arm_leg_ratio_min: float = 0.4  # sectioned arm length / sectioned leg length (humans ~0.7-1.2)
     trunk_off_centre: float = 0.1  # a torso loop centred this far off the mid-plane has an arm merged into it (shared bodies: <= 0.053)
     shoulder_dy_max: float = 0.1  # the two shoulders differ in height at most this much
-    arm_angle_diff_max: float = 100.0  # degrees: the two arms differ at most this much below the horizontal (arms posed differently are fitted per side: one hanging 18 deg from down, the other raised 20 deg above level, is 92)
+    arm_angle_diff_max: float = 120.0  # degrees: the two arms differ at most this much below the horizontal (arms posed differently are fitted per side: one hanging 18 deg from down, the other raised 35 deg above level, is 107)
 
     # --- pose (degrees below the horizontal of the upper arms)
     t_pose_max_deg: float = 20.0  # below this the arms count as horizontal
