@@ -29,6 +29,7 @@ class Built:
     arm_angles_deg: tuple
     arm_family: int
     landmarks: dict
+    extra_limbs: tuple = ()  # lazyrig.model.prepared.ExtraLimb, ... (lazyrig.mesh.extra_limbs)
 
 
 class ChainBuilder:

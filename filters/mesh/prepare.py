@@ -61,9 +61,9 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.skeleton import build_skeleton
 from lazyrig.mesh.symmetry import find_mirror_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.model.prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, PreparedMesh
+from lazyrig.model.prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, ExtraLimb, PreparedMesh
 
-PIPELINE_VERSION = "mesh-10"  # bump when results change: invalidates cached results
+PIPELINE_VERSION = "mesh-11"  # bump when results change: invalidates cached results
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
 LANDMARK_DIGITS = 5  # not tuning: decimals of the landmark heights in params
 CACHE_KEY_CHARS = 32  # not tuning: hex characters of a cache entry's name
@@ -172,6 +172,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
         skeleton=_skeleton(built, semantics, lines),
         params=_params(face_budget, method, orientation, built, mirror),
         timings_s=timings,
+        extra_limbs=built.extra_limbs,
     )
 
 
@@ -190,11 +191,15 @@ def _to_arrays(p: PreparedMesh) -> tuple[dict, dict]:
     }
     for i, ch in enumerate(s.chains):
         arrays[f"chain_{i}"] = ch.candidate_ids
+    for i, limb in enumerate(p.extra_limbs):
+        arrays[f"extra_{i}_vertices"] = limb.vertex_ids
     meta = {
         "format": "lazyrig-prepared", "pipeline_version": PIPELINE_VERSION,
         "source_path": p.source_path, "sha256": p.sha256, "faces_in": p.faces_in, "faces_used": p.faces_used,
         "frame_scale": p.frame.scale, "pose": p.pose, "height": p.height,
         "chains": [[ch.role, ch.side] for ch in s.chains], "params": p.params, "timings_s": p.timings_s,
+        "extra_limbs": [{"kind": e.kind, "side": e.side, "attach": [float(x) for x in e.attach], "tip": [float(x) for x in e.tip],
+                         "length": e.length, "faces": e.faces} for e in p.extra_limbs],
     }
     return arrays, meta
 
@@ -238,6 +243,8 @@ def read_prepared(path: str | os.PathLike) -> PreparedMesh:
         work_vertices=data["work_vertices"], work_faces=data["work_faces"], frame=frame, pose=meta["pose"],
         height=float(meta["height"]), contours=contours, skeleton=skeleton, params=meta["params"],
         timings_s=meta["timings_s"],
+        extra_limbs=tuple(ExtraLimb(e["kind"], int(e["side"]), np.asarray(e["attach"]), np.asarray(e["tip"]), float(e["length"]),
+                                    int(e["faces"]), data[f"extra_{i}_vertices"]) for i, e in enumerate(meta.get("extra_limbs", []))),
     )
 
 

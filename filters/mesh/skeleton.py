@@ -8,7 +8,8 @@ height, floor at y = 0).
    continued across its joint, an arm hanging against the body as a lobe (lazyrig.mesh.lobe).
 3. Shoulders: the upper-arm axis continued into the shoulder cap, one arm radius short of
    where it leaves the surface; the arms' angles; plausibility; root and neck heights.
-4. Assembly: the chains (lazyrig.mesh.assembly).
+4. Assembly: the chains (lazyrig.mesh.assembly); what they leave unexplained (a tail, wings,
+   a further pair of arms) is named as extra limbs (lazyrig.mesh.extra_limbs), not fitted.
 
 Where this departs from the seed: the seed fits k-lines to all candidates and joins them;
 here the chains come from tracking the sections (legs, torso, arms) and re-cutting each limb
@@ -22,6 +23,7 @@ import numpy as np
 
 from lazyrig.mesh.arms import choose_arms
 from lazyrig.mesh.assembly import BodyHeights, Built, assemble
+from lazyrig.mesh.extra_limbs import find_extra_limbs
 from lazyrig.mesh.lobe import lobe_march
 from lazyrig.mesh.march import LimbCut, Mesh, chain_length, continue_across_joint, march_limb, pca_dir
 from lazyrig.mesh.plausibility import check_hands_found, check_plausible
@@ -204,10 +206,13 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
     check_hands_found(arms, angles, crotch_y)
     heights = body_heights(v, f, crotch_y, shoulders)
     b, chains = assemble(mesh, fam, arms, legs, shoulders, heights)
+    positions, radius = np.array(b.positions), np.array(b.radius)
+    extra = find_extra_limbs(v, f, positions, radius, chains, {"crotch_y": heights.crotch_y, "root_y": heights.root_y,
+                                                                  "neck_y": heights.neck_y})
     built = Built(
-        positions=np.array(b.positions),
+        positions=positions,
         parents=np.array(b.parents, dtype=np.int64),
-        radius=np.array(b.radius),
+        radius=radius,
         contour_ids=np.array(b.cids, dtype=np.int64),
         chains=chains,
         pose=classify_arm_angle(float(np.mean(angles))),
@@ -215,5 +220,6 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         arm_family=arm_family,
         landmarks={"crotch_y": heights.crotch_y, "root_y": heights.root_y, "neck_y": heights.neck_y,
                    "surface_centroid_y": heights.surface_centroid_y},
+        extra_limbs=extra,
     )
     return built, store

@@ -184,6 +184,22 @@ class MeshThresholds:
     symmetric_fraction: float = 0.02  # at most this share of vertices without a mirror image: symmetric
     pair_outlier: float = 3.0  # pairs farther apart than this x the median do not steer the plane
 
+    # --- extra limbs (tail, wings, further arm pairs): parts of the surface the humanoid chains do not explain
+    explain_radii: float = 2.0  # x the nearest chain section's radius: a vertex this close belongs to that chain ...
+    explain_margin: float = 0.05  # ... plus this (skin, muscles, a shoulder cap between sections)
+    extra_min_length: float = 0.1  # an unexplained part reaching less far from the body is no limb (a nose, a bun)
+    extra_max_above_neck: float = 0.08  # a part attached higher above the neck hangs from the head (hair, horns), no limb
+    extra_min_torso_radii: float = 2.0  # x torso radius: a part whose tip stays nearer the spine hugs the torso (armour, a shell)
+    extra_min_faces: int = 40  # an unexplained part of fewer faces is no limb (a strand, a spike)
+    flat_ratio: float = 0.3  # thinnest over middle spread of a part below this: a flat lobe (wing), not a tube
+    broad_ratio: float = 0.25  # middle over longest spread above this: broad (a wing), not a thin strap
+    tail_max_above_root: float = 0.08  # a tail attaches at most this far above the pelvis root ...
+    tail_min_below_crotch: float = 0.1  # ... and at most this far below the crotch
+    tail_max_offset: float = 0.05  # ... and this close to the mirror plane (it is one, in the middle)
+    tail_min_backwards: float = 0.3  # a tail points backwards at least this much (cosine with -front)
+    side_offset: float = 0.03  # an attachment this close to the mirror plane is in the middle
+    pair_tol: float = 0.06  # two lateral parts whose attachments mirror each other this closely are a pair
+
     # --- inside test
     inside_grid: int = 48  # cells per side of the triangle bins across each ray axis
 

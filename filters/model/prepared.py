@@ -104,6 +104,20 @@ class CandidateSkeleton:
 
 
 @dataclass(frozen=True, eq=False)
+class ExtraLimb:
+    """A limb outside the humanoid (a tail, a wing, a further arm): left out of the fit and named
+    in the report; its vertices follow the torso bone it attaches to (working frame)."""
+
+    kind: str  # "tail" | "wings" | "arms" | "limb"
+    side: int  # -1 right, 0 middle, +1 left (character's own)
+    attach: np.ndarray  # (3,) where it leaves the humanoid body
+    tip: np.ndarray  # (3,) its point farthest from there
+    length: float  # attach to tip, body heights
+    faces: int  # faces of the working mesh it holds
+    vertex_ids: np.ndarray  # its working-mesh vertices
+
+
+@dataclass(frozen=True, eq=False)
 class PreparedMesh:
     """Everything the online steps (MATCH, ATTACH, COMPUTE_TRANS, export) need from a mesh."""
 
@@ -122,3 +136,4 @@ class PreparedMesh:
     skeleton: CandidateSkeleton
     params: dict = field(default_factory=dict)
     timings_s: dict = field(default_factory=dict)
+    extra_limbs: tuple = ()  # ExtraLimb, ... found beside the humanoid (none on a plain human)

@@ -54,6 +54,7 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
         "motion": _motion(loaded_motion, fit, motion_path),
         "landmarks": {k: names[j] for k, j in sorted(fit.anatomy.keys.items())},
         "symmetry": _symmetry(fit),
+        "extra_limbs": extra_limbs(prepared),
         "joints": _joints(prepared, loaded_motion.motion.skeleton, fit),
         "unmatched": [{"name": names[j], "reason": fit.reasons[j]} for j in range(len(names)) if not fit.matched[j]],
         "skin": {
@@ -72,6 +73,18 @@ def build_report(prepared, loaded_motion, fit, rigged, skin, *, mesh_path: str, 
         "gltf_frame": gltf_frame_info(rigged),
         "timings_s": {k: (report_number(v) if isinstance(v, (int, float)) else v) for k, v in timings.items()},
     }
+
+
+SIDE_NAMES = {1: "left", -1: "right", 0: "middle"}  # the character's own sides
+
+
+def extra_limbs(prepared) -> list[dict]:
+    """The limbs left out of the fit (tail, wings, further arms; lazyrig.mesh.extra_limbs): kind,
+    side, where they attach and end (input coordinates), length (body heights), working faces."""
+    frame = prepared.frame
+    return [{"kind": e.kind, "side": SIDE_NAMES[int(e.side)], "attach": _vec(frame.to_input(e.attach)),
+             "tip": _vec(frame.to_input(e.tip)), "length": report_number(e.length), "faces": int(e.faces)}
+            for e in getattr(prepared, "extra_limbs", ())]
 
 
 def _mesh(prepared, mesh_path: str) -> dict:

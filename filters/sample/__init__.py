@@ -32,6 +32,7 @@ from lazyrig.atomic import write_text_atomic
 from lazyrig.errors import InputError, OutputError
 from lazyrig.formats.bvh import write_bvh
 from lazyrig.model.skeleton import Motion
+from lazyrig.sample.extras import ExtraLimb, extra_primitives
 from lazyrig.sample.body import (FOREARM, GT_NAMES, GT_PARENTS, HAND, POSES, UPPER_ARM, arm_direction, mannequin_joints,
                                  primitives)
 from lazyrig.sample.polygonise import GRID_CELLS_PER_HEIGHT, polygonise
@@ -41,6 +42,7 @@ from lazyrig.sample.walk import walk_motion
 # --- varied proportions (a procedural test set; the defaults stay the sample) -----------------
 HEAD_RADII = (0.054, 0.065, 0.062)  # the sample's head ellipsoid (x, y, z), height-1 body
 SKIRT_TOP, SKIRT_HEM = 0.54, 0.33  # the skirt's waist and hem heights (height-1 body)
+BOX_MARGIN = 0.03  # the polygonisation box's margin around the body (height-1 body)
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +80,7 @@ class Proportions:
     head: float = 1.0
     arm: float = 1.0
     skirt: bool = False
+    extras: tuple = ()  # extra limbs (lazyrig.sample.extras.EXTRA_KINDS): "tail", "tail_floor", "wings", "arms"
 
 
 def varied_mesh(pose: str, prop: Proportions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -108,8 +111,29 @@ def varied_mesh(pose: str, prop: Proportions) -> tuple[np.ndarray, np.ndarray, n
     reach = np.max([np.abs(np.r_[a[0], b[0]]).max() + max(ra, rb) for a, b, ra, rb in caps] + [r[0]])
     lo = np.array([-(reach + 0.03), -0.06, -max(0.12, r[2] + 0.05)])
     hi = np.array([reach + 0.03, top + 0.04, max(0.2, r[2] + 0.05)])
+    for kind in prop.extras:
+        more_caps, more_ells, _ = extra_primitives(kind, pose)
+        caps, ells = caps + more_caps, ells + more_ells
+        lo, hi = _grown_box(lo, hi, more_caps, more_ells)
     verts, faces = polygonise(caps, ells, lo, hi, spacing)
     return verts, faces, joints
+
+
+def varied_extras(pose: str, prop: Proportions) -> list[ExtraLimb]:
+    """The known extra limbs of a varied body (height-1 units, as `varied_mesh`'s joints)."""
+    return [limb for kind in prop.extras for limb in extra_primitives(kind, pose)[2]]
+
+
+def _grown_box(lo: np.ndarray, hi: np.ndarray, caps: list, ells: list) -> tuple[np.ndarray, np.ndarray]:
+    """The polygonisation box grown to hold extra primitives (with the body's 0.03 margin)."""
+    pts_lo = [np.minimum(a, b) - max(ra, rb) for a, b, ra, rb in caps] + [np.subtract(c, r) for c, r in ells]
+    pts_hi = [np.maximum(a, b) + max(ra, rb) for a, b, ra, rb in caps] + [np.add(c, r) for c, r in ells]
+    lo = np.minimum(lo, np.min(pts_lo, axis=0) - BOX_MARGIN)
+    hi = np.maximum(hi, np.max(pts_hi, axis=0) + BOX_MARGIN)
+    reach = max(-lo[0], hi[0])  # the grid stays symmetric about x = 0
+    lo[0], hi[0] = -reach, reach
+    lo[1] = min(lo[1], -0.06)
+    return lo, hi
 
 
 @lru_cache(maxsize=8)

@@ -28,6 +28,7 @@ import numpy as np
 
 from lazyrig.skin.gaussian import skin_prepared_gaussian
 from lazyrig.skin.heat import skin_prepared_heat
+from lazyrig.skin.limits import rigid_extra_limbs
 from lazyrig.skin.weights import SkinWeights
 
 SKIN_METHODS = ("gaussian", "heat")  # `skin_prepared` methods
@@ -38,7 +39,9 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
                   method: str = DEFAULT_SKIN_METHOD) -> SkinWeights:
     """ATTACH: weights for every input vertex of `prepared` by `method` ("gaussian" or "heat")."""
     if method == "heat":
-        return skin_prepared_heat(prepared, joint_positions_work, parents, joint_roles)
-    if method == "gaussian":
-        return skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)
-    raise ValueError(f"unknown skinning method {method!r}: use one of {', '.join(SKIN_METHODS)}")
+        skin = skin_prepared_heat(prepared, joint_positions_work, parents, joint_roles)
+    elif method == "gaussian":
+        skin = skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)
+    else:
+        raise ValueError(f"unknown skinning method {method!r}: use one of {', '.join(SKIN_METHODS)}")
+    return rigid_extra_limbs(prepared, skin, np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)

@@ -3,7 +3,9 @@
 The cross-section contours label every working vertex with the role of its candidate's chain
 (`vertex_labels`); a leg vertex may only follow leg bones and the pelvis (`allowed_bones`,
 `allowed_joints`), and a vertex's influences stay within one long skeleton link of each other
-(`joint_reach`, `within_reach`): no leak across body segments.
+(`joint_reach`, `within_reach`): no leak across body segments. Extra limbs (a tail, wings, a
+further pair of arms: `PreparedMesh.extra_limbs`, not fitted) move rigidly with the torso bone
+they attach to (`rigid_extra_limbs`).
 """
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from scipy.spatial import cKDTree
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import final_weights
+from lazyrig.skin.weights import SkinWeights, final_weights
 
 OTHER = ROLE_INDEX["other"]
 
@@ -143,3 +145,41 @@ def within_reach(joints: np.ndarray, weights: np.ndarray, reach: np.ndarray) -> 
     order = np.argsort(-w, axis=1, kind="stable")  # kept ones first again, largest first
     return final_weights(np.take_along_axis(j, order, axis=1), np.take_along_axis(w, order, axis=1))
 
+
+
+def attach_joint(point: np.ndarray, joint_positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> int:
+    """The torso joint whose bone (to a torso child) passes nearest `point`; without torso bones,
+    the nearest torso joint (or the root)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    spine = ROLE_INDEX["spine"]
+    child = np.flatnonzero(parents >= 0)
+    child = child[(roles[child] == spine) & (roles[parents[child]] == spine)]
+    if child.size:
+        a, b = joint_positions[parents[child]], joint_positions[child]
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
+        return int(parents[child][np.argmin(np.linalg.norm(a + t[:, None] * ab - point, axis=1))])
+    torso = np.flatnonzero(roles == spine)
+    if torso.size == 0:
+        return int(np.flatnonzero(parents < 0)[0])
+    return int(torso[np.argmin(np.linalg.norm(joint_positions[torso] - point, axis=1))])
+
+
+def rigid_extra_limbs(prepared, skin: SkinWeights, joint_positions_work: np.ndarray, parents: np.ndarray,
+                      joint_roles: np.ndarray) -> SkinWeights:
+    """Each input vertex of an extra limb (its nearest working vertex is one) follows only the
+    torso joint its limb attaches to (`attach_joint`): the limb moves rigidly with the body, no
+    new joints. Weights of every other vertex, and of a body without extra limbs, are unchanged."""
+    limbs = getattr(prepared, "extra_limbs", ())
+    if not limbs:
+        return skin
+    owner = np.full(len(prepared.work_vertices), -1, dtype=np.int64)
+    for limb in limbs:
+        owner[limb.vertex_ids] = attach_joint(np.asarray(limb.attach, dtype=np.float64), joint_positions_work, parents, joint_roles)
+    _, near = cKDTree(prepared.work_vertices).query(prepared.frame.to_working(prepared.input_vertices))
+    rows = np.flatnonzero(owner[near] >= 0)
+    joints, weights = skin.joints.copy(), skin.weights.copy()
+    joints[rows], weights[rows] = 0, 0.0
+    joints[rows, 0], weights[rows, 0] = owner[near[rows]], 1.0
+    return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)

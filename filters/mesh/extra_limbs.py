@@ -1,0 +1,158 @@
+"""Extra limbs: parts of the surface the humanoid chains do not explain (a tail, wings, a second
+pair of arms), found after FITTING so they are left out of the fit and named instead of refused.
+
+A working vertex is explained by the humanoid when it lies within `explain_radii` section radii
+(plus `explain_margin`) of its nearest chain candidate; the unexplained vertices, joined through
+the faces they share, form parts; a part reaching at least `extra_min_length` from where it
+leaves the body is an extra limb. Its kind comes from general geometric evidence, in this order:
+- wings: a flat, broad lobe (its thinnest spread under `flat_ratio` of the middle one, the
+  middle one over `broad_ratio` of the longest) attached behind the spine;
+- tail: attached in the middle (`tail_max_offset` of the mirror plane) at the pelvis (between
+  `tail_min_below_crotch` below the crotch and `tail_max_above_root` above the root), pointing
+  backwards (`tail_min_backwards`);
+- arms: a lateral part attached to the torso above the crotch whose attachment mirrors another
+  lateral part's (`pair_tol`): a further pair of arms;
+- limb: anything else.
+A part whose tip stays within `extra_min_torso_radii` torso radii of the spine hugs the torso
+(armour, a loose inner shell, clothing) and is no limb either. Parts attached to the head (their attachment nearest a head candidate, or more than
+`extra_max_above_neck` above the neck: hair, ears, horns, a hood) are head parts, not limbs:
+they keep the head's skinning and are not named.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.model.prepared import ExtraLimb
+
+MIN_SPREAD = 1e-12  # not tuning: guards the spread ratios of a degenerate part
+
+
+def chain_radii(radius: np.ndarray, chains: list) -> tuple[np.ndarray, np.ndarray]:
+    """Every chain candidate (ids) with a section radius: synthetic candidates (radius 0) take
+    the radius interpolated along their chain between its sectioned ones."""
+    ids, radii = [], []
+    for _, _, chain in chains:
+        chain = np.asarray(chain, dtype=np.int64)
+        r = radius[chain]
+        known = np.flatnonzero(r > 0)
+        ids.append(chain)
+        radii.append(np.interp(np.arange(len(chain)), known, r[known]) if known.size else r)
+    return np.concatenate(ids), np.concatenate(radii)
+
+
+def unexplained(v: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains: list) -> np.ndarray:
+    """Vertices farther from their nearest chain candidate than that candidate's chain explains."""
+    ids, r = chain_radii(radius, chains)
+    d, near = cKDTree(positions[ids]).query(v)
+    return d > TOL.explain_radii * r[near] + TOL.explain_margin
+
+
+def _parts(f: np.ndarray, free: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Connected parts of the free vertices (through faces whose corners are all free): (vertex ids, face ids)."""
+    faces = np.flatnonzero(free[f].all(axis=1))
+    if faces.size == 0:
+        return []
+    tri = f[faces]
+    rows = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
+    cols = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
+    n = len(free)
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    used = np.unique(tri)
+    out = []
+    for lab in np.unique(label[used]):
+        verts = used[label[used] == lab]
+        out.append((verts, faces[label[tri[:, 0]] == lab]))
+    return out
+
+
+def _attach_and_tip(v: np.ndarray, f: np.ndarray, free: np.ndarray, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where a part leaves the body (mean of its vertices sharing a face with explained ones) and
+    its tip (its vertex farthest from there)."""
+    mine = np.zeros(len(free), dtype=bool)
+    mine[verts] = True
+    edge_faces = f[mine[f].any(axis=1) & ~free[f].all(axis=1)]
+    ring = np.intersect1d(np.unique(edge_faces), verts)
+    attach = v[ring].mean(axis=0) if ring.size else v[verts].mean(axis=0)
+    tip = v[verts[int(np.argmax(np.linalg.norm(v[verts] - attach, axis=1)))]]
+    return attach, tip
+
+
+def _spreads(points: np.ndarray) -> np.ndarray:
+    """Standard deviations of a part's vertices along its principal axes, largest first."""
+    return np.linalg.svd(points - points.mean(axis=0), compute_uv=False) / np.sqrt(max(len(points), 1))
+
+
+def _side(attach: np.ndarray, mid_x: float) -> int:
+    """+1 left, -1 right, 0 in the middle (working frame: +X is the character's left)."""
+    dx = float(attach[0] - mid_x)
+    return 0 if abs(dx) <= TOL.side_offset else (1 if dx > 0 else -1)
+
+
+def _kind(points: np.ndarray, attach: np.ndarray, tip: np.ndarray, spine: np.ndarray, heights: dict) -> str:
+    """wings, tail or limb, from the part's shape, where it attaches and where it points (the
+    pairing into arms comes after)."""
+    s = np.maximum(_spreads(points), MIN_SPREAD)
+    flat = s[2] / s[1] < TOL.flat_ratio and s[1] / s[0] > TOL.broad_ratio
+    spine_at = spine[int(np.argmin(np.abs(spine[:, 1] - attach[1])))]
+    behind = attach[2] < spine_at[2]
+    if flat and behind:
+        return "wings"
+    direction = (tip - attach) / max(float(np.linalg.norm(tip - attach)), MIN_SPREAD)
+    pelvis = heights["crotch_y"] - TOL.tail_min_below_crotch <= attach[1] <= heights["root_y"] + TOL.tail_max_above_root
+    middle = abs(attach[0] - spine_at[0]) <= TOL.tail_max_offset
+    if pelvis and middle and -direction[2] >= TOL.tail_min_backwards:
+        return "tail"
+    return "limb"
+
+
+def _pair_arms(limbs: list[dict], mid_x: float, crotch_y: float) -> None:
+    """Lateral limbs attached above the crotch whose attachments mirror each other: a pair of arms."""
+    lateral = [i for i, d in enumerate(limbs) if d["kind"] == "limb" and d["side"] != 0 and d["attach"][1] > crotch_y]
+    for i in lateral:
+        if limbs[i]["kind"] != "limb":
+            continue
+        mirrored = limbs[i]["attach"] * np.array([-1.0, 1.0, 1.0]) + np.array([2.0 * mid_x, 0.0, 0.0])
+        for j in lateral:
+            if j != i and limbs[j]["kind"] == "limb" and limbs[j]["side"] == -limbs[i]["side"] \
+                    and np.linalg.norm(limbs[j]["attach"] - mirrored) <= TOL.pair_tol:
+                limbs[i]["kind"] = limbs[j]["kind"] = "arms"
+                break
+
+
+def _on_head(attach: np.ndarray, positions: np.ndarray, chains: list, neck_y: float) -> bool:
+    """Whether a part hangs from the head (hair, ears, horns) rather than from the body."""
+    if attach[1] > neck_y + TOL.extra_max_above_neck:
+        return True
+    ids = np.concatenate([np.asarray(c, dtype=np.int64) for _, _, c in chains])
+    head = np.concatenate([np.full(len(c), role == "head") for role, _, c in chains])
+    nearest = int(np.argmin(np.linalg.norm(positions[ids] - attach, axis=1)))
+    return bool(head[nearest]) and not np.any((ids == ids[nearest]) & ~head)  # the neck junction is the spine's too
+
+
+def find_extra_limbs(v: np.ndarray, f: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains: list,
+                     heights: dict) -> tuple[ExtraLimb, ...]:
+    """The extra limbs of a fitted body (working frame), ordered by kind, side and height."""
+    free = unexplained(v, positions, radius, chains)
+    spine = positions[[i for role, _, ids in chains if role in ("spine", "head") for i in ids]]
+    torso_ids = np.concatenate([np.asarray(ids, dtype=np.int64) for role, _, ids in chains if role == "spine"])
+    torso_r = radius[torso_ids][radius[torso_ids] > 0]
+    torso_r = float(np.median(torso_r)) if torso_r.size else 0.0
+    mid_x = float(np.median(spine[:, 0]))
+    limbs = []
+    for verts, faces in _parts(f, free):
+        attach, tip = _attach_and_tip(v, f, free, verts)
+        length = float(np.linalg.norm(tip - attach))
+        out = float(np.linalg.norm(positions[torso_ids] - tip, axis=1).min())
+        if length < TOL.extra_min_length or len(faces) < TOL.extra_min_faces or out < TOL.extra_min_torso_radii * torso_r \
+                or _on_head(attach, positions, chains, heights["neck_y"]):
+            continue
+        limbs.append({"kind": _kind(v[verts], attach, tip, spine, heights), "side": _side(attach, mid_x), "attach": attach,
+                      "tip": tip, "length": length, "faces": int(len(faces)), "vertex_ids": verts})
+    _pair_arms(limbs, mid_x, heights["crotch_y"])
+    limbs.sort(key=lambda d: (d["kind"], -d["side"], -float(d["attach"][1])))
+    return tuple(ExtraLimb(d["kind"], d["side"], d["attach"], d["tip"], d["length"], d["faces"], d["vertex_ids"]) for d in limbs)
