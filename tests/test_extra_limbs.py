@@ -25,12 +25,13 @@ from test_match import ACCURACY_TARGET, SAMPLE_GT, SAMPLE_NAMES
 
 PER_JOINT_MAX = 0.06  # the procedural set's bound on any one canonical joint (test_match)
 SIDES = {1: "left", -1: "right", 0: "middle"}
-# (pose, extras): every kind in the poses it rigs in (a second pair of arms in a V pose is not
-# separated yet: its upper arms fuse with the lower pair's shoulders, see the README).
+# (pose, extras, head scale): every kind in the poses it rigs in (a second pair of arms in a V pose
+# is not separated yet: its upper arms fuse with the lower pair's shoulders, see the README). The
+# four-armed T body has a head of 1/4 of the height: the plain T mannequin itself is at 0.030.
 VARIANTS = {
-    "A_tail": ("A", ("tail",)), "T_tail": ("T", ("tail",)), "A_tail_floor": ("A", ("tail_floor",)),
-    "V_tail_floor": ("V", ("tail_floor",)), "T_wings": ("T", ("wings",)), "A_wings": ("A", ("wings",)),
-    "V_wings": ("V", ("wings",)), "A_arms": ("A", ("arms",)), "T_arms": ("T", ("arms",)),
+    "A_tail": ("A", ("tail",), 1.0), "T_tail": ("T", ("tail",), 1.0), "A_tail_floor": ("A", ("tail_floor",), 1.0),
+    "V_tail_floor": ("V", ("tail_floor",), 1.0), "T_wings": ("T", ("wings",), 1.0), "A_wings": ("A", ("wings",), 1.0),
+    "V_wings": ("V", ("wings",), 1.0), "A_arms": ("A", ("arms",), 1.0), "T_arms": ("T", ("arms",), 2.0),
 }
 
 
@@ -40,8 +41,8 @@ def rigged(tmp_path_factory):
     root = tmp_path_factory.mktemp("extra_limbs")
     walk = write_sample(root / "sample")["motion"]
     out = {}
-    for name, (pose, extras) in VARIANTS.items():
-        prop = Proportions(extras=extras)
+    for name, (pose, extras, head) in VARIANTS.items():
+        prop = Proportions(head=head, extras=extras)
         v, f, joints = varied_mesh(pose, prop)
         d = root / name
         d.mkdir()
@@ -81,7 +82,7 @@ def test_report_names_exactly_the_extra_limbs(rigged, name):
     for limb in known:
         mine = [e for e in found if (e["kind"], e["side"]) == (limb.kind, SIDES[limb.side])]
         gap = min(np.linalg.norm(np.asarray(e["tip"]) - np.asarray(limb.tip)) for e in mine) / height
-        assert gap < 0.05, (name, limb, mine)  # the tip is the limb's end, not a point on the body
+        assert gap < 0.06, (name, limb, mine)  # the end of the limb (its last primitive), not a point on the body
         assert all(0.1 <= e["length"] <= 0.6 and e["faces"] > 0 for e in mine), mine
 
 

@@ -4,14 +4,16 @@ pair of arms), found after FITTING so they are left out of the fit and named ins
 A working vertex is explained by the humanoid when it lies within `explain_radii` section radii
 (plus `explain_margin`) of its nearest chain candidate; the unexplained vertices, joined through
 the faces they share, form parts; a part reaching at least `extra_min_length` from where it
-leaves the body is an extra limb. Its kind comes from general geometric evidence, in this order:
+leaves the humanoid's envelope is an extra limb. It attaches where its proximal axis, followed
+on from its tip through there, enters the torso (`_attachment`); its length is from there to
+its tip. Kind, side and pairing are read where it leaves the envelope (its ring). Its kind comes from general geometric evidence, in this order:
 - wings: a flat, broad lobe (its thinnest spread under `flat_ratio` of the middle one, the
   middle one over `broad_ratio` of the longest) attached behind the spine;
 - tail: attached in the middle (`tail_max_offset` of the mirror plane) at the pelvis (between
   `tail_min_below_crotch` below the crotch and `tail_max_above_root` above the root), pointing
   backwards (`tail_min_backwards`);
-- arms: a lateral part attached to the torso above the crotch whose attachment mirrors another
-  lateral part's (`pair_tol`): a further pair of arms;
+- arms: a lateral part leaving the torso above the crotch whose ring mirrors another lateral
+  part's (`pair_tol`): a further pair of arms;
 - limb: anything else.
 A part whose tip stays within `extra_min_torso_radii` torso radii of the spine hugs the torso
 (armour, a loose inner shell, clothing) and is no limb either. Parts attached to the head (their attachment nearest a head candidate, or more than
@@ -70,16 +72,27 @@ def _parts(f: np.ndarray, free: np.ndarray) -> list[tuple[np.ndarray, np.ndarray
     return out
 
 
-def _attach_and_tip(v: np.ndarray, f: np.ndarray, free: np.ndarray, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Where a part leaves the body (mean of its vertices sharing a face with explained ones) and
-    its tip (its vertex farthest from there)."""
+def _ring_and_tip(v: np.ndarray, f: np.ndarray, free: np.ndarray, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where a part leaves the humanoid's envelope (mean of its vertices sharing a face with
+    explained ones) and its tip (its vertex farthest from there)."""
     mine = np.zeros(len(free), dtype=bool)
     mine[verts] = True
     edge_faces = f[mine[f].any(axis=1) & ~free[f].all(axis=1)]
     ring = np.intersect1d(np.unique(edge_faces), verts)
-    attach = v[ring].mean(axis=0) if ring.size else v[verts].mean(axis=0)
-    tip = v[verts[int(np.argmax(np.linalg.norm(v[verts] - attach, axis=1)))]]
-    return attach, tip
+    start = v[ring].mean(axis=0) if ring.size else v[verts].mean(axis=0)
+    tip = v[verts[int(np.argmax(np.linalg.norm(v[verts] - start, axis=1)))]]
+    return start, tip
+
+
+def _attachment(ring: np.ndarray, tip: np.ndarray, torso: np.ndarray, torso_r: np.ndarray) -> np.ndarray:
+    """Where a part joins the torso: the line from its tip through the ring followed on towards
+    the body until it comes within a torso radius of the spine (at most `attach_reach`); the
+    ring itself when it is already there or the line misses the torso."""
+    d = (ring - tip) / max(float(np.linalg.norm(ring - tip)), MIN_SPREAD)
+    ray = ring + np.arange(0.0, TOL.attach_reach + TOL.limb_step, TOL.limb_step)[:, None] * d
+    dist, idx = cKDTree(torso).query(ray)
+    inside = np.flatnonzero(dist <= torso_r[idx])
+    return ray[inside[0]] if inside.size else ring
 
 
 def _spreads(points: np.ndarray) -> np.ndarray:
@@ -111,15 +124,15 @@ def _kind(points: np.ndarray, attach: np.ndarray, tip: np.ndarray, spine: np.nda
 
 
 def _pair_arms(limbs: list[dict], mid_x: float, crotch_y: float) -> None:
-    """Lateral limbs attached above the crotch whose attachments mirror each other: a pair of arms."""
-    lateral = [i for i, d in enumerate(limbs) if d["kind"] == "limb" and d["side"] != 0 and d["attach"][1] > crotch_y]
+    """Lateral limbs leaving the body above the crotch whose rings mirror each other: a pair of arms."""
+    lateral = [i for i, d in enumerate(limbs) if d["kind"] == "limb" and d["side"] != 0 and d["ring"][1] > crotch_y]
     for i in lateral:
         if limbs[i]["kind"] != "limb":
             continue
-        mirrored = limbs[i]["attach"] * np.array([-1.0, 1.0, 1.0]) + np.array([2.0 * mid_x, 0.0, 0.0])
+        mirrored = limbs[i]["ring"] * np.array([-1.0, 1.0, 1.0]) + np.array([2.0 * mid_x, 0.0, 0.0])
         for j in lateral:
             if j != i and limbs[j]["kind"] == "limb" and limbs[j]["side"] == -limbs[i]["side"] \
-                    and np.linalg.norm(limbs[j]["attach"] - mirrored) <= TOL.pair_tol:
+                    and np.linalg.norm(limbs[j]["ring"] - mirrored) <= TOL.pair_tol:
                 limbs[i]["kind"] = limbs[j]["kind"] = "arms"
                 break
 
@@ -140,19 +153,20 @@ def find_extra_limbs(v: np.ndarray, f: np.ndarray, positions: np.ndarray, radius
     free = unexplained(v, positions, radius, chains)
     spine = positions[[i for role, _, ids in chains if role in ("spine", "head") for i in ids]]
     torso_ids = np.concatenate([np.asarray(ids, dtype=np.int64) for role, _, ids in chains if role == "spine"])
-    torso_r = radius[torso_ids][radius[torso_ids] > 0]
-    torso_r = float(np.median(torso_r)) if torso_r.size else 0.0
+    torso_rs = chain_radii(radius, [c for c in chains if c[0] == "spine"])[1]
+    torso_r = float(np.median(torso_rs))
     mid_x = float(np.median(spine[:, 0]))
     limbs = []
     for verts, faces in _parts(f, free):
-        attach, tip = _attach_and_tip(v, f, free, verts)
-        length = float(np.linalg.norm(tip - attach))
+        ring, tip = _ring_and_tip(v, f, free, verts)
+        length = float(np.linalg.norm(tip - ring))
         out = float(np.linalg.norm(positions[torso_ids] - tip, axis=1).min())
         if length < TOL.extra_min_length or len(faces) < TOL.extra_min_faces or out < TOL.extra_min_torso_radii * torso_r \
-                or _on_head(attach, positions, chains, heights["neck_y"]):
+                or _on_head(ring, positions, chains, heights["neck_y"]):
             continue
-        limbs.append({"kind": _kind(v[verts], attach, tip, spine, heights), "side": _side(attach, mid_x), "attach": attach,
-                      "tip": tip, "length": length, "faces": int(len(faces)), "vertex_ids": verts})
+        attach = _attachment(ring, tip, positions[torso_ids], torso_rs)
+        limbs.append({"kind": _kind(v[verts], ring, tip, spine, heights), "side": _side(ring, mid_x), "ring": ring, "attach": attach,
+                      "tip": tip, "length": float(np.linalg.norm(tip - attach)), "faces": int(len(faces)), "vertex_ids": verts})
     _pair_arms(limbs, mid_x, heights["crotch_y"])
     limbs.sort(key=lambda d: (d["kind"], -d["side"], -float(d["attach"][1])))
     return tuple(ExtraLimb(d["kind"], d["side"], d["attach"], d["tip"], d["length"], d["faces"], d["vertex_ids"]) for d in limbs)

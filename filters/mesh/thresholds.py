@@ -190,6 +190,7 @@ class MeshThresholds:
     extra_min_length: float = 0.1  # an unexplained part reaching less far from the body is no limb (a nose, a bun)
     extra_max_above_neck: float = 0.08  # a part attached higher above the neck hangs from the head (hair, horns), no limb
     extra_min_torso_radii: float = 2.0  # x torso radius: a part whose tip stays nearer the spine hugs the torso (armour, a shell)
+    attach_reach: float = 0.3  # a part's tip-to-ring line is followed at most this far on into the body to its attachment
     extra_min_faces: int = 40  # an unexplained part of fewer faces is no limb (a strand, a spike)
     flat_ratio: float = 0.3  # thinnest over middle spread of a part below this: a flat lobe (wing), not a tube
     broad_ratio: float = 0.25  # middle over longest spread above this: broad (a wing), not a thin strap
