@@ -16,7 +16,8 @@ Textured variant (`write_sample(..., textured=True)`, extra files beside the pla
 `lazyrig.sample.textured`.
 
 Rooms: the joint layout and implicit body (`body`), marching tetrahedra and decimation
-(`polygonise`), the walk (`walk`), the textured variant (`textured`); this module assembles
+(`polygonise`), the walk (`walk`), the textured variant (`textured`), extra limbs for the
+procedural test set (`extras`: a tail, wings, a second pair of arms); this module assembles
 the sample, varies its proportions and writes the files.
 """
 from __future__ import annotations
@@ -32,9 +33,9 @@ from lazyrig.atomic import write_text_atomic
 from lazyrig.errors import InputError, OutputError
 from lazyrig.formats.bvh import write_bvh
 from lazyrig.model.skeleton import Motion
-from lazyrig.sample.extras import ExtraLimb, extra_primitives
 from lazyrig.sample.body import (FOREARM, GT_NAMES, GT_PARENTS, HAND, POSES, UPPER_ARM, arm_direction, mannequin_joints,
                                  primitives)
+from lazyrig.sample.extras import ExtraLimb, extra_primitives
 from lazyrig.sample.polygonise import GRID_CELLS_PER_HEIGHT, polygonise
 from lazyrig.sample.textured import write_textured
 from lazyrig.sample.walk import walk_motion

@@ -146,7 +146,6 @@ def within_reach(joints: np.ndarray, weights: np.ndarray, reach: np.ndarray) -> 
     return final_weights(np.take_along_axis(j, order, axis=1), np.take_along_axis(w, order, axis=1))
 
 
-
 def attach_joint(point: np.ndarray, joint_positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> int:
     """The torso joint whose bone (to a torso child) passes nearest `point`; without torso bones,
     the nearest torso joint (or the root)."""
