@@ -129,3 +129,27 @@ def test_variant_glbs_validate(rigged):
     assert len(reports) == len(bodies)
     for r in reports:
         assert r["errors"] == 0 and r["warnings"] == 0, r
+
+
+@pytest.mark.parametrize("shift", (0.0, 0.2, -0.2))
+def test_legs_keep_their_sides_when_the_torso_path_is_pulled_aside(tmp_path, shift):
+    """Which leg is left comes from the two legs themselves (the left one lies further to +X), not
+    from the torso path's x: a torso path pulled aside by extra limbs once refused a four-armed
+    character with "both legs are on the same side of the body"."""
+    from lazyrig.mesh.decimate import decimate
+    from lazyrig.mesh.frame import orient_body
+    from lazyrig.mesh.io import read_working_mesh
+    from lazyrig.mesh.march import Mesh
+    from lazyrig.mesh.skeleton import march_legs
+    from lazyrig.mesh.store import ContourStore
+
+    paths = write_sample(tmp_path, pose="A")
+    mesh = read_working_mesh(paths["mesh"])
+    dv, df, _ = decimate(mesh.vertices, mesh.faces, 50000)
+    body = orient_body(dv, df)
+    store = ContourStore()
+    store.add_loops(body.family0.loops, 0)
+    spine_x = float(np.median(body.family0.loops.centroid[body.family0.central][:, 0]))
+    legs = march_legs(Mesh.build(body.work_vertices, df), store, body.family0, spine_x + shift)
+    assert set(legs) == {1, -1}
+    assert np.mean([c.centroid[0] for c in legs[1][0]]) > 0.04 > -0.04 > np.mean([c.centroid[0] for c in legs[-1][0]])

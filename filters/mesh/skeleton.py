@@ -67,6 +67,7 @@ def march_legs(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float) ->
     crotch_y = float(fam.offsets[fam.crotch_level])
     crotch_c = L.centroid[fam.central[0]]
     legs = {}
+    seeds_x = [float(L.centroid[fam.leg_paths[key][0]][0]) for key in (0, 1)]
     for key in (0, 1):
         seed = L.centroid[fam.leg_paths[key][0]]
         coarse = np.vstack([L.centroid[fam.leg_up[key]], L.centroid[fam.leg_paths[key]]])
@@ -74,12 +75,15 @@ def march_legs(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float) ->
         d = pca_dir(near) if len(near) >= 3 else np.array([0.0, 1.0, 0.0])
         cuts, pd = march_limb(mesh, store, seed, d, crotch_c + np.array([0, TOL.leg_hint_above_crotch, 0]),
                               distal_jump=TOL.foot_jump, combine_distal=False, midline=(spine_x, TOL.leg_midline))
-        side = 1 if seed[0] > spine_x else -1
+        # The left leg is the one further to the body's left (+X, the line between the two legs
+        # is the left-right axis): a torso path pulled aside (extra limbs, a prop) moves
+        # spine_x, never which leg is which.
+        side = 1 if seed[0] > seeds_x[1 - key] else -1
         if cuts[0].centroid[1] < crotch_y - TOL.leg_recut_short:
             cuts = _leg_above_recuts(fam, cuts, pd, crotch_y) + cuts
         legs[side] = (cuts, pd)
     if set(legs) != {1, -1}:
-        raise Refusal("both legs are on the same side of the body")
+        raise Refusal("the two legs are not side by side (one stands behind the other)")
     return legs
 
 
