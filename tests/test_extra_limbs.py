@@ -2,7 +2,7 @@
 floor), a pair of wings or a second pair of arms is rigged, not refused; the humanoid skeleton is
 fitted around the extra limbs as on the plain mannequin, the report names exactly the limbs the
 body has (kind and side), their vertices move rigidly with the torso bone they attach to, and
-the GLB validates."""
+the GLB validates; which leg is left does not depend on where the torso path runs."""
 from __future__ import annotations
 
 import contextlib
@@ -11,10 +11,17 @@ import json
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from lazyrig.cli.main import main
 from lazyrig.fit.match import fit_skeleton
+from lazyrig.mesh.decimate import decimate
+from lazyrig.mesh.frame import orient_body
+from lazyrig.mesh.io import read_working_mesh
+from lazyrig.mesh.march import Mesh
 from lazyrig.mesh.prepare import prepare_cached
+from lazyrig.mesh.skeleton import march_legs
+from lazyrig.mesh.store import ContourStore
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.sample import GT_NAMES, Proportions, obj_text, varied_extras, varied_mesh, write_sample
 from lazyrig.sample.walk import walk_motion
@@ -108,8 +115,6 @@ def test_extra_limb_moves_rigidly_with_its_torso_bone(rigged, name, torso_joint)
     walk = walk_motion(1.75)
     fit = fit_skeleton(prepared, walk.skeleton, walk, "walk.bvh")
     skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
-    from scipy.spatial import cKDTree
-
     _, near = cKDTree(prepared.work_vertices).query(prepared.frame.to_working(prepared.input_vertices))
     for limb in prepared.extra_limbs:
         rows = np.flatnonzero(np.isin(near, limb.vertex_ids))
@@ -136,13 +141,6 @@ def test_legs_keep_their_sides_when_the_torso_path_is_pulled_aside(tmp_path, shi
     """Which leg is left comes from the two legs themselves (the left one lies further to +X), not
     from the torso path's x: a torso path pulled aside by extra limbs once refused a four-armed
     character with "both legs are on the same side of the body"."""
-    from lazyrig.mesh.decimate import decimate
-    from lazyrig.mesh.frame import orient_body
-    from lazyrig.mesh.io import read_working_mesh
-    from lazyrig.mesh.march import Mesh
-    from lazyrig.mesh.skeleton import march_legs
-    from lazyrig.mesh.store import ContourStore
-
     paths = write_sample(tmp_path, pose="A")
     mesh = read_working_mesh(paths["mesh"])
     dv, df, _ = decimate(mesh.vertices, mesh.faces, 50000)
