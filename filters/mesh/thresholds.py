@@ -196,10 +196,10 @@ class MeshThresholds:
     broad_ratio: float = 0.25  # middle over longest spread above this: broad (a wing), not a thin strap
     tail_max_above_root: float = 0.08  # a tail attaches at most this far above the pelvis root ...
     tail_min_below_crotch: float = 0.1  # ... and at most this far below the crotch
-    tail_max_offset: float = 0.05  # ... and this close to the mirror plane (it is one, in the middle)
+    tail_max_offset: float = 0.05  # ... and this close to the spine (it is one, in the middle)
     tail_min_backwards: float = 0.3  # a tail points backwards at least this much (cosine with -front)
-    side_offset: float = 0.03  # an attachment this close to the mirror plane is in the middle
-    pair_tol: float = 0.06  # two lateral parts whose attachments mirror each other this closely are a pair
+    side_offset: float = 0.03  # a part leaving the body this close to the spine's plane is in the middle
+    pair_tol: float = 0.06  # two lateral parts whose exits from the body (rings) mirror each other this closely are a pair
 
     # --- inside test
     inside_grid: int = 48  # cells per side of the triangle bins across each ray axis
