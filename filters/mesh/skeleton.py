@@ -8,7 +8,8 @@ height, floor at y = 0).
    continued across its joint, an arm hanging against the body as a lobe (lazyrig.mesh.lobe).
 3. Shoulders: the upper-arm axis continued into the shoulder cap, one arm radius short of
    where it leaves the surface; the arms' angles; plausibility; root and neck heights.
-4. Assembly: the chains (lazyrig.mesh.assembly).
+4. Assembly: the chains (lazyrig.mesh.assembly); what they leave unexplained (a tail, wings,
+   a further pair of arms) is named as extra limbs (lazyrig.mesh.extra_limbs), not fitted.
 
 Where this departs from the seed: the seed fits k-lines to all candidates and joins them;
 here the chains come from tracking the sections (legs, torso, arms) and re-cutting each limb
@@ -22,6 +23,7 @@ import numpy as np
 
 from lazyrig.mesh.arms import choose_arms
 from lazyrig.mesh.assembly import BodyHeights, Built, assemble
+from lazyrig.mesh.extra_limbs import find_extra_limbs
 from lazyrig.mesh.lobe import lobe_march
 from lazyrig.mesh.march import LimbCut, Mesh, chain_length, continue_across_joint, march_limb, pca_dir
 from lazyrig.mesh.plausibility import check_hands_found, check_plausible
@@ -65,6 +67,7 @@ def march_legs(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float) ->
     crotch_y = float(fam.offsets[fam.crotch_level])
     crotch_c = L.centroid[fam.central[0]]
     legs = {}
+    seeds_x = [float(L.centroid[fam.leg_paths[key][0]][0]) for key in (0, 1)]
     for key in (0, 1):
         seed = L.centroid[fam.leg_paths[key][0]]
         coarse = np.vstack([L.centroid[fam.leg_up[key]], L.centroid[fam.leg_paths[key]]])
@@ -72,12 +75,15 @@ def march_legs(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float) ->
         d = pca_dir(near) if len(near) >= 3 else np.array([0.0, 1.0, 0.0])
         cuts, pd = march_limb(mesh, store, seed, d, crotch_c + np.array([0, TOL.leg_hint_above_crotch, 0]),
                               distal_jump=TOL.foot_jump, combine_distal=False, midline=(spine_x, TOL.leg_midline))
-        side = 1 if seed[0] > spine_x else -1
+        # The left leg is the one further to the body's left (+X, the line between the two legs
+        # is the left-right axis): a torso path pulled aside (extra limbs, a prop) moves
+        # spine_x, never which leg is which.
+        side = 1 if seed[0] > seeds_x[1 - key] else -1
         if cuts[0].centroid[1] < crotch_y - TOL.leg_recut_short:
             cuts = _leg_above_recuts(fam, cuts, pd, crotch_y) + cuts
         legs[side] = (cuts, pd)
     if set(legs) != {1, -1}:
-        raise Refusal("both legs are on the same side of the body")
+        raise Refusal("the two legs are not side by side (one stands behind the other)")
     return legs
 
 
@@ -204,10 +210,13 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
     check_hands_found(arms, angles, crotch_y)
     heights = body_heights(v, f, crotch_y, shoulders)
     b, chains = assemble(mesh, fam, arms, legs, shoulders, heights)
+    positions, radius = np.array(b.positions), np.array(b.radius)
+    extra = find_extra_limbs(v, f, positions, radius, chains, {"crotch_y": heights.crotch_y, "root_y": heights.root_y,
+                                                                  "neck_y": heights.neck_y})
     built = Built(
-        positions=np.array(b.positions),
+        positions=positions,
         parents=np.array(b.parents, dtype=np.int64),
-        radius=np.array(b.radius),
+        radius=radius,
         contour_ids=np.array(b.cids, dtype=np.int64),
         chains=chains,
         pose=classify_arm_angle(float(np.mean(angles))),
@@ -215,5 +224,6 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
         arm_family=arm_family,
         landmarks={"crotch_y": heights.crotch_y, "root_y": heights.root_y, "neck_y": heights.neck_y,
                    "surface_centroid_y": heights.surface_centroid_y},
+        extra_limbs=extra,
     )
     return built, store
