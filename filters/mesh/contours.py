@@ -24,10 +24,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
-
+from lazyrig.mesh.loopgraph import components, gap_pairs
 from lazyrig.mesh.slicing import Segments
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 
@@ -89,12 +86,10 @@ def _bridge_gaps(p0, p1, start_node, end_node, plane, n_nodes, gap_tol):
     loose_start = np.flatnonzero((out_deg > in_deg))  # a path starts here
     if len(loose_end) == 0 or len(loose_start) == 0 or gap_tol <= 0:
         return np.zeros((0, 2), dtype=np.int64)
-    tree = cKDTree(node_pos[loose_start])
-    pairs = tree.query_ball_point(node_pos[loose_end], r=gap_tol)
-    cand = [(i, j) for i, js in enumerate(pairs) for j in js if node_plane[loose_end[i]] == node_plane[loose_start[j]]]
-    if not cand:
+    cand = gap_pairs(node_pos[loose_end], node_pos[loose_start], gap_tol)
+    cand = cand[node_plane[loose_end[cand[:, 0]]] == node_plane[loose_start[cand[:, 1]]]]
+    if len(cand) == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    cand = np.array(cand, dtype=np.int64)
     dist = np.linalg.norm(node_pos[loose_end[cand[:, 0]]] - node_pos[loose_start[cand[:, 1]]], axis=1)
     used_e = np.zeros(len(loose_end), dtype=bool)
     used_s = np.zeros(len(loose_start), dtype=bool)
@@ -157,8 +152,7 @@ def _graph(seg: Segments, start_node: np.ndarray, end_node: np.ndarray, n_nodes:
     a = np.concatenate([start_node, bridges[:, 0]])
     b = np.concatenate([end_node, bridges[:, 1]])
     face = np.concatenate([seg.face, np.full(len(bridges), -1, dtype=np.int64)])
-    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n_nodes, n_nodes))
-    n_comp, node_label = connected_components(graph, directed=False)
+    n_comp, node_label = components(a, b, n_nodes)
     # Open: any node whose in/out degree differ after bridging.
     out_deg = np.bincount(a, minlength=n_nodes)
     in_deg = np.bincount(b, minlength=n_nodes)
@@ -166,6 +160,17 @@ def _graph(seg: Segments, start_node: np.ndarray, end_node: np.ndarray, n_nodes:
     comp_open = np.bincount(node_label, weights=node_open.astype(float), minlength=n_comp) > 0
     comp_bridged = np.bincount(node_label[bridges[:, 0]], minlength=n_comp) > 0 if len(bridges) else np.zeros(n_comp, bool)
     return _Graph(a, b, face, node_pos, node_plane, n_comp, node_label[a], ~(comp_open | comp_bridged), ~comp_open)
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (S, 3) arrays, the same bits as np.cross with less overhead."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out = np.empty(a.shape)
+    out[:, 0] = a1 * b2 - a2 * b1
+    out[:, 1] = a2 * b0 - a0 * b2
+    out[:, 2] = a0 * b1 - a1 * b0
+    return out
 
 
 def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):
@@ -182,7 +187,7 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
         cent[fallback] = vm[fallback]
     rel0 = p0 - cent[label]
     rel1 = p1 - cent[label]
-    signed = 0.5 * np.einsum("ij,j->i", np.cross(rel0, rel1), normal)
+    signed = 0.5 * np.einsum("ij,j->i", cross_rows(rel0, rel1), normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
     dist = np.linalg.norm(mid - cent[label], axis=1)
     radius = np.bincount(label, weights=length * dist, minlength=n_comp) / safe
@@ -204,7 +209,7 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     comp_plane[label] = g.node_plane[g.a]
 
     # Order loops by plane, then by centroid along a fixed in-plane axis (deterministic).
-    u = np.cross(seg.normal, [1.0, 0.0, 0.0] if abs(seg.normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0])
+    u = cross_rows(seg.normal[None], np.array([[1.0, 0.0, 0.0] if abs(seg.normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]]))[0]
     order = np.lexsort((cent @ u, comp_plane))
     rank = np.empty(n_comp, dtype=np.int64)
     rank[order] = np.arange(n_comp)

@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 
 from lazyrig.mesh.contours import Loops, join_loops
 from lazyrig.mesh.refusal import Refusal
-from lazyrig.mesh.slicing import slice_planes
+from lazyrig.mesh.slicing import slice_one_plane
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 
@@ -47,9 +47,7 @@ class LimbCut:
 def cut_at(mesh: Mesh, point: np.ndarray, normal: np.ndarray, ball: float) -> Loops:
     """Loops of the plane through `point` with `normal`, using only faces within `ball`."""
     ids = np.asarray(mesh.tree.query_ball_point(point, ball + mesh.face_reach), dtype=np.int64)
-    if ids.size == 0:
-        return join_loops(slice_planes(mesh.v, mesh.f, normal, [float(point @ normal)], face_subset=ids))
-    return join_loops(slice_planes(mesh.v, mesh.f, normal, [float(point @ normal)], face_subset=ids),
+    return join_loops(slice_one_plane(mesh.v, mesh.f, normal, float(point @ normal), ids),
                       gap_tol=TOL.gap_tol * TOL.cut_gap_share)
 
 

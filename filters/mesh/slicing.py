@@ -107,6 +107,50 @@ def slice_planes(
     return Segments(n, offsets, plane.astype(np.int64), p0, p1, face_ids[rep], e0, e1)
 
 
+def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: float, face_subset: np.ndarray) -> Segments:
+    """slice_planes for one plane through a subset of faces (the limb re-cuts), the same
+    segments in the same order with fewer array passes."""
+    n = _unit(normal)
+    offsets = np.array([float(offset)])
+    d = offsets[0]
+    face_ids = np.asarray(face_subset, dtype=np.int64)
+    f = faces[face_ids]
+    sf = (vertices @ n)[f]
+    rep = np.flatnonzero((sf.min(axis=1) < d) & (sf.max(axis=1) >= d))  # a plane in (min, max]
+    if rep.size == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return Segments(n, offsets, z, np.zeros((0, 3)), np.zeros((0, 3)), z, z, z)
+    tri = f[rep]
+    st = sf[rep] - d
+    above = st >= 0
+    n_above = above.sum(axis=1)
+    lone = np.where(n_above == 1, np.argmax(above, axis=1), np.argmax(~above, axis=1))
+    cols = (lone[:, None] + np.arange(3)) % 3  # lone vertex first, then the face's order
+    abc = np.take_along_axis(tri, cols, axis=1)
+    sabc = np.take_along_axis(st, cols, axis=1)
+    return _segments_from(vertices, n, offsets, abc, sabc, n_above, face_ids[rep])
+
+
+def _segments_from(v, n, offsets, abc, sabc, n_above, face) -> Segments:
+    """Segments of one plane from each crossed face's vertices (lone vertex first) and signed distances."""
+    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
+    sa = sabc[:, 0]
+    ta = sa / (sa - sabc[:, 1])
+    tc = sa / (sa - sabc[:, 2])
+    pa = v[a]
+    q0 = pa + ta[:, None] * (v[b] - pa)  # on edge a-b
+    q1 = pa + tc[:, None] * (v[c] - pa)  # on edge a-c
+    nv = np.int64(len(v))
+    e_ab = np.minimum(a, b) * nv + np.maximum(a, b)
+    e_ac = np.minimum(a, c) * nv + np.maximum(a, c)
+    flip = n_above == 2
+    p0 = np.where(flip[:, None], q1, q0)
+    p1 = np.where(flip[:, None], q0, q1)
+    e0 = np.where(flip, e_ac, e_ab)
+    e1 = np.where(flip, e_ab, e_ac)
+    return Segments(n, offsets, np.zeros(len(a), dtype=np.int64), p0, p1, face, e0, e1)
+
+
 def slice_with_pymeshlab(vertices: np.ndarray, faces: np.ndarray, normal, offsets) -> Segments:
     """Reference cut through MeshLab's planar section filter, one plane per call.
 

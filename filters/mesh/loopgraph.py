@@ -1,0 +1,48 @@
+"""Small numpy graph routines for joining cut segments into loops, in place of scipy's sparse
+connected_components and a k-d tree: the graphs of one cut are small (tens to thousands of
+nodes), where scipy's set-up cost (sparse matrix checks, tree building) dominates the work.
+
+`components` numbers components exactly as scipy.sparse.csgraph.connected_components
+(undirected) does: in order of each component's smallest node. `gap_pairs` lists the
+(end, start) pairs closer than a tolerance in the order a k-d tree query with sorted
+neighbours gives (ends ascending, then starts ascending)."""
+from __future__ import annotations
+
+import numpy as np
+
+PAIR_BLOCK = 1 << 20  # not tuning: ends x starts distances computed per block (bounds memory)
+
+
+def components(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, np.ndarray]:
+    """Connected components of the undirected graph with arcs a[i]-b[i] over n nodes:
+    (count, label per node), labels ordered by each component's smallest node."""
+    root = np.arange(n, dtype=np.int64)
+    if len(a) == 0:
+        return n, root
+    while True:
+        ra, rb = root[a], root[b]
+        if np.array_equal(ra, rb):
+            break
+        low = np.minimum(ra, rb)
+        np.minimum.at(root, ra, low)  # hook each root under the smaller root across an arc
+        np.minimum.at(root, rb, low)
+        while True:  # shortcut: every node straight to its root
+            nxt = root[root]
+            if np.array_equal(nxt, root):
+                break
+            root = nxt
+    roots, label = np.unique(root, return_inverse=True)
+    return len(roots), label.reshape(-1)
+
+
+def gap_pairs(end_pos: np.ndarray, start_pos: np.ndarray, tol: float) -> np.ndarray:
+    """(i, j) index pairs with |end_pos[i] - start_pos[j]| <= tol, i ascending then j ascending."""
+    if len(end_pos) == 0 or len(start_pos) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    rows = max(1, PAIR_BLOCK // len(start_pos))
+    found = []
+    for lo in range(0, len(end_pos), rows):
+        diff = end_pos[lo : lo + rows, None, :] - start_pos[None, :, :]
+        i, j = np.nonzero(np.einsum("ijk,ijk->ij", diff, diff) <= tol * tol)
+        found.append(np.column_stack([i + lo, j]))
+    return np.concatenate(found).astype(np.int64)
