@@ -19,17 +19,14 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 """
 from __future__ import annotations
 
-import functools
-import math
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+
+from lazyrig.mesh.inloop import AXIS_SWITCH_COS, outer_mask, plane_basis, point_in_loop  # noqa: F401  (re-exported)
 from lazyrig.mesh.loopgraph import components, gap_pairs
 from lazyrig.mesh.slicing import Segments
-from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-
-AXIS_SWITCH_COS = 0.9  # not tuning: an in-plane axis is built from the coordinate axis least aligned with the normal
-BASIS_CACHE = 4096  # not tuning: plane bases remembered (the re-cuts ask for the same normals again)
 
 
 @dataclass(frozen=True, eq=False)
@@ -238,74 +235,4 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
         seg_p1=p1[sort_seg],
         sealed=g.sealed[order],
     )
-    return Loops(**{**loops.__dict__, "outer": _outer_mask(loops)})
-
-
-def point_in_loop(loops: Loops, c: int, point: np.ndarray) -> bool:
-    """Crossing-number test of `point` (projected into the loop's plane) against loop c.
-
-    An open curve (loose ends left after bridging) has no inside; for it the test is "within
-    0.9 of its radius from its centre", which, unlike a crossing count, does not depend on
-    the direction of the test ray (i.e. on how the body is turned)."""
-    if loops.sealed is not None and not loops.sealed[c]:
-        return bool(np.linalg.norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
-    u, w = plane_basis(loops.normal)
-    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    ay, by = a @ w, b @ w
-    py = float(point @ w)
-    crosses = (ay > py) != (by > py)
-    if not crosses.any():
-        return False
-    ax, bx = a[crosses] @ u, b[crosses] @ u
-    t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
-    xi = ax + t * (bx - ax)
-    return bool(((xi > float(point @ u)).sum()) % 2 == 1)
-
-
-def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning the plane with normal n."""
-    return _plane_basis_cached(float(n[0]), float(n[1]), float(n[2]))
-
-
-@functools.lru_cache(maxsize=BASIS_CACHE)
-def _plane_basis_cached(x: float, y: float, z: float) -> tuple[np.ndarray, np.ndarray]:
-    # u = n x e, with e the coordinate axis least aligned with n; w = n x u.
-    """plane_basis for one normal, remembered (the re-cuts ask for the same normals again)."""
-    if abs(x) < AXIS_SWITCH_COS:
-        u = np.array([0.0, z, -y])
-    else:
-        u = np.array([-z, 0.0, x])
-    u /= math.sqrt(float(u @ u))
-    w = np.array([y * u[2] - z * u[1], z * u[0] - x * u[2], x * u[1] - y * u[0]])
-    return u, w
-
-
-def _outer_mask(loops: Loops) -> np.ndarray:
-    """Loops whose centre is neither inside a larger loop of the same plane nor within 0.9 of
-    its radius from that loop's centre (separately modelled shells nested in or overlapping
-    the body -- boots over legs, a head tucked into a neck, a sleeve -- count once)."""
-    outer = np.ones(loops.n, dtype=bool)
-    if loops.n < 2:
-        return outer
-    starts = np.flatnonzero(np.r_[True, loops.plane[1:] != loops.plane[:-1]])
-    ends = np.r_[starts[1:], loops.n]
-    u, w = plane_basis(loops.normal)
-    cu, cw = loops.centroid @ u, loops.centroid @ w
-    for s0, e0 in zip(starts, ends):
-        if e0 - s0 < 2:
-            continue
-        ids = np.arange(s0, e0)
-        for c in ids:
-            for big in ids[loops.area[ids] > loops.area[c]]:
-                if np.linalg.norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]:
-                    outer[c] = False
-                    break
-                pts = loops.seg_p0[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
-                pu, pw = pts @ u, pts @ w
-                if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
-                    continue  # cheap necessary condition for the crossing test
-                if point_in_loop(loops, big, loops.centroid[c]):
-                    outer[c] = False
-                    break
-    return outer
+    return dataclasses.replace(loops, outer=outer_mask(loops))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+SMALL_GRAPH = 4096  # not tuning: below this many nodes, jumping on without a convergence check is cheaper
 PAIR_BLOCK = 1 << 20  # not tuning: ends x starts distances computed per block (bounds memory)
 
 
@@ -19,16 +20,17 @@ def components(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, np.ndarray]:
     root = np.arange(n, dtype=np.int64)
     if len(a) == 0:
         return n, root
+    jumps = range(max(1, int(n).bit_length()))  # pointer jumps that flatten any forest of n nodes
     while True:
         ra, rb = root[a], root[b]
-        if np.array_equal(ra, rb):
+        if not (ra != rb).any():
             break
         low = np.minimum(ra, rb)
         np.minimum.at(root, ra, low)  # hook each root under the smaller root across an arc
         np.minimum.at(root, rb, low)
-        while True:  # shortcut: every node straight to its root
+        for _ in jumps:  # shortcut: every node straight to its root (depth halves per jump)
             nxt = root[root]
-            if np.array_equal(nxt, root):
+            if n > SMALL_GRAPH and (nxt == root).all():
                 break
             root = nxt
     roots, label = np.unique(root, return_inverse=True)

@@ -1,0 +1,140 @@
+"""Which loop holds which point: the crossing-number test (one point, or many point-loop
+pairs at once) and the outer/nested classification of a family's loops. Loops come from
+lazyrig.mesh.contours (duck-typed here: that module imports this one)."""
+from __future__ import annotations
+
+import functools
+import math
+import weakref
+
+import numpy as np
+
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+AXIS_SWITCH_COS = 0.9  # not tuning: an in-plane axis is built from the coordinate axis least aligned with the normal
+BASIS_CACHE = 4096  # not tuning: plane bases remembered (the re-cuts ask for the same normals again)
+_PROJECTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # Loops -> in-plane segment coordinates
+
+
+def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
+    """Crossing-number test of `point` (projected into the loop's plane) against loop c.
+
+    An open curve (loose ends left after bridging) has no inside; for it the test is "within
+    0.9 of its radius from its centre", which, unlike a crossing count, does not depend on
+    the direction of the test ray (i.e. on how the body is turned)."""
+    if loops.sealed is not None and not loops.sealed[c]:
+        return bool(np.linalg.norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
+    u, w = plane_basis(loops.normal)
+    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+    ay, by = a @ w, b @ w
+    py = float(point @ w)
+    crosses = (ay > py) != (by > py)
+    if not crosses.any():
+        return False
+    ax, bx = a[crosses] @ u, b[crosses] @ u
+    t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
+    xi = ax + t * (bx - ax)
+    return bool(((xi > float(point @ u)).sum()) % 2 == 1)
+
+
+def _projections(loops) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """In-plane coordinates (u, w) of every segment's start and end of `loops`, computed once per Loops."""
+    got = _PROJECTED.get(loops)
+    if got is None:
+        u, w = plane_basis(loops.normal)
+        got = (loops.seg_p0 @ u, loops.seg_p0 @ w, loops.seg_p1 @ u, loops.seg_p1 @ w)
+        _PROJECTED[loops] = got
+    return got
+
+
+def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """point_in_loop(loops, ids[i], points[i]) for every i at once (bool array)."""
+    ids = np.asarray(ids, dtype=np.int64)
+    out = np.zeros(len(ids), dtype=bool)
+    if len(ids) == 0:
+        return out
+    points = np.broadcast_to(points, (len(ids), 3))
+    sealed = np.ones(len(ids), dtype=bool) if loops.sealed is None else loops.sealed[ids]
+    for i in np.flatnonzero(~sealed):
+        out[i] = point_in_loop(loops, int(ids[i]), points[i])
+    rows = np.flatnonzero(sealed)
+    if len(rows) == 0:
+        return out
+    u, w = plane_basis(loops.normal)
+    px = np.array([float(points[i] @ u) for i in rows])
+    py = np.array([float(points[i] @ w) for i in rows])
+    start, stop = loops.seg_ptr[ids[rows]], loops.seg_ptr[ids[rows] + 1]
+    count = stop - start
+    owner = np.repeat(np.arange(len(rows)), count)
+    seg = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count) + np.repeat(start, count)
+    au, aw, bu, bw = _projections(loops)
+    ay, by, qy = aw[seg], bw[seg], py[owner]
+    crosses = (ay > qy) != (by > qy)
+    seg, owner, ay, by, qy = seg[crosses], owner[crosses], ay[crosses], by[crosses], qy[crosses]
+    t = (qy - ay) / (by - ay)
+    xi = au[seg] + t * (bu[seg] - au[seg])
+    hits = np.bincount(owner[xi > px[owner]], minlength=len(rows))
+    out[rows] = hits % 2 == 1
+    return out
+
+
+def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the plane with normal n."""
+    return _plane_basis_cached(float(n[0]), float(n[1]), float(n[2]))
+
+
+@functools.lru_cache(maxsize=BASIS_CACHE)
+def _plane_basis_cached(x: float, y: float, z: float) -> tuple[np.ndarray, np.ndarray]:
+    # u = n x e, with e the coordinate axis least aligned with n; w = n x u.
+    """plane_basis for one normal, remembered (the re-cuts ask for the same normals again)."""
+    if abs(x) < AXIS_SWITCH_COS:
+        u = np.array([0.0, z, -y])
+    else:
+        u = np.array([-z, 0.0, x])
+    u /= math.sqrt(float(u @ u))
+    w = np.array([y * u[2] - z * u[1], z * u[0] - x * u[2], x * u[1] - y * u[0]])
+    return u, w
+
+
+def _same_plane_pairs(plane: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every ordered pair (c, other) of distinct loops on one plane (loops sorted by plane)."""
+    n = len(plane)
+    starts = np.flatnonzero(np.r_[True, plane[1:] != plane[:-1]])
+    size = np.diff(np.r_[starts, n])
+    group = np.repeat(np.arange(len(starts)), size)
+    per = size[group]  # loops on each loop's plane
+    c = np.repeat(np.arange(n), per)
+    first = np.cumsum(per) - per
+    other = starts[group][c] + (np.arange(len(c)) - first[c])
+    keep = c != other
+    return c[keep], other[keep]
+
+
+def outer_mask(loops) -> np.ndarray:
+    """Loops whose centre is neither inside a larger loop of the same plane nor within 0.9 of
+    its radius from that loop's centre (separately modelled shells nested in or overlapping
+    the body -- boots over legs, a head tucked into a neck, a sleeve -- count once)."""
+    outer = np.ones(loops.n, dtype=bool)
+    if loops.n < 2:
+        return outer
+    c, big = _same_plane_pairs(loops.plane)
+    larger = loops.area[big] > loops.area[c]
+    c, big = c[larger], big[larger]
+    if len(c) == 0:
+        return outer
+    near = np.linalg.norm(loops.centroid[c] - loops.centroid[big], axis=1) < TOL.nested_loop * loops.radius[big]
+    outer[c[near]] = False
+    u, w = plane_basis(loops.normal)
+    cu, cw = loops.centroid @ u, loops.centroid @ w
+    pu, pw = loops.seg_p0 @ u, loops.seg_p0 @ w
+    at = loops.seg_ptr[:-1]
+    lo_u, hi_u = np.minimum.reduceat(pu, at), np.maximum.reduceat(pu, at)
+    lo_w, hi_w = np.minimum.reduceat(pw, at), np.maximum.reduceat(pw, at)
+    # The bounding box of the larger loop holding the centre is a cheap necessary condition
+    # for the crossing test.
+    boxed = (lo_u[big] <= cu[c]) & (cu[c] <= hi_u[big]) & (lo_w[big] <= cw[c]) & (cw[c] <= hi_w[big])
+    test = boxed & ~near
+    inside = points_in_loops(loops, big[test], loops.centroid[c[test]])
+    outer[c[test][inside]] = False
+    return outer
