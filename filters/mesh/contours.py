@@ -69,16 +69,8 @@ def _node_keys(seg: Segments, quantum: float) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([seg.plane, q0]), np.column_stack([seg.plane, q1])
 
 
-def _bridge_gaps(p0, p1, start_node, end_node, plane, n_nodes, gap_tol):
+def _bridge_gaps(node_pos, node_plane, out_deg, in_deg, gap_tol):
     """Greedy end->start bridges between loose ends on the same plane closer than gap_tol."""
-    out_deg = np.bincount(start_node, minlength=n_nodes)
-    in_deg = np.bincount(end_node, minlength=n_nodes)
-    node_pos = np.zeros((n_nodes, 3))
-    node_plane = np.zeros(n_nodes, dtype=np.int64)
-    node_pos[start_node] = p0
-    node_pos[end_node] = p1
-    node_plane[start_node] = plane
-    node_plane[end_node] = plane
     loose_end = np.flatnonzero((in_deg > out_deg))  # a path ends here
     loose_start = np.flatnonzero((out_deg > in_deg))  # a path starts here
     if len(loose_end) == 0 or len(loose_start) == 0 or gap_tol <= 0:
@@ -113,10 +105,17 @@ def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray
         span = float(np.ptp(np.vstack([seg.p0, seg.p1]), axis=0).max()) or 1.0
         quantum = span * 1e-7
     key0, key1 = _node_keys(seg, quantum)
-    if key0.ndim == 1:
-        keys, inverse = np.unique(np.concatenate([key0, key1]), return_inverse=True)
-    else:
-        keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
+    if key0.ndim == 1:  # np.unique's inverse (rank among the distinct keys), with less overhead
+        keys = np.concatenate([key0, key1])
+        perm = np.argsort(keys)
+        ordered = keys[perm]
+        first = np.empty(len(keys), dtype=bool)
+        first[0] = True
+        np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+        inverse = np.empty(len(keys), dtype=np.int64)
+        inverse[perm] = np.cumsum(first) - 1
+        return inverse[: seg.n], inverse[seg.n :], int(first.sum())
+    keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     return inverse[: seg.n], inverse[seg.n :], len(keys)
 
@@ -138,24 +137,30 @@ class _Graph:
 
 def _graph(seg: Segments, start_node: np.ndarray, end_node: np.ndarray, n_nodes: int, gap_tol: float) -> _Graph:
     """Bridge small gaps, then the connected components of the segment graph."""
-    bridges = _bridge_gaps(seg.p0, seg.p1, start_node, end_node, seg.plane, n_nodes, gap_tol)
     node_pos = np.zeros((n_nodes, 3))
     node_pos[start_node] = seg.p0
-    node_pos[end_node] = seg.p1
+    node_pos[end_node] = seg.p1  # a node both ends and starts segments: the end's point
     node_plane = np.zeros(n_nodes, dtype=np.int64)
     node_plane[start_node] = seg.plane
     node_plane[end_node] = seg.plane
+    out_deg = np.bincount(start_node, minlength=n_nodes)
+    in_deg = np.bincount(end_node, minlength=n_nodes)
+    bridges = _bridge_gaps(node_pos, node_plane, out_deg, in_deg, gap_tol)
     # All segments, real then bridges.
-    a = np.concatenate([start_node, bridges[:, 0]])
-    b = np.concatenate([end_node, bridges[:, 1]])
-    face = np.concatenate([seg.face, np.full(len(bridges), -1, dtype=np.int64)])
+    if len(bridges):
+        a = np.concatenate([start_node, bridges[:, 0]])
+        b = np.concatenate([end_node, bridges[:, 1]])
+        face = np.concatenate([seg.face, np.full(len(bridges), -1, dtype=np.int64)])
+        out_deg = out_deg + np.bincount(bridges[:, 0], minlength=n_nodes)
+        in_deg = in_deg + np.bincount(bridges[:, 1], minlength=n_nodes)
+    else:
+        a, b, face = start_node, end_node, seg.face
     n_comp, node_label = components(a, b, n_nodes)
     # Open: any node whose in/out degree differ after bridging.
-    out_deg = np.bincount(a, minlength=n_nodes)
-    in_deg = np.bincount(b, minlength=n_nodes)
-    node_open = (out_deg != in_deg)
-    comp_open = np.bincount(node_label, weights=node_open.astype(float), minlength=n_comp) > 0
-    comp_bridged = np.bincount(node_label[bridges[:, 0]], minlength=n_comp) > 0 if len(bridges) else np.zeros(n_comp, bool)
+    comp_open = np.zeros(n_comp, dtype=bool)
+    comp_open[node_label[out_deg != in_deg]] = True
+    comp_bridged = np.zeros(n_comp, dtype=bool)
+    comp_bridged[node_label[bridges[:, 0]]] = True
     return _Graph(a, b, face, node_pos, node_plane, n_comp, node_label[a], ~(comp_open | comp_bridged), ~comp_open)
 
 

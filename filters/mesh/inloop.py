@@ -25,14 +25,14 @@ def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
     if loops.sealed is not None and not loops.sealed[c]:
         return bool(np.linalg.norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
     u, w = plane_basis(loops.normal)
-    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    ay, by = a @ w, b @ w
+    s, e = loops.seg_ptr[c], loops.seg_ptr[c + 1]
+    au, aw, bu, bw = _projections(loops)
+    ay, by = aw[s:e], bw[s:e]
     py = float(point @ w)
     crosses = (ay > py) != (by > py)
     if not crosses.any():
         return False
-    ax, bx = a[crosses] @ u, b[crosses] @ u
+    ax, bx = au[s:e][crosses], bu[s:e][crosses]
     t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
     xi = ax + t * (bx - ax)
     return bool(((xi > float(point @ u)).sum()) % 2 == 1)

@@ -65,8 +65,10 @@ def slice_planes(
     f = f_all[face_ids]
     s = v @ n
     sf = s[f]  # (F, 3)
-    lo = np.searchsorted(offsets, sf.min(axis=1), side="right")  # first plane with offset > min
-    hi = np.searchsorted(offsets, sf.max(axis=1), side="right")  # planes with offset <= max
+    smin = np.minimum(np.minimum(sf[:, 0], sf[:, 1]), sf[:, 2])  # elementwise: cheaper than min(axis=1)
+    smax = np.maximum(np.maximum(sf[:, 0], sf[:, 1]), sf[:, 2])
+    lo = np.searchsorted(offsets, smin, side="right")  # first plane with offset > min
+    hi = np.searchsorted(offsets, smax, side="right")  # planes with offset <= max
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
     empty = np.zeros((0, 3))
@@ -116,15 +118,21 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     face_ids = np.asarray(face_subset, dtype=np.int64)
     f = faces[face_ids]
     sf = (vertices @ n)[f]
-    rep = np.flatnonzero((sf.min(axis=1) < d) & (sf.max(axis=1) >= d))  # a plane in (min, max]
+    s0, s1, s2 = sf[:, 0], sf[:, 1], sf[:, 2]
+    lo = np.minimum(np.minimum(s0, s1), s2)
+    hi = np.maximum(np.maximum(s0, s1), s2)
+    rep = np.flatnonzero((lo < d) & (hi >= d))  # a plane in (min, max]
     if rep.size == 0:
         z = np.zeros(0, dtype=np.int64)
         return Segments(n, offsets, z, np.zeros((0, 3)), np.zeros((0, 3)), z, z, z)
     tri = f[rep]
     st = sf[rep] - d
     above = st >= 0
-    n_above = above.sum(axis=1)
-    lone = np.where(n_above == 1, np.argmax(above, axis=1), np.argmax(~above, axis=1))
+    a0, a1, a2 = above[:, 0], above[:, 1], above[:, 2]
+    n_above = a0.astype(np.int64) + a1 + a2
+    # The lone vertex: the only one above (one above) or the only one below (two above).
+    single = np.where((n_above == 1)[:, None], above, ~above)
+    lone = np.where(single[:, 0], 0, np.where(single[:, 1], 1, 2))
     cols = (lone[:, None] + np.arange(3)) % 3  # lone vertex first, then the face's order
     abc = np.take_along_axis(tri, cols, axis=1)
     sabc = np.take_along_axis(st, cols, axis=1)

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.mesh.contours import Loops, join_loops
-from lazyrig.mesh.inloop import points_in_loops
+from lazyrig.mesh.contours import Loops, join_loops, point_in_loop
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 
@@ -35,7 +34,7 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     if len(ids) == 0:
         return None
     p = loops.centroid[prev] if centre is None else centre
-    inside = [int(c) for c in np.asarray(ids, dtype=np.int64)[points_in_loops(loops, ids, p)]]
+    inside = [c for c in ids if point_in_loop(loops, c, p)]
     if inside:
         best = min(inside, key=lambda c: float(np.linalg.norm(loops.centroid[c] - p)))
         if np.linalg.norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
