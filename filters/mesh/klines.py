@@ -9,11 +9,14 @@ of body height).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+FIT_CACHE = 1024  # not tuning: distinct point groups whose fitted segment is remembered
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,6 +30,22 @@ class KLines:
 
 
 def _fit(points: np.ndarray) -> np.ndarray:
+    """Segment along the points' principal axis, clipped to their extent (the rounds refit
+    the same point groups again and again: each distinct group is fitted once)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    return _fit_group(points.tobytes())
+
+
+@functools.lru_cache(maxsize=FIT_CACHE)
+def _fit_group(raw: bytes) -> np.ndarray:
+    """_fit of the (n, 3) float64 points held in `raw` (read-only result: it is shared)."""
+    points = np.frombuffer(raw, dtype=np.float64).reshape(-1, 3).copy()  # a fresh aligned array, as the caller had
+    seg = _fit_points(points)
+    seg.setflags(write=False)
+    return seg
+
+
+def _fit_points(points: np.ndarray) -> np.ndarray:
     """Segment along the points' principal axis, clipped to their extent."""
     c = points.mean(axis=0)
     if len(points) < 2:
