@@ -1,62 +1,116 @@
-"""Per-stage seconds and peak memory of prepare_mesh on the makehuman body (27k faces) and its
-dense copy (428k faces); prints the time-per-face ratio. Usage: python bench/bench_prepare.py [REPEATS]"""
+"""Seconds and peak memory of prepare_mesh (no cache: every run prepares afresh) on the
+makehuman body (27k faces) and its dense copy (428k faces); prints per-stage seconds, the
+time-per-face ratio and the issue-15 targets (27k <= 0.15 s, 428k <= 2 s), and with --profile
+the top cProfile entries of one more run per body.
+
+usage: python bench/bench_prepare.py [REPEATS] [--profile [N]] [--bodies a,b,...]
+Bodies are shared-data mesh names (meshes/ or meshes_to_fit/); the first two listed are the
+small and the dense body of the ratio. Wall times include waiting for a shared CPU; cpu is
+this process's CPU seconds (time.process_time), the figure to compare on a loaded machine."""
 from __future__ import annotations
 
+import argparse
+import cProfile
+import io
 import os
+import pstats
 import resource
-import sys
 import time
 import tracemalloc
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data")) / "meshes"
+SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
+BODY_DIRS = ("meshes", "meshes_to_fit")
+DEFAULT_BODIES = "makehuman_base,makehuman_dense"
+TARGET_SMALL_S = 0.15  # issue 15: prepare of the 27k-face body
+TARGET_DENSE_S = 2.0  # issue 15: prepare of the 428k-face body
 
 
-def run(name: str, repeats: int) -> tuple[float, int]:
+def mesh_path(name: str) -> Path | None:
+    """The shared mesh file of body `name`, or None when the shared data is absent."""
+    for d in BODY_DIRS:
+        p = SHARED / d / name / "mesh.obj"
+        if p.exists():
+            return p
+    return None
+
+
+def run(name: str, repeats: int) -> tuple[float, float, int]:
+    """Best-of-`repeats` (wall, cpu) seconds of prepare_mesh on one body, and its input faces."""
     from lazyrig.mesh.prepare import prepare_mesh
 
-    path = SHARED / name / "mesh.obj"
-    if not path.exists():
-        print(f"{name}: shared data not available ({path})")
-        return float("nan"), 0
+    path = mesh_path(name)
+    if path is None:
+        print(f"{name}: shared data not available under {SHARED}")
+        return float("nan"), float("nan"), 0
+    prepare_mesh(path)  # warm-up: first-call costs (imports, pymeshlab plugins) are not prepare's
     best = None
     for _ in range(repeats):
         t = time.perf_counter()
         c = time.process_time()
         p = prepare_mesh(path)
-        wall = time.perf_counter() - t
-        cpu = time.process_time() - c
-        if best is None or wall < best[0]:
-            best = (wall, p, cpu)
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
+        if best is None or cpu < best[1]:
+            best = (wall, cpu, p)
     tracemalloc.start()
     prepare_mesh(path)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    wall, p, cpu = best
+    wall, cpu, p = best
     stages = " ".join(f"{k}={v:.3f}" for k, v in p.timings_s.items() if k != "total")
     print(f"{name:16s} faces_in={p.faces_in:7d} faces_used={p.faces_used:6d} wall={wall:.3f}s cpu={cpu:.3f}s  {stages}  "
           f"python_peak={peak / 2**20:.0f} MiB")
-    return wall, p.faces_in
+    return wall, cpu, p.faces_in
+
+
+def profile(name: str, top: int) -> None:
+    """The top `top` cProfile entries (internal time) of one prepare_mesh run."""
+    from lazyrig.mesh.prepare import prepare_mesh
+
+    path = mesh_path(name)
+    if path is None:
+        return
+    prof = cProfile.Profile()
+    prof.enable()
+    prepare_mesh(path)
+    prof.disable()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)
+    lines = [ln for ln in out.getvalue().splitlines() if ln.strip()]
+    start = next((i for i, ln in enumerate(lines) if ln.lstrip().startswith("ncalls")), 0)
+    print(f"--- profile {name} (top {top} by own time; cProfile adds overhead)")
+    print("\n".join(lines[start : start + top + 1]).replace(str(REPO) + "/", ""))
 
 
 def main() -> None:
-    repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+    """Time the bodies, print the ratio and targets, optionally the profiles."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("repeats", nargs="?", type=int, default=3)
+    ap.add_argument("--profile", nargs="?", type=int, const=15, default=0, metavar="N")
+    ap.add_argument("--bodies", default=DEFAULT_BODIES)
+    args = ap.parse_args()
     from lazyrig.mesh.prepare import prepare_mesh  # noqa: F401  (import cost not timed)
     import pymeshlab
 
     pymeshlab.MeshSet()  # plugin loading happens once per process
-    small = run("makehuman_base", repeats)
-    dense = run("makehuman_dense", repeats)
+    names = [b for b in args.bodies.split(",") if b]
+    results = {name: run(name, args.repeats) for name in names}
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"process max RSS: {rss:.0f} MiB; load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
-          "(wall times include waiting for a shared CPU; cpu = this process's CPU seconds)")
-    if small[1] and dense[1]:
-        per_small = small[0] / small[1]
-        per_dense = dense[0] / dense[1]
-        print(f"time per face: {per_small * 1e6:.2f} us (27k) vs {per_dense * 1e6:.2f} us (428k); "
-              f"ratio dense/small = {per_dense / per_small:.2f} (<= 1 means no worse than linear)")
-        print(f"targets: 27k < 1 s: {'yes' if small[0] < 1 else 'NO'}; 400k < 5 s: {'yes' if dense[0] < 5 else 'NO'}")
+          f"(best of {args.repeats} by cpu; wall includes waiting for a shared CPU)")
+    if len(names) >= 2 and results[names[0]][2] and results[names[1]][2]:
+        (small, dense) = (results[names[0]], results[names[1]])
+        per_small, per_dense = small[1] / small[2], dense[1] / dense[2]
+        print(f"cpu time per input face: {per_small * 1e6:.2f} us ({names[0]}, {small[2]} faces) vs "
+              f"{per_dense * 1e6:.2f} us ({names[1]}, {dense[2]} faces); ratio dense/small = {per_dense / per_small:.2f} "
+              "(1 = flat, < 1 = sublinear)")
+        print(f"targets (cpu): {names[0]} <= {TARGET_SMALL_S} s: {'yes' if small[1] <= TARGET_SMALL_S else 'NO'} "
+              f"({small[1]:.3f}); {names[1]} <= {TARGET_DENSE_S} s: {'yes' if dense[1] <= TARGET_DENSE_S else 'NO'} "
+              f"({dense[1]:.3f})")
+    if args.profile:
+        for name in names:
+            profile(name, args.profile)
 
 
 if __name__ == "__main__":

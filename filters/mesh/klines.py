@@ -134,6 +134,7 @@ def fit_klines(points: np.ndarray, *, k0: int, tol: float, max_steps: int, min_p
     the given order, e.g. along a chain; any order works, only convergence is slower)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(p)
+    _fit_group.cache_clear()  # remembered within one fit only
     if n == 0:
         return KLines(np.zeros((0, 2, 3)), np.zeros(0, np.int64), 0.0, 0)
     k0 = int(max(1, min(k0, n // max(min_points, 1) or 1)))
