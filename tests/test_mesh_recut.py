@@ -22,6 +22,7 @@ from lazyrig.mesh.march import Mesh, cut_at
 from lazyrig.mesh.slicing import slice_one_plane, slice_planes
 from lazyrig.mesh.symmetry import _vertex_normals
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import median, norm, norm_rows
 
 
 def torus():
@@ -161,3 +162,14 @@ def test_mirror_normals_equal_add_at():
         np.add.at(n, f[:, k], fn)
     ref = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     assert np.array_equal(_vertex_normals(v, f), ref)
+
+
+def test_small_array_helpers_give_numpys_bits():
+    rng = np.random.default_rng(4)
+    for n in range(1, 40):
+        x = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 4)
+        assert np.array_equal(norm_rows(x), np.linalg.norm(x, axis=1))
+        assert norm(x[0] - x[-1]) == np.linalg.norm(x[0] - x[-1])
+        assert norm(x[:, 1]) == np.linalg.norm(x[:, 1])  # a strided column
+        assert median(list(x[:, 0])) == np.median(list(x[:, 0]))
+        assert np.array_equal(median(x, axis=0), np.median(x, axis=0))

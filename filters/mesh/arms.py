@@ -14,6 +14,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0
 from lazyrig.mesh.tubes import follow, level_index, slice_family
+from lazyrig.mesh.vec import median
 
 
 @dataclass
@@ -163,7 +164,7 @@ def _family1_path(loops: Loops, by_level: list, offsets: np.ndarray, side: int, 
             continue
         misses = 0
         # Fingers widen into the palm; only a much wider section (the torso) ends the arm.
-        widest = max(TOL.f1_widen_factor * np.median(loops.radius[path[-TOL.f1_widen_window:]]), TOL.f1_torso_radius)
+        widest = max(TOL.f1_widen_factor * median(loops.radius[path[-TOL.f1_widen_window:]]), TOL.f1_torso_radius)
         if len(path) >= TOL.f1_widen_window and loops.radius[nxt] > widest:
             break
         path.append(nxt)

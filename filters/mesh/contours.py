@@ -27,6 +27,7 @@ import numpy as np
 from lazyrig.mesh.inloop import AXIS_SWITCH_COS, outer_mask, plane_basis, point_in_loop  # noqa: F401  (re-exported)
 from lazyrig.mesh.loopgraph import components, gap_pairs
 from lazyrig.mesh.slicing import Segments
+from lazyrig.mesh.vec import norm_rows
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,7 +80,7 @@ def _bridge_gaps(node_pos, node_plane, out_deg, in_deg, gap_tol):
     cand = cand[node_plane[loose_end[cand[:, 0]]] == node_plane[loose_start[cand[:, 1]]]]
     if len(cand) == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    dist = np.linalg.norm(node_pos[loose_end[cand[:, 0]]] - node_pos[loose_start[cand[:, 1]]], axis=1)
+    dist = norm_rows(node_pos[loose_end[cand[:, 0]]] - node_pos[loose_start[cand[:, 1]]])
     used_e = np.zeros(len(loose_end), dtype=bool)
     used_s = np.zeros(len(loose_start), dtype=bool)
     bridges = []
@@ -177,7 +178,7 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):
     """Perimeter, curve centroid, |area| and radius of each component (see the module docstring)."""
-    length = np.linalg.norm(p1 - p0, axis=1)
+    length = norm_rows(p1 - p0)
     mid = 0.5 * (p0 + p1)
     perim = np.bincount(label, weights=length, minlength=n_comp)
     safe = np.where(perim > 0, perim, 1.0)
@@ -191,7 +192,7 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
     rel1 = p1 - cent[label]
     signed = 0.5 * np.einsum("ij,j->i", cross_rows(rel0, rel1), normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
-    dist = np.linalg.norm(mid - cent[label], axis=1)
+    dist = norm_rows(mid - cent[label])
     radius = np.bincount(label, weights=length * dist, minlength=n_comp) / safe
     radius[fallback] = 0.0
     return perim, cent, area, radius

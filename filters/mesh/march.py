@@ -15,6 +15,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.slicing import slice_one_plane
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import median, norm, norm_rows
 
 
 @dataclass
@@ -67,7 +68,7 @@ def chain_length(cuts: list) -> float:
 def _nearest_sections(loops: Loops, pred: np.ndarray, r_ref: float, combine: bool):
     """The section(s) of one plane that continue the limb: (nearest loop, chosen loops) or
     None for a miss; the string "off" when the nearest loop jumped sideways."""
-    dist = np.linalg.norm(loops.centroid - pred, axis=1) if loops.n else np.zeros(0)
+    dist = norm_rows(loops.centroid - pred) if loops.n else np.zeros(0)
     if loops.n:
         dist[~loops.outer] = np.inf  # a shell inside another section is part of it
     reach = max(TOL.reach_factor * r_ref, TOL.reach_min)
@@ -113,7 +114,7 @@ def _stop_reason(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref:
         return "thinner"  # dived into an inner part of a separately modelled body
     if stops.midline is not None and abs(c[0] - stops.midline[0]) < stops.midline[1]:
         return "midline"  # reached the body's middle
-    if stops.min_rise is not None and (c - p)[1] < stops.min_rise * np.linalg.norm(c - p):
+    if stops.min_rise is not None and (c - p)[1] < stops.min_rise * norm(c - p):
         return "turned"  # towards the shoulder an arm never goes down; towards the hip a leg goes up
     return None
 
@@ -122,11 +123,11 @@ def _turn(d: np.ndarray, history: list) -> np.ndarray:
     """The marching axis bent towards the last sections' direction (elbows, knees)."""
     if len(history) >= 4:
         nd = history[-1] - history[-4]
-        if np.linalg.norm(nd) > 1e-9:
-            nd = nd / np.linalg.norm(nd)
+        if norm(nd) > 1e-9:
+            nd = nd / norm(nd)
             if nd @ d > TOL.axis_turn_cos:
                 d = TOL.axis_keep * d + TOL.axis_follow * nd
-                d /= np.linalg.norm(d)
+                d /= norm(d)
     return d
 
 
@@ -158,7 +159,7 @@ def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: 
     misses = 0
     for _ in range(max_steps):
         pred = p + TOL.limb_step * (1 + misses) * d
-        r_ref = float(np.median(radii[-TOL.radius_window:]))
+        r_ref = median(radii[-TOL.radius_window:])
         ball = float(np.clip(TOL.ball_factor * r_ref, TOL.ball_min, TOL.ball_max))
         loops = cut_at(mesh, pred, d, ball)
         found = _nearest_sections(loops, pred, r_ref, combine)
@@ -174,7 +175,7 @@ def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: 
         c, r = _measure(loops, i, chosen)
         reason = _stop_reason(stops, len(cuts), c, r, r_ref, p)
         if reason == "wider":
-            return cuts, WiderPart(c, r, d, float(np.linalg.norm(loops.centroid[i] - pred)))
+            return cuts, WiderPart(c, r, d, norm(loops.centroid[i] - pred))
         if reason is not None:
             break
         ids = store.add_loops(loops, 2, [i])
@@ -218,7 +219,7 @@ def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: 
         nd = _next_part_direction(mesh, cuts, spine_x)
         if nd is None:
             return cuts
-        r = float(np.median([c.radius for c in cuts[-4:]]))
+        r = median([c.radius for c in cuts[-4:]])
         more = march(mesh, store, cuts[-1].centroid, nd, r, max_steps=TOL.distal_max_steps,
                      stops=MarchStops(jump=TOL.hand_jump), combine=True)
         if len(more) < 3:
@@ -255,7 +256,7 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     first = cut_at(mesh, seed, d, TOL.seed_ball)
     if first.n == 0:
         raise Refusal("a limb seed lies outside the mesh")
-    i = int(np.argmin(np.where(first.outer, np.linalg.norm(first.centroid - seed, axis=1), np.inf)))
+    i = int(np.argmin(np.where(first.outer, norm_rows(first.centroid - seed), np.inf)))
     c0 = first.centroid[i]
     r0 = float(first.radius[i])
     cid = int(store.add_loops(first, 2, [i])[0])

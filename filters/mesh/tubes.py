@@ -7,6 +7,7 @@ import numpy as np
 from lazyrig.mesh.contours import Loops, join_loops, point_in_loop
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import median, norm, norm_rows
 
 
 def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
@@ -36,10 +37,10 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     p = loops.centroid[prev] if centre is None else centre
     inside = [c for c in ids if point_in_loop(loops, c, p)]
     if inside:
-        best = min(inside, key=lambda c: float(np.linalg.norm(loops.centroid[c] - p)))
-        if np.linalg.norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
+        best = min(inside, key=lambda c: norm(loops.centroid[c] - p))
+        if norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
             return int(best)
-    d = np.linalg.norm(loops.centroid[ids] - p, axis=1)
+    d = norm_rows(loops.centroid[ids] - p)
     if prefer_large:  # the torso: relative distance, so a small part nearby does not win
         rel = np.where(d <= reach, d / (loops.radius[ids] + loops.radius[prev] + 1e-9), np.inf)
         i = int(np.argmin(rel))
@@ -61,7 +62,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
         # The torso: follow from the median of the last three centres, so one section where the
         # neck merges with a shoulder (a coarse mesh cut right at the shoulder tops) does not
         # lead the path off into that shoulder instead of the neck.
-        centre = np.median(loops.centroid[path[-TOL.torso_follow_window:]], axis=0) if prefer_large else None
+        centre = median(loops.centroid[path[-TOL.torso_follow_window:]], axis=0) if prefer_large else None
         nxt = follow(loops, path[-1], by_level[k], tube_reach(loops, path[-1]), prefer_large, centre)
         if nxt is None:
             gaps += 1
@@ -69,7 +70,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
                 break
             continue
         if jump is not None and len(path) >= 3:
-            ref = np.median(loops.area[path[-TOL.tube_area_window:]])
+            ref = median(loops.area[path[-TOL.tube_area_window:]])
             if loops.area[nxt] > jump * max(ref, 1e-12):
                 break
         gaps = 0
