@@ -22,7 +22,7 @@ from lazyrig.mesh.march import Mesh, cut_at
 from lazyrig.mesh.slicing import slice_one_plane, slice_planes
 from lazyrig.mesh.symmetry import _vertex_normals
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import median, norm, norm_rows
+from lazyrig.mesh.vec import average, median, norm, norm_rows
 
 
 def torus():
@@ -173,3 +173,6 @@ def test_small_array_helpers_give_numpys_bits():
         assert norm(x[:, 1]) == np.linalg.norm(x[:, 1])  # a strided column
         assert median(list(x[:, 0])) == np.median(list(x[:, 0]))
         assert np.array_equal(median(x, axis=0), np.median(x, axis=0))
+        w = rng.random(n) + (n % 3 == 0) * 100.0
+        assert average(x[:, 2], w) == np.average(x[:, 2], weights=w)
+        assert np.array_equal(average(x, w, axis=0), np.average(x, axis=0, weights=w))

@@ -15,7 +15,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.slicing import slice_one_plane
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import median, norm, norm_rows
+from lazyrig.mesh.vec import average, median, norm, norm_rows
 
 
 @dataclass
@@ -88,11 +88,11 @@ def _nearest_sections(loops: Loops, pred: np.ndarray, r_ref: float, combine: boo
 def _measure(loops: Loops, i: int, chosen: list) -> tuple[np.ndarray, float]:
     """Centre and radius of the chosen loops as one section (perimeter-weighted)."""
     w = loops.perimeter[chosen]
-    c = np.average(loops.centroid[chosen], axis=0, weights=w) if w.sum() > 0 else loops.centroid[i]
-    r = float(np.average(loops.radius[chosen], weights=w)) if w.sum() > 0 else float(loops.radius[i])
+    c = average(loops.centroid[chosen], w, axis=0) if w.sum() > 0 else loops.centroid[i]
+    r = float(average(loops.radius[chosen], w)) if w.sum() > 0 else float(loops.radius[i])
     if len(chosen) > 1:
         # Spread of several loops counts into the section's radius.
-        r = float(np.average(np.linalg.norm(loops.centroid[chosen] - c, axis=1) + loops.radius[chosen], weights=w))
+        r = float(average(norm_rows(loops.centroid[chosen] - c) + loops.radius[chosen], w))
     return c, r
 
 

@@ -26,3 +26,16 @@ def median(values, axis: int | None = None):
     n = a.shape[0]
     mid = a[n // 2] if n % 2 else (a[n // 2 - 1] + a[n // 2]) / 2.0
     return mid if axis == 0 else float(mid)
+
+
+def average(a, weights, axis: int | None = None):
+    """np.average(a, axis, weights) for a 1-D a (axis None) or rows averaged (axis 0), by
+    numpy's own steps (weights summed the same way) without its argument checks."""
+    a = np.asarray(a, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    if axis is not None:
+        w = w.reshape(w.shape + (1,) * (a.ndim - 1))  # numpy broadcasts 1-D weights along axis 0 so
+    scl = w.sum(axis=axis)
+    if np.any(scl == 0.0):
+        raise ZeroDivisionError("Weights sum to zero, can't be normalized")
+    return np.multiply(a, w).sum(axis) / scl
