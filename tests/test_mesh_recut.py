@@ -12,6 +12,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 import lazyrig.mesh.contours as contours
+import lazyrig.mesh.inloop as inloop
 import lazyrig.mesh.klines as klines
 from conftest import shared_path
 from lazyrig.mesh.contours import join_loops, point_in_loop
@@ -176,3 +177,20 @@ def test_small_array_helpers_give_numpys_bits():
         w = rng.random(n) + (n % 3 == 0) * 100.0
         assert average(x[:, 2], w) == np.average(x[:, 2], weights=w)
         assert np.array_equal(average(x, w, axis=0), np.average(x, axis=0, weights=w))
+
+
+def test_outer_mask_pair_by_pair_equals_all_pairs():
+    v, f = torus()
+    loops = join_loops(slice_planes(v, f, [1.0, 0.0, 0.0], np.linspace(-3.5, 3.5, 9)), gap_tol=0.1)
+    ms = pymeshlab.MeshSet()
+    ms.create_sphere(radius=1.0, subdiv=3)
+    sv, sf = np.array(ms.current_mesh().vertex_matrix()), np.array(ms.current_mesh().face_matrix(), dtype=np.int64)
+    shells = np.vstack([sv, 0.5 * sv, 0.3 * sv + [0.0, 0.6, 0.0]])  # a ball, one inside it, one overlapping
+    nested = join_loops(slice_planes(shells, np.vstack([sf, sf + len(sv), sf + 2 * len(sv)]), [1.0, 0.0, 0.0], [0.1]))
+    for lp in (loops, nested):
+        assert lp.n > inloop.FEW_LOOPS or lp is nested
+        few = inloop._outer_mask_few(lp, np.ones(lp.n, dtype=bool))
+        many = inloop.outer_mask(lp) if lp.n > inloop.FEW_LOOPS else None
+        assert many is None or np.array_equal(few, many)
+        assert np.array_equal(few, lp.outer)
+    assert nested.n == 3 and nested.outer.sum() == 1  # the inner shells' sections are nested

@@ -10,9 +10,11 @@ import weakref
 import numpy as np
 
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import norm, norm_rows
 
 AXIS_SWITCH_COS = 0.9  # not tuning: an in-plane axis is built from the coordinate axis least aligned with the normal
 BASIS_CACHE = 4096  # not tuning: plane bases remembered (the re-cuts ask for the same normals again)
+FEW_LOOPS = 6  # not tuning: up to this many loops (a limb re-cut), pair by pair is cheaper than all pairs at once
 _PROJECTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # Loops -> in-plane segment coordinates
 
 
@@ -23,7 +25,7 @@ def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
     0.9 of its radius from its centre", which, unlike a crossing count, does not depend on
     the direction of the test ray (i.e. on how the body is turned)."""
     if loops.sealed is not None and not loops.sealed[c]:
-        return bool(np.linalg.norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
+        return bool(norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
     u, w = plane_basis(loops.normal)
     s, e = loops.seg_ptr[c], loops.seg_ptr[c + 1]
     au, aw, bu, bw = _projections(loops)
@@ -118,12 +120,14 @@ def outer_mask(loops) -> np.ndarray:
     outer = np.ones(loops.n, dtype=bool)
     if loops.n < 2:
         return outer
+    if loops.n <= FEW_LOOPS:
+        return _outer_mask_few(loops, outer)
     c, big = _same_plane_pairs(loops.plane)
     larger = loops.area[big] > loops.area[c]
     c, big = c[larger], big[larger]
     if len(c) == 0:
         return outer
-    near = np.linalg.norm(loops.centroid[c] - loops.centroid[big], axis=1) < TOL.nested_loop * loops.radius[big]
+    near = norm_rows(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]
     outer[c[near]] = False
     u, w = plane_basis(loops.normal)
     cu, cw = loops.centroid @ u, loops.centroid @ w
@@ -137,4 +141,24 @@ def outer_mask(loops) -> np.ndarray:
     test = boxed & ~near
     inside = points_in_loops(loops, big[test], loops.centroid[c[test]])
     outer[c[test][inside]] = False
+    return outer
+
+
+def _outer_mask_few(loops, outer: np.ndarray) -> np.ndarray:
+    """outer_mask pair by pair (few loops: fewer array calls than forming every pair)."""
+    u, w = plane_basis(loops.normal)
+    au, aw, _, _ = _projections(loops)
+    cu, cw = loops.centroid @ u, loops.centroid @ w
+    for c in range(loops.n):
+        same = np.flatnonzero(loops.plane == loops.plane[c])
+        for big in same[loops.area[same] > loops.area[c]]:
+            if norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]:
+                outer[c] = False
+                break
+            pu, pw = au[loops.seg_ptr[big] : loops.seg_ptr[big + 1]], aw[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
+            if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
+                continue  # cheap necessary condition for the crossing test
+            if point_in_loop(loops, int(big), loops.centroid[c]):
+                outer[c] = False
+                break
     return outer
