@@ -102,7 +102,7 @@ def _empty_loops(seg: Segments) -> Loops:
 
 def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray, int]:
     """Graph node of each segment's start and end (a crossed mesh edge, else a quantised position)."""
-    if quantum is None:
+    if quantum is None and seg.edge0 is None:  # joined by position: quantise relative to the extent
         span = float(np.ptp(np.vstack([seg.p0, seg.p1]), axis=0).max()) or 1.0
         quantum = span * 1e-7
     key0, key1 = _node_keys(seg, quantum)
@@ -198,6 +198,20 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
     return perim, cent, area, radius
 
 
+def _loop_order(normal: np.ndarray, cent: np.ndarray, comp_plane: np.ndarray, label: np.ndarray):
+    """Loops ordered by plane, then by centroid along a fixed in-plane axis (deterministic):
+    (order of the components, each segment's loop in that order, segments grouped by loop)."""
+    n_comp = len(cent)
+    if n_comp == 1:  # one loop (most re-cuts): every permutation is the identity
+        return np.zeros(1, dtype=np.int64), label, np.arange(len(label))
+    u = cross_rows(normal[None], np.array([[1.0, 0.0, 0.0] if abs(normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]]))[0]
+    order = np.lexsort((cent @ u, comp_plane))
+    rank = np.empty(n_comp, dtype=np.int64)
+    rank[order] = np.arange(n_comp)
+    label = rank[label]
+    return order, label, np.argsort(label, kind="stable")
+
+
 def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
     """Group segments into loops per plane, bridge small gaps, and measure each loop."""
     if seg.n == 0:
@@ -211,13 +225,7 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     comp_plane = np.zeros(n_comp, dtype=np.int64)
     comp_plane[label] = g.node_plane[g.a]
 
-    # Order loops by plane, then by centroid along a fixed in-plane axis (deterministic).
-    u = cross_rows(seg.normal[None], np.array([[1.0, 0.0, 0.0] if abs(seg.normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]]))[0]
-    order = np.lexsort((cent @ u, comp_plane))
-    rank = np.empty(n_comp, dtype=np.int64)
-    rank[order] = np.arange(n_comp)
-    label = rank[label]
-    sort_seg = np.argsort(label, kind="stable")
+    order, label, sort_seg = _loop_order(seg.normal, cent, comp_plane, label)
     seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
     real = g.face[sort_seg] >= 0

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lazyrig.mesh.vec import norm
+
 
 @dataclass(frozen=True, eq=False)
 class Segments:
@@ -41,10 +43,10 @@ class Segments:
 def _unit(v) -> np.ndarray:
     """A plane normal scaled to unit length; ValueError for a zero vector."""
     v = np.asarray(v, dtype=np.float64).reshape(3)
-    norm = np.linalg.norm(v)
-    if norm == 0:
+    length = norm(v)
+    if length == 0:
         raise ValueError("plane normal must be non-zero")
-    return v / norm
+    return v / length
 
 
 def slice_planes(
