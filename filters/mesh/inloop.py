@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import functools
 import math
-import weakref
 
 import numpy as np
 
@@ -15,7 +14,6 @@ from lazyrig.mesh.vec import norm, norm_rows
 AXIS_SWITCH_COS = 0.9  # not tuning: an in-plane axis is built from the coordinate axis least aligned with the normal
 BASIS_CACHE = 4096  # not tuning: plane bases remembered (the re-cuts ask for the same normals again)
 FEW_LOOPS = 6  # not tuning: up to this many loops (a limb re-cut), pair by pair is cheaper than all pairs at once
-_PROJECTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # Loops -> in-plane segment coordinates
 
 
 def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
@@ -27,27 +25,17 @@ def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
     if loops.sealed is not None and not loops.sealed[c]:
         return bool(norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
     u, w = plane_basis(loops.normal)
-    s, e = loops.seg_ptr[c], loops.seg_ptr[c + 1]
-    au, aw, bu, bw = _projections(loops)
-    ay, by = aw[s:e], bw[s:e]
+    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
+    ay, by = a @ w, b @ w
     py = float(point @ w)
     crosses = (ay > py) != (by > py)
     if not crosses.any():
         return False
-    ax, bx = au[s:e][crosses], bu[s:e][crosses]
+    ax, bx = a[crosses] @ u, b[crosses] @ u
     t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
     xi = ax + t * (bx - ax)
     return bool(((xi > float(point @ u)).sum()) % 2 == 1)
-
-
-def _projections(loops) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """In-plane coordinates (u, w) of every segment's start and end of `loops`, computed once per Loops."""
-    got = _PROJECTED.get(loops)
-    if got is None:
-        u, w = plane_basis(loops.normal)
-        got = (loops.seg_p0 @ u, loops.seg_p0 @ w, loops.seg_p1 @ u, loops.seg_p1 @ w)
-        _PROJECTED[loops] = got
-    return got
 
 
 def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -70,12 +58,13 @@ def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:
     count = stop - start
     owner = np.repeat(np.arange(len(rows)), count)
     seg = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count) + np.repeat(start, count)
-    au, aw, bu, bw = _projections(loops)
-    ay, by, qy = aw[seg], bw[seg], py[owner]
+    a, b = loops.seg_p0[seg], loops.seg_p1[seg]
+    ay, by, qy = a @ w, b @ w, py[owner]
     crosses = (ay > qy) != (by > qy)
-    seg, owner, ay, by, qy = seg[crosses], owner[crosses], ay[crosses], by[crosses], qy[crosses]
+    a, b, owner, ay, by, qy = a[crosses], b[crosses], owner[crosses], ay[crosses], by[crosses], qy[crosses]
     t = (qy - ay) / (by - ay)
-    xi = au[seg] + t * (bu[seg] - au[seg])
+    ax = a @ u
+    xi = ax + t * (b @ u - ax)
     hits = np.bincount(owner[xi > px[owner]], minlength=len(rows))
     out[rows] = hits % 2 == 1
     return out
@@ -147,7 +136,6 @@ def outer_mask(loops) -> np.ndarray:
 def _outer_mask_few(loops, outer: np.ndarray) -> np.ndarray:
     """outer_mask pair by pair (few loops: fewer array calls than forming every pair)."""
     u, w = plane_basis(loops.normal)
-    au, aw, _, _ = _projections(loops)
     cu, cw = loops.centroid @ u, loops.centroid @ w
     for c in range(loops.n):
         same = np.flatnonzero(loops.plane == loops.plane[c])
@@ -155,7 +143,8 @@ def _outer_mask_few(loops, outer: np.ndarray) -> np.ndarray:
             if norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]:
                 outer[c] = False
                 break
-            pu, pw = au[loops.seg_ptr[big] : loops.seg_ptr[big + 1]], aw[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
+            pts = loops.seg_p0[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
+            pu, pw = pts @ u, pts @ w
             if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
                 continue  # cheap necessary condition for the crossing test
             if point_in_loop(loops, int(big), loops.centroid[c]):

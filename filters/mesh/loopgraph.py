@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 SMALL_GRAPH = 4096  # not tuning: below this many nodes, jumping on without a convergence check is cheaper
-PAIR_BLOCK = 1 << 20  # not tuning: ends x starts distances computed per block (bounds memory)
+PAIR_BLOCK = 1 << 15  # not tuning: ends x starts distances computed per block (bounds memory to ~1 MB)
 
 
 def components(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, np.ndarray]:

@@ -67,10 +67,13 @@ def slice_planes(
     f = f_all[face_ids]
     s = v @ n
     sf = s[f]  # (F, 3)
-    smin = np.minimum(np.minimum(sf[:, 0], sf[:, 1]), sf[:, 2])  # elementwise: cheaper than min(axis=1)
-    smax = np.maximum(np.maximum(sf[:, 0], sf[:, 1]), sf[:, 2])
+    smin = np.minimum(sf[:, 0], sf[:, 1])  # elementwise: cheaper than min(axis=1), no more memory
+    np.minimum(smin, sf[:, 2], out=smin)
+    smax = np.maximum(sf[:, 0], sf[:, 1])
+    np.maximum(smax, sf[:, 2], out=smax)
     lo = np.searchsorted(offsets, smin, side="right")  # first plane with offset > min
     hi = np.searchsorted(offsets, smax, side="right")  # planes with offset <= max
+    del smin, smax  # not kept through the rest (peak memory as with the axis reductions)
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
     empty = np.zeros((0, 3))
