@@ -49,6 +49,16 @@ def _unit(v) -> np.ndarray:
     return v / length
 
 
+def _plane_range(offsets: np.ndarray, sf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per face, the first plane above its lowest corner and the count of planes at or below
+    its highest corner (planes lo..hi-1 cross it); elementwise min/max, cheaper than axis reductions."""
+    smin = np.minimum(sf[:, 0], sf[:, 1])
+    np.minimum(smin, sf[:, 2], out=smin)
+    smax = np.maximum(sf[:, 0], sf[:, 1])
+    np.maximum(smax, sf[:, 2], out=smax)
+    return np.searchsorted(offsets, smin, side="right"), np.searchsorted(offsets, smax, side="right")
+
+
 def slice_planes(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -67,13 +77,7 @@ def slice_planes(
     f = f_all[face_ids]
     s = v @ n
     sf = s[f]  # (F, 3)
-    smin = np.minimum(sf[:, 0], sf[:, 1])  # elementwise: cheaper than min(axis=1), no more memory
-    np.minimum(smin, sf[:, 2], out=smin)
-    smax = np.maximum(sf[:, 0], sf[:, 1])
-    np.maximum(smax, sf[:, 2], out=smax)
-    lo = np.searchsorted(offsets, smin, side="right")  # first plane with offset > min
-    hi = np.searchsorted(offsets, smax, side="right")  # planes with offset <= max
-    del smin, smax  # not kept through the rest (peak memory as with the axis reductions)
+    lo, hi = _plane_range(offsets, sf)
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
     empty = np.zeros((0, 3))
