@@ -33,7 +33,7 @@ def _fit(points: np.ndarray) -> np.ndarray:
     """Segment along the points' principal axis, clipped to their extent (the rounds refit
     the same point groups again and again: each distinct group is fitted once)."""
     points = np.ascontiguousarray(points, dtype=np.float64)
-    return _fit_group(points.tobytes())
+    return _fit_group(points.tobytes()).copy()  # the caller may change its copy
 
 
 @functools.lru_cache(maxsize=FIT_CACHE)
