@@ -19,20 +19,15 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 """
 from __future__ import annotations
 
-import functools
-import math
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
+from lazyrig.mesh.inloop import AXIS_SWITCH_COS, outer_mask, plane_basis, point_in_loop  # noqa: F401  (re-exported)
+from lazyrig.mesh.loopgraph import components, gap_pairs
 from lazyrig.mesh.slicing import Segments
-from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-
-AXIS_SWITCH_COS = 0.9  # not tuning: an in-plane axis is built from the coordinate axis least aligned with the normal
-BASIS_CACHE = 4096  # not tuning: plane bases remembered (the re-cuts ask for the same normals again)
+from lazyrig.mesh.vec import norm_rows
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,27 +70,17 @@ def _node_keys(seg: Segments, quantum: float) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([seg.plane, q0]), np.column_stack([seg.plane, q1])
 
 
-def _bridge_gaps(p0, p1, start_node, end_node, plane, n_nodes, gap_tol):
+def _bridge_gaps(node_pos, node_plane, out_deg, in_deg, gap_tol):
     """Greedy end->start bridges between loose ends on the same plane closer than gap_tol."""
-    out_deg = np.bincount(start_node, minlength=n_nodes)
-    in_deg = np.bincount(end_node, minlength=n_nodes)
-    node_pos = np.zeros((n_nodes, 3))
-    node_plane = np.zeros(n_nodes, dtype=np.int64)
-    node_pos[start_node] = p0
-    node_pos[end_node] = p1
-    node_plane[start_node] = plane
-    node_plane[end_node] = plane
     loose_end = np.flatnonzero((in_deg > out_deg))  # a path ends here
     loose_start = np.flatnonzero((out_deg > in_deg))  # a path starts here
     if len(loose_end) == 0 or len(loose_start) == 0 or gap_tol <= 0:
         return np.zeros((0, 2), dtype=np.int64)
-    tree = cKDTree(node_pos[loose_start])
-    pairs = tree.query_ball_point(node_pos[loose_end], r=gap_tol)
-    cand = [(i, j) for i, js in enumerate(pairs) for j in js if node_plane[loose_end[i]] == node_plane[loose_start[j]]]
-    if not cand:
+    cand = gap_pairs(node_pos[loose_end], node_pos[loose_start], gap_tol)
+    cand = cand[node_plane[loose_end[cand[:, 0]]] == node_plane[loose_start[cand[:, 1]]]]
+    if len(cand) == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    cand = np.array(cand, dtype=np.int64)
-    dist = np.linalg.norm(node_pos[loose_end[cand[:, 0]]] - node_pos[loose_start[cand[:, 1]]], axis=1)
+    dist = norm_rows(node_pos[loose_end[cand[:, 0]]] - node_pos[loose_start[cand[:, 1]]])
     used_e = np.zeros(len(loose_end), dtype=bool)
     used_s = np.zeros(len(loose_start), dtype=bool)
     bridges = []
@@ -117,14 +102,21 @@ def _empty_loops(seg: Segments) -> Loops:
 
 def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray, int]:
     """Graph node of each segment's start and end (a crossed mesh edge, else a quantised position)."""
-    if quantum is None:
+    if quantum is None and seg.edge0 is None:  # joined by position: quantise relative to the extent
         span = float(np.ptp(np.vstack([seg.p0, seg.p1]), axis=0).max()) or 1.0
         quantum = span * 1e-7
     key0, key1 = _node_keys(seg, quantum)
-    if key0.ndim == 1:
-        keys, inverse = np.unique(np.concatenate([key0, key1]), return_inverse=True)
-    else:
-        keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
+    if key0.ndim == 1:  # np.unique's inverse (rank among the distinct keys), with less overhead
+        keys = np.concatenate([key0, key1])
+        perm = np.argsort(keys)
+        ordered = keys[perm]
+        first = np.empty(len(keys), dtype=bool)
+        first[0] = True
+        np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+        inverse = np.empty(len(keys), dtype=np.int64)
+        inverse[perm] = np.cumsum(first) - 1
+        return inverse[: seg.n], inverse[seg.n :], int(first.sum())
+    keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     return inverse[: seg.n], inverse[seg.n :], len(keys)
 
@@ -146,31 +138,47 @@ class _Graph:
 
 def _graph(seg: Segments, start_node: np.ndarray, end_node: np.ndarray, n_nodes: int, gap_tol: float) -> _Graph:
     """Bridge small gaps, then the connected components of the segment graph."""
-    bridges = _bridge_gaps(seg.p0, seg.p1, start_node, end_node, seg.plane, n_nodes, gap_tol)
     node_pos = np.zeros((n_nodes, 3))
     node_pos[start_node] = seg.p0
-    node_pos[end_node] = seg.p1
+    node_pos[end_node] = seg.p1  # a node both ends and starts segments: the end's point
     node_plane = np.zeros(n_nodes, dtype=np.int64)
     node_plane[start_node] = seg.plane
     node_plane[end_node] = seg.plane
+    out_deg = np.bincount(start_node, minlength=n_nodes)
+    in_deg = np.bincount(end_node, minlength=n_nodes)
+    bridges = _bridge_gaps(node_pos, node_plane, out_deg, in_deg, gap_tol)
     # All segments, real then bridges.
-    a = np.concatenate([start_node, bridges[:, 0]])
-    b = np.concatenate([end_node, bridges[:, 1]])
-    face = np.concatenate([seg.face, np.full(len(bridges), -1, dtype=np.int64)])
-    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n_nodes, n_nodes))
-    n_comp, node_label = connected_components(graph, directed=False)
+    if len(bridges):
+        a = np.concatenate([start_node, bridges[:, 0]])
+        b = np.concatenate([end_node, bridges[:, 1]])
+        face = np.concatenate([seg.face, np.full(len(bridges), -1, dtype=np.int64)])
+        out_deg = out_deg + np.bincount(bridges[:, 0], minlength=n_nodes)
+        in_deg = in_deg + np.bincount(bridges[:, 1], minlength=n_nodes)
+    else:
+        a, b, face = start_node, end_node, seg.face
+    n_comp, node_label = components(a, b, n_nodes)
     # Open: any node whose in/out degree differ after bridging.
-    out_deg = np.bincount(a, minlength=n_nodes)
-    in_deg = np.bincount(b, minlength=n_nodes)
-    node_open = (out_deg != in_deg)
-    comp_open = np.bincount(node_label, weights=node_open.astype(float), minlength=n_comp) > 0
-    comp_bridged = np.bincount(node_label[bridges[:, 0]], minlength=n_comp) > 0 if len(bridges) else np.zeros(n_comp, bool)
+    comp_open = np.zeros(n_comp, dtype=bool)
+    comp_open[node_label[out_deg != in_deg]] = True
+    comp_bridged = np.zeros(n_comp, dtype=bool)
+    comp_bridged[node_label[bridges[:, 0]]] = True
     return _Graph(a, b, face, node_pos, node_plane, n_comp, node_label[a], ~(comp_open | comp_bridged), ~comp_open)
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (S, 3) arrays, the same bits as np.cross with less overhead."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out = np.empty(a.shape)
+    out[:, 0] = a1 * b2 - a2 * b1
+    out[:, 1] = a2 * b0 - a0 * b2
+    out[:, 2] = a0 * b1 - a1 * b0
+    return out
 
 
 def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):
     """Perimeter, curve centroid, |area| and radius of each component (see the module docstring)."""
-    length = np.linalg.norm(p1 - p0, axis=1)
+    length = norm_rows(p1 - p0)
     mid = 0.5 * (p0 + p1)
     perim = np.bincount(label, weights=length, minlength=n_comp)
     safe = np.where(perim > 0, perim, 1.0)
@@ -182,12 +190,26 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
         cent[fallback] = vm[fallback]
     rel0 = p0 - cent[label]
     rel1 = p1 - cent[label]
-    signed = 0.5 * np.einsum("ij,j->i", np.cross(rel0, rel1), normal)
+    signed = 0.5 * np.einsum("ij,j->i", cross_rows(rel0, rel1), normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
-    dist = np.linalg.norm(mid - cent[label], axis=1)
+    dist = norm_rows(mid - cent[label])
     radius = np.bincount(label, weights=length * dist, minlength=n_comp) / safe
     radius[fallback] = 0.0
     return perim, cent, area, radius
+
+
+def _loop_order(normal: np.ndarray, cent: np.ndarray, comp_plane: np.ndarray, label: np.ndarray):
+    """Loops ordered by plane, then by centroid along a fixed in-plane axis (deterministic):
+    (order of the components, each segment's loop in that order, segments grouped by loop)."""
+    n_comp = len(cent)
+    if n_comp == 1:  # one loop (most re-cuts): every permutation is the identity
+        return np.zeros(1, dtype=np.int64), label, np.arange(len(label))
+    u = cross_rows(normal[None], np.array([[1.0, 0.0, 0.0] if abs(normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]]))[0]
+    order = np.lexsort((cent @ u, comp_plane))
+    rank = np.empty(n_comp, dtype=np.int64)
+    rank[order] = np.arange(n_comp)
+    label = rank[label]
+    return order, label, np.argsort(label, kind="stable")
 
 
 def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
@@ -203,13 +225,7 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     comp_plane = np.zeros(n_comp, dtype=np.int64)
     comp_plane[label] = g.node_plane[g.a]
 
-    # Order loops by plane, then by centroid along a fixed in-plane axis (deterministic).
-    u = np.cross(seg.normal, [1.0, 0.0, 0.0] if abs(seg.normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0])
-    order = np.lexsort((cent @ u, comp_plane))
-    rank = np.empty(n_comp, dtype=np.int64)
-    rank[order] = np.arange(n_comp)
-    label = rank[label]
-    sort_seg = np.argsort(label, kind="stable")
+    order, label, sort_seg = _loop_order(seg.normal, cent, comp_plane, label)
     seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
     real = g.face[sort_seg] >= 0
@@ -233,74 +249,4 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
         seg_p1=p1[sort_seg],
         sealed=g.sealed[order],
     )
-    return Loops(**{**loops.__dict__, "outer": _outer_mask(loops)})
-
-
-def point_in_loop(loops: Loops, c: int, point: np.ndarray) -> bool:
-    """Crossing-number test of `point` (projected into the loop's plane) against loop c.
-
-    An open curve (loose ends left after bridging) has no inside; for it the test is "within
-    0.9 of its radius from its centre", which, unlike a crossing count, does not depend on
-    the direction of the test ray (i.e. on how the body is turned)."""
-    if loops.sealed is not None and not loops.sealed[c]:
-        return bool(np.linalg.norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
-    u, w = plane_basis(loops.normal)
-    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    ay, by = a @ w, b @ w
-    py = float(point @ w)
-    crosses = (ay > py) != (by > py)
-    if not crosses.any():
-        return False
-    ax, bx = a[crosses] @ u, b[crosses] @ u
-    t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
-    xi = ax + t * (bx - ax)
-    return bool(((xi > float(point @ u)).sum()) % 2 == 1)
-
-
-def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning the plane with normal n."""
-    return _plane_basis_cached(float(n[0]), float(n[1]), float(n[2]))
-
-
-@functools.lru_cache(maxsize=BASIS_CACHE)
-def _plane_basis_cached(x: float, y: float, z: float) -> tuple[np.ndarray, np.ndarray]:
-    # u = n x e, with e the coordinate axis least aligned with n; w = n x u.
-    """plane_basis for one normal, remembered (the re-cuts ask for the same normals again)."""
-    if abs(x) < AXIS_SWITCH_COS:
-        u = np.array([0.0, z, -y])
-    else:
-        u = np.array([-z, 0.0, x])
-    u /= math.sqrt(float(u @ u))
-    w = np.array([y * u[2] - z * u[1], z * u[0] - x * u[2], x * u[1] - y * u[0]])
-    return u, w
-
-
-def _outer_mask(loops: Loops) -> np.ndarray:
-    """Loops whose centre is neither inside a larger loop of the same plane nor within 0.9 of
-    its radius from that loop's centre (separately modelled shells nested in or overlapping
-    the body -- boots over legs, a head tucked into a neck, a sleeve -- count once)."""
-    outer = np.ones(loops.n, dtype=bool)
-    if loops.n < 2:
-        return outer
-    starts = np.flatnonzero(np.r_[True, loops.plane[1:] != loops.plane[:-1]])
-    ends = np.r_[starts[1:], loops.n]
-    u, w = plane_basis(loops.normal)
-    cu, cw = loops.centroid @ u, loops.centroid @ w
-    for s0, e0 in zip(starts, ends):
-        if e0 - s0 < 2:
-            continue
-        ids = np.arange(s0, e0)
-        for c in ids:
-            for big in ids[loops.area[ids] > loops.area[c]]:
-                if np.linalg.norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]:
-                    outer[c] = False
-                    break
-                pts = loops.seg_p0[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
-                pu, pw = pts @ u, pts @ w
-                if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
-                    continue  # cheap necessary condition for the crossing test
-                if point_in_loop(loops, big, loops.centroid[c]):
-                    outer[c] = False
-                    break
-    return outer
+    return dataclasses.replace(loops, outer=outer_mask(loops))

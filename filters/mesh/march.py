@@ -12,9 +12,10 @@ from scipy.spatial import cKDTree
 
 from lazyrig.mesh.contours import Loops, join_loops
 from lazyrig.mesh.refusal import Refusal
-from lazyrig.mesh.slicing import slice_planes
+from lazyrig.mesh.slicing import slice_one_plane
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import average, median, norm, norm_rows
 
 
 @dataclass
@@ -47,9 +48,7 @@ class LimbCut:
 def cut_at(mesh: Mesh, point: np.ndarray, normal: np.ndarray, ball: float) -> Loops:
     """Loops of the plane through `point` with `normal`, using only faces within `ball`."""
     ids = np.asarray(mesh.tree.query_ball_point(point, ball + mesh.face_reach), dtype=np.int64)
-    if ids.size == 0:
-        return join_loops(slice_planes(mesh.v, mesh.f, normal, [float(point @ normal)], face_subset=ids))
-    return join_loops(slice_planes(mesh.v, mesh.f, normal, [float(point @ normal)], face_subset=ids),
+    return join_loops(slice_one_plane(mesh.v, mesh.f, normal, float(point @ normal), ids),
                       gap_tol=TOL.gap_tol * TOL.cut_gap_share)
 
 
@@ -69,7 +68,7 @@ def chain_length(cuts: list) -> float:
 def _nearest_sections(loops: Loops, pred: np.ndarray, r_ref: float, combine: bool):
     """The section(s) of one plane that continue the limb: (nearest loop, chosen loops) or
     None for a miss; the string "off" when the nearest loop jumped sideways."""
-    dist = np.linalg.norm(loops.centroid - pred, axis=1) if loops.n else np.zeros(0)
+    dist = norm_rows(loops.centroid - pred) if loops.n else np.zeros(0)
     if loops.n:
         dist[~loops.outer] = np.inf  # a shell inside another section is part of it
     reach = max(TOL.reach_factor * r_ref, TOL.reach_min)
@@ -89,11 +88,11 @@ def _nearest_sections(loops: Loops, pred: np.ndarray, r_ref: float, combine: boo
 def _measure(loops: Loops, i: int, chosen: list) -> tuple[np.ndarray, float]:
     """Centre and radius of the chosen loops as one section (perimeter-weighted)."""
     w = loops.perimeter[chosen]
-    c = np.average(loops.centroid[chosen], axis=0, weights=w) if w.sum() > 0 else loops.centroid[i]
-    r = float(np.average(loops.radius[chosen], weights=w)) if w.sum() > 0 else float(loops.radius[i])
+    c = average(loops.centroid[chosen], w, axis=0) if w.sum() > 0 else loops.centroid[i]
+    r = float(average(loops.radius[chosen], w)) if w.sum() > 0 else float(loops.radius[i])
     if len(chosen) > 1:
         # Spread of several loops counts into the section's radius.
-        r = float(np.average(np.linalg.norm(loops.centroid[chosen] - c, axis=1) + loops.radius[chosen], weights=w))
+        r = float(average(norm_rows(loops.centroid[chosen] - c) + loops.radius[chosen], w))
     return c, r
 
 
@@ -115,7 +114,7 @@ def _stop_reason(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref:
         return "thinner"  # dived into an inner part of a separately modelled body
     if stops.midline is not None and abs(c[0] - stops.midline[0]) < stops.midline[1]:
         return "midline"  # reached the body's middle
-    if stops.min_rise is not None and (c - p)[1] < stops.min_rise * np.linalg.norm(c - p):
+    if stops.min_rise is not None and (c - p)[1] < stops.min_rise * norm(c - p):
         return "turned"  # towards the shoulder an arm never goes down; towards the hip a leg goes up
     return None
 
@@ -124,11 +123,11 @@ def _turn(d: np.ndarray, history: list) -> np.ndarray:
     """The marching axis bent towards the last sections' direction (elbows, knees)."""
     if len(history) >= 4:
         nd = history[-1] - history[-4]
-        if np.linalg.norm(nd) > 1e-9:
-            nd = nd / np.linalg.norm(nd)
+        if norm(nd) > 1e-9:
+            nd = nd / norm(nd)
             if nd @ d > TOL.axis_turn_cos:
                 d = TOL.axis_keep * d + TOL.axis_follow * nd
-                d /= np.linalg.norm(d)
+                d /= norm(d)
     return d
 
 
@@ -160,7 +159,7 @@ def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: 
     misses = 0
     for _ in range(max_steps):
         pred = p + TOL.limb_step * (1 + misses) * d
-        r_ref = float(np.median(radii[-TOL.radius_window:]))
+        r_ref = median(radii[-TOL.radius_window:])
         ball = float(np.clip(TOL.ball_factor * r_ref, TOL.ball_min, TOL.ball_max))
         loops = cut_at(mesh, pred, d, ball)
         found = _nearest_sections(loops, pred, r_ref, combine)
@@ -176,7 +175,7 @@ def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: 
         c, r = _measure(loops, i, chosen)
         reason = _stop_reason(stops, len(cuts), c, r, r_ref, p)
         if reason == "wider":
-            return cuts, WiderPart(c, r, d, float(np.linalg.norm(loops.centroid[i] - pred)))
+            return cuts, WiderPart(c, r, d, norm(loops.centroid[i] - pred))
         if reason is not None:
             break
         ids = store.add_loops(loops, 2, [i])
@@ -220,7 +219,7 @@ def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: 
         nd = _next_part_direction(mesh, cuts, spine_x)
         if nd is None:
             return cuts
-        r = float(np.median([c.radius for c in cuts[-4:]]))
+        r = median([c.radius for c in cuts[-4:]])
         more = march(mesh, store, cuts[-1].centroid, nd, r, max_steps=TOL.distal_max_steps,
                      stops=MarchStops(jump=TOL.hand_jump), combine=True)
         if len(more) < 3:
@@ -257,7 +256,7 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     first = cut_at(mesh, seed, d, TOL.seed_ball)
     if first.n == 0:
         raise Refusal("a limb seed lies outside the mesh")
-    i = int(np.argmin(np.where(first.outer, np.linalg.norm(first.centroid - seed, axis=1), np.inf)))
+    i = int(np.argmin(np.where(first.outer, norm_rows(first.centroid - seed), np.inf)))
     c0 = first.centroid[i]
     r0 = float(first.radius[i])
     cid = int(store.add_loops(first, 2, [i])[0])

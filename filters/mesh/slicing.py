@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lazyrig.mesh.vec import norm
+
 
 @dataclass(frozen=True, eq=False)
 class Segments:
@@ -41,10 +43,20 @@ class Segments:
 def _unit(v) -> np.ndarray:
     """A plane normal scaled to unit length; ValueError for a zero vector."""
     v = np.asarray(v, dtype=np.float64).reshape(3)
-    norm = np.linalg.norm(v)
-    if norm == 0:
+    length = norm(v)
+    if length == 0:
         raise ValueError("plane normal must be non-zero")
-    return v / norm
+    return v / length
+
+
+def _plane_range(offsets: np.ndarray, sf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per face, the first plane above its lowest corner and the count of planes at or below
+    its highest corner (planes lo..hi-1 cross it); elementwise min/max, cheaper than axis reductions."""
+    smin = np.minimum(sf[:, 0], sf[:, 1])
+    np.minimum(smin, sf[:, 2], out=smin)
+    smax = np.maximum(sf[:, 0], sf[:, 1])
+    np.maximum(smax, sf[:, 2], out=smax)
+    return np.searchsorted(offsets, smin, side="right"), np.searchsorted(offsets, smax, side="right")
 
 
 def slice_planes(
@@ -65,8 +77,7 @@ def slice_planes(
     f = f_all[face_ids]
     s = v @ n
     sf = s[f]  # (F, 3)
-    lo = np.searchsorted(offsets, sf.min(axis=1), side="right")  # first plane with offset > min
-    hi = np.searchsorted(offsets, sf.max(axis=1), side="right")  # planes with offset <= max
+    lo, hi = _plane_range(offsets, sf)
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
     empty = np.zeros((0, 3))
@@ -105,6 +116,56 @@ def slice_planes(
     e0 = np.where(flip, e_ac, e_ab)
     e1 = np.where(flip, e_ab, e_ac)
     return Segments(n, offsets, plane.astype(np.int64), p0, p1, face_ids[rep], e0, e1)
+
+
+def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: float, face_subset: np.ndarray) -> Segments:
+    """slice_planes for one plane through a subset of faces (the limb re-cuts), the same
+    segments in the same order with fewer array passes."""
+    n = _unit(normal)
+    offsets = np.array([float(offset)])
+    d = offsets[0]
+    face_ids = np.asarray(face_subset, dtype=np.int64)
+    f = faces[face_ids]
+    sf = (vertices @ n)[f]
+    s0, s1, s2 = sf[:, 0], sf[:, 1], sf[:, 2]
+    lo = np.minimum(np.minimum(s0, s1), s2)
+    hi = np.maximum(np.maximum(s0, s1), s2)
+    rep = np.flatnonzero((lo < d) & (hi >= d))  # a plane in (min, max]
+    if rep.size == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return Segments(n, offsets, z, np.zeros((0, 3)), np.zeros((0, 3)), z, z, z)
+    tri = f[rep]
+    st = sf[rep] - d
+    above = st >= 0
+    a0, a1, a2 = above[:, 0], above[:, 1], above[:, 2]
+    n_above = a0.astype(np.int64) + a1 + a2
+    # The lone vertex: the only one above (one above) or the only one below (two above).
+    single = np.where((n_above == 1)[:, None], above, ~above)
+    lone = np.where(single[:, 0], 0, np.where(single[:, 1], 1, 2))
+    cols = (lone[:, None] + np.arange(3)) % 3  # lone vertex first, then the face's order
+    abc = np.take_along_axis(tri, cols, axis=1)
+    sabc = np.take_along_axis(st, cols, axis=1)
+    return _segments_from(vertices, n, offsets, abc, sabc, n_above, face_ids[rep])
+
+
+def _segments_from(v, n, offsets, abc, sabc, n_above, face) -> Segments:
+    """Segments of one plane from each crossed face's vertices (lone vertex first) and signed distances."""
+    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
+    sa = sabc[:, 0]
+    ta = sa / (sa - sabc[:, 1])
+    tc = sa / (sa - sabc[:, 2])
+    pa = v[a]
+    q0 = pa + ta[:, None] * (v[b] - pa)  # on edge a-b
+    q1 = pa + tc[:, None] * (v[c] - pa)  # on edge a-c
+    nv = np.int64(len(v))
+    e_ab = np.minimum(a, b) * nv + np.maximum(a, b)
+    e_ac = np.minimum(a, c) * nv + np.maximum(a, c)
+    flip = n_above == 2
+    p0 = np.where(flip[:, None], q1, q0)
+    p1 = np.where(flip[:, None], q0, q1)
+    e0 = np.where(flip, e_ac, e_ab)
+    e1 = np.where(flip, e_ab, e_ac)
+    return Segments(n, offsets, np.zeros(len(a), dtype=np.int64), p0, p1, face, e0, e1)
 
 
 def slice_with_pymeshlab(vertices: np.ndarray, faces: np.ndarray, normal, offsets) -> Segments:
