@@ -90,11 +90,33 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
 
 
 def _quats(mats: np.ndarray) -> np.ndarray:
-    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), via scipy's C code."""
+    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), via scipy's C code. scipy
+    first checks every matrix (determinant, R R^T == I at 1e-12, an SVD for those that fail);
+    when a cheap check proves all pass by a wide margin, that validation is skipped: the
+    quaternions are the same bits (scipy converts a passing matrix as it stands)."""
     from scipy.spatial.transform import Rotation
 
     shape = mats.shape[:-2]
-    return Rotation.from_matrix(mats.reshape(-1, 3, 3)).as_quat().reshape(shape + (4,))
+    flat = mats.reshape(-1, 3, 3)
+    valid = _proper_rotations(flat)
+    return Rotation.from_matrix(flat, assume_valid=valid).as_quat().reshape(shape + (4,))
+
+
+def _proper_rotations(mats: np.ndarray) -> bool:
+    """Whether every matrix (N, 3, 3) is orthogonal within ANIMATE_THRESHOLDS.orthogonal_margin
+    and has determinant +1 (on the entries as contiguous vectors: a few passes instead of N
+    small matrix products)."""
+    flat = np.ascontiguousarray(mats.reshape(len(mats), -1).T)  # row 3 i + j: entry (i, j) of every matrix
+    r = [[flat[3 * i + j] for j in range(3)] for i in range(3)]
+    th = ANIMATE_THRESHOLDS
+    for i in range(3):
+        for k in range(i, 3):
+            dot = r[i][0] * r[k][0] + r[i][1] * r[k][1] + r[i][2] * r[k][2]
+            if not np.all(np.abs(dot - float(i == k)) < th.orthogonal_margin):
+                return False
+    (a, b, c), (d, e, f), (g, h, k) = r
+    det = a * (e * k - f * h) + b * (f * g - d * k) + c * (d * h - e * g)
+    return bool(np.all(det > th.proper_det))
 
 
 def continuous_quaternions(quats: np.ndarray) -> np.ndarray:

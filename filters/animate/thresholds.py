@@ -13,6 +13,8 @@ class AnimateThresholds:
     floor_percentile: float = 5.0  # the clip's floor: this percentile of the per-frame lowest joint height (no outliers)
     slerp_linear_below: float = 1e-6  # sin(angle) under which slerp's weights are ill-conditioned: use lerp
     resample_eps: float = 1e-9  # frames: a new time this close to a source frame is that frame
+    orthogonal_margin: float = 1e-13  # |R R^T - I| below this (a tenth of scipy's 1e-12 test): R is a rotation as it stands
+    proper_det: float = 0.5  # an orthogonal R with det above this has det +1 (not a reflection)
 
 
 ANIMATE_THRESHOLDS = AnimateThresholds()

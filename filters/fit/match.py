@@ -30,6 +30,7 @@ from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
 from lazyrig.fit.polyline import arc_lengths
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import InsideTester
+from lazyrig.memo import remembered
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
@@ -249,7 +250,7 @@ def _confidence(how: np.ndarray, pulled: np.ndarray, anatomy: MotionAnatomy, mar
 def _keep_inside(prepared: PreparedMesh, marks: MeshLandmarks, pos: np.ndarray, th: FitThresholds):
     """(positions, which were pulled): joints outside the mesh (by ray parity, and not within a
     contour's cross-section: open or multi-part meshes) pulled back toward their chain."""
-    inside_test = InsideTester(prepared.work_vertices, prepared.work_faces)
+    inside_test = remembered(prepared, "inside_tester", lambda: InsideTester(prepared.work_vertices, prepared.work_faces))
     _, near_d, _ = _near_contour(marks, pos, th)
     pulled = ~(inside_test(pos) | near_d)
     if pulled.any():

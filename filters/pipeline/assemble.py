@@ -14,6 +14,7 @@ from lazyrig.fit.thresholds import FIT_THRESHOLDS
 from lazyrig.mesh.normals import vertex_normals
 from lazyrig.formats.mesh_read import read_source_mesh, transfer_map
 from lazyrig.mesh.io import file_sha256
+from lazyrig.memo import remembered
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.palette import JOINT_RGB, ROLE_RGB, WEAK_JOINT_RGB
@@ -72,13 +73,14 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
     the source cannot be read again (moved, changed since preparing, or an in-memory layer).
     `source_checked`: the caller has just hashed the source as prepared (no second hash)."""
 
-    welded_normals = vertex_normals(prepared.input_vertices, prepared.input_faces)
+    welded_normals = remembered(prepared, "welded_normals",
+                                lambda: vertex_normals(prepared.input_vertices, prepared.input_faces))
     source, why = None, ""
     try:
         if not source_checked and file_sha256(prepared.source_path) != prepared.sha256:
             why = "source file changed since it was prepared"
-        else:
-            source = read_source_mesh(prepared.source_path)
+        else:  # read and mapped once per prepared mesh (its hash says the file is that one)
+            source = remembered(prepared, "export_source", lambda: read_source_mesh(prepared.source_path))
     except (OSError, LazyrigError, ValueError, IndexError, KeyError) as exc:
         # A file the preparation read but this reader cannot: export the welded mesh, say why.
         why = f"source not readable again ({exc})"
@@ -88,7 +90,7 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
         return ExportSurface(np.asarray(prepared.input_vertices, dtype=np.float64),
                              np.asarray(prepared.input_faces, dtype=np.int64), welded_normals,
                              skin.joints, skin.weights, None, info)
-    moved = transfer_map(source.vertices, prepared.input_vertices)
+    moved = remembered(prepared, "export_map", lambda: transfer_map(source.vertices, prepared.input_vertices))
     near = moved.nearest
     normals = source.normals if source.normals is not None else welded_normals[near]
     info = {

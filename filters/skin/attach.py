@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.memo import remembered
 from lazyrig.skin.gaussian import skin_prepared_gaussian
 from lazyrig.skin.heat import skin_prepared_heat
 from lazyrig.skin.weights import SkinWeights
@@ -34,11 +35,30 @@ SKIN_METHODS = ("gaussian", "heat")  # `skin_prepared` methods
 DEFAULT_SKIN_METHOD = "gaussian"  # kept until bone heat is no worse on every number (see module docstring)
 
 
+def skeleton_key(joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray, method: str) -> tuple:
+    """What the weights of one prepared mesh depend on: the fitted skeleton's exact positions,
+    parents and roles, and the method (not the motion's frames)."""
+    arrays = (np.asarray(joint_positions_work, dtype=np.float64), np.asarray(parents, dtype=np.int64),
+              np.asarray(joint_roles, dtype=np.int64))
+    return ("skin", method) + tuple((a.shape, a.tobytes()) for a in arrays)
+
+
 def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray,
                   method: str = DEFAULT_SKIN_METHOD) -> SkinWeights:
-    """ATTACH: weights for every input vertex of `prepared` by `method` ("gaussian" or "heat")."""
+    """ATTACH: weights for every input vertex of `prepared` by `method` ("gaussian" or "heat");
+    made once per (prepared mesh, fitted skeleton) in a process: a re-match whose skeleton
+    lands where an earlier one did reuses them (a copy, so no caller shares arrays)."""
+    if method not in SKIN_METHODS:
+        raise ValueError(f"unknown skinning method {method!r}: use one of {', '.join(SKIN_METHODS)}")
+    key = skeleton_key(joint_positions_work, parents, joint_roles, method)
+    made = remembered(prepared, key, lambda: _skin(prepared, joint_positions_work, parents, joint_roles, method))
+    return SkinWeights(joints=made.joints.copy(), weights=made.weights.copy(), labels=made.labels.copy(),
+                       method=made.method)
+
+
+def _skin(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray,
+          method: str) -> SkinWeights:
+    """The weights made afresh by `method`."""
     if method == "heat":
         return skin_prepared_heat(prepared, joint_positions_work, parents, joint_roles)
-    if method == "gaussian":
-        return skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)
-    raise ValueError(f"unknown skinning method {method!r}: use one of {', '.join(SKIN_METHODS)}")
+    return skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from lazyrig.memo import remembered
 from lazyrig.skin.limits import allowed_joints, bone_allowance, vertex_labels
-from lazyrig.skin.smoothing import smooth_weights
+from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_columns
 
@@ -93,14 +94,22 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarra
     return out_j, out_w
 
 
-def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
-    """The previous ATTACH: Gaussians of distance on every input vertex, smoothed over the surface."""
+def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Input vertices in the working frame, each one's body-part label and Gaussian width (from
+    its nearest working vertex): they depend on the mesh only, so a re-match reuses them."""
     labels_w, sigma_w = vertex_labels(prepared)
     pts = prepared.frame.to_working(prepared.input_vertices)
     _, near = cKDTree(prepared.work_vertices).query(pts)
-    labels = labels_w[near]
-    sigma = sigma_w[near]
+    return pts, labels_w[near], sigma_w[near]
+
+
+def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
+    """The previous ATTACH: Gaussians of distance on every input vertex, smoothed over the surface."""
+    pts, labels, sigma = remembered(prepared, "gaussian_labels", lambda: _mesh_labels(prepared))
     joints, weights = skin_vertices(pts, labels, sigma, np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)
     allowed = allowed_joints(parents, joint_roles)[labels]
-    joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed)
-    return SkinWeights(joints=joints, weights=weights, labels=labels)
+    n = len(prepared.input_vertices)
+    step = remembered(prepared, "smoothing_step",
+                      lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep))
+    joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed, step=step)
+    return SkinWeights(joints=joints, weights=weights, labels=labels.copy())

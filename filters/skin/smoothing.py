@@ -26,16 +26,18 @@ def smoothing_step(faces: np.ndarray, n: int, keep: float):
 
 def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n_joints: int,
                    allowed: np.ndarray | None = None, iterations: int = SKIN_THRESHOLDS.smoothing_iterations,
-                   keep: float = SKIN_THRESHOLDS.smoothing_keep) -> tuple[np.ndarray, np.ndarray]:
+                   keep: float = SKIN_THRESHOLDS.smoothing_keep, step=None) -> tuple[np.ndarray, np.ndarray]:
     """Average each vertex's weights with its surface neighbours' a few times, then keep the 4
     largest again: neighbouring vertices that picked different bones (a contour boundary, a
     Gaussian tie) would otherwise fold the surface into creases and spikes when posed.
     `allowed` (V, J) bool limits what a vertex may pick up from its neighbours (a left-leg
-    vertex never takes the right leg's joints across the crotch); its own joints stay allowed."""
+    vertex never takes the right leg's joints across the crotch); its own joints stay allowed.
+    `step`: `smoothing_step(faces, len(joints), keep)` when the caller already has it."""
     n = len(joints)
     if iterations <= 0 or n == 0 or len(faces) == 0:
         return joints, weights
-    step = smoothing_step(faces, n, keep)
+    if step is None:
+        step = smoothing_step(faces, n, keep)
     w = as_sparse(joints, weights, n_joints)
     w.eliminate_zeros()
     own_keys = np.sort(w.tocoo().row.astype(np.int64) * n_joints + w.tocoo().col)

@@ -1,0 +1,36 @@
+"""Results derived from one in-memory object (a prepared mesh, a motion) kept while it lives.
+
+A warm process (the MeshLab plugin, the Python API, a batch worker, `bench/bench_rig.py`)
+re-matches motions on the same prepared mesh: what depends only on the mesh (vertex labels,
+the smoothing operator, the inside test, the re-read source mesh) or only on the fitted
+skeleton (skin weights) is made once. Keyed by the owner's identity (weakly, so nothing
+outlives it), then by a key of the caller's; the owner must not be mutated (prepared meshes
+and motions are frozen dataclasses of arrays nobody writes to).
+"""
+from __future__ import annotations
+
+import weakref
+from typing import Callable, Hashable, TypeVar
+
+T = TypeVar("T")
+
+_BY_OWNER: "weakref.WeakKeyDictionary[object, dict]" = weakref.WeakKeyDictionary()
+
+
+def remembered(owner: object, key: Hashable, make: Callable[[], T]) -> T:
+    """`make()` the first time for (owner, key), the same object afterwards while owner lives."""
+    slot = _BY_OWNER.get(owner)
+    if slot is None:
+        slot = {}
+        _BY_OWNER[owner] = slot
+    if key not in slot:
+        slot[key] = make()
+    return slot[key]
+
+
+def forget(owner: object | None = None) -> None:
+    """Drop what is remembered for `owner` (every owner when None): a cold start for benches and tests."""
+    if owner is None:
+        _BY_OWNER.clear()
+    else:
+        _BY_OWNER.pop(owner, None)
