@@ -1,61 +1,173 @@
-"""Online rig speed: prepare once (cache), then MATCH + ATTACH + COMPUTE_TRANS + GLB export.
+"""Rig speed, the figures of issue 15's "Done when", each printed beside its target.
 
-Body: makehuman_base (27k faces); motion: CMU 01_01 (2752 frames, 38 joints). Target < 1 s.
-usage: python bench/bench_rig.py [--repeat N]
+Inside one process, best of N (CPU time, `time.process_time`, so a loaded machine's waiting is
+not counted; wall time beside it):
+  full rig, cold cache   prepare afresh + read + analyse + MATCH + ATTACH + COMPUTE_TRANS + GLB
+  re-match               a second motion on the already prepared mesh: read + analyse + MATCH +
+                         ATTACH + COMPUTE_TRANS of all frames (export excluded); its skin weights
+                         are forgotten before each run (a new skeleton), and the same with them
+                         kept (the motion lands the skeleton where an earlier one did)
+  GLB export             gltf_bytes of the rig
+With --cli, the whole `lazyrig rig` command under /usr/bin/time, median of 10: --no-cache and
+cached, CPU and wall seconds and peak RSS.
+Body: makehuman_base (27k faces); motions: CMU 01_01 walk (2752 frames), CMU pirouette.
+usage: python bench/bench_rig.py [--repeat N] [--cli] [--runs N]
 """
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
+TIME = "/usr/bin/time"
+TARGETS = {"full rig, cold cache": 0.19, "re-match, new skeleton": 0.03, "re-match, skin kept": 0.03,
+           "GLB export": 0.02, "cli cold": 0.45, "cli cached": 0.30, "cli peak MB": 120}  # issue 15
+
+
+def best_of(fn, repeat: int) -> tuple[float, float, object]:
+    """(best CPU s, wall s of that run, last result) of `repeat` calls."""
+    best, wall, out = float("inf"), 0.0, None
+    for _ in range(repeat):
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = fn()
+        c, w = time.process_time() - c0, time.perf_counter() - w0
+        if c < best:
+            best, wall = c, w
+    return best, wall, out
+
+
+def row(name: str, cpu: float, wall: float, extra: str = "") -> None:
+    """One figure beside its target."""
+    target = TARGETS.get(name)
+    mark = "" if target is None else f"target <= {target:.2f} s {'MET' if cpu <= target else 'not met'}"
+    print(f"{name:<24} {cpu:7.3f} s cpu {wall:7.3f} s wall  {mark}  {extra}")
+
+
+def online(prepared, path, phases: dict | None = None):
+    """read + analyse + MATCH + ATTACH + COMPUTE_TRANS of one motion on a prepared mesh: the rig."""
+    from lazyrig.fit.motion_anatomy import analyse_motion
+    from lazyrig.formats.motion_io import read_motion
+    from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
+    from lazyrig.skin.attach import skin_prepared
+
+    laps = [time.process_time()]
+    amc = path.with_suffix(".amc") if path.suffix == ".asf" else None  # an ASF's frames beside it
+    lm = read_motion(path, amc)
+    anatomy = analyse_motion(lm.motion.skeleton, lm.motion, lm.path)
+    laps.append(time.process_time())
+    fit = fit_motion_skeleton(prepared, lm, anatomy=anatomy)
+    laps.append(time.process_time())
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    laps.append(time.process_time())
+    rig = build_rigged_mesh(prepared, lm, fit, skin)
+    laps.append(time.process_time())
+    if phases is not None:
+        for name, a, b in zip(("read+analyse", "match", "skin", "retarget"), laps, laps[1:]):
+            phases[name] = min(phases.get(name, float("inf")), b - a)
+    return rig
+
+
+def in_process(mesh: Path, walk: Path, second: Path, repeat: int) -> None:
+    """The in-process figures."""
+    from lazyrig.formats.gltf_write import gltf_bytes
+    from lazyrig.mesh.prepare import prepare_mesh
+
+    try:
+        from lazyrig.memo import forget
+    except ImportError:  # a checkout before lazyrig.memo (a before/after comparison): nothing is kept
+        def forget(*_args):
+            return None
+
+    online(prepare_mesh(mesh), walk)  # warm-up: imports, first calls
+    forget()
+    cold_phases: dict = {}
+
+    def cold():
+        forget()
+        t = time.process_time()
+        prepared = prepare_mesh(mesh)
+        cold_phases["prepare"] = min(cold_phases.get("prepare", float("inf")), time.process_time() - t)
+        rig = online(prepared, walk, cold_phases)
+        gltf_bytes(rig)
+        return prepared, rig
+
+    cpu, wall, (prepared, rig) = best_of(cold, repeat)
+    print(f"{mesh.parent.name}: {prepared.faces_in} faces in, {prepared.faces_used} used; {walk.name}: "
+          f"{rig.anim_rotations.shape[1]} joints x {rig.anim_rotations.shape[0]} frames; best of {repeat}, CPU s")
+    row("full rig, cold cache", cpu, wall, _phases(cold_phases))
+    new_phases: dict = {}
+
+    def rematch():
+        forget(prepared, "skin")
+        return online(prepared, second, new_phases)
+
+    cpu, wall, rig2 = best_of(rematch, repeat)
+    row("re-match, new skeleton", cpu, wall, f"{second.name}, {rig2.anim_rotations.shape[0]} frames; "
+        + _phases(new_phases))
+    kept: dict = {}
+    cpu, wall, _ = best_of(lambda: online(prepared, second, kept), repeat)
+    row("re-match, skin kept", cpu, wall, _phases(kept))
+    cpu, wall, data = best_of(lambda: gltf_bytes(rig), repeat)
+    row("GLB export", cpu, wall, f"{len(data) / 1e6:.1f} MB")
+
+
+def _phases(phases: dict) -> str:
+    """The best time of each phase, in order."""
+    return "(" + ", ".join(f"{k} {v:.3f}" for k, v in phases.items()) + ")"
+
+
+def timed(argv: list[str], env: dict) -> tuple[float, float, float]:
+    """(user + sys s, wall s, peak RSS MB) of one run of `argv`, as /usr/bin/time reports them."""
+    with tempfile.NamedTemporaryFile("r", suffix=".time") as out:
+        subprocess.run([TIME, "-f", "%U %S %e %M", "-o", out.name, *argv], env=env, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        user, system, wall, peak_kb = (float(x) for x in out.read().split()[-4:])
+    return user + system, wall, peak_kb / 1024.0
+
+
+def cli(mesh: Path, walk: Path, runs: int) -> None:
+    """The whole `lazyrig rig` command, median of `runs`, --no-cache and cached."""
+    exe = Path(sys.executable).with_name("lazyrig")
+    cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "lazyrig.cli"]
+    with tempfile.TemporaryDirectory(prefix="lazyrig_bench_rig_") as tmp:
+        env = {**os.environ, "LAZYRIG_CACHE_DIR": str(Path(tmp) / "cache")}
+        rig = [*cmd, "rig", str(mesh), str(walk), "-o", str(Path(tmp) / "out.glb")]
+        subprocess.run(rig, env=env, check=True, stdout=subprocess.DEVNULL)  # fills the cache
+        for name, argv in (("cli cold", [*rig, "--no-cache"]), ("cli cached", rig)):
+            samples = [timed(argv, env) for _ in range(runs)]
+            cpu, wall = statistics.median(s[0] for s in samples), statistics.median(s[1] for s in samples)
+            peak = max(s[2] for s in samples)
+            ok = "MET" if peak <= TARGETS["cli peak MB"] else "not met"
+            row(name, cpu, wall, f"median of {runs}; peak RSS {peak:.0f} MB (target <= {TARGETS['cli peak MB']} MB {ok})")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--body", default="makehuman_base")
     ap.add_argument("--motion", default="cmu_cgspeed_01_01.bvh")
+    ap.add_argument("--second", default="cmu_pirouette.asf", help="the re-match's new motion (an ASF: with the .amc beside it)")
+    ap.add_argument("--cli", action="store_true", help="also the whole command under /usr/bin/time")
+    ap.add_argument("--runs", type=int, default=10, help="runs of each command with --cli")
     args = ap.parse_args(argv)
     mesh = SHARED / "meshes" / args.body / "mesh.obj"
-    motion = SHARED / "motions" / args.motion
-    if not mesh.exists() or not motion.exists():
+    walk, second = SHARED / "motions" / args.motion, SHARED / "motions" / args.second
+    if not (mesh.exists() and walk.exists() and second.exists()):
         print(f"shared data not found at {SHARED}")
         return 0
-    from lazyrig.formats.gltf_write import gltf_bytes
-    from lazyrig.formats.motion_io import read_motion
-    from lazyrig.mesh.prepare import prepare_cached
-    from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
-    from lazyrig.skin.attach import skin_prepared
-
-    t0 = time.perf_counter()
-    prepared = prepare_cached(mesh)
-    t1 = time.perf_counter()
-    lm = read_motion(motion)
-    t2 = time.perf_counter()
-    print(f"{args.body}: {prepared.faces_in} faces in, {prepared.faces_used} used; {args.motion}: "
-          f"{lm.motion.skeleton.n_joints} joints x {lm.motion.n_frames} frames")
-    print(f"prepare (cache {'hit' if prepared.timings_s.get('cache_hit') else 'miss'}) {t1 - t0:.3f} s, read motion {t2 - t1:.3f} s")
-    best = None
-    for _ in range(args.repeat):
-        a = time.perf_counter()
-        fit = fit_motion_skeleton(prepared, lm)
-        b = time.perf_counter()
-        skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
-        c = time.perf_counter()
-        rig = build_rigged_mesh(prepared, lm, fit, skin)
-        d = time.perf_counter()
-        data = gltf_bytes(rig)
-        e = time.perf_counter()
-        row = (b - a, c - b, d - c, e - d, e - a)
-        best = row if best is None or row[-1] < best[-1] else best
-    m, s, r, x, total = best
-    print(f"match {m:.3f} s | skin {s:.3f} s | retarget {r:.3f} s | export {x:.3f} s ({len(data) / 1e6:.1f} MB) "
-          f"| online total {total:.3f} s (target < 1 s, best of {args.repeat})")
+    in_process(mesh, walk, second, args.repeat)
+    if args.cli:
+        if not os.path.exists(TIME):
+            print(f"bench_rig: {TIME} is missing", file=sys.stderr)
+            return 2
+        cli(mesh, walk, args.runs)
     return 0
 
 

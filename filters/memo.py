@@ -28,9 +28,14 @@ def remembered(owner: object, key: Hashable, make: Callable[[], T]) -> T:
     return slot[key]
 
 
-def forget(owner: object | None = None) -> None:
-    """Drop what is remembered for `owner` (every owner when None): a cold start for benches and tests."""
+def forget(owner: object | None = None, kind: str | None = None) -> None:
+    """Drop what is remembered for `owner` (every owner when None), or only its keys of `kind`
+    (a string key, or a tuple key's first item): a cold start for benches and tests."""
     if owner is None:
         _BY_OWNER.clear()
-    else:
+    elif kind is None:
         _BY_OWNER.pop(owner, None)
+    else:
+        slot = _BY_OWNER.get(owner, {})
+        for key in [k for k in slot if (k[0] if isinstance(k, tuple) else k) == kind]:
+            del slot[key]

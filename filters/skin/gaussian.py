@@ -3,6 +3,8 @@ to each bone a vertex's body part may follow, with a width from its contour's ra
 smoothed over the surface (`lazyrig.skin.smoothing`)."""
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -14,14 +16,21 @@ from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top
 
 
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(P, B) distance of each point to each segment a_b -> b_b."""
+    """(P, B) distance of each point to each segment a_b -> b_b. The closest points and their
+    distances are taken one axis at a time ((P, B) planes, not (P, B, 3) stacks), summed in
+    the order np.linalg.norm sums them: the same bits, half the memory traffic."""
     ab = b - a
     ll = np.einsum("bk,bk->b", ab, ab)
     ap = points[:, None, :] - a[None, :, :]
     t = np.einsum("pbk,bk->pb", ap, ab) / np.where(ll > 0, ll, 1.0)
+    del ap
     t = np.clip(t, 0.0, 1.0)
-    closest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=2)
+    total = None
+    for k in range(3):
+        d = points[:, k, None] - (a[None, :, k] + t * ab[:, k])
+        d *= d
+        total = d if total is None else total + d
+    return np.sqrt(total)
 
 
 def skin_vertices(
@@ -47,12 +56,13 @@ def skin_vertices(
     out_w = np.zeros((p, MAX_INFLUENCES), dtype=np.float32)
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
+    bone_tree = functools.cache(lambda: _bone_tree(a_s, b_s))  # the same tree for every label: built once
     for label in np.unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
         cols = np.flatnonzero(allow_s[label]) if allow_s[label].any() else np.arange(len(order))
         for s in range(0, len(rows), SKIN_THRESHOLDS.gaussian_chunk):
             r = rows[s : s + SKIN_THRESHOLDS.gaussian_chunk]
-            jj, ww = _weights_for(points[r], sigma[r], a_s, b_s, bone_joint_s, cols)
+            jj, ww = _weights_for(points[r], sigma[r], a_s, b_s, bone_joint_s, cols, bone_tree)
             out_j[r], out_w[r] = jj, ww
     return out_j, out_w
 
@@ -67,14 +77,15 @@ def _bone_tree(a: np.ndarray, b: np.ndarray) -> cKDTree:
 
 
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray,
-                 cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                 cols: np.ndarray, bone_tree) -> tuple[np.ndarray, np.ndarray]:
     """Top-4 normalised Gaussian weights of points against the bones `cols` (sorted by owner);
-    points far from all of them (mislabelled) fall back on every bone."""
+    points far from all of them (mislabelled) fall back on every bone. `bone_tree()`: the
+    `_bone_tree` of all bones a -> b."""
     d = _segment_distance(pts, a[cols], b[cols])
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
     if len(cols) < len(a):
-        nearest_any = _bone_tree(a, b).query(pts)[0] - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
+        nearest_any = bone_tree().query(pts)[0] - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
         far = d.min(axis=1) > SKIN_THRESHOLDS.mislabel_radii * radius + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.float32)
