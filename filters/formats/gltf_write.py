@@ -18,7 +18,10 @@ PBR metallic-roughness materials with their base-colour textures embedded in the
 from __future__ import annotations
 
 import base64
+import copy
 import dataclasses
+import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -268,11 +271,61 @@ def _joint_nodes(rig: RiggedMesh, parents: np.ndarray) -> list:
     return nodes
 
 
+def _plain(obj):
+    """pygltflib's gltf_asdict without its deep copy of every number and string (they are
+    immutable): the same dict, so the same JSON, in a fraction of the time."""
+    kind = type(obj)
+    if kind in _LEAVES:
+        return obj
+    names = _FIELDS.get(kind)
+    if names is not None:
+        return {name: _plain(getattr(obj, name)) for name in names}
+    if kind is list:
+        return [_plain(v) for v in obj]
+    if kind is dict and not obj:  # the empty extensions and extras of every object
+        return {}
+    if kind is g.Attributes:
+        return copy.deepcopy(obj.__dict__)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        _FIELDS[kind] = tuple(f.name for f in dataclasses.fields(obj))
+        return _plain(obj)
+    if isinstance(obj, tuple) and hasattr(obj, "_fields"):
+        return type(obj)(*[_plain(v) for v in obj])
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(_plain(v) for v in obj)
+    if isinstance(obj, dict):  # free-form extensions and extras
+        return type(obj)((_plain(k), _plain(v)) for k, v in obj.items())
+    return copy.deepcopy(obj)
+
+
+_LEAVES = frozenset((int, float, str, bool, type(None)))  # immutable: gltf_asdict's deep copy is the object itself
+_FIELDS: dict[type, tuple[str, ...]] = {}  # dataclass type -> its field names, in order
+
+
+def glb_bytes(doc: g.GLTF2) -> bytes:
+    """The GLB container of `doc`, byte for byte what pygltflib's save_to_bytes writes (the
+    buffer views packed into one binary chunk, JSON without spaces, both chunks padded)."""
+    views, buffers = copy.deepcopy(doc.bufferViews), doc.buffers
+    blob = doc.buffers_to_binary_blob()  # packs the views (their offsets change in place)
+    doc.buffers = [g.Buffer(byteLength=len(blob))]
+    try:
+        text = json.dumps(g.delete_empty_keys(_plain(doc)), cls=g.JsonEncoder, default=g.json_serial,
+                          allow_nan=False, skipkeys=True, separators=(",", ":")).encode("utf-8")
+    finally:
+        doc.bufferViews, doc.buffers = views, buffers
+    header_len, chunk_header_len = len(g.MAGIC) + 8, 8  # magic, version, length; chunk length, type
+    text += b" " * (-(header_len + len(text)) % doc.required_alignment())
+    length = header_len + 2 * chunk_header_len + len(text) + len(blob)
+    return b"".join([g.MAGIC, struct.pack("<I", g.GLTF_VERSION), struct.pack("<I", length),
+                     struct.pack("<I", len(text)), g.JSON.encode("utf-8"), text,
+                     struct.pack("<I", len(blob)), g.BIN.encode("utf-8"), bytes(blob)])
+
+
 def gltf_bytes(rig: RiggedMesh, binary: bool = True) -> bytes:
     """Serialised GLB (binary=True) or .gltf JSON with an embedded base64 buffer."""
     doc = build_gltf(rig)
     if binary:
-        return b"".join(doc.save_to_bytes())
+        return glb_bytes(doc)
     blob = doc.binary_blob()
     doc.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
     doc._glb_data = None
