@@ -26,6 +26,8 @@ from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import quat_to_matrix, rotation_between
 
+FRAME_CHUNK = 256  # frames turned into quaternions at a time: the per-frame matrices of a few frames alive, not of all
+FK_CHUNK = 1024  # frames of forward kinematics at a time (each block copies the motion's local translations once)
 
 
 def motion_to_mesh_axes(motion_left, motion_up, motion_front, mesh_left, mesh_up, mesh_front) -> np.ndarray:
@@ -136,10 +138,13 @@ def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -
     which they would stand as in the analysed pose: horizontally at frame 0, vertically the
     clip's floor + `stand_height`. The mesh's hips follow the displacement from it."""
     up = np.asarray(up, dtype=np.float64)
-    world = motion.world_positions()
-    track = world[:, fork]
-    heights = world @ up
-    floor = float(np.percentile(heights.min(axis=1), ANIMATE_THRESHOLDS.floor_percentile))
+    tracks, lowest = [], []
+    for s in range(0, motion.n_frames, FK_CHUNK):  # forward kinematics a block of frames at a time
+        world = motion.world_positions(slice(s, s + FK_CHUNK))
+        tracks.append(world[:, fork])
+        lowest.append((world @ up).min(axis=1))
+    track = np.concatenate(tracks)
+    floor = float(np.percentile(np.concatenate(lowest), ANIMATE_THRESHOLDS.floor_percentile))
     t0 = track[0]
     ref = t0 - (t0 @ up) * up + (floor + stand_height) * up
     return track, ref
@@ -184,8 +189,11 @@ def retarget(
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
     right = np.swapaxes(w_ref, 1, 2) @ m.T @ q  # W_J(r)^T M^T Q_J
-    local = left[None] @ rot @ right[None]  # Q_p^T M W_p(r) R_J W_J(r)^T M^T Q_J
-    quats = continuous_quaternions(_quats(local))
+    quats = np.empty(rot.shape[:2] + (4,))
+    for s in range(0, len(rot), FRAME_CHUNK):  # a few frames at a time: no (F, J, 3, 3) temporaries
+        local = left[None] @ rot[s : s + FRAME_CHUNK] @ right[None]  # Q_p^T M W_p(r) R_J W_J(r)^T M^T Q_J
+        quats[s : s + FRAME_CHUNK] = _quats(local)
+    quats = continuous_quaternions(quats)
 
     bind_local = pos.copy()
     bind_local[1:] -= pos[parents[1:]]

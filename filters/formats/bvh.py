@@ -57,6 +57,7 @@ _GLUED_NUMBERS = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[-+]\d")
 _SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
 # Non-root position channels all below this fraction of the mean bone offset are displacements.
 DISPLACEMENT_FRACTION = 1e-3
+FRAME_CHUNK = 256  # frame lines split and converted at a time: a few frames' strings alive, not every frame's
 
 
 def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, float, int]:
@@ -112,7 +113,36 @@ def _parse_frames(lines: list[str], start: int, n_frames: int, n_channels: int,
                   path: str | None, warnings: list[str] | None = None, frames_line: int = 0) -> np.ndarray:
     """Frame values (F, C) from the data lines, checked line by line for count and numbers.
 
-    Every non-blank line is a frame (as Blender reads); a `Frames:` count that disagrees is a warning."""
+    Every non-blank line is a frame (as Blender reads); a `Frames:` count that disagrees is a warning.
+    A clean file is read FRAME_CHUNK lines at a time (only those lines' strings alive at once);
+    anything else (a defect, a stale count, no channels) by `_parse_frames_checked`, which names it."""
+    if n_channels > 0:
+        values = _clean_frames(lines, start, n_frames, n_channels)
+        if values is not None:
+            return values
+    return _parse_frames_checked(lines, start, n_frames, n_channels, path, warnings, frames_line)
+
+
+def _clean_frames(lines: list[str], start: int, n_frames: int, n_channels: int) -> np.ndarray | None:
+    """The (F, C) values when every non-blank line has C finite numbers and there are F of them, else None."""
+    parts = []
+    for s in range(start, len(lines), FRAME_CHUNK):
+        rows = [r for r in (ln.split() for ln in lines[s : s + FRAME_CHUNK]) if r]
+        if any(len(r) != n_channels for r in rows):
+            return None
+        try:
+            parts.append(np.array(list(itertools.chain.from_iterable(rows)), dtype=np.float64))
+        except ValueError:
+            return None
+    values = np.concatenate(parts) if parts else np.zeros(0)
+    if len(values) != n_frames * n_channels or not np.isfinite(values).all():
+        return None
+    return values.reshape(n_frames, n_channels)
+
+
+def _parse_frames_checked(lines: list[str], start: int, n_frames: int, n_channels: int,
+                          path: str | None, warnings: list[str] | None = None, frames_line: int = 0) -> np.ndarray:
+    """`_parse_frames` line by line: every line's strings at once, each defect named with its line."""
     rows = [ln.split() for ln in lines[start:]]
     keep = [i for i, r in enumerate(rows) if r]
     counts = np.fromiter((len(rows[i]) for i in keep), dtype=np.int64, count=len(keep))
@@ -191,8 +221,10 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
             for axis, col in zip(order[1:], rot_cols[1:]):
                 r = r @ elementary_matrix(axis, values[:, col])
             rotations[:, j] = r
-    for order, (joints, cols) in groups.items():
-        rotations[:, joints] = euler_to_matrix(values[:, np.array(cols)], order)
+    for order, (joints, cols) in groups.items():  # a few frames at a time: no (F, J, 3, 3) temporaries
+        cols = np.array(cols)
+        for s in range(0, n_frames, FRAME_CHUNK):
+            rotations[s : s + FRAME_CHUNK, joints] = euler_to_matrix(values[s : s + FRAME_CHUNK, cols], order)
     if animated_non_root and _zero_displacements(translations, skeleton.offsets, non_root_pos_cols):
         root = translations[:, 0].copy()
         translations = skeleton.offsets + np.where(non_root_pos_cols, translations, 0.0)

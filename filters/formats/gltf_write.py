@@ -94,10 +94,9 @@ def _add_animation(b: _Builder, clip: Clip) -> g.Animation:
     times = (np.arange(count, dtype=np.float64) * float(clip.frame_time)).astype(np.float32)
     a_time = b.add(times, g.FLOAT, g.SCALAR, minmax=True)
     samplers, channels = [], []
-    rot32 = rot / np.linalg.norm(rot, axis=2, keepdims=True)
-    rot32 = rot32.astype(np.float32)
-    for j in range(rot.shape[1]):
-        acc = b.add(rot32[:, j], g.FLOAT, g.VEC4)
+    for j in range(rot.shape[1]):  # joint by joint: unit quaternions, float32, no (F, J, 4) temporaries
+        q = rot[:, j]
+        acc = b.add((q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32), g.FLOAT, g.VEC4)
         samplers.append(g.AnimationSampler(input=a_time, output=acc, interpolation="LINEAR"))
         channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=j, path="rotation")))
     acc = b.add(trans[:, 0].astype(np.float32), g.FLOAT, g.VEC3)
@@ -318,7 +317,7 @@ def glb_bytes(doc: g.GLTF2) -> bytes:
     length = header_len + 2 * chunk_header_len + len(text) + len(blob)
     return b"".join([g.MAGIC, struct.pack("<I", g.GLTF_VERSION), struct.pack("<I", length),
                      struct.pack("<I", len(text)), g.JSON.encode("utf-8"), text,
-                     struct.pack("<I", len(blob)), g.BIN.encode("utf-8"), bytes(blob)])
+                     struct.pack("<I", len(blob)), g.BIN.encode("utf-8"), blob])
 
 
 def gltf_bytes(rig: RiggedMesh, binary: bool = True) -> bytes:
