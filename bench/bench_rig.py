@@ -3,10 +3,11 @@
 Inside one process, best of N (CPU time, `time.process_time`, so a loaded machine's waiting is
 not counted; wall time beside it):
   full rig, cold cache   prepare afresh + read + analyse + MATCH + ATTACH + COMPUTE_TRANS + GLB
-  re-match               a second motion on the already prepared mesh: read + analyse + MATCH +
-                         ATTACH + COMPUTE_TRANS of all frames (export excluded); its skin weights
-                         are forgotten before each run (a new skeleton), and the same with them
-                         kept (the motion lands the skeleton where an earlier one did)
+  re-match               a second motion (already read: its reading is printed apart) on the
+                         already prepared mesh: analyse + MATCH + ATTACH + COMPUTE_TRANS of all
+                         frames (export excluded); its skin weights are forgotten before each
+                         run (a new skeleton), and the same with them kept (the motion lands the
+                         skeleton where an earlier one did)
   GLB export             gltf_bytes of the rig
 With --cli, the whole `lazyrig rig` command under /usr/bin/time, median of 10: --no-cache and
 cached, CPU and wall seconds and peak RSS.
@@ -50,16 +51,20 @@ def row(name: str, cpu: float, wall: float, extra: str = "") -> None:
     print(f"{name:<24} {cpu:7.3f} s cpu {wall:7.3f} s wall  {mark}  {extra}")
 
 
-def online(prepared, path, phases: dict | None = None):
-    """read + analyse + MATCH + ATTACH + COMPUTE_TRANS of one motion on a prepared mesh: the rig."""
-    from lazyrig.fit.motion_anatomy import analyse_motion
+def read(path: Path):
+    """The motion file read (an ASF with the .amc beside it)."""
     from lazyrig.formats.motion_io import read_motion
+
+    return read_motion(path, path.with_suffix(".amc") if path.suffix == ".asf" else None)
+
+
+def online(prepared, lm, phases: dict | None = None):
+    """analyse + MATCH + ATTACH + COMPUTE_TRANS of one read motion on a prepared mesh: the rig."""
+    from lazyrig.fit.motion_anatomy import analyse_motion
     from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
     from lazyrig.skin.attach import skin_prepared
 
     laps = [time.process_time()]
-    amc = path.with_suffix(".amc") if path.suffix == ".asf" else None  # an ASF's frames beside it
-    lm = read_motion(path, amc)
     anatomy = analyse_motion(lm.motion.skeleton, lm.motion, lm.path)
     laps.append(time.process_time())
     fit = fit_motion_skeleton(prepared, lm, anatomy=anatomy)
@@ -69,7 +74,7 @@ def online(prepared, path, phases: dict | None = None):
     rig = build_rigged_mesh(prepared, lm, fit, skin)
     laps.append(time.process_time())
     if phases is not None:
-        for name, a, b in zip(("read+analyse", "match", "skin", "retarget"), laps, laps[1:]):
+        for name, a, b in zip(("analyse", "match", "skin", "retarget"), laps, laps[1:]):
             phases[name] = min(phases.get(name, float("inf")), b - a)
     return rig
 
@@ -85,7 +90,7 @@ def in_process(mesh: Path, walk: Path, second: Path, repeat: int) -> None:
         def forget(*_args):
             return None
 
-    online(prepare_mesh(mesh), walk)  # warm-up: imports, first calls
+    online(prepare_mesh(mesh), read(walk))  # warm-up: imports, first calls
     forget()
     cold_phases: dict = {}
 
@@ -93,26 +98,32 @@ def in_process(mesh: Path, walk: Path, second: Path, repeat: int) -> None:
         forget()
         t = time.process_time()
         prepared = prepare_mesh(mesh)
-        cold_phases["prepare"] = min(cold_phases.get("prepare", float("inf")), time.process_time() - t)
-        rig = online(prepared, walk, cold_phases)
+        t1 = time.process_time()
+        lm = read(walk)
+        t2 = time.process_time()
+        rig = online(prepared, lm, cold_phases)
+        t3 = time.process_time()
         gltf_bytes(rig)
+        for name, took in (("prepare", t1 - t), ("read", t2 - t1), ("export", time.process_time() - t3)):
+            cold_phases[name] = min(cold_phases.get(name, float("inf")), took)
         return prepared, rig
 
     cpu, wall, (prepared, rig) = best_of(cold, repeat)
     print(f"{mesh.parent.name}: {prepared.faces_in} faces in, {prepared.faces_used} used; {walk.name}: "
           f"{rig.anim_rotations.shape[1]} joints x {rig.anim_rotations.shape[0]} frames; best of {repeat}, CPU s")
     row("full rig, cold cache", cpu, wall, _phases(cold_phases))
+    cpu, wall, lm2 = best_of(lambda: read(second), repeat)
+    row("read the new motion", cpu, wall, f"{second.name}: {lm2.motion.n_frames} frames (not in the re-match)")
     new_phases: dict = {}
 
     def rematch():
         forget(prepared, "skin")
-        return online(prepared, second, new_phases)
+        return online(prepared, lm2, new_phases)
 
-    cpu, wall, rig2 = best_of(rematch, repeat)
-    row("re-match, new skeleton", cpu, wall, f"{second.name}, {rig2.anim_rotations.shape[0]} frames; "
-        + _phases(new_phases))
+    cpu, wall, _ = best_of(rematch, repeat)
+    row("re-match, new skeleton", cpu, wall, _phases(new_phases))
     kept: dict = {}
-    cpu, wall, _ = best_of(lambda: online(prepared, second, kept), repeat)
+    cpu, wall, _ = best_of(lambda: online(prepared, lm2, kept), repeat)
     row("re-match, skin kept", cpu, wall, _phases(kept))
     cpu, wall, data = best_of(lambda: gltf_bytes(rig), repeat)
     row("GLB export", cpu, wall, f"{len(data) / 1e6:.1f} MB")
@@ -156,14 +167,16 @@ def main(argv=None) -> int:
     ap.add_argument("--second", default="cmu_pirouette.asf", help="the re-match's new motion (an ASF: with the .amc beside it)")
     ap.add_argument("--cli", action="store_true", help="also the whole command under /usr/bin/time")
     ap.add_argument("--runs", type=int, default=10, help="runs of each command with --cli")
+    ap.add_argument("--cli-only", action="store_true", help="only the whole command (implies --cli)")
     args = ap.parse_args(argv)
     mesh = SHARED / "meshes" / args.body / "mesh.obj"
     walk, second = SHARED / "motions" / args.motion, SHARED / "motions" / args.second
     if not (mesh.exists() and walk.exists() and second.exists()):
         print(f"shared data not found at {SHARED}")
         return 0
-    in_process(mesh, walk, second, args.repeat)
-    if args.cli:
+    if not args.cli_only:
+        in_process(mesh, walk, second, args.repeat)
+    if args.cli or args.cli_only:
         if not os.path.exists(TIME):
             print(f"bench_rig: {TIME} is missing", file=sys.stderr)
             return 2

@@ -17,15 +17,27 @@ T = TypeVar("T")
 _BY_OWNER: "weakref.WeakKeyDictionary[object, dict]" = weakref.WeakKeyDictionary()
 
 
-def remembered(owner: object, key: Hashable, make: Callable[[], T]) -> T:
-    """`make()` the first time for (owner, key), the same object afterwards while owner lives."""
+def remembered(owner: object, key: Hashable, make: Callable[[], T], limit: int | None = None) -> T:
+    """`make()` the first time for (owner, key), the same object afterwards while owner lives.
+    `limit`: at most that many keys of this key's kind are kept for the owner (the oldest go),
+    so a long-lived process re-matching many motions on one mesh does not grow without bound."""
     slot = _BY_OWNER.get(owner)
     if slot is None:
         slot = {}
         _BY_OWNER[owner] = slot
     if key not in slot:
-        slot[key] = make()
+        value = make()
+        if limit is not None:
+            same = [k for k in slot if _kind(k) == _kind(key)]
+            for old in same[: max(0, len(same) - limit + 1)]:
+                del slot[old]
+        slot[key] = value
     return slot[key]
+
+
+def _kind(key: Hashable) -> Hashable:
+    """A key's kind: a tuple key's first item, else the key itself."""
+    return key[0] if isinstance(key, tuple) else key
 
 
 def forget(owner: object | None = None, kind: str | None = None) -> None:
@@ -37,5 +49,5 @@ def forget(owner: object | None = None, kind: str | None = None) -> None:
         _BY_OWNER.pop(owner, None)
     else:
         slot = _BY_OWNER.get(owner, {})
-        for key in [k for k in slot if (k[0] if isinstance(k, tuple) else k) == kind]:
+        for key in [k for k in slot if _kind(k) == kind]:
             del slot[key]

@@ -151,3 +151,31 @@ def test_glb_bytes_are_pygltflibs(tmp_path, textured):
     assert glb_bytes(doc) == expected, "a second call must find the document as it was"
     if textured:
         assert doc.images, "the textured sample must exercise the embedded images"
+
+
+def test_memo_keeps_at_most_limit_of_a_kind():
+    class Owner:
+        pass
+
+    owner = Owner()
+    for i in range(6):
+        remembered(owner, ("skin", i), lambda i=i: i, limit=4)
+    remembered(owner, "labels", lambda: "kept")
+    assert [k for k in _BY_OWNER[owner] if k != "labels"] == [("skin", i) for i in range(2, 6)]
+    assert remembered(owner, ("skin", 5), lambda: -1, limit=4) == 5, "a hit is not made again"
+    assert remembered(owner, "labels", lambda: "made again") == "kept"
+
+
+def test_what_is_kept_does_not_keep_the_prepared_mesh_alive(tmp_path):
+    """Nothing remembered for a prepared mesh refers back to it: a batch worker's meshes are freed."""
+    from lazyrig.pipeline.rig import rig_mesh
+
+    paths = write_sample(tmp_path, pose="A")
+    run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
+    skin_prepared(run.prepared, run.fit.positions, run.fit.parents, run.fit.roles)
+    kinds = {k if isinstance(k, str) else k[0] for k in _BY_OWNER[run.prepared]}
+    assert {"gaussian_labels", "smoothing_step", "inside_tester", "export_source", "skin"} <= kinds
+    owners = len(_BY_OWNER)
+    del run
+    gc.collect()
+    assert len(_BY_OWNER) == owners - 1

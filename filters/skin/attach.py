@@ -32,6 +32,7 @@ from lazyrig.skin.heat import skin_prepared_heat
 from lazyrig.skin.weights import SkinWeights
 
 SKIN_METHODS = ("gaussian", "heat")  # `skin_prepared` methods
+KEPT_SKINS = 4  # skin weights kept per prepared mesh (the latest skeletons): a dense body's weights are ~10 MB each
 DEFAULT_SKIN_METHOD = "gaussian"  # kept until bone heat is no worse on every number (see module docstring)
 
 
@@ -51,7 +52,8 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     if method not in SKIN_METHODS:
         raise ValueError(f"unknown skinning method {method!r}: use one of {', '.join(SKIN_METHODS)}")
     key = skeleton_key(joint_positions_work, parents, joint_roles, method)
-    made = remembered(prepared, key, lambda: _skin(prepared, joint_positions_work, parents, joint_roles, method))
+    made = remembered(prepared, key, lambda: _skin(prepared, joint_positions_work, parents, joint_roles, method),
+                      limit=KEPT_SKINS)
     return SkinWeights(joints=made.joints.copy(), weights=made.weights.copy(), labels=made.labels.copy(),
                        method=made.method)
 
