@@ -26,6 +26,8 @@ from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import quat_to_matrix, rotation_between
 
+FRAME_CHUNK = 256  # frames turned into quaternions at a time: the per-frame matrices of a few frames alive, not of all
+FK_CHUNK = 1024  # frames of forward kinematics at a time (each block copies the motion's local translations once)
 
 
 def motion_to_mesh_axes(motion_left, motion_up, motion_front, mesh_left, mesh_up, mesh_front) -> np.ndarray:
@@ -90,11 +92,33 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
 
 
 def _quats(mats: np.ndarray) -> np.ndarray:
-    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), via scipy's C code."""
+    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), via scipy's C code. scipy
+    first checks every matrix (determinant, R R^T == I at 1e-12, an SVD for those that fail);
+    when a cheap check proves all pass by a wide margin, that validation is skipped: the
+    quaternions are the same bits (scipy converts a passing matrix as it stands)."""
     from scipy.spatial.transform import Rotation
 
     shape = mats.shape[:-2]
-    return Rotation.from_matrix(mats.reshape(-1, 3, 3)).as_quat().reshape(shape + (4,))
+    flat = mats.reshape(-1, 3, 3)
+    valid = _proper_rotations(flat)
+    return Rotation.from_matrix(flat, assume_valid=valid).as_quat().reshape(shape + (4,))
+
+
+def _proper_rotations(mats: np.ndarray) -> bool:
+    """Whether every matrix (N, 3, 3) is orthogonal within ANIMATE_THRESHOLDS.orthogonal_margin
+    and has determinant +1 (on the entries as contiguous vectors: a few passes instead of N
+    small matrix products)."""
+    flat = np.ascontiguousarray(mats.reshape(len(mats), -1).T)  # row 3 i + j: entry (i, j) of every matrix
+    r = [[flat[3 * i + j] for j in range(3)] for i in range(3)]
+    th = ANIMATE_THRESHOLDS
+    for i in range(3):
+        for k in range(i, 3):
+            dot = r[i][0] * r[k][0] + r[i][1] * r[k][1] + r[i][2] * r[k][2]
+            if not np.all(np.abs(dot - float(i == k)) < th.orthogonal_margin):
+                return False
+    (a, b, c), (d, e, f), (g, h, k) = r
+    det = a * (e * k - f * h) + b * (f * g - d * k) + c * (d * h - e * g)
+    return bool(np.all(det > th.proper_det))
 
 
 def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
@@ -114,10 +138,13 @@ def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -
     which they would stand as in the analysed pose: horizontally at frame 0, vertically the
     clip's floor + `stand_height`. The mesh's hips follow the displacement from it."""
     up = np.asarray(up, dtype=np.float64)
-    world = motion.world_positions()
-    track = world[:, fork]
-    heights = world @ up
-    floor = float(np.percentile(heights.min(axis=1), ANIMATE_THRESHOLDS.floor_percentile))
+    tracks, lowest = [], []
+    for s in range(0, motion.n_frames, FK_CHUNK):  # forward kinematics a block of frames at a time
+        world = motion.world_positions(slice(s, s + FK_CHUNK))
+        tracks.append(world[:, fork])
+        lowest.append((world @ up).min(axis=1))
+    track = np.concatenate(tracks)
+    floor = float(np.percentile(np.concatenate(lowest), ANIMATE_THRESHOLDS.floor_percentile))
     t0 = track[0]
     ref = t0 - (t0 @ up) * up + (floor + stand_height) * up
     return track, ref
@@ -162,8 +189,11 @@ def retarget(
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
     right = np.swapaxes(w_ref, 1, 2) @ m.T @ q  # W_J(r)^T M^T Q_J
-    local = left[None] @ rot @ right[None]  # Q_p^T M W_p(r) R_J W_J(r)^T M^T Q_J
-    quats = continuous_quaternions(_quats(local))
+    quats = np.empty(rot.shape[:2] + (4,))
+    for s in range(0, len(rot), FRAME_CHUNK):  # a few frames at a time: no (F, J, 3, 3) temporaries
+        local = left[None] @ rot[s : s + FRAME_CHUNK] @ right[None]  # Q_p^T M W_p(r) R_J W_J(r)^T M^T Q_J
+        quats[s : s + FRAME_CHUNK] = _quats(local)
+    quats = continuous_quaternions(quats)
 
     bind_local = pos.copy()
     bind_local[1:] -= pos[parents[1:]]
