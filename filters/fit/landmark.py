@@ -48,11 +48,11 @@ class MeshLandmarks:
         contour radius there."""
         out = np.empty_like(points)
         rad = np.zeros(len(points))
-        inner = self.inner
+        inner, inner_radii = self.inner, self.inner_radii  # built once, not per point and role
         for i, p in enumerate(points):
             best, bd, br = p, np.inf, 0.0
             for role in inner:
-                q, d, r = nearest_on_polyline(inner[role], p, self.inner_radii[role])
+                q, d, r = nearest_on_polyline(inner[role], p, inner_radii[role])
                 if d < bd:
                     best, bd, br = q, d, r
             out[i], rad[i] = best, br
