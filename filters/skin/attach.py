@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.skin.bound import bind_loose_input
 from lazyrig.skin.gaussian import skin_prepared_gaussian
 from lazyrig.skin.heat import skin_prepared_heat
 from lazyrig.skin.weights import SkinWeights
@@ -40,5 +41,6 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
     if method == "heat":
         return skin_prepared_heat(prepared, joint_positions_work, parents, joint_roles)
     if method == "gaussian":
-        return skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)
+        skin = skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)
+        return bind_loose_input(prepared, skin, joint_positions_work, parents)  # loose shells move with the body
     raise ValueError(f"unknown skinning method {method!r}: use one of {', '.join(SKIN_METHODS)}")

@@ -88,6 +88,16 @@ def _penalised_distance(points: np.ndarray, normals: np.ndarray, a: np.ndarray, 
     return dist, dist / (0.5 * (cos + SKIN_THRESHOLDS.normal_slack))
 
 
+def bone_distance(points: np.ndarray, parents: np.ndarray, joint_positions: np.ndarray) -> np.ndarray:
+    """(P,) distance of each point to its nearest heat bone (`_bones`), in blocks of source_chunk."""
+    _, _, a, b = _bones(np.asarray(parents, dtype=np.int64), joint_positions)
+    out = np.full(len(points), np.inf)
+    for s in range(0, len(points), SKIN_THRESHOLDS.source_chunk):
+        block = points[s:s + SKIN_THRESHOLDS.source_chunk]
+        out[s:s + len(block)] = _penalised_distance(block, np.zeros_like(block), a, b)[0].min(axis=1)
+    return out
+
+
 def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, joint_positions: np.ndarray,
                   parents: np.ndarray, joint_roles: np.ndarray):
     """Heat sources of each point (Blender's rule): the bones, among those its label allows,
@@ -132,15 +142,24 @@ def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.
     from scipy.sparse.linalg import splu
 
     lap, mass = cotan_laplacian(vertices, faces)
-    mh = mass * SKIN_THRESHOLDS.heat_c / np.maximum(distance, SKIN_THRESHOLDS.min_heat_distance) ** 2
+    sources = sparse.csr_matrix(sources)
+    ties = np.diff(sources.indptr)  # Blender's H counts every tied source
+    mh = mass * ties * SKIN_THRESHOLDS.heat_c / np.maximum(distance, SKIN_THRESHOLDS.min_heat_distance) ** 2
     lu = splu((lap + sparse.diags(mh)).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
               options={"SymmetricMode": True})
     sources = sparse.csc_matrix(sources)
     used = np.flatnonzero(np.diff(sources.indptr) > 0)
     rhs = (sparse.diags(mh) @ sources[:, used]).toarray()
     x = lu.solve(rhs)
-    x[x < SKIN_THRESHOLDS.min_weight] = 0.0
-    return x, used
+    return limit_weight(x), used
+
+
+def limit_weight(x: np.ndarray) -> np.ndarray:
+    """Blender's heat_limit_weight: heat below weight_end is dropped, between weight_end and
+    weight_start it ramps from 0 to weight_start (no step where a bone's influence ends)."""
+    lo, hi = SKIN_THRESHOLDS.weight_end, SKIN_THRESHOLDS.weight_start
+    ramp = (x - lo) / max(hi - lo, 1e-12) * hi
+    return np.where(x < lo, 0.0, np.where(x < hi, ramp, x))
 
 
 def skin_prepared_heat(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:

@@ -185,3 +185,4 @@ def carry_weights(points: np.ndarray, verts: np.ndarray, joints: np.ndarray, wei
                              shape=(len(points), len(verts)))
     j, w = top_weights(pick @ as_sparse(joints, weights, n_joints), None, joints[near[:, 0], 0])
     return SkinWeights(joints=j, weights=w, labels=labels[near[:, 0]])
+

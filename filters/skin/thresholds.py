@@ -24,7 +24,7 @@ class SkinThresholds:
     smoothing_iterations: int = 4  # neighbour averaging of the weights over the surface
     smoothing_keep: float = 0.5  # share of a vertex's own weights kept in each iteration
     # --- bone heat (Baran and Popovic 2007, `skin_prepared_heat`)
-    heat_c: float = 3.0  # Blender's C_WEIGHT 1 on its area-normalised Laplacian (a third of the ring area here)
+    heat_c: float = 4.0  # Blender's C_WEIGHT 1 on its Laplacian scaled by 1 / (4 x mixed area); the mass here is a third of the ring area
     normal_slack: float = 1.001  # Blender's: a bone right behind the surface is 2000 times farther
     tie_epsilon: float = 1e-4  # bones this nearly as near (shared joint ends) share a vertex's heat
     min_bone_length: float = 1e-3  # a shorter bone (a zero-length hip joint) is a main bone only if none is longer
@@ -33,15 +33,17 @@ class SkinThresholds:
     source_chunk: int = 4096  # points per block of the (P, B, 3) bone-distance arrays
     mislabel_ratio: float = 2.0  # a vertex whose allowed bones are this much farther (penalised) than the nearest is mislabelled
     mislabel_margin: float = 0.02  # added to that bound, so near ties never count as mislabels
-    min_heat_distance: float = 0.005  # vertices nearer their bone than this are pulled as if this far
+    weight_end: float = 0.025  # heat below this is no influence (Blender's WEIGHT_LIMIT_END)
+    weight_start: float = 0.05  # heat ramps from 0 at weight_end to this (Blender's WEIGHT_LIMIT_START)
+    min_heat_distance: float = 5.7e-5  # vertices nearer their bone than this are pulled as if this far (Blender's 1e-4 at 1.75 m)
     cot_cap: float = 20.0  # cotangent weights clamped to [0, cot_cap]: degenerate and obtuse triangles stay harmless
     mass_floor: float = 1e-12  # mass of a vertex in no triangle, so the system stays definite
     carry_neighbours: int = 4  # working vertices blended (inverse distance) for each input vertex
     # --- body-part limits
     long_bone: float = 0.02  # a link at least this long separates body parts (a clavicle, an upper arm)
     # --- loose shells (clothes, eyes, hair: `bind_loose_parts`)
-    bind_near: float = 0.01  # a loose shell's point this near the body (or inside it) moves with the body
-    bind_far: float = 0.03  # beyond this a loose shell keeps its own weights (fading in between)
+    bind_near: float = 0.006  # a loose shell's point this near the body (or inside it) moves with the body
+    bind_far: float = 0.02  # beyond this a loose shell keeps its own weights (fading in between)
     bind_inside: float = 0.05  # inside the largest shell and this near a larger shell's surface: bound (eyes, teeth)
     own_bone: float = 0.06  # a loose point this near its own bone belongs to it (a hand, not a ponytail)
     snap: float = 0.002  # a loose point this near a body vertex takes exactly that vertex's weights
