@@ -38,7 +38,8 @@ def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, v
     sub = np.isin(faces, vertex_ids).all(axis=1)
     f = np.asarray(faces, dtype=np.int64)[sub]
     tree = cKDTree(vertices[vertex_ids])
-    _, near = tree.query(points, k=min(SKIN_THRESHOLDS.bind_candidates, len(vertex_ids)))
+    dn, near = tree.query(points, k=min(SKIN_THRESHOLDS.bind_candidates, len(vertex_ids)))
+    dn = np.atleast_2d(dn).reshape(len(points), -1)
     near = vertex_ids[np.atleast_2d(near).reshape(len(points), -1)]
     # triangles incident to each candidate vertex (CSR by vertex)
     inc_v = f.ravel()
@@ -64,9 +65,14 @@ def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, v
     better = d[sel] < best_d[pid[sel]]
     p = pid[sel][better]
     best_d[p], best_t[p], best_b[p] = d[sel][better], tris[sel][better], bary[sel][better]
-    snap = np.linalg.norm(points - vertices[near[:, 0]], axis=1) <= SKIN_THRESHOLDS.snap  # touching a vertex: take it whole
-    best_t[snap], best_b[snap] = near[snap, :1], np.array([1.0, 0.0, 0.0])
-    best_t[snap, 1:] = near[snap, :1]
+    # touching vertices: the mean of the (up to 3) nearest within snap, so each touching pair stays close
+    k = min(3, near.shape[1])
+    touch = dn[:, :k] <= SKIN_THRESHOLDS.snap
+    snap = touch[:, 0]
+    best_t[snap] = near[snap, :1]
+    best_t[snap, :k] = np.where(touch[snap], near[snap, :k], near[snap, :1])
+    best_b[snap] = 0.0
+    best_b[snap, :k] = touch[snap] / touch[snap].sum(axis=1, keepdims=True)
     return best_t, best_b, best_d
 
 
@@ -112,7 +118,7 @@ def _blend_onto(own: np.ndarray, vertices: np.ndarray, t_faces: np.ndarray, targ
                 joints: np.ndarray, weights: np.ndarray, n_joints: int, reach: np.ndarray | None,
                 bone_distance: np.ndarray | None):
     """The weights of one shell's points `own` blended towards those of the surface `t_faces`
-    (see `bind_loose_parts`), or None when no point is near enough to follow it."""
+    (see `bind_loose_parts`) and which points follow it, or None when none is near enough."""
     from scipy import sparse
 
     th = SKIN_THRESHOLDS
@@ -129,7 +135,7 @@ def _blend_onto(own: np.ndarray, vertices: np.ndarray, t_faces: np.ndarray, targ
         sure = np.ones(len(own), dtype=bool) if bone_distance is None else bone_distance[own] < th.own_bone
         alpha[sure & ~reach[main, joints[own, 0].astype(np.int64)]] = 0.0
     blended = sparse.diags(alpha) @ target + sparse.diags(1.0 - alpha) @ as_sparse(joints[own], weights[own], n_joints)
-    return top_weights(blended, None, joints[own, 0])
+    return top_weights(blended, None, joints[own, 0]), alpha > 0
 
 
 def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int,
@@ -154,6 +160,7 @@ def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray
     np.maximum.at(hi, shell, vertices)
     inside_body = _inside_body(vertices, faces, shell, face_shell)
     joints, weights = joints.copy(), weights.copy()
+    follows = np.zeros(len(vertices), dtype=bool)  # points that follow a larger shell
     far = SKIN_THRESHOLDS.bind_far
     for k in range(1, n_shells):
         own = np.flatnonzero(shell == k)
@@ -167,7 +174,24 @@ def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray
         bound = _blend_onto(own, vertices, t_faces, targets, inside_body[own], joints, weights, n_joints, reach,
                             bone_distance)
         if bound is not None:
-            joints[own], weights[own] = bound
+            (joints[own], weights[own]), follows[own] = bound
+    return _bridge(vertices, faces, shell, face_shell, follows, joints, weights, n_joints, reach, bone_distance)
+
+
+def _bridge(vertices, faces, shell, face_shell, follows, joints, weights, n_joints, reach, bone_distance):
+    """Second pass: points of a loose shell that follow no larger shell take the weights of any
+    other shell they touch, as bound in the first pass (a skirt held by a belt on the hips)."""
+    free = np.flatnonzero((shell > 0) & ~follows)
+    for k in np.unique(shell[free]):
+        own = free[shell[free] == k]
+        t_faces = faces[face_shell != k]
+        if len(t_faces) == 0:
+            continue
+        targets = np.flatnonzero(shell != k)
+        bound = _blend_onto(own, vertices, t_faces, targets, np.zeros(len(own), dtype=bool), joints, weights, n_joints,
+                            reach, bone_distance)
+        if bound is not None:
+            joints[own], weights[own] = bound[0]
     return joints, weights
 
 

@@ -48,6 +48,7 @@ class SkinThresholds:
     own_bone: float = 0.06  # a loose point this near its own bone belongs to it (a hand, not a ponytail)
     snap: float = 0.002  # a loose point this near a body vertex takes exactly that vertex's weights
     bind_candidates: int = 6  # nearest body vertices whose triangles are tried for a point's nearest surface point
+    weld_iterations: int = 4  # averaging steps over touching points of different shells (default ATTACH)
     shell_weld: float = 1e-7  # vertices this close are one point when finding shells
     # --- metrics (`lazyrig.skin.metrics`)
     pose_angles_deg: tuple[float, ...] = (45.0, 90.0)  # the bends of the fixed pose set, degrees
