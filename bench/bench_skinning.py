@@ -15,8 +15,9 @@ ATTACH times on makehuman_base and makehuman_dense (targets 0.2 s and 2 s).
 Targets (issue 11): (a) lr below bh in L1 and deformation on every body; (b) L1 <= 0.10 and
 agreement >= 95 %; gaps <= 0.005.
 
-A contact sheet (artifacts/skinning_sheet.png) shows the artist's and lazyrig's weights on the
-artist's skeleton in four bend poses for three bodies (the project's own renderer).
+A contact sheet (artifacts/skinning_sheet.png, `bench/skinning_sheet.py`) shows the CMU pirouette
+at four points of the clip on three bodies, the artist's weights against lazyrig's on lazyrig's
+fitted skeleton, rendered by Blender (workbench, headless) from the FBX.
 
 usage: python bench/bench_skinning.py [--bodies a,b] [--no-blender] [--cache-dir DIR] [--sheet PNG]
 Blender results are cached under the cache dir (keyed by the input arrays' hash).
@@ -44,8 +45,6 @@ LEAF_BONE = 0.5  # a leaf bone continues its parent's bone for this share of its
 MIN_BONE = 0.01  # body heights: shortest bone Blender is given
 SPEED_BODIES = ("makehuman_base", "makehuman_dense")
 SHEET_BODIES = ("makehuman_parts", "gdquest_sophia", "sintel")
-SHEET_POSES = (("l_shoulder", 90.0), ("l_elbow", 90.0), ("r_hip", 90.0), ("hips", 45.0))
-SHEET_CELL = 256  # pixels: height of one rendered view
 
 
 def bodies_with_skin() -> list[Path]:
@@ -191,7 +190,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-blender", action="store_true")
     ap.add_argument("--cache-dir")
     ap.add_argument("--sheet", default=str(REPO / "artifacts" / "skinning_sheet.png"), help="contact sheet PNG ('' for none)")
-    ap.add_argument("--method", choices=("heat", "gaussian"), default="heat", help="ATTACH by bone heat (lazyrig rig --skin heat) or by Gaussians (the default of lazyrig rig)")
+    ap.add_argument("--method", choices=("heat", "gaussian"), default="heat", help="ATTACH as lazyrig rig --skin METHOD: bone heat, or Gaussians with loose shells bound (the default)")
     args = ap.parse_args(argv)
     if not (SHARED / "canon.json").exists():
         print(f"shared data not found at {SHARED}")
@@ -202,10 +201,10 @@ def main(argv=None) -> int:
     from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.skin.metrics import Skeleton, joint_roles, pair_gaps, shell_pairs
     from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-    from lazyrig.skin.gaussian import skin_prepared_gaussian
-    from lazyrig.skin.heat import skin_prepared_heat
+    from lazyrig.skin.attach import skin_prepared as attach
 
-    skin_prepared = skin_prepared_gaussian if args.method == "gaussian" else skin_prepared_heat
+    def skin_prepared(prepared, positions, parents, roles):
+        return attach(prepared, positions, parents, roles, method=args.method)
     canon = json.loads((SHARED / "canon.json").read_text())
     motion = read_motion(SHARED / "motions" / f"{MOTION}.bvh")
     cache = Path(args.cache_dir or os.environ.get("LAZYRIG_CACHE_DIR") or Path.home() / ".cache" / "lazyrig") / "bench_bone_heat"
@@ -247,8 +246,6 @@ def main(argv=None) -> int:
         b = scores(verts, height, gt_skel, gt_skin, fit_skel, (skin_b.joints[rows_of], skin_b.weights[rows_of]), pairs)
         row = {"body": body.name, "a": a, "b": b, "touching": len(touching), "pairs": len(pairs), "t": t_a, "v": len(verts),
                "gt_skel": gt_skel, "gt_skin": gt_skin, "verts": verts}
-        if body.name in SHEET_BODIES:
-            row["sheet"] = {"faces": faces, "ours": (tree[skin_a.joints[rows_of]], skin_a.weights[rows_of])}
         if use_blender:
             ja, jb = blender_job(prepared, gt_work, tree_parents), blender_job(prepared, fit.positions, fit.parents)
             jobs += [ja, jb]
@@ -266,8 +263,10 @@ def main(argv=None) -> int:
             row["bb"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["fit_skel"], _rows(heat[row["kb"]], row["rows_of"]),
                                row["pairs_arr"])
     print_table(rows, use_blender)
-    if args.sheet:
-        contact_sheet(rows, Path(args.sheet))
+    if args.sheet and use_blender:
+        from skinning_sheet import render_sheet
+
+        print(render_sheet([b for b in bodies if b.name in SHEET_BODIES], SHARED, canon, Path(args.sheet), load_gt, read_obj))
     print_speed(args.cache_dir, motion, skin_prepared)
     return 0
 
@@ -276,30 +275,6 @@ def _rows(skin: tuple, rows: np.ndarray, joints: np.ndarray | None = None) -> tu
     """Skin rows for the OBJ's vertices, joint indices mapped back through `joints`."""
     j = skin[0][rows]
     return (j if joints is None else joints[j]), skin[1][rows]
-
-
-def contact_sheet(rows: list[dict], path: Path) -> None:
-    """PNG: for SHEET_BODIES, the artist's weights (upper row) and lazyrig's (lower row) on the
-    artist's skeleton in the same SHEET_POSES (front and side views), so a regression is seen."""
-    from lazyrig.report.render import encode_png, render_views
-    from lazyrig.skin.metrics import bend_poses, pose_vertices
-
-    tiles, shown = [], []
-    for r in (r for r in rows if r["body"] in SHEET_BODIES and "sheet" in r):
-        shown.append(r["body"])
-        skel, faces = r["gt_skel"], r["sheet"]["faces"]
-        poses = {(b.key, b.angle_deg): b for b in reversed(bend_poses(skel))}  # the first axis of each
-        for skin in (r["gt_skin"], r["sheet"]["ours"]):
-            line = [render_views(pose_vertices(r["verts"], skel, *skin, poses[k]), faces, size=SHEET_CELL)
-                    for k in SHEET_POSES if k in poses]
-            tiles.append(np.concatenate(line, axis=1))
-    if tiles:
-        width = max(t.shape[1] for t in tiles)
-        sheet = np.concatenate([np.pad(t, ((0, 0), (0, width - t.shape[1]), (0, 0)), constant_values=255) for t in tiles])
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(encode_png(sheet))
-        print(f"contact sheet: {path} (rows: artist, lazyrig for {', '.join(shown)}; columns: "
-              + ", ".join(f"{k} {a:g} deg front/side" for k, a in SHEET_POSES) + ")")
 
 
 def print_table(rows: list[dict], blender: bool) -> None:

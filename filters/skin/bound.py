@@ -1,32 +1,42 @@
-"""Loose shells bound to the body for weights made on the input mesh (the default Gaussians):
-clothes, eyes and face parts take the weights of the body they touch (`bind_loose_input`)."""
+"""Loose shells held to the body for weights made on the input mesh (the default Gaussians):
+where clothes, eyes and face parts touch another shell, both share their weights (`bind_loose_input`)."""
 from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.skin.heat import bone_distance
 from lazyrig.skin.limits import joint_reach, within_reach
-from lazyrig.skin.loose import bind_loose_parts, shells
+from lazyrig.skin.loose import shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
 
 
 def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarray, parents: np.ndarray) -> SkinWeights:
-    """`bind_loose_parts` on the input mesh: every shell after the largest takes the weights of
-    the larger shells' surface it touches or sits in, so touching shells move together."""
-    pts = prepared.frame.to_working(prepared.input_vertices)
+    """The default's loose shells: points of different shells that touch at rest share their
+    weights (`weld_touching`), within reach; a mesh in one piece is returned as it is. Unlike
+    bone heat's `bind_loose_parts` nothing farther away is pulled: on the Gaussians that fade
+    pulled a mannequin's pieces and a figure's fingers off their artist's segments (bench (b))."""
     faces = np.asarray(prepared.input_faces, dtype=np.int64)
+    if _connected(len(prepared.input_vertices), faces):
+        return skin
+    pts = prepared.frame.to_working(prepared.input_vertices)
     shell = shells(pts, faces)
     if len(shell) == 0 or shell.max() == 0:
         return skin
     parents = np.asarray(parents, dtype=np.int64)
-    jp = np.asarray(joint_positions_work, dtype=np.float64)
-    reach = joint_reach(parents, jp)
-    joints, weights = bind_loose_parts(pts, faces, skin.joints, skin.weights, len(parents), shell, reach,
-                                       bone_distance(pts, parents, jp))
-    joints, weights = weld_touching(pts, shell, joints, weights, len(parents))
+    reach = joint_reach(parents, np.asarray(joint_positions_work, dtype=np.float64))
+    joints, weights = weld_touching(pts, shell, skin.joints, skin.weights, len(parents))
     joints, weights = within_reach(joints, weights, reach)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)
+
+
+def _connected(n: int, faces: np.ndarray) -> bool:
+    """Whether the faces join all n vertices into one piece (the common case: nothing to bind)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    edges = np.concatenate([faces[:, :2], faces[:, 1:]])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[0] == 1
 
 
 def weld_touching(points: np.ndarray, shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int):
