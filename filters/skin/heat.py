@@ -88,16 +88,6 @@ def _penalised_distance(points: np.ndarray, normals: np.ndarray, a: np.ndarray, 
     return dist, dist / (0.5 * (cos + SKIN_THRESHOLDS.normal_slack))
 
 
-def bone_distance(points: np.ndarray, parents: np.ndarray, joint_positions: np.ndarray) -> np.ndarray:
-    """(P,) distance of each point to its nearest heat bone (`_bones`), in blocks of source_chunk."""
-    _, _, a, b = _bones(np.asarray(parents, dtype=np.int64), joint_positions)
-    out = np.full(len(points), np.inf)
-    for s in range(0, len(points), SKIN_THRESHOLDS.source_chunk):
-        block = points[s:s + SKIN_THRESHOLDS.source_chunk]
-        out[s:s + len(block)] = _penalised_distance(block, np.zeros_like(block), a, b)[0].min(axis=1)
-    return out
-
-
 def nearest_bones(points: np.ndarray, normals: np.ndarray, labels: np.ndarray, joint_positions: np.ndarray,
                   parents: np.ndarray, joint_roles: np.ndarray):
     """Heat sources of each point (Blender's rule): the bones, among those its label allows,

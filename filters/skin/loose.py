@@ -65,8 +65,8 @@ def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, v
     better = d[sel] < best_d[pid[sel]]
     p = pid[sel][better]
     best_d[p], best_t[p], best_b[p] = d[sel][better], tris[sel][better], bary[sel][better]
-    # touching vertices: the mean of the (up to 3) nearest within snap, so each touching pair stays close
-    k = min(3, near.shape[1])
+    # touching vertices: the mean of the nearest few within snap, so each touching pair stays close
+    k = min(SKIN_THRESHOLDS.snap_vertices, near.shape[1])
     touch = dn[:, :k] <= SKIN_THRESHOLDS.snap
     snap = touch[:, 0]
     best_t[snap] = near[snap, :1]
@@ -178,7 +178,8 @@ def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray
     return _bridge(vertices, faces, shell, face_shell, follows, joints, weights, n_joints, reach, bone_distance)
 
 
-def _bridge(vertices, faces, shell, face_shell, follows, joints, weights, n_joints, reach, bone_distance):
+def _bridge(vertices: np.ndarray, faces: np.ndarray, shell: np.ndarray, face_shell: np.ndarray, follows: np.ndarray,
+            joints: np.ndarray, weights: np.ndarray, n_joints: int, reach, bone_distance) -> tuple[np.ndarray, np.ndarray]:
     """Second pass: points of a loose shell that follow no larger shell take the weights of any
     other shell they touch, as bound in the first pass (a skirt held by a belt on the hips)."""
     free = np.flatnonzero((shell > 0) & ~follows)
@@ -209,4 +210,3 @@ def carry_weights(points: np.ndarray, verts: np.ndarray, joints: np.ndarray, wei
                              shape=(len(points), len(verts)))
     j, w = top_weights(pick @ as_sparse(joints, weights, n_joints), None, joints[near[:, 0], 0])
     return SkinWeights(joints=j, weights=w, labels=labels[near[:, 0]])
-

@@ -46,7 +46,8 @@ class SkinThresholds:
     bind_far: float = 0.02  # beyond this a loose shell keeps its own weights (fading in between)
     bind_inside: float = 0.05  # inside the largest shell and this near a larger shell's surface: bound (eyes, teeth)
     own_bone: float = 0.06  # a loose point this near its own bone belongs to it (a hand, not a ponytail)
-    snap: float = 0.002  # a loose point this near a body vertex takes exactly that vertex's weights
+    snap: float = 0.002  # a loose point this near body vertices takes their mean weights (no fade)
+    snap_vertices: int = 3  # at most this many touching body vertices are averaged for one loose point
     bind_candidates: int = 6  # nearest body vertices whose triangles are tried for a point's nearest surface point
     weld_iterations: int = 4  # averaging steps over touching points of different shells (default ATTACH)
     shell_weld: float = 1e-7  # vertices this close are one point when finding shells
