@@ -132,9 +132,9 @@ def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.
     from scipy.sparse.linalg import splu
 
     lap, mass = cotan_laplacian(vertices, faces)
-    sources = sparse.csr_matrix(sources)
-    ties = np.diff(sources.indptr)  # Blender's H counts every tied source
-    mh = mass * ties * SKIN_THRESHOLDS.heat_c / np.maximum(distance, SKIN_THRESHOLDS.min_heat_distance) ** 2
+    # Blender also multiplies H by the number of tied sources; left out: on the fitted skeleton it
+    # moved makehuman_base's segment L1 from 0.051 to 0.071 (bench_skinning (b))
+    mh = mass * SKIN_THRESHOLDS.heat_c / np.maximum(distance, SKIN_THRESHOLDS.min_heat_distance) ** 2
     lu = splu((lap + sparse.diags(mh)).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
               options={"SymmetricMode": True})
     sources = sparse.csc_matrix(sources)
