@@ -132,6 +132,8 @@ def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.
     from scipy.sparse.linalg import splu
 
     lap, mass = cotan_laplacian(vertices, faces)
+    # Blender also multiplies H by the number of tied sources; left out: on the fitted skeleton it
+    # moved makehuman_base's segment L1 from 0.051 to 0.071 (bench_skinning (b))
     mh = mass * SKIN_THRESHOLDS.heat_c / np.maximum(distance, SKIN_THRESHOLDS.min_heat_distance) ** 2
     lu = splu((lap + sparse.diags(mh)).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
               options={"SymmetricMode": True})
@@ -139,8 +141,15 @@ def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.
     used = np.flatnonzero(np.diff(sources.indptr) > 0)
     rhs = (sparse.diags(mh) @ sources[:, used]).toarray()
     x = lu.solve(rhs)
-    x[x < SKIN_THRESHOLDS.min_weight] = 0.0
-    return x, used
+    return limit_weight(x), used
+
+
+def limit_weight(x: np.ndarray) -> np.ndarray:
+    """Blender's heat_limit_weight: heat below weight_end is dropped, between weight_end and
+    weight_start it ramps from 0 to weight_start (no step where a bone's influence ends)."""
+    lo, hi = SKIN_THRESHOLDS.weight_end, SKIN_THRESHOLDS.weight_start
+    ramp = (x - lo) / max(hi - lo, 1e-12) * hi
+    return np.where(x < lo, 0.0, np.where(x < hi, ramp, x))
 
 
 def skin_prepared_heat(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
