@@ -177,7 +177,10 @@ def scores(vertices, height, gt_skel, gt_skin, skel, skin, pairs=None) -> dict:
 def attach_time(prepared, fit, skin_prepared) -> float:
     """Best of three ATTACH runs on the fitted skeleton."""
     best = float("inf")
+    from lazyrig.memo import forget
+
     for _ in range(3):
+        forget(prepared)  # a cold ATTACH each time: no weights, labels or operators kept from before
         t0 = time.perf_counter()
         skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
         best = min(best, time.perf_counter() - t0)

@@ -51,6 +51,11 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     vid = tri.reshape(-1)
     cid = np.repeat(contour_of_face, 3)
     dist = np.linalg.norm(verts[vid] - cont.centroids[cid], axis=1)
+    # a torso section cut level with a T-pose arm runs out along that arm: its far faces (the
+    # arm, the hand) are not labelled torso, or the hand would follow the chest (a head's
+    # sections are left alone: a chibi head is wider than any torso)
+    keep = ~((roles_c[cid] == ROLE_INDEX["spine"]) & (dist > SKIN_THRESHOLDS.trunk_label_reach))
+    vid, cid, dist = vid[keep], cid[keep], dist[keep]
     order = np.lexsort((dist, vid))
     vid_s, cid_s = vid[order], cid[order]
     first = np.ones(len(vid_s), dtype=bool)

@@ -18,6 +18,7 @@ class SkinThresholds:
     sigma_per_radius: float = 0.5  # Gaussian width as a share of the vertex's contour radius
     min_sigma: float = 0.004  # the narrowest Gaussian: thin contours still blend across a joint
     unlabelled_sigma: float = 0.03  # Gaussian width of a vertex when the mesh has no contours
+    trunk_label_reach: float = 0.25  # a torso section's faces farther than this from its centre are an arm's (T pose); torsos reach <= 0.21
     mislabel_radii: float = 1.5  # a vertex this many radii farther from its allowed bones than from any is mislabelled
     bone_sampling: float = 0.005  # spacing of the points along the bones in the nearest-bone KD-tree
     gaussian_chunk: int = 16384  # points per block of the (P, B) distance arrays
