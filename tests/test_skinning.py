@@ -99,3 +99,20 @@ def test_skinning_a_shared_body_transfers_to_input_vertices():
     skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
     assert len(skin.weights) == len(prepared.input_vertices)
     _check_weights(skin.joints, skin.weights, len(fit.names))
+
+
+def test_t_pose_hands_do_not_follow_the_chest():
+    """sintel stands in a T pose: torso sections cut level with the arms run out along them,
+    and once labelled the hands torso, so hand vertices took thorax and clavicle weights and
+    tore into spikes. Every vertex beyond the wrists follows arm joints only."""
+    prepared = prepare_cached(shared_path("meshes_to_fit", "sintel", "mesh.obj"))
+    lm = read_motion(shared_path("motions", "cmu_cgspeed_01_01.bvh"))
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    work = prepared.frame.to_working(prepared.input_vertices)
+    roles = np.array([CHAIN_ROLES[r] for r in fit.roles])
+    for tag, role, side in (("l", "left_arm", 1.0), ("r", "right_arm", -1.0)):
+        hand = side * (work[:, 0] - fit.landmarks.points[f"{tag}_wrist"][0]) > 0
+        assert hand.sum() > 100
+        used = roles[skin.joints[hand][skin.weights[hand] > 0]]
+        assert set(used) <= {role}, sorted(set(used))
