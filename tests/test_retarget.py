@@ -174,3 +174,28 @@ def test_shared_motions_drive_the_fitted_mesh_bones(name):
     keys = fit.anatomy.keys
     if name != "cmu_pirouette.asf":  # a pirouette may bend over; walks and poses stay upright
         assert np.all((world[:, keys["head_top"]] - world[:, keys["hips"]]) @ up > 0.2 * prepared.height)
+
+
+def test_quaternions_without_scipys_assume_valid(monkeypatch):
+    """scipy before 1.17 has no `assume_valid`: the quaternions are made the plain way, the
+    same bits as with it."""
+    from scipy.spatial.transform import Rotation
+
+    from lazyrig.animate import retarget as rt
+
+    rng = np.random.default_rng(3)
+    mats = Rotation.from_rotvec(rng.normal(size=(50, 3))).as_matrix().reshape(10, 5, 3, 3)
+    with_it = rt._quats(mats)
+    plain = Rotation.from_matrix
+
+    class OldRotation:
+        @staticmethod
+        def from_matrix(matrix, **kwargs):
+            if kwargs:
+                raise TypeError("from_matrix() got an unexpected keyword argument 'assume_valid'")
+            return plain(matrix)
+
+    monkeypatch.setattr("scipy.spatial.transform.Rotation", OldRotation)
+    without = rt._quats(mats)
+    assert without.shape == (10, 5, 4)
+    assert np.array_equal(with_it, without)

@@ -100,8 +100,11 @@ def _quats(mats: np.ndarray) -> np.ndarray:
 
     shape = mats.shape[:-2]
     flat = mats.reshape(-1, 3, 3)
-    valid = _proper_rotations(flat)
-    return Rotation.from_matrix(flat, assume_valid=valid).as_quat().reshape(shape + (4,))
+    try:
+        rot = Rotation.from_matrix(flat, assume_valid=_proper_rotations(flat))
+    except TypeError:  # scipy before 1.17 has no assume_valid: it validates every matrix itself
+        rot = Rotation.from_matrix(flat)
+    return rot.as_quat().reshape(shape + (4,))
 
 
 def _proper_rotations(mats: np.ndarray) -> bool:
