@@ -95,27 +95,10 @@ def slice_planes(
     # The lone vertex is the one on the side with a single member.
     lone = np.where(n_above == 1, np.argmax(above, axis=1), np.argmax(~above, axis=1))
     rows = np.arange(total)
-    k0 = lone
-    k1 = (lone + 1) % 3
-    k2 = (lone + 2) % 3
-    a, b, c = tri[rows, k0], tri[rows, k1], tri[rows, k2]
-    sa, sb, sc = st[rows, k0], st[rows, k1], st[rows, k2]
-    ta = sa / (sa - sb)
-    tc = sa / (sa - sc)
-    pa, pb, pc = v[a], v[b], v[c]
-    q0 = pa + ta[:, None] * (pb - pa)  # on edge a-b
-    q1 = pa + tc[:, None] * (pc - pa)  # on edge a-c
-    nv = np.int64(len(v))
-    e_ab = np.minimum(a, b) * nv + np.maximum(a, b)
-    e_ac = np.minimum(a, c) * nv + np.maximum(a, c)
-    # Orientation from the face's vertex order (equivalent to (p1 - p0) x n . face normal > 0
-    # but also defined for zero-length segments where a vertex lies on the plane).
-    flip = n_above == 2
-    p0 = np.where(flip[:, None], q1, q0)
-    p1 = np.where(flip[:, None], q0, q1)
-    e0 = np.where(flip, e_ac, e_ab)
-    e1 = np.where(flip, e_ab, e_ac)
-    return Segments(n, offsets, plane.astype(np.int64), p0, p1, face_ids[rep], e0, e1)
+    cols = np.stack([lone, (lone + 1) % 3, (lone + 2) % 3], axis=1)  # lone vertex first, then the face's order
+    abc = tri[rows[:, None], cols]
+    sabc = st[rows[:, None], cols]
+    return _segments_from(v, n, offsets, abc, sabc, n_above, face_ids[rep], plane.astype(np.int64))
 
 
 def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: float, face_subset: np.ndarray) -> Segments:
@@ -148,8 +131,9 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     return _segments_from(vertices, n, offsets, abc, sabc, n_above, face_ids[rep])
 
 
-def _segments_from(v, n, offsets, abc, sabc, n_above, face) -> Segments:
-    """Segments of one plane from each crossed face's vertices (lone vertex first) and signed distances."""
+def _segments_from(v, n, offsets, abc, sabc, n_above, face, plane: np.ndarray | None = None) -> Segments:
+    """Segments from each crossed face's vertices (lone vertex first) and signed distances to
+    its plane (`plane`: each segment's plane index; default all plane 0)."""
     a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
     sa = sabc[:, 0]
     ta = sa / (sa - sabc[:, 1])
@@ -160,12 +144,15 @@ def _segments_from(v, n, offsets, abc, sabc, n_above, face) -> Segments:
     nv = np.int64(len(v))
     e_ab = np.minimum(a, b) * nv + np.maximum(a, b)
     e_ac = np.minimum(a, c) * nv + np.maximum(a, c)
+    # Orientation from the face's vertex order (equivalent to (p1 - p0) x n . face normal > 0
+    # but also defined for zero-length segments where a vertex lies on the plane).
     flip = n_above == 2
     p0 = np.where(flip[:, None], q1, q0)
     p1 = np.where(flip[:, None], q0, q1)
     e0 = np.where(flip, e_ac, e_ab)
     e1 = np.where(flip, e_ab, e_ac)
-    return Segments(n, offsets, np.zeros(len(a), dtype=np.int64), p0, p1, face, e0, e1)
+    plane = np.zeros(len(a), dtype=np.int64) if plane is None else plane
+    return Segments(n, offsets, plane, p0, p1, face, e0, e1)
 
 
 def slice_with_pymeshlab(vertices: np.ndarray, faces: np.ndarray, normal, offsets) -> Segments:
