@@ -63,3 +63,19 @@ def private_cache(tmp_path_factory):
     mp.setenv("LAZYRIG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
     yield
     mp.undo()
+
+
+@pytest.fixture(scope="module")
+def sample_fit(tmp_path_factory):
+    """The procedural A-pose sample prepared (in a private cache) and its walk fitted: (prepared, fit)."""
+    from lazyrig.fit.match import fit_skeleton
+    from lazyrig.formats.motion_io import read_motion
+    from lazyrig.mesh.prepare import prepare_cached
+    from lazyrig.sample import write_sample
+
+    d = tmp_path_factory.mktemp("sample")
+    paths = write_sample(d, pose="A")
+    prepared = prepare_cached(paths["mesh"], d / "cache")
+    lm = read_motion(paths["motion"])
+    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
+    return prepared, fit

@@ -9,23 +9,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from lazyrig.animate.retarget import _proper_rotations, _quats
-from lazyrig.fit.match import fit_skeleton
-from lazyrig.formats.motion_io import read_motion
 from lazyrig.memo import _BY_OWNER, forget, remembered
-from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.sample import write_sample
 from lazyrig.skin.attach import skeleton_key, skin_prepared
 from lazyrig.skin.gaussian import _mesh_labels, _segment_distance, skin_prepared_gaussian
-
-
-@pytest.fixture(scope="module")
-def sample_fit(tmp_path_factory):
-    d = tmp_path_factory.mktemp("sample")
-    paths = write_sample(d, pose="A")
-    prepared = prepare_cached(paths["mesh"], d / "cache")
-    lm = read_motion(paths["motion"])
-    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
-    return prepared, fit
 
 
 def _skin_keys(prepared) -> list:

@@ -8,22 +8,11 @@ from lazyrig.formats.motion_io import read_motion
 from lazyrig.fit.match import fit_skeleton
 from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.model.prepared import CHAIN_ROLES
-from lazyrig.sample import write_sample
 from lazyrig.skin.attach import skin_prepared
 from lazyrig.skin.gaussian import skin_vertices
 from lazyrig.skin.weights import MAX_INFLUENCES
 
 from conftest import shared_path
-
-
-@pytest.fixture(scope="module")
-def sample_fit(tmp_path_factory):
-    d = tmp_path_factory.mktemp("sample")
-    paths = write_sample(d, pose="A")
-    prepared = prepare_cached(paths["mesh"], d / "cache")
-    lm = read_motion(paths["motion"])
-    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
-    return prepared, fit
 
 
 def _check_weights(joints, weights, n_joints):
