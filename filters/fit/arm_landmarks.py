@@ -203,16 +203,46 @@ def elbow_on_profile(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_sh: 
     return s_prior, th.c_elbow_prior, "the motion's upper arm : forearm proportion (featureless arm)"
 
 
+def fused_wrist(rad: np.ndarray, arc: np.ndarray, fused: np.ndarray, s_sh: float, anatomy, tag: str,
+                th: FitThresholds) -> tuple[float, float, float, str, float] | None:
+    """`wrist_on_profile`'s answer for an arm hanging against the body: with the hand itself
+    followed as a lobe of the hips (`fused` up to the chain's end), the motion's hand share of
+    the arm back from the hand's tip; with only the hand free past the fused stretch, where the
+    arm leaves the body; None when the free part is long enough to read its own profile."""
+    total = float(arc[-1])
+    if fused[-1]:
+        arm = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_hand") if f"{tag}_hand" in anatomy.keys else 0.0
+        hand = motion_arc(anatomy, f"{tag}_wrist", f"{tag}_hand") if arm > 0 else 0.0
+        share = float(np.clip(hand / arm if arm > 0 else th.fused_hand_share_min, th.fused_hand_share_min,
+                              th.fused_hand_share_max))
+        s_w = total - share * (total - s_sh)
+        return s_w, th.c_wrist_fused_hand, total, "the motion's hand share back from the tip of a hand lying against the body", s_w
+    free = np.flatnonzero(~fused & (rad > 0) & (np.arange(len(rad)) > np.flatnonzero(fused)[-1]))
+    if not len(free):
+        return None
+    s_free = float(arc[free[0]])
+    if total - s_free >= th.fused_hand_share * (total - s_sh):
+        return None
+    s_w = min(s_free + th.wrist_beyond_radii * float(rad[free[0]]), total)
+    return s_w, th.c_wrist_fused, total, "where the arm hanging against the body leaves it", s_w
+
+
 def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: float,
-                  thresholds: FitThresholds = FIT_THRESHOLDS) -> tuple[dict, dict]:
+                  thresholds: FitThresholds = FIT_THRESHOLDS, fused: np.ndarray | None = None) -> tuple[dict, dict]:
     """Shoulder, elbow, wrist and hand `Landmark`s of side `tag`'s arm chain, and the notes
-    (elbow's deviation from the motion's proportion, arm ratio deviation)."""
+    (elbow's deviation from the motion's proportion, arm ratio deviation). `fused`: the chain
+    points followed as a lobe of the torso (an arm hanging against the body): their radius is
+    the arm's assumed one, not measured, so the profile's evidence is read past them only."""
     th = thresholds
     arc = arc_lengths(arm)
     shoulder = shoulder_landmark(arm, rad, arc, mid_x, th)
-    s_w, c_w, s_hand, ev_w, s_fore = wrist_on_profile(rad, arc, th)
     bends = bend_angles(arm, arc, th.bend_window)
     s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder.point, axis=1))])
+    wrist = None
+    if fused is not None and fused.any():
+        rad, bends = np.where(fused, 0.0, rad), np.where(fused, 0.0, bends)
+        wrist = fused_wrist(rad, arc, fused, s_sh, anatomy, tag, th)
+    s_w, c_w, s_hand, ev_w, s_fore = wrist if wrist is not None else wrist_on_profile(rad, arc, th)
     upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
     fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
     frac = float(np.clip(upper / max(upper + fore, 1e-12), th.elbow_frac_min, th.elbow_frac_max))
@@ -224,7 +254,9 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
         s_e, c_e, ev_e = piece[0], th.c_elbow_connector, "thin connector opening into a rigid forearm piece"
         s_w, c_w, ev_w = min(piece[1], s_hand), th.c_wrist_piece_end, "end of the rigid forearm piece"
     else:
-        s_e, c_e, ev_e = elbow_on_profile(rad, arc, bends, s_sh, s_fore, s_prior, th)
+        # beside a fused stretch the profile's edges are no narrowing (the smoothed radius drops into it)
+        profile = np.zeros_like(rad) if wrist is not None or (fused is not None and fused.any()) else rad
+        s_e, c_e, ev_e = elbow_on_profile(profile, arc, bends, s_sh, s_fore, s_prior, th)
     notes = {f"{tag}_elbow_prior_dev": abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)}
     # the motion's own bone lengths as a check: an upper arm : forearm far from the
     # (bounded) proportion means the elbow or the wrist is off

@@ -60,6 +60,19 @@ def mesh_chains(prepared: PreparedMesh) -> tuple[dict, dict]:
     return chains, radii
 
 
+def fused_stretches(prepared: PreparedMesh) -> dict:
+    """Per chain role: which of its points were followed as a lobe of the torso (an arm hanging
+    against the body, `lazyrig.mesh.lobe`): synthetic points that carry a radius."""
+    skel = prepared.skeleton
+    out = {}
+    for role in CHAIN_ROLES:
+        chain = skel.chain(role)
+        if chain is not None and len(chain.candidate_ids) >= 2:
+            ids = np.asarray(chain.candidate_ids, dtype=np.int64)
+            out[role] = (np.asarray(skel.contour_ids)[ids] < 0) & (np.asarray(skel.radius)[ids] > 0)
+    return out
+
+
 def _neck_from_contours(chains: dict, radii: dict, hips: np.ndarray, th: FitThresholds) -> np.ndarray | None:
     """Where the torso's contours shrink to the neck above the shoulders' widest contour
     (x, z: the median contour centre around that height), or None."""
@@ -109,14 +122,14 @@ def head_top_landmark(chains: dict, radii: dict, neck: np.ndarray, thresholds: F
 
 
 def _limb_marks(tag: str, chains: dict, radii: dict, leg, hips: np.ndarray, hip_h: float, anatomy, mid_x: float,
-                th: FitThresholds) -> tuple[dict, dict]:
+                th: FitThresholds, fused: dict) -> tuple[dict, dict]:
     """Landmarks (hip, knee, ankle, toe, shoulder, elbow, wrist, hand) and notes of side `tag`."""
     leg_role, arm_role = SIDE_ROLES[tag]
     hip = hip_landmark(chains[leg_role], radii[leg_role], leg, hips, hip_h, th)
     marks = {f"{tag}_hip": hip,
              f"{tag}_knee": knee_landmark(chains[leg_role], leg.heights, hip.point, leg.ankle.point, th),
              f"{tag}_ankle": leg.ankle, f"{tag}_toe": leg.toe}
-    arm, notes = arm_landmarks(chains[arm_role], radii[arm_role], anatomy, tag, mid_x, th)
+    arm, notes = arm_landmarks(chains[arm_role], radii[arm_role], anatomy, tag, mid_x, th, fused.get(arm_role))
     return {**marks, **arm}, notes
 
 
@@ -126,6 +139,7 @@ def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = 
     `hips_height`: where the hips go when the crotch is hidden (see `hidden_crotch`)."""
     th = thresholds
     chains, radii = mesh_chains(prepared)
+    fused = fused_stretches(prepared)
     skel = prepared.skeleton
     root_pt = skel.positions[int(np.flatnonzero(skel.parents < 0)[0])].copy()
     legs = {tag: read_leg(chains[leg_role], radii[leg_role], root_pt[0], th) for tag, (leg_role, _) in SIDE_ROLES.items()}
@@ -135,7 +149,7 @@ def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = 
     hips = marks["hips"].point
     for tag in SIDE_ROLES:
         side, side_notes = _limb_marks(tag, chains, radii, legs[tag], hips, hips[1] - th.hip_below_hips, anatomy,
-                                       root_pt[0], th)
+                                       root_pt[0], th, fused)
         marks.update(side)
         notes.update(side_notes)
     marks["neck"] = neck_landmark(chains, radii, hips, th)

@@ -84,6 +84,10 @@ class FitThresholds:
     shoulder_prior_reach: float = 0.1  # ... searched on the arm chain up to this far past its first contour
     wrist_search_from: float = 0.3  # the wrist's narrowing is searched from this fraction of the way to the hand
     wrist_beyond_radii: float = 0.8  # the wrist joint lies this many contour radii beyond the narrowest contour
+    fused_hand_share: float = 0.35  # an arm fused with the body whose free part is shorter than this share of the
+    # shoulder-to-tip chain holds only the hand there (a hand is about a quarter of the arm): the wrist is where it leaves the body
+    fused_hand_share_min: float = 0.15  # a hand lying against the body: the motion's hand share of the arm, kept within
+    fused_hand_share_max: float = 0.35  # ... these (Drillis & Contini: 0.25; chibi hands larger; end sites may be short)
     wrist_deeper: float = 0.12  # a later narrowing this much narrower than the first pick is the true wrist ...
     hand_widens: float = 0.12  # ... when the arm widens again beyond it by this fraction (the hand); a
     # forearm's muscle bulge can be wider than a flat hand, so "widest contour = hand" picks the elbow
@@ -141,6 +145,8 @@ class FitThresholds:
     c_wrist_piece_end: float = 0.5  # a wrist at the end of a rigid forearm piece
     c_wrist_cuff: float = 0.6  # a wrist at a cuff's end: the hand's start is read from the cuff's taper alone
     c_elbow_prior: float = 0.4  # an elbow by the motion's proportion (featureless arm)
+    c_wrist_fused: float = 0.45  # a wrist where an arm hanging against the body leaves it: no narrowing seen
+    c_wrist_fused_hand: float = 0.3  # a wrist by the motion's hand share on a hand lying against the body: no evidence
     c_hand: float = 0.5  # a hand at the arm chain's end
     c_neck_contour: float = 0.75  # a neck where the torso's contours shrink
     c_neck_fallback: float = 0.4  # a neck between the arm attachments or above the hips

@@ -57,14 +57,18 @@ def _lobe_centre(mesh: Mesh, pred: np.ndarray, d: np.ndarray, r: float, side: in
     return pred + c2[0] * u + c2[1] * w
 
 
-def lobe_march(mesh: Mesh, cuts: list, side: int, max_steps: int = TOL.lobe_max_steps) -> list:
+def lobe_march(mesh: Mesh, cuts: list, side: int, max_steps: int = TOL.lobe_max_steps, distal: bool = False) -> list:
     """Follow an arm that hangs against the torso and is fused with it. Returns new proximal
-    candidates (nearest the free part first); radius = the arm radius, no contour of their own."""
+    candidates (nearest the free part first); radius = the arm radius, no contour of their own.
+    `distal`: follow it downwards from its last section instead (a forearm and hand lying
+    against the hips and thigh)."""
     d = _hanging_axis(cuts)
     if d is None:
         return []
-    r = float(np.median([c.radius for c in cuts[:TOL.arm_radius_window]]))
-    p = cuts[0].centroid.copy()
+    window = cuts[-TOL.arm_radius_window:] if distal else cuts[:TOL.arm_radius_window]
+    r = float(np.median([c.radius for c in window]))
+    p = (cuts[-1] if distal else cuts[0]).centroid.copy()
+    d = -d if distal else d
     out = []
     for _ in range(max_steps):
         c = _lobe_centre(mesh, p + TOL.limb_step * d, d, r, side)

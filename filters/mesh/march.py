@@ -80,6 +80,8 @@ def _nearest_sections(loops: Loops, pred: np.ndarray, r_ref: float, combine: boo
         chosen = [j for j in range(loops.n) if dist[j] <= reach and loops.radius[j] <= TOL.combine_radius * r_ref]
         if not chosen:
             chosen = [i]
+            if dist[i] > max(TOL.sideways_factor * r_ref, TOL.sideways_min):
+                return "off"  # no small loops, only a big one far off the axis: the limb merged into the body
     elif dist[i] > max(TOL.sideways_factor * r_ref, TOL.sideways_min):
         return "off"  # the section jumped sideways: this limb merged into something else
     return i, chosen

@@ -107,7 +107,7 @@ def _recut_arm(mesh: Mesh, store: ContourStore, tube, spine_x: float) -> tuple[l
                       midline=(spine_x, TOL.shoulder_min_offset), is_arm=True)
 
 
-def _lengthen_arms(mesh: Mesh, store: ContourStore, arms: dict, spine_x: float, leg_len: float) -> None:
+def _lengthen_arms(mesh: Mesh, store: ContourStore, arms: dict, spine_x: float, leg_len: float, crotch_y: float) -> None:
     """Arms stopping short: an arm of rigid parts that turns at a joint (a robot's forearm
     reaching forward from a separate upper-arm shell) goes on along its next part; an arm
     hanging against the body (fused with it above the elbow or the wrist) is followed as a
@@ -126,6 +126,8 @@ def _lengthen_arms(mesh: Mesh, store: ContourStore, arms: dict, spine_x: float, 
             if extra:
                 cuts = extra[::-1] + cuts
                 arms[side] = (cuts, _proximal_axis(cuts))
+        if cuts[-1].centroid[1] > crotch_y + TOL.hanging_hand_above_crotch:  # the hand lies against the hips
+            arms[side] = (cuts + lobe_march(mesh, cuts, side, distal=True), arms[side][1])
 
 
 def march_arms(v, f, mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float, legs: dict) -> tuple[dict, int]:
@@ -134,7 +136,8 @@ def march_arms(v, f, mesh: Mesh, store: ContourStore, fam: Family0, spine_x: flo
     if arm_family == 1:
         store.add_loops(loops1, 1)
     arms = {side: _recut_arm(mesh, store, tubes[side], spine_x) for side in (1, -1)}
-    _lengthen_arms(mesh, store, arms, spine_x, max(chain_length(legs[s][0]) for s in (1, -1)))
+    _lengthen_arms(mesh, store, arms, spine_x, max(chain_length(legs[s][0]) for s in (1, -1)),
+                   float(fam.offsets[fam.crotch_level]))
     return arms, arm_family
 
 
