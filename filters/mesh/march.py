@@ -106,6 +106,7 @@ class MarchStops:
     shrink: float | None = None  # x r: a section this much thinner ends it
     midline: tuple[float, float] | None = None  # (x, margin): a section this close to the midline ends it
     min_rise: float | None = None  # a step rising less than this (sine) ends it
+    inwards_of: float | None = None  # midline x: a much wider section whose centre jumped towards it ends it
 
 
 def _stop_reason(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref: float, p: np.ndarray) -> str | None:
@@ -175,6 +176,9 @@ def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: 
             break
         i, chosen = found
         c, r = _measure(loops, i, chosen)
+        if stops.inwards_of is not None and r > TOL.merge_growth * r_ref and \
+                abs(p[0] - stops.inwards_of) - abs(c[0] - stops.inwards_of) > max(TOL.sideways_factor * r_ref, TOL.sideways_min):
+            break  # the section grew and its centre jumped towards the midline: the hand merged into the body beside it
         reason = _stop_reason(stops, len(cuts), c, r, r_ref, p)
         if reason == "wider":
             return cuts, WiderPart(c, r, d, norm(loops.centroid[i] - pred))
@@ -223,7 +227,7 @@ def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: 
             return cuts
         r = median([c.radius for c in cuts[-4:]])
         more = march(mesh, store, cuts[-1].centroid, nd, r, max_steps=TOL.distal_max_steps,
-                     stops=MarchStops(jump=TOL.hand_jump), combine=True)
+                     stops=MarchStops(jump=TOL.hand_jump, inwards_of=spine_x), combine=True)
         if len(more) < 3:
             return cuts
         cuts = cuts + more
@@ -231,7 +235,7 @@ def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: 
 
 
 def _through_wider_parts(mesh: Mesh, store: ContourStore, cuts: list, wider: WiderPart | None, c0: np.ndarray,
-                         jump: float, combine: bool) -> list:
+                         jump: float, combine: bool, inwards_of: float | None = None) -> list:
     """An arm that runs into a much wider part straight ahead (a robot's forearm shell, a
     glove) goes on through it, re-cut with that part's own radius as the reference; at most
     joint_max_parts parts, each centred on the arm's axis (within wider_axis_offset x its radius)."""
@@ -239,8 +243,10 @@ def _through_wider_parts(mesh: Mesh, store: ContourStore, cuts: list, wider: Wid
         if wider is None or wider.off_axis > TOL.wider_axis_offset * wider.radius:
             break
         start = cuts[-1].centroid if cuts else c0
+        if inwards_of is not None and abs(start[0] - inwards_of) - abs(wider.centre[0] - inwards_of) > TOL.wider_axis_offset * wider.radius:
+            break  # the wider part lies towards the midline: the body beside a hanging hand, not a forearm's shell
         more, wider = march_to_end(mesh, store, start, wider.axis, wider.radius, max_steps=TOL.distal_max_steps,
-                                   stops=MarchStops(jump=jump), combine=combine)
+                                   stops=MarchStops(jump=jump, inwards_of=inwards_of), combine=combine)
         if not more:
             break
         cuts = cuts + more
@@ -268,10 +274,11 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     rise = (TOL.arm_min_rise + min(float(d[1]), 0.0) if d[1] < -TOL.raised_arm_sine else TOL.arm_min_rise) if is_arm else TOL.leg_min_rise
     towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline, min_rise=rise)
     prox = march(mesh, store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=towards_body)
+    inwards = midline[0] if is_arm and midline is not None else None
     dist, wider = march_to_end(mesh, store, c0, -d, r0, max_steps=TOL.distal_max_steps,
-                               stops=MarchStops(jump=distal_jump), combine=combine_distal)
+                               stops=MarchStops(jump=distal_jump, inwards_of=inwards), combine=combine_distal)
     if is_arm:
-        dist = _through_wider_parts(mesh, store, dist, wider, c0, distal_jump, combine_distal)
+        dist = _through_wider_parts(mesh, store, dist, wider, c0, distal_jump, combine_distal, inwards)
     cuts = prox[::-1] + [LimbCut(c0, r0, cid)] + dist
     pts = np.array([c.centroid for c in cuts])
     head = pts[: max(TOL.axis_head_min, min(TOL.axis_head_max, len(pts) // 3))]
