@@ -240,7 +240,9 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
     s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder.point, axis=1))])
     wrist = None
     if fused is not None and fused.any():
-        rad, bends = np.where(fused, 0.0, rad), np.where(fused, 0.0, bends)
+        # bends within a window of a fused point are the lobe's own turns, not the elbow's
+        near_fused = np.abs(arc[:, None] - arc[fused][None, :]).min(axis=1) <= th.bend_window
+        rad, bends = np.where(fused, 0.0, rad), np.where(near_fused, 0.0, bends)
         wrist = fused_wrist(rad, arc, fused, s_sh, anatomy, tag, th)
     s_w, c_w, s_hand, ev_w, s_fore = wrist if wrist is not None else wrist_on_profile(rad, arc, th)
     upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
