@@ -383,37 +383,6 @@ def test_arms_posed_differently_are_rigged_per_side(tmp_path, monkeypatch, left,
     assert max(errs.values()) <= (RAISED_SHOULDER_TOL if max(left, right) > 90.0 else 0.06), errs
 
 
-# Upper arm angles from straight down, degrees, both sides: arms hanging at the sides, fused with
-# the chest above the elbow (8), with the hands against the hips too (3, 5, 7)
-HANGING_ARMS = (3.0, 5.0, 7.0, 8.0)
-HANGING_ARMS_TOL = 0.035  # mean: such a shoulder is read 0.03-0.045 high (the fused upper arm hides the armpit)
-HANGING_ARMS_MAX = 0.08  # any joint: the hips land 0.05-0.075 low where the hands touch the thighs (the leg's
-# re-cuts stop where a hand merges with the thigh: a known gap), the shoulders 0.045 high
-
-
-@pytest.mark.parametrize("angle", HANGING_ARMS)
-def test_arms_hanging_against_the_body_are_rigged(tmp_path, monkeypatch, angle):
-    """Arms hanging at the sides (the seed paper's own pose; scans with the hands at the thighs):
-    the hand's march once walked through the pelvis into a leg ("an arm reaches the floor"), and
-    the wrist was read on the lobe's assumed radius (0.24 of the height off). Rigged, the wrist
-    where the arm leaves the body or by the motion's hand share, the elbow by its proportion."""
-    import lazyrig.sample as sample_pkg
-    import lazyrig.sample.body as body
-
-    def arm_direction(pose: str, side: int) -> np.ndarray:
-        a = np.radians(angle)
-        return np.array([side * np.sin(a), -np.cos(a), 0.0])
-
-    monkeypatch.setattr(body, "arm_direction", arm_direction)
-    monkeypatch.setattr(sample_pkg, "arm_direction", arm_direction)
-    v, f, joints = sample_pkg.varied_mesh("A", sample_pkg.Proportions())
-    errs = _varied_errors(tmp_path, v, f, joints)
-    print(angle, {k: round(e, 3) for k, e in errs.items()})
-    assert np.mean(list(errs.values())) <= HANGING_ARMS_TOL, errs
-    assert max(errs.values()) <= HANGING_ARMS_MAX, errs
-    assert max(errs[k] for k in ("l_wrist", "r_wrist")) <= ACCURACY_TARGET, errs
-
-
 def test_seed_match_puts_every_candidate_joint_on_its_candidate(sample):
     """--match seed (the paper's own match): every joint with a candidate of its role sits at
     that candidate (no landmark snapping), unless the inside test had to pull it in."""

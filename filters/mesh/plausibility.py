@@ -33,8 +33,20 @@ def check_plausible(arms: dict, legs: dict, shoulders: dict, angles: list) -> No
         raise Refusal(f"the arms are not posed alike ({angles[0]:.0f} and {angles[1]:.0f} degrees below the horizontal)")
 
 
+def _still_descending(cuts: list) -> bool:
+    """Whether an arm's distal third still runs down (it ended where it merged into something),
+    rather than reaching out (a forearm held forward ends in the air, its hand found)."""
+    tail = np.array([c.centroid for c in cuts[-max(3, len(cuts) // 3):]])
+    d = tail[-1] - tail[0]
+    return bool(-d[1] > TOL.hanging_distal_descent * np.linalg.norm(d))
+
+
 def check_hands_found(arms: dict, angles: list, crotch_y: float) -> None:
-    """Hanging arms end near the crotch; ending much higher, the hand was not found (an arm
-    fused with the hips, for instance)."""
-    if np.mean(angles) > TOL.a_pose_max_deg and max(arms[s][0][-1].centroid[1] for s in (1, -1)) > crotch_y + TOL.hanging_hand_above_crotch:
-        raise Refusal("a hanging arm ends far above the crotch: the hand could not be separated from the body")
+    """Hanging arms end near the crotch; ending much higher while still running down, the hand
+    was not found (an arm fused with the hips, for instance)."""
+    if np.mean(angles) <= TOL.a_pose_max_deg:
+        return
+    for side in (1, -1):
+        cuts = arms[side][0]
+        if cuts[-1].centroid[1] > crotch_y + TOL.hanging_hand_above_crotch and _still_descending(cuts):
+            raise Refusal("a hanging arm ends far above the crotch: the hand could not be separated from the body")

@@ -145,6 +145,7 @@ class MeshThresholds:
     shoulder_max_extension: float = 2.0  # arm radii from the highest arm section to the shoulder point
     arm_min_cuts: int = 8  # an arm with fewer sections is too short to be an arm
     hanging_hand_above_crotch: float = 0.1  # a hanging arm ending higher above the crotch lost its hand
+    hanging_distal_descent: float = 0.5  # sine: ... unless its distal third runs less steeply down than this (30 deg): a forearm held out
     neck_min_above_crotch: float = 0.03  # the arms join the body at least this far above the crotch
     root_min_above_crotch: float = 0.02  # the pelvis root sits at least this far above the crotch
     root_max_above_crotch: float = 0.06  # the pelvis root sits at most this far above the crotch

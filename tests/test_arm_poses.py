@@ -1,0 +1,79 @@
+"""Arm poses a scan or a character brings besides T/A/V: arms hanging against the body (the seed
+paper's own pose, hands at the thighs) and forearms held forward (a tray, a robot's reach).
+Each is a procedural body with known joints (`lazyrig.sample`), rigged with the sample walk."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lazyrig.sample as sample_pkg
+import lazyrig.sample.body as body
+from lazyrig.sample.polygonise import GRID_CELLS_PER_HEIGHT, polygonise
+
+from test_match import ACCURACY_TARGET, _varied_errors
+
+# Upper arm angles from straight down, degrees, both sides: arms hanging at the sides, fused with
+# the chest above the elbow (8), with the hands against the hips too (3, 5, 7)
+HANGING_ARMS = (3.0, 5.0, 7.0, 8.0)
+HANGING_ARMS_TOL = 0.035  # mean: such a shoulder is read 0.03-0.045 high (the fused upper arm hides the armpit)
+HANGING_ARMS_MAX = 0.08  # any joint: the hips land 0.05-0.075 low where the hands touch the thighs (the leg's
+# re-cuts stop where a hand merges with the thigh: a known gap), the shoulders 0.045 high
+
+
+@pytest.mark.parametrize("angle", HANGING_ARMS)
+def test_arms_hanging_against_the_body_are_rigged(tmp_path, monkeypatch, angle):
+    """Arms hanging at the sides: the hand's march once walked through the pelvis into a leg
+    ("an arm reaches the floor"), and the wrist was read on the lobe's assumed radius (0.24 of
+    the height off). Rigged: the wrist where the arm leaves the body or by the motion's hand
+    share back from the tip, the elbow by its proportion."""
+
+    def arm_direction(pose: str, side: int) -> np.ndarray:
+        a = np.radians(angle)
+        return np.array([side * np.sin(a), -np.cos(a), 0.0])
+
+    monkeypatch.setattr(body, "arm_direction", arm_direction)
+    monkeypatch.setattr(sample_pkg, "arm_direction", arm_direction)
+    v, f, joints = sample_pkg.varied_mesh("A", sample_pkg.Proportions())
+    errs = _varied_errors(tmp_path, v, f, joints)
+    print(angle, {k: round(e, 3) for k, e in errs.items()})
+    assert np.mean(list(errs.values())) <= HANGING_ARMS_TOL, errs
+    assert max(errs.values()) <= HANGING_ARMS_MAX, errs
+    assert max(errs[k] for k in ("l_wrist", "r_wrist")) <= ACCURACY_TARGET, errs
+
+
+def _bent_arms_body(upper: tuple, fore: tuple, monkeypatch):
+    """The sample body with each upper arm along `upper` and forearm and hand along `fore`
+    (left side's directions; the right mirrored), height-1 units, and its joints."""
+    joints = body.mannequin_joints("A").copy()
+    idx = {n: i for i, n in enumerate(body.GT_NAMES)}
+    fores = {}
+    for side, tag in ((1, "l"), (-1, "r")):
+        du, df = (np.array(d, dtype=np.float64) * [side, 1, 1] for d in (upper, fore))
+        du, df = du / np.linalg.norm(du), df / np.linalg.norm(df)
+        sh = joints[idx[f"{tag}_shoulder"]]
+        joints[idx[f"{tag}_elbow"]] = sh + body.UPPER_ARM * du
+        joints[idx[f"{tag}_wrist"]] = joints[idx[f"{tag}_elbow"]] + body.FOREARM * df
+        fores[side] = df
+    monkeypatch.setattr(body, "arm_direction", lambda pose, side: fores[side])  # the hand follows the forearm
+    caps, ells = body.primitives("A", joints)
+    ends = np.array([c[0] for c in caps] + [c[1] for c in caps])
+    lo, hi = ends.min(axis=0) - 0.08, ends.max(axis=0) + 0.08
+    lo[1], hi[1] = -0.06, max(hi[1], 1.04)
+    v, f = polygonise(caps, ells, lo, hi, 1.0 / GRID_CELLS_PER_HEIGHT)
+    return v, f, joints
+
+
+# (upper arm, forearm) directions of the left arm (x left, y up, z front): forearms held forward
+FOREARMS_FORWARD = {"tray": ((0.15, -1.0, 0.1), (0.1, -0.1, 1.0)), "reach": ((0.3, -1.0, 0.1), (0.2, -0.7, 0.7))}
+
+
+@pytest.mark.parametrize("pose", sorted(FOREARMS_FORWARD))
+def test_forearms_held_forward_are_rigged(tmp_path, monkeypatch, pose):
+    """Upper arms hanging, forearms held forward (a tray, a robot reaching): the arm ends high
+    above the crotch, which once read as a hand lost in the hips ("the hand could not be
+    separated from the body"); its distal third runs forward, so the hand was found."""
+    v, f, joints = _bent_arms_body(*FOREARMS_FORWARD[pose], monkeypatch)
+    errs = _varied_errors(tmp_path, v, f, joints)
+    print(pose, {k: round(e, 3) for k, e in errs.items()})
+    assert np.mean(list(errs.values())) <= ACCURACY_TARGET, errs
+    assert max(errs[k] for k in ("l_elbow", "r_elbow", "l_wrist", "r_wrist")) <= ACCURACY_TARGET, errs
