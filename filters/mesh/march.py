@@ -104,6 +104,7 @@ class MarchStops:
     shrink: float | None = None  # x r: a section this much thinner ends it
     midline: tuple[float, float] | None = None  # (x, margin): a section this close to the midline ends it
     min_rise: float | None = None  # a step rising less than this (sine) ends it
+    max_rise: float | None = None  # a step rising more than this (sine) ends it
 
 
 def _stop_reason(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref: float, p: np.ndarray) -> str | None:
@@ -116,6 +117,8 @@ def _stop_reason(stops: MarchStops, n_cuts: int, c: np.ndarray, r: float, r_ref:
         return "midline"  # reached the body's middle
     if stops.min_rise is not None and (c - p)[1] < stops.min_rise * norm(c - p):
         return "turned"  # towards the shoulder an arm never goes down; towards the hip a leg goes up
+    if stops.max_rise is not None and (c - p)[1] > stops.max_rise * norm(c - p):
+        return "flattened"  # a raised arm's sections curving round its shoulder into the torso
     return None
 
 
@@ -263,8 +266,11 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     # Standing T/A/V poses: an arm rises (or stays level) towards the shoulder, a leg rises
     # steeply (within 60 degrees of vertical) towards the hip.
     # A raised arm (its axis going down towards the body) may go down that much more.
-    rise = (TOL.arm_min_rise + min(float(d[1]), 0.0) if d[1] < -TOL.raised_arm_sine else TOL.arm_min_rise) if is_arm else TOL.leg_min_rise
-    towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline, min_rise=rise)
+    # It ends where its sections flatten out of that descent (round the shoulder into the torso).
+    raised = is_arm and d[1] < -TOL.raised_arm_sine
+    rise = (TOL.arm_min_rise + min(float(d[1]), 0.0) if raised else TOL.arm_min_rise) if is_arm else TOL.leg_min_rise
+    towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline, min_rise=rise,
+                              max_rise=float(d[1]) + TOL.raised_arm_flatten if raised else None)
     prox = march(mesh, store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=towards_body)
     dist, wider = march_to_end(mesh, store, c0, -d, r0, max_steps=TOL.distal_max_steps,
                                stops=MarchStops(jump=distal_jump), combine=combine_distal)

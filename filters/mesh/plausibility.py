@@ -38,3 +38,31 @@ def check_hands_found(arms: dict, angles: list, crotch_y: float) -> None:
     fused with the hips, for instance)."""
     if np.mean(angles) > TOL.a_pose_max_deg and max(arms[s][0][-1].centroid[1] for s in (1, -1)) > crotch_y + TOL.hanging_hand_above_crotch:
         raise Refusal("a hanging arm ends far above the crotch: the hand could not be separated from the body")
+
+
+def _fold_cos(points: np.ndarray, window: float) -> float:
+    """Least cosine, over a chain's points, between its direction over `window` of arc before
+    a point and over `window` after it (1.0 for a chain shorter than two windows)."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    inner = (arc >= window) & (arc <= arc[-1] - window)
+    if not inner.any():
+        return 1.0
+    s = arc[inner]
+    before = np.stack([np.interp(s - window, arc, points[:, k]) for k in range(3)], axis=1)
+    after = np.stack([np.interp(s + window, arc, points[:, k]) for k in range(3)], axis=1)
+    a, b = points[inner] - before, after - points[inner]
+    den = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+    ok = den > 0
+    return float(np.min(np.einsum("ij,ij->i", a[ok], b[ok]) / den[ok])) if ok.any() else 1.0
+
+
+def check_arms_not_folded(arms: dict) -> None:
+    """An arm's sections follow it, turning at most axis_turn_cos per step; a chain that turns
+    back on itself over arm_fold_window of arc each way ran into another part (a hand resting
+    on the head) and out again: refused with that reason rather than fitted on a chain that is
+    not the arm. (Rigid parts zigzag at their joints over a shorter arc.)"""
+    for side, (cuts, _) in arms.items():
+        if _fold_cos(np.array([c.centroid for c in cuts]), TOL.arm_fold_window) < TOL.arm_fold_cos:
+            name = "left" if side > 0 else "right"
+            raise Refusal(f"the {name} arm folds back on itself: its hand touches another part (a hand on the head "
+                          "or the body) and cannot be separated from it by cross-sections")

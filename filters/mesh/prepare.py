@@ -63,7 +63,7 @@ from lazyrig.mesh.symmetry import find_mirror_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.model.prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, ExtraLimb, PreparedMesh
 
-PIPELINE_VERSION = "mesh-11"  # bump when results change: invalidates cached results
+PIPELINE_VERSION = "mesh-12"  # bump when results change: invalidates cached results
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
 LANDMARK_DIGITS = 5  # not tuning: decimals of the landmark heights in params
 CACHE_KEY_CHARS = 32  # not tuning: hex characters of a cache entry's name

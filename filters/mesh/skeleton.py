@@ -26,7 +26,7 @@ from lazyrig.mesh.assembly import BodyHeights, Built, assemble
 from lazyrig.mesh.extra_limbs import find_extra_limbs
 from lazyrig.mesh.lobe import lobe_march
 from lazyrig.mesh.march import LimbCut, Mesh, chain_length, continue_across_joint, march_limb, pca_dir
-from lazyrig.mesh.plausibility import check_hands_found, check_plausible
+from lazyrig.mesh.plausibility import check_arms_not_folded, check_hands_found, check_plausible
 from lazyrig.mesh.pose import classify_arm_angle
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.store import ContourStore
@@ -94,12 +94,24 @@ def _proximal_axis(cuts: list) -> np.ndarray:
     return -pd if pd[1] < 0 else pd
 
 
+def _tube_proximal_end(tube, spine_x: float) -> np.ndarray:
+    """The end of a coarse arm tube that joins the body. A family-1 tube is followed inwards
+    from the lateral extreme until the torso widens it, so its last point is the proximal end
+    whatever the arm's angle (a raised hand is the higher and the outer end, never the last).
+    A family-0 tube (hanging, A and V arms, kept below the head): the higher end nearer the
+    midline."""
+    pts = tube.points
+    if tube.family == 1:
+        return pts[-1]
+    ends = pts[[0, -1]]
+    score = ends[:, 1] - np.abs(ends[:, 0] - spine_x)
+    return ends[int(np.argmax(score))]
+
+
 def _recut_arm(mesh: Mesh, store: ContourStore, tube, spine_x: float) -> tuple[list, np.ndarray]:
     """One arm re-cut from the middle of its coarse tube, the proximal end towards the body."""
     pts = tube.points
-    ends = pts[[0, -1]]
-    score = ends[:, 1] - np.abs(ends[:, 0] - spine_x)
-    prox_end = ends[int(np.argmax(score))]
+    prox_end = _tube_proximal_end(tube, spine_x)
     mid = pts[len(pts) // 2]
     near = pts[np.linalg.norm(pts - mid, axis=1) < TOL.axis_window]
     d = pca_dir(near) if len(near) >= 3 else pca_dir(pts)
@@ -206,6 +218,7 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
     legs = march_legs(mesh, store, fam, spine_x)
     arms, arm_family = march_arms(v, f, mesh, store, fam, spine_x, legs)
     shoulders, angles = place_shoulders(mesh, arms, spine_x)
+    check_arms_not_folded(arms)
     check_plausible(arms, legs, shoulders, angles)
     check_hands_found(arms, angles, crotch_y)
     heights = body_heights(v, f, crotch_y, shoulders)

@@ -75,6 +75,7 @@ class MeshThresholds:
     min_steps_before_jump: int = 3  # sections before widening or shrinking can end a march
     arm_min_rise: float = -0.4  # towards the shoulder an arm goes down at most this (sine)
     raised_arm_sine: float = 0.4  # an arm whose axis goes down towards the body more steeply than this (sine) is raised
+    raised_arm_flatten: float = 0.3  # a raised arm's step this much less steep (sine) than its axis has turned round the shoulder
     leg_min_rise: float = 0.5  # towards the hip a leg rises at least this (sine: within 60 degrees of vertical)
     axis_head_min: int = 4  # proximal sections fitting a limb's axis at least
     axis_head_max: int = 10  # ... and at most
@@ -159,8 +160,10 @@ class MeshThresholds:
     limb_ratio_min: float = 0.6  # the shorter of two paired limbs is at least this x the longer
     arm_leg_ratio_min: float = 0.4  # sectioned arm length / sectioned leg length (humans ~0.7-1.2)
     trunk_off_centre: float = 0.1  # a torso loop centred this far off the mid-plane has an arm merged into it (shared bodies: <= 0.053)
+    arm_fold_cos: float = -0.5  # an arm chain turning back more than 120 degrees (over arm_fold_window each way) ran into another part and out
+    arm_fold_window: float = 0.05  # arc before and after a section over which the fold is measured (rigid parts' joints zigzag over ~0.03)
     shoulder_dy_max: float = 0.1  # the two shoulders differ in height at most this much
-    arm_angle_diff_max: float = 120.0  # degrees: the two arms differ at most this much below the horizontal (arms posed differently are fitted per side: one hanging 18 deg from down, the other raised 35 deg above level, is 107)
+    arm_angle_diff_max: float = 150.0  # degrees: the two arms differ at most this much below the horizontal (arms posed differently are fitted per side: one hanging 10 deg from down, the other raised to 160 from down, measured 67 above level, is 147)
 
     # --- pose (degrees below the horizontal of the upper arms)
     t_pose_max_deg: float = 20.0  # below this the arms count as horizontal

@@ -112,6 +112,7 @@ def varied_mesh(pose: str, prop: Proportions) -> tuple[np.ndarray, np.ndarray, n
     reach = np.max([np.abs(np.r_[a[0], b[0]]).max() + max(ra, rb) for a, b, ra, rb in caps] + [r[0]])
     lo = np.array([-(reach + 0.03), -0.06, -max(0.12, r[2] + 0.05)])
     hi = np.array([reach + 0.03, top + 0.04, max(0.2, r[2] + 0.05)])
+    hi[1] = max(hi[1], max(max(a[1], b[1]) + max(ra, rb) for a, b, ra, rb in caps) + BOX_MARGIN)  # a hand raised above the head
     for kind in prop.extras:
         more_caps, more_ells, _ = extra_primitives(kind, pose)
         caps, ells = caps + more_caps, ells + more_ells
