@@ -64,5 +64,6 @@ def check_arms_not_folded(arms: dict) -> None:
     for side, (cuts, _) in arms.items():
         if _fold_cos(np.array([c.centroid for c in cuts]), TOL.arm_fold_window) < TOL.arm_fold_cos:
             name = "left" if side > 0 else "right"
-            raise Refusal(f"the {name} arm folds back on itself: its hand touches another part (a hand on the head "
-                          "or the body) and cannot be separated from it by cross-sections")
+            raise Refusal(f"the {name} arm folds back on itself: its cross-sections run into another part and out "
+                          "again (a hand resting on the head or the body, a forearm bent back over the head), so the "
+                          "arm cannot be followed")
