@@ -62,11 +62,13 @@ def test_limbs_follow_their_own_bones(sample_fit):
 
 
 def test_weights_are_gaussian_in_distance():
-    """Two collinear bones: weight shifts smoothly from the first to the second across the joint."""
-    joints = np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0]], dtype=float)
+    """Two collinear bones: weight shifts smoothly from the first to the second across the joint
+    (the leaf joint 2's own bone, continuing the second by leaf_bone, lies beyond y = 2; the root
+    stands above the floor, where a root would be a rig handle owning no bone)."""
+    joints = np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0]], dtype=float) + [0, 0.5, 0]
     parents = np.array([-1, 0, 1])
-    ys = np.linspace(0.05, 1.95, 40)
-    pts = np.stack([np.full_like(ys, 0.1), ys, np.zeros_like(ys)], axis=1)
+    ys = np.linspace(0.05, 1.5, 40)
+    pts = np.stack([np.full_like(ys, 0.1), ys + 0.5, np.zeros_like(ys)], axis=1)
     labels = np.full(len(pts), CHAIN_ROLES.index("other"))
     sigma = np.full(len(pts), 0.1)
     j, w = skin_vertices(pts, labels, sigma, joints, parents, np.zeros(3, dtype=np.int64))
@@ -77,6 +79,27 @@ def test_weights_are_gaussian_in_distance():
     assert w0[0] == pytest.approx(1.0) and w1[-1] == pytest.approx(1.0)
     mid = np.argmin(np.abs(ys - 1.0))
     assert 0.3 < w0[mid] < 0.7
+
+
+def test_a_leaf_joint_moves_the_part_beyond_it():
+    """A leaf joint (a hand without fingers in its skeleton) owns a bone continuing its parent's:
+    the points past it follow it, so bending it moves them (as Blender's bone tails)."""
+    joints = np.array([[0, 0.5, 0], [0, 1, 0], [0, 1.5, 0]], dtype=float)
+    parents = np.array([-1, 0, 1])
+    pts = np.array([[0.05, 1.7, 0.0], [0.05, 1.2, 0.0]])
+    j, w = skin_vertices(pts, np.full(2, CHAIN_ROLES.index("other")), np.full(2, 0.05), joints, parents, np.zeros(3, dtype=np.int64))
+    assert j[0, 0] == 2 and w[0, 0] > 0.99 and j[1, 0] == 1 and w[1, 0] > 0.99
+
+
+def test_a_root_on_the_floor_owns_no_bone():
+    """A rig handle at the floor whose bones run up to the hips and out to the feet (an IK rig)
+    moves no vertex: the legs follow their own bones."""
+    joints = np.array([[0, 0.0, 0], [0, 0.5, 0], [0, 0.5, 0], [0, 0.02, 0.1]], dtype=float)  # handle, hips, knee..., foot target
+    joints[2] = [0.1, 0.3, 0.0]
+    parents = np.array([-1, 0, 1, 0])
+    pts = np.array([[0.1, 0.4, 0.0], [0.0, 0.25, 0.0]])
+    j, w = skin_vertices(pts, np.full(2, CHAIN_ROLES.index("other")), np.full(2, 0.05), joints, parents, np.zeros(4, dtype=np.int64))
+    assert not np.any((j == 0) & (w > 0)) and not np.any((j == 3) & (w > 0))
 
 
 def test_skinning_a_shared_body_transfers_to_input_vertices():

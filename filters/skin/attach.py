@@ -16,8 +16,8 @@ summing to 1; loose shells (clothes, eyes, hair) take the weights of the body th
 (`bind_loose_parts`). The working mesh is skinned and the weights carried to the input.
 
 The previous method (Gaussians of the distance to each allowed bone with a width from the
-contour's radius, smoothed over the surface; then touching points of different shells share
-their weights, `bound.bind_loose_input`) is `skin_prepared_gaussian`, and still the default
+contour's radius, smoothed over the surface; then a shell lying on one bone follows it rigidly,
+`rigid`, and touching points of different shells share their weights, `bound.bind_loose_input`) is `skin_prepared_gaussian`, and still the default
 of `skin_prepared` (`DEFAULT_SKIN_METHOD`; `lazyrig rig --skin heat` picks bone heat): bone heat
 deforms far closer to the artists' rigs in bend poses, but on the fitted skeleton it agrees less
 often with the artist's dominant segment on some bodies and takes 1.5 times as long on a
@@ -68,5 +68,5 @@ def _skin(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint
         skin = skin_prepared_heat(prepared, joint_positions_work, parents, joint_roles)
     else:
         skin = skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)
-        skin = bind_loose_input(prepared, skin, joint_positions_work, parents)  # loose shells move with the body
+        skin = bind_loose_input(prepared, skin, joint_positions_work, parents)  # rigid pieces; touching shells move together
     return rigid_extra_limbs(prepared, skin, np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)

@@ -6,6 +6,7 @@ import numpy as np
 
 from lazyrig.skin.limits import joint_reach, within_reach
 from lazyrig.skin.loose import shells
+from lazyrig.skin.rigid import rigid_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
 
@@ -24,7 +25,8 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
         return skin
     parents = np.asarray(parents, dtype=np.int64)
     reach = joint_reach(parents, np.asarray(joint_positions_work, dtype=np.float64))
-    joints, weights = weld_touching(pts, shell, skin.joints, skin.weights, len(parents))
+    joints, weights = rigid_shells(shell, skin.joints, skin.weights, len(parents))  # a piece on one bone moves rigidly
+    joints, weights = weld_touching(pts, shell, joints, weights, len(parents))
     joints, weights = within_reach(joints, weights, reach)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)
 

@@ -43,11 +43,7 @@ def skin_vertices(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame)."""
     parents = np.asarray(parents, dtype=np.int64)
-    n = len(parents)
-    child = np.arange(1, n)
-    bone_joint = parents[child]
-    a = joint_positions[bone_joint]
-    b = joint_positions[child]
+    child, bone_joint, a, b = _body_bones(joint_positions, parents)
     allow = bone_allowance(parents, joint_roles, child, bone_joint)
     order = np.argsort(bone_joint, kind="stable")
     bone_joint_s = bone_joint[order]
@@ -65,6 +61,23 @@ def skin_vertices(
             jj, ww = _weights_for(points[r], sigma[r], a_s, b_s, bone_joint_s, cols, bone_tree)
             out_j[r], out_w[r] = jj, ww
     return out_j, out_w
+
+
+def _body_bones(joint_positions: np.ndarray, parents: np.ndarray):
+    """Role joint, owning joint, start and end of every bone: each joint's bone to each child,
+    without those of a root on the floor (a rig handle under the feet, as bone heat drops it:
+    its bone up to the hips runs through the legs), and with a bone of each leaf continuing
+    its parent's bone by leaf_bone (as bone heat's tails: a leaf hand moves the hand)."""
+    child = np.flatnonzero(parents >= 0)
+    owner = parents[child]
+    handle = (parents[owner] < 0) & (joint_positions[owner, 1] < SKIN_THRESHOLDS.floor_root)
+    if handle.all():
+        handle[:] = False
+    leaves = np.setdiff1d(child[~handle], parents)  # an IK target on the handle stays without a bone
+    child, owner = child[~handle], owner[~handle]
+    tip = joint_positions[leaves] + SKIN_THRESHOLDS.leaf_bone * (joint_positions[leaves] - joint_positions[parents[leaves]])
+    return (np.concatenate([child, leaves]), np.concatenate([owner, leaves]),
+            np.concatenate([joint_positions[owner], joint_positions[leaves]]), np.concatenate([joint_positions[child], tip]))
 
 
 def _bone_tree(a: np.ndarray, b: np.ndarray) -> cKDTree:

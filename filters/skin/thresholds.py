@@ -29,8 +29,8 @@ class SkinThresholds:
     normal_slack: float = 1.001  # Blender's: a bone right behind the surface is 2000 times farther
     tie_epsilon: float = 1e-4  # bones this nearly as near (shared joint ends) share a vertex's heat
     min_bone_length: float = 1e-3  # a shorter bone (a zero-length hip joint) is a main bone only if none is longer
-    floor_root: float = 0.05  # a root joint this low (on the floor, under the body) owns no heat bone
-    leaf_bone: float = 0.5  # a leaf joint's bone continues its parent's bone for this share of its length (Blender's tail)
+    floor_root: float = 0.05  # a root joint this low (on the floor, under the body: a rig handle) owns no bone (heat and Gaussian)
+    leaf_bone: float = 0.5  # a leaf joint's bone continues its parent's bone for this share of its length (Blender's tail; heat and Gaussian)
     source_chunk: int = 4096  # points per block of the (P, B, 3) bone-distance arrays
     mislabel_ratio: float = 2.0  # a vertex whose allowed bones are this much farther (penalised) than the nearest is mislabelled
     mislabel_margin: float = 0.02  # added to that bound, so near ties never count as mislabels
@@ -52,6 +52,8 @@ class SkinThresholds:
     bind_candidates: int = 6  # nearest body vertices whose triangles are tried for a point's nearest surface point
     weld_iterations: int = 4  # averaging steps over touching points of different shells (default ATTACH)
     shell_weld: float = 1e-7  # vertices this close are one point when finding shells
+    # --- rigid parts (`lazyrig.skin.rigid`: bodies made of separate pieces)
+    rigid_share: float = 0.65  # a shell whose main joint carries this mean share of its weight lies on that bone (0.6 takes mannequiny's joint-spanning pieces off their artist's side)
     # --- metrics (`lazyrig.skin.metrics`)
     pose_angles_deg: tuple[float, ...] = (45.0, 90.0)  # the bends of the fixed pose set, degrees
     parallel_cos: float = 0.9  # a bone this aligned with the facing takes its bend axes from up instead

@@ -1,0 +1,99 @@
+"""Rigid parts with the default ATTACH: a body made of separate pieces (a robot of parts) has
+each piece that lies on one bone follow that bone alone, every vertex the same weights, while
+a piece spanning a joint (a sleeve over the elbow) keeps smooth weights (`lazyrig.skin.rigid`)."""
+from types import SimpleNamespace
+
+import numpy as np
+
+from lazyrig.model.prepared import CHAIN_ROLES
+from lazyrig.skin.bound import bind_loose_input
+from lazyrig.skin.gaussian import skin_vertices
+from lazyrig.skin.loose import shells
+from lazyrig.skin.rigid import rigid_shells, shell_joint_shares
+from lazyrig.skin.smoothing import smooth_weights
+from lazyrig.skin.weights import SkinWeights
+
+# a vertical chain (a leg standing on the floor): hip 0.9, knee 0.5, ankle 0.1, toe tip 0.0 (body heights)
+JOINTS = np.array([[0.0, 0.9, 0.0], [0.0, 0.5, 0.0], [0.0, 0.1, 0.0], [0.0, 0.02, 0.08]])
+PARENTS = np.array([-1, 0, 1, 2])
+
+
+def box(lo: np.ndarray, hi: np.ndarray, n: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """A closed box from lo to hi, its sides split into an n x n grid (vertices, triangles)."""
+    verts, faces = [], []
+    t = np.linspace(0.0, 1.0, n)
+    for axis in range(3):
+        for side in (0.0, 1.0):
+            u, v = [a for a in range(3) if a != axis]
+            base = len(verts)
+            for i in range(n):
+                for j in range(n):
+                    p = np.empty(3)
+                    p[axis], p[u], p[v] = side, t[i], t[j]
+                    verts.append(lo + p * (hi - lo))
+            for i in range(n - 1):
+                for j in range(n - 1):
+                    a, b, c, d = base + i * n + j, base + (i + 1) * n + j, base + i * n + j + 1, base + (i + 1) * n + j + 1
+                    faces += [(a, b, c), (b, d, c)]
+    return np.asarray(verts), np.asarray(faces)
+
+
+def pieces(spans: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """Separate boxes around the chain, one per (bottom, top) height span, 0.02 apart at least."""
+    verts, faces = [], []
+    for bottom, top in spans:
+        v, f = box(np.array([-0.04, bottom, -0.04]), np.array([0.04, top, 0.04]))
+        faces.append(f + sum(len(x) for x in verts))
+        verts.append(v)
+    return np.concatenate(verts), np.concatenate(faces)
+
+
+def default_skin(verts: np.ndarray, faces: np.ndarray) -> SkinWeights:
+    """The default ATTACH's steps on a procedural mesh: Gaussians of distance (width 0.05),
+    smoothed over the surface, then the loose shells (`bind_loose_input`)."""
+    labels = np.full(len(verts), CHAIN_ROLES.index("other"))
+    roles = np.zeros(len(PARENTS), dtype=np.int64)
+    joints, weights = skin_vertices(verts, labels, np.full(len(verts), 0.05), JOINTS, PARENTS, roles)
+    joints, weights = smooth_weights(joints, weights, faces, len(PARENTS))
+    prepared = SimpleNamespace(input_vertices=verts, input_faces=faces, frame=SimpleNamespace(to_working=lambda p: p))
+    return bind_loose_input(prepared, SkinWeights(joints=joints, weights=weights, labels=labels), JOINTS, PARENTS)
+
+
+def test_each_box_on_one_bone_moves_rigidly_with_it():
+    # a thigh box and a shin box, each well inside its bone's span (the Gaussians alone blend
+    # each box's ends towards the knee)
+    verts, faces = pieces([(0.56, 0.86), (0.14, 0.44)])
+    skin = default_skin(verts, faces)
+    shell = shells(verts, faces)
+    for k, bone in ((0, 0), (1, 1)):
+        rows = shell == k
+        assert np.all(skin.joints[rows, 0] == bone) and np.all(skin.weights[rows, 0] == 1.0)
+        assert np.all(skin.weights[rows, 1:] == 0.0)  # identical rows: the box moves as one
+
+
+def test_a_piece_spanning_a_joint_stays_smooth():
+    # a knee sleeve from mid-thigh to mid-shin: half on each bone, so blended, not rigid
+    verts, faces = pieces([(0.3, 0.7)])
+    skin = default_skin(verts, faces)
+    w_thigh = np.where(skin.joints == 0, skin.weights, 0.0).sum(axis=1)
+    assert w_thigh[verts[:, 1] > 0.65].min() > 0.7 and w_thigh[verts[:, 1] < 0.35].max() < 0.3
+    assert np.any((w_thigh > 0.2) & (w_thigh < 0.8))  # a blend across the knee
+
+
+def test_rigid_shells_picks_the_main_joint_of_each_shell():
+    shell = np.array([0, 0, 0, 1, 1, 1])
+    joints = np.array([[0, 1], [0, 1], [1, 0], [1, 2], [2, 1], [1, 2]], dtype=np.uint16)
+    weights = np.array([[0.9, 0.1], [0.8, 0.2], [0.6, 0.4], [0.5, 0.5], [0.5, 0.5], [0.5, 0.5]], dtype=np.float32)
+    shares = shell_joint_shares(shell, joints, weights, 3)
+    assert np.allclose(shares.sum(axis=1), 1.0) and np.isclose(shares[0, 0], (0.9 + 0.8 + 0.4) / 3)
+    j, w = rigid_shells(shell, joints, weights, 3)
+    assert np.all(j[:3, 0] == 0) and np.all(w[:3, 0] == 1.0) and np.all(w[:3, 1] == 0.0)  # 70 % on joint 0: rigid
+    assert np.array_equal(j[3:], joints[3:]) and np.array_equal(w[3:], weights[3:])  # split between 1 and 2: kept
+
+
+def test_a_mesh_in_one_piece_is_left_alone():
+    shell = np.zeros(3, dtype=np.int64)
+    joints = np.array([[0, 1], [0, 1], [0, 1]], dtype=np.uint16)
+    weights = np.array([[0.9, 0.1], [0.9, 0.1], [0.9, 0.1]], dtype=np.float32)
+    j, w = rigid_shells(shell, joints, weights, 2)
+    assert j is joints and w is weights
