@@ -56,19 +56,27 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     # sections are left alone: a chibi head is wider than any torso)
     keep = ~((roles_c[cid] == ROLE_INDEX["spine"]) & (dist > SKIN_THRESHOLDS.trunk_label_reach))
     vid, cid, dist = vid[keep], cid[keep], dist[keep]
-    order = np.lexsort((dist, vid))
-    vid_s, cid_s = vid[order], cid[order]
-    first = np.ones(len(vid_s), dtype=bool)
-    first[1:] = vid_s[1:] != vid_s[:-1]
-    touched = vid_s[first]
-    labels[touched] = roles_c[cid_s[first]]
-    sigma[touched] = sigma_c[cid_s[first]]
-    rest = np.setdiff1d(np.arange(nv), touched)
+    winner = _nearest_entry(vid, dist, nv)  # per vertex, its nearest contour's entry (the first of ties)
+    touched = np.flatnonzero(winner < len(vid))
+    labels[touched] = roles_c[cid[winner[touched]]]
+    sigma[touched] = sigma_c[cid[winner[touched]]]
+    rest = np.flatnonzero(winner == len(vid))
     if len(rest) and len(touched):
         _, near = cKDTree(verts[touched]).query(verts[rest])
         labels[rest] = labels[touched[near]]
         sigma[rest] = sigma[touched[near]]
     return labels, sigma
+
+
+def _nearest_entry(vid: np.ndarray, dist: np.ndarray, nv: int) -> np.ndarray:
+    """(nv,) index of each vertex's entry of least `dist` among the entries naming it (the first
+    such entry on a tie, as a stable sort by vertex then distance picks it); len(vid) where none."""
+    best = np.full(nv, np.inf)
+    np.minimum.at(best, vid, dist)
+    ties = np.flatnonzero(dist == best[vid])
+    winner = np.full(nv, len(vid), dtype=np.int64)
+    np.minimum.at(winner, vid[ties], ties)
+    return winner
 
 
 def allowed_bones(bone_roles: np.ndarray, bone_joint_roles: np.ndarray, bone_joint_parent_roles: np.ndarray) -> np.ndarray:
