@@ -71,24 +71,42 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
     for c in range(1, n):
         if usable[c]:
             children[parents[c]].append(c)
+    src_unit, dst_unit = _unit_rows(mesh_bone, mesh_len), _unit_rows(motion_bone, motion_len)
+    single = {j: k for j, k in _bone_pairs(children, motion_len, src_unit).items() if k >= 0}
+    bones = list(single.values())
+    turned = rotation_between(mesh_bone[bones], motion_bone[bones]) if bones else ()
+    by_joint = dict(zip(single, turned))  # one batched call: the same bits as one call per joint
     q = np.tile(np.eye(3), (n, 1, 1))
     for j in range(n):
         kids = children[j]
         if not kids:
             q[j] = q[parents[j]] if j > 0 else np.eye(3)
-        elif len(kids) == 1:
-            q[j] = rotation_between(mesh_bone[kids[0]], motion_bone[kids[0]])
+        elif j in by_joint:
+            q[j] = by_joint[j]
         else:
-            src = mesh_bone[kids] / mesh_len[kids, None]
-            dst = motion_bone[kids] / motion_len[kids, None]
+            q[j] = _kabsch(src_unit[kids], dst_unit[kids], motion_len[kids])
+    return q
+
+
+def _unit_rows(v: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """Rows of `v` divided by their `length` (rows of zero length give inf/nan: never read)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return v / length[:, None]
+
+
+def _bone_pairs(children: list, motion_len: np.ndarray, src_unit: np.ndarray) -> dict:
+    """Per joint with usable bones: the one child whose bone its alignment turns onto the
+    motion's (its only child, or the longest when its bones do not spread), or -1 (Kabsch)."""
+    out = {}
+    for j, kids in enumerate(children):
+        if len(kids) == 1:
+            out[j] = kids[0]
+        elif kids:
+            src = src_unit[kids]
             spread = np.linalg.matrix_rank(np.cross(src[:1], src[1:]).reshape(-1, 3),
                                            tol=ANIMATE_THRESHOLDS.spread_rank_tol) > 0
-            if spread:
-                q[j] = _kabsch(src, dst, motion_len[kids])
-            else:
-                longest = kids[int(np.argmax(motion_len[kids]))]
-                q[j] = rotation_between(mesh_bone[longest], motion_bone[longest])
-    return q
+            out[j] = -1 if spread else kids[int(np.argmax(motion_len[kids]))]
+    return out
 
 
 def _quats(mats: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.fit.polyline import nearest_on_polyline
+from lazyrig.fit.polyline import nearest_on_polyline_many
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,15 +45,18 @@ class MeshLandmarks:
 
     def nearest_chain_point(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each point, the nearest contour-centroid polyline point of any chain and the
-        contour radius there."""
-        out = np.empty_like(points)
-        rad = np.zeros(len(points))
-        inner, inner_radii = self.inner, self.inner_radii  # built once, not per point and role
-        for i, p in enumerate(points):
-            best, bd, br = p, np.inf, 0.0
-            for role in inner:
-                q, d, r = nearest_on_polyline(inner[role], p, inner_radii[role])
-                if d < bd:
-                    best, bd, br = q, d, r
-            out[i], rad[i] = best, br
+        contour radius there (the first chain on a tie; a point no chain is finitely near, a
+        NaN one, is its own answer with radius 0). All points of a chain at once."""
+        points = np.asarray(points)
+        out, rad = points.copy(), np.zeros(len(points))
+        inner, inner_radii = self.inner, self.inner_radii  # built once, not per role
+        if not inner or len(points) == 0:
+            return out, rad
+        found = [nearest_on_polyline_many(inner[role], points, inner_radii[role]) for role in inner]
+        dist = np.stack([np.where(np.isnan(d), np.inf, d) for _, d, _ in found])  # (roles, P); NaN never wins
+        best = np.argmin(dist, axis=0)
+        cols = np.arange(len(points))
+        hit = dist[best, cols] < np.inf
+        out[hit] = np.stack([q for q, _, _ in found])[best, cols][hit]
+        rad[hit] = np.stack([r for _, _, r in found])[best, cols][hit]
         return out, rad

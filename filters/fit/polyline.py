@@ -34,6 +34,25 @@ def nearest_on_polyline(poly: np.ndarray, p: np.ndarray, radius: np.ndarray) -> 
     return q[i], float(d[i]), float(radius[i] + t[i] * (radius[i + 1] - radius[i]))
 
 
+def nearest_on_polyline_many(poly: np.ndarray, points: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`nearest_on_polyline` of every point (P, 3) at once: nearest points (P, 3), distances (P,)
+    and radii (P,); the same arithmetic element by element, so the same bits."""
+    points = np.asarray(points, dtype=np.float64)
+    if len(poly) == 1:
+        return (np.broadcast_to(poly[0], points.shape).copy(), np.linalg.norm(poly[0][None, :] - points, axis=1),
+                np.full(len(points), float(radius[0])))
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("pij,ij->pi", points[:, None, :] - a[None], ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    q = a[None] + t[:, :, None] * ab[None]
+    d = np.linalg.norm(q - points[:, None, :], axis=2)
+    i = np.argmin(d, axis=1)
+    rows = np.arange(len(points))
+    ti = t[rows, i]
+    return q[rows, i], d[rows, i], radius[i] + ti * (radius[i + 1] - radius[i])
+
+
 def smooth(values: np.ndarray, width: int = 2) -> np.ndarray:
     """Moving average over 2 * width + 1 contours (edges padded), so one noisy contour is no narrowing."""
     if len(values) < 2 * width + 1:

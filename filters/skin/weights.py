@@ -46,16 +46,24 @@ def final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, 
 
 def top_of_rows(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """The (row, joint, weight) entries of n rows as (n, 4) joints and weights: per row the 4
-    largest, ties by joint index, then `final_weights`."""
-    order = np.lexsort((cols, -vals, rows))  # per row: largest first, ties by joint index
-    rows, cols, vals = rows[order], cols[order], vals[order]
-    starts = np.searchsorted(rows, np.arange(n))
-    rank = np.arange(len(rows)) - starts[rows]
-    keep = rank < MAX_INFLUENCES
+    largest, ties by joint index, then `final_weights`. Each row's entries are laid in one
+    padded row of an (n, most entries of a row) table and sorted there (a few entries a row:
+    far cheaper than one sort of all entries by three keys; the same order)."""
+    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+    if len(rows) and np.any(rows[1:] < rows[:-1]):
+        by_row = np.argsort(rows, kind="stable")
+        rows, cols, vals = rows[by_row], cols[by_row], vals[by_row]
+    counts = np.bincount(rows, minlength=n)
+    slot = np.arange(len(rows)) - (np.cumsum(counts) - counts)[rows]
+    value = np.full((n, max(int(counts.max(initial=0)), 1)), -np.inf)
+    joint = np.zeros(value.shape, dtype=np.int64)
+    value[rows, slot], joint[rows, slot] = vals, cols
+    order = np.lexsort((joint, -value), axis=1)[:, :MAX_INFLUENCES]  # per row: largest first, ties by joint index
+    tv, tj = np.take_along_axis(value, order, axis=1), np.take_along_axis(joint, order, axis=1)
     tw = np.zeros((n, MAX_INFLUENCES))
     top = np.zeros((n, MAX_INFLUENCES), dtype=np.int64)
-    tw[rows[keep], rank[keep]] = vals[keep]
-    top[rows[keep], rank[keep]] = cols[keep]
+    real = tv > -np.inf
+    tw[:, : tv.shape[1]], top[:, : tv.shape[1]] = np.where(real, tv, 0.0), np.where(real, tj, 0)
     return final_weights(top, tw)
 
 
