@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import itertools
 import re
+from warnings import catch_warnings, simplefilter
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,7 @@ _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _NAME_FORBIDDEN = re.compile(r"[\s{}]")
 _GLUED_NUMBERS = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[-+]\d")  # "1.5-2.25"
+_PLAIN_NUMBERS = re.compile(r"[0-9eE+\-. \t\r\n]*")  # what a clean frame block holds: `_plain_block` reads it in one pass
 _SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
 # Non-root position channels all below this fraction of the mean bone offset are displacements.
 DISPLACEMENT_FRACTION = 1e-3
@@ -127,17 +129,36 @@ def _clean_frames(lines: list[str], start: int, n_frames: int, n_channels: int) 
     """The (F, C) values when every non-blank line has C finite numbers and there are F of them, else None."""
     parts = []
     for s in range(start, len(lines), FRAME_CHUNK):
-        rows = [r for r in (ln.split() for ln in lines[s : s + FRAME_CHUNK]) if r]
-        if any(len(r) != n_channels for r in rows):
-            return None
-        try:
-            parts.append(np.array(list(itertools.chain.from_iterable(rows)), dtype=np.float64))
-        except ValueError:
-            return None
+        block = lines[s : s + FRAME_CHUNK]
+        values = _plain_block(block, n_channels)
+        if values is None:  # anything but plain decimal numbers: each token as Python's float() reads it
+            rows = [r for r in (ln.split() for ln in block) if r]
+            if any(len(r) != n_channels for r in rows):
+                return None
+            try:
+                values = np.array(list(itertools.chain.from_iterable(rows)), dtype=np.float64)
+            except ValueError:
+                return None
+        parts.append(values.reshape(-1))
     values = np.concatenate(parts) if parts else np.zeros(0)
     if len(values) != n_frames * n_channels or not np.isfinite(values).all():
         return None
     return values.reshape(n_frames, n_channels)
+
+
+def _plain_block(block: list[str], n_channels: int) -> np.ndarray | None:
+    """(lines, C) values of frame lines holding only plain decimal numbers, C a line (blank
+    lines skipped), in one np.loadtxt pass (correctly rounded: the bits float() gives); None
+    for anything else, which the token-by-token reading then judges."""
+    if not _PLAIN_NUMBERS.fullmatch("\n".join(block)):
+        return None
+    with catch_warnings():
+        simplefilter("ignore")  # an all-blank block: "input contained no data"
+        try:
+            values = np.loadtxt(block, dtype=np.float64, comments=None, ndmin=2)
+        except ValueError:  # a line of another length, a token such as "1-2" or "."
+            return None
+    return values if values.size == 0 or values.shape[1] == n_channels else None
 
 
 def _parse_frames_checked(lines: list[str], start: int, n_frames: int, n_channels: int,

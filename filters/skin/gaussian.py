@@ -18,12 +18,13 @@ from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(P, B) distance of each point to each segment a_b -> b_b. The closest points and their
     distances are taken one axis at a time ((P, B) planes, not (P, B, 3) stacks), summed in
-    the order np.linalg.norm sums them: the same bits, half the memory traffic."""
+    the order np.linalg.norm sums them; the projections' dot products too, in the order
+    np.einsum("pbk,bk->pb") sums three terms, (x + z) + y: the same bits, no (P, B, 3) array."""
     ab = b - a
     ll = np.einsum("bk,bk->b", ab, ab)
-    ap = points[:, None, :] - a[None, :, :]
-    t = np.einsum("pbk,bk->pb", ap, ab) / np.where(ll > 0, ll, 1.0)
-    del ap
+    x, y, z = ((points[:, k, None] - a[None, :, k]) * ab[:, k] for k in range(3))
+    t = ((x + z) + y) / np.where(ll > 0, ll, 1.0)
+    del x, y, z
     t = np.clip(t, 0.0, 1.0)
     total = None
     for k in range(3):
