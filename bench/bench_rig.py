@@ -10,7 +10,8 @@ not counted; wall time beside it):
                          skeleton where an earlier one did)
   GLB export             gltf_bytes of the rig
 With --cli, the whole `lazyrig rig` command under /usr/bin/time, median of 10: --no-cache and
-cached, CPU and wall seconds and peak RSS.
+cached, CPU and wall seconds and peak RSS, with bytecode allowed (the package compiled once,
+PYTHONDONTWRITEBYTECODE removed from the command's environment), as in a user's install.
 Body: makehuman_base (27k faces); motions: CMU 01_01 walk (2752 frames), CMU pirouette.
 usage: python bench/bench_rig.py [--repeat N] [--cli] [--runs N]
 """
@@ -24,6 +25,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from timing import BYTECODE_NOTE, bytecode_env
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
@@ -148,7 +151,8 @@ def cli(mesh: Path, walk: Path, runs: int) -> None:
     exe = Path(sys.executable).with_name("lazyrig")
     cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "lazyrig.cli"]
     with tempfile.TemporaryDirectory(prefix="lazyrig_bench_rig_") as tmp:
-        env = {**os.environ, "LAZYRIG_CACHE_DIR": str(Path(tmp) / "cache")}
+        env = bytecode_env({**os.environ, "LAZYRIG_CACHE_DIR": str(Path(tmp) / "cache")})
+        print(f"whole command: {BYTECODE_NOTE}")
         rig = [*cmd, "rig", str(mesh), str(walk), "-o", str(Path(tmp) / "out.glb")]
         subprocess.run(rig, env=env, check=True, stdout=subprocess.DEVNULL)  # fills the cache
         for name, argv in (("cli cold", [*rig, "--no-cache"]), ("cli cached", rig)):

@@ -5,7 +5,8 @@
     rig cached      lazyrig rig MESH SMALL.bvh -o OUT.glb   (mesh already in the cache)
     rig cold        the same with --no-cache (the mesh prepared afresh)
 
-each run RUNS times under /usr/bin/time, median printed.
+each run RUNS times under /usr/bin/time, median printed; with bytecode allowed (the package compiled
+once, PYTHONDONTWRITEBYTECODE removed from the commands' environment), as in a user's install.
 usage: python bench/bench_startup.py [--runs N] [--module]   (--module: `python -m lazyrig.cli`, so
 PYTHONPATH may point at another checkout's package for a before/after comparison)
 """
@@ -19,6 +20,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from timing import BYTECODE_NOTE, bytecode_env
 
 TIME = "/usr/bin/time"
 RUNS = 10  # the issue's measure: median of ten runs
@@ -55,7 +58,7 @@ def main() -> int:
         return 2
     cmd = lazyrig_command(args.module)
     with tempfile.TemporaryDirectory(prefix="lazyrig_startup_") as tmp:
-        env = {**os.environ, "LAZYRIG_CACHE_DIR": str(Path(tmp) / "cache")}
+        env = bytecode_env({**os.environ, "LAZYRIG_CACHE_DIR": str(Path(tmp) / "cache")})
         subprocess.run([*cmd, "sample", "-o", str(Path(tmp) / "sample")], env=env, check=True,
                        stdout=subprocess.DEVNULL)
         mesh, bvh = str(Path(tmp) / "sample" / "mannequin.obj"), str(Path(tmp) / "sample" / "walk.bvh")
@@ -64,7 +67,7 @@ def main() -> int:
         subprocess.run(rig, env=env, check=True, stdout=subprocess.DEVNULL)  # fills the cache
         cases = (("help", [*cmd, "--help"], args.runs), ("inspect-motion", [*cmd, "inspect-motion", bvh], args.runs),
                  ("rig cached", rig, args.runs), ("rig cold", [*rig, "--no-cache"], args.runs))
-        print(f"{'command':<16} {'cpu s':>7} {'wall s':>7}  (median of runs, /usr/bin/time)")
+        print(f"{'command':<16} {'cpu s':>7} {'wall s':>7}  (median of runs, /usr/bin/time; {BYTECODE_NOTE})")
         for name, argv, runs in cases:
             cpu, wall = median_of(argv, env, runs)
             print(f"{name:<16} {cpu:>7.3f} {wall:>7.3f}  ({runs} runs)")

@@ -252,7 +252,8 @@ def _keep_inside(prepared: PreparedMesh, marks: MeshLandmarks, pos: np.ndarray, 
     contour's cross-section: open or multi-part meshes) pulled back toward their chain."""
     inside_test = remembered(prepared, "inside_tester", lambda: InsideTester(prepared.work_vertices, prepared.work_faces))
     _, near_d, _ = _near_contour(marks, pos, th)
-    pulled = ~(inside_test(pos) | near_d)
+    pulled = ~near_d
+    pulled[pulled] = ~inside_test(pos[pulled])  # only joints not already within a contour need the ray test
     if pulled.any():
         pos = _pull_inside(inside_test, pos, pulled, marks, th)
     return pos, pulled
