@@ -174,18 +174,23 @@ def _place_shaped(anatomy: MotionAnatomy, marks: MeshLandmarks, pos: np.ndarray,
     its nearest placed ancestor, scaled and turned onto the mesh."""
     pose, par = anatomy.pose, anatomy.parents
     rot = motion_to_working(anatomy)
+    anchors = {}  # shaped joint -> its nearest placed ancestor, in joint order
     for j in range(len(pose)):
         if how[j] >= 0:
             continue
         anchor = int(par[j])
         while how[anchor] < 0:
             anchor = int(par[anchor])
-        src_dir, dst_dir = _direction_pair(anatomy, marks, par, anchor, rot)
-        scale = np.linalg.norm(dst_dir) / max(np.linalg.norm(src_dir), 1e-12)
-        r = rotation_between(src_dir, dst_dir)
-        pos[j] = pos[anchor] + scale * (r @ (rot @ (pose[j] - pose[anchor])))
+        anchors[j] = anchor
         how[j] = SHAPED
         reason[j] = "no fitting candidate (beyond the mesh chain: fingers, toes or face); placed by the motion's shape"
+    if not anchors:
+        return
+    pairs = [_direction_pair(anatomy, marks, par, anchor, rot) for anchor in anchors.values()]
+    turns = rotation_between(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))  # one batched call: the same bits
+    for (j, anchor), (src_dir, dst_dir), r in zip(anchors.items(), pairs, turns):
+        scale = np.linalg.norm(dst_dir) / max(np.linalg.norm(src_dir), 1e-12)
+        pos[j] = pos[anchor] + scale * (r @ (rot @ (pose[j] - pose[anchor])))
 
 
 def place_joints(anatomy: MotionAnatomy, marks: MeshLandmarks) -> tuple[np.ndarray, np.ndarray, list]:
