@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.memo import remembered
 from lazyrig.skin.limits import joint_reach, within_reach
 from lazyrig.skin.loose import shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -16,7 +17,7 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     bone heat's `bind_loose_parts` nothing farther away is pulled: on the Gaussians that fade
     pulled a mannequin's pieces and a figure's fingers off their artist's segments (bench (b))."""
     faces = np.asarray(prepared.input_faces, dtype=np.int64)
-    if _connected(len(prepared.input_vertices), faces):
+    if remembered(prepared, "input_connected", lambda: _connected(len(prepared.input_vertices), faces)):  # mesh only: once
         return skin
     pts = prepared.frame.to_working(prepared.input_vertices)
     shell = shells(pts, faces)
