@@ -146,6 +146,8 @@ class MeshThresholds:
     shoulder_max_extension: float = 2.0  # arm radii from the highest arm section to the shoulder point
     arm_min_cuts: int = 8  # an arm with fewer sections is too short to be an arm
     hanging_hand_above_crotch: float = 0.1  # a hanging arm ending higher above the crotch lost its hand
+    hanging_lobe_above_crotch: float = 0.0  # a hanging arm ending above the crotch is followed on down its hips' side as a lobe
+    # (hands hang to the thighs; the lobe finds nothing where the hand truly ends)
     hanging_distal_descent: float = 0.5  # sine: ... unless its distal third runs less steeply down than this (30 deg): a forearm held out
     neck_min_above_crotch: float = 0.03  # the arms join the body at least this far above the crotch
     root_min_above_crotch: float = 0.02  # the pelvis root sits at least this far above the crotch
