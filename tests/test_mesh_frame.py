@@ -78,14 +78,14 @@ def test_procedural_mannequin_all_poses(pose, tmp_path):
     assert max(d.values()) < 0.03, d
 
 
-@pytest.mark.parametrize("deg,fits", [(5.0, False), (8.0, True)])
-def test_arms_hanging_against_the_body(tmp_path, monkeypatch, deg, fits):
+@pytest.mark.parametrize("deg", [5.0, 8.0])
+def test_arms_hanging_against_the_body(tmp_path, monkeypatch, deg):
     """The mannequin's arms 8 degrees from vertical merge with the torso down to the wrists
     (implicit surface): the fused part is followed as a lobe of the torso section and the GT
-    still lies on the chains. At 5 degrees even the hands touch the hips: a refusal with the
-    reason, never a wrong skeleton."""
+    still lies on the chains. At 5 degrees even the hands touch the hips (once refused: the
+    hand's march walked through the pelvis into a leg): the hand is followed on down as a lobe
+    of the hips' section, and the GT lies on the chains too."""
     import lazyrig.sample as sample
-    from lazyrig.errors import RefusedError
     from mesh_eval import JOINT_CHAIN, chain_points_input, point_polyline_distance
 
     monkeypatch.setitem(sample.body.ARM_ANGLE_FROM_DOWN, "V", deg)
@@ -95,10 +95,6 @@ def test_arms_hanging_against_the_body(tmp_path, monkeypatch, deg, fits):
     finally:
         sample.build_sample.cache_clear()
     _write_obj(tmp_path / "m.obj", s.vertices, s.faces)
-    if not fits:
-        with pytest.raises(RefusedError, match="arm"):
-            prepare_mesh(tmp_path / "m.obj")
-        return
     p = prepare_mesh(tmp_path / "m.obj")
     assert p.pose == "V"
     gt = dict(zip(sample.GT_NAMES, s.joints))
