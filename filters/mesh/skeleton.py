@@ -123,7 +123,7 @@ def _lengthen_arms(mesh: Mesh, store: ContourStore, arms: dict, spine_x: float, 
     """Arms stopping short: an arm of rigid parts that turns at a joint (a robot's forearm
     reaching forward from a separate upper-arm shell) goes on along its next part; an arm
     hanging against the body (fused with it above the elbow or the wrist) is followed as a
-    lobe of the torso section."""
+    lobe of the torso section, and a hand lying against the hips downwards as a lobe of theirs."""
     for side in (1, -1):
         cuts, pd = arms[side]
         if chain_length(cuts) < TOL.arm_leg_ratio_min * leg_len:

@@ -64,7 +64,7 @@ class MeshThresholds:
     combine_radius: float = 2.0  # x r: fingers/toes smaller than this are merged into one section
     sideways_factor: float = 0.75  # x r: a nearest section this far off the prediction is another part
     sideways_min: float = 0.012  # ... or at least this far
-    merge_growth: float = 1.6  # x r: a hand's section this much wider whose centre also jumped sideways merged into the body (fingers splitting stay centred)
+    merge_growth: float = 1.6  # x r: a hand's section this much wider whose centre also jumped towards the midline merged into the body beside it (a robot's forearm shell lies straight ahead)
     axis_turn_cos: float = 0.5  # the axis follows the sections when they turn less than 60 degrees
     axis_keep: float = 0.6  # weight of the old axis when it follows the sections
     axis_follow: float = 0.4  # weight of the sections' direction
