@@ -257,7 +257,7 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
         s_w, c_w, ev_w = min(piece[1], s_hand), th.c_wrist_piece_end, "end of the rigid forearm piece"
     else:
         # beside a fused stretch the profile's edges are no narrowing (the smoothed radius drops into it)
-        profile = np.zeros_like(rad) if wrist is not None or (fused is not None and fused.any()) else rad
+        profile = np.zeros_like(rad) if fused is not None and fused.any() else rad
         s_e, c_e, ev_e = elbow_on_profile(profile, arc, bends, s_sh, s_fore, s_prior, th)
     notes = {f"{tag}_elbow_prior_dev": abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)}
     # the motion's own bone lengths as a check: an upper arm : forearm far from the
