@@ -21,7 +21,10 @@ def remembered(owner: object, key: Hashable, make: Callable[[], T], limit: int |
     """`make()` the first time for (owner, key), the same object afterwards while owner lives.
     `limit`: at most that many keys of this key's kind are kept for the owner (the oldest go),
     so a long-lived process re-matching many motions on one mesh does not grow without bound."""
-    slot = _BY_OWNER.get(owner)
+    try:
+        slot = _BY_OWNER.get(owner)
+    except TypeError:  # an owner without weak references (a plain namespace in a test): nothing is kept
+        return make()
     if slot is None:
         slot = {}
         _BY_OWNER[owner] = slot

@@ -138,7 +138,8 @@ def _lengthen_arms(mesh: Mesh, store: ContourStore, arms: dict, spine_x: float, 
             if extra:
                 cuts = extra[::-1] + cuts
                 arms[side] = (cuts, _proximal_axis(cuts))
-        if cuts[-1].centroid[1] > crotch_y + TOL.hanging_lobe_above_crotch:  # the hand lies against the hips
+        hangs = cuts[-1].centroid[1] < cuts[0].centroid[1]  # a raised arm's hand is above its shoulder
+        if hangs and cuts[-1].centroid[1] > crotch_y + TOL.hanging_lobe_above_crotch:  # the hand lies against the hips
             arms[side] = (cuts + lobe_march(mesh, cuts, side, distal=True), arms[side][1])
 
 
