@@ -77,3 +77,39 @@ def test_forearms_held_forward_are_rigged(tmp_path, monkeypatch, pose):
     print(pose, {k: round(e, 3) for k, e in errs.items()})
     assert np.mean(list(errs.values())) <= ACCURACY_TARGET, errs
     assert max(errs[k] for k in ("l_elbow", "r_elbow", "l_wrist", "r_wrist")) <= ACCURACY_TARGET, errs
+
+
+HIP_BAND = (0.42, 0.58)  # height-1 sample: the pelvis and thigh tops, beside the hanging hands (0.40-0.52)
+HIP_INNER_X = 0.11  # ... inwards of the hands (their inner surface is at 0.14-0.15 of the height)
+
+
+def test_hips_beside_hanging_hands_do_not_follow_the_arms(tmp_path, monkeypatch):
+    """Arms hanging 12 degrees from down, the hands just off the hips: the hips' vertices that
+    no chain's contour labels once followed the nearest bone, the hand's, and tore into spikes
+    when the arms rose (Blender render of the pirouette). No vertex of the hips inwards of the
+    hands carries an arm joint's weight."""
+    from lazyrig.fit.match import fit_skeleton
+    from lazyrig.mesh.prepare import prepare_cached
+    from lazyrig.model.prepared import CHAIN_ROLES
+    from lazyrig.skin.attach import skin_prepared
+
+    def arm_direction(pose: str, side: int) -> np.ndarray:
+        a = np.radians(12.0)
+        return np.array([side * np.sin(a), -np.cos(a), 0.0])
+
+    monkeypatch.setattr(body, "arm_direction", arm_direction)
+    monkeypatch.setattr(sample_pkg, "arm_direction", arm_direction)
+    v, f, _ = sample_pkg.varied_mesh("A", sample_pkg.Proportions())
+    mesh = tmp_path / "hanging.obj"
+    mesh.write_text("\n".join([f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v] + [f"f {a+1} {b+1} {c+1}" for a, b, c in f]) + "\n")
+    prepared = prepare_cached(mesh, tmp_path / "cache")
+    walk = sample_pkg.walk_motion(1.75)
+    fit = fit_skeleton(prepared, walk.skeleton, walk, "walk.bvh")
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
+    y = (v[:, 1] - v[:, 1].min()) / (v[:, 1].max() - v[:, 1].min())
+    hips = (y > HIP_BAND[0]) & (y < HIP_BAND[1]) & (np.abs(v[:, 0]) < HIP_INNER_X)
+    assert hips.sum() > 300
+    roles = np.array([CHAIN_ROLES[r] for r in fit.roles])
+    used = roles[skin.joints[hips]][skin.weights[hips] > 0]
+    arm = np.isin(used, ("left_arm", "right_arm"))
+    assert not arm.any(), f"{arm.sum()} arm influences on the hips"

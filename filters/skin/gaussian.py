@@ -9,7 +9,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from lazyrig.memo import remembered
-from lazyrig.skin.limits import allowed_joints, bone_allowance, vertex_labels
+from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_columns
@@ -45,7 +45,7 @@ def skin_vertices(
     """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = _body_bones(joint_positions, parents)
-    allow = bone_allowance(parents, joint_roles, child, bone_joint)
+    allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
     order = np.argsort(bone_joint, kind="stable")
     bone_joint_s = bone_joint[order]
     p = len(points)
@@ -123,6 +123,10 @@ def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Input vertices in the working frame, each one's body-part label and Gaussian width (from
     its nearest working vertex): they depend on the mesh only, so a re-match reuses them."""
     labels_w, sigma_w = vertex_labels(prepared)
+    skel = prepared.skeleton
+    arm_tops = [skel.positions[c.candidate_ids[0], 1] for c in skel.chains if c.role in ("left_arm", "right_arm") and len(c.candidate_ids)]
+    below = float(min(arm_tops)) - SKIN_THRESHOLDS.trunk_other_below_arms if arm_tops else -np.inf
+    labels_w = trunk_other(labels_w, prepared.work_vertices, prepared.work_faces, below)
     pts = prepared.frame.to_working(prepared.input_vertices)
     _, near = cKDTree(prepared.work_vertices).query(pts)
     return pts, labels_w[near], sigma_w[near]
@@ -132,9 +136,9 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     """The previous ATTACH: Gaussians of distance on every input vertex, smoothed over the surface."""
     pts, labels, sigma = remembered(prepared, "gaussian_labels", lambda: _mesh_labels(prepared))
     joints, weights = skin_vertices(pts, labels, sigma, np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)
-    allowed = allowed_joints(parents, joint_roles)[labels]
+    allowed = with_trunk_other(allowed_joints(parents, joint_roles))[labels]
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
                       lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep))
     joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed, step=step)
-    return SkinWeights(joints=joints, weights=weights, labels=labels.copy())
+    return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))

@@ -68,6 +68,41 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     return labels, sigma
 
 
+ARM_ROLES = (ROLE_INDEX["left_arm"], ROLE_INDEX["right_arm"])
+LEG_ROLES = (ROLE_INDEX["left_leg"], ROLE_INDEX["right_leg"])
+TRUNK_OTHER = len(CHAIN_ROLES)  # not a chain role: an 'other' vertex of the trunk (see trunk_other)
+
+
+def trunk_other(labels: np.ndarray, verts: np.ndarray, faces: np.ndarray, below: float) -> np.ndarray:
+    """Labels with TRUNK_OTHER for the 'other' vertices (no chain's contour: the pelvis between
+    the thighs, the chest under the shoulders) whose nearest labelled vertex over the surface is
+    not an arm's: they may follow every bone but the arms' (`with_trunk_other`), so a hand
+    hanging beside the hips no longer pulls the hips' surface with it. Others stay 'other'."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    free = labels == OTHER
+    if not free.any() or free.all():
+        return labels
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    w = np.linalg.norm(verts[e[:, 0]] - verts[e[:, 1]], axis=1) + SKIN_THRESHOLDS.label_edge_floor
+    graph = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(len(verts), len(verts))).tocsr()
+    _, _, source = dijkstra(graph, directed=False, indices=np.flatnonzero(~free), min_only=True,
+                            return_predecessors=True)
+    out = labels.copy()
+    trunk = free & (source >= 0)
+    trunk[trunk] = ~np.isin(labels[source[trunk]], ARM_ROLES) & (verts[trunk, 1] < below)
+    out[trunk] = TRUNK_OTHER
+    return out
+
+
+def with_trunk_other(allowed: np.ndarray) -> np.ndarray:
+    """(R, X) per-role allowance with a TRUNK_OTHER row appended: what any role but an arm's
+    may follow."""
+    rows = [r for r in range(len(CHAIN_ROLES)) if r not in ARM_ROLES and r != OTHER]
+    return np.vstack([allowed, allowed[rows].any(axis=0, keepdims=True)])
+
+
 def _nearest_entry(vid: np.ndarray, dist: np.ndarray, nv: int) -> np.ndarray:
     """(nv,) index of each vertex's entry of least `dist` among the entries naming it (the first
     such entry on a tie, as a stable sort by vertex then distance picks it); len(vid) where none."""

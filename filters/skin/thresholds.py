@@ -18,6 +18,8 @@ class SkinThresholds:
     sigma_per_radius: float = 0.5  # Gaussian width as a share of the vertex's contour radius
     min_sigma: float = 0.004  # the narrowest Gaussian: thin contours still blend across a joint
     unlabelled_sigma: float = 0.03  # Gaussian width of a vertex when the mesh has no contours
+    trunk_other_below_arms: float = 0.15  # trunk vertices of no chain this far below the arms' attachment may not follow the arms (hips beside hanging hands); the shoulders above may
+    label_edge_floor: float = 1e-9  # added to each edge's length when labels spread over the surface: zero-length edges stay edges
     trunk_label_reach: float = 0.25  # a torso section's faces farther than this from its centre are an arm's (T pose); torsos reach <= 0.21
     mislabel_radii: float = 1.5  # a vertex this many radii farther from its allowed bones than from any is mislabelled
     bone_sampling: float = 0.005  # spacing of the points along the bones in the nearest-bone KD-tree
