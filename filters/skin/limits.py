@@ -69,7 +69,6 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
 
 
 ARM_ROLES = (ROLE_INDEX["left_arm"], ROLE_INDEX["right_arm"])
-LEG_ROLES = (ROLE_INDEX["left_leg"], ROLE_INDEX["right_leg"])
 TRUNK_OTHER = len(CHAIN_ROLES)  # not a chain role: an 'other' vertex of the trunk (see trunk_other)
 
 
