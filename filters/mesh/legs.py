@@ -7,7 +7,7 @@ import numpy as np
 from lazyrig.mesh.contours import Loops
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.tubes import follow, tube_reach
+from lazyrig.mesh.tubes import follow, point_in_loop, tube_reach
 
 
 def _in_plane(loops: Loops, d: np.ndarray) -> np.ndarray:
@@ -104,6 +104,16 @@ def find_legs(loops: Loops, by_level: list, offsets: np.ndarray):
     return best
 
 
+def _joined_loop(loops: Loops, a: int, b: int, ids: np.ndarray) -> int | None:
+    """The loop among `ids` (the level's loops, or the one leg's next loop) that holds both legs'
+    last centres when a leg cannot be followed into it: thin legs entering a wide pelvis from
+    below (a robot's rods), whose centroid lies too far from a leg for a tube's next loop."""
+    for c in ids:
+        if point_in_loop(loops, c, loops.centroid[a]) and point_in_loop(loops, c, loops.centroid[b]):
+            return int(c)
+    return None
+
+
 def legs_to_crotch(loops: Loops, by_level: list, seed_level: int, a: int, b: int) -> tuple[list, list, int]:
     """Up from the seed until both legs reach the same loop: (left path, right path, crotch loop)."""
     up_a = [a]
@@ -113,6 +123,10 @@ def legs_to_crotch(loops: Loops, by_level: list, seed_level: int, a: int, b: int
         ids = by_level[k]
         na = follow(loops, up_a[-1], ids, tube_reach(loops, up_a[-1]))
         nb = follow(loops, up_b[-1], ids, tube_reach(loops, up_b[-1]))
+        if na is None or nb is None:
+            joined = _joined_loop(loops, up_a[-1], up_b[-1], ids if na is None and nb is None else [na if nb is None else nb])
+            if joined is not None:
+                return up_a, up_b, joined
         if na is None or nb is None:
             gaps += 1  # a gap between separately modelled parts, or a hole
             if gaps > TOL.leg_max_gaps:

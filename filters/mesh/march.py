@@ -5,7 +5,7 @@ body stops where the loop suddenly widens (armpit, crotch); marching away stops 
 fingertips, or at the foot for a leg (the sole widens the section)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -138,14 +138,16 @@ def _turn(d: np.ndarray, history: list) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class WiderPart:
-    """The section that ended a march by widening: where, how wide, along which axis, and how
-    far its centre lies from the axis."""
+class PartAhead:
+    """The section that ended a march (`reason`: "wider", "thinner", "midline", "turned",
+    "flattened" as `_stop_reason`; "off" at the prediction where the nearest section jumped
+    sideways, merged into the body): where, how wide, along which axis, how far off it."""
 
     centre: np.ndarray
     radius: float
     axis: np.ndarray
     off_axis: float
+    reason: str
 
 
 def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
@@ -155,8 +157,8 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
 
 
 def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
-                 max_steps: int, stops: MarchStops, combine: bool = False) -> tuple[list[LimbCut], WiderPart | None]:
-    """`march`, also returning the wider part that ended it (None when it ended otherwise)."""
+                 max_steps: int, stops: MarchStops, combine: bool = False) -> tuple[list[LimbCut], PartAhead | None]:
+    """`march`, also returning the part that ended it (`PartAhead`; None when the sections ran out)."""
     d = direction / np.linalg.norm(direction)
     p = start.copy()
     cuts: list[LimbCut] = []
@@ -175,18 +177,16 @@ def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: 
                 break
             continue
         misses = 0
-        if found == "off":
-            break
+        if found == "off":  # the limb merged into a part beside its axis (the body)
+            return cuts, PartAhead(pred, 0.0, d, float("inf"), "off")
         i, chosen = found
         c, r = _measure(loops, i, chosen)
         if stops.inwards_of is not None and r > TOL.merge_growth * r_ref and \
                 abs(p[0] - stops.inwards_of) - abs(c[0] - stops.inwards_of) > max(TOL.sideways_factor * r_ref, TOL.sideways_min):
             break  # the section grew and its centre jumped towards the midline: the hand merged into the body beside it
         reason = _stop_reason(stops, len(cuts), c, r, r_ref, p)
-        if reason == "wider":
-            return cuts, WiderPart(c, r, d, norm(loops.centroid[i] - pred))
         if reason is not None:
-            break
+            return cuts, PartAhead(c, r, d, norm(loops.centroid[i] - pred), reason)
         ids = store.add_loops(loops, 2, [i])
         cuts.append(LimbCut(c, r, int(ids[0])))
         radii.append(r)
@@ -237,13 +237,13 @@ def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: 
     return cuts
 
 
-def _through_wider_parts(mesh: Mesh, store: ContourStore, cuts: list, wider: WiderPart | None, c0: np.ndarray,
+def _through_wider_parts(mesh: Mesh, store: ContourStore, cuts: list, wider: PartAhead | None, c0: np.ndarray,
                          jump: float, combine: bool, inwards_of: float | None = None) -> list:
     """An arm that runs into a much wider part straight ahead (a robot's forearm shell, a
     glove) goes on through it, re-cut with that part's own radius as the reference; at most
     joint_max_parts parts, each centred on the arm's axis (within wider_axis_offset x its radius)."""
     for _ in range(TOL.joint_max_parts):
-        if wider is None or wider.off_axis > TOL.wider_axis_offset * wider.radius:
+        if wider is None or wider.reason != "wider" or wider.off_axis > TOL.wider_axis_offset * wider.radius:
             break
         start = cuts[-1].centroid if cuts else c0
         if inwards_of is not None and abs(start[0] - inwards_of) - abs(wider.centre[0] - inwards_of) > TOL.wider_axis_offset * wider.radius:
@@ -254,6 +254,37 @@ def _through_wider_parts(mesh: Mesh, store: ContourStore, cuts: list, wider: Wid
             break
         cuts = cuts + more
     return cuts
+
+
+def _rod_radii(radii: list) -> list:
+    """The radii of a thin rod's steady stretch: past the leading sections still narrowing into
+    it (more than `rod_spread` x the median), or [] when a later one leaves that spread of it."""
+    med = median(radii) if radii else 0.0
+    k = 0
+    while k < len(radii) and radii[k] > TOL.rod_spread * med:
+        k += 1
+    core = radii[k:]
+    return core if core and med <= TOL.rod_spread * min(core) and max(core) <= TOL.rod_spread * med else []
+
+
+def _through_rod(mesh: Mesh, store: ContourStore, cuts: list, ahead: PartAhead | None, stops: MarchStops) -> list:
+    """A limb whose sections drop to a thin rod on the way to the body (a robot's or a jointed
+    doll's upper arm or thigh) goes on along the rod: sections under `rod_ratio` of the limb's
+    radius, steady (`rod_spread`) for at least `rod_min_cuts`, not thinning again. Otherwise the
+    thinner part is an inner piece of a separately modelled body (a connector 0.5-0.85 x its
+    limb) and the limb ends before it. Tried on a scratch store first, so a refusal keeps nothing."""
+    if ahead is None or ahead.reason != "thinner" or not cuts:
+        return cuts
+    start = cuts[-1].centroid
+    stops = replace(stops, shrink=None)  # the rod's sections narrow from the limb's: its steadiness is checked instead
+    trial, end = march_to_end(mesh, ContourStore(), start, ahead.axis, ahead.radius, max_steps=TOL.proximal_max_steps, stops=stops)
+    rod = _rod_radii([c.radius for c in trial])
+    if (end is not None and end.reason == "thinner") or len(rod) < TOL.rod_min_cuts:
+        return cuts
+    if median(rod) > TOL.rod_ratio * median([c.radius for c in cuts]):
+        return cuts
+    rod_cuts, _ = march_to_end(mesh, store, start, ahead.axis, ahead.radius, max_steps=TOL.proximal_max_steps, stops=stops)
+    return cuts + rod_cuts
 
 
 def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.ndarray, proximal_hint: np.ndarray,
@@ -279,7 +310,8 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
     rise = (TOL.arm_min_rise + min(float(d[1]), 0.0) if raised else TOL.arm_min_rise) if is_arm else TOL.leg_min_rise
     towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline, min_rise=rise,
                               max_rise=float(d[1]) + TOL.raised_arm_flatten if raised else None)
-    prox = march(mesh, store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=towards_body)
+    prox, ahead = march_to_end(mesh, store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=towards_body)
+    prox = _through_rod(mesh, store, prox, ahead, towards_body)
     inwards = midline[0] if is_arm and midline is not None else None
     dist, wider = march_to_end(mesh, store, c0, -d, r0, max_steps=TOL.distal_max_steps,
                                stops=MarchStops(jump=distal_jump, inwards_of=inwards), combine=combine_distal)

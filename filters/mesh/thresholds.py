@@ -73,6 +73,10 @@ class MeshThresholds:
     distal_max_steps: int = 80  # re-cuts away from the body at most (to the fingertips)
     proximal_jump: float = 1.45  # x r: towards the body the limb ends where it widens this much (armpit, crotch)
     proximal_shrink: float = 0.5  # x r: a section this much thinner dived into an inner part
+    rod_ratio: float = 0.4  # x r: ... unless it is a rod this thin (a robot's or doll's limb on a thin rod; limbs of
+    # separately modelled parts narrow to 0.5-0.85 x at their connectors) ...
+    rod_spread: float = 1.6  # ... steady: its sections within this factor of their median, past the narrowing into it ...
+    rod_min_cuts: int = 3  # ... over at least this many sections, and not thinning again (an inner piece would)
     min_steps_before_jump: int = 3  # sections before widening or shrinking can end a march
     arm_min_rise: float = -0.4  # towards the shoulder an arm goes down at most this (sine)
     raised_arm_sine: float = 0.4  # an arm whose axis goes down towards the body more steeply than this (sine) is raised
