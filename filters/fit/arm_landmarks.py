@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.fit.landmark import Landmark
-from lazyrig.fit.polyline import arc_lengths, bend_angles, first_contour, narrowest, point_at_arc, smooth
+from lazyrig.fit.polyline import (arc_lengths, bend_angles, first_contour, narrowest, point_at_arc, rod_end,
+                                   rod_radius, smooth)
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 
 
@@ -136,6 +137,8 @@ def shoulder_landmark(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, mid_x: 
     axis = point_at_arc(arm, arc, s_ahead) - p0
     axis = axis / (np.linalg.norm(axis) or 1.0)
     back = p0 - th.shoulder_back_radii * rad[i0] * axis
+    if rod_radius(rad, arc, th) is not None:  # a mechanical shoulder pivots where the arm's rod leaves the torso
+        return Landmark(back, th.c_shoulder, "top of the arm's thin rod (a mechanical shoulder)")
     # prior: a shoulder sits about 0.1 body heights off the mid-plane, on the arm's chain
     lateral = np.abs(arm[:, 0] - mid_x)
     reach = max(i0 + 1, 1) + int(np.searchsorted(arc[i0:], arc[i0] + th.shoulder_prior_reach))
@@ -152,18 +155,19 @@ def hand_contour(tail: np.ndarray, rad: np.ndarray) -> int:
     return int(past[np.argmax(rad[past])])
 
 
-def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds) -> tuple[float, float, float, str, float]:
+def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds, s_min: float = 0.0) -> tuple[float, float, float, str, float]:
     """(wrist arc position, confidence, hand's arc position, evidence, forearm's end for the
     elbow search): the narrowest contour between the upper arm and the widest contour of the
     arm's distal half (the hand, however long), or past it when that "hand" was a forearm's
-    bulge, or at a cuff's end; then just beyond that contour. The elbow lies before a cuff."""
+    bulge, or at a cuff's end; then just beyond that contour. The elbow lies before a cuff.
+    `s_min`: no wrist before it (past an arm's thin rod, where the forearm reaches its width)."""
     total = arc[-1]
     s0 = arc[first_contour(rad)]
     # No fixed hand length: chibi and mitten hands are as long as the forearm.
     s_last = float(arc[np.flatnonzero(rad > 0)[-1]]) if (rad > 0).any() else total
     tail = np.flatnonzero((arc >= s0 + 0.5 * (s_last - s0)) & (rad > 0))
     s_hand = float(arc[hand_contour(tail, rad)]) if len(tail) else total
-    s_lo = s0 + th.wrist_search_from * (s_hand - s0)
+    s_lo = max(s0 + th.wrist_search_from * (s_hand - s0), s_min)
     s_w, c_w = narrowest(rad, arc, s_lo, s_hand, th)
     evidence = "narrowest contour before the hand"
     later = distal_narrowing(rad, arc, s_w, s_last, th)
@@ -244,17 +248,23 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
         near_fused = np.abs(arc[:, None] - arc[fused][None, :]).min(axis=1) <= th.bend_window
         rad, bends = np.where(fused, 0.0, rad), np.where(near_fused, 0.0, bends)
         wrist = fused_wrist(rad, arc, fused, s_sh, anatomy, tag, th)
-    s_w, c_w, s_hand, ev_w, s_fore = wrist if wrist is not None else wrist_on_profile(rad, arc, th)
+    rod = rod_end(rad, arc, th)
+    # on an arm hung on a thin rod the rod is no wrist's narrowing: the wrist lies past the forearm's widening
+    s_w, c_w, s_hand, ev_w, s_fore = wrist if wrist is not None else \
+        wrist_on_profile(rad, arc, th, 0.0 if rod is None else float(arc[rod.part]))
     upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
     fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
     frac = float(np.clip(upper / max(upper + fore, 1e-12), th.elbow_frac_min, th.elbow_frac_max))
     s_prior = s_sh + frac * (s_w - s_sh)
-    piece = forearm_piece(rad, arc, bends, s_sh, s_hand, th)
+    # an arm's thin rod is its upper arm, not an elbow connector: a forearm piece starts past the rod
+    piece = forearm_piece(rad, arc, bends, s_sh if rod is None else float(arc[rod.pivot]), s_hand, th)
     if piece is not None:
         # a mechanical arm: a thin connector (the elbow) opens into a rigid forearm piece; the
         # wrist is where that piece's steady section ends and the hand's parts begin
         s_e, c_e, ev_e = piece[0], th.c_elbow_connector, "thin connector opening into a rigid forearm piece"
         s_w, c_w, ev_w = min(piece[1], s_hand), th.c_wrist_piece_end, "end of the rigid forearm piece"
+    elif rod is not None and th.elbow_bend_lo <= (arc[rod.pivot] - s_sh) / max(s_w - s_sh, 1e-9) <= th.elbow_bend_hi:
+        s_e, c_e, ev_e = float(arc[rod.pivot]), th.c_joint_ball, "end of the upper arm's thin rod (a mechanical elbow)"
     else:
         # beside a fused stretch the profile's edges are no narrowing (the smoothed radius drops into it)
         profile = np.zeros_like(rad) if fused is not None and fused.any() else rad

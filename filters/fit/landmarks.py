@@ -127,7 +127,7 @@ def _limb_marks(tag: str, chains: dict, radii: dict, leg, hips: np.ndarray, hip_
     leg_role, arm_role = SIDE_ROLES[tag]
     hip = hip_landmark(chains[leg_role], radii[leg_role], leg, hips, hip_h, th)
     marks = {f"{tag}_hip": hip,
-             f"{tag}_knee": knee_landmark(chains[leg_role], leg.heights, hip.point, leg.ankle.point, th),
+             f"{tag}_knee": knee_landmark(chains[leg_role], radii[leg_role], leg, hip.point, leg.ankle.point, th),
              f"{tag}_ankle": leg.ankle, f"{tag}_toe": leg.toe}
     arm, notes = arm_landmarks(chains[arm_role], radii[arm_role], anatomy, tag, mid_x, th, fused.get(arm_role))
     return {**marks, **arm}, notes

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.fit.landmark import Landmark
-from lazyrig.fit.polyline import arc_lengths, first_contour, point_at_arc
+from lazyrig.fit.polyline import arc_lengths, first_contour, point_at_arc, rod_end, rod_radius
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 
 
@@ -47,7 +47,7 @@ def _thigh_top(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, hips_x: float,
         if rad[i] > 0 and abs(leg[i, 0] - hips_x) > 0.5 * rad[i]:
             i0 = i
             break
-    if i0 is not None:
+    if i0 is not None and rod_radius(rad, arc, th) is None:  # a thigh that is a thin rod tops at the rod's start
         leg_r = rad[(rad > 0) & (arc >= arc[i0]) & (arc <= s_turn + 1e-9)]
         if len(leg_r):
             wide = np.flatnonzero((rad >= th.thigh_top_radius * float(np.median(leg_r))) & (arc >= arc[i0]))
@@ -137,9 +137,16 @@ def hip_landmark(leg: np.ndarray, rad: np.ndarray, reading: LegReading, hips: np
     return Landmark(hip, c_hip, evidence)
 
 
-def knee_landmark(leg: np.ndarray, heights: np.ndarray, hip: np.ndarray, ankle: np.ndarray,
+def knee_landmark(leg: np.ndarray, rad: np.ndarray, reading: LegReading, hip: np.ndarray, ankle: np.ndarray,
                   thresholds: FitThresholds = FIT_THRESHOLDS) -> Landmark:
-    """The knee: halfway (height) between hip and ankle, on the leg's polyline."""
+    """The knee: the ball ending the thigh's thin rod on a mechanical leg (between `knee_frac_min`
+    and `knee_frac_max` of the way down from hip to ankle), else halfway (height) between them."""
+    heights = reading.heights
+    end = rod_end(rad, reading.arc, thresholds)
+    if end is not None:
+        frac = (hip[1] - heights[end.pivot]) / max(hip[1] - ankle[1], 1e-12)
+        if thresholds.knee_frac_min <= frac <= thresholds.knee_frac_max:
+            return Landmark(leg[end.pivot].copy(), thresholds.c_joint_ball, "end of the thigh's thin rod (a mechanical knee)")
     k_h = 0.5 * (hip[1] + ankle[1])
     order = np.argsort(heights)
     knee = np.array([np.interp(k_h, heights[order], leg[order, k]) for k in range(3)])

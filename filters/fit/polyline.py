@@ -2,6 +2,8 @@
 points at an arc position, the nearest point, narrowings and bends (MATCH's mesh evidence)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
@@ -95,3 +97,46 @@ def bend_angles(poly: np.ndarray, arc: np.ndarray, window: float) -> np.ndarray:
     ok = (na > 0.5 * window) & (nb > 0.5 * window)
     cos = np.einsum("ij,ij->i", a, b) / np.where(ok, na * nb, 1.0)
     return np.where(ok, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
+
+
+def rod_radius(rad: np.ndarray, arc: np.ndarray, thresholds: FitThresholds = FIT_THRESHOLDS) -> float | None:
+    """The radius of the thin rod the chain starts with (median over `rod_reach` from its first
+    contour, under `rod_ratio` x the chain's median: a mechanical pivot, whose joint is where the
+    rod starts), or None for a limb of anatomical proportions."""
+    th = thresholds
+    has = rad > 0
+    if not has.any():
+        return None
+    i0 = first_contour(rad)
+    rod = float(np.median(rad[has & (arc >= arc[i0]) & (arc <= arc[i0] + th.rod_reach)]))
+    return rod if rod < th.rod_ratio * float(np.median(rad[has])) else None
+
+
+@dataclass(frozen=True)
+class RodEnd:
+    """Where a chain's first thin rod ends (chain indices): the mechanical joint's `pivot` (the
+    ball's widest contour, or the rod's end when it opens into a part that widens on), and
+    `part`, the first widest contour past the rod's end (the next part at its full width)."""
+
+    pivot: int
+    part: int
+
+
+def rod_end(rad: np.ndarray, arc: np.ndarray, thresholds: FitThresholds = FIT_THRESHOLDS) -> RodEnd | None:
+    """The end of a chain's first thin rod (`RodEnd`): the ball's centre where the widening past
+    the rod's end slows below `ball_growth` a section, when within `ball_reach_rods` of it; None
+    when the chain starts with no rod or the rod never ends."""
+    th = thresholds
+    rod = rod_radius(rad, arc, th)
+    if rod is None:
+        return None
+    wide = np.flatnonzero((rad > th.rod_end_growth * rod) & (arc > arc[first_contour(rad)]))
+    if not len(wide):
+        return None
+    k = int(wide[0])
+    while k + 1 < len(rad) and rad[k + 1] >= (1.0 + th.ball_growth) * rad[k] > 0:
+        k += 1  # a ball's profile flattens at its equator, where a shell that swallows it may go on widening
+    pivot = k if arc[k] - arc[int(wide[0])] <= th.ball_reach_rods * rod else int(wide[0])
+    while k + 1 < len(rad) and rad[k + 1] >= rad[k] > 0:
+        k += 1
+    return RodEnd(pivot=pivot, part=k)

@@ -82,6 +82,14 @@ class FitThresholds:
     shoulder_axis_reach: float = 0.08  # the upper arm's axis: from the first arm contour to this far along the chain
     landmark_shoulder_lateral: float = 0.1  # mesh landmark: a shoulder sits about this far off the mid-plane
     shoulder_prior_reach: float = 0.1  # ... searched on the arm chain up to this far past its first contour
+    rod_ratio: float = 0.4  # a limb whose first `rod_reach` of contours is under this x its median radius starts with
+    # a thin rod (a mechanical pivot: robots, jointed dolls); anatomical limbs start at 0.75-1.6 x, gdbot's pieces 0.53+
+    rod_reach: float = 0.04  # ... measured over this arc length from the first contour
+    rod_end_growth: float = 1.5  # the rod ends at the first contour this x wider than the rod's median radius; past it
+    ball_growth: float = 0.05  # ... a ball's centre is where the widening slows below this a section (its equator;
+    # a shell swallowing the ball widens on) ...
+    ball_reach_rods: float = 6.0  # ... within this many rod radii of the rod's end (a ball is ~3 rods in radius: the
+    # robot's centre 2 past, a doll's 4); else the pivot is the rod's end (it opens into a cone)
     wrist_search_from: float = 0.3  # the wrist's narrowing is searched from this fraction of the way to the hand
     wrist_beyond_radii: float = 0.8  # the wrist joint lies this many contour radii beyond the narrowest contour
     fused_hand_share: float = 0.35  # an arm fused with the body whose free part is shorter than this share of the
@@ -131,6 +139,7 @@ class FitThresholds:
     c_hips_root: float = 0.4  # hips below the candidate root (no crotch seen)
     c_hip_fallback: float = 0.35  # a hip placed toward the first leg contour (no thigh seen)
     c_knee: float = 0.6  # a knee halfway between hip and ankle
+    c_joint_ball: float = 0.7  # a knee or elbow at the ball ending a thin rod (a mechanical pivot)
     c_ankle_contour: float = 0.7  # an ankle on its own contour
     c_ankle_hidden: float = 0.5  # an ankle between the last leg contour and the foot's turn
     c_ankle_fallback: float = 0.3  # an ankle at a fixed height
