@@ -3,8 +3,9 @@
 For each body with skeleton_gt.json and each shared motion: mean distance between the fit's
 canonical joints (hips, hip, knee, ankle, shoulder, elbow, wrist, neck; left and right; the
 pairs come from canon.json) and the ground truth's, divided by body height; plus left/right
-swaps (a fitted left joint nearer the right ground truth than the left). Target <= 0.03 on
-every body for every motion, no swaps; moonshot < 0.02.
+swaps (a fitted left joint nearer the right ground truth than the left). Targets: every body
+<= 0.025 on average over the motions and <= 0.03 for every motion, median body <= 0.015, no
+swaps; moonshot < 0.02.
 
 Also printed: the same table's mean for `--match seed` (the paper's own match, no landmark
 snapping: the gain over the paper as a measured column) and the Spearman rank correlation of
@@ -150,6 +151,7 @@ def main(argv=None) -> int:
                 print(f"  {k:11s} {np.mean(v):.4f}  (max {np.max(v):.4f})")
     print(f"worst body x motion mean error: {worst_overall:.4f} (target <= 0.03)")
     if body_means:
+        print(f"worst body mean error (over the motions): {max(body_means):.4f} (target <= 0.025)")
         print(f"median body mean error: {np.median(body_means):.4f} (target <= 0.015)")
     if len(err_all) > 2:
         from scipy.stats import spearmanr
