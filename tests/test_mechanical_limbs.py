@@ -56,7 +56,7 @@ def _mechanical_body(arm_from_down: float):
     return v, f, joints
 
 
-@pytest.mark.parametrize("arm_from_down", [25.0, 45.0])
+@pytest.mark.parametrize("arm_from_down", [25.0, 45.0, 70.0])
 def test_rod_and_ball_limbs_pivot_at_the_rods(tmp_path, arm_from_down):
     """Rigged (thin legs entering a wide pelvis were refused); elbows and knees at the balls
     ending the rods; every joint within target (the shoulders at the rods' tops: their blend
