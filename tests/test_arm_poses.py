@@ -16,8 +16,9 @@ from test_match import ACCURACY_TARGET, _varied_errors
 # the chest above the elbow (8), with the hands against the hips too (3, 5, 7)
 HANGING_ARMS = (3.0, 5.0, 7.0, 8.0)
 HANGING_ARMS_TOL = 0.035  # mean: such a shoulder is read 0.03-0.045 high (the fused upper arm hides the armpit)
-HANGING_ARMS_MAX = 0.08  # any joint: the hips land 0.05-0.075 low where the hands touch the thighs (the leg's
-# re-cuts stop where a hand merges with the thigh: a known gap), the shoulders 0.045 high
+HANGING_ARMS_MAX = 0.06  # any joint: the hips land up to 0.053 low where the hands touch the thighs (the leg's
+# re-cuts stop where a hand merges with the thigh; the crotch is then read straight between the legs: it was
+# 0.074 at 5 degrees), the elbows 0.05 off, the shoulders 0.045 high
 
 
 @pytest.mark.parametrize("angle", HANGING_ARMS)

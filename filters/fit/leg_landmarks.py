@@ -94,6 +94,23 @@ def read_leg(leg: np.ndarray, rad: np.ndarray, hips_x: float, thresholds: FitThr
                       toe=Landmark(leg[-1].copy(), th.c_toe, "end of the leg chain"), arc=arc, heights=heights)
 
 
+def crotch_apex(vertices: np.ndarray, faces: np.ndarray, x: float, z: float) -> float | None:
+    """Height of the lowest surface point straight above (x, z): between the legs, the crotch
+    itself (a ray up from below the feet), or None when nothing lies above."""
+    tri = vertices[faces]
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    # barycentric coordinates of (x, z) in each triangle's projection onto the ground plane
+    det = (b[:, 0] - a[:, 0]) * (c[:, 2] - a[:, 2]) - (c[:, 0] - a[:, 0]) * (b[:, 2] - a[:, 2])
+    ok = np.abs(det) > 1e-15
+    det = np.where(ok, det, 1.0)
+    u = ((x - a[:, 0]) * (c[:, 2] - a[:, 2]) - (c[:, 0] - a[:, 0]) * (z - a[:, 2])) / det
+    v = ((b[:, 0] - a[:, 0]) * (z - a[:, 2]) - (x - a[:, 0]) * (b[:, 2] - a[:, 2])) / det
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1)
+    if not hit.any():
+        return None
+    return float(np.min(a[hit, 1] + u[hit] * (b[hit, 1] - a[hit, 1]) + v[hit] * (c[hit, 1] - a[hit, 1])))
+
+
 def hips_landmark(crotches: list, hips_height: float | None, root_pt: np.ndarray, spine: np.ndarray | None,
                   thresholds: FitThresholds = FIT_THRESHOLDS) -> Landmark:
     """The hips: at `hips_height` when given (a hidden crotch), else above the legs' crotch, else

@@ -66,6 +66,11 @@ class FitThresholds:
     flat_axis: float = 1e-6  # a thigh axis rising less than this (per unit length) is flat
     hip_fallback_lateral: float = 0.75  # no thigh seen: the hip this fraction of the way out to the first leg contour
     thigh_top_radius: float = 0.75  # x the leg's median contour radius: the first contour this wide tops the thigh
+    crotch_apex_min: float = 0.02  # the surface straight above the hips, between the legs, is the crotch when it lies
+    # this far below the thigh tops (their first contours can run up a hip's side: 0.02-0.06 on low-poly bodies;
+    # closer, they sit at the crotch line, where the offsets below were set) ...
+    crotch_apex_reach: float = 0.08  # ... up to this far: further down the ray met something between the legs (a
+    # robot's parts, a dress)
     crotch_max_drop: float = 0.16  # a thigh top further than this below the leg chain's start is no crotch
     ankle_min_height: float = 0.025  # the ankle's contour lies above this height ...
     ankle_max_height: float = 0.14  # ... and below this one
