@@ -40,6 +40,12 @@ class Segments:
         return int(self.plane.shape[0])
 
 
+# Not tuning: tables indexed by a face's corner code (bit i set: corner i is above the plane).
+_CROSSES = np.array([False, True, True, True, True, True, True, False])  # 1 or 2 corners above: the plane cuts it
+_N_ABOVE = np.array([0, 1, 1, 2, 1, 2, 2, 3])  # corners above
+_LONE = np.array([0, 0, 1, 2, 2, 1, 0, 0])  # the corner alone on its side (unused for 0 and 7)
+
+
 def _unit(v) -> np.ndarray:
     """A plane normal scaled to unit length; ValueError for a zero vector."""
     v = np.asarray(v, dtype=np.float64).reshape(3)
@@ -88,17 +94,9 @@ def slice_planes(
     starts = np.cumsum(counts) - counts
     plane = lo[rep] + (np.arange(total) - starts[rep])
     d = offsets[plane]
-    tri = f[rep]  # (P, 3)
-    st = sf[rep] - d[:, None]
-    above = st >= 0
-    n_above = above.sum(axis=1)
-    # The lone vertex is the one on the side with a single member.
-    lone = np.where(n_above == 1, np.argmax(above, axis=1), np.argmax(~above, axis=1))
-    rows = np.arange(total)
-    cols = np.stack([lone, (lone + 1) % 3, (lone + 2) % 3], axis=1)  # lone vertex first, then the face's order
-    abc = tri[rows[:, None], cols]
-    sabc = st[rows[:, None], cols]
-    return _segments_from(v, n, offsets, abc, sabc, n_above, face_ids[rep], plane.astype(np.int64))
+    up = sf[rep] >= d[:, None]
+    code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]
+    return _segments_from(v, n, offsets, _corners(f, sf, rep, code, d), face_ids[rep], plane.astype(np.int64))
 
 
 def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: float, face_subset: np.ndarray) -> Segments:
@@ -109,35 +107,35 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     d = offsets[0]
     face_ids = np.asarray(face_subset, dtype=np.int64)
     f = faces[face_ids]
-    sf = (vertices @ n)[f]
-    s0, s1, s2 = sf[:, 0], sf[:, 1], sf[:, 2]
-    lo = np.minimum(np.minimum(s0, s1), s2)
-    hi = np.maximum(np.maximum(s0, s1), s2)
-    rep = np.flatnonzero((lo < d) & (hi >= d))  # a plane in (min, max]
+    sf = (vertices @ n)[f]  # all vertices at once: cheaper than gathering the subset's corners first
+    up = sf >= d
+    code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]  # elementwise: cheaper than axis sums
+    rep = np.flatnonzero(_CROSSES[code])  # a plane in (min, max]: some corner above, some below
     if rep.size == 0:
         z = np.zeros(0, dtype=np.int64)
         return Segments(n, offsets, z, np.zeros((0, 3)), np.zeros((0, 3)), z, z, z)
-    tri = f[rep]
-    st = sf[rep] - d
-    above = st >= 0
-    a0, a1, a2 = above[:, 0], above[:, 1], above[:, 2]
-    n_above = a0.astype(np.int64) + a1 + a2
-    # The lone vertex: the only one above (one above) or the only one below (two above).
-    single = np.where((n_above == 1)[:, None], above, ~above)
-    lone = np.where(single[:, 0], 0, np.where(single[:, 1], 1, 2))
-    cols = (lone[:, None] + np.arange(3)) % 3  # lone vertex first, then the face's order
-    abc = np.take_along_axis(tri, cols, axis=1)
-    sabc = np.take_along_axis(st, cols, axis=1)
-    return _segments_from(vertices, n, offsets, abc, sabc, n_above, face_ids[rep])
+    corners = _corners(f, sf, rep, code[rep], d)
+    return _segments_from(vertices, n, offsets, corners, face_ids[rep])
 
 
-def _segments_from(v, n, offsets, abc, sabc, n_above, face, plane: np.ndarray | None = None) -> Segments:
-    """Segments from each crossed face's vertices (lone vertex first) and signed distances to
-    its plane (`plane`: each segment's plane index; default all plane 0)."""
-    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
-    sa = sabc[:, 0]
-    ta = sa / (sa - sabc[:, 1])
-    tc = sa / (sa - sabc[:, 2])
+def _corners(f: np.ndarray, sf: np.ndarray, rep: np.ndarray, code: np.ndarray, d) -> tuple:
+    """Of each crossed face rep[i] (its corner code, plane offset d): the vertex ids a, b, c
+    (the lone corner first, then the face's order), their signed distances to the plane and
+    the count of corners above."""
+    lone = _LONE[code]
+    at = 3 * rep + lone
+    nxt = np.where(lone == 2, at - 2, at + 1)
+    last = np.where(lone == 0, at + 2, at - 1)
+    ff, ss = f.reshape(-1), sf.reshape(-1)
+    return ff[at], ff[nxt], ff[last], ss[at] - d, ss[nxt] - d, ss[last] - d, _N_ABOVE[code]
+
+
+def _segments_from(v, n, offsets, corners: tuple, face, plane: np.ndarray | None = None) -> Segments:
+    """Segments from each crossed face's corners (`_corners`: vertices lone first, their signed
+    distances to its plane, corners above; `plane`: each segment's plane index, default 0)."""
+    a, b, c, sa, sb, sc, n_above = corners
+    ta = sa / (sa - sb)
+    tc = sa / (sa - sc)
     pa = v[a]
     q0 = pa + ta[:, None] * (v[b] - pa)  # on edge a-b
     q1 = pa + tc[:, None] * (v[c] - pa)  # on edge a-c

@@ -103,7 +103,10 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
             break
         n = n / np.linalg.norm(n)
         mid = 0.5 * (sample + partner)[keep]
-        plane = MirrorPlane(n, float(np.mean(mid @ n)), np.inf, False)
+        refit = MirrorPlane(n, float(np.mean(mid @ n)), np.inf, False)
+        if np.array_equal(refit.normal, plane.normal) and refit.offset == plane.offset:
+            break  # a fixed point: every further step would pair and refit exactly the same
+        plane = refit
     edge = float(np.median(np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1))) if len(f) else 0.0
     normals = _vertex_normals(v, f)
     off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
