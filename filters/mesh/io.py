@@ -62,25 +62,75 @@ def check_readable(path: Path) -> None:
 _OBJ_FACE_LINE = re.compile(rb"^f[ \t]+([^\r\n#]*)", re.M)
 _OBJ_VERTEX_LINE = re.compile(rb"^v[ \t]", re.M)
 _OBJ_INDEX = re.compile(rb"(-?\d+)(?:/[^\s]*)?")
+_NEWLINE, _SPACE, _TAB, _V, _F = b"\n \tvf"  # file format: the bytes that start OBJ vertex and face lines
+_FACE_BYTES = b"0123456789-/ \t\r\nf"  # file format: every byte a plain face line may hold
+# A face line the block parse could read otherwise than the per-line regex: a token starting
+# with a slash, a sign inside a token or alone, a carriage return not ending the line.
+_OBJ_ODD_FACE = re.compile(rb"(?:^|\s)/|[^\s]-|-(?!\d)|\r(?!\n|\Z)")
 
 
 def _check_obj_indices(path: Path, data: bytes) -> None:
     """Face indices must name existing vertices (pymeshlab crashes on one that does not)."""
-    # bytes.count is ~5x faster than a regex scan on a 15 MB file (same lines: "v " or "v\t"
-    # at the start of a line).
-    n_vertices = data.count(b"\nv ") + data.count(b"\nv\t") + (data[:2] in (b"v ", b"v\t"))
-    faces = b" ".join(_OBJ_FACE_LINE.findall(data))
-    if not faces:
-        return
     try:
-        indices = _face_indices(faces)
+        found = _obj_lines_fast(data)
+        if found is None:
+            n_vertices, indices = _obj_lines_regex(data)
+        else:
+            n_vertices, indices = found
     except OverflowError:  # found by bench/fuzz_mesh_checks.py
         raise InputError(str(path), "a face index is too large for any mesh") from None
+    if indices is None:
+        return
     bad = (indices == 0) | (indices > n_vertices) | (indices < -n_vertices)
     if bad.any():
         first = int(indices[np.argmax(bad)])
         line = _line_of_index(data, first)
         raise InputError(str(path), f"face refers to vertex {first} but the file has {n_vertices} vertices", line)
+
+
+def _obj_lines_regex(data: bytes) -> tuple[int, np.ndarray | None]:
+    """Vertex count and the first index of every face token (None: no faces), by regex."""
+    # bytes.count is ~5x faster than a regex scan on a 15 MB file (same lines: "v " or "v\t"
+    # at the start of a line).
+    n_vertices = data.count(b"\nv ") + data.count(b"\nv\t") + (data[:2] in (b"v ", b"v\t"))
+    faces = b" ".join(_OBJ_FACE_LINE.findall(data))
+    return n_vertices, (_face_indices(faces) if faces else None)
+
+
+def _obj_lines_fast(data: bytes) -> tuple[int, np.ndarray | None] | None:
+    """_obj_lines_regex from line starts found with numpy, the face lines parsed as blocks of
+    consecutive lines; None (use the regex) when a face line holds anything but "f", digits,
+    signs, slashes and blanks (a comment, a stray letter)."""
+    arr = np.frombuffer(data, dtype=np.uint8)
+    starts = np.flatnonzero(arr == _NEWLINE) + 1
+    starts = np.concatenate([[0], starts[starts < len(arr)]]) if len(arr) else starts
+    ends = np.append(starts[1:] - 1, len(arr))  # each line's end (its newline, or the file's end)
+    c1 = arr[np.minimum(starts + 1, max(len(arr) - 1, 0))] if len(arr) else arr
+    blank = ((c1 == _SPACE) | (c1 == _TAB)) & (starts + 1 < len(arr))
+    head = arr[starts] if len(arr) else arr
+    n_vertices = int(np.count_nonzero(blank & (head == _V)))
+    is_face = blank & (head == _F)
+    if not is_face.any():
+        return n_vertices, None
+    edge = np.diff(np.concatenate([[0], is_face.view(np.int8), [0]]))
+    first, stop = np.flatnonzero(edge == 1), np.flatnonzero(edge == -1)  # runs of face lines [first, stop)
+    block = b"\n".join(data[starts[i] : ends[j - 1]] for i, j in zip(first, stop))
+    if block.translate(None, _FACE_BYTES) or block.count(b"f") != int(is_face.sum()):
+        return None
+    if (b"/" in block or b"-" in block or b"\r" in block) and _OBJ_ODD_FACE.search(block):
+        return None
+    if b"/" in block:
+        block = re.sub(rb"/[^\s]*", b"", block)
+    plain = block.translate(None, b"f")
+    nonblank = np.frombuffer(plain, dtype=np.uint8) > _SPACE
+    tokens = int(nonblank[0]) + int(np.count_nonzero(nonblank[1:] & ~nonblank[:-1])) if len(nonblank) else 0
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            indices = np.fromstring(plain, dtype=np.int64, sep=" ")
+    except (ValueError, DeprecationWarning):
+        return None
+    return (n_vertices, indices) if indices.size == tokens and tokens else None
 
 
 def _face_indices(faces: bytes) -> np.ndarray:
