@@ -19,7 +19,6 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +27,8 @@ from lazyrig.mesh.inloop import AXIS_SWITCH_COS, outer_mask, plane_basis, point_
 from lazyrig.mesh.loopgraph import components, gap_pairs
 from lazyrig.mesh.slicing import Segments
 from lazyrig.mesh.vec import norm_rows
+
+_XYZ = np.arange(3)  # not tuning: coordinate offsets of a segment's three bins
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,18 +183,20 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
     mid = 0.5 * (p0 + p1)
     perim = np.bincount(label, weights=length, minlength=n_comp)
     safe = np.where(perim > 0, perim, 1.0)
-    cent = np.stack([np.bincount(label, weights=length * mid[:, i], minlength=n_comp) for i in range(3)], 1) / safe[:, None]
+    # The three coordinates in one bincount (bin 3 c + i sums segment by segment, as a
+    # bincount per coordinate does).
+    label3 = (3 * label[:, None] + _XYZ).reshape(-1)
+    cent = np.bincount(label3, weights=(length[:, None] * mid).reshape(-1), minlength=3 * n_comp).reshape(n_comp, 3)
+    cent /= safe[:, None]
     fallback = perim <= 0  # degenerate loop of zero-length segments: vertex mean
     if fallback.any():
         cnt = np.bincount(label, minlength=n_comp).astype(float)
-        vm = np.stack([np.bincount(label, weights=mid[:, i], minlength=n_comp) for i in range(3)], 1) / np.maximum(cnt, 1)[:, None]
+        vm = np.bincount(label3, weights=mid.reshape(-1), minlength=3 * n_comp).reshape(n_comp, 3) / np.maximum(cnt, 1)[:, None]
         cent[fallback] = vm[fallback]
-    rel0 = p0 - cent[label]
-    rel1 = p1 - cent[label]
-    signed = 0.5 * np.einsum("ij,j->i", cross_rows(rel0, rel1), normal)
+    at = cent[0] if n_comp == 1 else cent[label]  # each segment's loop centre
+    signed = 0.5 * np.einsum("ij,j->i", cross_rows(p0 - at, p1 - at), normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
-    dist = norm_rows(mid - cent[label])
-    radius = np.bincount(label, weights=length * dist, minlength=n_comp) / safe
+    radius = np.bincount(label, weights=length * norm_rows(mid - at), minlength=n_comp) / safe
     radius[fallback] = 0.0
     return perim, cent, area, radius
 
@@ -225,6 +228,13 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     comp_plane = np.zeros(n_comp, dtype=np.int64)
     comp_plane[label] = g.node_plane[g.a]
 
+    if n_comp == 1:  # one loop (most re-cuts): nothing to reorder, nothing nested
+        real = g.face >= 0
+        faces = g.face if real.all() else g.face[real]
+        fields = dict(plane=comp_plane, offset=seg.offsets[comp_plane], centroid=cent, radius=radius, perimeter=perim,
+                      area=area, closed=g.closed, face_ptr=np.array([0, len(faces)], dtype=np.int64), face_ids=faces,
+                      seg_ptr=np.array([0, len(label)], dtype=np.int64), seg_p0=p0, seg_p1=p1, sealed=g.sealed)
+        return Loops(normal=seg.normal, outer=np.ones(1, dtype=bool), **fields)
     order, label, sort_seg = _loop_order(seg.normal, cent, comp_plane, label)
     seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
@@ -233,20 +243,8 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     l_sorted = label[sort_seg][real]
     face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(l_sorted, minlength=n_comp), out=face_ptr[1:])
-    loops = Loops(
-        plane=comp_plane[order],
-        offset=seg.offsets[comp_plane[order]],
-        normal=seg.normal,
-        centroid=cent[order],
-        radius=radius[order],
-        perimeter=perim[order],
-        area=area[order],
-        closed=g.closed[order],
-        face_ptr=face_ptr,
-        face_ids=f_sorted,
-        seg_ptr=seg_ptr,
-        seg_p0=p0[sort_seg],
-        seg_p1=p1[sort_seg],
-        sealed=g.sealed[order],
-    )
-    return dataclasses.replace(loops, outer=outer_mask(loops))
+    fields = dict(plane=comp_plane[order], offset=seg.offsets[comp_plane[order]], centroid=cent[order],
+                  radius=radius[order], perimeter=perim[order], area=area[order], closed=g.closed[order],
+                  face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=p0[sort_seg], seg_p1=p1[sort_seg],
+                  sealed=g.sealed[order])
+    return Loops(normal=seg.normal, outer=outer_mask(Loops(normal=seg.normal, **fields)), **fields)

@@ -33,8 +33,11 @@ def components(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, np.ndarray]:
             if n > SMALL_GRAPH and (nxt == root).all():
                 break
             root = nxt
-    roots, label = np.unique(root, return_inverse=True)
-    return len(roots), label.reshape(-1)
+    # np.unique's inverse without sorting: roots are node ids, ranked by a running count.
+    is_root = np.zeros(n, dtype=bool)
+    is_root[root] = True
+    rank = np.cumsum(is_root) - 1
+    return int(rank[-1]) + 1, rank[root]
 
 
 def gap_pairs(end_pos: np.ndarray, start_pos: np.ndarray, tol: float) -> np.ndarray:
