@@ -26,7 +26,7 @@ import numpy as np
 from lazyrig.mesh.inloop import AXIS_SWITCH_COS, outer_mask, plane_basis, point_in_loop  # noqa: F401  (re-exported)
 from lazyrig.mesh.loopgraph import components, gap_pairs
 from lazyrig.mesh.slicing import Segments
-from lazyrig.mesh.vec import norm_rows
+from lazyrig.mesh.vec import cross_rows, norm_rows
 
 _XYZ = np.arange(3)  # not tuning: coordinate offsets of a segment's three bins
 
@@ -164,17 +164,6 @@ def _graph(seg: Segments, start_node: np.ndarray, end_node: np.ndarray, n_nodes:
     comp_bridged = np.zeros(n_comp, dtype=bool)
     comp_bridged[node_label[bridges[:, 0]]] = True
     return _Graph(a, b, face, node_pos, node_plane, n_comp, node_label[a], ~(comp_open | comp_bridged), ~comp_open)
-
-
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (S, 3) arrays, the same bits as np.cross with less overhead."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    out = np.empty(a.shape)
-    out[:, 0] = a1 * b2 - a2 * b1
-    out[:, 1] = a2 * b0 - a0 * b2
-    out[:, 2] = a0 * b1 - a1 * b0
-    return out
 
 
 def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):

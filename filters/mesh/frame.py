@@ -22,6 +22,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, analyse_family0, front_cue, mass_cue, rotate_family0
+from lazyrig.mesh.vec import face_areas, face_centres
 from lazyrig.model.prepared import BodyFrame
 
 HELPER_AXIS_COS = 0.9  # not tuning: the provisional frame's helper axis is any axis not near up
@@ -36,9 +37,10 @@ class UpChoice:
     score: float
 
 
-def _face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Area of each triangle."""
-    return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+def surface_centroid(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """The area-weighted mean of the face centres."""
+    areas = face_areas(v, f)
+    return (areas[:, None] * face_centres(v, f)).sum(axis=0) / max(areas.sum(), 1e-300)
 
 
 def _single_top(loops: Loops, idx: np.ndarray) -> bool:
@@ -59,15 +61,14 @@ def _axis_cuts(v: np.ndarray, faces: np.ndarray, axis: int, lo: np.ndarray, hi: 
     return join_loops(slice_planes(v, faces, normal, offs), gap_tol=TOL.up_gap_tol * span), offs
 
 
-def find_up_axis(vertices: np.ndarray, faces: np.ndarray) -> UpChoice | None:
+def find_up_axis(vertices: np.ndarray, faces: np.ndarray, centroid: np.ndarray | None = None) -> UpChoice | None:
     """Score each signed axis by legs-at-the-bottom and one-head-at-the-top; None if no axis
-    shows two legs."""
+    shows two legs (`centroid`: the surface centroid when the caller has it)."""
     v = np.asarray(vertices, dtype=np.float64)
     lo, hi = v.min(axis=0), v.max(axis=0)
     ext = hi - lo
     best: UpChoice | None = None
-    areas = _face_areas(v, faces)
-    centroid = (areas[:, None] * v[faces].mean(axis=1)).sum(axis=0) / max(areas.sum(), 1e-300)
+    centroid = surface_centroid(v, faces) if centroid is None else centroid
     for axis in np.flatnonzero(ext >= TOL.up_min_extent * ext.max()):
         span = float(ext[axis])
         loops, offs = _axis_cuts(v, faces, axis, lo, hi, span)
@@ -88,9 +89,9 @@ def find_up_axis(vertices: np.ndarray, faces: np.ndarray) -> UpChoice | None:
     return best
 
 
-def provisional_frame(vertices: np.ndarray, faces: np.ndarray, up: np.ndarray) -> BodyFrame:
+def provisional_frame(vertices: np.ndarray, faces: np.ndarray, up: np.ndarray, centroid: np.ndarray | None = None) -> BodyFrame:
     """Frame with the given up, an arbitrary horizontal basis, origin on the floor below the
-    surface-area centroid, unit = extent along up."""
+    surface-area centroid (`centroid`, when the caller has it), unit = extent along up."""
     up = np.asarray(up, dtype=np.float64)
     up = up / np.linalg.norm(up)
     helper = np.array([0.0, 0.0, 1.0]) if abs(up[2]) < HELPER_AXIS_COS else np.array([0.0, -1.0, 0.0])
@@ -100,8 +101,7 @@ def provisional_frame(vertices: np.ndarray, faces: np.ndarray, up: np.ndarray) -
     rot = np.stack([left, up, front])
     h = vertices @ up
     height = float(h.max() - h.min())
-    areas = _face_areas(vertices, faces)
-    centroid = (areas[:, None] * vertices[faces].mean(axis=1)).sum(axis=0) / max(areas.sum(), 1e-300)
+    centroid = surface_centroid(vertices, faces) if centroid is None else centroid
     origin = centroid - up * (centroid @ up) + up * h.min()
     return BodyFrame(rot, origin, height)
 
@@ -140,10 +140,11 @@ class Orientation:
 
 def orient_body(dv: np.ndarray, df: np.ndarray) -> Orientation:
     """Up axis, provisional frame, family 0 (legs, crotch, torso), facing and the final frame."""
-    up = find_up_axis(dv, df)
+    centroid = surface_centroid(dv, df)
+    up = find_up_axis(dv, df, centroid)
     if up is None:
         raise Refusal("not a standing figure: no axis shows two separate legs at the bottom")
-    prov = provisional_frame(dv, df, np.eye(3)[up.axis] * up.sign)
+    prov = provisional_frame(dv, df, np.eye(3)[up.axis] * up.sign, centroid)
     wv = prov.to_working(dv)
     fam, lateral = analyse_family0(wv, df)
     cue = front_cue(fam)

@@ -15,7 +15,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.slicing import slice_one_plane
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import average, median, norm, norm_rows
+from lazyrig.mesh.vec import average, face_centres, median, norm, norm_rows
 
 
 @dataclass
@@ -31,8 +31,8 @@ class Mesh:
     @classmethod
     def build(cls, v, f):
         """The mesh with its face-centre and vertex trees."""
-        cent = v[f].mean(axis=1)
-        reach = float(np.linalg.norm(v[f] - cent[:, None], axis=2).max()) if len(f) else 0.0
+        cent = face_centres(v, f)
+        reach = float(norm_rows(v[f] - cent[:, None]).max()) if len(f) else 0.0
         return cls(v, f, cKDTree(cent), reach, cKDTree(v))
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.mesh.vec import cross_rows, norm_rows
+
 MIN_NORMAL_LENGTH = 1e-20  # a summed normal shorter than this is degenerate: +up instead
 
 
@@ -11,10 +13,11 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals; isolated or degenerate vertices get +up (0, 1, 0)."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    a = v[f[:, 0]]
+    fn = cross_rows(v[f[:, 1]] - a, v[f[:, 2]] - a)
     idx = f.reshape(-1)
     n = np.stack([np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
+    length = norm_rows(n)[:, None]
     bad = length[:, 0] < MIN_NORMAL_LENGTH
     n = np.where(bad[:, None], np.array([0.0, 1.0, 0.0]), n / np.where(bad[:, None], 1.0, length))
     return n

@@ -32,6 +32,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0
+from lazyrig.mesh.vec import face_areas, face_centres
 
 PARALLEL_EPS = 1e-6  # not tuning: an upper-arm axis this close to parallel with the midline never reaches it
 
@@ -203,8 +204,8 @@ def body_heights(v, f, crotch_y: float, shoulders: dict) -> BodyHeights:
     """Step 3b: neck at the shoulders' mean height; root at the surface centroid's height,
     kept in the lower half of crotch..neck for short torsos (robots, chibi figures)."""
     neck_y = float(np.mean([shoulders[s][1] for s in (1, -1)]))
-    areas = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
-    centroid_y = float((areas * v[f].mean(axis=1)[:, 1]).sum() / max(areas.sum(), 1e-300))
+    areas = face_areas(v, f)
+    centroid_y = float((areas * face_centres(v, f)[:, 1]).sum() / max(areas.sum(), 1e-300))
     if neck_y < crotch_y + TOL.neck_min_above_crotch:
         raise Refusal("the arms join the body below the hips")
     root_y = float(np.clip(centroid_y, crotch_y + TOL.root_min_above_crotch,

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import cross_rows, norm_rows
 
 PARAM_DIGITS = 6  # not tuning: decimals of the plane's numbers in params
 
@@ -60,10 +61,11 @@ class MirrorPlane:
 
 def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals."""
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # area-weighted
+    a = v[f[:, 0]]
+    fn = cross_rows(v[f[:, 1]] - a, v[f[:, 2]] - a)  # area-weighted
     idx = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])  # np.add.at's order (corner 0 of every face, then 1, 2)
     n = np.stack([np.bincount(idx, weights=np.tile(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return n / np.maximum(norm_rows(n)[:, None], 1e-300)
 
 
 def surface_distance(v: np.ndarray, normals: np.ndarray, tree: cKDTree, points: np.ndarray, edge: float) -> np.ndarray:
@@ -107,7 +109,7 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         if np.array_equal(refit.normal, plane.normal) and refit.offset == plane.offset:
             break  # a fixed point: every further step would pair and refit exactly the same
         plane = refit
-    edge = float(np.median(np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1))) if len(f) else 0.0
+    edge = float(np.median(norm_rows(v[f[:, 0]] - v[f[:, 1]]))) if len(f) else 0.0
     normals = _vertex_normals(v, f)
     off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
     residual = float(off.mean())

@@ -1,6 +1,8 @@
 """Small-array versions of numpy helpers the per-cut loops call thousands of times, giving
 the same bits with less call overhead: row norms (np.linalg.norm(x, axis=-1)), vector norms
-(np.linalg.norm(x) of a 1-D x) and medians (np.median of a few values, or of rows)."""
+(np.linalg.norm(x) of a 1-D x) and medians (np.median of a few values, or of rows); and the
+per-face centres and areas of a mesh, as v[f].mean(axis=1) and
+0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1) compute them."""
 from __future__ import annotations
 
 import math
@@ -11,7 +13,10 @@ import numpy as np
 def norm_rows(x: np.ndarray) -> np.ndarray:
     """Euclidean norm along the last axis, as np.linalg.norm(x, axis=-1) computes it."""
     x = np.asarray(x, dtype=np.float64)
-    return np.sqrt(np.add.reduce(x * x, axis=-1))
+    sq = x * x
+    if x.shape[-1:] == (3,):  # the sum in the reduction's order, ((x0 + x1) + x2), without its per-row overhead
+        return np.sqrt(sq[..., 0] + sq[..., 1] + sq[..., 2])
+    return np.sqrt(np.add.reduce(sq, axis=-1))
 
 
 def norm(x: np.ndarray) -> float:
@@ -39,3 +44,25 @@ def average(a, weights, axis: int | None = None):
     if np.any(scl == 0.0):
         raise ZeroDivisionError("Weights sum to zero, can't be normalized")
     return np.multiply(a, w).sum(axis) / scl
+
+
+def face_centres(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """v[f].mean(axis=1): the corners summed in order, then divided by 3 (the same bits)."""
+    return (v[f[:, 0]] + v[f[:, 1]] + v[f[:, 2]]) / 3.0
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (S, 3) arrays, the same bits as np.cross with less overhead."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out = np.empty(a.shape)
+    out[:, 0] = a1 * b2 - a2 * b1
+    out[:, 1] = a2 * b0 - a0 * b2
+    out[:, 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Area of each triangle (the same bits as half the norm of np.cross of two edges)."""
+    a = v[f[:, 0]]
+    return 0.5 * norm_rows(cross_rows(v[f[:, 1]] - a, v[f[:, 2]] - a))
