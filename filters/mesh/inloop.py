@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 
 import numpy as np
 
@@ -25,17 +26,33 @@ def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
     if loops.sealed is not None and not loops.sealed[c]:
         return bool(norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
     u, w = plane_basis(loops.normal)
-    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    ay, by = a @ w, b @ w
+    au, aw, bu, bw = _projections(loops)
+    lo, hi = loops.seg_ptr[c], loops.seg_ptr[c + 1]
+    ay, by = aw[lo:hi], bw[lo:hi]
     py = float(point @ w)
     crosses = (ay > py) != (by > py)
     if not crosses.any():
         return False
-    ax, bx = a[crosses] @ u, b[crosses] @ u
-    t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
+    ay, by = ay[crosses], by[crosses]
+    ax, bx = au[lo:hi][crosses], bu[lo:hi][crosses]
+    t = (py - ay) / (by - ay)
     xi = ax + t * (bx - ax)
     return bool(((xi > float(point @ u)).sum()) % 2 == 1)
+
+
+_PROJECTED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _projections(loops) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every segment end of `loops` in the plane basis (u, w): seg_p0 @ u, seg_p0 @ w,
+    seg_p1 @ u, seg_p1 @ w, computed once per Loops (a row's product does not depend on the
+    other rows, so the bits are those of projecting one loop's rows alone)."""
+    got = _PROJECTED.get(loops)
+    if got is None:
+        u, w = plane_basis(loops.normal)
+        got = (loops.seg_p0 @ u, loops.seg_p0 @ w, loops.seg_p1 @ u, loops.seg_p1 @ w)
+        _PROJECTED[loops] = got
+    return got
 
 
 def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:

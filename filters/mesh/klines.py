@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import norm, norm_rows
 
 FIT_CACHE = 1024  # not tuning: distinct point groups whose fitted segment is remembered
 
@@ -56,14 +57,20 @@ def _fit_points(points: np.ndarray) -> np.ndarray:
     return np.stack([c + t.min() * d, c + t.max() * d])
 
 
+def _dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(x * y).sum(-1) over a last axis of 3, summed in the reduction's order without its overhead."""
+    xy = x * y
+    return xy[..., 0] + xy[..., 1] + xy[..., 2]
+
+
 def segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
     """(n, k) distances from points to segments (k, 2, 3)."""
     a = segments[:, 0][None]
     ab = (segments[:, 1] - segments[:, 0])[None]
     ap = points[:, None, :] - a
-    den = np.maximum((ab * ab).sum(-1), 1e-300)
-    t = np.clip((ap * ab).sum(-1) / den, 0.0, 1.0)
-    return np.linalg.norm(ap - t[..., None] * ab, axis=-1)
+    den = np.maximum(_dot3(ab, ab), 1e-300)
+    t = np.clip(_dot3(ap, ab) / den, 0.0, 1.0)
+    return norm_rows(ap - t[..., None] * ab)
 
 
 def _max_dev(points: np.ndarray, seg: np.ndarray) -> tuple[float, int]:
@@ -88,8 +95,8 @@ def _merged(p: np.ndarray, segs: np.ndarray, labels: np.ndarray, tol: float) -> 
     best = None
     for i in range(len(segs)):
         for j in range(i + 1, len(segs)):
-            gap = np.min(np.linalg.norm(segs[i][:, None] - segs[j][None], axis=-1))
-            if gap > TOL.kline_merge_gap_tols * tol + TOL.kline_merge_gap_share * min(np.linalg.norm(segs[i][1] - segs[i][0]), np.linalg.norm(segs[j][1] - segs[j][0])):
+            gap = norm_rows(segs[i][:, None] - segs[j][None]).min()
+            if gap > TOL.kline_merge_gap_tols * tol + TOL.kline_merge_gap_share * min(norm(segs[i][1] - segs[i][0]), norm(segs[j][1] - segs[j][0])):
                 continue  # far apart: cannot be one straight piece
             union = p[(labels == i) | (labels == j)]
             if len(union) == 0:
