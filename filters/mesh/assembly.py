@@ -82,9 +82,10 @@ def hip_point(cuts: list, crotch_y: float, root_y: float) -> np.ndarray | None:
 def foot_points(mesh: Mesh, ankle: np.ndarray, other_ankle: np.ndarray) -> list[np.ndarray]:
     """Centres of the foot, cut front to back below the ankle (synthetic candidates)."""
     v, f = mesh.v, mesh.f
-    fc = v[f].mean(axis=1)
-    mine = np.linalg.norm((fc - ankle)[:, [0, 2]], axis=1) < np.linalg.norm((fc - other_ankle)[:, [0, 2]], axis=1)
-    sel = np.flatnonzero(mine & (fc[:, 1] < ankle[1]) & (np.linalg.norm((fc - ankle)[:, [0, 2]], axis=1) < TOL.foot_max_reach))
+    fc = mesh.centres if mesh.centres is not None else v[f].mean(axis=1)
+    reach = np.linalg.norm((fc - ankle)[:, [0, 2]], axis=1)
+    mine = reach < np.linalg.norm((fc - other_ankle)[:, [0, 2]], axis=1)
+    sel = np.flatnonzero(mine & (fc[:, 1] < ankle[1]) & (reach < TOL.foot_max_reach))
     if sel.size == 0:
         return []
     z = v[f[sel]].reshape(-1, 3)[:, 2]

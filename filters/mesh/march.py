@@ -27,13 +27,14 @@ class Mesh:
     tree: cKDTree  # face centres
     face_reach: float
     vtree: cKDTree  # vertices
+    centres: np.ndarray | None = None  # face centres (v[f].mean(axis=1))
 
     @classmethod
     def build(cls, v, f):
         """The mesh with its face-centre and vertex trees."""
         cent = face_centres(v, f)
         reach = float(norm_rows(v[f] - cent[:, None]).max()) if len(f) else 0.0
-        return cls(v, f, cKDTree(cent), reach, cKDTree(v))
+        return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)
 
 
 @dataclass

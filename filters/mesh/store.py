@@ -11,16 +11,18 @@ from lazyrig.model.prepared import Contours
 
 @dataclass
 class ContourStore:
-    """Accumulates every contour used (families 0, 1, limb re-cuts) for PreparedMesh.contours."""
+    """Accumulates every contour used (families 0, 1, limb re-cuts) for PreparedMesh.contours:
+    one block of rows per add_loops call, joined once by to_contours."""
 
-    centroids: list = field(default_factory=list)
-    normals: list = field(default_factory=list)
+    centroids: list = field(default_factory=list)  # (k, 3) blocks
+    normals: list = field(default_factory=list)  # (3,) normal of each block
     radius: list = field(default_factory=list)
     perimeter: list = field(default_factory=list)
     area: list = field(default_factory=list)
     closed: list = field(default_factory=list)
-    family: list = field(default_factory=list)
-    faces: list = field(default_factory=list)
+    family: list = field(default_factory=list)  # (family, rows) of each block
+    face_counts: list = field(default_factory=list)  # crossed faces per loop, per block
+    faces: list = field(default_factory=list)  # the loops' crossed faces, one array per block
     offset: list = field(default_factory=list)
     count: int = 0
 
@@ -28,33 +30,39 @@ class ContourStore:
         """Store loops `ids` (all by default) of one family; returns their ids in the store."""
         ids = np.arange(loops.n) if ids is None else np.asarray(ids, dtype=np.int64)
         base = self.count
-        for c in ids:
-            self.centroids.append(loops.centroid[c])
-            self.normals.append(loops.normal)
-            self.radius.append(loops.radius[c])
-            self.perimeter.append(loops.perimeter[c])
-            self.area.append(loops.area[c])
-            self.closed.append(bool(loops.closed[c]))
-            self.family.append(family)
-            self.faces.append(loops.face_ids[loops.face_ptr[c] : loops.face_ptr[c + 1]])
-            self.offset.append(loops.offset[c])
+        self.centroids.append(loops.centroid[ids])
+        self.normals.append(loops.normal)
+        self.radius.append(loops.radius[ids])
+        self.perimeter.append(loops.perimeter[ids])
+        self.area.append(loops.area[ids])
+        self.closed.append(loops.closed[ids].astype(bool))
+        self.family.append((family, len(ids)))
+        start, stop = loops.face_ptr[ids], loops.face_ptr[ids + 1]
+        self.face_counts.append(stop - start)
+        if len(ids) == 1:
+            self.faces.append(loops.face_ids[start[0] : stop[0]])
+        else:
+            self.faces.append(np.concatenate([loops.face_ids[a:b] for a, b in zip(start, stop)]) if len(ids) else
+                              np.zeros(0, np.int64))
+        self.offset.append(loops.offset[ids])
         self.count += len(ids)
         return np.arange(base, self.count)
 
     def to_contours(self) -> Contours:
         """The stored loops as the prepared mesh's arrays (CSR list of crossed faces)."""
         n = self.count
-        lens = np.array([len(x) for x in self.faces], dtype=np.int64)
+        lens = np.concatenate(self.face_counts).astype(np.int64) if n else np.zeros(0, np.int64)
         ptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(lens, out=ptr[1:])
+        rows = [k for _, k in self.family]
         return Contours(
-            centroids=np.array(self.centroids, dtype=np.float64).reshape(-1, 3),
-            normals=np.array(self.normals, dtype=np.float64).reshape(-1, 3),
-            radius=np.array(self.radius, dtype=np.float64),
-            perimeter=np.array(self.perimeter, dtype=np.float64),
-            area=np.array(self.area, dtype=np.float64),
-            closed=np.array(self.closed, dtype=bool),
-            family=np.array(self.family, dtype=np.int64),
+            centroids=np.concatenate(self.centroids).astype(np.float64).reshape(-1, 3) if n else np.zeros((0, 3)),
+            normals=np.repeat(np.array(self.normals, dtype=np.float64).reshape(-1, 3), rows, axis=0),
+            radius=np.concatenate(self.radius).astype(np.float64) if n else np.zeros(0),
+            perimeter=np.concatenate(self.perimeter).astype(np.float64) if n else np.zeros(0),
+            area=np.concatenate(self.area).astype(np.float64) if n else np.zeros(0),
+            closed=np.concatenate(self.closed).astype(bool) if n else np.zeros(0, bool),
+            family=np.repeat(np.array([fam for fam, _ in self.family], dtype=np.int64), rows),
             face_ptr=ptr,
             face_ids=np.concatenate(self.faces).astype(np.int64) if n else np.zeros(0, np.int64),
         )
