@@ -111,7 +111,10 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         plane = refit
     edge = float(np.median(norm_rows(v[f[:, 0]] - v[f[:, 1]]))) if len(f) else 0.0
     normals = _vertex_normals(v, f)
-    off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
+    # With the limbs, every vertex is measured; the sample's rows of that are its own
+    # measurement (each reflected point is paired on its own).
+    every = surface_distance(v, normals, tree, plane.reflect(v), edge) if limb_points else None
+    off = (every[::step] if limb_points else surface_distance(v, normals, tree, plane.reflect(sample), edge)) > TOL.off_mirror
     residual = float(off.mean())
     limbs = {}
     if limb_points:
@@ -120,7 +123,7 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         pts = np.concatenate([np.asarray(limb_points[r], dtype=np.float64) for r in roles])
         owner = np.concatenate([np.full(len(limb_points[r]), i) for i, r in enumerate(roles)])
         _, near = cKDTree(pts).query(v)
-        off_all = surface_distance(v, normals, tree, plane.reflect(v), edge) > TOL.off_mirror
+        off_all = every > TOL.off_mirror
         for limb, pair in LIMBS.items():
             ids = [roles.index(r) for r in pair if r in roles]
             mine = np.isin(owner[near], ids)
