@@ -92,16 +92,14 @@ def leg_pair(loops: Loops, idx: np.ndarray, span: float, center: np.ndarray | No
 
 def find_legs(loops: Loops, by_level: list, offsets: np.ndarray):
     """Seed the two legs: a level near 15 % of height with a clean leg pair."""
-    best = None
-    for k, y in enumerate(offsets):
-        if not TOL.leg_seed_min_y <= y <= TOL.leg_seed_max_y:
-            continue
-        pair = leg_pair(loops, by_level[k], 1.0, np.array([0.0, y, 0.0]))  # origin: below the centroid
-        if pair is not None and (best is None or abs(y - TOL.leg_seed_y) < abs(offsets[best[0]] - TOL.leg_seed_y)):
-            best = (k, pair)
-    if best is None:
-        raise Refusal("found no two separate legs at the bottom")
-    return best
+    # The level nearest leg_seed_y with a pair (the lower level on a tie): levels tried nearest
+    # first, so the first pair found is that one.
+    levels = [k for k, y in enumerate(offsets) if TOL.leg_seed_min_y <= y <= TOL.leg_seed_max_y]
+    for k in sorted(levels, key=lambda k: abs(offsets[k] - TOL.leg_seed_y)):
+        pair = leg_pair(loops, by_level[k], 1.0, np.array([0.0, offsets[k], 0.0]))  # origin: below the centroid
+        if pair is not None:
+            return k, pair
+    raise Refusal("found no two separate legs at the bottom")
 
 
 def legs_to_crotch(loops: Loops, by_level: list, seed_level: int, a: int, b: int) -> tuple[list, list, int]:
