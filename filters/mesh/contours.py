@@ -64,6 +64,8 @@ class Loops:
 def _node_keys(seg: Segments, quantum: float) -> tuple[np.ndarray, np.ndarray]:
     """Keys of the nodes at each segment's start and end: (plane, mesh edge), else (plane, quantised position)."""
     if seg.edge0 is not None:
+        if len(seg.offsets) == 1:  # one plane (the re-cuts): the edge alone is the key, ranked alike
+            return seg.edge0, seg.edge1
         top = np.int64(max(int(seg.edge0.max()), int(seg.edge1.max())) + 1)
         return seg.plane * top + seg.edge0, seg.plane * top + seg.edge1
     q0 = np.round(seg.p0 / quantum).astype(np.int64)
