@@ -29,6 +29,7 @@ from lazyrig.mesh.slicing import Segments
 from lazyrig.mesh.vec import cross_rows, norm_rows
 
 _XYZ = np.arange(3)  # not tuning: coordinate offsets of a segment's three bins
+FEW_SEGMENTS = 512  # not tuning: up to this many segments, one bincount of 3 S bins beats three of S
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,23 +169,28 @@ def _graph(seg: Segments, start_node: np.ndarray, end_node: np.ndarray, n_nodes:
     return _Graph(a, b, face, node_pos, node_plane, n_comp, node_label[a], ~(comp_open | comp_bridged), ~comp_open)
 
 
+def _sums3(label: np.ndarray, x: np.ndarray, n_comp: int) -> np.ndarray:
+    """Per component, the sums of the rows x (S, 3), segment by segment as np.bincount adds
+    them: one bincount over bins 3 c + i for a few segments (fewer calls), one per coordinate
+    for many (cheaper than forming the bins)."""
+    if len(label) > FEW_SEGMENTS:
+        return np.stack([np.bincount(label, weights=x[:, i], minlength=n_comp) for i in range(3)], 1)
+    label3 = (3 * label[:, None] + _XYZ).reshape(-1)
+    return np.bincount(label3, weights=x.reshape(-1), minlength=3 * n_comp).reshape(n_comp, 3)
+
+
 def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):
     """Perimeter, curve centroid, |area| and radius of each component (see the module docstring)."""
     length = norm_rows(p1 - p0)
     mid = 0.5 * (p0 + p1)
     perim = np.bincount(label, weights=length, minlength=n_comp)
     safe = np.where(perim > 0, perim, 1.0)
-    # The three coordinates in one bincount (bin 3 c + i sums segment by segment, as a
-    # bincount per coordinate does).
-    label3 = (3 * label[:, None] + _XYZ).reshape(-1)
-    cent = np.bincount(label3, weights=(length[:, None] * mid).reshape(-1), minlength=3 * n_comp).reshape(n_comp, 3)
-    cent /= safe[:, None]
+    cent = _sums3(label, length[:, None] * mid, n_comp) / safe[:, None]
     fallback = perim <= 0  # degenerate loop of zero-length segments: vertex mean
     if fallback.any():
         cnt = np.bincount(label, minlength=n_comp).astype(float)
-        vm = np.bincount(label3, weights=mid.reshape(-1), minlength=3 * n_comp).reshape(n_comp, 3) / np.maximum(cnt, 1)[:, None]
-        cent[fallback] = vm[fallback]
-    at = cent[0] if n_comp == 1 else cent[label]  # each segment's loop centre
+        cent[fallback] = (_sums3(label, mid, n_comp) / np.maximum(cnt, 1)[:, None])[fallback]
+    at = cent[0] if n_comp == 1 else np.take(cent, label, axis=0)  # each segment's loop centre
     signed = 0.5 * np.einsum("ij,j->i", cross_rows(p0 - at, p1 - at), normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
     radius = np.bincount(label, weights=length * norm_rows(mid - at), minlength=n_comp) / safe
