@@ -42,8 +42,10 @@ class Segments:
 
 # Not tuning: tables indexed by a face's corner code (bit i set: corner i is above the plane).
 _CROSSES = np.array([False, True, True, True, True, True, True, False])  # 1 or 2 corners above: the plane cuts it
-_N_ABOVE = np.array([0, 1, 1, 2, 1, 2, 2, 3])  # corners above
-_LONE = np.array([0, 0, 1, 2, 2, 1, 0, 0])  # the corner alone on its side (unused for 0 and 7)
+# The corners in segment order: the lone corner a (alone on its side), then b and c in the
+# face's order after it with one corner above, or swapped with two above (so that the segment
+# runs from edge a-b to edge a-c with (p1 - p0) x n along the face normal). Unused for 0 and 7.
+_ORDER = np.array([[0, 1, 2], [0, 1, 2], [1, 2, 0], [2, 1, 0], [2, 0, 1], [1, 0, 2], [0, 2, 1], [0, 1, 2]])
 
 
 def _unit(v) -> np.ndarray:
@@ -79,8 +81,8 @@ def slice_planes(
     offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
     if offsets.size > 1 and np.any(np.diff(offsets) < 0):
         raise ValueError("offsets must be ascending")
-    face_ids = np.arange(len(f_all)) if face_subset is None else np.asarray(face_subset, dtype=np.int64)
-    f = f_all[face_ids]
+    face_ids = None if face_subset is None else np.asarray(face_subset, dtype=np.int64)
+    f = f_all if face_ids is None else f_all[face_ids]
     s = v @ n
     sf = s[f]  # (F, 3)
     lo, hi = _plane_range(offsets, sf)
@@ -96,7 +98,8 @@ def slice_planes(
     d = offsets[plane]
     up = sf[rep] >= d[:, None]
     code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]
-    return _segments_from(v, n, offsets, _corners(f, sf, rep, code, d), face_ids[rep], plane.astype(np.int64))
+    face = rep if face_ids is None else face_ids[rep]
+    return _segments_from(v, n, offsets, _corners(f, sf, rep, code, d), face, plane.astype(np.int64))
 
 
 def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: float, face_subset: np.ndarray) -> Segments:
@@ -119,36 +122,27 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
 
 
 def _corners(f: np.ndarray, sf: np.ndarray, rep: np.ndarray, code: np.ndarray, d) -> tuple:
-    """Of each crossed face rep[i] (its corner code, plane offset d): the vertex ids a, b, c
-    (the lone corner first, then the face's order), their signed distances to the plane and
-    the count of corners above."""
-    lone = _LONE[code]
-    at = 3 * rep + lone
-    nxt = np.where(lone == 2, at - 2, at + 1)
-    last = np.where(lone == 0, at + 2, at - 1)
+    """Of each crossed face rep[i] (its corner code, plane offset d): the vertex ids a, b, c in
+    segment order (_ORDER) and their signed distances to the plane."""
+    order = _ORDER[code]
+    base = 3 * rep
+    at, nxt, last = base + order[:, 0], base + order[:, 1], base + order[:, 2]
     ff, ss = f.reshape(-1), sf.reshape(-1)
-    return ff[at], ff[nxt], ff[last], ss[at] - d, ss[nxt] - d, ss[last] - d, _N_ABOVE[code]
+    return ff[at], ff[nxt], ff[last], ss[at] - d, ss[nxt] - d, ss[last] - d
 
 
 def _segments_from(v, n, offsets, corners: tuple, face, plane: np.ndarray | None = None) -> Segments:
-    """Segments from each crossed face's corners (`_corners`: vertices lone first, their signed
-    distances to its plane, corners above; `plane`: each segment's plane index, default 0)."""
-    a, b, c, sa, sb, sc, n_above = corners
-    ta = sa / (sa - sb)
-    tc = sa / (sa - sc)
+    """Segments from each crossed face's corners in segment order (`_corners`) and their signed
+    distances to its plane (`plane`: each segment's plane index, default 0): from edge a-b
+    to edge a-c, which orients them by the face's vertex order (equivalent to (p1 - p0) x n .
+    face normal > 0 but also defined for zero-length segments where a vertex lies on the plane)."""
+    a, b, c, sa, sb, sc = corners
     pa = v[a]
-    q0 = pa + ta[:, None] * (v[b] - pa)  # on edge a-b
-    q1 = pa + tc[:, None] * (v[c] - pa)  # on edge a-c
+    p0 = pa + (sa / (sa - sb))[:, None] * (v[b] - pa)  # on edge a-b
+    p1 = pa + (sa / (sa - sc))[:, None] * (v[c] - pa)  # on edge a-c
     nv = np.int64(len(v))
-    e_ab = np.minimum(a, b) * nv + np.maximum(a, b)
-    e_ac = np.minimum(a, c) * nv + np.maximum(a, c)
-    # Orientation from the face's vertex order (equivalent to (p1 - p0) x n . face normal > 0
-    # but also defined for zero-length segments where a vertex lies on the plane).
-    flip = n_above == 2
-    p0 = np.where(flip[:, None], q1, q0)
-    p1 = np.where(flip[:, None], q0, q1)
-    e0 = np.where(flip, e_ac, e_ab)
-    e1 = np.where(flip, e_ab, e_ac)
+    e0 = np.minimum(a, b) * nv + np.maximum(a, b)
+    e1 = np.minimum(a, c) * nv + np.maximum(a, c)
     plane = np.zeros(len(a), dtype=np.int64) if plane is None else plane
     return Segments(n, offsets, plane, p0, p1, face, e0, e1)
 
