@@ -93,10 +93,13 @@ def _lloyd(p: np.ndarray, segs: np.ndarray, min_points: int) -> tuple[np.ndarray
 def _merged(p: np.ndarray, segs: np.ndarray, labels: np.ndarray, tol: float) -> np.ndarray | None:
     """Segments with the pair whose union one line fits best (within tol) merged; None if no pair fits."""
     best = None
+    # Every pair's nearest endpoints and allowed gap at once (the same numbers pair by pair).
+    gap = norm_rows(segs[:, None, :, None] - segs[None, :, None, :]).min(axis=(2, 3))
+    length = np.array([norm(s[1] - s[0]) for s in segs])
+    allowed = TOL.kline_merge_gap_tols * tol + TOL.kline_merge_gap_share * np.minimum(length[:, None], length[None, :])
     for i in range(len(segs)):
         for j in range(i + 1, len(segs)):
-            gap = norm_rows(segs[i][:, None] - segs[j][None]).min()
-            if gap > TOL.kline_merge_gap_tols * tol + TOL.kline_merge_gap_share * min(norm(segs[i][1] - segs[i][0]), norm(segs[j][1] - segs[j][0])):
+            if gap[i, j] > allowed[i, j]:
                 continue  # far apart: cannot be one straight piece
             union = p[(labels == i) | (labels == j)]
             if len(union) == 0:
