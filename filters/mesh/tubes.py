@@ -5,12 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, join_loops, point_in_loop
-from lazyrig.mesh.inloop import points_in_loops
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import median, norm, norm_rows
-
-FEW_IDS = 3  # not tuning: below this many loops, one crossing test each is cheaper than all at once
 
 
 def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
@@ -38,7 +35,7 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     if len(ids) == 0:
         return None
     p = loops.centroid[prev] if centre is None else centre
-    inside = [c for c in ids if point_in_loop(loops, c, p)] if len(ids) < FEW_IDS else list(ids[points_in_loops(loops, ids, p)])
+    inside = [c for c in ids if point_in_loop(loops, c, p)]
     if inside:
         best = min(inside, key=lambda c: norm(loops.centroid[c] - p))
         if norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
