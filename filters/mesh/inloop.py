@@ -47,11 +47,17 @@ def _projections(loops) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     """Every segment end of `loops` in the plane basis (u, w): seg_p0 @ u, seg_p0 @ w,
     seg_p1 @ u, seg_p1 @ w, computed once per Loops (a row's product does not depend on the
     other rows, so the bits are those of projecting one loop's rows alone)."""
-    got = _PROJECTED.get(loops)
+    try:
+        got = _PROJECTED.get(loops)
+    except TypeError:  # a duck-typed loops object without weak references or a hash: not kept
+        got = None
     if got is None:
         u, w = plane_basis(loops.normal)
         got = (loops.seg_p0 @ u, loops.seg_p0 @ w, loops.seg_p1 @ u, loops.seg_p1 @ w)
-        _PROJECTED[loops] = got
+        try:
+            _PROJECTED[loops] = got
+        except TypeError:
+            pass
     return got
 
 
