@@ -130,6 +130,11 @@ class Motion:
 
     def world_transforms(self, frames: slice | np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (F, J, 3, 3) and positions (F, J, 3) for the chosen frames."""
+        return self._forward(frames, leaf_rotations=True)
+
+    def _forward(self, frames, leaf_rotations: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Forward kinematics; without `leaf_rotations` a joint without children has no world
+        rotation computed (its rows are left unset): only its position is needed."""
         sel = slice(None) if frames is None else frames
         rot = self.rotations[sel]
         trans = self.local_translations()[sel]
@@ -138,15 +143,19 @@ class Motion:
         world_r[:, 0] = rot[:, 0]
         world_p[:, 0] = trans[:, 0]
         parents = self.skeleton.parents
+        has_child = np.zeros(self.skeleton.n_joints, dtype=bool)
+        has_child[parents[parents >= 0]] = True
         for j in range(1, self.skeleton.n_joints):
             p = parents[j]
-            world_r[:, j] = world_r[:, p] @ rot[:, j]
+            if leaf_rotations or has_child[j]:
+                world_r[:, j] = world_r[:, p] @ rot[:, j]
             world_p[:, j] = world_p[:, p] + np.einsum("fab,fb->fa", world_r[:, p], trans[:, j])
         return world_r, world_p
 
     def world_positions(self, frames: slice | np.ndarray | None = None) -> np.ndarray:
-        """World joint positions (F, J, 3) for the chosen frames."""
-        return self.world_transforms(frames)[1]
+        """World joint positions (F, J, 3) for the chosen frames (the leaves' own rotations,
+        which no position depends on, are not computed)."""
+        return self._forward(frames, leaf_rotations=False)[1]
 
 
 def topological_order(parents: np.ndarray) -> list[int]:
