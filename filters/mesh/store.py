@@ -38,12 +38,11 @@ class ContourStore:
         self.closed.append(loops.closed[ids].astype(bool))
         self.family.append((family, len(ids)))
         start, stop = loops.face_ptr[ids], loops.face_ptr[ids + 1]
-        self.face_counts.append(stop - start)
-        if len(ids) == 1:
-            self.faces.append(loops.face_ids[start[0] : stop[0]])
-        else:
-            self.faces.append(np.concatenate([loops.face_ids[a:b] for a, b in zip(start, stop)]) if len(ids) else
-                              np.zeros(0, np.int64))
+        counts = stop - start
+        self.face_counts.append(counts)
+        # The loops' CSR rows of crossed faces, gathered in one index (row i: start[i] .. stop[i]).
+        at = np.arange(int(counts.sum())) + np.repeat(start - (np.cumsum(counts) - counts), counts)
+        self.faces.append(loops.face_ids[at])
         self.offset.append(loops.offset[ids])
         self.count += len(ids)
         return np.arange(base, self.count)
