@@ -30,20 +30,26 @@ class ContourStore:
         """Store loops `ids` (all by default) of one family; returns their ids in the store."""
         ids = np.arange(loops.n) if ids is None else np.asarray(ids, dtype=np.int64)
         base = self.count
-        self.centroids.append(loops.centroid[ids])
+        # One loop (a re-cut): slices instead of gathers.
+        rows = slice(int(ids[0]), int(ids[0]) + 1) if len(ids) == 1 else ids
+        self.centroids.append(loops.centroid[rows])
         self.normals.append(loops.normal)
-        self.radius.append(loops.radius[ids])
-        self.perimeter.append(loops.perimeter[ids])
-        self.area.append(loops.area[ids])
-        self.closed.append(loops.closed[ids].astype(bool))
+        self.radius.append(loops.radius[rows])
+        self.perimeter.append(loops.perimeter[rows])
+        self.area.append(loops.area[rows])
+        self.closed.append(loops.closed[rows])
         self.family.append((family, len(ids)))
-        start, stop = loops.face_ptr[ids], loops.face_ptr[ids + 1]
-        counts = stop - start
-        self.face_counts.append(counts)
-        # The loops' CSR rows of crossed faces, gathered in one index (row i: start[i] .. stop[i]).
-        at = np.arange(int(counts.sum())) + np.repeat(start - (np.cumsum(counts) - counts), counts)
-        self.faces.append(loops.face_ids[at])
-        self.offset.append(loops.offset[ids])
+        if len(ids) == 1:
+            a, b = int(loops.face_ptr[rows.start]), int(loops.face_ptr[rows.stop])
+            self.face_counts.append([b - a])
+            self.faces.append(loops.face_ids[a:b])
+        else:  # the loops' CSR rows of crossed faces, gathered in one index (row i: start[i] .. stop[i])
+            start, stop = loops.face_ptr[ids], loops.face_ptr[ids + 1]
+            counts = stop - start
+            self.face_counts.append(counts)
+            at = np.arange(int(counts.sum())) + np.repeat(start - (np.cumsum(counts) - counts), counts)
+            self.faces.append(loops.face_ids[at])
+        self.offset.append(loops.offset[rows])
         self.count += len(ids)
         return np.arange(base, self.count)
 
