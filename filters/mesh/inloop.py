@@ -23,21 +23,32 @@ def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
     An open curve (loose ends left after bridging) has no inside; for it the test is "within
     0.9 of its radius from its centre", which, unlike a crossing count, does not depend on
     the direction of the test ray (i.e. on how the body is turned)."""
-    if loops.sealed is not None and not loops.sealed[c]:
-        return bool(norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
+    return bool(loops_holding(loops, (c,), point))
+
+
+def loops_holding(loops, ids, point: np.ndarray) -> list:
+    """The ids c (in order) whose loop holds `point`: point_in_loop(loops, c, point) for each,
+    the point's plane coordinates found once."""
     u, w = plane_basis(loops.normal)
     au, aw, bu, bw = _projections(loops)
-    lo, hi = loops.seg_ptr[c], loops.seg_ptr[c + 1]
-    ay, by = aw[lo:hi], bw[lo:hi]
-    py = float(point @ w)
-    crosses = (ay > py) != (by > py)
-    if not crosses.any():
-        return False
-    ay, by = ay[crosses], by[crosses]
-    ax, bx = au[lo:hi][crosses], bu[lo:hi][crosses]
-    t = (py - ay) / (by - ay)
-    xi = ax + t * (bx - ax)
-    return bool(((xi > float(point @ u)).sum()) % 2 == 1)
+    py, px = float(point @ w), float(point @ u)
+    held = []
+    for c in ids:
+        if loops.sealed is not None and not loops.sealed[c]:
+            if norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c]:
+                held.append(c)
+            continue
+        lo, hi = loops.seg_ptr[c], loops.seg_ptr[c + 1]
+        ay, by = aw[lo:hi], bw[lo:hi]
+        crosses = (ay > py) != (by > py)
+        if not crosses.any():
+            continue
+        ay, by = ay[crosses], by[crosses]
+        ax, bx = au[lo:hi][crosses], bu[lo:hi][crosses]
+        xi = ax + (py - ay) / (by - ay) * (bx - ax)
+        if (xi > px).sum() % 2 == 1:
+            held.append(c)
+    return held
 
 
 _PROJECTED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()

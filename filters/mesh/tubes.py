@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.mesh.contours import Loops, join_loops, point_in_loop
+from lazyrig.mesh.contours import Loops, join_loops
+from lazyrig.mesh.inloop import loops_holding
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import median, norm, norm_rows
@@ -35,7 +36,7 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     if len(ids) == 0:
         return None
     p = loops.centroid[prev] if centre is None else centre
-    inside = [c for c in ids if point_in_loop(loops, c, p)]
+    inside = loops_holding(loops, ids, p)
     if inside:
         best = min(inside, key=lambda c: norm(loops.centroid[c] - p))
         if norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
