@@ -55,7 +55,7 @@ _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _NAME_FORBIDDEN = re.compile(r"[\s{}]")
 _GLUED_NUMBERS = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[-+]\d")  # "1.5-2.25"
-_PLAIN_NUMBERS = re.compile(r"[0-9eE+\-. \t\r\n]*")  # what a clean frame block holds: `_plain_block` reads it in one pass
+_PLAIN_BYTES = b"0123456789eE+-. \t\r\n"  # what a clean frame block holds: `_plain_block` reads it in one pass
 _SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
 # Non-root position channels all below this fraction of the mean bone offset are displacements.
 DISPLACEMENT_FRACTION = 1e-3
@@ -150,8 +150,9 @@ def _plain_block(block: list[str], n_channels: int) -> np.ndarray | None:
     """(lines, C) values of frame lines holding only plain decimal numbers, C a line (blank
     lines skipped), in one np.loadtxt pass (correctly rounded: the bits float() gives); None
     for anything else, which the token-by-token reading then judges."""
-    if not _PLAIN_NUMBERS.fullmatch("\n".join(block)):
-        return None
+    text = "\n".join(block)
+    if not text.isascii() or text.encode("ascii").translate(None, _PLAIN_BYTES):
+        return None  # a character outside _PLAIN_BYTES (checked by bytes.translate: no regex scan)
     with catch_warnings():
         simplefilter("ignore")  # an all-blank block: "input contained no data"
         try:
