@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 
 import numpy as np
 
@@ -22,20 +23,53 @@ def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
     An open curve (loose ends left after bridging) has no inside; for it the test is "within
     0.9 of its radius from its centre", which, unlike a crossing count, does not depend on
     the direction of the test ray (i.e. on how the body is turned)."""
-    if loops.sealed is not None and not loops.sealed[c]:
-        return bool(norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c])
+    return bool(loops_holding(loops, (c,), point))
+
+
+def loops_holding(loops, ids, point: np.ndarray) -> list:
+    """The ids c (in order) whose loop holds `point`: point_in_loop(loops, c, point) for each,
+    the point's plane coordinates found once."""
     u, w = plane_basis(loops.normal)
-    a = loops.seg_p0[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    b = loops.seg_p1[loops.seg_ptr[c] : loops.seg_ptr[c + 1]]
-    ay, by = a @ w, b @ w
-    py = float(point @ w)
-    crosses = (ay > py) != (by > py)
-    if not crosses.any():
-        return False
-    ax, bx = a[crosses] @ u, b[crosses] @ u
-    t = (py - ay[crosses]) / (by[crosses] - ay[crosses])
-    xi = ax + t * (bx - ax)
-    return bool(((xi > float(point @ u)).sum()) % 2 == 1)
+    au, aw, bu, bw = _projections(loops)
+    py, px = float(point @ w), float(point @ u)
+    held = []
+    for c in ids:
+        if loops.sealed is not None and not loops.sealed[c]:
+            if norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c]:
+                held.append(c)
+            continue
+        lo, hi = loops.seg_ptr[c], loops.seg_ptr[c + 1]
+        ay, by = aw[lo:hi], bw[lo:hi]
+        crosses = (ay > py) != (by > py)
+        if not crosses.any():
+            continue
+        ay, by = ay[crosses], by[crosses]
+        ax, bx = au[lo:hi][crosses], bu[lo:hi][crosses]
+        xi = ax + (py - ay) / (by - ay) * (bx - ax)
+        if (xi > px).sum() % 2 == 1:
+            held.append(c)
+    return held
+
+
+_PROJECTED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _projections(loops) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every segment end of `loops` in the plane basis (u, w): seg_p0 @ u, seg_p0 @ w,
+    seg_p1 @ u, seg_p1 @ w, computed once per Loops (a row's product does not depend on the
+    other rows, so the bits are those of projecting one loop's rows alone)."""
+    try:
+        got = _PROJECTED.get(loops)
+    except TypeError:  # a duck-typed loops object without weak references or a hash: not kept
+        got = None
+    if got is None:
+        u, w = plane_basis(loops.normal)
+        got = (loops.seg_p0 @ u, loops.seg_p0 @ w, loops.seg_p1 @ u, loops.seg_p1 @ w)
+        try:
+            _PROJECTED[loops] = got
+        except TypeError:
+            pass
+    return got
 
 
 def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:

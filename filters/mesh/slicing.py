@@ -40,6 +40,14 @@ class Segments:
         return int(self.plane.shape[0])
 
 
+# Not tuning: tables indexed by a face's corner code (bit i set: corner i is above the plane).
+_CROSSES = np.array([False, True, True, True, True, True, True, False])  # 1 or 2 corners above: the plane cuts it
+# The corners in segment order: the lone corner a (alone on its side), then b and c in the
+# face's order after it with one corner above, or swapped with two above (so that the segment
+# runs from edge a-b to edge a-c with (p1 - p0) x n along the face normal). Unused for 0 and 7.
+_ORDER = np.array([[0, 1, 2], [0, 1, 2], [1, 2, 0], [2, 1, 0], [2, 0, 1], [1, 0, 2], [0, 2, 1], [0, 1, 2]])
+
+
 def _unit(v) -> np.ndarray:
     """A plane normal scaled to unit length; ValueError for a zero vector."""
     v = np.asarray(v, dtype=np.float64).reshape(3)
@@ -73,8 +81,8 @@ def slice_planes(
     offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
     if offsets.size > 1 and np.any(np.diff(offsets) < 0):
         raise ValueError("offsets must be ascending")
-    face_ids = np.arange(len(f_all)) if face_subset is None else np.asarray(face_subset, dtype=np.int64)
-    f = f_all[face_ids]
+    face_ids = None if face_subset is None else np.asarray(face_subset, dtype=np.int64)
+    f = f_all if face_ids is None else f_all[face_ids]
     s = v @ n
     sf = s[f]  # (F, 3)
     lo, hi = _plane_range(offsets, sf)
@@ -88,17 +96,10 @@ def slice_planes(
     starts = np.cumsum(counts) - counts
     plane = lo[rep] + (np.arange(total) - starts[rep])
     d = offsets[plane]
-    tri = f[rep]  # (P, 3)
-    st = sf[rep] - d[:, None]
-    above = st >= 0
-    n_above = above.sum(axis=1)
-    # The lone vertex is the one on the side with a single member.
-    lone = np.where(n_above == 1, np.argmax(above, axis=1), np.argmax(~above, axis=1))
-    rows = np.arange(total)
-    cols = np.stack([lone, (lone + 1) % 3, (lone + 2) % 3], axis=1)  # lone vertex first, then the face's order
-    abc = tri[rows[:, None], cols]
-    sabc = st[rows[:, None], cols]
-    return _segments_from(v, n, offsets, abc, sabc, n_above, face_ids[rep], plane.astype(np.int64))
+    up = sf[rep] >= d[:, None]
+    code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]
+    face = rep if face_ids is None else face_ids[rep]
+    return _segments_from(v, n, offsets, _corners(f, sf, rep, code, d), face, plane.astype(np.int64))
 
 
 def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: float, face_subset: np.ndarray) -> Segments:
@@ -109,48 +110,39 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     d = offsets[0]
     face_ids = np.asarray(face_subset, dtype=np.int64)
     f = faces[face_ids]
-    sf = (vertices @ n)[f]
-    s0, s1, s2 = sf[:, 0], sf[:, 1], sf[:, 2]
-    lo = np.minimum(np.minimum(s0, s1), s2)
-    hi = np.maximum(np.maximum(s0, s1), s2)
-    rep = np.flatnonzero((lo < d) & (hi >= d))  # a plane in (min, max]
+    sf = (vertices @ n)[f]  # all vertices at once: cheaper than gathering the subset's corners first
+    up = sf >= d
+    code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]  # elementwise: cheaper than axis sums
+    rep = np.flatnonzero(_CROSSES[code])  # a plane in (min, max]: some corner above, some below
     if rep.size == 0:
         z = np.zeros(0, dtype=np.int64)
         return Segments(n, offsets, z, np.zeros((0, 3)), np.zeros((0, 3)), z, z, z)
-    tri = f[rep]
-    st = sf[rep] - d
-    above = st >= 0
-    a0, a1, a2 = above[:, 0], above[:, 1], above[:, 2]
-    n_above = a0.astype(np.int64) + a1 + a2
-    # The lone vertex: the only one above (one above) or the only one below (two above).
-    single = np.where((n_above == 1)[:, None], above, ~above)
-    lone = np.where(single[:, 0], 0, np.where(single[:, 1], 1, 2))
-    cols = (lone[:, None] + np.arange(3)) % 3  # lone vertex first, then the face's order
-    abc = np.take_along_axis(tri, cols, axis=1)
-    sabc = np.take_along_axis(st, cols, axis=1)
-    return _segments_from(vertices, n, offsets, abc, sabc, n_above, face_ids[rep])
+    corners = _corners(f, sf, rep, code[rep], d)
+    return _segments_from(vertices, n, offsets, corners, face_ids[rep])
 
 
-def _segments_from(v, n, offsets, abc, sabc, n_above, face, plane: np.ndarray | None = None) -> Segments:
-    """Segments from each crossed face's vertices (lone vertex first) and signed distances to
-    its plane (`plane`: each segment's plane index; default all plane 0)."""
-    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
-    sa = sabc[:, 0]
-    ta = sa / (sa - sabc[:, 1])
-    tc = sa / (sa - sabc[:, 2])
+def _corners(f: np.ndarray, sf: np.ndarray, rep: np.ndarray, code: np.ndarray, d) -> tuple:
+    """Of each crossed face rep[i] (its corner code, plane offset d): the vertex ids a, b, c in
+    segment order (_ORDER) and their signed distances to the plane."""
+    order = _ORDER[code]
+    base = 3 * rep
+    at, nxt, last = base + order[:, 0], base + order[:, 1], base + order[:, 2]
+    ff, ss = f.reshape(-1), sf.reshape(-1)
+    return ff[at], ff[nxt], ff[last], ss[at] - d, ss[nxt] - d, ss[last] - d
+
+
+def _segments_from(v, n, offsets, corners: tuple, face, plane: np.ndarray | None = None) -> Segments:
+    """Segments from each crossed face's corners in segment order (`_corners`) and their signed
+    distances to its plane (`plane`: each segment's plane index, default 0): from edge a-b
+    to edge a-c, which orients them by the face's vertex order (equivalent to (p1 - p0) x n .
+    face normal > 0 but also defined for zero-length segments where a vertex lies on the plane)."""
+    a, b, c, sa, sb, sc = corners
     pa = v[a]
-    q0 = pa + ta[:, None] * (v[b] - pa)  # on edge a-b
-    q1 = pa + tc[:, None] * (v[c] - pa)  # on edge a-c
+    p0 = pa + (sa / (sa - sb))[:, None] * (v[b] - pa)  # on edge a-b
+    p1 = pa + (sa / (sa - sc))[:, None] * (v[c] - pa)  # on edge a-c
     nv = np.int64(len(v))
-    e_ab = np.minimum(a, b) * nv + np.maximum(a, b)
-    e_ac = np.minimum(a, c) * nv + np.maximum(a, c)
-    # Orientation from the face's vertex order (equivalent to (p1 - p0) x n . face normal > 0
-    # but also defined for zero-length segments where a vertex lies on the plane).
-    flip = n_above == 2
-    p0 = np.where(flip[:, None], q1, q0)
-    p1 = np.where(flip[:, None], q0, q1)
-    e0 = np.where(flip, e_ac, e_ab)
-    e1 = np.where(flip, e_ab, e_ac)
+    e0 = np.minimum(a, b) * nv + np.maximum(a, b)
+    e1 = np.minimum(a, c) * nv + np.maximum(a, c)
     plane = np.zeros(len(a), dtype=np.int64) if plane is None else plane
     return Segments(n, offsets, plane, p0, p1, face, e0, e1)
 
