@@ -97,3 +97,26 @@ def test_a_mesh_in_one_piece_is_left_alone():
     weights = np.array([[0.9, 0.1], [0.9, 0.1], [0.9, 0.1]], dtype=np.float32)
     j, w = rigid_shells(shell, joints, weights, 2)
     assert j is joints and w is weights
+
+
+def test_a_shoe_never_follows_the_other_foot():
+    """Two legs and a right shoe whose inner side reaches nearer the left foot's bone than the
+    right's (feet close together, the shoe unlabelled): the plain Gaussians put that side on the
+    left foot, the loose shells' step takes every left-leg joint off the shoe."""
+    legs = np.array([[0.0, 0.9, 0.0], [0.05, 0.85, 0.0], [0.05, 0.5, 0.0], [0.05, 0.1, 0.0], [0.05, 0.02, 0.08]])
+    joints = np.concatenate([legs, legs[1:] * [-1.0, 1.0, 1.0]])
+    parents = np.array([-1, 0, 1, 2, 3, 0, 5, 6, 7])
+    roles = np.array([CHAIN_ROLES.index(r) for r in ["spine"] + ["left_leg"] * 4 + ["right_leg"] * 4])
+    verts, faces = box(np.array([-0.09, 0.0, -0.04]), np.array([0.015, 0.12, 0.1]))
+    body_v, body_f = box(np.array([-0.1, 0.3, -0.05]), np.array([0.1, 0.95, 0.05]))  # the largest shell, apart
+    verts, faces = np.concatenate([body_v, verts]), np.concatenate([body_f, faces + len(body_v)])
+    labels = np.full(len(verts), CHAIN_ROLES.index("other"))
+    j, w = skin_vertices(verts, labels, np.full(len(verts), 0.02), joints, parents, roles)
+    shoe = np.arange(len(verts)) >= len(body_v)
+    left = (j >= 1) & (j <= 4) & (w > 0)
+    assert left[shoe].any(axis=1).sum() > 10  # the inner side follows the left foot on its own
+    prepared = SimpleNamespace(input_vertices=verts, input_faces=faces, frame=SimpleNamespace(to_working=lambda p: p))
+    skin = bind_loose_input(prepared, SkinWeights(joints=j, weights=w, labels=labels), joints, parents, roles)
+    left = (skin.joints >= 1) & (skin.joints <= 4) & (skin.weights > 0)
+    assert not left[shoe].any()
+    assert np.allclose(skin.weights.sum(axis=1), 1.0, atol=1e-6)

@@ -91,6 +91,41 @@ def test_a_leaf_joint_moves_the_part_beyond_it():
     assert j[0, 0] == 2 and w[0, 0] > 0.99 and j[1, 0] == 1 and w[1, 0] > 0.99
 
 
+def _child_share(pts: np.ndarray, joints: np.ndarray, sigma: float, child: int) -> np.ndarray:
+    """Weight of joint `child` at points skinned to a chain of joints (no labels, no smoothing)."""
+    parents = np.arange(len(joints)) - 1
+    j, w = skin_vertices(pts, np.full(len(pts), CHAIN_ROLES.index("other")), np.full(len(pts), sigma), joints, parents,
+                         np.zeros(len(joints), dtype=np.int64))
+    return np.where(j == child, w, 0).sum(axis=1)
+
+
+def test_the_blend_runs_along_the_bone_at_any_distance_from_it():
+    """Points the same way past a joint blend the same, near the bone or far from it (a thin
+    arm and a thick thigh alike): the Gaussian is of d^2 - d_min^2, x^2 past the joint; the
+    plain distance difference blended the far point over five times longer."""
+    joints = np.array([[0, 0.5, 0], [0, 1.5, 0], [0, 2.5, 0]], dtype=float)
+    pts = np.array([[0.02, 1.55, 0.0], [0.2, 1.55, 0.0]])
+    share = _child_share(pts, joints, 0.1, 1)
+    assert share[0] == pytest.approx(share[1], abs=1e-6) and 0.5 < share[0] < 0.7
+
+
+def test_a_head_past_a_short_leaf_follows_it():
+    """A head joint that is a leaf above a short neck bone: the whole head beyond it follows
+    the head, not half the neck (the distance difference saturates at the leaf's bone length)."""
+    joints = np.array([[0, 0.5, 0], [0, 1.0, 0], [0, 1.05, 0]], dtype=float)
+    pts = np.array([[0.05, 1.3, 0.0], [0.02, 1.2, 0.0]])
+    assert np.all(_child_share(pts, joints, 0.05, 2) > 0.99)
+
+
+def test_a_joint_between_short_bones_blends_within_them():
+    """Where two short bones meet (a neck in two links, a finger) the blend is at most
+    blend_per_bone of the longer one, however thick the part: a point 0.4 of the bone past the
+    joint follows the next bone."""
+    joints = np.array([[0, 0.5, 0], [0, 0.55, 0], [0, 0.6, 0], [0, 0.65, 0]], dtype=float)
+    share = _child_share(np.array([[0.05, 0.57, 0.0]]), joints, 0.05, 1)
+    assert share[0] > 0.9
+
+
 def test_a_root_on_the_floor_owns_no_bone():
     """A rig handle at the floor whose bones run up to the hips and out to the feet (an IK rig)
     moves no vertex: the legs follow their own bones."""

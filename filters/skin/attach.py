@@ -68,5 +68,5 @@ def _skin(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint
         skin = skin_prepared_heat(prepared, joint_positions_work, parents, joint_roles)
     else:
         skin = skin_prepared_gaussian(prepared, joint_positions_work, parents, joint_roles)
-        skin = bind_loose_input(prepared, skin, joint_positions_work, parents)  # rigid pieces; touching shells move together
+        skin = bind_loose_input(prepared, skin, joint_positions_work, parents, joint_roles)  # rigid pieces; touching shells move together
     return rigid_extra_limbs(prepared, skin, np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)

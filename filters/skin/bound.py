@@ -7,12 +7,13 @@ import numpy as np
 from lazyrig.memo import remembered
 from lazyrig.skin.limits import joint_reach, within_reach
 from lazyrig.skin.loose import shells
-from lazyrig.skin.rigid import rigid_shells
+from lazyrig.skin.rigid import one_sided_shells, rigid_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
 
 
-def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarray, parents: np.ndarray) -> SkinWeights:
+def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarray, parents: np.ndarray,
+                     joint_roles: np.ndarray | None = None) -> SkinWeights:
     """The default's loose shells: points of different shells that touch at rest share their
     weights (`weld_touching`), within reach; a mesh in one piece is returned as it is. Unlike
     bone heat's `bind_loose_parts` nothing farther away is pulled: on the Gaussians that fade
@@ -26,7 +27,10 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
         return skin
     parents = np.asarray(parents, dtype=np.int64)
     reach = joint_reach(parents, np.asarray(joint_positions_work, dtype=np.float64))
-    joints, weights = rigid_shells(shell, skin.joints, skin.weights, len(parents))  # a piece on one bone moves rigidly
+    joints, weights = skin.joints, skin.weights
+    if joint_roles is not None:
+        joints, weights = one_sided_shells(shell, joints, weights, joint_roles)  # a shoe never follows the other foot
+    joints, weights = rigid_shells(shell, joints, weights, len(parents))  # a piece on one bone moves rigidly
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents))
     joints, weights = within_reach(joints, weights, reach)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)

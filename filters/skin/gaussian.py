@@ -112,11 +112,26 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarra
         owners = owners_b[starts]
         dj = np.minimum.reduceat(dist, starts, axis=1)  # (P, owners): nearest bone of each joint
         dmin = dj.min(axis=1, keepdims=True)
-        w = np.exp(-0.5 * ((dj - dmin) / sigma[sel, None]) ** 2)
+        length = np.maximum.reduceat(np.linalg.norm(b[bones] - a[bones], axis=1), starts)  # each joint's longest bone
+        w = _falloff(dj, dmin, sigma[sel, None], length)
         top, tw = top_columns(w)
         k = top.shape[1]
         out_j[sel, :k], out_w[sel, :k] = final_weights(owners[top], tw)
     return out_j, out_w
+
+
+def _falloff(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """(P, U) Gaussian weight of each point's joints, exp(-(d_j^2 - d_min^2) / 2 s^2): past a
+    joint by x along a bone that continues its parent's, d_parent^2 - d_child^2 = x^2 at any
+    distance from the axis, so the blend is a Gaussian of width s along the bone (the plain
+    difference d_j - d_min, ~ x^2 / 2r, blended thick parts over longer and stopped growing
+    past a leaf's tip: a head's top kept half its weight on the neck). s: the vertex's width,
+    at most blend_per_bone of the longer of the two joints' bones (`length`, per column), so
+    where short bones meet (neck and head, fingers) the blend stays within them."""
+    near = length[np.argmin(dj, axis=1)]
+    cap = np.maximum(SKIN_THRESHOLDS.blend_per_bone * np.maximum(length[None, :], near[:, None]), SKIN_THRESHOLDS.min_sigma)
+    s = np.minimum(sigma, cap)
+    return np.exp(-0.5 * (dj * dj - dmin * dmin) / (s * s))
 
 
 def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,13 +1,17 @@
 """Rigid parts: a loose shell that lies (almost) wholly on one bone of the skeleton (a robot's
 forearm plate, a helmet, an eye) follows that bone alone, every vertex the same weights, as
 the artists of bodies made of parts skin them; a shell that spans a joint (a sleeve over the
-elbow, a knee cap between thigh and shin) keeps its smooth weights (`rigid_shells`)."""
+elbow, a knee cap between thigh and shin) keeps its smooth weights (`rigid_shells`). A shell
+on one side's limb (a shoe, a glove) never follows the other side's (`one_sided_shells`)."""
 from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import as_sparse
+from lazyrig.skin.weights import as_sparse, top_weights
+
+SIDE_PAIRS = (("left_leg", "right_leg"), ("left_arm", "right_arm"))  # limbs of the two sides
 
 
 def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int) -> np.ndarray:
@@ -35,3 +39,26 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     joints[rows], weights[rows] = 0, 0.0
     joints[rows, 0], weights[rows, 0] = main[shell[rows]], 1.0
     return joints, weights
+
+
+def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A shell of a mesh in pieces whose weight on one side's limb is at least one_side of its
+    weight on both sides' (a right shoe whose inner edge, unlabelled, reaches past the middle to
+    the left foot's bone) drops the other side's joints; a vertex left with none follows the
+    shell's main joint. Shells spanning both sides (trousers, a skirt) are unchanged."""
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    n_joints = len(roles)
+    if len(shell) == 0 or shell.max() == 0:
+        return joints, weights
+    shares = shell_joint_shares(shell, joints, weights, n_joints)
+    drop = np.zeros((len(shares), n_joints), dtype=bool)  # (S, J): joints a shell may not follow
+    for a, b in SIDE_PAIRS:
+        on_a, on_b = roles == ROLE_INDEX[a], roles == ROLE_INDEX[b]
+        sa, sb = shares[:, on_a].sum(axis=1), shares[:, on_b].sum(axis=1)
+        drop |= np.outer(sa >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_b)
+        drop |= np.outer(sb >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_a)
+    hit = drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)
+    if not hit.any():
+        return joints, weights
+    main = np.where(drop, -1.0, shares).argmax(axis=1)
+    return top_weights(as_sparse(joints, weights, n_joints), ~drop[shell], main[shell])

@@ -15,7 +15,8 @@ class SkinThresholds:
     # --- weights of any method
     min_weight: float = 1e-3  # an influence below this share is dropped (the others renormalised)
     # --- Gaussian weights (`skin_prepared_gaussian`)
-    sigma_per_radius: float = 0.5  # Gaussian width as a share of the vertex's contour radius
+    sigma_per_radius: float = 0.5  # Gaussian width (along the bone, of d^2 - d_min^2) as a share of the vertex's contour radius
+    blend_per_bone: float = 0.15  # a joint's blend (Gaussian width) at most this share of the longer bone that meets there: a neck/head or finger blend stays within its short bones (0.25 lost gdbot 0.004 of L1, setting (a))
     min_sigma: float = 0.004  # the narrowest Gaussian: thin contours still blend across a joint
     unlabelled_sigma: float = 0.03  # Gaussian width of a vertex when the mesh has no contours
     trunk_other_below_arms: float = 0.15  # trunk vertices of no chain this far below the arms' attachment may not follow the arms (hips beside hanging hands); the shoulders above may
@@ -56,6 +57,7 @@ class SkinThresholds:
     shell_weld: float = 1e-7  # vertices this close are one point when finding shells
     # --- rigid parts (`lazyrig.skin.rigid`: bodies made of separate pieces)
     rigid_share: float = 0.65  # a shell whose main joint carries this mean share of its weight lies on that bone (0.6 takes mannequiny's joint-spanning pieces off their artist's side)
+    one_side: float = 0.7  # a shell with this share of its limb weight on one side (a shoe, a glove; trousers ~0.5) drops the other side's joints
     # --- metrics (`lazyrig.skin.metrics`)
     pose_angles_deg: tuple[float, ...] = (45.0, 90.0)  # the bends of the fixed pose set, degrees
     parallel_cos: float = 0.9  # a bone this aligned with the facing takes its bend axes from up instead
