@@ -120,3 +120,16 @@ def test_a_shoe_never_follows_the_other_foot():
     left = (skin.joints >= 1) & (skin.joints <= 4) & (skin.weights > 0)
     assert not left[shoe].any()
     assert np.allclose(skin.weights.sum(axis=1), 1.0, atol=1e-6)
+
+
+def test_a_piece_mostly_on_one_bone_but_over_the_joint_stays_smooth():
+    """A knee piece two thirds on the thigh and a third below the knee carries about 0.7 of its
+    weight on the thigh, past rigid_share, yet spans the joint: it keeps smooth weights rather
+    than following the thigh alone (a fitted knee a little off puts a 50/50 piece there)."""
+    verts, faces = pieces([(0.38, 0.88), (0.14, 0.3)])  # and a shin piece: a mesh in pieces
+    skin = default_skin(verts, faces)
+    shares = shell_joint_shares(shells(verts, faces), skin.joints, skin.weights, len(PARENTS))
+    knee_piece = shells(verts, faces) == 0
+    w_thigh = np.where(skin.joints == 0, skin.weights, 0.0).sum(axis=1)[knee_piece]
+    assert shares[0, 0] >= 0.65  # the piece's mean share alone would make it rigid
+    assert w_thigh.min() < 0.3 and w_thigh.max() > 0.9  # smooth: the bottom follows the shin, the top the thigh

@@ -30,7 +30,7 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     joints, weights = skin.joints, skin.weights
     if joint_roles is not None:
         joints, weights = one_sided_shells(shell, joints, weights, joint_roles)  # a shoe never follows the other foot
-    joints, weights = rigid_shells(shell, joints, weights, len(parents))  # a piece on one bone moves rigidly
+    joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents)  # a piece on one bone moves rigidly
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents))
     joints, weights = within_reach(joints, weights, reach)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)

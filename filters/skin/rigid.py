@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.skin.gaussian import _body_bones, _segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, top_weights
 
@@ -24,14 +25,39 @@ def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarra
     return total / np.maximum(total.sum(axis=1, keepdims=True), 1e-300)
 
 
-def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joint_positions: np.ndarray,
+                    parents: np.ndarray) -> np.ndarray:
+    """(S,) whether at least span_share of each shell's vertices lie beyond an end of its main
+    joint's bone (the one nearest the shell's centre): before the joint, or past a child joint
+    (not past a leaf's tip: a hand beyond its wrist's short bone lies on it)."""
+    child, owner, a, b = _body_bones(np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
+    n_shells = int(shell.max()) + 1
+    count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
+    centre = np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
+    if len(a) == 0:
+        return np.zeros(n_shells, dtype=bool)
+    d = np.where(owner[None, :] == main[:, None], _segment_distance(centre, a, b), np.inf)
+    bone = d.argmin(axis=1)
+    has = np.isfinite(d[np.arange(n_shells), bone])
+    ab = (b - a)[bone][shell]
+    t = np.einsum("ij,ij->i", points - a[bone][shell], ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    beyond = (t < 0.0) | ((t > 1.0) & (child[bone] != owner[bone])[shell])
+    return has & (np.bincount(shell, beyond, minlength=n_shells) / count >= SKIN_THRESHOLDS.span_share)
+
+
+def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
+                 joint_positions=None, parents=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
-    its weight moves with that joint alone; other shells and a mesh in one piece are unchanged."""
+    its weight moves with that joint alone, unless (given the points, in the skeleton's frame)
+    it spans a joint (`spanning_shells`: sharp blends put 0.65 of an elbow piece on one side of
+    a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
     main = shares.argmax(axis=1)
     rigid = shares[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
+    if points is not None:
+        rigid &= ~spanning_shells(shell, points, main, joint_positions, parents)
     rows = np.flatnonzero(rigid[shell])
     if len(rows) == 0:
         return joints, weights
