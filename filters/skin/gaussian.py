@@ -1,6 +1,6 @@
 """The Gaussian ATTACH (`skin_prepared_gaussian`, the default method): Gaussians of the distance
-to each bone a vertex's body part may follow, with a width from its contour's radius, then
-smoothed over the surface (`lazyrig.skin.smoothing`)."""
+to each bone a vertex's body part may follow (of d^2 - d_min^2: a blend along the bone, `_falloff`),
+with a width from its contour's radius, then smoothed over the surface (`lazyrig.skin.smoothing`)."""
 from __future__ import annotations
 
 import functools
