@@ -16,7 +16,7 @@ class SkinThresholds:
     min_weight: float = 1e-3  # an influence below this share is dropped (the others renormalised)
     # --- Gaussian weights (`skin_prepared_gaussian`)
     sigma_per_radius: float = 0.5  # Gaussian width (along the bone, of d^2 - d_min^2) as a share of the vertex's contour radius
-    blend_per_bone: float = 0.15  # a joint's blend (Gaussian width) at most this share of the longer bone that meets there: a neck/head or finger blend stays within its short bones (0.25 lost gdbot 0.004 of L1, setting (a))
+    blend_per_bone: float = 0.15  # a joint's blend (Gaussian width) at most this share of the longer bone that meets there: a neck/head or finger blend stays within its short bones (0.25: riggedfigure (a) agreement 87.0 -> 85.4 %; of the shorter bone: gdbot (a) L1 +0.004)
     min_sigma: float = 0.004  # the narrowest Gaussian: thin contours still blend across a joint
     unlabelled_sigma: float = 0.03  # Gaussian width of a vertex when the mesh has no contours
     trunk_other_below_arms: float = 0.15  # trunk vertices of no chain this far below the arms' attachment may not follow the arms (hips beside hanging hands); the shoulders above may
