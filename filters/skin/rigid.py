@@ -1,13 +1,18 @@
 """Rigid parts: a loose shell that lies (almost) wholly on one bone of the skeleton (a robot's
 forearm plate, a helmet, an eye) follows that bone alone, every vertex the same weights, as
 the artists of bodies made of parts skin them; a shell that spans a joint (a sleeve over the
-elbow, a knee cap between thigh and shin) keeps its smooth weights (`rigid_shells`)."""
+elbow, a knee cap between thigh and shin) keeps its smooth weights (`rigid_shells`). A shell
+on one side's limb (a shoe, a glove) never follows the other side's (`one_sided_shells`)."""
 from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.skin.gaussian import _body_bones, _segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import as_sparse
+from lazyrig.skin.weights import as_sparse, top_weights
+
+SIDE_PAIRS = (("left_leg", "right_leg"), ("left_arm", "right_arm"))  # limbs of the two sides
 
 
 def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int) -> np.ndarray:
@@ -20,14 +25,39 @@ def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarra
     return total / np.maximum(total.sum(axis=1, keepdims=True), 1e-300)
 
 
-def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joint_positions: np.ndarray,
+                    parents: np.ndarray) -> np.ndarray:
+    """(S,) whether at least span_share of each shell's vertices lie beyond an end of its main
+    joint's bone (the one nearest the shell's centre): before the joint, or past a child joint
+    (not past a leaf's tip: a hand beyond its wrist's short bone lies on it)."""
+    child, owner, a, b = _body_bones(np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
+    n_shells = int(shell.max()) + 1
+    count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
+    centre = np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
+    if len(a) == 0:
+        return np.zeros(n_shells, dtype=bool)
+    d = np.where(owner[None, :] == main[:, None], _segment_distance(centre, a, b), np.inf)
+    bone = d.argmin(axis=1)
+    has = np.isfinite(d[np.arange(n_shells), bone])
+    ab = (b - a)[bone][shell]
+    t = np.einsum("ij,ij->i", points - a[bone][shell], ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    beyond = (t < 0.0) | ((t > 1.0) & (child[bone] != owner[bone])[shell])
+    return has & (np.bincount(shell, beyond, minlength=n_shells) / count >= SKIN_THRESHOLDS.span_share)
+
+
+def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
+                 joint_positions=None, parents=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
-    its weight moves with that joint alone; other shells and a mesh in one piece are unchanged."""
+    its weight moves with that joint alone, unless (given the points, in the skeleton's frame)
+    it spans a joint (`spanning_shells`: sharp blends put 0.65 of an elbow piece on one side of
+    a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
     main = shares.argmax(axis=1)
     rigid = shares[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
+    if points is not None:
+        rigid &= ~spanning_shells(shell, points, main, joint_positions, parents)
     rows = np.flatnonzero(rigid[shell])
     if len(rows) == 0:
         return joints, weights
@@ -35,3 +65,26 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     joints[rows], weights[rows] = 0, 0.0
     joints[rows, 0], weights[rows, 0] = main[shell[rows]], 1.0
     return joints, weights
+
+
+def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A shell of a mesh in pieces whose weight on one side's limb is at least one_side of its
+    weight on both sides' (a right shoe whose inner edge, unlabelled, reaches past the middle to
+    the left foot's bone) drops the other side's joints; a vertex left with none follows the
+    shell's main joint. Shells spanning both sides (trousers, a skirt) are unchanged."""
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    n_joints = len(roles)
+    if len(shell) == 0 or shell.max() == 0:
+        return joints, weights
+    shares = shell_joint_shares(shell, joints, weights, n_joints)
+    drop = np.zeros((len(shares), n_joints), dtype=bool)  # (S, J): joints a shell may not follow
+    for a, b in SIDE_PAIRS:
+        on_a, on_b = roles == ROLE_INDEX[a], roles == ROLE_INDEX[b]
+        sa, sb = shares[:, on_a].sum(axis=1), shares[:, on_b].sum(axis=1)
+        drop |= np.outer(sa >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_b)
+        drop |= np.outer(sb >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_a)
+    hit = drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)
+    if not hit.any():
+        return joints, weights
+    main = np.where(drop, -1.0, shares).argmax(axis=1)
+    return top_weights(as_sparse(joints, weights, n_joints), ~drop[shell], main[shell])
