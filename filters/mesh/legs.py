@@ -7,7 +7,8 @@ import numpy as np
 from lazyrig.mesh.contours import Loops
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.tubes import follow, point_in_loop, tube_reach
+from lazyrig.mesh.inloop import point_in_loop
+from lazyrig.mesh.tubes import follow, tube_reach
 
 
 def _in_plane(loops: Loops, d: np.ndarray) -> np.ndarray:
