@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.contours import Loops
+from lazyrig.mesh.inloop import point_in_loop
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.inloop import point_in_loop
 from lazyrig.mesh.tubes import follow, tube_reach
 
 
