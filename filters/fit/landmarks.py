@@ -42,7 +42,7 @@ from lazyrig.fit.landmark import Landmark, MeshLandmarks
 from lazyrig.fit.leg_landmarks import crotch_apex, hidden_crotch, hip_landmark, hips_landmark, knee_landmark, read_leg
 from lazyrig.fit.mirror_landmarks import mirror_landmarks
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
-from lazyrig.memo import remembered
+from lazyrig.mesh.inside import prepared_inside_tester
 from lazyrig.model.prepared import CHAIN_ROLES, PreparedMesh
 
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
@@ -145,9 +145,7 @@ def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = 
     root_pt = skel.positions[int(np.flatnonzero(skel.parents < 0)[0])].copy()
     legs = {tag: read_leg(chains[leg_role], radii[leg_role], root_pt[0], th) for tag, (leg_role, _) in SIDE_ROLES.items()}
     crotches = [v.crotch for v in legs.values() if v.crotch is not None]
-    # mesh-only (the candidate root's x, z): kept per prepared mesh, so a re-match pays nothing
-    apex = remembered(prepared, "crotch_apex", lambda: crotch_apex(prepared.work_vertices, prepared.work_faces,
-                                                                   float(root_pt[0]), float(root_pt[2]))) if crotches else None
+    apex = crotch_apex(prepared_inside_tester(prepared), float(root_pt[0]), float(root_pt[2])) if crotches else None
     if apex is not None and th.crotch_apex_min <= abs(float(np.mean(crotches)) - apex) <= th.crotch_apex_reach:
         crotches = [apex]  # the surface between the legs, not where the thigh's contours start: that is the crotch
     notes = {"crotch_hidden": True} if hips_height is not None else {}

@@ -9,6 +9,7 @@ import numpy as np
 from lazyrig.fit.landmark import Landmark
 from lazyrig.fit.polyline import arc_lengths, first_contour, point_at_arc, rod_end, rod_radius
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
+from lazyrig.mesh.inside import InsideTester
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,10 +95,12 @@ def read_leg(leg: np.ndarray, rad: np.ndarray, hips_x: float, thresholds: FitThr
                       toe=Landmark(leg[-1].copy(), th.c_toe, "end of the leg chain"), arc=arc, heights=heights)
 
 
-def crotch_apex(vertices: np.ndarray, faces: np.ndarray, x: float, z: float) -> float | None:
+def crotch_apex(tester: InsideTester, x: float, z: float) -> float | None:
     """Height of the lowest surface point straight above (x, z): between the legs, the crotch
-    itself (a ray up from below the feet), or None when nothing lies above."""
-    tri = vertices[faces]
+    itself (a ray up from below the feet), or None when nothing lies above. Only the triangles
+    the inside test bins with that vertical ray are tested (`InsideTester.grids`)."""
+    _, ids = tester.grids[1].candidates(np.array([[x, 0.0, z]]))
+    tri = tester.tri[ids]
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     # barycentric coordinates of (x, z) in each triangle's projection onto the ground plane
     det = (b[:, 0] - a[:, 0]) * (c[:, 2] - a[:, 2]) - (c[:, 0] - a[:, 0]) * (b[:, 2] - a[:, 2])

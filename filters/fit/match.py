@@ -29,8 +29,7 @@ from lazyrig.fit.landmarks import find_landmarks
 from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
 from lazyrig.fit.polyline import arc_lengths
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
-from lazyrig.mesh.inside import InsideTester
-from lazyrig.memo import remembered
+from lazyrig.mesh.inside import InsideTester, prepared_inside_tester
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
@@ -255,7 +254,7 @@ def _confidence(how: np.ndarray, pulled: np.ndarray, anatomy: MotionAnatomy, mar
 def _keep_inside(prepared: PreparedMesh, marks: MeshLandmarks, pos: np.ndarray, th: FitThresholds):
     """(positions, which were pulled): joints outside the mesh (by ray parity, and not within a
     contour's cross-section: open or multi-part meshes) pulled back toward their chain."""
-    inside_test = remembered(prepared, "inside_tester", lambda: InsideTester(prepared.work_vertices, prepared.work_faces))
+    inside_test = prepared_inside_tester(prepared)
     _, near_d, _ = _near_contour(marks, pos, th)
     pulled = ~near_d
     pulled[pulled] = ~inside_test(pos[pulled])  # only joints not already within a contour need the ray test

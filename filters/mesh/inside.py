@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.memo import remembered
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 
 GRID = TOL.inside_grid  # cells per side of each axis's bins
@@ -94,6 +95,11 @@ class InsideTester:
             return np.zeros(0, dtype=bool)
         votes = sum(self._parity(pts, g).astype(np.int64) for g in self.grids)
         return votes >= 2
+
+
+def prepared_inside_tester(prepared) -> InsideTester:
+    """The inside test of a prepared mesh's working surface, built once per prepared mesh."""
+    return remembered(prepared, "inside_tester", lambda: InsideTester(prepared.work_vertices, prepared.work_faces))
 
 
 def inside_mesh(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
