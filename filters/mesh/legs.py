@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.contours import Loops
-from lazyrig.mesh.inloop import point_in_loop
+from lazyrig.mesh.inloop import loops_holding
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.tubes import follow, tube_reach
@@ -107,10 +107,8 @@ def _joined_loop(loops: Loops, a: int, b: int, ids: np.ndarray) -> int | None:
     """The loop among `ids` (the level's loops, or the one leg's next loop) that holds both legs'
     last centres when a leg cannot be followed into it: thin legs entering a wide pelvis from
     below (a robot's rods), whose centroid lies too far from a leg for a tube's next loop."""
-    for c in ids:
-        if point_in_loop(loops, c, loops.centroid[a]) and point_in_loop(loops, c, loops.centroid[b]):
-            return int(c)
-    return None
+    held = loops_holding(loops, loops_holding(loops, ids, loops.centroid[a]), loops.centroid[b])
+    return int(held[0]) if held else None
 
 
 def legs_to_crotch(loops: Loops, by_level: list, seed_level: int, a: int, b: int) -> tuple[list, list, int]:
@@ -126,7 +124,6 @@ def legs_to_crotch(loops: Loops, by_level: list, seed_level: int, a: int, b: int
             joined = _joined_loop(loops, up_a[-1], up_b[-1], ids if na is None and nb is None else [na if nb is None else nb])
             if joined is not None:
                 return up_a, up_b, joined
-        if na is None or nb is None:
             gaps += 1  # a gap between separately modelled parts, or a hole
             if gaps > TOL.leg_max_gaps:
                 raise Refusal("a leg ends before the legs join into a body")
