@@ -12,7 +12,7 @@ from lazyrig.animate.retarget import _proper_rotations, _quats
 from lazyrig.memo import _BY_OWNER, forget, remembered
 from lazyrig.sample import write_sample
 from lazyrig.skin.attach import skeleton_key, skin_prepared
-from lazyrig.skin.gaussian import _mesh_labels, _segment_distance, skin_prepared_gaussian
+from lazyrig.skin.gaussian import _mesh_labels, segment_distance, skin_prepared_gaussian
 
 
 def _skin_keys(prepared) -> list:
@@ -104,7 +104,7 @@ def test_segment_distance_same_bits_as_norm():
     points = rng.normal(size=(3000, 3))
     a, b = rng.normal(size=(40, 3)), rng.normal(size=(40, 3))
     b[5] = a[5]  # a zero-length bone
-    np.testing.assert_array_equal(_segment_distance(points, a, b), _plain_segment_distance(points, a, b))
+    np.testing.assert_array_equal(segment_distance(points, a, b), _plain_segment_distance(points, a, b))
 
 
 def test_quaternions_same_bits_as_scipys_validated_path():

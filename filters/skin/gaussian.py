@@ -15,7 +15,7 @@ from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_columns
 
 
-def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(P, B) distance of each point to each segment a_b -> b_b. The closest points and their
     distances are taken one axis at a time ((P, B) planes, not (P, B, 3) stacks), summed in
     the order np.linalg.norm sums them; the projections' dot products too, in the order
@@ -44,7 +44,7 @@ def skin_vertices(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame)."""
     parents = np.asarray(parents, dtype=np.int64)
-    child, bone_joint, a, b = _body_bones(joint_positions, parents)
+    child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
     order = np.argsort(bone_joint, kind="stable")
     bone_joint_s = bone_joint[order]
@@ -64,7 +64,7 @@ def skin_vertices(
     return out_j, out_w
 
 
-def _body_bones(joint_positions: np.ndarray, parents: np.ndarray):
+def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
     """Role joint, owning joint, start and end of every bone: each joint's bone to each child,
     without those of a root on the floor (a rig handle under the feet, as bone heat drops it:
     its bone up to the hips runs through the legs), and with a bone of each leaf continuing
@@ -95,7 +95,7 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarra
     """Top-4 normalised Gaussian weights of points against the bones `cols` (sorted by owner);
     points far from all of them (mislabelled) fall back on every bone. `bone_tree()`: the
     `_bone_tree` of all bones a -> b."""
-    d = _segment_distance(pts, a[cols], b[cols])
+    d = segment_distance(pts, a[cols], b[cols])
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
     if len(cols) < len(a):
@@ -106,29 +106,31 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarra
     for sel, bones in ((~far, cols), (far, np.arange(len(a)))):
         if not sel.any():
             continue
-        dist = d[sel] if bones is cols else _segment_distance(pts[sel], a, b)
+        dist = d[sel] if bones is cols else segment_distance(pts[sel], a, b)
         owners_b = owner_of_bone[bones]
         starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
         owners = owners_b[starts]
         dj = np.minimum.reduceat(dist, starts, axis=1)  # (P, owners): nearest bone of each joint
-        dmin = dj.min(axis=1, keepdims=True)
+        nearest = dj.argmin(axis=1)  # each point's nearest joint (dj's minimum, the first on a tie)
+        dmin = np.take_along_axis(dj, nearest[:, None], axis=1)
         length = np.maximum.reduceat(np.linalg.norm(b[bones] - a[bones], axis=1), starts)  # each joint's longest bone
-        w = _falloff(dj, dmin, sigma[sel, None], length)
+        w = _falloff(dj, dmin, sigma[sel, None], length, nearest)
         top, tw = top_columns(w)
         k = top.shape[1]
         out_j[sel, :k], out_w[sel, :k] = final_weights(owners[top], tw)
     return out_j, out_w
 
 
-def _falloff(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, length: np.ndarray) -> np.ndarray:
+def _falloff(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, length: np.ndarray, nearest: np.ndarray) -> np.ndarray:
     """(P, U) Gaussian weight of each point's joints, exp(-(d_j^2 - d_min^2) / 2 s^2): past a
     joint by x along a bone that continues its parent's, d_parent^2 - d_child^2 = x^2 at any
     distance from the axis, so the blend is a Gaussian of width s along the bone (the plain
     difference d_j - d_min, ~ x^2 / 2r, blended thick parts over longer and stopped growing
     past a leaf's tip: a head's top kept half its weight on the neck). s: the vertex's width,
     at most blend_per_bone of the longer of the two joints' bones (`length`, per column), so
-    where short bones meet (neck and head, fingers) the blend stays within them."""
-    near = length[np.argmin(dj, axis=1)]
+    where short bones meet (neck and head, fingers) the blend stays within them. `nearest`:
+    each point's column of d_min."""
+    near = length[nearest]
     cap = np.maximum(SKIN_THRESHOLDS.blend_per_bone * np.maximum(length[None, :], near[:, None]), SKIN_THRESHOLDS.min_sigma)
     s = np.minimum(sigma, cap)
     return np.exp(-0.5 * (dj * dj - dmin * dmin) / (s * s))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.model.prepared import ROLE_INDEX
-from lazyrig.skin.gaussian import _body_bones, _segment_distance
+from lazyrig.skin.gaussian import body_bones, segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, top_weights
 
@@ -30,13 +30,13 @@ def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joi
     """(S,) whether at least span_share of each shell's vertices lie beyond an end of its main
     joint's bone (the one nearest the shell's centre): before the joint, or past a child joint
     (not past a leaf's tip: a hand beyond its wrist's short bone lies on it)."""
-    child, owner, a, b = _body_bones(np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
+    child, owner, a, b = body_bones(np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
     n_shells = int(shell.max()) + 1
     count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
     centre = np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
     if len(a) == 0:
         return np.zeros(n_shells, dtype=bool)
-    d = np.where(owner[None, :] == main[:, None], _segment_distance(centre, a, b), np.inf)
+    d = np.where(owner[None, :] == main[:, None], segment_distance(centre, a, b), np.inf)
     bone = d.argmin(axis=1)
     has = np.isfinite(d[np.arange(n_shells), bone])
     ab = (b - a)[bone][shell]
