@@ -2,7 +2,8 @@
 
 For every shared body with skin_gt.npz (meshes/ and meshes_to_fit/), two settings:
   (a) weights computed on the artist's own skeleton (skeleton_gt.json joints and hierarchy;
-      roles per joint from canon.json and the hierarchy), which isolates the weighting;
+      roles per joint from canon.json and the hierarchy; only the joints the artist deforms
+      with, `deforming_tree`), which isolates the weighting;
   (b) end to end: lazyrig's fitted skeleton for cmu_cgspeed_01_01.bvh (canonical joints via
       canon.json's motion entry).
 Columns per setting, lazyrig (lr) and Blender's automatic weights on the same skeleton and
@@ -92,6 +93,24 @@ def main_tree(parents: np.ndarray) -> np.ndarray:
     trees = [_subtree(parents, r) for r in roots]
     keep = set(max(trees, key=len).tolist())
     return np.array([j for j in topological_order(parents) if j in keep], dtype=np.int64)
+
+
+def deforming_tree(parents: np.ndarray, tree: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """The joints of `tree` (main_tree order) the artist skins with: those the artist's weights
+    use, their ancestors, and a leaf that is the only child of a kept joint (an end site, the tail
+    of its parent's bone). Dropped: branches no weight uses, beside the deforming skeleton (IK and
+    FK copies of a limb, pole targets, a tongue the mesh lacks), as Blender's bone heat skips bones
+    that do not deform and an artist's rig deforms without them."""
+    parents = np.asarray(parents, dtype=np.int64)
+    keep = np.zeros(len(parents), dtype=bool)
+    for j in np.flatnonzero(used):
+        while j >= 0 and not keep[j]:
+            keep[j] = True
+            j = parents[j]
+    children = np.bincount(parents[parents >= 0], minlength=len(parents))
+    end = (children == 0) & (parents >= 0) & ~keep
+    end[end] = keep[parents[end]] & (children[parents[end]] == 1)
+    return tree[(keep | end)[tree]]
 
 
 def sub_skeleton(parents: np.ndarray, subset: np.ndarray) -> np.ndarray:
@@ -234,7 +253,9 @@ def main(argv=None) -> int:
         # the pairs the artist's own rig keeps together (a hand resting on the thigh may part)
         pairs = touching[pair_gaps(verts, touching, height, gt_skel, gt_skin) <= SKIN_THRESHOLDS.gap_limit]
         # (a) the artist's skeleton
-        tree = main_tree(gt_skel.parents)
+        used = np.zeros(len(gt_skel.parents), dtype=bool)
+        used[gt_skin[0][gt_skin[1] > 0]] = True
+        tree = deforming_tree(gt_skel.parents, main_tree(gt_skel.parents), used)
         tree_parents = sub_skeleton(gt_skel.parents, tree)
         gt_work = prepared.frame.to_working(gt_skel.positions[tree])
         roles = joint_roles(gt_skel.parents, gt_skel.keys)[tree]
