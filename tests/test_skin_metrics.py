@@ -105,3 +105,21 @@ def test_bends_rotate_the_subtree_about_the_joint(figure):
     c = skel.positions[NAMES.index("l_knee")]
     assert np.allclose(np.linalg.norm(moved[shin] - c, axis=1), np.linalg.norm(pts[shin] - c, axis=1))
     assert np.linalg.norm(moved[shin] - pts[shin], axis=1).mean() > 0.1
+
+
+def test_setting_a_skins_the_artist_s_deforming_skeleton_only():
+    """The bench's setting (a) keeps the joints the artist's weights use, their ancestors and an
+    end-site leaf, and drops branches no weight uses (an IK copy of a leg beside the root, a
+    tongue chain): the weighting is judged on the skeleton the artist deformed with."""
+    import sys
+
+    from conftest import REPO
+
+    sys.path.insert(0, str(REPO / "bench"))
+    from bench_skinning import deforming_tree
+
+    # root, hips, thigh, shin, shin's end site, foot_IK (on the root), its child, jaw, tongue0, tongue1
+    parents = np.array([-1, 0, 1, 2, 3, 0, 5, 1, 7, 8])
+    used = np.zeros(len(parents), dtype=bool)
+    used[[1, 2, 3, 7]] = True
+    assert deforming_tree(parents, np.arange(len(parents)), used).tolist() == [0, 1, 2, 3, 4, 7]

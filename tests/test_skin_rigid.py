@@ -133,3 +133,52 @@ def test_a_piece_mostly_on_one_bone_but_over_the_joint_stays_smooth():
     w_thigh = np.where(skin.joints == 0, skin.weights, 0.0).sum(axis=1)[knee_piece]
     assert shares[0, 0] >= 0.65  # the piece's mean share alone would make it rigid
     assert w_thigh.min() < 0.3 and w_thigh.max() > 0.9  # smooth: the bottom follows the shin, the top the thigh
+
+
+def pieces_skin(verts: np.ndarray, faces: np.ndarray, joints: np.ndarray, parents: np.ndarray, roles: np.ndarray) -> SkinWeights:
+    """`default_skin` on another skeleton, with its joints' roles given (as ATTACH gives them)."""
+    labels = np.full(len(verts), CHAIN_ROLES.index("other"))
+    j, w = skin_vertices(verts, labels, np.full(len(verts), 0.05), joints, parents, roles)
+    j, w = smooth_weights(j, w, faces, len(parents))
+    prepared = SimpleNamespace(input_vertices=verts, input_faces=faces, frame=SimpleNamespace(to_working=lambda p: p))
+    return bind_loose_input(prepared, SkinWeights(joints=j, weights=w, labels=labels), joints, parents, roles)
+
+
+LEG_ROLES = np.array([CHAIN_ROLES.index("left_leg")] * len(PARENTS))
+
+
+def test_on_a_body_of_separate_pieces_a_piece_over_the_knee_moves_rigidly():
+    """Separate plates with gaps between them (a robot): the knee piece, two thirds on the thigh,
+    spans the knee yet follows its main joint alone (its artist's way; a bent plate would fold
+    like rubber). The smooth weights before had its bottom on the shin."""
+    verts, faces = pieces([(0.38, 0.88), (0.14, 0.3)])
+    skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
+    knee_piece = shells(verts, faces) == 0
+    assert np.all(skin.joints[knee_piece, 0] == 0) and np.all(skin.weights[knee_piece, 0] == 1.0)
+
+
+def test_on_a_body_of_separate_pieces_a_hip_plate_goes_with_the_trunk():
+    """A plate over the top of the thigh, 0.4 of it above the hip joint, most of its weight on
+    the thigh: on a body of separate pieces it moves with the pelvis, the trunk joint it spans
+    (a robot's hip plates go with its body), not with the thigh."""
+    joints = np.array([[0.0, 0.95, 0.0], [0.0, 0.85, 0.0], [0.0, 0.5, 0.0], [0.0, 0.1, 0.0], [0.0, 0.02, 0.08]])
+    parents = np.array([-1, 0, 1, 2, 3])
+    roles = np.array([CHAIN_ROLES.index("spine")] + [CHAIN_ROLES.index("left_leg")] * 4)
+    verts, faces = pieces([(0.7, 0.95), (0.14, 0.45)])
+    plate = shells(verts, faces) == 0
+    labels = np.full(len(verts), CHAIN_ROLES.index("other"))
+    j, w = skin_vertices(verts, labels, np.full(len(verts), 0.05), joints, parents, roles)
+    assert shell_joint_shares(shells(verts, faces), j, w, len(parents))[0].argmax() == 1  # mostly the thigh's
+    skin = pieces_skin(verts, faces, joints, parents, roles)
+    assert np.all(skin.joints[plate, 0] == 0) and np.all(skin.weights[plate, 0] == 1.0)
+
+
+def test_pieces_that_touch_keep_their_smooth_weights_over_a_joint():
+    """A mannequin's pieces meet at seams: the knee piece touches the shin piece, so the body is
+    not one of separate pieces and the piece over the knee keeps its blend."""
+    verts, faces = pieces([(0.3, 0.7), (0.1, 0.299)])  # 0.001 apart: touching, two shells
+    assert shells(verts, faces).max() == 1
+    skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
+    knee_piece = shells(verts, faces) == 0
+    w_thigh = np.where(skin.joints == 0, skin.weights, 0.0).sum(axis=1)[knee_piece]
+    assert w_thigh.min() < 0.3 and w_thigh.max() > 0.7

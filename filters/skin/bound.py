@@ -7,7 +7,7 @@ import numpy as np
 from lazyrig.memo import remembered
 from lazyrig.skin.limits import joint_reach, within_reach
 from lazyrig.skin.loose import shells
-from lazyrig.skin.rigid import one_sided_shells, rigid_shells
+from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
 
@@ -30,8 +30,10 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     joints, weights = skin.joints, skin.weights
     if joint_roles is not None:
         joints, weights = one_sided_shells(shell, joints, weights, joint_roles)  # a shoe never follows the other foot
-    joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents)  # a piece on one bone moves rigidly
-    joints, weights = weld_touching(pts, shell, joints, weights, len(parents))
+    pairs = touching_pairs(pts, shell)
+    joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
+                                   joint_roles)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
+    joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
     joints, weights = within_reach(joints, weights, reach)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)
 
@@ -46,14 +48,15 @@ def _connected(n: int, faces: np.ndarray) -> bool:
     return connected_components(graph, directed=False)[0] == 1
 
 
-def weld_touching(points: np.ndarray, shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int):
+def weld_touching(points: np.ndarray, shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int,
+                  pairs: np.ndarray | None = None):
     """Points of different shells closer than `touch` average their weights with each other
-    (weld_iterations Jacobi steps over those pairs), so what touches at rest moves together."""
+    (weld_iterations Jacobi steps over those pairs), so what touches at rest moves together.
+    `pairs`: `touching_pairs(points, shell)` when the caller already has them."""
     from scipy import sparse
-    from scipy.spatial import cKDTree
 
-    pairs = cKDTree(points).query_pairs(SKIN_THRESHOLDS.touch, output_type="ndarray")
-    pairs = pairs[shell[pairs[:, 0]] != shell[pairs[:, 1]]] if len(pairs) else pairs
+    if pairs is None:
+        pairs = touching_pairs(points, shell)
     if len(pairs) == 0:
         return joints, weights
     n = len(points)

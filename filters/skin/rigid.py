@@ -1,7 +1,8 @@
 """Rigid parts: a loose shell that lies (almost) wholly on one bone of the skeleton (a robot's
 forearm plate, a helmet, an eye) follows that bone alone, every vertex the same weights, as
 the artists of bodies made of parts skin them; a shell that spans a joint (a sleeve over the
-elbow, a knee cap between thigh and shin) keeps its smooth weights (`rigid_shells`). A shell
+elbow, a knee cap between thigh and shin) keeps its smooth weights (`rigid_shells`), unless
+the body is made of separate pieces (`free_pieces`: a robot's plates). A shell
 on one side's limb (a shoe, a glove) never follows the other side's (`one_sided_shells`)."""
 from __future__ import annotations
 
@@ -26,38 +27,71 @@ def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarra
 
 
 def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joint_positions: np.ndarray,
-                    parents: np.ndarray) -> np.ndarray:
+                    parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(S,) whether at least span_share of each shell's vertices lie beyond an end of its main
     joint's bone (the one nearest the shell's centre): before the joint, or past a child joint
-    (not past a leaf's tip: a hand beyond its wrist's short bone lies on it)."""
-    child, owner, a, b = body_bones(np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
+    (not past a leaf's tip: a hand beyond its wrist's short bone lies on it); and (S,) the upper
+    of the two joints it spans: the main joint's parent when more of its vertices lie before the
+    joint than past a child (a hip plate over the thigh's top: the body), else the main joint."""
+    parents = np.asarray(parents, dtype=np.int64)
+    child, owner, a, b = body_bones(np.asarray(joint_positions, dtype=np.float64), parents)
     n_shells = int(shell.max()) + 1
     count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
     centre = np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
     if len(a) == 0:
-        return np.zeros(n_shells, dtype=bool)
+        return np.zeros(n_shells, dtype=bool), np.asarray(main)
     d = np.where(owner[None, :] == main[:, None], segment_distance(centre, a, b), np.inf)
     bone = d.argmin(axis=1)
     has = np.isfinite(d[np.arange(n_shells), bone])
     ab = (b - a)[bone][shell]
     t = np.einsum("ij,ij->i", points - a[bone][shell], ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    beyond = (t < 0.0) | ((t > 1.0) & (child[bone] != owner[bone])[shell])
-    return has & (np.bincount(shell, beyond, minlength=n_shells) / count >= SKIN_THRESHOLDS.span_share)
+    before = np.bincount(shell, t < 0.0, minlength=n_shells)
+    past = np.bincount(shell, (t > 1.0) & (child[bone] != owner[bone])[shell], minlength=n_shells)
+    spans = has & ((before + past) / count >= SKIN_THRESHOLDS.span_share)
+    up = parents[main]
+    return spans, np.where((before > past) & (up >= 0), up, main)
+
+
+def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
+    """(P, 2) point pairs of different shells closer than `touch` (where pieces meet)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(points).query_pairs(SKIN_THRESHOLDS.touch, output_type="ndarray")
+    return pairs[shell[pairs[:, 0]] != shell[pairs[:, 1]]] if len(pairs) else pairs.reshape(0, 2)
+
+
+def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """(S,) the shells that touch no other, when at least pieces_share of the vertices lie on
+    such shells (a body of separate pieces: a robot's plates with gaps between them); else none
+    (a mannequin's pieces meet at seams, clothes lie on the body)."""
+    free = np.ones(int(shell.max()) + 1, dtype=bool)
+    free[shell[pairs.ravel()]] = False
+    return free if free[shell].mean() >= SKIN_THRESHOLDS.pieces_share else np.zeros_like(free)
 
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
-                 joint_positions=None, parents=None) -> tuple[np.ndarray, np.ndarray]:
+                 joint_positions=None, parents=None, pairs=None, joint_roles=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
     its weight moves with that joint alone, unless (given the points, in the skeleton's frame)
     it spans a joint (`spanning_shells`: sharp blends put 0.65 of an elbow piece on one side of
-    a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged."""
+    a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged.
+    Given the touching `pairs` (`touching_pairs`) and the roles, on a body of separate pieces
+    (`free_pieces`) a spanning piece that touches nothing moves rigidly too (bent smoothly, a
+    hard plate folds like rubber, and nothing beside it needs the blend): with the trunk joint
+    it spans where a limb leaves the trunk (a robot's hip plates go with the body), else with
+    its main joint (a knee or elbow piece)."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
     main = shares.argmax(axis=1)
     rigid = shares[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
     if points is not None:
-        rigid &= ~spanning_shells(shell, points, main, joint_positions, parents)
+        spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
+        rigid &= ~spans
+        if pairs is not None and joint_roles is not None:
+            free = spans & free_pieces(shell, pairs)
+            trunk = np.asarray(joint_roles, dtype=np.int64)[upper] == ROLE_INDEX["spine"]
+            main, rigid = np.where(free & trunk, upper, main), rigid | free
     rows = np.flatnonzero(rigid[shell])
     if len(rows) == 0:
         return joints, weights

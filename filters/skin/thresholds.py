@@ -59,6 +59,7 @@ class SkinThresholds:
     rigid_share: float = 0.65  # a shell whose main joint carries this mean share of its weight lies on that bone (0.6 takes mannequiny's joint-spanning pieces off their artist's side)
     one_side: float = 0.7  # a shell with this share of its limb weight on one side (a shoe, a glove; trousers ~0.5) drops the other side's joints
     span_share: float = 0.3  # a shell with this share of its vertices beyond an end of its main bone spans a joint and is never rigid (0.2 took gdbot's (b) L1 0.127 -> 0.149)
+    pieces_share: float = 0.5  # a body with this share of its vertices on shells touching no other is made of separate pieces, whose joint-spanning pieces go rigid (robot_expressive 0.85, gdquest_gdbot 0.73; every other shared body <= 0.29)
     # --- metrics (`lazyrig.skin.metrics`)
     pose_angles_deg: tuple[float, ...] = (45.0, 90.0)  # the bends of the fixed pose set, degrees
     parallel_cos: float = 0.9  # a bone this aligned with the facing takes its bend axes from up instead
