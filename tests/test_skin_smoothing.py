@@ -4,7 +4,8 @@ import numpy as np
 
 from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.sample import write_sample
-from lazyrig.skin.smoothing import smooth_weights
+from lazyrig.skin.smoothing import smooth_weights, smoothing_step
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES
 from test_retarget_reference import edge_stretch
 
@@ -56,3 +57,21 @@ def test_posed_sample_walk_stretches_its_surface_less(tmp_path):
     run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
     for frame in (0, 15, 30, 45):
         assert edge_stretch(run.rigged, frame) < 0.056
+
+
+def test_a_long_edge_is_not_averaged_over():
+    """A coarse strip whose middle edges span 0.3 of height (a box figure's shin, knee to ankle
+    in one edge): the vertices at either end keep their own joint, while a fine strip's step
+    still becomes a ramp. Averaged over the long edges, the ankle took the knee's weights."""
+    n = 4
+    x = np.array([0.0, 0.01, 0.31, 0.32])  # two short edges at the ends, a long one between
+    points = np.stack([np.repeat(x, 2), np.tile([0.0, 0.01], n), np.zeros(2 * n)], axis=1)
+    assert np.ptp(x[1:3]) > SKIN_THRESHOLDS.smoothing_reach
+    owner = np.repeat((np.arange(n) >= n // 2).astype(np.uint16), 2)
+    step = smoothing_step(strip(n), 2 * n, SKIN_THRESHOLDS.smoothing_keep, points)
+    joints, weights = smooth_weights(*one_hot(owner), strip(n), 2, step=step)
+    assert np.array_equal(joints[:, 0], owner) and np.all(weights[:, 0] == 1.0)
+    fine = points * [0.1, 1.0, 1.0]  # the same strip ten times finer along x: smoothed as before
+    step = smoothing_step(strip(n), 2 * n, SKIN_THRESHOLDS.smoothing_keep, fine)
+    assert np.allclose(smooth_weights(*one_hot(owner), strip(n), 2, step=step)[1],
+                       smooth_weights(*one_hot(owner), strip(n), 2)[1])

@@ -156,6 +156,6 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     allowed = with_trunk_other(allowed_joints(parents, joint_roles))[labels]
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
-                      lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep))
+                      lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts))
     joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed, step=step)
     return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))

@@ -8,14 +8,24 @@ from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, top_of_rows
 
 
-def smoothing_step(faces: np.ndarray, n: int, keep: float):
+def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None):
     """(V, V) csr averaging operator: `keep` of a vertex's own value plus the rest shared
-    equally among its edge neighbours (a vertex in no face keeps all of its own)."""
+    equally among its edge neighbours (a vertex in no face keeps all of its own). Given the
+    points (body heights), an edge longer than smoothing_reach joins nothing: a coarse mesh's
+    long edge (a box figure's shin, knee to ankle in one edge) is not a neighbourhood to average
+    over, and a vertex with no shorter edge keeps its own weights."""
     from scipy import sparse
 
     f = np.asarray(faces, dtype=np.int64)
     rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    if points is not None and len(f):
+        corner = np.asarray(points, dtype=np.float32)[f]  # (F, 3 corners, 3): each edge's length once
+        d = np.roll(corner, -1, axis=1) - corner  # corner k to corner k + 1: the edges (0, 1), (1, 2), (2, 0)
+        short = np.einsum("fek,fek->fe", d, d) <= SKIN_THRESHOLDS.smoothing_reach ** 2
+        if not short.all():
+            short = np.tile(short.T.ravel(), 2)
+            rows, cols = rows[short], cols[short]
     adj = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
     adj.data[:] = 1.0
     degree = np.asarray(adj.sum(axis=1)).ravel()
