@@ -151,7 +151,7 @@ def test_on_a_body_of_separate_pieces_a_piece_over_the_knee_moves_rigidly():
     """Separate plates with gaps between them (a robot): the knee piece, two thirds on the thigh,
     spans the knee yet follows its main joint alone (its artist's way; a bent plate would fold
     like rubber). The smooth weights before had its bottom on the shin."""
-    verts, faces = pieces([(0.38, 0.88), (0.14, 0.3)])
+    verts, faces = pieces([(0.38, 0.88), (0.14, 0.3), (0.32, 0.36), (0.02, 0.12), (0.9, 0.95)])  # none holds 0.2
     skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
     knee_piece = shells(verts, faces) == 0
     assert np.all(skin.joints[knee_piece, 0] == 0) and np.all(skin.weights[knee_piece, 0] == 1.0)
@@ -164,7 +164,7 @@ def test_on_a_body_of_separate_pieces_a_hip_plate_goes_with_the_trunk():
     joints = np.array([[0.0, 0.95, 0.0], [0.0, 0.85, 0.0], [0.0, 0.5, 0.0], [0.0, 0.1, 0.0], [0.0, 0.02, 0.08]])
     parents = np.array([-1, 0, 1, 2, 3])
     roles = np.array([CHAIN_ROLES.index("spine")] + [CHAIN_ROLES.index("left_leg")] * 4)
-    verts, faces = pieces([(0.7, 0.95), (0.14, 0.45)])
+    verts, faces = pieces([(0.7, 0.95), (0.14, 0.45), (0.5, 0.66), (0.02, 0.1), (0.97, 1.0)])  # none holds 0.2
     plate = shells(verts, faces) == 0
     labels = np.full(len(verts), CHAIN_ROLES.index("other"))
     j, w = skin_vertices(verts, labels, np.full(len(verts), 0.05), joints, parents, roles)
@@ -181,4 +181,17 @@ def test_pieces_that_touch_keep_their_smooth_weights_over_a_joint():
     skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
     knee_piece = shells(verts, faces) == 0
     w_thigh = np.where(skin.joints == 0, skin.weights, 0.0).sum(axis=1)[knee_piece]
+    assert w_thigh.min() < 0.3 and w_thigh.max() > 0.7
+
+
+def test_clothes_a_little_apart_from_the_body_keep_their_blend():
+    """A body and a sleeve over its knee 0.01 apart (more than `touch`): no shell touches another,
+    yet the body is one dominant shell, not a body of separate pieces, so the sleeve spanning the
+    knee keeps its blend (made rigid it would follow the thigh alone)."""
+    body_v, body_f = box(np.array([-0.03, 0.05, -0.03]), np.array([0.03, 0.9, 0.03]), n=12)
+    sleeve_v, sleeve_f = box(np.array([-0.04, 0.3, -0.04]), np.array([0.04, 0.7, 0.04]))
+    verts, faces = np.concatenate([body_v, sleeve_v]), np.concatenate([body_f, sleeve_f + len(body_v)])
+    assert shells(verts, faces).max() == 1
+    skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
+    w_thigh = np.where(skin.joints == 0, skin.weights, 0.0).sum(axis=1)[len(body_v):]
     assert w_thigh.min() < 0.3 and w_thigh.max() > 0.7

@@ -62,11 +62,14 @@ def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
 
 def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     """(S,) the shells that touch no other, when at least pieces_share of the vertices lie on
-    such shells (a body of separate pieces: a robot's plates with gaps between them); else none
-    (a mannequin's pieces meet at seams, clothes lie on the body)."""
+    such shells and no shell holds more than pieces_largest of them (a body of separate pieces:
+    a robot's plates with gaps between them); else none (a mannequin's pieces meet at seams,
+    clothes lie on the body; a body with clothes a little apart from it has a dominant shell)."""
     free = np.ones(int(shell.max()) + 1, dtype=bool)
     free[shell[pairs.ravel()]] = False
-    return free if free[shell].mean() >= SKIN_THRESHOLDS.pieces_share else np.zeros_like(free)
+    count = np.bincount(shell, minlength=len(free))
+    pieces = free[shell].mean() >= SKIN_THRESHOLDS.pieces_share and count.max() <= SKIN_THRESHOLDS.pieces_largest * len(shell)
+    return free if pieces else np.zeros_like(free)
 
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,

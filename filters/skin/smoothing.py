@@ -20,9 +20,13 @@ def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | 
     rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
     if points is not None and len(f):
-        corner = np.asarray(points, dtype=np.float32)[f]  # (F, 3 corners, 3): each edge's length once
-        d = np.roll(corner, -1, axis=1) - corner  # corner k to corner k + 1: the edges (0, 1), (1, 2), (2, 0)
-        short = np.einsum("fek,fek->fe", d, d) <= SKIN_THRESHOLDS.smoothing_reach ** 2
+        length2 = None  # (F, 3) squared length of the edges (0, 1), (1, 2), (2, 0): each edge once, an axis at a time
+        for k in range(3):
+            c = np.ascontiguousarray(np.asarray(points)[:, k], dtype=np.float32)[f]
+            d = c[:, [1, 2, 0]] - c
+            d *= d
+            length2 = d if length2 is None else length2 + d
+        short = length2 <= SKIN_THRESHOLDS.smoothing_reach ** 2
         if not short.all():
             short = np.tile(short.T.ravel(), 2)
             rows, cols = rows[short], cols[short]
