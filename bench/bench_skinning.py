@@ -20,7 +20,7 @@ A contact sheet (artifacts/skinning_sheet.png, `bench/skinning_sheet.py`) shows 
 at four points of the clip on three bodies, the artist's weights against lazyrig's on lazyrig's
 fitted skeleton, rendered by Blender (workbench, headless) from the FBX.
 
-usage: python bench/bench_skinning.py [--bodies a,b] [--no-blender] [--cache-dir DIR] [--sheet PNG]
+usage: python bench/bench_skinning.py [--bodies a,b] [--no-blender] [--cache-dir DIR] [--sheet PNG] [--pairs]
 Blender results are cached under the cache dir (keyed by the input arrays' hash).
 """
 from __future__ import annotations
@@ -46,6 +46,8 @@ LEAF_BONE = 0.5  # a leaf bone continues its parent's bone for this share of its
 MIN_BONE = 0.01  # body heights: shortest bone Blender is given
 SPEED_BODIES = ("makehuman_base", "makehuman_dense")
 SHEET_BODIES = ("makehuman_parts", "gdquest_sophia", "sintel")
+PAIR_TOP = 5  # `--pairs`: at most this many segment pairs per body and setting
+PAIR_FLOOR = 0.004  # ... each carrying at least this much of the L1
 
 
 def bodies_with_skin() -> list[Path]:
@@ -179,6 +181,28 @@ def blender_job(prepared, joints_work: np.ndarray, parents: np.ndarray) -> dict:
     return {"key": h.hexdigest()[:20], "arrays": arrays}
 
 
+def pair_lines(name: str, verts: np.ndarray, gt_skel, gt_skin, settings: list) -> list[str]:
+    """The segment pairs (ours -> artist's) that carry each setting's L1, largest first (at least
+    PAIR_FLOOR of it), each with the artist's canonical joint nearest most of it (`--pairs`)."""
+    from lazyrig.skin.metrics import SEGMENTS, joint_segments, segment_flows, segment_weights
+
+    ref = segment_weights(*gt_skin, joint_segments(gt_skel.parents, gt_skel.keys))
+    keys = sorted(gt_skel.keys)
+    near = cKDTree(gt_skel.positions[[gt_skel.keys[k] for k in keys]]).query(verts)[1]
+    lines = []
+    for tag, skel, skin in settings:
+        flow = segment_flows(ref, segment_weights(*skin, joint_segments(skel.parents, skel.keys)))
+        pair = flow.sum(axis=0) / len(verts)
+        parts = []
+        for i, j in zip(*np.unravel_index(np.argsort(-pair, axis=None)[:PAIR_TOP], pair.shape)):
+            if pair[i, j] < PAIR_FLOOR:
+                break
+            at = np.bincount(near, flow[:, i, j], minlength=len(keys))
+            parts.append(f"{SEGMENTS[i]}->{SEGMENTS[j]} {pair[i, j]:.3f} (at {keys[int(at.argmax())]} {at.max() / at.sum():.0%})")
+        lines.append(f"  {name} ({tag}) L1 {pair.sum():.3f}: " + "; ".join(parts))
+    return lines
+
+
 def scores(vertices, height, gt_skel, gt_skin, skel, skin, pairs=None) -> dict:
     """Segment L1, agreement, deformation error (and shell gap when pairs are given)."""
     from lazyrig.skin.metrics import (deformation_error, dominant_agreement, joint_segments, segment_l1, segment_weights,
@@ -212,6 +236,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-blender", action="store_true")
     ap.add_argument("--cache-dir")
     ap.add_argument("--sheet", default=str(REPO / "artifacts" / "skinning_sheet.png"), help="contact sheet PNG ('' for none)")
+    ap.add_argument("--pairs", action="store_true", help="also print which segment pairs (ours -> artist's) carry the L1, and near which joint")
     ap.add_argument("--method", choices=("heat", "gaussian"), default="heat", help="ATTACH as lazyrig rig --skin METHOD: bone heat, or Gaussians with loose shells bound (the default)")
     args = ap.parse_args(argv)
     if not (SHARED / "canon.json").exists():
@@ -235,7 +260,7 @@ def main(argv=None) -> int:
     if args.bodies:
         bodies = [b for b in bodies if b.name in args.bodies.split(",")]
     use_blender = not args.no_blender and subprocess.run(["which", "blender"], capture_output=True).returncode == 0
-    rows, jobs = [], []
+    rows, jobs, pair_text = [], [], []
     for body in bodies:
         try:
             prepared = prepare_cached(body / "mesh.obj", args.cache_dir)
@@ -268,6 +293,10 @@ def main(argv=None) -> int:
         fit_skel = Skeleton.from_names(list(fit.names), fit.parents, prepared.frame.to_input(fit.positions), canon["motions"][MOTION])
         skin_b = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
         b = scores(verts, height, gt_skel, gt_skin, fit_skel, (skin_b.joints[rows_of], skin_b.weights[rows_of]), pairs)
+        if args.pairs:
+            pair_text += pair_lines(body.name, verts, gt_skel, gt_skin, [
+                ("a", gt_skel, (tree[skin_a.joints[rows_of]], skin_a.weights[rows_of])),
+                ("b", fit_skel, (skin_b.joints[rows_of], skin_b.weights[rows_of]))])
         row = {"body": body.name, "a": a, "b": b, "touching": len(touching), "pairs": len(pairs), "t": t_a, "v": len(verts),
                "gt_skel": gt_skel, "gt_skin": gt_skin, "verts": verts}
         if use_blender:
@@ -287,6 +316,9 @@ def main(argv=None) -> int:
             row["bb"] = scores(row["verts"], row["height"], row["gt_skel"], row["gt_skin"], row["fit_skel"], _rows(heat[row["kb"]], row["rows_of"]),
                                row["pairs_arr"])
     print_table(rows, use_blender)
+    if pair_text:
+        print("segment pairs carrying the L1 (ours -> artist's, share of the body's L1 mass, nearest artist joint):")
+        print("\n".join(pair_text))
     if args.sheet and use_blender:
         from skinning_sheet import render_sheet
 

@@ -5,7 +5,8 @@ import pytest
 
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.metrics import (SEGMENTS, Skeleton, bend_poses, deformation_error, dominant_agreement, joint_roles,
-                                  joint_segments, leaking_vertices, pose_vertices, segment_l1, segment_weights)
+                                  joint_segments, leaking_vertices, pose_vertices, segment_flows, segment_l1,
+                                  segment_weights)
 
 NAMES = ["hips", "spine", "neck", "head", "l_clav", "l_shoulder", "l_elbow", "l_wrist", "r_clav", "r_shoulder", "r_elbow",
          "r_wrist", "l_hip", "l_knee", "l_ankle", "l_toe", "r_hip", "r_knee", "r_ankle", "r_toe"]
@@ -123,3 +124,18 @@ def test_setting_a_skins_the_artist_s_deforming_skeleton_only():
     used = np.zeros(len(parents), dtype=bool)
     used[[1, 2, 3, 7]] = True
     assert deforming_tree(parents, np.arange(len(parents)), used).tolist() == [0, 1, 2, 3, 4, 7]
+
+
+def test_segment_flows_say_which_boundary_carries_the_l1():
+    """Ours puts 0.3 of a vertex on the trunk where the reference has the left upper arm, and a
+    second vertex wholly on the left foot where the reference has the shin: the flows hold
+    exactly those two pairs, and they sum to the segment L1."""
+    trunk, uarm, shin, foot = (SEGMENTS.index(n) for n in ("trunk", "l_upper_arm", "l_shin", "l_foot"))
+    ref, ours = np.zeros((3, len(SEGMENTS))), np.zeros((3, len(SEGMENTS)))
+    ref[0, uarm], ours[0, uarm], ours[0, trunk] = 1.0, 0.7, 0.3
+    ref[1, shin], ours[1, foot] = 1.0, 1.0
+    ref[2, trunk] = ours[2, trunk] = 1.0
+    flow = segment_flows(ref, ours)
+    assert np.isclose(flow[0, trunk, uarm], 0.3) and np.isclose(flow[1, foot, shin], 1.0)
+    assert np.isclose(flow.sum(), 1.3) and np.isclose(flow.sum() / 3, segment_l1(ref, ours))
+    assert np.allclose(segment_flows(ref, ref), 0.0)

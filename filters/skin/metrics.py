@@ -104,6 +104,17 @@ def dominant_agreement(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.mean(a.argmax(axis=1) == b.argmax(axis=1)))
 
 
+def segment_flows(ref: np.ndarray, ours: np.ndarray) -> np.ndarray:
+    """(V, 13, 13) where each vertex's L1 lies: [v, i, j] the weight ours puts on segment i that
+    the reference puts on j, each vertex's excess shared out over its deficits in proportion
+    (summed over i and j: its L1 / 2), so a bench can say which boundary carries the error
+    (trunk -> upper arm at the shoulder, shin -> foot at the ankle)."""
+    d = np.asarray(ref, dtype=np.float64) - np.asarray(ours, dtype=np.float64)
+    excess, deficit = np.clip(-d, 0.0, None), np.clip(d, 0.0, None)
+    total = np.maximum(excess.sum(axis=1), 1e-12)
+    return excess[:, :, None] * deficit[:, None, :] / total[:, None, None]
+
+
 def leaking_vertices(seg_w: np.ndarray, min_weight: float = SKIN_THRESHOLDS.leak_weight) -> int:
     """Vertices weighted (> min_weight) on two segments that do not touch (e.g. both thighs)."""
     on = seg_w > min_weight
