@@ -59,7 +59,7 @@ class SkinThresholds:
     # --- rigid parts (`lazyrig.skin.rigid`: bodies made of separate pieces)
     rigid_share: float = 0.65  # a shell whose main joint carries this mean share of its weight lies on that bone (0.6 takes mannequiny's joint-spanning pieces off their artist's side)
     one_side: float = 0.7  # a shell with this share of its limb weight on one side (a shoe, a glove; trousers ~0.5) drops the other side's joints
-    span_share: float = 0.3  # a shell with this share of its vertices beyond an end of its main bone spans a joint and is never rigid (0.2 took gdbot's (b) L1 0.127 -> 0.149)
+    span_share: float = 0.3  # a shell with this share of its vertices beyond an end of its main bone spans a joint and is not rigid, unless on a body of separate pieces (pieces_share) (0.2 took gdbot's (b) L1 0.127 -> 0.149)
     pieces_share: float = 0.5  # a body with this share of its vertices on shells touching no other is made of separate pieces, whose joint-spanning pieces go rigid (robot_expressive 0.85, gdquest_gdbot 0.73; every other shared body <= 0.29)
     pieces_largest: float = 0.2  # ... and no shell holds more than this share of them (robot_expressive's largest 0.08, gdquest_gdbot's 0.05; a body shell under clothes a little apart holds more: sintel's 0.25, makehuman_parts' 0.76)
     # --- metrics (`lazyrig.skin.metrics`)
