@@ -176,26 +176,22 @@ def test_shared_motions_drive_the_fitted_mesh_bones(name):
         assert np.all((world[:, keys["head_top"]] - world[:, keys["hips"]]) @ up > 0.2 * prepared.height)
 
 
-def test_quaternions_without_scipys_assume_valid(monkeypatch):
-    """scipy before 1.17 has no `assume_valid`: the quaternions are made the plain way, the
-    same bits as with it."""
+def test_quaternions_numpy_same_bits_as_scipy():
+    """The numpy conversion of proper rotations gives scipy's bits, in each of its four cases
+    (largest m00, m11, m22 or trace), on ties (half turns about diagonal axes) and on identities."""
     from scipy.spatial.transform import Rotation
 
     from lazyrig.animate import retarget as rt
 
     rng = np.random.default_rng(3)
-    mats = Rotation.from_rotvec(rng.normal(size=(50, 3))).as_matrix().reshape(10, 5, 3, 3)
-    with_it = rt._quats(mats)
-    plain = Rotation.from_matrix
-
-    class OldRotation:
-        @staticmethod
-        def from_matrix(matrix, **kwargs):
-            if kwargs:
-                raise TypeError("from_matrix() got an unexpected keyword argument 'assume_valid'")
-            return plain(matrix)
-
-    monkeypatch.setattr("scipy.spatial.transform.Rotation", OldRotation)
-    without = rt._quats(mats)
-    assert without.shape == (10, 5, 4)
-    assert np.array_equal(with_it, without)
+    axes = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1], [1, 1, 1]], dtype=float)
+    half_turns = Rotation.from_rotvec(np.pi * axes / np.linalg.norm(axes, axis=1, keepdims=True)).as_matrix()
+    mats = np.concatenate([Rotation.from_rotvec(rng.normal(size=(4000, 3))).as_matrix(), half_turns,
+                           np.tile(np.eye(3), (3, 1, 1))])
+    assert rt._proper_rotations(mats)
+    expected = Rotation.from_matrix(mats).as_quat()
+    cases = np.argmax(np.stack([mats[:, 0, 0], mats[:, 1, 1], mats[:, 2, 2], np.trace(mats, axis1=1, axis2=2)]), axis=0)
+    assert set(cases.tolist()) == {0, 1, 2, 3}
+    got = rt._quats(mats.reshape(-1, 1, 3, 3))
+    assert got.shape == (len(mats), 1, 4)
+    assert np.array_equal(got[:, 0].view(np.uint64), expected.view(np.uint64))

@@ -110,19 +110,44 @@ def _bone_pairs(children: list, motion_len: np.ndarray, src_unit: np.ndarray) ->
 
 
 def _quats(mats: np.ndarray) -> np.ndarray:
-    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), via scipy's C code. scipy
-    first checks every matrix (determinant, R R^T == I at 1e-12, an SVD for those that fail);
-    when a cheap check proves all pass by a wide margin, that validation is skipped: the
-    quaternions are the same bits (scipy converts a passing matrix as it stands)."""
-    from scipy.spatial.transform import Rotation
-
+    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), the bits scipy's
+    Rotation.from_matrix gives. When a cheap check proves every matrix a proper rotation by a
+    wide margin (scipy would convert each as it stands), numpy does scipy's own conversion
+    (`_orthogonal_quats`), so the command needs no scipy.spatial (0.3 s to import); otherwise
+    scipy validates (and orthogonalises or refuses) them itself."""
     shape = mats.shape[:-2]
     flat = mats.reshape(-1, 3, 3)
-    try:
-        rot = Rotation.from_matrix(flat, assume_valid=_proper_rotations(flat))
-    except TypeError:  # scipy before 1.17 has no assume_valid: it validates every matrix itself
-        rot = Rotation.from_matrix(flat)
-    return rot.as_quat().reshape(shape + (4,))
+    if _proper_rotations(flat):
+        return _orthogonal_quats(flat).reshape(shape + (4,))
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(flat).as_quat().reshape(shape + (4,))
+
+
+# Per quaternion component (x, y, z, w), for each of scipy's four cases (the largest of
+# m00, m11, m22 and the trace), which row of _orthogonal_quats' candidates holds it.
+_CASE_ROWS = ((0, 4, 5, 7), (4, 1, 6, 8), (5, 6, 2, 9), (7, 8, 9, 3))
+
+
+def _orthogonal_quats(flat: np.ndarray) -> np.ndarray:
+    """scipy's conversion of orthogonal matrices (N, 3, 3) (`_from_matrix_orthogonal`: the
+    case of the largest of m00, m11, m22 and the trace, the first on ties; then normalised),
+    operation for operation, so the same bits: on the entries as contiguous vectors."""
+    n = len(flat)
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = np.ascontiguousarray(flat.reshape(n, -1).T)
+    trace = m00 + m11 + m22
+    one_minus = 1 - trace
+    cand = (one_minus + 2 * m00, one_minus + 2 * m11, one_minus + 2 * m22, 1 + trace,
+            m01 + m10, m02 + m20, m12 + m21, m21 - m12, m02 - m20, m10 - m01)
+    case = (m11 > m00).astype(np.intp)
+    best = np.maximum(m00, m11)
+    case[m22 > best] = 2
+    case[trace > np.maximum(best, m22)] = 3
+    q = np.empty((4, n))
+    for c in range(4):
+        np.choose(case, [cand[_CASE_ROWS[k][c]] for k in range(4)], out=q[c])
+    q /= np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return np.ascontiguousarray(q.T)
 
 
 def _proper_rotations(mats: np.ndarray) -> bool:

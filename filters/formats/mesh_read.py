@@ -32,11 +32,46 @@ class Transfer:
 
 
 def transfer_map(source_vertices: np.ndarray, welded_vertices: np.ndarray) -> Transfer:
-    """Nearest welded vertex of every source vertex (cKDTree). Welding only merged vertices at
-    one position, so every referenced source vertex finds its own at distance 0, and the split
-    copies of a UV seam find the same one: identical weights on both sides of the seam."""
-    from scipy.spatial import cKDTree
+    """Nearest welded vertex of every source vertex. Welding only merged vertices at one
+    position, so every referenced source vertex finds its own at distance 0, and the split
+    copies of a UV seam find the same one: identical weights on both sides of the seam. Those
+    are found by their exact coordinates (`_identical_rows`); only the rest (none, usually)
+    are looked up in a cKDTree, which would have given each exact one the same answer."""
+    src = np.asarray(source_vertices, dtype=np.float64)
+    welded = np.asarray(welded_vertices, dtype=np.float64)
+    near = _identical_rows(src, welded)
+    dist = np.zeros(len(src))
+    rest = np.flatnonzero(near < 0)
+    if rest.size:
+        from scipy.spatial import cKDTree  # only for vertices without an identical welded one
 
-    tree = cKDTree(np.asarray(welded_vertices, dtype=np.float64), balanced_tree=False, compact_nodes=False)
-    d, near = tree.query(np.asarray(source_vertices, dtype=np.float64))
-    return Transfer(near.astype(np.int64), d)
+        tree = cKDTree(welded, balanced_tree=False, compact_nodes=False)
+        dist[rest], near[rest] = tree.query(src[rest])
+    return Transfer(near, dist)
+
+
+_ROW_HASH = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9], dtype=np.uint64)  # odd multipliers mixing a row's three coordinates
+
+
+def _identical_rows(points: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Per row of `points` (N, 3), the row of `table` (M, 3) with the same coordinates, or -1
+    where there is none, or more than one (a nearest-point search must then decide) or the row
+    is not finite. By a hash of the coordinates' bits (+ 0.0: -0.0 is 0.0), each hit checked."""
+    def bits(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a + 0.0).view(np.uint64).reshape(len(a), 3)
+
+    if len(table) == 0:
+        return np.full(len(points), -1, dtype=np.int64)
+    p_bits, t_bits = bits(points), bits(table)
+    with np.errstate(over="ignore"):
+        p_hash, t_hash = ((b * _ROW_HASH).sum(axis=1) for b in (p_bits, t_bits))  # wraps around: a hash
+    order = np.argsort(t_hash, kind="stable")
+    sorted_hash = t_hash[order]
+    at = np.minimum(np.searchsorted(sorted_hash, p_hash), len(table) - 1)
+    found = order[at].astype(np.int64)
+    unique = np.ones(len(table), dtype=bool)
+    unique[1:] = sorted_hash[1:] != sorted_hash[:-1]
+    unique[:-1] &= sorted_hash[:-1] != sorted_hash[1:]
+    ok = (sorted_hash[at] == p_hash) & unique[at] & (t_bits[found] == p_bits).all(axis=1)
+    ok &= np.isfinite(points).all(axis=1)
+    return np.where(ok, found, -1)

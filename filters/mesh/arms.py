@@ -7,7 +7,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lazyrig.mesh.contours import Loops, point_in_loop
 from lazyrig.mesh.refusal import Refusal
@@ -130,6 +129,8 @@ def arms_family0(fam: Family0) -> dict:
 def _mirror_pair(left: list, right: list, mid_x: float, s_left: list, s_right: list) -> tuple[int, int] | None:
     """Best-scoring (left, right) tube pair that mirror each other across x = mid_x (mean
     distance of each tube's mirrored points to the other tube within arm_mirror_tol), or None."""
+    from scipy.spatial import cKDTree  # here: a cached rig imports this module, never runs it
+
     best = None
     for i, a in enumerate(left):
         tree = cKDTree(a)

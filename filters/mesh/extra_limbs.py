@@ -23,9 +23,6 @@ they keep the head's skinning and are not named.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.model.prepared import ExtraLimb
@@ -48,6 +45,8 @@ def chain_radii(radius: np.ndarray, chains: list) -> tuple[np.ndarray, np.ndarra
 
 def unexplained(v: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains: list) -> np.ndarray:
     """Vertices farther from their nearest chain candidate than that candidate's chain explains."""
+    from scipy.spatial import cKDTree  # here: a cached rig imports this module, never runs it
+
     ids, r = chain_radii(radius, chains)
     d, near = cKDTree(positions[ids]).query(v)
     return d > TOL.explain_radii * r[near] + TOL.explain_margin
@@ -55,6 +54,9 @@ def unexplained(v: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains
 
 def _parts(f: np.ndarray, free: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """Connected parts of the free vertices (through faces whose corners are all free): (vertex ids, face ids)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     faces = np.flatnonzero(free[f].all(axis=1))
     if faces.size == 0:
         return []
@@ -89,6 +91,8 @@ def _attachment(ring: np.ndarray, tip: np.ndarray, torso: np.ndarray, torso_r: n
     the body until it comes within a torso radius of the spine (at most `attach_reach`); the
     ring itself when it is already there or the line misses the torso."""
     d = (ring - tip) / max(float(np.linalg.norm(ring - tip)), MIN_SPREAD)
+    from scipy.spatial import cKDTree
+
     ray = ring + np.arange(0.0, TOL.attach_reach + TOL.limb_step, TOL.limb_step)[:, None] * d
     dist, idx = cKDTree(torso).query(ray)
     inside = np.flatnonzero(dist <= torso_r[idx])

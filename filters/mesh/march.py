@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lazyrig.mesh.contours import Loops, join_loops
 from lazyrig.mesh.refusal import Refusal
@@ -24,14 +23,16 @@ class Mesh:
 
     v: np.ndarray
     f: np.ndarray
-    tree: cKDTree  # face centres
+    tree: "cKDTree"  # face centres
     face_reach: float
-    vtree: cKDTree  # vertices
+    vtree: "cKDTree"  # vertices
     centres: np.ndarray | None = None  # face centres (v[f].mean(axis=1))
 
     @classmethod
     def build(cls, v, f):
         """The mesh with its face-centre and vertex trees."""
+        from scipy.spatial import cKDTree  # here: a cached rig imports this module, never builds one
+
         cent = face_centres(v, f)
         reach = float(norm_rows(v[f] - cent[:, None]).max()) if len(f) else 0.0
         return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)

@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows, norm_rows
@@ -68,7 +67,7 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return n / np.maximum(norm_rows(n)[:, None], 1e-300)
 
 
-def surface_distance(v: np.ndarray, normals: np.ndarray, tree: cKDTree, points: np.ndarray, edge: float) -> np.ndarray:
+def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points: np.ndarray, edge: float) -> np.ndarray:
     """Distance of `points` to the surface, tessellation-free: to the tangent plane of the
     nearest vertex when that vertex is within two edge lengths, else to the vertex."""
     dist, idx = tree.query(points)
@@ -83,6 +82,8 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     """The mirror plane of a body's surface (working frame), see the module docstring. With
     `limb_points` (chain role -> points, all chains), also the share of each limb pair's
     vertices (those nearest its chains) without a mirror image."""
+    from scipy.spatial import cKDTree  # here: MATCH reads MirrorPlane, and must not pay for scipy.spatial
+
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     tree = cKDTree(v)

@@ -29,6 +29,7 @@ from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
+from lazyrig.pipeline.online_cache import cached_motion, cached_skin
 from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
 
@@ -54,6 +55,7 @@ class RigMotions:
     anatomy: object  # MotionAnatomy of the first
     extra: tuple[tuple[object, object], ...]  # (LoadedMotion, MotionAnatomy) per further clip
     warnings: tuple[str, ...]
+    cache: str = "off"  # "hit" when every motion's reading came from the cache, "miss" when one did not
 
     @property
     def all(self) -> list:
@@ -71,14 +73,24 @@ def check_rig_options(face_budget, options: ClipOptions, skin_method: str) -> No
 
 
 def read_motions(motion_path, amc, further: list[tuple[str, str | None]], options: ClipOptions,
-                 strict: bool) -> RigMotions:
-    """Every motion read and analysed (a non-humanoid is refused before the mesh is touched);
-    further motions must have the first one's joints; every frame range must fit."""
-    loaded = read_motion(motion_path, amc, strict=strict)
+                 strict: bool, cache_dir: str | None = None, use_cache: bool = False) -> RigMotions:
+    """Every motion read (through the motion cache when `use_cache`) and analysed (a
+    non-humanoid is refused before the mesh is touched); further motions must have the first
+    one's joints; every frame range must fit."""
+    hits = []
+
+    def read(path, amc_path):
+        if not use_cache:
+            return read_motion(path, amc_path, strict=strict)
+        loaded, hit = cached_motion(path, amc_path, strict=strict, cache_dir=cache_dir)
+        hits.append(hit)
+        return loaded
+
+    loaded = read(motion_path, amc)
     anatomy = analyse_motion(loaded.motion.skeleton, loaded.motion, loaded.path)
     extra = []
     for m, a in further:
-        other = read_motion(m, a, strict=strict)
+        other = read(m, a)
         problem = same_skeleton_problem(loaded, other)
         if problem:
             raise InputError(other.path, f"its skeleton differs from the first motion's ({loaded.path}): {problem}; "
@@ -89,7 +101,8 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
         frame_slice(options.frames, lm.motion.n_frames, str(lm.amc_path or lm.path))
     warnings = tuple(w for w in (rest_pose_warning(lm) for lm in [loaded] + [lm for lm, _ in extra]) if w)
     warnings += tuple(w for lm, _ in extra for w in lm.warnings)  # the first motion's are in the report
-    return RigMotions(loaded, anatomy, tuple(extra), warnings)
+    cache = ("hit" if all(h == "hit" for h in hits) else "miss") if use_cache else "off"
+    return RigMotions(loaded, anatomy, tuple(extra), warnings, cache)
 
 
 def prepare_body(mesh_path: str, face_budget: int, cache_dir: str | None, use_cache: bool) -> PreparedMesh:
@@ -97,6 +110,14 @@ def prepare_body(mesh_path: str, face_budget: int, cache_dir: str | None, use_ca
     if use_cache:
         return prepare_cached(mesh_path, cache_dir, face_budget=face_budget)
     return prepare_mesh(mesh_path, face_budget=face_budget)
+
+
+def skin_weights(prepared: PreparedMesh, fit: SkeletonFit, method: str, face_budget: int, cache_dir: str | None,
+                 use_cache: bool) -> tuple[SkinWeights, str]:
+    """ATTACH, through the skin cache when `use_cache`: (weights, "hit", "miss" or "off")."""
+    if use_cache:
+        return cached_skin(prepared, fit, method, face_budget, cache_dir)
+    return skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=method), "off"
 
 
 def preparation_timings(prepared: PreparedMesh, use_cache: bool, read_s: float, prepare_s: float) -> dict:
@@ -155,14 +176,15 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     kinds = check_rig_outputs(str(mesh_path), [m for m, _ in sources] + [a for _, a in sources if a],
                               outputs, report_path, png_path)
     t0 = time.perf_counter()
-    motions = read_motions(motion_path, amc, sources[1:], options, strict)
+    motions = read_motions(motion_path, amc, sources[1:], options, strict, cache_dir, use_cache)
     t1 = time.perf_counter()
     prepared = prepare_body(mesh_path, face_budget, cache_dir, use_cache)
     t2 = time.perf_counter()
     timings = preparation_timings(prepared, use_cache, t1 - t0, t2 - t1)
     fit = fit_motion_skeleton(prepared, motions.first, match, anatomy=motions.anatomy)
     t3 = time.perf_counter()
-    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=skin_method)
+    skin, timings["skin_cache"] = skin_weights(prepared, fit, skin_method, face_budget, cache_dir, use_cache)
+    timings["motion_cache"] = motions.cache
     t4 = time.perf_counter()
     rigged = build_rigged_mesh(prepared, motions.first, fit, skin, up=up, unit_m=unit_m, source_checked=True)
     several = bool(motions.extra) or not options.is_default

@@ -6,7 +6,6 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lazyrig.memo import remembered
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
@@ -81,8 +80,10 @@ def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
             np.concatenate([joint_positions[owner], joint_positions[leaves]]), np.concatenate([joint_positions[child], tip]))
 
 
-def _bone_tree(a: np.ndarray, b: np.ndarray) -> cKDTree:
+def _bone_tree(a: np.ndarray, b: np.ndarray) -> "cKDTree":
     """KD-tree over points sampled every SKIN_THRESHOLDS.bone_sampling along all bones."""
+    from scipy.spatial import cKDTree
+
     length = np.linalg.norm(b - a, axis=1)
     n = np.maximum(2, np.ceil(length / SKIN_THRESHOLDS.bone_sampling).astype(np.int64) + 1)
     t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
@@ -144,6 +145,8 @@ def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     arm_tops = [skel.positions[c.candidate_ids[0], 1] for c in skel.chains if c.role in ("left_arm", "right_arm") and len(c.candidate_ids)]
     below = float(min(arm_tops)) - SKIN_THRESHOLDS.trunk_other_below_arms if arm_tops else -np.inf
     labels_w = trunk_other(labels_w, prepared.work_vertices, prepared.work_faces, below)
+    from scipy.spatial import cKDTree
+
     pts = prepared.frame.to_working(prepared.input_vertices)
     _, near = cKDTree(prepared.work_vertices).query(pts)
     return pts, labels_w[near], sigma_w[near]

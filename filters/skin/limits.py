@@ -10,7 +10,6 @@ they attach to (`rigid_extra_limbs`).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
@@ -62,6 +61,8 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     sigma[touched] = sigma_c[cid[winner[touched]]]
     rest = np.flatnonzero(winner == len(vid))
     if len(rest) and len(touched):
+        from scipy.spatial import cKDTree
+
         _, near = cKDTree(verts[touched]).query(verts[rest])
         labels[rest] = labels[touched[near]]
         sigma[rest] = sigma[touched[near]]
@@ -220,6 +221,8 @@ def rigid_extra_limbs(prepared, skin: SkinWeights, joint_positions_work: np.ndar
     limbs = getattr(prepared, "extra_limbs", ())
     if not limbs:
         return skin
+    from scipy.spatial import cKDTree
+
     owner = np.full(len(prepared.work_vertices), -1, dtype=np.int64)
     for limb in limbs:
         owner[limb.vertex_ids] = attach_joint(np.asarray(limb.attach, dtype=np.float64), joint_positions_work, parents, joint_roles)

@@ -3,18 +3,18 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lazyrig.mesh.inside import inside_mesh
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, row_argmax, top_weights
 
 
-def shell_components(vertices: np.ndarray, faces: np.ndarray, weld: float, tree: cKDTree | None = None) -> np.ndarray:
+def shell_components(vertices: np.ndarray, faces: np.ndarray, weld: float, tree: "cKDTree | None" = None) -> np.ndarray:
     """(V,) connected-component label of each vertex over the faces, vertices closer than
     `weld` joined (a shell split at a UV seam or a normal crease is one shell)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
 
     n = len(vertices)
     pairs = (cKDTree(vertices) if tree is None else tree).query_pairs(weld, output_type="ndarray")
@@ -35,6 +35,8 @@ def shells(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, vertex_ids: np.ndarray):
     """Each point's nearest point on the surface (faces among `vertex_ids`' triangles): the three
     vertex indices, barycentric weights (P, 3) and the distance."""
+    from scipy.spatial import cKDTree
+
     sub = np.isin(faces, vertex_ids).all(axis=1)
     f = np.asarray(faces, dtype=np.int64)[sub]
     tree = cKDTree(vertices[vertex_ids])
@@ -201,6 +203,7 @@ def carry_weights(points: np.ndarray, verts: np.ndarray, joints: np.ndarray, wei
     """Working-mesh weights carried to other points (the input vertices of a decimated scan):
     inverse-distance blend of the nearest working vertices, then the 4 largest."""
     from scipy import sparse
+    from scipy.spatial import cKDTree
 
     d, near = cKDTree(verts).query(points, k=min(SKIN_THRESHOLDS.carry_neighbours, len(verts)))
     d, near = d.reshape(len(points), -1), near.reshape(len(points), -1)

@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.model.skeleton import topological_order
@@ -217,6 +216,8 @@ def shell_pairs(vertices: np.ndarray, faces: np.ndarray, height: float,
                 touch: float = SKIN_THRESHOLDS.touch) -> np.ndarray:
     """(P, 2) vertex pairs on different shells (connected face sets, coincident vertices welded)
     closer than `touch` x height at rest: where a jacket, an eye or a belt meets the body."""
+    from scipy.spatial import cKDTree
+
     v = np.asarray(vertices, dtype=np.float64)
     tree = cKDTree(v)
     shell = shell_components(v, faces, SKIN_THRESHOLDS.metric_weld * height, tree)

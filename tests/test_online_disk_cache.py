@@ -1,0 +1,133 @@
+"""The online disk caches (lazyrig.pipeline.online_cache): a hit gives the bytes a miss makes,
+a changed motion or skeleton misses, a corrupt entry is rebuilt, --no-cache bypasses them."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lazyrig.cli.main import main
+from lazyrig.formats.motion_io import read_motion
+from lazyrig.memo import forget
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
+from lazyrig.pipeline import online_cache
+from lazyrig.pipeline.online_cache import cached_motion, cached_skin
+from lazyrig.pipeline.rig import rig_mesh
+from lazyrig.sample import write_sample
+from lazyrig.skin.attach import skin_prepared
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    d = tmp_path_factory.mktemp("online_disk")
+    return d, write_sample(d / "sample", pose="A")
+
+
+def _rig(out: Path, mesh, motion, cache: Path, *extra) -> dict:
+    """One `lazyrig rig` run: its timings and the bytes it wrote (report without timings)."""
+    glb, fbx, rep = out.with_suffix(".glb"), out.with_suffix(".fbx"), out.with_suffix(".json")
+    assert main(["rig", str(mesh), str(motion), "-o", str(glb), "-o", str(fbx), "--report", str(rep),
+                 "--cache-dir", str(cache), *extra]) == 0
+    report = json.loads(rep.read_text())
+    timings = report.pop("timings_s")
+    text = json.dumps(report, sort_keys=True).replace(str(out), "OUT")  # the outputs' own names differ
+    return {"timings": timings, "bytes": (glb.read_bytes(), fbx.read_bytes(), text)}
+
+
+def _entries(cache: Path, kind: str) -> list[Path]:
+    return sorted(cache.glob(f"{kind}-*.npz"))
+
+
+def test_a_hit_gives_the_bytes_of_a_miss(sample, tmp_path):
+    d, paths = sample
+    cache = tmp_path / "cache"
+    first = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
+    assert (first["timings"]["motion_cache"], first["timings"]["skin_cache"]) == ("miss", "miss")
+    assert len(_entries(cache, "motion")) == 1 and len(_entries(cache, "skin")) == 1
+    forget()  # a fresh process: nothing kept in memory
+    again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
+    assert (again["timings"]["motion_cache"], again["timings"]["skin_cache"]) == ("hit", "hit")
+    off = _rig(tmp_path / "c", paths["mesh"], paths["motion"], tmp_path / "unused", "--no-cache")
+    assert (off["timings"]["motion_cache"], off["timings"]["skin_cache"]) == ("off", "off")
+    assert not (tmp_path / "unused").exists(), "--no-cache writes no cache"
+    assert first["bytes"] == again["bytes"] == off["bytes"]
+
+
+def test_a_hit_holds_the_reading_exactly(sample, tmp_path):
+    d, paths = sample
+    fresh = read_motion(paths["motion"])
+    miss, how = cached_motion(paths["motion"], cache_dir=tmp_path)
+    hit, how2 = cached_motion(paths["motion"], cache_dir=tmp_path)
+    assert (how, how2) == ("miss", "hit")
+    for a in (miss, hit):
+        assert (a.format, a.path, a.sha256, a.amc_path, a.warnings) == (fresh.format, fresh.path, fresh.sha256,
+                                                                         fresh.amc_path, fresh.warnings)
+        assert a.motion.skeleton.names == fresh.motion.skeleton.names
+        assert a.motion.frame_time == fresh.motion.frame_time
+        for name in ("rotations", "root_translation"):
+            x, y = getattr(a.motion, name), getattr(fresh.motion, name)
+            assert x.dtype == y.dtype and np.array_equal(x.view(np.uint8), y.view(np.uint8))
+        assert np.array_equal(a.motion.skeleton.offsets, fresh.motion.skeleton.offsets)
+
+
+def test_a_changed_motion_misses(sample, tmp_path):
+    d, paths = sample
+    motion = tmp_path / "walk.bvh"
+    text = Path(paths["motion"]).read_text()
+    motion.write_text(text)
+    assert cached_motion(motion, cache_dir=tmp_path / "cache")[1] == "miss"
+    assert cached_motion(motion, cache_dir=tmp_path / "cache")[1] == "hit"
+    motion.write_text(text + "\n")
+    assert cached_motion(motion, cache_dir=tmp_path / "cache")[1] == "miss", "other bytes: another entry"
+    assert len(_entries(tmp_path / "cache", "motion")) == 2
+
+
+def test_a_changed_skeleton_misses(sample, tmp_path):
+    d, paths = sample
+    run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
+    prepared, fit = run.prepared, run.fit
+    assert cached_skin(prepared, fit, "gaussian", DEFAULT_FACE_BUDGET, tmp_path / "skin")[1] == "miss"
+    assert cached_skin(prepared, fit, "gaussian", DEFAULT_FACE_BUDGET, tmp_path / "skin")[1] == "hit"
+
+    class Moved:
+        positions = fit.positions.copy()
+        parents, roles = fit.parents, fit.roles
+
+    Moved.positions[5, 1] += 1e-12  # the least change of one joint
+    skin, how = cached_skin(prepared, Moved, "gaussian", DEFAULT_FACE_BUDGET, tmp_path / "skin")
+    assert how == "miss"
+    fresh = skin_prepared(prepared, Moved.positions, Moved.parents, Moved.roles)
+    assert np.array_equal(skin.weights, fresh.weights) and np.array_equal(skin.joints, fresh.joints)
+    assert cached_skin(prepared, fit, "heat", DEFAULT_FACE_BUDGET, tmp_path / "skin")[1] == "miss", "another method"
+    assert cached_skin(prepared, fit, "gaussian", 1000, tmp_path / "skin")[1] == "miss", "another face budget"
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "foreign"])
+def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
+    d, paths = sample
+    cache = tmp_path / "cache"
+    good = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
+    for entry in _entries(cache, "motion") + _entries(cache, "skin"):
+        if damage == "truncate":
+            entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])
+        elif damage == "garbage":
+            entry.write_bytes(os.urandom(1000))
+        else:  # a readable .npz that is not this entry: the wrong kind's, under this name
+            np.savez(entry, meta_json=np.frombuffer(json.dumps({"format": "lazyrig-online-cache", "kind": "x"}).encode(),
+                                                     dtype=np.uint8))
+    forget()
+    again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
+    assert (again["timings"]["motion_cache"], again["timings"]["skin_cache"]) == ("miss", "miss")
+    assert again["bytes"] == good["bytes"]
+    forget()
+    assert _rig(tmp_path / "c", paths["mesh"], paths["motion"], cache)["timings"]["skin_cache"] == "hit", "rewritten"
+
+
+def test_a_code_change_gives_another_entry(sample, tmp_path, monkeypatch):
+    d, paths = sample
+    first = online_cache.entry_path(tmp_path, "motion", {"a": 1})
+    monkeypatch.setattr(online_cache, "code_fingerprint", lambda: "edited")
+    assert online_cache.entry_path(tmp_path, "motion", {"a": 1}) != first
