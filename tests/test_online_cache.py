@@ -125,17 +125,19 @@ def test_quaternions_same_bits_as_scipys_validated_path():
 
 @pytest.mark.parametrize("textured", [False, True])
 def test_glb_bytes_are_pygltflibs(tmp_path, textured):
-    """The GLB container written without pygltflib's deep-copying asdict is its save_to_bytes, byte for byte."""
-    from lazyrig.formats.gltf_write import build_gltf, glb_bytes
+    """The GLB and .gltf written without pygltflib are what pygltflib writes for the document, byte for byte."""
+    import base64
+
+    from lazyrig.formats.gltf_write import build_gltf, gltf_bytes
     from lazyrig.pipeline.rig import rig_mesh
 
     paths = write_sample(tmp_path, pose="A", textured=textured)
     mesh = paths["textured_mesh"] if textured else paths["mesh"]
     run = rig_mesh(str(mesh), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
     doc = build_gltf(run.rigged)
-    expected = b"".join(doc.save_to_bytes())
-    assert glb_bytes(doc) == expected
-    assert glb_bytes(doc) == expected, "a second call must find the document as it was"
+    assert gltf_bytes(run.rigged) == b"".join(doc.save_to_bytes())
+    doc.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(doc.binary_blob()).decode("ascii")
+    assert gltf_bytes(run.rigged, binary=False) == doc.to_json(separators=(",", ":")).encode("utf-8")
     if textured:
         assert doc.images, "the textured sample must exercise the embedded images"
 

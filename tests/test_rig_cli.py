@@ -173,8 +173,9 @@ def test_bad_outputs_are_rejected_before_any_work(sample, capsys):
 
 
 def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
-    """Fast start: a rig whose mesh is already prepared never loads pymeshlab (nor the batch's
-    dask), and `lazyrig --help` loads no numpy; both checked in a fresh interpreter."""
+    """Fast start: a rig whose mesh is already prepared (and whose motion and skin are cached)
+    never loads pymeshlab, scipy or pygltflib (nor the batch's dask), and `lazyrig --help` loads
+    no numpy; both checked in a fresh interpreter."""
     import subprocess
     import sys
 
@@ -184,7 +185,7 @@ def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
     assert _rig([*first, "-o", tmp_path / "first.glb"]) == 0
     probe = ("import sys\nfrom lazyrig.cli.main import main\n"
              f"code = main(['rig', *{first!r}, '-o', {str(tmp_path / 'again.glb')!r}])\n"
-             "print(code, sorted(m for m in ('pymeshlab', 'distributed', 'dask') if m in sys.modules))")
+             "print(code, sorted(m for m in ('pymeshlab', 'distributed', 'dask', 'scipy', 'pygltflib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "0 []"
     assert (tmp_path / "again.glb").read_bytes() == (tmp_path / "first.glb").read_bytes()

@@ -1,4 +1,5 @@
-"""Animated, skinned glTF 2.0 export (GLB by default, .gltf with an embedded buffer) via pygltflib.
+"""Animated, skinned glTF 2.0 export (GLB by default, .gltf with an embedded buffer): the document
+built as plain dicts and written as pygltflib would (`lazyrig.formats.gltf_doc`), without importing it.
 
 Layout, chosen so the Khronos validator reports neither errors nor warnings:
 scene roots are the joint hierarchy's root node and a separate mesh node (a skinned mesh must
@@ -18,16 +19,14 @@ PBR metallic-roughness materials with their base-colour textures embedded in the
 from __future__ import annotations
 
 import base64
-import copy
 import dataclasses
-import json
-import struct
 from pathlib import Path
 
 import numpy as np
-import pygltflib as g
 
 from lazyrig.atomic import write_bytes_atomic
+from lazyrig.formats import gltf_doc as g
+from lazyrig.formats.gltf_doc import attributes, obj
 from lazyrig.model.rigged import Clip, RiggedMesh
 
 ARRAY_BUFFER = 34962
@@ -46,8 +45,8 @@ class _Builder:
 
     def __init__(self) -> None:
         self.blob = bytearray()
-        self.views: list[g.BufferView] = []
-        self.accessors: list[g.Accessor] = []
+        self.views: list[dict] = []
+        self.accessors: list[dict] = []
 
     def add(self, array: np.ndarray, component: int, kind: str, target: int | None = None, minmax: bool = False) -> int:
         """A buffer view and accessor for `array` (with min/max when asked); returns the accessor index."""
@@ -57,13 +56,13 @@ class _Builder:
         offset = len(self.blob)
         raw = data.tobytes()
         self.blob.extend(raw)
-        self.views.append(g.BufferView(buffer=0, byteOffset=offset, byteLength=len(raw), target=target))
+        self.views.append(obj("BufferView", buffer=0, byteOffset=offset, byteLength=len(raw), target=target))
         count = int(data.shape[0])
-        acc = g.Accessor(bufferView=len(self.views) - 1, byteOffset=0, componentType=component, count=count, type=kind)
+        acc = obj("Accessor", bufferView=len(self.views) - 1, byteOffset=0, componentType=component, count=count, type=kind)
         if minmax:
             flat = data.reshape(count, -1)
-            acc.min = [float(x) for x in flat.min(axis=0)]
-            acc.max = [float(x) for x in flat.max(axis=0)]
+            acc["min"] = [float(x) for x in flat.min(axis=0)]
+            acc["max"] = [float(x) for x in flat.max(axis=0)]
         self.accessors.append(acc)
         return len(self.accessors) - 1
 
@@ -71,7 +70,7 @@ class _Builder:
         """A buffer view of raw bytes (an embedded image); returns the view index."""
         while len(self.blob) % 4:
             self.blob.append(0)
-        self.views.append(g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data)))
+        self.views.append(obj("BufferView", buffer=0, byteOffset=len(self.blob), byteLength=len(data)))
         self.blob.extend(data)
         return len(self.views) - 1
 
@@ -82,7 +81,7 @@ class _Builder:
         return bytes(self.blob)
 
 
-def _add_animation(b: _Builder, clip: Clip) -> g.Animation:
+def _add_animation(b: _Builder, clip: Clip) -> dict:
     """One glTF animation for `clip`: a rotation channel per joint and the root's translation,
     linear, keyed at f * frame_time (a single pose is held over two keys)."""
     rot = np.asarray(clip.rotations, dtype=np.float64)
@@ -97,12 +96,14 @@ def _add_animation(b: _Builder, clip: Clip) -> g.Animation:
     for j in range(rot.shape[1]):  # joint by joint: unit quaternions, float32, no (F, J, 4) temporaries
         q = rot[:, j]
         acc = b.add((q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32), g.FLOAT, g.VEC4)
-        samplers.append(g.AnimationSampler(input=a_time, output=acc, interpolation="LINEAR"))
-        channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=j, path="rotation")))
+        samplers.append(obj("AnimationSampler", input=a_time, output=acc, interpolation="LINEAR"))
+        channels.append(obj("AnimationChannel", sampler=len(samplers) - 1,
+                            target=obj("AnimationChannelTarget", node=j, path="rotation")))
     acc = b.add(trans[:, 0].astype(np.float32), g.FLOAT, g.VEC3)
-    samplers.append(g.AnimationSampler(input=a_time, output=acc, interpolation="LINEAR"))
-    channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=0, path="translation")))
-    return g.Animation(name=str(clip.name), samplers=samplers, channels=channels)
+    samplers.append(obj("AnimationSampler", input=a_time, output=acc, interpolation="LINEAR"))
+    channels.append(obj("AnimationChannel", sampler=len(samplers) - 1,
+                        target=obj("AnimationChannelTarget", node=0, path="translation")))
+    return obj("Animation", name=str(clip.name), samplers=samplers, channels=channels)
 
 
 def to_gltf_frame(rig: RiggedMesh) -> RiggedMesh:
@@ -163,8 +164,8 @@ def _texture_index(b: "_Builder", texture, images: list, textures: list, cache: 
     key = id(texture)
     if key not in cache:
         view = b.add_bytes(texture.data)
-        images.append(g.Image(name=texture.name or None, bufferView=view, mimeType=texture.mime))
-        textures.append(g.Texture(sampler=0, source=len(images) - 1, name=texture.name or None))
+        images.append(obj("Image", name=texture.name or None, bufferView=view, mimeType=texture.mime))
+        textures.append(obj("Texture", sampler=0, source=len(images) - 1, name=texture.name or None))
         cache[key] = len(textures) - 1
     return cache[key]
 
@@ -174,15 +175,16 @@ def _materials(b: "_Builder", rig: RiggedMesh) -> tuple[list, list, list]:
     mats, images, textures, cache = [], [], [], {}
     for mat in rig.materials:
         tex = _texture_index(b, mat.texture, images, textures, cache)
-        pbr = g.PbrMetallicRoughness(
+        pbr = obj(
+            "PbrMetallicRoughness",
             baseColorFactor=[float(min(max(c, 0.0), 1.0)) for c in mat.base_color],
             metallicFactor=float(min(max(mat.metallic, 0.0), 1.0)),
             roughnessFactor=float(min(max(mat.roughness, 0.0), 1.0)),
-            baseColorTexture=g.TextureInfo(index=tex) if tex is not None else None,
+            baseColorTexture=obj("TextureInfo", index=tex) if tex is not None else None,
         )
         alpha = "BLEND" if mat.base_color[3] < 1.0 else "OPAQUE"
-        mats.append(g.Material(name=mat.name or None, pbrMetallicRoughness=pbr, doubleSided=bool(mat.double_sided),
-                               alphaMode=alpha))
+        mats.append(obj("Material", name=mat.name or None, pbrMetallicRoughness=pbr, doubleSided=bool(mat.double_sided),
+                        alphaMode=alpha))
     return mats, images, textures
 
 
@@ -194,8 +196,9 @@ def _face_groups(faces: np.ndarray, face_materials, n_materials: int) -> list[tu
     return [(int(k), faces[fm == k]) for k in range(n_materials) if (fm == k).any()]
 
 
-def build_gltf(rig: RiggedMesh) -> g.GLTF2:
-    """The glTF document (with its binary blob set) for `rig`, in glTF's frame."""
+def gltf_document(rig: RiggedMesh) -> tuple[dict, bytes]:
+    """The glTF document (plain dicts, lazyrig.formats.gltf_doc) and its binary blob for `rig`,
+    in glTF's frame."""
     rig = to_gltf_frame(rig)
     b = _Builder()
     primitives, materials, images, textures = _primitives(b, rig)
@@ -205,29 +208,40 @@ def build_gltf(rig: RiggedMesh) -> g.GLTF2:
     parents = np.asarray(rig.joint_parents, dtype=np.int64)
     nodes = _joint_nodes(rig, parents)
     mesh_node = n
-    nodes.append(g.Node(name=rig.name, mesh=0, skin=0))
+    nodes.append(obj("Node", name=rig.name, mesh=0, skin=0))
     animations = [_add_animation(b, clip) for clip in rig.animation_clips(default_name="motion")]
     roots = [int(j) for j in np.flatnonzero(parents < 0)]
     blob = b.padded_blob()
-    doc = g.GLTF2(
-        asset=g.Asset(version="2.0", generator="lazyrig"),
+    doc = obj(
+        "GLTF2",
+        asset=obj("Asset", version="2.0", generator="lazyrig"),
         scene=0,
-        scenes=[g.Scene(name=rig.name, nodes=roots + [mesh_node])],
+        scenes=[obj("Scene", name=rig.name, nodes=roots + [mesh_node])],
         nodes=nodes,
-        meshes=[g.Mesh(name=rig.name, primitives=primitives)],
+        meshes=[obj("Mesh", name=rig.name, primitives=primitives)],
         materials=materials,
         images=images,
         textures=textures,
-        samplers=[g.Sampler(magFilter=SAMPLER_LINEAR, minFilter=SAMPLER_LINEAR_MIPMAP_LINEAR,
-                            wrapS=SAMPLER_REPEAT, wrapT=SAMPLER_REPEAT)] if textures else [],
-        skins=[g.Skin(name=rig.name, joints=list(range(n)), inverseBindMatrices=a_ibm, skeleton=roots[0])],
+        samplers=[obj("Sampler", magFilter=SAMPLER_LINEAR, minFilter=SAMPLER_LINEAR_MIPMAP_LINEAR,
+                      wrapS=SAMPLER_REPEAT, wrapT=SAMPLER_REPEAT)] if textures else [],
+        skins=[obj("Skin", name=rig.name, joints=list(range(n)), inverseBindMatrices=a_ibm, skeleton=roots[0])],
         animations=animations or None,
         accessors=b.accessors,
         bufferViews=b.views,
-        buffers=[g.Buffer(byteLength=len(blob))],
+        buffers=[obj("Buffer", byteLength=len(blob))],
     )
-    doc.set_binary_blob(blob)
-    return doc
+    return doc, blob
+
+
+def build_gltf(rig: RiggedMesh):
+    """The same document as a pygltflib GLTF2 with its binary blob (for callers and tests that
+    read it with pygltflib; the export itself does not import it)."""
+    import pygltflib
+
+    doc, blob = gltf_document(rig)
+    out = pygltflib.GLTF2.from_json(g.json_text(doc, binary=False).decode("utf-8"))
+    out.set_binary_blob(blob)
+    return out
 
 
 def _primitives(b: _Builder, rig: RiggedMesh) -> tuple[list, list, list, list]:
@@ -254,8 +268,8 @@ def _primitives(b: _Builder, rig: RiggedMesh) -> tuple[list, list, list, list]:
     primitives = []
     for mat, group in _face_groups(faces, rig.face_materials, len(materials)):
         a_idx = b.add(group.reshape(-1).astype(index_dtype), index_type, g.SCALAR, ELEMENT_ARRAY_BUFFER, minmax=False)
-        primitives.append(g.Primitive(
-            attributes=g.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt, WEIGHTS_0=a_wgt, **extra),
+        primitives.append(obj(
+            "Primitive", attributes=attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt, WEIGHTS_0=a_wgt, **extra),
             indices=a_idx, material=mat, mode=g.TRIANGLES))
     return primitives, materials, images, textures
 
@@ -266,69 +280,18 @@ def _joint_nodes(rig: RiggedMesh, parents: np.ndarray) -> list:
     nodes = []
     for j in range(rig.n_joints):
         kids = [int(c) for c in np.flatnonzero(parents == j)]
-        nodes.append(g.Node(name=rig.joint_names[j], translation=[float(x) for x in local[j]], children=kids or None))
+        nodes.append(obj("Node", name=rig.joint_names[j], translation=[float(x) for x in local[j]], children=kids or None))
     return nodes
 
 
-def _plain(obj):
-    """pygltflib's gltf_asdict without its deep copy of every number and string (they are
-    immutable): the same dict, so the same JSON, in a fraction of the time."""
-    kind = type(obj)
-    if kind in _LEAVES:
-        return obj
-    names = _FIELDS.get(kind)
-    if names is not None:
-        return {name: _plain(getattr(obj, name)) for name in names}
-    if kind is list:
-        return [_plain(v) for v in obj]
-    if kind is dict and not obj:  # the empty extensions and extras of every object
-        return {}
-    if kind is g.Attributes:
-        return copy.deepcopy(obj.__dict__)
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        _FIELDS[kind] = tuple(f.name for f in dataclasses.fields(obj))
-        return _plain(obj)
-    if isinstance(obj, tuple) and hasattr(obj, "_fields"):
-        return type(obj)(*[_plain(v) for v in obj])
-    if isinstance(obj, (list, tuple)):
-        return type(obj)(_plain(v) for v in obj)
-    if isinstance(obj, dict):  # free-form extensions and extras
-        return type(obj)((_plain(k), _plain(v)) for k, v in obj.items())
-    return copy.deepcopy(obj)
-
-
-_LEAVES = frozenset((int, float, str, bool, type(None)))  # immutable: gltf_asdict's deep copy is the object itself
-_FIELDS: dict[type, tuple[str, ...]] = {}  # dataclass type -> its field names, in order
-
-
-def glb_bytes(doc: g.GLTF2) -> bytes:
-    """The GLB container of `doc`, byte for byte what pygltflib's save_to_bytes writes (the
-    buffer views packed into one binary chunk, JSON without spaces, both chunks padded)."""
-    views, buffers = copy.deepcopy(doc.bufferViews), doc.buffers
-    blob = doc.buffers_to_binary_blob()  # packs the views (their offsets change in place)
-    doc.buffers = [g.Buffer(byteLength=len(blob))]
-    try:
-        text = json.dumps(g.delete_empty_keys(_plain(doc)), cls=g.JsonEncoder, default=g.json_serial,
-                          allow_nan=False, skipkeys=True, separators=(",", ":")).encode("utf-8")
-    finally:
-        doc.bufferViews, doc.buffers = views, buffers
-    header_len, chunk_header_len = len(g.MAGIC) + 8, 8  # magic, version, length; chunk length, type
-    text += b" " * (-(header_len + len(text)) % doc.required_alignment())
-    length = header_len + 2 * chunk_header_len + len(text) + len(blob)
-    return b"".join([g.MAGIC, struct.pack("<I", g.GLTF_VERSION), struct.pack("<I", length),
-                     struct.pack("<I", len(text)), g.JSON.encode("utf-8"), text,
-                     struct.pack("<I", len(blob)), g.BIN.encode("utf-8"), blob])
-
-
 def gltf_bytes(rig: RiggedMesh, binary: bool = True) -> bytes:
-    """Serialised GLB (binary=True) or .gltf JSON with an embedded base64 buffer."""
-    doc = build_gltf(rig)
+    """Serialised GLB (binary=True) or .gltf JSON with an embedded base64 buffer, byte for byte
+    what pygltflib's save_to_bytes / to_json write for the document."""
+    doc, blob = gltf_document(rig)
     if binary:
-        return glb_bytes(doc)
-    blob = doc.binary_blob()
-    doc.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
-    doc._glb_data = None
-    return doc.to_json(separators=(",", ":")).encode("utf-8")
+        return g.glb_container(doc, blob)
+    doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
+    return g.json_text(doc, binary=False)
 
 
 def save_gltf(rig: RiggedMesh, path: str) -> None:
