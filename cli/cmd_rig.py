@@ -58,10 +58,11 @@ def register(subparsers) -> None:
                    help="export the skinned mesh and skeleton in the bind pose, with no animation")
     p.add_argument("--face-budget", type=int, default=DEFAULT_FACE_BUDGET, metavar="N",
                    help=f"faces of the working mesh used for the analysis (default: {DEFAULT_FACE_BUDGET})")
-    p.add_argument("--cache-dir", metavar="DIR", help="preparation cache (default: $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
+    p.add_argument("--cache-dir", metavar="DIR", help="cache of mesh preparations, motion readings, skin weights and re-read meshes "
+                        "(default: $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
     p.add_argument("--strict", action="store_true",
                    help="treat motion-reader warnings (stale frame count, names with spaces, ...) as errors, exit 2 (default: warn)")
-    p.add_argument("--no-cache", action="store_true", help="prepare the mesh afresh, do not read or write the cache")
+    p.add_argument("--no-cache", action="store_true", help="prepare the mesh (and read, skin) afresh, do not read or write the cache")
     p.add_argument("--up", type=_up_axis, metavar="AXIS",
                    help="the mesh's up axis, x, y or z with an optional sign (default: detected from the body)")
     p.add_argument("--unit", type=_unit, metavar="UNIT",

@@ -3,10 +3,18 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from lazyrig import __version__
 from lazyrig.errors import LazyrigError
+
+# One command is one short run of small matrix products: BLAS worker threads (OpenBLAS starts one
+# per core when numpy loads, and they spin between calls) add CPU time and save none. Set before
+# numpy is imported; a value the user sets is kept.
+BLAS_THREADS = "1"
+for _name in ("OPENBLAS_NUM_THREADS",):
+    os.environ.setdefault(_name, BLAS_THREADS)
 
 DESCRIPTION = """\
 Rig a human mesh that has no skeleton with a motion-capture file that brings its own skeleton

@@ -54,3 +54,12 @@ def forget(owner: object | None = None, kind: str | None = None) -> None:
         slot = _BY_OWNER.get(owner, {})
         for key in [k for k in slot if _kind(k) == kind]:
             del slot[key]
+
+
+def kept(owner: object, key: Hashable, default=None):
+    """What is remembered for (owner, key), or `default`; nothing is made or stored."""
+    try:
+        slot = _BY_OWNER.get(owner)
+    except TypeError:
+        return default
+    return default if slot is None else slot.get(key, default)

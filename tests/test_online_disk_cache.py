@@ -38,22 +38,35 @@ def _rig(out: Path, mesh, motion, cache: Path, *extra) -> dict:
 
 
 def _entries(cache: Path, kind: str) -> list[Path]:
-    return sorted(cache.glob(f"{kind}-*.npz"))
+    return sorted(cache.glob(f"{kind}-*{online_cache.ENTRY_SUFFIX}"))
 
 
 def test_a_hit_gives_the_bytes_of_a_miss(sample, tmp_path):
     d, paths = sample
     cache = tmp_path / "cache"
     first = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    assert (first["timings"]["motion_cache"], first["timings"]["skin_cache"]) == ("miss", "miss")
-    assert len(_entries(cache, "motion")) == 1 and len(_entries(cache, "skin")) == 1
+    kinds = ("motion_cache", "skin_cache", "surface_cache")
+    assert tuple(first["timings"][k] for k in kinds) == ("miss", "miss", "miss")
+    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "surface")] == [1, 1, 1]
     forget()  # a fresh process: nothing kept in memory
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
-    assert (again["timings"]["motion_cache"], again["timings"]["skin_cache"]) == ("hit", "hit")
+    assert tuple(again["timings"][k] for k in kinds) == ("hit", "hit", "hit")
     off = _rig(tmp_path / "c", paths["mesh"], paths["motion"], tmp_path / "unused", "--no-cache")
-    assert (off["timings"]["motion_cache"], off["timings"]["skin_cache"]) == ("off", "off")
+    assert tuple(off["timings"][k] for k in kinds) == ("off", "off", "off")
     assert not (tmp_path / "unused").exists(), "--no-cache writes no cache"
     assert first["bytes"] == again["bytes"] == off["bytes"]
+
+
+def test_a_textured_surface_is_never_cached(sample, tmp_path):
+    """A source with materials may read MTL and texture files its own bytes do not cover: re-read every time."""
+    paths = write_sample(tmp_path / "s", pose="A", textured=True)
+    cache = tmp_path / "cache"
+    first = _rig(tmp_path / "a", paths["textured_mesh"], paths["motion"], cache)
+    forget()
+    again = _rig(tmp_path / "b", paths["textured_mesh"], paths["motion"], cache)
+    assert first["timings"]["surface_cache"] == again["timings"]["surface_cache"] == "miss"
+    assert not _entries(cache, "surface")
+    assert first["bytes"] == again["bytes"]
 
 
 def test_a_hit_holds_the_reading_exactly(sample, tmp_path):
@@ -110,17 +123,16 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
     d, paths = sample
     cache = tmp_path / "cache"
     good = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    for entry in _entries(cache, "motion") + _entries(cache, "skin"):
+    for entry in _entries(cache, "motion") + _entries(cache, "skin") + _entries(cache, "surface"):
         if damage == "truncate":
             entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])
         elif damage == "garbage":
             entry.write_bytes(os.urandom(1000))
-        else:  # a readable .npz that is not this entry: the wrong kind's, under this name
-            np.savez(entry, meta_json=np.frombuffer(json.dumps({"format": "lazyrig-online-cache", "kind": "x"}).encode(),
-                                                     dtype=np.uint8))
+        else:  # a readable entry that is not this one: another kind's, under this name
+            online_cache.save_entry(entry, "other", "x", {"a": np.zeros(3)}, {})
     forget()
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
-    assert (again["timings"]["motion_cache"], again["timings"]["skin_cache"]) == ("miss", "miss")
+    assert tuple(again["timings"][k] for k in ("motion_cache", "skin_cache", "surface_cache")) == ("miss",) * 3
     assert again["bytes"] == good["bytes"]
     forget()
     assert _rig(tmp_path / "c", paths["mesh"], paths["motion"], cache)["timings"]["skin_cache"] == "hit", "rewritten"
@@ -131,3 +143,23 @@ def test_a_code_change_gives_another_entry(sample, tmp_path, monkeypatch):
     first = online_cache.entry_path(tmp_path, "motion", {"a": 1})
     monkeypatch.setattr(online_cache, "code_fingerprint", lambda: "edited")
     assert online_cache.entry_path(tmp_path, "motion", {"a": 1}) != first
+
+
+def test_an_entry_holds_its_arrays_exactly(tmp_path):
+    rng = np.random.default_rng(2)
+    arrays = {"f8": rng.normal(size=(5, 7, 3, 3)), "f4": rng.normal(size=(9, 4)).astype(np.float32),
+              "u2": rng.integers(0, 60000, size=(11, 4)).astype(np.uint16), "b": rng.random(13) > 0.5,
+              "empty": np.zeros((0, 3)), "strided": rng.normal(size=(6, 6))[::2, 1:], "scalar": np.array(3.5)}
+    arrays["f8"][0, 0, 0, 0] = -0.0
+    path = tmp_path / "e.arrays"
+    online_cache.save_entry(path, "test", "c", arrays, {"note": "x"})
+    got, meta = online_cache.load_entry(path, "test", "c")
+    assert meta["note"] == "x" and set(got) == set(arrays)
+    for name, a in arrays.items():
+        b = got[name]
+        assert b.dtype == a.dtype and b.shape == a.shape
+        assert np.ascontiguousarray(a).tobytes() == b.tobytes()
+        assert b.flags.writeable and b.flags.aligned
+    assert online_cache.load_entry(path, "test", "other check") is None
+    assert online_cache.load_entry(path, "other kind", "c") is None
+    assert online_cache.load_entry(tmp_path / "missing.arrays", "test", "c") is None

@@ -20,13 +20,16 @@ parent's alignment.
 """
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import numpy as np
 
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import quat_to_matrix, rotation_between
 
-FRAME_CHUNK = 256  # frames turned into quaternions at a time: the per-frame matrices of a few frames alive, not of all
+FRAME_CHUNK = 256  # frames x joints turned into quaternions at a time (in joint groups): no (F, J, 3, 3) temporaries
 FK_CHUNK = 1024  # frames of forward kinematics at a time (each block copies the motion's local translations once)
 
 
@@ -109,15 +112,34 @@ def _bone_pairs(children: list, motion_len: np.ndarray, src_unit: np.ndarray) ->
     return out
 
 
+def local_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints: range) -> np.ndarray:
+    """(left_J @ R_J(f)) @ right_J (F, len(joints), 3, 3) for every frame f: per joint one matrix
+    product per side over all frames (the frames' matrices side by side), each 3 x 3 entry the
+    same sum of products, in the same order, as one small product per frame (test_retarget checks
+    the bits), in a third of the time."""
+    f = len(rot)
+    out = np.empty((f, len(joints), 3, 3))
+    for k, j in enumerate(joints):
+        side_by_side = np.ascontiguousarray(rot[:, j].transpose(1, 0, 2)).reshape(3, -1)  # row i, column (f, c)
+        turned = np.ascontiguousarray((left[j] @ side_by_side).reshape(3, f, 3).transpose(1, 0, 2))  # (F, 3, 3)
+        out[:, k] = (turned.reshape(-1, 3) @ right[j]).reshape(f, 3, 3)
+    return out
+
+
 def _quats(mats: np.ndarray) -> np.ndarray:
     """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), the bits scipy's
     Rotation.from_matrix gives. When a cheap check proves every matrix a proper rotation by a
-    wide margin (scipy would convert each as it stands), numpy does scipy's own conversion
-    (`_orthogonal_quats`), so the command needs no scipy.spatial (0.3 s to import); otherwise
-    scipy validates (and orthogonalises or refuses) them itself."""
+    wide margin (scipy would convert each as it stands), scipy's C conversion when scipy.spatial
+    is already loaded, else numpy does it operation for operation (`_orthogonal_quats`), so a
+    command needs no scipy.spatial (0.3 s to import); otherwise scipy validates (and
+    orthogonalises or refuses) them itself."""
     shape = mats.shape[:-2]
     flat = mats.reshape(-1, 3, 3)
     if _proper_rotations(flat):
+        loaded = sys.modules.get("scipy.spatial.transform")  # a warm process that prepared a mesh has it
+        if loaded is not None and hasattr(loaded, "Rotation"):
+            with contextlib.suppress(TypeError):  # scipy before 1.17 has no assume_valid: numpy, the same bits
+                return loaded.Rotation.from_matrix(flat, assume_valid=True).as_quat().reshape(shape + (4,))
         return _orthogonal_quats(flat).reshape(shape + (4,))
     from scipy.spatial.transform import Rotation
 
@@ -236,9 +258,10 @@ def retarget(
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
     right = np.swapaxes(w_ref, 1, 2) @ m.T @ q  # W_J(r)^T M^T Q_J
     quats = np.empty(rot.shape[:2] + (4,))
-    for s in range(0, len(rot), FRAME_CHUNK):  # a few frames at a time: no (F, J, 3, 3) temporaries
-        local = left[None] @ rot[s : s + FRAME_CHUNK] @ right[None]  # Q_p^T M W_p(r) R_J W_J(r)^T M^T Q_J
-        quats[s : s + FRAME_CHUNK] = _quats(local)
+    group = max(1, FRAME_CHUNK * n // max(len(rot), 1))  # joints at a time: the matrices of FRAME_CHUNK frames' worth
+    for j0 in range(0, n, group):
+        joints = range(j0, min(n, j0 + group))
+        quats[:, joints.start : joints.stop] = _quats(local_rotations(left, rot, right, joints))
     quats = continuous_quaternions(quats)
 
     bind_local = pos.copy()

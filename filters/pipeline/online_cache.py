@@ -1,18 +1,24 @@
 """Disk caches of a rig's online steps, beside the mesh cache (same directory, same rules).
 
-A cached rig (the mesh already prepared) spends most of its time reading the motion file and
-skinning; both results depend only on bytes that are known before the work:
+A cached rig (the mesh already prepared) spent most of its time reading the motion file,
+skinning and re-reading the user's mesh; each result depends only on bytes known before the work:
 
-  motion-KEY.npz  the motion file's reading (skeleton, frames, warnings), keyed by the bytes of
-                  the file (and of its .amc) and where they are (the warnings name the file)
-  skin-KEY.npz    the skin weights, keyed by the prepared mesh (its source's sha256 and face
-                  budget: the mesh cache's key), the fitted skeleton's exact positions, parents
-                  and roles, and the skinning method
+  motion-KEY.arrays   the motion file's reading (skeleton, frames, warnings), keyed by the bytes
+                      of the file (and of its .amc) and where they are (the warnings name the file)
+  skin-KEY.arrays     the skin weights, keyed by the prepared mesh (its source's sha256 and face
+                      budget: the mesh cache's key), the fitted skeleton's exact positions,
+                      parents and roles, and the skinning method
+  surface-KEY.arrays  the user's mesh as re-read for export, its map onto the welded vertices and
+                      the welded normals (what `pipeline.assemble.export_surface` keeps per
+                      prepared mesh), keyed by the prepared mesh and the file's path; only for a
+                      mesh file whose reading depends on its own bytes alone
+                      (SELF_CONTAINED_MESHES, no materials: no MTL or texture file it could read)
 
 Every key also holds PIPELINE_VERSION, the package version and a fingerprint of the package's
 code (size and modification time of every module), so a changed reader or skinning gives a new
-entry instead of an old answer. Arrays are stored exactly (float64 as float64, uncompressed
-.npz: a hit gives the bits a miss makes); entries are written atomically; an entry that cannot be
+entry instead of an old answer. Arrays are stored exactly (their dtype and bytes as they are, in a
+file read with one call: `save_entry`; a hit gives the bits a miss makes); entries are written
+atomically; an entry that cannot be
 read, is of another kind or does not hold what its key says is ignored and rebuilt, and an
 unwritable cache never fails a rig. `--no-cache` bypasses them with the mesh cache.
 """
@@ -20,8 +26,8 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import io
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -29,13 +35,26 @@ import numpy as np
 from lazyrig import __version__
 from lazyrig.atomic import write_bytes_atomic
 from lazyrig.errors import LazyrigError
+from lazyrig.formats.mesh_read import Transfer
 from lazyrig.formats.motion_io import LoadedMotion, motion_format, read_motion, refuse_warnings
+from lazyrig.formats.registry import suffix as file_suffix
+from lazyrig.formats.source_mesh import SourceMesh
 from lazyrig.formats.text import read_motion_bytes
+from lazyrig.memo import kept, remembered
 from lazyrig.mesh.prepare import CACHE_KEY_CHARS, PIPELINE_VERSION, cache_key, default_cache_dir
 from lazyrig.model.skeleton import Motion, Skeleton
 from lazyrig.skin.attach import SkinWeights, skeleton_key, skin_prepared
 
+# Mesh files whose re-read source depends on their own bytes only, once it has no materials (no
+# MTL, no texture files); a .gltf may keep its buffers in other files.
+SELF_CONTAINED_MESHES = (".obj", ".glb", ".ply", ".stl", ".off", ".fbx")
+SURFACE_OPTIONAL = ("normals", "uvs", "colors", "face_materials")  # SourceMesh arrays that may be None
 ENTRY_FORMAT = "lazyrig-online-cache"  # the meta's format tag: anything else is not an entry
+ENTRY_SUFFIX = ".arrays"  # KIND-KEY.arrays (not .npz: see load_entry)
+ENTRY_MAGIC = b"LZRARR\x00\x01"  # the first bytes of an entry file (format version 1)
+HEADER_LENGTH_BYTES = 8  # the JSON header's length, little-endian, after the magic
+ENTRY_ALIGN = 64  # bytes: every array starts on such a boundary of the file (views aligned for any dtype)
+NUMERIC_KINDS = "biuf"  # dtype kinds an entry may hold (bool, ints, floats): never objects
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the lazyrig package whose code the fingerprint covers
 
 
@@ -51,23 +70,34 @@ def code_fingerprint() -> str:
 
 
 def entry_path(cache_dir, kind: str, fields: dict) -> Path:
-    """Where the entry of `kind` for `fields` lives: KIND-KEY.npz in the cache directory."""
+    """Where the entry of `kind` for `fields` lives: KIND-KEY.arrays in the cache directory."""
     text = json.dumps({**fields, "kind": kind, "pipeline": PIPELINE_VERSION, "version": __version__,
                        "code": code_fingerprint()}, sort_keys=True)
     directory = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    return directory / f"{kind}-{hashlib.sha256(text.encode()).hexdigest()[:CACHE_KEY_CHARS]}.npz"
+    return directory / f"{kind}-{hashlib.sha256(text.encode()).hexdigest()[:CACHE_KEY_CHARS]}{ENTRY_SUFFIX}"
 
 
 def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
     """(arrays, meta) of the entry at `path`, or None when it is missing, unreadable, of another
-    kind or not the one `check` (the key's own digest) names."""
-    if not path.is_file():
-        return None
+    kind or not the one `check` (the key's own digest) names. The file is read in one call and
+    the arrays are views of that buffer (writable): an .npz's per-array copies cost a 7 MB motion
+    ten times as long."""
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-        meta = json.loads(bytes(arrays.pop("meta_json")).decode("utf-8"))
-    except Exception:  # a truncated or foreign file: rebuilt, never trusted
+        with open(path, "rb", buffering=0) as handle:
+            buf = bytearray(os.fstat(handle.fileno()).st_size)
+            if handle.readinto(buf) != len(buf) or buf[: len(ENTRY_MAGIC)] != ENTRY_MAGIC:
+                return None
+        at = len(ENTRY_MAGIC) + HEADER_LENGTH_BYTES
+        end = at + int.from_bytes(buf[len(ENTRY_MAGIC) : at], "little")
+        header, start = json.loads(bytes(buf[at:end])), _aligned(end)
+        meta, arrays = header["meta"], {}
+        for name, (dtype, shape, offset) in header["arrays"].items():
+            dt = np.dtype(dtype)
+            count = int(np.prod(shape, dtype=np.int64))
+            if dt.kind not in NUMERIC_KINDS or offset < 0 or start + offset + count * dt.itemsize > len(buf):
+                return None
+            arrays[name] = np.frombuffer(buf, dtype=dt, count=count, offset=start + offset).reshape(tuple(shape))
+    except Exception:  # missing, truncated or foreign: rebuilt, never trusted
         return None
     if not isinstance(meta, dict) or meta.get("format") != ENTRY_FORMAT or meta.get("kind") != kind \
             or meta.get("check") != check:
@@ -76,16 +106,31 @@ def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
 
 
 def save_entry(path: Path, kind: str, check: str, arrays: dict, meta: dict) -> None:
-    """Write one entry atomically (uncompressed: loading is the hot path); errors are ignored."""
-    payload = {**arrays, "meta_json": np.frombuffer(json.dumps(
-        {**meta, "format": ENTRY_FORMAT, "kind": kind, "check": check}).encode("utf-8"), dtype=np.uint8)}
-    buf = io.BytesIO()
-    np.savez(buf, **payload)
+    """Write one entry atomically: magic, header length, JSON header (meta; per array its dtype,
+    shape and offset in the data), then, from the next ENTRY_ALIGN boundary, each array's bytes
+    as they are, each on such a boundary. Errors are ignored (an unwritable cache never fails the rig)."""
+    blobs = {name: np.asarray(a) for name, a in arrays.items()}  # tobytes: C order, whatever the strides
+    table, offset = {}, 0
+    for name, a in blobs.items():
+        table[name] = [a.dtype.str, list(a.shape), offset]
+        offset += _aligned(a.nbytes)
+    header = {"meta": {**meta, "format": ENTRY_FORMAT, "kind": kind, "check": check}, "arrays": table}
+    text = json.dumps(header).encode("utf-8")
+    data = bytearray(ENTRY_MAGIC + len(text).to_bytes(HEADER_LENGTH_BYTES, "little") + text)
+    start = _aligned(len(data))
+    for name, a in blobs.items():
+        data += b"\0" * (start + table[name][2] - len(data))
+        data += a.tobytes()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(path, buf.getvalue())
+        write_bytes_atomic(path, bytes(data))
     except (OSError, LazyrigError):
         pass  # an unwritable cache never fails the rig
+
+
+def _aligned(n: int) -> int:
+    """`n` rounded up to ENTRY_ALIGN."""
+    return -(-n // ENTRY_ALIGN) * ENTRY_ALIGN
 
 
 def _digest(parts: list[bytes]) -> str:
@@ -171,3 +216,51 @@ def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None) ->
                {"method": skin.method})
     return skin, "miss"
 
+
+
+# ---- the exported surface (the user's mesh re-read, mapped onto the welded one) -------------
+
+
+def _surface_fields(prepared, face_budget: int) -> dict:
+    """What the exported surface depends on: the prepared mesh (its source bytes) and the path."""
+    return {"mesh": cache_key(prepared.sha256, face_budget), "path": str(prepared.source_path),
+            "welded": int(len(prepared.input_vertices))}
+
+
+def seed_export_surface(prepared, face_budget: int, cache_dir=None) -> str:
+    """On a hit, the prepared mesh's kept export pieces (re-read source, transfer map, welded
+    normals) set from the cache, so export_surface reads no file: "hit"; else "miss"."""
+    if file_suffix(prepared.source_path) not in SELF_CONTAINED_MESHES:
+        return "off"
+    fields = _surface_fields(prepared, face_budget)
+    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    found = load_entry(entry_path(cache_dir, "surface", fields), "surface", check)
+    if found is None:
+        return "miss"
+    a, _ = found
+    try:
+        source = SourceMesh(a["vertices"], a["faces"], *(a.get(name) for name in SURFACE_OPTIONAL))
+        moved = Transfer(a["nearest"], a["distance"])
+        normals = a["welded_normals"]
+    except KeyError:
+        return "miss"
+    if not (len(moved.nearest) == len(source.vertices) and len(normals) == fields["welded"]):
+        return "miss"
+    remembered(prepared, "export_source", lambda: source)
+    remembered(prepared, "export_map", lambda: moved)
+    remembered(prepared, "welded_normals", lambda: normals)
+    return "hit"
+
+
+def save_export_surface(prepared, face_budget: int, cache_dir=None) -> None:
+    """After an export that re-read the source (a miss), its pieces written to the cache when the
+    source has no materials (so nothing but its own bytes made it)."""
+    source, moved, normals = (kept(prepared, key) for key in ("export_source", "export_map", "welded_normals"))
+    if source is None or moved is None or normals is None or source.materials:
+        return
+    fields = _surface_fields(prepared, face_budget)
+    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    arrays = {"vertices": source.vertices, "faces": source.faces, "nearest": moved.nearest, "distance": moved.distance,
+              "welded_normals": normals}
+    arrays.update({name: getattr(source, name) for name in SURFACE_OPTIONAL if getattr(source, name) is not None})
+    save_entry(entry_path(cache_dir, "surface", fields), "surface", check, arrays, {})

@@ -29,7 +29,7 @@ from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
-from lazyrig.pipeline.online_cache import cached_motion, cached_skin
+from lazyrig.pipeline.online_cache import cached_motion, cached_skin, save_export_surface, seed_export_surface
 from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
 
@@ -120,6 +120,18 @@ def skin_weights(prepared: PreparedMesh, fit: SkeletonFit, method: str, face_bud
     return skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=method), "off"
 
 
+def rig_surface(prepared: PreparedMesh, loaded, fit: SkeletonFit, skin: SkinWeights, up, unit_m, face_budget: int,
+                cache_dir: str | None, use_cache: bool, timings: dict) -> RiggedMesh:
+    """ATTACH's export surface + COMPUTE_TRANS (build_rigged_mesh), the re-read source mesh
+    through the surface cache when `use_cache` (timings' "surface_cache": hit, miss or off)."""
+    state = seed_export_surface(prepared, face_budget, cache_dir) if use_cache else "off"
+    rigged = build_rigged_mesh(prepared, loaded, fit, skin, up=up, unit_m=unit_m, source_checked=True)
+    if state == "miss":
+        save_export_surface(prepared, face_budget, cache_dir)
+    timings["surface_cache"] = state
+    return rigged
+
+
 def preparation_timings(prepared: PreparedMesh, use_cache: bool, read_s: float, prepare_s: float) -> dict:
     """The report's timings of reading the motions and preparing (or loading) the mesh."""
     hit = bool(prepared.timings_s.get("cache_hit", 0.0)) if use_cache else False
@@ -186,7 +198,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     skin, timings["skin_cache"] = skin_weights(prepared, fit, skin_method, face_budget, cache_dir, use_cache)
     timings["motion_cache"] = motions.cache
     t4 = time.perf_counter()
-    rigged = build_rigged_mesh(prepared, motions.first, fit, skin, up=up, unit_m=unit_m, source_checked=True)
+    rigged = rig_surface(prepared, motions.first, fit, skin, up, unit_m, face_budget, cache_dir, use_cache, timings)
     several = bool(motions.extra) or not options.is_default
     if several:
         rigged = clips_of_run(rigged, prepared, fit, motions, options)
