@@ -121,12 +121,18 @@ def in_process(mesh: Path, walk: Path, second: Path, repeat: int) -> None:
 
     def rematch():
         forget(prepared, "skin")
+        forget(lm2.motion)  # the motion's forward kinematics (kept per motion) paid by every run
         return online(prepared, lm2, new_phases)
 
     cpu, wall, _ = best_of(rematch, repeat)
     row("re-match, new skeleton", cpu, wall, _phases(new_phases))
     kept: dict = {}
-    cpu, wall, _ = best_of(lambda: online(prepared, lm2, kept), repeat)
+
+    def rematch_kept():
+        forget(lm2.motion)
+        return online(prepared, lm2, kept)
+
+    cpu, wall, _ = best_of(rematch_kept, repeat)
     row("re-match, skin kept", cpu, wall, _phases(kept))
     cpu, wall, data = best_of(lambda: gltf_bytes(rig), repeat)
     row("GLB export", cpu, wall, f"{len(data) / 1e6:.1f} MB")

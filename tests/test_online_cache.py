@@ -3,6 +3,7 @@ weights kept per fitted skeleton, and the fast forms that must give the same bit
 from __future__ import annotations
 
 import gc
+import weakref
 
 import numpy as np
 import pytest
@@ -165,6 +166,8 @@ def test_what_is_kept_does_not_keep_the_prepared_mesh_alive(tmp_path):
     kinds = {k if isinstance(k, str) else k[0] for k in _BY_OWNER[run.prepared]}
     assert {"gaussian_labels", "smoothing_step", "inside_tester", "export_source", "skin"} <= kinds
     owners = len(_BY_OWNER)
+    alive = weakref.ref(run.prepared)
     del run
     gc.collect()
-    assert len(_BY_OWNER) == owners - 1
+    assert alive() is None
+    assert len(_BY_OWNER) <= owners - 1  # the prepared mesh's slot (and its motion's world positions) went with it

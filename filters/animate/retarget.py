@@ -26,6 +26,7 @@ import sys
 import numpy as np
 
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
+from lazyrig.memo import remembered
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import quat_to_matrix, rotation_between
 
@@ -201,17 +202,25 @@ def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
     return q * sign[..., None]
 
 
+def motion_world_positions(motion: Motion) -> np.ndarray:
+    """World positions (F, J, 3) of every joint at every frame, forward kinematics a block of
+    FK_CHUNK frames at a time (no (F, J, 3, 3) rotations held); made once per motion (it depends
+    on the motion alone: the motion cache stores it with the reading)."""
+    def make() -> np.ndarray:
+        blocks = [motion.world_positions(slice(s, s + FK_CHUNK)) for s in range(0, motion.n_frames, FK_CHUNK)]
+        return np.concatenate(blocks) if blocks else np.zeros((0, motion.skeleton.n_joints, 3))
+
+    return remembered(motion, "world_positions", make)
+
+
 def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -> tuple[np.ndarray, np.ndarray]:
     """World positions (F, 3) of the hips (the legs' branch point) and the reference point at
     which they would stand as in the analysed pose: horizontally at frame 0, vertically the
     clip's floor + `stand_height`. The mesh's hips follow the displacement from it."""
     up = np.asarray(up, dtype=np.float64)
-    tracks, lowest = [], []
-    for s in range(0, motion.n_frames, FK_CHUNK):  # forward kinematics a block of frames at a time
-        world = motion.world_positions(slice(s, s + FK_CHUNK))
-        tracks.append(world[:, fork])
-        lowest.append((world @ up).min(axis=1))
-    track = np.concatenate(tracks)
+    world = motion_world_positions(motion)
+    track = world[:, fork].copy()
+    lowest = [(world[s : s + FK_CHUNK] @ up).min(axis=1) for s in range(0, motion.n_frames, FK_CHUNK)]  # as blocks
     floor = float(np.percentile(np.concatenate(lowest), ANIMATE_THRESHOLDS.floor_percentile))
     t0 = track[0]
     ref = t0 - (t0 @ up) * up + (floor + stand_height) * up

@@ -3,8 +3,10 @@
 A cached rig (the mesh already prepared) spent most of its time reading the motion file,
 skinning and re-reading the user's mesh; each result depends only on bytes known before the work:
 
-  motion-KEY.arrays   the motion file's reading (skeleton, frames, warnings), keyed by the bytes
-                      of the file (and of its .amc) and where they are (the warnings name the file)
+  motion-KEY.arrays   the motion file's reading (skeleton, frames, warnings, and every joint's
+                      world position at every frame: COMPUTE_TRANS's forward kinematics), keyed by
+                      the bytes of the file (and of its .amc) and where they are (the warnings
+                      name the file)
   skin-KEY.arrays     the skin weights, keyed by the prepared mesh (its source's sha256 and face
                       budget: the mesh cache's key), the fitted skeleton's exact positions,
                       parents and roles, and the skinning method
@@ -33,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig import __version__
+from lazyrig.animate.retarget import motion_world_positions
 from lazyrig.atomic import write_bytes_atomic
 from lazyrig.errors import LazyrigError
 from lazyrig.formats.mesh_read import Transfer
@@ -149,7 +152,8 @@ def _motion_arrays(loaded: LoadedMotion) -> tuple[dict, dict]:
     """A reading as exact arrays plus JSON metadata."""
     m, s = loaded.motion, loaded.motion.skeleton
     arrays = {"parents": s.parents, "offsets": s.offsets, "end_effector": s.end_effector,
-              "root_translation": m.root_translation, "rotations": m.rotations}
+              "root_translation": m.root_translation, "rotations": m.rotations,
+              "world_positions": motion_world_positions(m)}  # what COMPUTE_TRANS needs of it, made once
     if m.translations is not None:
         arrays["translations"] = m.translations
     meta = {"names": list(s.names), "frame_time": float(m.frame_time).hex(), "motion_format": loaded.format,
@@ -163,6 +167,10 @@ def _motion_from(arrays: dict, meta: dict) -> LoadedMotion:
     skeleton = Skeleton(tuple(meta["names"]), arrays["parents"], arrays["offsets"], arrays["end_effector"])
     motion = Motion(skeleton, float.fromhex(meta["frame_time"]), arrays["root_translation"], arrays["rotations"],
                     arrays.get("translations"))
+    world = arrays["world_positions"]
+    if world.shape != (motion.n_frames, skeleton.n_joints, 3):
+        raise ValueError("world positions of another shape")
+    remembered(motion, "world_positions", lambda: world)
     return LoadedMotion(motion, meta["motion_format"], meta["path"], meta["sha256"], meta["amc_path"],
                         tuple(meta["warnings"]))
 
