@@ -330,7 +330,10 @@ def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray
         hi = np.where(ok, mid, hi)
         lo = np.where(ok, lo, mid)
     pos[idx] = start + hi[:, None] * (targets - start)
-    still = ~inside_test(pos[idx])
+    # A joint moved part way (hi < 1) sits on the very point a bisection step found inside; only
+    # those pulled all the way to their chain point are tested again.
+    still = hi == 1.0
+    still[still] = ~inside_test(pos[idx[still]])
     if still.any():  # fall back on the nearest contour centroid that is itself inside
         pool = np.concatenate(list(marks.inner.values()))
         pool = pool[inside_test(pool)]
