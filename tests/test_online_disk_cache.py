@@ -72,9 +72,11 @@ def test_a_textured_surface_is_never_cached(sample, tmp_path):
 def test_a_hit_holds_the_reading_exactly(sample, tmp_path):
     d, paths = sample
     fresh = read_motion(paths["motion"])
-    miss, how = cached_motion(paths["motion"], cache_dir=tmp_path)
-    hit, how2 = cached_motion(paths["motion"], cache_dir=tmp_path)
-    assert (how, how2) == ("miss", "hit")
+    miss, how, save = cached_motion(paths["motion"], cache_dir=tmp_path)
+    assert cached_motion(paths["motion"], cache_dir=tmp_path)[1] == "miss", "nothing written before the save"
+    save()
+    hit, how2, none = cached_motion(paths["motion"], cache_dir=tmp_path)
+    assert (how, how2, none) == ("miss", "hit", None)
     for a in (miss, hit):
         assert (a.format, a.path, a.sha256, a.amc_path, a.warnings) == (fresh.format, fresh.path, fresh.sha256,
                                                                          fresh.amc_path, fresh.warnings)
@@ -91,10 +93,13 @@ def test_a_changed_motion_misses(sample, tmp_path):
     motion = tmp_path / "walk.bvh"
     text = Path(paths["motion"]).read_text()
     motion.write_text(text)
-    assert cached_motion(motion, cache_dir=tmp_path / "cache")[1] == "miss"
-    assert cached_motion(motion, cache_dir=tmp_path / "cache")[1] == "hit"
+    _, how, save = cached_motion(motion, cache_dir=tmp_path / "cache")
+    save()
+    assert how == "miss" and cached_motion(motion, cache_dir=tmp_path / "cache")[1] == "hit"
     motion.write_text(text + "\n")
-    assert cached_motion(motion, cache_dir=tmp_path / "cache")[1] == "miss", "other bytes: another entry"
+    _, how, save = cached_motion(motion, cache_dir=tmp_path / "cache")
+    save()
+    assert how == "miss", "other bytes: another entry"
     assert len(_entries(tmp_path / "cache", "motion")) == 2
 
 

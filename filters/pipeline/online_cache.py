@@ -175,9 +175,11 @@ def _motion_from(arrays: dict, meta: dict) -> LoadedMotion:
                         tuple(meta["warnings"]))
 
 
-def cached_motion(path, amc=None, strict: bool = False, cache_dir=None) -> tuple[LoadedMotion, str]:
-    """read_motion through the cache: (the reading, "hit" or "miss"). The file's bytes are read
-    and hashed either way (an unknown extension or a missing file fails as read_motion does)."""
+def cached_motion(path, amc=None, strict: bool = False, cache_dir=None) -> tuple[LoadedMotion, str, object]:
+    """read_motion through the cache: (the reading, "hit" or "miss", the entry's write: a
+    callable to run once the run has accepted the motion (a refused one leaves no file), or
+    None on a hit). The file's bytes are read and hashed either way (an unknown extension or a
+    missing file fails as read_motion does)."""
     p = Path(path)
     motion_format(p)
     parts = [read_motion_bytes(p)] + ([read_motion_bytes(Path(amc))] if amc is not None else [])
@@ -191,10 +193,10 @@ def cached_motion(path, amc=None, strict: bool = False, cache_dir=None) -> tuple
         except (KeyError, TypeError, ValueError):  # an entry that does not hold a reading: rebuilt
             loaded = None
         if loaded is not None:
-            return (refuse_warnings(loaded) if strict else loaded), "hit"
+            return (refuse_warnings(loaded) if strict else loaded), "hit", None
     loaded = read_motion(p, amc)
-    save_entry(entry, "motion", check, *_motion_arrays(loaded))
-    return (refuse_warnings(loaded) if strict else loaded), "miss"
+    loaded = refuse_warnings(loaded) if strict else loaded
+    return loaded, "miss", lambda: save_entry(entry, "motion", check, *_motion_arrays(loaded))
 
 
 # ---- the skin weights ------------------------------------------------------------------------

@@ -77,13 +77,14 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
     """Every motion read (through the motion cache when `use_cache`) and analysed (a
     non-humanoid is refused before the mesh is touched); further motions must have the first
     one's joints; every frame range must fit."""
-    hits = []
+    hits, saves = [], []
 
     def read(path, amc_path):
         if not use_cache:
             return read_motion(path, amc_path, strict=strict)
-        loaded, hit = cached_motion(path, amc_path, strict=strict, cache_dir=cache_dir)
+        loaded, hit, save = cached_motion(path, amc_path, strict=strict, cache_dir=cache_dir)
         hits.append(hit)
+        saves.append(save)
         return loaded
 
     loaded = read(motion_path, amc)
@@ -101,6 +102,8 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
         frame_slice(options.frames, lm.motion.n_frames, str(lm.amc_path or lm.path))
     warnings = tuple(w for w in (rest_pose_warning(lm) for lm in [loaded] + [lm for lm, _ in extra]) if w)
     warnings += tuple(w for lm, _ in extra for w in lm.warnings)  # the first motion's are in the report
+    for save in filter(None, saves):  # every motion accepted: their readings go to the cache
+        save()
     cache = ("hit" if all(h == "hit" for h in hits) else "miss") if use_cache else "off"
     return RigMotions(loaded, anatomy, tuple(extra), warnings, cache)
 
