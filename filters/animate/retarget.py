@@ -20,13 +20,17 @@ parent's alignment.
 """
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import numpy as np
 
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
+from lazyrig.memo import remembered
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import quat_to_matrix, rotation_between
 
-FRAME_CHUNK = 256  # frames turned into quaternions at a time: the per-frame matrices of a few frames alive, not of all
+FRAME_CHUNK = 256  # frames x joints turned into quaternions at a time (in joint groups): no (F, J, 3, 3) temporaries
 FK_CHUNK = 1024  # frames of forward kinematics at a time (each block copies the motion's local translations once)
 
 
@@ -109,20 +113,64 @@ def _bone_pairs(children: list, motion_len: np.ndarray, src_unit: np.ndarray) ->
     return out
 
 
-def _quats(mats: np.ndarray) -> np.ndarray:
-    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), via scipy's C code. scipy
-    first checks every matrix (determinant, R R^T == I at 1e-12, an SVD for those that fail);
-    when a cheap check proves all pass by a wide margin, that validation is skipped: the
-    quaternions are the same bits (scipy converts a passing matrix as it stands)."""
-    from scipy.spatial.transform import Rotation
+def local_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints: range) -> np.ndarray:
+    """(left_J @ R_J(f)) @ right_J (F, len(joints), 3, 3) for every frame f: per joint one matrix
+    product per side over all frames (the frames' matrices side by side), each 3 x 3 entry the
+    same sum of products, in the same order, as one small product per frame (test_retarget checks
+    the bits), in a third of the time."""
+    f = len(rot)
+    out = np.empty((f, len(joints), 3, 3))
+    for k, j in enumerate(joints):
+        side_by_side = np.ascontiguousarray(rot[:, j].transpose(1, 0, 2)).reshape(3, -1)  # row i, column (f, c)
+        turned = np.ascontiguousarray((left[j] @ side_by_side).reshape(3, f, 3).transpose(1, 0, 2))  # (F, 3, 3)
+        out[:, k] = (turned.reshape(-1, 3) @ right[j]).reshape(f, 3, 3)
+    return out
 
+
+def _quats(mats: np.ndarray) -> np.ndarray:
+    """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), the bits scipy's
+    Rotation.from_matrix gives. When a cheap check proves every matrix a proper rotation by a
+    wide margin (scipy would convert each as it stands), scipy's C conversion when scipy.spatial
+    is already loaded, else numpy does it operation for operation (`_orthogonal_quats`), so a
+    command needs no scipy.spatial (0.3 s to import); otherwise scipy validates (and
+    orthogonalises or refuses) them itself."""
     shape = mats.shape[:-2]
     flat = mats.reshape(-1, 3, 3)
-    try:
-        rot = Rotation.from_matrix(flat, assume_valid=_proper_rotations(flat))
-    except TypeError:  # scipy before 1.17 has no assume_valid: it validates every matrix itself
-        rot = Rotation.from_matrix(flat)
-    return rot.as_quat().reshape(shape + (4,))
+    if _proper_rotations(flat):
+        loaded = sys.modules.get("scipy.spatial.transform")  # a warm process that prepared a mesh has it
+        if loaded is not None and hasattr(loaded, "Rotation"):
+            with contextlib.suppress(TypeError):  # scipy before 1.17 has no assume_valid: numpy, the same bits
+                return loaded.Rotation.from_matrix(flat, assume_valid=True).as_quat().reshape(shape + (4,))
+        return _orthogonal_quats(flat).reshape(shape + (4,))
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(flat).as_quat().reshape(shape + (4,))
+
+
+# Per quaternion component (x, y, z, w), for each of scipy's four cases (the largest of
+# m00, m11, m22 and the trace), which row of _orthogonal_quats' candidates holds it.
+_CASE_ROWS = ((0, 4, 5, 7), (4, 1, 6, 8), (5, 6, 2, 9), (7, 8, 9, 3))
+
+
+def _orthogonal_quats(flat: np.ndarray) -> np.ndarray:
+    """scipy's conversion of orthogonal matrices (N, 3, 3) (`_from_matrix_orthogonal`: the
+    case of the largest of m00, m11, m22 and the trace, the first on ties; then normalised),
+    operation for operation, so the same bits: on the entries as contiguous vectors."""
+    n = len(flat)
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = np.ascontiguousarray(flat.reshape(n, -1).T)
+    trace = m00 + m11 + m22
+    one_minus = 1 - trace
+    cand = (one_minus + 2 * m00, one_minus + 2 * m11, one_minus + 2 * m22, 1 + trace,
+            m01 + m10, m02 + m20, m12 + m21, m21 - m12, m02 - m20, m10 - m01)
+    case = (m11 > m00).astype(np.intp)
+    best = np.maximum(m00, m11)
+    case[m22 > best] = 2
+    case[trace > np.maximum(best, m22)] = 3
+    q = np.empty((4, n))
+    for c in range(4):
+        np.choose(case, [cand[_CASE_ROWS[k][c]] for k in range(4)], out=q[c])
+    q /= np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return np.ascontiguousarray(q.T)
 
 
 def _proper_rotations(mats: np.ndarray) -> bool:
@@ -154,17 +202,25 @@ def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
     return q * sign[..., None]
 
 
+def motion_world_positions(motion: Motion) -> np.ndarray:
+    """World positions (F, J, 3) of every joint at every frame, forward kinematics a block of
+    FK_CHUNK frames at a time (no (F, J, 3, 3) rotations held); made once per motion (it depends
+    on the motion alone: the motion cache stores it with the reading)."""
+    def make() -> np.ndarray:
+        blocks = [motion.world_positions(slice(s, s + FK_CHUNK)) for s in range(0, motion.n_frames, FK_CHUNK)]
+        return np.concatenate(blocks) if blocks else np.zeros((0, motion.skeleton.n_joints, 3))
+
+    return remembered(motion, "world_positions", make)
+
+
 def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -> tuple[np.ndarray, np.ndarray]:
     """World positions (F, 3) of the hips (the legs' branch point) and the reference point at
     which they would stand as in the analysed pose: horizontally at frame 0, vertically the
     clip's floor + `stand_height`. The mesh's hips follow the displacement from it."""
     up = np.asarray(up, dtype=np.float64)
-    tracks, lowest = [], []
-    for s in range(0, motion.n_frames, FK_CHUNK):  # forward kinematics a block of frames at a time
-        world = motion.world_positions(slice(s, s + FK_CHUNK))
-        tracks.append(world[:, fork])
-        lowest.append((world @ up).min(axis=1))
-    track = np.concatenate(tracks)
+    world = motion_world_positions(motion)
+    track = world[:, fork].copy()
+    lowest = [(world[s : s + FK_CHUNK] @ up).min(axis=1) for s in range(0, motion.n_frames, FK_CHUNK)]  # as blocks
     floor = float(np.percentile(np.concatenate(lowest), ANIMATE_THRESHOLDS.floor_percentile))
     t0 = track[0]
     ref = t0 - (t0 @ up) * up + (floor + stand_height) * up
@@ -211,9 +267,10 @@ def retarget(
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
     right = np.swapaxes(w_ref, 1, 2) @ m.T @ q  # W_J(r)^T M^T Q_J
     quats = np.empty(rot.shape[:2] + (4,))
-    for s in range(0, len(rot), FRAME_CHUNK):  # a few frames at a time: no (F, J, 3, 3) temporaries
-        local = left[None] @ rot[s : s + FRAME_CHUNK] @ right[None]  # Q_p^T M W_p(r) R_J W_J(r)^T M^T Q_J
-        quats[s : s + FRAME_CHUNK] = _quats(local)
+    group = max(1, FRAME_CHUNK * n // max(len(rot), 1))  # joints at a time: the matrices of FRAME_CHUNK frames' worth
+    for j0 in range(0, n, group):
+        joints = range(j0, min(n, j0 + group))
+        quats[:, joints.start : joints.stop] = _quats(local_rotations(left, rot, right, joints))
     quats = continuous_quaternions(quats)
 
     bind_local = pos.copy()

@@ -1,0 +1,170 @@
+"""The online disk caches (lazyrig.pipeline.online_cache): a hit gives the bytes a miss makes,
+a changed motion or skeleton misses, a corrupt entry is rebuilt, --no-cache bypasses them."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lazyrig.cli.main import main
+from lazyrig.formats.motion_io import read_motion
+from lazyrig.memo import forget
+from lazyrig.mesh import DEFAULT_FACE_BUDGET
+from lazyrig.pipeline import online_cache
+from lazyrig.pipeline.online_cache import cached_motion, cached_skin
+from lazyrig.pipeline.rig import rig_mesh
+from lazyrig.sample import write_sample
+from lazyrig.skin.attach import skin_prepared
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    d = tmp_path_factory.mktemp("online_disk")
+    return d, write_sample(d / "sample", pose="A")
+
+
+def _rig(out: Path, mesh, motion, cache: Path, *extra) -> dict:
+    """One `lazyrig rig` run: its timings and the bytes it wrote (report without timings)."""
+    glb, fbx, rep = out.with_suffix(".glb"), out.with_suffix(".fbx"), out.with_suffix(".json")
+    assert main(["rig", str(mesh), str(motion), "-o", str(glb), "-o", str(fbx), "--report", str(rep),
+                 "--cache-dir", str(cache), *extra]) == 0
+    report = json.loads(rep.read_text())
+    timings = report.pop("timings_s")
+    text = json.dumps(report, sort_keys=True).replace(str(out), "OUT")  # the outputs' own names differ
+    return {"timings": timings, "bytes": (glb.read_bytes(), fbx.read_bytes(), text)}
+
+
+def _entries(cache: Path, kind: str) -> list[Path]:
+    return sorted(cache.glob(f"{kind}-*{online_cache.ENTRY_SUFFIX}"))
+
+
+def test_a_hit_gives_the_bytes_of_a_miss(sample, tmp_path):
+    d, paths = sample
+    cache = tmp_path / "cache"
+    first = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
+    kinds = ("motion_cache", "skin_cache", "surface_cache")
+    assert tuple(first["timings"][k] for k in kinds) == ("miss", "miss", "miss")
+    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "surface")] == [1, 1, 1]
+    forget()  # a fresh process: nothing kept in memory
+    again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
+    assert tuple(again["timings"][k] for k in kinds) == ("hit", "hit", "hit")
+    off = _rig(tmp_path / "c", paths["mesh"], paths["motion"], tmp_path / "unused", "--no-cache")
+    assert tuple(off["timings"][k] for k in kinds) == ("off", "off", "off")
+    assert not (tmp_path / "unused").exists(), "--no-cache writes no cache"
+    assert first["bytes"] == again["bytes"] == off["bytes"]
+
+
+def test_a_textured_surface_is_never_cached(sample, tmp_path):
+    """A source with materials may read MTL and texture files its own bytes do not cover: re-read every time."""
+    paths = write_sample(tmp_path / "s", pose="A", textured=True)
+    cache = tmp_path / "cache"
+    first = _rig(tmp_path / "a", paths["textured_mesh"], paths["motion"], cache)
+    forget()
+    again = _rig(tmp_path / "b", paths["textured_mesh"], paths["motion"], cache)
+    assert first["timings"]["surface_cache"] == again["timings"]["surface_cache"] == "miss"
+    assert not _entries(cache, "surface")
+    assert first["bytes"] == again["bytes"]
+
+
+def test_a_hit_holds_the_reading_exactly(sample, tmp_path):
+    d, paths = sample
+    fresh = read_motion(paths["motion"])
+    miss, how, save = cached_motion(paths["motion"], cache_dir=tmp_path)
+    assert cached_motion(paths["motion"], cache_dir=tmp_path)[1] == "miss", "nothing written before the save"
+    save()
+    hit, how2, none = cached_motion(paths["motion"], cache_dir=tmp_path)
+    assert (how, how2, none) == ("miss", "hit", None)
+    for a in (miss, hit):
+        assert (a.format, a.path, a.sha256, a.amc_path, a.warnings) == (fresh.format, fresh.path, fresh.sha256,
+                                                                         fresh.amc_path, fresh.warnings)
+        assert a.motion.skeleton.names == fresh.motion.skeleton.names
+        assert a.motion.frame_time == fresh.motion.frame_time
+        for name in ("rotations", "root_translation"):
+            x, y = getattr(a.motion, name), getattr(fresh.motion, name)
+            assert x.dtype == y.dtype and np.array_equal(x.view(np.uint8), y.view(np.uint8))
+        assert np.array_equal(a.motion.skeleton.offsets, fresh.motion.skeleton.offsets)
+
+
+def test_a_changed_motion_misses(sample, tmp_path):
+    d, paths = sample
+    motion = tmp_path / "walk.bvh"
+    text = Path(paths["motion"]).read_text()
+    motion.write_text(text)
+    _, how, save = cached_motion(motion, cache_dir=tmp_path / "cache")
+    save()
+    assert how == "miss" and cached_motion(motion, cache_dir=tmp_path / "cache")[1] == "hit"
+    motion.write_text(text + "\n")
+    _, how, save = cached_motion(motion, cache_dir=tmp_path / "cache")
+    save()
+    assert how == "miss", "other bytes: another entry"
+    assert len(_entries(tmp_path / "cache", "motion")) == 2
+
+
+def test_a_changed_skeleton_misses(sample, tmp_path):
+    d, paths = sample
+    run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
+    prepared, fit = run.prepared, run.fit
+    assert cached_skin(prepared, fit, "gaussian", DEFAULT_FACE_BUDGET, tmp_path / "skin")[1] == "miss"
+    assert cached_skin(prepared, fit, "gaussian", DEFAULT_FACE_BUDGET, tmp_path / "skin")[1] == "hit"
+
+    class Moved:
+        positions = fit.positions.copy()
+        parents, roles = fit.parents, fit.roles
+
+    Moved.positions[5, 1] += 1e-12  # the least change of one joint
+    skin, how = cached_skin(prepared, Moved, "gaussian", DEFAULT_FACE_BUDGET, tmp_path / "skin")
+    assert how == "miss"
+    fresh = skin_prepared(prepared, Moved.positions, Moved.parents, Moved.roles)
+    assert np.array_equal(skin.weights, fresh.weights) and np.array_equal(skin.joints, fresh.joints)
+    assert cached_skin(prepared, fit, "heat", DEFAULT_FACE_BUDGET, tmp_path / "skin")[1] == "miss", "another method"
+    assert cached_skin(prepared, fit, "gaussian", 1000, tmp_path / "skin")[1] == "miss", "another face budget"
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "foreign"])
+def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
+    d, paths = sample
+    cache = tmp_path / "cache"
+    good = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
+    for entry in _entries(cache, "motion") + _entries(cache, "skin") + _entries(cache, "surface"):
+        if damage == "truncate":
+            entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])
+        elif damage == "garbage":
+            entry.write_bytes(os.urandom(1000))
+        else:  # a readable entry that is not this one: another kind's, under this name
+            online_cache.save_entry(entry, "other", "x", {"a": np.zeros(3)}, {})
+    forget()
+    again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
+    assert tuple(again["timings"][k] for k in ("motion_cache", "skin_cache", "surface_cache")) == ("miss",) * 3
+    assert again["bytes"] == good["bytes"]
+    forget()
+    assert _rig(tmp_path / "c", paths["mesh"], paths["motion"], cache)["timings"]["skin_cache"] == "hit", "rewritten"
+
+
+def test_a_code_change_gives_another_entry(sample, tmp_path, monkeypatch):
+    d, paths = sample
+    first = online_cache.entry_path(tmp_path, "motion", {"a": 1})
+    monkeypatch.setattr(online_cache, "code_fingerprint", lambda: "edited")
+    assert online_cache.entry_path(tmp_path, "motion", {"a": 1}) != first
+
+
+def test_an_entry_holds_its_arrays_exactly(tmp_path):
+    rng = np.random.default_rng(2)
+    arrays = {"f8": rng.normal(size=(5, 7, 3, 3)), "f4": rng.normal(size=(9, 4)).astype(np.float32),
+              "u2": rng.integers(0, 60000, size=(11, 4)).astype(np.uint16), "b": rng.random(13) > 0.5,
+              "empty": np.zeros((0, 3)), "strided": rng.normal(size=(6, 6))[::2, 1:], "scalar": np.array(3.5)}
+    arrays["f8"][0, 0, 0, 0] = -0.0
+    path = tmp_path / "e.arrays"
+    online_cache.save_entry(path, "test", "c", arrays, {"note": "x"})
+    got, meta = online_cache.load_entry(path, "test", "c")
+    assert meta["note"] == "x" and set(got) == set(arrays)
+    for name, a in arrays.items():
+        b = got[name]
+        assert b.dtype == a.dtype and b.shape == a.shape
+        assert np.ascontiguousarray(a).tobytes() == b.tobytes()
+        assert b.flags.writeable and b.flags.aligned
+    assert online_cache.load_entry(path, "test", "other check") is None
+    assert online_cache.load_entry(path, "other kind", "c") is None
+    assert online_cache.load_entry(tmp_path / "missing.arrays", "test", "c") is None
