@@ -1,5 +1,6 @@
 """Load a triangle mesh through pymeshlab (OBJ, PLY, STL, OFF; glTF/GLB and FBX through
-lazyrig.formats.mesh_read, node transforms applied) and clean it.
+lazyrig.formats.mesh_read, node transforms applied) and clean it; a plain triangle OBJ is read
+and cleaned in numpy to the same arrays (`mesh.obj_plain`), without importing pymeshlab.
 
 Cleaning removes duplicate and unreferenced vertices, duplicate and null (zero-area) faces,
 and nothing else: separately modelled shells (a head, hands, eyes) are kept, because the
@@ -19,6 +20,7 @@ import numpy as np
 from lazyrig.errors import InputError
 from lazyrig.formats.mesh_read import read_source_mesh
 from lazyrig.formats.registry import extensions, listing
+from lazyrig.mesh.obj_plain import clean_like_meshlab, read_plain_obj
 
 HASH_BLOCK = 1 << 20  # not tuning: bytes read at a time while hashing a file
 STL_HEADER = 80  # file format: a binary STL's header bytes ...
@@ -208,12 +210,12 @@ def _check_stl_size(path: Path, data_head: bytes, size: int) -> None:
     raise InputError(str(path), f"binary STL header says {count} triangles but the file holds {(size - STL_PREAMBLE) // STL_TRIANGLE}")
 
 
-def _check_structure(path: Path) -> None:
+def _check_structure(path: Path, data: bytes | None) -> None:
     """Cheap structural checks before pymeshlab sees the file (it crashes or hangs on some
-    malformed files instead of raising)."""
+    malformed files instead of raising); `data`: the bytes of an OBJ, read once."""
     suffix = path.suffix.lower()
     if suffix == ".obj":
-        _check_obj_indices(path, path.read_bytes())
+        _check_obj_indices(path, data)
     elif suffix == ".off":
         _check_off_indices(path, path.read_bytes())
     elif suffix == ".stl":
@@ -255,12 +257,18 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     return np.asarray(vertices, dtype=np.float64)[used], remap[faces]
 
 
-def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
-    """Read and clean a mesh; InputError for a missing, empty, corrupt or face-less file."""
-    p = Path(path)
-    check_readable(p)
-    sha = file_sha256(p)
-    _check_structure(p)
+def _read_plain(data: bytes | None) -> tuple[np.ndarray, np.ndarray, int] | None:
+    """(vertices, faces, faces read) of a plain triangle OBJ, cleaned as pymeshlab cleans it,
+    without pymeshlab; None for any other file (pymeshlab reads it)."""
+    loaded = None if data is None else read_plain_obj(data)
+    if loaded is None or len(loaded[1]) == 0 or len(loaded[0]) < 3:
+        return None
+    cleaned = clean_like_meshlab(*loaded)
+    return None if cleaned is None else (*cleaned, len(loaded[1]))
+
+
+def _read_and_clean_with_pymeshlab(p: Path) -> tuple[np.ndarray, np.ndarray, int]:
+    """(vertices, faces, faces read) after pymeshlab's cleaning filters."""
     ms = _read_with_pymeshlab(p)
     mesh = ms.current_mesh()
     faces_in = int(mesh.face_number())
@@ -271,9 +279,19 @@ def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
     ms.meshing_remove_duplicate_faces()
     ms.meshing_remove_null_faces()
     mesh = ms.current_mesh()
-    vertices = np.array(mesh.vertex_matrix(), dtype=np.float64)
-    faces = np.array(mesh.face_matrix(), dtype=np.int64)
-    vertices, faces = clean_arrays(vertices, faces)
+    return np.array(mesh.vertex_matrix(), dtype=np.float64), np.array(mesh.face_matrix(), dtype=np.int64), faces_in
+
+
+def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
+    """Read and clean a mesh; InputError for a missing, empty, corrupt or face-less file."""
+    p = Path(path)
+    check_readable(p)
+    sha = file_sha256(p)
+    data = p.read_bytes() if p.suffix.lower() == ".obj" else None
+    _check_structure(p, data)
+    read = _read_plain(data) or _read_and_clean_with_pymeshlab(p)
+    vertices, faces = clean_arrays(read[0], read[1])
+    faces_in = read[2]
     if len(faces) == 0:
         raise InputError(str(p), "mesh has no non-degenerate triangles")
     if not np.isfinite(vertices).all():

@@ -1,0 +1,160 @@
+"""A plain triangle OBJ read and cleaned in numpy, exactly as pymeshlab reads and cleans it,
+so the common case needs no pymeshlab (0.23 s to import, 0.07 s to read 27k faces).
+
+"Plain": every line is a vertex ("v x y z"), a texture coordinate, a normal, a group, object,
+material, smoothing or comment line, or a triangle of positive indices. Anything else (polygons,
+negative indices, colours, lines, curves) returns None, and pymeshlab reads the file as before.
+The cleaning follows vcglib's filters in their order: duplicate vertices merged into the first
+of equal position (with the faces that thereby repeat a vertex), unreferenced vertices dropped,
+null faces (zero cross product) dropped; a mesh with duplicate faces returns None too, because
+which copy vcglib keeps is not specified.
+"""
+from __future__ import annotations
+
+import re
+import warnings
+
+import numpy as np
+
+_NEWLINE, _SPACE, _TAB = b"\n \t"  # file format: line and token separators
+_VERTEX_BYTES = b"0123456789+-.eE \t\r\nv"  # file format: every byte a plain vertex line may hold
+_FACE_BYTES = b"0123456789/ \t\r\nf"  # file format: every byte a plain face line may hold
+POSITION_COLUMNS = 3  # file format: x y z
+_KEY_LIMIT = 2_000_000  # not tuning: V**3 stays within int64 below this many vertices
+
+
+def _line_spans(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end (exclusive, before the newline) of every line."""
+    arr = np.frombuffer(data, dtype=np.uint8)
+    newline = np.flatnonzero(arr == _NEWLINE)
+    starts = np.concatenate([[0], newline + 1])
+    ends = np.append(newline, len(arr))
+    keep = starts < ends
+    return starts[keep], ends[keep]
+
+
+# A line that is neither geometry we read nor one we may ignore (a polygon's kind is checked later).
+_OTHER_LINE = re.compile(rb"^(?!v[ \t]|f[ \t]|vt[ \t]|vn[ \t]|[gos](?:[ \t]|\r?$)|usemtl[ \t]|mtllib[ \t]|#|[ \t]*\r?$)", re.M)
+
+
+def _kind_blocks(data: bytes) -> tuple[bytes, int, bytes, int] | None:
+    """The vertex lines and the face lines joined, with their counts; None for a line of any
+    other kind than the plain ones."""
+    starts, ends = _line_spans(data)
+    arr = np.frombuffer(data, dtype=np.uint8)
+    first = arr[starts]
+    second = arr[np.minimum(starts + 1, len(arr) - 1)]
+    blank2 = ((second == _SPACE) | (second == _TAB)) & (starts + 1 < ends)
+    is_v = (first == ord("v")) & blank2
+    is_f = (first == ord("f")) & blank2
+    if _OTHER_LINE.search(_joined(data, starts, ends, ~(is_v | is_f))):
+        return None
+    return _joined(data, starts, ends, is_v), int(is_v.sum()), _joined(data, starts, ends, is_f), int(is_f.sum())
+
+
+def _joined(data: bytes, starts: np.ndarray, ends: np.ndarray, mask: np.ndarray) -> bytes:
+    """The lines under `mask`, newline-joined, copied run by run of consecutive lines."""
+    edge = np.diff(np.concatenate([[0], mask.view(np.int8), [0]]))
+    first, stop = np.flatnonzero(edge == 1), np.flatnonzero(edge == -1)
+    return b"\n".join(data[starts[i] : ends[j - 1]] for i, j in zip(first, stop))
+
+
+def _tokens_per_line(block: bytes) -> np.ndarray:
+    """How many blank-separated tokens each line of a newline-joined block holds."""
+    arr = np.frombuffer(block, dtype=np.uint8)
+    solid = arr > _SPACE
+    begins = np.flatnonzero(solid[1:] & ~solid[:-1]) + 1
+    if len(solid) and solid[0]:
+        begins = np.concatenate([[0], begins])
+    newlines = np.flatnonzero(arr == _NEWLINE)
+    return np.bincount(np.searchsorted(newlines, begins), minlength=len(newlines) + 1)
+
+
+def _numbers(block: bytes, dtype, count: int) -> np.ndarray | None:
+    """The `count` numbers of a block in one numpy parse; None if any token is not one."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            values = np.fromstring(block, dtype=dtype, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    return values if values.size == count else None
+
+
+def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices (V, 3) float64, triangles (T, 3) int64, 0-based) of a plain OBJ as pymeshlab
+    loads it (a triangle repeating a vertex index is skipped), or None."""
+    blocks = _kind_blocks(data)
+    if blocks is None:
+        return None
+    vblock, n_vertices, fblock, n_faces = blocks
+    if n_vertices == 0 or n_faces == 0 or vblock.translate(None, _VERTEX_BYTES) or fblock.translate(None, _FACE_BYTES):
+        return None
+    if vblock.count(b"v") != n_vertices or fblock.count(b"f") != n_faces:
+        return None
+    if (_tokens_per_line(vblock) != POSITION_COLUMNS + 1).any() or (_tokens_per_line(fblock) != 4).any():
+        return None  # every vertex line "v x y z", every face line "f" and three corners
+    vertices = _numbers(vblock.replace(b"v", b" "), np.float64, POSITION_COLUMNS * n_vertices)
+    indices = _numbers(re.sub(rb"/[^\s]*", b"", fblock).replace(b"f", b" "), np.int64, 3 * n_faces)
+    if vertices is None or indices is None:
+        return None
+    if (indices < 1).any() or (indices > n_vertices).any():
+        return None
+    faces = indices.reshape(-1, 3) - 1
+    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+    return vertices.reshape(-1, POSITION_COLUMNS), faces[~repeated]
+
+
+def _merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """vcglib RemoveDuplicateVertex: equal positions (-0 equals 0) become the first of them, and
+    the faces that then repeat a vertex are removed; vertex order kept."""
+    key = vertices + 0.0  # -0.0 + 0.0 is +0.0, so the two zeros group together as vcglib's == does
+    order = np.lexsort(key.T[::-1])  # stable: equal positions stay in vertex order
+    ranked = key[order]
+    new_group = np.concatenate([[True], (ranked[1:] != ranked[:-1]).any(axis=1)])
+    first_of_group = order[np.flatnonzero(new_group)]
+    target = np.empty(len(key), dtype=np.int64)
+    target[order] = first_of_group[np.cumsum(new_group) - 1]
+    faces = target[faces]
+    ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    return vertices, faces[ok]
+
+
+def _drop_unreferenced(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices no face uses removed, order kept."""
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces.ravel()] = True
+    remap = np.cumsum(used) - 1
+    return vertices[used], remap[faces]
+
+
+def _has_duplicate_faces(faces: np.ndarray, n_vertices: int) -> bool:
+    """Two faces on the same three vertices, in any order."""
+    triples = np.sort(faces, axis=1)
+    if n_vertices < _KEY_LIMIT:  # one int64 key per face: a 1-D sort instead of a row sort
+        key = (triples[:, 0] * n_vertices + triples[:, 1]) * n_vertices + triples[:, 2]
+        return len(np.unique(key)) != len(key)
+    return len(np.unique(triples, axis=0)) != len(triples)
+
+
+def _drop_null_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """vcglib RemoveZeroAreaFace: faces whose doubled area sqrt(x*x + y*y + z*z) of the cross
+    product (p1 - p0) ^ (p2 - p0) is 0, computed in vcglib's operation order."""
+    p0, p1, p2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    a, b = p1 - p0, p2 - p0
+    cx = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    cy = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    cz = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return faces[(cx * cx + cy * cy + cz * cz) > 0.0]
+
+
+def clean_like_meshlab(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The four pymeshlab cleaning filters of `read_working_mesh`, in numpy; None where vcglib's
+    result is not determined by the data (duplicate faces) or not finite."""
+    if not np.isfinite(vertices).all():
+        return None
+    vertices, faces = _merge_duplicate_vertices(vertices, faces)
+    vertices, faces = _drop_unreferenced(vertices, faces)
+    if _has_duplicate_faces(faces, len(vertices)):
+        return None
+    return vertices, _drop_null_faces(vertices, faces)
