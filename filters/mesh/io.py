@@ -288,8 +288,10 @@ def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
     check_readable(p)
     sha = file_sha256(p)
     data = p.read_bytes() if p.suffix.lower() == ".obj" else None
-    _check_structure(p, data)
-    read = _read_plain(data) or _read_and_clean_with_pymeshlab(p)
+    read = _read_plain(data)  # its own index checks are stricter than _check_structure's
+    if read is None:
+        _check_structure(p, data)
+        read = _read_and_clean_with_pymeshlab(p)
     vertices, faces = clean_arrays(read[0], read[1])
     faces_in = read[2]
     if len(faces) == 0:
