@@ -140,13 +140,13 @@ def test_quaternion_signs_are_continuous():
                                   "mixamo_rig_freebvh.bvh", "makehuman_default_tpose.bvh"])
 def test_shared_motions_drive_the_fitted_mesh_bones(name):
     """On a real body and real motions (floor-level roots, per-joint translation channels, Z-up
-    files): every single-child mesh bone points where the motion's bone points, and the body
-    stays upright (head above hips) through the clip."""
+    files): every single-child arm and leg bone points where the motion's bone points, the trunk
+    bones keep their bind lengths, and the body stays upright (head above hips) through the clip."""
     from conftest import shared_path
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.fit.match import motion_to_working
     from lazyrig.mesh.prepare import prepare_cached
-    from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton
+    from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton, aligned_joints
 
     p = shared_path("motions", name)
     lm = read_motion(p, p.with_suffix(".amc") if p.suffix == ".asf" else None)
@@ -158,13 +158,17 @@ def test_shared_motions_drive_the_fitted_mesh_bones(name):
     motion_world = lm.motion.world_positions()
     parents = rig.joint_parents
     n_children = np.bincount(parents[1:], minlength=len(parents))
+    limb = aligned_joints(parents, fit.anatomy.keys)
+    assert limb is not None and 0 < limb.sum() < len(parents)
     checked = 0
     for c in range(1, len(parents)):
         p_ = parents[c]
         want = (motion_world[:, c] - motion_world[:, p_]) @ m.T
         got = world[:, c] - world[:, p_]
+        np.testing.assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(rig.joint_positions[c] - rig.joint_positions[p_]),
+                                   rtol=1e-9, atol=1e-9 * prepared.height)
         ok = (np.linalg.norm(want, axis=1) > 1e-6) & (np.linalg.norm(got, axis=1) > 1e-9)
-        if n_children[p_] != 1 or not ok.all():
+        if n_children[p_] != 1 or not ok.all() or not limb[p_]:
             continue
         cos = np.einsum("fk,fk->f", got, want) / np.linalg.norm(got, axis=1) / np.linalg.norm(want, axis=1)
         assert np.all(cos > 1 - 1e-6), (lm.motion.skeleton.names[c], cos.min())

@@ -3,7 +3,9 @@
 The fitted skeleton has the motion's joints and hierarchy but the mesh's bone directions and
 lengths, and its bind pose has identity rotations (`lazyrig.model.rigged`). For each joint J the
 seed rotates the fitted bone OJ onto the motion's rest offset O'J' (axis = cross product,
-angle between them); that alignment Q_J is then followed by the motion's own rotations:
+angle between them); that alignment Q_J is then followed by the motion's own rotations (the
+pipeline aligns only the arm and leg joints, `aligned`: the others keep Q_J = I, so the trunk
+keeps the body's own rest angles instead of the motion skeleton's anatomy):
 
     G_J(f) = M W_J(f) M^T Q_J          (world rotation of mesh joint J at frame f)
 
@@ -52,9 +54,13 @@ def _kabsch(src: np.ndarray, dst: np.ndarray, weights: np.ndarray) -> np.ndarray
     return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
 
 
-def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_offsets: np.ndarray) -> np.ndarray:
+def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_offsets: np.ndarray,
+                        aligned: np.ndarray | None = None) -> np.ndarray:
     """Q_J (J, 3, 3): rotations taking each fitted bone of joint J onto the motion's rest
-    offsets (`motion_offsets` already in mesh coordinates), in topological order."""
+    offsets (`motion_offsets` already in mesh coordinates), in topological order. `aligned`
+    (J,) bool: the joints so aligned (default all); any other is not turned (identity: the two
+    bodies' frames, M, align it), so its bones keep the mesh's own rest angles and turn as the
+    motion's turn from its rest."""
     pos = np.asarray(mesh_positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     n = len(parents)
@@ -79,6 +85,8 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
     q = np.tile(np.eye(3), (n, 1, 1))
     for j in range(n):
         kids = children[j]
+        if aligned is not None and not aligned[j]:
+            continue  # not turned: identity
         if not kids:
             q[j] = q[parents[j]] if j > 0 else np.eye(3)
         elif j in by_joint:
@@ -181,6 +189,7 @@ def retarget(
     fork: int = 0,
     stand_height: float | None = None,
     reference_frame: int | None = None,
+    aligned: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame local quaternions (F, J, 4, x y z w) and local translations (F, J, 3) for the
     fitted skeleton at `mesh_positions` (input coordinates, bind rotations identity).
@@ -205,7 +214,7 @@ def retarget(
         w_ref = motion.world_transforms(slice(reference_frame, reference_frame + 1))[0][0]
     w_parent_ref = np.concatenate([np.eye(3)[None], w_ref[parents[1:]]], axis=0)
     offsets_ref = np.einsum("jab,jb->ja", w_parent_ref, motion.skeleton.offsets)  # world bone vectors
-    q = alignment_rotations(pos, parents, offsets_ref @ m.T)
+    q = alignment_rotations(pos, parents, offsets_ref @ m.T, aligned)
     rot = motion.rotations  # (F, J, 3, 3)
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)

@@ -34,6 +34,21 @@ def fit_motion_skeleton(prepared: PreparedMesh, loaded_motion, match: str = "def
     return fit_skeleton(prepared, motion.skeleton, motion, loaded_motion.path, match=match, anatomy=anatomy)
 
 
+LIMB_ROOTS = ("l_shoulder", "r_shoulder", "l_hip", "r_hip")  # the joints that start each arm and leg
+
+
+def aligned_joints(parents: np.ndarray, keys: dict) -> np.ndarray | None:
+    """(J,) bool: the joints whose bones COMPUTE_TRANS turns onto the motion's, the arms from the
+    shoulder joint and the legs from the hip joint; None (all joints) when a limb is not known."""
+    if not all(k in keys for k in LIMB_ROOTS):
+        return None
+    inside = np.zeros(len(parents), dtype=bool)
+    inside[[keys[k] for k in LIMB_ROOTS]] = True
+    for j in range(1, len(parents)):  # topological order: a parent before its children
+        inside[j] |= inside[parents[j]]
+    return inside
+
+
 def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -> tuple[np.ndarray, np.ndarray, float]:
     """COMPUTE_TRANS of one motion onto the fitted skeleton: local rotations (F, J, 4),
     translations (F, J, 3) in input coordinates, and the motion-to-mesh length scale. `anatomy`
@@ -50,7 +65,7 @@ def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -
     stand = float(anatomy.pose[fork] @ up - (anatomy.pose @ up).min())
     reference = 0 if anatomy.pose_source == "frame0" else None
     rot, trans = retarget(joints_in, fit.parents, motion, m, scale, up, fork=fork, stand_height=stand,
-                          reference_frame=reference)
+                          reference_frame=reference, aligned=aligned_joints(fit.parents, anatomy.keys))
     return rot, trans, scale
 
 
