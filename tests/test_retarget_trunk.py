@@ -1,6 +1,7 @@
-"""COMPUTE_TRANS keeps the body's own trunk: arms and legs point where the motion's point, while
-the spine, neck, head, clavicles and pelvis keep the mesh's rest angles and turn as the motion's
-turn from its rest, so a motion skeleton whose clavicles slope up does not shrug the mesh."""
+"""COMPUTE_TRANS keeps the body's own anatomy: upper arms, forearms, thighs and shins point where
+the motion's point, while the trunk, clavicles, hands, fingers, feet and toes keep the mesh's rest
+angles and turn as the motion's turn from its rest, so a motion skeleton whose clavicles slope up
+does not shrug the mesh."""
 from __future__ import annotations
 
 import numpy as np
@@ -28,8 +29,9 @@ def _walk_skeleton() -> Skeleton:
 
 def _limb_mask(skel: Skeleton) -> np.ndarray:
     names = list(skel.names)
-    keys = {"l_shoulder": names.index("LeftArm"), "r_shoulder": names.index("RightArm"),
-            "l_hip": names.index("LeftUpLeg"), "r_hip": names.index("RightUpLeg")}
+    pairs = (("l_shoulder", "LeftArm"), ("r_shoulder", "RightArm"), ("l_hip", "LeftUpLeg"), ("r_hip", "RightUpLeg"),
+             ("l_wrist", "LeftHand"), ("r_wrist", "RightHand"), ("l_ankle", "LeftFoot"), ("r_ankle", "RightFoot"))
+    keys = {k: names.index(n) for k, n in pairs}
     return aligned_joints(skel.parents, keys)
 
 
@@ -64,17 +66,16 @@ def _random_motion(skel: Skeleton, rng, frames: int = 6) -> Motion:
     return Motion(skel, 1 / 30, np.tile(skel.offsets[0], (frames, 1)), rot)
 
 
-def test_aligned_joints_are_the_arms_and_the_legs():
+def test_aligned_joints_are_the_upper_arms_forearms_thighs_and_shins():
     skel = _walk_skeleton()
     mask = _limb_mask(skel)
     names = np.array(skel.names)
-    aligned = set(names[mask])
-    assert {"LeftArm", "LeftForeArm", "LeftHand", "LeftHand_End", "RightUpLeg", "RightToeBase"} <= aligned
-    assert not aligned & {"Hips", "Spine", "Spine2", "Neck", "Head", "LeftShoulder", "RightShoulder"}
-    assert aligned_joints(skel.parents, {"l_shoulder": 7}) is None  # a limb root unknown: every bone turned
+    assert set(names[mask]) == {"LeftArm", "LeftForeArm", "RightArm", "RightForeArm", "LeftUpLeg", "LeftLeg",
+                                "RightUpLeg", "RightLeg"}
+    assert aligned_joints(skel.parents, {"l_shoulder": 7}) is None  # a limb unknown: every bone turned
 
 
-def test_limbs_follow_the_motion_and_the_trunk_keeps_its_rest_angles():
+def test_limbs_follow_the_motion_and_the_rest_keeps_its_rest_angles():
     skel = _walk_skeleton()
     pos = _mesh_positions(skel)
     mask = _limb_mask(skel)
@@ -82,20 +83,32 @@ def test_limbs_follow_the_motion_and_the_trunk_keeps_its_rest_angles():
     rot, trans = retarget(pos, skel.parents, motion, np.eye(3), 1.0, np.array([0.0, 1.0, 0.0]), aligned=mask)
     world_r, world_p = skinned_world(rot, trans, skel.parents)
     motion_r, motion_p = motion.world_transforms()
-    assert np.array_equal(alignment_rotations(pos, skel.parents, skel.offsets, mask)[~mask], np.tile(np.eye(3), ((~mask).sum(), 1, 1)))
+    q = alignment_rotations(pos, skel.parents, skel.offsets, mask)
+    parents = skel.parents
+    trunk = ~_below_any(parents, mask)
+    np.testing.assert_array_equal(q[trunk], np.tile(np.eye(3), (trunk.sum(), 1, 1)))  # the trunk is not turned
+    for j in np.flatnonzero(~mask & ~trunk):  # hands, feet and below: their limb's alignment
+        np.testing.assert_array_equal(q[j], q[parents[j]])
     for c in range(1, skel.n_joints):
-        j = int(skel.parents[c])
+        j = int(parents[c])
         ours = world_p[:, c] - world_p[:, j]
-        if mask[j]:  # a limb bone points where the motion's bone points
+        if mask[j]:  # an upper arm, forearm, thigh or shin points where the motion's bone points
             theirs = motion_p[:, c] - motion_p[:, j]
             cos = np.einsum("fk,fk->f", ours, theirs) / np.linalg.norm(ours, axis=1) / np.linalg.norm(theirs, axis=1)
             np.testing.assert_allclose(cos, 1.0, atol=1e-9)
-        else:  # a trunk bone: its rest direction, turned as the motion's joint turns from its rest
-            want = np.einsum("fab,b->fa", motion_r[:, j], pos[c] - pos[j])
+        else:  # any other bone: its rest direction, turned as the motion's joint turns from its rest
+            want = np.einsum("fab,b->fa", motion_r[:, j] @ q[j], pos[c] - pos[j])
             np.testing.assert_allclose(ours, want, atol=1e-9)
     rest = world_p[0] - world_p[0, :1]
-    trunk = ~mask
-    np.testing.assert_allclose(rest[trunk], (pos - pos[:1])[trunk], atol=1e-9)
+    np.testing.assert_allclose(rest[trunk], (pos - pos[:1])[trunk], atol=1e-9)  # the motion's rest: the body's
+
+
+def _below_any(parents: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Joints under (or at) any masked joint."""
+    out = mask.copy()
+    for j in range(1, len(parents)):
+        out[j] |= out[parents[j]]
+    return out
 
 
 def _raised_clavicles(motion: Motion) -> Motion:

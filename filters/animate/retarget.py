@@ -58,9 +58,9 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
                         aligned: np.ndarray | None = None) -> np.ndarray:
     """Q_J (J, 3, 3): rotations taking each fitted bone of joint J onto the motion's rest
     offsets (`motion_offsets` already in mesh coordinates), in topological order. `aligned`
-    (J,) bool: the joints so aligned (default all); any other is not turned (identity: the two
-    bodies' frames, M, align it), so its bones keep the mesh's own rest angles and turn as the
-    motion's turn from its rest."""
+    (J,) bool: the joints so aligned (default all); any other keeps its parent's alignment (the
+    root: identity, the two bodies' frames M aligning it), so its bones keep the mesh's own rest
+    angles to their parent's and turn as the motion's turn from its rest."""
     pos = np.asarray(mesh_positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     n = len(parents)
@@ -85,9 +85,7 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
     q = np.tile(np.eye(3), (n, 1, 1))
     for j in range(n):
         kids = children[j]
-        if aligned is not None and not aligned[j]:
-            continue  # not turned: identity
-        if not kids:
+        if not kids or (aligned is not None and not aligned[j]):
             q[j] = q[parents[j]] if j > 0 else np.eye(3)
         elif j in by_joint:
             q[j] = by_joint[j]

@@ -35,18 +35,26 @@ def fit_motion_skeleton(prepared: PreparedMesh, loaded_motion, match: str = "def
 
 
 LIMB_ROOTS = ("l_shoulder", "r_shoulder", "l_hip", "r_hip")  # the joints that start each arm and leg
+LIMB_ENDS = ("l_wrist", "r_wrist", "l_ankle", "r_ankle")  # where the turned part of each limb ends
+
+
+def _below(parents: np.ndarray, roots: list[int]) -> np.ndarray:
+    """(J,) bool: `roots` and every joint under them (parents in topological order)."""
+    inside = np.zeros(len(parents), dtype=bool)
+    inside[roots] = True
+    for j in range(1, len(parents)):
+        inside[j] |= inside[parents[j]]
+    return inside
 
 
 def aligned_joints(parents: np.ndarray, keys: dict) -> np.ndarray | None:
-    """(J,) bool: the joints whose bones COMPUTE_TRANS turns onto the motion's, the arms from the
-    shoulder joint and the legs from the hip joint; None (all joints) when a limb is not known."""
-    if not all(k in keys for k in LIMB_ROOTS):
+    """(J,) bool: the joints whose bones COMPUTE_TRANS turns onto the motion's: the upper arm and
+    forearm (shoulder joint up to the wrist), the thigh and shin (hip joint up to the ankle), whose
+    rest directions are a pose (an A- or a T-pose); None (all joints) when a limb is not known.
+    The trunk, hands, fingers, feet, toes and face keep the body's own rest angles."""
+    if not all(k in keys for k in LIMB_ROOTS + LIMB_ENDS):
         return None
-    inside = np.zeros(len(parents), dtype=bool)
-    inside[[keys[k] for k in LIMB_ROOTS]] = True
-    for j in range(1, len(parents)):  # topological order: a parent before its children
-        inside[j] |= inside[parents[j]]
-    return inside
+    return _below(parents, [keys[k] for k in LIMB_ROOTS]) & ~_below(parents, [keys[k] for k in LIMB_ENDS])
 
 
 def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -> tuple[np.ndarray, np.ndarray, float]:
