@@ -4,8 +4,9 @@ The fitted skeleton has the motion's joints and hierarchy but the mesh's bone di
 lengths, and its bind pose has identity rotations (`lazyrig.model.rigged`). For each joint J the
 seed rotates the fitted bone OJ onto the motion's rest offset O'J' (axis = cross product,
 angle between them); that alignment Q_J is then followed by the motion's own rotations (the
-pipeline aligns only the arm and leg joints, `aligned`: the others keep Q_J = I, so the trunk
-keeps the body's own rest angles instead of the motion skeleton's anatomy):
+pipeline aligns only the upper arms, forearms, thighs and shins, `aligned`: any other joint keeps
+its parent's Q, the root Q = I, so the trunk, hands and feet keep the body's own rest angles
+instead of the motion skeleton's anatomy):
 
     G_J(f) = M W_J(f) M^T Q_J          (world rotation of mesh joint J at frame f)
 
