@@ -150,3 +150,44 @@ def test_a_motion_whose_clavicles_slope_up_does_not_shrug_the_mesh(tmp_path):
     gap = np.abs(shrugs[1] - shrugs[0]).max()
     print(f"shrug of the walk up to {np.abs(shrugs[0]).max():.4f} of height; the raised clavicles add {gap:.4f}")
     assert gap <= SHRUG_MAX
+
+
+def _lowered_hips(motion: Motion, drop: float) -> Motion:
+    """The walk on a skeleton whose hip joints sit `drop` (of the skeleton's height) lower under
+    its Hips, with legs as long: a pelvis the body does not have."""
+    skel = motion.skeleton
+    offsets = skel.offsets.copy()
+    size = float(np.ptp(skel.rest_positions[:, 1]))
+    for side in ("Left", "Right"):
+        offsets[list(skel.names).index(f"{side}UpLeg"), 1] -= drop * size
+    lowered = Skeleton(skel.names, skel.parents, offsets, skel.end_effector)
+    return Motion(lowered, motion.frame_time, motion.root_translation, motion.rotations, motion.translations)
+
+
+def _clip_floor_gap(run) -> float:
+    """How far the rig's clip floor (the 5th percentile of its per-frame lowest joint) is above
+    its bind pose's lowest joint, in body heights."""
+    r = run.rigged
+    _, wp = skinned_world(r.anim_rotations, r.anim_translations, r.joint_parents)
+    up = np.asarray(r.up_axis, dtype=np.float64)
+    return float(np.percentile((wp @ up).min(axis=1), 5.0) - (r.joint_positions @ up).min()) / run.prepared.height
+
+
+@pytest.mark.parametrize("drop", [0.0, 0.04])
+def test_the_feet_stand_on_the_body_floor_whatever_the_motion_pelvis(tmp_path, drop):
+    paths = write_sample(tmp_path / "sample", pose="A")
+    motion_path = tmp_path / "walk.bvh"
+    write_bvh(motion_path, _lowered_hips(read_motion(paths["motion"]).motion, drop))
+    run = rig_mesh(str(paths["mesh"]), str(motion_path), outputs=[], cache_dir=str(tmp_path / "cache"))
+    assert abs(_clip_floor_gap(run)) <= 1e-9
+
+
+def test_a_clip_frame_as_reference_turns_the_feet_too():
+    skel = _walk_skeleton()
+    names = list(skel.names)
+    keys = {k: names.index(n) for k, n in (("l_shoulder", "LeftArm"), ("r_shoulder", "RightArm"),
+                                             ("l_hip", "LeftUpLeg"), ("r_hip", "RightUpLeg"), ("l_wrist", "LeftHand"),
+                                             ("r_wrist", "RightHand"), ("l_ankle", "LeftFoot"), ("r_ankle", "RightFoot"))}
+    plain, feet = aligned_joints(skel.parents, keys), aligned_joints(skel.parents, keys, feet=True)
+    added = {skel.names[j] for j in np.flatnonzero(feet & ~plain)}
+    assert added == {"LeftFoot", "LeftToeBase", "LeftToeBase_End", "RightFoot", "RightToeBase", "RightToeBase_End"}

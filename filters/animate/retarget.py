@@ -189,6 +189,7 @@ def retarget(
     stand_height: float | None = None,
     reference_frame: int | None = None,
     aligned: np.ndarray | None = None,
+    floor_to_bind: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame local quaternions (F, J, 4, x y z w) and local translations (F, J, 3) for the
     fitted skeleton at `mesh_positions` (input coordinates, bind rotations identity).
@@ -202,7 +203,12 @@ def retarget(
     pose), the bones are aligned onto that frame's world bone directions instead, and every frame
     is taken relative to it (W_J(f) W_J(r)^T): bone directions are the same either way, but
     twist and zero-length leaves (a head ending in a zero End Site) then start from a natural
-    pose instead of a 90-degree minimal rotation out of the zero pose."""
+    pose instead of a 90-degree minimal rotation out of the zero pose.
+
+    `floor_to_bind`: the root is then moved along the up axis so that the retargeted skeleton's
+    clip floor (as the motion's: a percentile of the per-frame lowest joint) is where the bind
+    pose's lowest joint is: the feet land as the body's own feet stand, whatever the motion
+    skeleton's pelvis and feet look like (the hips' track alone assumes the motion's)."""
     pos = np.asarray(mesh_positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     m = np.asarray(motion_to_mesh, dtype=np.float64)
@@ -227,12 +233,31 @@ def retarget(
     bind_local = pos.copy()
     bind_local[1:] -= pos[parents[1:]]
     trans = np.broadcast_to(bind_local, (motion.n_frames, n, 3)).copy()
+    trans[:, 0] = _root_track(pos[fork], motion, fork, scale, m, motion_up, stand_height)
+    if floor_to_bind:
+        up = m @ (np.asarray(motion_up, dtype=np.float64) / np.linalg.norm(motion_up))
+        trans[:, 0] += ((pos @ up).min() - _clip_floor(quats, trans, parents, up)) * up
+    return quats, trans
+
+
+def _root_track(bind_fork: np.ndarray, motion: Motion, fork: int, scale: float, m: np.ndarray, motion_up,
+                stand_height: float | None) -> np.ndarray:
+    """(F, 3) the mesh root's world positions: its bind position plus the hips' scaled
+    displacement from where they would stand (`fork_track`)."""
     if stand_height is None:
         rest_h = motion.skeleton.rest_positions @ np.asarray(motion_up, dtype=np.float64)
         stand_height = float(rest_h[fork] - rest_h.min())
     track, ref = fork_track(motion, fork, motion_up, stand_height)
-    trans[:, 0] = pos[fork] + scale * (track - ref) @ m.T
-    return quats, trans
+    return bind_fork + scale * (track - ref) @ m.T
+
+
+def _clip_floor(quats: np.ndarray, trans: np.ndarray, parents: np.ndarray, up: np.ndarray) -> float:
+    """The floor_percentile of the skeleton's per-frame lowest joint height along `up`, over
+    floor_frames frames spread evenly over the clip (forward kinematics of those frames only)."""
+    th = ANIMATE_THRESHOLDS
+    frames = np.unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
+    _, world = skinned_world(quats[frames], trans[frames], parents)
+    return float(np.percentile((world @ up).min(axis=1), th.floor_percentile))
 
 
 def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

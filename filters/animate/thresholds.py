@@ -11,6 +11,7 @@ class AnimateThresholds:
     zero_length: float = 1e-9  # a bone shorter than this share of the longest has no direction to align
     spread_rank_tol: float = 1e-6  # a joint's bones span a plane when their cross products have rank > 0 at this tolerance
     floor_percentile: float = 5.0  # the clip's floor: this percentile of the per-frame lowest joint height (no outliers)
+    floor_frames: int = 256  # frames (evenly spread) whose forward kinematics give the retargeted skeleton's clip floor
     slerp_linear_below: float = 1e-6  # sin(angle) under which slerp's weights are ill-conditioned: use lerp
     resample_eps: float = 1e-9  # frames: a new time this close to a source frame is that frame
     orthogonal_margin: float = 1e-13  # |R R^T - I| below this (a tenth of scipy's 1e-12 test): R is a rotation as it stands

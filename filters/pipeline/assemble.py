@@ -47,14 +47,16 @@ def _below(parents: np.ndarray, roots: list[int]) -> np.ndarray:
     return inside
 
 
-def aligned_joints(parents: np.ndarray, keys: dict) -> np.ndarray | None:
+def aligned_joints(parents: np.ndarray, keys: dict, feet: bool = False) -> np.ndarray | None:
     """(J,) bool: the joints whose bones COMPUTE_TRANS turns onto the motion's: the upper arm and
     forearm (shoulder joint up to the wrist), the thigh and shin (hip joint up to the ankle), whose
-    rest directions are a pose (an A- or a T-pose); None (all joints) when a limb is not known.
-    The trunk, hands, fingers, feet, toes and face keep the body's own rest angles."""
+    rest directions are a pose (an A- or a T-pose), and with `feet` the feet and toes too; None
+    (all joints) when a limb is not known. The trunk, hands, fingers, face (and feet) keep the
+    body's own rest angles."""
     if not all(k in keys for k in LIMB_ROOTS + LIMB_ENDS):
         return None
-    return _below(parents, [keys[k] for k in LIMB_ROOTS]) & ~_below(parents, [keys[k] for k in LIMB_ENDS])
+    ends = [keys[k] for k in LIMB_ENDS if not (feet and k.endswith("ankle"))]
+    return _below(parents, [keys[k] for k in LIMB_ROOTS]) & ~_below(parents, ends)
 
 
 def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -> tuple[np.ndarray, np.ndarray, float]:
@@ -72,8 +74,10 @@ def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -
     fork = anatomy.keys["hips"]
     stand = float(anatomy.pose[fork] @ up - (anatomy.pose @ up).min())
     reference = 0 if anatomy.pose_source == "frame0" else None
+    # A clip frame is no neutral stance for a foot (Bandai's frame 0 lifts one): feet then follow the motion's.
+    aligned = aligned_joints(fit.parents, anatomy.keys, feet=reference is not None)
     rot, trans = retarget(joints_in, fit.parents, motion, m, scale, up, fork=fork, stand_height=stand,
-                          reference_frame=reference, aligned=aligned_joints(fit.parents, anatomy.keys))
+                          reference_frame=reference, aligned=aligned, floor_to_bind=True)
     return rot, trans, scale
 
 
