@@ -19,6 +19,7 @@ from lazyrig.sample.walk import walk_motion
 
 HEIGHT = 1.75
 CLAVICLE_RAISE = np.radians(30.0)  # how far the altered walk's clavicles slope up more at rest
+FLOOR_MAX = 0.002  # of height: the clip floor of the whole surface against the estimate's sampled points and frames
 SHRUG_MAX = 0.002  # of height: the arm root's rise over the neck base that the clavicles' rest slope may add
 ARMS, LEGS = ("LeftArm", "RightArm"), ("LeftUpLeg", "RightUpLeg")
 
@@ -164,13 +165,17 @@ def _lowered_hips(motion: Motion, drop: float) -> Motion:
     return Motion(lowered, motion.frame_time, motion.root_translation, motion.rotations, motion.translations)
 
 
-def _clip_floor_gap(run) -> float:
-    """How far the rig's clip floor (the 5th percentile of its per-frame lowest joint) is above
-    its bind pose's lowest joint, in body heights."""
+def _floor_offset(run) -> float:
+    """The 5th percentile over the clip of the skinned surface's lowest point above its bind
+    floor, in body heights (every vertex, every frame)."""
     r = run.rigged
-    _, wp = skinned_world(r.anim_rotations, r.anim_translations, r.joint_parents)
+    wr, wp = skinned_world(r.anim_rotations, r.anim_translations, r.joint_parents)
     up = np.asarray(r.up_axis, dtype=np.float64)
-    return float(np.percentile((wp @ up).min(axis=1), 5.0) - (r.joint_positions @ up).min()) / run.prepared.height
+    j, w = r.skin_joints.astype(np.int64), r.skin_weights.astype(np.float64)
+    local = r.vertices[:, None, :] - r.joint_positions[j]
+    lowest = [float(np.einsum("ki,ki->k", np.einsum("kiab,kib->kia", wr[f][j], local) @ up + wp[f][j] @ up, w).min())
+              for f in range(r.n_frames)]
+    return (np.percentile(lowest, 5.0) - float((r.vertices @ up).min())) / run.prepared.height
 
 
 @pytest.mark.parametrize("drop", [0.0, 0.04])
@@ -179,7 +184,9 @@ def test_the_feet_stand_on_the_body_floor_whatever_the_motion_pelvis(tmp_path, d
     motion_path = tmp_path / "walk.bvh"
     write_bvh(motion_path, _lowered_hips(read_motion(paths["motion"]).motion, drop))
     run = rig_mesh(str(paths["mesh"]), str(motion_path), outputs=[], cache_dir=str(tmp_path / "cache"))
-    assert abs(_clip_floor_gap(run)) <= 1e-9
+    offset = _floor_offset(run)
+    print(f"clip floor {offset:+.5f} of height off the body's floor")
+    assert abs(offset) <= FLOOR_MAX
 
 
 def test_a_clip_frame_as_reference_turns_the_feet_too():

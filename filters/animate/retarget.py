@@ -189,7 +189,7 @@ def retarget(
     stand_height: float | None = None,
     reference_frame: int | None = None,
     aligned: np.ndarray | None = None,
-    floor_to_bind: bool = False,
+    surface: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame local quaternions (F, J, 4, x y z w) and local translations (F, J, 3) for the
     fitted skeleton at `mesh_positions` (input coordinates, bind rotations identity).
@@ -205,10 +205,9 @@ def retarget(
     twist and zero-length leaves (a head ending in a zero End Site) then start from a natural
     pose instead of a 90-degree minimal rotation out of the zero pose.
 
-    `floor_to_bind`: the root is then moved along the up axis so that the retargeted skeleton's
-    clip floor (as the motion's: a percentile of the per-frame lowest joint) is where the bind
-    pose's lowest joint is: the feet land as the body's own feet stand, whatever the motion
-    skeleton's pelvis and feet look like (the hips' track alone assumes the motion's)."""
+    `surface` (vertices, skin joints, weights, the joints that stand): the root is then moved
+    along the up axis so the lower legs' clip floor is the body's floor (`floor_gap`): the feet
+    stand as the body's own, whatever the motion's pelvis and feet (the hips' track assumes those)."""
     pos = np.asarray(mesh_positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     m = np.asarray(motion_to_mesh, dtype=np.float64)
@@ -234,9 +233,9 @@ def retarget(
     bind_local[1:] -= pos[parents[1:]]
     trans = np.broadcast_to(bind_local, (motion.n_frames, n, 3)).copy()
     trans[:, 0] = _root_track(pos[fork], motion, fork, scale, m, motion_up, stand_height)
-    if floor_to_bind:
+    if surface is not None:
         up = m @ (np.asarray(motion_up, dtype=np.float64) / np.linalg.norm(motion_up))
-        trans[:, 0] += ((pos @ up).min() - _clip_floor(quats, trans, parents, up)) * up
+        trans[:, 0] += floor_gap(surface, pos, quats, trans, parents, up) * up
     return quats, trans
 
 
@@ -251,13 +250,31 @@ def _root_track(bind_fork: np.ndarray, motion: Motion, fork: int, scale: float, 
     return bind_fork + scale * (track - ref) @ m.T
 
 
-def _clip_floor(quats: np.ndarray, trans: np.ndarray, parents: np.ndarray, up: np.ndarray) -> float:
-    """The floor_percentile of the skeleton's per-frame lowest joint height along `up`, over
-    floor_frames frames spread evenly over the clip (forward kinematics of those frames only)."""
+def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans: np.ndarray, parents: np.ndarray,
+              up: np.ndarray) -> float:
+    """How far the standing part's clip floor (floor_percentile of the per-frame lowest point
+    along `up`, on floor_frames frames spread over the clip) is above the body's floor at bind.
+    `surface`: (vertices, skin joints, weights, standing (J,) bool); the standing part is the
+    vertices mostly on those joints (the lower legs: a hand that reaches the floor in a clip of
+    other proportions does not lift the feet off it), at most floor_vertices of them (the lowest
+    at bind and a spread)."""
     th = ANIMATE_THRESHOLDS
+    vertices, joints, weights, standing = (np.asarray(a) for a in surface)
+    joints, weights = joints.astype(np.int64), weights.astype(np.float64)
+    height = vertices @ up
+    on_legs = np.flatnonzero(np.where(standing[joints], weights, 0.0).sum(axis=1) > th.standing_share)
+    if len(on_legs) == 0:
+        on_legs = np.arange(len(vertices))
+    half = th.floor_vertices // 2
+    keep = np.union1d(on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])
     frames = np.unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
-    _, world = skinned_world(quats[frames], trans[frames], parents)
-    return float(np.percentile((world @ up).min(axis=1), th.floor_percentile))
+    world_r, world_p = skinned_world(quats[frames], trans[frames], parents)
+    j, w = joints[keep], weights[keep]
+    local = vertices[keep][:, None, :] - bind_joints[j]  # (K, 4, 3)
+    turned_up = np.einsum("fjab,a->fjb", world_r, up)  # R^T up per joint: up . (R x) = (R^T up) . x
+    posed_up = np.einsum("fkib,kib->fki", turned_up[:, j], local) + (world_p @ up)[:, j]  # (F, K, 4) heights
+    lowest = np.einsum("fki,ki->fk", posed_up, w).min(axis=1)
+    return float(height.min() - np.percentile(lowest, th.floor_percentile))
 
 
 def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -36,6 +36,7 @@ def fit_motion_skeleton(prepared: PreparedMesh, loaded_motion, match: str = "def
 
 LIMB_ROOTS = ("l_shoulder", "r_shoulder", "l_hip", "r_hip")  # the joints that start each arm and leg
 LIMB_ENDS = ("l_wrist", "r_wrist", "l_ankle", "r_ankle")  # where the turned part of each limb ends
+STANDING_ROOTS = ("l_knee", "r_knee")  # the lower legs, knees down, stand the body on the floor
 
 
 def _below(parents: np.ndarray, roots: list[int]) -> np.ndarray:
@@ -59,9 +60,11 @@ def aligned_joints(parents: np.ndarray, keys: dict, feet: bool = False) -> np.nd
     return _below(parents, [keys[k] for k in LIMB_ROOTS]) & ~_below(parents, ends)
 
 
-def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -> tuple[np.ndarray, np.ndarray, float]:
+def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy,
+                    surface: tuple | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """COMPUTE_TRANS of one motion onto the fitted skeleton: local rotations (F, J, 4),
-    translations (F, J, 3) in input coordinates, and the motion-to-mesh length scale. `anatomy`
+    translations (F, J, 3) in input coordinates, and the motion-to-mesh length scale; with the
+    `surface` (`skinned_surface`) its feet stand on its floor. `anatomy`
     is the motion's own analysis (its up, facing, hips and leg length), so a clip whose skeleton
     has the fitted one's joints but other bone lengths or axes still lands on the mesh."""
     frame = prepared.frame
@@ -77,7 +80,7 @@ def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy) -
     # A clip frame is no neutral stance for a foot (Bandai's frame 0 lifts one): feet then follow the motion's.
     aligned = aligned_joints(fit.parents, anatomy.keys, feet=reference is not None)
     rot, trans = retarget(joints_in, fit.parents, motion, m, scale, up, fork=fork, stand_height=stand,
-                          reference_frame=reference, aligned=aligned, floor_to_bind=True)
+                          reference_frame=reference, aligned=aligned, surface=surface)
     return rot, trans, scale
 
 
@@ -136,6 +139,14 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
                          skin.joints[near], skin.weights[near], source, info)
 
 
+def skinned_surface(mesh, fit: SkeletonFit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, skin joints, skin weights, standing joints) of an export surface or a rigged
+    mesh: what COMPUTE_TRANS stands on the floor, by its lower legs (the knees down)."""
+    knees = [fit.anatomy.keys[k] for k in STANDING_ROOTS if k in fit.anatomy.keys]
+    standing = _below(fit.parents, knees) if knees else np.ones(len(fit.parents), dtype=bool)
+    return mesh.vertices, mesh.skin_joints, mesh.skin_weights, standing
+
+
 def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None,
                       *, up: tuple[float, float, float] | None = None, unit_m: float | None = None,
                       source_checked: bool = False) -> RiggedMesh:
@@ -150,7 +161,7 @@ def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, s
     up_axis = tuple(float(x) for x in (up if up is not None else frame.up))
     up_source = "given" if up is not None else "detected"
     joints_in = frame.to_input(fit.positions)
-    rot, trans, scale = retarget_motion(prepared, fit, motion, fit.anatomy)
+    rot, trans, scale = retarget_motion(prepared, fit, motion, fit.anatomy, skinned_surface(surface, fit))
     src = surface.source
     return RiggedMesh(
         vertices=surface.vertices,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton, render_fit_png, retarget_motion
+from lazyrig.pipeline.assemble import build_rigged_mesh, fit_motion_skeleton, render_fit_png, retarget_motion, skinned_surface
 from lazyrig.pipeline.clips import (ClipOptions, check_fps, clip_name, finish_clip, frame_slice, rest_pose_warning,
                            same_skeleton_problem, unique_clip_names, with_clips)
 from lazyrig.errors import InputError, OutputError
@@ -115,7 +115,7 @@ def clips_of_run(rigged: RiggedMesh, prepared: PreparedMesh, fit: SkeletonFit, m
     clips = [finish_clip(rigged.anim_rotations, rigged.anim_translations, rigged.frame_time, names[0], options,
                          ground_up, str(loaded.amc_path or loaded.path))]
     for (lm, anatomy), name in zip(motions.extra, names[1:]):
-        rot, trans, _ = retarget_motion(prepared, fit, lm.motion, anatomy)
+        rot, trans, _ = retarget_motion(prepared, fit, lm.motion, anatomy, skinned_surface(rigged, fit))
         clips.append(finish_clip(rot, trans, float(lm.motion.frame_time), name, options, ground_up,
                                  str(lm.amc_path or lm.path)))
     return with_clips(rigged, tuple(clips), options.bind_pose_only)
