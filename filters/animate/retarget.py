@@ -3,7 +3,10 @@
 The fitted skeleton has the motion's joints and hierarchy but the mesh's bone directions and
 lengths, and its bind pose has identity rotations (`lazyrig.model.rigged`). For each joint J the
 seed rotates the fitted bone OJ onto the motion's rest offset O'J' (axis = cross product,
-angle between them); that alignment Q_J is then followed by the motion's own rotations:
+angle between them); that alignment Q_J is then followed by the motion's own rotations (the
+pipeline aligns only the upper arms, forearms, thighs and shins, `aligned`: any other joint keeps
+its parent's Q, the root Q = I, so the trunk, hands and feet keep the body's own rest angles
+instead of the motion skeleton's anatomy):
 
     G_J(f) = M W_J(f) M^T Q_J          (world rotation of mesh joint J at frame f)
 
@@ -56,9 +59,13 @@ def _kabsch(src: np.ndarray, dst: np.ndarray, weights: np.ndarray) -> np.ndarray
     return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
 
 
-def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_offsets: np.ndarray) -> np.ndarray:
+def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_offsets: np.ndarray,
+                        aligned: np.ndarray | None = None) -> np.ndarray:
     """Q_J (J, 3, 3): rotations taking each fitted bone of joint J onto the motion's rest
-    offsets (`motion_offsets` already in mesh coordinates), in topological order."""
+    offsets (`motion_offsets` already in mesh coordinates), in topological order. `aligned`
+    (J,) bool: the joints so aligned (default all); any other keeps its parent's alignment (the
+    root: identity, the two bodies' frames M aligning it), so its bones keep the mesh's own rest
+    angles to their parent's and turn as the motion's turn from its rest."""
     pos = np.asarray(mesh_positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     n = len(parents)
@@ -83,7 +90,7 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
     q = np.tile(np.eye(3), (n, 1, 1))
     for j in range(n):
         kids = children[j]
-        if not kids:
+        if not kids or (aligned is not None and not aligned[j]):
             q[j] = q[parents[j]] if j > 0 else np.eye(3)
         elif j in by_joint:
             q[j] = by_joint[j]
@@ -237,6 +244,8 @@ def retarget(
     fork: int = 0,
     stand_height: float | None = None,
     reference_frame: int | None = None,
+    aligned: np.ndarray | None = None,
+    surface: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame local quaternions (F, J, 4, x y z w) and local translations (F, J, 3) for the
     fitted skeleton at `mesh_positions` (input coordinates, bind rotations identity).
@@ -250,7 +259,11 @@ def retarget(
     pose), the bones are aligned onto that frame's world bone directions instead, and every frame
     is taken relative to it (W_J(f) W_J(r)^T): bone directions are the same either way, but
     twist and zero-length leaves (a head ending in a zero End Site) then start from a natural
-    pose instead of a 90-degree minimal rotation out of the zero pose."""
+    pose instead of a 90-degree minimal rotation out of the zero pose.
+
+    `surface` (vertices, skin joints, weights, the joints that stand): the root is then moved
+    along the up axis so the lower legs' clip floor is the body's floor (`floor_gap`): the feet
+    stand as the body's own, whatever the motion's pelvis and feet (the hips' track assumes those)."""
     pos = np.asarray(mesh_positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     m = np.asarray(motion_to_mesh, dtype=np.float64)
@@ -261,7 +274,7 @@ def retarget(
         w_ref = motion.world_transforms(slice(reference_frame, reference_frame + 1))[0][0]
     w_parent_ref = np.concatenate([np.eye(3)[None], w_ref[parents[1:]]], axis=0)
     offsets_ref = np.einsum("jab,jb->ja", w_parent_ref, motion.skeleton.offsets)  # world bone vectors
-    q = alignment_rotations(pos, parents, offsets_ref @ m.T)
+    q = alignment_rotations(pos, parents, offsets_ref @ m.T, aligned)
     rot = motion.rotations  # (F, J, 3, 3)
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
@@ -276,12 +289,49 @@ def retarget(
     bind_local = pos.copy()
     bind_local[1:] -= pos[parents[1:]]
     trans = np.broadcast_to(bind_local, (motion.n_frames, n, 3)).copy()
+    trans[:, 0] = _root_track(pos[fork], motion, fork, scale, m, motion_up, stand_height)
+    if surface is not None:
+        up = m @ (np.asarray(motion_up, dtype=np.float64) / np.linalg.norm(motion_up))
+        trans[:, 0] += floor_gap(surface, pos, quats, trans, parents, up) * up
+    return quats, trans
+
+
+def _root_track(bind_fork: np.ndarray, motion: Motion, fork: int, scale: float, m: np.ndarray, motion_up,
+                stand_height: float | None) -> np.ndarray:
+    """(F, 3) the mesh root's world positions: its bind position plus the hips' scaled
+    displacement from where they would stand (`fork_track`)."""
     if stand_height is None:
         rest_h = motion.skeleton.rest_positions @ np.asarray(motion_up, dtype=np.float64)
         stand_height = float(rest_h[fork] - rest_h.min())
     track, ref = fork_track(motion, fork, motion_up, stand_height)
-    trans[:, 0] = pos[fork] + scale * (track - ref) @ m.T
-    return quats, trans
+    return bind_fork + scale * (track - ref) @ m.T
+
+
+def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans: np.ndarray, parents: np.ndarray,
+              up: np.ndarray) -> float:
+    """How far the standing part's clip floor (floor_percentile of the per-frame lowest point
+    along `up`, on floor_frames frames spread over the clip) is above the body's floor at bind.
+    `surface`: (vertices, skin joints, weights, standing (J,) bool); the standing part is the
+    vertices mostly on those joints (the lower legs: a hand that reaches the floor in a clip of
+    other proportions does not lift the feet off it), at most floor_vertices of them (the lowest
+    at bind and a spread)."""
+    th = ANIMATE_THRESHOLDS
+    vertices, joints, weights, standing = (np.asarray(a) for a in surface)
+    joints, weights = joints.astype(np.int64), weights.astype(np.float64)
+    height = vertices @ up
+    on_legs = np.flatnonzero(np.where(standing[joints], weights, 0.0).sum(axis=1) > th.standing_share)
+    if len(on_legs) == 0:
+        on_legs = np.arange(len(vertices))
+    half = th.floor_vertices // 2
+    keep = np.union1d(on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])
+    frames = np.unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
+    world_r, world_p = skinned_world(quats[frames], trans[frames], parents)
+    j, w = joints[keep], weights[keep]
+    local = vertices[keep][:, None, :] - bind_joints[j]  # (K, 4, 3)
+    turned_up = np.einsum("fjab,a->fjb", world_r, up)  # R^T up per joint: up . (R x) = (R^T up) . x
+    posed_up = np.einsum("fkib,kib->fki", turned_up[:, j], local) + (world_p @ up)[:, j]  # (F, K, 4) heights
+    lowest = np.einsum("fki,ki->fk", posed_up, w).min(axis=1)
+    return float(height.min() - np.percentile(lowest, th.floor_percentile))
 
 
 def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
