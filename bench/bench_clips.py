@@ -23,7 +23,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from scipy.spatial.transform import Rotation
 
-    from lazyrig.animate.retarget import continuous_quaternions, remove_ground_motion, resample_clip
+    from lazyrig.animate.clip import remove_ground_motion, resample_clip
+    from lazyrig.animate.retarget import continuous_quaternions
 
     f, j = args.frames, args.joints
     rot = continuous_quaternions(Rotation.random(f * j, random_state=1).as_quat().reshape(f, j, 4))

@@ -16,7 +16,7 @@ import pygltflib
 import pytest
 
 from lazyrig.formats.bvh import read_bvh, write_bvh
-from lazyrig.animate.retarget import remove_ground_motion, resample_clip, slerp_quaternions
+from lazyrig.animate.clip import remove_ground_motion, resample_clip, slerp_quaternions
 from lazyrig.sample import write_sample
 from lazyrig.model.skeleton import Motion, Skeleton
 

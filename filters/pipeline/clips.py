@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lazyrig.animate.retarget import remove_ground_motion, resample_clip
+from lazyrig.animate.clip import remove_ground_motion, resample_clip
 from lazyrig.errors import InputError
 from lazyrig.formats.registry import suffix as file_suffix
 from lazyrig.model.rigged import Clip, RiggedMesh
