@@ -326,11 +326,13 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     keep = np.union1d(on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])
     frames = np.unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
     world_r, world_p = skinned_world(quats[frames], trans[frames], parents)
-    j, w = joints[keep], weights[keep]
-    local = vertices[keep][:, None, :] - bind_joints[j]  # (K, 4, 3)
-    turned_up = np.einsum("fjab,a->fjb", world_r, up)  # R^T up per joint: up . (R x) = (R^T up) . x
-    posed_up = np.einsum("fkib,kib->fki", turned_up[:, j], local) + (world_p @ up)[:, j]  # (F, K, 4) heights
-    lowest = np.einsum("fki,ki->fk", posed_up, w).min(axis=1)
+    used, slot = np.unique(joints[keep], return_inverse=True)  # the few joints these points hang on
+    slot = slot.reshape(-1, joints.shape[1])
+    turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
+    offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
+    by_joint = turned_up @ vertices[keep].T + offset[:, :, None]  # (F, U, K): each point's height under each joint
+    k = np.arange(len(keep))[:, None]
+    lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
     return float(height.min() - np.percentile(lowest, th.floor_percentile))
 
 

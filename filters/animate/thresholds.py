@@ -12,7 +12,7 @@ class AnimateThresholds:
     spread_rank_tol: float = 1e-6  # a joint's bones span a plane when their cross products have rank > 0 at this tolerance
     floor_percentile: float = 5.0  # the clip's floor: this percentile of the per-frame lowest joint height (no outliers)
     floor_frames: int = 64  # frames (evenly spread) posed to find the skinned surface's clip floor
-    floor_vertices: int = 2048  # surface points posed for it: half the lowest at bind (the soles), half spread over the rest
+    floor_vertices: int = 1024  # surface points posed for it: half the lowest at bind (the soles), half spread over the rest
     standing_share: float = 0.5  # a vertex with more of its weight on the lower legs stands the body on the floor
     slerp_linear_below: float = 1e-6  # sin(angle) under which slerp's weights are ill-conditioned: use lerp
     resample_eps: float = 1e-9  # frames: a new time this close to a source frame is that frame
