@@ -5,9 +5,9 @@ so the common case needs no pymeshlab (0.23 s to import, 0.07 s to read 27k face
 material, smoothing or comment line, or a triangle of positive indices. Anything else (polygons,
 negative indices, colours, lines, curves) returns None, and pymeshlab reads the file as before.
 The cleaning follows vcglib's filters in their order: duplicate vertices merged into the first
-of equal position (with the faces that thereby repeat a vertex), unreferenced vertices dropped,
-null faces (zero cross product) dropped; a mesh with duplicate faces returns None too, because
-which copy vcglib keeps is not specified.
+of equal position (with the faces that thereby repeat a vertex), null faces (zero cross product)
+dropped, and the unreferenced vertices left to `io.clean_arrays`, which the reader runs after;
+a mesh with duplicate faces returns None too, because which copy vcglib keeps is not specified.
 """
 from __future__ import annotations
 
@@ -120,14 +120,6 @@ def _merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[
     return vertices, faces[ok]
 
 
-def _drop_unreferenced(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices no face uses removed, order kept."""
-    used = np.zeros(len(vertices), dtype=bool)
-    used[faces.ravel()] = True
-    remap = np.cumsum(used) - 1
-    return vertices[used], remap[faces]
-
-
 def _has_duplicate_faces(faces: np.ndarray, n_vertices: int) -> bool:
     """Two faces on the same three vertices, in any order."""
     triples = np.sort(faces, axis=1)
@@ -149,12 +141,13 @@ def _drop_null_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def clean_like_meshlab(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """The four pymeshlab cleaning filters of `read_working_mesh`, in numpy; None where vcglib's
-    result is not determined by the data (duplicate faces) or not finite."""
+    """The four pymeshlab cleaning filters of `read_working_mesh`, in numpy, but for the
+    unreferenced vertices, which `io.clean_arrays` drops after it (order kept, as vcglib's
+    filter); None where vcglib's result is not determined by the data (duplicate faces) or not
+    finite."""
     if not np.isfinite(vertices).all():
         return None
     vertices, faces = _merge_duplicate_vertices(vertices, faces)
-    vertices, faces = _drop_unreferenced(vertices, faces)
     if _has_duplicate_faces(faces, len(vertices)):
         return None
     return vertices, _drop_null_faces(vertices, faces)
