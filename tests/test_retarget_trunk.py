@@ -11,7 +11,7 @@ from lazyrig.animate.retarget import alignment_rotations, retarget, skinned_worl
 from lazyrig.formats.bvh import write_bvh
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.model.skeleton import Motion, Skeleton
-from lazyrig.pipeline.assemble import aligned_joints
+from lazyrig.pipeline.assemble import _below, aligned_joints
 from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.rotations import axis_angle_to_matrix, axis_rotation
 from lazyrig.sample import write_sample
@@ -44,20 +44,12 @@ def _mesh_positions(skel: Skeleton) -> np.ndarray:
         clav, arm = names.index(f"{side}Shoulder"), names.index(f"{side}Arm")
         length = np.linalg.norm(pos[arm] - pos[clav])
         new_arm = pos[clav] + length * np.array([s * np.cos(np.radians(20)), -np.sin(np.radians(20)), 0.0])
-        below = [j for j in range(len(names)) if _descends(skel.parents, j, arm)]
+        below = np.flatnonzero(_below(skel.parents, [arm]))
         shift = new_arm - pos[arm]
         pos[below] += shift
         down = axis_rotation("Z", np.array([-s * np.pi / 4]))[0]  # arm 45 degrees down
         pos[below] = new_arm + (pos[below] - new_arm) @ down.T
     return pos
-
-
-def _descends(parents: np.ndarray, j: int, root: int) -> bool:
-    while j >= 0:
-        if j == root:
-            return True
-        j = int(parents[j])
-    return False
 
 
 def _random_motion(skel: Skeleton, rng, frames: int = 6) -> Motion:
@@ -86,7 +78,7 @@ def test_limbs_follow_the_motion_and_the_rest_keeps_its_rest_angles():
     motion_r, motion_p = motion.world_transforms()
     q = alignment_rotations(pos, skel.parents, skel.offsets, mask)
     parents = skel.parents
-    trunk = ~_below_any(parents, mask)
+    trunk = ~_below(parents, np.flatnonzero(mask))
     np.testing.assert_array_equal(q[trunk], np.tile(np.eye(3), (trunk.sum(), 1, 1)))  # the trunk is not turned
     for j in np.flatnonzero(~mask & ~trunk):  # hands, feet and below: their limb's alignment
         np.testing.assert_array_equal(q[j], q[parents[j]])
@@ -102,14 +94,6 @@ def test_limbs_follow_the_motion_and_the_rest_keeps_its_rest_angles():
             np.testing.assert_allclose(ours, want, atol=1e-9)
     rest = world_p[0] - world_p[0, :1]
     np.testing.assert_allclose(rest[trunk], (pos - pos[:1])[trunk], atol=1e-9)  # the motion's rest: the body's
-
-
-def _below_any(parents: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Joints under (or at) any masked joint."""
-    out = mask.copy()
-    for j in range(1, len(parents)):
-        out[j] |= out[parents[j]]
-    return out
 
 
 def _raised_clavicles(motion: Motion) -> Motion:

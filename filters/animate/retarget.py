@@ -310,7 +310,8 @@ def _root_track(bind_fork: np.ndarray, motion: Motion, fork: int, scale: float, 
 def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans: np.ndarray, parents: np.ndarray,
               up: np.ndarray) -> float:
     """How far the standing part's clip floor (floor_percentile of the per-frame lowest point
-    along `up`, on floor_frames frames spread over the clip) is above the body's floor at bind.
+    along `up`, on floor_frames frames spread over the clip) is below the body's floor at bind:
+    the root's move along `up` that stands it there.
     `surface`: (vertices, skin joints, weights, standing (J,) bool); the standing part is the
     vertices mostly on those joints (the lower legs: a hand that reaches the floor in a clip of
     other proportions does not lift the feet off it), at most floor_vertices of them (the lowest
