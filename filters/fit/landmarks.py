@@ -21,7 +21,8 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
   (of both, the one nearer the motion's upper-arm / forearm proportion, bounded to
   `elbow_frac_min`..`elbow_frac_max`), else that proportion;
 * neck: where the torso's contours shrink above the shoulders (x, z: the median contour centre
-  around that height), head_top: the head chain's end.
+  around that height), head: the skull's base, where the neck's contours widen into the head,
+  head_top: the head chain's end.
 Each landmark carries a confidence from the strength of its evidence (lower for a fixed offset
 or a proportion than for evidence seen directly, halved for an arm whose upper arm : forearm is
 far from the motion's). On a mesh whose surface mirrors around a limb pair (`lazyrig.mesh.symmetry`)
@@ -30,7 +31,7 @@ the pair's landmarks are fitted as mirror pairs and the axial ones put on the pl
 
 Modules: one `Landmark` (point, confidence, evidence) per landmark from `leg_landmarks`
 (hips, hip, knee, ankle, toe), `arm_landmarks` (shoulder, elbow, wrist, hand) and here (neck,
-head_top), assembled by `find_landmarks` into `MeshLandmarks` (`lazyrig.fit.landmark`).
+head, head_top), assembled by `find_landmarks` into `MeshLandmarks` (`lazyrig.fit.landmark`).
 Tuning: `lazyrig.fit.thresholds.FitThresholds` (body heights).
 """
 from __future__ import annotations
@@ -122,6 +123,30 @@ def head_top_landmark(chains: dict, radii: dict, neck: np.ndarray, thresholds: F
     return Landmark(neck + np.array([0.0, th.head_fallback_rise, 0.0]), th.c_head_top, "fixed rise above the neck")
 
 
+def head_base_landmark(chains: dict, radii: dict, neck: np.ndarray, top: np.ndarray,
+                       thresholds: FitThresholds = FIT_THRESHOLDS) -> Landmark | None:
+    """The head's base (the skull on the neck): the first contour above the neck's narrowest that is
+    `head_base_widening` x wider, within `head_base_reach` of the way up to the head's top; else the
+    narrowest itself; None without axial contours there. A big stylised head starts right above the
+    shoulders, a realistic one a neck's length higher: the motion's proportions tell neither."""
+    th = thresholds
+    axial = [r for r in ("spine", "head") if r in chains and r in radii]
+    if not axial:
+        return None
+    poly = np.concatenate([chains[r] for r in axial])
+    rr = np.concatenate([radii[r] for r in axial])
+    reach = neck[1] + th.head_base_reach * (top[1] - neck[1])
+    band = np.flatnonzero((poly[:, 1] >= neck[1]) & (poly[:, 1] <= reach) & (rr > 0))
+    if not len(band):
+        return None
+    band = band[np.argsort(poly[band, 1], kind="stable")]
+    k = int(np.argmin(rr[band]))
+    wider = np.flatnonzero(rr[band[k:]] > th.head_base_widening * rr[band[k]])
+    if len(wider):
+        return Landmark(poly[band[k + wider[0]]].copy(), th.c_head_base, "neck contours widening into the head")
+    return Landmark(poly[band[k]].copy(), th.c_head_base_narrowest, "the neck's narrowest contour")
+
+
 def _limb_marks(tag: str, chains: dict, radii: dict, leg, hips: np.ndarray, hip_h: float, anatomy, mid_x: float,
                 th: FitThresholds, fused: dict) -> tuple[dict, dict]:
     """Landmarks (hip, knee, ankle, toe, shoulder, elbow, wrist, hand) and notes of side `tag`."""
@@ -158,6 +183,9 @@ def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = 
         notes.update(side_notes)
     marks["neck"] = neck_landmark(chains, radii, hips, th)
     marks["head_top"] = head_top_landmark(chains, radii, marks["neck"].point, th)
+    head = head_base_landmark(chains, radii, marks["neck"].point, marks["head_top"].point, th)
+    if head is not None:
+        marks["head"] = head
     pts = {name: m.point for name, m in marks.items()}
     conf = {name: m.confidence for name, m in marks.items()}
     if hips_height is None and crotches:

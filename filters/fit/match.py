@@ -33,10 +33,11 @@ from lazyrig.mesh.inside import InsideTester, prepared_inside_tester
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
-# Landmark pairs that bound a straight stretch of a chain (in chain order).
+# Landmark pairs that bound a straight stretch of a chain (in chain order); a pair whose key or
+# landmark is missing is skipped (no head joint or base found: the neck to the head's top).
 SEGMENTS = (
     ("hips", "neck"), ("hips", "l_hip"), ("hips", "r_hip"),
-    ("neck", "head_top"),
+    ("neck", "head"), ("head", "head_top"), ("neck", "head_top"),
     ("l_hip", "l_knee"), ("l_knee", "l_ankle"), ("l_ankle", "l_toe"),
     ("r_hip", "r_knee"), ("r_knee", "r_ankle"), ("r_ankle", "r_toe"),
     ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"),
@@ -151,6 +152,8 @@ def _place_between(anatomy: MotionAnatomy, marks: MeshLandmarks, arc: np.ndarray
             role = ROLE_INDEX["left_arm" if side == "l" else "right_arm"]
             ja = int(par[_first_of_role(anatomy, par, role, keys[f"{side}_shoulder"])])
             pa = pos[ja]
+        elif a not in keys or a not in marks.points or b not in keys or b not in marks.points:
+            continue
         else:
             ja = keys[a]
             pa = marks.points[a]

@@ -10,7 +10,7 @@ from lazyrig.model.prepared import PreparedMesh
 
 LIMB_PAIRS = (("legs", ("left_leg", "right_leg"), ("hip", "knee", "ankle", "toe")),
               ("arms", ("left_arm", "right_arm"), ("shoulder", "elbow", "wrist", "hand")))
-AXIAL = ("hips", "neck", "head_top")  # landmarks on the mirror plane
+AXIAL = ("hips", "neck", "head", "head_top")  # landmarks on the mirror plane
 
 
 def _mirror_pair(plane: MirrorPlane, name: str, pts: dict, conf: dict, notes: dict, th: FitThresholds) -> bool:

@@ -150,6 +150,20 @@ def _neck_and_head(t: JointTree, sem: JointSemantics, b: _Branches) -> tuple[int
     return int(neck), int(head_leaf), top_attach
 
 
+def _head_joint(t: JointTree, neck: int, head_leaf: int) -> int | None:
+    """The head joint (the skull's base) on the way from the neck to the head's end: the first
+    joint there with two or more children (face bones, a head-top marker beside them), else the
+    end's parent; None when no joint lies between the neck and the end."""
+    path = t.path(head_leaf)
+    if neck not in path:
+        return None
+    above = path[path.index(neck) + 1 : -1]
+    forks = [j for j in above if len(t.children[j]) >= 2]
+    if forks:
+        return int(forks[0])
+    return int(above[-1]) if above else None
+
+
 def _limb_keys(t: JointTree, sem: JointSemantics, b: _Branches, th: FitThresholds) -> dict:
     """hip, knee, ankle, toe, shoulder, elbow, wrist and hand of each side."""
     keys = {}
@@ -191,6 +205,9 @@ def _structure(pos: np.ndarray, parents: np.ndarray, sem: JointSemantics,
     b = _branches(t, sem, th)
     neck, head_top, top_attach = _neck_and_head(t, sem, b)
     keys = {"hips": b.fork, "neck": neck, "head_top": head_top, **_limb_keys(t, sem, b, th)}
+    head = _head_joint(t, neck, head_top)
+    if head is not None:
+        keys["head"] = head
     return keys, _roles(t, b, neck, top_attach)
 
 

@@ -135,6 +135,8 @@ class FitThresholds:
     neck_top_default: float = 0.9  # the arm attachments' height when no arm chain exists
     neck_fallback_rise: float = 0.3  # no arm chain either: the neck this far above the hips
     head_fallback_rise: float = 0.12  # no head contour: the head's top this far above the neck
+    head_base_reach: float = 0.5  # the head's base (skull on the neck) is sought in this share of neck -> head top ...
+    head_base_widening: float = 1.25  # ... at the first contour above the neck's narrowest wider than this x it
     pair_agree: float = 0.03  # mirrored left and right fits closer than this are one reading, averaged
 
     # --- confidences of mesh landmarks (in [0, 1]: evidence seen directly > a fixed offset > a proportion)
@@ -165,6 +167,8 @@ class FitThresholds:
     c_neck_contour: float = 0.75  # a neck where the torso's contours shrink
     c_neck_fallback: float = 0.4  # a neck between the arm attachments or above the hips
     c_head_top: float = 0.5  # the head's top
+    c_head_base: float = 0.6  # the head's base where the neck's contours widen into the head
+    c_head_base_narrowest: float = 0.4  # ... at the neck's narrowest contour (no widening seen)
     proportion_conf: float = 0.5  # factor for the elbow and wrist of an arm far from the motion's proportion
     pair_disagree_conf: float = 0.6  # factor when the two sides of a symmetric body read differently
 
