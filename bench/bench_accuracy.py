@@ -11,7 +11,13 @@ Also printed: the same table's mean for `--match seed` (the paper's own match, n
 snapping: the gain over the paper as a measured column) and the Spearman rank correlation of
 each scored joint's reported confidence with its error (negated: high confidence, low error).
 
-usage: python bench/bench_accuracy.py [--bodies a,b] [--motions x,y] [--per-joint] [--no-seed]
+`--dump` prints, per body and motion, each scored joint's signed offset from the ground truth
+(body heights, the body's working axes): `out` lateral away from the mid-plane (left joints to
+the left, right ones to the right), `up`, `front`, and `dist` along the ground truth's limb
+toward its distal end (hip -> knee -> ankle -> its foot's continuation; shoulder -> elbow -> wrist),
+with the landmark's evidence: which fitted joints are off, which way, and by which rule.
+
+usage: python bench/bench_accuracy.py [--bodies a,b] [--motions x,y] [--per-joint] [--no-seed] [--dump]
 """
 from __future__ import annotations
 
@@ -80,6 +86,44 @@ def score_fit(fit, prepared, body: str, motion_stem: str, canon: dict) -> tuple[
     return errs, swaps
 
 
+LIMB_NEXT = {"hip": "knee", "knee": "ankle", "shoulder": "elbow", "elbow": "wrist"}  # distal neighbour on a limb
+LIMB_PREV = {"ankle": "knee", "wrist": "elbow"}  # ends: distal = away from this one
+
+
+def distal_direction(key: str, gpos: dict, bmap: dict) -> np.ndarray | None:
+    """Unit direction along the ground truth's limb toward its distal end at joint `key`, or None (axial)."""
+    side, _, part = key.partition("_")
+    if not part:
+        return None
+    if part in LIMB_NEXT:
+        d = gpos[bmap[f"{side}_{LIMB_NEXT[part]}"]] - gpos[bmap[key]]
+    else:
+        d = gpos[bmap[key]] - gpos[bmap[f"{side}_{LIMB_PREV[part]}"]]
+    return d / (np.linalg.norm(d) or 1.0)
+
+
+def dump_offsets(fit, prepared, body: str, motion_stem: str, canon: dict) -> list[str]:
+    """One line per scored joint: error, signed offset (out, up, front, dist) / height, evidence."""
+    gt = json.loads((body_dir(body) / "skeleton_gt.json").read_text())
+    height = float(gt["sanity"]["height"])
+    gpos = {j["name"]: np.asarray(j["position"], dtype=np.float64) for j in gt["joints"]}
+    bmap, mmap = canon["bodies"][body], canon["motions"][motion_stem]
+    fitted = prepared.frame.to_input(fit.positions)
+    rot = prepared.frame.rotation
+    names = list(fit.names)
+    lines = []
+    for key in SCORED:
+        delta = fitted[names.index(mmap[key])] - gpos[bmap[key]]
+        left, up, front = rot @ delta / height
+        out = left if key.startswith("l_") else -left if key.startswith("r_") else left
+        d = distal_direction(key, gpos, bmap)
+        dist = float(delta @ d / height) if d is not None else float("nan")
+        ev = fit.landmarks.evidence.get(key, "")
+        lines.append(f"  {body:20s} {motion_stem[:10]:10s} {key:11s} {np.linalg.norm(delta) / height:.4f}  out {out:+.4f}"
+                     f" up {up:+.4f} front {front:+.4f} dist {dist:+.4f}  {ev}")
+    return lines
+
+
 def scored_confidence(fit, motion_stem: str, canon: dict) -> dict:
     """Reported confidence of each scored joint of a fit."""
     mmap = canon["motions"][motion_stem]
@@ -94,6 +138,7 @@ def main(argv=None) -> int:
     ap.add_argument("--per-joint", action="store_true")
     ap.add_argument("--cache-dir")
     ap.add_argument("--no-seed", action="store_true", help="skip the --match seed baseline column")
+    ap.add_argument("--dump", action="store_true", help="per body and motion, each joint's signed offset and evidence")
     args = ap.parse_args(argv)
     if not (SHARED / "canon.json").exists():
         print(f"shared data not found at {SHARED}")
@@ -119,6 +164,7 @@ def main(argv=None) -> int:
     conf_all: list[float] = []
     err_all: list[float] = []
     body_means: list[float] = []
+    dumped: list[str] = []
     for body in bodies:
         try:
             prepared = prepare_cached(body_dir(body) / "mesh.obj", args.cache_dir)
@@ -130,6 +176,8 @@ def main(argv=None) -> int:
             lm = loaded[stem]
             fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
             errs, swaps = score_fit(fit, prepared, body, stem, canon)
+            if args.dump:
+                dumped += dump_offsets(fit, prepared, body, stem, canon)
             conf = scored_confidence(fit, stem, canon)
             for k, v in errs.items():
                 per_joint_all[k].append(v)
@@ -144,6 +192,9 @@ def main(argv=None) -> int:
         body_means.append(float(np.mean(row)))
         seed_txt = f" {np.mean(seed_row):7.4f}" if seed_row else ""
         print(f"{body:22s} " + " ".join(f"{v:10.4f}" for v in row) + f" {np.mean(row):7.4f} {max(row):7.4f} {swaps_total:5d}" + seed_txt)
+    if dumped:
+        print("signed offsets from the ground truth (body heights; out = away from the mid-plane, dist = toward the limb's end):")
+        print("\n".join(dumped))
     if args.per_joint:
         print("per canonical joint, mean over bodies x motions:")
         for k, v in per_joint_all.items():

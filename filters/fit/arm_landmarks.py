@@ -155,6 +155,20 @@ def hand_contour(tail: np.ndarray, rad: np.ndarray) -> int:
     return int(past[np.argmax(rad[past])])
 
 
+def hand_rise(rad: np.ndarray, arc: np.ndarray, s_from: float, s_to: float, th: FitThresholds) -> float | None:
+    """Arc position of the first steep widening between `s_from` (the forearm's narrowest, smoothed)
+    and `s_to` (the hand), at most `wrist_rise_reach` past `s_from`: midway between two consecutive
+    contours the second of which is `wrist_rise` x wider (a wrist's seam or crease opening into
+    the hand), or None (a hand that widens gradually, or fingers and thumb parting further on)."""
+    s_to = min(s_to, s_from + th.wrist_rise_reach)
+    ok = np.flatnonzero((rad > 0) & (arc >= s_from - 1e-9) & (arc <= s_to + 1e-9))
+    if len(ok) < 2:
+        return None
+    a, b = ok[:-1], ok[1:]
+    steep = np.flatnonzero((b == a + 1) & (rad[b] > th.wrist_rise * rad[a]))
+    return float(0.5 * (arc[a[steep[0]]] + arc[b[steep[0]]])) if len(steep) else None
+
+
 def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds, s_min: float = 0.0) -> tuple[float, float, float, str, float]:
     """(wrist arc position, confidence, hand's arc position, evidence, forearm's end for the
     elbow search): the narrowest contour between the upper arm and the widest contour of the
@@ -180,6 +194,9 @@ def wrist_on_profile(rad: np.ndarray, arc: np.ndarray, th: FitThresholds, s_min:
         beyond = np.flatnonzero((arc > s_w) & (rad > 0))
         s_hand = float(arc[beyond[np.argmax(rad[beyond])]]) if len(beyond) else total
     s_forearm = sleeve[0] if sleeve is not None else None
+    rise = hand_rise(rad, arc, s_w, s_hand, th) if later is None and sleeve is None else None
+    if rise is not None:  # the hand starts where the arm widens steeply past its narrowest: the wrist's seam
+        return rise, c_w, s_hand, "where the arm widens steeply into the hand", rise
     # the wrist joint lies just beyond the forearm's narrowest contour, where the hand starts
     s_w = min(s_w + th.wrist_beyond_radii * float(np.interp(s_w, arc, rad)), s_hand)
     return s_w, c_w, s_hand, evidence, s_w if s_forearm is None else s_forearm

@@ -8,10 +8,12 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
   skirt's hem, `leg_landmarks.hidden_crotch`), at that proportion of the shoulders' height;
 * hip: the top of the thigh's axis, lifted from the crotch to the hips' height;
 * knee: halfway (height) between hip and ankle on the leg's polyline;
-* ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`);
-  when the contours stop well above that turn (a boot), midway between them;
+* ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`),
+  moved up past low contours that each widen steeply over the one above (cuts into the heel,
+  `heel_contours`); when the contours stop well above that turn (a boot), midway between them;
 * shoulder: where the arm's axis leaves the torso (the arm attachment);
-* wrist: the narrowest contour before the widest contour of the arm's distal half (the hand,
+* wrist: where the arm opens steeply into the hand just past its narrowest contour (a seam,
+  `hand_rise`), else the narrowest contour before the widest contour of the arm's distal half (the hand,
   however long), or past it when the "hand" was a forearm's bulge (`distal_narrowing`: a later,
   clearly narrower contour followed by a wider part); on a mechanical arm (`forearm_piece`: a thin elbow connector opening into a
   rigid forearm piece) the end of that piece's steady section; past a cuff (`cuff`: the forearm

@@ -71,14 +71,27 @@ def ankle_landmark(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, s_turn: fl
         s_a = float(np.interp(-th.ankle_fallback_height, -heights, arc))
         return Landmark(point_at_arc(leg, arc, s_a), th.c_ankle_fallback, "fixed height on the leg chain (no low contour)")
     a_idx = int(low[np.argmin(heights[low])])
-    ankle = leg[a_idx].copy()
     turn = point_at_arc(leg, arc, s_turn)
-    if ankle[1] - turn[1] > th.ankle_hidden_gap:
+    if leg[a_idx, 1] - turn[1] > th.ankle_hidden_gap:
         # the leg's contours stop well above the foot's turn (a boot or wide shoe swallows
         # the ankle): the ankle lies between the last leg contour and the turn
         return Landmark(point_at_arc(leg, arc, 0.5 * (arc[a_idx] + s_turn)), th.c_ankle_hidden,
                         "between the last leg contour and the foot's turn (hidden ankle)")
-    return Landmark(ankle, th.c_ankle_contour, "lowest leg contour before the foot's turn")
+    above = heel_contours(rad, contour_pts, a_idx, th)
+    if above != a_idx:
+        return Landmark(leg[above].copy(), th.c_ankle_contour, "last shin contour above the cuts into the heel")
+    return Landmark(leg[a_idx].copy(), th.c_ankle_contour, "lowest leg contour before the foot's turn")
+
+
+def heel_contours(rad: np.ndarray, contour_pts: np.ndarray, a_idx: int, th: FitThresholds) -> int:
+    """The lowest contour of the shin proper: from the lowest leg contour `a_idx`, up past every
+    contour `ankle_heel_step` wider than the one above it (the cut has entered the heel and
+    instep, so the ankle is above it); `a_idx` itself when the shin runs down to it."""
+    order = contour_pts[contour_pts <= a_idx]
+    k = len(order) - 1
+    while k > 0 and rad[order[k]] > th.ankle_heel_step * rad[order[k - 1]]:
+        k -= 1
+    return int(order[k]) if len(order) else a_idx
 
 
 def read_leg(leg: np.ndarray, rad: np.ndarray, hips_x: float, thresholds: FitThresholds = FIT_THRESHOLDS) -> LegReading:

@@ -76,6 +76,9 @@ class FitThresholds:
     ankle_max_height: float = 0.14  # ... and below this one
     ankle_fallback_height: float = 0.06  # no low leg contour: the ankle at this height on the leg chain
     ankle_hidden_gap: float = 0.045  # between the last leg contour and the foot's turn: more is a boot
+    ankle_heel_step: float = 1.27  # a low leg contour this x wider than the one above it (one limb_step, 0.01, higher)
+    # has cut into the heel: the ankle is above it (such cuts widen 1.31-1.32 x a step on the mannequins and
+    # quaternius_female; shins that run down to the ankle widen at most 1.23 x: kenney_zombie, quaternius_male)
     foot_turn_window: float = 0.03  # length of chain over which the foot's turn is judged
     foot_turn_steepness: float = 1.5  # descent / horizontal run above which the chain still runs down the shin
     foot_turn_min_descent: float = 0.3  # ... and descends at least this fraction of the window
@@ -97,6 +100,11 @@ class FitThresholds:
     # robot's centre 2 past, a doll's 4); else the pivot is the rod's end (it opens into a cone)
     wrist_search_from: float = 0.3  # the wrist's narrowing is searched from this fraction of the way to the hand
     wrist_beyond_radii: float = 0.8  # the wrist joint lies this many contour radii beyond the narrowest contour
+    wrist_rise: float = 1.3  # one contour (limb_step, 0.01) this x wider than the one before it, past the forearm's
+    # narrowest, is the hand opening at a wrist's seam: the wrist is there (the mannequins' seams 1.35-1.69; forearms
+    # widening gradually into a hand 1.15-1.28 a step: makehuman_base, quaternius_female, riggedfigure, sintel)
+    wrist_rise_reach: float = 0.06  # ... within this past the smoothed narrowest (the mannequins' seams 0.030-0.050;
+    # thumbs and fingers parting 0.072-0.10 further on: kenney_zombie, gdquest_sophia, makehuman_base)
     fused_hand_share: float = 0.35  # an arm fused with the body whose free part is shorter than this share of the
     # shoulder-to-tip chain holds only the hand there (a hand is about a quarter of the arm): the wrist is where it leaves the body
     fused_hand_share_min: float = 0.15  # a hand lying against the body: the motion's hand share of the arm, kept within
