@@ -47,6 +47,16 @@ def test_ankle_stays_on_the_lowest_contour_of_a_shin_that_widens_gently():
     assert read_leg(leg, rad, 0.0).ankle.point[1] == pytest.approx(0.04, abs=1e-9)
 
 
+def test_ankle_lies_on_the_shin_axis_not_on_the_instep():
+    """The lowest contour's centre, pulled 0.01 forward by the instep it cuts, is no ankle's front-back
+    place: the shin's line through the contours above it is."""
+    leg, rad = _leg(1.15)
+    leg[len(rad) - 10, 2] = 0.01
+    ankle = read_leg(leg, rad, 0.0).ankle
+    assert ankle.point[1] == pytest.approx(0.04, abs=1e-9)
+    assert ankle.point[2] == pytest.approx(0.0, abs=1e-9)
+
+
 def _arm(seam: float) -> tuple[np.ndarray, np.ndarray]:
     """Contour radii along a T-pose arm (contours every STEP): a tapering upper arm and forearm,
     a narrow wrist at 0.36 and a hand `seam` x wider at the next contour."""

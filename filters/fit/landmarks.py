@@ -10,7 +10,8 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
 * knee: halfway (height) between hip and ankle on the leg's polyline;
 * ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`),
   moved up past low contours that each widen steeply over the one above (cuts into the heel,
-  `heel_contours`); when the contours stop well above that turn (a boot), midway between them;
+  `heel_contours`), front-back on the shin's axis (`on_shin_axis`: the instep pulls a low contour's
+  centre forward); when the contours stop well above that turn (a boot), midway between them;
 * shoulder: where the arm's axis leaves the torso (the arm attachment);
 * wrist: where the arm opens steeply into the hand just past its narrowest contour (a seam,
   `hand_rise`), else the narrowest contour before the widest contour of the arm's distal half (the hand,

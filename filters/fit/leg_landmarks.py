@@ -78,9 +78,21 @@ def ankle_landmark(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, s_turn: fl
         return Landmark(point_at_arc(leg, arc, 0.5 * (arc[a_idx] + s_turn)), th.c_ankle_hidden,
                         "between the last leg contour and the foot's turn (hidden ankle)")
     above = heel_contours(rad, contour_pts, a_idx, th)
-    if above != a_idx:
-        return Landmark(leg[above].copy(), th.c_ankle_contour, "last shin contour above the cuts into the heel")
-    return Landmark(leg[a_idx].copy(), th.c_ankle_contour, "lowest leg contour before the foot's turn")
+    evidence = "last shin contour above the cuts into the heel" if above != a_idx else "lowest leg contour before the foot's turn"
+    return Landmark(on_shin_axis(leg, contour_pts, above, th), th.c_ankle_contour, evidence)
+
+
+def on_shin_axis(leg: np.ndarray, contour_pts: np.ndarray, a_idx: int, th: FitThresholds) -> np.ndarray:
+    """Contour `a_idx`'s height, across (x, z) on the shin's axis there: the line through the shin's
+    contour centres up to `shin_axis_reach` above it (a low contour's centre is pulled forward by
+    the instep it cuts); the contour's own centre when fewer than 3 shin contours lie there."""
+    y = leg[a_idx, 1]
+    shin = contour_pts[(leg[contour_pts, 1] > y + 1e-9) & (leg[contour_pts, 1] <= y + th.shin_axis_reach)]
+    point = leg[a_idx].copy()
+    if len(shin) >= 3:
+        slope, icpt = np.polyfit(leg[shin, 1], leg[shin, 2], 1)
+        point[2] = slope * y + icpt
+    return point
 
 
 def heel_contours(rad: np.ndarray, contour_pts: np.ndarray, a_idx: int, th: FitThresholds) -> int:
