@@ -79,19 +79,24 @@ def ankle_landmark(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, s_turn: fl
                         "between the last leg contour and the foot's turn (hidden ankle)")
     above = heel_contours(rad, contour_pts, a_idx, th)
     evidence = "last shin contour above the cuts into the heel" if above != a_idx else "lowest leg contour before the foot's turn"
-    return Landmark(on_shin_axis(leg, contour_pts, above, th), th.c_ankle_contour, evidence)
+    return Landmark(on_shin_axis(leg, rad, contour_pts, above, th), th.c_ankle_contour, evidence)
 
 
-def on_shin_axis(leg: np.ndarray, contour_pts: np.ndarray, a_idx: int, th: FitThresholds) -> np.ndarray:
-    """Contour `a_idx`'s height, across (x, z) on the shin's axis there: the line through the shin's
-    contour centres up to `shin_axis_reach` above it (a low contour's centre is pulled forward by
-    the instep it cuts); the contour's own centre when fewer than 3 shin contours lie there."""
+def on_shin_axis(leg: np.ndarray, rad: np.ndarray, contour_pts: np.ndarray, a_idx: int, th: FitThresholds) -> np.ndarray:
+    """Contour `a_idx`'s centre, moved back onto the shin's axis at its height (never forward): the line
+    through the shin's contour centres from `shin_axis_skip` to `shin_axis_skip + shin_axis_reach`
+    above it, each within `shin_axis_spread` of their median radius (a low contour's centre is
+    pulled forward by the instep it cuts, and so are wider cuts just above it); the contour's own
+    centre when fewer than 3 such shin contours lie there."""
     y = leg[a_idx, 1]
-    shin = contour_pts[(leg[contour_pts, 1] > y + 1e-9) & (leg[contour_pts, 1] <= y + th.shin_axis_reach)]
+    rise = leg[contour_pts, 1] - y
+    shin = contour_pts[(rise > th.shin_axis_skip) & (rise <= th.shin_axis_skip + th.shin_axis_reach)]
+    if len(shin):
+        shin = shin[np.abs(rad[shin] / np.median(rad[shin]) - 1.0) <= th.shin_axis_spread]
     point = leg[a_idx].copy()
     if len(shin) >= 3:
         slope, icpt = np.polyfit(leg[shin, 1], leg[shin, 2], 1)
-        point[2] = slope * y + icpt
+        point[2] = min(point[2], slope * y + icpt)  # the instep only ever pulls a centre forward
     return point
 
 

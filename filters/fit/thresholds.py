@@ -76,8 +76,11 @@ class FitThresholds:
     ankle_max_height: float = 0.14  # ... and below this one
     ankle_fallback_height: float = 0.06  # no low leg contour: the ankle at this height on the leg chain
     ankle_hidden_gap: float = 0.045  # between the last leg contour and the foot's turn: more is a boot
-    shin_axis_reach: float = 0.05  # the ankle's front-back place: on the line through the shin's contour centres up to
-    # this far above it (five limb steps: the shin's own slant, not the calf's bulge higher up)
+    shin_axis_skip: float = 0.005  # the ankle's front-back place: on the line through the shin's contour centres from
+    # this far above it (the ankle contour itself excluded) ...
+    shin_axis_reach: float = 0.05  # ... over this much more (five limb steps: the shin's own slant, not the calf's bulge)
+    shin_axis_spread: float = 0.15  # ... through contours within this fraction of their median radius (a cut through
+    # the foot's block above a low ankle contour is 0.24 wider on test_mechanical_limbs' robot; shins taper 0.04 a step)
     ankle_heel_step: float = 1.27  # a low leg contour this x wider than the one above it (one limb_step, 0.01, higher)
     # has cut into the heel: the ankle is above it (such cuts widen 1.31-1.32 x a step on the mannequins and
     # quaternius_female; shins that run down to the ankle widen at most 1.23 x: kenney_zombie, quaternius_male)
