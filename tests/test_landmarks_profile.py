@@ -57,6 +57,15 @@ def test_ankle_lies_on_the_shin_axis_not_on_the_instep():
     assert ankle.point[2] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_shin_axis_never_moves_an_ankle_forward():
+    """A shin whose centres run in front of the lowest contour (a connector behind a robot's shin,
+    or cuts grazing a foot block) leaves the ankle on its own contour: only the instep pulls forward."""
+    leg, rad = _leg(1.15)
+    n = len(rad) - 9
+    leg[:n - 1, 2] = 0.01
+    assert read_leg(leg, rad, 0.0).ankle.point[2] == pytest.approx(0.0, abs=1e-9)
+
+
 def _arm(seam: float) -> tuple[np.ndarray, np.ndarray]:
     """Contour radii along a T-pose arm (contours every STEP): a tapering upper arm and forearm,
     a narrow wrist at 0.36 and a hand `seam` x wider at the next contour."""
