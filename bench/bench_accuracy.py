@@ -32,6 +32,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
 BODY_DIRS = ("meshes", "meshes_to_fit")  # the development bodies and the held-out styles
+UNSCORED = ("head",)  # printed per joint with --per-joint, kept out of the means (comparable with earlier tables)
 SCORED = ("hips", "l_hip", "r_hip", "l_knee", "r_knee", "l_ankle", "r_ankle", "l_shoulder", "r_shoulder",
           "l_elbow", "r_elbow", "l_wrist", "r_wrist", "neck")
 
@@ -65,8 +66,8 @@ def motion_files() -> list[tuple[str, Path, Path | None]]:
     return out
 
 
-def score_fit(fit, prepared, body: str, motion_stem: str, canon: dict) -> tuple[dict, int]:
-    """Per canonical joint error / height and the number of left/right swaps."""
+def score_fit(fit, prepared, body: str, motion_stem: str, canon: dict, keys: tuple = SCORED) -> tuple[dict, int]:
+    """Per canonical joint error / height (of `keys`) and the number of left/right swaps."""
     gt = json.loads((body_dir(body) / "skeleton_gt.json").read_text())
     height = float(gt["sanity"]["height"])
     gpos = {j["name"]: np.asarray(j["position"], dtype=np.float64) for j in gt["joints"]}
@@ -74,7 +75,7 @@ def score_fit(fit, prepared, body: str, motion_stem: str, canon: dict) -> tuple[
     fitted = prepared.frame.to_input(fit.positions)
     names = list(fit.names)
     errs, swaps = {}, 0
-    for key in SCORED:
+    for key in keys:
         p = fitted[names.index(mmap[key])]
         errs[key] = float(np.linalg.norm(p - gpos[bmap[key]]) / height)
         if key.startswith("l_"):
@@ -159,7 +160,7 @@ def main(argv=None) -> int:
     stems = [m[0] for m in motions]
     short = {s: s[:10] for s in stems}
     print(f"{'body':22s} " + " ".join(f"{short[s]:>10s}" for s in stems) + f" {'mean':>7s} {'worst':>7s} swaps {'seed':>7s}")
-    per_joint_all: dict[str, list[float]] = {k: [] for k in SCORED}
+    per_joint_all: dict[str, list[float]] = {k: [] for k in SCORED + UNSCORED}
     worst_overall = 0.0
     conf_all: list[float] = []
     err_all: list[float] = []
@@ -175,15 +176,16 @@ def main(argv=None) -> int:
         for stem in stems:
             lm = loaded[stem]
             fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
-            errs, swaps = score_fit(fit, prepared, body, stem, canon)
+            errs, swaps = score_fit(fit, prepared, body, stem, canon, SCORED + UNSCORED)
             if args.dump:
                 dumped += dump_offsets(fit, prepared, body, stem, canon)
             conf = scored_confidence(fit, stem, canon)
             for k, v in errs.items():
                 per_joint_all[k].append(v)
-                err_all.append(v)
-                conf_all.append(conf[k])
-            row.append(float(np.mean(list(errs.values()))))
+                if k in SCORED:
+                    err_all.append(v)
+                    conf_all.append(conf[k])
+            row.append(float(np.mean([errs[k] for k in SCORED])))
             swaps_total += swaps
             if not args.no_seed:
                 seed = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path, match="seed")
@@ -199,7 +201,8 @@ def main(argv=None) -> int:
         print("per canonical joint, mean over bodies x motions:")
         for k, v in per_joint_all.items():
             if v:
-                print(f"  {k:11s} {np.mean(v):.4f}  (max {np.max(v):.4f})")
+                note = "  not in the means" if k in UNSCORED else ""
+                print(f"  {k:11s} {np.mean(v):.4f}  (max {np.max(v):.4f}){note}")
     print(f"worst body x motion mean error: {worst_overall:.4f} (target <= 0.03)")
     if body_means:
         print(f"worst body mean error (over the motions): {max(body_means):.4f} (target <= 0.025)")
