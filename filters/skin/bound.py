@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.memo import remembered
 from lazyrig.skin.limits import joint_reach, within_reach
-from lazyrig.skin.loose import shells
+from lazyrig.skin.loose import input_shells
 from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
@@ -18,13 +17,10 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     weights (`weld_touching`), within reach; a mesh in one piece is returned as it is. Unlike
     bone heat's `bind_loose_parts` nothing farther away is pulled: on the Gaussians that fade
     pulled a mannequin's pieces and a figure's fingers off their artist's segments (bench (b))."""
-    faces = np.asarray(prepared.input_faces, dtype=np.int64)
-    if remembered(prepared, "input_connected", lambda: _connected(len(prepared.input_vertices), faces)):  # mesh only: once
+    shell = input_shells(prepared)  # mesh only: once
+    if shell is None or len(shell) == 0 or shell.max() == 0:
         return skin
     pts = prepared.frame.to_working(prepared.input_vertices)
-    shell = shells(pts, faces)
-    if len(shell) == 0 or shell.max() == 0:
-        return skin
     parents = np.asarray(parents, dtype=np.int64)
     reach = joint_reach(parents, np.asarray(joint_positions_work, dtype=np.float64))
     joints, weights = skin.joints, skin.weights
@@ -36,16 +32,6 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
     joints, weights = within_reach(joints, weights, reach)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)
-
-
-def _connected(n: int, faces: np.ndarray) -> bool:
-    """Whether the faces join all n vertices into one piece (the common case: nothing to bind)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    edges = np.concatenate([faces[:, :2], faces[:, 1:]])
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    return connected_components(graph, directed=False)[0] == 1
 
 
 def weld_touching(points: np.ndarray, shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int,

@@ -8,7 +8,9 @@ import functools
 import numpy as np
 
 from lazyrig.memo import remembered
+from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
+from lazyrig.skin.loose import input_shells
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_columns
@@ -40,8 +42,10 @@ def skin_vertices(
     joint_positions: np.ndarray,
     parents: np.ndarray,
     joint_roles: np.ndarray,
+    refit: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame)."""
+    """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame);
+    `refit`: points far from every bone their label allows fall back on every bone."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
@@ -58,7 +62,7 @@ def skin_vertices(
         cols = np.flatnonzero(allow_s[label]) if allow_s[label].any() else np.arange(len(order))
         for s in range(0, len(rows), SKIN_THRESHOLDS.gaussian_chunk):
             r = rows[s : s + SKIN_THRESHOLDS.gaussian_chunk]
-            jj, ww = _weights_for(points[r], sigma[r], a_s, b_s, bone_joint_s, cols, bone_tree)
+            jj, ww = _weights_for(points[r], sigma[r], a_s, b_s, bone_joint_s, cols, bone_tree, refit)
             out_j[r], out_w[r] = jj, ww
     return out_j, out_w
 
@@ -92,14 +96,14 @@ def _bone_tree(a: np.ndarray, b: np.ndarray) -> "cKDTree":
 
 
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray,
-                 cols: np.ndarray, bone_tree) -> tuple[np.ndarray, np.ndarray]:
+                 cols: np.ndarray, bone_tree, refit: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Top-4 normalised Gaussian weights of points against the bones `cols` (sorted by owner);
-    points far from all of them (mislabelled) fall back on every bone. `bone_tree()`: the
-    `_bone_tree` of all bones a -> b."""
+    points far from all of them (mislabelled) fall back on every bone, if `refit`. `bone_tree()`:
+    the `_bone_tree` of all bones a -> b."""
     d = segment_distance(pts, a[cols], b[cols])
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
-    if len(cols) < len(a):
+    if len(cols) < len(a) and refit:
         nearest_any = bone_tree().query(pts)[0] - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
         far = d.min(axis=1) > SKIN_THRESHOLDS.mislabel_radii * radius + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
@@ -155,10 +159,33 @@ def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
     """The previous ATTACH: Gaussians of distance on every input vertex, smoothed over the surface."""
     pts, labels, sigma = remembered(prepared, "gaussian_labels", lambda: _mesh_labels(prepared))
-    joints, weights = skin_vertices(pts, labels, sigma, np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)
+    jp = np.asarray(joint_positions_work, dtype=np.float64)
+    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles)
+    shell = input_shells(prepared)
+    rows = np.flatnonzero(head_pieces(shell, labels, joints, weights, joint_roles)) if shell is not None else ()
+    if len(rows):  # hair, ribbons, a hat: weighted again as the head's, never an arm's they hang beside
+        labels = labels.copy()
+        labels[rows] = ROLE_INDEX["head"]
+        joints[rows], weights[rows] = skin_vertices(pts[rows], labels[rows], sigma[rows], jp, parents, joint_roles, refit=False)
     allowed = with_trunk_other(allowed_joints(parents, joint_roles))[labels]
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
                       lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts))
     joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed, step=step)
     return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))
+
+
+def head_pieces(shell: np.ndarray, labels: np.ndarray, joints: np.ndarray, weights: np.ndarray,
+                joint_roles: np.ndarray) -> np.ndarray:
+    """(V,) the unlabelled vertices (no chain's contour) of each loose shell, not the largest,
+    with at least head_piece_share of its weight on the head's joints: a piece that hangs from
+    the head (hair, a ribbon, a hat), whose tips the nearest bone gave to the hand beside them."""
+    if len(shell) == 0 or shell.max() == 0:
+        return np.zeros(len(shell), dtype=bool)
+    n_shells = int(shell.max()) + 1
+    on_head = np.asarray(joint_roles, dtype=np.int64)[joints.astype(np.int64)] == ROLE_INDEX["head"]
+    head = np.bincount(shell, (weights * on_head).sum(axis=1), minlength=n_shells)
+    total = np.bincount(shell, weights.sum(axis=1), minlength=n_shells)
+    piece = head >= SKIN_THRESHOLDS.head_piece_share * total
+    piece[0] = False
+    return piece[shell] & np.isin(labels, (OTHER, TRUNK_OTHER))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.memo import remembered
 from lazyrig.mesh.inside import inside_mesh
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, row_argmax, top_weights
@@ -30,6 +31,25 @@ def shells(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     comp = shell_components(vertices, faces, SKIN_THRESHOLDS.shell_weld)
     rank = np.argsort(np.argsort(-np.bincount(comp), kind="stable"), kind="stable")
     return rank[comp]
+
+
+def input_shells(prepared) -> np.ndarray | None:
+    """`shells` of the prepared mesh's input vertices (working frame), or None when its faces join
+    them all into one piece (the common case: no shell lookup at all); made once per mesh."""
+    faces = np.asarray(prepared.input_faces, dtype=np.int64)
+    if remembered(prepared, "input_connected", lambda: _connected(len(prepared.input_vertices), faces)):
+        return None
+    return remembered(prepared, "input_shells", lambda: shells(prepared.frame.to_working(prepared.input_vertices), faces))
+
+
+def _connected(n: int, faces: np.ndarray) -> bool:
+    """Whether the faces join all n vertices into one piece (the common case: nothing to bind)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    edges = np.concatenate([faces[:, :2], faces[:, 1:]])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[0] == 1
 
 
 def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, vertex_ids: np.ndarray):
