@@ -28,7 +28,7 @@ class SkinThresholds:
     smoothing_iterations: int = 4  # neighbour averaging of the weights over the surface
     smoothing_keep: float = 0.5  # share of a vertex's own weights kept in each iteration
     smoothing_reach: float = 0.08  # an edge longer than this joins nothing in the smoothing: a coarse mesh's long edge spans a body part (riggedfigure, a box figure: median edge 0.074; the organic bodies' 99th percentile <= 0.06; 0.06 cost cesium_man and kenney_zombie agreement, 0.1 riggedfigure's (a) 0.5 points)
-    head_piece_share: float = 0.5  # a loose shell with this share of its weight on head joints hangs from the head (hair, ribbons): its unlabelled vertices follow no limb
+    head_piece_share: float = 0.5  # a loose shell with this share of its weight on head joints hangs from the head (hair, ribbons): its unlabelled vertices follow no limb (sophia's ribbons carry 0.64 before; 0.4 and 0.6 give the same bench numbers)
     # --- bone heat (Baran and Popovic 2007, `skin_prepared_heat`)
     heat_c: float = 4.0  # Blender's C_WEIGHT 1 on its Laplacian scaled by 1 / (4 x mixed area); the mass here is a third of the ring area
     normal_slack: float = 1.001  # Blender's: a bone right behind the surface is 2000 times farther
