@@ -10,7 +10,7 @@ from lazyrig.fit.match import fit_skeleton
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.model.prepared import ROLE_INDEX
-from lazyrig.skin.attach import skin_prepared
+from lazyrig.skin.attach import SKIN_VERSION, skeleton_key, skin_prepared
 from lazyrig.skin.gaussian import head_pieces
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -53,3 +53,10 @@ def test_sophias_hair_ribbons_follow_no_hand():
     assert len(hanging) >= 4
     # the face shell keeps 0.0004 where its contour-labelled vertices meet a weld; was 0.1
     assert limb[hanging].max() < 0.001, {int(s): round(float(limb[s]), 4) for s in hanging if limb[s] > 0}
+
+
+def test_weights_cached_before_the_rule_are_not_served():
+    """The skin cache's key (`skeleton_key`, on disk and in memory) names the weights' version, so
+    a cache filled by the tree before this rule does not hand back ribbons on the forearms."""
+    key = skeleton_key(np.zeros((2, 3)), np.array([-1, 0]), np.array([0, 1]), "gaussian")
+    assert SKIN_VERSION in key and SKIN_VERSION != "skin-1"

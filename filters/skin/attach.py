@@ -37,14 +37,15 @@ from lazyrig.skin.weights import SkinWeights
 SKIN_METHODS = ("gaussian", "heat")  # `skin_prepared` methods
 KEPT_SKINS = 4  # skin weights kept per prepared mesh (the latest skeletons): a dense body's weights are ~10 MB each
 DEFAULT_SKIN_METHOD = "gaussian"  # kept until bone heat is no worse on every number (see module docstring)
+SKIN_VERSION = "skin-2"  # bump when the weights of a method change: cached weights made before are not served (skin-2: pieces hanging from the head)
 
 
 def skeleton_key(joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray, method: str) -> tuple:
     """What the weights of one prepared mesh depend on: the fitted skeleton's exact positions,
-    parents and roles, and the method (not the motion's frames)."""
+    parents and roles, the method and SKIN_VERSION (not the motion's frames)."""
     arrays = (np.asarray(joint_positions_work, dtype=np.float64), np.asarray(parents, dtype=np.int64),
               np.asarray(joint_roles, dtype=np.int64))
-    return ("skin", method) + tuple((a.shape, a.tobytes()) for a in arrays)
+    return ("skin", method, SKIN_VERSION) + tuple((a.shape, a.tobytes()) for a in arrays)
 
 
 def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray,
