@@ -19,7 +19,7 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -180,7 +180,8 @@ def _sums3(label: np.ndarray, x: np.ndarray, n_comp: int) -> np.ndarray:
 
 
 def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):
-    """Perimeter, curve centroid, |area| and radius of each component (see the module docstring)."""
+    """Perimeter, curve centroid, |area| and radius of each component (see the module docstring);
+    `normal` (3,), or (S, 3) per segment (several cuts at once: the same bits row by row)."""
     length = norm_rows(p1 - p0)
     mid = 0.5 * (p0 + p1)
     perim = np.bincount(label, weights=length, minlength=n_comp)
@@ -191,7 +192,7 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
         cnt = np.bincount(label, minlength=n_comp).astype(float)
         cent[fallback] = (_sums3(label, mid, n_comp) / np.maximum(cnt, 1)[:, None])[fallback]
     at = cent[0] if n_comp == 1 else np.take(cent, label, axis=0)  # each segment's loop centre
-    signed = 0.5 * np.einsum("ij,j->i", cross_rows(p0 - at, p1 - at), normal)
+    signed = 0.5 * np.einsum("ij,j->i" if normal.ndim == 1 else "ij,ij->i", cross_rows(p0 - at, p1 - at), normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
     radius = np.bincount(label, weights=length * norm_rows(mid - at), minlength=n_comp) / safe
     radius[fallback] = 0.0
@@ -245,3 +246,59 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
                   face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=p0[sort_seg], seg_p1=p1[sort_seg],
                   sealed=g.sealed[order])
     return Loops(normal=seg.normal, outer=outer_mask(Loops(normal=seg.normal, **fields)), **fields)
+
+
+def _cut_loops(normal: np.ndarray, offset: float, fields: dict) -> Loops:
+    """One cut's loops from its rows of a joined batch (`fields`: Loops fields but plane,
+    offset and outer), nested shells marked as join_loops marks them."""
+    n = len(fields["centroid"])
+    fields = dict(plane=np.zeros(n, dtype=np.int64), offset=np.full(n, offset), **fields)
+    if n == 1:
+        return Loops(normal=normal, outer=np.ones(1, dtype=bool), **fields)
+    return Loops(normal=normal, outer=outer_mask(Loops(normal=normal, **fields)), **fields)
+
+
+def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]:
+    """join_loops of each cut of `seg` (slicing.slice_cuts: plane = cut, one normal per cut) in
+    one pass: per cut the same loops, in the same order, with the same bits as its own call
+    (nodes, bridges and components never span two cuts; sums run segment by segment)."""
+    k_cuts = len(normals)
+    if seg.n == 0:
+        return [_empty_loops(replace(seg, normal=n)) for n in normals]
+    start_node, end_node, n_nodes = _nodes(seg, None)
+    g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
+    arc_cut = g.node_plane[g.a]
+    p0, p1 = g.node_pos[g.a], g.node_pos[g.b]
+    perim, cent, area, radius = _measure(p0, p1, g.label, g.n_comp, np.array(normals)[arc_cut])
+    comp_cut = np.zeros(g.n_comp, dtype=np.int64)
+    comp_cut[g.label] = arc_cut
+    first = np.searchsorted(comp_cut, np.arange(k_cuts + 1))  # a cut's components are consecutive
+    order = np.arange(g.n_comp)
+    for k in np.flatnonzero(np.diff(first) > 1):  # each cut's loops ordered as _loop_order orders them
+        lo, hi = first[k], first[k + 1]
+        order[lo:hi] = lo + _loop_order(normals[k], cent[lo:hi], np.zeros(hi - lo, dtype=np.int64), g.label[:0])[0]
+    rank = np.empty(g.n_comp, dtype=np.int64)
+    rank[order] = np.arange(g.n_comp)
+    label = rank[g.label]
+    sort_seg = np.argsort(label, kind="stable")
+    seg_ptr = np.zeros(g.n_comp + 1, dtype=np.int64)
+    np.cumsum(np.bincount(label, minlength=g.n_comp), out=seg_ptr[1:])
+    real = g.face[sort_seg] >= 0
+    f_sorted = g.face[sort_seg][real]
+    face_ptr = np.zeros(g.n_comp + 1, dtype=np.int64)
+    np.cumsum(np.bincount(label[sort_seg][real], minlength=g.n_comp), out=face_ptr[1:])
+    sp0, sp1 = p0[sort_seg], p1[sort_seg]
+    out = []
+    for k in range(k_cuts):
+        lo, hi = first[k], first[k + 1]
+        if lo == hi:
+            out.append(_empty_loops(replace(seg, normal=normals[k])))
+            continue
+        rows = order[lo:hi]
+        s_lo, s_hi, f_lo, f_hi = seg_ptr[lo], seg_ptr[hi], face_ptr[lo], face_ptr[hi]
+        fields = dict(centroid=cent[rows], radius=radius[rows], perimeter=perim[rows], area=area[rows],
+                      closed=g.closed[rows], sealed=g.sealed[rows], face_ptr=face_ptr[lo : hi + 1] - f_lo,
+                      face_ids=f_sorted[f_lo:f_hi], seg_ptr=seg_ptr[lo : hi + 1] - s_lo, seg_p0=sp0[s_lo:s_hi],
+                      seg_p1=sp1[s_lo:s_hi])
+        out.append(_cut_loops(normals[k], float(seg.offsets[k]), fields))
+    return out

@@ -9,33 +9,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lazyrig.mesh.contours import Loops, join_loops
+from lazyrig.mesh.contours import Loops
+from lazyrig.mesh.recut import Mesh, cut_at, run, side_by_side  # noqa: F401  (Mesh, cut_at re-exported)
 from lazyrig.mesh.refusal import Refusal
-from lazyrig.mesh.slicing import slice_one_plane
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import average, face_centres, median, norm, norm_rows
-
-
-@dataclass
-class Mesh:
-    """The working mesh with its search trees (face centres and vertices)."""
-
-    v: np.ndarray
-    f: np.ndarray
-    tree: "cKDTree"  # face centres
-    face_reach: float
-    vtree: "cKDTree"  # vertices
-    centres: np.ndarray | None = None  # face centres (v[f].mean(axis=1))
-
-    @classmethod
-    def build(cls, v, f):
-        """The mesh with its face-centre and vertex trees."""
-        from scipy.spatial import cKDTree  # here: a cached rig imports this module, never builds one
-
-        cent = face_centres(v, f)
-        reach = float(norm_rows(v[f] - cent[:, None]).max()) if len(f) else 0.0
-        return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)
+from lazyrig.mesh.vec import average, median, norm, norm_rows
 
 
 @dataclass
@@ -45,13 +24,6 @@ class LimbCut:
     centroid: np.ndarray
     radius: float
     contour: int  # id in the store
-
-
-def cut_at(mesh: Mesh, point: np.ndarray, normal: np.ndarray, ball: float) -> Loops:
-    """Loops of the plane through `point` with `normal`, using only faces within `ball`."""
-    ids = np.asarray(mesh.tree.query_ball_point(point, ball + mesh.face_reach), dtype=np.int64)
-    return join_loops(slice_one_plane(mesh.v, mesh.f, normal, float(point @ normal), ids),
-                      gap_tol=TOL.gap_tol * TOL.cut_gap_share)
 
 
 def pca_dir(points: np.ndarray) -> np.ndarray:
@@ -161,6 +133,12 @@ def march(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndar
 def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
                  max_steps: int, stops: MarchStops, combine: bool = False) -> tuple[list[LimbCut], PartAhead | None]:
     """`march`, also returning the part that ended it (`PartAhead`; None when the sections ran out)."""
+    return run(mesh, march_gen(store, start, direction, r0, max_steps=max_steps, stops=stops, combine=combine))
+
+
+def march_gen(store: ContourStore, start: np.ndarray, direction: np.ndarray, r0: float, *,
+              max_steps: int, stops: MarchStops, combine: bool = False):
+    """`march_to_end` as a cutting generator (lazyrig.mesh.recut): yields each plane it cuts."""
     d = direction / np.linalg.norm(direction)
     p = start.copy()
     cuts: list[LimbCut] = []
@@ -171,7 +149,7 @@ def march_to_end(mesh: Mesh, store: ContourStore, start: np.ndarray, direction: 
         pred = p + TOL.limb_step * (1 + misses) * d
         r_ref = median(radii[-TOL.radius_window:])
         ball = float(np.clip(TOL.ball_factor * r_ref, TOL.ball_min, TOL.ball_max))
-        loops = cut_at(mesh, pred, d, ball)
+        loops, = yield [(pred, d, ball)]
         found = _nearest_sections(loops, pred, r_ref, combine)
         if found is None:
             misses += 1  # a gap between separately modelled parts: look a little further
@@ -239,19 +217,20 @@ def continue_across_joint(mesh: Mesh, store: ContourStore, cuts: list, spine_x: 
     return cuts
 
 
-def _through_wider_parts(mesh: Mesh, store: ContourStore, cuts: list, wider: PartAhead | None, c0: np.ndarray,
-                         jump: float, combine: bool, inwards_of: float | None = None) -> list:
+def _through_wider_parts(store: ContourStore, cuts: list, wider: PartAhead | None, c0: np.ndarray,
+                         jump: float, combine: bool, inwards_of: float | None = None):
     """An arm that runs into a much wider part straight ahead (a robot's forearm shell, a
     glove) goes on through it, re-cut with that part's own radius as the reference; at most
-    joint_max_parts parts, each centred on the arm's axis (within wider_axis_offset x its radius)."""
+    joint_max_parts parts, each centred on the arm's axis (within wider_axis_offset x its radius).
+    A cutting generator (lazyrig.mesh.recut) returning the cuts."""
     for _ in range(TOL.joint_max_parts):
         if wider is None or wider.reason != "wider" or wider.off_axis > TOL.wider_axis_offset * wider.radius:
             break
         start = cuts[-1].centroid if cuts else c0
         if inwards_of is not None and abs(start[0] - inwards_of) - abs(wider.centre[0] - inwards_of) > TOL.wider_axis_offset * wider.radius:
             break  # the wider part lies towards the midline: the body beside a hanging hand, not a forearm's shell
-        more, wider = march_to_end(mesh, store, start, wider.axis, wider.radius, max_steps=TOL.distal_max_steps,
-                                   stops=MarchStops(jump=jump, inwards_of=inwards_of), combine=combine)
+        more, wider = yield from march_gen(store, start, wider.axis, wider.radius, max_steps=TOL.distal_max_steps,
+                                           stops=MarchStops(jump=jump, inwards_of=inwards_of), combine=combine)
         if not more:
             break
         cuts = cuts + more
@@ -269,23 +248,24 @@ def _rod_radii(radii: list) -> list:
     return core if core and med <= TOL.rod_spread * min(core) and max(core) <= TOL.rod_spread * med else []
 
 
-def _through_rod(mesh: Mesh, store: ContourStore, cuts: list, ahead: PartAhead | None, stops: MarchStops) -> list:
+def _through_rod(store: ContourStore, cuts: list, ahead: PartAhead | None, stops: MarchStops):
     """A limb whose sections drop to a thin rod on the way to the body (a robot's or a jointed
     doll's upper arm or thigh) goes on along the rod: sections under `rod_ratio` of the limb's
     radius, steady (`rod_spread`) for at least `rod_min_cuts`, not thinning again. Otherwise the
     thinner part is an inner piece of a separately modelled body (a connector 0.5-0.85 x its
-    limb) and the limb ends before it. Tried on a scratch store first, so a refusal keeps nothing."""
+    limb) and the limb ends before it. Tried on a scratch store first, so a refusal keeps nothing.
+    A cutting generator (lazyrig.mesh.recut) returning the cuts."""
     if ahead is None or ahead.reason != "thinner" or not cuts:
         return cuts
     start = cuts[-1].centroid
     stops = replace(stops, shrink=None)  # the rod's sections narrow from the limb's: its steadiness is checked instead
-    trial, end = march_to_end(mesh, ContourStore(), start, ahead.axis, ahead.radius, max_steps=TOL.proximal_max_steps, stops=stops)
+    trial, end = yield from march_gen(ContourStore(), start, ahead.axis, ahead.radius, max_steps=TOL.proximal_max_steps, stops=stops)
     rod = _rod_radii([c.radius for c in trial])
     if (end is not None and end.reason == "thinner") or len(rod) < TOL.rod_min_cuts:
         return cuts
     if median(rod) > TOL.rod_ratio * median([c.radius for c in cuts]):
         return cuts
-    rod_cuts, _ = march_to_end(mesh, store, start, ahead.axis, ahead.radius, max_steps=TOL.proximal_max_steps, stops=stops)
+    rod_cuts, _ = yield from march_gen(store, start, ahead.axis, ahead.radius, max_steps=TOL.proximal_max_steps, stops=stops)
     return cuts + rod_cuts
 
 
@@ -294,31 +274,66 @@ def march_limb(mesh: Mesh, store: ContourStore, seed: np.ndarray, direction: np.
                midline: tuple[float, float] | None = None, is_arm: bool = False) -> tuple[list[LimbCut], np.ndarray]:
     """Re-cut a limb both ways from `seed`. Returns cuts ordered proximal -> distal and the
     unit proximal direction at the proximal end."""
-    d = direction / np.linalg.norm(direction)
-    if (proximal_hint - seed) @ d < 0:
-        d = -d  # d points proximally
-    first = cut_at(mesh, seed, d, TOL.seed_ball)
-    if first.n == 0:
-        raise Refusal("a limb seed lies outside the mesh")
-    i = int(np.argmin(np.where(first.outer, norm_rows(first.centroid - seed), np.inf)))
-    c0 = first.centroid[i]
-    r0 = float(first.radius[i])
-    cid = int(store.add_loops(first, 2, [i])[0])
+    return run(mesh, march_limb_gen(store, seed, direction, proximal_hint, distal_jump=distal_jump,
+                                    combine_distal=combine_distal, midline=midline, is_arm=is_arm))
+
+
+def _towards_body(d: np.ndarray, midline: tuple[float, float] | None, is_arm: bool) -> MarchStops:
+    """When a march from the seed towards the body (along d) ends."""
     # Standing T/A/V poses: an arm rises (or stays level) towards the shoulder, a leg rises
     # steeply (within 60 degrees of vertical) towards the hip.
     # A raised arm (its axis going down towards the body) may go down that much more.
     # It ends where its sections flatten out of that descent (round the shoulder into the torso).
     raised = is_arm and d[1] < -TOL.raised_arm_sine
     rise = (TOL.arm_min_rise + min(float(d[1]), 0.0) if raised else TOL.arm_min_rise) if is_arm else TOL.leg_min_rise
-    towards_body = MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline, min_rise=rise,
-                              max_rise=float(d[1]) + TOL.raised_arm_flatten if raised else None)
-    prox, ahead = march_to_end(mesh, store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=towards_body)
-    prox = _through_rod(mesh, store, prox, ahead, towards_body)
-    inwards = midline[0] if is_arm and midline is not None else None
-    dist, wider = march_to_end(mesh, store, c0, -d, r0, max_steps=TOL.distal_max_steps,
-                               stops=MarchStops(jump=distal_jump, inwards_of=inwards), combine=combine_distal)
+    return MarchStops(jump=TOL.proximal_jump, shrink=TOL.proximal_shrink, midline=midline, min_rise=rise,
+                      max_rise=float(d[1]) + TOL.raised_arm_flatten if raised else None)
+
+
+def _proximal_gen(store: ContourStore, c0: np.ndarray, d: np.ndarray, r0: float, stops: MarchStops):
+    """The march from the seed towards the body, through a thin rod (cutting generator)."""
+    prox, ahead = yield from march_gen(store, c0, d, r0, max_steps=TOL.proximal_max_steps, stops=stops)
+    return (yield from _through_rod(store, prox, ahead, stops))
+
+
+def _distal_gen(store: ContourStore, c0: np.ndarray, d: np.ndarray, r0: float, distal_jump: float, combine: bool,
+                inwards: float | None, is_arm: bool):
+    """The march from the seed away from the body, an arm's through wider parts (cutting generator)."""
+    dist, wider = yield from march_gen(store, c0, -d, r0, max_steps=TOL.distal_max_steps,
+                                       stops=MarchStops(jump=distal_jump, inwards_of=inwards), combine=combine)
     if is_arm:
-        dist = _through_wider_parts(mesh, store, dist, wider, c0, distal_jump, combine_distal, inwards)
+        dist = yield from _through_wider_parts(store, dist, wider, c0, distal_jump, combine, inwards)
+    return dist
+
+
+def merge_store(store: ContourStore, part: ContourStore, cuts: list) -> None:
+    """Append `part` (the contours of `cuts`, a march of its own) to `store` and renumber the cuts."""
+    base = store.extend(part)
+    for c in cuts:
+        c.contour += base
+
+
+def march_limb_gen(store: ContourStore, seed: np.ndarray, direction: np.ndarray, proximal_hint: np.ndarray,
+                   *, distal_jump: float, combine_distal: bool,
+                   midline: tuple[float, float] | None = None, is_arm: bool = False):
+    """`march_limb` as a cutting generator (lazyrig.mesh.recut): the marches towards the body
+    and away from it side by side, each on a store of its own, joined in that order."""
+    d = direction / np.linalg.norm(direction)
+    if (proximal_hint - seed) @ d < 0:
+        d = -d  # d points proximally
+    first, = yield [(seed, d, TOL.seed_ball)]
+    if first.n == 0:
+        raise Refusal("a limb seed lies outside the mesh")
+    i = int(np.argmin(np.where(first.outer, norm_rows(first.centroid - seed), np.inf)))
+    c0 = first.centroid[i]
+    r0 = float(first.radius[i])
+    cid = int(store.add_loops(first, 2, [i])[0])
+    inwards = midline[0] if is_arm and midline is not None else None
+    parts = ContourStore(), ContourStore()
+    prox, dist = yield from side_by_side([_proximal_gen(parts[0], c0, d, r0, _towards_body(d, midline, is_arm)),
+                                          _distal_gen(parts[1], c0, d, r0, distal_jump, combine_distal, inwards, is_arm)])
+    merge_store(store, parts[0], prox)
+    merge_store(store, parts[1], dist)
     cuts = prox[::-1] + [LimbCut(c0, r0, cid)] + dist
     pts = np.array([c.centroid for c in cuts])
     head = pts[: max(TOL.axis_head_min, min(TOL.axis_head_max, len(pts) // 3))]

@@ -25,9 +25,10 @@ from lazyrig.mesh.arms import choose_arms
 from lazyrig.mesh.assembly import BodyHeights, Built, assemble
 from lazyrig.mesh.extra_limbs import find_extra_limbs
 from lazyrig.mesh.lobe import lobe_march
-from lazyrig.mesh.march import LimbCut, Mesh, chain_length, continue_across_joint, march_limb, pca_dir
+from lazyrig.mesh.march import LimbCut, Mesh, chain_length, continue_across_joint, march_limb_gen, merge_store, pca_dir
 from lazyrig.mesh.plausibility import check_arms_not_folded, check_hands_found, check_plausible
 from lazyrig.mesh.pose import classify_arm_angle
+from lazyrig.mesh.recut import outcomes, run, side_by_side, value_of
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
@@ -62,20 +63,33 @@ def _leg_above_recuts(fam: Family0, cuts: list, pd: np.ndarray, crotch_y: float)
     return [LimbCut(L.centroid[c], float(L.radius[c]), int(c)) for c in above[::-1]]
 
 
-def march_legs(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float) -> dict:
-    """Step 1: both legs re-cut from their seeds, per side (+1 left, -1 right): (cuts, axis)."""
+def _legs_gen(fam: Family0, spine_x: float):
+    """Step 1's cuts: both legs re-cut from their seeds side by side, each on a store of its
+    own (a cutting generator, lazyrig.mesh.recut): per key (0, 1) (cuts, axis, store)."""
     L = fam.loops
-    crotch_y = float(fam.offsets[fam.crotch_level])
     crotch_c = L.centroid[fam.central[0]]
-    legs = {}
-    seeds_x = [float(L.centroid[fam.leg_paths[key][0]][0]) for key in (0, 1)]
+    stores = (ContourStore(), ContourStore())
+    gens = []
     for key in (0, 1):
         seed = L.centroid[fam.leg_paths[key][0]]
         coarse = np.vstack([L.centroid[fam.leg_up[key]], L.centroid[fam.leg_paths[key]]])
         near = coarse[np.abs(coarse[:, 1] - seed[1]) < TOL.axis_window]
         d = pca_dir(near) if len(near) >= 3 else np.array([0.0, 1.0, 0.0])
-        cuts, pd = march_limb(mesh, store, seed, d, crotch_c + np.array([0, TOL.leg_hint_above_crotch, 0]),
-                              distal_jump=TOL.foot_jump, combine_distal=False, midline=(spine_x, TOL.leg_midline))
+        gens.append(march_limb_gen(stores[key], seed, d, crotch_c + np.array([0, TOL.leg_hint_above_crotch, 0]),
+                                   distal_jump=TOL.foot_jump, combine_distal=False, midline=(spine_x, TOL.leg_midline)))
+    results = yield from side_by_side(gens)
+    return [(cuts, pd, part) for (cuts, pd), part in zip(results, stores)]
+
+
+def _finish_legs(store: ContourStore, fam: Family0, raw: list) -> dict:
+    """Step 1's end: the legs' contours stored in order, per side (+1 left, -1 right): (cuts, axis)."""
+    L = fam.loops
+    crotch_y = float(fam.offsets[fam.crotch_level])
+    legs = {}
+    seeds_x = [float(L.centroid[fam.leg_paths[key][0]][0]) for key in (0, 1)]
+    for key, (cuts, pd, part) in enumerate(raw):
+        merge_store(store, part, cuts)
+        seed = L.centroid[fam.leg_paths[key][0]]
         # The left leg is the one further to the body's left (+X, the line between the two legs
         # is the left-right axis): a torso path pulled aside (extra limbs, a prop) moves
         # spine_x, never which leg is which.
@@ -86,6 +100,11 @@ def march_legs(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float) ->
     if set(legs) != {1, -1}:
         raise Refusal("the two legs are not side by side (one stands behind the other)")
     return legs
+
+
+def march_legs(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float) -> dict:
+    """Step 1: both legs re-cut from their seeds, per side (+1 left, -1 right): (cuts, axis)."""
+    return _finish_legs(store, fam, run(mesh, _legs_gen(fam, spine_x)))
 
 
 def _proximal_axis(cuts: list) -> np.ndarray:
@@ -109,15 +128,16 @@ def _tube_proximal_end(tube, spine_x: float) -> np.ndarray:
     return ends[int(np.argmax(score))]
 
 
-def _recut_arm(mesh: Mesh, store: ContourStore, tube, spine_x: float) -> tuple[list, np.ndarray]:
-    """One arm re-cut from the middle of its coarse tube, the proximal end towards the body."""
+def _recut_arm(store: ContourStore, tube, spine_x: float):
+    """One arm re-cut from the middle of its coarse tube, the proximal end towards the body
+    (a cutting generator returning (cuts, axis))."""
     pts = tube.points
     prox_end = _tube_proximal_end(tube, spine_x)
     mid = pts[len(pts) // 2]
     near = pts[np.linalg.norm(pts - mid, axis=1) < TOL.axis_window]
     d = pca_dir(near) if len(near) >= 3 else pca_dir(pts)
-    return march_limb(mesh, store, mid, d, prox_end, distal_jump=TOL.hand_jump, combine_distal=True,
-                      midline=(spine_x, TOL.shoulder_min_offset), is_arm=True)
+    return (yield from march_limb_gen(store, mid, d, prox_end, distal_jump=TOL.hand_jump, combine_distal=True,
+                                      midline=(spine_x, TOL.shoulder_min_offset), is_arm=True))
 
 
 def _lengthen_arms(mesh: Mesh, store: ContourStore, arms: dict, spine_x: float, leg_len: float, crotch_y: float) -> None:
@@ -144,15 +164,33 @@ def _lengthen_arms(mesh: Mesh, store: ContourStore, arms: dict, spine_x: float, 
             arms[side] = (cuts + lobe_march(mesh, cuts, side, distal=True), arms[side][1])
 
 
-def march_arms(v, f, mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float, legs: dict) -> tuple[dict, int]:
-    """Step 2: both arms, coarse then re-cut and lengthened, per side: (cuts, axis); and the family used."""
+def _arms_gen(v, f, fam: Family0, spine_x: float):
+    """Step 2's cuts: the coarse arm tubes, then both arms re-cut side by side, each on a
+    store of its own (a cutting generator): (family, family-1 loops, per side (cuts, axis, store))."""
     tubes, arm_family, loops1 = choose_arms(v, f, fam)
+    stores = {1: ContourStore(), -1: ContourStore()}
+    results = yield from side_by_side([_recut_arm(stores[side], tubes[side], spine_x) for side in (1, -1)])
+    return arm_family, loops1, {side: (cuts, pd, stores[side]) for side, (cuts, pd) in zip((1, -1), results)}
+
+
+def _finish_arms(mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float, legs: dict, raw: tuple) -> tuple[dict, int]:
+    """Step 2's end: the arms' contours stored in order, the arms lengthened: per side (cuts, axis); the family used."""
+    arm_family, loops1, per_side = raw
     if arm_family == 1:
         store.add_loops(loops1, 1)
-    arms = {side: _recut_arm(mesh, store, tubes[side], spine_x) for side in (1, -1)}
+    arms = {}
+    for side in (1, -1):
+        cuts, pd, part = per_side[side]
+        merge_store(store, part, cuts)
+        arms[side] = (cuts, pd)
     _lengthen_arms(mesh, store, arms, spine_x, max(chain_length(legs[s][0]) for s in (1, -1)),
                    float(fam.offsets[fam.crotch_level]))
     return arms, arm_family
+
+
+def march_arms(v, f, mesh: Mesh, store: ContourStore, fam: Family0, spine_x: float, legs: dict) -> tuple[dict, int]:
+    """Step 2: both arms, coarse then re-cut and lengthened, per side: (cuts, axis); and the family used."""
+    return _finish_arms(mesh, store, fam, spine_x, legs, run(mesh, _arms_gen(v, f, fam, spine_x)))
 
 
 def shoulder_point(mesh: Mesh, top: np.ndarray, d: np.ndarray, r: float, spine_x: float) -> np.ndarray:
@@ -220,8 +258,10 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, C
     mesh = Mesh.build(v, f)
     crotch_y = float(fam.offsets[fam.crotch_level])
     spine_x = float(np.median(fam.loops.centroid[fam.central][:, 0]))
-    legs = march_legs(mesh, store, fam, spine_x)
-    arms, arm_family = march_arms(v, f, mesh, store, fam, spine_x, legs)
+    # Legs and arms re-cut side by side (their cuts batched), finished in the order of steps 1, 2.
+    legs_raw, arms_raw = run(mesh, outcomes([_legs_gen(fam, spine_x), _arms_gen(v, f, fam, spine_x)]))
+    legs = _finish_legs(store, fam, value_of(legs_raw))
+    arms, arm_family = _finish_arms(mesh, store, fam, spine_x, legs, value_of(arms_raw))
     shoulders, angles = place_shoulders(mesh, arms, spine_x)
     check_arms_not_folded(arms)
     check_plausible(arms, legs, shoulders, angles)

@@ -121,6 +121,29 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     return _segments_from(vertices, n, offsets, corners, face_ids[rep])
 
 
+def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: list, subsets: list) -> tuple[Segments, list]:
+    """slice_one_plane for several planes at once, each through its own subset of faces (the
+    limb re-cuts of several limbs in one pass): segment i belongs to cut `plane[i]`, and each
+    cut's segments are the same, in the same order, with the same bits as its own call.
+    Returns the segments (`normal`: the first cut's) and the unit normal of every cut."""
+    units = [_unit(n) for n in normals]
+    d_cut = np.array([float(d) for d in offsets])
+    counts = np.array([len(s) for s in subsets], dtype=np.int64)
+    face_ids = np.concatenate([np.asarray(s, dtype=np.int64) for s in subsets])
+    f = faces[face_ids]
+    sf = np.concatenate([(vertices @ n)[f[lo:hi]] for n, lo, hi in zip(units, np.cumsum(counts) - counts, np.cumsum(counts))])
+    cut = np.repeat(np.arange(len(units)), counts)
+    d = d_cut[cut]
+    up = sf >= d[:, None]
+    code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]
+    rep = np.flatnonzero(_CROSSES[code])
+    if rep.size == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return Segments(units[0], d_cut, z, np.zeros((0, 3)), np.zeros((0, 3)), z, z, z), units
+    corners = _corners(f, sf, rep, code[rep], d[rep])
+    return _segments_from(vertices, units[0], d_cut, corners, face_ids[rep], cut[rep]), units
+
+
 def _corners(f: np.ndarray, sf: np.ndarray, rep: np.ndarray, code: np.ndarray, d) -> tuple:
     """Of each crossed face rep[i] (its corner code, plane offset d): the vertex ids a, b, c in
     segment order (_ORDER) and their signed distances to the plane."""

@@ -53,6 +53,15 @@ class ContourStore:
         self.count += len(ids)
         return np.arange(base, self.count)
 
+    def extend(self, other: "ContourStore") -> int:
+        """Append every block of `other` (as if its add_loops calls had been made here); its
+        ids are then shifted by the returned base."""
+        base = self.count
+        for name in ("centroids", "normals", "radius", "perimeter", "area", "closed", "family", "face_counts", "faces", "offset"):
+            getattr(self, name).extend(getattr(other, name))
+        self.count += other.count
+        return base
+
     def to_contours(self) -> Contours:
         """The stored loops as the prepared mesh's arrays (CSR list of crossed faces)."""
         n = self.count

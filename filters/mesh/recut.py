@@ -1,0 +1,121 @@
+"""Limb re-cuts, one at a time or several at once.
+
+`cut_at` cuts one plane through the faces near a point. The marches along independent limbs
+(both legs and both arms, each towards the body and away from it) are written as cutting
+generators: each yields the list of cuts it needs next, (point, normal, ball) requests, and
+receives their loops. `side_by_side` runs several in lockstep, so that `run` slices and
+joins the cuts of all of them in one batch per step (`slicing.slice_cuts`,
+`contours.join_cuts`): the per-call overhead of a small cut is paid once per step instead of
+once per limb, and every cut gets the same loops, with the same bits, as on its own.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lazyrig.mesh.contours import Loops, join_cuts, join_loops
+from lazyrig.mesh.slicing import slice_cuts, slice_one_plane
+from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import face_centres, norm_rows
+
+
+@dataclass
+class Mesh:
+    """The working mesh with its search trees (face centres and vertices)."""
+
+    v: np.ndarray
+    f: np.ndarray
+    tree: "cKDTree"  # face centres
+    face_reach: float
+    vtree: "cKDTree"  # vertices
+    centres: np.ndarray | None = None  # face centres (v[f].mean(axis=1))
+
+    @classmethod
+    def build(cls, v, f):
+        """The mesh with its face-centre and vertex trees."""
+        from scipy.spatial import cKDTree  # here: a cached rig imports this module, never builds one
+
+        cent = face_centres(v, f)
+        reach = float(norm_rows(v[f] - cent[:, None]).max()) if len(f) else 0.0
+        return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)
+
+
+def _near_faces(mesh: Mesh, point: np.ndarray, ball: float) -> np.ndarray:
+    """The faces whose centre lies within `ball` (plus the largest face's reach) of `point`, in the tree's order."""
+    return np.asarray(mesh.tree.query_ball_point(point, ball + mesh.face_reach), dtype=np.int64)
+
+
+def cut_at(mesh: Mesh, point: np.ndarray, normal: np.ndarray, ball: float) -> Loops:
+    """Loops of the plane through `point` with `normal`, using only faces within `ball`."""
+    return join_loops(slice_one_plane(mesh.v, mesh.f, normal, float(point @ normal), _near_faces(mesh, point, ball)),
+                      gap_tol=TOL.gap_tol * TOL.cut_gap_share)
+
+
+def cut_many(mesh: Mesh, requests: list) -> list[Loops]:
+    """cut_at of every (point, normal, ball) request, sliced and joined in one batch."""
+    if len(requests) == 1:
+        return [cut_at(mesh, *requests[0])]
+    subsets = [_near_faces(mesh, p, ball) for p, _, ball in requests]
+    seg, units = slice_cuts(mesh.v, mesh.f, [n for _, n, _ in requests], [float(p @ n) for p, n, _ in requests], subsets)
+    return join_cuts(seg, units, gap_tol=TOL.gap_tol * TOL.cut_gap_share)
+
+
+def run(mesh: Mesh, gen):
+    """Drive a cutting generator to its end, each step's cuts made in one batch; its return value."""
+    try:
+        requests = next(gen)
+        while True:
+            requests = gen.send(cut_many(mesh, requests))
+    except StopIteration as done:
+        return done.value
+
+
+def _start(gen) -> tuple:
+    """A cutting generator's first requests: ("ask", requests), ("done", value) or ("error", exception)."""
+    try:
+        return "ask", next(gen)
+    except StopIteration as done:
+        return "done", done.value
+    except Exception as exc:  # noqa: BLE001  (kept, raised in the sequential order by the caller)
+        return "error", exc
+
+
+def _step(gen, loops: list) -> tuple:
+    """The generator's next state after it receives the loops of its requests (as `_start`)."""
+    try:
+        return "ask", gen.send(loops)
+    except StopIteration as done:
+        return "done", done.value
+    except Exception as exc:  # noqa: BLE001
+        return "error", exc
+
+
+def outcomes(gens: list):
+    """A cutting generator running `gens` in lockstep (one list of all their requests per
+    step); returns each one's ("done", value) or ("error", exception), in order."""
+    state = [_start(g) for g in gens]
+    while True:
+        asking = [i for i, (kind, _) in enumerate(state) if kind == "ask"]
+        if not asking:
+            return state
+        loops = yield [r for i in asking for r in state[i][1]]
+        at = 0
+        for i in asking:
+            n = len(state[i][1])
+            state[i] = _step(gens[i], loops[at : at + n])
+            at += n
+
+
+def side_by_side(gens: list):
+    """`outcomes`, returning the values in order, or raising the first generator's exception
+    (as running them one after the other would: a later one's work is then simply unused)."""
+    return [value_of(o) for o in (yield from outcomes(gens))]
+
+
+def value_of(outcome: tuple):
+    """The value of an `outcomes` entry, or its exception raised."""
+    kind, value = outcome
+    if kind == "error":
+        raise value
+    return value

@@ -1,0 +1,107 @@
+"""Re-cuts made several at once (lazyrig.mesh.recut) give every cut the loops, bit for bit, of
+cutting it on its own; the lockstep generators keep the sequential order of results, stored
+contours and exceptions."""
+from __future__ import annotations
+
+import numpy as np
+import pymeshlab
+import pytest
+
+from conftest import shared_path
+from lazyrig.mesh.io import read_working_mesh
+from lazyrig.mesh.recut import Mesh, cut_at, cut_many, outcomes, run, side_by_side
+from lazyrig.mesh.refusal import Refusal
+from lazyrig.mesh.store import ContourStore
+
+
+def holed_torus():
+    """A torus lying in the XY plane with a few faces removed (open loops get bridged)."""
+    ms = pymeshlab.MeshSet()
+    ms.create_torus(hradius=3.0, vradius=1.0, hsubdiv=48, vsubdiv=24)
+    m = ms.current_mesh()
+    v, f = np.array(m.vertex_matrix()), np.array(m.face_matrix(), dtype=np.int64)
+    return v, f[np.arange(len(f)) % 37 != 5]
+
+
+def assert_same_loops(x, y):
+    """Every array of two Loops identical (values, dtypes, shapes)."""
+    for k, xa in x.__dict__.items():
+        ya = y.__dict__[k]
+        if xa is None or ya is None:
+            assert xa is None and ya is None, k
+            continue
+        xa, ya = np.asarray(xa), np.asarray(ya)
+        assert xa.dtype == ya.dtype and xa.shape == ya.shape and np.array_equal(xa, ya), k
+
+
+def requests(v, rng, count, ball):
+    """Random (point, normal, ball) cuts through the mesh's box; normals not unit length."""
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    return [(lo + rng.random(3) * (hi - lo), rng.normal(size=3), ball * (0.5 + rng.random())) for _ in range(count)]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_batched_cuts_equal_single_cuts_on_a_holed_torus(seed):
+    v, f = holed_torus()
+    mesh = Mesh.build(v, f)
+    rng = np.random.default_rng(seed)
+    reqs = requests(v, rng, 14, 3.0)
+    reqs.append((np.array([50.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), 1.0))  # misses the mesh: no loops
+    batch = cut_many(mesh, reqs)
+    single = [cut_at(mesh, *r) for r in reqs]
+    assert sum(x.n for x in single) > 8 and any(x.n >= 2 for x in single) and any(x.n == 0 for x in single)
+    assert any((~x.closed).any() for x in single)  # some loop crossed a hole
+    for got, ref in zip(batch, single):
+        assert_same_loops(got, ref)
+
+
+def test_batched_cuts_equal_single_cuts_on_a_body():
+    body = read_working_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
+    v = (body.vertices - body.vertices.min(axis=0)) / np.ptp(body.vertices[:, 1])
+    mesh = Mesh.build(v, body.faces)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        reqs = requests(v, rng, 8, 0.1)
+        for got, ref in zip(cut_many(mesh, reqs), [cut_at(mesh, *r) for r in reqs]):
+            assert_same_loops(got, ref)
+
+
+def _asker(tag: str, steps: int, fail_at: int | None = None):
+    """A cutting generator asking `steps` times for one cut (or two); fails at step `fail_at`."""
+    got = []
+    for k in range(steps):
+        if k == fail_at:
+            raise Refusal(tag)
+        loops = yield [(np.zeros(3), np.array([0.0, 0.0, 1.0]), 1.0)] * (1 + k % 2)
+        got.append(len(loops))
+    return tag, got
+
+
+def test_side_by_side_keeps_the_order_of_values_and_of_exceptions():
+    v, f = holed_torus()
+    mesh = Mesh.build(v, f)
+    assert run(mesh, side_by_side([_asker("a", 3), _asker("b", 5)])) == [("a", [1, 2, 1]), ("b", [1, 2, 1, 2, 1])]
+    # The later generator fails first, the earlier one later: the earlier one's exception wins,
+    # as running them one after the other would raise it first.
+    with pytest.raises(Refusal, match="first"):
+        run(mesh, side_by_side([_asker("first", 6, fail_at=4), _asker("second", 6, fail_at=1)]))
+    states = run(mesh, outcomes([_asker("ok", 2), _asker("bad", 3, fail_at=0)]))
+    assert states[0] == ("done", ("ok", [1, 2])) and states[1][0] == "error"
+
+
+def test_store_extend_equals_adding_in_order():
+    v, f = holed_torus()
+    mesh = Mesh.build(v, f)
+    loops = [cut_at(mesh, *r) for r in requests(v, np.random.default_rng(2), 6, 2.0)]
+    loops = [x for x in loops if x.n][:4]
+    one = ContourStore()
+    for x in loops:
+        one.add_loops(x, 2)
+    parts = ContourStore(), ContourStore()
+    for i, x in enumerate(loops):
+        parts[i >= 2].add_loops(x, 2)
+    joined = ContourStore()
+    assert joined.extend(parts[0]) == 0 and joined.extend(parts[1]) == parts[0].count
+    a, b = one.to_contours(), joined.to_contours()
+    for k in a.__dict__:
+        assert np.array_equal(a.__dict__[k], b.__dict__[k]), k
