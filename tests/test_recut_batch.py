@@ -105,3 +105,22 @@ def test_store_extend_equals_adding_in_order():
     a, b = one.to_contours(), joined.to_contours()
     for k in a.__dict__:
         assert np.array_equal(a.__dict__[k], b.__dict__[k]), k
+
+
+@pytest.mark.parametrize("top", [50, 1 << 40, 1 << 60])
+def test_packed_key_sort_sorts_like_argsort(top):
+    from lazyrig.mesh.contours import _sorted_keys
+
+    keys = np.random.default_rng(top % 97).integers(0, top, 20000)
+    keys[::7] = keys[3]  # many equal keys
+    perm, ordered = _sorted_keys(keys)
+    assert np.array_equal(ordered, np.sort(keys)) and np.array_equal(keys[perm], ordered)
+    assert np.array_equal(np.sort(perm), np.arange(len(keys)))
+
+
+@pytest.mark.parametrize("groups", [3, 500, 70000])
+def test_group_order_is_the_stable_argsort(groups):
+    from lazyrig.mesh.contours import group_order
+
+    label = np.random.default_rng(groups).integers(0, groups, 30000)
+    assert np.array_equal(group_order(label, groups), np.argsort(label, kind="stable"))

@@ -30,6 +30,9 @@ from lazyrig.mesh.vec import cross_rows, norm_rows
 
 _XYZ = np.arange(3)  # not tuning: coordinate offsets of a segment's three bins
 FEW_SEGMENTS = 512  # not tuning: up to this many segments, one bincount of 3 S bins beats three of S
+MANY_KEYS = 4096  # not tuning: from this many keys, sorting packed or 16-bit keys beats a plain argsort
+PACK_BITS = 63  # not tuning: a packed (key, index) must stay a non-negative int64
+SHORT_LABELS = 1 << 16  # not tuning: labels below this fit a uint16
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,6 +107,28 @@ def _empty_loops(seg: Segments) -> Loops:
                  np.zeros(1, np.int64), z, np.zeros(1, np.int64), e3, e3)
 
 
+def _sorted_keys(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a permutation sorting `keys` (non-negative int64), the sorted keys). Many keys: each key
+    and its index packed into one int64 and sorted by value, which numpy's vectorised sort does
+    several times faster than an argsort (the permutation may order equal keys differently,
+    which no caller sees: they only rank the distinct keys)."""
+    n = len(keys)
+    shift = max(1, (n - 1).bit_length())
+    if n < MANY_KEYS or int(keys.max()) >= 1 << (PACK_BITS - shift):
+        perm = np.argsort(keys)
+        return perm, keys[perm]
+    packed = np.sort((keys << shift) | np.arange(n, dtype=np.int64))
+    return packed & ((1 << shift) - 1), packed >> shift
+
+
+def group_order(label: np.ndarray, n_groups: int) -> np.ndarray:
+    """np.argsort(label, kind="stable") of labels 0 .. n_groups-1: the one stable order, on 16
+    bits when many labels fit them (numpy's radix sort, several times faster)."""
+    if len(label) >= MANY_KEYS and n_groups <= SHORT_LABELS:
+        return np.argsort(label.astype(np.uint16), kind="stable")
+    return np.argsort(label, kind="stable")
+
+
 def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray, int]:
     """Graph node of each segment's start and end (a crossed mesh edge, else a quantised position)."""
     if quantum is None and seg.edge0 is None:  # joined by position: quantise relative to the extent
@@ -112,8 +137,7 @@ def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray
     key0, key1 = _node_keys(seg, quantum)
     if key0.ndim == 1:  # np.unique's inverse (rank among the distinct keys), with less overhead
         keys = np.concatenate([key0, key1])
-        perm = np.argsort(keys)
-        ordered = keys[perm]
+        perm, ordered = _sorted_keys(keys)
         first = np.empty(len(keys), dtype=bool)
         first[0] = True
         np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
@@ -210,7 +234,7 @@ def _loop_order(normal: np.ndarray, cent: np.ndarray, comp_plane: np.ndarray, la
     rank = np.empty(n_comp, dtype=np.int64)
     rank[order] = np.arange(n_comp)
     label = rank[label]
-    return order, label, np.argsort(label, kind="stable")
+    return order, label, group_order(label, n_comp)
 
 
 def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
@@ -280,7 +304,7 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     rank = np.empty(g.n_comp, dtype=np.int64)
     rank[order] = np.arange(g.n_comp)
     label = rank[g.label]
-    sort_seg = np.argsort(label, kind="stable")
+    sort_seg = group_order(label, g.n_comp)
     seg_ptr = np.zeros(g.n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label, minlength=g.n_comp), out=seg_ptr[1:])
     real = g.face[sort_seg] >= 0

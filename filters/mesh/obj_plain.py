@@ -124,8 +124,8 @@ def _has_duplicate_faces(faces: np.ndarray, n_vertices: int) -> bool:
     """Two faces on the same three vertices, in any order."""
     triples = np.sort(faces, axis=1)
     if n_vertices < _KEY_LIMIT:  # one int64 key per face: a 1-D sort instead of a row sort
-        key = (triples[:, 0] * n_vertices + triples[:, 1]) * n_vertices + triples[:, 2]
-        return len(np.unique(key)) != len(key)
+        key = np.sort((triples[:, 0] * n_vertices + triples[:, 1]) * n_vertices + triples[:, 2])
+        return bool((key[1:] == key[:-1]).any())  # a repeated key (numpy's sort: faster than np.unique's hashing)
     return len(np.unique(triples, axis=0)) != len(triples)
 
 

@@ -57,6 +57,7 @@ from lazyrig.mesh.decimate import decimate
 from lazyrig.mesh.frame import orient_body
 from lazyrig.mesh.io import check_readable, file_sha256, read_working_mesh
 from lazyrig.mesh.klines import fit_klines
+from lazyrig.mesh.recut import Mesh
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.skeleton import build_skeleton
 from lazyrig.mesh.symmetry import find_mirror_plane
@@ -143,7 +144,8 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     try:
         orientation = orient_body(dv, df)
         lap("frame")
-        built, store = build_skeleton(orientation.work_vertices, df, orientation.family0)
+        mesh_trees = Mesh.build(orientation.work_vertices, df)  # the re-cuts' trees; the vertex tree serves symmetry too
+        built, store = build_skeleton(orientation.work_vertices, df, orientation.family0, mesh_trees)
         lap("candidates")
     except Refusal as exc:
         raise RefusedError(str(path), str(exc)) from None
@@ -152,7 +154,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     lap("klines")
     semantics = candidate_semantics(built.positions, built.parents)
     lap("semantics")
-    mirror = find_mirror_plane(wv, df, {role: built.positions[ids] for role, _, ids in built.chains})
+    mirror = find_mirror_plane(wv, df, {role: built.positions[ids] for role, _, ids in built.chains}, tree=mesh_trees.vtree)
     lap("symmetry")
     timings = lap.timings
     timings["total"] = round(sum(timings.values()), 4)

@@ -251,11 +251,12 @@ def body_heights(v, f, crotch_y: float, shoulders: dict) -> BodyHeights:
     return BodyHeights(crotch_y, root_y, neck_y, centroid_y)
 
 
-def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0) -> tuple[Built, ContourStore]:
-    """Legs, arms, spine and head chains in the final working frame (see module docstring)."""
+def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0, mesh: Mesh | None = None) -> tuple[Built, ContourStore]:
+    """Legs, arms, spine and head chains in the final working frame (see module docstring);
+    `mesh`: the working mesh with its trees, when the caller has built them."""
     store = ContourStore()
     store.add_loops(fam.loops, 0)
-    mesh = Mesh.build(v, f)
+    mesh = Mesh.build(v, f) if mesh is None else mesh
     crotch_y = float(fam.offsets[fam.crotch_level])
     spine_x = float(np.median(fam.loops.centroid[fam.central][:, 0]))
     # Legs and arms re-cut side by side (their cuts batched), finished in the order of steps 1, 2.

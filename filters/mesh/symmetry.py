@@ -78,15 +78,16 @@ def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points
 LIMBS = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}
 
 
-def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None) -> MirrorPlane:
+def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None, tree=None) -> MirrorPlane:
     """The mirror plane of a body's surface (working frame), see the module docstring. With
     `limb_points` (chain role -> points, all chains), also the share of each limb pair's
-    vertices (those nearest its chains) without a mirror image."""
+    vertices (those nearest its chains) without a mirror image. `tree`: a cKDTree of exactly
+    these vertices, when the caller has one (the same tree gives the same answers)."""
     from scipy.spatial import cKDTree  # here: MATCH reads MirrorPlane, and must not pay for scipy.spatial
 
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    tree = cKDTree(v)
+    tree = cKDTree(v) if tree is None else tree
     step = max(1, len(v) // TOL.symmetry_samples)
     sample = v[::step]
     normal = np.array([1.0, 0.0, 0.0])
