@@ -124,3 +124,22 @@ def test_group_order_is_the_stable_argsort(groups):
 
     label = np.random.default_rng(groups).integers(0, groups, 30000)
     assert np.array_equal(group_order(label, groups), np.argsort(label, kind="stable"))
+
+
+def test_loops_holding_at_once_equals_loop_by_loop():
+    from lazyrig.mesh.contours import join_loops
+    from lazyrig.mesh.inloop import loops_holding, point_in_loop
+    from lazyrig.mesh.slicing import slice_planes
+
+    v, f = holed_torus()
+    loops = join_loops(slice_planes(v, f, [0.0, 0.0, 1.0], np.linspace(-0.9, 0.9, 7)), gap_tol=0.05)
+    assert not loops.sealed.all()  # open loops take the distance test
+    rng = np.random.default_rng(9)
+    held_any = 0
+    for _ in range(300):
+        ids = rng.choice(loops.n, size=int(rng.integers(2, 6)), replace=False)
+        p = rng.uniform(-4.0, 4.0, 3)
+        ref = [c for c in ids if point_in_loop(loops, int(c), p)]
+        assert loops_holding(loops, ids, p) == [int(c) for c in ref]
+        held_any += bool(ref)
+    assert held_any > 20

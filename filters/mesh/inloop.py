@@ -28,10 +28,13 @@ def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
 
 def loops_holding(loops, ids, point: np.ndarray) -> list:
     """The ids c (in order) whose loop holds `point`: point_in_loop(loops, c, point) for each,
-    the point's plane coordinates found once."""
+    the point's plane coordinates found once; several loops' segments tested in one pass
+    (the same operations on the same numbers as loop by loop)."""
     u, w = plane_basis(loops.normal)
     au, aw, bu, bw = _projections(loops)
     py, px = float(point @ w), float(point @ u)
+    if len(ids) > 1:
+        return _holding_at_once(loops, np.asarray(ids, dtype=np.int64), point, (au, aw, bu, bw), px, py)
     held = []
     for c in ids:
         if loops.sealed is not None and not loops.sealed[c]:
@@ -49,6 +52,25 @@ def loops_holding(loops, ids, point: np.ndarray) -> list:
         if (xi > px).sum() % 2 == 1:
             held.append(c)
     return held
+
+
+def _holding_at_once(loops, ids: np.ndarray, point: np.ndarray, proj: tuple, px: float, py: float) -> list:
+    """loops_holding for several ids: every crossing of their segments with the ray at once."""
+    au, aw, bu, bw = proj
+    start, stop = loops.seg_ptr[ids], loops.seg_ptr[ids + 1]
+    count = stop - start
+    owner = np.repeat(np.arange(len(ids)), count)
+    seg = np.arange(int(count.sum())) + np.repeat(start - (np.cumsum(count) - count), count)
+    ay, by = aw[seg], bw[seg]
+    crosses = (ay > py) != (by > py)
+    ay, by, owner, seg = ay[crosses], by[crosses], owner[crosses], seg[crosses]
+    ax, bx = au[seg], bu[seg]
+    xi = ax + (py - ay) / (by - ay) * (bx - ax)
+    held = np.bincount(owner[xi > px], minlength=len(ids)) % 2 == 1
+    if loops.sealed is not None and not loops.sealed[ids].all():
+        for i in np.flatnonzero(~loops.sealed[ids]):  # an open curve: near its centre instead
+            held[i] = norm(point - loops.centroid[ids[i]]) < TOL.open_loop_inside * loops.radius[ids[i]]
+    return [c for c, h in zip(ids.tolist(), held.tolist()) if h]
 
 
 _PROJECTED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
