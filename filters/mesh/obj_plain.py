@@ -20,6 +20,7 @@ _NEWLINE, _SPACE, _TAB = b"\n \t"  # file format: line and token separators
 _VERTEX_BYTES = b"0123456789+-.eE \t\r\nv"  # file format: every byte a plain vertex line may hold
 _FACE_BYTES = b"0123456789/ \t\r\nf"  # file format: every byte a plain face line may hold
 POSITION_COLUMNS = 3  # file format: x y z
+_INT32_BYTES = 2**31 - 1  # not tuning: below this many bytes a running count fits int32
 _KEY_LIMIT = 2_000_000  # not tuning: V**3 stays within int64 below this many vertices
 
 
@@ -60,14 +61,16 @@ def _joined(data: bytes, starts: np.ndarray, ends: np.ndarray, mask: np.ndarray)
 
 
 def _tokens_per_line(block: bytes) -> np.ndarray:
-    """How many blank-separated tokens each line of a newline-joined block holds."""
+    """How many blank-separated tokens each line of a newline-joined block holds (a running
+    count of token starts read at each newline: one pass, no search per token)."""
     arr = np.frombuffer(block, dtype=np.uint8)
     solid = arr > _SPACE
-    begins = np.flatnonzero(solid[1:] & ~solid[:-1]) + 1
-    if len(solid) and solid[0]:
-        begins = np.concatenate([[0], begins])
-    newlines = np.flatnonzero(arr == _NEWLINE)
-    return np.bincount(np.searchsorted(newlines, begins), minlength=len(newlines) + 1)
+    begins = np.empty(len(arr), dtype=bool)
+    begins[:1] = solid[:1]
+    np.greater(solid[1:], solid[:-1], out=begins[1:])  # solid after a blank: a token starts
+    running = np.cumsum(begins, dtype=np.int32 if len(arr) < _INT32_BYTES else np.int64)
+    at_ends = np.concatenate([running[arr == _NEWLINE], running[-1:]]) if len(arr) else np.zeros(1, np.int64)
+    return np.diff(at_ends, prepend=0).astype(np.int64)
 
 
 def _numbers(block: bytes, dtype, count: int) -> np.ndarray | None:

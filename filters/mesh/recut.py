@@ -56,7 +56,10 @@ def cut_many(mesh: Mesh, requests: list) -> list[Loops]:
     """cut_at of every (point, normal, ball) request, sliced and joined in one batch."""
     if len(requests) == 1:
         return [cut_at(mesh, *requests[0])]
-    subsets = [_near_faces(mesh, p, ball) for p, _, ball in requests]
+    points = np.array([p for p, _, _ in requests])
+    reach = np.array([ball + mesh.face_reach for _, _, ball in requests])
+    # One query for all points: each point's faces in the tree's order, as its own query gives them.
+    subsets = [np.asarray(x, dtype=np.int64) for x in mesh.tree.query_ball_point(points, reach, return_sorted=False)]
     seg, units = slice_cuts(mesh.v, mesh.f, [n for _, n, _ in requests], [float(p @ n) for p, n, _ in requests], subsets)
     return join_cuts(seg, units, gap_tol=TOL.gap_tol * TOL.cut_gap_share)
 
