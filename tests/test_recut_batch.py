@@ -143,3 +143,38 @@ def test_loops_holding_at_once_equals_loop_by_loop():
         assert loops_holding(loops, ids, p) == [int(c) for c in ref]
         held_any += bool(ref)
     assert held_any > 20
+
+
+def test_mirror_plane_reusing_the_last_pairing_equals_a_fresh_query(monkeypatch):
+    import lazyrig.mesh.symmetry as symmetry
+
+    body = read_working_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
+    v = (body.vertices - body.vertices.min(axis=0)) / np.ptp(body.vertices[:, 1])
+    limbs = {"left_arm": v[v[:, 0] > 0.8][:50], "right_arm": v[v[:, 0] < 0.2][:50], "left_leg": v[v[:, 1] < 0.3][:40],
+             "right_leg": v[v[:, 1] < 0.3][40:80]}
+    calls = []
+    real = symmetry._query
+    monkeypatch.setattr(symmetry, "_query", lambda tree, points, known: calls.append(
+        known is not None and np.array_equal(points[:: known[0]], known[1])) or real(tree, points, known))
+    got = symmetry.find_mirror_plane(v, body.faces, limbs)
+    monkeypatch.setattr(symmetry, "_query", lambda tree, points, known: real(tree, points, None))
+    ref = symmetry.find_mirror_plane(v, body.faces, limbs)
+    assert calls == [True]  # the plane stayed: the sample's pairing was reused
+    assert np.array_equal(got.normal, ref.normal) and got.offset == ref.offset
+    assert got.residual == ref.residual and got.limbs == ref.limbs and got.limbs
+
+
+def test_query_with_known_rows_equals_a_full_query():
+    from scipy.spatial import cKDTree
+
+    from lazyrig.mesh.symmetry import _query
+
+    rng = np.random.default_rng(4)
+    v = rng.random((3000, 3))
+    tree = cKDTree(v)
+    points = rng.random((1000, 3))
+    known = (3, points[::3].copy(), tree.query(points[::3]))
+    for (a, b) in zip(_query(tree, points, known), tree.query(points)):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    other = (3, points[::3] + 1e-9, known[2])  # other points: not reused
+    assert np.array_equal(_query(tree, points, other)[0], tree.query(points)[0])

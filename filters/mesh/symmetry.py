@@ -67,10 +67,26 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return n / np.maximum(norm_rows(n)[:, None], 1e-300)
 
 
-def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points: np.ndarray, edge: float) -> np.ndarray:
+def _query(tree: "cKDTree", points: np.ndarray, known: tuple | None) -> tuple[np.ndarray, np.ndarray]:
+    """tree.query(points); with `known` = (step, some points, their query), the rows ::step
+    taken from it when they are those very points (a point's answer is its own)."""
+    if known is None or not np.array_equal(points[:: known[0]], known[1]):
+        return tree.query(points)
+    step, _, (k_dist, k_idx) = known
+    rest = np.ones(len(points), dtype=bool)
+    rest[::step] = False
+    dist, idx = np.empty(len(points)), np.empty(len(points), dtype=k_idx.dtype)
+    dist[::step], idx[::step] = k_dist, k_idx
+    dist[rest], idx[rest] = tree.query(points[rest])
+    return dist, idx
+
+
+def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points: np.ndarray, edge: float,
+                     known: tuple | None = None) -> np.ndarray:
     """Distance of `points` to the surface, tessellation-free: to the tangent plane of the
-    nearest vertex when that vertex is within two edge lengths, else to the vertex."""
-    dist, idx = tree.query(points)
+    nearest vertex when that vertex is within two edge lengths, else to the vertex
+    (`known`: see _query)."""
+    dist, idx = _query(tree, points, known)
     plane = np.abs(np.einsum("ij,ij->i", points - v[idx], normals[idx]))
     return np.where(dist <= 2.0 * edge, plane, dist)
 
@@ -94,8 +110,11 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     offset = float(np.median(v[:, 0]))
     plane = MirrorPlane(normal, offset, np.inf, False)
     dist = np.zeros(len(sample))
+    known = None
     for _ in range(TOL.symmetry_steps):
-        dist, idx = tree.query(plane.reflect(sample))
+        reflected = plane.reflect(sample)
+        dist, idx = tree.query(reflected)
+        known = (step, reflected, (dist, idx))  # the last pairing: reused below when the plane stayed
         partner = v[idx]
         keep = dist <= TOL.pair_outlier * max(float(np.median(dist)), 1e-9)
         diff = (sample - partner)[keep]
@@ -115,7 +134,7 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     normals = _vertex_normals(v, f)
     # With the limbs, every vertex is measured; the sample's rows of that are its own
     # measurement (each reflected point is paired on its own).
-    every = surface_distance(v, normals, tree, plane.reflect(v), edge) if limb_points else None
+    every = surface_distance(v, normals, tree, plane.reflect(v), edge, known) if limb_points else None
     off = (every[::step] if limb_points else surface_distance(v, normals, tree, plane.reflect(sample), edge)) > TOL.off_mirror
     residual = float(off.mean())
     limbs = {}
