@@ -244,8 +244,8 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     start_node, end_node, n_nodes = _nodes(seg, quantum)
     g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
     n_comp, label = g.n_comp, g.label
-    p0 = g.node_pos[g.a]
-    p1 = g.node_pos[g.b]
+    p0 = np.take(g.node_pos, g.a, axis=0)
+    p1 = np.take(g.node_pos, g.b, axis=0)
     perim, cent, area, radius = _measure(p0, p1, label, n_comp, seg.normal)
     comp_plane = np.zeros(n_comp, dtype=np.int64)
     comp_plane[label] = g.node_plane[g.a]
@@ -267,7 +267,7 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     np.cumsum(np.bincount(l_sorted, minlength=n_comp), out=face_ptr[1:])
     fields = dict(plane=comp_plane[order], offset=seg.offsets[comp_plane[order]], centroid=cent[order],
                   radius=radius[order], perimeter=perim[order], area=area[order], closed=g.closed[order],
-                  face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=p0[sort_seg], seg_p1=p1[sort_seg],
+                  face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=np.take(p0, sort_seg, axis=0), seg_p1=np.take(p1, sort_seg, axis=0),
                   sealed=g.sealed[order])
     return Loops(normal=seg.normal, outer=outer_mask(Loops(normal=seg.normal, **fields)), **fields)
 
@@ -292,8 +292,8 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     start_node, end_node, n_nodes = _nodes(seg, None)
     g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
     arc_cut = g.node_plane[g.a]
-    p0, p1 = g.node_pos[g.a], g.node_pos[g.b]
-    perim, cent, area, radius = _measure(p0, p1, g.label, g.n_comp, np.array(normals)[arc_cut])
+    p0, p1 = np.take(g.node_pos, g.a, axis=0), np.take(g.node_pos, g.b, axis=0)
+    perim, cent, area, radius = _measure(p0, p1, g.label, g.n_comp, np.take(np.array(normals), arc_cut, axis=0))
     comp_cut = np.zeros(g.n_comp, dtype=np.int64)
     comp_cut[g.label] = arc_cut
     first = np.searchsorted(comp_cut, np.arange(k_cuts + 1))  # a cut's components are consecutive
@@ -311,7 +311,7 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     f_sorted = g.face[sort_seg][real]
     face_ptr = np.zeros(g.n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label[sort_seg][real], minlength=g.n_comp), out=face_ptr[1:])
-    sp0, sp1 = p0[sort_seg], p1[sort_seg]
+    sp0, sp1 = np.take(p0, sort_seg, axis=0), np.take(p1, sort_seg, axis=0)
     out = []
     for k in range(k_cuts):
         lo, hi = first[k], first[k + 1]

@@ -114,10 +114,11 @@ def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:
     count = stop - start
     owner = np.repeat(np.arange(len(rows)), count)
     seg = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count) + np.repeat(start, count)
-    a, b = loops.seg_p0[seg], loops.seg_p1[seg]
+    a, b = np.take(loops.seg_p0, seg, axis=0), np.take(loops.seg_p1, seg, axis=0)
     ay, by, qy = a @ w, b @ w, py[owner]
     crosses = (ay > qy) != (by > qy)
-    a, b, owner, ay, by, qy = a[crosses], b[crosses], owner[crosses], ay[crosses], by[crosses], qy[crosses]
+    a, b = np.compress(crosses, a, axis=0), np.compress(crosses, b, axis=0)
+    owner, ay, by, qy = owner[crosses], ay[crosses], by[crosses], qy[crosses]
     t = (qy - ay) / (by - ay)
     ax = a @ u
     xi = ax + t * (b @ u - ax)
@@ -172,7 +173,7 @@ def outer_mask(loops) -> np.ndarray:
     c, big = c[larger], big[larger]
     if len(c) == 0:
         return outer
-    near = norm_rows(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]
+    near = norm_rows(np.take(loops.centroid, c, axis=0) - np.take(loops.centroid, big, axis=0)) < TOL.nested_loop * loops.radius[big]
     outer[c[near]] = False
     u, w = plane_basis(loops.normal)
     cu, cw = loops.centroid @ u, loops.centroid @ w

@@ -250,11 +250,11 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     ok &= (faces >= 0).all(axis=1) & (faces < len(vertices)).all(axis=1)
-    faces = faces[ok]
+    faces = np.compress(ok, faces, axis=0)
     used = np.zeros(len(vertices), dtype=bool)
     used[faces.ravel()] = True
     remap = np.cumsum(used) - 1
-    return np.asarray(vertices, dtype=np.float64)[used], remap[faces]
+    return np.compress(used, np.asarray(vertices, dtype=np.float64), axis=0), np.take(remap, faces)
 
 
 def _read_plain(data: bytes | None) -> tuple[np.ndarray, np.ndarray, int] | None:

@@ -105,7 +105,7 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     faces = indices.reshape(-1, 3) - 1
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
-    return vertices.reshape(-1, POSITION_COLUMNS), faces[~repeated]
+    return vertices.reshape(-1, POSITION_COLUMNS), np.compress(~repeated, faces, axis=0)
 
 
 def _merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -113,14 +113,14 @@ def _merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[
     the faces that then repeat a vertex are removed; vertex order kept."""
     key = vertices + 0.0  # -0.0 + 0.0 is +0.0, so the two zeros group together as vcglib's == does
     order = np.lexsort(key.T[::-1])  # stable: equal positions stay in vertex order
-    ranked = key[order]
+    ranked = np.take(key, order, axis=0)
     new_group = np.concatenate([[True], (ranked[1:] != ranked[:-1]).any(axis=1)])
     first_of_group = order[np.flatnonzero(new_group)]
     target = np.empty(len(key), dtype=np.int64)
     target[order] = first_of_group[np.cumsum(new_group) - 1]
-    faces = target[faces]
+    faces = np.take(target, faces)
     ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    return vertices, faces[ok]
+    return vertices, np.compress(ok, faces, axis=0)
 
 
 def _has_duplicate_faces(faces: np.ndarray, n_vertices: int) -> bool:
@@ -135,12 +135,12 @@ def _has_duplicate_faces(faces: np.ndarray, n_vertices: int) -> bool:
 def _drop_null_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """vcglib RemoveZeroAreaFace: faces whose doubled area sqrt(x*x + y*y + z*z) of the cross
     product (p1 - p0) ^ (p2 - p0) is 0, computed in vcglib's operation order."""
-    p0, p1, p2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    p0, p1, p2 = (np.take(vertices, faces[:, i], axis=0) for i in range(3))
     a, b = p1 - p0, p2 - p0
     cx = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
     cy = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     cz = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return faces[(cx * cx + cy * cy + cz * cz) > 0.0]
+    return np.compress((cx * cx + cy * cy + cz * cz) > 0.0, faces, axis=0)
 
 
 def clean_like_meshlab(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

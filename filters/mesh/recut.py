@@ -37,7 +37,7 @@ class Mesh:
         from scipy.spatial import cKDTree  # here: a cached rig imports this module, never builds one
 
         cent = face_centres(v, f)
-        reach = float(norm_rows(v[f] - cent[:, None]).max()) if len(f) else 0.0
+        reach = float(norm_rows(np.take(v, f, axis=0) - cent[:, None]).max()) if len(f) else 0.0
         return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)
 
 

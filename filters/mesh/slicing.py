@@ -82,9 +82,9 @@ def slice_planes(
     if offsets.size > 1 and np.any(np.diff(offsets) < 0):
         raise ValueError("offsets must be ascending")
     face_ids = None if face_subset is None else np.asarray(face_subset, dtype=np.int64)
-    f = f_all if face_ids is None else f_all[face_ids]
+    f = f_all if face_ids is None else np.take(f_all, face_ids, axis=0)
     s = v @ n
-    sf = s[f]  # (F, 3)
+    sf = np.take(s, f)  # (F, 3); np.take: a plain gather, faster than indexing
     lo, hi = _plane_range(offsets, sf)
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
@@ -96,7 +96,7 @@ def slice_planes(
     starts = np.cumsum(counts) - counts
     plane = lo[rep] + (np.arange(total) - starts[rep])
     d = offsets[plane]
-    up = sf[rep] >= d[:, None]
+    up = np.take(sf, rep, axis=0) >= d[:, None]
     code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]
     face = rep if face_ids is None else face_ids[rep]
     return _segments_from(v, n, offsets, _corners(f, sf, rep, code, d), face, plane.astype(np.int64))
@@ -109,8 +109,8 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     offsets = np.array([float(offset)])
     d = offsets[0]
     face_ids = np.asarray(face_subset, dtype=np.int64)
-    f = faces[face_ids]
-    sf = (vertices @ n)[f]  # all vertices at once: cheaper than gathering the subset's corners first
+    f = np.take(faces, face_ids, axis=0)
+    sf = np.take(vertices @ n, f)  # all vertices at once: cheaper than gathering the subset's corners first
     up = sf >= d
     code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]  # elementwise: cheaper than axis sums
     rep = np.flatnonzero(_CROSSES[code])  # a plane in (min, max]: some corner above, some below
@@ -130,8 +130,8 @@ def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: 
     d_cut = np.array([float(d) for d in offsets])
     counts = np.array([len(s) for s in subsets], dtype=np.int64)
     face_ids = np.concatenate([np.asarray(s, dtype=np.int64) for s in subsets])
-    f = faces[face_ids]
-    sf = np.concatenate([(vertices @ n)[f[lo:hi]] for n, lo, hi in zip(units, np.cumsum(counts) - counts, np.cumsum(counts))])
+    f = np.take(faces, face_ids, axis=0)
+    sf = np.concatenate([np.take(vertices @ n, f[lo:hi]) for n, lo, hi in zip(units, np.cumsum(counts) - counts, np.cumsum(counts))])
     cut = np.repeat(np.arange(len(units)), counts)
     d = d_cut[cut]
     up = sf >= d[:, None]
@@ -160,9 +160,9 @@ def _segments_from(v, n, offsets, corners: tuple, face, plane: np.ndarray | None
     to edge a-c, which orients them by the face's vertex order (equivalent to (p1 - p0) x n .
     face normal > 0 but also defined for zero-length segments where a vertex lies on the plane)."""
     a, b, c, sa, sb, sc = corners
-    pa = v[a]
-    p0 = pa + (sa / (sa - sb))[:, None] * (v[b] - pa)  # on edge a-b
-    p1 = pa + (sa / (sa - sc))[:, None] * (v[c] - pa)  # on edge a-c
+    pa = np.take(v, a, axis=0)
+    p0 = pa + (sa / (sa - sb))[:, None] * (np.take(v, b, axis=0) - pa)  # on edge a-b
+    p1 = pa + (sa / (sa - sc))[:, None] * (np.take(v, c, axis=0) - pa)  # on edge a-c
     nv = np.int64(len(v))
     e0 = np.minimum(a, b) * nv + np.maximum(a, b)
     e1 = np.minimum(a, c) * nv + np.maximum(a, c)

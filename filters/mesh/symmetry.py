@@ -60,8 +60,8 @@ class MirrorPlane:
 
 def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals."""
-    a = v[f[:, 0]]
-    fn = cross_rows(v[f[:, 1]] - a, v[f[:, 2]] - a)  # area-weighted
+    a = np.take(v, f[:, 0], axis=0)
+    fn = cross_rows(np.take(v, f[:, 1], axis=0) - a, np.take(v, f[:, 2], axis=0) - a)  # area-weighted
     idx = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])  # np.add.at's order (corner 0 of every face, then 1, 2)
     n = np.stack([np.bincount(idx, weights=np.tile(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
     return n / np.maximum(norm_rows(n)[:, None], 1e-300)
@@ -87,7 +87,7 @@ def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points
     nearest vertex when that vertex is within two edge lengths, else to the vertex
     (`known`: see _query)."""
     dist, idx = _query(tree, points, known)
-    plane = np.abs(np.einsum("ij,ij->i", points - v[idx], normals[idx]))
+    plane = np.abs(np.einsum("ij,ij->i", points - np.take(v, idx, axis=0), np.take(normals, idx, axis=0)))
     return np.where(dist <= 2.0 * edge, plane, dist)
 
 
@@ -115,9 +115,9 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         reflected = plane.reflect(sample)
         dist, idx = tree.query(reflected)
         known = (step, reflected, (dist, idx))  # the last pairing: reused below when the plane stayed
-        partner = v[idx]
+        partner = np.take(v, idx, axis=0)
         keep = dist <= TOL.pair_outlier * max(float(np.median(dist)), 1e-9)
-        diff = (sample - partner)[keep]
+        diff = np.compress(keep, sample - partner, axis=0)
         diff[:, 1] = 0.0  # the plane of a standing body is vertical
         _, _, vt = np.linalg.svd(diff, full_matrices=False)
         n = vt[0] if vt[0] @ normal >= 0 else -vt[0]
@@ -125,12 +125,12 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         if np.linalg.norm(n) < 1e-9:
             break
         n = n / np.linalg.norm(n)
-        mid = 0.5 * (sample + partner)[keep]
+        mid = 0.5 * np.compress(keep, sample + partner, axis=0)
         refit = MirrorPlane(n, float(np.mean(mid @ n)), np.inf, False)
         if np.array_equal(refit.normal, plane.normal) and refit.offset == plane.offset:
             break  # a fixed point: every further step would pair and refit exactly the same
         plane = refit
-    edge = float(np.median(norm_rows(v[f[:, 0]] - v[f[:, 1]]))) if len(f) else 0.0
+    edge = float(np.median(norm_rows(np.take(v, f[:, 0], axis=0) - np.take(v, f[:, 1], axis=0)))) if len(f) else 0.0
     normals = _vertex_normals(v, f)
     # With the limbs, every vertex is measured; the sample's rows of that are its own
     # measurement (each reflected point is paired on its own).

@@ -48,7 +48,7 @@ def average(a, weights, axis: int | None = None):
 
 def face_centres(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """v[f].mean(axis=1): the corners summed in order, then divided by 3 (the same bits)."""
-    return (v[f[:, 0]] + v[f[:, 1]] + v[f[:, 2]]) / 3.0
+    return (np.take(v, f[:, 0], axis=0) + np.take(v, f[:, 1], axis=0) + np.take(v, f[:, 2], axis=0)) / 3.0
 
 
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -64,5 +64,5 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Area of each triangle (the same bits as half the norm of np.cross of two edges)."""
-    a = v[f[:, 0]]
-    return 0.5 * norm_rows(cross_rows(v[f[:, 1]] - a, v[f[:, 2]] - a))
+    a = np.take(v, f[:, 0], axis=0)
+    return 0.5 * norm_rows(cross_rows(np.take(v, f[:, 1], axis=0) - a, np.take(v, f[:, 2], axis=0) - a))
