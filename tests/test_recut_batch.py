@@ -178,3 +178,49 @@ def test_query_with_known_rows_equals_a_full_query():
         assert a.dtype == b.dtype and np.array_equal(a, b)
     other = (3, points[::3] + 1e-9, known[2])  # other points: not reused
     assert np.array_equal(_query(tree, points, other)[0], tree.query(points)[0])
+
+
+def _follow_reference(loops, prev, ids, reach, prefer_large=False, centre=None):
+    """tubes.follow as it was: the containment test on every loop of the level."""
+    from lazyrig.mesh.inloop import loops_holding
+    from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+    from lazyrig.mesh.vec import norm, norm_rows
+
+    if len(ids) == 0:
+        return None
+    p = loops.centroid[prev] if centre is None else centre
+    inside = loops_holding(loops, ids, p)
+    if inside:
+        best = min(inside, key=lambda c: norm(loops.centroid[c] - p))
+        if norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
+            return int(best)
+    d = norm_rows(loops.centroid[ids] - p)
+    if prefer_large:
+        rel = np.where(d <= reach, d / (loops.radius[ids] + loops.radius[prev] + 1e-9), np.inf)
+        i = int(np.argmin(rel))
+        return int(ids[i]) if np.isfinite(rel[i]) else None
+    i = int(np.argmin(d))
+    return int(ids[i]) if d[i] <= reach else None
+
+
+def test_follow_tests_containment_only_near_and_finds_the_same_loop():
+    from lazyrig.mesh.contours import join_loops
+    from lazyrig.mesh.slicing import slice_planes
+    from lazyrig.mesh.tubes import follow, level_index
+
+    v, f = holed_torus()
+    offsets = np.linspace(-3.9, 3.9, 40)
+    loops = join_loops(slice_planes(v, f, [1.0, 0.0, 0.0], offsets), gap_tol=0.05)
+    levels = level_index(loops, len(offsets))
+    rng = np.random.default_rng(12)
+    found = 0
+    for _ in range(400):
+        k = int(rng.integers(1, len(offsets)))
+        prev = int(rng.integers(0, loops.n))
+        reach = float(rng.uniform(0.05, 3.0))
+        centre = rng.uniform(-4, 4, 3) if rng.random() < 0.5 else None
+        large = bool(rng.random() < 0.5)
+        got = follow(loops, prev, levels[k], reach, large, centre)
+        assert got == _follow_reference(loops, prev, levels[k], reach, large, centre)
+        found += got is not None
+    assert found > 50

@@ -10,6 +10,8 @@ from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import median, norm, norm_rows
 
+NEAR_MARGIN = 1.0 + 1e-9  # not tuning: covers the last-bit difference between two ways of computing a norm
+
 
 def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
     """Loops of the planes n . x = lo + spacing/2, ... below hi (holes bridged), and their offsets."""
@@ -36,12 +38,15 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     if len(ids) == 0:
         return None
     p = loops.centroid[prev] if centre is None else centre
-    inside = loops_holding(loops, ids, p)
+    d = norm_rows(np.take(loops.centroid, ids, axis=0) - p)
+    # Only loops about within contain_reach x reach can be the one returned: the containment
+    # test runs on those (a margin over the row norms, the decision by norm as before).
+    near = np.asarray(ids)[d <= TOL.contain_reach * reach * NEAR_MARGIN]
+    inside = loops_holding(loops, near, p) if len(near) else []
     if inside:
         best = min(inside, key=lambda c: norm(loops.centroid[c] - p))
         if norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
             return int(best)
-    d = norm_rows(loops.centroid[ids] - p)
     if prefer_large:  # the torso: relative distance, so a small part nearby does not win
         rel = np.where(d <= reach, d / (loops.radius[ids] + loops.radius[prev] + 1e-9), np.inf)
         i = int(np.argmin(rel))
