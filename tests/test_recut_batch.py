@@ -224,3 +224,25 @@ def test_follow_tests_containment_only_near_and_finds_the_same_loop():
         assert got == _follow_reference(loops, prev, levels[k], reach, large, centre)
         found += got is not None
     assert found > 50
+
+
+@pytest.mark.parametrize("collide", [False, True])
+def test_duplicate_vertices_grouped_by_hash_as_by_lexsort(monkeypatch, collide):
+    import lazyrig.mesh.obj_plain as obj_plain
+
+    rng = np.random.default_rng(int(collide))
+    v = rng.integers(-3, 4, (3000, 3)).astype(np.float64) * 0.5  # many equal positions
+    v[rng.random(3000) < 0.1, 0] = -0.0  # signed zeros equal +0
+    faces = rng.integers(0, len(v), (6000, 3))
+    if collide:  # every row one hash: the lexsort path
+        monkeypatch.setattr(obj_plain, "_HASH", np.zeros(3, dtype=np.int64))
+    _, got = obj_plain._merge_duplicate_vertices(v, faces)
+    key = v + 0.0
+    order = np.lexsort(key.T[::-1])
+    ranked = key[order]
+    new_group = np.concatenate([[True], (ranked[1:] != ranked[:-1]).any(axis=1)])
+    target = np.empty(len(v), dtype=np.int64)
+    target[order] = order[np.flatnonzero(new_group)][np.cumsum(new_group) - 1]
+    ref = target[faces]
+    ref = ref[(ref[:, 0] != ref[:, 1]) & (ref[:, 1] != ref[:, 2]) & (ref[:, 0] != ref[:, 2])]
+    assert np.array_equal(got, ref) and len(got) < len(faces)

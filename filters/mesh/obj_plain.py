@@ -21,6 +21,7 @@ _VERTEX_BYTES = b"0123456789+-.eE \t\r\nv"  # file format: every byte a plain ve
 _FACE_BYTES = b"0123456789/ \t\r\nf"  # file format: every byte a plain face line may hold
 POSITION_COLUMNS = 3  # file format: x y z
 _INT32_BYTES = 2**31 - 1  # not tuning: below this many bytes a running count fits int32
+_HASH = np.array([-7046029254386353131, -4658895280553007687, 7640891576956012809], dtype=np.int64)  # not tuning: odd mixing constants
 _KEY_LIMIT = 2_000_000  # not tuning: V**3 stays within int64 below this many vertices
 
 
@@ -108,13 +109,30 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     return vertices.reshape(-1, POSITION_COLUMNS), np.compress(~repeated, faces, axis=0)
 
 
+def _grouped_by_hash(key: np.ndarray):
+    """(order, rows in that order, group starts) with equal rows of `key` (finite, zeros of one
+    sign: equal values have equal bits) consecutive and in row order, by a stable sort of one
+    64-bit hash of each row's bits; (None, None, None) when two different rows share a hash."""
+    bits = key.view(np.int64)
+    h = (bits[:, 0] * _HASH[0]) ^ (bits[:, 1] * _HASH[1]) ^ (bits[:, 2] * _HASH[2])
+    order = np.argsort(h, kind="stable")
+    ranked, hs = np.take(key, order, axis=0), np.take(h, order)
+    same_hash = hs[1:] == hs[:-1]
+    differ = (ranked[1:] != ranked[:-1]).any(axis=1)
+    if (same_hash & differ).any():
+        return None, None, None
+    return order, ranked, np.concatenate([[True], ~same_hash])
+
+
 def _merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """vcglib RemoveDuplicateVertex: equal positions (-0 equals 0) become the first of them, and
     the faces that then repeat a vertex are removed; vertex order kept."""
-    key = vertices + 0.0  # -0.0 + 0.0 is +0.0, so the two zeros group together as vcglib's == does
-    order = np.lexsort(key.T[::-1])  # stable: equal positions stay in vertex order
-    ranked = np.take(key, order, axis=0)
-    new_group = np.concatenate([[True], (ranked[1:] != ranked[:-1]).any(axis=1)])
+    key = np.ascontiguousarray(vertices + 0.0)  # -0.0 + 0.0 is +0.0, so the two zeros group together as vcglib's == does
+    order, ranked, new_group = _grouped_by_hash(key)
+    if order is None:  # two positions share a hash: group by sorting the coordinates
+        order = np.lexsort(key.T[::-1])  # stable: equal positions stay in vertex order
+        ranked = np.take(key, order, axis=0)
+        new_group = np.concatenate([[True], (ranked[1:] != ranked[:-1]).any(axis=1)])
     first_of_group = order[np.flatnonzero(new_group)]
     target = np.empty(len(key), dtype=np.int64)
     target[order] = first_of_group[np.cumsum(new_group) - 1]
