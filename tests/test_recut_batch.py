@@ -246,3 +246,22 @@ def test_duplicate_vertices_grouped_by_hash_as_by_lexsort(monkeypatch, collide):
     ref = target[faces]
     ref = ref[(ref[:, 0] != ref[:, 1]) & (ref[:, 1] != ref[:, 2]) & (ref[:, 0] != ref[:, 2])]
     assert np.array_equal(got, ref) and len(got) < len(faces)
+
+
+def test_one_loop_section_measure_equals_np_average():
+    from types import SimpleNamespace
+
+    from lazyrig.mesh.march import _measure
+
+    rng = np.random.default_rng(21)
+    for _ in range(500):
+        n = 4
+        loops = SimpleNamespace(centroid=rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 2), radius=rng.random(n),
+                                perimeter=np.where(rng.random(n) < 0.2, 0.0, rng.random(n) * 3))
+        loops.centroid[0, 1] = -0.0
+        i, j = int(rng.integers(0, n)), int(rng.integers(0, n))
+        c, r = _measure(loops, i, [j])
+        w = loops.perimeter[[j]]
+        c_ref = np.average(loops.centroid[[j]], axis=0, weights=w) if w.sum() > 0 else loops.centroid[i]
+        r_ref = float(np.average(loops.radius[[j]], weights=w)) if w.sum() > 0 else float(loops.radius[i])
+        assert np.array_equal(c, c_ref) and np.array_equal(np.signbit(c), np.signbit(c_ref)) and r == r_ref

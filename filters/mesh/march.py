@@ -63,6 +63,12 @@ def _nearest_sections(loops: Loops, pred: np.ndarray, r_ref: float, combine: boo
 
 def _measure(loops: Loops, i: int, chosen: list) -> tuple[np.ndarray, float]:
     """Centre and radius of the chosen loops as one section (perimeter-weighted)."""
+    if len(chosen) == 1:  # one loop: np.average's steps on one weight, (0 + x p) / (0 + p), without its overhead
+        j = chosen[0]
+        p = loops.perimeter[j]
+        if p > 0:
+            return (loops.centroid[j] * p + 0.0) / p, float((loops.radius[j] * p + 0.0) / p)
+        return loops.centroid[i], float(loops.radius[i])
     w = loops.perimeter[chosen]
     c = average(loops.centroid[chosen], w, axis=0) if w.sum() > 0 else loops.centroid[i]
     r = float(average(loops.radius[chosen], w)) if w.sum() > 0 else float(loops.radius[i])
