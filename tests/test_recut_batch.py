@@ -265,3 +265,14 @@ def test_one_loop_section_measure_equals_np_average():
         c_ref = np.average(loops.centroid[[j]], axis=0, weights=w) if w.sum() > 0 else loops.centroid[i]
         r_ref = float(np.average(loops.radius[[j]], weights=w)) if w.sum() > 0 else float(loops.radius[i])
         assert np.array_equal(c, c_ref) and np.array_equal(np.signbit(c), np.signbit(c_ref)) and r == r_ref
+
+
+def test_row_norms_of_two_columns_equal_numpys():
+    from lazyrig.mesh.vec import norm_rows
+
+    rng = np.random.default_rng(3)
+    for scale in (1e-6, 1.0, 1e5):
+        x = rng.normal(size=(20000, 3)) * scale
+        x[::5, 0] = -0.0
+        assert np.array_equal(norm_rows(x[:, [0, 2]]), np.linalg.norm(x[:, [0, 2]], axis=1))
+        assert np.array_equal(norm_rows(x[:, :2]), np.linalg.norm(x[:, :2], axis=1))

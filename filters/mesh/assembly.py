@@ -14,6 +14,7 @@ from lazyrig.mesh.march import Mesh, pca_dir
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, central_point_at, trunk_centres
+from lazyrig.mesh.vec import norm_rows
 
 
 @dataclass
@@ -83,8 +84,8 @@ def foot_points(mesh: Mesh, ankle: np.ndarray, other_ankle: np.ndarray) -> list[
     """Centres of the foot, cut front to back below the ankle (synthetic candidates)."""
     v, f = mesh.v, mesh.f
     fc = mesh.centres if mesh.centres is not None else v[f].mean(axis=1)
-    reach = np.linalg.norm((fc - ankle)[:, [0, 2]], axis=1)
-    mine = reach < np.linalg.norm((fc - other_ankle)[:, [0, 2]], axis=1)
+    reach = norm_rows((fc - ankle)[:, [0, 2]])  # np.linalg.norm(axis=1)'s bits, without its slow reduction over two
+    mine = reach < norm_rows((fc - other_ankle)[:, [0, 2]])
     sel = np.flatnonzero(mine & (fc[:, 1] < ankle[1]) & (reach < TOL.foot_max_reach))
     if sel.size == 0:
         return []

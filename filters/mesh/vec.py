@@ -16,6 +16,8 @@ def norm_rows(x: np.ndarray) -> np.ndarray:
     sq = x * x
     if x.shape[-1:] == (3,):  # the sum in the reduction's order, ((x0 + x1) + x2), without its per-row overhead
         return np.sqrt(sq[..., 0] + sq[..., 1] + sq[..., 2])
+    if x.shape[-1:] == (2,):  # (x0 + x1): a reduction over two is many times slower
+        return np.sqrt(sq[..., 0] + sq[..., 1])
     return np.sqrt(np.add.reduce(sq, axis=-1))
 
 
