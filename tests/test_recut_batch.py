@@ -276,3 +276,16 @@ def test_row_norms_of_two_columns_equal_numpys():
         x[::5, 0] = -0.0
         assert np.array_equal(norm_rows(x[:, [0, 2]]), np.linalg.norm(x[:, [0, 2]], axis=1))
         assert np.array_equal(norm_rows(x[:, :2]), np.linalg.norm(x[:, :2], axis=1))
+
+
+def test_duplicate_faces_found_as_by_sorting_rows():
+    from lazyrig.mesh.obj_plain import _has_duplicate_faces
+
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        n = int(rng.integers(3, 60))
+        faces = np.array([rng.choice(n, 3, replace=False) for _ in range(int(rng.integers(1, 40)))])
+        ref = len(np.unique(np.sort(faces, axis=1), axis=0)) != len(faces)
+        assert _has_duplicate_faces(faces, n) == ref
+        twin = np.vstack([faces, faces[-1][::-1]])  # the same face, the other way round
+        assert _has_duplicate_faces(twin, n)

@@ -249,7 +249,8 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     """Drop faces with repeated or out-of-range indices and unreferenced vertices (pure numpy)."""
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    ok &= (faces >= 0).all(axis=1) & (faces < len(vertices)).all(axis=1)
+    inside = (faces >= 0) & (faces < len(vertices))
+    ok &= inside[:, 0] & inside[:, 1] & inside[:, 2]  # .all(axis=1), column by column (a reduction over three is slow)
     faces = np.compress(ok, faces, axis=0)
     used = np.zeros(len(vertices), dtype=bool)
     used[faces.ravel()] = True

@@ -118,7 +118,8 @@ def _grouped_by_hash(key: np.ndarray):
     order = np.argsort(h, kind="stable")
     ranked, hs = np.take(key, order, axis=0), np.take(h, order)
     same_hash = hs[1:] == hs[:-1]
-    differ = (ranked[1:] != ranked[:-1]).any(axis=1)
+    ne = ranked[1:] != ranked[:-1]
+    differ = ne[:, 0] | ne[:, 1] | ne[:, 2]  # .any(axis=1), column by column (a reduction over three is slow)
     if (same_hash & differ).any():
         return None, None, None
     return order, ranked, np.concatenate([[True], ~same_hash])
@@ -143,10 +144,12 @@ def _merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[
 
 def _has_duplicate_faces(faces: np.ndarray, n_vertices: int) -> bool:
     """Two faces on the same three vertices, in any order."""
-    triples = np.sort(faces, axis=1)
     if n_vertices < _KEY_LIMIT:  # one int64 key per face: a 1-D sort instead of a row sort
-        key = np.sort((triples[:, 0] * n_vertices + triples[:, 1]) * n_vertices + triples[:, 2])
+        a, b, c = faces[:, 0], faces[:, 1], faces[:, 2]
+        lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+        key = np.sort((lo * n_vertices + (a + b + c - lo - hi)) * n_vertices + hi)  # the sorted triple, column-wise
         return bool((key[1:] == key[:-1]).any())  # a repeated key (numpy's sort: faster than np.unique's hashing)
+    triples = np.sort(faces, axis=1)
     return len(np.unique(triples, axis=0)) != len(triples)
 
 
