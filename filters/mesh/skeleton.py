@@ -238,12 +238,14 @@ def place_shoulders(mesh: Mesh, arms: dict, spine_x: float) -> tuple[dict, list]
     return shoulders, angles
 
 
-def body_heights(v, f, crotch_y: float, shoulders: dict) -> BodyHeights:
+def body_heights(v, f, crotch_y: float, shoulders: dict, centres: np.ndarray | None = None) -> BodyHeights:
     """Step 3b: neck at the shoulders' mean height; root at the surface centroid's height,
-    kept in the lower half of crotch..neck for short torsos (robots, chibi figures)."""
+    kept in the lower half of crotch..neck for short torsos (robots, chibi figures);
+    `centres`: face_centres(v, f) when the caller has them."""
     neck_y = float(np.mean([shoulders[s][1] for s in (1, -1)]))
     areas = face_areas(v, f)
-    centroid_y = float((areas * face_centres(v, f)[:, 1]).sum() / max(areas.sum(), 1e-300))
+    centres = face_centres(v, f) if centres is None else centres
+    centroid_y = float((areas * centres[:, 1]).sum() / max(areas.sum(), 1e-300))
     if neck_y < crotch_y + TOL.neck_min_above_crotch:
         raise Refusal("the arms join the body below the hips")
     root_y = float(np.clip(centroid_y, crotch_y + TOL.root_min_above_crotch,
@@ -253,7 +255,7 @@ def body_heights(v, f, crotch_y: float, shoulders: dict) -> BodyHeights:
 
 def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0, mesh: Mesh | None = None) -> tuple[Built, ContourStore]:
     """Legs, arms, spine and head chains in the final working frame (see module docstring);
-    `mesh`: the working mesh with its trees, when the caller has built them."""
+    `mesh`: Mesh.build(v, f) (its trees and face centres), when the caller has built it."""
     store = ContourStore()
     store.add_loops(fam.loops, 0)
     mesh = Mesh.build(v, f) if mesh is None else mesh
@@ -267,7 +269,7 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0, mesh: Mesh | None
     check_arms_not_folded(arms)
     check_plausible(arms, legs, shoulders, angles)
     check_hands_found(arms, angles, crotch_y)
-    heights = body_heights(v, f, crotch_y, shoulders)
+    heights = body_heights(v, f, crotch_y, shoulders, mesh.centres)
     b, chains = assemble(mesh, fam, arms, legs, shoulders, heights)
     positions, radius = np.array(b.positions), np.array(b.radius)
     extra = find_extra_limbs(v, f, positions, radius, chains, {"crotch_y": heights.crotch_y, "root_y": heights.root_y,
