@@ -4,20 +4,28 @@ time-per-face ratio and the issue-15 targets (27k <= 0.15 s, 428k <= 2 s), and w
 the top cProfile entries of one more run per body.
 
 usage: python bench/bench_prepare.py [REPEATS] [--profile [N]] [--bodies a,b,...]
+       python bench/bench_prepare.py --dump DIR      (every shared body's PreparedMesh, pickled)
+       python bench/bench_prepare.py --compare REF NEW   (two dumps, array for array, exactly)
 Bodies are shared-data mesh names (meshes/ or meshes_to_fit/); the first two listed are the
 small and the dense body of the ratio. Wall times include waiting for a shared CPU; cpu is
-this process's CPU seconds (time.process_time), the figure to compare on a loaded machine."""
+this process's CPU seconds (time.process_time), the figure to compare on a loaded machine.
+--dump with another tree's package first on PYTHONPATH (a directory holding `lazyrig` ->
+that tree's filters/) dumps that tree; --compare then shows a speed change kept every bit."""
 from __future__ import annotations
 
 import argparse
 import cProfile
+import dataclasses
 import io
 import os
+import pickle
 import pstats
 import resource
 import time
 import tracemalloc
 from pathlib import Path
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
@@ -83,13 +91,80 @@ def profile(name: str, top: int) -> None:
     print("\n".join(lines[start : start + top + 1]).replace(str(REPO) + "/", ""))
 
 
+def flatten(obj, prefix: str = "", out: dict | None = None) -> dict:
+    """A PreparedMesh as {field path: array or value}, timings left out (they always change)."""
+    out = {} if out is None else out
+    if isinstance(obj, np.ndarray):
+        out[prefix] = obj
+    elif dataclasses.is_dataclass(obj):
+        for f in dataclasses.fields(obj):
+            if f.name != "timings_s":
+                flatten(getattr(obj, f.name), f"{prefix}.{f.name}", out)
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            flatten(v, f"{prefix}[{k!r}]", out)
+    elif isinstance(obj, (list, tuple)):
+        out[prefix + ".len"] = len(obj)
+        for i, v in enumerate(obj):
+            flatten(v, f"{prefix}[{i}]", out)
+    else:
+        out[prefix] = obj
+    return out
+
+
+def dump(directory: Path) -> None:
+    """Prepare every shared body afresh and pickle its flattened PreparedMesh (or its refusal)."""
+    import lazyrig
+    from lazyrig.errors import LazyrigError
+    from lazyrig.mesh.prepare import prepare_mesh
+
+    directory.mkdir(parents=True, exist_ok=True)
+    print(f"lazyrig from {Path(lazyrig.__file__).parent}")
+    for d in BODY_DIRS:
+        for body in sorted((SHARED / d).iterdir()) if (SHARED / d).is_dir() else []:
+            if (body / "mesh.obj").exists():
+                try:
+                    got = flatten(prepare_mesh(body / "mesh.obj"))
+                except LazyrigError as exc:
+                    got = {"error": f"{type(exc).__name__}: {exc}"}
+                (directory / f"{body.name}.pkl").write_bytes(pickle.dumps(got))
+
+
+def _same(x, y) -> bool:
+    """Exactly equal: arrays in dtype, shape and every value (NaN equal to NaN), other values by ==."""
+    if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        return (isinstance(x, np.ndarray) and isinstance(y, np.ndarray) and x.dtype == y.dtype and x.shape == y.shape
+                and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"))
+    return type(x) is type(y) and (x == y or (isinstance(x, float) and x != x and y != y))
+
+
+def compare(ref: Path, new: Path) -> int:
+    """Bodies whose dumps differ in any field (printed); 0 when every shared body is equal."""
+    bad = 0
+    names = sorted(p.name for p in ref.glob("*.pkl") if (new / p.name).exists())
+    for name in names:
+        a, b = (pickle.loads((d / name).read_bytes()) for d in (ref, new))
+        diffs = [k for k in sorted(set(a) | set(b)) if k not in a or k not in b or not _same(a[k], b[k])]
+        if diffs:
+            bad += 1
+            print(f"{name[:-4]}: {len(diffs)} fields differ: {', '.join(diffs[:6])}")
+    print(f"{len(names)} bodies compared, {bad} differ")
+    return bad
+
+
 def main() -> None:
     """Time the bodies, print the ratio and targets, optionally the profiles."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("repeats", nargs="?", type=int, default=3)
     ap.add_argument("--profile", nargs="?", type=int, const=15, default=0, metavar="N")
     ap.add_argument("--bodies", default=DEFAULT_BODIES)
+    ap.add_argument("--dump", type=Path, metavar="DIR")
+    ap.add_argument("--compare", type=Path, nargs=2, metavar=("REF", "NEW"))
     args = ap.parse_args()
+    if args.dump or args.compare:
+        if args.dump:
+            dump(args.dump)
+        raise SystemExit(1 if args.compare and compare(*args.compare) else 0)
     from lazyrig.mesh.prepare import prepare_mesh  # noqa: F401  (import cost not timed)
     import pymeshlab
 
