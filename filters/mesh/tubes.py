@@ -42,11 +42,12 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     # Only loops about within contain_reach x reach can be the one returned: the containment
     # test runs on those (a margin over the row norms, the decision by norm as before).
     near = np.asarray(ids)[d <= TOL.contain_reach * reach * NEAR_MARGIN]
-    inside = loops_holding(loops, near, p) if len(near) else []
-    if inside:
-        best = min(inside, key=lambda c: norm(loops.centroid[c] - p))
-        if norm(loops.centroid[best] - p) <= TOL.contain_reach * reach:
-            return int(best)
+    # The nearest loop holding p (ties: the first in `ids`, as min() takes it): nearest first.
+    for dist, k in sorted((norm(loops.centroid[c] - p), k) for k, c in enumerate(near.tolist())):
+        if loops_holding(loops, (near[k],), p):
+            if dist <= TOL.contain_reach * reach:
+                return int(near[k])
+            break
     if prefer_large:  # the torso: relative distance, so a small part nearby does not win
         rel = np.where(d <= reach, d / (loops.radius[ids] + loops.radius[prev] + 1e-9), np.inf)
         i = int(np.argmin(rel))
