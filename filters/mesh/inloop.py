@@ -191,20 +191,30 @@ def outer_mask(loops) -> np.ndarray:
 
 
 def _outer_mask_few(loops, outer: np.ndarray) -> np.ndarray:
-    """outer_mask pair by pair (few loops: fewer array calls than forming every pair)."""
+    """outer_mask pair by pair (few loops: fewer array calls than forming every pair); each
+    loop's bounding box in the plane found once, from the same row products as loop by loop."""
     u, w = plane_basis(loops.normal)
-    cu, cw = loops.centroid @ u, loops.centroid @ w
+    cu, cw = (loops.centroid @ u).tolist(), (loops.centroid @ w).tolist()
+    plane, area, radius = loops.plane.tolist(), loops.area.tolist(), loops.radius.tolist()
+    box = None
     for c in range(loops.n):
-        same = np.flatnonzero(loops.plane == loops.plane[c])
-        for big in same[loops.area[same] > loops.area[c]]:
-            if norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]:
+        for big in [b for b in range(loops.n) if plane[b] == plane[c] and area[b] > area[c]]:
+            if norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * radius[big]:
                 outer[c] = False
                 break
-            pts = loops.seg_p0[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
-            pu, pw = pts @ u, pts @ w
-            if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
+            box = _boxes(loops, u, w) if box is None else box
+            lo_u, hi_u, lo_w, hi_w = box
+            if not (lo_u[big] <= cu[c] <= hi_u[big] and lo_w[big] <= cw[c] <= hi_w[big]):
                 continue  # cheap necessary condition for the crossing test
             if point_in_loop(loops, int(big), loops.centroid[c]):
                 outer[c] = False
                 break
     return outer
+
+
+def _boxes(loops, u: np.ndarray, w: np.ndarray) -> tuple[list, list, list, list]:
+    """Per loop, the min and max of its segments' starts along u and along w."""
+    at = loops.seg_ptr[:-1]
+    pu, pw = loops.seg_p0 @ u, loops.seg_p0 @ w
+    return (np.minimum.reduceat(pu, at).tolist(), np.maximum.reduceat(pu, at).tolist(),
+            np.minimum.reduceat(pw, at).tolist(), np.maximum.reduceat(pw, at).tolist())
