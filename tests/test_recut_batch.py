@@ -289,3 +289,33 @@ def test_duplicate_faces_found_as_by_sorting_rows():
         assert _has_duplicate_faces(faces, n) == ref
         twin = np.vstack([faces, faces[-1][::-1]])  # the same face, the other way round
         assert _has_duplicate_faces(twin, n)
+
+
+def test_lloyd_stopping_at_a_fixed_point_fits_the_same_klines(monkeypatch):
+    import lazyrig.mesh.klines as klines
+    from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+    def every_round(p, segs, min_points):
+        """_lloyd as it was: every round run."""
+        n = len(p)
+        for _ in range(TOL.kline_lloyd_rounds):
+            labels = np.argmin(klines.segment_distance(p, segs), axis=1)
+            keep = [i for i in range(len(segs)) if (labels == i).sum() >= min(min_points, n)]
+            segs = np.stack([klines._fit(p[labels == i]) for i in keep]) if keep else klines._fit(p)[None]
+        return segs, np.argmin(klines.segment_distance(p, segs), axis=1)
+
+    rng = np.random.default_rng(30)
+    chains = []
+    for _ in range(40):  # bent polylines with noise, as limb candidates are
+        turns = np.cumsum(rng.normal(size=(int(rng.integers(2, 5)), 3)), axis=0)
+        t = np.linspace(0, 1, int(rng.integers(12, 70)))[:, None]
+        idx = np.minimum((t[:, 0] * (len(turns) - 1)).astype(int), len(turns) - 2)
+        frac = t[:, 0] * (len(turns) - 1) - idx
+        chains.append(turns[idx] + frac[:, None] * (turns[idx + 1] - turns[idx]) + rng.normal(scale=0.01, size=(len(t), 3)))
+    fast = [klines.fit_klines(c, k0=max(1, len(c) // 8), tol=0.03, max_steps=20) for c in chains]
+    monkeypatch.setattr(klines, "_lloyd", every_round)
+    ref = [klines.fit_klines(c, k0=max(1, len(c) // 8), tol=0.03, max_steps=20) for c in chains]
+    for a, b in zip(fast, ref):
+        assert np.array_equal(a.segments, b.segments) and np.array_equal(a.labels, b.labels)
+        assert a.error == b.error and a.steps == b.steps
+    assert len({len(a.segments) for a in fast}) > 1

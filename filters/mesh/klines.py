@@ -86,7 +86,10 @@ def _lloyd(p: np.ndarray, segs: np.ndarray, min_points: int) -> tuple[np.ndarray
     for _ in range(TOL.kline_lloyd_rounds):
         labels = np.argmin(segment_distance(p, segs), axis=1)
         keep = [i for i in range(len(segs)) if (labels == i).sum() >= min(min_points, n)]
-        segs = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
+        refit = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
+        if refit.shape == segs.shape and np.array_equal(refit, segs):
+            break  # a fixed point: every further round would assign and refit exactly the same
+        segs = refit
     return segs, np.argmin(segment_distance(p, segs), axis=1)
 
 
