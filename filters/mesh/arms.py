@@ -148,8 +148,9 @@ def _family1_path(loops: Loops, by_level: list, offsets: np.ndarray, side: int, 
     order = range(len(offsets) - 1, -1, -1) if side > 0 else range(len(offsets))
     path: list[int] = []
     misses = 0
+    heights, low = loops.centroid[:, 1].tolist(), crotch_y + TOL.f1_min_above_crotch  # each loop's height read once
     for k in order:
-        ids = [c for c in by_level[k] if loops.centroid[c][1] > crotch_y + TOL.f1_min_above_crotch]
+        ids = [c for c in by_level[k] if heights[c] > low]
         if not path:
             if ids:
                 path.append(int(max(ids, key=lambda c: loops.area[c])))
