@@ -19,7 +19,7 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from lazyrig.mesh.vec import cross_rows, norm_rows
 
 _XYZ = np.arange(3)  # not tuning: coordinate offsets of a segment's three bins
 FEW_SEGMENTS = 512  # not tuning: up to this many segments, one bincount of 3 S bins beats three of S
+MANY_KEYS = 4096  # not tuning: from this many keys, sorting packed or 16-bit keys beats a plain argsort
+PACK_BITS = 63  # not tuning: a packed (key, index) must stay a non-negative int64
+SHORT_LABELS = 1 << 16  # not tuning: labels below this fit a uint16
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,6 +107,28 @@ def _empty_loops(seg: Segments) -> Loops:
                  np.zeros(1, np.int64), z, np.zeros(1, np.int64), e3, e3)
 
 
+def _sorted_keys(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a permutation sorting `keys` (non-negative int64), the sorted keys). Many keys: each key
+    and its index packed into one int64 and sorted by value, which numpy's vectorised sort does
+    several times faster than an argsort (the permutation may order equal keys differently,
+    which no caller sees: they only rank the distinct keys)."""
+    n = len(keys)
+    shift = max(1, (n - 1).bit_length())
+    if n < MANY_KEYS or int(keys.max()) >= 1 << (PACK_BITS - shift):
+        perm = np.argsort(keys)
+        return perm, keys[perm]
+    packed = np.sort((keys << shift) | np.arange(n, dtype=np.int64))
+    return packed & ((1 << shift) - 1), packed >> shift
+
+
+def group_order(label: np.ndarray, n_groups: int) -> np.ndarray:
+    """np.argsort(label, kind="stable") of labels 0 .. n_groups-1: the one stable order, on 16
+    bits when many labels fit them (numpy's radix sort, several times faster)."""
+    if len(label) >= MANY_KEYS and n_groups <= SHORT_LABELS:
+        return np.argsort(label.astype(np.uint16), kind="stable")
+    return np.argsort(label, kind="stable")
+
+
 def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray, int]:
     """Graph node of each segment's start and end (a crossed mesh edge, else a quantised position)."""
     if quantum is None and seg.edge0 is None:  # joined by position: quantise relative to the extent
@@ -112,8 +137,7 @@ def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray
     key0, key1 = _node_keys(seg, quantum)
     if key0.ndim == 1:  # np.unique's inverse (rank among the distinct keys), with less overhead
         keys = np.concatenate([key0, key1])
-        perm = np.argsort(keys)
-        ordered = keys[perm]
+        perm, ordered = _sorted_keys(keys)
         first = np.empty(len(keys), dtype=bool)
         first[0] = True
         np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
@@ -180,7 +204,8 @@ def _sums3(label: np.ndarray, x: np.ndarray, n_comp: int) -> np.ndarray:
 
 
 def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):
-    """Perimeter, curve centroid, |area| and radius of each component (see the module docstring)."""
+    """Perimeter, curve centroid, |area| and radius of each component (see the module docstring);
+    `normal` (3,), or (S, 3) per segment (several cuts at once: the same bits row by row)."""
     length = norm_rows(p1 - p0)
     mid = 0.5 * (p0 + p1)
     perim = np.bincount(label, weights=length, minlength=n_comp)
@@ -191,7 +216,7 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
         cnt = np.bincount(label, minlength=n_comp).astype(float)
         cent[fallback] = (_sums3(label, mid, n_comp) / np.maximum(cnt, 1)[:, None])[fallback]
     at = cent[0] if n_comp == 1 else np.take(cent, label, axis=0)  # each segment's loop centre
-    signed = 0.5 * np.einsum("ij,j->i", cross_rows(p0 - at, p1 - at), normal)
+    signed = 0.5 * np.einsum("ij,j->i" if normal.ndim == 1 else "ij,ij->i", cross_rows(p0 - at, p1 - at), normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
     radius = np.bincount(label, weights=length * norm_rows(mid - at), minlength=n_comp) / safe
     radius[fallback] = 0.0
@@ -209,7 +234,7 @@ def _loop_order(normal: np.ndarray, cent: np.ndarray, comp_plane: np.ndarray, la
     rank = np.empty(n_comp, dtype=np.int64)
     rank[order] = np.arange(n_comp)
     label = rank[label]
-    return order, label, np.argsort(label, kind="stable")
+    return order, label, group_order(label, n_comp)
 
 
 def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
@@ -219,8 +244,8 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     start_node, end_node, n_nodes = _nodes(seg, quantum)
     g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
     n_comp, label = g.n_comp, g.label
-    p0 = g.node_pos[g.a]
-    p1 = g.node_pos[g.b]
+    p0 = np.take(g.node_pos, g.a, axis=0)
+    p1 = np.take(g.node_pos, g.b, axis=0)
     perim, cent, area, radius = _measure(p0, p1, label, n_comp, seg.normal)
     comp_plane = np.zeros(n_comp, dtype=np.int64)
     comp_plane[label] = g.node_plane[g.a]
@@ -242,6 +267,62 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     np.cumsum(np.bincount(l_sorted, minlength=n_comp), out=face_ptr[1:])
     fields = dict(plane=comp_plane[order], offset=seg.offsets[comp_plane[order]], centroid=cent[order],
                   radius=radius[order], perimeter=perim[order], area=area[order], closed=g.closed[order],
-                  face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=p0[sort_seg], seg_p1=p1[sort_seg],
+                  face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=np.take(p0, sort_seg, axis=0), seg_p1=np.take(p1, sort_seg, axis=0),
                   sealed=g.sealed[order])
     return Loops(normal=seg.normal, outer=outer_mask(Loops(normal=seg.normal, **fields)), **fields)
+
+
+def _cut_loops(normal: np.ndarray, offset: float, fields: dict) -> Loops:
+    """One cut's loops from its rows of a joined batch (`fields`: Loops fields but plane,
+    offset and outer), nested shells marked as join_loops marks them."""
+    n = len(fields["centroid"])
+    fields = dict(plane=np.zeros(n, dtype=np.int64), offset=np.full(n, offset), **fields)
+    if n == 1:
+        return Loops(normal=normal, outer=np.ones(1, dtype=bool), **fields)
+    return Loops(normal=normal, outer=outer_mask(Loops(normal=normal, **fields)), **fields)
+
+
+def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]:
+    """join_loops of each cut of `seg` (slicing.slice_cuts: plane = cut, one normal per cut) in
+    one pass: per cut the same loops, in the same order, with the same bits as its own call
+    (nodes, bridges and components never span two cuts; sums run segment by segment)."""
+    k_cuts = len(normals)
+    if seg.n == 0:
+        return [_empty_loops(replace(seg, normal=n)) for n in normals]
+    start_node, end_node, n_nodes = _nodes(seg, None)
+    g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
+    arc_cut = g.node_plane[g.a]
+    p0, p1 = np.take(g.node_pos, g.a, axis=0), np.take(g.node_pos, g.b, axis=0)
+    perim, cent, area, radius = _measure(p0, p1, g.label, g.n_comp, np.take(np.array(normals), arc_cut, axis=0))
+    comp_cut = np.zeros(g.n_comp, dtype=np.int64)
+    comp_cut[g.label] = arc_cut
+    first = np.searchsorted(comp_cut, np.arange(k_cuts + 1))  # a cut's components are consecutive
+    order = np.arange(g.n_comp)
+    for k in np.flatnonzero(np.diff(first) > 1):  # each cut's loops ordered as _loop_order orders them
+        lo, hi = first[k], first[k + 1]
+        order[lo:hi] = lo + _loop_order(normals[k], cent[lo:hi], np.zeros(hi - lo, dtype=np.int64), g.label[:0])[0]
+    rank = np.empty(g.n_comp, dtype=np.int64)
+    rank[order] = np.arange(g.n_comp)
+    label = rank[g.label]
+    sort_seg = group_order(label, g.n_comp)
+    seg_ptr = np.zeros(g.n_comp + 1, dtype=np.int64)
+    np.cumsum(np.bincount(label, minlength=g.n_comp), out=seg_ptr[1:])
+    real = g.face[sort_seg] >= 0
+    f_sorted = g.face[sort_seg][real]
+    face_ptr = np.zeros(g.n_comp + 1, dtype=np.int64)
+    np.cumsum(np.bincount(label[sort_seg][real], minlength=g.n_comp), out=face_ptr[1:])
+    sp0, sp1 = np.take(p0, sort_seg, axis=0), np.take(p1, sort_seg, axis=0)
+    out = []
+    for k in range(k_cuts):
+        lo, hi = first[k], first[k + 1]
+        if lo == hi:
+            out.append(_empty_loops(replace(seg, normal=normals[k])))
+            continue
+        rows = order[lo:hi]
+        s_lo, s_hi, f_lo, f_hi = seg_ptr[lo], seg_ptr[hi], face_ptr[lo], face_ptr[hi]
+        fields = dict(centroid=cent[rows], radius=radius[rows], perimeter=perim[rows], area=area[rows],
+                      closed=g.closed[rows], sealed=g.sealed[rows], face_ptr=face_ptr[lo : hi + 1] - f_lo,
+                      face_ids=f_sorted[f_lo:f_hi], seg_ptr=seg_ptr[lo : hi + 1] - s_lo, seg_p0=sp0[s_lo:s_hi],
+                      seg_p1=sp1[s_lo:s_hi])
+        out.append(_cut_loops(normals[k], float(seg.offsets[k]), fields))
+    return out

@@ -28,10 +28,13 @@ def point_in_loop(loops, c: int, point: np.ndarray) -> bool:
 
 def loops_holding(loops, ids, point: np.ndarray) -> list:
     """The ids c (in order) whose loop holds `point`: point_in_loop(loops, c, point) for each,
-    the point's plane coordinates found once."""
+    the point's plane coordinates found once; several loops' segments tested in one pass
+    (the same operations on the same numbers as loop by loop)."""
     u, w = plane_basis(loops.normal)
     au, aw, bu, bw = _projections(loops)
     py, px = float(point @ w), float(point @ u)
+    if len(ids) > 1:
+        return _holding_at_once(loops, np.asarray(ids, dtype=np.int64), point, (au, aw, bu, bw), px, py)
     held = []
     for c in ids:
         if loops.sealed is not None and not loops.sealed[c]:
@@ -49,6 +52,25 @@ def loops_holding(loops, ids, point: np.ndarray) -> list:
         if (xi > px).sum() % 2 == 1:
             held.append(c)
     return held
+
+
+def _holding_at_once(loops, ids: np.ndarray, point: np.ndarray, proj: tuple, px: float, py: float) -> list:
+    """loops_holding for several ids: every crossing of their segments with the ray at once."""
+    au, aw, bu, bw = proj
+    start, stop = loops.seg_ptr[ids], loops.seg_ptr[ids + 1]
+    count = stop - start
+    owner = np.repeat(np.arange(len(ids)), count)
+    seg = np.arange(int(count.sum())) + np.repeat(start - (np.cumsum(count) - count), count)
+    ay, by = aw[seg], bw[seg]
+    crosses = (ay > py) != (by > py)
+    ay, by, owner, seg = ay[crosses], by[crosses], owner[crosses], seg[crosses]
+    ax, bx = au[seg], bu[seg]
+    xi = ax + (py - ay) / (by - ay) * (bx - ax)
+    held = np.bincount(owner[xi > px], minlength=len(ids)) % 2 == 1
+    if loops.sealed is not None and not loops.sealed[ids].all():
+        for i in np.flatnonzero(~loops.sealed[ids]):  # an open curve: near its centre instead
+            held[i] = norm(point - loops.centroid[ids[i]]) < TOL.open_loop_inside * loops.radius[ids[i]]
+    return [c for c, h in zip(ids.tolist(), held.tolist()) if h]
 
 
 _PROJECTED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -92,10 +114,11 @@ def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:
     count = stop - start
     owner = np.repeat(np.arange(len(rows)), count)
     seg = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count) + np.repeat(start, count)
-    a, b = loops.seg_p0[seg], loops.seg_p1[seg]
+    a, b = np.take(loops.seg_p0, seg, axis=0), np.take(loops.seg_p1, seg, axis=0)
     ay, by, qy = a @ w, b @ w, py[owner]
     crosses = (ay > qy) != (by > qy)
-    a, b, owner, ay, by, qy = a[crosses], b[crosses], owner[crosses], ay[crosses], by[crosses], qy[crosses]
+    a, b = np.compress(crosses, a, axis=0), np.compress(crosses, b, axis=0)
+    owner, ay, by, qy = owner[crosses], ay[crosses], by[crosses], qy[crosses]
     t = (qy - ay) / (by - ay)
     ax = a @ u
     xi = ax + t * (b @ u - ax)
@@ -150,7 +173,7 @@ def outer_mask(loops) -> np.ndarray:
     c, big = c[larger], big[larger]
     if len(c) == 0:
         return outer
-    near = norm_rows(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]
+    near = norm_rows(np.take(loops.centroid, c, axis=0) - np.take(loops.centroid, big, axis=0)) < TOL.nested_loop * loops.radius[big]
     outer[c[near]] = False
     u, w = plane_basis(loops.normal)
     cu, cw = loops.centroid @ u, loops.centroid @ w
@@ -168,20 +191,30 @@ def outer_mask(loops) -> np.ndarray:
 
 
 def _outer_mask_few(loops, outer: np.ndarray) -> np.ndarray:
-    """outer_mask pair by pair (few loops: fewer array calls than forming every pair)."""
+    """outer_mask pair by pair (few loops: fewer array calls than forming every pair); each
+    loop's bounding box in the plane found once, from the same row products as loop by loop."""
     u, w = plane_basis(loops.normal)
-    cu, cw = loops.centroid @ u, loops.centroid @ w
+    cu, cw = (loops.centroid @ u).tolist(), (loops.centroid @ w).tolist()
+    plane, area, radius = loops.plane.tolist(), loops.area.tolist(), loops.radius.tolist()
+    box = None
     for c in range(loops.n):
-        same = np.flatnonzero(loops.plane == loops.plane[c])
-        for big in same[loops.area[same] > loops.area[c]]:
-            if norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * loops.radius[big]:
+        for big in [b for b in range(loops.n) if plane[b] == plane[c] and area[b] > area[c]]:
+            if norm(loops.centroid[c] - loops.centroid[big]) < TOL.nested_loop * radius[big]:
                 outer[c] = False
                 break
-            pts = loops.seg_p0[loops.seg_ptr[big] : loops.seg_ptr[big + 1]]
-            pu, pw = pts @ u, pts @ w
-            if not (pu.min() <= cu[c] <= pu.max() and pw.min() <= cw[c] <= pw.max()):
+            box = _boxes(loops, u, w) if box is None else box
+            lo_u, hi_u, lo_w, hi_w = box
+            if not (lo_u[big] <= cu[c] <= hi_u[big] and lo_w[big] <= cw[c] <= hi_w[big]):
                 continue  # cheap necessary condition for the crossing test
             if point_in_loop(loops, int(big), loops.centroid[c]):
                 outer[c] = False
                 break
     return outer
+
+
+def _boxes(loops, u: np.ndarray, w: np.ndarray) -> tuple[list, list, list, list]:
+    """Per loop, the min and max of its segments' starts along u and along w."""
+    at = loops.seg_ptr[:-1]
+    pu, pw = loops.seg_p0 @ u, loops.seg_p0 @ w
+    return (np.minimum.reduceat(pu, at).tolist(), np.maximum.reduceat(pu, at).tolist(),
+            np.minimum.reduceat(pw, at).tolist(), np.maximum.reduceat(pw, at).tolist())

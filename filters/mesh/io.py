@@ -249,12 +249,13 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     """Drop faces with repeated or out-of-range indices and unreferenced vertices (pure numpy)."""
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    ok &= (faces >= 0).all(axis=1) & (faces < len(vertices)).all(axis=1)
-    faces = faces[ok]
+    inside = (faces >= 0) & (faces < len(vertices))
+    ok &= inside[:, 0] & inside[:, 1] & inside[:, 2]  # .all(axis=1), column by column (a reduction over three is slow)
+    faces = np.compress(ok, faces, axis=0)
     used = np.zeros(len(vertices), dtype=bool)
     used[faces.ravel()] = True
     remap = np.cumsum(used) - 1
-    return np.asarray(vertices, dtype=np.float64)[used], remap[faces]
+    return np.compress(used, np.asarray(vertices, dtype=np.float64), axis=0), np.take(remap, faces)
 
 
 def _read_plain(data: bytes | None) -> tuple[np.ndarray, np.ndarray, int] | None:

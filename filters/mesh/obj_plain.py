@@ -20,6 +20,8 @@ _NEWLINE, _SPACE, _TAB = b"\n \t"  # file format: line and token separators
 _VERTEX_BYTES = b"0123456789+-.eE \t\r\nv"  # file format: every byte a plain vertex line may hold
 _FACE_BYTES = b"0123456789/ \t\r\nf"  # file format: every byte a plain face line may hold
 POSITION_COLUMNS = 3  # file format: x y z
+_INT32_BYTES = 2**31 - 1  # not tuning: below this many bytes a running count fits int32
+_HASH = np.array([-7046029254386353131, -4658895280553007687, 7640891576956012809], dtype=np.int64)  # not tuning: odd mixing constants
 _KEY_LIMIT = 2_000_000  # not tuning: V**3 stays within int64 below this many vertices
 
 
@@ -60,14 +62,16 @@ def _joined(data: bytes, starts: np.ndarray, ends: np.ndarray, mask: np.ndarray)
 
 
 def _tokens_per_line(block: bytes) -> np.ndarray:
-    """How many blank-separated tokens each line of a newline-joined block holds."""
+    """How many blank-separated tokens each line of a newline-joined block holds (a running
+    count of token starts read at each newline: one pass, no search per token)."""
     arr = np.frombuffer(block, dtype=np.uint8)
     solid = arr > _SPACE
-    begins = np.flatnonzero(solid[1:] & ~solid[:-1]) + 1
-    if len(solid) and solid[0]:
-        begins = np.concatenate([[0], begins])
-    newlines = np.flatnonzero(arr == _NEWLINE)
-    return np.bincount(np.searchsorted(newlines, begins), minlength=len(newlines) + 1)
+    begins = np.empty(len(arr), dtype=bool)
+    begins[:1] = solid[:1]
+    np.greater(solid[1:], solid[:-1], out=begins[1:])  # solid after a blank: a token starts
+    running = np.cumsum(begins, dtype=np.int32 if len(arr) < _INT32_BYTES else np.int64)
+    at_ends = np.concatenate([running[arr == _NEWLINE], running[-1:]]) if len(arr) else np.zeros(1, np.int64)
+    return np.diff(at_ends, prepend=0).astype(np.int64)
 
 
 def _numbers(block: bytes, dtype, count: int) -> np.ndarray | None:
@@ -102,42 +106,62 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     faces = indices.reshape(-1, 3) - 1
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
-    return vertices.reshape(-1, POSITION_COLUMNS), faces[~repeated]
+    return vertices.reshape(-1, POSITION_COLUMNS), np.compress(~repeated, faces, axis=0)
+
+
+def _grouped_by_hash(key: np.ndarray):
+    """(order, rows in that order, group starts) with equal rows of `key` (finite, zeros of one
+    sign: equal values have equal bits) consecutive and in row order, by a stable sort of one
+    64-bit hash of each row's bits; (None, None, None) when two different rows share a hash."""
+    bits = key.view(np.int64)
+    h = (bits[:, 0] * _HASH[0]) ^ (bits[:, 1] * _HASH[1]) ^ (bits[:, 2] * _HASH[2])
+    order = np.argsort(h, kind="stable")
+    ranked, hs = np.take(key, order, axis=0), np.take(h, order)
+    same_hash = hs[1:] == hs[:-1]
+    ne = ranked[1:] != ranked[:-1]
+    differ = ne[:, 0] | ne[:, 1] | ne[:, 2]  # .any(axis=1), column by column (a reduction over three is slow)
+    if (same_hash & differ).any():
+        return None, None, None
+    return order, ranked, np.concatenate([[True], ~same_hash])
 
 
 def _merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """vcglib RemoveDuplicateVertex: equal positions (-0 equals 0) become the first of them, and
     the faces that then repeat a vertex are removed; vertex order kept."""
-    key = vertices + 0.0  # -0.0 + 0.0 is +0.0, so the two zeros group together as vcglib's == does
-    order = np.lexsort(key.T[::-1])  # stable: equal positions stay in vertex order
-    ranked = key[order]
-    new_group = np.concatenate([[True], (ranked[1:] != ranked[:-1]).any(axis=1)])
+    key = np.ascontiguousarray(vertices + 0.0)  # -0.0 + 0.0 is +0.0, so the two zeros group together as vcglib's == does
+    order, ranked, new_group = _grouped_by_hash(key)
+    if order is None:  # two positions share a hash: group by sorting the coordinates
+        order = np.lexsort(key.T[::-1])  # stable: equal positions stay in vertex order
+        ranked = np.take(key, order, axis=0)
+        new_group = np.concatenate([[True], (ranked[1:] != ranked[:-1]).any(axis=1)])
     first_of_group = order[np.flatnonzero(new_group)]
     target = np.empty(len(key), dtype=np.int64)
     target[order] = first_of_group[np.cumsum(new_group) - 1]
-    faces = target[faces]
+    faces = np.take(target, faces)
     ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    return vertices, faces[ok]
+    return vertices, np.compress(ok, faces, axis=0)
 
 
 def _has_duplicate_faces(faces: np.ndarray, n_vertices: int) -> bool:
     """Two faces on the same three vertices, in any order."""
-    triples = np.sort(faces, axis=1)
     if n_vertices < _KEY_LIMIT:  # one int64 key per face: a 1-D sort instead of a row sort
-        key = (triples[:, 0] * n_vertices + triples[:, 1]) * n_vertices + triples[:, 2]
-        return len(np.unique(key)) != len(key)
+        a, b, c = faces[:, 0], faces[:, 1], faces[:, 2]
+        lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+        key = np.sort((lo * n_vertices + (a + b + c - lo - hi)) * n_vertices + hi)  # the sorted triple, column-wise
+        return bool((key[1:] == key[:-1]).any())  # a repeated key (numpy's sort: faster than np.unique's hashing)
+    triples = np.sort(faces, axis=1)
     return len(np.unique(triples, axis=0)) != len(triples)
 
 
 def _drop_null_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """vcglib RemoveZeroAreaFace: faces whose doubled area sqrt(x*x + y*y + z*z) of the cross
     product (p1 - p0) ^ (p2 - p0) is 0, computed in vcglib's operation order."""
-    p0, p1, p2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    p0, p1, p2 = (np.take(vertices, faces[:, i], axis=0) for i in range(3))
     a, b = p1 - p0, p2 - p0
     cx = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
     cy = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     cz = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return faces[(cx * cx + cy * cy + cz * cz) > 0.0]
+    return np.compress((cx * cx + cy * cy + cz * cz) > 0.0, faces, axis=0)
 
 
 def clean_like_meshlab(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

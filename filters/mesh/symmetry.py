@@ -60,44 +60,64 @@ class MirrorPlane:
 
 def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals."""
-    a = v[f[:, 0]]
-    fn = cross_rows(v[f[:, 1]] - a, v[f[:, 2]] - a)  # area-weighted
+    a = np.take(v, f[:, 0], axis=0)
+    fn = cross_rows(np.take(v, f[:, 1], axis=0) - a, np.take(v, f[:, 2], axis=0) - a)  # area-weighted
     idx = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])  # np.add.at's order (corner 0 of every face, then 1, 2)
     n = np.stack([np.bincount(idx, weights=np.tile(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
     return n / np.maximum(norm_rows(n)[:, None], 1e-300)
 
 
-def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points: np.ndarray, edge: float) -> np.ndarray:
+def _query(tree: "cKDTree", points: np.ndarray, known: tuple | None) -> tuple[np.ndarray, np.ndarray]:
+    """tree.query(points); with `known` = (step, some points, their query), the rows ::step
+    taken from it when they are those very points (a point's answer is its own)."""
+    if known is None or not np.array_equal(points[:: known[0]], known[1]):
+        return tree.query(points)
+    step, _, (k_dist, k_idx) = known
+    rest = np.ones(len(points), dtype=bool)
+    rest[::step] = False
+    dist, idx = np.empty(len(points)), np.empty(len(points), dtype=k_idx.dtype)
+    dist[::step], idx[::step] = k_dist, k_idx
+    dist[rest], idx[rest] = tree.query(points[rest])
+    return dist, idx
+
+
+def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points: np.ndarray, edge: float,
+                     known: tuple | None = None) -> np.ndarray:
     """Distance of `points` to the surface, tessellation-free: to the tangent plane of the
-    nearest vertex when that vertex is within two edge lengths, else to the vertex."""
-    dist, idx = tree.query(points)
-    plane = np.abs(np.einsum("ij,ij->i", points - v[idx], normals[idx]))
+    nearest vertex when that vertex is within two edge lengths, else to the vertex
+    (`known`: see _query)."""
+    dist, idx = _query(tree, points, known)
+    plane = np.abs(np.einsum("ij,ij->i", points - np.take(v, idx, axis=0), np.take(normals, idx, axis=0)))
     return np.where(dist <= 2.0 * edge, plane, dist)
 
 
 LIMBS = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}
 
 
-def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None) -> MirrorPlane:
+def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None, tree=None) -> MirrorPlane:
     """The mirror plane of a body's surface (working frame), see the module docstring. With
     `limb_points` (chain role -> points, all chains), also the share of each limb pair's
-    vertices (those nearest its chains) without a mirror image."""
+    vertices (those nearest its chains) without a mirror image. `tree`: a cKDTree of exactly
+    these vertices, when the caller has one (the same tree gives the same answers)."""
     from scipy.spatial import cKDTree  # here: MATCH reads MirrorPlane, and must not pay for scipy.spatial
 
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    tree = cKDTree(v)
+    tree = cKDTree(v) if tree is None else tree
     step = max(1, len(v) // TOL.symmetry_samples)
     sample = v[::step]
     normal = np.array([1.0, 0.0, 0.0])
     offset = float(np.median(v[:, 0]))
     plane = MirrorPlane(normal, offset, np.inf, False)
     dist = np.zeros(len(sample))
+    known = None
     for _ in range(TOL.symmetry_steps):
-        dist, idx = tree.query(plane.reflect(sample))
-        partner = v[idx]
+        reflected = plane.reflect(sample)
+        dist, idx = tree.query(reflected)
+        known = (step, reflected, (dist, idx))  # the last pairing: reused below when the plane stayed
+        partner = np.take(v, idx, axis=0)
         keep = dist <= TOL.pair_outlier * max(float(np.median(dist)), 1e-9)
-        diff = (sample - partner)[keep]
+        diff = np.compress(keep, sample - partner, axis=0)
         diff[:, 1] = 0.0  # the plane of a standing body is vertical
         _, _, vt = np.linalg.svd(diff, full_matrices=False)
         n = vt[0] if vt[0] @ normal >= 0 else -vt[0]
@@ -105,16 +125,16 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         if np.linalg.norm(n) < 1e-9:
             break
         n = n / np.linalg.norm(n)
-        mid = 0.5 * (sample + partner)[keep]
+        mid = 0.5 * np.compress(keep, sample + partner, axis=0)
         refit = MirrorPlane(n, float(np.mean(mid @ n)), np.inf, False)
         if np.array_equal(refit.normal, plane.normal) and refit.offset == plane.offset:
             break  # a fixed point: every further step would pair and refit exactly the same
         plane = refit
-    edge = float(np.median(norm_rows(v[f[:, 0]] - v[f[:, 1]]))) if len(f) else 0.0
+    edge = float(np.median(norm_rows(np.take(v, f[:, 0], axis=0) - np.take(v, f[:, 1], axis=0)))) if len(f) else 0.0
     normals = _vertex_normals(v, f)
     # With the limbs, every vertex is measured; the sample's rows of that are its own
     # measurement (each reflected point is paired on its own).
-    every = surface_distance(v, normals, tree, plane.reflect(v), edge) if limb_points else None
+    every = surface_distance(v, normals, tree, plane.reflect(v), edge, known) if limb_points else None
     off = (every[::step] if limb_points else surface_distance(v, normals, tree, plane.reflect(sample), edge)) > TOL.off_mirror
     residual = float(off.mean())
     limbs = {}
