@@ -2,7 +2,9 @@
 holes or loose parts (scans, separately modelled hands) do not flip the answer.
 
 Triangles are binned once per axis into a 2-D grid across the ray, so a query only tests the
-triangles in its cell (vectorized; no per-point Python loop)."""
+triangles in its cell (vectorized; no per-point Python loop). The bins are one counting pass
+(the cell ids are small integers: numpy's radix sort), and a query computes the depth along the
+ray only of the (point, triangle) pairs whose triangle surrounds the point across it."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,6 +13,19 @@ from lazyrig.memo import remembered
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 
 GRID = TOL.inside_grid  # cells per side of each axis's bins
+# Cell ids fit 16 bits for any usual grid: their stable sort is then numpy's radix sort.
+CELL_DTYPE = np.int16 if GRID * GRID <= np.iinfo(np.int16).max else np.int64
+AXIS_PLANES = ((1, 2), (2, 0), (0, 1))  # per ray axis, the two in-plane axes (u, v) across it
+
+
+def _lowest(x: np.ndarray) -> np.ndarray:
+    """Per row of (N, 3) the smallest entry (exact: three columns, no per-row reduction)."""
+    return np.minimum(np.minimum(x[:, 0], x[:, 1]), x[:, 2])
+
+
+def _highest(x: np.ndarray) -> np.ndarray:
+    """Per row of (N, 3) the largest entry."""
+    return np.maximum(np.maximum(x[:, 0], x[:, 1]), x[:, 2])
 
 
 class _AxisGrid:
@@ -19,25 +34,26 @@ class _AxisGrid:
     def __init__(self, tri: np.ndarray, axis: int):
         """Bin the triangles across `axis` into a GRID x GRID grid."""
         self.axis = axis
-        self.u, self.v = [(1, 2), (2, 0), (0, 1)][axis]
+        self.u, self.v = AXIS_PLANES[axis]
         tu, tv = tri[:, :, self.u], tri[:, :, self.v]
         self.lo = np.array([tu.min(), tv.min()])
         span = np.array([tu.max(), tv.max()]) - self.lo
         self.cell = np.maximum(span / GRID, 1e-12)
-        iu0 = self._index(tu.min(axis=1), 0)
-        iu1 = self._index(tu.max(axis=1), 0)
-        iv0 = self._index(tv.min(axis=1), 1)
-        iv1 = self._index(tv.max(axis=1), 1)
+        iu0 = self._index(_lowest(tu), 0)
+        iu1 = self._index(_highest(tu), 0)
+        iv0 = self._index(_lowest(tv), 1)
+        iv1 = self._index(_highest(tv), 1)
         nu, nv = iu1 - iu0 + 1, iv1 - iv0 + 1
         count = nu * nv
         tid = np.repeat(np.arange(len(tri)), count)
         k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
         cu = np.repeat(iu0, count) + k % np.repeat(nu, count)
         cv = np.repeat(iv0, count) + k // np.repeat(nu, count)
-        cells = cu * GRID + cv
-        order = np.argsort(cells, kind="stable")
+        cells = (cu * GRID + cv).astype(CELL_DTYPE)
+        order = np.argsort(cells, kind="stable")  # within a cell, triangles stay in index order
         self.tri_ids = tid[order]
-        self.ptr = np.searchsorted(cells[order], np.arange(GRID * GRID + 1))
+        self.ptr = np.zeros(GRID * GRID + 1, dtype=np.int64)
+        np.cumsum(np.bincount(cells, minlength=GRID * GRID), out=self.ptr[1:])
 
     def _index(self, x: np.ndarray, k: int) -> np.ndarray:
         """Grid cell of coordinates x along in-plane axis k (clamped to the grid)."""
@@ -80,9 +96,11 @@ class InsideTester:
             return (p1[:, u] - p0[:, u]) * (qv - p0[:, v]) - (p1[:, v] - p0[:, v]) * (qu - p0[:, u])
 
         e0, e1, e2 = edge(a, b), edge(b, c), edge(c, a)
-        inside2d = ((e0 > 0) & (e1 > 0) & (e2 > 0)) | ((e0 < 0) & (e1 < 0) & (e2 < 0))
+        hit = np.flatnonzero(((e0 > 0) & (e1 > 0) & (e2 > 0)) | ((e0 < 0) & (e1 < 0) & (e2 < 0)))
+        # only the pairs whose triangle surrounds the point across the ray: their depth
+        e0, e1, e2, a, b, c, pi = e0[hit], e1[hit], e2[hit], a[hit], b[hit], c[hit], pi[hit]
         area = e0 + e1 + e2
-        ok = inside2d & (np.abs(area) > 0)
+        ok = np.abs(area) > 0
         safe = np.where(ok, area, 1.0)
         depth = (e1 * a[:, axis] + e2 * b[:, axis] + e0 * c[:, axis]) / safe
         cross = ok & (depth > points[pi, axis])

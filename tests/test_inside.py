@@ -1,0 +1,92 @@
+"""The inside test's bins and answers: the same as the plain construction (every triangle's
+bounding-box cells, a stable sort by cell) and as testing every triangle against every ray."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.mesh import inside as ins
+
+
+def _sphere(n_lat: int = 14, n_lon: int = 22) -> tuple[np.ndarray, np.ndarray]:
+    """A closed UV sphere of radius 1 (vertices, faces)."""
+    lat = np.linspace(0, np.pi, n_lat + 1)[1:-1]
+    lon = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
+    ring = np.stack([np.outer(np.sin(lat), np.cos(lon)), np.repeat(np.cos(lat)[:, None], n_lon, 1),
+                     np.outer(np.sin(lat), np.sin(lon))], axis=-1).reshape(-1, 3)
+    v = np.vstack([[0, 1, 0], ring, [0, -1, 0]])
+    faces = []
+    idx = lambda i, j: 1 + i * n_lon + j % n_lon  # noqa: E731
+    for j in range(n_lon):
+        faces.append([0, idx(0, j + 1), idx(0, j)])
+        faces.append([len(v) - 1, idx(n_lat - 2, j), idx(n_lat - 2, j + 1)])
+    for i in range(n_lat - 2):
+        for j in range(n_lon):
+            faces += [[idx(i, j), idx(i, j + 1), idx(i + 1, j)], [idx(i + 1, j), idx(i, j + 1), idx(i + 1, j + 1)]]
+    return v, np.array(faces)
+
+
+def _plain_grid(tri: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """(triangle ids by cell, cell starts) the straightforward way: row minima, a stable sort of
+    64-bit cell ids, starts by binary search."""
+    u, v = ins.AXIS_PLANES[axis]
+    tu, tv = tri[:, :, u], tri[:, :, v]
+    lo = np.array([tu.min(), tv.min()])
+    cell = np.maximum((np.array([tu.max(), tv.max()]) - lo) / ins.GRID, 1e-12)
+
+    def index(x, k):
+        return np.clip(((x - lo[k]) / cell[k]).astype(np.int64), 0, ins.GRID - 1)
+
+    iu0, iu1, iv0, iv1 = index(tu.min(axis=1), 0), index(tu.max(axis=1), 0), index(tv.min(axis=1), 1), index(tv.max(axis=1), 1)
+    ids, cells = [], []
+    for t in range(len(tri)):
+        for cu in range(iu0[t], iu1[t] + 1):
+            for cv in range(iv0[t], iv1[t] + 1):
+                ids.append(t)
+                cells.append(cu * ins.GRID + cv)
+    cells = np.array(cells, dtype=np.int64)
+    order = np.argsort(cells, kind="stable")
+    return np.array(ids)[order], np.searchsorted(cells[order], np.arange(ins.GRID * ins.GRID + 1))
+
+
+def test_bins_are_the_plain_constructions():
+    rng = np.random.default_rng(4)
+    v, f = _sphere()
+    soup = rng.normal(size=(300, 3, 3)) * rng.uniform(0.01, 0.5, size=(300, 1, 1)) + rng.normal(size=(300, 1, 3))
+    for tri in (v[f], soup):
+        for axis in range(3):
+            grid = ins._AxisGrid(tri, axis)
+            ids, ptr = _plain_grid(tri, axis)
+            assert np.array_equal(grid.tri_ids, ids) and np.array_equal(grid.ptr, ptr)
+
+
+def _plain_inside(tri: np.ndarray, jitter: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Majority of the three rays' parities, every triangle tested against every point."""
+    votes = np.zeros(len(points), dtype=np.int64)
+    q = points + jitter
+    for axis, (u, v) in enumerate(ins.AXIS_PLANES):
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        qu, qv = q[:, None, u], q[:, None, v]
+
+        def edge(p0, p1):
+            return (p1[:, u] - p0[:, u]) * (qv - p0[:, v]) - (p1[:, v] - p0[:, v]) * (qu - p0[:, u])
+
+        e0, e1, e2 = edge(a, b), edge(b, c), edge(c, a)
+        inside2d = ((e0 > 0) & (e1 > 0) & (e2 > 0)) | ((e0 < 0) & (e1 < 0) & (e2 < 0))
+        area = e0 + e1 + e2
+        ok = inside2d & (np.abs(area) > 0)
+        depth = (e1 * a[:, axis] + e2 * b[:, axis] + e0 * c[:, axis]) / np.where(ok, area, 1.0)
+        votes += ((ok & (depth > q[:, None, axis])).sum(axis=1) % 2 == 1)
+    return votes >= 2
+
+
+def test_answers_are_every_triangle_tested():
+    rng = np.random.default_rng(8)
+    v, f = _sphere()
+    tester = ins.InsideTester(v, f)
+    points = np.vstack([rng.uniform(-1.3, 1.3, size=(4000, 3)), v[:50] * 0.999, v[:50] * 1.001])
+    got = tester(points)
+    assert np.array_equal(got, _plain_inside(tester.tri, tester.jitter, points))
+    radius = np.linalg.norm(points, axis=1)
+    assert got[radius < 0.9].all() and not got[radius > 1.01].any()  # the sphere's inside, from both sides
+    assert np.array_equal(ins.inside_mesh(v, f, points[:7]), got[:7])
+    assert ins.InsideTester(v, f)(np.zeros((0, 3))).shape == (0,)
