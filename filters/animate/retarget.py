@@ -120,51 +120,77 @@ def _bone_pairs(children: list, motion_len: np.ndarray, src_unit: np.ndarray) ->
     return out
 
 
+def entry_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints: range) -> np.ndarray:
+    """(left_J @ R_J(f)) @ right_J for every frame f, as entries (9, len(joints), F): row 3 i + j
+    holds entry (i, j) of every joint's matrices frame after frame, the layout the quaternion
+    conversion reads. Per joint one matrix product per side over all frames (the frames'
+    matrices side by side), each 3 x 3 entry the same sum of products, in the same order, as one
+    small product per frame (test_retarget checks the bits), in a third of the time."""
+    f, sel = len(rot), slice(joints.start, joints.stop)
+    side_by_side = np.ascontiguousarray(rot[:, sel].transpose(1, 2, 0, 3)).reshape(len(joints), 3, -1)  # row i, column (f, c)
+    turned = (left[sel] @ side_by_side).reshape(len(joints), -1, 3)  # rows (i, f), columns c: each row a small product's
+    out = np.empty((3, 3, len(joints), f))
+    out[:] = (turned @ right[sel]).reshape(len(joints), 3, f, 3).transpose(1, 3, 0, 2)
+    return out.reshape(9, len(joints), f)
+
+
 def local_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints: range) -> np.ndarray:
-    """(left_J @ R_J(f)) @ right_J (F, len(joints), 3, 3) for every frame f: per joint one matrix
-    product per side over all frames (the frames' matrices side by side), each 3 x 3 entry the
-    same sum of products, in the same order, as one small product per frame (test_retarget checks
-    the bits), in a third of the time."""
-    f = len(rot)
-    out = np.empty((f, len(joints), 3, 3))
-    for k, j in enumerate(joints):
-        side_by_side = np.ascontiguousarray(rot[:, j].transpose(1, 0, 2)).reshape(3, -1)  # row i, column (f, c)
-        turned = np.ascontiguousarray((left[j] @ side_by_side).reshape(3, f, 3).transpose(1, 0, 2))  # (F, 3, 3)
-        out[:, k] = (turned.reshape(-1, 3) @ right[j]).reshape(f, 3, 3)
-    return out
+    """(left_J @ R_J(f)) @ right_J (F, len(joints), 3, 3): `entry_rotations` seen as matrices."""
+    e = entry_rotations(left, rot, right, joints)
+    return e.reshape(3, 3, *e.shape[1:]).transpose(3, 2, 0, 1)
+
+
+def _entries(mats: np.ndarray) -> np.ndarray:
+    """Matrices (N, 3, 3) as entries (9, N), each row contiguous."""
+    return np.ascontiguousarray(mats.reshape(len(mats), -1).T)
 
 
 def _quats(mats: np.ndarray) -> np.ndarray:
     """Unit quaternions (x y z w) of rotation matrices (..., 3, 3), the bits scipy's
-    Rotation.from_matrix gives. When a cheap check proves every matrix a proper rotation by a
-    wide margin (scipy would convert each as it stands), scipy's C conversion when scipy.spatial
-    is already loaded, else numpy does it operation for operation (`_orthogonal_quats`), so a
-    command needs no scipy.spatial (0.3 s to import); otherwise scipy validates (and
-    orthogonalises or refuses) them itself."""
+    Rotation.from_matrix gives (`entry_quats`)."""
     shape = mats.shape[:-2]
-    flat = mats.reshape(-1, 3, 3)
-    if _proper_rotations(flat):
+    return entry_quats(_entries(mats.reshape(-1, 3, 3))).T.reshape(shape + (4,))
+
+
+def entry_quats(e: np.ndarray) -> np.ndarray:
+    """Unit quaternions (4, N) (rows x y z w) of rotation matrices given as entries (9, N), the
+    bits scipy's Rotation.from_matrix gives. When a cheap check proves every matrix a proper
+    rotation by a wide margin (scipy would convert each as it stands), scipy's C conversion when
+    scipy.spatial is already loaded, else numpy does it operation for operation
+    (`_orthogonal_entries`), so a command needs no scipy.spatial (0.3 s to import); otherwise
+    scipy validates (and orthogonalises or refuses) them itself."""
+    if _proper_entries(e):
         loaded = sys.modules.get("scipy.spatial.transform")  # a warm process that prepared a mesh has it
         if loaded is not None and hasattr(loaded, "Rotation"):
             with contextlib.suppress(TypeError):  # scipy before 1.17 has no assume_valid: numpy, the same bits
-                return loaded.Rotation.from_matrix(flat, assume_valid=True).as_quat().reshape(shape + (4,))
-        return _orthogonal_quats(flat).reshape(shape + (4,))
+                return loaded.Rotation.from_matrix(_matrices(e), assume_valid=True).as_quat().T
+        return _orthogonal_entries(e)
     from scipy.spatial.transform import Rotation
 
-    return Rotation.from_matrix(flat).as_quat().reshape(shape + (4,))
+    return Rotation.from_matrix(_matrices(e)).as_quat().T
+
+
+def _matrices(e: np.ndarray) -> np.ndarray:
+    """Entries (9, N) back as matrices (N, 3, 3), contiguous."""
+    return np.ascontiguousarray(e.T).reshape(-1, 3, 3)
 
 
 # Per quaternion component (x, y, z, w), for each of scipy's four cases (the largest of
-# m00, m11, m22 and the trace), which row of _orthogonal_quats' candidates holds it.
+# m00, m11, m22 and the trace), which row of _orthogonal_entries' candidates holds it.
 _CASE_ROWS = ((0, 4, 5, 7), (4, 1, 6, 8), (5, 6, 2, 9), (7, 8, 9, 3))
 
 
 def _orthogonal_quats(flat: np.ndarray) -> np.ndarray:
-    """scipy's conversion of orthogonal matrices (N, 3, 3) (`_from_matrix_orthogonal`: the
-    case of the largest of m00, m11, m22 and the trace, the first on ties; then normalised),
-    operation for operation, so the same bits: on the entries as contiguous vectors."""
-    n = len(flat)
-    m00, m01, m02, m10, m11, m12, m20, m21, m22 = np.ascontiguousarray(flat.reshape(n, -1).T)
+    """scipy's conversion of orthogonal matrices (N, 3, 3) (`_orthogonal_entries`): (N, 4)."""
+    return np.ascontiguousarray(_orthogonal_entries(_entries(flat)).T)
+
+
+def _orthogonal_entries(e: np.ndarray) -> np.ndarray:
+    """scipy's conversion of orthogonal matrices, entries (9, N) (`_from_matrix_orthogonal`:
+    the case of the largest of m00, m11, m22 and the trace, the first on ties; then normalised),
+    operation for operation, so the same bits: (4, N)."""
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = e
+    n = e.shape[1]
     trace = m00 + m11 + m22
     one_minus = 1 - trace
     cand = (one_minus + 2 * m00, one_minus + 2 * m11, one_minus + 2 * m22, 1 + trace,
@@ -177,23 +203,27 @@ def _orthogonal_quats(flat: np.ndarray) -> np.ndarray:
     for c in range(4):
         np.choose(case, [cand[_CASE_ROWS[k][c]] for k in range(4)], out=q[c])
     q /= np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return np.ascontiguousarray(q.T)
+    return q
 
 
 def _proper_rotations(mats: np.ndarray) -> bool:
-    """Whether every matrix (N, 3, 3) is orthogonal within ANIMATE_THRESHOLDS.orthogonal_margin
-    and has determinant +1 (on the entries as contiguous vectors: a few passes instead of N
-    small matrix products)."""
-    flat = np.ascontiguousarray(mats.reshape(len(mats), -1).T)  # row 3 i + j: entry (i, j) of every matrix
-    r = [[flat[3 * i + j] for j in range(3)] for i in range(3)]
+    """Whether every matrix (N, 3, 3) is a proper rotation by a wide margin (`_proper_entries`)."""
+    return _proper_entries(_entries(mats))
+
+
+def _proper_entries(e: np.ndarray) -> bool:
+    """Whether every matrix, entries (9, N), is orthogonal within
+    ANIMATE_THRESHOLDS.orthogonal_margin and has determinant +1 (on the entries as contiguous
+    vectors: a few passes instead of N small matrix products)."""
+    r = [[e[3 * i + j] for j in range(3)] for i in range(3)]
     th = ANIMATE_THRESHOLDS
     for i in range(3):
         for k in range(i, 3):
             dot = r[i][0] * r[k][0] + r[i][1] * r[k][1] + r[i][2] * r[k][2]
             if not np.all(np.abs(dot - float(i == k)) < th.orthogonal_margin):
                 return False
-    (a, b, c), (d, e, f), (g, h, k) = r
-    det = a * (e * k - f * h) + b * (f * g - d * k) + c * (d * h - e * g)
+    (a, b, c), (d, f, g), (h, k, m) = r
+    det = a * (f * m - g * k) + b * (g * h - d * m) + c * (d * k - f * h)
     return bool(np.all(det > th.proper_det))
 
 
@@ -283,7 +313,8 @@ def retarget(
     group = max(1, FRAME_CHUNK * n // max(len(rot), 1))  # joints at a time: the matrices of FRAME_CHUNK frames' worth
     for j0 in range(0, n, group):
         joints = range(j0, min(n, j0 + group))
-        quats[:, joints.start : joints.stop] = _quats(local_rotations(left, rot, right, joints))
+        e = entry_rotations(left, rot, right, joints)  # (9, joints, F)
+        quats[:, joints.start : joints.stop] = entry_quats(e.reshape(9, -1)).reshape(4, len(joints), -1).T
     quats = continuous_quaternions(quats)
 
     bind_local = pos.copy()
