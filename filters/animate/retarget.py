@@ -34,6 +34,7 @@ from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import quat_to_matrix, rotation_between
 
 FRAME_CHUNK = 256  # frames x joints turned into quaternions at a time (in joint groups): no (F, J, 3, 3) temporaries
+ENTRIES = 9  # entries of a 3 x 3 matrix: the rows of the entries layout (row 3 i + j: entry (i, j))
 FK_CHUNK = 1024  # frames of forward kinematics at a time (each block copies the motion's local translations once)
 
 
@@ -131,7 +132,7 @@ def entry_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints
     turned = (left[sel] @ side_by_side).reshape(len(joints), -1, 3)  # rows (i, f), columns c: each row a small product's
     out = np.empty((3, 3, len(joints), f))
     out[:] = (turned @ right[sel]).reshape(len(joints), 3, f, 3).transpose(1, 3, 0, 2)
-    return out.reshape(9, len(joints), f)
+    return out.reshape(ENTRIES, len(joints), f)
 
 
 def local_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints: range) -> np.ndarray:
@@ -309,13 +310,7 @@ def retarget(
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
     right = np.swapaxes(w_ref, 1, 2) @ m.T @ q  # W_J(r)^T M^T Q_J
-    quats = np.empty(rot.shape[:2] + (4,))
-    group = max(1, FRAME_CHUNK * n // max(len(rot), 1))  # joints at a time: the matrices of FRAME_CHUNK frames' worth
-    for j0 in range(0, n, group):
-        joints = range(j0, min(n, j0 + group))
-        e = entry_rotations(left, rot, right, joints)  # (9, joints, F)
-        quats[:, joints.start : joints.stop] = entry_quats(e.reshape(9, -1)).reshape(4, len(joints), -1).T
-    quats = continuous_quaternions(quats)
+    quats = continuous_quaternions(_local_quats(left, rot, right))
 
     bind_local = pos.copy()
     bind_local[1:] -= pos[parents[1:]]
@@ -325,6 +320,19 @@ def retarget(
         up = m @ (np.asarray(motion_up, dtype=np.float64) / np.linalg.norm(motion_up))
         trans[:, 0] += floor_gap(surface, pos, quats, trans, parents, up) * up
     return quats, trans
+
+
+def _local_quats(left: np.ndarray, rot: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """(F, J, 4) quaternions of (left_J @ R_J(f)) @ right_J, a group of joints at a time (the
+    matrices of FRAME_CHUNK frames' worth: no (F, J, 3, 3) temporaries)."""
+    f, n = rot.shape[:2]
+    quats = np.empty((f, n, 4))
+    group = max(1, FRAME_CHUNK * n // max(f, 1))
+    for j0 in range(0, n, group):
+        joints = range(j0, min(n, j0 + group))
+        e = entry_rotations(left, rot, right, joints)  # (9, joints, F)
+        quats[:, joints.start : joints.stop] = entry_quats(e.reshape(ENTRIES, -1)).reshape(4, len(joints), -1).T
+    return quats
 
 
 def _root_track(bind_fork: np.ndarray, motion: Motion, fork: int, scale: float, m: np.ndarray, motion_up,
