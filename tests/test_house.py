@@ -16,6 +16,13 @@ MAX_FUNCTION_LINES = 60  # a function longer than this hides named steps
 # Optional heavy dependencies (or ones a fast path must not pay for) may be imported where used.
 LAZY_IMPORTS = ("pymeshlab", "scipy", "pygltflib", "distributed", "dask", "tqdm", "fast_simplification",
                 "robust_laplacian")
+# The package's own modules a cached rig must not pay for, imported where the work that needs them
+# runs: the mesh preparation's (a cache miss), the skinning methods' (a skin-cache miss) and the
+# FBX reader's and writer's (an FBX input or output). tests/test_rig_cli.py checks a cached GLB
+# rig loads none of them.
+LAZY_MODULES = ("lazyrig.mesh.decimate", "lazyrig.mesh.frame", "lazyrig.mesh.klines", "lazyrig.mesh.skeleton",
+                "lazyrig.skin.bound", "lazyrig.skin.gaussian", "lazyrig.skin.heat", "lazyrig.skin.limits",
+                "lazyrig.formats.fbx_write", "lazyrig.formats.fbx_mesh_read")
 
 
 def modules() -> dict[str, Path]:
@@ -94,7 +101,7 @@ def test_imports_are_at_module_top():
                 names = ([node.module or ""] if isinstance(node, ast.ImportFrom)
                          else [a.name for a in node.names] if isinstance(node, ast.Import) else [])
                 for name in names:
-                    if not name.split(".")[0] in LAZY_IMPORTS:
+                    if not (name.split(".")[0] in LAZY_IMPORTS or name in LAZY_MODULES):
                         inner.append(f"{path.relative_to(FILTERS)}:{node.lineno} {name}")
     assert not inner, "imports inside functions of standard or always-needed modules:\n" + "\n".join(inner)
 

@@ -174,18 +174,23 @@ def test_bad_outputs_are_rejected_before_any_work(sample, capsys):
 
 def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
     """Fast start: a rig whose mesh is already prepared (and whose motion and skin are cached)
-    never loads pymeshlab, scipy or pygltflib (nor the batch's dask), and `lazyrig --help` loads
-    no numpy; both checked in a fresh interpreter."""
+    never loads pymeshlab, scipy or pygltflib (nor the batch's dask), nor the package's own
+    preparation, skinning and FBX modules (test_house.LAZY_MODULES and what they import), and
+    `lazyrig --help` loads no numpy; both checked in a fresh interpreter."""
     import subprocess
     import sys
+
+    from test_house import LAZY_MODULES
 
     d, paths = sample
     cache = tmp_path / "cache"
     first = [str(paths["mesh"]), str(paths["motion"]), "--cache-dir", str(cache)]
     assert _rig([*first, "-o", tmp_path / "first.glb"]) == 0
+    unused = ("pymeshlab", "distributed", "dask", "scipy", "pygltflib", *LAZY_MODULES, "lazyrig.mesh.march",
+              "lazyrig.mesh.assembly", "lazyrig.mesh.contours", "lazyrig.skin.rigid", "lazyrig.skin.smoothing")
     probe = ("import sys\nfrom lazyrig.cli.main import main\n"
              f"code = main(['rig', *{first!r}, '-o', {str(tmp_path / 'again.glb')!r}])\n"
-             "print(code, sorted(m for m in ('pymeshlab', 'distributed', 'dask', 'scipy', 'pygltflib') if m in sys.modules))")
+             f"print(code, sorted(m for m in {unused!r} if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "0 []"
     assert (tmp_path / "again.glb").read_bytes() == (tmp_path / "first.glb").read_bytes()

@@ -44,6 +44,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -52,16 +53,14 @@ from lazyrig.atomic import write_bytes_atomic
 from lazyrig.errors import InputError, LazyrigError, RefusedError
 from lazyrig.fit.semantics import compute_semantics
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
-from lazyrig.mesh.assembly import Built
-from lazyrig.mesh.decimate import decimate
-from lazyrig.mesh.frame import orient_body
 from lazyrig.mesh.io import check_readable, file_sha256, read_working_mesh
-from lazyrig.mesh.klines import fit_klines
 from lazyrig.mesh.refusal import Refusal
-from lazyrig.mesh.skeleton import build_skeleton
 from lazyrig.mesh.symmetry import find_mirror_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.model.prepared import BodyFrame, CandidateChain, CandidateSkeleton, Contours, ExtraLimb, PreparedMesh
+
+if TYPE_CHECKING:  # the preparation's own modules are imported where it runs: a cached rig does not load them
+    from lazyrig.mesh.assembly import Built
 
 PIPELINE_VERSION = "mesh-12"  # bump when results change: invalidates cached results
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
@@ -93,6 +92,8 @@ class _Laps:
 
 def _chain_lines(built: Built) -> np.ndarray:
     """k-line segments fitted per chain, all chains stacked: (k, 2, 3)."""
+    from lazyrig.mesh.klines import fit_klines
+
     lines = []
     for role, side, ids in built.chains:
         pts = built.positions[ids]
@@ -135,6 +136,10 @@ def _params(face_budget: int, method: str, orientation, built: Built, mirror) ->
 
 def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUDGET) -> PreparedMesh:
     """Run the whole offline mesh side; RefusedError(path, reason) for a non-humanoid."""
+    from lazyrig.mesh.decimate import decimate
+    from lazyrig.mesh.frame import orient_body
+    from lazyrig.mesh.skeleton import build_skeleton
+
     lap = _Laps()
     mesh = read_working_mesh(path)
     lap("load")

@@ -20,7 +20,6 @@ from lazyrig.pipeline.clips import (ClipOptions, check_fps, clip_name, finish_cl
 from lazyrig.errors import InputError, OutputError
 from lazyrig.fit.match import SkeletonFit
 from lazyrig.fit.motion_anatomy import analyse_motion
-from lazyrig.formats.fbx_write import save_fbx
 from lazyrig.formats.gltf_write import gltf_bytes
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
@@ -158,12 +157,15 @@ def clips_of_run(rigged: RiggedMesh, prepared: PreparedMesh, fit: SkeletonFit, m
 
 
 def stage_rigs(staging: Staging, rigged: RiggedMesh, outputs: list[str], kinds: list[str], timings: dict) -> dict:
-    """Each rig output (GLB/glTF/FBX) staged; their report entries."""
+    """Each rig output (GLB/glTF/FBX) staged; their report entries (the FBX writer imported only
+    for an FBX: a GLB-only rig does not load it)."""
     out_info = {}
     for path, kind in zip(outputs, kinds):
         if kind in ("glb", "gltf"):
             seconds = staging.write(path, lambda tmp, k=kind: Path(tmp).write_bytes(gltf_bytes(rigged, binary=k == "glb")))
         else:
+            from lazyrig.formats.fbx_write import save_fbx
+
             seconds = staging.write(path, lambda tmp: save_fbx(rigged, tmp))
         timings[f"export_{kind}"] = timings.get(f"export_{kind}", 0.0) + seconds
         out_info[path] = {"format": kind}

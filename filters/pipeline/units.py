@@ -7,7 +7,6 @@ import contextlib
 import numpy as np
 
 from lazyrig.errors import LazyrigError
-from lazyrig.formats.fbx_mesh_read import fbx_declared_frame
 from lazyrig.formats.registry import suffix as file_suffix
 
 METRIC_UNITS_M = (1.0, 0.1, 0.01, 0.001)  # m, dm, cm, mm
@@ -24,6 +23,8 @@ def guess_metres_per_unit(source_path: str, height: float) -> float:
     if suffix in (".glb", ".gltf"):
         return 1.0
     if suffix == ".fbx":
+        from lazyrig.formats.fbx_mesh_read import fbx_declared_frame  # only an FBX: other rigs do not load the FBX reader
+
         with contextlib.suppress(LazyrigError, OSError):
             declared = fbx_declared_frame(source_path)[1]
             if declared:

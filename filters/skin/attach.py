@@ -28,10 +28,6 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.memo import remembered
-from lazyrig.skin.bound import bind_loose_input
-from lazyrig.skin.gaussian import skin_prepared_gaussian
-from lazyrig.skin.heat import skin_prepared_heat
-from lazyrig.skin.limits import rigid_extra_limbs
 from lazyrig.skin.weights import SkinWeights
 
 SKIN_METHODS = ("gaussian", "heat")  # `skin_prepared` methods
@@ -63,7 +59,13 @@ def skin_prepared(prepared, joint_positions_work: np.ndarray, parents: np.ndarra
 
 def _skin(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray,
           method: str) -> SkinWeights:
-    """The weights made afresh by `method`."""
+    """The weights made afresh by `method` (its modules imported here: a rig whose weights come
+    from the skin cache does not load them)."""
+    from lazyrig.skin.bound import bind_loose_input
+    from lazyrig.skin.gaussian import skin_prepared_gaussian
+    from lazyrig.skin.heat import skin_prepared_heat
+    from lazyrig.skin.limits import rigid_extra_limbs
+
     if method == "heat":
         skin = skin_prepared_heat(prepared, joint_positions_work, parents, joint_roles)
     else:
