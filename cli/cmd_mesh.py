@@ -50,7 +50,7 @@ PREPARE_STAGES = ("load", "decimate", "frame", "candidates", "klines", "semantic
 
 
 def _prepare(args):
-    from lazyrig.mesh.prepare import STEP_HOOKS, prepare_cached, prepare_mesh
+    from lazyrig.mesh.prepare import STEP_HOOKS, prepare_mesh
 
     bar = None
     if sys.stderr.isatty():  # a dense scan takes a while: show the stage (tqdm), silent in pipes and logs
@@ -66,11 +66,28 @@ def _prepare(args):
     try:
         if args.no_cache:
             return prepare_mesh(args.mesh, face_budget=args.face_budget)
-        return prepare_cached(args.mesh, face_budget=args.face_budget)
+        return _prepare_bounded(args.mesh, args.face_budget)
     finally:
         if bar is not None:
             STEP_HOOKS.remove(step)
             bar.close()
+
+
+def _prepare_bounded(mesh: str, face_budget: int):
+    """prepare_cached; a hit refreshes its entry, a miss brings the cache folder under its size
+    bound afterwards (`lazyrig.pipeline.cache_limit`, $LAZYRIG_CACHE_LIMIT_MB)."""
+    import time
+
+    from lazyrig.mesh.prepare import cache_key, default_cache_dir, prepare_cached
+    from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
+
+    started, limit = time.time(), cache_limit_bytes()
+    prepared = prepare_cached(mesh, face_budget=face_budget)
+    if prepared.timings_s.get("cache_hit"):
+        touch(default_cache_dir() / f"{cache_key(prepared.sha256, face_budget)}.npz")
+    else:
+        bound_cache(default_cache_dir(), limit, keep_since=started - MTIME_SLACK_S)
+    return prepared
 
 
 def chain_points_input(prepared, chain):

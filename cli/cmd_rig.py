@@ -60,6 +60,9 @@ def register(subparsers) -> None:
                    help=f"faces of the working mesh used for the analysis (default: {DEFAULT_FACE_BUDGET})")
     p.add_argument("--cache-dir", metavar="DIR", help="cache of mesh preparations, motion readings, skin weights and re-read meshes "
                         "(default: $LAZYRIG_CACHE_DIR or ~/.cache/lazyrig)")
+    p.add_argument("--cache-limit", type=float, metavar="MB",
+                   help="keep the cache folder's entries under MB megabytes, the least recently used deleted first "
+                        "(0: no limit; default: $LAZYRIG_CACHE_LIMIT_MB or 2048)")
     p.add_argument("--strict", action="store_true",
                    help="treat motion-reader warnings (stale frame count, names with spaces, ...) as errors, exit 2 (default: warn)")
     p.add_argument("--no-cache", action="store_true", help="prepare the mesh (and read, skin) afresh, do not read or write the cache")
@@ -120,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         args.mesh, pairs[0][0], amc=pairs[0][1], outputs=args.output, report_path=args.report,
         png_path=args.png, face_budget=args.face_budget, cache_dir=args.cache_dir, use_cache=not args.no_cache,
         extra_motions=pairs[1:], options=options, up=args.up, unit_m=args.unit, match=args.match,
-        skin_method=args.skin, strict=args.strict,
+        skin_method=args.skin, strict=args.strict, cache_limit_mb=args.cache_limit,
     )
     for warning in result.warnings:
         print(f"lazyrig: warning: {warning}", file=sys.stderr)

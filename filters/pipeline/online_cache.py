@@ -22,7 +22,9 @@ entry instead of an old answer. Arrays are stored exactly (their dtype and bytes
 file read with one call: `save_entry`; a hit gives the bits a miss makes); entries are written
 atomically; an entry that cannot be
 read, is of another kind or does not hold what its key says is ignored and rebuilt, and an
-unwritable cache never fails a rig. `--no-cache` bypasses them with the mesh cache.
+unwritable cache never fails a rig. `--no-cache` bypasses them with the mesh cache. A hit
+refreshes its entry's modification time: `lazyrig.pipeline.cache_limit` bounds the folder's
+size by evicting the least recently used entries.
 """
 from __future__ import annotations
 
@@ -44,6 +46,7 @@ from lazyrig.formats.registry import suffix as file_suffix
 from lazyrig.formats.source_mesh import SourceMesh
 from lazyrig.formats.text import read_motion_bytes
 from lazyrig.memo import kept, remembered
+from lazyrig.pipeline.cache_limit import touch
 from lazyrig.mesh.prepare import CACHE_KEY_CHARS, PIPELINE_VERSION, cache_key, default_cache_dir
 from lazyrig.model.skeleton import Motion, Skeleton
 from lazyrig.skin.attach import SkinWeights, skeleton_key, skin_prepared
@@ -105,6 +108,7 @@ def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
     if not isinstance(meta, dict) or meta.get("format") != ENTRY_FORMAT or meta.get("kind") != kind \
             or meta.get("check") != check:
         return None
+    touch(path)  # used now: the cache's size bound evicts the least recently used first
     return arrays, meta
 
 

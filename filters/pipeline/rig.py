@@ -23,11 +23,12 @@ from lazyrig.fit.motion_anatomy import analyse_motion
 from lazyrig.formats.gltf_write import gltf_bytes
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
-from lazyrig.mesh.prepare import prepare_cached, prepare_mesh
+from lazyrig.mesh.prepare import cache_key, default_cache_dir, prepare_cached, prepare_mesh
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
+from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
 from lazyrig.pipeline.online_cache import cached_motion, cached_skin, save_export_surface, seed_export_surface
 from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
@@ -108,10 +109,26 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
 
 
 def prepare_body(mesh_path: str, face_budget: int, cache_dir: str | None, use_cache: bool) -> PreparedMesh:
-    """The mesh's offline preparation, from the cache when allowed."""
-    if use_cache:
-        return prepare_cached(mesh_path, cache_dir, face_budget=face_budget)
-    return prepare_mesh(mesh_path, face_budget=face_budget)
+    """The mesh's offline preparation, from the cache when allowed (a hit refreshes its entry's
+    time: the cache's size bound evicts the least recently used first)."""
+    if not use_cache:
+        return prepare_mesh(mesh_path, face_budget=face_budget)
+    prepared = prepare_cached(mesh_path, cache_dir, face_budget=face_budget)
+    if prepared.timings_s.get("cache_hit"):
+        touch(cache_folder(cache_dir) / f"{cache_key(prepared.sha256, face_budget)}.npz")
+    return prepared
+
+
+def cache_folder(cache_dir: str | None) -> Path:
+    """The cache directory: `cache_dir`, else the default ($LAZYRIG_CACHE_DIR, ~/.cache/lazyrig)."""
+    return Path(cache_dir) if cache_dir is not None else default_cache_dir()
+
+
+def bound_after_run(timings: dict, cache_dir: str | None, limit: int | None, started: float) -> None:
+    """After a run that wrote a cache entry (a miss), the cache folder brought under `limit`
+    bytes, the least recently used entries first, none this run used or wrote."""
+    if any(timings.get(k) == "miss" for k in ("mesh_cache", "motion_cache", "skin_cache", "surface_cache")):
+        bound_cache(cache_folder(cache_dir), limit, keep_since=started - MTIME_SLACK_S)
 
 
 def skin_weights(prepared: PreparedMesh, fit: SkeletonFit, method: str, face_budget: int, cache_dir: str | None,
@@ -176,7 +193,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
              png_path: str | None = None, face_budget: int = DEFAULT_FACE_BUDGET, cache_dir: str | None = None,
              use_cache: bool = True, extra_motions=(), options: ClipOptions | None = None,
              up: tuple[float, float, float] | None = None, unit_m: float | None = None, match: str = "default",
-             skin_method: str = DEFAULT_SKIN_METHOD, strict: bool = False) -> RigRun:
+             skin_method: str = DEFAULT_SKIN_METHOD, strict: bool = False, cache_limit_mb: float | None = None) -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given, with the PNG and
@@ -185,9 +202,13 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     (motion, amc) pairs, one clip each, with the first motion's joint names and hierarchy (else
     InputError naming it). `options` (ClipOptions): in place, frame range, frame rate, bind pose
     only. `match`: "default" or "seed" (the paper's own); `skin_method`: "gaussian" or "heat";
-    `strict`: a motion reader's warning is an error (InputError) instead."""
+    `strict`: a motion reader's warning is an error (InputError) instead. `cache_limit_mb`: the
+    cache folder's size bound (`lazyrig.pipeline.cache_limit`; None: $LAZYRIG_CACHE_LIMIT_MB or
+    the default)."""
+    started = time.time()
     options = options or ClipOptions()
     check_rig_options(face_budget, options, skin_method)
+    limit = cache_limit_bytes(cache_limit_mb) if use_cache else None
     outputs = [str(o) for o in outputs]
     sources = [(str(motion_path), amc)] + [(str(m), a) for m, a in extra_motions]
     kinds = check_rig_outputs(str(mesh_path), [m for m, _ in sources] + [a for _, a in sources if a],
@@ -211,6 +232,8 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     report = write_outputs(RigRun(prepared, motions.first, fit, rigged, skin, {}, motions.warnings), motions.all,
                            options, several, mesh_path=mesh_path, motion_path=motion_path, outputs=outputs, kinds=kinds,
                            report_path=report_path, png_path=png_path, timings=timings, t0=t0)
+    if use_cache:
+        bound_after_run(timings, cache_dir, limit, started)
     return RigRun(prepared=prepared, loaded_motion=motions.first, fit=fit, rigged=rigged, skin=skin, report=report,
                   warnings=motions.warnings)
 
