@@ -81,6 +81,14 @@ class _Builder:
         return bytes(self.blob)
 
 
+def _lengths(q: np.ndarray) -> np.ndarray:
+    """(...,) the lengths of quaternions (..., 4), the bits np.linalg.norm(q, axis=-1) gives (its
+    sum of squares runs in index order) from the four components as whole arrays, not a
+    reduction over rows of four."""
+    x, y, z, w = (q[..., k] for k in range(4))
+    return np.sqrt(((x * x + y * y) + z * z) + w * w)
+
+
 def _add_animation(b: _Builder, clip: Clip) -> dict:
     """One glTF animation for `clip`: a rotation channel per joint and the root's translation,
     linear, keyed at f * frame_time (a single pose is held over two keys)."""
@@ -93,9 +101,9 @@ def _add_animation(b: _Builder, clip: Clip) -> dict:
     times = (np.arange(count, dtype=np.float64) * float(clip.frame_time)).astype(np.float32)
     a_time = b.add(times, g.FLOAT, g.SCALAR, minmax=True)
     samplers, channels = [], []
+    norms = _lengths(rot)[..., None]  # (F, J, 1): each quaternion's length
     for j in range(rot.shape[1]):  # joint by joint: unit quaternions, float32, no (F, J, 4) temporaries
-        q = rot[:, j]
-        acc = b.add((q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32), g.FLOAT, g.VEC4)
+        acc = b.add((rot[:, j] / norms[:, j]).astype(np.float32), g.FLOAT, g.VEC4)
         samplers.append(obj("AnimationSampler", input=a_time, output=acc, interpolation="LINEAR"))
         channels.append(obj("AnimationChannel", sampler=len(samplers) - 1,
                             target=obj("AnimationChannelTarget", node=j, path="rotation")))
@@ -115,8 +123,9 @@ def to_gltf_frame(rig: RiggedMesh) -> RiggedMesh:
     r = m / s
 
     def turn(rotations) -> np.ndarray:
-        rot = np.asarray(rotations, dtype=np.float64).copy()
-        rot[..., :3] = rot[..., :3] @ r.T  # a proper rotation turns a quaternion's axis, keeps w
+        rot = np.array(rotations, dtype=np.float64)  # a copy, C order
+        axes = rot.reshape(-1, 4)[:, :3]  # every quaternion's axis as the rows of one matrix product
+        axes[:] = axes @ r.T  # a proper rotation turns a quaternion's axis, keeps w
         return rot
 
     def move(translations) -> np.ndarray:
