@@ -66,13 +66,26 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the lazyrig package whose c
 
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """A digest of every module's path, size and modification time (about a millisecond):
-    any edit or reinstall of the package changes it."""
+    """A digest of every module's path, size and modification time (about a millisecond: one
+    directory scan, no Path objects): any edit or reinstall of the package changes it."""
+    found: list[tuple[tuple[str, ...], int, int]] = []
+    _scan_modules(str(PACKAGE_DIR), (), found)
     h = hashlib.sha256()
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
-        st = path.stat()
-        h.update(f"{path.relative_to(PACKAGE_DIR)}:{st.st_size}:{st.st_mtime_ns};".encode())
+    for parts, size, mtime_ns in sorted(found):  # the order of the paths' parts, as sorted Paths
+        h.update(f"{'/'.join(parts)}:{size}:{mtime_ns};".encode())
     return h.hexdigest()
+
+
+def _scan_modules(folder: str, parts: tuple[str, ...], found: list) -> None:
+    """(path parts below the package, size, mtime_ns) of every .py file under `folder`."""
+    with os.scandir(folder) as entries:
+        for entry in entries:
+            if entry.is_dir(follow_symlinks=False):
+                if entry.name != "__pycache__":
+                    _scan_modules(entry.path, parts + (entry.name,), found)
+            elif entry.name.endswith(".py"):
+                st = entry.stat()
+                found.append((parts + (entry.name,), st.st_size, st.st_mtime_ns))
 
 
 def entry_path(cache_dir, kind: str, fields: dict) -> Path:
