@@ -77,7 +77,7 @@ def test_the_limit_from_the_default_the_environment_or_the_option(monkeypatch):
 def test_a_rig_over_the_limit_evicts_what_it_did_not_use(tmp_path, monkeypatch):
     """A second rig of the same mesh with a motion file of another name (a motion-cache miss) and
     a limit of 1 kB: the other scan's entries and the first motion's go; the mesh, skin and
-    surface entries the run used (hits, refreshed) and the new motion's stay."""
+    surface and inside-test entries the run used (hits, refreshed) and the new motion's stay."""
     monkeypatch.delenv(cl.CACHE_LIMIT_ENV, raising=False)
     paths = write_sample(tmp_path / "sample", pose="A")
     cache = tmp_path / "cache"
@@ -85,7 +85,7 @@ def test_a_rig_over_the_limit_evicts_what_it_did_not_use(tmp_path, monkeypatch):
     assert main(rig + ["--motion", str(paths["motion"]), "-o", str(tmp_path / "a.glb"), "--cache-limit", "0"]) == 0
     first = {p.name for p in cache.iterdir()}
     kinds = sorted(name.split("-")[0] if name.endswith(".arrays") else "mesh" for name in first)
-    assert kinds == ["mesh", "motion", "skin", "surface"]
+    assert kinds == ["inside", "mesh", "motion", "skin", "surface"]
     for p in cache.iterdir():  # all of it used long ago
         os.utime(p, (time.time() - 500, time.time() - 500))
     stale = [_entry(cache, f"{HEX[:-1]}{k}.npz", 20_000, 1000 + k) for k in range(3)]  # another scan's

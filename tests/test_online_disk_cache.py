@@ -45,14 +45,14 @@ def test_a_hit_gives_the_bytes_of_a_miss(sample, tmp_path):
     d, paths = sample
     cache = tmp_path / "cache"
     first = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    kinds = ("motion_cache", "skin_cache", "surface_cache")
-    assert tuple(first["timings"][k] for k in kinds) == ("miss", "miss", "miss")
-    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "surface")] == [1, 1, 1]
+    kinds = ("motion_cache", "skin_cache", "surface_cache", "inside_cache")
+    assert tuple(first["timings"][k] for k in kinds) == ("miss",) * 4
+    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "surface", "inside")] == [1, 1, 1, 1]
     forget()  # a fresh process: nothing kept in memory
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
-    assert tuple(again["timings"][k] for k in kinds) == ("hit", "hit", "hit")
+    assert tuple(again["timings"][k] for k in kinds) == ("hit",) * 4
     off = _rig(tmp_path / "c", paths["mesh"], paths["motion"], tmp_path / "unused", "--no-cache")
-    assert tuple(off["timings"][k] for k in kinds) == ("off", "off", "off")
+    assert tuple(off["timings"][k] for k in kinds) == ("off",) * 4
     assert not (tmp_path / "unused").exists(), "--no-cache writes no cache"
     assert first["bytes"] == again["bytes"] == off["bytes"]
 
@@ -128,7 +128,7 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
     d, paths = sample
     cache = tmp_path / "cache"
     good = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    for entry in _entries(cache, "motion") + _entries(cache, "skin") + _entries(cache, "surface"):
+    for entry in _entries(cache, "motion") + _entries(cache, "skin") + _entries(cache, "surface") + _entries(cache, "inside"):
         if damage == "truncate":
             entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])
         elif damage == "garbage":
@@ -137,10 +137,28 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
             online_cache.save_entry(entry, "other", "x", {"a": np.zeros(3)}, {})
     forget()
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
-    assert tuple(again["timings"][k] for k in ("motion_cache", "skin_cache", "surface_cache")) == ("miss",) * 3
+    assert tuple(again["timings"][k] for k in ("motion_cache", "skin_cache", "surface_cache", "inside_cache")) == ("miss",) * 4
     assert again["bytes"] == good["bytes"]
     forget()
     assert _rig(tmp_path / "c", paths["mesh"], paths["motion"], cache)["timings"]["skin_cache"] == "hit", "rewritten"
+
+
+def test_cached_inside_bins_are_the_built_ones(sample, tmp_path):
+    """The inside test from cached bins is the one MATCH builds (same bins, same answers); bins of
+    another mesh are refused."""
+    from lazyrig.mesh.inside import InsideTester, prepared_inside_tester
+
+    d, paths = sample
+    run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
+    prepared = run.prepared
+    built = InsideTester(prepared.work_vertices, prepared.work_faces)
+    assert online_cache.seed_inside_tester(prepared, DEFAULT_FACE_BUDGET, tmp_path / "cache") == "hit"
+    seeded = prepared_inside_tester(prepared)
+    assert all(np.array_equal(a, b) for a, b in zip(built.arrays().values(), seeded.arrays().values()))
+    points = np.random.default_rng(6).uniform(prepared.work_vertices.min(0), prepared.work_vertices.max(0), (500, 3))
+    assert np.array_equal(built(points), seeded(points))
+    with pytest.raises(ValueError):
+        InsideTester(prepared.work_vertices, prepared.work_faces[:10], bins=built.arrays())
 
 
 def test_a_code_change_gives_another_entry(sample, tmp_path, monkeypatch):

@@ -16,6 +16,7 @@ GRID = TOL.inside_grid  # cells per side of each axis's bins
 # Cell ids fit 16 bits for any usual grid: their stable sort is then numpy's radix sort.
 CELL_DTYPE = np.int16 if GRID * GRID <= np.iinfo(np.int16).max else np.int64
 AXIS_PLANES = ((1, 2), (2, 0), (0, 1))  # per ray axis, the two in-plane axes (u, v) across it
+BIN_ARRAYS = ("lo", "cell", "tri_ids", "ptr")  # what one axis's bins are
 
 
 def _lowest(x: np.ndarray) -> np.ndarray:
@@ -55,6 +56,23 @@ class _AxisGrid:
         self.ptr = np.zeros(GRID * GRID + 1, dtype=np.int64)
         np.cumsum(np.bincount(cells, minlength=GRID * GRID), out=self.ptr[1:])
 
+    @classmethod
+    def restored(cls, axis: int, lo: np.ndarray, cell: np.ndarray, tri_ids: np.ndarray, ptr: np.ndarray,
+                 n_tri: int) -> "_AxisGrid":
+        """The bins of an earlier build (`InsideTester.arrays`), checked to fit `n_tri` triangles
+        (ValueError otherwise)."""
+        lo, cell = np.asarray(lo, dtype=np.float64), np.asarray(cell, dtype=np.float64)
+        tri_ids, ptr = np.asarray(tri_ids, dtype=np.int64), np.asarray(ptr, dtype=np.int64)
+        if lo.shape != (2,) or cell.shape != (2,) or ptr.shape != (GRID * GRID + 1,) or tri_ids.ndim != 1 \
+                or ptr[0] != 0 or ptr[-1] != len(tri_ids) or np.any(np.diff(ptr) < 0) \
+                or (len(tri_ids) and (tri_ids.min() < 0 or tri_ids.max() >= n_tri)):
+            raise ValueError("inside-test bins that do not fit the mesh")
+        grid = cls.__new__(cls)
+        grid.axis = axis
+        grid.u, grid.v = AXIS_PLANES[axis]
+        grid.lo, grid.cell, grid.tri_ids, grid.ptr = lo, cell, tri_ids, ptr
+        return grid
+
     def _index(self, x: np.ndarray, k: int) -> np.ndarray:
         """Grid cell of coordinates x along in-plane axis k (clamped to the grid)."""
         return np.clip(((x - self.lo[k]) / self.cell[k]).astype(np.int64), 0, GRID - 1)
@@ -74,13 +92,22 @@ class _AxisGrid:
 class InsideTester:
     """Reusable inside test for one mesh."""
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
-        """Triangles and one grid per axis, built once."""
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, bins: dict | None = None):
+        """Triangles and one grid per axis, built once (or `bins`, the `arrays` of an earlier
+        build of the same mesh: ValueError when they do not fit it)."""
         v = np.asarray(vertices, dtype=np.float64)
         self.tri = v[np.asarray(faces, dtype=np.int64)]
         scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
         self.jitter = np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * (scale or 1.0)  # keeps rays off shared edges
-        self.grids = [_AxisGrid(self.tri, a) for a in range(3)]
+        if bins is None:
+            self.grids = [_AxisGrid(self.tri, a) for a in range(3)]
+        else:
+            self.grids = [_AxisGrid.restored(a, *(bins[f"{a}_{k}"] for k in BIN_ARRAYS), n_tri=len(self.tri))
+                          for a in range(3)]
+
+    def arrays(self) -> dict:
+        """The bins as named arrays (what `bins` takes back): a cache keeps them with the mesh."""
+        return {f"{g.axis}_{k}": getattr(g, k) for g in self.grids for k in BIN_ARRAYS}
 
     def _parity(self, points: np.ndarray, grid: _AxisGrid) -> np.ndarray:
         """Whether each point's ray along the grid's axis crosses the surface an odd number of times."""

@@ -10,6 +10,8 @@ skinning and re-reading the user's mesh; each result depends only on bytes known
   skin-KEY.arrays     the skin weights, keyed by the prepared mesh (its source's sha256 and face
                       budget: the mesh cache's key), the fitted skeleton's exact positions,
                       parents and roles, and the skinning method
+  inside-KEY.arrays   the inside test's triangle bins of the prepared mesh's working surface
+                      (`lazyrig.mesh.inside`), keyed by the prepared mesh and the grid's size
   surface-KEY.arrays  the user's mesh as re-read for export, its map onto the welded vertices and
                       the welded normals (what `pipeline.assemble.export_surface` keeps per
                       prepared mesh), keyed by the prepared mesh and the file's path; only for a
@@ -46,6 +48,7 @@ from lazyrig.formats.registry import suffix as file_suffix
 from lazyrig.formats.source_mesh import SourceMesh
 from lazyrig.formats.text import read_motion_bytes
 from lazyrig.memo import kept, remembered
+from lazyrig.mesh.inside import GRID, InsideTester
 from lazyrig.pipeline.cache_limit import touch
 from lazyrig.mesh.prepare import CACHE_KEY_CHARS, PIPELINE_VERSION, cache_key, default_cache_dir
 from lazyrig.model.skeleton import Motion, Skeleton
@@ -291,3 +294,38 @@ def save_export_surface(prepared, face_budget: int, cache_dir=None) -> None:
               "welded_normals": normals}
     arrays.update({name: getattr(source, name) for name in SURFACE_OPTIONAL if getattr(source, name) is not None})
     save_entry(entry_path(cache_dir, "surface", fields), "surface", check, arrays, {})
+
+
+# ---- the inside test's bins ----------------------------------------------------------------
+
+
+def _inside_fields(prepared, face_budget: int) -> dict:
+    """What the bins depend on: the prepared mesh (its source bytes, budget) and the grid."""
+    return {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
+            "work_faces": int(len(prepared.work_faces)), "grid": int(GRID)}
+
+
+def seed_inside_tester(prepared, face_budget: int, cache_dir=None) -> str:
+    """On a hit, the prepared mesh's inside test (`mesh.inside.prepared_inside_tester`) set from
+    the cached bins, so MATCH builds none: "hit"; else "miss" (`save_inside_tester` after it)."""
+    fields = _inside_fields(prepared, face_budget)
+    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    found = load_entry(entry_path(cache_dir, "inside", fields), "inside", check)
+    if found is None:
+        return "miss"
+    try:
+        tester = InsideTester(prepared.work_vertices, prepared.work_faces, bins=found[0])
+    except (KeyError, ValueError):  # bins of another mesh or a damaged entry: rebuilt
+        return "miss"
+    remembered(prepared, "inside_tester", lambda: tester)
+    return "hit"
+
+
+def save_inside_tester(prepared, face_budget: int, cache_dir=None) -> None:
+    """After a miss, the bins MATCH built written to the cache (nothing when none was built)."""
+    tester = kept(prepared, "inside_tester")
+    if tester is None:
+        return
+    fields = _inside_fields(prepared, face_budget)
+    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    save_entry(entry_path(cache_dir, "inside", fields), "inside", check, tester.arrays(), {})

@@ -29,7 +29,8 @@ from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
 from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
-from lazyrig.pipeline.online_cache import cached_motion, cached_skin, save_export_surface, seed_export_surface
+from lazyrig.pipeline.online_cache import (cached_motion, cached_skin, save_export_surface, save_inside_tester,
+                                          seed_export_surface, seed_inside_tester)
 from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
 
@@ -127,7 +128,7 @@ def cache_folder(cache_dir: str | None) -> Path:
 def bound_after_run(timings: dict, cache_dir: str | None, limit: int | None, started: float) -> None:
     """After a run that wrote a cache entry (a miss), the cache folder brought under `limit`
     bytes, the least recently used entries first, none this run used or wrote."""
-    if any(timings.get(k) == "miss" for k in ("mesh_cache", "motion_cache", "skin_cache", "surface_cache")):
+    if any(timings.get(k) == "miss" for k in ("mesh_cache", "motion_cache", "skin_cache", "surface_cache", "inside_cache")):
         bound_cache(cache_folder(cache_dir), limit, keep_since=started - MTIME_SLACK_S)
 
 
@@ -149,6 +150,18 @@ def rig_surface(prepared: PreparedMesh, loaded, fit: SkeletonFit, skin: SkinWeig
         save_export_surface(prepared, face_budget, cache_dir)
     timings["surface_cache"] = state
     return rigged
+
+
+def fit_through_cache(prepared: PreparedMesh, motions: RigMotions, match: str, face_budget: int,
+                      cache_dir: str | None, use_cache: bool, timings: dict) -> SkeletonFit:
+    """MATCH, its inside test's bins through the cache when `use_cache` (timings'
+    "inside_cache": hit, miss or off)."""
+    state = seed_inside_tester(prepared, face_budget, cache_dir) if use_cache else "off"
+    fit = fit_motion_skeleton(prepared, motions.first, match, anatomy=motions.anatomy)
+    if state == "miss":
+        save_inside_tester(prepared, face_budget, cache_dir)
+    timings["inside_cache"] = state
+    return fit
 
 
 def preparation_timings(prepared: PreparedMesh, use_cache: bool, read_s: float, prepare_s: float) -> dict:
@@ -219,7 +232,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     prepared = prepare_body(mesh_path, face_budget, cache_dir, use_cache)
     t2 = time.perf_counter()
     timings = preparation_timings(prepared, use_cache, t1 - t0, t2 - t1)
-    fit = fit_motion_skeleton(prepared, motions.first, match, anatomy=motions.anatomy)
+    fit = fit_through_cache(prepared, motions, match, face_budget, cache_dir, use_cache, timings)
     t3 = time.perf_counter()
     skin, timings["skin_cache"] = skin_weights(prepared, fit, skin_method, face_budget, cache_dir, use_cache)
     timings["motion_cache"] = motions.cache
