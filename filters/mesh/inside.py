@@ -75,7 +75,8 @@ class _AxisGrid:
 
     def _index(self, x: np.ndarray, k: int) -> np.ndarray:
         """Grid cell of coordinates x along in-plane axis k (clamped to the grid)."""
-        return np.clip(((x - self.lo[k]) / self.cell[k]).astype(np.int64), 0, GRID - 1)
+        cell = ((x - self.lo[k]) / self.cell[k]).astype(np.int64)
+        return np.minimum(np.maximum(cell, 0, out=cell), GRID - 1, out=cell)  # np.clip's ints, without its overhead
 
     def candidates(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(point index, triangle index) pairs sharing a cell."""
