@@ -143,6 +143,40 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
     assert _rig(tmp_path / "c", paths["mesh"], paths["motion"], cache)["timings"]["skin_cache"] == "hit", "rewritten"
 
 
+def test_a_hit_brings_the_motions_analysis(sample, tmp_path):
+    """The analysis stored with the reading is the one analyse_motion makes: every field, its
+    type, dtype and bits; a reading cached without one is analysed afresh."""
+    import dataclasses
+
+    from lazyrig.fit.motion_anatomy import analyse_motion
+    from lazyrig.memo import kept
+
+    d, paths = sample
+    loaded, how, save = cached_motion(paths["motion"], cache_dir=tmp_path)
+    assert how == "miss" and kept(loaded.motion, "anatomy") is None
+    online_cache.motion_anatomy(loaded)
+    save()
+    forget()
+    again, how, _ = cached_motion(paths["motion"], cache_dir=tmp_path)
+    stored, fresh = kept(again.motion, "anatomy"), analyse_motion(again.motion.skeleton, again.motion, again.path)
+    assert how == "hit" and stored is not None and online_cache.motion_anatomy(again) is stored
+    for a, b in ((stored, fresh), (stored.semantics, fresh.semantics)):
+        for f in dataclasses.fields(a):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if f.name == "semantics":
+                continue
+            assert type(x) is type(y), f.name
+            if isinstance(x, np.ndarray):
+                assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), f.name
+            else:
+                assert x == y and (not isinstance(x, dict) or list(x) == list(y)), f.name
+    bare = tmp_path / "bare"
+    plain, _, save = cached_motion(paths["motion"], cache_dir=bare)
+    save()  # written before any analysis: the reading alone
+    forget()
+    assert kept(cached_motion(paths["motion"], cache_dir=bare)[0].motion, "anatomy") is None
+
+
 def test_cached_inside_bins_are_the_built_ones(sample, tmp_path):
     """The inside test from cached bins is the one MATCH builds (same bins, same answers); bins of
     another mesh are refused."""

@@ -3,8 +3,9 @@
 A cached rig (the mesh already prepared) spent most of its time reading the motion file,
 skinning and re-reading the user's mesh; each result depends only on bytes known before the work:
 
-  motion-KEY.arrays   the motion file's reading (skeleton, frames, warnings, and every joint's
-                      world position at every frame: COMPUTE_TRANS's forward kinematics), keyed by
+  motion-KEY.arrays   the motion file's reading (skeleton, frames, warnings, every joint's
+                      world position at every frame: COMPUTE_TRANS's forward kinematics, and
+                      its analysis: `pipeline.anatomy_cache`), keyed by
                       the bytes of the file (and of its .amc) and where they are (the warnings
                       name the file)
   skin-KEY.arrays     the skin weights, keyed by the prepared mesh (its source's sha256 and face
@@ -46,9 +47,11 @@ from lazyrig.formats.mesh_read import Transfer
 from lazyrig.formats.motion_io import LoadedMotion, motion_format, read_motion, refuse_warnings
 from lazyrig.formats.registry import suffix as file_suffix
 from lazyrig.formats.source_mesh import SourceMesh
+from lazyrig.fit.motion_anatomy import analyse_motion
 from lazyrig.formats.text import read_motion_bytes
 from lazyrig.memo import kept, remembered
 from lazyrig.mesh.inside import GRID, InsideTester
+from lazyrig.pipeline.anatomy_cache import anatomy_from, anatomy_parts
 from lazyrig.pipeline.cache_limit import touch
 from lazyrig.mesh.prepare import CACHE_KEY_CHARS, PIPELINE_VERSION, cache_key, default_cache_dir
 from lazyrig.model.skeleton import Motion, Skeleton
@@ -179,7 +182,33 @@ def _motion_arrays(loaded: LoadedMotion) -> tuple[dict, dict]:
     meta = {"names": list(s.names), "frame_time": float(m.frame_time).hex(), "motion_format": loaded.format,
             "path": loaded.path, "sha256": loaded.sha256, "amc_path": loaded.amc_path,
             "warnings": list(loaded.warnings)}
+    anatomy = kept(m, "anatomy")  # the run's analysis of it (`motion_anatomy`), kept with the reading
+    parts = anatomy_parts(anatomy) if anatomy is not None else None
+    if parts is not None:
+        arrays.update(parts[0])
+        meta["anatomy"] = parts[1]
     return arrays, meta
+
+
+def motion_anatomy(loaded: LoadedMotion):
+    """The motion's analysis (`fit.motion_anatomy.analyse_motion`), made once per motion: a
+    cached reading brings the one its first run made."""
+    motion = loaded.motion
+    return remembered(motion, "anatomy", lambda: analyse_motion(motion.skeleton, motion, loaded.path))
+
+
+def _seed_anatomy(motion: Motion, arrays: dict, meta: dict) -> None:
+    """A cached analysis remembered for the motion read back (one that does not decode, or not
+    for this skeleton, is ignored: the analysis is made again)."""
+    if "anatomy" not in meta:
+        return
+    try:
+        anatomy = anatomy_from(arrays, meta["anatomy"])
+    except (KeyError, TypeError, ValueError):
+        return
+    n = motion.skeleton.n_joints
+    if anatomy.pose.shape == (n, 3) and anatomy.roles.shape == (n,) and np.array_equal(anatomy.parents, motion.skeleton.parents):
+        remembered(motion, "anatomy", lambda: anatomy)
 
 
 def _motion_from(arrays: dict, meta: dict) -> LoadedMotion:
@@ -191,6 +220,7 @@ def _motion_from(arrays: dict, meta: dict) -> LoadedMotion:
     if world.shape != (motion.n_frames, skeleton.n_joints, 3):
         raise ValueError("world positions of another shape")
     remembered(motion, "world_positions", lambda: world)
+    _seed_anatomy(motion, arrays, meta)
     return LoadedMotion(motion, meta["motion_format"], meta["path"], meta["sha256"], meta["amc_path"],
                         tuple(meta["warnings"]))
 

@@ -19,7 +19,6 @@ from lazyrig.pipeline.clips import (ClipOptions, check_fps, clip_name, finish_cl
                            same_skeleton_problem, unique_clip_names, with_clips)
 from lazyrig.errors import InputError, OutputError
 from lazyrig.fit.match import SkeletonFit
-from lazyrig.fit.motion_anatomy import analyse_motion
 from lazyrig.formats.gltf_write import gltf_bytes
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
@@ -29,8 +28,8 @@ from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
 from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
-from lazyrig.pipeline.online_cache import (cached_motion, cached_skin, save_export_surface, save_inside_tester,
-                                          seed_export_surface, seed_inside_tester)
+from lazyrig.pipeline.online_cache import (cached_motion, cached_skin, motion_anatomy, save_export_surface,
+                                          save_inside_tester, seed_export_surface, seed_inside_tester)
 from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
 
@@ -89,7 +88,7 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
         return loaded
 
     loaded = read(motion_path, amc)
-    anatomy = analyse_motion(loaded.motion.skeleton, loaded.motion, loaded.path)
+    anatomy = motion_anatomy(loaded)
     extra = []
     for m, a in further:
         other = read(m, a)
@@ -98,7 +97,7 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
             raise InputError(other.path, f"its skeleton differs from the first motion's ({loaded.path}): {problem}; "
                                          f"the skeleton is fitted from the first motion, so every motion must "
                                          f"have its joint names and hierarchy")
-        extra.append((other, analyse_motion(other.motion.skeleton, other.motion, other.path)))
+        extra.append((other, motion_anatomy(other)))
     for lm in [loaded] + [lm for lm, _ in extra]:
         frame_slice(options.frames, lm.motion.n_frames, str(lm.amc_path or lm.path))
     warnings = tuple(w for w in (rest_pose_warning(lm) for lm in [loaded] + [lm for lm, _ in extra]) if w)
