@@ -109,11 +109,11 @@ def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
     ten times as long."""
     try:
         with open(path, "rb", buffering=0) as handle:
-            buf = bytearray(os.fstat(handle.fileno()).st_size)
-            if handle.readinto(buf) != len(buf) or buf[: len(ENTRY_MAGIC)] != ENTRY_MAGIC:
+            buf = np.empty(os.fstat(handle.fileno()).st_size, dtype=np.uint8)  # not zero-filled first, as a bytearray is
+            if handle.readinto(memoryview(buf)) != len(buf) or bytes(buf[: len(ENTRY_MAGIC)]) != ENTRY_MAGIC:
                 return None
         at = len(ENTRY_MAGIC) + HEADER_LENGTH_BYTES
-        end = at + int.from_bytes(buf[len(ENTRY_MAGIC) : at], "little")
+        end = at + int.from_bytes(bytes(buf[len(ENTRY_MAGIC) : at]), "little")
         header, start = json.loads(bytes(buf[at:end])), _aligned(end)
         meta, arrays = header["meta"], {}
         for name, (dtype, shape, offset) in header["arrays"].items():
