@@ -231,9 +231,9 @@ def _proper_entries(e: np.ndarray) -> bool:
 def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
     """Flip signs along the frame axis (axis 0) so consecutive quaternions have a positive dot
     product: linear (slerp) interpolation then takes the short way."""
-    q = np.asarray(quats, dtype=np.float64).copy()
+    q = np.asarray(quats, dtype=np.float64)  # read only: the product below is a new array
     if q.shape[0] < 2:
-        return q
+        return q.copy()
     dots = np.einsum("f...k,f...k->f...", q[1:], q[:-1])
     flips = np.where(dots < 0, -1.0, 1.0)
     sign = np.concatenate([np.ones((1,) + flips.shape[1:]), np.cumprod(flips, axis=0)], axis=0)
