@@ -46,12 +46,18 @@ COMMAND_MODULES = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+# The commands a run names first whose parser is built alone (the others' modules are not
+# imported): `lazyrig rig` is the one a batch of cached rigs runs over and over.
+ALONE = {"rig": "lazyrig.cli.cmd_rig"}
+
+
+def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.ArgumentParser:
+    """The command line's parser with the sub-commands of `modules` (default: every one)."""
     parser = argparse.ArgumentParser(prog="lazyrig", description=DESCRIPTION, epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"lazyrig {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
+    for name in modules:
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
@@ -63,8 +69,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args_in = sys.argv[1:] if argv is None else list(argv)
+    alone = ALONE.get(args_in[0]) if args_in else None
+    parser = build_parser((alone,) if alone else COMMAND_MODULES)
+    args = parser.parse_args(args_in)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

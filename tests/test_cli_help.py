@@ -149,3 +149,24 @@ def test_lmsa_script_loads_in_pymeshlab_once_the_plugin_is_loaded(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     layers = int(next(ln for ln in run.stdout.splitlines() if ln.startswith("@@LAYERS")).split()[1])
     assert layers >= 3  # the mesh, the candidates and the candidate skeleton
+
+
+def test_a_command_parsed_alone_reads_and_helps_as_with_every_command(capsys):
+    """`lazyrig rig ...` builds only the rig command's parser (ALONE): it is the one the full
+    parser has from that module, and its help and its errors read the same."""
+    import importlib
+
+    from lazyrig.cli import main as cli_main
+
+    full = subcommands(build_parser())
+    for name, module in cli_main.ALONE.items():
+        alone = subcommands(build_parser((module,)))
+        assert set(alone) == {name} and name in full
+        importlib.import_module(module)  # the module exists and registers that command
+        for argv in ([name, "--help"], [name], [name, "x.obj", "w.bvh", "--no-such-option"]):
+            texts = []
+            for parser in (build_parser(), build_parser((module,))):
+                with pytest.raises(SystemExit):
+                    parser.parse_args(argv)
+                texts.append(capsys.readouterr())
+            assert texts[0] == texts[1], argv
