@@ -3,13 +3,16 @@
 A cached rig (the mesh already prepared) spent most of its time reading the motion file,
 skinning and re-reading the user's mesh; each result depends only on bytes known before the work:
 
-  motion-KEY.arrays   the motion file's reading (skeleton, frames, warnings, and every joint's
-                      world position at every frame: COMPUTE_TRANS's forward kinematics), keyed by
+  motion-KEY.arrays   the motion file's reading (skeleton, frames, warnings, every joint's
+                      world position at every frame: COMPUTE_TRANS's forward kinematics, and
+                      its analysis: `pipeline.anatomy_cache`), keyed by
                       the bytes of the file (and of its .amc) and where they are (the warnings
                       name the file)
   skin-KEY.arrays     the skin weights, keyed by the prepared mesh (its source's sha256 and face
                       budget: the mesh cache's key), the fitted skeleton's exact positions,
                       parents and roles, and the skinning method
+  inside-KEY.arrays   the inside test's triangle bins of the prepared mesh's working surface
+                      (`lazyrig.mesh.inside`), keyed by the prepared mesh and the grid's size
   surface-KEY.arrays  the user's mesh as re-read for export, its map onto the welded vertices and
                       the welded normals (what `pipeline.assemble.export_surface` keeps per
                       prepared mesh), keyed by the prepared mesh and the file's path; only for a
@@ -22,7 +25,9 @@ entry instead of an old answer. Arrays are stored exactly (their dtype and bytes
 file read with one call: `save_entry`; a hit gives the bits a miss makes); entries are written
 atomically; an entry that cannot be
 read, is of another kind or does not hold what its key says is ignored and rebuilt, and an
-unwritable cache never fails a rig. `--no-cache` bypasses them with the mesh cache.
+unwritable cache never fails a rig. `--no-cache` bypasses them with the mesh cache. A hit
+refreshes its entry's modification time: `lazyrig.pipeline.cache_limit` bounds the folder's
+size by evicting the least recently used entries.
 """
 from __future__ import annotations
 
@@ -42,8 +47,12 @@ from lazyrig.formats.mesh_read import Transfer
 from lazyrig.formats.motion_io import LoadedMotion, motion_format, read_motion, refuse_warnings
 from lazyrig.formats.registry import suffix as file_suffix
 from lazyrig.formats.source_mesh import SourceMesh
+from lazyrig.fit.motion_anatomy import analyse_motion
 from lazyrig.formats.text import read_motion_bytes
 from lazyrig.memo import kept, remembered
+from lazyrig.mesh.inside import GRID, InsideTester
+from lazyrig.pipeline.anatomy_cache import anatomy_from, anatomy_parts
+from lazyrig.pipeline.cache_limit import touch
 from lazyrig.mesh.prepare import CACHE_KEY_CHARS, PIPELINE_VERSION, cache_key, default_cache_dir
 from lazyrig.model.skeleton import Motion, Skeleton
 from lazyrig.skin.attach import SkinWeights, skeleton_key, skin_prepared
@@ -63,13 +72,26 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the lazyrig package whose c
 
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """A digest of every module's path, size and modification time (about a millisecond):
-    any edit or reinstall of the package changes it."""
+    """A digest of every module's path, size and modification time (about a millisecond: one
+    directory scan, no Path objects): any edit or reinstall of the package changes it."""
+    found: list[tuple[tuple[str, ...], int, int]] = []
+    _scan_modules(str(PACKAGE_DIR), (), found)
     h = hashlib.sha256()
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
-        st = path.stat()
-        h.update(f"{path.relative_to(PACKAGE_DIR)}:{st.st_size}:{st.st_mtime_ns};".encode())
+    for parts, size, mtime_ns in sorted(found):  # the order of the paths' parts, as sorted Paths
+        h.update(f"{'/'.join(parts)}:{size}:{mtime_ns};".encode())
     return h.hexdigest()
+
+
+def _scan_modules(folder: str, parts: tuple[str, ...], found: list) -> None:
+    """(path parts below the package, size, mtime_ns) of every .py file under `folder`."""
+    with os.scandir(folder) as entries:
+        for entry in entries:
+            if entry.is_dir(follow_symlinks=False):
+                if entry.name != "__pycache__":
+                    _scan_modules(entry.path, parts + (entry.name,), found)
+            elif entry.name.endswith(".py"):
+                st = entry.stat()
+                found.append((parts + (entry.name,), st.st_size, st.st_mtime_ns))
 
 
 def entry_path(cache_dir, kind: str, fields: dict) -> Path:
@@ -87,11 +109,11 @@ def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
     ten times as long."""
     try:
         with open(path, "rb", buffering=0) as handle:
-            buf = bytearray(os.fstat(handle.fileno()).st_size)
-            if handle.readinto(buf) != len(buf) or buf[: len(ENTRY_MAGIC)] != ENTRY_MAGIC:
+            buf = np.empty(os.fstat(handle.fileno()).st_size, dtype=np.uint8)  # not zero-filled first, as a bytearray is
+            if handle.readinto(memoryview(buf)) != len(buf) or bytes(buf[: len(ENTRY_MAGIC)]) != ENTRY_MAGIC:
                 return None
         at = len(ENTRY_MAGIC) + HEADER_LENGTH_BYTES
-        end = at + int.from_bytes(buf[len(ENTRY_MAGIC) : at], "little")
+        end = at + int.from_bytes(bytes(buf[len(ENTRY_MAGIC) : at]), "little")
         header, start = json.loads(bytes(buf[at:end])), _aligned(end)
         meta, arrays = header["meta"], {}
         for name, (dtype, shape, offset) in header["arrays"].items():
@@ -105,6 +127,7 @@ def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
     if not isinstance(meta, dict) or meta.get("format") != ENTRY_FORMAT or meta.get("kind") != kind \
             or meta.get("check") != check:
         return None
+    touch(path)  # used now: the cache's size bound evicts the least recently used first
     return arrays, meta
 
 
@@ -159,7 +182,33 @@ def _motion_arrays(loaded: LoadedMotion) -> tuple[dict, dict]:
     meta = {"names": list(s.names), "frame_time": float(m.frame_time).hex(), "motion_format": loaded.format,
             "path": loaded.path, "sha256": loaded.sha256, "amc_path": loaded.amc_path,
             "warnings": list(loaded.warnings)}
+    anatomy = kept(m, "anatomy")  # the run's analysis of it (`motion_anatomy`), kept with the reading
+    parts = anatomy_parts(anatomy) if anatomy is not None else None
+    if parts is not None:
+        arrays.update(parts[0])
+        meta["anatomy"] = parts[1]
     return arrays, meta
+
+
+def motion_anatomy(loaded: LoadedMotion):
+    """The motion's analysis (`fit.motion_anatomy.analyse_motion`), made once per motion: a
+    cached reading brings the one its first run made."""
+    motion = loaded.motion
+    return remembered(motion, "anatomy", lambda: analyse_motion(motion.skeleton, motion, loaded.path))
+
+
+def _seed_anatomy(motion: Motion, arrays: dict, meta: dict) -> None:
+    """A cached analysis remembered for the motion read back (one that does not decode, or not
+    for this skeleton, is ignored: the analysis is made again)."""
+    if "anatomy" not in meta:
+        return
+    try:
+        anatomy = anatomy_from(arrays, meta["anatomy"])
+    except (KeyError, TypeError, ValueError):
+        return
+    n = motion.skeleton.n_joints
+    if anatomy.pose.shape == (n, 3) and anatomy.roles.shape == (n,) and np.array_equal(anatomy.parents, motion.skeleton.parents):
+        remembered(motion, "anatomy", lambda: anatomy)
 
 
 def _motion_from(arrays: dict, meta: dict) -> LoadedMotion:
@@ -171,6 +220,7 @@ def _motion_from(arrays: dict, meta: dict) -> LoadedMotion:
     if world.shape != (motion.n_frames, skeleton.n_joints, 3):
         raise ValueError("world positions of another shape")
     remembered(motion, "world_positions", lambda: world)
+    _seed_anatomy(motion, arrays, meta)
     return LoadedMotion(motion, meta["motion_format"], meta["path"], meta["sha256"], meta["amc_path"],
                         tuple(meta["warnings"]))
 
@@ -274,3 +324,38 @@ def save_export_surface(prepared, face_budget: int, cache_dir=None) -> None:
               "welded_normals": normals}
     arrays.update({name: getattr(source, name) for name in SURFACE_OPTIONAL if getattr(source, name) is not None})
     save_entry(entry_path(cache_dir, "surface", fields), "surface", check, arrays, {})
+
+
+# ---- the inside test's bins ----------------------------------------------------------------
+
+
+def _inside_fields(prepared, face_budget: int) -> dict:
+    """What the bins depend on: the prepared mesh (its source bytes, budget) and the grid."""
+    return {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
+            "work_faces": int(len(prepared.work_faces)), "grid": int(GRID)}
+
+
+def seed_inside_tester(prepared, face_budget: int, cache_dir=None) -> str:
+    """On a hit, the prepared mesh's inside test (`mesh.inside.prepared_inside_tester`) set from
+    the cached bins, so MATCH builds none: "hit"; else "miss" (`save_inside_tester` after it)."""
+    fields = _inside_fields(prepared, face_budget)
+    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    found = load_entry(entry_path(cache_dir, "inside", fields), "inside", check)
+    if found is None:
+        return "miss"
+    try:
+        tester = InsideTester(prepared.work_vertices, prepared.work_faces, bins=found[0])
+    except (KeyError, ValueError):  # bins of another mesh or a damaged entry: rebuilt
+        return "miss"
+    remembered(prepared, "inside_tester", lambda: tester)
+    return "hit"
+
+
+def save_inside_tester(prepared, face_budget: int, cache_dir=None) -> None:
+    """After a miss, the bins MATCH built written to the cache (nothing when none was built)."""
+    tester = kept(prepared, "inside_tester")
+    if tester is None:
+        return
+    fields = _inside_fields(prepared, face_budget)
+    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    save_entry(entry_path(cache_dir, "inside", fields), "inside", check, tester.arrays(), {})

@@ -19,17 +19,17 @@ from lazyrig.pipeline.clips import (ClipOptions, check_fps, clip_name, finish_cl
                            same_skeleton_problem, unique_clip_names, with_clips)
 from lazyrig.errors import InputError, OutputError
 from lazyrig.fit.match import SkeletonFit
-from lazyrig.fit.motion_anatomy import analyse_motion
-from lazyrig.formats.fbx_write import save_fbx
 from lazyrig.formats.gltf_write import gltf_bytes
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
-from lazyrig.mesh.prepare import prepare_cached, prepare_mesh
+from lazyrig.mesh.prepare import cache_key, default_cache_dir, prepare_cached, prepare_mesh
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
-from lazyrig.pipeline.online_cache import cached_motion, cached_skin, save_export_surface, seed_export_surface
+from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
+from lazyrig.pipeline.online_cache import (cached_motion, cached_skin, motion_anatomy, save_export_surface,
+                                          save_inside_tester, seed_export_surface, seed_inside_tester)
 from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
 
@@ -88,7 +88,7 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
         return loaded
 
     loaded = read(motion_path, amc)
-    anatomy = analyse_motion(loaded.motion.skeleton, loaded.motion, loaded.path)
+    anatomy = motion_anatomy(loaded)
     extra = []
     for m, a in further:
         other = read(m, a)
@@ -97,7 +97,7 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
             raise InputError(other.path, f"its skeleton differs from the first motion's ({loaded.path}): {problem}; "
                                          f"the skeleton is fitted from the first motion, so every motion must "
                                          f"have its joint names and hierarchy")
-        extra.append((other, analyse_motion(other.motion.skeleton, other.motion, other.path)))
+        extra.append((other, motion_anatomy(other)))
     for lm in [loaded] + [lm for lm, _ in extra]:
         frame_slice(options.frames, lm.motion.n_frames, str(lm.amc_path or lm.path))
     warnings = tuple(w for w in (rest_pose_warning(lm) for lm in [loaded] + [lm for lm, _ in extra]) if w)
@@ -109,10 +109,26 @@ def read_motions(motion_path, amc, further: list[tuple[str, str | None]], option
 
 
 def prepare_body(mesh_path: str, face_budget: int, cache_dir: str | None, use_cache: bool) -> PreparedMesh:
-    """The mesh's offline preparation, from the cache when allowed."""
-    if use_cache:
-        return prepare_cached(mesh_path, cache_dir, face_budget=face_budget)
-    return prepare_mesh(mesh_path, face_budget=face_budget)
+    """The mesh's offline preparation, from the cache when allowed (a hit refreshes its entry's
+    time: the cache's size bound evicts the least recently used first)."""
+    if not use_cache:
+        return prepare_mesh(mesh_path, face_budget=face_budget)
+    prepared = prepare_cached(mesh_path, cache_dir, face_budget=face_budget)
+    if prepared.timings_s.get("cache_hit"):
+        touch(cache_folder(cache_dir) / f"{cache_key(prepared.sha256, face_budget)}.npz")
+    return prepared
+
+
+def cache_folder(cache_dir: str | None) -> Path:
+    """The cache directory: `cache_dir`, else the default ($LAZYRIG_CACHE_DIR, ~/.cache/lazyrig)."""
+    return Path(cache_dir) if cache_dir is not None else default_cache_dir()
+
+
+def bound_after_run(timings: dict, cache_dir: str | None, limit: int | None, started: float) -> None:
+    """After a run that wrote a cache entry (a miss), the cache folder brought under `limit`
+    bytes, the least recently used entries first, none this run used or wrote."""
+    if any(timings.get(k) == "miss" for k in ("mesh_cache", "motion_cache", "skin_cache", "surface_cache", "inside_cache")):
+        bound_cache(cache_folder(cache_dir), limit, keep_since=started - MTIME_SLACK_S)
 
 
 def skin_weights(prepared: PreparedMesh, fit: SkeletonFit, method: str, face_budget: int, cache_dir: str | None,
@@ -133,6 +149,18 @@ def rig_surface(prepared: PreparedMesh, loaded, fit: SkeletonFit, skin: SkinWeig
         save_export_surface(prepared, face_budget, cache_dir)
     timings["surface_cache"] = state
     return rigged
+
+
+def fit_through_cache(prepared: PreparedMesh, motions: RigMotions, match: str, face_budget: int,
+                      cache_dir: str | None, use_cache: bool, timings: dict) -> SkeletonFit:
+    """MATCH, its inside test's bins through the cache when `use_cache` (timings'
+    "inside_cache": hit, miss or off)."""
+    state = seed_inside_tester(prepared, face_budget, cache_dir) if use_cache else "off"
+    fit = fit_motion_skeleton(prepared, motions.first, match, anatomy=motions.anatomy)
+    if state == "miss":
+        save_inside_tester(prepared, face_budget, cache_dir)
+    timings["inside_cache"] = state
+    return fit
 
 
 def preparation_timings(prepared: PreparedMesh, use_cache: bool, read_s: float, prepare_s: float) -> dict:
@@ -158,12 +186,15 @@ def clips_of_run(rigged: RiggedMesh, prepared: PreparedMesh, fit: SkeletonFit, m
 
 
 def stage_rigs(staging: Staging, rigged: RiggedMesh, outputs: list[str], kinds: list[str], timings: dict) -> dict:
-    """Each rig output (GLB/glTF/FBX) staged; their report entries."""
+    """Each rig output (GLB/glTF/FBX) staged; their report entries (the FBX writer imported only
+    for an FBX: a GLB-only rig does not load it)."""
     out_info = {}
     for path, kind in zip(outputs, kinds):
         if kind in ("glb", "gltf"):
             seconds = staging.write(path, lambda tmp, k=kind: Path(tmp).write_bytes(gltf_bytes(rigged, binary=k == "glb")))
         else:
+            from lazyrig.formats.fbx_write import save_fbx
+
             seconds = staging.write(path, lambda tmp: save_fbx(rigged, tmp))
         timings[f"export_{kind}"] = timings.get(f"export_{kind}", 0.0) + seconds
         out_info[path] = {"format": kind}
@@ -174,7 +205,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
              png_path: str | None = None, face_budget: int = DEFAULT_FACE_BUDGET, cache_dir: str | None = None,
              use_cache: bool = True, extra_motions=(), options: ClipOptions | None = None,
              up: tuple[float, float, float] | None = None, unit_m: float | None = None, match: str = "default",
-             skin_method: str = DEFAULT_SKIN_METHOD, strict: bool = False) -> RigRun:
+             skin_method: str = DEFAULT_SKIN_METHOD, strict: bool = False, cache_limit_mb: float | None = None) -> RigRun:
     """Rig `mesh_path` with the skeleton and frames of `motion_path`; write the outputs.
 
     Outputs are chosen by extension (.glb/.gltf, .fbx); several may be given, with the PNG and
@@ -183,9 +214,13 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     (motion, amc) pairs, one clip each, with the first motion's joint names and hierarchy (else
     InputError naming it). `options` (ClipOptions): in place, frame range, frame rate, bind pose
     only. `match`: "default" or "seed" (the paper's own); `skin_method`: "gaussian" or "heat";
-    `strict`: a motion reader's warning is an error (InputError) instead."""
+    `strict`: a motion reader's warning is an error (InputError) instead. `cache_limit_mb`: the
+    cache folder's size bound (`lazyrig.pipeline.cache_limit`; None: $LAZYRIG_CACHE_LIMIT_MB or
+    the default)."""
+    started = time.time()
     options = options or ClipOptions()
     check_rig_options(face_budget, options, skin_method)
+    limit = cache_limit_bytes(cache_limit_mb) if use_cache else None
     outputs = [str(o) for o in outputs]
     sources = [(str(motion_path), amc)] + [(str(m), a) for m, a in extra_motions]
     kinds = check_rig_outputs(str(mesh_path), [m for m, _ in sources] + [a for _, a in sources if a],
@@ -196,7 +231,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     prepared = prepare_body(mesh_path, face_budget, cache_dir, use_cache)
     t2 = time.perf_counter()
     timings = preparation_timings(prepared, use_cache, t1 - t0, t2 - t1)
-    fit = fit_motion_skeleton(prepared, motions.first, match, anatomy=motions.anatomy)
+    fit = fit_through_cache(prepared, motions, match, face_budget, cache_dir, use_cache, timings)
     t3 = time.perf_counter()
     skin, timings["skin_cache"] = skin_weights(prepared, fit, skin_method, face_budget, cache_dir, use_cache)
     timings["motion_cache"] = motions.cache
@@ -209,6 +244,8 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     report = write_outputs(RigRun(prepared, motions.first, fit, rigged, skin, {}, motions.warnings), motions.all,
                            options, several, mesh_path=mesh_path, motion_path=motion_path, outputs=outputs, kinds=kinds,
                            report_path=report_path, png_path=png_path, timings=timings, t0=t0)
+    if use_cache:
+        bound_after_run(timings, cache_dir, limit, started)
     return RigRun(prepared=prepared, loaded_motion=motions.first, fit=fit, rigged=rigged, skin=skin, report=report,
                   warnings=motions.warnings)
 
