@@ -34,7 +34,7 @@ class Mesh:
     @classmethod
     def build(cls, v, f):
         """The mesh with its face-centre and vertex trees."""
-        from scipy.spatial import cKDTree  # here: a cached rig imports this module, never builds one
+        from scipy.spatial import cKDTree  # here: scipy only when a mesh is prepared
 
         cent = face_centres(v, f)
         reach = float(norm_rows(np.take(v, f, axis=0) - cent[:, None]).max()) if len(f) else 0.0
