@@ -88,11 +88,10 @@ def load_gt(body: Path, canon: dict):
 def main_tree(parents: np.ndarray) -> np.ndarray:
     """Joints of the largest tree, parents first (index 0 its root): the deforming skeleton
     without stray roots such as IK targets, in the order lazyrig's skeletons have."""
-    from lazyrig.model.skeleton import topological_order
-    from lazyrig.skin.metrics import _subtree
+    from lazyrig.model.skeleton import subtree_mask, topological_order
 
     roots = np.flatnonzero(parents < 0)
-    trees = [_subtree(parents, r) for r in roots]
+    trees = [np.flatnonzero(subtree_mask(parents, [r])) for r in roots]
     keep = set(max(trees, key=len).tolist())
     return np.array([j for j in topological_order(parents) if j in keep], dtype=np.int64)
 

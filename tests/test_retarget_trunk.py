@@ -10,8 +10,8 @@ import pytest
 from lazyrig.animate.retarget import alignment_rotations, retarget, skinned_world
 from lazyrig.formats.bvh import write_bvh
 from lazyrig.formats.motion_io import read_motion
-from lazyrig.model.skeleton import Motion, Skeleton
-from lazyrig.pipeline.assemble import _below, aligned_joints
+from lazyrig.model.skeleton import Motion, Skeleton, subtree_mask
+from lazyrig.pipeline.assemble import aligned_joints
 from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.rotations import axis_angle_to_matrix, axis_rotation
 from lazyrig.sample import write_sample
@@ -44,7 +44,7 @@ def _mesh_positions(skel: Skeleton) -> np.ndarray:
         clav, arm = names.index(f"{side}Shoulder"), names.index(f"{side}Arm")
         length = np.linalg.norm(pos[arm] - pos[clav])
         new_arm = pos[clav] + length * np.array([s * np.cos(np.radians(20)), -np.sin(np.radians(20)), 0.0])
-        below = np.flatnonzero(_below(skel.parents, [arm]))
+        below = np.flatnonzero(subtree_mask(skel.parents, [arm]))
         shift = new_arm - pos[arm]
         pos[below] += shift
         down = axis_rotation("Z", np.array([-s * np.pi / 4]))[0]  # arm 45 degrees down
@@ -78,7 +78,7 @@ def test_limbs_follow_the_motion_and_the_rest_keeps_its_rest_angles():
     motion_r, motion_p = motion.world_transforms()
     q = alignment_rotations(pos, skel.parents, skel.offsets, mask)
     parents = skel.parents
-    trunk = ~_below(parents, np.flatnonzero(mask))
+    trunk = ~subtree_mask(parents, np.flatnonzero(mask))
     np.testing.assert_array_equal(q[trunk], np.tile(np.eye(3), (trunk.sum(), 1, 1)))  # the trunk is not turned
     for j in np.flatnonzero(~mask & ~trunk):  # hands, feet and below: their limb's alignment
         np.testing.assert_array_equal(q[j], q[parents[j]])

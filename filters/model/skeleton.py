@@ -167,3 +167,16 @@ def topological_order(parents: np.ndarray) -> list[int]:
             k, d = parents[k], d + 1
         depth[j] = d
     return list(np.argsort(depth, kind="stable"))
+
+
+def subtree_mask(parents: np.ndarray, roots) -> np.ndarray:
+    """(J,) bool: `roots` and every joint below them (parents before children by index, as a
+    BVH lists them, in one pass; any other order by `topological_order`)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    inside = np.zeros(len(parents), dtype=bool)
+    inside[np.asarray(roots, dtype=np.int64)] = True
+    ordered = bool(np.all(parents < np.arange(len(parents))))
+    for j in range(len(parents)) if ordered else topological_order(parents):
+        if parents[j] >= 0 and inside[parents[j]]:
+            inside[j] = True
+    return inside

@@ -17,6 +17,7 @@ from lazyrig.mesh.io import file_sha256
 from lazyrig.memo import remembered
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
+from lazyrig.model.skeleton import subtree_mask
 from lazyrig.palette import JOINT_RGB, ROLE_RGB, WEAK_JOINT_RGB
 from lazyrig.report.render import encode_png, render_views
 from lazyrig.skin.attach import SkinWeights, skin_prepared
@@ -39,15 +40,6 @@ LIMB_ENDS = ("l_wrist", "r_wrist", "l_ankle", "r_ankle")  # where the turned par
 STANDING_ROOTS = ("l_knee", "r_knee")  # the lower legs, knees down, stand the body on the floor
 
 
-def _below(parents: np.ndarray, roots: list[int]) -> np.ndarray:
-    """(J,) bool: `roots` and every joint under them (parents in topological order)."""
-    inside = np.zeros(len(parents), dtype=bool)
-    inside[roots] = True
-    for j in range(1, len(parents)):
-        inside[j] |= inside[parents[j]]
-    return inside
-
-
 def aligned_joints(parents: np.ndarray, keys: dict, feet: bool = False) -> np.ndarray | None:
     """(J,) bool: the joints whose bones COMPUTE_TRANS turns onto the motion's: the upper arm and
     forearm (shoulder joint up to the wrist), the thigh and shin (hip joint up to the ankle), whose
@@ -57,7 +49,7 @@ def aligned_joints(parents: np.ndarray, keys: dict, feet: bool = False) -> np.nd
     if not all(k in keys for k in LIMB_ROOTS + LIMB_ENDS):
         return None
     ends = [keys[k] for k in LIMB_ENDS if not (feet and k.endswith("ankle"))]
-    return _below(parents, [keys[k] for k in LIMB_ROOTS]) & ~_below(parents, ends)
+    return subtree_mask(parents, [keys[k] for k in LIMB_ROOTS]) & ~subtree_mask(parents, ends)
 
 
 def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy,
@@ -143,7 +135,7 @@ def skinned_surface(mesh, fit: SkeletonFit) -> tuple[np.ndarray, np.ndarray, np.
     """(vertices, skin joints, skin weights, standing joints) of an export surface or a rigged
     mesh: what COMPUTE_TRANS stands on the floor, by its lower legs (the knees down)."""
     knees = [fit.anatomy.keys[k] for k in STANDING_ROOTS if k in fit.anatomy.keys]
-    standing = _below(fit.parents, knees) if knees else np.ones(len(fit.parents), dtype=bool)
+    standing = subtree_mask(fit.parents, knees) if knees else np.ones(len(fit.parents), dtype=bool)
     return mesh.vertices, mesh.skin_joints, mesh.skin_weights, standing
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.model.prepared import CHAIN_ROLES
-from lazyrig.model.skeleton import topological_order
+from lazyrig.model.skeleton import subtree_mask, topological_order
 from lazyrig.rotations import axis_angle_to_matrix
 from lazyrig.skin.loose import shell_components
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -78,7 +78,7 @@ def joint_roles(parents: np.ndarray, keys: dict) -> np.ndarray:
         start = keys[key]
         chain = [start] if key == "neck" else [start] + [a for a in _ancestors(parents, start) if a not in trunk]
         for j in chain:
-            role[_subtree(parents, j)] = CHAIN_ROLES.index(name)
+            role[subtree_mask(parents, [j])] = CHAIN_ROLES.index(name)
     return role
 
 
@@ -167,7 +167,7 @@ def pose_vertices(vertices: np.ndarray, skel: Skeleton, joints: np.ndarray, weig
     if bend.key == "hips":
         moving_root = _child_towards(skel.parents, j, skel.keys["neck"])
     moving = np.zeros(len(skel.parents), dtype=bool)
-    moving[_subtree(skel.parents, moving_root)] = True
+    moving[subtree_mask(skel.parents, [moving_root])] = True
     share = np.where(moving[np.asarray(joints, dtype=np.int64)], np.asarray(weights, dtype=np.float64), 0.0).sum(axis=1)
     total = np.asarray(weights, dtype=np.float64).sum(axis=1)
     share = np.where(total > 0, share / np.where(total > 0, total, 1.0), 0.0)
@@ -202,16 +202,6 @@ def _ancestors(parents: np.ndarray, j: int) -> list[int]:
         j = int(parents[j])
         out.append(j)
     return out
-
-
-def _subtree(parents: np.ndarray, root: int) -> np.ndarray:
-    """Indices of `root` and all its descendants."""
-    inside = np.zeros(len(parents), dtype=bool)
-    inside[root] = True
-    for j in topological_order(parents):
-        if parents[j] >= 0 and inside[parents[j]]:
-            inside[j] = True
-    return np.flatnonzero(inside)
 
 
 def _child_towards(parents: np.ndarray, j: int, target: int) -> int:
