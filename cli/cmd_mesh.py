@@ -78,15 +78,14 @@ def _prepare_bounded(mesh: str, face_budget: int):
     bound afterwards (`lazyrig.pipeline.cache_limit`, $LAZYRIG_CACHE_LIMIT_MB)."""
     import time
 
-    from lazyrig.mesh.prepare import cache_key, default_cache_dir, prepare_cached
-    from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
+    from lazyrig.mesh.prepare import cache_folder
+    from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes
+    from lazyrig.pipeline.rig import prepare_body
 
     started, limit = time.time(), cache_limit_bytes()
-    prepared = prepare_cached(mesh, face_budget=face_budget)
-    if prepared.timings_s.get("cache_hit"):
-        touch(default_cache_dir() / f"{cache_key(prepared.sha256, face_budget)}.npz")
-    else:
-        bound_cache(default_cache_dir(), limit, keep_since=started - MTIME_SLACK_S)
+    prepared = prepare_body(mesh, face_budget, None, True)  # as `lazyrig rig` prepares: a hit refreshes its entry
+    if not prepared.timings_s.get("cache_hit"):
+        bound_cache(cache_folder(), limit, keep_since=started - MTIME_SLACK_S)
     return prepared
 
 

@@ -261,6 +261,11 @@ def default_cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "lazyrig"
 
 
+def cache_folder(cache_dir: str | os.PathLike | None = None) -> Path:
+    """The cache directory: `cache_dir`, else the default (`default_cache_dir`)."""
+    return Path(cache_dir) if cache_dir is not None else default_cache_dir()
+
+
 def cache_key(sha256: str, face_budget: int) -> str:
     """Content hash + parameters + tool version: any change gives a new entry."""
     text = json.dumps({"sha256": sha256, "face_budget": int(face_budget), "pipeline": PIPELINE_VERSION, "version": __version__}, sort_keys=True)
@@ -276,7 +281,7 @@ def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None 
     check_readable(p)
     t0 = time.perf_counter()
     key = cache_key(file_sha256(p), face_budget)
-    directory = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    directory = cache_folder(cache_dir)
     entry = directory / f"{key}.npz"
     if entry.is_file():
         try:

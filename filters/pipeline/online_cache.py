@@ -53,7 +53,7 @@ from lazyrig.memo import kept, remembered
 from lazyrig.mesh.inside import GRID, InsideTester
 from lazyrig.pipeline.anatomy_cache import anatomy_from, anatomy_parts
 from lazyrig.pipeline.cache_limit import touch
-from lazyrig.mesh.prepare import CACHE_KEY_CHARS, PIPELINE_VERSION, cache_key, default_cache_dir
+from lazyrig.mesh.prepare import CACHE_KEY_CHARS, PIPELINE_VERSION, cache_folder, cache_key
 from lazyrig.model.skeleton import Motion, Skeleton
 from lazyrig.skin.attach import SkinWeights, skeleton_key, skin_prepared
 
@@ -98,8 +98,7 @@ def entry_path(cache_dir, kind: str, fields: dict) -> Path:
     """Where the entry of `kind` for `fields` lives: KIND-KEY.arrays in the cache directory."""
     text = json.dumps({**fields, "kind": kind, "pipeline": PIPELINE_VERSION, "version": __version__,
                        "code": code_fingerprint()}, sort_keys=True)
-    directory = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    return directory / f"{kind}-{hashlib.sha256(text.encode()).hexdigest()[:CACHE_KEY_CHARS]}{ENTRY_SUFFIX}"
+    return cache_folder(cache_dir) / f"{kind}-{hashlib.sha256(text.encode()).hexdigest()[:CACHE_KEY_CHARS]}{ENTRY_SUFFIX}"
 
 
 def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:

@@ -22,7 +22,7 @@ from lazyrig.fit.match import SkeletonFit
 from lazyrig.formats.gltf_write import gltf_bytes
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
-from lazyrig.mesh.prepare import cache_key, default_cache_dir, prepare_cached, prepare_mesh
+from lazyrig.mesh.prepare import cache_folder, cache_key, prepare_cached, prepare_mesh
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
@@ -117,11 +117,6 @@ def prepare_body(mesh_path: str, face_budget: int, cache_dir: str | None, use_ca
     if prepared.timings_s.get("cache_hit"):
         touch(cache_folder(cache_dir) / f"{cache_key(prepared.sha256, face_budget)}.npz")
     return prepared
-
-
-def cache_folder(cache_dir: str | None) -> Path:
-    """The cache directory: `cache_dir`, else the default ($LAZYRIG_CACHE_DIR, ~/.cache/lazyrig)."""
-    return Path(cache_dir) if cache_dir is not None else default_cache_dir()
 
 
 def bound_after_run(timings: dict, cache_dir: str | None, limit: int | None, started: float) -> None:
