@@ -18,7 +18,7 @@ from lazyrig.fit.match import fit_skeleton
 from lazyrig.mesh.decimate import decimate
 from lazyrig.mesh.frame import orient_body
 from lazyrig.mesh.io import read_working_mesh
-from lazyrig.mesh.march import Mesh
+from lazyrig.mesh.recut import Mesh
 from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.mesh.skeleton import march_legs
 from lazyrig.mesh.store import ContourStore

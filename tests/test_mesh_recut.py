@@ -19,7 +19,7 @@ from lazyrig.mesh.contours import join_loops, point_in_loop
 from lazyrig.mesh.inloop import points_in_loops
 from lazyrig.mesh.io import read_working_mesh
 from lazyrig.mesh.loopgraph import components, gap_pairs
-from lazyrig.mesh.march import Mesh, cut_at
+from lazyrig.mesh.recut import Mesh, cut_at
 from lazyrig.mesh.slicing import slice_one_plane, slice_planes
 from lazyrig.mesh.symmetry import _vertex_normals
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lazyrig.mesh.march import Mesh, pca_dir
+from lazyrig.mesh.march import pca_dir
+from lazyrig.mesh.recut import Mesh
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, central_point_at, trunk_centres

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.contours import plane_basis
-from lazyrig.mesh.march import LimbCut, Mesh, cut_at, pca_dir
+from lazyrig.mesh.march import LimbCut, pca_dir
+from lazyrig.mesh.recut import Mesh, cut_at
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from lazyrig.mesh.contours import Loops
-from lazyrig.mesh.recut import Mesh, cut_at, run, side_by_side  # noqa: F401  (Mesh, cut_at re-exported)
+from lazyrig.mesh.recut import Mesh, run, side_by_side
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL

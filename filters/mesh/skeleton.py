@@ -25,10 +25,10 @@ from lazyrig.mesh.arms import choose_arms
 from lazyrig.mesh.assembly import BodyHeights, Built, assemble
 from lazyrig.mesh.extra_limbs import find_extra_limbs
 from lazyrig.mesh.lobe import lobe_march
-from lazyrig.mesh.march import LimbCut, Mesh, chain_length, continue_across_joint, march_limb_gen, merge_store, pca_dir
+from lazyrig.mesh.march import LimbCut, chain_length, continue_across_joint, march_limb_gen, merge_store, pca_dir
 from lazyrig.mesh.plausibility import check_arms_not_folded, check_hands_found, check_plausible
 from lazyrig.mesh.pose import classify_arm_angle
-from lazyrig.mesh.recut import outcomes, run, side_by_side, value_of
+from lazyrig.mesh.recut import Mesh, outcomes, run, side_by_side, value_of
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
