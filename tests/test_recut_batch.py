@@ -8,6 +8,7 @@ import pymeshlab
 import pytest
 
 from conftest import shared_path
+from test_mesh_recut import assert_same_loops
 from lazyrig.mesh.io import read_working_mesh
 from lazyrig.mesh.recut import Mesh, cut_at, cut_many, outcomes, run, side_by_side
 from lazyrig.mesh.refusal import Refusal
@@ -21,17 +22,6 @@ def holed_torus():
     m = ms.current_mesh()
     v, f = np.array(m.vertex_matrix()), np.array(m.face_matrix(), dtype=np.int64)
     return v, f[np.arange(len(f)) % 37 != 5]
-
-
-def assert_same_loops(x, y):
-    """Every array of two Loops identical (values, dtypes, shapes)."""
-    for k, xa in x.__dict__.items():
-        ya = y.__dict__[k]
-        if xa is None or ya is None:
-            assert xa is None and ya is None, k
-            continue
-        xa, ya = np.asarray(xa), np.asarray(ya)
-        assert xa.dtype == ya.dtype and xa.shape == ya.shape and np.array_equal(xa, ya), k
 
 
 def requests(v, rng, count, ball):

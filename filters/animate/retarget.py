@@ -181,11 +181,6 @@ def _matrices(e: np.ndarray) -> np.ndarray:
 _CASE_ROWS = ((0, 4, 5, 7), (4, 1, 6, 8), (5, 6, 2, 9), (7, 8, 9, 3))
 
 
-def _orthogonal_quats(flat: np.ndarray) -> np.ndarray:
-    """scipy's conversion of orthogonal matrices (N, 3, 3) (`_orthogonal_entries`): (N, 4)."""
-    return np.ascontiguousarray(_orthogonal_entries(_entries(flat)).T)
-
-
 def _orthogonal_entries(e: np.ndarray) -> np.ndarray:
     """scipy's conversion of orthogonal matrices, entries (9, N) (`_from_matrix_orthogonal`:
     the case of the largest of m00, m11, m22 and the trace, the first on ties; then normalised),
