@@ -219,13 +219,14 @@ def test_follow_tests_containment_only_near_and_finds_the_same_loop():
 @pytest.mark.parametrize("collide", [False, True])
 def test_duplicate_vertices_grouped_by_hash_as_by_lexsort(monkeypatch, collide):
     import lazyrig.mesh.obj_plain as obj_plain
+    import lazyrig.row_hash as row_hash
 
     rng = np.random.default_rng(int(collide))
     v = rng.integers(-3, 4, (3000, 3)).astype(np.float64) * 0.5  # many equal positions
     v[rng.random(3000) < 0.1, 0] = -0.0  # signed zeros equal +0
     faces = rng.integers(0, len(v), (6000, 3))
     if collide:  # every row one hash: the lexsort path
-        monkeypatch.setattr(obj_plain, "_HASH", np.zeros(3, dtype=np.int64))
+        monkeypatch.setattr(row_hash, "_MIX", np.zeros(3, dtype=np.int64))
     _, got = obj_plain._merge_duplicate_vertices(v, faces)
     key = v + 0.0
     order = np.lexsort(key.T[::-1])

@@ -13,6 +13,7 @@ import numpy as np
 
 from lazyrig.formats.registry import reader
 from lazyrig.formats.source_mesh import SourceMesh
+from lazyrig.row_hash import row_hash
 
 PYMESHLAB_SUFFIX = ".ply"  # whose reader (pymeshlab) takes any other extension, as it always did
 
@@ -50,21 +51,15 @@ def transfer_map(source_vertices: np.ndarray, welded_vertices: np.ndarray) -> Tr
     return Transfer(near, dist)
 
 
-_ROW_HASH = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9], dtype=np.uint64)  # odd multipliers mixing a row's three coordinates
-
-
 def _identical_rows(points: np.ndarray, table: np.ndarray) -> np.ndarray:
     """Per row of `points` (N, 3), the row of `table` (M, 3) with the same coordinates, or -1
     where there is none, or more than one (a nearest-point search must then decide) or the row
     is not finite. By a hash of the coordinates' bits (+ 0.0: -0.0 is 0.0), each hit checked."""
-    def bits(a: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(a + 0.0).view(np.uint64).reshape(len(a), 3)
-
     if len(table) == 0:
         return np.full(len(points), -1, dtype=np.int64)
-    p_bits, t_bits = bits(points), bits(table)
-    with np.errstate(over="ignore"):
-        p_hash, t_hash = ((b * _ROW_HASH).sum(axis=1) for b in (p_bits, t_bits))  # wraps around: a hash
+    p_key, t_key = (np.ascontiguousarray(a + 0.0) for a in (points, table))  # one zero: equal values, equal bits
+    p_bits, t_bits = p_key.view(np.int64), t_key.view(np.int64)
+    p_hash, t_hash = row_hash(p_key), row_hash(t_key)
     order = np.argsort(t_hash, kind="stable")
     sorted_hash = t_hash[order]
     at = np.minimum(np.searchsorted(sorted_hash, p_hash), len(table) - 1)

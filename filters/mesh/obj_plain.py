@@ -16,12 +16,13 @@ import warnings
 
 import numpy as np
 
+from lazyrig.row_hash import row_hash
+
 _NEWLINE, _SPACE, _TAB = b"\n \t"  # file format: line and token separators
 _VERTEX_BYTES = b"0123456789+-.eE \t\r\nv"  # file format: every byte a plain vertex line may hold
 _FACE_BYTES = b"0123456789/ \t\r\nf"  # file format: every byte a plain face line may hold
 POSITION_COLUMNS = 3  # file format: x y z
 _INT32_BYTES = 2**31 - 1  # not tuning: below this many bytes a running count fits int32
-_HASH = np.array([-7046029254386353131, -4658895280553007687, 7640891576956012809], dtype=np.int64)  # not tuning: odd mixing constants
 _KEY_LIMIT = 2_000_000  # not tuning: V**3 stays within int64 below this many vertices
 
 
@@ -113,8 +114,7 @@ def _grouped_by_hash(key: np.ndarray):
     """(order, rows in that order, group starts) with equal rows of `key` (finite, zeros of one
     sign: equal values have equal bits) consecutive and in row order, by a stable sort of one
     64-bit hash of each row's bits; (None, None, None) when two different rows share a hash."""
-    bits = key.view(np.int64)
-    h = (bits[:, 0] * _HASH[0]) ^ (bits[:, 1] * _HASH[1]) ^ (bits[:, 2] * _HASH[2])
+    h = row_hash(key)
     order = np.argsort(h, kind="stable")
     ranked, hs = np.take(key, order, axis=0), np.take(h, order)
     same_hash = hs[1:] == hs[:-1]
