@@ -16,6 +16,7 @@ from lazyrig.pipeline.rig import rig_mesh
 from lazyrig.rotations import axis_angle_to_matrix, axis_rotation
 from lazyrig.sample import write_sample
 from lazyrig.sample.walk import walk_motion
+from test_fbx import skinned_vertices
 
 HEIGHT = 1.75
 CLAVICLE_RAISE = np.radians(30.0)  # how far the altered walk's clavicles slope up more at rest
@@ -153,12 +154,8 @@ def _floor_offset(run) -> float:
     """The 5th percentile over the clip of the skinned surface's lowest point above its bind
     floor, in body heights (every vertex, every frame)."""
     r = run.rigged
-    wr, wp = skinned_world(r.anim_rotations, r.anim_translations, r.joint_parents)
     up = np.asarray(r.up_axis, dtype=np.float64)
-    j, w = r.skin_joints.astype(np.int64), r.skin_weights.astype(np.float64)
-    local = r.vertices[:, None, :] - r.joint_positions[j]
-    lowest = [float(np.einsum("ki,ki->k", np.einsum("kiab,kib->kia", wr[f][j], local) @ up + wp[f][j] @ up, w).min())
-              for f in range(r.n_frames)]
+    lowest = [float((skinned_vertices(r, f) @ up).min()) for f in range(r.n_frames)]
     return (np.percentile(lowest, 5.0) - float((r.vertices @ up).min())) / run.prepared.height
 
 
