@@ -237,6 +237,17 @@ def _loop_order(normal: np.ndarray, cent: np.ndarray, comp_plane: np.ndarray, la
     return order, label, group_order(label, n_comp)
 
 
+def _pointers(label: np.ndarray, n_comp: int, face: np.ndarray, sort_seg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(seg_ptr, face ids, face_ptr) of loops `label`led 0 .. n_comp-1 whose segments `sort_seg`
+    orders loop by loop: each loop's segments and crossed faces (bridges have none) as ranges."""
+    seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
+    np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
+    real = face[sort_seg] >= 0
+    face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
+    np.cumsum(np.bincount(label[sort_seg][real], minlength=n_comp), out=face_ptr[1:])
+    return seg_ptr, face[sort_seg][real], face_ptr
+
+
 def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
     """Group segments into loops per plane, bridge small gaps, and measure each loop."""
     if seg.n == 0:
@@ -258,13 +269,7 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
                       seg_ptr=np.array([0, len(label)], dtype=np.int64), seg_p0=p0, seg_p1=p1, sealed=g.sealed)
         return Loops(normal=seg.normal, outer=np.ones(1, dtype=bool), **fields)
     order, label, sort_seg = _loop_order(seg.normal, cent, comp_plane, label)
-    seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
-    np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
-    real = g.face[sort_seg] >= 0
-    f_sorted = g.face[sort_seg][real]
-    l_sorted = label[sort_seg][real]
-    face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
-    np.cumsum(np.bincount(l_sorted, minlength=n_comp), out=face_ptr[1:])
+    seg_ptr, f_sorted, face_ptr = _pointers(label, n_comp, g.face, sort_seg)
     fields = dict(plane=comp_plane[order], offset=seg.offsets[comp_plane[order]], centroid=cent[order],
                   radius=radius[order], perimeter=perim[order], area=area[order], closed=g.closed[order],
                   face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=np.take(p0, sort_seg, axis=0), seg_p1=np.take(p1, sort_seg, axis=0),
@@ -305,12 +310,7 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     rank[order] = np.arange(g.n_comp)
     label = rank[g.label]
     sort_seg = group_order(label, g.n_comp)
-    seg_ptr = np.zeros(g.n_comp + 1, dtype=np.int64)
-    np.cumsum(np.bincount(label, minlength=g.n_comp), out=seg_ptr[1:])
-    real = g.face[sort_seg] >= 0
-    f_sorted = g.face[sort_seg][real]
-    face_ptr = np.zeros(g.n_comp + 1, dtype=np.int64)
-    np.cumsum(np.bincount(label[sort_seg][real], minlength=g.n_comp), out=face_ptr[1:])
+    seg_ptr, f_sorted, face_ptr = _pointers(label, g.n_comp, g.face, sort_seg)
     sp0, sp1 = np.take(p0, sort_seg, axis=0), np.take(p1, sort_seg, axis=0)
     out = []
     for k in range(k_cuts):
