@@ -78,14 +78,22 @@ def fused_stretches(prepared: PreparedMesh) -> dict:
     return out
 
 
+def _axial(chains: dict, radii: dict) -> tuple[np.ndarray, np.ndarray] | None:
+    """The spine's and the head's chain points and contour radii, end to end (from the hips up),
+    or None without either chain (`mesh_chains` gives both dicts the same roles)."""
+    roles = [r for r in ("spine", "head") if r in chains]
+    if not roles:
+        return None
+    return np.concatenate([chains[r] for r in roles]), np.concatenate([radii[r] for r in roles])
+
+
 def _neck_from_contours(chains: dict, radii: dict, hips: np.ndarray, th: FitThresholds) -> np.ndarray | None:
     """Where the torso's contours shrink to the neck above the shoulders' widest contour
     (x, z: the median contour centre around that height), or None."""
-    axial = [chains[r] for r in ("spine", "head") if r in chains]
-    if not axial:
+    axial = _axial(chains, radii)
+    if axial is None:
         return None
-    poly = np.concatenate(axial)
-    rr = np.concatenate([radii[r] for r in ("spine", "head") if r in radii])
+    poly, rr = axial
     junction = [chains[r][0][1] for r in ("left_arm", "right_arm") if r in chains]
     top = (max(junction) if junction else th.neck_top_default) + th.neck_above_arms
     torso = np.flatnonzero((poly[:, 1] > hips[1] + th.neck_above_hips) & (poly[:, 1] < top) & (rr > 0))
@@ -133,11 +141,10 @@ def head_base_landmark(chains: dict, radii: dict, neck: np.ndarray, top: np.ndar
     narrowest itself; None without axial contours there. A big stylised head starts right above the
     shoulders, a realistic one a neck's length higher: the motion's proportions tell neither."""
     th = thresholds
-    axial = [r for r in ("spine", "head") if r in chains and r in radii]
-    if not axial:
+    axial = _axial(chains, radii)
+    if axial is None:
         return None
-    poly = np.concatenate([chains[r] for r in axial])
-    rr = np.concatenate([radii[r] for r in axial])
+    poly, rr = axial
     reach = neck[1] + th.head_base_reach * (top[1] - neck[1])
     band = np.flatnonzero((poly[:, 1] >= neck[1]) & (poly[:, 1] <= reach) & (rr > 0))
     if not len(band):
