@@ -126,17 +126,67 @@ def motion_arc(anatomy, a: str, b: str) -> float:
     return total
 
 
+def _sleeved(contours, ids: np.ndarray, th: FitThresholds) -> np.ndarray:
+    """(len(ids),) whether each contour lies inside a wider closed loop of its own cutting plane
+    (a sleeve, a shirt or a pad around the arm: two loops a plane, so no chain contour there)."""
+    cen, rad = np.asarray(contours.centroids), np.asarray(contours.radius)
+    normal = np.asarray(contours.normals)
+    offset = np.einsum("ij,ij->i", cen, normal)
+    out = np.zeros(len(ids), dtype=bool)
+    for n, k in enumerate(ids):
+        same = np.flatnonzero(np.abs(offset - offset[k]) < th.sleeve_plane)
+        gap = np.linalg.norm(cen[same] - cen[k], axis=1)
+        out[n] = bool(np.any((rad[same] > rad[k]) & (gap + rad[k] <= rad[same])))
+    return out
+
+
+def arm_start_inward(arm: np.ndarray, rad: np.ndarray, contours, thresholds: FitThresholds = FIT_THRESHOLDS):
+    """(centroid, radius) of the innermost contour across the arms (family 1, closed) that continues the
+    arm chain's first contour inward along its attachment stretch inside a sleeve (`_sleeved`): on the
+    stretch's axis (within `contour_inside` x the first contour's radius), each within `arm_inward_steady`
+    x the radius of the one outward of it, none more than `arm_inward_gap` from it; None when no such
+    contour continues it `arm_inward_min` or more. An arm modelled inside a sleeve has such cuts up to where the sleeve ends (two
+    loops a plane: the chain has no contours there); an arm's own cuts into the armpit are single loops."""
+    th = thresholds
+    i0 = first_contour(rad)
+    if i0 < 1 or contours is None or not (rad > 0).any():
+        return None
+    u = arm[i0] - arm[0]
+    u = u / (np.linalg.norm(u) or 1.0)
+    ids = np.flatnonzero((np.asarray(contours.family) == 1) & np.asarray(contours.closed, dtype=bool))
+    cen = np.asarray(contours.centroids)[ids]
+    off = np.linalg.norm(np.cross(cen - arm[0], u), axis=1)  # distance from the stretch's axis
+    s = (cen - arm[0]) @ u
+    s0 = s_cur = float((arm[i0] - arm[0]) @ u)
+    r_cur, best = float(rad[i0]), None
+    keep = (off < th.contour_inside * r_cur) & (s < s_cur)
+    ids, s = ids[keep], s[keep]
+    sleeved = _sleeved(contours, ids, th)
+    ids, s = ids[sleeved], s[sleeved]
+    for k in np.argsort(-s, kind="stable"):
+        if s_cur - s[k] > th.arm_inward_gap:
+            break
+        r = float(contours.radius[ids[k]])
+        if s[k] < s_cur and r_cur / th.arm_inward_steady <= r <= r_cur * th.arm_inward_steady:
+            s_cur, r_cur, best = float(s[k]), r, int(ids[k])
+    if best is None or s0 - s_cur < th.arm_inward_min:
+        return None
+    return np.asarray(contours.centroids)[best].copy(), r_cur
+
+
 def shoulder_landmark(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, mid_x: float,
-                      thresholds: FitThresholds = FIT_THRESHOLDS) -> Landmark:
+                      thresholds: FitThresholds = FIT_THRESHOLDS, inward=None) -> Landmark:
     """Where the arm's axis leaves the torso: halfway between a point back along the upper arm's
-    axis from the first arm contour and the chain point nearest a shoulder's lateral offset."""
+    axis from the first arm contour (or from the arm's start inward of it, `arm_start_inward`) and
+    the chain point nearest a shoulder's lateral offset."""
     th = thresholds
     i0 = first_contour(rad)
     p0 = arm[i0]
     s_ahead = min(arc[i0] + th.shoulder_axis_reach, arc[-1])
     axis = point_at_arc(arm, arc, s_ahead) - p0
     axis = axis / (np.linalg.norm(axis) or 1.0)
-    back = p0 - th.shoulder_back_radii * rad[i0] * axis
+    start, r0 = (p0, rad[i0]) if inward is None else inward
+    back = start - th.shoulder_back_radii * r0 * axis
     if rod_radius(rad, arc, th) is not None:  # a mechanical shoulder pivots where the arm's rod leaves the torso
         return Landmark(back, th.c_shoulder, "top of the arm's thin rod (a mechanical shoulder)")
     # prior: a shoulder sits about 0.1 body heights off the mid-plane, on the arm's chain
@@ -249,14 +299,16 @@ def fused_wrist(rad: np.ndarray, arc: np.ndarray, fused: np.ndarray, s_sh: float
 
 
 def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: float,
-                  thresholds: FitThresholds = FIT_THRESHOLDS, fused: np.ndarray | None = None) -> tuple[dict, dict]:
+                  thresholds: FitThresholds = FIT_THRESHOLDS, fused: np.ndarray | None = None,
+                  contours=None) -> tuple[dict, dict]:
     """Shoulder, elbow, wrist and hand `Landmark`s of side `tag`'s arm chain, and the notes
-    (elbow's deviation from the motion's proportion, arm ratio deviation). `fused`: the chain
+    (elbow's deviation from the motion's proportion, arm ratio deviation, an arm inside a sleeve). `fused`: the chain
     points followed as a lobe of the torso (an arm hanging against the body): their radius is
     the arm's assumed one, not measured, so the profile's evidence is read past them only."""
     th = thresholds
     arc = arc_lengths(arm)
-    shoulder = shoulder_landmark(arm, rad, arc, mid_x, th)
+    inward = arm_start_inward(arm, rad, contours, th)
+    shoulder = shoulder_landmark(arm, rad, arc, mid_x, th, inward)
     bends = bend_angles(arm, arc, th.bend_window)
     s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder.point, axis=1))])
     wrist = None
@@ -287,6 +339,8 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
         profile = np.zeros_like(rad) if fused is not None and fused.any() else rad
         s_e, c_e, ev_e = elbow_on_profile(profile, arc, bends, s_sh, s_fore, s_prior, th)
     notes = {f"{tag}_elbow_prior_dev": abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)}
+    if inward is not None:
+        notes[f"{tag}_sleeved"] = True  # the upper arm lies inside a sleeve: MATCH keeps its joints on the arm's axis
     # the motion's own bone lengths as a check: an upper arm : forearm far from the
     # (bounded) proportion means the elbow or the wrist is off
     ratio = (s_e - s_sh) / max(s_w - s_e, 1e-9)

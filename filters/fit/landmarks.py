@@ -12,7 +12,8 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
   moved up past low contours that each widen steeply over the one above (cuts into the heel,
   `heel_contours`), front-back on the shin's axis (`on_shin_axis`: the instep pulls a low contour's
   centre forward); when the contours stop well above that turn (a boot), midway between them;
-* shoulder: where the arm's axis leaves the torso (the arm attachment);
+* shoulder: where the arm's axis leaves the torso (the arm attachment), read back from the arm's first
+  contour, or from where its own cuts inside a sleeve end (`arm_start_inward`: no chain contours there);
 * wrist: where the arm opens steeply into the hand just past its narrowest contour (a seam,
   `hand_rise`), else the narrowest contour before the widest contour of the arm's distal half (the hand,
   however long), or past it when the "hand" was a forearm's bulge (`distal_narrowing`: a later,
@@ -158,14 +159,14 @@ def head_base_landmark(chains: dict, radii: dict, neck: np.ndarray, top: np.ndar
 
 
 def _limb_marks(tag: str, chains: dict, radii: dict, leg, hips: np.ndarray, hip_h: float, anatomy, mid_x: float,
-                th: FitThresholds, fused: dict) -> tuple[dict, dict]:
+                th: FitThresholds, fused: dict, contours=None) -> tuple[dict, dict]:
     """Landmarks (hip, knee, ankle, toe, shoulder, elbow, wrist, hand) and notes of side `tag`."""
     leg_role, arm_role = SIDE_ROLES[tag]
     hip = hip_landmark(chains[leg_role], radii[leg_role], leg, hips, hip_h, th)
     marks = {f"{tag}_hip": hip,
              f"{tag}_knee": knee_landmark(chains[leg_role], radii[leg_role], leg, hip.point, leg.ankle.point, th),
              f"{tag}_ankle": leg.ankle, f"{tag}_toe": leg.toe}
-    arm, notes = arm_landmarks(chains[arm_role], radii[arm_role], anatomy, tag, mid_x, th, fused.get(arm_role))
+    arm, notes = arm_landmarks(chains[arm_role], radii[arm_role], anatomy, tag, mid_x, th, fused.get(arm_role), contours)
     return {**marks, **arm}, notes
 
 
@@ -188,7 +189,7 @@ def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = 
     hips = marks["hips"].point
     for tag in SIDE_ROLES:
         side, side_notes = _limb_marks(tag, chains, radii, legs[tag], hips, hips[1] - th.hip_below_hips, anatomy,
-                                       root_pt[0], th, fused)
+                                       root_pt[0], th, fused, prepared.contours)
         marks.update(side)
         notes.update(side_notes)
     marks["neck"] = neck_landmark(chains, radii, hips, th)

@@ -14,7 +14,8 @@ The output skeleton is exactly the motion's (same joints, names, hierarchy). Ste
    the motion's shape, scaled and turned onto the mesh's hand, foot or head. They have no
    fitting candidate and are listed unmatched with the reason.
 4. No joint outside the mesh: an inside test (majority of three ray parities) pulls any
-   outside joint back toward its chain until it is inside.
+   outside joint back toward its chain until it is inside; a joint on the attachment stretch of an
+   arm inside a sleeve (trunk to the arm's first contour, `on_attachment`) stays on the arm's axis.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from lazyrig.fit.joint_tree import tree_arc_lengths
 from lazyrig.fit.landmark import MeshLandmarks
 from lazyrig.fit.landmarks import find_landmarks
 from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
-from lazyrig.fit.polyline import arc_lengths
+from lazyrig.fit.polyline import arc_lengths, nearest_on_polyline_many
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import InsideTester, prepared_inside_tester
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
@@ -43,6 +44,7 @@ SEGMENTS = (
     ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"),
     ("r_shoulder", "r_elbow"), ("r_elbow", "r_wrist"),
 )
+SLEEVE_NOTES = {"left_arm": "l_sleeved", "right_arm": "r_sleeved"}  # landmark notes of an arm found inside a sleeve
 # Landmark joints whose mesh direction (from that landmark) turns a shaped subtree onto the mesh.
 DIRECTION_ENDS = {"l_wrist": "l_hand", "r_wrist": "r_hand", "l_ankle": "l_toe", "r_ankle": "r_toe", "neck": "head_top",
                   "l_knee": "l_ankle", "r_knee": "r_ankle", "l_elbow": "l_wrist", "r_elbow": "r_wrist",
@@ -256,10 +258,11 @@ def _confidence(how: np.ndarray, pulled: np.ndarray, anatomy: MotionAnatomy, mar
 
 def _keep_inside(prepared: PreparedMesh, marks: MeshLandmarks, pos: np.ndarray, th: FitThresholds):
     """(positions, which were pulled): joints outside the mesh (by ray parity, and not within a
-    contour's cross-section: open or multi-part meshes) pulled back toward their chain."""
+    contour's cross-section: open or multi-part meshes; nor on a sleeved arm's attachment stretch)
+    pulled back toward their chain."""
     inside_test = prepared_inside_tester(prepared)
     _, near_d, _ = _near_contour(marks, pos, th)
-    pulled = ~near_d
+    pulled = ~(near_d | on_attachment(marks, pos, th))
     pulled[pulled] = ~inside_test(pos[pulled])  # only joints not already within a contour need the ray test
     if pulled.any():
         pos = _pull_inside(inside_test, pos, pulled, marks, th)
@@ -314,6 +317,26 @@ def _near_contour(marks: MeshLandmarks, pos: np.ndarray, thresholds: FitThreshol
     q, r = marks.nearest_chain_point(pos)
     d = np.linalg.norm(pos - q, axis=1)
     return q, d < thresholds.contour_inside * r, r
+
+
+def on_attachment(marks: MeshLandmarks, pos: np.ndarray, thresholds: FitThresholds = FIT_THRESHOLDS) -> np.ndarray:
+    """(J,) whether each joint lies on the attachment stretch (trunk to the first chain contour) of an
+    arm found inside a sleeve (`arm_landmarks.arm_start_inward`, noted `{side}_sleeved`), within
+    `contour_inside` x that contour's radius: on the arm's own axis, where the ray parity is no
+    inside test (the arm inside its sleeve: two shells, even parity) and the pull toward a contour
+    moved sophia's shoulders out toward her elbows."""
+    pos = np.asarray(pos, dtype=np.float64)
+    out = np.zeros(len(pos), dtype=bool)
+    for role, note in SLEEVE_NOTES.items():
+        if not marks.notes.get(note) or role not in marks.chains:
+            continue
+        poly, rad = marks.chains[role], marks.radii[role]
+        first = int(np.argmax(rad > 0))
+        if first < 1:
+            continue
+        _, d, _ = nearest_on_polyline_many(poly[:first + 1], pos, np.zeros(first + 1))
+        out |= d < thresholds.contour_inside * float(rad[first])
+    return out
 
 
 def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray, marks: MeshLandmarks,

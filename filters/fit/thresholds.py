@@ -95,6 +95,15 @@ class FitThresholds:
     shoulder_axis_reach: float = 0.08  # the upper arm's axis: from the first arm contour to this far along the chain
     landmark_shoulder_lateral: float = 0.1  # mesh landmark: a shoulder sits about this far off the mid-plane
     shoulder_prior_reach: float = 0.1  # ... searched on the arm chain up to this far past its first contour
+    arm_inward_steady: float = 1.3  # cuts across the arm continue its first contour inward while each is within this x
+    # the radius of the one outward of it (sophia's arm inside her sleeve: 0.031 -> 0.026 over 16 planes, each step
+    # <= 1.05; gdbot's elbow connector past its upper arm's piece drops 0.022 -> 0.014, 1.6 x, and ends the run)
+    sleeve_plane: float = 0.001  # loops whose centroids lie this close along their planes' normal share one cutting plane
+    # (the planes across the arms are 0.005 apart)
+    arm_inward_gap: float = 0.012  # ... and lies at most this inward of it (the planes across the arms are 0.005 apart:
+    # two planes missed end the run)
+    arm_inward_min: float = 0.025  # ... over at least this (a sleeve is a tube: sophia's run 0.055 long; one loop of a
+    # chest beside the armpit enclosed quaternius_female's right arm 0.010 inward)
     rod_ratio: float = 0.4  # a limb whose first `rod_reach` of contours is under this x its median radius starts with
     # a thin rod (a mechanical pivot: robots, jointed dolls); anatomical limbs start at 0.75-1.6 x, gdbot's pieces 0.53+
     rod_reach: float = 0.04  # ... measured over this arc length from the first contour
@@ -186,7 +195,9 @@ class FitThresholds:
     pair_disagree_conf: float = 0.6  # factor when the two sides of a symmetric body read differently
 
     # --- match
-    contour_inside: float = 0.6  # a joint within this x the contour radius of its nearest chain point is inside
+    contour_inside: float = 0.6  # a joint within this x the contour radius of its nearest chain point is inside; so
+    # is one this near a sleeved arm's attachment stretch, in its first contour's radii (on the arm's axis: sophia's
+    # shoulders lie 0.0005 off it); also the reach off that axis of the cuts that continue the arm inside a sleeve
     pull_bisections: int = 8  # bisection steps pulling an outside joint toward its chain
     c_joint_default: float = 0.6  # a landmark joint without a landmark confidence
     c_joint_between: float = 0.6  # a joint placed between two landmarks
