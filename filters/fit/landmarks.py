@@ -8,7 +8,8 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
   skirt's hem, `leg_landmarks.hidden_crotch`), at that proportion of the shoulders' height;
 * hip: the top of the thigh's axis, lifted from the crotch to the hips' height;
 * knee: halfway (height) between hip and ankle on the leg's polyline;
-* ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`),
+* ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`; the
+  one above it when it lies on the turn itself, cutting the foot's top: `ankle_turn_gap`),
   moved up past low contours that each widen steeply over the one above (cuts into the heel,
   `heel_contours`), front-back on the shin's axis (`on_shin_axis`: the instep pulls a low contour's
   centre forward); when the contours stop well above that turn (a boot), midway between them;

@@ -59,8 +59,9 @@ def _thigh_top(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, hips_x: float,
 
 def ankle_landmark(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, s_turn: float,
                    thresholds: FitThresholds = FIT_THRESHOLDS) -> Landmark:
-    """The ankle: the lowest leg contour before the chain turns from the shin into the foot;
-    midway to that turn when the contours stop well above it (a boot); else a fixed height."""
+    """The ankle: the lowest leg contour before the chain turns from the shin into the foot (the one
+    above it when it lies on the turn itself, `ankle_turn_gap`); midway to that turn when the
+    contours stop well above it (a boot); else a fixed height."""
     th = thresholds
     heights = leg[:, 1]
     # Feet cut by limb re-cuts have contours of their own down to the toe: only those before the
@@ -77,8 +78,13 @@ def ankle_landmark(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, s_turn: fl
         # the ankle): the ankle lies between the last leg contour and the turn
         return Landmark(point_at_arc(leg, arc, 0.5 * (arc[a_idx] + s_turn)), th.c_ankle_hidden,
                         "between the last leg contour and the foot's turn (hidden ankle)")
+    evidence = "lowest leg contour before the foot's turn"
+    earlier = contour_pts[contour_pts < a_idx]
+    if leg[a_idx, 1] - turn[1] < th.ankle_turn_gap and len(earlier):
+        # the lowest contour lies on the foot's turn itself: its plane cuts the foot's top, the ankle is above it
+        a_idx, evidence = int(earlier[-1]), "the contour above the one on the foot's turn"
     above = heel_contours(rad, contour_pts, a_idx, th)
-    evidence = "last shin contour above the cuts into the heel" if above != a_idx else "lowest leg contour before the foot's turn"
+    evidence = "last shin contour above the cuts into the heel" if above != a_idx else evidence
     return Landmark(on_shin_axis(leg, rad, contour_pts, above, th), th.c_ankle_contour, evidence)
 
 

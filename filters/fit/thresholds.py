@@ -76,6 +76,9 @@ class FitThresholds:
     ankle_max_height: float = 0.14  # ... and below this one
     ankle_fallback_height: float = 0.06  # no low leg contour: the ankle at this height on the leg chain
     ankle_hidden_gap: float = 0.045  # between the last leg contour and the foot's turn: more is a boot
+    ankle_turn_gap: float = 0.004  # ... less than this, the lowest contour lies on the turn itself and cuts the foot's
+    # top: the ankle is the contour above (gdquest_gdbot 0.001, its artist's ankle 0.007 above; every other shared body
+    # 0.007-0.038, whose contours stop on the shin)
     shin_axis_skip: float = 0.005  # the ankle's front-back place: on the line through the shin's contour centres from
     # this far above it (the ankle contour itself excluded) ...
     shin_axis_reach: float = 0.05  # ... over this much more (five limb steps: the shin's own slant, not the calf's bulge)
