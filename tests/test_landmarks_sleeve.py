@@ -21,7 +21,7 @@ from conftest import REPO, shared_path
 sys.path.insert(0, str(REPO / "bench"))
 from bench_accuracy import body_dir, score_fit  # noqa: E402
 
-SOPHIA_SHOULDER_MAX = 0.03  # her shoulder error / height, CMU walk (from the first chain contour: 0.055)
+SOPHIA_SHOULDER_MAX = 0.01  # her shoulder error / height, CMU walk (from the first chain contour: 0.055; 0.0044 now)
 PLANES = np.round(np.arange(0.145, 0.085, -0.005), 4)  # planes across the arm inward of its first chain contour
 
 

@@ -177,8 +177,10 @@ def arm_start_inward(arm: np.ndarray, rad: np.ndarray, contours, thresholds: Fit
 def shoulder_landmark(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, mid_x: float,
                       thresholds: FitThresholds = FIT_THRESHOLDS, inward=None) -> Landmark:
     """Where the arm's axis leaves the torso: halfway between a point back along the upper arm's
-    axis from the first arm contour (or from the arm's start inward of it, `arm_start_inward`) and
-    the chain point nearest a shoulder's lateral offset."""
+    axis from the first arm contour and the chain point nearest a shoulder's lateral offset (the
+    first contour of a bare arm lies somewhere in the armpit); for an arm inside a sleeve
+    (`inward`: where its own cuts start, `arm_start_inward`), that point back from the arm's start
+    alone."""
     th = thresholds
     i0 = first_contour(rad)
     p0 = arm[i0]
@@ -189,6 +191,8 @@ def shoulder_landmark(arm: np.ndarray, rad: np.ndarray, arc: np.ndarray, mid_x: 
     back = start - th.shoulder_back_radii * r0 * axis
     if rod_radius(rad, arc, th) is not None:  # a mechanical shoulder pivots where the arm's rod leaves the torso
         return Landmark(back, th.c_shoulder, "top of the arm's thin rod (a mechanical shoulder)")
+    if inward is not None:  # the arm's own surface is seen starting inside its sleeve: no proportion needed
+        return Landmark(back, th.c_shoulder, "just inside where the arm starts within its sleeve")
     # prior: a shoulder sits about 0.1 body heights off the mid-plane, on the arm's chain
     lateral = np.abs(arm[:, 0] - mid_x)
     reach = max(i0 + 1, 1) + int(np.searchsorted(arc[i0:], arc[i0] + th.shoulder_prior_reach))

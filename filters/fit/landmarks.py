@@ -14,7 +14,8 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
   `heel_contours`), front-back on the shin's axis (`on_shin_axis`: the instep pulls a low contour's
   centre forward); when the contours stop well above that turn (a boot), midway between them;
 * shoulder: where the arm's axis leaves the torso (the arm attachment), read back from the arm's first
-  contour, or from where its own cuts inside a sleeve end (`arm_start_inward`: no chain contours there);
+  contour and a lateral prior, or from where its own cuts inside a sleeve end alone (`arm_start_inward`:
+  no chain contours there);
 * wrist: where the arm opens steeply into the hand just past its narrowest contour (a seam,
   `hand_rise`), else the narrowest contour before the widest contour of the arm's distal half (the hand,
   however long), or past it when the "hand" was a forearm's bulge (`distal_narrowing`: a later,
