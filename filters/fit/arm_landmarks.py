@@ -130,14 +130,10 @@ def _sleeved(contours, ids: np.ndarray, th: FitThresholds) -> np.ndarray:
     """(len(ids),) whether each contour lies inside a wider closed loop of its own cutting plane
     (a sleeve, a shirt or a pad around the arm: two loops a plane, so no chain contour there)."""
     cen, rad = np.asarray(contours.centroids), np.asarray(contours.radius)
-    normal = np.asarray(contours.normals)
-    offset = np.einsum("ij,ij->i", cen, normal)
-    out = np.zeros(len(ids), dtype=bool)
-    for n, k in enumerate(ids):
-        same = np.flatnonzero(np.abs(offset - offset[k]) < th.sleeve_plane)
-        gap = np.linalg.norm(cen[same] - cen[k], axis=1)
-        out[n] = bool(np.any((rad[same] > rad[k]) & (gap + rad[k] <= rad[same])))
-    return out
+    offset = np.einsum("ij,ij->i", cen, np.asarray(contours.normals))
+    same = np.abs(offset[ids][:, None] - offset[None, :]) < th.sleeve_plane  # (len(ids), C)
+    gap = np.linalg.norm(cen[None, :, :] - cen[ids][:, None, :], axis=2)
+    return np.any(same & (rad[None, :] > rad[ids][:, None]) & (gap + rad[ids][:, None] <= rad[None, :]), axis=1)
 
 
 def arm_start_inward(arm: np.ndarray, rad: np.ndarray, contours, thresholds: FitThresholds = FIT_THRESHOLDS):
@@ -145,8 +141,9 @@ def arm_start_inward(arm: np.ndarray, rad: np.ndarray, contours, thresholds: Fit
     arm chain's first contour inward along its attachment stretch inside a sleeve (`_sleeved`): on the
     stretch's axis (within `contour_inside` x the first contour's radius), each within `arm_inward_steady`
     x the radius of the one outward of it, none more than `arm_inward_gap` from it; None when no such
-    contour continues it `arm_inward_min` or more. An arm modelled inside a sleeve has such cuts up to where the sleeve ends (two
-    loops a plane: the chain has no contours there); an arm's own cuts into the armpit are single loops."""
+    contour continues it `arm_inward_min` or more. An arm modelled inside a sleeve has such cuts up to
+    where the sleeve ends (two loops a plane: the chain has no contours there); an arm's own cuts into
+    the armpit are single loops."""
     th = thresholds
     i0 = first_contour(rad)
     if i0 < 1 or contours is None or not (rad > 0).any():
@@ -306,9 +303,10 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
                   thresholds: FitThresholds = FIT_THRESHOLDS, fused: np.ndarray | None = None,
                   contours=None) -> tuple[dict, dict]:
     """Shoulder, elbow, wrist and hand `Landmark`s of side `tag`'s arm chain, and the notes
-    (elbow's deviation from the motion's proportion, arm ratio deviation, an arm inside a sleeve). `fused`: the chain
-    points followed as a lobe of the torso (an arm hanging against the body): their radius is
-    the arm's assumed one, not measured, so the profile's evidence is read past them only."""
+    (elbow's deviation from the motion's proportion, arm ratio deviation, an arm inside a sleeve).
+    `fused`: the chain points followed as a lobe of the torso (an arm hanging against the body):
+    their radius is the arm's assumed one, not measured, so the profile's evidence is read past
+    them only. `contours`: the mesh's, for an arm inside a sleeve (`arm_start_inward`)."""
     th = thresholds
     arc = arc_lengths(arm)
     inward = arm_start_inward(arm, rad, contours, th)
