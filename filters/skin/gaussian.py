@@ -1,9 +1,10 @@
 """The Gaussian ATTACH (`skin_prepared_gaussian`, the default method): Gaussians of the distance
-to each bone a vertex's body part may follow (of d^2 - d_min^2: a blend along the bone, `_falloff`),
+to each bone a vertex's body part may follow (of d^2 - d_min^2: a blend along the bone, `_falloff_exponent`),
 with a width from its contour's radius, then smoothed over the surface (`lazyrig.skin.smoothing`)."""
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -13,26 +14,43 @@ from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowan
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_columns
+from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
 
 
 def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(P, B) distance of each point to each segment a_b -> b_b. The closest points and their
-    distances are taken one axis at a time ((P, B) planes, not (P, B, 3) stacks), summed in
+    """(P, B) distance of each point to each segment a_b -> b_b (a view of `bone_distances`)."""
+    return bone_distances(points, a, b).T
+
+
+def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(B, P) distance of each segment a_b -> b_b to each point. The closest points and their
+    distances are taken one axis at a time ((B, P) planes, not (P, B, 3) stacks), summed in
     the order np.linalg.norm sums them; the projections' dot products too, in the order
-    np.einsum("pbk,bk->pb") sums three terms, (x + z) + y: the same bits, no (P, B, 3) array."""
+    np.einsum("pbk,bk->pb") sums three terms, (x + z) + y: the same bits, no (P, B, 3) array.
+    Bones by rows and points along them: long inner loops, written in place (4x faster than
+    (P, B) planes of short rows, for the same values)."""
     ab = b - a
     ll = np.einsum("bk,bk->b", ab, ab)
-    x, y, z = ((points[:, k, None] - a[None, :, k]) * ab[:, k] for k in range(3))
-    t = ((x + z) + y) / np.where(ll > 0, ll, 1.0)
-    del x, y, z
-    t = np.clip(t, 0.0, 1.0)
-    total = None
+    pt = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)
+    ak, abk = a.T[:, :, None], ab.T[:, :, None]  # (3, B, 1)
+    t = np.subtract(pt[0], ak[0])
+    t *= abk[0]
+    tmp = np.subtract(pt[2], ak[2])
+    tmp *= abk[2]
+    t += tmp
+    np.subtract(pt[1], ak[1], out=tmp)
+    tmp *= abk[1]
+    t += tmp  # (x + z) + y
+    t /= np.where(ll > 0, ll, 1.0)[:, None]
+    np.clip(t, 0.0, 1.0, out=t)
+    total = np.zeros_like(t)
     for k in range(3):
-        d = points[:, k, None] - (a[None, :, k] + t * ab[:, k])
-        d *= d
-        total = d if total is None else total + d
-    return np.sqrt(total)
+        np.multiply(t, abk[k], out=tmp)
+        tmp += ak[k]
+        np.subtract(pt[k], tmp, out=tmp)
+        tmp *= tmp
+        total += tmp  # 0 + d0 is d0: the sum of the three squares in order
+    return np.sqrt(total, out=total)
 
 
 def skin_vertices(
@@ -50,21 +68,52 @@ def skin_vertices(
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
     order = np.argsort(bone_joint, kind="stable")
-    bone_joint_s = bone_joint[order]
     p = len(points)
     out_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((p, MAX_INFLUENCES), dtype=np.float32)
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
+    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)))
     bone_tree = functools.cache(lambda: _bone_tree(a_s, b_s))  # the same tree for every label: built once
     for label in np.unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
-        cols = np.flatnonzero(allow_s[label]) if allow_s[label].any() else np.arange(len(order))
-        for s in range(0, len(rows), SKIN_THRESHOLDS.gaussian_chunk):
-            r = rows[s : s + SKIN_THRESHOLDS.gaussian_chunk]
-            jj, ww = _weights_for(points[r], sigma[r], a_s, b_s, bone_joint_s, cols, bone_tree, refit)
-            out_j[r], out_w[r] = jj, ww
+        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label])) if allow_s[label].any() else every
+        block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
+        for s in range(0, len(rows), block):
+            r = rows[s : s + block]
+            out_j[r], out_w[r] = _weights_for(points[r], sigma[r], bones, every, bone_tree, refit)
     return out_j, out_w
+
+
+@dataclass(frozen=True)
+class BoneSet:
+    """Bones `cols` (sorted by owning joint) of one skeleton, as `_weights_for` reads them: the
+    ends, each column's owner run (`starts`), the owners, each owner's longest bone among them."""
+
+    cols: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    starts: np.ndarray
+    owners: np.ndarray
+    length: np.ndarray
+
+    @classmethod
+    def of(cls, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray, cols: np.ndarray) -> "BoneSet":
+        owners_b = owner_of_bone[cols]
+        starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
+        length = np.maximum.reduceat(np.linalg.norm(b[cols] - a[cols], axis=1), starts)
+        return cls(cols, a[cols], b[cols], starts, owners_b[starts], length)
+
+    def nearest_of_owner(self, dist: np.ndarray) -> np.ndarray:
+        """(owners, P) each owner's nearest bone of the (B, P) distances: a
+        `np.minimum.reduceat` over its rows (the same values: a minimum is exact in any order),
+        a pass per extra bone of an owner."""
+        dj = dist[self.starts]
+        count = np.diff(np.r_[self.starts, dist.shape[0]])
+        for m in range(1, int(count.max(initial=1))):
+            g = np.flatnonzero(count > m)
+            dj[g] = np.minimum(dj[g], dist[self.starts[g] + m])
+        return dj
 
 
 def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
@@ -95,50 +144,63 @@ def _bone_tree(a: np.ndarray, b: np.ndarray) -> "cKDTree":
     return cKDTree(a[idx] + t[:, None] * (b - a)[idx])
 
 
-def _weights_for(pts: np.ndarray, sigma: np.ndarray, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray,
-                 cols: np.ndarray, bone_tree, refit: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Top-4 normalised Gaussian weights of points against the bones `cols` (sorted by owner);
-    points far from all of them (mislabelled) fall back on every bone, if `refit`. `bone_tree()`:
-    the `_bone_tree` of all bones a -> b."""
-    d = segment_distance(pts, a[cols], b[cols])
+def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: BoneSet, bone_tree,
+                 refit: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Top-4 normalised Gaussian weights of points against `bones`; points far from all of them
+    (mislabelled) fall back on `every` bone, if `refit`. `bone_tree()`: the `_bone_tree` of all bones."""
+    d = bone_distances(pts, bones.a, bones.b)
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
-    if len(cols) < len(a) and refit:
-        nearest_any = bone_tree().query(pts)[0] - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
-        far = d.min(axis=1) > SKIN_THRESHOLDS.mislabel_radii * radius + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
+    if len(bones.cols) < len(every.cols) and refit:
+        least = d.min(axis=0)
+        bound = SKIN_THRESHOLDS.mislabel_radii * radius
+        ask = np.flatnonzero(least > bound + SKIN_THRESHOLDS.bone_sampling)  # the others are near enough whatever the tree says
+        if len(ask):
+            nearest_any = bone_tree().query(pts[ask])[0] - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
+            far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
+    if not far.any():
+        return _gaussian_top(d, sigma, bones)
     out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.float32)
-    for sel, bones in ((~far, cols), (far, np.arange(len(a)))):
-        if not sel.any():
-            continue
-        dist = d[sel] if bones is cols else segment_distance(pts[sel], a, b)
-        owners_b = owner_of_bone[bones]
-        starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
-        owners = owners_b[starts]
-        dj = np.minimum.reduceat(dist, starts, axis=1)  # (P, owners): nearest bone of each joint
-        nearest = dj.argmin(axis=1)  # each point's nearest joint (dj's minimum, the first on a tie)
-        dmin = np.take_along_axis(dj, nearest[:, None], axis=1)
-        length = np.maximum.reduceat(np.linalg.norm(b[bones] - a[bones], axis=1), starts)  # each joint's longest bone
-        w = _falloff(dj, dmin, sigma[sel, None], length, nearest)
-        top, tw = top_columns(w)
-        k = top.shape[1]
-        out_j[sel, :k], out_w[sel, :k] = final_weights(owners[top], tw)
+    out_j[~far], out_w[~far] = _gaussian_top(d[:, ~far], sigma[~far], bones)
+    out_j[far], out_w[far] = _gaussian_top(bone_distances(pts[far], every.a, every.b), sigma[far], every)
     return out_j, out_w
 
 
-def _falloff(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, length: np.ndarray, nearest: np.ndarray) -> np.ndarray:
-    """(P, U) Gaussian weight of each point's joints, exp(-(d_j^2 - d_min^2) / 2 s^2): past a
+def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet) -> tuple[np.ndarray, np.ndarray]:
+    """Joints (P, 4) uint16 and weights float32 of the 4 largest Gaussians of each point's
+    (bones, P) distances, normalised."""
+    dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
+    nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
+    dmin = dj.min(axis=0)
+    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.length, nearest).T))
+    out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.uint16)
+    out_w = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.float32)
+    k = top.shape[1]
+    out_j[:, :k], out_w[:, :k] = final_weights(bones.owners[top], tw)
+    return out_j, out_w
+
+
+def _falloff_exponent(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, length: np.ndarray,
+                      nearest: np.ndarray) -> np.ndarray:
+    """(U, P) exponent of the Gaussian weight of each joint at each point, -(d_j^2 - d_min^2) / 2 s^2: past a
     joint by x along a bone that continues its parent's, d_parent^2 - d_child^2 = x^2 at any
     distance from the axis, so the blend is a Gaussian of width s along the bone (the plain
     difference d_j - d_min, ~ x^2 / 2r, blended thick parts over longer and stopped growing
     past a leaf's tip: a head's top kept half its weight on the neck). s: the vertex's width,
-    at most blend_per_bone of the longer of the two joints' bones (`length`, per column), so
+    at most blend_per_bone of the longer of the two joints' bones (`length`, per row), so
     where short bones meet (neck and head, fingers) the blend stays within them. `nearest`:
-    each point's column of d_min."""
-    near = length[nearest]
-    cap = np.maximum(SKIN_THRESHOLDS.blend_per_bone * np.maximum(length[None, :], near[:, None]), SKIN_THRESHOLDS.min_sigma)
-    s = np.minimum(sigma, cap)
-    return np.exp(-0.5 * (dj * dj - dmin * dmin) / (s * s))
+    each point's row of d_min. The weight is its exp, taken only for the largest (`top_of_exponents`)."""
+    cap = np.maximum(length[:, None], length[nearest][None, :])
+    cap *= SKIN_THRESHOLDS.blend_per_bone
+    np.maximum(cap, SKIN_THRESHOLDS.min_sigma, out=cap)
+    s = np.minimum(sigma[None, :], cap, out=cap)
+    s *= s
+    q = dj * dj
+    q -= dmin * dmin
+    q *= -0.5
+    q /= s
+    return q
 
 
 def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

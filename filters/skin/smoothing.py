@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import as_sparse, top_of_rows
+from lazyrig.skin.weights import as_sparse, top_of_csr
 
 
 def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None):
@@ -52,16 +52,33 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
         return joints, weights
     if step is None:
         step = smoothing_step(faces, n, keep)
-    w = as_sparse(joints, weights, n_joints)
-    w.eliminate_zeros()
-    own_keys = np.sort(w.tocoo().row.astype(np.int64) * n_joints + w.tocoo().col)
+    w = _sparse_positive(joints, weights, n_joints)
     for _ in range(iterations):
         w = (step @ w).tocsr()
-    w = w.tocoo()
-    rows, cols, vals = w.row, w.col, w.data
-    if allowed is not None:
-        keys = rows.astype(np.int64) * n_joints + cols
-        pos = np.minimum(np.searchsorted(own_keys, keys), len(own_keys) - 1)
-        ok = allowed[rows, cols] | (own_keys[pos] == keys)
-        rows, cols, vals = rows[ok], cols[ok], vals[ok]
-    return top_of_rows(rows, cols, vals, n)
+    keep = None
+    if allowed is not None:  # what it may pick up, and its own joints
+        keep = np.array(allowed, dtype=bool)
+        own = weights > 0
+        keep[np.repeat(np.arange(n), joints.shape[1])[own.ravel()], joints.astype(np.int64)[own]] = True
+    return top_of_csr(w, keep)
+
+
+def _sparse_positive(joints: np.ndarray, weights: np.ndarray, n_joints: int):
+    """The positive entries of the (V, 4) table as a (V, J) csr matrix (float64), written
+    directly when no row names a joint twice (as `as_sparse` then `eliminate_zeros` give it,
+    but for the order within rows, which a product's sums do not depend on)."""
+    from scipy import sparse
+
+    pos = weights > 0
+    j = joints.astype(np.int64)
+    k = j.shape[1]
+    twice = np.zeros(len(j), dtype=bool)
+    for a in range(k):
+        for b in range(a + 1, k):
+            twice |= (j[:, a] == j[:, b]) & pos[:, a] & pos[:, b]
+    if twice.any():
+        w = as_sparse(joints, weights, n_joints)
+        w.eliminate_zeros()
+        return w
+    indptr = np.concatenate([[0], np.cumsum(pos.sum(axis=1))])
+    return sparse.csr_matrix((weights[pos].astype(np.float64), j[pos], indptr), shape=(len(j), n_joints))

@@ -35,13 +35,24 @@ class SkinWeights:
 def final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row, weights sorted largest first -> normalised, tiny ones dropped, float32 summing
     to 1 (the largest absorbs rounding); an unused slot is joint 0 with weight 0 (glTF)."""
-    w = weights / weights.sum(axis=1, keepdims=True)
+    w = weights / _row_sums(weights)[:, None]
     w[w < SKIN_THRESHOLDS.min_weight] = 0.0
-    w = w / w.sum(axis=1, keepdims=True)
+    w /= _row_sums(w)[:, None]
     out_j = np.where(w > 0, joints, 0).astype(np.uint16)
     out_w = w.astype(np.float32)
-    out_w[:, 0] += np.float32(1.0) - out_w.sum(axis=1, dtype=np.float32)
+    out_w[:, 0] += np.float32(1.0) - _row_sums(out_w)
     return out_j, out_w
+
+
+def _row_sums(w: np.ndarray) -> np.ndarray:
+    """Each row's sum of a few columns, added in column order: the bits of `w.sum(axis=1)` (which
+    sums a narrow table a column at a time), without its per-row reduction."""
+    if w.shape[1] == 0:
+        return np.zeros(len(w), dtype=w.dtype)
+    total = w[:, 0].copy()
+    for k in range(1, w.shape[1]):
+        total += w[:, k]
+    return total
 
 
 def top_of_rows(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -92,6 +103,61 @@ def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     tw = np.take_along_axis(w, top, axis=1)
     order = np.argsort(-tw, axis=1, kind="stable")
     return np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
+
+
+def top_of_exponents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`top_columns(np.exp(q))` with exp taken on 5 columns a row, not all: each row's
+    MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp; a row
+    where two of those weights are equal and positive (a tie, which argpartition may order
+    either way) is done the plain way. exp never reorders, so the other rows' columns are
+    top_columns' own, and each value is the same exp of the same exponent: the same bits."""
+    n, u = q.shape
+    if u <= MAX_INFLUENCES:
+        return top_columns(np.exp(q))
+    m = MAX_INFLUENCES + 1
+    rest = q.copy()
+    flat, base = rest.reshape(-1), np.arange(n) * u
+    cols = np.empty((n, m), dtype=np.int64)
+    for i in range(m):
+        cols[:, i] = rest.argmax(axis=1)
+        flat[base + cols[:, i]] = -np.inf
+    w = np.exp(q.reshape(-1)[base[:, None] + cols])
+    top, tw = cols[:, :MAX_INFLUENCES], w[:, :MAX_INFLUENCES]
+    tie = np.flatnonzero(((w[:, :-1] == w[:, 1:]) & (w[:, 1:] > 0)).any(axis=1))
+    if len(tie):
+        top[tie], tw[tie] = top_columns(np.exp(q[tie]))
+    return top, tw
+
+
+def top_of_csr(w, keep: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """`top_of_rows` of a csr matrix's entries (no duplicates, all positive) where `keep`
+    (V, J) bool allows them (all when None): its columns sorted within rows, each row's 4
+    largest are taken by argmax passes (the first, so the lowest joint, on a tie): the
+    order top_of_rows' sort gives, without sorting every entry by three keys."""
+    n = w.shape[0]
+    w = w.tocsr()
+    if not w.has_sorted_indices:
+        w = w.sorted_indices()
+    counts = np.diff(w.indptr)
+    rows = np.repeat(np.arange(n), counts)
+    cols, vals = w.indices.astype(np.int64), w.data
+    if keep is not None:
+        vals = np.where(keep[rows, cols], vals, -np.inf)
+    slot = np.arange(len(rows)) - np.repeat(w.indptr[:-1], counts)
+    value = np.full((n, max(int(counts.max(initial=0)), MAX_INFLUENCES)), -np.inf)
+    joint = np.zeros(value.shape, dtype=np.int64)
+    value[rows, slot], joint[rows, slot] = vals, cols
+    flat, flat_joint = value.reshape(-1), joint.reshape(-1)
+    base = np.arange(n) * value.shape[1]
+    tw = np.zeros((n, MAX_INFLUENCES))
+    top = np.zeros((n, MAX_INFLUENCES), dtype=np.int64)
+    for i in range(MAX_INFLUENCES):
+        pick = base + value.argmax(axis=1)
+        tv = flat[pick]
+        real = tv > -np.inf
+        tw[real, i], top[real, i] = tv[real], flat_joint[pick[real]]
+        flat[pick] = -np.inf
+    return final_weights(top, tw)
 
 
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
