@@ -10,6 +10,7 @@ import numpy as np
 
 from lazyrig.memo import remembered
 from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.row_hash import row_hash
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
@@ -211,11 +212,22 @@ def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     arm_tops = [skel.positions[c.candidate_ids[0], 1] for c in skel.chains if c.role in ("left_arm", "right_arm") and len(c.candidate_ids)]
     below = float(min(arm_tops)) - SKIN_THRESHOLDS.trunk_other_below_arms if arm_tops else -np.inf
     labels_w = trunk_other(labels_w, prepared.work_vertices, prepared.work_faces, below)
+    pts = prepared.frame.to_working(prepared.input_vertices)
+    near = nearest_working(pts, prepared.work_vertices)
+    return pts, labels_w[near], sigma_w[near]
+
+
+def nearest_working(points: np.ndarray, work: np.ndarray) -> np.ndarray:
+    """(P,) each point's nearest working vertex (a k-d tree query); the identity, without the
+    tree, when the points are the working vertices and no two of those coincide (a body used as
+    it came: each point's only vertex at distance 0 is its own)."""
+    if points.shape == work.shape and np.array_equal(points, work):
+        hashes = np.sort(row_hash(np.ascontiguousarray(work, dtype=np.float64) + 0.0))
+        if not np.any(hashes[1:] == hashes[:-1]):  # equal rows hash alike: none, so no two coincide
+            return np.arange(len(work))
     from scipy.spatial import cKDTree
 
-    pts = prepared.frame.to_working(prepared.input_vertices)
-    _, near = cKDTree(prepared.work_vertices).query(pts)
-    return pts, labels_w[near], sigma_w[near]
+    return cKDTree(work).query(points)[1]
 
 
 def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:
