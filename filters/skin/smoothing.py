@@ -32,10 +32,31 @@ def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | 
             rows, cols = rows[short], cols[short]
     adj = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
     adj.data[:] = 1.0
-    degree = np.asarray(adj.sum(axis=1)).ravel()
+    return _with_own_share(adj, keep)
+
+
+def _with_own_share(adj, keep: float):
+    """diags(share) @ adj + diags(keep) for a 0/1 adjacency, laid out as those two scipy products
+    lay it (each row's own entry first, then its neighbours in column order, the same values),
+    written directly; a self-loop (a face naming a vertex twice) or an unsorted adjacency goes
+    through the products."""
+    from scipy import sparse
+
+    n = adj.shape[0]
+    counts = np.diff(adj.indptr)
+    row = np.repeat(np.arange(n), counts)
+    degree = counts.astype(np.float64)
     lonely = degree == 0
-    step = sparse.diags(np.where(lonely, 0.0, (1.0 - keep) / np.maximum(degree, 1))) @ adj
-    return step + sparse.diags(np.where(lonely, 1.0, keep))
+    share = np.where(lonely, 0.0, (1.0 - keep) / np.maximum(degree, 1))
+    if not adj.has_canonical_format or np.any(adj.indices == row):
+        return sparse.diags(share) @ adj + sparse.diags(np.where(lonely, 1.0, keep))
+    indptr = adj.indptr + np.arange(n + 1)
+    indices = np.empty(indptr[-1], dtype=adj.indices.dtype)
+    data = np.empty(indptr[-1])
+    indices[indptr[:-1]], data[indptr[:-1]] = np.arange(n), np.where(lonely, 1.0, keep)
+    rest = np.arange(len(row)) + row + 1  # entry e of row r moves past the r + 1 own entries before it
+    indices[rest], data[rest] = adj.indices, share[row]
+    return sparse.csr_matrix((data, indices, indptr), shape=(n, n))
 
 
 def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n_joints: int,
