@@ -43,7 +43,8 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
     tmp *= abk[1]
     t += tmp  # (x + z) + y
     t /= np.where(ll > 0, ll, 1.0)[:, None]
-    np.clip(t, 0.0, 1.0, out=t)
+    np.maximum(t, 0.0, out=t)  # np.clip(t, 0, 1), in two passes half as slow
+    np.minimum(t, 1.0, out=t)
     total = np.zeros_like(t)
     for k in range(3):
         np.multiply(t, abk[k], out=tmp)

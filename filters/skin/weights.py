@@ -152,14 +152,15 @@ def top_of_csr(w, keep: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     counts = np.diff(w.indptr)
     rows = np.repeat(np.arange(n), counts)
     cols, vals = w.indices.astype(np.int64), w.data
-    if keep is not None:
-        vals = np.where(keep[rows, cols], vals, -np.inf)
-    slot = np.arange(len(rows)) - np.repeat(w.indptr[:-1], counts)
-    value = np.full((n, max(int(counts.max(initial=0)), MAX_INFLUENCES)), -np.inf)
-    joint = np.zeros(value.shape, dtype=np.int64)
-    value[rows, slot], joint[rows, slot] = vals, cols
-    flat, flat_joint = value.reshape(-1), joint.reshape(-1)
-    base = np.arange(n) * value.shape[1]
+    if keep is not None:  # flat indices: a 1-d gather, far faster than keep[rows, cols]
+        vals = np.where(np.take(keep.reshape(-1), rows * keep.shape[1] + cols), vals, -np.inf)
+    width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
+    at = np.arange(len(rows)) + np.repeat(np.arange(n) * width - w.indptr[:-1], counts)  # row * width + slot
+    flat = np.full(n * width, -np.inf)
+    flat_joint = np.zeros(n * width, dtype=np.int64)
+    flat[at], flat_joint[at] = vals, cols
+    value = flat.reshape(n, width)
+    base = np.arange(n) * width
     tw = np.zeros((n, MAX_INFLUENCES))
     top = np.zeros((n, MAX_INFLUENCES), dtype=np.int64)
     for i in range(MAX_INFLUENCES):
