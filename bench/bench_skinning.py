@@ -12,7 +12,8 @@ error (mean vertex distance / height over the bend poses; in (b) the artist's sk
 skeleton against ours on the fitted one), and in (b) the largest gap / height that touching
 points of different shells open to over the poses, over the pairs that the artist's own rig
 keeps within 0.005 (pairs: kept / touching; a hand modelled apart resting on the thigh parts). Then
-ATTACH times on makehuman_base and makehuman_dense (targets 0.2 s and 2 s).
+ATTACH times on makehuman_base and makehuman_dense (targets 0.2 s and 2 s): wall, cold; then CPU, cold and
+for a new skeleton on a mesh skinned once (what a re-match pays: the mesh-only labels and operators kept).
 Targets (issue 11): (a) lr below bh in L1 and deformation on every body; (b) L1 <= 0.10 and
 agreement >= 95 %; gaps <= 0.005.
 
@@ -216,16 +217,19 @@ def scores(vertices, height, gt_skel, gt_skin, skel, skin, pairs=None) -> dict:
     return out
 
 
-def attach_time(prepared, fit, skin_prepared) -> float:
-    """Best of three ATTACH runs on the fitted skeleton."""
+def attach_time(prepared, fit, skin_prepared, kind: str | None = None, clock=time.perf_counter) -> float:
+    """Best of three ATTACH runs on the fitted skeleton: cold (`kind` None: no weights, labels or
+    operators kept from before), or with only the memo of `kind` forgotten ("skin": a new
+    skeleton on a mesh already skinned once, as a re-match pays it); `clock` wall or CPU."""
     best = float("inf")
     from lazyrig.memo import forget
 
+    skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
     for _ in range(3):
-        forget(prepared)  # a cold ATTACH each time: no weights, labels or operators kept from before
-        t0 = time.perf_counter()
+        forget(prepared, kind)
+        t0 = clock()
         skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
@@ -368,8 +372,9 @@ def print_speed(cache_dir, motion, skin_prepared) -> None:
             continue
         prepared = prepare_cached(path, cache_dir)
         fit = fit_skeleton(prepared, motion.motion.skeleton, motion.motion, motion.path)
+        cpu_cold, cpu_new = (attach_time(prepared, fit, skin_prepared, kind, time.process_time) for kind in (None, "skin"))
         print(f"ATTACH {name}: {attach_time(prepared, fit, skin_prepared):.3f} s ({len(prepared.input_faces)} input faces, "
-              f"{len(prepared.work_faces)} working faces)")
+              f"{len(prepared.work_faces)} working faces); CPU: cold {cpu_cold:.3f} s, new skeleton {cpu_new:.3f} s")
 
 
 if __name__ == "__main__":
