@@ -98,13 +98,15 @@ class BoneSet:
     starts: np.ndarray
     owners: np.ndarray
     length: np.ndarray
+    cap: np.ndarray  # (owners, owners) widest blend of owner u next to nearest owner v (see `_falloff_exponent`)
 
     @classmethod
     def of(cls, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray, cols: np.ndarray) -> "BoneSet":
         owners_b = owner_of_bone[cols]
         starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
         length = np.maximum.reduceat(np.linalg.norm(b[cols] - a[cols], axis=1), starts)
-        return cls(cols, a[cols], b[cols], starts, owners_b[starts], length)
+        cap = np.maximum(np.maximum(length[:, None], length[None, :]) * SKIN_THRESHOLDS.blend_per_bone, SKIN_THRESHOLDS.min_sigma)
+        return cls(cols, a[cols], b[cols], starts, owners_b[starts], length, cap)
 
     def nearest_of_owner(self, dist: np.ndarray) -> np.ndarray:
         """(owners, P) each owner's nearest bone of the (B, P) distances: a
@@ -175,7 +177,7 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet) -> tuple[
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
     dmin = dj.min(axis=0)
-    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.length, nearest).T))
+    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, nearest).T))
     out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.float32)
     k = top.shape[1]
@@ -183,20 +185,19 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet) -> tuple[
     return out_j, out_w
 
 
-def _falloff_exponent(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, length: np.ndarray,
+def _falloff_exponent(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, cap: np.ndarray,
                       nearest: np.ndarray) -> np.ndarray:
     """(U, P) exponent of the Gaussian weight of each joint at each point, -(d_j^2 - d_min^2) / 2 s^2: past a
     joint by x along a bone that continues its parent's, d_parent^2 - d_child^2 = x^2 at any
     distance from the axis, so the blend is a Gaussian of width s along the bone (the plain
     difference d_j - d_min, ~ x^2 / 2r, blended thick parts over longer and stopped growing
     past a leaf's tip: a head's top kept half its weight on the neck). s: the vertex's width,
-    at most blend_per_bone of the longer of the two joints' bones (`length`, per row), so
-    where short bones meet (neck and head, fingers) the blend stays within them. `nearest`:
-    each point's row of d_min. The weight is its exp, taken only for the largest (`top_of_exponents`)."""
-    cap = np.maximum(length[:, None], length[nearest][None, :])
-    cap *= SKIN_THRESHOLDS.blend_per_bone
-    np.maximum(cap, SKIN_THRESHOLDS.min_sigma, out=cap)
-    s = np.minimum(sigma[None, :], cap, out=cap)
+    at most blend_per_bone of the longer of the two joints' bones (`cap` (U, U): of each row's
+    joint next to each nearest one, at least min_sigma), so where short bones meet (neck and
+    head, fingers) the blend stays within them. `nearest`: each point's row of d_min. The
+    weight is its exp, taken only for the largest (`top_of_exponents`)."""
+    s = np.take(cap, nearest, axis=1)
+    np.minimum(sigma[None, :], s, out=s)
     s *= s
     q = dj * dj
     q -= dmin * dmin

@@ -127,10 +127,11 @@ def top_of_exponents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = MAX_INFLUENCES + 1
     rest = q.copy()
     flat, base = rest.reshape(-1), np.arange(n) * u
-    cols = np.empty((n, m), dtype=np.int64)
+    cols = np.empty((m, n), dtype=np.int64)
     for i in range(m):
-        cols[:, i] = rest.argmax(axis=1)
-        flat[base + cols[:, i]] = -np.inf
+        cols[i] = rest.argmax(axis=1)
+        flat[base + cols[i]] = -np.inf
+    cols = np.ascontiguousarray(cols.T)
     w = np.exp(q.reshape(-1)[base[:, None] + cols])
     top, tw = cols[:, :MAX_INFLUENCES], w[:, :MAX_INFLUENCES]
     share = w[:, :MAX_INFLUENCES] / _row_sums(tw)[:, None]  # as final_weights normalises them
@@ -161,15 +162,15 @@ def top_of_csr(w, keep: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     flat[at], flat_joint[at] = vals, cols
     value = flat.reshape(n, width)
     base = np.arange(n) * width
-    tw = np.zeros((n, MAX_INFLUENCES))
-    top = np.zeros((n, MAX_INFLUENCES), dtype=np.int64)
-    for i in range(MAX_INFLUENCES):
-        pick = base + value.argmax(axis=1)
-        tv = flat[pick]
-        real = tv > -np.inf
-        tw[real, i], top[real, i] = tv[real], flat_joint[pick[real]]
-        flat[pick] = -np.inf
-    return final_weights(top, tw)
+    picks = np.empty((MAX_INFLUENCES, n), dtype=np.int64)
+    tv = np.empty((MAX_INFLUENCES, n))
+    for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
+        picks[i] = base + value.argmax(axis=1)
+        tv[i] = flat[picks[i]]
+        flat[picks[i]] = -np.inf
+    picks, tv = picks.T, tv.T
+    real = tv > -np.inf
+    return final_weights(np.where(real, flat_joint[picks], 0), np.where(real, tv, 0.0))
 
 
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
