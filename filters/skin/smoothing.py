@@ -76,12 +76,12 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     w = _sparse_positive(joints, weights, n_joints)
     for _ in range(iterations):
         w = (step @ w).tocsr()
-    keep = None
+    may = None
     if allowed is not None:  # what it may pick up, and its own joints
-        keep = np.array(allowed, dtype=bool)
+        may = np.array(allowed, dtype=bool)
         own = weights > 0
-        keep[np.repeat(np.arange(n), joints.shape[1])[own.ravel()], joints.astype(np.int64)[own]] = True
-    return top_of_csr(w, keep)
+        may[np.repeat(np.arange(n), joints.shape[1])[own.ravel()], joints.astype(np.int64)[own]] = True
+    return top_of_csr(w, may)
 
 
 def _sparse_positive(joints: np.ndarray, weights: np.ndarray, n_joints: int):
