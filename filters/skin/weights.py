@@ -35,13 +35,33 @@ class SkinWeights:
 def final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row, weights sorted largest first -> normalised, tiny ones dropped, float32 summing
     to 1 (the largest absorbs rounding); an unused slot is joint 0 with weight 0 (glTF)."""
-    w = weights / weights.sum(axis=1, keepdims=True)
+    w = weights / _row_sums(weights)[:, None]
     w[w < SKIN_THRESHOLDS.min_weight] = 0.0
-    w = w / w.sum(axis=1, keepdims=True)
+    w /= _row_sums(w)[:, None]
     out_j = np.where(w > 0, joints, 0).astype(np.uint16)
     out_w = w.astype(np.float32)
-    out_w[:, 0] += np.float32(1.0) - out_w.sum(axis=1, dtype=np.float32)
+    out_w[:, 0] += np.float32(1.0) - _row_sums(out_w)
     return out_j, out_w
+
+
+def _row_sums(w: np.ndarray) -> np.ndarray:
+    """Each row's sum of a few columns, added in column order: the bits of `w.sum(axis=1)` (which
+    sums a narrow table a column at a time), without its per-row reduction."""
+    if w.shape[1] == 0:
+        return np.zeros(len(w), dtype=w.dtype)
+    total = w[:, 0].copy()
+    for k in range(1, w.shape[1]):
+        total += w[:, k]
+    return total
+
+
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """(N,) length of each row of (N, k): the bits of `np.linalg.norm(x, axis=1)` (the squares
+    summed a column at a time, as its reduction does for a narrow table), without its per-row
+    reduction (10x faster on (N, 3))."""
+    x = np.asarray(x, dtype=np.float64)
+    sq = x * x
+    return np.sqrt(_row_sums(sq))
 
 
 def top_of_rows(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -92,6 +112,65 @@ def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     tw = np.take_along_axis(w, top, axis=1)
     order = np.argsort(-tw, axis=1, kind="stable")
     return np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
+
+
+def top_of_exponents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`top_columns(np.exp(q))` with exp taken on 5 columns a row, not all: each row's
+    MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp; a row
+    where two of those weights are equal and kept by final_weights (a tie, which argpartition
+    may order either way) is done the plain way. exp never reorders, so the other rows' columns
+    are top_columns' own, or differ only where final_weights drops an equal weight; each value
+    is the same exp of the same exponent: the same bits."""
+    n, u = q.shape
+    if u <= MAX_INFLUENCES:
+        return top_columns(np.exp(q))
+    m = MAX_INFLUENCES + 1
+    rest = q.copy()
+    flat, base = rest.reshape(-1), np.arange(n) * u
+    cols = np.empty((m, n), dtype=np.int64)
+    for i in range(m):
+        cols[i] = rest.argmax(axis=1)
+        flat[base + cols[i]] = -np.inf
+    cols = np.ascontiguousarray(cols.T)
+    w = np.exp(q.reshape(-1)[base[:, None] + cols])
+    top, tw = cols[:, :MAX_INFLUENCES], w[:, :MAX_INFLUENCES]
+    share = w[:, :MAX_INFLUENCES] / _row_sums(tw)[:, None]  # as final_weights normalises them
+    tie = np.flatnonzero(((w[:, :-1] == w[:, 1:]) & (share >= SKIN_THRESHOLDS.min_weight)).any(axis=1))
+    if len(tie):
+        top[tie], tw[tie] = top_columns(np.exp(q[tie]))
+    return top, tw
+
+
+def top_of_csr(w, keep: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """`top_of_rows` of a csr matrix's entries (no duplicates, all positive) where `keep`
+    (V, J) bool allows them (all when None): its columns sorted within rows, each row's 4
+    largest are taken by argmax passes (the first, so the lowest joint, on a tie): the
+    order top_of_rows' sort gives, without sorting every entry by three keys."""
+    n = w.shape[0]
+    w = w.tocsr()
+    if not w.has_sorted_indices:
+        w = w.sorted_indices()
+    counts = np.diff(w.indptr)
+    rows = np.repeat(np.arange(n), counts)
+    cols, vals = w.indices.astype(np.int64), w.data
+    if keep is not None:  # flat indices: a 1-d gather, far faster than keep[rows, cols]
+        vals = np.where(np.take(keep.reshape(-1), rows * keep.shape[1] + cols), vals, -np.inf)
+    width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
+    at = np.arange(len(rows)) + np.repeat(np.arange(n) * width - w.indptr[:-1], counts)  # row * width + slot
+    flat = np.full(n * width, -np.inf)
+    flat_joint = np.zeros(n * width, dtype=np.int64)
+    flat[at], flat_joint[at] = vals, cols
+    value = flat.reshape(n, width)
+    base = np.arange(n) * width
+    picks = np.empty((MAX_INFLUENCES, n), dtype=np.int64)
+    tv = np.empty((MAX_INFLUENCES, n))
+    for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
+        picks[i] = base + value.argmax(axis=1)
+        tv[i] = flat[picks[i]]
+        flat[picks[i]] = -np.inf
+    picks, tv = picks.T, tv.T
+    real = tv > -np.inf
+    return final_weights(np.where(real, flat_joint[picks], 0), np.where(real, tv, 0.0))
 
 
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
