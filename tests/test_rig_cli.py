@@ -199,3 +199,40 @@ def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
              "print(sorted(m for m in ('numpy', 'scipy', 'pymeshlab', 'pygltflib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def _rig_skeleton_only(sample, name: str, *extra) -> tuple[int, Path]:
+    """The sample's walk with `Frames: 0` (a skeleton-only export) rigged into `name`/."""
+    d, paths = sample
+    out = d / name
+    out.mkdir()
+    head = Path(paths["motion"]).read_text().split("MOTION")[0]
+    bvh = out / "skeleton_only.bvh"
+    bvh.write_text(head + "MOTION\nFrames: 0\nFrame Time: 0.033333\n")
+    rc = _rig([paths["mesh"], bvh, "-o", out / "r.glb", "-o", out / "r.fbx", "--report", out / "r.json",
+               "--cache-dir", d / "cache", *extra])
+    return rc, out
+
+
+def test_a_motion_without_frames_rigs_its_rest_pose(sample, capsys):
+    """A BVH whose `Frames:` is 0 rigs like an ASF without AMC: one rest frame and a warning,
+    not a crash in the animation; --strict refuses it and writes nothing."""
+    rc, out = _rig_skeleton_only(sample, "no_frames")
+    assert rc == 0
+    assert "no frames: the rig holds the rest pose only" in capsys.readouterr().err
+    report = json.loads((out / "r.json").read_text())
+    assert report["motion"]["frames"] == 1
+    assert any("no frames" in w for w in report["motion"]["warnings"])
+    assert (out / "r.glb").stat().st_size > 0 and (out / "r.fbx").stat().st_size > 0
+    rc, strict = _rig_skeleton_only(sample, "no_frames_strict", "--strict")
+    assert rc == 2 and sorted(p.name for p in strict.iterdir()) == ["skeleton_only.bvh"]
+
+
+@pytest.mark.consumer
+def test_a_rest_pose_rig_passes_the_validator(sample):
+    """The one-frame rig of a motion without frames: 0 errors, 0 warnings from the Khronos validator."""
+    from conftest import validate_gltf
+    rc, out = _rig_skeleton_only(sample, "no_frames_valid")
+    assert rc == 0
+    (result,) = validate_gltf([out / "r.glb"])
+    assert not result["errors"] and not result["warnings"], result

@@ -7,6 +7,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from lazyrig.errors import InputError
 from lazyrig.model.skeleton import Motion
 from lazyrig.formats import registry
@@ -76,9 +78,21 @@ def _read_motion(path: str | Path, amc: str | Path | None) -> LoadedMotion:
     parse = registry.reader("motion", p)
     if fmt != "asf":
         motion = parse(data, str(p), warnings)
+        if motion.n_frames == 0:  # as an ASF without AMC: the skeleton's rest pose is the clip
+            motion = rest_frame(motion)
+            warnings.append(f"{p}: the motion has no frames: the rig holds the rest pose only (1 frame)")
         return LoadedMotion(motion, fmt, str(p), hashlib.sha256(data).hexdigest(), warnings=tuple(warnings))
     motion = parse(data, str(p), warnings, amc)
     digest = hashlib.sha256(data)
     if amc is not None:
         digest.update(read_motion_bytes(Path(amc)))
     return LoadedMotion(motion, "asf", str(p), digest.hexdigest(), None if amc is None else str(amc))
+
+
+def rest_frame(motion: Motion) -> Motion:
+    """One frame of `motion`'s skeleton at rest (root at its offset, no rotation): what a clip
+    without frames still animates, so every exporter and step downstream sees a frame."""
+    sk = motion.skeleton
+    rotations = np.broadcast_to(np.eye(3), (1, sk.n_joints, 3, 3)).copy()
+    return Motion(skeleton=sk, frame_time=motion.frame_time, root_translation=sk.offsets[:1].copy(),
+                  rotations=rotations)
