@@ -35,18 +35,27 @@ def elementary_matrix(axis: str | int, angle_deg) -> np.ndarray:
     return axis_rotation(axis, np.radians(np.asarray(angle_deg, dtype=np.float64)))
 
 
-def axis_rotation(axis: str | int, angle_rad) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) about one coordinate axis by `angle_rad` radians."""
+def _axis_entries(axis: str | int, angle_rad) -> list[list]:
+    """The entries [i][j] of `axis_rotation`'s matrices: arrays (...) for the cosines and sines,
+    the floats 0.0 and 1.0 elsewhere (the values axis_rotation writes)."""
     a = AXES.index(axis.upper()) if isinstance(axis, str) else int(axis)
     theta = np.asarray(angle_rad, dtype=np.float64)
     c, s = np.cos(theta), np.sin(theta)
-    m = np.zeros(theta.shape + (3, 3))
+    m: list[list] = [[0.0] * 3 for _ in range(3)]
     b, d = (a + 1) % 3, (a + 2) % 3
-    m[..., a, a] = 1.0
-    m[..., b, b] = c
-    m[..., d, d] = c
-    m[..., b, d] = -s
-    m[..., d, b] = s
+    m[a][a] = 1.0
+    m[b][b] = m[d][d] = c
+    m[b][d], m[d][b] = -s, s
+    return m
+
+
+def axis_rotation(axis: str | int, angle_rad) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about one coordinate axis by `angle_rad` radians."""
+    entries = _axis_entries(axis, angle_rad)
+    m = np.zeros(np.shape(angle_rad) + (3, 3))
+    for i in range(3):
+        for j in range(3):
+            m[..., i, j] = entries[i][j]
     return m
 
 
@@ -57,9 +66,22 @@ def euler_to_matrix(angles_deg, order: str) -> np.ndarray:
         raise ValueError("Euler angles need a last dimension of 3")
     _check_order(order)
     key = order.upper()
-    return (elementary_matrix(key[0], angles[..., 0])
-            @ elementary_matrix(key[1], angles[..., 1])
-            @ elementary_matrix(key[2], angles[..., 2]))
+    first = _turns_product(_axis_entries(key[0], np.radians(angles[..., 0])),
+                           _axis_entries(key[1], np.radians(angles[..., 1])), angles.shape[:-1])
+    return first @ elementary_matrix(key[2], angles[..., 2])
+
+
+def _turns_product(a: list[list], b: list[list], shape: tuple) -> np.ndarray:
+    """a @ b (shape + (3, 3)) of turns about two different coordinate axes (`_axis_entries`),
+    entry by entry: each entry has at most one product that is neither 0 nor a factor times 1,
+    so its sum in matmul's order is exact and has matmul's bits (OpenBLAS's fused multiply-adds
+    too, signed zeros included: all six orders checked on special and random angles), without a
+    small product per matrix."""
+    out = np.empty(shape + (3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[..., i, j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j]
+    return out
 
 
 def matrix_to_euler(m, order: str) -> np.ndarray:

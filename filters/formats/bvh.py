@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig.atomic import write_text_atomic
+from lazyrig.formats.decimals import plain_decimals
 from lazyrig.formats.bvh_hierarchy import (POSITION_CHANNELS, Hierarchy, Tokens, end_site_names, is_count,
                                            parse_hierarchy, warn)
 from lazyrig.errors import InputError, OutputError
@@ -148,10 +149,18 @@ def _clean_frames(lines: list[str], start: int, n_frames: int, n_channels: int) 
 
 def _plain_block(block: list[str], n_channels: int) -> np.ndarray | None:
     """(lines, C) values of frame lines holding only plain decimal numbers, C a line (blank
-    lines skipped), in one np.loadtxt pass (correctly rounded: the bits float() gives); None
-    for anything else, which the token-by-token reading then judges."""
+    lines skipped), the bits float() gives: by `plain_decimals` (whole-array arithmetic), or one
+    np.loadtxt pass for what it leaves (an exponent, a long number); None for anything else,
+    which the token-by-token reading then judges."""
     text = "\n".join(block)
-    if not text.isascii() or text.encode("ascii").translate(None, _PLAIN_BYTES):
+    if not text.isascii():
+        return None
+    data = text.encode("ascii")
+    fast = plain_decimals(data, lines=True)
+    if fast is not None:
+        values, counts = fast
+        return values.reshape(-1, n_channels) if np.all((counts == 0) | (counts == n_channels)) else None
+    if data.translate(None, _PLAIN_BYTES):
         return None  # a character outside _PLAIN_BYTES (checked by bytes.translate: no regex scan)
     with catch_warnings():
         simplefilter("ignore")  # an all-blank block: "input contained no data"

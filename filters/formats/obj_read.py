@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig.errors import InputError
+from lazyrig.formats.decimals import plain_decimals
 from lazyrig.formats.source_mesh import SourceMesh, fan_triangles, read_texture, unique_rows, with_default_material
 from lazyrig.model.rigged import Material
 
@@ -26,7 +27,7 @@ def _obj_records(data: bytes) -> dict[bytes, list]:
         text = text.replace(b"\r", b"")
     out: dict[bytes, list] = {key: pattern.findall(text) for key, pattern in _OBJ_LINES.items()}
     out[b"f|usemtl"] = _OBJ_FACE_OR_MTL.findall(text) if b"\nusemtl " in text else []
-    for key in (b"v", b"vt", b"vn", b"f", b"mtllib"):
+    for key in (b"v", b"vt", b"vn", b"f", b"mtllib") if b"#" in text else ():
         if b"#" in b"".join(out[key]):  # comments after values
             out[key] = [x.split(b"#")[0] for x in out[key]]
     out[b"f|usemtl"] = [(k, b.split(b"#")[0]) for k, b in out[b"f|usemtl"]]
@@ -38,7 +39,7 @@ def _number_rows(lines: list[bytes], width: int, path: Path, what: str) -> np.nd
     if not lines:
         return np.zeros((0, width))
     counts = {len(lines[0].split()), len(lines[-1].split())}
-    flat = np.fromstring(b" ".join(lines), dtype=np.float64, sep=" ") if len(counts) == 1 else None
+    flat = _numbers(b" ".join(lines)) if len(counts) == 1 else None
     n = counts.pop() if flat is not None else 0
     if flat is not None and n >= width and flat.size == n * len(lines):
         return flat.reshape(len(lines), n)[:, :width] if n == width else flat.reshape(len(lines), n)
@@ -52,6 +53,13 @@ def _number_rows(lines: list[bytes], width: int, path: Path, what: str) -> np.nd
     return np.array([r + [np.nan] * (m - len(r)) for r in rows])
 
 
+def _numbers(blob: bytes) -> np.ndarray:
+    """The numbers of `blob`, as np.fromstring reads them: by plain_decimals (the same bits,
+    float()'s) when they are plain decimals, else np.fromstring itself."""
+    fast = plain_decimals(blob)
+    return fast if fast is not None else np.fromstring(blob, dtype=np.float64, sep=" ")
+
+
 def _face_corners(lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
     """(corner count per face line, (C, 3) v/vt/vn indices with 0 for an absent one)."""
     text = b"\n".join(lines)
@@ -60,6 +68,10 @@ def _face_corners(lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
     token_at = np.flatnonzero(~gap & np.concatenate([[True], gap[:-1]]))  # first byte of each token
     line_at = np.concatenate([[0], np.flatnonzero(raw == 10) + 1, [len(raw)]])
     counts = np.diff(np.searchsorted(token_at, line_at)).astype(np.int64)
+    if b"/" not in text:  # corners of vertex indices only: the numbers as they stand, no token list
+        idx = np.fromstring(text, dtype=np.int64, sep=" ")
+        if len(idx) == counts.sum():
+            return counts, np.stack([idx, np.zeros_like(idx), np.zeros_like(idx)], axis=1)
     tokens = text.split()
     blob = b" ".join(tokens).replace(b"//", b"/0/")
     parts = tokens[0].replace(b"//", b"/0/").count(b"/") + 1 if tokens else 1

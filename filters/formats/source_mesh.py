@@ -17,6 +17,7 @@ from lazyrig.model.rigged import Material, Texture
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 JPEG_MAGIC = b"\xff\xd8\xff"
+DENSE_KEY_RANGE = 4  # keys spanning at most this many times their count are ranked by counting (no sort)
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,11 +57,28 @@ def unique_rows(*columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     key = np.zeros(len(columns[0]), dtype=np.int64)
     for col in columns[::-1]:
         col = np.asarray(col, dtype=np.int64) + 1
-        _, dense = np.unique(key, return_inverse=True)
+        if len(key) and key.min() == key.max():  # one value (an absent column): its dense rank is 0
+            dense = np.zeros_like(key)
+        else:
+            _, dense = np.unique(key, return_inverse=True)
         key = col * (int(dense.max()) + 1 if len(dense) else 1) + dense.reshape(-1)
-    uniq, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    first, inverse = _first_and_inverse(key)
     rows = np.stack([np.asarray(c, dtype=np.int64)[first] for c in columns], axis=1)
     return rows, inverse.reshape(-1)
+
+
+def _first_and_inverse(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(key, return_index=True, return_inverse=True)'s index and inverse; for
+    non-negative keys of a range within a few times their count, by counting instead of sorting
+    (the same arrays: the unique keys in order, each one's first occurrence)."""
+    if len(key) == 0 or key.min() < 0 or key.max() > DENSE_KEY_RANGE * len(key):
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        return first, inverse
+    present = np.bincount(key) > 0
+    rank = np.cumsum(present) - 1
+    first = np.full(len(present), len(key), dtype=np.int64)
+    np.minimum.at(first, key, np.arange(len(key), dtype=np.int64))
+    return first[present], rank[key]
 
 
 def fan_triangles(counts: np.ndarray, corner_vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,101 @@
+"""The fast readers of plain numbers and the entry-by-entry rotation products give the bits of
+the readings and products they replace (float(), np.unique, matmul)."""
+from __future__ import annotations
+
+import itertools
+import random
+import re
+
+import numpy as np
+import pytest
+
+from lazyrig.formats.decimals import plain_decimals
+from lazyrig.formats.source_mesh import _first_and_inverse, unique_rows
+from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_to_matrix
+
+ODD = ["0", "-0", "+0", "0.0", "-0.000000", "1.", ".5", "-.5", "+.25", "00012.50", "9007199254740993",
+       "900719925474099.3", "123456789012345678", "0.1234567890123456789", "9007199254740992", "4503599627370497.5",
+       "0.0000000000000000000001", "0.00000000000000000000001", "-", ".", "+", "1.2.3", "1-2", "--1", "1e5",
+       "1E-3", "+-1", "-+1", "abc", "1..", "nan", "inf", "-.", "+.", "1_0", "\x0b"]
+
+
+def _token(rng: random.Random) -> str:
+    r = rng.random()
+    if r < 0.3:
+        return f"{rng.uniform(-1000, 1000):.{rng.randint(0, 8)}f}"
+    if r < 0.5:
+        return rng.choice(ODD)
+    if r < 0.8:
+        s = "".join(rng.choice("0123456789") for _ in range(rng.randint(1, 20)))
+        if rng.random() < 0.7:
+            p = rng.randint(0, len(s))
+            s = s[:p] + "." + s[p:]
+        return rng.choice(["", "-", "+"]) + s
+    return repr(rng.uniform(-1, 1) * 10 ** rng.randint(-5, 5))
+
+
+def test_plain_decimals_are_floats_bits():
+    rng = random.Random(5)
+    read = 0
+    for _ in range(4000):
+        toks = [_token(rng) for _ in range(rng.randint(0, 12))]
+        text = "".join(t + rng.choice([" ", "  ", "\t", "\n", "\r\n", " \n "]) for t in toks)
+        got = plain_decimals(text.encode())
+        if got is None:
+            continue
+        read += 1
+        want = np.array([float(t) for t in text.split()])  # raises if the fast path read a non-number
+        assert got.tobytes() == want.tobytes(), text
+        values, counts = plain_decimals(text.encode(), lines=True)
+        assert list(counts) == [len(line.split()) for line in re.split(r"\r|\n", text)], text
+    assert read > 500  # the fast path is taken, not only refused
+
+
+@pytest.mark.parametrize("scale", range(23))
+def test_plain_decimals_every_point_place(scale):
+    m = np.random.default_rng(scale).integers(0, 2**53, 3000)
+    strs = [s[:-scale] + "." + s[-scale:] if 0 < scale < len(s) else s for s in map(str, m)]
+    got = plain_decimals(" ".join(strs).encode())
+    assert got is not None and got.tobytes() == np.array([float(s) for s in strs]).tobytes()
+
+
+@pytest.mark.parametrize("text", ["1e5", "1.2.3", "1-2", "-", ".", "12345678901234567890", "2x", "9007199254740993"])
+def test_plain_decimals_refuse_what_they_do_not_read(text):
+    assert plain_decimals(f"1.5 {text} 2".encode()) is None
+
+
+def test_plain_decimals_empty():
+    assert plain_decimals(b"").size == 0
+    values, counts = plain_decimals(b" \n\n", lines=True)
+    assert values.size == 0 and list(counts) == [0, 0, 0]
+
+
+@pytest.mark.parametrize("order", EULER_ORDERS)
+def test_euler_to_matrix_has_the_three_products_bits(order):
+    special = np.array([0.0, -0.0, 90, -90, 180, -180, 270, 360, 45, 1e-300, -5e-324, 1e-20, 30, 1e10])
+    rng = np.random.default_rng(1)
+    angles = np.concatenate([np.array(list(itertools.product(special, repeat=3))),
+                             rng.uniform(-400, 400, (5004, 3)), np.round(rng.uniform(-200, 200, (5000, 3)), 4)])
+    want = (elementary_matrix(order[0], angles[:, 0]) @ elementary_matrix(order[1], angles[:, 1])
+            @ elementary_matrix(order[2], angles[:, 2]))
+    got = euler_to_matrix(angles.reshape(-1, 4, 3), order).reshape(-1, 3, 3)
+    assert got.tobytes() == want.tobytes()
+
+
+def test_first_and_inverse_is_uniques():
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        key = rng.integers(0, rng.integers(1, 1000), rng.integers(0, 300))
+        first, inverse = _first_and_inverse(key)
+        _, want_first, want_inverse = np.unique(key, return_index=True, return_inverse=True)
+        assert np.array_equal(first, want_first) and np.array_equal(inverse, want_inverse)
+
+
+def test_unique_rows_with_absent_columns():
+    rng = np.random.default_rng(2)
+    vi = rng.integers(0, 50, 400)
+    for ti, ni in ((np.full(400, -1), np.full(400, -1)), (rng.integers(-1, 9, 400), np.full(400, -1)),
+                   (rng.integers(-1, 9, 400), rng.integers(-1, 3, 400))):
+        rows, inverse = unique_rows(vi, ti, ni)
+        want, want_inverse = np.unique(np.stack([vi, ti, ni], axis=1), axis=0, return_inverse=True)
+        assert np.array_equal(rows, want) and np.array_equal(inverse, want_inverse.reshape(-1))
