@@ -16,8 +16,27 @@ from __future__ import annotations
 import numpy as np
 
 AXES = "XYZ"
+# Rows of a (N, 3) x (3, 3) product handed to BLAS per call: 16384 x 3 x 3 stays below OpenBLAS's
+# size for using its worker threads (M N K < 262144), which on a few busy cores spin and cost far
+# more CPU than the product (an (104k, 3) turn: 28 ms of CPU on its threads, 0.5 ms in blocks).
+# Each row's entries are the same sums either way (same bits).
+BLAS_ROWS = 16384
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 _GIMBAL_EPS = 1e-9
+
+
+def rows_times(a, m) -> np.ndarray:
+    """a @ m for many rows a (..., K) and a small matrix m (K, L), BLAS_ROWS rows per product:
+    the bits of one product, without waking BLAS's threads (see BLAS_ROWS)."""
+    a = np.asarray(a, dtype=np.float64)
+    m = np.asarray(m, dtype=np.float64)
+    if a.ndim < 2 or a.size <= BLAS_ROWS * a.shape[-1]:
+        return a @ m
+    rows = a.reshape(-1, a.shape[-1])
+    out = np.empty((len(rows), m.shape[1]))
+    for s in range(0, len(rows), BLAS_ROWS):
+        np.matmul(rows[s : s + BLAS_ROWS], m, out=out[s : s + BLAS_ROWS])
+    return out.reshape(a.shape[:-1] + (m.shape[1],))
 
 
 def _check_order(order: str) -> tuple[int, int, int, float]:

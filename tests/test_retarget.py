@@ -225,3 +225,13 @@ def test_quaternions_same_bits_with_or_without_scipy_loaded(monkeypatch):
     monkeypatch.delitem(sys.modules, "scipy.spatial.transform")
     without = rt._quats(mats)
     assert np.array_equal(with_scipy.view(np.uint64), without.view(np.uint64))
+
+
+def test_skinned_world_of_some_joints_has_the_full_passes_bits():
+    rng = np.random.default_rng(11)
+    quats = rng.normal(size=(9, len(PARENTS), 4))
+    trans = rng.normal(size=(9, len(PARENTS), 3))
+    full_r, full_p = skinned_world(quats, trans, PARENTS)
+    for only in ([5], [9, 11], [3, 7], [0]):
+        r, p = skinned_world(quats, trans, PARENTS, only=np.array(only))
+        assert r[:, only].tobytes() == full_r[:, only].tobytes() and p[:, only].tobytes() == full_p[:, only].tobytes()

@@ -137,3 +137,14 @@ def test_bad_order_rejected():
         euler_to_matrix([0, 0, 0], "XXY")
     with pytest.raises(ValueError):
         matrix_to_euler(np.eye(3), "ZXZ")
+
+
+def test_rows_times_has_one_products_bits():
+    from lazyrig.rotations import BLAS_ROWS, rows_times
+
+    rng = np.random.default_rng(7)
+    m = rng.normal(size=(3, 3))
+    for shape in ((3,), (5, 3), (BLAS_ROWS + 7, 3), (3 * BLAS_ROWS // 38, 38, 3)):
+        x = rng.normal(size=shape) * 10
+        got = rows_times(x, m)
+        assert got.shape == (x @ m).shape and got.tobytes() == (x @ m).tobytes()

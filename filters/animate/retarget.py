@@ -360,28 +360,41 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     half = th.floor_vertices // 2
     keep = np.union1d(on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])
     frames = np.unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
-    world_r, world_p = skinned_world(quats[frames], trans[frames], parents)
     used, slot = np.unique(joints[keep], return_inverse=True)  # the few joints these points hang on
     slot = slot.reshape(-1, joints.shape[1])
+    world_r, world_p = skinned_world(quats[frames], trans[frames], parents, only=used)
     turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
     offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
-    by_joint = turned_up @ vertices[keep].T + offset[:, :, None]  # (F, U, K): each point's height under each joint
+    by_joint = turned_up @ vertices[keep].T  # (F, U, K): each point's height under each joint
+    by_joint += offset[:, :, None]
     k = np.arange(len(keep))[:, None]
     lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
     return float(height.min() - np.percentile(lowest, th.floor_percentile))
 
 
-def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray,
+                  only: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World rotations (F, J, 3, 3) and positions (F, J, 3) from local quaternions and
-    translations (forward kinematics; used by tests and the report)."""
-    r = quat_to_matrix(rotations_q)
-    f, n = r.shape[:2]
-    wr = np.empty_like(r)
-    wp = np.empty((f, n, 3))
-    wr[:, 0] = r[:, 0]
-    wp[:, 0] = translations[:, 0]
-    for j in range(1, n):
+    translations (forward kinematics; used by tests and the report); with `only` (joint
+    indices), just those joints and the chains above them (the other rows left unset)."""
+    f, n = rotations_q.shape[:2]
+    wanted = np.ones(n, dtype=bool) if only is None else _with_ancestors(parents, only)
+    r = np.empty((f, n, 3, 3))
+    r[:, wanted] = quat_to_matrix(rotations_q[:, wanted])
+    wr, wp = np.empty_like(r), np.empty((f, n, 3))
+    wr[:, 0], wp[:, 0] = r[:, 0], translations[:, 0]
+    for j in np.flatnonzero(wanted[1:]) + 1:
         p = parents[j]
         wr[:, j] = wr[:, p] @ r[:, j]
         wp[:, j] = wp[:, p] + np.einsum("fab,fb->fa", wr[:, p], translations[:, j])
     return wr, wp
+
+
+def _with_ancestors(parents: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """(J,) bool: `joints` and every joint above them (the root included)."""
+    wanted = np.zeros(len(parents), dtype=bool)
+    for j in np.asarray(joints, dtype=np.int64):
+        while j >= 0 and not wanted[j]:
+            wanted[j], j = True, parents[j]
+    wanted[0] = True
+    return wanted

@@ -28,6 +28,7 @@ from lazyrig.atomic import write_bytes_atomic
 from lazyrig.formats import gltf_doc as g
 from lazyrig.formats.gltf_doc import attributes, obj
 from lazyrig.model.rigged import Clip, RiggedMesh
+from lazyrig.rotations import rows_times
 
 ARRAY_BUFFER = 34962
 ELEMENT_ARRAY_BUFFER = 34963
@@ -125,11 +126,11 @@ def to_gltf_frame(rig: RiggedMesh) -> RiggedMesh:
     def turn(rotations) -> np.ndarray:
         rot = np.array(rotations, dtype=np.float64)  # a copy, C order
         axes = rot.reshape(-1, 4)[:, :3]  # every quaternion's axis as the rows of one matrix product
-        axes[:] = axes @ r.T  # a proper rotation turns a quaternion's axis, keeps w
+        axes[:] = rows_times(axes, r.T)  # a proper rotation turns a quaternion's axis, keeps w
         return rot
 
     def move(translations) -> np.ndarray:
-        return np.asarray(translations, dtype=np.float64) @ m.T
+        return rows_times(translations, m.T)
 
     clips = rig.clips
     if clips is not None:  # every clip in the same frame as the mesh
@@ -138,7 +139,7 @@ def to_gltf_frame(rig: RiggedMesh) -> RiggedMesh:
     return dataclasses.replace(
         rig,
         vertices=move(rig.vertices),
-        normals=np.asarray(rig.normals, dtype=np.float64) @ r.T,
+        normals=rows_times(rig.normals, r.T),
         joint_positions=move(rig.joint_positions),
         anim_rotations=turn(rig.anim_rotations),
         anim_translations=move(rig.anim_translations),

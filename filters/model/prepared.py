@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lazyrig.rotations import rows_times
+
 CHAIN_ROLES = ("spine", "head", "left_arm", "right_arm", "left_leg", "right_leg", "other")
 ROLE_INDEX = {r: i for i, r in enumerate(CHAIN_ROLES)}  # role name -> its index in CHAIN_ROLES (the one role table)
 
@@ -30,11 +32,11 @@ class BodyFrame:
 
     def to_working(self, points: np.ndarray) -> np.ndarray:
         """Input coordinates -> working frame (body heights)."""
-        return (np.asarray(points, dtype=np.float64) - self.origin) @ self.rotation.T / self.scale
+        return rows_times(np.asarray(points, dtype=np.float64) - self.origin, self.rotation.T) / self.scale
 
     def to_input(self, points: np.ndarray) -> np.ndarray:
         """Working frame -> the input's own coordinates and units."""
-        return (np.asarray(points, dtype=np.float64) * self.scale) @ self.rotation + self.origin
+        return rows_times(np.asarray(points, dtype=np.float64) * self.scale, self.rotation) + self.origin
 
     def direction_to_input(self, vectors: np.ndarray) -> np.ndarray:
         """Working-frame directions in input coordinates (rotation only)."""
