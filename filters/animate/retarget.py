@@ -28,13 +28,16 @@ import sys
 
 import numpy as np
 
+from lazyrig.animate.floor import floor_gap, skinned_world  # skinned_world: imported from here by bench_stretch and tests
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
 from lazyrig.model.skeleton import Motion
-from lazyrig.rotations import quat_to_matrix, rotation_between
+from lazyrig.rotations import rotation_between
 
 FRAME_CHUNK = 256  # frames x joints turned into quaternions at a time (in joint groups): no (F, J, 3, 3) temporaries
 ENTRIES = 9  # entries of a 3 x 3 matrix: the rows of the entries layout (row 3 i + j: entry (i, j))
+_ROW = np.dtype((np.void, 3 * np.dtype(np.float64).itemsize))  # one row of a float64 3 x 3 matrix, copied as a unit
+_ROW_STRIDES = (_ROW.itemsize, np.dtype(np.float64).itemsize)  # a matrix whose rows are such units (C order)
 FK_CHUNK = 1024  # frames of forward kinematics at a time (each block copies the motion's local translations once)
 
 
@@ -128,7 +131,10 @@ def entry_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints
     matrices side by side), each 3 x 3 entry the same sum of products, in the same order, as one
     small product per frame (test_retarget checks the bits), in a third of the time."""
     f, sel = len(rot), slice(joints.start, joints.stop)
-    side_by_side = np.ascontiguousarray(rot[:, sel].transpose(1, 2, 0, 3)).reshape(len(joints), 3, -1)  # row i, column (f, c)
+    part = rot[:, sel]
+    if part.dtype == np.float64 and part.strides[-2:] == _ROW_STRIDES:  # each matrix row copied as one 24-byte item
+        part = part.view(_ROW)
+    side_by_side = np.ascontiguousarray(part.transpose(1, 2, 0, 3)).view(np.float64).reshape(len(joints), 3, -1)  # row i, column (f, c)
     turned = (left[sel] @ side_by_side).reshape(len(joints), -1, 3)  # rows (i, f), columns c: each row a small product's
     out = np.empty((3, 3, len(joints), f))
     out[:] = (turned @ right[sel]).reshape(len(joints), 3, f, 3).transpose(1, 3, 0, 2)
@@ -339,62 +345,3 @@ def _root_track(bind_fork: np.ndarray, motion: Motion, fork: int, scale: float, 
         stand_height = float(rest_h[fork] - rest_h.min())
     track, ref = fork_track(motion, fork, motion_up, stand_height)
     return bind_fork + scale * (track - ref) @ m.T
-
-
-def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans: np.ndarray, parents: np.ndarray,
-              up: np.ndarray) -> float:
-    """How far the standing part's clip floor (floor_percentile of the per-frame lowest point
-    along `up`, on floor_frames frames spread over the clip) is below the body's floor at bind:
-    the root's move along `up` that stands it there.
-    `surface`: (vertices, skin joints, weights, standing (J,) bool); the standing part is the
-    vertices mostly on those joints (the lower legs: a hand that reaches the floor in a clip of
-    other proportions does not lift the feet off it), at most floor_vertices of them (the lowest
-    at bind and a spread)."""
-    th = ANIMATE_THRESHOLDS
-    vertices, joints, weights, standing = (np.asarray(a) for a in surface)
-    joints, weights = joints.astype(np.int64), weights.astype(np.float64)
-    height = vertices @ up
-    on_legs = np.flatnonzero(np.where(standing[joints], weights, 0.0).sum(axis=1) > th.standing_share)
-    if len(on_legs) == 0:
-        on_legs = np.arange(len(vertices))
-    half = th.floor_vertices // 2
-    keep = np.union1d(on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])
-    frames = np.unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
-    used, slot = np.unique(joints[keep], return_inverse=True)  # the few joints these points hang on
-    slot = slot.reshape(-1, joints.shape[1])
-    world_r, world_p = skinned_world(quats[frames], trans[frames], parents, only=used)
-    turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
-    offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
-    by_joint = turned_up @ vertices[keep].T  # (F, U, K): each point's height under each joint
-    by_joint += offset[:, :, None]
-    k = np.arange(len(keep))[:, None]
-    lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
-    return float(height.min() - np.percentile(lowest, th.floor_percentile))
-
-
-def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray,
-                  only: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """World rotations (F, J, 3, 3) and positions (F, J, 3) from local quaternions and
-    translations (forward kinematics; used by tests and the report); with `only` (joint
-    indices), just those joints and the chains above them (the other rows left unset)."""
-    f, n = rotations_q.shape[:2]
-    wanted = np.ones(n, dtype=bool) if only is None else _with_ancestors(parents, only)
-    r = np.empty((f, n, 3, 3))
-    r[:, wanted] = quat_to_matrix(rotations_q[:, wanted])
-    wr, wp = np.empty_like(r), np.empty((f, n, 3))
-    wr[:, 0], wp[:, 0] = r[:, 0], translations[:, 0]
-    for j in np.flatnonzero(wanted[1:]) + 1:
-        p = parents[j]
-        wr[:, j] = wr[:, p] @ r[:, j]
-        wp[:, j] = wp[:, p] + np.einsum("fab,fb->fa", wr[:, p], translations[:, j])
-    return wr, wp
-
-
-def _with_ancestors(parents: np.ndarray, joints: np.ndarray) -> np.ndarray:
-    """(J,) bool: `joints` and every joint above them (the root included)."""
-    wanted = np.zeros(len(parents), dtype=bool)
-    for j in np.asarray(joints, dtype=np.int64):
-        while j >= 0 and not wanted[j]:
-            wanted[j], j = True, parents[j]
-    wanted[0] = True
-    return wanted

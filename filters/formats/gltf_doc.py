@@ -101,6 +101,10 @@ def json_text(doc: dict, binary: bool) -> bytes:
 def packed_blob(views: list[dict], blob: bytes) -> bytes:
     """pygltflib's buffers_to_binary_blob: every view's bytes, each padded to 4, offsets updated."""
     out, offset = bytearray(), 0
+    if _packed_already(views, blob):  # the writer's own layout: each view where the packing puts it
+        for view in views:
+            view["byteOffset"], view["buffer"] = view.get("byteOffset") or 0, 0
+        return blob
     for view in views:
         start, length = view.get("byteOffset") or 0, view["byteLength"]
         view["byteOffset"], view["buffer"] = offset, 0
@@ -109,6 +113,19 @@ def packed_blob(views: list[dict], blob: bytes) -> bytes:
         out += b"\0" * padding
         offset += length + padding
     return bytes(out)
+
+
+def _packed_already(views: list[dict], blob: bytes) -> bool:
+    """Whether `blob` is already what packed_blob makes: the views in order from 0, each one
+    starting where the one before ends padded to ALIGNMENT, the blob ending with the last one's
+    padding (and zero padding bytes)."""
+    offset = 0
+    for view in views:
+        start, length = view.get("byteOffset") or 0, view["byteLength"]
+        if start != offset or any(blob[start + length : start + length + (-length % ALIGNMENT)]):
+            return False
+        offset = start + length + (-length % ALIGNMENT)
+    return offset == len(blob) and isinstance(blob, bytes)
 
 
 def glb_container(doc: dict, blob: bytes) -> bytes:
