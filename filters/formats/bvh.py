@@ -225,7 +225,9 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
                         end_effector=np.array(h.is_end))
     n_frames, n_joints = values.shape[0], skeleton.n_joints
     rotations = np.broadcast_to(np.eye(3), (n_frames, n_joints, 3, 3)).copy()
-    translations = np.broadcast_to(skeleton.offsets, (n_frames, n_joints, 3)).copy()
+    positioned = any(ch in POSITION_CHANNELS for chans in h.channels[1:] for ch in chans)  # only the root's, else
+    offsets = skeleton.offsets if positioned else skeleton.offsets[:1]  # (the root's rows alone are kept then)
+    translations = np.broadcast_to(offsets, (n_frames, len(offsets), 3)).copy()
     groups: dict[str, tuple[list[int], list[list[int]]]] = {}
     animated_non_root = False
     non_root_pos_cols = np.zeros((n_joints, 3), dtype=bool)

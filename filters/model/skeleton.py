@@ -128,6 +128,16 @@ class Motion:
         t[:, 0] = self.root_translation
         return t
 
+    def _block_translations(self, sel) -> np.ndarray:
+        """`local_translations()[sel]`, made for the selected frames only (a block of forward
+        kinematics does not copy every frame's offsets)."""
+        if self.translations is not None:
+            return self.translations[sel]
+        root = self.root_translation[sel]
+        t = np.broadcast_to(self.skeleton.offsets, (len(root), self.skeleton.n_joints, 3)).copy()
+        t[:, 0] = root
+        return t
+
     def world_transforms(self, frames: slice | np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (F, J, 3, 3) and positions (F, J, 3) for the chosen frames."""
         return self._forward(frames, leaf_rotations=True)
@@ -137,7 +147,7 @@ class Motion:
         rotation computed (its rows are left unset): only its position is needed."""
         sel = slice(None) if frames is None else frames
         rot = self.rotations[sel]
-        trans = self.local_translations()[sel]
+        trans = self._block_translations(sel)
         world_r = np.empty_like(rot)
         world_p = np.empty_like(trans)
         world_r[:, 0] = rot[:, 0]
