@@ -99,3 +99,14 @@ def test_unique_rows_with_absent_columns():
         rows, inverse = unique_rows(vi, ti, ni)
         want, want_inverse = np.unique(np.stack([vi, ti, ni], axis=1), axis=0, return_inverse=True)
         assert np.array_equal(rows, want) and np.array_equal(inverse, want_inverse.reshape(-1))
+
+
+@pytest.mark.parametrize("v_line", ["v 1 2 3", "v 1 2 3 # a comment", "v 1.5e0 2 3#c"])
+def test_obj_read_cuts_comments_after_records_only(tmp_path, v_line):
+    from lazyrig.formats.obj_read import read_obj
+
+    path = tmp_path / "m.obj"
+    path.write_text(f"# header # with hashes\n{v_line}\nv 0 0 0\nv 0 1 0\n# f 9 9 9\nf 1 2 3\n")
+    mesh = read_obj(path)
+    assert mesh.vertices.tolist() == [[float(x) for x in v_line.split("#")[0].split()[1:]], [0, 0, 0], [0, 1, 0]]
+    assert mesh.faces.tolist() == [[0, 1, 2]]

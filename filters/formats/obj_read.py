@@ -16,6 +16,7 @@ MTL_DEFAULT_KD = (0.8, 0.8, 0.8)  # MTL's diffuse colour when a material gives n
 
 _OBJ_LINES = {key: re.compile(b"\n" + key + rb" ([^\n]*)") for key in (b"v", b"vt", b"vn", b"f", b"mtllib")}
 _OBJ_FACE_OR_MTL = re.compile(rb"\n(f|usemtl) ([^\n]*)")
+_RECORD_COMMENT = re.compile(rb"\n(?:v|vt|vn|f|mtllib) [^\n]*#")  # a comment after one of _OBJ_LINES' records
 
 
 def _obj_records(data: bytes) -> dict[bytes, list]:
@@ -27,7 +28,7 @@ def _obj_records(data: bytes) -> dict[bytes, list]:
         text = text.replace(b"\r", b"")
     out: dict[bytes, list] = {key: pattern.findall(text) for key, pattern in _OBJ_LINES.items()}
     out[b"f|usemtl"] = _OBJ_FACE_OR_MTL.findall(text) if b"\nusemtl " in text else []
-    for key in (b"v", b"vt", b"vn", b"f", b"mtllib") if b"#" in text else ():
+    for key in (b"v", b"vt", b"vn", b"f", b"mtllib") if _RECORD_COMMENT.search(text) else ():
         if b"#" in b"".join(out[key]):  # comments after values
             out[key] = [x.split(b"#")[0] for x in out[key]]
     out[b"f|usemtl"] = [(k, b.split(b"#")[0]) for k, b in out[b"f|usemtl"]]
