@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig.errors import InputError
+from lazyrig.formats.decimals import plain_decimals
 from lazyrig.formats.asf import CMU_FRAME_TIME, AsfSkeleton, fixed_axes_matrix, parse_asf, parse_number
 from lazyrig.formats.text import decode_motion_text, read_motion_bytes, read_motion_text
 from lazyrig.model.skeleton import Motion
@@ -27,8 +28,12 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str | None = None) -> AmcFrames
     """Parse AMC text against its ASF skeleton, checking names and value counts per line."""
     expected = {name: len(b.dof) for name, b in asf.bones.items()}
     expected["root"] = len(asf.root_order)
+    raw_lines = text.splitlines()
+    fast = _regular_amc(raw_lines, expected, asf.angle_in_degrees, path)
+    if fast is not None:
+        return fast
     lines = _AmcLines(asf.angle_in_degrees)
-    for i, raw in enumerate(text.splitlines(), start=1):
+    for i, raw in enumerate(raw_lines, start=1):
         toks = raw.split("#", 1)[0].split()
         if toks:
             lines.add(toks, i, expected, path)
@@ -39,6 +44,68 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str | None = None) -> AmcFrames
     n_frames = lines.frame + 1
     values = {name: _bone_values(lines, name, n, n_frames, path) for name, n in expected.items()}
     return AmcFrames(n_frames=n_frames, values=values, in_degrees=lines.in_degrees)
+
+
+def _is_frame_line(raw: str) -> bool:
+    """A frame number line (one unsigned integer), as `_AmcLines.add` tells them."""
+    toks = raw.split("#", 1)[0].split()
+    return len(toks) == 1 and toks[0].isascii() and toks[0].isdigit()
+
+
+def _regular_amc(raw_lines: list[str], expected: dict[str, int], in_degrees: bool, path: str | None) -> AmcFrames | None:
+    """`parse_amc`'s result for the common layout, read a bone at a time: after the header,
+    every frame is its number and then the same bone lines in the same order, each ``name`` and
+    its values, no comments, keywords or blank lines among them. None for anything else, which
+    the line-by-line reading then takes (and names what is wrong); the header goes through it."""
+    first = next((k for k, raw in enumerate(raw_lines) if _is_frame_line(raw)), None)
+    if first is None:
+        return None
+    header = _AmcLines(in_degrees)
+    for i, raw in enumerate(raw_lines[:first], start=1):
+        toks = raw.split("#", 1)[0].split()
+        if toks:
+            header.add(toks, i, expected, path)
+    section = raw_lines[first:]
+    while section and not section[-1].strip():
+        section.pop()
+    joined = "\n".join(section)
+    period = next((k for k in range(1, len(section)) if _is_frame_line(section[k])), len(section))
+    if "#" in joined or ":" in joined or len(section) % period or not all(map(_is_frame_line, section[::period])):
+        return None
+    names = [(section[o].split(None, 1) or [""])[0] for o in range(1, period)]
+    if len(set(names)) != len(names) or any(name not in expected for name in names):
+        return None
+    n_frames, values = len(section) // period, {}
+    for o, name in enumerate(names, start=1):
+        values[name] = _bone_column(section[o::period], name, expected[name])
+        if values[name] is None:
+            return None
+    values = {name: values[name] if name in values else np.zeros((n_frames, n)) for name, n in expected.items()}
+    return AmcFrames(n_frames=n_frames, values=values, in_degrees=header.in_degrees)
+
+
+def _bone_column(column: list[str], name: str, n: int) -> np.ndarray | None:
+    """(F, n) values of one bone's lines (one a frame, each ``name v1 .. vn``), the bits the
+    line-by-line reading gives (float()'s); None when a line is not exactly that."""
+    prefix = name + " "
+    if n == 0 or not all(line.startswith(prefix) for line in column):
+        return None
+    body = ("\n" + "\n".join(column)).replace("\n" + prefix, "\n")
+    if not body.isascii():
+        return None
+    fast = plain_decimals(body.encode("ascii"), lines=True)
+    if fast is not None:
+        values, counts = fast
+        ok = bool(np.all(counts[1:] == n))
+    else:
+        ok = all(len(line.split()) == n for line in body.split("\n")[1:])
+        try:
+            values = np.array(body.split(), dtype=np.float64) if ok else None
+        except ValueError:
+            return None
+    if not ok or not np.isfinite(values).all():
+        return None
+    return values.reshape(len(column), n)
 
 
 @dataclass

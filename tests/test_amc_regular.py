@@ -1,0 +1,54 @@
+"""The AMC reader's bone-at-a-time path (`amc._regular_amc`) gives what the line-by-line reading
+gives: the same arrays to the bit, or the same error, or it steps aside."""
+from __future__ import annotations
+
+import re
+
+import pytest
+from conftest import shared_path
+
+from lazyrig.errors import InputError
+from lazyrig.formats import amc
+from lazyrig.formats.asf import parse_asf
+
+
+def _read(text: str, asf, monkeypatch, regular: bool):
+    """parse_amc's frames (or its error message), with or without the bone-at-a-time path."""
+    with monkeypatch.context() as m:
+        if not regular:
+            m.setattr(amc, "_regular_amc", lambda *args: None)
+        try:
+            return amc.parse_amc(text, asf, "x.amc")
+        except InputError as exc:
+            return str(exc)
+
+
+def _variants(text: str) -> dict[str, str]:
+    lines = text.splitlines()
+    return {
+        "as is": text, "crlf": text.replace("\n", "\r\n"), "tabs": text.replace(" ", "\t"), "trailing blank": text + "\n\n",
+        "comment": "\n".join(lines[:40] + ["# x"] + lines[40:]), "radians": "\n".join(lines[:40] + [":RADIANS"] + lines[40:]),
+        "missing bone": "\n".join(lines[:40] + lines[41:]), "twice": "\n".join(lines[:40] + [lines[39]] + lines[40:]),
+        "count": "\n".join(lines[:40] + [lines[40] + " 1.0"] + lines[41:]), "nan": text.replace("rtibia 40.6495", "rtibia nan", 1),
+        "unknown": text.replace("rtibia 40.6495", "rtibiax 40.6495", 1), "header only": "\n".join(lines[:3]), "empty": "",
+        "bone first": "\n".join(lines[:3] + [lines[4]] + lines[3:]), "indent": text.replace("\nrtibia", "\n rtibia", 1),
+        "plain": re.sub(r"[-+]?\d\.\d+e[-+]\d+", "0.5", text), "one frame": "\n".join(lines[:33]),
+    }
+
+
+@pytest.mark.shared
+def test_regular_amc_same_as_line_by_line(monkeypatch):
+    asf_path, amc_path = shared_path("motions", "cmu_pirouette.asf"), shared_path("motions", "cmu_pirouette.amc")
+    asf = parse_asf(asf_path.read_text(), str(asf_path))
+    taken = 0
+    for name, text in _variants(amc_path.read_text()).items():
+        got, want = _read(text, asf, monkeypatch, True), _read(text, asf, monkeypatch, False)
+        if isinstance(want, str):
+            assert got == want, name
+            continue
+        assert (got.n_frames, got.in_degrees, list(got.values)) == (want.n_frames, want.in_degrees, list(want.values)), name
+        for bone, values in want.values.items():
+            assert got.values[bone].shape == values.shape and got.values[bone].tobytes() == values.tobytes(), (name, bone)
+        expected = {n: len(b.dof) for n, b in asf.bones.items()} | {"root": len(asf.root_order)}
+        taken += amc._regular_amc(text.splitlines(), expected, asf.angle_in_degrees, "x.amc") is not None
+    assert taken >= 5  # the fast path is taken on the regular variants, not only refused
