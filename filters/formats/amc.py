@@ -87,12 +87,10 @@ def _regular_amc(raw_lines: list[str], expected: dict[str, int], in_degrees: boo
 def _bone_column(column: list[str], name: str, n: int) -> np.ndarray | None:
     """(F, n) values of one bone's lines (one a frame, each ``name v1 .. vn``), the bits the
     line-by-line reading gives (float()'s); None when a line is not exactly that."""
-    prefix = name + " "
-    if n == 0 or not all(line.startswith(prefix) for line in column):
-        return None
-    body = ("\n" + "\n".join(column)).replace("\n" + prefix, "\n")
-    if not body.isascii():
-        return None
+    joined, start = "\n" + "\n".join(column), "\n" + name + " "
+    if n == 0 or joined.count(start) != len(column) or not joined.isascii():
+        return None  # a line that does not start with the name and a space ("\n" only starts lines)
+    body = joined.replace(start, "\n")
     fast = plain_decimals(body.encode("ascii"), lines=True)
     if fast is not None:
         values, counts = fast
