@@ -116,3 +116,46 @@ def test_a_plain_obj_is_read_without_importing_pymeshlab(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["4", "False"]
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The float64 values as their bit patterns (so -0.0 and 0.0 differ)."""
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.int64)
+
+
+def test_decimals_parse_with_the_bits_of_numpy_fromstring():
+    """The array parse of plain decimals gives strtod's correctly rounded bits: random numbers of
+    every length up to 15 digits, signs, zeros, points at either end, mixed blanks."""
+    from lazyrig.mesh.obj_plain import _decimals
+
+    rng = np.random.default_rng(15)
+    tokens = []
+    for _ in range(50_000):
+        whole = str(int(rng.integers(0, 10 ** int(rng.integers(0, 9)))))
+        frac = "".join(rng.choice(list("0123456789"), size=int(rng.integers(0, 16 - len(whole)))))
+        token = [whole, f"{whole}.{frac}", f".{frac or '0'}", f"{whole}."][int(rng.integers(4))]
+        tokens.append(("-" if rng.random() < 0.5 else "") + token)
+    tokens += ["-0", "-0.000000", "0.0", "999999999999999", "0.00000000000001", "-.5", "5."]
+    blanks = rng.choice([" ", "  ", "\t", "\n", "\r\n", " \n "], size=len(tokens))
+    block = ("".join(t + b for t, b in zip(tokens, blanks))).encode()
+    got = _decimals(block, len(tokens))
+    assert got is not None
+    assert np.array_equal(_bits(got), _bits(np.fromstring(block, dtype=np.float64, sep=" ")))
+
+
+@pytest.mark.parametrize("block", [b"1e3 2 3", b"1E3 2 3", b"+1 2 3", b"1-2 3 4", b"1..2 3 4", b"1.2.3 4 5",
+                                   b"--1 2 3", b"- 2 3", b". 2 3", b"1234567890123456 1 2", b"1 2", b"1 2 3 4"])
+def test_decimals_leave_other_numbers_to_numpy(block):
+    """Exponents, a plus sign, a sign or point out of place, 16 digits or a wrong count: None."""
+    from lazyrig.mesh.obj_plain import _decimals
+
+    assert _decimals(block, 3) is None
+
+
+def test_tokens_per_line_counts_each_line():
+    """Tokens per line, blank runs of any kind, empty lines and a block without a final newline."""
+    from lazyrig.mesh.obj_plain import _tokens_per_line
+
+    assert _tokens_per_line(b"v 1 2 3\n\nv  1\t2 3 4\n  f 1 2").tolist() == [4, 0, 5, 3]
+    assert _tokens_per_line(b"").tolist() == [0]
+    assert _tokens_per_line(b"a\n").tolist() == [1, 0]

@@ -30,8 +30,7 @@ def loops_holding(loops, ids, point: np.ndarray) -> list:
     """The ids c (in order) whose loop holds `point`: point_in_loop(loops, c, point) for each,
     the point's plane coordinates found once; several loops' segments tested in one pass
     (the same operations on the same numbers as loop by loop)."""
-    u, w = plane_basis(loops.normal)
-    au, aw, bu, bw = _projections(loops)
+    u, w, au, aw, bu, bw = _projections(loops)
     py, px = float(point @ w), float(point @ u)
     if len(ids) > 1:
         return _holding_at_once(loops, np.asarray(ids, dtype=np.int64), point, (au, aw, bu, bw), px, py)
@@ -43,13 +42,11 @@ def loops_holding(loops, ids, point: np.ndarray) -> list:
             continue
         lo, hi = loops.seg_ptr[c], loops.seg_ptr[c + 1]
         ay, by = aw[lo:hi], bw[lo:hi]
-        crosses = (ay > py) != (by > py)
-        if not crosses.any():
-            continue
+        crosses = (ay > py) != (by > py)  # none crossing: no count, an even one
         ay, by = ay[crosses], by[crosses]
         ax, bx = au[lo:hi][crosses], bu[lo:hi][crosses]
         xi = ax + (py - ay) / (by - ay) * (bx - ax)
-        if (xi > px).sum() % 2 == 1:
+        if np.count_nonzero(xi > px) % 2 == 1:
             held.append(c)
     return held
 
@@ -76,17 +73,17 @@ def _holding_at_once(loops, ids: np.ndarray, point: np.ndarray, proj: tuple, px:
 _PROJECTED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def _projections(loops) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Every segment end of `loops` in the plane basis (u, w): seg_p0 @ u, seg_p0 @ w,
-    seg_p1 @ u, seg_p1 @ w, computed once per Loops (a row's product does not depend on the
-    other rows, so the bits are those of projecting one loop's rows alone)."""
+def _projections(loops) -> tuple[np.ndarray, ...]:
+    """The plane basis (u, w) of `loops` and every segment end in it: u, w, seg_p0 @ u,
+    seg_p0 @ w, seg_p1 @ u, seg_p1 @ w, computed once per Loops (a row's product does not
+    depend on the other rows, so the bits are those of projecting one loop's rows alone)."""
     try:
         got = _PROJECTED.get(loops)
     except TypeError:  # a duck-typed loops object without weak references or a hash: not kept
         got = None
     if got is None:
         u, w = plane_basis(loops.normal)
-        got = (loops.seg_p0 @ u, loops.seg_p0 @ w, loops.seg_p1 @ u, loops.seg_p1 @ w)
+        got = (u, w, loops.seg_p0 @ u, loops.seg_p0 @ w, loops.seg_p1 @ u, loops.seg_p1 @ w)
         try:
             _PROJECTED[loops] = got
         except TypeError:

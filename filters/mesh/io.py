@@ -287,8 +287,8 @@ def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
     """Read and clean a mesh; InputError for a missing, empty, corrupt or face-less file."""
     p = Path(path)
     check_readable(p)
-    sha = file_sha256(p)
     data = p.read_bytes() if p.suffix.lower() == ".obj" else None
+    sha = file_sha256(p) if data is None else hashlib.sha256(data).hexdigest()  # an OBJ's bytes are read once
     read = _read_plain(data)  # its own index checks are stricter than _check_structure's
     if read is None:
         _check_structure(p, data)

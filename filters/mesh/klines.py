@@ -46,6 +46,15 @@ def _fit_group(raw: bytes) -> np.ndarray:
     return seg
 
 
+@functools.lru_cache(maxsize=FIT_CACHE)
+def _fit_dev(raw: bytes) -> tuple[np.ndarray, float]:
+    """(_fit, the largest distance of the points to it) of the points held in `raw`: the merge
+    test of a pair of segments, asked again each round for the pairs that did not change."""
+    seg = _fit_group(raw)
+    dev, _ = _max_dev(np.frombuffer(raw, dtype=np.float64).reshape(-1, 3).copy(), seg)
+    return seg, dev
+
+
 def _fit_points(points: np.ndarray) -> np.ndarray:
     """Segment along the points' principal axis, clipped to their extent."""
     c = points.mean(axis=0)
@@ -107,8 +116,7 @@ def _merged(p: np.ndarray, segs: np.ndarray, labels: np.ndarray, tol: float) -> 
             union = p[(labels == i) | (labels == j)]
             if len(union) == 0:
                 continue
-            s = _fit(union)
-            dev, _ = _max_dev(union, s)
+            s, dev = _fit_dev(np.ascontiguousarray(union).tobytes())
             if dev <= tol and (best is None or dev < best[0]):
                 best = (dev, i, j, s)
     if best is None:
@@ -148,6 +156,7 @@ def fit_klines(points: np.ndarray, *, k0: int, tol: float, max_steps: int, min_p
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(p)
     _fit_group.cache_clear()  # remembered within one fit only
+    _fit_dev.cache_clear()
     if n == 0:
         return KLines(np.zeros((0, 2, 3)), np.zeros(0, np.int64), 0.0, 0)
     k0 = int(max(1, min(k0, n // max(min_points, 1) or 1)))

@@ -10,6 +10,7 @@ once per limb, and every cut gets the same loops, with the same bits, as on its 
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,9 +59,13 @@ def cut_many(mesh: Mesh, requests: list) -> list[Loops]:
         return [cut_at(mesh, *requests[0])]
     points = np.array([p for p, _, _ in requests])
     reach = np.array([ball + mesh.face_reach for _, _, ball in requests])
-    # One query for all points: each point's faces in the tree's order, as its own query gives them.
-    subsets = [np.asarray(x, dtype=np.int64) for x in mesh.tree.query_ball_point(points, reach, return_sorted=False)]
-    seg, units = slice_cuts(mesh.v, mesh.f, [n for _, n, _ in requests], [float(p @ n) for p, n, _ in requests], subsets)
+    # One query for all points: each point's faces in the tree's order, as its own query gives them,
+    # read into one array (one conversion instead of one per cut).
+    lists = mesh.tree.query_ball_point(points, reach, return_sorted=False)
+    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
+    face_ids = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))
+    seg, units = slice_cuts(mesh.v, mesh.f, [n for _, n, _ in requests], [float(p @ n) for p, n, _ in requests],
+                            (face_ids, counts))
     return join_cuts(seg, units, gap_tol=TOL.gap_tol * TOL.cut_gap_share)
 
 

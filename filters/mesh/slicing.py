@@ -121,15 +121,19 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     return _segments_from(vertices, n, offsets, corners, face_ids[rep])
 
 
-def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: list, subsets: list) -> tuple[Segments, list]:
+def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: list, subsets) -> tuple[Segments, list]:
     """slice_one_plane for several planes at once, each through its own subset of faces (the
     limb re-cuts of several limbs in one pass): segment i belongs to cut `plane[i]`, and each
     cut's segments are the same, in the same order, with the same bits as its own call.
+    `subsets`: a list of face id arrays, or (all of them concatenated, their lengths).
     Returns the segments (`normal`: the first cut's) and the unit normal of every cut."""
     units = [_unit(n) for n in normals]
     d_cut = np.array([float(d) for d in offsets])
-    counts = np.array([len(s) for s in subsets], dtype=np.int64)
-    face_ids = np.concatenate([np.asarray(s, dtype=np.int64) for s in subsets])
+    if isinstance(subsets, tuple):
+        face_ids, counts = subsets
+    else:
+        counts = np.array([len(s) for s in subsets], dtype=np.int64)
+        face_ids = np.concatenate([np.asarray(s, dtype=np.int64) for s in subsets])
     f = np.take(faces, face_ids, axis=0)
     sf = np.concatenate([np.take(vertices @ n, f[lo:hi]) for n, lo, hi in zip(units, np.cumsum(counts) - counts, np.cumsum(counts))])
     cut = np.repeat(np.arange(len(units)), counts)

@@ -2,6 +2,8 @@
 follow one tube (a leg, the torso, an arm) from plane to plane."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, join_loops
@@ -11,6 +13,7 @@ from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import median, norm, norm_rows
 
 NEAR_MARGIN = 1.0 + 1e-9  # not tuning: covers the last-bit difference between two ways of computing a norm
+FEW_LOOPS = 8  # not tuning: up to this many loops, distances in Python floats cost fewer calls than array operations
 
 
 def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
@@ -30,6 +33,20 @@ def tube_reach(loops: Loops, c: int) -> float:
     return max(TOL.tube_reach * loops.radius[c], TOL.tube_min_reach)
 
 
+def _distances(centroid: np.ndarray, ids, p: np.ndarray) -> np.ndarray | list:
+    """norm_rows(centroid[ids] - p): for a few ids in Python floats, the same IEEE operations in
+    the same order ((dx * dx + dy * dy) + dz * dz, then a correctly rounded root), without the
+    array calls; else as an array."""
+    if len(ids) > FEW_LOOPS:
+        return norm_rows(np.take(centroid, ids, axis=0) - p)
+    px, py, pz = p.tolist()
+    out = []
+    for x, y, z in np.take(centroid, ids, axis=0).tolist():
+        dx, dy, dz = x - px, y - py, z - pz
+        out.append(math.sqrt(dx * dx + dy * dy + dz * dz))
+    return out
+
+
 def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
            prefer_large: bool = False, centre: np.ndarray | None = None) -> int | None:
     """Next loop of a tube: the loop containing the previous centre (nearest centre first, and
@@ -38,16 +55,22 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     if len(ids) == 0:
         return None
     p = loops.centroid[prev] if centre is None else centre
-    d = norm_rows(np.take(loops.centroid, ids, axis=0) - p)
+    d = _distances(loops.centroid, ids, p)
     # Only loops about within contain_reach x reach can be the one returned: the containment
     # test runs on those (a margin over the row norms, the decision by norm as before).
-    near = np.asarray(ids)[d <= TOL.contain_reach * reach * NEAR_MARGIN]
+    limit = TOL.contain_reach * reach * NEAR_MARGIN
+    if isinstance(d, list):
+        near = [c for c, x in zip(np.asarray(ids).tolist(), d) if x <= limit]
+    else:
+        near = np.compress(d <= limit, ids).tolist()
     # The nearest loop holding p (ties: the first in `ids`, as min() takes it): nearest first.
-    for dist, k in sorted((norm(loops.centroid[c] - p), k) for k, c in enumerate(near.tolist())):
+    ranked = [(norm(loops.centroid[c] - p), k) for k, c in enumerate(near)]
+    for dist, k in sorted(ranked) if len(ranked) > 1 else ranked:
         if loops_holding(loops, (near[k],), p):
             if dist <= TOL.contain_reach * reach:
-                return int(near[k])
+                return near[k]
             break
+    d = np.asarray(d, dtype=np.float64)
     if prefer_large:  # the torso: relative distance, so a small part nearby does not win
         rel = np.where(d <= reach, d / (loops.radius[ids] + loops.radius[prev] + 1e-9), np.inf)
         i = int(np.argmin(rel))
