@@ -154,7 +154,7 @@ def march_gen(store: ContourStore, start: np.ndarray, direction: np.ndarray, r0:
     for _ in range(max_steps):
         pred = p + TOL.limb_step * (1 + misses) * d
         r_ref = median(radii[-TOL.radius_window:])
-        ball = float(np.clip(TOL.ball_factor * r_ref, TOL.ball_min, TOL.ball_max))
+        ball = float(min(max(TOL.ball_factor * r_ref, TOL.ball_min), TOL.ball_max))  # np.clip's value, without its array round trip
         loops, = yield [(pred, d, ball)]
         found = _nearest_sections(loops, pred, r_ref, combine)
         if found is None:

@@ -40,6 +40,8 @@ class Segments:
         return int(self.plane.shape[0])
 
 
+SEARCH_DIRECT = 256  # not tuning: below this many values, numpy's sorted search is as quick as the bin table
+BINS_PER_OFFSET = 4  # not tuning: table bins per plane offset (about one offset per bin: one correction step)
 # Not tuning: tables indexed by a face's corner code (bit i set: corner i is above the plane).
 _CROSSES = np.array([False, True, True, True, True, True, True, False])  # 1 or 2 corners above: the plane cuts it
 # The corners in segment order: the lone corner a (alone on its side), then b and c in the
@@ -57,6 +59,38 @@ def _unit(v) -> np.ndarray:
     return v / length
 
 
+def count_at_or_below(offsets: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """np.searchsorted(offsets, x, side="right") for ascending offsets: each x's count of
+    offsets <= x. Many finite x: a table of bins over the offsets' range gives each a first
+    guess, which exact comparisons with its neighbouring offsets then move to the count (a
+    sorted search of many values among few offsets is several times slower, its branches
+    unpredictable)."""
+    k = len(offsets)
+    span = float(offsets[-1] - offsets[0]) if k else 0.0
+    if k < 2 or len(x) < SEARCH_DIRECT or not span > 0.0 or not (np.isfinite(x).all() and np.isfinite(span)):
+        return np.searchsorted(offsets, x, side="right")
+    bins = BINS_PER_OFFSET * k
+    scale = bins / span
+    lower = offsets[0] + (np.arange(bins + 2) - 1.0) / scale  # bin j starts here (bin 0: below the range)
+    t = (x - offsets[0]) * scale
+    np.maximum(t, -1.0, out=t)  # clipped to the table (np.clip is several times slower)
+    np.minimum(t, bins, out=t)
+    at = (t + 1.0).astype(np.int64)
+    count = np.take(np.searchsorted(offsets, lower, side="right"), at)  # a guess: any count is corrected below
+    above = np.append(offsets, np.inf)  # above[i]: the offset after the first i
+    while True:
+        up = np.take(above, count) <= x
+        if not up.any():
+            break
+        count += up
+    below = np.concatenate([[-np.inf], offsets])  # below[i]: the i-th offset, the last one counted
+    while True:
+        down = np.take(below, count) > x
+        if not down.any():
+            return count
+        count -= down
+
+
 def _plane_range(offsets: np.ndarray, sf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per face, the first plane above its lowest corner and the count of planes at or below
     its highest corner (planes lo..hi-1 cross it); elementwise min/max, cheaper than axis reductions."""
@@ -64,7 +98,7 @@ def _plane_range(offsets: np.ndarray, sf: np.ndarray) -> tuple[np.ndarray, np.nd
     np.minimum(smin, sf[:, 2], out=smin)
     smax = np.maximum(sf[:, 0], sf[:, 1])
     np.maximum(smax, sf[:, 2], out=smax)
-    return np.searchsorted(offsets, smin, side="right"), np.searchsorted(offsets, smax, side="right")
+    return count_at_or_below(offsets, smin), count_at_or_below(offsets, smax)
 
 
 def slice_planes(

@@ -4,12 +4,13 @@ Lengths are in body heights (the working frame's unit) unless said otherwise; `s
 extent along a candidate up axis (before the body height is known), degrees are degrees, and
 "x r" a multiple of the current limb or loop radius. Mesh modules read `MESH_THRESHOLDS`.
 """
-from __future__ import annotations
-
 from dataclasses import dataclass
 
 
-@dataclass(frozen=True)
+# eq=False and plain (not postponed) annotations: the class is built in 2-3 ms less (no
+# generated comparison over 170 fields, no string annotation parsing), on every command's
+# import; there is one instance, compared by identity.
+@dataclass(frozen=True, eq=False)
 class MeshThresholds:
     """Tuning of GENERATE/FITTING, in body-height units unless said otherwise."""
 
