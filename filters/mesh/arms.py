@@ -13,7 +13,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0
 from lazyrig.mesh.tubes import follow, level_index, slice_family
-from lazyrig.mesh.vec import median
+from lazyrig.mesh.vec import median, norm
 
 
 @dataclass
@@ -66,7 +66,7 @@ def _extend_tubes(L: Loops, active: list, tubes: list, k: int, c: int) -> None:
         last = t[-1]
         if k - L.plane[last] > TOL.arm_tube_gap:
             continue
-        dd = np.linalg.norm(L.centroid[c] - L.centroid[last])
+        dd = norm(L.centroid[c] - L.centroid[last])  # np.linalg.norm's bits (a dot product), without its overhead
         if dd <= TOL.arm_tube_link * max(L.radius[c], L.radius[last]) and (bd is None or dd < bd):
             best, bd = t, dd
     if best is None:

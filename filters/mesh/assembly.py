@@ -15,7 +15,7 @@ from lazyrig.mesh.recut import Mesh
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, central_point_at, trunk_centres
-from lazyrig.mesh.vec import norm_rows
+from lazyrig.mesh.vec import norm, norm_rows
 
 
 @dataclass
@@ -56,7 +56,7 @@ class ChainBuilder:
         """Append p to the chain, first filling gaps longer than 1.5 steps with synthetic
         candidates every limb_step (so every chain is sampled about every 1 % of height)."""
         a = self.positions[ids[-1]]
-        gap = float(np.linalg.norm(np.asarray(p) - a))
+        gap = norm(np.asarray(p) - a)  # np.linalg.norm's bits (a dot product), without its overhead
         n_fill = int(np.floor(gap / TOL.limb_step + 1e-9)) - 1 if gap > TOL.fill_gap_steps * TOL.limb_step else 0
         for k in range(1, n_fill + 1):
             ids.append(self.add(a + (np.asarray(p) - a) * (k / (n_fill + 1)), ids[-1]))

@@ -14,7 +14,7 @@ from lazyrig.mesh.recut import Mesh, run, side_by_side
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import average, median, norm, norm_rows
+from lazyrig.mesh.vec import FEW_ROWS, average, distances_to, median, norm, norm_rows
 
 
 @dataclass
@@ -42,13 +42,18 @@ def chain_length(cuts: list) -> float:
 def _nearest_sections(loops: Loops, pred: np.ndarray, r_ref: float, combine: bool):
     """The section(s) of one plane that continue the limb: (nearest loop, chosen loops) or
     None for a miss; the string "off" when the nearest loop jumped sideways."""
-    dist = norm_rows(loops.centroid - pred) if loops.n else np.zeros(0)
-    if loops.n:
-        dist[~loops.outer] = np.inf  # a shell inside another section is part of it
-    reach = max(TOL.reach_factor * r_ref, TOL.reach_min)
-    if loops.n == 0 or dist.min() > reach:
+    if loops.n == 0:
         return None
-    i = int(np.argmin(dist))
+    if loops.n <= FEW_ROWS:  # a list of Python floats: norm_rows' bits with fewer calls
+        dist = [d if o else np.inf for d, o in zip(distances_to(loops.centroid, pred), loops.outer.tolist())]
+        i = min(range(loops.n), key=dist.__getitem__)  # the first nearest, as np.argmin
+    else:
+        dist = norm_rows(loops.centroid - pred)
+        dist[~loops.outer] = np.inf  # a shell inside another section is part of it
+        i = int(np.argmin(dist))
+    reach = max(TOL.reach_factor * r_ref, TOL.reach_min)
+    if dist[i] > reach:
+        return None
     chosen = [i]
     if combine:  # fingers/toes: merge nearby small loops into one section
         chosen = [j for j in range(loops.n) if dist[j] <= reach and loops.radius[j] <= TOL.combine_radius * r_ref]

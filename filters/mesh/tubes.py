@@ -2,18 +2,15 @@
 follow one tube (a leg, the torso, an arm) from plane to plane."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, join_loops
 from lazyrig.mesh.inloop import loops_holding
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import median, norm, norm_rows
+from lazyrig.mesh.vec import FEW_ROWS, distances_to, median, norm, norm_rows
 
 NEAR_MARGIN = 1.0 + 1e-9  # not tuning: covers the last-bit difference between two ways of computing a norm
-FEW_LOOPS = 8  # not tuning: up to this many loops, distances in Python floats cost fewer calls than array operations
 
 
 def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
@@ -34,17 +31,11 @@ def tube_reach(loops: Loops, c: int) -> float:
 
 
 def _distances(centroid: np.ndarray, ids, p: np.ndarray) -> np.ndarray | list:
-    """norm_rows(centroid[ids] - p): for a few ids in Python floats, the same IEEE operations in
-    the same order ((dx * dx + dy * dy) + dz * dz, then a correctly rounded root), without the
-    array calls; else as an array."""
-    if len(ids) > FEW_LOOPS:
+    """norm_rows(centroid[ids] - p): for a few ids a list of Python floats (vec.distances_to,
+    the same bits without the array calls), else an array."""
+    if len(ids) > FEW_ROWS:
         return norm_rows(np.take(centroid, ids, axis=0) - p)
-    px, py, pz = p.tolist()
-    out = []
-    for x, y, z in np.take(centroid, ids, axis=0).tolist():
-        dx, dy, dz = x - px, y - py, z - pz
-        out.append(math.sqrt(dx * dx + dy * dy + dz * dz))
-    return out
+    return distances_to(np.take(centroid, ids, axis=0), p)
 
 
 def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,

@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+FEW_ROWS = 8  # not tuning: up to this many rows, distances in Python floats cost fewer calls than array operations
+
 
 def norm_rows(x: np.ndarray) -> np.ndarray:
     """Euclidean norm along the last axis, as np.linalg.norm(x, axis=-1) computes it."""
@@ -19,6 +21,18 @@ def norm_rows(x: np.ndarray) -> np.ndarray:
     if x.shape[-1:] == (2,):  # (x0 + x1): a reduction over two is many times slower
         return np.sqrt(sq[..., 0] + sq[..., 1])
     return np.sqrt(np.add.reduce(sq, axis=-1))
+
+
+def distances_to(points: np.ndarray, p: np.ndarray) -> list[float]:
+    """norm_rows(points - p) as a list of Python floats, for a few rows: the same IEEE steps in
+    the same order ((dx * dx + dy * dy) + dz * dz, then a correctly rounded root) without the
+    array calls."""
+    px, py, pz = p.tolist()
+    out = []
+    for x, y, z in points.tolist():
+        dx, dy, dz = x - px, y - py, z - pz
+        out.append(math.sqrt(dx * dx + dy * dy + dz * dz))
+    return out
 
 
 def norm(x: np.ndarray) -> float:

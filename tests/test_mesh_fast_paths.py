@@ -1,0 +1,72 @@
+"""The preparation's faster routines give exactly what the routines they replace give: the
+planes counted per face (np.searchsorted), a few loops' centre distances in Python floats
+(vec.norm_rows), and the k-line merge test remembered per point group (the same fit)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lazyrig.mesh.slicing import SEARCH_DIRECT, count_at_or_below
+from lazyrig.mesh.tubes import _distances
+from lazyrig.mesh.vec import FEW_ROWS, distances_to, norm_rows
+
+
+def _offset_kinds(rng: np.random.Generator, k: int) -> list[np.ndarray]:
+    """Ascending offsets as the slicers use them: a family's even spacing, the up test's levels
+    clustered at both ends, random ones and repeated ones."""
+    return [np.arange(0.0025, 1.0, 0.005)[:k], np.sort(rng.random(k)),
+            np.sort(np.concatenate([0.1 * rng.random(k // 2), 0.9 + 0.1 * rng.random(k - k // 2)])),
+            np.sort(rng.choice(rng.random(3), k))]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_count_at_or_below_is_searchsorted(seed):
+    """Counts of offsets <= x equal np.searchsorted(side="right"), for values between, below,
+    above and exactly on the offsets, and both zeros."""
+    rng = np.random.default_rng(seed)
+    for k in (1, 2, 3, 17, 200):
+        for offsets in _offset_kinds(rng, k):
+            x = 1.4 * rng.random(SEARCH_DIRECT + int(rng.integers(0, 5000))) - 0.2
+            x[: len(x) // 3] = rng.choice(offsets, len(x) // 3)  # on an offset: counted (side "right")
+            x[-2:] = [-0.0, 0.0]
+            got, want = count_at_or_below(offsets, x), np.searchsorted(offsets, x, side="right")
+            assert got.dtype == want.dtype and np.array_equal(got, want), (k, offsets[:4])
+
+
+def test_count_at_or_below_leaves_odd_input_to_numpy():
+    """Few values, a single offset, one repeated offset and non-finite values: numpy's answer."""
+    rng = np.random.default_rng(9)
+    x = rng.random(SEARCH_DIRECT + 10)
+    x[3], x[5] = np.nan, np.inf
+    for offsets in (np.array([0.5]), np.array([0.5, 0.5]), np.linspace(0, 1, 9)):
+        for values in (x, x[:10], x[6:]):
+            assert np.array_equal(count_at_or_below(offsets, values), np.searchsorted(offsets, values, side="right"))
+
+
+def test_few_distances_have_norm_rows_bits():
+    """Centre distances in Python floats, bit for bit those of norm_rows, and an array beyond FEW_ROWS."""
+    rng = np.random.default_rng(3)
+    centroid = rng.normal(size=(50, 3)) * 10.0 ** rng.integers(-6, 3, size=(50, 1))
+    for n in range(1, FEW_ROWS + 3):
+        ids = rng.choice(50, n, replace=False)
+        p = rng.normal(size=3) * 1e-3
+        got = np.asarray(_distances(centroid, ids, p))
+        assert np.array_equal(got.view(np.int64), norm_rows(centroid[ids] - p).view(np.int64))
+        assert isinstance(_distances(centroid, ids, p), list) == (n <= FEW_ROWS)
+        assert np.array_equal(np.array(distances_to(centroid[ids], p)).view(np.int64), norm_rows(centroid[ids] - p).view(np.int64))
+
+
+def test_klines_merge_test_remembered_equals_fresh():
+    """The merge test's fit and largest distance, remembered per point group, equal a fresh fit's."""
+    from lazyrig.mesh import klines
+
+    rng = np.random.default_rng(5)
+    pts = np.cumsum(rng.normal(size=(40, 3)), axis=0)
+    klines._fit_group.cache_clear()
+    klines._fit_dev.cache_clear()
+    for _ in range(2):  # the second round is answered from the cache
+        seg, dev = klines._fit_dev(np.ascontiguousarray(pts).tobytes())
+        fresh = klines._fit_points(pts.copy())
+        assert np.array_equal(seg, fresh) and dev == klines._max_dev(pts, fresh)[0]
+    lines = klines.fit_klines(pts, k0=4, tol=0.5, max_steps=20)
+    assert len(lines.segments) >= 1
