@@ -22,7 +22,8 @@ _NEWLINE, _SPACE, _TAB = b"\n \t"  # file format: line and token separators
 _VERTEX_BYTES = b"0123456789+-.eE \t\r\nv"  # file format: every byte a plain vertex line may hold
 _FACE_BYTES = b"0123456789/ \t\r\nf"  # file format: every byte a plain face line may hold
 POSITION_COLUMNS = 3  # file format: x y z
-_ZERO, _NINE, _MINUS, _DOT = b"09-."  # file format: the bytes of a plain decimal
+_ZERO, _MINUS, _DOT = b"0-."  # file format: the bytes of a plain decimal
+_DECIMAL = 10  # file format: the numbers are decimal (digit values 0 .. 9)
 _EXACT_DIGITS = 15  # not tuning: 15 decimal digits make an integer below 2**53, exact in a float64
 _POW10 = np.array([float(10**k) for k in range(23)])  # not tuning: 1e0 .. 1e22, the powers of ten a float64 holds exactly
 _KEY_LIMIT = 2_000_000  # not tuning: V**3 stays within int64 below this many vertices
@@ -105,9 +106,9 @@ def _decimals(block: bytes, count: int) -> np.ndarray | None:
     pointed, bad = np.zeros(count, dtype=bool), np.zeros(count, dtype=bool)
     for j in range(widest):
         c = np.where(j < length, np.take(chars, first + j), _SPACE)  # the j-th character of each number
-        d = c - _ZERO  # unsigned: any other byte than a digit gives more than 9
-        digit, point = d <= 9, c == _DOT
-        mantissa = np.where(digit, mantissa * 10 + d, mantissa)
+        d = c - _ZERO  # unsigned: any other byte than a digit gives 10 or more
+        digit, point = d < _DECIMAL, c == _DOT
+        mantissa = np.where(digit, mantissa * _DECIMAL + d, mantissa)
         bad |= (point & pointed) | ((c != _SPACE) & ~digit & ~point & ((c != _MINUS) | (j > 0)))
         pointed |= point
         decimals += digit & pointed
