@@ -70,3 +70,24 @@ def test_klines_merge_test_remembered_equals_fresh():
         assert np.array_equal(seg, fresh) and dev == klines._max_dev(pts, fresh)[0]
     lines = klines.fit_klines(pts, k0=4, tol=0.5, max_steps=20)
     assert len(lines.segments) >= 1
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_components_of_large_cut_graphs_match_scipy(seed):
+    """Large cut graphs (paths and cycles: the pointer-doubling path) and large graphs with a node
+    of two arcs out (the hooking path): scipy's count and labels."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from lazyrig.mesh.loopgraph import SMALL_GRAPH, components
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(SMALL_GRAPH + 1, 4 * SMALL_GRAPH))
+    pieces = np.split(rng.permutation(n), np.sort(rng.choice(np.arange(1, n), 40, replace=False)))
+    a = np.concatenate([p[:-1] if k % 2 else np.roll(p, 1) for k, p in enumerate(pieces)])  # odd: paths, even: cycles
+    b = np.concatenate([p[1:] if k % 2 else p for k, p in enumerate(pieces)])
+    keep = a != b
+    for arcs in ((a[keep], b[keep]), (np.append(a[keep], a[0]), np.append(b[keep], pieces[1][0]))):
+        count, label = components(*arcs, n)
+        ref_count, ref_label = connected_components(coo_matrix((np.ones(len(arcs[0])), arcs), shape=(n, n)), directed=False)
+        assert count == ref_count > 20 and np.array_equal(label, ref_label)

@@ -14,12 +14,34 @@ SMALL_GRAPH = 4096  # not tuning: below this many nodes, jumping on without a co
 PAIR_BLOCK = 1 << 15  # not tuning: ends x starts distances computed per block (bounds memory to ~1 MB)
 
 
+def _chain_roots(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray | None:
+    """Each node's smallest node of its component when no node starts or ends two arcs (a cut
+    through a manifold: each crossed mesh edge joins the two faces beside it), so that the
+    components are paths and cycles: the minimum over each node's successors by pointer
+    doubling, then over its predecessors of those minima; None for any other graph."""
+    if np.bincount(a, minlength=n).max() > 1 or np.bincount(b, minlength=n).max() > 1:
+        return None
+    low = np.arange(n, dtype=np.int64)
+    for src, dst in ((a, b), (b, a)):  # along the arcs, then against them
+        step = np.arange(n, dtype=np.int64)
+        step[src] = dst  # a path's last node steps onto itself
+        while True:  # after round r, low[i]: the minimum over the 2**r nodes from i on
+            nxt = np.minimum(low, np.take(low, step))
+            if np.array_equal(nxt, low):  # unchanged once: unchanged for every longer reach
+                break
+            low, step = nxt, np.take(step, step)
+    return low
+
+
 def components(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, np.ndarray]:
     """Connected components of the undirected graph with arcs a[i]-b[i] over n nodes:
     (count, label per node), labels ordered by each component's smallest node."""
     root = np.arange(n, dtype=np.int64)
     if len(a) == 0:
         return n, root
+    chains = _chain_roots(a, b, n) if n > SMALL_GRAPH else None  # a family's cut: fewer passes than hooking
+    if chains is not None:
+        return _ranked(chains, n)
     jumps = range(max(1, int(n).bit_length()))  # pointer jumps that flatten any forest of n nodes
     while True:
         ra, rb = root[a], root[b]
@@ -33,7 +55,12 @@ def components(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, np.ndarray]:
             if n > SMALL_GRAPH and (nxt == root).all():
                 break
             root = nxt
-    # np.unique's inverse without sorting: roots are node ids, ranked by a running count.
+    return _ranked(root, n)
+
+
+def _ranked(root: np.ndarray, n: int) -> tuple[int, np.ndarray]:
+    """(count, label per node) from each node's root (its component's smallest node):
+    np.unique's inverse without sorting, the roots ranked by a running count."""
     is_root = np.zeros(n, dtype=bool)
     is_root[root] = True
     rank = np.cumsum(is_root) - 1
