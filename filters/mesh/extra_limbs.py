@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.mesh.loopgraph import components
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.model.prepared import ExtraLimb
 
@@ -54,18 +55,13 @@ def unexplained(v: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains
 
 def _parts(f: np.ndarray, free: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """Connected parts of the free vertices (through faces whose corners are all free): (vertex ids, face ids)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     faces = np.flatnonzero(free[f].all(axis=1))
     if faces.size == 0:
         return []
     tri = f[faces]
     rows = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
     cols = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
-    n = len(free)
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
+    _, label = components(rows, cols, len(free))  # scipy's undirected connected_components labels, without its set-up
     used = np.unique(tri)
     out = []
     for lab in np.unique(label[used]):
