@@ -15,7 +15,7 @@ from lazyrig.mesh.recut import Mesh
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, central_point_at, trunk_centres
-from lazyrig.mesh.vec import norm, norm_rows
+from lazyrig.mesh.vec import average, norm, norm_rows
 
 
 @dataclass
@@ -103,10 +103,10 @@ def foot_points(mesh: Mesh, ankle: np.ndarray, other_ankle: np.ndarray) -> list[
         m = seg.plane == k
         if not m.any():
             continue
-        ln = np.linalg.norm(seg.p1[m] - seg.p0[m], axis=1)
+        ln = norm_rows(seg.p1[m] - seg.p0[m])  # np.linalg.norm(axis=1)'s and np.average's bits, without their overhead
         if ln.sum() <= 0:
             continue
-        pts.append(np.average(0.5 * (seg.p0[m] + seg.p1[m]), axis=0, weights=ln))
+        pts.append(average(0.5 * (seg.p0[m] + seg.p1[m]), ln, axis=0))
     return pts
 
 

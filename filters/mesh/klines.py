@@ -63,7 +63,7 @@ def _fit_points(points: np.ndarray) -> np.ndarray:
     _, _, vt = np.linalg.svd(points - c, full_matrices=False)
     d = vt[0]
     t = (points - c) @ d
-    return np.stack([c + t.min() * d, c + t.max() * d])
+    return np.array([c + t.min() * d, c + t.max() * d])
 
 
 def _dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -78,7 +78,7 @@ def segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
     ab = (segments[:, 1] - segments[:, 0])[None]
     ap = points[:, None, :] - a
     den = np.maximum(_dot3(ab, ab), 1e-300)
-    t = np.clip(_dot3(ap, ab) / den, 0.0, 1.0)
+    t = np.minimum(np.maximum(_dot3(ap, ab) / den, 0.0), 1.0)  # np.clip's values (a zero's sign aside, which the norm squares away)
     return norm_rows(ap - t[..., None] * ab)
 
 
