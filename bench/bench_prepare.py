@@ -6,11 +6,16 @@ the top cProfile entries of one more run per body.
 usage: python bench/bench_prepare.py [REPEATS] [--profile [N]] [--bodies a,b,...]
        python bench/bench_prepare.py --dump DIR      (every shared body's PreparedMesh, pickled)
        python bench/bench_prepare.py --compare REF NEW   (two dumps, array for array, exactly)
+       python bench/bench_prepare.py REPEATS --against PKG [--bodies a,b]   (alternated A/B)
 Bodies are shared-data mesh names (meshes/ or meshes_to_fit/); the first two listed are the
 small and the dense body of the ratio. Wall times include waiting for a shared CPU; cpu is
 this process's CPU seconds (time.process_time), the figure to compare on a loaded machine.
 --dump with another tree's package first on PYTHONPATH (a directory holding `lazyrig` ->
-that tree's filters/) dumps that tree; --compare then shows a speed change kept every bit."""
+that tree's filters/) dumps that tree; --compare then shows a speed change kept every bit.
+--against PKG times this tree against another (PKG: a directory holding `lazyrig` -> that
+tree's filters/): two worker processes prepare each body in turn, REPEATS rounds after a
+warm-up, the order swapped every round, so both see the same load; it prints each side's best,
+first quartile and median CPU seconds and the median of the paired ratios."""
 from __future__ import annotations
 
 import argparse
@@ -21,6 +26,10 @@ import os
 import pickle
 import pstats
 import resource
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -152,6 +161,44 @@ def compare(ref: Path, new: Path) -> int:
     return bad
 
 
+def worker() -> None:
+    """--worker: prepare each mesh path read from stdin; print its CPU and wall seconds."""
+    from lazyrig.mesh.prepare import prepare_mesh
+    import pymeshlab
+
+    pymeshlab.MeshSet()
+    for line in sys.stdin:
+        cpu, wall = time.process_time(), time.perf_counter()
+        prepare_mesh(line.strip())
+        print(f"{time.process_time() - cpu:.6f} {time.perf_counter() - wall:.6f}", flush=True)
+
+
+def against(other: Path, names: list[str], repeats: int) -> None:
+    """Alternated A/B of prepare_mesh: this tree's lazyrig and `other`'s, one worker process each."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    sides = {"this": env, "other": {**env, "PYTHONPATH": str(other)}}
+    procs = {k: subprocess.Popen([sys.executable, __file__, "--worker"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                 text=True, env=e, cwd=tempfile.gettempdir()) for k, e in sides.items()}
+    for name in names:
+        path, cpu = mesh_path(name), {k: [] for k in procs}
+        if path is None:
+            print(f"{name}: shared data not available under {SHARED}")
+            continue
+        for rnd in range(repeats + 1):  # round 0 warms both up (imports, first calls)
+            for k in (list(procs) if rnd % 2 else list(procs)[::-1]):
+                procs[k].stdin.write(f"{path}\n")
+                procs[k].stdin.flush()
+                seconds = float(procs[k].stdout.readline().split()[0])
+                if rnd:
+                    cpu[k].append(seconds)
+        ratio = statistics.median(a / b for a, b in zip(cpu["this"], cpu["other"]))
+        print(f"{name}: " + " | ".join(f"{k} best {min(v):.4f} q1 {sorted(v)[len(v) // 4]:.4f} median {statistics.median(v):.4f}"
+                                       for k, v in cpu.items()) + f" | paired median this/other {ratio:.3f} (cpu s, {repeats} rounds)")
+    for p in procs.values():
+        p.stdin.close()
+        p.wait()
+
+
 def main() -> None:
     """Time the bodies, print the ratio and targets, optionally the profiles."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -160,7 +207,13 @@ def main() -> None:
     ap.add_argument("--bodies", default=DEFAULT_BODIES)
     ap.add_argument("--dump", type=Path, metavar="DIR")
     ap.add_argument("--compare", type=Path, nargs=2, metavar=("REF", "NEW"))
+    ap.add_argument("--against", type=Path, metavar="PKG")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        return worker()
+    if args.against:
+        return against(args.against, [b for b in args.bodies.split(",") if b], args.repeats)
     if args.dump or args.compare:
         if args.dump:
             dump(args.dump)
