@@ -203,6 +203,17 @@ def _sums3(label: np.ndarray, x: np.ndarray, n_comp: int) -> np.ndarray:
     return np.bincount(label3, weights=x.reshape(-1), minlength=3 * n_comp).reshape(n_comp, 3)
 
 
+def _normal_cross(a: np.ndarray, b: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Row by row (a x b) . normal; for a coordinate axis (a family's planes, the up test's) just
+    that component of the cross product, cross_rows' very operations: the other two terms of the
+    dot product are products with zero, which change no sum they enter (a zero's sign aside)."""
+    if normal.ndim == 1 and np.count_nonzero(normal) == 1 and float(normal.max()) == 1.0:
+        i = int(np.argmax(normal))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        return a[:, j] * b[:, k] - a[:, k] * b[:, j]
+    return np.einsum("ij,j->i" if normal.ndim == 1 else "ij,ij->i", cross_rows(a, b), normal)
+
+
 def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, normal: np.ndarray):
     """Perimeter, curve centroid, |area| and radius of each component (see the module docstring);
     `normal` (3,), or (S, 3) per segment (several cuts at once: the same bits row by row)."""
@@ -216,7 +227,7 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
         cnt = np.bincount(label, minlength=n_comp).astype(float)
         cent[fallback] = (_sums3(label, mid, n_comp) / np.maximum(cnt, 1)[:, None])[fallback]
     at = cent[0] if n_comp == 1 else np.take(cent, label, axis=0)  # each segment's loop centre
-    signed = 0.5 * np.einsum("ij,j->i" if normal.ndim == 1 else "ij,ij->i", cross_rows(p0 - at, p1 - at), normal)
+    signed = 0.5 * _normal_cross(p0 - at, p1 - at, normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
     radius = np.bincount(label, weights=length * norm_rows(mid - at), minlength=n_comp) / safe
     radius[fallback] = 0.0
