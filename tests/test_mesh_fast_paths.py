@@ -91,3 +91,18 @@ def test_components_of_large_cut_graphs_match_scipy(seed):
         count, label = components(*arcs, n)
         ref_count, ref_label = connected_components(coo_matrix((np.ones(len(arcs[0])), arcs), shape=(n, n)), directed=False)
         assert count == ref_count > 20 and np.array_equal(label, ref_label)
+
+
+def test_running_median_of_a_sorted_path_is_vec_median():
+    """The torso's axis: the median of the path's x kept sorted as it grows, vec.median's bits."""
+    import bisect
+
+    from lazyrig.mesh.tubes import _sorted_median
+    from lazyrig.mesh.vec import median
+
+    rng = np.random.default_rng(11)
+    values = (rng.normal(size=300) * 10.0 ** rng.integers(-8, 2, size=300)).tolist()
+    xs: list = []
+    for i, x in enumerate(values):
+        bisect.insort(xs, x)
+        assert np.float64(_sorted_median(xs)).view(np.int64) == np.float64(median(np.array(values[: i + 1]))).view(np.int64)

@@ -2,6 +2,8 @@
 follow one tube (a leg, the torso, an arm) from plane to plane."""
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, join_loops
@@ -74,6 +76,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
                prefer_large: bool = False):
     """Follow a tube level by level from loop `start` in direction step (+1 up, -1 down)."""
     path = [start]
+    xs = [float(loops.centroid[start][0])]  # the path's x, kept sorted: its median without a sort per level
     k = int(loops.plane[start])
     gaps = 0
     while True:
@@ -87,7 +90,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
         if centre is not None:
             # ... nor a level or raised arm on one side, merged with its shoulder, into that arm:
             # the torso's axis stays near the path's median across the body
-            axis_x = median(loops.centroid[path][:, 0])
+            axis_x = _sorted_median(xs)
             if abs(centre[0] - axis_x) > TOL.trunk_off_centre:
                 centre[0] = axis_x
         nxt = follow(loops, path[-1], by_level[k], tube_reach(loops, path[-1]), prefer_large, centre)
@@ -102,4 +105,11 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
                 break
         gaps = 0
         path.append(nxt)
+        bisect.insort(xs, float(loops.centroid[nxt][0]))
     return path
+
+
+def _sorted_median(xs: list) -> float:
+    """vec.median of floats already sorted: the same middle value, or the same mean of the two."""
+    n = len(xs)
+    return xs[n // 2] if n % 2 else (xs[n // 2 - 1] + xs[n // 2]) / 2.0
