@@ -292,9 +292,10 @@ def _cut_loops(normal: np.ndarray, offset: float, fields: dict) -> Loops:
     """One cut's loops from its rows of a joined batch (`fields`: Loops fields but plane,
     offset and outer), nested shells marked as join_loops marks them."""
     n = len(fields["centroid"])
+    if n == 1:  # most re-cuts: the one-row arrays built directly (np.full and np.ones are Python-level)
+        return Loops(normal=normal, outer=np.array([True]), plane=np.zeros(1, dtype=np.int64), offset=np.array([float(offset)]),
+                     **fields)
     fields = dict(plane=np.zeros(n, dtype=np.int64), offset=np.full(n, offset), **fields)
-    if n == 1:
-        return Loops(normal=normal, outer=np.ones(1, dtype=bool), **fields)
     return Loops(normal=normal, outer=outer_mask(Loops(normal=normal, **fields)), **fields)
 
 

@@ -11,6 +11,7 @@ once per limb, and every cut gets the same loops, with the same bits, as on its 
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,7 @@ import numpy as np
 from lazyrig.mesh.contours import Loops, join_cuts, join_loops
 from lazyrig.mesh.slicing import slice_cuts, slice_one_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import face_centres, norm_rows
+from lazyrig.mesh.vec import face_centres
 
 
 @dataclass
@@ -38,8 +39,16 @@ class Mesh:
         from scipy.spatial import cKDTree  # here: scipy only when a mesh is prepared
 
         cent = face_centres(v, f)
-        reach = float(norm_rows(np.take(v, f, axis=0) - cent[:, None]).max()) if len(f) else 0.0
+        reach = _largest_reach(v, f, cent) if len(f) else 0.0
         return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)
+
+
+def _largest_reach(v: np.ndarray, f: np.ndarray, cent: np.ndarray) -> float:
+    """norm_rows(v[f] - centres).max(): the root of the largest squared distance (a correctly
+    rounded root is monotonic, so the largest root is the root of the largest square)."""
+    d = np.take(v, f, axis=0) - cent[:, None]
+    sq = d * d
+    return math.sqrt(float((sq[..., 0] + sq[..., 1] + sq[..., 2]).max()))
 
 
 def _near_faces(mesh: Mesh, point: np.ndarray, ball: float) -> np.ndarray:
