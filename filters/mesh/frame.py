@@ -65,7 +65,10 @@ def find_up_axis(vertices: np.ndarray, faces: np.ndarray, centroid: np.ndarray |
     """Score each signed axis by legs-at-the-bottom and one-head-at-the-top; None if no axis
     shows two legs (`centroid`: the surface centroid when the caller has it)."""
     v = np.asarray(vertices, dtype=np.float64)
-    lo, hi = v.min(axis=0), v.max(axis=0)
+    # Column by column: a reduction along axis 0 over three columns is ~10x slower; min and max
+    # are exact (only a zero's sign may differ, which the offsets and spans below add away).
+    lo = np.array([v[:, i].min() for i in range(3)])
+    hi = np.array([v[:, i].max() for i in range(3)])
     ext = hi - lo
     best: UpChoice | None = None
     centroid = surface_centroid(v, faces) if centroid is None else centroid

@@ -299,6 +299,6 @@ def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
         raise InputError(str(p), "mesh has no non-degenerate triangles")
     if not np.isfinite(vertices).all():
         raise InputError(str(p), "mesh has non-finite vertex coordinates")
-    if float(np.ptp(vertices, axis=0).max()) <= 0.0:
+    if max(float(np.ptp(vertices[:, i])) for i in range(3)) <= 0.0:  # column by column: an axis-0 reduction over three is slow
         raise InputError(str(p), "mesh has zero extent")
     return LoadedMesh(str(p), sha, vertices, faces, faces_in)
