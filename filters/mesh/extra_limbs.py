@@ -55,7 +55,7 @@ def unexplained(v: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains
 
 def _parts(f: np.ndarray, free: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """Connected parts of the free vertices (through faces whose corners are all free): (vertex ids, face ids)."""
-    faces = np.flatnonzero(free[f].all(axis=1))
+    faces = np.flatnonzero(free[f[:, 0]] & free[f[:, 1]] & free[f[:, 2]])  # .all(axis=1), column by column (a reduction over three is slow)
     if faces.size == 0:
         return []
     tri = f[faces]
