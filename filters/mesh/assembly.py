@@ -15,7 +15,7 @@ from lazyrig.mesh.recut import Mesh
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, central_point_at, trunk_centres
-from lazyrig.mesh.vec import norm_rows
+from lazyrig.mesh.vec import average, norm, norm_rows
 
 
 @dataclass
@@ -56,7 +56,7 @@ class ChainBuilder:
         """Append p to the chain, first filling gaps longer than 1.5 steps with synthetic
         candidates every limb_step (so every chain is sampled about every 1 % of height)."""
         a = self.positions[ids[-1]]
-        gap = float(np.linalg.norm(np.asarray(p) - a))
+        gap = norm(np.asarray(p) - a)  # np.linalg.norm's bits (a dot product), without its overhead
         n_fill = int(np.floor(gap / TOL.limb_step + 1e-9)) - 1 if gap > TOL.fill_gap_steps * TOL.limb_step else 0
         for k in range(1, n_fill + 1):
             ids.append(self.add(a + (np.asarray(p) - a) * (k / (n_fill + 1)), ids[-1]))
@@ -103,10 +103,10 @@ def foot_points(mesh: Mesh, ankle: np.ndarray, other_ankle: np.ndarray) -> list[
         m = seg.plane == k
         if not m.any():
             continue
-        ln = np.linalg.norm(seg.p1[m] - seg.p0[m], axis=1)
+        ln = norm_rows(seg.p1[m] - seg.p0[m])  # np.linalg.norm(axis=1)'s and np.average's bits, without their overhead
         if ln.sum() <= 0:
             continue
-        pts.append(np.average(0.5 * (seg.p0[m] + seg.p1[m]), axis=0, weights=ln))
+        pts.append(average(0.5 * (seg.p0[m] + seg.p1[m]), ln, axis=0))
     return pts
 
 

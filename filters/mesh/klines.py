@@ -46,6 +46,15 @@ def _fit_group(raw: bytes) -> np.ndarray:
     return seg
 
 
+@functools.lru_cache(maxsize=FIT_CACHE)
+def _fit_dev(raw: bytes) -> tuple[np.ndarray, float]:
+    """(_fit, the largest distance of the points to it) of the points held in `raw`: the merge
+    test of a pair of segments, asked again each round for the pairs that did not change."""
+    seg = _fit_group(raw)
+    dev, _ = _max_dev(np.frombuffer(raw, dtype=np.float64).reshape(-1, 3).copy(), seg)
+    return seg, dev
+
+
 def _fit_points(points: np.ndarray) -> np.ndarray:
     """Segment along the points' principal axis, clipped to their extent."""
     c = points.mean(axis=0)
@@ -54,7 +63,7 @@ def _fit_points(points: np.ndarray) -> np.ndarray:
     _, _, vt = np.linalg.svd(points - c, full_matrices=False)
     d = vt[0]
     t = (points - c) @ d
-    return np.stack([c + t.min() * d, c + t.max() * d])
+    return np.array([c + t.min() * d, c + t.max() * d])
 
 
 def _dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -69,7 +78,7 @@ def segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
     ab = (segments[:, 1] - segments[:, 0])[None]
     ap = points[:, None, :] - a
     den = np.maximum(_dot3(ab, ab), 1e-300)
-    t = np.clip(_dot3(ap, ab) / den, 0.0, 1.0)
+    t = np.minimum(np.maximum(_dot3(ap, ab) / den, 0.0), 1.0)  # np.clip's values (a zero's sign aside, which the norm squares away)
     return norm_rows(ap - t[..., None] * ab)
 
 
@@ -107,8 +116,7 @@ def _merged(p: np.ndarray, segs: np.ndarray, labels: np.ndarray, tol: float) -> 
             union = p[(labels == i) | (labels == j)]
             if len(union) == 0:
                 continue
-            s = _fit(union)
-            dev, _ = _max_dev(union, s)
+            s, dev = _fit_dev(np.ascontiguousarray(union).tobytes())
             if dev <= tol and (best is None or dev < best[0]):
                 best = (dev, i, j, s)
     if best is None:
@@ -148,6 +156,7 @@ def fit_klines(points: np.ndarray, *, k0: int, tol: float, max_steps: int, min_p
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(p)
     _fit_group.cache_clear()  # remembered within one fit only
+    _fit_dev.cache_clear()
     if n == 0:
         return KLines(np.zeros((0, 2, 3)), np.zeros(0, np.int64), 0.0, 0)
     k0 = int(max(1, min(k0, n // max(min_points, 1) or 1)))

@@ -10,6 +10,8 @@ once per limb, and every cut gets the same loops, with the same bits, as on its 
 """
 from __future__ import annotations
 
+import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +19,7 @@ import numpy as np
 from lazyrig.mesh.contours import Loops, join_cuts, join_loops
 from lazyrig.mesh.slicing import slice_cuts, slice_one_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import face_centres, norm_rows
+from lazyrig.mesh.vec import face_centres
 
 
 @dataclass
@@ -37,8 +39,16 @@ class Mesh:
         from scipy.spatial import cKDTree  # here: scipy only when a mesh is prepared
 
         cent = face_centres(v, f)
-        reach = float(norm_rows(np.take(v, f, axis=0) - cent[:, None]).max()) if len(f) else 0.0
+        reach = _largest_reach(v, f, cent) if len(f) else 0.0
         return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)
+
+
+def _largest_reach(v: np.ndarray, f: np.ndarray, cent: np.ndarray) -> float:
+    """norm_rows(v[f] - centres).max(): the root of the largest squared distance (a correctly
+    rounded root is monotonic, so the largest root is the root of the largest square)."""
+    d = np.take(v, f, axis=0) - cent[:, None]
+    sq = d * d
+    return math.sqrt(float((sq[..., 0] + sq[..., 1] + sq[..., 2]).max()))
 
 
 def _near_faces(mesh: Mesh, point: np.ndarray, ball: float) -> np.ndarray:
@@ -58,9 +68,13 @@ def cut_many(mesh: Mesh, requests: list) -> list[Loops]:
         return [cut_at(mesh, *requests[0])]
     points = np.array([p for p, _, _ in requests])
     reach = np.array([ball + mesh.face_reach for _, _, ball in requests])
-    # One query for all points: each point's faces in the tree's order, as its own query gives them.
-    subsets = [np.asarray(x, dtype=np.int64) for x in mesh.tree.query_ball_point(points, reach, return_sorted=False)]
-    seg, units = slice_cuts(mesh.v, mesh.f, [n for _, n, _ in requests], [float(p @ n) for p, n, _ in requests], subsets)
+    # One query for all points: each point's faces in the tree's order, as its own query gives them,
+    # read into one array (one conversion instead of one per cut).
+    lists = mesh.tree.query_ball_point(points, reach, return_sorted=False)
+    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
+    face_ids = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))
+    seg, units = slice_cuts(mesh.v, mesh.f, [n for _, n, _ in requests], [float(p @ n) for p, n, _ in requests],
+                            (face_ids, counts))
     return join_cuts(seg, units, gap_tol=TOL.gap_tol * TOL.cut_gap_share)
 
 

@@ -2,13 +2,15 @@
 follow one tube (a leg, the torso, an arm) from plane to plane."""
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, join_loops
 from lazyrig.mesh.inloop import loops_holding
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import median, norm, norm_rows
+from lazyrig.mesh.vec import FEW_ROWS, distances_to, median, norm, norm_rows
 
 NEAR_MARGIN = 1.0 + 1e-9  # not tuning: covers the last-bit difference between two ways of computing a norm
 
@@ -30,6 +32,14 @@ def tube_reach(loops: Loops, c: int) -> float:
     return max(TOL.tube_reach * loops.radius[c], TOL.tube_min_reach)
 
 
+def _distances(centroid: np.ndarray, ids, p: np.ndarray) -> np.ndarray | list:
+    """norm_rows(centroid[ids] - p): for a few ids a list of Python floats (vec.distances_to,
+    the same bits without the array calls), else an array."""
+    if len(ids) > FEW_ROWS:
+        return norm_rows(np.take(centroid, ids, axis=0) - p)
+    return distances_to(np.take(centroid, ids, axis=0), p)
+
+
 def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
            prefer_large: bool = False, centre: np.ndarray | None = None) -> int | None:
     """Next loop of a tube: the loop containing the previous centre (nearest centre first, and
@@ -38,16 +48,22 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     if len(ids) == 0:
         return None
     p = loops.centroid[prev] if centre is None else centre
-    d = norm_rows(np.take(loops.centroid, ids, axis=0) - p)
+    d = _distances(loops.centroid, ids, p)
     # Only loops about within contain_reach x reach can be the one returned: the containment
     # test runs on those (a margin over the row norms, the decision by norm as before).
-    near = np.asarray(ids)[d <= TOL.contain_reach * reach * NEAR_MARGIN]
+    limit = TOL.contain_reach * reach * NEAR_MARGIN
+    if isinstance(d, list):
+        near = [c for c, x in zip(np.asarray(ids).tolist(), d) if x <= limit]
+    else:
+        near = np.compress(d <= limit, ids).tolist()
     # The nearest loop holding p (ties: the first in `ids`, as min() takes it): nearest first.
-    for dist, k in sorted((norm(loops.centroid[c] - p), k) for k, c in enumerate(near.tolist())):
+    ranked = [(norm(loops.centroid[c] - p), k) for k, c in enumerate(near)]
+    for dist, k in sorted(ranked) if len(ranked) > 1 else ranked:
         if loops_holding(loops, (near[k],), p):
             if dist <= TOL.contain_reach * reach:
-                return int(near[k])
+                return near[k]
             break
+    d = np.asarray(d, dtype=np.float64)
     if prefer_large:  # the torso: relative distance, so a small part nearby does not win
         rel = np.where(d <= reach, d / (loops.radius[ids] + loops.radius[prev] + 1e-9), np.inf)
         i = int(np.argmin(rel))
@@ -60,6 +76,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
                prefer_large: bool = False):
     """Follow a tube level by level from loop `start` in direction step (+1 up, -1 down)."""
     path = [start]
+    xs = [float(loops.centroid[start][0])]  # the path's x, kept sorted: its median without a sort per level
     k = int(loops.plane[start])
     gaps = 0
     while True:
@@ -73,7 +90,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
         if centre is not None:
             # ... nor a level or raised arm on one side, merged with its shoulder, into that arm:
             # the torso's axis stays near the path's median across the body
-            axis_x = median(loops.centroid[path][:, 0])
+            axis_x = _sorted_median(xs)
             if abs(centre[0] - axis_x) > TOL.trunk_off_centre:
                 centre[0] = axis_x
         nxt = follow(loops, path[-1], by_level[k], tube_reach(loops, path[-1]), prefer_large, centre)
@@ -88,4 +105,11 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
                 break
         gaps = 0
         path.append(nxt)
+        bisect.insort(xs, float(loops.centroid[nxt][0]))
     return path
+
+
+def _sorted_median(xs: list) -> float:
+    """vec.median of floats already sorted: the same middle value, or the same mean of the two."""
+    n = len(xs)
+    return xs[n // 2] if n % 2 else (xs[n // 2 - 1] + xs[n // 2]) / 2.0
