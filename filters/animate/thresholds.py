@@ -1,10 +1,10 @@
 """The tuning of COMPUTE_TRANS (retargeting the motion onto the fitted skeleton), in one frozen object."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from lazyrig.records import frozen_record
 
 
-@dataclass(frozen=True)
+@frozen_record
 class AnimateThresholds:
     """Tuning of COMPUTE_TRANS; lengths relative to the skeleton's longest bone unless said otherwise."""
 

@@ -6,10 +6,10 @@ otherwise as each comment says.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from lazyrig.records import frozen_record
 
 
-@dataclass(frozen=True)
+@frozen_record
 class FitThresholds:
     """Tuning of SEMANTICS and MATCH, in body-height (mesh) or skeleton-size H (motion) units unless said otherwise."""
 

@@ -5,10 +5,10 @@ ones the weights and the benches were measured with (`bench/bench_skinning.py`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from lazyrig.records import frozen_record
 
 
-@dataclass(frozen=True)
+@frozen_record
 class SkinThresholds:
     """Tuning of ATTACH, in body-height units unless said otherwise."""
 
