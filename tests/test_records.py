@@ -62,8 +62,9 @@ def test_the_stages_thresholds_are_frozen_records():
     """Every field of the stages' thresholds keeps its documented default (the class body's value)."""
     from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
     from lazyrig.fit.thresholds import FIT_THRESHOLDS
+    from lazyrig.mesh.thresholds import MESH_THRESHOLDS
     from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-    for record in (ANIMATE_THRESHOLDS, FIT_THRESHOLDS, SKIN_THRESHOLDS):
+    for record in (ANIMATE_THRESHOLDS, FIT_THRESHOLDS, MESH_THRESHOLDS, SKIN_THRESHOLDS):
         names = record_fields(record)
         assert len(names) == len(set(names)) > 5
         assert all(getattr(record, n) == type(record).__dict__[n] for n in names)

@@ -4,7 +4,7 @@ from __future__ import annotations
 from lazyrig.records import frozen_record
 
 
-@frozen_record
+@frozen_record  # not a frozen dataclass: its generated methods cost import time (lazyrig.records)
 class AnimateThresholds:
     """Tuning of COMPUTE_TRANS; lengths relative to the skeleton's longest bone unless said otherwise."""
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from lazyrig.records import frozen_record
 
 
-@frozen_record
+@frozen_record  # not a frozen dataclass: its generated methods cost import time (lazyrig.records)
 class FitThresholds:
     """Tuning of SEMANTICS and MATCH, in body-height (mesh) or skeleton-size H (motion) units unless said otherwise."""
 

@@ -4,13 +4,10 @@ Lengths are in body heights (the working frame's unit) unless said otherwise; `s
 extent along a candidate up axis (before the body height is known), degrees are degrees, and
 "x r" a multiple of the current limb or loop radius. Mesh modules read `MESH_THRESHOLDS`.
 """
-from dataclasses import dataclass
+from lazyrig.records import frozen_record
 
 
-# eq=False and plain (not postponed) annotations: the class is built in 2-3 ms less (no
-# generated comparison over 170 fields, no string annotation parsing), on every command's
-# import; there is one instance, compared by identity.
-@dataclass(frozen=True, eq=False)
+@frozen_record  # not a frozen dataclass: its generated methods cost import time (lazyrig.records)
 class MeshThresholds:
     """Tuning of GENERATE/FITTING, in body-height units unless said otherwise."""
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 from lazyrig.records import frozen_record
 
 
-@frozen_record
+@frozen_record  # not a frozen dataclass: its generated methods cost import time (lazyrig.records)
 class SkinThresholds:
     """Tuning of ATTACH, in body-height units unless said otherwise."""
 
