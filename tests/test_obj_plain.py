@@ -124,9 +124,10 @@ def _bits(a: np.ndarray) -> np.ndarray:
 
 
 def test_decimals_parse_with_the_bits_of_numpy_fromstring():
-    """The array parse of plain decimals gives strtod's correctly rounded bits: random numbers of
-    every length up to 15 digits, signs, zeros, points at either end, mixed blanks."""
-    from lazyrig.mesh.obj_plain import _decimals
+    """The array parse of plain decimals that the OBJ reader uses (formats.decimals) gives strtod's
+    correctly rounded bits: random numbers of every length up to 15 digits, signs, zeros, points
+    at either end, mixed blanks."""
+    from lazyrig.formats.decimals import plain_decimals
 
     rng = np.random.default_rng(15)
     tokens = []
@@ -138,18 +139,18 @@ def test_decimals_parse_with_the_bits_of_numpy_fromstring():
     tokens += ["-0", "-0.000000", "0.0", "999999999999999", "0.00000000000001", "-.5", "5."]
     blanks = rng.choice([" ", "  ", "\t", "\n", "\r\n", " \n "], size=len(tokens))
     block = ("".join(t + b for t, b in zip(tokens, blanks))).encode()
-    got = _decimals(block, len(tokens))
-    assert got is not None
+    got = plain_decimals(block)
+    assert got is not None and got.size == len(tokens)
     assert np.array_equal(_bits(got), _bits(np.fromstring(block, dtype=np.float64, sep=" ")))
 
 
-@pytest.mark.parametrize("block", [b"1e3 2 3", b"1E3 2 3", b"+1 2 3", b"1-2 3 4", b"1..2 3 4", b"1.2.3 4 5",
-                                   b"--1 2 3", b"- 2 3", b". 2 3", b"1234567890123456 1 2", b"1 2", b"1 2 3 4"])
+@pytest.mark.parametrize("block", [b"1e3 2 3", b"1E3 2 3", b"1-2 3 4", b"1..2 3 4", b"1.2.3 4 5",
+                                   b"--1 2 3", b"- 2 3", b". 2 3", b"12345678901234567 1 2"])
 def test_decimals_leave_other_numbers_to_numpy(block):
-    """Exponents, a plus sign, a sign or point out of place, 16 digits or a wrong count: None."""
-    from lazyrig.mesh.obj_plain import _decimals
+    """Exponents, a sign or point out of place, a mantissa of 2**53 or more: None (numpy reads them)."""
+    from lazyrig.formats.decimals import plain_decimals
 
-    assert _decimals(block, 3) is None
+    assert plain_decimals(block) is None
 
 
 def test_tokens_per_line_counts_each_line():

@@ -16,16 +16,13 @@ import warnings
 
 import numpy as np
 
+from lazyrig.formats.decimals import plain_decimals
 from lazyrig.row_hash import row_hash
 
 _NEWLINE, _SPACE, _TAB = b"\n \t"  # file format: line and token separators
 _VERTEX_BYTES = b"0123456789+-.eE \t\r\nv"  # file format: every byte a plain vertex line may hold
 _FACE_BYTES = b"0123456789/ \t\r\nf"  # file format: every byte a plain face line may hold
 POSITION_COLUMNS = 3  # file format: x y z
-_ZERO, _MINUS, _DOT = b"0-."  # file format: the bytes of a plain decimal
-_DECIMAL = 10  # file format: the numbers are decimal (digit values 0 .. 9)
-_EXACT_DIGITS = 15  # not tuning: 15 decimal digits make an integer below 2**53, exact in a float64
-_POW10 = np.array([float(10**k) for k in range(23)])  # not tuning: 1e0 .. 1e22, the powers of ten a float64 holds exactly
 _KEY_LIMIT = 2_000_000  # not tuning: V**3 stays within int64 below this many vertices
 
 
@@ -78,48 +75,6 @@ def _tokens_per_line(block: bytes) -> np.ndarray:
     return np.diff(at_ends, prepend=0).astype(np.int64)
 
 
-def _token_spans(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Start and end (exclusive) of every blank-separated token of a byte array."""
-    solid = np.zeros(len(arr) + 2, dtype=bool)
-    np.greater(arr, _SPACE, out=solid[1:-1])
-    edges = np.flatnonzero(solid[1:] != solid[:-1])
-    return edges[0::2], edges[1::2]
-
-
-def _decimals(block: bytes, count: int) -> np.ndarray | None:
-    """The `count` numbers of a block of plain decimals ([-]digits[.digits], blank-separated,
-    at most 15 digits each) as np.fromstring reads them, parsed with array operations over
-    the numbers' characters, column by column: each is m / 10**k with m its digits (an exact
-    integer below 2**53) and k its decimals (an exact power of ten), one correctly rounded
-    division, as strtod's correctly rounded result; None for any other block (exponents, a
-    plus, signs or points out of place, longer numbers)."""
-    arr = np.frombuffer(block, dtype=np.uint8)
-    first, stop = _token_spans(arr)
-    if count == 0 or len(first) != count:
-        return None
-    length = stop - first
-    widest = int(length.max())
-    if widest > _EXACT_DIGITS + 2:  # digits, a sign and a point
-        return None
-    chars = np.concatenate([arr, np.full(widest, _SPACE, dtype=np.uint8)])
-    mantissa, decimals, digits = (np.zeros(count, dtype=np.int64) for _ in range(3))
-    pointed, bad = np.zeros(count, dtype=bool), np.zeros(count, dtype=bool)
-    for j in range(widest):
-        c = np.where(j < length, np.take(chars, first + j), _SPACE)  # the j-th character of each number
-        d = c - _ZERO  # unsigned: any other byte than a digit gives 10 or more
-        digit, point = d < _DECIMAL, c == _DOT
-        mantissa = np.where(digit, mantissa * _DECIMAL + d, mantissa)
-        bad |= (point & pointed) | ((c != _SPACE) & ~digit & ~point & ((c != _MINUS) | (j > 0)))
-        pointed |= point
-        decimals += digit & pointed
-        digits += digit
-    if bad.any() or digits.min() < 1 or digits.max() > _EXACT_DIGITS:
-        return None
-    values = mantissa / _POW10[decimals]
-    values[np.take(arr, first) == _MINUS] *= -1.0
-    return values
-
-
 def _numbers(block: bytes, dtype, count: int) -> np.ndarray | None:
     """The `count` numbers of a block in one numpy parse; None if any token is not one."""
     with warnings.catch_warnings():
@@ -145,8 +100,8 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     if (_tokens_per_line(vblock) != POSITION_COLUMNS + 1).any() or (_tokens_per_line(fblock) != 4).any():
         return None  # every vertex line "v x y z", every face line "f" and three corners
     vtext = vblock.replace(b"v", b" ")
-    vertices = _decimals(vtext, POSITION_COLUMNS * n_vertices)
-    if vertices is None:
+    vertices = plain_decimals(vtext)  # the bits np.fromstring gives, faster; None for what it leaves to numpy
+    if vertices is None or vertices.size != POSITION_COLUMNS * n_vertices:
         vertices = _numbers(vtext, np.float64, POSITION_COLUMNS * n_vertices)
     indices = _numbers(re.sub(rb"/[^\s]*", b"", fblock).replace(b"f", b" "), np.int64, 3 * n_faces)
     if vertices is None or indices is None:
