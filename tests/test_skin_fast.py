@@ -103,6 +103,19 @@ def test_row_sums_and_norms_are_numpys(n):
         np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.parametrize("n", [1, 9, 20000])
+def test_pair_lengths_are_the_gathered_norms(n):
+    """vertex_labels' and trunk_other's lengths an axis at a time: the bits of the (E, 3) gathers' norms."""
+    from lazyrig.skin.limits import _pair_lengths
+
+    rng = np.random.default_rng(n)
+    x = rng.normal(size=(300, 3)) * 10.0 ** rng.integers(-4, 2, size=(300, 3))
+    y = rng.normal(size=(40, 3))
+    i, j = rng.integers(0, 300, size=n), rng.integers(0, 40, size=n)
+    np.testing.assert_array_equal(_pair_lengths(x, i, y, j), np.linalg.norm(x[i] - y[j], axis=1))
+    np.testing.assert_array_equal(_pair_lengths(x, i, x, i[::-1]), np.linalg.norm(x[i] - x[i[::-1]], axis=1))
+
+
 def test_nearest_of_owner_is_reduceat():
     rng = np.random.default_rng(3)
     owner = np.sort(rng.integers(0, 9, size=25))

@@ -14,7 +14,7 @@ import numpy as np
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import SkinWeights, final_weights, row_norms
+from lazyrig.skin.weights import SkinWeights, final_weights
 
 OTHER = ROLE_INDEX["other"]
 
@@ -49,7 +49,7 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     tri = np.take(prepared.work_faces, cont.face_ids, axis=0)  # (K, 3) (np.take: rows gathered 7x faster than by [])
     vid = tri.reshape(-1)
     cid = np.repeat(contour_of_face, 3)
-    dist = row_norms(np.take(verts, vid, axis=0) - np.take(cont.centroids, cid, axis=0))
+    dist = _pair_lengths(verts, vid, cont.centroids, cid)
     # a torso section cut level with a T-pose arm runs out along that arm: its far faces (the
     # arm, the hand) are not labelled torso, or the hand would follow the chest (a head's
     # sections are left alone: a chibi head is wider than any torso)
@@ -85,7 +85,7 @@ def trunk_other(labels: np.ndarray, verts: np.ndarray, faces: np.ndarray, below:
     if not free.any() or free.all():
         return labels
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    w = row_norms(np.take(verts, e[:, 0], axis=0) - np.take(verts, e[:, 1], axis=0)) + SKIN_THRESHOLDS.label_edge_floor
+    w = _pair_lengths(verts, e[:, 0], verts, e[:, 1]) + SKIN_THRESHOLDS.label_edge_floor
     graph = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(len(verts), len(verts))).tocsr()
     _, _, source = dijkstra(graph, directed=False, indices=np.flatnonzero(~free), min_only=True,
                             return_predecessors=True)
@@ -101,6 +101,19 @@ def with_trunk_other(allowed: np.ndarray) -> np.ndarray:
     may follow."""
     rows = [r for r in range(len(CHAIN_ROLES)) if r not in ARM_ROLES and r != OTHER]
     return np.vstack([allowed, allowed[rows].any(axis=0, keepdims=True)])
+
+
+def _pair_lengths(x: np.ndarray, i: np.ndarray, y: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(E,) |x[i] - y[j]|: the bits of `row_norms(x[i] - y[j])` (each axis's difference squared,
+    summed in axis order), an axis at a time, without the two (E, 3) gathers."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    total = None
+    for k in range(x.shape[1]):
+        d = np.take(np.ascontiguousarray(x[:, k]), i)
+        d -= np.take(np.ascontiguousarray(y[:, k]), j)
+        d *= d
+        total = d if total is None else np.add(total, d, out=total)
+    return np.sqrt(total, out=total)
 
 
 def _nearest_entry(vid: np.ndarray, dist: np.ndarray, nv: int) -> np.ndarray:
