@@ -45,13 +45,16 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
     t /= np.where(ll > 0, ll, 1.0)[:, None]
     np.maximum(t, 0.0, out=t)  # np.clip(t, 0, 1), in two passes half as slow
     np.minimum(t, 1.0, out=t)
-    total = np.zeros_like(t)
-    for k in range(3):
+    total = np.multiply(t, abk[0])  # the first square written in place: 0 + d0 is d0, so the
+    total += ak[0]                   # sum of the three squares in order, without a zeroed array
+    np.subtract(pt[0], total, out=total)
+    total *= total
+    for k in (1, 2):
         np.multiply(t, abk[k], out=tmp)
         tmp += ak[k]
         np.subtract(pt[k], tmp, out=tmp)
         tmp *= tmp
-        total += tmp  # 0 + d0 is d0: the sum of the three squares in order
+        total += tmp
     return np.sqrt(total, out=total)
 
 

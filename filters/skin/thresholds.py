@@ -24,7 +24,7 @@ class SkinThresholds:
     trunk_label_reach: float = 0.25  # a torso section's faces farther than this from its centre are an arm's (T pose); torsos reach <= 0.21
     mislabel_radii: float = 1.5  # a vertex this many radii farther from its allowed bones than from any is mislabelled
     bone_sampling: float = 0.005  # spacing of the points along the bones in the nearest-bone KD-tree
-    gaussian_block: int = 32768  # entries of one (points, bones) block of the distance arrays: ~1000 points x 32 bones, 256 KB arrays that stay in the cache (16384 points a block ran 2x slower; the weights are the same for any size)
+    gaussian_block: int = 131072  # entries of one (points, bones) block of the distance arrays: ~3000 points x 44 bones, 1 MB arrays (32768 entries: makehuman_base skin_vertices 20-21 -> 17-18 ms at 131072, the per-block calls dominate; 8192: 31 ms; makehuman_dense unchanged, 0.41 s; the weights are the same for any size)
     smoothing_iterations: int = 4  # neighbour averaging of the weights over the surface
     smoothing_keep: float = 0.5  # share of a vertex's own weights kept in each iteration
     smoothing_reach: float = 0.08  # an edge longer than this joins nothing in the smoothing: a coarse mesh's long edge spans a body part (riggedfigure, a box figure: median edge 0.074; the organic bodies' 99th percentile <= 0.06; 0.06 cost cesium_man and kenney_zombie agreement, 0.1 riggedfigure's (a) 0.5 points)
