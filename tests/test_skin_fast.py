@@ -116,6 +116,21 @@ def test_pair_lengths_are_the_gathered_norms(n):
     np.testing.assert_array_equal(_pair_lengths(x, i, x, i[::-1]), np.linalg.norm(x[i] - x[i[::-1]], axis=1))
 
 
+def test_bone_tree_samples_are_each_bones_linspace():
+    """The k-d tree's points along the bones: np.linspace per bone as first written, bit for bit."""
+    from lazyrig.skin.gaussian import _bone_tree
+
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(40, 3)) * 0.3
+    b = a + rng.normal(size=(40, 3)) * 10.0 ** rng.integers(-4, 0, size=(40, 1))
+    length = np.linalg.norm(b - a, axis=1)
+    n = np.maximum(2, np.ceil(length / SKIN_THRESHOLDS.bone_sampling).astype(np.int64) + 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
+    idx = np.repeat(np.arange(len(a)), n)
+    want = a[idx] + t[:, None] * (b - a)[idx]
+    np.testing.assert_array_equal(_bone_tree(a, b).data, want)
+
+
 def test_nearest_of_owner_is_reduceat():
     rng = np.random.default_rng(3)
     owner = np.sort(rng.integers(0, 9, size=25))

@@ -146,8 +146,11 @@ def _bone_tree(a: np.ndarray, b: np.ndarray) -> "cKDTree":
 
     length = np.linalg.norm(b - a, axis=1)
     n = np.maximum(2, np.ceil(length / SKIN_THRESHOLDS.bone_sampling).astype(np.int64) + 1)
-    t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
     idx = np.repeat(np.arange(len(a)), n)
+    ends = np.cumsum(n)
+    t = np.arange(int(n.sum())) - np.repeat(ends - n, n)  # np.linspace(0, 1, k) of each bone, at once:
+    t = t * np.repeat(1.0 / (n - 1), n)              # i * (1 / (k - 1)), the last 1.0: its bits
+    t[ends - 1] = 1.0
     return cKDTree(a[idx] + t[:, None] * (b - a)[idx])
 
 

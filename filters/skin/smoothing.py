@@ -101,5 +101,8 @@ def _sparse_positive(joints: np.ndarray, weights: np.ndarray, n_joints: int):
         w = as_sparse(joints, weights, n_joints)
         w.eliminate_zeros()
         return w
-    indptr = np.concatenate([[0], np.cumsum(pos.sum(axis=1))])
+    counts = pos[:, 0].astype(np.int64)
+    for a in range(1, k):  # a column at a time: no per-row reduction
+        counts += pos[:, a]
+    indptr = np.concatenate([[0], np.cumsum(counts)])
     return sparse.csr_matrix((weights[pos].astype(np.float64), j[pos], indptr), shape=(len(j), n_joints))
