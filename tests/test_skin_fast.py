@@ -91,6 +91,23 @@ def test_top_of_exponents_is_top_columns_of_exp(u):
     np.testing.assert_array_equal(got[1], want[1])
 
 
+@pytest.mark.parametrize("u", [5, 6, 38])
+def test_top_of_exponents_given_the_nearest_column(u):
+    """`first`: any column of a row's 0 (the nearest joint; another 0 is a tie) gives the bits
+    of the argmax pass it skips."""
+    rng = np.random.default_rng(u)
+    q = -rng.exponential(20.0, size=(4000, u))
+    first = rng.integers(0, u, size=len(q))
+    q[np.arange(len(q)), first] = -0.0
+    q[::5, 0] = 0.0  # another joint as near: the first is not the argmax's
+    q[::7, : min(u, 3)] = np.where(q[::7, : min(u, 3)] == 0, 0.0, -1.5)  # equal weights in the middle
+    q[::13, 1:] = np.where(q[::13, 1:] == 0, 0.0, -800.0)
+    got = final_weights(*top_of_exponents(q, first=first))
+    want = final_weights(*top_columns(np.exp(q)))
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+
+
 @pytest.mark.parametrize("n", [1, 7, 5000])
 def test_row_sums_and_norms_are_numpys(n):
     rng = np.random.default_rng(n)

@@ -183,7 +183,7 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet) -> tuple[
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
     dmin = dj.min(axis=0)
-    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, nearest).T))
+    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, nearest).T), first=nearest)
     out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.float32)
     k = top.shape[1]

@@ -114,13 +114,15 @@ def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
 
 
-def top_of_exponents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """`top_columns(np.exp(q))` with exp taken on 5 columns a row, not all: each row's
     MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp; a row
     where two of those weights are equal and kept by final_weights (a tie, which argpartition
     may order either way) is done the plain way. exp never reorders, so the other rows' columns
     are top_columns' own, or differ only where final_weights drops an equal weight; each value
-    is the same exp of the same exponent: the same bits."""
+    is the same exp of the same exponent: the same bits. `first` (P,): a column known to hold
+    each row's largest, 0 (the nearest joint's: every other exponent is <= 0), taken without a
+    pass; a row with another 0 (the first on a tie could be that one) has two weights 1: a tie."""
     n, u = q.shape
     if u <= MAX_INFLUENCES:
         return top_columns(np.exp(q))
@@ -129,7 +131,7 @@ def top_of_exponents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     flat, base = rest.reshape(-1), np.arange(n) * u
     cols = np.empty((m, n), dtype=np.int64)
     for i in range(m):
-        cols[i] = rest.argmax(axis=1)
+        cols[i] = first if i == 0 and first is not None else rest.argmax(axis=1)
         flat[base + cols[i]] = -np.inf
     cols = np.ascontiguousarray(cols.T)
     w = np.exp(q.reshape(-1)[base[:, None] + cols])
