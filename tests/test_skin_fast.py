@@ -216,6 +216,13 @@ def test_smoothing_is_the_plain_one():
         want = _plain_smooth(j, weights, step, n_joints, allowed)
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
+    table = rng.random((5, n_joints)) < 0.4  # per label, as skin_prepared_gaussian passes it
+    labels = rng.integers(0, 5, size=n)
+    got = smooth_weights(joints, weights, faces, n_joints, step=step, allowed_by=(table, labels))
+    want = _plain_smooth(joints, weights, step, n_joints, table[labels])
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    assert not np.array_equal(got[0], smooth_weights(joints, weights, faces, n_joints, step=step)[0])
 
 
 @pytest.mark.parametrize("loop", [False, True])

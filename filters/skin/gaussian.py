@@ -249,11 +249,11 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
         labels = labels.copy()
         labels[rows] = ROLE_INDEX["head"]
         joints[rows], weights[rows] = skin_vertices(pts[rows], labels[rows], sigma[rows], jp, parents, joint_roles, refit=False)
-    allowed = with_trunk_other(allowed_joints(parents, joint_roles))[labels]
+    allowed = with_trunk_other(allowed_joints(parents, joint_roles))  # (roles, J): of each label
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
                       lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts))
-    joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed, step=step)
+    joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), step=step, allowed_by=(allowed, labels))
     return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))
 
 

@@ -61,13 +61,15 @@ def _with_own_share(adj, keep: float):
 
 def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n_joints: int,
                    allowed: np.ndarray | None = None, iterations: int = SKIN_THRESHOLDS.smoothing_iterations,
-                   keep: float = SKIN_THRESHOLDS.smoothing_keep, step=None) -> tuple[np.ndarray, np.ndarray]:
+                   keep: float = SKIN_THRESHOLDS.smoothing_keep, step=None,
+                   allowed_by: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Average each vertex's weights with its surface neighbours' a few times, then keep the 4
     largest again: neighbouring vertices that picked different bones (a contour boundary, a
     Gaussian tie) would otherwise fold the surface into creases and spikes when posed.
     `allowed` (V, J) bool limits what a vertex may pick up from its neighbours (a left-leg
     vertex never takes the right leg's joints across the crotch); its own joints stay allowed.
-    `step`: `smoothing_step(faces, len(joints), keep)` when the caller already has it."""
+    `step`: `smoothing_step(faces, len(joints), keep)` when the caller already has it.
+    `allowed_by`: (table (R, J), labels (V,)), `allowed` as table[labels] without making it."""
     n = len(joints)
     if iterations <= 0 or n == 0 or len(faces) == 0:
         return joints, weights
@@ -77,11 +79,29 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     for _ in range(iterations):
         w = (step @ w).tocsr()
     may = None
-    if allowed is not None:  # what it may pick up, and its own joints
+    if allowed_by is not None:
+        may = _may(allowed_by[0], allowed_by[1], joints, weights)
+    elif allowed is not None:  # what it may pick up, and its own joints
         may = np.array(allowed, dtype=bool)
         own = weights > 0
         may[np.repeat(np.arange(n), joints.shape[1])[own.ravel()], joints.astype(np.int64)[own]] = True
     return top_of_csr(w, may)
+
+
+def _may(table: np.ndarray, labels: np.ndarray, joints: np.ndarray, weights: np.ndarray):
+    """(rows, cols) -> whether each entry's row may keep its joint: its label's `table` row
+    allows it, or it is one of the row's own joints (a positive weight); per entry, without
+    the (V, J) table of every row."""
+    flat = np.ascontiguousarray(table, dtype=bool).reshape(-1)
+    labels = np.asarray(labels, dtype=np.int64)
+
+    def may(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        ok = np.take(flat, np.take(labels, rows) * table.shape[1] + cols)
+        for k in range(joints.shape[1]):
+            ok |= (np.take(joints[:, k], rows) == cols) & np.take(weights[:, k] > 0, rows)
+        return ok
+
+    return may
 
 
 def _sparse_positive(joints: np.ndarray, weights: np.ndarray, n_joints: int):

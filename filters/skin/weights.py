@@ -143,9 +143,9 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np
     return top, tw
 
 
-def top_of_csr(w, keep: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+def top_of_csr(w, keep) -> tuple[np.ndarray, np.ndarray]:
     """`top_of_rows` of a csr matrix's entries (no duplicates, all positive) where `keep`
-    (V, J) bool allows them (all when None): its columns sorted within rows, each row's 4
+    (V, J) bool allows them (all when None; or keep(rows, cols) -> bool per entry): its columns sorted within rows, each row's 4
     largest are taken by argmax passes (the first, so the lowest joint, on a tie): the
     order top_of_rows' sort gives, without sorting every entry by three keys."""
     n = w.shape[0]
@@ -155,7 +155,9 @@ def top_of_csr(w, keep: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     counts = np.diff(w.indptr)
     rows = np.repeat(np.arange(n), counts)
     cols, vals = w.indices.astype(np.int64), w.data
-    if keep is not None:  # flat indices: a 1-d gather, far faster than keep[rows, cols]
+    if callable(keep):  # (rows, cols) -> bool per entry
+        vals = np.where(keep(rows, cols), vals, -np.inf)
+    elif keep is not None:  # flat indices: a 1-d gather, far faster than keep[rows, cols]
         vals = np.where(np.take(keep.reshape(-1), rows * keep.shape[1] + cols), vals, -np.inf)
     width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
     at = np.arange(len(rows)) + np.repeat(np.arange(n) * width - w.indptr[:-1], counts)  # row * width + slot
