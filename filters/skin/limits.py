@@ -54,7 +54,8 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     # arm, the hand) are not labelled torso, or the hand would follow the chest (a head's
     # sections are left alone: a chibi head is wider than any torso)
     keep = ~((roles_c[cid] == ROLE_INDEX["spine"]) & (dist > SKIN_THRESHOLDS.trunk_label_reach))
-    vid, cid, dist = vid[keep], cid[keep], dist[keep]
+    if not keep.all():  # (most bodies keep every entry: no copies)
+        vid, cid, dist = vid[keep], cid[keep], dist[keep]
     winner = _nearest_entry(vid, dist, nv)  # per vertex, its nearest contour's entry (the first of ties)
     touched = np.flatnonzero(winner < len(vid))
     labels[touched] = roles_c[cid[winner[touched]]]
