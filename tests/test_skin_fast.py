@@ -91,6 +91,23 @@ def test_top_of_exponents_is_top_columns_of_exp(u):
     np.testing.assert_array_equal(got[1], want[1])
 
 
+@pytest.mark.parametrize("u", [5, 6, 38])
+def test_top_of_exponents_given_the_nearest_column(u):
+    """`first`: any column of a row's 0 (the nearest joint; another 0 is a tie) gives the bits
+    of the argmax pass it skips."""
+    rng = np.random.default_rng(u)
+    q = -rng.exponential(20.0, size=(4000, u))
+    first = rng.integers(0, u, size=len(q))
+    q[np.arange(len(q)), first] = -0.0
+    q[::5, 0] = 0.0  # another joint as near: the first is not the argmax's
+    q[::7, : min(u, 3)] = np.where(q[::7, : min(u, 3)] == 0, 0.0, -1.5)  # equal weights in the middle
+    q[::13, 1:] = np.where(q[::13, 1:] == 0, 0.0, -800.0)
+    got = final_weights(*top_of_exponents(q, first=first))
+    want = final_weights(*top_columns(np.exp(q)))
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+
+
 @pytest.mark.parametrize("n", [1, 7, 5000])
 def test_row_sums_and_norms_are_numpys(n):
     rng = np.random.default_rng(n)
@@ -101,6 +118,34 @@ def test_row_sums_and_norms_are_numpys(n):
     j = rng.integers(0, 40, size=(n, 4))
     for got, want in zip(final_weights(j, w), _plain_final_weights(j, w)):
         np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("n", [1, 9, 20000])
+def test_pair_lengths_are_the_gathered_norms(n):
+    """vertex_labels' and trunk_other's lengths an axis at a time: the bits of the (E, 3) gathers' norms."""
+    from lazyrig.skin.limits import _pair_lengths
+
+    rng = np.random.default_rng(n)
+    x = rng.normal(size=(300, 3)) * 10.0 ** rng.integers(-4, 2, size=(300, 3))
+    y = rng.normal(size=(40, 3))
+    i, j = rng.integers(0, 300, size=n), rng.integers(0, 40, size=n)
+    np.testing.assert_array_equal(_pair_lengths(x, i, y, j), np.linalg.norm(x[i] - y[j], axis=1))
+    np.testing.assert_array_equal(_pair_lengths(x, i, x, i[::-1]), np.linalg.norm(x[i] - x[i[::-1]], axis=1))
+
+
+def test_bone_tree_samples_are_each_bones_linspace():
+    """The k-d tree's points along the bones: np.linspace per bone as first written, bit for bit."""
+    from lazyrig.skin.gaussian import _bone_tree
+
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(40, 3)) * 0.3
+    b = a + rng.normal(size=(40, 3)) * 10.0 ** rng.integers(-4, 0, size=(40, 1))
+    length = np.linalg.norm(b - a, axis=1)
+    n = np.maximum(2, np.ceil(length / SKIN_THRESHOLDS.bone_sampling).astype(np.int64) + 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
+    idx = np.repeat(np.arange(len(a)), n)
+    want = a[idx] + t[:, None] * (b - a)[idx]
+    np.testing.assert_array_equal(_bone_tree(a, b).data, want)
 
 
 def test_nearest_of_owner_is_reduceat():
@@ -171,6 +216,13 @@ def test_smoothing_is_the_plain_one():
         want = _plain_smooth(j, weights, step, n_joints, allowed)
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
+    table = rng.random((5, n_joints)) < 0.4  # per label, as skin_prepared_gaussian passes it
+    labels = rng.integers(0, 5, size=n)
+    got = smooth_weights(joints, weights, faces, n_joints, step=step, allowed_by=(table, labels))
+    want = _plain_smooth(joints, weights, step, n_joints, table[labels])
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    assert not np.array_equal(got[0], smooth_weights(joints, weights, faces, n_joints, step=step)[0])
 
 
 @pytest.mark.parametrize("loop", [False, True])

@@ -45,13 +45,16 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
     t /= np.where(ll > 0, ll, 1.0)[:, None]
     np.maximum(t, 0.0, out=t)  # np.clip(t, 0, 1), in two passes half as slow
     np.minimum(t, 1.0, out=t)
-    total = np.zeros_like(t)
-    for k in range(3):
+    total = np.multiply(t, abk[0])  # the first square written in place: 0 + d0 is d0, so the
+    total += ak[0]                   # sum of the three squares in order, without a zeroed array
+    np.subtract(pt[0], total, out=total)
+    total *= total
+    for k in (1, 2):
         np.multiply(t, abk[k], out=tmp)
         tmp += ak[k]
         np.subtract(pt[k], tmp, out=tmp)
         tmp *= tmp
-        total += tmp  # 0 + d0 is d0: the sum of the three squares in order
+        total += tmp
     return np.sqrt(total, out=total)
 
 
@@ -143,8 +146,11 @@ def _bone_tree(a: np.ndarray, b: np.ndarray) -> "cKDTree":
 
     length = np.linalg.norm(b - a, axis=1)
     n = np.maximum(2, np.ceil(length / SKIN_THRESHOLDS.bone_sampling).astype(np.int64) + 1)
-    t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
     idx = np.repeat(np.arange(len(a)), n)
+    ends = np.cumsum(n)
+    t = np.arange(int(n.sum())) - np.repeat(ends - n, n)  # np.linspace(0, 1, k) of each bone, at once:
+    t = t * np.repeat(1.0 / (n - 1), n)              # i * (1 / (k - 1)), the last 1.0: its bits
+    t[ends - 1] = 1.0
     return cKDTree(a[idx] + t[:, None] * (b - a)[idx])
 
 
@@ -177,7 +183,7 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet) -> tuple[
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
     dmin = dj.min(axis=0)
-    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, nearest).T))
+    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, nearest).T), first=nearest)
     out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.float32)
     k = top.shape[1]
@@ -243,11 +249,11 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
         labels = labels.copy()
         labels[rows] = ROLE_INDEX["head"]
         joints[rows], weights[rows] = skin_vertices(pts[rows], labels[rows], sigma[rows], jp, parents, joint_roles, refit=False)
-    allowed = with_trunk_other(allowed_joints(parents, joint_roles))[labels]
+    allowed = with_trunk_other(allowed_joints(parents, joint_roles))  # (roles, J): of each label
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
                       lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts))
-    joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), allowed, step=step)
+    joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), step=step, allowed_by=(allowed, labels))
     return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))
 
 

@@ -114,13 +114,15 @@ def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
 
 
-def top_of_exponents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """`top_columns(np.exp(q))` with exp taken on 5 columns a row, not all: each row's
     MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp; a row
     where two of those weights are equal and kept by final_weights (a tie, which argpartition
     may order either way) is done the plain way. exp never reorders, so the other rows' columns
     are top_columns' own, or differ only where final_weights drops an equal weight; each value
-    is the same exp of the same exponent: the same bits."""
+    is the same exp of the same exponent: the same bits. `first` (P,): a column known to hold
+    each row's largest, 0 (the nearest joint's: every other exponent is <= 0), taken without a
+    pass; a row with another 0 (the first on a tie could be that one) has two weights 1: a tie."""
     n, u = q.shape
     if u <= MAX_INFLUENCES:
         return top_columns(np.exp(q))
@@ -129,7 +131,7 @@ def top_of_exponents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     flat, base = rest.reshape(-1), np.arange(n) * u
     cols = np.empty((m, n), dtype=np.int64)
     for i in range(m):
-        cols[i] = rest.argmax(axis=1)
+        cols[i] = first if i == 0 and first is not None else rest.argmax(axis=1)
         flat[base + cols[i]] = -np.inf
     cols = np.ascontiguousarray(cols.T)
     w = np.exp(q.reshape(-1)[base[:, None] + cols])
@@ -141,9 +143,9 @@ def top_of_exponents(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return top, tw
 
 
-def top_of_csr(w, keep: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+def top_of_csr(w, keep) -> tuple[np.ndarray, np.ndarray]:
     """`top_of_rows` of a csr matrix's entries (no duplicates, all positive) where `keep`
-    (V, J) bool allows them (all when None): its columns sorted within rows, each row's 4
+    (V, J) bool allows them (all when None; or keep(rows, cols) -> bool per entry): its columns sorted within rows, each row's 4
     largest are taken by argmax passes (the first, so the lowest joint, on a tie): the
     order top_of_rows' sort gives, without sorting every entry by three keys."""
     n = w.shape[0]
@@ -153,7 +155,9 @@ def top_of_csr(w, keep: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     counts = np.diff(w.indptr)
     rows = np.repeat(np.arange(n), counts)
     cols, vals = w.indices.astype(np.int64), w.data
-    if keep is not None:  # flat indices: a 1-d gather, far faster than keep[rows, cols]
+    if callable(keep):  # (rows, cols) -> bool per entry
+        vals = np.where(keep(rows, cols), vals, -np.inf)
+    elif keep is not None:  # flat indices: a 1-d gather, far faster than keep[rows, cols]
         vals = np.where(np.take(keep.reshape(-1), rows * keep.shape[1] + cols), vals, -np.inf)
     width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
     at = np.arange(len(rows)) + np.repeat(np.arange(n) * width - w.indptr[:-1], counts)  # row * width + slot
