@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
+from lazyrig.mesh.vec import percentile, unique
 from lazyrig.rotations import quat_to_matrix
 
 
@@ -25,8 +26,8 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     if len(on_legs) == 0:
         on_legs = np.arange(len(vertices))
     half = th.floor_vertices // 2
-    keep = np.union1d(on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])
-    frames = np.unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
+    keep = unique(np.concatenate((on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])))
+    frames = unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
     used, slot = np.unique(joints[keep], return_inverse=True)  # the few joints these points hang on
     slot = slot.reshape(-1, joints.shape[1])
     world_r, world_p = skinned_world(quats[frames], trans[frames], parents, only=used)
@@ -36,7 +37,7 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     by_joint += offset[:, :, None]
     k = np.arange(len(keep))[:, None]
     lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
-    return float(height.min() - np.percentile(lowest, th.floor_percentile))
+    return float(height.min() - percentile(lowest, th.floor_percentile))
 
 
 def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray,

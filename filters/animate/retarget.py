@@ -31,6 +31,7 @@ import numpy as np
 from lazyrig.animate.floor import floor_gap, skinned_world  # skinned_world: imported from here by bench_stretch and tests
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
+from lazyrig.mesh.vec import percentile
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
@@ -260,7 +261,7 @@ def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -
     world = motion_world_positions(motion)
     track = world[:, fork].copy()
     lowest = [(world[s : s + FK_CHUNK] @ up).min(axis=1) for s in range(0, motion.n_frames, FK_CHUNK)]  # as blocks
-    floor = float(np.percentile(np.concatenate(lowest), ANIMATE_THRESHOLDS.floor_percentile))
+    floor = percentile(np.concatenate(lowest), ANIMATE_THRESHOLDS.floor_percentile)
     t0 = track[0]
     ref = t0 - (t0 @ up) * up + (floor + stand_height) * up
     return track, ref

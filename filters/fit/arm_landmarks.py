@@ -10,6 +10,7 @@ from lazyrig.fit.landmark import Landmark
 from lazyrig.fit.polyline import (arc_lengths, bend_angles, first_contour, narrowest, point_at_arc, rod_end,
                                    rod_radius, smooth)
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
+from lazyrig.mesh.vec import median
 
 
 def _rigid_tube(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, j: int, th: FitThresholds):
@@ -19,7 +20,7 @@ def _rigid_tube(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, j: int, th:
     win = np.flatnonzero((arc >= arc[j]) & (arc <= arc[j] + length))
     if len(win) < 4 or arc[win[-1]] - arc[j] < th.piece_min_cover * length or (rad[win] <= 0).any():
         return None
-    med = float(np.median(rad[win]))
+    med = float(median(rad[win]))
     straight = win[arc[win] <= arc[j] + th.piece_min_cover * length]
     if (rad[win].max() - rad[win].min()) > th.forearm_piece_spread * med or bends[straight].max() > np.radians(th.piece_max_bend_deg):
         return None

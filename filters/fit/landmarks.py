@@ -50,6 +50,7 @@ from lazyrig.fit.leg_landmarks import crotch_apex, hidden_crotch, hip_landmark, 
 from lazyrig.fit.mirror_landmarks import mirror_landmarks
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import prepared_inside_tester
+from lazyrig.mesh.vec import median
 from lazyrig.model.prepared import CHAIN_ROLES, PreparedMesh
 
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
@@ -111,7 +112,7 @@ def _neck_from_contours(chains: dict, radii: dict, hips: np.ndarray, th: FitThre
     # across the body: the mean contour centre around that height (a zigzagging axial chain
     # through a stylised head and collar must not pull it off-axis)
     near = upper[np.abs(poly[upper, 1] - neck[1]) <= th.neck_axis_band]
-    neck[[0, 2]] = np.median(poly[near][:, [0, 2]], axis=0)
+    neck[[0, 2]] = median(poly[near][:, [0, 2]], axis=0)
     return neck
 
 

@@ -10,6 +10,7 @@ from lazyrig.fit.landmark import Landmark
 from lazyrig.fit.polyline import arc_lengths, first_contour, point_at_arc, rod_end, rod_radius
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import InsideTester
+from lazyrig.mesh.vec import median
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,7 +52,7 @@ def _thigh_top(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, hips_x: float,
     if i0 is not None and rod_radius(rad, arc, th) is None:  # a thigh that is a thin rod tops at the rod's start
         leg_r = rad[(rad > 0) & (arc >= arc[i0]) & (arc <= s_turn + 1e-9)]
         if len(leg_r):
-            wide = np.flatnonzero((rad >= th.thigh_top_radius * float(np.median(leg_r))) & (arc >= arc[i0]))
+            wide = np.flatnonzero((rad >= th.thigh_top_radius * float(median(leg_r))) & (arc >= arc[i0]))
             if len(wide):
                 i0 = int(wide[0])
     return i0
@@ -98,7 +99,7 @@ def on_shin_axis(leg: np.ndarray, rad: np.ndarray, contour_pts: np.ndarray, a_id
     rise = leg[contour_pts, 1] - y
     shin = contour_pts[(rise > th.shin_axis_skip) & (rise <= th.shin_axis_skip + th.shin_axis_reach)]
     if len(shin):
-        shin = shin[np.abs(rad[shin] / np.median(rad[shin]) - 1.0) <= th.shin_axis_spread]
+        shin = shin[np.abs(rad[shin] / median(rad[shin]) - 1.0) <= th.shin_axis_spread]
     point = leg[a_idx].copy()
     if len(shin) >= 3:
         slope, icpt = np.polyfit(leg[shin, 1], leg[shin, 2], 1)
@@ -221,7 +222,7 @@ def hidden_crotch(anatomy, pts: dict, chains: dict, radii: dict, crotch: float,
         return None
     ok = rad > 0
     joined = float(np.interp(crotch + th.hem_probe, spine[ok, 1], rad[ok]))
-    leg_r = float(np.median(np.concatenate(legs)))
+    leg_r = float(median(np.concatenate(legs)))
     h = anatomy.pose @ anatomy.semantics.up
     h = h - h.min()
     k = anatomy.keys

@@ -31,6 +31,7 @@ from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
 from lazyrig.fit.polyline import arc_lengths, nearest_on_polyline_many
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import InsideTester, prepared_inside_tester
+from lazyrig.mesh.vec import unique
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
@@ -92,7 +93,7 @@ def seed_candidates(prepared: PreparedMesh, anatomy: MotionAnatomy) -> np.ndarra
     skel = prepared.skeleton
     csem = skel.semantics
     out = np.full(len(anatomy.roles), -1, dtype=np.int64)
-    for role_idx in np.unique(anatomy.roles):
+    for role_idx in unique(anatomy.roles):
         chain = skel.chain(CHAIN_ROLES[role_idx])
         if chain is None or len(chain.candidate_ids) == 0:
             continue
@@ -104,7 +105,7 @@ def seed_candidates(prepared: PreparedMesh, anatomy: MotionAnatomy) -> np.ndarra
         else:
             arc = arc_lengths(skel.positions[ids])
             dist, side = arc / max(arc[-1], 1e-12), np.full(len(ids), chain.side)
-        for orient in np.unique(msem.orientation[joints]):
+        for orient in unique(msem.orientation[joints]):
             sel = joints[msem.orientation[joints] == orient]
             pool = np.flatnonzero(side == orient)
             if len(pool) == 0:

@@ -91,7 +91,7 @@ def _legs(t: JointTree, feet: dict, h: np.ndarray, size: float, th: FitThreshold
     in_leg = np.zeros(len(t.parents), dtype=bool)
     for s in leg_sub.values():
         in_leg[s] = True
-    if np.intersect1d(leg_sub["l"], leg_sub["r"]).size:
+    if set(leg_sub["l"].tolist()) & set(leg_sub["r"].tolist()):  # not np.intersect1d: it imports numpy.ma
         raise ValueError("the two legs share joints")
     return fork, leg_sub, in_leg
 

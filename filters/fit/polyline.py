@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
+from lazyrig.mesh.vec import median, percentile
 
 
 def arc_lengths(poly: np.ndarray) -> np.ndarray:
@@ -80,8 +81,8 @@ def narrowest(radius: np.ndarray, arc: np.ndarray, s_lo: float, s_hi: float,
         return 0.5 * (s_lo + s_hi), th.c_narrow_min
     r = smooth(radius)[sel]
     i = int(np.argmin(r))
-    ref = np.percentile(r, th.narrow_ref_percentile)
-    drop = (ref - r[i]) / max(np.percentile(r, th.narrow_ref_percentile), 1e-9)
+    ref = percentile(r, th.narrow_ref_percentile)
+    drop = (ref - r[i]) / max(percentile(r, th.narrow_ref_percentile), 1e-9)
     return float(arc[sel][i]), float(np.clip(th.c_narrow_base + 2.0 * drop, th.c_narrow_min, th.c_narrow_max))
 
 
@@ -108,8 +109,8 @@ def rod_radius(rad: np.ndarray, arc: np.ndarray, thresholds: FitThresholds = FIT
     if not has.any():
         return None
     i0 = first_contour(rad)
-    rod = float(np.median(rad[has & (arc >= arc[i0]) & (arc <= arc[i0] + th.rod_reach)]))
-    return rod if rod < th.rod_ratio * float(np.median(rad[has])) else None
+    rod = float(median(rad[has & (arc >= arc[i0]) & (arc <= arc[i0] + th.rod_reach)]))
+    return rod if rod < th.rod_ratio * float(median(rad[has])) else None
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """Small-array versions of numpy helpers the per-cut loops call thousands of times, giving
 the same bits with less call overhead: row norms (np.linalg.norm(x, axis=-1)), vector norms
-(np.linalg.norm(x) of a 1-D x) and medians (np.median of a few values, or of rows); and the
-per-face centres and areas of a mesh, as v[f].mean(axis=1) and
+(np.linalg.norm(x) of a 1-D x), medians (np.median of a few values, or of rows), percentiles
+and sorted uniques (np.percentile, np.unique: these import numpy.ma, ~15 ms of a cached command);
+and the per-face centres and areas of a mesh, as v[f].mean(axis=1) and
 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1) compute them."""
 from __future__ import annotations
 
@@ -45,8 +46,47 @@ def median(values, axis: int | None = None):
     """np.median of a short 1-D sequence (a float), or of an array along axis 0 (per column)."""
     a = np.sort(np.asarray(values, dtype=np.float64), axis=0 if axis == 0 else None)
     n = a.shape[0]
+    if n == 0:  # numpy's mean of an empty slice (it warns)
+        return np.full(a.shape[1:], np.nan) if axis == 0 else math.nan
     mid = a[n // 2] if n % 2 else (a[n // 2 - 1] + a[n // 2]) / 2.0
+    mid = np.where(np.isnan(a[-1]), np.nan, mid + 0.0)  # as numpy: NaN (sorted last) gives NaN; its mean, -0.0 as 0.0
     return mid if axis == 0 else float(mid)
+
+
+def percentile(values, q: float) -> float:
+    """np.percentile(values, q) (method linear) of a 1-D float sequence by numpy's own steps."""
+    a = np.sort(np.asarray(values, dtype=np.float64).ravel())
+    n = a.shape[0]
+    at = (n - 1) * (q / 100)
+    if np.isnan(a[-1]):  # numpy: a NaN anywhere (sorted last) gives NaN
+        return float(a[-1])
+    lo = math.floor(at)
+    hi = lo + 1
+    if at >= n - 1:  # numpy takes the last value for both ends, its floor index -1 in the weight
+        lo = hi = -1
+    t = at - lo
+    d = a[hi] - a[lo]
+    return float(a[hi] - d * (1 - t) if t >= 0.5 else a[lo] + d * t)
+
+
+def unique(values) -> np.ndarray:
+    """np.unique(values) (sorted, flattened) by numpy's sorting steps, NaNs kept as one."""
+    a = np.sort(np.asarray(values).ravel())
+    keep = np.empty(a.shape, dtype=bool)
+    keep[:1] = True
+    end = len(a)
+    if end and a.dtype.kind in "fc" and np.isnan(a[-1]):  # numpy: equal_nan, the first NaN stays
+        end = int(np.searchsorted(np.isnan(a), True)) if a.dtype.kind == "c" else int(np.searchsorted(a, a[-1]))
+        keep[end:] = False
+        keep[end] = True
+    keep[1:end] = a[1:end] != a[: end - 1] if end > 0 else keep[1:end]
+    return a[keep]
+
+
+def setdiff(values, remove) -> np.ndarray:
+    """np.setdiff1d(values, remove) by numpy's steps: the sorted uniques of values not in remove."""
+    kept = unique(values)
+    return kept[np.isin(kept, unique(remove), assume_unique=True, invert=True)]
 
 
 def average(a, weights, axis: int | None = None):

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.memo import remembered
+from lazyrig.mesh.vec import setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
@@ -80,7 +81,7 @@ def skin_vertices(
     allow_s = allow[:, order]
     every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)))
     bone_tree = functools.cache(lambda: _bone_tree(a_s, b_s))  # the same tree for every label: built once
-    for label in np.unique(labels):  # each label only measures the bones it may follow
+    for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
         bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label])) if allow_s[label].any() else every
         block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
@@ -133,7 +134,7 @@ def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
     handle = (parents[owner] < 0) & (joint_positions[owner, 1] < SKIN_THRESHOLDS.floor_root)
     if handle.all():
         handle[:] = False
-    leaves = np.setdiff1d(child[~handle], parents)  # an IK target on the handle stays without a bone
+    leaves = setdiff(child[~handle], parents)  # an IK target on the handle stays without a bone
     child, owner = child[~handle], owner[~handle]
     tip = joint_positions[leaves] + SKIN_THRESHOLDS.leaf_bone * (joint_positions[leaves] - joint_positions[parents[leaves]])
     return (np.concatenate([child, leaves]), np.concatenate([owner, leaves]),
