@@ -174,7 +174,8 @@ def test_bad_outputs_are_rejected_before_any_work(sample, capsys):
 
 def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
     """Fast start: a rig whose mesh is already prepared (and whose motion and skin are cached)
-    never loads pymeshlab, scipy or pygltflib (nor the batch's dask), nor the package's own
+    never loads pymeshlab, scipy, pygltflib or numpy.ma (~15 ms: np.median, np.percentile and
+    np.unique load it; lazyrig.mesh.vec has their bits) (nor the batch's dask), nor the package's own
     preparation, skinning and FBX modules (test_house.LAZY_MODULES and what they import), and
     `lazyrig --help` loads no numpy; both checked in a fresh interpreter."""
     import subprocess
@@ -186,7 +187,7 @@ def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
     cache = tmp_path / "cache"
     first = [str(paths["mesh"]), str(paths["motion"]), "--cache-dir", str(cache)]
     assert _rig([*first, "-o", tmp_path / "first.glb"]) == 0
-    unused = ("pymeshlab", "distributed", "dask", "scipy", "pygltflib", *LAZY_MODULES, "lazyrig.mesh.march",
+    unused = ("pymeshlab", "distributed", "dask", "scipy", "pygltflib", "numpy.ma", *LAZY_MODULES, "lazyrig.mesh.march",
               "lazyrig.mesh.assembly", "lazyrig.mesh.contours", "lazyrig.skin.rigid", "lazyrig.skin.smoothing")
     probe = ("import sys\nfrom lazyrig.cli.main import main\n"
              f"code = main(['rig', *{first!r}, '-o', {str(tmp_path / 'again.glb')!r}])\n"

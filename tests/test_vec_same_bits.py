@@ -21,7 +21,8 @@ def _same(a, b) -> bool:
 def _cases(seed: int, count: int, mixed_zeros: bool = True):
     """Random 1-D float samples: normals, rounded normals (ties, -0.0), specials (inf, NaN, repeats).
     Without mixed_zeros, none holds both -0.0 and 0.0: numpy's partition may order them otherwise
-    than a sort, so a median or percentile landing on them may differ in sign there only."""
+    than a sort, so a percentile landing on them may differ in sign there only (a median may not:
+    numpy's mean, and vec.median, turn -0.0 into 0.0)."""
     rng = np.random.default_rng(seed)
     for k in range(count):
         n = int(rng.integers(1, 40))
@@ -58,7 +59,7 @@ def test_percentile_past_the_end_is_numpys_lerp():
 def test_median_matches_numpy_bit_for_bit():
     """Median of a 1-D sample (NaN gives NaN, -0.0 gives 0.0, empty gives NaN) and per column of rows."""
     rng = np.random.default_rng(2)
-    for x in _cases(2, 6000, mixed_zeros=False):
+    for x in _cases(2, 6000):
         with np.errstate(invalid="ignore"):
             assert _same(median(x), np.median(x)), x
     for n in range(1, 30):
@@ -67,6 +68,9 @@ def test_median_matches_numpy_bit_for_bit():
         rows[:, 0] = -0.0
         assert median(rows, axis=0).tobytes() == np.median(rows, axis=0).tobytes()
     assert _same(median([-0.0, 1.0, -1.0]), 0.0) and _same(median([-0.0, -0.0]), 0.0)
+    for _ in range(3000):  # signed zeros in any order: the sort and numpy's partition agree after all
+        x = rng.choice([0.0, -0.0, 1.0, -1.0], int(rng.integers(1, 30)))
+        assert _same(median(x), np.median(x)), x
     assert np.isnan(median([])) and np.isnan(median(np.zeros((0, 3)), axis=0)).all()
 
 

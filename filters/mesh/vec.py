@@ -43,7 +43,8 @@ def norm(x: np.ndarray) -> float:
 
 
 def median(values, axis: int | None = None):
-    """np.median of a short 1-D sequence (a float), or of an array along axis 0 (per column)."""
+    """np.median of a short 1-D sequence (a float), or of an array along axis 0 (per column), its
+    bits even with signed zeros (numpy's mean gives 0.0 for -0.0) and NaN for NaN or no values."""
     a = np.sort(np.asarray(values, dtype=np.float64), axis=0 if axis == 0 else None)
     n = a.shape[0]
     if n == 0:  # numpy's mean of an empty slice (it warns)
