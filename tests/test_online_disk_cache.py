@@ -46,13 +46,13 @@ def test_a_hit_gives_the_bytes_of_a_miss(sample, tmp_path):
     cache = tmp_path / "cache"
     first = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
     kinds = ("motion_cache", "skin_cache", "surface_cache", "inside_cache")
-    assert tuple(first["timings"][k] for k in kinds) == ("miss",) * 4
-    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "surface", "inside")] == [1, 1, 1, 1]
+    assert tuple(first["timings"][k] for k in kinds) == ("miss",) * 4 and first["timings"]["skin_mesh_cache"] == "miss"
+    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "skinmesh", "surface", "inside")] == [1] * 5
     forget()  # a fresh process: nothing kept in memory
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
     assert tuple(again["timings"][k] for k in kinds) == ("hit",) * 4
     off = _rig(tmp_path / "c", paths["mesh"], paths["motion"], tmp_path / "unused", "--no-cache")
-    assert tuple(off["timings"][k] for k in kinds) == ("off",) * 4
+    assert tuple(off["timings"][k] for k in kinds + ("skin_mesh_cache",)) == ("off",) * 5
     assert not (tmp_path / "unused").exists(), "--no-cache writes no cache"
     assert first["bytes"] == again["bytes"] == off["bytes"]
 
@@ -128,7 +128,7 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
     d, paths = sample
     cache = tmp_path / "cache"
     good = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    for entry in _entries(cache, "motion") + _entries(cache, "skin") + _entries(cache, "surface") + _entries(cache, "inside"):
+    for entry in [e for kind in ("motion", "skin", "skinmesh", "surface", "inside") for e in _entries(cache, kind)]:
         if damage == "truncate":
             entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])
         elif damage == "garbage":
@@ -137,10 +137,15 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
             online_cache.save_entry(entry, "other", "x", {"a": np.zeros(3)}, {})
     forget()
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
-    assert tuple(again["timings"][k] for k in ("motion_cache", "skin_cache", "surface_cache", "inside_cache")) == ("miss",) * 4
+    kinds = ("motion_cache", "skin_cache", "skin_mesh_cache", "surface_cache", "inside_cache")
+    assert tuple(again["timings"][k] for k in kinds) == ("miss",) * 5
     assert again["bytes"] == good["bytes"]
     forget()
     assert _rig(tmp_path / "c", paths["mesh"], paths["motion"], cache)["timings"]["skin_cache"] == "hit", "rewritten"
+    for entry in _entries(cache, "skin"):
+        entry.unlink()
+    forget()
+    assert _rig(tmp_path / "d", paths["mesh"], paths["motion"], cache)["timings"]["skin_mesh_cache"] == "hit", "rewritten"
 
 
 def test_a_hit_brings_the_motions_analysis(sample, tmp_path):

@@ -11,6 +11,8 @@ skinning and re-reading the user's mesh; each result depends only on bytes known
   skin-KEY.arrays     the skin weights, keyed by the prepared mesh (its source's sha256 and face
                       budget: the mesh cache's key), the fitted skeleton's exact positions,
                       parents and roles, and the skinning method
+  skinmesh-KEY.arrays what the skin makes from the prepared mesh alone (labels, widths, shells:
+                      `pipeline.skin_mesh_cache`), for a skeleton no skin entry holds
   inside-KEY.arrays   the inside test's triangle bins of the prepared mesh's working surface
                       (`lazyrig.mesh.inside`), keyed by the prepared mesh and the grid's size
   surface-KEY.arrays  the user's mesh as re-read for export, its map onto the welded vertices and
@@ -158,6 +160,11 @@ def _aligned(n: int) -> int:
     return -(-n // ENTRY_ALIGN) * ENTRY_ALIGN
 
 
+def entry_digest(fields: dict) -> str:
+    """The check an entry of `fields` holds (its key's own digest: `load_entry`'s `check`)."""
+    return _digest([json.dumps(fields, sort_keys=True).encode()])
+
+
 def _digest(parts: list[bytes]) -> str:
     """sha256 hex of byte strings, each length-prefixed (no two splits of the bytes collide)."""
     h = hashlib.sha256()
@@ -251,9 +258,10 @@ def cached_motion(path, amc=None, strict: bool = False, cache_dir=None) -> tuple
 # ---- the skin weights ------------------------------------------------------------------------
 
 
-def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None) -> tuple[SkinWeights, str]:
+def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None, make=None) -> tuple[SkinWeights, str]:
     """skin_prepared through the cache: (the weights, "hit" or "miss"), keyed by the prepared
-    mesh and the fitted skeleton (`lazyrig.skin.attach.skeleton_key`) and the method."""
+    mesh and the fitted skeleton (`lazyrig.skin.attach.skeleton_key`) and the method. `make()`:
+    the weights on a miss (default: skin_prepared; `pipeline.skin_mesh_cache` caches its pieces)."""
     key = skeleton_key(fit.positions, fit.parents, fit.roles, method)
     skeleton = [repr(part[0]).encode() + part[1] if isinstance(part, tuple) else str(part).encode() for part in key]
     fields = {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
@@ -270,7 +278,7 @@ def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None) ->
             skin = None
         if skin is not None and len(skin.joints) == fields["vertices"] == len(skin.weights) == len(skin.labels):
             return skin, "hit"
-    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=method)
+    skin = make() if make is not None else skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=method)
     save_entry(entry, "skin", check, {"joints": skin.joints, "weights": skin.weights, "labels": skin.labels},
                {"method": skin.method})
     return skin, "miss"

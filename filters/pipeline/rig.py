@@ -27,6 +27,7 @@ from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
+from lazyrig.pipeline.skin_mesh_cache import skin_through_mesh_cache
 from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
 from lazyrig.pipeline.online_cache import (cached_motion, cached_skin, motion_anatomy, save_export_surface,
                                           save_inside_tester, seed_export_surface, seed_inside_tester)
@@ -122,16 +123,28 @@ def prepare_body(mesh_path: str, face_budget: int, cache_dir: str | None, use_ca
 def bound_after_run(timings: dict, cache_dir: str | None, limit: int | None, started: float) -> None:
     """After a run that wrote a cache entry (a miss), the cache folder brought under `limit`
     bytes, the least recently used entries first, none this run used or wrote."""
-    if any(timings.get(k) == "miss" for k in ("mesh_cache", "motion_cache", "skin_cache", "surface_cache", "inside_cache")):
+    if any(timings.get(k) == "miss" for k in ("mesh_cache", "motion_cache", "skin_cache", "skin_mesh_cache", "surface_cache",
+                                          "inside_cache")):
         bound_cache(cache_folder(cache_dir), limit, keep_since=started - MTIME_SLACK_S)
 
 
 def skin_weights(prepared: PreparedMesh, fit: SkeletonFit, method: str, face_budget: int, cache_dir: str | None,
-                 use_cache: bool) -> tuple[SkinWeights, str]:
-    """ATTACH, through the skin cache when `use_cache`: (weights, "hit", "miss" or "off")."""
-    if use_cache:
-        return cached_skin(prepared, fit, method, face_budget, cache_dir)
-    return skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=method), "off"
+                 use_cache: bool, timings: dict) -> SkinWeights:
+    """ATTACH, through the skin cache and, on its miss, the skin's mesh-only pieces through
+    theirs when `use_cache` (timings' "skin_cache": hit, miss or off; "skin_mesh_cache": hit,
+    miss, off or unused: the weights were cached, or the method or the process needs none)."""
+    if not use_cache:
+        timings["skin_cache"] = timings["skin_mesh_cache"] = "off"
+        return skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=method)
+    state = ["unused"]
+
+    def make() -> SkinWeights:
+        skin, state[0] = skin_through_mesh_cache(prepared, fit, method, face_budget, cache_dir)
+        return skin
+
+    skin, timings["skin_cache"] = cached_skin(prepared, fit, method, face_budget, cache_dir, make=make)
+    timings["skin_mesh_cache"] = state[0]
+    return skin
 
 
 def rig_surface(prepared: PreparedMesh, loaded, fit: SkeletonFit, skin: SkinWeights, up, unit_m, face_budget: int,
@@ -228,7 +241,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     timings = preparation_timings(prepared, use_cache, t1 - t0, t2 - t1)
     fit = fit_through_cache(prepared, motions, match, face_budget, cache_dir, use_cache, timings)
     t3 = time.perf_counter()
-    skin, timings["skin_cache"] = skin_weights(prepared, fit, skin_method, face_budget, cache_dir, use_cache)
+    skin = skin_weights(prepared, fit, skin_method, face_budget, cache_dir, use_cache, timings)
     timings["motion_cache"] = motions.cache
     t4 = time.perf_counter()
     rigged = rig_surface(prepared, motions.first, fit, skin, up, unit_m, face_budget, cache_dir, use_cache, timings)

@@ -1,0 +1,110 @@
+"""The skin's mesh-only work on disk, beside the mesh cache (`pipeline.online_cache`'s rules).
+
+A new motion on a cached mesh (the "lazy" case: a skeleton whose weights no entry holds) in a
+fresh process made again what ATTACH derives from the mesh alone, which a warm process keeps in
+`lazyrig.memo`; here it is one more entry:
+
+  skinmesh-KEY.arrays  each input vertex's body-part label and Gaussian width (`skin.gaussian`'s
+                       "gaussian_labels": the contours' labels, trunk_other's surface Dijkstra,
+                       each vertex's nearest working one) and whether the input's faces join it
+                       into one piece, else each vertex's shell (`skin.loose.input_shells`);
+                       keyed by the prepared mesh (the mesh cache's key, faces used, vertex
+                       counts). Labels and shells are stored in the narrowest integer type that
+                       holds them and given back in their own. Not the smoothing operator: a
+                       (V, V) matrix, about a megabyte on a 27k-face body, for 6 ms.
+
+A hit also spares the process the import of scipy.sparse.csgraph (only that work loads it) and
+the labels' k-d tree. Only the Gaussian method (the default) uses these pieces; bone heat does
+not consult the entry.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from lazyrig.memo import kept, remembered
+from lazyrig.mesh.prepare import cache_key
+from lazyrig.pipeline.online_cache import entry_digest, entry_path, load_entry, save_entry
+from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SkinWeights, skin_prepared
+
+KIND = "skinmesh"  # the entry's kind: skinmesh-KEY.arrays (`cache_limit.ENTRY_NAME` matches it)
+USES_IT = ("gaussian",)  # skinning methods whose mesh-only pieces the entry holds
+NARROW_INTS = (np.int8, np.int16, np.int32)  # tried in turn for a stored integer array
+
+
+def _fields(prepared, face_budget: int) -> dict:
+    """What the pieces depend on: the prepared mesh (its source bytes, budget, what was kept)."""
+    return {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
+            "vertices": int(len(prepared.input_vertices)), "work_vertices": int(len(prepared.work_vertices))}
+
+
+def _narrowed(a: np.ndarray) -> np.ndarray:
+    """`a` in the first of NARROW_INTS that holds every value exactly (else as it is)."""
+    for dt in NARROW_INTS:
+        if np.dtype(dt).itemsize < a.dtype.itemsize and a.size and \
+                np.iinfo(dt).min <= a.min() and a.max() <= np.iinfo(dt).max:
+            return a.astype(dt)
+    return a
+
+
+def _pieces(arrays: dict, meta: dict, n: int) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray | None]:
+    """(labels, sigma, connected, shells) of an entry for n input vertices; ValueError or
+    KeyError when it does not hold them."""
+    labels = arrays["labels"].astype(np.dtype(meta["labels_dtype"]))
+    sigma = arrays["sigma"]
+    connected = bool(meta["connected"])
+    shells = None if connected else arrays["shells"].astype(np.dtype(meta["shells_dtype"]))
+    if labels.shape != (n,) or sigma.shape != (n,) or sigma.dtype != np.float64 or \
+            (shells is not None and shells.shape != (n,)):
+        raise ValueError("pieces of another mesh")
+    return labels, sigma, connected, shells
+
+
+def seed_skin_mesh(prepared, face_budget: int, cache_dir=None) -> str:
+    """On a hit, the prepared mesh's kept mesh-only skin pieces set from the cache, so ATTACH
+    makes none of them: "hit"; "miss" when they must be made (`save_skin_mesh` after);
+    "unused" when this process keeps them already."""
+    if kept(prepared, "gaussian_labels") is not None and kept(prepared, "input_connected") is not None:
+        return "unused"
+    fields = _fields(prepared, face_budget)
+    found = load_entry(entry_path(cache_dir, KIND, fields), KIND, entry_digest(fields))
+    if found is None:
+        return "miss"
+    try:
+        labels, sigma, connected, shells = _pieces(*found, fields["vertices"])
+    except (KeyError, TypeError, ValueError):  # a damaged entry or another mesh's: made again
+        return "miss"
+    pts = prepared.frame.to_working(prepared.input_vertices)  # as `_mesh_labels` makes them
+    remembered(prepared, "gaussian_labels", lambda: (pts, labels, sigma))
+    remembered(prepared, "input_connected", lambda: connected)
+    if shells is not None:
+        remembered(prepared, "input_shells", lambda: shells)
+    return "hit"
+
+
+def save_skin_mesh(prepared, face_budget: int, cache_dir=None) -> None:
+    """After a miss, the pieces ATTACH made written to the cache (nothing when it made none)."""
+    made, connected = kept(prepared, "gaussian_labels"), kept(prepared, "input_connected")
+    shells = kept(prepared, "input_shells")
+    if made is None or connected is None or (not connected and shells is None):
+        return
+    labels, sigma = np.asarray(made[1]), np.asarray(made[2])
+    arrays = {"labels": _narrowed(labels), "sigma": sigma}
+    meta = {"labels_dtype": labels.dtype.str, "connected": bool(connected)}
+    if not connected:
+        arrays["shells"] = _narrowed(np.asarray(shells))
+        meta["shells_dtype"] = np.asarray(shells).dtype.str
+    fields = _fields(prepared, face_budget)
+    save_entry(entry_path(cache_dir, KIND, fields), KIND, entry_digest(fields), arrays, meta)
+
+
+def skin_through_mesh_cache(prepared, fit, method: str = DEFAULT_SKIN_METHOD, face_budget: int = 0,
+                            cache_dir=None) -> tuple[SkinWeights, str]:
+    """skin_prepared with its mesh-only pieces through the cache: (weights, "hit", "miss" or
+    "unused": a method that does not use them, or pieces this process keeps)."""
+    state = seed_skin_mesh(prepared, face_budget, cache_dir) if method in USES_IT else "unused"
+    skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=method)
+    if state == "miss":
+        save_skin_mesh(prepared, face_budget, cache_dir)
+    return skin, state
