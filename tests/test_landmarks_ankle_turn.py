@@ -4,22 +4,13 @@ plane cuts the foot's top, and the ankle there tied the heel pieces between shin
 skin weights (issue 11, gdbot's (b) 0.063 / 94.0 %)."""
 from __future__ import annotations
 
-import json
-import sys
-
 import numpy as np
 import pytest
 
 from lazyrig.fit.leg_landmarks import foot_turn, read_leg
-from lazyrig.fit.match import fit_skeleton
 from lazyrig.fit.polyline import arc_lengths, point_at_arc
-from lazyrig.formats.motion_io import read_motion
-from lazyrig.mesh.prepare import prepare_cached
 
-from conftest import REPO, shared_path
-
-sys.path.insert(0, str(REPO / "bench"))
-from bench_accuracy import body_dir, score_fit  # noqa: E402
+from test_landmarks_sleeve import cmu_walk_errors
 
 STEP = 0.01  # the limb re-cut spacing (mesh thresholds' limb_step)
 GDBOT_ANKLE_MAX = 0.004  # gdbot's ankle error / height (on the contour on the turn: 0.0078)
@@ -48,10 +39,5 @@ def test_ankle_above_the_turn_stays_on_the_lowest_contour():
 
 
 def test_gdbots_ankle_is_its_artists():
-    body = "gdquest_gdbot"
-    canon = json.loads(shared_path("canon.json").read_text())
-    prepared = prepare_cached(body_dir(body) / "mesh.obj")
-    lm = read_motion(shared_path("motions", "cmu_cgspeed_01_01.bvh"))
-    fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
-    errs, _ = score_fit(fit, prepared, body, "cmu_cgspeed_01_01", canon, ("l_ankle", "r_ankle"))
+    errs = cmu_walk_errors("gdquest_gdbot", ("l_ankle", "r_ankle"))
     assert max(errs.values()) < GDBOT_ANKLE_MAX, errs

@@ -75,11 +75,17 @@ def test_a_step_in_radius_ends_the_run():
         assert start is not None and abs(start[0][0] - 0.11) < 1e-9, (jump, start)
 
 
-def test_sophias_shoulder_from_the_arm_inside_her_sleeve():
-    body = "gdquest_sophia"
+def cmu_walk_errors(body: str, keys: tuple[str, ...]) -> dict:
+    """The fitted joints' errors (`bench_accuracy.score_fit`, of the height) of a shared body with
+    the CMU walk, for the canonical joints `keys`."""
     canon = json.loads(shared_path("canon.json").read_text())
     prepared = prepare_cached(body_dir(body) / "mesh.obj")
     lm = read_motion(shared_path("motions", "cmu_cgspeed_01_01.bvh"))
     fit = fit_skeleton(prepared, lm.motion.skeleton, lm.motion, lm.path)
-    errs, _ = score_fit(fit, prepared, body, "cmu_cgspeed_01_01", canon, ("l_shoulder", "r_shoulder"))
+    errs, _ = score_fit(fit, prepared, body, "cmu_cgspeed_01_01", canon, keys)
+    return errs
+
+
+def test_sophias_shoulder_from_the_arm_inside_her_sleeve():
+    errs = cmu_walk_errors("gdquest_sophia", ("l_shoulder", "r_shoulder"))
     assert max(errs.values()) < SOPHIA_SHOULDER_MAX, errs
