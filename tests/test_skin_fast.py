@@ -8,11 +8,12 @@ import pytest
 from scipy import sparse
 from scipy.spatial import cKDTree
 
+from lazyrig.mesh.vec import norm_rows
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.gaussian import BoneSet, body_bones, nearest_working, segment_distance, skin_vertices
 from lazyrig.skin.smoothing import _with_own_share, smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import (MAX_INFLUENCES, as_sparse, final_weights, row_norms, top_columns,
+from lazyrig.skin.weights import (MAX_INFLUENCES, as_sparse, final_weights, top_columns,
                                   top_of_csr, top_of_exponents, top_of_rows)
 
 OTHER = CHAIN_ROLES.index("other")
@@ -112,7 +113,7 @@ def test_top_of_exponents_given_the_nearest_column(u):
 def test_row_sums_and_norms_are_numpys(n):
     rng = np.random.default_rng(n)
     x = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-6, 3, size=(n, 3))
-    np.testing.assert_array_equal(row_norms(x), np.linalg.norm(x, axis=1))
+    np.testing.assert_array_equal(norm_rows(x), np.linalg.norm(x, axis=1))
     w = rng.random((n, 4)) * 10.0 ** rng.integers(-9, 1, size=(n, 4))
     w = -np.sort(-w, axis=1)
     j = rng.integers(0, 40, size=(n, 4))

@@ -105,7 +105,7 @@ def with_trunk_other(allowed: np.ndarray) -> np.ndarray:
 
 
 def _pair_lengths(x: np.ndarray, i: np.ndarray, y: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """(E,) |x[i] - y[j]|: the bits of `row_norms(x[i] - y[j])` (each axis's difference squared,
+    """(E,) |x[i] - y[j]|: the bits of `mesh.vec.norm_rows(x[i] - y[j])` (each axis's difference squared,
     summed in axis order), an axis at a time, without the two (E, 3) gathers."""
     x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
     total = None

@@ -55,15 +55,6 @@ def _row_sums(w: np.ndarray) -> np.ndarray:
     return total
 
 
-def row_norms(x: np.ndarray) -> np.ndarray:
-    """(N,) length of each row of (N, k): the bits of `np.linalg.norm(x, axis=1)` (the squares
-    summed a column at a time, as its reduction does for a narrow table), without its per-row
-    reduction (10x faster on (N, 3))."""
-    x = np.asarray(x, dtype=np.float64)
-    sq = x * x
-    return np.sqrt(_row_sums(sq))
-
-
 def top_of_rows(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """The (row, joint, weight) entries of n rows as (n, 4) joints and weights: per row the 4
     largest, ties by joint index, then `final_weights`. Each row's entries are laid in one
