@@ -241,7 +241,7 @@ def cached_motion(path, amc=None, strict: bool = False, cache_dir=None) -> tuple
     parts = [read_motion_bytes(p)] + ([read_motion_bytes(Path(amc))] if amc is not None else [])
     fields = {"path": str(p), "amc": None if amc is None else str(amc), "bytes": _digest(parts)}
     entry = entry_path(cache_dir, "motion", fields)
-    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    check = entry_digest(fields)
     found = load_entry(entry, "motion", check)
     if found is not None:
         try:
@@ -267,7 +267,7 @@ def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None, ma
     fields = {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
               "vertices": int(len(prepared.input_vertices)), "skeleton": _digest(skeleton), "method": method}
     entry = entry_path(cache_dir, "skin", fields)
-    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    check = entry_digest(fields)
     found = load_entry(entry, "skin", check)
     if found is not None:
         arrays, meta = found
@@ -300,7 +300,7 @@ def seed_export_surface(prepared, face_budget: int, cache_dir=None) -> str:
     if file_suffix(prepared.source_path) not in SELF_CONTAINED_MESHES:
         return "off"
     fields = _surface_fields(prepared, face_budget)
-    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    check = entry_digest(fields)
     found = load_entry(entry_path(cache_dir, "surface", fields), "surface", check)
     if found is None:
         return "miss"
@@ -326,7 +326,7 @@ def save_export_surface(prepared, face_budget: int, cache_dir=None) -> None:
     if source is None or moved is None or normals is None or source.materials:
         return
     fields = _surface_fields(prepared, face_budget)
-    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    check = entry_digest(fields)
     arrays = {"vertices": source.vertices, "faces": source.faces, "nearest": moved.nearest, "distance": moved.distance,
               "welded_normals": normals}
     arrays.update({name: getattr(source, name) for name in SURFACE_OPTIONAL if getattr(source, name) is not None})
@@ -346,7 +346,7 @@ def seed_inside_tester(prepared, face_budget: int, cache_dir=None) -> str:
     """On a hit, the prepared mesh's inside test (`mesh.inside.prepared_inside_tester`) set from
     the cached bins, so MATCH builds none: "hit"; else "miss" (`save_inside_tester` after it)."""
     fields = _inside_fields(prepared, face_budget)
-    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    check = entry_digest(fields)
     found = load_entry(entry_path(cache_dir, "inside", fields), "inside", check)
     if found is None:
         return "miss"
@@ -364,5 +364,5 @@ def save_inside_tester(prepared, face_budget: int, cache_dir=None) -> None:
     if tester is None:
         return
     fields = _inside_fields(prepared, face_budget)
-    check = _digest([json.dumps(fields, sort_keys=True).encode()])
+    check = entry_digest(fields)
     save_entry(entry_path(cache_dir, "inside", fields), "inside", check, tester.arrays(), {})
