@@ -110,6 +110,7 @@ def track_tube(loops: Loops, by_level: list, start: int, step: int, max_gap: int
 
 
 def _sorted_median(xs: list) -> float:
-    """vec.median of floats already sorted: the same middle value, or the same mean of the two."""
+    """vec.median of floats already sorted: the same middle value, or the same mean of the two
+    (plus 0.0, as vec.median adds it: numpy's mean never gives -0.0)."""
     n = len(xs)
-    return xs[n // 2] if n % 2 else (xs[n // 2 - 1] + xs[n // 2]) / 2.0
+    return (xs[n // 2] if n % 2 else (xs[n // 2 - 1] + xs[n // 2]) / 2.0) + 0.0
