@@ -42,7 +42,7 @@ def posed_vertices(rigged, world_r: np.ndarray, world_p: np.ndarray) -> np.ndarr
 def stretch_and_floor(rigged, height: float) -> tuple[float, float, float]:
     """(mean, 99th percentile) of |log(posed / rest edge length)| over edges and frames, and the
     median over frames of the lowest posed vertex above the bind floor / `height`."""
-    from lazyrig.animate.retarget import skinned_world
+    from lazyrig.animate.floor import skinned_world
 
     frames = np.linspace(0, rigged.n_frames - 1, FRAMES).round().astype(np.int64)
     world_r, world_p = skinned_world(rigged.anim_rotations[frames], rigged.anim_translations[frames],

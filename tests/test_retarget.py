@@ -4,12 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lazyrig.animate.floor import skinned_world
 from lazyrig.animate.retarget import (
     alignment_rotations,
     continuous_quaternions,
     motion_to_mesh_axes,
     retarget,
-    skinned_world,
 )
 from lazyrig.rotations import axis_angle_to_matrix, quat_to_matrix
 from lazyrig.model.skeleton import Motion, Skeleton

@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lazyrig.animate.retarget import alignment_rotations, retarget, skinned_world
+from lazyrig.animate.floor import skinned_world
+from lazyrig.animate.retarget import alignment_rotations, retarget
 from lazyrig.formats.bvh import write_bvh
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.model.skeleton import Motion, Skeleton, subtree_mask

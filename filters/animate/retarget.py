@@ -28,7 +28,7 @@ import sys
 
 import numpy as np
 
-from lazyrig.animate.floor import floor_gap, skinned_world  # skinned_world: imported from here by bench_stretch and tests
+from lazyrig.animate.floor import floor_gap
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
 from lazyrig.mesh.vec import percentile
