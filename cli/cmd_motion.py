@@ -89,8 +89,16 @@ def inspect_motion_report(loaded) -> dict:
         "facing": _vec(sem.facing),
         "collisions": [[sk.names[a], sk.names[b]] for a, b in sem.collisions],
         "semantics_pose": pose,
-        "warnings": list(loaded.warnings),
+        "warnings": list(loaded.warnings) + _tilt_warning(sk),
     }
+
+
+def _tilt_warning(skeleton) -> list[str]:
+    """The rest pose's tilt, when `lazyrig rig` would refuse the file for it (semantics above are then unreliable)."""
+    from lazyrig.fit.upright import tilt_note
+
+    note = tilt_note(skeleton.rest_positions, skeleton.parents)
+    return [note + "; `lazyrig rig` refuses it"] if note else []
 
 
 def _fmt3(v) -> str:

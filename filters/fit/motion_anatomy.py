@@ -30,6 +30,7 @@ from lazyrig.fit.joint_tree import JointTree
 from lazyrig.fit.motion_limbs import arm_joints, leg_by_bones, leg_by_downward_run, mirror_hands
 from lazyrig.fit.semantics import JointSemantics, compute_semantics, skeleton_up
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
+from lazyrig.fit.upright import rest_pose_is_upright, tilt_note
 from lazyrig.model.prepared import ROLE_INDEX
 
 SIDES = (("l", 1), ("r", -1))
@@ -242,8 +243,11 @@ def _feet_facing(pos: np.ndarray, parents: np.ndarray, up: np.ndarray, th: FitTh
 
 
 def _analyse_pose(pos: np.ndarray, parents: np.ndarray, th: FitThresholds):
-    """(semantics, keys, roles) on the first up candidate that shows a humanoid, or the first reason it does not."""
+    """(semantics, keys, roles, upright) on the first up candidate that shows a humanoid standing
+    along it (`rest_pose_is_upright`), else on the first that shows one at all, or the first
+    reason none does. A tilted skeleton reads as a humanoid only lying along some axis."""
     found = None
+    lying = None
     for up in _up_candidates(pos, parents, th):
         try:
             sem = compute_semantics(pos, parents, up, facing=_feet_facing(pos, parents, up, th), thresholds=th)
@@ -252,8 +256,10 @@ def _analyse_pose(pos: np.ndarray, parents: np.ndarray, th: FitThresholds):
             if not found:
                 found = str(exc)
             continue
-        return sem, keys, roles
-    return found
+        if rest_pose_is_upright(pos, parents, up, th):
+            return sem, keys, roles, True
+        lying = lying or (sem, keys, roles, False)
+    return lying or found
 
 
 def analyse_motion(skeleton, motion=None, path: str | None = None, *,
@@ -269,6 +275,7 @@ def analyse_motion(skeleton, motion=None, path: str | None = None, *,
     top = [0]
     while n_children[top[-1]] == 1:
         top.append(int(np.flatnonzero(parents == top[-1])[0]))
+    readings = []
     for source, pos in tries:
         pos = pos.copy()
         pos[top[:-1]] = pos[top[-1]]  # joints above the first branch point (a floor root) sit at it
@@ -276,9 +283,30 @@ def analyse_motion(skeleton, motion=None, path: str | None = None, *,
         if not isinstance(got, tuple):
             reasons.append(f"{source} pose: {got}")
             continue
-        sem, keys, roles = got
-        t = JointTree(pos, parents)
-        legs = [t.arc[keys[f"{s}_ankle"]] - t.arc[keys[f"{s}_hip"]] for s, _ in SIDES]
-        return MotionAnatomy(pose=pos, pose_source=source, semantics=sem, roles=roles, keys=keys,
-                             leg_scale=float(np.mean(legs)), parents=np.asarray(parents, dtype=np.int64))
-    raise RefusedError(path, "motion skeleton is not humanoid: " + "; ".join(reasons))
+        readings.append((source, pos, got))
+        if got[3]:
+            break
+    if not readings:
+        raise RefusedError(path, "motion skeleton is not humanoid: " + "; ".join(reasons)
+                           + _tilted(skeleton.rest_positions, parents, thresholds))
+    source, pos, (sem, keys, roles, upright) = next((r for r in readings if r[2][3]), readings[0])
+    if not upright and source == "rest":
+        raise RefusedError(path, f"motion skeleton stands along no coordinate axis: its rest pose reads as "
+                           f"a body only lying along {_axis_name(sem.up)}"
+                           + _tilted(skeleton.rest_positions, parents, thresholds))
+    t = JointTree(pos, parents)
+    legs = [t.arc[keys[f"{s}_ankle"]] - t.arc[keys[f"{s}_hip"]] for s, _ in SIDES]
+    return MotionAnatomy(pose=pos, pose_source=source, semantics=sem, roles=roles, keys=keys,
+                         leg_scale=float(np.mean(legs)), parents=np.asarray(parents, dtype=np.int64))
+
+
+def _tilted(rest: np.ndarray, parents: np.ndarray, th: FitThresholds) -> str:
+    """'; ' and `tilt_note` when the rest pose is tilted (why the file is refused), else ''."""
+    note = tilt_note(rest, parents, th)
+    return "; " + note if note else ""
+
+
+def _axis_name(up: np.ndarray) -> str:
+    """'+Y', '-Z', ... for a signed coordinate axis."""
+    axis = int(np.argmax(np.abs(up)))
+    return ("+" if up[axis] > 0 else "-") + "XYZ"[axis]

@@ -54,6 +54,9 @@ class FitThresholds:
     upper_to_forearm: float = 1.2  # a motion's upper arm is about this times its forearm
     score_decimals: int = 6  # decimals the shoulder score is rounded to (ties go to the nearer joint)
     same_axis_cos: float = 0.999  # an up candidate this aligned with an earlier one is the same
+    tilt_twin_apart: float = 0.01  # structural twins closer than this (of the pose's size) give no mirror normal
+    tilt_min_twins: int = 4  # twin joint pairs standing apart (two limbs of two joints) before a left-right axis is read
+    tilt_named: float = 8.0  # degrees off every axis to name a refused rest pose tilted (shared files 0-3.8, rolled copies 20)
     feet_facing_reach: float = 0.06  # feet facing: from this far (arc) up each low chain end to its end
     feet_facing_min: float = 0.01  # ... a summed horizontal direction shorter than this is unclear
 

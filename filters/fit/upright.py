@@ -37,3 +37,61 @@ def rest_pose_is_upright(positions: np.ndarray, parents: np.ndarray, up: np.ndar
     second = int(leaves[apart][np.argmin(height[leaves[apart]])])
     below = height[meet[np.flatnonzero(leaves == second)[0]]] - max(height[lowest], height[second])
     return bool(below >= th.feet_below_fork * vertical and abs(height[lowest] - height[second]) <= th.feet_level * vertical)
+
+
+def _shape(children: list[list[int]], j: int, memo: dict) -> tuple:
+    """Canonical shape of the subtree below joint j (the sorted shapes of its children)."""
+    if j not in memo:
+        memo[j] = tuple(sorted(_shape(children, c, memo) for c in children[j]))
+    return memo[j]
+
+
+def _walk(children: list[list[int]], j: int, memo: dict) -> list[int]:
+    """Joints of j's subtree depth first, children in the order of their shapes (mirror twins alike)."""
+    order = [j]
+    for c in sorted(children[j], key=lambda c: (_shape(children, c, memo), c)):
+        order += _walk(children, c, memo)
+    return order
+
+
+def mirror_pairs(parents: np.ndarray) -> np.ndarray:
+    """(K, 2) joints paired by structure alone: below each joint, the two children (and not
+    three or more, as fingers are) whose subtrees have the same shape, joint for joint."""
+    parents = np.asarray(parents, dtype=np.int64)
+    children: list[list[int]] = [[] for _ in parents]
+    for j in range(1, len(parents)):
+        children[int(parents[j])].append(j)
+    memo: dict = {}
+    pairs = []
+    for j in range(len(parents)):
+        shapes = [_shape(children, c, memo) for c in children[j]]
+        for c, s in zip(children[j], shapes):
+            twins = [d for d, t in zip(children[j], shapes) if t == s]
+            if len(twins) == 2 and c == twins[0]:
+                pairs += zip(_walk(children, twins[0], memo), _walk(children, twins[1], memo))
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+def tilt_degrees(positions: np.ndarray, parents: np.ndarray) -> float | None:
+    """How far a pose's left-right axis is from the nearest coordinate axis, in degrees: the
+    main direction between structural twins (`mirror_pairs`), the mirror plane's normal; None
+    when fewer than `tilt_min_twins` twins stand apart (a rest pose that is not a body, a toy tree). Names a tilt in a refusal."""
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    pairs = mirror_pairs(parents)
+    apart = pos[pairs[:, 0]] - pos[pairs[:, 1]] if len(pairs) else np.zeros((0, 3))
+    size = float(np.ptp(pos, axis=0).max()) if len(pos) > 1 else 0.0
+    apart = apart[np.linalg.norm(apart, axis=1) > FIT_THRESHOLDS.tilt_twin_apart * size] if size > 0 else apart[:0]
+    if len(apart) < FIT_THRESHOLDS.tilt_min_twins:
+        return None
+    normal = np.linalg.svd(apart, full_matrices=False)[2][0]
+    return float(np.degrees(np.arccos(min(1.0, float(np.abs(normal).max())))))
+
+
+def tilt_note(rest: np.ndarray, parents: np.ndarray, thresholds: FitThresholds = FIT_THRESHOLDS) -> str:
+    """A sentence naming the tilt when the rest pose's left-right axis is `tilt_named` degrees or
+    more off every coordinate axis (such a file reads lying along an axis, or not at all), else ''."""
+    tilt = tilt_degrees(rest, parents)
+    if tilt is None or tilt < thresholds.tilt_named:
+        return ""
+    return (f"its rest pose is tilted {tilt:.0f} degrees off the coordinate axes (the line between its left "
+            "and right limbs): lazyrig reads skeletons upright along X, Y or Z, so export it so")
