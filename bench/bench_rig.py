@@ -9,9 +9,11 @@ not counted; wall time beside it):
                          run (a new skeleton), and the same with them kept (the motion lands the
                          skeleton where an earlier one did)
   GLB export             gltf_bytes of the rig
-With --cli, the whole `lazyrig rig` command under /usr/bin/time, median of 10: --no-cache and
-cached, CPU and wall seconds and peak RSS, with bytecode allowed (the package compiled once,
-PYTHONDONTWRITEBYTECODE removed from the command's environment), as in a user's install.
+With --cli, the whole `lazyrig rig` command under /usr/bin/time, median of 10: --no-cache, cached
+(the same command again) and a new motion on the cached mesh (the pirouette, each run on a fresh
+copy of the cache the walk filled: the method's lazy case), CPU and wall seconds and peak RSS,
+with bytecode allowed (the package compiled once, PYTHONDONTWRITEBYTECODE removed from the
+command's environment), as in a user's install.
 Body: makehuman_base (27k faces); motions: CMU 01_01 walk (2752 frames), CMU pirouette.
 usage: python bench/bench_rig.py [--repeat N] [--cli] [--runs N]
 """
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -32,7 +35,8 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", REPO.parent / "shared" / "data"))
 TIME = "/usr/bin/time"
 TARGETS = {"full rig, cold cache": 0.19, "re-match, new skeleton": 0.03, "re-match, skin kept": 0.03,
-           "GLB export": 0.02, "cli cold": 0.45, "cli cached": 0.30, "cli peak MB": 120}  # issue 15
+           "GLB export": 0.02, "cli cold": 0.45, "cli cached": 0.30, "cli new motion": 0.30,
+           "cli peak MB": 120}  # issue 15 ("cached": the mesh cached; a new motion is the lazy case itself)
 
 
 def best_of(fn, repeat: int) -> tuple[float, float, object]:
@@ -152,8 +156,9 @@ def timed(argv: list[str], env: dict) -> tuple[float, float, float]:
     return user + system, wall, peak_kb / 1024.0
 
 
-def cli(mesh: Path, walk: Path, runs: int) -> None:
-    """The whole `lazyrig rig` command, median of `runs`, --no-cache and cached."""
+def cli(mesh: Path, walk: Path, second: Path, runs: int) -> None:
+    """The whole `lazyrig rig` command, median of `runs`: --no-cache, cached (the same command
+    again), and a new motion on the cached mesh (the method's lazy case)."""
     exe = Path(sys.executable).with_name("lazyrig")
     cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "lazyrig.cli"]
     with tempfile.TemporaryDirectory(prefix="lazyrig_bench_rig_") as tmp:
@@ -162,11 +167,28 @@ def cli(mesh: Path, walk: Path, runs: int) -> None:
         rig = [*cmd, "rig", str(mesh), str(walk), "-o", str(Path(tmp) / "out.glb")]
         subprocess.run(rig, env=env, check=True, stdout=subprocess.DEVNULL)  # fills the cache
         for name, argv in (("cli cold", [*rig, "--no-cache"]), ("cli cached", rig)):
-            samples = [timed(argv, env) for _ in range(runs)]
-            cpu, wall = statistics.median(s[0] for s in samples), statistics.median(s[1] for s in samples)
-            peak = max(s[2] for s in samples)
-            ok = "MET" if peak <= TARGETS["cli peak MB"] else "not met"
-            row(name, cpu, wall, f"median of {runs}; peak RSS {peak:.0f} MB (target <= {TARGETS['cli peak MB']} MB {ok})")
+            _cli_row(name, [timed(argv, env) for _ in range(runs)], runs)
+        amc = ["--amc", str(second.with_suffix(".amc"))] if second.suffix == ".asf" else []
+        new = [*cmd, "rig", str(mesh), str(second), *amc, "-o", str(Path(tmp) / "new.glb")]
+        _cli_row("cli new motion", [_timed_on_copy(new, env, Path(tmp)) for _ in range(runs)], runs,
+                 f"{second.name} on the cache {walk.name} filled")
+
+
+def _timed_on_copy(argv: list[str], env: dict, tmp: Path) -> tuple[float, float, float]:
+    """`timed` with a fresh copy of the filled cache: the mesh's entries there, the motion's not."""
+    fresh = tmp / "cache_copy"
+    shutil.rmtree(fresh, ignore_errors=True)
+    shutil.copytree(env["LAZYRIG_CACHE_DIR"], fresh)
+    return timed(argv, {**env, "LAZYRIG_CACHE_DIR": str(fresh)})
+
+
+def _cli_row(name: str, samples: list[tuple[float, float, float]], runs: int, extra: str = "") -> None:
+    """Medians of CPU and wall, the peak RSS against its target."""
+    cpu, wall = statistics.median(s[0] for s in samples), statistics.median(s[1] for s in samples)
+    peak = max(s[2] for s in samples)
+    ok = "MET" if peak <= TARGETS["cli peak MB"] else "not met"
+    row(name, cpu, wall, f"median of {runs}; peak RSS {peak:.0f} MB (target <= {TARGETS['cli peak MB']} MB {ok})"
+        + (f"; {extra}" if extra else ""))
 
 
 def main(argv=None) -> int:
@@ -190,7 +212,7 @@ def main(argv=None) -> int:
         if not os.path.exists(TIME):
             print(f"bench_rig: {TIME} is missing", file=sys.stderr)
             return 2
-        cli(mesh, walk, args.runs)
+        cli(mesh, walk, second, args.runs)
     return 0
 
 
