@@ -294,7 +294,7 @@ def skeleton_semantics(skeleton, up: np.ndarray | None = None, **kwargs) -> Join
     return compute_semantics(skeleton.rest_positions, skeleton.parents, up, **kwargs)
 
 
-NEAREST_CHUNK = 4096  # query points per block of the brute-force nearest-joint search (bounds memory)
+NEAREST_CHUNK = 256  # query points per block of the brute-force nearest-joint search: its temporaries stay in cache
 
 
 def nearest_distance(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
