@@ -4,6 +4,8 @@ along the chain (`wrist_on_profile`, `elbow_on_profile`: position, confidence, e
 the forearm-piece and arm-ratio checks weigh both; `arm_landmarks` turns them into `Landmark`s."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.fit.landmark import Landmark
@@ -300,14 +302,25 @@ def fused_wrist(rad: np.ndarray, arc: np.ndarray, fused: np.ndarray, s_sh: float
     return s_w, th.c_wrist_fused, total, "where the arm hanging against the body leaves it", s_w
 
 
-def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: float,
-                  thresholds: FitThresholds = FIT_THRESHOLDS, fused: np.ndarray | None = None,
-                  contours=None) -> tuple[dict, dict]:
-    """Shoulder, elbow, wrist and hand `Landmark`s of side `tag`'s arm chain, and the notes
-    (elbow's deviation from the motion's proportion, arm ratio deviation, an arm inside a sleeve).
-    `fused`: the chain points followed as a lobe of the torso (an arm hanging against the body):
-    their radius is the arm's assumed one, not measured, so the profile's evidence is read past
-    them only. `contours`: the mesh's, for an arm inside a sleeve (`arm_start_inward`)."""
+@dataclass(frozen=True, eq=False)
+class ArmProfile:
+    """What one arm chain shows whatever the motion (`arm_profile`): kept with the prepared mesh."""
+
+    arc: np.ndarray  # arc lengths along the chain
+    rad: np.ndarray  # contour radii; zero on a fused stretch (assumed there, not measured)
+    bends: np.ndarray  # bend angles; zero within a window of a fused point
+    inward: tuple | None  # `arm_start_inward`: where the arm starts inside a sleeve
+    shoulder: Landmark
+    s_sh: float  # the shoulder's arc position
+    rod: object | None  # `rod_end`: an arm hung on a thin rod
+    wrist: tuple | None  # `wrist_on_profile`'s answer; None for a hand lying against the body (the motion's share)
+    piece: tuple | None  # `forearm_piece` up to the wrist's hand (when `wrist` is known)
+    fused: bool  # whether any chain point was followed as a lobe of the torso
+
+
+def arm_profile(arm: np.ndarray, rad: np.ndarray, mid_x: float, thresholds: FitThresholds = FIT_THRESHOLDS,
+                fused: np.ndarray | None = None, contours=None) -> ArmProfile:
+    """The motion-free part of `arm_landmarks`: shoulder, bends, rod, wrist and forearm piece."""
     th = thresholds
     arc = arc_lengths(arm)
     inward = arm_start_inward(arm, rad, contours, th)
@@ -315,21 +328,46 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
     bends = bend_angles(arm, arc, th.bend_window)
     s_sh = float(arc[np.argmin(np.linalg.norm(arm - shoulder.point, axis=1))])
     wrist = None
-    if fused is not None and fused.any():
+    is_fused = fused is not None and bool(fused.any())
+    hand_fused = is_fused and bool(fused[-1])
+    if is_fused:
         # bends within a window of a fused point are the lobe's own turns, not the elbow's
         near_fused = np.abs(arc[:, None] - arc[fused][None, :]).min(axis=1) <= th.bend_window
         rad, bends = np.where(fused, 0.0, rad), np.where(near_fused, 0.0, bends)
-        wrist = fused_wrist(rad, arc, fused, s_sh, anatomy, tag, th)
+        wrist = None if hand_fused else fused_wrist(rad, arc, fused, s_sh, None, "", th)  # no motion needed there
     rod = rod_end(rad, arc, th)
     # on an arm hung on a thin rod the rod is no wrist's narrowing: the wrist lies past the forearm's widening
-    s_w, c_w, s_hand, ev_w, s_fore = wrist if wrist is not None else \
-        wrist_on_profile(rad, arc, th, 0.0 if rod is None else float(arc[rod.part]))
+    if wrist is None and not hand_fused:
+        wrist = wrist_on_profile(rad, arc, th, 0.0 if rod is None else float(arc[rod.part]))
+    piece = None if wrist is None else _piece(rad, arc, bends, s_sh, rod, wrist[2], th)
+    return ArmProfile(arc, rad, bends, inward, shoulder, s_sh, rod, wrist, piece, is_fused)
+
+
+def _piece(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_sh: float, rod, s_hand: float, th: FitThresholds):
+    """`forearm_piece` before the hand: an arm's thin rod is its upper arm, not an elbow connector,
+    so a forearm piece starts past the rod."""
+    return forearm_piece(rad, arc, bends, s_sh if rod is None else float(arc[rod.pivot]), s_hand, th)
+
+
+def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: float,
+                  thresholds: FitThresholds = FIT_THRESHOLDS, fused: np.ndarray | None = None,
+                  contours=None, profile: ArmProfile | None = None) -> tuple[dict, dict]:
+    """Shoulder, elbow, wrist and hand `Landmark`s of side `tag`'s arm chain, and the notes
+    (elbow's deviation from the motion's proportion, arm ratio deviation, an arm inside a sleeve).
+    `fused`: the chain points followed as a lobe of the torso (an arm hanging against the body):
+    their radius is the arm's assumed one, not measured, so the profile's evidence is read past
+    them only. `contours`: the mesh's, for an arm inside a sleeve (`arm_start_inward`).
+    `profile`: this chain's `arm_profile` (made here when not given)."""
+    th = thresholds
+    p = profile if profile is not None else arm_profile(arm, rad, mid_x, th, fused, contours)
+    arc, rad, bends, s_sh, rod, shoulder = p.arc, p.rad, p.bends, p.s_sh, p.rod, p.shoulder
+    s_w, c_w, s_hand, ev_w, s_fore = p.wrist if p.wrist is not None else \
+        fused_wrist(rad, arc, fused, s_sh, anatomy, tag, th)
     upper = motion_arc(anatomy, f"{tag}_shoulder", f"{tag}_elbow")
     fore = motion_arc(anatomy, f"{tag}_elbow", f"{tag}_wrist")
     frac = float(np.clip(upper / max(upper + fore, 1e-12), th.elbow_frac_min, th.elbow_frac_max))
     s_prior = s_sh + frac * (s_w - s_sh)
-    # an arm's thin rod is its upper arm, not an elbow connector: a forearm piece starts past the rod
-    piece = forearm_piece(rad, arc, bends, s_sh if rod is None else float(arc[rod.pivot]), s_hand, th)
+    piece = p.piece if p.wrist is not None else _piece(rad, arc, bends, s_sh, rod, s_hand, th)
     if piece is not None:
         # a mechanical arm: a thin connector (the elbow) opens into a rigid forearm piece; the
         # wrist is where that piece's steady section ends and the hand's parts begin
@@ -339,10 +377,10 @@ def arm_landmarks(arm: np.ndarray, rad: np.ndarray, anatomy, tag: str, mid_x: fl
         s_e, c_e, ev_e = float(arc[rod.pivot]), th.c_joint_ball, "end of the upper arm's thin rod (a mechanical elbow)"
     else:
         # beside a fused stretch the profile's edges are no narrowing (the smoothed radius drops into it)
-        profile = np.zeros_like(rad) if fused is not None and fused.any() else rad
-        s_e, c_e, ev_e = elbow_on_profile(profile, arc, bends, s_sh, s_fore, s_prior, th)
+        along = np.zeros_like(rad) if p.fused else rad
+        s_e, c_e, ev_e = elbow_on_profile(along, arc, bends, s_sh, s_fore, s_prior, th)
     notes = {f"{tag}_elbow_prior_dev": abs(s_e - s_prior) / max(s_w - s_sh, 1e-9)}
-    if inward is not None:
+    if p.inward is not None:
         notes[f"{tag}_sleeved"] = True  # the upper arm lies inside a sleeve: MATCH keeps its joints on the arm's axis
     # the motion's own bone lengths as a check: an upper arm : forearm far from the
     # (bounded) proportion means the elbow or the wrist is off

@@ -42,18 +42,22 @@ Tuning: `lazyrig.fit.thresholds.FitThresholds` (body heights).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, fields, is_dataclass
+
 import numpy as np
 
-from lazyrig.fit.arm_landmarks import arm_landmarks
+from lazyrig.fit.arm_landmarks import arm_landmarks, arm_profile
 from lazyrig.fit.landmark import Landmark, MeshLandmarks
 from lazyrig.fit.leg_landmarks import crotch_apex, hidden_crotch, hip_landmark, hips_landmark, knee_landmark, read_leg
 from lazyrig.fit.mirror_landmarks import mirror_landmarks
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
+from lazyrig.memo import remembered
 from lazyrig.mesh.inside import prepared_inside_tester
 from lazyrig.mesh.vec import median
 from lazyrig.model.prepared import CHAIN_ROLES, PreparedMesh
 
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
+EVIDENCE_KEPT = 2  # not tuning: motion-free evidence kept per prepared mesh (one per thresholds object in use)
 
 
 def mesh_chains(prepared: PreparedMesh) -> tuple[dict, dict]:
@@ -161,23 +165,43 @@ def head_base_landmark(chains: dict, radii: dict, neck: np.ndarray, top: np.ndar
     return Landmark(poly[band[k]].copy(), th.c_head_base_narrowest, "the neck's narrowest contour")
 
 
-def _limb_marks(tag: str, chains: dict, radii: dict, leg, hips: np.ndarray, hip_h: float, anatomy, mid_x: float,
-                th: FitThresholds, fused: dict, contours=None) -> tuple[dict, dict]:
+def _limb_marks(tag: str, ev: "MeshEvidence", hips: np.ndarray, hip_h: float, anatomy,
+                th: FitThresholds) -> tuple[dict, dict]:
     """Landmarks (hip, knee, ankle, toe, shoulder, elbow, wrist, hand) and notes of side `tag`."""
     leg_role, arm_role = SIDE_ROLES[tag]
+    chains, radii, leg = ev.chains, ev.radii, ev.legs[tag]
     hip = hip_landmark(chains[leg_role], radii[leg_role], leg, hips, hip_h, th)
     marks = {f"{tag}_hip": hip,
              f"{tag}_knee": knee_landmark(chains[leg_role], radii[leg_role], leg, hip.point, leg.ankle.point, th),
              f"{tag}_ankle": leg.ankle, f"{tag}_toe": leg.toe}
-    arm, notes = arm_landmarks(chains[arm_role], radii[arm_role], anatomy, tag, mid_x, th, fused.get(arm_role), contours)
+    arm, notes = arm_landmarks(chains[arm_role], radii[arm_role], anatomy, tag, ev.root_pt[0], th, ev.fused.get(arm_role),
+                               profile=ev.arms[tag])
     return {**marks, **arm}, notes
 
 
-def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = None, *,
-                   thresholds: FitThresholds = FIT_THRESHOLDS) -> MeshLandmarks:
-    """Landmark points of the mesh for the motion's landmark joints (see module docstring).
-    `hips_height`: where the hips go when the crotch is hidden (see `hidden_crotch`)."""
-    th = thresholds
+@dataclass(frozen=True, eq=False)
+class MeshEvidence:
+    """What the prepared mesh shows whatever the motion (`mesh_evidence`); arrays read-only."""
+
+    chains: dict  # role -> polyline (`mesh_chains`)
+    radii: dict  # role -> contour radii
+    fused: dict  # role -> fused points (`fused_stretches`)
+    root_pt: np.ndarray  # the candidate skeleton's root
+    legs: dict  # side tag -> `LegReading`
+    crotches: list  # crotch heights seen (the surface's apex between the legs when it stands apart)
+    arms: dict  # side tag -> `ArmProfile`
+
+
+def mesh_evidence(prepared: PreparedMesh, thresholds: FitThresholds = FIT_THRESHOLDS) -> MeshEvidence:
+    """The motion-free part of `find_landmarks`, made once per prepared mesh (`lazyrig.memo`): a
+    re-match with another motion reads the same chains, legs and arm profiles."""
+    return remembered(prepared, ("landmark_evidence", thresholds), lambda: _read_evidence(prepared, thresholds),
+                      limit=EVIDENCE_KEPT)
+
+
+def _read_evidence(prepared: PreparedMesh, th: FitThresholds) -> MeshEvidence:
+    """`mesh_evidence` made: chains, legs, crotch and arm profiles, every array made read-only
+    (it is shared by every fit of the mesh)."""
     chains, radii = mesh_chains(prepared)
     fused = fused_stretches(prepared)
     skel = prepared.skeleton
@@ -187,12 +211,40 @@ def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = 
     apex = crotch_apex(prepared_inside_tester(prepared), float(root_pt[0]), float(root_pt[2])) if crotches else None
     if apex is not None and th.crotch_apex_min <= abs(float(np.mean(crotches)) - apex) <= th.crotch_apex_reach:
         crotches = [apex]  # the surface between the legs, not where the thigh's contours start: that is the crotch
+    arms = {tag: arm_profile(chains[arm_role], radii[arm_role], root_pt[0], th, fused.get(arm_role), prepared.contours)
+            for tag, (_, arm_role) in SIDE_ROLES.items()}
+    ev = MeshEvidence(chains, radii, fused, root_pt, legs, crotches, arms)
+    _read_only(ev)
+    return ev
+
+
+def _read_only(item) -> None:
+    """Every array reachable from `item` (dataclasses, dicts, tuples, lists) made read-only."""
+    if isinstance(item, np.ndarray):
+        item.setflags(write=False)
+    elif is_dataclass(item):
+        for f in fields(item):
+            _read_only(getattr(item, f.name))
+    elif isinstance(item, dict):
+        for v in item.values():
+            _read_only(v)
+    elif isinstance(item, (tuple, list)):
+        for v in item:
+            _read_only(v)
+
+
+def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = None, *,
+                   thresholds: FitThresholds = FIT_THRESHOLDS) -> MeshLandmarks:
+    """Landmark points of the mesh for the motion's landmark joints (see module docstring).
+    `hips_height`: where the hips go when the crotch is hidden (see `hidden_crotch`)."""
+    th = thresholds
+    ev = mesh_evidence(prepared, th)
+    chains, radii, root_pt, crotches = dict(ev.chains), dict(ev.radii), ev.root_pt, list(ev.crotches)
     notes = {"crotch_hidden": True} if hips_height is not None else {}
     marks = {"hips": hips_landmark(crotches, hips_height, root_pt, chains.get("spine"), th)}
     hips = marks["hips"].point
     for tag in SIDE_ROLES:
-        side, side_notes = _limb_marks(tag, chains, radii, legs[tag], hips, hips[1] - th.hip_below_hips, anatomy,
-                                       root_pt[0], th, fused, prepared.contours)
+        side, side_notes = _limb_marks(tag, ev, hips, hips[1] - th.hip_below_hips, anatomy, th)
         marks.update(side)
         notes.update(side_notes)
     marks["neck"] = neck_landmark(chains, radii, hips, th)
