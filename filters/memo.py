@@ -2,10 +2,10 @@
 
 A warm process (the MeshLab plugin, the Python API, a batch worker, `bench/bench_rig.py`)
 re-matches motions on the same prepared mesh: what depends only on the mesh (vertex labels,
-the smoothing operator, the inside test, the re-read source mesh) or only on the fitted
-skeleton (skin weights) is made once. Keyed by the owner's identity (weakly, so nothing
-outlives it), then by a key of the caller's; the owner must not be mutated (a prepared mesh
-is a frozen dataclass of arrays nobody writes to).
+the smoothing operator, the inside test, the re-read source mesh, the landmarks' motion-free
+evidence) or only on the fitted skeleton (skin weights) is made once. Keyed by the owner's
+identity (weakly, so nothing outlives it), then by a key of the caller's; the owner must not be
+mutated (a prepared mesh is a frozen dataclass of arrays nobody writes to).
 """
 from __future__ import annotations
 

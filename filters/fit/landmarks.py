@@ -38,6 +38,8 @@ the pair's landmarks are fitted as mirror pairs and the axial ones put on the pl
 Modules: one `Landmark` (point, confidence, evidence) per landmark from `leg_landmarks`
 (hips, hip, knee, ankle, toe), `arm_landmarks` (shoulder, elbow, wrist, hand) and here (neck,
 head, head_top), assembled by `find_landmarks` into `MeshLandmarks` (`lazyrig.fit.landmark`).
+What does not depend on the motion (the chains, each leg's reading, the crotch, each arm's
+`arm_profile`) is `mesh_evidence`, made once per prepared mesh: a re-match reads only the rest.
 Tuning: `lazyrig.fit.thresholds.FitThresholds` (body heights).
 """
 from __future__ import annotations
