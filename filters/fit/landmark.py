@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.fit.polyline import nearest_on_polyline_many
+from lazyrig.fit.polyline import nearest_on_polylines
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,13 +46,13 @@ class MeshLandmarks:
     def nearest_chain_point(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each point, the nearest contour-centroid polyline point of any chain and the
         contour radius there (the first chain on a tie; a point no chain is finitely near, a
-        NaN one, is its own answer with radius 0). All points of a chain at once."""
+        NaN one, is its own answer with radius 0). All points and chains at once."""
         points = np.asarray(points)
         out, rad = points.copy(), np.zeros(len(points))
         inner, inner_radii = self.inner, self.inner_radii  # built once, not per role
         if not inner or len(points) == 0:
             return out, rad
-        found = [nearest_on_polyline_many(inner[role], points, inner_radii[role]) for role in inner]
+        found = nearest_on_polylines([inner[role] for role in inner], [inner_radii[role] for role in inner], points)
         dist = np.stack([np.where(np.isnan(d), np.inf, d) for _, d, _ in found])  # (roles, P); NaN never wins
         best = np.argmin(dist, axis=0)
         cols = np.arange(len(points))

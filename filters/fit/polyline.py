@@ -56,6 +56,31 @@ def nearest_on_polyline_many(poly: np.ndarray, points: np.ndarray, radius: np.nd
     return q[rows, i], d[rows, i], radius[i] + ti * (radius[i + 1] - radius[i])
 
 
+def nearest_on_polylines(polys: list, radii: list, points: np.ndarray) -> list:
+    """`nearest_on_polyline_many` of `points` on each polyline of `polys` (radii alike), every
+    polyline's segments in one pass: the same arithmetic element by element, each polyline's own
+    nearest segment (the first on ties), so the same bits as one call per polyline."""
+    points = np.asarray(points, dtype=np.float64)
+    out = [nearest_on_polyline_many(p, points, r) if len(p) == 1 else None for p, r in zip(polys, radii)]
+    multi = [k for k, p in enumerate(polys) if len(p) > 1]
+    if not multi:
+        return out
+    a = np.concatenate([polys[k][:-1] for k in multi])
+    ab = np.concatenate([polys[k][1:] for k in multi]) - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("pij,ij->pi", points[:, None, :] - a[None], ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    q = a[None] + t[:, :, None] * ab[None]
+    d = np.linalg.norm(q - points[:, None, :], axis=2)
+    rows, s0 = np.arange(len(points)), 0
+    for k in multi:
+        n = len(polys[k]) - 1
+        i = np.argmin(d[:, s0 : s0 + n], axis=1)
+        at, ti, radius = s0 + i, t[rows, s0 + i], radii[k]
+        out[k] = (q[rows, at], d[rows, at], radius[i] + ti * (radius[i + 1] - radius[i]))
+        s0 += n
+    return out
+
+
 def smooth(values: np.ndarray, width: int = 2) -> np.ndarray:
     """Moving average over 2 * width + 1 contours (edges padded), so one noisy contour is no narrowing."""
     if len(values) < 2 * width + 1:
