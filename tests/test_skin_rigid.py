@@ -9,7 +9,7 @@ from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.bound import bind_loose_input
 from lazyrig.skin.gaussian import skin_vertices
 from lazyrig.skin.loose import shells
-from lazyrig.skin.rigid import rigid_shells, shell_joint_shares
+from lazyrig.skin.rigid import on_trunk, rigid_shells, shell_joint_shares
 from lazyrig.skin.smoothing import smooth_weights
 from lazyrig.skin.weights import SkinWeights
 
@@ -195,3 +195,27 @@ def test_clothes_a_little_apart_from_the_body_keep_their_blend():
     skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
     w_thigh = np.where(skin.joints == 0, skin.weights, 0.0).sum(axis=1)[len(body_v):]
     assert w_thigh.min() < 0.3 and w_thigh.max() > 0.7
+
+
+def test_a_hip_plate_goes_with_a_hip_joint_that_sits_on_the_pelvis():
+    """A motion capture leg starts with a hip joint on the pelvis itself (CMU's LHipJoint: a leg
+    joint whose bone runs inside the pelvis to the thigh's top): a plate over the top of the
+    thigh moves with that joint, part of the trunk (`on_trunk`), not with the thigh (robot_expressive
+    on a fitted skeleton: (b) L1 0.148 -> 0.134)."""
+    joints = np.array([[0.0, 0.95, 0.0], [0.0, 0.95, 0.0], [0.0, 0.85, 0.0], [0.0, 0.5, 0.0], [0.0, 0.1, 0.0],
+                       [0.0, 0.02, 0.08]])
+    parents = np.array([-1, 0, 1, 2, 3, 4])
+    roles = np.array([CHAIN_ROLES.index("spine")] + [CHAIN_ROLES.index("left_leg")] * 5)
+    verts, faces = pieces([(0.7, 0.95), (0.14, 0.45), (0.5, 0.66), (0.02, 0.1), (0.97, 1.0)])  # none holds 0.2
+    plate = shells(verts, faces) == 0
+    skin = pieces_skin(verts, faces, joints, parents, roles)
+    assert np.all(skin.joints[plate, 0] == 1) and np.all(skin.weights[plate, 0] == 1.0)
+
+
+def test_a_limb_joint_away_from_its_spine_parent_is_not_trunk():
+    """An upper arm hanging straight from the chest (no clavicle: gdquest_gdbot's artist rig) is
+    the limb, not the trunk: only a limb joint within long_bone of its spine parent counts."""
+    roles = np.array([CHAIN_ROLES.index(r) for r in ("spine", "spine", "left_arm", "left_arm", "left_leg")])
+    parents = np.array([-1, 0, 1, 2, 0])
+    positions = np.array([[0.0, 0.5, 0.0], [0.0, 0.8, 0.0], [0.15, 0.8, 0.0], [0.3, 0.8, 0.0], [0.0, 0.5, 0.0]])
+    assert on_trunk(roles, parents, positions).tolist() == [True, True, False, False, True]

@@ -52,6 +52,17 @@ def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joi
     return spans, np.where((before > past) & (up >= 0), up, main)
 
 
+def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(J,) joints that pivot with the trunk: spine joints, and a limb joint that sits (within
+    long_bone) on its spine parent, its bone running inside the pelvis or chest to the limb (a
+    motion capture skeleton's hip joint or clavicle from the spine: in an artist's rig, the trunk)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    spine = roles == ROLE_INDEX["spine"]
+    up = np.maximum(parents, 0)
+    at_trunk = (parents >= 0) & spine[up] & (np.linalg.norm(positions - positions[up], axis=1) < SKIN_THRESHOLDS.long_bone)
+    return spine | at_trunk
+
+
 def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
     """(P, 2) point pairs of different shells closer than `touch` (where pieces meet)."""
     from scipy.spatial import cKDTree
@@ -81,8 +92,9 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     Given the touching `pairs` (`touching_pairs`) and the roles, on a body of separate pieces
     (`free_pieces`) a spanning piece that touches nothing moves rigidly too (bent smoothly, a
     hard plate folds like rubber, and nothing beside it needs the blend): with the trunk joint
-    it spans where a limb leaves the trunk (a robot's hip plates go with the body), else with
-    its main joint (a knee or elbow piece)."""
+    it spans where a limb leaves the trunk (a robot's hip plates go with the body; a hip joint
+    or clavicle on the spine counts as trunk, `on_trunk`), else with its main joint (a knee or
+    elbow piece)."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
@@ -93,7 +105,7 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
         rigid &= ~spans
         if pairs is not None and joint_roles is not None:
             free = spans & free_pieces(shell, pairs)
-            trunk = np.asarray(joint_roles, dtype=np.int64)[upper] == ROLE_INDEX["spine"]
+            trunk = on_trunk(np.asarray(joint_roles, dtype=np.int64), parents, np.asarray(joint_positions, dtype=np.float64))[upper]
             main, rigid = np.where(free & trunk, upper, main), rigid | free
     rows = np.flatnonzero(rigid[shell])
     if len(rows) == 0:
