@@ -9,7 +9,7 @@ from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.bound import bind_loose_input
 from lazyrig.skin.gaussian import skin_vertices
 from lazyrig.skin.loose import shells
-from lazyrig.skin.rigid import on_trunk, rigid_shells, shell_joint_shares
+from lazyrig.skin.rigid import free_pieces, on_trunk, rigid_shells, shell_joint_shares, touching_pairs
 from lazyrig.skin.smoothing import smooth_weights
 from lazyrig.skin.weights import SkinWeights
 
@@ -219,3 +219,26 @@ def test_a_limb_joint_away_from_its_spine_parent_is_not_trunk():
     parents = np.array([-1, 0, 1, 2, 0])
     positions = np.array([[0.0, 0.5, 0.0], [0.0, 0.8, 0.0], [0.15, 0.8, 0.0], [0.3, 0.8, 0.0], [0.0, 0.5, 0.0]])
     assert on_trunk(roles, parents, positions).tolist() == [True, True, False, False, True]
+
+
+def test_a_piece_that_only_grazes_another_still_moves_rigidly():
+    """On a body of separate pieces, a knee plate whose corner brushes a small neighbouring piece
+    (one corner point within `touch`, as robot_expressive's knee plate brushes its shin) is still a
+    free plate: it spans the knee yet follows its main joint alone, like a plate that touches nothing."""
+    verts, faces = pieces([(0.38, 0.88), (0.14, 0.3), (0.32, 0.36), (0.02, 0.12), (0.9, 0.95)])  # none holds 0.2
+    nub_v, nub_f = box(np.array([0.0405, 0.4805, 0.0405]), np.array([0.06, 0.5, 0.06]))  # its corner at the plate's
+    verts, faces = np.concatenate([verts, nub_v]), np.concatenate([faces, nub_f + len(verts)])
+    shell = shells(verts, faces)
+    assert shell.max() == 5 and len(touching_pairs(verts, shell)) > 0  # the plate touches the nub
+    skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
+    plate = (shell == 0) & (np.linalg.norm(verts - [0.04, 0.48, 0.04], axis=1) > 0.01)  # but the brushed corner
+    assert np.all(skin.joints[plate, 0] == 0) and np.all(skin.weights[plate, 0] == 1.0)  # its bottom too
+
+
+def test_a_piece_along_a_seam_is_not_free():
+    """A piece touching another along a whole edge (over graze_share of its vertices: a seam, not
+    a brush) is not free on a body of pieces."""
+    shell = np.repeat(np.arange(6), 10)
+    pairs = np.stack([np.arange(0, 3), np.arange(10, 13)], axis=1)  # 3 of 10 vertices of shells 0 and 1 touch
+    assert free_pieces(shell, pairs).tolist() == [False, False, True, True, True, True]
+    assert free_pieces(shell, pairs[:1]).tolist() == [True] * 6  # one of ten: grazing

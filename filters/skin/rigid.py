@@ -72,15 +72,21 @@ def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
 
 
 def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    """(S,) the shells that touch no other, when at least pieces_share of the vertices lie on
-    such shells and no shell holds more than pieces_largest of them (a body of separate pieces:
-    a robot's plates with gaps between them); else none (a mannequin's pieces meet at seams,
-    clothes lie on the body; a body with clothes a little apart from it has a dominant shell)."""
-    free = np.ones(int(shell.max()) + 1, dtype=bool)
-    free[shell[pairs.ravel()]] = False
-    count = np.bincount(shell, minlength=len(free))
-    pieces = free[shell].mean() >= SKIN_THRESHOLDS.pieces_share and count.max() <= SKIN_THRESHOLDS.pieces_largest * len(shell)
-    return free if pieces else np.zeros_like(free)
+    """(S,) the shells that touch no other, or only graze one (at most graze_share of their
+    vertices touching: a robot's knee plate whose corner brushes the shin's), when at least
+    pieces_share of the vertices lie on shells that touch no other and no shell holds more than
+    pieces_largest of them (a body of separate pieces: a robot's plates with gaps between them);
+    else none (a mannequin's pieces meet at seams, clothes lie on the body; a body with clothes
+    a little apart from it has a dominant shell)."""
+    n_shells = int(shell.max()) + 1
+    touched = np.zeros(len(shell), dtype=bool)
+    touched[pairs.ravel()] = True
+    count = np.bincount(shell, minlength=n_shells)
+    untouched = np.bincount(shell, touched, minlength=n_shells) == 0
+    pieces = untouched[shell].mean() >= SKIN_THRESHOLDS.pieces_share and count.max() <= SKIN_THRESHOLDS.pieces_largest * len(shell)
+    if not pieces:
+        return np.zeros(n_shells, dtype=bool)
+    return np.bincount(shell, touched, minlength=n_shells) <= SKIN_THRESHOLDS.graze_share * count
 
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
@@ -90,7 +96,7 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     it spans a joint (`spanning_shells`: sharp blends put 0.65 of an elbow piece on one side of
     a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged.
     Given the touching `pairs` (`touching_pairs`) and the roles, on a body of separate pieces
-    (`free_pieces`) a spanning piece that touches nothing moves rigidly too (bent smoothly, a
+    (`free_pieces`) a spanning piece that touches nothing (or only grazes a neighbour) moves rigidly too (bent smoothly, a
     hard plate folds like rubber, and nothing beside it needs the blend): with the trunk joint
     it spans where a limb leaves the trunk (a robot's hip plates go with the body; a hip joint
     or clavicle on the spine counts as trunk, `on_trunk`), else with its main joint (a knee or

@@ -63,6 +63,7 @@ class SkinThresholds:
     span_share: float = 0.3  # a shell with this share of its vertices beyond an end of its main bone spans a joint and is not rigid, unless on a body of separate pieces (pieces_share) (0.2 took gdbot's (b) L1 0.127 -> 0.149)
     pieces_share: float = 0.5  # a body with this share of its vertices on shells touching no other is made of separate pieces, whose joint-spanning pieces go rigid (robot_expressive 0.85, gdquest_gdbot 0.73; every other shared body <= 0.29)
     pieces_largest: float = 0.2  # ... and no shell holds more than this share of them (robot_expressive's largest 0.08, gdquest_gdbot's 0.05; a body shell under clothes a little apart holds more: sintel's 0.25, makehuman_parts' 0.76)
+    graze_share: float = 0.1  # on a body of pieces, a shell with at most this share of its vertices touching others only grazes them and counts as free (robot_expressive's knee and shoulder plates 0.02-0.06: (b) L1 0.134 -> 0.097; seams hold more: gdbot's finger joints 0.23-0.29, robot's shoulder cap 0.25; 0.07-0.2 give the same bench numbers, 0.05 robot (b) 0.106)
     # --- metrics (`lazyrig.skin.metrics`)
     pose_angles_deg: tuple[float, ...] = (45.0, 90.0)  # the bends of the fixed pose set, degrees
     parallel_cos: float = 0.9  # a bone this aligned with the facing takes its bend axes from up instead
