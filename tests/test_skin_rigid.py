@@ -9,7 +9,7 @@ from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.bound import bind_loose_input
 from lazyrig.skin.gaussian import skin_vertices
 from lazyrig.skin.loose import shells
-from lazyrig.skin.rigid import free_pieces, on_trunk, rigid_shells, shell_joint_shares, touching_pairs
+from lazyrig.skin.rigid import free_pieces, on_trunk, pooled_shares, rigid_shells, shell_joint_shares, touching_pairs
 from lazyrig.skin.smoothing import smooth_weights
 from lazyrig.skin.weights import SkinWeights
 
@@ -242,3 +242,36 @@ def test_a_piece_along_a_seam_is_not_free():
     pairs = np.stack([np.arange(0, 3), np.arange(10, 13)], axis=1)  # 3 of 10 vertices of shells 0 and 1 touch
     assert free_pieces(shell, pairs).tolist() == [False, False, True, True, True, True]
     assert free_pieces(shell, pairs[:1]).tolist() == [True] * 6  # one of ten: grazing
+
+
+def test_a_foot_split_between_an_ik_control_and_its_ankle_follows_the_ankle():
+    """gdquest_gdbot's artist rig ends each leg in an IK control with the ankle on it (the same
+    point, the ankle a leaf): the Gaussians split a foot piece 50/50 between the two, so neither
+    reached rigid_share and the foot kept half its weight on the control (the trunk, by the
+    metric). The two are one pivot: the foot follows the ankle alone (gdbot (a) L1 0.160 -> 0.102)."""
+    positions = np.array([[0.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.08, 0.07, 0.0], [0.08, 0.07, 0.0]])
+    parents = np.array([-1, 0, 0, 2])  # root; hips; the IK control; the ankle on it
+    verts, _ = box(np.array([0.05, 0.0, -0.02]), np.array([0.11, 0.06, 0.1]))
+    body, _ = box(np.array([-0.05, 0.3, -0.05]), np.array([0.05, 0.7, 0.05]))
+    points = np.concatenate([body, verts])
+    shell = np.repeat([0, 1], [len(body), len(verts)])
+    joints = np.zeros((len(points), 2), dtype=np.uint16)
+    weights = np.zeros((len(points), 2), dtype=np.float32)
+    joints[:, 0], weights[:, 0] = 1, 1.0
+    foot = shell == 1
+    joints[foot], weights[foot] = [2, 3], [0.5, 0.5]
+    j, w = rigid_shells(shell, joints, weights, 4, points, positions, parents)
+    assert np.all(j[foot, 0] == 3) and np.all(w[foot, 0] == 1.0) and np.all(w[foot, 1] == 0.0)
+    assert pooled_shares(np.array([[0.5, 0.0, 0.5, 0.0]]), positions, parents).tolist() == [[0.5, 0.0, 0.0, 0.5]]
+
+
+def test_a_joint_reached_by_a_short_link_passes_nothing():
+    """CMU's hand: LeftHand with LeftFingerBase and LThumb on it, LFingers on the finger base, all
+    one point. The hand has two children and the finger base is reached by a zero-length link:
+    no share moves, so a hand piece keeps the hand's pivot (mannequiny_vpose's hand, pooled into
+    the fingers, opened its (b) shell gap 0.0023 -> 0.0026)."""
+    positions = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.3, 0.0, 0.0], [0.3, 0.0, 0.0], [0.31, 0.0, 0.0],
+                          [0.3, 0.0, 0.0]])
+    parents = np.array([-1, 0, 1, 2, 3, 1])  # forearm, hand, finger base, fingers, their end, thumb
+    shares = np.array([[0.0, 0.4, 0.2, 0.2, 0.0, 0.2]])
+    assert np.array_equal(pooled_shares(shares, positions, parents), shares)

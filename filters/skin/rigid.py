@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.gaussian import body_bones, segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, top_weights
@@ -50,6 +51,26 @@ def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joi
     spans = has & ((before + past) / count >= SKIN_THRESHOLDS.span_share)
     up = parents[main]
     return spans, np.where((before > past) & (up >= 0), up, main)
+
+
+def pooled_shares(shares: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(S, J) shell shares with each joint that ends a long link and sits on its only child
+    (within min_bone_length: gdbot's IK control at the end of its leg, the ankle under it)
+    passing its share down to that child: the two are one pivot, the upper only ends the link
+    and the lower carries the foot, so a piece on them follows the lower (the Gaussians split
+    gdbot's feet 50/50 between the two, so neither reached rigid_share). A joint reached by a
+    short link (a hand's co-located finger base, CMU's zero-length hip joints) passes nothing."""
+    out = shares.copy()
+    has = parents >= 0
+    children = np.bincount(parents[has], minlength=len(parents))
+    link = np.zeros(len(parents))
+    link[has] = np.linalg.norm(positions[has] - positions[parents[has]], axis=1)
+    for c in topological_order(parents):
+        j = parents[c]
+        if j >= 0 and children[j] == 1 and link[c] < SKIN_THRESHOLDS.min_bone_length and link[j] >= SKIN_THRESHOLDS.long_bone:
+            out[:, c] += out[:, j]
+            out[:, j] = 0.0
+    return out
 
 
 def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
@@ -104,6 +125,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
+    if points is not None:
+        shares = pooled_shares(shares, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
     main = shares.argmax(axis=1)
     rigid = shares[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
     if points is not None:
