@@ -275,3 +275,20 @@ def test_a_joint_reached_by_a_short_link_passes_nothing():
     parents = np.array([-1, 0, 1, 2, 3, 1])  # forearm, hand, finger base, fingers, their end, thumb
     shares = np.array([[0.0, 0.4, 0.2, 0.2, 0.0, 0.2]])
     assert np.array_equal(pooled_shares(shares, positions, parents), shares)
+
+
+def test_on_a_body_of_separate_pieces_a_piece_short_of_rigid_share_still_moves_rigidly():
+    """A thigh plate within its bone's span whose smooth weights put only 0.55 on the thigh (the
+    rest on the shin: robot_expressive's hip balls on its artist's skeleton carry 0.58) is neither
+    rigid nor spanning: it was left smooth and bent like rubber. On a body of separate pieces it
+    follows its main joint alone."""
+    verts, faces = pieces([(0.55, 0.8), (0.14, 0.3), (0.32, 0.36), (0.02, 0.12), (0.9, 0.95)])  # none holds 0.2
+    shell = shells(verts, faces)
+    joints = np.zeros((len(verts), 2), dtype=np.uint16)
+    weights = np.zeros((len(verts), 2), dtype=np.float32)
+    joints[:, 0], weights[:, 0] = 1, 1.0
+    plate = shell == 0
+    joints[plate], weights[plate] = [0, 1], [0.55, 0.45]
+    pairs = touching_pairs(verts, shell)
+    j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, JOINTS, PARENTS, pairs, LEG_ROLES)
+    assert np.all(j[plate, 0] == 0) and np.all(w[plate, 0] == 1.0) and np.all(w[plate, 1] == 0.0)

@@ -117,9 +117,10 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     it spans a joint (`spanning_shells`: sharp blends put 0.65 of an elbow piece on one side of
     a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged.
     Given the touching `pairs` (`touching_pairs`) and the roles, on a body of separate pieces
-    (`free_pieces`) a spanning piece that touches nothing (or only grazes a neighbour) moves rigidly too (bent smoothly, a
-    hard plate folds like rubber, and nothing beside it needs the blend): with the trunk joint
-    it spans where a limb leaves the trunk (a robot's hip plates go with the body; a hip joint
+    (`free_pieces`) every other piece that touches nothing (or only grazes a neighbour) moves
+    rigidly too, spanning a joint or short of rigid_share on one bone (bent smoothly, a hard
+    plate folds like rubber, and nothing beside it needs the blend): with the trunk joint
+    above it where a limb leaves the trunk (a robot's hip plates go with the body; a hip joint
     or clavicle on the spine counts as trunk, `on_trunk`), else with its main joint (a knee or
     elbow piece)."""
     if len(shell) == 0 or shell.max() == 0:
@@ -133,7 +134,7 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
         spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
         rigid &= ~spans
         if pairs is not None and joint_roles is not None:
-            free = spans & free_pieces(shell, pairs)
+            free = ~rigid & free_pieces(shell, pairs)  # spanning, or on no one bone: rigid all the same
             trunk = on_trunk(np.asarray(joint_roles, dtype=np.int64), parents, np.asarray(joint_positions, dtype=np.float64))[upper]
             main, rigid = np.where(free & trunk, upper, main), rigid | free
     rows = np.flatnonzero(rigid[shell])
