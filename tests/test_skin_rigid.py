@@ -9,7 +9,7 @@ from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.bound import bind_loose_input
 from lazyrig.skin.gaussian import skin_vertices
 from lazyrig.skin.loose import shells
-from lazyrig.skin.rigid import rigid_shells, shell_joint_shares
+from lazyrig.skin.rigid import free_pieces, on_trunk, pooled_shares, rigid_shells, shell_joint_shares, touching_pairs
 from lazyrig.skin.smoothing import smooth_weights
 from lazyrig.skin.weights import SkinWeights
 
@@ -195,3 +195,100 @@ def test_clothes_a_little_apart_from_the_body_keep_their_blend():
     skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
     w_thigh = np.where(skin.joints == 0, skin.weights, 0.0).sum(axis=1)[len(body_v):]
     assert w_thigh.min() < 0.3 and w_thigh.max() > 0.7
+
+
+def test_a_hip_plate_goes_with_a_hip_joint_that_sits_on_the_pelvis():
+    """A motion capture leg starts with a hip joint on the pelvis itself (CMU's LHipJoint: a leg
+    joint whose bone runs inside the pelvis to the thigh's top): a plate over the top of the
+    thigh moves with that joint, part of the trunk (`on_trunk`), not with the thigh (robot_expressive
+    on a fitted skeleton: (b) L1 0.148 -> 0.134)."""
+    joints = np.array([[0.0, 0.95, 0.0], [0.0, 0.95, 0.0], [0.0, 0.85, 0.0], [0.0, 0.5, 0.0], [0.0, 0.1, 0.0],
+                       [0.0, 0.02, 0.08]])
+    parents = np.array([-1, 0, 1, 2, 3, 4])
+    roles = np.array([CHAIN_ROLES.index("spine")] + [CHAIN_ROLES.index("left_leg")] * 5)
+    verts, faces = pieces([(0.7, 0.95), (0.14, 0.45), (0.5, 0.66), (0.02, 0.1), (0.97, 1.0)])  # none holds 0.2
+    plate = shells(verts, faces) == 0
+    skin = pieces_skin(verts, faces, joints, parents, roles)
+    assert np.all(skin.joints[plate, 0] == 1) and np.all(skin.weights[plate, 0] == 1.0)
+
+
+def test_a_limb_joint_away_from_its_spine_parent_is_not_trunk():
+    """An upper arm hanging straight from the chest (no clavicle: gdquest_gdbot's artist rig) is
+    the limb, not the trunk: only a limb joint within long_bone of its spine parent counts."""
+    roles = np.array([CHAIN_ROLES.index(r) for r in ("spine", "spine", "left_arm", "left_arm", "left_leg")])
+    parents = np.array([-1, 0, 1, 2, 0])
+    positions = np.array([[0.0, 0.5, 0.0], [0.0, 0.8, 0.0], [0.15, 0.8, 0.0], [0.3, 0.8, 0.0], [0.0, 0.5, 0.0]])
+    assert on_trunk(roles, parents, positions).tolist() == [True, True, False, False, True]
+
+
+def test_a_piece_that_only_grazes_another_still_moves_rigidly():
+    """On a body of separate pieces, a knee plate whose corner brushes a small neighbouring piece
+    (one corner point within `touch`, as robot_expressive's knee plate brushes its shin) is still a
+    free plate: it spans the knee yet follows its main joint alone, like a plate that touches nothing."""
+    verts, faces = pieces([(0.38, 0.88), (0.14, 0.3), (0.32, 0.36), (0.02, 0.12), (0.9, 0.95)])  # none holds 0.2
+    nub_v, nub_f = box(np.array([0.0405, 0.4805, 0.0405]), np.array([0.06, 0.5, 0.06]))  # its corner at the plate's
+    verts, faces = np.concatenate([verts, nub_v]), np.concatenate([faces, nub_f + len(verts)])
+    shell = shells(verts, faces)
+    assert shell.max() == 5 and len(touching_pairs(verts, shell)) > 0  # the plate touches the nub
+    skin = pieces_skin(verts, faces, JOINTS, PARENTS, LEG_ROLES)
+    plate = (shell == 0) & (np.linalg.norm(verts - [0.04, 0.48, 0.04], axis=1) > 0.01)  # but the brushed corner
+    assert np.all(skin.joints[plate, 0] == 0) and np.all(skin.weights[plate, 0] == 1.0)  # its bottom too
+
+
+def test_a_piece_along_a_seam_is_not_free():
+    """A piece touching another along a whole edge (over graze_share of its vertices: a seam, not
+    a brush) is not free on a body of pieces."""
+    shell = np.repeat(np.arange(6), 10)
+    pairs = np.stack([np.arange(0, 3), np.arange(10, 13)], axis=1)  # 3 of 10 vertices of shells 0 and 1 touch
+    assert free_pieces(shell, pairs).tolist() == [False, False, True, True, True, True]
+    assert free_pieces(shell, pairs[:1]).tolist() == [True] * 6  # one of ten: grazing
+
+
+def test_a_foot_split_between_an_ik_control_and_its_ankle_follows_the_ankle():
+    """gdquest_gdbot's artist rig ends each leg in an IK control with the ankle on it (the same
+    point, the ankle a leaf): the Gaussians split a foot piece 50/50 between the two, so neither
+    reached rigid_share and the foot kept half its weight on the control (the trunk, by the
+    metric). The two are one pivot: the foot follows the ankle alone (gdbot (a) L1 0.160 -> 0.102)."""
+    positions = np.array([[0.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.08, 0.07, 0.0], [0.08, 0.07, 0.0]])
+    parents = np.array([-1, 0, 0, 2])  # root; hips; the IK control; the ankle on it
+    verts, _ = box(np.array([0.05, 0.0, -0.02]), np.array([0.11, 0.06, 0.1]))
+    body, _ = box(np.array([-0.05, 0.3, -0.05]), np.array([0.05, 0.7, 0.05]))
+    points = np.concatenate([body, verts])
+    shell = np.repeat([0, 1], [len(body), len(verts)])
+    joints = np.zeros((len(points), 2), dtype=np.uint16)
+    weights = np.zeros((len(points), 2), dtype=np.float32)
+    joints[:, 0], weights[:, 0] = 1, 1.0
+    foot = shell == 1
+    joints[foot], weights[foot] = [2, 3], [0.5, 0.5]
+    j, w = rigid_shells(shell, joints, weights, 4, points, positions, parents)
+    assert np.all(j[foot, 0] == 3) and np.all(w[foot, 0] == 1.0) and np.all(w[foot, 1] == 0.0)
+    assert pooled_shares(np.array([[0.5, 0.0, 0.5, 0.0]]), positions, parents).tolist() == [[0.5, 0.0, 0.0, 0.5]]
+
+
+def test_a_joint_reached_by_a_short_link_passes_nothing():
+    """CMU's hand: LeftHand with LeftFingerBase and LThumb on it, LFingers on the finger base, all
+    one point. The hand has two children and the finger base is reached by a zero-length link:
+    no share moves, so a hand piece keeps the hand's pivot (mannequiny_vpose's hand, pooled into
+    the fingers, opened its (b) shell gap 0.0023 -> 0.0026)."""
+    positions = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.3, 0.0, 0.0], [0.3, 0.0, 0.0], [0.31, 0.0, 0.0],
+                          [0.3, 0.0, 0.0]])
+    parents = np.array([-1, 0, 1, 2, 3, 1])  # forearm, hand, finger base, fingers, their end, thumb
+    shares = np.array([[0.0, 0.4, 0.2, 0.2, 0.0, 0.2]])
+    assert np.array_equal(pooled_shares(shares, positions, parents), shares)
+
+
+def test_on_a_body_of_separate_pieces_a_piece_short_of_rigid_share_still_moves_rigidly():
+    """A thigh plate within its bone's span whose smooth weights put only 0.55 on the thigh (the
+    rest on the shin: robot_expressive's hip balls on its artist's skeleton carry 0.58) is neither
+    rigid nor spanning: it was left smooth and bent like rubber. On a body of separate pieces it
+    follows its main joint alone."""
+    verts, faces = pieces([(0.55, 0.8), (0.14, 0.3), (0.32, 0.36), (0.02, 0.12), (0.9, 0.95)])  # none holds 0.2
+    shell = shells(verts, faces)
+    joints = np.zeros((len(verts), 2), dtype=np.uint16)
+    weights = np.zeros((len(verts), 2), dtype=np.float32)
+    joints[:, 0], weights[:, 0] = 1, 1.0
+    plate = shell == 0
+    joints[plate], weights[plate] = [0, 1], [0.55, 0.45]
+    pairs = touching_pairs(verts, shell)
+    j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, JOINTS, PARENTS, pairs, LEG_ROLES)
+    assert np.all(j[plate, 0] == 0) and np.all(w[plate, 0] == 1.0) and np.all(w[plate, 1] == 0.0)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.gaussian import body_bones, segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, top_weights
@@ -52,6 +53,37 @@ def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joi
     return spans, np.where((before > past) & (up >= 0), up, main)
 
 
+def pooled_shares(shares: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(S, J) shell shares with each joint that ends a long link and sits on its only child
+    (within min_bone_length: gdbot's IK control at the end of its leg, the ankle under it)
+    passing its share down to that child: the two are one pivot, the upper only ends the link
+    and the lower carries the foot, so a piece on them follows the lower (the Gaussians split
+    gdbot's feet 50/50 between the two, so neither reached rigid_share). A joint reached by a
+    short link (a hand's co-located finger base, CMU's zero-length hip joints) passes nothing."""
+    out = shares.copy()
+    has = parents >= 0
+    children = np.bincount(parents[has], minlength=len(parents))
+    link = np.zeros(len(parents))
+    link[has] = np.linalg.norm(positions[has] - positions[parents[has]], axis=1)
+    for c in topological_order(parents):
+        j = parents[c]
+        if j >= 0 and children[j] == 1 and link[c] < SKIN_THRESHOLDS.min_bone_length and link[j] >= SKIN_THRESHOLDS.long_bone:
+            out[:, c] += out[:, j]
+            out[:, j] = 0.0
+    return out
+
+
+def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(J,) joints that pivot with the trunk: spine joints, and a limb joint that sits (within
+    long_bone) on its spine parent, its bone running inside the pelvis or chest to the limb (a
+    motion capture skeleton's hip joint or clavicle from the spine: in an artist's rig, the trunk)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    spine = roles == ROLE_INDEX["spine"]
+    up = np.maximum(parents, 0)
+    at_trunk = (parents >= 0) & spine[up] & (np.linalg.norm(positions - positions[up], axis=1) < SKIN_THRESHOLDS.long_bone)
+    return spine | at_trunk
+
+
 def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
     """(P, 2) point pairs of different shells closer than `touch` (where pieces meet)."""
     from scipy.spatial import cKDTree
@@ -61,15 +93,21 @@ def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
 
 
 def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    """(S,) the shells that touch no other, when at least pieces_share of the vertices lie on
-    such shells and no shell holds more than pieces_largest of them (a body of separate pieces:
-    a robot's plates with gaps between them); else none (a mannequin's pieces meet at seams,
-    clothes lie on the body; a body with clothes a little apart from it has a dominant shell)."""
-    free = np.ones(int(shell.max()) + 1, dtype=bool)
-    free[shell[pairs.ravel()]] = False
-    count = np.bincount(shell, minlength=len(free))
-    pieces = free[shell].mean() >= SKIN_THRESHOLDS.pieces_share and count.max() <= SKIN_THRESHOLDS.pieces_largest * len(shell)
-    return free if pieces else np.zeros_like(free)
+    """(S,) the shells that touch no other, or only graze one (at most graze_share of their
+    vertices touching: a robot's knee plate whose corner brushes the shin's), when at least
+    pieces_share of the vertices lie on shells that touch no other and no shell holds more than
+    pieces_largest of them (a body of separate pieces: a robot's plates with gaps between them);
+    else none (a mannequin's pieces meet at seams, clothes lie on the body; a body with clothes
+    a little apart from it has a dominant shell)."""
+    n_shells = int(shell.max()) + 1
+    touched = np.zeros(len(shell), dtype=bool)
+    touched[pairs.ravel()] = True
+    count = np.bincount(shell, minlength=n_shells)
+    untouched = np.bincount(shell, touched, minlength=n_shells) == 0
+    pieces = untouched[shell].mean() >= SKIN_THRESHOLDS.pieces_share and count.max() <= SKIN_THRESHOLDS.pieces_largest * len(shell)
+    if not pieces:
+        return np.zeros(n_shells, dtype=bool)
+    return np.bincount(shell, touched, minlength=n_shells) <= SKIN_THRESHOLDS.graze_share * count
 
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
@@ -79,21 +117,25 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     it spans a joint (`spanning_shells`: sharp blends put 0.65 of an elbow piece on one side of
     a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged.
     Given the touching `pairs` (`touching_pairs`) and the roles, on a body of separate pieces
-    (`free_pieces`) a spanning piece that touches nothing moves rigidly too (bent smoothly, a
-    hard plate folds like rubber, and nothing beside it needs the blend): with the trunk joint
-    it spans where a limb leaves the trunk (a robot's hip plates go with the body), else with
-    its main joint (a knee or elbow piece)."""
+    (`free_pieces`) every other piece that touches nothing (or only grazes a neighbour) moves
+    rigidly too, spanning a joint or short of rigid_share on one bone (bent smoothly, a hard
+    plate folds like rubber, and nothing beside it needs the blend): with the trunk joint
+    above it where a limb leaves the trunk (a robot's hip plates go with the body; a hip joint
+    or clavicle on the spine counts as trunk, `on_trunk`), else with its main joint (a knee or
+    elbow piece)."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
+    if points is not None:
+        shares = pooled_shares(shares, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
     main = shares.argmax(axis=1)
     rigid = shares[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
     if points is not None:
         spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
         rigid &= ~spans
         if pairs is not None and joint_roles is not None:
-            free = spans & free_pieces(shell, pairs)
-            trunk = np.asarray(joint_roles, dtype=np.int64)[upper] == ROLE_INDEX["spine"]
+            free = ~rigid & free_pieces(shell, pairs)  # spanning, or on no one bone: rigid all the same
+            trunk = on_trunk(np.asarray(joint_roles, dtype=np.int64), parents, np.asarray(joint_positions, dtype=np.float64))[upper]
             main, rigid = np.where(free & trunk, upper, main), rigid | free
     rows = np.flatnonzero(rigid[shell])
     if len(rows) == 0:
