@@ -10,9 +10,10 @@ skeleton (ordered from the attachment, with each candidate's contour radius):
 * knee: halfway (height) between hip and ankle on the leg's polyline;
 * ankle: the lowest leg contour before the chain turns from the shin into the foot (`foot_turn`; the
   one above it when it lies on the turn itself, cutting the foot's top: `ankle_turn_gap`),
-  moved up past low contours that each widen steeply over the one above (cuts into the heel,
-  `heel_contours`), front-back on the shin's axis (`on_shin_axis`: the instep pulls a low contour's
-  centre forward); when the contours stop well above that turn (a boot), midway between them;
+  moved up past low contours that each widen steeply over the one above, or widen step by step far
+  past the shin's narrowest above them (cuts into the heel, `heel_contours`), front-back on the
+  shin's axis (`on_shin_axis`: the instep pulls a low contour's centre forward);
+  when the contours stop well above that turn (a boot), midway between them;
 * shoulder: where the arm's axis leaves the torso (the arm attachment), read back from the arm's first
   contour and a lateral prior, or from where its own cuts inside a sleeve end alone (`arm_start_inward`:
   no chain contours there);

@@ -84,7 +84,7 @@ def ankle_landmark(leg: np.ndarray, rad: np.ndarray, arc: np.ndarray, s_turn: fl
     if leg[a_idx, 1] - turn[1] < th.ankle_turn_gap and len(earlier):
         # the lowest contour lies on the foot's turn itself: its plane cuts the foot's top, the ankle is above it
         a_idx, evidence = int(earlier[-1]), "the contour above the one on the foot's turn"
-    above = heel_contours(rad, contour_pts, a_idx, th)
+    above = heel_contours(rad, contour_pts, a_idx, th, heights)
     evidence = "last shin contour above the cuts into the heel" if above != a_idx else evidence
     return Landmark(on_shin_axis(leg, rad, contour_pts, above, th), th.c_ankle_contour, evidence)
 
@@ -107,15 +107,27 @@ def on_shin_axis(leg: np.ndarray, rad: np.ndarray, contour_pts: np.ndarray, a_id
     return point
 
 
-def heel_contours(rad: np.ndarray, contour_pts: np.ndarray, a_idx: int, th: FitThresholds) -> int:
+def heel_contours(rad: np.ndarray, contour_pts: np.ndarray, a_idx: int, th: FitThresholds,
+                  heights: np.ndarray | None = None) -> int:
     """The lowest contour of the shin proper: from the lowest leg contour `a_idx`, up past every
-    contour `ankle_heel_step` wider than the one above it (the cut has entered the heel and
-    instep, so the ankle is above it); `a_idx` itself when the shin runs down to it."""
+    contour `ankle_heel_step` wider than the one above it, or (given `heights`) `ankle_heel_widen`
+    wider than the shin's narrowest contour within `ankle_heel_reach` above it (the cut has entered
+    the heel and instep, steeply or step by step, so the ankle is above it); `a_idx` itself when the
+    shin runs down to it."""
     order = contour_pts[contour_pts <= a_idx]
     k = len(order) - 1
-    while k > 0 and rad[order[k]] > th.ankle_heel_step * rad[order[k - 1]]:
+    while k > 0 and (rad[order[k]] > th.ankle_heel_step * rad[order[k - 1]]
+                     or (heights is not None and widened(rad, heights, order, k, th))):
         k -= 1
     return int(order[k]) if len(order) else a_idx
+
+
+def widened(rad: np.ndarray, heights: np.ndarray, order: np.ndarray, k: int, th: FitThresholds) -> bool:
+    """Whether contour `order[k]` is `ankle_heel_widen` wider than the narrowest contour `order[:k]`
+    within `ankle_heel_reach` above it (a cut that has widened into the heel over several steps)."""
+    rise = heights[order[:k]] - heights[order[k]]
+    near = order[:k][(rise > 0) & (rise <= th.ankle_heel_reach)]
+    return bool(len(near)) and rad[order[k]] > th.ankle_heel_widen * float(rad[near].min())
 
 
 def read_leg(leg: np.ndarray, rad: np.ndarray, hips_x: float, thresholds: FitThresholds = FIT_THRESHOLDS) -> LegReading:

@@ -87,6 +87,10 @@ class FitThresholds:
     ankle_heel_step: float = 1.27  # a low leg contour this x wider than the one above it (one limb_step, 0.01, higher)
     # has cut into the heel: the ankle is above it (such cuts widen 1.31-1.32 x a step on the mannequins and
     # quaternius_female; shins that run down to the ankle widen at most 1.23 x: kenney_zombie, quaternius_male)
+    ankle_heel_widen: float = 1.53  # ... or this x wider than the shin's narrowest contour within ankle_heel_reach above
+    # it (cuts that widen into the heel a little each step: sintel's right leg 1.61-1.95 below its artist's ankle,
+    # while every shared body's ankle contour is at most 1.45 x: sintel's left; makehuman, kenney_zombie 1.30-1.40)
+    ankle_heel_reach: float = 0.08  # ... over this much of the shin (eight limb steps: up past the ankle's bones)
     foot_turn_window: float = 0.03  # length of chain over which the foot's turn is judged
     foot_turn_steepness: float = 1.5  # descent / horizontal run above which the chain still runs down the shin
     foot_turn_min_descent: float = 0.3  # ... and descends at least this fraction of the window
