@@ -1,6 +1,9 @@
 """The Gaussian ATTACH (`skin_prepared_gaussian`, the default method): Gaussians of the distance
 to each bone a vertex's body part may follow (of d^2 - d_min^2: a blend along the bone, `_falloff_exponent`),
-with a width from its contour's radius, then smoothed over the surface (`lazyrig.skin.smoothing`)."""
+with a width from its contour's radius, then smoothed over the surface (`lazyrig.skin.smoothing`).
+On the largest shell of a mesh fine enough to show it, the blend inside a limb narrows to an
+artist's (blend_share, blend_edge_floor) and a point's distance past a bone's joined end counts
+more (past_end: a heel goes to the foot)."""
 from __future__ import annotations
 
 import functools
@@ -18,19 +21,24 @@ from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
 
+LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
+
 
 def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(P, B) distance of each point to each segment a_b -> b_b (a view of `bone_distances`)."""
     return bone_distances(points, a, b).T
 
 
-def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.ndarray | None = None,
+                   ends: np.ndarray | None = None) -> np.ndarray:
     """(B, P) distance of each segment a_b -> b_b to each point. The closest points and their
     distances are taken one axis at a time ((B, P) planes, not (P, B, 3) stacks), summed in
     the order np.linalg.norm sums them; the projections' dot products too, in the order
     np.einsum("pbk,bk->pb") sums three terms, (x + z) + y: the same bits, no (P, B, 3) array.
     Bones by rows and points along them: long inner loops, written in place (4x faster than
-    (P, B) planes of short rows, for the same values)."""
+    (P, B) planes of short rows, for the same values). Given `past` (P,) and `ends` (B, 2), a
+    point's distance beyond a bone's joined end (its projection t outside [ends[0], ends[1]];
+    -inf / inf: a free end) counts 1 + past times in the square (past_end)."""
     ab = b - a
     ll = np.einsum("bk,bk->b", ab, ab)
     pt = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)
@@ -44,6 +52,7 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
     tmp *= abk[1]
     t += tmp  # (x + z) + y
     t /= np.where(ll > 0, ll, 1.0)[:, None]
+    raw = t.copy() if past is not None else None
     np.maximum(t, 0.0, out=t)  # np.clip(t, 0, 1), in two passes half as slow
     np.minimum(t, 1.0, out=t)
     total = np.multiply(t, abk[0])  # the first square written in place: 0 + d0 is d0, so the
@@ -56,7 +65,26 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
         np.subtract(pt[k], tmp, out=tmp)
         tmp *= tmp
         total += tmp
+    if past is not None:
+        total += _past_end_squares(raw, t, ll, past, ends)
     return np.sqrt(total, out=total)
+
+
+def _past_end_squares(raw: np.ndarray, t: np.ndarray, ll: np.ndarray, past: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """(B, P) past x the squared distance of each point beyond each bone's joined ends: (raw - t)^2
+    |ab|^2 from the projections before (`raw`) and after the clamp to the bone, in place in `raw`;
+    a free end's side (`ends` -inf / inf) is zeroed row by row (a few bones)."""
+    raw -= t
+    uniform = bool(np.all(past == past[0]))
+    raw *= np.sqrt(ll * (past[0] if uniform else 1.0))[:, None]
+    for r in np.flatnonzero(np.isinf(ends[:, 0])):
+        np.maximum(raw[r], 0.0, out=raw[r])
+    for r in np.flatnonzero(np.isinf(ends[:, 1])):
+        np.minimum(raw[r], 0.0, out=raw[r])
+    raw *= raw
+    if not uniform:
+        raw *= past[None, :]
+    return raw
 
 
 def skin_vertices(
@@ -67,9 +95,11 @@ def skin_vertices(
     parents: np.ndarray,
     joint_roles: np.ndarray,
     refit: bool = True,
+    floor: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame);
-    `refit`: points far from every bone their label allows fall back on every bone."""
+    `refit`: points far from every bone their label allows fall back on every bone; `floor`
+    (P,): the narrowest blend of each point (`_falloff_exponent`; None: the full widths)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
@@ -79,15 +109,16 @@ def skin_vertices(
     out_w = np.zeros((p, MAX_INFLUENCES), dtype=np.float32)
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
-    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)))
+    inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint)[order]
+    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends)
     bone_tree = functools.cache(lambda: _bone_tree(a_s, b_s))  # the same tree for every label: built once
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
-        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label])) if allow_s[label].any() else every
+        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label]), inner, ends) if allow_s[label].any() else every
         block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
         for s in range(0, len(rows), block):
             r = rows[s : s + block]
-            out_j[r], out_w[r] = _weights_for(points[r], sigma[r], bones, every, bone_tree, refit)
+            out_j[r], out_w[r] = _weights_for(points[r], sigma[r], bones, every, bone_tree, refit, None if floor is None else floor[r])
     return out_j, out_w
 
 
@@ -103,14 +134,23 @@ class BoneSet:
     owners: np.ndarray
     length: np.ndarray
     cap: np.ndarray  # (owners, owners) widest blend of owner u next to nearest owner v (see `_falloff_exponent`)
+    share: np.ndarray  # (owners, owners) share of the width kept between owner u and nearest owner v (blend_share)
+    ends: np.ndarray  # (B, 2) each bone's projections beyond which a point is past a joined end (-inf / inf: a free end)
 
     @classmethod
-    def of(cls, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray, cols: np.ndarray) -> "BoneSet":
+    def of(cls, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray, cols: np.ndarray, inner: np.ndarray | None = None,
+           ends: np.ndarray | None = None) -> "BoneSet":
+        """The set of bones `cols`; `inner` (J,): joints inside a limb (`_inner_joints`, default all),
+        `ends` (B, 2): each bone's joined ends (`_joined_ends`, default both)."""
+        ends = np.tile([0.0, 1.0], (len(a), 1)) if ends is None else ends
         owners_b = owner_of_bone[cols]
         starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
         length = np.maximum.reduceat(np.linalg.norm(b[cols] - a[cols], axis=1), starts)
         cap = np.maximum(np.maximum(length[:, None], length[None, :]) * SKIN_THRESHOLDS.blend_per_bone, SKIN_THRESHOLDS.min_sigma)
-        return cls(cols, a[cols], b[cols], starts, owners_b[starts], length, cap)
+        own = owners_b[starts]
+        within = np.asarray(inner, dtype=bool)[own] if inner is not None else np.ones(len(own), dtype=bool)
+        share = np.where(within[:, None] & within[None, :], SKIN_THRESHOLDS.blend_share, 1.0)
+        return cls(cols, a[cols], b[cols], starts, own, length, cap, share, ends[cols])
 
     def nearest_of_owner(self, dist: np.ndarray) -> np.ndarray:
         """(owners, P) each owner's nearest bone of the (B, P) distances: a
@@ -156,10 +196,12 @@ def _bone_tree(a: np.ndarray, b: np.ndarray) -> "cKDTree":
 
 
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: BoneSet, bone_tree,
-                 refit: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                 refit: bool = True, floor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Top-4 normalised Gaussian weights of points against `bones`; points far from all of them
-    (mislabelled) fall back on `every` bone, if `refit`. `bone_tree()`: the `_bone_tree` of all bones."""
-    d = bone_distances(pts, bones.a, bones.b)
+    (mislabelled) fall back on `every` bone (at the full widths), if `refit`. `bone_tree()`: the
+    `_bone_tree` of all bones; `floor`: see `_falloff_exponent`."""
+    past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
+    d = bone_distances(pts, bones.a, bones.b, past, bones.ends)
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
     if len(bones.cols) < len(every.cols) and refit:
@@ -170,21 +212,21 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
             nearest_any = bone_tree().query(pts[ask])[0] - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
             far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     if not far.any():
-        return _gaussian_top(d, sigma, bones)
+        return _gaussian_top(d, sigma, bones, floor)
     out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.float32)
-    out_j[~far], out_w[~far] = _gaussian_top(d[:, ~far], sigma[~far], bones)
+    out_j[~far], out_w[~far] = _gaussian_top(d[:, ~far], sigma[~far], bones, None if floor is None else floor[~far])
     out_j[far], out_w[far] = _gaussian_top(bone_distances(pts[far], every.a, every.b), sigma[far], every)
     return out_j, out_w
 
 
-def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet) -> tuple[np.ndarray, np.ndarray]:
+def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Joints (P, 4) uint16 and weights float32 of the 4 largest Gaussians of each point's
     (bones, P) distances, normalised."""
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
     dmin = dj.min(axis=0)
-    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, nearest).T), first=nearest)
+    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T), first=nearest)
     out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.float32)
     k = top.shape[1]
@@ -192,8 +234,8 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet) -> tuple[
     return out_j, out_w
 
 
-def _falloff_exponent(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, cap: np.ndarray,
-                      nearest: np.ndarray) -> np.ndarray:
+def _falloff_exponent(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, cap: np.ndarray, share: np.ndarray,
+                      nearest: np.ndarray, floor: np.ndarray | None = None) -> np.ndarray:
     """(U, P) exponent of the Gaussian weight of each joint at each point, -(d_j^2 - d_min^2) / 2 s^2: past a
     joint by x along a bone that continues its parent's, d_parent^2 - d_child^2 = x^2 at any
     distance from the axis, so the blend is a Gaussian of width s along the bone (the plain
@@ -201,10 +243,16 @@ def _falloff_exponent(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, cap: 
     past a leaf's tip: a head's top kept half its weight on the neck). s: the vertex's width,
     at most blend_per_bone of the longer of the two joints' bones (`cap` (U, U): of each row's
     joint next to each nearest one, at least min_sigma), so where short bones meet (neck and
-    head, fingers) the blend stays within them. `nearest`: each point's row of d_min. The
-    weight is its exp, taken only for the largest (`top_of_exponents`)."""
+    head, fingers) the blend stays within them; given a `floor` (P,), inside a limb
+    blend_share of it, never below min(s, floor) (artists blend over about 1.2 contour radii there).
+    `nearest`: each point's row of d_min. The weight is its exp, taken only for the largest
+    (`top_of_exponents`)."""
     s = np.take(cap, nearest, axis=1)
     np.minimum(sigma[None, :], s, out=s)
+    if floor is not None:  # share x s, never below min(s, floor)
+        low = np.minimum(s, floor[None, :])
+        s *= np.take(share, nearest, axis=1)
+        np.maximum(s, low, out=s)
     s *= s
     q = dj * dj
     q -= dmin * dmin
@@ -226,6 +274,49 @@ def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pts, labels_w[near], sigma_w[near]
 
 
+def _inner_joints(parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
+    """(J,) limb joints whose parent is of the same limb: the elbow, knee, wrist, ankle (and a
+    shoulder or hip below a clavicle or pelvis joint), not where a limb leaves the trunk."""
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    return np.isin(roles, LIMB_ROLES) & (parents >= 0) & (roles[np.maximum(parents, 0)] == roles)
+
+
+def _joined_ends(child: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """(B, 2) of each bone owner -> child (`body_bones`), the projections past which a point is
+    beyond a joined end: 0 at a start that another bone ends at, 1 at an end another bone starts
+    from; -inf / inf at a free end (the root's start, a leaf's tail), where nothing else is."""
+    joint_bone = child != owner  # not a leaf's tail
+    start_joined = np.isin(owner, child[joint_bone])
+    end_joined = joint_bone & np.isin(child, owner)
+    return np.stack([np.where(start_joined, 0.0, -np.inf), np.where(end_joined, 1.0, np.inf)], axis=1)
+
+
+def _blend_floor(prepared, pts: np.ndarray, shell: np.ndarray | None) -> np.ndarray:
+    """(P,) the narrowest blend of each point (`_falloff_exponent`): blend_edge_floor of its mean edge
+    length on the largest shell, infinite (the full width) on loose shells."""
+    floor = SKIN_THRESHOLDS.blend_edge_floor * remembered(prepared, "edge_lengths", lambda: mean_edge(pts, prepared.input_faces))
+    return floor if shell is None else np.where(shell == 0, floor, np.inf)
+
+
+def mean_edge(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V,) mean length of the edges at each vertex, over its faces' two edges at it (an edge
+    counts once per face); inf for a vertex in no face. An axis at a time, (F, 3) arrays."""
+    f = np.asarray(faces, dtype=np.int64)
+    n = len(points)
+    if len(f) == 0:
+        return np.full(n, np.inf)
+    square = None  # (F, 3) squared lengths of the edges (0, 1), (1, 2), (2, 0)
+    for k in range(3):
+        c = np.ascontiguousarray(np.asarray(points, dtype=np.float64)[:, k])[f]
+        d = c[:, [1, 2, 0]] - c
+        d *= d
+        square = d if square is None else square + d
+    length = np.sqrt(square)
+    total = np.bincount(f.ravel(), (length + length[:, [2, 0, 1]]).ravel(), minlength=n)  # corner i: edges (i, i+1), (i-1, i)
+    count = 2 * np.bincount(f.ravel(), minlength=n)
+    return np.where(count > 0, total / np.maximum(count, 1), np.inf)
+
+
 def nearest_working(points: np.ndarray, work: np.ndarray) -> np.ndarray:
     """(P,) each point's nearest working vertex (a k-d tree query); the identity, without the
     tree, when the points are the working vertices and no two of those coincide (a body used as
@@ -243,8 +334,8 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     """The previous ATTACH: Gaussians of distance on every input vertex, smoothed over the surface."""
     pts, labels, sigma = remembered(prepared, "gaussian_labels", lambda: _mesh_labels(prepared))
     jp = np.asarray(joint_positions_work, dtype=np.float64)
-    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles)
     shell = input_shells(prepared)
+    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell))
     rows = np.flatnonzero(head_pieces(shell, labels, joints, weights, joint_roles)) if shell is not None else ()
     if len(rows):  # hair, ribbons, a hat: weighted again as the head's, never an arm's they hang beside
         labels = labels.copy()
