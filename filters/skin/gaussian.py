@@ -52,6 +52,7 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.nd
     tmp *= abk[1]
     t += tmp  # (x + z) + y
     t /= np.where(ll > 0, ll, 1.0)[:, None]
+    past = past if past is not None and past.any() else None  # (a coarse mesh's points: none)
     raw = t.copy() if past is not None else None
     np.maximum(t, 0.0, out=t)  # np.clip(t, 0, 1), in two passes half as slow
     np.minimum(t, 1.0, out=t)
@@ -250,9 +251,12 @@ def _falloff_exponent(dj: np.ndarray, dmin: np.ndarray, sigma: np.ndarray, cap: 
     s = np.take(cap, nearest, axis=1)
     np.minimum(sigma[None, :], s, out=s)
     if floor is not None:  # share x s, never below min(s, floor)
-        low = np.minimum(s, floor[None, :])
-        s *= np.take(share, nearest, axis=1)
-        np.maximum(s, low, out=s)
+        binds = floor > SKIN_THRESHOLDS.blend_share * np.minimum(sigma, cap.min(initial=np.inf))  # else share x s >= floor
+        low = np.minimum(s, floor[None, :]) if binds.any() else None
+        if (share != 1.0).any():
+            s *= np.take(share, nearest, axis=1)
+        if low is not None:
+            np.maximum(s, low, out=s)
     s *= s
     q = dj * dj
     q -= dmin * dmin
