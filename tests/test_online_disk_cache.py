@@ -45,14 +45,14 @@ def test_a_hit_gives_the_bytes_of_a_miss(sample, tmp_path):
     d, paths = sample
     cache = tmp_path / "cache"
     first = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    kinds = ("motion_cache", "skin_cache", "surface_cache", "inside_cache")
-    assert tuple(first["timings"][k] for k in kinds) == ("miss",) * 4 and first["timings"]["skin_mesh_cache"] == "miss"
-    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "skinmesh", "surface", "inside")] == [1] * 5
+    kinds = ("motion_cache", "skin_cache", "surface_cache", "inside_cache", "retarget_cache")
+    assert tuple(first["timings"][k] for k in kinds) == ("miss",) * 5 and first["timings"]["skin_mesh_cache"] == "miss"
+    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "skinmesh", "surface", "inside", "retarget")] == [1] * 6
     forget()  # a fresh process: nothing kept in memory
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
-    assert tuple(again["timings"][k] for k in kinds) == ("hit",) * 4
+    assert tuple(again["timings"][k] for k in kinds) == ("hit",) * 5
     off = _rig(tmp_path / "c", paths["mesh"], paths["motion"], tmp_path / "unused", "--no-cache")
-    assert tuple(off["timings"][k] for k in kinds + ("skin_mesh_cache",)) == ("off",) * 5
+    assert tuple(off["timings"][k] for k in kinds + ("skin_mesh_cache",)) == ("off",) * 6
     assert not (tmp_path / "unused").exists(), "--no-cache writes no cache"
     assert first["bytes"] == again["bytes"] == off["bytes"]
 
@@ -128,7 +128,7 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
     d, paths = sample
     cache = tmp_path / "cache"
     good = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    for entry in [e for kind in ("motion", "skin", "skinmesh", "surface", "inside") for e in _entries(cache, kind)]:
+    for entry in [e for kind in ("motion", "skin", "skinmesh", "surface", "inside", "retarget") for e in _entries(cache, kind)]:
         if damage == "truncate":
             entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])
         elif damage == "garbage":
@@ -137,8 +137,8 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
             online_cache.save_entry(entry, "other", "x", {"a": np.zeros(3)}, {})
     forget()
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
-    kinds = ("motion_cache", "skin_cache", "skin_mesh_cache", "surface_cache", "inside_cache")
-    assert tuple(again["timings"][k] for k in kinds) == ("miss",) * 5
+    kinds = ("motion_cache", "skin_cache", "skin_mesh_cache", "surface_cache", "inside_cache", "retarget_cache")
+    assert tuple(again["timings"][k] for k in kinds) == ("miss",) * 6
     assert again["bytes"] == good["bytes"]
     forget()
     assert _rig(tmp_path / "c", paths["mesh"], paths["motion"], cache)["timings"]["skin_cache"] == "hit", "rewritten"
@@ -225,3 +225,34 @@ def test_an_entry_holds_its_arrays_exactly(tmp_path):
     assert online_cache.load_entry(path, "test", "other check") is None
     assert online_cache.load_entry(path, "other kind", "c") is None
     assert online_cache.load_entry(tmp_path / "missing.arrays", "test", "c") is None
+
+
+def test_the_frames_miss_for_another_motion_or_skeleton(sample, tmp_path):
+    """The retarget entry: the frames a miss made, bit for bit, for the same mesh, motion, fitted
+    skeleton and skin method; another motion file, a moved joint or another method misses."""
+    from lazyrig.pipeline.retarget_cache import cached_pose, save_pose
+
+    d, paths = sample
+    run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), cache_dir=str(tmp_path / "cache"))
+    prepared, fit, loaded = run.prepared, run.fit, run.loaded_motion
+    pose = (run.rigged.anim_rotations, run.rigged.anim_translations, run.rigged.metadata["root_scale"])
+    cache = tmp_path / "frames"
+    assert cached_pose(prepared, loaded, fit, "gaussian", DEFAULT_FACE_BUDGET, cache) == (None, "miss")
+    save_pose(prepared, loaded, fit, "gaussian", DEFAULT_FACE_BUDGET, pose, cache)
+    hit, how = cached_pose(prepared, loaded, fit, "gaussian", DEFAULT_FACE_BUDGET, cache)
+    assert how == "hit" and hit[2] == pose[2]
+    for x, y in zip(hit[:2], pose[:2]):
+        assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+    assert cached_pose(prepared, loaded, fit, "heat", DEFAULT_FACE_BUDGET, cache)[1] == "miss", "another method"
+    other = read_motion(paths["motion"])
+    moved_file = tmp_path / "again.bvh"
+    moved_file.write_bytes(Path(paths["motion"]).read_bytes())
+    assert cached_pose(prepared, read_motion(moved_file), fit, "gaussian", DEFAULT_FACE_BUDGET, cache)[1] == "miss"
+    assert cached_pose(prepared, other, fit, "gaussian", DEFAULT_FACE_BUDGET, cache)[1] == "hit", "the same file read again"
+
+    class Moved:
+        positions = fit.positions.copy()
+        parents, roles, landmarks = fit.parents, fit.roles, fit.landmarks
+
+    Moved.positions[5, 1] += 1e-12  # the least change of one joint
+    assert cached_pose(prepared, loaded, Moved, "gaussian", DEFAULT_FACE_BUDGET, cache)[1] == "miss"

@@ -202,6 +202,30 @@ def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
     assert out.strip() == "[]"
 
 
+def test_a_new_skeleton_on_a_cached_mesh_imports_no_scipy_spatial(sample, tmp_path):
+    """The "lazy" case (mesh prepared and cached, a skeleton no skin entry holds): the skin is
+    made, its mislabelled points re-fitted against every bone (`skin.gaussian.BoneSamples`, asked
+    in the probe), without loading scipy.spatial (~0.2 s); the same bytes as the first run."""
+    import subprocess
+    import sys
+
+    d, paths = sample
+    cache = tmp_path / "cache"
+    first = [str(paths["mesh"]), str(paths["motion"]), "--cache-dir", str(cache)]
+    assert _rig([*first, "-o", tmp_path / "first.glb"]) == 0
+    for entry in [*cache.glob("skin-*"), *cache.glob("retarget-*")]:  # the skeleton's entries only
+        entry.unlink()
+    assert list(cache.glob("skinmesh-*")), "the mesh-only skin pieces stay cached"
+    probe = ("import sys\nimport lazyrig.skin.gaussian as g\nasked = []\nnearest = g.BoneSamples.nearest_distance\n"
+             "g.BoneSamples.nearest_distance = lambda self, p: asked.append(len(p)) or nearest(self, p)\n"
+             "from lazyrig.cli.main import main\n"
+             f"code = main(['rig', *{first!r}, '-o', {str(tmp_path / 'again.glb')!r}])\n"
+             "print(code, bool(asked), 'scipy.spatial' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "0 True False"
+    assert (tmp_path / "again.glb").read_bytes() == (tmp_path / "first.glb").read_bytes()
+
+
 def _rig_skeleton_only(sample, name: str, *extra) -> tuple[int, Path]:
     """The sample's walk with `Frames: 0` (a skeleton-only export) rigged into `name`/."""
     d, paths = sample

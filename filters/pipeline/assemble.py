@@ -141,10 +141,11 @@ def skinned_surface(mesh, fit: SkeletonFit) -> tuple[np.ndarray, np.ndarray, np.
 
 def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None,
                       *, up: tuple[float, float, float] | None = None, unit_m: float | None = None,
-                      source_checked: bool = False) -> RiggedMesh:
+                      source_checked: bool = False, pose: tuple | None = None) -> RiggedMesh:
     """ATTACH + COMPUTE_TRANS: the skinned, animated user's mesh in its own coordinates.
     `up` and `unit_m` (metres per unit) override the detected up and the guessed unit;
-    `source_checked` as export_surface's."""
+    `source_checked` as export_surface's; `pose`: retarget_motion's (rotations, translations,
+    scale) when they are known already (`pipeline.retarget_cache`)."""
     motion = loaded_motion.motion
     if skin is None:
         skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
@@ -153,7 +154,8 @@ def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, s
     up_axis = tuple(float(x) for x in (up if up is not None else frame.up))
     up_source = "given" if up is not None else "detected"
     joints_in = frame.to_input(fit.positions)
-    rot, trans, scale = retarget_motion(prepared, fit, motion, fit.anatomy, skinned_surface(surface, fit))
+    rot, trans, scale = pose if pose is not None else \
+        retarget_motion(prepared, fit, motion, fit.anatomy, skinned_surface(surface, fit))
     src = surface.source
     return RiggedMesh(
         vertices=surface.vertices,

@@ -258,14 +258,18 @@ def cached_motion(path, amc=None, strict: bool = False, cache_dir=None) -> tuple
 # ---- the skin weights ------------------------------------------------------------------------
 
 
+def skeleton_digest(fit, method: str) -> str:
+    """The digest of what one prepared mesh's weights depend on (`lazyrig.skin.attach.skeleton_key`)."""
+    key = skeleton_key(fit.positions, fit.parents, fit.roles, method)
+    return _digest([repr(part[0]).encode() + part[1] if isinstance(part, tuple) else str(part).encode() for part in key])
+
+
 def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None, make=None) -> tuple[SkinWeights, str]:
     """skin_prepared through the cache: (the weights, "hit" or "miss"), keyed by the prepared
     mesh and the fitted skeleton (`lazyrig.skin.attach.skeleton_key`) and the method. `make()`:
     the weights on a miss (default: skin_prepared; `pipeline.skin_mesh_cache` caches its pieces)."""
-    key = skeleton_key(fit.positions, fit.parents, fit.roles, method)
-    skeleton = [repr(part[0]).encode() + part[1] if isinstance(part, tuple) else str(part).encode() for part in key]
     fields = {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
-              "vertices": int(len(prepared.input_vertices)), "skeleton": _digest(skeleton), "method": method}
+              "vertices": int(len(prepared.input_vertices)), "skeleton": skeleton_digest(fit, method), "method": method}
     entry = entry_path(cache_dir, "skin", fields)
     check = entry_digest(fields)
     found = load_entry(entry, "skin", check)

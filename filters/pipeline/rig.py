@@ -28,6 +28,7 @@ from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
 from lazyrig.pipeline.skin_mesh_cache import skin_through_mesh_cache
+from lazyrig.pipeline.retarget_cache import cached_pose, save_pose
 from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
 from lazyrig.pipeline.online_cache import (cached_motion, cached_skin, motion_anatomy, save_export_surface,
                                           save_inside_tester, seed_export_surface, seed_inside_tester)
@@ -124,7 +125,7 @@ def bound_after_run(timings: dict, cache_dir: str | None, limit: int | None, sta
     """After a run that wrote a cache entry (a miss), the cache folder brought under `limit`
     bytes, the least recently used entries first, none this run used or wrote."""
     if any(timings.get(k) == "miss" for k in ("mesh_cache", "motion_cache", "skin_cache", "skin_mesh_cache", "surface_cache",
-                                          "inside_cache")):
+                                          "inside_cache", "retarget_cache")):
         bound_cache(cache_folder(cache_dir), limit, keep_since=started - MTIME_SLACK_S)
 
 
@@ -150,12 +151,17 @@ def skin_weights(prepared: PreparedMesh, fit: SkeletonFit, method: str, face_bud
 def rig_surface(prepared: PreparedMesh, loaded, fit: SkeletonFit, skin: SkinWeights, up, unit_m, face_budget: int,
                 cache_dir: str | None, use_cache: bool, timings: dict) -> RiggedMesh:
     """ATTACH's export surface + COMPUTE_TRANS (build_rigged_mesh), the re-read source mesh
-    through the surface cache when `use_cache` (timings' "surface_cache": hit, miss or off)."""
+    through the surface cache and the first motion's frames through the retarget cache when
+    `use_cache` (timings' "surface_cache" and "retarget_cache": hit, miss or off)."""
     state = seed_export_surface(prepared, face_budget, cache_dir) if use_cache else "off"
-    rigged = build_rigged_mesh(prepared, loaded, fit, skin, up=up, unit_m=unit_m, source_checked=True)
+    pose, posed = cached_pose(prepared, loaded, fit, skin.method, face_budget, cache_dir) if use_cache else (None, "off")
+    rigged = build_rigged_mesh(prepared, loaded, fit, skin, up=up, unit_m=unit_m, source_checked=True, pose=pose)
     if state == "miss":
         save_export_surface(prepared, face_budget, cache_dir)
-    timings["surface_cache"] = state
+    if posed == "miss":
+        save_pose(prepared, loaded, fit, skin.method, face_budget,
+                  (rigged.anim_rotations, rigged.anim_translations, rigged.metadata["root_scale"]), cache_dir)
+    timings["surface_cache"], timings["retarget_cache"] = state, posed
     return rigged
 
 

@@ -80,7 +80,7 @@ def skin_vertices(
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
     every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)))
-    bone_tree = functools.cache(lambda: _bone_tree(a_s, b_s))  # the same tree for every label: built once
+    bone_tree = functools.cache(lambda: _bone_tree(a_s, b_s))  # the same samples for every label: made once
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
         bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label])) if allow_s[label].any() else every
@@ -141,10 +141,8 @@ def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
             np.concatenate([joint_positions[owner], joint_positions[leaves]]), np.concatenate([joint_positions[child], tip]))
 
 
-def _bone_tree(a: np.ndarray, b: np.ndarray) -> "cKDTree":
-    """KD-tree over points sampled every SKIN_THRESHOLDS.bone_sampling along all bones."""
-    from scipy.spatial import cKDTree
-
+def _bone_tree(a: np.ndarray, b: np.ndarray) -> "BoneSamples":
+    """Points sampled every SKIN_THRESHOLDS.bone_sampling along all bones."""
     length = np.linalg.norm(b - a, axis=1)
     n = np.maximum(2, np.ceil(length / SKIN_THRESHOLDS.bone_sampling).astype(np.int64) + 1)
     idx = np.repeat(np.arange(len(a)), n)
@@ -152,7 +150,33 @@ def _bone_tree(a: np.ndarray, b: np.ndarray) -> "cKDTree":
     t = np.arange(int(n.sum())) - np.repeat(ends - n, n)  # np.linspace(0, 1, k) of each bone, at once:
     t = t * np.repeat(1.0 / (n - 1), n)              # i * (1 / (k - 1)), the last 1.0: its bits
     t[ends - 1] = 1.0
-    return cKDTree(a[idx] + t[:, None] * (b - a)[idx])
+    return BoneSamples(a[idx] + t[:, None] * (b - a)[idx])
+
+
+@dataclass(frozen=True, eq=False)
+class BoneSamples:
+    """The points `data` (N, 3) along the bones, and each query point's distance to the nearest."""
+
+    data: np.ndarray
+
+    def nearest_distance(self, points: np.ndarray) -> np.ndarray:
+        """(P,) distance to the nearest sample, as scipy's cKDTree.query gives it bit for bit (its
+        squared distance summed x, y, z in that order, the least one exact in any order, one sqrt;
+        only the distance is asked, so its ties do not matter): a new skeleton asks it of a few
+        points, and importing scipy.spatial took longer (~0.2 s) than this brute force."""
+        pts, s = np.asarray(points, dtype=np.float64), self.data
+        out = np.empty(len(pts))
+        block = max(1, SKIN_THRESHOLDS.gaussian_block // max(len(s), 1))  # (points, samples) arrays of one block
+        for i in range(0, len(pts), block):
+            p = pts[i : i + block]
+            total = np.subtract.outer(p[:, 0], s[:, 0])
+            total *= total
+            for k in (1, 2):
+                d = np.subtract.outer(p[:, k], s[:, k])
+                d *= d
+                total += d
+            out[i : i + block] = total.min(axis=1)
+        return np.sqrt(out, out=out)
 
 
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: BoneSet, bone_tree,
@@ -167,7 +191,7 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
         bound = SKIN_THRESHOLDS.mislabel_radii * radius
         ask = np.flatnonzero(least > bound + SKIN_THRESHOLDS.bone_sampling)  # the others are near enough whatever the tree says
         if len(ask):
-            nearest_any = bone_tree().query(pts[ask])[0] - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
+            nearest_any = bone_tree().nearest_distance(pts[ask]) - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
             far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     if not far.any():
         return _gaussian_top(d, sigma, bones)
