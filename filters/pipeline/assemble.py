@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 
-from lazyrig.animate.retarget import retarget
 from lazyrig.errors import LazyrigError
 from lazyrig.fit.match import SkeletonFit, fit_skeleton, motion_to_working
 from lazyrig.fit.thresholds import FIT_THRESHOLDS
@@ -19,7 +18,6 @@ from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.model.skeleton import subtree_mask
 from lazyrig.palette import JOINT_RGB, ROLE_RGB, WEAK_JOINT_RGB
-from lazyrig.report.render import encode_png, render_views
 from lazyrig.skin.attach import SkinWeights, skin_prepared
 from lazyrig.pipeline.units import guess_metres_per_unit
 
@@ -59,6 +57,8 @@ def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy,
     `surface` (`skinned_surface`) its feet stand on its floor. `anatomy`
     is the motion's own analysis (its up, facing, hips and leg length), so a clip whose skeleton
     has the fitted one's joints but other bone lengths or axes still lands on the mesh."""
+    from lazyrig.animate.retarget import retarget  # here: a cached rig's frames come from pipeline.retarget_cache
+
     frame = prepared.frame
     joints_in = frame.to_input(fit.positions)
     m = frame.rotation.T @ motion_to_working(anatomy)
@@ -190,6 +190,8 @@ def render_fit_png(prepared: PreparedMesh, fit: SkeletonFit) -> bytes:
     """Front and side views of the input mesh with the fitted bones (PNG bytes); joints of low
     confidence (below FIT_THRESHOLDS.low_confidence) drawn as large yellow dots, so a glance
     says which parts of the rig to check."""
+    from lazyrig.report.render import encode_png, render_views  # here: only a run with --png draws
+
     frame = prepared.frame
     joints = frame.to_input(fit.positions)
     lines = []

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 
-from lazyrig.animate.clip import remove_ground_motion, resample_clip
 from lazyrig.errors import InputError
 from lazyrig.formats.registry import suffix as file_suffix
 from lazyrig.model.rigged import Clip, RiggedMesh
@@ -101,6 +100,8 @@ def clip_name(loaded) -> str:
 def finish_clip(rot: np.ndarray, trans: np.ndarray, frame_time: float, name: str, options: ClipOptions,
                 up, path: str) -> Clip:
     """Frame range, in-place and resampling applied to one retargeted clip."""
+    from lazyrig.animate.clip import remove_ground_motion, resample_clip  # here: a plain one-clip rig finishes none
+
     keep = frame_slice(options.frames, rot.shape[0], path)
     rot, trans = rot[keep], trans[keep].copy()
     if options.in_place:

@@ -42,7 +42,6 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig import __version__
-from lazyrig.animate.retarget import motion_world_positions
 from lazyrig.atomic import write_bytes_atomic
 from lazyrig.errors import LazyrigError
 from lazyrig.formats.mesh_read import Transfer
@@ -179,6 +178,8 @@ def _digest(parts: list[bytes]) -> str:
 
 def _motion_arrays(loaded: LoadedMotion) -> tuple[dict, dict]:
     """A reading as exact arrays plus JSON metadata."""
+    from lazyrig.animate.retarget import motion_world_positions  # here: only a motion-cache miss makes them
+
     m, s = loaded.motion, loaded.motion.skeleton
     arrays = {"parents": s.parents, "offsets": s.offsets, "end_effector": s.end_effector,
               "root_translation": m.root_translation, "rotations": m.rotations,
