@@ -76,9 +76,9 @@ def test_the_limit_from_the_default_the_environment_or_the_option(monkeypatch):
 
 def test_a_rig_over_the_limit_evicts_what_it_did_not_use(tmp_path, monkeypatch):
     """A second rig of the same mesh with a motion file of another name (a motion-cache miss) and
-    a limit of 1 kB: the other scan's entries, the first motion's reading and frames and the skin's
-    mesh-only pieces (unused: the weights were a hit) go; the mesh, skin and surface and inside-test
-    entries the run used (hits, refreshed) and the new motion's reading and frames stay."""
+    a limit of 1 kB: the other scan's entries, the first motion's reading, fit and frames and the
+    skin's mesh-only pieces (unused: the weights were a hit) go; the mesh, skin and surface and
+    inside-test entries the run used (hits, refreshed) and the new motion's reading, fit and frames stay."""
     monkeypatch.delenv(cl.CACHE_LIMIT_ENV, raising=False)
     paths = write_sample(tmp_path / "sample", pose="A")
     cache = tmp_path / "cache"
@@ -86,7 +86,7 @@ def test_a_rig_over_the_limit_evicts_what_it_did_not_use(tmp_path, monkeypatch):
     assert main(rig + ["--motion", str(paths["motion"]), "-o", str(tmp_path / "a.glb"), "--cache-limit", "0"]) == 0
     first = {p.name for p in cache.iterdir()}
     kinds = sorted(name.split("-")[0] if name.endswith(".arrays") else "mesh" for name in first)
-    assert kinds == ["inside", "mesh", "motion", "retarget", "skin", "skinmesh", "surface"]
+    assert kinds == ["fit", "inside", "mesh", "motion", "retarget", "skin", "skinmesh", "surface"]
     for p in cache.iterdir():  # all of it used long ago
         os.utime(p, (time.time() - 500, time.time() - 500))
     stale = [_entry(cache, f"{HEX[:-1]}{k}.npz", 20_000, 1000 + k) for k in range(3)]  # another scan's
@@ -96,7 +96,7 @@ def test_a_rig_over_the_limit_evicts_what_it_did_not_use(tmp_path, monkeypatch):
     assert main(rig + ["--motion", str(again), "-o", str(tmp_path / "b.glb")]) == 0
     assert not any(p.exists() for p in stale)
     left = {p.name for p in cache.iterdir()}
-    unused = {n for n in first if n.startswith(("motion-", "skinmesh-", "retarget-"))}
+    unused = {n for n in first if n.startswith(("motion-", "skinmesh-", "retarget-", "fit-"))}
     assert not unused & left and first - unused <= left  # used (hits) by the second run: kept
-    assert sorted(n.split("-")[0] for n in left - first) == ["motion", "retarget"]  # the new motion's reading and frames
+    assert sorted(n.split("-")[0] for n in left - first) == ["fit", "motion", "retarget"]  # the new motion's
     assert (tmp_path / "b.glb").stat().st_size == (tmp_path / "a.glb").stat().st_size  # the same rig (clip named "again")

@@ -37,6 +37,9 @@ def _rig(out: Path, mesh, motion, cache: Path, *extra) -> dict:
     return {"timings": timings, "bytes": (glb.read_bytes(), fbx.read_bytes(), text)}
 
 
+ENTRY_KINDS = ("motion", "skin", "skinmesh", "surface", "inside", "retarget", "fit")  # every online entry's kind
+
+
 def _entries(cache: Path, kind: str) -> list[Path]:
     return sorted(cache.glob(f"{kind}-*{online_cache.ENTRY_SUFFIX}"))
 
@@ -45,14 +48,16 @@ def test_a_hit_gives_the_bytes_of_a_miss(sample, tmp_path):
     d, paths = sample
     cache = tmp_path / "cache"
     first = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    kinds = ("motion_cache", "skin_cache", "surface_cache", "inside_cache", "retarget_cache")
-    assert tuple(first["timings"][k] for k in kinds) == ("miss",) * 5 and first["timings"]["skin_mesh_cache"] == "miss"
-    assert [len(_entries(cache, kind)) for kind in ("motion", "skin", "skinmesh", "surface", "inside", "retarget")] == [1] * 6
+    kinds = ("motion_cache", "skin_cache", "surface_cache", "retarget_cache", "fit_cache")
+    assert tuple(first["timings"][k] for k in kinds) == ("miss",) * 5
+    assert first["timings"]["skin_mesh_cache"] == first["timings"]["inside_cache"] == "miss"
+    assert [len(_entries(cache, kind)) for kind in ENTRY_KINDS] == [1] * len(ENTRY_KINDS)
     forget()  # a fresh process: nothing kept in memory
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
     assert tuple(again["timings"][k] for k in kinds) == ("hit",) * 5
+    assert again["timings"]["inside_cache"] == "unused", "the fit was a hit: no inside test"
     off = _rig(tmp_path / "c", paths["mesh"], paths["motion"], tmp_path / "unused", "--no-cache")
-    assert tuple(off["timings"][k] for k in kinds + ("skin_mesh_cache",)) == ("off",) * 6
+    assert tuple(off["timings"][k] for k in kinds + ("skin_mesh_cache", "inside_cache")) == ("off",) * 7
     assert not (tmp_path / "unused").exists(), "--no-cache writes no cache"
     assert first["bytes"] == again["bytes"] == off["bytes"]
 
@@ -128,7 +133,7 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
     d, paths = sample
     cache = tmp_path / "cache"
     good = _rig(tmp_path / "a", paths["mesh"], paths["motion"], cache)
-    for entry in [e for kind in ("motion", "skin", "skinmesh", "surface", "inside", "retarget") for e in _entries(cache, kind)]:
+    for entry in [e for kind in ENTRY_KINDS for e in _entries(cache, kind)]:
         if damage == "truncate":
             entry.write_bytes(entry.read_bytes()[: entry.stat().st_size // 2])
         elif damage == "garbage":
@@ -137,8 +142,8 @@ def test_a_corrupt_entry_is_rebuilt(sample, tmp_path, damage):
             online_cache.save_entry(entry, "other", "x", {"a": np.zeros(3)}, {})
     forget()
     again = _rig(tmp_path / "b", paths["mesh"], paths["motion"], cache)
-    kinds = ("motion_cache", "skin_cache", "skin_mesh_cache", "surface_cache", "inside_cache", "retarget_cache")
-    assert tuple(again["timings"][k] for k in kinds) == ("miss",) * 6
+    kinds = ("motion_cache", "skin_cache", "skin_mesh_cache", "surface_cache", "inside_cache", "retarget_cache", "fit_cache")
+    assert tuple(again["timings"][k] for k in kinds) == ("miss",) * 7
     assert again["bytes"] == good["bytes"]
     forget()
     assert _rig(tmp_path / "c", paths["mesh"], paths["motion"], cache)["timings"]["skin_cache"] == "hit", "rewritten"
@@ -256,3 +261,48 @@ def test_the_frames_miss_for_another_motion_or_skeleton(sample, tmp_path):
 
     Moved.positions[5, 1] += 1e-12  # the least change of one joint
     assert cached_pose(prepared, loaded, Moved, "gaussian", DEFAULT_FACE_BUDGET, cache)[1] == "miss"
+
+
+def test_a_fit_hit_is_the_fit_a_miss_makes(sample, tmp_path):
+    """The fit entry: every SkeletonFit field and its landmarks', type, dtype and bits; another
+    match mode or motion file misses, a damaged entry is not trusted."""
+    import dataclasses
+
+    from lazyrig.pipeline.fit_cache import cached_fit, save_fit
+
+    d, paths = sample
+    run = rig_mesh(str(paths["mesh"]), str(paths["motion"]), use_cache=False)
+    prepared, fit, loaded = run.prepared, run.fit, run.loaded_motion
+    cache = tmp_path / "fits"
+    assert cached_fit(prepared, loaded, fit.anatomy, "default", DEFAULT_FACE_BUDGET, cache) is None
+    save_fit(prepared, loaded, "default", DEFAULT_FACE_BUDGET, fit, cache)
+    hit = cached_fit(prepared, loaded, fit.anatomy, "default", DEFAULT_FACE_BUDGET, cache)
+    assert hit is not None and hit.anatomy is fit.anatomy
+
+    def same(x, y, name):
+        assert type(x) is type(y), name
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), name
+        elif isinstance(x, dict):
+            assert list(x) == list(y), name
+            for k in x:
+                same(x[k], y[k], f"{name}.{k}")
+        elif isinstance(x, float):
+            assert x.hex() == y.hex(), name
+        else:
+            assert x == y, name
+
+    for f in dataclasses.fields(fit):
+        if f.name not in ("anatomy", "landmarks"):
+            same(getattr(hit, f.name), getattr(fit, f.name), f.name)
+    for f in dataclasses.fields(fit.landmarks):
+        if f.name != "symmetry":  # JSON gives lists for tuples: compared by value below
+            same(getattr(hit.landmarks, f.name), getattr(fit.landmarks, f.name), f.name)
+    assert json.dumps(hit.landmarks.symmetry) == json.dumps(fit.landmarks.symmetry)
+    assert cached_fit(prepared, loaded, fit.anatomy, "seed", DEFAULT_FACE_BUDGET, cache) is None, "another mode"
+    moved = tmp_path / "again.bvh"
+    moved.write_bytes(Path(paths["motion"]).read_bytes())
+    assert cached_fit(prepared, read_motion(moved), fit.anatomy, "default", DEFAULT_FACE_BUDGET, cache) is None
+    for entry in _entries(cache, "fit"):
+        online_cache.save_entry(entry, "fit", "x", {"a": np.zeros(3)}, {})  # readable, not this fit's
+    assert cached_fit(prepared, loaded, fit.anatomy, "default", DEFAULT_FACE_BUDGET, cache) is None

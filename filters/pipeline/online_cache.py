@@ -20,6 +20,8 @@ skinning and re-reading the user's mesh; each result depends only on bytes known
                       prepared mesh), keyed by the prepared mesh and the file's path; only for a
                       mesh file whose reading depends on its own bytes alone
                       (SELF_CONTAINED_MESHES, no materials: no MTL or texture file it could read)
+  retarget-KEY.arrays the first motion's retargeted frames (`pipeline.retarget_cache`)
+  fit-KEY.arrays      MATCH's fitted skeleton and landmarks (`pipeline.fit_cache`)
 
 Every key also holds PIPELINE_VERSION, the package version and a fingerprint of the package's
 code (size and modification time of every module), so a changed reader or skinning gives a new

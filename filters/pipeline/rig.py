@@ -29,6 +29,7 @@ from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
 from lazyrig.pipeline.skin_mesh_cache import skin_through_mesh_cache
 from lazyrig.pipeline.retarget_cache import cached_pose, save_pose
+from lazyrig.pipeline.fit_cache import cached_fit, save_fit
 from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit_bytes, touch
 from lazyrig.pipeline.online_cache import (cached_motion, cached_skin, motion_anatomy, save_export_surface,
                                           save_inside_tester, seed_export_surface, seed_inside_tester)
@@ -125,7 +126,7 @@ def bound_after_run(timings: dict, cache_dir: str | None, limit: int | None, sta
     """After a run that wrote a cache entry (a miss), the cache folder brought under `limit`
     bytes, the least recently used entries first, none this run used or wrote."""
     if any(timings.get(k) == "miss" for k in ("mesh_cache", "motion_cache", "skin_cache", "skin_mesh_cache", "surface_cache",
-                                          "inside_cache", "retarget_cache")):
+                                          "inside_cache", "retarget_cache", "fit_cache")):
         bound_cache(cache_folder(cache_dir), limit, keep_since=started - MTIME_SLACK_S)
 
 
@@ -167,13 +168,21 @@ def rig_surface(prepared: PreparedMesh, loaded, fit: SkeletonFit, skin: SkinWeig
 
 def fit_through_cache(prepared: PreparedMesh, motions: RigMotions, match: str, face_budget: int,
                       cache_dir: str | None, use_cache: bool, timings: dict) -> SkeletonFit:
-    """MATCH, its inside test's bins through the cache when `use_cache` (timings'
-    "inside_cache": hit, miss or off)."""
+    """MATCH through the fit cache, and on its miss with its inside test's bins through theirs,
+    when `use_cache` (timings' "fit_cache": hit, miss or off; "inside_cache": hit, miss, off or
+    unused: the fit was a hit)."""
+    if use_cache:
+        fit = cached_fit(prepared, motions.first, motions.anatomy, match, face_budget, cache_dir)
+        if fit is not None:
+            timings["fit_cache"], timings["inside_cache"] = "hit", "unused"
+            return fit
     state = seed_inside_tester(prepared, face_budget, cache_dir) if use_cache else "off"
     fit = fit_motion_skeleton(prepared, motions.first, match, anatomy=motions.anatomy)
     if state == "miss":
         save_inside_tester(prepared, face_budget, cache_dir)
-    timings["inside_cache"] = state
+    if use_cache:
+        save_fit(prepared, motions.first, match, face_budget, fit, cache_dir)
+    timings["fit_cache"], timings["inside_cache"] = ("miss" if use_cache else "off"), state
     return fit
 
 
