@@ -5,15 +5,17 @@ import contextlib
 import os
 import tempfile
 from pathlib import Path
-from typing import Iterator, IO
+from typing import IO, Iterable, Iterator
 
 from lazyrig.errors import OutputError
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
+def atomic_open(path: str | os.PathLike, mode: str = "wb", durable: bool = True) -> Iterator[IO]:
     """Open a temporary sibling of `path`; on success it replaces `path` in one rename, on any
-    error it is removed, so readers never see a half-written file."""
+    error it is removed, so readers never see a half-written file. `durable`: its bytes are on
+    disk (fsync) before the rename; a cache entry, checked when read and rebuilt when damaged,
+    may skip that (an fsync is ~10 ms, and a 10 MB entry's ~0.1 s)."""
     target = Path(path)
     directory = target.parent if str(target.parent) else Path(".")
     if not directory.is_dir():
@@ -25,8 +27,9 @@ def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     try:
         with os.fdopen(fd, mode) as handle:
             yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
+            if durable:
+                handle.flush()
+                os.fsync(handle.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, target)
     except BaseException:
@@ -35,10 +38,17 @@ def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
         raise
 
 
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
-    """Write `data` to `path` atomically."""
-    with atomic_open(path, "wb") as handle:
-        handle.write(data)
+def write_bytes_atomic(path: str | os.PathLike, data: bytes, durable: bool = True) -> None:
+    """Write `data` to `path` atomically (`durable` as atomic_open's)."""
+    write_chunks_atomic(path, (data,), durable)
+
+
+def write_chunks_atomic(path: str | os.PathLike, chunks: Iterable, durable: bool = True) -> None:
+    """Write the buffers `chunks` one after the other to `path` atomically, without joining them
+    first (`durable` as atomic_open's)."""
+    with atomic_open(path, "wb", durable) as handle:
+        for chunk in chunks:
+            handle.write(chunk)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:

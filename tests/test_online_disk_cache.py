@@ -216,10 +216,18 @@ def test_an_entry_holds_its_arrays_exactly(tmp_path):
     rng = np.random.default_rng(2)
     arrays = {"f8": rng.normal(size=(5, 7, 3, 3)), "f4": rng.normal(size=(9, 4)).astype(np.float32),
               "u2": rng.integers(0, 60000, size=(11, 4)).astype(np.uint16), "b": rng.random(13) > 0.5,
-              "empty": np.zeros((0, 3)), "strided": rng.normal(size=(6, 6))[::2, 1:], "scalar": np.array(3.5)}
+              "empty": np.zeros((0, 3)), "strided": rng.normal(size=(6, 6))[::2, 1:], "scalar": np.array(3.5),
+              "fortran": np.asfortranarray(rng.normal(size=(4, 5))), "big_endian": rng.normal(size=7).astype(">f8")}
     arrays["f8"][0, 0, 0, 0] = -0.0
     path = tmp_path / "e.arrays"
     online_cache.save_entry(path, "test", "c", arrays, {"note": "x"})
+    text = path.read_bytes()[len(online_cache.ENTRY_MAGIC) + online_cache.HEADER_LENGTH_BYTES:]
+    head = text[: json.JSONDecoder().raw_decode(text.decode("latin-1"))[1]]
+    joined = bytearray(online_cache.ENTRY_MAGIC + len(head).to_bytes(online_cache.HEADER_LENGTH_BYTES, "little") + head)
+    start = -(-len(joined) // online_cache.ENTRY_ALIGN) * online_cache.ENTRY_ALIGN
+    for name, (_, _, offset) in json.loads(head)["arrays"].items():  # the layout as first written: one joined buffer
+        joined += b"\0" * (start + offset - len(joined)) + arrays[name].tobytes()
+    assert path.read_bytes() == bytes(joined), "written in pieces, the same bytes"
     got, meta = online_cache.load_entry(path, "test", "c")
     assert meta["note"] == "x" and set(got) == set(arrays)
     for name, a in arrays.items():

@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig import __version__
-from lazyrig.atomic import write_bytes_atomic
+from lazyrig.atomic import write_chunks_atomic
 from lazyrig.errors import LazyrigError
 from lazyrig.formats.mesh_read import Transfer
 from lazyrig.formats.motion_io import LoadedMotion, motion_format, read_motion, refuse_warnings
@@ -144,14 +144,15 @@ def save_entry(path: Path, kind: str, check: str, arrays: dict, meta: dict) -> N
         offset += _aligned(a.nbytes)
     header = {"meta": {**meta, "format": ENTRY_FORMAT, "kind": kind, "check": check}, "arrays": table}
     text = json.dumps(header).encode("utf-8")
-    data = bytearray(ENTRY_MAGIC + len(text).to_bytes(HEADER_LENGTH_BYTES, "little") + text)
-    start = _aligned(len(data))
+    head = ENTRY_MAGIC + len(text).to_bytes(HEADER_LENGTH_BYTES, "little") + text
+    chunks, at, start = [head], len(head), _aligned(len(head))
     for name, a in blobs.items():
-        data += b"\0" * (start + table[name][2] - len(data))
-        data += a.tobytes()
+        chunks.append(b"\0" * (start + table[name][2] - at))
+        chunks.append(np.ascontiguousarray(a).reshape(-1).view(np.uint8))  # its bytes in C order, no copy when contiguous
+        at = start + table[name][2] + a.nbytes
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(path, bytes(data))
+        write_chunks_atomic(path, chunks, durable=False)  # checked when read, rebuilt when damaged: no fsync
     except (OSError, LazyrigError):
         pass  # an unwritable cache never fails the rig
 
