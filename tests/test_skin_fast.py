@@ -149,6 +149,25 @@ def test_bone_tree_samples_are_each_bones_linspace():
     np.testing.assert_array_equal(_bone_tree(a, b).data, want)
 
 
+def test_bone_samples_brute_force_is_the_k_d_trees_distance():
+    """BoneSamples' numpy search (a new skeleton on a cached mesh, no scipy.spatial loaded) gives
+    cKDTree.query's distances bit for bit: random scales, samples on a grid (exact ties), query
+    points on samples and a hair off them, more points than one block."""
+    from scipy.spatial import cKDTree
+
+    from lazyrig.skin.gaussian import BoneSamples
+
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        s = rng.normal(size=(int(rng.integers(2, 700)), 3)) * 10.0 ** rng.integers(-3, 1)
+        if trial % 3 == 0:
+            s = np.round(s, 2)
+        near = s[:50] + 1e-9 * rng.normal(size=s[:50].shape)
+        p = np.concatenate([rng.normal(size=(300 if trial else 3000, 3)) * s.std(), near, s[:20]])
+        got = BoneSamples(s).brute_force_distance(p)
+        assert got.tobytes() == cKDTree(s).query(p)[0].tobytes()
+
+
 def test_nearest_of_owner_is_reduceat():
     rng = np.random.default_rng(3)
     owner = np.sort(rng.integers(0, 9, size=25))

@@ -4,6 +4,7 @@ with a width from its contour's radius, then smoothed over the surface (`lazyrig
 from __future__ import annotations
 
 import functools
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -163,7 +164,21 @@ class BoneSamples:
         """(P,) distance to the nearest sample, as scipy's cKDTree.query gives it bit for bit (its
         squared distance summed x, y, z in that order, the least one exact in any order, one sqrt;
         only the distance is asked, so its ties do not matter): a new skeleton asks it of a few
-        points, and importing scipy.spatial took longer (~0.2 s) than this brute force."""
+        points, and importing scipy.spatial took longer (~0.2 s) than this brute force; when this
+        process has loaded it already (a preparation did), its tree is used (faster on many points)."""
+        if "scipy.spatial" in sys.modules:
+            return self._tree.query(points)[0]
+        return self.brute_force_distance(points)
+
+    @functools.cached_property
+    def _tree(self):
+        """scipy's k-d tree of the samples, built once."""
+        from scipy.spatial import cKDTree
+
+        return cKDTree(self.data)
+
+    def brute_force_distance(self, points: np.ndarray) -> np.ndarray:
+        """nearest_distance without scipy: every sample's squared distance, a block at a time."""
         pts, s = np.asarray(points, dtype=np.float64), self.data
         out = np.empty(len(pts))
         block = max(1, SKIN_THRESHOLDS.gaussian_block // max(len(s), 1))  # (points, samples) arrays of one block
