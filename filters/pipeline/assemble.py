@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 
-from lazyrig.animate.retarget import retarget
 from lazyrig.errors import LazyrigError
 from lazyrig.fit.match import SkeletonFit, fit_skeleton, motion_to_working
 from lazyrig.fit.thresholds import FIT_THRESHOLDS
@@ -19,7 +18,6 @@ from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.model.skeleton import subtree_mask
 from lazyrig.palette import JOINT_RGB, ROLE_RGB, WEAK_JOINT_RGB
-from lazyrig.report.render import encode_png, render_views
 from lazyrig.skin.attach import SkinWeights, skin_prepared
 from lazyrig.pipeline.units import guess_metres_per_unit
 
@@ -59,6 +57,8 @@ def retarget_motion(prepared: PreparedMesh, fit: SkeletonFit, motion, anatomy,
     `surface` (`skinned_surface`) its feet stand on its floor. `anatomy`
     is the motion's own analysis (its up, facing, hips and leg length), so a clip whose skeleton
     has the fitted one's joints but other bone lengths or axes still lands on the mesh."""
+    from lazyrig.animate.retarget import retarget  # here: a cached rig's frames come from pipeline.retarget_cache
+
     frame = prepared.frame
     joints_in = frame.to_input(fit.positions)
     m = frame.rotation.T @ motion_to_working(anatomy)
@@ -141,10 +141,11 @@ def skinned_surface(mesh, fit: SkeletonFit) -> tuple[np.ndarray, np.ndarray, np.
 
 def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None,
                       *, up: tuple[float, float, float] | None = None, unit_m: float | None = None,
-                      source_checked: bool = False) -> RiggedMesh:
+                      source_checked: bool = False, pose: tuple | None = None) -> RiggedMesh:
     """ATTACH + COMPUTE_TRANS: the skinned, animated user's mesh in its own coordinates.
     `up` and `unit_m` (metres per unit) override the detected up and the guessed unit;
-    `source_checked` as export_surface's."""
+    `source_checked` as export_surface's; `pose`: retarget_motion's (rotations, translations,
+    scale) when they are known already (`pipeline.retarget_cache`)."""
     motion = loaded_motion.motion
     if skin is None:
         skin = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
@@ -153,7 +154,8 @@ def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, s
     up_axis = tuple(float(x) for x in (up if up is not None else frame.up))
     up_source = "given" if up is not None else "detected"
     joints_in = frame.to_input(fit.positions)
-    rot, trans, scale = retarget_motion(prepared, fit, motion, fit.anatomy, skinned_surface(surface, fit))
+    rot, trans, scale = pose if pose is not None else \
+        retarget_motion(prepared, fit, motion, fit.anatomy, skinned_surface(surface, fit))
     src = surface.source
     return RiggedMesh(
         vertices=surface.vertices,
@@ -188,6 +190,8 @@ def render_fit_png(prepared: PreparedMesh, fit: SkeletonFit) -> bytes:
     """Front and side views of the input mesh with the fitted bones (PNG bytes); joints of low
     confidence (below FIT_THRESHOLDS.low_confidence) drawn as large yellow dots, so a glance
     says which parts of the rig to check."""
+    from lazyrig.report.render import encode_png, render_views  # here: only a run with --png draws
+
     frame = prepared.frame
     joints = frame.to_input(fit.positions)
     lines = []

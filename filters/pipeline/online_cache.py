@@ -20,6 +20,8 @@ skinning and re-reading the user's mesh; each result depends only on bytes known
                       prepared mesh), keyed by the prepared mesh and the file's path; only for a
                       mesh file whose reading depends on its own bytes alone
                       (SELF_CONTAINED_MESHES, no materials: no MTL or texture file it could read)
+  retarget-KEY.arrays the first motion's retargeted frames (`pipeline.retarget_cache`)
+  fit-KEY.arrays      MATCH's fitted skeleton and landmarks (`pipeline.fit_cache`)
 
 Every key also holds PIPELINE_VERSION, the package version and a fingerprint of the package's
 code (size and modification time of every module), so a changed reader or skinning gives a new
@@ -42,8 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig import __version__
-from lazyrig.animate.retarget import motion_world_positions
-from lazyrig.atomic import write_bytes_atomic
+from lazyrig.atomic import write_chunks_atomic
 from lazyrig.errors import LazyrigError
 from lazyrig.formats.mesh_read import Transfer
 from lazyrig.formats.motion_io import LoadedMotion, motion_format, read_motion, refuse_warnings
@@ -143,14 +144,15 @@ def save_entry(path: Path, kind: str, check: str, arrays: dict, meta: dict) -> N
         offset += _aligned(a.nbytes)
     header = {"meta": {**meta, "format": ENTRY_FORMAT, "kind": kind, "check": check}, "arrays": table}
     text = json.dumps(header).encode("utf-8")
-    data = bytearray(ENTRY_MAGIC + len(text).to_bytes(HEADER_LENGTH_BYTES, "little") + text)
-    start = _aligned(len(data))
+    head = ENTRY_MAGIC + len(text).to_bytes(HEADER_LENGTH_BYTES, "little") + text
+    chunks, at, start = [head], len(head), _aligned(len(head))
     for name, a in blobs.items():
-        data += b"\0" * (start + table[name][2] - len(data))
-        data += a.tobytes()
+        chunks.append(b"\0" * (start + table[name][2] - at))
+        chunks.append(np.ascontiguousarray(a).reshape(-1).view(np.uint8))  # its bytes in C order, no copy when contiguous
+        at = start + table[name][2] + a.nbytes
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(path, bytes(data))
+        write_chunks_atomic(path, chunks, durable=False)  # checked when read, rebuilt when damaged: no fsync
     except (OSError, LazyrigError):
         pass  # an unwritable cache never fails the rig
 
@@ -179,6 +181,8 @@ def _digest(parts: list[bytes]) -> str:
 
 def _motion_arrays(loaded: LoadedMotion) -> tuple[dict, dict]:
     """A reading as exact arrays plus JSON metadata."""
+    from lazyrig.animate.retarget import motion_world_positions  # here: only a motion-cache miss makes them
+
     m, s = loaded.motion, loaded.motion.skeleton
     arrays = {"parents": s.parents, "offsets": s.offsets, "end_effector": s.end_effector,
               "root_translation": m.root_translation, "rotations": m.rotations,
@@ -258,14 +262,18 @@ def cached_motion(path, amc=None, strict: bool = False, cache_dir=None) -> tuple
 # ---- the skin weights ------------------------------------------------------------------------
 
 
+def skeleton_digest(fit, method: str) -> str:
+    """The digest of what one prepared mesh's weights depend on (`lazyrig.skin.attach.skeleton_key`)."""
+    key = skeleton_key(fit.positions, fit.parents, fit.roles, method)
+    return _digest([repr(part[0]).encode() + part[1] if isinstance(part, tuple) else str(part).encode() for part in key])
+
+
 def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None, make=None) -> tuple[SkinWeights, str]:
     """skin_prepared through the cache: (the weights, "hit" or "miss"), keyed by the prepared
     mesh and the fitted skeleton (`lazyrig.skin.attach.skeleton_key`) and the method. `make()`:
     the weights on a miss (default: skin_prepared; `pipeline.skin_mesh_cache` caches its pieces)."""
-    key = skeleton_key(fit.positions, fit.parents, fit.roles, method)
-    skeleton = [repr(part[0]).encode() + part[1] if isinstance(part, tuple) else str(part).encode() for part in key]
     fields = {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
-              "vertices": int(len(prepared.input_vertices)), "skeleton": _digest(skeleton), "method": method}
+              "vertices": int(len(prepared.input_vertices)), "skeleton": skeleton_digest(fit, method), "method": method}
     entry = entry_path(cache_dir, "skin", fields)
     check = entry_digest(fields)
     found = load_entry(entry, "skin", check)
