@@ -204,7 +204,7 @@ def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
 
 def test_a_new_skeleton_on_a_cached_mesh_imports_no_scipy_spatial(sample, tmp_path):
     """The "lazy" case (mesh prepared and cached, a skeleton no skin entry holds): the skin is
-    made, its mislabelled points re-fitted against every bone (`skin.gaussian.BoneSamples`, asked
+    made, its mislabelled points re-fitted against every bone (`skin.bone_samples.BoneSamples`, asked
     in the probe), without loading scipy.spatial (~0.2 s); the same bytes as the first run."""
     import subprocess
     import sys
@@ -216,7 +216,7 @@ def test_a_new_skeleton_on_a_cached_mesh_imports_no_scipy_spatial(sample, tmp_pa
     for entry in [*cache.glob("skin-*"), *cache.glob("retarget-*")]:  # the skeleton's entries only
         entry.unlink()
     assert list(cache.glob("skinmesh-*")), "the mesh-only skin pieces stay cached"
-    probe = ("import sys\nimport lazyrig.skin.gaussian as g\nasked = []\nnearest = g.BoneSamples.nearest_distance\n"
+    probe = ("import sys\nimport lazyrig.skin.bone_samples as g\nasked = []\nnearest = g.BoneSamples.nearest_distance\n"
              "g.BoneSamples.nearest_distance = lambda self, p: asked.append(len(p)) or nearest(self, p)\n"
              "from lazyrig.cli.main import main\n"
              f"code = main(['rig', *{first!r}, '-o', {str(tmp_path / 'again.glb')!r}])\n"

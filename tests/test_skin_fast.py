@@ -136,7 +136,7 @@ def test_pair_lengths_are_the_gathered_norms(n):
 
 def test_bone_tree_samples_are_each_bones_linspace():
     """The k-d tree's points along the bones: np.linspace per bone as first written, bit for bit."""
-    from lazyrig.skin.gaussian import _bone_tree
+    from lazyrig.skin.bone_samples import bone_samples
 
     rng = np.random.default_rng(5)
     a = rng.normal(size=(40, 3)) * 0.3
@@ -146,7 +146,7 @@ def test_bone_tree_samples_are_each_bones_linspace():
     t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
     idx = np.repeat(np.arange(len(a)), n)
     want = a[idx] + t[:, None] * (b - a)[idx]
-    np.testing.assert_array_equal(_bone_tree(a, b).data, want)
+    np.testing.assert_array_equal(bone_samples(a, b).data, want)
 
 
 def test_bone_samples_brute_force_is_the_k_d_trees_distance():
@@ -155,7 +155,7 @@ def test_bone_samples_brute_force_is_the_k_d_trees_distance():
     points on samples and a hair off them, more points than one block."""
     from scipy.spatial import cKDTree
 
-    from lazyrig.skin.gaussian import BoneSamples
+    from lazyrig.skin.bone_samples import BoneSamples
 
     rng = np.random.default_rng(11)
     for trial in range(40):

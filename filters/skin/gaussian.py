@@ -7,7 +7,6 @@ more (past_end: a heel goes to the foot)."""
 from __future__ import annotations
 
 import functools
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +15,7 @@ from lazyrig.memo import remembered
 from lazyrig.mesh.vec import setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
+from lazyrig.skin.bone_samples import bone_samples
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
@@ -113,7 +113,7 @@ def skin_vertices(
     allow_s = allow[:, order]
     inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint)[order]
     every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends)
-    bone_tree = functools.cache(lambda: _bone_tree(a_s, b_s))  # the same samples for every label: made once
+    bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
         bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label]), inner, ends) if allow_s[label].any() else every
@@ -183,63 +183,11 @@ def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
             np.concatenate([joint_positions[owner], joint_positions[leaves]]), np.concatenate([joint_positions[child], tip]))
 
 
-def _bone_tree(a: np.ndarray, b: np.ndarray) -> "BoneSamples":
-    """Points sampled every SKIN_THRESHOLDS.bone_sampling along all bones."""
-    length = np.linalg.norm(b - a, axis=1)
-    n = np.maximum(2, np.ceil(length / SKIN_THRESHOLDS.bone_sampling).astype(np.int64) + 1)
-    idx = np.repeat(np.arange(len(a)), n)
-    ends = np.cumsum(n)
-    t = np.arange(int(n.sum())) - np.repeat(ends - n, n)  # np.linspace(0, 1, k) of each bone, at once:
-    t = t * np.repeat(1.0 / (n - 1), n)              # i * (1 / (k - 1)), the last 1.0: its bits
-    t[ends - 1] = 1.0
-    return BoneSamples(a[idx] + t[:, None] * (b - a)[idx])
-
-
-@dataclass(frozen=True, eq=False)
-class BoneSamples:
-    """The points `data` (N, 3) along the bones, and each query point's distance to the nearest."""
-
-    data: np.ndarray
-
-    def nearest_distance(self, points: np.ndarray) -> np.ndarray:
-        """(P,) distance to the nearest sample, as scipy's cKDTree.query gives it bit for bit (its
-        squared distance summed x, y, z in that order, the least one exact in any order, one sqrt;
-        only the distance is asked, so its ties do not matter): a new skeleton asks it of a few
-        points, and importing scipy.spatial took longer (~0.2 s) than this brute force; when this
-        process has loaded it already (a preparation did), its tree is used (faster on many points)."""
-        if "scipy.spatial" in sys.modules:
-            return self._tree.query(points)[0]
-        return self.brute_force_distance(points)
-
-    @functools.cached_property
-    def _tree(self):
-        """scipy's k-d tree of the samples, built once."""
-        from scipy.spatial import cKDTree
-
-        return cKDTree(self.data)
-
-    def brute_force_distance(self, points: np.ndarray) -> np.ndarray:
-        """nearest_distance without scipy: every sample's squared distance, a block at a time."""
-        pts, s = np.asarray(points, dtype=np.float64), self.data
-        out = np.empty(len(pts))
-        block = max(1, SKIN_THRESHOLDS.gaussian_block // max(len(s), 1))  # (points, samples) arrays of one block
-        for i in range(0, len(pts), block):
-            p = pts[i : i + block]
-            total = np.subtract.outer(p[:, 0], s[:, 0])
-            total *= total
-            for k in (1, 2):
-                d = np.subtract.outer(p[:, k], s[:, k])
-                d *= d
-                total += d
-            out[i : i + block] = total.min(axis=1)
-        return np.sqrt(out, out=out)
-
-
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: BoneSet, bone_tree,
                  refit: bool = True, floor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Top-4 normalised Gaussian weights of points against `bones`; points far from all of them
     (mislabelled) fall back on `every` bone (at the full widths), if `refit`. `bone_tree()`: the
-    `_bone_tree` of all bones; `floor`: see `_falloff_exponent`."""
+    `bone_samples` of all bones; `floor`: see `_falloff_exponent`."""
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
     d = bone_distances(pts, bones.a, bones.b, past, bones.ends)
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
