@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from lazyrig.mesh.vec import median, percentile, setdiff, unique
+from lazyrig.mesh.vec import FEW_VALUES, median, percentile, setdiff, unique
 
 SPECIALS = np.array([0.0, 1.0, 2.5, -1.0, np.inf, -np.inf, np.nan, 1.0 / 3.0])
 
@@ -72,6 +72,21 @@ def test_median_matches_numpy_bit_for_bit():
         x = rng.choice([0.0, -0.0, 1.0, -1.0], int(rng.integers(1, 30)))
         assert _same(median(x), np.median(x)), x
     assert np.isnan(median([])) and np.isnan(median(np.zeros((0, 3)), axis=0)).all()
+
+
+def test_median_both_sides_of_few_values():
+    """The Python-float median (up to vec.FEW_VALUES values or rows) and the sorted-array one
+    beyond it both give numpy's bits: ties, signed zeros, inf, NaN (any NaN, as _same), and
+    columns of rows."""
+    rng = np.random.default_rng(7)
+    for n in list(range(FEW_VALUES - 3, FEW_VALUES + 4)) + [1, 2, 3, 150]:
+        for _ in range(40):
+            x = rng.choice(SPECIALS, n) if rng.random() < 0.3 else np.round(rng.normal(size=n) * 2.0) / 2.0
+            with np.errstate(invalid="ignore"):
+                assert _same(median(x), np.median(x)), x
+                assert _same(median(list(x)), np.median(x)), x
+                rows = np.c_[x, -x, np.abs(x)]
+                assert all(_same(a, b) for a, b in zip(median(rows, axis=0), np.median(rows, axis=0))), x
 
 
 def test_unique_matches_numpy_bit_for_bit():

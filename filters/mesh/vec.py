@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 FEW_ROWS = 8  # not tuning: up to this many rows, distances in Python floats cost fewer calls than array operations
+FEW_VALUES = 64  # not tuning: up to this many values, a median in Python floats costs fewer calls than a numpy sort
 
 
 def norm_rows(x: np.ndarray) -> np.ndarray:
@@ -45,13 +46,30 @@ def norm(x: np.ndarray) -> float:
 def median(values, axis: int | None = None):
     """np.median of a short 1-D sequence (a float), or of an array along axis 0 (per column), its
     bits even with signed zeros (numpy's mean gives 0.0 for -0.0) and NaN for NaN or no values."""
-    a = np.sort(np.asarray(values, dtype=np.float64), axis=0 if axis == 0 else None)
+    a = np.asarray(values, dtype=np.float64)
+    if 0 < (a.size if axis is None else a.shape[0]) <= FEW_VALUES and (axis is None or a.ndim == 2):
+        if axis is None:
+            return _few_median(a.ravel().tolist())
+        return np.array([_few_median(column) for column in a.T.tolist()])
+    a = np.sort(a, axis=0 if axis == 0 else None)
     n = a.shape[0]
     if n == 0:  # numpy's mean of an empty slice (it warns)
         return np.full(a.shape[1:], np.nan) if axis == 0 else math.nan
     mid = a[n // 2] if n % 2 else (a[n // 2 - 1] + a[n // 2]) / 2.0
     mid = np.where(np.isnan(a[-1]), np.nan, mid + 0.0)  # as numpy: NaN (sorted last) gives NaN; its mean, -0.0 as 0.0
     return mid if axis == 0 else float(mid)
+
+
+def _few_median(xs: list) -> float:
+    """median of a few Python floats by the same IEEE steps: NaN if any is NaN, else the middle of
+    the sorted values, or the two middle ones summed and halved, plus 0.0. A sort may order -0.0
+    and 0.0 otherwise than numpy's, which changes no result: the two have the same sum with
+    anything else, and the + 0.0 makes a zero's sign positive."""
+    if any(x != x for x in xs):
+        return math.nan
+    xs = sorted(xs)
+    n = len(xs)
+    return (xs[n // 2] if n % 2 else (xs[n // 2 - 1] + xs[n // 2]) / 2.0) + 0.0
 
 
 def percentile(values, q: float) -> float:
