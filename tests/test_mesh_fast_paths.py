@@ -43,17 +43,26 @@ def test_count_at_or_below_leaves_odd_input_to_numpy():
             assert np.array_equal(count_at_or_below(offsets, values), np.searchsorted(offsets, values, side="right"))
 
 
+class _Centres:
+    """The one Loops field tubes._distances reads (a weak-referenceable holder, as Loops is)."""
+
+    def __init__(self, centroid: np.ndarray):
+        self.centroid = centroid
+
+
 def test_few_distances_have_norm_rows_bits():
     """Centre distances in Python floats, bit for bit those of norm_rows, and an array beyond FEW_ROWS."""
     rng = np.random.default_rng(3)
     centroid = rng.normal(size=(50, 3)) * 10.0 ** rng.integers(-6, 3, size=(50, 1))
+    loops = _Centres(centroid)
     for n in range(1, FEW_ROWS + 3):
         ids = rng.choice(50, n, replace=False)
         p = rng.normal(size=3) * 1e-3
-        got = np.asarray(_distances(centroid, ids, p))
+        got = np.asarray(_distances(loops, ids.tolist(), p))
         assert np.array_equal(got.view(np.int64), norm_rows(centroid[ids] - p).view(np.int64))
-        assert isinstance(_distances(centroid, ids, p), list) == (n <= FEW_ROWS)
+        assert isinstance(_distances(loops, ids.tolist(), p), list) == (n <= FEW_ROWS)
         assert np.array_equal(np.array(distances_to(centroid[ids], p)).view(np.int64), norm_rows(centroid[ids] - p).view(np.int64))
+        assert distances_to(centroid[ids].tolist(), p) == distances_to(centroid[ids], p)
 
 
 def test_klines_merge_test_remembered_equals_fresh():

@@ -324,17 +324,22 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     sort_seg = group_order(label, g.n_comp)
     seg_ptr, f_sorted, face_ptr = _pointers(label, g.n_comp, g.face, sort_seg)
     sp0, sp1 = np.take(p0, sort_seg, axis=0), np.take(p1, sort_seg, axis=0)
+    # Every loop's measures in output order once; each cut's rows are then a slice of them.
+    cent, radius, perim, area = np.take(cent, order, axis=0), radius[order], perim[order], area[order]
+    closed, sealed = g.closed[order], g.sealed[order]
+    first, seg_at, face_at = first.tolist(), seg_ptr.tolist(), face_ptr.tolist()
     out = []
     for k in range(k_cuts):
         lo, hi = first[k], first[k + 1]
         if lo == hi:
             out.append(_empty_loops(replace(seg, normal=normals[k])))
             continue
-        rows = order[lo:hi]
-        s_lo, s_hi, f_lo, f_hi = seg_ptr[lo], seg_ptr[hi], face_ptr[lo], face_ptr[hi]
-        fields = dict(centroid=cent[rows], radius=radius[rows], perimeter=perim[rows], area=area[rows],
-                      closed=g.closed[rows], sealed=g.sealed[rows], face_ptr=face_ptr[lo : hi + 1] - f_lo,
-                      face_ids=f_sorted[f_lo:f_hi], seg_ptr=seg_ptr[lo : hi + 1] - s_lo, seg_p0=sp0[s_lo:s_hi],
-                      seg_p1=sp1[s_lo:s_hi])
+        s_lo, s_hi, f_lo, f_hi = seg_at[lo], seg_at[hi], face_at[lo], face_at[hi]
+        one = hi - lo == 1
+        fields = dict(centroid=cent[lo:hi], radius=radius[lo:hi], perimeter=perim[lo:hi], area=area[lo:hi],
+                      closed=closed[lo:hi], sealed=sealed[lo:hi],
+                      face_ptr=np.array([0, f_hi - f_lo]) if one else face_ptr[lo : hi + 1] - f_lo,
+                      face_ids=f_sorted[f_lo:f_hi], seg_ptr=np.array([0, s_hi - s_lo]) if one else seg_ptr[lo : hi + 1] - s_lo,
+                      seg_p0=sp0[s_lo:s_hi], seg_p1=sp1[s_lo:s_hi])
         out.append(_cut_loops(normals[k], float(seg.offsets[k]), fields))
     return out

@@ -30,22 +30,22 @@ def loops_holding(loops, ids, point: np.ndarray) -> list:
     """The ids c (in order) whose loop holds `point`: point_in_loop(loops, c, point) for each,
     the point's plane coordinates found once; several loops' segments tested in one pass
     (the same operations on the same numbers as loop by loop)."""
-    u, w, au, aw, bu, bw, ends = _projections(loops)
+    u, w, au, aw, bu, bw, ends, ptr, sealed = _projections(loops)
     py, px = float(point @ w), float(point @ u)
     if len(ids) > 1:
         return _holding_at_once(loops, np.asarray(ids, dtype=np.int64), point, (au, aw, bu, bw), px, py)
     held = []
     for c in ids:
-        if loops.sealed is not None and not loops.sealed[c]:
+        if not sealed[c]:
             if norm(point - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c]:
                 held.append(c)
             continue
-        lo, hi = loops.seg_ptr[c], loops.seg_ptr[c + 1]
-        crossing = np.flatnonzero((aw[lo:hi] > py) != (bw[lo:hi] > py))  # none crossing: no count, an even one
+        lo, hi = ptr[c], ptr[c + 1]
+        crossing = ((aw[lo:hi] > py) != (bw[lo:hi] > py)).nonzero()[0]  # none crossing: no count, an even one
         # The few crossings in Python floats: the same IEEE operations as the array expression
         # ax + (py - ay) / (by - ay) * (bx - ax) (by != ay on a crossing, so no division by zero).
         count = 0
-        for ax, ay, bx, by in np.take(ends, crossing + lo, axis=0).tolist():
+        for ax, ay, bx, by in ends[lo:hi][crossing].tolist():
             count += ax + (py - ay) / (by - ay) * (bx - ax) > px
         if count % 2 == 1:
             held.append(c)
@@ -76,9 +76,9 @@ _PROJECTED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 def _projections(loops) -> tuple[np.ndarray, ...]:
     """The plane basis (u, w) of `loops` and every segment end in it: u, w, seg_p0 @ u,
-    seg_p0 @ w, seg_p1 @ u, seg_p1 @ w, and those four as the columns of one (S, 4) array,
-    computed once per Loops (a row's product does not depend on the other rows, so the bits
-    are those of projecting one loop's rows alone)."""
+    seg_p0 @ w, seg_p1 @ u, seg_p1 @ w, those four as the columns of one (S, 4) array, and
+    seg_ptr and sealed (True when unknown) as lists, computed once per Loops (a row's product
+    does not depend on the other rows, so the bits are those of projecting one loop's rows alone)."""
     try:
         got = _PROJECTED.get(loops)
     except TypeError:  # a duck-typed loops object without weak references or a hash: not kept
@@ -86,7 +86,8 @@ def _projections(loops) -> tuple[np.ndarray, ...]:
     if got is None:
         u, w = plane_basis(loops.normal)
         au, aw, bu, bw = loops.seg_p0 @ u, loops.seg_p0 @ w, loops.seg_p1 @ u, loops.seg_p1 @ w
-        got = (u, w, au, aw, bu, bw, np.stack([au, aw, bu, bw], axis=1))
+        sealed = [True] * (len(loops.seg_ptr) - 1) if loops.sealed is None else loops.sealed.tolist()
+        got = (u, w, au, aw, bu, bw, np.stack([au, aw, bu, bw], axis=1), loops.seg_ptr.tolist(), sealed)
         try:
             _PROJECTED[loops] = got
         except TypeError:

@@ -114,8 +114,9 @@ def _turn(d: np.ndarray, history: list) -> np.ndarray:
     """The marching axis bent towards the last sections' direction (elbows, knees)."""
     if len(history) >= 4:
         nd = history[-1] - history[-4]
-        if norm(nd) > 1e-9:
-            nd = nd / norm(nd)
+        length = norm(nd)  # once: the same value both times
+        if length > 1e-9:
+            nd = nd / length
             if nd @ d > TOL.axis_turn_cos:
                 d = TOL.axis_keep * d + TOL.axis_follow * nd
                 d /= norm(d)

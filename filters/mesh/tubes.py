@@ -3,6 +3,7 @@ follow one tube (a leg, the torso, an arm) from plane to plane."""
 from __future__ import annotations
 
 import bisect
+import weakref
 
 import numpy as np
 
@@ -32,12 +33,25 @@ def tube_reach(loops: Loops, c: int) -> float:
     return max(TOL.tube_reach * loops.radius[c], TOL.tube_min_reach)
 
 
-def _distances(centroid: np.ndarray, ids, p: np.ndarray) -> np.ndarray | list:
-    """norm_rows(centroid[ids] - p): for a few ids a list of Python floats (vec.distances_to,
+_CENTRES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _centre_rows(loops: Loops) -> list:
+    """loops.centroid as lists of Python floats, converted once per Loops (tubes follow one
+    family's loops level after level)."""
+    rows = _CENTRES.get(loops)
+    if rows is None:
+        rows = _CENTRES[loops] = loops.centroid.tolist()
+    return rows
+
+
+def _distances(loops: Loops, ids: list, p: np.ndarray) -> np.ndarray | list:
+    """norm_rows(loops.centroid[ids] - p): for a few ids a list of Python floats (vec.distances_to,
     the same bits without the array calls), else an array."""
     if len(ids) > FEW_ROWS:
-        return norm_rows(np.take(centroid, ids, axis=0) - p)
-    return distances_to(np.take(centroid, ids, axis=0), p)
+        return norm_rows(np.take(loops.centroid, ids, axis=0) - p)
+    rows = _centre_rows(loops)
+    return distances_to([rows[c] for c in ids], p)
 
 
 def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
@@ -48,12 +62,13 @@ def follow(loops: Loops, prev: int, ids: np.ndarray, reach: float,
     if len(ids) == 0:
         return None
     p = loops.centroid[prev] if centre is None else centre
-    d = _distances(loops.centroid, ids, p)
+    id_list = np.asarray(ids).tolist()
+    d = _distances(loops, id_list, p)
     # Only loops about within contain_reach x reach can be the one returned: the containment
     # test runs on those (a margin over the row norms, the decision by norm as before).
     limit = TOL.contain_reach * reach * NEAR_MARGIN
     if isinstance(d, list):
-        near = [c for c, x in zip(np.asarray(ids).tolist(), d) if x <= limit]
+        near = [c for c, x in zip(id_list, d) if x <= limit]
     else:
         near = np.compress(d <= limit, ids).tolist()
     # The nearest loop holding p (ties: the first in `ids`, as min() takes it): nearest first.

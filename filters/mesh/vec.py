@@ -25,13 +25,13 @@ def norm_rows(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.add.reduce(sq, axis=-1))
 
 
-def distances_to(points: np.ndarray, p: np.ndarray) -> list[float]:
-    """norm_rows(points - p) as a list of Python floats, for a few rows: the same IEEE steps in
-    the same order ((dx * dx + dy * dy) + dz * dz, then a correctly rounded root) without the
-    array calls."""
+def distances_to(points, p: np.ndarray) -> list[float]:
+    """norm_rows(points - p) as a list of Python floats, for a few rows (an array, or its rows
+    as lists of floats): the same IEEE steps in the same order ((dx * dx + dy * dy) + dz * dz,
+    then a correctly rounded root) without the array calls."""
     px, py, pz = p.tolist()
     out = []
-    for x, y, z in points.tolist():
+    for x, y, z in points.tolist() if isinstance(points, np.ndarray) else points:
         dx, dy, dz = x - px, y - py, z - pz
         out.append(math.sqrt(dx * dx + dy * dy + dz * dz))
     return out
