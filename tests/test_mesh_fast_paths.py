@@ -115,3 +115,26 @@ def test_running_median_of_a_sorted_path_is_vec_median():
     for i, x in enumerate(values):
         bisect.insort(xs, x)
         assert np.float64(_sorted_median(xs)).view(np.int64) == np.float64(median(np.array(values[: i + 1]))).view(np.int64)
+
+
+def test_cut_order_is_loop_orders_lexsort():
+    """contours.cut_order (a stable sort along the in-plane axis) orders one plane's loops as
+    _loop_order's lexsort with a constant plane key does: ties, signed zeros and NaN included."""
+    from lazyrig.mesh.contours import cut_order, in_plane_axis
+    from lazyrig.mesh.inloop import AXIS_SWITCH_COS
+    from lazyrig.mesh.vec import cross_rows
+
+    rng = np.random.default_rng(11)
+    for trial in range(400):
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        if trial % 4 == 0:
+            normal = np.eye(3)[trial % 3]
+        e = np.array([[1.0, 0.0, 0.0] if abs(normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]])
+        assert in_plane_axis(normal).tobytes() == cross_rows(normal[None], e)[0].tobytes()
+        n = int(rng.integers(2, 12))
+        cent = np.round(rng.normal(size=(n, 3)) * 2.0) / 2.0 if trial % 2 else rng.normal(size=(n, 3))
+        if trial % 7 == 0:
+            cent[rng.integers(0, n)] = np.nan
+        expected = np.lexsort((cent @ in_plane_axis(normal), np.zeros(n, dtype=np.int64)))
+        assert np.array_equal(cut_order(normal, cent), expected)

@@ -19,6 +19,7 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -33,6 +34,7 @@ FEW_SEGMENTS = 512  # not tuning: up to this many segments, one bincount of 3 S 
 MANY_KEYS = 4096  # not tuning: from this many keys, sorting packed or 16-bit keys beats a plain argsort
 PACK_BITS = 63  # not tuning: a packed (key, index) must stay a non-negative int64
 SHORT_LABELS = 1 << 16  # not tuning: labels below this fit a uint16
+AXIS_CACHE = 4096  # not tuning: in-plane axes remembered (the re-cuts ask for the same normals again)
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,14 +236,34 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
     return perim, cent, area, radius
 
 
+def in_plane_axis(normal: np.ndarray) -> np.ndarray:
+    """The fixed in-plane axis loops are ordered along: normal x (the x axis, or y when the
+    normal is near x), as cross_rows computes it; remembered per normal (read-only)."""
+    return _in_plane_axis_cached(float(normal[0]), float(normal[1]), float(normal[2]))
+
+
+@functools.lru_cache(maxsize=AXIS_CACHE)
+def _in_plane_axis_cached(x: float, y: float, z: float) -> np.ndarray:
+    """in_plane_axis of the normal (x, y, z)."""
+    normal = np.array([x, y, z])
+    u = cross_rows(normal[None], np.array([[1.0, 0.0, 0.0] if abs(normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]]))[0]
+    u.setflags(write=False)
+    return u
+
+
+def cut_order(normal: np.ndarray, cent: np.ndarray) -> np.ndarray:
+    """_loop_order's order of the loops of one plane: np.lexsort by (centroid along the
+    in-plane axis, one plane) is the stable sort of the first key alone."""
+    return np.argsort(cent @ in_plane_axis(normal), kind="stable")
+
+
 def _loop_order(normal: np.ndarray, cent: np.ndarray, comp_plane: np.ndarray, label: np.ndarray):
     """Loops ordered by plane, then by centroid along a fixed in-plane axis (deterministic):
     (order of the components, each segment's loop in that order, segments grouped by loop)."""
     n_comp = len(cent)
     if n_comp == 1:  # one loop (most re-cuts): every permutation is the identity
         return np.zeros(1, dtype=np.int64), label, np.arange(len(label))
-    u = cross_rows(normal[None], np.array([[1.0, 0.0, 0.0] if abs(normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]]))[0]
-    order = np.lexsort((cent @ u, comp_plane))
+    order = np.lexsort((cent @ in_plane_axis(normal), comp_plane))
     rank = np.empty(n_comp, dtype=np.int64)
     rank[order] = np.arange(n_comp)
     label = rank[label]
@@ -315,9 +337,9 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     comp_cut[g.label] = arc_cut
     first = np.searchsorted(comp_cut, np.arange(k_cuts + 1))  # a cut's components are consecutive
     order = np.arange(g.n_comp)
-    for k in np.flatnonzero(np.diff(first) > 1):  # each cut's loops ordered as _loop_order orders them
+    for k in np.flatnonzero(np.diff(first) > 1).tolist():  # each cut's loops ordered as _loop_order orders them
         lo, hi = first[k], first[k + 1]
-        order[lo:hi] = lo + _loop_order(normals[k], cent[lo:hi], np.zeros(hi - lo, dtype=np.int64), g.label[:0])[0]
+        order[lo:hi] = lo + cut_order(normals[k], cent[lo:hi])
     rank = np.empty(g.n_comp, dtype=np.int64)
     rank[order] = np.arange(g.n_comp)
     label = rank[g.label]
