@@ -57,7 +57,7 @@ def _fit_dev(raw: bytes) -> tuple[np.ndarray, float]:
 
 def _fit_points(points: np.ndarray) -> np.ndarray:
     """Segment along the points' principal axis, clipped to their extent."""
-    c = points.mean(axis=0)
+    c = np.add.reduce(points, axis=0) / len(points)  # points.mean(axis=0): its sum and division, without its wrapper
     if len(points) < 2:
         return np.stack([c, c])
     _, _, vt = np.linalg.svd(points - c, full_matrices=False)
@@ -97,7 +97,7 @@ def _lloyd(p: np.ndarray, segs: np.ndarray, min_points: int) -> tuple[np.ndarray
         keep = [i for i in range(len(segs)) if (labels == i).sum() >= min(min_points, n)]
         refit = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
         if refit.shape == segs.shape and np.array_equal(refit, segs):
-            break  # a fixed point: every further round would assign and refit exactly the same
+            return segs, labels  # a fixed point: every further round would assign and refit exactly the same
         segs = refit
     return segs, np.argmin(segment_distance(p, segs), axis=1)
 
@@ -171,6 +171,7 @@ def fit_klines(points: np.ndarray, *, k0: int, tol: float, max_steps: int, min_p
         if changed is None:
             break
         segs = changed
-    labels = np.argmin(segment_distance(p, segs), axis=1)
-    err = float(segment_distance(p, segs)[np.arange(n), labels].sum())
+    dist = segment_distance(p, segs)  # once for the labels and the error (the same numbers twice)
+    labels = np.argmin(dist, axis=1)
+    err = float(dist[np.arange(n), labels].sum())
     return KLines(segs, labels, err, steps)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 SMALL_GRAPH = 4096  # not tuning: below this many nodes, jumping on without a convergence check is cheaper
+UNCHECKED_ROUNDS = 4  # not tuning: doubling rounds before the first convergence test (extra rounds change nothing)
 PAIR_BLOCK = 1 << 15  # not tuning: ends x starts distances computed per block (bounds memory to ~1 MB)
 
 
@@ -25,6 +26,8 @@ def _chain_roots(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray | None:
     for src, dst in ((a, b), (b, a)):  # along the arcs, then against them
         step = np.arange(n, dtype=np.int64)
         step[src] = dst  # a path's last node steps onto itself
+        for _ in range(UNCHECKED_ROUNDS):  # a family's loops are longer than 2**UNCHECKED_ROUNDS: no test yet
+            low, step = np.minimum(low, np.take(low, step)), np.take(step, step)
         while True:  # after round r, low[i]: the minimum over the 2**r nodes from i on
             nxt = np.minimum(low, np.take(low, step))
             if np.array_equal(nxt, low):  # unchanged once: unchanged for every longer reach
