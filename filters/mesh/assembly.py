@@ -32,6 +32,7 @@ class Built:
     arm_family: int
     landmarks: dict
     extra_limbs: tuple = ()  # lazyrig.model.prepared.ExtraLimb, ... (lazyrig.mesh.extra_limbs)
+    nearest: object = None  # lazyrig.mesh.nearest.NearestCandidates of the chains (the mirror plane reads it)
 
 
 class ChainBuilder:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.loopgraph import components
+from lazyrig.mesh.nearest import NearestCandidates, nearest_rows
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.model.prepared import ExtraLimb
 
@@ -44,12 +45,18 @@ def chain_radii(radius: np.ndarray, chains: list) -> tuple[np.ndarray, np.ndarra
     return np.concatenate(ids), np.concatenate(radii)
 
 
-def unexplained(v: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains: list) -> np.ndarray:
-    """Vertices farther from their nearest chain candidate than that candidate's chain explains."""
+def unexplained(v: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains: list,
+                nearest: NearestCandidates | None = None) -> np.ndarray:
+    """Vertices farther from their nearest chain candidate than that candidate's chain explains
+    (`nearest`: mesh.nearest's answer for these chains, when the caller has it)."""
     from scipy.spatial import cKDTree  # here: a cached rig imports this module, never runs it
 
     ids, r = chain_radii(radius, chains)
-    d, near = cKDTree(positions[ids]).query(v)
+    points = positions[ids]
+    if nearest is not None and np.array_equal(nearest.points, points):
+        d, near = nearest_rows(nearest, points, np.arange(len(points)), v)
+    else:
+        d, near = cKDTree(points).query(v)
     return d > TOL.explain_radii * r[near] + TOL.explain_margin
 
 
@@ -148,9 +155,9 @@ def _on_head(attach: np.ndarray, positions: np.ndarray, chains: list, neck_y: fl
 
 
 def find_extra_limbs(v: np.ndarray, f: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains: list,
-                     heights: dict) -> tuple[ExtraLimb, ...]:
+                     heights: dict, nearest: NearestCandidates | None = None) -> tuple[ExtraLimb, ...]:
     """The extra limbs of a fitted body (working frame), ordered by kind, side and height."""
-    free = unexplained(v, positions, radius, chains)
+    free = unexplained(v, positions, radius, chains, nearest)
     spine = positions[[i for role, _, ids in chains if role in ("spine", "head") for i in ids]]
     torso_ids = np.concatenate([np.asarray(ids, dtype=np.int64) for role, _, ids in chains if role == "spine"])
     torso_rs = chain_radii(radius, [c for c in chains if c[0] == "spine"])[1]

@@ -24,6 +24,7 @@ import numpy as np
 from lazyrig.mesh.arms import choose_arms
 from lazyrig.mesh.assembly import BodyHeights, Built, assemble
 from lazyrig.mesh.extra_limbs import find_extra_limbs
+from lazyrig.mesh.nearest import nearest_candidates
 from lazyrig.mesh.lobe import lobe_march
 from lazyrig.mesh.march import LimbCut, chain_length, continue_across_joint, march_limb_gen, merge_store, pca_dir
 from lazyrig.mesh.plausibility import check_arms_not_folded, check_hands_found, check_plausible
@@ -272,8 +273,9 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0, mesh: Mesh | None
     heights = body_heights(v, f, crotch_y, shoulders, mesh.centres)
     b, chains = assemble(mesh, fam, arms, legs, shoulders, heights)
     positions, radius = np.array(b.positions), np.array(b.radius)
+    nearest = nearest_candidates(v, positions, chains)  # the extra limbs' and the mirror plane's one query
     extra = find_extra_limbs(v, f, positions, radius, chains, {"crotch_y": heights.crotch_y, "root_y": heights.root_y,
-                                                                  "neck_y": heights.neck_y})
+                                                                  "neck_y": heights.neck_y}, nearest)
     built = Built(
         positions=positions,
         parents=np.array(b.parents, dtype=np.int64),
@@ -286,5 +288,6 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0, mesh: Mesh | None
         landmarks={"crotch_y": heights.crotch_y, "root_y": heights.root_y, "neck_y": heights.neck_y,
                    "surface_centroid_y": heights.surface_centroid_y},
         extra_limbs=extra,
+        nearest=nearest,
     )
     return built, store

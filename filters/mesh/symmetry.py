@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lazyrig.mesh.nearest import nearest_rows
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows, norm_rows
 
@@ -94,11 +95,13 @@ def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points
 LIMBS = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}
 
 
-def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None, tree=None) -> MirrorPlane:
+def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None, tree=None,
+                      nearest=None) -> MirrorPlane:
     """The mirror plane of a body's surface (working frame), see the module docstring. With
     `limb_points` (chain role -> points, all chains), also the share of each limb pair's
     vertices (those nearest its chains) without a mirror image. `tree`: a cKDTree of exactly
-    these vertices, when the caller has one (the same tree gives the same answers)."""
+    these vertices, when the caller has one (the same tree gives the same answers); `nearest`:
+    mesh.nearest's answer for the chains of `limb_points`, when the caller has it."""
     from scipy.spatial import cKDTree  # here: MATCH reads MirrorPlane, and must not pay for scipy.spatial
 
     v = np.asarray(vertices, dtype=np.float64)
@@ -143,7 +146,8 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         roles = sorted(limb_points)
         pts = np.concatenate([np.asarray(limb_points[r], dtype=np.float64) for r in roles])
         owner = np.concatenate([np.full(len(limb_points[r]), i) for i, r in enumerate(roles)])
-        _, near = cKDTree(pts).query(v)
+        row_of = None if nearest is None else _rows_in(nearest, limb_points, roles)
+        near = cKDTree(pts).query(v)[1] if row_of is None else nearest_rows(nearest, pts, row_of, v)[1]
         off_all = every > TOL.off_mirror
         for limb, pair in LIMBS.items():
             ids = [roles.index(r) for r in pair if r in roles]
@@ -151,3 +155,19 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
             if mine.any():
                 limbs[limb] = float(off_all[mine].mean())
     return MirrorPlane(plane.normal, plane.offset, residual, residual <= TOL.symmetric_fraction, limbs)
+
+
+def _rows_in(nearest, limb_points: dict, roles: list) -> np.ndarray | None:
+    """The row of the limb points (their arrays in `roles` order, concatenated) holding each of
+    nearest.points' rows, or None unless those are the same chains' very points."""
+    if sorted(nearest.roles) != roles:
+        return None
+    start = dict(zip(roles, np.cumsum([0] + [len(limb_points[r]) for r in roles]).tolist()))
+    row_of = np.empty(len(nearest.points), dtype=np.int64)
+    for c, role in enumerate(nearest.roles):
+        rows = np.flatnonzero(nearest.chain == c)
+        block = np.asarray(limb_points[role], dtype=np.float64)
+        if block.shape != (len(rows), 3) or not np.array_equal(block, nearest.points[rows]):
+            return None
+        row_of[rows] = start[role] + np.arange(len(rows))
+    return row_of
