@@ -103,7 +103,8 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     vertices = plain_decimals(vtext)  # the bits np.fromstring gives, faster; None for what it leaves to numpy
     if vertices is None or vertices.size != POSITION_COLUMNS * n_vertices:
         vertices = _numbers(vtext, np.float64, POSITION_COLUMNS * n_vertices)
-    indices = _numbers(re.sub(rb"/[^\s]*", b"", fblock).replace(b"f", b" "), np.int64, 3 * n_faces)
+    corners = re.sub(rb"/[^\s]*", b"", fblock) if b"/" in fblock else fblock  # no texture or normal indices: no pass
+    indices = _numbers(corners.replace(b"f", b" "), np.int64, 3 * n_faces)
     if vertices is None or indices is None:
         return None
     if (indices < 1).any() or (indices > n_vertices).any():
