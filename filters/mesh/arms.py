@@ -59,21 +59,22 @@ def _side_beside_body(fam: Family0, k: int, c: int, cen: int | None, used: set) 
     return side
 
 
-def _extend_tubes(L: Loops, active: list, tubes: list, k: int, c: int) -> None:
-    """Append loop c (level k) to the nearest recent tube of its side, or start a new tube."""
+def _extend_tubes(L: Loops, active: list, tubes: list, k: int, c: int, plane: list, radius: list) -> None:
+    """Append loop c (level k) to the nearest recent tube of its side, or start a new tube
+    (`plane`, `radius`: L's, as Python numbers)."""
     best, bd = None, None
     for t in active:
         last = t[-1]
-        if k - L.plane[last] > TOL.arm_tube_gap:
+        if k - plane[last] > TOL.arm_tube_gap:
             continue
         dd = norm(L.centroid[c] - L.centroid[last])  # np.linalg.norm's bits (a dot product), without its overhead
-        if dd <= TOL.arm_tube_link * max(L.radius[c], L.radius[last]) and (bd is None or dd < bd):
+        if dd <= TOL.arm_tube_link * max(radius[c], radius[last]) and (bd is None or dd < bd):
             best, bd = t, dd
     if best is None:
         t = [c]
         active.append(t)
         tubes.append(t)
-    elif L.plane[best[-1]] != k:
+    elif plane[best[-1]] != k:
         best.append(c)
 
 
@@ -85,16 +86,17 @@ def _family0_tubes(fam: Family0) -> dict:
     crotch_y = fam.offsets[fam.crotch_level]
     tubes: dict[int, list] = {1: [], -1: []}
     active: dict[int, list] = {1: [], -1: []}
-    for k in range(len(fam.by_level)):
-        if fam.offsets[k] < crotch_y - TOL.arm_tube_below_crotch:
+    plane, radius, low = L.plane.tolist(), L.radius.tolist(), crotch_y - TOL.arm_tube_below_crotch  # read once
+    for k, offset in enumerate(fam.offsets.tolist()):
+        if offset < low:
             continue
         cen = central_at.get(k)
-        for c in fam.by_level[k]:
-            if c in used or L.radius[c] < TOL.arm_loop_min_radius:
+        for c in fam.by_level[k].tolist():
+            if c in used or radius[c] < TOL.arm_loop_min_radius:
                 continue
             side = _side_beside_body(fam, k, c, cen, used)
             if side is not None:
-                _extend_tubes(L, active[side], tubes[side], k, c)
+                _extend_tubes(L, active[side], tubes[side], k, c, plane, radius)
     return tubes
 
 

@@ -39,7 +39,8 @@ def distances_to(points, p: np.ndarray) -> list[float]:
 
 def norm(x: np.ndarray) -> float:
     """Euclidean norm of a vector, as np.linalg.norm(x) computes it (a dot product)."""
-    x = np.asarray(x, dtype=np.float64).ravel(order="K")
+    if type(x) is not np.ndarray or x.dtype != np.float64 or x.ndim != 1 or not x.flags.c_contiguous:
+        x = np.asarray(x, dtype=np.float64).ravel(order="K")  # (a contiguous 1-D float64 array is its own ravel)
     return math.sqrt(float(x.dot(x)))
 
 
