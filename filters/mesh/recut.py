@@ -19,7 +19,6 @@ import numpy as np
 from lazyrig.mesh.contours import Loops, join_cuts, join_loops
 from lazyrig.mesh.slicing import slice_cuts, slice_one_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import face_centres
 
 
 @dataclass
@@ -38,17 +37,22 @@ class Mesh:
         """The mesh with its face-centre and vertex trees."""
         from scipy.spatial import cKDTree  # here: scipy only when a mesh is prepared
 
-        cent = face_centres(v, f)
-        reach = _largest_reach(v, f, cent) if len(f) else 0.0
+        corners = [np.take(v, f[:, k], axis=0) for k in range(3)]
+        cent = (corners[0] + corners[1] + corners[2]) / 3.0  # vec.face_centres, from the corners gathered once
+        reach = _largest_reach(corners, cent) if len(f) else 0.0
         return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)
 
 
-def _largest_reach(v: np.ndarray, f: np.ndarray, cent: np.ndarray) -> float:
-    """norm_rows(v[f] - centres).max(): the root of the largest squared distance (a correctly
-    rounded root is monotonic, so the largest root is the root of the largest square)."""
-    d = np.take(v, f, axis=0) - cent[:, None]
-    sq = d * d
-    return math.sqrt(float((sq[..., 0] + sq[..., 1] + sq[..., 2]).max()))
+def _largest_reach(corners: list, cent: np.ndarray) -> float:
+    """norm_rows(v[f] - centres).max() of the faces' corner rows v[f[:, k]]: the root of the
+    largest squared distance (a correctly rounded root is monotonic, so the largest root is the
+    root of the largest square), corner by corner (the same squares, one gather less)."""
+    largest = []
+    for c in corners:
+        d = c - cent
+        sq = d * d
+        largest.append((sq[:, 0] + sq[:, 1] + sq[:, 2]).max())
+    return math.sqrt(float(np.max(largest)))  # (a NaN stays a NaN, as in the one reduction)
 
 
 def _near_faces(mesh: Mesh, point: np.ndarray, ball: float) -> np.ndarray:
