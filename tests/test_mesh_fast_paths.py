@@ -138,3 +138,14 @@ def test_cut_order_is_loop_orders_lexsort():
             cent[rng.integers(0, n)] = np.nan
         expected = np.lexsort((cent @ in_plane_axis(normal), np.zeros(n, dtype=np.int64)))
         assert np.array_equal(cut_order(normal, cent), expected)
+
+
+def test_face_areas_and_centres_are_the_two_helpers():
+    """vec.face_areas_and_centres (one gather of the corners) gives face_areas' and face_centres' bits."""
+    from lazyrig.mesh.vec import face_areas, face_areas_and_centres, face_centres
+
+    rng = np.random.default_rng(12)
+    v = rng.normal(size=(400, 3)) * 10.0 ** rng.integers(-3, 3, size=(400, 1))
+    f = rng.integers(0, 400, size=(1000, 3))
+    areas, centres = face_areas_and_centres(v, f)
+    assert areas.tobytes() == face_areas(v, f).tobytes() and centres.tobytes() == face_centres(v, f).tobytes()

@@ -22,7 +22,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, analyse_family0, front_cue, mass_cue, rotate_family0
-from lazyrig.mesh.vec import face_areas, face_centres
+from lazyrig.mesh.vec import face_areas_and_centres
 from lazyrig.model.prepared import BodyFrame
 
 HELPER_AXIS_COS = 0.9  # not tuning: the provisional frame's helper axis is any axis not near up
@@ -39,8 +39,8 @@ class UpChoice:
 
 def surface_centroid(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """The area-weighted mean of the face centres."""
-    areas = face_areas(v, f)
-    return (areas[:, None] * face_centres(v, f)).sum(axis=0) / max(areas.sum(), 1e-300)
+    areas, centres = face_areas_and_centres(v, f)
+    return (areas[:, None] * centres).sum(axis=0) / max(areas.sum(), 1e-300)
 
 
 def _single_top(loops: Loops, idx: np.ndarray) -> bool:

@@ -142,3 +142,9 @@ def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Area of each triangle (the same bits as half the norm of np.cross of two edges)."""
     a = np.take(v, f[:, 0], axis=0)
     return 0.5 * norm_rows(cross_rows(np.take(v, f[:, 1], axis=0) - a, np.take(v, f[:, 2], axis=0) - a))
+
+
+def face_areas_and_centres(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(face_areas(v, f), face_centres(v, f)) from one gather of the corners (the same bits)."""
+    a, b, c = (np.take(v, f[:, k], axis=0) for k in range(3))
+    return 0.5 * norm_rows(cross_rows(b - a, c - a)), (a + b + c) / 3.0
