@@ -275,10 +275,11 @@ def _pointers(label: np.ndarray, n_comp: int, face: np.ndarray, sort_seg: np.nda
     orders loop by loop: each loop's segments and crossed faces (bridges have none) as ranges."""
     seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
-    real = face[sort_seg] >= 0
+    sorted_face = face[sort_seg]  # gathered once
+    real = sorted_face >= 0
     face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label[sort_seg][real], minlength=n_comp), out=face_ptr[1:])
-    return seg_ptr, face[sort_seg][real], face_ptr
+    return seg_ptr, sorted_face[real], face_ptr
 
 
 def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
