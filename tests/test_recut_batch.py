@@ -144,10 +144,11 @@ def test_mirror_plane_reusing_the_last_pairing_equals_a_fresh_query(monkeypatch)
              "right_leg": v[v[:, 1] < 0.3][40:80]}
     calls = []
     real = symmetry._query
-    monkeypatch.setattr(symmetry, "_query", lambda tree, points, known: calls.append(
-        known is not None and np.array_equal(points[:: known[0]], known[1])) or real(tree, points, known))
+    monkeypatch.setattr(symmetry, "_query", lambda tree, points, known, rows=None: calls.append(
+        known is not None and np.array_equal(points[:: known[0]], known[1])) or real(tree, points, known, rows))
     got = symmetry.find_mirror_plane(v, body.faces, limbs)
-    monkeypatch.setattr(symmetry, "_query", lambda tree, points, known: real(tree, points, None))
+    # the reference: every vertex asked afresh (not only the sample and the limbs' vertices)
+    monkeypatch.setattr(symmetry, "_query", lambda tree, points, known, rows=None: real(tree, points, None))
     ref = symmetry.find_mirror_plane(v, body.faces, limbs)
     assert calls == [True]  # the plane stayed: the sample's pairing was reused
     assert np.array_equal(got.normal, ref.normal) and got.offset == ref.offset
@@ -168,6 +169,13 @@ def test_query_with_known_rows_equals_a_full_query():
         assert a.dtype == b.dtype and np.array_equal(a, b)
     other = (3, points[::3] + 1e-9, known[2])  # other points: not reused
     assert np.array_equal(_query(tree, points, other)[0], tree.query(points)[0])
+    rows = rng.random(1000) < 0.4
+    rows[::3] = True
+    for k in (known, other):  # only the rows asked: their answers, (inf, 0) elsewhere
+        d, i = _query(tree, points, k, rows)
+        ref_d, ref_i = tree.query(points)
+        assert np.array_equal(d[rows], ref_d[rows]) and np.array_equal(i[rows], ref_i[rows]) and i.dtype == ref_i.dtype
+        assert np.isinf(d[~rows]).all() and (i[~rows] == 0).all()
 
 
 def _follow_reference(loops, prev, ids, reach, prefer_large=False, centre=None):

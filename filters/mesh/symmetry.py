@@ -68,26 +68,31 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return n / np.maximum(norm_rows(n)[:, None], 1e-300)
 
 
-def _query(tree: "cKDTree", points: np.ndarray, known: tuple | None) -> tuple[np.ndarray, np.ndarray]:
+def _query(tree: "cKDTree", points: np.ndarray, known: tuple | None, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """tree.query(points); with `known` = (step, some points, their query), the rows ::step
-    taken from it when they are those very points (a point's answer is its own)."""
+    taken from it when they are those very points (a point's answer is its own). With `rows`
+    (a mask holding every ::step row), only those rows are asked: the others get (inf, 0)."""
     if known is None or not np.array_equal(points[:: known[0]], known[1]):
-        return tree.query(points)
+        if rows is None:
+            return tree.query(points)
+        dist, idx = np.full(len(points), np.inf), np.zeros(len(points), dtype=np.intp)
+        dist[rows], idx[rows] = tree.query(points[rows])
+        return dist, idx
     step, _, (k_dist, k_idx) = known
-    rest = np.ones(len(points), dtype=bool)
+    rest = np.ones(len(points), dtype=bool) if rows is None else rows.copy()
     rest[::step] = False
-    dist, idx = np.empty(len(points)), np.empty(len(points), dtype=k_idx.dtype)
+    dist, idx = np.full(len(points), np.inf), np.zeros(len(points), dtype=k_idx.dtype)
     dist[::step], idx[::step] = k_dist, k_idx
     dist[rest], idx[rest] = tree.query(points[rest])
     return dist, idx
 
 
 def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points: np.ndarray, edge: float,
-                     known: tuple | None = None) -> np.ndarray:
+                     known: tuple | None = None, rows: np.ndarray | None = None) -> np.ndarray:
     """Distance of `points` to the surface, tessellation-free: to the tangent plane of the
     nearest vertex when that vertex is within two edge lengths, else to the vertex
-    (`known`: see _query)."""
-    dist, idx = _query(tree, points, known)
+    (`known`, `rows`: see _query; rows not asked get inf)."""
+    dist, idx = _query(tree, points, known, rows)
     plane = np.abs(np.einsum("ij,ij->i", points - np.take(v, idx, axis=0), np.take(normals, idx, axis=0)))
     return np.where(dist <= 2.0 * edge, plane, dist)
 
@@ -135,26 +140,36 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         plane = refit
     edge = float(np.median(norm_rows(np.take(v, f[:, 0], axis=0) - np.take(v, f[:, 1], axis=0)))) if len(f) else 0.0
     normals = _vertex_normals(v, f)
-    # With the limbs, every vertex is measured; the sample's rows of that are its own
-    # measurement (each reflected point is paired on its own).
-    every = surface_distance(v, normals, tree, plane.reflect(v), edge, known) if limb_points else None
-    off = (every[::step] if limb_points else surface_distance(v, normals, tree, plane.reflect(sample), edge)) > TOL.off_mirror
-    residual = float(off.mean())
     limbs = {}
     if limb_points:
-        # each vertex belongs to the limb chain it is nearest (chains: role -> points)
-        roles = sorted(limb_points)
-        pts = np.concatenate([np.asarray(limb_points[r], dtype=np.float64) for r in roles])
-        owner = np.concatenate([np.full(len(limb_points[r]), i) for i, r in enumerate(roles)])
-        row_of = None if nearest is None else _rows_in(nearest, limb_points, roles)
-        near = cKDTree(pts).query(v)[1] if row_of is None else nearest_rows(nearest, pts, row_of, v)[1]
+        # The vertices nearest each limb pair's chains are measured, and the sample (whose rows
+        # are its own measurement: each reflected point is paired on its own); no other is read.
+        mine = _limb_vertices(v, limb_points, nearest)
+        needed = np.zeros(len(v), dtype=bool)
+        needed[::step] = True
+        for rows in mine.values():
+            needed |= rows
+        every = surface_distance(v, normals, tree, plane.reflect(v), edge, known, needed)
+        off = every[::step] > TOL.off_mirror
         off_all = every > TOL.off_mirror
-        for limb, pair in LIMBS.items():
-            ids = [roles.index(r) for r in pair if r in roles]
-            mine = np.isin(owner[near], ids)
-            if mine.any():
-                limbs[limb] = float(off_all[mine].mean())
+        limbs = {limb: float(off_all[rows].mean()) for limb, rows in mine.items() if rows.any()}
+    else:
+        off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
+    residual = float(off.mean())
     return MirrorPlane(plane.normal, plane.offset, residual, residual <= TOL.symmetric_fraction, limbs)
+
+
+def _limb_vertices(v: np.ndarray, limb_points: dict, nearest) -> dict:
+    """Per limb pair (LIMBS), the vertices nearest its chains' points (chains: role -> points;
+    `nearest`: mesh.nearest's answer for them, when the caller has it)."""
+    from scipy.spatial import cKDTree
+
+    roles = sorted(limb_points)
+    pts = np.concatenate([np.asarray(limb_points[r], dtype=np.float64) for r in roles])
+    owner = np.concatenate([np.full(len(limb_points[r]), i) for i, r in enumerate(roles)])
+    row_of = None if nearest is None else _rows_in(nearest, limb_points, roles)
+    near = cKDTree(pts).query(v)[1] if row_of is None else nearest_rows(nearest, pts, row_of, v)[1]
+    return {limb: np.isin(owner[near], [roles.index(r) for r in pair if r in roles]) for limb, pair in LIMBS.items()}
 
 
 def _rows_in(nearest, limb_points: dict, roles: list) -> np.ndarray | None:
