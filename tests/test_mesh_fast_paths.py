@@ -43,17 +43,26 @@ def test_count_at_or_below_leaves_odd_input_to_numpy():
             assert np.array_equal(count_at_or_below(offsets, values), np.searchsorted(offsets, values, side="right"))
 
 
+class _Centres:
+    """The one Loops field tubes._distances reads (a weak-referenceable holder, as Loops is)."""
+
+    def __init__(self, centroid: np.ndarray):
+        self.centroid = centroid
+
+
 def test_few_distances_have_norm_rows_bits():
     """Centre distances in Python floats, bit for bit those of norm_rows, and an array beyond FEW_ROWS."""
     rng = np.random.default_rng(3)
     centroid = rng.normal(size=(50, 3)) * 10.0 ** rng.integers(-6, 3, size=(50, 1))
+    loops = _Centres(centroid)
     for n in range(1, FEW_ROWS + 3):
         ids = rng.choice(50, n, replace=False)
         p = rng.normal(size=3) * 1e-3
-        got = np.asarray(_distances(centroid, ids, p))
+        got = np.asarray(_distances(loops, ids.tolist(), p))
         assert np.array_equal(got.view(np.int64), norm_rows(centroid[ids] - p).view(np.int64))
-        assert isinstance(_distances(centroid, ids, p), list) == (n <= FEW_ROWS)
+        assert isinstance(_distances(loops, ids.tolist(), p), list) == (n <= FEW_ROWS)
         assert np.array_equal(np.array(distances_to(centroid[ids], p)).view(np.int64), norm_rows(centroid[ids] - p).view(np.int64))
+        assert distances_to(centroid[ids].tolist(), p) == distances_to(centroid[ids], p)
 
 
 def test_klines_merge_test_remembered_equals_fresh():
@@ -106,3 +115,37 @@ def test_running_median_of_a_sorted_path_is_vec_median():
     for i, x in enumerate(values):
         bisect.insort(xs, x)
         assert np.float64(_sorted_median(xs)).view(np.int64) == np.float64(median(np.array(values[: i + 1]))).view(np.int64)
+
+
+def test_cut_order_is_loop_orders_lexsort():
+    """contours.cut_order (a stable sort along the in-plane axis) orders one plane's loops as
+    _loop_order's lexsort with a constant plane key does: ties, signed zeros and NaN included."""
+    from lazyrig.mesh.contours import cut_order, in_plane_axis
+    from lazyrig.mesh.inloop import AXIS_SWITCH_COS
+    from lazyrig.mesh.vec import cross_rows
+
+    rng = np.random.default_rng(11)
+    for trial in range(400):
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        if trial % 4 == 0:
+            normal = np.eye(3)[trial % 3]
+        e = np.array([[1.0, 0.0, 0.0] if abs(normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]])
+        assert in_plane_axis(normal).tobytes() == cross_rows(normal[None], e)[0].tobytes()
+        n = int(rng.integers(2, 12))
+        cent = np.round(rng.normal(size=(n, 3)) * 2.0) / 2.0 if trial % 2 else rng.normal(size=(n, 3))
+        if trial % 7 == 0:
+            cent[rng.integers(0, n)] = np.nan
+        expected = np.lexsort((cent @ in_plane_axis(normal), np.zeros(n, dtype=np.int64)))
+        assert np.array_equal(cut_order(normal, cent), expected)
+
+
+def test_face_areas_and_centres_are_the_two_helpers():
+    """vec.face_areas_and_centres (one gather of the corners) gives face_areas' and face_centres' bits."""
+    from lazyrig.mesh.vec import face_areas, face_areas_and_centres, face_centres
+
+    rng = np.random.default_rng(12)
+    v = rng.normal(size=(400, 3)) * 10.0 ** rng.integers(-3, 3, size=(400, 1))
+    f = rng.integers(0, 400, size=(1000, 3))
+    areas, centres = face_areas_and_centres(v, f)
+    assert areas.tobytes() == face_areas(v, f).tobytes() and centres.tobytes() == face_centres(v, f).tobytes()

@@ -19,6 +19,7 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -33,6 +34,7 @@ FEW_SEGMENTS = 512  # not tuning: up to this many segments, one bincount of 3 S 
 MANY_KEYS = 4096  # not tuning: from this many keys, sorting packed or 16-bit keys beats a plain argsort
 PACK_BITS = 63  # not tuning: a packed (key, index) must stay a non-negative int64
 SHORT_LABELS = 1 << 16  # not tuning: labels below this fit a uint16
+AXIS_CACHE = 4096  # not tuning: in-plane axes remembered (the re-cuts ask for the same normals again)
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,14 +236,34 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
     return perim, cent, area, radius
 
 
+def in_plane_axis(normal: np.ndarray) -> np.ndarray:
+    """The fixed in-plane axis loops are ordered along: normal x (the x axis, or y when the
+    normal is near x), as cross_rows computes it; remembered per normal (read-only)."""
+    return _in_plane_axis_cached(float(normal[0]), float(normal[1]), float(normal[2]))
+
+
+@functools.lru_cache(maxsize=AXIS_CACHE)
+def _in_plane_axis_cached(x: float, y: float, z: float) -> np.ndarray:
+    """in_plane_axis of the normal (x, y, z)."""
+    normal = np.array([x, y, z])
+    u = cross_rows(normal[None], np.array([[1.0, 0.0, 0.0] if abs(normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]]))[0]
+    u.setflags(write=False)
+    return u
+
+
+def cut_order(normal: np.ndarray, cent: np.ndarray) -> np.ndarray:
+    """_loop_order's order of the loops of one plane: np.lexsort by (centroid along the
+    in-plane axis, one plane) is the stable sort of the first key alone."""
+    return np.argsort(cent @ in_plane_axis(normal), kind="stable")
+
+
 def _loop_order(normal: np.ndarray, cent: np.ndarray, comp_plane: np.ndarray, label: np.ndarray):
     """Loops ordered by plane, then by centroid along a fixed in-plane axis (deterministic):
     (order of the components, each segment's loop in that order, segments grouped by loop)."""
     n_comp = len(cent)
     if n_comp == 1:  # one loop (most re-cuts): every permutation is the identity
         return np.zeros(1, dtype=np.int64), label, np.arange(len(label))
-    u = cross_rows(normal[None], np.array([[1.0, 0.0, 0.0] if abs(normal[0]) < AXIS_SWITCH_COS else [0.0, 1.0, 0.0]]))[0]
-    order = np.lexsort((cent @ u, comp_plane))
+    order = np.lexsort((cent @ in_plane_axis(normal), comp_plane))
     rank = np.empty(n_comp, dtype=np.int64)
     rank[order] = np.arange(n_comp)
     label = rank[label]
@@ -253,10 +275,11 @@ def _pointers(label: np.ndarray, n_comp: int, face: np.ndarray, sort_seg: np.nda
     orders loop by loop: each loop's segments and crossed faces (bridges have none) as ranges."""
     seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
-    real = face[sort_seg] >= 0
+    sorted_face = face[sort_seg]  # gathered once
+    real = sorted_face >= 0
     face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label[sort_seg][real], minlength=n_comp), out=face_ptr[1:])
-    return seg_ptr, face[sort_seg][real], face_ptr
+    return seg_ptr, sorted_face[real], face_ptr
 
 
 def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
@@ -315,26 +338,31 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     comp_cut[g.label] = arc_cut
     first = np.searchsorted(comp_cut, np.arange(k_cuts + 1))  # a cut's components are consecutive
     order = np.arange(g.n_comp)
-    for k in np.flatnonzero(np.diff(first) > 1):  # each cut's loops ordered as _loop_order orders them
+    for k in np.flatnonzero(np.diff(first) > 1).tolist():  # each cut's loops ordered as _loop_order orders them
         lo, hi = first[k], first[k + 1]
-        order[lo:hi] = lo + _loop_order(normals[k], cent[lo:hi], np.zeros(hi - lo, dtype=np.int64), g.label[:0])[0]
+        order[lo:hi] = lo + cut_order(normals[k], cent[lo:hi])
     rank = np.empty(g.n_comp, dtype=np.int64)
     rank[order] = np.arange(g.n_comp)
     label = rank[g.label]
     sort_seg = group_order(label, g.n_comp)
     seg_ptr, f_sorted, face_ptr = _pointers(label, g.n_comp, g.face, sort_seg)
     sp0, sp1 = np.take(p0, sort_seg, axis=0), np.take(p1, sort_seg, axis=0)
+    # Every loop's measures in output order once; each cut's rows are then a slice of them.
+    cent, radius, perim, area = np.take(cent, order, axis=0), radius[order], perim[order], area[order]
+    closed, sealed = g.closed[order], g.sealed[order]
+    first, seg_at, face_at = first.tolist(), seg_ptr.tolist(), face_ptr.tolist()
     out = []
     for k in range(k_cuts):
         lo, hi = first[k], first[k + 1]
         if lo == hi:
             out.append(_empty_loops(replace(seg, normal=normals[k])))
             continue
-        rows = order[lo:hi]
-        s_lo, s_hi, f_lo, f_hi = seg_ptr[lo], seg_ptr[hi], face_ptr[lo], face_ptr[hi]
-        fields = dict(centroid=cent[rows], radius=radius[rows], perimeter=perim[rows], area=area[rows],
-                      closed=g.closed[rows], sealed=g.sealed[rows], face_ptr=face_ptr[lo : hi + 1] - f_lo,
-                      face_ids=f_sorted[f_lo:f_hi], seg_ptr=seg_ptr[lo : hi + 1] - s_lo, seg_p0=sp0[s_lo:s_hi],
-                      seg_p1=sp1[s_lo:s_hi])
+        s_lo, s_hi, f_lo, f_hi = seg_at[lo], seg_at[hi], face_at[lo], face_at[hi]
+        one = hi - lo == 1
+        fields = dict(centroid=cent[lo:hi], radius=radius[lo:hi], perimeter=perim[lo:hi], area=area[lo:hi],
+                      closed=closed[lo:hi], sealed=sealed[lo:hi],
+                      face_ptr=np.array([0, f_hi - f_lo]) if one else face_ptr[lo : hi + 1] - f_lo,
+                      face_ids=f_sorted[f_lo:f_hi], seg_ptr=np.array([0, s_hi - s_lo]) if one else seg_ptr[lo : hi + 1] - s_lo,
+                      seg_p0=sp0[s_lo:s_hi], seg_p1=sp1[s_lo:s_hi])
         out.append(_cut_loops(normals[k], float(seg.offsets[k]), fields))
     return out

@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 FEW_ROWS = 8  # not tuning: up to this many rows, distances in Python floats cost fewer calls than array operations
+FEW_VALUES = 64  # not tuning: up to this many values, a median in Python floats costs fewer calls than a numpy sort
 
 
 def norm_rows(x: np.ndarray) -> np.ndarray:
@@ -24,13 +25,13 @@ def norm_rows(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.add.reduce(sq, axis=-1))
 
 
-def distances_to(points: np.ndarray, p: np.ndarray) -> list[float]:
-    """norm_rows(points - p) as a list of Python floats, for a few rows: the same IEEE steps in
-    the same order ((dx * dx + dy * dy) + dz * dz, then a correctly rounded root) without the
-    array calls."""
+def distances_to(points, p: np.ndarray) -> list[float]:
+    """norm_rows(points - p) as a list of Python floats, for a few rows (an array, or its rows
+    as lists of floats): the same IEEE steps in the same order ((dx * dx + dy * dy) + dz * dz,
+    then a correctly rounded root) without the array calls."""
     px, py, pz = p.tolist()
     out = []
-    for x, y, z in points.tolist():
+    for x, y, z in points.tolist() if isinstance(points, np.ndarray) else points:
         dx, dy, dz = x - px, y - py, z - pz
         out.append(math.sqrt(dx * dx + dy * dy + dz * dz))
     return out
@@ -38,20 +39,38 @@ def distances_to(points: np.ndarray, p: np.ndarray) -> list[float]:
 
 def norm(x: np.ndarray) -> float:
     """Euclidean norm of a vector, as np.linalg.norm(x) computes it (a dot product)."""
-    x = np.asarray(x, dtype=np.float64).ravel(order="K")
+    if type(x) is not np.ndarray or x.dtype != np.float64 or x.ndim != 1 or not x.flags.c_contiguous:
+        x = np.asarray(x, dtype=np.float64).ravel(order="K")  # (a contiguous 1-D float64 array is its own ravel)
     return math.sqrt(float(x.dot(x)))
 
 
 def median(values, axis: int | None = None):
     """np.median of a short 1-D sequence (a float), or of an array along axis 0 (per column), its
     bits even with signed zeros (numpy's mean gives 0.0 for -0.0) and NaN for NaN or no values."""
-    a = np.sort(np.asarray(values, dtype=np.float64), axis=0 if axis == 0 else None)
+    a = np.asarray(values, dtype=np.float64)
+    if 0 < (a.size if axis is None else a.shape[0]) <= FEW_VALUES and (axis is None or a.ndim == 2):
+        if axis is None:
+            return _few_median(a.ravel().tolist())
+        return np.array([_few_median(column) for column in a.T.tolist()])
+    a = np.sort(a, axis=0 if axis == 0 else None)
     n = a.shape[0]
     if n == 0:  # numpy's mean of an empty slice (it warns)
         return np.full(a.shape[1:], np.nan) if axis == 0 else math.nan
     mid = a[n // 2] if n % 2 else (a[n // 2 - 1] + a[n // 2]) / 2.0
     mid = np.where(np.isnan(a[-1]), np.nan, mid + 0.0)  # as numpy: NaN (sorted last) gives NaN; its mean, -0.0 as 0.0
     return mid if axis == 0 else float(mid)
+
+
+def _few_median(xs: list) -> float:
+    """median of a few Python floats by the same IEEE steps: NaN if any is NaN, else the middle of
+    the sorted values, or the two middle ones summed and halved, plus 0.0. A sort may order -0.0
+    and 0.0 otherwise than numpy's, which changes no result: the two have the same sum with
+    anything else, and the + 0.0 makes a zero's sign positive."""
+    if any(x != x for x in xs):
+        return math.nan
+    xs = sorted(xs)
+    n = len(xs)
+    return (xs[n // 2] if n % 2 else (xs[n // 2 - 1] + xs[n // 2]) / 2.0) + 0.0
 
 
 def percentile(values, q: float) -> float:
@@ -123,3 +142,9 @@ def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Area of each triangle (the same bits as half the norm of np.cross of two edges)."""
     a = np.take(v, f[:, 0], axis=0)
     return 0.5 * norm_rows(cross_rows(np.take(v, f[:, 1], axis=0) - a, np.take(v, f[:, 2], axis=0) - a))
+
+
+def face_areas_and_centres(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(face_areas(v, f), face_centres(v, f)) from one gather of the corners (the same bits)."""
+    a, b, c = (np.take(v, f[:, k], axis=0) for k in range(3))
+    return 0.5 * norm_rows(cross_rows(b - a, c - a)), (a + b + c) / 3.0
