@@ -17,6 +17,8 @@ GRID = TOL.inside_grid  # cells per side of each axis's bins
 CELL_DTYPE = np.int16 if GRID * GRID <= np.iinfo(np.int16).max else np.int64
 AXIS_PLANES = ((1, 2), (2, 0), (0, 1))  # per ray axis, the two in-plane axes (u, v) across it
 BIN_ARRAYS = ("lo", "cell", "tri_ids", "ptr")  # what one axis's bins are
+AXIS_ORDER = np.array([[1, 2, 0], [2, 0, 1], [0, 1, 2]])  # rows u, v, along; column: the ray axis
+CELL_OFFSET = np.arange(3)[:, None] * (GRID * GRID)  # axis a's cells follow the earlier axes' in one table
 
 
 def _lowest(x: np.ndarray) -> np.ndarray:
@@ -105,42 +107,59 @@ class InsideTester:
         else:
             self.grids = [_AxisGrid.restored(a, *(bins[f"{a}_{k}"] for k in BIN_ARRAYS), n_tri=len(self.tri))
                           for a in range(3)]
+        self._join_grids()
+
+    def _join_grids(self) -> None:
+        """The three grids as one: triangle corners per axis as table columns (u, v of a, b, c, then
+        their depths along the axis), cell starts into one list of table columns."""
+        n_tri = len(self.tri)
+        self.table = np.concatenate([self.tri[:, :, list(AXIS_PLANES[a])].reshape(n_tri, 3 * 2).T  # corners x (u, v)
+                                     for a in range(3)], axis=1)
+        self.table = np.concatenate([self.table, np.concatenate([self.tri[:, :, a].T for a in range(3)], axis=1)])
+        self.lo = np.array([g.lo for g in self.grids])
+        self.cell = np.array([g.cell for g in self.grids])
+        sizes = np.cumsum([0] + [len(g.tri_ids) for g in self.grids])
+        self.ptr = np.concatenate([g.ptr[:-1] + off for g, off in zip(self.grids, sizes)] + [sizes[-1:]])
+        self.columns = np.concatenate([g.tri_ids + a * n_tri for a, g in enumerate(self.grids)])
 
     def arrays(self) -> dict:
         """The bins as named arrays (what `bins` takes back): a cache keeps them with the mesh."""
         return {f"{g.axis}_{k}": getattr(g, k) for g in self.grids for k in BIN_ARRAYS}
 
-    def _parity(self, points: np.ndarray, grid: _AxisGrid) -> np.ndarray:
-        """Whether each point's ray along the grid's axis crosses the surface an odd number of times."""
-        pi, ti = grid.candidates(points)
-        if len(pi) == 0:
-            return np.zeros(len(points), dtype=bool)
-        u, v, axis = grid.u, grid.v, grid.axis
-        a, b, c = self.tri[ti, 0], self.tri[ti, 1], self.tri[ti, 2]
-        qu, qv = points[pi, u], points[pi, v]
-
-        def edge(p0, p1):
-            """Signed area of the query point against edge p0 -> p1 (across the ray)."""
-            return (p1[:, u] - p0[:, u]) * (qv - p0[:, v]) - (p1[:, v] - p0[:, v]) * (qu - p0[:, u])
-
-        e0, e1, e2 = edge(a, b), edge(b, c), edge(c, a)
-        hit = np.flatnonzero(((e0 > 0) & (e1 > 0) & (e2 > 0)) | ((e0 < 0) & (e1 < 0) & (e2 < 0)))
-        # only the pairs whose triangle surrounds the point across the ray: their depth
-        e0, e1, e2, a, b, c, pi = e0[hit], e1[hit], e2[hit], a[hit], b[hit], c[hit], pi[hit]
-        area = e0 + e1 + e2
-        ok = np.abs(area) > 0
-        safe = np.where(ok, area, 1.0)
-        depth = (e1 * a[:, axis] + e2 * b[:, axis] + e0 * c[:, axis]) / safe
-        cross = ok & (depth > points[pi, axis])
-        return np.bincount(pi[cross], minlength=len(points)) % 2 == 1
+    def _pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ray, table column) pairs sharing a cell, all three axes at once; ray a * P + i is point
+        i along axis a, `q` (3, 3, P) its coordinates across (u, v) and along each axis."""
+        cu = ((q[0] - self.lo[:, :1]) / self.cell[:, :1]).astype(np.int64)
+        cv = ((q[1] - self.lo[:, 1:]) / self.cell[:, 1:]).astype(np.int64)
+        np.minimum(np.maximum(cu, 0, out=cu), GRID - 1, out=cu)  # np.clip's ints, without its overhead
+        np.minimum(np.maximum(cv, 0, out=cv), GRID - 1, out=cv)
+        c = (cu * GRID + cv + CELL_OFFSET).ravel()
+        start, stop = self.ptr[c], self.ptr[c + 1]
+        n = stop - start
+        ri = np.repeat(np.arange(len(c)), n)
+        return ri, self.columns[np.arange(len(ri)) + np.repeat(start - (np.cumsum(n) - n), n)]
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
-        """(P,) bool: inside by the majority of the three axis rays."""
+        """(P,) bool: inside by the majority of the three axis rays (each an odd number of crossings)."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3) + self.jitter
         if len(pts) == 0:
             return np.zeros(0, dtype=bool)
-        votes = sum(self._parity(pts, g).astype(np.int64) for g in self.grids)
-        return votes >= 2
+        n_pts = len(pts)
+        q = pts.T[AXIS_ORDER]  # (u, v, along) x axis x point
+        ri, col = self._pairs(q)
+        q = q.reshape(3, -1)
+        au, av, bu, bv, cu, cv, aa, ba, ca = self.table[:, col]
+        qu, qv = q[0][ri], q[1][ri]
+        e0 = (bu - au) * (qv - av) - (bv - av) * (qu - au)  # signed areas of the point against each edge
+        e1 = (cu - bu) * (qv - bv) - (cv - bv) * (qu - bu)
+        e2 = (au - cu) * (qv - cv) - (av - cv) * (qu - cu)
+        hit = ((e0 > 0) & (e1 > 0) & (e2 > 0)) | ((e0 < 0) & (e1 < 0) & (e2 < 0))
+        area = e0 + e1 + e2
+        ok = hit & (np.abs(area) > 0)
+        depth = (e1 * aa + e2 * ba + e0 * ca) / np.where(ok, area, 1.0)
+        cross = ok & (depth > q[2][ri])
+        odd = np.bincount(ri[cross], minlength=3 * n_pts) % 2
+        return odd.reshape(3, n_pts).sum(axis=0) >= 2
 
 
 def prepared_inside_tester(prepared) -> InsideTester:
