@@ -18,6 +18,7 @@ CELL_DTYPE = np.int16 if GRID * GRID <= np.iinfo(np.int16).max else np.int64
 AXIS_PLANES = ((1, 2), (2, 0), (0, 1))  # per ray axis, the two in-plane axes (u, v) across it
 BIN_ARRAYS = ("lo", "cell", "tri_ids", "ptr")  # what one axis's bins are
 AXIS_ORDER = np.array([[1, 2, 0], [2, 0, 1], [0, 1, 2]])  # rows u, v, along; column: the ray axis
+ACROSS = 3 * 2  # table rows: u, v of each corner (a, b, c), then the corners' depths along the ray
 CELL_OFFSET = np.arange(3)[:, None] * (GRID * GRID)  # axis a's cells follow the earlier axes' in one table
 
 
@@ -126,8 +127,8 @@ class InsideTester:
         """The bins as named arrays (what `bins` takes back): a cache keeps them with the mesh."""
         return {f"{g.axis}_{k}": getattr(g, k) for g in self.grids for k in BIN_ARRAYS}
 
-    def _pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(ray, table column) pairs sharing a cell, all three axes at once; ray a * P + i is point
+    def _pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ray, pairs per ray, table column) of the (ray, triangle) pairs sharing a cell, all three axes at once; ray a * P + i is point
         i along axis a, `q` (3, 3, P) its coordinates across (u, v) and along each axis."""
         cu = ((q[0] - self.lo[:, :1]) / self.cell[:, :1]).astype(np.int64)
         cv = ((q[1] - self.lo[:, 1:]) / self.cell[:, 1:]).astype(np.int64)
@@ -137,7 +138,7 @@ class InsideTester:
         start, stop = self.ptr[c], self.ptr[c + 1]
         n = stop - start
         ri = np.repeat(np.arange(len(c)), n)
-        return ri, self.columns[np.arange(len(ri)) + np.repeat(start - (np.cumsum(n) - n), n)]
+        return ri, n, self.columns[np.arange(len(ri)) + np.repeat(start - (np.cumsum(n) - n), n)]
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """(P,) bool: inside by the majority of the three axis rays (each an odd number of crossings)."""
@@ -146,16 +147,20 @@ class InsideTester:
             return np.zeros(0, dtype=bool)
         n_pts = len(pts)
         q = pts.T[AXIS_ORDER]  # (u, v, along) x axis x point
-        ri, col = self._pairs(q)
+        ri, n, col = self._pairs(q)
         q = q.reshape(3, -1)
-        au, av, bu, bv, cu, cv, aa, ba, ca = self.table[:, col]
-        qu, qv = q[0][ri], q[1][ri]
+        au, av, bu, bv, cu, cv = self.table[:ACROSS, col]
+        qu, qv = np.repeat(q[0], n), np.repeat(q[1], n)
         e0 = (bu - au) * (qv - av) - (bv - av) * (qu - au)  # signed areas of the point against each edge
         e1 = (cu - bu) * (qv - bv) - (cv - bv) * (qu - bu)
         e2 = (au - cu) * (qv - cv) - (av - cv) * (qu - cu)
-        hit = ((e0 > 0) & (e1 > 0) & (e2 > 0)) | ((e0 < 0) & (e1 < 0) & (e2 < 0))
+        low, high = np.minimum(np.minimum(e0, e1), e2), np.maximum(np.maximum(e0, e1), e2)
+        hit = np.flatnonzero((low > 0) | (high < 0))  # the triangle surrounds the point across the ray
+        # only those pairs: their depth along the ray
+        e0, e1, e2, ri = e0[hit], e1[hit], e2[hit], ri[hit]
+        aa, ba, ca = self.table[ACROSS:, col[hit]]
         area = e0 + e1 + e2
-        ok = hit & (np.abs(area) > 0)
+        ok = np.abs(area) > 0
         depth = (e1 * aa + e2 * ba + e0 * ca) / np.where(ok, area, 1.0)
         cross = ok & (depth > q[2][ri])
         odd = np.bincount(ri[cross], minlength=3 * n_pts) % 2
