@@ -117,6 +117,8 @@ class InsideTester:
         self.table = np.concatenate([self.tri[:, :, list(AXIS_PLANES[a])].reshape(n_tri, 3 * 2).T  # corners x (u, v)
                                      for a in range(3)], axis=1)
         self.table = np.concatenate([self.table, np.concatenate([self.tri[:, :, a].T for a in range(3)], axis=1)])
+        u, v = self.table[0:ACROSS:2], self.table[1:ACROSS:2]  # (3 corners, 3T)
+        self.box = np.stack([u.min(axis=0), u.max(axis=0), v.min(axis=0), v.max(axis=0)])
         self.lo = np.array([g.lo for g in self.grids])
         self.cell = np.array([g.cell for g in self.grids])
         sizes = np.cumsum([0] + [len(g.tri_ids) for g in self.grids])
@@ -149,8 +151,12 @@ class InsideTester:
         q = pts.T[AXIS_ORDER]  # (u, v, along) x axis x point
         ri, n, col = self._pairs(q)
         q = q.reshape(3, -1)
-        au, av, bu, bv, cu, cv = self.table[:ACROSS, col]
         qu, qv = np.repeat(q[0], n), np.repeat(q[1], n)
+        u0, u1, v0, v1 = self.box[:, col]
+        # a triangle whose box across the ray misses the point cannot surround it
+        near = np.flatnonzero((u0 <= qu) & (qu <= u1) & (v0 <= qv) & (qv <= v1))
+        col, ri, qu, qv = col[near], ri[near], qu[near], qv[near]
+        au, av, bu, bv, cu, cv = self.table[:ACROSS, col]
         e0 = (bu - au) * (qv - av) - (bv - av) * (qu - au)  # signed areas of the point against each edge
         e1 = (cu - bu) * (qv - bv) - (cv - bv) * (qu - bu)
         e2 = (au - cu) * (qv - cv) - (av - cv) * (qu - cu)
