@@ -262,11 +262,11 @@ def _keep_inside(prepared: PreparedMesh, marks: MeshLandmarks, pos: np.ndarray, 
     contour's cross-section: open or multi-part meshes; nor on a sleeved arm's attachment stretch)
     pulled back toward their chain."""
     inside_test = prepared_inside_tester(prepared)
-    _, near_d, _ = _near_contour(marks, pos, th)
+    near_q, near_d, _ = _near_contour(marks, pos, th)
     pulled = ~(near_d | on_attachment(marks, pos, th))
     pulled[pulled] = ~inside_test(pos[pulled])  # only joints not already within a contour need the ray test
-    if pulled.any():
-        pos = _pull_inside(inside_test, pos, pulled, marks, th)
+    if pulled.any():  # each point's nearest chain point is its own (row by row): those found above
+        pos = _pull_inside(inside_test, pos, pulled, marks, th, near_q[pulled])
     return pos, pulled
 
 
@@ -341,11 +341,13 @@ def on_attachment(marks: MeshLandmarks, pos: np.ndarray, thresholds: FitThreshol
 
 
 def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray, marks: MeshLandmarks,
-                 th: FitThresholds) -> np.ndarray:
+                 th: FitThresholds, targets: np.ndarray | None = None) -> np.ndarray:
     """Move each outside joint toward the nearest point of the mesh's chain polylines (their
-    candidates are contour centroids, inside) until the inside test passes."""
+    candidates are contour centroids, inside) until the inside test passes; `targets`: those
+    nearest points when the caller has them (else found here)."""
     pos = pos.copy()
-    targets, _ = marks.nearest_chain_point(pos[outside])
+    if targets is None:
+        targets, _ = marks.nearest_chain_point(pos[outside])
     idx = np.flatnonzero(outside)
     lo = np.zeros(len(idx))
     hi = np.ones(len(idx))
