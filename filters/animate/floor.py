@@ -22,7 +22,7 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     vertices, joints, weights, standing = (np.asarray(a) for a in surface)
     joints, weights = joints.astype(np.int64), weights.astype(np.float64)
     height = vertices @ up
-    on_legs = np.flatnonzero(np.where(standing[joints], weights, 0.0).sum(axis=1) > th.standing_share)
+    on_legs = np.flatnonzero(_row_sums(np.where(standing[joints], weights, 0.0)) > th.standing_share)
     if len(on_legs) == 0:
         on_legs = np.arange(len(vertices))
     half = th.floor_vertices // 2
@@ -34,10 +34,21 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
     offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
     by_joint = turned_up @ vertices[keep].T  # (F, U, K): each point's height under each joint
-    by_joint += offset[:, :, None]
-    k = np.arange(len(keep))[:, None]
-    lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
+    # each point's own joints only (F, K, influences), then their offsets: the same sums as
+    # offsetting every (joint, point) pair first, on a third of them
+    mine = np.take(by_joint.reshape(len(frames), -1), slot * len(keep) + np.arange(len(keep))[:, None], axis=1)
+    mine += np.take(offset, slot, axis=1)
+    lowest = np.einsum("fki,ki->fk", mine, weights[keep]).min(axis=1)
     return float(height.min() - percentile(lowest, th.floor_percentile))
+
+
+def _row_sums(x: np.ndarray) -> np.ndarray:
+    """Per row of (N, C) the sum of its entries, left to right (the bits of x.sum(axis=1) but for
+    the sign of a zero sum), column by column: numpy's reduction over a few columns is slow."""
+    out = x[:, 0].copy()
+    for c in range(1, x.shape[1]):
+        out += x[:, c]
+    return out
 
 
 def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray,
