@@ -34,11 +34,10 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
     offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
     by_joint = turned_up @ vertices[keep].T  # (F, U, K): each point's height under each joint
-    # each point's own joints only (F, K, influences), then their offsets: the same sums as
-    # offsetting every (joint, point) pair first, on a third of them
-    mine = np.take(by_joint.reshape(len(frames), -1), slot * len(keep) + np.arange(len(keep))[:, None], axis=1)
-    mine += np.take(offset, slot, axis=1)
-    lowest = np.einsum("fki,ki->fk", mine, weights[keep]).min(axis=1)
+    by_joint += offset[:, :, None]
+    k = np.arange(len(keep))[:, None]
+    # the gather's layout (frames fastest) is part of the einsum's bits: keep it
+    lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
     return float(height.min() - percentile(lowest, th.floor_percentile))
 
 
