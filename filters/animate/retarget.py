@@ -220,14 +220,18 @@ def _proper_entries(e: np.ndarray) -> bool:
     vectors: a few passes instead of N small matrix products)."""
     r = [[e[3 * i + j] for j in range(3)] for i in range(3)]
     th = ANIMATE_THRESHOLDS
+    if e.shape[1] == 0:
+        return True
     for i in range(3):
         for k in range(i, 3):
             dot = r[i][0] * r[k][0] + r[i][1] * r[k][1] + r[i][2] * r[k][2]
-            if not np.all(np.abs(dot - float(i == k)) < th.orthogonal_margin):
+            if i == k:
+                dot -= 1.0
+            if not np.abs(dot, out=dot).max() < th.orthogonal_margin:  # a NaN fails too, as with all(<)
                 return False
     (a, b, c), (d, f, g), (h, k, m) = r
     det = a * (f * m - g * k) + b * (g * h - d * m) + c * (d * k - f * h)
-    return bool(np.all(det > th.proper_det))
+    return bool(det.min() > th.proper_det)
 
 
 def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
