@@ -18,7 +18,13 @@ CELL_DTYPE = np.int16 if GRID * GRID <= np.iinfo(np.int16).max else np.int64
 AXIS_PLANES = ((1, 2), (2, 0), (0, 1))  # per ray axis, the two in-plane axes (u, v) across it
 BIN_ARRAYS = ("lo", "cell", "tri_ids", "ptr")  # what one axis's bins are
 AXIS_ORDER = np.array([[1, 2, 0], [2, 0, 1], [0, 1, 2]])  # rows u, v, along; column: the ray axis
-ACROSS = 3 * 2  # table rows: u, v of each corner (a, b, c), then the corners' depths along the ray
+# Per ray axis, rows of InsideTester.coords (row 3 k + c: corner k's coordinate c; rows 9 + c and
+# 12 + c: the triangle's smallest and largest coordinate c): its corners across the ray (u, v of
+# a, b, c), their depths along it, and the triangle's box across it (u low, u high, v low, v high).
+COORD_ROWS = 3 * 3 + 3 + 3  # rows of InsideTester.coords
+CORNER_ROWS = np.array([[3 * k + c for k in range(3) for c in AXIS_PLANES[a]] for a in range(3)])
+DEPTH_ROWS = np.array([[3 * k + a for k in range(3)] for a in range(3)])
+BOX_ROWS = np.array([[3 * 3 + u, 3 * 4 + u, 3 * 3 + v, 3 * 4 + v] for u, v in AXIS_PLANES])
 CELL_OFFSET = np.arange(3)[:, None] * (GRID * GRID)  # axis a's cells follow the earlier axes' in one table
 
 
@@ -100,7 +106,14 @@ class InsideTester:
         """Triangles and one grid per axis, built once (or `bins`, the `arrays` of an earlier
         build of the same mesh: ValueError when they do not fit it)."""
         v = np.asarray(vertices, dtype=np.float64)
-        self.tri = v[np.asarray(faces, dtype=np.int64)]
+        f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        self.coords = np.empty((COORD_ROWS, len(f)))  # corners' coordinates, then per coordinate low and high
+        corners, low, high = self.coords[:3 * 3], self.coords[3 * 3:3 * 4], self.coords[3 * 4:]
+        for k in range(3):
+            np.take(v, f[:, k], axis=0, out=corners[3 * k:3 * k + 3].T)
+        for c in range(3):
+            np.minimum(np.minimum(corners[c], corners[3 + c], out=low[c]), corners[3 * 2 + c], out=low[c])
+            np.maximum(np.maximum(corners[c], corners[3 + c], out=high[c]), corners[3 * 2 + c], out=high[c])
         scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
         self.jitter = np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * (scale or 1.0)  # keeps rays off shared edges
         if bins is None:
@@ -111,27 +124,29 @@ class InsideTester:
         self._join_grids()
 
     def _join_grids(self) -> None:
-        """The three grids as one: triangle corners per axis as table columns (u, v of a, b, c, then
-        their depths along the axis), cell starts into one list of table columns."""
-        n_tri = len(self.tri)
-        self.table = np.concatenate([self.tri[:, :, list(AXIS_PLANES[a])].reshape(n_tri, 3 * 2).T  # corners x (u, v)
-                                     for a in range(3)], axis=1)
-        self.table = np.concatenate([self.table, np.concatenate([self.tri[:, :, a].T for a in range(3)], axis=1)])
-        u, v = self.table[0:ACROSS:2], self.table[1:ACROSS:2]  # (3 corners, 3T)
-        self.box = np.stack([u.min(axis=0), u.max(axis=0), v.min(axis=0), v.max(axis=0)])
+        """The three grids as one list of cells (axis a's after the earlier axes'), their triangle
+        ids one array (each grid's a view of it)."""
         self.lo = np.array([g.lo for g in self.grids])
         self.cell = np.array([g.cell for g in self.grids])
         sizes = np.cumsum([0] + [len(g.tri_ids) for g in self.grids])
         self.ptr = np.concatenate([g.ptr[:-1] + off for g, off in zip(self.grids, sizes)] + [sizes[-1:]])
-        self.columns = np.concatenate([g.tri_ids + a * n_tri for a, g in enumerate(self.grids)])
+        self.tri_ids = np.concatenate([g.tri_ids for g in self.grids])
+        for g, s0, s1 in zip(self.grids, sizes, sizes[1:]):
+            g.tri_ids = self.tri_ids[s0:s1]
+
+    @property
+    def tri(self) -> np.ndarray:
+        """(T, 3, 3) the triangles' corners (a view of `coords`)."""
+        return self.coords[:3 * 3].T.reshape(-1, 3, 3)
 
     def arrays(self) -> dict:
         """The bins as named arrays (what `bins` takes back): a cache keeps them with the mesh."""
         return {f"{g.axis}_{k}": getattr(g, k) for g in self.grids for k in BIN_ARRAYS}
 
-    def _pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(ray, pairs per ray, table column) of the (ray, triangle) pairs sharing a cell, all three axes at once; ray a * P + i is point
-        i along axis a, `q` (3, 3, P) its coordinates across (u, v) and along each axis."""
+    def _pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(ray, pairs per ray, triangle, where each axis's pairs start and end) of the (ray,
+        triangle) pairs sharing a cell, all three axes at once: ray a * P + i is point i along axis
+        a, `q` (3, 3, P) its coordinates across (u, v) and along each axis."""
         cu = ((q[0] - self.lo[:, :1]) / self.cell[:, :1]).astype(np.int64)
         cv = ((q[1] - self.lo[:, 1:]) / self.cell[:, 1:]).astype(np.int64)
         np.minimum(np.maximum(cu, 0, out=cu), GRID - 1, out=cu)  # np.clip's ints, without its overhead
@@ -140,7 +155,14 @@ class InsideTester:
         start, stop = self.ptr[c], self.ptr[c + 1]
         n = stop - start
         ri = np.repeat(np.arange(len(c)), n)
-        return ri, n, self.columns[np.arange(len(ri)) + np.repeat(start - (np.cumsum(n) - n), n)]
+        ends = np.cumsum(n)
+        tri = self.tri_ids[np.arange(len(ri)) + np.repeat(start - (ends - n), n)]
+        return ri, n, tri, np.concatenate(([0], ends[q.shape[2] - 1::q.shape[2]]))
+
+    def _rows(self, rows: np.ndarray, tri: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """(R, pairs) `rows[a]` of `coords` for the pairs of each axis a (tri[ends[a]:ends[a + 1]])."""
+        flat, at = self.coords.reshape(-1), rows[:, :, None] * self.coords.shape[1]  # row r starts at r * T
+        return np.concatenate([np.take(flat, at[a] + tri[ends[a]:ends[a + 1]]) for a in range(3)], axis=1)
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """(P,) bool: inside by the majority of the three axis rays (each an odd number of crossings)."""
@@ -149,14 +171,14 @@ class InsideTester:
             return np.zeros(0, dtype=bool)
         n_pts = len(pts)
         q = pts.T[AXIS_ORDER]  # (u, v, along) x axis x point
-        ri, n, col = self._pairs(q)
+        ri, n, tri, ends = self._pairs(q)
         q = q.reshape(3, -1)
         qu, qv = np.repeat(q[0], n), np.repeat(q[1], n)
-        u0, u1, v0, v1 = self.box[:, col]
+        u0, u1, v0, v1 = self._rows(BOX_ROWS, tri, ends)
         # a triangle whose box across the ray misses the point cannot surround it
         near = np.flatnonzero((u0 <= qu) & (qu <= u1) & (v0 <= qv) & (qv <= v1))
-        col, ri, qu, qv = col[near], ri[near], qu[near], qv[near]
-        au, av, bu, bv, cu, cv = self.table[:ACROSS, col]
+        tri, ri, qu, qv, ends = tri[near], ri[near], qu[near], qv[near], np.searchsorted(near, ends)
+        au, av, bu, bv, cu, cv = self._rows(CORNER_ROWS, tri, ends)
         e0 = (bu - au) * (qv - av) - (bv - av) * (qu - au)  # signed areas of the point against each edge
         e1 = (cu - bu) * (qv - bv) - (cv - bv) * (qu - bu)
         e2 = (au - cu) * (qv - cv) - (av - cv) * (qu - cu)
@@ -164,7 +186,7 @@ class InsideTester:
         hit = np.flatnonzero((low > 0) | (high < 0))  # the triangle surrounds the point across the ray
         # only those pairs: their depth along the ray
         e0, e1, e2, ri = e0[hit], e1[hit], e2[hit], ri[hit]
-        aa, ba, ca = self.table[ACROSS:, col[hit]]
+        aa, ba, ca = self._rows(DEPTH_ROWS, tri[hit], np.searchsorted(hit, ends))
         area = e0 + e1 + e2
         ok = np.abs(area) > 0
         depth = (e1 * aa + e2 * ba + e0 * ca) / np.where(ok, area, 1.0)
