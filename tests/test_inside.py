@@ -90,3 +90,23 @@ def test_answers_are_every_triangle_tested():
     assert got[radius < 0.9].all() and not got[radius > 1.01].any()  # the sphere's inside, from both sides
     assert np.array_equal(ins.inside_mesh(v, f, points[:7]), got[:7])
     assert ins.InsideTester(v, f)(np.zeros((0, 3))).shape == (0,)
+
+
+def test_joined_grids_answer_as_each_point_alone():
+    """The three axes' grids joined into one cell list (tri_ids views of it, corners kept as one
+    coordinate array): the triangles are the mesh's, the bins a fresh build's, a tester restored
+    from its arrays answers the same, and a batch answers as each point asked alone."""
+    rng = np.random.default_rng(11)
+    v, f = _sphere()
+    v = v * np.array([1.0, 1.7, 0.6]) + 0.2  # unequal spans: each axis's grid its own cells
+    tester = ins.InsideTester(v, f)
+    assert np.array_equal(tester.tri, v[f])
+    for axis, grid in enumerate(tester.grids):
+        fresh = ins._AxisGrid(v[f], axis)
+        assert np.array_equal(grid.tri_ids, fresh.tri_ids) and np.array_equal(grid.ptr, fresh.ptr)
+    points = np.vstack([rng.uniform(-1.5, 2.0, size=(300, 3)), v[:40] * 0.98 + 0.004])
+    got = tester(points)
+    assert np.array_equal(got, _plain_inside(v[f], tester.jitter, points))
+    assert np.array_equal(got, np.array([tester(p[None])[0] for p in points]))
+    restored = ins.InsideTester(v, f, bins=tester.arrays())
+    assert np.array_equal(restored(points), got) and got.any() and not got.all()

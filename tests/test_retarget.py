@@ -235,3 +235,30 @@ def test_skinned_world_of_some_joints_has_the_full_passes_bits():
     for only in ([5], [9, 11], [3, 7], [0]):
         r, p = skinned_world(quats, trans, PARENTS, only=np.array(only))
         assert r[:, only].tobytes() == full_r[:, only].tobytes() and p[:, only].tobytes() == full_p[:, only].tobytes()
+
+
+def test_proper_entries_edge_cases():
+    """_proper_entries: rotations pass; empty passes; a NaN, an inf, a 2e-13 perturbation, a zero
+    matrix and a reflection fail (the residues tested by their max, the determinant by its min)."""
+    from scipy.spatial.transform import Rotation
+
+    from lazyrig.animate import retarget as rt
+
+    e = rt._entries(Rotation.random(500, random_state=3).as_matrix())
+    assert rt._proper_entries(e) and rt._proper_entries(e[:, :0])
+    for change in (lambda x: x.__setitem__((3, 5), np.nan), lambda x: x.__setitem__((0, 7), x[0, 7] + 2e-13),
+                   lambda x: x.__setitem__((slice(None), 9), 0.0), lambda x: x.__setitem__((slice(None), 9), np.inf),
+                   lambda x: x.__imul__(-1.0)):
+        bad = e.copy()
+        change(bad)
+        assert not rt._proper_entries(bad)
+
+
+def test_floor_row_sums_are_numpys():
+    """animate.floor._row_sums: the bits of x.sum(axis=1) (left to right over a few columns)."""
+    from lazyrig.animate.floor import _row_sums
+
+    rng = np.random.default_rng(5)
+    for cols in (1, 2, 4, 7):
+        x = rng.uniform(0, 1, size=(3000, cols)) * rng.choice([1.0, 1e-9, 1e9], size=(3000, cols))
+        assert np.array_equal(_row_sums(x).view(np.uint64), (x.sum(axis=1) + 0.0).view(np.uint64))
