@@ -22,7 +22,7 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     vertices, joints, weights, standing = (np.asarray(a) for a in surface)
     joints, weights = joints.astype(np.int64), weights.astype(np.float64)
     height = vertices @ up
-    on_legs = np.flatnonzero(np.where(standing[joints], weights, 0.0).sum(axis=1) > th.standing_share)
+    on_legs = np.flatnonzero(_row_sums(np.where(standing[joints], weights, 0.0)) > th.standing_share)
     if len(on_legs) == 0:
         on_legs = np.arange(len(vertices))
     half = th.floor_vertices // 2
@@ -36,8 +36,18 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     by_joint = turned_up @ vertices[keep].T  # (F, U, K): each point's height under each joint
     by_joint += offset[:, :, None]
     k = np.arange(len(keep))[:, None]
+    # the gather's layout (frames fastest) is part of the einsum's bits: keep it
     lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
     return float(height.min() - percentile(lowest, th.floor_percentile))
+
+
+def _row_sums(x: np.ndarray) -> np.ndarray:
+    """Per row of (N, C) the sum of its entries, left to right (the bits of x.sum(axis=1) but for
+    the sign of a zero sum), column by column: numpy's reduction over a few columns is slow."""
+    out = x[:, 0].copy()
+    for c in range(1, x.shape[1]):
+        out += x[:, c]
+    return out
 
 
 def skinned_world(rotations_q: np.ndarray, translations: np.ndarray, parents: np.ndarray,
