@@ -21,12 +21,8 @@ HANGING_ARMS_MAX = 0.06  # any joint: the hips land up to 0.053 low where the ha
 # 0.074 at 5 degrees), the elbows 0.05 off, the shoulders 0.045 high
 
 
-@pytest.mark.parametrize("angle", HANGING_ARMS)
-def test_arms_hanging_against_the_body_are_rigged(tmp_path, monkeypatch, angle):
-    """Arms hanging at the sides: the hand's march once walked through the pelvis into a leg
-    ("an arm reaches the floor"), and the wrist was read on the lobe's assumed radius (0.24 of
-    the height off). Rigged: the wrist where the arm leaves the body or by the motion's hand
-    share back from the tip, the elbow by its proportion."""
+def hang_arms(monkeypatch, angle: float) -> None:
+    """The procedural sample's arms `angle` degrees from straight down, for one test."""
 
     def arm_direction(pose: str, side: int) -> np.ndarray:
         a = np.radians(angle)
@@ -34,6 +30,16 @@ def test_arms_hanging_against_the_body_are_rigged(tmp_path, monkeypatch, angle):
 
     monkeypatch.setattr(body, "arm_direction", arm_direction)
     monkeypatch.setattr(sample_pkg, "arm_direction", arm_direction)
+
+
+@pytest.mark.parametrize("angle", HANGING_ARMS)
+def test_arms_hanging_against_the_body_are_rigged(tmp_path, monkeypatch, angle):
+    """Arms hanging at the sides: the hand's march once walked through the pelvis into a leg
+    ("an arm reaches the floor"), and the wrist was read on the lobe's assumed radius (0.24 of
+    the height off). Rigged: the wrist where the arm leaves the body or by the motion's hand
+    share back from the tip, the elbow by its proportion."""
+
+    hang_arms(monkeypatch, angle)
     v, f, joints = sample_pkg.varied_mesh("A", sample_pkg.Proportions())
     errs = _varied_errors(tmp_path, v, f, joints)
     print(angle, {k: round(e, 3) for k, e in errs.items()})

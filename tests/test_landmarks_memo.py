@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import lazyrig.sample as sample_pkg
-import lazyrig.sample.body as body
 from lazyrig.fit.arm_landmarks import arm_landmarks
 from lazyrig.fit.landmarks import SIDE_ROLES, find_landmarks, mesh_evidence
 from lazyrig.fit.motion_anatomy import analyse_motion
@@ -16,6 +15,7 @@ from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.sample import walk_motion
 
 from conftest import shared_path
+from test_arm_poses import hang_arms
 
 HANGING = 5.0  # upper arms' angle from straight down, degrees: arms and hands fused with the body (test_arm_poses)
 
@@ -23,12 +23,7 @@ HANGING = 5.0  # upper arms' angle from straight down, degrees: arms and hands f
 def _body(tmp_path, monkeypatch, hanging: bool):
     """A procedural body prepared: the sample's A pose, or with its arms hanging against it."""
     if hanging:
-        def arm_direction(pose: str, side: int) -> np.ndarray:
-            a = np.radians(HANGING)
-            return np.array([side * np.sin(a), -np.cos(a), 0.0])
-
-        monkeypatch.setattr(body, "arm_direction", arm_direction)
-        monkeypatch.setattr(sample_pkg, "arm_direction", arm_direction)
+        hang_arms(monkeypatch, HANGING)
     v, f, _ = sample_pkg.varied_mesh("A", sample_pkg.Proportions())
     mesh = tmp_path / "body.obj"
     mesh.write_text("\n".join([f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v] + [f"f {a+1} {b+1} {c+1}" for a, b, c in f]) + "\n")
