@@ -105,3 +105,18 @@ def test_inspect_motion_warns_of_the_tilt(tmp_path, capsys):
         assert main(["inspect-motion", str(bvh), "--json"]) == 0
         warnings = json.loads(capsys.readouterr().out)["warnings"]
         assert any("tilted 20 degrees" in w and "refuses" in w for w in warnings) == warned
+
+
+def test_a_chain_of_thousands_of_joints_has_no_twins_and_no_tilt():
+    """The twins are found without recursion: a 3000-joint chain (a rope, a tail) is read, not a
+    RecursionError's traceback (inspect-motion asks its tilt of every file)."""
+    from lazyrig.fit.upright import mirror_pairs, tilt_degrees
+
+    n = 3000
+    parents = np.arange(-1, n - 1)
+    positions = np.zeros((n, 3))
+    positions[:, 1] = np.arange(n)
+    assert mirror_pairs(parents).shape == (0, 2)
+    assert tilt_degrees(positions, parents) is None
+    forked = np.concatenate([parents, [n - 1, n - 1]])  # two twin leaves at its end
+    assert mirror_pairs(forked).tolist() == [[n, n + 1]]

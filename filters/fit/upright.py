@@ -39,18 +39,24 @@ def rest_pose_is_upright(positions: np.ndarray, parents: np.ndarray, up: np.ndar
     return bool(below >= th.feet_below_fork * vertical and abs(height[lowest] - height[second]) <= th.feet_level * vertical)
 
 
-def _shape(children: list[list[int]], j: int, memo: dict) -> tuple:
-    """Canonical shape of the subtree below joint j (the sorted shapes of its children)."""
-    if j not in memo:
-        memo[j] = tuple(sorted(_shape(children, c, memo) for c in children[j]))
-    return memo[j]
+def _shapes(children: list[list[int]]) -> list[int]:
+    """Each joint's subtree shape as an id (equal ids: the same shape, its children's shapes
+    alike), made from the leaves up without recursion: joints are in topological order, and a
+    chain of thousands of joints is a skeleton too."""
+    ids: dict = {}
+    shape = [0] * len(children)
+    for j in reversed(range(len(children))):
+        shape[j] = ids.setdefault(tuple(sorted(shape[c] for c in children[j])), len(ids))
+    return shape
 
 
-def _walk(children: list[list[int]], j: int, memo: dict) -> list[int]:
+def _walk(children: list[list[int]], j: int, shape: list[int]) -> list[int]:
     """Joints of j's subtree depth first, children in the order of their shapes (mirror twins alike)."""
-    order = [j]
-    for c in sorted(children[j], key=lambda c: (_shape(children, c, memo), c)):
-        order += _walk(children, c, memo)
+    order, stack = [], [j]
+    while stack:
+        k = stack.pop()
+        order.append(k)
+        stack += sorted(children[k], key=lambda c: (shape[c], c), reverse=True)
     return order
 
 
@@ -61,14 +67,13 @@ def mirror_pairs(parents: np.ndarray) -> np.ndarray:
     children: list[list[int]] = [[] for _ in parents]
     for j in range(1, len(parents)):
         children[int(parents[j])].append(j)
-    memo: dict = {}
+    shape = _shapes(children)
     pairs = []
     for j in range(len(parents)):
-        shapes = [_shape(children, c, memo) for c in children[j]]
-        for c, s in zip(children[j], shapes):
-            twins = [d for d, t in zip(children[j], shapes) if t == s]
+        for c in children[j]:
+            twins = [d for d in children[j] if shape[d] == shape[c]]
             if len(twins) == 2 and c == twins[0]:
-                pairs += zip(_walk(children, twins[0], memo), _walk(children, twins[1], memo))
+                pairs += zip(_walk(children, twins[0], shape), _walk(children, twins[1], shape))
     return np.array(pairs, dtype=np.int64).reshape(-1, 2)
 
 
