@@ -28,7 +28,7 @@ from lazyrig.fit.joint_tree import tree_arc_lengths
 from lazyrig.fit.landmark import MeshLandmarks
 from lazyrig.fit.landmarks import find_landmarks
 from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
-from lazyrig.fit.polyline import arc_lengths, nearest_on_polyline_many
+from lazyrig.fit.polyline import arc_lengths, first_contour, nearest_on_polyline_many
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import InsideTester, prepared_inside_tester
 from lazyrig.mesh.vec import unique
@@ -332,7 +332,7 @@ def on_attachment(marks: MeshLandmarks, pos: np.ndarray, thresholds: FitThreshol
         if not marks.notes.get(note) or role not in marks.chains:
             continue
         poly, rad = marks.chains[role], marks.radii[role]
-        first = int(np.argmax(rad > 0))
+        first = first_contour(rad)
         if first < 1:
             continue
         _, d, _ = nearest_on_polyline_many(poly[:first + 1], pos, np.zeros(first + 1))
