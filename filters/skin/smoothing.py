@@ -78,13 +78,9 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     w = _sparse_positive(joints, weights, n_joints)
     for _ in range(iterations):
         w = (step @ w).tocsr()
-    may = None
-    if allowed_by is not None:
-        may = _may(allowed_by[0], allowed_by[1], joints, weights)
-    elif allowed is not None:  # what it may pick up, and its own joints
-        may = np.array(allowed, dtype=bool)
-        own = weights > 0
-        may[np.repeat(np.arange(n), joints.shape[1])[own.ravel()], joints.astype(np.int64)[own]] = True
+    if allowed_by is None and allowed is not None:  # every vertex its own row of the table
+        allowed_by = (allowed, np.arange(n))
+    may = None if allowed_by is None else _may(allowed_by[0], allowed_by[1], joints, weights)
     return top_of_csr(w, may)
 
 
