@@ -148,3 +148,16 @@ def face_areas_and_centres(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np
     """(face_areas(v, f), face_centres(v, f)) from one gather of the corners (the same bits)."""
     a, b, c = (np.take(v, f[:, k], axis=0) for k in range(3))
     return 0.5 * norm_rows(cross_rows(b - a, c - a)), (a + b + c) / 3.0
+
+
+def edge_squares(points: np.ndarray, faces: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """(F, 3) squared lengths of each face's edges (0, 1), (1, 2), (2, 0) in `dtype`, summed an
+    axis at a time in x, y, z order ((F, 3) arrays, no (F, 3, 3) stack)."""
+    f = np.asarray(faces, dtype=np.int64)
+    square = None
+    for k in range(3):
+        c = np.ascontiguousarray(np.asarray(points)[:, k], dtype=dtype)[f]
+        d = c[:, [1, 2, 0]] - c
+        d *= d
+        square = d if square is None else square + d
+    return square

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.memo import remembered
-from lazyrig.mesh.vec import setdiff, unique
+from lazyrig.mesh.vec import edge_squares, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
@@ -296,13 +296,7 @@ def mean_edge(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     n = len(points)
     if len(f) == 0:
         return np.full(n, np.inf)
-    square = None  # (F, 3) squared lengths of the edges (0, 1), (1, 2), (2, 0)
-    for k in range(3):
-        c = np.ascontiguousarray(np.asarray(points, dtype=np.float64)[:, k])[f]
-        d = c[:, [1, 2, 0]] - c
-        d *= d
-        square = d if square is None else square + d
-    length = np.sqrt(square)
+    length = np.sqrt(edge_squares(points, f))  # (F, 3): the edges (0, 1), (1, 2), (2, 0)
     total = np.bincount(f.ravel(), (length + length[:, [2, 0, 1]]).ravel(), minlength=n)  # corner i: edges (i, i+1), (i-1, i)
     count = 2 * np.bincount(f.ravel(), minlength=n)
     return np.where(count > 0, total / np.maximum(count, 1), np.inf)

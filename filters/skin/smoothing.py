@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.mesh.vec import edge_squares
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, top_of_csr
 
@@ -20,13 +21,7 @@ def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | 
     rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
     if points is not None and len(f):
-        length2 = None  # (F, 3) squared length of the edges (0, 1), (1, 2), (2, 0): each edge once, an axis at a time
-        for k in range(3):
-            c = np.ascontiguousarray(np.asarray(points)[:, k], dtype=np.float32)[f]
-            d = c[:, [1, 2, 0]] - c
-            d *= d
-            length2 = d if length2 is None else length2 + d
-        short = length2 <= SKIN_THRESHOLDS.smoothing_reach ** 2
+        short = edge_squares(points, f, np.float32) <= SKIN_THRESHOLDS.smoothing_reach ** 2  # each edge once
         if not short.all():
             short = np.tile(short.T.ravel(), 2)
             rows, cols = rows[short], cols[short]
