@@ -23,8 +23,7 @@ import numpy as np
 
 from lazyrig.fit.landmark import MeshLandmarks
 from lazyrig.fit.match import SkeletonFit
-from lazyrig.mesh.prepare import cache_key
-from lazyrig.pipeline.online_cache import entry_digest, entry_path, load_entry, save_entry
+from lazyrig.pipeline.online_cache import find_entry, keep_entry, mesh_fields, motion_fields
 
 KIND = "fit"  # the entry's kind: fit-KEY.arrays (`cache_limit.ENTRY_NAME` matches it)
 FIT_ARRAYS = ("parents", "positions", "matched", "candidate", "confidence", "roles", "pulled_inside")
@@ -34,10 +33,8 @@ LANDMARK_DICTS = ("confidence", "notes", "symmetry", "evidence")  # its JSON-abl
 
 def _fields(prepared, loaded, match: str, face_budget: int) -> dict:
     """What MATCH depends on (see the module's docstring)."""
-    return {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
-            "vertices": int(len(prepared.input_vertices)), "work_faces": int(len(prepared.work_faces)),
-            "motion": str(loaded.sha256), "motion_path": str(loaded.path),
-            "amc": None if loaded.amc_path is None else str(loaded.amc_path), "match": match}
+    return {**mesh_fields(prepared, face_budget), "work_faces": int(len(prepared.work_faces)),
+            **motion_fields(loaded), "match": match}
 
 
 def _fit_parts(fit: SkeletonFit) -> tuple[dict, dict]:
@@ -70,8 +67,7 @@ def _fit_from(arrays: dict, meta: dict, anatomy, n_joints: int) -> SkeletonFit:
 
 def cached_fit(prepared, loaded, anatomy, match: str, face_budget: int, cache_dir=None) -> SkeletonFit | None:
     """The fit from the cache (with the run's `anatomy`), or None."""
-    fields = _fields(prepared, loaded, match, face_budget)
-    found = load_entry(entry_path(cache_dir, KIND, fields), KIND, entry_digest(fields))
+    found = find_entry(cache_dir, KIND, _fields(prepared, loaded, match, face_budget))
     if found is None:
         return None
     try:
@@ -86,5 +82,4 @@ def save_fit(prepared, loaded, match: str, face_budget: int, fit: SkeletonFit, c
         arrays, meta = _fit_parts(fit)
     except (TypeError, ValueError):
         return
-    fields = _fields(prepared, loaded, match, face_budget)
-    save_entry(entry_path(cache_dir, KIND, fields), KIND, entry_digest(fields), arrays, meta)
+    keep_entry(cache_dir, KIND, _fields(prepared, loaded, match, face_budget), arrays, meta)

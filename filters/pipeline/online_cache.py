@@ -167,6 +167,30 @@ def entry_digest(fields: dict) -> str:
     return _digest([json.dumps(fields, sort_keys=True).encode()])
 
 
+def find_entry(cache_dir, kind: str, fields: dict) -> tuple[dict, dict] | None:
+    """`load_entry` of the entry of `kind` for `fields` (where it lives, the check it holds)."""
+    return load_entry(entry_path(cache_dir, kind, fields), kind, entry_digest(fields))
+
+
+def keep_entry(cache_dir, kind: str, fields: dict, arrays: dict, meta: dict) -> None:
+    """`save_entry` of the entry of `kind` for `fields`."""
+    save_entry(entry_path(cache_dir, kind, fields), kind, entry_digest(fields), arrays, meta)
+
+
+def mesh_fields(prepared, face_budget: int) -> dict:
+    """The key fields of a prepared mesh's entries: the mesh cache's key (its source bytes and
+    budget), the faces kept and the input's vertex count."""
+    return {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
+            "vertices": int(len(prepared.input_vertices))}
+
+
+def motion_fields(loaded: LoadedMotion) -> dict:
+    """The key fields of a motion's part in an entry: its bytes' sha256 and its paths (the
+    analysis names the file)."""
+    return {"motion": str(loaded.sha256), "motion_path": str(loaded.path),
+            "amc": None if loaded.amc_path is None else str(loaded.amc_path)}
+
+
 def _digest(parts: list[bytes]) -> str:
     """sha256 hex of byte strings, each length-prefixed (no two splits of the bytes collide)."""
     h = hashlib.sha256()
@@ -272,11 +296,8 @@ def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None, ma
     """skin_prepared through the cache: (the weights, "hit" or "miss"), keyed by the prepared
     mesh and the fitted skeleton (`lazyrig.skin.attach.skeleton_key`) and the method. `make()`:
     the weights on a miss (default: skin_prepared; `pipeline.skin_mesh_cache` caches its pieces)."""
-    fields = {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
-              "vertices": int(len(prepared.input_vertices)), "skeleton": skeleton_digest(fit, method), "method": method}
-    entry = entry_path(cache_dir, "skin", fields)
-    check = entry_digest(fields)
-    found = load_entry(entry, "skin", check)
+    fields = {**mesh_fields(prepared, face_budget), "skeleton": skeleton_digest(fit, method), "method": method}
+    found = find_entry(cache_dir, "skin", fields)
     if found is not None:
         arrays, meta = found
         try:
@@ -287,7 +308,7 @@ def cached_skin(prepared, fit, method: str, face_budget: int, cache_dir=None, ma
         if skin is not None and len(skin.joints) == fields["vertices"] == len(skin.weights) == len(skin.labels):
             return skin, "hit"
     skin = make() if make is not None else skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method=method)
-    save_entry(entry, "skin", check, {"joints": skin.joints, "weights": skin.weights, "labels": skin.labels},
+    keep_entry(cache_dir, "skin", fields, {"joints": skin.joints, "weights": skin.weights, "labels": skin.labels},
                {"method": skin.method})
     return skin, "miss"
 
@@ -308,8 +329,7 @@ def seed_export_surface(prepared, face_budget: int, cache_dir=None) -> str:
     if file_suffix(prepared.source_path) not in SELF_CONTAINED_MESHES:
         return "off"
     fields = _surface_fields(prepared, face_budget)
-    check = entry_digest(fields)
-    found = load_entry(entry_path(cache_dir, "surface", fields), "surface", check)
+    found = find_entry(cache_dir, "surface", fields)
     if found is None:
         return "miss"
     a, _ = found
@@ -334,11 +354,10 @@ def save_export_surface(prepared, face_budget: int, cache_dir=None) -> None:
     if source is None or moved is None or normals is None or source.materials:
         return
     fields = _surface_fields(prepared, face_budget)
-    check = entry_digest(fields)
     arrays = {"vertices": source.vertices, "faces": source.faces, "nearest": moved.nearest, "distance": moved.distance,
               "welded_normals": normals}
     arrays.update({name: getattr(source, name) for name in SURFACE_OPTIONAL if getattr(source, name) is not None})
-    save_entry(entry_path(cache_dir, "surface", fields), "surface", check, arrays, {})
+    keep_entry(cache_dir, "surface", fields, arrays, {})
 
 
 # ---- the inside test's bins ----------------------------------------------------------------
@@ -353,9 +372,7 @@ def _inside_fields(prepared, face_budget: int) -> dict:
 def seed_inside_tester(prepared, face_budget: int, cache_dir=None) -> str:
     """On a hit, the prepared mesh's inside test (`mesh.inside.prepared_inside_tester`) set from
     the cached bins, so MATCH builds none: "hit"; else "miss" (`save_inside_tester` after it)."""
-    fields = _inside_fields(prepared, face_budget)
-    check = entry_digest(fields)
-    found = load_entry(entry_path(cache_dir, "inside", fields), "inside", check)
+    found = find_entry(cache_dir, "inside", _inside_fields(prepared, face_budget))
     if found is None:
         return "miss"
     try:
@@ -371,6 +388,4 @@ def save_inside_tester(prepared, face_budget: int, cache_dir=None) -> None:
     tester = kept(prepared, "inside_tester")
     if tester is None:
         return
-    fields = _inside_fields(prepared, face_budget)
-    check = entry_digest(fields)
-    save_entry(entry_path(cache_dir, "inside", fields), "inside", check, tester.arrays(), {})
+    keep_entry(cache_dir, "inside", _inside_fields(prepared, face_budget), tester.arrays(), {})

@@ -20,26 +20,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.mesh.prepare import cache_key
-from lazyrig.pipeline.online_cache import entry_digest, entry_path, load_entry, save_entry, skeleton_digest
+from lazyrig.pipeline.online_cache import find_entry, keep_entry, mesh_fields, motion_fields, skeleton_digest
 
 KIND = "retarget"  # the entry's kind: retarget-KEY.arrays (`cache_limit.ENTRY_NAME` matches it)
 
 
 def _fields(prepared, loaded, fit, skin_method: str, face_budget: int) -> dict:
     """What the first motion's retarget depends on (see the module's docstring)."""
-    return {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
-            "vertices": int(len(prepared.input_vertices)), "path": str(prepared.source_path),
-            "motion": str(loaded.sha256), "motion_path": str(loaded.path),
-            "amc": None if loaded.amc_path is None else str(loaded.amc_path), "skeleton": skeleton_digest(fit, skin_method),
-            "scale_to_mesh": float(fit.landmarks.scale_to_mesh).hex(), "method": skin_method}
+    return {**mesh_fields(prepared, face_budget), "path": str(prepared.source_path), **motion_fields(loaded),
+            "skeleton": skeleton_digest(fit, skin_method), "scale_to_mesh": float(fit.landmarks.scale_to_mesh).hex(),
+            "method": skin_method}
 
 
 def cached_pose(prepared, loaded, fit, skin_method: str, face_budget: int,
                 cache_dir=None) -> tuple[tuple[np.ndarray, np.ndarray, float] | None, str]:
     """((rotations, translations, scale), "hit") from the cache, or (None, "miss")."""
-    fields = _fields(prepared, loaded, fit, skin_method, face_budget)
-    found = load_entry(entry_path(cache_dir, KIND, fields), KIND, entry_digest(fields))
+    found = find_entry(cache_dir, KIND, _fields(prepared, loaded, fit, skin_method, face_budget))
     if found is None:
         return None, "miss"
     arrays, meta = found
@@ -56,6 +52,5 @@ def cached_pose(prepared, loaded, fit, skin_method: str, face_budget: int,
 def save_pose(prepared, loaded, fit, skin_method: str, face_budget: int, pose: tuple, cache_dir=None) -> None:
     """After a miss, the retarget's frames and scale written to the cache."""
     rot, trans, scale = pose
-    fields = _fields(prepared, loaded, fit, skin_method, face_budget)
-    save_entry(entry_path(cache_dir, KIND, fields), KIND, entry_digest(fields),
+    keep_entry(cache_dir, KIND, _fields(prepared, loaded, fit, skin_method, face_budget),
                {"rotations": np.asarray(rot), "translations": np.asarray(trans)}, {"scale": float(scale).hex()})

@@ -19,13 +19,10 @@ not consult the entry.
 """
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
 from lazyrig.memo import kept, remembered
-from lazyrig.mesh.prepare import cache_key
-from lazyrig.pipeline.online_cache import entry_digest, entry_path, load_entry, save_entry
+from lazyrig.pipeline.online_cache import find_entry, keep_entry, mesh_fields
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SkinWeights, skin_prepared
 
 KIND = "skinmesh"  # the entry's kind: skinmesh-KEY.arrays (`cache_limit.ENTRY_NAME` matches it)
@@ -35,8 +32,7 @@ NARROW_INTS = (np.int8, np.int16, np.int32)  # tried in turn for a stored intege
 
 def _fields(prepared, face_budget: int) -> dict:
     """What the pieces depend on: the prepared mesh (its source bytes, budget, what was kept)."""
-    return {"mesh": cache_key(prepared.sha256, face_budget), "faces_used": int(prepared.faces_used),
-            "vertices": int(len(prepared.input_vertices)), "work_vertices": int(len(prepared.work_vertices))}
+    return {**mesh_fields(prepared, face_budget), "work_vertices": int(len(prepared.work_vertices))}
 
 
 def _narrowed(a: np.ndarray) -> np.ndarray:
@@ -68,7 +64,7 @@ def seed_skin_mesh(prepared, face_budget: int, cache_dir=None) -> str:
     if kept(prepared, "gaussian_labels") is not None and kept(prepared, "input_connected") is not None:
         return "unused"
     fields = _fields(prepared, face_budget)
-    found = load_entry(entry_path(cache_dir, KIND, fields), KIND, entry_digest(fields))
+    found = find_entry(cache_dir, KIND, fields)
     if found is None:
         return "miss"
     try:
@@ -96,7 +92,7 @@ def save_skin_mesh(prepared, face_budget: int, cache_dir=None) -> None:
         arrays["shells"] = _narrowed(np.asarray(shells))
         meta["shells_dtype"] = np.asarray(shells).dtype.str
     fields = _fields(prepared, face_budget)
-    save_entry(entry_path(cache_dir, KIND, fields), KIND, entry_digest(fields), arrays, meta)
+    keep_entry(cache_dir, KIND, fields, arrays, meta)
 
 
 def skin_through_mesh_cache(prepared, fit, method: str = DEFAULT_SKIN_METHOD, face_budget: int = 0,
