@@ -103,11 +103,11 @@ def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     touched = np.zeros(len(shell), dtype=bool)
     touched[pairs.ravel()] = True
     count = np.bincount(shell, minlength=n_shells)
-    untouched = np.bincount(shell, touched, minlength=n_shells) == 0
-    pieces = untouched[shell].mean() >= SKIN_THRESHOLDS.pieces_share and count.max() <= SKIN_THRESHOLDS.pieces_largest * len(shell)
+    touching = np.bincount(shell, touched, minlength=n_shells)  # each shell's vertices touching another
+    pieces = (touching == 0)[shell].mean() >= SKIN_THRESHOLDS.pieces_share and count.max() <= SKIN_THRESHOLDS.pieces_largest * len(shell)
     if not pieces:
         return np.zeros(n_shells, dtype=bool)
-    return np.bincount(shell, touched, minlength=n_shells) <= SKIN_THRESHOLDS.graze_share * count
+    return touching <= SKIN_THRESHOLDS.graze_share * count
 
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
