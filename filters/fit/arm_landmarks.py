@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.fit.landmark import Landmark
-from lazyrig.fit.polyline import (arc_lengths, bend_angles, first_contour, narrowest, point_at_arc, rod_end,
+from lazyrig.fit.polyline import (arc_lengths, bend_angles, deepest_near, first_contour, narrowest, point_at_arc, rod_end,
                                    rod_radius, smooth)
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.vec import median
@@ -270,6 +270,7 @@ def elbow_on_profile(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_sh: 
         found.append((float(arc[win[np.argmax(bends[win])]]), c_bend, "bend of the arm chain"))
     lo_n, hi_n = s_sh + th.elbow_narrow_lo * span, s_sh + th.elbow_narrow_hi * span
     s_n, c_n = narrowest(rad, arc, lo_n, hi_n, th)
+    s_n = deepest_near(rad, arc, s_n, th.narrow_snap)
     margin = th.elbow_narrow_margin * (hi_n - lo_n)
     if c_n >= th.elbow_narrow_min_conf and lo_n + margin < s_n < hi_n - margin:  # a clear narrowing (not just a taper)
         found.append((s_n, c_n, "narrowing between upper arm and forearm"))

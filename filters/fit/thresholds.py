@@ -154,6 +154,8 @@ class FitThresholds:
     elbow_narrow_lo: float = 0.3  # the elbow's narrowing is searched from this fraction of shoulder -> wrist ...
     elbow_narrow_hi: float = 0.7  # ... to this one
     elbow_narrow_margin: float = 0.15  # ... and counts only this fraction of that window away from its ends
+    narrow_snap: int = 2  # an elbow's narrowing sits at the narrowest contour within this many of the smoothed minimum
+    # (`smooth`'s own half-width: a lopsided dip moves the smoothed minimum up to that far off its deepest contour)
     elbow_narrow_min_conf: float = 0.55  # a narrowing at least this pronounced is clear (not just a taper)
     elbow_frac_min: float = 0.45  # upper arm / (upper arm + forearm) of real and stylised bodies ...
     elbow_frac_max: float = 0.62  # ... a motion's ratio outside it counts a clavicle or a hand bone into the arm
