@@ -13,6 +13,7 @@ import numpy as np
 
 from lazyrig.formats.registry import reader
 from lazyrig.formats.source_mesh import SourceMesh
+from lazyrig.mesh.nearest import kd_tree
 from lazyrig.row_hash import row_hash
 
 PYMESHLAB_SUFFIX = ".ply"  # whose reader (pymeshlab) takes any other extension, as it always did
@@ -44,9 +45,7 @@ def transfer_map(source_vertices: np.ndarray, welded_vertices: np.ndarray) -> Tr
     dist = np.zeros(len(src))
     rest = np.flatnonzero(near < 0)
     if rest.size:
-        from scipy.spatial import cKDTree  # only for vertices without an identical welded one
-
-        tree = cKDTree(welded, balanced_tree=False, compact_nodes=False)
+        tree = kd_tree(welded, balanced_tree=False, compact_nodes=False)
         dist[rest], near[rest] = tree.query(src[rest])
     return Transfer(near, dist)
 

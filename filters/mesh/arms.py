@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, point_in_loop
+from lazyrig.mesh.nearest import kd_tree
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0
@@ -131,15 +132,13 @@ def arms_family0(fam: Family0) -> dict:
 def _mirror_pair(left: list, right: list, mid_x: float, s_left: list, s_right: list) -> tuple[int, int] | None:
     """Best-scoring (left, right) tube pair that mirror each other across x = mid_x (mean
     distance of each tube's mirrored points to the other tube within arm_mirror_tol), or None."""
-    from scipy.spatial import cKDTree  # here: a cached rig imports this module, never runs it
-
     best = None
     for i, a in enumerate(left):
-        tree = cKDTree(a)
+        tree = kd_tree(a)
         for j, b in enumerate(right):
             m = b * np.array([-1.0, 1.0, 1.0]) + np.array([2.0 * mid_x, 0.0, 0.0])
             d1 = float(tree.query(m)[0].mean())
-            d2 = float(cKDTree(m).query(a)[0].mean())
+            d2 = float(kd_tree(m).query(a)[0].mean())
             if max(d1, d2) <= TOL.arm_mirror_tol and (best is None or s_left[i] + s_right[j] > best[0]):
                 best = (s_left[i] + s_right[j], i, j)
     return None if best is None else (best[1], best[2])

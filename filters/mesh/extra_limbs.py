@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.loopgraph import components
-from lazyrig.mesh.nearest import NearestCandidates, nearest_rows
+from lazyrig.mesh.nearest import NearestCandidates, kd_tree, nearest_rows
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.model.prepared import ExtraLimb
 
@@ -49,14 +49,12 @@ def unexplained(v: np.ndarray, positions: np.ndarray, radius: np.ndarray, chains
                 nearest: NearestCandidates | None = None) -> np.ndarray:
     """Vertices farther from their nearest chain candidate than that candidate's chain explains
     (`nearest`: mesh.nearest's answer for these chains, when the caller has it)."""
-    from scipy.spatial import cKDTree  # here: a cached rig imports this module, never runs it
-
     ids, r = chain_radii(radius, chains)
     points = positions[ids]
     if nearest is not None and np.array_equal(nearest.points, points):
         d, near = nearest_rows(nearest, points, np.arange(len(points)), v)
     else:
-        d, near = cKDTree(points).query(v)
+        d, near = kd_tree(points).query(v)
     return d > TOL.explain_radii * r[near] + TOL.explain_margin
 
 
@@ -94,10 +92,9 @@ def _attachment(ring: np.ndarray, tip: np.ndarray, torso: np.ndarray, torso_r: n
     the body until it comes within a torso radius of the spine (at most `attach_reach`); the
     ring itself when it is already there or the line misses the torso."""
     d = (ring - tip) / max(float(np.linalg.norm(ring - tip)), MIN_SPREAD)
-    from scipy.spatial import cKDTree
 
     ray = ring + np.arange(0.0, TOL.attach_reach + TOL.limb_step, TOL.limb_step)[:, None] * d
-    dist, idx = cKDTree(torso).query(ray)
+    dist, idx = kd_tree(torso).query(ray)
     inside = np.flatnonzero(dist <= torso_r[idx])
     return ray[inside[0]] if inside.size else ring
 

@@ -8,12 +8,26 @@ the second by more than TIE_GAP (relative), it is the one candidate any nearest-
 search returns, whatever the tree (a k-d tree computes each pair's distance the same way, and
 its pruning errs by far less than TIE_GAP), with the same distance. Where the two are about as
 near (a candidate shared by two chains, an equidistant vertex), the answer depends on the
-tree's traversal: those rows are left to the caller's own tree (`index` -1)."""
+tree's traversal: those rows are left to the caller's own tree (`index` -1).
+
+Every k-d tree of the package comes from `kd_tree`: scipy's cKDTree itself, its compiled module
+loaded on its own (~3 ms CPU) when the process has not imported scipy.spatial, whose package
+import (qhull, scipy.special, rotations; ~0.08 s CPU even where scipy.sparse.csgraph has brought
+scipy.linalg in) a rig never uses. The same class,
+so the same answers bit for bit, ties included (a numpy grid could not give the k-d tree's
+order of a ball query, on which the re-cuts' sums depend, and was several times slower)."""
 from __future__ import annotations
 
+import functools
+import importlib.machinery
+import importlib.util
+import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
+
+CKDTREE_MODULE = "scipy.spatial._ckdtree"  # not tuning: where scipy keeps cKDTree (scipy.spatial re-exports it)
 
 TIE_GAP = 1e-9  # not tuning: a margin far above a k-d tree's rounding (a few ulps), far below real gaps
 
@@ -29,14 +43,56 @@ class NearestCandidates:
     index: np.ndarray  # (V,) its row of points; -1 where the second nearest is about as near
 
 
+def kd_tree(points: np.ndarray, **options):
+    """scipy.spatial.cKDTree(points, **options), without importing the scipy.spatial package."""
+    return ckdtree_class()(points, **options)
+
+
+def tree_loaded() -> bool:
+    """Whether this process has scipy's k-d tree already (kd_tree then costs no import)."""
+    return "scipy.spatial" in sys.modules or CKDTREE_MODULE in sys.modules
+
+
+@functools.cache
+def ckdtree_class() -> type:
+    """scipy's cKDTree class: scipy.spatial's when the process has it (or the compiled module
+    cannot be found alone), else from its compiled module loaded by itself and registered
+    under its own name (a later `import scipy.spatial` then finds it: one class)."""
+    if tree_loaded():
+        return _package_class()
+    import scipy
+
+    folder = os.path.join(os.path.dirname(scipy.__file__), "spatial")
+    names = [n for n in sorted(os.listdir(folder)) if n.startswith("_ckdtree.") and n.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))]
+    if not names:
+        return _package_class()
+    spec = importlib.util.spec_from_file_location(CKDTREE_MODULE, os.path.join(folder, names[0]))
+    try:
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[CKDTREE_MODULE] = module
+        spec.loader.exec_module(module)
+        return module.cKDTree
+    except Exception:  # noqa: BLE001  (another scipy layout: the package import, as before)
+        sys.modules.pop(CKDTREE_MODULE, None)
+        return _package_class()
+
+
+def _package_class() -> type:
+    """cKDTree through the scipy.spatial package (its compiled module, when already loaded alone)."""
+    module = sys.modules.get(CKDTREE_MODULE)
+    if module is not None and hasattr(module, "cKDTree"):
+        return module.cKDTree
+    from scipy.spatial import cKDTree
+
+    return cKDTree
+
+
 def nearest_candidates(v: np.ndarray, positions: np.ndarray, chains: list) -> NearestCandidates:
     """The nearest chain candidate (chains: (role, side, ids)) of every vertex v, one query."""
-    from scipy.spatial import cKDTree  # here: a cached rig imports this module, never runs it
-
     ids = [np.asarray(c, dtype=np.int64) for _, _, c in chains]
     points = positions[np.concatenate(ids)]
     chain = np.repeat(np.arange(len(ids)), [len(c) for c in ids])
-    d, i = cKDTree(points).query(v, k=2)
+    d, i = kd_tree(points).query(v, k=2)
     clear = d[:, 1] - d[:, 0] > TIE_GAP * d[:, 1]
     return NearestCandidates(points, chain, tuple(role for role, _, _ in chains), d[:, 0].copy(),
                              np.where(clear, i[:, 0], -1))
@@ -46,10 +102,8 @@ def nearest_rows(near: NearestCandidates, tree_points: np.ndarray, row_of: np.nd
     """(distance, row of tree_points) of every vertex's nearest, as cKDTree(tree_points).query(v)
     gives them, where tree_points[row_of[r]] is near.points[r]: the clear rows from `near`, the
     others from that tree itself."""
-    from scipy.spatial import cKDTree
-
     dist, idx = near.dist.copy(), np.take(row_of, np.maximum(near.index, 0))
     ask = np.flatnonzero(near.index < 0)
     if ask.size:
-        dist[ask], idx[ask] = cKDTree(tree_points).query(v[ask])
+        dist[ask], idx[ask] = kd_tree(tree_points).query(v[ask])
     return dist, idx

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, join_cuts, join_loops
+from lazyrig.mesh.nearest import kd_tree
 from lazyrig.mesh.slicing import slice_cuts, slice_one_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 
@@ -35,12 +36,10 @@ class Mesh:
     @classmethod
     def build(cls, v, f):
         """The mesh with its face-centre and vertex trees."""
-        from scipy.spatial import cKDTree  # here: scipy only when a mesh is prepared
-
         corners = [np.take(v, f[:, k], axis=0) for k in range(3)]
         cent = (corners[0] + corners[1] + corners[2]) / 3.0  # vec.face_centres, from the corners gathered once
         reach = _largest_reach(corners, cent) if len(f) else 0.0
-        return cls(v, f, cKDTree(cent), reach, cKDTree(v), cent)
+        return cls(v, f, kd_tree(cent), reach, kd_tree(v), cent)
 
 
 def _largest_reach(corners: list, cent: np.ndarray) -> float:

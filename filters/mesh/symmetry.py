@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.mesh.nearest import nearest_rows
+from lazyrig.mesh.nearest import kd_tree, nearest_rows
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows, norm_rows
 
@@ -107,11 +107,9 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     vertices (those nearest its chains) without a mirror image. `tree`: a cKDTree of exactly
     these vertices, when the caller has one (the same tree gives the same answers); `nearest`:
     mesh.nearest's answer for the chains of `limb_points`, when the caller has it."""
-    from scipy.spatial import cKDTree  # here: MATCH reads MirrorPlane, and must not pay for scipy.spatial
-
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    tree = cKDTree(v) if tree is None else tree
+    tree = kd_tree(v) if tree is None else tree
     step = max(1, len(v) // TOL.symmetry_samples)
     sample = v[::step]
     normal = np.array([1.0, 0.0, 0.0])
@@ -162,13 +160,11 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
 def _limb_vertices(v: np.ndarray, limb_points: dict, nearest) -> dict:
     """Per limb pair (LIMBS), the vertices nearest its chains' points (chains: role -> points;
     `nearest`: mesh.nearest's answer for them, when the caller has it)."""
-    from scipy.spatial import cKDTree
-
     roles = sorted(limb_points)
     pts = np.concatenate([np.asarray(limb_points[r], dtype=np.float64) for r in roles])
     owner = np.concatenate([np.full(len(limb_points[r]), i) for i, r in enumerate(roles)])
     row_of = None if nearest is None else _rows_in(nearest, limb_points, roles)
-    near = cKDTree(pts).query(v)[1] if row_of is None else nearest_rows(nearest, pts, row_of, v)[1]
+    near = kd_tree(pts).query(v)[1] if row_of is None else nearest_rows(nearest, pts, row_of, v)[1]
     return {limb: np.isin(owner[near], [roles.index(r) for r in pair if r in roles]) for limb, pair in LIMBS.items()}
 
 

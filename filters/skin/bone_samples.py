@@ -1,14 +1,14 @@
 """Points sampled along bones and each query point's distance to the nearest (the Gaussian
-ATTACH re-fits its few mislabelled points against every bone with it), without scipy.spatial
-unless this process has loaded it already."""
+ATTACH re-fits its few mislabelled points against every bone with it), without scipy's k-d
+tree unless this process has loaded it already."""
 from __future__ import annotations
 
 import functools
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
+from lazyrig.mesh.nearest import kd_tree, tree_loaded
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 
@@ -34,18 +34,17 @@ class BoneSamples:
         """(P,) distance to the nearest sample, as scipy's cKDTree.query gives it bit for bit (its
         squared distance summed x, y, z in that order, the least one exact in any order, one sqrt;
         only the distance is asked, so its ties do not matter): a new skeleton asks it of a few
-        points, and importing scipy.spatial took longer (~0.2 s) than this brute force; when this
-        process has loaded it already (a preparation did), its tree is used (faster on many points)."""
-        if "scipy.spatial" in sys.modules:
+        points, and loading scipy's k-d tree (with scipy.sparse, when the process has not) took
+        longer than this brute force; when this process has the tree already (a preparation
+        did), it is used (faster on many points)."""
+        if tree_loaded():
             return self._tree.query(points)[0]
         return self.brute_force_distance(points)
 
     @functools.cached_property
     def _tree(self):
-        """scipy's k-d tree of the samples, built once."""
-        from scipy.spatial import cKDTree
-
-        return cKDTree(self.data)
+        """scipy's k-d tree of the samples (mesh.nearest.kd_tree), built once."""
+        return kd_tree(self.data)
 
     def brute_force_distance(self, points: np.ndarray) -> np.ndarray:
         """nearest_distance without scipy: every sample's squared distance, a block at a time."""

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.memo import remembered
+from lazyrig.mesh.nearest import kd_tree
 from lazyrig.mesh.vec import edge_squares, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
@@ -310,9 +311,7 @@ def nearest_working(points: np.ndarray, work: np.ndarray) -> np.ndarray:
         hashes = np.sort(row_hash(np.ascontiguousarray(work, dtype=np.float64) + 0.0))
         if not np.any(hashes[1:] == hashes[:-1]):  # equal rows hash alike: none, so no two coincide
             return np.arange(len(work))
-    from scipy.spatial import cKDTree
-
-    return cKDTree(work).query(points)[1]
+    return kd_tree(work).query(points)[1]
 
 
 def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.mesh.nearest import kd_tree
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -62,9 +63,7 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     sigma[touched] = sigma_c[cid[winner[touched]]]
     rest = np.flatnonzero(winner == len(vid))
     if len(rest) and len(touched):
-        from scipy.spatial import cKDTree
-
-        _, near = cKDTree(np.take(verts, touched, axis=0)).query(np.take(verts, rest, axis=0))
+        _, near = kd_tree(np.take(verts, touched, axis=0)).query(np.take(verts, rest, axis=0))
         labels[rest] = labels[touched[near]]
         sigma[rest] = sigma[touched[near]]
     return labels, sigma
@@ -235,12 +234,10 @@ def rigid_extra_limbs(prepared, skin: SkinWeights, joint_positions_work: np.ndar
     limbs = getattr(prepared, "extra_limbs", ())
     if not limbs:
         return skin
-    from scipy.spatial import cKDTree
-
     owner = np.full(len(prepared.work_vertices), -1, dtype=np.int64)
     for limb in limbs:
         owner[limb.vertex_ids] = attach_joint(np.asarray(limb.attach, dtype=np.float64), joint_positions_work, parents, joint_roles)
-    _, near = cKDTree(prepared.work_vertices).query(prepared.frame.to_working(prepared.input_vertices))
+    _, near = kd_tree(prepared.work_vertices).query(prepared.frame.to_working(prepared.input_vertices))
     rows = np.flatnonzero(owner[near] >= 0)
     joints, weights = skin.joints.copy(), skin.weights.copy()
     joints[rows], weights[rows] = 0, 0.0

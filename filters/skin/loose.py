@@ -6,6 +6,7 @@ import numpy as np
 
 from lazyrig.memo import remembered
 from lazyrig.mesh.inside import inside_mesh
+from lazyrig.mesh.nearest import kd_tree
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, row_argmax, top_weights
 
@@ -15,10 +16,9 @@ def shell_components(vertices: np.ndarray, faces: np.ndarray, weld: float, tree:
     `weld` joined (a shell split at a UV seam or a normal crease is one shell)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
 
     n = len(vertices)
-    pairs = (cKDTree(vertices) if tree is None else tree).query_pairs(weld, output_type="ndarray")
+    pairs = (kd_tree(vertices) if tree is None else tree).query_pairs(weld, output_type="ndarray")
     f = np.asarray(faces, dtype=np.int64)
     rows = np.concatenate([f[:, 0], f[:, 1], pairs[:, 0]])
     cols = np.concatenate([f[:, 1], f[:, 2], pairs[:, 1]])
@@ -55,11 +55,9 @@ def _connected(n: int, faces: np.ndarray) -> bool:
 def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, vertex_ids: np.ndarray):
     """Each point's nearest point on the surface (faces among `vertex_ids`' triangles): the three
     vertex indices, barycentric weights (P, 3) and the distance."""
-    from scipy.spatial import cKDTree
-
     sub = np.isin(faces, vertex_ids).all(axis=1)
     f = np.asarray(faces, dtype=np.int64)[sub]
-    tree = cKDTree(vertices[vertex_ids])
+    tree = kd_tree(vertices[vertex_ids])
     dn, near = tree.query(points, k=min(SKIN_THRESHOLDS.bind_candidates, len(vertex_ids)))
     dn = np.atleast_2d(dn).reshape(len(points), -1)
     near = vertex_ids[np.atleast_2d(near).reshape(len(points), -1)]
@@ -223,9 +221,8 @@ def carry_weights(points: np.ndarray, verts: np.ndarray, joints: np.ndarray, wei
     """Working-mesh weights carried to other points (the input vertices of a decimated scan):
     inverse-distance blend of the nearest working vertices, then the 4 largest."""
     from scipy import sparse
-    from scipy.spatial import cKDTree
 
-    d, near = cKDTree(verts).query(points, k=min(SKIN_THRESHOLDS.carry_neighbours, len(verts)))
+    d, near = kd_tree(verts).query(points, k=min(SKIN_THRESHOLDS.carry_neighbours, len(verts)))
     d, near = d.reshape(len(points), -1), near.reshape(len(points), -1)
     inv = 1.0 / np.maximum(d, 1e-9)
     inv /= inv.sum(axis=1, keepdims=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.mesh.nearest import kd_tree
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.gaussian import body_bones, segment_distance
@@ -86,9 +87,7 @@ def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> n
 
 def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
     """(P, 2) point pairs of different shells closer than `touch` (where pieces meet)."""
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(points).query_pairs(SKIN_THRESHOLDS.touch, output_type="ndarray")
+    pairs = kd_tree(points).query_pairs(SKIN_THRESHOLDS.touch, output_type="ndarray")
     return pairs[shell[pairs[:, 0]] != shell[pairs[:, 1]]] if len(pairs) else pairs.reshape(0, 2)
 
 
