@@ -23,23 +23,22 @@ parent's alignment.
 """
 from __future__ import annotations
 
-import contextlib
-import sys
 
 import numpy as np
 
+from lazyrig.animate import kinematics
 from lazyrig.animate.floor import floor_gap
+from lazyrig.animate.kinematics import ENTRIES, local_entries
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
 from lazyrig.mesh.vec import percentile
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
-FRAME_CHUNK = 256  # frames x joints turned into quaternions at a time (in joint groups): no (F, J, 3, 3) temporaries
-ENTRIES = 9  # entries of a 3 x 3 matrix: the rows of the entries layout (row 3 i + j: entry (i, j))
+FRAME_CHUNK = 1024  # frames of every joint turned into quaternions at a time: no (F, J, 3, 3) temporaries
 _ROW = np.dtype((np.void, 3 * np.dtype(np.float64).itemsize))  # one row of a float64 3 x 3 matrix, copied as a unit
 _ROW_STRIDES = (_ROW.itemsize, np.dtype(np.float64).itemsize)  # a matrix whose rows are such units (C order)
-FK_CHUNK = 1024  # frames of forward kinematics at a time (each block copies the motion's local translations once)
+FK_CHUNK = 1024  # frames of world positions whose lowest point along up is taken at a time
 
 
 def motion_to_mesh_axes(motion_left, motion_up, motion_front, mesh_left, mesh_up, mesh_front) -> np.ndarray:
@@ -163,15 +162,11 @@ def _quats(mats: np.ndarray) -> np.ndarray:
 def entry_quats(e: np.ndarray) -> np.ndarray:
     """Unit quaternions (4, N) (rows x y z w) of rotation matrices given as entries (9, N), the
     bits scipy's Rotation.from_matrix gives. When a cheap check proves every matrix a proper
-    rotation by a wide margin (scipy would convert each as it stands), scipy's C conversion when
-    scipy.spatial is already loaded, else numpy does it operation for operation
-    (`_orthogonal_entries`), so a command needs no scipy.spatial (0.3 s to import); otherwise
-    scipy validates (and orthogonalises or refuses) them itself."""
+    rotation by a wide margin (scipy would convert each as it stands), numpy does scipy's
+    conversion operation for operation (`_orthogonal_entries`, on the entries as they are: no
+    copy back to matrices, and no scipy.spatial to import); otherwise scipy validates (and
+    orthogonalises or refuses) them itself."""
     if _proper_entries(e):
-        loaded = sys.modules.get("scipy.spatial.transform")  # a warm process that prepared a mesh has it
-        if loaded is not None and hasattr(loaded, "Rotation"):
-            with contextlib.suppress(TypeError):  # scipy before 1.17 has no assume_valid: numpy, the same bits
-                return loaded.Rotation.from_matrix(_matrices(e), assume_valid=True).as_quat().T
         return _orthogonal_entries(e)
     from scipy.spatial.transform import Rotation
 
@@ -184,29 +179,39 @@ def _matrices(e: np.ndarray) -> np.ndarray:
 
 
 # Per quaternion component (x, y, z, w), for each of scipy's four cases (the largest of
-# m00, m11, m22 and the trace), which row of _orthogonal_entries' candidates holds it.
+# m00, m11, m22 and the trace), which of _case_rows' candidates holds it.
 _CASE_ROWS = ((0, 4, 5, 7), (4, 1, 6, 8), (5, 6, 2, 9), (7, 8, 9, 3))
 
 
 def _orthogonal_entries(e: np.ndarray) -> np.ndarray:
     """scipy's conversion of orthogonal matrices, entries (9, N) (`_from_matrix_orthogonal`:
     the case of the largest of m00, m11, m22 and the trace, the first on ties; then normalised),
-    operation for operation, so the same bits: (4, N)."""
+    operation for operation, so the same bits: (4, N). The trace's case (most turns of a clip)
+    is computed on whole rows, each other case on its own columns only."""
     m00, m01, m02, m10, m11, m12, m20, m21, m22 = e
-    n = e.shape[1]
     trace = m00 + m11 + m22
-    one_minus = 1 - trace
-    cand = (one_minus + 2 * m00, one_minus + 2 * m11, one_minus + 2 * m22, 1 + trace,
-            m01 + m10, m02 + m20, m12 + m21, m21 - m12, m02 - m20, m10 - m01)
     case = (m11 > m00).astype(np.intp)
     best = np.maximum(m00, m11)
     case[m22 > best] = 2
     case[trace > np.maximum(best, m22)] = 3
-    q = np.empty((4, n))
-    for c in range(4):
-        np.choose(case, [cand[_CASE_ROWS[k][c]] for k in range(4)], out=q[c])
+    q = np.empty((4, e.shape[1]))
+    q[0], q[1], q[2], q[3] = m21 - m12, m02 - m20, m10 - m01, 1 + trace
+    for c in range(3):
+        cols = np.flatnonzero(case == c)
+        if len(cols):
+            cand = _case_rows(e[:, cols], trace[cols])
+            for k in range(4):
+                q[k, cols] = cand[_CASE_ROWS[c][k]]
     q /= np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     return q
+
+
+def _case_rows(e: np.ndarray, trace: np.ndarray) -> tuple:
+    """scipy's ten candidate rows of matrices given as entries (9, N) with their traces."""
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = e
+    one_minus = 1 - trace
+    return (one_minus + 2 * m00, one_minus + 2 * m11, one_minus + 2 * m22, 1 + trace,
+            m01 + m10, m02 + m20, m12 + m21, m21 - m12, m02 - m20, m10 - m01)
 
 
 def _proper_rotations(mats: np.ndarray) -> bool:
@@ -247,14 +252,10 @@ def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
 
 
 def motion_world_positions(motion: Motion) -> np.ndarray:
-    """World positions (F, J, 3) of every joint at every frame, forward kinematics a block of
-    FK_CHUNK frames at a time (no (F, J, 3, 3) rotations held); made once per motion (it depends
-    on the motion alone: the motion cache stores it with the reading)."""
-    def make() -> np.ndarray:
-        blocks = [motion.world_positions(slice(s, s + FK_CHUNK)) for s in range(0, motion.n_frames, FK_CHUNK)]
-        return np.concatenate(blocks) if blocks else np.zeros((0, motion.skeleton.n_joints, 3))
-
-    return remembered(motion, "world_positions", make)
+    """World positions (F, J, 3) of every joint at every frame, forward kinematics a tree level
+    at a time (`kinematics.world_positions`); made once per motion (it depends on the motion
+    alone: the motion cache stores it with the reading)."""
+    return remembered(motion, "world_positions", lambda: kinematics.world_positions(motion))
 
 
 def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -> tuple[np.ndarray, np.ndarray]:
@@ -329,15 +330,13 @@ def retarget(
 
 
 def _local_quats(left: np.ndarray, rot: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """(F, J, 4) quaternions of (left_J @ R_J(f)) @ right_J, a group of joints at a time (the
-    matrices of FRAME_CHUNK frames' worth: no (F, J, 3, 3) temporaries)."""
+    """(F, J, 4) quaternions of (left_J @ R_J(f)) @ right_J, FRAME_CHUNK frames of every joint
+    at a time (`kinematics.local_entries`: no (F, J, 3, 3) temporaries)."""
     f, n = rot.shape[:2]
     quats = np.empty((f, n, 4))
-    group = max(1, FRAME_CHUNK * n // max(f, 1))
-    for j0 in range(0, n, group):
-        joints = range(j0, min(n, j0 + group))
-        e = entry_rotations(left, rot, right, joints)  # (9, joints, F)
-        quats[:, joints.start : joints.stop] = entry_quats(e.reshape(ENTRIES, -1)).reshape(4, len(joints), -1).T
+    for s in range(0, f, FRAME_CHUNK):
+        e = local_entries(left, rot, right, slice(s, s + FRAME_CHUNK))  # (9, J, frames)
+        quats[s : s + FRAME_CHUNK] = entry_quats(e.reshape(ENTRIES, -1)).reshape(4, n, -1).T
     return quats
 
 

@@ -1,0 +1,86 @@
+"""Batched passes of COMPUTE_TRANS over all frames and joints at once: the motion's forward
+kinematics one tree level at a time, and every joint's exported local rotations
+(left_J R_J(f) right_J) as one small matrix product per joint over its frames.
+
+Both work on rotations as entries: (9, J, F), row 3 i + j holding entry (i, j) of every
+joint's matrices frame after frame, so each product is a few whole-array operations instead of
+a small matrix product per frame and joint. The results equal the per-frame products within
+rounding (not bit for bit: the sums are taken in another order)."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.model.skeleton import Motion
+
+ENTRIES = 9  # entries of a 3 x 3 matrix: the rows of the entries layout (row 3 i + j: entry (i, j))
+CHUNK = 1024  # frames per pass: the entries of that many frames' rotations (about 3 MB for 40 joints) at a time
+
+
+def rotation_entries(rot: np.ndarray) -> np.ndarray:
+    """Rotations (F, J, 3, 3) as entries (9, J, F), contiguous."""
+    f, n = rot.shape[:2]
+    return np.ascontiguousarray(rot.reshape(f, n, ENTRIES).transpose(2, 1, 0))
+
+
+def tree_levels(parents: np.ndarray) -> list[np.ndarray]:
+    """The non-root joints grouped by depth (1, 2, ...); parents come before their children (as
+    a Motion lists them: the per-joint pass read them in that order too)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for j in range(1, len(parents)):
+        depth[j] = depth[parents[j]] + 1
+    return [np.flatnonzero(depth == d) for d in range(1, int(depth.max(initial=0)) + 1)]
+
+
+def world_positions(motion: Motion) -> np.ndarray:
+    """World positions (F, J, 3) of every joint at every frame: forward kinematics a level of
+    the tree at a time (CHUNK frames per pass); a leaf's own rotation is never composed."""
+    parents = np.asarray(motion.skeleton.parents, dtype=np.int64)
+    levels = tree_levels(parents)
+    has_child = np.zeros(len(parents), dtype=bool)
+    has_child[parents[parents >= 0]] = True
+    out = np.empty((motion.n_frames, len(parents), 3))
+    for s in range(0, motion.n_frames, CHUNK):
+        sel = slice(s, s + CHUNK)
+        out[sel] = _block_positions(motion, sel, levels, has_child).transpose(2, 1, 0)
+    return out
+
+
+def _local_offsets(motion: Motion, sel: slice) -> np.ndarray:
+    """Local translations of the selected frames as (3, J, F) (or (3, J, 1): the offsets, when
+    the file animates no joint but the root's position)."""
+    if motion.translations is not None:
+        return np.ascontiguousarray(motion.translations[sel].transpose(2, 1, 0))
+    return np.ascontiguousarray(motion.skeleton.offsets.T[:, :, None])
+
+
+def _block_positions(motion: Motion, sel: slice, levels: list, has_child: np.ndarray) -> np.ndarray:
+    """(3, J, F) world positions of the frames `sel` (`world_positions`)."""
+    parents = motion.skeleton.parents
+    local = rotation_entries(motion.rotations[sel]).reshape(3, 3, len(has_child), -1)
+    f = local.shape[-1]
+    offsets = _local_offsets(motion, sel)
+    world_r = np.empty_like(local)
+    world_p = np.empty((3, len(has_child), f))
+    world_r[:, :, 0] = local[:, :, 0]
+    world_p[:, 0] = (motion.root_translation if motion.translations is None else motion.translations[:, 0])[sel].T
+    for joints in levels:
+        p = parents[joints]
+        wp = world_r[:, :, p]  # (3, 3, k, F)
+        t = offsets[:, joints]
+        world_p[:, joints] = world_p[:, p] + wp[:, 0] * t[0] + wp[:, 1] * t[1] + wp[:, 2] * t[2]
+        inner = joints[has_child[joints]]
+        if len(inner):
+            wq, r = world_r[:, :, parents[inner]], local[:, :, inner]
+            world_r[:, :, inner] = wq[:, 0, None] * r[None, 0] + wq[:, 1, None] * r[None, 1] + wq[:, 2, None] * r[None, 2]
+    return world_p
+
+
+def local_entries(left: np.ndarray, rot: np.ndarray, right: np.ndarray, sel: slice) -> np.ndarray:
+    """(left_J @ R_J(f)) @ right_J of the frames `sel` as entries (9, J, F): per joint one
+    (9, 9) x (9, F) product, the matrix kron(left_J, right_J^T) taking R's row-major entries to
+    the product's."""
+    f, n = rot[sel].shape[:2]
+    kron = np.einsum("jia,jkb->jikab", left, np.swapaxes(right, 1, 2)).reshape(n, ENTRIES, ENTRIES)
+    entries = np.ascontiguousarray(rot[sel].reshape(f, n, ENTRIES).transpose(1, 2, 0))  # (J, 9, F)
+    return np.ascontiguousarray(np.matmul(kron, entries).transpose(1, 0, 2))

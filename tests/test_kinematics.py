@@ -1,0 +1,49 @@
+"""The batched passes of COMPUTE_TRANS (`animate.kinematics`) equal the per-joint, per-frame products."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.animate.kinematics import local_entries, tree_levels, world_positions
+from lazyrig.model.skeleton import Motion, Skeleton
+from lazyrig.rotations import axis_angle_to_matrix
+
+PARENTS = np.array([-1, 0, 1, 2, 2, 4, 2, 6, 0, 8, 0, 10, 11])
+
+
+def _motion(rng, frames: int, animated: bool) -> Motion:
+    """A random motion of the tree above; with `animated`, every joint's translation moves."""
+    n = len(PARENTS)
+    skel = Skeleton(tuple(f"j{i}" for i in range(n)), PARENTS, rng.normal(size=(n, 3)), np.zeros(n, bool))
+    rot = axis_angle_to_matrix(rng.normal(size=(frames, n, 3)), rng.uniform(-3, 3, size=(frames, n)))
+    root = rng.normal(size=(frames, 3))
+    trans = None
+    if animated:
+        trans = skel.offsets + rng.normal(scale=0.1, size=(frames, n, 3))
+        trans[:, 0] = root
+    return Motion(skel, 1 / 30, root, rot, trans)
+
+
+def test_levels_hold_every_non_root_joint_once_after_its_parent():
+    levels = tree_levels(PARENTS)
+    seen = {0}
+    for joints in levels:
+        assert all(int(PARENTS[j]) in seen for j in joints)
+        seen |= set(joints.tolist())
+    assert sorted(seen) == list(range(len(PARENTS)))
+
+
+def test_world_positions_by_levels_equal_the_per_joint_pass():
+    rng = np.random.default_rng(4)
+    for frames, animated in ((1, False), (1500, False), (1100, True)):
+        motion = _motion(rng, frames, animated)
+        got = world_positions(motion)
+        np.testing.assert_allclose(got, motion.world_positions(), rtol=0, atol=1e-12)
+
+
+def test_local_entries_equal_the_per_frame_products():
+    rng = np.random.default_rng(5)
+    rot, left, right = rng.normal(size=(300, 7, 3, 3)), rng.normal(size=(7, 3, 3)), rng.normal(size=(7, 3, 3))
+    expected = left[None] @ rot @ right[None]
+    got = local_entries(left, rot, right, slice(20, 250))
+    assert got.shape == (9, 7, 230)
+    np.testing.assert_allclose(got.reshape(3, 3, 7, -1).transpose(3, 2, 0, 1), expected[20:250], rtol=0, atol=1e-13)
