@@ -39,6 +39,15 @@ def rows_times(a, m) -> np.ndarray:
     return out.reshape(a.shape[:-1] + (m.shape[1],))
 
 
+def conjugated(c: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """c @ m @ c^T for a stack of matrices m (..., 3, 3) and one c (3, 3): the row-major entries
+    of m times kron(c, c)^T, one (N, 9) x (9, 9) product (within rounding of the two small
+    products per matrix)."""
+    m = np.asarray(m, dtype=np.float64)
+    k = np.kron(np.asarray(c, dtype=np.float64), np.asarray(c, dtype=np.float64))
+    return rows_times(m.reshape(-1, k.shape[0]), k.T).reshape(m.shape)
+
+
 def _check_order(order: str) -> tuple[int, int, int, float]:
     """Axis indices (i, j, k) of an order and its parity sign (+1 for cyclic XYZ/YZX/ZXY)."""
     key = str(order).upper()
@@ -79,28 +88,45 @@ def axis_rotation(axis: str | int, angle_rad) -> np.ndarray:
 
 
 def euler_to_matrix(angles_deg, order: str) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from Euler angles (..., 3) in degrees, BVH channel order."""
+    """Rotation matrices (..., 3, 3) from Euler angles (..., 3) in degrees, BVH channel order.
+
+    Entry by entry over all matrices at once (`_turns_entries`, then the last turn's two
+    columns): the three turns' product within rounding (the sums of products in another order
+    than a small matrix product's), without a small product per matrix."""
     angles = np.asarray(angles_deg, dtype=np.float64)
     if angles.shape[-1:] != (3,):
         raise ValueError("Euler angles need a last dimension of 3")
     _check_order(order)
     key = order.upper()
-    first = _turns_product(_axis_entries(key[0], np.radians(angles[..., 0])),
-                           _axis_entries(key[1], np.radians(angles[..., 1])), angles.shape[:-1])
-    return first @ elementary_matrix(key[2], angles[..., 2])
-
-
-def _turns_product(a: list[list], b: list[list], shape: tuple) -> np.ndarray:
-    """a @ b (shape + (3, 3)) of turns about two different coordinate axes (`_axis_entries`),
-    entry by entry: each entry has at most one product that is neither 0 nor a factor times 1,
-    so its sum in matmul's order is exact and has matmul's bits (OpenBLAS's fused multiply-adds
-    too, signed zeros included: all six orders checked on special and random angles), without a
-    small product per matrix."""
-    out = np.empty(shape + (3, 3))
-    for i in range(3):
-        for j in range(3):
-            out[..., i, j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j]
+    rad = np.radians(angles)
+    first = _turns_entries(_axis_entries(key[0], rad[..., 0]), _axis_entries(key[1], rad[..., 1]))
+    a = AXES.index(key[2])
+    b, d = (a + 1) % 3, (a + 2) % 3
+    cos, sin = np.cos(rad[..., 2]), np.sin(rad[..., 2])
+    out = np.empty(angles.shape[:-1] + (3, 3))
+    for i in range(3):  # row i of first @ axis_rotation(key[2]): column a kept, columns b and d turned
+        out[..., i, a] = first[i][a]
+        out[..., i, b] = first[i][b] * cos + first[i][d] * sin
+        out[..., i, d] = first[i][d] * cos - first[i][b] * sin
     return out
+
+
+def _turns_entries(a: list[list], b: list[list]) -> list[list]:
+    """The entries of a @ b of turns about two different coordinate axes (`_axis_entries`):
+    each a sum of the products whose factors are not the float 0.0 (a factor 1.0 passes the
+    other on), so a structural zero stays the float 0.0."""
+    return [[_entry_sum(a[i], [b[k][j] for k in range(3)]) for j in range(3)] for i in range(3)]
+
+
+def _entry_sum(row: list, column: list):
+    """sum_k row[k] column[k], skipping the products with a float 0.0 factor (0.0 when none is left)."""
+    total = 0.0
+    for x, y in zip(row, column):
+        if isinstance(x, float) and x == 0.0 or isinstance(y, float) and y == 0.0:
+            continue
+        term = y if isinstance(x, float) and x == 1.0 else x if isinstance(y, float) and y == 1.0 else x * y
+        total = term if isinstance(total, float) and total == 0.0 else total + term
+    return total
 
 
 def matrix_to_euler(m, order: str) -> np.ndarray:

@@ -12,7 +12,7 @@ from lazyrig.formats.decimals import plain_decimals
 from lazyrig.formats.asf import CMU_FRAME_TIME, AsfSkeleton, fixed_axes_matrix, parse_asf, parse_number
 from lazyrig.formats.text import decode_motion_text, read_motion_bytes, read_motion_text
 from lazyrig.model.skeleton import Motion
-from lazyrig.rotations import elementary_matrix
+from lazyrig.rotations import AXES, conjugated, elementary_matrix
 
 
 @dataclass(frozen=True)
@@ -75,22 +75,48 @@ def _regular_amc(raw_lines: list[str], expected: dict[str, int], in_degrees: boo
     names = [(section[o].split(None, 1) or [""])[0] for o in range(1, period)]
     if len(set(names)) != len(names) or any(name not in expected for name in names):
         return None
-    n_frames, values = len(section) // period, {}
-    for o, name in enumerate(names, start=1):
-        values[name] = _bone_column(section[o::period], name, expected[name])
-        if values[name] is None:
-            return None
+    n_frames = len(section) // period
+    values = _bone_columns([section[o::period] for o in range(1, period)], names, expected)
+    if values is None:
+        return None
     values = {name: values[name] if name in values else np.zeros((n_frames, n)) for name, n in expected.items()}
     return AmcFrames(n_frames=n_frames, values=values, in_degrees=header.in_degrees)
+
+
+def _bone_columns(columns: list[list[str]], names: list[str], expected: dict[str, int]) -> dict | None:
+    """{name: (F, n) values} of every bone's lines (`_bone_column`), their numbers read in one
+    `plain_decimals` pass when all are plain decimals (else bone by bone); None as `_bone_column`."""
+    bodies = [_column_body(column, name, expected[name]) for column, name in zip(columns, names)]
+    if any(body is None for body in bodies):
+        return None
+    fast = plain_decimals("".join(bodies).encode("ascii"), lines=True)
+    if fast is None:
+        values = {name: _bone_column(column, name, expected[name]) for column, name in zip(columns, names)}
+        return None if any(v is None for v in values.values()) else values
+    flat, counts = fast
+    want = np.repeat([expected[name] for name in names], [len(column) for column in columns])
+    if not np.array_equal(counts[1:], want) or not np.isfinite(flat).all():
+        return None
+    sizes = [len(column) * expected[name] for column, name in zip(columns, names)]
+    parts = np.split(flat, np.cumsum(sizes)[:-1])
+    return {name: part.reshape(len(column), -1) for name, column, part in zip(names, columns, parts)}
+
+
+def _column_body(column: list[str], name: str, n: int) -> str | None:
+    """One bone's lines without the name, each after a line break; None unless every line
+    starts with the name and a space (ASCII, n > 0)."""
+    joined, start = "\n" + "\n".join(column), "\n" + name + " "
+    if n == 0 or joined.count(start) != len(column) or not joined.isascii():
+        return None  # a line that does not start with the name and a space ("\n" only starts lines)
+    return joined.replace(start, "\n")
 
 
 def _bone_column(column: list[str], name: str, n: int) -> np.ndarray | None:
     """(F, n) values of one bone's lines (one a frame, each ``name v1 .. vn``), the bits the
     line-by-line reading gives (float()'s); None when a line is not exactly that."""
-    joined, start = "\n" + "\n".join(column), "\n" + name + " "
-    if n == 0 or joined.count(start) != len(column) or not joined.isascii():
-        return None  # a line that does not start with the name and a space ("\n" only starts lines)
-    body = joined.replace(start, "\n")
+    body = _column_body(column, name, n)
+    if body is None:
+        return None
     fast = plain_decimals(body.encode("ascii"), lines=True)
     if fast is not None:
         values, counts = fast
@@ -169,7 +195,13 @@ def _bone_values(lines: _AmcLines, name: str, n: int, n_frames: int, path: str |
 
 
 def _dof_matrix(values_deg: np.ndarray, axes: list[str]) -> np.ndarray:
-    """Rotation of angles about fixed axes applied in the listed order (first applied first)."""
+    """Rotation of angles about fixed axes applied in the listed order (first applied first):
+    `fixed_axes_matrix` entry by entry, the axes a bone does not turn about at angle 0 (exact
+    identities); a repeated axis by one product per turn."""
+    if len(set(axes)) == len(axes):
+        angles = np.zeros((len(values_deg), len(AXES)))
+        angles[:, : len(axes)] = values_deg
+        return fixed_axes_matrix(angles, "".join(axes) + "".join(a for a in AXES if a not in axes))
     m = np.broadcast_to(np.eye(3), values_deg.shape[:1] + (3, 3)).copy()
     for k, axis in enumerate(axes):
         m = elementary_matrix(axis, values_deg[:, k]) @ m
@@ -204,7 +236,7 @@ def asf_motion(asf: AsfSkeleton, amc: AmcFrames | None = None, frame_time: float
                 continue
             c = bone.c_matrix
             m = _dof_matrix(amc.values[bone_name] * scale, [d[1].upper() for d in bone.dof])
-            rotations[:, j] = c @ m @ c.T
+            rotations[:, j] = conjugated(c, m)
     return Motion(skeleton=sk, frame_time=frame_time, root_translation=root_translation, rotations=rotations)
 
 
