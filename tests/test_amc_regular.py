@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 from conftest import shared_path
 
@@ -52,3 +53,16 @@ def test_regular_amc_same_as_line_by_line(monkeypatch):
         expected = {n: len(b.dof) for n, b in asf.bones.items()} | {"root": len(asf.root_order)}
         taken += amc._regular_amc(text.splitlines(), expected, asf.angle_in_degrees, "x.amc") is not None
     assert taken >= 5  # the fast path is taken on the regular variants, not only refused
+
+
+@pytest.mark.parametrize("axes", [["X"], ["Z", "X"], ["Y", "Z"], ["X", "Y", "Z"], ["Z", "Y", "X"], ["X", "X"]])
+def test_dof_matrix_is_the_turns_applied_in_order(axes):
+    """Entry by entry (the missing axes at angle 0) within rounding of one product per turn."""
+    from lazyrig.formats.amc import _dof_matrix
+    from lazyrig.rotations import elementary_matrix
+
+    values = np.random.default_rng(3).uniform(-200, 200, size=(40, len(axes)))
+    want = np.broadcast_to(np.eye(3), (40, 3, 3)).copy()
+    for k, axis in enumerate(axes):
+        want = elementary_matrix(axis, values[:, k]) @ want
+    np.testing.assert_allclose(_dof_matrix(values, axes), want, rtol=0, atol=1e-15)

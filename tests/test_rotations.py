@@ -148,3 +148,12 @@ def test_rows_times_has_one_products_bits():
         x = rng.normal(size=shape) * 10
         got = rows_times(x, m)
         assert got.shape == (x @ m).shape and got.tobytes() == (x @ m).tobytes()
+
+
+def test_conjugated_is_c_m_c_transposed():
+    from lazyrig.rotations import conjugated
+
+    rng = np.random.default_rng(8)
+    c, m = rng.normal(size=(3, 3)), rng.normal(size=(50, 7, 3, 3))
+    np.testing.assert_allclose(conjugated(c, m), c @ m @ c.T, rtol=0, atol=1e-13)
+    assert conjugated(c, m).shape == m.shape
