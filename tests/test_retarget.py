@@ -201,17 +201,6 @@ def test_quaternions_numpy_same_bits_as_scipy():
     assert np.array_equal(got[:, 0].view(np.uint64), expected.view(np.uint64))
 
 
-def test_local_rotations_same_bits_as_one_product_per_frame():
-    """The joints' matrices of all frames multiplied side by side give each frame's small products' bits."""
-    from lazyrig.animate.retarget import local_rotations
-
-    rng = np.random.default_rng(11)
-    rot, left, right = rng.normal(size=(300, 7, 3, 3)), rng.normal(size=(7, 3, 3)), rng.normal(size=(7, 3, 3))
-    expected = left[None] @ rot @ right[None]
-    got = local_rotations(left, rot, right, range(2, 6))
-    assert np.array_equal(got.view(np.uint64), expected[:, 2:6].view(np.uint64))
-
-
 def test_quaternions_same_bits_with_or_without_scipy_loaded(monkeypatch):
     """A process that has scipy.spatial uses its C conversion, one that has not numpy's: the same bits."""
     import sys

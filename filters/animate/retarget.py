@@ -23,12 +23,10 @@ parent's alignment.
 """
 from __future__ import annotations
 
-
 import numpy as np
 
-from lazyrig.animate import kinematics
 from lazyrig.animate.floor import floor_gap
-from lazyrig.animate.kinematics import ENTRIES, local_entries
+from lazyrig.animate.kinematics import ENTRIES, local_entries, world_positions
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
 from lazyrig.mesh.vec import percentile
@@ -36,8 +34,6 @@ from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
 FRAME_CHUNK = 1024  # frames of every joint turned into quaternions at a time: no (F, J, 3, 3) temporaries
-_ROW = np.dtype((np.void, 3 * np.dtype(np.float64).itemsize))  # one row of a float64 3 x 3 matrix, copied as a unit
-_ROW_STRIDES = (_ROW.itemsize, np.dtype(np.float64).itemsize)  # a matrix whose rows are such units (C order)
 FK_CHUNK = 1024  # frames of world positions whose lowest point along up is taken at a time
 
 
@@ -122,29 +118,6 @@ def _bone_pairs(children: list, motion_len: np.ndarray, src_unit: np.ndarray) ->
                                            tol=ANIMATE_THRESHOLDS.spread_rank_tol) > 0
             out[j] = -1 if spread else kids[int(np.argmax(motion_len[kids]))]
     return out
-
-
-def entry_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints: range) -> np.ndarray:
-    """(left_J @ R_J(f)) @ right_J for every frame f, as entries (9, len(joints), F): row 3 i + j
-    holds entry (i, j) of every joint's matrices frame after frame, the layout the quaternion
-    conversion reads. Per joint one matrix product per side over all frames (the frames'
-    matrices side by side), each 3 x 3 entry the same sum of products, in the same order, as one
-    small product per frame (test_retarget checks the bits), in a third of the time."""
-    f, sel = len(rot), slice(joints.start, joints.stop)
-    part = rot[:, sel]
-    if part.dtype == np.float64 and part.strides[-2:] == _ROW_STRIDES:  # each matrix row copied as one 24-byte item
-        part = part.view(_ROW)
-    side_by_side = np.ascontiguousarray(part.transpose(1, 2, 0, 3)).view(np.float64).reshape(len(joints), 3, -1)  # row i, column (f, c)
-    turned = (left[sel] @ side_by_side).reshape(len(joints), -1, 3)  # rows (i, f), columns c: each row a small product's
-    out = np.empty((3, 3, len(joints), f))
-    out[:] = (turned @ right[sel]).reshape(len(joints), 3, f, 3).transpose(1, 3, 0, 2)
-    return out.reshape(ENTRIES, len(joints), f)
-
-
-def local_rotations(left: np.ndarray, rot: np.ndarray, right: np.ndarray, joints: range) -> np.ndarray:
-    """(left_J @ R_J(f)) @ right_J (F, len(joints), 3, 3): `entry_rotations` seen as matrices."""
-    e = entry_rotations(left, rot, right, joints)
-    return e.reshape(3, 3, *e.shape[1:]).transpose(3, 2, 0, 1)
 
 
 def _entries(mats: np.ndarray) -> np.ndarray:
@@ -255,7 +228,7 @@ def motion_world_positions(motion: Motion) -> np.ndarray:
     """World positions (F, J, 3) of every joint at every frame, forward kinematics a tree level
     at a time (`kinematics.world_positions`); made once per motion (it depends on the motion
     alone: the motion cache stores it with the reading)."""
-    return remembered(motion, "world_positions", lambda: kinematics.world_positions(motion))
+    return remembered(motion, "world_positions", lambda: world_positions(motion))
 
 
 def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -> tuple[np.ndarray, np.ndarray]:
