@@ -11,10 +11,10 @@ from scipy.spatial import cKDTree
 from lazyrig.mesh.vec import norm_rows
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.gaussian import BoneSet, body_bones, nearest_working, segment_distance, skin_vertices
-from lazyrig.skin.smoothing import _with_own_share, smooth_weights, smoothing_step
+from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import (MAX_INFLUENCES, as_sparse, final_weights, top_columns,
-                                  top_of_csr, top_of_exponents, top_of_rows)
+                                  top_of_entries, top_of_exponents, top_of_rows)
 
 OTHER = CHAIN_ROLES.index("other")
 
@@ -177,25 +177,27 @@ def test_nearest_of_owner_is_reduceat():
     np.testing.assert_array_equal(bones.nearest_of_owner(d), np.minimum.reduceat(d, bones.starts, axis=0))
 
 
-def test_top_of_csr_is_top_of_rows():
+def test_top_of_entries_is_top_of_rows():
     rng = np.random.default_rng(4)
     n, j = 3000, 20
     m = sparse.random(n, j, density=0.25, random_state=5, format="csr")
     m.data = np.round(m.data * 8) / 8 + 0.125  # many ties, all positive
     m = (m + sparse.csr_matrix((np.full(n, 0.25), (np.arange(n), np.zeros(n, dtype=np.int64))), shape=(n, j))).tocsr()
+    m.sort_indices()
     keep = rng.random((n, j)) < 0.8
     keep[:, 0] = True  # every row keeps something (as a vertex keeps its own joints)
     c = m.tocoo()
     ok = keep[c.row, c.col]
     want = top_of_rows(c.row[ok], c.col[ok], c.data[ok], n)
     row = np.repeat(np.arange(n), np.diff(m.indptr))
-    rev = m.indptr[row] + m.indptr[row + 1] - 1 - np.arange(m.nnz)  # each row's entries in reverse order
-    unsorted = sparse.csr_matrix((m.data[rev], m.indices[rev], m.indptr), shape=m.shape)
-    assert not unsorted.has_sorted_indices
-    for form in (m, unsorted):
-        got = top_of_csr(form, keep)
-        np.testing.assert_array_equal(got[0], want[0])
-        np.testing.assert_array_equal(got[1], want[1])
+    got = top_of_entries(row, m.indices.astype(np.int64), np.where(keep[row, m.indices], m.data, -np.inf), n)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+
+
+def _csr(step):
+    """The operator as a scipy csr matrix (its arrays as they are)."""
+    return sparse.csr_matrix((step.data, step.indices, step.indptr), shape=step.shape)
 
 
 def _plain_smooth(joints, weights, step, n_joints, allowed):
@@ -204,7 +206,7 @@ def _plain_smooth(joints, weights, step, n_joints, allowed):
     w.eliminate_zeros()
     own_keys = np.sort(w.tocoo().row.astype(np.int64) * n_joints + w.tocoo().col)
     for _ in range(SKIN_THRESHOLDS.smoothing_iterations):
-        w = (step @ w).tocsr()
+        w = (_csr(step) @ w).tocsr()
     w = w.tocoo()
     keys = w.row.astype(np.int64) * n_joints + w.col
     pos = np.minimum(np.searchsorted(own_keys, keys), len(own_keys) - 1)
@@ -250,7 +252,7 @@ def test_smoothing_operator_is_the_two_products(loop):
     faces, _ = _grid(12)
     n = 12 * 12 + 3  # three lonely vertices
     if loop:
-        faces = np.concatenate([faces, [[5, 5, 6]]])  # a face naming a vertex twice: a self-loop
+        faces = np.concatenate([faces, [[5, 5, 6]], [[140, 140, 140]]])  # faces naming a vertex twice: self-loops
     f = faces.astype(np.int64)
     rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
@@ -259,9 +261,11 @@ def test_smoothing_operator_is_the_two_products(loop):
     degree = np.asarray(adj.sum(axis=1)).ravel()
     lonely = degree == 0
     want = sparse.diags(np.where(lonely, 0.0, 0.5 / np.maximum(degree, 1))) @ adj + sparse.diags(np.where(lonely, 1.0, 0.5))
-    got = _with_own_share(adj, 0.5)
+    got = smoothing_step(faces, n, 0.5)
+    assert got.own_first is not loop
     for k in ("indptr", "indices", "data"):
         np.testing.assert_array_equal(getattr(got, k), getattr(want, k))
+    np.testing.assert_array_equal(got.rows, np.repeat(np.arange(n), np.diff(want.indptr)))
 
 
 def test_nearest_working_is_the_tree_query():

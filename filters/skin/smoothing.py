@@ -1,23 +1,50 @@
 """Weights averaged over the surface: neighbouring vertices that picked different bones (a
-contour boundary, a Gaussian tie) would otherwise fold the surface into creases when posed."""
+contour boundary, a Gaussian tie) would otherwise fold the surface into creases when posed.
+
+Plain numpy (no scipy.sparse: its import was the largest piece of a new motion on a cached
+mesh). The operator is laid out as scipy's `diags(share) @ adj + diags(keep)` lays it, and each
+iteration adds a vertex's terms in that order, as scipy's csr product adds them: the same bits.
+"""
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
-from lazyrig.mesh.vec import edge_squares
+from lazyrig.mesh.vec import edge_squares, unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import as_sparse, top_of_csr
+from lazyrig.skin.weights import top_of_entries
+
+READ_INDEX = np.int64  # not tuning: the reads' index type
+WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
 
 
-def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None):
-    """(V, V) csr averaging operator: `keep` of a vertex's own value plus the rest shared
-    equally among its edge neighbours (a vertex in no face keeps all of its own). Given the
-    points (body heights), an edge longer than smoothing_reach joins nothing: a coarse mesh's
-    long edge (a box figure's shin, knee to ankle in one edge) is not a neighbourhood to average
-    over, and a vertex with no shorter edge keeps its own weights."""
-    from scipy import sparse
+@dataclass(frozen=True, eq=False)
+class SmoothingStep:
+    """(V, V) averaging operator as csr arrays: each row's own entry first (in column order
+    where a face names the vertex twice), then its neighbours in column order; `rows` is each
+    entry's row. Skeleton-free: made once per mesh."""
 
-    f = np.asarray(faces, dtype=np.int64)
+    indptr: np.ndarray  # (V + 1,) int64
+    indices: np.ndarray  # (nnz,) int64
+    data: np.ndarray  # (nnz,) float64
+    rows: np.ndarray  # (nnz,) int64
+    by_size: np.ndarray  # (V,) the rows by entries, most first (stable): a layout's slot t is a prefix
+    own_first: bool  # every row's own entry first (no self-loop): slot 0 is the vertex itself
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        n = len(self.indptr) - 1
+        return n, n
+
+
+def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None) -> SmoothingStep:
+    """`keep` of a vertex's own value plus the rest shared equally among its edge neighbours (a
+    vertex in no face keeps all of its own). Given the points (body heights), an edge longer
+    than smoothing_reach joins nothing: a coarse mesh's long edge (a box figure's shin, knee to
+    ankle in one edge) is not a neighbourhood to average over, and a vertex with no shorter edge
+    keeps its own weights."""
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
     if points is not None and len(f):
@@ -25,38 +52,37 @@ def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | 
         if not short.all():
             short = np.tile(short.T.ravel(), 2)
             rows, cols = rows[short], cols[short]
-    adj = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    adj.data[:] = 1.0
-    return _with_own_share(adj, keep)
+    key = unique(rows * n + cols)  # the adjacency's entries once each, by row then column
+    return _with_own_share(key // n, key % n, n, keep)
 
 
-def _with_own_share(adj, keep: float):
-    """diags(share) @ adj + diags(keep) for a 0/1 adjacency, laid out as those two scipy products
-    lay it (each row's own entry first, then its neighbours in column order, the same values),
-    written directly; a self-loop (a face naming a vertex twice) or an unsorted adjacency goes
-    through the products."""
-    from scipy import sparse
-
-    n = adj.shape[0]
-    counts = np.diff(adj.indptr)
-    row = np.repeat(np.arange(n), counts)
-    degree = counts.astype(np.float64)
-    lonely = degree == 0
-    share = np.where(lonely, 0.0, (1.0 - keep) / np.maximum(degree, 1))
-    if not adj.has_canonical_format or np.any(adj.indices == row):
-        return sparse.diags(share) @ adj + sparse.diags(np.where(lonely, 1.0, keep))
-    indptr = adj.indptr + np.arange(n + 1)
-    indices = np.empty(indptr[-1], dtype=adj.indices.dtype)
+def _with_own_share(r: np.ndarray, c: np.ndarray, n: int, keep: float) -> SmoothingStep:
+    """diags(share) @ adj + diags(keep) of the 0/1 adjacency entries (r, c) (by row, then
+    column), as scipy lays it: a row's own entry first, keep (1 for a lonely vertex), then its
+    neighbours' share; a row with a self-loop (a face naming a vertex twice) keeps its column
+    order, its own entry share + keep."""
+    counts = np.bincount(r, minlength=n)
+    loop = r == c
+    own_first = np.ones(n, dtype=np.int64)
+    own_first[r[loop]] = 0
+    lonely = counts == 0
+    share = np.where(lonely, 0.0, (1.0 - keep) / np.maximum(counts, 1).astype(np.float64))
+    indptr = np.concatenate([[0], np.cumsum(counts + own_first)])
+    indices = np.empty(indptr[-1], dtype=np.int64)
     data = np.empty(indptr[-1])
-    indices[indptr[:-1]], data[indptr[:-1]] = np.arange(n), np.where(lonely, 1.0, keep)
-    rest = np.arange(len(row)) + row + 1  # entry e of row r moves past the r + 1 own entries before it
-    indices[rest], data[rest] = adj.indices, share[row]
-    return sparse.csr_matrix((data, indices, indptr), shape=(n, n))
+    first = indptr[:-1][own_first == 1]
+    indices[first], data[first] = np.flatnonzero(own_first), np.where(lonely, 1.0, keep)[own_first == 1]
+    at = np.arange(len(r)) + np.cumsum(own_first)[r]  # entry e of row r moves past the own entries up to r's
+    indices[at], data[at] = c, share[r]
+    data[at[loop]] += keep
+    size = counts + own_first
+    return SmoothingStep(indptr, indices, data, np.repeat(np.arange(n), size), np.argsort(-size, kind="stable"),
+                         bool(own_first.all()))
 
 
 def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n_joints: int,
                    allowed: np.ndarray | None = None, iterations: int = SKIN_THRESHOLDS.smoothing_iterations,
-                   keep: float = SKIN_THRESHOLDS.smoothing_keep, step=None,
+                   keep: float = SKIN_THRESHOLDS.smoothing_keep, step: SmoothingStep | None = None,
                    allowed_by: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Average each vertex's weights with its surface neighbours' a few times, then keep the 4
     largest again: neighbouring vertices that picked different bones (a contour boundary, a
@@ -70,50 +96,110 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
         return joints, weights
     if step is None:
         step = smoothing_step(faces, n, keep)
-    w = _sparse_positive(joints, weights, n_joints)
+    own = weights > 0
+    own_keys = (np.arange(n)[:, None] * n_joints + joints.astype(np.int64))[own]  # row-major: by row, then slot
+    keys, flags = _reach(joints, own, own_keys, n_joints, step, iterations)  # every entry the iterations can give
+    slots = _Slots.of(step, keys, flags)
+    w = np.zeros(len(keys) + 1)  # the last: the zero an absent neighbour entry reads
+    w[:-1] = np.bincount(slots.position(own_keys), weights[own].astype(np.float64), minlength=len(keys))
+    spare = np.zeros_like(w)
     for _ in range(iterations):
-        w = (step @ w).tocsr()
+        w, spare = slots.apply(w, spare), w
+    rows, cols = np.divmod(keys, n_joints)
     if allowed_by is None and allowed is not None:  # every vertex its own row of the table
         allowed_by = (allowed, np.arange(n))
-    may = None if allowed_by is None else _may(allowed_by[0], allowed_by[1], joints, weights)
-    return top_of_csr(w, may)
+    w = w[slots.of_key]  # back to key order: by row, then joint
+    ok = w > 0
+    if allowed_by is not None:
+        own_entry = np.zeros(len(keys) + 1, dtype=bool)
+        own_entry[slots.position(own_keys)] = True  # a vertex's own joints stay allowed
+        table, labels = allowed_by
+        ok &= own_entry[slots.of_key] | np.take(np.ascontiguousarray(table, dtype=bool).reshape(-1),
+                                  np.take(np.asarray(labels, dtype=np.int64), rows) * table.shape[1] + cols)
+    return top_of_entries(rows, cols, np.where(ok, w, -np.inf), n)
 
 
-def _may(table: np.ndarray, labels: np.ndarray, joints: np.ndarray, weights: np.ndarray):
-    """(rows, cols) -> whether each entry's row may keep its joint: its label's `table` row
-    allows it, or it is one of the row's own joints (a positive weight); per entry, without
-    the (V, J) table of every row."""
-    flat = np.ascontiguousarray(table, dtype=bool).reshape(-1)
-    labels = np.asarray(labels, dtype=np.int64)
-
-    def may(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        ok = np.take(flat, np.take(labels, rows) * table.shape[1] + cols)
+def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: int, step: SmoothingStep,
+           iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """(keys, flags): row * n_joints + joint of every entry the iterations can make positive
+    (by row, then joint) and the (V, J) table of them: a vertex's joints and its neighbours',
+    `iterations` times, as (V, words) uint64 bits (a joint once positive stays positive: every
+    term is >= 0). `own` (V, 4): the positive weights; `own_keys` their keys."""
+    n = len(joints)
+    if n_joints <= WORD_BITS:  # one word a vertex, a table column at a time (rows once each in a column)
+        reach = np.zeros((n, 1), dtype=np.uint64)
+        bit = np.left_shift(np.uint64(1), joints.astype(np.uint64))
         for k in range(joints.shape[1]):
-            ok |= (np.take(joints[:, k], rows) == cols) & np.take(weights[:, k] > 0, rows)
-        return ok
+            reach[:, 0] |= np.where(own[:, k], bit[:, k], np.uint64(0))
+    else:
+        words = -(-n_joints // WORD_BITS)
+        bits = np.zeros((n, words * WORD_BITS), dtype=bool)
+        bits[np.divmod(own_keys, n_joints)] = True
+        reach = np.packbits(bits, axis=1, bitorder="little").view(np.uint64)
+    for _ in range(iterations):  # every row has its own entry: no empty segment
+        reach = np.bitwise_or.reduceat(reach[step.indices], step.indptr[:-1], axis=0)
+    flags = np.unpackbits(reach.view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
+    return np.flatnonzero(flags), flags
 
-    return may
 
+@dataclass(frozen=True, eq=False)
+class _Slots:
+    """The entries (row i, joint k) laid out by rows with the most operator entries first, and
+    for each slot t of an operator row, where each entry reads its t-th neighbour's (j, k)
+    (`size`: an absent one reads the zero past the end): an iteration adds slot after slot, the
+    order scipy's csr product adds a row's terms in, each entry a plain array operation."""
 
-def _sparse_positive(joints: np.ndarray, weights: np.ndarray, n_joints: int):
-    """The positive entries of the (V, 4) table as a (V, J) csr matrix (float64), written
-    directly when no row names a joint twice (as `as_sparse` then `eliminate_zeros` give it,
-    but for the order within rows, which a product's sums do not depend on)."""
-    from scipy import sparse
+    lookup: np.ndarray  # (V * J,) int32 an entry's position from row * J + joint (E where absent)
+    of_key: np.ndarray  # (E,) each key's position
+    first: np.ndarray  # (E,) slot 0's factor (own_first: the vertex's own share)
+    rest: np.ndarray  # (E,) the factor of slots 1..: each row's neighbour share (own_first)
+    reads: list  # per slot t: (E_t,) int32 positions read by the first E_t entries (own_first: from slot 1)
+    factors: list  # per slot: None (own_first: `rest`) or (E_t,) factors
+    own_first: bool
 
-    pos = weights > 0
-    j = joints.astype(np.int64)
-    k = j.shape[1]
-    twice = np.zeros(len(j), dtype=bool)
-    for a in range(k):
-        for b in range(a + 1, k):
-            twice |= (j[:, a] == j[:, b]) & pos[:, a] & pos[:, b]
-    if twice.any():
-        w = as_sparse(joints, weights, n_joints)
-        w.eliminate_zeros()
-        return w
-    counts = pos[:, 0].astype(np.int64)
-    for a in range(1, k):  # a column at a time: no per-row reduction
-        counts += pos[:, a]
-    indptr = np.concatenate([[0], np.cumsum(counts)])
-    return sparse.csr_matrix((weights[pos].astype(np.float64), j[pos], indptr), shape=(len(j), n_joints))
+    @staticmethod
+    def of(step: SmoothingStep, keys: np.ndarray, flags: np.ndarray) -> "_Slots":
+        """The layout of the entries `keys` (by row, then joint; `flags` (V, J) of them) for
+        the operator `step`."""
+        (n, n_joints), size = flags.shape, np.diff(step.indptr)
+        rows = keys // n_joints
+        count = np.bincount(rows, minlength=n)
+        start = np.zeros(n, dtype=np.int64)
+        by_size = step.by_size
+        start[by_size] = np.cumsum(count[by_size]) - count[by_size]
+        lookup = np.full(n * n_joints, len(keys), dtype=np.int32)  # (V * J,): an entry's position, len(keys) where absent
+        lookup[keys] = start[rows] + np.arange(len(keys)) - (np.cumsum(count) - count)[rows]
+        of_key = lookup[keys].astype(np.int64)
+        row, col = np.empty_like(of_key), np.empty_like(of_key)
+        row[of_key], col[of_key] = rows, keys - rows * n_joints
+        ptr = step.indptr[row]
+        ends = np.append(np.cumsum(count[by_size]), 0)  # entries of the rows with more than t operator entries
+        over = np.searchsorted(-size[by_size], -np.arange(int(size.max(initial=0))), side="left")
+        reads, factors = [], []
+        for t in range(0 if not step.own_first else 1, len(over)):
+            m = int(ends[over[t] - 1]) if over[t] else 0
+            reads.append(lookup[step.indices[ptr[:m] + t] * n_joints + col[:m]].astype(READ_INDEX))
+            factors.append(None if step.own_first else step.data[ptr[:m] + t])
+        return _Slots(lookup, of_key, step.data[ptr], np.take(step.data, ptr + 1, mode="clip"), reads,
+                      factors, step.own_first)
+
+    def position(self, keys: np.ndarray) -> np.ndarray:
+        """Each key's position (every key one of the layout's)."""
+        return self.lookup[keys]
+
+    def apply(self, w: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """One iteration from w (E + 1,) into out: slot 0, then each slot's terms added in turn."""
+        body = out[:-1]
+        if self.own_first:
+            np.multiply(self.first, w[:-1], out=body)
+        else:
+            body[:] = 0.0
+        term = np.empty(len(self.reads[0]) if self.reads else 0)
+        for reads, factor in zip(self.reads, self.factors):
+            m = len(reads)
+            t = term[:m]
+            np.take(w, reads, out=t)
+            np.multiply(t, self.rest[:m] if factor is None else factor, out=t)
+            np.add(body[:m], t, out=body[:m])
+        out[-1] = 0.0
+        return out

@@ -134,24 +134,14 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np
     return top, tw
 
 
-def top_of_csr(w, keep) -> tuple[np.ndarray, np.ndarray]:
-    """`top_of_rows` of a csr matrix's entries (no duplicates, all positive) where `keep`
-    (V, J) bool allows them (all when None; or keep(rows, cols) -> bool per entry): its columns sorted within rows, each row's 4
-    largest are taken by argmax passes (the first, so the lowest joint, on a tie): the
-    order top_of_rows' sort gives, without sorting every entry by three keys."""
-    n = w.shape[0]
-    w = w.tocsr()
-    if not w.has_sorted_indices:
-        w = w.sorted_indices()
-    counts = np.diff(w.indptr)
-    rows = np.repeat(np.arange(n), counts)
-    cols, vals = w.indices.astype(np.int64), w.data
-    if callable(keep):  # (rows, cols) -> bool per entry
-        vals = np.where(keep(rows, cols), vals, -np.inf)
-    elif keep is not None:  # flat indices: a 1-d gather, far faster than keep[rows, cols]
-        vals = np.where(np.take(keep.reshape(-1), rows * keep.shape[1] + cols), vals, -np.inf)
+def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """`top_of_rows` of entries by row, then column (no duplicates; -inf: not allowed): each
+    row's 4 largest by argmax passes over a padded (n, most entries of a row) table (the first,
+    so the lowest joint, on a tie): the order top_of_rows' sort gives, without sorting every
+    entry by three keys."""
+    counts = np.bincount(rows, minlength=n)
     width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
-    at = np.arange(len(rows)) + np.repeat(np.arange(n) * width - w.indptr[:-1], counts)  # row * width + slot
+    at = np.arange(len(rows)) + (rows * width - (np.cumsum(counts) - counts)[rows])  # row * width + slot
     flat = np.full(n * width, -np.inf)
     flat_joint = np.zeros(n * width, dtype=np.int64)
     flat[at], flat_joint[at] = vals, cols
