@@ -265,7 +265,6 @@ def test_smoothing_operator_is_the_two_products(loop):
     assert got.own_first is not loop
     for k in ("indptr", "indices", "data"):
         np.testing.assert_array_equal(getattr(got, k), getattr(want, k))
-    np.testing.assert_array_equal(got.rows, np.repeat(np.arange(n), np.diff(want.indptr)))
 
 
 def test_nearest_working_is_the_tree_query():

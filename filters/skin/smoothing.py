@@ -15,20 +15,19 @@ from lazyrig.mesh.vec import edge_squares, unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import top_of_entries
 
-READ_INDEX = np.int64  # not tuning: the reads' index type
+TAIL_ENTRIES = 4096  # not tuning: slots with fewer entries than this are added by one np.add.at (per-slot call overhead)
 WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
 
 
 @dataclass(frozen=True, eq=False)
 class SmoothingStep:
     """(V, V) averaging operator as csr arrays: each row's own entry first (in column order
-    where a face names the vertex twice), then its neighbours in column order; `rows` is each
-    entry's row. Skeleton-free: made once per mesh."""
+    where a face names the vertex twice), then its neighbours in column order. Skeleton-free:
+    made once per mesh."""
 
     indptr: np.ndarray  # (V + 1,) int64
     indices: np.ndarray  # (nnz,) int64
     data: np.ndarray  # (nnz,) float64
-    rows: np.ndarray  # (nnz,) int64
     by_size: np.ndarray  # (V,) the rows by entries, most first (stable): a layout's slot t is a prefix
     own_first: bool  # every row's own entry first (no self-loop): slot 0 is the vertex itself
 
@@ -76,8 +75,7 @@ def _with_own_share(r: np.ndarray, c: np.ndarray, n: int, keep: float) -> Smooth
     indices[at], data[at] = c, share[r]
     data[at[loop]] += keep
     size = counts + own_first
-    return SmoothingStep(indptr, indices, data, np.repeat(np.arange(n), size), np.argsort(-size, kind="stable"),
-                         bool(own_first.all()))
+    return SmoothingStep(indptr, indices, data, np.argsort(-size, kind="stable"), bool(own_first.all()))
 
 
 def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n_joints: int,
@@ -98,39 +96,38 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
         step = smoothing_step(faces, n, keep)
     own = weights > 0
     own_keys = (np.arange(n)[:, None] * n_joints + joints.astype(np.int64))[own]  # row-major: by row, then slot
-    keys, flags = _reach(joints, own, own_keys, n_joints, step, iterations)  # every entry the iterations can give
-    slots = _Slots.of(step, keys, flags)
-    w = np.zeros(len(keys) + 1)  # the last: the zero an absent neighbour entry reads
-    w[:-1] = np.bincount(slots.position(own_keys), weights[own].astype(np.float64), minlength=len(keys))
+    slots = _Slots.of(step, _reach(joints, own, own_keys, n_joints, step, iterations))
+    size = len(slots.row)
+    w = np.zeros(size + 1)  # the last: the zero an absent neighbour entry reads
+    own_at = slots.position(own_keys)
+    w[:-1] = np.bincount(own_at, weights[own].astype(np.float64), minlength=size)
     spare = np.zeros_like(w)
     for _ in range(iterations):
         w, spare = slots.apply(w, spare), w
-    rows, cols = np.divmod(keys, n_joints)
+    w = w[:-1]
     if allowed_by is None and allowed is not None:  # every vertex its own row of the table
         allowed_by = (allowed, np.arange(n))
-    w = w[slots.of_key]  # back to key order: by row, then joint
     ok = w > 0
     if allowed_by is not None:
-        own_entry = np.zeros(len(keys) + 1, dtype=bool)
-        own_entry[slots.position(own_keys)] = True  # a vertex's own joints stay allowed
+        own_entry = np.zeros(size + 1, dtype=bool)
+        own_entry[own_at] = True  # a vertex's own joints stay allowed
         table, labels = allowed_by
-        ok &= own_entry[slots.of_key] | np.take(np.ascontiguousarray(table, dtype=bool).reshape(-1),
-                                  np.take(np.asarray(labels, dtype=np.int64), rows) * table.shape[1] + cols)
-    return top_of_entries(rows, cols, np.where(ok, w, -np.inf), n)
+        ok &= own_entry[:-1] | np.take(np.ascontiguousarray(table, dtype=bool).reshape(-1),
+                                       np.take(np.asarray(labels, dtype=np.int64), slots.row) * table.shape[1] + slots.col)
+    return top_of_entries(slots.row, slots.col, np.where(ok, w, -np.inf), n, slots.start)
 
 
 def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: int, step: SmoothingStep,
-           iterations: int) -> tuple[np.ndarray, np.ndarray]:
-    """(keys, flags): row * n_joints + joint of every entry the iterations can make positive
-    (by row, then joint) and the (V, J) table of them: a vertex's joints and its neighbours',
-    `iterations` times, as (V, words) uint64 bits (a joint once positive stays positive: every
-    term is >= 0). `own` (V, 4): the positive weights; `own_keys` their keys."""
+           iterations: int) -> np.ndarray:
+    """(V, J) bool: every entry the iterations can make positive: a vertex's joints and its
+    neighbours', `iterations` times, as (V, words) uint64 bits (a joint once positive stays
+    positive: every term is >= 0). `own` (V, 4): the positive weights; `own_keys` their keys."""
     n = len(joints)
     if n_joints <= WORD_BITS:  # one word a vertex, a table column at a time (rows once each in a column)
-        reach = np.zeros((n, 1), dtype=np.uint64)
+        reach = np.zeros(n, dtype=np.uint64)
         bit = np.left_shift(np.uint64(1), joints.astype(np.uint64))
         for k in range(joints.shape[1]):
-            reach[:, 0] |= np.where(own[:, k], bit[:, k], np.uint64(0))
+            reach |= np.where(own[:, k], bit[:, k], np.uint64(0))
     else:
         words = -(-n_joints // WORD_BITS)
         bits = np.zeros((n, words * WORD_BITS), dtype=bool)
@@ -138,57 +135,70 @@ def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: 
         reach = np.packbits(bits, axis=1, bitorder="little").view(np.uint64)
     for _ in range(iterations):  # every row has its own entry: no empty segment
         reach = np.bitwise_or.reduceat(reach[step.indices], step.indptr[:-1], axis=0)
-    flags = np.unpackbits(reach.view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
-    return np.flatnonzero(flags), flags
+    return np.unpackbits(reach.reshape(n, -1).view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
 
 
 @dataclass(frozen=True, eq=False)
 class _Slots:
     """The entries (row i, joint k) laid out by rows with the most operator entries first, and
     for each slot t of an operator row, where each entry reads its t-th neighbour's (j, k)
-    (`size`: an absent one reads the zero past the end): an iteration adds slot after slot, the
+    (an absent one reads the zero past the end): an iteration adds slot after slot, the
     order scipy's csr product adds a row's terms in, each entry a plain array operation."""
 
     lookup: np.ndarray  # (V * J,) int32 an entry's position from row * J + joint (E where absent)
-    of_key: np.ndarray  # (E,) each key's position
+    row: np.ndarray  # (E,) each entry's row (vertex)
+    col: np.ndarray  # (E,) each entry's joint
+    start: np.ndarray  # (V,) each row's first entry
     first: np.ndarray  # (E,) slot 0's factor (own_first: the vertex's own share)
     rest: np.ndarray  # (E,) the factor of slots 1..: each row's neighbour share (own_first)
-    reads: list  # per slot t: (E_t,) int32 positions read by the first E_t entries (own_first: from slot 1)
+    reads: list  # per slot t: (E_t,) positions read by the first E_t entries (own_first: from slot 1)
     factors: list  # per slot: None (own_first: `rest`) or (E_t,) factors
+    tail: tuple  # the slots of fewer than TAIL_ENTRIES entries as one list: (entries, reads, factors), slot by slot
     own_first: bool
 
     @staticmethod
-    def of(step: SmoothingStep, keys: np.ndarray, flags: np.ndarray) -> "_Slots":
-        """The layout of the entries `keys` (by row, then joint; `flags` (V, J) of them) for
-        the operator `step`."""
+    def of(step: SmoothingStep, flags: np.ndarray) -> "_Slots":
+        """The layout of the entries `flags` (V, J) for the operator `step`."""
         (n, n_joints), size = flags.shape, np.diff(step.indptr)
-        rows = keys // n_joints
-        count = np.bincount(rows, minlength=n)
-        start = np.zeros(n, dtype=np.int64)
         by_size = step.by_size
+        at = np.flatnonzero(flags[by_size])  # by rows in by_size order, then joint
+        row, col = np.divmod(at, n_joints)
+        row = by_size[row]
+        count = np.bincount(row, minlength=n)
+        start = np.zeros(n, dtype=np.int64)
         start[by_size] = np.cumsum(count[by_size]) - count[by_size]
-        lookup = np.full(n * n_joints, len(keys), dtype=np.int32)  # (V * J,): an entry's position, len(keys) where absent
-        lookup[keys] = start[rows] + np.arange(len(keys)) - (np.cumsum(count) - count)[rows]
-        of_key = lookup[keys].astype(np.int64)
-        row, col = np.empty_like(of_key), np.empty_like(of_key)
-        row[of_key], col[of_key] = rows, keys - rows * n_joints
+        lookup = np.full(n * n_joints, len(at), dtype=np.int32)
+        lookup[row * n_joints + col] = np.arange(len(at))
         ptr = step.indptr[row]
+        first, rest = step.data[ptr], np.take(step.data, ptr + 1, mode="clip")
         ends = np.append(np.cumsum(count[by_size]), 0)  # entries of the rows with more than t operator entries
         over = np.searchsorted(-size[by_size], -np.arange(int(size.max(initial=0))), side="left")
-        reads, factors = [], []
+        reads, factors, tail = [], [], ([], [], [])
+        key, base = np.empty_like(ptr), step.indices * n_joints  # each operator entry's row * J
         for t in range(0 if not step.own_first else 1, len(over)):
             m = int(ends[over[t] - 1]) if over[t] else 0
-            reads.append(lookup[step.indices[ptr[:m] + t] * n_joints + col[:m]].astype(READ_INDEX))
-            factors.append(None if step.own_first else step.data[ptr[:m] + t])
-        return _Slots(lookup, of_key, step.data[ptr], np.take(step.data, ptr + 1, mode="clip"), reads,
-                      factors, step.own_first)
+            k = key[:m]
+            np.add(ptr[:m], t, out=k)
+            np.take(base, k, out=k)
+            np.add(k, col[:m], out=k)
+            read = np.take(lookup, k).astype(np.int64)
+            factor = rest[:m] if step.own_first else step.data[ptr[:m] + t]
+            if m >= TAIL_ENTRIES:
+                reads.append(read)
+                factors.append(None if step.own_first else factor)
+            else:
+                for part, a in zip(tail, (np.arange(m), read, factor)):
+                    part.append(a)
+        tail = tuple(np.concatenate(part) if part else np.zeros(0, dtype=int) for part in tail)
+        return _Slots(lookup, row, col, start, first, rest, reads, factors, tail, step.own_first)
 
     def position(self, keys: np.ndarray) -> np.ndarray:
         """Each key's position (every key one of the layout's)."""
         return self.lookup[keys]
 
     def apply(self, w: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """One iteration from w (E + 1,) into out: slot 0, then each slot's terms added in turn."""
+        """One iteration from w (E + 1,) into out: slot 0, then each slot's terms added in turn
+        (the tail's by np.add.at, in its order)."""
         body = out[:-1]
         if self.own_first:
             np.multiply(self.first, w[:-1], out=body)
@@ -201,5 +211,8 @@ class _Slots:
             np.take(w, reads, out=t)
             np.multiply(t, self.rest[:m] if factor is None else factor, out=t)
             np.add(body[:m], t, out=body[:m])
+        entries, reads, factors = self.tail
+        if len(entries):
+            np.add.at(body, entries, w[reads] * factors)
         out[-1] = 0.0
         return out

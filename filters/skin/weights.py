@@ -134,14 +134,18 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np
     return top, tw
 
 
-def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """`top_of_rows` of entries by row, then column (no duplicates; -inf: not allowed): each
+def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
+                   starts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """`top_of_rows` of entries each row's together, by column within it (no duplicates; -inf:
+    not allowed; `starts` (n,): each row's first entry, when rows are not in order): each
     row's 4 largest by argmax passes over a padded (n, most entries of a row) table (the first,
     so the lowest joint, on a tie): the order top_of_rows' sort gives, without sorting every
     entry by three keys."""
     counts = np.bincount(rows, minlength=n)
     width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
-    at = np.arange(len(rows)) + (rows * width - (np.cumsum(counts) - counts)[rows])  # row * width + slot
+    if starts is None:
+        starts = np.cumsum(counts) - counts
+    at = np.arange(len(rows)) + (rows * width - starts[rows])  # row * width + slot
     flat = np.full(n * width, -np.inf)
     flat_joint = np.zeros(n * width, dtype=np.int64)
     flat[at], flat_joint[at] = vals, cols
