@@ -73,6 +73,35 @@ def pooled_shares(shares: np.ndarray, positions: np.ndarray, parents: np.ndarray
     return out
 
 
+def chain_ends(parents: np.ndarray) -> np.ndarray:
+    """(J,) joints with two children or more, each heading one unbranched chain: a hand over its
+    fingers, a head over its eyes and jaw (a limb's last branching: what moves with them is
+    theirs). A knee over an unbranched ankle and toe is not one (sintel's boot on the shin and
+    foot went wholly to the shin)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    has = parents >= 0
+    children = np.bincount(parents[has], minlength=len(parents))
+    branched = children > 1  # some joint from here down has two children or more
+    for c in reversed(topological_order(parents)):
+        if parents[c] >= 0:
+            branched[parents[c]] |= branched[c]
+    below = np.zeros(len(parents), dtype=bool)  # some child's chain branches
+    below[parents[has]] |= branched[has]
+    return (children > 1) & ~below
+
+
+def extremity_shares(shares: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(S, J) shell shares with each chain end's (`chain_ends`) chains added to it: a palm piece
+    blended over the hand and its finger bases lies on the hand (mannequiny's: the hand 0.61,
+    its fingers 0.2, so short of rigid_share though nothing beyond the hand carries it)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    total = shares.copy()
+    for c in reversed(topological_order(parents)):
+        if parents[c] >= 0:
+            total[:, parents[c]] += total[:, c]
+    return np.where(chain_ends(parents)[None, :], total, shares)
+
+
 def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """(J,) joints that pivot with the trunk: spine joints, and a limb joint that sits (within
     long_bone) on its spine parent, its bone running inside the pelvis or chest to the limb (a
@@ -113,7 +142,8 @@ def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
                  joint_positions=None, parents=None, pairs=None, joint_roles=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
-    its weight moves with that joint alone, unless (given the points, in the skeleton's frame)
+    its weight (a chain end with its chains: a hand with its fingers, `extremity_shares`) moves
+    with that joint alone, unless (given the points, in the skeleton's frame)
     it spans a joint (`spanning_shells`: sharp blends put 0.65 of an elbow piece on one side of
     a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged.
     Given the touching `pairs` (`touching_pairs`) and the roles, on a body of separate pieces
@@ -129,7 +159,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     if points is not None:
         shares = pooled_shares(shares, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
     main = shares.argmax(axis=1)
-    rigid = shares[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
+    carried = extremity_shares(shares, parents) if points is not None else shares  # a hand's fingers are its own
+    rigid = carried[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
     if points is not None:
         spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
         rigid &= ~spans

@@ -1,0 +1,62 @@
+"""A palm piece lies on the hand with its fingers (`lazyrig.skin.rigid.extremity_shares`): the
+Gaussians spread a mannequin's palm over the hand, its finger bases and the forearm, so no one
+joint carried rigid_share, though nothing beyond the hand's own chains carries most of it."""
+import numpy as np
+
+from lazyrig.skin.loose import shells
+from lazyrig.skin.rigid import chain_ends, extremity_shares, rigid_shells
+from test_skin_rigid import box
+
+# an arm along x: shoulder, elbow, wrist (the hand), two fingers of two joints each
+POSITIONS = np.array([[0.0, 1.4, 0.0], [0.15, 1.4, 0.0], [0.3, 1.4, 0.0], [0.38, 1.4, 0.02], [0.42, 1.4, 0.02],
+                      [0.38, 1.4, -0.02], [0.42, 1.4, -0.02]])
+PARENTS = np.array([-1, 0, 1, 2, 3, 2, 5])
+
+
+def test_chain_ends_are_the_last_branching_of_a_limb():
+    """The hand (two finger chains below it) is a chain end; the elbow above it (its chain
+    branches at the hand) and a finger (one child) are not; a knee over an unbranched ankle and
+    toe is not either (a boot over the ankle is the shin's and the foot's, not the shin's)."""
+    assert chain_ends(PARENTS).tolist() == [False, False, True, False, False, False, False]
+    assert not chain_ends(np.array([-1, 0, 1, 2])).any()
+
+
+def test_extremity_shares_add_the_fingers_to_the_hand_only():
+    shares = np.array([[0.1, 0.15, 0.5, 0.1, 0.05, 0.1, 0.0]])
+    out = extremity_shares(shares, PARENTS)
+    assert np.isclose(out[0, 2], 0.75) and np.array_equal(np.delete(out, 2, axis=1), np.delete(shares, 2, axis=1))
+
+
+def _arm_pieces():
+    """A forearm piece (x 0.16-0.29) and a palm piece (x 0.3-0.37), apart."""
+    fore, f1 = box(np.array([0.16, 1.37, -0.03]), np.array([0.29, 1.43, 0.03]))
+    palm, f2 = box(np.array([0.3, 1.37, -0.03]), np.array([0.37, 1.43, 0.03]))
+    verts = np.concatenate([fore, palm])
+    faces = np.concatenate([f1, f2 + len(fore)])
+    return verts, faces, shells(verts, faces)
+
+
+def test_a_palm_spread_over_the_hand_and_its_fingers_follows_the_hand():
+    """Hand 0.6, finger bases 0.25, forearm 0.15 (mannequiny's palm: 0.61, 0.2, 0.15): short of
+    rigid_share on the hand alone, 0.85 with its fingers: the palm follows the hand alone."""
+    verts, faces, shell = _arm_pieces()
+    palm = verts[:, 0] >= 0.3
+    joints = np.zeros((len(verts), 4), dtype=np.uint16)
+    weights = np.zeros((len(verts), 4), dtype=np.float32)
+    joints[:, 0], weights[:, 0] = 1, 1.0
+    joints[palm], weights[palm] = [2, 3, 5, 1], [0.6, 0.125, 0.125, 0.15]
+    j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS)
+    assert np.all(j[palm, 0] == 2) and np.all(w[palm, 0] == 1.0) and np.all(w[palm, 1:] == 0.0)
+
+
+def test_a_palm_mostly_on_the_forearm_keeps_its_blend():
+    """The same palm with the forearm carrying 0.45: the hand and its fingers hold 0.55, short
+    of rigid_share: its weights are unchanged."""
+    verts, faces, shell = _arm_pieces()
+    palm = verts[:, 0] >= 0.3
+    joints = np.zeros((len(verts), 4), dtype=np.uint16)
+    weights = np.zeros((len(verts), 4), dtype=np.float32)
+    joints[:, 0], weights[:, 0] = 1, 1.0
+    joints[palm], weights[palm] = [1, 2, 3, 5], [0.45, 0.35, 0.1, 0.1]
+    j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS)
+    assert np.array_equal(j[palm], joints[palm]) and np.array_equal(w[palm], weights[palm])
