@@ -6,7 +6,7 @@ import numpy as np
 
 from lazyrig.skin.limits import joint_reach, within_reach
 from lazyrig.skin.loose import input_shells
-from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs
+from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs, trunk_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
 
@@ -26,6 +26,7 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     joints, weights = skin.joints, skin.weights
     if joint_roles is not None:
         joints, weights = one_sided_shells(shell, joints, weights, joint_roles)  # a shoe never follows the other foot
+        joints, weights = trunk_shells(shell, joints, weights, parents, joint_roles)  # a chest piece never follows the arms
     pairs = touching_pairs(pts, shell)
     joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
                                    joint_roles)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly

@@ -3,7 +3,9 @@ forearm plate, a helmet, an eye) follows that bone alone, every vertex the same 
 the artists of bodies made of parts skin them; a shell that spans a joint (a sleeve over the
 elbow, a knee cap between thigh and shin) keeps its smooth weights (`rigid_shells`), unless
 the body is made of separate pieces (`free_pieces`: a robot's plates). A shell
-on one side's limb (a shoe, a glove) never follows the other side's (`one_sided_shells`)."""
+on one side's limb (a shoe, a glove) never follows the other side's (`one_sided_shells`), and
+a shell on the trunk (a chest piece) never follows the limbs past their first joint
+(`trunk_shells`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -15,6 +17,7 @@ from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, top_weights
 
 SIDE_PAIRS = (("left_leg", "right_leg"), ("left_arm", "right_arm"))  # limbs of the two sides
+LIMB_ROLES = tuple(ROLE_INDEX[r] for pair in SIDE_PAIRS for r in pair)
 
 
 def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int) -> np.ndarray:
@@ -193,6 +196,31 @@ def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray,
         sa, sb = shares[:, on_a].sum(axis=1), shares[:, on_b].sum(axis=1)
         drop |= np.outer(sa >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_b)
         drop |= np.outer(sb >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_a)
+    hit = drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)
+    if not hit.any():
+        return joints, weights
+    main = np.where(drop, -1.0, shares).argmax(axis=1)
+    return top_weights(as_sparse(joints, weights, n_joints), ~drop[shell], main[shell])
+
+
+def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, parents: np.ndarray,
+                 joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A loose shell with at least trunk_piece_share of its weight on the trunk (spine and head
+    joints, and each limb's first joint: a clavicle, a hip) drops the limbs' further joints (a
+    chest piece whose edge by the shoulder followed the upper arm: mannequiny's, 0.94 on the
+    trunk, kept 0.06 on the upper arms); a vertex left with none follows the shell's main trunk
+    joint. The largest shell (the body) and shells with more on the limbs are unchanged."""
+    parents = np.asarray(parents, dtype=np.int64)
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    n_joints = len(roles)
+    if len(shell) == 0 or shell.max() == 0:
+        return joints, weights
+    limb = np.isin(roles, LIMB_ROLES)
+    central = ~limb | ((parents >= 0) & ~limb[np.maximum(parents, 0)])
+    shares = shell_joint_shares(shell, joints, weights, n_joints)
+    on = shares[:, central].sum(axis=1) >= SKIN_THRESHOLDS.trunk_piece_share
+    on[0] = False
+    drop = np.outer(on, ~central)  # (S, J): joints a shell may not follow
     hit = drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)
     if not hit.any():
         return joints, weights

@@ -1,10 +1,12 @@
-"""A palm piece lies on the hand with its fingers (`lazyrig.skin.rigid.extremity_shares`): the
-Gaussians spread a mannequin's palm over the hand, its finger bases and the forearm, so no one
-joint carried rigid_share, though nothing beyond the hand's own chains carries most of it."""
+"""Pieces of a mannequin (`lazyrig.skin.rigid`): a palm piece lies on the hand with its fingers
+(`extremity_shares`: the Gaussians spread it over the hand, its finger bases and the forearm,
+so no one joint carried rigid_share, though nothing beyond the hand's own chains carries most
+of it), and a chest piece never follows the upper arm (`trunk_shells`)."""
 import numpy as np
 
+from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.loose import shells
-from lazyrig.skin.rigid import chain_ends, extremity_shares, rigid_shells
+from lazyrig.skin.rigid import chain_ends, extremity_shares, rigid_shells, trunk_shells
 from test_skin_rigid import box
 
 # an arm along x: shoulder, elbow, wrist (the hand), two fingers of two joints each
@@ -60,3 +62,45 @@ def test_a_palm_mostly_on_the_forearm_keeps_its_blend():
     joints[palm], weights[palm] = [1, 2, 3, 5], [0.45, 0.35, 0.1, 0.1]
     j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS)
     assert np.array_equal(j[palm], joints[palm]) and np.array_equal(w[palm], weights[palm])
+
+
+# a trunk (hips, chest), a clavicle on the chest and the upper arm and forearm below it
+TRUNK_JOINTS = np.array([[0.0, 1.0, 0.0], [0.0, 1.3, 0.0], [0.05, 1.4, 0.0], [0.15, 1.4, 0.0], [0.4, 1.4, 0.0]])
+TRUNK_PARENTS = np.array([-1, 0, 1, 2, 3])
+TRUNK_ROLES = np.array([CHAIN_ROLES.index(r) for r in ("spine", "spine", "left_arm", "left_arm", "left_arm")])
+
+
+def _chest_piece(on_arm: float):
+    """The body (shell 0) and a chest piece whose weights put `on_arm` on the upper arm, the rest
+    on the chest and the clavicle."""
+    body, _ = box(np.array([-0.1, 0.8, -0.05]), np.array([0.1, 1.2, 0.05]))
+    chest, _ = box(np.array([-0.1, 1.25, 0.06]), np.array([0.1, 1.4, 0.08]))
+    verts = np.concatenate([body, chest])
+    shell = np.repeat([0, 1], [len(body), len(chest)])
+    joints = np.zeros((len(verts), 4), dtype=np.uint16)
+    weights = np.zeros((len(verts), 4), dtype=np.float32)
+    joints[:, 0], weights[:, 0] = 0, 1.0
+    piece = shell == 1
+    joints[piece], weights[piece] = [1, 2, 3, 0], [0.8 - on_arm, 0.2, on_arm, 0.0]
+    return shell, joints, weights, piece
+
+
+def test_a_chest_piece_never_follows_the_upper_arm():
+    """A chest piece with 0.06 of its weight on the upper arm (mannequiny's, by the shoulder)
+    drops it: the chest and the clavicle (the arm's first joint) keep the rest, summing to 1."""
+    shell, joints, weights, piece = _chest_piece(0.06)
+    j, w = trunk_shells(shell, joints, weights, TRUNK_PARENTS, TRUNK_ROLES)
+    assert not ((j[piece] == 3) & (w[piece] > 0)).any()
+    assert np.allclose(w[piece, :2], [0.74 / 0.94, 0.2 / 0.94], atol=1e-6) and np.allclose(w.sum(axis=1), 1.0)
+    assert np.array_equal(j[~piece], joints[~piece]) and np.array_equal(w[~piece], weights[~piece])
+
+
+def test_a_piece_half_on_the_arm_keeps_it():
+    """A shoulder piece with 0.3 on the upper arm (0.7 on the trunk, short of trunk_piece_share)
+    keeps its weights; so does the body itself, whatever its shares."""
+    shell, joints, weights, piece = _chest_piece(0.3)
+    j, w = trunk_shells(shell, joints, weights, TRUNK_PARENTS, TRUNK_ROLES)
+    assert np.array_equal(j, joints) and np.array_equal(w, weights)
+    body = np.zeros(len(shell), dtype=np.int64)
+    j, w = trunk_shells(body, joints, weights, TRUNK_PARENTS, TRUNK_ROLES)
+    assert np.array_equal(j, joints) and np.array_equal(w, weights)
