@@ -14,7 +14,7 @@ from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.gaussian import body_bones, segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import as_sparse, top_weights
+from lazyrig.skin.weights import as_sparse, final_weights, top_weights
 
 SIDE_PAIRS = (("left_leg", "right_leg"), ("left_arm", "right_arm"))  # limbs of the two sides
 LIMB_ROLES = tuple(ROLE_INDEX[r] for pair in SIDE_PAIRS for r in pair)
@@ -212,17 +212,26 @@ def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, par
     joint. The largest shell (the body) and shells with more on the limbs are unchanged."""
     parents = np.asarray(parents, dtype=np.int64)
     roles = np.asarray(joint_roles, dtype=np.int64)
-    n_joints = len(roles)
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     limb = np.isin(roles, LIMB_ROLES)
     central = ~limb | ((parents >= 0) & ~limb[np.maximum(parents, 0)])
-    shares = shell_joint_shares(shell, joints, weights, n_joints)
-    on = shares[:, central].sum(axis=1) >= SKIN_THRESHOLDS.trunk_piece_share
+    j = joints.astype(np.int64)
+    w = np.asarray(weights, dtype=np.float64)
+    n_shells, n_joints = int(shell.max()) + 1, len(roles)
+    by_joint = np.bincount((shell[:, None] * n_joints + j).ravel(), w.ravel(), minlength=n_shells * n_joints)
+    by_joint = by_joint.reshape(n_shells, n_joints)  # (S, J) each shell's weight per joint
+    on = by_joint[:, central].sum(axis=1) >= SKIN_THRESHOLDS.trunk_piece_share * np.maximum(by_joint.sum(axis=1), 1e-300)
     on[0] = False
-    drop = np.outer(on, ~central)  # (S, J): joints a shell may not follow
-    hit = drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)
-    if not hit.any():
+    rows = np.flatnonzero(on[shell] & (~central[j] & (w > 0)).any(axis=1))
+    if len(rows) == 0:
         return joints, weights
-    main = np.where(drop, -1.0, shares).argmax(axis=1)
-    return top_weights(as_sparse(joints, weights, n_joints), ~drop[shell], main[shell])
+    kept_j, kept_w = j[rows], np.where(central[j[rows]], w[rows], 0.0)
+    empty = kept_w.sum(axis=1) <= 0  # followed the limbs alone: the shell's main trunk joint
+    kept_j[empty, 0] = np.where(central, by_joint, -1.0).argmax(axis=1)[shell[rows[empty]]]
+    kept_w[empty, 0] = 1.0
+    order = np.argsort(-kept_w, axis=1, kind="stable")  # largest first
+    out_j, out_w = final_weights(np.take_along_axis(kept_j, order, axis=1), np.take_along_axis(kept_w, order, axis=1))
+    joints, weights = joints.copy(), weights.copy()
+    joints[rows], weights[rows] = out_j, out_w  # only the rows that followed a limb: the rest keep their bits
+    return joints, weights
