@@ -6,26 +6,31 @@ import numpy as np
 
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.loose import shells
-from lazyrig.skin.rigid import chain_ends, extremity_shares, rigid_shells, trunk_shells
+from lazyrig.skin.rigid import chain_ends, extremity_shares, past_chains, rigid_shells, trunk_shells
 from test_skin_rigid import box
 
 # an arm along x: shoulder, elbow, wrist (the hand), two fingers of two joints each
 POSITIONS = np.array([[0.0, 1.4, 0.0], [0.15, 1.4, 0.0], [0.3, 1.4, 0.0], [0.38, 1.4, 0.02], [0.42, 1.4, 0.02],
                       [0.38, 1.4, -0.02], [0.42, 1.4, -0.02]])
 PARENTS = np.array([-1, 0, 1, 2, 3, 2, 5])
+ROLES = np.array([CHAIN_ROLES.index("spine")] + [CHAIN_ROLES.index("left_arm")] * 6)
 
 
 def test_chain_ends_are_the_last_branching_of_a_limb():
     """The hand (two finger chains below it) is a chain end; the elbow above it (its chain
     branches at the hand) and a finger (one child) are not; a knee over an unbranched ankle and
-    toe is not either (a boot over the ankle is the shin's and the foot's, not the shin's)."""
-    assert chain_ends(PARENTS).tolist() == [False, False, True, False, False, False, False]
-    assert not chain_ends(np.array([-1, 0, 1, 2])).any()
+    toe is not either (a boot over the ankle is the shin's and the foot's, not the shin's), nor a
+    chest whose arms and neck branch no more (a skeleton without fingers)."""
+    assert chain_ends(PARENTS, ROLES).tolist() == [False, False, True, False, False, False, False]
+    assert not chain_ends(np.array([-1, 0, 1, 2]), np.full(4, CHAIN_ROLES.index("left_leg"))).any()
+    chest = np.array([-1, 0, 1, 2, 1, 4])  # hips, chest, an arm of two joints, the neck and head
+    roles = np.array([CHAIN_ROLES.index(r) for r in ("spine", "spine", "left_arm", "left_arm", "head", "head")])
+    assert not chain_ends(chest, roles).any()
 
 
 def test_extremity_shares_add_the_fingers_to_the_hand_only():
     shares = np.array([[0.1, 0.15, 0.5, 0.1, 0.05, 0.1, 0.0]])
-    out = extremity_shares(shares, PARENTS)
+    out = extremity_shares(shares, PARENTS, ROLES)
     assert np.isclose(out[0, 2], 0.75) and np.array_equal(np.delete(out, 2, axis=1), np.delete(shares, 2, axis=1))
 
 
@@ -47,8 +52,23 @@ def test_a_palm_spread_over_the_hand_and_its_fingers_follows_the_hand():
     weights = np.zeros((len(verts), 4), dtype=np.float32)
     joints[:, 0], weights[:, 0] = 1, 1.0
     joints[palm], weights[palm] = [2, 3, 5, 1], [0.6, 0.125, 0.125, 0.15]
-    j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS)
+    j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS, joint_roles=ROLES)
     assert np.all(j[palm, 0] == 2) and np.all(w[palm, 0] == 1.0) and np.all(w[palm, 1:] == 0.0)
+
+
+def test_a_finger_lies_past_its_chain_a_palm_does_not():
+    """`past_chains`: a finger piece (x 0.385-0.44, past its base at 0.38) lies nearer the
+    finger's bones than the hand's, a palm piece (x 0.3-0.37) nearer the hand's: the chains'
+    weight counts for the hand on the palm only, so a finger stays blended and bends with its
+    joints (quaternius' fingers on a Mixamo skeleton, where the hand's own bone to the thumb
+    keeps some of them from spanning a joint)."""
+    finger, faces = box(np.array([0.385, 1.39, 0.01]), np.array([0.44, 1.41, 0.03]))
+    verts, palm_faces, _ = _arm_pieces()
+    verts = np.concatenate([verts, finger])
+    shell = shells(verts, np.concatenate([palm_faces, faces + len(verts) - len(finger)]))
+    main = np.full(int(shell.max()) + 1, 2)
+    past = past_chains(shell, verts, main, POSITIONS, PARENTS, np.ones(len(main), dtype=bool))
+    assert past[shell[-1]] and not past[shell[np.flatnonzero(verts[:, 0] >= 0.3)[0]]]
 
 
 def test_a_palm_mostly_on_the_forearm_keeps_its_blend():
@@ -60,7 +80,7 @@ def test_a_palm_mostly_on_the_forearm_keeps_its_blend():
     weights = np.zeros((len(verts), 4), dtype=np.float32)
     joints[:, 0], weights[:, 0] = 1, 1.0
     joints[palm], weights[palm] = [1, 2, 3, 5], [0.45, 0.35, 0.1, 0.1]
-    j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS)
+    j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS, joint_roles=ROLES)
     assert np.array_equal(j[palm], joints[palm]) and np.array_equal(w[palm], weights[palm])
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.model.prepared import ROLE_INDEX
-from lazyrig.model.skeleton import topological_order
+from lazyrig.model.skeleton import subtree_mask, topological_order
 from lazyrig.skin.gaussian import body_bones, segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, final_weights, top_weights
@@ -76,11 +76,12 @@ def pooled_shares(shares: np.ndarray, positions: np.ndarray, parents: np.ndarray
     return out
 
 
-def chain_ends(parents: np.ndarray) -> np.ndarray:
-    """(J,) joints with two children or more, each heading one unbranched chain: a hand over its
-    fingers, a head over its eyes and jaw (a limb's last branching: what moves with them is
-    theirs). A knee over an unbranched ankle and toe is not one (sintel's boot on the shin and
-    foot went wholly to the shin)."""
+def chain_ends(parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
+    """(J,) limb and head joints with two children or more, each heading one unbranched chain: a
+    hand over its fingers, a head over its eyes and jaw (a limb's last branching: what moves with
+    them is theirs). A knee over an unbranched ankle and toe is not one (sintel's boot on the shin
+    and foot went wholly to the shin), nor a chest whose arms and neck branch no more (a skeleton
+    without fingers: gdbot's shoulder pieces went to the chest)."""
     parents = np.asarray(parents, dtype=np.int64)
     has = parents >= 0
     children = np.bincount(parents[has], minlength=len(parents))
@@ -90,10 +91,10 @@ def chain_ends(parents: np.ndarray) -> np.ndarray:
             branched[parents[c]] |= branched[c]
     below = np.zeros(len(parents), dtype=bool)  # some child's chain branches
     below[parents[has]] |= branched[has]
-    return (children > 1) & ~below
+    return (children > 1) & ~below & (np.asarray(joint_roles, dtype=np.int64) != ROLE_INDEX["spine"])
 
 
-def extremity_shares(shares: np.ndarray, parents: np.ndarray) -> np.ndarray:
+def extremity_shares(shares: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
     """(S, J) shell shares with each chain end's (`chain_ends`) chains added to it: a palm piece
     blended over the hand and its finger bases lies on the hand (mannequiny's: the hand 0.61,
     its fingers 0.2, so short of rigid_share though nothing beyond the hand carries it)."""
@@ -102,7 +103,25 @@ def extremity_shares(shares: np.ndarray, parents: np.ndarray) -> np.ndarray:
     for c in reversed(topological_order(parents)):
         if parents[c] >= 0:
             total[:, parents[c]] += total[:, c]
-    return np.where(chain_ends(parents)[None, :], total, shares)
+    return np.where(chain_ends(parents, joint_roles)[None, :], total, shares)
+
+
+def past_chains(shell: np.ndarray, points: np.ndarray, main: np.ndarray, positions: np.ndarray, parents: np.ndarray,
+                which: np.ndarray) -> np.ndarray:
+    """(S,) whether at least span_share of each shell of `which` lies nearer its main joint's
+    chains' bones than its own (a finger past the knuckle, not a palm before it: the chains'
+    weight counts for the main joint only on a piece that stops where they begin)."""
+    out = np.zeros(len(which), dtype=bool)
+    _, owner, a, b = body_bones(np.asarray(positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
+    for s in np.flatnonzero(which):
+        below = subtree_mask(parents, [main[s]])[owner] & (owner != main[s])
+        mine = owner == main[s]
+        if not below.any() or not mine.any():
+            continue
+        d = segment_distance(points[shell == s], a[below | mine], b[below | mine])
+        past = d[:, below[below | mine]].min(axis=1) < d[:, mine[below | mine]].min(axis=1)
+        out[s] = past.mean() >= SKIN_THRESHOLDS.span_share
+    return out
 
 
 def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
@@ -162,8 +181,11 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     if points is not None:
         shares = pooled_shares(shares, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
     main = shares.argmax(axis=1)
-    carried = extremity_shares(shares, parents) if points is not None else shares  # a hand's fingers are its own
-    rigid = carried[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
+    own = shares[np.arange(len(shares)), main]
+    rigid = own >= SKIN_THRESHOLDS.rigid_share
+    if points is not None and joint_roles is not None:  # a hand's fingers are its own, short of them
+        pooled = ~rigid & (extremity_shares(shares, parents, joint_roles)[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share)
+        rigid |= pooled & ~past_chains(shell, points, main, joint_positions, parents, pooled)
     if points is not None:
         spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
         rigid &= ~spans
