@@ -3,19 +3,22 @@ forearm plate, a helmet, an eye) follows that bone alone, every vertex the same 
 the artists of bodies made of parts skin them; a shell that spans a joint (a sleeve over the
 elbow, a knee cap between thigh and shin) keeps its smooth weights (`rigid_shells`), unless
 the body is made of separate pieces (`free_pieces`: a robot's plates). A shell
-on one side's limb (a shoe, a glove) never follows the other side's (`one_sided_shells`)."""
+on one side's limb (a shoe, a glove) never follows the other side's (`one_sided_shells`), and
+a shell on the trunk (a chest piece) never follows the limbs past their first joint
+(`trunk_shells`)."""
 from __future__ import annotations
 
 import numpy as np
 
 from lazyrig.mesh.nearest import kd_tree
 from lazyrig.model.prepared import ROLE_INDEX
-from lazyrig.model.skeleton import topological_order
+from lazyrig.model.skeleton import subtree_mask, topological_order
 from lazyrig.skin.gaussian import body_bones, segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import as_sparse, top_weights
+from lazyrig.skin.weights import as_sparse, final_weights, top_weights
 
 SIDE_PAIRS = (("left_leg", "right_leg"), ("left_arm", "right_arm"))  # limbs of the two sides
+LIMB_ROLES = tuple(ROLE_INDEX[r] for pair in SIDE_PAIRS for r in pair)
 
 
 def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int) -> np.ndarray:
@@ -74,6 +77,54 @@ def pooled_shares(shares: np.ndarray, positions: np.ndarray, parents: np.ndarray
     return out
 
 
+def chain_ends(parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
+    """(J,) limb and head joints with two children or more, each heading one unbranched chain: a
+    hand over its fingers, a head over its eyes and jaw (a limb's last branching: what moves with
+    them is theirs). A knee over an unbranched ankle and toe is not one (sintel's boot on the shin
+    and foot went wholly to the shin), nor a chest whose arms and neck branch no more (a skeleton
+    without fingers: gdbot's shoulder pieces went to the chest)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    has = parents >= 0
+    children = np.bincount(parents[has], minlength=len(parents))
+    branched = children > 1  # some joint from here down has two children or more
+    for c in reversed(topological_order(parents)):
+        if parents[c] >= 0:
+            branched[parents[c]] |= branched[c]
+    below = np.zeros(len(parents), dtype=bool)  # some child's chain branches
+    below[parents[has]] |= branched[has]
+    return (children > 1) & ~below & (np.asarray(joint_roles, dtype=np.int64) != ROLE_INDEX["spine"])
+
+
+def extremity_shares(shares: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
+    """(S, J) shell shares with each chain end's (`chain_ends`) chains added to it: a palm piece
+    blended over the hand and its finger bases lies on the hand (mannequiny's: the hand 0.61,
+    its fingers 0.2, so short of rigid_share though nothing beyond the hand carries it)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    total = shares.copy()
+    for c in reversed(topological_order(parents)):
+        if parents[c] >= 0:
+            total[:, parents[c]] += total[:, c]
+    return np.where(chain_ends(parents, joint_roles)[None, :], total, shares)
+
+
+def past_chains(shell: np.ndarray, points: np.ndarray, main: np.ndarray, positions: np.ndarray, parents: np.ndarray,
+                which: np.ndarray) -> np.ndarray:
+    """(S,) whether at least span_share of each shell of `which` lies nearer its main joint's
+    chains' bones than its own (a finger past the knuckle, not a palm before it: the chains'
+    weight counts for the main joint only on a piece that stops where they begin)."""
+    out = np.zeros(len(which), dtype=bool)
+    _, owner, a, b = body_bones(np.asarray(positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
+    for s in np.flatnonzero(which):
+        below = subtree_mask(parents, [main[s]])[owner] & (owner != main[s])
+        mine = owner == main[s]
+        if not below.any() or not mine.any():
+            continue
+        d = segment_distance(points[shell == s], a[below | mine], b[below | mine])
+        past = d[:, below[below | mine]].min(axis=1) < d[:, mine[below | mine]].min(axis=1)
+        out[s] = past.mean() >= SKIN_THRESHOLDS.span_share
+    return out
+
+
 def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """(J,) joints that pivot with the trunk: spine joints, and a limb joint that sits (within
     long_bone) on its spine parent, its bone running inside the pelvis or chest to the limb (a
@@ -112,7 +163,8 @@ def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
                  joint_positions=None, parents=None, pairs=None, joint_roles=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
-    its weight moves with that joint alone, unless (given the points, in the skeleton's frame)
+    its weight (a chain end with its chains: a hand with its fingers, `extremity_shares`) moves
+    with that joint alone, unless (given the points, in the skeleton's frame)
     it spans a joint (`spanning_shells`: sharp blends put 0.65 of an elbow piece on one side of
     a fitted elbow that sits a little off); other shells and a mesh in one piece are unchanged.
     Given the touching `pairs` (`touching_pairs`) and the roles, on a body of separate pieces
@@ -128,7 +180,11 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     if points is not None:
         shares = pooled_shares(shares, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
     main = shares.argmax(axis=1)
-    rigid = shares[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share
+    own = shares[np.arange(len(shares)), main]
+    rigid = own >= SKIN_THRESHOLDS.rigid_share
+    if points is not None and joint_roles is not None:  # a hand's fingers are its own, short of them
+        pooled = ~rigid & (extremity_shares(shares, parents, joint_roles)[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share)
+        rigid |= pooled & ~past_chains(shell, points, main, joint_positions, parents, pooled)
     if points is not None:
         spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
         rigid &= ~spans
@@ -166,3 +222,37 @@ def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray,
         return joints, weights
     main = np.where(drop, -1.0, shares).argmax(axis=1)
     return top_weights(as_sparse(joints, weights, n_joints), ~drop[shell], main[shell])
+
+
+def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, parents: np.ndarray,
+                 joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A loose shell with at least trunk_piece_share of its weight on the trunk (spine and head
+    joints, and each limb's first joint: a clavicle, a hip) drops the limbs' further joints (a
+    chest piece whose edge by the shoulder followed the upper arm: mannequiny's, 0.94 on the
+    trunk, kept 0.06 on the upper arms); a vertex left with none follows the shell's main trunk
+    joint. The largest shell (the body) and shells with more on the limbs are unchanged."""
+    parents = np.asarray(parents, dtype=np.int64)
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    if len(shell) == 0 or shell.max() == 0:
+        return joints, weights
+    limb = np.isin(roles, LIMB_ROLES)
+    central = ~limb | ((parents >= 0) & ~limb[np.maximum(parents, 0)])
+    j = joints.astype(np.int64)
+    w = np.asarray(weights, dtype=np.float64)
+    n_shells, n_joints = int(shell.max()) + 1, len(roles)
+    by_joint = np.bincount((shell[:, None] * n_joints + j).ravel(), w.ravel(), minlength=n_shells * n_joints)
+    by_joint = by_joint.reshape(n_shells, n_joints)  # (S, J) each shell's weight per joint
+    on = by_joint[:, central].sum(axis=1) >= SKIN_THRESHOLDS.trunk_piece_share * np.maximum(by_joint.sum(axis=1), 1e-300)
+    on[0] = False
+    rows = np.flatnonzero(on[shell] & (~central[j] & (w > 0)).any(axis=1))
+    if len(rows) == 0:
+        return joints, weights
+    kept_j, kept_w = j[rows], np.where(central[j[rows]], w[rows], 0.0)
+    empty = kept_w.sum(axis=1) <= 0  # followed the limbs alone: the shell's main trunk joint
+    kept_j[empty, 0] = np.where(central, by_joint, -1.0).argmax(axis=1)[shell[rows[empty]]]
+    kept_w[empty, 0] = 1.0
+    order = np.argsort(-kept_w, axis=1, kind="stable")  # largest first
+    out_j, out_w = final_weights(np.take_along_axis(kept_j, order, axis=1), np.take_along_axis(kept_w, order, axis=1))
+    joints, weights = joints.copy(), weights.copy()
+    joints[rows], weights[rows] = out_j, out_w  # only the rows that followed a limb: the rest keep their bits
+    return joints, weights
