@@ -3,7 +3,8 @@ to each bone a vertex's body part may follow (of d^2 - d_min^2: a blend along th
 with a width from its contour's radius, then smoothed over the surface (`lazyrig.skin.smoothing`).
 On the largest shell of a mesh fine enough to show it, the blend inside a limb narrows to an
 artist's (blend_share, blend_edge_floor) and a point's distance past a bone's joined end counts
-more (past_end: a heel goes to the foot)."""
+more (past_end: a heel goes to the foot); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
+at the arm's own width, not narrowed nor capped by a rig's short clavicle and twist bones."""
 from __future__ import annotations
 
 import functools
@@ -18,6 +19,7 @@ from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
+from lazyrig.skin.roots import limb_roots, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
@@ -98,10 +100,12 @@ def skin_vertices(
     joint_roles: np.ndarray,
     refit: bool = True,
     floor: np.ndarray | None = None,
+    roots: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame);
     `refit`: points far from every bone their label allows fall back on every bone; `floor`
-    (P,): the narrowest blend of each point (`_falloff_exponent`; None: the full widths)."""
+    (P,): the narrowest blend of each point (`_falloff_exponent`; None: the full widths); `roots`
+    (J,): the limb's radius at each limb root joint, 0 elsewhere (`lazyrig.skin.roots`; None: none)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
@@ -111,12 +115,13 @@ def skin_vertices(
     out_w = np.zeros((p, MAX_INFLUENCES), dtype=np.float32)
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
-    inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint)[order]
-    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends)
+    inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint, roots)[order]
+    pairs = root_pairs(parents, roots)
+    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs)
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
-        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label]), inner, ends) if allow_s[label].any() else every
+        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label]), inner, ends, pairs) if allow_s[label].any() else every
         block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
         for s in range(0, len(rows), block):
             r = rows[s : s + block]
@@ -141,9 +146,11 @@ class BoneSet:
 
     @classmethod
     def of(cls, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray, cols: np.ndarray, inner: np.ndarray | None = None,
-           ends: np.ndarray | None = None) -> "BoneSet":
+           ends: np.ndarray | None = None, pairs: np.ndarray | None = None) -> "BoneSet":
         """The set of bones `cols`; `inner` (J,): joints inside a limb (`_inner_joints`, default all),
-        `ends` (B, 2): each bone's joined ends (`_joined_ends`, default both)."""
+        `ends` (B, 2): each bone's joined ends (`_joined_ends`, default both); `pairs` (J, J): the
+        limb's radius between the joints on either side of a limb root (`root_pairs`, 0 elsewhere):
+        blended at the full width, at least sigma_per_radius x that radius, whatever their bones' lengths."""
         ends = np.tile([0.0, 1.0], (len(a), 1)) if ends is None else ends
         owners_b = owner_of_bone[cols]
         starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
@@ -151,7 +158,12 @@ class BoneSet:
         cap = np.maximum(np.maximum(length[:, None], length[None, :]) * SKIN_THRESHOLDS.blend_per_bone, SKIN_THRESHOLDS.min_sigma)
         own = owners_b[starts]
         within = np.asarray(inner, dtype=bool)[own] if inner is not None else np.ones(len(own), dtype=bool)
-        share = np.where(within[:, None] & within[None, :], SKIN_THRESHOLDS.blend_share, 1.0)
+        inside = within[:, None] & within[None, :]
+        if pairs is not None:  # a shoulder: as wide as the arm's own contour, whatever a rig's clavicle and twist bones there
+            wide = SKIN_THRESHOLDS.sigma_per_radius * pairs[np.ix_(own, own)]
+            inside &= wide == 0
+            cap = np.maximum(cap, wide)
+        share = np.where(inside, SKIN_THRESHOLDS.blend_share, 1.0)
         return cls(cols, a[cols], b[cols], starts, own, length, cap, share, ends[cols])
 
     def nearest_of_owner(self, dist: np.ndarray) -> np.ndarray:
@@ -272,13 +284,17 @@ def _inner_joints(parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
     return np.isin(roles, LIMB_ROLES) & (parents >= 0) & (roles[np.maximum(parents, 0)] == roles)
 
 
-def _joined_ends(child: np.ndarray, owner: np.ndarray) -> np.ndarray:
+def _joined_ends(child: np.ndarray, owner: np.ndarray, roots: np.ndarray | None = None) -> np.ndarray:
     """(B, 2) of each bone owner -> child (`body_bones`), the projections past which a point is
     beyond a joined end: 0 at a start that another bone ends at, 1 at an end another bone starts
-    from; -inf / inf at a free end (the root's start, a leaf's tail), where nothing else is."""
+    from; -inf / inf at a free end (the root's start, a leaf's tail), where nothing else is, and
+    at the end of a bone into a limb root (`roots` > 0: a clavicle's at the shoulder, which past_end
+    pushed the armpit's side off to the arm)."""
     joint_bone = child != owner  # not a leaf's tail
     start_joined = np.isin(owner, child[joint_bone])
     end_joined = joint_bone & np.isin(child, owner)
+    if roots is not None:  # the trunk side's end at a limb root is free: the blend does not narrow there, nor its past_end
+        end_joined &= ~(np.asarray(roots) > 0)[child]
     return np.stack([np.where(start_joined, 0.0, -np.inf), np.where(end_joined, 1.0, np.inf)], axis=1)
 
 
@@ -320,7 +336,8 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     pts, labels, sigma = remembered(prepared, "gaussian_labels", lambda: _mesh_labels(prepared))
     jp = np.asarray(joint_positions_work, dtype=np.float64)
     shell = input_shells(prepared)
-    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell))
+    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell),
+                                    roots=limb_roots(prepared, jp, joint_roles))
     rows = np.flatnonzero(head_pieces(shell, labels, joints, weights, joint_roles)) if shell is not None else ()
     if len(rows):  # hair, ribbons, a hat: weighted again as the head's, never an arm's they hang beside
         labels = labels.copy()

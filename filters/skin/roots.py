@@ -1,0 +1,74 @@
+"""Where a limb's own segment starts (`limb_roots`): the shoulder joint among a rig's clavicle,
+shoulder-blade and twist joints, found from the mesh (where the arm's tube begins), so the
+Gaussian ATTACH (`lazyrig.skin.gaussian`) blends trunk and limb there as an artist does: at the
+width of the limb's own contour, not narrowed as inside a limb nor capped by short rig bones."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.fit.arm_landmarks import arm_start_inward
+from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.model.skeleton import subtree_mask
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+
+
+def limb_start(prepared, chain) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """(point, direction out along the limb, radius) where a limb chain's tube begins: its first
+    contour, or for an arm inside a sleeve the innermost contour that continues it inward
+    (`arm_start_inward`: the sleeve's cuts are two loops, so the chain's contours begin at its end)."""
+    skel = prepared.skeleton
+    ids = np.asarray(chain.candidate_ids, dtype=np.int64)
+    if len(ids) < 2:
+        return None
+    cid = skel.contour_ids[ids]
+    rad = np.where(cid >= 0, np.asarray(prepared.contours.radius, dtype=np.float64)[np.maximum(cid, 0)], 0.0)
+    if not (rad > 0).any():
+        return None
+    i0 = min(int(np.argmax(rad > 0)), len(ids) - 2)
+    poly = skel.positions[ids]
+    ahead = poly[i0 + 1] - poly[i0]
+    ahead = ahead / max(float(np.linalg.norm(ahead)), 1e-12)
+    inward = arm_start_inward(poly, rad, prepared.contours) if chain.role in ("left_arm", "right_arm") else None
+    if inward is not None:
+        return np.asarray(inward[0], dtype=np.float64), ahead, float(inward[1])
+    return poly[i0], ahead, float(rad[i0])
+
+
+def limb_roots(prepared, positions: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
+    """(J,) the radius of the limb's tube at each joint where a limb's own segment starts (the
+    shoulder), 0 elsewhere: of each limb's joints, the one nearest to
+    where its tube begins (`limb_start`) stepped back root_back of its radius towards the trunk,
+    among those not root_past radii past that start: past any clavicle or shoulder-blade joint of the rig, before
+    its twist joints (on every shared body's artist rig and fitted skeleton, the canonical shoulder)."""
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    roots = np.zeros(len(roles))
+    kinds = ("left_arm", "right_arm")  # (the hips: their tubes begin at the crotch, level with the hip joints, pelvis joints beside)
+    for chain in prepared.skeleton.chains:
+        mine = np.flatnonzero(roles == ROLE_INDEX.get(chain.role, -1))
+        start = limb_start(prepared, chain) if chain.role in kinds and len(mine) else None
+        if start is None:
+            continue
+        point, ahead, radius = start
+        before = mine[(positions[mine] - point) @ ahead <= SKIN_THRESHOLDS.root_past * radius]  # not inside the tube (a robot's elbow near its start)
+        if len(before):
+            at = point - SKIN_THRESHOLDS.root_back * radius * ahead
+            roots[before[np.argmin(np.linalg.norm(positions[before] - at, axis=1))]] = radius
+    return roots
+
+
+def root_pairs(parents: np.ndarray, roots: np.ndarray | None) -> np.ndarray | None:
+    """(J, J) the limb's radius at each pair of a limb root's (`roots` > 0) subtree and its
+    ancestors, both ways, 0 elsewhere: the pairs that blend at the limb's own width (`BoneSet.of`),
+    the twist joints below a shoulder against the clavicle joints above it too; None without roots."""
+    if roots is None or not np.any(roots > 0):
+        return None
+    parents = np.asarray(parents, dtype=np.int64)
+    pairs = np.zeros((len(parents), len(parents)))
+    for v in np.flatnonzero(roots > 0):
+        above, j = [], parents[v]
+        while j >= 0:
+            above.append(j)
+            j = parents[j]
+        below = subtree_mask(parents, [v])
+        pairs[np.ix_(above, below)] = pairs[np.ix_(below, above)] = roots[v]
+    return pairs
