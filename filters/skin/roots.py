@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.fit.arm_landmarks import arm_start_inward
+from lazyrig.memo import remembered
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -35,25 +36,28 @@ def limb_start(prepared, chain) -> tuple[np.ndarray, np.ndarray, float] | None:
 
 
 def limb_roots(prepared, positions: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
-    """(J,) the radius of the limb's tube at each joint where a limb's own segment starts (the
-    shoulder), 0 elsewhere: of each limb's joints, the one nearest to
-    where its tube begins (`limb_start`) stepped back root_back of its radius towards the trunk,
-    among those not root_past radii past that start: past any clavicle or shoulder-blade joint of the rig, before
-    its twist joints (on every shared body's artist rig and fitted skeleton, the canonical shoulder)."""
+    """(J,) the arm's radius at each joint where an arm's own segment starts (the shoulder), 0
+    elsewhere: of each arm's joints, the one nearest to where its tube begins (`limb_start`)
+    stepped back root_back of its radius towards the trunk, among those at most root_past radii
+    past that start: past any clavicle or shoulder-blade joint of the rig, before its twist
+    joints (on every shared body's artist rig and fitted skeleton, the canonical shoulder)."""
     roles = np.asarray(joint_roles, dtype=np.int64)
     roots = np.zeros(len(roles))
-    kinds = ("left_arm", "right_arm")  # (the hips: their tubes begin at the crotch, level with the hip joints, pelvis joints beside)
-    for chain in prepared.skeleton.chains:
-        mine = np.flatnonzero(roles == ROLE_INDEX.get(chain.role, -1))
-        start = limb_start(prepared, chain) if chain.role in kinds and len(mine) else None
-        if start is None:
-            continue
-        point, ahead, radius = start
+    for role, (point, ahead, radius) in remembered(prepared, "limb_starts", lambda: _arm_starts(prepared)):
+        mine = np.flatnonzero(roles == ROLE_INDEX[role])
         before = mine[(positions[mine] - point) @ ahead <= SKIN_THRESHOLDS.root_past * radius]  # not inside the tube (a robot's elbow near its start)
         if len(before):
             at = point - SKIN_THRESHOLDS.root_back * radius * ahead
             roots[before[np.argmin(np.linalg.norm(positions[before] - at, axis=1))]] = radius
     return roots
+
+
+def _arm_starts(prepared) -> list:
+    """(role, `limb_start`) of each arm chain with one: they depend on the mesh only, so a
+    re-match reuses them. (Not the hips: their tubes begin at the crotch, level with the hip
+    joints, pelvis joints beside them; makehuman_noisy's and sophia's pelvis joints were picked.)"""
+    starts = [(c.role, limb_start(prepared, c)) for c in prepared.skeleton.chains if c.role in ("left_arm", "right_arm")]
+    return [(role, start) for role, start in starts if start is not None]
 
 
 def root_pairs(parents: np.ndarray, roots: np.ndarray | None) -> np.ndarray | None:
