@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.fit.polyline import nearest_on_polylines
+from lazyrig.fit.polyline import PolylineSegments, nearest_on_polylines, nearest_on_segments, polyline_segments
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,6 +28,7 @@ class MeshLandmarks:
     notes: dict = field(default_factory=dict)
     symmetry: dict = field(default_factory=dict)  # mirror plane and whether pairs were mirrored
     evidence: dict = field(default_factory=dict)  # name -> what placed that landmark
+    segments: PolylineSegments | None = None  # `chain_segments` of the chains when made already (once per mesh)
 
     @property
     def inner_radii(self) -> dict:
@@ -49,14 +50,33 @@ class MeshLandmarks:
         NaN one, is its own answer with radius 0). All points and chains at once."""
         points = np.asarray(points)
         out, rad = points.copy(), np.zeros(len(points))
-        inner, inner_radii = self.inner, self.inner_radii  # built once, not per role
-        if not inner or len(points) == 0:
+        seg = self.segments if self.segments is not None else chain_segments(self.chains, self.radii)
+        if seg is None or len(points) == 0:
             return out, rad
-        found = nearest_on_polylines([inner[role] for role in inner], [inner_radii[role] for role in inner], points)
-        dist = np.stack([np.where(np.isnan(d), np.inf, d) for _, d, _ in found])  # (roles, P); NaN never wins
-        best = np.argmin(dist, axis=0)
-        cols = np.arange(len(points))
-        hit = dist[best, cols] < np.inf
-        out[hit] = np.stack([q for q, _, _ in found])[best, cols][hit]
-        rad[hit] = np.stack([r for _, _, r in found])[best, cols][hit]
+        found = nearest_on_segments(seg, points)
+        q, d, r = found if found is not None else _nearest_per_chain(seg, points)
+        hit = d < np.inf
+        out[hit] = q[hit]
+        rad[hit] = r[hit]
         return out, rad
+
+
+def chain_segments(chains: dict, radii: dict) -> PolylineSegments | None:
+    """The segments (`polyline_segments`) of each chain's contour centroids (`MeshLandmarks.inner`,
+    radius > 0), None when no chain has one."""
+    keep = {role: radii[role] > 0 for role in chains}
+    roles = [role for role in chains if keep[role].any()]
+    if not roles:
+        return None
+    return polyline_segments([chains[r][keep[r]] for r in roles], [radii[r][keep[r]] for r in roles])
+
+
+def _nearest_per_chain(seg: PolylineSegments, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`nearest_on_segments` where a distance is NaN: each chain's nearest, then the nearest chain
+    (NaN never wins; a point with none has distance inf)."""
+    found = nearest_on_polylines(list(seg.polys), list(seg.radii), points)
+    dist = np.stack([np.where(np.isnan(d), np.inf, d) for _, d, _ in found])  # (roles, P)
+    best = np.argmin(dist, axis=0)
+    cols = np.arange(len(points))
+    return (np.stack([q for q, _, _ in found])[best, cols], dist[best, cols],
+            np.stack([r for _, _, r in found])[best, cols])

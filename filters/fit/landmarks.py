@@ -50,7 +50,7 @@ from dataclasses import dataclass, fields, is_dataclass
 import numpy as np
 
 from lazyrig.fit.arm_landmarks import arm_landmarks, arm_profile
-from lazyrig.fit.landmark import Landmark, MeshLandmarks
+from lazyrig.fit.landmark import Landmark, MeshLandmarks, chain_segments
 from lazyrig.fit.leg_landmarks import crotch_apex, hidden_crotch, hip_landmark, hips_landmark, knee_landmark, read_leg
 from lazyrig.fit.mirror_landmarks import mirror_landmarks
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
@@ -193,6 +193,7 @@ class MeshEvidence:
     legs: dict  # side tag -> `LegReading`
     crotches: list  # crotch heights seen (the surface's apex between the legs when it stands apart)
     arms: dict  # side tag -> `ArmProfile`
+    segments: object  # `landmark.chain_segments` of the chains (None without contours): the nearest chain point's
 
 
 def mesh_evidence(prepared: PreparedMesh, thresholds: FitThresholds = FIT_THRESHOLDS) -> MeshEvidence:
@@ -216,7 +217,7 @@ def _read_evidence(prepared: PreparedMesh, th: FitThresholds) -> MeshEvidence:
         crotches = [apex]  # the surface between the legs, not where the thigh's contours start: that is the crotch
     arms = {tag: arm_profile(chains[arm_role], radii[arm_role], root_pt[0], th, fused.get(arm_role), prepared.contours)
             for tag, (_, arm_role) in SIDE_ROLES.items()}
-    ev = MeshEvidence(chains, radii, fused, root_pt, legs, crotches, arms)
+    ev = MeshEvidence(chains, radii, fused, root_pt, legs, crotches, arms, chain_segments(chains, radii))
     _read_only(ev)
     return ev
 
@@ -266,4 +267,4 @@ def find_landmarks(prepared: PreparedMesh, anatomy, hips_height: float | None = 
                         for t in SIDE_ROLES])
     scale = legs_len / max(anatomy.leg_scale, 1e-12)
     return MeshLandmarks(points=pts, confidence=conf, chains=chains, radii=radii, scale_to_mesh=float(scale), notes=notes,
-                         symmetry=symmetry, evidence={name: m.evidence for name, m in marks.items()})
+                         symmetry=symmetry, evidence={name: m.evidence for name, m in marks.items()}, segments=ev.segments)

@@ -81,6 +81,63 @@ def nearest_on_polylines(polys: list, radii: list, points: np.ndarray) -> list:
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class PolylineSegments:
+    """Every segment of some polylines, in their order (a one-point polyline: one segment of length
+    0), a row per coordinate, for `nearest_on_segments`: made once per mesh for its chains."""
+
+    polys: tuple  # the polylines (attachment first)
+    radii: tuple  # their contour radii
+    a: np.ndarray  # (3, S) each segment's start
+    ab: np.ndarray  # (3, S) from its start to its end
+    den: np.ndarray  # (S,) its squared length, 1 where 0 (`nearest_on_polylines`' divisor, the same bits)
+    r0: np.ndarray  # (S,) the radius at its start
+    dr: np.ndarray  # (S,) the radius's change along it
+    single: np.ndarray  # (S,) bool: the segment of a one-point polyline
+
+
+def polyline_segments(polys: list, radii: list) -> PolylineSegments:
+    """`PolylineSegments` of `polys` (radii alike); the squared lengths as `nearest_on_polylines` makes them."""
+    one = [len(p) == 1 for p in polys]
+    a = np.concatenate([p if o else p[:-1] for p, o in zip(polys, one)])
+    ab = np.concatenate([np.zeros((1, 3)) if o else p[1:] - p[:-1] for p, o in zip(polys, one)])
+    single = np.concatenate([np.full(1 if o else len(p) - 1, o) for p, o in zip(polys, one)])
+    ll = np.zeros(len(a))
+    multi = [p for p, o in zip(polys, one) if not o]
+    if multi:  # one einsum over the many-point polylines' segments, as nearest_on_polylines' own
+        m_a = np.concatenate([p[:-1] for p in multi])
+        m_ab = np.concatenate([p[1:] for p in multi]) - m_a
+        ll[~single] = np.einsum("ij,ij->i", m_ab, m_ab)
+    r0 = np.concatenate([r[:1] if o else r[:-1] for r, o in zip(radii, one)])
+    dr = np.concatenate([np.zeros(1) if o else r[1:] - r[:-1] for r, o in zip(radii, one)])
+    return PolylineSegments(polys=tuple(polys), radii=tuple(radii), a=np.ascontiguousarray(a.T),
+                            ab=np.ascontiguousarray(ab.T), den=np.where(ll > 0, ll, 1.0), r0=r0, dr=dr, single=single)
+
+
+def nearest_on_segments(seg: PolylineSegments, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(nearest points (P, 3), distances (P,), radii there (P,)) of `points` on all of `seg`'s
+    polylines at once: the nearest polyline's own answer (the first polyline and its first segment
+    on a tie), the bits of `nearest_on_polylines`' (a coordinate per array, the sums in
+    np.einsum's and np.linalg.norm's order); None when a distance is NaN (the caller's own rule)."""
+    p = np.asarray(points, dtype=np.float64)
+    px, py, pz = p[:, 0, None], p[:, 1, None], p[:, 2, None]
+    a, ab = seg.a, seg.ab
+    dot = ((px - a[0]) * ab[0] + (pz - a[2]) * ab[2]) + (py - a[1]) * ab[1]  # einsum("pij,ij->pi")'s order
+    t = np.clip(dot / seg.den, 0.0, 1.0)
+    e0, e1, e2 = (a[0] + t * ab[0]) - px, (a[1] + t * ab[1]) - py, (a[2] + t * ab[2]) - pz
+    dist = np.sqrt((e0 * e0 + e1 * e1) + e2 * e2)  # np.linalg.norm's order
+    at = np.argmin(dist, axis=1)  # a row with a NaN gives a NaN index
+    rows = np.arange(len(p))
+    d = dist[rows, at]
+    if np.isnan(d).any():
+        return None
+    ta = t[rows, at]
+    q = (a[:, at] + ta * ab[:, at]).T
+    one = seg.single[at]
+    q[one] = a[:, at[one]].T  # a one-point polyline's answer is its point
+    return q, d, seg.r0[at] + ta * seg.dr[at]
+
+
 def smooth(values: np.ndarray, width: int = 2) -> np.ndarray:
     """Moving average over 2 * width + 1 contours (edges padded), so one noisy contour is no narrowing."""
     if len(values) < 2 * width + 1:
