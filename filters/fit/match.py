@@ -14,8 +14,9 @@ The output skeleton is exactly the motion's (same joints, names, hierarchy). Ste
    the motion's shape, scaled and turned onto the mesh's hand, foot or head. They have no
    fitting candidate and are listed unmatched with the reason.
 4. No joint outside the mesh: an inside test (majority of three ray parities) pulls any
-   outside joint back toward its chain until it is inside; a joint on the attachment stretch of an
-   arm inside a sleeve (trunk to the arm's first contour, `on_attachment`) stays on the arm's axis.
+   outside joint back toward its chain until it is inside (`lazyrig.fit.pull_inside`); a joint
+   on the attachment stretch of an arm inside a sleeve (trunk to the arm's first contour,
+   `on_attachment`) stays on the arm's axis.
 """
 from __future__ import annotations
 
@@ -29,8 +30,10 @@ from lazyrig.fit.landmark import MeshLandmarks
 from lazyrig.fit.landmarks import find_landmarks
 from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
 from lazyrig.fit.polyline import arc_lengths, first_contour, nearest_on_polyline_many
+from lazyrig.fit.pull_inside import pull_inside
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
-from lazyrig.mesh.inside import InsideTester, prepared_inside_tester
+from lazyrig.mesh.inside import prepared_inside_tester
+from lazyrig.memo import remembered
 from lazyrig.mesh.vec import unique
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
@@ -90,34 +93,49 @@ def seed_candidates(prepared: PreparedMesh, anatomy: MotionAnatomy) -> np.ndarra
     """The seed's match: per motion joint, the mesh candidate on the chain of the same role
     with the same Orientation and the nearest Distance (binary search), or -1."""
     msem = anatomy.semantics
-    skel = prepared.skeleton
-    csem = skel.semantics
     out = np.full(len(anatomy.roles), -1, dtype=np.int64)
     for role_idx in unique(anatomy.roles):
-        chain = skel.chain(CHAIN_ROLES[role_idx])
-        if chain is None or len(chain.candidate_ids) == 0:
-            continue
-        ids = np.asarray(chain.candidate_ids, dtype=np.int64)
         joints = np.flatnonzero(anatomy.roles == role_idx)
-        if csem is not None and hasattr(csem, "distance"):
-            dist = np.asarray(csem.distance)[ids]
-            side = np.asarray(csem.orientation)[ids]
-        else:
-            arc = arc_lengths(skel.positions[ids])
-            dist, side = arc / max(arc[-1], 1e-12), np.full(len(ids), chain.side)
         for orient in unique(msem.orientation[joints]):
+            found = seed_pool(prepared, int(role_idx), int(orient))
+            if found is None:  # no candidates on that role's chain
+                break
+            cand, d_sorted = found
             sel = joints[msem.orientation[joints] == orient]
-            pool = np.flatnonzero(side == orient)
-            if len(pool) == 0:
-                pool = np.arange(len(ids))
-            order = pool[np.argsort(dist[pool], kind="stable")]
-            d_sorted = dist[order]
             pos = np.searchsorted(d_sorted, msem.distance[sel])
-            lo = np.clip(pos - 1, 0, len(order) - 1)
-            hi = np.clip(pos, 0, len(order) - 1)
+            lo = np.clip(pos - 1, 0, len(cand) - 1)
+            hi = np.clip(pos, 0, len(cand) - 1)
             pick = np.where(np.abs(d_sorted[lo] - msem.distance[sel]) <= np.abs(d_sorted[hi] - msem.distance[sel]), lo, hi)
-            out[sel] = ids[order[pick]]
+            out[sel] = cand[pick]
     return out
+
+
+def seed_pool(prepared: PreparedMesh, role_idx: int, orient: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """(candidate ids, their Distances) of the chain of role `role_idx` with Orientation `orient`
+    (all of the chain's when none has it), by Distance; None without candidates. Mesh-only: made
+    once per prepared mesh (`lazyrig.memo`)."""
+    return remembered(prepared, ("seed_pool", role_idx, orient), lambda: _make_seed_pool(prepared, role_idx, orient))
+
+
+def _make_seed_pool(prepared: PreparedMesh, role_idx: int, orient: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """`seed_pool` made."""
+    skel = prepared.skeleton
+    csem = skel.semantics
+    chain = skel.chain(CHAIN_ROLES[role_idx])
+    if chain is None or len(chain.candidate_ids) == 0:
+        return None
+    ids = np.asarray(chain.candidate_ids, dtype=np.int64)
+    if csem is not None and hasattr(csem, "distance"):
+        dist = np.asarray(csem.distance)[ids]
+        side = np.asarray(csem.orientation)[ids]
+    else:
+        arc = arc_lengths(skel.positions[ids])
+        dist, side = arc / max(arc[-1], 1e-12), np.full(len(ids), chain.side)
+    pool = np.flatnonzero(side == orient)
+    if len(pool) == 0:
+        pool = np.arange(len(ids))
+    order = pool[np.argsort(dist[pool], kind="stable")]
+    return ids[order], dist[order]
 
 
 def _path_between(parents: np.ndarray, top: int, bottom: int) -> list[int] | None:
@@ -266,7 +284,7 @@ def _keep_inside(prepared: PreparedMesh, marks: MeshLandmarks, pos: np.ndarray, 
     pulled = ~(near_d | on_attachment(marks, pos, th))
     pulled[pulled] = ~inside_test(pos[pulled])  # only joints not already within a contour need the ray test
     if pulled.any():  # each point's nearest chain point is its own (row by row): those found above
-        pos = _pull_inside(inside_test, pos, pulled, marks, th, near_q[pulled])
+        pos = pull_inside(inside_test, pos, pulled, marks, th, near_q[pulled])
     return pos, pulled
 
 
@@ -338,35 +356,3 @@ def on_attachment(marks: MeshLandmarks, pos: np.ndarray, thresholds: FitThreshol
         _, d, _ = nearest_on_polyline_many(poly[:first + 1], pos, np.zeros(first + 1))
         out |= d < thresholds.contour_inside * float(rad[first])
     return out
-
-
-def _pull_inside(inside_test: InsideTester, pos: np.ndarray, outside: np.ndarray, marks: MeshLandmarks,
-                 th: FitThresholds, targets: np.ndarray | None = None) -> np.ndarray:
-    """Move each outside joint toward the nearest point of the mesh's chain polylines (their
-    candidates are contour centroids, inside) until the inside test passes; `targets`: those
-    nearest points when the caller has them (else found here)."""
-    pos = pos.copy()
-    if targets is None:
-        targets, _ = marks.nearest_chain_point(pos[outside])
-    idx = np.flatnonzero(outside)
-    lo = np.zeros(len(idx))
-    hi = np.ones(len(idx))
-    start = pos[idx].copy()
-    for _ in range(th.pull_bisections):  # bisection on the fraction moved toward the chain
-        mid = 0.5 * (lo + hi)
-        trial = start + mid[:, None] * (targets - start)
-        ok = inside_test(trial)
-        hi = np.where(ok, mid, hi)
-        lo = np.where(ok, lo, mid)
-    pos[idx] = start + hi[:, None] * (targets - start)
-    # A joint moved part way (hi < 1) sits on the very point a bisection step found inside; only
-    # those pulled all the way to their chain point are tested again.
-    still = hi == 1.0
-    still[still] = ~inside_test(pos[idx[still]])
-    if still.any():  # fall back on the nearest contour centroid that is itself inside
-        pool = np.concatenate(list(marks.inner.values()))
-        pool = pool[inside_test(pool)]
-        if len(pool):
-            near = np.argmin(np.linalg.norm(pos[idx[still]][:, None, :] - pool[None], axis=2), axis=1)
-            pos[idx[still]] = pool[near]
-    return pos
