@@ -200,9 +200,10 @@ def _roles(t: JointTree, b: _Branches, neck: int, top_attach: int) -> np.ndarray
 
 
 def _structure(pos: np.ndarray, parents: np.ndarray, sem: JointSemantics,
-               th: FitThresholds = FIT_THRESHOLDS) -> tuple[dict, np.ndarray]:
-    """Landmark joints and roles, or raise ValueError with the reason it is not humanoid."""
-    t = JointTree(pos, parents)
+               th: FitThresholds = FIT_THRESHOLDS, tree: JointTree | None = None) -> tuple[dict, np.ndarray]:
+    """Landmark joints and roles, or raise ValueError with the reason it is not humanoid
+    (`tree`: the pose's JointTree when made already)."""
+    t = tree if tree is not None else JointTree(pos, parents)
     b = _branches(t, sem, th)
     neck, head_top, top_attach = _neck_and_head(t, sem, b)
     keys = {"hips": b.fork, "neck": neck, "head_top": head_top, **_limb_keys(t, sem, b, th)}
@@ -222,10 +223,11 @@ def _up_candidates(pos: np.ndarray, parents: np.ndarray, th: FitThresholds) -> l
     return out
 
 
-def _feet_facing(pos: np.ndarray, parents: np.ndarray, up: np.ndarray, th: FitThresholds) -> np.ndarray | None:
+def _feet_facing(pos: np.ndarray, parents: np.ndarray, up: np.ndarray, th: FitThresholds,
+                 tree: JointTree | None = None) -> np.ndarray | None:
     """Facing from the feet: toes point forward. Mean horizontal direction from a point about
     `feet_facing_reach` body sizes up each of the two lowest chain ends to the end itself (None if unclear)."""
-    t = JointTree(pos, parents)
+    t = tree if tree is not None else JointTree(pos, parents)
     h = pos @ up
     size = float(np.ptp(h)) or 1.0
     leaves = [j for j in range(len(parents)) if not t.children[j]]
@@ -243,22 +245,25 @@ def _feet_facing(pos: np.ndarray, parents: np.ndarray, up: np.ndarray, th: FitTh
 
 
 def _analyse_pose(pos: np.ndarray, parents: np.ndarray, th: FitThresholds):
-    """(semantics, keys, roles, upright) on the first up candidate that shows a humanoid standing
-    along it (`rest_pose_is_upright`), else on the first that shows one at all, or the first
-    reason none does. A tilted skeleton reads as a humanoid only lying along some axis."""
+    """(semantics, keys, roles, upright, the pose's JointTree) on the first up candidate that shows
+    a humanoid standing along it (`rest_pose_is_upright`), else on the first that shows one at all,
+    or the first reason none does. A tilted skeleton reads as a humanoid only lying along some axis.
+    One JointTree serves every up candidate (it does not depend on up)."""
     found = None
     lying = None
+    tree = None
     for up in _up_candidates(pos, parents, th):
         try:
-            sem = compute_semantics(pos, parents, up, facing=_feet_facing(pos, parents, up, th), thresholds=th)
-            keys, roles = _structure(pos, parents, sem, th)
+            tree = tree if tree is not None else JointTree(pos, parents)
+            sem = compute_semantics(pos, parents, up, facing=_feet_facing(pos, parents, up, th, tree), thresholds=th)
+            keys, roles = _structure(pos, parents, sem, th, tree)
         except ValueError as exc:
             if not found:
                 found = str(exc)
             continue
         if rest_pose_is_upright(pos, parents, up, th):
-            return sem, keys, roles, True
-        lying = lying or (sem, keys, roles, False)
+            return sem, keys, roles, True, tree
+        lying = lying or (sem, keys, roles, False, tree)
     return lying or found
 
 
@@ -267,17 +272,17 @@ def analyse_motion(skeleton, motion=None, path: str | None = None, *,
     """Find the limbs and landmarks of `skeleton` (its rest pose, else the motion's frame 0).
     Raises RefusedError when neither pose shows two legs, two arms and a spine."""
     parents = skeleton.parents
-    tries = [("rest", skeleton.rest_positions)]
+    tries = [("rest", lambda: skeleton.rest_positions)]  # frame 0's positions made only when asked
     if motion is not None and motion.n_frames > 0:
-        tries.append(("frame0", motion.world_positions(slice(0, 1))[0]))
+        tries.append(("frame0", lambda: motion.world_positions(slice(0, 1))[0]))
     reasons = []
     n_children = np.bincount(parents[1:], minlength=len(parents))
     top = [0]
     while n_children[top[-1]] == 1:
         top.append(int(np.flatnonzero(parents == top[-1])[0]))
     readings = []
-    for source, pos in tries:
-        pos = pos.copy()
+    for source, make in tries:
+        pos = make().copy()
         pos[top[:-1]] = pos[top[-1]]  # joints above the first branch point (a floor root) sit at it
         got = _analyse_pose(pos, parents, thresholds)
         if not isinstance(got, tuple):
@@ -289,12 +294,11 @@ def analyse_motion(skeleton, motion=None, path: str | None = None, *,
     if not readings:
         raise RefusedError(path, "motion skeleton is not humanoid: " + "; ".join(reasons)
                            + _tilted(skeleton.rest_positions, parents, thresholds))
-    source, pos, (sem, keys, roles, upright) = next((r for r in readings if r[2][3]), readings[0])
+    source, pos, (sem, keys, roles, upright, t) = next((r for r in readings if r[2][3]), readings[0])
     if not upright and source == "rest":
         raise RefusedError(path, f"motion skeleton stands along no coordinate axis: its rest pose reads as "
                            f"a body only lying along {_axis_name(sem.up)}"
                            + _tilted(skeleton.rest_positions, parents, thresholds))
-    t = JointTree(pos, parents)
     legs = [t.arc[keys[f"{s}_ankle"]] - t.arc[keys[f"{s}_hip"]] for s, _ in SIDES]
     return MotionAnatomy(pose=pos, pose_source=source, semantics=sem, roles=roles, keys=keys,
                          leg_scale=float(np.mean(legs)), parents=np.asarray(parents, dtype=np.int64))
