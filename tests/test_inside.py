@@ -53,10 +53,11 @@ def test_bins_are_the_plain_constructions():
     v, f = _sphere()
     soup = rng.normal(size=(300, 3, 3)) * rng.uniform(0.01, 0.5, size=(300, 1, 1)) + rng.normal(size=(300, 1, 3))
     for tri in (v[f], soup):
+        tester = ins.InsideTester(tri.reshape(-1, 3), np.arange(3 * len(tri)).reshape(-1, 3))
         for axis in range(3):
-            grid = ins._AxisGrid(tri, axis)
             ids, ptr = _plain_grid(tri, axis)
-            assert np.array_equal(grid.tri_ids, ids) and np.array_equal(grid.ptr, ptr)
+            for grid in (ins._AxisGrid(tri, axis), tester.grids[axis]):  # the tester's from its rows of lows and highs
+                assert np.array_equal(grid.tri_ids, ids) and np.array_equal(grid.ptr, ptr)
 
 
 def _plain_inside(tri: np.ndarray, jitter: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -41,25 +41,31 @@ def _highest(x: np.ndarray) -> np.ndarray:
 class _AxisGrid:
     """Triangles binned by their bounding box in the plane across one axis."""
 
-    def __init__(self, tri: np.ndarray, axis: int):
-        """Bin the triangles across `axis` into a GRID x GRID grid."""
+    def __init__(self, tri: np.ndarray, axis: int, low: np.ndarray | None = None, high: np.ndarray | None = None):
+        """Bin the triangles across `axis` into a GRID x GRID grid; `low`, `high` (3, T): each
+        triangle's smallest and largest coordinates when made already (`InsideTester.coords`'
+        rows: the same values, min and max being exact), else made from `tri`."""
         self.axis = axis
         self.u, self.v = AXIS_PLANES[axis]
-        tu, tv = tri[:, :, self.u], tri[:, :, self.v]
-        self.lo = np.array([tu.min(), tv.min()])
-        span = np.array([tu.max(), tv.max()]) - self.lo
+        if low is None or high is None:
+            tu, tv = tri[:, :, self.u], tri[:, :, self.v]
+            lu, hu, lv, hv = _lowest(tu), _highest(tu), _lowest(tv), _highest(tv)
+        else:
+            lu, hu, lv, hv = low[self.u], high[self.u], low[self.v], high[self.v]
+        self.lo = np.array([lu.min(), lv.min()])  # every corner's least coordinate: the least triangle low
+        span = np.array([hu.max(), hv.max()]) - self.lo
         self.cell = np.maximum(span / GRID, 1e-12)
-        iu0 = self._index(_lowest(tu), 0)
-        iu1 = self._index(_highest(tu), 0)
-        iv0 = self._index(_lowest(tv), 1)
-        iv1 = self._index(_highest(tv), 1)
+        iu0 = self._index(lu, 0)
+        iu1 = self._index(hu, 0)
+        iv0 = self._index(lv, 1)
+        iv1 = self._index(hv, 1)
         nu, nv = iu1 - iu0 + 1, iv1 - iv0 + 1
         count = nu * nv
-        tid = np.repeat(np.arange(len(tri)), count)
-        k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-        cu = np.repeat(iu0, count) + k % np.repeat(nu, count)
-        cv = np.repeat(iv0, count) + k // np.repeat(nu, count)
-        cells = (cu * GRID + cv).astype(CELL_DTYPE)
+        tid = np.repeat(np.arange(len(tri)), count)  # one entry per (triangle, cell of its box)
+        k = np.arange(len(tid)) - (np.cumsum(count) - count)[tid]  # the entry's place in its triangle's box
+        dv, du = np.divmod(k, nu[tid])
+        # cell (iu0 + du) * GRID + (iv0 + dv), by integers: per-triangle values gathered, not repeated
+        cells = ((iu0 * GRID + iv0)[tid] + du * GRID + dv).astype(CELL_DTYPE)
         order = np.argsort(cells, kind="stable")  # within a cell, triangles stay in index order
         self.tri_ids = tid[order]
         self.ptr = np.zeros(GRID * GRID + 1, dtype=np.int64)
@@ -117,7 +123,7 @@ class InsideTester:
         scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
         self.jitter = np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * (scale or 1.0)  # keeps rays off shared edges
         if bins is None:
-            self.grids = [_AxisGrid(self.tri, a) for a in range(3)]
+            self.grids = [_AxisGrid(self.tri, a, low, high) for a in range(3)]
         else:
             self.grids = [_AxisGrid.restored(a, *(bins[f"{a}_{k}"] for k in BIN_ARRAYS), n_tri=len(self.tri))
                           for a in range(3)]
