@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import importlib
 import os
 import sys
@@ -49,6 +51,24 @@ COMMAND_MODULES = (
 # The commands a run names first whose parser is built alone (the others' modules are not
 # imported): `lazyrig rig` is the one a batch of cached rigs runs over and over.
 ALONE = {"rig": "lazyrig.cli.cmd_rig"}
+# The commands run with the cyclic collector paused: a rig's arrays are freed by reference counts,
+# and the collector's passes over the ~100k objects its imports make cost a cached rig ~10 ms of
+# CPU (a new motion ~18 ms) and free nothing the run needs (peak RSS unchanged: 70 / 78 / 116 MB).
+PAUSED_COLLECTOR = frozenset({"rig"})
+
+
+@contextlib.contextmanager
+def collector_paused(paused: bool):
+    """Run the block with the cyclic garbage collector off when `paused` (its former state restored
+    after, so an in-process caller keeps its own)."""
+    was = gc.isenabled()
+    if paused:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.ArgumentParser:
@@ -70,6 +90,12 @@ def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.Argumen
 
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if argv is None else list(argv)
+    with collector_paused(bool(args_in) and args_in[0] in PAUSED_COLLECTOR):
+        return _run(args_in)
+
+
+def _run(args_in: list[str]) -> int:
+    """Parse `args_in` and run its command (the exit code)."""
     alone = ALONE.get(args_in[0]) if args_in else None
     parser = build_parser((alone,) if alone else COMMAND_MODULES)
     args = parser.parse_args(args_in)
