@@ -188,7 +188,8 @@ def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
     first = [str(paths["mesh"]), str(paths["motion"]), "--cache-dir", str(cache)]
     assert _rig([*first, "-o", tmp_path / "first.glb"]) == 0
     unused = ("pymeshlab", "distributed", "dask", "scipy", "pygltflib", "numpy.ma", *LAZY_MODULES, "lazyrig.mesh.march",
-              "lazyrig.mesh.assembly", "lazyrig.mesh.contours", "lazyrig.skin.rigid", "lazyrig.skin.smoothing")
+              "lazyrig.mesh.assembly", "lazyrig.mesh.contours", "lazyrig.skin.rigid", "lazyrig.skin.smoothing",
+              "lazyrig.fit.arm_landmarks", "lazyrig.fit.leg_landmarks", "lazyrig.fit.mirror_landmarks")
     probe = ("import sys\nfrom lazyrig.cli.main import main\n"
              f"code = main(['rig', *{first!r}, '-o', {str(tmp_path / 'again.glb')!r}])\n"
              f"print(code, sorted(m for m in {unused!r} if m in sys.modules))")

@@ -26,7 +26,6 @@ import numpy as np
 
 from lazyrig.fit.joint_tree import tree_arc_lengths
 from lazyrig.fit.landmark import MeshLandmarks
-from lazyrig.fit.landmarks import find_landmarks
 from lazyrig.fit.motion_anatomy import MotionAnatomy, analyse_motion
 from lazyrig.fit.polyline import arc_lengths, first_contour, nearest_on_polyline_many
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
@@ -282,6 +281,8 @@ def fit_skeleton(prepared: PreparedMesh, skeleton, motion=None, path: str | None
     if anatomy is None:  # the caller may pass the motion's analysis, made once per motion
         anatomy = analyse_motion(skeleton, motion, path, thresholds=th)
     t1 = time.perf_counter()
+    from lazyrig.fit.landmarks import find_landmarks  # here: a fit-cache hit builds a SkeletonFit without them
+
     marks = find_landmarks(prepared, anatomy, thresholds=th)
     t2 = time.perf_counter()
     pos, how, reason = place_joints(anatomy, marks)
