@@ -2,12 +2,32 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
-import tempfile
 from pathlib import Path
 from typing import IO, Iterable, Iterator
 
 from lazyrig.errors import OutputError
+
+
+# tempfile.mkstemp's flags and tries: a new file only (never an existing one or a symlink), private.
+TEMP_FLAGS = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+TEMP_MODE = 0o600
+TEMP_TRIES = 10000  # tempfile.TMP_MAX
+TEMP_NAME_BYTES = 6  # random bytes of a name (12 hex digits; mkstemp's 8 letters hold ~41 bits)
+
+
+def make_temp(directory: str | os.PathLike, prefix: str = "", suffix: str = "") -> tuple[int, str]:
+    """(descriptor, absolute path) of a new private file in `directory`, as tempfile.mkstemp
+    makes it, without importing tempfile (with random and shutil, ~15 ms of a cached rig's start)."""
+    folder = os.path.abspath(directory)
+    for _ in range(TEMP_TRIES):
+        path = os.path.join(folder, f"{prefix}{os.urandom(TEMP_NAME_BYTES).hex()}{suffix}")
+        try:
+            return os.open(path, TEMP_FLAGS, TEMP_MODE), path
+        except FileExistsError:
+            continue
+    raise FileExistsError(errno.EEXIST, "No usable temporary file name found")
 
 
 @contextlib.contextmanager
@@ -21,7 +41,7 @@ def atomic_open(path: str | os.PathLike, mode: str = "wb", durable: bool = True)
     if not directory.is_dir():
         raise OutputError(str(target), f"directory {directory} does not exist")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=directory)
+        fd, tmp = make_temp(directory, prefix=f".{target.name}.", suffix=".part")
     except OSError as exc:
         raise OutputError(str(target), exc.strerror or str(exc)) from None
     try:

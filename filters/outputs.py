@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 from pathlib import Path
 
+from lazyrig.atomic import make_temp
 from lazyrig.errors import OutputError
 from lazyrig.formats.registry import EXTENSIONS
 
@@ -33,7 +33,7 @@ def ensure_folder(path: str | os.PathLike, what: str = "output folder") -> Path:
 def _probe_writable(folder: Path, path: str | os.PathLike, what: str) -> None:
     """A file can be created in `folder` (made and removed at once); else OutputError naming `path`."""
     try:
-        fd, probe = tempfile.mkstemp(prefix=".lazyrig-write-test.", dir=folder)
+        fd, probe = make_temp(folder, prefix=".lazyrig-write-test.")
     except OSError as exc:
         raise OutputError(str(path), f"{what} is not writable: {exc.strerror or exc}") from None
     os.close(fd)

@@ -5,16 +5,16 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Callable
 
+from lazyrig.atomic import make_temp
 from lazyrig.errors import OutputError
 from lazyrig.formats.registry import extensions, suffix as file_suffix
 from lazyrig.outputs import check_distinct, check_output_file, check_output_name
 
-OUTPUT_MODE = 0o644  # staged files are made private by mkstemp; outputs are readable by all
+OUTPUT_MODE = 0o644  # staged files are made private by make_temp (as mkstemp); outputs are readable by all
 
 
 def output_kind(path: str) -> str:
@@ -28,7 +28,7 @@ def output_kind(path: str) -> str:
 def temp_sibling(path: str) -> str:
     """A new empty temporary file beside `path` (same folder, so the final rename is atomic)."""
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part" + target.suffix, dir=target.parent if str(target.parent) else ".")
+    fd, tmp = make_temp(target.parent if str(target.parent) else ".", prefix=f".{target.name}.", suffix=".part" + target.suffix)
     os.close(fd)
     return tmp
 

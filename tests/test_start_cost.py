@@ -1,0 +1,65 @@
+"""What a cached `lazyrig rig` no longer pays at start: tempfile (make_temp stands in for
+mkstemp) and the cyclic collector's passes (paused for the command, restored after)."""
+from __future__ import annotations
+
+import gc
+import os
+import stat
+
+import pytest
+
+from lazyrig.atomic import make_temp, write_bytes_atomic
+from lazyrig.cli.main import collector_paused
+
+
+def test_make_temp_is_a_new_private_file_beside_the_target(tmp_path):
+    fd, path = make_temp(tmp_path, prefix=".out.glb.", suffix=".part")
+    os.close(fd)
+    assert os.path.isabs(path) and os.path.dirname(path) == str(tmp_path)
+    name = os.path.basename(path)
+    assert name.startswith(".out.glb.") and name.endswith(".part") and len(name) > len(".out.glb..part")
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o600  # as mkstemp: private until renamed
+    other = make_temp(tmp_path, prefix=".out.glb.", suffix=".part")
+    os.close(other[0])
+    assert other[1] != path
+
+
+def test_make_temp_never_opens_an_existing_name(tmp_path, monkeypatch):
+    fd, path = make_temp(tmp_path)
+    os.close(fd)
+    taken = bytes.fromhex(os.path.basename(path))
+    fresh = iter([taken, taken, b"\x01" * len(taken)])
+    monkeypatch.setattr(os, "urandom", lambda n: next(fresh))
+    fd, second = make_temp(tmp_path)
+    os.close(fd)
+    assert second != path and os.path.basename(second) == ("01" * len(taken))
+
+
+def test_make_temp_in_a_missing_folder_is_an_os_error(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        make_temp(tmp_path / "missing")
+
+
+def test_atomic_write_leaves_a_readable_file_and_no_part(tmp_path):
+    target = tmp_path / "a.bin"
+    write_bytes_atomic(target, b"abc")
+    assert target.read_bytes() == b"abc"
+    assert stat.S_IMODE(os.stat(target).st_mode) == 0o644
+    assert [p.name for p in tmp_path.iterdir()] == ["a.bin"]
+
+
+@pytest.mark.parametrize("was", [True, False])
+def test_the_collector_is_paused_for_the_command_and_restored(was):
+    (gc.enable if was else gc.disable)()
+    try:
+        with collector_paused(True):
+            assert not gc.isenabled()
+        assert gc.isenabled() == was
+        with collector_paused(False):
+            assert gc.isenabled() == was
+        with pytest.raises(KeyError), collector_paused(True):
+            raise KeyError("a failing command")
+        assert gc.isenabled() == was
+    finally:
+        gc.enable()
+
