@@ -63,3 +63,30 @@ def test_the_collector_is_paused_for_the_command_and_restored(was):
     finally:
         gc.enable()
 
+
+def test_the_mesh_cache_stores_its_arrays_and_still_reads_a_compressed_entry(tmp_path):
+    """A cache entry is written without compression (read in a third of the time); an entry an
+    earlier version wrote compressed is still a hit with the same arrays."""
+    import zipfile
+
+    import numpy as np
+
+    from lazyrig.mesh import DEFAULT_FACE_BUDGET
+    from lazyrig.mesh.prepare import cache_key, prepare_cached, save_prepared
+    from lazyrig.sample import write_sample
+
+    paths = write_sample(tmp_path / "s", pose="A")
+    first = prepare_cached(paths["mesh"], tmp_path / "cache")
+    entry = tmp_path / "cache" / f"{cache_key(first.sha256, DEFAULT_FACE_BUDGET)}.npz"
+    with zipfile.ZipFile(entry) as z:
+        assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_STORED}
+    stored = prepare_cached(paths["mesh"], tmp_path / "cache")
+    save_prepared(first, entry)  # the former, compressed layout
+    with zipfile.ZipFile(entry) as z:
+        assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_DEFLATED}
+    packed = prepare_cached(paths["mesh"], tmp_path / "cache")
+    assert stored.timings_s.get("cache_hit") and packed.timings_s.get("cache_hit")
+    for name in ("input_vertices", "input_faces", "work_vertices", "work_faces"):
+        a, b = getattr(stored, name), getattr(packed, name)
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    assert np.array_equal(stored.skeleton.positions, packed.skeleton.positions)

@@ -212,12 +212,14 @@ def _to_arrays(p: PreparedMesh) -> tuple[dict, dict]:
     return arrays, meta
 
 
-def save_prepared(prepared: PreparedMesh, path: str | os.PathLike) -> None:
-    """Write one .npz (arrays + the JSON metadata as `meta_json`), atomically."""
+def save_prepared(prepared: PreparedMesh, path: str | os.PathLike, compressed: bool = True) -> None:
+    """Write one .npz (arrays + the JSON metadata as `meta_json`), atomically; `compressed=False`
+    (the cache's entries) stores the arrays as they are: 3x the bytes on disk, read in a third of
+    the time (makehuman_base 2.5 MB, 6 ms instead of 16); read_prepared reads either."""
     arrays, meta = _to_arrays(prepared)
     arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    (np.savez_compressed if compressed else np.savez)(buf, **arrays)
     write_bytes_atomic(path, buf.getvalue())
 
 
@@ -294,7 +296,7 @@ def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None 
     prepared = prepare_mesh(p, face_budget=face_budget)
     try:
         directory.mkdir(parents=True, exist_ok=True)
-        save_prepared(prepared, entry)
+        save_prepared(prepared, entry, compressed=False)
     except (OSError, LazyrigError):
         pass  # an unwritable cache never fails the prepare
     return prepared
