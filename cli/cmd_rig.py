@@ -125,19 +125,16 @@ def run(args: argparse.Namespace) -> int:
         extra_motions=pairs[1:], options=options, up=args.up, unit_m=args.unit, match=args.match,
         skin_method=args.skin, strict=args.strict, cache_limit_mb=args.cache_limit,
     )
-    for warning in result.warnings:
+    motion = result.loaded_motion.motion  # the summary reads what the report would copy (none is built without --report)
+    for warning in (*result.warnings, *getattr(result.loaded_motion, "warnings", ())):
         print(f"lazyrig: warning: {warning}", file=sys.stderr)
-    rep = result.report
-    for warning in rep["motion"].get("warnings", ()):
-        print(f"lazyrig: warning: {warning}", file=sys.stderr)
-    n_un = len(rep["unmatched"])
     clips = result.rigged.animation_clips()
     if len(pairs) == 1 and options.is_default:
-        anim = f"{rep['motion']['frames']} frames"
+        anim = f"{int(motion.n_frames)} frames"
     elif not clips:
         anim = "bind pose only"
     else:
         anim = ", ".join(f"{c.name} {c.n_frames} frames" for c in clips)
-    print(f"rigged {args.mesh} with {rep['motion']['joints']} joints x {anim} "
-          f"({n_un} unmatched) -> {', '.join(args.output)}")
+    print(f"rigged {args.mesh} with {int(motion.skeleton.n_joints)} joints x {anim} "
+          f"({result.unmatched} unmatched) -> {', '.join(args.output)}")
     return 0

@@ -19,13 +19,14 @@ LAZY_IMPORTS = ("pymeshlab", "scipy", "pygltflib", "distributed", "dask", "tqdm"
 # The package's own modules a cached rig must not pay for, imported where the work that needs them
 # runs: the mesh preparation's (a cache miss), the skinning methods' (a skin-cache miss), the
 # FBX reader's and writer's (an FBX input or output), COMPUTE_TRANS's (a retarget-cache miss, a
-# further clip or clip options), the mesh's landmarks (a fit-cache miss) and the fit picture's (--png). tests/test_rig_cli.py checks a
-# cached GLB rig loads none of them.
+# further clip or clip options), the mesh's landmarks (a fit-cache miss), the skin's measures (a
+# report asked for) and the fit picture's (--png). tests/test_rig_cli.py checks a cached GLB rig
+# loads none of them.
 LAZY_MODULES = ("lazyrig.mesh.decimate", "lazyrig.mesh.frame", "lazyrig.mesh.klines", "lazyrig.mesh.recut", "lazyrig.mesh.skeleton",
                 "lazyrig.skin.bound", "lazyrig.skin.gaussian", "lazyrig.skin.heat", "lazyrig.skin.limits",
                 "lazyrig.formats.fbx_write", "lazyrig.formats.fbx_mesh_read",
                 "lazyrig.animate.retarget", "lazyrig.animate.floor", "lazyrig.animate.clip", "lazyrig.report.render",
-                "lazyrig.fit.landmarks")
+                "lazyrig.fit.landmarks", "lazyrig.skin.metrics")
 
 
 def modules() -> dict[str, Path]:

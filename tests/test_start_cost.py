@@ -90,3 +90,32 @@ def test_the_mesh_cache_stores_its_arrays_and_still_reads_a_compressed_entry(tmp
         a, b = getattr(stored, name), getattr(packed, name)
         assert a.dtype == b.dtype and np.array_equal(a, b)
     assert np.array_equal(stored.skeleton.positions, packed.skeleton.positions)
+
+
+def test_the_report_is_built_only_when_asked_for_and_is_the_written_one(tmp_path, monkeypatch):
+    """Without --report the run builds no report until `RigRun.report` is read; that report is
+    the one a run with --report writes (timings aside), and the command's summary line does not
+    read it."""
+    import json
+
+    import lazyrig.pipeline.rig as rig
+    from lazyrig.cli.main import main
+    from lazyrig.sample import write_sample
+
+    paths = write_sample(tmp_path / "s", pose="A")
+    cache = tmp_path / "cache"
+    out = tmp_path / "out.glb"
+    written = tmp_path / "report.json"
+    rig.rig_mesh(paths["mesh"], paths["motion"], outputs=[out], report_path=written, cache_dir=cache)
+    built = []
+    real = rig.build_report
+    monkeypatch.setattr(rig, "build_report", lambda *a, **k: built.append(1) or real(*a, **k))
+    assert main(["rig", str(paths["mesh"]), str(paths["motion"]), "-o", str(out), "--cache-dir", str(cache)]) == 0
+    assert not built
+    run = rig.rig_mesh(paths["mesh"], paths["motion"], outputs=[out], cache_dir=cache)
+    assert not built
+    first, again = run.report, run.report
+    assert built == [1] and first is again
+    strip = lambda r: {k: v for k, v in r.items() if k != "timings_s"}  # noqa: E731
+    assert strip(json.loads(json.dumps(first))) == strip(json.loads(written.read_text()))
+    assert run.unmatched == len(first["unmatched"])

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from lazyrig.pipeline.clips import (ClipOptions, check_fps, clip_name, finish_cl
                            same_skeleton_problem, unique_clip_names, with_clips)
 from lazyrig.errors import InputError, OutputError
 from lazyrig.fit.match import SkeletonFit
+from lazyrig.memo import remembered
 from lazyrig.formats.gltf_write import gltf_bytes
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
@@ -38,15 +40,26 @@ from lazyrig.pipeline.staging import Staging, check_rig_outputs
 
 @dataclass(frozen=True, eq=False)
 class RigRun:
-    """Everything one rig run produced."""
+    """Everything one rig run produced; `report` is built when first asked for (a run with
+    --report has built it to write it; `lazyrig rig` without one never needs it, ~7 ms)."""
 
     prepared: PreparedMesh
     loaded_motion: object  # lazyrig.formats.motion_io.LoadedMotion
     fit: SkeletonFit
     rigged: RiggedMesh
     skin: SkinWeights
-    report: dict
+    make_report: Callable[[], dict]
     warnings: tuple[str, ...] = ()
+
+    @property
+    def report(self) -> dict:
+        """The run's report (schema lazyrig.report/1), made once."""
+        return remembered(self, "report", self.make_report)
+
+    @property
+    def unmatched(self) -> int:
+        """How many motion joints have no candidate (the report's `unmatched` entries)."""
+        return int(len(self.fit.matched) - np.count_nonzero(self.fit.matched))
 
 
 @dataclass(frozen=True, eq=False)
@@ -264,20 +277,22 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     if several:
         rigged = clips_of_run(rigged, prepared, fit, motions, options)
     timings.update(match=t3 - t2, skin=t4 - t3, retarget=time.perf_counter() - t4)
-    report = write_outputs(RigRun(prepared, motions.first, fit, rigged, skin, {}, motions.warnings), motions.all,
-                           options, several, mesh_path=mesh_path, motion_path=motion_path, outputs=outputs, kinds=kinds,
-                           report_path=report_path, png_path=png_path, timings=timings, t0=t0)
+    make_report = write_outputs(RigRun(prepared, motions.first, fit, rigged, skin, dict, motions.warnings), motions.all,
+                                options, several, mesh_path=mesh_path, motion_path=motion_path, outputs=outputs,
+                                kinds=kinds, report_path=report_path, png_path=png_path, timings=timings, t0=t0)
     if use_cache:
         bound_after_run(timings, cache_dir, limit, started)
-    return RigRun(prepared=prepared, loaded_motion=motions.first, fit=fit, rigged=rigged, skin=skin, report=report,
-                  warnings=motions.warnings)
+    return RigRun(prepared=prepared, loaded_motion=motions.first, fit=fit, rigged=rigged, skin=skin,
+                  make_report=make_report, warnings=motions.warnings)
 
 
 def write_outputs(run: RigRun, loaded: list, options: ClipOptions, several: bool, *, mesh_path, motion_path,
                   outputs: list[str], kinds: list[str], report_path: str | None, png_path: str | None,
-                  timings: dict, t0: float) -> dict:
+                  timings: dict, t0: float) -> Callable[[], dict]:
     """Every output staged (rigs, PNG, then the report that lists them) and renamed into place
-    together; the report. An OSError is an OutputError naming the output, nothing left behind."""
+    together; what makes the report (built here only when it is written: its inputs, the
+    timings included, do not change after). An OSError is an OutputError naming the output,
+    nothing left behind."""
     staging = Staging()
     try:
         out_info = stage_rigs(staging, run.rigged, outputs, kinds, timings)
@@ -285,17 +300,23 @@ def write_outputs(run: RigRun, loaded: list, options: ClipOptions, several: bool
             timings["png"] = staging.write(png_path, lambda tmp: Path(tmp).write_bytes(render_fit_png(run.prepared, run.fit)))
             out_info[png_path] = {"format": "png"}
         timings["total"] = time.perf_counter() - t0
-        report = build_report(run.prepared, run.loaded_motion, run.fit, run.rigged, run.skin, mesh_path=mesh_path,
-                              motion_path=motion_path, outputs=out_info, timings=timings)
-        report.update(report_additions(run.rigged, loaded, options, run.warnings, several))
+
+        def make_report() -> dict:
+            report = build_report(run.prepared, run.loaded_motion, run.fit, run.rigged, run.skin, mesh_path=mesh_path,
+                                  motion_path=motion_path, outputs=out_info, timings=timings)
+            report.update(report_additions(run.rigged, loaded, options, run.warnings, several))
+            return report
+
         if report_path:
+            report = make_report()
             staging.write(report_path, lambda tmp: Path(tmp).write_text(report_text(report), encoding="utf-8"))
+            make_report = lambda: report  # noqa: E731 (the one written)
         staging.commit()
     except OSError as exc:
         raise OutputError(staging.failed_path(outputs[0] if outputs else "."), exc.strerror or str(exc)) from None
     finally:
         staging.discard()
-    return report
+    return make_report
 
 
 def report_additions(rigged: RiggedMesh, loaded: list, options: ClipOptions, warnings: tuple[str, ...],

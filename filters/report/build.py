@@ -12,7 +12,6 @@ import numpy as np
 
 from lazyrig import __version__
 from lazyrig.formats.gltf_write import gltf_frame_info
-from lazyrig.skin.metrics import skin_summary
 
 SCHEMA = "lazyrig.report/1"
 DIGITS = 6
@@ -152,6 +151,8 @@ def _joints(prepared, skel, fit) -> list[dict]:
 
 def _skinning(fit, skin, timings: dict) -> dict:
     """Influences per vertex and leaks across body segments (issue 11); the time is timings_s.skin."""
+    from lazyrig.skin.metrics import skin_summary  # here: only a run whose report is asked for measures the skin
+
     out = skin_summary(skin.joints, skin.weights, fit.parents, fit.anatomy.keys)
     out["method"] = "bone_heat" if skin.method == "heat" else "gaussian"
     out["time_key"] = "timings_s.skin" if "skin" in timings else None
