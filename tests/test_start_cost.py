@@ -119,3 +119,29 @@ def test_the_report_is_built_only_when_asked_for_and_is_the_written_one(tmp_path
     strip = lambda r: {k: v for k, v in r.items() if k != "timings_s"}  # noqa: E731
     assert strip(json.loads(json.dumps(first))) == strip(json.loads(written.read_text()))
     assert run.unmatched == len(first["unmatched"])
+
+
+@pytest.mark.parametrize("mapped", [True, False])
+def test_a_cache_entry_mapped_or_read_gives_the_same_writable_arrays(tmp_path, monkeypatch, mapped):
+    """A hit maps the entry (POSIX: only the pages used are read) or reads it whole; the arrays
+    are the ones saved, writable, and writing them leaves the file as it was."""
+    import numpy as np
+
+    from lazyrig.pipeline import online_cache as oc
+
+    monkeypatch.setattr(oc, "MAP_ENTRIES", mapped and os.name == "posix")
+    saved = {"a": np.arange(12, dtype=np.float64).reshape(3, 4), "b": np.array([True, False]), "c": np.zeros(0, np.int32)}
+    path = tmp_path / "x-key.arrays"
+    oc.save_entry(path, "x", "check", saved, {"n": 1})
+    before = path.read_bytes()
+    arrays, meta = oc.load_entry(path, "x", "check")
+    assert meta["n"] == 1 and set(arrays) == set(saved)
+    for name, a in saved.items():
+        assert arrays[name].dtype == a.dtype and np.array_equal(arrays[name], a)
+    arrays["a"][0, 0] = -1.0
+    assert path.read_bytes() == before
+    assert oc.load_entry(path, "x", "check")[0]["a"][0, 0] == 0.0
+    path.write_bytes(before[: len(before) // 2])  # cut short: not an entry
+    assert oc.load_entry(path, "x", "check") is None
+    path.write_bytes(b"")
+    assert oc.load_entry(path, "x", "check") is None

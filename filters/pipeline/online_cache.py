@@ -4,10 +4,9 @@ A cached rig (the mesh already prepared) spent most of its time reading the moti
 skinning and re-reading the user's mesh; each result depends only on bytes known before the work:
 
   motion-KEY.arrays   the motion file's reading (skeleton, frames, warnings, every joint's
-                      world position at every frame: COMPUTE_TRANS's forward kinematics, and
-                      its analysis: `pipeline.anatomy_cache`), keyed by
-                      the bytes of the file (and of its .amc) and where they are (the warnings
-                      name the file)
+                      world position at every frame: COMPUTE_TRANS's forward kinematics, and its
+                      analysis: `pipeline.anatomy_cache`), keyed by the bytes of the file (and of
+                      its .amc) and where they are (the warnings name the file)
   skin-KEY.arrays     the skin weights, keyed by the prepared mesh (its source's sha256 and face
                       budget: the mesh cache's key), the fitted skeleton's exact positions,
                       parents and roles, and the skinning method
@@ -26,18 +25,18 @@ skinning and re-reading the user's mesh; each result depends only on bytes known
 Every key also holds PIPELINE_VERSION, the package version and a fingerprint of the package's
 code (size and modification time of every module), so a changed reader or skinning gives a new
 entry instead of an old answer. Arrays are stored exactly (their dtype and bytes as they are, in a
-file read with one call: `save_entry`; a hit gives the bits a miss makes); entries are written
-atomically; an entry that cannot be
-read, is of another kind or does not hold what its key says is ignored and rebuilt, and an
-unwritable cache never fails a rig. `--no-cache` bypasses them with the mesh cache. A hit
-refreshes its entry's modification time: `lazyrig.pipeline.cache_limit` bounds the folder's
-size by evicting the least recently used entries.
+file mapped or read with one call: `save_entry`; a hit gives the bits a miss makes); entries are
+written atomically; an entry that cannot be read, is of another kind or does not hold what its
+key says is ignored and rebuilt, and an unwritable cache never fails a rig. `--no-cache` bypasses
+them with the mesh cache. A hit refreshes its entry's modification time: `pipeline.cache_limit`
+bounds the folder's size by evicting the least recently used entries.
 """
 from __future__ import annotations
 
 import functools
 import hashlib
 import json
+import mmap
 import os
 from pathlib import Path
 
@@ -71,6 +70,7 @@ HEADER_LENGTH_BYTES = 8  # the JSON header's length, little-endian, after the ma
 ENTRY_ALIGN = 64  # bytes: every array starts on such a boundary of the file (views aligned for any dtype)
 NUMERIC_KINDS = "biuf"  # dtype kinds an entry may hold (bool, ints, floats): never objects
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the lazyrig package whose code the fingerprint covers
+MAP_ENTRIES = os.name == "posix"  # mapped where a mapped file can be replaced: a hit reads only the pages it uses
 
 
 @functools.lru_cache(maxsize=1)
@@ -106,14 +106,13 @@ def entry_path(cache_dir, kind: str, fields: dict) -> Path:
 
 def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
     """(arrays, meta) of the entry at `path`, or None when it is missing, unreadable, of another
-    kind or not the one `check` (the key's own digest) names. The file is read in one call and
-    the arrays are views of that buffer (writable): an .npz's per-array copies cost a 7 MB motion
-    ten times as long."""
+    kind or not the one `check` (the key's own digest) names. The file is mapped (MAP_ENTRIES) or
+    read in one call and the arrays are views of that buffer (writable, the file never changed):
+    an .npz's per-array copies cost a 7 MB motion ten times as long."""
     try:
-        with open(path, "rb", buffering=0) as handle:
-            buf = np.empty(os.fstat(handle.fileno()).st_size, dtype=np.uint8)  # not zero-filled first, as a bytearray is
-            if handle.readinto(memoryview(buf)) != len(buf) or bytes(buf[: len(ENTRY_MAGIC)]) != ENTRY_MAGIC:
-                return None
+        buf = _entry_bytes(path)
+        if buf is None or bytes(buf[: len(ENTRY_MAGIC)]) != ENTRY_MAGIC:
+            return None
         at = len(ENTRY_MAGIC) + HEADER_LENGTH_BYTES
         end = at + int.from_bytes(bytes(buf[len(ENTRY_MAGIC) : at]), "little")
         header, start = json.loads(bytes(buf[at:end])), _aligned(end)
@@ -131,6 +130,16 @@ def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
         return None
     touch(path)  # used now: the cache's size bound evicts the least recently used first
     return arrays, meta
+
+
+def _entry_bytes(path: Path) -> np.ndarray | None:
+    """The entry file's bytes, writable: a private mapping, or one read (None if it ends early)."""
+    with open(path, "rb", buffering=0) as handle:
+        size = os.fstat(handle.fileno()).st_size
+        if MAP_ENTRIES and size:
+            return np.frombuffer(mmap.mmap(handle.fileno(), size, access=mmap.ACCESS_COPY), dtype=np.uint8)
+        buf = np.empty(size, dtype=np.uint8)  # not zero-filled first, as a bytearray is
+        return buf if handle.readinto(memoryview(buf)) == size else None
 
 
 def save_entry(path: Path, kind: str, check: str, arrays: dict, meta: dict) -> None:
