@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import gc
 import importlib
 import os
@@ -51,24 +50,29 @@ COMMAND_MODULES = (
 # The commands a run names first whose parser is built alone (the others' modules are not
 # imported): `lazyrig rig` is the one a batch of cached rigs runs over and over.
 ALONE = {"rig": "lazyrig.cli.cmd_rig"}
-# The commands run with the cyclic collector paused: a rig's arrays are freed by reference counts,
-# and the collector's passes over the ~100k objects its imports make cost a cached rig ~10 ms of
-# CPU (a new motion ~18 ms) and free nothing the run needs (peak RSS unchanged: 70 / 78 / 116 MB).
-PAUSED_COLLECTOR = frozenset({"rig"})
+# Per command, the modules its work imports: `lazyrig rig` imports them with the cyclic collector
+# paused, then freezes what is alive (the collector never traverses those objects again) and lets
+# it run: its passes over the ~100k objects the imports make cost a cached rig ~10 ms of CPU (a new
+# motion ~18 ms) and freed nothing. Paused for the whole command, a cold rig peaked 2-3 MB higher.
+WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
 
 
-@contextlib.contextmanager
-def collector_paused(paused: bool):
-    """Run the block with the cyclic garbage collector off when `paused` (its former state restored
-    after, so an in-process caller keeps its own)."""
+def import_frozen(modules: tuple[str, ...]) -> bool:
+    """Import `modules` with the cyclic collector paused, then freeze every live object and restore
+    the collector's state; whether it froze (not when there is nothing to import or a caller has
+    frozen objects of its own: `main` unfreezes them after the command)."""
+    if not modules or gc.get_freeze_count():
+        return False
     was = gc.isenabled()
-    if paused:
-        gc.disable()
+    gc.disable()
     try:
-        yield
+        for name in modules:
+            importlib.import_module(name)
     finally:
+        gc.freeze()
         if was:
             gc.enable()
+    return True
 
 
 def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.ArgumentParser:
@@ -90,18 +94,23 @@ def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.Argumen
 
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if argv is None else list(argv)
-    with collector_paused(bool(args_in) and args_in[0] in PAUSED_COLLECTOR):
-        return _run(args_in)
+    froze: list[bool] = []
+    try:
+        return _run(args_in, froze)
+    finally:
+        if any(froze):  # an in-process caller gets its objects back in the collector's care
+            gc.unfreeze()
 
 
-def _run(args_in: list[str]) -> int:
-    """Parse `args_in` and run its command (the exit code)."""
+def _run(args_in: list[str], froze: list[bool]) -> int:
+    """Parse `args_in` and run its command (the exit code); `froze` told whether import_frozen froze."""
     alone = ALONE.get(args_in[0]) if args_in else None
     parser = build_parser((alone,) if alone else COMMAND_MODULES)
     args = parser.parse_args(args_in)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    froze.append(import_frozen(WORK_MODULES.get(args.command, ())))
     try:
         return int(args.func(args) or 0)
     except LazyrigError as exc:

@@ -1,5 +1,6 @@
-"""What a cached `lazyrig rig` no longer pays at start: tempfile (make_temp stands in for
-mkstemp) and the cyclic collector's passes (paused for the command, restored after)."""
+"""What a cached `lazyrig rig` no longer pays: tempfile (make_temp stands in for mkstemp), the
+cyclic collector's passes over its imports (imported paused, then frozen), reading the mesh cache
+compressed, reading cache entries whole, and a report nobody asked for."""
 from __future__ import annotations
 
 import gc
@@ -9,7 +10,7 @@ import stat
 import pytest
 
 from lazyrig.atomic import make_temp, write_bytes_atomic
-from lazyrig.cli.main import collector_paused
+from lazyrig.cli.main import import_frozen
 
 
 def test_make_temp_is_a_new_private_file_beside_the_target(tmp_path):
@@ -49,20 +50,34 @@ def test_atomic_write_leaves_a_readable_file_and_no_part(tmp_path):
 
 
 @pytest.mark.parametrize("was", [True, False])
-def test_the_collector_is_paused_for_the_command_and_restored(was):
+def test_the_work_modules_are_imported_frozen_and_the_collector_restored(was):
+    import sys
+
+    assert gc.get_freeze_count() == 0
     (gc.enable if was else gc.disable)()
     try:
-        with collector_paused(True):
-            assert not gc.isenabled()
-        assert gc.isenabled() == was
-        with collector_paused(False):
-            assert gc.isenabled() == was
-        with pytest.raises(KeyError), collector_paused(True):
-            raise KeyError("a failing command")
-        assert gc.isenabled() == was
+        assert import_frozen(()) is False and gc.get_freeze_count() == 0
+        gc.callbacks.append(passes := lambda phase, info: phase == "start" and seen.append(info["generation"]))
+        seen: list = []
+        sys.modules.pop("json.tool", None)
+        assert import_frozen(("json.tool",)) is True  # imported with no collector pass
+        gc.callbacks.remove(passes)
+        assert "json.tool" in sys.modules and not seen
+        assert gc.get_freeze_count() > 0 and gc.isenabled() == was
+        assert import_frozen(("json.tool",)) is False  # objects frozen already: left as they are
     finally:
+        gc.unfreeze()
         gc.enable()
 
+
+def test_a_rig_command_leaves_nothing_frozen(tmp_path):
+    from lazyrig.cli.main import main
+    from lazyrig.sample import write_sample
+
+    paths = write_sample(tmp_path / "s", pose="A")
+    assert main(["rig", str(paths["mesh"]), str(paths["motion"]), "-o", str(tmp_path / "o.glb"),
+                 "--cache-dir", str(tmp_path / "cache")]) == 0
+    assert gc.get_freeze_count() == 0 and gc.isenabled()
 
 def test_the_mesh_cache_stores_its_arrays_and_still_reads_a_compressed_entry(tmp_path):
     """A cache entry is written without compression (read in a third of the time); an entry an
