@@ -2,7 +2,7 @@
 distinct v/vt/vn triple, so UV seams stay split)."""
 from __future__ import annotations
 
-import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,36 +14,102 @@ from lazyrig.model.rigged import Material
 
 MTL_DEFAULT_KD = (0.8, 0.8, 0.8)  # MTL's diffuse colour when a material gives no Kd
 
-_OBJ_LINES = {key: re.compile(b"\n" + key + rb" ([^\n]*)") for key in (b"v", b"vt", b"vn", b"f", b"mtllib")}
-_OBJ_FACE_OR_MTL = re.compile(rb"\n(f|usemtl) ([^\n]*)")
-_RECORD_COMMENT = re.compile(rb"\n(?:v|vt|vn|f|mtllib) [^\n]*#")  # a comment after one of _OBJ_LINES' records
+_NEWLINE, _SPACE, _HASH = b"\n #"  # file format: line and token separators, comment start
+_RECORD_KEYS = (b"v", b"vt", b"vn", b"f")  # the records read as number blocks
+_NAMED_KEYS = (b"mtllib", b"usemtl")  # the records read as names (a few lines)
 
 
-def _obj_records(data: bytes) -> dict[bytes, list]:
-    """Lines by keyword (v, vt, vn, mtllib), bodies without the keyword, comments and line
-    ends; f and usemtl in file order under "f|usemtl" as (keyword, body) pairs. Literal
-    "\\nv " searches (a ^-anchored multi-line regex is ~5x slower, a Python loop ~10x)."""
-    text = b"\n" + data.replace(b"\t", b" ")
+@dataclass(frozen=True)
+class _Records:
+    """An OBJ's records: per keyword of _RECORD_KEYS the line bodies newline-joined (keyword,
+    comment and line end cut) and their line count; mtllib bodies; usemtl names; per face line
+    the index of the last usemtl line before it (-1 for none)."""
+
+    blocks: dict[bytes, bytes]
+    counts: dict[bytes, int]
+    mtllib: list[bytes]
+    usemtl: list[bytes]
+    face_usemtl: np.ndarray
+
+
+def _line_table(text: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per line of `text` (which ends in a newline): start, end before the newline, and end
+    before the first "#" (the comment cut)."""
+    raw = np.frombuffer(text, dtype=np.uint8)
+    ends = np.flatnonzero(raw == _NEWLINE)
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    hashes = np.flatnonzero(raw == _HASH)
+    if not len(hashes):
+        return starts, ends, ends
+    k = np.searchsorted(hashes, starts)
+    first_hash = hashes[np.minimum(k, len(hashes) - 1)]
+    return starts, ends, np.where((k < len(hashes)) & (first_hash < ends), first_hash, ends)
+
+
+def _obj_records(data: bytes) -> _Records:
+    """The records of an OBJ by each line's first bytes (tabs read as spaces, CRs dropped), a
+    numpy pass over the line starts; the bodies copied run by run of consecutive lines."""
+    text = data.replace(b"\t", b" ")
     if b"\r" in text:
         text = text.replace(b"\r", b"")
-    out: dict[bytes, list] = {key: pattern.findall(text) for key, pattern in _OBJ_LINES.items()}
-    out[b"f|usemtl"] = _OBJ_FACE_OR_MTL.findall(text) if b"\nusemtl " in text else []
-    for key in (b"v", b"vt", b"vn", b"f", b"mtllib") if _RECORD_COMMENT.search(text) else ():
-        if b"#" in b"".join(out[key]):  # comments after values
-            out[key] = [x.split(b"#")[0] for x in out[key]]
-    out[b"f|usemtl"] = [(k, b.split(b"#")[0]) for k, b in out[b"f|usemtl"]]
-    return out
+    if not text.endswith(b"\n"):
+        text += b"\n"
+    starts, ends, cut = _line_table(text)
+    raw = np.frombuffer(text, dtype=np.uint8)
+    b0, b1, b2 = (raw[np.minimum(starts + k, len(raw) - 1)] for k in range(3))  # the last byte is a newline
+    vertexish = (b0 == ord("v")) & (b2 == _SPACE)
+    masks = {b"v": (b0 == ord("v")) & (b1 == _SPACE), b"vt": vertexish & (b1 == ord("t")),
+             b"vn": vertexish & (b1 == ord("n")), b"f": (b0 == ord("f")) & (b1 == _SPACE)}
+    blocks = {key: _bodies(text, starts, ends, cut, masks[key], key) for key in _RECORD_KEYS}
+    named: dict[bytes, list[bytes]] = {key: [] for key in _NAMED_KEYS}
+    named_at: dict[bytes, list[int]] = {key: [] for key in _NAMED_KEYS}
+    for line in np.flatnonzero((b0 == ord("m")) | (b0 == ord("u"))).tolist():  # a few lines
+        s, c = int(starts[line]), int(cut[line])
+        for key in (k for k in _NAMED_KEYS if text.startswith(k + b" ", s)):
+            named[key].append(text[s + len(key) + 1 : max(c, s + len(key) + 1)])
+            named_at[key].append(line)
+    face_usemtl = np.searchsorted(np.asarray(named_at[b"usemtl"], dtype=np.int64), np.flatnonzero(masks[b"f"])) - 1
+    return _Records(blocks, {key: int(masks[key].sum()) for key in _RECORD_KEYS}, named[b"mtllib"],
+                    named[b"usemtl"], face_usemtl)
 
 
-def _number_rows(lines: list[bytes], width: int, path: Path, what: str) -> np.ndarray:
+def _bodies(text: bytes, starts: np.ndarray, ends: np.ndarray, cut: np.ndarray, mask: np.ndarray,
+            key: bytes) -> bytes:
+    """The bodies (after "key ", before a comment) of the lines under `mask`, newline-joined:
+    each run of consecutive lines copied at once, the keyword's letters made spaces (when no
+    body holds one of them); line by line when a comment follows values."""
+    lines = np.flatnonzero(mask)
+    if not len(lines):
+        return b""
+    if not (cut[lines] < ends[lines]).any():
+        new_run = np.flatnonzero(np.diff(lines) != 1) + 1
+        first, last = lines[np.concatenate([[0], new_run])], lines[np.append(new_run - 1, len(lines) - 1)]
+        blob = b"\n".join(text[s:e] for s, e in zip(starts[first].tolist(), ends[last].tolist()))
+        if all(blob.count(bytes([c])) == len(lines) for c in key):
+            return blob.translate(bytes.maketrans(key, b" " * len(key)))
+    skip = len(key) + 1
+    return b"\n".join(text[s + skip : max(c, s + skip)] for s, c in zip(starts[lines].tolist(), cut[lines].tolist()))
+
+
+def _tokens_per_line(block: bytes) -> np.ndarray:
+    """How many blank-separated tokens each line of a newline-joined block holds."""
+    raw = np.frombuffer(block, dtype=np.uint8)
+    gap = (raw == _NEWLINE) | (raw == _SPACE)
+    token_at = np.flatnonzero(~gap & np.concatenate([[True], gap[:-1]]))  # first byte of each token
+    line_at = np.concatenate([[0], np.flatnonzero(raw == _NEWLINE) + 1, [len(raw)]])
+    return np.diff(np.searchsorted(token_at, line_at)).astype(np.int64)
+
+
+def _number_rows(block: bytes, n_lines: int, width: int, path: Path, what: str) -> np.ndarray:
     """Rows of the first `width` numbers of each line (numpy parse; a per-line one when ragged)."""
-    if not lines:
+    if not n_lines:
         return np.zeros((0, width))
-    counts = {len(lines[0].split()), len(lines[-1].split())}
-    flat = _numbers(b" ".join(lines)) if len(counts) == 1 else None
-    n = counts.pop() if flat is not None else 0
-    if flat is not None and n >= width and flat.size == n * len(lines):
-        return flat.reshape(len(lines), n)[:, :width] if n == width else flat.reshape(len(lines), n)
+    fast = plain_decimals(block, lines=True)
+    flat, counts = fast if fast is not None else (np.fromstring(block, dtype=np.float64, sep=" "), _tokens_per_line(block))
+    n = int(counts[0])
+    if n >= width and flat.size == n * n_lines and (counts == n).all():
+        return flat.reshape(n_lines, n)
+    lines = block.split(b"\n")
     try:
         rows = [[float(x) for x in ln.split()] for ln in lines]
     except ValueError:
@@ -54,25 +120,14 @@ def _number_rows(lines: list[bytes], width: int, path: Path, what: str) -> np.nd
     return np.array([r + [np.nan] * (m - len(r)) for r in rows])
 
 
-def _numbers(blob: bytes) -> np.ndarray:
-    """The numbers of `blob`, as np.fromstring reads them: by plain_decimals (the same bits,
-    float()'s) when they are plain decimals, else np.fromstring itself."""
-    fast = plain_decimals(blob)
-    return fast if fast is not None else np.fromstring(blob, dtype=np.float64, sep=" ")
-
-
-def _face_corners(lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
-    """(corner count per face line, (C, 3) v/vt/vn indices with 0 for an absent one)."""
-    text = b"\n".join(lines)
-    raw = np.frombuffer(text, dtype=np.uint8)
-    gap = (raw == 10) | (raw == 32)
-    token_at = np.flatnonzero(~gap & np.concatenate([[True], gap[:-1]]))  # first byte of each token
-    line_at = np.concatenate([[0], np.flatnonzero(raw == 10) + 1, [len(raw)]])
-    counts = np.diff(np.searchsorted(token_at, line_at)).astype(np.int64)
+def _face_corners(text: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """(corner count per face line, (C, 3) v/vt/vn indices with 0 for an absent one; (C, 1)
+    v indices when no corner has a vt or vn)."""
+    counts = _tokens_per_line(text)
     if b"/" not in text:  # corners of vertex indices only: the numbers as they stand, no token list
         idx = np.fromstring(text, dtype=np.int64, sep=" ")
         if len(idx) == counts.sum():
-            return counts, np.stack([idx, np.zeros_like(idx), np.zeros_like(idx)], axis=1)
+            return counts, idx[:, None]
     tokens = text.split()
     blob = b" ".join(tokens).replace(b"//", b"/0/")
     parts = tokens[0].replace(b"//", b"/0/").count(b"/") + 1 if tokens else 1
@@ -86,11 +141,22 @@ def _face_corners(lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
     return counts, out
 
 
-
 def _resolve(index: np.ndarray, count: int) -> np.ndarray:
     """OBJ 1-based (or negative, from the end) indices to 0-based; -1 where absent (0)."""
+    if len(index) and index.min() > 0 and index.max() <= count:  # all positive and in range
+        return index - 1
     out = np.where(index > 0, index - 1, np.where(index < 0, count + index, -1))
     return np.where((out >= 0) & (out < count), out, -1)
+
+
+def _unique_corners(vi: np.ndarray, ti: np.ndarray | None, ni: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """unique_rows(vi, ti, ni) with -1 for an absent (None) column, which is left out of the
+    ranking: a column of one value adds nothing to unique_rows' keys, so the same rows and inverse."""
+    columns = (vi, ti, ni)
+    rows, inverse = unique_rows(*(c for c in columns if c is not None))
+    keys = np.full((len(rows), 3), -1, dtype=np.int64)
+    keys[:, [j for j, c in enumerate(columns) if c is not None]] = rows
+    return keys, inverse
 
 
 def _read_mtl(path: Path) -> dict[str, Material]:
@@ -130,23 +196,23 @@ def _read_mtl(path: Path) -> dict[str, Material]:
 def read_obj(path: Path) -> SourceMesh:
     """OBJ with its corners kept: one output vertex per distinct (v, vt, vn) triple."""
     records = _obj_records(path.read_bytes())
-    v_rows = _number_rows(records[b"v"], 3, path, "v")
+    v_rows = _number_rows(records.blocks[b"v"], records.counts[b"v"], 3, path, "v")
     positions = v_rows[:, :3]
     colours = v_rows[:, 3:6] if v_rows.shape[1] >= 6 and np.isfinite(v_rows[:, 3:6]).all() else None
-    uv_all = _number_rows(records[b"vt"], 2, path, "vt")[:, :2]
-    vn_all = _number_rows(records[b"vn"], 3, path, "vn")[:, :3]
-    face_lines, face_mtl, names = _faces_and_materials(records)
-    if not face_lines:
+    uv_all = _number_rows(records.blocks[b"vt"], records.counts[b"vt"], 2, path, "vt")[:, :2]
+    vn_all = _number_rows(records.blocks[b"vn"], records.counts[b"vn"], 3, path, "vn")[:, :3]
+    face_mtl, names = _face_materials(records)
+    if not records.counts[b"f"]:
         raise InputError(str(path), "mesh has no faces")
-    counts, corners = _face_corners(face_lines)
+    counts, corners = _face_corners(records.blocks[b"f"])
     if (counts < 3).any():
         raise InputError(str(path), "a face has fewer than 3 corners")
     vi = _resolve(corners[:, 0], len(positions))
-    ti = _resolve(corners[:, 1], len(uv_all)) if len(uv_all) else np.full(len(vi), -1)
-    ni = _resolve(corners[:, 2], len(vn_all)) if len(vn_all) else np.full(len(vi), -1)
+    ti = _resolve(corners[:, 1], len(uv_all)) if len(uv_all) and corners.shape[1] > 1 else None
+    ni = _resolve(corners[:, 2], len(vn_all)) if len(vn_all) and corners.shape[1] > 1 else None
     if (vi < 0).any():
         raise InputError(str(path), "face refers to a vertex that does not exist")
-    keys, inverse = unique_rows(vi, ti, ni)
+    keys, inverse = _unique_corners(vi, ti, ni)
     tri, face_of = fan_triangles(counts, inverse)
     ok = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
     tri, face_of = tri[ok], face_of[ok]
@@ -160,35 +226,24 @@ def read_obj(path: Path) -> SourceMesh:
                       face_materials, materials)
 
 
-def _faces_and_materials(records: dict[bytes, list]) -> tuple[list[bytes], np.ndarray, list[str]]:
-    """(face lines, per face the index of its usemtl name or -1, the names in first-use order)."""
-    items = records[b"f|usemtl"]
-    face_lines = records[b"f"]  # the common case (no usemtl): no per-line bookkeeping
-    is_mtl = np.array([kind == b"usemtl" for kind, _ in items], dtype=bool)
+def _face_materials(records: _Records) -> tuple[np.ndarray, list[str]]:
+    """(per face the index of its usemtl name or -1, the names in first-use order)."""
     names: list[str] = []
-    mtl_of_item = np.full(len(items), -1, dtype=np.int64)
-    for k in np.flatnonzero(is_mtl):  # one step per usemtl line, not per face
-        name = items[k][1].decode("utf-8", "replace").strip()
+    name_of_line = np.full(len(records.usemtl), -1, dtype=np.int64)
+    for k, body in enumerate(records.usemtl):  # one step per usemtl line, not per face
+        name = body.decode("utf-8", "replace").strip()
         if name not in names:
             names.append(name)
-        mtl_of_item[k] = names.index(name)
-    # Each face takes the last usemtl before it.
-    last = np.maximum.accumulate(np.where(is_mtl, np.arange(len(items)), -1)) if len(items) else np.zeros(0, np.int64)
-    current = np.where(last >= 0, mtl_of_item[np.maximum(last, 0)], -1)
-    if items:
-        keep = [k for k, (kind, _) in enumerate(items) if kind == b"f"]
-        face_lines = [items[k][1] for k in keep]
-        face_mtl = current[keep]
-    else:
-        face_mtl = np.full(len(face_lines), -1, dtype=np.int64)
-    return face_lines, face_mtl, names
+        name_of_line[k] = names.index(name)
+    last = records.face_usemtl  # each face takes the last usemtl before it
+    return np.where(last >= 0, name_of_line[np.maximum(last, 0)] if len(name_of_line) else -1, -1), names
 
 
-def _materials(records: dict[bytes, list], path: Path, names: list[str], face_mtl: np.ndarray,
+def _materials(records: _Records, path: Path, names: list[str], face_mtl: np.ndarray,
                face_of: np.ndarray) -> tuple[tuple[Material, ...], np.ndarray | None]:
     """The used materials from the mtllib files (a bare one when missing) and each triangle's."""
     library: dict[str, Material] = {}
-    for lib in records[b"mtllib"]:
+    for lib in records.mtllib:
         for name in lib.decode("utf-8", "replace").split():
             library.update(_read_mtl(path.parent / name))
     if not names:
