@@ -100,14 +100,25 @@ def _tokens_per_line(block: bytes) -> np.ndarray:
     return np.diff(np.searchsorted(token_at, line_at)).astype(np.int64)
 
 
+def _numbers_and_counts(block: bytes) -> tuple[np.ndarray | None, np.ndarray]:
+    """(the numbers of a newline-joined block, how many tokens each line holds): plain_decimals
+    (float()'s bits), else np.fromstring's parse (None when a token is not a number)."""
+    fast = plain_decimals(block, lines=True)
+    if fast is not None:
+        return fast
+    try:
+        return np.fromstring(block, dtype=np.float64, sep=" "), _tokens_per_line(block)
+    except ValueError:  # numpy 2 raises on unmatched text: the per-line parse says which line
+        return None, _tokens_per_line(block)
+
+
 def _number_rows(block: bytes, n_lines: int, width: int, path: Path, what: str) -> np.ndarray:
     """Rows of the first `width` numbers of each line (numpy parse; a per-line one when ragged)."""
     if not n_lines:
         return np.zeros((0, width))
-    fast = plain_decimals(block, lines=True)
-    flat, counts = fast if fast is not None else (np.fromstring(block, dtype=np.float64, sep=" "), _tokens_per_line(block))
+    flat, counts = _numbers_and_counts(block)
     n = int(counts[0])
-    if n >= width and flat.size == n * n_lines and (counts == n).all():
+    if flat is not None and n >= width and flat.size == n * n_lines and (counts == n).all():
         return flat.reshape(n_lines, n)
     lines = block.split(b"\n")
     try:
