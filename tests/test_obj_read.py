@@ -121,3 +121,16 @@ def test_read_obj_rejects_broken_files(tmp_path, name):
     (tmp_path / "m.obj").write_text(text)
     with pytest.raises(InputError, match=message):
         read_obj(tmp_path / "m.obj")
+
+
+def test_unique_rows_of_one_column_match_the_general_path(monkeypatch):
+    from lazyrig.formats import source_mesh
+    rng = np.random.default_rng(7)
+    cols = [rng.integers(-1, int(rng.integers(0, 300)) + 1, int(rng.integers(1, 60))) for _ in range(200)]
+    cols += [np.array([5, 5, 5]), np.array([-1, -1]), np.array([1000, 0])]  # one value, all absent, a sparse range
+    fast = [source_mesh.unique_rows(c) for c in cols]
+    monkeypatch.setattr(source_mesh, "_dense_unique", lambda col: None)
+    for c, (rows, inverse) in zip(cols, fast):
+        slow_rows, slow_inverse = source_mesh.unique_rows(c)
+        assert rows.dtype == slow_rows.dtype and inverse.dtype == slow_inverse.dtype
+        assert np.array_equal(rows, slow_rows) and rows.shape == slow_rows.shape and np.array_equal(inverse, slow_inverse)

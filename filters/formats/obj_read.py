@@ -92,12 +92,20 @@ def _bodies(text: bytes, starts: np.ndarray, ends: np.ndarray, cut: np.ndarray, 
 
 
 def _tokens_per_line(block: bytes) -> np.ndarray:
-    """How many blank-separated tokens each line of a newline-joined block holds."""
+    """How many blank-separated tokens each line of a newline-joined block holds: k each when
+    token k*i starts after line i's head and token k*i + k - 1 before its end (the common case,
+    two strided compares), else by one sorted search of the token starts."""
     raw = np.frombuffer(block, dtype=np.uint8)
-    gap = (raw == _NEWLINE) | (raw == _SPACE)
-    token_at = np.flatnonzero(~gap & np.concatenate([[True], gap[:-1]]))  # first byte of each token
-    line_at = np.concatenate([[0], np.flatnonzero(raw == _NEWLINE) + 1, [len(raw)]])
-    return np.diff(np.searchsorted(token_at, line_at)).astype(np.int64)
+    solid = (raw != _NEWLINE) & (raw != _SPACE)
+    begins = np.empty(len(raw), dtype=bool)
+    begins[:1] = solid[:1]
+    np.greater(solid[1:], solid[:-1], out=begins[1:])  # solid after a blank: a token starts
+    starts, newlines = np.flatnonzero(begins), np.flatnonzero(raw == _NEWLINE)
+    k = len(starts) // (len(newlines) + 1)
+    if k and len(starts) == k * (len(newlines) + 1):
+        if (starts[::k][1:] > newlines).all() and (starts[k - 1 :: k][:-1] < newlines).all():
+            return np.full(len(newlines) + 1, k, dtype=np.int64)
+    return np.diff(np.append(np.searchsorted(starts, newlines), len(starts)), prepend=0).astype(np.int64)
 
 
 def _numbers_and_counts(block: bytes) -> tuple[np.ndarray | None, np.ndarray]:

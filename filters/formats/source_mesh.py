@@ -54,6 +54,10 @@ def read_texture(path: Path) -> Texture | None:
 def unique_rows(*columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """np.unique(rows, axis=0) for non-negative-or--1 integer columns via 1-D int64 keys (a
     structured sort is ~20x slower): (unique rows sorted by the first column, inverse)."""
+    if len(columns) == 1:
+        only = _dense_unique(np.asarray(columns[0], dtype=np.int64))
+        if only is not None:
+            return only
     key = np.zeros(len(columns[0]), dtype=np.int64)
     for col in columns[::-1]:
         col = np.asarray(col, dtype=np.int64) + 1
@@ -65,6 +69,15 @@ def unique_rows(*columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     first, inverse = _first_and_inverse(key)
     rows = np.stack([np.asarray(c, dtype=np.int64)[first] for c in columns], axis=1)
     return rows, inverse.reshape(-1)
+
+
+def _dense_unique(col: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """unique_rows(col) when col + 1 (its key) is in _first_and_inverse's counting range: the
+    present values are the rows themselves (no first occurrences to find); else None."""
+    if not len(col) or col.min() < -1 or col.max() + 1 > DENSE_KEY_RANGE * len(col):
+        return None
+    present = np.bincount(col + 1) > 0
+    return (np.flatnonzero(present) - 1).astype(np.int64)[:, None], (np.cumsum(present) - 1)[col + 1]
 
 
 def _first_and_inverse(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
