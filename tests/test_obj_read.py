@@ -134,3 +134,13 @@ def test_unique_rows_of_one_column_match_the_general_path(monkeypatch):
         slow_rows, slow_inverse = source_mesh.unique_rows(c)
         assert rows.dtype == slow_rows.dtype and inverse.dtype == slow_inverse.dtype
         assert np.array_equal(rows, slow_rows) and rows.shape == slow_rows.shape and np.array_equal(inverse, slow_inverse)
+
+
+def test_fan_triangles_of_triangles_match_the_general_fan():
+    from lazyrig.formats import source_mesh
+    corners = np.random.default_rng(3).integers(0, 50, 31)
+    tri, face_of = source_mesh.fan_triangles(np.full(9, 3), corners[:27])  # all triangles: the shortcut
+    mixed_tri, mixed_face_of = source_mesh.fan_triangles(np.array([3] * 9 + [4]), corners)  # the general fan
+    assert np.array_equal(tri, mixed_tri[:9]) and np.array_equal(face_of, mixed_face_of[:9])
+    assert np.array_equal(tri, corners[:27].reshape(-1, 3)) and np.array_equal(mixed_face_of[9:], [9, 9])
+    assert tri.dtype == mixed_tri.dtype and face_of.dtype == mixed_face_of.dtype

@@ -98,6 +98,8 @@ def fan_triangles(counts: np.ndarray, corner_vertex: np.ndarray) -> tuple[np.nda
     """Polygons of `counts` corners (in corner order) fanned into triangles (first, k, k + 1):
     ((T, 3) output vertices of `corner_vertex`, (T,) polygon of each triangle)."""
     counts = np.asarray(counts, dtype=np.int64)
+    if len(counts) and counts.min() == counts.max() == 3:  # all triangles: the corners as they stand
+        return corner_vertex[: 3 * len(counts)].reshape(-1, 3), np.arange(len(counts))
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     n_tri = np.maximum(counts - 2, 0)
     face_of = np.repeat(np.arange(len(counts)), n_tri)
