@@ -17,6 +17,7 @@ from lazyrig.skin.weights import top_of_entries
 
 TAIL_ENTRIES = 4096  # not tuning: slots with fewer entries than this are added by one np.add.at (per-slot call overhead)
 WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
+NARROW_ENTRIES = int(np.iinfo(np.uint16).max)  # not tuning: a layout of at most this many entries keeps its (V*J) position table in uint16 (a new skeleton faults its pages in afresh: half of int32's)
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,7 +146,7 @@ class _Slots:
     (an absent one reads the zero past the end): an iteration adds slot after slot, the
     order scipy's csr product adds a row's terms in, each entry a plain array operation."""
 
-    lookup: np.ndarray  # (V * J,) int32 an entry's position from row * J + joint (E where absent)
+    lookup: np.ndarray  # (V * J,) uint16 (E <= NARROW_ENTRIES) or int32: an entry's position from row * J + joint (E where absent)
     row: np.ndarray  # (E,) each entry's row (vertex)
     col: np.ndarray  # (E,) each entry's joint
     start: np.ndarray  # (V,) each row's first entry
@@ -167,7 +168,7 @@ class _Slots:
         count = np.bincount(row, minlength=n)
         start = np.zeros(n, dtype=np.int64)
         start[by_size] = np.cumsum(count[by_size]) - count[by_size]
-        lookup = np.full(n * n_joints, len(at), dtype=np.int32)
+        lookup = np.full(n * n_joints, len(at), dtype=np.uint16 if len(at) <= NARROW_ENTRIES else np.int32)
         lookup[row * n_joints + col] = np.arange(len(at))
         ptr = step.indptr[row]
         first, rest = step.data[ptr], np.take(step.data, ptr + 1, mode="clip")

@@ -140,26 +140,31 @@ def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
     not allowed; `starts` (n,): each row's first entry, when rows are not in order): each
     row's 4 largest by argmax passes over a padded (n, most entries of a row) table (the first,
     so the lowest joint, on a tie): the order top_of_rows' sort gives, without sorting every
-    entry by three keys."""
+    entry by three keys. A pick's joint is read from `cols` at its row's start + slot (no
+    padded joint table: fresh memory costs page faults, a new skeleton's ATTACH pays them)."""
     counts = np.bincount(rows, minlength=n)
     width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
     if starts is None:
         starts = np.cumsum(counts) - counts
-    at = np.arange(len(rows)) + (rows * width - starts[rows])  # row * width + slot
+    at = np.multiply(rows, width)
+    at -= np.take(starts, rows)
+    at += np.arange(len(rows))  # row * width + slot
     flat = np.full(n * width, -np.inf)
-    flat_joint = np.zeros(n * width, dtype=np.int64)
-    flat[at], flat_joint[at] = vals, cols
-    value = flat.reshape(n, width)
-    base = np.arange(n) * width
-    picks = np.empty((MAX_INFLUENCES, n), dtype=np.int64)
-    tv = np.empty((MAX_INFLUENCES, n))
+    flat[at] = vals
+    del at
+    value, base = flat.reshape(n, width), np.arange(n) * width
+    slot = np.empty((n, MAX_INFLUENCES), dtype=np.int64)
+    tv = np.empty((n, MAX_INFLUENCES))
     for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
-        picks[i] = base + value.argmax(axis=1)
-        tv[i] = flat[picks[i]]
-        flat[picks[i]] = -np.inf
-    picks, tv = picks.T, tv.T
-    real = tv > -np.inf
-    return final_weights(np.where(real, flat_joint[picks], 0), np.where(real, tv, 0.0))
+        s = value.argmax(axis=1)
+        slot[:, i] = s
+        s += base
+        tv[:, i] = flat[s]
+        flat[s] = -np.inf
+    del flat, value
+    slot += starts[:, None]
+    tv[~(tv > -np.inf)] = 0.0  # final_weights gives a weight 0 joint 0
+    return final_weights(np.take(cols, slot, mode="clip"), tv)  # an empty row's start may be past the entries: clipped
 
 
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

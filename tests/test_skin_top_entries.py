@@ -1,0 +1,74 @@
+"""top_of_entries on entries laid out as smooth_weights lays them: rows in a shuffled order (each
+row's entries together, by column, its first given by `starts`), rows of 1 to 12 entries, ties,
+-inf (not allowed) entries, and the last rows of the layout shorter than 4; a row with no entries
+at the end (its start past the entries). Equal, bit for bit, to top_of_rows' sort. And the
+smoothing's position table as narrow as its entries allow changes no bit."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lazyrig.skin import smoothing
+from lazyrig.skin.smoothing import smooth_weights, smoothing_step
+from lazyrig.skin.weights import final_weights, top_of_entries, top_of_rows
+
+
+def _layout(seed: int, n: int, j: int):
+    """(rows, cols, vals, starts) of n rows in a shuffled order, and the allowed ones as plain entries."""
+    rng = np.random.default_rng(seed)
+    counts = rng.integers(1, 13, n)
+    counts[-3:] = [1, 2, 3]  # short rows at the end of the row order below
+    order = np.r_[rng.permutation(n - 3), n - 3, n - 2, n - 1]  # the layout's row order
+    rows = np.repeat(order, counts[order])
+    cols = np.concatenate([np.sort(rng.choice(j, counts[r], replace=False)) for r in order])
+    vals = np.round(rng.random(len(rows)) * 6) / 6 + 0.125  # many ties
+    vals[rng.random(len(rows)) < 0.2] = -np.inf
+    first = np.r_[0, np.cumsum(counts[order])[:-1]]
+    vals[first] = np.where(np.isfinite(vals[first]), vals[first], 0.5)  # each row keeps an entry (a vertex its own joints)
+    starts = np.empty(n, dtype=np.int64)
+    starts[order] = first
+    return rows, cols, vals, starts
+
+
+def test_top_of_entries_with_starts_is_top_of_rows():
+    for seed in range(3):
+        rows, cols, vals, starts = _layout(seed, 2000, 40)
+        ok = np.isfinite(vals)
+        want = top_of_rows(rows[ok], cols[ok], vals[ok], 2000)
+        got = top_of_entries(rows, cols, vals, 2000, starts)
+        for g, w in zip(got, want):
+            assert g.dtype == w.dtype
+            np.testing.assert_array_equal(g, w)
+
+
+def test_top_of_entries_empty_last_row_reads_no_joint_past_the_entries():
+    rows = np.array([0, 1, 1, 1, 1, 1])  # row 2 has no entries: its start is the end of the entries
+    cols = np.array([7, 0, 1, 2, 3, 4])
+    vals = np.array([1.0, 0.1, 0.5, 0.2, 0.4, 0.3])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        joints, weights = top_of_entries(rows, cols, vals, 3)
+    assert joints[0].tolist() == [7, 0, 0, 0] and weights[0].tolist() == [1.0, 0.0, 0.0, 0.0]
+    assert joints[1].tolist() == [1, 3, 4, 2]
+    assert joints[2].tolist() == [0, 0, 0, 0]
+
+
+@pytest.mark.parametrize("narrow", [0, smoothing.NARROW_ENTRIES])
+def test_smoothing_position_table_width_changes_no_bit(narrow, monkeypatch):
+    """The (V*J) position table in uint16 (a layout of at most NARROW_ENTRIES entries) or int32:
+    the same weights, bit for bit."""
+    rng = np.random.default_rng(7)
+    i = np.arange(400).reshape(20, 20)
+    quads = np.stack([i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, 1:].ravel(), i[1:, :-1].ravel()], axis=1)
+    faces = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    joints = rng.integers(0, 30, size=(400, 4))
+    joints, weights = final_weights(joints, -np.sort(-rng.random((400, 4)), axis=1))
+    step = smoothing_step(faces, 400, 0.5)
+    want = smooth_weights(joints, weights, faces, 30, step=step)
+    monkeypatch.setattr(smoothing, "NARROW_ENTRIES", narrow)
+    flags = np.zeros((400, 30), dtype=bool)
+    flags[np.arange(400)[:, None], joints] = True
+    assert smoothing._Slots.of(step, flags).lookup.dtype == (np.int32 if narrow == 0 else np.uint16)
+    got = smooth_weights(joints, weights, faces, 30, step=step)
+    for g, w in zip(got, want):
+        assert g.dtype == w.dtype
+        np.testing.assert_array_equal(g, w)
