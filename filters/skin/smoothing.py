@@ -106,6 +106,7 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     for _ in range(iterations):
         w, spare = slots.apply(w, spare), w
     w = w[:-1]
+    del spare  # fresh pages are dear: its memory serves what follows
     if allowed_by is None and allowed is not None:  # every vertex its own row of the table
         allowed_by = (allowed, np.arange(n))
     ok = w > 0
@@ -113,9 +114,12 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
         own_entry = np.zeros(size + 1, dtype=bool)
         own_entry[own_at] = True  # a vertex's own joints stay allowed
         table, labels = allowed_by
-        ok &= own_entry[:-1] | np.take(np.ascontiguousarray(table, dtype=bool).reshape(-1),
-                                       np.take(np.asarray(labels, dtype=np.int64), slots.row) * table.shape[1] + slots.col)
-    return top_of_entries(slots.row, slots.col, np.where(ok, w, -np.inf), n, slots.start)
+        key = np.take(np.asarray(labels, dtype=np.int64), slots.row)
+        key *= table.shape[1]
+        key += slots.col  # each entry's (label, joint) in the table
+        ok &= own_entry[:-1] | np.take(np.ascontiguousarray(table, dtype=bool).reshape(-1), key)
+    w[~ok] = -np.inf  # not allowed (or never positive): in place, no new (E,) array
+    return top_of_entries(slots.row, slots.col, w, n, slots.start)
 
 
 def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: int, step: SmoothingStep,
