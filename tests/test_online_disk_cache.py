@@ -304,9 +304,15 @@ def test_a_fit_hit_is_the_fit_a_miss_makes(sample, tmp_path):
         if f.name not in ("anatomy", "landmarks"):
             same(getattr(hit, f.name), getattr(fit, f.name), f.name)
     for f in dataclasses.fields(fit.landmarks):
-        if f.name != "symmetry":  # JSON gives lists for tuples: compared by value below
+        if f.name not in ("symmetry", "segments"):  # symmetry: JSON gives lists for tuples; both compared below
             same(getattr(hit.landmarks, f.name), getattr(fit.landmarks, f.name), f.name)
     assert json.dumps(hit.landmarks.symmetry) == json.dumps(fit.landmarks.symmetry)
+    # segments: the chain segments a miss kept from the mesh's evidence (a per-mesh memo); the
+    # entry does not store them, and a hit makes them from its chains when asked: the same answers
+    assert fit.landmarks.segments is not None and hit.landmarks.segments is None
+    probe = np.asarray(fit.positions, dtype=np.float64)
+    for a, b in zip(hit.landmarks.nearest_chain_point(probe), fit.landmarks.nearest_chain_point(probe)):
+        same(a, b, "nearest_chain_point")
     assert cached_fit(prepared, loaded, fit.anatomy, "seed", DEFAULT_FACE_BUDGET, cache) is None, "another mode"
     moved = tmp_path / "again.bvh"
     moved.write_bytes(Path(paths["motion"]).read_bytes())
