@@ -36,7 +36,7 @@ def test_a_lopsided_dip_snaps_to_its_deepest_contour():
     arc, rad = _arm([0.020, 0.019, 0.017, 0.016, 0.017, 0.018, 0.018])
     s_smooth, _ = narrowest(rad, arc, 0.1, 0.25, TH)
     assert s_smooth == pytest.approx(0.21)
-    assert deepest_near(rad, arc, s_smooth, TH.narrow_snap) == pytest.approx(0.20)
+    assert deepest_near(rad, arc, s_smooth, TH.narrow_snap, TH.narrow_snap_steady) == pytest.approx(0.20)
     s_e, _, evidence = elbow_on_profile(rad, arc, np.zeros_like(arc), 0.0, 0.33, 0.2, TH)
     assert s_e == pytest.approx(0.20) and "narrowing" in evidence
 
@@ -44,11 +44,16 @@ def test_a_lopsided_dip_snaps_to_its_deepest_contour():
 def test_a_taper_or_a_gap_keeps_the_smoothed_pick():
     arc = np.arange(0.0, 0.1, STEP)
     taper = np.linspace(0.03, 0.02, len(arc))  # no dip: the deepest contour is the window's end, on a slope
-    assert deepest_near(taper, arc, 0.05, 2) == pytest.approx(0.05)
+    assert deepest_near(taper, arc, 0.05, 2, TH.narrow_snap_steady) == pytest.approx(0.05)
     gap = np.r_[np.zeros(4), 0.031, 0.030, 0.029, 0.028, 0.027, 0.026]  # gdquest_sophia: contours start past a gap
-    assert deepest_near(gap, arc, 0.04, 2) == pytest.approx(0.04)
+    assert deepest_near(gap, arc, 0.04, 2, TH.narrow_snap_steady) == pytest.approx(0.04)
     dip = np.r_[0.03, 0.03, 0.029, 0.03, 0.02, 0.025, 0.03, 0.03, 0.03, 0.03]  # a dip beyond the reach is not taken
-    assert deepest_near(dip, arc, 0.01, 2) == pytest.approx(0.02)
+    assert deepest_near(dip, arc, 0.01, 2, TH.narrow_snap_steady) == pytest.approx(0.02)
+    # a rod entering a joint ball (tests/test_mechanical_limbs.py, arms 25 degrees from down): the raw
+    # minimum beside the jump is the rod's, and the smoothed pick already sits where the ball begins
+    rod = np.r_[0.0085, 0.0085, 0.0082, 0.0077, 0.0092, 0.0148, 0.0209, 0.0261, 0.03, 0.03]
+    assert deepest_near(rod, arc, 0.04, 2, TH.narrow_snap_steady) == pytest.approx(0.04)
+    assert deepest_near(rod, arc, 0.04, 2, 10.0) == pytest.approx(0.03)  # without the steadiness test it snaps
 
 
 def test_sintel_elbows_on_the_artist_joints():

@@ -270,7 +270,7 @@ def elbow_on_profile(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_sh: 
         found.append((float(arc[win[np.argmax(bends[win])]]), c_bend, "bend of the arm chain"))
     lo_n, hi_n = s_sh + th.elbow_narrow_lo * span, s_sh + th.elbow_narrow_hi * span
     s_n, c_n = narrowest(rad, arc, lo_n, hi_n, th)
-    s_n = deepest_near(rad, arc, s_n, th.narrow_snap)
+    s_n = deepest_near(rad, arc, s_n, th.narrow_snap, th.narrow_snap_steady)
     margin = th.elbow_narrow_margin * (hi_n - lo_n)
     if c_n >= th.elbow_narrow_min_conf and lo_n + margin < s_n < hi_n - margin:  # a clear narrowing (not just a taper)
         found.append((s_n, c_n, "narrowing between upper arm and forearm"))

@@ -168,14 +168,15 @@ def narrowest(radius: np.ndarray, arc: np.ndarray, s_lo: float, s_hi: float,
     return float(arc[sel][i]), float(np.clip(th.c_narrow_base + 2.0 * drop, th.c_narrow_min, th.c_narrow_max))
 
 
-def deepest_near(radius: np.ndarray, arc: np.ndarray, s: float, reach: int) -> float:
+def deepest_near(radius: np.ndarray, arc: np.ndarray, s: float, reach: int, steady: float) -> float:
     """Arc position of the narrowest contour within `reach` contours of arc position `s` when it is a dip of
-    the raw radii (both neighbours contours, neither narrower), else `s`: the smoothed radius finds a
-    narrowing, this its deepest contour; on a taper or beside a gap (radius 0) the smoothed pick stays."""
+    the raw radii (both neighbours contours, neither narrower) among radii that vary by at most `steady`
+    (widest / narrowest), else `s`: the smoothed radius finds a narrowing, this its deepest contour; on a
+    taper, beside a gap (radius 0) or where the radii jump (a rod entering a joint ball) the smoothed pick stays."""
     i = int(np.argmin(np.abs(arc - s)))
     near = np.arange(max(i - reach, 1), min(i + reach + 1, len(radius) - 1))
     near = near[radius[near] > 0]
-    if not len(near):
+    if not len(near) or radius[near].max() > steady * radius[near].min():
         return float(s)
     k = int(near[np.argmin(radius[near])])
     dip = min(radius[k - 1], radius[k + 1]) >= radius[k] and radius[k - 1] > 0 and radius[k + 1] > 0

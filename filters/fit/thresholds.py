@@ -156,6 +156,8 @@ class FitThresholds:
     elbow_narrow_margin: float = 0.15  # ... and counts only this fraction of that window away from its ends
     narrow_snap: int = 2  # an elbow's narrowing sits at the narrowest contour within this many of the smoothed minimum
     # (`smooth`'s own half-width: a lopsided dip moves the smoothed minimum up to that far off its deepest contour)
+    narrow_snap_steady: float = 1.5  # ... among radii varying at most this much (widest / narrowest): every shared body's at most
+    # 1.42 (the snapped ones 1.03-1.22), a rod entering a joint ball 2.7 (test_mechanical_limbs), where the smoothed pick sits at the ball
     elbow_narrow_min_conf: float = 0.55  # a narrowing at least this pronounced is clear (not just a taper)
     elbow_frac_min: float = 0.45  # upper arm / (upper arm + forearm) of real and stylised bodies ...
     elbow_frac_max: float = 0.62  # ... a motion's ratio outside it counts a clavicle or a hand bone into the arm
