@@ -21,13 +21,18 @@ SIDE_PAIRS = (("left_leg", "right_leg"), ("left_arm", "right_arm"))  # limbs of 
 LIMB_ROLES = tuple(ROLE_INDEX[r] for pair in SIDE_PAIRS for r in pair)
 
 
+def shell_joint_totals(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int) -> np.ndarray:
+    """(S, J) sum of each joint's weight over each shell's vertices."""
+    j = np.asarray(joints, dtype=np.int64)
+    n_shells = int(shell.max()) + 1
+    total = np.bincount((shell[:, None] * n_joints + j).ravel(), np.asarray(weights, dtype=np.float64).ravel(),
+                        minlength=n_shells * n_joints)
+    return total.reshape(n_shells, n_joints)
+
+
 def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int) -> np.ndarray:
     """(S, J) mean weight of each joint over each shell's vertices (rows sum to 1)."""
-    from scipy import sparse
-
-    n = len(shell)
-    member = sparse.csr_matrix((np.ones(n), (shell, np.arange(n))), shape=(int(shell.max()) + 1, n))
-    total = np.asarray((member @ as_sparse(joints, weights, n_joints)).todense())
+    total = shell_joint_totals(shell, joints, weights, n_joints)
     return total / np.maximum(total.sum(axis=1, keepdims=True), 1e-300)
 
 
@@ -239,9 +244,7 @@ def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, par
     central = ~limb | ((parents >= 0) & ~limb[np.maximum(parents, 0)])
     j = joints.astype(np.int64)
     w = np.asarray(weights, dtype=np.float64)
-    n_shells, n_joints = int(shell.max()) + 1, len(roles)
-    by_joint = np.bincount((shell[:, None] * n_joints + j).ravel(), w.ravel(), minlength=n_shells * n_joints)
-    by_joint = by_joint.reshape(n_shells, n_joints)  # (S, J) each shell's weight per joint
+    by_joint = shell_joint_totals(shell, j, w, len(roles))
     on = by_joint[:, central].sum(axis=1) >= SKIN_THRESHOLDS.trunk_piece_share * np.maximum(by_joint.sum(axis=1), 1e-300)
     on[0] = False
     rows = np.flatnonzero(on[shell] & (~central[j] & (w > 0)).any(axis=1))
