@@ -43,15 +43,22 @@ def _arm_pieces():
     return verts, faces, shells(verts, faces)
 
 
-def test_a_palm_spread_over_the_hand_and_its_fingers_follows_the_hand():
-    """Hand 0.6, finger bases 0.25, forearm 0.15 (mannequiny's palm: 0.61, 0.2, 0.15): short of
-    rigid_share on the hand alone, 0.85 with its fingers: the palm follows the hand alone."""
-    verts, faces, shell = _arm_pieces()
+def _palm_on(palm_joints: list, palm_weights: list):
+    """`_arm_pieces` with the forearm wholly on joint 1 and every palm vertex on `palm_joints`
+    with `palm_weights`: (verts, shell, palm mask, joints, weights)."""
+    verts, _, shell = _arm_pieces()
     palm = verts[:, 0] >= 0.3
     joints = np.zeros((len(verts), 4), dtype=np.uint16)
     weights = np.zeros((len(verts), 4), dtype=np.float32)
     joints[:, 0], weights[:, 0] = 1, 1.0
-    joints[palm], weights[palm] = [2, 3, 5, 1], [0.6, 0.125, 0.125, 0.15]
+    joints[palm], weights[palm] = palm_joints, palm_weights
+    return verts, shell, palm, joints, weights
+
+
+def test_a_palm_spread_over_the_hand_and_its_fingers_follows_the_hand():
+    """Hand 0.6, finger bases 0.25, forearm 0.15 (mannequiny's palm: 0.61, 0.2, 0.15): short of
+    rigid_share on the hand alone, 0.85 with its fingers: the palm follows the hand alone."""
+    verts, shell, palm, joints, weights = _palm_on([2, 3, 5, 1], [0.6, 0.125, 0.125, 0.15])
     j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS, joint_roles=ROLES)
     assert np.all(j[palm, 0] == 2) and np.all(w[palm, 0] == 1.0) and np.all(w[palm, 1:] == 0.0)
 
@@ -74,12 +81,7 @@ def test_a_finger_lies_past_its_chain_a_palm_does_not():
 def test_a_palm_mostly_on_the_forearm_keeps_its_blend():
     """The same palm with the forearm carrying 0.45: the hand and its fingers hold 0.55, short
     of rigid_share: its weights are unchanged."""
-    verts, faces, shell = _arm_pieces()
-    palm = verts[:, 0] >= 0.3
-    joints = np.zeros((len(verts), 4), dtype=np.uint16)
-    weights = np.zeros((len(verts), 4), dtype=np.float32)
-    joints[:, 0], weights[:, 0] = 1, 1.0
-    joints[palm], weights[palm] = [1, 2, 3, 5], [0.45, 0.35, 0.1, 0.1]
+    verts, shell, palm, joints, weights = _palm_on([1, 2, 3, 5], [0.45, 0.35, 0.1, 0.1])
     j, w = rigid_shells(shell, joints, weights, len(PARENTS), verts, POSITIONS, PARENTS, joint_roles=ROLES)
     assert np.array_equal(j[palm], joints[palm]) and np.array_equal(w[palm], weights[palm])
 
