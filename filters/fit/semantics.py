@@ -68,6 +68,7 @@ from lazyrig.fit.facing import seed_facing
 from lazyrig.fit.joint_tree import ancestry, check_tree, fork_joint, segment_lengths, unit
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.fit.upright import rest_pose_is_upright
+from lazyrig.mesh.nearest import brute_nearest_distance
 
 
 @dataclass(frozen=True, eq=False)
@@ -300,12 +301,7 @@ NEAREST_CHUNK = 256  # query points per block of the brute-force nearest-joint s
 def nearest_distance(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
     """Distance from each point to its nearest joint, brute force in blocks: a skeleton has a few
     hundred joints at most, so this beats building a k-d tree (and importing scipy.spatial)."""
-    out = np.empty(len(points))
-    for start in range(0, len(points), NEAREST_CHUNK):
-        block = points[start:start + NEAREST_CHUNK]
-        d = [block[:, None, k] - joints[None, :, k] for k in range(3)]  # per coordinate: no (B, J, 3) temporary
-        out[start:start + len(block)] = np.sqrt((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).min(axis=1))
-    return out
+    return brute_nearest_distance(points, joints, NEAREST_CHUNK)
 
 
 def _best_mirror(rel: np.ndarray, axis: int, th: FitThresholds) -> tuple[float, np.ndarray]:

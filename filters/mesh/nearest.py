@@ -87,6 +87,25 @@ def _package_class() -> type:
     return cKDTree
 
 
+def brute_nearest_distance(points: np.ndarray, data: np.ndarray, block: int) -> np.ndarray:
+    """(P,) each point's distance to its nearest row of `data`, by brute force `block` points at a
+    time (their (block, N) squared distances summed x, y, z in that order, the least one's sqrt:
+    cKDTree.query's distance bit for bit): for a few hundred rows, cheaper than building a tree
+    (and importing scipy)."""
+    pts, s = np.asarray(points, dtype=np.float64), np.asarray(data, dtype=np.float64)
+    out, step = np.empty(len(pts)), max(1, block)
+    for i in range(0, len(pts), step):
+        p = pts[i : i + step]
+        total = np.subtract.outer(p[:, 0], s[:, 0])
+        total *= total
+        for k in (1, 2):
+            d = np.subtract.outer(p[:, k], s[:, k])
+            d *= d
+            total += d
+        out[i : i + step] = total.min(axis=1)
+    return np.sqrt(out, out=out)
+
+
 def nearest_candidates(v: np.ndarray, positions: np.ndarray, chains: list) -> NearestCandidates:
     """The nearest chain candidate (chains: (role, side, ids)) of every vertex v, one query."""
     ids = [np.asarray(c, dtype=np.int64) for _, _, c in chains]

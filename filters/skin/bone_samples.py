@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lazyrig.mesh.nearest import kd_tree, tree_loaded
+from lazyrig.mesh.nearest import brute_nearest_distance, kd_tree, tree_loaded
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 
@@ -48,16 +48,5 @@ class BoneSamples:
 
     def brute_force_distance(self, points: np.ndarray) -> np.ndarray:
         """nearest_distance without scipy: every sample's squared distance, a block at a time."""
-        pts, s = np.asarray(points, dtype=np.float64), self.data
-        out = np.empty(len(pts))
-        block = max(1, SKIN_THRESHOLDS.gaussian_block // max(len(s), 1))  # (points, samples) arrays of one block
-        for i in range(0, len(pts), block):
-            p = pts[i : i + block]
-            total = np.subtract.outer(p[:, 0], s[:, 0])
-            total *= total
-            for k in (1, 2):
-                d = np.subtract.outer(p[:, k], s[:, k])
-                d *= d
-                total += d
-            out[i : i + block] = total.min(axis=1)
-        return np.sqrt(out, out=out)
+        block = max(1, SKIN_THRESHOLDS.gaussian_block // max(len(self.data), 1))  # (points, samples) arrays of one block
+        return brute_nearest_distance(points, self.data, block)
