@@ -31,10 +31,6 @@ class MeshLandmarks:
     segments: PolylineSegments | None = None  # `chain_segments` of the chains when made already (once per mesh)
 
     @property
-    def inner_radii(self) -> dict:
-        return {role: r[r > 0] for role, r in self.radii.items() if (r > 0).any()}
-
-    @property
     def inner(self) -> dict:
         """Per role, only the polyline's contour centroids (inside the body)."""
         out = {}
