@@ -101,3 +101,8 @@ def test_a_shoulder_ball_on_a_clavicle_from_the_spine_blends():
     arm = weight_of(j[on], w[on], 2)
     x = points[on, 0]
     assert arm[x.argmin()] < 0.02 and arm[x.argmax()] > 0.98
+
+
+def test_a_skeleton_of_one_joint_has_no_balls():
+    points, shell, joints, weights, on = scene([0.0, 1.4, 0.0], 0.03, (0, 0))
+    assert np.all(ball_joints(shell, points, ARM_POS[:1], np.array([-1]))[0] == -1)

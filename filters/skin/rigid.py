@@ -243,8 +243,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
 
 def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(S,) the joint each shell is a ball on (-1: none), (V,) each point's place along the bone
-    ending there (-1 at the shell's near pole, 0 at the joint, 1 at its far pole) and (S,) the shell's half length
-    along it. A ball: a shell centred (within ball_centre of its radius) on a joint with a parent,
+    ending there (-1 at the shell's near pole, 0 at the joint, 1 at its far pole) and (S,) the
+    shell's half length along it. A ball: a shell centred (within ball_centre of its radius) on a joint with a parent,
     round (ball_round: its principal spreads alike), no longer along the bone ending there than that
     bone or the joint's own (a mannequin's elbow, wrist, knee or shoulder ball, a sleeve no)."""
     th = SKIN_THRESHOLDS
@@ -253,8 +253,10 @@ def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, pa
     centre = np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
     radius = np.bincount(shell, np.linalg.norm(points - centre[shell], axis=1), minlength=n_shells) / count
     has = np.flatnonzero(parents >= 0)
-    gap = np.linalg.norm(centre[:, None, :] - positions[None, has, :], axis=2)
-    at = has[gap.argmin(axis=1)]
+    if len(has) == 0:
+        return np.full(n_shells, -1), np.zeros(len(shell)), np.zeros(n_shells)
+    gap = np.linalg.norm(centre[:, None, :] - positions[None, has, :], axis=2)  # (S, J): a body has tens of shells
+    at = has[gap.argmin(axis=1)]  # co-located joints: the first, parents first (a hand over its finger base)
     axis = positions[at] - positions[parents[at]]
     into = np.linalg.norm(axis, axis=1)
     axis = axis / np.maximum(into, 1e-300)[:, None]
