@@ -30,9 +30,11 @@ def requests(v, rng, count, ball):
     return [(lo + rng.random(3) * (hi - lo), rng.normal(size=3), ball * (0.5 + rng.random())) for _ in range(count)]
 
 
+@pytest.mark.parametrize("order", ["F", "C"])  # pymeshlab's own column-major rows, and C rows (the pipeline's)
 @pytest.mark.parametrize("seed", range(4))
-def test_batched_cuts_equal_single_cuts_on_a_holed_torus(seed):
+def test_batched_cuts_equal_single_cuts_on_a_holed_torus(seed, order):
     v, f = holed_torus()
+    v = np.asarray(v, order=order)
     mesh = Mesh.build(v, f)
     rng = np.random.default_rng(seed)
     reqs = requests(v, rng, 14, 3.0)

@@ -169,7 +169,7 @@ def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: 
         counts = np.array([len(s) for s in subsets], dtype=np.int64)
         face_ids = np.concatenate([np.asarray(s, dtype=np.int64) for s in subsets])
     f = np.take(faces, face_ids, axis=0)
-    sf = np.concatenate([np.take(vertices @ n, f[lo:hi]) for n, lo, hi in zip(units, np.cumsum(counts) - counts, np.cumsum(counts))])
+    sf = _corner_distances(vertices, f, units, counts)
     cut = np.repeat(np.arange(len(units)), counts)
     d = d_cut[cut]
     up = sf >= d[:, None]
@@ -180,6 +180,24 @@ def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: 
         return Segments(units[0], d_cut, z, np.zeros((0, 3)), np.zeros((0, 3)), z, z, z), units
     corners = _corners(f, sf, rep, code[rep], d[rep])
     return _segments_from(vertices, units[0], d_cut, corners, face_ids[rep], cut[rep]), units
+
+
+def _corner_distances(vertices: np.ndarray, f: np.ndarray, units: list, counts) -> np.ndarray:
+    """(F, 3) n . x of the corners of faces f, cut by cut (`counts` faces each, its unit normal):
+    the corners' rows gathered once and each cut's rows multiplied alone, not every vertex per
+    cut. A row's product does not depend on the other rows when the vertices are C-ordered
+    float64 rows like the gathered ones (the same product kernel): the bits of (v @ n)[f].
+    Other layouts take the product another way: for them, every vertex per cut as before."""
+    if not (vertices.dtype == np.float64 and vertices.flags.c_contiguous):
+        ends = np.cumsum(counts)
+        return np.concatenate([np.take(vertices @ n, f[lo:hi]) for n, lo, hi in zip(units, ends - counts, ends)])
+    corners = np.take(vertices, f.reshape(-1), axis=0)
+    sf = np.empty(len(corners))
+    lo = 0
+    for n, hi in zip(units, (3 * np.cumsum(counts)).tolist()):
+        np.matmul(corners[lo:hi], n, out=sf[lo:hi])
+        lo = hi
+    return sf.reshape(-1, 3)
 
 
 def _corners(f: np.ndarray, sf: np.ndarray, rep: np.ndarray, code: np.ndarray, d) -> tuple:
