@@ -157,6 +157,29 @@ def test_mirror_plane_reusing_the_last_pairing_equals_a_fresh_query(monkeypatch)
     assert got.residual == ref.residual and got.limbs == ref.limbs and got.limbs
 
 
+def test_mirror_plane_and_heights_from_the_meshs_shared_face_products_equal_their_own():
+    from lazyrig.mesh import symmetry
+    from lazyrig.mesh.skeleton import body_heights
+    from lazyrig.mesh.vec import face_areas, norm_rows
+
+    body = read_working_mesh(shared_path("meshes", "scan_dancing_girl", "mesh.obj"))  # not mirror-symmetric
+    v = (body.vertices - body.vertices.min(axis=0)) / np.ptp(body.vertices[:, 1])
+    v = v - np.array([np.median(v[:, 0]), 0.0, 0.0])
+    mesh = Mesh.build(v, body.faces)
+    limbs = {"left_arm": v[v[:, 0] > 0.3][:50], "right_arm": v[v[:, 0] < -0.3][:50], "left_leg": v[v[:, 1] < 0.3][:40],
+             "right_leg": v[v[:, 1] < 0.3][40:80]}
+    got = symmetry.find_mirror_plane(v, body.faces, limbs, tree=mesh.vtree, corners=mesh.corners, cross=mesh.face_cross())
+    ref = symmetry.find_mirror_plane(v, body.faces, limbs)
+    assert 0.0 < ref.residual < 1.0
+    assert np.array_equal(got.normal, ref.normal) and got.offset == ref.offset
+    assert got.residual == ref.residual and got.limbs == ref.limbs
+    assert np.array_equal(symmetry._vertex_normals(v, body.faces, mesh.face_cross()), symmetry._vertex_normals(v, body.faces))
+    areas = 0.5 * norm_rows(mesh.face_cross())  # as build_skeleton passes them
+    assert np.array_equal(areas, face_areas(v, body.faces))
+    shoulders = {1: np.array([0.1, 0.8, 0.0]), -1: np.array([-0.1, 0.82, 0.0])}
+    assert body_heights(v, body.faces, 0.45, shoulders, mesh.centres, areas) == body_heights(v, body.faces, 0.45, shoulders)
+
+
 def test_query_with_known_rows_equals_a_full_query():
     from scipy.spatial import cKDTree
 

@@ -160,7 +160,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     semantics = candidate_semantics(built.positions, built.parents)
     lap("semantics")
     mirror = find_mirror_plane(wv, df, {role: built.positions[ids] for role, _, ids in built.chains}, tree=mesh_trees.vtree,
-                               nearest=built.nearest)
+                               nearest=built.nearest, corners=mesh_trees.corners, cross=mesh_trees.face_cross())
     lap("symmetry")
     timings = lap.timings
     timings["total"] = round(sum(timings.values()), 4)

@@ -20,6 +20,7 @@ from lazyrig.mesh.contours import Loops, join_cuts, join_loops
 from lazyrig.mesh.nearest import kd_tree
 from lazyrig.mesh.slicing import slice_cuts, slice_one_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+from lazyrig.mesh.vec import cross_rows
 
 
 @dataclass
@@ -32,14 +33,24 @@ class Mesh:
     face_reach: float
     vtree: "cKDTree"  # vertices
     centres: np.ndarray | None = None  # face centres (v[f].mean(axis=1))
+    corners: tuple | None = None  # (v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]), gathered once
+    _cross: np.ndarray | None = None  # face_cross(), once asked
 
     @classmethod
     def build(cls, v, f):
         """The mesh with its face-centre and vertex trees."""
-        corners = [np.take(v, f[:, k], axis=0) for k in range(3)]
+        corners = tuple(np.take(v, f[:, k], axis=0) for k in range(3))
         cent = (corners[0] + corners[1] + corners[2]) / 3.0  # vec.face_centres, from the corners gathered once
         reach = _largest_reach(corners, cent) if len(f) else 0.0
-        return cls(v, f, kd_tree(cent), reach, kd_tree(v), cent)
+        return cls(v, f, kd_tree(cent), reach, kd_tree(v), cent, corners)
+
+    def face_cross(self) -> np.ndarray:
+        """(F, 3) cross_rows(b - a, c - a) of each face's corners (twice its area along its
+        normal), as vec.face_areas and symmetry's vertex normals form it: made once for both."""
+        if self._cross is None:
+            a, b, c = self.corners if self.corners is not None else (np.take(self.v, self.f[:, k], axis=0) for k in range(3))
+            self._cross = cross_rows(b - a, c - a)
+        return self._cross
 
 
 def _largest_reach(corners: list, cent: np.ndarray) -> float:

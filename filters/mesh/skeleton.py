@@ -34,7 +34,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0
-from lazyrig.mesh.vec import face_areas, face_centres
+from lazyrig.mesh.vec import face_areas, face_centres, norm_rows
 
 PARALLEL_EPS = 1e-6  # not tuning: an upper-arm axis this close to parallel with the midline never reaches it
 
@@ -239,12 +239,13 @@ def place_shoulders(mesh: Mesh, arms: dict, spine_x: float) -> tuple[dict, list]
     return shoulders, angles
 
 
-def body_heights(v, f, crotch_y: float, shoulders: dict, centres: np.ndarray | None = None) -> BodyHeights:
+def body_heights(v, f, crotch_y: float, shoulders: dict, centres: np.ndarray | None = None,
+                 areas: np.ndarray | None = None) -> BodyHeights:
     """Step 3b: neck at the shoulders' mean height; root at the surface centroid's height,
     kept in the lower half of crotch..neck for short torsos (robots, chibi figures);
-    `centres`: face_centres(v, f) when the caller has them."""
+    `centres`, `areas`: face_centres(v, f) and face_areas(v, f) when the caller has them."""
     neck_y = float(np.mean([shoulders[s][1] for s in (1, -1)]))
-    areas = face_areas(v, f)
+    areas = face_areas(v, f) if areas is None else areas
     centres = face_centres(v, f) if centres is None else centres
     centroid_y = float((areas * centres[:, 1]).sum() / max(areas.sum(), 1e-300))
     if neck_y < crotch_y + TOL.neck_min_above_crotch:
@@ -270,7 +271,7 @@ def build_skeleton(v: np.ndarray, f: np.ndarray, fam: Family0, mesh: Mesh | None
     check_arms_not_folded(arms)
     check_plausible(arms, legs, shoulders, angles)
     check_hands_found(arms, angles, crotch_y)
-    heights = body_heights(v, f, crotch_y, shoulders, mesh.centres)
+    heights = body_heights(v, f, crotch_y, shoulders, mesh.centres, 0.5 * norm_rows(mesh.face_cross()))  # vec.face_areas' steps
     b, chains = assemble(mesh, fam, arms, legs, shoulders, heights)
     positions, radius = np.array(b.positions), np.array(b.radius)
     nearest = nearest_candidates(v, positions, chains)  # the extra limbs' and the mirror plane's one query

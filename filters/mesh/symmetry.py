@@ -59,10 +59,12 @@ class MirrorPlane:
                    dict(d.get("limbs", {})))
 
 
-def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals."""
-    a = np.take(v, f[:, 0], axis=0)
-    fn = cross_rows(np.take(v, f[:, 1], axis=0) - a, np.take(v, f[:, 2], axis=0) - a)  # area-weighted
+def _vertex_normals(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None = None) -> np.ndarray:
+    """Area-weighted unit vertex normals (`cross`: the faces' cross_rows(b - a, c - a), when the caller has them)."""
+    if cross is None:
+        a = np.take(v, f[:, 0], axis=0)
+        cross = cross_rows(np.take(v, f[:, 1], axis=0) - a, np.take(v, f[:, 2], axis=0) - a)
+    fn = cross  # area-weighted
     idx = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])  # np.add.at's order (corner 0 of every face, then 1, 2)
     n = np.stack([np.bincount(idx, weights=np.tile(fn[:, c], 3), minlength=len(v)) for c in range(3)], axis=1)
     return n / np.maximum(norm_rows(n)[:, None], 1e-300)
@@ -101,12 +103,13 @@ LIMBS = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}
 
 
 def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict | None = None, tree=None,
-                      nearest=None) -> MirrorPlane:
+                      nearest=None, corners: tuple | None = None, cross: np.ndarray | None = None) -> MirrorPlane:
     """The mirror plane of a body's surface (working frame), see the module docstring. With
     `limb_points` (chain role -> points, all chains), also the share of each limb pair's
     vertices (those nearest its chains) without a mirror image. `tree`: a cKDTree of exactly
     these vertices, when the caller has one (the same tree gives the same answers); `nearest`:
-    mesh.nearest's answer for the chains of `limb_points`, when the caller has it."""
+    mesh.nearest's answer for the chains of `limb_points`, when the caller has it; `corners`,
+    `cross`: the faces' corner rows and their cross_rows(b - a, c - a) (recut.Mesh's), likewise."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     tree = kd_tree(v) if tree is None else tree
@@ -136,8 +139,9 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         if np.array_equal(refit.normal, plane.normal) and refit.offset == plane.offset:
             break  # a fixed point: every further step would pair and refit exactly the same
         plane = refit
-    edge = float(np.median(norm_rows(np.take(v, f[:, 0], axis=0) - np.take(v, f[:, 1], axis=0)))) if len(f) else 0.0
-    normals = _vertex_normals(v, f)
+    c0, c1 = corners[:2] if corners is not None else (np.take(v, f[:, 0], axis=0), np.take(v, f[:, 1], axis=0))
+    edge = float(np.median(norm_rows(c0 - c1))) if len(f) else 0.0
+    normals = _vertex_normals(v, f, cross)
     limbs = {}
     if limb_points:
         # The vertices nearest each limb pair's chains are measured, and the sample (whose rows
