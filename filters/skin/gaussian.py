@@ -4,7 +4,9 @@ with a width from its contour's radius, then smoothed over the surface (`lazyrig
 On the largest shell of a mesh fine enough to show it, the blend inside a limb narrows to an
 artist's (blend_share, blend_edge_floor) and a point's distance past a bone's joined end counts
 more (past_end: a heel goes to the foot); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
-at the arm's own width, not narrowed nor capped by a rig's short clavicle and twist bones."""
+at the arm's own width, not narrowed nor capped by a rig's short clavicle and twist bones; there a point whose
+surface faces the arm (the flank under the armpit) counts the arm's bones farther (`facing_factors`), and a
+torso-labelled vertex may follow the arm's root bones (`root_chain`)."""
 from __future__ import annotations
 
 import functools
@@ -14,13 +16,14 @@ import numpy as np
 
 from lazyrig.memo import remembered
 from lazyrig.mesh.nearest import kd_tree
+from lazyrig.mesh.normals import vertex_normals
 from lazyrig.mesh.vec import edge_squares, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
-from lazyrig.skin.roots import limb_roots, root_pairs
+from lazyrig.skin.roots import facing_factors, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
@@ -102,14 +105,17 @@ def skin_vertices(
     refit: bool = True,
     floor: np.ndarray | None = None,
     roots: np.ndarray | None = None,
+    normals: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame);
     `refit`: points far from every bone their label allows fall back on every bone; `floor`
     (P,): the narrowest blend of each point (`_falloff_exponent`; None: the full widths); `roots`
-    (J,): the limb's radius at each limb root joint, 0 elsewhere (`lazyrig.skin.roots`; None: none)."""
+    (J,): the limb's radius at each limb root joint, 0 elsewhere (`lazyrig.skin.roots`; None: none);
+    `normals` (P, 3): the points' normals, where a limb's bones count farther (`facing_factors`; None: nowhere)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
+    allow[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles)[bone_joint]  # the torso blends into a limb's root
     order = np.argsort(bone_joint, kind="stable")
     p = len(points)
     out_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)
@@ -117,16 +123,17 @@ def skin_vertices(
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
     inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint, roots)[order]
-    pairs = root_pairs(parents, roots)
-    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs)
+    pairs, limb = root_pairs(parents, roots), limb_of_joint(parents, roots)
+    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs, limb)
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
-        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label]), inner, ends, pairs) if allow_s[label].any() else every
+        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label]), inner, ends, pairs, limb) if allow_s[label].any() else every
         block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
         for s in range(0, len(rows), block):
             r = rows[s : s + block]
-            out_j[r], out_w[r] = _weights_for(points[r], sigma[r], bones, every, bone_tree, refit, None if floor is None else floor[r])
+            out_j[r], out_w[r] = _weights_for(points[r], sigma[r], bones, every, bone_tree, refit, None if floor is None else floor[r],
+                                              None if normals is None else normals[r])
     return out_j, out_w
 
 
@@ -144,14 +151,16 @@ class BoneSet:
     cap: np.ndarray  # (owners, owners) widest blend of owner u next to nearest owner v (see `_falloff_exponent`)
     share: np.ndarray  # (owners, owners) share of the width kept between owner u and nearest owner v (blend_share)
     ends: np.ndarray  # (B, 2) each bone's projections beyond which a point is past a joined end (-inf / inf: a free end)
+    limb: np.ndarray  # (owners,) the limb root whose subtree holds each owner, -1 elsewhere (`limb_of_joint`; all -1 without roots)
 
     @classmethod
     def of(cls, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray, cols: np.ndarray, inner: np.ndarray | None = None,
-           ends: np.ndarray | None = None, pairs: np.ndarray | None = None) -> "BoneSet":
+           ends: np.ndarray | None = None, pairs: np.ndarray | None = None, limb: np.ndarray | None = None) -> "BoneSet":
         """The set of bones `cols`; `inner` (J,): joints inside a limb (`_inner_joints`, default all),
         `ends` (B, 2): each bone's joined ends (`_joined_ends`, default both); `pairs` (J, J): the
         limb's radius between the joints on either side of a limb root (`root_pairs`, 0 elsewhere):
-        blended at the full width, at least sigma_per_radius x that radius, whatever their bones' lengths."""
+        blended at the full width, at least sigma_per_radius x that radius, whatever their bones' lengths;
+        `limb` (J,): the limb root over each joint (`limb_of_joint`, default none)."""
         ends = np.tile([0.0, 1.0], (len(a), 1)) if ends is None else ends
         owners_b = owner_of_bone[cols]
         starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
@@ -165,7 +174,8 @@ class BoneSet:
             inside &= wide == 0
             cap = np.maximum(cap, wide)
         share = np.where(inside, SKIN_THRESHOLDS.blend_share, 1.0)
-        return cls(cols, a[cols], b[cols], starts, own, length, cap, share, ends[cols])
+        return cls(cols, a[cols], b[cols], starts, own, length, cap, share, ends[cols],
+                   np.full(len(own), -1, dtype=np.int64) if limb is None else limb[own])
 
     def nearest_of_owner(self, dist: np.ndarray) -> np.ndarray:
         """(owners, P) each owner's nearest bone of the (B, P) distances: a
@@ -197,10 +207,10 @@ def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
 
 
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: BoneSet, bone_tree,
-                 refit: bool = True, floor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 refit: bool = True, floor: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Top-4 normalised Gaussian weights of points against `bones`; points far from all of them
     (mislabelled) fall back on `every` bone (at the full widths), if `refit`. `bone_tree()`: the
-    `bone_samples` of all bones; `floor`: see `_falloff_exponent`."""
+    `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `_facing`."""
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
     d = bone_distances(pts, bones.a, bones.b, past, bones.ends)
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
@@ -213,18 +223,39 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
             nearest_any = bone_tree().nearest_distance(pts[ask]) - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
             far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     if not far.any():
-        return _gaussian_top(d, sigma, bones, floor)
+        return _gaussian_top(d, sigma, bones, floor, _facing(d, pts, normals, bones))
     out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.float32)
-    out_j[~far], out_w[~far] = _gaussian_top(d[:, ~far], sigma[~far], bones, None if floor is None else floor[~far])
+    near = ~far
+    out_j[near], out_w[near] = _gaussian_top(d[:, near], sigma[near], bones, None if floor is None else floor[near],
+                                             _facing(d[:, near], pts[near], None if normals is None else normals[near], bones))
     out_j[far], out_w[far] = _gaussian_top(bone_distances(pts[far], every.a, every.b), sigma[far], every)
     return out_j, out_w
 
 
-def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _facing(dist: np.ndarray, pts: np.ndarray, normals: np.ndarray | None, bones: BoneSet) -> list:
+    """[(owner rows, (P,) factor)] of each limb root whose arm `bones` holds beside other joints:
+    its owners' distances count `facing_factors` farther where the surface faces the arm."""
+    if normals is None:
+        return []
+    out = []
+    for v in unique(bones.limb[bones.limb >= 0]):
+        mine = bones.limb == v
+        if mine.all():
+            continue
+        rows = np.flatnonzero(np.repeat(mine, np.diff(np.r_[bones.starts, len(bones.cols)])))
+        out.append((np.flatnonzero(mine), facing_factors(pts, normals, dist, bones.a, bones.b, rows)))
+    return out
+
+
+def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np.ndarray | None = None,
+                  facing: list = ()) -> tuple[np.ndarray, np.ndarray]:
     """Joints (P, 4) uint16 and weights float32 of the 4 largest Gaussians of each point's
-    (bones, P) distances, normalised."""
+    (bones, P) distances, normalised; `facing` (`_facing`): owners' distances scaled per point."""
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
+    for rows, factor in facing:  # the arm's nearest bone factor x as far, the same square added to its others (its own blends stay)
+        near = dj[rows].min(axis=0)
+        dj[rows] = np.sqrt(dj[rows] ** 2 + (factor * factor - 1.0) * near * near)
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
     dmin = dj.min(axis=0)
     top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T), first=nearest)
@@ -335,14 +366,17 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     pts, labels, sigma = remembered(prepared, "gaussian_labels", lambda: _mesh_labels(prepared))
     jp = np.asarray(joint_positions_work, dtype=np.float64)
     shell = input_shells(prepared)
+    normals = remembered(prepared, "input_normals", lambda: vertex_normals(pts, prepared.input_faces))
+    roots = limb_roots(prepared, jp, joint_roles)
     joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell),
-                                    roots=limb_roots(prepared, jp, joint_roles))
+                                    roots=roots, normals=normals)
     rows = np.flatnonzero(head_pieces(shell, labels, joints, weights, joint_roles)) if shell is not None else ()
     if len(rows):  # hair, ribbons, a hat: weighted again as the head's, never an arm's they hang beside
         labels = labels.copy()
         labels[rows] = ROLE_INDEX["head"]
         joints[rows], weights[rows] = skin_vertices(pts[rows], labels[rows], sigma[rows], jp, parents, joint_roles, refit=False)
     allowed = with_trunk_other(allowed_joints(parents, joint_roles))  # (roles, J): of each label
+    allowed[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles)
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
                       lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts))

@@ -1,7 +1,9 @@
 """Where a limb's own segment starts (`limb_roots`): the shoulder joint among a rig's clavicle,
 shoulder-blade and twist joints, found from the mesh (where the arm's tube begins), so the
 Gaussian ATTACH (`lazyrig.skin.gaussian`) blends trunk and limb there as an artist does: at the
-width of the limb's own contour, not narrowed as inside a limb nor capped by short rig bones."""
+width of the limb's own contour, not narrowed as inside a limb nor capped by short rig bones. Where the
+surface faces the limb (`facing_factors`: the flank under the armpit) the limb's bones count farther,
+and the torso's labels reach the limb's root (`root_chain`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -76,3 +78,46 @@ def root_pairs(parents: np.ndarray, roots: np.ndarray | None) -> np.ndarray | No
         below = subtree_mask(parents, [v])
         pairs[np.ix_(above, below)] = pairs[np.ix_(below, above)] = roots[v]
     return pairs
+
+
+def limb_of_joint(parents: np.ndarray, roots: np.ndarray | None) -> np.ndarray | None:
+    """(J,) of each joint the limb root (`roots` > 0) whose subtree holds it, -1 elsewhere (the
+    trunk, the head, a leg); None without roots."""
+    if roots is None or not np.any(roots > 0):
+        return None
+    parents = np.asarray(parents, dtype=np.int64)
+    limb = np.full(len(parents), -1, dtype=np.int64)
+    for v in np.flatnonzero(roots > 0):
+        limb[subtree_mask(parents, [v])] = v
+    return limb
+
+
+def facing_factors(pts: np.ndarray, normals: np.ndarray, dist: np.ndarray, a: np.ndarray, b: np.ndarray,
+                   rows: np.ndarray) -> np.ndarray:
+    """(P,) how much farther a limb's bones count from each point: 1 + facing_gain x (facing_cos - cos)
+    where cos, between the point's normal and the direction to it from its nearest bone among `rows`
+    (of the (B, P) `dist`, bones a -> b), is below facing_cos: the limb is then outside the surface
+    there (the flank under the armpit faces the arm), as bone heat's rays to that bone would cross
+    the arm's own skin; 1 elsewhere (the limb's own surface faces away from its bone, cos near 1)."""
+    near = rows[np.argmin(dist[rows], axis=0)]
+    ab = b[near] - a[near]
+    ll = np.einsum("pk,pk->p", ab, ab)
+    t = np.clip(np.einsum("pk,pk->p", pts - a[near], ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    out = pts - (a[near] + t[:, None] * ab)
+    cos = np.einsum("pk,pk->p", out, normals) / np.maximum(np.linalg.norm(out, axis=1), SKIN_THRESHOLDS.facing_min_distance)
+    return np.minimum(1.0 + SKIN_THRESHOLDS.facing_gain * np.maximum(SKIN_THRESHOLDS.facing_cos - cos, 0.0), SKIN_THRESHOLDS.facing_most)
+
+
+def root_chain(parents: np.ndarray, roots: np.ndarray | None, joint_roles: np.ndarray) -> np.ndarray:
+    """(J,) each limb root (`roots` > 0) and its ancestors of the limb's own role (a rig's clavicle
+    and shoulder-blade joints): the bones a torso-labelled vertex may follow besides the trunk's, so
+    the torso's contours that reach over the arm's start (a scan's shoulder) still blend into it there."""
+    parents = np.asarray(parents, dtype=np.int64)
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    chain = np.zeros(len(parents), dtype=bool)
+    for v in np.flatnonzero(np.asarray(roots) > 0) if roots is not None else ():
+        j = v
+        while j >= 0 and roles[j] == roles[v]:
+            chain[j] = True
+            j = parents[j]
+    return chain
