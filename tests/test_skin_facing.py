@@ -41,7 +41,7 @@ def test_facing_factors_count_the_arm_farther_where_the_surface_faces_it():
     pts = np.array([[0.2, 0.72, 0.0], [0.2, 0.72, 0.0], [0.2, 0.8 - RADIUS, 0.0]])
     normals = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0]])
     arm = np.flatnonzero(a[:, 0] >= 0.05)
-    f = facing_factors(pts, normals, segment_distance(pts, a, b).T, a, b, arm)
+    f = facing_factors(pts, normals, segment_distance(pts, a[arm], b[arm]).T, a[arm], b[arm])
     np.testing.assert_allclose(f, [1 + SKIN_THRESHOLDS.facing_gain * SKIN_THRESHOLDS.facing_cos,
                                    min(1 + SKIN_THRESHOLDS.facing_gain * (SKIN_THRESHOLDS.facing_cos + 1), SKIN_THRESHOLDS.facing_most), 1.0])
 

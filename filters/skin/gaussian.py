@@ -5,7 +5,7 @@ On the largest shell of a mesh fine enough to show it, the blend inside a limb n
 artist's (blend_share, blend_edge_floor) and a point's distance past a bone's joined end counts
 more (past_end: a heel goes to the foot); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
 at the arm's own width, not narrowed nor capped by a rig's short clavicle and twist bones; there a point whose
-surface faces the arm (the flank under the armpit) counts the arm's bones farther (`facing_factors`), and a
+surface faces the arm (the flank under the armpit) counts the arm's bones farther (`face_limbs`), and a
 torso-labelled vertex may follow the arm's root bones (`root_chain`)."""
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
-from lazyrig.skin.roots import facing_factors, limb_of_joint, limb_roots, root_chain, root_pairs
+from lazyrig.skin.roots import face_limbs, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
@@ -111,7 +111,7 @@ def skin_vertices(
     `refit`: points far from every bone their label allows fall back on every bone; `floor`
     (P,): the narrowest blend of each point (`_falloff_exponent`; None: the full widths); `roots`
     (J,): the limb's radius at each limb root joint, 0 elsewhere (`lazyrig.skin.roots`; None: none);
-    `normals` (P, 3): the points' normals, where a limb's bones count farther (`facing_factors`; None: nowhere)."""
+    `normals` (P, 3): the points' normals, where a limb's bones count farther (`face_limbs`; None: nowhere)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
@@ -210,7 +210,7 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
                  refit: bool = True, floor: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Top-4 normalised Gaussian weights of points against `bones`; points far from all of them
     (mislabelled) fall back on `every` bone (at the full widths), if `refit`. `bone_tree()`: the
-    `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `_facing`."""
+    `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `face_limbs`."""
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
     d = bone_distances(pts, bones.a, bones.b, past, bones.ends)
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
@@ -223,39 +223,23 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
             nearest_any = bone_tree().nearest_distance(pts[ask]) - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
             far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     if not far.any():
-        return _gaussian_top(d, sigma, bones, floor, _facing(d, pts, normals, bones))
+        return _gaussian_top(d, sigma, bones, floor, pts, normals)
     out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.float32)
     near = ~far
     out_j[near], out_w[near] = _gaussian_top(d[:, near], sigma[near], bones, None if floor is None else floor[near],
-                                             _facing(d[:, near], pts[near], None if normals is None else normals[near], bones))
+                                             pts[near], None if normals is None else normals[near])
     out_j[far], out_w[far] = _gaussian_top(bone_distances(pts[far], every.a, every.b), sigma[far], every)
     return out_j, out_w
 
 
-def _facing(dist: np.ndarray, pts: np.ndarray, normals: np.ndarray | None, bones: BoneSet) -> list:
-    """[(owner rows, (P,) factor)] of each limb root whose arm `bones` holds beside other joints:
-    its owners' distances count `facing_factors` farther where the surface faces the arm."""
-    if normals is None:
-        return []
-    out = []
-    for v in unique(bones.limb[bones.limb >= 0]):
-        mine = bones.limb == v
-        if mine.all():
-            continue
-        rows = np.flatnonzero(np.repeat(mine, np.diff(np.r_[bones.starts, len(bones.cols)])))
-        out.append((np.flatnonzero(mine), facing_factors(pts, normals, dist, bones.a, bones.b, rows)))
-    return out
-
-
 def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np.ndarray | None = None,
-                  facing: list = ()) -> tuple[np.ndarray, np.ndarray]:
+                  pts: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Joints (P, 4) uint16 and weights float32 of the 4 largest Gaussians of each point's
-    (bones, P) distances, normalised; `facing` (`_facing`): owners' distances scaled per point."""
+    (bones, P) distances, normalised; given the points' `normals`, an arm counts farther where they face it (`face_limbs`)."""
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
-    for rows, factor in facing:  # the arm's nearest bone factor x as far, the same square added to its others (its own blends stay)
-        near = dj[rows].min(axis=0)
-        dj[rows] = np.sqrt(dj[rows] ** 2 + (factor * factor - 1.0) * near * near)
+    if normals is not None:
+        face_limbs(dj, dist, pts, normals, bones)
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
     dmin = dj.min(axis=0)
     top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T), first=nearest)

@@ -92,14 +92,13 @@ def limb_of_joint(parents: np.ndarray, roots: np.ndarray | None) -> np.ndarray |
     return limb
 
 
-def facing_factors(pts: np.ndarray, normals: np.ndarray, dist: np.ndarray, a: np.ndarray, b: np.ndarray,
-                   rows: np.ndarray) -> np.ndarray:
+def facing_factors(pts: np.ndarray, normals: np.ndarray, dist: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(P,) how much farther a limb's bones count from each point: 1 + facing_gain x (facing_cos - cos)
-    where cos, between the point's normal and the direction to it from its nearest bone among `rows`
-    (of the (B, P) `dist`, bones a -> b), is below facing_cos: the limb is then outside the surface
+    where cos, between the point's normal and the direction to it from its nearest bone (of the limb's
+    bones a -> b, their (B, P) distances `dist`), is below facing_cos: the limb is then outside the surface
     there (the flank under the armpit faces the arm), as bone heat's rays to that bone would cross
     the arm's own skin; 1 elsewhere (the limb's own surface faces away from its bone, cos near 1)."""
-    near = rows[np.argmin(dist[rows], axis=0)]
+    near = np.argmin(dist, axis=0)
     ab = b[near] - a[near]
     ll = np.einsum("pk,pk->p", ab, ab)
     t = np.clip(np.einsum("pk,pk->p", pts - a[near], ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
@@ -121,3 +120,26 @@ def root_chain(parents: np.ndarray, roots: np.ndarray | None, joint_roles: np.nd
             chain[j] = True
             j = parents[j]
     return chain
+
+
+def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.ndarray, bones) -> None:
+    """Where the surface faces a limb whose owners `bones` (a `gaussian.BoneSet`) holds beside
+    others: its nearest owner's distance in `dj` (owners, P) `facing_factors` times as far, the same
+    square added to its other owners' (the limb's own blends stay), in place. Only at points where
+    the limb and the others are within facing_most of each other (`dist` (B, P)): elsewhere one side
+    keeps the point whatever the factor (and the limb's own surface is not measured)."""
+    widths = np.diff(np.r_[bones.starts, len(bones.cols)])
+    for v in np.unique(bones.limb[bones.limb >= 0]):
+        mine = bones.limb == v
+        if mine.all():
+            continue
+        near = np.min(dj, axis=0, initial=np.inf, where=mine[:, None])  # (no copies of the rows)
+        other = np.min(dj, axis=0, initial=np.inf, where=~mine[:, None])
+        at = np.flatnonzero((other < SKIN_THRESHOLDS.facing_most * near) & (near < SKIN_THRESHOLDS.facing_most * other))
+        if not len(at):
+            continue
+        rows = np.flatnonzero(np.repeat(mine, widths))
+        factor = facing_factors(pts[at], normals[at], dist[np.ix_(rows, at)], bones.a[rows], bones.b[rows])
+        own = np.flatnonzero(mine)
+        sub = dj[np.ix_(own, at)]
+        dj[np.ix_(own, at)] = np.sqrt(sub * sub + (factor * factor - 1.0) * near[at] * near[at])
