@@ -74,12 +74,3 @@ def test_root_chain_and_torso_labels():
     assert _share(j, w, [3])[0] > 0.3
     j, w = _weights(pts, None, labels=spine, roots=np.zeros(6))
     assert _share(j, w, [3])[0] == 0.0
-
-
-def test_no_facing_where_the_normal_is_nan():
-    """A NaN normal (a loose shell's point: it follows the body it is bound to) changes nothing."""
-    pts = np.array([[0.10, 0.72, 0.0]])
-    j0, w0 = _weights(pts, None)
-    j1, w1 = _weights(pts, np.full((1, 3), np.nan))
-    np.testing.assert_array_equal(j1, j0)
-    np.testing.assert_array_equal(w1, w0)

@@ -111,7 +111,7 @@ def skin_vertices(
     `refit`: points far from every bone their label allows fall back on every bone; `floor`
     (P,): the narrowest blend of each point (`_falloff_exponent`; None: the full widths); `roots`
     (J,): the limb's radius at each limb root joint, 0 elsewhere (`lazyrig.skin.roots`; None: none);
-    `normals` (P, 3): the points' normals, where a limb's bones count farther (`face_limbs`; None, or NaN rows: nowhere)."""
+    `normals` (P, 3): the points' normals, where a limb's bones count farther (`face_limbs`; None: nowhere)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
@@ -351,8 +351,6 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     jp = np.asarray(joint_positions_work, dtype=np.float64)
     shell = input_shells(prepared)
     normals = remembered(prepared, "input_normals", lambda: vertex_normals(pts, prepared.input_faces))
-    if shell is not None:  # the largest shell's only: a loose shell (sintel's clothes) follows the body it is bound to (its own facing: stretch +0.002)
-        normals = np.where((shell == 0)[:, None], normals, np.nan)
     roots = limb_roots(prepared, jp, joint_roles)
     joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell),
                                     roots=roots, normals=normals)

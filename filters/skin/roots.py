@@ -127,8 +127,7 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
     others: its nearest owner's distance in `dj` (owners, P) `facing_factors` times as far, the same
     square added to its other owners' (the limb's own blends stay), in place. Only at points where
     the limb and the others are within facing_most of each other (`dist` (B, P)): elsewhere one side
-    keeps the point whatever the factor (and the limb's own surface is not measured); not at points whose
-    normal is NaN (loose shells)."""
+    keeps the point whatever the factor (and the limb's own surface is not measured)."""
     widths = np.diff(np.r_[bones.starts, len(bones.cols)])
     for v in np.unique(bones.limb[bones.limb >= 0]):
         mine = bones.limb == v
@@ -136,8 +135,7 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
             continue
         near = np.min(dj, axis=0, initial=np.inf, where=mine[:, None])  # (no copies of the rows)
         other = np.min(dj, axis=0, initial=np.inf, where=~mine[:, None])
-        at = np.flatnonzero((other < SKIN_THRESHOLDS.facing_most * near) & (near < SKIN_THRESHOLDS.facing_most * other)
-                            & np.isfinite(normals[:, 0]))
+        at = np.flatnonzero((other < SKIN_THRESHOLDS.facing_most * near) & (near < SKIN_THRESHOLDS.facing_most * other))
         if not len(at):
             continue
         rows = np.flatnonzero(np.repeat(mine, widths))
