@@ -171,12 +171,16 @@ class BoneSet:
         """(owners, P) each owner's nearest bone of the (B, P) distances: a
         `np.minimum.reduceat` over its rows (the same values: a minimum is exact in any order),
         a pass per extra bone of an owner."""
-        dj = dist[self.starts]
-        count = np.diff(np.r_[self.starts, dist.shape[0]])
-        for m in range(1, int(count.max(initial=1))):
-            g = np.flatnonzero(count > m)
-            dj[g] = np.minimum(dj[g], dist[self.starts[g] + m])
+        dj = np.take(dist, self.starts, axis=0)
+        for g, rows in self._extra_rows:
+            dj[g] = np.minimum(dj[g], np.take(dist, rows, axis=0))
         return dj
+
+    @functools.cached_property
+    def _extra_rows(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per extra bone m = 1, 2, ... of an owner: the owners with more than m bones and their m-th bone's row."""
+        count = np.diff(np.append(self.starts, len(self.cols)))
+        return [(g, self.starts[g] + m) for m in range(1, int(count.max(initial=1))) for g in [np.flatnonzero(count > m)]]
 
 
 def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
@@ -226,7 +230,7 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np
     (bones, P) distances, normalised."""
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
-    dmin = dj.min(axis=0)
+    dmin = dj[nearest, np.arange(dj.shape[1])]  # that minimum (a distance: no NaN, no -0)
     top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T), first=nearest)
     out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.float32)

@@ -121,17 +121,28 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np
     rest = q.copy()
     flat, base = rest.reshape(-1), np.arange(n) * u
     cols = np.empty((m, n), dtype=np.int64)
+    w = np.empty((m, n))
     for i in range(m):
         cols[i] = first if i == 0 and first is not None else rest.argmax(axis=1)
-        flat[base + cols[i]] = -np.inf
-    cols = np.ascontiguousarray(cols.T)
-    w = np.exp(q.reshape(-1)[base[:, None] + cols])
-    top, tw = cols[:, :MAX_INFLUENCES], w[:, :MAX_INFLUENCES]
-    share = w[:, :MAX_INFLUENCES] / _row_sums(tw)[:, None]  # as final_weights normalises them
-    tie = np.flatnonzero(((w[:, :-1] == w[:, 1:]) & (share >= SKIN_THRESHOLDS.min_weight)).any(axis=1))
+        at = base + cols[i]
+        np.take(flat, at, out=w[i])  # the exponent picked, read before it is spent
+        flat[at] = -np.inf
+    np.exp(w, out=w)
+    share = w[:MAX_INFLUENCES] / _row_sums(w[:MAX_INFLUENCES].T)  # as final_weights normalises them
+    tie = _tied(w, share >= SKIN_THRESHOLDS.min_weight)
+    top, tw = np.ascontiguousarray(cols[:MAX_INFLUENCES].T), np.ascontiguousarray(w[:MAX_INFLUENCES].T)
     if len(tie):
         top[tie], tw[tie] = top_columns(np.exp(q[tie]))
     return top, tw
+
+
+def _tied(w: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """Rows (columns of the (m, n) weights, largest first) where a weight kept by final_weights
+    (`kept` (m - 1, n)) equals the next one: a column at a time, no per-row reduction."""
+    tie = (w[0] == w[1]) & kept[0]
+    for i in range(1, len(w) - 1):
+        tie |= (w[i] == w[i + 1]) & kept[i]
+    return np.flatnonzero(tie)
 
 
 def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
