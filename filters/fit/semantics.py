@@ -66,9 +66,9 @@ import numpy as np
 
 from lazyrig.fit.facing import seed_facing
 from lazyrig.fit.joint_tree import ancestry, check_tree, fork_joint, segment_lengths, unit
+from lazyrig.fit.mirror_plane import best_mirrors
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.fit.upright import rest_pose_is_upright
-from lazyrig.mesh.nearest import brute_nearest_distance
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,14 +266,8 @@ def compute_semantics(
 
     `up` defaults to `skeleton_up`; `facing` (any vector with a horizontal part) skips the
     facing estimate; `thresholds` carries the side and collision tolerances."""
-    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    parents = np.asarray(parents, dtype=np.int64).reshape(-1)
-    check_tree(pos, parents)
-    up = unit(np.asarray(up, dtype=np.float64)) if up is not None else skeleton_up(pos, parents)
-    if np.linalg.norm(up) == 0:
-        raise ValueError("up must be a non-zero vector")
-    tree = _Structure.of(parents)
-    fr = _frame(pos, tree, up, facing, thresholds)
+    pos, tree, fr = _tree_frame(positions, parents, up, facing, thresholds)
+    up = fr.up
     orientation = _orientation(pos, tree, fr, thresholds)
     arc_root, arc = _arcs(pos, tree)
     chain = _chain_choice(pos, tree, fr, orientation, thresholds)
@@ -290,49 +284,30 @@ def compute_semantics(
     )
 
 
+def orientations(positions: np.ndarray, parents: np.ndarray, up: np.ndarray, facing: np.ndarray,
+                 thresholds: FitThresholds = FIT_THRESHOLDS) -> np.ndarray:
+    """(J,) `compute_semantics(...).orientation` alone (each joint's side: -1, 0, 1), without the
+    distances, ranks and collisions `skeleton_up` does not read."""
+    pos, tree, fr = _tree_frame(positions, parents, up, facing, thresholds)
+    return _orientation(pos, tree, fr, thresholds)
+
+
+def _tree_frame(positions: np.ndarray, parents: np.ndarray, up: np.ndarray | None, facing: np.ndarray | None,
+                th: FitThresholds) -> tuple[np.ndarray, _Structure, _Frame]:
+    """The checked positions, the tree's structure and the body frame (`up` None: `skeleton_up`)."""
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    parents = np.asarray(parents, dtype=np.int64).reshape(-1)
+    check_tree(pos, parents)
+    up = unit(np.asarray(up, dtype=np.float64)) if up is not None else skeleton_up(pos, parents)
+    if np.linalg.norm(up) == 0:
+        raise ValueError("up must be a non-zero vector")
+    tree = _Structure.of(parents)
+    return pos, tree, _frame(pos, tree, up, facing, th)
+
+
 def skeleton_semantics(skeleton, up: np.ndarray | None = None, **kwargs) -> JointSemantics:
     """Semantics of a `lazyrig.model.skeleton.Skeleton` from its rest positions."""
     return compute_semantics(skeleton.rest_positions, skeleton.parents, up, **kwargs)
-
-
-NEAREST_ENTRIES = 65536  # (query, joint) pairs per block of the brute-force nearest-joint search: its temporaries stay in cache (256 queries of a 222-joint skeleton; the distances are the same for any block)
-
-
-def nearest_distance(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
-    """Distance from each point to its nearest joint, brute force in blocks: a skeleton has a few
-    hundred joints at most, so this beats building a k-d tree (and importing scipy.spatial)."""
-    return brute_nearest_distance(points, joints, max(1, NEAREST_ENTRIES // max(len(joints), 1)))
-
-
-def _best_mirrors(rel: np.ndarray, th: FitThresholds) -> list[tuple[float, np.ndarray]]:
-    """Best mirror plane containing each coordinate axis (through the origin): (misfit, normal) per axis.
-
-    The misfit is the mean distance from each reflected joint to the nearest joint; the plane's
-    normal is searched in the plane across the axis, coarse steps then fine steps around the best.
-    The three axes' planes are measured together (one nearest-joint search per step size)."""
-    bases = [np.eye(3)[[a for a in range(3) if a != axis]] for axis in range(3)]
-    coarse_step, fine_step = th.mirror_coarse_step_deg, th.mirror_fine_step_deg
-    coarse = np.radians(np.arange(0.0, 180.0, coarse_step))
-    m = _mirror_misfits(rel, bases, [coarse] * 3)
-    fine = [coarse[int(np.argmin(mc))] + np.radians(np.arange(-coarse_step, coarse_step + 0.5 * fine_step, fine_step))
-            for mc in m]
-    out = []
-    for (e1, e2), theta, mf in zip(bases, fine, _mirror_misfits(rel, bases, fine)):
-        k = int(np.argmin(mf))
-        out.append((float(mf[k]), np.cos(theta[k]) * e1 + np.sin(theta[k]) * e2))
-    return out
-
-
-def _mirror_misfits(rel: np.ndarray, bases: list, thetas: list) -> list[np.ndarray]:
-    """Per axis, the misfit of each plane normal cos(theta) e1 + sin(theta) e2 of its `bases`
-    (e1, e2): the mean distance from each joint reflected about it to the nearest joint."""
-    mirrored = []
-    for (e1, e2), theta in zip(bases, thetas):
-        normals = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2  # (k, 3)
-        dots = rel @ normals.T  # (J, k)
-        mirrored.append((rel[None, :, :] - 2.0 * dots.T[:, :, None] * normals[:, None, :]).reshape(-1, 3))
-    d = nearest_distance(np.concatenate(mirrored), rel).reshape(-1, len(rel)).mean(axis=1)
-    return np.split(d, np.cumsum([len(t) for t in thetas])[:-1])
 
 
 def skeleton_up(positions: np.ndarray, parents: np.ndarray, thresholds: FitThresholds = FIT_THRESHOLDS) -> np.ndarray:
@@ -350,15 +325,15 @@ def skeleton_up(positions: np.ndarray, parents: np.ndarray, thresholds: FitThres
     rel = pos - pos[fork]
     extent = np.ptp(pos, axis=0) if len(pos) > 1 else np.ones(3)
     size = float(extent.max()) or 1.0
-    fits = _best_mirrors(rel, thresholds)
+    fits = best_mirrors(rel, thresholds)
     best_two = sorted(range(3), key=lambda a: (fits[a][0], -extent[a], a))[:2]
     axis = max(best_two, key=lambda a: (extent[a], -a))
     up = np.zeros(3)
     up[axis] = 1.0
     front = np.cross(up, fits[axis][1])
-    sem = compute_semantics(pos, parents, up, facing=front, thresholds=thresholds)
+    orientation = orientations(pos, parents, up, front, thresholds)
     leaves = np.flatnonzero(n_children == 0)
-    middle = leaves[sem.orientation[leaves] == 0]
+    middle = leaves[orientation[leaves] == 0]
     rise = float(rel[middle, axis].sum()) if len(middle) else 0.0
     if abs(rise) <= 1e-9 * size:  # no trunk: most joints sit above the feet
         coord = rel[:, axis]

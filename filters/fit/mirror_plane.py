@@ -1,0 +1,47 @@
+"""The mirror planes `fit.semantics.skeleton_up` reads a skeleton's up from: for each coordinate
+axis, the plane through the origin containing it that maps the joints best onto themselves."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.fit.thresholds import FitThresholds
+from lazyrig.mesh.nearest import brute_nearest_distance
+
+NEAREST_ENTRIES = 65536  # (query, joint) pairs per block of the brute-force nearest-joint search: its temporaries stay in cache (256 queries of a 222-joint skeleton; the distances are the same for any block)
+
+
+def nearest_distance(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """Distance from each point to its nearest joint, brute force in blocks: a skeleton has a few
+    hundred joints at most, so this beats building a k-d tree (and importing scipy.spatial)."""
+    return brute_nearest_distance(points, joints, max(1, NEAREST_ENTRIES // max(len(joints), 1)))
+
+
+def best_mirrors(rel: np.ndarray, th: FitThresholds) -> list[tuple[float, np.ndarray]]:
+    """Best mirror plane containing each coordinate axis (through the origin): (misfit, normal) per axis.
+
+    The misfit is the mean distance from each reflected joint to the nearest joint; the plane's
+    normal is searched in the plane across the axis, coarse steps then fine steps around the best.
+    The three axes' planes are measured together (one nearest-joint search per step size)."""
+    bases = [np.eye(3)[[a for a in range(3) if a != axis]] for axis in range(3)]
+    coarse_step, fine_step = th.mirror_coarse_step_deg, th.mirror_fine_step_deg
+    coarse = np.radians(np.arange(0.0, 180.0, coarse_step))
+    m = _mirror_misfits(rel, bases, [coarse] * 3)
+    fine = [coarse[int(np.argmin(mc))] + np.radians(np.arange(-coarse_step, coarse_step + 0.5 * fine_step, fine_step))
+            for mc in m]
+    out = []
+    for (e1, e2), theta, mf in zip(bases, fine, _mirror_misfits(rel, bases, fine)):
+        k = int(np.argmin(mf))
+        out.append((float(mf[k]), np.cos(theta[k]) * e1 + np.sin(theta[k]) * e2))
+    return out
+
+
+def _mirror_misfits(rel: np.ndarray, bases: list, thetas: list) -> list[np.ndarray]:
+    """Per axis, the misfit of each plane normal cos(theta) e1 + sin(theta) e2 of its `bases`
+    (e1, e2): the mean distance from each joint reflected about it to the nearest joint."""
+    mirrored = []
+    for (e1, e2), theta in zip(bases, thetas):
+        normals = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2  # (k, 3)
+        dots = rel @ normals.T  # (J, k)
+        mirrored.append((rel[None, :, :] - 2.0 * dots.T[:, :, None] * normals[:, None, :]).reshape(-1, 3))
+    d = nearest_distance(np.concatenate(mirrored), rel).reshape(-1, len(rel)).mean(axis=1)
+    return np.split(d, np.cumsum([len(t) for t in thetas])[:-1])
