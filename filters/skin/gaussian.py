@@ -122,7 +122,8 @@ def skin_vertices(
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
-        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label]), inner, ends, pairs) if allow_s[label].any() else every
+        mine = allow_s[label]  # none or all of them: every bone (the same set)
+        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(mine), inner, ends, pairs) if mine.any() and not mine.all() else every
         block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
         for s in range(0, len(rows), block):
             r = rows[s : s + block]
