@@ -128,7 +128,8 @@ def skin_vertices(
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
-        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(allow_s[label]), inner, ends, pairs, limb) if allow_s[label].any() else every
+        mine = allow_s[label]  # none or all of them: every bone (the same set)
+        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(mine), inner, ends, pairs, limb) if mine.any() and not mine.all() else every
         block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
         for s in range(0, len(rows), block):
             r = rows[s : s + block]
@@ -181,12 +182,16 @@ class BoneSet:
         """(owners, P) each owner's nearest bone of the (B, P) distances: a
         `np.minimum.reduceat` over its rows (the same values: a minimum is exact in any order),
         a pass per extra bone of an owner."""
-        dj = dist[self.starts]
-        count = np.diff(np.r_[self.starts, dist.shape[0]])
-        for m in range(1, int(count.max(initial=1))):
-            g = np.flatnonzero(count > m)
-            dj[g] = np.minimum(dj[g], dist[self.starts[g] + m])
+        dj = np.take(dist, self.starts, axis=0)
+        for g, rows in self._extra_rows:
+            dj[g] = np.minimum(dj[g], np.take(dist, rows, axis=0))
         return dj
+
+    @functools.cached_property
+    def _extra_rows(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per extra bone m = 1, 2, ... of an owner: the owners with more than m bones and their m-th bone's row."""
+        count = np.diff(np.append(self.starts, len(self.cols)))
+        return [(g, self.starts[g] + m) for m in range(1, int(count.max(initial=1))) for g in [np.flatnonzero(count > m)]]
 
 
 def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
@@ -241,7 +246,7 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np
     if normals is not None:
         face_limbs(dj, dist, pts, normals, bones)
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
-    dmin = dj.min(axis=0)
+    dmin = dj[nearest, np.arange(dj.shape[1])]  # that minimum (a distance: no NaN, no -0)
     top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T), first=nearest)
     out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.uint16)
     out_w = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.float32)
