@@ -90,24 +90,38 @@ def axis_rotation(axis: str | int, angle_rad) -> np.ndarray:
 def euler_to_matrix(angles_deg, order: str) -> np.ndarray:
     """Rotation matrices (..., 3, 3) from Euler angles (..., 3) in degrees, BVH channel order.
 
-    Entry by entry over all matrices at once (`_turns_entries`, then the last turn's two
-    columns): the three turns' product within rounding (the sums of products in another order
-    than a small matrix product's), without a small product per matrix."""
+    Entry by entry over all matrices at once (`euler_entries`): the three turns' product within
+    rounding (the sums of products in another order than a small matrix product's), without a
+    small product per matrix."""
     angles = np.asarray(angles_deg, dtype=np.float64)
     if angles.shape[-1:] != (3,):
         raise ValueError("Euler angles need a last dimension of 3")
+    entries = euler_entries(angles[..., 0], angles[..., 1], angles[..., 2], order)
+    out = np.empty(angles.shape[:-1] + (3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[..., i, j] = entries[i][j]
+    return out
+
+
+def euler_entries(first_deg, second_deg, third_deg, order: str) -> list[list]:
+    """The entries [i][j] of `euler_to_matrix`'s matrices from its three angles (arrays of one
+    shape, degrees), each an array of that shape or a structural zero (the float 0.0): the
+    first two turns' product (`_turns_entries`), then the last turn's two columns. Elementwise
+    throughout, so the same bits whatever the arrays' layout (a caller writes them where it
+    keeps them)."""
     _check_order(order)
     key = order.upper()
-    rad = np.radians(angles)
-    first = _turns_entries(_axis_entries(key[0], rad[..., 0]), _axis_entries(key[1], rad[..., 1]))
+    first = _turns_entries(_axis_entries(key[0], np.radians(first_deg)), _axis_entries(key[1], np.radians(second_deg)))
     a = AXES.index(key[2])
     b, d = (a + 1) % 3, (a + 2) % 3
-    cos, sin = np.cos(rad[..., 2]), np.sin(rad[..., 2])
-    out = np.empty(angles.shape[:-1] + (3, 3))
+    theta = np.radians(third_deg)
+    cos, sin = np.cos(theta), np.sin(theta)
+    out: list[list] = [[0.0] * 3 for _ in range(3)]
     for i in range(3):  # row i of first @ axis_rotation(key[2]): column a kept, columns b and d turned
-        out[..., i, a] = first[i][a]
-        out[..., i, b] = first[i][b] * cos + first[i][d] * sin
-        out[..., i, d] = first[i][d] * cos - first[i][b] * sin
+        out[i][a] = first[i][a]
+        out[i][b] = first[i][b] * cos + first[i][d] * sin
+        out[i][d] = first[i][d] * cos - first[i][b] * sin
     return out
 
 

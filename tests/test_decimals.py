@@ -64,6 +64,27 @@ def test_plain_decimals_refuse_what_they_do_not_read(text):
     assert plain_decimals(f"1.5 {text} 2".encode()) is None
 
 
+@pytest.mark.parametrize("width", range(1, 13))
+def test_plain_decimals_word_and_column_widths(width):
+    """Numbers of every width about the word (WORD bytes) read as float() reads them, every place
+    of the point, signed or not; a second point or a sign in any place refused."""
+    rng = random.Random(width)
+    strs = []
+    for _ in range(400):
+        digits = "".join(rng.choice("0123456789") for _ in range(width))
+        p = rng.randint(0, width)
+        s = digits if rng.random() < 0.3 else digits[:p] + "." + digits[p:]
+        strs.append(rng.choice(["", "-", "+"]) + s)
+    text = "".join(s + rng.choice([" ", "\n", "\t", "  "]) for s in strs)
+    got = plain_decimals(text.encode())
+    assert got is not None and got.tobytes() == np.array([float(s) for s in strs]).tobytes()
+    for k in range(1, width + 1):
+        for bad in (".", "-", "+"):
+            token = "7" * width
+            token = token[:k] + bad + token[k:] + ("." if bad == "." else "")
+            assert plain_decimals(f"1.5 {token} 2\n3".encode()) is None, token
+
+
 def test_plain_decimals_empty():
     assert plain_decimals(b"").size == 0
     values, counts = plain_decimals(b" \n\n", lines=True)

@@ -49,7 +49,7 @@ from lazyrig.formats.bvh_hierarchy import (POSITION_CHANNELS, Hierarchy, Tokens,
                                            parse_hierarchy, warn)
 from lazyrig.errors import InputError, OutputError
 from lazyrig.formats.text import decode_motion_text, read_motion_text
-from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_to_matrix, matrix_to_euler
+from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_entries, matrix_to_euler
 from lazyrig.model.skeleton import Motion, Skeleton
 
 _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
@@ -60,7 +60,11 @@ _PLAIN_BYTES = b"0123456789eE+-. \t\r\n"  # what a clean frame block holds: `_pl
 _SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
 # Non-root position channels all below this fraction of the mean bone offset are displacements.
 DISPLACEMENT_FRACTION = 1e-3
-FRAME_CHUNK = 256  # frame lines split and converted at a time: a few frames' strings alive, not every frame's
+FRAME_CHUNK = 256  # frames turned into rotations at a time: no (F, J, 3, 3) temporaries
+# Frame values converted at a time (whole lines): a few frames' strings alive, not every frame's, and the
+# conversion's temporaries (8 bytes a value) below glibc's 128 KB mmap threshold, so they are not
+# mapped and faulted in afresh for every block (256 lines of the CMU walk's 96 values were: 1.6x the time).
+BLOCK_VALUES = 12288
 
 
 def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, float, int]:
@@ -117,7 +121,7 @@ def _parse_frames(lines: list[str], start: int, n_frames: int, n_channels: int,
     """Frame values (F, C) from the data lines, checked line by line for count and numbers.
 
     Every non-blank line is a frame (as Blender reads); a `Frames:` count that disagrees is a warning.
-    A clean file is read FRAME_CHUNK lines at a time (only those lines' strings alive at once);
+    A clean file is read BLOCK_VALUES values' lines at a time (only those lines' strings alive at once);
     anything else (a defect, a stale count, no channels) by `_parse_frames_checked`, which names it."""
     if n_channels > 0:
         values = _clean_frames(lines, start, n_frames, n_channels)
@@ -127,10 +131,15 @@ def _parse_frames(lines: list[str], start: int, n_frames: int, n_channels: int,
 
 
 def _clean_frames(lines: list[str], start: int, n_frames: int, n_channels: int) -> np.ndarray | None:
-    """The (F, C) values when every non-blank line has C finite numbers and there are F of them, else None."""
-    parts = []
-    for s in range(start, len(lines), FRAME_CHUNK):
-        block = lines[s : s + FRAME_CHUNK]
+    """The (F, C) values when every non-blank line has C finite numbers and there are F of them, else None.
+    Read BLOCK_VALUES values' lines at a time, each block's straight into the table."""
+    if n_frames > len(lines) - start:
+        return None  # fewer lines than frames (a huge stale count allocates nothing)
+    step = max(1, BLOCK_VALUES // n_channels)
+    out = np.empty(n_frames * n_channels)
+    filled = 0
+    for s in range(start, len(lines), step):
+        block = lines[s : s + step]
         values = _plain_block(block, n_channels)
         if values is None:  # anything but plain decimal numbers: each token as Python's float() reads it
             rows = [r for r in (ln.split() for ln in block) if r]
@@ -140,11 +149,13 @@ def _clean_frames(lines: list[str], start: int, n_frames: int, n_channels: int) 
                 values = np.array(list(itertools.chain.from_iterable(rows)), dtype=np.float64)
             except ValueError:
                 return None
-        parts.append(values.reshape(-1))
-    values = np.concatenate(parts) if parts else np.zeros(0)
-    if len(values) != n_frames * n_channels or not np.isfinite(values).all():
+        if filled + values.size > out.size:
+            return None
+        out[filled : filled + values.size] = values.reshape(-1)
+        filled += values.size
+    if filled != out.size or not np.isfinite(out).all():
         return None
-    return values.reshape(n_frames, n_channels)
+    return out.reshape(n_frames, n_channels)
 
 
 def _plain_block(block: list[str], n_channels: int) -> np.ndarray | None:
@@ -219,12 +230,34 @@ def _zero_displacements(translations: np.ndarray, offsets: np.ndarray, cols: np.
     return bool(values.size and np.max(np.abs(values)) <= DISPLACEMENT_FRACTION * scale)
 
 
+def _euler_rows(rotations: np.ndarray, joints: list[int], values: np.ndarray, cols: np.ndarray, order: str) -> None:
+    """rotations[:, joints] = the Euler rotations of the angle columns `cols` (joint, 3) in
+    `order`: `euler_entries` on each angle's contiguous (frames, joints) columns, each entry
+    written in place, FRAME_CHUNK frames at a time (no (F, J, 3, 3) temporaries; the bits of
+    `euler_to_matrix`, as its arithmetic is elementwise)."""
+    at = _as_slice(joints)
+    for s in range(0, len(values), FRAME_CHUNK):
+        sel = slice(s, s + FRAME_CHUNK)
+        entries = euler_entries(values[sel, cols[:, 0]], values[sel, cols[:, 1]], values[sel, cols[:, 2]], order)
+        for i in range(3):
+            for j in range(3):
+                rotations[sel, at, i, j] = entries[i][j]
+
+
+def _as_slice(joints: list[int]) -> slice | list[int]:
+    """`joints` as a slice when they are consecutive (a view to write in), else the list."""
+    if joints == list(range(joints[0], joints[0] + len(joints))):
+        return slice(joints[0], joints[0] + len(joints))
+    return joints
+
+
 def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, frame_time: float) -> Motion:
     """Turn per-channel frame values into root translation, local translations and rotations."""
     skeleton = Skeleton(names=names, parents=np.array(h.parents), offsets=np.array(h.offsets, dtype=np.float64),
                         end_effector=np.array(h.is_end))
     n_frames, n_joints = values.shape[0], skeleton.n_joints
-    rotations = np.broadcast_to(np.eye(3), (n_frames, n_joints, 3, 3)).copy()
+    rotations = np.empty((n_frames, n_joints, 3, 3))
+    turned = np.zeros(n_joints, dtype=bool)  # the joints whose rows are written below (the others: identity)
     positioned = any(ch in POSITION_CHANNELS for chans in h.channels[1:] for ch in chans)  # only the root's, else
     offsets = skeleton.offsets if positioned else skeleton.offsets[:1]  # (the root's rows alone are kept then)
     translations = np.broadcast_to(offsets, (n_frames, len(offsets), 3)).copy()
@@ -245,6 +278,7 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
                 rot_cols.append(column)
                 order += ch[0]
             column += 1
+        turned[j] = bool(order)
         if len(order) == 3:
             joints, cols = groups.setdefault(order, ([], []))
             joints.append(j)
@@ -254,10 +288,9 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
             for axis, col in zip(order[1:], rot_cols[1:]):
                 r = r @ elementary_matrix(axis, values[:, col])
             rotations[:, j] = r
-    for order, (joints, cols) in groups.items():  # a few frames at a time: no (F, J, 3, 3) temporaries
-        cols = np.array(cols)
-        for s in range(0, n_frames, FRAME_CHUNK):
-            rotations[s : s + FRAME_CHUNK, joints] = euler_to_matrix(values[s : s + FRAME_CHUNK, cols], order)
+    rotations[:, ~turned] = np.eye(3)
+    for order, (joints, cols) in groups.items():
+        _euler_rows(rotations, joints, values, np.array(cols), order)
     if animated_non_root and _zero_displacements(translations, skeleton.offsets, non_root_pos_cols):
         root = translations[:, 0].copy()
         translations = skeleton.offsets + np.where(non_root_pos_cols, translations, 0.0)

@@ -4,10 +4,13 @@ numpy operations, the bits Python's float() gives.
 Each number's digits make an exact integer mantissa m (below 2**53) that is divided by 10**k, k
 the digits after the point (at most 22, so 10**k is an exact double): one IEEE division of two
 exact values is correctly rounded, and so is float() (the classic fast path of decimal
-conversion). The numbers are read one character column at a time across all of them (Horner's
-m = 10 m + digit, the point passing m on), longest first, so each column's numbers are a prefix of
-one array. Anything else (an exponent, too many digits, a stray sign or point, another character)
-gives None and the caller reads the text its own way.
+conversion). A number of at most WORD bytes (nearly all) is read from the 8 bytes where it starts
+as one 64-bit word: its point taken out, its digits right-aligned and checked, then joined by three
+multiply-and-shift steps (the SWAR digit parse), every number's word at once. A longer one is read
+one character column at a time across all of them (Horner's m = 10 m + digit, the point passing m
+on), longest first, so each column's numbers are a prefix of one array. Anything else (an
+exponent, too many digits, a stray sign or point, another character) gives None and the caller
+reads the text its own way.
 """
 from __future__ import annotations
 
@@ -15,11 +18,18 @@ import numpy as np
 
 MAX_MANTISSA = 2.0**53  # integers below this are exact doubles (and so is each Horner step on the way)
 MAX_WIDTH = 24  # bytes of one number at most, its sign aside: a longer one is the caller's
+WORD = 8  # bytes of a number read as one 64-bit word (`_word_values`); longer ones by columns (`_column_values`)
 _POW10 = np.array([10.0**k for k in range(23)])  # 10**22 is the largest exact power of ten
 _SPACE, _TAB, _LF, _CR, _PLUS, _MINUS, _POINT, _ZERO = b" \t\n\r+-.0"
 _PLAIN = b"0123456789+-. \t\r\n"  # the only bytes the fast path reads
 _TIMES = np.where(np.arange(256) == _POINT, 1.0, 10.0)  # Horner's factor per byte: the point keeps m
 _ADD = np.where((np.arange(256) >= _ZERO) & (np.arange(256) < _ZERO + 10), np.arange(256) - _ZERO, 0).astype(np.float64)
+_LOW = np.array([(1 << (8 * k)) - 1 for k in range(WORD + 1)], dtype=np.uint64)  # a word's k low bytes
+_EACH = {c: np.uint64(int(f"{c:02x}" * WORD, 16)) for c in (0x01, 0x10, 0x80, _POINT)}  # c in every byte
+# The SWAR join of 8 digit bytes (first digit in the low byte): pairs, then quads, then the 8.
+_JOIN = ((np.uint64(0x0F0F0F0F0F0F0F0F), np.uint64(10 * 256 + 1), np.uint64(8)),
+         (np.uint64(0x00FF00FF00FF00FF), np.uint64(100 * 65536 + 1), np.uint64(16)),
+         (np.uint64(0x0000FFFF0000FFFF), np.uint64(10000 * 2**32 + 1), np.uint64(32)))
 
 
 def plain_decimals(data: bytes, lines: bool = False):
@@ -28,44 +38,93 @@ def plain_decimals(data: bytes, lines: bool = False):
     None when any token is not a plain decimal within the fast path (see the module docstring)."""
     if data.translate(None, _PLAIN):
         return None  # another character (bytes.translate: one C pass)
-    b = np.frombuffer(data, dtype=np.uint8)
+    padded = b" " + data + b" " * WORD  # a gap before the first number, a word's bytes after the last
+    b = np.frombuffer(padded, dtype=np.uint8)
     gap = b <= _SPACE
-    begins = ~gap
-    begins[1:] &= gap[:-1]
-    starts = np.flatnonzero(begins)
-    ends = np.flatnonzero(~gap & np.append(gap[1:], True)) + 1
-    values = _values(b, begins, starts, ends) if len(starts) else np.zeros(0)
+    edges = np.flatnonzero(gap[:-1] != gap[1:])  # each number's first byte in `data`, then one past its last
+    starts = edges[0::2]
+    values = _values(padded, starts, edges[1::2]) if len(starts) else np.zeros(0)
     if values is None or not lines:
         return values
-    edges = np.searchsorted(starts, np.concatenate([[0], np.flatnonzero((b == _LF) | (b == _CR)), [len(b)]]))
-    return values, np.diff(edges)
+    text = b[1 : len(data) + 1]
+    breaks = text == _LF
+    if _CR in data:
+        breaks |= text == _CR
+    at = np.searchsorted(starts, np.concatenate([[0], np.flatnonzero(breaks), [len(data)]]))
+    return values, np.diff(at)
 
 
-def _values(b: np.ndarray, begins: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
-    """The values of the numbers at bytes starts[t]:ends[t]; None outside the fast path."""
-    lead = b[starts]
-    signed = (lead == _MINUS) | (lead == _PLUS)
-    is_point = b == _POINT
-    if np.count_nonzero((b == _MINUS) | (b == _PLUS)) != np.count_nonzero(signed):
-        return None  # a sign inside a number
-    first = starts + signed
+def _values(padded: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
+    """The values of the numbers at data bytes starts[t]:ends[t] (`padded` = a space, the data,
+    WORD spaces); None outside the fast path."""
+    lead = np.frombuffer(padded, dtype=np.uint8, offset=1)[starts]
+    first = starts + ((lead == _MINUS) | (lead == _PLUS))  # its first byte after the sign
     width = ends - first
     if width.min() < 1 or width.max() > MAX_WIDTH:
         return None
+    short = width <= WORD
+    if short.all():
+        values = _word_values(padded, first, width)
+    else:
+        values = np.empty(len(first))
+        parts = (_word_values(padded, first[short], width[short]), _column_values(padded, first[~short], width[~short]))
+        if parts[0] is None or parts[1] is None:
+            return None
+        values[short], values[~short] = parts
+    if values is not None:
+        np.negative(values, out=values, where=lead == _MINUS)
+    return values
+
+
+def _word_values(padded: bytes, first: np.ndarray, width: np.ndarray) -> np.ndarray | None:
+    """Values of the numbers of 1..WORD bytes (no sign) at data bytes `first`, each read from the
+    word of 8 bytes where it starts: its point taken out (the bytes above it moved down one), the
+    digits right-aligned (the low bytes zero, the bytes after the number shifted out), each of
+    them checked a digit (a second point or a sign is not), then joined (`_JOIN`); None if any is
+    not a plain decimal."""
+    if len(first) == 0:
+        return np.zeros(0)
+    words = np.ndarray((len(padded) - WORD,), dtype="<u8", buffer=padded, offset=1, strides=(1,))
+    x = words[first]
+    y = x ^ _EACH[_POINT]  # a zero byte where x holds a point
+    marks = (y - _EACH[0x01]) & ~y & _EACH[0x80]  # its lowest set bit (bit 8 p + 7) marks the first zero byte p
+    keep = ((marks & (~marks + np.uint64(1))) >> np.uint64(7)) - np.uint64(1)  # the p bytes below it (all: none)
+    point = np.bitwise_count(keep).astype(np.int64) >> 3  # p: WORD when no point, >= width when past the number
+    has_point = point < width
+    x = (x & keep) | ((x >> np.uint64(8)) & ~keep)
+    digits = width - has_point
+    if digits.min() < 1:
+        return None  # a lone point
+    x <<= (np.uint64(8) * (WORD - digits).astype(np.uint64))
+    if np.any(np.bitwise_count(x & _EACH[0x10]) != digits):
+        return None  # a byte among the digits that is not one (bit 4 is a digit's: 0x3_, not 0x2_): a point or a sign
+    for mask, times, shift in _JOIN:
+        x = ((x & mask) * times) >> shift
+    scale = np.maximum(digits - point, 0)  # digits after the point
+    return x.astype(np.float64) / _POW10[scale]
+
+
+def _column_values(padded: bytes, first: np.ndarray, width: np.ndarray) -> np.ndarray | None:
+    """Values of the numbers of WORD+1..MAX_WIDTH bytes (no sign) at data bytes `first`, read a
+    character column at a time, longest first; None if any is not a plain decimal."""
+    b = np.frombuffer(padded, dtype=np.uint8)
     order = np.argsort((MAX_WIDTH - width).astype(np.uint8), kind="stable")  # longest first (a radix sort)
-    at, longest = first[order], np.bincount(width, minlength=MAX_WIDTH + 1)[::-1].cumsum()[::-1]
+    at, longest = first[order] + 1, np.bincount(width, minlength=MAX_WIDTH + 1)[::-1].cumsum()[::-1]
     mantissa, point = np.zeros(len(at)), np.full(len(at), -1, dtype=np.int64)
+    points, other = np.zeros(len(at), dtype=np.int64), False
     for c in range(int(width.max())):
         n = longest[c + 1]  # the numbers with more than c bytes
         ch = np.take(b, at[:n] + c)
         mantissa[:n] = mantissa[:n] * _TIMES[ch] + _ADD[ch]
-        np.copyto(point[:n], c, where=ch == _POINT)
-    if np.count_nonzero(point >= 0) != np.count_nonzero(is_point) or mantissa.max() >= MAX_MANTISSA:
-        return None  # two points in one number, or too many digits
+        is_point = ch == _POINT
+        np.copyto(point[:n], c, where=is_point)
+        points[:n] += is_point
+        other = other or bool(np.any(~is_point & ((ch < _ZERO) | (ch > _ZERO + 9))))
+    if other or points.max() > 1 or mantissa.max() >= MAX_MANTISSA:
+        return None  # a sign inside, two points in one number, or too many digits
     scale = np.where(point >= 0, width[order] - 1 - point, 0)  # digits after the point
-    if scale.max() >= len(_POW10) or np.any(width[order] == (point >= 0)):
-        return None  # a lone point
+    if scale.max() >= len(_POW10):
+        return None
     values = np.empty(len(at))
     values[order] = mantissa / _POW10[scale]
-    np.negative(values, out=values, where=lead == _MINUS)
     return values
