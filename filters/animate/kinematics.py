@@ -79,8 +79,11 @@ def _block_positions(motion: Motion, sel: slice, levels: list, has_child: np.nda
 def local_entries(left: np.ndarray, rot: np.ndarray, right: np.ndarray, sel: slice) -> np.ndarray:
     """(left_J @ R_J(f)) @ right_J of the frames `sel` as entries (9, J, F): per joint one
     (9, 9) x (9, F) product, the matrix kron(left_J, right_J^T) taking R's row-major entries to
-    the product's."""
+    the product's. The product reads R's entries where they are (each joint's (9, F) block a
+    column-major matrix to BLAS) and writes each joint's rows straight into the (9, J, F)
+    layout: the bits of the product on contiguous copies, without the two transposed copies."""
     f, n = rot[sel].shape[:2]
     kron = np.einsum("jia,jkb->jikab", left, np.swapaxes(right, 1, 2)).reshape(n, ENTRIES, ENTRIES)
-    entries = np.ascontiguousarray(rot[sel].reshape(f, n, ENTRIES).transpose(1, 2, 0))  # (J, 9, F)
-    return np.ascontiguousarray(np.matmul(kron, entries).transpose(1, 0, 2))
+    out = np.empty((ENTRIES, n, f))
+    np.matmul(kron, rot[sel].reshape(f, n, ENTRIES).transpose(1, 2, 0), out=out.transpose(1, 0, 2))
+    return out
