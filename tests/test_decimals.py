@@ -59,9 +59,19 @@ def test_plain_decimals_every_point_place(scale):
     assert got is not None and got.tobytes() == np.array([float(s) for s in strs]).tobytes()
 
 
-@pytest.mark.parametrize("text", ["1e5", "1.2.3", "1-2", "-", ".", "12345678901234567890", "2x", "9007199254740993"])
+@pytest.mark.parametrize("text", ["1.2.3", "1-2", "-", ".", "12345678901234567890", "2x", "9007199254740993", "1e", "e5",
+                                  "1e5e5", "1e5.5", "1e+-5", "1e1234", "1e23", "1e-5-", ".e5", "-e5", "1e-30"])
 def test_plain_decimals_refuse_what_they_do_not_read(text):
     assert plain_decimals(f"1.5 {text} 2".encode()) is None
+
+
+@pytest.mark.parametrize("text", ["1e5", "1E-3", "1.21756e-014", "-2.5E+03", "+.5e1", "1.e22", "0e-22", "9.87654321e-7",
+                                  "123456789012e-10", "-0e5", "7e0", "3.25E-020"])
+def test_plain_decimals_read_exponents_as_float_does(text):
+    """An exponent within the fast path (mantissa below 2**53, 10**|power - digits after the
+    point| exact) is one IEEE product or quotient of exact values: float()'s bits."""
+    got = plain_decimals(f"1.5 {text}\n2".encode(), lines=True)
+    assert got is not None and got[0].tobytes() == np.array([1.5, float(text), 2.0]).tobytes() and list(got[1]) == [2, 1]
 
 
 @pytest.mark.parametrize("width", range(1, 13))

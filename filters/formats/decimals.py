@@ -8,9 +8,11 @@ conversion). A number of at most WORD bytes (nearly all) is read from the 8 byte
 as one 64-bit word: its point taken out, its digits right-aligned and checked, then joined by three
 multiply-and-shift steps (the SWAR digit parse), every number's word at once. A longer one is read
 one character column at a time across all of them (Horner's m = 10 m + digit, the point passing m
-on), longest first, so each column's numbers are a prefix of one array. Anything else (an
-exponent, too many digits, a stray sign or point, another character) gives None and the caller
-reads the text its own way.
+on), longest first, so each column's numbers are a prefix of one array. An exponent ("1.5e-014")
+of at most EXPONENT_DIGITS digits is cut off and read apart: m * 10**(e - k) is then one IEEE
+product or quotient of exact values (|e - k| at most 22: Clinger's fast path), float()'s bits again.
+Anything else (too many digits, a stray sign or point, another character) gives None and the
+caller reads the text its own way.
 """
 from __future__ import annotations
 
@@ -21,7 +23,9 @@ MAX_WIDTH = 24  # bytes of one number at most, its sign aside: a longer one is t
 WORD = 8  # bytes of a number read as one 64-bit word (`_word_values`); longer ones by columns (`_column_values`)
 _POW10 = np.array([10.0**k for k in range(23)])  # 10**22 is the largest exact power of ten
 _SPACE, _TAB, _LF, _CR, _PLUS, _MINUS, _POINT, _ZERO = b" \t\n\r+-.0"
-_PLAIN = b"0123456789+-. \t\r\n"  # the only bytes the fast path reads
+_PLAIN = b"0123456789+-.eE \t\r\n"  # the only bytes the fast path reads
+_LOWER_E, _UPPER_E = b"eE"
+EXPONENT_DIGITS = 3  # digits of an exponent at most (beyond 22 + 17 the fast path is out of reach anyway)
 _TIMES = np.where(np.arange(256) == _POINT, 1.0, 10.0)  # Horner's factor per byte: the point keeps m
 _ADD = np.where((np.arange(256) >= _ZERO) & (np.arange(256) < _ZERO + 10), np.arange(256) - _ZERO, 0).astype(np.float64)
 _LOW = np.array([(1 << (8 * k)) - 1 for k in range(WORD + 1)], dtype=np.uint64)  # a word's k low bytes
@@ -57,33 +61,82 @@ def plain_decimals(data: bytes, lines: bool = False):
 def _values(padded: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
     """The values of the numbers at data bytes starts[t]:ends[t] (`padded` = a space, the data,
     WORD spaces); None outside the fast path."""
-    lead = np.frombuffer(padded, dtype=np.uint8, offset=1)[starts]
+    b = np.frombuffer(padded, dtype=np.uint8, offset=1)
+    lead = b[starts]
     first = starts + ((lead == _MINUS) | (lead == _PLUS))  # its first byte after the sign
+    power = None
+    if b"e" in padded or b"E" in padded:
+        split = _exponents(b, starts, ends)
+        if split is None:
+            return None
+        ends, power = split
     width = ends - first
     if width.min() < 1 or width.max() > MAX_WIDTH:
         return None
     short = width <= WORD
     if short.all():
-        values = _word_values(padded, first, width)
+        digits = _word_digits(padded, first, width)
     else:
-        values = np.empty(len(first))
-        parts = (_word_values(padded, first[short], width[short]), _column_values(padded, first[~short], width[~short]))
+        parts = (_word_digits(padded, first[short], width[short]), _column_digits(b, first[~short], width[~short]))
         if parts[0] is None or parts[1] is None:
             return None
-        values[short], values[~short] = parts
+        digits = (np.empty(len(first)), np.empty(len(first), dtype=np.int64))
+        for whole, a, c in zip(digits, *parts):
+            whole[short], whole[~short] = a, c
+    if digits is None:
+        return None
+    values = _scaled(*digits, power)
     if values is not None:
         np.negative(values, out=values, where=lead == _MINUS)
     return values
 
 
-def _word_values(padded: bytes, first: np.ndarray, width: np.ndarray) -> np.ndarray | None:
-    """Values of the numbers of 1..WORD bytes (no sign) at data bytes `first`, each read from the
-    word of 8 bytes where it starts: its point taken out (the bytes above it moved down one), the
-    digits right-aligned (the low bytes zero, the bytes after the number shifted out), each of
-    them checked a digit (a second point or a sign is not), then joined (`_JOIN`); None if any is
-    not a plain decimal."""
+def _scaled(mantissa: np.ndarray, scale: np.ndarray, power: np.ndarray | None) -> np.ndarray | None:
+    """mantissa * 10**(power - scale) by one IEEE operation of two exact values (a division by
+    10**k, or with an exponent a product by it); None when |power - scale| exceeds 22."""
+    if power is None:
+        return mantissa / _POW10[scale]
+    p = power - scale
+    if np.abs(p).max() >= len(_POW10):
+        return None
+    return np.where(p >= 0, mantissa * _POW10[np.maximum(p, 0)], mantissa / _POW10[np.maximum(-p, 0)])
+
+
+def _exponents(b: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(each number's end with its exponent cut off, each number's exponent, 0 without one);
+    None unless every 'e' or 'E' starts an exponent of 1..EXPONENT_DIGITS digits after an
+    optional sign, at most one in a number."""
+    at = np.flatnonzero((b == _LOWER_E) | (b == _UPPER_E))
+    number = np.searchsorted(starts, at, side="right") - 1  # the number each one is in
+    if np.any(number[1:] == number[:-1]):
+        return None  # two in one number
+    lead = b[at + 1]
+    signed = (lead == _MINUS) | (lead == _PLUS)
+    first, count = at + 1 + signed, ends[number] - (at + 1 + signed)
+    if count.min() < 1 or count.max() > EXPONENT_DIGITS:
+        return None
+    value = np.zeros(len(at), dtype=np.int64)
+    for c in range(int(count.max())):
+        more = count > c
+        ch = b[np.where(more, first + c, first)].astype(np.int64)
+        if np.any(more & ((ch < _ZERO) | (ch > _ZERO + 9))):
+            return None  # a point, a sign or another 'e' in the exponent
+        value = np.where(more, value * 10 + ch - _ZERO, value)
+    power = np.zeros(len(starts), dtype=np.int64)
+    power[number] = np.where(lead == _MINUS, -value, value)
+    cut = ends.copy()
+    cut[number] = at
+    return cut, power
+
+
+def _word_digits(padded: bytes, first: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(mantissa, digits after the point) of the numbers of 1..WORD bytes (no sign, no exponent)
+    at data bytes `first`, each read from the word of 8 bytes where it starts: its point taken
+    out (the bytes above it moved down one), the digits right-aligned (the low bytes zero, the
+    bytes after the number shifted out), each of them checked a digit (a second point or a sign
+    is not), then joined (`_JOIN`); None if any is not a plain decimal."""
     if len(first) == 0:
-        return np.zeros(0)
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
     words = np.ndarray((len(padded) - WORD,), dtype="<u8", buffer=padded, offset=1, strides=(1,))
     x = words[first]
     y = x ^ _EACH[_POINT]  # a zero byte where x holds a point
@@ -100,16 +153,15 @@ def _word_values(padded: bytes, first: np.ndarray, width: np.ndarray) -> np.ndar
         return None  # a byte among the digits that is not one (bit 4 is a digit's: 0x3_, not 0x2_): a point or a sign
     for mask, times, shift in _JOIN:
         x = ((x & mask) * times) >> shift
-    scale = np.maximum(digits - point, 0)  # digits after the point
-    return x.astype(np.float64) / _POW10[scale]
+    return x.astype(np.float64), np.maximum(digits - point, 0)
 
 
-def _column_values(padded: bytes, first: np.ndarray, width: np.ndarray) -> np.ndarray | None:
-    """Values of the numbers of WORD+1..MAX_WIDTH bytes (no sign) at data bytes `first`, read a
-    character column at a time, longest first; None if any is not a plain decimal."""
-    b = np.frombuffer(padded, dtype=np.uint8)
+def _column_digits(b: np.ndarray, first: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(mantissa, digits after the point) of the numbers of WORD+1..MAX_WIDTH bytes (no sign, no
+    exponent) at data bytes `first` (`b` the data's bytes), read a character column at a time,
+    longest first; None if any is not a plain decimal."""
     order = np.argsort((MAX_WIDTH - width).astype(np.uint8), kind="stable")  # longest first (a radix sort)
-    at, longest = first[order] + 1, np.bincount(width, minlength=MAX_WIDTH + 1)[::-1].cumsum()[::-1]
+    at, longest = first[order], np.bincount(width, minlength=MAX_WIDTH + 1)[::-1].cumsum()[::-1]
     mantissa, point = np.zeros(len(at)), np.full(len(at), -1, dtype=np.int64)
     points, other = np.zeros(len(at), dtype=np.int64), False
     for c in range(int(width.max())):
@@ -125,6 +177,6 @@ def _column_values(padded: bytes, first: np.ndarray, width: np.ndarray) -> np.nd
     scale = np.where(point >= 0, width[order] - 1 - point, 0)  # digits after the point
     if scale.max() >= len(_POW10):
         return None
-    values = np.empty(len(at))
-    values[order] = mantissa / _POW10[scale]
-    return values
+    out = (np.empty(len(at)), np.empty(len(at), dtype=np.int64))
+    out[0][order], out[1][order] = mantissa, scale
+    return out
