@@ -66,3 +66,33 @@ def test_dof_matrix_is_the_turns_applied_in_order(axes):
     for k, axis in enumerate(axes):
         want = elementary_matrix(axis, values[:, k]) @ want
     np.testing.assert_allclose(_dof_matrix(values, axes), want, rtol=0, atol=1e-15)
+
+
+def test_bone_rotations_are_each_bones_conjugation():
+    """asf_motion's bones of one dof order taken together give, bone by bone, the bits of
+    conjugated(C_b, M_b) made one bone at a time (varied dof sets, axis orders and angles)."""
+    from lazyrig.formats.asf import fixed_axes_matrix
+    from lazyrig.rotations import conjugated
+
+    rng = np.random.default_rng(3)
+    dofs = ["rx ry rz", "rz rx", "rx", "ry rz", "rx ry rz", "rz ry rx", "rx", "ry", "rz rx"]
+    orders = ["XYZ", "ZYX", "XYZ", "YZX", "XZY", "XYZ", "ZXY", "XYZ", "YXZ"]
+    names = [f"b{k}" for k in range(len(dofs))]
+    blocks = "".join(f"begin\nname {n}\ndirection 0 1 0\nlength 1\naxis {rng.uniform(-90, 90):.3f} {rng.uniform(-90, 90):.3f} "
+                     f"{rng.uniform(-90, 90):.3f} {o}\ndof {d}\nend\n" for n, d, o in zip(names, dofs, orders))
+    chain = "\n".join(f"{a} {b}" for a, b in zip(["root"] + names[:-1], names))
+    asf = parse_asf(f":version 1.10\n:units\nangle deg\n:root\norder TX TY TZ RX RY RZ\naxis XYZ\nposition 0 0 0\n"
+                    f"orientation 0 0 0\n:bonedata\n{blocks}:hierarchy\nbegin\n{chain}\nend\n", "x.asf")
+    frames = 37
+    text = "\n".join(f"{f + 1}\nroot 0 0 0 {rng.uniform(-180, 180):.4f} 1.5 -2\n" +
+                     "\n".join(f"{n} " + " ".join(f"{rng.uniform(-180, 180):.5f}" for _ in d.split()) for n, d in zip(names, dofs))
+                     for f in range(frames))
+    frames_read = amc.parse_amc(text, asf, "x.amc")
+    motion = amc.asf_motion(asf, frames_read)
+    for j, name in enumerate(asf.joint_bone):
+        if name is None or not asf.bones[name].dof:
+            continue
+        bone = asf.bones[name]
+        want = conjugated(fixed_axes_matrix(bone.axis_deg, bone.axis_order),
+                          amc._dof_matrix(frames_read.values[name], [d[1].upper() for d in bone.dof]))
+        assert motion.rotations[:, j].tobytes() == np.ascontiguousarray(want).tobytes(), name

@@ -9,10 +9,10 @@ import numpy as np
 
 from lazyrig.errors import InputError
 from lazyrig.formats.decimals import plain_decimals
-from lazyrig.formats.asf import CMU_FRAME_TIME, AsfSkeleton, fixed_axes_matrix, parse_asf, parse_number
+from lazyrig.formats.asf import CMU_FRAME_TIME, AsfBone, AsfSkeleton, fixed_axes_matrix, parse_asf, parse_number
 from lazyrig.formats.text import decode_motion_text, read_motion_bytes, read_motion_text
 from lazyrig.model.skeleton import Motion
-from lazyrig.rotations import AXES, conjugated, elementary_matrix
+from lazyrig.rotations import AXES, BLAS_ROWS, conjugated, elementary_matrix
 
 
 @dataclass(frozen=True)
@@ -208,6 +208,37 @@ def _dof_matrix(values_deg: np.ndarray, axes: list[str]) -> np.ndarray:
     return m
 
 
+def _bone_rotations(asf: AsfSkeleton, amc: AmcFrames, scale: float, rotations: np.ndarray) -> None:
+    """rotations[:, j] = C_b M_b C_b^T of every bone b with dof (joint j), the bones turning about
+    the same axes in the same order together: one `fixed_axes_matrix` call for their M (and one
+    per axis order for their C), one stacked product for their conjugations. Elementwise, and per
+    bone the product `conjugated` makes (its (F, 9) x (9, 9) BLAS product, BLAS_ROWS frames at a
+    time): the bits of one bone at a time."""
+    joints = [(j, asf.bones[b]) for j, b in enumerate(asf.joint_bone) if b is not None and asf.bones[b].dof]
+    c = {}
+    for axis_order in {bone.axis_order for _, bone in joints}:
+        same = [j for j, bone in joints if bone.axis_order == axis_order]
+        c.update(zip(same, fixed_axes_matrix(np.array([asf.bones[asf.joint_bone[j]].axis_deg for j in same]), axis_order)))
+    groups: dict[tuple[str, ...], list[tuple[int, AsfBone]]] = {}
+    for j, bone in joints:
+        groups.setdefault(tuple(d[1].upper() for d in bone.dof), []).append((j, bone))
+    n_frames = amc.n_frames
+    for axes, members in groups.items():
+        if len(set(axes)) != len(axes):  # a repeated axis (no ASF gives one): one bone at a time
+            for j, bone in members:
+                rotations[:, j] = conjugated(c[j], _dof_matrix(amc.values[bone.name] * scale, list(axes)))
+            continue
+        angles = np.zeros((n_frames, len(members), len(AXES)))
+        for k, (_, bone) in enumerate(members):
+            angles[:, k, : len(axes)] = amc.values[bone.name] * scale
+        m = fixed_axes_matrix(angles, "".join(axes) + "".join(a for a in AXES if a not in axes)).reshape(n_frames, -1, 9)
+        kron = np.array([np.kron(c[j], c[j]) for j, _ in members])  # (k, 9, 9), as `conjugated` makes it
+        out = np.empty((len(members), n_frames, 9))
+        for s in range(0, n_frames, BLAS_ROWS):
+            np.matmul(m[s : s + BLAS_ROWS].transpose(1, 0, 2), kron.transpose(0, 2, 1), out=out[:, s : s + BLAS_ROWS])
+        rotations[:, [j for j, _ in members]] = out.transpose(1, 0, 2).reshape(n_frames, -1, 3, 3)
+
+
 def asf_motion(asf: AsfSkeleton, amc: AmcFrames | None = None, frame_time: float = CMU_FRAME_TIME) -> Motion:
     """Motion of an ASF skeleton driven by AMC frames (one rest frame when `amc` is None)."""
     sk = asf.skeleton
@@ -228,15 +259,7 @@ def asf_motion(asf: AsfSkeleton, amc: AmcFrames | None = None, frame_time: float
                 rot_cols.append(col)
         if rot_axes:
             rotations[:, 0] = orient @ _dof_matrix(root_vals[:, rot_cols] * scale, rot_axes)
-        for j, bone_name in enumerate(asf.joint_bone):
-            if bone_name is None:
-                continue
-            bone = asf.bones[bone_name]
-            if not bone.dof:
-                continue
-            c = bone.c_matrix
-            m = _dof_matrix(amc.values[bone_name] * scale, [d[1].upper() for d in bone.dof])
-            rotations[:, j] = conjugated(c, m)
+        _bone_rotations(asf, amc, scale, rotations)
     return Motion(skeleton=sk, frame_time=frame_time, root_translation=root_translation, rotations=rotations)
 
 
