@@ -142,3 +142,20 @@ def test_obj_read_cuts_comments_after_records_only(tmp_path, v_line):
     mesh = read_obj(path)
     assert mesh.vertices.tolist() == [[float(x) for x in v_line.split("#")[0].split()[1:]], [0, 0, 0], [0, 1, 0]]
     assert mesh.faces.tolist() == [[0, 1, 2]]
+
+
+def test_plain_decimals_in_blocks_read_as_one(monkeypatch):
+    """Blocks of BLOCK_BYTES cut at line breaks give the numbers and line counts of one pass."""
+    from lazyrig.formats import decimals
+
+    rng = random.Random(9)
+    for _ in range(300):
+        toks = [_token(rng) for _ in range(rng.randint(0, 60))]
+        text = "".join(t + rng.choice([" ", "\n", "\r\n", "\r", " \n "]) for t in toks).encode()
+        whole = plain_decimals(text, lines=True)
+        with monkeypatch.context() as m:
+            m.setattr(decimals, "BLOCK_BYTES", rng.randint(1, 40))
+            blocks = plain_decimals(text, lines=True)
+        assert (whole is None) == (blocks is None), text
+        if whole is not None:
+            assert whole[0].tobytes() == blocks[0].tobytes() and list(whole[1]) == list(blocks[1]), text

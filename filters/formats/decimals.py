@@ -20,6 +20,7 @@ import numpy as np
 
 MAX_MANTISSA = 2.0**53  # integers below this are exact doubles (and so is each Horner step on the way)
 MAX_WIDTH = 24  # bytes of one number at most, its sign aside: a longer one is the caller's
+BLOCK_BYTES = 1 << 16  # bytes read at a time (about 10k numbers: 80 KB a temporary)
 WORD = 8  # bytes of a number read as one 64-bit word (`_word_values`); longer ones by columns (`_column_values`)
 _POW10 = np.array([10.0**k for k in range(23)])  # 10**22 is the largest exact power of ten
 _SPACE, _TAB, _LF, _CR, _PLUS, _MINUS, _POINT, _ZERO = b" \t\n\r+-.0"
@@ -39,9 +40,31 @@ _JOIN = ((np.uint64(0x0F0F0F0F0F0F0F0F), np.uint64(10 * 256 + 1), np.uint64(8)),
 def plain_decimals(data: bytes, lines: bool = False):
     """The numbers of `data` (separated by spaces, tabs, CRs and LFs) as float64, in order; with
     `lines`, also how many numbers each line break-separated line holds (blank lines count 0).
-    None when any token is not a plain decimal within the fast path (see the module docstring)."""
+    None when any token is not a plain decimal within the fast path (see the module docstring).
+    Read BLOCK_BYTES (up to the next line break) at a time: the temporaries of a block stay in
+    cache (and below glibc's mmap threshold), where a whole file's would be mapped afresh."""
     if data.translate(None, _PLAIN):
         return None  # another character (bytes.translate: one C pass)
+    parts = []
+    start = 0
+    while True:
+        end = data.find(b"\n", start + BLOCK_BYTES) if len(data) - start > 2 * BLOCK_BYTES else -1
+        part = _block_decimals(data[start:] if end < 0 else data[start:end], lines)
+        if part is None:
+            return None
+        parts.append(part)
+        if end < 0:
+            break
+        start = end + 1
+    if len(parts) == 1:
+        return parts[0]
+    if not lines:
+        return np.concatenate(parts)
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+def _block_decimals(data: bytes, lines: bool):
+    """`plain_decimals` of one block (its bytes already checked)."""
     padded = b" " + data + b" " * WORD  # a gap before the first number, a word's bytes after the last
     b = np.frombuffer(padded, dtype=np.uint8)
     gap = b <= _SPACE
