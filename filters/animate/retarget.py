@@ -175,7 +175,11 @@ def _orthogonal_entries(e: np.ndarray) -> np.ndarray:
             cand = _case_rows(e[:, cols], trace[cols])
             for k in range(4):
                 q[k, cols] = cand[_CASE_ROWS[c][k]]
-    q /= np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    norm = np.multiply(q[0], q[0])
+    term = np.empty_like(norm)
+    for k in (1, 2, 3):
+        norm += np.multiply(q[k], q[k], out=term)
+    q /= np.sqrt(norm, out=norm)
     return q
 
 
@@ -195,21 +199,34 @@ def _proper_rotations(mats: np.ndarray) -> bool:
 def _proper_entries(e: np.ndarray) -> bool:
     """Whether every matrix, entries (9, N), is orthogonal within
     ANIMATE_THRESHOLDS.orthogonal_margin and has determinant +1 (on the entries as contiguous
-    vectors: a few passes instead of N small matrix products)."""
+    vectors: a few passes instead of N small matrix products; two buffers for the sums of
+    products, so no pass allocates its own)."""
     r = [[e[3 * i + j] for j in range(3)] for i in range(3)]
     th = ANIMATE_THRESHOLDS
     if e.shape[1] == 0:
         return True
+    dot, term = np.empty(e.shape[1]), np.empty(e.shape[1])
     for i in range(3):
         for k in range(i, 3):
-            dot = r[i][0] * r[k][0] + r[i][1] * r[k][1] + r[i][2] * r[k][2]
+            np.multiply(r[i][0], r[k][0], out=dot)
+            for c in (1, 2):
+                dot += np.multiply(r[i][c], r[k][c], out=term)
             if i == k:
                 dot -= 1.0
             if not np.abs(dot, out=dot).max() < th.orthogonal_margin:  # a NaN fails too, as with all(<)
                 return False
     (a, b, c), (d, f, g), (h, k, m) = r
-    det = a * (f * m - g * k) + b * (g * h - d * m) + c * (d * k - f * h)
+    det = np.multiply(a, _minor(f, m, g, k, dot, term), out=np.empty(e.shape[1]))
+    det += np.multiply(b, _minor(g, h, d, m, dot, term), out=term)
+    det += np.multiply(c, _minor(d, k, f, h, dot, term), out=term)
     return bool(det.min() > th.proper_det)
+
+
+def _minor(p: np.ndarray, q: np.ndarray, s: np.ndarray, t: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+    """p q - s t into `out` (`scratch` holds s t)."""
+    np.multiply(p, q, out=out)
+    out -= np.multiply(s, t, out=scratch)
+    return out
 
 
 def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
