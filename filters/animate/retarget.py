@@ -151,16 +151,19 @@ def _matrices(e: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(e.T).reshape(-1, 3, 3)
 
 
-# Per quaternion component (x, y, z, w), for each of scipy's four cases (the largest of
-# m00, m11, m22 and the trace), which of _case_rows' candidates holds it.
-_CASE_ROWS = ((0, 4, 5, 7), (4, 1, 6, 8), (5, 6, 2, 9), (7, 8, 9, 3))
+# Per case of scipy's (the largest of m00, m11, m22), per quaternion component (x, y, z, w),
+# its candidate over the entry rows (row 3 i + j: m_ij): (d,) = 1 - trace + 2 m_d, (i, j, +1) =
+# m_i + m_j, (i, j, -1) = m_i - m_j (scipy's ten candidates, only the four its case keeps).
+_CASE_TERMS = (((0,), (1, 3, 1), (2, 6, 1), (7, 5, -1)),
+               ((1, 3, 1), (4,), (5, 7, 1), (2, 6, -1)),
+               ((2, 6, 1), (5, 7, 1), (8,), (3, 1, -1)))
 
 
 def _orthogonal_entries(e: np.ndarray) -> np.ndarray:
     """scipy's conversion of orthogonal matrices, entries (9, N) (`_from_matrix_orthogonal`:
     the case of the largest of m00, m11, m22 and the trace, the first on ties; then normalised),
     operation for operation, so the same bits: (4, N). The trace's case (most turns of a clip)
-    is computed on whole rows, each other case on its own columns only."""
+    is computed on whole rows, each other case on its own columns and its own four candidates."""
     m00, m01, m02, m10, m11, m12, m20, m21, m22 = e
     trace = m00 + m11 + m22
     case = (m11 > m00).astype(np.intp)
@@ -168,13 +171,15 @@ def _orthogonal_entries(e: np.ndarray) -> np.ndarray:
     case[m22 > best] = 2
     case[trace > np.maximum(best, m22)] = 3
     q = np.empty((4, e.shape[1]))
-    q[0], q[1], q[2], q[3] = m21 - m12, m02 - m20, m10 - m01, 1 + trace
+    np.subtract(m21, m12, out=q[0])
+    np.subtract(m02, m20, out=q[1])
+    np.subtract(m10, m01, out=q[2])
+    np.add(1, trace, out=q[3])
     for c in range(3):
         cols = np.flatnonzero(case == c)
         if len(cols):
-            cand = _case_rows(e[:, cols], trace[cols])
-            for k in range(4):
-                q[k, cols] = cand[_CASE_ROWS[c][k]]
+            for k, term in enumerate(_CASE_TERMS[c]):
+                q[k, cols] = _case_term(e, cols, trace, term)
     norm = np.multiply(q[0], q[0])
     term = np.empty_like(norm)
     for k in (1, 2, 3):
@@ -183,12 +188,12 @@ def _orthogonal_entries(e: np.ndarray) -> np.ndarray:
     return q
 
 
-def _case_rows(e: np.ndarray, trace: np.ndarray) -> tuple:
-    """scipy's ten candidate rows of matrices given as entries (9, N) with their traces."""
-    m00, m01, m02, m10, m11, m12, m20, m21, m22 = e
-    one_minus = 1 - trace
-    return (one_minus + 2 * m00, one_minus + 2 * m11, one_minus + 2 * m22, 1 + trace,
-            m01 + m10, m02 + m20, m12 + m21, m21 - m12, m02 - m20, m10 - m01)
+def _case_term(e: np.ndarray, cols: np.ndarray, trace: np.ndarray, term: tuple) -> np.ndarray:
+    """One of scipy's candidates (`_CASE_TERMS`) on the columns `cols` of the entries (9, N)."""
+    if len(term) == 1:
+        return (1 - trace[cols]) + 2 * e[term[0], cols]
+    i, j, sign = term
+    return e[i, cols] + e[j, cols] if sign > 0 else e[i, cols] - e[j, cols]
 
 
 def _proper_rotations(mats: np.ndarray) -> bool:
