@@ -305,7 +305,7 @@ def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = N
     if text.startswith("\ufeff"):
         text = text[1:]
     lines = text.splitlines()
-    if not text.strip():
+    if not text or text.isspace():  # (no stripped copy of the whole text)
         raise InputError(path, "empty file", 1)
     tokens = Tokens(lines, path)
     h = parse_hierarchy(tokens, path, warnings)

@@ -18,7 +18,7 @@ def read_motion_bytes(path: str | Path, empty_line: int | None = 1) -> bytes:
         raise InputError(str(p), "is a directory, not a file") from None
     except OSError as exc:
         raise InputError(str(p), f"cannot read: {exc.strerror or exc}") from None
-    if not data.strip():
+    if not data or data.isspace():  # blank (no stripped copy of the file)
         raise InputError(str(p), "empty file", empty_line)
     return data
 
