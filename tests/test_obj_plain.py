@@ -144,13 +144,23 @@ def test_decimals_parse_with_the_bits_of_numpy_fromstring():
     assert np.array_equal(_bits(got), _bits(np.fromstring(block, dtype=np.float64, sep=" ")))
 
 
-@pytest.mark.parametrize("block", [b"1e3 2 3", b"1E3 2 3", b"1-2 3 4", b"1..2 3 4", b"1.2.3 4 5",
+@pytest.mark.parametrize("block", [b"1e999 2 3", b"1E-40 2 3", b"1-2 3 4", b"1..2 3 4", b"1.2.3 4 5",
                                    b"--1 2 3", b"- 2 3", b". 2 3", b"12345678901234567 1 2"])
 def test_decimals_leave_other_numbers_to_numpy(block):
-    """Exponents, a sign or point out of place, a mantissa of 2**53 or more: None (numpy reads them)."""
+    """Exponents out of the fast path's reach, a sign or point out of place, a mantissa of 2**53 or
+    more: None (numpy reads them)."""
     from lazyrig.formats.decimals import plain_decimals
 
     assert plain_decimals(block) is None
+
+
+@pytest.mark.parametrize("block", [b"1e3 2 3", b"1E3 2 3", b"-1.5e-7 2.25E+2 3", b"6.02e22 1e-22 0e5"])
+def test_decimals_read_exponents_as_numpy_does(block):
+    """An exponent within the fast path's reach (formats.decimals): the bits numpy's parse gives."""
+    from lazyrig.formats.decimals import plain_decimals
+
+    got = plain_decimals(block)
+    assert got is not None and np.array_equal(_bits(got), _bits(np.fromstring(block, dtype=np.float64, sep=" ")))
 
 
 def test_tokens_per_line_counts_each_line():
