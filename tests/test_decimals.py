@@ -59,9 +59,40 @@ def test_plain_decimals_every_point_place(scale):
     assert got is not None and got.tobytes() == np.array([float(s) for s in strs]).tobytes()
 
 
-@pytest.mark.parametrize("text", ["1e5", "1.2.3", "1-2", "-", ".", "12345678901234567890", "2x", "9007199254740993"])
+@pytest.mark.parametrize("text", ["1.2.3", "1-2", "-", ".", "12345678901234567890", "2x", "9007199254740993", "1e", "e5",
+                                  "1e5e5", "1e5.5", "1e+-5", "1e1234", "1e23", "1e-5-", ".e5", "-e5", "1e-30"])
 def test_plain_decimals_refuse_what_they_do_not_read(text):
     assert plain_decimals(f"1.5 {text} 2".encode()) is None
+
+
+@pytest.mark.parametrize("text", ["1e5", "1E-3", "1.21756e-014", "-2.5E+03", "+.5e1", "1.e22", "0e-22", "9.87654321e-7",
+                                  "123456789012e-10", "-0e5", "7e0", "3.25E-020"])
+def test_plain_decimals_read_exponents_as_float_does(text):
+    """An exponent within the fast path (mantissa below 2**53, 10**|power - digits after the
+    point| exact) is one IEEE product or quotient of exact values: float()'s bits."""
+    got = plain_decimals(f"1.5 {text}\n2".encode(), lines=True)
+    assert got is not None and got[0].tobytes() == np.array([1.5, float(text), 2.0]).tobytes() and list(got[1]) == [2, 1]
+
+
+@pytest.mark.parametrize("width", range(1, 13))
+def test_plain_decimals_word_and_column_widths(width):
+    """Numbers of every width about the word (WORD bytes) read as float() reads them, every place
+    of the point, signed or not; a second point or a sign in any place refused."""
+    rng = random.Random(width)
+    strs = []
+    for _ in range(400):
+        digits = "".join(rng.choice("0123456789") for _ in range(width))
+        p = rng.randint(0, width)
+        s = digits if rng.random() < 0.3 else digits[:p] + "." + digits[p:]
+        strs.append(rng.choice(["", "-", "+"]) + s)
+    text = "".join(s + rng.choice([" ", "\n", "\t", "  "]) for s in strs)
+    got = plain_decimals(text.encode())
+    assert got is not None and got.tobytes() == np.array([float(s) for s in strs]).tobytes()
+    for k in range(1, width + 1):
+        for bad in (".", "-", "+"):
+            token = "7" * width
+            token = token[:k] + bad + token[k:] + ("." if bad == "." else "")
+            assert plain_decimals(f"1.5 {token} 2\n3".encode()) is None, token
 
 
 def test_plain_decimals_empty():
@@ -111,3 +142,20 @@ def test_obj_read_cuts_comments_after_records_only(tmp_path, v_line):
     mesh = read_obj(path)
     assert mesh.vertices.tolist() == [[float(x) for x in v_line.split("#")[0].split()[1:]], [0, 0, 0], [0, 1, 0]]
     assert mesh.faces.tolist() == [[0, 1, 2]]
+
+
+def test_plain_decimals_in_blocks_read_as_one(monkeypatch):
+    """Blocks of BLOCK_BYTES cut at line breaks give the numbers and line counts of one pass."""
+    from lazyrig.formats import decimals
+
+    rng = random.Random(9)
+    for _ in range(300):
+        toks = [_token(rng) for _ in range(rng.randint(0, 60))]
+        text = "".join(t + rng.choice([" ", "\n", "\r\n", "\r", " \n "]) for t in toks).encode()
+        whole = plain_decimals(text, lines=True)
+        with monkeypatch.context() as m:
+            m.setattr(decimals, "BLOCK_BYTES", rng.randint(1, 40))
+            blocks = plain_decimals(text, lines=True)
+        assert (whole is None) == (blocks is None), text
+        if whole is not None:
+            assert whole[0].tobytes() == blocks[0].tobytes() and list(whole[1]) == list(blocks[1]), text
