@@ -79,6 +79,44 @@ def test_a_rig_command_leaves_nothing_frozen(tmp_path):
                  "--cache-dir", str(tmp_path / "cache")]) == 0
     assert gc.get_freeze_count() == 0 and gc.isenabled()
 
+
+def test_a_rig_command_runs_without_young_passes_and_restores_the_thresholds(tmp_path):
+    """In process: the rig's work runs with YOUNG_THRESHOLD (no young pass on the sample), the
+    caller's thresholds come back after it."""
+    from lazyrig.cli.main import YOUNG_THRESHOLD, main
+    from lazyrig.sample import write_sample
+
+    paths = write_sample(tmp_path / "s", pose="A")
+    argv = ["rig", str(paths["mesh"]), str(paths["motion"]), "-o", str(tmp_path / "o.glb"), "--cache-dir", str(tmp_path / "cache")]
+    assert main(argv) == 0  # the imports made
+    before = gc.get_threshold()
+    seen: list = []
+    gc.callbacks.append(passes := lambda phase, info: phase == "start" and seen.append(gc.get_threshold()[0]))
+    try:
+        assert main([*argv, "--no-cache"]) == 0  # the default thresholds: 3 young passes
+    finally:
+        gc.callbacks.remove(passes)
+    assert gc.get_threshold() == before and YOUNG_THRESHOLD["rig"] > before[0]
+    assert len(seen) <= 1  # restoring the caller's threshold may start one
+
+
+def test_the_command_line_leaves_its_objects_frozen_for_the_exit(tmp_path):
+    """`python -m lazyrig.cli rig ...` (argv from the command line): everything is frozen at the
+    end and stays so; the interpreter's last collection at exit traverses nothing of the run."""
+    import subprocess
+    import sys
+
+    from lazyrig.sample import write_sample
+
+    paths = write_sample(tmp_path / "s", pose="A")
+    code = ("import gc, sys\nfrom lazyrig.cli.main import main\n"
+            "sys.argv = ['lazyrig', *sys.argv[1:]]\ncode = main()\n"
+            "print(gc.get_freeze_count() > 1000, gc.get_count()[0] < 100)\n")
+    out = subprocess.run([sys.executable, "-c", code, "rig", str(paths["mesh"]), str(paths["motion"]), "-o",
+                          str(tmp_path / "o.glb"), "--cache-dir", str(tmp_path / "cache")],
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.splitlines()[-1] == "True True"
+
 def test_the_mesh_cache_stores_its_arrays_and_still_reads_a_compressed_entry(tmp_path):
     """A cache entry is written without compression (read in a third of the time); an entry an
     earlier version wrote compressed is still a hit with the same arrays."""
