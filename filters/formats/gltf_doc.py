@@ -62,13 +62,22 @@ def _default(value):
     return list(value) if isinstance(value, tuple) else value
 
 
+def _layout(fields: tuple[tuple[str, object], ...]) -> tuple[frozenset, tuple[tuple[str, object, bool], ...]]:
+    """A type's field names, and per field (name, default, whether _default makes a fresh one)."""
+    fresh = tuple((name, d, d is list or d is dict or isinstance(d, tuple)) for name, d in fields)
+    return frozenset(name for name, _ in fields), fresh
+
+
+# Per object type its layout, worked out once (a GLB of a 2,752-frame walk makes ~2,600 objects).
+_LAYOUTS = {kind: _layout(_PROPERTY + fields) for kind, fields in FIELDS.items()}
+
+
 def obj(kind: str, **given) -> dict:
     """A glTF object of `kind` (pygltflib's class name): every field in order, given or default."""
-    fields = _PROPERTY + FIELDS[kind]
-    unknown = set(given) - {name for name, _ in fields}
-    if unknown:
-        raise TypeError(f"{kind} has no field {sorted(unknown)}")
-    return {name: given[name] if name in given else _default(default) for name, default in fields}
+    names, fields = _LAYOUTS[kind]
+    if not names.issuperset(given):
+        raise TypeError(f"{kind} has no field {sorted(set(given) - names)}")
+    return {name: given[name] if name in given else (_default(d) if fresh else d) for name, d, fresh in fields}
 
 
 def attributes(**given) -> dict:
@@ -79,8 +88,11 @@ def attributes(**given) -> dict:
 
 
 def delete_empty_keys(dictionary: dict) -> dict:
-    """pygltflib's delete_empty_keys, in place: None and empty values dropped, recursively."""
+    """pygltflib's delete_empty_keys, in place: None and empty values dropped, recursively (ints
+    and floats, most of a document's values, are kept at once: never iterable)."""
     for key, value in list(dictionary.items()):
+        if type(value) is int or type(value) is float:
+            continue
         if value is None or (hasattr(value, "__iter__") and len(value) == 0):
             del dictionary[key]
         elif isinstance(value, dict) and key != "extensions":
