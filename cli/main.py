@@ -55,12 +55,6 @@ ALONE = {"rig": "lazyrig.cli.cmd_rig"}
 # it run: its passes over the ~100k objects the imports make cost a cached rig ~10 ms of CPU (a new
 # motion ~18 ms) and freed nothing. Paused for the whole command, a cold rig peaked 2-3 MB higher.
 WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
-# Per command, the youngest generation's threshold while its work runs (Python's is 700): after the
-# frozen imports a cold rig makes 40-50k tracked objects, most of them scipy's modules imported on a
-# cache miss, and the default threshold gave 45 young and 4 middle passes (~15 ms of CPU, at most
-# 311 objects freed: the arrays are not tracked); with this one, none. Garbage cycles are still
-# collected after this many new objects; the caller's thresholds come back after the command.
-YOUNG_THRESHOLD = {"rig": 100_000}
 
 
 def import_frozen(modules: tuple[str, ...]) -> bool:
@@ -103,25 +97,21 @@ def main(argv: list[str] | None = None) -> int:
     `lazyrig` script, `python -m lazyrig.cli`) the process ends after it, so every live object is
     frozen at the end and left so: the interpreter's last, full collection at exit then traverses
     none of them (13-22 ms of CPU after a cached rig, ~30 ms after a cold one). A caller passing
-    `argv` gets the collector as it was: thresholds restored, the work modules unfrozen."""
+    `argv` gets the collector as it was (the work modules unfrozen)."""
     own = argv is None
     args_in = sys.argv[1:] if own else list(argv)
     froze: list[bool] = []
-    thresholds = gc.get_threshold()
     try:
         return _run(args_in, froze)
     finally:
         if own:
             gc.freeze()
-        else:
-            gc.set_threshold(*thresholds)
-            if any(froze):  # an in-process caller gets its objects back in the collector's care
-                gc.unfreeze()
+        elif any(froze):  # an in-process caller gets its objects back in the collector's care
+            gc.unfreeze()
 
 
 def _run(args_in: list[str], froze: list[bool]) -> int:
-    """Parse `args_in` and run its command (the exit code); `froze` told whether import_frozen froze;
-    the command's work runs with its YOUNG_THRESHOLD (main restores the caller's)."""
+    """Parse `args_in` and run its command (the exit code); `froze` told whether import_frozen froze."""
     alone = ALONE.get(args_in[0]) if args_in else None
     parser = build_parser((alone,) if alone else COMMAND_MODULES)
     args = parser.parse_args(args_in)
@@ -129,8 +119,6 @@ def _run(args_in: list[str], froze: list[bool]) -> int:
         parser.print_help()
         return 2
     froze.append(import_frozen(WORK_MODULES.get(args.command, ())))
-    if args.command in YOUNG_THRESHOLD:
-        gc.set_threshold(YOUNG_THRESHOLD[args.command], *gc.get_threshold()[1:])
     try:
         return int(args.func(args) or 0)
     except LazyrigError as exc:

@@ -80,26 +80,6 @@ def test_a_rig_command_leaves_nothing_frozen(tmp_path):
     assert gc.get_freeze_count() == 0 and gc.isenabled()
 
 
-def test_a_rig_command_runs_without_young_passes_and_restores_the_thresholds(tmp_path):
-    """In process: the rig's work runs with YOUNG_THRESHOLD (no young pass on the sample), the
-    caller's thresholds come back after it."""
-    from lazyrig.cli.main import YOUNG_THRESHOLD, main
-    from lazyrig.sample import write_sample
-
-    paths = write_sample(tmp_path / "s", pose="A")
-    argv = ["rig", str(paths["mesh"]), str(paths["motion"]), "-o", str(tmp_path / "o.glb"), "--cache-dir", str(tmp_path / "cache")]
-    assert main(argv) == 0  # the imports made
-    before = gc.get_threshold()
-    seen: list = []
-    gc.callbacks.append(passes := lambda phase, info: phase == "start" and seen.append(gc.get_threshold()[0]))
-    try:
-        assert main([*argv, "--no-cache"]) == 0  # the default thresholds: 3 young passes
-    finally:
-        gc.callbacks.remove(passes)
-    assert gc.get_threshold() == before and YOUNG_THRESHOLD["rig"] > before[0]
-    assert len(seen) <= 1  # restoring the caller's threshold may start one
-
-
 def test_the_command_line_leaves_its_objects_frozen_for_the_exit(tmp_path):
     """`python -m lazyrig.cli rig ...` (argv from the command line): everything is frozen at the
     end and stays so; the interpreter's last collection at exit traverses nothing of the run."""
