@@ -93,12 +93,20 @@ def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.Argumen
 
 
 def main(argv: list[str] | None = None) -> int:
-    args_in = sys.argv[1:] if argv is None else list(argv)
+    """Run one command; its exit code. With `argv` None (the process's own command line: the
+    `lazyrig` script, `python -m lazyrig.cli`) the process ends after it, so every live object is
+    frozen at the end and left so: the interpreter's last, full collection at exit then traverses
+    none of them (13-22 ms of CPU after a cached rig, ~30 ms after a cold one). A caller passing
+    `argv` gets the collector as it was (the work modules unfrozen)."""
+    own = argv is None
+    args_in = sys.argv[1:] if own else list(argv)
     froze: list[bool] = []
     try:
         return _run(args_in, froze)
     finally:
-        if any(froze):  # an in-process caller gets its objects back in the collector's care
+        if own:
+            gc.freeze()
+        elif any(froze):  # an in-process caller gets its objects back in the collector's care
             gc.unfreeze()
 
 
