@@ -159,3 +159,26 @@ def test_plain_decimals_in_blocks_read_as_one(monkeypatch):
         assert (whole is None) == (blocks is None), text
         if whole is not None:
             assert whole[0].tobytes() == blocks[0].tobytes() and list(whole[1]) == list(blocks[1]), text
+
+
+def test_the_swar_bit_count_is_numpys_for_numpy_before_2():
+    """numpy 1.26 (pyproject's floor) has no bitwise_count: the SWAR count gives the same integers,
+    and the word parse reads the same values through it."""
+    import numpy as np
+    from lazyrig.formats import decimals
+
+    rng = np.random.default_rng(12)
+    words = rng.integers(0, 2**63, size=5000, dtype=np.uint64) * np.uint64(2) + rng.integers(0, 2, size=5000, dtype=np.uint64)
+    words = np.concatenate([words, np.array([0, 1, 2**64 - 1, 2**63, 0xFF, 0xFFFF], dtype=np.uint64)])
+    expect = np.array([bin(int(w)).count("1") for w in words])
+    assert np.array_equal(decimals._swar_bit_count(words).astype(np.int64), expect)
+    text = b"1.5 -0.25 12345678 3.1415926 7 .5 +2. 1.21756e-014\n0.0 42\n"
+    fast = decimals.plain_decimals(text, lines=True)
+    saved = decimals._bit_count
+    try:
+        decimals._bit_count = decimals._swar_bit_count
+        slow = decimals.plain_decimals(text, lines=True)
+    finally:
+        decimals._bit_count = saved
+    assert np.array_equal(fast[0], slow[0]) and np.array_equal(fast[1], slow[1])
+    assert fast[0].tolist() == [float(t) for t in text.split()]

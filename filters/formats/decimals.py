@@ -31,6 +31,9 @@ _TIMES = np.where(np.arange(256) == _POINT, 1.0, 10.0)  # Horner's factor per by
 _ADD = np.where((np.arange(256) >= _ZERO) & (np.arange(256) < _ZERO + 10), np.arange(256) - _ZERO, 0).astype(np.float64)
 _LOW = np.array([(1 << (8 * k)) - 1 for k in range(WORD + 1)], dtype=np.uint64)  # a word's k low bytes
 _EACH = {c: np.uint64(int(f"{c:02x}" * WORD, 16)) for c in (0x01, 0x10, 0x80, _POINT)}  # c in every byte
+# The SWAR bit count of a word (numpy < 2 has no bitwise_count): pairs, nibbles, bytes, then their sum.
+_COUNT = (np.uint64(0x5555555555555555), np.uint64(0x3333333333333333), np.uint64(0x0F0F0F0F0F0F0F0F),
+          np.uint64(0x0101010101010101))
 # The SWAR join of 8 digit bytes (first digit in the low byte): pairs, then quads, then the 8.
 _JOIN = ((np.uint64(0x0F0F0F0F0F0F0F0F), np.uint64(10 * 256 + 1), np.uint64(8)),
          (np.uint64(0x00FF00FF00FF00FF), np.uint64(100 * 65536 + 1), np.uint64(16)),
@@ -165,19 +168,36 @@ def _word_digits(padded: bytes, first: np.ndarray, width: np.ndarray) -> tuple[n
     y = x ^ _EACH[_POINT]  # a zero byte where x holds a point
     marks = (y - _EACH[0x01]) & ~y & _EACH[0x80]  # its lowest set bit (bit 8 p + 7) marks the first zero byte p
     keep = ((marks & (~marks + np.uint64(1))) >> np.uint64(7)) - np.uint64(1)  # the p bytes below it (all: none)
-    point = np.bitwise_count(keep).astype(np.int64) >> 3  # p: WORD when no point, >= width when past the number
+    point = _bit_count(keep).astype(np.int64) >> 3  # p: WORD when no point, >= width when past the number
     has_point = point < width
     x = (x & keep) | ((x >> np.uint64(8)) & ~keep)
     digits = width - has_point
     if digits.min() < 1:
         return None  # a lone point
     x <<= (np.uint64(8) * (WORD - digits).astype(np.uint64))
-    if np.any(np.bitwise_count(x & _EACH[0x10]) != digits):
+    if np.any(_bit_count(x & _EACH[0x10]) != digits):
         return None  # a byte among the digits that is not one (bit 4 is a digit's: 0x3_, not 0x2_): a point or a sign
     for mask, times, shift in _JOIN:
         x = ((x & mask) * times) >> shift
     return x.astype(np.float64), np.maximum(digits - point, 0)
 
+
+
+def _bit_count(x: np.ndarray) -> np.ndarray:
+    """(n,) the set bits of each uint64: numpy's bitwise_count (numpy >= 2), else the SWAR count
+    (numpy 1.26, which pyproject allows, has none); the same integers."""
+    if hasattr(np, "bitwise_count"):
+        return np.bitwise_count(x)
+    return _swar_bit_count(x)
+
+
+def _swar_bit_count(x: np.ndarray) -> np.ndarray:
+    """(n,) the set bits of each uint64 by the SWAR steps (`_COUNT`), as uint64."""
+    pairs, nibbles, bytes_, ones = _COUNT
+    x = x - ((x >> np.uint64(1)) & pairs)
+    x = (x & nibbles) + ((x >> np.uint64(2)) & nibbles)
+    x = (x + (x >> np.uint64(4))) & bytes_
+    return (x * ones) >> np.uint64(56)
 
 def _column_digits(b: np.ndarray, first: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """(mantissa, digits after the point) of the numbers of WORD+1..MAX_WIDTH bytes (no sign, no
