@@ -36,6 +36,13 @@ def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarra
     return total / np.maximum(total.sum(axis=1, keepdims=True), 1e-300)
 
 
+def shell_centres(shell: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(S,) each shell's vertex count (at least 1) and (S, 3) its vertices' mean."""
+    n_shells = int(shell.max()) + 1
+    count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
+    return count, np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
+
+
 def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joint_positions: np.ndarray,
                     parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(S,) whether at least span_share of each shell's vertices lie beyond an end of its main
@@ -45,9 +52,8 @@ def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joi
     joint than past a child (a hip plate over the thigh's top: the body), else the main joint."""
     parents = np.asarray(parents, dtype=np.int64)
     child, owner, a, b = body_bones(np.asarray(joint_positions, dtype=np.float64), parents)
-    n_shells = int(shell.max()) + 1
-    count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
-    centre = np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
+    count, centre = shell_centres(shell, points)
+    n_shells = len(count)
     if len(a) == 0:
         return np.zeros(n_shells, dtype=bool), np.asarray(main)
     d = np.where(owner[None, :] == main[:, None], segment_distance(centre, a, b), np.inf)
@@ -241,20 +247,18 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     return joints, weights
 
 
-def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(S,) the joint each shell is a ball on (-1: none), (V,) each point's place along the bone
-    ending there (-1 at the shell's near pole, 0 at the joint, 1 at its far pole) and (S,) the
-    shell's half length along it. A ball: a shell centred (within ball_centre of its radius) on a joint with a parent,
+def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(S,) the joint each shell is a ball on (-1: none) and (V,) each point's place along the bone
+    ending there (-1 at the shell's near pole, 0 at the joint, 1 at its far pole). A ball: a shell centred (within ball_centre of its radius) on a joint with a parent,
     round (ball_round: its principal spreads alike), no longer along the bone ending there than that
     bone or the joint's own (a mannequin's elbow, wrist, knee or shoulder ball, a sleeve no)."""
     th = SKIN_THRESHOLDS
-    n_shells = int(shell.max()) + 1
-    count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
-    centre = np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
+    count, centre = shell_centres(shell, points)
+    n_shells = len(count)
     radius = np.bincount(shell, np.linalg.norm(points - centre[shell], axis=1), minlength=n_shells) / count
     has = np.flatnonzero(parents >= 0)
     if len(has) == 0:
-        return np.full(n_shells, -1), np.zeros(len(shell)), np.zeros(n_shells)
+        return np.full(n_shells, -1), np.zeros(len(shell))
     gap = np.linalg.norm(centre[:, None, :] - positions[None, has, :], axis=2)  # (S, J): a body has tens of shells
     at = has[gap.argmin(axis=1)]  # co-located joints: the first, parents first (a hand over its finger base)
     axis = positions[at] - positions[parents[at]]
@@ -271,7 +275,7 @@ def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, pa
             & (half <= into) & (into >= th.min_bone_length) & (half <= np.where(out_len[at] > 0, out_len[at], np.inf)))
     ball[0] = False
     place = np.clip(np.where(t < 0.0, t / np.maximum(-lo, 1e-300)[shell], t / np.maximum(hi, 1e-300)[shell]), -1.0, 1.0)
-    return np.where(ball, at, -1), place, half
+    return np.where(ball, at, -1), place
 
 
 def _elongation(shell: np.ndarray, points: np.ndarray, centre: np.ndarray, count: np.ndarray) -> np.ndarray:
@@ -293,7 +297,7 @@ def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weigh
     the trunk (a hip ball: its parent pivots with the pelvis, `on_trunk`) follows its joint alone."""
     positions = np.asarray(positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
-    at, place, _ = ball_joints(shell, points, positions, parents)
+    at, place = ball_joints(shell, points, positions, parents)
     at[rigid] = -1
     rows = np.flatnonzero(at[shell] >= 0)
     if len(rows) == 0:
