@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.skin.limits import joint_reach, within_reach
+from lazyrig.skin.limits import joint_reach, reach_rows, within_reach
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs, trunk_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -31,7 +31,7 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
                                    joint_roles)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
-    joints, weights = within_reach(joints, weights, reach)
+    joints, weights = within_reach(joints, weights, reach, reach_rows(shell, pairs))  # (a body shell's own rows keep theirs)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)
 
 

@@ -195,9 +195,15 @@ def joint_reach(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
     return count[:, None] + count[None, :] - 2 * lca_count <= 1
 
 
-def within_reach(joints: np.ndarray, weights: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def within_reach(joints: np.ndarray, weights: np.ndarray, reach: np.ndarray,
+                 rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Drop, largest first, each influence not within `reach` of every larger one kept (a hip
-    vertex may follow the pelvis and the thigh, or the thigh and the shin, never all three)."""
+    vertex may follow the pelvis and the thigh, or the thigh and the shin, never all three);
+    given `rows` (bool (V,)), only in those rows, the others returned as they are."""
+    if rows is not None:
+        out_j, out_w = joints.copy(), weights.copy()
+        out_j[rows], out_w[rows] = within_reach(joints[rows], weights[rows], reach)
+        return out_j, out_w
     w = weights.astype(np.float64).copy()
     j = joints.astype(np.int64)
     for k in range(1, w.shape[1]):
@@ -243,3 +249,18 @@ def rigid_extra_limbs(prepared, skin: SkinWeights, joint_positions_work: np.ndar
     joints[rows], weights[rows] = 0, 0.0
     joints[rows, 0], weights[rows, 0] = owner[near[rows]], 1.0
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)
+
+
+def reach_rows(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray | None:
+    """(V,) the rows whose weights `within_reach` limits after loose shells are bound
+    (`bound.bind_loose_input`), None for all: on a body shell that holds at least body_shell_share
+    of the vertices (a body in one piece with a few parts modelled apart: eyes, hands, a head),
+    every vertex but the body's own that touch no other shell, which keep their Gaussians as the
+    same body in one piece keeps them (the reach cut makehuman_parts' neck and pelvis blends that
+    makehuman_base keeps: setting (a) deformation 0.000196 against 0.000162)."""
+    shell = np.asarray(shell)
+    if np.count_nonzero(shell == 0) < SKIN_THRESHOLDS.body_shell_share * len(shell):
+        return None  # a body of pieces (robots, mannequins, clothed bodies): their Gaussians need the reach
+    rows = shell > 0
+    rows[np.asarray(pairs, dtype=np.int64).ravel()] = True
+    return rows

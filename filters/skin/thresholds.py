@@ -57,6 +57,7 @@ class SkinThresholds:
     # --- body-part limits
     long_bone: float = 0.02  # a link at least this long separates body parts (a clavicle, an upper arm)
     # --- loose shells (clothes, eyes, hair: `bind_loose_parts`)
+    body_shell_share: float = 0.5  # a largest shell holding this share of the vertices is the body itself, its parts modelled apart (eyes, hands, a head): its own vertices keep their Gaussians without the reach limit, as the same body in one piece (makehuman_parts 0.76; the shared bodies of pieces and clothed bodies 0.08-0.29, whose Gaussians need the limit: without it quaternius_female (a) agreement -0.25 points, gdquest_sophia (b) -0.22)
     bind_near: float = 0.006  # a loose shell's point this near the body (or inside it) moves with the body
     bind_far: float = 0.02  # beyond this a loose shell keeps its own weights (fading in between)
     bind_inside: float = 0.05  # inside the largest shell and this near a larger shell's surface: bound (eyes, teeth)
