@@ -17,6 +17,7 @@ from lazyrig.skin.weights import top_of_entries
 
 TAIL_ENTRIES = 4096  # not tuning: slots with fewer entries than this are added by one np.add.at (per-slot call overhead)
 WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
+KEY32_LIMIT = int(np.iinfo(np.uint32).max)  # not tuning: adjacency keys row * V + col up to this are sorted as uint32
 NARROW_ENTRIES = int(np.iinfo(np.uint16).max)  # not tuning: a layout of at most this many entries keeps its (V*J) position table in uint16 (a new skeleton faults its pages in afresh: half of int32's)
 
 
@@ -45,15 +46,17 @@ def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | 
     ankle in one edge) is not a neighbourhood to average over, and a vertex with no shorter edge
     keeps its own weights."""
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    g = f.astype(np.uint32) if n * n <= KEY32_LIMIT else f  # every key row * n + col fits 32 bits: half the bytes to sort, the same order
+    rows = np.concatenate([g[:, 0], g[:, 1], g[:, 2], g[:, 1], g[:, 2], g[:, 0]])
+    cols = np.concatenate([g[:, 1], g[:, 2], g[:, 0], g[:, 0], g[:, 1], g[:, 2]])
     if points is not None and len(f):
         short = edge_squares(points, f, np.float32) <= SKIN_THRESHOLDS.smoothing_reach ** 2  # each edge once
         if not short.all():
             short = np.tile(short.T.ravel(), 2)
             rows, cols = rows[short], cols[short]
-    key = unique(rows * n + cols)  # the adjacency's entries once each, by row then column
-    return _with_own_share(key // n, key % n, n, keep)
+    key = unique(rows * g.dtype.type(n) + cols)  # the adjacency's entries once each, by row then column
+    r, c = np.divmod(key, g.dtype.type(n))
+    return _with_own_share(r.astype(np.int64), c.astype(np.int64), n, keep)
 
 
 def _with_own_share(r: np.ndarray, c: np.ndarray, n: int, keep: float) -> SmoothingStep:
@@ -62,7 +65,7 @@ def _with_own_share(r: np.ndarray, c: np.ndarray, n: int, keep: float) -> Smooth
     neighbours' share; a row with a self-loop (a face naming a vertex twice) keeps its column
     order, its own entry share + keep."""
     counts = np.bincount(r, minlength=n)
-    loop = r == c
+    loop = np.flatnonzero(r == c)
     own_first = np.ones(n, dtype=np.int64)
     own_first[r[loop]] = 0
     lonely = counts == 0
@@ -70,9 +73,13 @@ def _with_own_share(r: np.ndarray, c: np.ndarray, n: int, keep: float) -> Smooth
     indptr = np.concatenate([[0], np.cumsum(counts + own_first)])
     indices = np.empty(indptr[-1], dtype=np.int64)
     data = np.empty(indptr[-1])
-    first = indptr[:-1][own_first == 1]
-    indices[first], data[first] = np.flatnonzero(own_first), np.where(lonely, 1.0, keep)[own_first == 1]
-    at = np.arange(len(r)) + np.cumsum(own_first)[r]  # entry e of row r moves past the own entries up to r's
+    if len(loop):
+        first = indptr[:-1][own_first == 1]
+        indices[first], data[first] = np.flatnonzero(own_first), np.where(lonely, 1.0, keep)[own_first == 1]
+        at = np.arange(len(r)) + np.cumsum(own_first)[r]  # entry e of row r moves past the own entries up to r's
+    else:  # every row's own entry first: row r's entries move past r + 1 own entries (no cumsum gathered)
+        indices[indptr[:-1]], data[indptr[:-1]] = np.arange(n), np.where(lonely, 1.0, keep)
+        at = np.arange(1, len(r) + 1) + r
     indices[at], data[at] = c, share[r]
     data[at[loop]] += keep
     size = counts + own_first
