@@ -247,10 +247,11 @@ def test_smoothing_is_the_plain_one():
     assert not np.array_equal(got[0], smooth_weights(joints, weights, faces, n_joints, step=step)[0])
 
 
+@pytest.mark.parametrize("lonely_count", [3, 70000])  # V * V within 32 bits (uint32 keys) and beyond (int64)
 @pytest.mark.parametrize("loop", [False, True])
-def test_smoothing_operator_is_the_two_products(loop):
+def test_smoothing_operator_is_the_two_products(loop, lonely_count):
     faces, _ = _grid(12)
-    n = 12 * 12 + 3  # three lonely vertices
+    n = 12 * 12 + lonely_count  # lonely vertices
     if loop:
         faces = np.concatenate([faces, [[5, 5, 6]], [[140, 140, 140]]])  # faces naming a vertex twice: self-loops
     f = faces.astype(np.int64)
@@ -265,6 +266,7 @@ def test_smoothing_operator_is_the_two_products(loop):
     assert got.own_first is not loop
     for k in ("indptr", "indices", "data"):
         np.testing.assert_array_equal(getattr(got, k), getattr(want, k))
+    assert got.indices.dtype == np.int64 and got.indptr.dtype == np.int64
 
 
 def test_nearest_working_is_the_tree_query():
