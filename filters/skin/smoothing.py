@@ -83,7 +83,9 @@ def _with_own_share(r: np.ndarray, c: np.ndarray, n: int, keep: float) -> Smooth
     indices[at], data[at] = c, share[r]
     data[at[loop]] += keep
     size = counts + own_first
-    return SmoothingStep(indptr, indices, data, np.argsort(-size, kind="stable"), bool(own_first.all()))
+    most = int(size.max(initial=0))
+    by_size = np.argsort((most - size).astype(np.uint16) if most <= np.iinfo(np.uint16).max else -size, kind="stable")  # 16 bits: a radix sort, the same order
+    return SmoothingStep(indptr, indices, data, by_size, bool(own_first.all()))
 
 
 def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n_joints: int,
