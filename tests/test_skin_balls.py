@@ -6,7 +6,8 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from lazyrig.model.prepared import CHAIN_ROLES
-from lazyrig.skin.rigid import ball_joints, inside_trunk, rigid_shells, turn_cos
+from lazyrig.skin.balls import ball_joints, inside_trunk, turn_cos
+from lazyrig.skin.rigid import rigid_shells
 from test_skin_rigid import box
 
 SPINE, ARM, LEG = (CHAIN_ROLES.index(r) for r in ("spine", "left_arm", "left_leg"))

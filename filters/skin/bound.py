@@ -29,7 +29,7 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
         joints, weights = trunk_shells(shell, joints, weights, parents, joint_roles)  # a chest piece never follows the arms
     pairs = touching_pairs(pts, shell)
     joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
-                                   joint_roles)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
+                                   joint_roles, prepared.input_faces)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
     joints, weights = within_reach(joints, weights, reach)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)

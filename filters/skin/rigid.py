@@ -13,6 +13,7 @@ import numpy as np
 from lazyrig.mesh.nearest import kd_tree
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask, topological_order
+from lazyrig.skin.balls import joint_balls, shell_centres
 from lazyrig.skin.gaussian import body_bones, segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, final_weights, top_weights
@@ -36,11 +37,6 @@ def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarra
     return total / np.maximum(total.sum(axis=1, keepdims=True), 1e-300)
 
 
-def shell_centres(shell: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(S,) each shell's vertex count (at least 1) and (S, 3) its vertices' mean."""
-    n_shells = int(shell.max()) + 1
-    count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
-    return count, np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
 
 
 def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joint_positions: np.ndarray,
@@ -147,38 +143,8 @@ def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> n
     return spine | at_trunk
 
 
-def turn_cos(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
-    """(J,) cosine between each joint's link from its parent and its longest bone to a child (1
-    for a root or a leaf): how straight a limb runs on through the joint."""
-    out = np.ones(len(parents))
-    has = np.flatnonzero(parents >= 0)
-    if len(has) == 0:
-        return out
-    link = positions[has] - positions[parents[has]]
-    length = np.linalg.norm(link, axis=1)
-    best = np.full(len(parents), -1)
-    longest = np.zeros(len(parents))
-    for c in has[np.argsort(length, kind="stable")]:  # the longest child last
-        best[parents[c]] = c
-        longest[parents[c]] = np.linalg.norm(positions[c] - positions[parents[c]])
-    ok = has[(best[has] >= 0) & (longest[has] > 0) & (length > 0)]
-    into = positions[ok] - positions[parents[ok]]
-    out_ = positions[best[ok]] - positions[ok]
-    out[ok] = np.einsum("ij,ij->i", into, out_) / (np.linalg.norm(into, axis=1) * np.linalg.norm(out_, axis=1))
-    return out
 
 
-def inside_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """(J,) spine joints, and joints on a link shorter than min_bone_length from one (a motion
-    capture skeleton's zero-length hip joint): a link from them to a limb runs inside the pelvis
-    or chest, no bone of the surface (a clavicle is one: it has its own length)."""
-    parents = np.asarray(parents, dtype=np.int64)
-    out = np.asarray(roles, dtype=np.int64) == ROLE_INDEX["spine"]
-    for c in topological_order(parents):
-        p = parents[c]
-        if p >= 0 and not out[c] and out[p] and np.linalg.norm(positions[c] - positions[p]) < SKIN_THRESHOLDS.min_bone_length:
-            out[c] = True
-    return out
 
 
 def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
@@ -206,7 +172,7 @@ def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
-                 joint_positions=None, parents=None, pairs=None, joint_roles=None) -> tuple[np.ndarray, np.ndarray]:
+                 joint_positions=None, parents=None, pairs=None, joint_roles=None, faces=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
     its weight (a chain end with its chains: a hand with its fingers, `extremity_shares`) moves
     with that joint alone, unless (given the points, in the skeleton's frame)
@@ -243,78 +209,14 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
         joints[rows], weights[rows] = 0, 0.0
         joints[rows, 0], weights[rows, 0] = main[shell[rows]], 1.0
     if points is not None and joint_roles is not None:
-        joints, weights = joint_balls(shell, points, joints, weights, joint_positions, parents, joint_roles, rigid)
+        joints, weights = joint_balls(shell, points, joints, weights, joint_positions, parents, joint_roles, rigid, faces)
     return joints, weights
 
 
-def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(S,) the joint each shell is a ball on (-1: none) and (V,) each point's place along the bone
-    ending there (-1 at the shell's near pole, 0 at the joint, 1 at its far pole). A ball: a shell centred (within ball_centre of its radius) on a joint with a parent,
-    round (ball_round: its principal spreads alike), no longer along the bone ending there than that
-    bone or the joint's own (a mannequin's elbow, wrist, knee or shoulder ball, a sleeve no)."""
-    th = SKIN_THRESHOLDS
-    count, centre = shell_centres(shell, points)
-    n_shells = len(count)
-    radius = np.bincount(shell, np.linalg.norm(points - centre[shell], axis=1), minlength=n_shells) / count
-    has = np.flatnonzero(parents >= 0)
-    if len(has) == 0:
-        return np.full(n_shells, -1), np.zeros(len(shell))
-    gap = np.linalg.norm(centre[:, None, :] - positions[None, has, :], axis=2)  # (S, J): a body has tens of shells
-    at = has[gap.argmin(axis=1)]  # co-located joints: the first, parents first (a hand over its finger base)
-    axis = positions[at] - positions[parents[at]]
-    into = np.linalg.norm(axis, axis=1)
-    axis = axis / np.maximum(into, 1e-300)[:, None]
-    t = np.einsum("ij,ij->i", points - positions[at][shell], axis[shell])
-    lo, hi = np.full(n_shells, np.inf), np.full(n_shells, -np.inf)
-    np.minimum.at(lo, shell, t)
-    np.maximum.at(hi, shell, t)
-    half = 0.5 * (hi - lo)
-    out_len = np.zeros(len(parents))
-    np.maximum.at(out_len, parents[has], np.linalg.norm(positions[has] - positions[parents[has]], axis=1))
-    ball = ((gap.min(axis=1) <= th.ball_centre * radius) & (_elongation(shell, points, centre, count) <= th.ball_round)
-            & (half <= into) & (into >= th.min_bone_length) & (half <= np.where(out_len[at] > 0, out_len[at], np.inf)))
-    ball[0] = False
-    place = np.clip(np.where(t < 0.0, t / np.maximum(-lo, 1e-300)[shell], t / np.maximum(hi, 1e-300)[shell]), -1.0, 1.0)
-    return np.where(ball, at, -1), place
 
 
-def _elongation(shell: np.ndarray, points: np.ndarray, centre: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """(S,) each shell's spread along its longest principal axis over its shortest (1: a ball)."""
-    rel = points - centre[shell]
-    cov = np.empty((len(centre), 3, 3))
-    for a in range(3):
-        for b in range(a, 3):
-            cov[:, a, b] = cov[:, b, a] = np.bincount(shell, rel[:, a] * rel[:, b], minlength=len(centre)) / count
-    ev = np.linalg.eigvalsh(cov)
-    return np.sqrt(ev[:, -1] / np.maximum(ev[:, 0], 1e-300))
 
 
-def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weights: np.ndarray, positions: np.ndarray,
-                parents: np.ndarray, joint_roles: np.ndarray, rigid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A loose ball on a joint (`ball_joints`) not already rigid blends from the bone ending at
-    the joint to the joint's own, pole to pole along that bone, as the artists of mannequins
-    paint (and bone heat gives) their elbow and wrist balls; a ball at the end of a link inside
-    the trunk (a hip ball: its parent pivots with the pelvis, `on_trunk`) follows its joint alone."""
-    positions = np.asarray(positions, dtype=np.float64)
-    parents = np.asarray(parents, dtype=np.int64)
-    at, place = ball_joints(shell, points, positions, parents)
-    at[rigid] = -1
-    rows = np.flatnonzero(at[shell] >= 0)
-    if len(rows) == 0:
-        return joints, weights
-    j = at[shell[rows]]
-    up = parents[j]
-    roles = np.asarray(joint_roles, dtype=np.int64)
-    trunk = inside_trunk(roles, parents, positions)[up] & (roles[j] != ROLE_INDEX["spine"]) & (turn_cos(positions, parents)[j] < SKIN_THRESHOLDS.ball_turn)
-    w = np.where(trunk, 1.0, 0.5 * (1.0 + place[rows]))
-    joints, weights = joints.copy(), weights.copy()
-    joints[rows], weights[rows] = 0, 0.0
-    first = w >= 0.5
-    joints[rows, 0], weights[rows, 0] = np.where(first, j, up), np.where(first, w, 1.0 - w)
-    joints[rows, 1], weights[rows, 1] = np.where(first, up, j), np.where(first, 1.0 - w, w)
-    out_j, out_w = final_weights(joints[rows], weights[rows])
-    joints[rows], weights[rows] = out_j, out_w
-    return joints, weights
 
 
 def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

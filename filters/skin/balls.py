@@ -1,0 +1,195 @@
+"""Joint balls: a loose ball centred on a joint (a mannequin's elbow, wrist, knee or shoulder
+ball, `ball_joints`) blends from the bone ending at the joint to the joint's own: pole to pole,
+or deeper in a limb by bone heat over the ball's own surface (`ball_heat`, as the mannequins'
+artist paints them); a hip ball follows the thigh alone (`joint_balls`)."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.mesh.nearest import kd_tree
+from lazyrig.mesh.normals import vertex_normals
+from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.model.skeleton import topological_order
+from lazyrig.skin.heat import _bones as heat_bones, cotan_laplacian, limit_weight
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from lazyrig.skin.weights import final_weights
+
+def shell_centres(shell: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(S,) each shell's vertex count (at least 1) and (S, 3) its vertices' mean."""
+    n_shells = int(shell.max()) + 1
+    count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
+    return count, np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
+
+
+def turn_cos(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(J,) cosine between each joint's link from its parent and its longest bone to a child (1
+    for a root or a leaf): how straight a limb runs on through the joint."""
+    out = np.ones(len(parents))
+    has = np.flatnonzero(parents >= 0)
+    if len(has) == 0:
+        return out
+    link = positions[has] - positions[parents[has]]
+    length = np.linalg.norm(link, axis=1)
+    best = np.full(len(parents), -1)
+    longest = np.zeros(len(parents))
+    for c in has[np.argsort(length, kind="stable")]:  # the longest child last
+        best[parents[c]] = c
+        longest[parents[c]] = np.linalg.norm(positions[c] - positions[parents[c]])
+    ok = has[(best[has] >= 0) & (longest[has] > 0) & (length > 0)]
+    into = positions[ok] - positions[parents[ok]]
+    out_ = positions[best[ok]] - positions[ok]
+    out[ok] = np.einsum("ij,ij->i", into, out_) / (np.linalg.norm(into, axis=1) * np.linalg.norm(out_, axis=1))
+    return out
+
+
+def inside_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(J,) spine joints, and joints on a link shorter than min_bone_length from one (a motion
+    capture skeleton's zero-length hip joint): a link from them to a limb runs inside the pelvis
+    or chest, no bone of the surface (a clavicle is one: it has its own length)."""
+    parents = np.asarray(parents, dtype=np.int64)
+    out = np.asarray(roles, dtype=np.int64) == ROLE_INDEX["spine"]
+    for c in topological_order(parents):
+        p = parents[c]
+        if p >= 0 and not out[c] and out[p] and np.linalg.norm(positions[c] - positions[p]) < SKIN_THRESHOLDS.min_bone_length:
+            out[c] = True
+    return out
+
+
+def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(S,) the joint each shell is a ball on (-1: none) and (V,) each point's place along the bone
+    ending there (-1 at the shell's near pole, 0 at the joint, 1 at its far pole). A ball: a shell centred (within ball_centre of its radius) on a joint with a parent,
+    round (ball_round: its principal spreads alike), no longer along the bone ending there than that
+    bone or the joint's own (a mannequin's elbow, wrist, knee or shoulder ball, a sleeve no)."""
+    th = SKIN_THRESHOLDS
+    count, centre = shell_centres(shell, points)
+    n_shells = len(count)
+    radius = np.bincount(shell, np.linalg.norm(points - centre[shell], axis=1), minlength=n_shells) / count
+    has = np.flatnonzero(parents >= 0)
+    if len(has) == 0:
+        return np.full(n_shells, -1), np.zeros(len(shell))
+    gap = np.linalg.norm(centre[:, None, :] - positions[None, has, :], axis=2)  # (S, J): a body has tens of shells
+    at = has[gap.argmin(axis=1)]  # co-located joints: the first, parents first (a hand over its finger base)
+    axis = positions[at] - positions[parents[at]]
+    into = np.linalg.norm(axis, axis=1)
+    axis = axis / np.maximum(into, 1e-300)[:, None]
+    t = np.einsum("ij,ij->i", points - positions[at][shell], axis[shell])
+    lo, hi = np.full(n_shells, np.inf), np.full(n_shells, -np.inf)
+    np.minimum.at(lo, shell, t)
+    np.maximum.at(hi, shell, t)
+    half = 0.5 * (hi - lo)
+    out_len = np.zeros(len(parents))
+    np.maximum.at(out_len, parents[has], np.linalg.norm(positions[has] - positions[parents[has]], axis=1))
+    ball = ((gap.min(axis=1) <= th.ball_centre * radius) & (_elongation(shell, points, centre, count) <= th.ball_round)
+            & (half <= into) & (into >= th.min_bone_length) & (half <= np.where(out_len[at] > 0, out_len[at], np.inf)))
+    ball[0] = False
+    place = np.clip(np.where(t < 0.0, t / np.maximum(-lo, 1e-300)[shell], t / np.maximum(hi, 1e-300)[shell]), -1.0, 1.0)
+    return np.where(ball, at, -1), place
+
+
+def _elongation(shell: np.ndarray, points: np.ndarray, centre: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """(S,) each shell's spread along its longest principal axis over its shortest (1: a ball)."""
+    rel = points - centre[shell]
+    cov = np.empty((len(centre), 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            cov[:, a, b] = cov[:, b, a] = np.bincount(shell, rel[:, a] * rel[:, b], minlength=len(centre)) / count
+    ev = np.linalg.eigvalsh(cov)
+    return np.sqrt(ev[:, -1] / np.maximum(ev[:, 0], 1e-300))
+
+
+def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weights: np.ndarray, positions: np.ndarray,
+                parents: np.ndarray, joint_roles: np.ndarray, rigid: np.ndarray, faces: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """A loose ball on a joint (`ball_joints`) not already rigid blends from the bone ending at
+    the joint to the joint's own, pole to pole along that bone; a ball deeper in a limb (its
+    bone's start is no limb's first joint: an elbow, wrist, ankle, not a shoulder after its
+    clavicle) by bone heat over its own surface, given the faces (`ball_heat`), as the
+    mannequins' artist paints (and bone heat gives) them; a ball at the end of a link inside the
+    trunk (a hip ball: its parent pivots with the pelvis, `inside_trunk`) follows its joint alone."""
+    positions = np.asarray(positions, dtype=np.float64)
+    parents = np.asarray(parents, dtype=np.int64)
+    at, place = ball_joints(shell, points, positions, parents)
+    at[rigid] = -1
+    rows = np.flatnonzero(at[shell] >= 0)
+    if len(rows) == 0:
+        return joints, weights
+    j = at[shell[rows]]
+    up = parents[j]
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    trunk = inside_trunk(roles, parents, positions)[up] & (roles[j] != ROLE_INDEX["spine"]) & (turn_cos(positions, parents)[j] < SKIN_THRESHOLDS.ball_turn)
+    w = np.where(trunk, 1.0, 0.5 * (1.0 + place[rows]))
+    deep = ~trunk & (roles[up] == roles[j]) & (parents[up] >= 0) & (roles[np.maximum(parents[up], 0)] == roles[j])
+    if faces is not None and deep.any():
+        _, centre = shell_centres(shell, points)
+        pivot = positions[j] + SKIN_THRESHOLDS.ball_pivot * (centre[shell[rows]] - positions[j])
+        w[deep] = ball_heat(points, faces, rows[deep], j[deep], pivot[deep], positions, parents)
+    joints, weights = joints.copy(), weights.copy()
+    joints[rows], weights[rows] = 0, 0.0
+    first = w >= 0.5
+    joints[rows, 0], weights[rows, 0] = np.where(first, j, up), np.where(first, w, 1.0 - w)
+    joints[rows, 1], weights[rows, 1] = np.where(first, up, j), np.where(first, 1.0 - w, w)
+    out_j, out_w = final_weights(joints[rows], weights[rows])
+    joints[rows], weights[rows] = out_j, out_w
+    return joints, weights
+
+
+def ball_heat(points: np.ndarray, faces: np.ndarray, rows: np.ndarray, at: np.ndarray, pivot: np.ndarray,
+              positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(R,) the share of joint `at` (each row's ball joint) at the ball points `rows`: bone heat
+    (Baran and Popovic, Blender's rule) over the balls' own surface (coincident points welded)
+    between two sources meeting at `pivot` (each row's), the bone ending at the joint and the
+    joint's own bone (to its main child, as bone heat's armature), each point heated by the
+    nearer (normal penalised), H = heat_c / d^2: near the poles, where the rods enter, a point
+    keeps its bone; around the pivot the heat crosses steeply (the ramp crosses pole to pole)."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
+    pts = points[rows]
+    weld = kd_tree(pts).query_pairs(SKIN_THRESHOLDS.shell_weld, output_type="ndarray")  # a UV seam: one surface
+    _, rep = connected_components(sparse.coo_matrix((np.ones(len(weld)), (weld[:, 0], weld[:, 1])), shape=(len(pts),) * 2),
+                                  directed=False)
+    index = np.full(len(points), -1)
+    index[rows] = rep
+    f = np.asarray(faces, dtype=np.int64)
+    f = index[f[(index[f] >= 0).all(axis=1)]]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
+    first = np.zeros(rep.max() + 1, dtype=np.int64)
+    first[rep[::-1]] = np.arange(len(rep))[::-1]  # each welded point's first row
+    heat = _two_bone_heat(pts[first], f, at[first], pivot[first], positions, parents)
+    mine, other = limit_weight(heat), limit_weight(1.0 - heat)
+    return (mine / np.maximum(mine + other, 1e-300))[rep]
+
+
+def _two_bone_heat(pts: np.ndarray, f: np.ndarray, at: np.ndarray, pivot: np.ndarray, positions: np.ndarray,
+                   parents: np.ndarray) -> np.ndarray:
+    """(P,) bone heat of joint `at`'s own bone against the bone ending at it, both meeting at
+    `pivot`, on the surface pts / f: (L + M H) x = M H p, p = 1 where the own bone is the nearer."""
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
+
+    lap, mass = cotan_laplacian(pts, f)
+    normals = vertex_normals(pts, f)
+    up_d = _facing_distance(pts, normals, positions[parents[at]], pivot)
+    owner, _, _, b = heat_bones(parents, positions)
+    own_d = np.full(len(pts), np.inf)
+    for k in np.flatnonzero(np.isin(owner, at)):  # each ball's joint's bone (a leaf's tail)
+        mine = at == owner[k]
+        own_d[mine] = np.minimum(own_d[mine], _facing_distance(pts[mine], normals[mine], pivot[mine], b[k]))
+    source = np.where(own_d < up_d, 1.0, np.where(own_d == up_d, 0.5, 0.0))
+    mh = mass * SKIN_THRESHOLDS.heat_c / np.maximum(np.minimum(own_d, up_d), SKIN_THRESHOLDS.min_heat_distance) ** 2
+    return spsolve((lap + sparse.diags(mh)).tocsc(), mh * source)
+
+
+def _facing_distance(points: np.ndarray, normals: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(P,) each point's distance to the segment ab divided by 0.5 (cos + normal_slack), cos
+    between its normal and the direction from the segment (bone heat's penalty: a bone the
+    surface faces away from is far)."""
+    a = np.broadcast_to(a, points.shape)
+    b = np.broadcast_to(b, points.shape)
+    ab = b - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", points - a, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    off = points - (a + t[:, None] * ab)
+    dist = np.linalg.norm(off, axis=1)
+    cos = np.einsum("ij,ij->i", off, normals) / np.maximum(dist, 1e-12)
+    return dist / (0.5 * (cos + SKIN_THRESHOLDS.normal_slack))
