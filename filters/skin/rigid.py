@@ -13,7 +13,7 @@ import numpy as np
 from lazyrig.mesh.nearest import kd_tree
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask, topological_order
-from lazyrig.skin.balls import joint_balls, shell_centres
+from lazyrig.skin.balls import ball_joints, joint_balls, shell_centres
 from lazyrig.skin.gaussian import body_bones, segment_distance
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, final_weights, top_weights
@@ -184,7 +184,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     plate folds like rubber, and nothing beside it needs the blend): with the trunk joint
     above it where a limb leaves the trunk (a robot's hip plates go with the body; a hip joint
     or clavicle on the spine counts as trunk, `on_trunk`), else with its main joint (a knee or
-    elbow piece)."""
+    elbow piece); a free piece that is a ball on a joint (`ball_joints`: a robot's elbow or ankle
+    socket, half on each bone) with the bone ending at that joint, as the robot's artist rigs it."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
@@ -203,6 +204,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
             free = ~rigid & free_pieces(shell, pairs)  # spanning, or on no one bone: rigid all the same
             trunk = on_trunk(np.asarray(joint_roles, dtype=np.int64), parents, np.asarray(joint_positions, dtype=np.float64))[upper]
             main, rigid = np.where(free & trunk, upper, main), rigid | free
+            at = ball_joints(shell, points, np.asarray(joint_positions, dtype=np.float64), parents)[0]
+            main = np.where(free & (at >= 0), np.asarray(parents, dtype=np.int64)[np.maximum(at, 0)], main)  # a free joint ball rides on the bone above
     rows = np.flatnonzero(rigid[shell])
     if len(rows):
         joints, weights = joints.copy(), weights.copy()
