@@ -14,6 +14,7 @@ from lazyrig.skin.heat import _bones as heat_bones, cotan_laplacian, limit_weigh
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import final_weights
 
+
 def shell_centres(shell: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(S,) each shell's vertex count (at least 1) and (S, 3) its vertices' mean."""
     n_shells = int(shell.max()) + 1
