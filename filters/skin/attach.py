@@ -33,7 +33,7 @@ from lazyrig.skin.weights import SkinWeights
 SKIN_METHODS = ("gaussian", "heat")  # `skin_prepared` methods
 KEPT_SKINS = 4  # skin weights kept per prepared mesh (the latest skeletons): a dense body's weights are ~10 MB each
 DEFAULT_SKIN_METHOD = "gaussian"  # kept until bone heat is no worse on every number (see module docstring)
-SKIN_VERSION = "skin-5"  # bump when the weights of a method change: cached weights made before are not served (skin-2: pieces hanging from the head; skin-3: grazing pieces free, hip joints on the pelvis trunk, the blend narrower inside a limb; skin-4: a palm piece with its fingers rigid on the hand, a chest piece off the arms, the shoulder blends at the arm's width; skin-5: a loose ball on a joint blends pole to pole, a hip ball follows the thigh, the flank that faces the arm counts the arm farther, torso labels reach the arm's root)
+SKIN_VERSION = "skin-6"  # bump when the weights of a method change: cached weights made before are not served (skin-2: pieces hanging from the head; skin-3: grazing pieces free, hip joints on the pelvis trunk, the blend narrower inside a limb; skin-4: a palm piece with its fingers rigid on the hand, a chest piece off the arms, the shoulder blends at the arm's width; skin-5: a loose ball on a joint blends pole to pole, a hip ball follows the thigh, the flank that faces the arm counts the arm farther, torso labels reach the arm's root; skin-6: head labels near an arm's root reach it too)
 
 
 def skeleton_key(joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray, method: str) -> tuple:
