@@ -1,6 +1,6 @@
 """Head-labelled points near an arm's root (`lazyrig.skin.roots.head_near_roots`): a neck contour that
-spills over the shoulder (a box figure's chest top) may follow the arm's root chain as the torso's
-points do, so the shoulder blends there as its artist paints it; the head itself never does."""
+spills over the shoulder (a box figure's chest top) is the torso's and follows the arm's root chain as
+the torso's points do, so the shoulder blends there as its artist paints it; the head itself never does."""
 from __future__ import annotations
 
 import json
@@ -13,7 +13,7 @@ import pytest
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask
 from lazyrig.skin.gaussian import skin_vertices
-from lazyrig.skin.roots import HEAD_NEAR_ROOT, head_near_roots, near_roots
+from lazyrig.skin.roots import head_near_roots, near_roots
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 RADIUS = 0.033  # of the arm in these tests, body heights (riggedfigure's)
@@ -37,8 +37,8 @@ def _arm_share(pts, labels, roots):
 
 def test_head_points_near_the_shoulder_blend_into_the_arm():
     """A chest-top corner over the shoulder labelled head (the neck's contour) took no arm weight,
-    a torso point there half; relabelled, it blends as the torso's does. A head point four radii
-    away stays off the arm."""
+    a torso point there a third or more; relabelled torso, it blends so. A head point four radii
+    away stays head, off the arm."""
     joints, _, _ = _rig()
     roots = np.array([0.0, 0.0, RADIUS, 0.0])
     pts = np.array([[0.063, 0.777, 0.0], [0.0, 0.74 + 4.5 * RADIUS, 0.0]])
@@ -46,7 +46,7 @@ def test_head_points_near_the_shoulder_blend_into_the_arm():
     assert np.all(_arm_share(pts, head, roots) < 0.01)
     assert _arm_share(pts[:1], np.array([SPINE]), roots)[0] > 0.3
     labels = head_near_roots(head, pts, joints, roots)
-    assert labels.tolist() == [HEAD_NEAR_ROOT, HEAD]
+    assert labels.tolist() == [SPINE, HEAD]
     share = _arm_share(pts, labels, roots)
     assert share[0] > 0.3 and share[1] < 0.01
     np.testing.assert_array_equal(head_near_roots(head, pts, joints, None), head)  # no roots: nothing relabelled
@@ -69,6 +69,7 @@ def test_riggedfigure_chest_top_follows_the_upper_arms():
     (0.5 there; before, none)."""
     from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.skin.attach import skin_prepared
+    from lazyrig.skin.gaussian import _mesh_labels
     from lazyrig.skin.metrics import joint_roles
 
     body = SHARED / "meshes_to_fit" / "riggedfigure"
@@ -81,12 +82,12 @@ def test_riggedfigure_chest_top_follows_the_upper_arms():
     prepared = prepare_cached(body / "mesh.obj", None)
     pos = prepared.frame.to_working(np.array([j["position"] for j in gt["joints"]], dtype=np.float64))
     skin = skin_prepared(prepared, pos, parents, joint_roles(parents, keys), method="gaussian")
-    pts = prepared.frame.to_working(prepared.input_vertices)
+    pts, labels, _ = _mesh_labels(prepared)  # the mesh's own labels, before the rule
     for side in ("l", "r"):
         shoulder = keys[f"{side}_shoulder"]
         arm = subtree_mask(parents, [shoulder])
         outside = np.abs(pts[:, 0]) >= np.abs(pos[shoulder, 0])  # over the shoulder, not the neck's base beside it
-        corner = (skin.labels == HEAD) & outside & (np.linalg.norm(pts - pos[shoulder], axis=1) < 3 * RADIUS)
+        corner = (labels == HEAD) & outside & (np.linalg.norm(pts - pos[shoulder], axis=1) < 3 * RADIUS)
         assert corner.sum() >= 2
         share = np.where(arm[skin.joints.astype(np.int64)], skin.weights, 0).sum(axis=1)
         assert share[corner].min() > 0.25

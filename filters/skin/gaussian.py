@@ -6,8 +6,8 @@ artist's (blend_share, blend_edge_floor) and a point's distance past a bone's jo
 more (past_end: a heel goes to the foot); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
 at the arm's own width, not narrowed nor capped by a rig's short clavicle and twist bones; there a point whose
 surface faces the arm (the flank under the armpit) counts the arm's bones farther (`face_limbs`), and a
-torso-labelled vertex may follow the arm's root bones (`root_chain`), as may a head-labelled one near the
-arm's root (`head_near_roots`)."""
+torso-labelled vertex may follow the arm's root bones (`root_chain`); a head-labelled one near the arm's root
+is the torso's (`head_near_roots`)."""
 from __future__ import annotations
 
 import functools
@@ -24,8 +24,7 @@ from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
-from lazyrig.skin.roots import (HEAD_NEAR_ROOT, face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs,
-                               with_head_near)
+from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
@@ -116,9 +115,8 @@ def skin_vertices(
     `normals` (P, 3): the points' normals, where a limb's bones count farther (`face_limbs`; None: nowhere)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
-    chain = root_chain(parents, roots, joint_roles)[bone_joint]
-    allow = with_head_near(with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint)), chain)
-    allow[ROLE_INDEX["spine"]] |= chain  # the torso blends into a limb's root
+    allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
+    allow[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles)[bone_joint]  # the torso blends into a limb's root
     order = np.argsort(bone_joint, kind="stable")
     p = len(points)
     out_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)
@@ -360,7 +358,7 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     shell = input_shells(prepared)
     normals = remembered(prepared, "input_normals", lambda: vertex_normals(pts, prepared.input_faces))
     roots = limb_roots(prepared, jp, joint_roles)
-    labels = head_near_roots(labels, pts, jp, roots)
+    labels = head_near_roots(labels, pts, jp, roots)  # a neck contour spilling over the shoulder is the torso's
     joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell),
                                     roots=roots, normals=normals)
     rows = np.flatnonzero(head_pieces(shell, labels, joints, weights, joint_roles)) if shell is not None else ()
@@ -368,14 +366,12 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
         labels = labels.copy()
         labels[rows] = ROLE_INDEX["head"]
         joints[rows], weights[rows] = skin_vertices(pts[rows], labels[rows], sigma[rows], jp, parents, joint_roles, refit=False)
-    chain = root_chain(parents, roots, joint_roles)
-    allowed = with_head_near(with_trunk_other(allowed_joints(parents, joint_roles)), chain)  # (roles, J): of each label
-    allowed[ROLE_INDEX["spine"]] |= chain
+    allowed = with_trunk_other(allowed_joints(parents, joint_roles))  # (roles, J): of each label
+    allowed[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles)
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
                       lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts))
     joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), step=step, allowed_by=(allowed, labels))
-    labels = np.where(labels == HEAD_NEAR_ROOT, ROLE_INDEX["head"], labels)
     return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))
 
 

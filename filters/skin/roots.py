@@ -3,8 +3,8 @@ shoulder-blade and twist joints, found from the mesh (where the arm's tube begin
 Gaussian ATTACH (`lazyrig.skin.gaussian`) blends trunk and limb there as an artist does: at the
 width of the limb's own contour, not narrowed as inside a limb nor capped by short rig bones. Where the
 surface faces the limb (`facing_factors`: the flank under the armpit) the limb's bones count farther,
-and the torso's labels reach the limb's root (`root_chain`), as do the head's where a neck contour spills
-over the shoulder (`near_roots`)."""
+and the torso's labels reach the limb's root (`root_chain`); a head label where a neck contour spills over
+the shoulder is the torso's (`head_near_roots`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -13,10 +13,7 @@ from lazyrig.fit.arm_landmarks import arm_start_inward
 from lazyrig.memo import remembered
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask
-from lazyrig.skin.limits import TRUNK_OTHER
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-
-HEAD_NEAR_ROOT = TRUNK_OTHER + 1  # not a chain role: the label of a head-labelled vertex near a limb's root (`head_near_roots`)
 
 
 def limb_start(prepared, chain) -> tuple[np.ndarray, np.ndarray, float] | None:
@@ -160,8 +157,9 @@ def near_roots(points: np.ndarray, positions: np.ndarray, roots: np.ndarray | No
 
 
 def head_near_roots(labels: np.ndarray, pts: np.ndarray, joint_positions: np.ndarray, roots: np.ndarray | None) -> np.ndarray:
-    """Labels with HEAD_NEAR_ROOT for the head-labelled points near a limb's root (`near_roots`: a neck
-    contour spilling over the shoulder), which may follow the limb's root chain as the torso's do (`with_head_near`)."""
+    """Labels with the head-labelled points near a limb's root (`near_roots`: a neck contour spilling over
+    the shoulder, a box figure's chest top) made torso: they may then follow the limb's root chain
+    (`root_chain`) as the torso's do, and blend there half and half as the artists paint them."""
     head = np.flatnonzero(labels == ROLE_INDEX["head"])
     if roots is None or not np.any(roots > 0) or not len(head):
         return labels
@@ -169,11 +167,5 @@ def head_near_roots(labels: np.ndarray, pts: np.ndarray, joint_positions: np.nda
     if not len(near):
         return labels
     labels = labels.copy()
-    labels[near] = HEAD_NEAR_ROOT
+    labels[near] = ROLE_INDEX["spine"]
     return labels
-
-
-def with_head_near(allowed: np.ndarray, chain: np.ndarray) -> np.ndarray:
-    """(R + 2, X) per-label allowance (`with_trunk_other`'s) with a HEAD_NEAR_ROOT row appended: the
-    head's, and the limbs' root chains `chain` (X,) (`root_chain`)."""
-    return np.vstack([allowed, allowed[ROLE_INDEX["head"]] | chain])
