@@ -6,7 +6,8 @@ artist's (blend_share, blend_edge_floor) and a point's distance past a bone's jo
 more (past_end: a heel goes to the foot); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
 at the arm's own width, not narrowed nor capped by a rig's short clavicle and twist bones; there a point whose
 surface faces the arm (the flank under the armpit) counts the arm's bones farther (`face_limbs`), and a
-torso-labelled vertex may follow the arm's root bones (`root_chain`)."""
+torso-labelled vertex may follow the arm's root bones (`root_chain`); a head-labelled one near the arm's root
+is the torso's (`head_near_roots`)."""
 from __future__ import annotations
 
 import functools
@@ -23,7 +24,7 @@ from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
-from lazyrig.skin.roots import face_limbs, limb_of_joint, limb_roots, root_chain, root_pairs
+from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
@@ -357,6 +358,7 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     shell = input_shells(prepared)
     normals = remembered(prepared, "input_normals", lambda: vertex_normals(pts, prepared.input_faces))
     roots = limb_roots(prepared, jp, joint_roles)
+    labels = head_near_roots(labels, pts, jp, roots)  # a neck contour spilling over the shoulder is the torso's
     joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell),
                                     roots=roots, normals=normals)
     rows = np.flatnonzero(head_pieces(shell, labels, joints, weights, joint_roles)) if shell is not None else ()

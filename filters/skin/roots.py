@@ -3,7 +3,8 @@ shoulder-blade and twist joints, found from the mesh (where the arm's tube begin
 Gaussian ATTACH (`lazyrig.skin.gaussian`) blends trunk and limb there as an artist does: at the
 width of the limb's own contour, not narrowed as inside a limb nor capped by short rig bones. Where the
 surface faces the limb (`facing_factors`: the flank under the armpit) the limb's bones count farther,
-and the torso's labels reach the limb's root (`root_chain`)."""
+and the torso's labels reach the limb's root (`root_chain`); a head label where a neck contour spills over
+the shoulder is the torso's (`head_near_roots`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -143,3 +144,28 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
         own = np.flatnonzero(mine)
         sub = dj[np.ix_(own, at)]
         dj[np.ix_(own, at)] = np.sqrt(sub * sub + (factor * factor - 1.0) * near[at] * near[at])
+
+
+def near_roots(points: np.ndarray, positions: np.ndarray, roots: np.ndarray | None) -> np.ndarray:
+    """(P,) points within head_root_reach of a limb's radius from a limb root joint (`roots` > 0):
+    where a head-labelled point is a neck contour spilling over the shoulder (a box figure's chest top,
+    the artist's half-and-half blend there), not the head itself (four or more radii away)."""
+    near = np.zeros(len(points), dtype=bool)
+    for v in np.flatnonzero(np.asarray(roots) > 0) if roots is not None else ():
+        near |= np.linalg.norm(points - positions[v], axis=1) <= SKIN_THRESHOLDS.head_root_reach * roots[v]
+    return near
+
+
+def head_near_roots(labels: np.ndarray, pts: np.ndarray, joint_positions: np.ndarray, roots: np.ndarray | None) -> np.ndarray:
+    """Labels with the head-labelled points near a limb's root (`near_roots`: a neck contour spilling over
+    the shoulder, a box figure's chest top) made torso: they may then follow the limb's root chain
+    (`root_chain`) as the torso's do, and blend there half and half as the artists paint them."""
+    head = np.flatnonzero(labels == ROLE_INDEX["head"])
+    if roots is None or not np.any(roots > 0) or not len(head):
+        return labels
+    near = head[near_roots(pts[head], joint_positions, roots)]
+    if not len(near):
+        return labels
+    labels = labels.copy()
+    labels[near] = ROLE_INDEX["spine"]
+    return labels
