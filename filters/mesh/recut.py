@@ -17,8 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, join_cuts, join_loops
+from lazyrig.mesh.faceblocks import FaceBlocks, face_blocks, near_crossed
 from lazyrig.mesh.nearest import kd_tree
-from lazyrig.mesh.slicing import slice_cuts, slice_one_plane
+from lazyrig.mesh.slicing import slice_cuts, slice_one_plane, unit_normal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows
 
@@ -35,14 +36,18 @@ class Mesh:
     centres: np.ndarray | None = None  # face centres (v[f].mean(axis=1))
     corners: tuple | None = None  # (v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]), gathered once
     _cross: np.ndarray | None = None  # face_cross(), once asked
+    blocks: FaceBlocks | None = None  # the face-centre tree's ball search in numpy (faceblocks)
 
     @classmethod
     def build(cls, v, f):
         """The mesh with its face-centre and vertex trees."""
         corners = tuple(np.take(v, f[:, k], axis=0) for k in range(3))
         cent = (corners[0] + corners[1] + corners[2]) / 3.0  # vec.face_centres, from the corners gathered once
-        reach = _largest_reach(corners, cent) if len(f) else 0.0
-        return cls(v, f, kd_tree(cent), reach, kd_tree(v), cent, corners)
+        reach_sq = _reach_squares(corners, cent) if len(f) else None
+        reach = math.sqrt(float(np.max(reach_sq))) if len(f) else 0.0  # (a NaN stays a NaN)
+        tree = kd_tree(cent)
+        blocks = face_blocks(tree.indices, cent, reach_sq) if len(f) else None
+        return cls(v, f, tree, reach, kd_tree(v), cent, corners, blocks=blocks)
 
     def face_cross(self) -> np.ndarray:
         """(F, 3) cross_rows(b - a, c - a) of each face's corners (twice its area along its
@@ -53,27 +58,39 @@ class Mesh:
         return self._cross
 
 
-def _largest_reach(corners: list, cent: np.ndarray) -> float:
-    """norm_rows(v[f] - centres).max() of the faces' corner rows v[f[:, k]]: the root of the
-    largest squared distance (a correctly rounded root is monotonic, so the largest root is the
-    root of the largest square), corner by corner (the same squares, one gather less)."""
-    largest = []
+def _reach_squares(corners: tuple, cent: np.ndarray) -> np.ndarray:
+    """(F,) each face's largest squared corner distance from its centre, as norm_rows squares
+    them: the root of their largest is norm_rows(v[f] - centres).max() (a correctly rounded root
+    is monotonic, so the largest root is the root of the largest square)."""
+    largest = None
     for c in corners:
         d = c - cent
         sq = d * d
-        largest.append((sq[:, 0] + sq[:, 1] + sq[:, 2]).max())
-    return math.sqrt(float(np.max(largest)))  # (a NaN stays a NaN, as in the one reduction)
+        sq = sq[:, 0] + sq[:, 1] + sq[:, 2]
+        largest = sq if largest is None else np.maximum(largest, sq)
+    return largest
 
 
-def _near_faces(mesh: Mesh, point: np.ndarray, ball: float) -> np.ndarray:
-    """The faces whose centre lies within `ball` (plus the largest face's reach) of `point`, in the tree's order."""
-    return np.asarray(mesh.tree.query_ball_point(point, ball + mesh.face_reach), dtype=np.int64)
+def _near_faces(mesh: Mesh, points: np.ndarray, reach: np.ndarray, units: list, offsets: list) -> tuple[np.ndarray, np.ndarray]:
+    """(face ids, count per request) of the faces whose centre lies within reach[i] of points[i],
+    in the tree's order, but for faces the plane units[i] . x = offsets[i] cannot cross (they
+    give no segment): `faceblocks`, or the tree itself where that leaves the answer to it."""
+    found = None if mesh.blocks is None else near_crossed(mesh.blocks, points, reach, np.array(units), np.array(offsets))
+    if found is not None:
+        return found
+    # One query for all points: each point's faces in the tree's order, as its own query gives them,
+    # read into one array (one conversion instead of one per cut).
+    lists = mesh.tree.query_ball_point(points, reach, return_sorted=False)
+    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
+    return np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum())), counts
 
 
 def cut_at(mesh: Mesh, point: np.ndarray, normal: np.ndarray, ball: float) -> Loops:
     """Loops of the plane through `point` with `normal`, using only faces within `ball`."""
-    return join_loops(slice_one_plane(mesh.v, mesh.f, normal, float(point @ normal), _near_faces(mesh, point, ball)),
-                      gap_tol=TOL.gap_tol * TOL.cut_gap_share)
+    offset = float(point @ normal)
+    faces, _ = _near_faces(mesh, np.asarray(point, dtype=np.float64)[None], np.array([ball + mesh.face_reach]),
+                           [unit_normal(normal)], [offset])
+    return join_loops(slice_one_plane(mesh.v, mesh.f, normal, offset, faces), gap_tol=TOL.gap_tol * TOL.cut_gap_share)
 
 
 def cut_many(mesh: Mesh, requests: list) -> list[Loops]:
@@ -82,13 +99,9 @@ def cut_many(mesh: Mesh, requests: list) -> list[Loops]:
         return [cut_at(mesh, *requests[0])]
     points = np.array([p for p, _, _ in requests])
     reach = np.array([ball + mesh.face_reach for _, _, ball in requests])
-    # One query for all points: each point's faces in the tree's order, as its own query gives them,
-    # read into one array (one conversion instead of one per cut).
-    lists = mesh.tree.query_ball_point(points, reach, return_sorted=False)
-    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
-    face_ids = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))
-    seg, units = slice_cuts(mesh.v, mesh.f, [n for _, n, _ in requests], [float(p @ n) for p, n, _ in requests],
-                            (face_ids, counts))
+    units = [unit_normal(n) for _, n, _ in requests]
+    offsets = [float(p @ n) for p, n, _ in requests]
+    seg, units = slice_cuts(mesh.v, mesh.f, units, offsets, _near_faces(mesh, points, reach, units, offsets), unit=True)
     return join_cuts(seg, units, gap_tol=TOL.gap_tol * TOL.cut_gap_share)
 
 

@@ -50,7 +50,7 @@ _CROSSES = np.array([False, True, True, True, True, True, True, False])  # 1 or 
 _ORDER = np.array([[0, 1, 2], [0, 1, 2], [1, 2, 0], [2, 1, 0], [2, 0, 1], [1, 0, 2], [0, 2, 1], [0, 1, 2]])
 
 
-def _unit(v) -> np.ndarray:
+def unit_normal(v) -> np.ndarray:
     """A plane normal scaled to unit length; ValueError for a zero vector."""
     v = np.asarray(v, dtype=np.float64).reshape(3)
     length = norm(v)
@@ -111,7 +111,7 @@ def slice_planes(
     """Cut the mesh with the planes n . x = offsets[k] (offsets ascending); all planes at once."""
     v = np.asarray(vertices, dtype=np.float64)
     f_all = np.asarray(faces, dtype=np.int64)
-    n = _unit(normal)
+    n = unit_normal(normal)
     offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
     if offsets.size > 1 and np.any(np.diff(offsets) < 0):
         raise ValueError("offsets must be ascending")
@@ -139,7 +139,7 @@ def slice_planes(
 def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: float, face_subset: np.ndarray) -> Segments:
     """slice_planes for one plane through a subset of faces (the limb re-cuts), the same
     segments in the same order with fewer array passes."""
-    n = _unit(normal)
+    n = unit_normal(normal)
     offsets = np.array([float(offset)])
     d = offsets[0]
     face_ids = np.asarray(face_subset, dtype=np.int64)
@@ -155,13 +155,15 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     return _segments_from(vertices, n, offsets, corners, face_ids[rep])
 
 
-def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: list, subsets) -> tuple[Segments, list]:
+def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: list, subsets,
+               unit: bool = False) -> tuple[Segments, list]:
     """slice_one_plane for several planes at once, each through its own subset of faces (the
     limb re-cuts of several limbs in one pass): segment i belongs to cut `plane[i]`, and each
     cut's segments are the same, in the same order, with the same bits as its own call.
-    `subsets`: a list of face id arrays, or (all of them concatenated, their lengths).
+    `subsets`: a list of face id arrays, or (all of them concatenated, their lengths); `unit`:
+    the normals are unit_normal's already (scaling them again could change their last bits).
     Returns the segments (`normal`: the first cut's) and the unit normal of every cut."""
-    units = [_unit(n) for n in normals]
+    units = list(normals) if unit else [unit_normal(n) for n in normals]
     d_cut = np.array([float(d) for d in offsets])
     if isinstance(subsets, tuple):
         face_ids, counts = subsets
@@ -233,7 +235,7 @@ def slice_with_pymeshlab(vertices: np.ndarray, faces: np.ndarray, normal, offset
     them are joined by position; orientation is MeshLab's own."""
     import pymeshlab
 
-    n = _unit(normal)
+    n = unit_normal(normal)
     offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
     ms = pymeshlab.MeshSet()
     ms.add_mesh(
