@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from lazyrig.mesh.inloop import AXIS_SWITCH_COS, outer_mask, plane_basis, point_in_loop  # noqa: F401  (re-exported)
-from lazyrig.mesh.loopgraph import components, gap_pairs
+from lazyrig.mesh.loopgraph import components, gap_pairs_on_planes
 from lazyrig.mesh.slicing import Segments
 from lazyrig.mesh.vec import cross_rows, norm_rows
 
@@ -85,8 +85,7 @@ def _bridge_gaps(node_pos, node_plane, out_deg, in_deg, gap_tol):
     loose_start = np.flatnonzero((out_deg > in_deg))  # a path starts here
     if len(loose_end) == 0 or len(loose_start) == 0 or gap_tol <= 0:
         return np.zeros((0, 2), dtype=np.int64)
-    cand = gap_pairs(node_pos[loose_end], node_pos[loose_start], gap_tol)
-    cand = cand[node_plane[loose_end[cand[:, 0]]] == node_plane[loose_start[cand[:, 1]]]]
+    cand = gap_pairs_on_planes(node_pos[loose_end], node_plane[loose_end], node_pos[loose_start], node_plane[loose_start], gap_tol)
     if len(cand) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     dist = norm_rows(node_pos[loose_end[cand[:, 0]]] - node_pos[loose_start[cand[:, 1]]])

@@ -5,7 +5,9 @@ nodes), where scipy's set-up cost (sparse matrix checks, tree building) dominate
 `components` numbers components exactly as scipy.sparse.csgraph.connected_components
 (undirected) does: in order of each component's smallest node. `gap_pairs` lists the
 (end, start) pairs closer than a tolerance in the order a k-d tree query with sorted
-neighbours gives (ends ascending, then starts ascending)."""
+neighbours gives (ends ascending, then starts ascending); `gap_pairs_on_planes` the same pairs
+among those on one plane, measuring only those (a body of open shells has hundreds of loose
+ends per family, spread over its planes: ends x starts distances were most of its join)."""
 from __future__ import annotations
 
 import numpy as np
@@ -80,4 +82,30 @@ def gap_pairs(end_pos: np.ndarray, start_pos: np.ndarray, tol: float) -> np.ndar
         diff = end_pos[lo : lo + rows, None, :] - start_pos[None, :, :]
         i, j = np.nonzero(np.einsum("ijk,ijk->ij", diff, diff) <= tol * tol)
         found.append(np.column_stack([i + lo, j]))
+    return np.concatenate(found).astype(np.int64)
+
+
+def gap_pairs_on_planes(end_pos: np.ndarray, end_plane: np.ndarray, start_pos: np.ndarray, start_plane: np.ndarray,
+                        tol: float) -> np.ndarray:
+    """The pairs of gap_pairs(end_pos, start_pos, tol) whose end and start lie on the same plane,
+    in its order: each end's same-plane starts listed (ends ascending, starts ascending within),
+    their squared distances summed by the very einsum gap_pairs uses (its bits), a block of
+    about PAIR_BLOCK pairs at a time."""
+    if len(end_pos) == 0 or len(start_pos) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    by_plane = np.argsort(start_plane, kind="stable")  # starts grouped by plane, ascending within
+    planes = np.take(start_plane, by_plane)
+    lo, hi = np.searchsorted(planes, end_plane, side="left"), np.searchsorted(planes, end_plane, side="right")
+    count = hi - lo
+    ends = np.cumsum(count)
+    found, first = [], 0
+    while first < len(end_pos):
+        last = max(first + 1, int(np.searchsorted(ends, ends[first] - count[first] + PAIR_BLOCK, side="right")))
+        i = np.repeat(np.arange(first, last), count[first:last])
+        at = np.arange(len(i)) - np.repeat(ends[first:last] - count[first:last] - (ends[first] - count[first]), count[first:last])
+        j = np.take(by_plane, np.take(lo, i) + at)
+        diff = (np.take(end_pos, i, axis=0) - np.take(start_pos, j, axis=0))[:, None, :]
+        near = np.einsum("ijk,ijk->ij", diff, diff)[:, 0] <= tol * tol
+        found.append(np.column_stack([i[near], j[near]]))
+        first = last
     return np.concatenate(found).astype(np.int64)
