@@ -208,8 +208,9 @@ def shoulder_point(mesh: Mesh, top: np.ndarray, d: np.ndarray, r: float, spine_x
     step = max(0.5 * r, TOL.shoulder_min_step)
     ts = np.arange(0.0, reach + step, step)
     samples = top + ts[:, None] * d
-    near = np.array([len(x) > 0 for x in mesh.vtree.query_ball_point(samples, TOL.shoulder_surface_gap * r)])
-    near |= np.array([len(x) > 0 for x in mesh.tree.query_ball_point(samples, TOL.shoulder_surface_gap * r)])
+    # (the trees' counts: the same balls as their lists, without building the lists)
+    near = mesh.vtree.query_ball_point(samples, TOL.shoulder_surface_gap * r, return_length=True) > 0
+    near |= mesh.tree.query_ball_point(samples, TOL.shoulder_surface_gap * r, return_length=True) > 0
     empty = ~near
     run = np.flatnonzero(empty[:-1] & empty[1:])
     t_exit = float(ts[run[0]]) if run.size else float(ts[-1])
