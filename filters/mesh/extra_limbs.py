@@ -75,13 +75,21 @@ def _parts(f: np.ndarray, free: np.ndarray) -> list[tuple[np.ndarray, np.ndarray
     return out
 
 
-def _ring_and_tip(v: np.ndarray, f: np.ndarray, free: np.ndarray, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Where a part leaves the humanoid's envelope (mean of its vertices sharing a face with
-    explained ones) and its tip (its vertex farthest from there)."""
-    mine = np.zeros(len(free), dtype=bool)
-    mine[verts] = True
-    edge_faces = f[mine[f].any(axis=1) & ~free[f].all(axis=1)]
-    ring = np.intersect1d(np.unique(edge_faces), verts)
+def _bordering(f: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """(V,) the vertices that are a corner of a face with an explained corner: a part's vertex
+    shares a face with explained ones exactly when it is one of them (the face then touches the
+    part through that very vertex), so every part's ring is read from this one mask."""
+    touching = ~(free[f[:, 0]] & free[f[:, 1]] & free[f[:, 2]])  # not .all(axis=1): column by column
+    out = np.zeros(len(free), dtype=bool)
+    out[np.compress(touching, f, axis=0).reshape(-1)] = True
+    return out
+
+
+def _ring_and_tip(v: np.ndarray, bordering: np.ndarray, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where a part (its vertex ids, ascending) leaves the humanoid's envelope (mean of its
+    vertices sharing a face with explained ones, `_bordering`) and its tip (its vertex farthest
+    from there)."""
+    ring = verts[bordering[verts]]  # ascending and unique, as np.intersect1d gives them
     start = v[ring].mean(axis=0) if ring.size else v[verts].mean(axis=0)
     tip = v[verts[int(np.argmax(np.linalg.norm(v[verts] - start, axis=1)))]]
     return start, tip
@@ -161,8 +169,10 @@ def find_extra_limbs(v: np.ndarray, f: np.ndarray, positions: np.ndarray, radius
     torso_r = float(np.median(torso_rs))
     mid_x = float(np.median(spine[:, 0]))
     limbs = []
-    for verts, faces in _parts(f, free):
-        ring, tip = _ring_and_tip(v, f, free, verts)
+    parts = _parts(f, free)
+    bordering = _bordering(f, free) if parts else None
+    for verts, faces in parts:
+        ring, tip = _ring_and_tip(v, bordering, verts)
         length = float(np.linalg.norm(tip - ring))
         out = float(np.linalg.norm(positions[torso_ids] - tip, axis=1).min())
         if length < TOL.extra_min_length or len(faces) < TOL.extra_min_faces or out < TOL.extra_min_torso_radii * torso_r \
