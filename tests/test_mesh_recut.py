@@ -194,3 +194,18 @@ def test_outer_mask_pair_by_pair_equals_all_pairs():
         assert many is None or np.array_equal(few, many)
         assert np.array_equal(few, lp.outer)
     assert nested.n == 3 and nested.outer.sum() == 1  # the inner shells' sections are nested
+
+
+def test_batched_crossing_test_matches_the_single_one_on_open_loops():
+    from test_recut_batch import holed_torus
+
+    v, f = holed_torus()
+    loops = join_loops(slice_planes(v, f, [1.0, 0.0, 0.0], np.linspace(-3.5, 3.5, 23)))  # no bridging: open curves stay open
+    assert not loops.sealed.all() and loops.sealed.any()
+    rng = np.random.default_rng(6)
+    ids = rng.integers(0, loops.n, 300)
+    points = loops.centroid[ids] + rng.normal(scale=0.6, size=(300, 3)) * loops.radius[ids][:, None]
+    got = points_in_loops(loops, ids, points)
+    ref = np.array([point_in_loop(loops, int(c), p) for c, p in zip(ids, points)])
+    assert 0 < ref[~loops.sealed[ids]].sum() < (~loops.sealed[ids]).sum()  # open curves both holding and not
+    assert np.array_equal(got, ref)

@@ -103,8 +103,9 @@ def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:
         return out
     points = np.broadcast_to(points, (len(ids), 3))
     sealed = np.ones(len(ids), dtype=bool) if loops.sealed is None else loops.sealed[ids]
-    for i in np.flatnonzero(~sealed):
-        out[i] = point_in_loop(loops, int(ids[i]), points[i])
+    for i in np.flatnonzero(~sealed).tolist():  # an open curve: point_in_loop's test for it, without its set-up
+        c = int(ids[i])
+        out[i] = norm(points[i] - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c]
     rows = np.flatnonzero(sealed)
     if len(rows) == 0:
         return out
