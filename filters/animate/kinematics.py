@@ -55,7 +55,8 @@ def _local_offsets(motion: Motion, sel: slice) -> np.ndarray:
 
 
 def _block_positions(motion: Motion, sel: slice, levels: list, has_child: np.ndarray) -> np.ndarray:
-    """(3, J, F) world positions of the frames `sel` (`world_positions`)."""
+    """(3, J, F) world positions of the frames `sel` (`world_positions`): per level, the parents'
+    world rotations gathered once, for the positions and for the inner joints' rotations."""
     parents = motion.skeleton.parents
     local = rotation_entries(motion.rotations[sel]).reshape(3, 3, len(has_child), -1)
     f = local.shape[-1]
@@ -65,15 +66,33 @@ def _block_positions(motion: Motion, sel: slice, levels: list, has_child: np.nda
     world_r[:, :, 0] = local[:, :, 0]
     world_p[:, 0] = (motion.root_translation if motion.translations is None else motion.translations[:, 0])[sel].T
     for joints in levels:
-        p = parents[joints]
-        wp = world_r[:, :, p]  # (3, 3, k, F)
-        t = offsets[:, joints]
-        world_p[:, joints] = world_p[:, p] + wp[:, 0] * t[0] + wp[:, 1] * t[1] + wp[:, 2] * t[2]
-        inner = joints[has_child[joints]]
-        if len(inner):
-            wq, r = world_r[:, :, parents[inner]], local[:, :, inner]
-            world_r[:, :, inner] = wq[:, 0, None] * r[None, 0] + wq[:, 1, None] * r[None, 1] + wq[:, 2, None] * r[None, 2]
+        wp = world_r[:, :, parents[joints]]  # (3, 3, k, F)
+        world_p[:, joints] = _moved(world_p[:, parents[joints]], wp, offsets[:, joints])
+        inner = has_child[joints]
+        if inner.any():
+            world_r[:, :, joints[inner]] = _composed(wp if inner.all() else wp[:, :, inner], local[:, :, joints[inner]])
     return world_p
+
+
+def _moved(start: np.ndarray, rot: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """start + rot[:, 0] t[0] + rot[:, 1] t[1] + rot[:, 2] t[2] (positions (3, k, F), rotation
+    entries (3, 3, k, F), offsets (3, k, F or 1)), summed left to right into `start` (a fresh
+    copy): the bits of the sum written out, one temporary instead of one per operation."""
+    term = np.multiply(rot[:, 0], t[0])
+    start += term
+    for c in (1, 2):
+        start += np.multiply(rot[:, c], t[c], out=term)
+    return start
+
+
+def _composed(wq: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The products wq r as entries (3, 3, k, F), summed left to right in one buffer (the bits of
+    wq[:, 0, None] r[None, 0] + wq[:, 1, None] r[None, 1] + wq[:, 2, None] r[None, 2])."""
+    total = np.multiply(wq[:, 0, None], r[None, 0])
+    term = np.empty_like(total)
+    for c in (1, 2):
+        total += np.multiply(wq[:, c, None], r[None, c], out=term)
+    return total
 
 
 def local_entries(left: np.ndarray, rot: np.ndarray, right: np.ndarray, sel: slice) -> np.ndarray:

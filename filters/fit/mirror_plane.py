@@ -38,10 +38,39 @@ def best_mirrors(rel: np.ndarray, th: FitThresholds) -> list[tuple[float, np.nda
 def _mirror_misfits(rel: np.ndarray, bases: list, thetas: list) -> list[np.ndarray]:
     """Per axis, the misfit of each plane normal cos(theta) e1 + sin(theta) e2 of its `bases`
     (e1, e2): the mean distance from each joint reflected about it to the nearest joint."""
-    mirrored = []
-    for (e1, e2), theta in zip(bases, thetas):
+    out = []
+    for axis, ((e1, e2), theta) in enumerate(zip(bases, thetas)):
         normals = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2  # (k, 3)
         dots = rel @ normals.T  # (J, k)
-        mirrored.append((rel[None, :, :] - 2.0 * dots.T[:, :, None] * normals[:, None, :]).reshape(-1, 3))
-    d = nearest_distance(np.concatenate(mirrored), rel).reshape(-1, len(rel)).mean(axis=1)
-    return np.split(d, np.cumsum([len(t) for t in thetas])[:-1])
+        mirrored = rel[None, :, :] - 2.0 * dots.T[:, :, None] * normals[:, None, :]  # (k, J, 3)
+        out.append(_plane_nearest(mirrored, rel, axis).mean(axis=1))
+    return out
+
+
+def _plane_nearest(mirrored: np.ndarray, rel: np.ndarray, axis: int) -> np.ndarray:
+    """(k, J) each reflected joint's distance to the nearest joint: `nearest_distance`'s bits (the
+    squared differences summed x, y, z in that order, the least one's sqrt). A plane containing
+    `axis` leaves that coordinate of every joint as it is (its normal's entry there is a zero),
+    so its squared differences are the same (J, J) for every plane: made once; the others in
+    two buffers reused block after block (no allocation per block)."""
+    k, n = mirrored.shape[:2]
+    along = np.subtract.outer(rel[:, axis], rel[:, axis])
+    along *= along
+    planes = max(1, NEAREST_ENTRIES // max(n * n, 1))  # whole planes per block
+    total, term = np.empty((min(planes, k), n, n)), np.empty((min(planes, k), n, n))
+    least = np.empty((k, n))
+    for s in range(0, k, planes):
+        block = mirrored[s : s + planes]
+        t, d = total[: len(block)], term[: len(block)]
+        for c in range(3):
+            if c == axis:
+                np.add(t, along, out=t) if c else np.copyto(t, np.broadcast_to(along, t.shape))
+                continue
+            np.subtract(block[:, :, c, None], rel[None, None, :, c], out=d if c else t)
+            if c:
+                d *= d
+                t += d
+            else:
+                t *= t
+        np.min(t, axis=2, out=least[s : s + planes])
+    return np.sqrt(least, out=least)
