@@ -240,10 +240,17 @@ def continuous_quaternions(quats: np.ndarray) -> np.ndarray:
     q = np.asarray(quats, dtype=np.float64)  # read only: the product below is a new array
     if q.shape[0] < 2:
         return q.copy()
+    return q * _continuity_signs(q)[..., None]
+
+
+def _continuity_signs(q: np.ndarray) -> np.ndarray:
+    """(F, ...) the signs (+1, -1) `continuous_quaternions` multiplies each quaternion by: the
+    product of the sign flips up to its frame (a flip where consecutive ones have a negative dot)."""
     dots = np.einsum("f...k,f...k->f...", q[1:], q[:-1])
-    flips = np.where(dots < 0, -1.0, 1.0)
-    sign = np.concatenate([np.ones((1,) + flips.shape[1:]), np.cumprod(flips, axis=0)], axis=0)
-    return q * sign[..., None]
+    sign = np.empty((len(q),) + dots.shape[1:])
+    sign[0] = 1.0
+    np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0, out=sign[1:])
+    return sign
 
 
 def motion_world_positions(motion: Motion) -> np.ndarray:
@@ -312,7 +319,9 @@ def retarget(
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
     right = np.swapaxes(w_ref, 1, 2) @ m.T @ q  # W_J(r)^T M^T Q_J
-    quats = continuous_quaternions(_local_quats(left, rot, right))
+    quats = _local_quats(left, rot, right)
+    if len(quats) > 1:  # continuous_quaternions, in place: the quaternions are this call's own
+        quats *= _continuity_signs(quats)[..., None]
 
     bind_local = pos.copy()
     bind_local[1:] -= pos[parents[1:]]

@@ -102,8 +102,8 @@ def seed_candidates(prepared: PreparedMesh, anatomy: MotionAnatomy) -> np.ndarra
             cand, d_sorted = found
             sel = joints[msem.orientation[joints] == orient]
             pos = np.searchsorted(d_sorted, msem.distance[sel])
-            lo = np.clip(pos - 1, 0, len(cand) - 1)
-            hi = np.clip(pos, 0, len(cand) - 1)
+            lo = np.minimum(np.maximum(pos - 1, 0), len(cand) - 1)  # np.clip's ints, without its overhead
+            hi = np.minimum(pos, len(cand) - 1)  # searchsorted gives pos >= 0
             pick = np.where(np.abs(d_sorted[lo] - msem.distance[sel]) <= np.abs(d_sorted[hi] - msem.distance[sel]), lo, hi)
             out[sel] = cand[pick]
     return out
@@ -180,7 +180,7 @@ def _place_between(anatomy: MotionAnatomy, marks: MeshLandmarks, arc: np.ndarray
         jb = keys[b]
         pb = marks.points[b]
         between = _path_between(par, ja, jb)
-        if between is None or np.any(np.isnan(pa)):
+        if between is None or np.isnan(pa).any():
             continue
         total = arc[jb] - arc[ja]
         for j in between:

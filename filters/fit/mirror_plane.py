@@ -41,36 +41,41 @@ def _mirror_misfits(rel: np.ndarray, bases: list, thetas: list) -> list[np.ndarr
     out = []
     for axis, ((e1, e2), theta) in enumerate(zip(bases, thetas)):
         normals = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2  # (k, 3)
-        dots = rel @ normals.T  # (J, k)
-        mirrored = rel[None, :, :] - 2.0 * dots.T[:, :, None] * normals[:, None, :]  # (k, J, 3)
+        twice = 2.0 * (rel @ normals.T).T  # (k, J): twice each joint's distance from each plane
+        # the reflected joints rel - twice * normal, coordinate by coordinate: (3, k, J)
+        mirrored = np.stack([rel[:, c] - twice * normals[:, c, None] for c in range(3)])
         out.append(_plane_nearest(mirrored, rel, axis).mean(axis=1))
     return out
 
 
 def _plane_nearest(mirrored: np.ndarray, rel: np.ndarray, axis: int) -> np.ndarray:
-    """(k, J) each reflected joint's distance to the nearest joint: `nearest_distance`'s bits (the
-    squared differences summed x, y, z in that order, the least one's sqrt). A plane containing
-    `axis` leaves that coordinate of every joint as it is (its normal's entry there is a zero),
-    so its squared differences are the same (J, J) for every plane: made once; the others in
-    two buffers reused block after block (no allocation per block)."""
-    k, n = mirrored.shape[:2]
-    along = np.subtract.outer(rel[:, axis], rel[:, axis])
+    """(k, J) each reflected joint's (`mirrored`: (3, k, J) coordinates) distance to the nearest
+    joint: `nearest_distance`'s bits (the squared differences summed x, y, z in that order, the
+    least one's sqrt). A plane containing `axis` leaves that coordinate of every joint as it is
+    (its normal's entry there is a zero), so its squared differences are the same (J, J) for
+    every plane: made once. The sums are laid out joints x reflected points (a block of whole
+    planes at a time, two buffers reused), each operation over a block's points in one
+    contiguous row per joint."""
+    k, n = mirrored.shape[1:]
+    planes = min(k, max(1, NEAREST_ENTRIES // max(n * n, 1)))  # whole planes per block
+    along = np.subtract.outer(rel[:, axis], rel[:, axis]).T[:, None, :]  # [joint, 1, reflected joint]
     along *= along
-    planes = max(1, NEAREST_ENTRIES // max(n * n, 1))  # whole planes per block
-    total, term = np.empty((min(planes, k), n, n)), np.empty((min(planes, k), n, n))
-    least = np.empty((k, n))
-    for s in range(0, k, planes):
-        block = mirrored[s : s + planes]
-        t, d = total[: len(block)], term[: len(block)]
+    points = mirrored.reshape(3, -1)
+    total, term = np.empty((n, planes * n)), np.empty((n, planes * n))
+    least = np.empty(k * n)
+    for s in range(0, k * n, planes * n):
+        w = min(planes * n, k * n - s)
+        t, d = total[:, :w], term[:, :w]
         for c in range(3):
             if c == axis:
-                np.add(t, along, out=t) if c else np.copyto(t, np.broadcast_to(along, t.shape))
+                planewise = t.reshape(n, -1, n)
+                np.add(planewise, along, out=planewise) if c else np.copyto(planewise, along)
                 continue
-            np.subtract(block[:, :, c, None], rel[None, None, :, c], out=d if c else t)
+            np.subtract(points[c, None, s : s + w], rel[:, c, None], out=d if c else t)
             if c:
                 d *= d
                 t += d
             else:
                 t *= t
-        np.min(t, axis=2, out=least[s : s + planes])
-    return np.sqrt(least, out=least)
+        np.min(t, axis=0, out=least[s : s + w])
+    return np.sqrt(least, out=least).reshape(k, n)
