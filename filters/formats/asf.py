@@ -95,7 +95,7 @@ def parse_number(tok: str, what: str, path: str | None, line: int) -> float:
         value = float(tok)
     except ValueError:
         raise InputError(path, f"{what}: {tok!r} is not a number", line) from None
-    if np.isnan(value):
+    if value != value:  # NaN, the one float unequal to itself (np.isnan's answer without its dispatch)
         raise InputError(path, f"{what}: NaN is not allowed", line)
     return value
 
@@ -105,7 +105,7 @@ def _floats(toks: list[str], n: int, what: str, path: str | None, line: int) -> 
     if len(toks) < n:
         raise InputError(path, f"{what} needs {n} numbers, found {len(toks)}", line)
     vals = np.array([parse_number(t, what, path, line) for t in toks[:n]])
-    if not np.all(np.isfinite(vals)):
+    if not np.isfinite(vals).all():
         raise InputError(path, f"{what}: values must be finite", line)
     return vals
 
