@@ -44,8 +44,15 @@ def conjugated(c: np.ndarray, m: np.ndarray) -> np.ndarray:
     of m times kron(c, c)^T, one (N, 9) x (9, 9) product (within rounding of the two small
     products per matrix)."""
     m = np.asarray(m, dtype=np.float64)
-    k = np.kron(np.asarray(c, dtype=np.float64), np.asarray(c, dtype=np.float64))
+    k = self_krons(c)
     return rows_times(m.reshape(-1, k.shape[0]), k.T).reshape(m.shape)
+
+
+def self_krons(c) -> np.ndarray:
+    """np.kron(c, c) of each matrix of a stack (..., 3, 3), as (..., 9, 9): entry (3 i + k, 3 j + l)
+    is c_ij c_kl, the one product np.kron makes (its bits), all matrices in one broadcast product."""
+    c = np.asarray(c, dtype=np.float64)
+    return (c[..., :, None, :, None] * c[..., None, :, None, :]).reshape(c.shape[:-2] + (9, 9))
 
 
 def _check_order(order: str) -> tuple[int, int, int, float]:

@@ -9,6 +9,7 @@ import numpy as np
 
 from lazyrig.errors import InputError
 from lazyrig.formats.decimals import plain_decimals
+from lazyrig.rotations import self_krons
 from lazyrig.formats.asf import CMU_FRAME_TIME, AsfBone, AsfSkeleton, fixed_axes_matrix, parse_asf, parse_number
 from lazyrig.formats.text import decode_motion_text, read_motion_bytes, read_motion_text
 from lazyrig.model.skeleton import Motion
@@ -232,7 +233,7 @@ def _bone_rotations(asf: AsfSkeleton, amc: AmcFrames, scale: float, rotations: n
         for k, (_, bone) in enumerate(members):
             angles[:, k, : len(axes)] = amc.values[bone.name] * scale
         m = fixed_axes_matrix(angles, "".join(axes) + "".join(a for a in AXES if a not in axes)).reshape(n_frames, -1, 9)
-        kron = np.array([np.kron(c[j], c[j]) for j, _ in members])  # (k, 9, 9), as `conjugated` makes it
+        kron = self_krons(np.array([c[j] for j, _ in members]))  # (k, 9, 9), as `conjugated` makes it
         out = np.empty((len(members), n_frames, 9))
         for s in range(0, n_frames, BLAS_ROWS):
             np.matmul(m[s : s + BLAS_ROWS].transpose(1, 0, 2), kron.transpose(0, 2, 1), out=out[:, s : s + BLAS_ROWS])
