@@ -28,41 +28,17 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     half = th.floor_vertices // 2
     keep = unique(np.concatenate((on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])))
     frames = unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
-    used, slot = _used_joints(joints[keep], len(parents))  # the few joints these points hang on
+    used, slot = np.unique(joints[keep], return_inverse=True)  # the few joints these points hang on
+    slot = slot.reshape(-1, joints.shape[1])
     world_r, world_p = skinned_world(quats[frames], trans[frames], parents, only=used)
     turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
     offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
     by_joint = turned_up @ vertices[keep].T  # (F, U, K): each point's height under each joint
-    lowest = _skinned_heights(by_joint, offset, slot, weights[keep]).min(axis=1)
+    by_joint += offset[:, :, None]
+    k = np.arange(len(keep))[:, None]
+    # the gather's layout (frames fastest) is part of the einsum's bits: keep it
+    lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
     return float(height.min() - percentile(lowest, th.floor_percentile))
-
-
-def _used_joints(joints: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """np.unique(joints, return_inverse=True) of joint indices below `n` (sorted joints, and each
-    entry's slot among them, shaped as `joints`), by a lookup table instead of a sort."""
-    seen = np.zeros(n, dtype=bool)
-    seen[joints] = True
-    used = np.flatnonzero(seen)
-    slot_of = np.zeros(n, dtype=np.int64)
-    slot_of[used] = np.arange(len(used))
-    return used, slot_of[joints]
-
-
-def _skinned_heights(by_joint: np.ndarray, offset: np.ndarray, slot: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """(F, K) each point's skinned height: its influences' heights (by_joint (F, U, K) plus
-    offset (F, U), at the joints slot (K, I)) times its weights w (K, I), summed influence by
-    influence from zero. The bits of einsum("fki,ki->fk") over the gathered heights (which sums
-    them in that order), gathered a frame's row at a time (`take` on each frame's contiguous
-    (U K) heights, not a strided gather across frames)."""
-    f, u, k = by_joint.shape
-    cols = (slot.T * k + np.arange(k)).ravel()  # influence-major: each influence's K points in a row
-    heights = np.take(by_joint.reshape(f, u * k), cols, axis=1).reshape(f, -1, k)
-    heights += np.take(offset, slot.T.ravel(), axis=1).reshape(f, -1, k)
-    heights *= w.T
-    total = np.zeros((f, k))
-    for i in range(heights.shape[1]):
-        total += heights[:, i]
-    return total
 
 
 def _row_sums(x: np.ndarray) -> np.ndarray:
