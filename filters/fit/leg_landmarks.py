@@ -2,8 +2,6 @@
 evidence (see `lazyrig.fit.landmarks` for the rules)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from lazyrig.fit.landmark import Landmark
@@ -11,6 +9,7 @@ from lazyrig.fit.polyline import arc_lengths, first_contour, point_at_arc, rod_e
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import InsideTester
 from lazyrig.mesh.vec import median
+from lazyrig.records import dataclass
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,9 +17,9 @@ into `materials`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
+
+from lazyrig.records import dataclass, field
 
 
 @dataclass(frozen=True, eq=False)
