@@ -131,22 +131,37 @@ def _packed_already(views: list[dict], blob: bytes) -> bool:
     """Whether `blob` is already what packed_blob makes: the views in order from 0, each one
     starting where the one before ends padded to ALIGNMENT, the blob ending with the last one's
     padding (and zero padding bytes)."""
+    if not (views_packed(views, len(blob)) and isinstance(blob, bytes)):
+        return False
+    return not any(any(blob[start + length : start + length + (-length % ALIGNMENT)])
+                   for start, length in ((v.get("byteOffset") or 0, v["byteLength"]) for v in views))
+
+
+def views_packed(views: list[dict], size: int) -> bool:
+    """Whether the views lie in order from 0 over `size` bytes, each starting where the one before
+    ends padded to ALIGNMENT, the last one's padding ending the buffer."""
     offset = 0
     for view in views:
         start, length = view.get("byteOffset") or 0, view["byteLength"]
-        if start != offset or any(blob[start + length : start + length + (-length % ALIGNMENT)]):
+        if start != offset:
             return False
         offset = start + length + (-length % ALIGNMENT)
-    return offset == len(blob) and isinstance(blob, bytes)
+    return offset == size
+
+
+def glb_head(doc: dict, size: int) -> bytes:
+    """A GLB file's bytes before its binary chunk's `size` bytes (header, JSON chunk, the binary
+    chunk's header), as pygltflib's save_to_bytes writes them; the one buffer's length set in `doc`."""
+    doc["buffers"] = [obj("Buffer", byteLength=size)]
+    text = json_text(doc, binary=True)
+    header_len, chunk_header_len = len(GLB_MAGIC) + 8, 8  # magic, version, length; chunk length, type
+    text += b" " * (-(header_len + len(text)) % ALIGNMENT)
+    length = header_len + 2 * chunk_header_len + len(text) + size
+    return b"".join([GLB_MAGIC, struct.pack("<I", GLB_VERSION), struct.pack("<I", length),
+                     struct.pack("<I", len(text)), CHUNK_JSON, text, struct.pack("<I", size), CHUNK_BIN])
 
 
 def glb_container(doc: dict, blob: bytes) -> bytes:
     """The GLB file of `doc` (views packed into one buffer), as pygltflib's save_to_bytes."""
     packed = packed_blob(doc["bufferViews"], blob)
-    doc["buffers"] = [obj("Buffer", byteLength=len(packed))]
-    text = json_text(doc, binary=True)
-    header_len, chunk_header_len = len(GLB_MAGIC) + 8, 8  # magic, version, length; chunk length, type
-    text += b" " * (-(header_len + len(text)) % ALIGNMENT)
-    length = header_len + 2 * chunk_header_len + len(text) + len(packed)
-    return b"".join([GLB_MAGIC, struct.pack("<I", GLB_VERSION), struct.pack("<I", length),
-                     struct.pack("<I", len(text)), CHUNK_JSON, text, struct.pack("<I", len(packed)), CHUNK_BIN, packed])
+    return glb_head(doc, len(packed)) + packed

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lazyrig.atomic import write_bytes_atomic
+from lazyrig.atomic import write_chunks_atomic
 from lazyrig.formats import gltf_doc as g
 from lazyrig.formats.gltf_doc import attributes, obj
 from lazyrig.model.rigged import Clip, RiggedMesh
@@ -42,22 +42,31 @@ MAX_SHORT_INDEX = 65535  # the most vertices 16-bit indices can address
 
 
 class _Builder:
-    """Accumulates 4-byte aligned buffer views and accessors into one binary blob."""
+    """Accumulates 4-byte aligned buffer views and accessors; their bytes are kept as the arrays
+    themselves (each in C order, never written to after) and joined once into the one blob."""
 
     def __init__(self) -> None:
-        self.blob = bytearray()
+        self.chunks: list = []
+        self.size = 0
         self.views: list[dict] = []
         self.accessors: list[dict] = []
+
+    def _append(self, data) -> int:
+        """`data` (bytes, or a C-contiguous array's bytes) appended after padding to 4; its offset."""
+        padding = -self.size % 4
+        if padding:
+            self.chunks.append(b"\0" * padding)
+            self.size += padding
+        offset = self.size
+        self.chunks.append(data)
+        self.size += len(data) if isinstance(data, bytes) else data.nbytes
+        return offset
 
     def add(self, array: np.ndarray, component: int, kind: str, target: int | None = None, minmax: bool = False) -> int:
         """A buffer view and accessor for `array` (with min/max when asked); returns the accessor index."""
         data = np.ascontiguousarray(array)
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        offset = len(self.blob)
-        raw = data.tobytes()
-        self.blob.extend(raw)
-        self.views.append(obj("BufferView", buffer=0, byteOffset=offset, byteLength=len(raw), target=target))
+        offset = self._append(data.reshape(-1).view(np.uint8))  # its bytes in C order, as tobytes gives them
+        self.views.append(obj("BufferView", buffer=0, byteOffset=offset, byteLength=data.nbytes, target=target))
         count = int(data.shape[0])
         acc = obj("Accessor", bufferView=len(self.views) - 1, byteOffset=0, componentType=component, count=count, type=kind)
         if minmax:
@@ -69,25 +78,22 @@ class _Builder:
 
     def add_bytes(self, data: bytes) -> int:
         """A buffer view of raw bytes (an embedded image); returns the view index."""
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        self.views.append(obj("BufferView", buffer=0, byteOffset=len(self.blob), byteLength=len(data)))
-        self.blob.extend(data)
+        offset = self._append(bytes(data))
+        self.views.append(obj("BufferView", buffer=0, byteOffset=offset, byteLength=len(data)))
         return len(self.views) - 1
 
-    def padded_blob(self) -> bytes:
-        """The blob padded to 4 bytes, as the one buffer."""
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        return bytes(self.blob)
+    def padded_chunks(self) -> tuple[list, int]:
+        """The blob padded to 4 bytes, as its chunks, and its length."""
+        self._append(b"")
+        return self.chunks, self.size
 
 
 def _lengths(q: np.ndarray) -> np.ndarray:
     """(...,) the lengths of quaternions (..., 4), the bits np.linalg.norm(q, axis=-1) gives (its
     sum of squares runs in index order) from the four components as whole arrays, not a
-    reduction over rows of four."""
-    x, y, z, w = (q[..., k] for k in range(4))
-    return np.sqrt(((x * x + y * y) + z * z) + w * w)
+    reduction over rows of four (the squares made in one pass over q, then summed in that order)."""
+    sq = q * q
+    return np.sqrt(((sq[..., 0] + sq[..., 1]) + sq[..., 2]) + sq[..., 3])
 
 
 def _add_animation(b: _Builder, clip: Clip) -> dict:
@@ -103,8 +109,10 @@ def _add_animation(b: _Builder, clip: Clip) -> dict:
     a_time = b.add(times, g.FLOAT, g.SCALAR, minmax=True)
     samplers, channels = [], []
     norms = _lengths(rot)[..., None]  # (F, J, 1): each quaternion's length
-    for j in range(rot.shape[1]):  # joint by joint: unit quaternions, float32, no (F, J, 4) temporaries
-        acc = b.add((rot[:, j] / norms[:, j]).astype(np.float32), g.FLOAT, g.VEC4)
+    unit = np.empty((rot.shape[1], count, 4), dtype=np.float32)  # (J, F, 4): each joint's frames in a row
+    np.divide(rot.transpose(1, 0, 2), norms.transpose(1, 0, 2), out=unit, casting="same_kind")  # float64 / then float32
+    for j in range(rot.shape[1]):  # a rotation channel per joint: its unit quaternions
+        acc = b.add(unit[j], g.FLOAT, g.VEC4)
         samplers.append(obj("AnimationSampler", input=a_time, output=acc, interpolation="LINEAR"))
         channels.append(obj("AnimationChannel", sampler=len(samplers) - 1,
                             target=obj("AnimationChannelTarget", node=j, path="rotation")))
@@ -209,6 +217,12 @@ def _face_groups(faces: np.ndarray, face_materials, n_materials: int) -> list[tu
 def gltf_document(rig: RiggedMesh) -> tuple[dict, bytes]:
     """The glTF document (plain dicts, lazyrig.formats.gltf_doc) and its binary blob for `rig`,
     in glTF's frame."""
+    doc, chunks = _document(rig)
+    return doc, b"".join(chunks)
+
+
+def _document(rig: RiggedMesh) -> tuple[dict, list]:
+    """gltf_document with the blob as its chunks (joined, they are the blob)."""
     rig = to_gltf_frame(rig)
     b = _Builder()
     primitives, materials, images, textures = _primitives(b, rig)
@@ -221,7 +235,7 @@ def gltf_document(rig: RiggedMesh) -> tuple[dict, bytes]:
     nodes.append(obj("Node", name=rig.name, mesh=0, skin=0))
     animations = [_add_animation(b, clip) for clip in rig.animation_clips(default_name="motion")]
     roots = [int(j) for j in np.flatnonzero(parents < 0)]
-    blob = b.padded_blob()
+    chunks, size = b.padded_chunks()
     doc = obj(
         "GLTF2",
         asset=obj("Asset", version="2.0", generator="lazyrig"),
@@ -238,9 +252,9 @@ def gltf_document(rig: RiggedMesh) -> tuple[dict, bytes]:
         animations=animations or None,
         accessors=b.accessors,
         bufferViews=b.views,
-        buffers=[obj("Buffer", byteLength=len(blob))],
+        buffers=[obj("Buffer", byteLength=size)],
     )
-    return doc, blob
+    return doc, chunks
 
 
 def build_gltf(rig: RiggedMesh):
@@ -294,17 +308,28 @@ def _joint_nodes(rig: RiggedMesh, parents: np.ndarray) -> list:
     return nodes
 
 
+def gltf_chunks(rig: RiggedMesh, binary: bool = True) -> list:
+    """gltf_bytes as buffers to write one after the other (joined, they are its bytes): a GLB's
+    arrays are written as they are, not copied into one blob and then into the file's bytes."""
+    doc, chunks = _document(rig)
+    if binary and g.views_packed(doc["bufferViews"], sum(len(c) if isinstance(c, bytes) else c.nbytes for c in chunks)):
+        for view in doc["bufferViews"]:  # as glb_container's packing leaves them
+            view["byteOffset"], view["buffer"] = view.get("byteOffset") or 0, 0
+        return [g.glb_head(doc, doc["buffers"][0]["byteLength"]), *chunks]
+    blob = b"".join(chunks)
+    if binary:
+        return [g.glb_container(doc, blob)]
+    doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
+    return [g.json_text(doc, binary=False)]
+
+
 def gltf_bytes(rig: RiggedMesh, binary: bool = True) -> bytes:
     """Serialised GLB (binary=True) or .gltf JSON with an embedded base64 buffer, byte for byte
     what pygltflib's save_to_bytes / to_json write for the document."""
-    doc, blob = gltf_document(rig)
-    if binary:
-        return g.glb_container(doc, blob)
-    doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
-    return g.json_text(doc, binary=False)
+    return b"".join(gltf_chunks(rig, binary=binary))
 
 
 def save_gltf(rig: RiggedMesh, path: str) -> None:
     """Write `rig` to `path` atomically: GLB unless the extension is .gltf."""
     binary = Path(path).suffix.lower() != ".gltf"
-    write_bytes_atomic(path, gltf_bytes(rig, binary=binary))
+    write_chunks_atomic(path, gltf_chunks(rig, binary=binary))

@@ -20,7 +20,7 @@ from lazyrig.pipeline.clips import (ClipOptions, check_fps, clip_name, finish_cl
 from lazyrig.errors import InputError, OutputError
 from lazyrig.fit.match import SkeletonFit
 from lazyrig.memo import remembered
-from lazyrig.formats.gltf_write import gltf_bytes
+from lazyrig.formats.gltf_write import gltf_chunks
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
 from lazyrig.mesh.prepare import cache_folder, cache_key, prepare_cached, prepare_mesh
@@ -227,7 +227,7 @@ def stage_rigs(staging: Staging, rigged: RiggedMesh, outputs: list[str], kinds: 
     out_info = {}
     for path, kind in zip(outputs, kinds):
         if kind in ("glb", "gltf"):
-            seconds = staging.write(path, lambda tmp, k=kind: Path(tmp).write_bytes(gltf_bytes(rigged, binary=k == "glb")))
+            seconds = staging.write(path, lambda tmp, k=kind: write_chunks(tmp, gltf_chunks(rigged, binary=k == "glb")))
         else:
             from lazyrig.formats.fbx_write import save_fbx
 
@@ -235,6 +235,13 @@ def stage_rigs(staging: Staging, rigged: RiggedMesh, outputs: list[str], kinds: 
         timings[f"export_{kind}"] = timings.get(f"export_{kind}", 0.0) + seconds
         out_info[path] = {"format": kind}
     return out_info
+
+
+def write_chunks(path: str, chunks: list) -> None:
+    """Write the buffers `chunks` one after the other to `path` (a staged file), not joined first."""
+    with open(path, "wb") as handle:
+        for chunk in chunks:
+            handle.write(chunk)
 
 
 def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, outputs=(), report_path: str | None = None,
