@@ -55,6 +55,13 @@ ALONE = {"rig": "lazyrig.cli.cmd_rig"}
 # it run: its passes over the ~100k objects the imports make cost a cached rig ~10 ms of CPU (a new
 # motion ~18 ms) and freed nothing. Paused for the whole command, a cold rig peaked 2-3 MB higher.
 WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
+# The commands whose own process keeps freed memory for reuse (glibc's allocator otherwise gives
+# every block over ~128 KB back to the system when it is freed, so the next array of that size is
+# fresh pages, one fault each: a cached rig touched ~10,500 pages, ~2,200 of them again).
+KEEP_FREED = ("rig",)
+# glibc's mallopt parameters (malloc.h) and the values set, unless the user set them (MALLOC_*_):
+# blocks up to 64 MB come from the heap, which is trimmed only when 256 MB lie free at its top.
+MALLOPT = (("MALLOC_MMAP_THRESHOLD_", -3, 64 << 20), ("MALLOC_TRIM_THRESHOLD_", -1, 256 << 20))
 
 
 def import_frozen(modules: tuple[str, ...]) -> bool:
@@ -73,6 +80,19 @@ def import_frozen(modules: tuple[str, ...]) -> bool:
         if was:
             gc.enable()
     return True
+
+
+def keep_freed_memory() -> bool:
+    """glibc's allocator told to keep freed blocks for reuse (MALLOPT); whether it took them all
+    (False where there is no glibc mallopt). For a process that runs one command and ends: the
+    library never changes the allocator of a process it is imported into."""
+    try:
+        import ctypes  # numpy imports it too: no cost to the rig
+
+        mallopt = ctypes.CDLL(None).mallopt
+    except (ImportError, OSError, AttributeError):
+        return False
+    return all(bool(mallopt(param, value)) for name, param, value in MALLOPT if name not in os.environ)
 
 
 def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.ArgumentParser:
@@ -102,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if own else list(argv)
     froze: list[bool] = []
     try:
-        return _run(args_in, froze)
+        return _run(args_in, froze, own)
     finally:
         if own:
             gc.freeze()
@@ -110,14 +130,17 @@ def main(argv: list[str] | None = None) -> int:
             gc.unfreeze()
 
 
-def _run(args_in: list[str], froze: list[bool]) -> int:
-    """Parse `args_in` and run its command (the exit code); `froze` told whether import_frozen froze."""
+def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
+    """Parse `args_in` and run its command (the exit code); `froze` told whether import_frozen froze;
+    `own`: the process is the command's own (its allocator may be set: keep_freed_memory)."""
     alone = ALONE.get(args_in[0]) if args_in else None
     parser = build_parser((alone,) if alone else COMMAND_MODULES)
     args = parser.parse_args(args_in)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    if own and args.command in KEEP_FREED:
+        keep_freed_memory()
     froze.append(import_frozen(WORK_MODULES.get(args.command, ())))
     try:
         return int(args.func(args) or 0)
