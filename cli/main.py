@@ -59,6 +59,8 @@ WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
 # every block over ~128 KB back to the system when it is freed, so the next array of that size is
 # fresh pages, one fault each: a cached rig touched ~10,500 pages, ~2,200 of them again).
 KEEP_FREED = ("rig",)
+# The commands whose own process ends without the interpreter's teardown (`end_process`).
+QUICK_EXIT = ("rig",)
 # glibc's mallopt parameters (malloc.h) and the values set, unless the user set them (MALLOC_*_):
 # blocks up to 64 MB come from the heap, which is trimmed only when 256 MB lie free at its top.
 MALLOPT = (("MALLOC_MMAP_THRESHOLD_", -3, 64 << 20), ("MALLOC_TRIM_THRESHOLD_", -1, 256 << 20))
@@ -80,6 +82,27 @@ def import_frozen(modules: tuple[str, ...]) -> bool:
         if was:
             gc.enable()
     return True
+
+
+def end_process(code: int) -> None:
+    """End the command's own process with `code` now: the exit callbacks run and stdout and stderr
+    are flushed as at a normal exit, but the interpreter's teardown of every module and object it
+    would then do (~7-10 ms of CPU after a cached rig, nothing left to write) is skipped. Returns
+    instead (the interpreter then ends as usual) while another thread runs, or when a stream
+    cannot be flushed or this Python has no atexit._run_exitfuncs."""
+    import atexit
+
+    threading = sys.modules.get("threading")
+    run_exit_callbacks = getattr(atexit, "_run_exitfuncs", None)
+    if run_exit_callbacks is None or (threading is not None and threading.active_count() > 1):
+        return
+    run_exit_callbacks()  # run once: the interpreter's own exit would find none left
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed pipe or stream: the usual exit reports it
+        return
+    os._exit(code)
 
 
 def keep_freed_memory() -> bool:
@@ -122,7 +145,10 @@ def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if own else list(argv)
     froze: list[bool] = []
     try:
-        return _run(args_in, froze, own)
+        code = _run(args_in, froze, own)
+        if own and args_in and args_in[0] in QUICK_EXIT:
+            end_process(code)
+        return code
     finally:
         if own:
             gc.freeze()
