@@ -39,6 +39,7 @@ SAMPLER_REPEAT = 10497
 AXIS_DIGITS = 6  # decimals of the report's source axes: exact for axis-aligned inputs, stable
 MATRIX_DIGITS = 9  # decimals of the report's frame matrix
 MAX_SHORT_INDEX = 65535  # the most vertices 16-bit indices can address
+JOINT_BLOCK = 8  # joints whose quaternions are normalised together (a walk's block: 0.7 MB of float64)
 
 
 class _Builder:
@@ -108,9 +109,10 @@ def _add_animation(b: _Builder, clip: Clip) -> dict:
     times = (np.arange(count, dtype=np.float64) * float(clip.frame_time)).astype(np.float32)
     a_time = b.add(times, g.FLOAT, g.SCALAR, minmax=True)
     samplers, channels = [], []
-    norms = _lengths(rot)[..., None]  # (F, J, 1): each quaternion's length
     unit = np.empty((rot.shape[1], count, 4), dtype=np.float32)  # (J, F, 4): each joint's frames in a row
-    np.divide(rot.transpose(1, 0, 2), norms.transpose(1, 0, 2), out=unit, casting="same_kind")  # float64 / then float32
+    for j in range(0, rot.shape[1], JOINT_BLOCK):  # a few joints at a time: small temporaries, reused
+        block = rot[:, j : j + JOINT_BLOCK].transpose(1, 0, 2)  # (b, F, 4)
+        np.divide(block, _lengths(block)[..., None], out=unit[j : j + JOINT_BLOCK], casting="same_kind")  # then float32
     for j in range(rot.shape[1]):  # a rotation channel per joint: its unit quaternions
         acc = b.add(unit[j], g.FLOAT, g.VEC4)
         samplers.append(obj("AnimationSampler", input=a_time, output=acc, interpolation="LINEAR"))
