@@ -97,9 +97,11 @@ def _lengths(q: np.ndarray) -> np.ndarray:
     return np.sqrt(((sq[..., 0] + sq[..., 1]) + sq[..., 2]) + sq[..., 3])
 
 
-def _add_animation(b: _Builder, clip: Clip) -> dict:
+def _add_animation(b: _Builder, clip: Clip, turn: np.ndarray | None = None) -> dict:
     """One glTF animation for `clip`: a rotation channel per joint and the root's translation,
-    linear, keyed at f * frame_time (a single pose is held over two keys)."""
+    linear, keyed at f * frame_time (a single pose is held over two keys). `turn`: the rotation
+    (3, 3) that takes the clip's rotations to glTF's frame, applied here a block at a time
+    (to_gltf_frame's turn, row for row: the same bits) instead of to a copy of them all."""
     rot = np.asarray(clip.rotations, dtype=np.float64)
     trans = np.asarray(clip.translations, dtype=np.float64)
     if rot.shape[0] == 1:  # a single pose still needs a valid, increasing time line
@@ -112,6 +114,8 @@ def _add_animation(b: _Builder, clip: Clip) -> dict:
     unit = np.empty((rot.shape[1], count, 4), dtype=np.float32)  # (J, F, 4): each joint's frames in a row
     for j in range(0, rot.shape[1], JOINT_BLOCK):  # a few joints at a time: small temporaries, reused
         block = rot[:, j : j + JOINT_BLOCK].transpose(1, 0, 2)  # (b, F, 4)
+        if turn is not None:
+            block = _turned(block, turn)
         np.divide(block, _lengths(block)[..., None], out=unit[j : j + JOINT_BLOCK], casting="same_kind")  # then float32
     for j in range(rot.shape[1]):  # a rotation channel per joint: its unit quaternions
         acc = b.add(unit[j], g.FLOAT, g.VEC4)
@@ -125,19 +129,30 @@ def _add_animation(b: _Builder, clip: Clip) -> dict:
     return obj("Animation", name=str(clip.name), samplers=samplers, channels=channels)
 
 
-def to_gltf_frame(rig: RiggedMesh) -> RiggedMesh:
+def _turned(rotations, r: np.ndarray) -> np.ndarray:
+    """Quaternions (..., 4) conjugated by the rotation `r`: a copy, C order."""
+    rot = np.array(rotations, dtype=np.float64, order="C")  # a copy, C order (reshaped below as a view)
+    axes = rot.reshape(-1, 4)[:, :3]  # every quaternion's axis as the rows of one matrix product
+    axes[:] = rows_times(axes, r.T)  # a proper rotation turns a quaternion's axis, keeps w
+    return rot
+
+
+def gltf_turn(rig: RiggedMesh) -> np.ndarray:
+    """The rotation R (3, 3) of the map M = s R from the rig's frame to glTF's."""
+    m = rig.gltf_frame_matrix()
+    return m / float(np.cbrt(np.linalg.det(m)))
+
+
+def to_gltf_frame(rig: RiggedMesh, rotations: bool = True) -> RiggedMesh:
     """`rig` in glTF's frame (+Y up, +Z front, metres): positions and translations by the
     matrix M = s R, normals by R, every local rotation conjugated by R (q -> R q R^T keeps
-    the world pose W' = M W M^-1 of each joint)."""
+    the world pose W' = M W M^-1 of each joint). `rotations` False: the local rotations left
+    as they are (a writer turning them itself by `gltf_turn`)."""
     m = rig.gltf_frame_matrix()
-    s = float(np.cbrt(np.linalg.det(m)))
-    r = m / s
+    r = gltf_turn(rig)
 
-    def turn(rotations) -> np.ndarray:
-        rot = np.array(rotations, dtype=np.float64)  # a copy, C order
-        axes = rot.reshape(-1, 4)[:, :3]  # every quaternion's axis as the rows of one matrix product
-        axes[:] = rows_times(axes, r.T)  # a proper rotation turns a quaternion's axis, keeps w
-        return rot
+    def turn(values) -> np.ndarray:
+        return _turned(values, r) if rotations else values
 
     def move(translations) -> np.ndarray:
         return rows_times(translations, m.T)
@@ -225,7 +240,8 @@ def gltf_document(rig: RiggedMesh) -> tuple[dict, bytes]:
 
 def _document(rig: RiggedMesh) -> tuple[dict, list]:
     """gltf_document with the blob as its chunks (joined, they are the blob)."""
-    rig = to_gltf_frame(rig)
+    r = gltf_turn(rig)
+    rig = to_gltf_frame(rig, rotations=False)  # the clips' rotations turned as they are written
     b = _Builder()
     primitives, materials, images, textures = _primitives(b, rig)
     n = rig.n_joints
@@ -235,7 +251,7 @@ def _document(rig: RiggedMesh) -> tuple[dict, list]:
     nodes = _joint_nodes(rig, parents)
     mesh_node = n
     nodes.append(obj("Node", name=rig.name, mesh=0, skin=0))
-    animations = [_add_animation(b, clip) for clip in rig.animation_clips(default_name="motion")]
+    animations = [_add_animation(b, clip, r) for clip in rig.animation_clips(default_name="motion")]
     roots = [int(j) for j in np.flatnonzero(parents < 0)]
     chunks, size = b.padded_chunks()
     doc = obj(
