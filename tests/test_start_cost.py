@@ -81,21 +81,42 @@ def test_a_rig_command_leaves_nothing_frozen(tmp_path):
 
 
 def test_the_command_line_leaves_its_objects_frozen_for_the_exit(tmp_path):
-    """`python -m lazyrig.cli rig ...` (argv from the command line): everything is frozen at the
-    end and stays so; the interpreter's last collection at exit traverses nothing of the run."""
+    """`python -m lazyrig.cli sample ...` (argv from the command line, a command that ends as usual):
+    everything is frozen at the end and stays so; the interpreter's last collection at exit
+    traverses nothing of the run."""
+    import subprocess
+    import sys
+
+    code = ("import gc, sys\nfrom lazyrig.cli.main import main\n"
+            "sys.argv = ['lazyrig', *sys.argv[1:]]\ncode = main()\n"
+            "print(gc.get_freeze_count() > 1000, gc.get_count()[0] < 100)\n")
+    out = subprocess.run([sys.executable, "-c", code, "sample", "-o", str(tmp_path / "s")],
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.splitlines()[-1] == "True True"
+
+
+def test_a_rig_command_line_ends_its_process_after_the_exit_callbacks(tmp_path):
+    """`lazyrig rig ...` in its own process ends once its exit callbacks have run and its output
+    is flushed (cli.main.end_process): nothing after main() runs, the exit code is main's."""
     import subprocess
     import sys
 
     from lazyrig.sample import write_sample
 
     paths = write_sample(tmp_path / "s", pose="A")
-    code = ("import gc, sys\nfrom lazyrig.cli.main import main\n"
-            "sys.argv = ['lazyrig', *sys.argv[1:]]\ncode = main()\n"
-            "print(gc.get_freeze_count() > 1000, gc.get_count()[0] < 100)\n")
+    code = ("import atexit, sys\nfrom lazyrig.cli.main import main\n"
+            "atexit.register(lambda: print('callbacks ran'))\n"
+            "sys.argv = ['lazyrig', *sys.argv[1:]]\nmain()\nprint('after main')\n")
     out = subprocess.run([sys.executable, "-c", code, "rig", str(paths["mesh"]), str(paths["motion"]), "-o",
                           str(tmp_path / "o.glb"), "--cache-dir", str(tmp_path / "cache")],
-                         capture_output=True, text=True, check=True)
-    assert out.stdout.splitlines()[-1] == "True True"
+                         capture_output=True, text=True)
+    lines = out.stdout.splitlines()
+    assert out.returncode == 0 and lines[0].startswith("rigged ") and lines[-1] == "callbacks ran"
+    assert "after main" not in lines and (tmp_path / "o.glb").stat().st_size > 0
+    bad = subprocess.run([sys.executable, "-c", code, "rig", str(paths["mesh"]), str(tmp_path / "none.bvh"), "-o",
+                          str(tmp_path / "p.glb")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "no such file" in bad.stderr and bad.stdout.splitlines() == ["callbacks ran"]
+
 
 def test_the_mesh_cache_stores_its_arrays_and_still_reads_a_compressed_entry(tmp_path):
     """A cache entry is written without compression (read in a third of the time); an entry an
