@@ -87,8 +87,9 @@ def replaced(record, **changes):
 # match args, every generated method's behaviour), made without writing and compiling each method's
 # source: a frozen dataclass's six methods cost 0.5-1.2 ms to compile, 30-45 ms over the 33-44
 # classes a `lazyrig rig` loads. Here the field bookkeeping is dataclasses' own (asked for no methods,
-# it compiles nothing), __init__ is a template's code (compiled once per shape: frozen, which fields
-# take a factory, post-init) with the names put in, and the other methods are closures. Where the
+# it compiles nothing), __init__ is a template's code (one per shape: frozen, which fields take a
+# factory, post-init; the package's shapes compiled ahead in lazyrig.records_shapes, any other once)
+# with the names put in, and the other methods are closures. Where the
 # interpreter's dataclasses may generate other code (not CPython 3.11 or 3.12) or the class uses
 # what the fast path does not cover (InitVar, ClassVar, KW_ONLY, slots, order, a dataclass base,
 # ...), dataclasses.dataclass makes it.
