@@ -17,8 +17,6 @@ import types
 from dataclasses import asdict, field, fields, is_dataclass, replace  # noqa: F401 (with `dataclass`: one import for a module's records)
 from typing import TypeVar
 
-from lazyrig import records_shapes
-
 T = TypeVar("T", bound=type)
 
 
@@ -176,6 +174,9 @@ def _qualified(cls, fn):
 
 def _init_fn(cls, flds, frozen: bool):
     """The __init__ dataclasses would generate, from the template of its shape."""
+    kinds = tuple("f" if f.init and f.default_factory is not dataclasses.MISSING else "v" if f.init
+                  else "F" if f.default_factory is not dataclasses.MISSING else "" for f in flds)
+    post = hasattr(cls, "__post_init__")
     args = [f for f in flds if f.init]
     defaults, seen = [], False
     for f in args:
@@ -184,9 +185,9 @@ def _init_fn(cls, flds, frozen: bool):
             defaults.append(_FACTORY if f.default_factory is not dataclasses.MISSING else f.default)
         elif seen:
             raise TypeError(f"non-default argument {f.name!r} follows default argument")
-    code = _template(shape_of(cls, flds, frozen))
+    code = _template(frozen, kinds, post)
     names = {f"_dc_a{i}": f.name for i, f in enumerate(flds)} | {f"_dc_n{i}": f.name for i, f in enumerate(flds)}
-    code = code.replace(co_filename="<dataclass>", co_varnames=tuple(names.get(n, n) for n in code.co_varnames),
+    code = code.replace(co_varnames=tuple(names.get(n, n) for n in code.co_varnames),
                         co_names=tuple(names.get(n, n) for n in code.co_names),
                         co_consts=tuple(names.get(c, c) if isinstance(c, str) else c for c in code.co_consts))
     cells = {_OBJECT: object, "_dc_factory": _FACTORY} | {f"_dc_d{i}": f.default_factory for i, f in enumerate(flds)}
@@ -197,50 +198,22 @@ def _init_fn(cls, flds, frozen: bool):
     return fn
 
 
-def shape_of(cls, flds=None, frozen: bool | None = None) -> tuple:
-    """A dataclass's __init__ shape: (frozen, per field "v" a parameter, "f" one with a factory,
-    "F" a factory only, "" nothing, whether it has __post_init__)."""
-    flds = dataclasses.fields(cls) if flds is None else flds
-    kinds = tuple("f" if f.init and f.default_factory is not dataclasses.MISSING else "v" if f.init
-                  else "F" if f.default_factory is not dataclasses.MISSING else "" for f in flds)
-    frozen = cls.__dataclass_params__.frozen if frozen is None else frozen
-    return frozen, kinds, hasattr(cls, "__post_init__")
-
-
-def _template(key: tuple) -> types.CodeType:
-    """The code of an __init__ of the shape `key`, names as placeholders (_dc_aI parameters, _dc_nI
-    fields, _dc_dI factories): the package's shapes compiled ahead (`lazyrig.records_shapes`, loaded
-    from its bytecode), any other compiled here once."""
+def _template(frozen: bool, kinds: tuple[str, ...], post: bool) -> types.CodeType:
+    """The code of an __init__ of this shape, names as placeholders (_dc_aI parameters, _dc_nI fields,
+    _dc_dI factories): compiled once per shape."""
+    key = (frozen, kinds, post)
     if key not in _TEMPLATES:
-        outer = records_shapes.OUTERS.get(key)
-        outer = outer.__code__ if outer is not None else compile(template_source(key), "<dataclass>", "exec").co_consts[0]
+        params = ["self"] + [f"_dc_a{i}" for i, k in enumerate(kinds) if k in ("v", "f")]  # defaults: __defaults__
+        values = {"v": "_dc_a{i}", "f": "_dc_d{i}() if _dc_a{i} is _dc_factory else _dc_a{i}", "F": "_dc_d{i}()"}
+        body = [(f"{_OBJECT}.__setattr__(self, '_dc_n{i}', {values[k].format(i=i)})" if frozen
+                 else f"self._dc_n{i} = {values[k].format(i=i)}") for i, k in enumerate(kinds) if k]
+        body += ["self.__post_init__()"] if post else []
+        free = sorted({_OBJECT, "_dc_factory"} | {f"_dc_d{i}" for i, k in enumerate(kinds) if k in ("f", "F")})
+        source = (f"def _dc_outer({', '.join(free)}):\n def __init__({', '.join(params)}):\n"
+                  + "".join(f"  {line}\n" for line in body or ["pass"]) + " return __init__\n")
+        outer = compile(source, "<dataclass>", "exec").co_consts[0]
         _TEMPLATES[key] = next(c for c in outer.co_consts if isinstance(c, types.CodeType))
     return _TEMPLATES[key]
-
-
-def template_source(key: tuple, name: str = "_dc_outer") -> str:
-    """The source of the function `name` that makes an __init__ of the shape `key` (its code's only
-    function constant): one line per function, statements joined by semicolons."""
-    frozen, kinds, post = key
-    params = ["self"] + [f"_dc_a{i}" for i, k in enumerate(kinds) if k in ("v", "f")]  # defaults: __defaults__
-    values = {"v": "_dc_a{i}", "f": "_dc_d{i}() if _dc_a{i} is _dc_factory else _dc_a{i}", "F": "_dc_d{i}()"}
-    body = [(f"{_OBJECT}.__setattr__(self, '_dc_n{i}', {values[k].format(i=i)})" if frozen
-             else f"self._dc_n{i} = {values[k].format(i=i)}") for i, k in enumerate(kinds) if k]
-    body += ["self.__post_init__()"] if post else []
-    free = sorted({_OBJECT, "_dc_factory"} | {f"_dc_d{i}" for i, k in enumerate(kinds) if k in ("f", "F")})
-    return (f"def {name}({', '.join(free)}):\n    def __init__({', '.join(params)}): {'; '.join(body or ['pass'])}\n"
-            "    return __init__\n")
-
-
-def shapes_module(keys) -> str:
-    """The source of `lazyrig.records_shapes` for the shapes `keys` (`python bench/records_shapes.py`)."""
-    keys = sorted(keys)
-    head = ['"""__init__ templates of the shapes the package\'s dataclasses have, compiled ahead: its',
-            "bytecode loads in a fraction of compiling them at every start. Written by `python",
-            'bench/records_shapes.py` (tests/test_records_dataclass.py checks it is current); do not edit."""', ""]
-    functions = [template_source(key, f"_dc_outer_{n}") for n, key in enumerate(keys)]
-    table = ["OUTERS = {"] + [f"    {key!r}: _dc_outer_{n}," for n, key in enumerate(keys)] + ["}"]
-    return "\n".join(head + functions + table) + "\n"
 
 
 def _getter(names: tuple[str, ...]):
@@ -301,4 +274,3 @@ def _frozen_fns(cls, names: tuple[str, ...]):
         super(cls, self).__delattr__(name)
 
     return __setattr__, __delattr__
-

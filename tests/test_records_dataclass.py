@@ -206,26 +206,3 @@ def test_the_package_dataclasses_are_made_fast():
 
     for cls in (PreparedMesh, RiggedMesh, RigRun):  # on another Python, dataclasses makes them
         assert (cls.__init__.__code__.co_filename == "<dataclass>") == FAST and dataclasses.is_dataclass(cls)
-
-
-def test_the_compiled_ahead_shapes_are_current():
-    """lazyrig.records_shapes holds every shape the package's dataclasses have, as the generator
-    writes them (else: python bench/records_shapes.py)."""
-    import importlib.util
-    from pathlib import Path
-
-    bench = Path(__file__).resolve().parents[1] / "bench" / "records_shapes.py"
-    spec = importlib.util.spec_from_file_location("records_shapes_writer", bench)
-    writer = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(writer)
-    shapes = writer.package_shapes()
-    from lazyrig import records_shapes
-
-    assert shapes <= set(records_shapes.OUTERS), "run python bench/records_shapes.py"
-    assert Path(records_shapes.__file__).read_text() == records.shapes_module(shapes), "run python bench/records_shapes.py"
-    for key, outer in records_shapes.OUTERS.items():  # each the template compiled here would be
-        inner = next(c for c in outer.__code__.co_consts if hasattr(c, "co_code"))
-        fresh = compile(records.template_source(key), "<dataclass>", "exec").co_consts[0]
-        fresh_inner = next(c for c in fresh.co_consts if hasattr(c, "co_code"))
-        assert (inner.co_code, inner.co_varnames, inner.co_names, inner.co_consts, inner.co_freevars) == \
-            (fresh_inner.co_code, fresh_inner.co_varnames, fresh_inner.co_names, fresh_inner.co_consts, fresh_inner.co_freevars)
