@@ -133,8 +133,6 @@ def _fast_dataclass(cls, eq: bool, frozen: bool):
     class_hash = own.get("__hash__", dataclasses.MISSING)
     explicit_hash = not (class_hash is dataclasses.MISSING or (class_hash is None and "__eq__" in own))
     undocumented = not getattr(cls, "__doc__")
-    if undocumented:  # dataclasses would read a signature of no __init__ for it (and a builtin's: 2-4 ms)
-        cls.__doc__ = cls.__name__
     dataclasses.dataclass(cls, init=False, repr=False, eq=False)  # fields, params, __match_args__: no code
     params = cls.__dataclass_params__
     params.init, params.repr, params.eq, params.frozen = True, True, eq, frozen
@@ -152,7 +150,7 @@ def _fast_dataclass(cls, eq: bool, frozen: bool):
                 f.name for f in flds if (f.compare if f.hash is None else f.hash)))))
         else:
             cls.__hash__ = None
-    if undocumented:  # dataclasses' doc: the name and the signature
+    if undocumented:  # dataclasses' doc: the name and the signature (its own made one of no __init__)
         try:
             cls.__doc__ = cls.__name__ + str(inspect.signature(cls)).replace(" -> None", "")
         except (TypeError, ValueError):
