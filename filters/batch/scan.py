@@ -12,6 +12,7 @@ import signal
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -20,7 +21,6 @@ from lazyrig.fit.thresholds import FIT_THRESHOLDS
 from lazyrig.formats.registry import extensions
 from lazyrig.meshlab.mlx import run_mlx_on_file
 from lazyrig.pipeline.rig import rig_mesh
-from lazyrig.records import dataclass, field
 
 STATUSES = ("ok", "refused", "failed")
 PNG_NAME = "rig.png"

@@ -4,6 +4,8 @@ along the chain (`wrist_on_profile`, `elbow_on_profile`: position, confidence, e
 the forearm-piece and arm-ratio checks weigh both; `arm_landmarks` turns them into `Landmark`s."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.fit.landmark import Landmark
@@ -11,7 +13,6 @@ from lazyrig.fit.polyline import (arc_lengths, bend_angles, deepest_near, first_
                                    rod_radius, smooth)
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.vec import median
-from lazyrig.records import dataclass
 
 
 def _rigid_tube(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, j: int, th: FitThresholds):

@@ -2,10 +2,11 @@
 landmark, gathered with the chains they came from into `MeshLandmarks`."""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from lazyrig.fit.polyline import PolylineSegments, nearest_on_polylines, nearest_on_segments, polyline_segments
-from lazyrig.records import dataclass, field
 
 
 @dataclass(frozen=True, eq=False)

@@ -45,6 +45,8 @@ Tuning: `lazyrig.fit.thresholds.FitThresholds` (body heights).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, fields, is_dataclass
+
 import numpy as np
 
 from lazyrig.fit.arm_landmarks import arm_landmarks, arm_profile
@@ -56,7 +58,6 @@ from lazyrig.memo import remembered
 from lazyrig.mesh.inside import prepared_inside_tester
 from lazyrig.mesh.vec import median
 from lazyrig.model.prepared import CHAIN_ROLES, PreparedMesh
-from lazyrig.records import dataclass, fields, is_dataclass
 
 SIDE_ROLES = {"l": ("left_leg", "left_arm"), "r": ("right_leg", "right_arm")}
 EVIDENCE_KEPT = 2  # not tuning: motion-free evidence kept per prepared mesh (one per thresholds object in use)

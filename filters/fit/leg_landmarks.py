@@ -2,6 +2,8 @@
 evidence (see `lazyrig.fit.landmarks` for the rules)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.fit.landmark import Landmark
@@ -9,7 +11,6 @@ from lazyrig.fit.polyline import arc_lengths, first_contour, point_at_arc, rod_e
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import InsideTester
 from lazyrig.mesh.vec import median
-from lazyrig.records import dataclass
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,6 +21,7 @@ The output skeleton is exactly the motion's (same joints, names, hierarchy). Ste
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,7 +35,6 @@ from lazyrig.mesh.inside import prepared_inside_tester
 from lazyrig.memo import remembered
 from lazyrig.mesh.vec import unique
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
-from lazyrig.records import dataclass, field
 from lazyrig.rotations import rotation_between
 
 # Landmark pairs that bound a straight stretch of a chain (in chain order); a pair whose key or

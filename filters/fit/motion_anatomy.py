@@ -21,6 +21,8 @@ Tuning: `lazyrig.fit.thresholds.FitThresholds` (fractions of the skeleton's size
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.errors import RefusedError
@@ -30,7 +32,6 @@ from lazyrig.fit.semantics import JointSemantics, compute_semantics, skeleton_up
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.fit.upright import rest_pose_is_upright, tilt_note
 from lazyrig.model.prepared import ROLE_INDEX
-from lazyrig.records import dataclass
 
 SIDES = (("l", 1), ("r", -1))
 

@@ -2,11 +2,12 @@
 points at an arc position, the nearest point, narrowings and bends (MATCH's mesh evidence)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.vec import median, percentile
-from lazyrig.records import dataclass
 
 
 def arc_lengths(poly: np.ndarray) -> np.ndarray:

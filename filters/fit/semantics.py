@@ -60,6 +60,8 @@ Up and pose.  `skeleton_up` finds a signed axis-aligned up from the body's mirro
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.fit.facing import seed_facing
@@ -67,7 +69,6 @@ from lazyrig.fit.joint_tree import ancestry, check_tree, fork_joint, segment_len
 from lazyrig.fit.mirror_plane import best_mirrors
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.fit.upright import rest_pose_is_upright
-from lazyrig.records import dataclass
 
 
 @dataclass(frozen=True, eq=False)

@@ -2,6 +2,7 @@
 readers that give a Motion."""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,6 @@ from lazyrig.formats.decimals import plain_decimals
 from lazyrig.formats.asf import CMU_FRAME_TIME, AsfBone, AsfSkeleton, fixed_axes_matrix, parse_asf, parse_number
 from lazyrig.formats.text import decode_motion_text, read_motion_bytes, read_motion_text
 from lazyrig.model.skeleton import Motion
-from lazyrig.records import dataclass, field
 from lazyrig.rotations import AXES, BLAS_ROWS, conjugated, elementary_matrix
 
 

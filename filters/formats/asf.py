@@ -31,11 +31,11 @@ an AMC line, NaN, non-numeric values) raises :class:`InputError` with file and l
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from lazyrig.errors import InputError, RefusedError
-from lazyrig.records import dataclass, field
 from lazyrig.rotations import euler_to_matrix
 from lazyrig.model.skeleton import Skeleton
 

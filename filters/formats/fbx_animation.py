@@ -2,6 +2,8 @@
 (eEulerXYZ degrees) and, where it moves, Lcl Translation curve nodes with three curves each."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.formats.fbx_convert import KTIME_PER_SECOND, nominal_rate, quats_to_euler_degrees
@@ -9,7 +11,6 @@ from lazyrig.formats.fbx_nodes import array, f64, i32, i64, object_name, p_node,
 from lazyrig.formats.fbx_objects import ObjectGraph
 from lazyrig.formats.fbx_skeleton import SkeletonIds
 from lazyrig.model.rigged import RiggedMesh
-from lazyrig.records import dataclass
 
 KEY_FLAGS_LINEAR = 0x00000004 | 0x00000100  # linear interpolation, auto tangent
 KEY_DATA_FLOAT = (0.0, 0.0, 9.419963346924634e-30, 0.0)  # default weights/velocities

@@ -4,6 +4,7 @@ UVs, vertex colours, materials by polygon, diffuse textures embedded or beside t
 what an FBX file declares of its axes and unit."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,6 @@ from lazyrig.formats.fbx_transform import fbx_rotation, local_matrices, static_c
 from lazyrig.formats.source_mesh import (SourceMesh, fan_triangles, image_mime, joined, read_texture, unique_rows,
                                          with_default_material)
 from lazyrig.model.rigged import Material, Texture
-from lazyrig.records import dataclass
 
 UV_RESOLUTION = 1e9  # corners whose UVs agree to 1 / this are one vertex
 MAX_MODEL_DEPTH = 256  # a parent chain longer than this is a damaged (cyclic) hierarchy

@@ -22,6 +22,8 @@ become a BVH-convention Motion.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.errors import InputError
@@ -31,7 +33,6 @@ from lazyrig.formats.fbx_convert import KTIME_PER_SECOND, TIME_MODE_CUSTOM
 from lazyrig.formats.fbx_transform import CHANNELS, int_prop, local_matrices, static_channels
 from lazyrig.formats.names import made_unique
 from lazyrig.formats.world_motion import motion_from_world
-from lazyrig.records import dataclass
 
 JOINT_KINDS = ("LimbNode", "Limb", "Root")
 # GlobalSettings TimeMode (FBX SDK FbxTime::EMode) -> frames per second

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import struct
 import zlib
+from dataclasses import dataclass, field
 
 import numpy as np
-
-from lazyrig.records import dataclass, field
 
 FBX_VERSION = 7400
 HEADER_MAGIC = b"Kaydara FBX Binary  \x00\x1a\x00"

@@ -2,8 +2,9 @@
 the Model record every mesh, armature and joint shares."""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 from lazyrig.formats.fbx_nodes import Node, boolean, i32, i64, object_name, p_node, prop, prop_vec, string
-from lazyrig.records import dataclass, field
 
 FIRST_OBJECT_ID = 1_000_000  # ids above this never meet the root (0) or small reserved ids
 

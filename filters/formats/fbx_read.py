@@ -22,13 +22,13 @@ from __future__ import annotations
 import re
 import struct
 import zlib
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from lazyrig.errors import InputError
 from lazyrig.formats.text import read_motion_bytes
-from lazyrig.records import dataclass, field
 
 BINARY_MAGIC = b"Kaydara FBX Binary  \x00"
 BINARY_HEADER_BYTES = 27  # magic (21) + 0x1a 0x00 (2) + uint32 version

@@ -2,6 +2,8 @@
 the Skin Deformer with one Cluster per joint, and the BindPose."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.formats.fbx_convert import translation_matrix
@@ -9,7 +11,6 @@ from lazyrig.formats.fbx_nodes import array, f64, i32, i64, object_name, p_node,
 from lazyrig.formats.fbx_objects import ObjectGraph
 from lazyrig.formats.names import made_unique
 from lazyrig.model.rigged import RiggedMesh
-from lazyrig.records import dataclass
 
 JOINT_SIZE = 0.02  # LimbNode display size, a fraction of the skeleton's extent
 DEFORM_ACCURACY = 50.0  # Skin Link_DeformAcuracy, the SDK's default

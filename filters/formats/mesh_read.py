@@ -6,6 +6,7 @@ the preparation saw.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,6 @@ import numpy as np
 from lazyrig.formats.registry import reader
 from lazyrig.formats.source_mesh import SourceMesh
 from lazyrig.mesh.nearest import kd_tree
-from lazyrig.records import dataclass
 from lazyrig.row_hash import row_hash
 
 PYMESHLAB_SUFFIX = ".ply"  # whose reader (pymeshlab) takes any other extension, as it always did

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,6 @@ from lazyrig.errors import InputError
 from lazyrig.model.skeleton import Motion
 from lazyrig.formats import registry
 from lazyrig.formats.text import read_motion_bytes
-from lazyrig.records import dataclass
 
 _WARNING_RE = re.compile(r"^(.*?):(\d+): (.*)$", re.DOTALL)
 

@@ -2,6 +2,7 @@
 distinct v/vt/vn triple, so UV seams stay split)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,6 @@ from lazyrig.errors import InputError
 from lazyrig.formats.decimals import plain_decimals
 from lazyrig.formats.source_mesh import SourceMesh, fan_triangles, read_texture, unique_rows, with_default_material
 from lazyrig.model.rigged import Material
-from lazyrig.records import dataclass
 
 MTL_DEFAULT_KD = (0.8, 0.8, 0.8)  # MTL's diffuse colour when a material gives no Kd
 

@@ -8,12 +8,12 @@ base-colour textures. Readers: obj_read (OBJ + MTL), gltf_mesh_read (glTF/GLB), 
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from lazyrig.model.rigged import Material, Texture
-from lazyrig.records import dataclass
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 JPEG_MAGIC = b"\xff\xd8\xff"

@@ -4,6 +4,8 @@ extreme (T and A poses). The family whose tubes are longer relative to their rad
 limb cut across is long and thin; a limb cut along its length is short and fat)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, point_in_loop
@@ -13,7 +15,6 @@ from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0
 from lazyrig.mesh.tubes import follow, level_index, slice_family
 from lazyrig.mesh.vec import median, norm
-from lazyrig.records import dataclass
 
 
 @dataclass

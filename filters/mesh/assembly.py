@@ -6,6 +6,8 @@ root->hip->...->ankle->toe. Gaps longer than 1.5 % of height are filled with syn
 candidates so every chain is sampled about every 1 %."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.mesh.march import pca_dir
@@ -14,7 +16,6 @@ from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, central_point_at, trunk_centres
 from lazyrig.mesh.vec import average, norm, norm_rows
-from lazyrig.records import dataclass
 
 
 @dataclass

@@ -20,6 +20,7 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -27,7 +28,6 @@ from lazyrig.mesh.inloop import AXIS_SWITCH_COS, outer_mask, plane_basis, point_
 from lazyrig.mesh.loopgraph import components, gap_pairs
 from lazyrig.mesh.slicing import Segments
 from lazyrig.mesh.vec import cross_rows, norm_rows
-from lazyrig.records import dataclass, replace
 
 _XYZ = np.arange(3)  # not tuning: coordinate offsets of a segment's three bins
 FEW_SEGMENTS = 512  # not tuning: up to this many segments, one bincount of 3 S bins beats three of S

@@ -12,6 +12,8 @@ The up test's thresholds are fractions of the extent along the candidate up axis
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.mesh.contours import Loops, join_loops
@@ -22,7 +24,6 @@ from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, analyse_family0, front_cue, mass_cue, rotate_family0
 from lazyrig.mesh.vec import face_areas_and_centres
 from lazyrig.model.prepared import BodyFrame
-from lazyrig.records import dataclass
 
 HELPER_AXIS_COS = 0.9  # not tuning: the provisional frame's helper axis is any axis not near up
 

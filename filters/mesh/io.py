@@ -12,6 +12,7 @@ import hashlib
 import os
 import re
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,6 @@ from lazyrig.errors import InputError
 from lazyrig.formats.mesh_read import read_source_mesh
 from lazyrig.formats.registry import extensions, listing
 from lazyrig.mesh.obj_plain import clean_like_meshlab, read_plain_obj
-from lazyrig.records import dataclass
 
 HASH_BLOCK = 1 << 20  # not tuning: bytes read at a time while hashing a file
 STL_HEADER = 80  # file format: a binary STL's header bytes ...

@@ -10,12 +10,12 @@ of body height).
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import norm, norm_rows
-from lazyrig.records import dataclass
 
 FIT_CACHE = 1024  # not tuning: distinct point groups whose fitted segment is remembered
 

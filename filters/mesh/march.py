@@ -5,6 +5,8 @@ body stops where the loop suddenly widens (armpit, crotch); marching away stops 
 fingertips, or at the foot for a leg (the sole widens the section)."""
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+
 import numpy as np
 
 from lazyrig.mesh.contours import Loops
@@ -13,7 +15,6 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.store import ContourStore
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import FEW_ROWS, average, distances_to, median, norm, norm_rows
-from lazyrig.records import dataclass, replace
 
 
 @dataclass

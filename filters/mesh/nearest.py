@@ -23,10 +23,9 @@ import importlib.machinery
 import importlib.util
 import os
 import sys
+from dataclasses import dataclass
 
 import numpy as np
-
-from lazyrig.records import dataclass
 
 CKDTREE_MODULE = "scipy.spatial._ckdtree"  # not tuning: where scipy keeps cKDTree (scipy.spatial re-exports it)
 

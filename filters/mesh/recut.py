@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,7 +21,6 @@ from lazyrig.mesh.nearest import kd_tree
 from lazyrig.mesh.slicing import slice_cuts, slice_one_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows
-from lazyrig.records import dataclass
 
 
 @dataclass

@@ -14,10 +14,11 @@ counter-clockwise seen from +n and has positive signed area.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.mesh.vec import norm
-from lazyrig.records import dataclass
 
 
 @dataclass(frozen=True, eq=False)

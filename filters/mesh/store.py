@@ -1,11 +1,12 @@
 """Every contour the mesh stage cuts (families 0, 1 and limb re-cuts), gathered for PreparedMesh.contours."""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from lazyrig.mesh.contours import Loops
 from lazyrig.model.prepared import Contours
-from lazyrig.records import dataclass, field
 
 
 @dataclass

@@ -10,12 +10,13 @@ a prop in one hand). MATCH fits left and right joints as mirror pairs only on sy
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from lazyrig.mesh.nearest import kd_tree, nearest_rows
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows, norm_rows
-from lazyrig.records import dataclass, field
 
 PARAM_DIGITS = 6  # not tuning: decimals of the plane's numbers in params
 

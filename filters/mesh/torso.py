@@ -2,6 +2,8 @@
 crotch and down to the feet, and the central torso/head path from the crotch to the top."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.mesh.contours import Loops
@@ -9,7 +11,6 @@ from lazyrig.mesh.legs import find_legs, legs_to_crotch
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.tubes import level_index, slice_family, track_tube
-from lazyrig.records import dataclass
 
 
 @dataclass

@@ -21,6 +21,7 @@ import re
 import time
 import xml.etree.ElementTree as ET
 import xml.parsers.expat
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lazyrig.errors import InputError, LazyrigError
@@ -29,7 +30,6 @@ from lazyrig.meshlab.meshset import load_mesh, mesh_ids, save_layer
 from lazyrig.meshlab.mlx_stock import (STOCK_VALUE_CHECKS, pymeshlab_script_name, quiet_stdout, run_stock_chunk,
                                        stock_filter_name, stock_parameter_names)
 from lazyrig.meshlab.registry import FilterError, FilterSpec, find_filter
-from lazyrig.records import dataclass, field
 
 VARIABLES = ("MESH", "MESH_DIR", "MESH_STEM", "OUT_DIR", "MOTION", "AMC")
 _OPTIONAL_VARIABLES = ("AMC",)  # an unset optional variable becomes the empty string

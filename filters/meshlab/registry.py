@@ -10,11 +10,11 @@ A leaf of specs (no application code): the implementations run on plain arrays
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, field
 from typing import Any
 
 from lazyrig.errors import LazyrigError
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
-from lazyrig.records import dataclass, field
 
 PARAM_TYPES = ("bool", "int", "float", "string", "enum", "file_open", "file_save")
 

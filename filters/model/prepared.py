@@ -7,9 +7,10 @@ the input's own coordinates and units.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-from lazyrig.records import dataclass, field
 from lazyrig.rotations import rows_times
 
 CHAIN_ROLES = ("spine", "head", "left_arm", "right_arm", "left_leg", "right_leg", "other")

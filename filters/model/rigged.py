@@ -17,9 +17,9 @@ into `materials`.
 """
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass, field
 
-from lazyrig.records import dataclass, field
+import numpy as np
 
 
 @dataclass(frozen=True, eq=False)

@@ -7,11 +7,10 @@ with numpy doing the per-frame work. Local transforms follow the BVH convention:
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-
-from lazyrig.records import dataclass
 
 
 @dataclass(frozen=True, eq=False)

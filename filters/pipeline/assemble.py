@@ -2,6 +2,7 @@
 mesh, the user's own mesh skinned to it, the frames retargeted, and a picture of the fit."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,6 @@ from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.model.skeleton import subtree_mask
 from lazyrig.palette import JOINT_RGB, ROLE_RGB, WEAK_JOINT_RGB
-from lazyrig.records import dataclass
 from lazyrig.skin.attach import SkinWeights, skin_prepared
 from lazyrig.pipeline.units import guess_metres_per_unit
 

@@ -2,6 +2,7 @@
 (in place, frame range, frame rate, bind pose only), and each retargeted clip finished by them."""
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,6 @@ import numpy as np
 from lazyrig.errors import InputError
 from lazyrig.formats.registry import suffix as file_suffix
 from lazyrig.model.rigged import Clip, RiggedMesh
-from lazyrig.records import dataclass, replace
 @dataclass(frozen=True)
 class ClipOptions:
     """What `lazyrig rig` does to every clip after retargeting (defaults: as the motion plays)."""

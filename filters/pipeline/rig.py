@@ -9,6 +9,7 @@ apply to each (lazyrig.pipeline.clips). The steps themselves are put together in
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -26,7 +27,6 @@ from lazyrig.mesh import DEFAULT_FACE_BUDGET
 from lazyrig.mesh.prepare import cache_folder, cache_key, prepare_cached, prepare_mesh
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
-from lazyrig.records import dataclass
 from lazyrig.report.build import build_report, report_number, report_text
 from lazyrig.skin.attach import DEFAULT_SKIN_METHOD, SKIN_METHODS, SkinWeights, skin_prepared
 from lazyrig.pipeline.skin_mesh_cache import skin_through_mesh_cache

@@ -10,10 +10,10 @@ from __future__ import annotations
 import json
 import math
 import os
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from lazyrig.errors import InputError
-from lazyrig.records import asdict, dataclass
 
 REPORT_SCHEMA = "lazyrig.report/1"
 SUMMARY_SCHEMA = "lazyrig.batch/1"

@@ -23,6 +23,7 @@ the sample, varies its proportions and writes the files.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -32,7 +33,6 @@ from lazyrig.atomic import write_text_atomic
 from lazyrig.errors import InputError, OutputError
 from lazyrig.formats.bvh import write_bvh
 from lazyrig.model.skeleton import Motion
-from lazyrig.records import dataclass
 from lazyrig.sample.body import (FOREARM, GT_NAMES, GT_PARENTS, HAND, POSES, UPPER_ARM, arm_direction, mannequin_joints,
                                  primitives)
 from lazyrig.sample.extras import ExtraLimb, extra_primitives

@@ -13,9 +13,10 @@ FITTING name exactly these limbs (kind, side) and fit the humanoid skeleton arou
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from lazyrig.records import dataclass
 from lazyrig.sample.body import FOREARM, HAND, UPPER_ARM, arm_direction
 
 EXTRA_KINDS = ("tail", "tail_floor", "wings", "arms")

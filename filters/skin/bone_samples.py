@@ -4,11 +4,11 @@ tree unless this process has loaded it already."""
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
 from lazyrig.mesh.nearest import brute_nearest_distance, kd_tree, tree_loaded
-from lazyrig.records import dataclass
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 

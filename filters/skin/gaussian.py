@@ -10,6 +10,7 @@ torso-labelled vertex may follow the arm's root bones (`root_chain`)."""
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -18,7 +19,6 @@ from lazyrig.mesh.nearest import kd_tree
 from lazyrig.mesh.normals import vertex_normals
 from lazyrig.mesh.vec import edge_squares, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
-from lazyrig.records import dataclass
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other

@@ -12,11 +12,12 @@ skeleton (the same skeleton in the weighting-only setting); the mean vertex dist
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.model.skeleton import subtree_mask, topological_order
-from lazyrig.records import dataclass
 from lazyrig.rotations import axis_angle_to_matrix
 from lazyrig.skin.loose import shell_components
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS

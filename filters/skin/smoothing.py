@@ -7,10 +7,11 @@ iteration adds a vertex's terms in that order, as scipy's csr product adds them:
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.mesh.vec import edge_squares, unique
-from lazyrig.records import dataclass
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import top_of_entries
 

@@ -5,9 +5,10 @@ normalise them, and move between the (V, 4) table and a sparse (V, J) matrix.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from lazyrig.records import dataclass
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 MAX_INFLUENCES = 4  # glTF's JOINTS_0 / WEIGHTS_0: four influences per vertex
