@@ -7,6 +7,7 @@ import numpy as np
 from lazyrig.memo import remembered
 from lazyrig.mesh.inside import inside_mesh
 from lazyrig.mesh.nearest import kd_tree
+from lazyrig.mesh.vec import unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, row_argmax, top_weights
 
@@ -203,7 +204,7 @@ def _bridge(vertices: np.ndarray, faces: np.ndarray, shell: np.ndarray, face_she
     """Second pass: points of a loose shell that follow no larger shell take the weights of any
     other shell they touch, as bound in the first pass (a skirt held by a belt on the hips)."""
     free = np.flatnonzero((shell > 0) & ~follows)
-    for k in np.unique(shell[free]):
+    for k in unique(shell[free]):
         own = free[shell[free] == k]
         t_faces = faces[face_shell != k]
         if len(t_faces) == 0:

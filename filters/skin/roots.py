@@ -11,6 +11,7 @@ import numpy as np
 
 from lazyrig.fit.arm_landmarks import arm_start_inward
 from lazyrig.memo import remembered
+from lazyrig.mesh.vec import unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -130,7 +131,7 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
     the limb and the others are within facing_most of each other (`dist` (B, P)): elsewhere one side
     keeps the point whatever the factor (and the limb's own surface is not measured)."""
     widths = np.diff(np.r_[bones.starts, len(bones.cols)])
-    for v in np.unique(bones.limb[bones.limb >= 0]):
+    for v in unique(bones.limb[bones.limb >= 0]):  # (np.unique would load numpy.ma)
         mine = bones.limb == v
         if mine.all():
             continue
