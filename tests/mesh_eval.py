@@ -41,3 +41,20 @@ def score_body(prepared, mesh_dir: Path, canon: dict) -> dict:
         poly = chain_points_input(prepared, role)
         out[joint] = float("inf") if poly is None else point_polyline_distance(pos[names[joint]], poly) / prepared.height
     return out
+
+
+def artist_rig(body: Path, canon_path: Path):
+    """The artist's skeleton on `body`'s prepared mesh, for tests that skin on it (setting (a)):
+    (prepared, joint names, parents, canonical key -> joint, positions in the working frame, roles)."""
+    from lazyrig.mesh.prepare import prepare_cached
+    from lazyrig.skin.metrics import joint_roles
+
+    gt = json.loads((body / "skeleton_gt.json").read_text())
+    names = [j["name"] for j in gt["joints"]]
+    index = {n: i for i, n in enumerate(names)}
+    parents = np.array([index.get(j["parent"], -1) for j in gt["joints"]])
+    canon = json.loads(canon_path.read_text())["bodies"][body.name]
+    keys = {k: index[v] for k, v in canon.items() if v in index}
+    prepared = prepare_cached(body / "mesh.obj", None)
+    pos = prepared.frame.to_working(np.array([j["position"] for j in gt["joints"]], dtype=np.float64))
+    return prepared, names, parents, keys, pos, joint_roles(parents, keys)

@@ -3,7 +3,6 @@ spills over the shoulder (a box figure's chest top) is the torso's and follows t
 the torso's points do, so the shoulder blends there as its artist paints it; the head itself never does."""
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from lazyrig.model.skeleton import subtree_mask
 from lazyrig.skin.gaussian import skin_vertices
 from lazyrig.skin.roots import head_near_roots, near_roots
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from mesh_eval import artist_rig
 
 RADIUS = 0.033  # of the arm in these tests, body heights (riggedfigure's)
 HEAD, SPINE, ARM = ROLE_INDEX["head"], ROLE_INDEX["spine"], ROLE_INDEX["left_arm"]
@@ -67,21 +67,11 @@ def test_riggedfigure_chest_top_follows_the_upper_arms():
     """riggedfigure's chest-top corners over the shoulders are labelled head (the neck's box sits
     on the chest): on the artist's skeleton they now carry the upper arm's weight as the artist's do
     (0.5 there; before, none)."""
-    from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.skin.attach import skin_prepared
     from lazyrig.skin.gaussian import _mesh_labels
-    from lazyrig.skin.metrics import joint_roles
 
-    body = SHARED / "meshes_to_fit" / "riggedfigure"
-    gt = json.loads((body / "skeleton_gt.json").read_text())
-    names = [j["name"] for j in gt["joints"]]
-    index = {n: i for i, n in enumerate(names)}
-    parents = np.array([index.get(j["parent"], -1) for j in gt["joints"]])
-    canon = json.loads((SHARED / "canon.json").read_text())["bodies"]["riggedfigure"]
-    keys = {k: index[v] for k, v in canon.items() if v in index}
-    prepared = prepare_cached(body / "mesh.obj", None)
-    pos = prepared.frame.to_working(np.array([j["position"] for j in gt["joints"]], dtype=np.float64))
-    skin = skin_prepared(prepared, pos, parents, joint_roles(parents, keys), method="gaussian")
+    prepared, names, parents, keys, pos, roles = artist_rig(SHARED / "meshes_to_fit" / "riggedfigure", SHARED / "canon.json")
+    skin = skin_prepared(prepared, pos, parents, roles, method="gaussian")
     pts, labels, _ = _mesh_labels(prepared)  # the mesh's own labels, before the rule
     for side in ("l", "r"):
         shoulder = keys[f"{side}_shoulder"]

@@ -3,7 +3,6 @@ shoulder-blade and twist joints, and as wide as the arm's own contour there, not
 inside a limb nor capped by the rig's short bones."""
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.skin.gaussian import _joined_ends, body_bones, skin_vertices
 from lazyrig.skin.roots import root_pairs
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from mesh_eval import artist_rig
 
 RADIUS = 0.04  # of the arm in these tests, body heights
 ARM = ROLE_INDEX["left_arm"]
@@ -76,19 +76,9 @@ def test_the_clavicle_end_is_free_at_the_shoulder():
 def test_makehuman_shoulder_found_on_the_mesh():
     """MakeHuman's arm runs clavicle, shoulder01, upperarm01 (the artist's shoulder), upperarm02
     (twist): the root is upperarm01, on each side, from where the mesh's arm tube begins."""
-    from lazyrig.mesh.prepare import prepare_cached
-    from lazyrig.skin.metrics import joint_roles
     from lazyrig.skin.roots import limb_roots
 
-    body = SHARED / "meshes" / "makehuman_base"
-    gt = json.loads((body / "skeleton_gt.json").read_text())
-    names = [j["name"] for j in gt["joints"]]
-    index = {n: i for i, n in enumerate(names)}
-    parents = np.array([index.get(j["parent"], -1) for j in gt["joints"]])
-    canon = json.loads((SHARED / "canon.json").read_text())["bodies"]["makehuman_base"]
-    keys = {k: index[v] for k, v in canon.items() if v in index}
-    prepared = prepare_cached(body / "mesh.obj", None)
-    pos = prepared.frame.to_working(np.array([j["position"] for j in gt["joints"]], dtype=np.float64))
-    roots = limb_roots(prepared, pos, joint_roles(parents, keys))
+    prepared, names, parents, keys, pos, roles = artist_rig(SHARED / "meshes" / "makehuman_base", SHARED / "canon.json")
+    roots = limb_roots(prepared, pos, roles)
     assert sorted(names[i] for i in np.flatnonzero(roots > 0)) == ["upperarm01.L", "upperarm01.R"]
     assert np.all((roots[roots > 0] > 0.02) & (roots[roots > 0] < 0.04))  # the arm's radius there
