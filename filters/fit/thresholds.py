@@ -101,6 +101,12 @@ class FitThresholds:
     hem_section_ratio: float = 3.5  # a pelvis is at most ~3x a leg's radius across; a skirt's bell is wider
     hem_drop: float = 0.12  # a crotch this far below the motion's hips : shoulders proportion is a hem
     # (bodies' own crotches lie within ~0.11 of it, over every shared motion)
+    # shoulder (session 13, measured on every shared body with an artist's skeleton): where the arm's skin runs on into the
+    # torso's the artists' shoulder lies 0.35-0.90 (median ~0.7) first-contour radii medial of that contour's centre (cesium,
+    # riggedfigure 0.017 too far out by the prior); where the arm is modelled apart, 0.5 in to 0.3 out (quaternius, mannequiny).
+    # A rule of 0.8 radii medial for a joined arm fixed riggedfigure (b) L1 0.159 -> 0.147 (the artist's own shoulders: 0.147)
+    # but moved kenney_zombie (its artist at 0.46) 0.0171 -> 0.0184 and the T sample's shoulder 0.050 -> 0.063: not kept
+    # (sintel's (b) agreement 95.1 -> 94.9 % with it, 95.0 % with the artist's own shoulders: the skinning's, not the fit's)
     shoulder_back_radii: float = 1.0  # shoulder: back along the upper-arm axis from the first arm contour, in its radii
     shoulder_axis_reach: float = 0.08  # the upper arm's axis: from the first arm contour to this far along the chain
     landmark_shoulder_lateral: float = 0.1  # mesh landmark: a shoulder sits about this far off the mid-plane
