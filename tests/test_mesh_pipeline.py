@@ -250,7 +250,7 @@ def test_cache_round_trip_and_hit(tmp_path, monkeypatch):
     monkeypatch.setenv("LAZYRIG_CACHE_DIR", str(tmp_path / "cache"))
     first = prepare_cached(src)
     assert "cache_hit" not in first.timings_s
-    assert len(list((tmp_path / "cache").glob("*.npz"))) == 1
+    assert len(list((tmp_path / "cache").glob("mesh-*.arrays"))) == 1 and not list((tmp_path / "cache").glob("*.npz"))
     second = prepare_cached(src)
     assert second.timings_s.get("cache_hit") == 1.0
     for a, b in ((first.skeleton.positions, second.skeleton.positions), (first.contours.face_ids, second.contours.face_ids),

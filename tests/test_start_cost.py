@@ -118,32 +118,46 @@ def test_a_rig_command_line_ends_its_process_after_the_exit_callbacks(tmp_path):
     assert bad.returncode == 2 and "no such file" in bad.stderr and bad.stdout.splitlines() == ["callbacks ran"]
 
 
-def test_the_mesh_cache_stores_its_arrays_and_still_reads_a_compressed_entry(tmp_path):
-    """A cache entry is written without compression (read in a third of the time); an entry an
-    earlier version wrote compressed is still a hit with the same arrays."""
-    import zipfile
-
+def test_the_mesh_cache_stores_its_arrays_and_still_reads_a_compressed_entry(tmp_path, monkeypatch):
+    """A cache entry is a mapped arrays file with the candidates' semantics (a hit neither
+    inflates nor recomputes them), the bits a miss makes; an entry an earlier version wrote
+    (KEY.npz, compressed) is still a hit with the same arrays, stored again in the new layout."""
     import numpy as np
 
+    from lazyrig.arrays_file import ENTRY_MAGIC
     from lazyrig.mesh import DEFAULT_FACE_BUDGET
-    from lazyrig.mesh.prepare import cache_key, prepare_cached, save_prepared
+    from lazyrig.mesh.prepare import SEMANTIC_ARRAYS, cache_entry, cache_key, prepare_cached, save_prepared
     from lazyrig.sample import write_sample
 
     paths = write_sample(tmp_path / "s", pose="A")
     first = prepare_cached(paths["mesh"], tmp_path / "cache")
-    entry = tmp_path / "cache" / f"{cache_key(first.sha256, DEFAULT_FACE_BUDGET)}.npz"
-    with zipfile.ZipFile(entry) as z:
-        assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_STORED}
-    stored = prepare_cached(paths["mesh"], tmp_path / "cache")
-    save_prepared(first, entry)  # the former, compressed layout
-    with zipfile.ZipFile(entry) as z:
-        assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_DEFLATED}
+    key = cache_key(first.sha256, DEFAULT_FACE_BUDGET)
+    entry = cache_entry(tmp_path / "cache", key)
+    assert entry.name == f"mesh-{key}.arrays" and entry.read_bytes().startswith(ENTRY_MAGIC)
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == [entry.name]
+    import lazyrig.mesh.prepare as prepare_module
+
+    with monkeypatch.context() as m:  # a hit computes no semantics
+        m.setattr(prepare_module, "candidate_semantics", lambda *a: pytest.fail("semantics recomputed on a hit"))
+        stored = prepare_cached(paths["mesh"], tmp_path / "cache")
+    for name in SEMANTIC_ARRAYS:
+        a, b = getattr(first.skeleton.semantics, name), getattr(stored.skeleton.semantics, name)
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    for name in ("chains", "collisions", "fork", "facing_source", "size"):
+        assert getattr(first.skeleton.semantics, name) == getattr(stored.skeleton.semantics, name)
+    entry.unlink()
+    save_prepared(first, tmp_path / "cache" / f"{key}.npz")  # the former, compressed layout
     packed = prepare_cached(paths["mesh"], tmp_path / "cache")
-    assert stored.timings_s.get("cache_hit") and packed.timings_s.get("cache_hit")
+    assert stored.timings_s.get("cache_hit") and packed.timings_s.get("cache_hit") and entry.is_file()
     for name in ("input_vertices", "input_faces", "work_vertices", "work_faces"):
         a, b = getattr(stored, name), getattr(packed, name)
         assert a.dtype == b.dtype and np.array_equal(a, b)
     assert np.array_equal(stored.skeleton.positions, packed.skeleton.positions)
+    (tmp_path / "cache" / f"{key}.npz").unlink()
+    entry.write_bytes(entry.read_bytes()[:100])  # damaged: recomputed and written again
+    again = prepare_cached(paths["mesh"], tmp_path / "cache")
+    assert not again.timings_s.get("cache_hit") and np.array_equal(again.skeleton.positions, first.skeleton.positions)
+    assert prepare_cached(paths["mesh"], tmp_path / "cache").timings_s.get("cache_hit")
 
 
 def test_the_report_is_built_only_when_asked_for_and_is_the_written_one(tmp_path, monkeypatch):
@@ -181,9 +195,10 @@ def test_a_cache_entry_mapped_or_read_gives_the_same_writable_arrays(tmp_path, m
     are the ones saved, writable, and writing them leaves the file as it was."""
     import numpy as np
 
+    from lazyrig import arrays_file
     from lazyrig.pipeline import online_cache as oc
 
-    monkeypatch.setattr(oc, "MAP_ENTRIES", mapped and os.name == "posix")
+    monkeypatch.setattr(arrays_file, "MAP_ENTRIES", mapped and os.name == "posix")
     saved = {"a": np.arange(12, dtype=np.float64).reshape(3, 4), "b": np.array([True, False]), "c": np.zeros(0, np.int32)}
     path = tmp_path / "x-key.arrays"
     oc.save_entry(path, "x", "check", saved, {"n": 1})

@@ -38,6 +38,7 @@ centroids (see lazyrig.mesh.contours). All positions are in the working frame; u
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
@@ -49,9 +50,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lazyrig import __version__
+from lazyrig.arrays_file import ENTRY_SUFFIX, read_arrays, write_arrays
 from lazyrig.atomic import write_bytes_atomic
 from lazyrig.errors import InputError, LazyrigError, RefusedError
-from lazyrig.fit.semantics import compute_semantics
+from lazyrig.fit.semantics import JointSemantics, compute_semantics
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
 from lazyrig.mesh.io import check_readable, file_sha256, read_working_mesh
 from lazyrig.mesh.refusal import Refusal
@@ -66,6 +68,9 @@ PIPELINE_VERSION = "mesh-12"  # bump when results change: invalidates cached res
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
 LANDMARK_DIGITS = 5  # not tuning: decimals of the landmark heights in params
 CACHE_KEY_CHARS = 32  # not tuning: hex characters of a cache entry's name
+CACHE_KIND = "mesh"  # the mesh cache's entries: mesh-KEY.arrays (the KEY.npz of older versions is never read)
+CACHE_FORMAT = "lazyrig-prepared-cache"  # a mesh entry's meta format tag: anything else is not one
+SEMANTIC_ARRAYS = ("orientation", "degree", "distance", "magic_number", "chain", "tie_rank", "up", "facing", "left")
 
 
 def candidate_semantics(positions: np.ndarray, parents: np.ndarray):
@@ -213,9 +218,9 @@ def _to_arrays(p: PreparedMesh) -> tuple[dict, dict]:
 
 
 def save_prepared(prepared: PreparedMesh, path: str | os.PathLike, compressed: bool = True) -> None:
-    """Write one .npz (arrays + the JSON metadata as `meta_json`), atomically; `compressed=False`
-    (the cache's entries) stores the arrays as they are: 3x the bytes on disk, read in a third of
-    the time (makehuman_base 2.5 MB, 6 ms instead of 16); read_prepared reads either."""
+    """Write one .npz (arrays + the JSON metadata as `meta_json`), atomically (`lazyrig prepare -o`);
+    `compressed=False` stores the arrays as they are (3x the bytes, read in a third of the time);
+    read_prepared reads either. The cache's entries are not .npz: `save_cache_entry`."""
     arrays, meta = _to_arrays(prepared)
     arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     buf = io.BytesIO()
@@ -235,6 +240,11 @@ def read_prepared(path: str | os.PathLike) -> PreparedMesh:
         raise InputError(str(path), f"not a lazyrig prepared-mesh file ({exc})") from None
     if meta.get("format") != "lazyrig-prepared":
         raise InputError(str(path), "not a lazyrig prepared-mesh file")
+    return _from_arrays(data, meta, candidate_semantics(data["s_positions"], data["s_parents"]))
+
+
+def _from_arrays(data: dict, meta: dict, semantics: JointSemantics) -> PreparedMesh:
+    """The prepared mesh back from _to_arrays' arrays and metadata, with its candidates' semantics."""
     frame = BodyFrame(data["frame_rotation"], data["frame_origin"], float(meta["frame_scale"]))
     contours = Contours(
         centroids=data["c_centroids"], normals=data["c_normals"], radius=data["c_radius"],
@@ -244,8 +254,7 @@ def read_prepared(path: str | os.PathLike) -> PreparedMesh:
     chains = tuple(CandidateChain(role, int(side), data[f"chain_{i}"]) for i, (role, side) in enumerate(meta["chains"]))
     skeleton = CandidateSkeleton(
         positions=data["s_positions"], parents=data["s_parents"], radius=data["s_radius"],
-        contour_ids=data["s_contour_ids"], chains=chains,
-        semantics=candidate_semantics(data["s_positions"], data["s_parents"]), lines=data["s_lines"],
+        contour_ids=data["s_contour_ids"], chains=chains, semantics=semantics, lines=data["s_lines"],
     )
     return PreparedMesh(
         source_path=meta["source_path"], sha256=meta["sha256"], faces_in=int(meta["faces_in"]),
@@ -256,6 +265,52 @@ def read_prepared(path: str | os.PathLike) -> PreparedMesh:
         extra_limbs=tuple(ExtraLimb(e["kind"], int(e["side"]), np.asarray(e["attach"]), np.asarray(e["tip"]), float(e["length"]),
                                     int(e["faces"]), data[f"extra_{i}_vertices"]) for i, e in enumerate(meta.get("extra_limbs", []))),
     )
+
+
+def _semantics_parts(sem: JointSemantics) -> tuple[dict, dict]:
+    """The candidates' semantics as exact arrays plus JSON metadata (a cache hit computes none)."""
+    arrays = {f"sem_{name}": getattr(sem, name) for name in SEMANTIC_ARRAYS}
+    meta = {"chains": [[int(i) for i in c] for c in sem.chains], "collisions": [[int(i) for i in c] for c in sem.collisions],
+            "fork": int(sem.fork), "facing_source": str(sem.facing_source), "size": float(sem.size)}
+    return arrays, meta
+
+
+def _semantics_from(data: dict, meta: dict) -> JointSemantics:
+    """The semantics back from _semantics_parts."""
+    return JointSemantics(
+        **{name: data[f"sem_{name}"] for name in SEMANTIC_ARRAYS},
+        chains=tuple(tuple(int(i) for i in c) for c in meta["chains"]),
+        collisions=tuple(tuple(int(i) for i in c) for c in meta["collisions"]),
+        fork=int(meta["fork"]), facing_source=str(meta["facing_source"]), size=float(meta["size"]),
+    )
+
+
+def cache_entry(cache_dir: str | os.PathLike | None, key: str) -> Path:
+    """The mesh cache's entry for `key` (`cache_key`): CACHE_KIND-KEY.arrays in the cache folder."""
+    return cache_folder(cache_dir) / f"{CACHE_KIND}-{key}{ENTRY_SUFFIX}"
+
+
+def save_cache_entry(prepared: PreparedMesh, entry: Path, key: str) -> None:
+    """Write a mesh cache entry atomically (`lazyrig.arrays_file`: arrays stored as they are, the
+    semantics with them); OSError / LazyrigError when it cannot be written."""
+    arrays, meta = _to_arrays(prepared)
+    sem_arrays, sem_meta = _semantics_parts(prepared.skeleton.semantics)
+    write_arrays(entry, {**arrays, **sem_arrays}, {**meta, "format": CACHE_FORMAT, "check": key, "semantics": sem_meta})
+
+
+def read_cache_entry(entry: Path, key: str) -> PreparedMesh | None:
+    """The prepared mesh of a mesh cache entry (views of the mapped file: no inflating, no copy, no
+    semantics recomputed), or None when it is missing, damaged or not the entry of `key`."""
+    found = read_arrays(entry)
+    if found is None:
+        return None
+    data, meta = found
+    if meta.get("format") != CACHE_FORMAT or meta.get("check") != key:
+        return None
+    try:
+        return _from_arrays(data, meta, _semantics_from(data, meta["semantics"]))
+    except (KeyError, TypeError, ValueError):  # an entry that does not hold a prepared mesh: rebuilt
+        return None
 
 
 def default_cache_dir() -> Path:
@@ -275,6 +330,20 @@ def cache_key(sha256: str, face_budget: int) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:CACHE_KEY_CHARS]
 
 
+def _older_entry(older: Path, entry: Path, key: str) -> PreparedMesh | None:
+    """The KEY.npz an earlier version wrote for the same key (same pipeline, same results), read
+    once and stored again as `entry`; None when there is none or it does not read."""
+    if not older.is_file():
+        return None
+    try:
+        hit = read_prepared(older)
+    except InputError:
+        return None
+    with contextlib.suppress(OSError, LazyrigError):
+        save_cache_entry(hit, entry, key)
+    return hit
+
+
 def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None = None, *,
                    face_budget: int = DEFAULT_FACE_BUDGET) -> PreparedMesh:
     """prepare_mesh with a cache keyed by the mesh's content sha256, params and version.
@@ -284,19 +353,16 @@ def prepare_cached(path: str | os.PathLike, cache_dir: str | os.PathLike | None 
     check_readable(p)
     t0 = time.perf_counter()
     key = cache_key(file_sha256(p), face_budget)
-    directory = cache_folder(cache_dir)
-    entry = directory / f"{key}.npz"
-    if entry.is_file():
-        try:
-            hit = read_prepared(entry)
-            timings = {"cache_hit": 1.0, "cache_load": round(time.perf_counter() - t0, 4)}
-            return PreparedMesh(**{**hit.__dict__, "source_path": str(path), "timings_s": timings})
-        except InputError:
-            pass  # a corrupt entry is recomputed and overwritten
+    entry = cache_entry(cache_dir, key)
+    hit = read_cache_entry(entry, key)  # None when missing; a damaged entry is recomputed and overwritten
+    if hit is None:
+        hit = _older_entry(cache_folder(cache_dir) / f"{key}.npz", entry, key)
+    if hit is not None:
+        timings = {"cache_hit": 1.0, "cache_load": round(time.perf_counter() - t0, 4)}
+        return PreparedMesh(**{**hit.__dict__, "source_path": str(path), "timings_s": timings})
     prepared = prepare_mesh(p, face_budget=face_budget)
     try:
-        directory.mkdir(parents=True, exist_ok=True)
-        save_prepared(prepared, entry, compressed=False)
+        save_cache_entry(prepared, entry, key)
     except (OSError, LazyrigError):
         pass  # an unwritable cache never fails the prepare
     return prepared

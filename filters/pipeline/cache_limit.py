@@ -1,8 +1,8 @@
 """A bound on the disk caches' total size, the least recently used entries evicted first.
 
-The mesh cache (KEY.npz, `lazyrig.mesh.prepare`) and the online caches (KIND-KEY.arrays,
-`lazyrig.pipeline.online_cache`) share one directory and gain entries with every new scan,
-motion and fitted skeleton: a batch over thousands of scans would fill the disk. After a run
+The mesh cache (mesh-KEY.arrays, `lazyrig.mesh.prepare`; KEY.npz before session 13, still
+counted and evicted) and the online caches (KIND-KEY.arrays, `lazyrig.pipeline.online_cache`)
+share one directory and gain entries with every new scan, motion and fitted skeleton: a batch over thousands of scans would fill the disk. After a run
 that wrote an entry, the entries' total size is brought under the limit by deleting the oldest
 by modification time; a hit refreshes its entry's time (`touch`), so "oldest" is "least
 recently used", and the entries the run itself used or wrote are never deleted. Only files
@@ -25,7 +25,7 @@ DEFAULT_CACHE_LIMIT_MB = 2048.0  # about 400 prepared 27k-face bodies with a mot
 CACHE_LIMIT_ENV = "LAZYRIG_CACHE_LIMIT_MB"
 MB = 1024 * 1024
 MTIME_SLACK_S = 2.0  # seconds: a file system's coarse clock may date a run's own entry a little before it began
-ENTRY_NAME = re.compile(r"[0-9a-f]{32}\.npz|[a-z]+-[0-9a-f]{32}\.arrays")  # mesh entries, online entries
+ENTRY_NAME = re.compile(r"[0-9a-f]{32}\.npz|[a-z]+-[0-9a-f]{32}\.arrays")  # older mesh entries; mesh and online entries
 
 
 def cache_limit_bytes(limit_mb: float | None = None) -> int | None:

@@ -36,14 +36,14 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import mmap
 import os
 from pathlib import Path
 
 import numpy as np
 
 from lazyrig import __version__
-from lazyrig.atomic import write_chunks_atomic
+from lazyrig.arrays_file import (ENTRY_ALIGN, ENTRY_MAGIC, ENTRY_SUFFIX, HEADER_LENGTH_BYTES,  # noqa: F401 (the format's names)
+                                 read_arrays, write_arrays)
 from lazyrig.errors import LazyrigError
 from lazyrig.formats.mesh_read import Transfer
 from lazyrig.formats.motion_io import LoadedMotion, motion_format, read_motion, refuse_warnings
@@ -64,13 +64,7 @@ from lazyrig.skin.attach import SkinWeights, skeleton_key, skin_prepared
 SELF_CONTAINED_MESHES = (".obj", ".glb", ".ply", ".stl", ".off", ".fbx")
 SURFACE_OPTIONAL = ("normals", "uvs", "colors", "face_materials")  # SourceMesh arrays that may be None
 ENTRY_FORMAT = "lazyrig-online-cache"  # the meta's format tag: anything else is not an entry
-ENTRY_SUFFIX = ".arrays"  # KIND-KEY.arrays (not .npz: see load_entry)
-ENTRY_MAGIC = b"LZRARR\x00\x01"  # the first bytes of an entry file (format version 1)
-HEADER_LENGTH_BYTES = 8  # the JSON header's length, little-endian, after the magic
-ENTRY_ALIGN = 64  # bytes: every array starts on such a boundary of the file (views aligned for any dtype)
-NUMERIC_KINDS = "biuf"  # dtype kinds an entry may hold (bool, ints, floats): never objects
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the lazyrig package whose code the fingerprint covers
-MAP_ENTRIES = os.name == "posix"  # mapped where a mapped file can be replaced: a hit reads only the pages it uses
 
 
 @functools.lru_cache(maxsize=1)
@@ -105,70 +99,26 @@ def entry_path(cache_dir, kind: str, fields: dict) -> Path:
 
 
 def load_entry(path: Path, kind: str, check: str) -> tuple[dict, dict] | None:
-    """(arrays, meta) of the entry at `path`, or None when it is missing, unreadable, of another
-    kind or not the one `check` (the key's own digest) names. The file is mapped (MAP_ENTRIES) or
-    read in one call and the arrays are views of that buffer (writable, the file never changed):
-    an .npz's per-array copies cost a 7 MB motion ten times as long."""
-    try:
-        buf = _entry_bytes(path)
-        if buf is None or bytes(buf[: len(ENTRY_MAGIC)]) != ENTRY_MAGIC:
-            return None
-        at = len(ENTRY_MAGIC) + HEADER_LENGTH_BYTES
-        end = at + int.from_bytes(bytes(buf[len(ENTRY_MAGIC) : at]), "little")
-        header, start = json.loads(bytes(buf[at:end])), _aligned(end)
-        meta, arrays = header["meta"], {}
-        for name, (dtype, shape, offset) in header["arrays"].items():
-            dt = np.dtype(dtype)
-            count = int(np.prod(shape, dtype=np.int64))
-            if dt.kind not in NUMERIC_KINDS or offset < 0 or start + offset + count * dt.itemsize > len(buf):
-                return None
-            arrays[name] = np.frombuffer(buf, dtype=dt, count=count, offset=start + offset).reshape(tuple(shape))
-    except Exception:  # missing, truncated or foreign: rebuilt, never trusted
+    """(arrays, meta) of the entry at `path` (`lazyrig.arrays_file.read_arrays`: views of the
+    mapped file), or None when it is missing, unreadable, of another kind or not the one `check`
+    (the key's own digest) names."""
+    found = read_arrays(path)
+    if found is None:
         return None
-    if not isinstance(meta, dict) or meta.get("format") != ENTRY_FORMAT or meta.get("kind") != kind \
-            or meta.get("check") != check:
+    meta = found[1]
+    if meta.get("format") != ENTRY_FORMAT or meta.get("kind") != kind or meta.get("check") != check:
         return None
     touch(path)  # used now: the cache's size bound evicts the least recently used first
-    return arrays, meta
-
-
-def _entry_bytes(path: Path) -> np.ndarray | None:
-    """The entry file's bytes, writable: a private mapping, or one read (None if it ends early)."""
-    with open(path, "rb", buffering=0) as handle:
-        size = os.fstat(handle.fileno()).st_size
-        if MAP_ENTRIES and size:
-            return np.frombuffer(mmap.mmap(handle.fileno(), size, access=mmap.ACCESS_COPY), dtype=np.uint8)
-        buf = np.empty(size, dtype=np.uint8)  # not zero-filled first, as a bytearray is
-        return buf if handle.readinto(memoryview(buf)) == size else None
+    return found
 
 
 def save_entry(path: Path, kind: str, check: str, arrays: dict, meta: dict) -> None:
-    """Write one entry atomically: magic, header length, JSON header (meta; per array its dtype,
-    shape and offset in the data), then, from the next ENTRY_ALIGN boundary, each array's bytes
-    as they are, each on such a boundary. Errors are ignored (an unwritable cache never fails the rig)."""
-    blobs = {name: np.asarray(a) for name, a in arrays.items()}  # tobytes: C order, whatever the strides
-    table, offset = {}, 0
-    for name, a in blobs.items():
-        table[name] = [a.dtype.str, list(a.shape), offset]
-        offset += _aligned(a.nbytes)
-    header = {"meta": {**meta, "format": ENTRY_FORMAT, "kind": kind, "check": check}, "arrays": table}
-    text = json.dumps(header).encode("utf-8")
-    head = ENTRY_MAGIC + len(text).to_bytes(HEADER_LENGTH_BYTES, "little") + text
-    chunks, at, start = [head], len(head), _aligned(len(head))
-    for name, a in blobs.items():
-        chunks.append(b"\0" * (start + table[name][2] - at))
-        chunks.append(np.ascontiguousarray(a).reshape(-1).view(np.uint8))  # its bytes in C order, no copy when contiguous
-        at = start + table[name][2] + a.nbytes
+    """Write one entry atomically (`lazyrig.arrays_file.write_arrays`: the arrays' bytes as they
+    are). Errors are ignored (an unwritable cache never fails the rig)."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_chunks_atomic(path, chunks, durable=False)  # checked when read, rebuilt when damaged: no fsync
+        write_arrays(path, arrays, {**meta, "format": ENTRY_FORMAT, "kind": kind, "check": check})
     except (OSError, LazyrigError):
         pass  # an unwritable cache never fails the rig
-
-
-def _aligned(n: int) -> int:
-    """`n` rounded up to ENTRY_ALIGN."""
-    return -(-n // ENTRY_ALIGN) * ENTRY_ALIGN
 
 
 def entry_digest(fields: dict) -> str:

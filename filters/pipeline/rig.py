@@ -24,7 +24,7 @@ from lazyrig.memo import remembered
 from lazyrig.formats.gltf_write import gltf_chunks
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
-from lazyrig.mesh.prepare import cache_folder, cache_key, prepare_cached, prepare_mesh
+from lazyrig.mesh.prepare import cache_entry, cache_folder, cache_key, prepare_cached, prepare_mesh
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
 from lazyrig.report.build import build_report, report_number, report_text
@@ -131,7 +131,7 @@ def prepare_body(mesh_path: str, face_budget: int, cache_dir: str | None, use_ca
         return prepare_mesh(mesh_path, face_budget=face_budget)
     prepared = prepare_cached(mesh_path, cache_dir, face_budget=face_budget)
     if prepared.timings_s.get("cache_hit"):
-        touch(cache_folder(cache_dir) / f"{cache_key(prepared.sha256, face_budget)}.npz")
+        touch(cache_entry(cache_dir, cache_key(prepared.sha256, face_budget)))
     return prepared
 
 
