@@ -26,7 +26,7 @@ LAZY_MODULES = ("lazyrig.mesh.decimate", "lazyrig.mesh.frame", "lazyrig.mesh.kli
                 "lazyrig.skin.bound", "lazyrig.skin.gaussian", "lazyrig.skin.heat", "lazyrig.skin.limits",
                 "lazyrig.formats.fbx_write", "lazyrig.formats.fbx_mesh_read",
                 "lazyrig.animate.retarget", "lazyrig.animate.floor", "lazyrig.animate.clip", "lazyrig.report.render",
-                "lazyrig.fit.landmarks", "lazyrig.skin.metrics")
+                "lazyrig.fit.landmarks", "lazyrig.skin.metrics", "lazyrig.skin.smoothing")
 
 
 def modules() -> dict[str, Path]:

@@ -55,7 +55,9 @@ def test_a_hit_gives_the_pieces_and_weights_of_a_miss(rigged, tmp_path):
     forget(prepared)  # a fresh process: nothing kept in memory
     skin, how = smc.skin_through_mesh_cache(prepared, _moved(fit, 1e-3), "gaussian", DEFAULT_FACE_BUDGET, tmp_path)
     made = kept(prepared, "gaussian_labels")
-    assert how == "miss" and len(_entries(tmp_path)) == 1
+    made_step, made_normals = kept(prepared, "smoothing_step"), kept(prepared, "input_normals")
+    made_edges, made_starts = kept(prepared, "edge_lengths"), kept(prepared, "limb_starts")
+    assert how == "miss" and len(_entries(tmp_path)) == 1 and made_step is not None and made_normals is not None
     assert smc.seed_skin_mesh(prepared, DEFAULT_FACE_BUDGET, tmp_path) == "unused", "kept in memory: no read"
     forget(prepared)
     other = _moved(fit, 2e-3)
@@ -63,6 +65,15 @@ def test_a_hit_gives_the_pieces_and_weights_of_a_miss(rigged, tmp_path):
     assert how == "hit"
     seeded = kept(prepared, "gaussian_labels")
     assert all(_same(x, y) for x, y in zip(made, seeded)), "labels, widths and points: their dtype and bits"
+    step = kept(prepared, "smoothing_step")
+    assert step is not made_step and step.own_first == made_step.own_first, "the operator read back, not remade"
+    assert all(_same(getattr(step, k), getattr(made_step, k)) for k in ("indptr", "indices", "data", "by_size"))
+    assert _same(kept(prepared, "input_normals"), made_normals)
+    assert _same(kept(prepared, "edge_lengths"), made_edges)
+    got_starts = kept(prepared, "limb_starts")
+    assert [r for r, _ in got_starts] == [r for r, _ in made_starts] and len(made_starts) == 2
+    for (_, (p, a, r)), (_, (q, b, s)) in zip(got_starts, made_starts):
+        assert _same(p, q) and _same(a, b) and r == s and type(r) is type(s)
     assert kept(prepared, "input_connected") is True
     forget(prepared)
     fresh = skin_prepared(prepared, other.positions, other.parents, other.roles)
