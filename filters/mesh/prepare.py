@@ -68,7 +68,7 @@ PIPELINE_VERSION = "mesh-12"  # bump when results change: invalidates cached res
 STEP_HOOKS: list = []  # callables(stage name) told as each stage of prepare_mesh ends (progress display)
 LANDMARK_DIGITS = 5  # not tuning: decimals of the landmark heights in params
 CACHE_KEY_CHARS = 32  # not tuning: hex characters of a cache entry's name
-CACHE_KIND = "mesh"  # the mesh cache's entries: mesh-KEY.arrays (the KEY.npz of older versions is never read)
+CACHE_KIND = "mesh"  # the mesh cache's entries: mesh-KEY.arrays (an older version's KEY.npz is read once and saved again as one)
 CACHE_FORMAT = "lazyrig-prepared-cache"  # a mesh entry's meta format tag: anything else is not one
 SEMANTIC_ARRAYS = ("orientation", "degree", "distance", "magic_number", "chain", "tie_rank", "up", "facing", "left")
 
