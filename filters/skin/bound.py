@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.skin.limits import joint_reach, reach_rows, within_reach
-from lazyrig.skin.loose import input_shells
+from lazyrig.skin.loose import input_shells, surface_blend
 from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs, trunk_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
@@ -30,6 +30,7 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     pairs = touching_pairs(pts, shell)
     joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
                                    joint_roles, prepared.input_faces)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
+    joints, weights = bind_studs(pts, shell, prepared.input_faces, joints, weights, len(parents), pairs)  # a rivet moves with the plate it sits on
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
     joints, weights = within_reach(joints, weights, reach, reach_rows(shell, pairs))  # (a body shell's own rows keep theirs)
     return SkinWeights(joints=joints, weights=weights, labels=skin.labels, method=skin.method)
@@ -53,3 +54,38 @@ def weld_touching(points: np.ndarray, shell: np.ndarray, joints: np.ndarray, wei
     for _ in range(SKIN_THRESHOLDS.weld_iterations):
         w = step @ w
     return top_weights(w, None, joints[:, 0])
+
+
+def bind_studs(points: np.ndarray, shell: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray,
+               n_joints: int, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each stud (a shell no wider than stud_size that touches no other, `pairs` from
+    `touching_pairs`, every point within bind_far of a wider shell's surface: a rivet, a stray
+    bit) takes the weights of that surface under each point (barycentric), so it moves with
+    what it sits on: on its own its Gaussians follow the nearest bone, and a rivet on a robot's head by the neck went rigid with the clavicle it was nearer."""
+    from scipy import sparse
+
+    th = SKIN_THRESHOLDS
+    n_shells = int(shell.max()) + 1
+    lo = np.full((n_shells, 3), np.inf)
+    hi = np.full((n_shells, 3), -np.inf)
+    np.minimum.at(lo, shell, points)
+    np.maximum.at(hi, shell, points)
+    touching = np.zeros(n_shells, dtype=bool)
+    touching[shell[pairs.ravel()]] = True  # welded to what it touches already (`weld_touching`): a finger piece, a joint ball
+    wide = np.linalg.norm(hi - lo, axis=1) > th.stud_size
+    small = ~wide & ~touching
+    f = np.asarray(faces, dtype=np.int64)
+    if not small.any() or not wide.any():
+        return joints, weights
+    own = np.flatnonzero(small[shell])
+    tri, bary, dist = surface_blend(points[own], points, f[wide[shell[f[:, 0]]]], np.flatnonzero(wide[shell]))
+    far = np.bincount(shell[own], dist > th.bind_far, minlength=n_shells) > 0
+    take = ~far[shell[own]]
+    if not take.any():
+        return joints, weights
+    own, tri, bary = own[take], tri[take], bary[take]
+    pick = sparse.csr_matrix((bary.ravel(), (np.repeat(np.arange(len(own)), 3), tri.ravel())), shape=(len(own), len(points)))
+    j, w = top_weights((pick @ as_sparse(joints, weights, n_joints)).tocsr(), None, joints[tri[:, 0], 0])
+    joints, weights = joints.copy(), weights.copy()
+    joints[own], weights[own] = j, w
+    return joints, weights

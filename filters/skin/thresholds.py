@@ -62,6 +62,7 @@ class SkinThresholds:
     bind_near: float = 0.006  # a loose shell's point this near the body (or inside it) moves with the body
     bind_far: float = 0.02  # beyond this a loose shell keeps its own weights (fading in between)
     bind_inside: float = 0.05  # inside the largest shell and this near a larger shell's surface: bound (eyes, teeth)
+    stud_size: float = 0.04  # a loose shell whose bounding-box diagonal is at most this, touching no other shell and wholly within bind_far of a wider shell's surface, is a stud on it and takes that surface's weights (`bound.bind_studs`): robot_expressive's 34 rivets 0.016-0.037, half sunk in the head or belt ring, 0.0001-0.015 off it; its smallest plates 0.085; the mannequins', sintel's and quaternius' small pieces (0.012-0.035) touch their neighbours and are welded instead (taken as studs: mannequiny (b) L1 0.036 -> 0.043)
     own_bone: float = 0.06  # a loose point this near its own bone belongs to it (a hand, not a ponytail)
     snap: float = 0.002  # a loose point this near body vertices takes their mean weights (no fade)
     snap_vertices: int = 3  # at most this many touching body vertices are averaged for one loose point
