@@ -7,8 +7,7 @@ from scipy.spatial import ConvexHull
 
 from lazyrig.skin.rigid import rigid_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from test_skin_balls import ARM_PARENTS, ARM_POS, ARM_ROLES, ball, weight_of
-from test_skin_rigid import box
+from test_skin_balls import ARM_PARENTS, ARM_POS, ARM_ROLES, ball, body_with_ball, weight_of
 
 RADIUS = 0.03
 
@@ -26,17 +25,9 @@ def closed_ball(centre, radius: float, n: int = 400) -> tuple[np.ndarray, np.nda
 def ball_scene(centre, joints_ab: tuple[int, int]):
     """A body box (shell 0, on joint 0) and a triangulated ball (shell 1) weighted 0.5 / 0.5 on
     `joints_ab`: (points, faces, shell, joints, weights, ball mask)."""
-    body, _ = box(np.array([-0.1, 1.2, -0.1]), np.array([0.0, 1.6, 0.1]), n=12)
     pts, faces = closed_ball(centre, RADIUS)
-    points = np.concatenate([body, pts])
-    shell = np.r_[np.zeros(len(body), dtype=np.int64), np.ones(len(pts), dtype=np.int64)]
-    joints = np.zeros((len(points), 4), dtype=np.uint16)
-    weights = np.zeros((len(points), 4), dtype=np.float32)
-    weights[:, 0] = 1.0
-    on = shell == 1
-    joints[on, 0], joints[on, 1] = joints_ab
-    weights[on, 0], weights[on, 1] = 0.5, 0.5
-    return points, faces + len(body), shell, joints, weights, on
+    points, shell, joints, weights, on = body_with_ball(pts, joints_ab)
+    return points, faces + (len(points) - len(pts)), shell, joints, weights, on
 
 
 def test_a_wrist_ball_blends_by_heat_about_its_pivot():

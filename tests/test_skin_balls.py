@@ -30,8 +30,13 @@ def ball(centre, radius: float, n: int = 200, stretch=(1.0, 1.0, 1.0)) -> np.nda
 def scene(centre, radius: float, joints_ab: tuple[int, int], stretch=(1.0, 1.0, 1.0)):
     """A body box along the arm (shell 0, on joint 0) and a ball (shell 1) weighted 0.5 / 0.5 on
     `joints_ab`: (points, shell, joints, weights, ball mask)."""
+    return body_with_ball(ball(centre, radius, stretch=stretch), joints_ab)
+
+
+def body_with_ball(pts: np.ndarray, joints_ab: tuple[int, int]):
+    """A body box along the arm (shell 0, on joint 0) and the ball points `pts` (shell 1) weighted
+    0.5 / 0.5 on `joints_ab`: (points, shell, joints, weights, ball mask)."""
     body, _ = box(np.array([-0.1, 1.2, -0.1]), np.array([0.0, 1.6, 0.1]), n=12)
-    pts = ball(centre, radius, stretch=stretch)
     points = np.concatenate([body, pts])
     shell = np.r_[np.zeros(len(body), dtype=np.int64), np.ones(len(pts), dtype=np.int64)]
     joints = np.zeros((len(points), 4), dtype=np.uint16)
