@@ -99,18 +99,19 @@ def _elongation(shell: np.ndarray, points: np.ndarray, centre: np.ndarray, count
 
 
 def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weights: np.ndarray, positions: np.ndarray,
-                parents: np.ndarray, joint_roles: np.ndarray, rigid: np.ndarray, faces: np.ndarray | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+                parents: np.ndarray, joint_roles: np.ndarray, rigid: np.ndarray, faces: np.ndarray | None = None,
+                balls: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A loose ball on a joint (`ball_joints`) not already rigid blends from the bone ending at
     the joint to the joint's own, pole to pole along that bone; a ball deeper in a limb (its
     bone's start is no limb's first joint: an elbow, wrist, ankle, not a shoulder after its
     clavicle) by bone heat over its own surface, given the faces (`ball_heat`), as the
     mannequins' artist paints (and bone heat gives) them; a ball at the end of a link inside the
-    trunk (a hip ball: its parent pivots with the pelvis, `inside_trunk`) follows its joint alone."""
+    trunk (a hip ball: its parent pivots with the pelvis, `inside_trunk`) follows its joint alone.
+    `balls`: `ball_joints`' answer when the caller has it already (None: found here)."""
     positions = np.asarray(positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
-    at, place = ball_joints(shell, points, positions, parents)
-    at[rigid] = -1
+    at, place = ball_joints(shell, points, positions, parents) if balls is None else balls
+    at = np.where(rigid, -1, at)  # (a new array: the caller's `balls` is kept as it is)
     rows = np.flatnonzero(at[shell] >= 0)
     if len(rows) == 0:
         return joints, weights

@@ -37,8 +37,6 @@ def shell_joint_shares(shell: np.ndarray, joints: np.ndarray, weights: np.ndarra
     return total / np.maximum(total.sum(axis=1, keepdims=True), 1e-300)
 
 
-
-
 def spanning_shells(shell: np.ndarray, points: np.ndarray, main: np.ndarray, joint_positions: np.ndarray,
                     parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(S,) whether at least span_share of each shell's vertices lie beyond an end of its main
@@ -143,10 +141,6 @@ def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> n
     return spine | at_trunk
 
 
-
-
-
-
 def touching_pairs(points: np.ndarray, shell: np.ndarray) -> np.ndarray:
     """(P, 2) point pairs of different shells closer than `touch` (where pieces meet)."""
     pairs = kd_tree(points).query_pairs(SKIN_THRESHOLDS.touch, output_type="ndarray")
@@ -197,6 +191,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     if points is not None and joint_roles is not None:  # a hand's fingers are its own, short of them
         pooled = ~rigid & (extremity_shares(shares, parents, joint_roles)[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share)
         rigid |= pooled & ~past_chains(shell, points, main, joint_positions, parents, pooled)
+    balls = None if points is None or joint_roles is None else ball_joints(  # the free pieces' and joint_balls' own
+        shell, points, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
     if points is not None:
         spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
         rigid &= ~spans
@@ -204,7 +200,7 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
             free = ~rigid & free_pieces(shell, pairs)  # spanning, or on no one bone: rigid all the same
             trunk = on_trunk(np.asarray(joint_roles, dtype=np.int64), parents, np.asarray(joint_positions, dtype=np.float64))[upper]
             main, rigid = np.where(free & trunk, upper, main), rigid | free
-            at = ball_joints(shell, points, np.asarray(joint_positions, dtype=np.float64), parents)[0]
+            at = balls[0]
             main = np.where(free & (at >= 0), np.asarray(parents, dtype=np.int64)[np.maximum(at, 0)], main)  # a free joint ball rides on the bone above
     rows = np.flatnonzero(rigid[shell])
     if len(rows):
@@ -212,14 +208,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
         joints[rows], weights[rows] = 0, 0.0
         joints[rows, 0], weights[rows, 0] = main[shell[rows]], 1.0
     if points is not None and joint_roles is not None:
-        joints, weights = joint_balls(shell, points, joints, weights, joint_positions, parents, joint_roles, rigid, faces)
+        joints, weights = joint_balls(shell, points, joints, weights, joint_positions, parents, joint_roles, rigid, faces, balls)
     return joints, weights
-
-
-
-
-
-
 
 
 def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
