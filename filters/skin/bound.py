@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.skin.limits import joint_reach, reach_rows, within_reach
-from lazyrig.skin.loose import input_shells, surface_blend
+from lazyrig.skin.loose import input_shells, shell_boxes, surface_blend
 from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs, trunk_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
@@ -66,10 +66,7 @@ def bind_studs(points: np.ndarray, shell: np.ndarray, faces: np.ndarray, joints:
 
     th = SKIN_THRESHOLDS
     n_shells = int(shell.max()) + 1
-    lo = np.full((n_shells, 3), np.inf)
-    hi = np.full((n_shells, 3), -np.inf)
-    np.minimum.at(lo, shell, points)
-    np.maximum.at(hi, shell, points)
+    lo, hi = shell_boxes(shell, points, n_shells)
     touching = np.zeros(n_shells, dtype=bool)
     touching[shell[pairs.ravel()]] = True  # welded to what it touches already (`weld_touching`): a finger piece, a joint ball
     wide = np.linalg.norm(hi - lo, axis=1) > th.stud_size

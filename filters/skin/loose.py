@@ -53,6 +53,15 @@ def _connected(n: int, faces: np.ndarray) -> bool:
     return connected_components(graph, directed=False)[0] == 1
 
 
+def shell_boxes(shell: np.ndarray, points: np.ndarray, n_shells: int) -> tuple[np.ndarray, np.ndarray]:
+    """(S, 3) each shell's bounding box, its lowest and highest corner (inf / -inf for an empty shell)."""
+    lo = np.full((n_shells, 3), np.inf)
+    hi = np.full((n_shells, 3), -np.inf)
+    np.minimum.at(lo, shell, points)
+    np.maximum.at(hi, shell, points)
+    return lo, hi
+
+
 def surface_blend(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, vertex_ids: np.ndarray):
     """Each point's nearest point on the surface (faces among `vertex_ids`' triangles): the three
     vertex indices, barycentric weights (P, 3) and the distance."""
@@ -175,10 +184,7 @@ def bind_loose_parts(vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray
         return joints, weights
     faces = np.asarray(faces, dtype=np.int64)
     face_shell = shell[faces[:, 0]]
-    lo = np.full((n_shells, 3), np.inf)
-    hi = np.full((n_shells, 3), -np.inf)
-    np.minimum.at(lo, shell, vertices)
-    np.maximum.at(hi, shell, vertices)
+    lo, hi = shell_boxes(shell, vertices, n_shells)
     inside_body = _inside_body(vertices, faces, shell, face_shell)
     joints, weights = joints.copy(), weights.copy()
     follows = np.zeros(len(vertices), dtype=bool)  # points that follow a larger shell
