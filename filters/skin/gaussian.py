@@ -22,6 +22,7 @@ from lazyrig.mesh.vec import edge_squares, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
+from lazyrig.skin.hips import leg_roots
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
@@ -116,7 +117,7 @@ def skin_vertices(
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
-    allow[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles)[bone_joint]  # the torso blends into a limb's root
+    allow[ROLE_INDEX["spine"]] |= (root_chain(parents, roots, joint_roles) | leg_roots(joint_positions, parents, joint_roles))[bone_joint]  # the torso blends into a limb's root
     order = np.argsort(bone_joint, kind="stable")
     p = len(points)
     out_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)
@@ -367,7 +368,7 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
         labels[rows] = ROLE_INDEX["head"]
         joints[rows], weights[rows] = skin_vertices(pts[rows], labels[rows], sigma[rows], jp, parents, joint_roles, refit=False)
     allowed = with_trunk_other(allowed_joints(parents, joint_roles))  # (roles, J): of each label
-    allowed[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles)
+    allowed[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles) | leg_roots(jp, parents, joint_roles)
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
                       lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts))

@@ -1,0 +1,28 @@
+"""Where a leg's own segment starts under a pelvis link (`leg_roots`): the hip joint whose bone (the
+thigh) turns down from a rig's pelvis-side link (a CMU skeleton's LHipJoint, MakeHuman's pelvis.L).
+The torso's labels may follow its bone, as they follow a leg whose hip joint hangs from the trunk
+directly (a Mixamo rig's LeftUpLeg): without it the torso's contours over the hip and buttock kept
+no thigh weight at all while the leg's contours below them took half, a step of 0.3-0.5 across one
+contour boundary that folded into a crease across the buttock when the thigh was raised."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.skin.balls import turn_cos
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+
+LEG_ROLES = (ROLE_INDEX["left_leg"], ROLE_INDEX["right_leg"])
+
+
+def leg_roots(positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
+    """(J,) bool: each leg joint whose parent is its leg's first joint (a pelvis-side link from the
+    trunk) and whose bone turns from that link by more than 60 degrees (cosine below ball_turn: the
+    thigh leaving the pelvis link, cos 0.10-0.42 on the fitted skeletons); a knee below a hip joint
+    hanging from the trunk runs straight on and is none."""
+    parents = np.asarray(parents, dtype=np.int64)
+    roles = np.asarray(joint_roles, dtype=np.int64)
+    up = np.maximum(parents, 0)
+    first = np.isin(roles, LEG_ROLES) & (parents >= 0) & ~np.isin(roles[up], LEG_ROLES)  # the leg's first joint
+    below = np.isin(roles, LEG_ROLES) & (parents >= 0) & first[up] & (roles[up] == roles)
+    return below & (turn_cos(np.asarray(positions, dtype=np.float64), parents) < SKIN_THRESHOLDS.hip_turn)
