@@ -55,3 +55,20 @@ def test_torso_points_beside_the_hip_take_the_thigh_under_a_pelvis_link():
     mixamo = _thigh_share(_mixamo(), [1, 2, 3], pts)
     assert 0.2 < cmu[0] < 0.8 and cmu[1] > cmu[0]
     assert 0.2 < mixamo[0] < 0.8
+
+
+def test_loose_shells_torso_rows_keep_off_the_thigh():
+    """A loose shell's torso-labelled vertices (a belt, a skirt) are weighted without the hip rule; the
+    body's own (shell 0) and other labels are not; and with no hip under a pelvis link, none at all."""
+    from lazyrig.skin.hips import loose_trunk_rows
+
+    shell = np.array([0, 0, 1, 1, 2])
+    labels = np.array([SPINE, LEG, SPINE, LEG, SPINE])
+    assert loose_trunk_rows(shell, labels, *_cmu()).tolist() == [2, 4]
+    assert len(loose_trunk_rows(shell, labels, *_mixamo())) == 0
+    assert len(loose_trunk_rows(None, labels, *_cmu())) == 0
+    pts = np.array([[0.07, 0.5 + 0.25 * RADIUS, -RADIUS]])
+    joints, parents, roles = _cmu()
+    sigma = np.full(1, SKIN_THRESHOLDS.sigma_per_radius * RADIUS)
+    j, w = skin_vertices(pts, np.full(1, SPINE), sigma, joints, parents, roles, floor=np.zeros(1), hips=False)
+    assert np.where(np.isin(j, [2, 3, 4]), w, 0).sum() == 0.0  # as before the rule

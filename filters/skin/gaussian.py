@@ -22,7 +22,7 @@ from lazyrig.mesh.vec import edge_squares, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
-from lazyrig.skin.hips import leg_roots
+from lazyrig.skin.hips import leg_roots, loose_trunk_rows
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
@@ -108,16 +108,18 @@ def skin_vertices(
     floor: np.ndarray | None = None,
     roots: np.ndarray | None = None,
     normals: np.ndarray | None = None,
+    hips: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame);
     `refit`: points far from every bone their label allows fall back on every bone; `floor`
     (P,): the narrowest blend of each point (`_falloff_exponent`; None: the full widths); `roots`
     (J,): the limb's radius at each limb root joint, 0 elsewhere (`lazyrig.skin.roots`; None: none);
-    `normals` (P, 3): the points' normals, where a limb's bones count farther (`face_limbs`; None: nowhere)."""
+    `normals` (P, 3): the points' normals, where a limb's bones count farther (`face_limbs`; None: nowhere);
+    `hips`: torso labels follow the hip joints under a pelvis link (`skin.hips.leg_roots`)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
-    allow[ROLE_INDEX["spine"]] |= (root_chain(parents, roots, joint_roles) | leg_roots(joint_positions, parents, joint_roles))[bone_joint]  # the torso blends into a limb's root
+    allow[ROLE_INDEX["spine"]] |= (root_chain(parents, roots, joint_roles) | (leg_roots(joint_positions, parents, joint_roles) & hips))[bone_joint]  # the torso blends into a limb's root
     order = np.argsort(bone_joint, kind="stable")
     p = len(points)
     out_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)
@@ -362,6 +364,10 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     labels = head_near_roots(labels, pts, jp, roots)  # a neck contour spilling over the shoulder is the torso's
     joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell),
                                     roots=roots, normals=normals)
+    loose = loose_trunk_rows(shell, labels, jp, parents, joint_roles)
+    if len(loose):  # a belt, a skirt: hangs from the trunk, never follows a thigh by its own label (bound to the body it sits on instead)
+        joints[loose], weights[loose] = skin_vertices(pts[loose], labels[loose], sigma[loose], jp, parents, joint_roles, hips=False,
+                                                      floor=_blend_floor(prepared, pts, shell)[loose], roots=roots, normals=normals[loose])
     rows = np.flatnonzero(head_pieces(shell, labels, joints, weights, joint_roles)) if shell is not None else ()
     if len(rows):  # hair, ribbons, a hat: weighted again as the head's, never an arm's they hang beside
         labels = labels.copy()

@@ -3,7 +3,9 @@ thigh) turns down from a rig's pelvis-side link (a CMU skeleton's LHipJoint, Mak
 The torso's labels may follow its bone, as they follow a leg whose hip joint hangs from the trunk
 directly (a Mixamo rig's LeftUpLeg): without it the torso's contours over the hip and buttock kept
 no thigh weight at all while the leg's contours below them took half, a step of 0.3-0.5 across one
-contour boundary that folded into a crease across the buttock when the thigh was raised."""
+contour boundary that folded into a crease across the buttock when the thigh was raised. Not on loose
+shells (`loose_trunk_rows`): a belt or a skirt hangs from the trunk, and where it lies on the body it is
+bound to the body's surface instead (`bind_loose_parts`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -26,3 +28,13 @@ def leg_roots(positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarra
     first = np.isin(roles, LEG_ROLES) & (parents >= 0) & ~np.isin(roles[up], LEG_ROLES)  # the leg's first joint
     below = np.isin(roles, LEG_ROLES) & (parents >= 0) & first[up] & (roles[up] == roles)
     return below & (turn_cos(np.asarray(positions, dtype=np.float64), parents) < SKIN_THRESHOLDS.hip_turn)
+
+
+def loose_trunk_rows(shell: np.ndarray | None, labels: np.ndarray, positions: np.ndarray, parents: np.ndarray,
+                     joint_roles: np.ndarray) -> np.ndarray:
+    """Torso-labelled vertices of loose shells (not the largest: a belt, a skirt, a jacket's hem), to be
+    weighted without `leg_roots` (sintel's belt and pouches over the hips took thigh weight apart from
+    the body under them: (b) L1 0.0820 -> 0.0826; kept off: 0.0819); none when no hip is under a pelvis link."""
+    if shell is None or not leg_roots(positions, parents, joint_roles).any():
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero((np.asarray(shell) > 0) & (np.asarray(labels) == ROLE_INDEX["spine"]))
