@@ -72,3 +72,12 @@ def test_loose_shells_torso_rows_keep_off_the_thigh():
     sigma = np.full(1, SKIN_THRESHOLDS.sigma_per_radius * RADIUS)
     j, w = skin_vertices(pts, np.full(1, SPINE), sigma, joints, parents, roles, floor=np.zeros(1), hips=False)
     assert np.where(np.isin(j, [2, 3, 4]), w, 0).sum() == 0.0  # as before the rule
+
+
+def test_a_zero_length_pelvis_link_is_measured_from_the_trunk():
+    """A pelvis joint at the hip joint's own place (the link into the hip has no length): the turn is
+    measured from the trunk joint above, so the hip below it is still found."""
+    joints, parents, roles = _cmu()
+    joints = joints.copy()
+    joints[1] = joints[2]  # LHipJoint on the hip joint
+    assert leg_roots(joints, parents, roles).tolist() == [False, False, True, False, False, False]

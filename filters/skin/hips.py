@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.model.prepared import ROLE_INDEX
-from lazyrig.skin.balls import turn_cos
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 LEG_ROLES = (ROLE_INDEX["left_leg"], ROLE_INDEX["right_leg"])
@@ -19,15 +18,29 @@ LEG_ROLES = (ROLE_INDEX["left_leg"], ROLE_INDEX["right_leg"])
 
 def leg_roots(positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> np.ndarray:
     """(J,) bool: each leg joint whose parent is its leg's first joint (a pelvis-side link from the
-    trunk) and whose bone turns from that link by more than 60 degrees (cosine below ball_turn: the
-    thigh leaving the pelvis link, cos 0.10-0.42 on the fitted skeletons); a knee below a hip joint
-    hanging from the trunk runs straight on and is none."""
+    trunk) and whose bone turns from that link by more than 60 degrees (cosine below hip_turn: the
+    thigh leaving the pelvis link, cos 0.10-0.42 on the fitted skeletons); a link shorter than
+    min_bone_length (a pelvis joint at the hip joint's own place) is measured from the trunk joint
+    above it instead. A knee below a hip joint hanging from the trunk runs straight on and is none."""
     parents = np.asarray(parents, dtype=np.int64)
+    positions = np.asarray(positions, dtype=np.float64)
     roles = np.asarray(joint_roles, dtype=np.int64)
     up = np.maximum(parents, 0)
     first = np.isin(roles, LEG_ROLES) & (parents >= 0) & ~np.isin(roles[up], LEG_ROLES)  # the leg's first joint
     below = np.isin(roles, LEG_ROLES) & (parents >= 0) & first[up] & (roles[up] == roles)
-    return below & (turn_cos(np.asarray(positions, dtype=np.float64), parents) < SKIN_THRESHOLDS.hip_turn)
+    out = np.zeros(len(parents), dtype=bool)
+    for j in np.flatnonzero(below):  # a few joints (two legs)
+        into = positions[j] - positions[parents[j]]
+        if np.linalg.norm(into) < SKIN_THRESHOLDS.min_bone_length:
+            into = positions[j] - positions[parents[parents[j]]]
+        kids = np.flatnonzero(parents == j)
+        if not len(kids):
+            continue
+        bones = positions[kids] - positions[j]
+        bone = bones[np.argmax(np.linalg.norm(bones, axis=1))]  # its longest bone (the thigh)
+        size = np.linalg.norm(into) * np.linalg.norm(bone)
+        out[j] = size > 0 and float(into @ bone) < SKIN_THRESHOLDS.hip_turn * size
+    return out
 
 
 def loose_trunk_rows(shell: np.ndarray | None, labels: np.ndarray, positions: np.ndarray, parents: np.ndarray,
