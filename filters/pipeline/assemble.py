@@ -12,7 +12,7 @@ from lazyrig.fit.match import SkeletonFit, fit_skeleton, motion_to_working
 from lazyrig.fit.thresholds import FIT_THRESHOLDS
 from lazyrig.mesh.normals import vertex_normals
 from lazyrig.formats.mesh_read import read_source_mesh, transfer_map
-from lazyrig.mesh.io import file_sha256
+from lazyrig.mesh.file_stamp import remembered_sha256
 from lazyrig.memo import remembered
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
@@ -99,7 +99,7 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
                                 lambda: vertex_normals(prepared.input_vertices, prepared.input_faces))
     source, why = None, ""
     try:
-        if not source_checked and file_sha256(prepared.source_path) != prepared.sha256:
+        if not source_checked and remembered_sha256(prepared, prepared.source_path) != prepared.sha256:  # unchanged file: not read again
             why = "source file changed since it was prepared"
         else:  # read and mapped once per prepared mesh (its hash says the file is that one)
             source = remembered(prepared, "export_source", lambda: read_source_mesh(prepared.source_path))
