@@ -78,3 +78,13 @@ def test_a_file_changed_just_before_it_was_hashed_is_read_every_time(tmp_path, r
 def test_a_missing_file_raises_oserror(tmp_path):
     with pytest.raises(OSError):
         remembered_sha256(Owner(), tmp_path / "gone.obj")
+
+
+def test_no_stamp_is_trusted_where_ctime_is_not_the_change_time(tmp_path, monkeypatch, reads):
+    monkeypatch.setattr(file_stamp, "RACY_NS", -10**15)
+    monkeypatch.setattr(file_stamp, "CTIME_IS_CHANGE_TIME", False)  # Windows: st_ctime is the creation time
+    src, owner = tmp_path / "a.obj", Owner()
+    _write(src, b"v 0 0 0\n")
+    remembered_sha256(owner, src)
+    remembered_sha256(owner, src)
+    assert len(reads) == 2

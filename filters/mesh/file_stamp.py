@@ -9,6 +9,8 @@ So a file whose stamp equals the one it had when it was hashed, and whose ctime 
 `RACY_NS` old, has the same bytes: a later change would have a later ctime. A file changed less
 than RACY_NS before it was hashed (a write within the file system's timestamp granularity could
 leave the stamp as it was) is hashed again at every call, as git treats a "racily clean" entry.
+Only where ctime is the change time (POSIX): Windows' st_ctime is the creation time, so there
+every call hashes the file.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ from lazyrig.mesh.io import HASH_BLOCK
 # read: longer than any file system's timestamp granularity (a coarse kernel clock tick, a few
 # ms; FAT's 2 s) and than the lag of the clock it stamps with. Not tuning: any value >= 2 s is safe.
 RACY_NS = 3_000_000_000
+CTIME_IS_CHANGE_TIME = os.name == "posix"  # Windows' st_ctime is the creation time
 
 
 class FileStamp(NamedTuple):
@@ -55,7 +58,7 @@ def remembered_sha256(owner: object, path: str | os.PathLike) -> str:
         digest = _sha256_of(fd)
     finally:
         os.close(fd)
-    if max(stamp.ctime_ns, stamp.mtime_ns) < start - RACY_NS:
+    if CTIME_IS_CHANGE_TIME and max(stamp.ctime_ns, stamp.mtime_ns) < start - RACY_NS:
         remembered(owner, ("source_sha256", str(path), stamp), lambda: digest, limit=1)
     return digest
 
