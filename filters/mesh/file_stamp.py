@@ -48,7 +48,7 @@ class FileStamp(NamedTuple):
 def remembered_sha256(owner: object, path: str | os.PathLike) -> str:
     """Hex sha256 of the file's bytes: the one remembered for (owner, path) when the file's stamp is
     the one it had when it was hashed (and was not racy then), else read and hashed afresh."""
-    fd = os.open(path, os.O_RDONLY)
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_BINARY", 0))  # (Windows: no newline translation)
     try:
         stamp = FileStamp.of(fd)
         known = kept(owner, ("source_sha256", str(path), stamp))
