@@ -1,7 +1,8 @@
 """Joint balls: a loose ball centred on a joint (a mannequin's elbow, wrist, knee or shoulder
 ball, `ball_joints`) blends from the bone ending at the joint to the joint's own: pole to pole,
-or deeper in a limb by bone heat over the ball's own surface (`ball_heat`, as the mannequins'
-artist paints them); a hip ball follows the thigh alone (`joint_balls`)."""
+or given its faces by bone heat over the ball's own surface (`ball_heat`, as the mannequins'
+artist paints them) about a pivot near its centre (`ball_pivots`); a hip ball follows the
+thigh alone (`joint_balls`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -100,14 +101,19 @@ def _elongation(shell: np.ndarray, points: np.ndarray, centre: np.ndarray, count
 
 def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weights: np.ndarray, positions: np.ndarray,
                 parents: np.ndarray, joint_roles: np.ndarray, rigid: np.ndarray, faces: np.ndarray | None = None,
-                balls: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                balls: tuple[np.ndarray, np.ndarray] | None = None,
+                roots: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A loose ball on a joint (`ball_joints`) not already rigid blends from the bone ending at
-    the joint to the joint's own, pole to pole along that bone; a ball deeper in a limb (its
-    bone's start is no limb's first joint: an elbow, wrist, ankle, not a shoulder after its
-    clavicle) by bone heat over its own surface, given the faces (`ball_heat`), as the
-    mannequins' artist paints (and bone heat gives) them; a ball at the end of a link inside the
-    trunk (a hip ball: its parent pivots with the pelvis, `inside_trunk`) follows its joint alone.
-    `balls`: `ball_joints`' answer when the caller has it already (None: found here)."""
+    the joint to the joint's own, pole to pole along that bone, or given the faces by bone heat
+    over its own surface (`ball_heat`) about a pivot (`ball_pivots`), as the mannequins' artist
+    paints (and bone heat gives) them: a ball inside a limb (an elbow, knee, wrist, ankle) about
+    its joint held within ball_trust of its centre; given `roots` (`skin.roots.limb_roots`), a
+    ball where an arm's own segment starts (a shoulder after its clavicle) about its centre
+    stepped root_ball_shift along the arm, whatever the joint. Without `roots` a ball whose bone
+    starts at a limb's first joint keeps the ramp (a shoulder, and an artist's knee below a
+    thigh on the pelvis). A ball at the end of a link inside the trunk (a hip ball: its parent
+    pivots with the pelvis, `inside_trunk`) follows its joint alone. `balls`: `ball_joints`'
+    answer when the caller has it already (None: found here)."""
     positions = np.asarray(positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     at, place = ball_joints(shell, points, positions, parents) if balls is None else balls
@@ -120,11 +126,17 @@ def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weigh
     roles = np.asarray(joint_roles, dtype=np.int64)
     trunk = inside_trunk(roles, parents, positions)[up] & (roles[j] != ROLE_INDEX["spine"]) & (turn_cos(positions, parents)[j] < SKIN_THRESHOLDS.ball_turn)
     w = np.where(trunk, 1.0, 0.5 * (1.0 + place[rows]))
-    deep = ~trunk & (roles[up] == roles[j]) & (parents[up] >= 0) & (roles[np.maximum(parents[up], 0)] == roles[j])
-    if faces is not None and deep.any():
-        _, centre = shell_centres(shell, points)
-        pivot = positions[j] + SKIN_THRESHOLDS.ball_pivot * (centre[shell[rows]] - positions[j])
-        w[deep] = ball_heat(points, faces, rows[deep], j[deep], pivot[deep], positions, parents)
+    limb = ~trunk & (roles[up] == roles[j])
+    if roots is None:
+        at_root = np.zeros(len(rows), dtype=bool)
+        deep = limb & (parents[up] >= 0) & (roles[np.maximum(parents[up], 0)] == roles[j])
+    else:
+        at_root = limb & (np.asarray(roots)[j] > 0)
+        deep = limb & ~at_root
+    heat = deep | at_root
+    if faces is not None and heat.any():
+        pivot = ball_pivots(shell, points, positions[j], positions[up], shell[rows], at_root)
+        w[heat] = ball_heat(points, faces, rows[heat], j[heat], pivot[heat], positions, parents)
     joints, weights = joints.copy(), weights.copy()
     joints[rows], weights[rows] = 0, 0.0
     first = w >= 0.5
@@ -133,6 +145,26 @@ def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weigh
     out_j, out_w = final_weights(joints[rows], weights[rows])
     joints[rows], weights[rows] = out_j, out_w
     return joints, weights
+
+
+def ball_pivots(shell: np.ndarray, points: np.ndarray, joint: np.ndarray, up: np.ndarray, of: np.ndarray,
+                at_root: np.ndarray) -> np.ndarray:
+    """(R, 3) where each row's ball (shell `of`, its joint at `joint`, the bone ending there from
+    `up`) pivots: the joint held within ball_trust of the ball's mean radius from its centre (an
+    artist's elbow, knee, wrist or ankle sits 0.07-0.21 radii off it and its blend follows that
+    offset; a fitted elbow or knee read from the contours 0.4-0.5 radii off is pulled to the ball,
+    where the pieces turn); at a limb's root (`at_root`) the centre stepped root_ball_shift
+    radii along the bone: the shoulder joints given there lie anywhere from -0.25 to +0.43 radii
+    (fitted) or +0.23 to +0.39 (the artists'), and the ball's own blend sits at +0.2 on each."""
+    count, centre = shell_centres(shell, points)
+    radius = (np.bincount(shell, np.linalg.norm(points - centre[shell], axis=1), minlength=len(count)) / count)[of]
+    off = joint - centre[of]
+    far = np.linalg.norm(off, axis=1)
+    held = centre[of] + off * np.minimum(1.0, SKIN_THRESHOLDS.ball_trust * radius / np.maximum(far, 1e-300))[:, None]
+    axis = joint - up
+    axis = axis / np.maximum(np.linalg.norm(axis, axis=1), 1e-300)[:, None]
+    stepped = centre[of] + SKIN_THRESHOLDS.root_ball_shift * radius[:, None] * axis
+    return np.where(at_root[:, None], stepped, held)
 
 
 def ball_heat(points: np.ndarray, faces: np.ndarray, rows: np.ndarray, at: np.ndarray, pivot: np.ndarray,

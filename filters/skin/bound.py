@@ -6,6 +6,7 @@ import numpy as np
 
 from lazyrig.skin.limits import joint_reach, reach_rows, within_reach
 from lazyrig.skin.loose import input_shells, shell_boxes, surface_blend
+from lazyrig.skin.roots import limb_roots
 from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs, trunk_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
@@ -28,8 +29,10 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
         joints, weights = one_sided_shells(shell, joints, weights, joint_roles)  # a shoe never follows the other foot
         joints, weights = trunk_shells(shell, joints, weights, parents, joint_roles)  # a chest piece never follows the arms
     pairs = touching_pairs(pts, shell)
+    roots = (None if joint_roles is None or getattr(prepared, "skeleton", None) is None  # (no contours: no arm roots)
+             else limb_roots(prepared, np.asarray(joint_positions_work, dtype=np.float64), joint_roles))
     joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
-                                   joint_roles, prepared.input_faces)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
+                                   joint_roles, prepared.input_faces, roots)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
     joints, weights = bind_studs(pts, shell, prepared.input_faces, joints, weights, len(parents), pairs)  # a rivet moves with the plate it sits on
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
     joints, weights = within_reach(joints, weights, reach, reach_rows(shell, pairs))  # (a body shell's own rows keep theirs)

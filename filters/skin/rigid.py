@@ -166,7 +166,8 @@ def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
-                 joint_positions=None, parents=None, pairs=None, joint_roles=None, faces=None) -> tuple[np.ndarray, np.ndarray]:
+                 joint_positions=None, parents=None, pairs=None, joint_roles=None, faces=None,
+                 roots=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
     its weight (a chain end with its chains: a hand with its fingers, `extremity_shares`) moves
     with that joint alone, unless (given the points, in the skeleton's frame)
@@ -179,7 +180,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     above it where a limb leaves the trunk (a robot's hip plates go with the body; a hip joint
     or clavicle on the spine counts as trunk, `on_trunk`), else with its main joint (a knee or
     elbow piece); a free piece that is a ball on a joint (`ball_joints`: a robot's elbow or ankle
-    socket, half on each bone) with the bone ending at that joint, as the robot's artist rigs it."""
+    socket, half on each bone) with the bone ending at that joint, as the robot's artist rigs it.
+    `roots`: `skin.roots.limb_roots` (where an arm's own segment starts), for `joint_balls`."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
@@ -208,7 +210,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
         joints[rows], weights[rows] = 0, 0.0
         joints[rows, 0], weights[rows, 0] = main[shell[rows]], 1.0
     if points is not None and joint_roles is not None:
-        joints, weights = joint_balls(shell, points, joints, weights, joint_positions, parents, joint_roles, rigid, faces, balls)
+        joints, weights = joint_balls(shell, points, joints, weights, joint_positions, parents, joint_roles, rigid, faces, balls,
+                                       roots)
     return joints, weights
 
 
