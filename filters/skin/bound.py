@@ -7,7 +7,7 @@ import numpy as np
 from lazyrig.skin.limits import joint_reach, reach_rows, within_reach
 from lazyrig.skin.loose import input_shells, shell_boxes, surface_blend
 from lazyrig.skin.roots import limb_roots
-from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs, trunk_shells
+from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs, trunk_piece_heat, trunk_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
 
@@ -33,6 +33,9 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
              else limb_roots(prepared, np.asarray(joint_positions_work, dtype=np.float64), joint_roles))
     joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
                                    joint_roles, prepared.input_faces, roots)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
+    if joint_roles is not None:  # a mannequin's pelvis piece blends by heat over its own surface
+        joints, weights = trunk_piece_heat(shell, pts, prepared.input_faces, joints, weights,
+                                           np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)
     joints, weights = bind_studs(pts, shell, prepared.input_faces, joints, weights, len(parents), pairs)  # a rivet moves with the plate it sits on
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
     joints, weights = within_reach(joints, weights, reach, reach_rows(shell, pairs))  # (a body shell's own rows keep theirs)
