@@ -323,8 +323,10 @@ def trunk_piece_heat(shell: np.ndarray, points: np.ndarray, faces: np.ndarray, j
     first[rep[::-1]] = np.arange(len(rep))[::-1]  # each welded point's first row
     p, of = pts[first], shell[rows[first]]
     owner, _, a, b = heat_bones(parents, positions)
-    _, pen = _penalised_distance(p, vertex_normals(p, f), a, b)
-    pen = np.where(share[of][:, owner] > th.min_weight, pen, np.inf)  # the piece's own joints' bones
+    mine = share[of][:, owner] > th.min_weight  # the piece's own joints' bones
+    some = mine.any(axis=0)
+    _, pen = _penalised_distance(p, vertex_normals(p, f), a[some], b[some])
+    owner, pen = owner[some], np.where(mine[:, some], pen, np.inf)
     near = pen.argmin(axis=1)
     source = sparse.csr_matrix((np.ones(len(p)), (np.arange(len(p)), owner[near])), shape=(len(p), n_joints))
     heat, used = heat_weights(p, f, source, pen[np.arange(len(p)), near])
