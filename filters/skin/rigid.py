@@ -11,10 +11,12 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.nearest import kd_tree
+from lazyrig.mesh.normals import vertex_normals
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask, topological_order
 from lazyrig.skin.balls import ball_joints, joint_balls, shell_centres
 from lazyrig.skin.gaussian import body_bones, segment_distance
+from lazyrig.skin.heat import _bones as heat_bones, _penalised_distance, heat_weights
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, final_weights, top_weights
 
@@ -270,48 +272,40 @@ def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, par
     return joints, weights
 
 
-def trunk_piece_heat(shell: np.ndarray, points: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray,
-                     positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """On a body of pieces (no shell holding more than pieces_largest of the vertices: a
-    mannequin, a robot; not a body under clothes), each loose trunk piece (trunk_piece_share of
-    its weight on the trunk and the limbs' first joints, as `trunk_shells`; not the largest
-    shell, not on one bone, not a joint ball) is weighted again by bone heat over its own surface
-    (coincident points welded), each point's source the nearest bone (normal penalised) of the
-    joints the piece carries weight on: the mannequins' pelvis piece, whose artist's thigh weight
-    rises toward each hip up to the waist's rim (0.1-0.23) where the Gaussians gave the rim to the
-    spine alone. Other shells and bodies are returned as they are."""
-    from scipy import sparse
-    from scipy.sparse.csgraph import connected_components
-
-    from lazyrig.mesh.normals import vertex_normals
-    from lazyrig.skin.heat import _bones as heat_bones, _penalised_distance, heat_weights
-
+def trunk_pieces(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weights: np.ndarray, positions: np.ndarray,
+                 parents: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(S,) the loose trunk pieces of a body of pieces (no shell over pieces_largest of the
+    vertices): trunk_piece_share of the weight on the trunk and the limbs' first joints (as
+    `trunk_shells`), not the largest shell, not on one bone alone, not a joint ball; and (S, J)
+    each shell's joint shares."""
     th = SKIN_THRESHOLDS
-    if len(shell) == 0 or shell.max() == 0:
-        return joints, weights
     count = np.bincount(shell)
+    share = shell_joint_shares(shell, joints, weights, len(parents))
     if count.max() > th.pieces_largest * len(shell):
-        return joints, weights
-    parents = np.asarray(parents, dtype=np.int64)
+        return np.zeros(len(count), dtype=bool), share
     roles = np.asarray(joint_roles, dtype=np.int64)
-    n_joints = len(parents)
     limb = np.isin(roles, LIMB_ROLES)
     central = ~limb | ((parents >= 0) & ~limb[np.maximum(parents, 0)])
-    share = shell_joint_shares(shell, joints, weights, n_joints)
-    alone = (weights[:, 0] >= 1.0 - 1e-6) & (weights[:, 1:] <= 0).all(axis=1)
+    single = (weights[:, 1:] <= 0).all(axis=1)
     lo = np.full(len(count), np.iinfo(np.int64).max)
     np.minimum.at(lo, shell, joints[:, 0].astype(np.int64))
     hi = np.full(len(count), -1)
     np.maximum.at(hi, shell, joints[:, 0].astype(np.int64))
-    one_bone = (np.bincount(shell, ~alone, minlength=len(count)) == 0) & (lo == hi)
+    one_bone = (np.bincount(shell, ~single, minlength=len(count)) == 0) & (lo == hi)
     on = (share[:, central].sum(axis=1) >= th.trunk_piece_share) & ~one_bone
     on[count.argmax()] = False
-    on &= ball_joints(shell, points, positions, parents)[0] < 0
-    rows = np.flatnonzero(on[shell])
-    if len(rows) == 0:
-        return joints, weights
+    return on & (ball_joints(shell, points, positions, parents)[0] < 0), share
+
+
+def welded_surface(points: np.ndarray, faces: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The surface of the points `rows` with coincident points (a UV seam) welded: (R,) each
+    row's welded point, (W,) each welded point's first row (index into `rows`), (F, 3) the faces
+    among them in welded points, degenerate ones dropped."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
     pts = points[rows]
-    weld = kd_tree(pts).query_pairs(th.shell_weld, output_type="ndarray")  # a UV seam: one surface
+    weld = kd_tree(pts).query_pairs(SKIN_THRESHOLDS.shell_weld, output_type="ndarray")
     _, rep = connected_components(sparse.coo_matrix((np.ones(len(weld)), (weld[:, 0], weld[:, 1])), shape=(len(pts),) * 2),
                                   directed=False)
     index = np.full(len(points), -1)
@@ -320,15 +314,36 @@ def trunk_piece_heat(shell: np.ndarray, points: np.ndarray, faces: np.ndarray, j
     f = index[f[(index[f] >= 0).all(axis=1)]]
     f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
     first = np.zeros(rep.max() + 1, dtype=np.int64)
-    first[rep[::-1]] = np.arange(len(rep))[::-1]  # each welded point's first row
-    p, of = pts[first], shell[rows[first]]
+    first[rep[::-1]] = np.arange(len(rep))[::-1]
+    return rep, first, f
+
+
+def trunk_piece_heat(shell: np.ndarray, points: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray,
+                     positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each trunk piece of a body of pieces (`trunk_pieces`: a mannequin's pelvis or chest
+    piece, not a body under clothes) is weighted again by bone heat over its own surface, each
+    point's source the nearest bone (normal penalised) of the joints the piece carries weight
+    on: the mannequins' pelvis piece, whose artist's thigh weight rises toward each hip up to the
+    waist's rim (0.1-0.23) where the Gaussians gave the rim to the spine alone. Other shells and
+    bodies are returned as they are."""
+    from scipy import sparse
+
+    if len(shell) == 0 or shell.max() == 0:
+        return joints, weights
+    parents = np.asarray(parents, dtype=np.int64)
+    on, share = trunk_pieces(shell, points, joints, weights, positions, parents, joint_roles)
+    rows = np.flatnonzero(on[shell])
+    if len(rows) == 0:
+        return joints, weights
+    rep, first, f = welded_surface(points, faces, rows)
+    p, of = points[rows[first]], shell[rows[first]]
     owner, _, a, b = heat_bones(parents, positions)
-    mine = share[of][:, owner] > th.min_weight  # the piece's own joints' bones
+    mine = share[of][:, owner] > SKIN_THRESHOLDS.min_weight  # the piece's own joints' bones
     some = mine.any(axis=0)
     _, pen = _penalised_distance(p, vertex_normals(p, f), a[some], b[some])
     owner, pen = owner[some], np.where(mine[:, some], pen, np.inf)
     near = pen.argmin(axis=1)
-    source = sparse.csr_matrix((np.ones(len(p)), (np.arange(len(p)), owner[near])), shape=(len(p), n_joints))
+    source = sparse.csr_matrix((np.ones(len(p)), (np.arange(len(p)), owner[near])), shape=(len(p), len(parents)))
     heat, used = heat_weights(p, f, source, pen[np.arange(len(p)), near])
     order = np.argsort(-heat, axis=1, kind="stable")[:, :joints.shape[1]]
     top_j = np.zeros((len(p), joints.shape[1]), dtype=np.int64)
@@ -338,4 +353,3 @@ def trunk_piece_heat(shell: np.ndarray, points: np.ndarray, faces: np.ndarray, j
     joints, weights = joints.copy(), weights.copy()
     joints[rows], weights[rows] = out_j[rep], out_w[rep]
     return joints, weights
-
