@@ -1,0 +1,42 @@
+"""numpy's optional submodules registered unexecuted (the standard library's LazyLoader) in a
+`lazyrig rig` process of its own, so that scipy's import does not execute them for nothing.
+
+Any scipy import (`scipy.sparse`, the k-d tree's compiled module, which imports it) loads
+`scipy._lib.array_api_compat.numpy`, which copies every public name of numpy, `dir(numpy)`'s
+lazily imported submodules included: numpy then imports f2py (its Fortran reader compiles some
+hundred regular expressions), testing (unittest with it), polynomial and ctypeslib, none of which
+a rig uses: ~0.05-0.09 s of CPU and ~6 MB of a cold rig (makehuman_base, the 2-core machine).
+Registered lazily, each is a module object whose code runs on its first attribute access, so
+any later real use gets the real module: only the copy of the name is made early."""
+from __future__ import annotations
+
+import importlib.util
+import sys
+
+# numpy's submodules that scipy's copy of the numpy namespace imports and a rig never uses
+# (`python -X importtime` of a cold rig: f2py ~30-50 ms, testing ~20-45, polynomial ~6, ctypeslib
+# ~1). numpy.random stays: scipy imports it for its own use; numpy.ma too: np.unique loads it.
+DEFERRED = ("numpy.f2py", "numpy.testing", "numpy.polynomial", "numpy.ctypeslib")
+
+
+def defer_modules(names: tuple[str, ...] = DEFERRED) -> tuple[str, ...]:
+    """Register each module of `names` not yet imported as a lazy module (its code run on the
+    first attribute access), set on its parent package as an import would; the names deferred."""
+    deferred = []
+    for name in names:
+        if name in sys.modules:
+            continue
+        try:
+            spec = importlib.util.find_spec(name)
+        except (ImportError, ValueError):
+            continue
+        if spec is None or not hasattr(spec.loader, "exec_module"):
+            continue
+        spec.loader = importlib.util.LazyLoader(spec.loader)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        parent, _, child = name.rpartition(".")
+        setattr(sys.modules[parent], child, module)  # numpy's __getattr__ would import it, as `import a.b` sets it
+        deferred.append(name)
+    return tuple(deferred)

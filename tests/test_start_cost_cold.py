@@ -1,0 +1,61 @@
+"""What a cold `lazyrig rig` (its own process, no cache) no longer pays: numpy's optional
+submodules that scipy's copy of the numpy namespace would execute (`lazyrig.cli.deferred`), each
+checked in a fresh interpreter running the command as the `lazyrig` script does."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from lazyrig.cli.deferred import DEFERRED
+from lazyrig.sample import write_sample
+
+# A module each deferred submodule's own code imports (absent: the code never ran).
+EXECUTED_BY = {"numpy.f2py": "numpy.f2py.crackfortran", "numpy.testing": "numpy.testing._private.utils",
+               "numpy.polynomial": "numpy.polynomial.polynomial", "numpy.ctypeslib": "numpy.ctypeslib._ctypeslib"}
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    return write_sample(tmp_path_factory.mktemp("cold") / "sample", pose="A")
+
+
+def _own_process(argv: list[str], after: str) -> list[str]:
+    """The lines a fresh interpreter prints running `lazyrig *argv` as its own command (main()
+    reading sys.argv; its end runs the exit callbacks), `after` evaluated in an exit callback."""
+    probe = ("import atexit, sys\n"
+             f"atexit.register(lambda: print({after}))\n"
+             f"sys.argv = ['lazyrig', *{argv!r}]\n"
+             "from lazyrig.cli.main import main\nsys.exit(main())\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.strip().splitlines()
+
+
+def test_a_cold_rig_executes_none_of_numpys_unused_submodules(sample, tmp_path):
+    out = tmp_path / "cold.glb"
+    argv = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(out), "--no-cache"]
+    watched = (*EXECUTED_BY.values(), "unittest")
+    line = _own_process(argv, f"('scipy.sparse' in sys.modules, sorted(m for m in {watched!r} if m in sys.modules))")[-1]
+    assert line == "(True, [])"  # scipy was imported (its copy of numpy made), the submodules not run
+    assert out.stat().st_size > 0
+
+
+def test_a_deferred_submodule_runs_on_first_use():
+    """Deferred, then scipy imported, each submodule still works when a caller uses it."""
+    probe = ("import sys\nfrom lazyrig.cli.deferred import defer_modules\n"
+             "names = defer_modules()\nimport numpy as np, scipy.sparse\n"
+             f"ran = [m for m in {tuple(EXECUTED_BY.values())!r} if m in sys.modules]\n"
+             "ok = (float(np.polynomial.Polynomial([1, 2])(2)) == 5.0, np.testing.assert_equal(1, 1) is None,\n"
+             "      callable(np.ctypeslib.as_array), np.f2py.__name__ == 'numpy.f2py')\n"
+             "print(sorted(names), ran, ok)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == f"{sorted(DEFERRED)} [] (True, True, True, True)"
+
+
+def test_defer_modules_skips_what_is_imported_or_missing():
+    probe = ("import numpy.polynomial\nfrom lazyrig.cli.deferred import defer_modules\n"
+             "print(defer_modules(('numpy.polynomial', 'numpy.no_such_module', 'numpy.ctypeslib')))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "('numpy.ctypeslib',)"
