@@ -124,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
         png_path=args.png, face_budget=args.face_budget, cache_dir=args.cache_dir, use_cache=not args.no_cache,
         extra_motions=pairs[1:], options=options, up=args.up, unit_m=args.unit, match=args.match,
         skin_method=args.skin, strict=args.strict, cache_limit_mb=args.cache_limit,
+        keep_memo=False,  # the command matches no further motion on this prepared mesh
     )
     motion = result.loaded_motion.motion  # the summary reads what the report would copy (none is built without --report)
     for warning in (*result.warnings, *getattr(result.loaded_motion, "warnings", ())):

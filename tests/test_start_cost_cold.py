@@ -3,8 +3,10 @@ submodules that scipy's copy of the numpy namespace would execute (`lazyrig.cli.
 checked in a fresh interpreter running the command as the `lazyrig` script does."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -59,3 +61,40 @@ def test_defer_modules_skips_what_is_imported_or_missing():
              "print(defer_modules(('numpy.polynomial', 'numpy.no_such_module', 'numpy.ctypeslib')))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "('numpy.ctypeslib',)"
+
+
+def test_a_one_shot_rig_lets_go_of_what_each_step_remembered_with_the_same_outputs(sample, tmp_path):
+    """keep_memo=False (the command's): nothing is left remembered on the prepared mesh (MATCH's
+    inside test, ATTACH's labels, the re-read source), the outputs the same bytes as a run that
+    keeps them for a re-match (the default, which still holds them)."""
+    from lazyrig.memo import kept
+    from lazyrig.pipeline.rig import rig_mesh
+
+    runs = {}
+    for keep in (True, False):
+        out = tmp_path / f"keep_{keep}"
+        out.mkdir()
+        run = rig_mesh(str(sample["mesh"]), str(sample["motion"]), outputs=[str(out / "r.glb"), str(out / "r.fbx")],
+                       report_path=str(out / "r.json"), use_cache=False, keep_memo=keep)
+        runs[keep] = (run, out)
+    held = ("inside_tester", "smoothing_step", "export_source")
+    assert all(kept(runs[True][0].prepared, k) is not None for k in held)
+    assert all(kept(runs[False][0].prepared, k) is None for k in held)
+    for name in ("r.glb", "r.fbx"):
+        assert (runs[True][1] / name).read_bytes() == (runs[False][1] / name).read_bytes()
+    reports = [json.loads((runs[k][1] / "r.json").read_text()) for k in (True, False)]
+    for report in reports:
+        report.pop("timings_s")
+        report["outputs"] = sorted(Path(p).name for p in report["outputs"])
+    assert reports[0] == reports[1]
+
+
+def test_the_rig_command_keeps_no_memo(sample, tmp_path, monkeypatch):
+    import lazyrig.pipeline.rig as rig
+    from lazyrig.cli.main import main
+
+    seen = []
+    real = rig.rig_mesh
+    monkeypatch.setattr(rig, "rig_mesh", lambda *a, **k: seen.append(k.get("keep_memo", True)) or real(*a, **k))
+    assert main(["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "r.glb"), "--no-cache"]) == 0
+    assert seen == [False]
