@@ -26,7 +26,8 @@ LAZY_MODULES = ("lazyrig.mesh.decimate", "lazyrig.mesh.frame", "lazyrig.mesh.kli
                 "lazyrig.skin.bound", "lazyrig.skin.gaussian", "lazyrig.skin.heat", "lazyrig.skin.limits",
                 "lazyrig.formats.fbx_write", "lazyrig.formats.fbx_mesh_read",
                 "lazyrig.animate.retarget", "lazyrig.animate.floor", "lazyrig.animate.clip", "lazyrig.report.render",
-                "lazyrig.fit.landmarks", "lazyrig.skin.metrics", "lazyrig.skin.smoothing")
+                "lazyrig.fit.landmarks", "lazyrig.skin.metrics", "lazyrig.skin.smoothing",
+                "lazyrig.sparse_graph")  # (cheap itself: its names load scipy's graph routines when asked for)
 
 
 def modules() -> dict[str, Path]:

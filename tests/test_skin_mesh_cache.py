@@ -190,7 +190,8 @@ def test_the_size_bound_counts_and_evicts_the_entry(tmp_path):
 
 def test_a_fresh_process_with_the_pieces_cached_loads_no_csgraph(rigged, tmp_path):
     """The lazy case as a user runs it: a new process, the mesh and the pieces cached, the weights
-    not: scipy.sparse.csgraph (the labels' surface Dijkstra, the shells) is never imported."""
+    not: scipy.sparse.csgraph (the labels' surface Dijkstra, the shells) is never imported, nor any
+    of its modules (`lazyrig.sparse_graph` loads those alone, without the package)."""
     import subprocess
     import sys
 
@@ -199,7 +200,7 @@ def test_a_fresh_process_with_the_pieces_cached_loads_no_csgraph(rigged, tmp_pat
     script = ("import sys\nfrom lazyrig.cli.main import main\n"
               f"assert main(['rig', {str(paths['mesh'])!r}, {str(paths['motion'])!r}, '-o', sys.argv[1], "
               f"'--cache-dir', {str(cache)!r}]) == 0\n"
-              "print('csgraph' if 'scipy.sparse.csgraph' in sys.modules else 'none')\n")
+              "print('csgraph' if any(m.startswith('scipy.sparse.csgraph') for m in sys.modules) else 'none')\n")
     run = lambda name: subprocess.run([sys.executable, "-c", script, str(tmp_path / name)], capture_output=True,
                                       text=True, check=True).stdout.split()[-1]
     assert run("a.glb") == "csgraph", "a miss labels the mesh"

@@ -98,3 +98,36 @@ def test_the_rig_command_keeps_no_memo(sample, tmp_path, monkeypatch):
     monkeypatch.setattr(rig, "rig_mesh", lambda *a, **k: seen.append(k.get("keep_memo", True)) or real(*a, **k))
     assert main(["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "r.glb"), "--no-cache"]) == 0
     assert seen == [False]
+
+
+def test_the_graph_routines_come_without_scipy_linalg_and_are_scipys():
+    """lazyrig.sparse_graph: scipy's own dijkstra / connected_components / breadth_first_order,
+    their modules loaded alone (no scipy.sparse.csgraph package, so no scipy.sparse.linalg nor
+    scipy.linalg); a later package import finds the same functions, with the same answers."""
+    probe = ("import sys\nimport numpy as np\nimport scipy.sparse as sp\n"
+             "from lazyrig.sparse_graph import dijkstra, connected_components, breadth_first_order\n"
+             "g = sp.coo_matrix(([1.0, 2.0, 0.5], ([0, 1, 3], [1, 2, 4])), shape=(6, 6)).tocsr()\n"
+             "d, (n, lab), (order, pred) = dijkstra(g, indices=[0, 3]), connected_components(g, directed=False), "
+             "breadth_first_order(g, 0, directed=False)\n"
+             "loaded = sorted(m for m in ('scipy.sparse.csgraph', 'scipy.sparse.linalg', 'scipy.linalg') if m in sys.modules)\n"
+             "import scipy.sparse.csgraph as cg\n"
+             "same = (cg.dijkstra is dijkstra, cg.connected_components is connected_components, "
+             "cg.breadth_first_order is breadth_first_order)\n"
+             "again = (np.array_equal(cg.dijkstra(g, indices=[0, 3]), d), np.array_equal(cg.connected_components(g, directed=False)[1], lab))\n"
+             "print(loaded, same, again, n, d[0].tolist())")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[] (True, True, True) (True, True) 3 [0.0, 1.0, 3.0, inf, inf, inf]"
+
+
+def test_the_graph_routines_fall_back_to_the_package():
+    """Where a module cannot be loaded alone (another scipy layout), the package's routine, and
+    none of the modules registered on the way is left in sys.modules."""
+    probe = ("import sys\nimport lazyrig.sparse_graph as g\n"
+             "real = g._module_file\n"
+             "g._module_file = lambda folder, name: real(folder, name) if name != '_shortest_path' else '/nonexistent.so'\n"
+             "d = g.routine('dijkstra')\n"
+             "import scipy.sparse.csgraph as cg\n"
+             "print(g.modules_alone(), d is cg.dijkstra, 'scipy.sparse.csgraph._tools' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False True True"  # (_tools: loaded again by the package import itself)
+
