@@ -79,7 +79,7 @@ def trunk_other(labels: np.ndarray, verts: np.ndarray, faces: np.ndarray, below:
     not an arm's: they may follow every bone but the arms' (`with_trunk_other`), so a hand
     hanging beside the hips no longer pulls the hips' surface with it. Others stay 'other'."""
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
+    from lazyrig.sparse_graph import dijkstra
 
     free = labels == OTHER
     if not free.any() or free.all():
