@@ -16,7 +16,7 @@ def shell_components(vertices: np.ndarray, faces: np.ndarray, weld: float, tree:
     """(V,) connected-component label of each vertex over the faces, vertices closer than
     `weld` joined (a shell split at a UV seam or a normal crease is one shell)."""
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    from lazyrig.sparse_graph import connected_components
 
     n = len(vertices)
     pairs = (kd_tree(vertices) if tree is None else tree).query_pairs(weld, output_type="ndarray")
@@ -46,7 +46,7 @@ def input_shells(prepared) -> np.ndarray | None:
 def _connected(n: int, faces: np.ndarray) -> bool:
     """Whether the faces join all n vertices into one piece (the common case: nothing to bind)."""
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    from lazyrig.sparse_graph import connected_components
 
     edges = np.concatenate([faces[:, :2], faces[:, 1:]])
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
