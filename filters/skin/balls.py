@@ -144,7 +144,7 @@ def ball_heat(points: np.ndarray, faces: np.ndarray, rows: np.ndarray, at: np.nd
     nearer (normal penalised), H = heat_c / d^2: near the poles, where the rods enter, a point
     keeps its bone; around the pivot the heat crosses steeply (the ramp crosses pole to pole)."""
     from scipy import sparse
-    from scipy.sparse.csgraph import connected_components
+    from lazyrig.sparse_graph import connected_components
 
     pts = points[rows]
     weld = kd_tree(pts).query_pairs(SKIN_THRESHOLDS.shell_weld, output_type="ndarray")  # a UV seam: one surface
