@@ -131,3 +131,10 @@ def test_the_graph_routines_fall_back_to_the_package():
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False True True"  # (_tools: loaded again by the package import itself)
 
+
+
+def test_a_cold_rig_imports_no_scipy_linalg(sample, tmp_path):
+    argv = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "r.glb"), "--no-cache"]
+    watched = ("scipy.sparse.csgraph", "scipy.sparse.linalg", "scipy.linalg")
+    line = _own_process(argv, f"('scipy.sparse' in sys.modules, sorted(m for m in {watched!r} if m in sys.modules))")[-1]
+    assert line == "(True, [])"
