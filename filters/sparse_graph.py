@@ -18,6 +18,7 @@ import importlib.machinery
 import importlib.util
 import os
 import sys
+import threading
 
 PACKAGE = "scipy.sparse.csgraph"  # not tuning: where scipy keeps the routines
 # The routines offered, by the compiled module of the package that holds each.
@@ -25,6 +26,7 @@ ROUTINES = {"dijkstra": "_shortest_path", "connected_components": "_traversal",
             "breadth_first_order": "_traversal"}
 # The package's modules the routines' modules need, in load order (each after what it imports).
 ALONE_ORDER = ("_tools", "_validation", "_traversal", "_shortest_path")
+_LOADING = threading.Lock()  # one thread loads them (a batch's threads may ask at once)
 
 
 def __getattr__(name: str):
@@ -38,8 +40,9 @@ def __getattr__(name: str):
 def routine(name: str):
     """scipy.sparse.csgraph's `name` (one of ROUTINES): the package's when this process has it
     (or the modules cannot be loaded alone), else from its module loaded by itself."""
-    if PACKAGE not in sys.modules and modules_alone():
-        return getattr(sys.modules[f"{PACKAGE}.{ROUTINES[name]}"], name)
+    with _LOADING:
+        if PACKAGE not in sys.modules and modules_alone():
+            return getattr(sys.modules[f"{PACKAGE}.{ROUTINES[name]}"], name)
     return getattr(importlib.import_module(PACKAGE), name)
 
 
