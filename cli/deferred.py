@@ -7,7 +7,8 @@ lazily imported submodules included: numpy then imports f2py (its Fortran reader
 hundred regular expressions), testing (unittest with it), polynomial and ctypeslib, none of which
 a rig uses: ~0.05-0.09 s of CPU and ~6 MB of a cold rig (makehuman_base, the 2-core machine).
 Registered lazily, each is a module object whose code runs on its first attribute access, so
-any later real use gets the real module: only the copy of the name is made early."""
+any later real use gets the real module: only the copy of the name is made early. A rig that
+imports no scipy (a cached one, a new motion on a cached mesh) defers nothing (`defer_before`)."""
 from __future__ import annotations
 
 import importlib.util
@@ -40,3 +41,27 @@ def defer_modules(names: tuple[str, ...] = DEFERRED) -> tuple[str, ...]:
         setattr(sys.modules[parent], child, module)  # numpy's __getattr__ would import it, as `import a.b` sets it
         deferred.append(name)
     return tuple(deferred)
+
+
+class _BeforeFirst:
+    """A meta path finder that finds nothing: on the first import of `top` it removes itself and
+    defers `names` (so a process that never imports `top` pays nothing but this check)."""
+
+    def __init__(self, top: str, names: tuple[str, ...]) -> None:
+        self.top, self.names = top, names
+
+    def find_spec(self, name, path=None, target=None):
+        """None always (the other finders find `name`); defers the names first when it is `top`."""
+        if name == self.top:
+            if self in sys.meta_path:
+                sys.meta_path.remove(self)
+            defer_modules(self.names)
+        return None
+
+
+def defer_before(top: str = "scipy", names: tuple[str, ...] = DEFERRED) -> None:
+    """`defer_modules(names)` run when `top` is first imported (now, when it is imported already)."""
+    if top in sys.modules:
+        defer_modules(names)
+    else:
+        sys.meta_path.insert(0, _BeforeFirst(top, names))

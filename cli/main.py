@@ -59,8 +59,8 @@ WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
 # every block over ~128 KB back to the system when it is freed, so the next array of that size is
 # fresh pages, one fault each: a cached rig touched ~10,500 pages, ~2,200 of them again).
 KEEP_FREED = ("rig",)
-# The commands whose own process registers numpy's unused optional submodules unexecuted
-# (`lazyrig.cli.deferred`: scipy's import would run them), after the work modules' import.
+# The commands whose own process registers numpy's unused optional submodules unexecuted when
+# it first imports scipy (`lazyrig.cli.deferred`: scipy's import would run them).
 DEFER_UNUSED = ("rig",)
 # The commands whose own process ends without the interpreter's teardown (`end_process`).
 QUICK_EXIT = ("rig",)
@@ -172,9 +172,9 @@ def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
         keep_freed_memory()
     froze.append(import_frozen(WORK_MODULES.get(args.command, ())))
     if own and args.command in DEFER_UNUSED:
-        from lazyrig.cli.deferred import defer_modules
+        from lazyrig.cli.deferred import defer_before
 
-        defer_modules()
+        defer_before("scipy")
     try:
         return int(args.func(args) or 0)
     except LazyrigError as exc:

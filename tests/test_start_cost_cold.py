@@ -44,6 +44,20 @@ def test_a_cold_rig_executes_none_of_numpys_unused_submodules(sample, tmp_path):
     assert out.stat().st_size > 0
 
 
+
+def test_a_rig_without_scipy_defers_nothing_and_a_cold_one_drops_its_hook(sample, tmp_path):
+    """The deferral waits for scipy's first import: a cached rig (no scipy) registers none of the
+    submodules; a cold one has them registered and its finder gone from sys.meta_path."""
+    cache = tmp_path / "cache"
+    base = ["rig", str(sample["mesh"]), str(sample["motion"]), "--cache-dir", str(cache)]
+    probe = (f"(sorted(m for m in {DEFERRED!r} if m in sys.modules), "
+             "[type(f).__name__ for f in sys.meta_path if type(f).__name__ == '_BeforeFirst'])")
+    first = _own_process([*base, "-o", str(tmp_path / "a.glb")], probe)[-1]
+    again = _own_process([*base, "-o", str(tmp_path / "b.glb")], probe)[-1]
+    assert first == f"({sorted(DEFERRED)!r}, [])"  # a miss imports scipy
+    assert again == "([], ['_BeforeFirst'])"
+    assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
+
 def test_a_deferred_submodule_runs_on_first_use():
     """Deferred, then scipy imported, each submodule still works when a caller uses it."""
     probe = ("import sys\nfrom lazyrig.cli.deferred import defer_modules\n"
