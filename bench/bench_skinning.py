@@ -181,10 +181,12 @@ def blender_job(prepared, joints_work: np.ndarray, parents: np.ndarray) -> dict:
     return {"key": h.hexdigest()[:20], "arrays": arrays}
 
 
-def pair_lines(name: str, verts: np.ndarray, gt_skel, gt_skin, settings: list) -> list[str]:
+def pair_lines(name: str, verts: np.ndarray, height: float, gt_skel, gt_skin, settings: list) -> list[str]:
     """The segment pairs (ours -> artist's) that carry each setting's L1, largest first (at least
-    PAIR_FLOOR of it), each with the artist's canonical joint nearest most of it (`--pairs`)."""
-    from lazyrig.skin.metrics import SEGMENTS, joint_segments, segment_flows, segment_weights
+    PAIR_FLOOR of it), each with the artist's canonical joint nearest most of it; then how much
+    of the L1 and of the disagreement lies on ties (`segment_ties` on that setting's skeleton:
+    the vertices no rule of distance decides) (`--pairs`)."""
+    from lazyrig.skin.metrics import SEGMENTS, joint_segments, segment_flows, segment_ties, segment_weights
 
     ref = segment_weights(*gt_skin, joint_segments(gt_skel.parents, gt_skel.keys))
     keys = sorted(gt_skel.keys)
@@ -200,6 +202,11 @@ def pair_lines(name: str, verts: np.ndarray, gt_skel, gt_skin, settings: list) -
             at = np.bincount(near, flow[:, i, j], minlength=len(keys))
             parts.append(f"{SEGMENTS[i]}->{SEGMENTS[j]} {pair[i, j]:.3f} (at {keys[int(at.argmax())]} {at.max() / at.sum():.0%})")
         lines.append(f"  {name} ({tag}) L1 {pair.sum():.3f}: " + "; ".join(parts))
+        tie = segment_ties(verts, height, skel)
+        l1 = flow.sum(axis=(1, 2))
+        same = ref.argmax(axis=1) == segment_weights(*skin, joint_segments(skel.parents, skel.keys)).argmax(axis=1)
+        lines.append(f"    ties {tie.mean():.1%} of the vertices carry L1 {l1[tie].sum() / len(verts):.3f}; agreement "
+                     f"on them {same[tie].mean() if tie.any() else 1.0:.1%}, elsewhere {same[~tie].mean() if (~tie).any() else 1.0:.1%}")
     return lines
 
 
@@ -297,7 +304,7 @@ def main(argv=None) -> int:
         skin_b = skin_prepared(prepared, fit.positions, fit.parents, fit.roles)
         b = scores(verts, height, gt_skel, gt_skin, fit_skel, (skin_b.joints[rows_of], skin_b.weights[rows_of]), pairs)
         if args.pairs:
-            pair_text += pair_lines(body.name, verts, gt_skel, gt_skin, [
+            pair_text += pair_lines(body.name, verts, height, gt_skel, gt_skin, [
                 ("a", gt_skel, (tree[skin_a.joints[rows_of]], skin_a.weights[rows_of])),
                 ("b", fit_skel, (skin_b.joints[rows_of], skin_b.weights[rows_of]))])
         row = {"body": body.name, "a": a, "b": b, "touching": len(touching), "pairs": len(pairs), "t": t_a, "v": len(verts),

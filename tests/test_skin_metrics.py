@@ -6,7 +6,7 @@ import pytest
 from lazyrig.model.prepared import CHAIN_ROLES
 from lazyrig.skin.metrics import (SEGMENTS, Skeleton, bend_poses, deformation_error, dominant_agreement, joint_roles,
                                   joint_segments, leaking_vertices, pose_vertices, segment_flows, segment_l1,
-                                  segment_weights)
+                                  segment_ties, segment_weights)
 
 NAMES = ["hips", "spine", "neck", "head", "l_clav", "l_shoulder", "l_elbow", "l_wrist", "r_clav", "r_shoulder", "r_elbow",
          "r_wrist", "l_hip", "l_knee", "l_ankle", "l_toe", "r_hip", "r_knee", "r_ankle", "r_toe"]
@@ -139,3 +139,19 @@ def test_segment_flows_say_which_boundary_carries_the_l1():
     assert np.isclose(flow[0, trunk, uarm], 0.3) and np.isclose(flow[1, foot, shin], 1.0)
     assert np.isclose(flow.sum(), 1.3) and np.isclose(flow.sum() / 3, segment_l1(ref, ours))
     assert np.allclose(segment_flows(ref, ref), 0.0)
+
+
+def test_segment_ties_are_the_points_on_a_joint_s_plane(figure):
+    """A ring at knee level is as near the thigh as the shin (a tie); points along either bone's
+    middle, or at the ankle's side of the foot, are not; an unknown tie width moves the count."""
+    skel = figure[0]
+    knee, hip, ankle = (skel.positions[skel.keys[k]] for k in ("l_knee", "l_hip", "l_ankle"))
+    ring = knee + 0.06 * np.array([[1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+    mid_thigh = (hip + knee) / 2 + [0.06, 0.0, 0.0]
+    mid_shin = (knee + ankle) / 2 + [0.0, 0.0, 0.06]
+    pts = np.vstack([ring, mid_thigh, mid_shin])
+    tie = segment_ties(pts, 1.6, skel)
+    assert tie[:4].all() and not tie[4:].any()
+    # a point 0.06 above the knee's plane (shin 0.025 farther than thigh): no tie at 0.005 of height, a tie at 0.05
+    above = knee + [0.06, 0.06, 0.0]
+    assert not segment_ties(above[None], 1.6, skel)[0] and segment_ties(above[None], 1.6, skel, within=0.05)[0]

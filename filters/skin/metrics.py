@@ -114,6 +114,32 @@ def segment_flows(ref: np.ndarray, ours: np.ndarray) -> np.ndarray:
     return excess[:, :, None] * deficit[:, None, :] / total[:, None, None]
 
 
+def segment_ties(vertices: np.ndarray, height: float, skel: Skeleton, within: float = SKIN_THRESHOLDS.tie_height) -> np.ndarray:
+    """(V,) vertices whose two nearest body segments (the distance to their bones: each joint's
+    to each child, a leaf's continuing its parent's by leaf_bone) are within `within` x height of
+    each other: where a seam lies on a joint (a box figure's ring at knee level) any rule of
+    distance ties, and the artist's pick there is not a distance's; the bench says how much of
+    the L1 and of the disagreement lies on them (`--pairs`)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    pos, parents = skel.positions, np.asarray(skel.parents, dtype=np.int64)
+    seg = joint_segments(parents, skel.keys)
+    child = np.flatnonzero(parents >= 0)
+    leaves = np.setdiff1d(child, parents)
+    a = np.concatenate([pos[parents[child]], pos[leaves]])
+    b = np.concatenate([pos[child], pos[leaves] + SKIN_THRESHOLDS.leaf_bone * (pos[leaves] - pos[parents[leaves]])])
+    owner = np.concatenate([parents[child], leaves])
+    near = np.full((len(v), len(SEGMENTS)), np.inf)
+    for k in range(len(a)):  # a bone at a time: (V, 3) arrays, never (V, B, 3)
+        ab = b[k] - a[k]
+        t = np.clip((v - a[k]) @ ab / max(float(ab @ ab), 1e-24), 0.0, 1.0)
+        d = np.linalg.norm(v - (a[k] + t[:, None] * ab), axis=1)
+        np.minimum(near[:, seg[owner[k]]], d, out=near[:, seg[owner[k]]])
+    if len(v) == 0 or np.isfinite(near).sum(axis=1).max(initial=0) < 2:
+        return np.zeros(len(v), dtype=bool)
+    two = np.partition(near, 1, axis=1)[:, :2]
+    return two[:, 1] - two[:, 0] <= within * height
+
+
 def leaking_vertices(seg_w: np.ndarray, min_weight: float = SKIN_THRESHOLDS.leak_weight) -> int:
     """Vertices weighted (> min_weight) on two segments that do not touch (e.g. both thighs)."""
     on = seg_w > min_weight
