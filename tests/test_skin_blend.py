@@ -77,3 +77,22 @@ def test_mean_edge_lengths():
     got = mean_edge(pts, np.array([[0, 1, 2]]))
     np.testing.assert_allclose(got[:3], [1.5, (1 + 5 ** 0.5) / 2, (2 + 5 ** 0.5) / 2])
     assert np.isinf(got[3])
+
+
+def test_on_a_coarse_mesh_a_tie_below_the_ankle_goes_to_the_foot():
+    """A box figure's foot ring just below the ankle is as near the shin's end as the foot's start
+    (a tie): where the mesh is too coarse to narrow the blend, a point past the shin's end leans
+    to the foot (tie_past_end); one as far above the ankle stays the shin's, and a straight joint
+    (the knee here, the elbow in `test_a_coarse_mesh_keeps_the_full_width`) is not touched."""
+    joints = np.array([[0.0, 0.55, 0], [0.1, 0.5, 0], [0.1, 0.3, 0], [0.1, 0.05, 0], [0.1, 0.0, 0.12]])  # pelvis, hip, knee, ankle, toe
+    parents = np.array([-1, 0, 1, 2, 3])
+    leg = ROLE_INDEX["left_leg"]
+    roles = np.array([ROLE_INDEX["spine"], leg, leg, leg, leg])
+    below = np.array([[0.1 + RADIUS, 0.02, -0.05]])  # 0.03 past the shin's end, before the foot's start: a tie
+    above = np.array([[0.1 + RADIUS, 0.07, -0.03]])
+    coarse = 10 * RADIUS
+    foot = _share(below, joints, parents, roles, 3, coarse)[0]
+    assert 0.52 < foot < 0.9 and abs(_share(below, joints, parents, roles, 3, None)[0] - 0.5) < 0.01  # a tie broken, not a step; loose shells: a tie
+    assert _share(above, joints, parents, roles, 3, coarse)[0] < 0.5
+    knee = np.array([[0.1 + RADIUS, 0.29, 0.0]])
+    np.testing.assert_allclose(_share(knee, joints, parents, roles, 2, coarse), _share(knee, joints, parents, roles, 2, None), atol=1e-6)
