@@ -3,8 +3,7 @@ to each bone a vertex's body part may follow (of d^2 - d_min^2: a blend along th
 with a width from its contour's radius, then smoothed over the surface (`lazyrig.skin.smoothing`).
 On the largest shell of a mesh fine enough to show it, the blend inside a limb narrows to an
 artist's (blend_share, blend_edge_floor) and a point's distance past a bone's joined end counts
-more (past_end: a heel goes to the foot); on a coarser mesh only a tie beyond a bent limb joint's parent bone
-leans to the child (tie_past_end: a box figure's foot ring below the ankle goes to the foot); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
+more (past_end: a heel goes to the foot; on a coarser mesh only a tie there, `lazyrig.skin.ties`); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
 at the arm's own width, not narrowed nor capped by a rig's short clavicle and twist bones; there a point whose
 surface faces the arm (the flank under the armpit) counts the arm's bones farther (`face_limbs`), and a
 torso-labelled vertex may follow the arm's root bones (`root_chain`); a head-labelled one near the arm's root
@@ -28,6 +27,7 @@ from lazyrig.skin.loose import input_shells
 from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from lazyrig.skin.ties import bent_ends, tie_past_end
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
 
 LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
@@ -125,7 +125,7 @@ def skin_vertices(
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
     inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint, roots)[order]
-    ties = _bent_ends(child, bone_joint, a, b, parents, inner)[order]
+    ties = bent_ends(child, bone_joint, a, b, parents, inner)[order]
     pairs, limb = root_pairs(parents, roots), limb_of_joint(parents, roots)
     every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs, limb, ties)
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
@@ -156,7 +156,7 @@ class BoneSet:
     share: np.ndarray  # (owners, owners) share of the width kept between owner u and nearest owner v (blend_share)
     ends: np.ndarray  # (B, 2) each bone's projections beyond which a point is past a joined end (-inf / inf: a free end)
     limb: np.ndarray  # (owners,) the limb root whose subtree holds each owner, -1 elsewhere (`limb_of_joint`; all -1 without roots)
-    ties: np.ndarray  # (B, 2) the ends past which a point of a coarse mesh counts tie_past_end farther (`_bent_ends`; all free by default)
+    ties: np.ndarray  # (B, 2) the ends past which a point of a coarse mesh counts tie_past_end farther (`ties.bent_ends`; all free by default)
 
     @classmethod
     def of(cls, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray, cols: np.ndarray, inner: np.ndarray | None = None,
@@ -167,7 +167,7 @@ class BoneSet:
         limb's radius between the joints on either side of a limb root (`root_pairs`, 0 elsewhere):
         blended at the full width, at least sigma_per_radius x that radius, whatever their bones' lengths;
         `limb` (J,): the limb root over each joint (`limb_of_joint`, default none); `ties` (B, 2): the
-        ends a coarse mesh's ties are broken past (`_bent_ends`, default none)."""
+        ends a coarse mesh's ties are broken past (`ties.bent_ends`, default none)."""
         ends = np.tile([0.0, 1.0], (len(a), 1)) if ends is None else ends
         owners_b = owner_of_bone[cols]
         starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
@@ -227,7 +227,7 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
     d = bone_distances(pts, bones.a, bones.b, past, bones.ends)
     bent = np.flatnonzero(np.isfinite(bones.ties[:, 1]))
     if floor is not None and len(bent):  # where the blend keeps its width, a tie past a bent joint's parent bone goes to the child
-        _tie_past_end(d, pts, bones, bent, np.flatnonzero(np.isfinite(floor) & (past == 0)))
+        tie_past_end(d, pts, bones, bent, np.flatnonzero(np.isfinite(floor) & (past == 0)))
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
     if len(bones.cols) < len(every.cols) and refit:
@@ -246,22 +246,6 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
                                              pts[near], None if normals is None else normals[near])
     out_j[far], out_w[far] = _gaussian_top(bone_distances(pts[far], every.a, every.b), sigma[far], every)
     return out_j, out_w
-
-
-def _tie_past_end(d: np.ndarray, pts: np.ndarray, bones: BoneSet, rows: np.ndarray, cols: np.ndarray) -> None:
-    """The (B, P) distances `d` of the points `cols` (plain distances: no past_end there) to the bones
-    `rows` (each with a bent end, `_bent_ends`) with tie_past_end x the square of the distance beyond
-    that end added, in place: a few bones' rows, not the whole table again."""
-    if not len(cols):
-        return
-    a, ab = bones.a[rows], bones.b[rows] - bones.a[rows]
-    ll = np.einsum("bk,bk->b", ab, ab)
-    t = (pts[cols] @ ab.T - np.einsum("bk,bk->b", a, ab)).T / np.where(ll > 0, ll, 1.0)[:, None]  # (rows, cols) projections
-    beyond = np.maximum(t - bones.ties[rows, 1][:, None], 0.0)
-    beyond *= beyond
-    beyond *= (SKIN_THRESHOLDS.tie_past_end * ll)[:, None]
-    sub = d[np.ix_(rows, cols)]
-    d[np.ix_(rows, cols)] = np.sqrt(sub * sub + beyond)
 
 
 def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np.ndarray | None = None,
@@ -343,30 +327,6 @@ def _joined_ends(child: np.ndarray, owner: np.ndarray, roots: np.ndarray | None 
     if roots is not None:  # the trunk side's end at a limb root is free: the blend does not narrow there, nor its past_end
         end_joined &= ~(np.asarray(roots) > 0)[child]
     return np.stack([np.where(start_joined, 0.0, -np.inf), np.where(end_joined, 1.0, np.inf)], axis=1)
-
-
-def _bent_ends(child: np.ndarray, owner: np.ndarray, a: np.ndarray, b: np.ndarray, parents: np.ndarray,
-               inner: np.ndarray) -> np.ndarray:
-    """(B, 2) of each bone owner -> child (`body_bones`), the projections past which a point of a coarse
-    mesh (no narrowed blend, no past_end) counts tie_past_end farther: the end (1) of a bone into a limb
-    joint below another (an ankle, an elbow or wrist; not a hip or shoulder, where the limb leaves the
-    trunk) that bends by more than acos(bend_cos) into a bone going on from it; every start and every
-    other end free (-inf / inf). A box figure's foot ring below the ankle, as near the shin's end as the
-    foot's start (a tie), then goes to the foot as its artist paints it."""
-    ab = b - a
-    length = np.linalg.norm(ab, axis=1)
-    u = ab / np.maximum(length, 1e-12)[:, None]
-    joint_bone = child != owner  # not a leaf's tail
-    inner = np.asarray(inner, dtype=bool)
-    below = joint_bone & inner[child] & inner[np.maximum(parents[child], 0)] & (length >= SKIN_THRESHOLDS.min_bone_length)
-    on = np.flatnonzero(below)
-    out = np.tile([-np.inf, np.inf], (len(child), 1))
-    if not len(on):
-        return out
-    goes_on = (owner[None, :] == child[on, None]) & (length[None, :] >= SKIN_THRESHOLDS.min_bone_length)  # (on, B): a zero-length bone has no direction
-    cos = np.where(goes_on, u[on] @ u.T, np.inf).min(axis=1)
-    out[on[cos < SKIN_THRESHOLDS.bend_cos], 1] = 1.0
-    return out
 
 
 def _blend_floor(prepared, pts: np.ndarray, shell: np.ndarray | None) -> np.ndarray:

@@ -1,0 +1,51 @@
+"""Ties on a coarse mesh (`lazyrig.skin.gaussian`): where the mesh is too coarse for the blend to
+narrow (no past_end), a point as near a bent limb joint's two bones (a box figure's foot ring below
+the ankle, as near the shin's end as the foot's start) is a tie that a Gaussian splits half and half;
+past the parent bone's end it leans to the child, as the artists of most shared bodies paint it (their
+ankle ties go to the foot on 5 of 7 bodies; elsewhere their picks at ties are half child, half parent,
+`metrics.segment_ties`)."""
+from __future__ import annotations
+
+import numpy as np
+
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+
+
+def bent_ends(child: np.ndarray, owner: np.ndarray, a: np.ndarray, b: np.ndarray, parents: np.ndarray,
+              inner: np.ndarray) -> np.ndarray:
+    """(B, 2) of each bone owner -> child (`body_bones`), the projections past which a point of a coarse
+    mesh (no narrowed blend, no past_end) counts tie_past_end farther: the end (1) of a bone into a limb
+    joint below another (an ankle, an elbow or wrist; not a hip or shoulder, where the limb leaves the
+    trunk) that bends by more than acos(bend_cos) into a bone going on from it; every start and every
+    other end free (-inf / inf). A box figure's foot ring below the ankle, as near the shin's end as the
+    foot's start (a tie), then goes to the foot as its artist paints it."""
+    ab = b - a
+    length = np.linalg.norm(ab, axis=1)
+    u = ab / np.maximum(length, 1e-12)[:, None]
+    joint_bone = child != owner  # not a leaf's tail
+    inner = np.asarray(inner, dtype=bool)
+    below = joint_bone & inner[child] & inner[np.maximum(parents[child], 0)] & (length >= SKIN_THRESHOLDS.min_bone_length)
+    on = np.flatnonzero(below)
+    out = np.tile([-np.inf, np.inf], (len(child), 1))
+    if not len(on):
+        return out
+    goes_on = (owner[None, :] == child[on, None]) & (length[None, :] >= SKIN_THRESHOLDS.min_bone_length)  # (on, B): a zero-length bone has no direction
+    cos = np.where(goes_on, u[on] @ u.T, np.inf).min(axis=1)
+    out[on[cos < SKIN_THRESHOLDS.bend_cos], 1] = 1.0
+    return out
+
+
+def tie_past_end(d: np.ndarray, pts: np.ndarray, bones, rows: np.ndarray, cols: np.ndarray) -> None:
+    """The (B, P) distances `d` of the points `cols` (plain distances: no past_end there) to the
+    bones `rows` of `bones` (a `gaussian.BoneSet`; each with a bent end, `bent_ends`) with tie_past_end
+    x the square of the distance beyond that end added, in place: a few bones' rows, not all again."""
+    if not len(cols):
+        return
+    a, ab = bones.a[rows], bones.b[rows] - bones.a[rows]
+    ll = np.einsum("bk,bk->b", ab, ab)
+    t = (pts[cols] @ ab.T - np.einsum("bk,bk->b", a, ab)).T / np.where(ll > 0, ll, 1.0)[:, None]  # (rows, cols) projections
+    beyond = np.maximum(t - bones.ties[rows, 1][:, None], 0.0)
+    beyond *= beyond
+    beyond *= (SKIN_THRESHOLDS.tie_past_end * ll)[:, None]
+    sub = d[np.ix_(rows, cols)]
+    d[np.ix_(rows, cols)] = np.sqrt(sub * sub + beyond)
