@@ -125,7 +125,7 @@ def skin_vertices(
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
     inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint, roots)[order]
-    ties = bent_ends(child, bone_joint, a, b, parents, inner)[order]
+    ties = bent_ends(child, bone_joint, a, b, parents, inner & np.isin(joint_roles, LIMB_ROLES[2:]))[order]  # the legs': the ankle
     pairs, limb = root_pairs(parents, roots), limb_of_joint(parents, roots)
     every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs, limb, ties)
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once

@@ -1,8 +1,8 @@
 """Ties on a coarse mesh (`lazyrig.skin.gaussian`): where the mesh is too coarse for the blend to
 narrow (no past_end), a point as near a bent limb joint's two bones (a box figure's foot ring below
 the ankle, as near the shin's end as the foot's start) is a tie that a Gaussian splits half and half;
-past the parent bone's end it leans to the child, as the artists of most shared bodies paint it (their
-ankle ties go to the foot on 5 of 7 bodies; elsewhere their picks at ties are half child, half parent,
+past the shin's end it leans to the foot, as the artists of most shared bodies paint it (their ankle
+ties go to the foot on 5 of 7 bodies; elsewhere their picks at ties are half child, half parent,
 `metrics.segment_ties`)."""
 from __future__ import annotations
 
@@ -14,11 +14,13 @@ from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 def bent_ends(child: np.ndarray, owner: np.ndarray, a: np.ndarray, b: np.ndarray, parents: np.ndarray,
               inner: np.ndarray) -> np.ndarray:
     """(B, 2) of each bone owner -> child (`body_bones`), the projections past which a point of a coarse
-    mesh (no narrowed blend, no past_end) counts tie_past_end farther: the end (1) of a bone into a limb
-    joint below another (an ankle, an elbow or wrist; not a hip or shoulder, where the limb leaves the
-    trunk) that bends by more than acos(bend_cos) into a bone going on from it; every start and every
+    mesh (no narrowed blend, no past_end) counts tie_past_end farther: the end (1) of a bone into a joint
+    of `inner` (the caller's: leg joints inside the leg) below another, not a hip below a pelvis joint,
+    that bends by more than acos(bend_cos) into a bone going on from it (the ankle); every start and every
     other end free (-inf / inf). A box figure's foot ring below the ankle, as near the shin's end as the
-    foot's start (a tie), then goes to the foot as its artist paints it."""
+    foot's start (a tie), then goes to the foot as its artist paints it. (At the elbow and wrist the
+    artists' ties go either way: `metrics.segment_ties`; there it moved only makehuman (a) agreement
+    +0.1 and raised kenney_zombie's stretch p99 in the T pose 0.210 -> 0.227.)"""
     ab = b - a
     length = np.linalg.norm(ab, axis=1)
     u = ab / np.maximum(length, 1e-12)[:, None]
