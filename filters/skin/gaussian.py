@@ -3,7 +3,7 @@ to each bone a vertex's body part may follow (of d^2 - d_min^2: a blend along th
 with a width from its contour's radius, then smoothed over the surface (`lazyrig.skin.smoothing`).
 On the largest shell of a mesh fine enough to show it, the blend inside a limb narrows to an
 artist's (blend_share, blend_edge_floor) and a point's distance past a bone's joined end counts
-more (past_end: a heel goes to the foot); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
+more (past_end: a heel goes to the foot; on a coarser mesh only a tie there, `lazyrig.skin.ties`); at a shoulder (`lazyrig.skin.roots`) trunk and arm blend
 at the arm's own width, not narrowed nor capped by a rig's short clavicle and twist bones; there a point whose
 surface faces the arm (the flank under the armpit) counts the arm's bones farther (`face_limbs`), and a
 torso-labelled vertex may follow the arm's root bones (`root_chain`); a head-labelled one near the arm's root
@@ -28,6 +28,7 @@ from lazyrig.skin.loose import input_shells
 from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from lazyrig.skin.ties import bent_ends, tie_past_end
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
 
 LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
@@ -127,13 +128,14 @@ def skin_vertices(
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
     inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint, roots)[order]
+    ties = bent_ends(child, bone_joint, a, b, parents, inner & np.isin(joint_roles, LIMB_ROLES[2:]))[order]  # the legs': the ankle
     pairs, limb = root_pairs(parents, roots), limb_of_joint(parents, roots)
-    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs, limb)
+    every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs, limb, ties)
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
         mine = allow_s[label]  # none or all of them: every bone (the same set)
-        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(mine), inner, ends, pairs, limb) if mine.any() and not mine.all() else every
+        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(mine), inner, ends, pairs, limb, ties) if mine.any() and not mine.all() else every
         block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
         for s in range(0, len(rows), block):
             r = rows[s : s + block]
@@ -157,15 +159,18 @@ class BoneSet:
     share: np.ndarray  # (owners, owners) share of the width kept between owner u and nearest owner v (blend_share)
     ends: np.ndarray  # (B, 2) each bone's projections beyond which a point is past a joined end (-inf / inf: a free end)
     limb: np.ndarray  # (owners,) the limb root whose subtree holds each owner, -1 elsewhere (`limb_of_joint`; all -1 without roots)
+    ties: np.ndarray  # (B, 2) the ends past which a point of a coarse mesh counts tie_past_end farther (`ties.bent_ends`; all free by default)
 
     @classmethod
     def of(cls, a: np.ndarray, b: np.ndarray, owner_of_bone: np.ndarray, cols: np.ndarray, inner: np.ndarray | None = None,
-           ends: np.ndarray | None = None, pairs: np.ndarray | None = None, limb: np.ndarray | None = None) -> "BoneSet":
+           ends: np.ndarray | None = None, pairs: np.ndarray | None = None, limb: np.ndarray | None = None,
+           ties: np.ndarray | None = None) -> "BoneSet":
         """The set of bones `cols`; `inner` (J,): joints inside a limb (`_inner_joints`, default all),
         `ends` (B, 2): each bone's joined ends (`_joined_ends`, default both); `pairs` (J, J): the
         limb's radius between the joints on either side of a limb root (`root_pairs`, 0 elsewhere):
         blended at the full width, at least sigma_per_radius x that radius, whatever their bones' lengths;
-        `limb` (J,): the limb root over each joint (`limb_of_joint`, default none)."""
+        `limb` (J,): the limb root over each joint (`limb_of_joint`, default none); `ties` (B, 2): the
+        ends a coarse mesh's ties are broken past (`ties.bent_ends`, default none)."""
         ends = np.tile([0.0, 1.0], (len(a), 1)) if ends is None else ends
         owners_b = owner_of_bone[cols]
         starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
@@ -179,8 +184,9 @@ class BoneSet:
             inside &= wide == 0
             cap = np.maximum(cap, wide)
         share = np.where(inside, SKIN_THRESHOLDS.blend_share, 1.0)
+        ties = np.tile([-np.inf, np.inf], (len(a), 1)) if ties is None else ties
         return cls(cols, a[cols], b[cols], starts, own, length, cap, share, ends[cols],
-                   np.full(len(own), -1, dtype=np.int64) if limb is None else limb[own])
+                   np.full(len(own), -1, dtype=np.int64) if limb is None else limb[own], ties[cols])
 
     def nearest_of_owner(self, dist: np.ndarray) -> np.ndarray:
         """(owners, P) each owner's nearest bone of the (B, P) distances: a
@@ -222,6 +228,9 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
     `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `face_limbs`."""
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
     d = bone_distances(pts, bones.a, bones.b, past, bones.ends)
+    bent = np.flatnonzero(np.isfinite(bones.ties[:, 1]))
+    if floor is not None and len(bent):  # where the blend keeps its width, a tie past a bent joint's parent bone goes to the child
+        tie_past_end(d, pts, bones, bent, np.flatnonzero(np.isfinite(floor) & (past == 0)))
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
     if len(bones.cols) < len(every.cols) and refit:
