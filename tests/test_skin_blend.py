@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.mesh.vec import mean_edge
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
-from lazyrig.skin.gaussian import _joined_ends, body_bones, mean_edge, skin_vertices
+from lazyrig.skin.gaussian import _joined_ends, body_bones, skin_vertices
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 RADIUS = 0.04  # of the limb in these tests, body heights

@@ -161,3 +161,16 @@ def edge_squares(points: np.ndarray, faces: np.ndarray, dtype=np.float64) -> np.
         d *= d
         square = d if square is None else square + d
     return square
+
+
+def mean_edge(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V,) mean length of the edges at each vertex, over its faces' two edges at it (an edge
+    counts once per face); inf for a vertex in no face. An axis at a time, (F, 3) arrays."""
+    f = np.asarray(faces, dtype=np.int64)
+    n = len(points)
+    if len(f) == 0:
+        return np.full(n, np.inf)
+    length = np.sqrt(edge_squares(points, f))  # (F, 3): the edges (0, 1), (1, 2), (2, 0)
+    total = np.bincount(f.ravel(), (length + length[:, [2, 0, 1]]).ravel(), minlength=n)  # corner i: edges (i, i+1), (i-1, i)
+    count = 2 * np.bincount(f.ravel(), minlength=n)
+    return np.where(count > 0, total / np.maximum(count, 1), np.inf)

@@ -18,7 +18,7 @@ import numpy as np
 from lazyrig.memo import remembered
 from lazyrig.mesh.nearest import kd_tree
 from lazyrig.mesh.normals import vertex_normals
-from lazyrig.mesh.vec import edge_squares, setdiff, unique
+from lazyrig.mesh.vec import mean_edge, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
@@ -28,7 +28,7 @@ from lazyrig.skin.loose import input_shells
 from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.ties import bent_ends, tie_past_end
+from lazyrig.skin.ties import bent_ends, lean_ties
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
 
 LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
@@ -228,9 +228,7 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
     `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `face_limbs`."""
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
     d = bone_distances(pts, bones.a, bones.b, past, bones.ends)
-    bent = np.flatnonzero(np.isfinite(bones.ties[:, 1]))
-    if floor is not None and len(bent):  # where the blend keeps its width, a tie past a bent joint's parent bone goes to the child
-        tie_past_end(d, pts, bones, bent, np.flatnonzero(np.isfinite(floor) & (past == 0)))
+    lean_ties(d, pts, bones, floor, past)  # where the blend keeps its width, a tie past a bent joint's parent bone goes to the child
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
     if len(bones.cols) < len(every.cols) and refit:
@@ -339,19 +337,6 @@ def _blend_floor(prepared, pts: np.ndarray, shell: np.ndarray | None) -> np.ndar
     return floor if shell is None else np.where(shell == 0, floor, np.inf)
 
 
-def mean_edge(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(V,) mean length of the edges at each vertex, over its faces' two edges at it (an edge
-    counts once per face); inf for a vertex in no face. An axis at a time, (F, 3) arrays."""
-    f = np.asarray(faces, dtype=np.int64)
-    n = len(points)
-    if len(f) == 0:
-        return np.full(n, np.inf)
-    length = np.sqrt(edge_squares(points, f))  # (F, 3): the edges (0, 1), (1, 2), (2, 0)
-    total = np.bincount(f.ravel(), (length + length[:, [2, 0, 1]]).ravel(), minlength=n)  # corner i: edges (i, i+1), (i-1, i)
-    count = 2 * np.bincount(f.ravel(), minlength=n)
-    return np.where(count > 0, total / np.maximum(count, 1), np.inf)
-
-
 def nearest_working(points: np.ndarray, work: np.ndarray) -> np.ndarray:
     """(P,) each point's nearest working vertex (a k-d tree query); the identity, without the
     tree, when the points are the working vertices and no two of those coincide (a body used as
@@ -371,12 +356,12 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     normals = remembered(prepared, "input_normals", lambda: vertex_normals(pts, prepared.input_faces))
     roots = limb_roots(prepared, jp, joint_roles)
     labels = head_near_roots(labels, pts, jp, roots)  # a neck contour spilling over the shoulder is the torso's
-    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=_blend_floor(prepared, pts, shell),
-                                    roots=roots, normals=normals)
+    floor = _blend_floor(prepared, pts, shell)
+    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=floor, roots=roots, normals=normals)
     loose = loose_trunk_rows(shell, labels, jp, parents, joint_roles)
     if len(loose):  # a belt, a skirt: hangs from the trunk, never follows a thigh by its own label (bound to the body it sits on instead)
         joints[loose], weights[loose] = skin_vertices(pts[loose], labels[loose], sigma[loose], jp, parents, joint_roles, hips=False,
-                                                      floor=_blend_floor(prepared, pts, shell)[loose], roots=roots, normals=normals[loose])
+                                                      floor=floor[loose], roots=roots, normals=normals[loose])
     rows = np.flatnonzero(head_pieces(shell, labels, joints, weights, joint_roles)) if shell is not None else ()
     if len(rows):  # hair, ribbons, a hat: weighted again as the head's, never an arm's they hang beside
         labels = labels.copy()

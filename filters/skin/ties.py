@@ -37,6 +37,14 @@ def bent_ends(child: np.ndarray, owner: np.ndarray, a: np.ndarray, b: np.ndarray
     return out
 
 
+def lean_ties(d: np.ndarray, pts: np.ndarray, bones, floor: np.ndarray | None, past: np.ndarray | None) -> None:
+    """`tie_past_end` on the bones of `bones` with a bent end, for the points whose blend keeps its
+    width (`floor` finite, no past_end: a coarse mesh's); nothing without a floor (full widths)."""
+    bent = np.flatnonzero(np.isfinite(bones.ties[:, 1]))
+    if floor is not None and len(bent):
+        tie_past_end(d, pts, bones, bent, np.flatnonzero(np.isfinite(floor) & (past == 0)))
+
+
 def tie_past_end(d: np.ndarray, pts: np.ndarray, bones, rows: np.ndarray, cols: np.ndarray) -> None:
     """The (B, P) distances `d` of the points `cols` (plain distances: no past_end there) to the
     bones `rows` of `bones` (a `gaussian.BoneSet`; each with a bent end, `bent_ends`) with tie_past_end
