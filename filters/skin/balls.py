@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.mesh.nearest import kd_tree
-from lazyrig.mesh.normals import vertex_normals
+from lazyrig.memo import remembered
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
-from lazyrig.skin.heat import _bones as heat_bones, cotan_laplacian, limit_weight
+from lazyrig.skin.heat import PieceSurface, _bones as heat_bones, limit_weight, piece_surface
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import final_weights
 
@@ -21,6 +20,18 @@ def shell_centres(shell: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np
     n_shells = int(shell.max()) + 1
     count = np.maximum(np.bincount(shell, minlength=n_shells), 1)
     return count, np.stack([np.bincount(shell, points[:, k], minlength=n_shells) for k in range(3)], axis=1) / count[:, None]
+
+
+def shell_shape(shell: np.ndarray, points: np.ndarray, memo=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(S,) each shell's vertex count (at least 1), (S, 3) centre (`shell_centres`), (S,) mean
+    radius about it and (S,) elongation (`_elongation`): the mesh's alone, made once per `memo`
+    (the prepared mesh these shells and points are of; None: made here)."""
+    def make():
+        count, centre = shell_centres(shell, points)
+        radius = np.bincount(shell, np.linalg.norm(points - centre[shell], axis=1), minlength=len(count)) / count
+        return count, centre, radius, _elongation(shell, points, centre, count)
+
+    return remembered(memo, "shell_shape", make)
 
 
 def turn_cos(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
@@ -57,15 +68,16 @@ def inside_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) 
     return out
 
 
-def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, parents: np.ndarray,
+                memo=None) -> tuple[np.ndarray, np.ndarray]:
     """(S,) the joint each shell is a ball on (-1: none) and (V,) each point's place along the bone
     ending there (-1 at the shell's near pole, 0 at the joint, 1 at its far pole). A ball: a shell centred (within ball_centre of its radius) on a joint with a parent,
     round (ball_round: its principal spreads alike), no longer along the bone ending there than that
-    bone or the joint's own (a mannequin's elbow, wrist, knee or shoulder ball, a sleeve no)."""
+    bone or the joint's own (a mannequin's elbow, wrist, knee or shoulder ball, a sleeve no).
+    `memo`: the prepared mesh these shells and points are of (`shell_shape`)."""
     th = SKIN_THRESHOLDS
-    count, centre = shell_centres(shell, points)
+    count, centre, radius, elongation = shell_shape(shell, points, memo)
     n_shells = len(count)
-    radius = np.bincount(shell, np.linalg.norm(points - centre[shell], axis=1), minlength=n_shells) / count
     has = np.flatnonzero(parents >= 0)
     if len(has) == 0:
         return np.full(n_shells, -1), np.zeros(len(shell))
@@ -81,7 +93,7 @@ def ball_joints(shell: np.ndarray, points: np.ndarray, positions: np.ndarray, pa
     half = 0.5 * (hi - lo)
     out_len = np.zeros(len(parents))
     np.maximum.at(out_len, parents[has], np.linalg.norm(positions[has] - positions[parents[has]], axis=1))
-    ball = ((gap.min(axis=1) <= th.ball_centre * radius) & (_elongation(shell, points, centre, count) <= th.ball_round)
+    ball = ((gap.min(axis=1) <= th.ball_centre * radius) & (elongation <= th.ball_round)
             & (half <= into) & (into >= th.min_bone_length) & (half <= np.where(out_len[at] > 0, out_len[at], np.inf)))
     ball[0] = False
     place = np.clip(np.where(t < 0.0, t / np.maximum(-lo, 1e-300)[shell], t / np.maximum(hi, 1e-300)[shell]), -1.0, 1.0)
@@ -102,7 +114,7 @@ def _elongation(shell: np.ndarray, points: np.ndarray, centre: np.ndarray, count
 def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weights: np.ndarray, positions: np.ndarray,
                 parents: np.ndarray, joint_roles: np.ndarray, rigid: np.ndarray, faces: np.ndarray | None = None,
                 balls: tuple[np.ndarray, np.ndarray] | None = None,
-                roots: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                roots: np.ndarray | None = None, memo=None) -> tuple[np.ndarray, np.ndarray]:
     """A loose ball on a joint (`ball_joints`) not already rigid blends from the bone ending at
     the joint to the joint's own, pole to pole along that bone, or given the faces by bone heat
     over its own surface (`ball_heat`) about a pivot (`ball_pivots`), as the mannequins' artist
@@ -113,10 +125,11 @@ def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weigh
     starts at a limb's first joint keeps the ramp (a shoulder, and an artist's knee below a
     thigh on the pelvis). A ball at the end of a link inside the trunk (a hip ball: its parent
     pivots with the pelvis, `inside_trunk`) follows its joint alone. `balls`: `ball_joints`'
-    answer when the caller has it already (None: found here)."""
+    answer when the caller has it already (None: found here). `memo`: the prepared mesh these
+    shells, points and faces are of (`shell_shape`, `piece_surface`)."""
     positions = np.asarray(positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
-    at, place = ball_joints(shell, points, positions, parents) if balls is None else balls
+    at, place = ball_joints(shell, points, positions, parents, memo) if balls is None else balls
     at = np.where(rigid, -1, at)  # (a new array: the caller's `balls` is kept as it is)
     rows = np.flatnonzero(at[shell] >= 0)
     if len(rows) == 0:
@@ -135,8 +148,9 @@ def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weigh
         deep = limb & ~at_root
     heat = deep | at_root
     if faces is not None and heat.any():
-        pivot = ball_pivots(shell, points, positions[j], positions[up], shell[rows], at_root)
-        w[heat] = ball_heat(points, faces, rows[heat], j[heat], pivot[heat], positions, parents)
+        pivot = ball_pivots(shell, points, positions[j], positions[up], shell[rows], at_root, memo)
+        surface = piece_surface(shell, points, faces, np.unique(shell[rows[heat]]), memo)
+        w[heat] = ball_heat(surface, j[heat], pivot[heat], positions, parents)
     joints, weights = joints.copy(), weights.copy()
     joints[rows], weights[rows] = 0, 0.0
     first = w >= 0.5
@@ -148,16 +162,17 @@ def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weigh
 
 
 def ball_pivots(shell: np.ndarray, points: np.ndarray, joint: np.ndarray, up: np.ndarray, of: np.ndarray,
-                at_root: np.ndarray) -> np.ndarray:
+                at_root: np.ndarray, memo=None) -> np.ndarray:
     """(R, 3) where each row's ball (shell `of`, its joint at `joint`, the bone ending there from
     `up`) pivots: the joint held within ball_trust of the ball's mean radius from its centre (an
     artist's elbow, knee, wrist or ankle sits 0.07-0.21 radii off it and its blend follows that
     offset; a fitted elbow or knee read from the contours 0.4-0.5 radii off is pulled to the ball,
     where the pieces turn); at a limb's root (`at_root`) the centre stepped root_ball_shift
     radii along the bone: the shoulder joints given there lie anywhere from -0.25 to +0.43 radii
-    (fitted) or +0.23 to +0.39 (the artists'), and the ball's own blend sits at +0.2 on each."""
-    count, centre = shell_centres(shell, points)
-    radius = (np.bincount(shell, np.linalg.norm(points - centre[shell], axis=1), minlength=len(count)) / count)[of]
+    (fitted) or +0.23 to +0.39 (the artists'), and the ball's own blend sits at +0.2 on each.
+    `memo`: as `shell_shape`'."""
+    _, centre, radius, _ = shell_shape(shell, points, memo)
+    radius = radius[of]
     off = joint - centre[of]
     far = np.linalg.norm(off, axis=1)
     held = centre[of] + off * np.minimum(1.0, SKIN_THRESHOLDS.ball_trust * radius / np.maximum(far, 1e-300))[:, None]
@@ -167,42 +182,28 @@ def ball_pivots(shell: np.ndarray, points: np.ndarray, joint: np.ndarray, up: np
     return np.where(at_root[:, None], stepped, held)
 
 
-def ball_heat(points: np.ndarray, faces: np.ndarray, rows: np.ndarray, at: np.ndarray, pivot: np.ndarray,
-              positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
-    """(R,) the share of joint `at` (each row's ball joint) at the ball points `rows`: bone heat
-    (Baran and Popovic, Blender's rule) over the balls' own surface (coincident points welded)
+def ball_heat(surface: PieceSurface, at: np.ndarray, pivot: np.ndarray, positions: np.ndarray,
+              parents: np.ndarray) -> np.ndarray:
+    """(R,) the share of joint `at` (each row's ball joint) at the rows of the balls' own welded
+    surface (`heat.piece_surface` of their shells): bone heat (Baran and Popovic, Blender's rule)
     between two sources meeting at `pivot` (each row's), the bone ending at the joint and the
     joint's own bone (to its main child, as bone heat's armature), each point heated by the
     nearer (normal penalised), H = heat_c / d^2: near the poles, where the rods enter, a point
     keeps its bone; around the pivot the heat crosses steeply (the ramp crosses pole to pole)."""
-    from scipy import sparse
-    from scipy.sparse.csgraph import connected_components
-
-    pts = points[rows]
-    weld = kd_tree(pts).query_pairs(SKIN_THRESHOLDS.shell_weld, output_type="ndarray")  # a UV seam: one surface
-    _, rep = connected_components(sparse.coo_matrix((np.ones(len(weld)), (weld[:, 0], weld[:, 1])), shape=(len(pts),) * 2),
-                                  directed=False)
-    index = np.full(len(points), -1)
-    index[rows] = rep
-    f = np.asarray(faces, dtype=np.int64)
-    f = index[f[(index[f] >= 0).all(axis=1)]]
-    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
-    first = np.zeros(rep.max() + 1, dtype=np.int64)
-    first[rep[::-1]] = np.arange(len(rep))[::-1]  # each welded point's first row
-    heat = _two_bone_heat(pts[first], f, at[first], pivot[first], positions, parents)
+    first = surface.first
+    heat = _two_bone_heat(surface, at[first], pivot[first], positions, parents)
     mine, other = limit_weight(heat), limit_weight(1.0 - heat)
-    return (mine / np.maximum(mine + other, 1e-300))[rep]
+    return (mine / np.maximum(mine + other, 1e-300))[surface.rep]
 
 
-def _two_bone_heat(pts: np.ndarray, f: np.ndarray, at: np.ndarray, pivot: np.ndarray, positions: np.ndarray,
+def _two_bone_heat(surface: PieceSurface, at: np.ndarray, pivot: np.ndarray, positions: np.ndarray,
                    parents: np.ndarray) -> np.ndarray:
     """(P,) bone heat of joint `at`'s own bone against the bone ending at it, both meeting at
-    `pivot`, on the surface pts / f: (L + M H) x = M H p, p = 1 where the own bone is the nearer."""
+    `pivot`, on the welded surface: (L + M H) x = M H p, p = 1 where the own bone is the nearer."""
     from scipy import sparse
     from scipy.sparse.linalg import spsolve
 
-    lap, mass = cotan_laplacian(pts, f)
-    normals = vertex_normals(pts, f)
+    pts, normals, lap, mass = surface.points, surface.normals, surface.lap, surface.mass
     up_d = _facing_distance(pts, normals, positions[parents[at]], pivot)
     owner, _, _, b = heat_bones(parents, positions)
     own_d = np.full(len(pts), np.inf)

@@ -32,10 +32,10 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     roots = (None if joint_roles is None or getattr(prepared, "skeleton", None) is None  # (no contours: no arm roots)
              else limb_roots(prepared, np.asarray(joint_positions_work, dtype=np.float64), joint_roles))
     joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
-                                   joint_roles, prepared.input_faces, roots)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
+                                   joint_roles, prepared.input_faces, roots, prepared)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
     if joint_roles is not None:  # a mannequin's pelvis piece blends by heat over its own surface
         joints, weights = trunk_piece_heat(shell, pts, prepared.input_faces, joints, weights,
-                                           np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles)
+                                           np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles, prepared)
     joints, weights = bind_studs(pts, shell, prepared.input_faces, joints, weights, len(parents), pairs)  # a rivet moves with the plate it sits on
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
     joints, weights = within_reach(joints, weights, reach, reach_rows(shell, pairs))  # (a body shell's own rows keep theirs)

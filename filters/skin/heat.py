@@ -6,8 +6,12 @@ H = heat_c / d^2 (`skin_prepared_heat`), within the joints each body part may fo
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from lazyrig.memo import remembered
+from lazyrig.mesh.nearest import kd_tree
 from lazyrig.mesh.normals import vertex_normals
 from lazyrig.skin.limits import OTHER, allowed_joints, bone_allowance, joint_reach, vertex_labels, within_reach
 from lazyrig.skin.loose import bind_loose_parts, carry_weights, shells
@@ -40,6 +44,56 @@ def cotan_laplacian(vertices: np.ndarray, faces: np.ndarray):
     lap = sparse.diags(np.asarray(w.sum(axis=1)).ravel()) - w
     mass = np.bincount(f.ravel(), weights=np.repeat(area2 / 2.0 / 3.0, 3), minlength=n)
     return lap.tocsr(), np.maximum(mass, SKIN_THRESHOLDS.mass_floor)
+
+
+KEPT_SURFACES = 8  # piece surfaces kept per prepared mesh (`piece_surface`): a body of pieces has two (its trunk pieces, its joint balls), a few more if another skeleton picks other pieces
+
+
+@dataclass(frozen=True)
+class PieceSurface:
+    """Some loose pieces' own surface with their UV seams welded, for bone heat over it: the
+    mesh's alone (kept per prepared mesh, `piece_surface`); the skeleton only heats it."""
+    rep: np.ndarray  # (R,) each row's welded point
+    first: np.ndarray  # (W,) each welded point's first row (index into the rows)
+    faces: np.ndarray  # (F, 3) the faces among the rows in welded points, degenerate ones dropped
+    points: np.ndarray  # (W, 3) the welded points (their first rows')
+    normals: np.ndarray  # (W, 3) their vertex normals
+    lap: object  # (W, W) csr cotangent stiffness (`cotan_laplacian`)
+    mass: np.ndarray  # (W,) lumped mass
+
+
+def welded_surface(points: np.ndarray, faces: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The surface of the points `rows` with coincident points (a UV seam) welded: (R,) each
+    row's welded point, (W,) each welded point's first row (index into `rows`), (F, 3) the faces
+    among them in welded points, degenerate ones dropped."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
+    pts = points[rows]
+    weld = kd_tree(pts).query_pairs(SKIN_THRESHOLDS.shell_weld, output_type="ndarray")
+    _, rep = connected_components(sparse.coo_matrix((np.ones(len(weld)), (weld[:, 0], weld[:, 1])), shape=(len(pts),) * 2),
+                                  directed=False)
+    index = np.full(len(points), -1)
+    index[rows] = rep
+    f = np.asarray(faces, dtype=np.int64)
+    f = index[f[(index[f] >= 0).all(axis=1)]]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
+    first = np.zeros(rep.max() + 1, dtype=np.int64)
+    first[rep[::-1]] = np.arange(len(rep))[::-1]
+    return rep, first, f
+
+
+def piece_surface(shell: np.ndarray, points: np.ndarray, faces: np.ndarray, pieces: np.ndarray, memo=None) -> PieceSurface:
+    """The welded surface (`welded_surface`) of the shells `pieces` (sorted ids), its normals and
+    Laplacian; made once per `memo` (the prepared mesh whose input shells, points and faces
+    these are: a new skeleton on the same mesh reuses them; None: made here)."""
+    def make() -> PieceSurface:
+        rows = np.flatnonzero(np.isin(shell, pieces))
+        rep, first, f = welded_surface(points, faces, rows)
+        p = points[rows[first]]
+        return PieceSurface(rep, first, f, p, vertex_normals(p, f), *cotan_laplacian(p, f))
+
+    return remembered(memo, ("piece_surface", tuple(int(k) for k in pieces)), make, limit=KEPT_SURFACES)
 
 
 def _bones(parents: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -128,10 +182,15 @@ def heat_weights(vertices: np.ndarray, faces: np.ndarray, sources, distance: np.
     """Dense (V, U) bone-heat weights of the U joints that are some vertex's source, and those
     joints: (L + M H) w_J = M H p_J, H = heat_c / d^2, p_J the source shares
     (`nearest_bones`); one symmetric factorisation, one solve per source joint."""
+    return heat_solve(*cotan_laplacian(vertices, faces), sources, distance)
+
+
+def heat_solve(lap, mass: np.ndarray, sources, distance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`heat_weights` given the surface's `cotan_laplacian` (the mesh's alone: a caller that
+    keeps it per prepared mesh makes it once, only H and the factorisation follow the skeleton)."""
     from scipy import sparse
     from scipy.sparse.linalg import splu
 
-    lap, mass = cotan_laplacian(vertices, faces)
     # Blender also multiplies H by the number of tied sources; left out: on the fitted skeleton it
     # moved makehuman_base's segment L1 from 0.051 to 0.071 (bench_skinning (b))
     mh = mass * SKIN_THRESHOLDS.heat_c / np.maximum(distance, SKIN_THRESHOLDS.min_heat_distance) ** 2

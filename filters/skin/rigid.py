@@ -16,7 +16,7 @@ from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask, topological_order
 from lazyrig.skin.balls import ball_joints, joint_balls, shell_centres
 from lazyrig.skin.gaussian import body_bones, segment_distance
-from lazyrig.skin.heat import _bones as heat_bones, _penalised_distance, heat_weights
+from lazyrig.skin.heat import _bones as heat_bones, _penalised_distance, heat_solve, piece_surface
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import as_sparse, final_weights, top_weights
 
@@ -169,7 +169,7 @@ def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
                  joint_positions=None, parents=None, pairs=None, joint_roles=None, faces=None,
-                 roots=None) -> tuple[np.ndarray, np.ndarray]:
+                 roots=None, memo=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
     its weight (a chain end with its chains: a hand with its fingers, `extremity_shares`) moves
     with that joint alone, unless (given the points, in the skeleton's frame)
@@ -183,7 +183,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     or clavicle on the spine counts as trunk, `on_trunk`), else with its main joint (a knee or
     elbow piece); a free piece that is a ball on a joint (`ball_joints`: a robot's elbow or ankle
     socket, half on each bone) with the bone ending at that joint, as the robot's artist rigs it.
-    `roots`: `skin.roots.limb_roots` (where an arm's own segment starts), for `joint_balls`."""
+    `roots`: `skin.roots.limb_roots` (where an arm's own segment starts), for `joint_balls`.
+    `memo`: the prepared mesh these shells, points and faces are of (`ball_joints`, `joint_balls`)."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
@@ -196,7 +197,7 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
         pooled = ~rigid & (extremity_shares(shares, parents, joint_roles)[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share)
         rigid |= pooled & ~past_chains(shell, points, main, joint_positions, parents, pooled)
     balls = None if points is None or joint_roles is None else ball_joints(  # the free pieces' and joint_balls' own
-        shell, points, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64))
+        shell, points, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64), memo)
     if points is not None:
         spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
         rigid &= ~spans
@@ -213,7 +214,7 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
         joints[rows, 0], weights[rows, 0] = main[shell[rows]], 1.0
     if points is not None and joint_roles is not None:
         joints, weights = joint_balls(shell, points, joints, weights, joint_positions, parents, joint_roles, rigid, faces, balls,
-                                       roots)
+                                       roots, memo)
     return joints, weights
 
 
@@ -273,11 +274,11 @@ def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, par
 
 
 def trunk_pieces(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weights: np.ndarray, positions: np.ndarray,
-                 parents: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                 parents: np.ndarray, joint_roles: np.ndarray, memo=None) -> tuple[np.ndarray, np.ndarray]:
     """(S,) the loose trunk pieces of a body of pieces (no shell over pieces_largest of the
     vertices): trunk_piece_share of the weight on the trunk and the limbs' first joints (as
     `trunk_shells`), not the largest shell, not on one bone alone, not a joint ball; and (S, J)
-    each shell's joint shares."""
+    each shell's joint shares. `memo`: as `ball_joints`'."""
     th = SKIN_THRESHOLDS
     count = np.bincount(shell)
     share = shell_joint_shares(shell, joints, weights, len(parents))
@@ -294,62 +295,45 @@ def trunk_pieces(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weig
     one_bone = (np.bincount(shell, ~single, minlength=len(count)) == 0) & (lo == hi)
     on = (share[:, central].sum(axis=1) >= th.trunk_piece_share) & ~one_bone
     on[count.argmax()] = False
-    return on & (ball_joints(shell, points, positions, parents)[0] < 0), share
-
-
-def welded_surface(points: np.ndarray, faces: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The surface of the points `rows` with coincident points (a UV seam) welded: (R,) each
-    row's welded point, (W,) each welded point's first row (index into `rows`), (F, 3) the faces
-    among them in welded points, degenerate ones dropped."""
-    from scipy import sparse
-    from scipy.sparse.csgraph import connected_components
-
-    pts = points[rows]
-    weld = kd_tree(pts).query_pairs(SKIN_THRESHOLDS.shell_weld, output_type="ndarray")
-    _, rep = connected_components(sparse.coo_matrix((np.ones(len(weld)), (weld[:, 0], weld[:, 1])), shape=(len(pts),) * 2),
-                                  directed=False)
-    index = np.full(len(points), -1)
-    index[rows] = rep
-    f = np.asarray(faces, dtype=np.int64)
-    f = index[f[(index[f] >= 0).all(axis=1)]]
-    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
-    first = np.zeros(rep.max() + 1, dtype=np.int64)
-    first[rep[::-1]] = np.arange(len(rep))[::-1]
-    return rep, first, f
+    if not on.any():
+        return on, share
+    return on & (ball_joints(shell, points, positions, parents, memo)[0] < 0), share
 
 
 def trunk_piece_heat(shell: np.ndarray, points: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray,
-                     positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                     positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray,
+                     memo=None) -> tuple[np.ndarray, np.ndarray]:
     """Each trunk piece of a body of pieces (`trunk_pieces`: a mannequin's pelvis or chest
     piece, not a body under clothes) is weighted again by bone heat over its own surface, each
     point's source the nearest bone (normal penalised) of the joints the piece carries weight
     on: the mannequins' pelvis piece, whose artist's thigh weight rises toward each hip up to the
     waist's rim (0.1-0.23) where the Gaussians gave the rim to the spine alone. Other shells and
-    bodies are returned as they are."""
+    bodies are returned as they are. `memo`: the prepared mesh these shells, points and faces are
+    of, which keeps the pieces' welded surface and Laplacian (`piece_surface`) for the next skeleton."""
     from scipy import sparse
 
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     parents = np.asarray(parents, dtype=np.int64)
-    on, share = trunk_pieces(shell, points, joints, weights, positions, parents, joint_roles)
-    rows = np.flatnonzero(on[shell])
-    if len(rows) == 0:
+    on, share = trunk_pieces(shell, points, joints, weights, positions, parents, joint_roles, memo)
+    if not on.any():
         return joints, weights
-    rep, first, f = welded_surface(points, faces, rows)
-    p, of = points[rows[first]], shell[rows[first]]
+    rows = np.flatnonzero(on[shell])
+    surface = piece_surface(shell, points, faces, np.flatnonzero(on), memo)
+    p, of = surface.points, shell[rows[surface.first]]
     owner, _, a, b = heat_bones(parents, positions)
     mine = share[of][:, owner] > SKIN_THRESHOLDS.min_weight  # the piece's own joints' bones
     some = mine.any(axis=0)
-    _, pen = _penalised_distance(p, vertex_normals(p, f), a[some], b[some])
+    _, pen = _penalised_distance(p, surface.normals, a[some], b[some])
     owner, pen = owner[some], np.where(mine[:, some], pen, np.inf)
     near = pen.argmin(axis=1)
     source = sparse.csr_matrix((np.ones(len(p)), (np.arange(len(p)), owner[near])), shape=(len(p), len(parents)))
-    heat, used = heat_weights(p, f, source, pen[np.arange(len(p)), near])
+    heat, used = heat_solve(surface.lap, surface.mass, source, pen[np.arange(len(p)), near])
     order = np.argsort(-heat, axis=1, kind="stable")[:, :joints.shape[1]]
     top_j = np.zeros((len(p), joints.shape[1]), dtype=np.int64)
     top_w = np.zeros((len(p), joints.shape[1]))
     top_j[:, :order.shape[1]], top_w[:, :order.shape[1]] = used[order], np.take_along_axis(heat, order, axis=1)
     out_j, out_w = final_weights(top_j, top_w)
     joints, weights = joints.copy(), weights.copy()
-    joints[rows], weights[rows] = out_j[rep], out_w[rep]
+    joints[rows], weights[rows] = out_j[surface.rep], out_w[surface.rep]
     return joints, weights
