@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.nearest import kd_tree
-from lazyrig.mesh.normals import vertex_normals
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask, topological_order
 from lazyrig.skin.balls import ball_joints, joint_balls, shell_centres
