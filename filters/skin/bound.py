@@ -26,7 +26,7 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     reach = joint_reach(parents, np.asarray(joint_positions_work, dtype=np.float64))
     joints, weights = skin.joints, skin.weights
     if joint_roles is not None:
-        joints, weights = one_sided_shells(shell, joints, weights, joint_roles)  # a shoe never follows the other foot
+        joints, weights = one_sided_shells(shell, joints, weights, joint_roles, pts, joint_positions_work, parents)  # a shoe never follows the other foot
         joints, weights = trunk_shells(shell, joints, weights, parents, joint_roles)  # a chest piece never follows the arms
     pairs = touching_pairs(pts, shell)
     roots = (None if joint_roles is None or getattr(prepared, "skeleton", None) is None  # (no contours: no arm roots)

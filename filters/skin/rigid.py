@@ -217,11 +217,34 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     return joints, weights
 
 
-def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def side_reach(shell: np.ndarray, points: np.ndarray, joint_positions: np.ndarray, parents: np.ndarray,
+               shells: np.ndarray) -> np.ndarray:
+    """(len(shells),) how far (of height) each of `shells` reaches past the body's mid-plane (the
+    working frame's x through the root joint) on its lesser side, at its side_quantile-th lowest
+    and highest x (a stray vertex aside): negative for a shell wholly on one side (a shoe),
+    about half its width for shorts or a skirt across the body."""
+    root = np.flatnonzero(np.asarray(parents) < 0)
+    mid = float(np.asarray(joint_positions, dtype=np.float64)[root[0] if len(root) else 0, 0])
+    rows = np.flatnonzero(np.isin(shell, shells))
+    x, s = np.asarray(points, dtype=np.float64)[rows, 0] - mid, np.searchsorted(shells, shell[rows])
+    order = np.lexsort((x, s))
+    count = np.bincount(s, minlength=len(shells))
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    q = SKIN_THRESHOLDS.side_quantile * np.maximum(count - 1, 0)
+    lo = x[order[start + np.floor(q).astype(np.int64)]]
+    hi = x[order[start + np.ceil(count - 1 - q).astype(np.int64)]]
+    return np.minimum(-lo, hi)
+
+
+def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint_roles: np.ndarray,
+                     points: np.ndarray | None = None, joint_positions: np.ndarray | None = None,
+                     parents: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A shell of a mesh in pieces whose weight on one side's limb is at least one_side of its
     weight on both sides' (a right shoe whose inner edge, unlabelled, reaches past the middle to
     the left foot's bone) drops the other side's joints; a vertex left with none follows the
-    shell's main joint. Shells spanning both sides (trousers, a skirt) are unchanged."""
+    shell's main joint. Shells spanning both sides (trousers, a skirt) are unchanged: by weight,
+    and, given `points` and the skeleton, by geometry (`side_reach`: past the mid-plane by
+    both_sides on each side), whatever their weights lean to (sintel's shorts, 0.78 left)."""
     roles = np.asarray(joint_roles, dtype=np.int64)
     n_joints = len(roles)
     if len(shell) == 0 or shell.max() == 0:
@@ -233,6 +256,10 @@ def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray,
         sa, sb = shares[:, on_a].sum(axis=1), shares[:, on_b].sum(axis=1)
         drop |= np.outer(sa >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_b)
         drop |= np.outer(sb >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_a)
+    if points is not None and joint_positions is not None and parents is not None and drop.any():
+        some = np.flatnonzero(drop.any(axis=1))
+        across = side_reach(shell, points, joint_positions, parents, some) >= SKIN_THRESHOLDS.both_sides
+        drop[some[across]] = False  # a garment across the body is never one side's piece
     hit = drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)
     if not hit.any():
         return joints, weights
