@@ -256,13 +256,16 @@ def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray,
         sa, sb = shares[:, on_a].sum(axis=1), shares[:, on_b].sum(axis=1)
         drop |= np.outer(sa >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_b)
         drop |= np.outer(sb >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_a)
-    if points is not None and joint_positions is not None and parents is not None and drop.any():
-        some = np.flatnonzero(drop.any(axis=1))
-        across = side_reach(shell, points, joint_positions, parents, some) >= SKIN_THRESHOLDS.both_sides
-        drop[some[across]] = False  # a garment across the body is never one side's piece
-    hit = drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)
+    hit = (drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)).any(axis=1)
     if not hit.any():
         return joints, weights
+    if points is not None and joint_positions is not None and parents is not None:
+        some = np.unique(shell[hit])  # only the shells that would lose a joint
+        across = some[side_reach(shell, points, joint_positions, parents, some) >= SKIN_THRESHOLDS.both_sides]
+        if len(across):
+            drop[across] = False  # a garment across the body is never one side's piece
+            if not (hit & ~np.isin(shell, across)).any():
+                return joints, weights
     main = np.where(drop, -1.0, shares).argmax(axis=1)
     return top_weights(as_sparse(joints, weights, n_joints), ~drop[shell], main[shell])
 
