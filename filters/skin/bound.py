@@ -7,7 +7,7 @@ import numpy as np
 from lazyrig.skin.limits import joint_reach, reach_rows, within_reach
 from lazyrig.skin.loose import input_shells, shell_boxes, surface_blend
 from lazyrig.skin.roots import limb_roots
-from lazyrig.skin.rigid import one_sided_shells, rigid_shells, touching_pairs, trunk_piece_heat, trunk_shells
+from lazyrig.skin.rigid import one_sided_shells, rigid_shells, smooth_garments, touching_pairs, trunk_piece_heat, trunk_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, top_weights
 
@@ -26,7 +26,8 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     reach = joint_reach(parents, np.asarray(joint_positions_work, dtype=np.float64))
     joints, weights = skin.joints, skin.weights
     if joint_roles is not None:
-        joints, weights = one_sided_shells(shell, joints, weights, joint_roles, pts, joint_positions_work, parents)  # a shoe never follows the other foot
+        joints, weights, across = one_sided_shells(shell, joints, weights, joint_roles, pts, joint_positions_work, parents, True)  # a shoe never follows the other foot
+        joints, weights = smooth_garments(shell, across, prepared.input_faces, joints, weights, len(parents))  # ... and bends in one piece
         joints, weights = trunk_shells(shell, joints, weights, parents, joint_roles)  # a chest piece never follows the arms
     pairs = touching_pairs(pts, shell)
     roots = (None if joint_roles is None or getattr(prepared, "skeleton", None) is None  # (no contours: no arm roots)

@@ -238,17 +238,19 @@ def side_reach(shell: np.ndarray, points: np.ndarray, joint_positions: np.ndarra
 
 def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint_roles: np.ndarray,
                      points: np.ndarray | None = None, joint_positions: np.ndarray | None = None,
-                     parents: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     parents: np.ndarray | None = None, spared: bool = False):
     """A shell of a mesh in pieces whose weight on one side's limb is at least one_side of its
     weight on both sides' (a right shoe whose inner edge, unlabelled, reaches past the middle to
     the left foot's bone) drops the other side's joints; a vertex left with none follows the
     shell's main joint. Shells spanning both sides (trousers, a skirt) are unchanged: by weight,
     and, given `points` and the skeleton, by geometry (`side_reach`: past the mid-plane by
-    both_sides on each side), whatever their weights lean to (sintel's shorts, 0.78 left)."""
+    both_sides on each side), whatever their weights lean to (sintel's shorts, 0.78 left).
+    `spared`: also return (K,) those shells (for `smooth_garments`)."""
     roles = np.asarray(joint_roles, dtype=np.int64)
+    none = across = np.zeros(0, dtype=np.int64)
     n_joints = len(roles)
     if len(shell) == 0 or shell.max() == 0:
-        return joints, weights
+        return (joints, weights, none) if spared else (joints, weights)
     shares = shell_joint_shares(shell, joints, weights, n_joints)
     drop = np.zeros((len(shares), n_joints), dtype=bool)  # (S, J): joints a shell may not follow
     for a, b in SIDE_PAIRS:
@@ -258,16 +260,41 @@ def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray,
         drop |= np.outer(sb >= SKIN_THRESHOLDS.one_side * (sa + sb) + 1e-12, on_a)
     hit = (drop[shell[:, None], joints.astype(np.int64)] & (weights > 0)).any(axis=1)
     if not hit.any():
-        return joints, weights
+        return (joints, weights, none) if spared else (joints, weights)
     if points is not None and joint_positions is not None and parents is not None:
         some = np.unique(shell[hit])  # only the shells that would lose a joint
         across = some[side_reach(shell, points, joint_positions, parents, some) >= SKIN_THRESHOLDS.both_sides]
         if len(across):
             drop[across] = False  # a garment across the body is never one side's piece
             if not (hit & ~np.isin(shell, across)).any():
-                return joints, weights
+                return (joints, weights, across) if spared else (joints, weights)
     main = np.where(drop, -1.0, shares).argmax(axis=1)
-    return top_weights(as_sparse(joints, weights, n_joints), ~drop[shell], main[shell])
+    j, w = top_weights(as_sparse(joints, weights, n_joints), ~drop[shell], main[shell])
+    return (j, w, across) if spared else (j, w)
+
+
+def smooth_garments(shell: np.ndarray, across: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray,
+                    n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """The weights of the shells `across` (garments across the body, `one_sided_shells`; not the
+    largest, the body) averaged over their own faces garment_smoothing steps: they bend over the
+    body's folds in one piece instead of creasing with each (sintel's shorts in the pirouette)."""
+    from lazyrig.skin.smoothing import smooth_weights
+
+    if len(across) == 0:
+        return joints, weights
+    rows = np.flatnonzero(np.isin(shell, across[across != np.bincount(shell).argmax()]))
+    if len(rows) == 0:
+        return joints, weights
+    f = np.asarray(faces, dtype=np.int64)
+    inside = np.zeros(len(shell), dtype=bool)
+    inside[rows] = True
+    at = np.full(len(shell), -1)
+    at[rows] = np.arange(len(rows))
+    j, w = smooth_weights(joints[rows], weights[rows], at[f[inside[f].all(axis=1)]], n_joints,
+                          iterations=SKIN_THRESHOLDS.garment_smoothing)
+    joints, weights = joints.copy(), weights.copy()
+    joints[rows], weights[rows] = j, w
+    return joints, weights
 
 
 def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, parents: np.ndarray,
