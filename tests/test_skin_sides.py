@@ -57,3 +57,23 @@ def test_a_shoe_on_one_side_still_drops_the_other_leg():
     j, w = one_sided_shells(shell, joints, weights, ROLES, pts, JOINTS, PARENTS)
     assert not ((j == 4) & (w > 0))[shoe].any()
     assert np.allclose(w.sum(axis=1), 1.0, atol=1e-6)
+
+
+def test_a_garment_across_the_body_is_smoothed_over_its_own_faces():
+    """The shells spared as garments across the body (not the largest) have their weights
+    averaged over their own faces: a jump between neighbouring points shrinks; the body and
+    other shells keep theirs."""
+    from lazyrig.skin.rigid import smooth_garments
+
+    shell, pts, joints, weights = two_shells(ring(-0.12, 0.12, 0.45))
+    joints, weights = np.pad(joints, ((0, 0), (0, 2))), np.pad(weights, ((0, 0), (0, 2)))  # four influences, as ATTACH's
+    j, w, across = one_sided_shells(shell, joints, weights, ROLES, pts, JOINTS, PARENTS, True)
+    assert 1 in across  # (the body ring too: it is the largest shell, never smoothed here)
+    rows = np.flatnonzero(shell == 1)
+    faces = np.stack([rows[:-2], rows[1:-1], rows[2:]], axis=1)  # a strip along the band
+    js, ws = smooth_garments(shell, across, faces, j, w, len(PARENTS))
+    right_leg = lambda jj, ww: np.where(jj == 4, ww, 0.0).sum(axis=1)[rows]
+    assert np.abs(np.diff(right_leg(js, ws))).max() < 0.5 * np.abs(np.diff(right_leg(j, w))).max()
+    body = shell == 0
+    assert np.array_equal(js[body], j[body]) and np.array_equal(ws[body], w[body])
+    assert np.allclose(ws.sum(axis=1), 1.0, atol=1e-6)
