@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.memo import remembered
+from lazyrig.mesh.vec import unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.heat import PieceSurface, _bones as heat_bones, limit_weight, piece_surface
@@ -149,7 +150,7 @@ def joint_balls(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weigh
     heat = deep | at_root
     if faces is not None and heat.any():
         pivot = ball_pivots(shell, points, positions[j], positions[up], shell[rows], at_root, memo)
-        surface = piece_surface(shell, points, faces, np.unique(shell[rows[heat]]), memo)  # (`heat` is a shell's: its rows are rows[heat])
+        surface = piece_surface(shell, points, faces, unique(shell[rows[heat]]), memo)  # (`heat` is a shell's: its rows are rows[heat])
         w[heat] = ball_heat(surface, j[heat], pivot[heat], positions, parents)
     joints, weights = joints.copy(), weights.copy()
     joints[rows], weights[rows] = 0, 0.0

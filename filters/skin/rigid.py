@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.mesh.nearest import kd_tree
+from lazyrig.mesh.vec import unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask, topological_order
 from lazyrig.skin.balls import ball_joints, joint_balls, shell_centres
@@ -262,7 +263,7 @@ def one_sided_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray,
     if not hit.any():
         return (joints, weights, none) if spared else (joints, weights)
     if points is not None and joint_positions is not None and parents is not None:
-        some = np.unique(shell[hit])  # only the shells that would lose a joint
+        some = unique(shell[hit])  # only the shells that would lose a joint
         across = some[side_reach(shell, points, joint_positions, parents, some) >= SKIN_THRESHOLDS.both_sides]
         if len(across):
             drop[across] = False  # a garment across the body is never one side's piece
