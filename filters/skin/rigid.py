@@ -287,11 +287,9 @@ def smooth_garments(shell: np.ndarray, across: np.ndarray, faces: np.ndarray, jo
     if len(rows) == 0:
         return joints, weights
     f = np.asarray(faces, dtype=np.int64)
-    inside = np.zeros(len(shell), dtype=bool)
-    inside[rows] = True
     at = np.full(len(shell), -1)
     at[rows] = np.arange(len(rows))
-    j, w = smooth_weights(joints[rows], weights[rows], at[f[inside[f].all(axis=1)]], n_joints,
+    j, w = smooth_weights(joints[rows], weights[rows], at[f[(at[f] >= 0).all(axis=1)]], n_joints,
                           iterations=SKIN_THRESHOLDS.garment_smoothing)
     joints, weights = joints.copy(), weights.copy()
     joints[rows], weights[rows] = j, w
