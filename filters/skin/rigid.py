@@ -296,6 +296,13 @@ def smooth_garments(shell: np.ndarray, across: np.ndarray, faces: np.ndarray, jo
     return joints, weights
 
 
+def trunk_joints(parents: np.ndarray, roles: np.ndarray) -> np.ndarray:
+    """(J,) the trunk's joints (spine and head) and each limb's first joint (a clavicle, a hip):
+    what a trunk piece carries (`trunk_shells`, `trunk_pieces`)."""
+    limb = np.isin(roles, LIMB_ROLES)
+    return ~limb | ((parents >= 0) & ~limb[np.maximum(parents, 0)])
+
+
 def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, parents: np.ndarray,
                  joint_roles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A loose shell with at least trunk_piece_share of its weight on the trunk (spine and head
@@ -307,8 +314,7 @@ def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, par
     roles = np.asarray(joint_roles, dtype=np.int64)
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
-    limb = np.isin(roles, LIMB_ROLES)
-    central = ~limb | ((parents >= 0) & ~limb[np.maximum(parents, 0)])
+    central = trunk_joints(parents, roles)
     j = joints.astype(np.int64)
     w = np.asarray(weights, dtype=np.float64)
     by_joint = shell_joint_totals(shell, j, w, len(roles))
@@ -340,8 +346,7 @@ def trunk_pieces(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weig
     if count.max() > th.pieces_largest * len(shell):
         return np.zeros(len(count), dtype=bool), share
     roles = np.asarray(joint_roles, dtype=np.int64)
-    limb = np.isin(roles, LIMB_ROLES)
-    central = ~limb | ((parents >= 0) & ~limb[np.maximum(parents, 0)])
+    central = trunk_joints(parents, roles)
     single = (weights[:, 1:] <= 0).all(axis=1)
     lo = np.full(len(count), np.iinfo(np.int64).max)
     np.minimum.at(lo, shell, joints[:, 0].astype(np.int64))
