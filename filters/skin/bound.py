@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.skin.balls import ball_joints
 from lazyrig.skin.limits import joint_reach, reach_rows, within_reach
 from lazyrig.skin.loose import input_shells, shell_boxes, surface_blend
 from lazyrig.skin.roots import limb_roots
@@ -32,11 +33,13 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
     pairs = touching_pairs(pts, shell)
     roots = (None if joint_roles is None or getattr(prepared, "skeleton", None) is None  # (no contours: no arm roots)
              else limb_roots(prepared, np.asarray(joint_positions_work, dtype=np.float64), joint_roles))
+    jp = np.asarray(joint_positions_work, dtype=np.float64)
+    balls = None if joint_roles is None else ball_joints(shell, pts, jp, parents, prepared)  # for both rules below: once
     joints, weights = rigid_shells(shell, joints, weights, len(parents), pts, joint_positions_work, parents, pairs,
-                                   joint_roles, prepared.input_faces, roots, prepared)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
+                                   joint_roles, prepared.input_faces, roots, prepared, balls)  # a piece on one bone (or, on a body of pieces, any loose piece) moves rigidly
     if joint_roles is not None:  # a mannequin's pelvis piece blends by heat over its own surface
-        joints, weights = trunk_piece_heat(shell, pts, prepared.input_faces, joints, weights,
-                                           np.asarray(joint_positions_work, dtype=np.float64), parents, joint_roles, prepared)
+        joints, weights = trunk_piece_heat(shell, pts, prepared.input_faces, joints, weights, jp, parents, joint_roles,
+                                           prepared, balls)
     joints, weights = bind_studs(pts, shell, prepared.input_faces, joints, weights, len(parents), pairs)  # a rivet moves with the plate it sits on
     joints, weights = weld_touching(pts, shell, joints, weights, len(parents), pairs)
     joints, weights = within_reach(joints, weights, reach, reach_rows(shell, pairs))  # (a body shell's own rows keep theirs)

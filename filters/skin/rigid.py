@@ -169,7 +169,7 @@ def free_pieces(shell: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 
 def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_joints: int, points=None,
                  joint_positions=None, parents=None, pairs=None, joint_roles=None, faces=None,
-                 roots=None, memo=None) -> tuple[np.ndarray, np.ndarray]:
+                 roots=None, memo=None, balls=None) -> tuple[np.ndarray, np.ndarray]:
     """Each shell of a mesh in several pieces whose main joint carries at least rigid_share of
     its weight (a chain end with its chains: a hand with its fingers, `extremity_shares`) moves
     with that joint alone, unless (given the points, in the skeleton's frame)
@@ -184,7 +184,8 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     elbow piece); a free piece that is a ball on a joint (`ball_joints`: a robot's elbow or ankle
     socket, half on each bone) with the bone ending at that joint, as the robot's artist rigs it.
     `roots`: `skin.roots.limb_roots` (where an arm's own segment starts), for `joint_balls`.
-    `memo`: the prepared mesh these shells, points and faces are of (`ball_joints`, `joint_balls`)."""
+    `memo`: the prepared mesh these shells, points and faces are of (`ball_joints`, `joint_balls`);
+    `balls`: their `ball_joints`, if the caller has them."""
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     shares = shell_joint_shares(shell, joints, weights, n_joints)
@@ -196,7 +197,7 @@ def rigid_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, n_j
     if points is not None and joint_roles is not None:  # a hand's fingers are its own, short of them
         pooled = ~rigid & (extremity_shares(shares, parents, joint_roles)[np.arange(len(shares)), main] >= SKIN_THRESHOLDS.rigid_share)
         rigid |= pooled & ~past_chains(shell, points, main, joint_positions, parents, pooled)
-    balls = None if points is None or joint_roles is None else ball_joints(  # the free pieces' and joint_balls' own
+    balls = balls if balls is not None or points is None or joint_roles is None else ball_joints(  # the free pieces' and joint_balls' own
         shell, points, np.asarray(joint_positions, dtype=np.float64), np.asarray(parents, dtype=np.int64), memo)
     if points is not None:
         spans, upper = spanning_shells(shell, points, main, joint_positions, parents)
@@ -335,11 +336,11 @@ def trunk_shells(shell: np.ndarray, joints: np.ndarray, weights: np.ndarray, par
 
 
 def trunk_pieces(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weights: np.ndarray, positions: np.ndarray,
-                 parents: np.ndarray, joint_roles: np.ndarray, memo=None) -> tuple[np.ndarray, np.ndarray]:
+                 parents: np.ndarray, joint_roles: np.ndarray, memo=None, balls=None) -> tuple[np.ndarray, np.ndarray]:
     """(S,) the loose trunk pieces of a body of pieces (no shell over pieces_largest of the
     vertices): trunk_piece_share of the weight on the trunk and the limbs' first joints (as
     `trunk_shells`), not the largest shell, not on one bone alone, not a joint ball; and (S, J)
-    each shell's joint shares. `memo`: as `ball_joints`'."""
+    each shell's joint shares. `memo`: as `ball_joints`'; `balls`: the shells' `ball_joints`, if the caller has them."""
     th = SKIN_THRESHOLDS
     count = np.bincount(shell)
     share = shell_joint_shares(shell, joints, weights, len(parents))
@@ -357,25 +358,25 @@ def trunk_pieces(shell: np.ndarray, points: np.ndarray, joints: np.ndarray, weig
     on[count.argmax()] = False
     if not on.any():
         return on, share
-    return on & (ball_joints(shell, points, positions, parents, memo)[0] < 0), share
+    return on & ((ball_joints(shell, points, positions, parents, memo) if balls is None else balls)[0] < 0), share
 
 
 def trunk_piece_heat(shell: np.ndarray, points: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights: np.ndarray,
                      positions: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray,
-                     memo=None) -> tuple[np.ndarray, np.ndarray]:
+                     memo=None, balls=None) -> tuple[np.ndarray, np.ndarray]:
     """Each trunk piece of a body of pieces (`trunk_pieces`: a mannequin's pelvis or chest
     piece, not a body under clothes) is weighted again by bone heat over its own surface, each
     point's source the nearest bone (normal penalised) of the joints the piece carries weight
     on: the mannequins' pelvis piece, whose artist's thigh weight rises toward each hip up to the
     waist's rim (0.1-0.23) where the Gaussians gave the rim to the spine alone. Other shells and
     bodies are returned as they are. `memo`: the prepared mesh these shells, points and faces are
-    of, which keeps the pieces' welded surface and Laplacian (`piece_surface`) for the next skeleton."""
+    of, which keeps the pieces' welded surface and Laplacian (`piece_surface`) for the next skeleton; `balls`: as `trunk_pieces`'."""
     from scipy import sparse
 
     if len(shell) == 0 or shell.max() == 0:
         return joints, weights
     parents = np.asarray(parents, dtype=np.int64)
-    on, share = trunk_pieces(shell, points, joints, weights, positions, parents, joint_roles, memo)
+    on, share = trunk_pieces(shell, points, joints, weights, positions, parents, joint_roles, memo, balls)
     if not on.any():
         return joints, weights
     rows = np.flatnonzero(on[shell])
