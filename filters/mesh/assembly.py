@@ -82,12 +82,25 @@ def hip_point(cuts: list, crotch_y: float, root_y: float) -> np.ndarray | None:
     return c + (root_y - c[1]) / d[1] * d
 
 
-def foot_points(mesh: Mesh, ankle: np.ndarray, other_ankle: np.ndarray) -> list[np.ndarray]:
-    """Centres of the foot, cut front to back below the ankle (synthetic candidates)."""
+def horizontal_reach(centres: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """(F,) each centre's distance from `point` across up (x and z): norm_rows((centres -
+    point)[:, [0, 2]])'s very steps, sqrt(dx * dx + dz * dz), without gathering the two columns."""
+    dx = centres[:, 0] - point[0]
+    dz = centres[:, 2] - point[2]
+    dx *= dx
+    dz *= dz
+    dx += dz
+    return np.sqrt(dx, out=dx)
+
+
+def foot_points(mesh: Mesh, ankle: np.ndarray, other_ankle: np.ndarray, reaches: tuple | None = None) -> list[np.ndarray]:
+    """Centres of the foot, cut front to back below the ankle (synthetic candidates); `reaches`:
+    horizontal_reach of the face centres from `ankle` and from `other_ankle`, when the caller
+    has them (the two legs ask for the same two arrays, swapped)."""
     v, f = mesh.v, mesh.f
     fc = mesh.centres if mesh.centres is not None else v[f].mean(axis=1)
-    reach = norm_rows((fc - ankle)[:, [0, 2]])  # np.linalg.norm(axis=1)'s bits, without its slow reduction over two
-    mine = reach < norm_rows((fc - other_ankle)[:, [0, 2]])
+    reach, other = reaches if reaches is not None else (horizontal_reach(fc, ankle), horizontal_reach(fc, other_ankle))
+    mine = reach < other
     sel = np.flatnonzero(mine & (fc[:, 1] < ankle[1]) & (reach < TOL.foot_max_reach))
     if sel.size == 0:
         return []
@@ -161,6 +174,8 @@ def _leg_chains(b: ChainBuilder, mesh: Mesh, root_id: int, legs: dict, h: BodyHe
     """Each leg: root -> hip -> its sections to the ankle -> the foot's front-to-back centres."""
     chains = []
     ankles = {s: legs[s][0][-1].centroid for s in (1, -1)}
+    fc = mesh.centres if mesh.centres is not None else mesh.v[mesh.f].mean(axis=1)
+    reach = {s: horizontal_reach(fc, ankles[s]) for s in (1, -1)}  # each ankle's, once for both legs
     for side, role in ((1, "left_leg"), (-1, "right_leg")):
         cuts, pd = legs[side]
         ids = [root_id]
@@ -169,7 +184,7 @@ def _leg_chains(b: ChainBuilder, mesh: Mesh, root_id: int, legs: dict, h: BodyHe
             b.extend(ids, hip)
         for c in cuts:
             b.extend(ids, c.centroid, c.radius, c.contour)
-        for p in foot_points(mesh, ankles[side], ankles[-side]):
+        for p in foot_points(mesh, ankles[side], ankles[-side], (reach[side], reach[-side])):
             b.extend(ids, p)
         chains.append((role, side, ids))
     return chains
