@@ -29,6 +29,8 @@ import numpy as np
 
 CKDTREE_MODULE = "scipy.spatial._ckdtree"  # not tuning: where scipy keeps cKDTree (scipy.spatial re-exports it)
 
+PROBE_ROWS = 256  # not tuning: rows `nearest_within` tries first (about 2 % of a 13k-vertex query)
+PROBE_SHARE = 0.9  # not tuning: below this share found within the bound, the plain query is the cheaper one
 TIE_GAP = 1e-9  # not tuning: a margin far above a k-d tree's rounding (a few ulps), far below real gaps
 
 
@@ -104,6 +106,30 @@ def brute_nearest_distance(points: np.ndarray, data: np.ndarray, block: int) -> 
             total += d
         out[i : i + step] = total.min(axis=1)
     return np.sqrt(out, out=out)
+
+
+def nearest_within(tree, points: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
+    """tree.query(points) (distance, index), bit for bit, the rows with a nearest point closer
+    than `bound` found by a bounded search (much cheaper where most points have one that close:
+    a reflected vertex of a mirror-symmetric body lands on its partner). A bounded two-nearest
+    query finds the rows whose nearest is closer than `bound` and strictly closer than any other
+    point (every other is at least the second distance, or at least `bound`, away): that nearest
+    is the one any search returns, at the same distance (the tree computes a point pair's
+    distance the same way however it got there). The other rows (none so close, or a tie, whose
+    answer depends on the tree's traversal) are asked the tree's plain query. Where a probe of
+    PROBE_ROWS evenly strided rows finds fewer than PROBE_SHARE so close (an asymmetric body),
+    all rows are asked the plain query at once (the bounded one would cost more there)."""
+    points = np.asarray(points, dtype=np.float64)
+    if len(points) > PROBE_ROWS:
+        probe = tree.query(points[:: len(points) // PROBE_ROWS], k=2, distance_upper_bound=bound)[0]
+        if np.count_nonzero(probe[:, 0] < probe[:, 1]) < PROBE_SHARE * len(probe):
+            return tree.query(points)
+    d, i = tree.query(points, k=2, distance_upper_bound=bound)
+    dist, idx = d[:, 0].copy(), i[:, 0].copy()
+    rest = np.flatnonzero(~(d[:, 0] < d[:, 1]))  # none within the bound (inf, inf), or a tie
+    if rest.size:
+        dist[rest], idx[rest] = tree.query(np.take(points, rest, axis=0))
+    return dist, idx
 
 
 def nearest_candidates(v: np.ndarray, positions: np.ndarray, chains: list) -> NearestCandidates:

@@ -14,11 +14,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.mesh.nearest import kd_tree, nearest_rows
+from lazyrig.mesh.nearest import kd_tree, nearest_rows, nearest_within
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows, norm_rows
 
 PARAM_DIGITS = 6  # not tuning: decimals of the plane's numbers in params
+# Not tuning (the answers are the same for any value, only the search's cost changes): a
+# reflected vertex of a mirror-symmetric body lands within rounding of its partner, so its
+# nearest vertex is found by a search bounded to this share of the median edge length
+# (nearest.nearest_within; 1e-6 to 0.1 edges measured alike on the shared bodies).
+PARTNER_REACH = 0.05
 
 
 @dataclass(frozen=True)
@@ -70,31 +75,38 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None = Non
     return n / np.maximum(norm_rows(n)[:, None], 1e-300)
 
 
-def _query(tree: "cKDTree", points: np.ndarray, known: tuple | None, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _query(tree: "cKDTree", points: np.ndarray, known: tuple | None, rows: np.ndarray | None = None,
+           bound: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """tree.query(points); with `known` = (step, some points, their query), the rows ::step
     taken from it when they are those very points (a point's answer is its own). With `rows`
-    (a mask holding every ::step row), only those rows are asked: the others get (inf, 0)."""
+    (a mask holding every ::step row), only those rows are asked: the others get (inf, 0).
+    `bound` > 0: asked by nearest_within(tree, points, bound) (the same answers)."""
     if known is None or not np.array_equal(points[:: known[0]], known[1]):
         if rows is None:
-            return tree.query(points)
+            return _nearest(tree, points, bound)
         dist, idx = np.full(len(points), np.inf), np.zeros(len(points), dtype=np.intp)
-        dist[rows], idx[rows] = tree.query(points[rows])
+        dist[rows], idx[rows] = _nearest(tree, points[rows], bound)
         return dist, idx
     step, _, (k_dist, k_idx) = known
     rest = np.ones(len(points), dtype=bool) if rows is None else rows.copy()
     rest[::step] = False
     dist, idx = np.full(len(points), np.inf), np.zeros(len(points), dtype=k_idx.dtype)
     dist[::step], idx[::step] = k_dist, k_idx
-    dist[rest], idx[rest] = tree.query(points[rest])
+    dist[rest], idx[rest] = _nearest(tree, points[rest], bound)
     return dist, idx
 
 
+def _nearest(tree: "cKDTree", points: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
+    """tree.query(points), by nearest_within when `bound` > 0 (the same answers)."""
+    return nearest_within(tree, points, bound) if bound > 0 else tree.query(points)
+
+
 def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points: np.ndarray, edge: float,
-                     known: tuple | None = None, rows: np.ndarray | None = None) -> np.ndarray:
+                     known: tuple | None = None, rows: np.ndarray | None = None, bound: float = 0.0) -> np.ndarray:
     """Distance of `points` to the surface, tessellation-free: to the tangent plane of the
     nearest vertex when that vertex is within two edge lengths, else to the vertex
-    (`known`, `rows`: see _query; rows not asked get inf)."""
-    dist, idx = _query(tree, points, known, rows)
+    (`known`, `rows`, `bound`: see _query; rows not asked get inf)."""
+    dist, idx = _query(tree, points, known, rows, bound)
     plane = np.abs(np.einsum("ij,ij->i", points - np.take(v, idx, axis=0), np.take(normals, idx, axis=0)))
     return np.where(dist <= 2.0 * edge, plane, dist)
 
@@ -120,9 +132,12 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     plane = MirrorPlane(normal, offset, np.inf, False)
     dist = np.zeros(len(sample))
     known = None
+    c0, c1 = corners[:2] if corners is not None else (np.take(v, f[:, 0], axis=0), np.take(v, f[:, 1], axis=0))
+    edge = float(np.median(norm_rows(c0 - c1))) if len(f) else 0.0
+    bound = PARTNER_REACH * edge if edge > 0 and np.isfinite(edge) else 0.0
     for _ in range(TOL.symmetry_steps):
         reflected = plane.reflect(sample)
-        dist, idx = tree.query(reflected)
+        dist, idx = _nearest(tree, reflected, bound)
         known = (step, reflected, (dist, idx))  # the last pairing: reused below when the plane stayed
         partner = np.take(v, idx, axis=0)
         keep = dist <= TOL.pair_outlier * max(float(np.median(dist)), 1e-9)
@@ -139,8 +154,6 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         if np.array_equal(refit.normal, plane.normal) and refit.offset == plane.offset:
             break  # a fixed point: every further step would pair and refit exactly the same
         plane = refit
-    c0, c1 = corners[:2] if corners is not None else (np.take(v, f[:, 0], axis=0), np.take(v, f[:, 1], axis=0))
-    edge = float(np.median(norm_rows(c0 - c1))) if len(f) else 0.0
     normals = _vertex_normals(v, f, cross)
     limbs = {}
     if limb_points:
@@ -151,12 +164,12 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         needed[::step] = True
         for rows in mine.values():
             needed |= rows
-        every = surface_distance(v, normals, tree, plane.reflect(v), edge, known, needed)
+        every = surface_distance(v, normals, tree, plane.reflect(v), edge, known, needed, bound)
         off = every[::step] > TOL.off_mirror
         off_all = every > TOL.off_mirror
         limbs = {limb: float(off_all[rows].mean()) for limb, rows in mine.items() if rows.any()}
     else:
-        off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
+        off = surface_distance(v, normals, tree, plane.reflect(sample), edge, bound=bound) > TOL.off_mirror
     residual = float(off.mean())
     return MirrorPlane(plane.normal, plane.offset, residual, residual <= TOL.symmetric_fraction, limbs)
 
