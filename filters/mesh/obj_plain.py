@@ -75,6 +75,30 @@ def _tokens_per_line(block: bytes) -> np.ndarray:
     return np.diff(at_ends, prepend=0).astype(np.int64)
 
 
+def _each_line_holds(block: bytes, k: int) -> bool:
+    """Whether every line of a newline-joined block holds exactly k blank-separated tokens:
+    (_tokens_per_line(block) == k).all() without placing each token in its line. With k tokens
+    per line there are k L starts (L lines), and the line j holds starts k j .. k j + k - 1 (they
+    are in order); conversely when each such group's first start follows line j's opening and
+    its last precedes line j's end, each line holds its group (the k starts between) and no
+    other start."""
+    arr = np.frombuffer(block, dtype=np.uint8)
+    solid = arr > _SPACE
+    begins = np.empty(len(arr), dtype=bool)
+    begins[:1] = solid[:1]
+    np.greater(solid[1:], solid[:-1], out=begins[1:])
+    starts = np.flatnonzero(begins)
+    newline = np.flatnonzero(arr == _NEWLINE)
+    lines = len(newline) + 1
+    if len(starts) != k * lines:
+        return False
+    if k == 0:
+        return True
+    opens = np.concatenate([[-1], newline])  # line j runs between opens[j] and ends[j]
+    ends = np.append(newline, len(arr))
+    return bool((starts[::k] > opens).all() and (starts[k - 1 :: k] < ends).all())
+
+
 def _numbers(block: bytes, dtype, count: int) -> np.ndarray | None:
     """The `count` numbers of a block in one numpy parse; None if any token is not one."""
     with warnings.catch_warnings():
@@ -97,7 +121,7 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     if vblock.count(b"v") != n_vertices or fblock.count(b"f") != n_faces:
         return None
-    if (_tokens_per_line(vblock) != POSITION_COLUMNS + 1).any() or (_tokens_per_line(fblock) != 4).any():
+    if not (_each_line_holds(vblock, POSITION_COLUMNS + 1) and _each_line_holds(fblock, 4)):
         return None  # every vertex line "v x y z", every face line "f" and three corners
     vtext = vblock.replace(b"v", b" ")
     vertices = plain_decimals(vtext)  # the bits np.fromstring gives, faster; None for what it leaves to numpy
