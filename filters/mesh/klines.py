@@ -94,7 +94,8 @@ def _lloyd(p: np.ndarray, segs: np.ndarray, min_points: int) -> tuple[np.ndarray
     n = len(p)
     for _ in range(TOL.kline_lloyd_rounds):
         labels = np.argmin(segment_distance(p, segs), axis=1)
-        keep = [i for i in range(len(segs)) if (labels == i).sum() >= min(min_points, n)]
+        counts = np.bincount(labels, minlength=len(segs)).tolist()  # each segment's points, counted at once
+        keep = [i for i in range(len(segs)) if counts[i] >= min(min_points, n)]
         refit = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
         if refit.shape == segs.shape and np.array_equal(refit, segs):
             return segs, labels  # a fixed point: every further round would assign and refit exactly the same
