@@ -92,7 +92,7 @@ def _bridge_gaps(node_pos, node_plane, out_deg, in_deg, gap_tol):
     used_e = np.zeros(len(loose_end), dtype=bool)
     used_s = np.zeros(len(loose_start), dtype=bool)
     bridges = []
-    for idx in np.argsort(dist, kind="stable"):
+    for idx in dist.argsort(kind="stable"):
         i, j = cand[idx]
         if not used_e[i] and not used_s[j]:
             used_e[i] = used_s[j] = True
@@ -116,7 +116,7 @@ def _sorted_keys(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(keys)
     shift = max(1, (n - 1).bit_length())
     if n < MANY_KEYS or int(keys.max()) >= 1 << (PACK_BITS - shift):
-        perm = np.argsort(keys)
+        perm = keys.argsort()
         return perm, keys[perm]
     packed = np.sort((keys << shift) | np.arange(n, dtype=np.int64))
     return packed & ((1 << shift) - 1), packed >> shift
@@ -127,7 +127,7 @@ def group_order(label: np.ndarray, n_groups: int) -> np.ndarray:
     bits when many labels fit them (numpy's radix sort, several times faster)."""
     if len(label) >= MANY_KEYS and n_groups <= SHORT_LABELS:
         return np.argsort(label.astype(np.uint16), kind="stable")
-    return np.argsort(label, kind="stable")
+    return label.argsort(kind="stable")
 
 
 def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray, int]:
@@ -143,7 +143,7 @@ def _nodes(seg: Segments, quantum: float | None) -> tuple[np.ndarray, np.ndarray
         first[0] = True
         np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
         inverse = np.empty(len(keys), dtype=np.int64)
-        inverse[perm] = np.cumsum(first) - 1
+        inverse[perm] = first.cumsum() - 1
         return inverse[: seg.n], inverse[seg.n :], int(first.sum())
     keys, inverse = np.unique(np.vstack([key0, key1]), axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
@@ -227,7 +227,7 @@ def _measure(p0: np.ndarray, p1: np.ndarray, label: np.ndarray, n_comp: int, nor
     if fallback.any():
         cnt = np.bincount(label, minlength=n_comp).astype(float)
         cent[fallback] = (_sums3(label, mid, n_comp) / np.maximum(cnt, 1)[:, None])[fallback]
-    at = cent[0] if n_comp == 1 else np.take(cent, label, axis=0)  # each segment's loop centre
+    at = cent[0] if n_comp == 1 else cent.take(label, axis=0)  # each segment's loop centre
     signed = 0.5 * _normal_cross(p0 - at, p1 - at, normal)
     area = np.abs(np.bincount(label, weights=signed, minlength=n_comp))
     radius = np.bincount(label, weights=length * norm_rows(mid - at), minlength=n_comp) / safe
@@ -288,8 +288,8 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     start_node, end_node, n_nodes = _nodes(seg, quantum)
     g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
     n_comp, label = g.n_comp, g.label
-    p0 = np.take(g.node_pos, g.a, axis=0)
-    p1 = np.take(g.node_pos, g.b, axis=0)
+    p0 = g.node_pos.take(g.a, axis=0)
+    p1 = g.node_pos.take(g.b, axis=0)
     perim, cent, area, radius = _measure(p0, p1, label, n_comp, seg.normal)
     comp_plane = np.zeros(n_comp, dtype=np.int64)
     comp_plane[label] = g.node_plane[g.a]
@@ -305,7 +305,7 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
     seg_ptr, f_sorted, face_ptr = _pointers(label, n_comp, g.face, sort_seg)
     fields = dict(plane=comp_plane[order], offset=seg.offsets[comp_plane[order]], centroid=cent[order],
                   radius=radius[order], perimeter=perim[order], area=area[order], closed=g.closed[order],
-                  face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=np.take(p0, sort_seg, axis=0), seg_p1=np.take(p1, sort_seg, axis=0),
+                  face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=p0.take(sort_seg, axis=0), seg_p1=p1.take(sort_seg, axis=0),
                   sealed=g.sealed[order])
     return Loops(normal=seg.normal, outer=outer_mask(Loops(normal=seg.normal, **fields)), **fields)
 
@@ -331,11 +331,11 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     start_node, end_node, n_nodes = _nodes(seg, None)
     g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
     arc_cut = g.node_plane[g.a]
-    p0, p1 = np.take(g.node_pos, g.a, axis=0), np.take(g.node_pos, g.b, axis=0)
+    p0, p1 = g.node_pos.take(g.a, axis=0), g.node_pos.take(g.b, axis=0)
     perim, cent, area, radius = _measure(p0, p1, g.label, g.n_comp, np.take(np.array(normals), arc_cut, axis=0))
     comp_cut = np.zeros(g.n_comp, dtype=np.int64)
     comp_cut[g.label] = arc_cut
-    first = np.searchsorted(comp_cut, np.arange(k_cuts + 1))  # a cut's components are consecutive
+    first = comp_cut.searchsorted(np.arange(k_cuts + 1))  # a cut's components are consecutive
     order = np.arange(g.n_comp)
     for k in np.flatnonzero(np.diff(first) > 1).tolist():  # each cut's loops ordered as _loop_order orders them
         lo, hi = first[k], first[k + 1]
@@ -345,9 +345,9 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     label = rank[g.label]
     sort_seg = group_order(label, g.n_comp)
     seg_ptr, f_sorted, face_ptr = _pointers(label, g.n_comp, g.face, sort_seg)
-    sp0, sp1 = np.take(p0, sort_seg, axis=0), np.take(p1, sort_seg, axis=0)
+    sp0, sp1 = p0.take(sort_seg, axis=0), p1.take(sort_seg, axis=0)
     # Every loop's measures in output order once; each cut's rows are then a slice of them.
-    cent, radius, perim, area = np.take(cent, order, axis=0), radius[order], perim[order], area[order]
+    cent, radius, perim, area = cent.take(order, axis=0), radius[order], perim[order], area[order]
     closed, sealed = g.closed[order], g.sealed[order]
     first, seg_at, face_at = first.tolist(), seg_ptr.tolist(), face_ptr.tolist()
     out = []

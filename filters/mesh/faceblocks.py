@@ -51,9 +51,9 @@ def face_blocks(order: np.ndarray, centres: np.ndarray, reach_sq: np.ndarray) ->
     scale = 1.0 + float(np.max(centres * centres))
     n_blocks = -(-n // BLOCK)
     by_pos = np.full((n_blocks * BLOCK, 3), np.nan)
-    by_pos[:n] = np.take(centres, order, axis=0)
+    by_pos[:n] = centres.take(order, axis=0)
     reach = np.zeros(n_blocks * BLOCK)
-    reach[:n] = np.sqrt(np.take(reach_sq, order)) * (1.0 + SLACK) + GUARD * scale
+    reach[:n] = np.sqrt(reach_sq.take(order)) * (1.0 + SLACK) + GUARD * scale
     starts = np.arange(0, n, BLOCK)
     lo, hi = np.minimum.reduceat(by_pos[:n], starts, axis=0), np.maximum.reduceat(by_pos[:n], starts, axis=0)
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
@@ -93,19 +93,19 @@ def near_crossed(fb: FaceBlocks, points, radii, units, offsets) -> tuple[np.ndar
         return None
     req, blk = _blocks_near(fb, points, radii, units, offsets)
     pos = (blk[:, None] * BLOCK + np.arange(BLOCK)).reshape(-1)
-    req = np.repeat(req, BLOCK)
-    c = np.take(fb.centres, pos, axis=0)
-    n = np.take(units, req, axis=0)
+    req = req.repeat(BLOCK)
+    c = fb.centres.take(pos, axis=0)
+    n = units.take(req, axis=0)
     across = c[:, 0] * n[:, 0] + c[:, 1] * n[:, 1] + c[:, 2] * n[:, 2]
-    across -= np.take(offsets, req)
-    keep = np.flatnonzero(np.abs(across) <= np.take(fb.reach, pos))  # (the NaN padding: never)
-    pos, req = np.take(pos, keep), np.take(req, keep)
-    q = np.take(fb.centres, pos, axis=0) - np.take(points, req, axis=0)
+    across -= offsets.take(req)
+    keep = np.flatnonzero(np.abs(across) <= fb.reach.take(pos))  # (the NaN padding: never)
+    pos, req = pos.take(keep), req.take(keep)
+    q = fb.centres.take(pos, axis=0) - points.take(req, axis=0)
     q *= q
     d = q[:, 0] + q[:, 1] + q[:, 2]  # the tree's ((dx * dx + dy * dy) + dz * dz)
     r2 = radii * radii
-    r2 = np.take(r2, req)
+    r2 = r2.take(req)
     if (np.abs(d - r2) <= GUARD * fb.scale).any():
         return None
     inside = d <= r2
-    return np.take(fb.order, np.compress(inside, pos)), np.bincount(np.compress(inside, req), minlength=len(points))
+    return fb.order.take(pos.compress(inside)), np.bincount(req.compress(inside), minlength=len(points))

@@ -58,7 +58,7 @@ def _holding_at_once(loops, ids: np.ndarray, point: np.ndarray, proj: tuple, px:
     start, stop = loops.seg_ptr[ids], loops.seg_ptr[ids + 1]
     count = stop - start
     owner = np.repeat(np.arange(len(ids)), count)
-    seg = np.arange(int(count.sum())) + np.repeat(start - (np.cumsum(count) - count), count)
+    seg = np.arange(int(count.sum())) + np.repeat(start - (count.cumsum() - count), count)
     ay, by = aw[seg], bw[seg]
     crosses = (ay > py) != (by > py)
     ay, by, owner, seg = ay[crosses], by[crosses], owner[crosses], seg[crosses]
@@ -106,7 +106,7 @@ def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:
     for i in np.flatnonzero(~sealed).tolist():  # an open curve: point_in_loop's test for it, without its set-up
         c = int(ids[i])
         out[i] = norm(points[i] - loops.centroid[c]) < TOL.open_loop_inside * loops.radius[c]
-    rows = np.flatnonzero(sealed)
+    rows = sealed.nonzero()[0]
     if len(rows) == 0:
         return out
     u, w = plane_basis(loops.normal)
@@ -115,11 +115,11 @@ def points_in_loops(loops, ids: np.ndarray, points: np.ndarray) -> np.ndarray:
     start, stop = loops.seg_ptr[ids[rows]], loops.seg_ptr[ids[rows] + 1]
     count = stop - start
     owner = np.repeat(np.arange(len(rows)), count)
-    seg = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count) + np.repeat(start, count)
-    a, b = np.take(loops.seg_p0, seg, axis=0), np.take(loops.seg_p1, seg, axis=0)
+    seg = np.arange(int(count.sum())) - np.repeat(count.cumsum() - count, count) + start.repeat(count)
+    a, b = loops.seg_p0.take(seg, axis=0), loops.seg_p1.take(seg, axis=0)
     ay, by, qy = a @ w, b @ w, py[owner]
     crosses = (ay > qy) != (by > qy)
-    a, b = np.compress(crosses, a, axis=0), np.compress(crosses, b, axis=0)
+    a, b = a.compress(crosses, axis=0), b.compress(crosses, axis=0)
     owner, ay, by, qy = owner[crosses], ay[crosses], by[crosses], qy[crosses]
     t = (qy - ay) / (by - ay)
     ax = a @ u
@@ -155,7 +155,7 @@ def _same_plane_pairs(plane: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     group = np.repeat(np.arange(len(starts)), size)
     per = size[group]  # loops on each loop's plane
     c = np.repeat(np.arange(n), per)
-    first = np.cumsum(per) - per
+    first = per.cumsum() - per
     other = starts[group][c] + (np.arange(len(c)) - first[c])
     keep = c != other
     return c[keep], other[keep]
@@ -175,7 +175,7 @@ def outer_mask(loops) -> np.ndarray:
     c, big = c[larger], big[larger]
     if len(c) == 0:
         return outer
-    near = norm_rows(np.take(loops.centroid, c, axis=0) - np.take(loops.centroid, big, axis=0)) < TOL.nested_loop * loops.radius[big]
+    near = norm_rows(loops.centroid.take(c, axis=0) - loops.centroid.take(big, axis=0)) < TOL.nested_loop * loops.radius[big]
     outer[c[near]] = False
     u, w = plane_basis(loops.normal)
     cu, cw = loops.centroid @ u, loops.centroid @ w

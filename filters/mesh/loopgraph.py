@@ -29,12 +29,12 @@ def _chain_roots(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray | None:
         step = np.arange(n, dtype=np.int64)
         step[src] = dst  # a path's last node steps onto itself
         for _ in range(UNCHECKED_ROUNDS):  # a family's loops are longer than 2**UNCHECKED_ROUNDS: no test yet
-            low, step = np.minimum(low, np.take(low, step)), np.take(step, step)
+            low, step = np.minimum(low, low.take(step)), step.take(step)
         while True:  # after round r, low[i]: the minimum over the 2**r nodes from i on
-            nxt = np.minimum(low, np.take(low, step))
+            nxt = np.minimum(low, low.take(step))
             if np.array_equal(nxt, low):  # unchanged once: unchanged for every longer reach
                 break
-            low, step = nxt, np.take(step, step)
+            low, step = nxt, step.take(step)
     return low
 
 
@@ -68,7 +68,7 @@ def _ranked(root: np.ndarray, n: int) -> tuple[int, np.ndarray]:
     np.unique's inverse without sorting, the roots ranked by a running count."""
     is_root = np.zeros(n, dtype=bool)
     is_root[root] = True
-    rank = np.cumsum(is_root) - 1
+    rank = is_root.cumsum() - 1
     return int(rank[-1]) + 1, rank[root]
 
 
@@ -93,18 +93,18 @@ def gap_pairs_on_planes(end_pos: np.ndarray, end_plane: np.ndarray, start_pos: n
     about PAIR_BLOCK pairs at a time."""
     if len(end_pos) == 0 or len(start_pos) == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    by_plane = np.argsort(start_plane, kind="stable")  # starts grouped by plane, ascending within
-    planes = np.take(start_plane, by_plane)
-    lo, hi = np.searchsorted(planes, end_plane, side="left"), np.searchsorted(planes, end_plane, side="right")
+    by_plane = start_plane.argsort(kind="stable")  # starts grouped by plane, ascending within
+    planes = start_plane.take(by_plane)
+    lo, hi = planes.searchsorted(end_plane, side="left"), planes.searchsorted(end_plane, side="right")
     count = hi - lo
-    ends = np.cumsum(count)
+    ends = count.cumsum()
     found, first = [], 0
     while first < len(end_pos):
-        last = max(first + 1, int(np.searchsorted(ends, ends[first] - count[first] + PAIR_BLOCK, side="right")))
+        last = max(first + 1, int(ends.searchsorted(ends[first] - count[first] + PAIR_BLOCK, side="right")))
         i = np.repeat(np.arange(first, last), count[first:last])
         at = np.arange(len(i)) - np.repeat(ends[first:last] - count[first:last] - (ends[first] - count[first]), count[first:last])
-        j = np.take(by_plane, np.take(lo, i) + at)
-        diff = (np.take(end_pos, i, axis=0) - np.take(start_pos, j, axis=0))[:, None, :]
+        j = by_plane.take(lo.take(i) + at)
+        diff = (end_pos.take(i, axis=0) - start_pos.take(j, axis=0))[:, None, :]
         near = np.einsum("ijk,ijk->ij", diff, diff)[:, 0] <= tol * tol
         found.append(np.column_stack([i[near], j[near]]))
         first = last

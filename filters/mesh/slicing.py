@@ -76,16 +76,16 @@ def count_at_or_below(offsets: np.ndarray, x: np.ndarray) -> np.ndarray:
     np.maximum(t, -1.0, out=t)  # clipped to the table (np.clip is several times slower)
     np.minimum(t, bins, out=t)
     at = (t + 1.0).astype(np.int64)
-    count = np.take(np.searchsorted(offsets, lower, side="right"), at)  # a guess: any count is corrected below
+    count = np.take(offsets.searchsorted(lower, side="right"), at)  # a guess: any count is corrected below
     above = np.append(offsets, np.inf)  # above[i]: the offset after the first i
     while True:
-        up = np.take(above, count) <= x
+        up = above.take(count) <= x
         if not up.any():
             break
         count += up
     below = np.concatenate([[-np.inf], offsets])  # below[i]: the i-th offset, the last one counted
     while True:
-        down = np.take(below, count) > x
+        down = below.take(count) > x
         if not down.any():
             return count
         count -= down
@@ -116,9 +116,9 @@ def slice_planes(
     if offsets.size > 1 and np.any(np.diff(offsets) < 0):
         raise ValueError("offsets must be ascending")
     face_ids = None if face_subset is None else np.asarray(face_subset, dtype=np.int64)
-    f = f_all if face_ids is None else np.take(f_all, face_ids, axis=0)
+    f = f_all if face_ids is None else f_all.take(face_ids, axis=0)
     s = v @ n
-    sf = np.take(s, f)  # (F, 3); np.take: a plain gather, faster than indexing
+    sf = s.take(f)  # (F, 3); np.take: a plain gather, faster than indexing
     lo, hi = _plane_range(offsets, sf)
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
@@ -127,10 +127,10 @@ def slice_planes(
         z = np.zeros(0, dtype=np.int64)
         return Segments(n, offsets, z, empty, empty, z, z, z)
     rep = np.repeat(np.arange(len(f)), counts)
-    starts = np.cumsum(counts) - counts
+    starts = counts.cumsum() - counts
     plane = lo[rep] + (np.arange(total) - starts[rep])
     d = offsets[plane]
-    up = np.take(sf, rep, axis=0) >= d[:, None]
+    up = sf.take(rep, axis=0) >= d[:, None]
     code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]
     face = rep if face_ids is None else face_ids[rep]
     return _segments_from(v, n, offsets, _corners(f, sf, rep, code, d), face, plane.astype(np.int64))
@@ -143,7 +143,7 @@ def slice_one_plane(vertices: np.ndarray, faces: np.ndarray, normal, offset: flo
     offsets = np.array([float(offset)])
     d = offsets[0]
     face_ids = np.asarray(face_subset, dtype=np.int64)
-    f = np.take(faces, face_ids, axis=0)
+    f = faces.take(face_ids, axis=0)
     sf = np.take(vertices @ n, f)  # all vertices at once: cheaper than gathering the subset's corners first
     up = sf >= d
     code = up[:, 0].astype(np.int8) + 2 * up[:, 1] + 4 * up[:, 2]  # elementwise: cheaper than axis sums
@@ -170,7 +170,7 @@ def slice_cuts(vertices: np.ndarray, faces: np.ndarray, normals: list, offsets: 
     else:
         counts = np.array([len(s) for s in subsets], dtype=np.int64)
         face_ids = np.concatenate([np.asarray(s, dtype=np.int64) for s in subsets])
-    f = np.take(faces, face_ids, axis=0)
+    f = faces.take(face_ids, axis=0)
     sf = _corner_distances(vertices, f, units, counts)
     cut = np.repeat(np.arange(len(units)), counts)
     d = d_cut[cut]
@@ -191,12 +191,12 @@ def _corner_distances(vertices: np.ndarray, f: np.ndarray, units: list, counts) 
     float64 rows like the gathered ones (the same product kernel): the bits of (v @ n)[f].
     Other layouts take the product another way: for them, every vertex per cut as before."""
     if not (vertices.dtype == np.float64 and vertices.flags.c_contiguous):
-        ends = np.cumsum(counts)
+        ends = counts.cumsum()
         return np.concatenate([np.take(vertices @ n, f[lo:hi]) for n, lo, hi in zip(units, ends - counts, ends)])
-    corners = np.take(vertices, f.reshape(-1), axis=0)
+    corners = vertices.take(f.reshape(-1), axis=0)
     sf = np.empty(len(corners))
     lo = 0
-    for n, hi in zip(units, (3 * np.cumsum(counts)).tolist()):
+    for n, hi in zip(units, (3 * counts.cumsum()).tolist()):
         np.matmul(corners[lo:hi], n, out=sf[lo:hi])
         lo = hi
     return sf.reshape(-1, 3)
@@ -218,9 +218,9 @@ def _segments_from(v, n, offsets, corners: tuple, face, plane: np.ndarray | None
     to edge a-c, which orients them by the face's vertex order (equivalent to (p1 - p0) x n .
     face normal > 0 but also defined for zero-length segments where a vertex lies on the plane)."""
     a, b, c, sa, sb, sc = corners
-    pa = np.take(v, a, axis=0)
-    p0 = pa + (sa / (sa - sb))[:, None] * (np.take(v, b, axis=0) - pa)  # on edge a-b
-    p1 = pa + (sa / (sa - sc))[:, None] * (np.take(v, c, axis=0) - pa)  # on edge a-c
+    pa = v.take(a, axis=0)
+    p0 = pa + (sa / (sa - sb))[:, None] * (v.take(b, axis=0) - pa)  # on edge a-b
+    p1 = pa + (sa / (sa - sc))[:, None] * (v.take(c, axis=0) - pa)  # on edge a-c
     nv = np.int64(len(v))
     e0 = np.minimum(a, b) * nv + np.maximum(a, b)
     e1 = np.minimum(a, c) * nv + np.maximum(a, c)

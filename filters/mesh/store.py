@@ -47,7 +47,7 @@ class ContourStore:
             start, stop = loops.face_ptr[ids], loops.face_ptr[ids + 1]
             counts = stop - start
             self.face_counts.append(counts)
-            at = np.arange(int(counts.sum())) + np.repeat(start - (np.cumsum(counts) - counts), counts)
+            at = np.arange(int(counts.sum())) + np.repeat(start - (counts.cumsum() - counts), counts)
             self.faces.append(loops.face_ids[at])
         self.offset.append(loops.offset[rows])
         self.count += len(ids)
@@ -67,7 +67,7 @@ class ContourStore:
         n = self.count
         lens = np.concatenate(self.face_counts).astype(np.int64) if n else np.zeros(0, np.int64)
         ptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(lens, out=ptr[1:])
+        lens.cumsum(out=ptr[1:])
         rows = [k for _, k in self.family]
         return Contours(
             centroids=np.concatenate(self.centroids).astype(np.float64).reshape(-1, 3) if n else np.zeros((0, 3)),

@@ -24,7 +24,7 @@ def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
 
 def level_index(loops: Loops, n_planes: int) -> list[np.ndarray]:
     """Outer loops of each plane (nested shells dropped)."""
-    starts = np.searchsorted(loops.plane, np.arange(n_planes + 1))
+    starts = loops.plane.searchsorted(np.arange(n_planes + 1))
     return [np.arange(starts[k], starts[k + 1])[loops.outer[starts[k] : starts[k + 1]]] for k in range(n_planes)]
 
 
@@ -49,7 +49,7 @@ def _distances(loops: Loops, ids: list, p: np.ndarray) -> np.ndarray | list:
     """norm_rows(loops.centroid[ids] - p): for a few ids a list of Python floats (vec.distances_to,
     the same bits without the array calls), else an array."""
     if len(ids) > FEW_ROWS:
-        return norm_rows(np.take(loops.centroid, ids, axis=0) - p)
+        return norm_rows(loops.centroid.take(ids, axis=0) - p)
     rows = _centre_rows(loops)
     return distances_to([rows[c] for c in ids], p)
 
