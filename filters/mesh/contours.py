@@ -349,6 +349,11 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     # Every loop's measures in output order once; each cut's rows are then a slice of them.
     cent, radius, perim, area = cent.take(order, axis=0), radius[order], perim[order], area[order]
     closed, sealed = g.closed[order], g.sealed[order]
+    # A one-loop cut's pointer pairs [0, count] and its one-row plane / outer arrays are rows of
+    # arrays made once per batch (each cut its own rows, as the arrays it had alone).
+    ptrs = np.zeros((g.n_comp, 2, 2), dtype=np.int64)
+    ptrs[:, 0, 1], ptrs[:, 1, 1] = np.diff(face_ptr), np.diff(seg_ptr)
+    ones, zeros = np.ones(g.n_comp, dtype=bool), np.zeros(g.n_comp, dtype=np.int64)
     first, seg_at, face_at = first.tolist(), seg_ptr.tolist(), face_ptr.tolist()
     out = []
     for k in range(k_cuts):
@@ -357,11 +362,22 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
             out.append(_empty_loops(replace(seg, normal=normals[k])))
             continue
         s_lo, s_hi, f_lo, f_hi = seg_at[lo], seg_at[hi], face_at[lo], face_at[hi]
-        one = hi - lo == 1
+        if hi - lo == 1:  # most re-cuts: one loop, nothing nested
+            out.append(_one_loop(normals[k], seg.offsets[k : k + 1], centroid=cent[lo:hi], radius=radius[lo:hi],
+                                 perimeter=perim[lo:hi], area=area[lo:hi], closed=closed[lo:hi], sealed=sealed[lo:hi],
+                                 face_ptr=ptrs[lo, 0], face_ids=f_sorted[f_lo:f_hi], seg_ptr=ptrs[lo, 1],
+                                 seg_p0=sp0[s_lo:s_hi], seg_p1=sp1[s_lo:s_hi], outer=ones[lo:hi], plane=zeros[lo:hi]))
+            continue
         fields = dict(centroid=cent[lo:hi], radius=radius[lo:hi], perimeter=perim[lo:hi], area=area[lo:hi],
-                      closed=closed[lo:hi], sealed=sealed[lo:hi],
-                      face_ptr=np.array([0, f_hi - f_lo]) if one else face_ptr[lo : hi + 1] - f_lo,
-                      face_ids=f_sorted[f_lo:f_hi], seg_ptr=np.array([0, s_hi - s_lo]) if one else seg_ptr[lo : hi + 1] - s_lo,
-                      seg_p0=sp0[s_lo:s_hi], seg_p1=sp1[s_lo:s_hi])
+                      closed=closed[lo:hi], sealed=sealed[lo:hi], face_ptr=face_ptr[lo : hi + 1] - f_lo,
+                      face_ids=f_sorted[f_lo:f_hi], seg_ptr=seg_ptr[lo : hi + 1] - s_lo, seg_p0=sp0[s_lo:s_hi], seg_p1=sp1[s_lo:s_hi])
         out.append(_cut_loops(normals[k], float(seg.offsets[k]), fields))
     return out
+
+
+def _one_loop(normal: np.ndarray, offset: np.ndarray, **fields) -> Loops:
+    """A one-loop cut's Loops from its fields (every one given, `offset` its one-row array),
+    made without the dataclass's per-field frozen assignments: the same object as Loops(...)."""
+    loops = object.__new__(Loops)
+    loops.__dict__.update(fields, normal=normal, offset=offset)
+    return loops
