@@ -92,14 +92,14 @@ def near_crossed(fb: FaceBlocks, points, radii, units, offsets) -> tuple[np.ndar
     if not (np.isfinite(points).all() and np.isfinite(radii).all() and np.isfinite(units).all() and np.isfinite(offsets).all()):
         return None
     req, blk = _blocks_near(fb, points, radii, units, offsets)
-    pos = (blk[:, None] * BLOCK + np.arange(BLOCK)).reshape(-1)
-    req = req.repeat(BLOCK)
-    c = fb.centres.take(pos, axis=0)
-    n = units.take(req, axis=0)
-    across = c[:, 0] * n[:, 0] + c[:, 1] * n[:, 1] + c[:, 2] * n[:, 2]
-    across -= offsets.take(req)
-    keep = np.flatnonzero(np.abs(across) <= fb.reach.take(pos))  # (the NaN padding: never)
-    pos, req = pos.take(keep), req.take(keep)
+    # Each near block's BLOCK centres against its request's plane, block by block (a request's
+    # normal broadcast over its block's rows: the same products, in the same order, per centre).
+    c = fb.centres.reshape(-1, BLOCK, 3).take(blk, axis=0)
+    n = units.take(req, axis=0)[:, None, :]
+    across = c[..., 0] * n[..., 0] + c[..., 1] * n[..., 1] + c[..., 2] * n[..., 2]
+    across -= offsets.take(req)[:, None]
+    rows, cols = (np.abs(across) <= fb.reach.reshape(-1, BLOCK).take(blk, axis=0)).nonzero()  # (the NaN padding: never)
+    pos, req = blk.take(rows) * BLOCK + cols, req.take(rows)
     q = fb.centres.take(pos, axis=0) - points.take(req, axis=0)
     q *= q
     d = q[:, 0] + q[:, 1] + q[:, 2]  # the tree's ((dx * dx + dy * dy) + dz * dz)
