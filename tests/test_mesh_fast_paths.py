@@ -149,3 +149,15 @@ def test_face_areas_and_centres_are_the_two_helpers():
     f = rng.integers(0, 400, size=(1000, 3))
     areas, centres = face_areas_and_centres(v, f)
     assert areas.tobytes() == face_areas(v, f).tobytes() and centres.tobytes() == face_centres(v, f).tobytes()
+
+
+def test_horizontal_reach_has_norm_rows_bits():
+    """assembly.horizontal_reach: norm_rows((centres - point)[:, [0, 2]]) bit for bit."""
+    from lazyrig.mesh.assembly import horizontal_reach
+
+    rng = np.random.default_rng(8)
+    centres = rng.normal(size=(5000, 3)) * 10.0 ** rng.integers(-5, 2, size=(5000, 1))
+    for point in (rng.normal(size=3), np.zeros(3), centres[17]):
+        want = norm_rows((centres - point)[:, [0, 2]])
+        got = horizontal_reach(centres, point)
+        assert got.dtype == want.dtype and got.tobytes() == want.tobytes()

@@ -54,3 +54,47 @@ def test_users_answer_the_same_with_and_without_it():
     assert symmetry._rows_in(near, fewer, sorted(fewer)) is None
     moved = dict(limbs, spine=limbs["spine"] + 1e-3)
     assert symmetry._rows_in(near, moved, sorted(moved)) is None
+
+
+def _mirrored_body(rng, n: int = 3000):
+    """Points with their exact mirror images across x = 0 (a modelled body), a few on the plane
+    and some on a grid (equidistant neighbours: ties)."""
+    half = np.abs(rng.normal(size=(n, 3))) + np.array([0.05, 0.0, 0.0])
+    grid = np.round(rng.normal(size=(300, 3)) * 4.0) / 4.0
+    grid[:, 0] = np.abs(grid[:, 0]) + 0.25
+    pts = np.concatenate([half, grid])
+    return np.concatenate([pts, pts * np.array([-1.0, 1.0, 1.0]), np.c_[np.zeros(20), rng.normal(size=(20, 2))]])
+
+
+def test_nearest_within_answers_as_the_plain_query():
+    """nearest_within's distances and indices are tree.query's, bit for bit, for any bound: on a
+    mirror-symmetric body (most rows found within the bound), with grid ties and points off the
+    body (asked the plain query), and on an asymmetric one (the probe sends every row to it)."""
+    from lazyrig.mesh.nearest import nearest_within
+
+    rng = np.random.default_rng(11)
+    body = _mirrored_body(rng)
+    tree = cKDTree(body)
+    mirror = body * np.array([-1.0, 1.0, 1.0])
+    grid_ties = np.round(rng.normal(size=(400, 3)) * 4.0) / 4.0 + 0.125  # midway between grid points
+    for points in (mirror, np.concatenate([mirror, grid_ties, rng.normal(size=(300, 3)) * 3.0]),
+                   rng.normal(size=(2000, 3)), mirror[:100]):
+        want = tree.query(points)
+        for bound in (1e-9, 1e-3, 0.1, 10.0):
+            got = nearest_within(tree, points, bound)
+            assert got[0].dtype == want[0].dtype and got[1].dtype == want[1].dtype
+            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]), bound
+
+
+def test_mirror_plane_is_the_same_with_the_bounded_search(monkeypatch):
+    """find_mirror_plane gives the same plane, residual and limb shares whether its queries are
+    bounded (PARTNER_REACH) or plain (PARTNER_REACH 0)."""
+    rng = np.random.default_rng(5)
+    body = _mirrored_body(rng, 1500)
+    faces = np.array([[i, i + 1, i + 2] for i in range(0, len(body) - 2, 3)])
+    limbs = {"left_arm": body[:30], "right_arm": body[1800:1830], "left_leg": body[60:90], "right_leg": body[1900:1930]}
+    got = symmetry.find_mirror_plane(body, faces, limbs)
+    monkeypatch.setattr(symmetry, "PARTNER_REACH", 0.0)
+    want = symmetry.find_mirror_plane(body, faces, limbs)
+    assert np.array_equal(got.normal, want.normal) and got.offset == want.offset
+    assert got.residual == want.residual and got.limbs == want.limbs and got.symmetric == want.symmetric

@@ -170,3 +170,18 @@ def test_tokens_per_line_counts_each_line():
     assert _tokens_per_line(b"v 1 2 3\n\nv  1\t2 3 4\n  f 1 2").tolist() == [4, 0, 5, 3]
     assert _tokens_per_line(b"").tolist() == [0]
     assert _tokens_per_line(b"a\n").tolist() == [1, 0]
+
+
+def test_each_line_holds_is_the_token_count_check():
+    """_each_line_holds(block, k) answers (_tokens_per_line(block) == k).all() on random blocks
+    of tokens, blanks, carriage returns and newlines (empty lines and a last line without one)."""
+    import random
+
+    from lazyrig.mesh.obj_plain import _each_line_holds, _tokens_per_line
+
+    rnd = random.Random(7)
+    pieces = [b"v", b"1", b"-2.5", b" ", b"\t", b"  ", b"\n", b"\r", b"f"]
+    for _ in range(20000):
+        block = b"".join(rnd.choice(pieces) for _ in range(rnd.randint(0, 14)))
+        for k in range(6):
+            assert _each_line_holds(block, k) == bool((_tokens_per_line(block) == k).all()), (block, k)

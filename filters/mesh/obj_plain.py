@@ -143,8 +143,14 @@ def _grouped_by_hash(key: np.ndarray):
     sign: equal values have equal bits) consecutive and in row order, by a stable sort of one
     64-bit hash of each row's bits; (None, None, None) when two different rows share a hash."""
     h = row_hash(key)
-    order = np.argsort(h, kind="stable")
-    ranked, hs = np.take(key, order, axis=0), np.take(h, order)
+    # Each hash with its low bits replaced by the row's index, sorted by value: rows of one
+    # (shortened) hash consecutive and in row order, as a stable sort by hash puts them, by
+    # numpy's plain sort (several times faster); two different rows that share the shortened
+    # hash are caught below like a full collision.
+    shift = max(1, (len(h) - 1).bit_length())
+    packed = np.sort(((h >> shift) << shift) | np.arange(len(h), dtype=np.int64))
+    order, hs = packed & ((1 << shift) - 1), packed >> shift
+    ranked = np.take(key, order, axis=0)
     same_hash = hs[1:] == hs[:-1]
     ne = ranked[1:] != ranked[:-1]
     differ = ne[:, 0] | ne[:, 1] | ne[:, 2]  # .any(axis=1), column by column (a reduction over three is slow)
