@@ -64,6 +64,19 @@ class MirrorPlane:
                    dict(d.get("limbs", {})))
 
 
+@dataclass(frozen=True, eq=False)
+class PartnerSearch:
+    """A vertex tree whose `query` is nearest_within's with `bound` (> 0), else the tree's own:
+    the same answers, cheaper where the reflected points land on their partners."""
+
+    tree: "cKDTree"
+    bound: float
+
+    def query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """tree.query(points), bit for bit."""
+        return nearest_within(self.tree, points, self.bound) if self.bound > 0 else self.tree.query(points)
+
+
 def _vertex_normals(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None = None) -> np.ndarray:
     """Area-weighted unit vertex normals (`cross`: the faces' cross_rows(b - a, c - a), when the caller has them)."""
     if cross is None:
@@ -75,38 +88,31 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None = Non
     return n / np.maximum(norm_rows(n)[:, None], 1e-300)
 
 
-def _query(tree: "cKDTree", points: np.ndarray, known: tuple | None, rows: np.ndarray | None = None,
-           bound: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def _query(tree: "cKDTree", points: np.ndarray, known: tuple | None, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """tree.query(points); with `known` = (step, some points, their query), the rows ::step
     taken from it when they are those very points (a point's answer is its own). With `rows`
-    (a mask holding every ::step row), only those rows are asked: the others get (inf, 0).
-    `bound` > 0: asked by nearest_within(tree, points, bound) (the same answers)."""
+    (a mask holding every ::step row), only those rows are asked: the others get (inf, 0)."""
     if known is None or not np.array_equal(points[:: known[0]], known[1]):
         if rows is None:
-            return _nearest(tree, points, bound)
+            return tree.query(points)
         dist, idx = np.full(len(points), np.inf), np.zeros(len(points), dtype=np.intp)
-        dist[rows], idx[rows] = _nearest(tree, points[rows], bound)
+        dist[rows], idx[rows] = tree.query(points[rows])
         return dist, idx
     step, _, (k_dist, k_idx) = known
     rest = np.ones(len(points), dtype=bool) if rows is None else rows.copy()
     rest[::step] = False
     dist, idx = np.full(len(points), np.inf), np.zeros(len(points), dtype=k_idx.dtype)
     dist[::step], idx[::step] = k_dist, k_idx
-    dist[rest], idx[rest] = _nearest(tree, points[rest], bound)
+    dist[rest], idx[rest] = tree.query(points[rest])
     return dist, idx
 
 
-def _nearest(tree: "cKDTree", points: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
-    """tree.query(points), by nearest_within when `bound` > 0 (the same answers)."""
-    return nearest_within(tree, points, bound) if bound > 0 else tree.query(points)
-
-
 def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points: np.ndarray, edge: float,
-                     known: tuple | None = None, rows: np.ndarray | None = None, bound: float = 0.0) -> np.ndarray:
+                     known: tuple | None = None, rows: np.ndarray | None = None) -> np.ndarray:
     """Distance of `points` to the surface, tessellation-free: to the tangent plane of the
     nearest vertex when that vertex is within two edge lengths, else to the vertex
-    (`known`, `rows`, `bound`: see _query; rows not asked get inf)."""
-    dist, idx = _query(tree, points, known, rows, bound)
+    (`known`, `rows`: see _query; rows not asked get inf)."""
+    dist, idx = _query(tree, points, known, rows)
     plane = np.abs(np.einsum("ij,ij->i", points - np.take(v, idx, axis=0), np.take(normals, idx, axis=0)))
     return np.where(dist <= 2.0 * edge, plane, dist)
 
@@ -124,7 +130,9 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     `cross`: the faces' corner rows and their cross_rows(b - a, c - a) (recut.Mesh's), likewise."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    tree = kd_tree(v) if tree is None else tree
+    c0, c1 = corners[:2] if corners is not None else (np.take(v, f[:, 0], axis=0), np.take(v, f[:, 1], axis=0))
+    edge = float(np.median(norm_rows(c0 - c1))) if len(f) else 0.0
+    tree = PartnerSearch(kd_tree(v) if tree is None else tree, PARTNER_REACH * edge if np.isfinite(edge) else 0.0)
     step = max(1, len(v) // TOL.symmetry_samples)
     sample = v[::step]
     normal = np.array([1.0, 0.0, 0.0])
@@ -132,12 +140,9 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     plane = MirrorPlane(normal, offset, np.inf, False)
     dist = np.zeros(len(sample))
     known = None
-    c0, c1 = corners[:2] if corners is not None else (np.take(v, f[:, 0], axis=0), np.take(v, f[:, 1], axis=0))
-    edge = float(np.median(norm_rows(c0 - c1))) if len(f) else 0.0
-    bound = PARTNER_REACH * edge if edge > 0 and np.isfinite(edge) else 0.0
     for _ in range(TOL.symmetry_steps):
         reflected = plane.reflect(sample)
-        dist, idx = _nearest(tree, reflected, bound)
+        dist, idx = tree.query(reflected)
         known = (step, reflected, (dist, idx))  # the last pairing: reused below when the plane stayed
         partner = np.take(v, idx, axis=0)
         keep = dist <= TOL.pair_outlier * max(float(np.median(dist)), 1e-9)
@@ -164,12 +169,12 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         needed[::step] = True
         for rows in mine.values():
             needed |= rows
-        every = surface_distance(v, normals, tree, plane.reflect(v), edge, known, needed, bound)
+        every = surface_distance(v, normals, tree, plane.reflect(v), edge, known, needed)
         off = every[::step] > TOL.off_mirror
         off_all = every > TOL.off_mirror
         limbs = {limb: float(off_all[rows].mean()) for limb, rows in mine.items() if rows.any()}
     else:
-        off = surface_distance(v, normals, tree, plane.reflect(sample), edge, bound=bound) > TOL.off_mirror
+        off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
     residual = float(off.mean())
     return MirrorPlane(plane.normal, plane.offset, residual, residual <= TOL.symmetric_fraction, limbs)
 
