@@ -20,7 +20,7 @@ radius). Area: |signed shoelace area| about the centroid in the cutting plane.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -100,11 +100,11 @@ def _bridge_gaps(node_pos, node_plane, out_deg, in_deg, gap_tol):
     return np.array(bridges, dtype=np.int64).reshape(-1, 2)
 
 
-def _empty_loops(seg: Segments) -> Loops:
-    """No segments: no loops."""
+def _empty_loops(normal: np.ndarray) -> Loops:
+    """No segments: no loops (of planes with this normal)."""
     z = np.zeros(0, dtype=np.int64)
     e3 = np.zeros((0, 3))
-    return Loops(z, np.zeros(0), seg.normal, e3, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool),
+    return Loops(z, np.zeros(0), normal, e3, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool),
                  np.zeros(1, np.int64), z, np.zeros(1, np.int64), e3, e3)
 
 
@@ -284,7 +284,7 @@ def _pointers(label: np.ndarray, n_comp: int, face: np.ndarray, sort_seg: np.nda
 def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None) -> Loops:
     """Group segments into loops per plane, bridge small gaps, and measure each loop."""
     if seg.n == 0:
-        return _empty_loops(seg)
+        return _empty_loops(seg.normal)
     start_node, end_node, n_nodes = _nodes(seg, quantum)
     g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
     n_comp, label = g.n_comp, g.label
@@ -327,7 +327,7 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     (nodes, bridges and components never span two cuts; sums run segment by segment)."""
     k_cuts = len(normals)
     if seg.n == 0:
-        return [_empty_loops(replace(seg, normal=n)) for n in normals]
+        return [_empty_loops(n) for n in normals]
     start_node, end_node, n_nodes = _nodes(seg, None)
     g = _graph(seg, start_node, end_node, n_nodes, gap_tol)
     arc_cut = g.node_plane[g.a]
@@ -359,7 +359,7 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     for k in range(k_cuts):
         lo, hi = first[k], first[k + 1]
         if lo == hi:
-            out.append(_empty_loops(replace(seg, normal=normals[k])))
+            out.append(_empty_loops(normals[k]))  # (a cut's normal alone: no copy of the batch's segments)
             continue
         s_lo, s_hi, f_lo, f_hi = seg_at[lo], seg_at[hi], face_at[lo], face_at[hi]
         if hi - lo == 1:  # most re-cuts: one loop, nothing nested
