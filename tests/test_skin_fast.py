@@ -109,6 +109,27 @@ def test_top_of_exponents_given_the_nearest_column(u):
     np.testing.assert_array_equal(got[1], want[1])
 
 
+@pytest.mark.parametrize("u", [3, 5, 6, 38])
+def test_top_of_exponents_consuming_its_input_gives_the_same(u):
+    """`consume`: the exponents spent in place (no copy), the tie rows' picks put back first: the
+    same tops as on a copy, ties (done the plain way) and a row with fewer finite exponents than
+    picks (a spent column picked again) included."""
+    rng = np.random.default_rng(u)
+    q = -rng.exponential(20.0, size=(3000, u))
+    first = rng.integers(0, u, size=len(q))
+    q[np.arange(len(q)), first] = 0.0
+    q[::7, : min(u, 3)] = np.where(q[::7, : min(u, 3)] == 0, 0.0, -1.5)  # equal weights kept: ties
+    q[::17, 2:] = -np.inf  # fewer finite exponents than picks
+    q[::17, :2] = np.where(q[::17, :2] == 0, 0.0, -0.5)
+    want = top_of_exponents(q, first=first)
+    spent = q.copy()
+    got = top_of_exponents(spent, first=first, consume=True)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    if u > 5:
+        assert not np.array_equal(spent, q), "consume spends the input"
+
+
 @pytest.mark.parametrize("n", [1, 7, 5000])
 def test_row_sums_and_norms_are_numpys(n):
     rng = np.random.default_rng(n)

@@ -123,8 +123,8 @@ def skin_vertices(
     allow[ROLE_INDEX["spine"]] |= (root_chain(parents, roots, joint_roles) | (leg_roots(joint_positions, parents, joint_roles) & hips))[bone_joint]  # the torso blends into a limb's root
     order = np.argsort(bone_joint, kind="stable")
     p = len(points)
-    out_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)
-    out_w = np.zeros((p, MAX_INFLUENCES), dtype=np.float32)
+    top_j = np.zeros((p, MAX_INFLUENCES), dtype=np.int64)  # each point's largest Gaussians, normalised once at the end
+    top_w = np.zeros((p, MAX_INFLUENCES))                  # (final_weights is row by row: the bits of a call per block)
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
     inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint, roots)[order]
@@ -139,9 +139,9 @@ def skin_vertices(
         block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
         for s in range(0, len(rows), block):
             r = rows[s : s + block]
-            out_j[r], out_w[r] = _weights_for(points[r], sigma[r], bones, every, bone_tree, refit, None if floor is None else floor[r],
+            top_j[r], top_w[r] = _weights_for(points[r], sigma[r], bones, every, bone_tree, refit, None if floor is None else floor[r],
                                               None if normals is None else normals[r])
-    return out_j, out_w
+    return final_weights(top_j, top_w)
 
 
 @dataclass(frozen=True)
@@ -223,7 +223,7 @@ def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
 
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: BoneSet, bone_tree,
                  refit: bool = True, floor: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Top-4 normalised Gaussian weights of points against `bones`; points far from all of them
+    """Top-4 Gaussian weights (`_gaussian_top`, not normalised) of points against `bones`; points far from all of them
     (mislabelled) fall back on `every` bone (at the full widths), if `refit`. `bone_tree()`: the
     `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `face_limbs`."""
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
@@ -240,8 +240,8 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
             far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     if not far.any():
         return _gaussian_top(d, sigma, bones, floor, pts, normals)
-    out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.uint16)
-    out_w = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.float32)
+    out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.int64)
+    out_w = np.zeros((len(pts), MAX_INFLUENCES))
     near = ~far
     out_j[near], out_w[near] = _gaussian_top(d[:, near], sigma[near], bones, None if floor is None else floor[near],
                                              pts[near], None if normals is None else normals[near])
@@ -251,18 +251,23 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
 
 def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np.ndarray | None = None,
                   pts: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Joints (P, 4) uint16 and weights float32 of the 4 largest Gaussians of each point's
-    (bones, P) distances, normalised; given the points' `normals`, an arm counts farther where they face it (`face_limbs`)."""
+    """Joints (P, 4) int64 and weights float64 of the 4 largest Gaussians of each point's
+    (bones, P) distances, largest first, not normalised (`final_weights` takes them; an unused slot
+    is joint 0 with weight 0, which it leaves so); given the points' `normals`, an arm counts farther
+    where they face it (`face_limbs`)."""
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
     if normals is not None:
         face_limbs(dj, dist, pts, normals, bones)
     nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
     dmin = dj[nearest, np.arange(dj.shape[1])]  # that minimum (a distance: no NaN, no -0)
-    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T), first=nearest)
-    out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.uint16)
-    out_w = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.float32)
+    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T),
+                               first=nearest, consume=True)  # (the transposed copy is its own)
     k = top.shape[1]
-    out_j[:, :k], out_w[:, :k] = final_weights(bones.owners[top], tw)
+    if k == MAX_INFLUENCES:
+        return bones.owners[top], tw
+    out_j = np.zeros((len(sigma), MAX_INFLUENCES), dtype=np.int64)
+    out_w = np.zeros((len(sigma), MAX_INFLUENCES))
+    out_j[:, :k], out_w[:, :k] = bones.owners[top], tw
     return out_j, out_w
 
 

@@ -105,7 +105,7 @@ def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
 
 
-def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """`top_columns(np.exp(q))` with exp taken on 5 columns a row, not all: each row's
     MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp; a row
     where two of those weights are equal and kept by final_weights (a tie, which argpartition
@@ -113,12 +113,13 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np
     are top_columns' own, or differ only where final_weights drops an equal weight; each value
     is the same exp of the same exponent: the same bits. `first` (P,): a column known to hold
     each row's largest, 0 (the nearest joint's: every other exponent is <= 0), taken without a
-    pass; a row with another 0 (the first on a tie could be that one) has two weights 1: a tie."""
+    pass; a row with another 0 (the first on a tie could be that one) has two weights 1: a tie.
+    `consume`: q is the caller's scratch, spent in place (no copy; a tie row's picks are put back)."""
     n, u = q.shape
     if u <= MAX_INFLUENCES:
         return top_columns(np.exp(q))
     m = MAX_INFLUENCES + 1
-    rest = q.copy()
+    rest = q if consume else q.copy()
     flat, base = rest.reshape(-1), np.arange(n) * u
     cols = np.empty((m, n), dtype=np.int64)
     w = np.empty((m, n))
@@ -127,11 +128,15 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None) -> tuple[np
         at = base + cols[i]
         np.take(flat, at, out=w[i])  # the exponent picked, read before it is spent
         flat[at] = -np.inf
+    picked = w.copy() if consume else None  # the exponents spent in q, for a tie row
     np.exp(w, out=w)
     share = w[:MAX_INFLUENCES] / _row_sums(w[:MAX_INFLUENCES].T)  # as final_weights normalises them
     tie = _tied(w, share >= SKIN_THRESHOLDS.min_weight)
     top, tw = np.ascontiguousarray(cols[:MAX_INFLUENCES].T), np.ascontiguousarray(w[:MAX_INFLUENCES].T)
     if len(tie):
+        if consume:
+            for i in reversed(range(m)):  # the first pick last: a spent column picked again read -inf
+                q[tie, cols[i, tie]] = picked[i, tie]
         top[tie], tw[tie] = top_columns(np.exp(q[tie]))
     return top, tw
 
