@@ -10,7 +10,7 @@ import pytest
 
 from lazyrig.skin import smoothing
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
-from lazyrig.skin.weights import final_weights, top_of_entries, top_of_rows
+from lazyrig.skin.weights import _first_largest, final_weights, top_of_entries, top_of_rows
 
 
 def _layout(seed: int, n: int, j: int):
@@ -39,6 +39,34 @@ def test_top_of_entries_with_starts_is_top_of_rows():
         for g, w in zip(got, want):
             assert g.dtype == w.dtype
             np.testing.assert_array_equal(g, w)
+
+
+@pytest.mark.parametrize("k", [1, 4, 9, 300])
+def test_first_largest_is_argmax_down_the_columns(k):
+    """The first row of each column's largest, as argmax(axis=0) picks it: ties (the first wins),
+    columns of -inf only (row 0), and more rows than a uint8 rank holds."""
+    rng = np.random.default_rng(k)
+    value = np.round(rng.random((k, 5000)) * 4) / 4  # many ties
+    value[rng.random(value.shape) < 0.3] = -np.inf
+    value[:, ::17] = -np.inf  # columns out of entries
+    rank = np.arange(k, 0, -1, dtype=np.uint8 if k <= 255 else np.int64)[:, None]
+    out = np.empty(value.shape[1])
+    got = _first_largest(value, rank, out)
+    np.testing.assert_array_equal(got, value.argmax(axis=0))
+    np.testing.assert_array_equal(out, value.max(axis=0))
+
+
+def test_top_of_entries_rows_wider_than_a_byte_rank():
+    """A row with more entries than 255 (a rig of many joints): the int64 rank, the same order."""
+    rng = np.random.default_rng(3)
+    counts = np.r_[300, rng.integers(1, 6, 50)]
+    rows = np.repeat(np.arange(len(counts)), counts)
+    cols = np.concatenate([np.sort(rng.choice(400, c, replace=False)) for c in counts])
+    vals = np.round(rng.random(len(rows)) * 8) / 8 + 0.125
+    got = top_of_entries(rows, cols, vals, len(counts))
+    want = top_of_rows(rows, cols, vals, len(counts))
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
 
 
 def test_top_of_entries_empty_last_row_reads_no_joint_past_the_entries():

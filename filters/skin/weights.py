@@ -153,34 +153,48 @@ def _tied(w: np.ndarray, kept: np.ndarray) -> np.ndarray:
 def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
                    starts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """`top_of_rows` of entries each row's together, by column within it (no duplicates; -inf:
-    not allowed; `starts` (n,): each row's first entry, when rows are not in order): each
-    row's 4 largest by argmax passes over a padded (n, most entries of a row) table (the first,
-    so the lowest joint, on a tie): the order top_of_rows' sort gives, without sorting every
-    entry by three keys. A pick's joint is read from `cols` at its row's start + slot (no
-    padded joint table: fresh memory costs page faults, a new skeleton's ATTACH pays them)."""
+    not allowed; no NaN; `starts` (n,): each row's first entry, when rows are not in order): each
+    row's 4 largest by passes over a padded (most entries of a row, n) table, slot by slot, the
+    first slot of a row's largest on a tie (so the lowest joint): the order top_of_rows' sort
+    gives, without sorting every entry by three keys. A pass is a few whole-table operations down
+    the slots (`_first_largest`), not an argmax per row (short rows: ~20 ns of overhead each). A
+    pick's joint is read from `cols` at its row's start + slot (no padded joint table: fresh memory
+    costs page faults, a new skeleton's ATTACH pays them)."""
     counts = np.bincount(rows, minlength=n)
     width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
     if starts is None:
         starts = np.cumsum(counts) - counts
-    at = np.multiply(rows, width)
+    at = np.arange(len(rows))
     at -= np.take(starts, rows)
-    at += np.arange(len(rows))  # row * width + slot
-    flat = np.full(n * width, -np.inf)
+    at *= n
+    at += rows  # slot * n + row
+    flat = np.full(width * n, -np.inf)
     flat[at] = vals
     del at
-    value, base = flat.reshape(n, width), np.arange(n) * width
-    slot = np.empty((n, MAX_INFLUENCES), dtype=np.int64)
-    tv = np.empty((n, MAX_INFLUENCES))
+    value, base = flat.reshape(width, n), np.arange(n)
+    rank = np.arange(width, 0, -1, dtype=np.uint8 if width <= np.iinfo(np.uint8).max else np.int64)[:, None]
+    slot = np.empty((MAX_INFLUENCES, n), dtype=np.int64)
+    tv = np.empty((MAX_INFLUENCES, n))
     for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
-        s = value.argmax(axis=1)
-        slot[:, i] = s
+        s = _first_largest(value, rank, tv[i])
+        slot[i] = s
+        s *= n
         s += base
-        tv[:, i] = flat[s]
         flat[s] = -np.inf
     del flat, value
-    slot += starts[:, None]
+    slot += starts
     tv[~(tv > -np.inf)] = 0.0  # final_weights gives a weight 0 joint 0
-    return final_weights(np.take(cols, slot, mode="clip"), tv)  # an empty row's start may be past the entries: clipped
+    return final_weights(np.take(cols, slot.T, mode="clip"), tv.T)  # an empty row's start may be past the entries: clipped
+
+
+def _first_largest(value: np.ndarray, rank: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """(n,) int64 each column's first row holding its largest of the (k, n) `value` (no NaN), as
+    `value.argmax(axis=0)` picks it, that largest written to `out`: the maximum, then of the rows
+    equal to it the highest `rank` (k, k - 1, ..., 1 down the rows: the first), by whole-table
+    operations (argmax down a column works column by column)."""
+    np.max(value, axis=0, out=out)
+    top = np.multiply(value == out, rank).max(axis=0)
+    return len(value) - top.astype(np.int64)
 
 
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
