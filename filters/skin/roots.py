@@ -135,8 +135,7 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
         mine = bones.limb == v
         if mine.all():
             continue
-        near = np.take(dj, np.flatnonzero(mine), axis=0).min(axis=0)  # (a minimum is exact in any order: the same
-        other = np.take(dj, np.flatnonzero(~mine), axis=0).min(axis=0)  # bits as a masked one, 5x faster)
+        near, other = _split_minima(dj, mine)
         at = np.flatnonzero((other < SKIN_THRESHOLDS.facing_most * near) & (near < SKIN_THRESHOLDS.facing_most * other))
         if not len(at):
             continue
@@ -145,6 +144,20 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
         own = np.flatnonzero(mine)
         sub = dj[np.ix_(own, at)]
         dj[np.ix_(own, at)] = np.sqrt(sub * sub + (factor * factor - 1.0) * near[at] * near[at])
+
+
+def _split_minima(dj: np.ndarray, mine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column of `dj` (rows, P) the least of the rows `mine` and of the others (both some): on
+    views of the rows when `mine` is one run (a limb's subtree in the joints' depth-first order),
+    else of the rows taken (a minimum is exact in any order and grouping: the same bits as a
+    masked one, without its copies)."""
+    rows = np.flatnonzero(mine)
+    lo, hi = int(rows[0]), int(rows[-1]) + 1
+    if hi - lo != len(rows):
+        return np.take(dj, rows, axis=0).min(axis=0), np.take(dj, np.flatnonzero(~mine), axis=0).min(axis=0)
+    near = dj[lo:hi].min(axis=0)
+    parts = [dj[part].min(axis=0) for part in (slice(0, lo), slice(hi, len(dj))) if part.stop > part.start]
+    return near, parts[0] if len(parts) == 1 else np.minimum(parts[0], parts[1], out=parts[0])
 
 
 def near_roots(points: np.ndarray, positions: np.ndarray, roots: np.ndarray | None) -> np.ndarray:
