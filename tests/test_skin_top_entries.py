@@ -95,7 +95,8 @@ def test_smoothing_position_table_width_changes_no_bit(narrow, monkeypatch):
     monkeypatch.setattr(smoothing, "NARROW_ENTRIES", narrow)
     flags = np.zeros((400, 30), dtype=bool)
     flags[np.arange(400)[:, None], joints] = True
-    assert smoothing._Slots.of(step, flags).lookup.dtype == (np.int32 if narrow == 0 else np.uint16)
+    words = np.packbits(np.pad(flags, ((0, 0), (0, 64 - 30))), axis=1, bitorder="little").view(np.uint64)  # _reach's bits
+    assert smoothing._Slots.of(step, words, 30).lookup.dtype == (np.int32 if narrow == 0 else np.uint16)
     got = smooth_weights(joints, weights, faces, 30, step=step)
     for g, w in zip(got, want):
         assert g.dtype == w.dtype

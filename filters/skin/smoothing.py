@@ -106,7 +106,7 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
         step = smoothing_step(faces, n, keep)
     own = weights > 0
     own_keys = (np.arange(n)[:, None] * n_joints + joints.astype(np.int64))[own]  # row-major: by row, then slot
-    slots = _Slots.of(step, _reach(joints, own, own_keys, n_joints, step, iterations))
+    slots = _Slots.of(step, _reach(joints, own, own_keys, n_joints, step, iterations), n_joints)
     size = len(slots.row)
     w = np.zeros(size + 1)  # the last: the zero an absent neighbour entry reads
     own_at = slots.position(own_keys)
@@ -133,9 +133,9 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
 
 def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: int, step: SmoothingStep,
            iterations: int) -> np.ndarray:
-    """(V, J) bool: every entry the iterations can make positive: a vertex's joints and its
-    neighbours', `iterations` times, as (V, words) uint64 bits (a joint once positive stays
-    positive: every term is >= 0). `own` (V, 4): the positive weights; `own_keys` their keys."""
+    """(V, words) uint64, bit j of a row's words: every entry (vertex, joint j) the iterations can
+    make positive: a vertex's joints and its neighbours', `iterations` times (a joint once positive
+    stays positive: every term is >= 0). `own` (V, 4): the positive weights; `own_keys` their keys."""
     n = len(joints)
     if n_joints <= WORD_BITS:  # one word a vertex, a table column at a time (rows once each in a column)
         reach = np.zeros(n, dtype=np.uint64)
@@ -149,7 +149,7 @@ def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: 
         reach = np.packbits(bits, axis=1, bitorder="little").view(np.uint64)
     for _ in range(iterations):  # every row has its own entry: no empty segment
         reach = np.bitwise_or.reduceat(reach[step.indices], step.indptr[:-1], axis=0)
-    return np.unpackbits(reach.reshape(n, -1).view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
+    return reach.reshape(n, -1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,11 +171,14 @@ class _Slots:
     own_first: bool
 
     @staticmethod
-    def of(step: SmoothingStep, flags: np.ndarray) -> "_Slots":
-        """The layout of the entries `flags` (V, J) for the operator `step`."""
-        (n, n_joints), size = flags.shape, np.diff(step.indptr)
+    def of(step: SmoothingStep, words: np.ndarray, n_joints: int) -> "_Slots":
+        """The layout of the entries (V, n_joints) set in `words` (`_reach`'s bits) for the operator
+        `step` (the words put in by_size order before they are unpacked: 8 bytes a row, not J)."""
+        n, size = len(words), np.diff(step.indptr)
         by_size = step.by_size
-        at = np.flatnonzero(flags[by_size])  # by rows in by_size order, then joint
+        flags = np.unpackbits(np.take(words, by_size, axis=0).view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
+        at = np.flatnonzero(flags)  # by rows in by_size order, then joint
+        del flags
         row, col = np.divmod(at, n_joints)
         row = by_size[row]
         count = np.bincount(row, minlength=n)
