@@ -44,12 +44,18 @@ def input_shells(prepared) -> np.ndarray | None:
 
 
 def _connected(n: int, faces: np.ndarray) -> bool:
-    """Whether the faces join all n vertices into one piece (the common case: nothing to bind)."""
-    from scipy.sparse import coo_matrix
+    """Whether the faces join all n vertices into one piece (the common case: nothing to bind).
+    The edges laid out as csr arrays by a stable sort of their rows (a radix sort of 16-bit rows
+    on a mesh of at most 65536 vertices), not a coo matrix converted inside scipy: whether the
+    graph is connected does not depend on the entries' order within a row."""
+    from scipy.sparse import csr_matrix
     from lazyrig.sparse_graph import connected_components
 
-    edges = np.concatenate([faces[:, :2], faces[:, 1:]])
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    rows, cols = np.concatenate([faces[:, 0], faces[:, 1]]), np.concatenate([faces[:, 1], faces[:, 2]])
+    keys = rows.astype(np.uint16) if n <= np.iinfo(np.uint16).max + 1 else rows
+    order = np.argsort(keys, kind="stable")
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    graph = csr_matrix((np.ones(len(rows)), np.take(cols, order), indptr), shape=(n, n))
     return connected_components(graph, directed=False)[0] == 1
 
 
