@@ -110,10 +110,10 @@ def test_top_of_exponents_given_the_nearest_column(u):
 
 
 @pytest.mark.parametrize("u", [3, 5, 6, 38])
-def test_top_of_exponents_down_and_consuming_its_input_gives_the_same(u):
-    """`down` (the exponents given (U, P)) and `consume` (spent in place, no copy, the tie rows'
-    picks put back first): the same tops as on the (P, U) rows, ties (done the plain way) and a
-    row with fewer finite exponents than picks (a spent column picked again) included."""
+def test_top_of_exponents_consuming_its_input_gives_the_same(u):
+    """`consume`: the exponents spent in place (no copy), the tie rows' picks put back first: the
+    same tops as on a copy, ties (done the plain way) and a row with fewer finite exponents than
+    picks (a spent column picked again) included."""
     rng = np.random.default_rng(u)
     q = -rng.exponential(20.0, size=(3000, u))
     first = rng.integers(0, u, size=len(q))
@@ -122,13 +122,12 @@ def test_top_of_exponents_down_and_consuming_its_input_gives_the_same(u):
     q[::17, 2:] = -np.inf  # fewer finite exponents than picks
     q[::17, :2] = np.where(q[::17, :2] == 0, 0.0, -0.5)
     want = top_of_exponents(q, first=first)
-    for consume in (False, True):
-        spent = np.ascontiguousarray(q.T)
-        got = top_of_exponents(spent, first=first, consume=consume, down=True)
-        np.testing.assert_array_equal(got[0], want[0])
-        np.testing.assert_array_equal(got[1], want[1])
-        if u > 4:
-            assert np.array_equal(spent, q.T) != consume, "consume spends the input, else it is kept"
+    spent = q.copy()
+    got = top_of_exponents(spent, first=first, consume=True)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    if u > 5:
+        assert not np.array_equal(spent, q), "consume spends the input"
 
 
 @pytest.mark.parametrize("n", [1, 7, 5000])

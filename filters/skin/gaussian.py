@@ -29,7 +29,7 @@ from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.ties import bent_ends, lean_ties
-from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, first_smallest, top_of_exponents
+from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
 
 LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
 
@@ -258,9 +258,10 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np
     dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
     if normals is not None:
         face_limbs(dj, dist, pts, normals, bones)
-    nearest, dmin = first_smallest(dj)  # each point's nearest joint (dj's minimum, the first on a tie) and that minimum
-    top, tw = top_of_exponents(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor),
-                               first=nearest, consume=True, down=True)  # (the exponents are its own)
+    nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
+    dmin = dj[nearest, np.arange(dj.shape[1])]  # that minimum (a distance: no NaN, no -0)
+    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T),
+                               first=nearest, consume=True)  # (the transposed copy is its own)
     k = top.shape[1]
     if k == MAX_INFLUENCES:
         return bones.owners[top], tw

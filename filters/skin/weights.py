@@ -105,48 +105,39 @@ def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
 
 
-def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bool = False,
-                     down: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """`top_columns(np.exp(q))` with exp taken on 5 columns a row, not all: each row's
-    MAX_INFLUENCES + 1 largest exponents (passes of `_first_largest`: argmax's pick, the first on
-    a tie), their exp; a row where two of those weights are equal and kept by final_weights (a
-    tie, which argpartition may order either way) is done the plain way. exp never reorders, so
-    the other rows' columns are top_columns' own, or differ only where final_weights drops an
-    equal weight; each value is the same exp of the same exponent: the same bits. `first` (P,):
-    a column known to hold each row's largest, 0 (the nearest joint's: every other exponent is
-    <= 0), taken without a pass; a row with another 0 (the first on a tie could be that one) has
-    two weights 1: a tie. `down`: q is given (U, P), a row's exponents down its column (the
-    passes' own layout: no transposed copy). `consume`: a `down` q is the caller's scratch, spent
-    in place (no copy; a tie row's picks are put back)."""
-    qd = q if down else q.T  # (U, P)
-    u, n = qd.shape
+    MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp; a row
+    where two of those weights are equal and kept by final_weights (a tie, which argpartition
+    may order either way) is done the plain way. exp never reorders, so the other rows' columns
+    are top_columns' own, or differ only where final_weights drops an equal weight; each value
+    is the same exp of the same exponent: the same bits. `first` (P,): a column known to hold
+    each row's largest, 0 (the nearest joint's: every other exponent is <= 0), taken without a
+    pass; a row with another 0 (the first on a tie could be that one) has two weights 1: a tie.
+    `consume`: q is the caller's scratch, spent in place (no copy; a tie row's picks are put back)."""
+    n, u = q.shape
     if u <= MAX_INFLUENCES:
-        return top_columns(np.exp(qd.T))
+        return top_columns(np.exp(q))
     m = MAX_INFLUENCES + 1
-    rest = qd if consume and down else np.ascontiguousarray(qd) if not down else qd.copy()
-    flat, base = rest.reshape(-1), np.arange(n)
-    rank = _ranks(u)
+    rest = q if consume else q.copy()
+    flat, base = rest.reshape(-1), np.arange(n) * u
     cols = np.empty((m, n), dtype=np.int64)
     w = np.empty((m, n))
     for i in range(m):
-        if i == 0 and first is not None:
-            cols[0] = first
-            at = cols[0] * n + base
-            np.take(flat, at, out=w[0])  # the exponent picked, read before it is spent
-        else:
-            cols[i] = _first_largest(rest, rank, w[i])
-            at = cols[i] * n + base
+        cols[i] = first if i == 0 and first is not None else rest.argmax(axis=1)
+        at = base + cols[i]
+        np.take(flat, at, out=w[i])  # the exponent picked, read before it is spent
         flat[at] = -np.inf
-    picked = w.copy() if rest is qd else None  # the exponents spent in q, for a tie row
+    picked = w.copy() if consume else None  # the exponents spent in q, for a tie row
     np.exp(w, out=w)
     share = w[:MAX_INFLUENCES] / _row_sums(w[:MAX_INFLUENCES].T)  # as final_weights normalises them
     tie = _tied(w, share >= SKIN_THRESHOLDS.min_weight)
     top, tw = np.ascontiguousarray(cols[:MAX_INFLUENCES].T), np.ascontiguousarray(w[:MAX_INFLUENCES].T)
     if len(tie):
-        if picked is not None:
+        if consume:
             for i in reversed(range(m)):  # the first pick last: a spent column picked again read -inf
-                qd[cols[i, tie], tie] = picked[i, tie]
-        top[tie], tw[tie] = top_columns(np.exp(qd[:, tie].T))
+                q[tie, cols[i, tie]] = picked[i, tie]
+        top[tie], tw[tie] = top_columns(np.exp(q[tie]))
     return top, tw
 
 
@@ -181,7 +172,7 @@ def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
     flat[at] = vals
     del at
     value, base = flat.reshape(width, n), np.arange(n)
-    rank = _ranks(width)
+    rank = np.arange(width, 0, -1, dtype=np.uint8 if width <= np.iinfo(np.uint8).max else np.int64)[:, None]
     slot = np.empty((MAX_INFLUENCES, n), dtype=np.int64)
     tv = np.empty((MAX_INFLUENCES, n))
     for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
@@ -196,32 +187,14 @@ def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
     return final_weights(np.take(cols, slot.T, mode="clip"), tv.T)  # an empty row's start may be past the entries: clipped
 
 
-def _ranks(k: int) -> np.ndarray:
-    """(k, 1) k, k - 1, ..., 1: `_first_largest`'s rank of each row (a byte each where k fits)."""
-    return np.arange(k, 0, -1, dtype=np.uint8 if k <= np.iinfo(np.uint8).max else np.int64)[:, None]
-
-
-def _first_largest(value: np.ndarray, rank: np.ndarray, out: np.ndarray, smallest: bool = False) -> np.ndarray:
-    """(n,) int64 each column's first row holding its largest (`smallest`: its smallest) of the
-    (k, n) `value`, as `value.argmax(axis=0)` (argmin) picks it, that value written to `out`: the
-    maximum, then of the rows equal to it the highest `rank` (`_ranks`: the first), by whole-table
-    operations (argmax down a column works column by column); a column with a NaN (equal to
-    nothing) by argmax itself."""
-    (np.min if smallest else np.max)(value, axis=0, out=out)
+def _first_largest(value: np.ndarray, rank: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """(n,) int64 each column's first row holding its largest of the (k, n) `value` (no NaN), as
+    `value.argmax(axis=0)` picks it, that largest written to `out`: the maximum, then of the rows
+    equal to it the highest `rank` (k, k - 1, ..., 1 down the rows: the first), by whole-table
+    operations (argmax down a column works column by column)."""
+    np.max(value, axis=0, out=out)
     top = np.multiply(value == out, rank).max(axis=0)
-    pick = len(value) - top.astype(np.int64)
-    if not top.all():
-        odd = np.flatnonzero(top == 0)
-        pick[odd] = value[:, odd].argmin(axis=0) if smallest else value[:, odd].argmax(axis=0)
-        out[odd] = value[pick[odd], odd]
-    return pick
-
-
-def first_smallest(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row, value) of each column's smallest of the (k, n) `value`: `value.argmin(axis=0)` (the
-    first on a tie) and that minimum, by whole-table operations (`_first_largest`)."""
-    out = np.empty(value.shape[1], dtype=value.dtype)
-    return _first_largest(value, _ranks(len(value)), out, smallest=True), out
+    return len(value) - top.astype(np.int64)
 
 
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
