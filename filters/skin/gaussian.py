@@ -123,8 +123,8 @@ def skin_vertices(
     allow[ROLE_INDEX["spine"]] |= (root_chain(parents, roots, joint_roles) | (leg_roots(joint_positions, parents, joint_roles) & hips))[bone_joint]  # the torso blends into a limb's root
     order = np.argsort(bone_joint, kind="stable")
     p = len(points)
-    top_j = np.zeros((p, MAX_INFLUENCES), dtype=np.int64)  # each point's largest Gaussians, normalised once at the end
-    top_w = np.zeros((p, MAX_INFLUENCES))                  # (final_weights is row by row: the bits of a call per block)
+    top_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)  # each point's largest Gaussians, normalised once at the end
+    top_w = np.zeros((p, MAX_INFLUENCES))                   # (final_weights is row by row: the bits of a call per block)
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
     inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint, roots)[order]
