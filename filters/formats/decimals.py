@@ -4,9 +4,12 @@ numpy operations, the bits Python's float() gives.
 Each number's digits make an exact integer mantissa m (below 2**53) that is divided by 10**k, k
 the digits after the point (at most 22, so 10**k is an exact double): one IEEE division of two
 exact values is correctly rounded, and so is float() (the classic fast path of decimal
-conversion). A number of at most WORD bytes (nearly all) is read from the 8 bytes where it starts
-as one 64-bit word: its point taken out, its digits right-aligned and checked, then joined by three
-multiply-and-shift steps (the SWAR digit parse), every number's word at once. A longer one is read
+conversion). A number of at most WORD bytes (nearly all) is read from the 8 bytes where it ends
+as one 64-bit word: the bytes before it cleared, the digits after its point moved down one byte
+onto the point (so the word holds 10 m, read as the same value: 10 m / 10**(k + 1) is the same
+real number, rounded once), checked, then joined by three multiply-and-shift steps (the SWAR
+digit parse), every number's word at once; its sign multiplies the mantissa (an exact sign
+flip: -m / 10**k rounds as m / 10**k does, to the negated value). A longer one is read
 one character column at a time across all of them (Horner's m = 10 m + digit, the point passing m
 on), longest first, so each column's numbers are a prefix of one array. An exponent ("1.5e-014")
 of at most EXPONENT_DIGITS digits is cut off and read apart: m * 10**(e - k) is then one IEEE
@@ -29,7 +32,9 @@ _LOWER_E, _UPPER_E = b"eE"
 EXPONENT_DIGITS = 3  # digits of an exponent at most (beyond 22 + 17 the fast path is out of reach anyway)
 _TIMES = np.where(np.arange(256) == _POINT, 1.0, 10.0)  # Horner's factor per byte: the point keeps m
 _ADD = np.where((np.arange(256) >= _ZERO) & (np.arange(256) < _ZERO + 10), np.arange(256) - _ZERO, 0).astype(np.float64)
-_LOW = np.array([(1 << (8 * k)) - 1 for k in range(WORD + 1)], dtype=np.uint64)  # a word's k low bytes
+_HIGH = np.array([((1 << 64) - 1) ^ ((1 << (8 * (WORD - k))) - 1) for k in range(WORD + 1)], dtype=np.uint64)  # a word's k high bytes
+_PAD = b" " * WORD
+_SIGN = np.where(np.arange(256) == _MINUS, -1.0, 1.0)  # the mantissa's factor per lead byte
 _EACH = {c: np.uint64(int(f"{c:02x}" * WORD, 16)) for c in (0x01, 0x10, 0x80, _POINT)}  # c in every byte
 # The SWAR bit count of a word (numpy < 2 has no bitwise_count): pairs, nibbles, bytes, then their sum.
 _COUNT = (np.uint64(0x5555555555555555), np.uint64(0x3333333333333333), np.uint64(0x0F0F0F0F0F0F0F0F),
@@ -68,15 +73,15 @@ def plain_decimals(data: bytes, lines: bool = False):
 
 def _block_decimals(data: bytes, lines: bool):
     """`plain_decimals` of one block (its bytes already checked)."""
-    padded = b" " + data + b" " * WORD  # a gap before the first number, a word's bytes after the last
+    padded = _PAD + data + b" "  # a word's bytes before the first number (a word ends at each), a gap after the last
     b = np.frombuffer(padded, dtype=np.uint8)
-    gap = b <= _SPACE
+    gap = b[WORD - 1 :] <= _SPACE
     edges = np.flatnonzero(gap[:-1] != gap[1:])  # each number's first byte in `data`, then one past its last
     starts = edges[0::2]
     values = _values(padded, starts, edges[1::2]) if len(starts) else np.zeros(0)
     if values is None or not lines:
         return values
-    text = b[1 : len(data) + 1]
+    text = b[WORD : len(data) + WORD]
     breaks = text == _LF
     if _CR in data:
         breaks |= text == _CR
@@ -85,9 +90,9 @@ def _block_decimals(data: bytes, lines: bool):
 
 
 def _values(padded: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
-    """The values of the numbers at data bytes starts[t]:ends[t] (`padded` = a space, the data,
-    WORD spaces); None outside the fast path."""
-    b = np.frombuffer(padded, dtype=np.uint8, offset=1)
+    """The values of the numbers at data bytes starts[t]:ends[t] (`padded` = WORD spaces, the
+    data, a space); None outside the fast path."""
+    b = np.frombuffer(padded, dtype=np.uint8, offset=WORD)
     lead = b[starts]
     first = starts + ((lead == _MINUS) | (lead == _PLUS))  # its first byte after the sign
     power = None
@@ -101,9 +106,10 @@ def _values(padded: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray |
         return None
     short = width <= WORD
     if short.all():
-        digits = _word_digits(padded, first, width)
+        digits = _word_digits(padded, ends, width, power is not None)
     else:
-        parts = (_word_digits(padded, first[short], width[short]), _column_digits(b, first[~short], width[~short]))
+        parts = (_word_digits(padded, ends[short], width[short], power is not None),
+                 _column_digits(b, first[~short], width[~short]))
         if parts[0] is None or parts[1] is None:
             return None
         digits = (np.empty(len(first)), np.empty(len(first), dtype=np.int64))
@@ -111,10 +117,9 @@ def _values(padded: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray |
             whole[short], whole[~short] = a, c
     if digits is None:
         return None
-    values = _scaled(*digits, power)
-    if values is not None:
-        np.negative(values, out=values, where=lead == _MINUS)
-    return values
+    mantissa, scale = digits
+    mantissa *= np.take(_SIGN, lead)  # the sign (exact): -m / 10**k is the negated m / 10**k
+    return _scaled(mantissa, scale, power)
 
 
 def _scaled(mantissa: np.ndarray, scale: np.ndarray, power: np.ndarray | None) -> np.ndarray | None:
@@ -155,32 +160,36 @@ def _exponents(b: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[np.
     return cut, power
 
 
-def _word_digits(padded: bytes, first: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """(mantissa, digits after the point) of the numbers of 1..WORD bytes (no sign, no exponent)
-    at data bytes `first`, each read from the word of 8 bytes where it starts: its point taken
-    out (the bytes above it moved down one), the digits right-aligned (the low bytes zero, the
-    bytes after the number shifted out), each of them checked a digit (a second point or a sign
-    is not), then joined (`_JOIN`); None if any is not a plain decimal."""
-    if len(first) == 0:
+def _word_digits(padded: bytes, ends: np.ndarray, width: np.ndarray,
+                 least: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
+    """(mantissa, its scale) of the numbers of 1..WORD bytes (no sign, no exponent) ending before
+    data bytes `ends`, each read from the word of the 8 bytes where it ends (its last byte the
+    high one): the bytes before it cleared, the bytes after its point moved down one onto the
+    point (the high byte then zero: the word holds 10 m, and the scale is k + 1 for the k digits
+    after the point, 0 without a point), every byte checked a digit or a cleared one (a second
+    point or a sign is not), then joined (`_JOIN`); None if any is not a plain decimal.
+    `least` (a block with exponents, whose powers must stay within 10**22): (m, k) instead, the
+    mantissa divided by 10 again where it was multiplied (exact: an integer's tenth)."""
+    if len(ends) == 0:
         return np.zeros(0), np.zeros(0, dtype=np.int64)
-    words = np.ndarray((len(padded) - WORD,), dtype="<u8", buffer=padded, offset=1, strides=(1,))
-    x = words[first]
+    words = np.ndarray((len(padded) - WORD + 1,), dtype="<u8", buffer=padded, strides=(1,))
+    x = np.take(words, ends)  # the word ending at data byte end - 1 starts at padded byte end
+    x &= np.take(_HIGH, width)
     y = x ^ _EACH[_POINT]  # a zero byte where x holds a point
     marks = (y - _EACH[0x01]) & ~y & _EACH[0x80]  # its lowest set bit (bit 8 p + 7) marks the first zero byte p
     keep = ((marks & (~marks + np.uint64(1))) >> np.uint64(7)) - np.uint64(1)  # the p bytes below it (all: none)
-    point = _bit_count(keep).astype(np.int64) >> 3  # p: WORD when no point, >= width when past the number
-    has_point = point < width
     x = (x & keep) | ((x >> np.uint64(8)) & ~keep)
-    digits = width - has_point
-    if digits.min() < 1:
-        return None  # a lone point
-    x <<= (np.uint64(8) * (WORD - digits).astype(np.uint64))
-    if np.any(_bit_count(x & _EACH[0x10]) != digits):
-        return None  # a byte among the digits that is not one (bit 4 is a digit's: 0x3_, not 0x2_): a point or a sign
+    if np.any(((x >> np.uint64(1)) ^ x) & _EACH[0x10]) or not x.all():
+        return None  # a byte 0x2_ (bit 5 without bit 4: a point or a sign), or no digit at all (a lone point)
+    scale = WORD - (_bit_count(keep).astype(np.int64) >> 3)  # k + 1 after a point, 0 without one
     for mask, times, shift in _JOIN:
         x = ((x & mask) * times) >> shift
-    return x.astype(np.float64), np.maximum(digits - point, 0)
-
+    mantissa = x.astype(np.float64)
+    if least:
+        pointed = scale > 0
+        np.divide(mantissa, 10.0, out=mantissa, where=pointed)
+        scale -= pointed
+    return mantissa, scale
 
 
 def _bit_count(x: np.ndarray) -> np.ndarray:
