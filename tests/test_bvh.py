@@ -580,3 +580,25 @@ def test_fuzz_non_ascii_digit_counts_are_input_errors(count):
     assert "must be an integer" in _error(text).message
     err = _error(SIX_CHANNEL_CHILD.replace("Frames: 2", f"Frames: {count}"))
     assert err.line == _line_of(SIX_CHANNEL_CHILD, "Frames:")
+
+
+def test_joints_whose_angles_never_change_are_turned_as_the_moving_ones():
+    """A joint whose three angles are the same in every frame (a finger, an unused joint) is
+    turned once and copied: the bits of euler_to_matrix frame by frame; 0.0 and -0.0 in one
+    column are not the same angle (their sines differ), nor are two joints' constants."""
+    from lazyrig.rotations import euler_to_matrix
+
+    orders = ["ZXY", "ZXY", "XYZ", "ZXY", "YZX", "ZXY"]
+    text, values = synthetic_bvh(orders, n_frames=7, seed=3)
+    head, rows = text.split("Frame Time: 0.04\n")
+    table = np.array([[float(v) for v in row.split()] for row in rows.splitlines()])
+    table[:, 6:9] = [12.5, -0.0, 33.25]  # J1 fixed (a -0.0 angle)
+    table[:, 9:12] = 0.0  # J2 fixed at zero
+    table[:, 12:15] = [[0.0, 4.0, -7.5] if f % 2 else [-0.0, 4.0, -7.5] for f in range(7)]  # J3: 0.0 then -0.0
+    table[:, 15:18] = [90.0, 0.0, 0.0]  # J4 fixed, another order
+    body = "\n".join(" ".join(repr(float(v)) for v in row) for row in table)
+    motion = parse_bvh(head + "Frame Time: 0.04\n" + body + "\n", "fixed.bvh")
+    for k, order in enumerate(orders):
+        want = euler_to_matrix(table[:, 3 + 3 * k : 6 + 3 * k], order)
+        assert motion.rotations[:, k].tobytes() == want.tobytes(), (k, order)
+    assert np.signbit(motion.rotations[1::2, 3]).tolist() != np.signbit(motion.rotations[0::2, 3][:3]).tolist()

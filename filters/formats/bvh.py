@@ -49,7 +49,7 @@ from lazyrig.formats.bvh_hierarchy import (POSITION_CHANNELS, Hierarchy, Tokens,
                                            parse_hierarchy, warn)
 from lazyrig.errors import InputError, OutputError
 from lazyrig.formats.text import decode_motion_text, read_motion_text
-from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_entries, matrix_to_euler
+from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_entries, euler_to_matrix, matrix_to_euler
 from lazyrig.model.skeleton import Motion, Skeleton
 
 _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
@@ -230,11 +230,21 @@ def _zero_displacements(translations: np.ndarray, offsets: np.ndarray, cols: np.
     return bool(values.size and np.max(np.abs(values)) <= DISPLACEMENT_FRACTION * scale)
 
 
-def _euler_rows(rotations: np.ndarray, joints: list[int], values: np.ndarray, cols: np.ndarray, order: str) -> None:
+def _euler_rows(rotations: np.ndarray, joints: list[int], values: np.ndarray, cols: np.ndarray, order: str,
+                fixed: np.ndarray) -> None:
     """rotations[:, joints] = the Euler rotations of the angle columns `cols` (joint, 3) in
     `order`: `euler_entries` on each angle's contiguous (frames, joints) columns, each entry
     written in place, FRAME_CHUNK frames at a time (no (F, J, 3, 3) temporaries; the bits of
-    `euler_to_matrix`, as its arithmetic is elementwise)."""
+    `euler_to_matrix`, as its arithmetic is elementwise). A joint whose three angles keep their
+    bits in every frame (`fixed`, per column: an unused joint, a finger) is turned once and that
+    matrix copied to every frame: the same bits, each entry being a function of its three angles."""
+    still = fixed[cols].all(axis=1)
+    if still.any():
+        one = euler_to_matrix(values[:1, cols[still]], order)[0]  # (joints, 3, 3) of frame 0
+        rotations[:, np.asarray(joints)[still]] = one
+        joints, cols = [j for j, s in zip(joints, still) if not s], cols[~still]
+        if not joints:
+            return
     at = _as_slice(joints)
     for s in range(0, len(values), FRAME_CHUNK):
         sel = slice(s, s + FRAME_CHUNK)
@@ -289,8 +299,10 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
                 r = r @ elementary_matrix(axis, values[:, col])
             rotations[:, j] = r
     rotations[:, ~turned] = np.eye(3)
+    bits = values.view(np.int64)  # a column's angle the same bits in every frame (0.0 and -0.0 differ: their sines do)
+    fixed = (bits == bits[:1]).all(axis=0) & (len(values) > 0)
     for order, (joints, cols) in groups.items():
-        _euler_rows(rotations, joints, values, np.array(cols), order)
+        _euler_rows(rotations, joints, values, np.array(cols), order, fixed)
     if animated_non_root and _zero_displacements(translations, skeleton.offsets, non_root_pos_cols):
         root = translations[:, 0].copy()
         translations = skeleton.offsets + np.where(non_root_pos_cols, translations, 0.0)
