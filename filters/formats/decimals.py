@@ -34,6 +34,8 @@ _TIMES = np.where(np.arange(256) == _POINT, 1.0, 10.0)  # Horner's factor per by
 _ADD = np.where((np.arange(256) >= _ZERO) & (np.arange(256) < _ZERO + 10), np.arange(256) - _ZERO, 0).astype(np.float64)
 _HIGH = np.array([((1 << 64) - 1) ^ ((1 << (8 * (WORD - k))) - 1) for k in range(WORD + 1)], dtype=np.uint64)  # a word's k high bytes
 _PAD = b" " * WORD
+_ONE, _SEVEN, _EIGHT = np.uint64(1), np.uint64(7), np.uint64(8)
+_SIGNED = ((np.arange(256) == _MINUS) | (np.arange(256) == _PLUS)).astype(np.int64)  # a sign's byte per lead byte
 _SIGN = np.where(np.arange(256) == _MINUS, -1.0, 1.0)  # the mantissa's factor per lead byte
 _EACH = {c: np.uint64(int(f"{c:02x}" * WORD, 16)) for c in (0x01, 0x10, 0x80, _POINT)}  # c in every byte
 # The SWAR bit count of a word (numpy < 2 has no bitwise_count): pairs, nibbles, bytes, then their sum.
@@ -94,7 +96,7 @@ def _values(padded: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray |
     data, a space); None outside the fast path."""
     b = np.frombuffer(padded, dtype=np.uint8, offset=WORD)
     lead = b[starts]
-    first = starts + ((lead == _MINUS) | (lead == _PLUS))  # its first byte after the sign
+    first = starts + np.take(_SIGNED, lead)  # its first byte after the sign
     power = None
     if b"e" in padded or b"E" in padded:
         split = _exponents(b, starts, ends)
@@ -175,15 +177,29 @@ def _word_digits(padded: bytes, ends: np.ndarray, width: np.ndarray,
     words = np.ndarray((len(padded) - WORD + 1,), dtype="<u8", buffer=padded, strides=(1,))
     x = np.take(words, ends)  # the word ending at data byte end - 1 starts at padded byte end
     x &= np.take(_HIGH, width)
-    y = x ^ _EACH[_POINT]  # a zero byte where x holds a point
-    marks = (y - _EACH[0x01]) & ~y & _EACH[0x80]  # its lowest set bit (bit 8 p + 7) marks the first zero byte p
-    keep = ((marks & (~marks + np.uint64(1))) >> np.uint64(7)) - np.uint64(1)  # the p bytes below it (all: none)
-    x = (x & keep) | ((x >> np.uint64(8)) & ~keep)
-    if np.any(((x >> np.uint64(1)) ^ x) & _EACH[0x10]) or not x.all():
+    t = np.bitwise_xor(x, _EACH[_POINT])  # a zero byte where x holds a point
+    keep = np.subtract(t, _EACH[0x01])
+    np.invert(t, out=t)
+    keep &= t
+    keep &= _EACH[0x80]  # its lowest set bit (bit 8 p + 7) marks the first zero byte p
+    np.negative(keep, out=t)  # (two's complement: the lowest set bit alone survives the and)
+    keep &= t
+    keep >>= _SEVEN
+    keep -= _ONE  # the p bytes below the point (all of them without one)
+    np.right_shift(x, _EIGHT, out=t)  # x with the bytes at and above the point from t: t ^ ((x ^ t) & keep)
+    x ^= t
+    x &= keep
+    x ^= t
+    np.right_shift(x, _ONE, out=t)
+    t ^= x
+    t &= _EACH[0x10]
+    if t.any() or not x.all():
         return None  # a byte 0x2_ (bit 5 without bit 4: a point or a sign), or no digit at all (a lone point)
     scale = WORD - (_bit_count(keep).astype(np.int64) >> 3)  # k + 1 after a point, 0 without one
     for mask, times, shift in _JOIN:
-        x = ((x & mask) * times) >> shift
+        x &= mask
+        x *= times
+        x >>= shift
     mantissa = x.astype(np.float64)
     if least:
         pointed = scale > 0
