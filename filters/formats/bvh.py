@@ -138,9 +138,11 @@ def _clean_frames(lines: list[str], start: int, n_frames: int, n_channels: int) 
     step = max(1, BLOCK_VALUES // n_channels)
     out = np.empty(n_frames * n_channels)
     filled = 0
+    plain = True  # every block plain decimals so far (those are finite: nothing to check)
     for s in range(start, len(lines), step):
         block = lines[s : s + step]
-        values = _plain_block(block, n_channels)
+        values, fast = _plain_block(block, n_channels)
+        plain = plain and fast and values is not None
         if values is None:  # anything but plain decimal numbers: each token as Python's float() reads it
             rows = [r for r in (ln.split() for ln in block) if r]
             if any(len(r) != n_channels for r in rows):
@@ -153,33 +155,33 @@ def _clean_frames(lines: list[str], start: int, n_frames: int, n_channels: int) 
             return None
         out[filled : filled + values.size] = values.reshape(-1)
         filled += values.size
-    if filled != out.size or not np.isfinite(out).all():
+    if filled != out.size or not (plain or np.isfinite(out).all()):
         return None
     return out.reshape(n_frames, n_channels)
 
 
-def _plain_block(block: list[str], n_channels: int) -> np.ndarray | None:
+def _plain_block(block: list[str], n_channels: int) -> tuple[np.ndarray | None, bool]:
     """(lines, C) values of frame lines holding only plain decimal numbers, C a line (blank
     lines skipped), the bits float() gives: by `plain_decimals` (whole-array arithmetic), or one
     np.loadtxt pass for what it leaves (an exponent, a long number); None for anything else,
-    which the token-by-token reading then judges."""
+    which the token-by-token reading then judges; with whether `plain_decimals` read them (finite then)."""
     text = "\n".join(block)
     if not text.isascii():
-        return None
+        return None, False
     data = text.encode("ascii")
     fast = plain_decimals(data, lines=True)
     if fast is not None:
         values, counts = fast
-        return values.reshape(-1, n_channels) if np.all((counts == 0) | (counts == n_channels)) else None
+        return (values.reshape(-1, n_channels) if np.all((counts == 0) | (counts == n_channels)) else None), True
     if data.translate(None, _PLAIN_BYTES):
-        return None  # a character outside _PLAIN_BYTES (checked by bytes.translate: no regex scan)
+        return None, False  # a character outside _PLAIN_BYTES (checked by bytes.translate: no regex scan)
     with catch_warnings():
         simplefilter("ignore")  # an all-blank block: "input contained no data"
         try:
             values = np.loadtxt(block, dtype=np.float64, comments=None, ndmin=2)
         except ValueError:  # a line of another length, a token such as "1-2" or "."
-            return None
-    return values if values.size == 0 or values.shape[1] == n_channels else None
+            return None, False
+    return (values if values.size == 0 or values.shape[1] == n_channels else None), False
 
 
 def _parse_frames_checked(lines: list[str], start: int, n_frames: int, n_channels: int,
