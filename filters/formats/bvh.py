@@ -55,6 +55,7 @@ from lazyrig.model.skeleton import Motion, Skeleton
 _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _NAME_FORBIDDEN = re.compile(r"[\s{}]")
+_FRAME_TIME_LINE = re.compile(r"^[^\S\r\n]*frame[^\S\r\n]+time[^\S\r\n]*:[^\r\n]*", re.IGNORECASE | re.MULTILINE)
 _GLUED_NUMBERS = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[-+]\d")  # "1.5-2.25"
 _PLAIN_BYTES = b"0123456789eE+-. \t\r\n"  # what a clean frame block holds: `_plain_block` reads it in one pass
 _SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
@@ -315,12 +316,25 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
 
 def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = None) -> Motion:
     """Parse BVH text into a Motion; `path` names the file in messages; lenient readings are
-    appended to `warnings` as ``FILE:LINE: message`` strings (see the module docstring)."""
+    appended to `warnings` as ``FILE:LINE: message`` strings (see the module docstring).
+    A file whose frame lines are all plain decimals is read without splitting them into lines
+    (`_split_frames`); anything else, and every error, as the line list of the whole text."""
     if text.startswith("\ufeff"):
         text = text[1:]
-    lines = text.splitlines()
     if not text or text.isspace():  # (no stripped copy of the whole text)
         raise InputError(path, "empty file", 1)
+    split = _split_frames(text, path, warnings)
+    if split is not None:
+        return split
+    lines = text.splitlines()
+    h, data_start, n_frames, frame_time, frames_line = _parse_head(lines, path, warnings)
+    n_channels = sum(len(c) for c in h.channels)
+    values = _parse_frames(lines, data_start, n_frames, n_channels, path, warnings, frames_line)
+    return _motion_from_values(h, end_site_names(h), values, frame_time)
+
+
+def _parse_head(lines: list[str], path: str | None, warnings: list[str] | None):
+    """(hierarchy, first frame line, frames, frame time, the Frames: line) of a BVH's lines."""
     tokens = Tokens(lines, path)
     h = parse_hierarchy(tokens, path, warnings)
     if not tokens.rest_of_line_empty():
@@ -333,10 +347,42 @@ def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = N
     if lines[row].strip().upper() != "MOTION":
         raise InputError(path, f"expected 'MOTION' after the hierarchy, found {lines[row].strip()!r}", row + 1)
     n_frames, frame_time, data_start = _parse_header(lines, row + 1, path)
-    n_channels = sum(len(c) for c in h.channels)
     frames_line = next(i for i in range(row + 1, data_start) if lines[i].strip()) + 1
-    values = _parse_frames(lines, data_start, n_frames, n_channels, path, warnings, frames_line)
-    return _motion_from_values(h, end_site_names(h), values, frame_time)
+    return h, data_start, n_frames, frame_time, frames_line
+
+
+def _split_frames(text: str, path: str | None, warnings: list[str] | None) -> Motion | None:
+    """The Motion when the text up to its first 'Frame Time:' line (and that line's break) is
+    a valid head ending there and the rest is F lines of C plain decimals (blank lines aside):
+    the head split into lines, the frames read as one text by `plain_decimals`, the same
+    values (float()'s bits) and warnings as the line-by-line reading; None for anything else
+    (then read as before, any warning of this attempt dropped)."""
+    m = _FRAME_TIME_LINE.search(text)
+    if m is None:
+        return None
+    cut = m.end()
+    cut += 2 if text.startswith("\r\n", cut) else 1 if text.startswith(("\n", "\r"), cut) else 0
+    head = text[:cut].splitlines()
+    said: list[str] = []
+    try:
+        h, data_start, n_frames, frame_time, _ = _parse_head(head, path, said)
+    except InputError:
+        return None
+    n_channels = sum(len(c) for c in h.channels)
+    if data_start != len(head) or n_channels == 0:
+        return None
+    tail = text[cut:]
+    if not tail.isascii():
+        return None
+    fast = plain_decimals(tail.encode("ascii"), lines=True)
+    if fast is None:
+        return None
+    values, counts = fast
+    if values.size != n_frames * n_channels or not np.all((counts == 0) | (counts == n_channels)):
+        return None  # a stale count, a short line: the line-by-line reading names it
+    if warnings is not None:
+        warnings.extend(said)
+    return _motion_from_values(h, end_site_names(h), values.reshape(n_frames, n_channels), frame_time)
 
 
 def parse_bvh_data(data: bytes, path: str, warnings: list[str] | None = None) -> Motion:
