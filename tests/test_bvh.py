@@ -602,3 +602,49 @@ def test_joints_whose_angles_never_change_are_turned_as_the_moving_ones():
         want = euler_to_matrix(table[:, 3 + 3 * k : 6 + 3 * k], order)
         assert motion.rotations[:, k].tobytes() == want.tobytes(), (k, order)
     assert np.signbit(motion.rotations[1::2, 3]).tolist() != np.signbit(motion.rotations[0::2, 3][:3]).tolist()
+
+
+@pytest.mark.parametrize("edit", ["clean", "crlf", "cr", "blank lines", "stale count", "exponent", "end site name",
+                                  "short line", "frame time twice", "tabs"])
+def test_frames_read_as_one_text_or_line_by_line_agree(edit, monkeypatch):
+    """parse_bvh reads a clean file's frames as one text (`_split_frames`); whatever it reads so,
+    or leaves to the line-by-line reading, the Motion, warnings and errors are the line-by-line
+    reading's."""
+    from lazyrig.formats import bvh
+
+    text, _ = synthetic_bvh(["ZXY", "XYZ", "YZX"], n_frames=9, seed=2)
+    head, rows = text.split("Frame Time: 0.04\n")
+    rows = rows.splitlines()
+    if edit == "crlf":
+        text = text.replace("\n", "\r\n")
+    elif edit == "cr":
+        text = text.replace("\n", "\r")
+    elif edit == "blank lines":
+        text = head + "Frame Time: 0.04\n\n" + "\n  \n".join(rows) + "\n\n"
+    elif edit == "stale count":
+        text = text.replace("Frames: 9", "Frames: 11")
+    elif edit == "exponent":
+        text = head + "Frame Time: 0.04\n" + "\n".join(rows[:-1] + [rows[-1].replace(" ", "e-3 ", 1)]) + "\n"
+    elif edit == "end site name":
+        text = text.replace("End Site", "End Site tip")
+    elif edit == "short line":
+        text = head + "Frame Time: 0.04\n" + "\n".join(rows[:4] + [rows[4].rsplit(" ", 1)[0]] + rows[5:]) + "\n"
+    elif edit == "frame time twice":
+        text = text.replace("HIERARCHY", "HIERARCHY\nFrame Time: 0.5", 1)
+    elif edit == "tabs":
+        text = text.replace(" ", "\t")
+
+    def read(split: bool):
+        warnings: list[str] = []
+        with monkeypatch.context() as m:
+            if not split:
+                m.setattr(bvh, "_split_frames", lambda *a: None)
+            try:
+                motion = parse_bvh(text, "e.bvh", warnings)
+            except InputError as err:
+                return str(err), warnings
+        return (motion.rotations.tobytes(), motion.root_translation.tobytes(), motion.skeleton.names), warnings
+
+    taken = bvh._split_frames(text.removeprefix("\ufeff"), "e.bvh", [])
+    assert (taken is not None) == (edit in ("clean", "crlf", "blank lines", "exponent", "end site name", "tabs")), edit
+    assert read(True) == read(False)

@@ -24,3 +24,29 @@ def test_one_pass_over_all_chains_has_the_per_chain_bits(seed):
     got = nearest_on_polylines(polys, radii, points)
     for poly, rad, g in zip(polys, radii, got):
         assert _same(g, nearest_on_polyline_many(poly, points, rad))
+
+
+def test_rigid_tube_windows_by_searchsorted_are_the_masks():
+    """forearm_piece's windows found on the sorted arc (`_tube_bounds`, slices) are the contours
+    the masks pick: the same tube, median and bends for every start contour, ties of arc included."""
+    from lazyrig.fit import arm_landmarks as al
+    from lazyrig.fit.thresholds import FIT_THRESHOLDS as th
+
+    rng = np.random.default_rng(3)
+    length, found = th.forearm_piece_length, 0
+    for _ in range(400):
+        m = int(rng.integers(3, 60))
+        arc = np.r_[0.0, np.cumsum(rng.choice([0.0, 0.05, 0.1, 0.2, 0.3], size=m - 1) * length)]
+        rad = 0.1 * length * (1 + rng.choice([0, 0.01, 0.05, 0.3], size=m) * rng.standard_normal(m))
+        rad[rng.random(m) < 0.05] = 0
+        bends = np.abs(rng.normal(0, np.radians(th.piece_max_bend_deg), m))
+        bounds = al._tube_bounds(arc, np.arange(m), th)
+        for j in range(m):
+            a = al._rigid_tube(rad, arc, bends, j, th)
+            b = al._rigid_tube(rad, arc, bends, j, th, tuple(bounds[:, j].tolist()))
+            assert (a is None) == (b is None)
+            if a is not None:
+                found += 1
+                assert np.array_equal(a[0], b[0]) and a[1] == b[1]
+    assert found > 50
+    assert al._tube_bounds(np.array([0.0, 2.0, 1.0]), np.arange(3), th) is None  # unsorted: the masks
