@@ -249,7 +249,8 @@ def _continuity_signs(q: np.ndarray) -> np.ndarray:
     dots = np.einsum("f...k,f...k->f...", q[1:], q[:-1])
     sign = np.empty((len(q),) + dots.shape[1:])
     sign[0] = 1.0
-    np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0, out=sign[1:])
+    # the product of the flips (+-1, exact) is -1 where their count is odd: a running xor (no cumprod of floats)
+    np.copyto(sign[1:], np.where(np.logical_xor.accumulate(dots < 0, axis=0), -1.0, 1.0))
     return sign
 
 
