@@ -29,7 +29,7 @@ def test_one_pass_over_all_chains_has_the_per_chain_bits(seed):
 def test_rigid_tube_windows_by_searchsorted_are_the_masks():
     """forearm_piece's windows found on the sorted arc (`_tube_bounds`, slices) are the contours
     the masks pick: the same tube, median and bends for every start contour, ties of arc included."""
-    from lazyrig.fit import arm_landmarks as al
+    from lazyrig.fit import forearm_piece as al
     from lazyrig.fit.thresholds import FIT_THRESHOLDS as th
 
     rng = np.random.default_rng(3)
