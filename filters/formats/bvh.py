@@ -36,35 +36,28 @@ non-number, a truncated hierarchy. Frame values are parsed in one numpy call.
 """
 from __future__ import annotations
 
-import itertools
 import re
-from warnings import catch_warnings, simplefilter
 from pathlib import Path
 
 import numpy as np
 
 from lazyrig.atomic import write_text_atomic
+from lazyrig.formats.bvh_frames import parse_frames
 from lazyrig.formats.decimals import plain_decimals
 from lazyrig.formats.bvh_hierarchy import (POSITION_CHANNELS, Hierarchy, Tokens, end_site_names, is_count,
-                                           parse_hierarchy, warn)
+                                           parse_hierarchy)
 from lazyrig.errors import InputError, OutputError
 from lazyrig.formats.text import decode_motion_text, read_motion_text
-from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_entries, matrix_to_euler
+from lazyrig.rotations import EULER_ORDERS, elementary_matrix, euler_entries, euler_to_matrix, matrix_to_euler
 from lazyrig.model.skeleton import Motion, Skeleton
 
 _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _NAME_FORBIDDEN = re.compile(r"[\s{}]")
-_GLUED_NUMBERS = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[-+]\d")  # "1.5-2.25"
-_PLAIN_BYTES = b"0123456789eE+-. \t\r\n"  # what a clean frame block holds: `_plain_block` reads it in one pass
-_SECTION_KEYWORDS = ("HIERARCHY", "ROOT", "MOTION", "FRAMES:", "JOINT")
+_FRAME_TIME_LINE = re.compile(r"^[^\S\r\n]*frame[^\S\r\n]+time[^\S\r\n]*:[^\r\n]*", re.IGNORECASE | re.MULTILINE)
 # Non-root position channels all below this fraction of the mean bone offset are displacements.
 DISPLACEMENT_FRACTION = 1e-3
 FRAME_CHUNK = 256  # frames turned into rotations at a time: no (F, J, 3, 3) temporaries
-# Frame values converted at a time (whole lines): a few frames' strings alive, not every frame's, and the
-# conversion's temporaries (8 bytes a value) below glibc's 128 KB mmap threshold, so they are not
-# mapped and faulted in afresh for every block (256 lines of the CMU walk's 96 values were: 1.6x the time).
-BLOCK_VALUES = 12288
 
 
 def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, float, int]:
@@ -99,126 +92,6 @@ def _parse_header(lines: list[str], start: int, path: str | None) -> tuple[int, 
     return n_frames, frame_time, row
 
 
-def _bad_line_error(rows: list[list[str]], keep: list[int], k: int, start: int, n_channels: int,
-                    path: str | None) -> InputError:
-    """The error for frame line `keep[k]`, whose value count is wrong: name the real defect."""
-    i = keep[k]
-    row, line = rows[i], start + i + 1
-    if row[0].upper() in _SECTION_KEYWORDS:
-        return InputError(path, f"{row[0]!r} inside the frame data: two BVH files glued together? "
-                                f"(the first one's frames end at line {line - 1})", line)
-    glued = next((t for t in row if _GLUED_NUMBERS.match(t)), None)
-    if glued is not None:
-        return InputError(path, f"frame line has {len(row)} values, expected {n_channels}: {glued!r} is two "
-                                "numbers run together (misaligned columns)", line)
-    last = k == len(keep) - 1
-    hint = " (truncated file?)" if last and len(row) < n_channels else " (the hierarchy's channel count)"
-    return InputError(path, f"frame line has {len(row)} values, expected {n_channels}{hint}", line)
-
-
-def _parse_frames(lines: list[str], start: int, n_frames: int, n_channels: int,
-                  path: str | None, warnings: list[str] | None = None, frames_line: int = 0) -> np.ndarray:
-    """Frame values (F, C) from the data lines, checked line by line for count and numbers.
-
-    Every non-blank line is a frame (as Blender reads); a `Frames:` count that disagrees is a warning.
-    A clean file is read BLOCK_VALUES values' lines at a time (only those lines' strings alive at once);
-    anything else (a defect, a stale count, no channels) by `_parse_frames_checked`, which names it."""
-    if n_channels > 0:
-        values = _clean_frames(lines, start, n_frames, n_channels)
-        if values is not None:
-            return values
-    return _parse_frames_checked(lines, start, n_frames, n_channels, path, warnings, frames_line)
-
-
-def _clean_frames(lines: list[str], start: int, n_frames: int, n_channels: int) -> np.ndarray | None:
-    """The (F, C) values when every non-blank line has C finite numbers and there are F of them, else None.
-    Read BLOCK_VALUES values' lines at a time, each block's straight into the table."""
-    if n_frames > len(lines) - start:
-        return None  # fewer lines than frames (a huge stale count allocates nothing)
-    step = max(1, BLOCK_VALUES // n_channels)
-    out = np.empty(n_frames * n_channels)
-    filled = 0
-    for s in range(start, len(lines), step):
-        block = lines[s : s + step]
-        values = _plain_block(block, n_channels)
-        if values is None:  # anything but plain decimal numbers: each token as Python's float() reads it
-            rows = [r for r in (ln.split() for ln in block) if r]
-            if any(len(r) != n_channels for r in rows):
-                return None
-            try:
-                values = np.array(list(itertools.chain.from_iterable(rows)), dtype=np.float64)
-            except ValueError:
-                return None
-        if filled + values.size > out.size:
-            return None
-        out[filled : filled + values.size] = values.reshape(-1)
-        filled += values.size
-    if filled != out.size or not np.isfinite(out).all():
-        return None
-    return out.reshape(n_frames, n_channels)
-
-
-def _plain_block(block: list[str], n_channels: int) -> np.ndarray | None:
-    """(lines, C) values of frame lines holding only plain decimal numbers, C a line (blank
-    lines skipped), the bits float() gives: by `plain_decimals` (whole-array arithmetic), or one
-    np.loadtxt pass for what it leaves (an exponent, a long number); None for anything else,
-    which the token-by-token reading then judges."""
-    text = "\n".join(block)
-    if not text.isascii():
-        return None
-    data = text.encode("ascii")
-    fast = plain_decimals(data, lines=True)
-    if fast is not None:
-        values, counts = fast
-        return values.reshape(-1, n_channels) if np.all((counts == 0) | (counts == n_channels)) else None
-    if data.translate(None, _PLAIN_BYTES):
-        return None  # a character outside _PLAIN_BYTES (checked by bytes.translate: no regex scan)
-    with catch_warnings():
-        simplefilter("ignore")  # an all-blank block: "input contained no data"
-        try:
-            values = np.loadtxt(block, dtype=np.float64, comments=None, ndmin=2)
-        except ValueError:  # a line of another length, a token such as "1-2" or "."
-            return None
-    return values if values.size == 0 or values.shape[1] == n_channels else None
-
-
-def _parse_frames_checked(lines: list[str], start: int, n_frames: int, n_channels: int,
-                          path: str | None, warnings: list[str] | None = None, frames_line: int = 0) -> np.ndarray:
-    """`_parse_frames` line by line: every line's strings at once, each defect named with its line."""
-    rows = [ln.split() for ln in lines[start:]]
-    keep = [i for i, r in enumerate(rows) if r]
-    counts = np.fromiter((len(rows[i]) for i in keep), dtype=np.int64, count=len(keep))
-    bad = np.flatnonzero(counts != n_channels)
-    if bad.size:
-        raise _bad_line_error(rows, keep, int(bad[0]), start, n_channels, path)
-    if n_channels == 0 and not keep:  # nothing animated: every frame is the rest pose, one is enough
-        return np.zeros((min(n_frames, 1), 0))  # (a huge stale count must not allocate its frames)
-    if len(keep) != n_frames:
-        where = frames_line if len(keep) < n_frames else start + keep[n_frames] + 1
-        warn(warnings, path, where, f"'Frames: {n_frames}' but the file has {len(keep)} frame line"
-                                     f"{'s' if len(keep) != 1 else ''}; read the {len(keep)} present")
-        n_frames = len(keep)
-    if n_channels == 0 or n_frames == 0:
-        return np.zeros((n_frames, n_channels))
-    flat = list(itertools.chain.from_iterable(rows[i] for i in keep))
-    try:
-        values = np.array(flat, dtype=np.float64)
-    except ValueError:
-        for i in keep:
-            for tok in rows[i]:
-                try:
-                    float(tok)
-                except ValueError:
-                    raise InputError(path, f"{tok!r} is not a number", start + i + 1) from None
-        raise InputError(path, "frame values are not numbers", start + 1) from None
-    values = values.reshape(n_frames, n_channels)
-    finite = np.isfinite(values)
-    if not finite.all():
-        f, c = np.argwhere(~finite)[0]
-        raise InputError(path, f"{rows[keep[f]][c]!r} is not a finite number", start + keep[f] + 1)
-    return values
-
-
 def _zero_displacements(translations: np.ndarray, offsets: np.ndarray, cols: np.ndarray) -> bool:
     """True when every non-root position channel is ~0 in every frame while some of those joints
     have non-zero offsets: the file stores displacements from the rest offset (MakeHuman)."""
@@ -230,11 +103,21 @@ def _zero_displacements(translations: np.ndarray, offsets: np.ndarray, cols: np.
     return bool(values.size and np.max(np.abs(values)) <= DISPLACEMENT_FRACTION * scale)
 
 
-def _euler_rows(rotations: np.ndarray, joints: list[int], values: np.ndarray, cols: np.ndarray, order: str) -> None:
+def _euler_rows(rotations: np.ndarray, joints: list[int], values: np.ndarray, cols: np.ndarray, order: str,
+                fixed: np.ndarray) -> None:
     """rotations[:, joints] = the Euler rotations of the angle columns `cols` (joint, 3) in
     `order`: `euler_entries` on each angle's contiguous (frames, joints) columns, each entry
     written in place, FRAME_CHUNK frames at a time (no (F, J, 3, 3) temporaries; the bits of
-    `euler_to_matrix`, as its arithmetic is elementwise)."""
+    `euler_to_matrix`, as its arithmetic is elementwise). A joint whose three angles keep their
+    bits in every frame (`fixed`, per column: an unused joint, a finger) is turned once and that
+    matrix copied to every frame: the same bits, each entry being a function of its three angles."""
+    still = fixed[cols].all(axis=1)
+    if still.any():
+        one = euler_to_matrix(values[:1, cols[still]], order)[0]  # (joints, 3, 3) of frame 0
+        rotations[:, np.asarray(joints)[still]] = one
+        joints, cols = [j for j, s in zip(joints, still) if not s], cols[~still]
+        if not joints:
+            return
     at = _as_slice(joints)
     for s in range(0, len(values), FRAME_CHUNK):
         sel = slice(s, s + FRAME_CHUNK)
@@ -289,8 +172,10 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
                 r = r @ elementary_matrix(axis, values[:, col])
             rotations[:, j] = r
     rotations[:, ~turned] = np.eye(3)
+    bits = values.view(np.int64)  # a column's angle the same bits in every frame (0.0 and -0.0 differ: their sines do)
+    fixed = (bits == bits[:1]).all(axis=0) & (len(values) > 0)
     for order, (joints, cols) in groups.items():
-        _euler_rows(rotations, joints, values, np.array(cols), order)
+        _euler_rows(rotations, joints, values, np.array(cols), order, fixed)
     if animated_non_root and _zero_displacements(translations, skeleton.offsets, non_root_pos_cols):
         root = translations[:, 0].copy()
         translations = skeleton.offsets + np.where(non_root_pos_cols, translations, 0.0)
@@ -301,12 +186,25 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
 
 def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = None) -> Motion:
     """Parse BVH text into a Motion; `path` names the file in messages; lenient readings are
-    appended to `warnings` as ``FILE:LINE: message`` strings (see the module docstring)."""
+    appended to `warnings` as ``FILE:LINE: message`` strings (see the module docstring).
+    A file whose frame lines are all plain decimals is read without splitting them into lines
+    (`_split_frames`); anything else, and every error, as the line list of the whole text."""
     if text.startswith("\ufeff"):
         text = text[1:]
-    lines = text.splitlines()
     if not text or text.isspace():  # (no stripped copy of the whole text)
         raise InputError(path, "empty file", 1)
+    split = _split_frames(text, path, warnings)
+    if split is not None:
+        return split
+    lines = text.splitlines()
+    h, data_start, n_frames, frame_time, frames_line = _parse_head(lines, path, warnings)
+    n_channels = sum(len(c) for c in h.channels)
+    values = parse_frames(lines, data_start, n_frames, n_channels, path, warnings, frames_line)
+    return _motion_from_values(h, end_site_names(h), values, frame_time)
+
+
+def _parse_head(lines: list[str], path: str | None, warnings: list[str] | None):
+    """(hierarchy, first frame line, frames, frame time, the Frames: line) of a BVH's lines."""
     tokens = Tokens(lines, path)
     h = parse_hierarchy(tokens, path, warnings)
     if not tokens.rest_of_line_empty():
@@ -319,10 +217,42 @@ def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = N
     if lines[row].strip().upper() != "MOTION":
         raise InputError(path, f"expected 'MOTION' after the hierarchy, found {lines[row].strip()!r}", row + 1)
     n_frames, frame_time, data_start = _parse_header(lines, row + 1, path)
-    n_channels = sum(len(c) for c in h.channels)
     frames_line = next(i for i in range(row + 1, data_start) if lines[i].strip()) + 1
-    values = _parse_frames(lines, data_start, n_frames, n_channels, path, warnings, frames_line)
-    return _motion_from_values(h, end_site_names(h), values, frame_time)
+    return h, data_start, n_frames, frame_time, frames_line
+
+
+def _split_frames(text: str, path: str | None, warnings: list[str] | None) -> Motion | None:
+    """The Motion when the text up to its first 'Frame Time:' line (and that line's break) is
+    a valid head ending there and the rest is F lines of C plain decimals (blank lines aside):
+    the head split into lines, the frames read as one text by `plain_decimals`, the same
+    values (float()'s bits) and warnings as the line-by-line reading; None for anything else
+    (then read as before, any warning of this attempt dropped)."""
+    m = _FRAME_TIME_LINE.search(text)
+    if m is None:
+        return None
+    cut = m.end()
+    cut += 2 if text.startswith("\r\n", cut) else 1 if text.startswith(("\n", "\r"), cut) else 0
+    head = text[:cut].splitlines()
+    said: list[str] = []
+    try:
+        h, data_start, n_frames, frame_time, _ = _parse_head(head, path, said)
+    except InputError:
+        return None
+    n_channels = sum(len(c) for c in h.channels)
+    if data_start != len(head) or n_channels == 0:
+        return None
+    tail = text[cut:]
+    if not tail.isascii():
+        return None
+    fast = plain_decimals(tail.encode("ascii"), lines=True)
+    if fast is None:
+        return None
+    values, counts = fast
+    if values.size != n_frames * n_channels or not np.all((counts == 0) | (counts == n_channels)):
+        return None  # a stale count, a short line: the line-by-line reading names it
+    if warnings is not None:
+        warnings.extend(said)
+    return _motion_from_values(h, end_site_names(h), values.reshape(n_frames, n_channels), frame_time)
 
 
 def parse_bvh_data(data: bytes, path: str, warnings: list[str] | None = None) -> Motion:
