@@ -8,7 +8,13 @@ hundred regular expressions), testing (unittest with it), polynomial and ctypesl
 a rig uses: ~0.05-0.09 s of CPU and ~6 MB of a cold rig (makehuman_base, the 2-core machine).
 Registered lazily, each is a module object whose code runs on its first attribute access, so
 any later real use gets the real module: only the copy of the name is made early. A rig that
-imports no scipy (a cached one, a new motion on a cached mesh) defers nothing (`defer_before`)."""
+imports no scipy (a cached one, a new motion on a cached mesh) defers nothing (`defer_before`).
+
+The modules of LAZY_AT_IMPORT are made lazy at their own first import (`lazy_when_imported`):
+numpy's two docstring modules (the docs of its C functions, as under `python -OO`, which numpy
+supports), the platform module numpy's utilities import for `show_runtime`, and the pydoc and
+subprocess modules scipy's docstring parser and test runner import: none of them is used by a
+rig, whose every output is the same bytes."""
 from __future__ import annotations
 
 import importlib.util
@@ -18,6 +24,12 @@ import sys
 # (`python -X importtime` of a cold rig: f2py ~30-50 ms, testing ~20-45, polynomial ~6, ctypeslib
 # ~1). numpy.random stays: scipy imports it for its own use; numpy.ma too: np.unique loads it.
 DEFERRED = ("numpy.f2py", "numpy.testing", "numpy.polynomial", "numpy.ctypeslib")
+# Modules whose importers only bind them (no attribute used while importing), made lazy when
+# first imported (`python -X importtime`, callgrind instructions of `import numpy, scipy.sparse`
+# after the DEFERRED ones: 820 -> 737 M; numpy alone 311 -> 258 M, its docstrings' text
+# signatures no longer parsed by numpy.ma's `inspect.signature` either). numpy.random, inspect
+# and textwrap are used while numpy or scipy import (tried: each ran at once, no gain).
+LAZY_AT_IMPORT = ("numpy._core._add_newdocs", "numpy._core._add_newdocs_scalars", "platform", "pydoc", "subprocess")
 
 
 def defer_modules(names: tuple[str, ...] = DEFERRED) -> tuple[str, ...]:
@@ -65,3 +77,37 @@ def defer_before(top: str = "scipy", names: tuple[str, ...] = DEFERRED) -> None:
         defer_modules(names)
     else:
         sys.meta_path.insert(0, _BeforeFirst(top, names))
+
+
+class _LazyWhenImported:
+    """A meta path finder giving each module of `names`, at its first import, the spec the other
+    finders give with its loader wrapped in a LazyLoader (the code run on the first attribute
+    access, a later `import` statement included); it leaves sys.meta_path once each was asked for."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = set(names)
+
+    def find_spec(self, name, path=None, target=None):
+        """`name`'s spec made lazy when it is one of the names (once), else None."""
+        if name not in self.names:
+            return None
+        self.names.discard(name)
+        if not self.names and self in sys.meta_path:
+            sys.meta_path.remove(self)
+        spec = None
+        for finder in [f for f in sys.meta_path if f is not self and hasattr(f, "find_spec")]:
+            spec = finder.find_spec(name, path, target)
+            if spec is not None:
+                break
+        if spec is not None and spec.loader is not None and hasattr(spec.loader, "exec_module"):
+            spec.loader = importlib.util.LazyLoader(spec.loader)
+        return spec
+
+
+def lazy_when_imported(names: tuple[str, ...] = LAZY_AT_IMPORT) -> tuple[str, ...]:
+    """Each module of `names` not imported yet made lazy at its first import (`_LazyWhenImported`,
+    first on sys.meta_path); the names it will make lazy."""
+    left = tuple(n for n in names if n not in sys.modules)
+    if left:
+        sys.meta_path.insert(0, _LazyWhenImported(left))
+    return left

@@ -60,7 +60,8 @@ WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
 # fresh pages, one fault each: a cached rig touched ~10,500 pages, ~2,200 of them again).
 KEEP_FREED = ("rig",)
 # The commands whose own process registers numpy's unused optional submodules unexecuted when
-# it first imports scipy (`lazyrig.cli.deferred`: scipy's import would run them).
+# it first imports scipy, and makes the unused modules numpy and scipy import lazy at their
+# first import (`lazyrig.cli.deferred`: their imports would run them).
 DEFER_UNUSED = ("rig",)
 # The commands whose own process ends without the interpreter's teardown (`end_process`).
 QUICK_EXIT = ("rig",)
@@ -170,11 +171,12 @@ def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
         return 2
     if own and args.command in KEEP_FREED:
         keep_freed_memory()
-    froze.append(import_frozen(WORK_MODULES.get(args.command, ())))
     if own and args.command in DEFER_UNUSED:
-        from lazyrig.cli.deferred import defer_before
+        from lazyrig.cli.deferred import defer_before, lazy_when_imported
 
+        lazy_when_imported()
         defer_before("scipy")
+    froze.append(import_frozen(WORK_MODULES.get(args.command, ())))
     try:
         return int(args.func(args) or 0)
     except LazyrigError as exc:

@@ -1,0 +1,81 @@
+"""What a `lazyrig rig` of its own process does not run (session 15): the modules numpy and scipy
+import and a rig never uses, made lazy at their first import (`lazyrig.cli.deferred.LAZY_AT_IMPORT`).
+Each checked in a fresh interpreter."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from lazyrig.cli.deferred import LAZY_AT_IMPORT
+from lazyrig.sample import write_sample
+
+SCIPY_ONLY = ("pydoc", "subprocess")  # imported by scipy alone: absent from a rig without scipy
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    return write_sample(tmp_path_factory.mktemp("lazy") / "sample", pose="A")
+
+
+def _own_process(argv: list[str], after: str, before_run: str = "None") -> list[str]:
+    """The lines a fresh interpreter prints running `lazyrig *argv` as its own command, `after`
+    evaluated in an exit callback and `before_run` when the rig command's work starts."""
+    probe = ("import atexit, sys, gc\n"
+             f"atexit.register(lambda: print({after}))\n"
+             "import lazyrig.cli.cmd_rig as cmd_rig\n"
+             "real = cmd_rig.run\n"
+             f"cmd_rig.run = lambda args: print({before_run}) or real(args)\n"
+             f"sys.argv = ['lazyrig', *{argv!r}]\n"
+             "from lazyrig.cli.main import main\nsys.exit(main())\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.strip().splitlines()
+
+
+STATES = ("[(n, 'absent' if n not in sys.modules else type(sys.modules[n]).__name__) "
+          f"for n in {LAZY_AT_IMPORT!r}]")
+
+
+def _expected(names_absent: tuple[str, ...]) -> str:
+    return repr([(n, "absent" if n in names_absent else "_LazyModule") for n in LAZY_AT_IMPORT])
+
+
+def test_a_cold_rig_imports_the_unused_modules_without_running_them(sample, tmp_path):
+    argv = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "r.glb"), "--no-cache"]
+    lines = _own_process(argv, STATES)
+    assert lines[-1] == _expected(())  # each imported (bound by its importer), none executed
+    assert (tmp_path / "r.glb").stat().st_size > 0
+
+
+def test_a_cached_rig_leaves_numpys_docstring_modules_unrun(sample, tmp_path):
+    base = ["rig", str(sample["mesh"]), str(sample["motion"]), "--cache-dir", str(tmp_path / "cache")]
+    _own_process([*base, "-o", str(tmp_path / "a.glb")], "None")
+    lines = _own_process([*base, "-o", str(tmp_path / "b.glb")], STATES)
+    assert lines[-1] == _expected(SCIPY_ONLY)  # no scipy: pydoc and subprocess never imported
+    assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
+
+
+def test_a_lazy_module_runs_on_first_use():
+    """Made lazy, then numpy and scipy imported: each module still works when a caller uses it,
+    numpy's docstrings appear once its docstring module runs."""
+    probe = ("import sys\nfrom lazyrig.cli.deferred import lazy_when_imported\n"
+             "names = lazy_when_imported()\nimport numpy as np, scipy.sparse\n"
+             "before = np.zeros.__doc__ is None, np.float64.__doc__ is None or 'Double-precision' not in np.float64.__doc__\n"
+             "import pydoc, platform, subprocess\n"
+             "use = (callable(pydoc.getdoc), bool(platform.system()), subprocess.run([sys.executable, '-c', 'pass']).returncode,\n"
+             "       sys.modules['numpy._core._add_newdocs'].add_newdoc is not None,\n"
+             "       sys.modules['numpy._core._add_newdocs_scalars'].add_newdoc is not None)\n"
+             "after = 'zeros' in (np.zeros.__doc__ or ''), 'Double-precision' in (np.float64.__doc__ or '')\n"
+             "finder = [type(f).__name__ for f in sys.meta_path if type(f).__name__ == '_LazyWhenImported']\n"
+             "print(sorted(names), before, use, after, finder)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == f"{sorted(LAZY_AT_IMPORT)} (True, True) (True, True, 0, True, True) (True, True) []"
+
+
+def test_lazy_when_imported_skips_what_is_imported():
+    probe = ("import platform\nfrom lazyrig.cli.deferred import lazy_when_imported\n"
+             "print(lazy_when_imported(('platform', 'pydoc')), lazy_when_imported(('platform',)))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "('pydoc',) ()"
