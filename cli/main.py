@@ -55,6 +55,13 @@ ALONE = {"rig": "lazyrig.cli.cmd_rig"}
 # it run: its passes over the ~100k objects the imports make cost a cached rig ~10 ms of CPU (a new
 # motion ~18 ms) and freed nothing. Paused for the whole command, a cold rig peaked 2-3 MB higher.
 WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
+# Per command, the modules a run with --no-cache imports as well (it prepares the mesh and
+# retargets: scipy.sparse with the k-d tree's compiled module, numpy.ma with the first
+# np.unique, the retarget): imported and frozen with the work modules, not in the middle of the
+# work, whose young containers every collector pass the ~60k objects of these imports trigger
+# traverses again (makehuman_base: 31 gen-0 and 2 gen-1 passes, 9-10 ms -> 14 gen-0, 2.5-3 ms;
+# peak RSS the same). A cache miss without --no-cache cannot know it before the cache lookup.
+UNCACHED_MODULES = {"rig": ("scipy.sparse", "numpy.ma", "lazyrig.animate.retarget")}
 # The commands whose own process keeps freed memory for reuse (glibc's allocator otherwise gives
 # every block over ~128 KB back to the system when it is freed, so the next array of that size is
 # fresh pages, one fault each: a cached rig touched ~10,500 pages, ~2,200 of them again).
@@ -176,7 +183,8 @@ def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
 
         lazy_when_imported()
         defer_before("scipy")
-    froze.append(import_frozen(WORK_MODULES.get(args.command, ())))
+    uncached = UNCACHED_MODULES.get(args.command, ()) if getattr(args, "no_cache", False) else ()
+    froze.append(import_frozen(WORK_MODULES.get(args.command, ()) + uncached))
     try:
         return int(args.func(args) or 0)
     except LazyrigError as exc:

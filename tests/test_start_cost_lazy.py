@@ -1,6 +1,7 @@
 """What a `lazyrig rig` of its own process does not run (session 15): the modules numpy and scipy
-import and a rig never uses, made lazy at their first import (`lazyrig.cli.deferred.LAZY_AT_IMPORT`).
-Each checked in a fresh interpreter."""
+import and a rig never uses, made lazy at their first import (`lazyrig.cli.deferred.LAZY_AT_IMPORT`),
+and, with --no-cache, the imports its work makes anyway done with the work modules, before
+the work (`lazyrig.cli.main.UNCACHED_MODULES`). Each checked in a fresh interpreter."""
 from __future__ import annotations
 
 import subprocess
@@ -9,6 +10,7 @@ import sys
 import pytest
 
 from lazyrig.cli.deferred import LAZY_AT_IMPORT
+from lazyrig.cli.main import UNCACHED_MODULES
 from lazyrig.sample import write_sample
 
 SCIPY_ONLY = ("pydoc", "subprocess")  # imported by scipy alone: absent from a rig without scipy
@@ -79,3 +81,20 @@ def test_lazy_when_imported_skips_what_is_imported():
              "print(lazy_when_imported(('platform', 'pydoc')), lazy_when_imported(('platform',)))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "('pydoc',) ()"
+
+
+def test_a_no_cache_rig_imports_its_works_modules_before_the_work(sample, tmp_path):
+    """--no-cache: scipy.sparse, numpy.ma and the retarget are imported (and frozen) before the
+    command's work starts, with numpy's unused submodules still deferred; a cached rig imports
+    none of them."""
+    watched = UNCACHED_MODULES["rig"]
+    seen = f"(sorted(m for m in {watched!r} if m in sys.modules), gc.get_freeze_count() > 0)"
+    deferred = "sorted(m for m in ('numpy.f2py.crackfortran', 'numpy.testing._private.utils', 'unittest') if m in sys.modules)"
+    cold = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "c.glb"), "--no-cache"]
+    lines = _own_process(cold, deferred, before_run=seen)
+    assert lines[0] == f"({sorted(watched)!r}, True)" and lines[-1] == "[]"
+    base = ["rig", str(sample["mesh"]), str(sample["motion"]), "--cache-dir", str(tmp_path / "cache")]
+    _own_process([*base, "-o", str(tmp_path / "a.glb")], "None")
+    lines = _own_process([*base, "-o", str(tmp_path / "b.glb")], "None", before_run=seen)
+    assert lines[0] == "([], True)"
+    assert (tmp_path / "c.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
