@@ -70,6 +70,9 @@ KEEP_FREED = ("rig",)
 # it first imports scipy, and makes the unused modules numpy and scipy import lazy at their
 # first import (`lazyrig.cli.deferred`: their imports would run them).
 DEFER_UNUSED = ("rig",)
+# The commands whose own process compiles the methods dataclasses generate once, for the next
+# process too (`lazyrig.cli.code_cache`, kept beside the package's bytecode).
+CODE_CACHED = ("rig",)
 # The commands whose own process ends without the interpreter's teardown (`end_process`).
 QUICK_EXIT = ("rig",)
 # glibc's mallopt parameters (malloc.h) and the values set, unless the user set them (MALLOC_*_):
@@ -178,6 +181,10 @@ def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
         return 2
     if own and args.command in KEEP_FREED:
         keep_freed_memory()
+    if own and args.command in CODE_CACHED:
+        from lazyrig.cli.code_cache import install
+
+        install()
     if own and args.command in DEFER_UNUSED:
         from lazyrig.cli.deferred import defer_before, lazy_when_imported
 
