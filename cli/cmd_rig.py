@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from lazyrig.cli.main import HelpFormatter
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
 
 EXAMPLES = """\
@@ -29,7 +30,7 @@ def register(subparsers) -> None:
         description="Fit the first MOTION's skeleton inside MESH (LMSA), skin the mesh, retarget every\n"
         "motion's frames onto it and write one or more outputs (.glb, .gltf, .fbx), optionally a JSON\n"
         "report and a PNG of the fit.",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=EXAMPLES, formatter_class=HelpFormatter,
     )
     p.add_argument("mesh", metavar="MESH", help="input mesh (OBJ, PLY, STL, OFF, glTF/GLB, FBX) without a skeleton")
     p.add_argument("motion", nargs="*", metavar="MOTION",

@@ -80,6 +80,28 @@ QUICK_EXIT = ("rig",)
 MALLOPT = (("MALLOC_MMAP_THRESHOLD_", -3, 64 << 20), ("MALLOC_TRIM_THRESHOLD_", -1, 256 << 20))
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """argparse's RawDescriptionHelpFormatter whose width (the terminal's, which argparse asks
+    shutil for) is looked up when help or usage is formatted, not when the formatter is made:
+    argparse makes one per added argument to check its metavar, and shutil's import (with bz2
+    and lzma) for those cost every `lazyrig rig` ~1-3 ms of CPU. The same text as argparse's."""
+
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+        self._asked = (max_help_position, width)
+        super().__init__(prog, indent_increment, max_help_position, width=0 if width is None else width)
+
+    def format_help(self) -> str:
+        """The help text, at the width argparse's own formatter would have taken when made."""
+        max_help_position, width = self._asked
+        if width is None:
+            import shutil
+
+            width = shutil.get_terminal_size().columns - 2
+        self._width = width
+        self._max_help_position = min(max_help_position, max(width - 20, self._indent_increment * 2))
+        return super().format_help()
+
+
 def import_frozen(modules: tuple[str, ...]) -> bool:
     """Import `modules` with the cyclic collector paused, then freeze every live object and restore
     the collector's state; whether it froze (not when there is nothing to import or a caller has
@@ -135,9 +157,10 @@ def keep_freed_memory() -> bool:
 def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.ArgumentParser:
     """The command line's parser with the sub-commands of `modules` (default: every one)."""
     parser = argparse.ArgumentParser(prog="lazyrig", description=DESCRIPTION, epilog=EPILOG,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+                                     formatter_class=HelpFormatter)
     parser.add_argument("--version", action="version", version=f"lazyrig {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    # prog given: argparse would format the parser's usage for it ("lazyrig", no positionals yet)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", prog=parser.prog)
     for name in modules:
         try:
             module = importlib.import_module(name)

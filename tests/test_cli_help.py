@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from lazyrig.cli.main import build_parser, main
+from lazyrig.cli.main import HelpFormatter, build_parser, main
 from lazyrig.sample import write_sample
 
 REPO = Path(__file__).resolve().parents[1]
@@ -55,7 +55,9 @@ def test_every_command_has_a_purpose_and_an_example():
         sub, purpose = subs[name]
         assert purpose and "\n" not in purpose and len(purpose) < 100, (name, purpose)
         assert sub.epilog and "example" in sub.epilog and "lazyrig " in sub.epilog, name
-        assert sub.formatter_class is argparse.RawDescriptionHelpFormatter, name
+        # argparse's, or lazyrig.cli.main's with its width looked up late (the same text:
+        # tests/test_start_cost_lazy.py compares them)
+        assert sub.formatter_class in (argparse.RawDescriptionHelpFormatter, HelpFormatter), name
 
 
 def test_every_option_has_help_and_states_its_default():

@@ -98,3 +98,26 @@ def test_a_no_cache_rig_imports_its_works_modules_before_the_work(sample, tmp_pa
     lines = _own_process([*base, "-o", str(tmp_path / "b.glb")], "None", before_run=seen)
     assert lines[0] == "([], True)"
     assert (tmp_path / "c.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
+
+
+def test_the_rig_parser_is_built_without_shutil_and_helps_as_argparse_does():
+    """lazyrig.cli.main.HelpFormatter: argparse's formatter made per added argument no longer
+    imports shutil for the terminal's width; the help and usage texts are argparse's own."""
+    probe = ("import sys, argparse, contextlib, io, os\nfrom lazyrig.cli import main as m\n"
+             "p = m.build_parser((m.ALONE['rig'],))\nbuilt = 'shutil' in sys.modules\n"
+             "p.parse_args(['rig', 'a.obj', 'b.bvh', '-o', 'c.glb'])\n"
+             "texts = []\n"
+             "for fmt in (m.HelpFormatter, argparse.RawDescriptionHelpFormatter):\n"
+             "    m.HelpFormatter_real = m.HelpFormatter\n"
+             "    import lazyrig.cli.cmd_rig as r\n"
+             "    r.HelpFormatter = m.HelpFormatter = fmt\n"
+             "    q = m.build_parser((m.ALONE['rig'],))\n"
+             "    one = []\n"
+             "    for cols in ('44', '80', '150'):\n"
+             "        os.environ['COLUMNS'] = cols\n"
+             "        rig = q._subparsers._group_actions[0].choices['rig']\n"
+             "        one += [q.format_help(), rig.format_help(), rig.format_usage()]\n"
+             "    texts.append(one)\n"
+             "print(built, texts[0] == texts[1], len(set(texts[0])))\n")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False True 9"
