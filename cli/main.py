@@ -55,6 +55,11 @@ ALONE = {"rig": "lazyrig.cli.cmd_rig"}
 # it run: its passes over the ~100k objects the imports make cost a cached rig ~10 ms of CPU (a new
 # motion ~18 ms) and freed nothing. Paused for the whole command, a cold rig peaked 2-3 MB higher.
 WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
+# The commands whose own process pauses the cyclic collector from its start (parsing the command
+# line, the code cache, numpy's deferral) until import_frozen has frozen the work modules: it made
+# ~10 passes there, a gen-1 one among them, over objects that all stay alive (a cached
+# makehuman_base rig: 12 gen-0 + 1 gen-1 passes, 3.7-4.3 ms CPU under load, -> 1 gen-0 pass).
+PAUSED_START = ("rig",)
 # Per command, the modules a run with --no-cache imports as well (it prepares the mesh and
 # retargets: scipy.sparse with the k-d tree's compiled module, numpy.ma with the first
 # np.unique, the retarget): imported and frozen with the work modules, not in the middle of the
@@ -181,8 +186,11 @@ def main(argv: list[str] | None = None) -> int:
     own = argv is None
     args_in = sys.argv[1:] if own else list(argv)
     froze: list[bool] = []
+    paused = own and bool(args_in) and args_in[0] in PAUSED_START and gc.isenabled()
+    if paused:  # until import_frozen has frozen what the start-up made
+        gc.disable()
     try:
-        code = _run(args_in, froze, own)
+        code = _run(args_in, froze, own, resume=paused)
         if own and args_in and args_in[0] in QUICK_EXIT:
             end_process(code)
         return code
@@ -193,9 +201,10 @@ def main(argv: list[str] | None = None) -> int:
             gc.unfreeze()
 
 
-def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
+def _run(args_in: list[str], froze: list[bool], own: bool = False, resume: bool = False) -> int:
     """Parse `args_in` and run its command (the exit code); `froze` told whether import_frozen froze;
-    `own`: the process is the command's own (its allocator may be set: keep_freed_memory)."""
+    `own`: the process is the command's own (its allocator may be set: keep_freed_memory);
+    `resume`: the collector was paused for the start-up, to be enabled once the work modules are in."""
     alone = ALONE.get(args_in[0]) if args_in else None
     parser = build_parser((alone,) if alone else COMMAND_MODULES)
     args = parser.parse_args(args_in)
@@ -215,6 +224,8 @@ def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
         defer_before("scipy")
     uncached = UNCACHED_MODULES.get(args.command, ()) if getattr(args, "no_cache", False) else ()
     froze.append(import_frozen(WORK_MODULES.get(args.command, ()) + uncached))
+    if resume:
+        gc.enable()
     try:
         return int(args.func(args) or 0)
     except LazyrigError as exc:

@@ -121,3 +121,31 @@ def test_the_rig_parser_is_built_without_shutil_and_helps_as_argparse_does():
              "print(built, texts[0] == texts[1], len(set(texts[0])))\n")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False True 9"
+
+
+def test_the_collector_makes_no_pass_before_the_rigs_work_and_runs_during_it(sample, tmp_path):
+    """PAUSED_START: from the command line's parsing to the frozen work modules the collector is
+    paused (every object made there stays alive), then enabled for the work; a library caller's
+    collector is never touched."""
+    from lazyrig.cli.main import PAUSED_START
+
+    assert "rig" in PAUSED_START
+    count = ("import gc\npasses = []\ngc.callbacks.append(lambda phase, info: phase == 'start' and passes.append(1))\n")
+    argv = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "r.glb"), "--no-cache"]
+    probe = ("import atexit, sys\n" + count
+             + "atexit.register(lambda: print(len(passes) > 0))\n"
+             "import lazyrig.cli.cmd_rig as cmd_rig\nreal = cmd_rig.run\n"
+             "cmd_rig.run = lambda args: print(len(passes), gc.isenabled()) or real(args)\n"
+             f"sys.argv = ['lazyrig', *{argv!r}]\n"
+             "from lazyrig.cli.main import main\npasses.clear()\nsys.exit(main())\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.strip().splitlines()
+    assert lines[0] == "0 True"  # none before the work; enabled for it
+    caller = ("import gc\nfrom lazyrig.cli.main import main\nstates = []\n"
+              "import lazyrig.cli.cmd_rig as cmd_rig\nreal = cmd_rig.run\n"
+              "cmd_rig.run = lambda args: states.append(gc.isenabled()) or real(args)\n"
+              f"print(main({[*argv[:-3], '-o', str(tmp_path / 'c.glb'), '--no-cache']!r}), states, gc.isenabled())\n")
+    done = subprocess.run([sys.executable, "-c", caller], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "0 [True] True"
