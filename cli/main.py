@@ -66,7 +66,11 @@ PAUSED_START = ("rig",)
 # work, whose young containers every collector pass the ~60k objects of these imports trigger
 # traverses again (makehuman_base: 31 gen-0 and 2 gen-1 passes, 9-10 ms -> 14 gen-0, 2.5-3 ms;
 # peak RSS the same). A cache miss without --no-cache cannot know it before the cache lookup.
+# Then the method's modules a --no-cache run imports inside its steps (every shared body imports
+# all of them; a refused scan the mesh ones): 10 gen-0 passes, 1.4-1.5 ms -> 5, 0.7-0.9 ms.
 UNCACHED_MODULES = {"rig": ("scipy.sparse", "numpy.ma", "lazyrig.animate.retarget")}
+UNCACHED_MODULES["rig"] += ("lazyrig.mesh.skeleton", "lazyrig.mesh.frame", "lazyrig.mesh.klines", "lazyrig.mesh.decimate",
+                            "lazyrig.fit.landmarks", "lazyrig.skin.bound", "lazyrig.sparse_graph")
 # The commands whose own process keeps freed memory for reuse (glibc's allocator otherwise gives
 # every block over ~128 KB back to the system when it is freed, so the next array of that size is
 # fresh pages, one fault each: a cached rig touched ~10,500 pages, ~2,200 of them again).
