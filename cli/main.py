@@ -55,18 +55,60 @@ ALONE = {"rig": "lazyrig.cli.cmd_rig"}
 # it run: its passes over the ~100k objects the imports make cost a cached rig ~10 ms of CPU (a new
 # motion ~18 ms) and freed nothing. Paused for the whole command, a cold rig peaked 2-3 MB higher.
 WORK_MODULES = {"rig": ("lazyrig.pipeline.rig", "lazyrig.pipeline.clips")}
+# The commands whose own process pauses the cyclic collector from its start (parsing the command
+# line, the code cache, numpy's deferral) until import_frozen has frozen the work modules: it made
+# ~10 passes there, a gen-1 one among them, over objects that all stay alive (a cached
+# makehuman_base rig: 12 gen-0 + 1 gen-1 passes, 3.7-4.3 ms CPU under load, -> 1 gen-0 pass).
+PAUSED_START = ("rig",)
+# Per command, the modules a run with --no-cache imports as well (it prepares the mesh and
+# retargets: scipy.sparse with the k-d tree's compiled module, numpy.ma with the first
+# np.unique, the retarget): imported and frozen with the work modules, not in the middle of the
+# work, whose young containers every collector pass the ~60k objects of these imports trigger
+# traverses again (makehuman_base: 31 gen-0 and 2 gen-1 passes, 9-10 ms -> 14 gen-0, 2.5-3 ms;
+# peak RSS the same). A cache miss without --no-cache cannot know it before the cache lookup.
+# Then the method's modules a --no-cache run imports inside its steps (every shared body imports
+# all of them; a refused scan the mesh ones): 10 gen-0 passes, 1.4-1.5 ms -> 5, 0.7-0.9 ms.
+UNCACHED_MODULES = {"rig": ("scipy.sparse", "numpy.ma", "lazyrig.animate.retarget")}
+UNCACHED_MODULES["rig"] += ("lazyrig.mesh.skeleton", "lazyrig.mesh.frame", "lazyrig.mesh.klines", "lazyrig.mesh.decimate",
+                            "lazyrig.fit.landmarks", "lazyrig.skin.bound", "lazyrig.sparse_graph")
 # The commands whose own process keeps freed memory for reuse (glibc's allocator otherwise gives
 # every block over ~128 KB back to the system when it is freed, so the next array of that size is
 # fresh pages, one fault each: a cached rig touched ~10,500 pages, ~2,200 of them again).
 KEEP_FREED = ("rig",)
 # The commands whose own process registers numpy's unused optional submodules unexecuted when
-# it first imports scipy (`lazyrig.cli.deferred`: scipy's import would run them).
+# it first imports scipy, and makes the unused modules numpy and scipy import lazy at their
+# first import (`lazyrig.cli.deferred`: their imports would run them).
 DEFER_UNUSED = ("rig",)
+# The commands whose own process compiles the methods dataclasses generate once, for the next
+# process too (`lazyrig.cli.code_cache`, kept beside the package's bytecode).
+CODE_CACHED = ("rig",)
 # The commands whose own process ends without the interpreter's teardown (`end_process`).
 QUICK_EXIT = ("rig",)
 # glibc's mallopt parameters (malloc.h) and the values set, unless the user set them (MALLOC_*_):
 # blocks up to 64 MB come from the heap, which is trimmed only when 256 MB lie free at its top.
 MALLOPT = (("MALLOC_MMAP_THRESHOLD_", -3, 64 << 20), ("MALLOC_TRIM_THRESHOLD_", -1, 256 << 20))
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """argparse's RawDescriptionHelpFormatter whose width (the terminal's, which argparse asks
+    shutil for) is looked up when help or usage is formatted, not when the formatter is made:
+    argparse makes one per added argument to check its metavar, and shutil's import (with bz2
+    and lzma) for those cost every `lazyrig rig` ~1-3 ms of CPU. The same text as argparse's."""
+
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+        self._asked = (max_help_position, width)
+        super().__init__(prog, indent_increment, max_help_position, width=0 if width is None else width)
+
+    def format_help(self) -> str:
+        """The help text, at the width argparse's own formatter would have taken when made."""
+        max_help_position, width = self._asked
+        if width is None:
+            import shutil
+
+            width = shutil.get_terminal_size().columns - 2
+        self._width = width
+        self._max_help_position = min(max_help_position, max(width - 20, self._indent_increment * 2))
+        return super().format_help()
 
 
 def import_frozen(modules: tuple[str, ...]) -> bool:
@@ -124,9 +166,10 @@ def keep_freed_memory() -> bool:
 def build_parser(modules: tuple[str, ...] = COMMAND_MODULES) -> argparse.ArgumentParser:
     """The command line's parser with the sub-commands of `modules` (default: every one)."""
     parser = argparse.ArgumentParser(prog="lazyrig", description=DESCRIPTION, epilog=EPILOG,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+                                     formatter_class=HelpFormatter)
     parser.add_argument("--version", action="version", version=f"lazyrig {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    # prog given: argparse would format the parser's usage for it ("lazyrig", no positionals yet)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", prog=parser.prog)
     for name in modules:
         try:
             module = importlib.import_module(name)
@@ -147,8 +190,11 @@ def main(argv: list[str] | None = None) -> int:
     own = argv is None
     args_in = sys.argv[1:] if own else list(argv)
     froze: list[bool] = []
+    paused = own and bool(args_in) and args_in[0] in PAUSED_START and gc.isenabled()
+    if paused:  # until import_frozen has frozen what the start-up made
+        gc.disable()
     try:
-        code = _run(args_in, froze, own)
+        code = _run(args_in, froze, own, resume=paused)
         if own and args_in and args_in[0] in QUICK_EXIT:
             end_process(code)
         return code
@@ -159,9 +205,10 @@ def main(argv: list[str] | None = None) -> int:
             gc.unfreeze()
 
 
-def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
+def _run(args_in: list[str], froze: list[bool], own: bool = False, resume: bool = False) -> int:
     """Parse `args_in` and run its command (the exit code); `froze` told whether import_frozen froze;
-    `own`: the process is the command's own (its allocator may be set: keep_freed_memory)."""
+    `own`: the process is the command's own (its allocator may be set: keep_freed_memory);
+    `resume`: the collector was paused for the start-up, to be enabled once the work modules are in."""
     alone = ALONE.get(args_in[0]) if args_in else None
     parser = build_parser((alone,) if alone else COMMAND_MODULES)
     args = parser.parse_args(args_in)
@@ -170,11 +217,19 @@ def _run(args_in: list[str], froze: list[bool], own: bool = False) -> int:
         return 2
     if own and args.command in KEEP_FREED:
         keep_freed_memory()
-    froze.append(import_frozen(WORK_MODULES.get(args.command, ())))
-    if own and args.command in DEFER_UNUSED:
-        from lazyrig.cli.deferred import defer_before
+    if own and args.command in CODE_CACHED:
+        from lazyrig.cli.code_cache import install
 
+        install()
+    if own and args.command in DEFER_UNUSED:
+        from lazyrig.cli.deferred import defer_before, lazy_when_imported
+
+        lazy_when_imported()
         defer_before("scipy")
+    uncached = UNCACHED_MODULES.get(args.command, ()) if getattr(args, "no_cache", False) else ()
+    froze.append(import_frozen(WORK_MODULES.get(args.command, ()) + uncached))
+    if resume:
+        gc.enable()
     try:
         return int(args.func(args) or 0)
     except LazyrigError as exc:
