@@ -95,6 +95,9 @@ class SkinThresholds:
     touch: float = 0.002  # points of different shells this close at rest are touching
     metric_weld: float = 1e-9  # vertices this close are one point (split at a UV seam or normal crease)
     gap_limit: float = 0.005  # touching shells that belong together open at most this far in any pose
+    crease_rings: int = 5  # the shoulder crease measure (`skin.crease`) judges the reference's blend grown by this many rings (the fold lies at the blend's edges; 3 rings on the reference's and ours together made a wider blend of ours a larger denominator)
+    blend_lo: float = 0.02  # ... the blend: a moving share strictly between this
+    blend_hi: float = 0.98  # ... and this
     tie_height: float = 0.005  # a vertex whose two nearest body segments are this near alike (of height) is a tie (`metrics.segment_ties`): riggedfigure's box seams sit on its joints, 56 % of its vertices within this (0.002: 39 %, 0.01: 58 %), the organic bodies' 7-19 %; the artists' pick there is no distance's
 
 
