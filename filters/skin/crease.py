@@ -23,6 +23,7 @@ from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 PARTS = ("top", "back", "under", "front")  # trunk-side quadrants around a shoulder (`shoulder_parts`)
 SHOULDER_ANGLES = (45.0, 90.0, 135.0, -45.0, -90.0, -135.0)  # the arm's bends about each bench axis, degrees
+OVERHEAD = (30.0, 120.0)  # the arm over the head: the clavicle raised this much, then the shoulder this much more, degrees
 GIRDLE_POSES = (("elevate", 25.0), ("elevate", 40.0), ("elevate", -25.0), ("protract", 25.0), ("protract", -25.0))
 
 
@@ -73,8 +74,8 @@ def shoulder_poses(ref: Skeleton, skel: Skeleton, roles: np.ndarray, side: str) 
     lift = front if side == "l" else -front  # about +front the left side's outer end rises
     about = {"elevate": lift, "protract": up if side == "l" else -up}
     poses += [Pose(f"{kind}{a:+.0f}", "girdle", ((clav, axis_angle_to_matrix(about[kind], np.radians(a))),)) for kind, a in GIRDLE_POSES]
-    poses.append(Pose("overhead", "girdle", ((clav, axis_angle_to_matrix(lift, np.radians(30.0))),
-                                             (shoulder, axis_angle_to_matrix(lift, np.radians(120.0))))))
+    poses.append(Pose("overhead", "girdle", ((clav, axis_angle_to_matrix(lift, np.radians(OVERHEAD[0]))),
+                                             (shoulder, axis_angle_to_matrix(lift, np.radians(OVERHEAD[1]))))))
     return poses
 
 
