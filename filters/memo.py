@@ -43,11 +43,16 @@ def _kind(key: Hashable) -> Hashable:
     return key[0] if isinstance(key, tuple) else key
 
 
-def forget(owner: object | None = None, kind: str | None = None) -> None:
+def forget(owner: object | None = None, kind: str | None = None, keep: tuple = ()) -> None:
     """Drop what is remembered for `owner` (every owner when None), or only its keys of `kind`
-    (a string key, or a tuple key's first item): a cold start for benches and tests."""
+    (a string key, or a tuple key's first item): a cold start for benches and tests. `keep`:
+    kinds of the owner's keys left in place (a later step still asks them)."""
     if owner is None:
         _BY_OWNER.clear()
+    elif kind is None and keep:
+        slot = _BY_OWNER.get(owner, {})
+        for key in [k for k in slot if _kind(k) not in keep]:
+            del slot[key]
     elif kind is None:
         _BY_OWNER.pop(owner, None)
     else:

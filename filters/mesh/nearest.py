@@ -32,6 +32,10 @@ CKDTREE_MODULE = "scipy.spatial._ckdtree"  # not tuning: where scipy keeps cKDTr
 PROBE_ROWS = 256  # not tuning: rows `nearest_within` tries first (about 2 % of a 13k-vertex query)
 PROBE_SHARE = 0.9  # not tuning: below this share found within the bound, the plain query is the cheaper one
 TIE_GAP = 1e-9  # not tuning: a margin far above a k-d tree's rounding (a few ulps), far below real gaps
+MEMBER_K = 8  # not tuning: neighbours `nearest_member` asks first (makehuman_base: 53 of its 970 unlabelled vertices have no labelled one among 8, 3 among 16, none among 32)
+MEMBER_K_GROWTH = 4  # not tuning: the factor by which it asks the rows left again (8, 32, 128)
+MEMBER_K_LIMIT = 128  # not tuning: past this many neighbours the rows left are asked a tree of the members alone
+WORK_TREE = "work_vertex_tree"  # memo key (lazyrig.memo): the prepared mesh's k-d tree of its working vertices
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,11 +47,81 @@ class NearestCandidates:
     roles: tuple  # each chain's role, in chain order
     dist: np.ndarray  # (V,) distance to the nearest, as cKDTree(points).query(v) gives it
     index: np.ndarray  # (V,) its row of points; -1 where the second nearest is about as near
+    tree: object = None  # kd_tree(points), built for the query (nearest_rows asks it again over the same points)
 
 
 def kd_tree(points: np.ndarray, **options):
     """scipy.spatial.cKDTree(points, **options), without importing the scipy.spatial package."""
     return ckdtree_class()(points, **options)
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two arrays hold the same float64 values bit for bit (a k-d tree built over either
+    is the same tree: the same answers)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype != np.float64 or b.dtype != np.float64:
+        return False
+    return a is b or bool(np.array_equal(np.ascontiguousarray(a).view(np.int64), np.ascontiguousarray(b).view(np.int64)))
+
+
+def work_tree(prepared, points: np.ndarray):
+    """kd_tree(points); where the points are the prepared mesh's working vertices bit for bit, the
+    one tree of them remembered on the mesh (prepare's own, `keep_work_tree`, or built here once):
+    prepare, the skin's shells and touching pairs and the input vertices' nearest working vertex
+    each built it again (the same tree: the same answers)."""
+    from lazyrig.memo import remembered
+
+    work = getattr(prepared, "work_vertices", None)
+    if work is None or not same_bits(points, work):
+        return kd_tree(points)
+    return remembered(prepared, WORK_TREE, lambda: kd_tree(work))
+
+
+def kept_work_tree(prepared):
+    """The prepared mesh's remembered tree of its working vertices, or None (nothing is built)."""
+    from lazyrig.memo import kept
+
+    return kept(prepared, WORK_TREE)
+
+
+def keep_work_tree(prepared, tree) -> None:
+    """Remember `tree` (kd_tree(prepared.work_vertices), built by prepare) on the prepared mesh."""
+    from lazyrig.memo import remembered
+
+    remembered(prepared, WORK_TREE, lambda: tree)
+
+
+def nearest_member(tree, points: np.ndarray, member: np.ndarray) -> np.ndarray:
+    """(P,) each point's nearest member row of tree.data (`member`: (N,) bool), as a tree of the
+    member rows alone would answer it, or -1 where this cannot tell. The tree's k nearest
+    (MEMBER_K, growing to MEMBER_K_LIMIT for the rows left): where the nearest member among them
+    is strictly nearer than the next member among them and than the k-th neighbour (every row not
+    returned is at least that far), it is the unique nearest member, which any exact search
+    returns (a pair's distance is computed the same way in any tree). Rows with no member among
+    the k nearest, or two members at the least distance (a tie, answered by the other tree's
+    traversal), stay -1."""
+    points = np.asarray(points, dtype=np.float64)
+    out = np.full(len(points), -1, dtype=np.int64)
+    ask, k = np.arange(len(points)), MEMBER_K
+    while ask.size and k <= MEMBER_K_LIMIT:
+        kk = min(k, tree.n)
+        d, i = tree.query(np.take(points, ask, axis=0), k=kk)
+        d, i = d.reshape(len(ask), kk), i.reshape(len(ask), kk)
+        is_member = np.take(member, i)
+        first = np.argmax(is_member, axis=1)
+        rows = np.arange(len(ask))
+        found = is_member[rows, first]
+        later = is_member.copy()
+        later[rows, first] = False
+        tied = later.any(axis=1)  # another member among them: where as near as the first, a tie
+        second = np.where(tied, d[rows, np.argmax(later, axis=1)], d[:, -1])
+        best = d[rows, first]
+        sure = found & (best < second)  # (second <= d[:, -1]: nearer than every row not returned too)
+        out[ask[sure]] = i[rows[sure], first[sure]]
+        if kk == tree.n:
+            break
+        ask, k = ask[~sure & ~tied], k * MEMBER_K_GROWTH  # none found, or the first at the k-th distance
+    return out
 
 
 def tree_loaded() -> bool:
@@ -137,10 +211,11 @@ def nearest_candidates(v: np.ndarray, positions: np.ndarray, chains: list) -> Ne
     ids = [np.asarray(c, dtype=np.int64) for _, _, c in chains]
     points = positions[np.concatenate(ids)]
     chain = np.repeat(np.arange(len(ids)), [len(c) for c in ids])
-    d, i = kd_tree(points).query(v, k=2)
+    tree = kd_tree(points)
+    d, i = tree.query(v, k=2)
     clear = d[:, 1] - d[:, 0] > TIE_GAP * d[:, 1]
     return NearestCandidates(points, chain, tuple(role for role, _, _ in chains), d[:, 0].copy(),
-                             np.where(clear, i[:, 0], -1))
+                             np.where(clear, i[:, 0], -1), tree)
 
 
 def nearest_rows(near: NearestCandidates, tree_points: np.ndarray, row_of: np.ndarray, v: np.ndarray):
@@ -150,5 +225,6 @@ def nearest_rows(near: NearestCandidates, tree_points: np.ndarray, row_of: np.nd
     dist, idx = near.dist.copy(), np.take(row_of, np.maximum(near.index, 0))
     ask = np.flatnonzero(near.index < 0)
     if ask.size:
-        dist[ask], idx[ask] = kd_tree(tree_points).query(v[ask])
+        tree = near.tree if near.tree is not None and same_bits(tree_points, near.points) else kd_tree(tree_points)
+        dist[ask], idx[ask] = tree.query(v[ask])
     return dist, idx

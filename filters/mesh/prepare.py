@@ -143,6 +143,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     """Run the whole offline mesh side; RefusedError(path, reason) for a non-humanoid."""
     from lazyrig.mesh.decimate import decimate
     from lazyrig.mesh.frame import orient_body
+    from lazyrig.mesh.nearest import keep_work_tree
     from lazyrig.mesh.recut import Mesh
     from lazyrig.mesh.skeleton import build_skeleton
 
@@ -169,7 +170,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     lap("symmetry")
     timings = lap.timings
     timings["total"] = round(sum(timings.values()), 4)
-    return PreparedMesh(
+    prepared = PreparedMesh(
         source_path=str(path),
         sha256=mesh.sha256,
         faces_in=int(mesh.faces_in),
@@ -187,6 +188,8 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
         timings_s=timings,
         extra_limbs=built.extra_limbs,
     )
+    keep_work_tree(prepared, mesh_trees.vtree)  # in memory only (lazyrig.memo): the skin asks the same tree
+    return prepared
 
 
 # --------------------------------------------------------------------------- cache

@@ -24,6 +24,7 @@ from lazyrig.memo import forget, remembered
 from lazyrig.formats.gltf_write import gltf_chunks
 from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
+from lazyrig.mesh.nearest import WORK_TREE
 from lazyrig.mesh.prepare import cache_entry, cache_folder, cache_key, prepare_cached, prepare_mesh
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
@@ -279,7 +280,7 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
     timings = preparation_timings(prepared, use_cache, t1 - t0, t2 - t1)
     fit = fit_through_cache(prepared, motions, match, face_budget, cache_dir, use_cache, timings)
     t3 = time.perf_counter()
-    let_go(prepared, keep_memo)
+    let_go(prepared, keep_memo, keep=(WORK_TREE,))  # prepare's tree of the working vertices serves ATTACH
     skin = skin_weights(prepared, fit, skin_method, face_budget, cache_dir, use_cache, timings)
     timings["motion_cache"] = motions.cache
     t4 = time.perf_counter()
@@ -299,13 +300,14 @@ def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, output
                   make_report=make_report, warnings=motions.warnings)
 
 
-def let_go(prepared: PreparedMesh, keep_memo: bool) -> None:
+def let_go(prepared: PreparedMesh, keep_memo: bool, keep: tuple = ()) -> None:
     """Unless `keep_memo`, what the steps so far remembered on `prepared` dropped: each step's
     pieces (MATCH's inside test and landmark evidence, ATTACH's labels and smoothing, the export's
     re-read source) are made and used within that step, so a run matching no further motion
-    holds none of them into the next (a cold makehuman_base rig peaked 6.5 MB lower)."""
+    holds none of them into the next (a cold makehuman_base rig peaked 6.5 MB lower). `keep`: the
+    memo kinds a later step still asks."""
     if not keep_memo:
-        forget(prepared)
+        forget(prepared, keep=keep)
 
 
 def write_outputs(run: RigRun, loaded: list, options: ClipOptions, several: bool, *, mesh_path, motion_path,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.skin.balls import ball_joints
+from lazyrig.mesh.nearest import work_tree
 from lazyrig.skin.limits import joint_reach, reach_rows, within_reach
 from lazyrig.skin.loose import input_shells, shell_boxes, surface_blend
 from lazyrig.skin.roots import limb_roots
@@ -30,7 +31,7 @@ def bind_loose_input(prepared, skin: SkinWeights, joint_positions_work: np.ndarr
         joints, weights, across = one_sided_shells(shell, joints, weights, joint_roles, pts, joint_positions_work, parents, True)  # a shoe never follows the other foot
         joints, weights = smooth_garments(shell, across, prepared.input_faces, joints, weights, len(parents))  # ... and bends in one piece
         joints, weights = trunk_shells(shell, joints, weights, parents, joint_roles)  # a chest piece never follows the arms
-    pairs = touching_pairs(pts, shell)
+    pairs = touching_pairs(pts, shell, work_tree(prepared, pts))
     roots = (None if joint_roles is None or getattr(prepared, "skeleton", None) is None  # (no contours: no arm roots)
              else limb_roots(prepared, np.asarray(joint_positions_work, dtype=np.float64), joint_roles))
     jp = np.asarray(joint_positions_work, dtype=np.float64)

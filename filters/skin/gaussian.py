@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.memo import remembered
-from lazyrig.mesh.nearest import kd_tree
+from lazyrig.mesh.nearest import work_tree
 from lazyrig.mesh.normals import vertex_normals
 from lazyrig.mesh.vec import mean_edge, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
@@ -310,7 +310,7 @@ def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     below = float(min(arm_tops)) - SKIN_THRESHOLDS.trunk_other_below_arms if arm_tops else -np.inf
     labels_w = trunk_other(labels_w, prepared.work_vertices, prepared.work_faces, below)
     pts = prepared.frame.to_working(prepared.input_vertices)
-    near = nearest_working(pts, prepared.work_vertices)
+    near = nearest_working(pts, prepared.work_vertices, prepared)
     return pts, labels_w[near], sigma_w[near]
 
 
@@ -342,15 +342,15 @@ def _blend_floor(prepared, pts: np.ndarray, shell: np.ndarray | None) -> np.ndar
     return floor if shell is None else np.where(shell == 0, floor, np.inf)
 
 
-def nearest_working(points: np.ndarray, work: np.ndarray) -> np.ndarray:
+def nearest_working(points: np.ndarray, work: np.ndarray, prepared=None) -> np.ndarray:
     """(P,) each point's nearest working vertex (a k-d tree query); the identity, without the
     tree, when the points are the working vertices and no two of those coincide (a body used as
-    it came: each point's only vertex at distance 0 is its own)."""
+    it came: each point's only vertex at distance 0 is its own). The tree: `prepared`'s own where kept."""
     if points.shape == work.shape and np.array_equal(points, work):
         hashes = np.sort(row_hash(np.ascontiguousarray(work, dtype=np.float64) + 0.0))
         if not np.any(hashes[1:] == hashes[:-1]):  # equal rows hash alike: none, so no two coincide
             return np.arange(len(work))
-    return kd_tree(work).query(points)[1]
+    return work_tree(prepared, work).query(points)[1]
 
 
 def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: np.ndarray, joint_roles: np.ndarray) -> SkinWeights:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.mesh.nearest import kd_tree
+from lazyrig.mesh.nearest import kd_tree, kept_work_tree, nearest_member, same_bits, work_tree
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -63,10 +63,27 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     sigma[touched] = sigma_c[cid[winner[touched]]]
     rest = np.flatnonzero(winner == len(vid))
     if len(rest) and len(touched):
-        _, near = kd_tree(np.take(verts, touched, axis=0)).query(np.take(verts, rest, axis=0))
-        labels[rest] = labels[touched[near]]
-        sigma[rest] = sigma[touched[near]]
+        near = _nearest_touched(prepared, verts, touched, rest)
+        labels[rest] = labels[near]
+        sigma[rest] = sigma[near]
     return labels, sigma
+
+
+def _nearest_touched(prepared, verts: np.ndarray, touched: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """(R,) the nearest touched vertex of each `rest` vertex, as a k-d tree of the touched ones
+    answers: from prepare's tree of all working vertices where it is kept (`nearest_member`: the
+    unique nearest touched one), that tree (2.5-3 ms) asked only for the rows it cannot tell."""
+    tree = kept_work_tree(prepared)
+    near = np.full(len(rest), -1, dtype=np.int64)
+    if tree is not None and same_bits(tree.data, verts):
+        member = np.zeros(len(verts), dtype=bool)
+        member[touched] = True
+        near = nearest_member(tree, np.take(verts, rest, axis=0), member)
+    ask = np.flatnonzero(near < 0)
+    if ask.size:
+        _, sub = kd_tree(np.take(verts, touched, axis=0)).query(np.take(verts, rest[ask], axis=0))
+        near[ask] = touched[sub]
+    return near
 
 
 ARM_ROLES = (ROLE_INDEX["left_arm"], ROLE_INDEX["right_arm"])
@@ -243,7 +260,7 @@ def rigid_extra_limbs(prepared, skin: SkinWeights, joint_positions_work: np.ndar
     owner = np.full(len(prepared.work_vertices), -1, dtype=np.int64)
     for limb in limbs:
         owner[limb.vertex_ids] = attach_joint(np.asarray(limb.attach, dtype=np.float64), joint_positions_work, parents, joint_roles)
-    _, near = kd_tree(prepared.work_vertices).query(prepared.frame.to_working(prepared.input_vertices))
+    _, near = work_tree(prepared, prepared.work_vertices).query(prepared.frame.to_working(prepared.input_vertices))
     rows = np.flatnonzero(owner[near] >= 0)
     joints, weights = skin.joints.copy(), skin.weights.copy()
     joints[rows], weights[rows] = 0, 0.0

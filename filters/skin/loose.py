@@ -6,7 +6,7 @@ import numpy as np
 
 from lazyrig.memo import remembered
 from lazyrig.mesh.inside import inside_mesh
-from lazyrig.mesh.nearest import kd_tree
+from lazyrig.mesh.nearest import kd_tree, work_tree
 from lazyrig.mesh.vec import unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import SkinWeights, as_sparse, row_argmax, top_weights
@@ -27,9 +27,10 @@ def shell_components(vertices: np.ndarray, faces: np.ndarray, weld: float, tree:
     return comp
 
 
-def shells(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(V,) shell index of each vertex: connected faces, coincident vertices welded; 0 = the largest."""
-    comp = shell_components(vertices, faces, SKIN_THRESHOLDS.shell_weld)
+def shells(vertices: np.ndarray, faces: np.ndarray, tree: "cKDTree | None" = None) -> np.ndarray:
+    """(V,) shell index of each vertex: connected faces, coincident vertices welded; 0 = the largest
+    (`tree`: kd_tree(vertices), when the caller has it)."""
+    comp = shell_components(vertices, faces, SKIN_THRESHOLDS.shell_weld, tree)
     rank = np.argsort(np.argsort(-np.bincount(comp), kind="stable"), kind="stable")
     return rank[comp]
 
@@ -40,7 +41,12 @@ def input_shells(prepared) -> np.ndarray | None:
     faces = np.asarray(prepared.input_faces, dtype=np.int64)
     if remembered(prepared, "input_connected", lambda: _connected(len(prepared.input_vertices), faces)):
         return None
-    return remembered(prepared, "input_shells", lambda: shells(prepared.frame.to_working(prepared.input_vertices), faces))
+    return remembered(prepared, "input_shells", lambda: _shells_of(prepared, prepared.frame.to_working(prepared.input_vertices), faces))
+
+
+def _shells_of(prepared, points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """`shells` of the points, through the prepared mesh's tree of its working vertices where they are those."""
+    return shells(points, faces, work_tree(prepared, points))
 
 
 def _connected(n: int, faces: np.ndarray) -> bool:
