@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lazyrig.memo import kept, remembered
+
 CKDTREE_MODULE = "scipy.spatial._ckdtree"  # not tuning: where scipy keeps cKDTree (scipy.spatial re-exports it)
 
 PROBE_ROWS = 256  # not tuning: rows `nearest_within` tries first (about 2 % of a 13k-vertex query)
@@ -69,8 +71,6 @@ def work_tree(prepared, points: np.ndarray):
     one tree of them remembered on the mesh (prepare's own, `keep_work_tree`, or built here once):
     prepare, the skin's shells and touching pairs and the input vertices' nearest working vertex
     each built it again (the same tree: the same answers)."""
-    from lazyrig.memo import remembered
-
     work = getattr(prepared, "work_vertices", None)
     if work is None or not same_bits(points, work):
         return kd_tree(points)
@@ -79,15 +79,11 @@ def work_tree(prepared, points: np.ndarray):
 
 def kept_work_tree(prepared):
     """The prepared mesh's remembered tree of its working vertices, or None (nothing is built)."""
-    from lazyrig.memo import kept
-
     return kept(prepared, WORK_TREE)
 
 
 def keep_work_tree(prepared, tree) -> None:
     """Remember `tree` (kd_tree(prepared.work_vertices), built by prepare) on the prepared mesh."""
-    from lazyrig.memo import remembered
-
     remembered(prepared, WORK_TREE, lambda: tree)
 
 

@@ -56,6 +56,7 @@ from lazyrig.errors import InputError, LazyrigError, RefusedError
 from lazyrig.fit.semantics import JointSemantics, compute_semantics
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
 from lazyrig.mesh.io import check_readable, file_sha256, read_working_mesh
+from lazyrig.mesh.nearest import keep_work_tree
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.symmetry import find_mirror_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
@@ -143,7 +144,6 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     """Run the whole offline mesh side; RefusedError(path, reason) for a non-humanoid."""
     from lazyrig.mesh.decimate import decimate
     from lazyrig.mesh.frame import orient_body
-    from lazyrig.mesh.nearest import keep_work_tree
     from lazyrig.mesh.recut import Mesh
     from lazyrig.mesh.skeleton import build_skeleton
 

@@ -144,8 +144,7 @@ def on_trunk(roles: np.ndarray, parents: np.ndarray, positions: np.ndarray) -> n
 
 
 def touching_pairs(points: np.ndarray, shell: np.ndarray, tree: "cKDTree | None" = None) -> np.ndarray:
-    """(P, 2) point pairs of different shells closer than `touch` (where pieces meet; `tree`:
-    kd_tree(points), when the caller has it)."""
+    """(P, 2) point pairs of different shells closer than `touch` (where pieces meet; `tree`: kd_tree(points))."""
     pairs = (kd_tree(points) if tree is None else tree).query_pairs(SKIN_THRESHOLDS.touch, output_type="ndarray")
     return pairs[shell[pairs[:, 0]] != shell[pairs[:, 1]]] if len(pairs) else pairs.reshape(0, 2)
 
