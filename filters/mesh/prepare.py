@@ -56,6 +56,7 @@ from lazyrig.errors import InputError, LazyrigError, RefusedError
 from lazyrig.fit.semantics import JointSemantics, compute_semantics
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
 from lazyrig.mesh.io import check_readable, file_sha256, read_working_mesh
+from lazyrig.mesh.nearest import keep_work_tree
 from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.symmetry import find_mirror_plane
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
@@ -169,7 +170,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
     lap("symmetry")
     timings = lap.timings
     timings["total"] = round(sum(timings.values()), 4)
-    return PreparedMesh(
+    prepared = PreparedMesh(
         source_path=str(path),
         sha256=mesh.sha256,
         faces_in=int(mesh.faces_in),
@@ -187,6 +188,8 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
         timings_s=timings,
         extra_limbs=built.extra_limbs,
     )
+    keep_work_tree(prepared, mesh_trees.vtree)  # in memory only (lazyrig.memo): the skin asks the same tree
+    return prepared
 
 
 # --------------------------------------------------------------------------- cache
