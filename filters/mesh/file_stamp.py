@@ -20,7 +20,8 @@ import time
 from typing import NamedTuple
 
 from lazyrig.memo import kept, remembered
-from lazyrig.mesh.io import HASH_BLOCK
+
+HASH_BLOCK = 1 << 20  # not tuning: bytes read at a time while hashing a file (mesh.io hashes with it too)
 
 # A hash is trusted under its stamp only if the file was last changed this long before it was
 # read: longer than any file system's timestamp granularity (a coarse kernel clock tick, a few

@@ -11,7 +11,9 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import time
 import warnings
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,13 +22,16 @@ import numpy as np
 from lazyrig.errors import InputError
 from lazyrig.formats.mesh_read import read_source_mesh
 from lazyrig.formats.registry import extensions, listing
-from lazyrig.mesh.obj_plain import clean_like_meshlab, read_plain_obj
+from lazyrig.mesh.file_stamp import CTIME_IS_CHANGE_TIME, HASH_BLOCK, RACY_NS, FileStamp
+from lazyrig.mesh.obj_plain import clean_like_meshlab, plain_obj_and_rest
 
-HASH_BLOCK = 1 << 20  # not tuning: bytes read at a time while hashing a file
 STL_HEADER = 80  # file format: a binary STL's header bytes ...
 STL_PREAMBLE = 84  # ... then the triangle count (4 bytes)
 STL_TRIANGLE = 50  # file format: bytes per binary STL triangle
 PLACED_SUFFIXES = (".gltf", ".glb", ".fbx")  # read by the project's readers (node transforms, bind pose), not pymeshlab
+EXPORT_ONLY_RECORDS = (b"vt", b"vn", b"usemtl")  # file format: what formats.obj_read keeps and obj_plain skips (looked for in its other lines: a comment holding one only costs the reuse)
+AS_READ_KEPT = 4  # not tuning: OBJ paths whose as-read arrays are remembered (weakly: no memory held)
+_AS_READ: dict[str, tuple] = {}  # path -> (FileStamp, weak refs to the vertices and faces read)
 
 
 @dataclass(frozen=True, eq=False)
@@ -258,14 +263,14 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     return np.compress(used, np.asarray(vertices, dtype=np.float64), axis=0), np.take(remap, faces)
 
 
-def _read_plain(data: bytes | None) -> tuple[np.ndarray, np.ndarray, int] | None:
-    """(vertices, faces, faces read) of a plain triangle OBJ, cleaned as pymeshlab cleans it,
-    without pymeshlab; None for any other file (pymeshlab reads it)."""
-    loaded = None if data is None else read_plain_obj(data)
+def _read_plain(data: bytes | None) -> tuple[np.ndarray, np.ndarray, int, bytes] | None:
+    """(vertices, faces, faces read, the other lines) of a plain triangle OBJ, cleaned as
+    pymeshlab cleans it, without pymeshlab; None for any other file (pymeshlab reads it)."""
+    loaded = None if data is None else plain_obj_and_rest(data)
     if loaded is None or len(loaded[1]) == 0 or len(loaded[0]) < 3:
         return None
-    cleaned = clean_like_meshlab(*loaded)
-    return None if cleaned is None else (*cleaned, len(loaded[1]))
+    cleaned = clean_like_meshlab(*loaded[:2])
+    return None if cleaned is None else (*cleaned, len(loaded[1]), loaded[2])
 
 
 def _read_and_clean_with_pymeshlab(p: Path) -> tuple[np.ndarray, np.ndarray, int]:
@@ -283,13 +288,53 @@ def _read_and_clean_with_pymeshlab(p: Path) -> tuple[np.ndarray, np.ndarray, int
     return np.array(mesh.vertex_matrix(), dtype=np.float64), np.array(mesh.face_matrix(), dtype=np.int64), faces_in
 
 
+def _read_stamped(p: Path) -> tuple[bytes, FileStamp | None]:
+    """A file's bytes and the FileStamp they were read under; None for the stamp when the file
+    changed within file_stamp.RACY_NS of the read (its stamp may then miss a later change) or
+    ctime is no change time (file_stamp's rule for trusting a remembered hash)."""
+    with open(p, "rb") as handle:
+        stamp = FileStamp.of(handle.fileno())
+        start = time.time_ns()
+        data = handle.read()
+    racy = not CTIME_IS_CHANGE_TIME or max(stamp.ctime_ns, stamp.mtime_ns) >= start - RACY_NS
+    return data, None if racy else stamp
+
+
+def _remember_as_read(path: str, stamp: FileStamp, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Note that `vertices` and `faces` are a plain OBJ's arrays as read (`read_as_exported`)."""
+    _AS_READ.pop(path, None)
+    while len(_AS_READ) >= AS_READ_KEPT:
+        del _AS_READ[next(iter(_AS_READ))]
+    _AS_READ[path] = (stamp, weakref.ref(vertices), weakref.ref(faces))
+
+
+def read_as_exported(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """Whether `vertices` and `faces` are the very arrays read_working_mesh made from the plain OBJ
+    at `path`, its cleaning having dropped no vertex and no face, the file holding no texture
+    coordinates, normals or materials, and still under the stamp it was read under: then they
+    are what the export's reader (formats.obj_read) reads from it, corners being the vertices,
+    and the OBJ need not be parsed again."""
+    entry = _AS_READ.get(str(Path(path)))
+    if entry is None or entry[1]() is not vertices or entry[2]() is not faces:
+        return False
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_BINARY", 0))
+    except OSError:
+        return False
+    try:
+        return FileStamp.of(fd) == entry[0]
+    finally:
+        os.close(fd)
+
+
 def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
     """Read and clean a mesh; InputError for a missing, empty, corrupt or face-less file."""
     p = Path(path)
     check_readable(p)
-    data = p.read_bytes() if p.suffix.lower() == ".obj" else None
+    data, stamp = _read_stamped(p) if p.suffix.lower() == ".obj" else (None, None)
     sha = file_sha256(p) if data is None else hashlib.sha256(data).hexdigest()  # an OBJ's bytes are read once
     read = _read_plain(data)  # its own index checks are stricter than _check_structure's
+    plain = read is not None
     if read is None:
         _check_structure(p, data)
         read = _read_and_clean_with_pymeshlab(p)
@@ -301,4 +346,7 @@ def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
         raise InputError(str(p), "mesh has non-finite vertex coordinates")
     if max(float(np.ptp(vertices[:, i])) for i in range(3)) <= 0.0:  # column by column: an axis-0 reduction over three is slow
         raise InputError(str(p), "mesh has zero extent")
+    if plain and stamp is not None and len(vertices) == len(read[0]) and len(faces) == faces_in \
+            and not any(record in read[3] for record in EXPORT_ONLY_RECORDS):
+        _remember_as_read(str(p), stamp, vertices, faces)  # nothing merged, dropped or kept besides
     return LoadedMesh(str(p), sha, vertices, faces, faces_in)

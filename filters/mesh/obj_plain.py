@@ -40,9 +40,9 @@ def _line_spans(data: bytes) -> tuple[np.ndarray, np.ndarray]:
 _OTHER_LINE = re.compile(rb"^(?!v[ \t]|f[ \t]|vt[ \t]|vn[ \t]|[gos](?:[ \t]|\r?$)|usemtl[ \t]|mtllib[ \t]|#|[ \t]*\r?$)", re.M)
 
 
-def _kind_blocks(data: bytes) -> tuple[bytes, int, bytes, int] | None:
-    """The vertex lines and the face lines joined, with their counts; None for a line of any
-    other kind than the plain ones."""
+def _kind_blocks(data: bytes) -> tuple[bytes, int, bytes, int, bytes] | None:
+    """The vertex lines and the face lines joined, with their counts, and the other lines joined;
+    None for a line of any other kind than the plain ones."""
     starts, ends = _line_spans(data)
     arr = np.frombuffer(data, dtype=np.uint8)
     first = arr[starts]
@@ -50,9 +50,10 @@ def _kind_blocks(data: bytes) -> tuple[bytes, int, bytes, int] | None:
     blank2 = ((second == _SPACE) | (second == _TAB)) & (starts + 1 < ends)
     is_v = (first == ord("v")) & blank2
     is_f = (first == ord("f")) & blank2
-    if _OTHER_LINE.search(_joined(data, starts, ends, ~(is_v | is_f))):
+    rest = _joined(data, starts, ends, ~(is_v | is_f))
+    if _OTHER_LINE.search(rest):
         return None
-    return _joined(data, starts, ends, is_v), int(is_v.sum()), _joined(data, starts, ends, is_f), int(is_f.sum())
+    return _joined(data, starts, ends, is_v), int(is_v.sum()), _joined(data, starts, ends, is_f), int(is_f.sum()), rest
 
 
 def _joined(data: bytes, starts: np.ndarray, ends: np.ndarray, mask: np.ndarray) -> bytes:
@@ -113,10 +114,17 @@ def _numbers(block: bytes, dtype, count: int) -> np.ndarray | None:
 def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     """(vertices (V, 3) float64, triangles (T, 3) int64, 0-based) of a plain OBJ as pymeshlab
     loads it (a triangle repeating a vertex index is skipped), or None."""
+    read = plain_obj_and_rest(data)
+    return None if read is None else read[:2]
+
+
+def plain_obj_and_rest(data: bytes) -> tuple[np.ndarray, np.ndarray, bytes] | None:
+    """read_plain_obj's arrays and the file's other lines (neither vertex nor face) joined: a
+    few comment or group lines, or the texture coordinates, normals and materials it skips."""
     blocks = _kind_blocks(data)
     if blocks is None:
         return None
-    vblock, n_vertices, fblock, n_faces = blocks
+    vblock, n_vertices, fblock, n_faces, rest = blocks
     if n_vertices == 0 or n_faces == 0 or vblock.translate(None, _VERTEX_BYTES) or fblock.translate(None, _FACE_BYTES):
         return None
     if vblock.count(b"v") != n_vertices or fblock.count(b"f") != n_faces:
@@ -135,7 +143,7 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     faces = indices.reshape(-1, 3) - 1
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
-    return vertices.reshape(-1, POSITION_COLUMNS), np.compress(~repeated, faces, axis=0)
+    return vertices.reshape(-1, POSITION_COLUMNS), np.compress(~repeated, faces, axis=0), rest
 
 
 def _grouped_by_hash(key: np.ndarray):

@@ -11,8 +11,10 @@ from lazyrig.errors import LazyrigError
 from lazyrig.fit.match import SkeletonFit, fit_skeleton, motion_to_working
 from lazyrig.fit.thresholds import FIT_THRESHOLDS
 from lazyrig.mesh.normals import vertex_normals
-from lazyrig.formats.mesh_read import read_source_mesh, transfer_map
+from lazyrig.formats.mesh_read import Transfer, read_source_mesh, transfer_map
+from lazyrig.formats.source_mesh import SourceMesh
 from lazyrig.mesh.file_stamp import remembered_sha256
+from lazyrig.mesh.io import read_as_exported
 from lazyrig.memo import remembered
 from lazyrig.model.prepared import PreparedMesh
 from lazyrig.model.rigged import RiggedMesh
@@ -102,7 +104,7 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
         if not source_checked and remembered_sha256(prepared, prepared.source_path) != prepared.sha256:  # unchanged file: not read again
             why = "source file changed since it was prepared"
         else:  # read and mapped once per prepared mesh (its hash says the file is that one)
-            source = remembered(prepared, "export_source", lambda: read_source_mesh(prepared.source_path))
+            source = remembered(prepared, "export_source", lambda: source_again(prepared))
     except (OSError, LazyrigError, ValueError, IndexError, KeyError) as exc:
         # A file the preparation read but this reader cannot: export the welded mesh, say why.
         why = f"source not readable again ({exc})"
@@ -112,7 +114,7 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
         return ExportSurface(np.asarray(prepared.input_vertices, dtype=np.float64),
                              np.asarray(prepared.input_faces, dtype=np.int64), welded_normals,
                              skin.joints, skin.weights, None, info)
-    moved = remembered(prepared, "export_map", lambda: transfer_map(source.vertices, prepared.input_vertices))
+    moved = remembered(prepared, "export_map", lambda: source_transfer(source, prepared))
     near = moved.nearest
     normals = source.normals if source.normals is not None else welded_normals[near]
     info = {
@@ -129,6 +131,25 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
     }
     return ExportSurface(source.vertices, source.faces, np.asarray(normals, dtype=np.float64),
                          skin.joints[near], skin.weights[near], source, info)
+
+
+def source_again(prepared: PreparedMesh) -> SourceMesh:
+    """The source mesh as its file gives it: the prepared input arrays themselves when they are
+    what reading the file again gives (`mesh.io.read_as_exported`: a plain OBJ read in this
+    process, nothing cleaned away, unchanged since), else the file read again."""
+    if read_as_exported(prepared.source_path, prepared.input_vertices, prepared.input_faces):
+        return SourceMesh(prepared.input_vertices, prepared.input_faces)
+    return read_source_mesh(prepared.source_path)
+
+
+def source_transfer(source: SourceMesh, prepared: PreparedMesh) -> Transfer:
+    """transfer_map of the source onto the welded mesh; each vertex its own at distance 0 when
+    the source is the welded mesh itself (its vertices are distinct and finite: what
+    transfer_map finds for each, by its coordinates or its cKDTree)."""
+    if source.vertices is prepared.input_vertices:
+        n = len(source.vertices)
+        return Transfer(np.arange(n, dtype=np.int64), np.zeros(n))
+    return transfer_map(source.vertices, prepared.input_vertices)
 
 
 def skinned_surface(mesh, fit: SkeletonFit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
