@@ -83,13 +83,9 @@ def main(argv=None) -> int:
             print(f"{body.name}: skipped (rows or canonical joints missing)")
             continue
         rows_of = cKDTree(prepared.input_vertices).query(verts)[1]
-        used = np.zeros(len(gt_skel.parents), dtype=bool)
-        used[gt_skin[0][gt_skin[1] > 0]] = True
-        tree = bs.deforming_tree(gt_skel.parents, bs.main_tree(gt_skel.parents), used)
-        tree_parents = bs.sub_skeleton(gt_skel.parents, tree)
-        gt_work = prepared.frame.to_working(gt_skel.positions[tree])
+        tree, tree_parents, gt_work, tree_roles = bs.artist_skeleton(prepared, gt_skel, gt_skin)
         gt_roles = joint_roles(gt_skel.parents, gt_skel.keys)
-        skin_a = skin_prepared(prepared, gt_work, tree_parents, gt_roles[tree], method="gaussian")
+        skin_a = skin_prepared(prepared, gt_work, tree_parents, tree_roles, method="gaussian")
         fit = fit_skeleton(prepared, motion.motion.skeleton, motion.motion, motion.path)
         fit_skel = Skeleton.from_names(list(fit.names), fit.parents, prepared.frame.to_input(fit.positions), canon["motions"][bs.MOTION])
         skin_b = skin_prepared(prepared, fit.positions, fit.parents, fit.roles, method="gaussian")

@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.skin.attach import skin_prepared
-    from lazyrig.skin.metrics import Skeleton, joint_roles
+    from lazyrig.skin.metrics import Skeleton
     from lazyrig.skin.thresholds import SKIN_THRESHOLDS as th
 
     canon = json.loads((bs.SHARED / "canon.json").read_text())
@@ -105,11 +105,8 @@ def main(argv=None) -> int:
         rows_of = cKDTree(prepared.input_vertices).query(verts)[1]
         art = drifts(verts, height, gt_skel, gt_skin, ids, tris, barys, rest)
         kept = art <= th.gap_limit
-        used = np.zeros(len(gt_skel.parents), dtype=bool)
-        used[gt_skin[0][gt_skin[1] > 0]] = True
-        tree = bs.deforming_tree(gt_skel.parents, bs.main_tree(gt_skel.parents), used)
-        skin_a = skin_prepared(prepared, prepared.frame.to_working(gt_skel.positions[tree]),
-                               bs.sub_skeleton(gt_skel.parents, tree), joint_roles(gt_skel.parents, gt_skel.keys)[tree])
+        tree, tree_parents, gt_work, tree_roles = bs.artist_skeleton(prepared, gt_skel, gt_skin)
+        skin_a = skin_prepared(prepared, gt_work, tree_parents, tree_roles)
         da = drifts(verts, height, gt_skel, (tree[skin_a.joints[rows_of]], skin_a.weights[rows_of]), ids, tris, barys, rest)
         fit = fit_skeleton(prepared, motion.motion.skeleton, motion.motion, motion.path)
         fit_skel = Skeleton.from_names(list(fit.names), fit.parents, prepared.frame.to_input(fit.positions), canon["motions"][bs.MOTION])

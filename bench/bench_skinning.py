@@ -121,6 +121,19 @@ def sub_skeleton(parents: np.ndarray, subset: np.ndarray) -> np.ndarray:
     return np.array([index.get(int(parents[j]), -1) for j in subset], dtype=np.int64)
 
 
+def artist_skeleton(prepared, gt_skel, gt_skin) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Setting (a)'s skeleton: the artist's deforming joints (`deforming_tree`, main_tree order),
+    their parents re-indexed into them, their positions in the prepared mesh's working frame and
+    their roles: what every bench skinning the artist's own skeleton hands to skin_prepared."""
+    from lazyrig.skin.metrics import joint_roles
+
+    used = np.zeros(len(gt_skel.parents), dtype=bool)
+    used[gt_skin[0][gt_skin[1] > 0]] = True
+    tree = deforming_tree(gt_skel.parents, main_tree(gt_skel.parents), used)
+    return (tree, sub_skeleton(gt_skel.parents, tree), prepared.frame.to_working(gt_skel.positions[tree]),
+            joint_roles(gt_skel.parents, gt_skel.keys)[tree])
+
+
 def bone_tails(pos: np.ndarray, parents: np.ndarray, up: np.ndarray) -> np.ndarray:
     """A tail for every joint's bone: the child that best continues the parent bone (the most
     upward one at the root), a leaf continuing its parent's bone; never shorter than MIN_BONE."""
@@ -256,7 +269,7 @@ def main(argv=None) -> int:
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.fit.match import fit_skeleton
     from lazyrig.mesh.prepare import prepare_cached
-    from lazyrig.skin.metrics import Skeleton, joint_roles, pair_gaps, shell_pairs
+    from lazyrig.skin.metrics import Skeleton, pair_gaps, shell_pairs
     from lazyrig.skin.thresholds import SKIN_THRESHOLDS
     from lazyrig.skin.attach import skin_prepared as attach
 
@@ -288,12 +301,7 @@ def main(argv=None) -> int:
         # the pairs the artist's own rig keeps together (a hand resting on the thigh may part)
         pairs = touching[pair_gaps(verts, touching, height, gt_skel, gt_skin) <= SKIN_THRESHOLDS.gap_limit]
         # (a) the artist's skeleton
-        used = np.zeros(len(gt_skel.parents), dtype=bool)
-        used[gt_skin[0][gt_skin[1] > 0]] = True
-        tree = deforming_tree(gt_skel.parents, main_tree(gt_skel.parents), used)
-        tree_parents = sub_skeleton(gt_skel.parents, tree)
-        gt_work = prepared.frame.to_working(gt_skel.positions[tree])
-        roles = joint_roles(gt_skel.parents, gt_skel.keys)[tree]
+        tree, tree_parents, gt_work, roles = artist_skeleton(prepared, gt_skel, gt_skin)
         t0 = time.perf_counter()
         skin_a = skin_prepared(prepared, gt_work, tree_parents, roles)
         t_a = time.perf_counter() - t0

@@ -39,18 +39,14 @@ def setting_a(body: Path, canon: dict, cache: Path | None):
     import bench_skinning as bs
     from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.skin.attach import skin_prepared
-    from lazyrig.skin.metrics import joint_roles, joint_segments, segment_weights
+    from lazyrig.skin.metrics import joint_segments, segment_weights
 
     prepared = prepare_cached(body / "mesh.obj", None)
     gt_skel, gt_skin, _ = bs.load_gt(body, canon)
     verts, _ = bs.read_obj(body / "mesh.obj")
     rows_of = cKDTree(prepared.input_vertices).query(verts)[1]
-    used = np.zeros(len(gt_skel.parents), dtype=bool)
-    used[gt_skin[0][gt_skin[1] > 0]] = True
-    tree = bs.deforming_tree(gt_skel.parents, bs.main_tree(gt_skel.parents), used)
-    parents = bs.sub_skeleton(gt_skel.parents, tree)
-    work = prepared.frame.to_working(gt_skel.positions[tree])
-    skin = skin_prepared(prepared, work, parents, joint_roles(gt_skel.parents, gt_skel.keys)[tree], method="gaussian")
+    tree, parents, work, roles = bs.artist_skeleton(prepared, gt_skel, gt_skin)
+    skin = skin_prepared(prepared, work, parents, roles, method="gaussian")
     seg = joint_segments(gt_skel.parents, gt_skel.keys)
     out = {"gt": segment_weights(*gt_skin, seg), "lr": segment_weights(tree[skin.joints[rows_of]], skin.weights[rows_of], seg)}
     if cache is not None:
