@@ -6,9 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.model.prepared import ROLE_INDEX
-from lazyrig.skin.crease import (blend_region, clavicle_of, moving_share, pose_skin, shoulder_crease, shoulder_parts,
-                                 shoulder_poses)
-from lazyrig.skin.metrics import Skeleton
+from lazyrig.skin.crease import blend_region, clavicle_of, pose_skin, shoulder_crease, shoulder_parts, shoulder_poses
+from lazyrig.skin.metrics import Skeleton, moving_share
 
 SPINE, LARM, RARM = ROLE_INDEX["spine"], ROLE_INDEX["left_arm"], ROLE_INDEX["right_arm"]
 NAMES = ["hips", "neck", "clav_l", "sho_l", "elb_l", "clav_r", "sho_r", "elb_r"]

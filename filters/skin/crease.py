@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lazyrig.model.skeleton import subtree_mask, topological_order
+from lazyrig.model.skeleton import topological_order
 from lazyrig.rotations import axis_angle_to_matrix
-from lazyrig.skin.metrics import Skeleton, bend_poses
+from lazyrig.skin.metrics import Skeleton, bend_poses, body_frame, moving_share
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 PARTS = ("top", "back", "under", "front")  # trunk-side quadrants around a shoulder (`shoulder_parts`)
@@ -34,14 +34,6 @@ class Pose:
     name: str
     group: str  # "arm" (the canonical shoulder bent) or "girdle" (the clavicle moved, the arm with it)
     rotations: tuple
-
-
-def body_frame(skel: Skeleton) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(up, left, front) unit vectors of a skeleton, as `metrics.bend_poses` takes them."""
-    p, k = skel.positions, skel.keys
-    up = _unit(p[k["neck"]] - p[k["hips"]])
-    left = _unit(p[k["l_shoulder"]] - p[k["r_shoulder"]])
-    return up, left, _unit(np.cross(left, up))
 
 
 def clavicle_of(parents: np.ndarray, roles: np.ndarray, shoulder: int) -> int:
@@ -96,15 +88,6 @@ def pose_skin(vertices: np.ndarray, positions: np.ndarray, parents: np.ndarray, 
     w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-12)
     moved = np.einsum("vkij,vj->vki", mats[np.asarray(joints, dtype=np.int64)][..., :3, :], np.c_[vertices, np.ones(len(vertices))])
     return np.einsum("vk,vki->vi", w, moved)
-
-
-def moving_share(parents: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint: int) -> np.ndarray:
-    """(V,) each vertex's share of weight on `joint`'s subtree."""
-    moving = np.zeros(len(parents), dtype=bool)
-    moving[subtree_mask(np.asarray(parents, dtype=np.int64), [joint])] = True
-    w = np.asarray(weights, dtype=np.float64)
-    total = w.sum(axis=1)
-    return np.where(moving[np.asarray(joints, dtype=np.int64)], w, 0.0).sum(axis=1) / np.where(total > 0, total, 1.0)
 
 
 def blend_region(share: np.ndarray, faces: np.ndarray, rings: int = SKIN_THRESHOLDS.crease_rings) -> np.ndarray:
@@ -166,6 +149,3 @@ def shoulder_crease(vertices: np.ndarray, faces: np.ndarray, ref: Skeleton, ref_
                     sums[pose.group][name].append(float(err[part == i].mean()))
     return {g: {p: float(np.mean(v)) if v else float("nan") for p, v in parts.items()} for g, parts in sums.items()}
 
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / max(float(np.linalg.norm(v)), 1e-12)

@@ -161,13 +161,19 @@ class Bend:
     angle_deg: float
 
 
+def body_frame(skel: Skeleton) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(up, left, front) unit vectors of a skeleton: hips to neck, right to left shoulder, their cross."""
+    p, k = skel.positions, skel.keys
+    up = _unit(p[k["neck"]] - p[k["hips"]])
+    left = _unit(p[k["l_shoulder"]] - p[k["r_shoulder"]])
+    return up, left, _unit(np.cross(left, up))
+
+
 def bend_poses(ref: Skeleton) -> list[Bend]:
     """The fixed pose set on a reference skeleton: every canonical joint it has, bent by each
     of the pose angles (`pose_angles_deg`) about two axes perpendicular to its bone (frame from the skeleton)."""
     p, k = ref.positions, ref.keys
-    up = _unit(p[k["neck"]] - p[k["hips"]])
-    left = _unit(p[k["l_shoulder"]] - p[k["r_shoulder"]])
-    front = _unit(np.cross(left, up))
+    up, _, front = body_frame(ref)
     poses = []
     for key in SEGMENT_OF_KEY:
         if key not in k:
@@ -192,15 +198,21 @@ def pose_vertices(vertices: np.ndarray, skel: Skeleton, joints: np.ndarray, weig
     moving_root = j
     if bend.key == "hips":
         moving_root = _child_towards(skel.parents, j, skel.keys["neck"])
-    moving = np.zeros(len(skel.parents), dtype=bool)
-    moving[subtree_mask(skel.parents, [moving_root])] = True
-    share = np.where(moving[np.asarray(joints, dtype=np.int64)], np.asarray(weights, dtype=np.float64), 0.0).sum(axis=1)
-    total = np.asarray(weights, dtype=np.float64).sum(axis=1)
-    share = np.where(total > 0, share / np.where(total > 0, total, 1.0), 0.0)
+    share = moving_share(skel.parents, joints, weights, moving_root)
     r = axis_angle_to_matrix(bend.axis, np.radians(bend.angle_deg))
     c = skel.positions[j]
     rotated = (vertices - c) @ r.T + c
     return vertices + share[:, None] * (rotated - vertices)
+
+
+def moving_share(parents: np.ndarray, joints: np.ndarray, weights: np.ndarray, joint: int) -> np.ndarray:
+    """(V,) each vertex's share of its weight on `joint`'s subtree (0 where it has no weight)."""
+    moving = np.zeros(len(parents), dtype=bool)
+    moving[subtree_mask(np.asarray(parents, dtype=np.int64), [joint])] = True
+    w = np.asarray(weights, dtype=np.float64)
+    share = np.where(moving[np.asarray(joints, dtype=np.int64)], w, 0.0).sum(axis=1)
+    total = w.sum(axis=1)
+    return np.where(total > 0, share / np.where(total > 0, total, 1.0), 0.0)
 
 
 def deformation_error(vertices: np.ndarray, height: float, ref: Skeleton, ref_skin: tuple, ours: Skeleton,
