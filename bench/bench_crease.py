@@ -51,10 +51,8 @@ def main(argv=None) -> int:
     if not (bs.SHARED / "canon.json").exists():
         print(f"shared data not found at {bs.SHARED}")
         return 0
-    from lazyrig.errors import LazyrigError
     from lazyrig.fit.match import fit_skeleton
     from lazyrig.formats.motion_io import read_motion
-    from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.skin.attach import skin_prepared
     from lazyrig.skin.crease import shoulder_crease
     from lazyrig.skin.metrics import Skeleton, joint_roles
@@ -72,13 +70,10 @@ def main(argv=None) -> int:
     print(f"{'':25s} | {'arm (the shoulder bent)':34s} | girdle (the clavicle moved)")
     print(f"{'body':20s} {'set':4s} | {head} | {head}")
     for body in bodies:
-        try:
-            prepared = prepare_cached(body / "mesh.obj", args.cache_dir)
-        except LazyrigError as exc:
-            print(f"{body.name}: refused ({exc})")
+        loaded = bs.artist_body(body, canon, args.cache_dir)
+        if loaded is None:
             continue
-        gt_skel, gt_skin, _ = bs.load_gt(body, canon)
-        verts, faces = bs.read_obj(body / "mesh.obj")
+        prepared, gt_skel, gt_skin, _, verts, faces = loaded
         if len(verts) != len(gt_skin[0]) or not {"l_shoulder", "r_shoulder", "neck", "hips"} <= set(gt_skel.keys):
             print(f"{body.name}: skipped (rows or canonical joints missing)")
             continue

@@ -121,6 +121,21 @@ def sub_skeleton(parents: np.ndarray, subset: np.ndarray) -> np.ndarray:
     return np.array([index.get(int(parents[j]), -1) for j in subset], dtype=np.int64)
 
 
+def artist_body(body: Path, canon: dict, cache_dir):
+    """(prepared mesh, artist's Skeleton, artist's skin, height, OBJ vertices, OBJ faces) of a body,
+    or None when lazyrig refuses its mesh (said on stdout, as the benches report a body left out)."""
+    from lazyrig.errors import LazyrigError
+    from lazyrig.mesh.prepare import prepare_cached
+
+    try:
+        prepared = prepare_cached(body / "mesh.obj", cache_dir)
+    except LazyrigError as exc:
+        print(f"{body.name}: refused ({exc})")
+        return None
+    gt_skel, gt_skin, height = load_gt(body, canon)
+    verts, faces = read_obj(body / "mesh.obj")
+    return prepared, gt_skel, gt_skin, height, verts, faces
+
 def artist_skeleton(prepared, gt_skel, gt_skin) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Setting (a)'s skeleton: the artist's deforming joints (`deforming_tree`, main_tree order),
     their parents re-indexed into them, their positions in the prepared mesh's working frame and
@@ -265,10 +280,8 @@ def main(argv=None) -> int:
     if not (SHARED / "canon.json").exists():
         print(f"shared data not found at {SHARED}")
         return 0
-    from lazyrig.errors import LazyrigError
     from lazyrig.formats.motion_io import read_motion
     from lazyrig.fit.match import fit_skeleton
-    from lazyrig.mesh.prepare import prepare_cached
     from lazyrig.skin.metrics import Skeleton, pair_gaps, shell_pairs
     from lazyrig.skin.thresholds import SKIN_THRESHOLDS
     from lazyrig.skin.attach import skin_prepared as attach
@@ -285,13 +298,10 @@ def main(argv=None) -> int:
     use_blender = not args.no_blender and subprocess.run(["which", "blender"], capture_output=True).returncode == 0
     rows, jobs, pair_text = [], [], []
     for body in bodies:
-        try:
-            prepared = prepare_cached(body / "mesh.obj", args.cache_dir)
-        except LazyrigError as exc:
-            print(f"{body.name}: refused ({exc})")
+        loaded = artist_body(body, canon, args.cache_dir)
+        if loaded is None:
             continue
-        gt_skel, gt_skin, height = load_gt(body, canon)
-        verts, faces = read_obj(body / "mesh.obj")
+        prepared, gt_skel, gt_skin, height, verts, faces = loaded
         if len(verts) != len(gt_skin[0]):
             print(f"{body.name}: {len(verts)} OBJ vertices but {len(gt_skin[0])} artist rows; skipped")
             continue
