@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import lazyrig.mesh.io as mesh_io
+import lazyrig.mesh.file_stamp as file_stamp
 from lazyrig.formats.mesh_read import read_source_mesh, transfer_map
 from lazyrig.mesh.io import read_as_exported, read_working_mesh
 from lazyrig.pipeline.assemble import source_again, source_transfer
@@ -23,7 +23,7 @@ FACES = "f 1 2 3\nf 1 3 4\nf 1 2 5\nf 2 3 5\n"
 @pytest.fixture
 def trusted(monkeypatch):
     """Every stamp trusted (a file written by the test is younger than RACY_NS)."""
-    monkeypatch.setattr(mesh_io, "RACY_NS", -(10 ** 12))
+    monkeypatch.setattr(file_stamp, "RACY_NS", -(10 ** 12))
 
 
 def prepared_of(path) -> SimpleNamespace:

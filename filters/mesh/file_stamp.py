@@ -45,6 +45,11 @@ class FileStamp(NamedTuple):
         st = os.fstat(fd)
         return cls(st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
 
+    def settled_before(self, read_start_ns: int) -> bool:
+        """Whether bytes read from `read_start_ns` on are trusted to be the ones this stamp names:
+        the file last changed more than RACY_NS before, on a system whose ctime is a change time."""
+        return CTIME_IS_CHANGE_TIME and max(self.ctime_ns, self.mtime_ns) < read_start_ns - RACY_NS
+
 
 def remembered_sha256(owner: object, path: str | os.PathLike) -> str:
     """Hex sha256 of the file's bytes: the one remembered for (owner, path) when the file's stamp is
@@ -59,7 +64,7 @@ def remembered_sha256(owner: object, path: str | os.PathLike) -> str:
         digest = _sha256_of(fd)
     finally:
         os.close(fd)
-    if CTIME_IS_CHANGE_TIME and max(stamp.ctime_ns, stamp.mtime_ns) < start - RACY_NS:
+    if stamp.settled_before(start):
         remembered(owner, ("source_sha256", str(path), stamp), lambda: digest, limit=1)
     return digest
 

@@ -22,7 +22,7 @@ import numpy as np
 from lazyrig.errors import InputError
 from lazyrig.formats.mesh_read import read_source_mesh
 from lazyrig.formats.registry import extensions, listing
-from lazyrig.mesh.file_stamp import CTIME_IS_CHANGE_TIME, HASH_BLOCK, RACY_NS, FileStamp
+from lazyrig.mesh.file_stamp import HASH_BLOCK, FileStamp
 from lazyrig.mesh.obj_plain import clean_like_meshlab, plain_obj_and_rest
 
 STL_HEADER = 80  # file format: a binary STL's header bytes ...
@@ -289,15 +289,14 @@ def _read_and_clean_with_pymeshlab(p: Path) -> tuple[np.ndarray, np.ndarray, int
 
 
 def _read_stamped(p: Path) -> tuple[bytes, FileStamp | None]:
-    """A file's bytes and the FileStamp they were read under; None for the stamp when the file
-    changed within file_stamp.RACY_NS of the read (its stamp may then miss a later change) or
-    ctime is no change time (file_stamp's rule for trusting a remembered hash)."""
+    """A file's bytes and the FileStamp they were read under; None for the stamp unless it had
+    settled before the read (`FileStamp.settled_before`, the rule a remembered hash is trusted by:
+    a stamp taken within RACY_NS of a change may miss a later one)."""
     with open(p, "rb") as handle:
         stamp = FileStamp.of(handle.fileno())
         start = time.time_ns()
         data = handle.read()
-    racy = not CTIME_IS_CHANGE_TIME or max(stamp.ctime_ns, stamp.mtime_ns) >= start - RACY_NS
-    return data, None if racy else stamp
+    return data, stamp if stamp.settled_before(start) else None
 
 
 def _remember_as_read(path: str, stamp: FileStamp, vertices: np.ndarray, faces: np.ndarray) -> None:
