@@ -157,3 +157,21 @@ def test_conjugated_is_c_m_c_transposed():
     c, m = rng.normal(size=(3, 3)), rng.normal(size=(50, 7, 3, 3))
     np.testing.assert_allclose(conjugated(c, m), c @ m @ c.T, rtol=0, atol=1e-13)
     assert conjugated(c, m).shape == m.shape
+
+
+def test_cos_sin_from_the_half_angle_tangent_are_libms_within_an_ulp_or_two():
+    from lazyrig.rotations import cos_sin
+
+    rng = np.random.default_rng(16)
+    theta = np.concatenate([rng.uniform(-np.pi, np.pi, 50000), rng.uniform(-60.0, 60.0, 20000),
+                            np.radians(np.arange(-720.0, 721.0, 0.5))])
+    c, s = cos_sin(theta)
+    assert np.abs(c - np.cos(theta)).max() <= 4.5e-16
+    assert np.abs(s - np.sin(theta)).max() <= 4.5e-16
+    c0, s0 = cos_sin(np.array([0.0, -0.0]))
+    assert list(c0) == [1.0, 1.0] and list(s0) == [0.0, 0.0]
+    assert np.signbit(s0).tolist() == [False, True]  # sin(-0.0) is -0.0, as libm's
+    cs, ss = cos_sin(0.25)  # a 0-d angle as np.cos / np.sin take it
+    assert abs(cs - np.cos(0.25)) <= 2.3e-16 and abs(ss - np.sin(0.25)) <= 2.3e-16
+    m = euler_to_matrix(rng.uniform(-180, 180, (2000, 3)), "ZXY")
+    assert np.abs(m @ np.swapaxes(m, -1, -2) - np.eye(3)).max() < 1e-14
