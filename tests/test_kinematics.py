@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lazyrig.animate.kinematics import local_entries, tree_levels, world_positions
+from lazyrig.animate.kinematics import fork_floor, local_entries, tree_levels, world_positions
 from lazyrig.model.skeleton import Motion, Skeleton
 from lazyrig.rotations import axis_angle_to_matrix
 
@@ -47,3 +47,15 @@ def test_local_entries_equal_the_per_frame_products():
     got = local_entries(left, rot, right, slice(20, 250))
     assert got.shape == (9, 7, 230)
     np.testing.assert_allclose(got.reshape(3, 3, 7, -1).transpose(3, 2, 0, 1), expected[20:250], rtol=0, atol=1e-13)
+
+
+def test_fork_floor_is_the_forks_track_and_the_lowest_height_of_the_world_positions():
+    rng = np.random.default_rng(16)
+    up = np.array([0.2, 0.95, -0.1])
+    for frames, animated in ((1, False), (1500, False), (1100, True)):
+        motion = _motion(rng, frames, animated)
+        world = world_positions(motion)
+        for fork in (0, 2, 7, 12):
+            track, lowest = fork_floor(motion, fork, up)
+            assert np.array_equal(track, world[:, fork])  # the chain's own forward kinematics: the same bits
+            np.testing.assert_allclose(lowest, (world @ up).min(axis=1), rtol=0, atol=1e-12)

@@ -46,6 +46,68 @@ def world_positions(motion: Motion) -> np.ndarray:
     return out
 
 
+def fork_floor(motion: Motion, fork: int, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(world positions (F, 3) of joint `fork`, each frame's lowest joint height along `up` (F,)):
+    what COMPUTE_TRANS takes of the motion's forward kinematics, without every joint's world
+    positions. The fork's chain is `world_positions`' (the same bits); the heights are carried
+    down the tree as h_C = h_J + (W_J^T up) . t_C with W_C^T up = R_C^T (W_J^T up): 3 entries per
+    joint instead of a world rotation's 9 (within rounding of (world_positions @ up))."""
+    parents = np.asarray(motion.skeleton.parents, dtype=np.int64)
+    up = np.asarray(up, dtype=np.float64)
+    chain = [int(fork)]
+    while parents[chain[-1]] >= 0:
+        chain.append(int(parents[chain[-1]]))
+    depth = {j: d for d, j in enumerate(reversed(chain))}
+    on_chain = [np.array([j]) for j in list(reversed(chain))[1:]]
+    inner = np.zeros(len(parents), dtype=bool)
+    inner[chain[1:]] = True
+    levels, has_child = tree_levels(parents), np.zeros(len(parents), dtype=bool)
+    has_child[parents[parents >= 0]] = True
+    track, lowest = np.empty((motion.n_frames, 3)), np.empty(motion.n_frames)
+    for s in range(0, motion.n_frames, CHUNK):
+        sel = slice(s, s + CHUNK)
+        track[sel] = _block_positions(motion, sel, on_chain, inner)[:, fork].T if depth[fork] else \
+            _root_positions(motion, sel).T
+        lowest[sel] = _block_heights(motion, sel, levels, has_child, up).min(axis=0)
+    return track, lowest
+
+
+def _root_positions(motion: Motion, sel: slice) -> np.ndarray:
+    """(3, F) the root's world positions of the frames `sel`."""
+    return (motion.root_translation if motion.translations is None else motion.translations[:, 0])[sel].T
+
+
+def _block_heights(motion: Motion, sel: slice, levels: list, has_child: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(J, F) every joint's world height along `up` at the frames `sel` (`fork_floor`)."""
+    parents = motion.skeleton.parents
+    local = rotation_entries(motion.rotations[sel]).reshape(3, 3, len(has_child), -1)
+    f = local.shape[-1]
+    offsets = _local_offsets(motion, sel)
+    turned = np.empty((3, len(has_child), f))  # W_J^T up
+    height = np.empty((len(has_child), f))
+    height[0] = up @ _root_positions(motion, sel)
+    for c in range(3):
+        turned[c, 0] = _dot3(local[:, c, 0], up)
+    for joints in levels:
+        vp = turned[:, parents[joints]]  # (3, k, F)
+        height[joints] = height[parents[joints]] + _dot3(vp, offsets[:, joints])
+        inner = joints[has_child[joints]]
+        if len(inner):
+            v = vp if len(inner) == len(joints) else turned[:, parents[inner]]
+            r = local[:, :, inner]  # (3, 3, k, F): column c of R_C is r[:, c]
+            for c in range(3):
+                turned[c, inner] = _dot3(r[:, c], v)
+    return height
+
+
+def _dot3(a: np.ndarray, b) -> np.ndarray:
+    """a[0] b[0] + a[1] b[1] + a[2] b[2] (three rows against three rows, or against a 3-vector)."""
+    total = np.multiply(a[0], b[0])
+    total += np.multiply(a[1], b[1])
+    total += np.multiply(a[2], b[2])
+    return total
+
+
 def _local_offsets(motion: Motion, sel: slice) -> np.ndarray:
     """Local translations of the selected frames as (3, J, F) (or (3, J, 1): the offsets, when
     the file animates no joint but the root's position)."""
@@ -64,7 +126,7 @@ def _block_positions(motion: Motion, sel: slice, levels: list, has_child: np.nda
     world_r = np.empty_like(local)
     world_p = np.empty((3, len(has_child), f))
     world_r[:, :, 0] = local[:, :, 0]
-    world_p[:, 0] = (motion.root_translation if motion.translations is None else motion.translations[:, 0])[sel].T
+    world_p[:, 0] = _root_positions(motion, sel)
     for joints in levels:
         wp = world_r[:, :, parents[joints]]  # (3, 3, k, F)
         world_p[:, joints] = _moved(world_p[:, parents[joints]], wp, offsets[:, joints])

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.animate.floor import floor_gap
-from lazyrig.animate.kinematics import ENTRIES, local_entries, world_positions
+from lazyrig.animate.kinematics import ENTRIES, fork_floor, local_entries
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
 from lazyrig.mesh.vec import percentile
@@ -34,7 +34,6 @@ from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
 FRAME_CHUNK = 1024  # frames of every joint turned into quaternions at a time: no (F, J, 3, 3) temporaries
-FK_CHUNK = 1024  # frames of world positions whose lowest point along up is taken at a time
 
 
 def motion_to_mesh_axes(motion_left, motion_up, motion_front, mesh_left, mesh_up, mesh_front) -> np.ndarray:
@@ -254,11 +253,17 @@ def _continuity_signs(q: np.ndarray) -> np.ndarray:
     return sign
 
 
-def motion_world_positions(motion: Motion) -> np.ndarray:
-    """World positions (F, J, 3) of every joint at every frame, forward kinematics a tree level
-    at a time (`kinematics.world_positions`); made once per motion (it depends on the motion
-    alone: the motion cache stores it with the reading)."""
-    return remembered(motion, "world_positions", lambda: world_positions(motion))
+def motion_fork_floor(motion: Motion, fork: int, up) -> tuple[np.ndarray, np.ndarray]:
+    """The fork's world track (F, 3) and each frame's lowest joint height along `up` (F,)
+    (`kinematics.fork_floor`): made once per motion, fork and up (they depend on the motion
+    alone: the motion cache stores them with the reading)."""
+    up = np.asarray(up, dtype=np.float64)
+    return remembered(motion, fork_floor_key(fork, up), lambda: fork_floor(motion, fork, up))
+
+
+def fork_floor_key(fork: int, up: np.ndarray) -> tuple:
+    """The memo key of `motion_fork_floor` for this fork and up (its bits)."""
+    return ("fork_floor", int(fork), np.asarray(up, dtype=np.float64).tobytes())
 
 
 def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -> tuple[np.ndarray, np.ndarray]:
@@ -266,13 +271,11 @@ def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -
     which they would stand as in the analysed pose: horizontally at frame 0, vertically the
     clip's floor + `stand_height`. The mesh's hips follow the displacement from it."""
     up = np.asarray(up, dtype=np.float64)
-    world = motion_world_positions(motion)
-    track = world[:, fork].copy()
-    lowest = [(world[s : s + FK_CHUNK] @ up).min(axis=1) for s in range(0, motion.n_frames, FK_CHUNK)]  # as blocks
-    floor = percentile(np.concatenate(lowest), ANIMATE_THRESHOLDS.floor_percentile)
+    track, lowest = motion_fork_floor(motion, fork, up)
+    floor = percentile(lowest, ANIMATE_THRESHOLDS.floor_percentile)
     t0 = track[0]
     ref = t0 - (t0 @ up) * up + (floor + stand_height) * up
-    return track, ref
+    return track.copy(), ref
 
 
 def retarget(

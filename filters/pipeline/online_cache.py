@@ -164,12 +164,9 @@ def _digest(parts: list[bytes]) -> str:
 
 def _motion_arrays(loaded: LoadedMotion) -> tuple[dict, dict]:
     """A reading as exact arrays plus JSON metadata."""
-    from lazyrig.animate.retarget import motion_world_positions  # here: only a motion-cache miss makes them
-
     m, s = loaded.motion, loaded.motion.skeleton
     arrays = {"parents": s.parents, "offsets": s.offsets, "end_effector": s.end_effector,
-              "root_translation": m.root_translation, "rotations": m.rotations,
-              "world_positions": motion_world_positions(m)}  # what COMPUTE_TRANS needs of it, made once
+              "root_translation": m.root_translation, "rotations": m.rotations}
     if m.translations is not None:
         arrays["translations"] = m.translations
     meta = {"names": list(s.names), "frame_time": float(m.frame_time).hex(), "motion_format": loaded.format,
@@ -180,7 +177,31 @@ def _motion_arrays(loaded: LoadedMotion) -> tuple[dict, dict]:
     if parts is not None:
         arrays.update(parts[0])
         meta["anatomy"] = parts[1]
+    if anatomy is not None and "hips" in anatomy.keys:
+        arrays.update(_fork_floor_arrays(m, anatomy.keys["hips"], anatomy.semantics.up))
     return arrays, meta
+
+
+def _fork_floor_arrays(motion: Motion, fork: int, up) -> dict:
+    """What COMPUTE_TRANS needs of the motion's forward kinematics for the analysis' fork and up
+    (`animate.retarget.motion_fork_floor`), made once: the fork's track, each frame's lowest height."""
+    from lazyrig.animate.retarget import motion_fork_floor  # here: only a motion-cache miss makes them
+
+    track, lowest = motion_fork_floor(motion, fork, up)
+    return {"fork_track": track, "fork_lowest": lowest, "fork_up": np.asarray(up, dtype=np.float64),
+            "fork": np.array([fork], dtype=np.int64)}
+
+
+def _seed_fork_floor(motion: Motion, arrays: dict) -> None:
+    """The cached fork track and lowest heights remembered for the motion read back (their key:
+    the fork and up they were made for; an entry of another shape is ignored: made again)."""
+    from lazyrig.animate.retarget import fork_floor_key
+
+    if "fork_track" not in arrays:
+        return
+    track, lowest, fork = arrays["fork_track"], arrays["fork_lowest"], arrays["fork"]
+    if track.shape == (motion.n_frames, 3) and lowest.shape == (motion.n_frames,) and fork.shape == (1,):
+        remembered(motion, fork_floor_key(int(fork[0]), arrays["fork_up"]), lambda: (track, lowest))
 
 
 def motion_anatomy(loaded: LoadedMotion):
@@ -209,10 +230,7 @@ def _motion_from(arrays: dict, meta: dict) -> LoadedMotion:
     skeleton = Skeleton(tuple(meta["names"]), arrays["parents"], arrays["offsets"], arrays["end_effector"])
     motion = Motion(skeleton, float.fromhex(meta["frame_time"]), arrays["root_translation"], arrays["rotations"],
                     arrays.get("translations"))
-    world = arrays["world_positions"]
-    if world.shape != (motion.n_frames, skeleton.n_joints, 3):
-        raise ValueError("world positions of another shape")
-    remembered(motion, "world_positions", lambda: world)
+    _seed_fork_floor(motion, arrays)
     _seed_anatomy(motion, arrays, meta)
     return LoadedMotion(motion, meta["motion_format"], meta["path"], meta["sha256"], meta["amc_path"],
                         tuple(meta["warnings"]))
