@@ -173,17 +173,21 @@ def test_single_frame_motion_exports_a_valid_clip(run, tmp_path):
 @pytest.mark.parametrize("up, unit", [((0.0, 0.0, 1.0), 0.01), ((1.0, 0.0, 0.0), 1.0), ((0.0, -1.0, 0.0), 0.0254)])
 def test_rotations_turned_block_by_block_are_the_frame_turns(run, up, unit):
     """The writer turns each block of joints' rotations into glTF's frame as it writes them: the
-    channels are those of the rotations turned all at once (to_gltf_frame), bit for bit."""
-    from lazyrig.formats.gltf_write import _lengths, to_gltf_frame
+    channels are those of the rotations turned all at once (to_gltf_frame), bit for bit, as
+    float32 normalised in float32; within 1.2e-7 of normalising in float64 and rounding."""
+    from lazyrig.formats.gltf_write import to_gltf_frame
 
     result, _ = run
     rig = RiggedMesh(**{**result.rigged.__dict__, "up_axis": up, "unit_scale_m": unit})
     doc = build_gltf(rig)
     blob = doc.binary_blob()
     turned = np.asarray(to_gltf_frame(rig).anim_rotations, dtype=np.float64)
-    unit_q = (turned / _lengths(turned)[..., None]).astype(np.float32)
+    unit_q = turned.astype(np.float32)
+    unit_q /= np.sqrt(np.einsum("fjk,fjk->fj", unit_q, unit_q))[..., None]
+    rounded = (turned / np.linalg.norm(turned, axis=-1, keepdims=True)).astype(np.float32)
     for channel in doc.animations[0].channels:
         if channel.target.path == "rotation":
             got = accessor_array(doc, blob, doc.animations[0].samplers[channel.sampler].output)
             assert np.array_equal(got, unit_q[:, channel.target.node])
+            assert np.abs(got - rounded[:, channel.target.node]).max() <= 1.2e-7
     assert not np.array_equal(turned, rig.anim_rotations)  # the frame does turn them

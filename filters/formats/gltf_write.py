@@ -89,12 +89,16 @@ class _Builder:
         return self.chunks, self.size
 
 
-def _lengths(q: np.ndarray) -> np.ndarray:
-    """(...,) the lengths of quaternions (..., 4), the bits np.linalg.norm(q, axis=-1) gives (its
-    sum of squares runs in index order) from the four components as whole arrays, not a
-    reduction over rows of four (the squares made in one pass over q, then summed in that order)."""
-    sq = q * q
-    return np.sqrt(((sq[..., 0] + sq[..., 1]) + sq[..., 2]) + sq[..., 3])
+def _unit_quats(rot: np.ndarray, turn: np.ndarray | None) -> np.ndarray:
+    """(J, F, 4) float32: the quaternions (F, J, 4), turned by `turn` (float64, JOINT_BLOCK joints at
+    a time), each joint's frames in a row, normalised in float32 (what the file holds: within
+    1.2e-7 of normalising in float64 and rounding, against 6e-8 for the rounding alone)."""
+    unit = np.empty((rot.shape[1], rot.shape[0], 4), dtype=np.float32)
+    for j in range(0, rot.shape[1], JOINT_BLOCK):  # a few joints at a time: small temporaries, reused
+        block = rot[:, j : j + JOINT_BLOCK].transpose(1, 0, 2)  # (b, F, 4)
+        np.copyto(unit[j : j + JOINT_BLOCK], block if turn is None else _turned(block, turn), casting="same_kind")
+    unit /= np.sqrt(np.einsum("jfk,jfk->jf", unit, unit))[..., None]
+    return unit
 
 
 def _add_animation(b: _Builder, clip: Clip, turn: np.ndarray | None = None) -> dict:
@@ -111,12 +115,7 @@ def _add_animation(b: _Builder, clip: Clip, turn: np.ndarray | None = None) -> d
     times = (np.arange(count, dtype=np.float64) * float(clip.frame_time)).astype(np.float32)
     a_time = b.add(times, g.FLOAT, g.SCALAR, minmax=True)
     samplers, channels = [], []
-    unit = np.empty((rot.shape[1], count, 4), dtype=np.float32)  # (J, F, 4): each joint's frames in a row
-    for j in range(0, rot.shape[1], JOINT_BLOCK):  # a few joints at a time: small temporaries, reused
-        block = rot[:, j : j + JOINT_BLOCK].transpose(1, 0, 2)  # (b, F, 4)
-        if turn is not None:
-            block = _turned(block, turn)
-        np.divide(block, _lengths(block)[..., None], out=unit[j : j + JOINT_BLOCK], casting="same_kind")  # then float32
+    unit = _unit_quats(rot, None if turn is None or np.array_equal(turn, np.eye(3)) else turn)
     for j in range(rot.shape[1]):  # a rotation channel per joint: its unit quaternions
         acc = b.add(unit[j], g.FLOAT, g.VEC4)
         samplers.append(obj("AnimationSampler", input=a_time, output=acc, interpolation="LINEAR"))
@@ -241,7 +240,7 @@ def gltf_document(rig: RiggedMesh) -> tuple[dict, bytes]:
 def _document(rig: RiggedMesh) -> tuple[dict, list]:
     """gltf_document with the blob as its chunks (joined, they are the blob)."""
     r = gltf_turn(rig)
-    rig = to_gltf_frame(rig, rotations=False)  # the clips' rotations turned as they are written
+    rig = to_gltf_frame(_root_moves(rig), rotations=False)  # the clips' rotations turned as they are written
     b = _Builder()
     primitives, materials, images, textures = _primitives(b, rig)
     n = rig.n_joints
@@ -273,6 +272,14 @@ def _document(rig: RiggedMesh) -> tuple[dict, list]:
         buffers=[obj("Buffer", byteLength=size)],
     )
     return doc, chunks
+
+
+def _root_moves(rig: RiggedMesh) -> RiggedMesh:
+    """`rig` with each clip's translations cut to the root's (F, 1, 3): the only ones a glTF
+    animation holds (the others are the bind's, in the nodes), so no other joint's are turned."""
+    clips = None if rig.clips is None else \
+        tuple(dataclasses.replace(c, translations=np.asarray(c.translations)[:, :1]) for c in rig.clips)
+    return dataclasses.replace(rig, anim_translations=np.asarray(rig.anim_translations)[:, :1], clips=clips)
 
 
 def build_gltf(rig: RiggedMesh):
