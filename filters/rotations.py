@@ -67,26 +67,39 @@ def _check_order(order: str) -> tuple[int, int, int, float]:
 
 def elementary_matrix(axis: str | int, angle_deg) -> np.ndarray:
     """Rotation matrices (..., 3, 3) about one coordinate axis by `angle_deg` degrees."""
-    return axis_rotation(axis, np.radians(np.asarray(angle_deg, dtype=np.float64)))
+    entries = _axis_entries(axis, angle_deg, HALF_DEGREES)
+    return _entries_matrix(entries, np.shape(angle_deg))
 
 
-def cos_sin(angle_rad) -> tuple[np.ndarray, np.ndarray]:
-    """(cos, sin) of angles in radians from the tangent of the half angle t: (1 - t^2) / (1 + t^2)
-    and 2 t / (1 + t^2). numpy's tan is a vector loop where its sin and cos are libm's scalar
-    ones (on this machine 0.9 against 2 x 18 ms for 750k angles); each within 2.3e-16 of libm's
-    (measured on 360k angles of clips' ranges), 0 and -0 give +-0 and 1 exactly, and t stays
-    finite for every finite double (none lies within 1e-19 of an odd multiple of pi / 2)."""
-    t = np.tan(np.asarray(angle_rad, dtype=np.float64) * 0.5)
-    t2 = t * t
-    den = t2 + 1.0
-    return (1.0 - t2) / den, (t + t) / den
+HALF_RADIANS = 0.5  # the half angle of an angle in radians
+HALF_DEGREES = np.pi / 360.0  # the half angle, in radians, of an angle in degrees
 
 
-def _axis_entries(axis: str | int, angle_rad) -> list[list]:
-    """The entries [i][j] of `axis_rotation`'s matrices: arrays (...) for the cosines and sines,
-    the floats 0.0 and 1.0 elsewhere (the values axis_rotation writes)."""
+def cos_sin(angle, half: float = HALF_RADIANS) -> tuple[np.ndarray, np.ndarray]:
+    """(cos, sin) of angles (radians, or with half=HALF_DEGREES degrees) from the tangent t of the
+    half angle: u = 2 / (1 + t^2), cos = u - 1, sin = t u (numpy's float64 tan is a vector loop
+    where its sin and cos are libm's scalar ones: on this machine 0.9 against 2 x 18 ms for 750k
+    angles). Each within 4.5e-16 of libm's (tests/test_rotations.py), 0 and -0 give 1 and +-0
+    exactly, and t stays finite for every finite double (none lies within 1e-19 of an odd multiple
+    of pi / 2)."""
+    t = np.tan(np.multiply(angle, half, dtype=np.float64))
+    if np.ndim(t) == 0:  # a single angle (a numpy scalar: nothing to write into)
+        u = 2.0 / (t * t + 1.0)
+        return u - 1.0, t * u
+    u = np.multiply(t, t)
+    u += 1.0
+    np.divide(2.0, u, out=u)
+    t *= u
+    u -= 1.0
+    return u, t
+
+
+def _axis_entries(axis: str | int, angle, half: float = HALF_RADIANS) -> list[list]:
+    """The entries [i][j] of `axis_rotation`'s matrices (angles in radians, or with
+    half=HALF_DEGREES degrees): arrays (...) for the cosines and sines, the floats 0.0 and 1.0
+    elsewhere (the values axis_rotation writes)."""
     a = AXES.index(axis.upper()) if isinstance(axis, str) else int(axis)
-    c, s = cos_sin(angle_rad)
+    c, s = cos_sin(angle, half)
     m: list[list] = [[0.0] * 3 for _ in range(3)]
     b, d = (a + 1) % 3, (a + 2) % 3
     m[a][a] = 1.0
@@ -97,8 +110,12 @@ def _axis_entries(axis: str | int, angle_rad) -> list[list]:
 
 def axis_rotation(axis: str | int, angle_rad) -> np.ndarray:
     """Rotation matrices (..., 3, 3) about one coordinate axis by `angle_rad` radians."""
-    entries = _axis_entries(axis, angle_rad)
-    m = np.zeros(np.shape(angle_rad) + (3, 3))
+    return _entries_matrix(_axis_entries(axis, angle_rad), np.shape(angle_rad))
+
+
+def _entries_matrix(entries: list[list], shape: tuple) -> np.ndarray:
+    """Matrices (*shape, 3, 3) of entries [i][j] (arrays of `shape` or floats)."""
+    m = np.empty(shape + (3, 3))
     for i in range(3):
         for j in range(3):
             m[..., i, j] = entries[i][j]
@@ -130,10 +147,10 @@ def euler_entries(first_deg, second_deg, third_deg, order: str) -> list[list]:
     keeps them)."""
     _check_order(order)
     key = order.upper()
-    first = _turns_entries(_axis_entries(key[0], np.radians(first_deg)), _axis_entries(key[1], np.radians(second_deg)))
+    first = _turns_entries(_axis_entries(key[0], first_deg, HALF_DEGREES), _axis_entries(key[1], second_deg, HALF_DEGREES))
     a = AXES.index(key[2])
     b, d = (a + 1) % 3, (a + 2) % 3
-    cos, sin = cos_sin(np.radians(third_deg))
+    cos, sin = cos_sin(third_deg, HALF_DEGREES)
     out: list[list] = [[0.0] * 3 for _ in range(3)]
     for i in range(3):  # row i of first @ axis_rotation(key[2]): column a kept, columns b and d turned
         out[i][a] = first[i][a]
