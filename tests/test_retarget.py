@@ -251,3 +251,27 @@ def test_floor_row_sums_are_numpys():
     for cols in (1, 2, 4, 7):
         x = rng.uniform(0, 1, size=(3000, cols)) * rng.choice([1.0, 1e-9, 1e9], size=(3000, cols))
         assert np.array_equal(_row_sums(x).view(np.uint64), (x.sum(axis=1) + 0.0).view(np.uint64))
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 1024])
+def test_local_quats_are_continuous_across_chunks_as_the_whole_clip(monkeypatch, chunk):
+    """The flips made chunk by chunk (their parity carried on) are continuous_quaternions of the
+    conversion of every frame at once: the same signs, each quaternion the conversion's own."""
+    import lazyrig.animate.retarget as rt
+    from lazyrig.animate.kinematics import local_entries
+
+    rng = np.random.default_rng(16)
+    frames, joints = 95, 5
+    axis = rng.normal(size=(frames, joints, 3))
+    angle = np.cumsum(rng.normal(scale=1.2, size=(frames, joints)), axis=0)  # steps past 90 degrees: flips
+    rot = axis_angle_to_matrix(axis, angle)
+    left = axis_angle_to_matrix(rng.normal(size=(joints, 3)), rng.normal(size=joints))
+    right = axis_angle_to_matrix(rng.normal(size=(joints, 3)), rng.normal(size=joints))
+    raw = np.concatenate([rt.entry_quats(local_entries(left, rot, right, slice(s, s + chunk)).reshape(9, -1))
+                          .reshape(4, joints, -1).T for s in range(0, frames, chunk)])  # BLAS's bits per chunk
+    expected = rt.continuous_quaternions(raw)
+    monkeypatch.setattr(rt, "FRAME_CHUNK", chunk)
+    got = rt._local_quats(left, rot, right)
+    assert np.array_equal(got, expected)
+    assert (np.einsum("fjk,fjk->fj", got[1:], got[:-1]) >= 0).all()
+    assert (got != raw).any()  # some flipped

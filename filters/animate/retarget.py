@@ -323,9 +323,7 @@ def retarget(
     q_parent = np.concatenate([np.eye(3)[None], q[parents[1:]]], axis=0)
     left = np.swapaxes(q_parent, 1, 2) @ m @ w_parent_ref  # Q_p^T M W_p(r)
     right = np.swapaxes(w_ref, 1, 2) @ m.T @ q  # W_J(r)^T M^T Q_J
-    quats = _local_quats(left, rot, right)
-    if len(quats) > 1:  # continuous_quaternions, in place: the quaternions are this call's own
-        quats *= _continuity_signs(quats)[..., None]
+    quats = _local_quats(left, rot, right)  # continuous along the frames
 
     bind_local = pos.copy()
     bind_local[1:] -= pos[parents[1:]]
@@ -339,13 +337,37 @@ def retarget(
 
 def _local_quats(left: np.ndarray, rot: np.ndarray, right: np.ndarray) -> np.ndarray:
     """(F, J, 4) quaternions of (left_J @ R_J(f)) @ right_J, FRAME_CHUNK frames of every joint
-    at a time (`kinematics.local_entries`: no (F, J, 3, 3) temporaries)."""
+    at a time (`kinematics.local_entries`: no (F, J, 3, 3) temporaries), made continuous along
+    the frames as they are made (`continuous_quaternions`: each chunk's flips carried on from the
+    last frame before it), on the (4, J, frames) rows the conversion gives."""
     f, n = rot.shape[:2]
     quats = np.empty((f, n, 4))
+    last, odd = None, np.zeros(n, dtype=bool)  # the previous chunk's last quaternions, its flip parity
     for s in range(0, f, FRAME_CHUNK):
         e = local_entries(left, rot, right, slice(s, s + FRAME_CHUNK))  # (9, J, frames)
-        quats[s : s + FRAME_CHUNK] = entry_quats(e.reshape(ENTRIES, -1)).reshape(4, n, -1).T
+        q = entry_quats(e.reshape(ENTRIES, -1)).reshape(4, n, -1)
+        odd = _flip_signs(q, last, odd)
+        last = q[:, :, -1] * np.where(odd, -1.0, 1.0)  # as it was made (the flips undone)
+        quats[s : s + FRAME_CHUNK] = q.T
     return quats
+
+
+def _flip_signs(q: np.ndarray, last: np.ndarray | None, odd: np.ndarray) -> np.ndarray:
+    """Quaternions (4, J, frames) times -1 where the count of flips (a negative dot with the frame
+    before, `last` (4, J) before the first) up to their frame is odd (`odd` (J,): the count before
+    them), in place; the parity after their last frame."""
+    dots = np.empty(q.shape[1:])
+    np.multiply(q[0, :, 1:], q[0, :, :-1], out=dots[:, 1:])
+    dots[:, 0] = 0.0 if last is None else q[0, :, 0] * last[0]
+    term = np.empty_like(dots)
+    for k in (1, 2, 3):
+        np.multiply(q[k, :, 1:], q[k, :, :-1], out=term[:, 1:])
+        term[:, 0] = 0.0 if last is None else q[k, :, 0] * last[k]
+        dots += term
+    flips = np.logical_xor.accumulate(dots < 0, axis=1)
+    flips ^= odd[:, None]
+    q *= np.where(flips, -1.0, 1.0)
+    return flips[:, -1].copy()
 
 
 def _root_track(bind_fork: np.ndarray, motion: Motion, fork: int, scale: float, m: np.ndarray, motion_up,
