@@ -183,7 +183,8 @@ def test_rotations_turned_block_by_block_are_the_frame_turns(run, up, unit):
     blob = doc.binary_blob()
     turned = np.asarray(to_gltf_frame(rig).anim_rotations, dtype=np.float64)
     unit_q = turned.astype(np.float32)
-    unit_q /= np.sqrt(np.einsum("fjk,fjk->fj", unit_q, unit_q))[..., None]
+    sq = unit_q * unit_q
+    unit_q /= np.sqrt(((sq[..., 0] + sq[..., 1]) + sq[..., 2]) + sq[..., 3])[..., None]
     rounded = (turned / np.linalg.norm(turned, axis=-1, keepdims=True)).astype(np.float32)
     for channel in doc.animations[0].channels:
         if channel.target.path == "rotation":

@@ -96,8 +96,11 @@ def _unit_quats(rot: np.ndarray, turn: np.ndarray | None) -> np.ndarray:
     unit = np.empty((rot.shape[1], rot.shape[0], 4), dtype=np.float32)
     for j in range(0, rot.shape[1], JOINT_BLOCK):  # a few joints at a time: small temporaries, reused
         block = rot[:, j : j + JOINT_BLOCK].transpose(1, 0, 2)  # (b, F, 4)
-        np.copyto(unit[j : j + JOINT_BLOCK], block if turn is None else _turned(block, turn), casting="same_kind")
-    unit /= np.sqrt(np.einsum("jfk,jfk->jf", unit, unit))[..., None]
+        out = unit[j : j + JOINT_BLOCK]
+        np.copyto(out, block if turn is None else _turned(block, turn), casting="same_kind")
+        sq = out * out
+        length = ((sq[..., 0] + sq[..., 1]) + sq[..., 2]) + sq[..., 3]
+        out /= np.sqrt(length, out=length)[..., None]
     return unit
 
 
