@@ -275,3 +275,32 @@ def test_local_quats_are_continuous_across_chunks_as_the_whole_clip(monkeypatch,
     assert np.array_equal(got, expected)
     assert (np.einsum("fjk,fjk->fj", got[1:], got[:-1]) >= 0).all()
     assert (got != raw).any()  # some flipped
+
+
+def test_floor_gap_is_the_skinned_points_lowest_height_frame_by_frame():
+    """floor_gap (each point's joints blended by its weights, then one dot) is the floor of the
+    linear-blend skinned points posed frame by frame, within rounding."""
+    from lazyrig.animate.floor import floor_gap
+    from lazyrig.mesh.vec import percentile
+
+    rng = np.random.default_rng(16)
+    parents = np.array([-1, 0, 1, 2, 0, 4, 5])
+    bind = np.cumsum(rng.normal(scale=0.3, size=(7, 3)), axis=0)
+    frames, points = 40, 300  # all frames and every point are posed (below floor_frames, floor_vertices / 2)
+    quats = rng.normal(size=(frames, 7, 4))
+    quats /= np.linalg.norm(quats, axis=2, keepdims=True)
+    trans = np.broadcast_to(np.concatenate([bind[:1], bind[1:] - bind[parents[1:]]]), (frames, 7, 3)).copy()
+    trans[:, 0] += rng.normal(scale=0.1, size=(frames, 3))
+    verts = rng.normal(size=(points, 3))
+    joints = rng.integers(1, 7, size=(points, 4))
+    joints[:, 3] = joints[:, 2]  # a joint listed twice
+    weights = rng.dirichlet(np.ones(4), size=points)
+    standing = np.ones(7, dtype=bool)
+    up = np.array([0.0, 0.6, 0.8])
+    got = floor_gap((verts, joints, weights, standing), bind, quats, trans, parents, up)
+    wr, wp = skinned_world(quats, trans, parents)
+    posed = np.einsum("fpiab,pib->fpia", wr[:, joints], verts[:, None, :] - bind[joints]) + wp[:, joints]
+    lowest = np.einsum("fpia,pi,a->fp", posed, weights, up).min(axis=1)
+    from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
+
+    assert abs(got - ((verts @ up).min() - percentile(lowest, ANIMATE_THRESHOLDS.floor_percentile))) < 1e-12

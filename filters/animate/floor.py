@@ -29,16 +29,16 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     keep = unique(np.concatenate((on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])))
     frames = unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
     used, slot = np.unique(joints[keep], return_inverse=True)  # the few joints these points hang on
-    slot = slot.reshape(-1, joints.shape[1])
+    share = np.zeros((len(keep), len(used)))  # (K, U): each point's weight on each of those joints
+    np.add.at(share, (np.repeat(np.arange(len(keep)), joints.shape[1]), slot.reshape(-1)), weights[keep].reshape(-1))
     world_r, world_p = skinned_world(quats[frames], trans[frames], parents, only=used)
     turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
     offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
-    by_joint = turned_up @ vertices[keep].T  # (F, U, K): each point's height under each joint
-    by_joint += offset[:, :, None]
-    k = np.arange(len(keep))[:, None]
-    # the gather's layout (frames fastest) is part of the einsum's bits: keep it
-    lowest = np.einsum("fki,ki->fk", by_joint[:, slot, k], weights[keep]).min(axis=1)
-    return float(height.min() - percentile(lowest, th.floor_percentile))
+    # a point's height is linear in its joints' (R^T up, offset): blend those by its weights, then one dot
+    blended = share @ turned_up.transpose(1, 0, 2).reshape(len(used), -1)  # (K, F * 3)
+    lowest = np.einsum("kfc,kc->kf", blended.reshape(len(keep), -1, 3), vertices[keep])
+    lowest += share @ offset.T
+    return float(height.min() - percentile(lowest.min(axis=0), th.floor_percentile))
 
 
 def _row_sums(x: np.ndarray) -> np.ndarray:
