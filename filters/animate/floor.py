@@ -8,6 +8,8 @@ from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.mesh.vec import percentile, unique
 from lazyrig.rotations import quat_to_matrix
 
+BLAS_SINGLE_THREAD = 262144  # M N K of a product OpenBLAS runs on one thread (its GEMM_MULTITHREAD_THRESHOLD 4 x 65536)
+
 
 def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans: np.ndarray, parents: np.ndarray,
               up: np.ndarray) -> float:
@@ -35,10 +37,20 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
     offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
     # a point's height is linear in its joints' (R^T up, offset): blend those by its weights, then one dot
-    blended = share @ turned_up.transpose(1, 0, 2).reshape(len(used), -1)  # (K, F * 3)
+    blended = _blocked_product(share, turned_up.transpose(1, 0, 2).reshape(len(used), -1))  # (K, F * 3)
     lowest = np.einsum("kfc,kc->kf", blended.reshape(len(keep), -1, 3), vertices[keep])
-    lowest += share @ offset.T
+    lowest += _blocked_product(share, np.ascontiguousarray(offset.T))
     return float(height.min() - percentile(lowest.min(axis=0), th.floor_percentile))
+
+
+def _blocked_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b (M, K) x (K, N) in blocks of rows whose M N K stays below BLAS_SINGLE_THREAD (OpenBLAS
+    wakes its worker threads above it: on a few busy cores they spin and cost more CPU than the product)."""
+    rows = max(1, BLAS_SINGLE_THREAD // max(1, b.shape[0] * b.shape[1]))
+    out = np.empty((a.shape[0], b.shape[1]))
+    for s in range(0, a.shape[0], rows):
+        np.matmul(a[s : s + rows], b, out=out[s : s + rows])
+    return out
 
 
 def _row_sums(x: np.ndarray) -> np.ndarray:
