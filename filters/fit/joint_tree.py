@@ -69,12 +69,14 @@ class JointTree:
             self.children[parents[j]].append(j)
         self.seg = segment_lengths(pos, parents)
         self.arc = tree_arc_lengths(pos, parents)
+        self._up = [int(p) for p in parents]  # the parents as Python ints: walked joint by joint below
 
     def path(self, leaf: int) -> list[int]:
         """Joints from the root down to `leaf`."""
-        out = [leaf]
-        while self.parents[out[-1]] >= 0:
-            out.append(int(self.parents[out[-1]]))
+        up = self._up
+        out = [int(leaf)]
+        while up[out[-1]] >= 0:
+            out.append(up[out[-1]])
         return out[::-1]
 
     def subtree(self, j: int) -> np.ndarray:
@@ -97,8 +99,8 @@ class JointTree:
 
     def depth(self, j: int) -> int:
         """Number of bones from the root to j."""
-        d = 0
-        while self.parents[j] >= 0:
-            j = int(self.parents[j])
+        d, up = 0, self._up
+        while up[j] >= 0:
+            j = up[j]
             d += 1
         return d
