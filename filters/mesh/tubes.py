@@ -23,9 +23,11 @@ def slice_family(v, f, normal, lo, hi, spacing) -> tuple[Loops, np.ndarray]:
 
 
 def level_index(loops: Loops, n_planes: int) -> list[np.ndarray]:
-    """Outer loops of each plane (nested shells dropped)."""
-    starts = loops.plane.searchsorted(np.arange(n_planes + 1))
-    return [np.arange(starts[k], starts[k + 1])[loops.outer[starts[k] : starts[k + 1]]] for k in range(n_planes)]
+    """Outer loops of each plane (nested shells dropped): the outer ids (loops are sorted by
+    plane) cut at each plane's start, one slice per plane."""
+    outer = loops.outer.nonzero()[0]
+    starts = loops.plane.take(outer).searchsorted(np.arange(n_planes + 1)).tolist()
+    return [outer[starts[k] : starts[k + 1]] for k in range(n_planes)]
 
 
 def tube_reach(loops: Loops, c: int) -> float:
