@@ -307,7 +307,15 @@ def join_loops(seg: Segments, gap_tol: float = 0.0, quantum: float | None = None
                   radius=radius[order], perimeter=perim[order], area=area[order], closed=g.closed[order],
                   face_ptr=face_ptr, face_ids=f_sorted, seg_ptr=seg_ptr, seg_p0=p0.take(sort_seg, axis=0), seg_p1=p1.take(sort_seg, axis=0),
                   sealed=g.sealed[order])
-    return Loops(normal=seg.normal, outer=outer_mask(Loops(normal=seg.normal, **fields)), **fields)
+    return _with_outer(Loops(normal=seg.normal, **fields))
+
+
+def _with_outer(loops: Loops) -> Loops:
+    """`loops` with its outer mask (outer_mask reads every field but `outer`), set on the
+    object itself: one Loops built, not a second one to carry the mask (and the crossing
+    tests' projections of `loops` made while classifying it stay remembered for it)."""
+    loops.__dict__["outer"] = outer_mask(loops)
+    return loops
 
 
 def _cut_loops(normal: np.ndarray, offset: float, fields: dict) -> Loops:
@@ -317,8 +325,7 @@ def _cut_loops(normal: np.ndarray, offset: float, fields: dict) -> Loops:
     if n == 1:  # most re-cuts: the one-row arrays built directly (np.full and np.ones are Python-level)
         return Loops(normal=normal, outer=np.array([True]), plane=np.zeros(1, dtype=np.int64), offset=np.array([float(offset)]),
                      **fields)
-    fields = dict(plane=np.zeros(n, dtype=np.int64), offset=np.full(n, offset), **fields)
-    return Loops(normal=normal, outer=outer_mask(Loops(normal=normal, **fields)), **fields)
+    return _with_outer(Loops(normal=normal, plane=np.zeros(n, dtype=np.int64), offset=np.full(n, offset), **fields))
 
 
 def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]:
