@@ -269,15 +269,16 @@ def _loop_order(normal: np.ndarray, cent: np.ndarray, comp_plane: np.ndarray, la
     return order, label, group_order(label, n_comp)
 
 
-def _pointers(label: np.ndarray, n_comp: int, face: np.ndarray, sort_seg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _pointers(label: np.ndarray, n_comp: int, face: np.ndarray, sort_seg: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(seg_ptr, face ids, face_ptr) of loops `label`led 0 .. n_comp-1 whose segments `sort_seg`
-    orders loop by loop: each loop's segments and crossed faces (bridges have none) as ranges."""
+    orders loop by loop (None: they are in that order): each loop's segments and crossed faces
+    (bridges have none) as ranges."""
     seg_ptr = np.zeros(n_comp + 1, dtype=np.int64)
     np.cumsum(np.bincount(label, minlength=n_comp), out=seg_ptr[1:])
-    sorted_face = face[sort_seg]  # gathered once
+    sorted_face = face if sort_seg is None else face[sort_seg]  # gathered once
     real = sorted_face >= 0
     face_ptr = np.zeros(n_comp + 1, dtype=np.int64)
-    np.cumsum(np.bincount(label[sort_seg][real], minlength=n_comp), out=face_ptr[1:])
+    np.cumsum(np.bincount((label if sort_seg is None else label[sort_seg])[real], minlength=n_comp), out=face_ptr[1:])
     return seg_ptr, sorted_face[real], face_ptr
 
 
@@ -343,19 +344,24 @@ def join_cuts(seg: Segments, normals: list, gap_tol: float = 0.0) -> list[Loops]
     comp_cut = np.zeros(g.n_comp, dtype=np.int64)
     comp_cut[g.label] = arc_cut
     first = comp_cut.searchsorted(np.arange(k_cuts + 1))  # a cut's components are consecutive
-    order = np.arange(g.n_comp)
-    for k in np.flatnonzero(np.diff(first) > 1).tolist():  # each cut's loops ordered as _loop_order orders them
-        lo, hi = first[k], first[k + 1]
-        order[lo:hi] = lo + cut_order(normals[k], cent[lo:hi])
-    rank = np.empty(g.n_comp, dtype=np.int64)
-    rank[order] = np.arange(g.n_comp)
-    label = rank[g.label]
-    sort_seg = group_order(label, g.n_comp)
+    label, closed, sealed = g.label, g.closed, g.sealed
+    multi = np.flatnonzero(np.diff(first) > 1).tolist()
+    if multi:  # (no cut with several loops: the components are in output order already)
+        order = np.arange(g.n_comp)
+        for k in multi:  # each cut's loops ordered as _loop_order orders them
+            lo, hi = first[k], first[k + 1]
+            order[lo:hi] = lo + cut_order(normals[k], cent[lo:hi])
+        rank = np.empty(g.n_comp, dtype=np.int64)
+        rank[order] = np.arange(g.n_comp)
+        label = rank[label]
+        # Every loop's measures in output order once; each cut's rows are then a slice of them.
+        cent, radius, perim, area = cent.take(order, axis=0), radius[order], perim[order], area[order]
+        closed, sealed = closed[order], sealed[order]
+    # Segments grouped by loop: already so when their labels do not decrease (one loop per cut
+    # and no bridge: group_order's stable sort is then the identity).
+    sort_seg = None if not (label[1:] < label[:-1]).any() else group_order(label, g.n_comp)
     seg_ptr, f_sorted, face_ptr = _pointers(label, g.n_comp, g.face, sort_seg)
-    sp0, sp1 = p0.take(sort_seg, axis=0), p1.take(sort_seg, axis=0)
-    # Every loop's measures in output order once; each cut's rows are then a slice of them.
-    cent, radius, perim, area = cent.take(order, axis=0), radius[order], perim[order], area[order]
-    closed, sealed = g.closed[order], g.sealed[order]
+    sp0, sp1 = (p0, p1) if sort_seg is None else (p0.take(sort_seg, axis=0), p1.take(sort_seg, axis=0))
     # A one-loop cut's pointer pairs [0, count] and its one-row plane / outer arrays are rows of
     # arrays made once per batch (each cut its own rows, as the arrays it had alone).
     ptrs = np.zeros((g.n_comp, 2, 2), dtype=np.int64)
