@@ -343,3 +343,42 @@ def test_lloyd_stopping_at_a_fixed_point_fits_the_same_klines(monkeypatch):
         assert np.array_equal(a.segments, b.segments) and np.array_equal(a.labels, b.labels)
         assert a.error == b.error and a.steps == b.steps
     assert len({len(a.segments) for a in fast}) > 1
+
+
+def test_level_index_lists_each_planes_outer_loops():
+    from lazyrig.mesh.contours import join_loops
+    from lazyrig.mesh.slicing import slice_planes
+    from lazyrig.mesh.tubes import level_index
+
+    v, f = holed_torus()
+    offsets = np.linspace(-5.0, 5.0, 41)  # the outer planes miss the torus: levels without loops
+    loops = join_loops(slice_planes(v, f, [1.0, 0.0, 0.0], offsets), gap_tol=0.05)
+    loops.__dict__["outer"] = np.arange(loops.n) % 3 != 1  # some loops nested (dropped), as outer_mask may mark them
+    starts = loops.plane.searchsorted(np.arange(len(offsets) + 1))
+    ref = [np.arange(starts[k], starts[k + 1])[loops.outer[starts[k] : starts[k + 1]]] for k in range(len(offsets))]
+    got = level_index(loops, len(offsets))
+    assert len(got) == len(ref) and any(len(r) == 0 for r in ref) and any(len(r) >= 2 for r in ref)
+    assert all(g.dtype == r.dtype and np.array_equal(g, r) for g, r in zip(got, ref))
+
+
+def test_a_batch_of_one_loop_cuts_skips_the_regrouping_and_equals_single_cuts(monkeypatch):
+    import lazyrig.mesh.contours as contours
+    from test_mesh_recut import torus
+
+    v, f = torus()  # closed: no bridge
+    mesh = Mesh.build(v, f)
+    angles = np.linspace(0.0, 2 * np.pi, 9)[:-1] + 0.1
+    reqs = [(3.0 * np.array([np.cos(a), np.sin(a), 0.0]), np.array([-np.sin(a), np.cos(a), 0.0]), 1.5) for a in angles]
+    single = [cut_at(mesh, *r) for r in reqs]
+    assert all(x.n == 1 for x in single)  # each plane across the tube: one loop
+    calls = []
+    real = contours.group_order
+    monkeypatch.setattr(contours, "group_order", lambda *a: calls.append(1) or real(*a))
+    batch = cut_many(mesh, reqs)
+    for got, ref in zip(batch, single):
+        assert_same_loops(got, ref)
+    assert all(x.closed.all() for x in single) and not calls  # no bridge: the segments are grouped by loop already
+    mixed = cut_many(mesh, reqs[:3] + [(np.zeros(3), np.array([0.0, 0.0, 1.0]), 4.0)])  # one cut with two loops
+    for got, ref in zip(mixed, [cut_at(mesh, *r) for r in reqs[:3]] + [cut_at(mesh, np.zeros(3), np.array([0.0, 0.0, 1.0]), 4.0)]):
+        assert_same_loops(got, ref)
+    assert mixed[-1].n == 2
