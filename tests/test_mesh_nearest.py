@@ -86,6 +86,36 @@ def test_nearest_within_answers_as_the_plain_query():
             assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]), bound
 
 
+def test_pairing_of_moved_points_answers_as_the_plain_query():
+    """pairing with a pairing `before` (the same rows before they moved) gives tree.query's
+    distances and indices bit for bit, for small moves (partners kept unsearched), moves about
+    as large as the gaps (some rows searched again) and moves onto grid ties; the rows it keeps
+    are the ones whose move is small against their floor."""
+    from lazyrig.mesh.nearest import pairing
+
+    rng = np.random.default_rng(12)
+    body = _mirrored_body(rng)
+    tree = cKDTree(body)
+    grid = np.round(rng.normal(size=(300, 3)) * 4.0) / 4.0
+    tree_grid = cKDTree(np.concatenate([body, grid]))
+    mirror = body * np.array([-1.0, 1.0, 1.0])
+    for t, points in ((tree, mirror), (tree_grid, np.concatenate([mirror, grid + 1e-7]))):
+        for bound in (1e-3, 0.1):
+            before = pairing(t, points, bound)
+            for scale in (1e-12, 1e-6, 1e-3, 0.05):
+                moved = points + rng.normal(size=points.shape) * scale
+                got = pairing(t, moved, bound, before)
+                want = t.query(moved)
+                assert np.array_equal(got.dist, want[0]) and np.array_equal(got.idx, want[1]), (bound, scale)
+            kept = pairing(t, points + 1e-12, bound, before)
+            assert (kept.floor > 0).mean() > 0.5  # most rows kept their partner
+    ties = np.round(rng.normal(size=(200, 3)) * 4.0) / 4.0 + 0.125  # midway between grid points
+    before = pairing(tree_grid, ties + 1e-3, 0.5)
+    got = pairing(tree_grid, ties, 0.5, before)
+    want = tree_grid.query(ties)
+    assert np.array_equal(got.dist, want[0]) and np.array_equal(got.idx, want[1])
+
+
 def test_mirror_plane_is_the_same_with_the_bounded_search(monkeypatch):
     """find_mirror_plane gives the same plane, residual and limb shares whether its queries are
     bounded (PARTNER_REACH) or plain (PARTNER_REACH 0)."""

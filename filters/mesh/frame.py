@@ -22,7 +22,7 @@ from lazyrig.mesh.refusal import Refusal
 from lazyrig.mesh.slicing import slice_planes
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.torso import Family0, analyse_family0, front_cue, mass_cue, rotate_family0
-from lazyrig.mesh.vec import face_areas_and_centres
+from lazyrig.mesh.vec import face_areas_and_centres, unique
 from lazyrig.model.prepared import BodyFrame
 
 HELPER_AXIS_COS = 0.9  # not tuning: the provisional frame's helper axis is any axis not near up
@@ -57,7 +57,7 @@ def _axis_cuts(v: np.ndarray, faces: np.ndarray, axis: int, lo: np.ndarray, hi: 
     """Loops of the up test's planes across `axis` (leg and top levels from both ends), and their offsets."""
     normal = np.eye(3)[axis]
     fr = np.array(sorted(set(TOL.up_leg_levels) | set(TOL.up_top_levels)))
-    offs = np.unique(np.concatenate([lo[axis] + fr * span, hi[axis] - fr * span]))
+    offs = unique(np.concatenate([lo[axis] + fr * span, hi[axis] - fr * span]))  # np.unique would load numpy.ma
     return join_loops(slice_planes(v, faces, normal, offs), gap_tol=TOL.up_gap_tol * span), offs
 
 

@@ -189,17 +189,69 @@ def nearest_within(tree, points: np.ndarray, bound: float) -> tuple[np.ndarray, 
     answer depends on the tree's traversal) are asked the tree's plain query. Where a probe of
     PROBE_ROWS evenly strided rows finds fewer than PROBE_SHARE so close (an asymmetric body),
     all rows are asked the plain query at once (the bounded one would cost more there)."""
+    found = pairing(tree, points, bound)
+    return found.dist, found.idx
+
+
+@dataclass(frozen=True, eq=False)
+class Pairing:
+    """Points' nearest data rows as tree.query gives them, and how far every other row is at least."""
+
+    points: np.ndarray  # (n, 3) the points asked
+    dist: np.ndarray  # (n,) tree.query(points)[0]
+    idx: np.ndarray  # (n,) tree.query(points)[1]
+    floor: np.ndarray  # (n,) every other data row is at least this far from the point (0: not known)
+
+
+def pairing(tree, points: np.ndarray, bound: float, before: Pairing | None = None) -> Pairing:
+    """nearest_within's answers with each row's floor (the second distance, or `bound` where the
+    bounded search found no second). With `before`, the pairing of the same rows' points before
+    they moved: a row whose point moved by s keeps its partner where before.dist + s stays below
+    before.floor - s by TIE_GAP (the old partner is then at most d + s away, every other row at
+    least floor - s: it is the unique nearest, which any search returns), its distance computed
+    as the tree computes it (`tree_distance`); only the other rows are searched again."""
     points = np.asarray(points, dtype=np.float64)
+    if before is None or before.points.shape != points.shape:
+        return _searched(tree, points, bound)
+    shift = tree_distance(points, before.points)
+    lower = before.floor - shift
+    kept = before.dist + shift < lower * (1.0 - TIE_GAP)
+    if not kept.all():
+        again = np.flatnonzero(~kept)
+        found = _searched(tree, np.take(points, again, axis=0), bound)
+    idx = np.where(kept, before.idx, 0)
+    dist = tree_distance(points, np.take(tree.data, idx, axis=0))
+    floor = np.where(kept, lower * (1.0 - TIE_GAP), 0.0)
+    if not kept.all():
+        dist[again], idx[again], floor[again] = found.dist, found.idx, found.floor
+    return Pairing(points, dist, idx, floor)
+
+
+def tree_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) distances of rows a[i], b[i] as cKDTree computes a pair's (p = 2): the squares of the
+    differences summed x, y, z in that order, then the square root."""
+    d = a - b
+    total = d[:, 0] * d[:, 0]
+    total += d[:, 1] * d[:, 1]
+    total += d[:, 2] * d[:, 2]
+    return np.sqrt(total, out=total)
+
+
+def _searched(tree, points: np.ndarray, bound: float) -> Pairing:
+    """`pairing` without a pairing before: the bounded search, the plain query for the rest."""
+    none = np.zeros(len(points))
     if len(points) > PROBE_ROWS:
         probe = tree.query(points[:: len(points) // PROBE_ROWS], k=2, distance_upper_bound=bound)[0]
         if np.count_nonzero(probe[:, 0] < probe[:, 1]) < PROBE_SHARE * len(probe):
-            return tree.query(points)
+            return Pairing(points, *tree.query(points), none)
     d, i = tree.query(points, k=2, distance_upper_bound=bound)
     dist, idx = d[:, 0].copy(), i[:, 0].copy()
+    floor = np.where(np.isfinite(d[:, 1]), d[:, 1], bound)
     rest = np.flatnonzero(~(d[:, 0] < d[:, 1]))  # none within the bound (inf, inf), or a tie
     if rest.size:
         dist[rest], idx[rest] = tree.query(np.take(points, rest, axis=0))
-    return dist, idx
+        floor[rest] = 0.0
+    return Pairing(points, dist, idx, floor)
 
 
 def nearest_candidates(v: np.ndarray, positions: np.ndarray, chains: list) -> NearestCandidates:

@@ -125,7 +125,7 @@ def plain_obj_and_rest(data: bytes) -> tuple[np.ndarray, np.ndarray, bytes] | No
     if blocks is None:
         return None
     vblock, n_vertices, fblock, n_faces, rest = blocks
-    if n_vertices == 0 or n_faces == 0 or vblock.translate(None, _VERTEX_BYTES) or fblock.translate(None, _FACE_BYTES):
+    if n_vertices == 0 or n_faces == 0 or fblock.translate(None, _FACE_BYTES):
         return None
     if vblock.count(b"v") != n_vertices or fblock.count(b"f") != n_faces:
         return None
@@ -134,6 +134,9 @@ def plain_obj_and_rest(data: bytes) -> tuple[np.ndarray, np.ndarray, bytes] | No
     vtext = vblock.replace(b"v", b" ")
     vertices = plain_decimals(vtext)  # the bits np.fromstring gives, faster; None for what it leaves to numpy
     if vertices is None or vertices.size != POSITION_COLUMNS * n_vertices:
+        # (plain_decimals read only bytes of _VERTEX_BYTES but "v": the block's own check is needed only here)
+        if vblock.translate(None, _VERTEX_BYTES):
+            return None
         vertices = _numbers(vtext, np.float64, POSITION_COLUMNS * n_vertices)
     corners = re.sub(rb"/[^\s]*", b"", fblock) if b"/" in fblock else fblock  # no texture or normal indices: no pass
     indices = _numbers(corners.replace(b"f", b" "), np.int64, 3 * n_faces)
@@ -198,11 +201,15 @@ def _has_duplicate_faces(faces: np.ndarray, n_vertices: int) -> bool:
 def _drop_null_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """vcglib RemoveZeroAreaFace: faces whose doubled area sqrt(x*x + y*y + z*z) of the cross
     product (p1 - p0) ^ (p2 - p0) is 0, computed in vcglib's operation order."""
-    p0, p1, p2 = (np.take(vertices, faces[:, i], axis=0) for i in range(3))
-    a, b = p1 - p0, p2 - p0
-    cx = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    cy = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    cz = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    # Column by column (each coordinate and each corner a contiguous 1-D array): the same
+    # products and differences, without strided (n, 3) columns.
+    columns = np.ascontiguousarray(vertices.T)
+    corners = [np.ascontiguousarray(faces[:, i]) for i in range(3)]
+    a = [np.take(col, corners[1]) - np.take(col, corners[0]) for col in columns]
+    b = [np.take(col, corners[2]) - np.take(col, corners[0]) for col in columns]
+    cx = a[1] * b[2] - a[2] * b[1]
+    cy = a[2] * b[0] - a[0] * b[2]
+    cz = a[0] * b[1] - a[1] * b[0]
     return np.compress((cx * cx + cy * cy + cz * cz) > 0.0, faces, axis=0)
 
 

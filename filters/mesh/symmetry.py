@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.mesh.nearest import kd_tree, nearest_rows, nearest_within
+from lazyrig.mesh.nearest import Pairing, kd_tree, nearest_rows, nearest_within, pairing
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows, norm_rows
 
@@ -75,6 +75,13 @@ class PartnerSearch:
     def query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """tree.query(points), bit for bit."""
         return nearest_within(self.tree, points, self.bound) if self.bound > 0 else self.tree.query(points)
+
+    def pair(self, points: np.ndarray, before: Pairing | None) -> Pairing:
+        """`query`'s answers as a Pairing (nearest.pairing: the rows whose point moved little from
+        `before`'s keep their partner unsearched)."""
+        if self.bound > 0:
+            return pairing(self.tree, points, self.bound, before)
+        return Pairing(points, *self.tree.query(points), np.zeros(len(points)))
 
 
 def _vertex_normals(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None = None) -> np.ndarray:
@@ -139,10 +146,11 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     offset = float(np.median(v[:, 0]))
     plane = MirrorPlane(normal, offset, np.inf, False)
     dist = np.zeros(len(sample))
-    known = None
+    known, paired = None, None
     for _ in range(TOL.symmetry_steps):
         reflected = plane.reflect(sample)
-        dist, idx = tree.query(reflected)
+        paired = tree.pair(reflected, paired)  # a refit plane moves the reflected points little: most keep their partner
+        dist, idx = paired.dist, paired.idx
         known = (step, reflected, (dist, idx))  # the last pairing: reused below when the plane stayed
         partner = np.take(v, idx, axis=0)
         keep = dist <= TOL.pair_outlier * max(float(np.median(dist)), 1e-9)
