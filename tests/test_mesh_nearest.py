@@ -128,3 +128,31 @@ def test_mirror_plane_is_the_same_with_the_bounded_search(monkeypatch):
     want = symmetry.find_mirror_plane(body, faces, limbs)
     assert np.array_equal(got.normal, want.normal) and got.offset == want.offset
     assert got.residual == want.residual and got.limbs == want.limbs and got.symmetric == want.symmetric
+
+
+def test_off_mirror_flags_equal_the_measured_surface_distance():
+    """symmetry._off_mirror's booleans are surface_distance(...) > TOL.off_mirror on every row
+    it is asked, with and without the sample's known pairing: on a mirror-symmetric body (most
+    rows told without measuring), on it with a plane off by far more than the reach (most rows
+    measured) and on a noisy one."""
+    from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+    rng = np.random.default_rng(6)
+    body = _mirrored_body(rng, 1500)
+    noisy = body + rng.normal(size=body.shape) * 0.02
+    faces = np.array([[i, i + 1, i + 2] for i in range(0, len(body) - 2, 3)])
+    for v, shift in ((body, 0.0), (body, 0.05), (noisy, 0.0), (body, -1.0)):
+        tree = symmetry.PartnerSearch(cKDTree(v), 1e-3)
+        normals = symmetry._vertex_normals(v, faces)
+        points = v * np.array([-1.0, 1.0, 1.0]) + np.array([max(shift, 0.0), 0.0, 0.0])
+        if shift < 0:  # the sample's images on their partners, every other image moved off: the partners are off
+            points[np.arange(len(v)) % 3 != 0] += np.array([0.0, 0.05, 0.0])
+        rows = rng.random(len(v)) < 0.5
+        rows[::3] = True
+        want = symmetry.surface_distance(v, normals, tree, points, 0.01, None, rows) > TOL.off_mirror
+        known = (3, points[::3].copy(), tree.query(points[::3]))
+        for k in (known, None):
+            got = symmetry._off_mirror(v, faces, None, tree, points, 0.01, k, rows)
+            assert np.array_equal(got[rows], want[rows]), (shift, k is None)
+        if v is noisy:
+            assert 0 < want[rows].sum() < rows.sum()  # both kinds of rows

@@ -145,12 +145,13 @@ def test_mirror_plane_reusing_the_last_pairing_equals_a_fresh_query(monkeypatch)
     limbs = {"left_arm": v[v[:, 0] > 0.8][:50], "right_arm": v[v[:, 0] < 0.2][:50], "left_leg": v[v[:, 1] < 0.3][:40],
              "right_leg": v[v[:, 1] < 0.3][40:80]}
     calls = []
-    real = symmetry._query
-    monkeypatch.setattr(symmetry, "_query", lambda tree, points, known, rows=None: calls.append(
-        known is not None and np.array_equal(points[:: known[0]], known[1])) or real(tree, points, known, rows))
+    real = symmetry._off_mirror
+    monkeypatch.setattr(symmetry, "_off_mirror", lambda v, f, cross, tree, points, edge, known, rows: calls.append(
+        known is not None and np.array_equal(points[:: known[0]], known[1])) or real(v, f, cross, tree, points, edge, known, rows))
     got = symmetry.find_mirror_plane(v, body.faces, limbs)
-    # the reference: every vertex asked afresh (not only the sample and the limbs' vertices)
-    monkeypatch.setattr(symmetry, "_query", lambda tree, points, known, rows=None: real(tree, points, None))
+    # the reference: every vertex asked afresh (not only the sample and the limbs' vertices) and measured
+    monkeypatch.setattr(symmetry, "_off_mirror", lambda v, f, cross, tree, points, edge, known, rows: symmetry.surface_distance(
+        v, symmetry._vertex_normals(v, f, cross), tree, points, edge) > symmetry.TOL.off_mirror)
     ref = symmetry.find_mirror_plane(v, body.faces, limbs)
     assert calls == [True]  # the plane stayed: the sample's pairing was reused
     assert np.array_equal(got.normal, ref.normal) and got.offset == ref.offset

@@ -94,9 +94,12 @@ def _lloyd(p: np.ndarray, segs: np.ndarray, min_points: int) -> tuple[np.ndarray
     n = len(p)
     for _ in range(TOL.kline_lloyd_rounds):
         labels = np.argmin(segment_distance(p, segs), axis=1)
-        counts = np.bincount(labels, minlength=len(segs)).tolist()  # each segment's points, counted at once
+        counts = np.bincount(labels, minlength=len(segs))  # each segment's points, counted at once
+        ends = counts.cumsum().tolist()
+        counts = counts.tolist()
+        grouped = p[labels.argsort(kind="stable")]  # each segment's points in a block, in their order (p[labels == i])
         keep = [i for i in range(len(segs)) if counts[i] >= min(min_points, n)]
-        refit = np.stack([_fit(p[labels == i]) for i in keep]) if keep else _fit(p)[None]
+        refit = np.stack([_fit(grouped[ends[i] - counts[i] : ends[i]]) for i in keep]) if keep else _fit(p)[None]
         if refit.shape == segs.shape and np.array_equal(refit, segs):
             return segs, labels  # a fixed point: every further round would assign and refit exactly the same
         segs = refit

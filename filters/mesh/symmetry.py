@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.mesh.nearest import Pairing, kd_tree, nearest_rows, nearest_within, pairing
+from lazyrig.mesh.nearest import TIE_GAP, Pairing, kd_tree, nearest_rows, nearest_within, pairing, tree_distance
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows, norm_rows
 
@@ -124,6 +124,36 @@ def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points
     return np.where(dist <= 2.0 * edge, plane, dist)
 
 
+def _off_mirror(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None, tree: PartnerSearch, points: np.ndarray,
+                edge: float, known: tuple | None, rows: np.ndarray) -> np.ndarray:
+    """surface_distance(v, normals, tree, points, edge, known, rows) > TOL.off_mirror, the same
+    booleans, measuring only the rows it takes to tell: a point with some vertex nearer than
+    REACH (TOL.off_mirror less TIE_GAP) is not off, whichever vertex is its nearest (its surface
+    distance is at most its nearest vertex's: the vertex's, or the tangent plane's along a unit
+    normal). Such a vertex is the sample's known partner (`known`, its distance), the sample
+    row itself for the image of its partner (measured: rows_distance), or found by a search
+    bounded to REACH; only the rows with none are measured, and the vertex normals made only
+    for them."""
+    reach = TOL.off_mirror * (1.0 - TIE_GAP)
+    unsure = rows.copy()
+    if known is not None and np.array_equal(points[:: known[0]], known[1]):
+        step, (k_dist, k_idx) = known[0], known[2]
+        sample = np.arange(0, len(points), step)
+        near = k_dist < reach
+        unsure[sample[near]] = False
+        partner, by = k_idx[near], sample[near]  # the image of each partner lands by its sample row
+        close = tree_distance(np.take(points, partner, axis=0), np.take(v, by, axis=0)) < reach
+        unsure[partner[close]] = False
+    ask = np.flatnonzero(unsure)
+    if ask.size:
+        d = tree.tree.query(np.take(points, ask, axis=0), distance_upper_bound=reach)[0]
+        unsure[ask[d < reach]] = False
+    off = np.zeros(len(points), dtype=bool)
+    if unsure.any():
+        off[unsure] = surface_distance(v, _vertex_normals(v, f, cross), tree, points, edge, None, unsure)[unsure] > TOL.off_mirror
+    return off
+
+
 LIMBS = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}
 
 
@@ -167,7 +197,6 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         if np.array_equal(refit.normal, plane.normal) and refit.offset == plane.offset:
             break  # a fixed point: every further step would pair and refit exactly the same
         plane = refit
-    normals = _vertex_normals(v, f, cross)
     limbs = {}
     if limb_points:
         # The vertices nearest each limb pair's chains are measured, and the sample (whose rows
@@ -177,12 +206,11 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         needed[::step] = True
         for rows in mine.values():
             needed |= rows
-        every = surface_distance(v, normals, tree, plane.reflect(v), edge, known, needed)
-        off = every[::step] > TOL.off_mirror
-        off_all = every > TOL.off_mirror
+        off_all = _off_mirror(v, f, cross, tree, plane.reflect(v), edge, known, needed)
+        off = off_all[::step]
         limbs = {limb: float(off_all[rows].mean()) for limb, rows in mine.items() if rows.any()}
     else:
-        off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
+        off = surface_distance(v, _vertex_normals(v, f, cross), tree, plane.reflect(sample), edge) > TOL.off_mirror
     residual = float(off.mean())
     return MirrorPlane(plane.normal, plane.offset, residual, residual <= TOL.symmetric_fraction, limbs)
 
