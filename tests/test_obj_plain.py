@@ -89,6 +89,27 @@ def test_random_meshes_read_as_pymeshlab_reads_them(tmp_path):
     assert read > 40  # most are plain; the rest have duplicate faces and go to pymeshlab
 
 
+def test_cleaned_plain_faces_are_valid_for_clean_arrays(tmp_path):
+    """clean_like_meshlab leaves only faces of three distinct in-range indices: clean_arrays'
+    `valid` shortcut (the plain read's) gives what its full checks give, on random meshes with
+    duplicate vertices, repeated indices and null faces."""
+    rng = np.random.default_rng(8)
+    cleaned = 0
+    for k in range(60):
+        path = tmp_path / f"m{k}.obj"
+        random_obj(rng, path)
+        read = read_plain_obj(path.read_bytes())
+        got = None if read is None else clean_like_meshlab(*read)
+        if got is None:
+            continue
+        v, f = got
+        assert ((f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])).all() and (f >= 0).all() and (f < len(v)).all()
+        for a, b in zip(clean_arrays(v, f, valid=True), clean_arrays(v, f)):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        cleaned += 1
+    assert cleaned > 30
+
+
 @pytest.mark.parametrize(
     "text",
     [

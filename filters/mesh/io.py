@@ -250,13 +250,16 @@ def _read_with_pymeshlab(path: Path):
     return ms
 
 
-def clean_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Drop faces with repeated or out-of-range indices and unreferenced vertices (pure numpy)."""
+def clean_arrays(vertices: np.ndarray, faces: np.ndarray, valid: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Drop faces with repeated or out-of-range indices and unreferenced vertices (pure numpy);
+    `valid`: every face is known to hold three distinct in-range indices (a plain OBJ's, cleaned
+    by `obj_plain.clean_like_meshlab`), so only the unreferenced vertices are looked for."""
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    inside = (faces >= 0) & (faces < len(vertices))
-    ok &= inside[:, 0] & inside[:, 1] & inside[:, 2]  # .all(axis=1), column by column (a reduction over three is slow)
-    faces = np.compress(ok, faces, axis=0)
+    if not valid:
+        ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+        inside = (faces >= 0) & (faces < len(vertices))
+        ok &= inside[:, 0] & inside[:, 1] & inside[:, 2]  # .all(axis=1), column by column (a reduction over three is slow)
+        faces = np.compress(ok, faces, axis=0)
     used = np.zeros(len(vertices), dtype=bool)
     used[faces.ravel()] = True
     remap = np.cumsum(used) - 1
@@ -337,11 +340,11 @@ def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
     if read is None:
         _check_structure(p, data)
         read = _read_and_clean_with_pymeshlab(p)
-    vertices, faces = clean_arrays(read[0], read[1])
+    vertices, faces = clean_arrays(read[0], read[1], valid=plain)
     faces_in = read[2]
     if len(faces) == 0:
         raise InputError(str(p), "mesh has no non-degenerate triangles")
-    if not np.isfinite(vertices).all():
+    if not plain and not np.isfinite(vertices).all():  # (a plain OBJ's cleaning has checked them)
         raise InputError(str(p), "mesh has non-finite vertex coordinates")
     if max(float(np.ptp(vertices[:, i])) for i in range(3)) <= 0.0:  # column by column: an axis-0 reduction over three is slow
         raise InputError(str(p), "mesh has zero extent")

@@ -131,9 +131,9 @@ def _off_mirror(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None, tree: Pa
     REACH (TOL.off_mirror less TIE_GAP) is not off, whichever vertex is its nearest (its surface
     distance is at most its nearest vertex's: the vertex's, or the tangent plane's along a unit
     normal). Such a vertex is the sample's known partner (`known`, its distance), the sample
-    row itself for the image of its partner (measured: rows_distance), or found by a search
-    bounded to REACH; only the rows with none are measured, and the vertex normals made only
-    for them."""
+    row itself for the image of its partner (measured: tree_distance), or found by a search
+    bounded to the partner search's bound, then to REACH; only the rows with none are measured,
+    and the vertex normals made only for them."""
     reach = TOL.off_mirror * (1.0 - TIE_GAP)
     unsure = rows.copy()
     if known is not None and np.array_equal(points[:: known[0]], known[1]):
@@ -144,10 +144,11 @@ def _off_mirror(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None, tree: Pa
         partner, by = k_idx[near], sample[near]  # the image of each partner lands by its sample row
         close = tree_distance(np.take(points, partner, axis=0), np.take(v, by, axis=0)) < reach
         unsure[partner[close]] = False
-    ask = np.flatnonzero(unsure)
-    if ask.size:
-        d = tree.tree.query(np.take(points, ask, axis=0), distance_upper_bound=reach)[0]
-        unsure[ask[d < reach]] = False
+    for bound in (min(tree.bound, reach), reach) if tree.bound > 0 else (reach,):  # the partner's reach first: cheaper
+        ask = np.flatnonzero(unsure)
+        if ask.size:
+            d = tree.tree.query(np.take(points, ask, axis=0), distance_upper_bound=bound)[0]
+            unsure[ask[d < bound]] = False
     off = np.zeros(len(points), dtype=bool)
     if unsure.any():
         off[unsure] = surface_distance(v, _vertex_normals(v, f, cross), tree, points, edge, None, unsure)[unsure] > TOL.off_mirror
