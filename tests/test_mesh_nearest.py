@@ -86,6 +86,36 @@ def test_nearest_within_answers_as_the_plain_query():
             assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]), bound
 
 
+def test_pairing_of_moved_points_answers_as_the_plain_query():
+    """pairing with a pairing `before` (the same rows before they moved) gives tree.query's
+    distances and indices bit for bit, for small moves (partners kept unsearched), moves about
+    as large as the gaps (some rows searched again) and moves onto grid ties; the rows it keeps
+    are the ones whose move is small against their floor."""
+    from lazyrig.mesh.nearest import pairing
+
+    rng = np.random.default_rng(12)
+    body = _mirrored_body(rng)
+    tree = cKDTree(body)
+    grid = np.round(rng.normal(size=(300, 3)) * 4.0) / 4.0
+    tree_grid = cKDTree(np.concatenate([body, grid]))
+    mirror = body * np.array([-1.0, 1.0, 1.0])
+    for t, points in ((tree, mirror), (tree_grid, np.concatenate([mirror, grid + 1e-7]))):
+        for bound in (1e-3, 0.1):
+            before = pairing(t, points, bound)
+            for scale in (1e-12, 1e-6, 1e-3, 0.05):
+                moved = points + rng.normal(size=points.shape) * scale
+                got = pairing(t, moved, bound, before)
+                want = t.query(moved)
+                assert np.array_equal(got.dist, want[0]) and np.array_equal(got.idx, want[1]), (bound, scale)
+            kept = pairing(t, points + 1e-12, bound, before)
+            assert (kept.floor > 0).mean() > 0.5  # most rows kept their partner
+    ties = np.round(rng.normal(size=(200, 3)) * 4.0) / 4.0 + 0.125  # midway between grid points
+    before = pairing(tree_grid, ties + 1e-3, 0.5)
+    got = pairing(tree_grid, ties, 0.5, before)
+    want = tree_grid.query(ties)
+    assert np.array_equal(got.dist, want[0]) and np.array_equal(got.idx, want[1])
+
+
 def test_mirror_plane_is_the_same_with_the_bounded_search(monkeypatch):
     """find_mirror_plane gives the same plane, residual and limb shares whether its queries are
     bounded (PARTNER_REACH) or plain (PARTNER_REACH 0)."""
@@ -98,3 +128,31 @@ def test_mirror_plane_is_the_same_with_the_bounded_search(monkeypatch):
     want = symmetry.find_mirror_plane(body, faces, limbs)
     assert np.array_equal(got.normal, want.normal) and got.offset == want.offset
     assert got.residual == want.residual and got.limbs == want.limbs and got.symmetric == want.symmetric
+
+
+def test_off_mirror_flags_equal_the_measured_surface_distance():
+    """symmetry._off_mirror's booleans are surface_distance(...) > TOL.off_mirror on every row
+    it is asked, with and without the sample's known pairing: on a mirror-symmetric body (most
+    rows told without measuring), on it with a plane off by far more than the reach (most rows
+    measured) and on a noisy one."""
+    from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
+
+    rng = np.random.default_rng(6)
+    body = _mirrored_body(rng, 1500)
+    noisy = body + rng.normal(size=body.shape) * 0.02
+    faces = np.array([[i, i + 1, i + 2] for i in range(0, len(body) - 2, 3)])
+    for v, shift in ((body, 0.0), (body, 0.05), (noisy, 0.0), (body, -1.0)):
+        tree = symmetry.PartnerSearch(cKDTree(v), 1e-3)
+        normals = symmetry._vertex_normals(v, faces)
+        points = v * np.array([-1.0, 1.0, 1.0]) + np.array([max(shift, 0.0), 0.0, 0.0])
+        if shift < 0:  # the sample's images on their partners, every other image moved off: the partners are off
+            points[np.arange(len(v)) % 3 != 0] += np.array([0.0, 0.05, 0.0])
+        rows = rng.random(len(v)) < 0.5
+        rows[::3] = True
+        want = symmetry.surface_distance(v, normals, tree, points, 0.01, None, rows) > TOL.off_mirror
+        known = (3, points[::3].copy(), tree.query(points[::3]))
+        for k in (known, None):
+            got = symmetry._off_mirror(v, faces, None, tree, points, 0.01, k, rows)
+            assert np.array_equal(got[rows], want[rows]), (shift, k is None)
+        if v is noisy:
+            assert 0 < want[rows].sum() < rows.sum()  # both kinds of rows

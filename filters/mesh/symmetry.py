@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lazyrig.mesh.nearest import kd_tree, nearest_rows, nearest_within
+from lazyrig.mesh.nearest import TIE_GAP, Pairing, kd_tree, nearest_rows, nearest_within, pairing, tree_distance
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
 from lazyrig.mesh.vec import cross_rows, norm_rows
 
@@ -76,6 +76,13 @@ class PartnerSearch:
         """tree.query(points), bit for bit."""
         return nearest_within(self.tree, points, self.bound) if self.bound > 0 else self.tree.query(points)
 
+    def pair(self, points: np.ndarray, before: Pairing | None) -> Pairing:
+        """`query`'s answers as a Pairing (nearest.pairing: the rows whose point moved little from
+        `before`'s keep their partner unsearched)."""
+        if self.bound > 0:
+            return pairing(self.tree, points, self.bound, before)
+        return Pairing(points, *self.tree.query(points), np.zeros(len(points)))
+
 
 def _vertex_normals(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None = None) -> np.ndarray:
     """Area-weighted unit vertex normals (`cross`: the faces' cross_rows(b - a, c - a), when the caller has them)."""
@@ -117,6 +124,37 @@ def surface_distance(v: np.ndarray, normals: np.ndarray, tree: "cKDTree", points
     return np.where(dist <= 2.0 * edge, plane, dist)
 
 
+def _off_mirror(v: np.ndarray, f: np.ndarray, cross: np.ndarray | None, tree: PartnerSearch, points: np.ndarray,
+                edge: float, known: tuple | None, rows: np.ndarray) -> np.ndarray:
+    """surface_distance(v, normals, tree, points, edge, known, rows) > TOL.off_mirror, the same
+    booleans, measuring only the rows it takes to tell: a point with some vertex nearer than
+    REACH (TOL.off_mirror less TIE_GAP) is not off, whichever vertex is its nearest (its surface
+    distance is at most its nearest vertex's: the vertex's, or the tangent plane's along a unit
+    normal). Such a vertex is the sample's known partner (`known`, its distance), the sample
+    row itself for the image of its partner (measured: tree_distance), or found by a search
+    bounded to the partner search's bound, then to REACH; only the rows with none are measured,
+    and the vertex normals made only for them."""
+    reach = TOL.off_mirror * (1.0 - TIE_GAP)
+    unsure = rows.copy()
+    if known is not None and np.array_equal(points[:: known[0]], known[1]):
+        step, (k_dist, k_idx) = known[0], known[2]
+        sample = np.arange(0, len(points), step)
+        near = k_dist < reach
+        unsure[sample[near]] = False
+        partner, by = k_idx[near], sample[near]  # the image of each partner lands by its sample row
+        close = tree_distance(np.take(points, partner, axis=0), np.take(v, by, axis=0)) < reach
+        unsure[partner[close]] = False
+    for bound in (min(tree.bound, reach), reach) if tree.bound > 0 else (reach,):  # the partner's reach first: cheaper
+        ask = np.flatnonzero(unsure)
+        if ask.size:
+            d = tree.tree.query(np.take(points, ask, axis=0), distance_upper_bound=bound)[0]
+            unsure[ask[d < bound]] = False
+    off = np.zeros(len(points), dtype=bool)
+    if unsure.any():
+        off[unsure] = surface_distance(v, _vertex_normals(v, f, cross), tree, points, edge, None, unsure)[unsure] > TOL.off_mirror
+    return off
+
+
 LIMBS = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}
 
 
@@ -139,10 +177,11 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
     offset = float(np.median(v[:, 0]))
     plane = MirrorPlane(normal, offset, np.inf, False)
     dist = np.zeros(len(sample))
-    known = None
+    known, paired = None, None
     for _ in range(TOL.symmetry_steps):
         reflected = plane.reflect(sample)
-        dist, idx = tree.query(reflected)
+        paired = tree.pair(reflected, paired)  # a refit plane moves the reflected points little: most keep their partner
+        dist, idx = paired.dist, paired.idx
         known = (step, reflected, (dist, idx))  # the last pairing: reused below when the plane stayed
         partner = np.take(v, idx, axis=0)
         keep = dist <= TOL.pair_outlier * max(float(np.median(dist)), 1e-9)
@@ -159,7 +198,6 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         if np.array_equal(refit.normal, plane.normal) and refit.offset == plane.offset:
             break  # a fixed point: every further step would pair and refit exactly the same
         plane = refit
-    normals = _vertex_normals(v, f, cross)
     limbs = {}
     if limb_points:
         # The vertices nearest each limb pair's chains are measured, and the sample (whose rows
@@ -169,12 +207,11 @@ def find_mirror_plane(vertices: np.ndarray, faces: np.ndarray, limb_points: dict
         needed[::step] = True
         for rows in mine.values():
             needed |= rows
-        every = surface_distance(v, normals, tree, plane.reflect(v), edge, known, needed)
-        off = every[::step] > TOL.off_mirror
-        off_all = every > TOL.off_mirror
+        off_all = _off_mirror(v, f, cross, tree, plane.reflect(v), edge, known, needed)
+        off = off_all[::step]
         limbs = {limb: float(off_all[rows].mean()) for limb, rows in mine.items() if rows.any()}
     else:
-        off = surface_distance(v, normals, tree, plane.reflect(sample), edge) > TOL.off_mirror
+        off = surface_distance(v, _vertex_normals(v, f, cross), tree, plane.reflect(sample), edge) > TOL.off_mirror
     residual = float(off.mean())
     return MirrorPlane(plane.normal, plane.offset, residual, residual <= TOL.symmetric_fraction, limbs)
 
