@@ -29,7 +29,7 @@ from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.ties import bent_ends, lean_ties
-from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, top_of_exponents
+from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, first_smallest, top_of_exponents
 
 LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
 
@@ -40,7 +40,7 @@ def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
 
 
 def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.ndarray | None = None,
-                   ends: np.ndarray | None = None) -> np.ndarray:
+                   ends: np.ndarray | None = None, squared: bool = False) -> np.ndarray:
     """(B, P) distance of each segment a_b -> b_b to each point. The closest points and their
     distances are taken one axis at a time ((B, P) planes, not (P, B, 3) stacks), summed in
     the order np.linalg.norm sums them; the projections' dot products too, in the order
@@ -48,7 +48,9 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.nd
     Bones by rows and points along them: long inner loops, written in place (4x faster than
     (P, B) planes of short rows, for the same values). Given `past` (P,) and `ends` (B, 2), a
     point's distance beyond a bone's joined end (its projection t outside [ends[0], ends[1]];
-    -inf / inf: a free end) counts 1 + past times in the square (past_end)."""
+    -inf / inf: a free end) counts 1 + past times in the square (past_end). `squared`: the squares,
+    whose square roots are the distances' bits (a caller takes them only of the minima it keeps:
+    a correctly rounded sqrt is monotonic, so the root of a minimum is the minimum of the roots)."""
     ab = b - a
     ll = np.einsum("bk,bk->b", ab, ab)
     pt = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)
@@ -78,7 +80,7 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.nd
         total += tmp
     if past is not None:
         total += _past_end_squares(raw, t, ll, past, ends)
-    return np.sqrt(total, out=total)
+    return total if squared else np.sqrt(total, out=total)
 
 
 def _past_end_squares(raw: np.ndarray, t: np.ndarray, ll: np.ndarray, past: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -227,12 +229,12 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
     (mislabelled) fall back on `every` bone (at the full widths), if `refit`. `bone_tree()`: the
     `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `face_limbs`."""
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
-    d = bone_distances(pts, bones.a, bones.b, past, bones.ends)
+    d = bone_distances(pts, bones.a, bones.b, past, bones.ends, squared=True)  # squares: roots only of the minima kept
     lean_ties(d, pts, bones, floor, past)  # where the blend keeps its width, a tie past a bent joint's parent bone goes to the child
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
     if len(bones.cols) < len(every.cols) and refit:
-        least = d.min(axis=0)
+        least = np.sqrt(d.min(axis=0))
         bound = SKIN_THRESHOLDS.mislabel_radii * radius
         ask = np.flatnonzero(least > bound + SKIN_THRESHOLDS.bone_sampling)  # the others are near enough whatever the tree says
         if len(ask):
@@ -245,21 +247,20 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
     near = ~far
     out_j[near], out_w[near] = _gaussian_top(d[:, near], sigma[near], bones, None if floor is None else floor[near],
                                              pts[near], None if normals is None else normals[near])
-    out_j[far], out_w[far] = _gaussian_top(bone_distances(pts[far], every.a, every.b), sigma[far], every)
+    out_j[far], out_w[far] = _gaussian_top(bone_distances(pts[far], every.a, every.b, squared=True), sigma[far], every)
     return out_j, out_w
 
 
 def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np.ndarray | None = None,
                   pts: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Joints (P, 4) int64 and weights float64 of the 4 largest Gaussians of each point's
-    (bones, P) distances, largest first, not normalised (`final_weights` takes them; an unused slot
+    (bones, P) squared distances (`bone_distances(squared=True)`), largest first, not normalised (`final_weights` takes them; an unused slot
     is joint 0 with weight 0, which it leaves so); given the points' `normals`, an arm counts farther
     where they face it (`face_limbs`)."""
-    dj = bones.nearest_of_owner(dist)  # (owners, P): nearest bone of each joint
+    dj = np.sqrt(bones.nearest_of_owner(dist))  # (owners, P): nearest bone of each joint (the root of the least square)
     if normals is not None:
         face_limbs(dj, dist, pts, normals, bones)
-    nearest = dj.argmin(axis=0)  # each point's nearest joint (dj's minimum, the first on a tie)
-    dmin = dj[nearest, np.arange(dj.shape[1])]  # that minimum (a distance: no NaN, no -0)
+    nearest, dmin = first_smallest(dj)  # each point's nearest joint (the first on a tie) and that minimum
     top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T),
                                first=nearest, consume=True)  # (the transposed copy is its own)
     k = top.shape[1]

@@ -128,7 +128,8 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
     """Where the surface faces a limb whose owners `bones` (a `gaussian.BoneSet`) holds beside
     others: its nearest owner's distance in `dj` (owners, P) `facing_factors` times as far, the same
     square added to its other owners' (the limb's own blends stay), in place. Only at points where
-    the limb and the others are within facing_most of each other (`dist` (B, P)): elsewhere one side
+    the limb and the others are within facing_most of each other (`dist` (B, P) squared distances, the
+    roots taken of those points' only): elsewhere one side
     keeps the point whatever the factor (and the limb's own surface is not measured)."""
     widths = np.diff(np.r_[bones.starts, len(bones.cols)])
     for v in unique(bones.limb[bones.limb >= 0]):  # (np.unique would load numpy.ma)
@@ -140,7 +141,7 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
         if not len(at):
             continue
         rows = np.flatnonzero(np.repeat(mine, widths))
-        factor = facing_factors(pts[at], normals[at], dist[np.ix_(rows, at)], bones.a[rows], bones.b[rows])
+        factor = facing_factors(pts[at], normals[at], np.sqrt(dist[np.ix_(rows, at)]), bones.a[rows], bones.b[rows])
         own = np.flatnonzero(mine)
         sub = dj[np.ix_(own, at)]
         dj[np.ix_(own, at)] = np.sqrt(sub * sub + (factor * factor - 1.0) * near[at] * near[at])

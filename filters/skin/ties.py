@@ -46,9 +46,10 @@ def lean_ties(d: np.ndarray, pts: np.ndarray, bones, floor: np.ndarray | None, p
 
 
 def tie_past_end(d: np.ndarray, pts: np.ndarray, bones, rows: np.ndarray, cols: np.ndarray) -> None:
-    """The (B, P) distances `d` of the points `cols` (plain distances: no past_end there) to the
-    bones `rows` of `bones` (a `gaussian.BoneSet`; each with a bent end, `bent_ends`) with tie_past_end
-    x the square of the distance beyond that end added, in place: a few bones' rows, not all again."""
+    """The (B, P) squared distances `d` (`bone_distances(squared=True)`) of the points `cols` (plain
+    distances: no past_end there) to the bones `rows` of `bones` (a `gaussian.BoneSet`; each with a bent
+    end, `bent_ends`) with tie_past_end x the square of the distance beyond that end added, in place: a
+    few bones' rows, not all again (the square of the distance's root, so the root is the bits it was)."""
     if not len(cols):
         return
     a, ab = bones.a[rows], bones.b[rows] - bones.a[rows]
@@ -57,5 +58,5 @@ def tie_past_end(d: np.ndarray, pts: np.ndarray, bones, rows: np.ndarray, cols: 
     beyond = np.maximum(t - bones.ties[rows, 1][:, None], 0.0)
     beyond *= beyond
     beyond *= (SKIN_THRESHOLDS.tie_past_end * ll)[:, None]
-    sub = d[np.ix_(rows, cols)]
-    d[np.ix_(rows, cols)] = np.sqrt(sub * sub + beyond)
+    sub = np.sqrt(d[np.ix_(rows, cols)])
+    d[np.ix_(rows, cols)] = sub * sub + beyond

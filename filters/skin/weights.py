@@ -197,6 +197,18 @@ def _first_largest(value: np.ndarray, rank: np.ndarray, out: np.ndarray) -> np.n
     return len(value) - top.astype(np.int64)
 
 
+def first_smallest(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) int64 each column's first row holding its least of the (k, n) `value` (no NaN), as
+    `value.argmin(axis=0)` picks it, and that least: by whole-table passes down the rows (the
+    minimum, then of the rows equal to it the highest rank k, k - 1, ..., 1: the first), not
+    argmin's transposed copy and a call per column."""
+    least = value.min(axis=0)
+    k = len(value)
+    rank = np.arange(k, 0, -1, dtype=np.uint8 if k <= np.iinfo(np.uint8).max else np.int64)[:, None]
+    top = np.multiply(value == least, rank).max(axis=0)
+    return k - top.astype(np.int64), least
+
+
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """`top_weights` for dense (V, U) weights of the joints `columns`: allowed only, the 4
     largest (argpartition), normalised; a row left with nothing follows its `fallback` joint."""
