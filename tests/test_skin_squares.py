@@ -35,3 +35,4 @@ def test_roots_of_least_squares_are_least_distances():
     sq = bone_distances(points, a, b, past, ends, squared=True)
     np.testing.assert_array_equal(np.sqrt(sq), d)
     np.testing.assert_array_equal(np.sqrt(bones.nearest_of_owner(sq)), bones.nearest_of_owner(d))
+

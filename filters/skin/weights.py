@@ -193,8 +193,16 @@ def _first_largest(value: np.ndarray, rank: np.ndarray, out: np.ndarray) -> np.n
     equal to it the highest `rank` (k, k - 1, ..., 1 down the rows: the first), by whole-table
     operations (argmax down a column works column by column)."""
     np.max(value, axis=0, out=out)
-    top = np.multiply(value == out, rank).max(axis=0)
-    return len(value) - top.astype(np.int64)
+    return len(value) - _top_rank(value == out, rank)
+
+
+def _top_rank(equal: np.ndarray, rank: np.ndarray) -> np.ndarray:
+    """(n,) int64 the highest `rank` (k, 1) of each column's True rows of `equal` (k, n): a uint8
+    rank multiplies the bools' bytes in place (one uint8 loop, no cast of a bool table)."""
+    if rank.dtype == np.uint8:
+        np.multiply(equal.view(np.uint8), rank, out=equal.view(np.uint8))
+        return equal.view(np.uint8).max(axis=0).astype(np.int64)
+    return np.multiply(equal, rank).max(axis=0).astype(np.int64)
 
 
 def first_smallest(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -205,8 +213,7 @@ def first_smallest(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     least = value.min(axis=0)
     k = len(value)
     rank = np.arange(k, 0, -1, dtype=np.uint8 if k <= np.iinfo(np.uint8).max else np.int64)[:, None]
-    top = np.multiply(value == least, rank).max(axis=0)
-    return k - top.astype(np.int64), least
+    return k - _top_rank(value == least, rank), least
 
 
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
