@@ -72,6 +72,13 @@ def fork_floor(motion: Motion, fork: int, up: np.ndarray) -> tuple[np.ndarray, n
     return track, lowest
 
 
+def fork_floor_key(fork: int, up: np.ndarray) -> tuple:
+    """The memo key under which `fork_floor`'s result for this fork and up (its bits) is remembered
+    on a motion (`animate.retarget.motion_fork_floor`; the motion cache seeds it: here, so that a
+    cached rig reads it back without loading the retarget)."""
+    return ("fork_floor", int(fork), np.asarray(up, dtype=np.float64).tobytes())
+
+
 def _root_positions(motion: Motion, sel: slice) -> np.ndarray:
     """(3, F) the root's world positions of the frames `sel`."""
     return (motion.root_translation if motion.translations is None else motion.translations[:, 0])[sel].T

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.animate.floor import floor_gap
-from lazyrig.animate.kinematics import ENTRIES, fork_floor, local_entries
+from lazyrig.animate.kinematics import ENTRIES, fork_floor, fork_floor_key, local_entries
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
 from lazyrig.mesh.vec import percentile
@@ -259,11 +259,6 @@ def motion_fork_floor(motion: Motion, fork: int, up) -> tuple[np.ndarray, np.nda
     alone: the motion cache stores them with the reading)."""
     up = np.asarray(up, dtype=np.float64)
     return remembered(motion, fork_floor_key(fork, up), lambda: fork_floor(motion, fork, up))
-
-
-def fork_floor_key(fork: int, up: np.ndarray) -> tuple:
-    """The memo key of `motion_fork_floor` for this fork and up (its bits)."""
-    return ("fork_floor", int(fork), np.asarray(up, dtype=np.float64).tobytes())
 
 
 def fork_track(motion: Motion, fork: int, up: np.ndarray, stand_height: float) -> tuple[np.ndarray, np.ndarray]:

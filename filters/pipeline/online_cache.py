@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from lazyrig import __version__
+from lazyrig.animate.kinematics import fork_floor_key
 from lazyrig.arrays_file import (ENTRY_ALIGN, ENTRY_MAGIC, ENTRY_SUFFIX, HEADER_LENGTH_BYTES,  # noqa: F401 (the format's names)
                                  read_arrays, write_arrays)
 from lazyrig.errors import LazyrigError
@@ -195,8 +196,6 @@ def _fork_floor_arrays(motion: Motion, fork: int, up) -> dict:
 def _seed_fork_floor(motion: Motion, arrays: dict) -> None:
     """The cached fork track and lowest heights remembered for the motion read back (their key:
     the fork and up they were made for; an entry of another shape is ignored: made again)."""
-    from lazyrig.animate.retarget import fork_floor_key
-
     if "fork_track" not in arrays:
         return
     track, lowest, fork = arrays["fork_track"], arrays["fork_lowest"], arrays["fork"]
