@@ -57,8 +57,7 @@ def fork_floor(motion: Motion, fork: int, up: np.ndarray) -> tuple[np.ndarray, n
     chain = [int(fork)]
     while parents[chain[-1]] >= 0:
         chain.append(int(parents[chain[-1]]))
-    depth = {j: d for d, j in enumerate(reversed(chain))}
-    on_chain = [np.array([j]) for j in list(reversed(chain))[1:]]
+    on_chain = [np.array([j]) for j in list(reversed(chain))[1:]]  # root to fork, one level each (none: the fork is the root)
     inner = np.zeros(len(parents), dtype=bool)
     inner[chain[1:]] = True
     levels, has_child = tree_levels(parents), np.zeros(len(parents), dtype=bool)
@@ -66,7 +65,7 @@ def fork_floor(motion: Motion, fork: int, up: np.ndarray) -> tuple[np.ndarray, n
     track, lowest = np.empty((motion.n_frames, 3)), np.empty(motion.n_frames)
     for s in range(0, motion.n_frames, CHUNK):
         sel = slice(s, s + CHUNK)
-        track[sel] = _block_positions(motion, sel, on_chain, inner)[:, fork].T if depth[fork] else \
+        track[sel] = _block_positions(motion, sel, on_chain, inner)[:, fork].T if on_chain else \
             _root_positions(motion, sel).T
         lowest[sel] = _block_heights(motion, sel, levels, has_child, up).min(axis=0)
     return track, lowest
