@@ -23,12 +23,16 @@ def sample(tmp_path_factory):
     return write_sample(tmp_path_factory.mktemp("cold") / "sample", pose="A")
 
 
-def _own_process(argv: list[str], after: str) -> list[str]:
+def own_process(argv: list[str], after: str, before_run: str | None = None) -> list[str]:
     """The lines a fresh interpreter prints running `lazyrig *argv` as its own command (main()
-    reading sys.argv; its end runs the exit callbacks), `after` evaluated in an exit callback."""
-    probe = ("import atexit, sys\n"
+    reading sys.argv; its end runs the exit callbacks), `after` evaluated in an exit callback and,
+    given, `before_run` when the rig command's work starts (cmd_rig imported first to wrap its run)."""
+    wrap = ("" if before_run is None else
+            "import lazyrig.cli.cmd_rig as cmd_rig\nreal = cmd_rig.run\n"
+            f"cmd_rig.run = lambda args: print({before_run}) or real(args)\n")
+    probe = ("import atexit, sys, gc\n"
              f"atexit.register(lambda: print({after}))\n"
-             f"sys.argv = ['lazyrig', *{argv!r}]\n"
+             f"{wrap}sys.argv = ['lazyrig', *{argv!r}]\n"
              "from lazyrig.cli.main import main\nsys.exit(main())\n")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
@@ -39,7 +43,7 @@ def test_a_cold_rig_executes_none_of_numpys_unused_submodules(sample, tmp_path):
     out = tmp_path / "cold.glb"
     argv = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(out), "--no-cache"]
     watched = (*EXECUTED_BY.values(), "unittest")
-    line = _own_process(argv, f"('scipy.sparse' in sys.modules, sorted(m for m in {watched!r} if m in sys.modules))")[-1]
+    line = own_process(argv, f"('scipy.sparse' in sys.modules, sorted(m for m in {watched!r} if m in sys.modules))")[-1]
     assert line == "(True, [])"  # scipy was imported (its copy of numpy made), the submodules not run
     assert out.stat().st_size > 0
 
@@ -52,8 +56,8 @@ def test_a_rig_without_scipy_defers_nothing_and_a_cold_one_drops_its_hook(sample
     base = ["rig", str(sample["mesh"]), str(sample["motion"]), "--cache-dir", str(cache)]
     probe = (f"(sorted(m for m in {DEFERRED!r} if m in sys.modules), "
              "[type(f).__name__ for f in sys.meta_path if type(f).__name__ == '_BeforeFirst'])")
-    first = _own_process([*base, "-o", str(tmp_path / "a.glb")], probe)[-1]
-    again = _own_process([*base, "-o", str(tmp_path / "b.glb")], probe)[-1]
+    first = own_process([*base, "-o", str(tmp_path / "a.glb")], probe)[-1]
+    again = own_process([*base, "-o", str(tmp_path / "b.glb")], probe)[-1]
     assert first == f"({sorted(DEFERRED)!r}, [])"  # a miss imports scipy
     assert again == "([], ['_BeforeFirst'])"
     assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
@@ -150,5 +154,5 @@ def test_the_graph_routines_fall_back_to_the_package():
 def test_a_cold_rig_imports_no_scipy_linalg(sample, tmp_path):
     argv = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "r.glb"), "--no-cache"]
     watched = ("scipy.sparse.csgraph", "scipy.sparse.linalg", "scipy.linalg")
-    line = _own_process(argv, f"('scipy.sparse' in sys.modules, sorted(m for m in {watched!r} if m in sys.modules))")[-1]
+    line = own_process(argv, f"('scipy.sparse' in sys.modules, sorted(m for m in {watched!r} if m in sys.modules))")[-1]
     assert line == "(True, [])"

@@ -12,6 +12,7 @@ import pytest
 from lazyrig.cli.deferred import LAZY_AT_IMPORT
 from lazyrig.cli.main import UNCACHED_MODULES
 from lazyrig.sample import write_sample
+from test_start_cost_cold import own_process
 
 SCIPY_ONLY = ("pydoc", "subprocess")  # imported by scipy alone: absent from a rig without scipy
 
@@ -19,21 +20,6 @@ SCIPY_ONLY = ("pydoc", "subprocess")  # imported by scipy alone: absent from a r
 @pytest.fixture(scope="module")
 def sample(tmp_path_factory):
     return write_sample(tmp_path_factory.mktemp("lazy") / "sample", pose="A")
-
-
-def _own_process(argv: list[str], after: str, before_run: str = "None") -> list[str]:
-    """The lines a fresh interpreter prints running `lazyrig *argv` as its own command, `after`
-    evaluated in an exit callback and `before_run` when the rig command's work starts."""
-    probe = ("import atexit, sys, gc\n"
-             f"atexit.register(lambda: print({after}))\n"
-             "import lazyrig.cli.cmd_rig as cmd_rig\n"
-             "real = cmd_rig.run\n"
-             f"cmd_rig.run = lambda args: print({before_run}) or real(args)\n"
-             f"sys.argv = ['lazyrig', *{argv!r}]\n"
-             "from lazyrig.cli.main import main\nsys.exit(main())\n")
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    return done.stdout.strip().splitlines()
 
 
 STATES = ("[(n, 'absent' if n not in sys.modules else type(sys.modules[n]).__name__) "
@@ -46,15 +32,15 @@ def _expected(names_absent: tuple[str, ...]) -> str:
 
 def test_a_cold_rig_imports_the_unused_modules_without_running_them(sample, tmp_path):
     argv = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "r.glb"), "--no-cache"]
-    lines = _own_process(argv, STATES)
+    lines = own_process(argv, STATES, "None")
     assert lines[-1] == _expected(())  # each imported (bound by its importer), none executed
     assert (tmp_path / "r.glb").stat().st_size > 0
 
 
 def test_a_cached_rig_leaves_numpys_docstring_modules_unrun(sample, tmp_path):
     base = ["rig", str(sample["mesh"]), str(sample["motion"]), "--cache-dir", str(tmp_path / "cache")]
-    _own_process([*base, "-o", str(tmp_path / "a.glb")], "None")
-    lines = _own_process([*base, "-o", str(tmp_path / "b.glb")], STATES)
+    own_process([*base, "-o", str(tmp_path / "a.glb")], "None", "None")
+    lines = own_process([*base, "-o", str(tmp_path / "b.glb")], STATES, "None")
     assert lines[-1] == _expected(SCIPY_ONLY)  # no scipy: pydoc and subprocess never imported
     assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
 
@@ -91,11 +77,11 @@ def test_a_no_cache_rig_imports_its_works_modules_before_the_work(sample, tmp_pa
     seen = f"(sorted(m for m in {watched!r} if m in sys.modules), gc.get_freeze_count() > 0)"
     deferred = "sorted(m for m in ('numpy.f2py.crackfortran', 'numpy.testing._private.utils', 'unittest') if m in sys.modules)"
     cold = ["rig", str(sample["mesh"]), str(sample["motion"]), "-o", str(tmp_path / "c.glb"), "--no-cache"]
-    lines = _own_process(cold, deferred, before_run=seen)
+    lines = own_process(cold, deferred, before_run=seen)
     assert lines[0] == f"({sorted(watched)!r}, True)" and lines[-1] == "[]"
     base = ["rig", str(sample["mesh"]), str(sample["motion"]), "--cache-dir", str(tmp_path / "cache")]
-    _own_process([*base, "-o", str(tmp_path / "a.glb")], "None")
-    lines = _own_process([*base, "-o", str(tmp_path / "b.glb")], "None", before_run=seen)
+    own_process([*base, "-o", str(tmp_path / "a.glb")], "None", "None")
+    lines = own_process([*base, "-o", str(tmp_path / "b.glb")], "None", before_run=seen)
     assert lines[0] == "([], True)"
     assert (tmp_path / "c.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
 
