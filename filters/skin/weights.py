@@ -172,7 +172,7 @@ def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
     flat[at] = vals
     del at
     value, base = flat.reshape(width, n), np.arange(n)
-    rank = np.arange(width, 0, -1, dtype=np.uint8 if width <= np.iinfo(np.uint8).max else np.int64)[:, None]
+    rank = _descending_ranks(width)
     slot = np.empty((MAX_INFLUENCES, n), dtype=np.int64)
     tv = np.empty((MAX_INFLUENCES, n))
     for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
@@ -196,6 +196,12 @@ def _first_largest(value: np.ndarray, rank: np.ndarray, out: np.ndarray) -> np.n
     return len(value) - _top_rank(value == out, rank)
 
 
+def _descending_ranks(k: int) -> np.ndarray:
+    """(k, 1) the ranks k, k - 1, ..., 1 down the rows (the first row highest) that `_top_rank` takes,
+    uint8 where they fit (its one-byte loop)."""
+    return np.arange(k, 0, -1, dtype=np.uint8 if k <= np.iinfo(np.uint8).max else np.int64)[:, None]
+
+
 def _top_rank(equal: np.ndarray, rank: np.ndarray) -> np.ndarray:
     """(n,) int64 the highest `rank` (k, 1) of each column's True rows of `equal` (k, n): a uint8
     rank multiplies the bools' bytes in place (one uint8 loop, no cast of a bool table)."""
@@ -212,8 +218,7 @@ def first_smallest(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     argmin's transposed copy and a call per column."""
     least = value.min(axis=0)
     k = len(value)
-    rank = np.arange(k, 0, -1, dtype=np.uint8 if k <= np.iinfo(np.uint8).max else np.int64)[:, None]
-    return k - _top_rank(value == least, rank), least
+    return k - _top_rank(value == least, _descending_ranks(k)), least
 
 
 def top_dense(x: np.ndarray, columns: np.ndarray, allowed: np.ndarray | None, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
