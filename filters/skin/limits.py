@@ -87,6 +87,7 @@ def _nearest_touched(prepared, verts: np.ndarray, touched: np.ndarray, rest: np.
 
 
 ARM_ROLES = (ROLE_INDEX["left_arm"], ROLE_INDEX["right_arm"])
+KEY32_LIMIT = int(np.iinfo(np.uint32).max)  # not tuning: edge keys row * V + col up to this are sorted as uint32
 TRUNK_OTHER = len(CHAIN_ROLES)  # not a chain role: an 'other' vertex of the trunk (see trunk_other)
 
 
@@ -95,22 +96,45 @@ def trunk_other(labels: np.ndarray, verts: np.ndarray, faces: np.ndarray, below:
     the thighs, the chest under the shoulders) whose nearest labelled vertex over the surface is
     not an arm's: they may follow every bone but the arms' (`with_trunk_other`), so a hand
     hanging beside the hips no longer pulls the hips' surface with it. Others stay 'other'."""
-    from scipy.sparse import coo_matrix
     from lazyrig.sparse_graph import dijkstra
 
     free = labels == OTHER
     if not free.any() or free.all():
         return labels
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    w = _pair_lengths(verts, e[:, 0], verts, e[:, 1]) + SKIN_THRESHOLDS.label_edge_floor
-    graph = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(len(verts), len(verts))).tocsr()
-    _, _, source = dijkstra(graph, directed=False, indices=np.flatnonzero(~free), min_only=True,
+    graph, symmetric = _edge_graph(verts, np.asarray(faces, dtype=np.int64))
+    _, _, source = dijkstra(graph, directed=symmetric, indices=np.flatnonzero(~free), min_only=True,
                             return_predecessors=True)
     out = labels.copy()
     trunk = free & (source >= 0)
     trunk[trunk] = ~np.isin(labels[source[trunk]], ARM_ROLES) & (verts[trunk, 1] < below)
     out[trunk] = TRUNK_OTHER
     return out
+
+
+def _edge_graph(verts: np.ndarray, faces: np.ndarray):
+    """(V, V) csr graph of the faces' edges (0, 1), (1, 2), (2, 0), each its length + label_edge_floor
+    (a directed edge named twice: the sum), and whether it is symmetric. Where no edge is named twice,
+    the keys row * V + col sorted are scipy's canonical csr order (its coo conversion, 4x slower) and
+    each length is taken of its sorted entry (a function of the pair alone: the same bits); where also
+    every edge's reverse is named (a closed, consistently turned surface: each length the same bits
+    both ways), an undirected search is a directed one (the transpose's scan of a row: the same
+    entries again, never strictly nearer)."""
+    from scipy.sparse import coo_matrix, csr_matrix
+
+    n = len(verts)
+    g = faces.astype(np.uint32) if n * n <= KEY32_LIMIT else faces  # every key row * n + col fits 32 bits
+    rows, cols = np.concatenate([g[:, 0], g[:, 1], g[:, 2]]), np.concatenate([g[:, 1], g[:, 2], g[:, 0]])
+    key = np.sort(rows * g.dtype.type(n) + cols)
+    if np.any(key[1:] == key[:-1]):  # a directed edge named twice: scipy sums its lengths
+        w = _pair_lengths(verts, rows, verts, cols) + SKIN_THRESHOLDS.label_edge_floor
+        return coo_matrix((w, (rows.astype(np.int64), cols.astype(np.int64))), shape=(n, n)).tocsr(), False
+    r, c = np.divmod(key, g.dtype.type(n))
+    w = _pair_lengths(verts, r, verts, c)
+    w += SKIN_THRESHOLDS.label_edge_floor
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(r, minlength=n), out=indptr[1:])
+    graph = csr_matrix((w, c.astype(np.int64), indptr), shape=(n, n))
+    return graph, bool(np.array_equal(np.sort(cols * g.dtype.type(n) + rows), key))
 
 
 def with_trunk_other(allowed: np.ndarray) -> np.ndarray:
