@@ -7,6 +7,7 @@ iteration adds a vertex's terms in that order, as scipy's csr product adds them:
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,18 @@ class SmoothingStep:
     def shape(self) -> tuple[int, int]:
         n = len(self.indptr) - 1
         return n, n
+
+    @functools.cached_property
+    def ring(self) -> list[np.ndarray]:
+        """Per slot t >= 1 (own_first: slot 0 is the row itself), the by_size positions of the t-th
+        entry of the rows (in by_size order) with more than t entries: the operator's neighbours laid
+        out once per mesh, so a pass over them is a few whole-array gathers (`_reach`)."""
+        size = np.diff(self.indptr)
+        at = np.empty(len(size), dtype=np.int64)
+        at[self.by_size] = np.arange(len(size))  # each vertex's by_size position
+        ptr, ordered = self.indptr[:-1][self.by_size], size[self.by_size]
+        over = np.searchsorted(-ordered, -np.arange(1, int(size.max(initial=0))), side="left")  # rows with more than t entries
+        return [np.take(at, np.take(self.indices, ptr[:m] + t)) for t, m in enumerate(over, start=1)]
 
 
 def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None) -> SmoothingStep:
@@ -133,9 +146,11 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
 
 def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: int, step: SmoothingStep,
            iterations: int) -> np.ndarray:
-    """(V, words) uint64, bit j of a row's words: every entry (vertex, joint j) the iterations can
-    make positive: a vertex's joints and its neighbours', `iterations` times (a joint once positive
-    stays positive: every term is >= 0). `own` (V, 4): the positive weights; `own_keys` their keys."""
+    """(V, words) uint64 in `step.by_size`'s row order, bit j of a row's words: every entry (vertex,
+    joint j) the iterations can make positive: a vertex's joints and its neighbours', `iterations`
+    times (a joint once positive stays positive: every term is >= 0). `own` (V, 4): the positive
+    weights; `own_keys` their keys. An operator with each row's own entry first ORs its neighbours
+    slot by slot (`SmoothingStep.ring`: a gather a slot, 2x faster than a reduceat's call a row)."""
     n = len(joints)
     if n_joints <= WORD_BITS:  # one word a vertex, a table column at a time (rows once each in a column)
         reach = np.zeros(n, dtype=np.uint64)
@@ -147,8 +162,17 @@ def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: 
         bits = np.zeros((n, words * WORD_BITS), dtype=bool)
         bits[np.divmod(own_keys, n_joints)] = True
         reach = np.packbits(bits, axis=1, bitorder="little").view(np.uint64)
-    for _ in range(iterations):  # every row has its own entry: no empty segment
-        reach = np.bitwise_or.reduceat(reach[step.indices], step.indptr[:-1], axis=0)
+    if not step.own_first:  # (a face naming a vertex twice) a row's segment: every row has its own entry, none empty
+        for _ in range(iterations):
+            reach = np.bitwise_or.reduceat(reach[step.indices], step.indptr[:-1], axis=0)
+        return np.take(reach.reshape(n, -1), step.by_size, axis=0)
+    reach = np.take(reach, step.by_size, axis=0)
+    for _ in range(iterations):
+        out = reach.copy()  # slot 0: the row itself
+        for at in step.ring:
+            m = len(at)
+            np.bitwise_or(out[:m], np.take(reach, at, axis=0), out=out[:m])
+        reach = out
     return reach.reshape(n, -1)
 
 
@@ -172,11 +196,11 @@ class _Slots:
 
     @staticmethod
     def of(step: SmoothingStep, words: np.ndarray, n_joints: int) -> "_Slots":
-        """The layout of the entries (V, n_joints) set in `words` (`_reach`'s bits) for the operator
-        `step` (the words put in by_size order before they are unpacked: 8 bytes a row, not J)."""
+        """The layout of the entries (V, n_joints) set in `words` (`_reach`'s bits, rows in by_size
+        order: 8 bytes a row unpacked, not J) for the operator `step`."""
         n, size = len(words), np.diff(step.indptr)
         by_size = step.by_size
-        flags = np.unpackbits(np.take(words, by_size, axis=0).view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
+        flags = np.unpackbits(words.view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
         at = np.flatnonzero(flags)  # by rows in by_size order, then joint
         del flags
         row, col = np.divmod(at, n_joints)
