@@ -99,6 +99,6 @@ def test_reach_slot_by_slot_is_the_segments_or(n_joints):
     bits[np.divmod(keys, n_joints)] = True
     for _ in range(3):  # a vertex's joints and its neighbours', three times
         bits = np.logical_or.reduceat(bits[step.indices], step.indptr[:-1], axis=0)
-    got = _reach(joints, own, keys, n_joints, step, 3)
+    got = _reach(joints, own, n_joints, step, 3)
     unpacked = np.unpackbits(got.view(np.uint8), axis=1, count=n_joints, bitorder="little").astype(bool)
     np.testing.assert_array_equal(unpacked, bits[step.by_size])

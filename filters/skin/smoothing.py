@@ -40,16 +40,31 @@ class SmoothingStep:
         return n, n
 
     @functools.cached_property
-    def ring(self) -> list[np.ndarray]:
-        """Per slot t >= 1 (own_first: slot 0 is the row itself), the by_size positions of the t-th
-        entry of the rows (in by_size order) with more than t entries: the operator's neighbours laid
-        out once per mesh, so a pass over them is a few whole-array gathers (`_reach`)."""
+    def ring(self) -> "Ring":
+        """The operator laid out by slots once per mesh (`Ring`)."""
         size = np.diff(self.indptr)
         at = np.empty(len(size), dtype=np.int64)
         at[self.by_size] = np.arange(len(size))  # each vertex's by_size position
         ptr, ordered = self.indptr[:-1][self.by_size], size[self.by_size]
-        over = np.searchsorted(-ordered, -np.arange(1, int(size.max(initial=0))), side="left")  # rows with more than t entries
-        return [np.take(at, np.take(self.indices, ptr[:m] + t)) for t, m in enumerate(over, start=1)]
+        start = 1 if self.own_first else 0
+        over = np.searchsorted(-ordered, -np.arange(start, int(size.max(initial=0))), side="left")  # rows with more than t entries
+        cols = [np.take(self.indices, ptr[:m] + t) for t, m in enumerate(over, start=start)]
+        factors = [None if self.own_first else np.take(self.data, ptr[:m] + t) for t, m in enumerate(over, start=start)]
+        return Ring(at, [np.take(at, c) for c in cols], factors, np.take(self.data, ptr), np.take(self.data, ptr + 1, mode="clip"))
+
+
+@dataclass(frozen=True, eq=False)
+class Ring:
+    """A SmoothingStep by slots, rows in by_size order: per slot t (own_first: from 1, slot 0 the
+    row itself), the by_size positions of the t-th entry of the rows with more than t entries,
+    and (not own_first) its factors: a pass over the neighbours is a few whole-array gathers
+    (`_reach`, `_Slots.of`), the operator's rows gathered once per mesh, not per skin."""
+
+    position: np.ndarray  # (V,) each vertex's by_size position
+    slots: list  # per slot: (V_t,) the by_size positions its rows read
+    factors: list  # per slot: None (own_first: `share`) or (V_t,) its factors
+    own: np.ndarray  # (V,) each by_size row's first factor (own_first: its own share)
+    share: np.ndarray  # (V,) each by_size row's second factor (own_first: its neighbours' share)
 
 
 def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None) -> SmoothingStep:
@@ -118,11 +133,11 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     if step is None:
         step = smoothing_step(faces, n, keep)
     own = weights > 0
-    own_keys = (np.arange(n)[:, None] * n_joints + joints.astype(np.int64))[own]  # row-major: by row, then slot
-    slots = _Slots.of(step, _reach(joints, own, own_keys, n_joints, step, iterations), n_joints)
+    own_keys = (step.ring.position[:, None] * n_joints + joints.astype(np.int64))[own]  # the layout's keys by_size position * J + joint, row-major
+    slots = _Slots.of(step, _reach(joints, own, n_joints, step, iterations), n_joints)
     size = len(slots.row)
     w = np.zeros(size + 1)  # the last: the zero an absent neighbour entry reads
-    own_at = slots.position(own_keys)
+    own_at = slots.lookup[own_keys]
     w[:-1] = np.bincount(own_at, weights[own].astype(np.float64), minlength=size)
     spare = np.zeros_like(w)
     for _ in range(iterations):
@@ -144,12 +159,11 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     return top_of_entries(slots.row, slots.col, w, n, slots.start)
 
 
-def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: int, step: SmoothingStep,
-           iterations: int) -> np.ndarray:
+def _reach(joints: np.ndarray, own: np.ndarray, n_joints: int, step: SmoothingStep, iterations: int) -> np.ndarray:
     """(V, words) uint64 in `step.by_size`'s row order, bit j of a row's words: every entry (vertex,
     joint j) the iterations can make positive: a vertex's joints and its neighbours', `iterations`
     times (a joint once positive stays positive: every term is >= 0). `own` (V, 4): the positive
-    weights; `own_keys` their keys. An operator with each row's own entry first ORs its neighbours
+    weights. An operator with each row's own entry first ORs its neighbours
     slot by slot (`SmoothingStep.ring`: a gather a slot, 2x faster than a reduceat's call a row)."""
     n = len(joints)
     if n_joints <= WORD_BITS:  # one word a vertex, a table column at a time (rows once each in a column)
@@ -160,7 +174,7 @@ def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: 
     else:
         words = -(-n_joints // WORD_BITS)
         bits = np.zeros((n, words * WORD_BITS), dtype=bool)
-        bits[np.divmod(own_keys, n_joints)] = True
+        bits[np.nonzero(own)[0], joints[own]] = True
         reach = np.packbits(bits, axis=1, bitorder="little").view(np.uint64)
     if not step.own_first:  # (a face naming a vertex twice) a row's segment: every row has its own entry, none empty
         for _ in range(iterations):
@@ -169,7 +183,7 @@ def _reach(joints: np.ndarray, own: np.ndarray, own_keys: np.ndarray, n_joints: 
     reach = np.take(reach, step.by_size, axis=0)
     for _ in range(iterations):
         out = reach.copy()  # slot 0: the row itself
-        for at in step.ring:
+        for at in step.ring.slots:
             m = len(at)
             np.bitwise_or(out[:m], np.take(reach, at, axis=0), out=out[:m])
         reach = out
@@ -183,7 +197,7 @@ class _Slots:
     (an absent one reads the zero past the end): an iteration adds slot after slot, the
     order scipy's csr product adds a row's terms in, each entry a plain array operation."""
 
-    lookup: np.ndarray  # (V * J,) uint16 (E <= NARROW_ENTRIES) or int32: an entry's position from row * J + joint (E where absent)
+    lookup: np.ndarray  # (V * J,) uint16 (E <= NARROW_ENTRIES) or int32: an entry's position from by_size position * J + joint (E where absent)
     row: np.ndarray  # (E,) each entry's row (vertex)
     col: np.ndarray  # (E,) each entry's joint
     start: np.ndarray  # (V,) each row's first entry
@@ -197,33 +211,30 @@ class _Slots:
     @staticmethod
     def of(step: SmoothingStep, words: np.ndarray, n_joints: int) -> "_Slots":
         """The layout of the entries (V, n_joints) set in `words` (`_reach`'s bits, rows in by_size
-        order: 8 bytes a row unpacked, not J) for the operator `step`."""
-        n, size = len(words), np.diff(step.indptr)
-        by_size = step.by_size
+        order: 8 bytes a row unpacked, not J) for the operator `step`, read off its `ring`."""
+        n, ring = len(words), step.ring
         flags = np.unpackbits(words.view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
-        at = np.flatnonzero(flags)  # by rows in by_size order, then joint
+        at = np.flatnonzero(flags)  # by_size position * J + joint: by rows in by_size order, then joint
         del flags
-        row, col = np.divmod(at, n_joints)
-        row = by_size[row]
-        count = np.bincount(row, minlength=n)
-        start = np.zeros(n, dtype=np.int64)
-        start[by_size] = np.cumsum(count[by_size]) - count[by_size]
+        pos, col = np.divmod(at, n_joints)
+        ends = np.cumsum(np.bincount(pos, minlength=n))  # entries of the first r + 1 rows in by_size order
+        start = np.empty(n, dtype=np.int64)
+        start[step.by_size] = ends
+        start[step.by_size] -= np.diff(ends, prepend=0)
         lookup = np.full(n * n_joints, len(at), dtype=np.uint16 if len(at) <= NARROW_ENTRIES else np.int32)
-        lookup[row * n_joints + col] = np.arange(len(at))
-        ptr = step.indptr[row]
-        first, rest = step.data[ptr], np.take(step.data, ptr + 1, mode="clip")
-        ends = np.append(np.cumsum(count[by_size]), 0)  # entries of the rows with more than t operator entries
-        over = np.searchsorted(-size[by_size], -np.arange(int(size.max(initial=0))), side="left")
+        lookup[at] = np.arange(len(at))
+        del at
+        first, rest = np.take(ring.own, pos), np.take(ring.share, pos)
         reads, factors, tail = [], [], ([], [], [])
-        key, base = np.empty_like(ptr), step.indices * n_joints  # each operator entry's row * J
-        for t in range(0 if not step.own_first else 1, len(over)):
-            m = int(ends[over[t] - 1]) if over[t] else 0
+        key = np.empty_like(pos)
+        for t, near in enumerate(ring.slots):
+            m = int(ends[len(near) - 1]) if len(near) else 0
             k = key[:m]
-            np.add(ptr[:m], t, out=k)
-            np.take(base, k, out=k)
+            np.take(near, pos[:m], out=k)
+            k *= n_joints
             np.add(k, col[:m], out=k)
             read = np.take(lookup, k).astype(np.int64)
-            factor = rest[:m] if step.own_first else step.data[ptr[:m] + t]
+            factor = rest[:m] if step.own_first else np.take(ring.factors[t], pos[:m])
             if m >= TAIL_ENTRIES:
                 reads.append(read)
                 factors.append(None if step.own_first else factor)
@@ -231,11 +242,7 @@ class _Slots:
                 for part, a in zip(tail, (np.arange(m), read, factor)):
                     part.append(a)
         tail = tuple(np.concatenate(part) if part else np.zeros(0, dtype=int) for part in tail)
-        return _Slots(lookup, row, col, start, first, rest, reads, factors, tail, step.own_first)
-
-    def position(self, keys: np.ndarray) -> np.ndarray:
-        """Each key's position (every key one of the layout's)."""
-        return self.lookup[keys]
+        return _Slots(lookup, np.take(step.by_size, pos), col, start, first, rest, reads, factors, tail, step.own_first)
 
     def apply(self, w: np.ndarray, out: np.ndarray) -> np.ndarray:
         """One iteration from w (E + 1,) into out: slot 0, then each slot's terms added in turn
