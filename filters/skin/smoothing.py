@@ -41,16 +41,19 @@ class SmoothingStep:
 
     @functools.cached_property
     def ring(self) -> "Ring":
-        """The operator laid out by slots once per mesh (`Ring`)."""
+        """The operator laid out by slots once per mesh (`Ring`): the entries' by_size positions
+        gathered in csr order first (int32 where they fit: half a mesh's bytes kept, fewer cache misses)."""
         size = np.diff(self.indptr)
-        at = np.empty(len(size), dtype=np.int64)
-        at[self.by_size] = np.arange(len(size))  # each vertex's by_size position
+        narrow = np.int32 if len(size) <= np.iinfo(np.int32).max else np.int64
+        at = np.empty(len(size), dtype=narrow)
+        at[self.by_size] = np.arange(len(size), dtype=narrow)  # each vertex's by_size position
         ptr, ordered = self.indptr[:-1][self.by_size], size[self.by_size]
         start = 1 if self.own_first else 0
         over = np.searchsorted(-ordered, -np.arange(start, int(size.max(initial=0))), side="left")  # rows with more than t entries
-        cols = [np.take(self.indices, ptr[:m] + t) for t, m in enumerate(over, start=start)]
+        near = np.take(at, self.indices)  # each entry's column's by_size position
+        slots = [np.take(near, ptr[:m] + t) for t, m in enumerate(over, start=start)]
         factors = [None if self.own_first else np.take(self.data, ptr[:m] + t) for t, m in enumerate(over, start=start)]
-        return Ring(at, [np.take(at, c) for c in cols], factors, np.take(self.data, ptr), np.take(self.data, ptr + 1, mode="clip"))
+        return Ring(at, slots, factors, np.take(self.data, ptr), np.take(self.data, ptr + 1, mode="clip"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,7 +136,7 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     if step is None:
         step = smoothing_step(faces, n, keep)
     own = weights > 0
-    own_keys = (step.ring.position[:, None] * n_joints + joints.astype(np.int64))[own]  # the layout's keys by_size position * J + joint, row-major
+    own_keys = (step.ring.position.astype(np.int64)[:, None] * n_joints + joints.astype(np.int64))[own]  # the layout's keys by_size position * J + joint, row-major
     slots = _Slots.of(step, _reach(joints, own, n_joints, step, iterations), n_joints)
     size = len(slots.row)
     w = np.zeros(size + 1)  # the last: the zero an absent neighbour entry reads
@@ -143,7 +146,8 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
     for _ in range(iterations):
         w, spare = slots.apply(w, spare), w
     w = w[:-1]
-    del spare  # fresh pages are dear: its memory serves what follows
+    row, col, start = slots.row, slots.col, slots.start
+    del spare, slots  # fresh pages are dear: their memory (the lookup, the reads: most of a layout's bytes) serves what follows
     if allowed_by is None and allowed is not None:  # every vertex its own row of the table
         allowed_by = (allowed, np.arange(n))
     ok = w > 0
@@ -151,12 +155,14 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
         own_entry = np.zeros(size + 1, dtype=bool)
         own_entry[own_at] = True  # a vertex's own joints stay allowed
         table, labels = allowed_by
-        key = np.take(np.asarray(labels, dtype=np.int64), slots.row)
+        key = np.take(np.asarray(labels, dtype=np.int64), row)
         key *= table.shape[1]
-        key += slots.col  # each entry's (label, joint) in the table
+        key += col  # each entry's (label, joint) in the table
         ok &= own_entry[:-1] | np.take(np.ascontiguousarray(table, dtype=bool).reshape(-1), key)
+        del key, own_entry
     w[~ok] = -np.inf  # not allowed (or never positive): in place, no new (E,) array
-    return top_of_entries(slots.row, slots.col, w, n, slots.start)
+    del ok
+    return top_of_entries(row, col, w, n, start)
 
 
 def _reach(joints: np.ndarray, own: np.ndarray, n_joints: int, step: SmoothingStep, iterations: int) -> np.ndarray:
@@ -226,11 +232,11 @@ class _Slots:
         del at
         first, rest = np.take(ring.own, pos), np.take(ring.share, pos)
         reads, factors, tail = [], [], ([], [], [])
-        key = np.empty_like(pos)
+        key = np.empty(len(pos), dtype=ring.position.dtype if n * n_joints <= np.iinfo(ring.position.dtype).max else np.int64)
         for t, near in enumerate(ring.slots):
             m = int(ends[len(near) - 1]) if len(near) else 0
             k = key[:m]
-            np.take(near, pos[:m], out=k)
+            np.take(near, pos[:m], out=k) if near.dtype == k.dtype else np.copyto(k, np.take(near, pos[:m]))
             k *= n_joints
             np.add(k, col[:m], out=k)
             read = np.take(lookup, k).astype(np.int64)
