@@ -163,14 +163,24 @@ def _composed(wq: np.ndarray, r: np.ndarray) -> np.ndarray:
     return total
 
 
-def local_entries(left: np.ndarray, rot: np.ndarray, right: np.ndarray, sel: slice) -> np.ndarray:
+def entries_map(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """(J, 9, 9) per joint kron(left_J, right_J^T): the matrix taking R's row-major entries to
+    those of left_J @ R @ right_J (`local_entries`; made once for all frames' chunks)."""
+    n = len(left)
+    return np.einsum("jia,jkb->jikab", left, np.swapaxes(right, 1, 2)).reshape(n, ENTRIES, ENTRIES)
+
+
+def local_entries(left: np.ndarray, rot: np.ndarray, right: np.ndarray, sel: slice,
+                  kron: np.ndarray | None = None) -> np.ndarray:
     """(left_J @ R_J(f)) @ right_J of the frames `sel` as entries (9, J, F): per joint one
-    (9, 9) x (9, F) product, the matrix kron(left_J, right_J^T) taking R's row-major entries to
-    the product's. The product reads R's entries where they are (each joint's (9, F) block a
-    column-major matrix to BLAS) and writes each joint's rows straight into the (9, J, F)
-    layout: the bits of the product on contiguous copies, without the two transposed copies."""
+    (9, 9) x (9, F) product, the matrix kron(left_J, right_J^T) (`entries_map`, or `kron` when
+    the caller made it already) taking R's row-major entries to the product's. The product
+    reads R's entries where they are (each joint's (9, F) block a column-major matrix to BLAS)
+    and writes each joint's rows straight into the (9, J, F) layout: the bits of the product on
+    contiguous copies, without the two transposed copies."""
     f, n = rot[sel].shape[:2]
-    kron = np.einsum("jia,jkb->jikab", left, np.swapaxes(right, 1, 2)).reshape(n, ENTRIES, ENTRIES)
+    if kron is None:
+        kron = entries_map(left, right)
     out = np.empty((ENTRIES, n, f))
     np.matmul(kron, rot[sel].reshape(f, n, ENTRIES).transpose(1, 2, 0), out=out.transpose(1, 0, 2))
     return out

@@ -26,14 +26,15 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.animate.floor import floor_gap
-from lazyrig.animate.kinematics import ENTRIES, fork_floor, fork_floor_key, local_entries
+from lazyrig.animate.kinematics import ENTRIES, entries_map, fork_floor, fork_floor_key, local_entries
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
 from lazyrig.mesh.vec import percentile
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
-FRAME_CHUNK = 1024  # frames of every joint turned into quaternions at a time: no (F, J, 3, 3) temporaries
+CHUNK_MATRICES = 24576  # matrices (frames x joints) turned into quaternions at a time (`_chunk_frames`), so the (9, J, frames) entries and their passes stay near the cache: the 2,752-frame walk (38 joints) in 5 chunks, the 591-frame pirouette in one (the bits are the same for any chunk of CHUNK_ALIGN frames). Measured on the walk's _local_quats, best of 40 alternated: 1024-frame chunks 11.2 ms, 12288 matrices 9.5, 16384 8.1; on the pirouette 1.8 (one chunk) against 2.0 (two)
+CHUNK_ALIGN = 64  # not tuning: chunks start at multiples of 64 frames, so each frame's column sits where it sat in the 1024-frame chunks before (this OpenBLAS takes a product's columns in blocks of 4: chunks of 1-3 frames gave other last bits, any multiple of 4 the same; 64 leaves room for wider kernels)
 
 
 def motion_to_mesh_axes(motion_left, motion_up, motion_front, mesh_left, mesh_up, mesh_front) -> np.ndarray:
@@ -331,20 +332,28 @@ def retarget(
 
 
 def _local_quats(left: np.ndarray, rot: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """(F, J, 4) quaternions of (left_J @ R_J(f)) @ right_J, FRAME_CHUNK frames of every joint
-    at a time (`kinematics.local_entries`: no (F, J, 3, 3) temporaries), made continuous along
+    """(F, J, 4) quaternions of (left_J @ R_J(f)) @ right_J, CHUNK_MATRICES matrices (whole
+    frames of every joint) at a time (`kinematics.local_entries`: no (F, J, 3, 3) temporaries), made continuous along
     the frames as they are made (`continuous_quaternions`: each chunk's flips carried on from the
     last frame before it), on the (4, J, frames) rows the conversion gives."""
     f, n = rot.shape[:2]
     quats = np.empty((f, n, 4))
     last, odd = None, np.zeros(n, dtype=bool)  # the previous chunk's last quaternions, its flip parity
-    for s in range(0, f, FRAME_CHUNK):
-        e = local_entries(left, rot, right, slice(s, s + FRAME_CHUNK))  # (9, J, frames)
+    kron, step = entries_map(left, right), _chunk_frames(f, n)
+    for s in range(0, f, step):
+        e = local_entries(left, rot, right, slice(s, s + step), kron)  # (9, J, frames)
         q = entry_quats(e.reshape(ENTRIES, -1)).reshape(4, n, -1)
         odd = _flip_signs(q, last, odd)
         last = q[:, :, -1] * np.where(odd, -1.0, 1.0)  # as it was made (the flips undone)
-        quats[s : s + FRAME_CHUNK] = q.T
+        quats[s : s + step] = q.T
     return quats
+
+
+def _chunk_frames(frames: int, joints: int) -> int:
+    """Frames per chunk of `_local_quats`: the fewest chunks of at most about CHUNK_MATRICES
+    matrices, of equal length rounded up to CHUNK_ALIGN frames."""
+    chunks = max(1, -(-frames * joints // CHUNK_MATRICES))
+    return -(-(-(-frames // chunks)) // CHUNK_ALIGN) * CHUNK_ALIGN
 
 
 def _flip_signs(q: np.ndarray, last: np.ndarray | None, odd: np.ndarray) -> np.ndarray:
