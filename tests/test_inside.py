@@ -111,3 +111,22 @@ def test_joined_grids_answer_as_each_point_alone():
     assert np.array_equal(got, np.array([tester(p[None])[0] for p in points]))
     restored = ins.InsideTester(v, f, bins=tester.arrays())
     assert np.array_equal(restored(points), got) and got.any() and not got.all()
+
+
+def test_tester_coords_are_the_corner_gathers_and_jitter_the_largest_extent():
+    """InsideTester.coords (row 3 k + c: corner k's coordinate c; then each coordinate's low and
+    high) are the plain gathers v[f[:, k], c] and their min / max, and the jitter scales with the
+    largest extent of the vertices (np.ptp over axis 0), whatever the arrays' layout."""
+    from lazyrig.mesh.inside import InsideTester
+
+    rng = np.random.default_rng(17)
+    v = rng.normal(size=(60, 3)) * np.array([1.0, 3.0, 0.5])
+    f = rng.integers(0, 60, size=(90, 3))
+    for verts, faces in ((v, f), (np.asfortranarray(v), np.asfortranarray(f)), (v[::-1][::-1], f.astype(np.int32))):
+        t = InsideTester(verts, faces)
+        for k in range(3):
+            for c in range(3):
+                assert np.array_equal(t.coords[3 * k + c], v[f[:, k], c])
+        assert np.array_equal(t.coords[9:12], v[f].min(axis=1).T)
+        assert np.array_equal(t.coords[12:], v[f].max(axis=1).T)
+        assert np.array_equal(t.jitter, np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * np.ptp(v, axis=0).max())

@@ -115,12 +115,14 @@ class InsideTester:
         f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
         self.coords = np.empty((COORD_ROWS, len(f)))  # corners' coordinates, then per coordinate low and high
         corners, low, high = self.coords[:3 * 3], self.coords[3 * 3:3 * 4], self.coords[3 * 4:]
+        columns, corner_ids = np.ascontiguousarray(v.T), np.ascontiguousarray(f.T)  # whole rows: contiguous gathers
         for k in range(3):
-            np.take(v, f[:, k], axis=0, out=corners[3 * k:3 * k + 3].T)
+            for c in range(3):
+                np.take(columns[c], corner_ids[k], out=corners[3 * k + c])
         for c in range(3):
             np.minimum(np.minimum(corners[c], corners[3 + c], out=low[c]), corners[3 * 2 + c], out=low[c])
             np.maximum(np.maximum(corners[c], corners[3 + c], out=high[c]), corners[3 * 2 + c], out=high[c])
-        scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
+        scale = float(np.array([np.ptp(x) for x in columns]).max()) if len(v) else 1.0  # per column: an axis-0 reduction over three is slow
         self.jitter = np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * (scale or 1.0)  # keeps rays off shared edges
         if bins is None:
             self.grids = [_AxisGrid(self.tri, a, low, high) for a in range(3)]
