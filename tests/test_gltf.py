@@ -192,3 +192,26 @@ def test_rotations_turned_block_by_block_are_the_frame_turns(run, up, unit):
             assert np.array_equal(got, unit_q[:, channel.target.node])
             assert np.abs(got - rounded[:, channel.target.node]).max() <= 1.2e-7
     assert not np.array_equal(turned, rig.anim_rotations)  # the frame does turn them
+
+
+def test_unit_quats_are_each_quaternion_normalised_in_float32_and_accessor_bounds_per_column():
+    """_unit_quats (blocks normalised component-major) gives, per joint and frame, the float32
+    quaternion divided by the float32 sqrt of ((x x + y y) + z z) + w w, turned first when asked;
+    an accessor's min / max are its columns' (NaN-free data), whatever the joint count vs JOINT_BLOCK."""
+    import numpy as np
+
+    from lazyrig.formats import gltf_write as gw
+
+    rng = np.random.default_rng(17)
+    for joints in (1, gw.JOINT_BLOCK, gw.JOINT_BLOCK + 3):
+        rot = rng.normal(size=(23, joints, 4))
+        for turn in (None, np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])):
+            q = rot if turn is None else gw._turned(rot, turn)
+            q32 = q.transpose(1, 0, 2).astype(np.float32)
+            sq = q32 * q32
+            expected = q32 / np.sqrt(((sq[..., 0] + sq[..., 1]) + sq[..., 2]) + sq[..., 3])[..., None]
+            assert np.array_equal(gw._unit_quats(rot, turn).view(np.uint32), expected.view(np.uint32))
+    b = gw._Builder()
+    pts = rng.normal(size=(50, 3)).astype(np.float32)
+    acc = b.accessors[b.add(pts, 5126, "VEC3", minmax=True)]
+    assert acc["min"] == [float(x) for x in pts.min(axis=0)] and acc["max"] == [float(x) for x in pts.max(axis=0)]

@@ -72,8 +72,9 @@ class _Builder:
         acc = obj("Accessor", bufferView=len(self.views) - 1, byteOffset=0, componentType=component, count=count, type=kind)
         if minmax:
             flat = data.reshape(count, -1)
-            acc["min"] = [float(x) for x in flat.min(axis=0)]
-            acc["max"] = [float(x) for x in flat.max(axis=0)]
+            # column by column: numpy's axis-0 reduction over a few columns is slow (0.8 ms on 13k positions)
+            acc["min"] = [float(flat[:, c].min()) for c in range(flat.shape[1])]
+            acc["max"] = [float(flat[:, c].max()) for c in range(flat.shape[1])]
         self.accessors.append(acc)
         return len(self.accessors) - 1
 
@@ -92,15 +93,22 @@ class _Builder:
 def _unit_quats(rot: np.ndarray, turn: np.ndarray | None) -> np.ndarray:
     """(J, F, 4) float32: the quaternions (F, J, 4), turned by `turn` (float64, JOINT_BLOCK joints at
     a time), each joint's frames in a row, normalised in float32 (what the file holds: within
-    1.2e-7 of normalising in float64 and rounding, against 6e-8 for the rounding alone)."""
-    unit = np.empty((rot.shape[1], rot.shape[0], 4), dtype=np.float32)
-    for j in range(0, rot.shape[1], JOINT_BLOCK):  # a few joints at a time: small temporaries, reused
+    1.2e-7 of normalising in float64 and rounding, against 6e-8 for the rounding alone). Each
+    block is normalised component-major ((4, b, F) float32: contiguous passes, ((x x + y y) + z z)
+    + w w as before, the same bits) and written back in the file's (b, F, 4) order by the division."""
+    f = rot.shape[0]
+    unit = np.empty((rot.shape[1], f, 4), dtype=np.float32)
+    comp = np.empty((4, JOINT_BLOCK, f), dtype=np.float32)  # small temporaries, reused
+    length, term = np.empty((JOINT_BLOCK, f), dtype=np.float32), np.empty((JOINT_BLOCK, f), dtype=np.float32)
+    for j in range(0, rot.shape[1], JOINT_BLOCK):
         block = rot[:, j : j + JOINT_BLOCK].transpose(1, 0, 2)  # (b, F, 4)
-        out = unit[j : j + JOINT_BLOCK]
-        np.copyto(out, block if turn is None else _turned(block, turn), casting="same_kind")
-        sq = out * out
-        length = ((sq[..., 0] + sq[..., 1]) + sq[..., 2]) + sq[..., 3]
-        out /= np.sqrt(length, out=length)[..., None]
+        b = block.shape[0]
+        c, n, t = comp[:, :b], length[:b], term[:b]
+        np.copyto(c, (block if turn is None else _turned(block, turn)).transpose(2, 0, 1), casting="same_kind")
+        np.multiply(c[0], c[0], out=n)
+        for k in (1, 2, 3):
+            n += np.multiply(c[k], c[k], out=t)
+        np.divide(c, np.sqrt(n, out=n), out=unit[j : j + JOINT_BLOCK].transpose(2, 0, 1))
     return unit
 
 
