@@ -270,7 +270,7 @@ def test_local_quats_are_continuous_across_chunks_as_the_whole_clip(monkeypatch,
     monkeypatch.setattr(rt, "CHUNK_MATRICES", chunk * joints)  # whole frames of every joint
     monkeypatch.setattr(rt, "CHUNK_ALIGN", 1)
     step = rt._chunk_frames(frames, joints)
-    assert step == min(chunk, frames)  # 95 frames: in 95 chunks of 1, 14 of 7, one
+    assert chunk <= step < 2 * chunk or step == frames  # 95 frames: in 95 chunks of 1, 12 of 8, one
     raw = np.concatenate([rt.entry_quats(local_entries(left, rot, right, slice(s, s + step)).reshape(9, -1))
                           .reshape(4, joints, -1).T for s in range(0, frames, step)])  # BLAS's bits per chunk
     expected = rt.continuous_quaternions(raw)
@@ -280,17 +280,21 @@ def test_local_quats_are_continuous_across_chunks_as_the_whole_clip(monkeypatch,
     assert (got != raw).any()  # some flipped
 
 
-@pytest.mark.parametrize("frames,joints", [(1, 38), (591, 38), (2752, 38), (100, 3), (7, 4000), (3001, 1)])
+@pytest.mark.parametrize("frames,joints", [(1, 38), (591, 38), (2752, 38), (100, 3), (7, 4000), (3001, 1), (100000, 1), (40000, 7)])
 def test_local_quats_chunks_are_equal_and_start_on_aligned_frames(frames, joints):
-    """_chunk_frames: every chunk (the last aside) starts on a multiple of CHUNK_ALIGN frames and
-    holds at most about CHUNK_MATRICES matrices (or one aligned block), the fewest such chunks."""
+    """_chunk_frames: every chunk starts on a multiple of CHUNK_ALIGN frames and holds at least
+    about CHUNK_MATRICES matrices (the whole clip when it has fewer) and under twice that (or
+    one aligned block)."""
     import lazyrig.animate.retarget as rt
 
     step = rt._chunk_frames(frames, joints)
     chunks = -(-frames // step)
     assert step % rt.CHUNK_ALIGN == 0 and step > 0
-    assert step * joints <= rt.CHUNK_MATRICES + rt.CHUNK_ALIGN * joints
-    assert chunks == max(1, -(-frames * joints // rt.CHUNK_MATRICES)) or step == rt.CHUNK_ALIGN
+    if frames * joints < 2 * rt.CHUNK_MATRICES:
+        assert chunks == 1
+    else:  # the most chunks of at least CHUNK_MATRICES: each under twice that (before the alignment)
+        assert step * joints >= rt.CHUNK_MATRICES and chunks <= frames * joints // rt.CHUNK_MATRICES
+        assert (step - rt.CHUNK_ALIGN) * joints <= 2 * rt.CHUNK_MATRICES + joints
 
 
 def test_floor_gap_is_the_skinned_points_lowest_height_frame_by_frame():

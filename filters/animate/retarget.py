@@ -33,7 +33,7 @@ from lazyrig.mesh.vec import percentile
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
-CHUNK_MATRICES = 24576  # matrices (frames x joints) turned into quaternions at a time (`_chunk_frames`), so the (9, J, frames) entries and their passes stay near the cache: the 2,752-frame walk (38 joints) in 5 chunks, the 591-frame pirouette in one (the bits are the same for any chunk of CHUNK_ALIGN frames). Measured on the walk's _local_quats, best of 40 alternated: 1024-frame chunks 11.2 ms, 12288 matrices 9.5, 16384 8.1; on the pirouette 1.8 (one chunk) against 2.0 (two)
+CHUNK_MATRICES = 12288  # matrices (frames x joints) turned into quaternions at a time, at least (`_chunk_frames`: from this to twice this), so the (9, J, frames) entries and their passes stay near the cache while each chunk's ~150 numpy calls stay few: the 2,752-frame walk (38 joints) in 8 chunks of 384 frames, the 591-frame pirouette in one. Measured on _local_quats, best of 40 alternated, twice (the bits are the same for any chunk of CHUNK_ALIGN frames): walk 1024-frame chunks (before) 13.4 / 13.1 ms, this 7.7 / 7.7, at most 12288 matrices (9 chunks of 320) 9.8 / 10.2, at least 16384 8.9 / 9.0, at most 24576 10.5 / 10.3; pirouette 1.3-1.6 in one chunk, 1.5-2.1 in two
 CHUNK_ALIGN = 64  # not tuning: chunks start at multiples of 64 frames, so each frame's column sits where it sat in the 1024-frame chunks before (this OpenBLAS takes a product's columns in blocks of 4: chunks of 1-3 frames gave other last bits, any multiple of 4 the same; 64 leaves room for wider kernels)
 
 
@@ -332,8 +332,8 @@ def retarget(
 
 
 def _local_quats(left: np.ndarray, rot: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """(F, J, 4) quaternions of (left_J @ R_J(f)) @ right_J, CHUNK_MATRICES matrices (whole
-    frames of every joint) at a time (`kinematics.local_entries`: no (F, J, 3, 3) temporaries), made continuous along
+    """(F, J, 4) quaternions of (left_J @ R_J(f)) @ right_J, about CHUNK_MATRICES matrices
+    (whole frames of every joint) at a time (`kinematics.local_entries`: no (F, J, 3, 3) temporaries), made continuous along
     the frames as they are made (`continuous_quaternions`: each chunk's flips carried on from the
     last frame before it), on the (4, J, frames) rows the conversion gives."""
     f, n = rot.shape[:2]
@@ -350,9 +350,9 @@ def _local_quats(left: np.ndarray, rot: np.ndarray, right: np.ndarray) -> np.nda
 
 
 def _chunk_frames(frames: int, joints: int) -> int:
-    """Frames per chunk of `_local_quats`: the fewest chunks of at most about CHUNK_MATRICES
-    matrices, of equal length rounded up to CHUNK_ALIGN frames."""
-    chunks = max(1, -(-frames * joints // CHUNK_MATRICES))
+    """Frames per chunk of `_local_quats`: the most chunks of at least CHUNK_MATRICES matrices
+    (one when the clip has fewer), of equal length rounded up to CHUNK_ALIGN frames."""
+    chunks = max(1, frames * joints // CHUNK_MATRICES)
     return -(-(-(-frames // chunks)) // CHUNK_ALIGN) * CHUNK_ALIGN
 
 
