@@ -280,7 +280,7 @@ def test_local_quats_are_continuous_across_chunks_as_the_whole_clip(monkeypatch,
     assert (got != raw).any()  # some flipped
 
 
-@pytest.mark.parametrize("frames,joints", [(1, 38), (591, 38), (2752, 38), (100, 3), (7, 4000), (3001, 1), (100000, 1), (40000, 7)])
+@pytest.mark.parametrize("frames,joints", [(0, 38), (1, 38), (591, 38), (2752, 38), (100, 3), (7, 4000), (3001, 1), (100000, 1), (40000, 7)])
 def test_local_quats_chunks_are_equal_and_start_on_aligned_frames(frames, joints):
     """_chunk_frames: every chunk starts on a multiple of CHUNK_ALIGN frames and holds at least
     about CHUNK_MATRICES matrices (the whole clip when it has fewer) and under twice that (or
@@ -291,7 +291,7 @@ def test_local_quats_chunks_are_equal_and_start_on_aligned_frames(frames, joints
     chunks = -(-frames // step)
     assert step % rt.CHUNK_ALIGN == 0 and step > 0
     if frames * joints < 2 * rt.CHUNK_MATRICES:
-        assert chunks == 1
+        assert chunks == (frames > 0)
     else:  # the most chunks of at least CHUNK_MATRICES: each under twice that (before the alignment)
         assert step * joints >= rt.CHUNK_MATRICES and chunks <= frames * joints // rt.CHUNK_MATRICES
         assert (step - rt.CHUNK_ALIGN) * joints <= 2 * rt.CHUNK_MATRICES + joints
@@ -324,3 +324,11 @@ def test_floor_gap_is_the_skinned_points_lowest_height_frame_by_frame():
     from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 
     assert abs(got - ((verts @ up).min() - percentile(lowest, ANIMATE_THRESHOLDS.floor_percentile))) < 1e-12
+
+
+def test_local_quats_of_a_clip_without_frames_are_empty():
+    """A clip of zero frames gives (0, J, 4) quaternions (no chunk of zero frames)."""
+    import lazyrig.animate.retarget as rt
+
+    eye = np.tile(np.eye(3), (3, 1, 1))
+    assert rt._local_quats(eye, np.zeros((0, 3, 3, 3)), eye).shape == (0, 3, 4)

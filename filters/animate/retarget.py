@@ -351,9 +351,11 @@ def _local_quats(left: np.ndarray, rot: np.ndarray, right: np.ndarray) -> np.nda
 
 def _chunk_frames(frames: int, joints: int) -> int:
     """Frames per chunk of `_local_quats`: the most chunks of at least CHUNK_MATRICES matrices
-    (one when the clip has fewer), of equal length rounded up to CHUNK_ALIGN frames."""
+    (one when the clip has fewer), of equal length rounded up to CHUNK_ALIGN frames (never 0: a
+    clip without frames makes an empty range)."""
     chunks = max(1, frames * joints // CHUNK_MATRICES)
-    return -(-(-(-frames // chunks)) // CHUNK_ALIGN) * CHUNK_ALIGN
+    per_chunk = -(-frames // chunks)  # frames / chunks rounded up
+    return max(1, -(-per_chunk // CHUNK_ALIGN)) * CHUNK_ALIGN
 
 
 def _flip_signs(q: np.ndarray, last: np.ndarray | None, odd: np.ndarray) -> np.ndarray:
