@@ -267,14 +267,34 @@ def test_local_quats_are_continuous_across_chunks_as_the_whole_clip(monkeypatch,
     rot = axis_angle_to_matrix(axis, angle)
     left = axis_angle_to_matrix(rng.normal(size=(joints, 3)), rng.normal(size=joints))
     right = axis_angle_to_matrix(rng.normal(size=(joints, 3)), rng.normal(size=joints))
-    raw = np.concatenate([rt.entry_quats(local_entries(left, rot, right, slice(s, s + chunk)).reshape(9, -1))
-                          .reshape(4, joints, -1).T for s in range(0, frames, chunk)])  # BLAS's bits per chunk
+    monkeypatch.setattr(rt, "CHUNK_MATRICES", chunk * joints)  # whole frames of every joint
+    monkeypatch.setattr(rt, "CHUNK_ALIGN", 1)
+    step = rt._chunk_frames(frames, joints)
+    assert chunk <= step < 2 * chunk or step == frames  # 95 frames: in 95 chunks of 1, 12 of 8, one
+    raw = np.concatenate([rt.entry_quats(local_entries(left, rot, right, slice(s, s + step)).reshape(9, -1))
+                          .reshape(4, joints, -1).T for s in range(0, frames, step)])  # BLAS's bits per chunk
     expected = rt.continuous_quaternions(raw)
-    monkeypatch.setattr(rt, "FRAME_CHUNK", chunk)
     got = rt._local_quats(left, rot, right)
     assert np.array_equal(got, expected)
     assert (np.einsum("fjk,fjk->fj", got[1:], got[:-1]) >= 0).all()
     assert (got != raw).any()  # some flipped
+
+
+@pytest.mark.parametrize("frames,joints", [(0, 38), (1, 38), (591, 38), (2752, 38), (100, 3), (7, 4000), (3001, 1), (100000, 1), (40000, 7)])
+def test_local_quats_chunks_are_equal_and_start_on_aligned_frames(frames, joints):
+    """_chunk_frames: every chunk starts on a multiple of CHUNK_ALIGN frames and holds at least
+    about CHUNK_MATRICES matrices (the whole clip when it has fewer) and under twice that (or
+    one aligned block)."""
+    import lazyrig.animate.retarget as rt
+
+    step = rt._chunk_frames(frames, joints)
+    chunks = -(-frames // step)
+    assert step % rt.CHUNK_ALIGN == 0 and step > 0
+    if frames * joints < 2 * rt.CHUNK_MATRICES:
+        assert chunks == (frames > 0)
+    else:  # the most chunks of at least CHUNK_MATRICES: each under twice that (before the alignment)
+        assert step * joints >= rt.CHUNK_MATRICES and chunks <= frames * joints // rt.CHUNK_MATRICES
+        assert (step - rt.CHUNK_ALIGN) * joints <= 2 * rt.CHUNK_MATRICES + joints
 
 
 def test_floor_gap_is_the_skinned_points_lowest_height_frame_by_frame():
@@ -304,3 +324,11 @@ def test_floor_gap_is_the_skinned_points_lowest_height_frame_by_frame():
     from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 
     assert abs(got - ((verts @ up).min() - percentile(lowest, ANIMATE_THRESHOLDS.floor_percentile))) < 1e-12
+
+
+def test_local_quats_of_a_clip_without_frames_are_empty():
+    """A clip of zero frames gives (0, J, 4) quaternions (no chunk of zero frames)."""
+    import lazyrig.animate.retarget as rt
+
+    eye = np.tile(np.eye(3), (3, 1, 1))
+    assert rt._local_quats(eye, np.zeros((0, 3, 3, 3)), eye).shape == (0, 3, 4)
