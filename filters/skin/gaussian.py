@@ -22,9 +22,10 @@ from lazyrig.mesh.vec import mean_edge, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
-from lazyrig.skin.hips import leg_roots, loose_trunk_rows
+from lazyrig.skin.hips import head_pieces, leg_roots, loose_trunk_rows  # noqa: F401 (head_pieces: its old home)
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
+from lazyrig.skin.prune import label_blocks, spatial_order
 from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -40,7 +41,7 @@ def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
 
 
 def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.ndarray | None = None,
-                   ends: np.ndarray | None = None, squared: bool = False) -> np.ndarray:
+                   ends: np.ndarray | None = None, squared: bool = False, uniform: bool | None = None) -> np.ndarray:
     """(B, P) distance of each segment a_b -> b_b to each point. The closest points and their
     distances are taken one axis at a time ((B, P) planes, not (P, B, 3) stacks), summed in
     the order np.linalg.norm sums them; the projections' dot products too, in the order
@@ -50,7 +51,8 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.nd
     point's distance beyond a bone's joined end (its projection t outside [ends[0], ends[1]];
     -inf / inf: a free end) counts 1 + past times in the square (past_end). `squared`: the squares,
     whose square roots are the distances' bits (a caller takes them only of the minima it keeps:
-    a correctly rounded sqrt is monotonic, so the root of a minimum is the minimum of the roots)."""
+    a correctly rounded sqrt is monotonic, so the root of a minimum is the minimum of the roots).
+    `uniform` False: past_end's mixed rounding, whatever the pasts (`_past_end_squares`)."""
     ab = b - a
     ll = np.einsum("bk,bk->b", ab, ab)
     pt = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)
@@ -79,16 +81,18 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.nd
         tmp *= tmp
         total += tmp
     if past is not None:
-        total += _past_end_squares(raw, t, ll, past, ends)
+        total += _past_end_squares(raw, t, ll, past, ends, uniform)
     return total if squared else np.sqrt(total, out=total)
 
 
-def _past_end_squares(raw: np.ndarray, t: np.ndarray, ll: np.ndarray, past: np.ndarray, ends: np.ndarray) -> np.ndarray:
+def _past_end_squares(raw: np.ndarray, t: np.ndarray, ll: np.ndarray, past: np.ndarray, ends: np.ndarray,
+                      uniform: bool | None = None) -> np.ndarray:
     """(B, P) past x the squared distance of each point beyond each bone's joined ends: (raw - t)^2
     |ab|^2 from the projections before (`raw`) and after the clamp to the bone, in place in `raw`;
-    a free end's side (`ends` -inf / inf) is zeroed row by row (a few bones)."""
+    a free end's side (`ends` -inf / inf) is zeroed row by row (a few bones). Pasts all alike
+    (unless `uniform` is False) are rounded as one factor in the root: a block's own bits."""
     raw -= t
-    uniform = bool(np.all(past == past[0]))
+    uniform = bool(np.all(past == past[0])) if uniform is None else uniform
     raw *= np.sqrt(ll * (past[0] if uniform else 1.0))[:, None]
     for r in np.flatnonzero(np.isinf(ends[:, 0])):
         np.maximum(raw[r], 0.0, out=raw[r])
@@ -112,13 +116,15 @@ def skin_vertices(
     roots: np.ndarray | None = None,
     normals: np.ndarray | None = None,
     hips: bool = True,
+    space_order: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint indices (P, 4) uint16 and float32 weights (P, 4) for points (working frame);
     `refit`: points far from every bone their label allows fall back on every bone; `floor`
     (P,): the narrowest blend of each point (`_falloff_exponent`; None: the full widths); `roots`
     (J,): the limb's radius at each limb root joint, 0 elsewhere (`lazyrig.skin.roots`; None: none);
     `normals` (P, 3): the points' normals, where a limb's bones count farther (`face_limbs`; None: nowhere);
-    `hips`: torso labels follow the hip joints under a pelvis link (`skin.hips.leg_roots`)."""
+    `hips`: torso labels follow the hip joints under a pelvis link (`skin.hips.leg_roots`); `space_order` (P,):
+    the points in spatial order (`prune.spatial_order`; None: made here if a label is pruned)."""
     parents = np.asarray(parents, dtype=np.int64)
     child, bone_joint, a, b = body_bones(joint_positions, parents)
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
@@ -134,15 +140,18 @@ def skin_vertices(
     pairs, limb = root_pairs(parents, roots), limb_of_joint(parents, roots)
     every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs, limb, ties)
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
+    sets = functools.cache(lambda cols: BoneSet.of(a_s, b_s, bone_joint[order], np.frombuffer(cols, dtype=np.int64), inner, ends, pairs, limb, ties))
+    spatial = functools.cache(lambda: spatial_order(points) if space_order is None else space_order)
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
         mine = allow_s[label]  # none or all of them: every bone (the same set)
-        bones = BoneSet.of(a_s, b_s, bone_joint[order], np.flatnonzero(mine), inner, ends, pairs, limb, ties) if mine.any() and not mine.all() else every
-        block = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))  # rows of one block: its arrays stay in cache
-        for s in range(0, len(rows), block):
-            r = rows[s : s + block]
-            top_j[r], top_w[r] = _weights_for(points[r], sigma[r], bones, every, bone_tree, refit, None if floor is None else floor[r],
-                                              None if normals is None else normals[r])
+        bones = sets(np.flatnonzero(mine).tobytes()) if mine.any() and not mine.all() else every
+        refits, tied = refit and bones is not every, []
+        for r, kept, uniform, collect in label_blocks(rows, spatial, points, sigma, floor, bones, sets, normals is not None, tied):
+            found = [] if collect else None  # a pruned block's tie rows, weighed again against every owner (argpartition's order)
+            top_j[r], top_w[r] = _weights_for(points[r], sigma[r], kept, every, bone_tree, refits, None if floor is None else floor[r],
+                                              None if normals is None else normals[r], uniform, found)
+            tied.extend(r[t] for t in found or ())
     return final_weights(top_j, top_w)
 
 
@@ -224,16 +233,18 @@ def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
 
 
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: BoneSet, bone_tree,
-                 refit: bool = True, floor: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 refit: bool = True, floor: np.ndarray | None = None, normals: np.ndarray | None = None,
+                 uniform: bool | None = None, ties: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Top-4 Gaussian weights (`_gaussian_top`, not normalised) of points against `bones`; points far from all of them
-    (mislabelled) fall back on `every` bone (at the full widths), if `refit`. `bone_tree()`: the
-    `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `face_limbs`."""
+    (mislabelled) fall back on `every` bone (at the full widths), if `refit` (a label's set short of every bone). `bone_tree()`: the
+    `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `face_limbs`; `uniform`: `bone_distances`';
+    `ties`: given, the rows with a tie (`top_of_exponents`) are appended there, their weights not made."""
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
-    d = bone_distances(pts, bones.a, bones.b, past, bones.ends, squared=True)  # squares: roots only of the minima kept
+    d = bone_distances(pts, bones.a, bones.b, past, bones.ends, squared=True, uniform=uniform)  # squares: roots only of the minima kept
     lean_ties(d, pts, bones, floor, past)  # where the blend keeps its width, a tie past a bent joint's parent bone goes to the child
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius
     far = np.zeros(len(pts), dtype=bool)
-    if len(bones.cols) < len(every.cols) and refit:
+    if refit:
         least = np.sqrt(d.min(axis=0))
         bound = SKIN_THRESHOLDS.mislabel_radii * radius
         ask = np.flatnonzero(least > bound + SKIN_THRESHOLDS.bone_sampling)  # the others are near enough whatever the tree says
@@ -241,28 +252,30 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
             nearest_any = bone_tree().nearest_distance(pts[ask]) - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
             far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     if not far.any():
-        return _gaussian_top(d, sigma, bones, floor, pts, normals)
+        return _gaussian_top(d, sigma, bones, floor, pts, normals, ties)
     out_j = np.zeros((len(pts), MAX_INFLUENCES), dtype=np.int64)
     out_w = np.zeros((len(pts), MAX_INFLUENCES))
-    near = ~far
+    near, sub = ~far, None if ties is None else []
     out_j[near], out_w[near] = _gaussian_top(d[:, near], sigma[near], bones, None if floor is None else floor[near],
-                                             pts[near], None if normals is None else normals[near])
+                                             pts[near], None if normals is None else normals[near], sub)
+    if sub:
+        ties.extend(np.flatnonzero(near)[t] for t in sub)
     out_j[far], out_w[far] = _gaussian_top(bone_distances(pts[far], every.a, every.b, squared=True), sigma[far], every)
     return out_j, out_w
 
 
 def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np.ndarray | None = None,
-                  pts: np.ndarray | None = None, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  pts: np.ndarray | None = None, normals: np.ndarray | None = None, ties: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Joints (P, 4) int64 and weights float64 of the 4 largest Gaussians of each point's
     (bones, P) squared distances (`bone_distances(squared=True)`), largest first, not normalised (`final_weights` takes them; an unused slot
     is joint 0 with weight 0, which it leaves so); given the points' `normals`, an arm counts farther
-    where they face it (`face_limbs`)."""
+    where they face it (`face_limbs`); `ties`: see `top_of_exponents`."""
     dj = np.sqrt(bones.nearest_of_owner(dist))  # (owners, P): nearest bone of each joint (the root of the least square)
     if normals is not None:
         face_limbs(dj, dist, pts, normals, bones)
     nearest, dmin = first_smallest(dj)  # each point's nearest joint (the first on a tie) and that minimum
     top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T),
-                               first=nearest, consume=True)  # (the transposed copy is its own)
+                               first=nearest, consume=True, ties=ties)  # (the transposed copy is its own)
     k = top.shape[1]
     if k == MAX_INFLUENCES:
         return bones.owners[top], tw
@@ -363,7 +376,8 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     roots = limb_roots(prepared, jp, joint_roles)
     labels = head_near_roots(labels, pts, jp, roots)  # a neck contour spilling over the shoulder is the torso's
     floor = _blend_floor(prepared, pts, shell)
-    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=floor, roots=roots, normals=normals)
+    joints, weights = skin_vertices(pts, labels, sigma, jp, parents, joint_roles, floor=floor, roots=roots, normals=normals,
+                                    space_order=remembered(prepared, "spatial_order", lambda: spatial_order(pts)))
     loose = loose_trunk_rows(shell, labels, jp, parents, joint_roles)
     if len(loose):  # a belt, a skirt: hangs from the trunk, never follows a thigh by its own label (bound to the body it sits on instead)
         joints[loose], weights[loose] = skin_vertices(pts[loose], labels[loose], sigma[loose], jp, parents, joint_roles, hips=False,
@@ -381,18 +395,3 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), step=step, allowed_by=(allowed, labels))
     return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))
 
-
-def head_pieces(shell: np.ndarray, labels: np.ndarray, joints: np.ndarray, weights: np.ndarray,
-                joint_roles: np.ndarray) -> np.ndarray:
-    """(V,) the unlabelled vertices (no chain's contour) of each loose shell, not the largest,
-    with at least head_piece_share of its weight on the head's joints: a piece that hangs from
-    the head (hair, a ribbon, a hat), whose tips the nearest bone gave to the hand beside them."""
-    if len(shell) == 0 or shell.max() == 0:
-        return np.zeros(len(shell), dtype=bool)
-    n_shells = int(shell.max()) + 1
-    on_head = np.asarray(joint_roles, dtype=np.int64)[joints.astype(np.int64)] == ROLE_INDEX["head"]
-    head = np.bincount(shell, (weights * on_head).sum(axis=1), minlength=n_shells)
-    total = np.bincount(shell, weights.sum(axis=1), minlength=n_shells)
-    piece = head >= SKIN_THRESHOLDS.head_piece_share * total
-    piece[0] = False
-    return piece[shell] & np.isin(labels, (OTHER, TRUNK_OTHER))

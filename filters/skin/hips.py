@@ -5,12 +5,14 @@ directly (a Mixamo rig's LeftUpLeg): without it the torso's contours over the hi
 no thigh weight at all while the leg's contours below them took half, a step of 0.3-0.5 across one
 contour boundary that folded into a crease across the buttock when the thigh was raised. Not on loose
 shells (`loose_trunk_rows`): a belt or a skirt hangs from the trunk, and where it lies on the body it is
-bound to the body's surface instead (`bind_loose_parts`)."""
+bound to the body's surface instead (`bind_loose_parts`); a loose piece hanging from the head (`head_pieces`)
+follows the head."""
 from __future__ import annotations
 
 import numpy as np
 
 from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.skin.limits import OTHER, TRUNK_OTHER
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 LEG_ROLES = (ROLE_INDEX["left_leg"], ROLE_INDEX["right_leg"])
@@ -51,3 +53,19 @@ def loose_trunk_rows(shell: np.ndarray | None, labels: np.ndarray, positions: np
     if shell is None or not leg_roots(positions, parents, joint_roles).any():
         return np.zeros(0, dtype=np.int64)
     return np.flatnonzero((np.asarray(shell) > 0) & (np.asarray(labels) == ROLE_INDEX["spine"]))
+
+
+def head_pieces(shell: np.ndarray, labels: np.ndarray, joints: np.ndarray, weights: np.ndarray,
+                joint_roles: np.ndarray) -> np.ndarray:
+    """(V,) the unlabelled vertices (no chain's contour) of each loose shell, not the largest,
+    with at least head_piece_share of its weight on the head's joints: a piece that hangs from
+    the head (hair, a ribbon, a hat), whose tips the nearest bone gave to the hand beside them."""
+    if len(shell) == 0 or shell.max() == 0:
+        return np.zeros(len(shell), dtype=bool)
+    n_shells = int(shell.max()) + 1
+    on_head = np.asarray(joint_roles, dtype=np.int64)[joints.astype(np.int64)] == ROLE_INDEX["head"]
+    head = np.bincount(shell, (weights * on_head).sum(axis=1), minlength=n_shells)
+    total = np.bincount(shell, weights.sum(axis=1), minlength=n_shells)
+    piece = head >= SKIN_THRESHOLDS.head_piece_share * total
+    piece[0] = False
+    return piece[shell] & np.isin(labels, (OTHER, TRUNK_OTHER))

@@ -99,6 +99,13 @@ class SkinThresholds:
     blend_lo: float = 0.02  # ... the blend: a moving share strictly between this
     blend_hi: float = 0.98  # ... and this
     tie_height: float = 0.005  # a vertex whose two nearest body segments are this near alike (of height) is a tie (`metrics.segment_ties`): riggedfigure's box seams sit on its joints, 56 % of its vertices within this (0.002: 39 %, 0.01: 58 %), the organic bodies' 7-19 %; the artists' pick there is no distance's
+    # --- fewer (bone, point) pairs (`lazyrig.skin.prune`; not tuning: the weights' bits are the same for any values)
+    prune_exponent: float = 40.0  # an owner is left out of a cell where a bound puts its Gaussian's exponent below -this: e^-40 = 4e-18 < 2^-53 of the nearest's weight 1, so it never moves a float64 sum of the top weights (e^-36.7 would), and final_weights drops it (below min_weight); the bits are every owner's
+    prune_slack: float = 1e-9  # taken off each lower bound on a distance and added to each upper one (body heights; the float64 rounding of the bounds is ~1e-16)
+    prune_pairs: int = 120000  # a label with fewer (points x bones) pairs is measured whole: the bounds and the blocks cost more than they save
+    prune_owners: int = 8  # a label with fewer owners is measured whole (too few to leave any out with gain)
+    prune_cell: int = 128  # points of one cell (consecutive in the spatial order) whose owners are bounded together (128: ...)
+    prune_call_pairs: int = 8000  # neighbouring cells are merged into one block while that costs no more (owners x points) than apart plus this: a block's calls cost about as much as this many pairs
 
 
 SKIN_THRESHOLDS = SkinThresholds()

@@ -105,7 +105,8 @@ def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.take_along_axis(top, order, axis=1), np.take_along_axis(tw, order, axis=1)
 
 
-def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bool = False,
+                     ties: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """`top_columns(np.exp(q))` with exp taken on 5 columns a row, not all: each row's
     MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp; a row
     where two of those weights are equal and kept by final_weights (a tie, which argpartition
@@ -114,7 +115,8 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bo
     is the same exp of the same exponent: the same bits. `first` (P,): a column known to hold
     each row's largest, 0 (the nearest joint's: every other exponent is <= 0), taken without a
     pass; a row with another 0 (the first on a tie could be that one) has two weights 1: a tie.
-    `consume`: q is the caller's scratch, spent in place (no copy; a tie row's picks are put back)."""
+    `consume`: q is the caller's scratch, spent in place (no copy; a tie row's picks are put back).
+    `ties`: given, the tie rows are appended there and left undone (a caller weighs them again)."""
     n, u = q.shape
     if u <= MAX_INFLUENCES:
         return top_columns(np.exp(q))
@@ -133,7 +135,9 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bo
     share = w[:MAX_INFLUENCES] / _row_sums(w[:MAX_INFLUENCES].T)  # as final_weights normalises them
     tie = _tied(w, share >= SKIN_THRESHOLDS.min_weight)
     top, tw = np.ascontiguousarray(cols[:MAX_INFLUENCES].T), np.ascontiguousarray(w[:MAX_INFLUENCES].T)
-    if len(tie):
+    if len(tie) and ties is not None:
+        ties.append(tie)
+    elif len(tie):
         if consume:
             for i in reversed(range(m)):  # the first pick last: a spent column picked again read -inf
                 q[tie, cols[i, tie]] = picked[i, tie]
