@@ -14,24 +14,22 @@ import numpy as np
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES
 
-SPREAD = ((16, 0x030000FF), (8, 0x0300F00F), (4, 0x030C30C3), (2, 0x09249249))  # not tuning: 10 bits -> every third of 30
 MORTON_BITS = 10  # not tuning: per axis of the spatial key
+SPREAD = sum(((np.arange(2 ** MORTON_BITS, dtype=np.uint32) >> i) & 1) << (3 * i) for i in range(MORTON_BITS)).astype(np.uint32)  # bit i -> bit 3i
 
 
 def spatial_order(points: np.ndarray) -> np.ndarray:
-    """(P,) the points by their Morton (Z-order) key on a 2^10 grid over their box: runs of consecutive
-    points lie near each other (a mesh-only order, so a prepared mesh remembers it)."""
+    """(P,) the points by their Morton (Z-order) key on a 2^10 grid over their box (each axis' bits
+    spread by a table): runs of consecutive points lie near each other (a mesh-only order, so a
+    prepared mesh remembers it; equal keys in index order)."""
     if len(points) == 0:
         return np.zeros(0, dtype=np.int64)
     lo = points.min(axis=0)
     span = max(float((points.max(axis=0) - lo).max()), 1e-300)
-    q = np.minimum(((points - lo) * ((2 ** MORTON_BITS - 1) / span)).astype(np.int64), 2 ** MORTON_BITS - 1)
-    key = np.zeros(len(points), dtype=np.int64)
-    for k in range(3):
-        x = q[:, k]
-        for shift, mask in SPREAD:
-            x = (x | (x << shift)) & mask
-        key |= x << k
+    q = np.minimum(((points - lo) * ((2 ** MORTON_BITS - 1) / span)).astype(np.intp), 2 ** MORTON_BITS - 1)
+    key = SPREAD[q[:, 0]]
+    key |= SPREAD[q[:, 1]] << 1
+    key |= SPREAD[q[:, 2]] << 2
     return np.argsort(key, kind="stable")
 
 
