@@ -102,10 +102,10 @@ class SkinThresholds:
     # --- fewer (bone, point) pairs (`lazyrig.skin.prune`; not tuning: the weights' bits are the same for any values)
     prune_exponent: float = 40.0  # an owner is left out of a cell where a bound puts its Gaussian's exponent below -this: e^-40 = 4e-18 < 2^-53 of the nearest's weight 1, so it never moves a float64 sum of the top weights (e^-36.7 would), and final_weights drops it (below min_weight); the bits are every owner's
     prune_slack: float = 1e-9  # taken off each lower bound on a distance and added to each upper one (body heights; the float64 rounding of the bounds is ~1e-16)
-    prune_pairs: int = 120000  # a label with fewer (points x bones) pairs is measured whole: the bounds and the blocks cost more than they save
+    prune_pairs: int = 120000  # a label with fewer (points x bones) pairs is measured whole: its bounds, runs, extra blocks and tie rows weighed again cost more than they save (makehuman_base's skin_vertices in callgrind instructions: 50000 (its 'other' and trunk-other labels pruned) 160.7M, 120000-200000 (its 'other' label, 7162 x 44) 156.6M, every label 174-181M, edc93dc 170.2M)
     prune_owners: int = 8  # a label with fewer owners is measured whole (too few to leave any out with gain)
-    prune_cell: int = 128  # points of one cell (consecutive in the spatial order) whose owners are bounded together (128: ...)
-    prune_call_pairs: int = 8000  # neighbouring cells are merged into one block while that costs no more (owners x points) than apart plus this: a block's calls cost about as much as this many pairs
+    prune_cell: int = 128  # points of one cell (consecutive in the spatial order) whose owners are bounded together (makehuman_base / makehuman_dense skin_vertices instructions: 64: 154.4M / 1.596G, 128: 156.6M / 1.535G, 256: 156.1M / -; edc93dc 170.2M / 2.076G)
+    prune_call_pairs: int = 8000  # neighbouring cells (by owner set) are merged into one block while that costs no more (owners x points) than apart plus this: a block's calls cost about as much as this many pairs (cell 128: 4000 158.4M, 8000 156.6M, 16000 159.9M on makehuman_base)
 
 
 SKIN_THRESHOLDS = SkinThresholds()
