@@ -206,7 +206,7 @@ def test_a_cached_rig_and_the_help_import_only_what_they_use(sample, tmp_path):
 def test_a_new_skeleton_on_a_cached_mesh_imports_no_scipy_spatial(sample, tmp_path):
     """The "lazy" case (mesh prepared and cached, a skeleton no skin entry holds): the skin is
     made, its mislabelled points re-fitted against every bone (`skin.bone_samples.BoneSamples`, asked
-    in the probe), without loading scipy.spatial (~0.2 s); the same bytes as the first run."""
+    in the probe), without loading scipy.spatial (~0.2 s) or numpy.ma (~10 ms); the same bytes as the first run."""
     import subprocess
     import sys
 
@@ -221,9 +221,9 @@ def test_a_new_skeleton_on_a_cached_mesh_imports_no_scipy_spatial(sample, tmp_pa
              "g.BoneSamples.nearest_distance = lambda self, p: asked.append(len(p)) or nearest(self, p)\n"
              "from lazyrig.cli.main import main\n"
              f"code = main(['rig', *{first!r}, '-o', {str(tmp_path / 'again.glb')!r}])\n"
-             "print(code, bool(asked), 'scipy.spatial' in sys.modules)")
+             "print(code, bool(asked), 'scipy.spatial' in sys.modules, 'numpy.ma' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
-    assert out.strip().splitlines()[-1] == "0 True False"
+    assert out.strip().splitlines()[-1] == "0 True False False"
     assert (tmp_path / "again.glb").read_bytes() == (tmp_path / "first.glb").read_bytes()
 
 

@@ -11,6 +11,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from lazyrig.mesh.vec import unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES
 
@@ -62,7 +63,7 @@ def label_blocks(rows: np.ndarray, spatial: Callable[[], np.ndarray], pts: np.nd
         kept = sets(bones.cols[np.repeat(keep, widths)].tobytes())  # each kept owner with all its bones
         yield from _split(np.sort(near[cut]), mixed, kept, max(1, SKIN_THRESHOLDS.gaussian_block // len(kept.cols)), True)
     if ties:
-        yield from _split(np.unique(np.concatenate(ties)), mixed, bones, plain, False)
+        yield from _split(unique(np.concatenate(ties)), mixed, bones, plain, False)  # (np.unique loads numpy.ma: ~30 M instructions of a new motion's command)
 
 
 def _split(rows: np.ndarray, mixed: np.ndarray, bones, block: int, collect: bool):
