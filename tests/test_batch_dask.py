@@ -201,12 +201,22 @@ def test_a_worker_killed_mid_batch(batches):
     assert summary["counts"]["not_run"] == 0 and cluster.n_workers() == 1
 
 
+def _sigint_default(argv: list[str]) -> list[str]:
+    """`argv` run with SIGINT at its default disposition, as a terminal's foreground job has it: a
+    suite started in the background without job control (`cmd &` in a script) ignores SIGINT, its
+    children inherit that, and an ignored SIGINT never becomes Python's KeyboardInterrupt (the
+    batch then ran to its end, exit 1). Reset before exec (the same pid, so killpg reaches it)."""
+    reset = "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); os.execv(sys.argv[1], sys.argv[1:])"
+    return [sys.executable, "-c", reset, *argv]
+
+
 def test_ctrl_c_stops_at_once_writes_what_finished_and_resumes(batches):
     tmp = batches["tmp"]
     out = tmp / "interrupted"
     args = [str(BIN / "lazyrig"), "batch", str(tmp / "scans"), "--motion", str(batches["motion"]), "-o", str(out),
             "--jobs", "2", "--face-budget", FACE_BUDGET]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(_sigint_default(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     t0 = time.monotonic()
     while not list(out.rglob(STAMP_NAME)) and time.monotonic() - t0 < 300 and proc.poll() is None:
         time.sleep(0.02)
