@@ -142,15 +142,16 @@ def skin_vertices(
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
     sets = functools.cache(lambda cols: BoneSet.of(a_s, b_s, bone_joint[order], np.frombuffer(cols, dtype=np.int64), inner, ends, pairs, limb, ties))
     spatial = functools.cache(lambda: spatial_order(points) if space_order is None else space_order)
+    past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)  # past_end where the blend narrows
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
         mine = allow_s[label]  # none or all of them: every bone (the same set)
         bones = sets(np.flatnonzero(mine).tobytes()) if mine.any() and not mine.all() else every
         refits, tied = refit and bones is not every, []
-        for r, kept, uniform, collect in label_blocks(rows, spatial, points, sigma, floor, bones, sets, normals is not None, tied):
+        for r, kept, uniform, collect in label_blocks(rows, spatial, points, sigma, past, bones, sets, normals is not None, tied):
             found = [] if collect else None  # a pruned block's tie rows, weighed again against every owner (argpartition's order)
             top_j[r], top_w[r] = _weights_for(points[r], sigma[r], kept, every, bone_tree, refits, None if floor is None else floor[r],
-                                              None if normals is None else normals[r], uniform, found)
+                                              None if normals is None else normals[r], uniform, found, None if past is None else past[r])
             tied.extend(r[t] for t in found or ())
     return final_weights(top_j, top_w)
 
@@ -234,12 +235,12 @@ def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
 
 def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: BoneSet, bone_tree,
                  refit: bool = True, floor: np.ndarray | None = None, normals: np.ndarray | None = None,
-                 uniform: bool | None = None, ties: list | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 uniform: bool | None = None, ties: list | None = None, past: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Top-4 Gaussian weights (`_gaussian_top`, not normalised) of points against `bones`; points far from all of them
     (mislabelled) fall back on `every` bone (at the full widths), if `refit` (a label's set short of every bone). `bone_tree()`: the
     `bone_samples` of all bones; `floor`: see `_falloff_exponent`; `normals`: see `face_limbs`; `uniform`: `bone_distances`';
-    `ties`: given, the rows with a tie (`top_of_exponents`) are appended there, their weights not made."""
-    past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
+    `ties`: given, the rows with a tie (`top_of_exponents`) are appended there, their weights not made; `past` (given
+    with a `floor`): each point's past_end factor (`skin_vertices`')."""
     d = bone_distances(pts, bones.a, bones.b, past, bones.ends, squared=True, uniform=uniform)  # squares: roots only of the minima kept
     lean_ties(d, pts, bones, floor, past)  # where the blend keeps its width, a tie past a bent joint's parent bone goes to the child
     radius = sigma / SKIN_THRESHOLDS.sigma_per_radius

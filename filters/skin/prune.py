@@ -35,7 +35,7 @@ def spatial_order(points: np.ndarray) -> np.ndarray:
 
 
 def label_blocks(rows: np.ndarray, spatial: Callable[[], np.ndarray], pts: np.ndarray, sigma: np.ndarray,
-                 floor: np.ndarray | None, bones, sets: Callable[[bytes], object], normals: bool,
+                 past: np.ndarray | None, bones, sets: Callable[[bytes], object], normals: bool,
                  ties: list) -> Iterator[tuple[np.ndarray, object, bool | None, bool]]:
     """The blocks (rows, bones, uniform, collect) that weigh a label's `rows` (index order) against its
     `bones` (a `gaussian.BoneSet`): the plain blocks (gaussian_block entries, rows in order) on a label
@@ -43,15 +43,15 @@ def label_blocks(rows: np.ndarray, spatial: Callable[[], np.ndarray], pts: np.nd
     BoneSet), then the rows in `ties` (appended by the caller from the blocks marked `collect`: their
     order is argpartition's over every owner) against every owner. `uniform`: False where a block must
     take past_end's mixed rounding (`gaussian._past_end_squares`), so every row has its plain block's
-    bits. `spatial()`: the points in spatial order; `floor`: `gaussian._falloff_exponent`'s (None: no
-    past_end); `normals`: given (`face_limbs` may act)."""
+    bits. `spatial()`: the points in spatial order; `past` (P,): each point's past_end factor
+    (`gaussian.skin_vertices`'; None: no floor, so neither past_end nor tie_past_end); `normals`: given
+    (`face_limbs` may act)."""
     plain = max(1, SKIN_THRESHOLDS.gaussian_block // len(bones.cols))
     if len(bones.owners) < SKIN_THRESHOLDS.prune_owners or len(rows) * len(bones.cols) < SKIN_THRESHOLDS.prune_pairs:
         for s in range(0, len(rows), plain):
             yield rows[s : s + plain], bones, None, False
         return
-    past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)
-    reach = 0.0 if floor is None else max(SKIN_THRESHOLDS.past_end, SKIN_THRESHOLDS.tie_past_end)  # the most a distance grows past an end
+    reach = 0.0 if past is None else max(SKIN_THRESHOLDS.past_end, SKIN_THRESHOLDS.tie_past_end)  # the most a distance grows past an end
     mixed = _mixed_rows(rows, past, plain, len(pts))
     order = spatial()
     mine = np.zeros(len(pts), dtype=bool)
