@@ -1,6 +1,6 @@
 """Pieces hanging from the head, with the default ATTACH: a loose shell whose weight lies mostly
 on the head's joints (hair, ribbons, a hat) follows no arm or leg it merely hangs beside
-(`lazyrig.skin.gaussian.head_pieces`): gdquest_sophia's hair ribbons hang beside her hands at
+(`lazyrig.skin.hips.head_pieces`): gdquest_sophia's hair ribbons hang beside her hands at
 rest, and their tips took the forearms' weights and stretched into spikes when the arms moved."""
 import json
 
@@ -11,7 +11,7 @@ from lazyrig.formats.motion_io import read_motion
 from lazyrig.mesh.prepare import prepare_cached
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.skin.attach import SKIN_VERSION, skeleton_key, skin_prepared
-from lazyrig.skin.gaussian import head_pieces
+from lazyrig.skin.hips import head_pieces
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 

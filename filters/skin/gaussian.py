@@ -22,7 +22,7 @@ from lazyrig.mesh.vec import mean_edge, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
 from lazyrig.skin.bone_samples import bone_samples
-from lazyrig.skin.hips import head_pieces, leg_roots, loose_trunk_rows  # noqa: F401 (head_pieces: its old home)
+from lazyrig.skin.hips import head_pieces, leg_roots, loose_trunk_rows
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
 from lazyrig.skin.loose import input_shells
 from lazyrig.skin.prune import label_blocks, spatial_order
