@@ -1,6 +1,7 @@
 """The fast forms of the Gaussian ATTACH give the bits of the plain forms they replaced: each
 plain form is written here as it was (one pass over (P, B) planes, argpartition on every
-column, sparse products, k-d trees), and the fast one must equal it exactly, ties included."""
+column, sparse products, k-d trees), and the fast one must equal it exactly, ties included (by the
+tie rule since skin-9: equal kept weights lower joint first)."""
 from __future__ import annotations
 
 import numpy as np
@@ -30,6 +31,21 @@ def _plain_final_weights(joints, weights):
     return out_j, out_w
 
 
+def _rule_top(w):
+    """The tie rule as first written: per row the 4 largest of dense (P, U) weights, equal ones lower
+    column first (a sort of every column by weight, then column), except where the fourth kept weight
+    equals the fifth: there argpartition's (top_columns) pick and order, as before the rule."""
+    if w.shape[1] <= MAX_INFLUENCES:
+        return top_columns(w)
+    by = np.lexsort((np.broadcast_to(np.arange(w.shape[1]), w.shape), -w), axis=1)
+    top = by[:, :MAX_INFLUENCES]
+    tw = np.take_along_axis(w, top, axis=1)
+    fifth = np.take_along_axis(w, by[:, MAX_INFLUENCES : MAX_INFLUENCES + 1], axis=1)[:, 0]
+    edge = (tw[:, -1] == fifth) & (tw[:, -1] / tw.sum(axis=1) >= SKIN_THRESHOLDS.min_weight)
+    top[edge], tw[edge] = top_columns(w[edge])
+    return top, tw
+
+
 def _plain_gaussian(points, sigma, joint_positions, parents):
     """Every point against every bone as first written: (P, B) distances, np.minimum.reduceat
     per owner, exp of every column, argpartition (top_columns), final_weights."""
@@ -45,7 +61,7 @@ def _plain_gaussian(points, sigma, joint_positions, parents):
     cap = np.maximum(SKIN_THRESHOLDS.blend_per_bone * np.maximum(length[None, :], length[nearest][:, None]),
                      SKIN_THRESHOLDS.min_sigma)
     s = np.minimum(sigma[:, None], cap)
-    top, tw = top_columns(np.exp(-0.5 * (dj * dj - dmin * dmin) / (s * s)))
+    top, tw = _rule_top(np.exp(-0.5 * (dj * dj - dmin * dmin) / (s * s)))
     return _plain_final_weights(owner[starts][top], tw)
 
 
@@ -74,7 +90,7 @@ def test_gaussian_weights_are_the_plain_ones_ties_included():
 
 
 @pytest.mark.parametrize("u", [1, 3, 4, 5, 6, 38])
-def test_top_of_exponents_is_top_columns_of_exp(u):
+def test_top_of_exponents_is_the_tie_rules_top_of_exp(u):
     rng = np.random.default_rng(u)
     q = -rng.exponential(20.0, size=(4000, u))
     q[::3, 0] = 0.0
@@ -83,7 +99,7 @@ def test_top_of_exponents_is_top_columns_of_exp(u):
     q[::11] = np.round(q[::11])  # many equal exponents
     q[::13, 1:] = -800.0  # exp underflows to 0: equal zeros
     top, tw = top_of_exponents(q)
-    want_top, want_tw = top_columns(np.exp(q))
+    want_top, want_tw = _rule_top(np.exp(q))
     if u > 1:
         assert np.any((want_tw[:, :-1] == want_tw[:, 1:]) & (want_tw[:, 1:] > 0.01)), "kept weights must tie somewhere"
     got = final_weights(top, tw)
@@ -104,9 +120,33 @@ def test_top_of_exponents_given_the_nearest_column(u):
     q[::7, : min(u, 3)] = np.where(q[::7, : min(u, 3)] == 0, 0.0, -1.5)  # equal weights in the middle
     q[::13, 1:] = np.where(q[::13, 1:] == 0, 0.0, -800.0)
     got = final_weights(*top_of_exponents(q, first=first))
-    want = final_weights(*top_columns(np.exp(q)))
+    want = final_weights(*_rule_top(np.exp(q)))
     np.testing.assert_array_equal(got[0], want[0])
     np.testing.assert_array_equal(got[1], want[1])
+
+
+@pytest.mark.parametrize("u", [5, 6, 38])
+def test_the_tie_rule_orders_equal_weights_by_joint_in_any_column_set(u):
+    """Equal kept weights come lower column first (given a first column too), a fourth equal to a fifth
+    is argpartition's; and a set of columns holding every row's kept ones gives the same joints and bits."""
+    rng = np.random.default_rng(u + 40)
+    q = -rng.exponential(3.0, size=(3000, u))
+    first = rng.integers(0, u, size=len(q))
+    q[np.arange(len(q)), first] = 0.0
+    q[::3, u - 2 :] = np.where(q[::3, u - 2 :] == 0, 0.0, -0.5)  # a pair equal, high columns
+    q[::4, 0] = 0.0  # another weight 1 at column 0: before the first pick
+    top, tw = top_of_exponents(q, first=first)
+    j, w = final_weights(top, tw)
+    same = (w[:, :-1] == w[:, 1:]) & (w[:, 1:] > 0)
+    assert same.sum() > 500 and np.all(j[:, :-1][same] < j[:, 1:][same]), "equal weights lower joint first"
+    assert np.array_equal(j[::4, 0], np.zeros(len(j[::4]))), "a weight 1 at column 0 before the given first"
+    kept = np.zeros(q.shape, dtype=bool)
+    kept[np.arange(len(q))[:, None], top] = True
+    cols = np.flatnonzero(kept.any(axis=0) | (np.arange(u) < MAX_INFLUENCES + 1))  # the columns any row keeps (a pruned block's owners)
+    sub, sub_w = top_of_exponents(q[:, cols], first=np.searchsorted(cols, first))
+    got = final_weights(cols[sub], sub_w)
+    np.testing.assert_array_equal(got[0], j)
+    np.testing.assert_array_equal(got[1], w)
 
 
 @pytest.mark.parametrize("u", [3, 5, 6, 38])

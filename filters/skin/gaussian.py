@@ -149,7 +149,7 @@ def skin_vertices(
         bones = sets(np.flatnonzero(mine).tobytes()) if mine.any() and not mine.all() else every
         refits, tied = refit and bones is not every, []
         for r, kept, uniform, collect in label_blocks(rows, spatial, points, sigma, past, bones, sets, normals is not None, tied):
-            found = [] if collect else None  # a pruned block's tie rows, weighed again against every owner (argpartition's order)
+            found = [] if collect else None  # a pruned block's fourth-place tie rows, weighed again against every owner (argpartition's pick)
             top_j[r], top_w[r] = _weights_for(points[r], sigma[r], kept, every, bone_tree, refits, None if floor is None else floor[r],
                                               None if normals is None else normals[r], uniform, found, None if past is None else past[r])
             tied.extend(r[t] for t in found or ())

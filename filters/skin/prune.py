@@ -40,8 +40,8 @@ def label_blocks(rows: np.ndarray, spatial: Callable[[], np.ndarray], pts: np.nd
     """The blocks (rows, bones, uniform, collect) that weigh a label's `rows` (index order) against its
     `bones` (a `gaussian.BoneSet`): the plain blocks (gaussian_block entries, rows in order) on a label
     too small to gain, else per run of cells the owners it keeps (`sets(bone columns' bytes)`: their
-    BoneSet), then the rows in `ties` (appended by the caller from the blocks marked `collect`: their
-    order is argpartition's over every owner) against every owner. `uniform`: False where a block must
+    BoneSet), then the rows in `ties` (appended by the caller from the blocks marked `collect`: a fourth
+    weight equal to a fifth, whose joint is argpartition's over every owner) against every owner. `uniform`: False where a block must
     take past_end's mixed rounding (`gaussian._past_end_squares`), so every row has its plain block's
     bits. `spatial()`: the points in spatial order; `past` (P,): each point's past_end factor
     (`gaussian.skin_vertices`'; None: no floor, so neither past_end nor tie_past_end); `normals`: given

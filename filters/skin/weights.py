@@ -12,6 +12,7 @@ import numpy as np
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 MAX_INFLUENCES = 4  # glTF's JOINTS_0 / WEIGHTS_0: four influences per vertex
+EXP_NEAR = 1e-12  # not tuning: exponents this far apart (relative) never round to one exp (numpy's exp errs by a few ulps, 2^-52 ~ 2.2e-16 each)
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,50 +109,71 @@ def top_columns(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bool = False,
                      ties: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """`top_columns(np.exp(q))` with exp taken on 5 columns a row, not all: each row's
-    MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp; a row
-    where two of those weights are equal and kept by final_weights (a tie, which argpartition
-    may order either way) is done the plain way. exp never reorders, so the other rows' columns
-    are top_columns' own, or differ only where final_weights drops an equal weight; each value
-    is the same exp of the same exponent: the same bits. `first` (P,): a column known to hold
-    each row's largest, 0 (the nearest joint's: every other exponent is <= 0), taken without a
-    pass; a row with another 0 (the first on a tie could be that one) has two weights 1: a tie.
-    `consume`: q is the caller's scratch, spent in place (no copy; a tie row's picks are put back).
-    `ties`: given, the tie rows are appended there and left undone (a caller weighs them again)."""
+    MAX_INFLUENCES + 1 largest exponents (argmax passes: the first on a tie), their exp. The tie
+    rule (skin-9): two equal weights both kept in a row's top 4 (by final_weights) are ordered
+    lower column first (columns run in joint order), so any set of columns holding the kept ones
+    orders them alike (argpartition's order depends on every column); where the fourth kept weight
+    equals the fifth (which joint is fourth is argpartition's pick) the row is done the plain way.
+    exp never reorders, so the other rows' columns are top_columns' own, or differ only where
+    final_weights drops an equal weight; each value is the same exp of the same exponent: the same
+    bits. `first` (P,): a column known to hold each row's largest, 0 (the nearest joint's: every
+    other exponent is <= 0), taken without a pass (another 0 is a tie, ordered by the rule).
+    `consume`: q is the caller's scratch, spent in place (no copy; a plain row's picks are put back).
+    `ties`: given, the plain rows are appended there and left undone (a caller weighs them again)."""
     n, u = q.shape
     if u <= MAX_INFLUENCES:
         return top_columns(np.exp(q))
-    m = MAX_INFLUENCES + 1
+    k = MAX_INFLUENCES
     rest = q if consume else q.copy()
     flat, base = rest.reshape(-1), np.arange(n) * u
-    cols = np.empty((m, n), dtype=np.int64)
-    w = np.empty((m, n))
-    for i in range(m):
+    cols = np.empty((k, n), dtype=np.int64)
+    w = np.empty((k, n))
+    for i in range(k):
         cols[i] = first if i == 0 and first is not None else rest.argmax(axis=1)
         at = base + cols[i]
         np.take(flat, at, out=w[i])  # the exponent picked, read before it is spent
         flat[at] = -np.inf
-    picked = w.copy() if consume else None  # the exponents spent in q, for a tie row
+    picked = w.copy()  # the exponents spent in q, for a plain row
     np.exp(w, out=w)
-    share = w[:MAX_INFLUENCES] / _row_sums(w[:MAX_INFLUENCES].T)  # as final_weights normalises them
-    tie = _tied(w, share >= SKIN_THRESHOLDS.min_weight)
-    top, tw = np.ascontiguousarray(cols[:MAX_INFLUENCES].T), np.ascontiguousarray(w[:MAX_INFLUENCES].T)
-    if len(tie) and ties is not None:
-        ties.append(tie)
-    elif len(tie):
+    kept = w / _row_sums(w.T) >= SKIN_THRESHOLDS.min_weight  # as final_weights normalises them
+    top, tw = np.ascontiguousarray(cols.T), np.ascontiguousarray(w.T)
+    inner = _out_of_order(w, kept, cols)
+    if len(inner):  # the tie rule: equal weights lower column first
+        by = np.lexsort((top[inner], -tw[inner]), axis=-1)
+        top[inner], tw[inner] = np.take_along_axis(top[inner], by, axis=1), np.take_along_axis(tw[inner], by, axis=1)
+    edge = _fourth_tied(rest, picked[-1], w[-1], kept[-1])
+    cols = cols[:, edge]  # (the picks to put back)
+    if len(edge) and ties is not None:
+        ties.append(edge)
+    elif len(edge):
         if consume:
-            for i in reversed(range(m)):  # the first pick last: a spent column picked again read -inf
-                q[tie, cols[i, tie]] = picked[i, tie]
-        top[tie], tw[tie] = top_columns(np.exp(q[tie]))
+            for i in reversed(range(k)):  # the first pick last: a spent column picked again read -inf
+                q[edge, cols[i]] = picked[i, edge]
+        top[edge], tw[edge] = top_columns(np.exp(q[edge]))
     return top, tw
 
 
-def _tied(w: np.ndarray, kept: np.ndarray) -> np.ndarray:
-    """Rows (columns of the (m, n) weights, largest first) where a weight kept by final_weights
-    (`kept` (m - 1, n)) equals the next one: a column at a time, no per-row reduction."""
-    tie = (w[0] == w[1]) & kept[0]
+def _fourth_tied(rest: np.ndarray, fourth: np.ndarray, weight: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """Rows whose kept fourth weight (exp of the exponent `fourth`) equals the exp of one left in `rest`
+    (P, U) (its picks spent): which joint is fourth is then argpartition's. Only a row with an exponent
+    left within EXP_NEAR (relative) of its fourth can (exp, within a few ulps, moves by ~1e-12 there: thousands of
+    ulps), found by one comparison of the whole table, no per-row reduction; those rows' largest left is checked exactly."""
+    lim = np.where(kept, fourth - EXP_NEAR * (1.0 + np.abs(fourth)), np.inf)  # (exponents are <= 0: none reaches inf)
+    near = np.flatnonzero(rest >= lim[:, None])
+    if not len(near):
+        return near
+    rows = np.flatnonzero(np.bincount(near // rest.shape[1], minlength=len(rest)))
+    return rows[np.exp(rest[rows].max(axis=1)) == weight[rows]]
+
+
+def _out_of_order(w: np.ndarray, kept: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Rows (columns of the (k, n) weights, largest first, and their `cols`) where a weight kept by
+    final_weights (`kept` (k, n)) equals the next one at a lower column: argmax passes order equal
+    exponents lower column first, so only a given first pick or equal exps of unequal exponents can."""
+    bad = (w[0] == w[1]) & kept[0] & (cols[0] > cols[1])
     for i in range(1, len(w) - 1):
-        tie |= (w[i] == w[i + 1]) & kept[i]
-    return np.flatnonzero(tie)
+        bad |= (w[i] == w[i + 1]) & kept[i] & (cols[i] > cols[i + 1])
+    return np.flatnonzero(bad)
 
 
 def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
