@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.memo import remembered
+from lazyrig.mesh.edges import work_edges
 from lazyrig.mesh.nearest import work_tree
 from lazyrig.mesh.normals import vertex_normals
 from lazyrig.mesh.vec import mean_edge, setdiff, unique
@@ -323,7 +324,7 @@ def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     skel = prepared.skeleton
     arm_tops = [skel.positions[c.candidate_ids[0], 1] for c in skel.chains if c.role in ("left_arm", "right_arm") and len(c.candidate_ids)]
     below = float(min(arm_tops)) - SKIN_THRESHOLDS.trunk_other_below_arms if arm_tops else -np.inf
-    labels_w = trunk_other(labels_w, prepared.work_vertices, prepared.work_faces, below)
+    labels_w = trunk_other(labels_w, prepared.work_vertices, prepared.work_faces, below, work_edges(prepared))
     pts = prepared.frame.to_working(prepared.input_vertices)
     near = nearest_working(pts, prepared.work_vertices, prepared)
     return pts, labels_w[near], sigma_w[near]

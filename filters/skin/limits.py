@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.mesh.edges import EdgeKeys, edge_keys, face_edges
 from lazyrig.mesh.nearest import kd_tree, kept_work_tree, nearest_member, same_bits, work_tree
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.model.skeleton import topological_order
@@ -87,21 +88,23 @@ def _nearest_touched(prepared, verts: np.ndarray, touched: np.ndarray, rest: np.
 
 
 ARM_ROLES = (ROLE_INDEX["left_arm"], ROLE_INDEX["right_arm"])
-KEY32_LIMIT = int(np.iinfo(np.uint32).max)  # not tuning: edge keys row * V + col up to this are sorted as uint32
 TRUNK_OTHER = len(CHAIN_ROLES)  # not a chain role: an 'other' vertex of the trunk (see trunk_other)
 
 
-def trunk_other(labels: np.ndarray, verts: np.ndarray, faces: np.ndarray, below: float) -> np.ndarray:
+def trunk_other(labels: np.ndarray, verts: np.ndarray, faces: np.ndarray, below: float,
+                edges: EdgeKeys | None = None) -> np.ndarray:
     """Labels with TRUNK_OTHER for the 'other' vertices (no chain's contour: the pelvis between
     the thighs, the chest under the shoulders) whose nearest labelled vertex over the surface is
     not an arm's: they may follow every bone but the arms' (`with_trunk_other`), so a hand
-    hanging beside the hips no longer pulls the hips' surface with it. Others stay 'other'."""
+    hanging beside the hips no longer pulls the hips' surface with it. Others stay 'other'.
+    `edges`: `edge_keys(faces, len(verts))` when the caller has them."""
     from lazyrig.sparse_graph import dijkstra
 
     free = labels == OTHER
     if not free.any() or free.all():
         return labels
-    graph, symmetric = _edge_graph(verts, np.asarray(faces, dtype=np.int64))
+    faces = np.asarray(faces, dtype=np.int64)
+    graph, symmetric = _edge_graph(verts, faces, edges)
     _, _, source = dijkstra(graph, directed=symmetric, indices=np.flatnonzero(~free), min_only=True,
                             return_predecessors=True)
     out = labels.copy()
@@ -111,30 +114,29 @@ def trunk_other(labels: np.ndarray, verts: np.ndarray, faces: np.ndarray, below:
     return out
 
 
-def _edge_graph(verts: np.ndarray, faces: np.ndarray):
+def _edge_graph(verts: np.ndarray, faces: np.ndarray, edges: EdgeKeys | None = None):
     """(V, V) csr graph of the faces' edges (0, 1), (1, 2), (2, 0), each its length + label_edge_floor
     (a directed edge named twice: the sum), and whether it is symmetric. Where no edge is named twice,
-    the keys row * V + col sorted are scipy's canonical csr order (its coo conversion, 4x slower) and
+    the sorted keys (`edges`) are scipy's canonical csr order (its coo conversion, 4x slower) and
     each length is taken of its sorted entry (a function of the pair alone: the same bits); where also
     every edge's reverse is named (a closed, consistently turned surface: each length the same bits
     both ways), an undirected search is a directed one (the transpose's scan of a row: the same
-    entries again, never strictly nearer)."""
+    entries again, never strictly nearer). `edges`: `edge_keys(faces, len(verts))` where made already."""
     from scipy.sparse import coo_matrix, csr_matrix
 
     n = len(verts)
-    g = faces.astype(np.uint32) if n * n <= KEY32_LIMIT else faces  # every key row * n + col fits 32 bits
-    rows, cols = np.concatenate([g[:, 0], g[:, 1], g[:, 2]]), np.concatenate([g[:, 1], g[:, 2], g[:, 0]])
-    key = np.sort(rows * g.dtype.type(n) + cols)
-    if np.any(key[1:] == key[:-1]):  # a directed edge named twice: scipy sums its lengths
+    edges = edge_keys(faces, n) if edges is None else edges
+    if edges.repeated:  # a directed edge named twice: scipy sums its lengths
+        rows, cols = face_edges(faces, n)
         w = _pair_lengths(verts, rows, verts, cols) + SKIN_THRESHOLDS.label_edge_floor
         return coo_matrix((w, (rows.astype(np.int64), cols.astype(np.int64))), shape=(n, n)).tocsr(), False
-    r, c = np.divmod(key, g.dtype.type(n))
+    r, c = edges.rows, edges.cols
     w = _pair_lengths(verts, r, verts, c)
     w += SKIN_THRESHOLDS.label_edge_floor
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(r, minlength=n), out=indptr[1:])
     graph = csr_matrix((w, c.astype(np.int64), indptr), shape=(n, n))
-    return graph, bool(np.array_equal(np.sort(cols * g.dtype.type(n) + rows), key))
+    return graph, edges.symmetric
 
 
 def with_trunk_other(allowed: np.ndarray) -> np.ndarray:

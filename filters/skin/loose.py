@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.memo import remembered
+from lazyrig.mesh.edges import EdgeKeys, input_edges
 from lazyrig.mesh.inside import inside_mesh
 from lazyrig.mesh.nearest import kd_tree, work_tree
 from lazyrig.mesh.vec import unique
@@ -39,7 +40,7 @@ def input_shells(prepared) -> np.ndarray | None:
     """`shells` of the prepared mesh's input vertices (working frame), or None when its faces join
     them all into one piece (the common case: no shell lookup at all); made once per mesh."""
     faces = np.asarray(prepared.input_faces, dtype=np.int64)
-    if remembered(prepared, "input_connected", lambda: _connected(len(prepared.input_vertices), faces)):
+    if remembered(prepared, "input_connected", lambda: _connected(len(prepared.input_vertices), faces, input_edges(prepared))):
         return None
     return remembered(prepared, "input_shells", lambda: _shells_of(prepared, prepared.frame.to_working(prepared.input_vertices), faces))
 
@@ -49,19 +50,23 @@ def _shells_of(prepared, points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return shells(points, faces, work_tree(prepared, points))
 
 
-def _connected(n: int, faces: np.ndarray) -> bool:
+def _connected(n: int, faces: np.ndarray, edges: EdgeKeys | None = None) -> bool:
     """Whether the faces join all n vertices into one piece (the common case: nothing to bind).
     The edges laid out as csr arrays by a stable sort of their rows (a radix sort of 16-bit rows
     on a mesh of at most 65536 vertices), not a coo matrix converted inside scipy: whether the
-    graph is connected does not depend on the entries' order within a row."""
+    graph is connected does not depend on the entries' order within a row. `edges`:
+    `edge_keys(faces, n)` where made already (its rows sorted: no sort here)."""
     from scipy.sparse import csr_matrix
     from lazyrig.sparse_graph import connected_components
 
-    rows, cols = np.concatenate([faces[:, 0], faces[:, 1]]), np.concatenate([faces[:, 1], faces[:, 2]])
-    keys = rows.astype(np.uint16) if n <= np.iinfo(np.uint16).max + 1 else rows
-    order = np.argsort(keys, kind="stable")
+    if edges is not None:
+        rows, cols = edges.rows, edges.cols.astype(np.int64)
+    else:
+        rows, cols = np.concatenate([faces[:, 0], faces[:, 1]]), np.concatenate([faces[:, 1], faces[:, 2]])
+        keys = rows.astype(np.uint16) if n <= np.iinfo(np.uint16).max + 1 else rows
+        cols = np.take(cols, np.argsort(keys, kind="stable"))
     indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
-    graph = csr_matrix((np.ones(len(rows)), np.take(cols, order), indptr), shape=(n, n))
+    graph = csr_matrix((np.ones(len(rows)), cols, indptr), shape=(n, n))
     return connected_components(graph, directed=False)[0] == 1
 
 

@@ -12,13 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lazyrig.mesh.edges import EdgeKeys, face_edges
 from lazyrig.mesh.vec import edge_squares, unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import top_of_entries
 
 TAIL_ENTRIES = 4096  # not tuning: slots with fewer entries than this are added by one np.add.at (per-slot call overhead)
 WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
-KEY32_LIMIT = int(np.iinfo(np.uint32).max)  # not tuning: adjacency keys row * V + col up to this are sorted as uint32
 NARROW_ENTRIES = int(np.iinfo(np.uint16).max)  # not tuning: a layout of at most this many entries keeps its (V*J) position table in uint16 (a new skeleton faults its pages in afresh: half of int32's)
 
 
@@ -70,23 +70,25 @@ class Ring:
     share: np.ndarray  # (V,) each by_size row's second factor (own_first: its neighbours' share)
 
 
-def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None) -> SmoothingStep:
+def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None,
+                   edges: EdgeKeys | None = None) -> SmoothingStep:
     """`keep` of a vertex's own value plus the rest shared equally among its edge neighbours (a
     vertex in no face keeps all of its own). Given the points (body heights), an edge longer
     than smoothing_reach joins nothing: a coarse mesh's long edge (a box figure's shin, knee to
     ankle in one edge) is not a neighbourhood to average over, and a vertex with no shorter edge
-    keeps its own weights."""
+    keeps its own weights. `edges`: `edge_keys(faces, n)` where made already (a symmetric one
+    is the adjacency's entries, by row then column: both directions of every edge, once each)."""
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    g = f.astype(np.uint32) if n * n <= KEY32_LIMIT else f  # every key row * n + col fits 32 bits: half the bytes to sort, the same order
-    rows = np.concatenate([g[:, 0], g[:, 1], g[:, 2], g[:, 1], g[:, 2], g[:, 0]])
-    cols = np.concatenate([g[:, 1], g[:, 2], g[:, 0], g[:, 0], g[:, 1], g[:, 2]])
-    if points is not None and len(f):
-        short = edge_squares(points, f, np.float32) <= SKIN_THRESHOLDS.smoothing_reach ** 2  # each edge once
-        if not short.all():
-            short = np.tile(short.T.ravel(), 2)
-            rows, cols = rows[short], cols[short]
-    key = unique(rows * g.dtype.type(n) + cols)  # the adjacency's entries once each, by row then column
-    r, c = np.divmod(key, g.dtype.type(n))
+    short = edge_squares(points, f, np.float32) <= SKIN_THRESHOLDS.smoothing_reach ** 2 if points is not None and len(f) else None
+    if edges is not None and edges.symmetric and (short is None or short.all()):
+        return _with_own_share(edges.rows.astype(np.int64), edges.cols.astype(np.int64), n, keep)
+    rows, cols = face_edges(f, n)
+    rows, cols = np.concatenate([rows, cols]), np.concatenate([cols, rows])  # both directions of each face edge
+    if short is not None and not short.all():
+        short = np.tile(short.T.ravel(), 2)  # each edge once
+        rows, cols = rows[short], cols[short]
+    key = unique(rows * rows.dtype.type(n) + cols)  # the adjacency's entries once each, by row then column
+    r, c = np.divmod(key, rows.dtype.type(n))
     return _with_own_share(r.astype(np.int64), c.astype(np.int64), n, keep)
 
 
