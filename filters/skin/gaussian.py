@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.memo import remembered
-from lazyrig.mesh.edges import work_edges
+from lazyrig.mesh.edges import input_edges, work_edges
 from lazyrig.mesh.nearest import work_tree
 from lazyrig.mesh.normals import vertex_normals
 from lazyrig.mesh.vec import mean_edge, setdiff, unique
@@ -393,7 +393,7 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     allowed[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles) | leg_roots(jp, parents, joint_roles)
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
-                      lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts))
+                      lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts, input_edges(prepared)))
     joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), step=step, allowed_by=(allowed, labels))
     return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))
 
