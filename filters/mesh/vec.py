@@ -12,6 +12,8 @@ import numpy as np
 
 FEW_ROWS = 8  # not tuning: up to this many rows, distances in Python floats cost fewer calls than array operations
 FEW_VALUES = 64  # not tuning: up to this many values, a median in Python floats costs fewer calls than a numpy sort
+NEXT_CORNER = np.array([1, 2, 0])  # not tuning: each face corner's next one (the edge (i, i + 1) of a triangle)
+PREVIOUS_CORNER = np.array([2, 0, 1])  # not tuning: each corner's previous one
 
 
 def norm_rows(x: np.ndarray) -> np.ndarray:
@@ -156,10 +158,14 @@ def edge_squares(points: np.ndarray, faces: np.ndarray, dtype=np.float64) -> np.
     f = np.asarray(faces, dtype=np.int64)
     square = None
     for k in range(3):
-        c = np.ascontiguousarray(np.asarray(points)[:, k], dtype=dtype)[f]
-        d = c[:, [1, 2, 0]] - c
+        c = np.take(np.ascontiguousarray(np.asarray(points)[:, k], dtype=dtype), f)  # (F, 3) (np.take: a plain gather, faster than [f])
+        d = np.take(c, NEXT_CORNER, axis=1)
+        d -= c
         d *= d
-        square = d if square is None else square + d
+        if square is None:
+            square = d
+        else:
+            square += d
     return square
 
 
@@ -171,6 +177,6 @@ def mean_edge(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     if len(f) == 0:
         return np.full(n, np.inf)
     length = np.sqrt(edge_squares(points, f))  # (F, 3): the edges (0, 1), (1, 2), (2, 0)
-    total = np.bincount(f.ravel(), (length + length[:, [2, 0, 1]]).ravel(), minlength=n)  # corner i: edges (i, i+1), (i-1, i)
+    total = np.bincount(f.ravel(), (length + np.take(length, PREVIOUS_CORNER, axis=1)).ravel(), minlength=n)  # corner i: edges (i, i+1), (i-1, i)
     count = 2 * np.bincount(f.ravel(), minlength=n)
     return np.where(count > 0, total / np.maximum(count, 1), np.inf)
