@@ -46,16 +46,18 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     sigma = np.full(nv, SKIN_THRESHOLDS.unlabelled_sigma)
     if cont.n == 0 or len(cont.face_ids) == 0:
         return labels, sigma
-    counts = np.diff(cont.face_ptr)
-    contour_of_face = np.repeat(np.arange(cont.n), counts)
+    runs = 3 * np.diff(cont.face_ptr)  # each contour's entries: its faces' corners, face after face
     tri = np.take(prepared.work_faces, cont.face_ids, axis=0)  # (K, 3) (np.take: rows gathered 7x faster than by [])
     vid = tri.reshape(-1)
-    cid = np.repeat(contour_of_face, 3)
-    dist = _pair_lengths(verts, vid, cont.centroids, cid)
+    cid = np.repeat(np.arange(cont.n), runs)
+    dist = _lengths_to_runs(verts, vid, cont.centroids, runs)
     # a torso section cut level with a T-pose arm runs out along that arm: its far faces (the
     # arm, the hand) are not labelled torso, or the hand would follow the chest (a head's
     # sections are left alone: a chibi head is wider than any torso)
-    keep = ~((roles_c[cid] == ROLE_INDEX["spine"]) & (dist > SKIN_THRESHOLDS.trunk_label_reach))
+    far = dist > SKIN_THRESHOLDS.trunk_label_reach
+    keep = ~far
+    if far.any():  # (the roles of the far entries alone)
+        keep[far] = np.take(roles_c, cid[far]) != ROLE_INDEX["spine"]
     if not keep.all():  # (most bodies keep every entry: no copies)
         vid, cid, dist = vid[keep], cid[keep], dist[keep]
     winner = _nearest_entry(vid, dist, nv)  # per vertex, its nearest contour's entry (the first of ties)
@@ -159,12 +161,25 @@ def _pair_lengths(x: np.ndarray, i: np.ndarray, y: np.ndarray, j: np.ndarray) ->
     return np.sqrt(total, out=total)
 
 
+def _lengths_to_runs(x: np.ndarray, i: np.ndarray, y: np.ndarray, runs: np.ndarray) -> np.ndarray:
+    """(E,) |x[i] - y[r]|, r the row of y whose run (`runs`: (len(y),) counts, summing to E) holds
+    the entry: `_pair_lengths` with j = np.repeat(arange, runs), each y column repeated, not gathered."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    total = None
+    for k in range(x.shape[1]):
+        d = np.take(np.ascontiguousarray(x[:, k]), i)
+        d -= np.repeat(y[:, k], runs)
+        d *= d
+        total = d if total is None else np.add(total, d, out=total)
+    return np.sqrt(total, out=total)
+
+
 def _nearest_entry(vid: np.ndarray, dist: np.ndarray, nv: int) -> np.ndarray:
     """(nv,) index of each vertex's entry of least `dist` among the entries naming it (the first
     such entry on a tie, as a stable sort by vertex then distance picks it); len(vid) where none."""
     best = np.full(nv, np.inf)
     np.minimum.at(best, vid, dist)
-    ties = np.flatnonzero(dist == best[vid])
+    ties = np.flatnonzero(dist == np.take(best, vid))
     winner = np.full(nv, len(vid), dtype=np.int64)
     np.minimum.at(winner, vid[ties], ties)
     return winner
