@@ -57,6 +57,8 @@ def work_edges(prepared) -> EdgeKeys:
 
 def input_edges(prepared) -> EdgeKeys | None:
     """`work_edges` where the input faces are the working faces (a body used as it came: prepare
-    hands the one array on), else None (the caller sorts its own)."""
-    same = prepared.input_faces is prepared.work_faces and len(prepared.input_vertices) == len(prepared.work_vertices)
-    return work_edges(prepared) if same else None
+    hands the one array on), else None (the caller sorts its own; also for a mesh without working faces)."""
+    work = getattr(prepared, "work_faces", None)
+    if work is None or prepared.input_faces is not work or len(prepared.input_vertices) != len(prepared.work_vertices):
+        return None
+    return work_edges(prepared)
