@@ -8,7 +8,8 @@ import types
 import numpy as np
 import pytest
 
-from lazyrig.mesh.edges import edge_keys, input_edges, work_edges
+from lazyrig.memo import kept
+from lazyrig.mesh.edges import WORK_EDGES, edge_keys, input_edges, work_edges
 from lazyrig.skin.limits import _edge_graph, _lengths_to_runs, _pair_lengths
 from lazyrig.skin.loose import _connected
 from lazyrig.skin.smoothing import smoothing_step
@@ -107,6 +108,19 @@ def test_input_edges_only_for_the_working_faces_themselves():
     more = types.SimpleNamespace(input_faces=faces, work_faces=faces, input_vertices=np.zeros((len(verts) + 1, 3)), work_vertices=verts)
     assert input_edges(same) is not None and input_edges(other) is None and input_edges(more) is None
     np.testing.assert_array_equal(work_edges(same).rows, edge_keys(faces, len(verts)).rows)
+
+
+def test_input_edges_are_not_kept_past_their_last_user():
+    verts, faces = _sphere()
+
+    class Mesh:  # a prepared mesh the memo can hold
+        input_faces = work_faces = faces
+        input_vertices = work_vertices = verts
+
+    mesh = Mesh()
+    first = input_edges(mesh)
+    assert input_edges(mesh) is first and kept(mesh, WORK_EDGES) is first  # made once for its users
+    assert input_edges(mesh, last=True) is first and kept(mesh, WORK_EDGES) is None  # then forgotten
 
 
 def test_lengths_to_runs_are_pair_lengths():

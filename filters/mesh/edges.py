@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lazyrig.memo import remembered
+from lazyrig.memo import forget, kept, remembered
 
 KEY32_LIMIT = int(np.iinfo(np.uint32).max)  # not tuning: keys row * V + col up to this are sorted as uint32 (half the bytes, the same order)
 WORK_EDGES = "work_edges"  # memo key (lazyrig.memo): the prepared mesh's EdgeKeys of its working faces
@@ -55,10 +55,15 @@ def work_edges(prepared) -> EdgeKeys:
     return remembered(prepared, WORK_EDGES, lambda: edge_keys(prepared.work_faces, len(prepared.work_vertices)))
 
 
-def input_edges(prepared) -> EdgeKeys | None:
+def input_edges(prepared, last: bool = False) -> EdgeKeys | None:
     """`work_edges` where the input faces are the working faces (a body used as it came: prepare
-    hands the one array on), else None (the caller sorts its own; also for a mesh without working faces)."""
+    hands the one array on), else None (the caller sorts its own; also for a mesh without working
+    faces). `last`: the caller is their last user (the smoothing step, made after the labels and the
+    shells), so they are not kept past it (no memory held for the mesh's life)."""
     work = getattr(prepared, "work_faces", None)
     if work is None or prepared.input_faces is not work or len(prepared.input_vertices) != len(prepared.work_vertices):
         return None
-    return work_edges(prepared)
+    edges = work_edges(prepared)
+    if last and kept(prepared, WORK_EDGES) is not None:  # (an owner the memo cannot hold kept nothing)
+        forget(prepared, WORK_EDGES)
+    return edges

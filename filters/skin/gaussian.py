@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.memo import remembered
-from lazyrig.mesh.edges import input_edges, work_edges
+from lazyrig.mesh.edges import input_edges
 from lazyrig.mesh.nearest import work_tree
 from lazyrig.mesh.normals import vertex_normals
 from lazyrig.mesh.vec import mean_edge, setdiff, unique
@@ -324,7 +324,7 @@ def _mesh_labels(prepared) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     skel = prepared.skeleton
     arm_tops = [skel.positions[c.candidate_ids[0], 1] for c in skel.chains if c.role in ("left_arm", "right_arm") and len(c.candidate_ids)]
     below = float(min(arm_tops)) - SKIN_THRESHOLDS.trunk_other_below_arms if arm_tops else -np.inf
-    labels_w = trunk_other(labels_w, prepared.work_vertices, prepared.work_faces, below, work_edges(prepared))
+    labels_w = trunk_other(labels_w, prepared.work_vertices, prepared.work_faces, below, input_edges(prepared))  # (kept for the smoothing step where the faces are the input's)
     pts = prepared.frame.to_working(prepared.input_vertices)
     near = nearest_working(pts, prepared.work_vertices, prepared)
     return pts, labels_w[near], sigma_w[near]
@@ -393,7 +393,7 @@ def skin_prepared_gaussian(prepared, joint_positions_work: np.ndarray, parents: 
     allowed[ROLE_INDEX["spine"]] |= root_chain(parents, roots, joint_roles) | leg_roots(jp, parents, joint_roles)
     n = len(prepared.input_vertices)
     step = remembered(prepared, "smoothing_step",
-                      lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts, input_edges(prepared)))
+                      lambda: smoothing_step(prepared.input_faces, n, SKIN_THRESHOLDS.smoothing_keep, pts, input_edges(prepared, last=True)))
     joints, weights = smooth_weights(joints, weights, prepared.input_faces, len(parents), step=step, allowed_by=(allowed, labels))
     return SkinWeights(joints=joints, weights=weights, labels=np.where(labels == TRUNK_OTHER, OTHER, labels))
 
