@@ -130,3 +130,22 @@ def test_tester_coords_are_the_corner_gathers_and_jitter_the_largest_extent():
         assert np.array_equal(t.coords[9:12], v[f].min(axis=1).T)
         assert np.array_equal(t.coords[12:], v[f].max(axis=1).T)
         assert np.array_equal(t.jitter, np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * np.ptp(v, axis=0).max())
+
+
+def test_third_ray_only_where_the_first_two_disagree_is_the_majority():
+    """A point's two rays with the fewest candidate triangles are cast first and its third only
+    where they disagree: on an open (holed) sphere, where the rays do disagree, the answers are
+    still every triangle's majority of three, and the second round does run."""
+    rng = np.random.default_rng(23)
+    v, f = _sphere(18, 26)
+    centre = v[f].mean(axis=1)
+    f = f[~((np.abs(centre[:, 0]) > 0.8) | (centre[:, 1] > 0.85))]  # holes facing +-X and +Y
+    tester = ins.InsideTester(v, f)
+    points = rng.uniform(-0.95, 0.95, size=(3000, 3))
+    asked = []
+    cast = tester._odd
+    tester._odd = lambda q, c, rays, odd: (asked.append(len(rays)), cast(q, c, rays, odd))[1]
+    got = tester(points)
+    assert np.array_equal(got, _plain_inside(v[f], tester.jitter, points))
+    assert len(asked) == 2 and asked[0] == 2 * len(points) and 0 < asked[1] < len(points)
+    assert got.any() and not got.all()

@@ -151,37 +151,36 @@ class InsideTester:
         """The bins as named arrays (what `bins` takes back): a cache keeps them with the mesh."""
         return {f"{g.axis}_{k}": getattr(g, k) for g in self.grids for k in BIN_ARRAYS}
 
-    def _pairs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(ray, pairs per ray, triangle, where each axis's pairs start and end) of the (ray,
-        triangle) pairs sharing a cell, all three axes at once: ray a * P + i is point i along axis
-        a, `q` (3, 3, P) its coordinates across (u, v) and along each axis."""
+    def _cells(self, q: np.ndarray) -> np.ndarray:
+        """(3 P,) each ray's cell in the joined table: ray a * P + i is point i along axis a, `q`
+        (3, 3, P) its coordinates across (u, v) and along each axis."""
         cu = ((q[0] - self.lo[:, :1]) / self.cell[:, :1]).astype(np.int64)
         cv = ((q[1] - self.lo[:, 1:]) / self.cell[:, 1:]).astype(np.int64)
         np.minimum(np.maximum(cu, 0, out=cu), GRID - 1, out=cu)  # np.clip's ints, without its overhead
         np.minimum(np.maximum(cv, 0, out=cv), GRID - 1, out=cv)
-        c = (cu * GRID + cv + CELL_OFFSET).ravel()
-        start, stop = self.ptr[c], self.ptr[c + 1]
-        n = stop - start
-        ri = np.repeat(np.arange(len(c)), n)
+        return (cu * GRID + cv + CELL_OFFSET).ravel()
+
+    def _pairs(self, c: np.ndarray, rays: np.ndarray, n_pts: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(ray, pairs per ray, triangle, where each axis's pairs start and end) of the (ray,
+        triangle) pairs sharing a cell, for the rays `rays` (ascending, so axis by axis) of cells `c`."""
+        start = self.ptr[c[rays]]
+        n = self.ptr[c[rays] + 1] - start
+        ri = np.repeat(rays, n)
         ends = np.cumsum(n)
         tri = self.tri_ids[np.arange(len(ri)) + np.repeat(start - (ends - n), n)]
-        return ri, n, tri, np.concatenate(([0], ends[q.shape[2] - 1::q.shape[2]]))
+        axis_ends = np.concatenate(([0], ends))[np.searchsorted(rays, np.arange(4) * n_pts)]
+        return ri, n, tri, axis_ends
 
     def _rows(self, rows: np.ndarray, tri: np.ndarray, ends: np.ndarray) -> np.ndarray:
         """(R, pairs) `rows[a]` of `coords` for the pairs of each axis a (tri[ends[a]:ends[a + 1]])."""
         flat, at = self.coords.reshape(-1), rows[:, :, None] * self.coords.shape[1]  # row r starts at r * T
         return np.concatenate([np.take(flat, at[a] + tri[ends[a]:ends[a + 1]]) for a in range(3)], axis=1)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """(P,) bool: inside by the majority of the three axis rays (each an odd number of crossings)."""
-        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3) + self.jitter
-        if len(pts) == 0:
-            return np.zeros(0, dtype=bool)
-        n_pts = len(pts)
-        q = pts.T[AXIS_ORDER]  # (u, v, along) x axis x point
-        ri, n, tri, ends = self._pairs(q)
-        q = q.reshape(3, -1)
-        qu, qv = np.repeat(q[0], n), np.repeat(q[1], n)
+    def _odd(self, q: np.ndarray, c: np.ndarray, rays: np.ndarray, odd: np.ndarray) -> None:
+        """Add to `odd` (3 P,) 1 for each ray of `rays` (ascending) that crosses the surface an odd
+        number of times; `q` (3, 3 P) the rays' coordinates across (u, v) and along."""
+        ri, _, tri, ends = self._pairs(c, rays, len(c) // 3)
+        qu, qv = q[0][ri], q[1][ri]
         u0, u1, v0, v1 = self._rows(BOX_ROWS, tri, ends)
         # a triangle whose box across the ray misses the point cannot surround it
         near = np.flatnonzero((u0 <= qu) & (qu <= u1) & (v0 <= qv) & (qv <= v1))
@@ -199,8 +198,31 @@ class InsideTester:
         ok = np.abs(area) > 0
         depth = (e1 * aa + e2 * ba + e0 * ca) / np.where(ok, area, 1.0)
         cross = ok & (depth > q[2][ri])
-        odd = np.bincount(ri[cross], minlength=3 * n_pts) % 2
-        return odd.reshape(3, n_pts).sum(axis=0) >= 2
+        odd += np.bincount(ri[cross], minlength=len(odd)) % 2
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """(P,) bool: inside by the majority of the three axis rays (each an odd number of
+        crossings). Each point's two rays with the fewest candidate triangles are cast first, its
+        third only where those two disagree: the same majority, with less pair work."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3) + self.jitter
+        if len(pts) == 0:
+            return np.zeros(0, dtype=bool)
+        n_pts = len(pts)
+        q = pts.T[AXIS_ORDER]  # (u, v, along) x axis x point
+        c = self._cells(q)
+        q = q.reshape(3, -1)
+        load = (self.ptr[c + 1] - self.ptr[c]).reshape(3, n_pts)
+        last = np.argmax(load, axis=0) * n_pts + np.arange(n_pts)  # each point's busiest ray, cast last
+        first = np.ones(3 * n_pts, dtype=bool)
+        first[last] = False
+        odd = np.zeros(3 * n_pts, dtype=np.int64)
+        self._odd(q, c, np.flatnonzero(first), odd)
+        votes = odd.reshape(3, n_pts).sum(axis=0)
+        split = np.flatnonzero(votes == 1)
+        if len(split):
+            self._odd(q, c, np.sort(last[split]), odd)
+            votes = odd.reshape(3, n_pts).sum(axis=0)
+        return votes >= 2
 
 
 def prepared_inside_tester(prepared) -> InsideTester:
