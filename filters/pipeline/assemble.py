@@ -116,7 +116,8 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
                              skin.joints, skin.weights, None, info)
     moved = remembered(prepared, "export_map", lambda: source_transfer(source, prepared))
     near = moved.nearest
-    normals = source.normals if source.normals is not None else welded_normals[near]
+    # rows gathered by np.take (the values of fancy indexing, several times faster on (V, k) rows)
+    normals = source.normals if source.normals is not None else np.take(welded_normals, near, axis=0)
     info = {
         "mesh": "source",
         "vertices": int(len(source.vertices)),
@@ -130,7 +131,7 @@ def export_surface(prepared: PreparedMesh, skin: SkinWeights, *, source_checked:
         "textures": sum(1 for m in source.materials if m.texture is not None and m.texture.mime),
     }
     return ExportSurface(source.vertices, source.faces, np.asarray(normals, dtype=np.float64),
-                         skin.joints[near], skin.weights[near], source, info)
+                         np.take(skin.joints, near, axis=0), np.take(skin.weights, near, axis=0), source, info)
 
 
 def source_again(prepared: PreparedMesh) -> SourceMesh:
