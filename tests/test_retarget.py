@@ -253,6 +253,20 @@ def test_floor_row_sums_are_numpys():
         assert np.array_equal(_row_sums(x).view(np.uint64), (x.sum(axis=1) + 0.0).view(np.uint64))
 
 
+def test_floor_used_joints_are_numpys_unique():
+    """animate.floor._used_joints: np.unique(joints, return_inverse=True) (the joints used,
+    ascending, and each entry's place among them), by a count over the joint ids."""
+    from lazyrig.animate.floor import _used_joints
+
+    rng = np.random.default_rng(6)
+    for n_joints, rows in ((7, 1), (38, 920), (70, 300)):
+        joints = rng.choice(rng.integers(0, n_joints, size=5), size=(rows, 4))  # a few of the joints, some twice a row
+        used, slot = _used_joints(joints, n_joints)
+        want, place = np.unique(joints, return_inverse=True)
+        assert np.array_equal(used, want) and np.array_equal(slot.reshape(-1), place.reshape(-1))
+        assert np.array_equal(used[slot], joints) and slot.dtype == np.int64
+
+
 @pytest.mark.parametrize("chunk", [1, 7, 1024])
 def test_local_quats_are_continuous_across_chunks_as_the_whole_clip(monkeypatch, chunk):
     """The flips made chunk by chunk (their parity carried on) are continuous_quaternions of the

@@ -22,17 +22,18 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     at bind and a spread)."""
     th = ANIMATE_THRESHOLDS
     vertices, joints, weights, standing = (np.asarray(a) for a in surface)
-    joints, weights = joints.astype(np.int64), weights.astype(np.float64)
     height = vertices @ up
-    on_legs = np.flatnonzero(_row_sums(np.where(standing[joints], weights, 0.0)) > th.standing_share)
+    # (the weights' float64 values, taken from the rows kept: no (V, k) copies of the whole skin)
+    on_legs = np.flatnonzero(_row_sums(np.where(np.take(standing, joints), weights, 0.0).astype(np.float64)) > th.standing_share)
     if len(on_legs) == 0:
         on_legs = np.arange(len(vertices))
     half = th.floor_vertices // 2
     keep = unique(np.concatenate((on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])))
     frames = unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
-    used, slot = np.unique(joints[keep], return_inverse=True)  # the few joints these points hang on
+    used, slot = _used_joints(np.take(joints, keep, axis=0).astype(np.int64), len(standing))
     share = np.zeros((len(keep), len(used)))  # (K, U): each point's weight on each of those joints
-    np.add.at(share, (np.repeat(np.arange(len(keep)), joints.shape[1]), slot.reshape(-1)), weights[keep].reshape(-1))
+    np.add.at(share, (np.repeat(np.arange(len(keep)), joints.shape[1]), slot.reshape(-1)),
+              np.take(weights, keep, axis=0).astype(np.float64).reshape(-1))
     world_r, world_p = skinned_world(quats[frames], trans[frames], parents, only=used)
     turned_up = np.einsum("fjab,a->fjb", world_r[:, used], up)  # R^T up: up . R (x - p) = (R^T up) . (x - p)
     offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
@@ -41,6 +42,15 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     lowest = np.einsum("kfc,kc->kf", blended.reshape(len(keep), -1, 3), vertices[keep])
     lowest += _blocked_product(share, np.ascontiguousarray(offset.T))
     return float(height.min() - percentile(lowest.min(axis=0), th.floor_percentile))
+
+
+def _used_joints(joints: np.ndarray, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(joints, return_inverse=True) of joint ids in 0..n_joints - 1 (the few joints these
+    points hang on, ascending, and each entry's place among them) by a count: the same arrays."""
+    used = np.flatnonzero(np.bincount(joints.reshape(-1), minlength=n_joints))
+    place = np.zeros(max(n_joints, len(used) and int(used[-1]) + 1), dtype=np.int64)
+    place[used] = np.arange(len(used))
+    return used, np.take(place, joints)
 
 
 def _blocked_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
