@@ -10,6 +10,7 @@ import numpy as np
 
 from lazyrig.errors import InputError
 from lazyrig.formats.source_mesh import SourceMesh, image_mime, joined, read_texture, with_default_material
+from lazyrig.mesh.vec import norm_rows
 from lazyrig.model.rigged import Material, Texture
 from lazyrig.rotations import quat_to_matrix
 
@@ -175,7 +176,7 @@ def _primitive_arrays(doc, path: Path, prim, m: np.ndarray, buffers: dict) -> tu
         else np.arange(len(p)).reshape(-1, 3)
     normal_m = np.linalg.inv(m[:3, :3]).T
     n = _accessor(doc, path, a.NORMAL, buffers) @ normal_m.T if a.NORMAL is not None else None
-    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), MIN_NORMAL_LENGTH) if n is not None else None
+    n = n / np.maximum(norm_rows(n)[:, None], MIN_NORMAL_LENGTH) if n is not None else None  # np.linalg.norm's bits
     uv = _accessor(doc, path, a.TEXCOORD_0, buffers) if a.TEXCOORD_0 is not None else None
     uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1) if uv is not None else None
     c = _accessor(doc, path, a.COLOR_0, buffers) if a.COLOR_0 is not None else None

@@ -27,6 +27,7 @@ import numpy as np
 from lazyrig.atomic import write_chunks_atomic
 from lazyrig.formats import gltf_doc as g
 from lazyrig.formats.gltf_doc import attributes, obj
+from lazyrig.mesh.vec import norm_rows
 from lazyrig.model.rigged import Clip, RiggedMesh
 from lazyrig.rotations import rows_times
 
@@ -309,7 +310,7 @@ def _primitives(b: _Builder, rig: RiggedMesh) -> tuple[list, list, list, list]:
     textures), their accessors and image bytes added to `b`."""
     verts = np.asarray(rig.vertices, dtype=np.float32)
     normals = np.asarray(rig.normals, dtype=np.float64)
-    normals = (normals / np.linalg.norm(normals, axis=1, keepdims=True)).astype(np.float32)
+    normals = (normals / norm_rows(normals)[:, None]).astype(np.float32)  # np.linalg.norm's bits, without its reduction
     faces = np.asarray(rig.faces, dtype=np.int64)
     index_type = g.UNSIGNED_SHORT if len(verts) <= MAX_SHORT_INDEX else g.UNSIGNED_INT
     index_dtype = np.uint16 if index_type == g.UNSIGNED_SHORT else np.uint32
