@@ -4,12 +4,12 @@ tie_past_end, the facing flank and the mislabelled refit included; a bound that 
 that matters would show."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import shared_path
 import lazyrig.skin.prune as prune
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.records import replaced
@@ -120,10 +120,6 @@ def test_spatial_order_is_a_permutation_of_compact_runs():
     assert len(spatial_order(np.zeros((0, 3)))) == 0
 
 
-SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", "/nonexistent"))
-
-
-@pytest.mark.skipif(not (SHARED / "meshes/makehuman_base/mesh.obj").exists(), reason="shared data not present")
 def test_a_shared_body_gives_the_same_bits_pruned():
     """makehuman_base on a fitted CMU skeleton: the skin with every label pruned (small cells) and
     with none, bit for bit."""
@@ -132,12 +128,12 @@ def test_a_shared_body_gives_the_same_bits_pruned():
     import bench_rig
     import lazyrig.skin.gaussian as gaussian
     from lazyrig.mesh.prepare import prepare_mesh
-    prepared = prepare_mesh(SHARED / "meshes/makehuman_base/mesh.obj")
+    prepared = prepare_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
     calls = []
     orig = gaussian.skin_vertices
     gaussian.skin_vertices = lambda *a, **k: calls.append((a, k)) or orig(*a, **k)
     try:
-        bench_rig.online(prepared, bench_rig.read(SHARED / "motions/cmu_pirouette.asf"))
+        bench_rig.online(prepared, bench_rig.read(shared_path("motions", "cmu_pirouette.asf")))
     finally:
         gaussian.skin_vertices = orig
     a, k = calls[0]
