@@ -5,12 +5,12 @@ name-free (the first fork above the neck, else the head end's parent)."""
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import SHARED
 from lazyrig.fit.match import fit_skeleton
 from lazyrig.fit.motion_anatomy import analyse_motion
 from lazyrig.formats.motion_io import read_motion
@@ -19,7 +19,6 @@ from lazyrig.sample import HEAD_RADII, Proportions, obj_text, varied_mesh
 from lazyrig.sample.walk import walk_motion
 from lazyrig.skin.attach import skin_prepared
 
-SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 HEAD_SHARE_MIN = 0.92  # mean weight of the head's own bones over the head (0.85-0.87 with proportions)
 HEAD_ERROR_MAX = 0.07  # any body's fitted head joint from its artist's, / height (proportions: up to 0.26)
 HEAD_ERROR_MEAN = 0.035  # mean over the bodies (proportions: 0.13 with the CMU walk)

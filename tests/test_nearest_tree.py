@@ -5,16 +5,15 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from conftest import SHARED
 from lazyrig.mesh.nearest import ckdtree_class, kd_tree
 from lazyrig.sample import write_sample
 
-SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 WALK = SHARED / "motions" / "cmu_cgspeed_01_01.bvh"
 
 # In a fresh process: build, query, then import scipy.spatial and compare with its class.

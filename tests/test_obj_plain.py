@@ -2,7 +2,6 @@
 anything it does not read exactly is left to pymeshlab."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -10,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import SHARED
 from lazyrig.mesh.io import clean_arrays
 from lazyrig.mesh.obj_plain import clean_like_meshlab, read_plain_obj
 
-SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 SHARED_OBJS = sorted(SHARED.glob("meshes*/*/mesh.obj"))
 
 

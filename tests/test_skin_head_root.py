@@ -3,12 +3,10 @@ spills over the shoulder (a box figure's chest top) is the torso's and follows t
 the torso's points do, so the shoulder blends there as its artist paints it; the head itself never does."""
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from conftest import SHARED
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask
 from lazyrig.skin.gaussian import skin_vertices
@@ -18,7 +16,6 @@ from mesh_eval import artist_rig
 
 RADIUS = 0.033  # of the arm in these tests, body heights (riggedfigure's)
 HEAD, SPINE, ARM = ROLE_INDEX["head"], ROLE_INDEX["spine"], ROLE_INDEX["left_arm"]
-SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 
 
 def _rig():

@@ -3,12 +3,10 @@ shoulder-blade and twist joints, and as wide as the arm's own contour there, not
 inside a limb nor capped by the rig's short bones."""
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from conftest import SHARED
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX
 from lazyrig.skin.gaussian import _joined_ends, body_bones, skin_vertices
 from lazyrig.skin.roots import root_pairs
@@ -17,7 +15,6 @@ from mesh_eval import artist_rig
 
 RADIUS = 0.04  # of the arm in these tests, body heights
 ARM = ROLE_INDEX["left_arm"]
-SHARED = Path(os.environ.get("LAZYRIG_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 
 
 def _rig():
