@@ -145,3 +145,23 @@ def test_every_package_is_installed():
     listed = set(tomllib.loads((FILTERS.parent / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     folders = {".".join(["lazyrig", *p.parent.relative_to(FILTERS).parts]) for p in FILTERS.rglob("__init__.py")}
     assert folders <= listed, f"package folders missing from pyproject.toml: {sorted(folders - listed)}"
+
+
+def test_every_asset_is_packaged():
+    """Each file of the viewer's assets sits in a folder pyproject lists as a package and matches
+    one of that package's package-data globs: a wheel carries it, and setuptools warns of no data
+    folder left out of `packages` (one it says later versions would ignore)."""
+    import fnmatch
+    import tomllib
+
+    setup = tomllib.loads((FILTERS.parent / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed, data = set(setup["packages"]), setup["package-data"]
+    assets = FILTERS / "report" / "assets"
+    files = [p for p in assets.rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+    assert files, f"no assets under {assets}"
+    left_out = []
+    for path in files:
+        package = ".".join(["lazyrig", *path.parent.relative_to(FILTERS).parts])
+        if package not in listed or not any(fnmatch.fnmatch(path.name, glob) for glob in data.get(package, ())):
+            left_out.append(str(path.relative_to(FILTERS)))
+    assert not left_out, f"assets a wheel would leave out (pyproject packages / package-data): {left_out}"
