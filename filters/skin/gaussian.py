@@ -29,80 +29,12 @@ from lazyrig.skin.loose import input_shells
 from lazyrig.skin.prune import label_blocks, spatial_order
 from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
+from lazyrig.skin.squares import bone_distances, segment_distance  # (segment_distance: this module's name for it, as its callers import it)
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.ties import bent_ends, lean_ties
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, first_smallest, top_of_exponents
 
 LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
-
-
-def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(P, B) distance of each point to each segment a_b -> b_b (a view of `bone_distances`)."""
-    return bone_distances(points, a, b).T
-
-
-def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.ndarray | None = None,
-                   ends: np.ndarray | None = None, squared: bool = False, uniform: bool | None = None) -> np.ndarray:
-    """(B, P) distance of each segment a_b -> b_b to each point. The closest points and their
-    distances are taken one axis at a time ((B, P) planes, not (P, B, 3) stacks), summed in
-    the order np.linalg.norm sums them; the projections' dot products too, in the order
-    np.einsum("pbk,bk->pb") sums three terms, (x + z) + y: the same bits, no (P, B, 3) array.
-    Bones by rows and points along them: long inner loops, written in place (4x faster than
-    (P, B) planes of short rows, for the same values). Given `past` (P,) and `ends` (B, 2), a
-    point's distance beyond a bone's joined end (its projection t outside [ends[0], ends[1]];
-    -inf / inf: a free end) counts 1 + past times in the square (past_end). `squared`: the squares,
-    whose square roots are the distances' bits (a caller takes them only of the minima it keeps:
-    a correctly rounded sqrt is monotonic, so the root of a minimum is the minimum of the roots).
-    `uniform` False: past_end's mixed rounding, whatever the pasts (`_past_end_squares`)."""
-    ab = b - a
-    ll = np.einsum("bk,bk->b", ab, ab)
-    pt = np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)
-    ak, abk = a.T[:, :, None], ab.T[:, :, None]  # (3, B, 1)
-    t = np.subtract(pt[0], ak[0])
-    t *= abk[0]
-    tmp = np.subtract(pt[2], ak[2])
-    tmp *= abk[2]
-    t += tmp
-    np.subtract(pt[1], ak[1], out=tmp)
-    tmp *= abk[1]
-    t += tmp  # (x + z) + y
-    t /= np.where(ll > 0, ll, 1.0)[:, None]
-    past = past if past is not None and past.any() else None  # (a coarse mesh's points: none)
-    raw = t.copy() if past is not None else None
-    np.maximum(t, 0.0, out=t)  # np.clip(t, 0, 1), in two passes half as slow
-    np.minimum(t, 1.0, out=t)
-    total = np.multiply(t, abk[0])  # the first square written in place: 0 + d0 is d0, so the
-    total += ak[0]                   # sum of the three squares in order, without a zeroed array
-    np.subtract(pt[0], total, out=total)
-    total *= total
-    for k in (1, 2):
-        np.multiply(t, abk[k], out=tmp)
-        tmp += ak[k]
-        np.subtract(pt[k], tmp, out=tmp)
-        tmp *= tmp
-        total += tmp
-    if past is not None:
-        total += _past_end_squares(raw, t, ll, past, ends, uniform)
-    return total if squared else np.sqrt(total, out=total)
-
-
-def _past_end_squares(raw: np.ndarray, t: np.ndarray, ll: np.ndarray, past: np.ndarray, ends: np.ndarray,
-                      uniform: bool | None = None) -> np.ndarray:
-    """(B, P) past x the squared distance of each point beyond each bone's joined ends: (raw - t)^2
-    |ab|^2 from the projections before (`raw`) and after the clamp to the bone, in place in `raw`;
-    a free end's side (`ends` -inf / inf) is zeroed row by row (a few bones). Pasts all alike
-    (unless `uniform` is False) are rounded as one factor in the root: a block's own bits."""
-    raw -= t
-    uniform = bool(np.all(past == past[0])) if uniform is None else uniform
-    raw *= np.sqrt(ll * (past[0] if uniform else 1.0))[:, None]
-    for r in np.flatnonzero(np.isinf(ends[:, 0])):
-        np.maximum(raw[r], 0.0, out=raw[r])
-    for r in np.flatnonzero(np.isinf(ends[:, 1])):
-        np.minimum(raw[r], 0.0, out=raw[r])
-    raw *= raw
-    if not uniform:
-        raw *= past[None, :]
-    return raw
 
 
 def skin_vertices(
@@ -149,7 +81,7 @@ def skin_vertices(
         mine = allow_s[label]  # none or all of them: every bone (the same set)
         bones = sets(np.flatnonzero(mine).tobytes()) if mine.any() and not mine.all() else every
         refits, tied = refit and bones is not every, []
-        for r, kept, uniform, collect in label_blocks(rows, spatial, points, sigma, past, bones, sets, normals is not None, tied):
+        for r, kept, uniform, collect in label_blocks(rows, spatial, points, sigma, past, bones, normals is not None, tied):
             found = [] if collect else None  # a pruned block's fourth-place tie rows, weighed again against every owner (argpartition's pick)
             top_j[r], top_w[r] = _weights_for(points[r], sigma[r], kept, every, bone_tree, refits, None if floor is None else floor[r],
                                               None if normals is None else normals[r], uniform, found, None if past is None else past[r])
@@ -186,14 +118,14 @@ class BoneSet:
         ends a coarse mesh's ties are broken past (`ties.bent_ends`, default none)."""
         ends = np.tile([0.0, 1.0], (len(a), 1)) if ends is None else ends
         owners_b = owner_of_bone[cols]
-        starts = np.flatnonzero(np.r_[True, owners_b[1:] != owners_b[:-1]])
+        starts = np.concatenate(([True], owners_b[1:] != owners_b[:-1])).nonzero()[0]
         length = np.maximum.reduceat(np.linalg.norm(b[cols] - a[cols], axis=1), starts)
         cap = np.maximum(np.maximum(length[:, None], length[None, :]) * SKIN_THRESHOLDS.blend_per_bone, SKIN_THRESHOLDS.min_sigma)
         own = owners_b[starts]
         within = np.asarray(inner, dtype=bool)[own] if inner is not None else np.ones(len(own), dtype=bool)
         inside = within[:, None] & within[None, :]
         if pairs is not None:  # a shoulder: as wide as the arm's own contour, whatever a rig's clavicle and twist bones there
-            wide = SKIN_THRESHOLDS.sigma_per_radius * pairs[np.ix_(own, own)]
+            wide = SKIN_THRESHOLDS.sigma_per_radius * pairs[own[:, None], own]
             inside &= wide == 0
             cap = np.maximum(cap, wide)
         share = np.where(inside, SKIN_THRESHOLDS.blend_share, 1.0)
@@ -201,20 +133,35 @@ class BoneSet:
         return cls(cols, a[cols], b[cols], starts, own, length, cap, share, ends[cols],
                    np.full(len(own), -1, dtype=np.int64) if limb is None else limb[own], ties[cols])
 
+    def of_owners(self, keep: np.ndarray) -> "BoneSet":
+        """The set of the owners `keep` (owners,) bool, each with all its bones here: the tables' rows and
+        columns taken (each entry is a function of its own owners' bones: `of`'s bits, without its calls)."""
+        rows = np.repeat(keep, self.widths)
+        widths = self.widths[keep]
+        own = keep.nonzero()[0]
+        sub = own[:, None], own
+        return BoneSet(self.cols[rows], self.a[rows], self.b[rows], np.cumsum(widths) - widths, self.owners[own],
+                       self.length[own], self.cap[sub], self.share[sub], self.ends[rows], self.limb[own], self.ties[rows])
+
     def nearest_of_owner(self, dist: np.ndarray) -> np.ndarray:
         """(owners, P) each owner's nearest bone of the (B, P) distances: a
         `np.minimum.reduceat` over its rows (the same values: a minimum is exact in any order),
         a pass per extra bone of an owner."""
-        dj = np.take(dist, self.starts, axis=0)
+        dj = dist.take(self.starts, axis=0)
         for g, rows in self._extra_rows:
-            dj[g] = np.minimum(dj[g], np.take(dist, rows, axis=0))
+            dj[g] = np.minimum(dj[g], dist.take(rows, axis=0))
         return dj
+
+    @functools.cached_property
+    def widths(self) -> np.ndarray:
+        """(owners,) how many of the columns each owner has (its run from `starts`)."""
+        return np.diff(np.append(self.starts, len(self.cols)))
 
     @functools.cached_property
     def _extra_rows(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per extra bone m = 1, 2, ... of an owner: the owners with more than m bones and their m-th bone's row."""
-        count = np.diff(np.append(self.starts, len(self.cols)))
-        return [(g, self.starts[g] + m) for m in range(1, int(count.max(initial=1))) for g in [np.flatnonzero(count > m)]]
+        count = self.widths
+        return [(g, self.starts[g] + m) for m in range(1, int(count.max(initial=1))) for g in [(count > m).nonzero()[0]]]
 
 
 def body_bones(joint_positions: np.ndarray, parents: np.ndarray):
@@ -249,7 +196,7 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
     if refit:
         least = np.sqrt(d.min(axis=0))
         bound = SKIN_THRESHOLDS.mislabel_radii * radius
-        ask = np.flatnonzero(least > bound + SKIN_THRESHOLDS.bone_sampling)  # the others are near enough whatever the tree says
+        ask = (least > bound + SKIN_THRESHOLDS.bone_sampling).nonzero()[0]  # the others are near enough whatever the tree says
         if len(ask):
             nearest_any = bone_tree().nearest_distance(pts[ask]) - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
             far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling

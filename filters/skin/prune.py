@@ -35,11 +35,11 @@ def spatial_order(points: np.ndarray) -> np.ndarray:
 
 
 def label_blocks(rows: np.ndarray, spatial: Callable[[], np.ndarray], pts: np.ndarray, sigma: np.ndarray,
-                 past: np.ndarray | None, bones, sets: Callable[[bytes], object], normals: bool,
+                 past: np.ndarray | None, bones, normals: bool,
                  ties: list) -> Iterator[tuple[np.ndarray, object, bool | None, bool]]:
     """The blocks (rows, bones, uniform, collect) that weigh a label's `rows` (index order) against its
     `bones` (a `gaussian.BoneSet`): the plain blocks (gaussian_block entries, rows in order) on a label
-    too small to gain, else per run of cells the owners it keeps (`sets(bone columns' bytes)`: their
+    too small to gain, else per run of cells the owners it keeps (`bones.of_owners`: their
     BoneSet), then the rows in `ties` (appended by the caller from the blocks marked `collect`: a fourth
     weight equal to a fifth, whose joint is argpartition's over every owner) against every owner. `uniform`: False where a block must
     take past_end's mixed rounding (`gaussian._past_end_squares`), so every row has its plain block's
@@ -57,10 +57,9 @@ def label_blocks(rows: np.ndarray, spatial: Callable[[], np.ndarray], pts: np.nd
     mine = np.zeros(len(pts), dtype=bool)
     mine[rows] = True
     near = order[mine[order]]  # the label's rows in spatial order
-    widths = np.diff(np.append(bones.starts, len(bones.cols)))
     facing = normals and bool((bones.limb >= 0).any())
     for cut, keep in _runs(pts[near], sigma[near], bones, facing, reach):
-        kept = sets(bones.cols[np.repeat(keep, widths)].tobytes())  # each kept owner with all its bones
+        kept = bones.of_owners(keep)  # each kept owner with all its bones
         yield from _split(np.sort(near[cut]), mixed, kept, max(1, SKIN_THRESHOLDS.gaussian_block // len(kept.cols)), True)
     if ties:
         yield from _split(unique(np.concatenate(ties)), mixed, bones, plain, False)  # (np.unique loads numpy.ma: ~30 M instructions of a new motion's command)
@@ -102,7 +101,7 @@ def _runs(pts: np.ndarray, sigma: np.ndarray, bones, facing: bool, reach: float)
     of_point = np.repeat(run, count)
     at = np.argsort(of_point, kind="stable")
     ends = np.cumsum(np.bincount(run, count, minlength=len(cuts)).astype(np.int64))
-    return [(at[e - n : e], keep[:, run == k].any(axis=1)) for k, (e, n) in enumerate(zip(ends, np.diff(np.r_[0, ends])))]
+    return [(at[e - n : e], keep[:, run == k].any(axis=1)) for k, (e, n) in enumerate(zip(ends, np.diff(ends, prepend=0)))]
 
 
 def _merged(masks: list[int], count: list[int], overhead: int) -> list[tuple[int, int]]:
@@ -184,4 +183,4 @@ def _most_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray, count: np.ndar
     t = np.einsum("pk,pk->p", pts - a, ab) / np.where(ll > 0, ll, 1.0)
     inside = np.clip(t, 0.0, 1.0)
     e2 = ((pts - a - inside[:, None] * ab) ** 2).sum(axis=1) + reach * (t - inside) ** 2 * ll
-    return np.sqrt(np.maximum.reduceat(e2, np.r_[0, np.cumsum(count)[:-1]]))
+    return np.sqrt(np.maximum.reduceat(e2, np.cumsum(count) - count))

@@ -131,20 +131,19 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
     the limb and the others are within facing_most of each other (`dist` (B, P) squared distances, the
     roots taken of those points' only): elsewhere one side
     keeps the point whatever the factor (and the limb's own surface is not measured)."""
-    widths = np.diff(np.r_[bones.starts, len(bones.cols)])
     for v in unique(bones.limb[bones.limb >= 0]):  # (np.unique would load numpy.ma)
         mine = bones.limb == v
         if mine.all():
             continue
         near, other = _split_minima(dj, mine)
-        at = np.flatnonzero((other < SKIN_THRESHOLDS.facing_most * near) & (near < SKIN_THRESHOLDS.facing_most * other))
+        at = ((other < SKIN_THRESHOLDS.facing_most * near) & (near < SKIN_THRESHOLDS.facing_most * other)).nonzero()[0]
         if not len(at):
             continue
-        rows = np.flatnonzero(np.repeat(mine, widths))
-        factor = facing_factors(pts[at], normals[at], np.sqrt(dist[np.ix_(rows, at)]), bones.a[rows], bones.b[rows])
-        own = np.flatnonzero(mine)
-        sub = dj[np.ix_(own, at)]
-        dj[np.ix_(own, at)] = np.sqrt(sub * sub + (factor * factor - 1.0) * near[at] * near[at])
+        rows = np.repeat(mine, bones.widths).nonzero()[0]
+        factor = facing_factors(pts[at], normals[at], np.sqrt(dist[rows[:, None], at]), bones.a[rows], bones.b[rows])
+        own = mine.nonzero()[0][:, None]  # (an outer index with `at`: np.ix_'s, without its call)
+        sub = dj[own, at]
+        dj[own, at] = np.sqrt(sub * sub + (factor * factor - 1.0) * near[at] * near[at])
 
 
 def _split_minima(dj: np.ndarray, mine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -152,10 +151,10 @@ def _split_minima(dj: np.ndarray, mine: np.ndarray) -> tuple[np.ndarray, np.ndar
     views of the rows when `mine` is one run (a limb's subtree in the joints' depth-first order),
     else of the rows taken (a minimum is exact in any order and grouping: the same bits as a
     masked one, without its copies)."""
-    rows = np.flatnonzero(mine)
+    rows = mine.nonzero()[0]
     lo, hi = int(rows[0]), int(rows[-1]) + 1
     if hi - lo != len(rows):
-        return np.take(dj, rows, axis=0).min(axis=0), np.take(dj, np.flatnonzero(~mine), axis=0).min(axis=0)
+        return dj.take(rows, axis=0).min(axis=0), dj.take((~mine).nonzero()[0], axis=0).min(axis=0)
     near = dj[lo:hi].min(axis=0)
     parts = [dj[part].min(axis=0) for part in (slice(0, lo), slice(hi, len(dj))) if part.stop > part.start]
     return near, parts[0] if len(parts) == 1 else np.minimum(parts[0], parts[1], out=parts[0])

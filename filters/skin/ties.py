@@ -40,9 +40,9 @@ def bent_ends(child: np.ndarray, owner: np.ndarray, a: np.ndarray, b: np.ndarray
 def lean_ties(d: np.ndarray, pts: np.ndarray, bones, floor: np.ndarray | None, past: np.ndarray | None) -> None:
     """`tie_past_end` on the bones of `bones` with a bent end, for the points whose blend keeps its
     width (`floor` finite, no past_end: a coarse mesh's); nothing without a floor (full widths)."""
-    bent = np.flatnonzero(np.isfinite(bones.ties[:, 1]))
+    bent = np.isfinite(bones.ties[:, 1]).nonzero()[0]
     if floor is not None and len(bent):
-        tie_past_end(d, pts, bones, bent, np.flatnonzero(np.isfinite(floor) & (past == 0)))
+        tie_past_end(d, pts, bones, bent, (np.isfinite(floor) & (past == 0)).nonzero()[0])
 
 
 def tie_past_end(d: np.ndarray, pts: np.ndarray, bones, rows: np.ndarray, cols: np.ndarray) -> None:
@@ -58,5 +58,6 @@ def tie_past_end(d: np.ndarray, pts: np.ndarray, bones, rows: np.ndarray, cols: 
     beyond = np.maximum(t - bones.ties[rows, 1][:, None], 0.0)
     beyond *= beyond
     beyond *= (SKIN_THRESHOLDS.tie_past_end * ll)[:, None]
-    sub = np.sqrt(d[np.ix_(rows, cols)])
-    d[np.ix_(rows, cols)] = sub * sub + beyond
+    at = rows[:, None], cols  # (np.ix_'s outer index, without its call)
+    sub = np.sqrt(d[at])
+    d[at] = sub * sub + beyond

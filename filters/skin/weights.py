@@ -159,10 +159,10 @@ def _fourth_tied(rest: np.ndarray, fourth: np.ndarray, weight: np.ndarray, kept:
     left within EXP_NEAR (relative) of its fourth can (exp, within a few ulps, moves by ~1e-12 there: thousands of
     ulps), found by one comparison of the whole table, no per-row reduction; those rows' largest left is checked exactly."""
     lim = np.where(kept, fourth - EXP_NEAR * (1.0 + np.abs(fourth)), np.inf)  # (exponents are <= 0: none reaches inf)
-    near = np.flatnonzero(rest >= lim[:, None])
+    near = (rest >= lim[:, None]).ravel().nonzero()[0]
     if not len(near):
         return near
-    rows = np.flatnonzero(np.bincount(near // rest.shape[1], minlength=len(rest)))
+    rows = np.bincount(near // rest.shape[1], minlength=len(rest)).nonzero()[0]
     return rows[np.exp(rest[rows].max(axis=1)) == weight[rows]]
 
 
@@ -173,7 +173,7 @@ def _out_of_order(w: np.ndarray, kept: np.ndarray, cols: np.ndarray) -> np.ndarr
     bad = (w[0] == w[1]) & kept[0] & (cols[0] > cols[1])
     for i in range(1, len(w) - 1):
         bad |= (w[i] == w[i + 1]) & kept[i] & (cols[i] > cols[i + 1])
-    return np.flatnonzero(bad)
+    return bad.nonzero()[0]
 
 
 def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
