@@ -38,9 +38,8 @@ def bone_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray, past: np.nd
     t += tmp  # (x + z) + y
     t /= np.where(ll > 0, ll, 1.0)[:, None]
     past = past if past is not None and past.any() else None  # (a coarse mesh's points: none)
-    raw = t.copy() if past is not None else None
-    np.maximum(t, 0.0, out=t)  # np.clip(t, 0, 1), in two passes half as slow
-    np.minimum(t, 1.0, out=t)
+    raw, t = (t, np.maximum(t, 0.0)) if past is not None else (None, np.maximum(t, 0.0, out=t))  # the projections kept for past_end
+    np.minimum(t, 1.0, out=t)  # np.clip(t, 0, 1), in two passes half as slow
     total = np.multiply(t, abk[0])  # the first square written in place: 0 + d0 is d0, so the
     total += ak[0]                   # sum of the three squares in order, without a zeroed array
     np.subtract(pt[0], total, out=total)

@@ -170,10 +170,10 @@ def _out_of_order(w: np.ndarray, kept: np.ndarray, cols: np.ndarray) -> np.ndarr
     """Rows (columns of the (k, n) weights, largest first, and their `cols`) where a weight kept by
     final_weights (`kept` (k, n)) equals the next one at a lower column: argmax passes order equal
     exponents lower column first, so only a given first pick or equal exps of unequal exponents can."""
-    bad = (w[0] == w[1]) & kept[0] & (cols[0] > cols[1])
-    for i in range(1, len(w) - 1):
-        bad |= (w[i] == w[i + 1]) & kept[i] & (cols[i] > cols[i + 1])
-    return bad.nonzero()[0]
+    bad = w[:-1] == w[1:]  # (k - 1, n): every neighbouring pair at once
+    bad &= kept[:-1]
+    bad &= cols[:-1] > cols[1:]
+    return bad.any(axis=0).nonzero()[0]
 
 
 def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
