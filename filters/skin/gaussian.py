@@ -83,10 +83,19 @@ def skin_vertices(
         refits, tied = refit and bones is not every, []
         for r, kept, uniform, collect in label_blocks(rows, spatial, points, sigma, past, bones, normals is not None, tied):
             found = [] if collect else None  # a pruned block's fourth-place tie rows, weighed again against every owner (argpartition's pick)
-            top_j[r], top_w[r] = _weights_for(points[r], sigma[r], kept, every, bone_tree, refits, None if floor is None else floor[r],
-                                              None if normals is None else normals[r], uniform, found, None if past is None else past[r])
+            j, w = _weights_for(points.take(r, axis=0), sigma[r], kept, every, bone_tree, refits, None if floor is None else floor[r],
+                                None if normals is None else normals.take(r, axis=0), uniform, found, None if past is None else past[r])
+            _put_rows(top_j, r, j)
+            _put_rows(top_w, r, w)
             tied.extend(r[t] for t in found or ())
     return final_weights(top_j, top_w)
+
+
+def _put_rows(table: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
+    """table[rows] = values (rows unique) through the flat table: an element index per entry, not a
+    row copy per index (a fancy row index's per-row transfer costs more than the row)."""
+    k = table.shape[1]
+    table.reshape(-1)[(rows[:, None] * k + np.arange(k)).reshape(-1)] = values.astype(table.dtype, copy=False).reshape(-1)
 
 
 @dataclass(frozen=True)
@@ -198,7 +207,7 @@ def _weights_for(pts: np.ndarray, sigma: np.ndarray, bones: BoneSet, every: Bone
         bound = SKIN_THRESHOLDS.mislabel_radii * radius
         ask = (least > bound + SKIN_THRESHOLDS.bone_sampling).nonzero()[0]  # the others are near enough whatever the tree says
         if len(ask):
-            nearest_any = bone_tree().nearest_distance(pts[ask]) - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
+            nearest_any = bone_tree().nearest_distance(pts.take(ask, axis=0)) - SKIN_THRESHOLDS.bone_sampling  # lower bound on the distance to any bone
             far[ask] = least[ask] > bound[ask] + np.maximum(nearest_any, 0.0) + SKIN_THRESHOLDS.bone_sampling
     if not far.any():
         return _gaussian_top(d, sigma, bones, floor, pts, normals, ties)

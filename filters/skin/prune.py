@@ -58,7 +58,7 @@ def label_blocks(rows: np.ndarray, spatial: Callable[[], np.ndarray], pts: np.nd
     mine[rows] = True
     near = order[mine[order]]  # the label's rows in spatial order
     facing = normals and bool((bones.limb >= 0).any())
-    for cut, keep in _runs(pts[near], sigma[near], bones, facing, reach):
+    for cut, keep in _runs(pts.take(near, axis=0), sigma[near], bones, facing, reach):
         kept = bones.of_owners(keep)  # each kept owner with all its bones
         yield from _split(np.sort(near[cut]), mixed, kept, max(1, SKIN_THRESHOLDS.gaussian_block // len(kept.cols)), True)
     if ties:

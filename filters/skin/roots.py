@@ -140,7 +140,7 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
         if not len(at):
             continue
         rows = np.repeat(mine, bones.widths).nonzero()[0]
-        factor = facing_factors(pts[at], normals[at], np.sqrt(dist[rows[:, None], at]), bones.a[rows], bones.b[rows])
+        factor = facing_factors(pts.take(at, axis=0), normals.take(at, axis=0), np.sqrt(dist[rows[:, None], at]), bones.a[rows], bones.b[rows])
         own = mine.nonzero()[0][:, None]  # (an outer index with `at`: np.ix_'s, without its call)
         sub = dj[own, at]
         dj[own, at] = np.sqrt(sub * sub + (factor * factor - 1.0) * near[at] * near[at])

@@ -54,7 +54,7 @@ def tie_past_end(d: np.ndarray, pts: np.ndarray, bones, rows: np.ndarray, cols: 
         return
     a, ab = bones.a[rows], bones.b[rows] - bones.a[rows]
     ll = np.einsum("bk,bk->b", ab, ab)
-    t = (pts[cols] @ ab.T - np.einsum("bk,bk->b", a, ab)).T / np.where(ll > 0, ll, 1.0)[:, None]  # (rows, cols) projections
+    t = (pts.take(cols, axis=0) @ ab.T - np.einsum("bk,bk->b", a, ab)).T / np.where(ll > 0, ll, 1.0)[:, None]  # (rows, cols) projections
     beyond = np.maximum(t - bones.ties[rows, 1][:, None], 0.0)
     beyond *= beyond
     beyond *= (SKIN_THRESHOLDS.tie_past_end * ll)[:, None]

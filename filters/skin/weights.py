@@ -36,13 +36,22 @@ class SkinWeights:
 def final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row, weights sorted largest first -> normalised, tiny ones dropped, float32 summing
     to 1 (the largest absorbs rounding); an unused slot is joint 0 with weight 0 (glTF)."""
-    w = weights / _row_sums(weights)[:, None]
-    w = np.where(w < SKIN_THRESHOLDS.min_weight, 0.0, w)  # (3x faster than the masked assignment; the same values)
-    w /= _row_sums(w)[:, None]
-    out_j = np.where(w > 0, joints, 0).astype(np.uint16)
+    w = np.empty(weights.shape)
+    _divide_rows(weights, _row_sums(weights), w)
+    np.putmask(w, w < SKIN_THRESHOLDS.min_weight, 0.0)  # (np.where's scalar and the masked assignment are slower; the same values)
+    _divide_rows(w, _row_sums(w), w)
+    out_j = joints.astype(np.uint16)
+    out_j *= w > 0  # (an unused slot's joint 0)
     out_w = w.astype(np.float32)
     out_w[:, 0] += np.float32(1.0) - _row_sums(out_w)
     return out_j, out_w
+
+
+def _divide_rows(w: np.ndarray, by: np.ndarray, out: np.ndarray) -> None:
+    """out = w / by[:, None] a column at a time: a (n, 1) divisor over a few columns takes numpy's buffered
+    loop (a copy per row); a column's divide is one strided loop, the same values."""
+    for k in range(w.shape[1]):
+        np.divide(w[:, k], by, out=out[:, k])
 
 
 def _row_sums(w: np.ndarray) -> np.ndarray:
