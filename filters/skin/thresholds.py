@@ -106,6 +106,7 @@ class SkinThresholds:
     prune_owners: int = 8  # a label with fewer owners is measured whole (too few to leave any out with gain)
     prune_cell: int = 128  # points of one cell (consecutive in the spatial order) whose owners are bounded together (makehuman_base / makehuman_dense skin_vertices instructions: 64: 154.4M / 1.596G, 128: 156.6M / 1.535G, 256: 156.1M / -; edc93dc 170.2M / 2.076G; skin-9: 64 142.2M, 128 142.9M / 1.490G, 256 143.3M)
     prune_call_pairs: int = 8000  # neighbouring cells (by owner set) are merged into one block while that costs no more (owners x points) than apart plus this: a block's calls cost about as much as this many pairs (cell 128: 4000 158.4M, 8000 156.6M, 16000 159.9M on makehuman_base; skin-9: 4000 143.1M, 8000 142.9M, 16000 148.2M)
+    ufunc_buffer: int = 512  # elements of numpy's ufunc buffer inside `gaussian.skin_vertices` (numpy's default 8192 copies a (B, P) block's operands through buffers wherever a (B, 1) or (P,) operand broadcasts; not tuning: the same bits for any value). makehuman_base + pirouette skin_vertices call in callgrind instructions: 8192 132.2M, 4096 118.3M, 2048 108.4M, 1536 108.9M, 1024 109.1M, 512 108.7M, 256 109.1M, 128 110.8M (512: the flat region's middle, so smaller blocks keep the gain)
 
 
 SKIN_THRESHOLDS = SkinThresholds()

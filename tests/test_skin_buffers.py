@@ -1,0 +1,77 @@
+"""`gaussian.skin_vertices` runs with numpy's ufunc buffer at ufunc_buffer elements (`squares.small_buffers`):
+the same bits as at numpy's default, on the procedural figure and on a shared body, and the caller's
+buffer size is back after it (an error included)."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import shared_path
+from lazyrig.skin.gaussian import skin_vertices
+from lazyrig.skin.squares import small_buffers
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from test_skin_prune import _case
+
+
+def _both(args, kwargs):
+    """skin_vertices as it runs (small buffers) and its body at numpy's default buffer (8192)."""
+    with np.errstate():
+        np.setbufsize(8192)
+        plain = skin_vertices.__wrapped__(*args, **kwargs)
+        got = skin_vertices(*args, **kwargs)
+        assert np.getbufsize() == 8192
+    return got, plain
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_small_buffers_give_the_default_buffer_s_bits(seed):
+    """The procedural figure (past_end, tie_past_end, the facing flank, pruned labels, refits): bit for bit."""
+    pts, labels, sigma, pos, parents, roles, roots, floor, normals = _case(seed)
+    got, plain = _both((pts, labels, sigma, pos, parents, roles), dict(floor=floor, roots=roots, normals=normals))
+    np.testing.assert_array_equal(got[0], plain[0])
+    np.testing.assert_array_equal(got[1], plain[1])
+
+
+def test_small_buffers_on_a_shared_body():
+    """makehuman_base on a fitted CMU skeleton: every skin_vertices call of its skin, bit for bit."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import bench_rig
+    import lazyrig.skin.gaussian as gaussian
+    from lazyrig.mesh.prepare import prepare_mesh
+    prepared = prepare_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
+    calls = []
+    orig = gaussian.skin_vertices
+    gaussian.skin_vertices = lambda *a, **k: calls.append((a, k)) or orig(*a, **k)
+    try:
+        bench_rig.online(prepared, bench_rig.read(shared_path("motions", "cmu_pirouette.asf")))
+    finally:
+        gaussian.skin_vertices = orig
+    assert calls
+    for a, k in calls:
+        got, plain = _both(a, k)
+        np.testing.assert_array_equal(got[0], plain[0])
+        np.testing.assert_array_equal(got[1], plain[1])
+
+
+def test_the_caller_s_buffer_size_is_restored():
+    """Inside: ufunc_buffer; after a return and after an error: the caller's own."""
+    seen = []
+
+    @small_buffers
+    def probe(fail):
+        seen.append(np.getbufsize())
+        if fail:
+            raise ValueError("boom")
+        return 1
+
+    with np.errstate():
+        np.setbufsize(4096)
+        assert probe(False) == 1
+        assert np.getbufsize() == 4096
+        with pytest.raises(ValueError):
+            probe(True)
+        assert np.getbufsize() == 4096
+    assert seen == [SKIN_THRESHOLDS.ufunc_buffer] * 2
