@@ -36,13 +36,22 @@ class SkinWeights:
 def final_weights(joints: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row, weights sorted largest first -> normalised, tiny ones dropped, float32 summing
     to 1 (the largest absorbs rounding); an unused slot is joint 0 with weight 0 (glTF)."""
-    w = weights / _row_sums(weights)[:, None]
-    w = np.where(w < SKIN_THRESHOLDS.min_weight, 0.0, w)  # (3x faster than the masked assignment; the same values)
-    w /= _row_sums(w)[:, None]
-    out_j = np.where(w > 0, joints, 0).astype(np.uint16)
+    w = np.empty(weights.shape)
+    _divide_rows(weights, _row_sums(weights), w)
+    np.putmask(w, w < SKIN_THRESHOLDS.min_weight, 0.0)  # (np.where's scalar and the masked assignment are slower; the same values)
+    _divide_rows(w, _row_sums(w), w)
+    out_j = joints.astype(np.uint16)
+    out_j *= w > 0  # (an unused slot's joint 0)
     out_w = w.astype(np.float32)
     out_w[:, 0] += np.float32(1.0) - _row_sums(out_w)
     return out_j, out_w
+
+
+def _divide_rows(w: np.ndarray, by: np.ndarray, out: np.ndarray) -> None:
+    """out = w / by[:, None] a column at a time: a (n, 1) divisor over a few columns takes numpy's buffered
+    loop (a copy per row); a column's divide is one strided loop, the same values."""
+    for k in range(w.shape[1]):
+        np.divide(w[:, k], by, out=out[:, k])
 
 
 def _row_sums(w: np.ndarray) -> np.ndarray:
@@ -159,10 +168,10 @@ def _fourth_tied(rest: np.ndarray, fourth: np.ndarray, weight: np.ndarray, kept:
     left within EXP_NEAR (relative) of its fourth can (exp, within a few ulps, moves by ~1e-12 there: thousands of
     ulps), found by one comparison of the whole table, no per-row reduction; those rows' largest left is checked exactly."""
     lim = np.where(kept, fourth - EXP_NEAR * (1.0 + np.abs(fourth)), np.inf)  # (exponents are <= 0: none reaches inf)
-    near = np.flatnonzero(rest >= lim[:, None])
+    near = (rest >= lim[:, None]).ravel().nonzero()[0]
     if not len(near):
         return near
-    rows = np.flatnonzero(np.bincount(near // rest.shape[1], minlength=len(rest)))
+    rows = np.bincount(near // rest.shape[1], minlength=len(rest)).nonzero()[0]
     return rows[np.exp(rest[rows].max(axis=1)) == weight[rows]]
 
 
@@ -170,10 +179,10 @@ def _out_of_order(w: np.ndarray, kept: np.ndarray, cols: np.ndarray) -> np.ndarr
     """Rows (columns of the (k, n) weights, largest first, and their `cols`) where a weight kept by
     final_weights (`kept` (k, n)) equals the next one at a lower column: argmax passes order equal
     exponents lower column first, so only a given first pick or equal exps of unequal exponents can."""
-    bad = (w[0] == w[1]) & kept[0] & (cols[0] > cols[1])
-    for i in range(1, len(w) - 1):
-        bad |= (w[i] == w[i + 1]) & kept[i] & (cols[i] > cols[i + 1])
-    return np.flatnonzero(bad)
+    bad = w[:-1] == w[1:]  # (k - 1, n): every neighbouring pair at once
+    bad &= kept[:-1]
+    bad &= cols[:-1] > cols[1:]
+    return bad.any(axis=0).nonzero()[0]
 
 
 def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
