@@ -23,7 +23,9 @@ import numpy as np
 
 MAX_MANTISSA = 2.0**53  # integers below this are exact doubles (and so is each Horner step on the way)
 MAX_WIDTH = 24  # bytes of one number at most, its sign aside: a longer one is the caller's
-BLOCK_BYTES = 1 << 16  # bytes read at a time (about 10k numbers: 80 KB a temporary)
+BLOCK_BYTES = 1 << 17  # bytes read at a time (about 17k numbers: 130 KB a temporary); not tuning (the values do not
+# depend on it), only the per-block numpy calls: the CMU walk's read (2 MB, 264k numbers) costs 227.8 M instructions
+# at 64 KB, 214.0 M at 128 KB, 212.5 M at 192 KB, 216.9 M at 256 KB, 216.1 M at 512 KB (callgrind, session 19)
 WORD = 8  # bytes of a number read as one 64-bit word (`_word_values`); longer ones by columns (`_column_values`)
 _POW10 = np.array([10.0**k for k in range(23)])  # 10**22 is the largest exact power of ten
 _SPACE, _TAB, _LF, _CR, _PLUS, _MINUS, _POINT, _ZERO = b" \t\n\r+-.0"
@@ -52,14 +54,15 @@ def plain_decimals(data: bytes, lines: bool = False):
     `lines`, also how many numbers each line break-separated line holds (blank lines count 0).
     None when any token is not a plain decimal within the fast path (see the module docstring).
     Read BLOCK_BYTES (up to the next line break) at a time: the temporaries of a block stay in
-    cache (and below glibc's mmap threshold), where a whole file's would be mapped afresh."""
+    cache, where a whole file's would be mapped afresh."""
     if data.translate(None, _PLAIN):
         return None  # another character (bytes.translate: one C pass)
     parts = []
     start = 0
+    view = memoryview(data)  # blocks as views: `_block_decimals` copies each once, padded
     while True:
         end = data.find(b"\n", start + BLOCK_BYTES) if len(data) - start > 2 * BLOCK_BYTES else -1
-        part = _block_decimals(data[start:] if end < 0 else data[start:end], lines)
+        part = _block_decimals(view[start:] if end < 0 else view[start:end], lines)
         if part is None:
             return None
         parts.append(part)
@@ -73,9 +76,10 @@ def plain_decimals(data: bytes, lines: bool = False):
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
-def _block_decimals(data: bytes, lines: bool):
+def _block_decimals(data: bytes | memoryview, lines: bool):
     """`plain_decimals` of one block (its bytes already checked)."""
-    padded = _PAD + data + b" "  # a word's bytes before the first number (a word ends at each), a gap after the last
+    padded = b"".join((_PAD, data, b" "))  # a word's bytes before the first number (a word ends at each), a gap after
+    # the last; one copy of a memoryview's block
     b = np.frombuffer(padded, dtype=np.uint8)
     gap = b[WORD - 1 :] <= _SPACE
     edges = np.flatnonzero(gap[:-1] != gap[1:])  # each number's first byte in `data`, then one past its last
@@ -85,7 +89,7 @@ def _block_decimals(data: bytes, lines: bool):
         return values
     text = b[WORD : len(data) + WORD]
     breaks = text == _LF
-    if _CR in data:
+    if _CR in padded:
         breaks |= text == _CR
     at = np.searchsorted(starts, np.concatenate([[0], np.flatnonzero(breaks), [len(data)]]))
     return values, np.diff(at)
@@ -175,7 +179,8 @@ def _word_digits(padded: bytes, ends: np.ndarray, width: np.ndarray,
     if len(ends) == 0:
         return np.zeros(0), np.zeros(0, dtype=np.int64)
     words = np.ndarray((len(padded) - WORD + 1,), dtype="<u8", buffer=padded, strides=(1,))
-    x = np.take(words, ends)  # the word ending at data byte end - 1 starts at padded byte end
+    x = words[ends]  # the word ending at data byte end - 1 starts at padded byte end (an index, not np.take:
+    # take would first copy the whole strided view, 8 bytes per data byte)
     x &= np.take(_HIGH, width)
     t = np.bitwise_xor(x, _EACH[_POINT])  # a zero byte where x holds a point
     keep = np.subtract(t, _EACH[0x01])
