@@ -25,7 +25,8 @@ MAX_MANTISSA = 2.0**53  # integers below this are exact doubles (and so is each 
 MAX_WIDTH = 24  # bytes of one number at most, its sign aside: a longer one is the caller's
 BLOCK_BYTES = 1 << 17  # bytes read at a time (about 17k numbers: 130 KB a temporary); not tuning (the values do not
 # depend on it), only the per-block numpy calls: the CMU walk's read (2 MB, 264k numbers) costs 227.8 M instructions
-# at 64 KB, 214.0 M at 128 KB, 212.5 M at 192 KB, 216.9 M at 256 KB, 216.1 M at 512 KB (callgrind, session 19)
+# at 64 KB, 216.9 M at 96 KB, 214.0 M at 128 KB, 212.5 M at 192 KB, 216.9 M at 256 KB, 217.4 M at 512 KB, 213.0 M at
+# 1 MB (callgrind, session 19; the larger blocks no cheaper, and their temporaries leave the cache)
 WORD = 8  # bytes of a number read as one 64-bit word (`_word_values`); longer ones by columns (`_column_values`)
 _POW10 = np.array([10.0**k for k in range(23)])  # 10**22 is the largest exact power of ten
 _SPACE, _TAB, _LF, _CR, _PLUS, _MINUS, _POINT, _ZERO = b" \t\n\r+-.0"
