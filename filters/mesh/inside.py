@@ -62,12 +62,13 @@ class _AxisGrid:
         nu, nv = iu1 - iu0 + 1, iv1 - iv0 + 1
         count = nu * nv
         tid = np.repeat(np.arange(len(tri)), count)  # one entry per (triangle, cell of its box)
-        k = np.arange(len(tid)) - (np.cumsum(count) - count)[tid]  # the entry's place in its triangle's box
-        dv, du = np.divmod(k, nu[tid])
+        # (np.take, not [tid]: integer gathers, the same values at half the cost of an index)
+        k = np.arange(len(tid)) - np.take(np.cumsum(count) - count, tid)  # the entry's place in its triangle's box
+        dv, du = np.divmod(k, np.take(nu, tid))
         # cell (iu0 + du) * GRID + (iv0 + dv), by integers: per-triangle values gathered, not repeated
-        cells = ((iu0 * GRID + iv0)[tid] + du * GRID + dv).astype(CELL_DTYPE)
+        cells = (np.take(iu0 * GRID + iv0, tid) + du * GRID + dv).astype(CELL_DTYPE)
         order = np.argsort(cells, kind="stable")  # within a cell, triangles stay in index order
-        self.tri_ids = tid[order]
+        self.tri_ids = np.take(tid, order)
         self.ptr = np.zeros(GRID * GRID + 1, dtype=np.int64)
         np.cumsum(np.bincount(cells, minlength=GRID * GRID), out=self.ptr[1:])
 
