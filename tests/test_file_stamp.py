@@ -88,3 +88,31 @@ def test_no_stamp_is_trusted_where_ctime_is_not_the_change_time(tmp_path, monkey
     remembered_sha256(owner, src)
     remembered_sha256(owner, src)
     assert len(reads) == 2
+
+
+def _prepared_copy(tmp_path):
+    """cesium_man's mesh copied to tmp_path and prepared (its bytes read and hashed once)."""
+    from conftest import shared_path
+    from lazyrig.mesh.prepare import prepare_mesh
+
+    src = tmp_path / "mesh.obj"
+    _write(src, shared_path("meshes", "cesium_man", "mesh.obj").read_bytes())
+    return src, prepare_mesh(src)
+
+
+def test_a_prepared_mesh_hands_its_hash_to_the_export_check(tmp_path, monkeypatch, reads):
+    """prepare read and hashed the settled source: the export's check trusts that hash under the
+    stamp it was read under (no second read), and a file changed since is read again."""
+    monkeypatch.setattr(file_stamp, "RACY_NS", -10**15)
+    src, prepared = _prepared_copy(tmp_path)
+    assert remembered_sha256(prepared, prepared.source_path) == prepared.sha256 and len(reads) == 0
+    _later()
+    with open(src, "ab") as handle:
+        handle.write(b"# changed\n")
+    assert remembered_sha256(prepared, prepared.source_path) != prepared.sha256 and len(reads) == 1
+
+
+def test_a_just_written_source_is_hashed_again_by_the_export_check(tmp_path, reads):
+    """A source changed within RACY_NS of prepare's read: its stamp is not trusted, so the check reads it."""
+    src, prepared = _prepared_copy(tmp_path)
+    assert remembered_sha256(prepared, prepared.source_path) == prepared.sha256 and len(reads) == 1

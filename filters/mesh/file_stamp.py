@@ -69,6 +69,15 @@ def remembered_sha256(owner: object, path: str | os.PathLike) -> str:
     return digest
 
 
+def seed_sha256(owner: object, path: str | os.PathLike, stamp: FileStamp | None, digest: str) -> None:
+    """Remember `digest`, the sha256 of the bytes a caller read from `path` under `stamp` (None: not
+    settled before that read, nothing is kept), as `remembered_sha256` keeps its own: prepare has
+    hashed the source it read, so the export's check of that source does not read and hash it again
+    while its stamp holds (a changed file has another stamp and is hashed afresh)."""
+    if stamp is not None:
+        remembered(owner, ("source_sha256", str(path), stamp), lambda: digest, limit=1)
+
+
 def _sha256_of(fd: int) -> str:
     """Hex sha256 of an open file's bytes, read from its start in blocks."""
     digest = hashlib.sha256()

@@ -43,6 +43,7 @@ class LoadedMesh:
     vertices: np.ndarray  # (V, 3) float64
     faces: np.ndarray  # (T, 3) int64
     faces_in: int  # faces as read, before cleaning
+    stamp: FileStamp | None = None  # the stamp `sha256`'s bytes were read under, where settled (`_read_stamped`)
 
 
 def file_sha256(path: str | os.PathLike) -> str:
@@ -351,4 +352,4 @@ def read_working_mesh(path: str | os.PathLike) -> LoadedMesh:
     if plain and stamp is not None and len(vertices) == len(read[0]) and len(faces) == faces_in \
             and not any(record in read[3] for record in EXPORT_ONLY_RECORDS):
         _remember_as_read(str(p), stamp, vertices, faces)  # nothing merged, dropped or kept besides
-    return LoadedMesh(str(p), sha, vertices, faces, faces_in)
+    return LoadedMesh(str(p), sha, vertices, faces, faces_in, stamp)

@@ -55,6 +55,7 @@ from lazyrig.atomic import write_bytes_atomic
 from lazyrig.errors import InputError, LazyrigError, RefusedError
 from lazyrig.fit.semantics import JointSemantics, compute_semantics
 from lazyrig.mesh import DEFAULT_FACE_BUDGET
+from lazyrig.mesh.file_stamp import seed_sha256
 from lazyrig.mesh.io import check_readable, file_sha256, read_working_mesh
 from lazyrig.mesh.nearest import keep_work_tree
 from lazyrig.mesh.refusal import Refusal
@@ -189,6 +190,7 @@ def prepare_mesh(path: str | os.PathLike, *, face_budget: int = DEFAULT_FACE_BUD
         extra_limbs=built.extra_limbs,
     )
     keep_work_tree(prepared, mesh_trees.vtree)  # in memory only (lazyrig.memo): the skin asks the same tree
+    seed_sha256(prepared, prepared.source_path, mesh.stamp, mesh.sha256)  # the export's source check: no second hash
     return prepared
 
 
