@@ -19,6 +19,7 @@ from lazyrig.skin.weights import top_of_entries
 
 TAIL_ENTRIES = 4096  # not tuning: slots with fewer entries than this are added by one np.add.at (per-slot call overhead)
 WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
+GATHER = "wrap"  # not tuning: np.take's mode where it writes into `out=` and every index is in range by construction (the same values): the default "raise" takes into a temporary first and copies it over (an (E,) copy per gather: apply's 24 gathers 35 -> 17 us each, 1.17 -> 0.51 M instructions)
 NARROW_ENTRIES = int(np.iinfo(np.uint16).max)  # not tuning: a layout of at most this many entries keeps its (V*J) position table in uint16 (a new skeleton faults its pages in afresh: half of int32's)
 
 
@@ -189,11 +190,12 @@ def _reach(joints: np.ndarray, own: np.ndarray, n_joints: int, step: SmoothingSt
             reach = np.bitwise_or.reduceat(reach[step.indices], step.indptr[:-1], axis=0)
         return np.take(reach.reshape(n, -1), step.by_size, axis=0)
     reach = np.take(reach, step.by_size, axis=0)
+    got = np.empty_like(reach)  # one buffer for every slot's gather
     for _ in range(iterations):
         out = reach.copy()  # slot 0: the row itself
         for at in step.ring.slots:
             m = len(at)
-            np.bitwise_or(out[:m], np.take(reach, at, axis=0), out=out[:m])
+            np.bitwise_or(out[:m], np.take(reach, at, axis=0, out=got[:m], mode=GATHER), out=out[:m])
         reach = out
     return reach.reshape(n, -1)
 
@@ -238,7 +240,7 @@ class _Slots:
         for t, near in enumerate(ring.slots):
             m = int(ends[len(near) - 1]) if len(near) else 0
             k = key[:m]
-            np.take(near, pos[:m], out=k) if near.dtype == k.dtype else np.copyto(k, np.take(near, pos[:m]))
+            np.take(near, pos[:m], out=k, mode=GATHER) if near.dtype == k.dtype else np.copyto(k, np.take(near, pos[:m]))
             k *= n_joints
             np.add(k, col[:m], out=k)
             read = np.take(lookup, k).astype(np.int64)
@@ -264,7 +266,7 @@ class _Slots:
         for reads, factor in zip(self.reads, self.factors):
             m = len(reads)
             t = term[:m]
-            np.take(w, reads, out=t)
+            np.take(w, reads, out=t, mode=GATHER)
             np.multiply(t, self.rest[:m] if factor is None else factor, out=t)
             np.add(body[:m], t, out=body[:m])
         entries, reads, factors = self.tail
