@@ -15,11 +15,10 @@ import numpy as np
 from lazyrig.mesh.edges import EdgeKeys, face_edges
 from lazyrig.mesh.vec import edge_squares, unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import top_of_entries
+from lazyrig.skin.weights import GATHER, top_of_entries
 
 TAIL_ENTRIES = 4096  # not tuning: slots with fewer entries than this are added by one np.add.at (per-slot call overhead)
 WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
-GATHER = "wrap"  # not tuning: np.take's mode where it writes into `out=` and every index is in range by construction (the same values): the default "raise" takes into a temporary first and copies it over (an (E,) copy per gather: apply's 24 gathers 35 -> 17 us each, 1.17 -> 0.51 M instructions)
 NARROW_ENTRIES = int(np.iinfo(np.uint16).max)  # not tuning: a layout of at most this many entries keeps its (V*J) position table in uint16 (a new skeleton faults its pages in afresh: half of int32's)
 
 

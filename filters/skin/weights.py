@@ -11,6 +11,8 @@ import numpy as np
 
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
+GATHER = "wrap"  # not tuning: np.take's mode where it writes into `out=` and every index is in range by construction (the same values): the default "raise" takes into a temporary first and copies it over (an (E,) copy per gather: top_of_exponents' picks, smoothing's apply: its 24 gathers 35 -> 17 us each, 1.17 -> 0.51 M instructions)
+
 MAX_INFLUENCES = 4  # glTF's JOINTS_0 / WEIGHTS_0: four influences per vertex
 EXP_NEAR = 1e-12  # not tuning: exponents this far apart (relative) never round to one exp (numpy's exp errs by a few ulps, 2^-52 ~ 2.2e-16 each)
 
@@ -140,7 +142,7 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bo
     for i in range(k):
         cols[i] = first if i == 0 and first is not None else rest.argmax(axis=1)
         at = base + cols[i]
-        np.take(flat, at, out=w[i])  # the exponent picked, read before it is spent
+        np.take(flat, at, out=w[i], mode=GATHER)  # the exponent picked, read before it is spent
         flat[at] = -np.inf
     picked = w.copy()  # the exponents spent in q, for a plain row
     np.exp(w, out=w)
