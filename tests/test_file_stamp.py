@@ -91,12 +91,12 @@ def test_no_stamp_is_trusted_where_ctime_is_not_the_change_time(tmp_path, monkey
 
 
 def _prepared_copy(tmp_path):
-    """cesium_man's mesh copied to tmp_path and prepared (its bytes read and hashed once)."""
-    from conftest import shared_path
+    """The procedural mannequin written to tmp_path and prepared (its bytes read and hashed once):
+    no shared data needed, so the tests run anywhere."""
     from lazyrig.mesh.prepare import prepare_mesh
+    from lazyrig.sample import write_sample
 
-    src = tmp_path / "mesh.obj"
-    _write(src, shared_path("meshes", "cesium_man", "mesh.obj").read_bytes())
+    src = write_sample(tmp_path)["mesh"]
     return src, prepare_mesh(src)
 
 
