@@ -3,13 +3,10 @@ the same bits as at numpy's default, on the procedural figure and on a shared bo
 buffer size is back after it (an error included)."""
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from conftest import shared_path
+from skin_calls import captured_skin_calls
 from lazyrig.skin.gaussian import skin_vertices
 from lazyrig.skin.squares import small_buffers
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -37,18 +34,7 @@ def test_small_buffers_give_the_default_buffer_s_bits(seed):
 
 def test_small_buffers_on_a_shared_body():
     """makehuman_base on a fitted CMU skeleton: every skin_vertices call of its skin, bit for bit."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-    import bench_rig
-    import lazyrig.skin.gaussian as gaussian
-    from lazyrig.mesh.prepare import prepare_mesh
-    prepared = prepare_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
-    calls = []
-    orig = gaussian.skin_vertices
-    gaussian.skin_vertices = lambda *a, **k: calls.append((a, k)) or orig(*a, **k)
-    try:
-        bench_rig.online(prepared, bench_rig.read(shared_path("motions", "cmu_pirouette.asf")))
-    finally:
-        gaussian.skin_vertices = orig
+    calls = captured_skin_calls()
     assert calls
     for a, k in calls:
         got, plain = _both(a, k)

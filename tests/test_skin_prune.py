@@ -4,12 +4,10 @@ tie_past_end, the facing flank and the mislabelled refit included; a bound that 
 that matters would show."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from conftest import shared_path
+from skin_calls import captured_skin_calls
 import lazyrig.skin.prune as prune
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.records import replaced
@@ -123,26 +121,14 @@ def test_spatial_order_is_a_permutation_of_compact_runs():
 def test_a_shared_body_gives_the_same_bits_pruned():
     """makehuman_base on a fitted CMU skeleton: the skin with every label pruned (small cells) and
     with none, bit for bit."""
-    import sys
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-    import bench_rig
-    import lazyrig.skin.gaussian as gaussian
-    from lazyrig.mesh.prepare import prepare_mesh
-    prepared = prepare_mesh(shared_path("meshes", "makehuman_base", "mesh.obj"))
-    calls = []
-    orig = gaussian.skin_vertices
-    gaussian.skin_vertices = lambda *a, **k: calls.append((a, k)) or orig(*a, **k)
-    try:
-        bench_rig.online(prepared, bench_rig.read(shared_path("motions", "cmu_pirouette.asf")))
-    finally:
-        gaussian.skin_vertices = orig
+    calls = captured_skin_calls()
     a, k = calls[0]
     saved = prune.SKIN_THRESHOLDS
     try:
         prune.SKIN_THRESHOLDS = replaced(saved, prune_owners=10 ** 6)
-        plain = orig(*a, **k)
+        plain = skin_vertices(*a, **k)
         prune.SKIN_THRESHOLDS = replaced(saved, prune_pairs=0, prune_cell=32, prune_call_pairs=2000)
-        got = orig(*a, **k)
+        got = skin_vertices(*a, **k)
     finally:
         prune.SKIN_THRESHOLDS = saved
     np.testing.assert_array_equal(got[0], plain[0])
