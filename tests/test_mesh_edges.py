@@ -10,7 +10,7 @@ import pytest
 
 from lazyrig.memo import kept
 from lazyrig.mesh.edges import WORK_EDGES, edge_keys, input_edges, work_edges
-from lazyrig.skin.limits import _edge_graph, _lengths_to_runs, _pair_lengths
+from lazyrig.skin.limits import _edge_graph, _pair_lengths
 from lazyrig.skin.loose import _connected
 from lazyrig.skin.smoothing import smoothing_step
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
@@ -115,10 +115,10 @@ def test_input_edges_are_not_kept_past_their_last_user():
     assert input_edges(mesh, last=True) is first and kept(mesh, WORK_EDGES) is None  # then forgotten
 
 
-def test_lengths_to_runs_are_pair_lengths():
+def test_pair_lengths_by_runs_are_the_gathered_ones():
     rng = np.random.default_rng(5)
     x, y = rng.normal(size=(50, 3)), rng.normal(size=(7, 3)) * 3
     runs = np.array([4, 0, 9, 1, 0, 12, 5])
     i = rng.integers(0, 50, size=runs.sum())
     j = np.repeat(np.arange(7), runs)
-    assert _lengths_to_runs(x, i, y, runs).tobytes() == _pair_lengths(x, i, y, j).tobytes()
+    assert _pair_lengths(x, i, y, runs=runs).tobytes() == _pair_lengths(x, i, y, j).tobytes()

@@ -50,7 +50,7 @@ def vertex_labels(prepared) -> tuple[np.ndarray, np.ndarray]:
     tri = np.take(prepared.work_faces, cont.face_ids, axis=0)  # (K, 3) (np.take: rows gathered 7x faster than by [])
     vid = tri.reshape(-1)
     cid = np.repeat(np.arange(cont.n), runs)
-    dist = _lengths_to_runs(verts, vid, cont.centroids, runs)
+    dist = _pair_lengths(verts, vid, cont.centroids, runs=runs)
     # a torso section cut level with a T-pose arm runs out along that arm: its far faces (the
     # arm, the hand) are not labelled torso, or the hand would follow the chest (a head's
     # sections are left alone: a chibi head is wider than any torso)
@@ -148,27 +148,17 @@ def with_trunk_other(allowed: np.ndarray) -> np.ndarray:
     return np.vstack([allowed, allowed[rows].any(axis=0, keepdims=True)])
 
 
-def _pair_lengths(x: np.ndarray, i: np.ndarray, y: np.ndarray, j: np.ndarray) -> np.ndarray:
+def _pair_lengths(x: np.ndarray, i: np.ndarray, y: np.ndarray, j: np.ndarray | None = None,
+                  runs: np.ndarray | None = None) -> np.ndarray:
     """(E,) |x[i] - y[j]|: the bits of `mesh.vec.norm_rows(x[i] - y[j])` (each axis's difference squared,
-    summed in axis order), an axis at a time, without the two (E, 3) gathers."""
+    summed in axis order), an axis at a time, without the two (E, 3) gathers. Given `runs` ((len(y),)
+    counts summing to E) instead of j: y's row r for the entries of its run (j = np.repeat(arange,
+    runs)), each y column repeated, not gathered."""
     x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
     total = None
     for k in range(x.shape[1]):
         d = np.take(np.ascontiguousarray(x[:, k]), i)
-        d -= np.take(np.ascontiguousarray(y[:, k]), j)
-        d *= d
-        total = d if total is None else np.add(total, d, out=total)
-    return np.sqrt(total, out=total)
-
-
-def _lengths_to_runs(x: np.ndarray, i: np.ndarray, y: np.ndarray, runs: np.ndarray) -> np.ndarray:
-    """(E,) |x[i] - y[r]|, r the row of y whose run (`runs`: (len(y),) counts, summing to E) holds
-    the entry: `_pair_lengths` with j = np.repeat(arange, runs), each y column repeated, not gathered."""
-    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    total = None
-    for k in range(x.shape[1]):
-        d = np.take(np.ascontiguousarray(x[:, k]), i)
-        d -= np.repeat(y[:, k], runs)
+        d -= np.repeat(y[:, k], runs) if runs is not None else np.take(np.ascontiguousarray(y[:, k]), j)
         d *= d
         total = d if total is None else np.add(total, d, out=total)
     return np.sqrt(total, out=total)
