@@ -17,13 +17,8 @@ from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from surfaces import uv_sphere
 
 
-def _sphere(n: int = 10):
-    """A closed, consistently turned UV sphere: its points and faces."""
-    return uv_sphere(n)
-
-
 def _mesh(case: str):
-    verts, faces = _sphere()
+    verts, faces = uv_sphere(10)
     if case == "open":
         faces = faces[7:]
     elif case == "flipped":
@@ -94,7 +89,7 @@ def test_trunk_graph_from_edge_keys_is_its_own(case):
 
 
 def test_input_edges_only_for_the_working_faces_themselves():
-    verts, faces = _sphere()
+    verts, faces = uv_sphere(10)
     same = types.SimpleNamespace(input_faces=faces, work_faces=faces, input_vertices=verts, work_vertices=verts)
     other = types.SimpleNamespace(input_faces=faces.copy(), work_faces=faces, input_vertices=verts, work_vertices=verts)
     more = types.SimpleNamespace(input_faces=faces, work_faces=faces, input_vertices=np.zeros((len(verts) + 1, 3)), work_vertices=verts)
@@ -103,7 +98,7 @@ def test_input_edges_only_for_the_working_faces_themselves():
 
 
 def test_input_edges_are_not_kept_past_their_last_user():
-    verts, faces = _sphere()
+    verts, faces = uv_sphere(10)
 
     class Mesh:  # a prepared mesh the memo can hold
         input_faces = work_faces = faces

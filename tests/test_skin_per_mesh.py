@@ -17,11 +17,6 @@ from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from surfaces import uv_sphere
 
 
-def _sphere(n: int = 12):
-    """A closed, consistently turned UV sphere: its points and faces."""
-    return uv_sphere(n)
-
-
 def _reference_sources(verts, faces, labels):
     """trunk_other's search as first written: scipy's coo graph, searched undirected."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
@@ -32,7 +27,7 @@ def _reference_sources(verts, faces, labels):
 
 @pytest.mark.parametrize("case", ["closed", "open", "flipped", "twice"])
 def test_trunk_others_graph_is_scipys(case):
-    verts, faces = _sphere()
+    verts, faces = uv_sphere(12)
     rng = np.random.default_rng(3)
     verts = verts + rng.normal(size=verts.shape) * 1e-3
     if case == "open":
@@ -60,7 +55,7 @@ def test_trunk_others_graph_is_scipys(case):
 
 
 def test_vertex_normals_are_the_cross_products_bits():
-    verts, faces = _sphere()
+    verts, faces = uv_sphere(12)
     rng = np.random.default_rng(4)
     verts = verts * 10.0 ** rng.integers(-3, 2, size=(1, 3)) + rng.normal(size=verts.shape) * 1e-2
     verts = np.concatenate([verts, [[5.0, 5.0, 5.0]]])  # a vertex in no face: +up
@@ -79,7 +74,7 @@ def test_vertex_normals_are_the_cross_products_bits():
 
 @pytest.mark.parametrize("n_joints", [12, 70])
 def test_reach_slot_by_slot_is_the_segments_or(n_joints):
-    verts, faces = _sphere()
+    verts, faces = uv_sphere(12)
     step = smoothing_step(faces, len(verts), 0.5)
     assert step.own_first
     rng = np.random.default_rng(n_joints)
