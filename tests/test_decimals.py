@@ -182,3 +182,47 @@ def test_the_swar_bit_count_is_numpys_for_numpy_before_2():
         decimals._bit_count = saved
     assert np.array_equal(fast[0], slow[0]) and np.array_equal(fast[1], slow[1])
     assert fast[0].tolist() == [float(t) for t in text.split()]
+
+
+def test_plain_decimals_from_a_start_read_as_the_tail_alone(monkeypatch):
+    """`start` reads data[start:] in place: the numbers and line counts of the tail copied out,
+    whatever the head before it holds (letters, a stray byte), blocks or not; a bad byte in the
+    tail still gives None."""
+    from lazyrig.formats import decimals
+
+    rng = random.Random(21)
+    heads = [b"", b"MOTION\nFrames: 3\nFrame Time: 0.04\n", b"x\xff{}\n", b"12 13\n"]
+    for _ in range(200):
+        toks = [_token(rng) for _ in range(rng.randint(0, 40))]
+        tail = "".join(t + rng.choice([" ", "\n", "\r\n", "\r"]) for t in toks).encode()
+        if rng.random() < 0.1:
+            tail += b"q1\n"
+        head = rng.choice(heads)
+        with monkeypatch.context() as m:
+            m.setattr(decimals, "BLOCK_BYTES", rng.choice([1, 7, 40, 1 << 17]))
+            alone = plain_decimals(tail, lines=True)
+            inside = plain_decimals(head + tail, lines=True, start=len(head))
+        assert (alone is None) == (inside is None), (head, tail)
+        if alone is not None:
+            assert alone[0].tobytes() == inside[0].tobytes() and list(alone[1]) == list(inside[1])
+
+
+def test_a_bvh_read_from_its_ascii_bytes_is_the_text_reading():
+    """parse_bvh with the ASCII bytes it was decoded from (the frames read in place) gives the
+    text reading's arrays and warnings; a non-ASCII file keeps the text path."""
+    import numpy as np
+    from lazyrig.formats.bvh import parse_bvh, parse_bvh_data
+
+    head = ("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+            "\tJOINT Leg\n\t{\n\t\tOFFSET 0 -1 0\n\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n"
+            "\t\tEnd Site\n\t\t{\n\t\t\tOFFSET 0 -1 0\n\t\t}\n\t}\n}\nMOTION\nFrames: 3\nFrame Time: 0.04\n")
+    frames = "0 1 2 10 20 30 5 6 7\n0.5 1.5 2.5 -10 -20.25 30 5 6 7\r\n\n1 1 1 0 0 0 0 0 1e-3\n"
+    for text in (head + frames, head.replace("Frame Time: 0.04\n", "Frame Time: 0.04\r\n") + frames):
+        data = text.encode("ascii")
+        said_a, said_b = [], []
+        a, b = parse_bvh(text, "x.bvh", said_a), parse_bvh_data(data, "x.bvh", said_b)
+        for x, y in ((a.rotations, b.rotations), (a.root_translation, b.root_translation)):
+            assert x.tobytes() == y.tobytes()
+        assert said_a == said_b and np.isclose(a.root_translation[1, 0], 0.5)
+    latin = (head.replace("Leg", "L\xe9g") + frames).encode("latin-1")
+    assert parse_bvh_data(latin, "x.bvh").skeleton.names[1] == "L\xe9g"

@@ -184,16 +184,18 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
                   rotations=rotations, translations=translations if animated_non_root else None)
 
 
-def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = None) -> Motion:
+def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = None, ascii_bytes: bytes | None = None) -> Motion:
     """Parse BVH text into a Motion; `path` names the file in messages; lenient readings are
     appended to `warnings` as ``FILE:LINE: message`` strings (see the module docstring).
     A file whose frame lines are all plain decimals is read without splitting them into lines
-    (`_split_frames`); anything else, and every error, as the line list of the whole text."""
+    (`_split_frames`); anything else, and every error, as the line list of the whole text.
+    `ascii_bytes`: the ASCII bytes `text` was decoded from (a byte per character), whose frames are
+    then read in place (no copy of the text's tail encoded again)."""
     if text.startswith("\ufeff"):
         text = text[1:]
     if not text or text.isspace():  # (no stripped copy of the whole text)
         raise InputError(path, "empty file", 1)
-    split = _split_frames(text, path, warnings)
+    split = _split_frames(text, path, warnings, ascii_bytes)
     if split is not None:
         return split
     lines = text.splitlines()
@@ -221,12 +223,12 @@ def _parse_head(lines: list[str], path: str | None, warnings: list[str] | None):
     return h, data_start, n_frames, frame_time, frames_line
 
 
-def _split_frames(text: str, path: str | None, warnings: list[str] | None) -> Motion | None:
+def _split_frames(text: str, path: str | None, warnings: list[str] | None, ascii_bytes: bytes | None = None) -> Motion | None:
     """The Motion when the text up to its first 'Frame Time:' line (and that line's break) is
     a valid head ending there and the rest is F lines of C plain decimals (blank lines aside):
     the head split into lines, the frames read as one text by `plain_decimals`, the same
     values (float()'s bits) and warnings as the line-by-line reading; None for anything else
-    (then read as before, any warning of this attempt dropped)."""
+    (then read as before, any warning of this attempt dropped). `ascii_bytes`: `parse_bvh`'s."""
     m = _FRAME_TIME_LINE.search(text)
     if m is None:
         return None
@@ -241,10 +243,13 @@ def _split_frames(text: str, path: str | None, warnings: list[str] | None) -> Mo
     n_channels = sum(len(c) for c in h.channels)
     if data_start != len(head) or n_channels == 0:
         return None
-    tail = text[cut:]
-    if not tail.isascii():
-        return None
-    fast = plain_decimals(tail.encode("ascii"), lines=True)
+    if ascii_bytes is not None:  # text[cut:].encode("ascii") is ascii_bytes[cut:]: read there
+        fast = plain_decimals(ascii_bytes, lines=True, start=cut)
+    else:
+        tail = text[cut:]
+        if not tail.isascii():
+            return None
+        fast = plain_decimals(tail.encode("ascii"), lines=True)
     if fast is None:
         return None
     values, counts = fast
@@ -257,7 +262,7 @@ def _split_frames(text: str, path: str | None, warnings: list[str] | None) -> Mo
 
 def parse_bvh_data(data: bytes, path: str, warnings: list[str] | None = None) -> Motion:
     """A BVH file's bytes (UTF-8, BOM or Latin-1) to a Motion: the motion registry's BVH reader."""
-    return parse_bvh(decode_motion_text(data), path, warnings)
+    return parse_bvh(decode_motion_text(data), path, warnings, data if data.isascii() else None)
 
 
 def read_bvh(path: str | Path, warnings: list[str] | None = None) -> Motion:

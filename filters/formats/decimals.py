@@ -50,16 +50,16 @@ _JOIN = ((np.uint64(0x0F0F0F0F0F0F0F0F), np.uint64(10 * 256 + 1), np.uint64(8)),
          (np.uint64(0x0000FFFF0000FFFF), np.uint64(10000 * 2**32 + 1), np.uint64(32)))
 
 
-def plain_decimals(data: bytes, lines: bool = False):
-    """The numbers of `data` (separated by spaces, tabs, CRs and LFs) as float64, in order; with
-    `lines`, also how many numbers each line break-separated line holds (blank lines count 0).
+def plain_decimals(data: bytes, lines: bool = False, start: int = 0):
+    """The numbers of `data[start:]` (separated by spaces, tabs, CRs and LFs) as float64, in order;
+    with `lines`, also how many numbers each line break-separated line holds (blank lines count 0).
     None when any token is not a plain decimal within the fast path (see the module docstring).
     Read BLOCK_BYTES (up to the next line break) at a time: the temporaries of a block stay in
-    cache, where a whole file's would be mapped afresh."""
-    if data.translate(None, _PLAIN):
-        return None  # another character (bytes.translate: one C pass)
+    cache, where a whole file's would be mapped afresh. `start`: where a caller's text begins in
+    `data` (a file's frames after its head), read in place: the same numbers as data[start:]'s."""
+    if len(data.translate(None, _PLAIN)) != (len(data[:start].translate(None, _PLAIN)) if start else 0):
+        return None  # another character (bytes.translate: one C pass; what it keeps comes in order, the head's first)
     parts = []
-    start = 0
     view = memoryview(data)  # blocks as views: `_block_decimals` copies each once, padded
     while True:
         end = data.find(b"\n", start + BLOCK_BYTES) if len(data) - start > 2 * BLOCK_BYTES else -1
