@@ -149,3 +149,32 @@ def test_third_ray_only_where_the_first_two_disagree_is_the_majority():
     assert np.array_equal(got, _plain_inside(v[f], tester.jitter, points))
     assert len(asked) == 2 and asked[0] == 2 * len(points) and 0 < asked[1] < len(points)
     assert got.any() and not got.all()
+
+
+def test_grids_made_when_first_needed_answer_as_the_full_build():
+    """A tester bins an axis only when a ray along it is cast (the FIRST_AXES' first, the third
+    only where those two disagree) or its bins are asked for: every batch answers as a tester
+    with all three grids made; points the first two rays agree on leave the third unmade, and
+    `cell_members` lists a cell's triangles as the made grid does, without making it."""
+    rng = np.random.default_rng(29)
+    v, f = _sphere(18, 26)
+    v = v * np.array([1.0, 1.6, 0.7])
+    full = ins.InsideTester(v, f)
+    full.grids  # noqa: B018 (all three made)
+    clear = np.vstack([rng.normal(size=(40, 3)) * 0.2, rng.normal(size=(40, 3)) * 0.1 + 3.0])
+    lazy = ins.InsideTester(v, f)
+    assert sum(g is not None for g in lazy._grids) == 0
+    assert np.array_equal(lazy(clear), full(clear))
+    third = next(a for a in range(3) if a not in ins.FIRST_AXES)
+    assert lazy._grids[third] is None and all(lazy._grids[a] is not None for a in ins.FIRST_AXES)
+    for q in np.vstack([clear, rng.uniform(-1.2, 1.2, size=(60, 3))]):
+        assert np.array_equal(lazy.cell_members(third, q), full.grids[third].candidates(q[None])[1])
+    holed = f[np.ones(len(f), dtype=bool) & (np.arange(len(f)) % 7 != 3)]  # rays through a hole disagree
+    points = rng.uniform(-1.3, 1.3, size=(2000, 3))
+    want = ins.InsideTester(v, holed)
+    want.grids  # noqa: B018
+    got = ins.InsideTester(v, holed)
+    assert np.array_equal(got(points), want(points)) and all(g is not None for g in got._grids)
+    assert np.array_equal(got(points[:5]), want(points[:5]))  # all made: the load's order, the same answers
+    restored = ins.InsideTester(v, f, bins=lazy.arrays())  # the arrays make every grid first
+    assert all(g is not None for g in lazy._grids) and np.array_equal(restored(clear), full(clear))

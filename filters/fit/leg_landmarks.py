@@ -147,8 +147,9 @@ def read_leg(leg: np.ndarray, rad: np.ndarray, hips_x: float, thresholds: FitThr
 def crotch_apex(tester: InsideTester, x: float, z: float) -> float | None:
     """Height of the lowest surface point straight above (x, z): between the legs, the crotch
     itself (a ray up from below the feet), or None when nothing lies above. Only the triangles
-    the inside test bins with that vertical ray are tested (`InsideTester.grids`)."""
-    _, ids = tester.grids[1].candidates(np.array([[x, 0.0, z]]))
+    the inside test bins with that vertical ray are tested (`InsideTester.cell_members`: without
+    binning the vertical axis for this one ray)."""
+    ids = tester.cell_members(1, np.array([x, 0.0, z]))
     tri = tester.tri[ids]
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     # barycentric coordinates of (x, z) in each triangle's projection onto the ground plane

@@ -26,6 +26,10 @@ CORNER_ROWS = np.array([[3 * k + c for k in range(3) for c in AXIS_PLANES[a]] fo
 DEPTH_ROWS = np.array([[3 * k + a for k in range(3)] for a in range(3)])
 BOX_ROWS = np.array([[3 * 3 + u, 3 * 4 + u, 3 * 3 + v, 3 * 4 + v] for u, v in AXIS_PLANES])
 CELL_OFFSET = np.arange(3)[:, None] * (GRID * GRID)  # axis a's cells follow the earlier axes' in one table
+# The two axes whose rays are cast first while a grid is still unbuilt (each grid is binned when first needed):
+# across an upright working frame (x and z); the vertical ray's grid, the whole footprint of the body, only
+# where those two disagree. Not tuning: any two rays first give the same majority of three.
+FIRST_AXES = (0, 2)
 
 
 def _lowest(x: np.ndarray) -> np.ndarray:
@@ -36,6 +40,19 @@ def _lowest(x: np.ndarray) -> np.ndarray:
 def _highest(x: np.ndarray) -> np.ndarray:
     """Per row of (N, 3) the largest entry."""
     return np.maximum(np.maximum(x[:, 0], x[:, 1]), x[:, 2])
+
+
+def _grid_frame(lu: np.ndarray, hu: np.ndarray, lv: np.ndarray, hv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, cell) of one axis's grid from its triangles' lows and highs across it: the least low
+    (every corner's least coordinate), and GRID cells over the span to the greatest high."""
+    lo = np.array([lu.min(), lv.min()])
+    return lo, np.maximum((np.array([hu.max(), hv.max()]) - lo) / GRID, 1e-12)
+
+
+def _cell_index(x: np.ndarray, lo: float, cell: float) -> np.ndarray:
+    """Grid cell of coordinates x along one in-plane axis (clamped to the grid)."""
+    out = ((x - lo) / cell).astype(np.int64)
+    return np.minimum(np.maximum(out, 0, out=out), GRID - 1, out=out)  # np.clip's ints, without its overhead
 
 
 class _AxisGrid:
@@ -52,9 +69,7 @@ class _AxisGrid:
             lu, hu, lv, hv = _lowest(tu), _highest(tu), _lowest(tv), _highest(tv)
         else:
             lu, hu, lv, hv = low[self.u], high[self.u], low[self.v], high[self.v]
-        self.lo = np.array([lu.min(), lv.min()])  # every corner's least coordinate: the least triangle low
-        span = np.array([hu.max(), hv.max()]) - self.lo
-        self.cell = np.maximum(span / GRID, 1e-12)
+        self.lo, self.cell = _grid_frame(lu, hu, lv, hv)
         iu0 = self._index(lu, 0)
         iu1 = self._index(hu, 0)
         iv0 = self._index(lv, 1)
@@ -91,8 +106,7 @@ class _AxisGrid:
 
     def _index(self, x: np.ndarray, k: int) -> np.ndarray:
         """Grid cell of coordinates x along in-plane axis k (clamped to the grid)."""
-        cell = ((x - self.lo[k]) / self.cell[k]).astype(np.int64)
-        return np.minimum(np.maximum(cell, 0, out=cell), GRID - 1, out=cell)  # np.clip's ints, without its overhead
+        return _cell_index(x, self.lo[k], self.cell[k])
 
     def candidates(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(point index, triangle index) pairs sharing a cell."""
@@ -125,23 +139,51 @@ class InsideTester:
             np.maximum(np.maximum(corners[c], corners[3 + c], out=high[c]), corners[3 * 2 + c], out=high[c])
         scale = float(np.array([np.ptp(x) for x in columns]).max()) if len(v) else 1.0  # per column: an axis-0 reduction over three is slow
         self.jitter = np.array([0.7071e-7, 0.3183e-7, 0.5772e-7]) * (scale or 1.0)  # keeps rays off shared edges
-        if bins is None:
-            self.grids = [_AxisGrid(self.tri, a, low, high) for a in range(3)]
-        else:
-            self.grids = [_AxisGrid.restored(a, *(bins[f"{a}_{k}"] for k in BIN_ARRAYS), n_tri=len(self.tri))
-                          for a in range(3)]
+        self._grids: list[_AxisGrid | None] = [None] * 3  # each axis's bins, made when first needed (`grid`)
+        if bins is not None:
+            self._grids = [_AxisGrid.restored(a, *(bins[f"{a}_{k}"] for k in BIN_ARRAYS), n_tri=len(self.coords[0]))
+                           for a in range(3)]
         self._join_grids()
 
+    def grid(self, axis: int) -> _AxisGrid:
+        """Axis `axis`'s bins, binned on first use (a few queried points need only some of them)."""
+        if self._grids[axis] is None:
+            self._grids[axis] = _AxisGrid(self.tri, axis, self.coords[3 * 3:3 * 4], self.coords[3 * 4:])
+            self._join_grids()
+        return self._grids[axis]
+
+    @property
+    def grids(self) -> list[_AxisGrid]:
+        """The three axes' bins (each made now where not yet)."""
+        return [self.grid(a) for a in range(3)]
+
     def _join_grids(self) -> None:
-        """The three grids as one list of cells (axis a's after the earlier axes'), their triangle
-        ids one array (each grid's a view of it)."""
-        self.lo = np.array([g.lo for g in self.grids])
-        self.cell = np.array([g.cell for g in self.grids])
-        sizes = np.cumsum([0] + [len(g.tri_ids) for g in self.grids])
-        self.ptr = np.concatenate([g.ptr[:-1] + off for g, off in zip(self.grids, sizes)] + [sizes[-1:]])
-        self.tri_ids = np.concatenate([g.tri_ids for g in self.grids])
-        for g, s0, s1 in zip(self.grids, sizes, sizes[1:]):
-            g.tri_ids = self.tri_ids[s0:s1]
+        """The grids made as one list of cells (axis a's after the earlier axes'; an unmade one's
+        cells empty), their triangle ids one array (each grid's a view of it)."""
+        made = [g for g in self._grids if g is not None]
+        self.lo = np.array([(0.0, 0.0) if g is None else g.lo for g in self._grids])
+        self.cell = np.array([(1.0, 1.0) if g is None else g.cell for g in self._grids])
+        sizes = np.cumsum([0] + [0 if g is None else len(g.tri_ids) for g in self._grids])
+        self.ptr = np.concatenate([np.full(GRID * GRID, off) if g is None else g.ptr[:-1] + off
+                                   for g, off in zip(self._grids, sizes)] + [sizes[-1:]])
+        self.tri_ids = np.concatenate([g.tri_ids for g in made]) if made else np.zeros(0, dtype=np.int64)
+        for g, s0, s1 in zip(self._grids, sizes, sizes[1:]):
+            if g is not None:
+                g.tri_ids = self.tri_ids[s0:s1]
+
+    def cell_members(self, axis: int, point: np.ndarray) -> np.ndarray:
+        """The triangle ids axis `axis`'s bins list in `point`'s cell, ascending (their stable order):
+        the grid's where made, else each triangle whose box's cells hold that cell (the binning's own
+        rule, by the same cell arithmetic), with no grid made for one ray."""
+        if self._grids[axis] is not None:
+            return self._grids[axis].candidates(np.asarray(point, dtype=np.float64).reshape(1, 3))[1]
+        u, v = AXIS_PLANES[axis]
+        lu, hu, lv, hv = self.coords[3 * 3 + u], self.coords[3 * 4 + u], self.coords[3 * 3 + v], self.coords[3 * 4 + v]
+        lo, cell = _grid_frame(lu, hu, lv, hv)
+        p = np.asarray(point, dtype=np.float64).reshape(1, 3)
+        cu, cv = _cell_index(p[:, u], lo[0], cell[0])[0], _cell_index(p[:, v], lo[1], cell[1])[0]
+        return np.flatnonzero((_cell_index(lu, lo[0], cell[0]) <= cu) & (cu <= _cell_index(hu, lo[0], cell[0]))
+                              & (_cell_index(lv, lo[1], cell[1]) <= cv) & (cv <= _cell_index(hv, lo[1], cell[1])))
 
     @property
     def tri(self) -> np.ndarray:
@@ -203,17 +245,25 @@ class InsideTester:
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """(P,) bool: inside by the majority of the three axis rays (each an odd number of
-        crossings). Each point's two rays with the fewest candidate triangles are cast first, its
-        third only where those two disagree: the same majority, with less pair work."""
+        crossings). Each point's two rays with the fewest candidate triangles are cast first (the
+        FIRST_AXES' while a grid is unmade), its third only where those two disagree: the same
+        majority, with less pair work (and the third grid made only then)."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3) + self.jitter
         if len(pts) == 0:
             return np.zeros(0, dtype=bool)
         n_pts = len(pts)
-        q = pts.T[AXIS_ORDER]  # (u, v, along) x axis x point
-        c = self._cells(q)
-        q = q.reshape(3, -1)
-        load = (self.ptr[c + 1] - self.ptr[c]).reshape(3, n_pts)
-        last = np.argmax(load, axis=0) * n_pts + np.arange(n_pts)  # each point's busiest ray, cast last
+        q3 = pts.T[AXIS_ORDER]  # (u, v, along) x axis x point
+        q = q3.reshape(3, -1)
+        if any(g is None for g in self._grids):
+            for a in FIRST_AXES:
+                self.grid(a)
+            c = self._cells(q3)
+            third = next(a for a in range(3) if a not in FIRST_AXES)
+            last = third * n_pts + np.arange(n_pts)
+        else:
+            c = self._cells(q3)
+            load = (self.ptr[c + 1] - self.ptr[c]).reshape(3, n_pts)
+            last = np.argmax(load, axis=0) * n_pts + np.arange(n_pts)  # each point's busiest ray, cast last
         first = np.ones(3 * n_pts, dtype=bool)
         first[last] = False
         odd = np.zeros(3 * n_pts, dtype=np.int64)
@@ -221,6 +271,10 @@ class InsideTester:
         votes = odd.reshape(3, n_pts).sum(axis=0)
         split = np.flatnonzero(votes == 1)
         if len(split):
+            if any(g is None for g in self._grids):
+                for a in range(3):  # the third axis's bins, made now
+                    self.grid(a)
+                c = self._cells(q3)
             self._odd(q, c, np.sort(last[split]), odd)
             votes = odd.reshape(3, n_pts).sum(axis=0)
         return votes >= 2
