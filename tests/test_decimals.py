@@ -226,3 +226,34 @@ def test_a_bvh_read_from_its_ascii_bytes_is_the_text_reading():
         assert said_a == said_b and np.isclose(a.root_translation[1, 0], 0.5)
     latin = (head.replace("Leg", "L\xe9g") + frames).encode("latin-1")
     assert parse_bvh_data(latin, "x.bvh").skeleton.names[1] == "L\xe9g"
+
+
+def test_the_ascii_frame_time_line_is_the_text_patterns():
+    """The bytes pattern finds the 'Frame Time:' line where the text pattern does on ASCII text
+    (str's whitespace but CR and LF: tab, VT, FF, space and 0x1c-0x1f), and the bytes reading
+    gives the text reading's motion on each."""
+    from lazyrig.errors import InputError
+    from lazyrig.formats import bvh
+
+    lines = ["Frame Time: 0.04", "FRAME\tTIME : 0.04", "frame\x1ctime:0.04", " \x0bFrame\x1f Time\x0c:0.04",
+             "Frame\rTime: 0.04", "Frame\nTime: 0.04", "xFrame Time: 0.04", "Frame\x85Time: 0.04", "Frames: 2"]
+    for line in lines:
+        text = "MOTION\nFrames: 1\n" + line + "\n0 0 0\n"
+        a = bvh._FRAME_TIME_LINE.search(text)
+        if not text.isascii():
+            continue
+        b = bvh._FRAME_TIME_ASCII.search(text.encode("ascii"))
+        assert (a is None) == (b is None) and (a is None or a.span() == b.span()), repr(line)
+    head = ("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 3 Xposition Yposition Zposition\n"
+            "\tEnd Site\n\t{\n\t\tOFFSET 0 1 0\n\t}\n}\nMOTION\nFrames: 2\n")
+    for line in lines[:2]:
+        text = head + line + "\n1 2 3\n4 5 6\n"
+        a, b = bvh.parse_bvh(text, "x.bvh"), bvh.parse_bvh_data(text.encode("ascii"), "x.bvh")
+        assert a.frame_time == b.frame_time == 0.04 and a.root_translation.tobytes() == b.root_translation.tobytes()
+    for line in lines[2:4]:  # str.splitlines breaks the line at a separator: both readings refuse it alike
+        text = head + line + "\n1 2 3\n4 5 6\n"
+        with pytest.raises(InputError) as a:
+            bvh.parse_bvh(text, "x.bvh")
+        with pytest.raises(InputError) as b:
+            bvh.parse_bvh_data(text.encode("ascii"), "x.bvh")
+        assert str(a.value) == str(b.value)

@@ -55,6 +55,11 @@ _FRAMES_RE = re.compile(r"^\s*Frames\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"^\s*Frame\s+Time\s*:\s*(\S+)\s*$", re.IGNORECASE)
 _NAME_FORBIDDEN = re.compile(r"[\s{}]")
 _FRAME_TIME_LINE = re.compile(r"^[^\S\r\n]*frame[^\S\r\n]+time[^\S\r\n]*:[^\r\n]*", re.IGNORECASE | re.MULTILINE)
+# The same line in ASCII bytes: a str pattern's [^\S\r\n] is every ASCII whitespace but CR and LF (str.isspace's
+# tab, VT, FF, space and the separators 0x1c-0x1f); a bytes pattern's \s would leave the separators out.
+_ASCII_BLANK = rb"[ \t\x0b\x0c\x1c-\x1f]"
+_FRAME_TIME_ASCII = re.compile(rb"^" + _ASCII_BLANK + rb"*frame" + _ASCII_BLANK + rb"+time" + _ASCII_BLANK + rb"*:[^\r\n]*",
+                               re.IGNORECASE | re.MULTILINE)
 # Non-root position channels all below this fraction of the mean bone offset are displacements.
 DISPLACEMENT_FRACTION = 1e-3
 FRAME_CHUNK = 256  # frames turned into rotations at a time: no (F, J, 3, 3) temporaries
@@ -184,18 +189,17 @@ def _motion_from_values(h: Hierarchy, names: list[str], values: np.ndarray, fram
                   rotations=rotations, translations=translations if animated_non_root else None)
 
 
-def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = None, ascii_bytes: bytes | None = None) -> Motion:
+def parse_bvh(text: str, path: str | None = None, warnings: list[str] | None = None, *, tried: bool = False) -> Motion:
     """Parse BVH text into a Motion; `path` names the file in messages; lenient readings are
     appended to `warnings` as ``FILE:LINE: message`` strings (see the module docstring).
     A file whose frame lines are all plain decimals is read without splitting them into lines
-    (`_split_frames`); anything else, and every error, as the line list of the whole text.
-    `ascii_bytes`: the ASCII bytes `text` was decoded from (a byte per character), whose frames are
-    then read in place (no copy of the text's tail encoded again)."""
+    (`_split_frames`; `tried`: the caller has tried that on the file's bytes); anything else,
+    and every error, as the line list of the whole text."""
     if text.startswith("\ufeff"):
         text = text[1:]
     if not text or text.isspace():  # (no stripped copy of the whole text)
         raise InputError(path, "empty file", 1)
-    split = _split_frames(text, path, warnings, ascii_bytes)
+    split = None if tried else _split_frames(text, path, warnings)
     if split is not None:
         return split
     lines = text.splitlines()
@@ -223,18 +227,21 @@ def _parse_head(lines: list[str], path: str | None, warnings: list[str] | None):
     return h, data_start, n_frames, frame_time, frames_line
 
 
-def _split_frames(text: str, path: str | None, warnings: list[str] | None, ascii_bytes: bytes | None = None) -> Motion | None:
+def _split_frames(text: str | bytes, path: str | None, warnings: list[str] | None) -> Motion | None:
     """The Motion when the text up to its first 'Frame Time:' line (and that line's break) is
     a valid head ending there and the rest is F lines of C plain decimals (blank lines aside):
     the head split into lines, the frames read as one text by `plain_decimals`, the same
     values (float()'s bits) and warnings as the line-by-line reading; None for anything else
-    (then read as before, any warning of this attempt dropped). `ascii_bytes`: `parse_bvh`'s."""
-    m = _FRAME_TIME_LINE.search(text)
+    (then read as before, any warning of this attempt dropped). `text` may be a file's ASCII
+    bytes (a byte a character): then only the head is decoded, the frames read in place."""
+    raw = isinstance(text, bytes)
+    m = (_FRAME_TIME_ASCII if raw else _FRAME_TIME_LINE).search(text)
     if m is None:
         return None
+    crlf, breaks = (b"\r\n", (b"\n", b"\r")) if raw else ("\r\n", ("\n", "\r"))
     cut = m.end()
-    cut += 2 if text.startswith("\r\n", cut) else 1 if text.startswith(("\n", "\r"), cut) else 0
-    head = text[:cut].splitlines()
+    cut += 2 if text.startswith(crlf, cut) else 1 if text.startswith(breaks, cut) else 0
+    head = (text[:cut].decode("ascii") if raw else text[:cut]).splitlines()
     said: list[str] = []
     try:
         h, data_start, n_frames, frame_time, _ = _parse_head(head, path, said)
@@ -243,8 +250,8 @@ def _split_frames(text: str, path: str | None, warnings: list[str] | None, ascii
     n_channels = sum(len(c) for c in h.channels)
     if data_start != len(head) or n_channels == 0:
         return None
-    if ascii_bytes is not None:  # text[cut:].encode("ascii") is ascii_bytes[cut:]: read there
-        fast = plain_decimals(ascii_bytes, lines=True, start=cut)
+    if raw:
+        fast = plain_decimals(text, lines=True, start=cut)
     else:
         tail = text[cut:]
         if not tail.isascii():
@@ -262,7 +269,9 @@ def _split_frames(text: str, path: str | None, warnings: list[str] | None, ascii
 
 def parse_bvh_data(data: bytes, path: str, warnings: list[str] | None = None) -> Motion:
     """A BVH file's bytes (UTF-8, BOM or Latin-1) to a Motion: the motion registry's BVH reader."""
-    return parse_bvh(decode_motion_text(data), path, warnings, data if data.isascii() else None)
+    ascii_bytes = data.isascii()  # (then its text is a character a byte: the frames read from the bytes, no text made)
+    split = _split_frames(data, path, warnings) if ascii_bytes else None
+    return split if split is not None else parse_bvh(decode_motion_text(data), path, warnings, tried=ascii_bytes)
 
 
 def read_bvh(path: str | Path, warnings: list[str] | None = None) -> Motion:
