@@ -50,3 +50,33 @@ def test_rigid_tube_windows_by_searchsorted_are_the_masks():
                 assert np.array_equal(a[0], b[0]) and a[1] == b[1]
     assert found > 50
     assert al._tube_bounds(np.array([0.0, 2.0, 1.0]), np.arange(3), th) is None  # unsorted: the masks
+
+
+def test_starts_surely_without_a_tube_are_those_rigid_tube_refuses():
+    """`_surely_none` (forearm_piece's segment reductions before any median) marks only starts
+    whose `_rigid_tube` is None, and most of those: forearm_piece answers as asking every start."""
+    from lazyrig.fit import forearm_piece as al
+    from lazyrig.fit.thresholds import FIT_THRESHOLDS as th
+
+    rng = np.random.default_rng(5)
+    length, marked, refused = th.forearm_piece_length, 0, 0
+    for _ in range(400):
+        m = int(rng.integers(1, 60))
+        arc = np.r_[0.0, np.cumsum(rng.choice([0.0, 0.05, 0.1, 0.2, 0.3], size=m - 1) * length)]
+        rad = 0.1 * length * (1 + rng.choice([0, 0.01, 0.05, 0.3], size=m) * rng.standard_normal(m))
+        rad[rng.random(m) < 0.05] = 0
+        bends = np.abs(rng.normal(0, np.radians(th.piece_max_bend_deg), m))
+        js = np.arange(m)
+        bounds = al._tube_bounds(arc, js, th)
+        sure = al._surely_none(rad, arc, bends, js, bounds, th)
+        asked = np.array([al._rigid_tube(rad, arc, bends, j, th, tuple(bounds[:, j].tolist())) is None for j in js])
+        assert not (sure & ~asked).any()
+        marked, refused = marked + int(sure.sum()), refused + int(asked.sum())
+        saved = al._surely_none
+        try:
+            al._surely_none = lambda rad, arc, bends, js, bounds, th: np.zeros(len(js), dtype=bool)
+            every = al.forearm_piece(rad, arc, bends, 0.0, float(arc[-1]) + 1.0)
+        finally:
+            al._surely_none = saved
+        assert al.forearm_piece(rad, arc, bends, 0.0, float(arc[-1]) + 1.0) == every
+    assert marked > 0.8 * refused

@@ -47,6 +47,23 @@ def _tube_bounds(arc: np.ndarray, js: np.ndarray, th: FitThresholds) -> np.ndarr
                      np.minimum(end, np.searchsorted(arc, at + th.piece_min_cover * length, "right"))])
 
 
+def _surely_none(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, js: np.ndarray, bounds: np.ndarray,
+                 th: FitThresholds) -> np.ndarray:
+    """(len(js),) where `_rigid_tube` of start js[k] (its `_tube_bounds` column k) is surely None,
+    all at once by segment reductions: a window too short or too little covered, a radius not
+    positive, the radii's spread beyond forearm_piece_spread of even their largest (the median is
+    at most it, and is what the tube is held to) or a bend too sharp; False where it must be asked."""
+    b0, b1, b2 = bounds
+    cut = np.column_stack([b0, b1]).ravel()  # [b0, b1) reduced at the even places (b1 may be len: one pad)
+    low = np.minimum.reduceat(np.r_[rad, 0.0], cut)[::2]
+    high = np.maximum.reduceat(np.r_[rad, 0.0], cut)[::2]
+    bend = np.maximum.reduceat(np.r_[bends, 0.0], np.column_stack([b0, b2]).ravel())[::2]
+    short = (b1 - b0 < 4) | (b2 <= b0)  # (then the reductions above are not the window's)
+    end = np.take(arc, np.maximum(b1 - 1, 0))
+    return short | (end - arc[js] < th.piece_min_cover * th.forearm_piece_length) | (low <= 0) \
+        | (high - low > th.forearm_piece_spread * high) | (bend > np.radians(th.piece_max_bend_deg))
+
+
 def _connector(rad: np.ndarray, arc: np.ndarray, j: int, med: float, s_from: float, th: FitThresholds):
     """(first, last) contour of the thin elbow connector just before contour j, or None."""
     thin = th.connector_ratio * med
@@ -72,7 +89,10 @@ def forearm_piece(rad: np.ndarray, arc: np.ndarray, bends: np.ndarray, s_from: f
     th = thresholds
     starts = np.flatnonzero((rad > 0) & (arc >= s_from) & (arc < s_to))
     bounds = _tube_bounds(arc, starts, th) if len(starts) else None
+    skip = _surely_none(rad, arc, bends, starts, bounds, th) if bounds is not None else np.zeros(len(starts), dtype=bool)
     for k, j in enumerate(starts):
+        if skip[k]:  # (most starts: no median taken)
+            continue
         tube = _rigid_tube(rad, arc, bends, j, th, None if bounds is None else tuple(bounds[:, k].tolist()))
         if tube is None:
             continue
