@@ -32,6 +32,7 @@ from lazyrig.fit.semantics import JointSemantics, compute_semantics, skeleton_up
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.fit.upright import rest_pose_is_upright, tilt_note
 from lazyrig.model.prepared import ROLE_INDEX
+from lazyrig.ufunc_buffer import in_small_buffers
 
 SIDES = (("l", 1), ("r", -1))
 
@@ -267,6 +268,7 @@ def _analyse_pose(pos: np.ndarray, parents: np.ndarray, th: FitThresholds):
     return lying or found
 
 
+@in_small_buffers
 def analyse_motion(skeleton, motion=None, path: str | None = None, *,
                    thresholds: FitThresholds = FIT_THRESHOLDS) -> MotionAnatomy:
     """Find the limbs and landmarks of `skeleton` (its rest pose, else the motion's frame 0).

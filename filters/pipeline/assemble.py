@@ -22,11 +22,13 @@ from lazyrig.model.skeleton import subtree_mask
 from lazyrig.palette import JOINT_RGB, ROLE_RGB, WEAK_JOINT_RGB
 from lazyrig.skin.attach import SkinWeights, skin_prepared
 from lazyrig.pipeline.units import guess_metres_per_unit
+from lazyrig.ufunc_buffer import in_small_buffers
 
 MIN_LEG_SCALE = 1e-12  # motion units: guards the leg-length ratio of a further clip against a zero leg
 SOURCE_MATCH_TOLERANCE = 1e-6  # of body height: a source vertex this close to a welded one is that vertex
 
 
+@in_small_buffers
 def fit_motion_skeleton(prepared: PreparedMesh, loaded_motion, match: str = "default", *,
                         anatomy=None) -> SkeletonFit:
     """MATCH: the motion's own skeleton fitted inside the prepared mesh (match="seed": the paper's own);
@@ -161,6 +163,7 @@ def skinned_surface(mesh, fit: SkeletonFit) -> tuple[np.ndarray, np.ndarray, np.
     return mesh.vertices, mesh.skin_joints, mesh.skin_weights, standing
 
 
+@in_small_buffers
 def build_rigged_mesh(prepared: PreparedMesh, loaded_motion, fit: SkeletonFit, skin: SkinWeights | None = None,
                       *, up: tuple[float, float, float] | None = None, unit_m: float | None = None,
                       source_checked: bool = False, pose: tuple | None = None) -> RiggedMesh:

@@ -37,6 +37,7 @@ from lazyrig.pipeline.cache_limit import MTIME_SLACK_S, bound_cache, cache_limit
 from lazyrig.pipeline.online_cache import (cached_motion, cached_skin, motion_anatomy, save_export_surface,
                                           save_inside_tester, seed_export_surface, seed_inside_tester)
 from lazyrig.pipeline.staging import Staging, check_rig_outputs
+from lazyrig.ufunc_buffer import in_small_buffers
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,6 +246,7 @@ def write_chunks(path: str, chunks: list) -> None:
             handle.write(chunk)
 
 
+@in_small_buffers
 def rig_mesh(mesh_path: str, motion_path: str, *, amc: str | None = None, outputs=(), report_path: str | None = None,
              png_path: str | None = None, face_budget: int = DEFAULT_FACE_BUDGET, cache_dir: str | None = None,
              use_cache: bool = True, extra_motions=(), options: ClipOptions | None = None,
