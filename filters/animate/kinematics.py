@@ -8,6 +8,8 @@ a small matrix product per frame and joint. The results equal the per-frame prod
 rounding (not bit for bit: the sums are taken in another order)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lazyrig.model.skeleton import Motion
@@ -60,14 +62,15 @@ def fork_floor(motion: Motion, fork: int, up: np.ndarray) -> tuple[np.ndarray, n
     on_chain = [np.array([j]) for j in list(reversed(chain))[1:]]  # root to fork, one level each (none: the fork is the root)
     inner = np.zeros(len(parents), dtype=bool)
     inner[chain[1:]] = True
-    levels, has_child = tree_levels(parents), np.zeros(len(parents), dtype=bool)
+    has_child = np.zeros(len(parents), dtype=bool)
     has_child[parents[parents >= 0]] = True
+    plan = HeightPlan.of(parents, has_child)
     track, lowest = np.empty((motion.n_frames, 3)), np.empty(motion.n_frames)
     for s in range(0, motion.n_frames, CHUNK):
         sel = slice(s, s + CHUNK)
         track[sel] = _block_positions(motion, sel, on_chain, inner)[:, fork].T if on_chain else \
             _root_positions(motion, sel).T
-        lowest[sel] = _block_heights(motion, sel, levels, has_child, up).min(axis=0)
+        lowest[sel] = _block_heights(motion, sel, plan, up).min(axis=0)
     return track, lowest
 
 
@@ -83,32 +86,67 @@ def _root_positions(motion: Motion, sel: slice) -> np.ndarray:
     return (motion.root_translation if motion.translations is None else motion.translations[:, 0])[sel].T
 
 
-def _block_heights(motion: Motion, sel: slice, levels: list, has_child: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """(J, F) every joint's world height along `up` at the frames `sel` (`fork_floor`)."""
-    parents = motion.skeleton.parents
-    local = rotation_entries(motion.rotations[sel]).reshape(3, 3, len(has_child), -1)
+@dataclass(frozen=True)
+class HeightPlan:
+    """`_block_heights`' layout of a tree, made once per `fork_floor`: the joints by depth, each
+    level's inner joints (those with children) before its leaves, so a level is a slice of the
+    heights and its inner joints a slice of the turned ups and of the rotations (only inner
+    joints' rotations are read: a leaf's never turns anything)."""
+
+    order: np.ndarray  # (J,) the joints in the heights' layout (the root first)
+    inner: np.ndarray  # (I,) the inner joints in the turned ups' and rotations' layout (the root first)
+    levels: tuple  # per depth 1, 2, ...: (start, end, inner_end) of its slice of `order`, and its inner joints' start in `inner`
+    parent_height: tuple  # per depth: (k,) each joint's parent's place in `order`
+    parent_turned: tuple  # per depth: (k,) each joint's parent's place in `inner`
+
+    @classmethod
+    def of(cls, parents: np.ndarray, has_child: np.ndarray) -> "HeightPlan":
+        """The plan of the tree `parents` (topological order) whose inner joints are `has_child`."""
+        parents = np.asarray(parents, dtype=np.int64)
+        order, inner, levels, up_h, up_t = [np.array([0])], [np.array([0])], [], [], []
+        at_h, at_t = np.zeros(len(parents), dtype=np.int64), np.zeros(len(parents), dtype=np.int64)
+        start, start_t = 1, 1
+        for joints in tree_levels(parents):
+            kids = joints[has_child[joints]]
+            level = np.concatenate((kids, joints[~has_child[joints]]))
+            up_h.append(at_h[parents[level]])
+            up_t.append(at_t[parents[level]])
+            at_h[level] = np.arange(start, start + len(level))
+            at_t[kids] = np.arange(start_t, start_t + len(kids))
+            levels.append((start, start + len(level), start + len(kids), start_t))
+            order.append(level)
+            inner.append(kids)
+            start, start_t = start + len(level), start_t + len(kids)
+        return cls(np.concatenate(order), np.concatenate(inner), tuple(levels), tuple(up_h), tuple(up_t))
+
+
+def _block_heights(motion: Motion, sel: slice, plan: HeightPlan, up: np.ndarray) -> np.ndarray:
+    """(J, F) every joint's world height along `up` at the frames `sel` (`fork_floor`), its rows in
+    `plan.order`: per level, slices of the heights, turned ups and rotations (`HeightPlan`), one
+    gather of the parents' turned ups."""
+    local = rotation_entries(np.take(motion.rotations[sel], plan.inner, axis=1)).reshape(3, 3, len(plan.inner), -1)
     f = local.shape[-1]
-    offsets = _local_offsets(motion, sel)
-    turned = np.empty((3, len(has_child), f))  # W_J^T up
-    height = np.empty((len(has_child), f))
+    offsets = np.take(_local_offsets(motion, sel), plan.order, axis=1)
+    turned = np.empty((3, len(plan.inner), f))  # W_J^T up of the inner joints
+    height = np.empty((len(plan.order), f))
     height[0] = up @ _root_positions(motion, sel)
     for c in range(3):
-        turned[c, 0] = _dot3(local[:, c, 0], up)
-    for joints in levels:
-        vp = turned[:, parents[joints]]  # (3, k, F)
-        height[joints] = height[parents[joints]] + _dot3(vp, offsets[:, joints])
-        inner = joints[has_child[joints]]
-        if len(inner):
-            v = vp if len(inner) == len(joints) else turned[:, parents[inner]]
-            r = local[:, :, inner]  # (3, 3, k, F): column c of R_C is r[:, c]
+        _dot3(local[:, c, 0], up, out=turned[c, 0])
+    for (a, b, kids_end, t), up_h, up_t in zip(plan.levels, plan.parent_height, plan.parent_turned):
+        vp = np.take(turned, up_t, axis=1)  # (3, k, F)
+        np.add(np.take(height, up_h, axis=0), _dot3(vp, offsets[:, a:b]), out=height[a:b])
+        if kids_end > a:
+            r = local[:, :, t : t + kids_end - a]  # (3, 3, k, F): column c of R_C is r[:, c]
+            v = vp[:, : kids_end - a]
             for c in range(3):
-                turned[c, inner] = _dot3(r[:, c], v)
+                _dot3(r[:, c], v, out=turned[c, t : t + kids_end - a])
     return height
 
 
-def _dot3(a: np.ndarray, b) -> np.ndarray:
-    """a[0] b[0] + a[1] b[1] + a[2] b[2] (three rows against three rows, or against a 3-vector)."""
-    total = np.multiply(a[0], b[0])
+def _dot3(a: np.ndarray, b, out: np.ndarray | None = None) -> np.ndarray:
+    """a[0] b[0] + a[1] b[1] + a[2] b[2] (three rows against three rows, or against a 3-vector),
+    into `out` when given."""
+    total = np.multiply(a[0], b[0], out=out)
     total += np.multiply(a[1], b[1])
     total += np.multiply(a[2], b[2])
     return total
