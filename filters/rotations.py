@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.mesh.vec import cross_rows, norm_rows
+
 AXES = "XYZ"
 # Rows of a (N, 3) x (3, 3) product handed to BLAS per call: 16384 x 3 x 3 stays below OpenBLAS's
 # size for using its worker threads (M N K < 262144), which on a few busy cores spin and cost far
@@ -266,7 +268,7 @@ def axis_angle_to_matrix(axis, angle) -> np.ndarray:
     shape = np.broadcast_shapes(ax.shape[:-1], theta.shape)
     ax = np.broadcast_to(ax, shape + (3,))
     theta = np.broadcast_to(theta, shape)
-    norm = np.linalg.norm(ax, axis=-1)
+    norm = norm_rows(ax)
     safe = norm > 1e-300
     unit = np.where(safe[..., None], ax / np.where(safe, norm, 1.0)[..., None], 0.0)
     theta = np.where(safe, theta, 0.0)
@@ -311,23 +313,26 @@ def rotation_between(a, b) -> np.ndarray:
     va = np.asarray(a, dtype=np.float64)
     vb = np.asarray(b, dtype=np.float64)
     shape = np.broadcast_shapes(va.shape, vb.shape)
-    va = np.broadcast_to(va, shape)
-    vb = np.broadcast_to(vb, shape)
-    na = np.linalg.norm(va, axis=-1, keepdims=True)
-    nb = np.linalg.norm(vb, axis=-1, keepdims=True)
-    degenerate = ((na < 1e-300) | (nb < 1e-300))[..., 0]
+    # as rows (n, 3): the norms, dots and cross products by `mesh.vec`'s row forms (np.linalg.norm's,
+    # np.sum's and np.cross's bits without their per-call overhead)
+    va = np.broadcast_to(va, shape).reshape(-1, 3)
+    vb = np.broadcast_to(vb, shape).reshape(-1, 3)
+    na = norm_rows(va)[:, None]
+    nb = norm_rows(vb)[:, None]
+    degenerate = ((na < 1e-300) | (nb < 1e-300))[:, 0]
     ua = va / np.where(na < 1e-300, 1.0, na)
     ub = vb / np.where(nb < 1e-300, 1.0, nb)
-    cross = np.cross(ua, ub)
-    sin = np.linalg.norm(cross, axis=-1)
-    cos = np.clip(np.sum(ua * ub, axis=-1), -1.0, 1.0)
+    cross = cross_rows(ua, ub)
+    sin = norm_rows(cross)
+    dot = ua * ub
+    cos = np.clip(dot[:, 0] + dot[:, 1] + dot[:, 2], -1.0, 1.0)
     angle = np.arctan2(sin, cos)
     # Antiparallel: any perpendicular axis works; pick the one from the least-aligned basis axis.
     least = np.argmin(np.abs(ua), axis=-1)
     basis = np.eye(3)[least]
-    perp = np.cross(ua, basis)
+    perp = cross_rows(ua, basis)
     near_flat = sin < 1e-12
-    axis = np.where(near_flat[..., None], perp, cross)
+    axis = np.where(near_flat[:, None], perp, cross)
     angle = np.where(near_flat, np.where(cos < 0.0, np.pi, 0.0), angle)
     angle = np.where(degenerate, 0.0, angle)
-    return axis_angle_to_matrix(axis, angle)
+    return axis_angle_to_matrix(axis, angle).reshape(shape[:-1] + (3, 3))
