@@ -39,9 +39,21 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     offset = (world_p[:, used] @ up) - np.einsum("fjb,jb->fj", turned_up, bind_joints[used])
     # a point's height is linear in its joints' (R^T up, offset): blend those by its weights, then one dot
     blended = _blocked_product(share, turned_up.transpose(1, 0, 2).reshape(len(used), -1))  # (K, F * 3)
-    lowest = np.einsum("kfc,kc->kf", blended.reshape(len(keep), -1, 3), vertices[keep])
+    lowest = _row_dots(blended.reshape(len(keep), -1, 3), np.take(vertices, keep, axis=0))
     lowest += _blocked_product(share, np.ascontiguousarray(offset.T))
     return float(height.min() - percentile(lowest.min(axis=0), th.floor_percentile))
+
+
+def _row_dots(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(K, F) each a[k, f] (3,) dotted with v[k] (K, 3), summed (x + z) + y: the bits of
+    np.einsum("kfc,kc->kf", a, v) on this numpy (its two-lane loop over a contiguous axis of three
+    adds the third product to the first lane), in five whole-array passes instead of K F calls of
+    that loop."""
+    total = np.multiply(a[..., 0], v[:, 0, None])
+    term = np.multiply(a[..., 2], v[:, 2, None])
+    total += term
+    total += np.multiply(a[..., 1], v[:, 1, None], out=term)
+    return total
 
 
 def _used_joints(joints: np.ndarray, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
