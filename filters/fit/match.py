@@ -33,7 +33,7 @@ from lazyrig.fit.pull_inside import pull_inside
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import prepared_inside_tester
 from lazyrig.memo import remembered
-from lazyrig.mesh.vec import unique
+from lazyrig.mesh.vec import norm as vec_norm, unique
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
@@ -211,7 +211,7 @@ def _place_shaped(anatomy: MotionAnatomy, marks: MeshLandmarks, pos: np.ndarray,
     pairs = [_direction_pair(anatomy, marks, par, anchor, rot) for anchor in anchors.values()]
     turns = rotation_between(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))  # one batched call: the same bits
     for (j, anchor), (src_dir, dst_dir), r in zip(anchors.items(), pairs, turns):
-        scale = np.linalg.norm(dst_dir) / max(np.linalg.norm(src_dir), 1e-12)
+        scale = vec_norm(dst_dir) / max(vec_norm(src_dir), 1e-12)  # (np.linalg.norm's bits: a dot product)
         pos[j] = pos[anchor] + scale * (r @ (rot @ (pose[j] - pose[anchor])))
 
 

@@ -1,6 +1,8 @@
 """Whether a pose is a standing body along an up (semantics use a motion's rest pose only then)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lazyrig.fit.joint_tree import ancestry, unit
@@ -21,7 +23,7 @@ def rest_pose_is_upright(positions: np.ndarray, parents: np.ndarray, up: np.ndar
     height = pos @ up
     vertical = float(np.ptp(height)) if len(pos) > 1 else 0.0
     horizontal = pos - np.outer(height, up)
-    span = float(np.max(np.linalg.norm(horizontal[:, None, :] - horizontal[None, :, :], axis=2))) if len(pos) > 1 else 0.0
+    span = _largest_distance(horizontal) if len(pos) > 1 else 0.0
     if vertical <= 0 or vertical < th.rest_min_upright * span:
         return False
     anc = ancestry(parents)
@@ -37,6 +39,15 @@ def rest_pose_is_upright(positions: np.ndarray, parents: np.ndarray, up: np.ndar
     second = int(leaves[apart][np.argmin(height[leaves[apart]])])
     below = height[meet[np.flatnonzero(leaves == second)[0]]] - max(height[lowest], height[second])
     return bool(below >= th.feet_below_fork * vertical and abs(height[lowest] - height[second]) <= th.feet_level * vertical)
+
+
+def _largest_distance(points: np.ndarray) -> float:
+    """The largest distance between two of `points` (n, 3): the bits of the largest
+    np.linalg.norm of their differences (the squares summed (x + y) + z, as its reduction does; the
+    root of the largest sum, since a correctly rounded sqrt keeps the order), one root instead of n^2."""
+    d = points[:, None, :] - points[None, :, :]
+    d *= d
+    return math.sqrt(float((d[..., 0] + d[..., 1] + d[..., 2]).max()))
 
 
 def _shapes(children: list[list[int]]) -> list[int]:
