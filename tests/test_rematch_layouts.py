@@ -87,9 +87,10 @@ def test_the_rigs_entry_points_run_in_small_buffers():
     import lazyrig.fit.motion_anatomy as anatomy
     import lazyrig.pipeline.assemble as assemble
     import lazyrig.pipeline.rig as rig
+    import lazyrig.formats.gltf_write as gltf_write
 
     wrapper = in_small_buffers(lambda: None).__code__
-    for fn in (anatomy.analyse_motion, assemble.fit_motion_skeleton, assemble.build_rigged_mesh, rig.rig_mesh):
+    for fn in (anatomy.analyse_motion, assemble.fit_motion_skeleton, assemble.build_rigged_mesh, rig.rig_mesh, gltf_write.gltf_chunks):
         assert fn.__code__ is wrapper and fn.__wrapped__.__name__ == fn.__name__
 
 

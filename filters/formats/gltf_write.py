@@ -30,6 +30,7 @@ from lazyrig.formats.gltf_doc import attributes, obj
 from lazyrig.mesh.vec import norm_rows
 from lazyrig.model.rigged import Clip, RiggedMesh
 from lazyrig.rotations import rows_times
+from lazyrig.ufunc_buffer import in_small_buffers
 
 ARRAY_BUFFER = 34962
 ELEMENT_ARRAY_BUFFER = 34963
@@ -345,6 +346,7 @@ def _joint_nodes(rig: RiggedMesh, parents: np.ndarray) -> list:
     return nodes
 
 
+@in_small_buffers
 def gltf_chunks(rig: RiggedMesh, binary: bool = True) -> list:
     """gltf_bytes as buffers to write one after the other (joined, they are its bytes): a GLB's
     arrays are written as they are, not copied into one blob and then into the file's bytes."""
