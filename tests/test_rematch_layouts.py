@@ -9,6 +9,7 @@ import pytest
 
 from lazyrig.animate import floor, kinematics
 from lazyrig.animate.kinematics import HeightPlan, fork_floor, tree_levels
+from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.model.skeleton import Motion, Skeleton
 from lazyrig.rotations import axis_angle_to_matrix, rotation_between
 from lazyrig.ufunc_buffer import UFUNC_BUFFER, in_small_buffers
@@ -176,3 +177,21 @@ def test_row_dots_sum_x_plus_z_then_y_within_rounding_of_the_einsum():
         p = a * v[:, None, :]
         assert got.tobytes() == ((p[..., 0] + p[..., 2]) + p[..., 1]).tobytes()
         np.testing.assert_allclose(got, np.einsum("kfc,kc->kf", a, v), rtol=0, atol=8e-16 * np.abs(p).sum(-1).max())
+
+
+def test_kept_points_are_the_unique_of_the_stable_sorts_lowest_and_the_spread():
+    rng = np.random.default_rng(24)
+    for n, m, half in ((50, 0, 8), (50, 5, 8), (3000, 2500, 512), (3000, 700, 512), (400, 400, 16)):
+        on_legs = np.sort(rng.choice(n, size=m, replace=False)) if m else np.arange(0)
+        for height in (rng.normal(size=m), np.round(rng.normal(size=m), 1), np.zeros(m), -np.zeros(m)):
+            want = np.unique(np.concatenate((on_legs[np.argsort(height, kind="stable")[:half]],
+                                             on_legs[:: max(1, len(on_legs) // half)]))) if m else np.arange(0)
+            got = floor._kept_points(on_legs, height, half, n)
+            assert got.dtype == np.int64 and np.array_equal(got, want)
+
+
+def test_floor_frames_spread_and_rounded_are_distinct_and_ascending():
+    for spread in (ANIMATE_THRESHOLDS.floor_frames, 7, 200):
+        for frames in range(0, 3000):
+            picked = np.linspace(0, frames - 1, min(frames, spread)).round().astype(np.int64)
+            assert np.array_equal(picked, np.unique(picked))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
-from lazyrig.mesh.vec import percentile, unique
+from lazyrig.mesh.vec import percentile
 from lazyrig.rotations import quat_to_matrix
 
 BLAS_SINGLE_THREAD = 262144  # M N K of a product OpenBLAS runs on one thread (its GEMM_MULTITHREAD_THRESHOLD 4 x 65536)
@@ -28,8 +28,9 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     if len(on_legs) == 0:
         on_legs = np.arange(len(vertices))
     half = th.floor_vertices // 2
-    keep = unique(np.concatenate((on_legs[np.argsort(height[on_legs], kind="stable")[:half]], on_legs[:: max(1, len(on_legs) // half)])))
-    frames = unique(np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64))
+    keep = _kept_points(on_legs, height[on_legs], half, len(vertices))
+    # (floor_frames evenly spread and rounded: at least one frame apart, so already distinct and ascending)
+    frames = np.linspace(0, len(quats) - 1, min(len(quats), th.floor_frames)).round().astype(np.int64)
     used, slot = _used_joints(np.take(joints, keep, axis=0).astype(np.int64), len(standing))
     share = np.zeros((len(keep), len(used)))  # (K, U): each point's weight on each of those joints
     np.add.at(share, (np.repeat(np.arange(len(keep)), joints.shape[1]), slot.reshape(-1)),
@@ -42,6 +43,24 @@ def floor_gap(surface: tuple, bind_joints: np.ndarray, quats: np.ndarray, trans:
     lowest = _row_dots(blended.reshape(len(keep), -1, 3), np.take(vertices, keep, axis=0))
     lowest += _blocked_product(share, np.ascontiguousarray(offset.T))
     return float(height.min() - percentile(lowest.min(axis=0), th.floor_percentile))
+
+
+def _kept_points(on_legs: np.ndarray, height: np.ndarray, half: int, n: int) -> np.ndarray:
+    """The points floor_gap poses, ascending: the `half` lowest of `on_legs` (by height, then by
+    place: a stable sort's first `half`, chosen by a partition) and every (len / half)-th of them,
+    as a mask over the `n` points (np.unique of the two lists: the same array)."""
+    mark = np.zeros(n, dtype=bool)
+    mark[on_legs[:: max(1, len(on_legs) // half)]] = True
+    if len(on_legs) <= half:
+        mark[on_legs] = True
+        return np.flatnonzero(mark)
+    tie = np.partition(height, half - 1)[half - 1]  # the half-th lowest height
+    if np.isnan(tie):  # (NaN heights: the stable sort's own order)
+        mark[on_legs[np.argsort(height, kind="stable")[:half]]] = True
+        return np.flatnonzero(mark)
+    mark[on_legs[height < tie]] = True
+    mark[on_legs[np.flatnonzero(height == tie)[: half - np.count_nonzero(height < tie)]]] = True
+    return np.flatnonzero(mark)
 
 
 def _row_dots(a: np.ndarray, v: np.ndarray) -> np.ndarray:
