@@ -82,8 +82,14 @@ class SkeletonFit:
 
 
 def motion_to_working(anatomy: MotionAnatomy) -> np.ndarray:
-    """(3, 3) rotation from motion coordinates to the working frame's axes (left, up, front)."""
-    b = anatomy.basis
+    """(3, 3) rotation from motion coordinates to the working frame's axes (left, up, front): made
+    once per analysis (MATCH's placing and COMPUTE_TRANS both ask it; an SVD costs more than its
+    3 x 3 product), a copy for each caller."""
+    return remembered(anatomy, "motion_to_working", lambda: _nearest_rotation(anatomy.basis)).copy()
+
+
+def _nearest_rotation(b: np.ndarray) -> np.ndarray:
+    """The orthogonal matrix nearest to `b` (its SVD's u @ vt)."""
     u, _, vt = np.linalg.svd(b)
     return u @ vt
 
