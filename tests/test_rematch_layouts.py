@@ -195,3 +195,16 @@ def test_floor_frames_spread_and_rounded_are_distinct_and_ascending():
         for frames in range(0, 3000):
             picked = np.linspace(0, frames - 1, min(frames, spread)).round().astype(np.int64)
             assert np.array_equal(picked, np.unique(picked))
+
+
+def test_has_rank_is_matrix_rank_above_zero_at_every_scale_around_the_tolerance():
+    from lazyrig.animate.retarget import _has_rank
+
+    rng = np.random.default_rng(25)
+    tol = ANIMATE_THRESHOLDS.spread_rank_tol
+    for _ in range(3000):
+        rows = int(rng.integers(1, 6))
+        a = rng.normal(size=(rows, 3)) * tol * 10.0 ** rng.uniform(-3, 3)
+        if rng.random() < 0.3:  # rank one (parallel cross products), or exactly zero
+            a = np.outer(rng.normal(size=rows), rng.normal(size=3)) * tol * 10.0 ** rng.uniform(-3, 3) * (rng.random() < 0.8)
+        assert _has_rank(a, tol) == (np.linalg.matrix_rank(a, tol=tol) > 0)

@@ -23,13 +23,15 @@ parent's alignment.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lazyrig.animate.floor import floor_gap
 from lazyrig.animate.kinematics import ENTRIES, entries_map, fork_floor, fork_floor_key, local_entries
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
-from lazyrig.mesh.vec import percentile
+from lazyrig.mesh.vec import cross_rows, percentile
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
@@ -114,10 +116,22 @@ def _bone_pairs(children: list, motion_len: np.ndarray, src_unit: np.ndarray) ->
             out[j] = kids[0]
         elif kids:
             src = src_unit[kids]
-            spread = np.linalg.matrix_rank(np.cross(src[:1], src[1:]).reshape(-1, 3),
-                                           tol=ANIMATE_THRESHOLDS.spread_rank_tol) > 0
+            spread = _has_rank(cross_rows(np.repeat(src[:1], len(kids) - 1, axis=0), src[1:]), ANIMATE_THRESHOLDS.spread_rank_tol)
             out[j] = -1 if spread else kids[int(np.argmax(motion_len[kids]))]
     return out
+
+
+def _has_rank(a: np.ndarray, tol: float) -> bool:
+    """np.linalg.matrix_rank(a, tol=tol) > 0 (its largest singular value above `tol`), decided from the
+    Frobenius norm F where that is certain (the largest singular value lies in [F / sqrt(rank), F]:
+    F below half of tol, or above twice sqrt(3) tol, leaves a factor 2 for any rounding), by the SVD
+    only between: the same answer without an SVD per joint."""
+    fro = math.sqrt(float(np.sum(a * a))) if a.size else 0.0
+    if fro < 0.5 * tol:
+        return False
+    if fro > 2.0 * math.sqrt(3.0) * tol:
+        return True
+    return bool(np.linalg.matrix_rank(a, tol=tol) > 0)
 
 
 def _entries(mats: np.ndarray) -> np.ndarray:
