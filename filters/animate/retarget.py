@@ -31,7 +31,7 @@ from lazyrig.animate.floor import floor_gap
 from lazyrig.animate.kinematics import ENTRIES, entries_map, fork_floor, fork_floor_key, local_entries
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
-from lazyrig.mesh.vec import cross_rows, percentile
+from lazyrig.mesh.vec import cross_rows, norm_rows, percentile
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
@@ -75,8 +75,8 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
     mesh_bone[1:] = pos[1:] - pos[parents[1:]]
     motion_bone = np.asarray(motion_offsets, dtype=np.float64).copy()
     motion_bone[0] = 0.0
-    mesh_len = np.linalg.norm(mesh_bone, axis=1)
-    motion_len = np.linalg.norm(motion_bone, axis=1)
+    mesh_len = norm_rows(mesh_bone)  # (np.linalg.norm(axis=1)'s bits)
+    motion_len = norm_rows(motion_bone)
     zero = ANIMATE_THRESHOLDS.zero_length
     usable = (mesh_len > zero * max(1.0, mesh_len.max())) & (motion_len > zero * max(1.0, motion_len.max()))
     usable[0] = False

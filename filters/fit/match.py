@@ -33,7 +33,7 @@ from lazyrig.fit.pull_inside import pull_inside
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import prepared_inside_tester
 from lazyrig.memo import remembered
-from lazyrig.mesh.vec import norm as vec_norm, unique
+from lazyrig.mesh.vec import norm as vec_norm, norm_rows, unique
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
@@ -341,7 +341,7 @@ def _near_contour(marks: MeshLandmarks, pos: np.ndarray, thresholds: FitThreshol
     """Nearest contour-centroid point of any chain, whether `pos` lies within `contour_inside` of
     that contour's mean radius (well inside the body's cross-section there), and that radius."""
     q, r = marks.nearest_chain_point(pos)
-    d = np.linalg.norm(pos - q, axis=1)
+    d = norm_rows(pos - q)  # (np.linalg.norm(axis=1)'s bits)
     return q, d < thresholds.contour_inside * r, r
 
 
