@@ -23,8 +23,6 @@ parent's alignment.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from lazyrig.animate.floor import floor_gap
@@ -126,10 +124,10 @@ def _has_rank(a: np.ndarray, tol: float) -> bool:
     Frobenius norm F where that is certain (the largest singular value lies in [F / sqrt(rank), F]:
     F below half of tol, or above twice sqrt(3) tol, leaves a factor 2 for any rounding), by the SVD
     only between: the same answer without an SVD per joint."""
-    fro = math.sqrt(float(np.sum(a * a))) if a.size else 0.0
+    fro = float(np.sqrt(np.sum(a * a)))
     if fro < 0.5 * tol:
         return False
-    if fro > 2.0 * math.sqrt(3.0) * tol:
+    if fro > 2.0 * 3.0 ** 0.5 * tol:
         return True
     return bool(np.linalg.matrix_rank(a, tol=tol) > 0)
 
