@@ -29,7 +29,7 @@ from lazyrig.animate.floor import floor_gap
 from lazyrig.animate.kinematics import ENTRIES, entries_map, fork_floor, fork_floor_key, local_entries
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
 from lazyrig.memo import remembered
-from lazyrig.mesh.vec import percentile
+from lazyrig.mesh.vec import cross_rows, norm_rows, percentile
 from lazyrig.model.skeleton import Motion
 from lazyrig.rotations import rotation_between
 
@@ -73,8 +73,8 @@ def alignment_rotations(mesh_positions: np.ndarray, parents: np.ndarray, motion_
     mesh_bone[1:] = pos[1:] - pos[parents[1:]]
     motion_bone = np.asarray(motion_offsets, dtype=np.float64).copy()
     motion_bone[0] = 0.0
-    mesh_len = np.linalg.norm(mesh_bone, axis=1)
-    motion_len = np.linalg.norm(motion_bone, axis=1)
+    mesh_len = norm_rows(mesh_bone)  # (np.linalg.norm(axis=1)'s bits)
+    motion_len = norm_rows(motion_bone)
     zero = ANIMATE_THRESHOLDS.zero_length
     usable = (mesh_len > zero * max(1.0, mesh_len.max())) & (motion_len > zero * max(1.0, motion_len.max()))
     usable[0] = False
@@ -114,10 +114,22 @@ def _bone_pairs(children: list, motion_len: np.ndarray, src_unit: np.ndarray) ->
             out[j] = kids[0]
         elif kids:
             src = src_unit[kids]
-            spread = np.linalg.matrix_rank(np.cross(src[:1], src[1:]).reshape(-1, 3),
-                                           tol=ANIMATE_THRESHOLDS.spread_rank_tol) > 0
+            spread = _has_rank(cross_rows(np.repeat(src[:1], len(kids) - 1, axis=0), src[1:]), ANIMATE_THRESHOLDS.spread_rank_tol)
             out[j] = -1 if spread else kids[int(np.argmax(motion_len[kids]))]
     return out
+
+
+def _has_rank(a: np.ndarray, tol: float) -> bool:
+    """np.linalg.matrix_rank(a, tol=tol) > 0 (its largest singular value above `tol`), decided from the
+    Frobenius norm F where that is certain (the largest singular value lies in [F / sqrt(rank), F]:
+    F below half of tol, or above twice sqrt(3) tol, leaves a factor 2 for any rounding), by the SVD
+    only between: the same answer without an SVD per joint."""
+    fro = float(np.sqrt(np.sum(a * a)))
+    if fro < 0.5 * tol:
+        return False
+    if fro > 2.0 * 3.0 ** 0.5 * tol:
+        return True
+    return bool(np.linalg.matrix_rank(a, tol=tol) > 0)
 
 
 def _entries(mats: np.ndarray) -> np.ndarray:

@@ -33,7 +33,7 @@ from lazyrig.fit.pull_inside import pull_inside
 from lazyrig.fit.thresholds import FIT_THRESHOLDS, FitThresholds
 from lazyrig.mesh.inside import prepared_inside_tester
 from lazyrig.memo import remembered
-from lazyrig.mesh.vec import unique
+from lazyrig.mesh.vec import norm as vec_norm, norm_rows, unique
 from lazyrig.model.prepared import CHAIN_ROLES, ROLE_INDEX, PreparedMesh
 from lazyrig.rotations import rotation_between
 
@@ -82,8 +82,14 @@ class SkeletonFit:
 
 
 def motion_to_working(anatomy: MotionAnatomy) -> np.ndarray:
-    """(3, 3) rotation from motion coordinates to the working frame's axes (left, up, front)."""
-    b = anatomy.basis
+    """(3, 3) rotation from motion coordinates to the working frame's axes (left, up, front): made
+    once per analysis (MATCH's placing and COMPUTE_TRANS both ask it; an SVD costs more than its
+    3 x 3 product), a copy for each caller."""
+    return remembered(anatomy, "motion_to_working", lambda: _nearest_rotation(anatomy.basis)).copy()
+
+
+def _nearest_rotation(b: np.ndarray) -> np.ndarray:
+    """The orthogonal matrix nearest to `b` (its SVD's u @ vt)."""
     u, _, vt = np.linalg.svd(b)
     return u @ vt
 
@@ -211,7 +217,7 @@ def _place_shaped(anatomy: MotionAnatomy, marks: MeshLandmarks, pos: np.ndarray,
     pairs = [_direction_pair(anatomy, marks, par, anchor, rot) for anchor in anchors.values()]
     turns = rotation_between(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))  # one batched call: the same bits
     for (j, anchor), (src_dir, dst_dir), r in zip(anchors.items(), pairs, turns):
-        scale = np.linalg.norm(dst_dir) / max(np.linalg.norm(src_dir), 1e-12)
+        scale = vec_norm(dst_dir) / max(vec_norm(src_dir), 1e-12)  # (np.linalg.norm's bits: a dot product)
         pos[j] = pos[anchor] + scale * (r @ (rot @ (pose[j] - pose[anchor])))
 
 
@@ -335,7 +341,7 @@ def _near_contour(marks: MeshLandmarks, pos: np.ndarray, thresholds: FitThreshol
     """Nearest contour-centroid point of any chain, whether `pos` lies within `contour_inside` of
     that contour's mean radius (well inside the body's cross-section there), and that radius."""
     q, r = marks.nearest_chain_point(pos)
-    d = np.linalg.norm(pos - q, axis=1)
+    d = norm_rows(pos - q)  # (np.linalg.norm(axis=1)'s bits)
     return q, d < thresholds.contour_inside * r, r
 
 
