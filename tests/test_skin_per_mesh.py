@@ -12,7 +12,8 @@ from lazyrig.mesh.normals import vertex_normals
 from lazyrig.mesh.vec import cross_rows, norm_rows
 from lazyrig.skin import limits
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, _edge_graph, _pair_lengths, trunk_other
-from lazyrig.skin.smoothing import _reach, smoothing_step
+from lazyrig.skin.smoothing import smoothing_step
+from lazyrig.skin.smoothing_layout import own_bits
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from surfaces import uv_sphere
 
@@ -73,7 +74,7 @@ def test_vertex_normals_are_the_cross_products_bits():
 
 
 @pytest.mark.parametrize("n_joints", [12, 70])
-def test_reach_slot_by_slot_is_the_segments_or(n_joints):
+def test_reach_by_whole_slots_is_the_segments_or(n_joints):
     verts, faces = uv_sphere(12)
     step = smoothing_step(faces, len(verts), 0.5)
     assert step.own_first
@@ -86,6 +87,6 @@ def test_reach_slot_by_slot_is_the_segments_or(n_joints):
     bits[np.divmod(keys, n_joints)] = True
     for _ in range(3):  # a vertex's joints and its neighbours', three times
         bits = np.logical_or.reduceat(bits[step.indices], step.indptr[:-1], axis=0)
-    got = _reach(joints, own, n_joints, step, 3)
+    got = step.neighbours.reach(own_bits(joints, own, n_joints), 3)
     unpacked = np.unpackbits(got.view(np.uint8), axis=1, count=n_joints, bitorder="little").astype(bool)
-    np.testing.assert_array_equal(unpacked, bits[step.by_size])
+    np.testing.assert_array_equal(unpacked, bits)

@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 from scipy import sparse
 
-from lazyrig.skin import smoothing
+from lazyrig.records import replaced
+from lazyrig.skin import smoothing_layout
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, as_sparse, final_weights, top_of_rows
 
 
@@ -49,10 +51,10 @@ def _table(rng, n, n_joints):
     return joints, weights
 
 
-@pytest.mark.parametrize("tail", [0, 10 ** 9])
+@pytest.mark.parametrize("slot_rows", [0.0, 0.5, 2.0])
 @pytest.mark.parametrize("n_joints, loop", [(12, False), (12, True), (70, False), (70, True)])
-def test_numpy_smoothing_is_scipys_product(n_joints, loop, tail, monkeypatch):
-    monkeypatch.setattr(smoothing, "TAIL_ENTRIES", tail)  # every slot on its own, or all in the np.add.at tail
+def test_numpy_smoothing_is_scipys_product(n_joints, loop, slot_rows, monkeypatch):
+    monkeypatch.setattr(smoothing_layout, "SKIN_THRESHOLDS", replaced(SKIN_THRESHOLDS, smoothing_slot_rows=slot_rows))  # every slot a whole pass, the default, or all in the np.add.at tail
     rng = np.random.default_rng(n_joints + loop)
     faces, pts = _grid(30)
     n = len(pts) + 2  # two lonely vertices

@@ -6,8 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lazyrig.skin import smoothing
-from lazyrig.skin.smoothing import _reach, _Slots, smoothing_step
+from lazyrig.records import replaced
+from lazyrig.skin import smoothing_layout
+from lazyrig.skin.smoothing import smoothing_step
+from lazyrig.skin.smoothing_layout import Entries, Terms, own_bits
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES, final_weights
 
 
@@ -18,9 +21,9 @@ def _grid(n: int) -> np.ndarray:
     return np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
 
 
-def _layout(n_joints: int, loop: bool, tail: int, monkeypatch):
+def _layout(n_joints: int, loop: bool, slot_rows: float, monkeypatch):
     """A random skin's layout on a 20 x 20 grid (two lonely vertices; `loop`: faces naming a vertex twice)."""
-    monkeypatch.setattr(smoothing, "TAIL_ENTRIES", tail)
+    monkeypatch.setattr(smoothing_layout, "SKIN_THRESHOLDS", replaced(SKIN_THRESHOLDS, smoothing_slot_rows=slot_rows))
     rng = np.random.default_rng(n_joints + 3 * loop)
     faces = _grid(20)
     if loop:
@@ -29,27 +32,29 @@ def _layout(n_joints: int, loop: bool, tail: int, monkeypatch):
     step = smoothing_step(faces, n, 0.5)
     joints, weights = final_weights(rng.integers(0, n_joints, size=(n, MAX_INFLUENCES)),
                                     -np.sort(-rng.random((n, MAX_INFLUENCES)), axis=1))
-    words = _reach(joints, weights > 0, n_joints, step, 4)
-    return step, _Slots.of(step, words, n_joints), rng
+    neighbours = step.neighbours
+    entries = Entries.of(neighbours.reach(own_bits(joints, weights > 0, n_joints), 4))
+    return neighbours, entries, Terms.of(entries, neighbours, entries.positions(n_joints)), rng
 
 
-@pytest.mark.parametrize("tail", [0, 10 ** 9])
+@pytest.mark.parametrize("slot_rows", [0.0, 2.0])
 @pytest.mark.parametrize("n_joints, loop", [(12, False), (12, True), (70, False)])
-def test_every_gathered_index_is_in_range(n_joints, loop, tail, monkeypatch):
-    step, slots, _ = _layout(n_joints, loop, tail, monkeypatch)
-    size = len(slots.row)
-    for reads in slots.reads + [slots.tail[1]]:
+def test_every_gathered_index_is_in_range(n_joints, loop, slot_rows, monkeypatch):
+    neighbours, entries, terms, _ = _layout(n_joints, loop, slot_rows, monkeypatch)
+    size, n = len(entries.col), len(entries.order)
+    for reads in list(terms.reads) + [terms.tail[1]]:
         assert reads.dtype.kind == "i" and (len(reads) == 0 or (reads.min() >= 0 and reads.max() <= size))  # `size`: the zero past the end
-    for near in step.ring.slots:
-        assert len(near) == 0 or (near.min() >= 0 and near.max() < len(step.by_size))
-    assert slots.reads or tail  # the per-slot gathers were exercised (tail 0: every slot on its own)
+    assert neighbours.near.min(initial=0) >= 0 and neighbours.near.max(initial=0) <= n  # `n`: the vertex of nothing
+    for rows, cols, _ in neighbours.tail:
+        assert cols.min() >= 0 and cols.max() < n and rows.max() < n
+    assert len(terms.reads) if slot_rows == 0.0 else not len(terms.reads)  # whole slots exercised, or the tail alone
 
 
 @pytest.mark.parametrize("n_joints, loop", [(12, False), (12, True)])
 def test_wrapped_gathers_are_the_default_modes_bits(n_joints, loop, monkeypatch):
-    step, slots, rng = _layout(n_joints, loop, 0, monkeypatch)
-    w = np.append(rng.random(len(slots.row)), 0.0)
-    got = slots.apply(w, np.empty_like(w))
-    monkeypatch.setattr(smoothing, "GATHER", "raise")
-    want = slots.apply(w, np.empty_like(w))
+    _, entries, terms, rng = _layout(n_joints, loop, 0.0, monkeypatch)
+    w = np.append(rng.random(len(entries.col)), 0.0)
+    got = terms.apply(w, np.empty_like(w))
+    monkeypatch.setattr(smoothing_layout, "GATHER", "raise")
+    want = terms.apply(w, np.empty_like(w))
     assert got.tobytes() == want.tobytes()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lazyrig.skin import smoothing
+from lazyrig.skin import smoothing_layout
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.weights import _first_largest, final_weights, top_of_entries, top_of_rows
 
@@ -80,9 +80,9 @@ def test_top_of_entries_empty_last_row_reads_no_joint_past_the_entries():
     assert joints[2].tolist() == [0, 0, 0, 0]
 
 
-@pytest.mark.parametrize("narrow", [0, smoothing.NARROW_ENTRIES])
+@pytest.mark.parametrize("narrow", [0, smoothing_layout.NARROW_ENTRIES])
 def test_smoothing_position_table_width_changes_no_bit(narrow, monkeypatch):
-    """The (V*J) position table in uint16 (a layout of at most NARROW_ENTRIES entries) or int32:
+    """The (J*(V+1)) position table in uint16 (a layout of at most NARROW_ENTRIES entries) or int32:
     the same weights, bit for bit."""
     rng = np.random.default_rng(7)
     i = np.arange(400).reshape(20, 20)
@@ -92,11 +92,11 @@ def test_smoothing_position_table_width_changes_no_bit(narrow, monkeypatch):
     joints, weights = final_weights(joints, -np.sort(-rng.random((400, 4)), axis=1))
     step = smoothing_step(faces, 400, 0.5)
     want = smooth_weights(joints, weights, faces, 30, step=step)
-    monkeypatch.setattr(smoothing, "NARROW_ENTRIES", narrow)
+    monkeypatch.setattr(smoothing_layout, "NARROW_ENTRIES", narrow)
     flags = np.zeros((400, 30), dtype=bool)
     flags[np.arange(400)[:, None], joints] = True
     words = np.packbits(np.pad(flags, ((0, 0), (0, 64 - 30))), axis=1, bitorder="little").view(np.uint64)  # _reach's bits
-    assert smoothing._Slots.of(step, words, 30).lookup.dtype == (np.int32 if narrow == 0 else np.uint16)
+    assert smoothing_layout.Entries.of(words).positions(30).dtype == (np.int32 if narrow == 0 else np.uint16)
     got = smooth_weights(joints, weights, faces, 30, step=step)
     for g, w in zip(got, want):
         assert g.dtype == w.dtype

@@ -15,11 +15,8 @@ import numpy as np
 from lazyrig.mesh.edges import EdgeKeys, face_edges
 from lazyrig.mesh.vec import edge_squares, unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import GATHER, top_of_entries
+from lazyrig.skin.smoothing_layout import Entries, Neighbours, Terms, own_bits, packed, shut_entries, top_of_rounds
 
-TAIL_ENTRIES = 4096  # not tuning: slots with fewer entries than this are added by one np.add.at (per-slot call overhead)
-WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
-NARROW_ENTRIES = int(np.iinfo(np.uint16).max)  # not tuning: a layout of at most this many entries keeps its (V*J) position table in uint16 (a new skeleton faults its pages in afresh: half of int32's)
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,34 +37,10 @@ class SmoothingStep:
         return n, n
 
     @functools.cached_property
-    def ring(self) -> "Ring":
-        """The operator laid out by slots once per mesh (`Ring`): the entries' by_size positions
-        gathered in csr order first (int32 where they fit: half a mesh's bytes kept, fewer cache misses)."""
-        size = np.diff(self.indptr)
-        narrow = np.int32 if len(size) <= np.iinfo(np.int32).max else np.int64
-        at = np.empty(len(size), dtype=narrow)
-        at[self.by_size] = np.arange(len(size), dtype=narrow)  # each vertex's by_size position
-        ptr, ordered = self.indptr[:-1][self.by_size], size[self.by_size]
-        start = 1 if self.own_first else 0
-        over = np.searchsorted(-ordered, -np.arange(start, int(size.max(initial=0))), side="left")  # rows with more than t entries
-        near = np.take(at, self.indices)  # each entry's column's by_size position
-        slots = [np.take(near, ptr[:m] + t) for t, m in enumerate(over, start=start)]
-        factors = [None if self.own_first else np.take(self.data, ptr[:m] + t) for t, m in enumerate(over, start=start)]
-        return Ring(at, slots, factors, np.take(self.data, ptr), np.take(self.data, ptr + 1, mode="clip"))
-
-
-@dataclass(frozen=True, eq=False)
-class Ring:
-    """A SmoothingStep by slots, rows in by_size order: per slot t (own_first: from 1, slot 0 the
-    row itself), the by_size positions of the t-th entry of the rows with more than t entries,
-    and (not own_first) its factors: a pass over the neighbours is a few whole-array gathers
-    (`_reach`, `_Slots.of`), the operator's rows gathered once per mesh, not per skin."""
-
-    position: np.ndarray  # (V,) each vertex's by_size position
-    slots: list  # per slot: (V_t,) the by_size positions its rows read
-    factors: list  # per slot: None (own_first: `share`) or (V_t,) its factors
-    own: np.ndarray  # (V,) each by_size row's first factor (own_first: its own share)
-    share: np.ndarray  # (V,) each by_size row's second factor (own_first: its neighbours' share)
+    def neighbours(self) -> Neighbours:
+        """The operator's rows by slot in vertex order (`Neighbours`), once per mesh: a skin's
+        iterations, reach and layout read it, no per-skin pass over the csr arrays."""
+        return Neighbours.of(self.indptr, self.indices, self.data, self.own_first)
 
 
 def smoothing_step(faces: np.ndarray, n: int, keep: float, points: np.ndarray | None = None,
@@ -137,139 +110,30 @@ def smooth_weights(joints: np.ndarray, weights: np.ndarray, faces: np.ndarray, n
         return joints, weights
     if step is None:
         step = smoothing_step(faces, n, keep)
+    neighbours = step.neighbours
     own = weights > 0
-    own_keys = (step.ring.position.astype(np.int64)[:, None] * n_joints + joints.astype(np.int64))[own]  # the layout's keys by_size position * J + joint, row-major
-    slots = _Slots.of(step, _reach(joints, own, n_joints, step, iterations), n_joints)
-    size = len(slots.row)
+    mine = own_bits(joints, own, n_joints)
+    words = neighbours.reach(mine, iterations)
+    entries = Entries.of(words)
+    lookup = entries.positions(n_joints)
+    size = len(entries.col)
     w = np.zeros(size + 1)  # the last: the zero an absent neighbour entry reads
-    own_at = slots.lookup[own_keys]
-    w[:-1] = np.bincount(own_at, weights[own].astype(np.float64), minlength=size)
-    spare = np.zeros_like(w)
-    for _ in range(iterations):
-        w, spare = slots.apply(w, spare), w
-    w = w[:-1]
-    row, col, start = slots.row, slots.col, slots.start
-    del spare, slots  # fresh pages are dear: their memory (the lookup, the reads: most of a layout's bytes) serves what follows
+    keys = joints.astype(np.intp) * (n + 1) + np.arange(n)[:, None]  # each own entry's joint * (V + 1) + vertex
+    w[:-1] = np.bincount(np.take(lookup, keys[own]), weights[own].astype(np.float64), minlength=size)
     if allowed_by is None and allowed is not None:  # every vertex its own row of the table
         allowed_by = (allowed, np.arange(n))
-    ok = w > 0
-    if allowed_by is not None:
-        own_entry = np.zeros(size + 1, dtype=bool)
-        own_entry[own_at] = True  # a vertex's own joints stay allowed
+    shut = None
+    if allowed_by is not None:  # a vertex's own joints stay allowed
         table, labels = allowed_by
-        key = np.take(np.asarray(labels, dtype=np.int64), row)
-        key *= table.shape[1]
-        key += col  # each entry's (label, joint) in the table
-        ok &= own_entry[:-1] | np.take(np.ascontiguousarray(table, dtype=bool).reshape(-1), key)
-        del key, own_entry
-    w[~ok] = -np.inf  # not allowed (or never positive): in place, no new (E,) array
-    del ok
-    return top_of_entries(row, col, w, n, start)
-
-
-def _reach(joints: np.ndarray, own: np.ndarray, n_joints: int, step: SmoothingStep, iterations: int) -> np.ndarray:
-    """(V, words) uint64 in `step.by_size`'s row order, bit j of a row's words: every entry (vertex,
-    joint j) the iterations can make positive: a vertex's joints and its neighbours', `iterations`
-    times (a joint once positive stays positive: every term is >= 0). `own` (V, 4): the positive
-    weights. An operator with each row's own entry first ORs its neighbours
-    slot by slot (`SmoothingStep.ring`: a gather a slot, 2x faster than a reduceat's call a row)."""
-    n = len(joints)
-    if n_joints <= WORD_BITS:  # one word a vertex, a table column at a time (rows once each in a column)
-        reach = np.zeros(n, dtype=np.uint64)
-        bit = np.left_shift(np.uint64(1), joints.astype(np.uint64))
-        for k in range(joints.shape[1]):
-            reach |= np.where(own[:, k], bit[:, k], np.uint64(0))
-    else:
-        words = -(-n_joints // WORD_BITS)
-        bits = np.zeros((n, words * WORD_BITS), dtype=bool)
-        bits[np.nonzero(own)[0], joints[own]] = True
-        reach = np.packbits(bits, axis=1, bitorder="little").view(np.uint64)
-    if not step.own_first:  # (a face naming a vertex twice) a row's segment: every row has its own entry, none empty
-        for _ in range(iterations):
-            reach = np.bitwise_or.reduceat(reach[step.indices], step.indptr[:-1], axis=0)
-        return np.take(reach.reshape(n, -1), step.by_size, axis=0)
-    reach = np.take(reach, step.by_size, axis=0)
-    got = np.empty_like(reach)  # one buffer for every slot's gather
+        shut = shut_entries(words, np.take(packed(np.asarray(table, dtype=bool)), np.asarray(labels, dtype=np.intp), axis=0) | mine, lookup, n_joints)
+    terms = Terms.of(entries, neighbours, lookup)
+    del lookup, words, keys
+    spare = np.zeros_like(w)
     for _ in range(iterations):
-        out = reach.copy()  # slot 0: the row itself
-        for at in step.ring.slots:
-            m = len(at)
-            np.bitwise_or(out[:m], np.take(reach, at, axis=0, out=got[:m], mode=GATHER), out=out[:m])
-        reach = out
-    return reach.reshape(n, -1)
-
-
-@dataclass(frozen=True, eq=False)
-class _Slots:
-    """The entries (row i, joint k) laid out by rows with the most operator entries first, and
-    for each slot t of an operator row, where each entry reads its t-th neighbour's (j, k)
-    (an absent one reads the zero past the end): an iteration adds slot after slot, the
-    order scipy's csr product adds a row's terms in, each entry a plain array operation."""
-
-    lookup: np.ndarray  # (V * J,) uint16 (E <= NARROW_ENTRIES) or int32: an entry's position from by_size position * J + joint (E where absent)
-    row: np.ndarray  # (E,) each entry's row (vertex)
-    col: np.ndarray  # (E,) each entry's joint
-    start: np.ndarray  # (V,) each row's first entry
-    first: np.ndarray  # (E,) slot 0's factor (own_first: the vertex's own share)
-    rest: np.ndarray  # (E,) the factor of slots 1..: each row's neighbour share (own_first)
-    reads: list  # per slot t: (E_t,) positions read by the first E_t entries (own_first: from slot 1)
-    factors: list  # per slot: None (own_first: `rest`) or (E_t,) factors
-    tail: tuple  # the slots of fewer than TAIL_ENTRIES entries as one list: (entries, reads, factors), slot by slot
-    own_first: bool
-
-    @staticmethod
-    def of(step: SmoothingStep, words: np.ndarray, n_joints: int) -> "_Slots":
-        """The layout of the entries (V, n_joints) set in `words` (`_reach`'s bits, rows in by_size
-        order: 8 bytes a row unpacked, not J) for the operator `step`, read off its `ring`."""
-        n, ring = len(words), step.ring
-        flags = np.unpackbits(words.view(np.uint8), axis=1, count=n_joints, bitorder="little").view(bool)
-        at = np.flatnonzero(flags)  # by_size position * J + joint: by rows in by_size order, then joint
-        del flags
-        pos, col = np.divmod(at, n_joints)
-        ends = np.cumsum(np.bincount(pos, minlength=n))  # entries of the first r + 1 rows in by_size order
-        start = np.empty(n, dtype=np.int64)
-        start[step.by_size] = ends
-        start[step.by_size] -= np.diff(ends, prepend=0)
-        lookup = np.full(n * n_joints, len(at), dtype=np.uint16 if len(at) <= NARROW_ENTRIES else np.int32)
-        lookup[at] = np.arange(len(at))
-        del at
-        first, rest = np.take(ring.own, pos), np.take(ring.share, pos)
-        reads, factors, tail = [], [], ([], [], [])
-        key = np.empty(len(pos), dtype=ring.position.dtype if n * n_joints <= np.iinfo(ring.position.dtype).max else np.int64)
-        for t, near in enumerate(ring.slots):
-            m = int(ends[len(near) - 1]) if len(near) else 0
-            k = key[:m]
-            np.take(near, pos[:m], out=k, mode=GATHER) if near.dtype == k.dtype else np.copyto(k, np.take(near, pos[:m]))
-            k *= n_joints
-            np.add(k, col[:m], out=k)
-            read = np.take(lookup, k).astype(np.int64)
-            factor = rest[:m] if step.own_first else np.take(ring.factors[t], pos[:m])
-            if m >= TAIL_ENTRIES:
-                reads.append(read)
-                factors.append(None if step.own_first else factor)
-            else:
-                for part, a in zip(tail, (np.arange(m), read, factor)):
-                    part.append(a)
-        tail = tuple(np.concatenate(part) if part else np.zeros(0, dtype=int) for part in tail)
-        return _Slots(lookup, np.take(step.by_size, pos), col, start, first, rest, reads, factors, tail, step.own_first)
-
-    def apply(self, w: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """One iteration from w (E + 1,) into out: slot 0, then each slot's terms added in turn
-        (the tail's by np.add.at, in its order)."""
-        body = out[:-1]
-        if self.own_first:
-            np.multiply(self.first, w[:-1], out=body)
-        else:
-            body[:] = 0.0
-        term = np.empty(len(self.reads[0]) if self.reads else 0)
-        for reads, factor in zip(self.reads, self.factors):
-            m = len(reads)
-            t = term[:m]
-            np.take(w, reads, out=t, mode=GATHER)
-            np.multiply(t, self.rest[:m] if factor is None else factor, out=t)
-            np.add(body[:m], t, out=body[:m])
-        entries, reads, factors = self.tail
-        if len(entries):
-            np.add.at(body, entries, w[reads] * factors)
-        out[-1] = 0.0
-        return out
+        w, spare = terms.apply(w, spare), w
+    w = w[:-1]
+    del spare, terms  # fresh pages are dear: the reads' memory serves what follows
+    if shut is not None:
+        w[shut] = -np.inf  # not allowed
+    w[~(w > 0)] = -np.inf  # never positive: in place, no new (E,) array
+    return top_of_rounds(entries, w, n)
