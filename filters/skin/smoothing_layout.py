@@ -120,6 +120,7 @@ class Entries:
         left = np.take(words, order, axis=0)
         for i, m in enumerate(rows):
             _lowest_bits(left[:m], col[ends[i]:ends[i + 1]])
+        col -= 1
         vert = np.concatenate([order[:m] for m in rows]) if most else np.zeros(0, dtype=np.intp)
         place = np.empty(n, dtype=np.intp)
         place[order] = np.arange(n)
@@ -128,18 +129,17 @@ class Entries:
     def positions(self, n_joints: int) -> np.ndarray:
         """(J * (V + 1),) each entry's position from joint * (V + 1) + vertex, E where absent (vertex V: none)."""
         size, n = len(self.col), len(self.order)
-        lookup = np.full(n_joints * (n + 1), size, dtype=np.uint16 if size <= NARROW_ENTRIES else np.int32 if size < 2 ** 31 else np.int64)
+        lookup = np.full(n_joints * (n + 1), size, dtype=np.uint16 if size <= NARROW_ENTRIES else np.int32 if size <= np.iinfo(np.int32).max else np.int64)
         lookup[self.col * (n + 1) + self.vert] = np.arange(size)
         return lookup
 
 
 def _lowest_bits(left: np.ndarray, out: np.ndarray) -> None:
-    """Each row's lowest set bit of its (m, words) words into `out` (m,) as its joint, cleared in place."""
+    """Each row's lowest set bit of its (m, words) words into `out` (m,) as its joint + 1, cleared in place."""
     if left.shape[1] == 1:
         word = left[:, 0]
         below = word - np.uint64(1)
-        np.bitwise_count(word ^ below, out=out, casting="unsafe")
-        out -= 1
+        np.bitwise_count(word ^ below, out=out, casting="unsafe")  # the lowest bit's joint + 1 (`Entries.of` takes the 1 off once)
         word &= below
         return
     at = np.arange(len(left))
@@ -147,7 +147,7 @@ def _lowest_bits(left: np.ndarray, out: np.ndarray) -> None:
     word = left[at, k]
     below = word - np.uint64(1)
     np.bitwise_count(word ^ below, out=out, casting="unsafe")
-    out += k * WORD_BITS - 1
+    out += k * WORD_BITS
     left[at, k] = word & below
 
 
@@ -172,8 +172,8 @@ class Terms:
         keys = np.empty((len(near), len(joint)), dtype=np.intp)
         for i in range(len(ends) - 1):  # each round's keys: a block of columns, neighbour + joint * (V + 1)
             np.add(near[:, : ends[i + 1] - ends[i]], joint[ends[i]:ends[i + 1]], out=keys[:, ends[i]:ends[i + 1]])
-        reads = np.take(lookup, keys).astype(np.intp)
-        del keys
+        reads = keys  # the keys' memory holds the reads (a fresh (S, E) array's pages cost more than the copy)
+        np.copyto(reads, np.take(lookup, keys))
         first, rest = np.take(neighbours.own, entries.vert), np.take(neighbours.share, entries.vert)
         factors = None if neighbours.own_first else np.take(neighbours.factor, entries.vert, axis=1)
         return Terms(reads, first, rest, factors, _tail(entries, neighbours, lookup, rest), neighbours.own_first)
@@ -223,9 +223,10 @@ def top_of_rounds(entries: Entries, w: np.ndarray, n: int) -> tuple[np.ndarray, 
     wide = int(ends[MAX_INFLUENCES + 1] - ends[MAX_INFLUENCES]) if rounds > MAX_INFLUENCES else 0  # rows of more than 4 entries
     slot = np.empty((MAX_INFLUENCES, n), dtype=np.intp)
     tv = np.empty((MAX_INFLUENCES, n))
-    for lo, hi, depth in ((0, wide, rounds), (wide, n, MAX_INFLUENCES)):
-        if hi > lo:
-            _pick_block(w, ends, lo, hi, depth, slot[:, lo:hi], tv[:, lo:hi])
+    if wide:
+        _pick_block(_block(w, ends, 0, wide, rounds), slot[:, :wide], tv[:, :wide])
+    if n > wide:
+        _sort_block(_block(w, ends, wide, n, MAX_INFLUENCES), slot[:, wide:], tv[:, wide:])
     at = np.take(np.concatenate([ends, np.full(MAX_INFLUENCES, ends[-1])]), slot)
     at += np.arange(n)
     tv[~(tv > -np.inf)] = 0.0  # final_weights gives a weight 0 joint 0
@@ -233,16 +234,21 @@ def top_of_rounds(entries: Entries, w: np.ndarray, n: int) -> tuple[np.ndarray, 
     return np.take(joints, entries.place, axis=0), np.take(weights, entries.place, axis=0)  # rows back in vertex order: a take a row (a row scatter costs 10x)
 
 
-def _pick_block(w: np.ndarray, ends: np.ndarray, lo: int, hi: int, depth: int, slot: np.ndarray, tv: np.ndarray) -> None:
-    """The 4 picks (their rounds into `slot`, values into `tv`, (4, hi - lo)) of the rows lo:hi in
-    `order` from a (depth, hi - lo) table of their rounds' values (-inf past a row's entries)."""
-    m = hi - lo
-    flat = np.full(depth * m, -np.inf)
-    value = flat.reshape(depth, m)
+def _block(w: np.ndarray, ends: np.ndarray, lo: int, hi: int, depth: int) -> np.ndarray:
+    """(depth, hi - lo) the rounds' values of the rows lo:hi in `order` (-inf past a row's entries)."""
+    value = np.full((depth, hi - lo), -np.inf)
     for i in range(min(depth, len(ends) - 1)):
         have = min(int(ends[i + 1] - ends[i]), hi) - lo  # round i's rows in this block
         if have > 0:
             value[i, :have] = w[ends[i] + lo:ends[i] + lo + have]
+    return value
+
+
+def _pick_block(value: np.ndarray, slot: np.ndarray, tv: np.ndarray) -> None:
+    """The 4 picks of each column of `value` (depth, m), spent in place: their rounds into `slot`
+    and values into `tv` (4, m), the first round of a column's largest on a tie."""
+    depth, m = value.shape
+    flat = value.reshape(-1)
     rank, base = _descending_ranks(depth), np.arange(m)
     for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
         s = _first_largest(value, rank, tv[i])
@@ -250,6 +256,22 @@ def _pick_block(w: np.ndarray, ends: np.ndarray, lo: int, hi: int, depth: int, s
         s *= m
         s += base
         flat[s] = -np.inf
+
+
+def _sort_block(value: np.ndarray, slot: np.ndarray, tv: np.ndarray) -> None:
+    """`_pick_block` of a table 4 rounds deep: its columns sorted largest first by neighbouring
+    swaps (odd-even transposition, strictly larger only: stable, so a tie keeps the lower round
+    first), 6 compare-swaps of whole rows, not 4 picks' passes over all 4 rows."""
+    slot[:] = np.arange(MAX_INFLUENCES)[:, None]
+    for a in (0, 2, 1, 0, 2, 1):
+        up = value[a + 1] > value[a]
+        top = np.maximum(value[a], value[a + 1])
+        np.minimum(value[a], value[a + 1], out=value[a + 1])
+        value[a] = top
+        low = np.where(up, slot[a], slot[a + 1])
+        np.copyto(slot[a], slot[a + 1], where=up)
+        slot[a + 1] = low
+    tv[:] = value
 
 
 def shut_entries(words: np.ndarray, open_bits: np.ndarray, lookup: np.ndarray, n_joints: int) -> np.ndarray:
