@@ -34,7 +34,7 @@ def test_operator_layout_reused_gives_the_bits_of_one_made_afresh(n_joints):
     assert "neighbours" in kept.__dict__  # made once, kept on the step (the prepared mesh's memo)
     made = kept.neighbours
     for (j, w), was in zip(skins[::-1], first[::-1]):  # again, other skins between
-        fresh = SmoothingStep(kept.indptr.copy(), kept.indices.copy(), kept.data.copy(), kept.by_size.copy(), kept.own_first)
+        fresh = SmoothingStep(kept.indptr.copy(), kept.indices.astype(np.int32), kept.data.copy(), kept.by_size.copy(), kept.own_first)  # (narrowed ints too)
         again = smooth_weights(j, w, faces, n_joints, step=kept, allowed_by=(table, labels))
         anew = smooth_weights(j, w, faces, n_joints, step=fresh, allowed_by=(table, labels))
         for a, b, c in zip(was, again, anew):

@@ -36,24 +36,28 @@ class Neighbours:
     @staticmethod
     def of(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, own_first: bool) -> "Neighbours":
         """The csr operator (each row's own entry first when own_first) by slots."""
-        n = len(indptr) - 1
+        n, indices = len(indptr) - 1, np.asarray(indices, dtype=np.intp)
         size = np.diff(indptr)
         first = 1 if own_first else 0
         ge = np.bincount(size, minlength=1)[::-1].cumsum()[::-1]  # ge[s]: rows with at least s entries
         have = ge[1:]  # have[t]: rows with a slot t
         whole = [t for t in range(first, len(have)) if have[t] >= SKIN_THRESHOLDS.smoothing_slot_rows * n]  # a prefix (have falls)
         ptr = indptr[:-1]
-        t = np.array(whole, dtype=np.intp)[:, None]
-        inside = size[None, :] > t
-        at = np.minimum(ptr[None, :] + t, max(len(indices) - 1, 0))
-        near = np.where(inside, np.take(indices, at), n).astype(np.intp) if len(indices) else np.full((len(whole), n), n, dtype=np.intp)
-        factor = None if own_first else np.where(inside, np.take(data, at), 0.0)
+        near = np.full((len(whole), n), n, dtype=np.intp)
+        factor = None if own_first else np.zeros((len(whole), n))
+        for k, t in enumerate(whole):  # a slot at a time: (V,) temporaries, not (S, V) ones (fresh pages)
+            at, past = ptr + t, size <= t  # (past the last row's entries: clipped, not read)
+            np.take(indices, at, out=near[k], mode="clip")
+            near[k][past] = n
+            if factor is not None:
+                np.take(data, at, out=factor[k], mode="clip")
+                factor[k][past] = 0.0
         tail = []
         for s in range(first + len(whole), len(have)):
             rows = np.flatnonzero(size > s)
-            tail.append((rows, indices[ptr[rows] + s].astype(np.intp), None if own_first else data[ptr[rows] + s]))
-        own = np.take(data, ptr) if len(data) else np.zeros(n)
-        share = np.take(data, np.minimum(ptr + 1, max(len(data) - 1, 0))) if len(data) else np.zeros(n)
+            tail.append((rows, indices[ptr[rows] + s], None if own_first else data[ptr[rows] + s]))
+        own = np.take(data, ptr, mode="clip") if len(data) else np.zeros(n)
+        share = np.take(data, ptr + 1, mode="clip") if len(data) else np.zeros(n)
         return Neighbours(near, factor, own, share, tail, own_first)
 
     def reach(self, own_bits: np.ndarray, iterations: int) -> np.ndarray:
