@@ -206,14 +206,14 @@ def _tail(entries: Entries, neighbours: Neighbours, lookup: np.ndarray, rest: np
     """The tail slots' (entries, reads, factors), slot by slot: every entry of each row the slot has."""
     n, spos = len(entries.order), entries.place
     parts = ([], [], [])
-    for rows, cols, factor in neighbours.tail:
-        count = entries.counts[rows]
+    for rows, cols, factor in neighbours.tail:  # (np.take throughout: a fancy index costs twice on these few thousand)
+        count = np.take(entries.counts, rows)
         row = np.repeat(np.arange(len(rows)), count)
         rank = np.arange(len(row)) - np.repeat(np.cumsum(count) - count, count)
-        at = entries.ends[rank] + spos[rows[row]]
+        at = np.take(entries.ends, rank) + np.take(spos, np.take(rows, row))
         parts[0].append(at)
-        parts[1].append(np.take(lookup, entries.col[at] * (n + 1) + cols[row]).astype(np.intp))
-        parts[2].append(rest[at] if factor is None else factor[row])
+        parts[1].append(np.take(lookup, np.take(entries.col, at) * (n + 1) + np.take(cols, row)).astype(np.intp))
+        parts[2].append(np.take(rest, at) if factor is None else np.take(factor, row))
     return tuple(np.concatenate(p) if p else np.zeros(0, dtype=np.intp if k < 2 else np.float64) for k, p in enumerate(parts))
 
 
@@ -228,23 +228,24 @@ def top_of_rounds(entries: Entries, w: np.ndarray, n: int) -> tuple[np.ndarray, 
     slot = np.empty((MAX_INFLUENCES, n), dtype=np.intp)
     tv = np.empty((MAX_INFLUENCES, n))
     if wide:
-        _pick_block(_block(w, ends, 0, wide, rounds), slot[:, :wide], tv[:, :wide])
+        _pick_block(_block(w, ends.tolist(), 0, wide, rounds), slot[:, :wide], tv[:, :wide])
     if n > wide:
-        _sort_block(_block(w, ends, wide, n, MAX_INFLUENCES), slot[:, wide:], tv[:, wide:])
+        _sort_block(_block(w, ends.tolist(), wide, n, MAX_INFLUENCES), slot[:, wide:], tv[:, wide:])
     at = np.take(np.concatenate([ends, np.full(MAX_INFLUENCES, ends[-1])]), slot)
     at += np.arange(n)
-    tv[~(tv > -np.inf)] = 0.0  # final_weights gives a weight 0 joint 0
+    np.maximum(tv, 0.0, out=tv)  # -inf (nothing: every real value is > 0) -> 0, final_weights gives a weight 0 joint 0
     joints, weights = final_weights(np.take(entries.col, at.T, mode="clip") if len(entries.col) else np.zeros((n, MAX_INFLUENCES), dtype=np.intp), tv.T)
     return np.take(joints, entries.place, axis=0), np.take(weights, entries.place, axis=0)  # rows back in vertex order: a take a row (a row scatter costs 10x)
 
 
-def _block(w: np.ndarray, ends: np.ndarray, lo: int, hi: int, depth: int) -> np.ndarray:
-    """(depth, hi - lo) the rounds' values of the rows lo:hi in `order` (-inf past a row's entries)."""
+def _block(w: np.ndarray, ends: list, lo: int, hi: int, depth: int) -> np.ndarray:
+    """(depth, hi - lo) the rounds' values of the rows lo:hi in `order` (-inf past a row's entries;
+    `ends`: `Entries.ends` as ints)."""
     value = np.full((depth, hi - lo), -np.inf)
-    for i in range(min(depth, len(ends) - 1)):
-        have = min(int(ends[i + 1] - ends[i]), hi) - lo  # round i's rows in this block
+    for i, (a, b) in enumerate(zip(ends[:depth], ends[1:])):
+        have = min(b - a, hi) - lo  # round i's rows in this block
         if have > 0:
-            value[i, :have] = w[ends[i] + lo:ends[i] + lo + have]
+            value[i, :have] = w[a + lo:a + lo + have]
     return value
 
 
@@ -265,16 +266,19 @@ def _pick_block(value: np.ndarray, slot: np.ndarray, tv: np.ndarray) -> None:
 def _sort_block(value: np.ndarray, slot: np.ndarray, tv: np.ndarray) -> None:
     """`_pick_block` of a table 4 rounds deep: its columns sorted largest first by neighbouring
     swaps (odd-even transposition, strictly larger only: stable, so a tie keeps the lower round
-    first), 6 compare-swaps of whole rows, not 4 picks' passes over all 4 rows."""
-    slot[:] = np.arange(MAX_INFLUENCES)[:, None]
+    first), 6 compare-swaps of whole rows, not 4 picks' passes over all 4 rows; the rounds ride
+    along as bytes, swapped by xor (no masked selects)."""
+    rounds = np.repeat(np.arange(MAX_INFLUENCES, dtype=np.uint8)[:, None], value.shape[1], axis=1)
     for a in (0, 2, 1, 0, 2, 1):
         up = value[a + 1] > value[a]
         top = np.maximum(value[a], value[a + 1])
         np.minimum(value[a], value[a + 1], out=value[a + 1])
         value[a] = top
-        low = np.where(up, slot[a], slot[a + 1])
-        np.copyto(slot[a], slot[a + 1], where=up)
-        slot[a + 1] = low
+        swap = rounds[a] ^ rounds[a + 1]
+        swap *= up.view(np.uint8)
+        rounds[a] ^= swap
+        rounds[a + 1] ^= swap
+    slot[:] = rounds
     tv[:] = value
 
 
