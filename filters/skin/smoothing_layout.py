@@ -197,7 +197,7 @@ class Terms:
             np.add(body, term, out=body)
         entries, reads, factors = self.tail
         if len(entries):
-            np.add.at(body, entries, w[reads] * factors)
+            np.add.at(body, entries, np.take(w, reads) * factors)
         out[-1] = 0.0
         return out
 
