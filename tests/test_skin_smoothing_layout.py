@@ -104,10 +104,10 @@ def test_top_of_rounds_is_top_of_entries(most):
     entries = Entries.of(packed(flags))
     w = rng.choice([0.5, 0.25, 0.125, -np.inf], size=len(entries.col)) if most > 3 else rng.random(len(entries.col))
     w[::7] = rng.random(len(w[::7]))
-    got = top_of_rounds(entries, w, n)
     by_vertex = np.lexsort((entries.col, entries.vert))  # the same entries, each row's together by joint
-    rows = entries.vert[by_vertex]
-    want = top_of_entries(rows, entries.col[by_vertex], w[by_vertex], n)
+    with np.errstate(invalid="ignore"):  # the empty row: final_weights' 0 / 0, in both
+        got = top_of_rounds(entries, w, n)
+        want = top_of_entries(entries.vert[by_vertex], entries.col[by_vertex], w[by_vertex], n)
     for g, x in zip(got, want):
         assert g.dtype == x.dtype and g.tobytes() == x.tobytes()
 
