@@ -3,7 +3,8 @@ contour boundary, a Gaussian tie) would otherwise fold the surface into creases 
 
 Plain numpy (no scipy.sparse: its import was the largest piece of a new motion on a cached
 mesh). The operator is laid out as scipy's `diags(share) @ adj + diags(keep)` lays it, and each
-iteration adds a vertex's terms in that order, as scipy's csr product adds them: the same bits.
+iteration adds a vertex's terms in that order, as scipy's csr product adds them: the same bits
+(the layouts, once per mesh and once per skin: `skin.smoothing_layout`).
 """
 from __future__ import annotations
 
@@ -14,9 +15,8 @@ import numpy as np
 
 from lazyrig.mesh.edges import EdgeKeys, face_edges
 from lazyrig.mesh.vec import edge_squares, unique
-from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.smoothing_layout import Entries, Neighbours, Terms, own_bits, packed, shut_entries, top_of_rounds
-
+from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,7 +28,7 @@ class SmoothingStep:
     indptr: np.ndarray  # (V + 1,) int64
     indices: np.ndarray  # (nnz,) int64
     data: np.ndarray  # (nnz,) float64
-    by_size: np.ndarray  # (V,) the rows by entries, most first (stable): a layout's slot t is a prefix
+    by_size: np.ndarray  # (V,) the rows by entries, most first (stable); kept in the skin cache's entries (`pipeline.skin_mesh_cache`), the layout (`neighbours`) no longer reads it
     own_first: bool  # every row's own entry first (no self-loop): slot 0 is the vertex itself
 
     @property
