@@ -4,23 +4,9 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.animate.kinematics import fork_floor, local_entries, tree_levels, world_positions
-from lazyrig.model.skeleton import Motion, Skeleton
-from lazyrig.rotations import axis_angle_to_matrix
+from random_motion import random_motion
 
 PARENTS = np.array([-1, 0, 1, 2, 2, 4, 2, 6, 0, 8, 0, 10, 11])
-
-
-def _motion(rng, frames: int, animated: bool) -> Motion:
-    """A random motion of the tree above; with `animated`, every joint's translation moves."""
-    n = len(PARENTS)
-    skel = Skeleton(tuple(f"j{i}" for i in range(n)), PARENTS, rng.normal(size=(n, 3)), np.zeros(n, bool))
-    rot = axis_angle_to_matrix(rng.normal(size=(frames, n, 3)), rng.uniform(-3, 3, size=(frames, n)))
-    root = rng.normal(size=(frames, 3))
-    trans = None
-    if animated:
-        trans = skel.offsets + rng.normal(scale=0.1, size=(frames, n, 3))
-        trans[:, 0] = root
-    return Motion(skel, 1 / 30, root, rot, trans)
 
 
 def test_levels_hold_every_non_root_joint_once_after_its_parent():
@@ -35,7 +21,7 @@ def test_levels_hold_every_non_root_joint_once_after_its_parent():
 def test_world_positions_by_levels_equal_the_per_joint_pass():
     rng = np.random.default_rng(4)
     for frames, animated in ((1, False), (1500, False), (1100, True)):
-        motion = _motion(rng, frames, animated)
+        motion = random_motion(rng, PARENTS, frames, animated)
         got = world_positions(motion)
         np.testing.assert_allclose(got, motion.world_positions(), rtol=0, atol=1e-12)
 
@@ -53,7 +39,7 @@ def test_fork_floor_is_the_forks_track_and_the_lowest_height_of_the_world_positi
     rng = np.random.default_rng(16)
     up = np.array([0.2, 0.95, -0.1])
     for frames, animated in ((1, False), (1500, False), (1100, True)):
-        motion = _motion(rng, frames, animated)
+        motion = random_motion(rng, PARENTS, frames, animated)
         world = world_positions(motion)
         for fork in (0, 2, 7, 12):
             track, lowest = fork_floor(motion, fork, up)

@@ -26,6 +26,16 @@ def test_one_pass_over_all_chains_has_the_per_chain_bits(seed):
         assert _same(g, nearest_on_polyline_many(poly, points, rad))
 
 
+def _random_chain(rng, m: int, th):
+    """A random contour chain of m contours for forearm_piece: arc lengths (repeats, i.e. ties of arc,
+    included), radii (a few 0, some spread) and bends."""
+    length = th.forearm_piece_length
+    arc = np.r_[0.0, np.cumsum(rng.choice([0.0, 0.05, 0.1, 0.2, 0.3], size=m - 1) * length)]
+    rad = 0.1 * length * (1 + rng.choice([0, 0.01, 0.05, 0.3], size=m) * rng.standard_normal(m))
+    rad[rng.random(m) < 0.05] = 0
+    return arc, rad, np.abs(rng.normal(0, np.radians(th.piece_max_bend_deg), m))
+
+
 def test_rigid_tube_windows_by_searchsorted_are_the_masks():
     """forearm_piece's windows found on the sorted arc (`_tube_bounds`, slices) are the contours
     the masks pick: the same tube, median and bends for every start contour, ties of arc included."""
@@ -33,13 +43,10 @@ def test_rigid_tube_windows_by_searchsorted_are_the_masks():
     from lazyrig.fit.thresholds import FIT_THRESHOLDS as th
 
     rng = np.random.default_rng(3)
-    length, found = th.forearm_piece_length, 0
+    found = 0
     for _ in range(400):
         m = int(rng.integers(3, 60))
-        arc = np.r_[0.0, np.cumsum(rng.choice([0.0, 0.05, 0.1, 0.2, 0.3], size=m - 1) * length)]
-        rad = 0.1 * length * (1 + rng.choice([0, 0.01, 0.05, 0.3], size=m) * rng.standard_normal(m))
-        rad[rng.random(m) < 0.05] = 0
-        bends = np.abs(rng.normal(0, np.radians(th.piece_max_bend_deg), m))
+        arc, rad, bends = _random_chain(rng, m, th)
         bounds = al._tube_bounds(arc, np.arange(m), th)
         for j in range(m):
             a = al._rigid_tube(rad, arc, bends, j, th)
@@ -59,13 +66,10 @@ def test_starts_surely_without_a_tube_are_those_rigid_tube_refuses():
     from lazyrig.fit.thresholds import FIT_THRESHOLDS as th
 
     rng = np.random.default_rng(5)
-    length, marked, refused = th.forearm_piece_length, 0, 0
+    marked, refused = 0, 0
     for _ in range(400):
         m = int(rng.integers(1, 60))
-        arc = np.r_[0.0, np.cumsum(rng.choice([0.0, 0.05, 0.1, 0.2, 0.3], size=m - 1) * length)]
-        rad = 0.1 * length * (1 + rng.choice([0, 0.01, 0.05, 0.3], size=m) * rng.standard_normal(m))
-        rad[rng.random(m) < 0.05] = 0
-        bends = np.abs(rng.normal(0, np.radians(th.piece_max_bend_deg), m))
+        arc, rad, bends = _random_chain(rng, m, th)
         js = np.arange(m)
         bounds = al._tube_bounds(arc, js, th)
         sure = al._surely_none(rad, arc, bends, js, bounds, th)

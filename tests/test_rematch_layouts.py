@@ -10,27 +10,15 @@ import pytest
 from lazyrig.animate import floor, kinematics
 from lazyrig.animate.kinematics import HeightPlan, fork_floor, tree_levels
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
-from lazyrig.model.skeleton import Motion, Skeleton
-from lazyrig.rotations import axis_angle_to_matrix, rotation_between
+from lazyrig.model.skeleton import Motion
+from lazyrig.rotations import rotation_between
 from lazyrig.ufunc_buffer import UFUNC_BUFFER, in_small_buffers
+from random_motion import random_motion
 
 
 def _random_parents(rng, n: int) -> np.ndarray:
     """A random tree of n joints in topological order."""
     return np.array([-1] + [int(rng.integers(0, j)) for j in range(1, n)])
-
-
-def _motion(rng, parents: np.ndarray, frames: int, animated: bool) -> Motion:
-    """A random motion of the tree `parents`; with `animated`, every joint's translation moves."""
-    n = len(parents)
-    skel = Skeleton(tuple(f"j{i}" for i in range(n)), parents, rng.normal(size=(n, 3)), np.zeros(n, bool))
-    rot = axis_angle_to_matrix(rng.normal(size=(frames, n, 3)), rng.uniform(-3, 3, size=(frames, n)))
-    root = rng.normal(size=(frames, 3))
-    trans = None
-    if animated:
-        trans = skel.offsets + rng.normal(scale=0.1, size=(frames, n, 3))
-        trans[:, 0] = root
-    return Motion(skel, 1 / 30, root, rot, trans)
 
 
 def _heights_by_gathers(motion: Motion, up: np.ndarray) -> np.ndarray:
@@ -118,7 +106,7 @@ def test_fork_floor_heights_by_the_plan_are_the_per_level_gathers_bits():
     rng = np.random.default_rng(21)
     up = np.array([0.2, 0.95, -0.1])
     for n, frames, animated in ((1, 3, False), (9, 1, False), (30, 700, False), (45, 1100, True), (70, 40, True)):
-        motion = _motion(rng, _random_parents(rng, n), frames, animated)
+        motion = random_motion(rng, _random_parents(rng, n), frames, animated)
         _, lowest = fork_floor(motion, 0, up)
         assert lowest.tobytes() == _heights_by_gathers(motion, up).tobytes()
 
