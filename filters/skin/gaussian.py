@@ -22,6 +22,7 @@ from lazyrig.mesh.normals import vertex_normals
 from lazyrig.mesh.vec import mean_edge, setdiff, unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.row_hash import row_hash
+from lazyrig.skin.blocks import Blocks, label_set
 from lazyrig.skin.bone_samples import bone_samples
 from lazyrig.skin.hips import head_pieces, leg_roots, loose_trunk_rows
 from lazyrig.skin.limits import OTHER, TRUNK_OTHER, allowed_joints, bone_allowance, trunk_other, vertex_labels, with_trunk_other
@@ -64,9 +65,6 @@ def skin_vertices(
     allow = with_trunk_other(bone_allowance(parents, joint_roles, child, bone_joint))
     allow[ROLE_INDEX["spine"]] |= (root_chain(parents, roots, joint_roles) | (leg_roots(joint_positions, parents, joint_roles) & hips))[bone_joint]  # the torso blends into a limb's root
     order = np.argsort(bone_joint, kind="stable")
-    p = len(points)
-    top_j = np.zeros((p, MAX_INFLUENCES), dtype=np.uint16)  # each point's largest Gaussians, normalised once at the end
-    top_w = np.zeros((p, MAX_INFLUENCES))                   # (final_weights is row by row: the bits of a call per block)
     a_s, b_s = a[order], b[order]
     allow_s = allow[:, order]
     inner, ends = _inner_joints(parents, joint_roles), _joined_ends(child, bone_joint, roots)[order]
@@ -74,29 +72,23 @@ def skin_vertices(
     pairs, limb = root_pairs(parents, roots), limb_of_joint(parents, roots)
     every = BoneSet.of(a_s, b_s, bone_joint[order], np.arange(len(order)), inner, ends, pairs, limb, ties)
     bone_tree = functools.cache(lambda: bone_samples(a_s, b_s))  # the same samples for every label: made once
-    sets = functools.cache(lambda cols: BoneSet.of(a_s, b_s, bone_joint[order], np.frombuffer(cols, dtype=np.int64), inner, ends, pairs, limb, ties))
+    sets = functools.cache(lambda cols: label_set(every, np.frombuffer(cols, dtype=bool), lambda: BoneSet.of(
+        a_s, b_s, bone_joint[order], np.frombuffer(cols, dtype=bool).nonzero()[0], inner, ends, pairs, limb, ties)))
     spatial = functools.cache(lambda: spatial_order(points) if space_order is None else space_order)
     past = None if floor is None else np.where(floor < sigma * SKIN_THRESHOLDS.blend_share, SKIN_THRESHOLDS.past_end, 0.0)  # past_end where the blend narrows
+    found_rows = Blocks(len(points))  # each point's largest Gaussians, normalised once at the end (row by row: the bits of a call per block)
     for label in unique(labels):  # each label only measures the bones it may follow
         rows = np.flatnonzero(labels == label)
         mine = allow_s[label]  # none or all of them: every bone (the same set)
-        bones = sets(np.flatnonzero(mine).tobytes()) if mine.any() and not mine.all() else every
+        bones = sets(mine.tobytes()) if mine.any() and not mine.all() else every
         refits, tied = refit and bones is not every, []
         for r, kept, uniform, collect in label_blocks(rows, spatial, points, sigma, past, bones, normals is not None, tied):
             found = [] if collect else None  # a pruned block's fourth-place tie rows, weighed again against every owner (argpartition's pick)
             j, w = _weights_for(points.take(r, axis=0), sigma[r], kept, every, bone_tree, refits, None if floor is None else floor[r],
                                 None if normals is None else normals.take(r, axis=0), uniform, found, None if past is None else past[r])
-            _put_rows(top_j, r, j)
-            _put_rows(top_w, r, w)
+            found_rows.add(r, j, w, again=not collect and bool(tied))  # (a tie row's second weighing: after its first)
             tied.extend(r[t] for t in found or ())
-    return final_weights(top_j, top_w)
-
-
-def _put_rows(table: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
-    """table[rows] = values (rows unique) through the flat table: an element index per entry, not a
-    row copy per index (a fancy row index's per-row transfer costs more than the row)."""
-    k = table.shape[1]
-    table.reshape(-1)[(rows[:, None] * k + np.arange(k)).reshape(-1)] = values.astype(table.dtype, copy=False).reshape(-1)
+    return final_weights(*found_rows.tables())
 
 
 @dataclass(frozen=True)
