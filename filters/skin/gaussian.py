@@ -33,7 +33,7 @@ from lazyrig.skin.smoothing import smooth_weights, smoothing_step
 from lazyrig.skin.squares import bone_distances, segment_distance, small_buffers  # (segment_distance: this module's name for it, as its callers import it)
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.ties import bent_ends, lean_ties
-from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, first_smallest, top_of_exponents
+from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, first_smallest, top_of_exponent_columns
 
 LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
 
@@ -225,8 +225,7 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np
     if normals is not None:
         face_limbs(dj, dist, pts, normals, bones)
     nearest, dmin = first_smallest(dj)  # each point's nearest joint (the first on a tie) and that minimum
-    top, tw = top_of_exponents(np.ascontiguousarray(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor).T),
-                               first=nearest, consume=True, ties=ties)  # (the transposed copy is its own)
+    top, tw = top_of_exponent_columns(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor), first=nearest, ties=ties)
     k = top.shape[1]
     if k == MAX_INFLUENCES:
         return bones.owners[top], tw

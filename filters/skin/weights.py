@@ -164,6 +164,54 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bo
     return top, tw
 
 
+def top_of_exponent_columns(q: np.ndarray, first: np.ndarray | None = None,
+                            ties: list | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """`top_of_exponents(q.T, first, consume=True, ties)` of (U, P) exponents `q` (a point a column; spent in
+    place, a plain row's picks put back): its argmax passes as whole-table passes down the columns
+    (`_first_largest`: the first row on a tie, argmax's pick), no transposed copy (argmax along short rows
+    costs a call per row); the same picks, the same exps: the same bits."""
+    u, n = q.shape
+    if u <= MAX_INFLUENCES:
+        return top_columns(np.exp(q.T))
+    k = MAX_INFLUENCES
+    flat, base, rank = q.reshape(-1), np.arange(n), _descending_ranks(u)
+    cols = np.empty((k, n), dtype=np.int64)
+    w = np.empty((k, n))
+    for i in range(k):
+        cols[i] = first if i == 0 and first is not None else _first_largest(q, rank, w[i])
+        at = cols[i] * n
+        at += base
+        np.take(flat, at, out=w[i], mode=GATHER)  # the entry itself (a maximum of 0 and -0 may be either)
+        flat[at] = -np.inf
+    picked = w.copy()
+    np.exp(w, out=w)
+    kept = w / _row_sums(w.T) >= SKIN_THRESHOLDS.min_weight  # as final_weights normalises them
+    top, tw = np.ascontiguousarray(cols.T), np.ascontiguousarray(w.T)
+    inner = _out_of_order(w, kept, cols)
+    if len(inner):  # the tie rule: equal weights lower column first
+        by = np.lexsort((top[inner], -tw[inner]), axis=-1)
+        top[inner], tw[inner] = np.take_along_axis(top[inner], by, axis=1), np.take_along_axis(tw[inner], by, axis=1)
+    edge = _fourth_tied_columns(q, picked[-1], w[-1], kept[-1])
+    if len(edge) and ties is not None:
+        ties.append(edge)
+    elif len(edge):
+        for i in reversed(range(k)):  # the first pick last: a spent column picked again read -inf
+            q[cols[i, edge], edge] = picked[i, edge]
+        top[edge], tw[edge] = top_columns(np.exp(np.ascontiguousarray(q[:, edge].T)))
+    return top, tw
+
+
+def _fourth_tied_columns(rest: np.ndarray, fourth: np.ndarray, weight: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """`_fourth_tied(rest.T, ...)` of the (U, P) spent exponents (a point a column): the comparison's limits
+    broadcast along the table's rows (one contiguous loop), the rows found the same, in order."""
+    lim = np.where(kept, fourth - EXP_NEAR * (1.0 + np.abs(fourth)), np.inf)
+    near = (rest >= lim).ravel().nonzero()[0]
+    if not len(near):
+        return near
+    rows = np.bincount(near % rest.shape[1], minlength=rest.shape[1]).nonzero()[0]
+    return rows[np.exp(rest[:, rows].max(axis=0)) == weight[rows]]
+
+
 def _fourth_tied(rest: np.ndarray, fourth: np.ndarray, weight: np.ndarray, kept: np.ndarray) -> np.ndarray:
     """Rows whose kept fourth weight (exp of the exponent `fourth`) equals the exp of one left in `rest`
     (P, U) (its picks spent): which joint is fourth is then argpartition's. Only a row with an exponent
