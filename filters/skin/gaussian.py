@@ -142,8 +142,10 @@ class BoneSet:
         widths = self.widths[keep]
         own = keep.nonzero()[0]
         sub = own[:, None], own
-        return BoneSet(self.cols[rows], self.a[rows], self.b[rows], np.cumsum(widths) - widths, self.owners[own],
-                       self.length[own], self.cap[sub], self.share[sub], self.ends[rows], self.limb[own], self.ties[rows])
+        out = BoneSet(self.cols[rows], self.a[rows], self.b[rows], np.cumsum(widths) - widths, self.owners[own],
+                      self.length[own], self.cap[sub], self.share[sub], self.ends[rows], self.limb[own], self.ties[rows])
+        out.__dict__["widths"] = widths  # (its cached widths, known here)
+        return out
 
     def nearest_of_owner(self, dist: np.ndarray) -> np.ndarray:
         """(owners, P) each owner's nearest bone of the (B, P) distances: a

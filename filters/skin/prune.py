@@ -128,8 +128,10 @@ def _kept_owners(pts: np.ndarray, sigma: np.ndarray, starts: np.ndarray, bones, 
     the cell's points and the caps next to its possible nearest owners allow); at
     least the MAX_INFLUENCES + 1 least far (`top_of_exponents`' argmax path, as every owner takes)."""
     count = np.diff(np.append(starts, len(pts)))
-    centre = np.add.reduceat(pts, starts, axis=0) / count[:, None]
-    radius = np.sqrt(np.maximum.reduceat(((pts - np.repeat(centre, count, axis=0)) ** 2).sum(axis=1), starts))
+    centre = np.stack([np.add.reduceat(pts[:, k], starts) for k in range(3)], axis=1)  # (an axis at a time: the same sums in order)
+    centre /= count[:, None]
+    x = [pts[:, k] - np.repeat(centre[:, k], count) for k in range(3)]
+    radius = np.sqrt(np.maximum.reduceat(_dot3(x, x, in_order=True), starts))  # (((pts - centre) ** 2).sum(axis=1)'s order)
     widest = np.maximum.reduceat(sigma, starts)
     plain, beyond = _centre_distances(centre, bones.a, bones.b)
     slack = SKIN_THRESHOLDS.prune_slack
@@ -178,9 +180,27 @@ def _most_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray, count: np.ndar
     """(cells,) the farthest any of a cell's points (`count` each, in order) is from the cell's bone
     a -> b, its distance beyond the bone's ends counted 1 + `reach` times in the square (the most
     past_end or tie_past_end add): a bound on each point's nearest distance."""
-    a, ab = np.repeat(a, count, axis=0), np.repeat(b - a, count, axis=0)
-    ll = np.einsum("pk,pk->p", ab, ab)
-    t = np.einsum("pk,pk->p", pts - a, ab) / np.where(ll > 0, ll, 1.0)
+    ab = b - a
+    x = [pts[:, k] - np.repeat(a[:, k], count) for k in range(3)]  # (P,) planes an axis each, not (P, 3) rows
+    d = [np.repeat(ab[:, k], count) for k in range(3)]
+    ll = _dot3(d, d)
+    t = _dot3(x, d)
+    t /= np.where(ll > 0, ll, 1.0)
     inside = np.clip(t, 0.0, 1.0)
-    e2 = ((pts - a - inside[:, None] * ab) ** 2).sum(axis=1) + reach * (t - inside) ** 2 * ll
+    e2 = None
+    for k in range(3):  # ((pts - a - inside x ab) ** 2).sum(axis=1): its columns added in order
+        x[k] -= inside * d[k]
+        x[k] *= x[k]
+        e2 = x[k] if e2 is None else np.add(e2, x[k], out=e2)
+    e2 += reach * (t - inside) ** 2 * ll
     return np.sqrt(np.maximum.reduceat(e2, np.cumsum(count) - count))
+
+
+def _dot3(x: list[np.ndarray], y: list[np.ndarray], in_order: bool = False) -> np.ndarray:
+    """(P,) the dot products of (P, 3) rows given by their three columns, in the order np.einsum("pk,pk->p")
+    adds them, (x0 y0 + x2 y2) + x1 y1 (`in_order`: (x0 y0 + x1 y1) + x2 y2, `(x * y).sum(axis=1)`'s): their
+    bits, without (P, 3) rows (a buffered loop over rows of 3)."""
+    out = x[0] * y[0]
+    for k in (1, 2) if in_order else (2, 1):
+        out += x[k] * y[k]
+    return out

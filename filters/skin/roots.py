@@ -131,7 +131,7 @@ def face_limbs(dj: np.ndarray, dist: np.ndarray, pts: np.ndarray, normals: np.nd
     the limb and the others are within facing_most of each other (`dist` (B, P) squared distances, the
     roots taken of those points' only): elsewhere one side
     keeps the point whatever the factor (and the limb's own surface is not measured)."""
-    for v in unique(bones.limb[bones.limb >= 0]):  # (np.unique would load numpy.ma)
+    for v in sorted(set(bones.limb.tolist()) - {-1}):  # (a few owners: a set, not a sort's calls; np.unique would load numpy.ma)
         mine = bones.limb == v
         if mine.all():
             continue
