@@ -11,7 +11,6 @@ import numpy as np
 
 from lazyrig.fit.arm_landmarks import arm_start_inward
 from lazyrig.memo import remembered
-from lazyrig.mesh.vec import unique
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
