@@ -12,6 +12,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from lazyrig.mesh.vec import unique
+from lazyrig.skin.squares import dot3 as _dot3
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES
 
@@ -195,12 +196,3 @@ def _most_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray, count: np.ndar
     e2 += reach * (t - inside) ** 2 * ll
     return np.sqrt(np.maximum.reduceat(e2, np.cumsum(count) - count))
 
-
-def _dot3(x: list[np.ndarray], y: list[np.ndarray], in_order: bool = False) -> np.ndarray:
-    """(P,) the dot products of (P, 3) rows given by their three columns, in the order np.einsum("pk,pk->p")
-    adds them, (x0 y0 + x2 y2) + x1 y1 (`in_order`: (x0 y0 + x1 y1) + x2 y2, `(x * y).sum(axis=1)`'s): their
-    bits, without (P, 3) rows (a buffered loop over rows of 3)."""
-    out = x[0] * y[0]
-    for k in (1, 2) if in_order else (2, 1):
-        out += x[k] * y[k]
-    return out

@@ -13,6 +13,7 @@ from lazyrig.fit.arm_landmarks import arm_start_inward
 from lazyrig.memo import remembered
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask
+from lazyrig.skin.squares import dot3 as _dot3
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 
@@ -100,11 +101,12 @@ def facing_factors(pts: np.ndarray, normals: np.ndarray, dist: np.ndarray, a: np
     there (the flank under the armpit faces the arm), as bone heat's rays to that bone would cross
     the arm's own skin; 1 elsewhere (the limb's own surface faces away from its bone, cos near 1)."""
     near = np.argmin(dist, axis=0)
-    ab = b[near] - a[near]
-    ll = np.einsum("pk,pk->p", ab, ab)
-    t = np.clip(np.einsum("pk,pk->p", pts - a[near], ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
-    out = pts - (a[near] + t[:, None] * ab)
-    cos = np.einsum("pk,pk->p", out, normals) / np.maximum(np.linalg.norm(out, axis=1), SKIN_THRESHOLDS.facing_min_distance)
+    start = [a[:, k].take(near) for k in range(3)]  # (P,) planes an axis each, not (P, 3) rows: the same operations, in the same order
+    ab = [b[:, k].take(near) - start[k] for k in range(3)]
+    ll = _dot3(ab, ab)
+    t = np.clip(_dot3([pts[:, k] - start[k] for k in range(3)], ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    out = [pts[:, k] - (start[k] + t * ab[k]) for k in range(3)]
+    cos = _dot3(out, [normals[:, k] for k in range(3)]) / np.maximum(np.sqrt(_dot3(out, out, in_order=True)), SKIN_THRESHOLDS.facing_min_distance)
     return np.minimum(1.0 + SKIN_THRESHOLDS.facing_gain * np.maximum(SKIN_THRESHOLDS.facing_cos - cos, 0.0), SKIN_THRESHOLDS.facing_most)
 
 

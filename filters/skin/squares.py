@@ -78,6 +78,15 @@ def _past_end_squares(raw: np.ndarray, t: np.ndarray, ll: np.ndarray, past: np.n
     return raw
 
 
+def dot3(x: list[np.ndarray], y: list[np.ndarray], in_order: bool = False) -> np.ndarray:
+    """(P,) the dot products of (P, 3) rows given by their three columns, in the order np.einsum("pk,pk->p")
+    adds them, (x0 y0 + x2 y2) + x1 y1 (`in_order`: (x0 y0 + x1 y1) + x2 y2, `(x * y).sum(axis=1)`'s): their
+    bits, without (P, 3) rows (a buffered loop over rows of 3)."""
+    out = x[0] * y[0]
+    for k in (1, 2) if in_order else (2, 1):
+        out += x[k] * y[k]
+    return out
+
 def small_buffers(fn):
     """`fn` with numpy's ufunc buffer at ufunc_buffer elements, restored after: a (B, P) table against a (B, 1)
     or (1, P) operand takes the buffered loop, which copies every operand through buffers of that size
