@@ -129,10 +129,7 @@ def _kept_owners(pts: np.ndarray, sigma: np.ndarray, starts: np.ndarray, bones, 
     the cell's points and the caps next to its possible nearest owners allow); at
     least the MAX_INFLUENCES + 1 least far (`top_of_exponents`' argmax path, as every owner takes)."""
     count = np.diff(np.append(starts, len(pts)))
-    centre = np.stack([np.add.reduceat(pts[:, k], starts) for k in range(3)], axis=1)  # (an axis at a time: the same sums in order)
-    centre /= count[:, None]
-    x = [pts[:, k] - np.repeat(centre[:, k], count) for k in range(3)]
-    radius = np.sqrt(np.maximum.reduceat(_dot3(x, x, in_order=True), starts))  # (((pts - centre) ** 2).sum(axis=1)'s order)
+    centre, radius = _cells(pts, starts, count)
     widest = np.maximum.reduceat(sigma, starts)
     plain, beyond = _centre_distances(centre, bones.a, bones.b)
     slack = SKIN_THRESHOLDS.prune_slack
@@ -146,6 +143,14 @@ def _kept_owners(pts: np.ndarray, sigma: np.ndarray, starts: np.ndarray, bones, 
     keep |= low <= np.partition(low, least, axis=0)[least]
     return keep
 
+
+def _cells(pts: np.ndarray, starts: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cells, 3) each cell's centre (its points' mean) and (cells,) its radius about it: an axis at a time ((P,)
+    planes, not (P, 3) rows through the buffered loop), the sums in the order of the row forms (the same bits)."""
+    centre = np.stack([np.add.reduceat(pts[:, k], starts) for k in range(3)], axis=1)
+    centre /= count[:, None]
+    x = [pts[:, k] - np.repeat(centre[:, k], count) for k in range(3)]
+    return centre, np.sqrt(np.maximum.reduceat(_dot3(x, x, in_order=True), starts))  # (((pts - centre) ** 2).sum(axis=1)'s order)
 
 def _facing_reach(may_be_nearest: np.ndarray, limb: np.ndarray, facing: bool) -> tuple[np.ndarray, np.ndarray]:
     """(cells,) how far `face_limbs` may push a cell's nearest distance out (facing_most where an owner of a
