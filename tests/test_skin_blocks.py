@@ -149,7 +149,7 @@ def _facing_rows(pts, normals, dist, a, b):
 
 
 def test_planes_give_the_bits_of_rows():
-    """_most_distance, _kept_owners' centres and radii and facing_factors an axis at a time: the (P, 3) forms' bits."""
+    """_most_distance, _kept_owners' centres and radii, _centre_distances and facing_factors an axis at a time: the (P, 3) forms' bits."""
     rng = np.random.default_rng(5)
     for trial in range(60):
         cells = int(rng.integers(1, 40))
@@ -167,5 +167,9 @@ def test_planes_give_the_bits_of_rows():
         np.testing.assert_array_equal(got_radius, radius)
         normals = rng.normal(size=pts.shape)
         normals /= np.linalg.norm(normals, axis=1)[:, None]
+        ab = b - a
+        t = ((centre @ ab.T) - np.einsum("bk,bk->b", a, ab)).T / np.where(np.einsum("bk,bk->b", ab, ab) > 0, np.einsum("bk,bk->b", ab, ab), 1.0)[:, None]
+        closest = a[:, None, :] + np.clip(t, 0.0, 1.0)[:, :, None] * ab[:, None, :]
+        np.testing.assert_array_equal(prune._centre_distances(centre, a, b)[0], np.sqrt(((centre[None, :, :] - closest) ** 2).sum(axis=2)))
         dist = rng.random((cells, len(pts)))
         np.testing.assert_array_equal(facing_factors(pts, normals, dist, a, b), _facing_rows(pts, normals, dist, a, b))

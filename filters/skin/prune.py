@@ -171,8 +171,8 @@ def _centre_distances(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.n
     ll = np.einsum("bk,bk->b", ab, ab)
     t = ((c @ ab.T) - np.einsum("bk,bk->b", a, ab)).T / np.where(ll > 0, ll, 1.0)[:, None]
     inside = np.clip(t, 0.0, 1.0)
-    closest = a[:, None, :] + inside[:, :, None] * ab[:, None, :]
-    plain = np.sqrt(((c[None, :, :] - closest) ** 2).sum(axis=2))
+    x = [c[None, :, k] - (a[:, k, None] + inside * ab[:, k, None]) for k in range(3)]  # (B, C) planes an axis each, not (B, C, 3)
+    plain = np.sqrt(_dot3(x, x, in_order=True))  # (((c - closest) ** 2).sum(axis=2)'s order)
     return plain, np.abs(t - inside) * np.sqrt(ll)[:, None]
 
 
