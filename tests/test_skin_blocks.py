@@ -35,7 +35,7 @@ def _per_block(args, kwargs):
     saved = gaussian.Blocks, gaussian.label_set, gaussian.top_of_exponent_columns
     gaussian.Blocks = _Scatter
     gaussian.label_set = lambda every, bones, made: made()
-    gaussian.top_of_exponent_columns = lambda q, first=None, ties=None: top_of_exponents(np.ascontiguousarray(q.T), first=first,
+    gaussian.top_of_exponent_columns = lambda q, first=None, ties=None, whole=True: top_of_exponents(np.ascontiguousarray(q.T), first=first,
                                                                                          consume=True, ties=ties)
     try:
         return gaussian.skin_vertices(*args, **kwargs)
@@ -110,16 +110,16 @@ def test_a_label_set_of_whole_owners_is_of_s_and_a_split_owner_falls_back():
 @pytest.mark.parametrize("u", [3, 5, 9, 38])
 def test_top_of_exponent_columns_is_top_of_exponents_of_the_transpose(u):
     """Exponents with exact ties (equal values, 0 and -0, a fourth equal to a fifth), a given first pick, tie rows
-    collected or done: the same columns, weights and tie rows."""
+    collected or done, whole-table passes or argmax(axis=0): the same columns, weights and tie rows."""
     rng = np.random.default_rng(u)
     n = 4000
     q = -np.round(rng.random((u, n)) * 8, 1)  # many equal exponents
     first = rng.integers(0, u, n)
     q[first, np.arange(n)] = np.where(rng.random(n) < 0.5, 0.0, -0.0)
-    for ties in (None, []):
+    for ties, whole in ((None, True), ([], True), (None, False), ([], False)):
         want_ties = None if ties is None else []
         want = top_of_exponents(np.ascontiguousarray(q.T), first=first, consume=True, ties=want_ties)
-        got = top_of_exponent_columns(q.copy(), first=first, ties=ties)
+        got = top_of_exponent_columns(q.copy(), first=first, ties=ties, whole=whole)
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
         if ties is not None and u > 4:

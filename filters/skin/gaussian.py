@@ -227,7 +227,8 @@ def _gaussian_top(dist: np.ndarray, sigma: np.ndarray, bones: BoneSet, floor: np
     if normals is not None:
         face_limbs(dj, dist, pts, normals, bones)
     nearest, dmin = first_smallest(dj)  # each point's nearest joint (the first on a tie) and that minimum
-    top, tw = top_of_exponent_columns(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor), first=nearest, ties=ties)
+    top, tw = top_of_exponent_columns(_falloff_exponent(dj, dmin, sigma, bones.cap, bones.share, nearest, floor), first=nearest, ties=ties,
+                                      whole=dj.size >= SKIN_THRESHOLDS.column_pass_entries)
     k = top.shape[1]
     if k == MAX_INFLUENCES:
         return bones.owners[top], tw

@@ -164,21 +164,21 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bo
     return top, tw
 
 
-def top_of_exponent_columns(q: np.ndarray, first: np.ndarray | None = None,
-                            ties: list | None = None) -> tuple[np.ndarray, np.ndarray]:
+def top_of_exponent_columns(q: np.ndarray, first: np.ndarray | None = None, ties: list | None = None,
+                            whole: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """`top_of_exponents(q.T, first, consume=True, ties)` of (U, P) exponents `q` (a point a column; spent in
-    place, a plain row's picks put back): its argmax passes as whole-table passes down the columns
-    (`_first_largest`: the first row on a tie, argmax's pick), no transposed copy (argmax along short rows
-    costs a call per row); the same picks, the same exps: the same bits."""
+    place, a plain row's picks put back): no transposed copy; its argmax passes `whole`-table passes down the
+    columns (`_first_largest`: a few calls, no per-row loop), else `argmax(axis=0)` (one call: a small table's);
+    each the first row on a tie, argmax's pick: the same picks, the same exps, the same bits."""
     u, n = q.shape
     if u <= MAX_INFLUENCES:
         return top_columns(np.exp(q.T))
     k = MAX_INFLUENCES
-    flat, base, rank = q.reshape(-1), np.arange(n), _descending_ranks(u)
+    flat, base, rank = q.reshape(-1), np.arange(n), _descending_ranks(u) if whole else None
     cols = np.empty((k, n), dtype=np.int64)
     w = np.empty((k, n))
     for i in range(k):
-        cols[i] = first if i == 0 and first is not None else _first_largest(q, rank, w[i])
+        cols[i] = first if i == 0 and first is not None else _first_largest(q, rank, w[i]) if whole else q.argmax(axis=0)
         at = cols[i] * n
         at += base
         np.take(flat, at, out=w[i], mode=GATHER)  # the entry itself (a maximum of 0 and -0 may be either)
