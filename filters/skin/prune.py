@@ -12,6 +12,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from lazyrig.mesh.vec import unique
+from lazyrig.skin.squares import dot3 as _dot3
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES
 
@@ -128,8 +129,7 @@ def _kept_owners(pts: np.ndarray, sigma: np.ndarray, starts: np.ndarray, bones, 
     the cell's points and the caps next to its possible nearest owners allow); at
     least the MAX_INFLUENCES + 1 least far (`top_of_exponents`' argmax path, as every owner takes)."""
     count = np.diff(np.append(starts, len(pts)))
-    centre = np.add.reduceat(pts, starts, axis=0) / count[:, None]
-    radius = np.sqrt(np.maximum.reduceat(((pts - np.repeat(centre, count, axis=0)) ** 2).sum(axis=1), starts))
+    centre, radius = _cells(pts, starts, count)
     widest = np.maximum.reduceat(sigma, starts)
     plain, beyond = _centre_distances(centre, bones.a, bones.b)
     slack = SKIN_THRESHOLDS.prune_slack
@@ -143,6 +143,14 @@ def _kept_owners(pts: np.ndarray, sigma: np.ndarray, starts: np.ndarray, bones, 
     keep |= low <= np.partition(low, least, axis=0)[least]
     return keep
 
+
+def _cells(pts: np.ndarray, starts: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cells, 3) each cell's centre (its points' mean) and (cells,) its radius about it: an axis at a time ((P,)
+    planes, not (P, 3) rows through the buffered loop), the sums in the order of the row forms (the same bits)."""
+    centre = np.stack([np.add.reduceat(pts[:, k], starts) for k in range(3)], axis=1)
+    centre /= count[:, None]
+    x = [pts[:, k] - np.repeat(centre[:, k], count) for k in range(3)]
+    return centre, np.sqrt(np.maximum.reduceat(_dot3(x, x, in_order=True), starts))  # (((pts - centre) ** 2).sum(axis=1)'s order)
 
 def _facing_reach(may_be_nearest: np.ndarray, limb: np.ndarray, facing: bool) -> tuple[np.ndarray, np.ndarray]:
     """(cells,) how far `face_limbs` may push a cell's nearest distance out (facing_most where an owner of a
@@ -163,8 +171,8 @@ def _centre_distances(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.n
     ll = np.einsum("bk,bk->b", ab, ab)
     t = ((c @ ab.T) - np.einsum("bk,bk->b", a, ab)).T / np.where(ll > 0, ll, 1.0)[:, None]
     inside = np.clip(t, 0.0, 1.0)
-    closest = a[:, None, :] + inside[:, :, None] * ab[:, None, :]
-    plain = np.sqrt(((c[None, :, :] - closest) ** 2).sum(axis=2))
+    x = [c[None, :, k] - (a[:, k, None] + inside * ab[:, k, None]) for k in range(3)]  # (B, C) planes an axis each, not (B, C, 3)
+    plain = np.sqrt(_dot3(x, x, in_order=True))  # (((c - closest) ** 2).sum(axis=2)'s order)
     return plain, np.abs(t - inside) * np.sqrt(ll)[:, None]
 
 
@@ -178,9 +186,18 @@ def _most_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray, count: np.ndar
     """(cells,) the farthest any of a cell's points (`count` each, in order) is from the cell's bone
     a -> b, its distance beyond the bone's ends counted 1 + `reach` times in the square (the most
     past_end or tie_past_end add): a bound on each point's nearest distance."""
-    a, ab = np.repeat(a, count, axis=0), np.repeat(b - a, count, axis=0)
-    ll = np.einsum("pk,pk->p", ab, ab)
-    t = np.einsum("pk,pk->p", pts - a, ab) / np.where(ll > 0, ll, 1.0)
+    ab = b - a
+    x = [pts[:, k] - np.repeat(a[:, k], count) for k in range(3)]  # (P,) planes an axis each, not (P, 3) rows
+    d = [np.repeat(ab[:, k], count) for k in range(3)]
+    ll = _dot3(d, d)
+    t = _dot3(x, d)
+    t /= np.where(ll > 0, ll, 1.0)
     inside = np.clip(t, 0.0, 1.0)
-    e2 = ((pts - a - inside[:, None] * ab) ** 2).sum(axis=1) + reach * (t - inside) ** 2 * ll
+    e2 = None
+    for k in range(3):  # ((pts - a - inside x ab) ** 2).sum(axis=1): its columns added in order
+        x[k] -= inside * d[k]
+        x[k] *= x[k]
+        e2 = x[k] if e2 is None else np.add(e2, x[k], out=e2)
+    e2 += reach * (t - inside) ** 2 * ll
     return np.sqrt(np.maximum.reduceat(e2, np.cumsum(count) - count))
+
