@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
-from lazyrig.skin.weights import GATHER, MAX_INFLUENCES, _descending_ranks, _first_largest, final_weights
+from lazyrig.skin.weights import GATHER, MAX_INFLUENCES, final_weights, pick_slots
 
 WORD_BITS = 64  # not tuning: bits of the uint64 words the supports are packed in
 NARROW_ENTRIES = int(np.iinfo(np.uint16).max)  # not tuning: a layout of at most this many entries keeps its (J*(V+1)) position table in uint16 (a new skeleton faults its pages in afresh: half of int32's)
@@ -228,7 +228,7 @@ def top_of_rounds(entries: Entries, w: np.ndarray, n: int) -> tuple[np.ndarray, 
     slot = np.empty((MAX_INFLUENCES, n), dtype=np.intp)
     tv = np.empty((MAX_INFLUENCES, n))
     if wide:
-        _pick_block(_block(w, ends.tolist(), 0, wide, rounds), slot[:, :wide], tv[:, :wide])
+        pick_slots(_block(w, ends.tolist(), 0, wide, rounds), slot[:, :wide], tv[:, :wide])
     if n > wide:
         _sort_block(_block(w, ends.tolist(), wide, n, MAX_INFLUENCES), slot[:, wide:], tv[:, wide:])
     at = np.take(np.concatenate([ends, np.full(MAX_INFLUENCES, ends[-1])]), slot)
@@ -249,22 +249,8 @@ def _block(w: np.ndarray, ends: list, lo: int, hi: int, depth: int) -> np.ndarra
     return value
 
 
-def _pick_block(value: np.ndarray, slot: np.ndarray, tv: np.ndarray) -> None:
-    """The 4 picks of each column of `value` (depth, m), spent in place: their rounds into `slot`
-    and values into `tv` (4, m), the first round of a column's largest on a tie."""
-    depth, m = value.shape
-    flat = value.reshape(-1)
-    rank, base = _descending_ranks(depth), np.arange(m)
-    for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
-        s = _first_largest(value, rank, tv[i])
-        slot[i] = s
-        s *= m
-        s += base
-        flat[s] = -np.inf
-
-
 def _sort_block(value: np.ndarray, slot: np.ndarray, tv: np.ndarray) -> None:
-    """`_pick_block` of a table 4 rounds deep: its columns sorted largest first by neighbouring
+    """`pick_slots` of a table 4 rounds deep: its columns sorted largest first by neighbouring
     swaps (odd-even transposition, strictly larger only: stable, so a tie keeps the lower round
     first), 6 compare-swaps of whole rows, not 4 picks' passes over all 4 rows; the rounds ride
     along as bytes, swapped by xor (no masked selects)."""

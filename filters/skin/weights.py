@@ -144,14 +144,7 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bo
         at = base + cols[i]
         np.take(flat, at, out=w[i], mode=GATHER)  # the exponent picked, read before it is spent
         flat[at] = -np.inf
-    picked = w.copy()  # the exponents spent in q, for a plain row
-    np.exp(w, out=w)
-    kept = w / _row_sums(w.T) >= SKIN_THRESHOLDS.min_weight  # as final_weights normalises them
-    top, tw = np.ascontiguousarray(cols.T), np.ascontiguousarray(w.T)
-    inner = _out_of_order(w, kept, cols)
-    if len(inner):  # the tie rule: equal weights lower column first
-        by = np.lexsort((top[inner], -tw[inner]), axis=-1)
-        top[inner], tw[inner] = np.take_along_axis(top[inner], by, axis=1), np.take_along_axis(tw[inner], by, axis=1)
+    picked, kept, top, tw = _weigh_picks(cols, w)  # (picked: the exponents spent in q, for a plain row)
     edge = _fourth_tied(rest, picked[-1], w[-1], kept[-1])
     cols = cols[:, edge]  # (the picks to put back)
     if len(edge) and ties is not None:
@@ -183,14 +176,7 @@ def top_of_exponent_columns(q: np.ndarray, first: np.ndarray | None = None, ties
         at += base
         np.take(flat, at, out=w[i], mode=GATHER)  # the entry itself (a maximum of 0 and -0 may be either)
         flat[at] = -np.inf
-    picked = w.copy()
-    np.exp(w, out=w)
-    kept = w / _row_sums(w.T) >= SKIN_THRESHOLDS.min_weight  # as final_weights normalises them
-    top, tw = np.ascontiguousarray(cols.T), np.ascontiguousarray(w.T)
-    inner = _out_of_order(w, kept, cols)
-    if len(inner):  # the tie rule: equal weights lower column first
-        by = np.lexsort((top[inner], -tw[inner]), axis=-1)
-        top[inner], tw[inner] = np.take_along_axis(top[inner], by, axis=1), np.take_along_axis(tw[inner], by, axis=1)
+    picked, kept, top, tw = _weigh_picks(cols, w)  # (picked: the exponents spent in q, for a plain row)
     edge = _fourth_tied_columns(q, picked[-1], w[-1], kept[-1])
     if len(edge) and ties is not None:
         ties.append(edge)
@@ -199,6 +185,21 @@ def top_of_exponent_columns(q: np.ndarray, first: np.ndarray | None = None, ties
             q[cols[i, edge], edge] = picked[i, edge]
         top[edge], tw[edge] = top_columns(np.exp(np.ascontiguousarray(q[:, edge].T)))
     return top, tw
+
+
+def _weigh_picks(cols: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The (k, n) picked columns and exponents `w` (exp'd in place) of `top_of_exponents`' passes as
+    (the exponents picked, which weights final_weights keeps (k, n), the (n, k) columns and weights
+    with the tie rule applied: equal kept weights lower column first)."""
+    picked = w.copy()
+    np.exp(w, out=w)
+    kept = w / _row_sums(w.T) >= SKIN_THRESHOLDS.min_weight  # as final_weights normalises them
+    top, tw = np.ascontiguousarray(cols.T), np.ascontiguousarray(w.T)
+    inner = _out_of_order(w, kept, cols)
+    if len(inner):  # the tie rule: equal weights lower column first
+        by = np.lexsort((top[inner], -tw[inner]), axis=-1)
+        top[inner], tw[inner] = np.take_along_axis(top[inner], by, axis=1), np.take_along_axis(tw[inner], by, axis=1)
+    return picked, kept, top, tw
 
 
 def _fourth_tied_columns(rest: np.ndarray, fourth: np.ndarray, weight: np.ndarray, kept: np.ndarray) -> np.ndarray:
@@ -256,20 +257,28 @@ def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
     flat = np.full(width * n, -np.inf)
     flat[at] = vals
     del at
-    value, base = flat.reshape(width, n), np.arange(n)
-    rank = _descending_ranks(width)
     slot = np.empty((MAX_INFLUENCES, n), dtype=np.int64)
     tv = np.empty((MAX_INFLUENCES, n))
-    for i in range(MAX_INFLUENCES):  # a row out of entries picks a spent slot: -inf, not real
-        s = _first_largest(value, rank, tv[i])
-        slot[i] = s
-        s *= n
-        s += base
-        flat[s] = -np.inf
-    del flat, value
+    pick_slots(flat.reshape(width, n), slot, tv)
+    del flat
     slot += starts
     tv[~(tv > -np.inf)] = 0.0  # final_weights gives a weight 0 joint 0
     return final_weights(np.take(cols, slot.T, mode="clip"), tv.T)  # an empty row's start may be past the entries: clipped
+
+
+def pick_slots(value: np.ndarray, slot: np.ndarray, tv: np.ndarray) -> None:
+    """The 4 picks of each column of the C-contiguous `value` (depth, m), spent in place: their
+    rows into `slot` and values into `tv` (4, m), the first row of a column's largest on a tie (a
+    column out of entries picks a spent row: -inf, not real)."""
+    depth, m = value.shape
+    flat = value.reshape(-1)
+    rank, base = _descending_ranks(depth), np.arange(m)
+    for i in range(MAX_INFLUENCES):
+        s = _first_largest(value, rank, tv[i])
+        slot[i] = s
+        s *= m
+        s += base
+        flat[s] = -np.inf
 
 
 def _first_largest(value: np.ndarray, rank: np.ndarray, out: np.ndarray) -> np.ndarray:
