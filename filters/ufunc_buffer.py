@@ -17,7 +17,7 @@ import numpy as np
 
 F = TypeVar("F", bound=Callable)
 
-UFUNC_BUFFER = 512  # elements of numpy's ufunc buffer inside the rig's entry points (not tuning: the same bits for any value; `skin.thresholds` ufunc_buffer's value, measured there on skin_vertices: 8192 132.2M, 2048 108.4M, 1024 109.1M, 512 108.7M, 256 109.1M, 128 110.8M instructions). Session 20 (makehuman_base, pirouette re-match with a new skeleton): analyse + match + retarget 242.7 -> 240.2 M instructions a re-match at 512 against numpy's 8192; the walk rig's GLB 3.13 -> 2.88 ms CPU (best of 25, alternated)
+UFUNC_BUFFER = 512  # elements of numpy's ufunc buffer inside the rig's entry points (not tuning: the same bits for any value; session 19 measured it on one makehuman_base + pirouette `skin.gaussian.skin_vertices` call, its first user: 8192 132.2M, 4096 118.3M, 2048 108.4M, 1536 108.9M, 1024 109.1M, 512 108.7M, 256 109.1M, 128 110.8M instructions; 512: the flat region's middle). Session 20 (makehuman_base, pirouette re-match with a new skeleton): analyse + match + retarget 242.7 -> 240.2 M instructions a re-match at 512 against numpy's 8192; the walk rig's GLB 3.13 -> 2.88 ms CPU (best of 25, alternated)
 
 
 def in_small_buffers(fn: F) -> F:

@@ -1,6 +1,6 @@
-"""`gaussian.skin_vertices` runs with numpy's ufunc buffer at ufunc_buffer elements (`squares.small_buffers`):
-the same bits as at numpy's default, on the procedural figure and on a shared body, and the caller's
-buffer size is back after it (an error included)."""
+"""`gaussian.skin_vertices` runs with numpy's ufunc buffer at UFUNC_BUFFER elements (`lazyrig.ufunc_buffer`):
+the same bits as at numpy's default, on the procedural figure and on a shared body (the caller's size
+restored after: `test_rematch_layouts`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -8,8 +8,7 @@ import pytest
 
 from skin_calls import captured_skin_calls
 from lazyrig.skin.gaussian import skin_vertices
-from lazyrig.skin.squares import small_buffers
-from lazyrig.skin.thresholds import SKIN_THRESHOLDS
+from lazyrig.ufunc_buffer import in_small_buffers
 from test_skin_prune import _case
 
 
@@ -20,6 +19,7 @@ def _both(args, kwargs):
         plain = skin_vertices.__wrapped__(*args, **kwargs)
         got = skin_vertices(*args, **kwargs)
         assert np.getbufsize() == 8192
+    assert skin_vertices.__code__ is in_small_buffers(lambda: None).__code__
     return got, plain
 
 
@@ -40,24 +40,3 @@ def test_small_buffers_on_a_shared_body():
         got, plain = _both(a, k)
         np.testing.assert_array_equal(got[0], plain[0])
         np.testing.assert_array_equal(got[1], plain[1])
-
-
-def test_the_caller_s_buffer_size_is_restored():
-    """Inside: ufunc_buffer; after a return and after an error: the caller's own."""
-    seen = []
-
-    @small_buffers
-    def probe(fail):
-        seen.append(np.getbufsize())
-        if fail:
-            raise ValueError("boom")
-        return 1
-
-    with np.errstate():
-        np.setbufsize(4096)
-        assert probe(False) == 1
-        assert np.getbufsize() == 4096
-        with pytest.raises(ValueError):
-            probe(True)
-        assert np.getbufsize() == 4096
-    assert seen == [SKIN_THRESHOLDS.ufunc_buffer] * 2

@@ -30,15 +30,16 @@ from lazyrig.skin.loose import input_shells
 from lazyrig.skin.prune import label_blocks, spatial_order
 from lazyrig.skin.roots import face_limbs, head_near_roots, limb_of_joint, limb_roots, root_chain, root_pairs
 from lazyrig.skin.smoothing import smooth_weights, smoothing_step
-from lazyrig.skin.squares import bone_distances, segment_distance, small_buffers  # (segment_distance: this module's name for it, as its callers import it)
+from lazyrig.skin.squares import bone_distances, segment_distance  # (segment_distance: this module's name for it, as its callers import it)
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.ties import bent_ends, lean_ties
 from lazyrig.skin.weights import MAX_INFLUENCES, SkinWeights, final_weights, first_smallest, top_of_exponent_columns
+from lazyrig.ufunc_buffer import in_small_buffers
 
 LIMB_ROLES = [ROLE_INDEX[r] for r in ("left_arm", "right_arm", "left_leg", "right_leg")]
 
 
-@small_buffers
+@in_small_buffers
 def skin_vertices(
     points: np.ndarray,
     labels: np.ndarray,

@@ -3,11 +3,7 @@ planes one axis at a time, in the order np.linalg.norm and np.einsum sum them (t
 term beyond a bone's joined ends."""
 from __future__ import annotations
 
-import functools
-
 import numpy as np
-
-from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 
 def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -86,16 +82,3 @@ def dot3(x: list[np.ndarray], y: list[np.ndarray], in_order: bool = False) -> np
     for k in (1, 2) if in_order else (2, 1):
         out += x[k] * y[k]
     return out
-
-def small_buffers(fn):
-    """`fn` with numpy's ufunc buffer at ufunc_buffer elements, restored after: a (B, P) table against a (B, 1)
-    or (1, P) operand takes the buffered loop, which copies every operand through buffers of that size
-    when its rows are shorter; at ufunc_buffer the operands are read in place (the same arithmetic: the same bits)."""
-    @functools.wraps(fn)
-    def run(*args, **kwargs):
-        old = np.setbufsize(SKIN_THRESHOLDS.ufunc_buffer)
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            np.setbufsize(old)
-    return run
