@@ -152,6 +152,7 @@ def _cells(pts: np.ndarray, starts: np.ndarray, count: np.ndarray) -> tuple[np.n
     x = [pts[:, k] - np.repeat(centre[:, k], count) for k in range(3)]
     return centre, np.sqrt(np.maximum.reduceat(_dot3(x, x, in_order=True), starts))  # (((pts - centre) ** 2).sum(axis=1)'s order)
 
+
 def _facing_reach(may_be_nearest: np.ndarray, limb: np.ndarray, facing: bool) -> tuple[np.ndarray, np.ndarray]:
     """(cells,) how far `face_limbs` may push a cell's nearest distance out (facing_most where an owner of a
     limb may be the nearest, `may_be_nearest` (owners, cells); 1 elsewhere: an owner off the limbs is never
@@ -200,4 +201,3 @@ def _most_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray, count: np.ndar
         e2 = x[k] if e2 is None else np.add(e2, x[k], out=e2)
     e2 += reach * (t - inside) ** 2 * ll
     return np.sqrt(np.maximum.reduceat(e2, np.cumsum(count) - count))
-
