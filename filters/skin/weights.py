@@ -130,7 +130,9 @@ def top_of_exponents(q: np.ndarray, first: np.ndarray | None = None, consume: bo
     bits. `first` (P,): a column known to hold each row's largest, 0 (the nearest joint's: every
     other exponent is <= 0), taken without a pass (another 0 is a tie, ordered by the rule).
     `consume`: q is the caller's scratch, spent in place (no copy; a plain row's picks are put back).
-    `ties`: given, the plain rows are appended there and left undone (a caller weighs them again)."""
+    `ties`: given, the plain rows are appended there and left undone (a caller weighs them again).
+    (Off the pipeline's path since session 20: `top_of_exponent_columns` is what skin_vertices takes, and
+    this row form the reference its tests hold it to, bit for bit.)"""
     n, u = q.shape
     if u <= MAX_INFLUENCES:
         return top_columns(np.exp(q))
@@ -245,7 +247,8 @@ def top_of_entries(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int,
     gives, without sorting every entry by three keys. A pass is a few whole-table operations down
     the slots (`_first_largest`), not an argmax per row (short rows: ~20 ns of overhead each). A
     pick's joint is read from `cols` at its row's start + slot (no padded joint table: fresh memory
-    costs page faults, a new skeleton's ATTACH pays them)."""
+    costs page faults, a new skeleton's ATTACH pays them). (Off the pipeline's path since session 20:
+    the smoothing takes `smoothing_layout.top_of_rounds`, and this form is the reference its tests hold it to.)"""
     counts = np.bincount(rows, minlength=n)
     width = max(int(counts.max(initial=0)), MAX_INFLUENCES)
     if starts is None:
