@@ -122,3 +122,22 @@ def test_shut_entries_are_those_outside_the_open_bits(n_joints):
     got = shut_entries(packed(flags), packed(open_flags), lookup, n_joints)
     want = np.flatnonzero(~open_flags[entries.vert, entries.col])
     assert np.array_equal(np.sort(got), want)
+
+
+@pytest.mark.parametrize("n_joints", [12, 70])
+def test_smoothing_without_numpys_bitwise_count_gives_the_same_bits(n_joints, monkeypatch):
+    """numpy 1.26 (pyproject's floor) has no bitwise_count: the layouts' bit counts by the SWAR count
+    (`lazyrig.bit_count`'s fallback, one word and many words a vertex) give the same weights."""
+    from lazyrig import bit_count as counting
+
+    verts, faces = uv_sphere(12)
+    n = len(verts)
+    rng = np.random.default_rng(7 + n_joints)
+    j, w = _skin(rng, n, n_joints)
+    table, labels = rng.random((4, n_joints)) < 0.6, rng.integers(0, 4, size=n)
+    want = smooth_weights(j, w, faces, n_joints, step=smoothing_step(faces, n, 0.5), allowed_by=(table, labels))
+    monkeypatch.delattr(counting.np, "bitwise_count", raising=False)
+    assert not hasattr(np, "bitwise_count")
+    got = smooth_weights(j, w, faces, n_joints, step=smoothing_step(faces, n, 0.5), allowed_by=(table, labels))
+    for a, b in zip(want, got):
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes()

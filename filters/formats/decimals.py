@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lazyrig.bit_count import bit_count as _bit_count, swar_bit_count as _swar_bit_count  # (decimals' names: its tests swap them)
+
 MAX_MANTISSA = 2.0**53  # integers below this are exact doubles (and so is each Horner step on the way)
 MAX_WIDTH = 24  # bytes of one number at most, its sign aside: a longer one is the caller's
 BLOCK_BYTES = 1 << 17  # bytes read at a time (about 17k numbers: 130 KB a temporary); not tuning (the values do not
@@ -41,9 +43,6 @@ _ONE, _SEVEN, _EIGHT = np.uint64(1), np.uint64(7), np.uint64(8)
 _SIGNED = ((np.arange(256) == _MINUS) | (np.arange(256) == _PLUS)).astype(np.int64)  # a sign's byte per lead byte
 _SIGN = np.where(np.arange(256) == _MINUS, -1.0, 1.0)  # the mantissa's factor per lead byte
 _EACH = {c: np.uint64(int(f"{c:02x}" * WORD, 16)) for c in (0x01, 0x10, 0x80, _POINT)}  # c in every byte
-# The SWAR bit count of a word (numpy < 2 has no bitwise_count): pairs, nibbles, bytes, then their sum.
-_COUNT = (np.uint64(0x5555555555555555), np.uint64(0x3333333333333333), np.uint64(0x0F0F0F0F0F0F0F0F),
-          np.uint64(0x0101010101010101))
 # The SWAR join of 8 digit bytes (first digit in the low byte): pairs, then quads, then the 8.
 _JOIN = ((np.uint64(0x0F0F0F0F0F0F0F0F), np.uint64(10 * 256 + 1), np.uint64(8)),
          (np.uint64(0x00FF00FF00FF00FF), np.uint64(100 * 65536 + 1), np.uint64(16)),
@@ -212,23 +211,6 @@ def _word_digits(padded: bytes, ends: np.ndarray, width: np.ndarray,
         np.divide(mantissa, 10.0, out=mantissa, where=pointed)
         scale -= pointed
     return mantissa, scale
-
-
-def _bit_count(x: np.ndarray) -> np.ndarray:
-    """(n,) the set bits of each uint64: numpy's bitwise_count (numpy >= 2), else the SWAR count
-    (numpy 1.26, which pyproject allows, has none); the same integers."""
-    if hasattr(np, "bitwise_count"):
-        return np.bitwise_count(x)
-    return _swar_bit_count(x)
-
-
-def _swar_bit_count(x: np.ndarray) -> np.ndarray:
-    """(n,) the set bits of each uint64 by the SWAR steps (`_COUNT`), as uint64."""
-    pairs, nibbles, bytes_, ones = _COUNT
-    x = x - ((x >> np.uint64(1)) & pairs)
-    x = (x & nibbles) + ((x >> np.uint64(2)) & nibbles)
-    x = (x + (x >> np.uint64(4))) & bytes_
-    return (x * ones) >> np.uint64(56)
 
 def _column_digits(b: np.ndarray, first: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """(mantissa, digits after the point) of the numbers of WORD+1..MAX_WIDTH bytes (no sign, no

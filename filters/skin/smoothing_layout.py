@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lazyrig.bit_count import bit_count
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import GATHER, MAX_INFLUENCES, final_weights, pick_slots
 
@@ -115,7 +116,7 @@ class Entries:
     def of(words: np.ndarray) -> "Entries":
         """The entries of (V, words) uint64 reach bits: a lowest-bit pass a round over a prefix of the rows."""
         n = len(words)
-        counts = np.bitwise_count(words).sum(axis=1, dtype=np.intp) if words.shape[1] > 1 else np.bitwise_count(words[:, 0]).astype(np.intp)
+        counts = bit_count(words).sum(axis=1, dtype=np.intp) if words.shape[1] > 1 else bit_count(words[:, 0]).astype(np.intp)
         most = int(counts.max(initial=0))
         order = np.argsort((most - counts).astype(np.uint8) if most <= np.iinfo(np.uint8).max else -counts, kind="stable")  # 8 bits: a radix sort
         rows = n - np.cumsum(np.bincount(counts, minlength=most + 1))[:most]  # rows with more than i entries
@@ -143,14 +144,14 @@ def _lowest_bits(left: np.ndarray, out: np.ndarray) -> None:
     if left.shape[1] == 1:
         word = left[:, 0]
         below = word - np.uint64(1)
-        np.bitwise_count(word ^ below, out=out, casting="unsafe")  # the lowest bit's joint + 1 (`Entries.of` takes the 1 off once)
+        bit_count(word ^ below, out=out)  # the lowest bit's joint + 1 (`Entries.of` takes the 1 off once)
         word &= below
         return
     at = np.arange(len(left))
     k = np.argmax(left != 0, axis=1)  # the first word with a bit left
     word = left[at, k]
     below = word - np.uint64(1)
-    np.bitwise_count(word ^ below, out=out, casting="unsafe")
+    bit_count(word ^ below, out=out)
     out += k * WORD_BITS
     left[at, k] = word & below
 
