@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from lazyrig.mesh.vec import FEW_VALUES, median, percentile, setdiff, unique
+from lazyrig.mesh.vec import FEW_VALUES, dot3, median, percentile, setdiff, unique
 
 SPECIALS = np.array([0.0, 1.0, 2.5, -1.0, np.inf, -np.inf, np.nan, 1.0 / 3.0])
 
@@ -126,3 +126,16 @@ def test_helpers_do_not_import_numpy_ma(call):
             f"x = np.linspace(0.0, 9.0, 10)\n{call}\nprint('numpy.ma' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_dot3_has_the_einsum_s_and_the_row_sum_s_bits():
+    """dot3 of the components: np.einsum's order over a last axis of three by default, (x * y).sum(-1)'s
+    with in_order (the bits the skin's bounds, the floor's heights and the k-lines rely on)."""
+    rng = np.random.default_rng(31)
+    for shape in ((1, 3), (257, 3), (40, 17, 3)):
+        x, y = rng.standard_normal(shape) * 10.0 ** rng.integers(-3, 3, size=shape), rng.standard_normal(shape)
+        cx, cy = np.moveaxis(x, -1, 0), np.moveaxis(y, -1, 0)
+        assert dot3(cx, cy).tobytes() == np.einsum("...k,...k->...", x, y).tobytes()
+        assert dot3(cx, cy, in_order=True).tobytes() == (x * y).sum(axis=-1).tobytes()
+        out = np.empty(shape[:-1])
+        assert dot3(cx, cy, in_order=True, out=out) is out and out.tobytes() == (x * y).sum(axis=-1).tobytes()

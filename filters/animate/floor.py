@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lazyrig.animate.thresholds import ANIMATE_THRESHOLDS
-from lazyrig.mesh.vec import percentile
+from lazyrig.mesh.vec import dot3, percentile
 from lazyrig.rotations import quat_to_matrix
 
 BLAS_SINGLE_THREAD = 262144  # M N K of a product OpenBLAS runs on one thread (its GEMM_MULTITHREAD_THRESHOLD 4 x 65536)
@@ -64,15 +64,9 @@ def _kept_points(on_legs: np.ndarray, height: np.ndarray, half: int, n: int) -> 
 
 
 def _row_dots(a: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(K, F) each a[k, f] (3,) dotted with v[k] (K, 3), summed (x + z) + y: the bits of
-    np.einsum("kfc,kc->kf", a, v) on this numpy (its two-lane loop over a contiguous axis of three
-    adds the third product to the first lane), in five whole-array passes instead of K F calls of
-    that loop."""
-    total = np.multiply(a[..., 0], v[:, 0, None])
-    term = np.multiply(a[..., 2], v[:, 2, None])
-    total += term
-    total += np.multiply(a[..., 1], v[:, 1, None], out=term)
-    return total
+    """(K, F) each a[k, f] (3,) dotted with v[k] (K, 3) in np.einsum("kfc,kc->kf", a, v)'s order on this
+    numpy, (x + z) + y (`mesh.vec.dot3`), in whole-array passes instead of K F calls of its two-lane loop."""
+    return dot3(np.moveaxis(a, -1, 0), v.T[:, :, None])
 
 
 def _used_joints(joints: np.ndarray, n_joints: int) -> tuple[np.ndarray, np.ndarray]:

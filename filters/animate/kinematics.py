@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lazyrig.mesh.vec import dot3
 from lazyrig.model.skeleton import Motion
 
 ENTRIES = 9  # entries of a 3 x 3 matrix: the rows of the entries layout (row 3 i + j: entry (i, j))
@@ -131,25 +132,16 @@ def _block_heights(motion: Motion, sel: slice, plan: HeightPlan, up: np.ndarray)
     height = np.empty((len(plan.order), f))
     height[0] = up @ _root_positions(motion, sel)
     for c in range(3):
-        _dot3(local[:, c, 0], up, out=turned[c, 0])
+        dot3(local[:, c, 0], up, in_order=True, out=turned[c, 0])
     for (a, b, kids_end, t), up_h, up_t in zip(plan.levels, plan.parent_height, plan.parent_turned):
         vp = np.take(turned, up_t, axis=1)  # (3, k, F)
-        np.add(np.take(height, up_h, axis=0), _dot3(vp, offsets[:, a:b]), out=height[a:b])
+        np.add(np.take(height, up_h, axis=0), dot3(vp, offsets[:, a:b], in_order=True), out=height[a:b])
         if kids_end > a:
             r = local[:, :, t : t + kids_end - a]  # (3, 3, k, F): column c of R_C is r[:, c]
             v = vp[:, : kids_end - a]
             for c in range(3):
-                _dot3(r[:, c], v, out=turned[c, t : t + kids_end - a])
+                dot3(r[:, c], v, in_order=True, out=turned[c, t : t + kids_end - a])
     return height
-
-
-def _dot3(a: np.ndarray, b, out: np.ndarray | None = None) -> np.ndarray:
-    """a[0] b[0] + a[1] b[1] + a[2] b[2] (three rows against three rows, or against a 3-vector),
-    into `out` when given."""
-    total = np.multiply(a[0], b[0], out=out)
-    total += np.multiply(a[1], b[1])
-    total += np.multiply(a[2], b[2])
-    return total
 
 
 def _local_offsets(motion: Motion, sel: slice) -> np.ndarray:

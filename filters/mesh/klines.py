@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lazyrig.mesh.thresholds import MESH_THRESHOLDS as TOL
-from lazyrig.mesh.vec import norm, norm_rows
+from lazyrig.mesh.vec import dot3, norm, norm_rows
 
 FIT_CACHE = 1024  # not tuning: distinct point groups whose fitted segment is remembered
 
@@ -66,19 +66,13 @@ def _fit_points(points: np.ndarray) -> np.ndarray:
     return np.array([c + t.min() * d, c + t.max() * d])
 
 
-def _dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """(x * y).sum(-1) over a last axis of 3, summed in the reduction's order without its overhead."""
-    xy = x * y
-    return xy[..., 0] + xy[..., 1] + xy[..., 2]
-
-
 def segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
     """(n, k) distances from points to segments (k, 2, 3)."""
     a = segments[:, 0][None]
     ab = (segments[:, 1] - segments[:, 0])[None]
     ap = points[:, None, :] - a
-    den = np.maximum(_dot3(ab, ab), 1e-300)
-    t = np.minimum(np.maximum(_dot3(ap, ab) / den, 0.0), 1.0)  # np.clip's values (a zero's sign aside, which the norm squares away)
+    den = np.maximum(dot3(np.moveaxis(ab, -1, 0), np.moveaxis(ab, -1, 0), in_order=True), 1e-300)
+    t = np.minimum(np.maximum(dot3(np.moveaxis(ap, -1, 0), np.moveaxis(ab, -1, 0), in_order=True) / den, 0.0), 1.0)  # np.clip's values (a zero's sign aside, which the norm squares away)
     return norm_rows(ap - t[..., None] * ab)
 
 

@@ -1,6 +1,6 @@
 """Small-array versions of numpy helpers the per-cut loops call thousands of times, giving
 the same bits with less call overhead: row norms (np.linalg.norm(x, axis=-1)), vector norms
-(np.linalg.norm(x) of a 1-D x), medians (np.median of a few values, or of rows), percentiles
+(np.linalg.norm(x) of a 1-D x), 3-vector dots (einsum's or the reduction's order), medians (np.median of a few values, or of rows), percentiles
 and sorted uniques (np.percentile, np.unique: these import numpy.ma, ~15 ms of a cached command);
 and the per-face centres and areas of a mesh, as v[f].mean(axis=1) and
 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1) compute them."""
@@ -25,6 +25,18 @@ def norm_rows(x: np.ndarray) -> np.ndarray:
     if x.shape[-1:] == (2,):  # (x0 + x1): a reduction over two is many times slower
         return np.sqrt(sq[..., 0] + sq[..., 1])
     return np.sqrt(np.add.reduce(sq, axis=-1))
+
+
+def dot3(x, y, in_order: bool = False, out: np.ndarray | None = None) -> np.ndarray:
+    """The dot products of 3-vectors given by their components x[0], x[1], x[2] (arrays, or a
+    vector's numbers) against y's, in the order np.einsum sums a last axis of three,
+    (x0 y0 + x2 y2) + x1 y1, or with `in_order` the reduction's, (x0 y0 + x1 y1) + x2 y2
+    ((x * y).sum(-1)'s): those bits without (..., 3) rows (a buffered loop over rows of three);
+    into `out` when given."""
+    total = np.multiply(x[0], y[0], out=out)
+    for k in (1, 2) if in_order else (2, 1):
+        total += np.multiply(x[k], y[k])
+    return total
 
 
 def distances_to(points, p: np.ndarray) -> list[float]:

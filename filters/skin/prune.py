@@ -11,8 +11,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from lazyrig.mesh.vec import unique
-from lazyrig.skin.squares import dot3 as _dot3
+from lazyrig.mesh.vec import dot3, unique
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 from lazyrig.skin.weights import MAX_INFLUENCES
 
@@ -150,7 +149,7 @@ def _cells(pts: np.ndarray, starts: np.ndarray, count: np.ndarray) -> tuple[np.n
     centre = np.stack([np.add.reduceat(pts[:, k], starts) for k in range(3)], axis=1)
     centre /= count[:, None]
     x = [pts[:, k] - np.repeat(centre[:, k], count) for k in range(3)]
-    return centre, np.sqrt(np.maximum.reduceat(_dot3(x, x, in_order=True), starts))  # (((pts - centre) ** 2).sum(axis=1)'s order)
+    return centre, np.sqrt(np.maximum.reduceat(dot3(x, x, in_order=True), starts))  # (((pts - centre) ** 2).sum(axis=1)'s order)
 
 
 def _facing_reach(may_be_nearest: np.ndarray, limb: np.ndarray, facing: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -173,7 +172,7 @@ def _centre_distances(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.n
     t = ((c @ ab.T) - np.einsum("bk,bk->b", a, ab)).T / np.where(ll > 0, ll, 1.0)[:, None]
     inside = np.clip(t, 0.0, 1.0)
     x = [c[None, :, k] - (a[:, k, None] + inside * ab[:, k, None]) for k in range(3)]  # (B, C) planes an axis each, not (B, C, 3)
-    plain = np.sqrt(_dot3(x, x, in_order=True))  # (((c - closest) ** 2).sum(axis=2)'s order)
+    plain = np.sqrt(dot3(x, x, in_order=True))  # (((c - closest) ** 2).sum(axis=2)'s order)
     return plain, np.abs(t - inside) * np.sqrt(ll)[:, None]
 
 
@@ -190,8 +189,8 @@ def _most_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray, count: np.ndar
     ab = b - a
     x = [pts[:, k] - np.repeat(a[:, k], count) for k in range(3)]  # (P,) planes an axis each, not (P, 3) rows
     d = [np.repeat(ab[:, k], count) for k in range(3)]
-    ll = _dot3(d, d)
-    t = _dot3(x, d)
+    ll = dot3(d, d)
+    t = dot3(x, d)
     t /= np.where(ll > 0, ll, 1.0)
     inside = np.clip(t, 0.0, 1.0)
     e2 = None

@@ -11,9 +11,9 @@ import numpy as np
 
 from lazyrig.fit.arm_landmarks import arm_start_inward
 from lazyrig.memo import remembered
+from lazyrig.mesh.vec import dot3
 from lazyrig.model.prepared import ROLE_INDEX
 from lazyrig.model.skeleton import subtree_mask
-from lazyrig.skin.squares import dot3 as _dot3
 from lazyrig.skin.thresholds import SKIN_THRESHOLDS
 
 
@@ -103,10 +103,10 @@ def facing_factors(pts: np.ndarray, normals: np.ndarray, dist: np.ndarray, a: np
     near = np.argmin(dist, axis=0)
     start = [a[:, k].take(near) for k in range(3)]  # (P,) planes an axis each, not (P, 3) rows: the same operations, in the same order
     ab = [b[:, k].take(near) - start[k] for k in range(3)]
-    ll = _dot3(ab, ab)
-    t = np.clip(_dot3([pts[:, k] - start[k] for k in range(3)], ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    ll = dot3(ab, ab)
+    t = np.clip(dot3([pts[:, k] - start[k] for k in range(3)], ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
     out = [pts[:, k] - (start[k] + t * ab[k]) for k in range(3)]
-    cos = _dot3(out, [normals[:, k] for k in range(3)]) / np.maximum(np.sqrt(_dot3(out, out, in_order=True)), SKIN_THRESHOLDS.facing_min_distance)
+    cos = dot3(out, [normals[:, k] for k in range(3)]) / np.maximum(np.sqrt(dot3(out, out, in_order=True)), SKIN_THRESHOLDS.facing_min_distance)
     return np.minimum(1.0 + SKIN_THRESHOLDS.facing_gain * np.maximum(SKIN_THRESHOLDS.facing_cos - cos, 0.0), SKIN_THRESHOLDS.facing_most)
 
 

@@ -72,13 +72,3 @@ def _past_end_squares(raw: np.ndarray, t: np.ndarray, ll: np.ndarray, past: np.n
     if not uniform:
         raw *= past[None, :]
     return raw
-
-
-def dot3(x: list[np.ndarray], y: list[np.ndarray], in_order: bool = False) -> np.ndarray:
-    """(P,) the dot products of (P, 3) rows given by their three columns, in the order np.einsum("pk,pk->p")
-    adds them, (x0 y0 + x2 y2) + x1 y1 (`in_order`: (x0 y0 + x1 y1) + x2 y2, `(x * y).sum(axis=1)`'s): their
-    bits, without (P, 3) rows (a buffered loop over rows of 3)."""
-    out = x[0] * y[0]
-    for k in (1, 2) if in_order else (2, 1):
-        out += x[k] * y[k]
-    return out
